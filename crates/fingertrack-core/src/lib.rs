@@ -1,1 +1,20 @@
-//! placeholder
+//! # fingertrack-core
+//!
+//! The hand model and the mathematics of fingertrack, free of I/O: names of the hand's parts,
+//! the device file, the DIP/PIP coupling, forward and inverse kinematics of long fingers and the
+//! thumb, the calibrated hand profile, calibration from recorded motions, marker identification
+//! and the per-frame tracker. Method: `shared/spec/model.md` (after Hillebrand et al.,
+//! "Inverse Kinematic Infrared Optical Finger Tracking").
+//!
+//! Units: millimetres and radians inside; degrees only at the output boundary.
+
+pub mod anatomy;
+pub mod coupling;
+pub mod device;
+pub mod long_finger;
+pub mod rigid;
+pub mod thumb;
+
+pub use anatomy::{Finger, MarkerName, Side};
+pub use coupling::{Coupling, CouplingLaw};
+pub use rigid::Rigid;

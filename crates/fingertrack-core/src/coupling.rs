@@ -1,0 +1,117 @@
+//! The DIP/PIP coupling law of a long finger.
+//!
+//! model.md, decision 3: **β = q(d)·α**, PIP = q · DIP, where α is the DIP angle (outer–middle),
+//! β the PIP angle (middle–inner) and d the MCP-to-marker distance relative to the calibrated
+//! straight-finger distance. The paper's quadratic q = 0.23 + 1.73·d + 1.5·d² is the default.
+
+use serde::{Deserialize, Serialize};
+
+/// A coupling law: how much the PIP bends per unit of DIP bend, as a function of the relative
+/// marker distance `d` ∈ [0, 1].
+pub trait CouplingLaw {
+    /// q(d) = PIP / DIP. Must be positive and finite on [0, 1].
+    fn pip_per_dip(&self, d: f64) -> f64;
+}
+
+/// The paper's quadratic, q = 0.23 + 1.73·d + 1.5·d² (Hillebrand et al., section 2.2.1).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PaperQuadratic;
+
+impl CouplingLaw for PaperQuadratic {
+    fn pip_per_dip(&self, d: f64) -> f64 {
+        0.23 + 1.73 * d + 1.5 * d * d
+    }
+}
+
+/// A constant ratio PIP = k · DIP (the classic animation rule DIP = ⅔·PIP is k = 1.5).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ConstantRatio(pub f64);
+
+impl CouplingLaw for ConstantRatio {
+    fn pip_per_dip(&self, _d: f64) -> f64 {
+        self.0
+    }
+}
+
+/// The coupling as stored in a hand profile: one of the laws above, or a general quadratic
+/// (a family containing both, for per-user fits).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(tag = "law", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Coupling {
+    /// q = 0.23 + 1.73·d + 1.5·d².
+    #[default]
+    Paper,
+    /// q = ratio.
+    Constant { ratio: f64 },
+    /// q = c0 + c1·d + c2·d².
+    Quadratic { c0: f64, c1: f64, c2: f64 },
+}
+
+impl CouplingLaw for Coupling {
+    #[inline]
+    fn pip_per_dip(&self, d: f64) -> f64 {
+        match *self {
+            Coupling::Paper => PaperQuadratic.pip_per_dip(d),
+            Coupling::Constant { ratio } => ratio,
+            Coupling::Quadratic { c0, c1, c2 } => c0 + c1 * d + c2 * d * d,
+        }
+    }
+}
+
+impl Coupling {
+    /// Checks that q is positive and finite over d ∈ [0, 1] (sampled densely; a quadratic has at
+    /// most one extremum, which is checked too).
+    pub fn validate(&self) -> Result<(), String> {
+        let mut ds: Vec<f64> = (0..=20).map(|i| i as f64 / 20.0).collect();
+        if let Coupling::Quadratic { c1, c2, .. } = *self
+            && c2 != 0.0
+        {
+            let vertex = -c1 / (2.0 * c2);
+            if (0.0..=1.0).contains(&vertex) {
+                ds.push(vertex);
+            }
+        }
+        for d in ds {
+            let q = self.pip_per_dip(d);
+            if !q.is_finite() || q <= 0.0 {
+                return Err(format!("coupling gives PIP/DIP = {q} at d = {d:.2}; it must be positive"));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_quadratic_values() {
+        // Hand-computed: q(0) = 0.23, q(1) = 0.23 + 1.73 + 1.5 = 3.46, q(0.5) = 0.23 + 0.865 + 0.375.
+        assert!((Coupling::Paper.pip_per_dip(0.0) - 0.23).abs() < 1e-12);
+        assert!((Coupling::Paper.pip_per_dip(1.0) - 3.46).abs() < 1e-12);
+        assert!((Coupling::Paper.pip_per_dip(0.5) - 1.47).abs() < 1e-12);
+        // The DTrack2 manual's example (d ≈ 0.74): this reading predicts PIP/DIP ≈ 2.3 (model.md).
+        let q = Coupling::Paper.pip_per_dip(0.74);
+        assert!((q - 2.33).abs() < 0.01, "{q}");
+    }
+
+    #[test]
+    fn quadratic_family_contains_both() {
+        let paper = Coupling::Quadratic { c0: 0.23, c1: 1.73, c2: 1.5 };
+        let constant = Coupling::Quadratic { c0: 1.5, c1: 0.0, c2: 0.0 };
+        for i in 0..=10 {
+            let d = i as f64 / 10.0;
+            assert_eq!(paper.pip_per_dip(d), Coupling::Paper.pip_per_dip(d));
+            assert_eq!(constant.pip_per_dip(d), ConstantRatio(1.5).pip_per_dip(d));
+        }
+    }
+
+    #[test]
+    fn validation_rejects_non_positive_laws() {
+        assert!(Coupling::Paper.validate().is_ok());
+        assert!(Coupling::Constant { ratio: 0.0 }.validate().is_err());
+        assert!(Coupling::Quadratic { c0: 1.0, c1: -4.0, c2: 4.0 }.validate().is_err()); // q(0.5) = 0
+        assert!(Coupling::Constant { ratio: f64::NAN }.validate().is_err());
+    }
+}

@@ -1,0 +1,353 @@
+//! The device file (interfaces.md §3): what is strapped on which hand, and the time-slot schedule.
+//!
+//! ```
+//! let device = fingertrack_core::device::DeviceConfig::from_toml_str(r#"
+//! [[hand]]
+//! name = "right"
+//! side = "right"
+//! target = 0
+//! fingers = ["thumb", "index", "middle", "ring", "little"]
+//! tip_offset_mm = 6.0
+//! thumb_nail_mm = [10.0, 7.0]
+//! slots = [["thumb_tip"], ["thumb_nail"], ["index"], ["middle"], ["ring"], ["little"]]
+//! slot_phase = 0
+//! "#).unwrap();
+//! assert_eq!(device.hands[0].slot_of_frame(7), 1); // (7 + 0) mod 6
+//! ```
+
+use crate::anatomy::{Finger, MarkerName, Side};
+use serde::Deserialize;
+use std::fmt;
+
+/// Everything the tracker is told about the hands before it sees data.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeviceConfig {
+    pub hands: Vec<HandDevice>,
+}
+
+/// One tracked hand: its target, its fingers, its markers and their time slots.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HandDevice {
+    pub name: String,
+    pub side: Side,
+    /// Id of the hand target in the `6d` lines.
+    pub target: u32,
+    /// Tracked fingers, in interface order.
+    pub fingers: Vec<Finger>,
+    /// Every tip marker's centre lies this far ahead of the finger tip on the outer phalanx axis (mm).
+    pub tip_offset_mm: f64,
+    /// Thumb nail marker: `[along the outer phalanx from the IP joint, above its axis]` (mm).
+    pub thumb_nail_mm: [f64; 2],
+    /// The time-division schedule: frame `fr n` lights `slots[(n + slot_phase) mod len]`.
+    pub slots: Vec<Vec<MarkerName>>,
+    pub slot_phase: u64,
+}
+
+impl HandDevice {
+    /// The markers this hand wears, in interface order.
+    pub fn markers(&self) -> Vec<MarkerName> {
+        let mut m: Vec<MarkerName> = self.slots.iter().flatten().copied().collect();
+        m.sort();
+        m
+    }
+
+    pub fn has_finger(&self, finger: Finger) -> bool {
+        self.fingers.contains(&finger)
+    }
+
+    /// Index of the slot lit in frame `fr n`.
+    pub fn slot_of_frame(&self, frame: u64) -> usize {
+        let len = self.slots.len() as u64;
+        (frame.wrapping_add(self.slot_phase) % len) as usize
+    }
+
+    /// Markers lit in frame `fr n`.
+    pub fn lit_markers(&self, frame: u64) -> &[MarkerName] {
+        &self.slots[self.slot_of_frame(frame)]
+    }
+
+    /// True when one slot holds every marker: passive markers, all visible every frame.
+    pub fn is_passive(&self) -> bool {
+        self.slots.len() == 1
+    }
+}
+
+/// A device file that cannot be used, with the key that is wrong.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeviceError {
+    pub key: String,
+    pub message: String,
+}
+
+impl fmt::Display for DeviceError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "device file: {}: {}", self.key, self.message)
+    }
+}
+
+impl std::error::Error for DeviceError {}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDevice {
+    hand: Option<Vec<RawHand>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHand {
+    name: String,
+    side: String,
+    target: i64,
+    fingers: Vec<String>,
+    tip_offset_mm: Option<f64>,
+    thumb_nail_mm: Option<Vec<f64>>,
+    slots: Vec<Vec<String>>,
+    slot_phase: Option<i64>,
+}
+
+fn err(key: impl Into<String>, message: impl Into<String>) -> DeviceError {
+    DeviceError { key: key.into(), message: message.into() }
+}
+
+impl DeviceConfig {
+    /// Parse and validate a device file. Every problem names its key, e.g.
+    /// `hand[0].fingers[2]: unknown finger "pinky" (expected thumb, index, middle, ring or little)`.
+    pub fn from_toml_str(text: &str) -> Result<DeviceConfig, DeviceError> {
+        let raw: RawDevice = toml::from_str(text).map_err(|e| {
+            let msg = e.message().to_string();
+            let key = match e.span() {
+                Some(span) => {
+                    let line = text[..span.start.min(text.len())].lines().count().max(1);
+                    format!("line {line}")
+                }
+                None => "file".to_string(),
+            };
+            err(key, msg)
+        })?;
+        let raw_hands = raw.hand.ok_or_else(|| err("hand", "no [[hand]] table: the file must describe at least one hand"))?;
+        if raw_hands.is_empty() {
+            return Err(err("hand", "no [[hand]] table: the file must describe at least one hand"));
+        }
+        let mut hands = Vec::with_capacity(raw_hands.len());
+        for (i, h) in raw_hands.into_iter().enumerate() {
+            hands.push(validate_hand(i, h)?);
+        }
+        for i in 0..hands.len() {
+            for j in 0..i {
+                if hands[i].name == hands[j].name {
+                    return Err(err(format!("hand[{i}].name"), format!("duplicate hand name {:?} (also hand[{j}])", hands[i].name)));
+                }
+                if hands[i].target == hands[j].target {
+                    return Err(err(
+                        format!("hand[{i}].target"),
+                        format!("duplicate target {} (also used by hand[{j}] {:?})", hands[i].target, hands[j].name),
+                    ));
+                }
+            }
+        }
+        Ok(DeviceConfig { hands })
+    }
+
+    /// The hand with this name.
+    pub fn hand(&self, name: &str) -> Option<&HandDevice> {
+        self.hands.iter().find(|h| h.name == name)
+    }
+}
+
+fn validate_hand(i: usize, h: RawHand) -> Result<HandDevice, DeviceError> {
+    let k = |key: &str| format!("hand[{i}].{key}");
+    if h.name.trim().is_empty() {
+        return Err(err(k("name"), "must not be empty"));
+    }
+    let side = match h.side.as_str() {
+        "right" => Side::Right,
+        "left" => Side::Left,
+        other => return Err(err(k("side"), format!("{other:?} is not a side (expected \"right\" or \"left\")"))),
+    };
+    let target = u32::try_from(h.target).map_err(|_| err(k("target"), format!("{} is not a body id (0 or more)", h.target)))?;
+    let mut fingers = Vec::new();
+    for (j, name) in h.fingers.iter().enumerate() {
+        let f = Finger::from_name(name).ok_or_else(|| {
+            err(format!("hand[{i}].fingers[{j}]"), format!("unknown finger {name:?} (expected thumb, index, middle, ring or little)"))
+        })?;
+        if fingers.contains(&f) {
+            return Err(err(format!("hand[{i}].fingers[{j}]"), format!("finger {name:?} listed twice")));
+        }
+        fingers.push(f);
+    }
+    if fingers.is_empty() {
+        return Err(err(k("fingers"), "no fingers listed"));
+    }
+    fingers.sort();
+    let tip_offset_mm = h.tip_offset_mm.unwrap_or(6.0);
+    if !tip_offset_mm.is_finite() || !(0.0..=30.0).contains(&tip_offset_mm) {
+        return Err(err(k("tip_offset_mm"), format!("{tip_offset_mm} mm is not a plausible marker offset (0 to 30 mm)")));
+    }
+    let thumb_nail_mm = match h.thumb_nail_mm {
+        None => [10.0, 7.0],
+        Some(v) => {
+            if v.len() != 2 {
+                return Err(err(k("thumb_nail_mm"), format!("expected [along, above], got {} numbers", v.len())));
+            }
+            if v.iter().any(|x| !x.is_finite()) || v[0] < 0.0 || v[1] <= 0.0 || v[0] > 40.0 || v[1] > 30.0 {
+                return Err(err(
+                    k("thumb_nail_mm"),
+                    format!("[{}, {}] is not a plausible nail marker placement (along 0–40 mm, above 0–30 mm, above > 0)", v[0], v[1]),
+                ));
+            }
+            [v[0], v[1]]
+        }
+    };
+    if h.slots.is_empty() {
+        return Err(err(k("slots"), "the schedule has no slots"));
+    }
+    let mut slots = Vec::with_capacity(h.slots.len());
+    let mut seen: Vec<MarkerName> = Vec::new();
+    for (s, slot) in h.slots.iter().enumerate() {
+        if slot.is_empty() {
+            return Err(err(format!("hand[{i}].slots[{s}]"), "empty slot (every slot must light at least one marker)"));
+        }
+        let mut markers = Vec::with_capacity(slot.len());
+        for (j, name) in slot.iter().enumerate() {
+            let key = format!("hand[{i}].slots[{s}][{j}]");
+            let m = MarkerName::from_name(name).ok_or_else(|| {
+                err(key.clone(), format!("unknown marker {name:?} (expected thumb_tip, thumb_nail, index, middle, ring or little)"))
+            })?;
+            if !fingers.contains(&m.finger()) {
+                return Err(err(key, format!("marker {name:?} belongs to the {} but that finger is not in `fingers`", m.finger())));
+            }
+            if seen.contains(&m) {
+                return Err(err(key, format!("marker {name:?} appears more than once in the schedule")));
+            }
+            seen.push(m);
+            markers.push(m);
+        }
+        slots.push(markers);
+    }
+    for f in &fingers {
+        for m in required_markers(*f) {
+            if !seen.contains(&m) {
+                return Err(err(k("slots"), format!("marker {:?} of the {} is missing from the schedule", m.name(), f)));
+            }
+        }
+    }
+    let slot_phase = match h.slot_phase {
+        None => 0,
+        Some(p) if p >= 0 => p as u64,
+        Some(p) => return Err(err(k("slot_phase"), format!("{p} is negative"))),
+    };
+    Ok(HandDevice { name: h.name, side, target, fingers, tip_offset_mm, thumb_nail_mm, slots, slot_phase })
+}
+
+/// The markers a finger needs: its tip marker, and for the thumb also the nail marker.
+pub fn required_markers(finger: Finger) -> Vec<MarkerName> {
+    match finger {
+        Finger::Thumb => vec![MarkerName::ThumbTip, MarkerName::ThumbNail],
+        f => vec![f.tip_marker()],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+[[hand]]
+name = "right"
+side = "right"
+target = 0
+fingers = ["thumb", "index", "middle", "ring", "little"]
+tip_offset_mm = 6.0
+thumb_nail_mm = [10.0, 7.0]
+slots = [["thumb_tip"], ["thumb_nail"], ["index"], ["middle"], ["ring"], ["little"]]
+slot_phase = 0
+"#;
+
+    #[test]
+    fn reads_the_interface_example() {
+        let d = DeviceConfig::from_toml_str(GOOD).unwrap();
+        let h = &d.hands[0];
+        assert_eq!(h.side, Side::Right);
+        assert_eq!(h.fingers.len(), 5);
+        assert_eq!(h.slots.len(), 6);
+        assert_eq!(h.lit_markers(2), &[MarkerName::Index]);
+        assert_eq!(h.lit_markers(6), &[MarkerName::ThumbTip]);
+        assert_eq!(h.thumb_nail_mm, [10.0, 7.0]);
+        assert!(!h.is_passive());
+    }
+
+    #[test]
+    fn slot_phase_shifts_the_schedule() {
+        let d = DeviceConfig::from_toml_str(&GOOD.replace("slot_phase = 0", "slot_phase = 4")).unwrap();
+        // frame 0 lights slots[(0 + 4) mod 6] = ring
+        assert_eq!(d.hands[0].lit_markers(0), &[MarkerName::Ring]);
+        assert_eq!(d.hands[0].lit_markers(4), &[MarkerName::Index]); // (4 + 4) mod 6 = 2
+    }
+
+    fn error_of(text: &str) -> DeviceError {
+        DeviceConfig::from_toml_str(text).unwrap_err()
+    }
+
+    #[test]
+    fn rejects_unknown_finger_naming_the_key() {
+        let e = error_of(&GOOD.replace("\"ring\", \"little\"]\ntip", "\"ring\", \"pinky\"]\ntip"));
+        assert_eq!(e.key, "hand[0].fingers[4]");
+        assert!(e.message.contains("pinky"), "{e}");
+    }
+
+    #[test]
+    fn rejects_marker_missing_from_schedule() {
+        let e = error_of(&GOOD.replace(", [\"little\"]]", "]"));
+        assert_eq!(e.key, "hand[0].slots");
+        assert!(e.message.contains("little"), "{e}");
+    }
+
+    #[test]
+    fn rejects_marker_of_an_untracked_finger() {
+        let text = GOOD.replace("\"thumb\", \"index\", \"middle\", \"ring\", \"little\"", "\"thumb\", \"index\", \"middle\", \"ring\"");
+        let e = error_of(&text);
+        assert_eq!(e.key, "hand[0].slots[5][0]");
+    }
+
+    #[test]
+    fn rejects_duplicate_target_and_name() {
+        let two = format!("{GOOD}{}", GOOD.replace("name = \"right\"", "name = \"left\"").replace("side = \"right\"", "side = \"left\""));
+        let e = error_of(&two);
+        assert_eq!(e.key, "hand[1].target");
+        let two = format!("{GOOD}{}", GOOD.replace("target = 0", "target = 1"));
+        let e = error_of(&two);
+        assert_eq!(e.key, "hand[1].name");
+        let ok = format!("{GOOD}{}", GOOD.replace("target = 0", "target = 1").replace("name = \"right\"", "name = \"left\""));
+        assert_eq!(DeviceConfig::from_toml_str(&ok).unwrap().hands.len(), 2);
+    }
+
+    #[test]
+    fn rejects_unknown_keys_and_bad_values() {
+        let e = error_of(&GOOD.replace("slot_phase = 0", "slot_phase = 0\ncolour = 3"));
+        assert!(e.message.contains("colour"), "{e}");
+        let e = error_of(&GOOD.replace("side = \"right\"", "side = \"up\""));
+        assert_eq!(e.key, "hand[0].side");
+        let e = error_of(&GOOD.replace("tip_offset_mm = 6.0", "tip_offset_mm = -1.0"));
+        assert_eq!(e.key, "hand[0].tip_offset_mm");
+        let e = error_of(&GOOD.replace("thumb_nail_mm = [10.0, 7.0]", "thumb_nail_mm = [10.0]"));
+        assert_eq!(e.key, "hand[0].thumb_nail_mm");
+        let e = error_of(&GOOD.replace("[\"thumb_nail\"]", "[\"thumb_nail\", \"index\"]"));
+        assert_eq!(e.key, "hand[0].slots[2][0]"); // the second "index"
+        let e = error_of("");
+        assert_eq!(e.key, "hand");
+        let e = error_of("[[hand]]\nname = 3");
+        assert!(e.key.starts_with("line"), "{e}");
+    }
+
+    #[test]
+    fn passive_schedule() {
+        let text = GOOD.replace(
+            "slots = [[\"thumb_tip\"], [\"thumb_nail\"], [\"index\"], [\"middle\"], [\"ring\"], [\"little\"]]",
+            "slots = [[\"thumb_tip\", \"thumb_nail\", \"index\", \"middle\", \"ring\", \"little\"]]",
+        );
+        let d = DeviceConfig::from_toml_str(&text).unwrap();
+        assert!(d.hands[0].is_passive());
+        assert_eq!(d.hands[0].lit_markers(12345).len(), 6);
+    }
+}

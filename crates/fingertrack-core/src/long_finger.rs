@@ -1,0 +1,504 @@
+//! Forward and inverse kinematics of a long finger (index, middle, ring, little): model.md,
+//! "Long-finger inverse kinematics", after the paper's section 2.2.1.
+//!
+//! All positions are in the hand coordinate system (mm). A finger bends in a plane through its
+//! MCP B spanned by the in-plane forward direction e1 and the dorsal "up" vector u; inside it
+//! `dir(θ) = cos θ·e1 − sin θ·u`, so a positive angle is flexion (toward the palm) and a negative
+//! MCP angle is hyperextension. Chain: PIP = B + L1·dir(γ), DIP = PIP + L2·dir(γ+β),
+//! tip = DIP + L3·dir(γ+β+α), marker = tip + t·dir(γ+β+α) (placement (b) of the paper's Figure 5).
+//!
+//! Angles: γ MCP flexion, β PIP, α DIP, all radians inside the crate; the abduction is the angle
+//! of e1 about u from the calibrated neutral direction, **positive toward the thumb** on either hand.
+
+use crate::coupling::CouplingLaw;
+use crate::rigid::wrap_angle;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// The calibrated, immutable geometry of one long finger (hand coordinates, mm).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LongFingerGeometry {
+    /// Base joint (MCP) centre.
+    pub mcp: DVec3,
+    /// Unit dorsal vector that every bending plane of this finger contains.
+    pub up: DVec3,
+    /// Unit direction of zero abduction, perpendicular to `up`, pointing distally.
+    pub neutral: DVec3,
+    /// Unit direction perpendicular to `up` and `neutral`, toward the thumb side.
+    pub thumbward: DVec3,
+    /// Proximal, middle, distal phalanx lengths (joint centre to joint centre, the distal one to the finger end).
+    pub lengths: [f64; 3],
+    /// Marker centre ahead of the finger end along the outer phalanx axis.
+    pub tip_offset: f64,
+}
+
+impl LongFingerGeometry {
+    /// Builds the geometry, deriving `thumbward` from the side sign (+1 right hand, −1 left):
+    /// `thumbward = sign · up × neutral` (for a right hand y = z × x points to the thumb).
+    pub fn new(mcp: DVec3, up: DVec3, neutral: DVec3, thumbward_sign: f64, lengths: [f64; 3], tip_offset: f64) -> Self {
+        let up = up.normalize();
+        let neutral = (neutral - up * up.dot(neutral)).normalize();
+        let thumbward = up.cross(neutral) * thumbward_sign.signum();
+        LongFingerGeometry { mcp, up, neutral, thumbward, lengths, tip_offset }
+    }
+
+    /// L = proximal + middle + distal.
+    pub fn length(&self) -> f64 {
+        self.lengths.iter().sum()
+    }
+
+    /// R = L + tip offset: the MCP-to-marker distance of the straight finger (the calibration circle's radius).
+    pub fn straight_distance(&self) -> f64 {
+        self.length() + self.tip_offset
+    }
+
+    /// The in-plane forward direction e1 for an abduction angle.
+    pub fn forward_direction(&self, abduction: f64) -> DVec3 {
+        let (s, c) = abduction.sin_cos();
+        self.neutral * c + self.thumbward * s
+    }
+
+    /// dir(θ) in the plane of e1.
+    #[inline]
+    pub fn dir(&self, e1: DVec3, theta: f64) -> DVec3 {
+        let (s, c) = theta.sin_cos();
+        e1 * c - self.up * s
+    }
+}
+
+/// Joint angles of a long finger (radians; flexion positive).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LongFingerAngles {
+    pub mcp_flexion: f64,
+    pub mcp_abduction: f64,
+    pub pip: f64,
+    pub dip: f64,
+}
+
+/// Everything known about a long finger in one frame (hand coordinates).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LongFingerPose {
+    pub mcp: DVec3,
+    pub pip: DVec3,
+    pub dip: DVec3,
+    /// The finger end (not the marker).
+    pub tip: DVec3,
+    /// The marker centre implied by the pose.
+    pub marker: DVec3,
+    pub angles: LongFingerAngles,
+    /// In-plane forward direction e1 of the bending plane.
+    pub forward: DVec3,
+    /// Unit direction of the outer phalanx (DIP toward tip).
+    pub outer_direction: DVec3,
+    /// Unit normal of the outer phalanx toward the palm (away from the nail), in the bending plane.
+    pub outer_palmar: DVec3,
+}
+
+/// What the inverse kinematics had to assume in a frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LongFingerFlags {
+    /// The marker was farther than the straight distance: solved as a straight finger (d clamped to 1).
+    pub beyond_straight: bool,
+    /// The marker was closer to the MCP than the coupled chain can fold: solved at the fold limit.
+    pub beyond_fold: bool,
+    /// The marker lay (nearly) on the up axis through the MCP: the last good bending plane was kept.
+    pub plane_kept: bool,
+}
+
+/// Inverse-kinematic result of one frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LongFingerSolution {
+    pub pose: LongFingerPose,
+    pub flags: LongFingerFlags,
+    /// d = marker distance / straight distance, after clamping to ≤ 1.
+    pub relative_distance: f64,
+    /// |dα/dD| in degrees per mm: how much a 1 mm distance error moves the DIP angle. Large near
+    /// a straight finger, where the paper's Figure 5 slope argument says angles are ill-conditioned.
+    pub dip_sensitivity_deg_per_mm: f64,
+}
+
+/// Per-finger tracking state the inverse kinematics carries from frame to frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LongFingerState {
+    /// The last well-defined in-plane forward direction (None before the first good frame).
+    pub last_forward: Option<DVec3>,
+}
+
+/// Why a frame could not be solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IkError {
+    /// A coordinate was NaN or infinite.
+    NonFinite,
+    /// The marker coincides with the base joint (or the geometry has no length).
+    ImpossibleGeometry,
+}
+
+impl std::fmt::Display for IkError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            IkError::NonFinite => f.write_str("marker position is not finite"),
+            IkError::ImpossibleGeometry => f.write_str("marker position is impossible for this finger (at its base joint)"),
+        }
+    }
+}
+
+impl std::error::Error for IkError {}
+
+/// Forward kinematics: joints from angles.
+pub fn forward(geom: &LongFingerGeometry, angles: &LongFingerAngles) -> LongFingerPose {
+    let e1 = geom.forward_direction(angles.mcp_abduction);
+    pose_in_plane(geom, e1, angles)
+}
+
+fn pose_in_plane(geom: &LongFingerGeometry, e1: DVec3, angles: &LongFingerAngles) -> LongFingerPose {
+    let [l1, l2, l3] = geom.lengths;
+    let g = angles.mcp_flexion;
+    let gb = g + angles.pip;
+    let gba = gb + angles.dip;
+    let pip = geom.mcp + geom.dir(e1, g) * l1;
+    let dip = pip + geom.dir(e1, gb) * l2;
+    let outer = geom.dir(e1, gba);
+    let tip = dip + outer * l3;
+    LongFingerPose {
+        mcp: geom.mcp,
+        pip,
+        dip,
+        tip,
+        marker: tip + outer * geom.tip_offset,
+        angles: *angles,
+        forward: e1,
+        outer_direction: outer,
+        outer_palmar: geom.dir(e1, gba + 0.5 * PI),
+    }
+}
+
+/// Squared MCP-to-marker distance of the coupled chain (β = q·α) and its derivative in α.
+#[inline]
+fn chain_distance_sq(k: &ChainConstants, q: f64, alpha: f64) -> (f64, f64) {
+    let b = q * alpha;
+    let ab = alpha + b;
+    let (sb, cb) = b.sin_cos();
+    let (sa, ca) = alpha.sin_cos();
+    let (sab, cab) = ab.sin_cos();
+    let f = k.s0 + k.k12 * cb + k.k23 * ca + k.k13 * cab;
+    let df = -k.k12 * q * sb - k.k23 * sa - k.k13 * (1.0 + q) * sab;
+    (f, df)
+}
+
+struct ChainConstants {
+    l1: f64,
+    l2: f64,
+    l3: f64,
+    s0: f64,
+    k12: f64,
+    k23: f64,
+    k13: f64,
+}
+
+impl ChainConstants {
+    fn new(geom: &LongFingerGeometry) -> Self {
+        let [l1, l2, l3d] = geom.lengths;
+        let l3 = l3d + geom.tip_offset;
+        ChainConstants { l1, l2, l3, s0: l1 * l1 + l2 * l2 + l3 * l3, k12: 2.0 * l1 * l2, k23: 2.0 * l2 * l3, k13: 2.0 * l1 * l3 }
+    }
+}
+
+/// Solves |chain(α)|² = target_sq for α in [0, α_hi], the chain distance decreasing strictly there.
+/// Safeguarded Newton (falls back to bisection when a step leaves the bracket).
+fn solve_dip(k: &ChainConstants, q: f64, target_sq: f64, alpha_hi: f64, r_sq: f64) -> f64 {
+    // Small-angle start: cos x ≈ 1 − x²/2 gives |P|² ≈ R² − α²·K.
+    let kk = 0.5 * (k.k12 * q * q + k.k23 + k.k13 * (1.0 + q) * (1.0 + q));
+    let mut alpha = ((r_sq - target_sq) / kk).max(0.0).sqrt().min(alpha_hi);
+    let (mut lo, mut hi) = (0.0, alpha_hi);
+    for _ in 0..60 {
+        let (f, df) = chain_distance_sq(k, q, alpha);
+        let g = f - target_sq;
+        if g > 0.0 {
+            lo = alpha;
+        } else {
+            hi = alpha;
+        }
+        let mut next = if df < 0.0 { alpha - g / df } else { f64::NAN };
+        if !(next > lo && next < hi) {
+            next = 0.5 * (lo + hi);
+        }
+        if (next - alpha).abs() < 1e-14 || hi - lo < 1e-14 {
+            return next;
+        }
+        alpha = next;
+    }
+    alpha
+}
+
+/// The PIP angle that the coupling law gives together with a DIP angle, for a hand that follows
+/// the model exactly: the fixed point β = q(d(α, β))·α (found by bisection; used to generate
+/// model-conforming poses, independently of [`inverse`]).
+pub fn coupled_pip(geom: &LongFingerGeometry, coupling: &impl CouplingLaw, dip: f64) -> f64 {
+    if dip <= 0.0 {
+        return 0.0;
+    }
+    let k = ChainConstants::new(geom);
+    let r = geom.straight_distance();
+    let qmax = (0..=100).map(|i| coupling.pip_per_dip(i as f64 / 100.0)).fold(0.0, f64::max) * 1.01;
+    let h = |b: f64| {
+        let d2 = k.s0 + k.k12 * b.cos() + k.k23 * dip.cos() + k.k13 * (dip + b).cos();
+        let d = (d2.max(0.0).sqrt() / r).min(1.0);
+        b - coupling.pip_per_dip(d) * dip
+    };
+    let (mut lo, mut hi) = (0.0, qmax * dip);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if h(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Inverse kinematics: the pose of a finger from its marker (model.md steps 1–6).
+pub fn inverse(
+    geom: &LongFingerGeometry,
+    coupling: &impl CouplingLaw,
+    marker: DVec3,
+    state: &mut LongFingerState,
+) -> Result<LongFingerSolution, IkError> {
+    if !marker.is_finite() {
+        return Err(IkError::NonFinite);
+    }
+    let r = geom.straight_distance();
+    let l = marker - geom.mcp;
+    let dist = l.length();
+    if !(r > 0.0) || dist < 1e-9 * r.max(1.0) {
+        return Err(IkError::ImpossibleGeometry);
+    }
+    let mut flags = LongFingerFlags::default();
+
+    // Step 2: bending plane through l and u, e1 oriented distally.
+    let along_up = l.dot(geom.up);
+    let perp = l - geom.up * along_up;
+    let perp_len = perp.length();
+    let e1 = if perp_len > 5e-3 * dist {
+        let mut e1 = perp / perp_len;
+        if e1.dot(geom.neutral) < 0.0 {
+            e1 = -e1;
+        }
+        state.last_forward = Some(e1);
+        e1
+    } else {
+        flags.plane_kept = true;
+        state.last_forward.unwrap_or(geom.neutral)
+    };
+
+    // Step 1: relative distance.
+    let mut d = dist / r;
+    if d >= 1.0 {
+        flags.beyond_straight = d > 1.0;
+        d = 1.0;
+    }
+
+    // Steps 3–4: coupling and the 1-D root for α.
+    let q = coupling.pip_per_dip(d);
+    let k = ChainConstants::new(geom);
+    let alpha_hi = PI / (1.0 + q);
+    let r_sq = r * r;
+    let target_sq = (d * r) * (d * r);
+    let (fold_sq, _) = chain_distance_sq(&k, q, alpha_hi);
+    let alpha = if d >= 1.0 {
+        0.0
+    } else if target_sq <= fold_sq {
+        flags.beyond_fold = true;
+        alpha_hi
+    } else {
+        solve_dip(&k, q, target_sq, alpha_hi, r_sq)
+    };
+    let beta = q * alpha;
+
+    // Step 5: MCP flexion from the marker's direction in the plane.
+    let theta_marker = (-along_up).atan2(l.dot(e1));
+    let (sb, cb) = beta.sin_cos();
+    let (sab, cab) = (alpha + beta).sin_cos();
+    let theta_chain = (k.l2 * sb + k.l3 * sab).atan2(k.l1 + k.l2 * cb + k.l3 * cab);
+    let gamma = wrap_angle(theta_marker - theta_chain);
+    let abduction = e1.dot(geom.thumbward).atan2(e1.dot(geom.neutral));
+
+    let angles = LongFingerAngles { mcp_flexion: gamma, mcp_abduction: abduction, pip: beta, dip: alpha };
+    let pose = pose_in_plane(geom, e1, &angles);
+
+    let (_, df) = chain_distance_sq(&k, q, alpha);
+    // dD/dα = f'/(2D); sensitivity = 1/|dD/dα| (degrees per mm), capped where the slope vanishes.
+    let slope = (df / (2.0 * (d * r).max(1e-9))).abs();
+    let dip_sensitivity_deg_per_mm = if slope > 1e-6 { (1.0 / slope).to_degrees() } else { 1e6 };
+    Ok(LongFingerSolution { pose, flags, relative_distance: d, dip_sensitivity_deg_per_mm })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::coupling::{ConstantRatio, Coupling};
+    use proptest::prelude::*;
+
+    const PHI: f64 = 1.618_033_988_749_895;
+
+    /// A Fibonacci finger of total length `len`: proximal = φ·middle, middle = φ·distal.
+    fn fib(len: f64) -> [f64; 3] {
+        let distal = len / (1.0 + PHI + PHI * PHI);
+        [distal * PHI * PHI, distal * PHI, distal]
+    }
+
+    fn geometry(len: f64, abd_tilt: f64) -> LongFingerGeometry {
+        let up = DVec3::new(0.05, -0.02, 1.0).normalize();
+        let neutral = DVec3::new(1.0, abd_tilt, 0.0);
+        LongFingerGeometry::new(DVec3::new(-3.0, 20.0, 1.5), up, neutral, 1.0, fib(len), 6.0)
+    }
+
+    #[test]
+    fn straight_finger_by_hand() {
+        let g = LongFingerGeometry::new(DVec3::ZERO, DVec3::Z, DVec3::X, 1.0, [40.0, 25.0, 15.0], 6.0);
+        let p = forward(&g, &LongFingerAngles::default());
+        assert!((p.pip - DVec3::new(40.0, 0.0, 0.0)).length() < 1e-12);
+        assert!((p.marker - DVec3::new(86.0, 0.0, 0.0)).length() < 1e-12);
+        // A 90° MCP flexion points the whole straight finger down (−z, toward the palm).
+        let p = forward(&g, &LongFingerAngles { mcp_flexion: PI / 2.0, ..Default::default() });
+        assert!((p.tip - DVec3::new(0.0, 0.0, -80.0)).length() < 1e-12);
+        // Positive abduction of a right hand turns toward +y (the thumb).
+        let p = forward(&g, &LongFingerAngles { mcp_abduction: 0.1, ..Default::default() });
+        assert!(p.tip.y > 0.0);
+        // PIP 90° with MCP 0: the middle and outer phalanx hang down from the PIP.
+        let p = forward(&g, &LongFingerAngles { pip: PI / 2.0, ..Default::default() });
+        assert!((p.dip - DVec3::new(40.0, 0.0, -25.0)).length() < 1e-12);
+        assert!((p.outer_palmar - DVec3::new(-1.0, 0.0, 0.0)).length() < 1e-12);
+    }
+
+    #[test]
+    fn left_hand_abduction_turns_the_other_way() {
+        let g = LongFingerGeometry::new(DVec3::ZERO, DVec3::Z, DVec3::X, -1.0, [40.0, 25.0, 15.0], 6.0);
+        let p = forward(&g, &LongFingerAngles { mcp_abduction: 0.1, ..Default::default() });
+        assert!(p.tip.y < 0.0);
+    }
+
+    #[test]
+    fn inverse_of_a_straight_marker_is_straight() {
+        let g = geometry(80.0, 0.0);
+        let m = g.mcp + g.neutral * g.straight_distance();
+        let s = inverse(&g, &Coupling::Paper, m, &mut LongFingerState::default()).unwrap();
+        // d = 1 − ε in floating point: the ill-conditioned end, so angles only to ~1e-6.
+        assert!(s.pose.angles.dip.abs() < 1e-6 && s.pose.angles.pip.abs() < 1e-6);
+        assert!(s.pose.angles.mcp_flexion.abs() < 1e-6);
+        assert!((s.pose.tip - (g.mcp + g.neutral * 80.0)).length() < 1e-6);
+        // Farther than reachable: clamped to straight, pointing at the marker.
+        let far = g.mcp + (g.neutral - g.up * 0.2).normalize() * (g.straight_distance() + 5.0);
+        let s = inverse(&g, &Coupling::Paper, far, &mut LongFingerState::default()).unwrap();
+        assert!(s.flags.beyond_straight);
+        assert!((s.pose.angles.mcp_flexion - 0.2f64.atan()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn degenerate_inputs_give_errors_not_panics() {
+        let g = geometry(80.0, 0.0);
+        let mut st = LongFingerState::default();
+        assert_eq!(inverse(&g, &Coupling::Paper, DVec3::new(f64::NAN, 0.0, 0.0), &mut st), Err(IkError::NonFinite));
+        assert_eq!(inverse(&g, &Coupling::Paper, g.mcp, &mut st), Err(IkError::ImpossibleGeometry));
+        // Marker too close to fold: solved at the fold limit, flagged.
+        let s = inverse(&g, &Coupling::Paper, g.mcp + g.neutral * 5.0, &mut st).unwrap();
+        assert!(s.flags.beyond_fold);
+        assert!(s.pose.tip.is_finite());
+    }
+
+    #[test]
+    fn plane_kept_when_marker_on_the_up_axis() {
+        let g = geometry(80.0, 0.1);
+        let mut st = LongFingerState::default();
+        let truth = forward(&g, &LongFingerAngles { mcp_flexion: 1.2, mcp_abduction: 0.15, pip: 0.8, dip: 0.4 });
+        inverse(&g, &Coupling::Paper, truth.marker, &mut st).unwrap();
+        let kept = st.last_forward.unwrap();
+        let below = g.mcp - g.up * 50.0;
+        let s = inverse(&g, &Coupling::Paper, below, &mut st).unwrap();
+        assert!(s.flags.plane_kept);
+        assert!((s.pose.forward - kept).length() < 1e-15);
+    }
+
+    #[test]
+    fn sensitivity_grows_toward_a_straight_finger() {
+        let g = geometry(80.0, 0.0);
+        let mut st = LongFingerState::default();
+        let bent = forward(&g, &LongFingerAngles { dip: 0.6, pip: coupled_pip(&g, &Coupling::Paper, 0.6), ..Default::default() });
+        let near = forward(&g, &LongFingerAngles { dip: 0.05, pip: coupled_pip(&g, &Coupling::Paper, 0.05), ..Default::default() });
+        let s_bent = inverse(&g, &Coupling::Paper, bent.marker, &mut st).unwrap().dip_sensitivity_deg_per_mm;
+        let s_near = inverse(&g, &Coupling::Paper, near.marker, &mut st).unwrap().dip_sensitivity_deg_per_mm;
+        assert!(s_near > 3.0 * s_bent, "{s_near} vs {s_bent}");
+    }
+
+    fn round_trip(g: &LongFingerGeometry, coupling: &impl CouplingLaw, flex: f64, abd: f64, dip: f64) {
+        let pip = coupled_pip(g, coupling, dip);
+        let truth = forward(g, &LongFingerAngles { mcp_flexion: flex, mcp_abduction: abd, pip, dip });
+        // As in continuous tracking, the last good plane is known (it is kept when the marker lies
+        // on the up axis through the MCP, where the plane is undefined).
+        let mut st = LongFingerState { last_forward: Some(truth.forward) };
+        let s = inverse(g, coupling, truth.marker, &mut st).unwrap();
+        for (a, b, name) in [
+            (s.pose.pip, truth.pip, "pip"),
+            (s.pose.dip, truth.dip, "dip"),
+            (s.pose.tip, truth.tip, "tip"),
+            (s.pose.marker, truth.marker, "marker"),
+        ] {
+            assert!((a - b).length() < 1e-6, "{name}: {a} vs {b} (flex {flex}, abd {abd}, dip {dip})");
+        }
+        assert!((s.pose.angles.dip - dip).abs() < 1e-7);
+        assert!((s.pose.angles.pip - pip).abs() < 1e-7);
+        assert!((wrap_angle(s.pose.angles.mcp_flexion - flex)).abs() < 1e-7);
+        assert!((s.pose.angles.mcp_abduction - abd).abs() < 1e-9);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+        /// forward ∘ inverse = identity over the ranges of motion (hand-facts.md: MCP −45…90°, PIP 0…100°,
+        /// DIP 0…80°, abduction ±20°), hyperextension and fists whose tips pass behind the MCP included.
+        #[test]
+        fn inverse_recovers_model_conforming_poses(
+            len in 55.0f64..100.0,
+            tilt in -0.2f64..0.2,
+            flex_deg in -45.0f64..100.0,
+            abd_deg in -20.0f64..20.0,
+            dip_deg in 0.0f64..75.0,
+        ) {
+            let g = geometry(len, tilt);
+            let pip = coupled_pip(&g, &Coupling::Paper, dip_deg.to_radians());
+            prop_assume!(pip.to_degrees() <= 110.0);
+            round_trip(&g, &Coupling::Paper, flex_deg.to_radians(), abd_deg.to_radians(), dip_deg.to_radians());
+        }
+
+        #[test]
+        fn inverse_recovers_constant_ratio_poses(
+            flex_deg in -30.0f64..90.0,
+            dip_deg in 0.0f64..60.0,
+        ) {
+            let g = geometry(75.0, 0.05);
+            round_trip(&g, &ConstantRatio(1.5), flex_deg.to_radians(), 0.1, dip_deg.to_radians());
+        }
+    }
+
+    #[test]
+    fn fist_with_the_tip_behind_the_mcp() {
+        let g = geometry(80.0, 0.0);
+        let dip = 70f64.to_radians();
+        let pip = coupled_pip(&g, &Coupling::Paper, dip);
+        let truth = forward(&g, &LongFingerAngles { mcp_flexion: 90f64.to_radians(), mcp_abduction: 0.0, pip, dip });
+        assert!((truth.marker - g.mcp).dot(g.neutral) < 0.0, "the tip must be behind the MCP in this pose");
+        round_trip(&g, &Coupling::Paper, 90f64.to_radians(), 0.05, dip);
+    }
+
+    #[test]
+    fn coupled_pip_satisfies_the_law() {
+        let g = geometry(80.0, 0.0);
+        for dip_deg in [1.0, 10.0, 30.0, 60.0] {
+            let dip = f64::to_radians(dip_deg);
+            let pip = coupled_pip(&g, &Coupling::Paper, dip);
+            let p = forward(&g, &LongFingerAngles { pip, dip, ..Default::default() });
+            let d = (p.marker - g.mcp).length() / g.straight_distance();
+            assert!((pip - Coupling::Paper.pip_per_dip(d) * dip).abs() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,301 @@
+//! Forward and inverse kinematics of the thumb: model.md, "Thumb inverse kinematics", after the
+//! paper's section 2.2.2.
+//!
+//! The thumb is a planar chain CMC → MCP → IP → tip with the metacarpal, proximal and distal
+//! bones. Two markers: T1 on the tip (on the outer axis, `tip_offset` ahead of the finger end) and
+//! T2 on the nail (`along` mm from the IP along the outer axis, `above` mm above it on the nail
+//! side, in the bending plane). With the plane normal n oriented so that the nail side of the outer
+//! phalanx is `v = n × a` (a = outer axis), flexion turns a bone toward −v, i.e. about −n.
+
+use crate::long_finger::IkError;
+use crate::rigid::rotate_about;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// The calibrated geometry of a thumb (hand coordinates, mm).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ThumbGeometry {
+    /// Base joint (CMC) centre.
+    pub cmc: DVec3,
+    /// Metacarpal, proximal, distal lengths (the distal to the finger end).
+    pub lengths: [f64; 3],
+    /// Tip marker centre ahead of the finger end along the outer axis.
+    pub tip_offset: f64,
+    /// Nail marker: along the outer axis from the IP, above the axis on the nail side.
+    pub nail: [f64; 2],
+    /// Unit bending-plane normal used until a frame defines the plane (the calibrated plane).
+    pub plane_normal: DVec3,
+}
+
+impl ThumbGeometry {
+    /// The angle between T1 − T2 and the outer axis, on the nail side: atan(above / (distal + tip_offset − along)).
+    pub fn nail_angle(&self) -> f64 {
+        self.nail[1].atan2(self.lengths[2] + self.tip_offset - self.nail[0])
+    }
+
+    /// Distance between the two markers implied by the geometry.
+    pub fn marker_separation(&self) -> f64 {
+        (self.lengths[2] + self.tip_offset - self.nail[0]).hypot(self.nail[1])
+    }
+
+    /// Distal length implied by a measured marker separation: √(s² − above²) + along − tip_offset.
+    pub fn distal_from_separation(separation: f64, tip_offset: f64, nail: [f64; 2]) -> Option<f64> {
+        let sq = separation * separation - nail[1] * nail[1];
+        if !(sq > 0.0) {
+            return None;
+        }
+        Some(sq.sqrt() + nail[0] - tip_offset)
+    }
+
+    /// CMC-to-tip-marker distance of the straight thumb.
+    pub fn straight_distance(&self) -> f64 {
+        self.lengths.iter().sum::<f64>() + self.tip_offset
+    }
+}
+
+/// The configuration of a planar thumb, for forward kinematics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ThumbConfiguration {
+    /// Unit bending-plane normal (orientation: nail side = n × outer axis).
+    pub plane_normal: DVec3,
+    /// Unit direction of the metacarpal (CMC → MCP), in the plane.
+    pub metacarpal_direction: DVec3,
+    /// MCP flexion (radians, positive toward the palm).
+    pub mcp: f64,
+    /// IP flexion (radians).
+    pub ip: f64,
+}
+
+/// Everything known about the thumb in one frame (hand coordinates).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ThumbPose {
+    pub cmc: DVec3,
+    pub mcp: DVec3,
+    pub ip: DVec3,
+    /// The finger end.
+    pub tip: DVec3,
+    pub tip_marker: DVec3,
+    pub nail_marker: DVec3,
+    /// Unit outer (distal phalanx) axis, IP toward tip.
+    pub outer_direction: DVec3,
+    /// Unit nail-side normal of the outer phalanx (v = n × a).
+    pub nail_direction: DVec3,
+    pub plane_normal: DVec3,
+    /// MCP and IP flexion, radians.
+    pub mcp_angle: f64,
+    pub ip_angle: f64,
+}
+
+/// What the thumb inverse kinematics had to assume.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ThumbFlags {
+    /// CMC and the two markers were (nearly) collinear: the last good plane was kept.
+    pub plane_kept: bool,
+    /// |IP − CMC| exceeded metacarpal + proximal: the thumb was solved straight.
+    pub beyond_straight: bool,
+    /// |IP − CMC| was shorter than the links allow: solved at the fold limit.
+    pub beyond_fold: bool,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ThumbSolution {
+    pub pose: ThumbPose,
+    pub flags: ThumbFlags,
+    /// Measured marker separation minus the calibrated one (mm): a large value means a wrong marker.
+    pub separation_error: f64,
+}
+
+/// Tracking state carried from frame to frame: the last good plane normal (sign-continuous).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ThumbState {
+    pub last_normal: Option<DVec3>,
+}
+
+/// Signed flexion from bone direction `from` to `to`, about −n (positive toward the palm).
+#[inline]
+fn flexion(from: DVec3, to: DVec3, n: DVec3) -> f64 {
+    (-n).dot(from.cross(to)).atan2(from.dot(to))
+}
+
+/// Forward kinematics: joints and markers from a configuration.
+pub fn forward(geom: &ThumbGeometry, cfg: &ThumbConfiguration) -> ThumbPose {
+    let n = cfg.plane_normal.normalize();
+    let m = (cfg.metacarpal_direction - n * n.dot(cfg.metacarpal_direction)).normalize();
+    let [lmc, lpp, ld] = geom.lengths;
+    let mcp = geom.cmc + m * lmc;
+    let p = rotate_about(m, -n, cfg.mcp);
+    let ip = mcp + p * lpp;
+    let a = rotate_about(p, -n, cfg.ip);
+    let v = n.cross(a);
+    let tip = ip + a * ld;
+    ThumbPose {
+        cmc: geom.cmc,
+        mcp,
+        ip,
+        tip,
+        tip_marker: tip + a * geom.tip_offset,
+        nail_marker: ip + a * geom.nail[0] + v * geom.nail[1],
+        outer_direction: a,
+        nail_direction: v,
+        plane_normal: n,
+        mcp_angle: cfg.mcp,
+        ip_angle: cfg.ip,
+    }
+}
+
+/// Inverse kinematics from the two thumb markers (model.md thumb steps 1–3).
+pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbState) -> Result<ThumbSolution, IkError> {
+    if !tip_marker.is_finite() || !nail_marker.is_finite() {
+        return Err(IkError::NonFinite);
+    }
+    let [lmc, lpp, ld] = geom.lengths;
+    let w = tip_marker - nail_marker;
+    let sep = w.length();
+    if sep < 1e-6 {
+        return Err(IkError::ImpossibleGeometry);
+    }
+    let mut flags = ThumbFlags::default();
+
+    // Step 1: the plane through CMC, T1 and T2, its normal's sign continuous.
+    let reference = state.last_normal.unwrap_or(geom.plane_normal);
+    let c1 = tip_marker - geom.cmc;
+    let c2 = nail_marker - geom.cmc;
+    let cross = c1.cross(c2);
+    let denom = c1.length() * c2.length();
+    let n = if denom > 0.0 && cross.length() > 0.02 * denom {
+        let mut n = cross.normalize();
+        if n.dot(reference) < 0.0 {
+            n = -n;
+        }
+        n
+    } else {
+        flags.plane_kept = true;
+        reference
+    };
+    state.last_normal = Some(n);
+
+    // Step 2: the outer axis a, at the nail angle from T1 − T2, and the IP.
+    let wp = w - n * n.dot(w);
+    let w_hat = if wp.length() > 1e-9 { wp.normalize() } else { return Err(IkError::ImpossibleGeometry) };
+    let a = rotate_about(w_hat, n, geom.nail_angle());
+    let ip = tip_marker - a * (ld + geom.tip_offset);
+
+    // Step 3: the MCP where the metacarpal and proximal spheres meet in the plane, knuckle side.
+    let chord = ip - geom.cmc;
+    let chord_in = chord - n * n.dot(chord);
+    let dist = chord_in.length();
+    if dist < 1e-9 {
+        return Err(IkError::ImpossibleGeometry);
+    }
+    let c_hat = chord_in / dist;
+    let dorsal = n.cross(c_hat);
+    let mcp = if dist >= lmc + lpp {
+        flags.beyond_straight = dist > lmc + lpp;
+        geom.cmc + c_hat * lmc
+    } else if dist <= (lmc - lpp).abs() {
+        flags.beyond_fold = true;
+        geom.cmc + dorsal * lmc
+    } else {
+        let x = (dist * dist + lmc * lmc - lpp * lpp) / (2.0 * dist);
+        let h = (lmc * lmc - x * x).max(0.0).sqrt();
+        geom.cmc + c_hat * x + dorsal * h
+    };
+    let m_dir = (mcp - geom.cmc).normalize();
+    let p_dir = (ip - mcp).normalize();
+    let pose = ThumbPose {
+        cmc: geom.cmc,
+        mcp,
+        ip,
+        tip: ip + a * ld,
+        tip_marker,
+        nail_marker,
+        outer_direction: a,
+        nail_direction: n.cross(a),
+        plane_normal: n,
+        mcp_angle: flexion(m_dir, p_dir, n),
+        ip_angle: flexion(p_dir, a, n),
+    };
+    Ok(ThumbSolution { pose, flags, separation_error: sep - geom.marker_separation() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn geometry(link: f64, distal: f64) -> ThumbGeometry {
+        ThumbGeometry {
+            cmc: DVec3::new(-45.0, 25.0, -20.0),
+            lengths: [link, link, distal],
+            tip_offset: 6.0,
+            nail: [10.0, 7.0],
+            plane_normal: DVec3::new(0.2, -0.3, 0.9).normalize(),
+        }
+    }
+
+    #[test]
+    fn straight_thumb_by_hand() {
+        let g = ThumbGeometry { cmc: DVec3::ZERO, lengths: [40.0, 40.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::Z };
+        let cfg = ThumbConfiguration { plane_normal: DVec3::Z, metacarpal_direction: DVec3::X, mcp: 0.0, ip: 0.0 };
+        let p = forward(&g, &cfg);
+        assert!((p.ip - DVec3::new(80.0, 0.0, 0.0)).length() < 1e-12);
+        assert!((p.tip_marker - DVec3::new(111.0, 0.0, 0.0)).length() < 1e-12);
+        // nail side v = n × a = z × x = y
+        assert!((p.nail_marker - DVec3::new(90.0, 7.0, 0.0)).length() < 1e-12);
+        assert!((g.marker_separation() - (21.0f64).hypot(7.0)).abs() < 1e-12);
+        let d = ThumbGeometry::distal_from_separation(g.marker_separation(), 6.0, [10.0, 7.0]).unwrap();
+        assert!((d - 25.0).abs() < 1e-12);
+        // Flexion turns toward −v (the palm): a 90° IP points the distal bone along −y.
+        let p = forward(&g, &ThumbConfiguration { ip: std::f64::consts::FRAC_PI_2, ..cfg });
+        assert!((p.tip - DVec3::new(80.0, -25.0, 0.0)).length() < 1e-12);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+        /// forward ∘ inverse = identity for a planar thumb with equal links (the paper's model),
+        /// MCP 0…55°, IP −15…80° (hand-facts.md ranges; MCP hyperextension is outside the knuckle-side rule).
+        #[test]
+        fn inverse_recovers_planar_equal_link_thumbs(
+            link in 30.0f64..50.0,
+            distal in 18.0f64..30.0,
+            mcp_deg in 0.0f64..55.0,
+            ip_deg in -15.0f64..80.0,
+            nx in -0.5f64..0.5, ny in -0.5f64..0.5,
+            mx in 0.3f64..1.0, my in -0.8f64..0.8,
+        ) {
+            let g = geometry(link, distal);
+            let n = DVec3::new(nx, ny, 1.0).normalize();
+            let cfg = ThumbConfiguration { plane_normal: n, metacarpal_direction: DVec3::new(mx, my, 0.3), mcp: mcp_deg.to_radians(), ip: ip_deg.to_radians() };
+            let truth = forward(&g, &cfg);
+            // Start from the true plane's neighbourhood, as after calibration.
+            let mut st = ThumbState { last_normal: Some((n + DVec3::new(0.1, 0.0, 0.0)).normalize()) };
+            let s = inverse(&g, truth.tip_marker, truth.nail_marker, &mut st).unwrap();
+            for (a, b, name) in [(s.pose.mcp, truth.mcp, "mcp"), (s.pose.ip, truth.ip, "ip"), (s.pose.tip, truth.tip, "tip")] {
+                prop_assert!((a - b).length() < 1e-6, "{}: {} vs {} ({:?})", name, a, b, s.flags);
+            }
+            prop_assert!((s.pose.mcp_angle - cfg.mcp).abs() < 1e-6);
+            prop_assert!((s.pose.ip_angle - cfg.ip).abs() < 1e-6);
+            prop_assert!(s.separation_error.abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn collinear_markers_keep_the_last_plane() {
+        let g = geometry(40.0, 25.0);
+        // Markers on a line through the CMC: no plane.
+        let dir = DVec3::new(1.0, 0.2, 0.1).normalize();
+        let mut st = ThumbState { last_normal: Some(g.plane_normal) };
+        let s = inverse(&g, g.cmc + dir * 110.0, g.cmc + dir * 90.0, &mut st).unwrap();
+        assert!(s.flags.plane_kept);
+        assert_eq!(s.pose.plane_normal, g.plane_normal);
+        assert!(s.pose.ip.is_finite() && s.pose.mcp.is_finite());
+    }
+
+    #[test]
+    fn bad_markers_give_errors() {
+        let g = geometry(40.0, 25.0);
+        let mut st = ThumbState::default();
+        assert_eq!(inverse(&g, DVec3::NAN, DVec3::ZERO, &mut st), Err(IkError::NonFinite));
+        assert_eq!(inverse(&g, DVec3::ONE, DVec3::ONE, &mut st), Err(IkError::ImpossibleGeometry));
+    }
+}
