@@ -1,0 +1,331 @@
+//! Recording files (`.dtrack`): datagrams one after another, each beginning with its `fr` line.
+
+use std::io::{self, BufRead};
+
+/// Largest datagram [`RecordingReader`] hands out by default: 1 MiB.
+pub const MAX_DATAGRAM_LEN: usize = 1 << 20;
+
+/// Leading spaces (and the `fr`) of a line that may still turn out to be an `fr` line are held
+/// beyond the datagram limit up to this many bytes.
+const CANDIDATE_SLACK: usize = 1 << 16;
+
+/// How far the start of the current line has been recognised as an `fr` line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Cand {
+    /// Only spaces so far (or nothing): still possible.
+    Spaces,
+    /// Spaces then `f`.
+    F,
+    /// Spaces then `fr`: an `fr` line if a space, a line break or the end follows.
+    Fr,
+    /// Not an `fr` line.
+    No,
+}
+
+fn is_break(b: u8) -> bool {
+    b == b'\r' || b == b'\n'
+}
+
+fn step(cand: Cand, b: u8) -> Cand {
+    match (cand, b) {
+        (Cand::Spaces, b' ') => Cand::Spaces,
+        (Cand::Spaces, b'f') => Cand::F,
+        (Cand::F, b'r') => Cand::Fr,
+        _ => Cand::No,
+    }
+}
+
+/// Splits a recording (`.dtrack`: datagrams one after another, each beginning with its `fr`
+/// line) into datagrams, streaming with bounded memory (it never reads the whole file).
+///
+/// - A new datagram starts at every line whose first token is `fr` (leading spaces allowed, as
+///   in the parser). Lines are separated by CR and LF bytes; each datagram keeps its own line
+///   breaks, so the datagrams put back together are the file again (except cut parts, below).
+/// - Bytes before the first `fr` line form a datagram of their own (the parser then reports
+///   [`DatagramError::MissingFrameLine`](crate::DatagramError::MissingFrameLine), or
+///   [`DatagramError::Empty`](crate::DatagramError::Empty) if they are only line breaks).
+/// - A datagram growing beyond 1 MiB ([`MAX_DATAGRAM_LEN`], or the limit given to
+///   [`RecordingReader::with_max_datagram_len`]) is cut: its complete lines within the limit are
+///   handed out (a cut never splits a line, unless the first line alone is over the limit, then
+///   the limit's bytes of it are handed out and the parser rejects it as too long), the rest up
+///   to the next `fr` line is skipped. [`RecordingReader::oversized`] counts the datagrams cut,
+///   [`RecordingReader::skipped_bytes`] the bytes dropped.
+/// - Memory: the limit plus a small margin, whatever the input.
+///
+/// ```
+/// use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
+/// let file: &[u8] = b"fr 1\r\n3d 0\r\nfr 2\r\n3d 0\r\n";
+/// let mut reader = RecordingReader::new(file);
+/// let mut frame = Frame::default();
+/// let mut numbers = Vec::new();
+/// while let Some(datagram) = reader.next_datagram().unwrap() {
+///     parse_datagram(datagram, &mut frame).unwrap();
+///     numbers.push(frame.number);
+/// }
+/// assert_eq!(numbers, [1, 2]);
+/// assert_eq!(reader.bytes_read(), file.len() as u64);
+/// ```
+pub struct RecordingReader<R: BufRead> {
+    inner: R,
+    split: Splitter,
+    bytes_read: u64,
+}
+
+impl<R: BufRead> RecordingReader<R> {
+    /// A reader with the default 1 MiB datagram limit.
+    pub fn new(inner: R) -> Self {
+        Self::with_max_datagram_len(inner, MAX_DATAGRAM_LEN)
+    }
+
+    /// A reader that cuts datagrams longer than `max_len` bytes (at least 1).
+    pub fn with_max_datagram_len(inner: R, max_len: usize) -> Self {
+        RecordingReader {
+            inner,
+            split: Splitter::new(max_len.max(1)),
+            bytes_read: 0,
+        }
+    }
+
+    /// The next datagram, `None` at the end of the input. The slice is valid until the next call.
+    ///
+    /// An I/O error is returned as is (`Interrupted` is retried); the reader keeps its state,
+    /// so calling again after a transient error goes on where it stopped. After `None`, a later
+    /// call reads on if the underlying reader has more data (a growing file).
+    pub fn next_datagram(&mut self) -> io::Result<Option<&[u8]>> {
+        self.split.begin();
+        loop {
+            let chunk = match self.inner.fill_buf() {
+                Ok(chunk) => chunk,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e),
+            };
+            if chunk.is_empty() {
+                return Ok(self.split.finish().map(|n| &self.split.buf[..n]));
+            }
+            let (used, ready) = self.split.feed(chunk);
+            self.inner.consume(used);
+            self.bytes_read += used as u64;
+            if let Some(n) = ready {
+                return Ok(Some(&self.split.buf[..n]));
+            }
+        }
+    }
+
+    /// Number of datagrams that were cut because they grew beyond the limit.
+    pub fn oversized(&self) -> u64 {
+        self.split.oversized
+    }
+
+    /// Bytes dropped from cut datagrams.
+    pub fn skipped_bytes(&self) -> u64 {
+        self.split.skipped
+    }
+
+    /// Bytes consumed from the underlying reader so far.
+    pub fn bytes_read(&self) -> u64 {
+        self.bytes_read
+    }
+
+    /// The datagram size limit in bytes.
+    pub fn max_datagram_len(&self) -> usize {
+        self.split.limit
+    }
+
+    /// The underlying reader (bytes it buffered but this reader has not consumed stay in it).
+    pub fn into_inner(self) -> R {
+        self.inner
+    }
+}
+
+/// The splitting state machine, independent of the reader.
+struct Splitter {
+    /// The datagram being assembled; in skipping mode only the prefix of a possible `fr` line.
+    buf: Vec<u8>,
+    /// Bytes at the front of `buf` handed out by the last call, dropped on the next.
+    returned: usize,
+    cand: Cand,
+    /// Index in `buf` where the current line begins (meaningful while `cand != No`).
+    cand_start: usize,
+    /// Index in `buf` just after its last line-break byte (0: none).
+    last_break_end: usize,
+    /// Skipping the rest of a cut datagram.
+    skipping: bool,
+    limit: usize,
+    oversized: u64,
+    skipped: u64,
+}
+
+impl Splitter {
+    fn new(limit: usize) -> Self {
+        Splitter {
+            buf: Vec::new(),
+            returned: 0,
+            cand: Cand::Spaces,
+            cand_start: 0,
+            last_break_end: 0,
+            skipping: false,
+            limit,
+            oversized: 0,
+            skipped: 0,
+        }
+    }
+
+    /// Drop what the last call handed out.
+    fn begin(&mut self) {
+        let r = self.returned;
+        if r > 0 {
+            self.returned = 0;
+            let len = self.buf.len();
+            self.buf.copy_within(r.., 0);
+            self.buf.truncate(len - r);
+            self.cand_start = self.cand_start.saturating_sub(r);
+            self.last_break_end = self.last_break_end.saturating_sub(r);
+        }
+    }
+
+    fn hand_out(&mut self, n: usize) -> usize {
+        self.returned = n;
+        n
+    }
+
+    /// Drop the candidate prefix held in `buf` while skipping, plus `extra` bytes.
+    fn drop_candidate(&mut self, extra: u64, next: Cand) {
+        self.skipped += self.buf.len() as u64 + extra;
+        self.buf.clear();
+        self.cand = next;
+        self.cand_start = 0;
+        self.last_break_end = 0;
+    }
+
+    /// Cut the datagram in `buf` because it would grow beyond the limit; returns the length to
+    /// hand out.
+    fn cut(&mut self) -> usize {
+        self.oversized += 1;
+        let keep = if self.last_break_end > 0 {
+            self.last_break_end
+        } else {
+            self.buf.len().min(self.limit)
+        };
+        if !(self.cand != Cand::No && self.cand_start == keep) {
+            // The bytes after `keep` are a partial line: dropped.
+            self.skipped += (self.buf.len() - keep) as u64;
+            self.buf.truncate(keep);
+            self.cand = Cand::No;
+        }
+        // Otherwise they are the beginning of a line that may be the next `fr` line: kept.
+        self.skipping = true;
+        self.hand_out(keep)
+    }
+
+    /// Process bytes of `chunk`; returns how many were consumed and, if a datagram is complete,
+    /// its length at the front of `buf`.
+    fn feed(&mut self, chunk: &[u8]) -> (usize, Option<usize>) {
+        let mut i = 0;
+        while let Some(&b) = chunk.get(i) {
+            if self.skipping {
+                if self.cand == Cand::Fr && (b == b' ' || is_break(b)) {
+                    // The next datagram's `fr` line: assemble again, from the held prefix.
+                    self.skipping = false;
+                    continue;
+                }
+                if is_break(b) {
+                    self.drop_candidate(1, Cand::Spaces);
+                    i += 1;
+                    continue;
+                }
+                let next = step(self.cand, b);
+                if next == Cand::No {
+                    self.drop_candidate(1, Cand::No);
+                    i += 1;
+                    // Skip the rest of the line at once.
+                    let rest = &chunk[i..];
+                    let run = rest.iter().position(|&c| is_break(c)).unwrap_or(rest.len());
+                    self.skipped += run as u64;
+                    i += run;
+                } else if self.buf.len() >= self.limit + CANDIDATE_SLACK {
+                    self.drop_candidate(1, Cand::No);
+                    i += 1;
+                } else {
+                    self.buf.push(b);
+                    self.cand = next;
+                    i += 1;
+                }
+                continue;
+            }
+
+            if self.cand == Cand::Fr && (b == b' ' || is_break(b)) {
+                if self.cand_start > 0 {
+                    // An `fr` line after other lines: the datagram ends before it. `b` is
+                    // processed again on the next call, as part of the new datagram.
+                    let n = self.cand_start;
+                    return (i, Some(self.hand_out(n)));
+                }
+                // The `fr` line that begins this datagram.
+                self.cand = Cand::No;
+            }
+
+            if self.cand == Cand::No && !is_break(b) {
+                // Inside a line that is not an `fr` line: copy up to the line's end at once.
+                let rest = &chunk[i..];
+                let run = rest.iter().position(|&c| is_break(c)).unwrap_or(rest.len());
+                let room = self.limit.saturating_sub(self.buf.len());
+                let take = run.min(room);
+                self.buf.extend_from_slice(&rest[..take]);
+                i += take;
+                if take < run {
+                    return (i, Some(self.cut()));
+                }
+                continue;
+            }
+
+            let next = if is_break(b) {
+                Cand::Spaces
+            } else {
+                step(self.cand, b)
+            };
+            let limit = if next != Cand::No && !is_break(b) {
+                self.limit + CANDIDATE_SLACK
+            } else {
+                self.limit
+            };
+            if self.buf.len() >= limit {
+                return (i, Some(self.cut()));
+            }
+            self.buf.push(b);
+            i += 1;
+            self.cand = next;
+            if is_break(b) {
+                self.cand_start = self.buf.len();
+                self.last_break_end = self.buf.len();
+            }
+        }
+        (i, None)
+    }
+
+    /// End of the input: the last datagram, if any.
+    fn finish(&mut self) -> Option<usize> {
+        if self.skipping {
+            if self.cand == Cand::Fr {
+                // A last line consisting of `fr` alone.
+                self.skipping = false;
+                let n = self.buf.len();
+                return Some(self.hand_out(n));
+            }
+            self.drop_candidate(0, self.cand);
+            return None;
+        }
+        if self.cand == Cand::Fr && self.cand_start > 0 {
+            let n = self.cand_start;
+            return Some(self.hand_out(n));
+        }
+        if self.buf.len() > self.limit {
+            // Only possible through a held candidate prefix that was not an `fr` line.
+            return Some(self.cut());
+        }
+        if self.buf.is_empty() {
+            return None;
+        }
+        let n = self.buf.len();
+        Some(self.hand_out(n))
+    }
+}
