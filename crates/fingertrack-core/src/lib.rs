@@ -9,11 +9,17 @@
 //! Units: millimetres and radians inside; degrees only at the output boundary.
 
 pub mod anatomy;
+pub mod assign;
+pub mod calibrate;
 pub mod coupling;
 pub mod device;
+pub mod gl;
 pub mod long_finger;
+pub mod output;
+pub mod profile;
 pub mod rigid;
 pub mod thumb;
+pub mod tracker;
 
 pub use anatomy::{Finger, MarkerName, Side};
 pub use coupling::{Coupling, CouplingLaw};

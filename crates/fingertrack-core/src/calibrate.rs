@@ -1,0 +1,580 @@
+//! User-specific calibration (model.md "User-specific calibration", the paper's section 3).
+//!
+//! The user moves the straight, spread fingers up and down several times, then circles the
+//! straight thumb about its base. In the hand target's coordinates every long-finger marker traces
+//! an arc around its MCP (plane + circle fit: centre = MCP, radius R = L + tip offset), the arcs'
+//! planes all contain the dorsal "up" vector (their common perpendicular), and the thumb markers
+//! lie on concentric spheres around the CMC. From these the hand frame is built: origin at the
+//! index MCP, z = up (sign: the target sits on the back of the hand), y from the index toward the
+//! little finger (negated for a right hand), x = y × z.
+//!
+//! Marker identification during calibration needs no model: points are followed per time slot
+//! as anonymous tracks (minimum-cost assignment with a constant-velocity prediction), and tracks
+//! in a slot that lights several markers are labelled afterwards by geometry (the thumb pair
+//! keeps a short constant distance, tip farther from the target; long fingers in order along
+//! the hand's y axis).
+//!
+//! [`Calibrator`] is fed frame by frame (streaming) and [`Calibrator::finish`] returns the profile
+//! with a per-finger quality report, or an error that says what to repeat.
+
+use crate::anatomy::{Finger, MarkerName, Side};
+use crate::assign::Assigner;
+use crate::coupling::Coupling;
+use crate::device::HandDevice;
+use crate::long_finger::LongFingerGeometry;
+use crate::profile::{FitQuality, HandProfile, LongFingerProfile, ThumbProfile};
+use crate::rigid::Rigid;
+use crate::thumb::ThumbGeometry;
+use fingertrack_dtrack::Frame;
+use fingertrack_fit as fit;
+use glam::{DMat3, DVec3};
+use std::fmt;
+
+/// Golden ratio: Littler's proportion of adjacent phalanges (model.md "Anatomy").
+pub const PHI: f64 = 1.618_033_988_749_895;
+
+/// Splits a finger length L into proximal, middle, distal with proximal = φ·middle = φ²·distal.
+pub fn fibonacci_lengths(total: f64) -> [f64; 3] {
+    let distal = total / (1.0 + PHI + PHI * PHI);
+    [distal * PHI * PHI, distal * PHI, distal]
+}
+
+/// Limits the calibration checks against. The defaults follow model.md and the issue: at least
+/// 40° of arc, enough samples, spread fingers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CalibrationLimits {
+    pub min_samples: usize,
+    pub min_arc_deg: f64,
+    pub max_rms_mm: f64,
+    /// Minimum conditioning of the common up vector (second-smallest/largest eigenvalue of Σ n nᵀ).
+    pub min_up_conditioning: f64,
+    pub min_thumb_cone_deg: f64,
+    /// Points farther than this from the target are not considered (other hands, reflections).
+    pub max_reach_mm: f64,
+}
+
+impl Default for CalibrationLimits {
+    fn default() -> Self {
+        CalibrationLimits {
+            min_samples: 30,
+            min_arc_deg: 40.0,
+            max_rms_mm: 3.0,
+            min_up_conditioning: 0.01,
+            min_thumb_cone_deg: 15.0,
+            max_reach_mm: 300.0,
+        }
+    }
+}
+
+/// Why a calibration failed, and what the user should do about it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CalibrationError {
+    pub finger: Option<Finger>,
+    pub message: String,
+}
+
+impl fmt::Display for CalibrationError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.finger {
+            Some(finger) => write!(f, "calibration failed for the {finger}: {}", self.message),
+            None => write!(f, "calibration failed: {}", self.message),
+        }
+    }
+}
+
+impl std::error::Error for CalibrationError {}
+
+fn fail(finger: Option<Finger>, message: impl Into<String>) -> CalibrationError {
+    CalibrationError { finger, message: message.into() }
+}
+
+/// What a calibration found, per finger, for the user to read.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CalibrationReport {
+    pub hand: String,
+    pub frames_used: usize,
+    pub frames_without_target: usize,
+    pub points_ignored: usize,
+    pub up_conditioning: f64,
+    pub fingers: Vec<FingerReport>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct FingerReport {
+    pub finger: Finger,
+    pub quality: FitQuality,
+    /// Long fingers: L = proximal + middle + distal. Thumb: metacarpal + proximal + distal.
+    pub length_mm: f64,
+    /// Long fingers: the straight MCP-to-marker distance R. Thumb: the tip marker's sphere radius.
+    pub radius_mm: f64,
+}
+
+impl fmt::Display for CalibrationReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "hand {:?}: {} frames used, {} without the target, {} points ignored; up vector conditioning {:.3}",
+            self.hand, self.frames_used, self.frames_without_target, self.points_ignored, self.up_conditioning
+        )?;
+        writeln!(f, "  finger   samples   arc/cone°   rms mm   radius mm   length mm")?;
+        for r in &self.fingers {
+            writeln!(
+                f,
+                "  {:<8} {:>7}   {:>9.1}   {:>6.3}   {:>9.2}   {:>9.2}",
+                r.finger.name(),
+                r.quality.samples,
+                r.quality.arc_deg,
+                r.quality.rms_mm,
+                r.radius_mm,
+                r.length_mm
+            )?;
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Track {
+    samples: Vec<(u64, DVec3)>,
+    last: DVec3,
+    velocity: DVec3,
+    last_frame: u64,
+}
+
+/// Streaming calibration of one hand.
+#[derive(Debug)]
+pub struct Calibrator {
+    hand: HandDevice,
+    limits: CalibrationLimits,
+    /// Anonymous tracks per slot.
+    tracks: Vec<Vec<Track>>,
+    frames_used: usize,
+    frames_without_target: usize,
+    points_ignored: usize,
+    points: Vec<DVec3>,
+    assigner: Assigner,
+}
+
+impl Calibrator {
+    pub fn new(hand: &HandDevice) -> Calibrator {
+        Calibrator::with_limits(hand, CalibrationLimits::default())
+    }
+
+    pub fn with_limits(hand: &HandDevice, limits: CalibrationLimits) -> Calibrator {
+        Calibrator {
+            hand: hand.clone(),
+            limits,
+            tracks: vec![Vec::new(); hand.slots.len()],
+            frames_used: 0,
+            frames_without_target: 0,
+            points_ignored: 0,
+            points: Vec::new(),
+            assigner: Assigner::new(),
+        }
+    }
+
+    /// Adds one frame of the calibration recording.
+    pub fn add_frame(&mut self, frame: &Frame) {
+        let Some(target) = frame.body(self.hand.target).filter(|b| b.quality >= 0.0) else {
+            self.frames_without_target += 1;
+            return;
+        };
+        let pose = Rigid::from_dtrack(target.position, target.rotation);
+        if !pose.is_proper(1e-2) {
+            self.frames_without_target += 1;
+            return;
+        }
+        self.frames_used += 1;
+        self.points.clear();
+        for m in &frame.markers {
+            let p = pose.inverse_transform_point(DVec3::from_array(m.position));
+            if p.is_finite() && p.length() <= self.limits.max_reach_mm {
+                self.points.push(p);
+            } else {
+                self.points_ignored += 1;
+            }
+        }
+        let slot = self.hand.slot_of_frame(frame.number);
+        let n = frame.number;
+        let tracks = &mut self.tracks[slot];
+        let points = &self.points;
+        // Gate: 40 mm from the predicted position (squared costs).
+        let gate = 40.0f64 * 40.0;
+        let assignment = self.assigner.solve(tracks.len(), points.len(), gate, |t, p| {
+            let tr = &tracks[t];
+            let dt = n.saturating_sub(tr.last_frame) as f64;
+            if dt > 120.0 {
+                return None;
+            }
+            let predicted = tr.last + tr.velocity * dt;
+            Some((points[p] - predicted).length_squared())
+        });
+        let mut taken = vec![false; points.len()];
+        for (t, a) in assignment.iter().enumerate() {
+            if let Some(p) = *a {
+                taken[p] = true;
+                let tr = &mut tracks[t];
+                let dt = n.saturating_sub(tr.last_frame).max(1) as f64;
+                let v = (points[p] - tr.last) / dt;
+                tr.velocity = if tr.samples.len() > 1 { tr.velocity * 0.5 + v * 0.5 } else { v };
+                tr.last = points[p];
+                tr.last_frame = n;
+                tr.samples.push((n, points[p]));
+            }
+        }
+        for (p, &used) in taken.iter().enumerate() {
+            if !used {
+                tracks.push(Track { samples: vec![(n, points[p])], last: points[p], velocity: DVec3::ZERO, last_frame: n });
+            }
+        }
+    }
+
+    /// Fits the hand and returns its profile, or says what to repeat.
+    pub fn finish(self) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
+        let hand = &self.hand;
+        let limits = &self.limits;
+        if self.frames_used == 0 {
+            return Err(fail(None, format!("the hand target (id {}) was never seen: check `target` in the device file", hand.target)));
+        }
+        // 1. One sample set per marker.
+        let mut samples: [Vec<(u64, DVec3)>; 6] = Default::default();
+        for (s, slot) in hand.slots.iter().enumerate() {
+            let mut tracks: Vec<&Track> = self.tracks[s].iter().filter(|t| t.samples.len() >= 3).collect();
+            tracks.sort_by_key(|t| std::cmp::Reverse(t.samples.len()));
+            if tracks.len() < slot.len() {
+                let missing: Vec<&str> = slot.iter().map(|m| m.name()).collect();
+                return Err(fail(
+                    slot.first().map(|m| m.finger()),
+                    format!(
+                        "saw {} marker track(s) in the time slot of {} but need {}: make sure every marker is lit and visible during the motion",
+                        tracks.len(),
+                        missing.join(", "),
+                        slot.len()
+                    ),
+                ));
+            }
+            tracks.truncate(slot.len());
+            if slot.len() == 1 {
+                samples[slot[0].index()] = tracks[0].samples.clone();
+            } else {
+                label_tracks(hand, slot, &tracks, &mut samples)?;
+            }
+        }
+
+        // 2. Long fingers: plane + circle per finger.
+        let long: Vec<Finger> = hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
+        if long.len() < 2 {
+            return Err(fail(None, "at least two long fingers are needed to find the hand's up vector (model.md)"));
+        }
+        let mut circles = Vec::new();
+        for &f in &long {
+            let pts: Vec<DVec3> = samples[f.tip_marker().index()].iter().map(|s| s.1).collect();
+            let c = fit_finger_arc(f, &pts, limits)?;
+            circles.push((f, c, pts.len()));
+        }
+
+        // 3. The up vector: common perpendicular of the arc-plane normals, pointing to the target.
+        let normals: Vec<DVec3> = circles.iter().map(|(_, c, _)| c.normal).collect();
+        let perp = fit::common_perpendicular(&normals).map_err(|e| fail(None, format!("could not find the up vector: {e}")))?;
+        if !(perp.conditioning >= limits.min_up_conditioning) {
+            return Err(fail(
+                None,
+                format!(
+                    "the fingers' flexion planes are (nearly) parallel (conditioning {:.4} < {}): spread the fingers wide while moving them up and down",
+                    perp.conditioning, limits.min_up_conditioning
+                ),
+            ));
+        }
+        let mcp_mean = circles.iter().map(|(_, c, _)| c.center).sum::<DVec3>() / circles.len() as f64;
+        let mut up = perp.direction.normalize();
+        if up.dot(-mcp_mean) < 0.0 {
+            up = -up;
+        }
+
+        // 4. Hand frame: origin index MCP (or the first long finger), y toward the little finger (right hand: negated).
+        let origin = circles[0].1.center;
+        let far = circles.last().map(|(_, c, _)| c.center).unwrap_or(origin);
+        let across = far - origin;
+        let across = across - up * up.dot(across);
+        if across.length() < 5.0 {
+            return Err(fail(None, "the base joints of the fingers coincide: the arcs do not belong to different fingers"));
+        }
+        let toward_little = across.normalize();
+        let y = match hand.side {
+            Side::Right => -toward_little,
+            Side::Left => toward_little,
+        };
+        let z = up;
+        let x = y.cross(z).normalize();
+        let y = z.cross(x);
+        let frame = Rigid::new(DMat3::from_cols(x, y, z), origin);
+        // Check the long fingers really point along +x (the circle samples lie distal of the MCPs on average).
+        let sign = hand.side.thumbward_sign();
+
+        let mut long_fingers = Vec::new();
+        let mut reports = Vec::new();
+        for (f, c, n) in &circles {
+            let mcp = frame.inverse_transform_point(c.center);
+            let length = c.radius - hand.tip_offset_mm;
+            if !(length > 20.0 && length < 150.0) {
+                return Err(fail(
+                    Some(*f),
+                    format!(
+                        "fitted finger length {length:.1} mm is implausible (radius {:.1} mm, tip offset {} mm): repeat with the finger straight",
+                        c.radius, hand.tip_offset_mm
+                    ),
+                ));
+            }
+            let geometry = LongFingerGeometry::new(mcp, DVec3::Z, DVec3::X, sign, fibonacci_lengths(length), hand.tip_offset_mm);
+            let quality = FitQuality { samples: *n, arc_deg: c.arc_deg, rms_mm: c.rms };
+            long_fingers.push(LongFingerProfile { finger: *f, geometry, tip_radius: f.default_tip_radius_mm(), quality });
+            reports.push(FingerReport { finger: *f, quality, length_mm: length, radius_mm: c.radius });
+        }
+
+        // 5. Thumb: concentric spheres for tip and nail markers of the straight thumb.
+        let thumb = if hand.has_finger(Finger::Thumb) {
+            let tip: Vec<(u64, DVec3)> = samples[MarkerName::ThumbTip.index()].clone();
+            let nail: Vec<(u64, DVec3)> = samples[MarkerName::ThumbNail.index()].clone();
+            let (profile, report) = fit_thumb(hand, &frame, &tip, &nail, limits)?;
+            reports.insert(0, report);
+            Some(profile)
+        } else {
+            None
+        };
+
+        let profile = HandProfile {
+            name: hand.name.clone(),
+            side: hand.side,
+            target: hand.target,
+            frame,
+            coupling: Coupling::Paper,
+            long_fingers,
+            thumb,
+            up_conditioning: perp.conditioning,
+        };
+        let report = CalibrationReport {
+            hand: hand.name.clone(),
+            frames_used: self.frames_used,
+            frames_without_target: self.frames_without_target,
+            points_ignored: self.points_ignored,
+            up_conditioning: perp.conditioning,
+            fingers: reports,
+        };
+        Ok((profile, report))
+    }
+}
+
+fn fit_finger_arc(f: Finger, pts: &[DVec3], limits: &CalibrationLimits) -> Result<fit::Circle3, CalibrationError> {
+    if pts.len() < limits.min_samples {
+        return Err(fail(
+            Some(f),
+            format!("only {} samples of its marker (need {}): repeat the motion with the marker visible", pts.len(), limits.min_samples),
+        ));
+    }
+    let c = fit::fit_circle_3d(pts).map_err(|e| fail(Some(f), format!("circle fit failed ({e}): move the straight finger up and down")))?;
+    if c.arc_deg < limits.min_arc_deg {
+        return Err(fail(
+            Some(f),
+            format!(
+                "the finger moved through only {:.0}° (need {:.0}°): move the straight fingers further up and down",
+                c.arc_deg, limits.min_arc_deg
+            ),
+        ));
+    }
+    if c.rms > limits.max_rms_mm {
+        return Err(fail(
+            Some(f),
+            format!("the marker is {:.1} mm RMS off a circle (limit {}): keep the finger straight during the motion", c.rms, limits.max_rms_mm),
+        ));
+    }
+    Ok(c)
+}
+
+/// Labels the tracks of a slot that lights several markers.
+fn label_tracks(hand: &HandDevice, slot: &[MarkerName], tracks: &[&Track], out: &mut [Vec<(u64, DVec3)>; 6]) -> Result<(), CalibrationError> {
+    let mut free: Vec<usize> = (0..tracks.len()).collect();
+    let mean = |t: &Track| t.samples.iter().map(|s| s.1).sum::<DVec3>() / t.samples.len() as f64;
+    // The thumb pair: the two tracks whose mutual distance is short and steady.
+    if slot.contains(&MarkerName::ThumbTip) && slot.contains(&MarkerName::ThumbNail) {
+        let mut best: Option<(f64, usize, usize)> = None;
+        for a in 0..tracks.len() {
+            for b in (a + 1)..tracks.len() {
+                if let Some((mean_d, sd)) = pair_distance(tracks[a], tracks[b])
+                    && mean_d < 45.0
+                {
+                    let score = sd + 0.05 * mean_d;
+                    if best.is_none_or(|(s, _, _)| score < s) {
+                        best = Some((score, a, b));
+                    }
+                }
+            }
+        }
+        let (_, a, b) = best.ok_or_else(|| {
+            fail(Some(Finger::Thumb), "could not find the two thumb markers (a pair of points a steady 10–40 mm apart) in their slot")
+        })?;
+        // The tip is farther from the target than the nail.
+        let (tip, nail) = if mean(tracks[a]).length() >= mean(tracks[b]).length() { (a, b) } else { (b, a) };
+        out[MarkerName::ThumbTip.index()] = tracks[tip].samples.clone();
+        out[MarkerName::ThumbNail.index()] = tracks[nail].samples.clone();
+        free.retain(|&i| i != a && i != b);
+    } else if let Some(&m) = slot.iter().find(|m| m.finger() == Finger::Thumb) {
+        // One thumb marker among long fingers: the track farthest from the others' common circle fit is the thumb's;
+        // take the track whose samples fit a circle worst.
+        let worst = *free
+            .iter()
+            .max_by(|&&a, &&b| circle_rms(tracks[a]).total_cmp(&circle_rms(tracks[b])))
+            .ok_or_else(|| fail(Some(Finger::Thumb), "no thumb track"))?;
+        out[m.index()] = tracks[worst].samples.clone();
+        free.retain(|&i| i != worst);
+    }
+    // Long fingers: order along the hand's y axis. The up vector from these tracks' own arcs
+    // (their planes all contain it) and the distal direction from MCP toward the arc.
+    let long: Vec<MarkerName> = slot.iter().copied().filter(|m| m.finger() != Finger::Thumb).collect();
+    if long.is_empty() {
+        return Ok(());
+    }
+    if long.len() == 1 {
+        out[long[0].index()] = tracks[free[0]].samples.clone();
+        return Ok(());
+    }
+    let mut fits = Vec::new();
+    for &i in &free {
+        let pts: Vec<DVec3> = tracks[i].samples.iter().map(|s| s.1).collect();
+        let c = fit::fit_circle_3d(&pts).map_err(|e| fail(Some(long[0].finger()), format!("could not fit a finger arc ({e})")))?;
+        fits.push((i, c, mean(tracks[i])));
+    }
+    let normals: Vec<DVec3> = fits.iter().map(|f| f.1.normal).collect();
+    let perp = fit::common_perpendicular(&normals).map_err(|e| fail(None, format!("could not find the up vector: {e}")))?;
+    let centre = fits.iter().map(|f| f.1.center).sum::<DVec3>() / fits.len() as f64;
+    let mut up = perp.direction;
+    if up.dot(-centre) < 0.0 {
+        up = -up;
+    }
+    let distal = fits.iter().map(|f| f.2 - f.1.center).sum::<DVec3>();
+    let distal = (distal - up * up.dot(distal)).normalize_or_zero();
+    // y = z × x: toward the thumb for a right hand, toward the little finger for a left hand.
+    let y = up.cross(distal);
+    let thumbward = y * hand.side.thumbward_sign();
+    fits.sort_by(|a, b| b.1.center.dot(thumbward).total_cmp(&a.1.center.dot(thumbward)));
+    for (m, f) in long.iter().zip(&fits) {
+        out[m.index()] = tracks[f.0].samples.clone();
+    }
+    Ok(())
+}
+
+fn circle_rms(t: &Track) -> f64 {
+    let pts: Vec<DVec3> = t.samples.iter().map(|s| s.1).collect();
+    fit::fit_circle_3d(&pts).map(|c| c.rms).unwrap_or(f64::INFINITY)
+}
+
+/// Mean and standard deviation of the distance between two tracks over the frames both were seen.
+fn pair_distance(a: &Track, b: &Track) -> Option<(f64, f64)> {
+    let mut j = 0;
+    let (mut s, mut s2, mut n) = (0.0, 0.0, 0usize);
+    for &(fa, pa) in &a.samples {
+        while j < b.samples.len() && b.samples[j].0 < fa {
+            j += 1;
+        }
+        if j < b.samples.len() && b.samples[j].0 == fa {
+            let d = (pa - b.samples[j].1).length();
+            s += d;
+            s2 += d * d;
+            n += 1;
+        }
+    }
+    if n < 5 {
+        return None;
+    }
+    let mean = s / n as f64;
+    Some((mean, (s2 / n as f64 - mean * mean).max(0.0).sqrt()))
+}
+
+fn fit_thumb(
+    hand: &HandDevice,
+    frame: &Rigid,
+    tip: &[(u64, DVec3)],
+    nail: &[(u64, DVec3)],
+    limits: &CalibrationLimits,
+) -> Result<(ThumbProfile, FingerReport), CalibrationError> {
+    let thumb = Some(Finger::Thumb);
+    for (name, s) in [("tip", tip), ("nail", nail)] {
+        if s.len() < limits.min_samples {
+            return Err(fail(
+                thumb,
+                format!("only {} samples of the thumb {name} marker (need {}): circle the straight thumb with both markers visible", s.len(), limits.min_samples),
+            ));
+        }
+    }
+    let tip_pts: Vec<DVec3> = tip.iter().map(|s| s.1).collect();
+    let nail_pts: Vec<DVec3> = nail.iter().map(|s| s.1).collect();
+    let (cmc_t, radii, rms) = fit::fit_concentric_spheres(&[&tip_pts, &nail_pts])
+        .map_err(|e| fail(thumb, format!("sphere fit failed ({e}): circle the straight thumb about its base")))?;
+    if rms > limits.max_rms_mm {
+        return Err(fail(thumb, format!("the thumb markers are {rms:.1} mm RMS off their spheres (limit {}): keep the thumb straight while circling it", limits.max_rms_mm)));
+    }
+    let (r1, r2) = (radii[0], radii[1]);
+    // Straight thumb: r1 = S + distal + t, r2² = (S + along)² + above², with S = metacarpal + proximal.
+    let [along, above] = hand.thumb_nail_mm;
+    let t = hand.tip_offset_mm;
+    let s_sq = r2 * r2 - above * above;
+    if !(s_sq > 0.0) {
+        return Err(fail(thumb, "the nail marker sphere is smaller than its offset above the axis: check thumb_nail_mm"));
+    }
+    let s = s_sq.sqrt() - along;
+    let distal = r1 - t - s;
+    if !(s > 20.0 && s < 200.0 && distal > 5.0 && distal < 60.0) {
+        return Err(fail(
+            thumb,
+            format!(
+                "implausible thumb lengths (metacarpal + proximal {s:.1} mm, distal {distal:.1} mm from sphere radii {r1:.1} and {r2:.1} mm): keep the thumb straight and check tip_offset_mm / thumb_nail_mm"
+            ),
+        ));
+    }
+    // Cone covered: twice the largest angle of a tip direction from their mean.
+    let dirs: Vec<DVec3> = tip_pts.iter().map(|p| (*p - cmc_t).normalize_or_zero()).collect();
+    let mean_dir = dirs.iter().sum::<DVec3>().normalize_or_zero();
+    let cone = 2.0 * dirs.iter().map(|d| d.dot(mean_dir).clamp(-1.0, 1.0).acos()).fold(0.0, f64::max).to_degrees();
+    if cone < limits.min_thumb_cone_deg {
+        return Err(fail(thumb, format!("the thumb moved through a cone of only {cone:.0}° (need {:.0}°): circle the straight thumb wider", limits.min_thumb_cone_deg)));
+    }
+    // Calibrated bending-plane normal: CMC, tip and nail of nearly simultaneous samples, sign-aligned.
+    let mut normal_sum = DVec3::ZERO;
+    let mut j = 0;
+    for &(fn_, pn) in nail {
+        while j + 1 < tip.len() && tip[j + 1].0 <= fn_ {
+            j += 1;
+        }
+        let candidates = [j, (j + 1).min(tip.len() - 1)];
+        let best = candidates.iter().min_by_key(|&&k| tip[k].0.abs_diff(fn_)).copied().unwrap_or(j);
+        if tip[best].0.abs_diff(fn_) > 3 {
+            continue;
+        }
+        let n = (tip[best].1 - cmc_t).cross(pn - cmc_t);
+        if n.length() > 1e-6 {
+            normal_sum += n.normalize();
+        }
+    }
+    if normal_sum.length() < 1e-6 {
+        return Err(fail(thumb, "could not find the thumb's bending plane: the tip and nail markers must be seen close in time"));
+    }
+    let plane_normal = frame.inverse_transform_vector(normal_sum.normalize());
+    let geometry = ThumbGeometry {
+        cmc: frame.inverse_transform_point(cmc_t),
+        lengths: [s / 2.0, s / 2.0, distal],
+        tip_offset: t,
+        nail: hand.thumb_nail_mm,
+        plane_normal,
+    };
+    let quality = FitQuality { samples: tip.len() + nail.len(), arc_deg: cone, rms_mm: rms };
+    let report = FingerReport { finger: Finger::Thumb, quality, length_mm: s + distal, radius_mm: r1 };
+    Ok((ThumbProfile { geometry, tip_radius: Finger::Thumb.default_tip_radius_mm(), quality }, report))
+}
+
+/// Calibrates one hand from a sequence of frames.
+pub fn calibrate<'a>(hand: &HandDevice, frames: impl IntoIterator<Item = &'a Frame>) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
+    let mut c = Calibrator::new(hand);
+    for f in frames {
+        c.add_frame(f);
+    }
+    c.finish()
+}

@@ -1,0 +1,392 @@
+//! The hand profile (interfaces.md §4): the immutable, calibrated model of one user's hands,
+//! written by `fingertrack calibrate` and read by `fingertrack track`.
+//!
+//! The profile is a versioned TOML file. Geometry is stored in the hand coordinate system
+//! (origin index MCP, x distal, z dorsal, y = z × x), and `frame` places that system in the hand
+//! target's coordinates, so the file does not depend on how the target was strapped on.
+
+use crate::anatomy::{Finger, Side};
+use crate::coupling::Coupling;
+use crate::long_finger::LongFingerGeometry;
+use crate::rigid::Rigid;
+use crate::thumb::ThumbGeometry;
+use glam::{DMat3, DVec3};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// The profile format version this build writes. Older versions are read and upgraded.
+pub const PROFILE_VERSION: u32 = 1;
+const FORMAT: &str = "fingertrack-profile";
+
+/// Calibration quality of one finger.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct FitQuality {
+    /// Marker samples used by the fit.
+    pub samples: usize,
+    /// Angle covered by the samples (degrees): the flexion arc of a long finger, the cone of the thumb.
+    pub arc_deg: f64,
+    /// RMS geometric residual of the fit (mm).
+    pub rms_mm: f64,
+}
+
+/// One calibrated long finger.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LongFingerProfile {
+    pub finger: Finger,
+    pub geometry: LongFingerGeometry,
+    /// Finger-tip sphere radius (mm) for the DTrack `gl` output.
+    pub tip_radius: f64,
+    pub quality: FitQuality,
+}
+
+/// The calibrated thumb.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ThumbProfile {
+    pub geometry: ThumbGeometry,
+    pub tip_radius: f64,
+    pub quality: FitQuality,
+}
+
+/// One calibrated hand.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HandProfile {
+    pub name: String,
+    pub side: Side,
+    /// Target id in the `6d` lines at calibration time.
+    pub target: u32,
+    /// The hand coordinate system in target coordinates (hand → target).
+    pub frame: Rigid,
+    pub coupling: Coupling,
+    /// Calibrated long fingers, in interface order.
+    pub long_fingers: Vec<LongFingerProfile>,
+    pub thumb: Option<ThumbProfile>,
+    /// How well the common up vector was determined (0: fingers parallel, undetermined; 1: ideal).
+    pub up_conditioning: f64,
+}
+
+impl HandProfile {
+    pub fn long_finger(&self, finger: Finger) -> Option<&LongFingerProfile> {
+        self.long_fingers.iter().find(|f| f.finger == finger)
+    }
+
+    /// The fingers the profile covers, in interface order.
+    pub fn fingers(&self) -> Vec<Finger> {
+        let mut v: Vec<Finger> = self.long_fingers.iter().map(|f| f.finger).collect();
+        if self.thumb.is_some() {
+            v.insert(0, Finger::Thumb);
+        }
+        v
+    }
+}
+
+/// A profile file: one or more hands.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Profile {
+    pub hands: Vec<HandProfile>,
+}
+
+/// A profile file that cannot be used.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProfileError(pub String);
+
+impl fmt::Display for ProfileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "profile: {}", self.0)
+    }
+}
+
+impl std::error::Error for ProfileError {}
+
+// ---- file schema ----
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileV1 {
+    format: String,
+    version: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    note: Option<String>,
+    hand: Vec<HandV1>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct HandV1 {
+    name: String,
+    side: Side,
+    target: u32,
+    coupling: Coupling,
+    up_conditioning: f64,
+    frame: FrameV1,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    thumb: Option<ThumbV1>,
+    #[serde(default)]
+    finger: Vec<FingerV1>,
+}
+
+/// The hand frame in target coordinates: its origin and its three axes.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FrameV1 {
+    origin_mm: [f64; 3],
+    x: [f64; 3],
+    y: [f64; 3],
+    z: [f64; 3],
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FingerV1 {
+    name: Finger,
+    /// Hand coordinates.
+    mcp_mm: [f64; 3],
+    up: [f64; 3],
+    neutral: [f64; 3],
+    /// proximal, middle, distal
+    lengths_mm: [f64; 3],
+    tip_offset_mm: f64,
+    tip_radius_mm: f64,
+    /// Straight-finger MCP-to-marker distance (informative; equals the lengths plus the offset).
+    straight_distance_mm: f64,
+    quality: FitQuality,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ThumbV1 {
+    cmc_mm: [f64; 3],
+    /// metacarpal, proximal, distal
+    lengths_mm: [f64; 3],
+    tip_offset_mm: f64,
+    nail_mm: [f64; 2],
+    plane_normal: [f64; 3],
+    tip_radius_mm: f64,
+    quality: FitQuality,
+}
+
+fn v3(a: [f64; 3]) -> DVec3 {
+    DVec3::from_array(a)
+}
+
+fn check_finite(what: &str, vals: &[f64]) -> Result<(), ProfileError> {
+    if vals.iter().all(|v| v.is_finite()) { Ok(()) } else { Err(ProfileError(format!("{what}: a number is not finite"))) }
+}
+
+fn unit(what: &str, a: [f64; 3]) -> Result<DVec3, ProfileError> {
+    check_finite(what, &a)?;
+    let v = v3(a);
+    let n = v.length();
+    if (n - 1.0).abs() > 1e-3 {
+        return Err(ProfileError(format!("{what}: {a:?} is not a unit vector (length {n:.6})")));
+    }
+    Ok(v / n)
+}
+
+fn positive_lengths(what: &str, l: [f64; 3]) -> Result<(), ProfileError> {
+    check_finite(what, &l)?;
+    if l.iter().any(|x| !(*x > 0.0 && *x < 200.0)) {
+        return Err(ProfileError(format!("{what}: lengths {l:?} mm are not plausible (each 0 to 200 mm)")));
+    }
+    Ok(())
+}
+
+impl Profile {
+    /// Reads a profile, checking its format, version and every value.
+    pub fn from_toml_str(text: &str) -> Result<Profile, ProfileError> {
+        #[derive(Deserialize)]
+        struct Header {
+            format: Option<String>,
+            version: Option<u32>,
+        }
+        let header: Header = toml::from_str(text).map_err(|e| ProfileError(e.message().to_string()))?;
+        if header.format.as_deref() != Some(FORMAT) {
+            return Err(ProfileError(format!("not a fingertrack profile (expected format = \"{FORMAT}\")")));
+        }
+        match header.version {
+            Some(1) => {}
+            Some(v) => {
+                return Err(ProfileError(format!(
+                    "profile version {v} is newer than this fingertrack understands (up to {PROFILE_VERSION}); upgrade fingertrack"
+                )));
+            }
+            None => return Err(ProfileError("missing `version`".into())),
+        }
+        let file: FileV1 = toml::from_str(text).map_err(|e| ProfileError(e.to_string().trim().to_string()))?;
+        let mut hands = Vec::new();
+        for h in file.hand {
+            hands.push(hand_from_v1(h)?);
+        }
+        if hands.is_empty() {
+            return Err(ProfileError("no [[hand]] in the profile".into()));
+        }
+        Ok(Profile { hands })
+    }
+
+    /// Writes the profile as TOML (current version).
+    pub fn to_toml_string(&self) -> String {
+        let file = FileV1 {
+            format: FORMAT.into(),
+            version: PROFILE_VERSION,
+            note: Some("written by fingertrack calibrate; geometry in hand coordinates (mm), frame in target coordinates".into()),
+            hand: self.hands.iter().map(hand_to_v1).collect(),
+        };
+        toml::to_string(&file).unwrap_or_else(|e| format!("# could not serialise the profile: {e}\n"))
+    }
+
+    pub fn hand(&self, name: &str) -> Option<&HandProfile> {
+        self.hands.iter().find(|h| h.name == name)
+    }
+}
+
+fn hand_to_v1(h: &HandProfile) -> HandV1 {
+    let r = h.frame.rotation;
+    HandV1 {
+        name: h.name.clone(),
+        side: h.side,
+        target: h.target,
+        coupling: h.coupling,
+        up_conditioning: h.up_conditioning,
+        frame: FrameV1 {
+            origin_mm: h.frame.translation.to_array(),
+            x: r.x_axis.to_array(),
+            y: r.y_axis.to_array(),
+            z: r.z_axis.to_array(),
+        },
+        thumb: h.thumb.map(|t| ThumbV1 {
+            cmc_mm: t.geometry.cmc.to_array(),
+            lengths_mm: t.geometry.lengths,
+            tip_offset_mm: t.geometry.tip_offset,
+            nail_mm: t.geometry.nail,
+            plane_normal: t.geometry.plane_normal.to_array(),
+            tip_radius_mm: t.tip_radius,
+            quality: t.quality,
+        }),
+        finger: h
+            .long_fingers
+            .iter()
+            .map(|f| FingerV1 {
+                name: f.finger,
+                mcp_mm: f.geometry.mcp.to_array(),
+                up: f.geometry.up.to_array(),
+                neutral: f.geometry.neutral.to_array(),
+                lengths_mm: f.geometry.lengths,
+                tip_offset_mm: f.geometry.tip_offset,
+                tip_radius_mm: f.tip_radius,
+                straight_distance_mm: f.geometry.straight_distance(),
+                quality: f.quality,
+            })
+            .collect(),
+    }
+}
+
+fn hand_from_v1(h: HandV1) -> Result<HandProfile, ProfileError> {
+    let ctx = |s: &str| format!("hand {:?}: {s}", h.name);
+    let x = unit(&ctx("frame.x"), h.frame.x)?;
+    let y = unit(&ctx("frame.y"), h.frame.y)?;
+    let z = unit(&ctx("frame.z"), h.frame.z)?;
+    check_finite(&ctx("frame.origin_mm"), &h.frame.origin_mm)?;
+    let frame = Rigid::new(DMat3::from_cols(x, y, z), v3(h.frame.origin_mm));
+    if !frame.is_proper(1e-3) {
+        return Err(ProfileError(ctx("frame: x, y, z are not a right-handed orthonormal set")));
+    }
+    h.coupling.validate().map_err(|e| ProfileError(ctx(&e)))?;
+    let sign = h.side.thumbward_sign();
+    let mut long_fingers = Vec::new();
+    for f in &h.finger {
+        let c = |s: &str| ctx(&format!("finger {}: {s}", f.name));
+        if f.name == Finger::Thumb {
+            return Err(ProfileError(c("the thumb belongs in [hand.thumb], not [[hand.finger]]")));
+        }
+        if long_fingers.iter().any(|g: &LongFingerProfile| g.finger == f.name) {
+            return Err(ProfileError(c("listed twice")));
+        }
+        check_finite(&c("mcp_mm"), &f.mcp_mm)?;
+        positive_lengths(&c("lengths_mm"), f.lengths_mm)?;
+        check_finite(&c("tip_offset_mm"), &[f.tip_offset_mm, f.tip_radius_mm])?;
+        let up = unit(&c("up"), f.up)?;
+        let neutral = unit(&c("neutral"), f.neutral)?;
+        long_fingers.push(LongFingerProfile {
+            finger: f.name,
+            geometry: LongFingerGeometry::new(v3(f.mcp_mm), up, neutral, sign, f.lengths_mm, f.tip_offset_mm),
+            tip_radius: f.tip_radius_mm,
+            quality: f.quality,
+        });
+    }
+    long_fingers.sort_by_key(|f| f.finger);
+    let thumb = match h.thumb {
+        None => None,
+        Some(t) => {
+            let c = |s: &str| ctx(&format!("thumb: {s}"));
+            check_finite(&c("cmc_mm"), &t.cmc_mm)?;
+            positive_lengths(&c("lengths_mm"), t.lengths_mm)?;
+            check_finite(&c("offsets"), &[t.tip_offset_mm, t.nail_mm[0], t.nail_mm[1], t.tip_radius_mm])?;
+            Some(ThumbProfile {
+                geometry: ThumbGeometry {
+                    cmc: v3(t.cmc_mm),
+                    lengths: t.lengths_mm,
+                    tip_offset: t.tip_offset_mm,
+                    nail: t.nail_mm,
+                    plane_normal: unit(&c("plane_normal"), t.plane_normal)?,
+                },
+                tip_radius: t.tip_radius_mm,
+                quality: t.quality,
+            })
+        }
+    };
+    Ok(HandProfile { name: h.name, side: h.side, target: h.target, frame, coupling: h.coupling, long_fingers, thumb, up_conditioning: h.up_conditioning })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub(crate) fn sample() -> Profile {
+        let frame = Rigid::new(DMat3::from_rotation_z(0.4) * DMat3::from_rotation_x(2.0), DVec3::new(30.0, -10.0, -25.0));
+        let g = LongFingerGeometry::new(DVec3::new(-2.0, -19.0, -0.5), DVec3::Z, DVec3::X, 1.0, [45.0, 28.0, 17.0], 6.0);
+        Profile {
+            hands: vec![HandProfile {
+                name: "right".into(),
+                side: Side::Right,
+                target: 0,
+                frame,
+                coupling: Coupling::Paper,
+                long_fingers: vec![LongFingerProfile { finger: Finger::Middle, geometry: g, tip_radius: 8.0, quality: FitQuality { samples: 480, arc_deg: 85.0, rms_mm: 0.26 } }],
+                thumb: Some(ThumbProfile {
+                    geometry: ThumbGeometry { cmc: DVec3::new(-45.0, 28.0, -20.0), lengths: [40.0, 40.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8) },
+                    tip_radius: 10.0,
+                    quality: FitQuality { samples: 360, arc_deg: 55.0, rms_mm: 0.3 },
+                }),
+                up_conditioning: 0.4,
+            }],
+        }
+    }
+
+    #[test]
+    fn round_trips_through_toml() {
+        let p = sample();
+        let text = p.to_toml_string();
+        assert!(text.contains("format = \"fingertrack-profile\""), "{text}");
+        assert!(text.contains("version = 1"));
+        let back = Profile::from_toml_str(&text).unwrap();
+        let (a, b) = (&p.hands[0], &back.hands[0]);
+        assert_eq!(a.name, b.name);
+        assert_eq!(a.long_fingers[0].geometry.lengths, b.long_fingers[0].geometry.lengths);
+        assert!(a.frame.rotation.abs_diff_eq(b.frame.rotation, 1e-12));
+        assert!((a.long_fingers[0].geometry.thumbward - b.long_fingers[0].geometry.thumbward).length() < 1e-12);
+        assert_eq!(a.thumb, b.thumb);
+    }
+
+    #[test]
+    fn rejects_wrong_files_with_a_reason() {
+        let text = sample().to_toml_string();
+        let e = Profile::from_toml_str(&text.replace("version = 1", "version = 9")).unwrap_err();
+        assert!(e.0.contains("newer"), "{e}");
+        let e = Profile::from_toml_str("[[hand]]\nname = \"x\"").unwrap_err();
+        assert!(e.0.contains("not a fingertrack profile"), "{e}");
+        let e = Profile::from_toml_str(&text.replace("lengths_mm = [45.0", "lengths_mm = [-45.0")).unwrap_err();
+        assert!(e.0.contains("lengths"), "{e}");
+        let e = Profile::from_toml_str(&text.replace("law = \"paper\"", "law = \"constant\"\nratio = 0.0")).unwrap_err();
+        assert!(e.0.contains("positive"), "{e}");
+    }
+}
