@@ -465,3 +465,158 @@ fn to_room(r: &mut FingerResult, hand_pose: &Rigid) {
         *j = hand_pose.transform_point(*j);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::anatomy::Side;
+    use crate::long_finger::{LongFingerAngles, LongFingerGeometry, coupled_pip, forward};
+    use crate::profile::{FitQuality, LongFingerProfile};
+    use fingertrack_dtrack::{Body, Marker};
+
+    const DEVICE: &str = r#"
+[[hand]]
+name = "right"
+side = "right"
+target = 3
+fingers = ["index", "middle"]
+tip_offset_mm = 6.0
+slots = [["index"], ["middle"]]
+"#;
+
+    fn setup() -> (DeviceConfig, Profile, Rigid) {
+        let device = DeviceConfig::from_toml_str(DEVICE).unwrap();
+        let frame = Rigid::new(DMat3::from_rotation_x(0.3) * DMat3::from_rotation_z(-0.2), DVec3::new(45.0, 10.0, -30.0));
+        let lf = |finger, mcp| LongFingerProfile {
+            finger,
+            geometry: LongFingerGeometry::new(mcp, DVec3::Z, DVec3::X, 1.0, [45.0, 28.0, 17.0], 6.0),
+            tip_radius: 8.0,
+            quality: FitQuality::default(),
+        };
+        let profile = Profile {
+            hands: vec![HandProfile {
+                name: "right".into(),
+                side: Side::Right,
+                target: 3,
+                frame,
+                coupling: Coupling::Paper,
+                long_fingers: vec![lf(Finger::Index, DVec3::ZERO), lf(Finger::Middle, DVec3::new(-2.0, -19.0, 0.0))],
+                thumb: None,
+                up_conditioning: 0.5,
+            }],
+        };
+        (device, profile, frame)
+    }
+
+    /// A frame with the target at `target_pose` and the given markers (hand coordinates).
+    fn frame(n: u64, target_pose: Rigid, hand_frame: Rigid, markers: &[DVec3]) -> Frame {
+        let hand_to_room = target_pose.compose(&hand_frame);
+        Frame {
+            number: n,
+            ts: Some(n as f64 / 60.0),
+            bodies: vec![Body { id: 3, quality: 1.0, position: target_pose.translation.to_array(), rotation: target_pose.rotation.to_cols_array() }],
+            markers: markers
+                .iter()
+                .enumerate()
+                .map(|(i, p)| Marker { id: 100 + i as u32, quality: 1.0, position: hand_to_room.transform_point(*p).to_array() })
+                .collect(),
+            ..Frame::default()
+        }
+    }
+
+    fn pose(geom: &LongFingerGeometry, flex: f64, dip: f64) -> crate::long_finger::LongFingerPose {
+        forward(geom, &LongFingerAngles { mcp_flexion: flex, mcp_abduction: 0.05, pip: coupled_pip(geom, &Coupling::Paper, dip), dip })
+    }
+
+    #[test]
+    fn measured_then_predicted_by_time_slot_in_room_coordinates() {
+        let (device, profile, hand_frame) = setup();
+        let mut t = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
+        let mut out = t.new_result();
+        let target = Rigid::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
+        let gi = profile.hands[0].long_fingers[0].geometry;
+        let gm = profile.hands[0].long_fingers[1].geometry;
+        let pi = pose(&gi, 0.5, 0.4);
+        let pm = pose(&gm, 0.2, 0.6);
+        // Frame 0 lights the index (slot 0), frame 1 the middle.
+        t.process(&frame(0, target, hand_frame, &[pi.marker]), &mut out);
+        let hand = &out.hands[0];
+        assert!(hand.tracked);
+        let index = &hand.fingers[0];
+        assert_eq!((index.finger, index.state), (Finger::Index, FingerState::Measured));
+        let room = target.compose(&hand_frame);
+        for (got, want) in index.joints.iter().zip([pi.mcp, pi.pip, pi.dip, pi.tip]) {
+            assert!((*got - room.transform_point(want)).length() < 1e-6, "{got} vs {want}");
+        }
+        assert_eq!(hand.fingers[1].state, FingerState::Lost);
+        t.process(&frame(1, target, hand_frame, &[pm.marker]), &mut out);
+        let hand = &out.hands[0];
+        assert_eq!(hand.fingers[0].state, FingerState::Predicted);
+        assert_eq!(hand.fingers[1].state, FingerState::Measured);
+        assert!((hand.fingers[1].joints[3] - room.transform_point(pm.tip)).length() < 1e-6);
+        assert!((hand.fingers[0].joints[3] - room.transform_point(pi.tip)).length() < 1e-6, "predicted = held last marker");
+        assert_eq!(t.stats().measured[Finger::Index.index()], 1);
+        assert_eq!(t.stats().predicted[Finger::Index.index()], 1);
+    }
+
+    #[test]
+    fn bad_input_is_counted_and_tracking_goes_on() {
+        let (device, profile, hand_frame) = setup();
+        let mut t = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
+        let mut out = t.new_result();
+        let target = Rigid::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
+        let gi = profile.hands[0].long_fingers[0].geometry;
+        let p = pose(&gi, 0.3, 0.3);
+        // A NaN point and a far ghost beside the real marker.
+        let mut f = frame(0, target, hand_frame, &[p.marker]);
+        f.markers.push(Marker { id: 7, quality: 1.0, position: [f64::NAN, 0.0, 0.0] });
+        f.markers.push(Marker { id: 8, quality: 1.0, position: [5000.0, 0.0, 0.0] });
+        t.process(&f, &mut out);
+        assert_eq!(out.hands[0].fingers[0].state, FingerState::Measured);
+        assert_eq!(t.stats().non_finite_points, 1);
+        assert_eq!(t.stats().ghosts, 1);
+        // Target missing: not tracked, fingers not written.
+        let mut f = frame(2, target, hand_frame, &[p.marker]);
+        f.bodies.clear();
+        t.process(&f, &mut out);
+        assert!(!out.hands[0].tracked);
+        // Target with quality < 0, and one whose rotation is not a rotation.
+        let mut f = frame(4, target, hand_frame, &[p.marker]);
+        f.bodies[0].quality = -1.0;
+        t.process(&f, &mut out);
+        assert!(!out.hands[0].tracked);
+        let mut f = frame(6, target, hand_frame, &[p.marker]);
+        f.bodies[0].rotation = [2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        t.process(&f, &mut out);
+        assert!(!out.hands[0].tracked);
+        assert_eq!(t.stats().target_missing, 3);
+        assert_eq!(t.stats().target_invalid, 1);
+        // The marker on its MCP: farther than the gate from its last position, so a ghost ...
+        t.process(&frame(8, target, hand_frame, &[gi.mcp]), &mut out);
+        // 1 far ghost + 3 points of frames without a usable target + this one.
+        assert_eq!(t.stats().ghosts, 5);
+        assert_eq!(out.hands[0].fingers[0].state, FingerState::Predicted);
+        // ... and with a wide gate, impossible geometry: the finger keeps its last estimate.
+        let mut t = Tracker::new(&device, &profile, TrackerSettings { gate_mm: 500.0, ..Default::default() }).unwrap();
+        t.process(&frame(0, target, hand_frame, &[p.marker]), &mut out);
+        t.process(&frame(8, target, hand_frame, &[gi.mcp]), &mut out);
+        assert_eq!(t.stats().ik_failures, 1);
+        assert_eq!(out.hands[0].fingers[0].state, FingerState::Predicted);
+        assert!(out.hands[0].fingers[0].joints[3].is_finite());
+        // And it recovers.
+        t.process(&frame(10, target, hand_frame, &[p.marker]), &mut out);
+        assert_eq!(out.hands[0].fingers[0].state, FingerState::Measured);
+        assert_eq!(t.stats().frames, 3);
+    }
+
+    #[test]
+    fn setup_errors_name_the_problem() {
+        let (device, mut profile, _) = setup();
+        profile.hands[0].long_fingers.pop();
+        let e = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap_err();
+        assert!(e.0.contains("middle"), "{e}");
+        profile.hands[0].name = "other".into();
+        let e = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap_err();
+        assert!(e.0.contains("no hand named"), "{e}");
+    }
+}
