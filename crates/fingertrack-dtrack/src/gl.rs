@@ -199,7 +199,12 @@ pub fn parse_gl_datagram_into(
     out.clear();
     let result = drive(
         bytes,
-        |t| matches!(t, LineType::Fr | LineType::Ts | LineType::Gl | LineType::GlCal),
+        |t| {
+            matches!(
+                t,
+                LineType::Fr | LineType::Ts | LineType::Gl | LineType::GlCal
+            )
+        },
         |t, cur| parse_gl_line(t, cur, out),
     );
     if result.is_err() {
@@ -250,8 +255,14 @@ fn read_hands(cur: &mut Cursor<'_>, out: &mut Vec<GlHand>) -> Result<(), Problem
         for finger in fingers.iter_mut().take(nf as usize) {
             let tip = cur.block_f64::<3>(Problem::MissingBlock)?;
             let rotation = cur.block_f64::<9>(Problem::MissingBlock)?;
-            let [radius, outer, angle_outer_middle, middle, angle_middle_inner, inner] =
-                cur.block_f64::<6>(Problem::MissingBlock)?;
+            let [
+                radius,
+                outer,
+                angle_outer_middle,
+                middle,
+                angle_middle_inner,
+                inner,
+            ] = cur.block_f64::<6>(Problem::MissingBlock)?;
             *finger = GlFinger {
                 tip,
                 rotation,

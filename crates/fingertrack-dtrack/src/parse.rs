@@ -220,8 +220,9 @@ impl ParseReport {
 ///   a second `fr` line too.
 /// - `6d` bodies with quality < 0 are kept (callers treat them as not tracked).
 ///
-/// Single pass over the bytes, no allocation once `frame`'s vectors have the capacity needed.
-/// Never panics.
+/// One forward pass over the bytes (each line's end is found, then the line is read; nothing is
+/// copied or tokenised into buffers), no allocation once `frame`'s vectors have the capacity
+/// needed. Never panics.
 ///
 /// ```
 /// use fingertrack_dtrack::{Frame, Problem, parse_datagram};

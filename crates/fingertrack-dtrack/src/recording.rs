@@ -242,7 +242,7 @@ impl Splitter {
                     let run = rest.iter().position(|&c| is_break(c)).unwrap_or(rest.len());
                     self.skipped += run as u64;
                     i += run;
-                } else if self.buf.len() >= self.limit + CANDIDATE_SLACK {
+                } else if self.buf.len() >= self.limit.saturating_add(CANDIDATE_SLACK) {
                     self.drop_candidate(1, Cand::No);
                     i += 1;
                 } else {
@@ -284,7 +284,7 @@ impl Splitter {
                 step(self.cand, b)
             };
             let limit = if next != Cand::No && !is_break(b) {
-                self.limit + CANDIDATE_SLACK
+                self.limit.saturating_add(CANDIDATE_SLACK)
             } else {
                 self.limit
             };
@@ -305,14 +305,12 @@ impl Splitter {
     /// End of the input: the last datagram, if any.
     fn finish(&mut self) -> Option<usize> {
         if self.skipping {
-            if self.cand == Cand::Fr {
-                // A last line consisting of `fr` alone.
-                self.skipping = false;
-                let n = self.buf.len();
-                return Some(self.hand_out(n));
+            if self.cand != Cand::Fr {
+                self.drop_candidate(0, self.cand);
+                return None;
             }
-            self.drop_candidate(0, self.cand);
-            return None;
+            // A last line consisting of `fr` alone: a datagram of its own, held in `buf`.
+            self.skipping = false;
         }
         if self.cand == Cand::Fr && self.cand_start > 0 {
             let n = self.cand_start;
