@@ -1,0 +1,292 @@
+//! Simulated hands: geometry in hand coordinates, how the target is strapped on, and the
+//! parameters the calibration motions need.
+
+use crate::rng::Rng;
+use fingertrack_core::coupling::Coupling;
+use fingertrack_core::long_finger::LongFingerGeometry;
+use fingertrack_core::rigid::rotate_about;
+use fingertrack_core::thumb::{ThumbConfiguration, ThumbGeometry};
+use fingertrack_core::{Finger, MarkerName, Rigid, Side};
+use glam::{DMat3, DVec3};
+
+/// Littler's ratio φ.
+pub const PHI: f64 = 1.618_033_988_749_895;
+
+/// A simulated hand. Everything is in the hand coordinate system of model.md (origin index MCP,
+/// x distal, z dorsal, y = z × x: toward the thumb of a right hand, the little finger of a left).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimHand {
+    /// Hand name (the device file's `name`).
+    pub name: String,
+    pub side: Side,
+    /// Id of the hand target in the `6d` lines.
+    pub target_id: u32,
+    /// Hand frame → target frame: how the target is strapped on.
+    pub mounting: Rigid,
+    /// The long fingers in interface order, hand coordinates.
+    pub long_fingers: Vec<(Finger, LongFingerGeometry)>,
+    pub thumb: Option<ThumbGeometry>,
+    /// The DIP/PIP coupling the hand follows (free motion: PIP = coupled_pip(DIP)).
+    pub coupling: Coupling,
+    /// Abduction (degrees, positive toward the thumb) of index, middle, ring, little during the
+    /// calibration sprawl; the free motion varies the abduction ±10° around it.
+    pub spread_deg: [f64; 4],
+    /// The straight thumb at rest (mcp = ip = 0): the calibration holds it there during the
+    /// long-finger sprawl and circles its metacarpal direction around this one.
+    pub thumb_rest: Option<ThumbConfiguration>,
+    /// MCP flexion (degrees) the straight long fingers are held at while the thumb circles (and
+    /// the centre of the calibration swing).
+    pub calibration_flexion_deg: f64,
+}
+
+impl SimHand {
+    /// The markers this hand wears, in interface order.
+    pub fn markers(&self) -> Vec<MarkerName> {
+        let mut m = Vec::new();
+        if self.thumb.is_some() {
+            m.push(MarkerName::ThumbTip);
+            m.push(MarkerName::ThumbNail);
+        }
+        m.extend(self.long_fingers.iter().map(|(f, _)| f.tip_marker()));
+        m.sort();
+        m
+    }
+
+    /// The fingers this hand has, in interface order.
+    pub fn fingers(&self) -> Vec<Finger> {
+        let mut f: Vec<Finger> = self.long_fingers.iter().map(|(f, _)| *f).collect();
+        if self.thumb.is_some() {
+            f.push(Finger::Thumb);
+        }
+        f.sort();
+        f
+    }
+
+    /// The geometry of a long finger.
+    pub fn long_finger(&self, finger: Finger) -> Option<&LongFingerGeometry> {
+        self.long_fingers.iter().find(|(f, _)| *f == finger).map(|(_, g)| g)
+    }
+
+    /// The spread abduction (degrees) of a long finger (0 for a finger outside index..little).
+    pub fn spread_of(&self, finger: Finger) -> f64 {
+        finger.long_index().map(|i| self.spread_deg[i]).unwrap_or(0.0)
+    }
+
+    /// The hand target's origin in hand coordinates.
+    pub fn target_origin(&self) -> DVec3 {
+        self.mounting.inverse().translation
+    }
+}
+
+/// A finger of total length `len` split by Littler's ratio: proximal = φ·middle = φ²·distal.
+pub fn fibonacci_lengths(len: f64) -> [f64; 3] {
+    let distal = len / (1.0 + PHI + PHI * PHI);
+    [distal * PHI * PHI, distal * PHI, distal]
+}
+
+/// Adult mean total lengths L = proximal + middle + distal (mm) of index, middle, ring, little.
+pub const MEAN_FINGER_LENGTH_MM: [f64; 4] = [78.0, 86.0, 82.0, 66.0];
+/// Adult thumb links (mm): metacarpal = proximal (the paper's equal links), distal.
+pub const MEAN_THUMB_LINK_MM: f64 = 40.0;
+pub const MEAN_THUMB_DISTAL_MM: f64 = 25.0;
+/// The calibration sprawl's abduction (degrees) of index, middle, ring, little.
+pub const DEFAULT_SPREAD_DEG: [f64; 4] = [8.0, 0.0, -6.0, -14.0];
+
+/// A hand that follows the paper's model exactly: Fibonacci phalanges (proximal = φ·middle =
+/// φ²·distal), one common up vector (hand z) for every finger, the paper's coupling, a planar
+/// thumb with equal metacarpal and proximal links.
+///
+/// Sizes are adult means (hand-facts.md B 2c/2d; L index 78, middle 86, ring 82, little 66 mm,
+/// thumb links 40 mm, thumb distal 25 mm) times `scale`, each varied by ~2 % (SD) with `rng`.
+/// The MCPs are laid out anatomically (≈ 18–19 mm apart, slightly proximal and lower toward the
+/// little finger), then the whole hand is turned about z so that the frame is exactly the one
+/// model.md's calibration defines: origin at the index MCP, y from the little-finger MCP toward the
+/// index MCP (right hand; the reverse on a left hand) perpendicular to z. The fingers' neutral
+/// directions are therefore a few degrees off x, as on a real hand. The thumb CMC lies ~45 mm
+/// proximal, ~27 mm thumbward and ~20 mm palmar of the index MCP; its rest direction points
+/// distally, thumbward and a little palmar with the nail facing dorsal–radial. The target sits
+/// ~22 mm above the back of the hand (32 mm above the MCP centres), 40 mm proximal of the MCPs
+/// over the middle of the metacarpals, strapped on at a random rotation.
+pub fn model_hand(side: Side, scale: f64, tip_offset_mm: f64, thumb_nail_mm: [f64; 2], rng: &mut Rng) -> SimHand {
+    let s = scale;
+    let jitter = |rng: &mut Rng, sd: f64| {
+        DVec3::new(rng.normal_clamped(0.0, sd, 2.0), rng.normal_clamped(0.0, sd, 2.0), rng.normal_clamped(0.0, sd, 2.0))
+    };
+
+    // Anatomical layout of a right hand (x distal, z dorsal, y toward the thumb).
+    let mcp_anat = [
+        DVec3::ZERO,
+        DVec3::new(-1.0, -19.0, -1.5) * s + jitter(rng, 0.5),
+        DVec3::new(-3.5, -37.5, -3.5) * s + jitter(rng, 0.5),
+        DVec3::new(-6.0, -54.0, -6.5) * s + jitter(rng, 0.5),
+    ];
+    // Turn about z so that the little MCP lies on the −y axis (model.md's frame definition).
+    let little = mcp_anat[3];
+    let psi = (little.x / little.y).atan();
+    let turn = DMat3::from_rotation_z(psi);
+    let mirror = |v: DVec3| match side {
+        Side::Right => v,
+        Side::Left => DVec3::new(v.x, -v.y, v.z),
+    };
+    let place = |v: DVec3| mirror(turn * v);
+
+    let mut long_fingers = Vec::with_capacity(4);
+    for (i, finger) in Finger::LONG.into_iter().enumerate() {
+        let len = MEAN_FINGER_LENGTH_MM[i] * s * (1.0 + rng.normal_clamped(0.0, 0.02, 2.0));
+        let neutral_anat = DVec3::new(1.0, rng.normal_clamped(0.0, 0.7f64.to_radians(), 2.0), 0.0);
+        let geom = LongFingerGeometry::new(
+            place(mcp_anat[i]),
+            DVec3::Z,
+            place(neutral_anat),
+            side.thumbward_sign(),
+            fibonacci_lengths(len),
+            tip_offset_mm,
+        );
+        long_fingers.push((finger, geom));
+    }
+    let mut spread_deg = DEFAULT_SPREAD_DEG;
+    for a in &mut spread_deg {
+        *a += rng.normal_clamped(0.0, 1.0, 2.0);
+    }
+
+    // Thumb.
+    let link = MEAN_THUMB_LINK_MM * s * (1.0 + rng.normal_clamped(0.0, 0.02, 2.0));
+    let distal = MEAN_THUMB_DISTAL_MM * s * (1.0 + rng.normal_clamped(0.0, 0.03, 2.0));
+    // The thumb is placed in the hand frame directly (model.md's frame, after the turn above).
+    let cmc = mirror(DVec3::new(-45.0, 27.0, -20.0) * s + jitter(rng, 1.0));
+    let tilt = rng.unit_vector() * rng.normal_clamped(0.0, 2f64.to_radians(), 2.0);
+    let a0_anat = DVec3::new(0.80, 0.50, -0.30).normalize();
+    let a0_anat = rotate_about(a0_anat, tilt.normalize_or(DVec3::Z), tilt.length());
+    let v_hint = DVec3::new(0.0, 0.7, 0.6);
+    let v0_anat = (v_hint - a0_anat * a0_anat.dot(v_hint)).normalize();
+    let a0 = mirror(a0_anat);
+    let v0 = mirror(v0_anat);
+    // Nail side v = n × a, so n = a × v (orthonormal a, v).
+    let n0 = a0.cross(v0).normalize();
+    let thumb = ThumbGeometry { cmc, lengths: [link, link, distal], tip_offset: tip_offset_mm, nail: thumb_nail_mm, plane_normal: n0 };
+    let thumb_rest = ThumbConfiguration { plane_normal: n0, metacarpal_direction: a0, mcp: 0.0, ip: 0.0 };
+
+    // Target: over the middle of the metacarpals, above the back of the hand, random rotation.
+    let origin = mirror(DVec3::new(-40.0, -27.0, 32.0) * s);
+    let rotation = rng.rotation();
+    let mounting = Rigid::new(rotation, -(rotation * origin));
+
+    SimHand {
+        name: side.name().to_string(),
+        side,
+        target_id: 0,
+        mounting,
+        long_fingers,
+        thumb: Some(thumb),
+        coupling: Coupling::Paper,
+        spread_deg,
+        thumb_rest: Some(thumb_rest),
+        calibration_flexion_deg: 17.5,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hand(side: Side, seed: u64) -> SimHand {
+        model_hand(side, 1.0, 6.0, [10.0, 7.0], &mut Rng::new(seed))
+    }
+
+    #[test]
+    fn fibonacci_split_by_hand() {
+        // L = d(1 + φ + φ²) = 2φ² d (since 1 + φ = φ²): d = 78 / (2·2.618034) = 14.8967.
+        let [p, m, d] = fibonacci_lengths(78.0);
+        assert!((d - 14.896_73).abs() < 1e-4, "{d}");
+        assert!((p / m - PHI).abs() < 1e-12 && (m / d - PHI).abs() < 1e-12);
+        assert!((p + m + d - 78.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn model_hand_follows_the_model_and_adult_sizes() {
+        for (side, seed) in [(Side::Right, 1), (Side::Left, 2), (Side::Right, 3)] {
+            let h = hand(side, seed);
+            assert_eq!(h.long_fingers.iter().map(|f| f.0).collect::<Vec<_>>(), Finger::LONG.to_vec());
+            for (i, (_, g)) in h.long_fingers.iter().enumerate() {
+                let [p, m, d] = g.lengths;
+                assert!((p / m - PHI).abs() < 1e-12 && (m / d - PHI).abs() < 1e-12);
+                assert_eq!(g.up, DVec3::Z);
+                assert!(g.neutral.dot(DVec3::Z).abs() < 1e-15);
+                // Within 2 SD (4 %) of the adult mean.
+                assert!((g.length() / MEAN_FINGER_LENGTH_MM[i] - 1.0).abs() <= 0.04 + 1e-12);
+                assert!((g.straight_distance() - g.length() - 6.0).abs() < 1e-12);
+                // Fingers point distally (within a few degrees of x).
+                assert!(g.neutral.x > 15f64.to_radians().cos());
+                // Thumbward is +y on a right hand, −y on a left hand.
+                assert!((g.thumbward.y - side.thumbward_sign()).abs() < 0.05);
+            }
+            let mcps: Vec<DVec3> = h.long_fingers.iter().map(|f| f.1.mcp).collect();
+            assert_eq!(mcps[0], DVec3::ZERO);
+            for w in mcps.windows(2) {
+                let gap = (w[1] - w[0]).length();
+                assert!((16.0..22.0).contains(&gap), "MCP spacing {gap}");
+                // Toward the little finger: away from the thumb, and lower.
+                assert!((w[1] - w[0]).y * side.thumbward_sign() < 0.0);
+                assert!(w[1].z < w[0].z);
+            }
+            // model.md's frame rebuilt from the geometry is this very frame: z = up, y from the
+            // little MCP toward the index MCP on a right hand (the reverse on a left hand).
+            let across = mcps[3] - mcps[0];
+            let y = -(across - DVec3::Z * across.z).normalize() * side.thumbward_sign();
+            assert!((y - DVec3::Y).length() < 1e-12, "{y}");
+
+            let t = h.thumb.unwrap();
+            assert_eq!(t.lengths[0], t.lengths[1]);
+            assert!((t.lengths[0] / 40.0 - 1.0).abs() <= 0.04 + 1e-12);
+            assert!((t.lengths[2] / 25.0 - 1.0).abs() <= 0.06 + 1e-12);
+            assert!((-50.0..-38.0).contains(&t.cmc.x), "{}", t.cmc);
+            assert!((20.0..34.0).contains(&(t.cmc.y * side.thumbward_sign())), "{}", t.cmc);
+            assert!((-25.0..-15.0).contains(&t.cmc.z), "{}", t.cmc);
+            let rest = h.thumb_rest.unwrap();
+            assert!((rest.plane_normal.length() - 1.0).abs() < 1e-12);
+            assert!(rest.plane_normal.dot(rest.metacarpal_direction).abs() < 1e-12);
+            assert_eq!(rest.plane_normal, t.plane_normal);
+            // At rest the straight thumb points distally and thumbward; its nail side faces the
+            // thumb side and the back of the hand, so that flexion turns it toward the palm.
+            let a = rest.metacarpal_direction;
+            let v = rest.plane_normal.cross(a);
+            assert!(a.x > 0.5 && a.y * side.thumbward_sign() > 0.3);
+            assert!(v.z > 0.4 && v.y * side.thumbward_sign() > 0.4, "{v}");
+
+            // The target: proximal of the MCPs, above the back of the hand, properly rotated.
+            assert!(h.mounting.is_proper(1e-12));
+            let o = h.target_origin();
+            assert!(o.x < -20.0 && o.z > 25.0, "{o}");
+            assert_eq!(h.markers().len(), 6);
+            assert_eq!(h.fingers(), Finger::ALL.to_vec());
+        }
+    }
+
+    #[test]
+    fn left_hand_mirrors_the_right_hand_layout() {
+        // Same seed: same random draws, so the left hand is the right hand mirrored in y
+        // (except the mounting rotation, which is random either way).
+        let r = hand(Side::Right, 9);
+        let l = hand(Side::Left, 9);
+        for ((_, gr), (_, gl)) in r.long_fingers.iter().zip(&l.long_fingers) {
+            assert!((gr.mcp * DVec3::new(1.0, -1.0, 1.0) - gl.mcp).length() < 1e-12);
+            assert!((gr.neutral * DVec3::new(1.0, -1.0, 1.0) - gl.neutral).length() < 1e-12);
+            assert!((gr.thumbward * DVec3::new(1.0, -1.0, 1.0) - gl.thumbward).length() < 1e-12);
+            assert_eq!(gr.lengths, gl.lengths);
+        }
+        let (tr, tl) = (r.thumb.unwrap(), l.thumb.unwrap());
+        assert!((tr.cmc * DVec3::new(1.0, -1.0, 1.0) - tl.cmc).length() < 1e-12);
+        // The plane normal is a pseudo-vector: mirrored and negated.
+        assert!((tr.plane_normal * DVec3::new(-1.0, 1.0, -1.0) - tl.plane_normal).length() < 1e-12);
+    }
+
+    #[test]
+    fn scale_scales_sizes() {
+        let a = model_hand(Side::Right, 1.0, 6.0, [10.0, 7.0], &mut Rng::new(4));
+        let b = model_hand(Side::Right, 0.8, 6.0, [10.0, 7.0], &mut Rng::new(4));
+        for ((_, ga), (_, gb)) in a.long_fingers.iter().zip(&b.long_fingers) {
+            assert!((gb.length() / ga.length() - 0.8).abs() < 1e-12);
+        }
+        assert!((b.thumb.unwrap().lengths[2] / a.thumb.unwrap().lengths[2] - 0.8).abs() < 1e-12);
+    }
+}

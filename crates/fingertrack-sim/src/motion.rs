@@ -1,0 +1,447 @@
+//! The motions: the calibration of model.md ("User-specific calibration"), free motion for
+//! tracking, and the hand target's path through the room. All are smooth functions of time built
+//! from seeded sinusoids (0.1–1 Hz) and smooth windows.
+
+use crate::hand::SimHand;
+use crate::rng::Rng;
+use crate::signal::{Cycle, Wave, window};
+use fingertrack_core::Rigid;
+use fingertrack_core::long_finger::{LongFingerAngles, coupled_pip};
+use fingertrack_core::rigid::rotate_about;
+use fingertrack_core::thumb::ThumbConfiguration;
+use glam::{DMat3, DQuat, DVec3};
+use std::f64::consts::TAU;
+
+/// The joint configuration of every finger of a hand at one instant (hand coordinates).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct HandAngles {
+    /// Parallel to [`SimHand::long_fingers`]; radians.
+    pub long: Vec<LongFingerAngles>,
+    pub thumb: Option<ThumbConfiguration>,
+}
+
+/// Which part of the calibration a frame belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CalibrationPhase {
+    /// Straight, spread long fingers swing up and down about their MCPs; the straight thumb is still.
+    Sprawl,
+    /// Long fingers straight and still; the straight thumb circles about its CMC.
+    ThumbCircle,
+}
+
+/// Rotation of a (unit) vector by a rotation vector ω (axis ω/|ω|, angle |ω|).
+fn rotate_by(v: DVec3, omega: DVec3) -> DVec3 {
+    let angle = omega.length();
+    if angle < 1e-15 { v } else { rotate_about(v, omega / angle, angle) }
+}
+
+/// The calibration motion: phase 1 (4/7 of the time, 8 s of the default 14 s) the straight long
+/// fingers at their spread abduction swing their MCP flexion between −25° and +60° at ~0.5 Hz,
+/// slightly out of phase with each other, while the straight thumb rests; phase 2 the straight long
+/// fingers are held still at the swing's centre (17.5°) and the straight thumb's metacarpal
+/// direction runs 2.3–2.8 times around a cone of 25–30° half-angle about its rest direction, its
+/// plane normal carried along by the smallest rotation (the nail keeps facing the same way). Each
+/// phase starts and ends at rest (smooth 0.6–0.8 s ramps of the amplitudes).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CalibrationMotion {
+    /// Duration of phase 1 and of the whole calibration, s.
+    pub sprawl_s: f64,
+    pub duration_s: f64,
+    /// Swing centre and amplitude of the MCP flexion (rad), frequency (Hz), per-finger phases.
+    pub flexion_center: f64,
+    pub flexion_amplitude: f64,
+    pub swing_hz: f64,
+    pub swing_phase: Vec<f64>,
+    /// Cone half-angle (rad), number of turns, starting azimuth.
+    pub cone_half_angle: f64,
+    pub turns: f64,
+    pub azimuth0: f64,
+    spread: Vec<f64>,
+}
+
+impl CalibrationMotion {
+    pub fn new(hand: &SimHand, duration_s: f64, rng: &mut Rng) -> CalibrationMotion {
+        let swing_hz = rng.range(0.45, 0.55);
+        let phase0 = rng.range(0.0, TAU);
+        let swing_phase = hand.long_fingers.iter().map(|_| phase0 + rng.normal_clamped(0.0, 0.2, 2.0)).collect();
+        CalibrationMotion {
+            sprawl_s: duration_s * 4.0 / 7.0,
+            duration_s,
+            flexion_center: hand.calibration_flexion_deg.to_radians(),
+            flexion_amplitude: 42.5f64.to_radians(),
+            swing_hz,
+            swing_phase,
+            cone_half_angle: rng.range(25.0, 30.0).to_radians(),
+            turns: rng.range(2.3, 2.8),
+            azimuth0: rng.range(0.0, TAU),
+            spread: hand.long_fingers.iter().map(|(f, _)| hand.spread_of(*f).to_radians()).collect(),
+        }
+    }
+
+    pub fn phase(&self, t: f64) -> CalibrationPhase {
+        if t < self.sprawl_s { CalibrationPhase::Sprawl } else { CalibrationPhase::ThumbCircle }
+    }
+
+    /// The metacarpal direction and plane normal of the circling thumb.
+    fn thumb_at(&self, rest: &ThumbConfiguration, t: f64) -> ThumbConfiguration {
+        let circle_s = self.duration_s - self.sprawl_s;
+        let tau = t - self.sprawl_s;
+        if tau <= 0.0 || circle_s <= 0.0 {
+            return *rest;
+        }
+        let ramp = (0.8f64).min(circle_s / 4.0);
+        let theta = self.cone_half_angle * window(tau, 0.0, circle_s, ramp);
+        let az = self.azimuth0 + TAU * self.turns * tau / circle_s;
+        let a0 = rest.metacarpal_direction;
+        let n0 = rest.plane_normal;
+        let v0 = n0.cross(a0);
+        let (s, c) = az.sin_cos();
+        let e = n0 * c + v0 * s;
+        // Smallest rotation taking a0 toward e by θ: axis a0 × e (unit, since e ⟂ a0).
+        let axis = a0.cross(e);
+        ThumbConfiguration {
+            plane_normal: rotate_about(n0, axis, theta),
+            metacarpal_direction: rotate_about(a0, axis, theta),
+            mcp: 0.0,
+            ip: 0.0,
+        }
+    }
+
+    pub fn angles(&self, hand: &SimHand, t: f64) -> HandAngles {
+        let sprawl_ramp = (0.6f64).min(self.sprawl_s / 4.0);
+        let w = window(t, 0.0, self.sprawl_s, sprawl_ramp);
+        let long = (0..hand.long_fingers.len())
+            .map(|i| LongFingerAngles {
+                mcp_flexion: self.flexion_center + self.flexion_amplitude * w * (TAU * self.swing_hz * t + self.swing_phase[i]).sin(),
+                mcp_abduction: self.spread[i],
+                pip: 0.0,
+                dip: 0.0,
+            })
+            .collect();
+        HandAngles { long, thumb: hand.thumb_rest.as_ref().map(|rest| self.thumb_at(rest, t)) }
+    }
+}
+
+/// Per-long-finger free-motion signals.
+#[derive(Clone, Debug, PartialEq)]
+struct FingerSignals {
+    curl: Wave,
+    open_flexion: Wave,
+    fist_flexion: Wave,
+    abduction: Wave,
+    spread: f64,
+    dip_max: f64,
+}
+
+/// Free motion for tracking. A shared open–close cycle g(t) ∈ [0, 1] (0.15–0.22 Hz) reaches a flat
+/// hand (g = 0: every long finger straight, DIP = PIP = 0) and a fist (g = 1) once per cycle; in
+/// between each finger curls on its own, c = g + 0.9·g(1 − g)·u(t). Per long finger: DIP = c·DIP_max
+/// (DIP_max ≤ 70°, lowered if needed so that the coupled PIP stays ≤ 110°), PIP = coupled_pip(DIP)
+/// (the hand follows the model exactly), MCP flexion = (1 − c)·(10 ± 30°) + c·(75 ± 10°) (so
+/// −20…85°; in a fist the tips curl behind the MCPs), abduction = spread ± 10°. Thumb: MCP 0…50°,
+/// IP −10…70° (half following g, half on their own), metacarpal direction and plane turned together
+/// by a wandering rotation of up to ±15° about two axes across the thumb and ±8° of twist.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FreeMotion {
+    pub grip: Cycle,
+    fingers: Vec<FingerSignals>,
+    thumb_mcp: Wave,
+    thumb_ip: Wave,
+    thumb_swing: [Wave; 3],
+}
+
+/// Upper limit of the free motion's PIP angle.
+pub const MAX_PIP_DEG: f64 = 110.0;
+/// Upper limit of the free motion's DIP angle.
+pub const MAX_DIP_DEG: f64 = 70.0;
+
+impl FreeMotion {
+    pub fn new(hand: &SimHand, rng: &mut Rng) -> FreeMotion {
+        let grip = Cycle::random(rng, 0.15, 0.22);
+        let fingers = hand
+            .long_fingers
+            .iter()
+            .map(|(f, geom)| {
+                // The largest DIP such that every smaller one keeps PIP ≤ 110°.
+                let mut dip_max = 0.0;
+                for k in 1..=140 {
+                    let dip = (k as f64 * 0.5).to_radians();
+                    if coupled_pip(geom, &hand.coupling, dip) > MAX_PIP_DEG.to_radians() {
+                        break;
+                    }
+                    dip_max = dip;
+                }
+                FingerSignals {
+                    curl: Wave::random(rng, 2, 0.15, 0.5),
+                    open_flexion: Wave::random(rng, 3, 0.1, 0.6),
+                    fist_flexion: Wave::random(rng, 2, 0.1, 0.4),
+                    abduction: Wave::random(rng, 2, 0.1, 0.5),
+                    spread: hand.spread_of(*f).to_radians(),
+                    dip_max,
+                }
+            })
+            .collect();
+        FreeMotion {
+            grip,
+            fingers,
+            thumb_mcp: Wave::random(rng, 2, 0.1, 0.5),
+            thumb_ip: Wave::random(rng, 2, 0.1, 0.5),
+            thumb_swing: [Wave::random(rng, 2, 0.1, 0.4), Wave::random(rng, 2, 0.1, 0.4), Wave::random(rng, 2, 0.1, 0.3)],
+        }
+    }
+
+    pub fn angles(&self, hand: &SimHand, t: f64) -> HandAngles {
+        let g = self.grip.value(t);
+        let long = hand
+            .long_fingers
+            .iter()
+            .zip(&self.fingers)
+            .map(|((_, geom), s)| {
+                let c = g + 0.9 * g * (1.0 - g) * s.curl.value(t);
+                let dip = c * s.dip_max;
+                let pip = coupled_pip(geom, &hand.coupling, dip);
+                let open = (10.0 + 30.0 * s.open_flexion.value(t)).to_radians();
+                let fist = (75.0 + 10.0 * s.fist_flexion.value(t)).to_radians();
+                LongFingerAngles {
+                    mcp_flexion: (1.0 - c) * open + c * fist,
+                    mcp_abduction: s.spread + 10f64.to_radians() * s.abduction.value(t),
+                    pip,
+                    dip,
+                }
+            })
+            .collect();
+        let thumb = hand.thumb_rest.as_ref().map(|rest| {
+            let a0 = rest.metacarpal_direction;
+            let n0 = rest.plane_normal;
+            let v0 = n0.cross(a0);
+            let omega = n0 * (15f64.to_radians() * self.thumb_swing[0].value(t))
+                + v0 * (15f64.to_radians() * self.thumb_swing[1].value(t))
+                + a0 * (8f64.to_radians() * self.thumb_swing[2].value(t));
+            let cm = 0.5 * g + 0.25 * (1.0 + self.thumb_mcp.value(t));
+            let ci = 0.5 * g + 0.25 * (1.0 + self.thumb_ip.value(t));
+            ThumbConfiguration {
+                plane_normal: rotate_by(n0, omega),
+                metacarpal_direction: rotate_by(a0, omega),
+                mcp: (50.0 * cm).to_radians(),
+                ip: (-10.0 + 80.0 * ci).to_radians(),
+            }
+        });
+        HandAngles { long, thumb }
+    }
+}
+
+/// The hand target's path through the room: a base pose (target at (0, 0, 1000) mm, the hand's
+/// back facing up, x along a random heading), translation wandering within ±150 mm (x, y) and
+/// ±100 mm (z), rotation wandering by a rotation vector of up to 0.35 rad per room axis (at most
+/// ~35° in all), 0.08–0.3 Hz. Fixed at the base pose when `moving` is false.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RoomMotion {
+    pub base: Rigid,
+    pub moving: bool,
+    translation: [Wave; 3],
+    translation_amplitude: [f64; 3],
+    rotation: [Wave; 3],
+    rotation_amplitude: f64,
+}
+
+impl RoomMotion {
+    pub fn new(hand: &SimHand, moving: bool, rng: &mut Rng) -> RoomMotion {
+        let heading = rng.range(0.0, TAU);
+        let hand_base = DMat3::from_rotation_z(heading);
+        // Target → room = (hand → room) ∘ (target → hand).
+        let rotation = hand_base * hand.mounting.rotation.transpose();
+        let base = Rigid::new(rotation, DVec3::new(0.0, 0.0, 1000.0));
+        let mut wave = || Wave::random(rng, 2, 0.08, 0.3);
+        RoomMotion {
+            base,
+            moving,
+            translation: [wave(), wave(), wave()],
+            translation_amplitude: [150.0, 150.0, 100.0],
+            rotation: [wave(), wave(), wave()],
+            rotation_amplitude: 0.35,
+        }
+    }
+
+    /// Target → room at time `t`.
+    pub fn target_pose(&self, t: f64) -> Rigid {
+        if !self.moving {
+            return self.base;
+        }
+        let d = DVec3::new(
+            self.translation_amplitude[0] * self.translation[0].value(t),
+            self.translation_amplitude[1] * self.translation[1].value(t),
+            self.translation_amplitude[2] * self.translation[2].value(t),
+        );
+        let omega = DVec3::new(self.rotation[0].value(t), self.rotation[1].value(t), self.rotation[2].value(t)) * self.rotation_amplitude;
+        let wander = DMat3::from_quat(DQuat::from_scaled_axis(omega));
+        Rigid::new(wander * self.base.rotation, self.base.translation + d)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hand::model_hand;
+    use fingertrack_core::CouplingLaw;
+    use fingertrack_core::Side;
+    use fingertrack_core::long_finger::forward;
+
+    fn hand() -> SimHand {
+        model_hand(Side::Right, 1.0, 6.0, [10.0, 7.0], &mut Rng::new(21))
+    }
+
+    #[test]
+    fn calibration_swing_covers_the_range_in_phase_one_only() {
+        let h = hand();
+        let m = CalibrationMotion::new(&h, 14.0, &mut Rng::new(3));
+        assert!((m.sprawl_s - 8.0).abs() < 1e-12);
+        for i in 0..4 {
+            let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+            let mut crossings = 0;
+            let mut prev = None;
+            for k in 0..(8.0 * 240.0) as usize {
+                let t = k as f64 / 240.0;
+                let a = m.angles(&h, t).long[i];
+                assert_eq!((a.pip, a.dip), (0.0, 0.0));
+                assert!((a.mcp_abduction - h.spread_deg[i].to_radians()).abs() < 1e-15);
+                lo = lo.min(a.mcp_flexion);
+                hi = hi.max(a.mcp_flexion);
+                let above = a.mcp_flexion > m.flexion_center;
+                if prev.is_some_and(|p| p != above) {
+                    crossings += 1;
+                }
+                prev = Some(above);
+            }
+            assert!(lo.to_degrees() < -23.0 && lo.to_degrees() >= -25.0 - 1e-9, "{}", lo.to_degrees());
+            assert!(hi.to_degrees() > 58.0 && hi.to_degrees() <= 60.0 + 1e-9, "{}", hi.to_degrees());
+            // ~0.5 Hz for 8 s: 4 swings, 8 crossings of the centre (±1 at the windowed ends).
+            assert!((6..=10).contains(&crossings), "{crossings}");
+        }
+        // Phase 2: fingers still at the centre; the thumb straight.
+        for k in 0..100 {
+            let t = 8.0 + k as f64 * 0.06;
+            let a = m.angles(&h, t);
+            for f in &a.long {
+                assert!((f.mcp_flexion - m.flexion_center).abs() < 1e-15);
+            }
+            let th = a.thumb.unwrap();
+            assert_eq!((th.mcp, th.ip), (0.0, 0.0));
+        }
+    }
+
+    #[test]
+    fn thumb_circles_a_cone_with_the_nail_facing_one_way() {
+        let h = hand();
+        let m = CalibrationMotion::new(&h, 14.0, &mut Rng::new(4));
+        let rest = h.thumb_rest.unwrap();
+        let (a0, n0) = (rest.metacarpal_direction, rest.plane_normal);
+        let v0 = n0.cross(a0);
+        let mut max_cone: f64 = 0.0;
+        let mut unwrapped = 0.0;
+        let mut prev_az: Option<f64> = None;
+        for k in 0..=(6.0 * 600.0) as usize {
+            let t = 8.0 + k as f64 / 600.0;
+            let th = m.angles(&h, t).thumb.unwrap();
+            let a = th.metacarpal_direction;
+            assert!((a.length() - 1.0).abs() < 1e-12 && th.plane_normal.dot(a).abs() < 1e-12);
+            let cone = a.dot(a0).clamp(-1.0, 1.0).acos();
+            max_cone = max_cone.max(cone);
+            // The nail side stays within the cone angle of its rest direction.
+            assert!(th.plane_normal.cross(a).dot(v0) > (cone + 1e-9).cos() - 1e-12);
+            if cone > 5f64.to_radians() {
+                let az = a.dot(v0).atan2(a.dot(n0));
+                if let Some(p) = prev_az {
+                    let mut d: f64 = az - p;
+                    d = (d + std::f64::consts::PI).rem_euclid(TAU) - std::f64::consts::PI;
+                    unwrapped += d;
+                }
+                prev_az = Some(az);
+            }
+        }
+        assert!((25.0..=30.0).contains(&max_cone.to_degrees()), "{}", max_cone.to_degrees());
+        // 2.3–2.8 turns in all, of which the ramps (cone < 5°) take a little.
+        let turns = unwrapped.abs() / TAU;
+        assert!((1.9..2.9).contains(&turns), "{turns}");
+    }
+
+    #[test]
+    fn free_motion_ranges_fists_and_flat_hands() {
+        let h = hand();
+        let m = FreeMotion::new(&h, &mut Rng::new(5));
+        let (mut fists, mut flats) = (0, 0);
+        let mut prev = 0;
+        let mut range = [[f64::MAX, f64::MIN]; 4];
+        for k in 0..(20 * 120) {
+            let t = k as f64 / 120.0;
+            let a = m.angles(&h, t);
+            let mut all_behind = true;
+            let mut all_straight = true;
+            for (i, (f, geom)) in h.long_fingers.iter().enumerate() {
+                let l = a.long[i];
+                let deg = [l.mcp_flexion, l.mcp_abduction, l.pip, l.dip].map(f64::to_degrees);
+                assert!((-20.0 - 1e-9..=85.0 + 1e-9).contains(&deg[0]), "{f} flexion {}", deg[0]);
+                assert!((deg[1] - h.spread_deg[i]).abs() <= 10.0 + 1e-9);
+                assert!((0.0..=MAX_PIP_DEG + 1e-9).contains(&deg[2]), "{f} pip {}", deg[2]);
+                assert!((0.0..=MAX_DIP_DEG + 1e-9).contains(&deg[3]), "{f} dip {}", deg[3]);
+                for (r, d) in range.iter_mut().zip(deg) {
+                    r[0] = r[0].min(d);
+                    r[1] = r[1].max(d);
+                }
+                // The coupling holds: PIP = q(d)·DIP with d from the marker distance.
+                let p = forward(geom, &l);
+                let d = (p.marker - geom.mcp).length() / geom.straight_distance();
+                assert!((l.pip - h.coupling.pip_per_dip(d.min(1.0)) * l.dip).abs() < 1e-9);
+                all_behind &= (p.tip - geom.mcp).dot(geom.neutral) < 0.0;
+                all_straight &= deg[3] < 1.0;
+            }
+            let state = if all_behind {
+                1
+            } else if all_straight {
+                -1
+            } else {
+                0
+            };
+            if state != 0 && state != prev {
+                if state == 1 {
+                    fists += 1
+                } else {
+                    flats += 1
+                }
+                prev = state;
+            }
+            let th = a.thumb.unwrap();
+            assert!((0.0..=50.0 + 1e-9).contains(&th.mcp.to_degrees()));
+            assert!((-10.0 - 1e-9..=70.0 + 1e-9).contains(&th.ip.to_degrees()));
+            let rest = h.thumb_rest.unwrap();
+            assert!(th.metacarpal_direction.dot(rest.metacarpal_direction) > 23f64.to_radians().cos());
+        }
+        assert!(fists >= 2 && flats >= 2, "fists {fists}, flat hands {flats}");
+        // The ranges are used, not just allowed.
+        assert!(range[0][0] < -5.0 && range[0][1] > 80.0, "{:?}", range[0]);
+        assert!(range[3][1] > 60.0 && range[2][1] > 80.0, "{range:?}");
+    }
+
+    #[test]
+    fn room_motion_stays_in_its_box_and_is_fixed_when_asked() {
+        let h = hand();
+        let moving = RoomMotion::new(&h, true, &mut Rng::new(6));
+        let still = RoomMotion::new(&h, false, &mut Rng::new(6));
+        let mut max_angle: f64 = 0.0;
+        for k in 0..3000 {
+            let t = k as f64 * 0.02;
+            let p = moving.target_pose(t);
+            assert!(p.is_proper(1e-9));
+            let d = p.translation - DVec3::new(0.0, 0.0, 1000.0);
+            assert!(d.x.abs() <= 150.0 && d.y.abs() <= 150.0 && d.z.abs() <= 100.0);
+            let rel = p.rotation * moving.base.rotation.transpose();
+            let angle = ((rel.x_axis.x + rel.y_axis.y + rel.z_axis.z - 1.0) / 2.0).clamp(-1.0, 1.0).acos();
+            assert!(angle.to_degrees() <= 0.35f64.to_degrees() * 3f64.sqrt() + 1e-9);
+            max_angle = max_angle.max(angle);
+            assert_eq!(still.target_pose(t), still.base);
+        }
+        assert!(max_angle.to_degrees() > 15.0, "{}", max_angle.to_degrees());
+        // The base pose puts the back of the hand up: hand z in room coordinates is room z.
+        let hand_pose = moving.base.compose(&h.mounting);
+        assert!((hand_pose.rotation.z_axis - DVec3::Z).length() < 1e-12);
+    }
+}
