@@ -8,6 +8,9 @@
 //!
 //! Units: millimetres and radians inside; degrees only at the output boundary.
 
+// `!(x > 0.0)` is used on purpose: it is also true for NaN, which must be rejected.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod anatomy;
 pub mod assign;
 pub mod calibrate;

@@ -200,6 +200,9 @@ pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, stat
         let h = (lmc * lmc - x * x).max(0.0).sqrt();
         geom.cmc + c_hat * x + dorsal * h
     };
+    // At the limits the measured IP is out of the links' reach: keep the link lengths (the
+    // chain stays rebuildable from its angles) and put the IP where the proximal link ends.
+    let ip = if flags.beyond_straight || flags.beyond_fold { mcp + (ip - mcp).normalize_or(c_hat) * lpp } else { ip };
     let m_dir = (mcp - geom.cmc).normalize();
     let p_dir = (ip - mcp).normalize();
     let pose = ThumbPose {

@@ -295,13 +295,14 @@ impl Tracker {
         self.stats.identified += assigned;
         self.stats.ghosts += np as u64 - assigned;
 
-        // Before a thumb pair was ever seen, the tip is the marker farther from the CMC.
+        // Before a thumb pair was ever seen, the two thumb markers are told apart by anatomy:
+        // the labelling whose inverse kinematics gives joint angles inside the thumb's range.
         for h in &mut self.hands {
             if let Some(t) = &h.profile.thumb {
                 let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
                 if h.seen_this_frame[ti] && h.seen_this_frame[ni] && h.thumb_state.last_normal.is_none() {
                     let (a, b) = (h.markers[ti].last.unwrap_or_default(), h.markers[ni].last.unwrap_or_default());
-                    if (b - t.geometry.cmc).length() > (a - t.geometry.cmc).length() {
+                    if thumb_implausibility(&t.geometry, b, a) < thumb_implausibility(&t.geometry, a, b) {
                         h.markers.swap(ti, ni);
                     }
                 }
@@ -369,6 +370,19 @@ fn marker_cost(h: &HandTracker, m: MarkerName, p: DVec3, slack: f64, gate: f64) 
     match h.markers[m.index()].last {
         Some(last) => Some((p - last).length_squared()),
         None => Some(prior.min(gate)),
+    }
+}
+
+/// How far (degrees) the thumb's joint angles fall outside their range of motion for a labelling
+/// of its two markers (hand-facts.md: MCP −10…60°, IP −20…90°, with some slack).
+fn thumb_implausibility(geom: &crate::thumb::ThumbGeometry, tip: DVec3, nail: DVec3) -> f64 {
+    let mut state = ThumbState::default();
+    match thumb::inverse(geom, tip, nail, &mut state) {
+        Ok(s) => {
+            let outside = |v: f64, lo: f64, hi: f64| (lo - v).max(0.0) + (v - hi).max(0.0);
+            outside(s.pose.mcp_angle.to_degrees(), -15.0, 70.0) + outside(s.pose.ip_angle.to_degrees(), -25.0, 95.0)
+        }
+        Err(_) => f64::INFINITY,
     }
 }
 

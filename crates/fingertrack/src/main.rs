@@ -1,1 +1,9 @@
-fn main() {}
+use clap::Parser;
+
+fn main() {
+    let cli = fingertrack::run::Cli::parse();
+    if let Err(e) = fingertrack::run::run(cli) {
+        eprintln!("fingertrack: error: {e}");
+        std::process::exit(2);
+    }
+}
