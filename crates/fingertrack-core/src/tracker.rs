@@ -420,14 +420,7 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, stats: &mut TrackStats) -> 
                         tip_radius: lf.tip_radius,
                     })
                 }
-                Err(_) => {
-                    stats.ik_failures += 1;
-                    h.last_result[finger.index()].map(|mut r| {
-                        r.state = FingerState::Predicted;
-                        r.confidence = 0.25;
-                        r
-                    })
-                }
+                Err(_) => held_after_failure(h, finger, stats),
             }
         }
         None => {
@@ -456,17 +449,20 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, stats: &mut TrackStats) -> 
                         tip_radius: t.tip_radius,
                     })
                 }
-                Err(_) => {
-                    stats.ik_failures += 1;
-                    h.last_result[finger.index()].map(|mut r| {
-                        r.state = FingerState::Predicted;
-                        r.confidence = 0.25;
-                        r
-                    })
-                }
+                Err(_) => held_after_failure(h, finger, stats),
             }
         }
     }
+}
+
+/// After an IK failure the finger keeps its last estimate, as a low-confidence prediction.
+fn held_after_failure(h: &HandTracker, finger: Finger, stats: &mut TrackStats) -> Option<FingerResult> {
+    stats.ik_failures += 1;
+    h.last_result[finger.index()].map(|mut r| {
+        r.state = FingerState::Predicted;
+        r.confidence = 0.25;
+        r
+    })
 }
 
 /// Outer phalanx frame: x along the phalanx, z palmar (away from the nail), y = z × x.
