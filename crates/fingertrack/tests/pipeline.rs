@@ -160,3 +160,20 @@ fn gl_rebuild_gives_the_jsonl_joints() {
         assert!(result.hands[0].fingers.iter().any(|f| f.finger == Finger::Thumb));
     }
 }
+
+/// A motion that cannot calibrate fails with a message saying what to repeat, never a bad profile.
+#[test]
+fn calibration_failures_say_what_to_repeat() {
+    let sim = simulate(&scenario(31, PASSIVE, Side::Right));
+    let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
+    // Too few frames: too few samples.
+    let e = calibrate_frames(&device, &sim.calibration[..20]).unwrap_err().0;
+    assert!(e.contains("samples") && e.contains("repeat"), "{e}");
+    // A short piece of the sprawl: the fingers move through a small arc only.
+    let e = calibrate_frames(&device, &sim.calibration[..40]).unwrap_err().0;
+    assert!(e.contains("moved through only") && e.contains("further up and down"), "{e}");
+    // The target never seen (wrong id in the device file).
+    let other = DeviceConfig::from_toml_str(&sim.device_toml.replace("target = 0", "target = 5")).unwrap();
+    let e = calibrate_frames(&other, &sim.calibration).unwrap_err().0;
+    assert!(e.contains("never seen") && e.contains("target"), "{e}");
+}
