@@ -6,6 +6,7 @@
 //! coordinates; mm and degrees (negative angle = flexion).
 
 use crate::number::{write_fixed, write_u64};
+use crate::write::{CRLF, write_frame_header, write_numbers};
 use crate::parse::{Cursor, DatagramError, LineType, ParseReport, Problem, drive, replace_items};
 
 /// One finger of a `gl` hand: `[fx fy fz][c0 … c8][r Lo a_om Lm a_mi Li]`.
@@ -80,16 +81,6 @@ impl GlDatagram {
     }
 }
 
-const CRLF: &[u8] = b"\r\n";
-
-fn write_numbers(out: &mut Vec<u8>, values: &[f64], decimals: u32) {
-    for (i, &v) in values.iter().enumerate() {
-        if i > 0 {
-            out.push(b' ');
-        }
-        write_fixed(out, v, decimals);
-    }
-}
 
 /// Append one `gl` datagram:
 ///
@@ -127,14 +118,7 @@ pub fn write_gl_datagram(
     calibrated_hands: u32,
     hands: &[GlHand],
 ) {
-    out.extend_from_slice(b"fr ");
-    write_u64(out, frame);
-    out.extend_from_slice(CRLF);
-    if let Some(ts) = ts {
-        out.extend_from_slice(b"ts ");
-        write_fixed(out, ts, 6);
-        out.extend_from_slice(CRLF);
-    }
+    write_frame_header(out, frame, ts);
     out.extend_from_slice(b"glcal ");
     write_u64(out, u64::from(calibrated_hands));
     out.extend_from_slice(CRLF);

@@ -4,14 +4,27 @@
 use crate::frame::Frame;
 use crate::number::{write_fixed, write_u64};
 
-const CRLF: &[u8] = b"\r\n";
+pub(crate) const CRLF: &[u8] = b"\r\n";
 
-fn write_numbers(out: &mut Vec<u8>, values: &[f64], decimals: u32) {
+/// Numbers separated by single spaces, fixed-point with `decimals` digits.
+pub(crate) fn write_numbers(out: &mut Vec<u8>, values: &[f64], decimals: u32) {
     for (i, &v) in values.iter().enumerate() {
         if i > 0 {
             out.push(b' ');
         }
         write_fixed(out, v, decimals);
+    }
+}
+
+/// The `fr` line and, when known, the `ts` line (6 decimals) that open every datagram.
+pub(crate) fn write_frame_header(out: &mut Vec<u8>, number: u64, ts: Option<f64>) {
+    out.extend_from_slice(b"fr ");
+    write_u64(out, number);
+    out.extend_from_slice(CRLF);
+    if let Some(ts) = ts {
+        out.extend_from_slice(b"ts ");
+        write_fixed(out, ts, 6);
+        out.extend_from_slice(CRLF);
     }
 }
 
@@ -43,14 +56,7 @@ fn write_numbers(out: &mut Vec<u8>, values: &[f64], decimals: u32) {
 /// );
 /// ```
 pub fn write_frame(out: &mut Vec<u8>, frame: &Frame) {
-    out.extend_from_slice(b"fr ");
-    write_u64(out, frame.number);
-    out.extend_from_slice(CRLF);
-    if let Some(ts) = frame.ts {
-        out.extend_from_slice(b"ts ");
-        write_fixed(out, ts, 6);
-        out.extend_from_slice(CRLF);
-    }
+    write_frame_header(out, frame.number, frame.ts);
     if let Some(t) = frame.ts2 {
         out.extend_from_slice(b"ts2 ");
         write_u64(out, t.seconds);
