@@ -21,7 +21,7 @@ use crate::anatomy::{Finger, MarkerName, Side};
 use crate::assign::Assigner;
 use crate::coupling::Coupling;
 use crate::device::HandDevice;
-use crate::long_finger::LongFingerGeometry;
+use crate::long_finger::{LongFingerGeometry, fibonacci_lengths};
 use crate::profile::{FitQuality, HandProfile, LongFingerProfile, ThumbProfile};
 use crate::rigid::Rigid;
 use crate::thumb::ThumbGeometry;
@@ -30,14 +30,6 @@ use fingertrack_fit as fit;
 use glam::{DMat3, DVec3};
 use std::fmt;
 
-/// Golden ratio: Littler's proportion of adjacent phalanges (model.md "Anatomy").
-pub const PHI: f64 = 1.618_033_988_749_895;
-
-/// Splits a finger length L into proximal, middle, distal with proximal = φ·middle = φ²·distal.
-pub fn fibonacci_lengths(total: f64) -> [f64; 3] {
-    let distal = total / (1.0 + PHI + PHI * PHI);
-    [distal * PHI * PHI, distal * PHI, distal]
-}
 
 /// Limits the calibration checks against. The defaults follow model.md and the issue: at least
 /// 40° of arc, enough samples, spread fingers.
@@ -152,6 +144,7 @@ pub struct Calibrator {
     frames_without_target: usize,
     points_ignored: usize,
     points: Vec<DVec3>,
+    taken: Vec<bool>,
     assigner: Assigner,
 }
 
@@ -169,6 +162,7 @@ impl Calibrator {
             frames_without_target: 0,
             points_ignored: 0,
             points: Vec::new(),
+            taken: Vec::new(),
             assigner: Assigner::new(),
         }
     }
@@ -209,7 +203,9 @@ impl Calibrator {
             let predicted = tr.last + tr.velocity * dt;
             Some((points[p] - predicted).length_squared())
         });
-        let mut taken = vec![false; points.len()];
+        let taken = &mut self.taken;
+        taken.clear();
+        taken.resize(points.len(), false);
         for (t, a) in assignment.iter().enumerate() {
             if let Some(p) = *a {
                 taken[p] = true;

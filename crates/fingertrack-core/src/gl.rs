@@ -33,8 +33,8 @@ pub fn dtrack_hand_axes(side: Side) -> DMat3 {
 
 /// Number of fingers a `gl` hand carries for these tracked fingers: 3 for exactly thumb, index,
 /// middle; otherwise 5 (fingers not tracked are sent as zero-length fingers at the origin).
-pub fn finger_count(fingers: &[Finger]) -> u8 {
-    if fingers == [Finger::Thumb, Finger::Index, Finger::Middle] { 3 } else { 5 }
+pub fn finger_count(fingers: impl IntoIterator<Item = Finger>) -> u8 {
+    if fingers.into_iter().eq([Finger::Thumb, Finger::Index, Finger::Middle]) { 3 } else { 5 }
 }
 
 fn gl_finger(f: &FingerResult, d: DMat3) -> GlFinger {
@@ -67,8 +67,7 @@ fn gl_finger(f: &FingerResult, d: DMat3) -> GlFinger {
 /// The `gl` hand for a tracked hand result.
 pub fn gl_hand(hand: &HandResult) -> GlHand {
     let d = dtrack_hand_axes(hand.side);
-    let fingers_present: Vec<Finger> = hand.fingers.iter().map(|f| f.finger).collect();
-    let nf = finger_count(&fingers_present);
+    let nf = finger_count(hand.fingers.iter().map(|f| f.finger));
     let mut fingers = [GlFinger { rotation: DMat3::IDENTITY.to_cols_array(), ..GlFinger::default() }; 5];
     for f in &hand.fingers {
         let slot = f.finger.index();
@@ -177,7 +176,7 @@ mod tests {
         assert!(g.right);
         // Our z (dorsal) in the room is DTrack's −z.
         assert_eq!(g.rotation, [1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0]);
-        assert_eq!(finger_count(&[Finger::Thumb, Finger::Index, Finger::Middle]), 3);
+        assert_eq!(finger_count([Finger::Thumb, Finger::Index, Finger::Middle]), 3);
     }
 
     #[test]

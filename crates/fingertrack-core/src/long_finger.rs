@@ -16,6 +16,15 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
+/// Littler's ratio φ of adjacent phalanges (model.md "Anatomy").
+pub const PHI: f64 = 1.618_033_988_749_895;
+
+/// Splits a finger length L into proximal, middle, distal with proximal = φ·middle = φ²·distal.
+pub fn fibonacci_lengths(total: f64) -> [f64; 3] {
+    let distal = total / (1.0 + PHI + PHI * PHI);
+    [distal * PHI * PHI, distal * PHI, distal]
+}
+
 /// The calibrated, immutable geometry of one long finger (hand coordinates, mm).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LongFingerGeometry {
@@ -340,18 +349,10 @@ mod tests {
     use crate::coupling::{ConstantRatio, Coupling};
     use proptest::prelude::*;
 
-    const PHI: f64 = 1.618_033_988_749_895;
-
-    /// A Fibonacci finger of total length `len`: proximal = φ·middle, middle = φ·distal.
-    fn fib(len: f64) -> [f64; 3] {
-        let distal = len / (1.0 + PHI + PHI * PHI);
-        [distal * PHI * PHI, distal * PHI, distal]
-    }
-
     fn geometry(len: f64, abd_tilt: f64) -> LongFingerGeometry {
         let up = DVec3::new(0.05, -0.02, 1.0).normalize();
         let neutral = DVec3::new(1.0, abd_tilt, 0.0);
-        LongFingerGeometry::new(DVec3::new(-3.0, 20.0, 1.5), up, neutral, 1.0, fib(len), 6.0)
+        LongFingerGeometry::new(DVec3::new(-3.0, 20.0, 1.5), up, neutral, 1.0, fibonacci_lengths(len), 6.0)
     }
 
     #[test]

@@ -3,14 +3,12 @@
 
 use crate::rng::Rng;
 use fingertrack_core::coupling::Coupling;
+pub use fingertrack_core::long_finger::{PHI, fibonacci_lengths};
 use fingertrack_core::long_finger::LongFingerGeometry;
 use fingertrack_core::rigid::rotate_about;
 use fingertrack_core::thumb::{ThumbConfiguration, ThumbGeometry};
 use fingertrack_core::{Finger, MarkerName, Rigid, Side};
 use glam::{DMat3, DVec3};
-
-/// Littler's ratio φ.
-pub const PHI: f64 = 1.618_033_988_749_895;
 
 /// A simulated hand. Everything is in the hand coordinate system of model.md (origin index MCP,
 /// x distal, z dorsal, y = z × x: toward the thumb of a right hand, the little finger of a left).
@@ -76,12 +74,6 @@ impl SimHand {
     pub fn target_origin(&self) -> DVec3 {
         self.mounting.inverse().translation
     }
-}
-
-/// A finger of total length `len` split by Littler's ratio: proximal = φ·middle = φ²·distal.
-pub fn fibonacci_lengths(len: f64) -> [f64; 3] {
-    let distal = len / (1.0 + PHI + PHI * PHI);
-    [distal * PHI * PHI, distal * PHI, distal]
 }
 
 /// Adult mean total lengths L = proximal + middle + distal (mm) of index, middle, ring, little.

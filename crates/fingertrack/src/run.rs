@@ -5,7 +5,7 @@ use crate::sink::{SinkSpec, Sinks};
 use crate::source::{RecordingSource, read_all};
 use crate::{CliError, Result, err};
 use clap::{Args, Parser, Subcommand};
-use fingertrack_core::calibrate::Calibrator;
+
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{TrackStats, Tracker, TrackerSettings};
@@ -127,11 +127,7 @@ pub fn load_profile(path: &Path) -> Result<Profile> {
 pub fn calibrate_frames(device: &DeviceConfig, frames: &[Frame]) -> Result<Profile> {
     let mut hands = Vec::new();
     for hand in &device.hands {
-        let mut c = Calibrator::new(hand);
-        for f in frames {
-            c.add_frame(f);
-        }
-        let (profile, report) = c.finish().map_err(|e| CliError(format!("hand {:?}: {e}", hand.name)))?;
+        let (profile, report) = fingertrack_core::calibrate::calibrate(hand, frames).map_err(|e| CliError(format!("hand {:?}: {e}", hand.name)))?;
         eprint!("{report}");
         hands.push(profile);
     }

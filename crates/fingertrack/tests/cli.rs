@@ -30,6 +30,21 @@ fn simulate_into(dir: &Path, extra: &[&str]) {
     }
 }
 
+/// `fingertrack calibrate` with files in `d`.
+fn calibrate(d: &Path, device: &str, input: &str, out: &str) -> Output {
+    run(bin().args(["calibrate", "--device"]).arg(d.join(device)).arg("--input").arg(d.join(input)).arg("--out").arg(d.join(out)))
+}
+
+/// `fingertrack track` with files in `d` and the given outputs.
+fn track(d: &Path, profile: &str, input: &str, outputs: &[&str]) -> Output {
+    let mut cmd = bin();
+    cmd.args(["track", "--device"]).arg(d.join("device.toml")).arg("--profile").arg(d.join(profile)).arg("--input").arg(d.join(input));
+    for o in outputs {
+        cmd.arg("--output").arg(d.join(o));
+    }
+    run(&mut cmd)
+}
+
 fn count_datagrams(path: &Path) -> usize {
     std::fs::read_to_string(path).unwrap().lines().filter(|l| l.starts_with("fr ")).count()
 }
@@ -38,21 +53,11 @@ fn count_datagrams(path: &Path) -> usize {
 fn simulate_calibrate_track_from_the_command_line() {
     let d = tmpdir("e2e");
     simulate_into(&d, &["--slots", "passive"]);
-    let o = run(bin().args(["calibrate", "--device"]).arg(d.join("device.toml")).arg("--input").arg(d.join("calib.dtrack")).arg("--out").arg(d.join("profile.toml")));
+    let o = calibrate(&d, "device.toml", "calib.dtrack", "profile.toml");
     assert!(o.status.success(), "calibrate failed: {}", stderr(&o));
     let report = stderr(&o);
     assert!(report.contains("index") && report.contains("arc"), "quality report: {report}");
-    let o = run(bin()
-        .args(["track", "--device"])
-        .arg(d.join("device.toml"))
-        .arg("--profile")
-        .arg(d.join("profile.toml"))
-        .arg("--input")
-        .arg(d.join("track.dtrack"))
-        .arg("--output")
-        .arg(d.join("out.jsonl"))
-        .arg("--output")
-        .arg(d.join("out.dtrack")));
+    let o = track(&d, "profile.toml", "track.dtrack", &["out.jsonl", "out.dtrack"]);
     assert!(o.status.success(), "track failed: {}", stderr(&o));
     let n = count_datagrams(&d.join("track.dtrack"));
     let jsonl = std::fs::read_to_string(d.join("out.jsonl")).unwrap();
@@ -70,16 +75,16 @@ fn bad_files_give_one_line_reasons_and_nonzero_exit() {
     simulate_into(&d, &[]);
     let device = std::fs::read_to_string(d.join("device.toml")).unwrap();
     std::fs::write(d.join("bad-device.toml"), device.replace("\"little\"]", "\"pinky\"]")).unwrap();
-    let o = run(bin().args(["calibrate", "--device"]).arg(d.join("bad-device.toml")).arg("--input").arg(d.join("calib.dtrack")).arg("--out").arg(d.join("p.toml")));
+    let o = calibrate(&d, "bad-device.toml", "calib.dtrack", "p.toml");
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
     assert!(e.contains("fingers[") && e.contains("pinky"), "{e}");
     assert!(!d.join("p.toml").exists(), "no profile on failure");
     // A calibration from the free-motion recording fails with advice instead of a bad profile.
-    let o = run(bin().args(["calibrate", "--device"]).arg(d.join("device.toml")).arg("--input").arg(d.join("missing.dtrack")).arg("--out").arg(d.join("p.toml")));
+    let o = calibrate(&d, "device.toml", "missing.dtrack", "p.toml");
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("missing.dtrack"));
-    let o = run(bin().args(["track", "--device"]).arg(d.join("device.toml")).arg("--profile").arg(d.join("device.toml")).arg("--input").arg(d.join("track.dtrack")).arg("--output").arg(d.join("o.txt")));
+    let o = track(&d, "device.toml", "track.dtrack", &["o.txt"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains(".jsonl or .dtrack"), "{}", stderr(&o));
 }
@@ -89,7 +94,7 @@ fn bad_files_give_one_line_reasons_and_nonzero_exit() {
 fn malformed_recording_is_reported_and_tracking_goes_on() {
     let d = tmpdir("malformed");
     simulate_into(&d, &["--slots", "passive"]);
-    let o = run(bin().args(["calibrate", "--device"]).arg(d.join("device.toml")).arg("--input").arg(d.join("calib.dtrack")).arg("--out").arg(d.join("profile.toml")));
+    let o = calibrate(&d, "device.toml", "calib.dtrack", "profile.toml");
     assert!(o.status.success(), "{}", stderr(&o));
     let good = std::fs::read(d.join("track.dtrack")).unwrap();
     let text = String::from_utf8(good).unwrap();
@@ -112,15 +117,7 @@ fn malformed_recording_is_reported_and_tracking_goes_on() {
     }
     bad.extend_from_slice(&[0xff, 0xfe, 0x00, 0x17, b'\n']);
     std::fs::write(d.join("bad.dtrack"), &bad).unwrap();
-    let o = run(bin()
-        .args(["track", "--device"])
-        .arg(d.join("device.toml"))
-        .arg("--profile")
-        .arg(d.join("profile.toml"))
-        .arg("--input")
-        .arg(d.join("bad.dtrack"))
-        .arg("--output")
-        .arg(d.join("bad.jsonl")));
+    let o = track(&d, "profile.toml", "bad.dtrack", &["bad.jsonl"]);
     let e = stderr(&o);
     assert!(o.status.success(), "track must survive bad input: {e}");
     assert!(!e.contains("panicked"), "{e}");
