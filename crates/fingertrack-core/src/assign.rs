@@ -25,7 +25,19 @@ impl Assigner {
     /// one row, minimising the total cost, where `cost(r, c)` is the cost of a pair (`None` or a
     /// value above `gate` forbids it) and leaving a row unassigned costs `gate`. Returns, per row,
     /// the chosen column.
-    pub fn solve(&mut self, rows: usize, cols: usize, gate: f64, mut cost: impl FnMut(usize, usize) -> Option<f64>) -> &[Option<usize>] {
+    pub fn solve(&mut self, rows: usize, cols: usize, gate: f64, cost: impl FnMut(usize, usize) -> Option<f64>) -> &[Option<usize>] {
+        self.solve_gated(rows, cols, |_| gate, cost)
+    }
+
+    /// As [`Assigner::solve`], with a gate of its own for each row: `gate(r)` is the largest cost
+    /// row `r` may take and the cost of leaving it unassigned.
+    pub fn solve_gated(
+        &mut self,
+        rows: usize,
+        cols: usize,
+        gate: impl Fn(usize) -> f64,
+        mut cost: impl FnMut(usize, usize) -> Option<f64>,
+    ) -> &[Option<usize>] {
         self.result.clear();
         self.result.resize(rows, None);
         if rows == 0 || cols == 0 {
@@ -34,19 +46,21 @@ impl Assigner {
         // Columns: the real ones, then one private "unassigned" column per row.
         let m = cols + rows;
         let n = rows;
-        let forbidden = gate * 4.0 + 1e9;
+        let largest_gate = (0..n).map(&gate).fold(0.0f64, f64::max);
+        let forbidden = largest_gate * 4.0 + 1e9;
         self.cost.clear();
         self.cost.resize(n * m, forbidden);
         for r in 0..n {
+            let g = gate(r);
             for c in 0..cols {
                 if let Some(x) = cost(r, c)
                     && x.is_finite()
-                    && x <= gate
+                    && x <= g
                 {
                     self.cost[r * m + c] = x;
                 }
             }
-            self.cost[r * m + cols + r] = gate;
+            self.cost[r * m + cols + r] = g;
         }
         // Hungarian method (rows 1..=n, columns 1..=m; index 0 is the virtual start).
         self.u.clear();
@@ -106,7 +120,7 @@ impl Assigner {
         }
         for j in 1..=cols {
             let i = self.p[j];
-            if i > 0 && self.cost[(i - 1) * m + (j - 1)] <= gate {
+            if i > 0 && self.cost[(i - 1) * m + (j - 1)] <= gate(i - 1) {
                 self.result[i - 1] = Some(j - 1);
             }
         }
@@ -121,22 +135,7 @@ mod tests {
 
     /// Exhaustive optimum over all partial injective maps (the independent oracle).
     fn brute(rows: usize, cols: usize, gate: f64, c: &[f64]) -> f64 {
-        fn rec(r: usize, rows: usize, cols: usize, gate: f64, c: &[f64], used: &mut Vec<bool>) -> f64 {
-            if r == rows {
-                return 0.0;
-            }
-            let mut best = gate + rec(r + 1, rows, cols, gate, c, used);
-            for col in 0..cols {
-                let x = c[r * cols + col];
-                if !used[col] && x <= gate {
-                    used[col] = true;
-                    best = best.min(x + rec(r + 1, rows, cols, gate, c, used));
-                    used[col] = false;
-                }
-            }
-            best
-        }
-        rec(0, rows, cols, gate, c, &mut vec![false; cols])
+        brute_gated(rows, cols, &vec![gate; rows], c)
     }
 
     #[test]
@@ -175,5 +174,41 @@ mod tests {
             }
             prop_assert!((total - brute(rows, cols, gate, &c)).abs() < 1e-9);
         }
+
+        #[test]
+        fn row_gates_match_exhaustive_search(rows in 1usize..5, cols in 1usize..6, gates in proptest::collection::vec(1.0f64..60.0, 5),
+                                             vals in proptest::collection::vec(0.0f64..80.0, 30)) {
+            let c: Vec<f64> = (0..rows * cols).map(|k| vals[k % vals.len()] + k as f64 * 1e-3).collect();
+            let mut a = Assigner::new();
+            let r = a.solve_gated(rows, cols, |i| gates[i], |i, j| Some(c[i * cols + j])).to_vec();
+            let mut total = 0.0;
+            let mut used = vec![false; cols];
+            for (i, col) in r.iter().enumerate() {
+                match col {
+                    Some(j) => { prop_assert!(!used[*j]); used[*j] = true; prop_assert!(c[i * cols + j] <= gates[i]); total += c[i * cols + j]; }
+                    None => total += gates[i],
+                }
+            }
+            prop_assert!((total - brute_gated(rows, cols, &gates, &c)).abs() < 1e-9);
+        }
+    }
+
+    fn brute_gated(rows: usize, cols: usize, gates: &[f64], c: &[f64]) -> f64 {
+        fn rec(r: usize, rows: usize, cols: usize, gates: &[f64], c: &[f64], used: &mut Vec<bool>) -> f64 {
+            if r == rows {
+                return 0.0;
+            }
+            let mut best = gates[r] + rec(r + 1, rows, cols, gates, c, used);
+            for col in 0..cols {
+                let x = c[r * cols + col];
+                if !used[col] && x <= gates[r] {
+                    used[col] = true;
+                    best = best.min(x + rec(r + 1, rows, cols, gates, c, used));
+                    used[col] = false;
+                }
+            }
+            best
+        }
+        rec(0, rows, cols, gates, c, &mut vec![false; cols])
     }
 }

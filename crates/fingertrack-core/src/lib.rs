@@ -18,6 +18,7 @@ pub mod coupling;
 pub mod device;
 pub mod gl;
 pub mod long_finger;
+pub mod motion;
 pub mod output;
 pub mod profile;
 pub mod rigid;

@@ -113,7 +113,16 @@ pub struct LongFingerFlags {
     pub beyond_fold: bool,
     /// The marker lay (nearly) on the up axis through the MCP: the last good bending plane was kept.
     pub plane_kept: bool,
+    /// The marker lay within [`PLANE_BLEND_MM`] of the up axis through the MCP, where its azimuth
+    /// is ill-conditioned: the bending plane was pulled toward the last one.
+    pub plane_blended: bool,
 }
+
+/// Below this distance (mm) of the marker from the up axis through the MCP, the bending plane is
+/// blended with the last one, in proportion to how far inside it the marker lies: there a 0.5 mm
+/// marker error turns the plane by several degrees (a fist curls the tip under the knuckle), and
+/// the plane's azimuth is the MCP abduction.
+pub const PLANE_BLEND_MM: f64 = 15.0;
 
 /// Inverse-kinematic result of one frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -267,6 +276,20 @@ pub fn coupled_pip(geom: &LongFingerGeometry, coupling: &impl CouplingLaw, dip: 
     0.5 * (lo + hi)
 }
 
+/// The smallest MCP-to-marker distance of the coupled chain: the finger folded as far as the
+/// coupling allows (the DIP at π/(1 + q)), searched over the relative distance d.
+pub fn fold_distance(geom: &LongFingerGeometry, coupling: &impl CouplingLaw) -> f64 {
+    let k = ChainConstants::new(geom);
+    let r = geom.straight_distance();
+    let mut least = r;
+    for i in 0..=100 {
+        let q = coupling.pip_per_dip(i as f64 / 100.0);
+        let (sq, _) = chain_distance_sq(&k, q, PI / (1.0 + q));
+        least = least.min(sq.max(0.0).sqrt());
+    }
+    least
+}
+
 /// Inverse kinematics: the pose of a finger from its marker (model.md steps 1–6).
 pub fn inverse(
     geom: &LongFingerGeometry,
@@ -293,6 +316,15 @@ pub fn inverse(
         let mut e1 = perp / perp_len;
         if e1.dot(geom.neutral) < 0.0 {
             e1 = -e1;
+        }
+        if perp_len < PLANE_BLEND_MM {
+            let last = state.last_forward.unwrap_or(geom.neutral);
+            let blended = e1 * perp_len + last * (PLANE_BLEND_MM - perp_len);
+            let blended = blended - geom.up * blended.dot(geom.up);
+            if blended.length() > 1e-9 {
+                e1 = blended.normalize();
+                flags.plane_blended = true;
+            }
         }
         state.last_forward = Some(e1);
         e1
@@ -371,6 +403,21 @@ mod tests {
         let p = forward(&g, &LongFingerAngles { pip: PI / 2.0, ..Default::default() });
         assert!((p.dip - DVec3::new(40.0, 0.0, -25.0)).length() < 1e-12);
         assert!((p.outer_palmar - DVec3::new(-1.0, 0.0, 0.0)).length() < 1e-12);
+    }
+
+    #[test]
+    fn fold_distance_by_hand() {
+        // q = 1: folded at DIP = PIP = 90°: the middle phalanx hangs down 25 mm from the PIP at
+        // 40 mm, the outer phalanx plus tip offset (21 mm) points back: marker at (19, −25).
+        let g = LongFingerGeometry::new(DVec3::ZERO, DVec3::Z, DVec3::X, 1.0, [40.0, 25.0, 15.0], 6.0);
+        let d = fold_distance(&g, &Coupling::Constant { ratio: 1.0 });
+        assert!((d - (19.0f64 * 19.0 + 25.0 * 25.0).sqrt()).abs() < 1e-9, "{d}");
+        // The inverse agrees: just outside it solves, just inside it is at the fold limit.
+        let c = Coupling::Constant { ratio: 1.0 };
+        let dir = DVec3::new(1.0, 0.0, -1.0).normalize();
+        let outside = inverse(&g, &c, dir * (d + 0.5), &mut LongFingerState::default()).unwrap();
+        let inside = inverse(&g, &c, dir * (d - 0.5), &mut LongFingerState::default()).unwrap();
+        assert!(!outside.flags.beyond_fold && inside.flags.beyond_fold);
     }
 
     #[test]

@@ -1,22 +1,64 @@
 //! The per-frame tracker: identify → solve, for every hand of a device.
 //!
-//! [`Tracker`] holds the immutable calibrated profiles and the per-frame tracking state (last
-//! markers, last bending planes), the way Pinocchio separates `Model` from `Data`. Each call to
-//! [`Tracker::process`] takes one parsed DTrack frame and fills a reused [`FrameResult`].
+//! [`Tracker`] holds the immutable calibrated profiles and the per-frame tracking state (marker
+//! motion tracks, bending planes, the slot phase lock), the way Pinocchio separates `Model` from
+//! `Data`. Each call to [`Tracker::process`] takes one parsed DTrack frame and fills a reused
+//! [`FrameResult`]; the hot path does not allocate once warm.
 //!
-//! Identification (this version): the time slot of the frame tells which markers can be lit;
-//! the frame's points, in each hand's coordinates, are assigned jointly to the lit markers of all
-//! hands by minimum total squared distance to each marker's last position (or, before a marker was
-//! ever seen, to its finger's flexion plane / the thumb's reach), with a gate and anatomical reach
-//! limits. Points no marker takes are counted as ghosts. A finger whose marker is not in the
-//! current frame is solved from its most recent marker (state `predicted`) — holding the last
-//! marker; a motion model comes with the prediction work.
+//! ## Identification
+//! 1. **Time.** The frame's time comes from `ts2`/`ts`, or from the frame counter at
+//!    [`TrackerSettings::frame_rate_hz`] when the stream has none; counter gaps (lost datagrams)
+//!    are time steps like any other. Time running backward or jumping by more than 10 s drops
+//!    every motion track (counted in [`TrackStats::time_resets`]).
+//! 2. **Lit markers.** The hand's time slot in this frame (`slots[(fr + phase) mod len]`) names
+//!    the markers that can be lit. The phase is the device's `slot_phase` plus what the phase lock
+//!    learnt (see below).
+//! 3. **Costs.** For a marker with a live track, the cost of a point is its squared distance to
+//!    the track's prediction in units of the prediction's uncertainty (a Kalman filter in hand
+//!    coordinates, [`crate::motion`]); a point farther than [`TrackerSettings::gate_sigma`] σ or
+//!    [`TrackerSettings::gate_mm`] is never that marker's. A marker without a live track (the
+//!    start of a take, after a loss) is identified from the hand's reach geometry alone: a long
+//!    finger's marker lies near its finger's flexion plane (through the MCP, spanned by the
+//!    neutral direction and the up vector), a thumb marker at its expected distance from the CMC
+//!    near the thumb plane, with a fixed extra cost so that a live track's claim wins. A tip marker
+//!    is never farther from its MCP (CMC) than the straight finger's marker distance plus
+//!    [`TrackerSettings::reach_slack_mm`].
+//! 4. **Assignment.** The points are assigned to the lit markers of *all* hands jointly (the
+//!    Hungarian method, each marker with its own gate, [`crate::assign`]); points no marker takes
+//!    are ghosts, counted and dropped. Two thumb markers whose distance differs from their fixed
+//!    separation by more than 10 mm cannot both be right: the less likely one is dropped.
+//! 5. **Ambiguity.** When swapping the points of two assigned markers would cost almost the same
+//!    (within one unit of normalised cost), the continuous assignment is kept and both fingers'
+//!    confidence is halved ([`TrackStats::ambiguous`]). Where the point nearest to a marker's
+//!    prediction went to another marker — a nearest-neighbour tracker would have swapped them —
+//!    [`TrackStats::swaps_avoided`] counts it.
+//!
+//! ## Prediction and loss
+//! A finger whose markers are not in this frame is solved from its markers' predictions (state
+//! `predicted`); after [`TrackerSettings::lost_after_s`] without a measurement its track is
+//! dropped, the finger keeps its last estimate with state `lost` and confidence 0, and it is
+//! re-acquired from the reach geometry when a point fits.
+//!
+//! ## Slot phase lock
+//! With several slots, each frame scores every possible phase by how well the frame's points fit
+//! the markers that phase would light, by the reach geometry alone (independent of the tracks, so
+//! a wrong phase cannot confirm itself). The scores are averaged over about eight schedule
+//! cycles; when another phase explains the points at least twice as well as the current one, the
+//! tracker re-locks to it, drops the tracks and reports a warning ([`Tracker::take_warning`],
+//! [`TrackStats::phase_relocks`]). [`TrackerSettings::strict_phase`] turns this off.
+//!
+//! ## Confidence
+//! Per finger in [0, 1]: 1 measured (all its markers in this frame), 0.8 when one of the thumb's
+//! two markers is measured, 0.8 → 0 over the prediction horizon while predicted, 0 lost; halved
+//! when the assignment was ambiguous and when the solution met a model limit (beyond the fold,
+//! farther than the straight finger).
 
 use crate::anatomy::{Finger, MarkerName};
 use crate::assign::Assigner;
 use crate::coupling::Coupling;
 use crate::device::{DeviceConfig, HandDevice};
 use crate::long_finger::{self, LongFingerState};
+use crate::motion::{MarkerTrack, MotionSettings, OneEuro, OneEuroSettings};
 use crate::output::{FingerResult, FingerState, FrameResult, HandResult};
 use crate::profile::{HandProfile, Profile};
 use crate::rigid::Rigid;
@@ -28,15 +70,44 @@ use std::fmt;
 /// Settings of the tracker.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrackerSettings {
-    /// Largest distance (mm) between a point and a marker's last position for them to be matched.
+    /// Largest distance (mm) between a point and a marker's prediction for them to be matched.
     pub gate_mm: f64,
+    /// Largest distance between a point and a marker's prediction in units of the prediction's
+    /// uncertainty (σ, at least [`TrackerSettings::prediction_floor_mm`]).
+    pub gate_sigma: f64,
+    /// Smallest uncertainty (mm, 1 σ) given to a prediction: what the motion model cannot know.
+    pub prediction_floor_mm: f64,
     /// Slack (mm) beyond a finger's straight reach for a point to still be that finger's marker.
     pub reach_slack_mm: f64,
+    /// A finger not measured for longer than this (s) is `lost`.
+    pub lost_after_s: f64,
+    /// Frame rate (Hz) assumed for streams without `ts`/`ts2` (time from the frame counter).
+    pub frame_rate_hz: f64,
+    /// Trust the device's `slot_phase` strictly: never re-lock.
+    pub strict_phase: bool,
+    /// The marker motion model.
+    pub motion: MotionSettings,
+    /// Optional smoothing of every marker before the inverse kinematics (off: raw).
+    pub smoothing: Option<OneEuroSettings>,
+    /// Between updates, hold each marker's last measurement instead of predicting its motion (the
+    /// baseline the motion model is measured against).
+    pub hold_last: bool,
 }
 
 impl Default for TrackerSettings {
     fn default() -> Self {
-        TrackerSettings { gate_mm: 60.0, reach_slack_mm: 15.0 }
+        TrackerSettings {
+            gate_mm: 60.0,
+            gate_sigma: 6.0,
+            prediction_floor_mm: 3.0,
+            reach_slack_mm: 15.0,
+            lost_after_s: 0.150,
+            frame_rate_hz: 60.0,
+            strict_phase: false,
+            motion: MotionSettings::default(),
+            smoothing: None,
+            hold_last: false,
+        }
     }
 }
 
@@ -56,6 +127,16 @@ pub struct TrackStats {
     pub non_finite_points: u64,
     /// Frames in which a finger's inverse kinematics failed (impossible geometry); the finger kept its last estimate.
     pub ik_failures: u64,
+    /// Assigned markers whose nearest point went to another marker (a nearest-neighbour tracker would have swapped).
+    pub swaps_avoided: u64,
+    /// Marker pairs whose swapped assignment was about as plausible (confidence halved).
+    pub ambiguous: u64,
+    /// Thumb markers dropped because the pair's distance was impossible.
+    pub thumb_pair_rejections: u64,
+    /// Times the slot phase was re-locked from the data.
+    pub phase_relocks: u64,
+    /// Times the stream's time ran backward or jumped (all tracks dropped).
+    pub time_resets: u64,
     /// Per finger (interface order): frames measured, predicted, lost, summed over hands.
     pub measured: [u64; 5],
     pub predicted: [u64; 5],
@@ -68,6 +149,11 @@ impl fmt::Display for TrackStats {
             f,
             "{} frames; target missing {} (invalid {}); {} markers identified, {} ghost points, {} non-finite points, {} IK failures",
             self.frames, self.target_missing, self.target_invalid, self.identified, self.ghosts, self.non_finite_points, self.ik_failures
+        )?;
+        writeln!(
+            f,
+            "identification: {} swaps avoided, {} ambiguous pairs, {} thumb pairs rejected, {} phase re-locks, {} time resets",
+            self.swaps_avoided, self.ambiguous, self.thumb_pair_rejections, self.phase_relocks, self.time_resets
         )?;
         write!(f, "  finger    measured  predicted       lost")?;
         for finger in Finger::ALL {
@@ -92,10 +178,54 @@ impl fmt::Display for SetupError {
 
 impl std::error::Error for SetupError {}
 
+/// Which marker a point of the last frame was given to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PointAssignment {
+    /// Index of the point in the frame's `3d` list.
+    pub point: usize,
+    /// Index of the hand in the device file.
+    pub hand: usize,
+    pub marker: MarkerName,
+}
+
+/// Extra normalised cost of identifying a marker from the reach geometry rather than its track.
+const PRIOR_PENALTY: f64 = 4.0;
+/// Largest normalised reach-geometry cost (besides the penalty) for a marker without a track.
+const PRIOR_GATE: f64 = 9.0;
+/// Spread of a long-finger marker about its neutral flexion plane (mm).
+const PLANE_SIGMA_MM: f64 = 12.0;
+/// Spread of a thumb marker's distance from its expected distance to the CMC, and about the
+/// calibrated thumb plane (mm).
+const THUMB_DISTANCE_SIGMA_MM: f64 = 20.0;
+const THUMB_PLANE_SIGMA_MM: f64 = 25.0;
+/// Largest deviation (mm) of the thumb markers' distance from their separation.
+const THUMB_PAIR_TOLERANCE_MM: f64 = 10.0;
+/// Swapped assignments within this normalised cost of the chosen one are ambiguous.
+const AMBIGUITY_MARGIN: f64 = 1.0;
+/// A time step beyond this (s), or backward, drops the tracks.
+const TIME_JUMP_S: f64 = 10.0;
+
+/// One marker's identification state.
 #[derive(Clone, Copy, Debug, Default)]
 struct MarkerMemory {
-    /// Last seen position in hand coordinates.
-    last: Option<DVec3>,
+    track: MarkerTrack,
+    /// The last measurement (hand coordinates).
+    last_seen: DVec3,
+    /// This frame's measurement (hand coordinates), if the marker was seen.
+    seen: Option<DVec3>,
+    /// This frame's assignment was ambiguous.
+    ambiguous: bool,
+    smoother: OneEuro,
+}
+
+/// Learns the slot phase from the data.
+#[derive(Clone, Debug, Default)]
+struct PhaseLock {
+    /// Added to the device's `slot_phase`.
+    offset: u64,
+    /// Running mean cost per candidate offset (relative to the current phase).
+    scores: Vec<f64>,
+    frames: u64,
 }
 
 #[derive(Clone, Debug)]
@@ -105,14 +235,25 @@ struct HandTracker {
     /// Which long-finger profile each long finger uses (index into profile.long_fingers).
     long_index: [Option<usize>; 4],
     markers: [MarkerMemory; 6],
+    /// Per long finger: the smallest MCP-to-marker distance the coupled chain reaches (fully folded).
+    fold_reach: [f64; 4],
     long_state: [LongFingerState; 4],
     thumb_state: ThumbState,
-    /// The last frame's solution per finger, reused when IK fails.
+    /// The last frame's solution per finger (hand coordinates), reused when IK fails or the finger is lost.
     last_result: [Option<FingerResult>; 5],
     /// This frame: target → room and hand → room.
     target_pose: Option<Rigid>,
     hand_pose: Rigid,
-    seen_this_frame: [bool; 6],
+    phase: PhaseLock,
+}
+
+/// A lit marker of a tracked hand in this frame.
+#[derive(Clone, Copy, Debug)]
+struct Row {
+    hand: usize,
+    marker: MarkerName,
+    /// Live track: predicted position (hand coordinates) and its variance (mm², with the floor).
+    prediction: Option<(DVec3, f64)>,
 }
 
 /// The tracker for all hands of a device.
@@ -122,16 +263,29 @@ pub struct Tracker {
     settings: TrackerSettings,
     stats: TrackStats,
     assigner: Assigner,
-    /// (hand, marker) rows lit this frame.
-    rows: Vec<(usize, MarkerName)>,
-    /// Points in room coordinates, and per hand in hand coordinates (hand-major).
+    rows: Vec<Row>,
+    /// Points in room coordinates with their index in the frame, and per hand in hand coordinates (hand-major).
     points_room: Vec<DVec3>,
+    point_index: Vec<usize>,
     points_hand: Vec<DVec3>,
+    /// Row chosen per point this frame.
+    taken_by: Vec<Option<usize>>,
+    assignments: Vec<PointAssignment>,
+    /// Time of the last frame and its counter.
+    clock: Option<(f64, u64)>,
+    now: f64,
+    warning: Option<String>,
 }
 
 impl Tracker {
     /// Pairs each hand of the device with its profile (matched by hand name).
     pub fn new(device: &DeviceConfig, profile: &Profile, settings: TrackerSettings) -> Result<Tracker, SetupError> {
+        if !(settings.frame_rate_hz > 0.0) || !(settings.lost_after_s >= 0.0) || !(settings.gate_mm > 0.0) || !(settings.gate_sigma > 0.0) {
+            return Err(SetupError(format!(
+                "tracker settings out of range: frame rate {} Hz, lost after {} s, gate {} mm / {} σ (all must be positive)",
+                settings.frame_rate_hz, settings.lost_after_s, settings.gate_mm, settings.gate_sigma
+            )));
+        }
         let mut hands = Vec::new();
         for hd in &device.hands {
             let hp = profile.hand(&hd.name).ok_or_else(|| {
@@ -165,29 +319,71 @@ impl Tracker {
             for lf in &mut profile.long_fingers {
                 lf.geometry.tip_offset = hd.tip_offset_mm;
             }
+            let phase = PhaseLock { offset: 0, scores: vec![0.0; hd.slots.len()], frames: 0 };
+            let mut fold_reach = [0.0; 4];
+            for lf in &profile.long_fingers {
+                if let Some(li) = lf.finger.long_index() {
+                    fold_reach[li] = long_finger::fold_distance(&lf.geometry, &profile.coupling);
+                }
+            }
             hands.push(HandTracker {
                 device: hd.clone(),
                 profile,
                 long_index,
                 markers: [MarkerMemory::default(); 6],
+                fold_reach,
                 long_state: [LongFingerState::default(); 4],
                 thumb_state: ThumbState::default(),
                 last_result: [None; 5],
                 target_pose: None,
                 hand_pose: Rigid::IDENTITY,
-                seen_this_frame: [false; 6],
+                phase,
             });
         }
-        Ok(Tracker { hands, settings, stats: TrackStats::default(), assigner: Assigner::new(), rows: Vec::new(), points_room: Vec::new(), points_hand: Vec::new() })
+        Ok(Tracker {
+            hands,
+            settings,
+            stats: TrackStats::default(),
+            assigner: Assigner::new(),
+            rows: Vec::new(),
+            points_room: Vec::new(),
+            point_index: Vec::new(),
+            points_hand: Vec::new(),
+            taken_by: Vec::new(),
+            assignments: Vec::new(),
+            clock: None,
+            now: 0.0,
+            warning: None,
+        })
     }
 
     pub fn stats(&self) -> &TrackStats {
         &self.stats
     }
 
+    pub fn settings(&self) -> &TrackerSettings {
+        &self.settings
+    }
+
     /// The profiles in use, in device order.
     pub fn profiles(&self) -> impl Iterator<Item = &HandProfile> {
         self.hands.iter().map(|h| &h.profile)
+    }
+
+    /// Which marker each identified point of the last processed frame was given to.
+    pub fn assignments(&self) -> &[PointAssignment] {
+        &self.assignments
+    }
+
+    /// The slot phase in use for a hand (device `slot_phase` plus what the phase lock learnt).
+    pub fn slot_phase(&self, hand: usize) -> Option<u64> {
+        let h = self.hands.get(hand)?;
+        Some((h.device.slot_phase + h.phase.offset) % h.device.slots.len() as u64)
+    }
+
+    /// A warning raised by the last frames (a phase re-lock, a time reset), once.
+    pub fn take_warning(&mut self) -> Option<String> {
+        self.warning.take()
     }
 
     /// A result holding one hand per device hand, ready for [`Tracker::process`].
@@ -211,6 +407,35 @@ impl Tracker {
         }
     }
 
+    /// The frame's time (s), dropping every track when it runs backward or jumps.
+    fn advance_clock(&mut self, frame: &Frame) -> f64 {
+        let rate = self.settings.frame_rate_hz;
+        let stamped = frame.time().filter(|t| t.is_finite());
+        let now = match (stamped, self.clock) {
+            (Some(t), _) => t,
+            (None, Some((t0, n0))) => t0 + (frame.number as f64 - n0 as f64) / rate,
+            (None, None) => frame.number as f64 / rate,
+        };
+        if let Some((t0, _)) = self.clock {
+            let dt = now - t0;
+            if !(dt >= 0.0) || dt > TIME_JUMP_S {
+                self.stats.time_resets += 1;
+                for h in &mut self.hands {
+                    for m in &mut h.markers {
+                        m.track.active = false;
+                        m.smoother.reset();
+                    }
+                }
+                self.warning = Some(format!(
+                    "frame {}: the stream's time jumped by {dt:.3} s (tracker restarted or recording joined?): finger tracks restarted",
+                    frame.number
+                ));
+            }
+        }
+        self.clock = Some((now, frame.number));
+        now
+    }
+
     /// Processes one frame into `out` (which must come from [`Tracker::new_result`]).
     pub fn process(&mut self, frame: &Frame, out: &mut FrameResult) {
         self.stats.frames += 1;
@@ -221,14 +446,19 @@ impl Tracker {
             out.frame = frame.number;
             out.ts = frame.time();
         }
+        self.now = self.advance_clock(frame);
+        let now = self.now;
 
         // 1. Target poses.
         for h in &mut self.hands {
-            h.seen_this_frame = [false; 6];
+            for m in &mut h.markers {
+                m.seen = None;
+                m.ambiguous = false;
+            }
             h.target_pose = None;
             if let Some(b) = frame.body(h.device.target).filter(|b| b.quality >= 0.0) {
                 let pose = Rigid::from_dtrack(b.position, b.rotation);
-                if pose.is_proper(1e-2) {
+                if pose.is_proper(1e-2) && pose.translation.is_finite() {
                     h.target_pose = Some(pose);
                     h.hand_pose = pose.compose(&h.profile.frame);
                 } else {
@@ -242,10 +472,12 @@ impl Tracker {
 
         // 2. Points into every tracked hand's coordinates.
         self.points_room.clear();
-        for m in &frame.markers {
+        self.point_index.clear();
+        for (i, m) in frame.markers.iter().enumerate() {
             let p = DVec3::from_array(m.position);
             if p.is_finite() {
                 self.points_room.push(p);
+                self.point_index.push(i);
             } else {
                 self.stats.non_finite_points += 1;
             }
@@ -259,57 +491,98 @@ impl Tracker {
             }
         }
 
-        // 3. Rows: lit markers of tracked hands.
+        // 3. Slot phase lock, then the rows: lit markers of tracked hands with their predictions.
+        if !self.settings.strict_phase {
+            for hi in 0..self.hands.len() {
+                self.update_phase_lock(hi, frame.number);
+            }
+        }
         self.rows.clear();
-        for (hi, h) in self.hands.iter().enumerate() {
-            if h.target_pose.is_some() {
-                for &m in h.device.lit_markers(frame.number) {
-                    self.rows.push((hi, m));
+        let floor2 = self.settings.prediction_floor_mm * self.settings.prediction_floor_mm;
+        for (hi, h) in self.hands.iter_mut().enumerate() {
+            if h.target_pose.is_none() {
+                continue;
+            }
+            let len = h.device.slots.len() as u64;
+            let slot = ((frame.number.wrapping_add(h.device.slot_phase).wrapping_add(h.phase.offset)) % len) as usize;
+            for &m in &h.device.slots[slot] {
+                let mem = &mut h.markers[m.index()];
+                if mem.track.active && now - mem.track.time > self.settings.lost_after_s {
+                    mem.track.active = false;
                 }
+                let prediction = mem.track.active.then(|| {
+                    let (p, var) = mem.track.predict(now, &self.settings.motion);
+                    (p, var + floor2)
+                });
+                self.rows.push(Row { hand: hi, marker: m, prediction });
             }
         }
 
-        // 4. Joint assignment.
-        let gate = self.settings.gate_mm * self.settings.gate_mm;
-        let slack = self.settings.reach_slack_mm;
+        // 4. Joint assignment over all hands.
+        let settings = self.settings;
+        let gate_sigma2 = settings.gate_sigma * settings.gate_sigma;
         let hands = &self.hands;
         let rows = &self.rows;
         let points_hand = &self.points_hand;
-        let assignment = self.assigner.solve(rows.len(), np, gate, |r, c| {
-            let (hi, m) = rows[r];
-            let h = &hands[hi];
-            let p = points_hand[hi * np + c];
-            marker_cost(h, m, p, slack, gate)
-        });
-        let mut assigned = 0u64;
+        let row_gate = |r: usize| if rows[r].prediction.is_some() { gate_sigma2 } else { PRIOR_PENALTY + PRIOR_GATE };
+        let cost = |r: usize, c: usize| {
+            let row = rows[r];
+            row_cost(&hands[row.hand], row, points_hand[row.hand * np + c], &settings)
+        };
+        let assignment = self.assigner.solve_gated(rows.len(), np, row_gate, cost);
+        self.taken_by.clear();
+        self.taken_by.resize(np, None);
         for (r, a) in assignment.iter().enumerate() {
             if let Some(c) = *a {
-                let (hi, m) = self.rows[r];
-                let p = self.points_hand[hi * np + c];
-                let h = &mut self.hands[hi];
-                h.markers[m.index()] = MarkerMemory { last: Some(p) };
-                h.seen_this_frame[m.index()] = true;
-                assigned += 1;
+                self.taken_by[c] = Some(r);
             }
+        }
+
+        // 5. Plausibility of what was assigned: swaps avoided, ambiguity, the thumb pair.
+        self.check_assignment(np);
+
+        // 6. Fold the measurements into the tracks.
+        self.assignments.clear();
+        let mut assigned = 0u64;
+        for c in 0..np {
+            let Some(r) = self.taken_by[c] else { continue };
+            let row = self.rows[r];
+            let p = self.points_hand[row.hand * np + c];
+            let mem = &mut self.hands[row.hand].markers[row.marker.index()];
+            mem.seen = Some(p);
+            mem.last_seen = p;
+            if mem.track.active {
+                mem.track.update(p, now, &self.settings.motion);
+            } else {
+                mem.track = MarkerTrack::start(p, now, &self.settings.motion);
+            }
+            self.assignments.push(PointAssignment { point: self.point_index[c], hand: row.hand, marker: row.marker });
+            assigned += 1;
         }
         self.stats.identified += assigned;
         self.stats.ghosts += np as u64 - assigned;
 
-        // Before a thumb pair was ever seen, the two thumb markers are told apart by anatomy:
-        // the labelling whose inverse kinematics gives joint angles inside the thumb's range.
-        for h in &mut self.hands {
-            if let Some(t) = &h.profile.thumb {
-                let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
-                if h.seen_this_frame[ti] && h.seen_this_frame[ni] && h.thumb_state.last_normal.is_none() {
-                    let (a, b) = (h.markers[ti].last.unwrap_or_default(), h.markers[ni].last.unwrap_or_default());
-                    if thumb_implausibility(&t.geometry, b, a) < thumb_implausibility(&t.geometry, a, b) {
-                        h.markers.swap(ti, ni);
-                    }
+        // Before a thumb pair has a track, its two markers are told apart by anatomy: the
+        // labelling whose inverse kinematics gives joint angles inside the thumb's range.
+        for r in 0..self.rows.len() {
+            let row = self.rows[r];
+            if row.marker != MarkerName::ThumbTip || row.prediction.is_some() {
+                continue;
+            }
+            let h = &mut self.hands[row.hand];
+            let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
+            let nail_was_new = self.rows.iter().any(|o| o.hand == row.hand && o.marker == MarkerName::ThumbNail && o.prediction.is_none());
+            if let (Some(t), Some(a), Some(b), true) = (&h.profile.thumb, h.markers[ti].seen, h.markers[ni].seen, nail_was_new)
+                && thumb_implausibility(&t.geometry, b, a) < thumb_implausibility(&t.geometry, a, b)
+            {
+                h.markers.swap(ti, ni);
+                for pa in self.assignments.iter_mut().filter(|pa| pa.hand == row.hand && pa.marker.finger() == Finger::Thumb) {
+                    pa.marker = if pa.marker == MarkerName::ThumbTip { MarkerName::ThumbNail } else { MarkerName::ThumbTip };
                 }
             }
         }
 
-        // 5. Solve every finger.
+        // 7. Solve every finger.
         for (hi, h) in self.hands.iter_mut().enumerate() {
             let hand_out = &mut out.hands[hi];
             hand_out.tracked = h.target_pose.is_some();
@@ -319,10 +592,11 @@ impl Tracker {
             }
             for fo in hand_out.fingers.iter_mut() {
                 let finger = fo.finger;
-                let solved = solve_finger(h, finger, &mut self.stats);
-                match solved {
+                match solve_finger(h, finger, now, &settings, &mut self.stats) {
                     Some(mut r) => {
-                        h.last_result[finger.index()] = Some(r);
+                        if r.state != FingerState::Lost {
+                            h.last_result[finger.index()] = Some(r);
+                        }
                         to_room(&mut r, &h.hand_pose);
                         *fo = r;
                     }
@@ -337,39 +611,169 @@ impl Tracker {
             }
         }
     }
+
+    /// Swaps avoided, ambiguous pairs and impossible thumb pairs in this frame's assignment.
+    fn check_assignment(&mut self, np: usize) {
+        let settings = self.settings;
+        let cost = |row: Row, c: usize| row_cost(&self.hands[row.hand], row, self.points_hand[row.hand * np + c], &settings);
+        let mut column_of = [usize::MAX; 64];
+        for (c, r) in self.taken_by.iter().enumerate() {
+            if let Some(r) = *r
+                && r < column_of.len()
+            {
+                column_of[r] = c;
+            }
+        }
+        let nrows = self.rows.len().min(column_of.len());
+        let mut ambiguous = [false; 64];
+        for a in 0..nrows {
+            let ca = column_of[a];
+            if ca == usize::MAX {
+                continue;
+            }
+            let ra = self.rows[a];
+            // The point nearest to this marker's prediction went to another marker?
+            if let Some((pred, _)) = ra.prediction {
+                let mut nearest = (f64::INFINITY, usize::MAX);
+                for c in 0..np {
+                    let d = (self.points_hand[ra.hand * np + c] - pred).length_squared();
+                    if d < nearest.0 {
+                        nearest = (d, c);
+                    }
+                }
+                if nearest.1 != ca && self.taken_by.get(nearest.1).copied().flatten().is_some() {
+                    self.stats.swaps_avoided += 1;
+                }
+            }
+            for b in a + 1..nrows {
+                let cb = column_of[b];
+                if cb == usize::MAX {
+                    continue;
+                }
+                let rb = self.rows[b];
+                let (Some(kept_a), Some(kept_b)) = (cost(ra, ca), cost(rb, cb)) else { continue };
+                if let (Some(sw_a), Some(sw_b)) = (cost(ra, cb), cost(rb, ca))
+                    && sw_a + sw_b - (kept_a + kept_b) < AMBIGUITY_MARGIN
+                {
+                    self.stats.ambiguous += 1;
+                    ambiguous[a] = true;
+                    ambiguous[b] = true;
+                }
+                // Two thumb markers of one hand must keep their separation.
+                if ra.hand == rb.hand && ra.marker.finger() == Finger::Thumb && rb.marker.finger() == Finger::Thumb {
+                    let Some(t) = &self.hands[ra.hand].profile.thumb else { continue };
+                    let d = (self.points_hand[ra.hand * np + ca] - self.points_hand[rb.hand * np + cb]).length();
+                    if (d - t.geometry.marker_separation()).abs() > THUMB_PAIR_TOLERANCE_MM {
+                        // Drop the less likely one: a guess from the reach geometry before a tracked one, else the costlier.
+                        let drop_a = match (ra.prediction.is_some(), rb.prediction.is_some()) {
+                            (false, true) => true,
+                            (true, false) => false,
+                            _ => kept_a > kept_b,
+                        };
+                        let c = if drop_a { ca } else { cb };
+                        self.taken_by[c] = None;
+                        self.stats.thumb_pair_rejections += 1;
+                    }
+                }
+            }
+        }
+        for (r, _) in ambiguous.iter().enumerate().take(nrows).filter(|(_, a)| **a) {
+            let row = self.rows[r];
+            self.hands[row.hand].markers[row.marker.index()].ambiguous = true;
+        }
+    }
+
+    /// Scores every candidate phase of a hand's schedule on this frame and re-locks when another
+    /// explains the points clearly better.
+    fn update_phase_lock(&mut self, hi: usize, frame_number: u64) {
+        let np = self.points_room.len();
+        let h = &mut self.hands[hi];
+        let len = h.device.slots.len();
+        if len < 2 || h.target_pose.is_none() || np == 0 {
+            return;
+        }
+        let base = frame_number.wrapping_add(h.device.slot_phase).wrapping_add(h.phase.offset);
+        let window = (8 * len) as f64;
+        let alpha = 1.0 / window;
+        let cap = PRIOR_GATE;
+        let slack = self.settings.reach_slack_mm;
+        for k in 0..len {
+            let slot = &h.device.slots[((base.wrapping_add(k as u64)) % len as u64) as usize];
+            let mut total = 0.0;
+            for c in 0..np {
+                let p = self.points_hand[hi * np + c];
+                let best = slot.iter().filter_map(|&m| prior_cost(h, m, p, slack)).fold(cap, f64::min);
+                total += best;
+            }
+            h.phase.scores[k] += alpha * (total - h.phase.scores[k]);
+        }
+        h.phase.frames += 1;
+        if (h.phase.frames as f64) < window {
+            return;
+        }
+        let (best, best_score) = h.phase.scores.iter().copied().enumerate().fold((0, f64::INFINITY), |a, (k, s)| if s < a.1 { (k, s) } else { a });
+        let current = h.phase.scores[0];
+        if best != 0 && best_score < 0.5 * current && current > 1.0 {
+            let old = (h.device.slot_phase + h.phase.offset) % len as u64;
+            h.phase.offset = (h.phase.offset + best as u64) % len as u64;
+            let new = (h.device.slot_phase + h.phase.offset) % len as u64;
+            h.phase.scores.iter_mut().for_each(|s| *s = 0.0);
+            h.phase.frames = 0;
+            for m in &mut h.markers {
+                m.track.active = false;
+            }
+            self.stats.phase_relocks += 1;
+            self.warning = Some(format!(
+                "hand {:?}, frame {frame_number}: the markers fit slot phase {new}, not {old} (device restarted or wrong slot_phase?): re-locked; set slot_phase = {new} in the device file, or --strict-phase to forbid this",
+                h.device.name
+            ));
+        }
+    }
 }
 
-/// Squared-distance cost of giving point `p` (hand coordinates) to marker `m`, or None if impossible.
-fn marker_cost(h: &HandTracker, m: MarkerName, p: DVec3, slack: f64, gate: f64) -> Option<f64> {
+/// Normalised cost of giving point `p` (hand coordinates) to a lit marker, or None if impossible.
+fn row_cost(h: &HandTracker, row: Row, p: DVec3, settings: &TrackerSettings) -> Option<f64> {
     if !p.is_finite() {
         return None;
     }
-    let finger = m.finger();
-    // Anatomical reach.
-    let prior = match finger.long_index() {
+    let prior = prior_cost(h, row.marker, p, settings.reach_slack_mm)?;
+    match row.prediction {
+        Some((pred, var)) => {
+            let d2 = (p - pred).length_squared();
+            if d2 > settings.gate_mm * settings.gate_mm {
+                return None;
+            }
+            Some(d2 / var)
+        }
+        None => Some(PRIOR_PENALTY + prior.min(PRIOR_GATE)),
+    }
+}
+
+/// Normalised reach-geometry cost of point `p` (hand coordinates) for marker `m`, None when out of reach.
+fn prior_cost(h: &HandTracker, m: MarkerName, p: DVec3, slack: f64) -> Option<f64> {
+    match m.finger().long_index() {
         Some(li) => {
             let g = &h.profile.long_fingers[h.long_index[li]?].geometry;
             let rel = p - g.mcp;
-            if rel.length() > g.straight_distance() + slack {
+            let reach = rel.length();
+            if reach > g.straight_distance() + slack || reach < h.fold_reach[li] - slack {
                 return None;
             }
-            // Distance from the finger's neutral flexion plane (spanned by neutral and up).
-            let off_plane = rel.dot(g.thumbward);
-            off_plane * off_plane
+            let off_plane = rel.dot(g.thumbward) / PLANE_SIGMA_MM;
+            Some(off_plane * off_plane)
         }
         None => {
             let t = &h.profile.thumb.as_ref()?.geometry;
-            let d = (p - t.cmc).length();
+            let rel = p - t.cmc;
+            let d = rel.length();
             if d > t.straight_distance() + slack {
                 return None;
             }
             let expected = if m == MarkerName::ThumbTip { 0.85 * t.straight_distance() } else { 0.85 * t.straight_distance() - t.marker_separation() };
-            (d - expected) * (d - expected)
+            let radial = (d - expected) / THUMB_DISTANCE_SIGMA_MM;
+            let off_plane = rel.dot(t.plane_normal) / THUMB_PLANE_SIGMA_MM;
+            Some(radial * radial + off_plane * off_plane)
         }
-    };
-    match h.markers[m.index()].last {
-        Some(last) => Some((p - last).length_squared()),
-        None => Some(prior.min(gate)),
     }
 }
 
@@ -386,25 +790,71 @@ fn thumb_implausibility(geom: &crate::thumb::ThumbGeometry, tip: DVec3, nail: DV
     }
 }
 
-/// Solves one finger from its current or most recent markers, in hand coordinates.
-fn solve_finger(h: &mut HandTracker, finger: Finger, stats: &mut TrackStats) -> Option<FingerResult> {
+/// Where a marker stands this frame: its position for the inverse kinematics and its age (s since
+/// measured; 0 when measured now), or None when lost.
+fn marker_estimate(mem: &mut MarkerMemory, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
+    let (p, age) = match mem.seen {
+        Some(z) => (z, 0.0),
+        None if mem.track.active && now - mem.track.time <= settings.lost_after_s => {
+            let p = if settings.hold_last { mem.last_seen } else { mem.track.predict(now, &settings.motion).0 };
+            (p, now - mem.track.time)
+        }
+        None => {
+            mem.smoother.reset();
+            return None;
+        }
+    };
+    let p = match &settings.smoothing {
+        Some(s) => mem.smoother.filter(p, now, s),
+        None => p,
+    };
+    Some((p, age))
+}
+
+/// Confidence of a finger from the age of its markers (s) and the prediction horizon.
+fn age_confidence(ages: &[f64], horizon: f64) -> f64 {
+    let oldest = ages.iter().copied().fold(0.0, f64::max);
+    let newest = ages.iter().copied().fold(f64::INFINITY, f64::min);
+    if oldest == 0.0 {
+        1.0
+    } else if newest == 0.0 {
+        0.8
+    } else if horizon > 0.0 {
+        (0.8 * (1.0 - oldest / horizon)).clamp(0.05, 0.8)
+    } else {
+        0.05
+    }
+}
+
+/// Solves one finger from its current or predicted markers, in hand coordinates.
+fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &TrackerSettings, stats: &mut TrackStats) -> Option<FingerResult> {
     let coupling: Coupling = h.profile.coupling;
+    let lost = |h: &HandTracker| {
+        h.last_result[finger.index()].map(|mut r| {
+            r.state = FingerState::Lost;
+            r.confidence = 0.0;
+            r
+        })
+    };
     match finger.long_index() {
         Some(li) => {
             let m = finger.tip_marker().index();
-            let marker = h.markers[m].last?;
             let lf = h.profile.long_fingers[h.long_index[li]?];
-            let measured = h.seen_this_frame[m];
+            let Some((marker, age)) = marker_estimate(&mut h.markers[m], now, settings) else { return lost(h) };
+            let ambiguous = h.markers[m].ambiguous;
             match long_finger::inverse(&lf.geometry, &coupling, marker, &mut h.long_state[li]) {
                 Ok(s) => {
                     let p = s.pose;
-                    let mut confidence = if measured { 1.0 } else { 0.5 };
+                    let mut confidence = age_confidence(&[age], settings.lost_after_s);
+                    if ambiguous {
+                        confidence *= 0.5;
+                    }
                     if s.flags.beyond_fold || s.flags.beyond_straight && s.relative_distance > 1.05 {
                         confidence *= 0.5;
                     }
                     Some(FingerResult {
                         finger,
-                        state: if measured { FingerState::Measured } else { FingerState::Predicted },
+                        state: if age == 0.0 { FingerState::Measured } else { FingerState::Predicted },
                         has_joints: true,
                         joints: [p.mcp, p.pip, p.dip, p.tip],
                         angles_deg: [
@@ -426,19 +876,23 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, stats: &mut TrackStats) -> 
         None => {
             let t = h.profile.thumb?;
             let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
-            let tip = h.markers[ti].last?;
-            let nail = h.markers[ni].last?;
-            let measured = h.seen_this_frame[ti] || h.seen_this_frame[ni];
+            let tip = marker_estimate(&mut h.markers[ti], now, settings);
+            let nail = marker_estimate(&mut h.markers[ni], now, settings);
+            let (Some((tip, tip_age)), Some((nail, nail_age))) = (tip, nail) else { return lost(h) };
+            let ambiguous = h.markers[ti].ambiguous || h.markers[ni].ambiguous;
             match thumb::inverse(&t.geometry, tip, nail, &mut h.thumb_state) {
                 Ok(s) => {
                     let p = s.pose;
-                    let mut confidence = if measured { 1.0 } else { 0.5 };
+                    let mut confidence = age_confidence(&[tip_age, nail_age], settings.lost_after_s);
+                    if ambiguous {
+                        confidence *= 0.5;
+                    }
                     if s.separation_error.abs() > 5.0 || s.flags.beyond_fold {
                         confidence *= 0.5;
                     }
                     Some(FingerResult {
                         finger,
-                        state: if measured { FingerState::Measured } else { FingerState::Predicted },
+                        state: if tip_age == 0.0 || nail_age == 0.0 { FingerState::Measured } else { FingerState::Predicted },
                         has_joints: true,
                         joints: [p.cmc, p.mcp, p.ip, p.tip],
                         angles_deg: [p.mcp_angle.to_degrees(), p.ip_angle.to_degrees(), 0.0, 0.0],
@@ -606,11 +1060,11 @@ slots = [["index"], ["middle"]]
         // 1 far ghost + 3 points of frames without a usable target + this one.
         assert_eq!(t.stats().ghosts, 5);
         assert_eq!(out.hands[0].fingers[0].state, FingerState::Predicted);
-        // ... and with a wide gate, impossible geometry: the finger keeps its last estimate.
-        let mut t = Tracker::new(&device, &profile, TrackerSettings { gate_mm: 500.0, ..Default::default() }).unwrap();
+        // ... and with a wide gate still impossible: closer to the MCP than the finger can fold.
+        let mut t = Tracker::new(&device, &profile, TrackerSettings { gate_mm: 500.0, gate_sigma: 1e3, ..Default::default() }).unwrap();
         t.process(&frame(0, target, hand_frame, &[p.marker]), &mut out);
         t.process(&frame(8, target, hand_frame, &[gi.mcp]), &mut out);
-        assert_eq!(t.stats().ik_failures, 1);
+        assert_eq!(t.stats().ghosts, 1);
         assert_eq!(out.hands[0].fingers[0].state, FingerState::Predicted);
         assert!(out.hands[0].fingers[0].joints[3].is_finite());
         // And it recovers.

@@ -69,8 +69,8 @@ fn calibration_recovers_the_simulated_hand() {
     }
 }
 
-fn track(sim: &Simulation, device: &DeviceConfig, profile: &Profile) -> (Accuracy, Tracker) {
-    let mut tracker = Tracker::new(device, profile, TrackerSettings::default()).unwrap();
+fn track(sim: &Simulation, device: &DeviceConfig, profile: &Profile, settings: TrackerSettings) -> (Accuracy, Tracker) {
+    let mut tracker = Tracker::new(device, profile, settings).unwrap();
     let mut result = tracker.new_result();
     let mut acc = Accuracy::default();
     for (frame, truth) in sim.tracking.iter().zip(&sim.truth) {
@@ -86,34 +86,53 @@ fn track(sim: &Simulation, device: &DeviceConfig, profile: &Profile) -> (Accurac
     (acc, tracker)
 }
 
+const TWO_SLOTS: &str = "thumb_tip,index,ring;thumb_nail,middle,little";
+const PAIRED_SLOTS: &str = "thumb_tip,thumb_nail;index,middle;ring,little";
+
 /// The paper's method on a model-conforming hand, every marker seen every frame (passive schedule),
 /// calibrated by our own calibration: long-finger PIP/DIP/tip RMS ≤ 3.0 mm, thumb MCP/IP/tip ≤ 1.0 mm.
-/// The same for other schedules is reported (holding the last marker between updates).
+/// With time slots, the motion model's prediction between a marker's updates is measured against
+/// holding the last marker: with three slots at least 25 % lower long-finger error (issue 3).
 #[test]
 fn tracking_accuracy_on_model_conforming_hands() {
     let mut lines = Vec::new();
-    for (slots, name) in [(PASSIVE, "1 slot (all markers)"), (THREE_SLOTS, "3 slots of 2"), (ONE_PER_SLOT, "6 slots of 1")] {
-        let mut long = Vec::new();
-        let mut thumb = Vec::new();
-        for seed in [11, 12] {
+    let hold = TrackerSettings { hold_last: true, ..TrackerSettings::default() };
+    for (slots, name) in [
+        (PASSIVE, "1 slot (all markers)"),
+        (TWO_SLOTS, "2 slots of 3"),
+        (PAIRED_SLOTS, "3 slots of 2 (pairs)"),
+        (THREE_SLOTS, "3 slots of 2"),
+        (ONE_PER_SLOT, "6 slots of 1"),
+    ] {
+        let (mut long, mut thumb, mut long_hold, mut thumb_hold) = (0.0, 0.0, 0.0, 0.0);
+        let seeds = [11, 12];
+        for seed in seeds {
             let sim = simulate(&scenario(seed, slots, Side::Right));
             let (device, profile) = calibrate(&sim);
-            let (acc, tracker) = track(&sim, &device, &profile);
+            let (acc, tracker) = track(&sim, &device, &profile, TrackerSettings::default());
             assert_eq!(tracker.stats().frames as usize, sim.tracking.len());
-            long.push(acc.long_finger_rms().unwrap());
-            thumb.push(acc.thumb_rms().unwrap());
-        }
-        let l = long.iter().sum::<f64>() / long.len() as f64;
-        let t = thumb.iter().sum::<f64>() / thumb.len() as f64;
-        lines.push(format!("{name:>22}: long fingers {l:.3} mm RMS, thumb {t:.3} mm RMS"));
-        if slots == PASSIVE {
-            for (l, t) in long.iter().zip(&thumb) {
-                assert!(*l <= 3.0, "long-finger RMS {l:.3} mm > 3.0 mm");
-                assert!(*t <= 1.0, "thumb RMS {t:.3} mm > 1.0 mm");
+            let l = acc.long_finger_rms().unwrap();
+            let t = acc.thumb_rms().unwrap();
+            if slots == PASSIVE {
+                assert!(l <= 3.0, "long-finger RMS {l:.3} mm > 3.0 mm");
+                assert!(t <= 1.0, "thumb RMS {t:.3} mm > 1.0 mm");
             }
-        } else {
-            // Holding the last marker costs accuracy at lower per-marker rates, but stays bounded.
-            assert!(l < 15.0 && t < 15.0, "{name}: {l:.3} / {t:.3} mm");
+            long += l / seeds.len() as f64;
+            thumb += t / seeds.len() as f64;
+            let (acc, _) = track(&sim, &device, &profile, hold);
+            long_hold += acc.long_finger_rms().unwrap() / seeds.len() as f64;
+            thumb_hold += acc.thumb_rms().unwrap() / seeds.len() as f64;
+        }
+        let gain = 1.0 - long / long_hold;
+        lines.push(format!(
+            "{name:>22}: long fingers {long:.3} mm RMS (holding the last marker {long_hold:.3}, {:.0} % lower), thumb {thumb:.3} mm (holding {thumb_hold:.3})",
+            100.0 * gain
+        ));
+        if slots == THREE_SLOTS || slots == PAIRED_SLOTS {
+            assert!(gain >= 0.25, "{name}: prediction {long:.3} mm vs holding {long_hold:.3} mm: only {:.0} % lower", 100.0 * gain);
+        }
+        if slots != PASSIVE {
+            assert!(long < long_hold && thumb < 1.2 * thumb_hold, "{name}: {long:.3} / {thumb:.3} mm vs holding {long_hold:.3} / {thumb_hold:.3}");
         }
     }
     for l in &lines {
