@@ -125,6 +125,8 @@ pub struct TrackStats {
     pub ghosts: u64,
     /// Points with NaN or infinite coordinates (dropped).
     pub non_finite_points: u64,
+    /// Points of frames in which no hand's target was usable (they cannot be identified).
+    pub points_without_target: u64,
     /// Frames in which a finger's inverse kinematics failed (impossible geometry); the finger kept its last estimate.
     pub ik_failures: u64,
     /// Assigned markers whose nearest point went to another marker (a nearest-neighbour tracker would have swapped).
@@ -147,8 +149,15 @@ impl fmt::Display for TrackStats {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "{} frames; target missing {} (invalid {}); {} markers identified, {} ghost points, {} non-finite points, {} IK failures",
-            self.frames, self.target_missing, self.target_invalid, self.identified, self.ghosts, self.non_finite_points, self.ik_failures
+            "{} frames; target missing {} (invalid {}); {} markers identified, {} ghost points, {} points without a target, {} non-finite points, {} IK failures",
+            self.frames,
+            self.target_missing,
+            self.target_invalid,
+            self.identified,
+            self.ghosts,
+            self.points_without_target,
+            self.non_finite_points,
+            self.ik_failures
         )?;
         writeln!(
             f,
@@ -560,7 +569,11 @@ impl Tracker {
             assigned += 1;
         }
         self.stats.identified += assigned;
-        self.stats.ghosts += np as u64 - assigned;
+        if self.hands.iter().any(|h| h.target_pose.is_some()) {
+            self.stats.ghosts += np as u64 - assigned;
+        } else {
+            self.stats.points_without_target += np as u64;
+        }
 
         // Before a thumb pair has a track, its two markers are told apart by anatomy: the
         // labelling whose inverse kinematics gives joint angles inside the thumb's range.
@@ -1057,8 +1070,9 @@ slots = [["index"], ["middle"]]
         assert_eq!(t.stats().target_invalid, 1);
         // The marker on its MCP: farther than the gate from its last position, so a ghost ...
         t.process(&frame(8, target, hand_frame, &[gi.mcp]), &mut out);
-        // 1 far ghost + 3 points of frames without a usable target + this one.
-        assert_eq!(t.stats().ghosts, 5);
+        // 1 far ghost + this one; the 3 points of frames without a usable target are counted apart.
+        assert_eq!(t.stats().ghosts, 2);
+        assert_eq!(t.stats().points_without_target, 3);
         assert_eq!(out.hands[0].fingers[0].state, FingerState::Predicted);
         // ... and with a wide gate still impossible: closer to the MCP than the finger can fold.
         let mut t = Tracker::new(&device, &profile, TrackerSettings { gate_mm: 500.0, gate_sigma: 1e3, ..Default::default() }).unwrap();
