@@ -64,6 +64,16 @@ fn gl_finger(f: &FingerResult, d: DMat3) -> GlFinger {
     }
 }
 
+/// The hand's `qu` field: the mean confidence of its fingers, in [0, 1] (DTrack leaves the
+/// field unused; clients only test qu < 0, which a tracked hand never gives).
+pub fn hand_quality(hand: &HandResult) -> f64 {
+    let n = hand.fingers.len();
+    if n == 0 {
+        return 0.0;
+    }
+    (hand.fingers.iter().map(|f| f.confidence.clamp(0.0, 1.0)).sum::<f64>() / n as f64).clamp(0.0, 1.0)
+}
+
 /// The `gl` hand for a tracked hand result.
 pub fn gl_hand(hand: &HandResult) -> GlHand {
     let d = dtrack_hand_axes(hand.side);
@@ -78,7 +88,7 @@ pub fn gl_hand(hand: &HandResult) -> GlHand {
     let rotation = hand.hand_pose.rotation * d.transpose();
     GlHand {
         id: hand.id,
-        quality: 1.0,
+        quality: hand_quality(hand),
         right: hand.side == Side::Right,
         finger_count: nf,
         position: hand.hand_pose.translation.to_array(),
@@ -172,6 +182,11 @@ mod tests {
             fingers: vec![r],
         };
         let g = gl_hand(&hand);
+        assert_eq!(g.quality, 1.0);
+        let mut half = hand.clone();
+        half.fingers.push(FingerResult { confidence: 0.0, ..half.fingers[0] });
+        half.fingers.push(FingerResult { confidence: 0.5, ..half.fingers[0] });
+        assert!((gl_hand(&half).quality - 0.5).abs() < 1e-12, "mean of 1, 0 and 0.5");
         assert_eq!(g.finger_count, 5);
         assert!(g.right);
         // Our z (dorsal) in the room is DTrack's −z.

@@ -3,10 +3,12 @@
 //! - [`source`]: where DTrack frames come from (recordings), with counters of what was rejected.
 //! - [`sink`]: where results go (JSON Lines, DTrack `gl` files), chosen by the form of `--output`.
 //! - [`run`]: the subcommands `calibrate`, `track`, `simulate`, `demo`.
+//! - [`settings`]: the tracker's command-line options.
 //! - [`accuracy`]: joint errors of a result against ground truth, for the demo and the tests.
 
 pub mod accuracy;
 pub mod run;
+pub mod settings;
 pub mod sink;
 pub mod source;
 

@@ -62,6 +62,8 @@ pub struct TrackArgs {
     /// Gate (mm) between a point and a marker's last position.
     #[arg(long, default_value_t = 60.0)]
     pub gate_mm: f64,
+    #[command(flatten)]
+    pub tracking: crate::settings::TrackingArgs,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -160,12 +162,9 @@ fn track(a: &TrackArgs) -> Result<TrackSummary> {
     if a.input.starts_with("udp:") {
         return err("live UDP input is not in this version yet; track a recording (.dtrack)");
     }
+    let settings = a.tracking.settings(a.gate_mm)?;
     let device = load_device(&a.device)?;
     let profile = load_profile(&a.profile)?;
-    if !(a.gate_mm.is_finite() && a.gate_mm > 0.0) {
-        return err("--gate-mm must be a positive number of millimetres");
-    }
-    let settings = TrackerSettings { gate_mm: a.gate_mm, ..TrackerSettings::default() };
     let mut tracker = Tracker::new(&device, &profile, settings).map_err(|e| CliError(format!("{}: {e}", a.profile.display())))?;
     let mut sinks = Sinks::open(&specs, device.hands.len() as u32)?;
     let mut source = RecordingSource::open(Path::new(&a.input))?;
@@ -176,6 +175,9 @@ fn track(a: &TrackArgs) -> Result<TrackSummary> {
     while source.next_frame(&mut frame)? {
         tracker.process(&frame, &mut result);
         sinks.write(&result)?;
+        if let Some(w) = tracker.take_warning() {
+            eprintln!("warning: {w}");
+        }
         if last_progress.elapsed().as_secs_f64() >= 1.0 {
             last_progress = Instant::now();
             let pct = if source.total_bytes > 0 { 100.0 * source.bytes_read() as f64 / source.total_bytes as f64 } else { 0.0 };

@@ -87,6 +87,15 @@ fn bad_files_give_one_line_reasons_and_nonzero_exit() {
     let o = track(&d, "device.toml", "track.dtrack", &["o.txt"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains(".jsonl or .dtrack"), "{}", stderr(&o));
+    // Tracker options out of range name the option.
+    for (flag, value, says) in [("--prediction", "sideways", "--prediction"), ("--lost-after-ms", "0", "--lost-after-ms"), ("--gate-mm", "nan", "--gate-mm")] {
+        let mut cmd = bin();
+        cmd.args(["track", "--device"]).arg(d.join("device.toml")).arg("--profile").arg(d.join("p.toml"));
+        cmd.arg("--input").arg(d.join("track.dtrack")).arg("--output").arg(d.join("o.jsonl")).arg(format!("{flag}={value}"));
+        let o = run(&mut cmd);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}");
+        assert!(stderr(&o).contains(says), "{flag} {value}: {}", stderr(&o));
+    }
 }
 
 /// Malformed input is reported and skipped; tracking continues; nothing panics.
