@@ -250,6 +250,11 @@ struct HandTracker {
     thumb_state: ThumbState,
     /// The last frame's solution per finger (hand coordinates), reused when IK fails or the finger is lost.
     last_result: [Option<FingerResult>; 5],
+    /// A sphere (hand coordinates) holding every point any of the hand's markers can reach.
+    reach_centre: DVec3,
+    reach_radius: f64,
+    /// Index of this hand in its group this frame.
+    local: usize,
     /// This frame: target → room and hand → room.
     target_pose: Option<Rigid>,
     hand_pose: Rigid,
@@ -260,6 +265,8 @@ struct HandTracker {
 #[derive(Clone, Copy, Debug)]
 struct Row {
     hand: usize,
+    /// Index of the hand in its assignment group.
+    local_hand: usize,
     marker: MarkerName,
     /// Live track: predicted position (hand coordinates) and its variance (mm², with the floor).
     prediction: Option<(DVec3, f64)>,
@@ -273,10 +280,22 @@ pub struct Tracker {
     stats: TrackStats,
     assigner: Assigner,
     rows: Vec<Row>,
-    /// Points in room coordinates with their index in the frame, and per hand in hand coordinates (hand-major).
+    /// Points in room coordinates with their index in the frame.
     points_room: Vec<DVec3>,
     point_index: Vec<usize>,
-    points_hand: Vec<DVec3>,
+    /// Hands whose reach sphere holds the point: (hand, point), sorted; and the spatial grid of
+    /// the reach spheres ((cell, hand), sorted) that finds them.
+    candidates: Vec<(usize, usize)>,
+    grid: Vec<([i64; 3], usize)>,
+    /// Union-find over hands: hands that may claim a common point are assigned together.
+    parent: Vec<usize>,
+    /// Group (root hand) of each point, or usize::MAX when no hand can reach it.
+    point_group: Vec<usize>,
+    /// The group being assigned: its hands, its points, and its points in each of its hands'
+    /// coordinates (NaN where out of that hand's reach), hand-major.
+    group_hands: Vec<usize>,
+    group_points: Vec<usize>,
+    group_points_hand: Vec<DVec3>,
     /// Row chosen per point this frame.
     taken_by: Vec<Option<usize>>,
     assignments: Vec<PointAssignment>,
@@ -330,11 +349,18 @@ impl Tracker {
             }
             let phase = PhaseLock { offset: 0, scores: vec![0.0; hd.slots.len()], frames: 0 };
             let mut fold_reach = [0.0; 4];
+            let mut bases: Vec<(DVec3, f64)> = Vec::new();
             for lf in &profile.long_fingers {
                 if let Some(li) = lf.finger.long_index() {
                     fold_reach[li] = long_finger::fold_distance(&lf.geometry, &profile.coupling);
+                    bases.push((lf.geometry.mcp, lf.geometry.straight_distance()));
                 }
             }
+            if let Some(t) = &profile.thumb {
+                bases.push((t.geometry.cmc, t.geometry.straight_distance()));
+            }
+            let reach_centre = bases.iter().map(|b| b.0).sum::<DVec3>() / bases.len().max(1) as f64;
+            let reach_radius = bases.iter().map(|(c, r)| (*c - reach_centre).length() + r).fold(0.0, f64::max) + settings.reach_slack_mm;
             hands.push(HandTracker {
                 device: hd.clone(),
                 profile,
@@ -344,6 +370,9 @@ impl Tracker {
                 long_state: [LongFingerState::default(); 4],
                 thumb_state: ThumbState::default(),
                 last_result: [None; 5],
+                reach_centre,
+                reach_radius,
+                local: 0,
                 target_pose: None,
                 hand_pose: Rigid::IDENTITY,
                 phase,
@@ -357,7 +386,13 @@ impl Tracker {
             rows: Vec::new(),
             points_room: Vec::new(),
             point_index: Vec::new(),
-            points_hand: Vec::new(),
+            candidates: Vec::new(),
+            grid: Vec::new(),
+            parent: Vec::new(),
+            point_group: Vec::new(),
+            group_hands: Vec::new(),
+            group_points: Vec::new(),
+            group_points_hand: Vec::new(),
             taken_by: Vec::new(),
             assignments: Vec::new(),
             clock: None,
@@ -479,7 +514,7 @@ impl Tracker {
             }
         }
 
-        // 2. Points into every tracked hand's coordinates.
+        // 2. The frame's points, and which hands can reach each of them.
         self.points_room.clear();
         self.point_index.clear();
         for (i, m) in frame.markers.iter().enumerate() {
@@ -492,63 +527,26 @@ impl Tracker {
             }
         }
         let np = self.points_room.len();
-        self.points_hand.clear();
-        for h in &self.hands {
-            let inv = h.hand_pose;
-            for &p in &self.points_room {
-                self.points_hand.push(if h.target_pose.is_some() { inv.inverse_transform_point(p) } else { DVec3::splat(f64::NAN) });
-            }
-        }
+        self.find_candidates();
 
-        // 3. Slot phase lock, then the rows: lit markers of tracked hands with their predictions.
+        // 3. Slot phase lock.
         if !self.settings.strict_phase {
             for hi in 0..self.hands.len() {
                 self.update_phase_lock(hi, frame.number);
             }
         }
-        self.rows.clear();
-        let floor2 = self.settings.prediction_floor_mm * self.settings.prediction_floor_mm;
-        for (hi, h) in self.hands.iter_mut().enumerate() {
-            if h.target_pose.is_none() {
-                continue;
-            }
-            let len = h.device.slots.len() as u64;
-            let slot = ((frame.number.wrapping_add(h.device.slot_phase).wrapping_add(h.phase.offset)) % len) as usize;
-            for &m in &h.device.slots[slot] {
-                let mem = &mut h.markers[m.index()];
-                if mem.track.active && now - mem.track.time > self.settings.lost_after_s {
-                    mem.track.active = false;
-                }
-                let prediction = mem.track.active.then(|| {
-                    let (p, var) = mem.track.predict(now, &self.settings.motion);
-                    (p, var + floor2)
-                });
-                self.rows.push(Row { hand: hi, marker: m, prediction });
-            }
-        }
 
-        // 4. Joint assignment over all hands.
-        let settings = self.settings;
-        let gate_sigma2 = settings.gate_sigma * settings.gate_sigma;
-        let hands = &self.hands;
-        let rows = &self.rows;
-        let points_hand = &self.points_hand;
-        let row_gate = |r: usize| if rows[r].prediction.is_some() { gate_sigma2 } else { PRIOR_PENALTY + PRIOR_GATE };
-        let cost = |r: usize, c: usize| {
-            let row = rows[r];
-            row_cost(&hands[row.hand], row, points_hand[row.hand * np + c], &settings)
-        };
-        let assignment = self.assigner.solve_gated(rows.len(), np, row_gate, cost);
+        // 4. Joint assignment, group by group: hands that can reach a common point are assigned
+        //    together, the others alone.
+        self.rows.clear();
         self.taken_by.clear();
         self.taken_by.resize(np, None);
-        for (r, a) in assignment.iter().enumerate() {
-            if let Some(c) = *a {
-                self.taken_by[c] = Some(r);
+        for root in 0..self.hands.len() {
+            if self.hands[root].target_pose.is_none() || self.find(root) != root {
+                continue;
             }
+            self.assign_group(root, frame.number, now);
         }
-
-        // 5. Plausibility of what was assigned: swaps avoided, ambiguity, the thumb pair.
-        self.check_assignment(np);
 
         // 6. Fold the measurements into the tracks.
         self.assignments.clear();
@@ -556,7 +554,7 @@ impl Tracker {
         for c in 0..np {
             let Some(r) = self.taken_by[c] else { continue };
             let row = self.rows[r];
-            let p = self.points_hand[row.hand * np + c];
+            let p = self.hands[row.hand].hand_pose.inverse_transform_point(self.points_room[c]);
             let mem = &mut self.hands[row.hand].markers[row.marker.index()];
             mem.seen = Some(p);
             mem.last_seen = p;
@@ -605,7 +603,7 @@ impl Tracker {
             }
             for fo in hand_out.fingers.iter_mut() {
                 let finger = fo.finger;
-                match solve_finger(h, finger, now, &settings, &mut self.stats) {
+                match solve_finger(h, finger, now, &self.settings, &mut self.stats) {
                     Some(mut r) => {
                         if r.state != FingerState::Lost {
                             h.last_result[finger.index()] = Some(r);
@@ -625,45 +623,193 @@ impl Tracker {
         }
     }
 
-    /// Swaps avoided, ambiguous pairs and impossible thumb pairs in this frame's assignment.
-    fn check_assignment(&mut self, np: usize) {
-        let settings = self.settings;
-        let cost = |row: Row, c: usize| row_cost(&self.hands[row.hand], row, self.points_hand[row.hand * np + c], &settings);
-        let mut column_of = [usize::MAX; 64];
-        for (c, r) in self.taken_by.iter().enumerate() {
-            if let Some(r) = *r
-                && r < column_of.len()
-            {
-                column_of[r] = c;
+    fn find(&mut self, mut h: usize) -> usize {
+        while self.parent[h] != h {
+            self.parent[h] = self.parent[self.parent[h]];
+            h = self.parent[h];
+        }
+        h
+    }
+
+    /// Fills `candidates` (which tracked hands' reach spheres hold each point, by a grid of
+    /// cells twice the largest sphere's radius) and unites the hands that share a point.
+    fn find_candidates(&mut self) {
+        let nh = self.hands.len();
+        self.parent.clear();
+        self.parent.extend(0..nh);
+        self.candidates.clear();
+        self.grid.clear();
+        self.point_group.clear();
+        self.point_group.resize(self.points_room.len(), usize::MAX);
+        let largest = self.hands.iter().filter(|h| h.target_pose.is_some()).map(|h| h.reach_radius).fold(0.0, f64::max);
+        if !(largest > 0.0) || self.points_room.is_empty() {
+            return;
+        }
+        let cell = 2.0 * largest;
+        let key = |p: DVec3| [(p.x / cell).floor() as i64, (p.y / cell).floor() as i64, (p.z / cell).floor() as i64];
+        for (hi, h) in self.hands.iter().enumerate() {
+            if h.target_pose.is_none() {
+                continue;
+            }
+            let c = h.hand_pose.transform_point(h.reach_centre);
+            let (lo, hi_k) = (key(c - DVec3::splat(h.reach_radius)), key(c + DVec3::splat(h.reach_radius)));
+            for x in lo[0]..=hi_k[0] {
+                for y in lo[1]..=hi_k[1] {
+                    for z in lo[2]..=hi_k[2] {
+                        self.grid.push(([x, y, z], hi));
+                    }
+                }
             }
         }
-        let nrows = self.rows.len().min(column_of.len());
+        self.grid.sort_unstable();
+        for (pi, &p) in self.points_room.iter().enumerate() {
+            let k = key(p);
+            let start = self.grid.partition_point(|(c, _)| *c < k);
+            for &(c, hi) in &self.grid[start..] {
+                if c != k {
+                    break;
+                }
+                let h = &self.hands[hi];
+                if (h.hand_pose.transform_point(h.reach_centre) - p).length_squared() <= h.reach_radius * h.reach_radius {
+                    self.candidates.push((hi, pi));
+                }
+            }
+        }
+        self.candidates.sort_unstable();
+        // Unite the hands of each point.
+        for k in 0..self.candidates.len() {
+            let (hi, pi) = self.candidates[k];
+            match self.point_group[pi] {
+                usize::MAX => self.point_group[pi] = hi,
+                other => {
+                    let (a, b) = (self.find(other), self.find(hi));
+                    if a != b {
+                        self.parent[a.max(b)] = a.min(b);
+                    }
+                }
+            }
+        }
+        for pi in 0..self.points_room.len() {
+            if self.point_group[pi] != usize::MAX {
+                self.point_group[pi] = self.find(self.point_group[pi]);
+            }
+        }
+    }
+
+    /// Assigns the points of one group (root hand `root`) to the lit markers of its hands.
+    fn assign_group(&mut self, root: usize, frame_number: u64, now: f64) {
+        self.group_hands.clear();
+        for hi in 0..self.hands.len() {
+            if self.hands[hi].target_pose.is_some() && self.find(hi) == root {
+                self.hands[hi].local = self.group_hands.len();
+                self.group_hands.push(hi);
+            }
+        }
+        self.group_points.clear();
+        self.group_points.extend((0..self.points_room.len()).filter(|&pi| self.point_group[pi] == root));
+        let gp = self.group_points.len();
+        // The group's points in each of its hands' coordinates, where in reach.
+        self.group_points_hand.clear();
+        self.group_points_hand.resize(self.group_hands.len() * gp, DVec3::NAN);
+        for &hi in &self.group_hands {
+            let h = &self.hands[hi];
+            let from = self.candidates.partition_point(|&(c, _)| c < hi);
+            for &(c, pi) in &self.candidates[from..] {
+                if c != hi {
+                    break;
+                }
+                if let Ok(lc) = self.group_points.binary_search(&pi) {
+                    self.group_points_hand[h.local * gp + lc] = h.hand_pose.inverse_transform_point(self.points_room[pi]);
+                }
+            }
+        }
+        // Rows: the lit markers of the group's hands, with their predictions.
+        let first_row = self.rows.len();
+        let floor2 = self.settings.prediction_floor_mm * self.settings.prediction_floor_mm;
+        for &hi in &self.group_hands {
+            let h = &mut self.hands[hi];
+            let len = h.device.slots.len() as u64;
+            let slot = ((frame_number.wrapping_add(h.device.slot_phase).wrapping_add(h.phase.offset)) % len) as usize;
+            for &m in &h.device.slots[slot] {
+                let mem = &mut h.markers[m.index()];
+                if mem.track.active && now - mem.track.time > self.settings.lost_after_s {
+                    mem.track.active = false;
+                }
+                let prediction = mem.track.active.then(|| {
+                    let (p, var) = mem.track.predict(now, &self.settings.motion);
+                    (p, var + floor2)
+                });
+                self.rows.push(Row { hand: hi, local_hand: h.local, marker: m, prediction });
+            }
+        }
+        let nrows = self.rows.len() - first_row;
+        if nrows == 0 || gp == 0 {
+            return;
+        }
+        let settings = self.settings;
+        let gate_sigma2 = settings.gate_sigma * settings.gate_sigma;
+        let hands = &self.hands;
+        let rows = &self.rows[first_row..];
+        let points_hand = &self.group_points_hand;
+        let row_gate = |r: usize| if rows[r].prediction.is_some() { gate_sigma2 } else { PRIOR_PENALTY + PRIOR_GATE };
+        let cost = |r: usize, c: usize| {
+            let row = rows[r];
+            row_cost(&hands[row.hand], row, points_hand[row.local_hand * gp + c], &settings)
+        };
+        let assignment = self.assigner.solve_gated(nrows, gp, row_gate, cost);
+        for (r, a) in assignment.iter().enumerate() {
+            if let Some(lc) = *a {
+                self.taken_by[self.group_points[lc]] = Some(first_row + r);
+            }
+        }
+        self.check_group(first_row);
+    }
+
+    /// Swaps avoided, ambiguous pairs and impossible thumb pairs in one group's assignment (rows
+    /// from `first_row` on; the group's scratch buffers are current).
+    fn check_group(&mut self, first_row: usize) {
+        let settings = self.settings;
+        let gp = self.group_points.len();
+        let nrows = self.rows.len() - first_row;
+        // Local column of each row's point.
+        let mut column_of = [usize::MAX; 64];
+        let checked = nrows.min(column_of.len());
+        for (lc, &pi) in self.group_points.iter().enumerate() {
+            if let Some(r) = self.taken_by[pi]
+                && r - first_row < checked
+            {
+                column_of[r - first_row] = lc;
+            }
+        }
+        let ph = |row: Row, lc: usize| self.group_points_hand[row.local_hand * gp + lc];
+        let cost = |row: Row, lc: usize| row_cost(&self.hands[row.hand], row, ph(row, lc), &settings);
         let mut ambiguous = [false; 64];
-        for a in 0..nrows {
+        let mut drop = [false; 64];
+        for a in 0..checked {
             let ca = column_of[a];
             if ca == usize::MAX {
                 continue;
             }
-            let ra = self.rows[a];
+            let ra = self.rows[first_row + a];
             // The point nearest to this marker's prediction went to another marker?
             if let Some((pred, _)) = ra.prediction {
                 let mut nearest = (f64::INFINITY, usize::MAX);
-                for c in 0..np {
-                    let d = (self.points_hand[ra.hand * np + c] - pred).length_squared();
+                for lc in 0..gp {
+                    let d = (ph(ra, lc) - pred).length_squared();
                     if d < nearest.0 {
-                        nearest = (d, c);
+                        nearest = (d, lc);
                     }
                 }
-                if nearest.1 != ca && self.taken_by.get(nearest.1).copied().flatten().is_some() {
+                if nearest.1 != ca && nearest.1 != usize::MAX && self.taken_by[self.group_points[nearest.1]].is_some() {
                     self.stats.swaps_avoided += 1;
                 }
             }
-            for b in a + 1..nrows {
+            for b in a + 1..checked {
                 let cb = column_of[b];
                 if cb == usize::MAX {
                     continue;
                 }
-                let rb = self.rows[b];
+                let rb = self.rows[first_row + b];
                 let (Some(kept_a), Some(kept_b)) = (cost(ra, ca), cost(rb, cb)) else { continue };
                 if let (Some(sw_a), Some(sw_b)) = (cost(ra, cb), cost(rb, ca))
                     && sw_a + sw_b - (kept_a + kept_b) < AMBIGUITY_MARGIN
@@ -675,7 +821,7 @@ impl Tracker {
                 // Two thumb markers of one hand must keep their separation.
                 if ra.hand == rb.hand && ra.marker.finger() == Finger::Thumb && rb.marker.finger() == Finger::Thumb {
                     let Some(t) = &self.hands[ra.hand].profile.thumb else { continue };
-                    let d = (self.points_hand[ra.hand * np + ca] - self.points_hand[rb.hand * np + cb]).length();
+                    let d = (ph(ra, ca) - ph(rb, cb)).length();
                     if (d - t.geometry.marker_separation()).abs() > THUMB_PAIR_TOLERANCE_MM {
                         // Drop the less likely one: a guess from the reach geometry before a tracked one, else the costlier.
                         let drop_a = match (ra.prediction.is_some(), rb.prediction.is_some()) {
@@ -683,26 +829,31 @@ impl Tracker {
                             (true, false) => false,
                             _ => kept_a > kept_b,
                         };
-                        let c = if drop_a { ca } else { cb };
-                        self.taken_by[c] = None;
+                        drop[if drop_a { a } else { b }] = true;
                         self.stats.thumb_pair_rejections += 1;
                     }
                 }
             }
         }
-        for (r, _) in ambiguous.iter().enumerate().take(nrows).filter(|(_, a)| **a) {
-            let row = self.rows[r];
-            self.hands[row.hand].markers[row.marker.index()].ambiguous = true;
+        for r in 0..checked {
+            let row = self.rows[first_row + r];
+            if ambiguous[r] {
+                self.hands[row.hand].markers[row.marker.index()].ambiguous = true;
+            }
+            if drop[r] {
+                self.taken_by[self.group_points[column_of[r]]] = None;
+            }
         }
     }
 
     /// Scores every candidate phase of a hand's schedule on this frame and re-locks when another
     /// explains the points clearly better.
     fn update_phase_lock(&mut self, hi: usize, frame_number: u64) {
-        let np = self.points_room.len();
         let h = &mut self.hands[hi];
         let len = h.device.slots.len();
-        if len < 2 || h.target_pose.is_none() || np == 0 {
+        let from = self.candidates.partition_point(|&(c, _)| c < hi);
+        let to = self.candidates.partition_point(|&(c, _)| c <= hi);
+        if len < 2 || h.target_pose.is_none() || from == to {
             return;
         }
         let base = frame_number.wrapping_add(h.device.slot_phase).wrapping_add(h.phase.offset);
@@ -713,8 +864,8 @@ impl Tracker {
         for k in 0..len {
             let slot = &h.device.slots[((base.wrapping_add(k as u64)) % len as u64) as usize];
             let mut total = 0.0;
-            for c in 0..np {
-                let p = self.points_hand[hi * np + c];
+            for &(_, pi) in &self.candidates[from..to] {
+                let p = h.hand_pose.inverse_transform_point(self.points_room[pi]);
                 let best = slot.iter().filter_map(|&m| prior_cost(h, m, p, slack)).fold(cap, f64::min);
                 total += best;
             }
@@ -1085,6 +1236,54 @@ slots = [["index"], ["middle"]]
         t.process(&frame(10, target, hand_frame, &[p.marker]), &mut out);
         assert_eq!(out.hands[0].fingers[0].state, FingerState::Measured);
         assert_eq!(t.stats().frames, 3);
+    }
+
+    /// N hands of one device (one target each) on a 250 mm grid, every hand's two markers in one
+    /// stream: each point goes to its own hand and finger, from the first frame on.
+    #[test]
+    fn many_hands_in_one_stream_get_their_own_points() {
+        let (_, one, hand_frame) = setup();
+        let n = 40;
+        let mut toml = String::new();
+        let mut profile = Profile { hands: Vec::new() };
+        for k in 0..n {
+            toml.push_str(&format!(
+                "[[hand]]\nname = \"h{k}\"\nside = \"right\"\ntarget = {k}\nfingers = [\"index\", \"middle\"]\ntip_offset_mm = 6.0\nslots = [[\"index\", \"middle\"]]\n"
+            ));
+            let mut h = one.hands[0].clone();
+            h.name = format!("h{k}");
+            h.target = k;
+            profile.hands.push(h);
+        }
+        let device = DeviceConfig::from_toml_str(&toml).unwrap();
+        let mut t = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
+        let mut out = t.new_result();
+        let gi = one.hands[0].long_fingers[0].geometry;
+        let gm = one.hands[0].long_fingers[1].geometry;
+        for step in 0..3u64 {
+            let mut f = Frame { number: step, ts: Some(step as f64 / 60.0), ..Frame::default() };
+            let mut truth = Vec::new();
+            for k in 0..n {
+                let target = Rigid::new(DMat3::from_rotation_z(0.1 * k as f64), DVec3::new(250.0 * (k % 8) as f64, 250.0 * (k / 8) as f64, 1000.0));
+                f.bodies.push(Body { id: k, quality: 1.0, position: target.translation.to_array(), rotation: target.rotation.to_cols_array() });
+                let room = target.compose(&hand_frame);
+                let flex = 0.2 + 0.01 * (k as f64 + step as f64);
+                for (geom, marker) in [(&gi, MarkerName::Index), (&gm, MarkerName::Middle)] {
+                    let p = pose(geom, flex, 0.3);
+                    truth.push((k as usize, marker));
+                    f.markers.push(Marker { id: f.markers.len() as u32, quality: 1.0, position: room.transform_point(p.marker).to_array() });
+                }
+            }
+            // Shuffle deterministically: reverse.
+            f.markers.reverse();
+            truth.reverse();
+            t.process(&f, &mut out);
+            assert_eq!(t.assignments().len(), 2 * n as usize, "step {step}: {}", t.stats());
+            for a in t.assignments() {
+                assert_eq!((a.hand, a.marker), truth[a.point], "step {step}");
+            }
+        }
+        assert_eq!(t.stats().ghosts, 0);
     }
 
     #[test]
