@@ -96,6 +96,7 @@ fn main() {
     divan::main();
 }
 
+/// Every divan bench makes 2400 solves (samples × sample size): one pass over the fixture's frames.
 fn bench_solver(b: Bencher, mut s: Box<dyn HandSolver>, work: Work) {
     let fx = &*FIXTURE;
     let mut i = 0;
@@ -108,17 +109,17 @@ fn bench_solver(b: Bencher, mut s: Box<dyn HandSolver>, work: Work) {
 mod index_finger {
     use super::*;
 
-    #[divan::bench]
+    #[divan::bench(sample_count = 100, sample_size = 24)]
     fn fingertrack(b: Bencher) {
         bench_solver(b, Box::new(Fingertrack::new(&FIXTURE)), Work::Index);
     }
 
-    #[divan::bench(sample_count = 20, sample_size = 50)]
+    #[divan::bench(sample_count = 24, sample_size = 100)]
     fn k_jacobian(b: Bencher) {
         bench_solver(b, Box::new(KJacobian::new(&FIXTURE)), Work::Index);
     }
 
-    #[divan::bench]
+    #[divan::bench(sample_count = 100, sample_size = 24)]
     fn fabrik(b: Bencher) {
         bench_solver(b, Box::new(FabrikSolver::new(&FIXTURE)), Work::Index);
     }
@@ -127,17 +128,17 @@ mod index_finger {
 mod thumb {
     use super::*;
 
-    #[divan::bench]
+    #[divan::bench(sample_count = 100, sample_size = 24)]
     fn fingertrack(b: Bencher) {
         bench_solver(b, Box::new(Fingertrack::new(&FIXTURE)), Work::Thumb);
     }
 
-    #[divan::bench(sample_count = 20, sample_size = 50)]
+    #[divan::bench(sample_count = 24, sample_size = 100)]
     fn k_jacobian(b: Bencher) {
         bench_solver(b, Box::new(KJacobian::new(&FIXTURE)), Work::Thumb);
     }
 
-    #[divan::bench]
+    #[divan::bench(sample_count = 100, sample_size = 24)]
     fn fabrik(b: Bencher) {
         bench_solver(b, Box::new(FabrikSolver::new(&FIXTURE)), Work::Thumb);
     }
@@ -146,17 +147,17 @@ mod thumb {
 mod hand {
     use super::*;
 
-    #[divan::bench]
+    #[divan::bench(sample_count = 100, sample_size = 24)]
     fn fingertrack(b: Bencher) {
         bench_solver(b, Box::new(Fingertrack::new(&FIXTURE)), Work::Hand);
     }
 
-    #[divan::bench(sample_count = 20, sample_size = 20)]
+    #[divan::bench(sample_count = 24, sample_size = 100)]
     fn k_jacobian(b: Bencher) {
         bench_solver(b, Box::new(KJacobian::new(&FIXTURE)), Work::Hand);
     }
 
-    #[divan::bench]
+    #[divan::bench(sample_count = 100, sample_size = 24)]
     fn fabrik(b: Bencher) {
         bench_solver(b, Box::new(FabrikSolver::new(&FIXTURE)), Work::Hand);
     }
