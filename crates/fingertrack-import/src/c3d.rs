@@ -104,7 +104,7 @@ impl C3dParameter {
             .chunks(len)
             .map(|c| {
                 String::from_utf8_lossy(c)
-                    .trim_end_matches(|ch: char| ch == ' ' || ch == '\0')
+                    .trim_end_matches([' ', '\0'])
                     .trim_start()
                     .to_string()
             })
@@ -211,13 +211,13 @@ fn parse_parameters(section: &[u8]) -> Vec<C3dParameter> {
                 let count: usize = dims.iter().map(|&d| d as usize).product();
                 let size = kind.unsigned_abs() as usize * count;
                 let start = body + 2 + ndim;
-                if matches!(kind, -1 | 1 | 2 | 4) {
-                    if let Some(data) = section.get(start..start + size) {
-                        raw.push((
-                            id as u8,
-                            C3dParameter { group: String::new(), name, kind, dims: dims.to_vec(), data: data.to_vec() },
-                        ));
-                    }
+                if matches!(kind, -1 | 1 | 2 | 4)
+                    && let Some(data) = section.get(start..start + size)
+                {
+                    raw.push((
+                        id as u8,
+                        C3dParameter { group: String::new(), name, kind, dims: dims.to_vec(), data: data.to_vec() },
+                    ));
                 }
             }
         }

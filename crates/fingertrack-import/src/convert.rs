@@ -139,7 +139,7 @@ fn local_coordinates(room: &[DVec3], out: &mut Vec<DVec3>) -> bool {
     let b = room[1] - c;
     let n = a.cross(b);
     let scale = a.length() * b.length();
-    if !(scale > 0.0) || n.length() <= 1e-6 * scale {
+    if scale.is_nan() || scale <= 0.0 || n.length() <= 1e-6 * scale {
         return false;
     }
     let x = a.normalize();

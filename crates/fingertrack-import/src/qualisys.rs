@@ -1,16 +1,16 @@
 //! Qualisys Track Manager TSV export (3D data), read as a stream of rows.
 //!
-//! The file is tab separated text:
+//! The file is tab-separated text (tabs shown as two spaces):
 //!
 //! ```text
-//! NO_OF_FRAMES	6000
-//! NO_OF_CAMERAS	7
-//! NO_OF_MARKERS	21
-//! FREQUENCY	100
-//! ...	(more KEY value lines)
-//! MARKER_NAMES	hand_top	hand_left	...
-//! Frame	Time	hand_top X	hand_top Y	hand_top Z	hand_left X	...
-//! 1	0.00000	110.406	135.075	460.584	62.382	...
+//! NO_OF_FRAMES  6000
+//! NO_OF_CAMERAS  7
+//! NO_OF_MARKERS  21
+//! FREQUENCY  100
+//! ...  (more KEY value lines)
+//! MARKER_NAMES  hand_top  hand_left  ...
+//! Frame  Time  hand_top X  hand_top Y  hand_top Z  hand_left X  ...
+//! 1  0.00000  110.406  135.075  460.584  62.382  ...
 //! ```
 //!
 //! - Header lines are `KEY<TAB>value…` up to the column-header line (first field `Frame`) or,
@@ -258,13 +258,13 @@ impl<R: BufRead> QualisysTsv<R> {
                 "no MARKER_NAMES line in the header: not a Qualisys TSV export of 3D data?".into(),
             ));
         }
-        if let Some(n) = markers_declared {
-            if n != self.header.marker_names.len() as u64 {
-                return Err(ImportError::Format(format!(
-                    "NO_OF_MARKERS is {n} but MARKER_NAMES lists {} names",
-                    self.header.marker_names.len()
-                )));
-            }
+        if let Some(n) = markers_declared
+            && n != self.header.marker_names.len() as u64
+        {
+            return Err(ImportError::Format(format!(
+                "NO_OF_MARKERS is {n} but MARKER_NAMES lists {} names",
+                self.header.marker_names.len()
+            )));
         }
         if self.layout.is_none() {
             // Header only: a take without frames.

@@ -3,9 +3,11 @@
 //! - [`source`]: where DTrack frames come from (recordings), with counters of what was rejected.
 //! - [`sink`]: where results go (JSON Lines, DTrack `gl` files), chosen by the form of `--output`.
 //! - [`run`]: the subcommands `calibrate`, `track`, `simulate`, `demo`.
+//! - [`import`]: the subcommand `import` (Qualisys TSV, C3D → DTrack recording).
 //! - [`accuracy`]: joint errors of a result against ground truth, for the demo and the tests.
 
 pub mod accuracy;
+pub mod import;
 pub mod run;
 pub mod sink;
 pub mod source;

@@ -31,6 +31,8 @@ pub enum Command {
     Track(TrackArgs),
     /// Write a simulated recording: calib.dtrack, track.dtrack, device.toml, truth.jsonl.
     Simulate(SimulateArgs),
+    /// Convert a labelled take of another mocap system (Qualisys TSV, C3D) to a DTrack recording.
+    Import(crate::import::ImportArgs),
 }
 
 #[derive(Args, Debug)]
@@ -110,6 +112,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Track(a) => track(&a).map(|_| ()),
         Command::Simulate(a) => simulate(&a),
         Command::Demo(a) => demo(&a),
+        Command::Import(a) => crate::import::run(&a),
     }
 }
 

@@ -1,0 +1,163 @@
+//! `fingertrack import` as a user meets it: the real Qualisys take and a C3D file written by an
+//! independent writer (the `c3d` package from PyPI) turned into DTrack recordings.
+
+use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_fingertrack"))
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fingertrack-import-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn recording() -> PathBuf {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/qualisys-hand/recording.tsv");
+    assert!(p.exists(), "test data missing: {} (the shared/ folder beside the repository)", p.display());
+    p
+}
+
+fn read_frames(path: &Path) -> Vec<Frame> {
+    let bytes = std::fs::read(path).unwrap();
+    let mut reader = RecordingReader::new(&bytes[..]);
+    let mut frames = Vec::new();
+    while let Some(d) = reader.next_datagram().unwrap() {
+        let mut f = Frame::default();
+        assert!(parse_datagram(d, &mut f).unwrap().is_clean());
+        frames.push(f);
+    }
+    frames
+}
+
+const MARKERS: &str = "thumb_tip=thumb_tip,thumb_nail=thumb_middle,index=index_tip,middle=middle_tip,ring=ring_tip,little=little_tip";
+
+#[test]
+fn qualisys_take_imports_with_labels_file_and_summary() {
+    let d = tmpdir("qualisys");
+    let o = bin()
+        .args(["import", "qualisys"])
+        .arg(recording())
+        .args(["--target", "hand_top,hand_left,hand_right", "--markers", MARKERS, "--body-id", "2", "--seed", "5"])
+        .arg("--out")
+        .arg(d.join("rec.dtrack"))
+        .arg("--labels")
+        .arg(d.join("labels.tsv"))
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("frames written: 6000"), "{err}");
+    assert!(err.contains("target lost: 0"), "{err}");
+    assert!(err.contains("thumb_tip=thumb_tip 493 (8.22 %)"), "{err}");
+    assert!(err.contains("middle=middle_tip 78 (1.30 %)") && err.contains("ring=ring_tip 42 (0.70 %)"), "{err}");
+    assert!(err.contains("rows rejected: 0"), "{err}");
+
+    let frames = read_frames(&d.join("rec.dtrack"));
+    assert_eq!(frames.len(), 6000);
+    // Compare with the TSV, parsed here: row k is frame k + 1; the labels file names each point.
+    let text = std::fs::read_to_string(recording()).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let names: Vec<&str> = lines.iter().find(|l| l.starts_with("MARKER_NAMES")).unwrap().split('\t').skip(1).collect();
+    let first = lines.iter().position(|l| l.starts_with("Frame\t")).unwrap() + 1;
+    let label_text = std::fs::read_to_string(d.join("labels.tsv")).unwrap();
+    let label_lines: Vec<&str> = label_text.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(label_lines.len(), 6000);
+    let file_label = |name: &str| MARKERS.split(',').find_map(|m| m.strip_prefix(&format!("{name}="))).unwrap();
+    for (k, frame) in frames.iter().enumerate().step_by(13) {
+        let row: Vec<f64> = lines[first + k].split('\t').map(|v| v.trim().parse().unwrap()).collect();
+        assert_eq!(frame.number, row[0] as u64);
+        assert!(frame.body(2).is_some_and(|b| b.quality > 0.5));
+        let labels: Vec<&str> = label_lines[k].split('\t').collect();
+        assert_eq!(labels[0], frame.number.to_string());
+        assert_eq!(labels.len() - 1, frame.markers.len());
+        for (m, name) in frame.markers.iter().zip(&labels[1..]) {
+            let col = names.iter().position(|n| *n == file_label(name)).unwrap();
+            for axis in 0..3 {
+                assert!((m.position[axis] - row[2 + 3 * col + axis]).abs() <= 5e-4, "frame {}: {name}", frame.number);
+            }
+        }
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn c3d_from_an_independent_writer_imports() {
+    let d = tmpdir("c3d");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fingertrack-import/tests/write_c3d.py");
+    let python = std::env::var("FINGERTRACK_PYTHON").unwrap_or_else(|_| "python3".into());
+    let o = Command::new(&python).arg(&script).arg(&d).output().unwrap_or_else(|e| panic!("cannot run {python}: {e}; install Python 3 and `pip install c3d==0.6.0`"));
+    assert!(o.status.success(), "the independent C3D writer failed; `pip install c3d==0.6.0` (CI installs it):\n{}", stderr(&o));
+    let o = bin()
+        .args(["import", "c3d"])
+        .arg(d.join("float.c3d"))
+        .args(["--target", "hand_top,hand_left,hand_right", "--markers", "index=index_tip,thumb_tip=thumb_tip", "--ts-offset", "10"])
+        .arg("--out")
+        .arg(d.join("rec.dtrack"))
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("frames written: 4") && err.contains("index=index_tip 1 (25.00 %)"), "{err}");
+    let frames = read_frames(&d.join("rec.dtrack"));
+    assert_eq!(frames.iter().map(|f| f.number).collect::<Vec<_>>(), [5, 6, 7, 8]);
+    // Frame 5 is at (5 − 1) / 120 s, plus the offset.
+    assert_eq!(frames[0].ts, Some(10.033333));
+    // Missing: index_tip in the first frame, thumb_tip in the third (the script's choice).
+    assert_eq!(frames.iter().map(|f| f.markers.len()).collect::<Vec<_>>(), [1, 2, 1, 2]);
+    // The target (the script's three points, translated by (3.5, −1.25, 0.75) mm a frame) at
+    // their centroid.
+    let c0 = [(100.25 + 60.0 + 64.5) / 3.0, (200.5 + 230.25 + 198.0) / 3.0, (300.75 + 290.5 - 292.25) / 3.0];
+    for (f, frame) in frames.iter().enumerate() {
+        let b = frame.body(0).unwrap();
+        let step = [3.5, -1.25, 0.75];
+        for k in 0..3 {
+            assert!((b.position[k] - (c0[k] + f as f64 * step[k])).abs() <= 5e-4, "frame {f}: {:?}", b.position);
+        }
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn unusable_arguments_and_files_fail_with_one_line() {
+    let d = tmpdir("errors");
+    let run = |args: &[&str], file: &Path| {
+        let o = bin().args(["import", "qualisys"]).arg(file).args(args).arg("--out").arg(d.join("x.dtrack")).output().unwrap();
+        assert!(!o.status.success());
+        let e = stderr(&o);
+        assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+        e
+    };
+    let rec = recording();
+    let e = run(&["--target", "hand_top,hand_left,hand_right", "--markers", "index_tip=index"], &rec);
+    assert!(e.contains("(index=index_tip?)"), "{e}");
+    let e = run(&["--target", "hand_top,hand_left", "--markers", "index=index_tip"], &rec);
+    assert!(e.contains("three or more markers, 2 given"), "{e}");
+    let e = run(&["--target", "hand_top,hand_left,hand_right", "--markers", "index"], &rec);
+    assert!(e.contains("expected NAME=LABEL"), "{e}");
+    let e = run(&["--target", "hand_top,hand_left,hand_right", "--markers", "index=index_tip"], &d.join("missing.tsv"));
+    assert!(e.contains("cannot open") && e.contains("missing.tsv"), "{e}");
+    // --strict stops at a malformed row, naming line and column.
+    let bad = d.join("bad.tsv");
+    std::fs::write(&bad, "MARKER_NAMES\ta\tb\tc\nFrame\tTime\ta X\ta Y\ta Z\tb X\tb Y\tb Z\tc X\tc Y\tc Z\n1\t0\t0\t0\t0\t30\t0\t0\t0\t40\tx\n").unwrap();
+    let o = bin().args(["import", "qualisys"]).arg(&bad).args(["--target", "a,b,c", "--markers", "index=a", "--strict"]).arg("--out").arg(d.join("y.dtrack")).output().unwrap();
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("marker \"a\" is used twice"), "{}", stderr(&o));
+    std::fs::write(&bad, "MARKER_NAMES\ta\tb\tc\td\nFrame\tTime\ta X\ta Y\ta Z\tb X\tb Y\tb Z\tc X\tc Y\tc Z\td X\td Y\td Z\n1\t0\t0\t0\t0\t30\t0\t0\t0\t40\tx\t1\t2\t3\n").unwrap();
+    let o = bin().args(["import", "qualisys"]).arg(&bad).args(["--target", "a,b,c", "--markers", "index=d", "--strict"]).arg("--out").arg(d.join("y.dtrack")).output().unwrap();
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("line 3, column 11 (c Z): \"x\" is not a number"), "{}", stderr(&o));
+    // Without --strict the row is skipped and reported; the take then has no target frame.
+    let o = bin().args(["import", "qualisys"]).arg(&bad).args(["--target", "a,b,c", "--markers", "index=d"]).arg("--out").arg(d.join("y.dtrack")).output().unwrap();
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("no frame sees every target marker"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}
