@@ -4,9 +4,11 @@
 //! - [`sink`]: where results go (JSON Lines, DTrack `gl` files), chosen by the form of `--output`.
 //! - [`run`]: the subcommands `calibrate`, `track`, `simulate`, `demo`.
 //! - [`settings`]: the tracker's command-line options.
+//! - [`import`]: the subcommand `import` (Qualisys TSV, C3D → DTrack recording).
 //! - [`accuracy`]: joint errors of a result against ground truth, for the demo and the tests.
 
 pub mod accuracy;
+pub mod import;
 pub mod run;
 pub mod settings;
 pub mod sink;
