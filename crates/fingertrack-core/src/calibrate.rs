@@ -329,6 +329,12 @@ impl Calibrator {
 
         // 5. Thumb: concentric spheres for tip and nail markers of the straight thumb.
         let thumb = if hand.has_finger(Finger::Thumb) {
+            if !hand.has_thumb_nail() {
+                return Err(fail(
+                    Some(Finger::Thumb),
+                    "the thumb needs its nail marker (thumb_nail) in the device's schedule to be calibrated: add it, or leave the thumb out of `fingers`",
+                ));
+            }
             let tip: Vec<(u64, DVec3)> = samples[MarkerName::ThumbTip.index()].clone();
             let nail: Vec<(u64, DVec3)> = samples[MarkerName::ThumbNail.index()].clone();
             let (profile, report) = fit_thumb(hand, &frame, &tip, &nail, limits)?;

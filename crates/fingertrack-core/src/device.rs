@@ -66,6 +66,11 @@ impl HandDevice {
         &self.slots[self.slot_of_frame(frame)]
     }
 
+    /// True when the schedule lights the thumb's nail marker (needed to calibrate and solve the thumb).
+    pub fn has_thumb_nail(&self) -> bool {
+        self.slots.iter().flatten().any(|m| *m == MarkerName::ThumbNail)
+    }
+
     /// True when one slot holds every marker: passive markers, all visible every frame.
     pub fn is_passive(&self) -> bool {
         self.slots.len() == 1
@@ -240,12 +245,11 @@ fn validate_hand(i: usize, h: RawHand) -> Result<HandDevice, DeviceError> {
     Ok(HandDevice { name: h.name, side, target, fingers, tip_offset_mm, thumb_nail_mm, slots, slot_phase })
 }
 
-/// The markers a finger needs: its tip marker, and for the thumb also the nail marker.
+/// The markers a finger needs in the schedule: its tip marker. The thumb's nail marker is
+/// optional: without it the thumb's tip marker is identified and counted, but the thumb cannot
+/// be calibrated or solved (its kinematics need both markers), so it is reported `lost`.
 pub fn required_markers(finger: Finger) -> Vec<MarkerName> {
-    match finger {
-        Finger::Thumb => vec![MarkerName::ThumbTip, MarkerName::ThumbNail],
-        f => vec![f.tip_marker()],
-    }
+    vec![finger.tip_marker()]
 }
 
 #[cfg(test)]
@@ -294,6 +298,16 @@ slot_phase = 0
         let e = error_of(&GOOD.replace("\"ring\", \"little\"]\ntip", "\"ring\", \"pinky\"]\ntip"));
         assert_eq!(e.key, "hand[0].fingers[4]");
         assert!(e.message.contains("pinky"), "{e}");
+    }
+
+    #[test]
+    fn the_thumb_nail_marker_is_optional() {
+        let d = DeviceConfig::from_toml_str(&GOOD.replace("[\"thumb_nail\"], ", "")).unwrap();
+        assert!(!d.hands[0].has_thumb_nail());
+        assert_eq!(d.hands[0].slots.len(), 5);
+        assert!(DeviceConfig::from_toml_str(GOOD).unwrap().hands[0].has_thumb_nail());
+        let e = error_of(&GOOD.replace("[\"thumb_tip\"], ", ""));
+        assert!(e.message.contains("thumb_tip"), "{e}");
     }
 
     #[test]

@@ -137,6 +137,8 @@ pub struct TrackStats {
     pub thumb_pair_rejections: u64,
     /// Times the slot phase was re-locked from the data.
     pub phase_relocks: u64,
+    /// Pairs of young tracks swapped because the hand's geometry consistently preferred the other labelling.
+    pub relabels: u64,
     /// Times the stream's time ran backward or jumped (all tracks dropped).
     pub time_resets: u64,
     /// Per finger (interface order): frames measured, predicted, lost, summed over hands.
@@ -161,8 +163,8 @@ impl fmt::Display for TrackStats {
         )?;
         writeln!(
             f,
-            "identification: {} swaps avoided, {} ambiguous pairs, {} thumb pairs rejected, {} phase re-locks, {} time resets",
-            self.swaps_avoided, self.ambiguous, self.thumb_pair_rejections, self.phase_relocks, self.time_resets
+            "identification: {} swaps avoided, {} ambiguous pairs, {} young tracks relabelled, {} thumb pairs rejected, {} phase re-locks, {} time resets",
+            self.swaps_avoided, self.ambiguous, self.relabels, self.thumb_pair_rejections, self.phase_relocks, self.time_resets
         )?;
         write!(f, "  finger    measured  predicted       lost")?;
         for finger in Finger::ALL {
@@ -211,6 +213,13 @@ const THUMB_PLANE_SIGMA_MM: f64 = 25.0;
 const THUMB_PAIR_TOLERANCE_MM: f64 = 10.0;
 /// Swapped assignments within this normalised cost of the chosen one are ambiguous.
 const AMBIGUITY_MARGIN: f64 = 1.0;
+/// A track with fewer measurements than this is tentative: a point may still be given to it by
+/// the reach geometry alone (restarting it), so that a wrong first guess — one finger's marker
+/// reappearing before its neighbour's — is corrected when the neighbour's marker shows up.
+const CONFIRM_UPDATES: u32 = 10;
+/// Weight of the reach-geometry cost in the cost of a tracked marker: a tie-breaker that never
+/// outweighs a clear prediction (a crossing keeps its identities).
+const ANATOMY_WEIGHT: f64 = 0.25;
 /// A time step beyond this (s), or backward, drops the tracks.
 const TIME_JUMP_S: f64 = 10.0;
 
@@ -220,6 +229,9 @@ struct MarkerMemory {
     track: MarkerTrack,
     /// The last measurement (hand coordinates).
     last_seen: DVec3,
+    /// Measurements since the track (re)started, and the time it (re)started.
+    updates: u32,
+    started: f64,
     /// This frame's measurement (hand coordinates), if the marker was seen.
     seen: Option<DVec3>,
     /// This frame's assignment was ambiguous.
@@ -259,7 +271,19 @@ struct HandTracker {
     target_pose: Option<Rigid>,
     hand_pose: Rigid,
     phase: PhaseLock,
+    /// Per pair of long fingers (index into [`LONG_PAIRS`]): running evidence that their two
+    /// tracks carry each other's markers, and how many frames it holds.
+    swap_evidence: [(f64, u32); 6],
 }
+
+/// The pairs of long fingers (long indices) checked for swapped young tracks.
+const LONG_PAIRS: [(usize, usize); 6] = [(0, 1), (1, 2), (2, 3), (0, 2), (1, 3), (0, 3)];
+/// A track younger than this (s) may be relabelled by the geometry.
+const YOUNG_TRACK_S: f64 = 1.0;
+/// Running-mean reach-geometry advantage of the swapped labelling that relabels a pair, and the
+/// frames of evidence it needs.
+const RELABEL_EVIDENCE: f64 = 2.0;
+const RELABEL_FRAMES: u32 = 8;
 
 /// A lit marker of a tracked hand in this frame.
 #[derive(Clone, Copy, Debug)]
@@ -270,6 +294,8 @@ struct Row {
     marker: MarkerName,
     /// Live track: predicted position (hand coordinates) and its variance (mm², with the floor).
     prediction: Option<(DVec3, f64)>,
+    /// The track is young ([`CONFIRM_UPDATES`]): the reach geometry may still relabel it.
+    tentative: bool,
 }
 
 /// The tracker for all hands of a device.
@@ -373,6 +399,7 @@ impl Tracker {
                 reach_centre,
                 reach_radius,
                 local: 0,
+                swap_evidence: [(0.0, 0); 6],
                 target_pose: None,
                 hand_pose: Rigid::IDENTITY,
                 phase,
@@ -549,19 +576,31 @@ impl Tracker {
         }
 
         // 6. Fold the measurements into the tracks.
+        let gate_sigma2 = self.settings.gate_sigma * self.settings.gate_sigma;
+        let floor2 = self.settings.prediction_floor_mm * self.settings.prediction_floor_mm;
         self.assignments.clear();
         let mut assigned = 0u64;
         for c in 0..np {
             let Some(r) = self.taken_by[c] else { continue };
             let row = self.rows[r];
             let p = self.hands[row.hand].hand_pose.inverse_transform_point(self.points_room[c]);
+            // A tentative track that took a point its prediction would have gated out took it by
+            // the reach geometry: it restarts there.
+            let relabelled = row.tentative
+                && match (row.prediction, prediction_cost(&self.hands[row.hand], row, p, &self.settings)) {
+                    (Some((_, var)), Some(c)) => c > gate_sigma2 + spread_cost(var, floor2),
+                    _ => true,
+                };
             let mem = &mut self.hands[row.hand].markers[row.marker.index()];
             mem.seen = Some(p);
             mem.last_seen = p;
-            if mem.track.active {
+            if mem.track.active && !relabelled {
                 mem.track.update(p, now, &self.settings.motion);
+                mem.updates = mem.updates.saturating_add(1);
             } else {
                 mem.track = MarkerTrack::start(p, now, &self.settings.motion);
+                mem.updates = 1;
+                mem.started = now;
             }
             self.assignments.push(PointAssignment { point: self.point_index[c], hand: row.hand, marker: row.marker });
             assigned += 1;
@@ -572,6 +611,8 @@ impl Tracker {
         } else {
             self.stats.points_without_target += np as u64;
         }
+
+        self.relabel_young_tracks(now);
 
         // Before a thumb pair has a track, its two markers are told apart by anatomy: the
         // labelling whose inverse kinematics gives joint angles inside the thumb's range.
@@ -618,6 +659,48 @@ impl Tracker {
                     FingerState::Measured => self.stats.measured[i] += 1,
                     FingerState::Predicted => self.stats.predicted[i] += 1,
                     FingerState::Lost => self.stats.lost[i] += 1,
+                }
+            }
+        }
+    }
+
+    /// Continuity keeps identities through crossings, but it also keeps a wrong first guess: a
+    /// finger's marker re-acquired while its neighbour's was hidden. While at least one of two
+    /// long fingers' tracks is young, the hand's reach geometry votes, frame by frame, on whether
+    /// their two measured markers are swapped; a clear, sustained vote swaps the tracks.
+    fn relabel_young_tracks(&mut self, now: f64) {
+        let slack = self.settings.reach_slack_mm;
+        for (hi, h) in self.hands.iter_mut().enumerate() {
+            if h.target_pose.is_none() {
+                continue;
+            }
+            for (k, &(a, b)) in LONG_PAIRS.iter().enumerate() {
+                let (ma, mb) = (Finger::LONG[a].tip_marker(), Finger::LONG[b].tip_marker());
+                let (Some(pa), Some(pb)) = (h.markers[ma.index()].seen, h.markers[mb.index()].seen) else { continue };
+                let young = |m: MarkerName| now - h.markers[m.index()].started < YOUNG_TRACK_S;
+                if !young(ma) && !young(mb) {
+                    h.swap_evidence[k] = (0.0, 0);
+                    continue;
+                }
+                let cost = |m: MarkerName, p: DVec3| prior_cost(h, m, p, slack).unwrap_or(PRIOR_GATE).min(PRIOR_GATE);
+                let advantage = cost(ma, pa) + cost(mb, pb) - cost(ma, pb) - cost(mb, pa);
+                let (mean, n) = h.swap_evidence[k];
+                let n = n + 1;
+                let mean = mean + (advantage - mean) / f64::from(n.min(RELABEL_FRAMES));
+                h.swap_evidence[k] = (mean, n);
+                if n >= RELABEL_FRAMES && mean > RELABEL_EVIDENCE {
+                    h.markers.swap(ma.index(), mb.index());
+                    h.long_state[a] = LongFingerState::default();
+                    h.long_state[b] = LongFingerState::default();
+                    h.swap_evidence[k] = (0.0, 0);
+                    self.stats.relabels += 1;
+                    for pa in self.assignments.iter_mut().filter(|x| x.hand == hi) {
+                        if pa.marker == ma {
+                            pa.marker = mb;
+                        } else if pa.marker == mb {
+                            pa.marker = ma;
+                        }
+                    }
                 }
             }
         }
@@ -739,7 +822,8 @@ impl Tracker {
                     let (p, var) = mem.track.predict(now, &self.settings.motion);
                     (p, var + floor2)
                 });
-                self.rows.push(Row { hand: hi, local_hand: h.local, marker: m, prediction });
+                let tentative = prediction.is_some() && mem.updates < CONFIRM_UPDATES;
+                self.rows.push(Row { hand: hi, local_hand: h.local, marker: m, prediction, tentative });
             }
         }
         let nrows = self.rows.len() - first_row;
@@ -751,7 +835,11 @@ impl Tracker {
         let hands = &self.hands;
         let rows = &self.rows[first_row..];
         let points_hand = &self.group_points_hand;
-        let row_gate = |r: usize| if rows[r].prediction.is_some() { gate_sigma2 } else { PRIOR_PENALTY + PRIOR_GATE };
+        let floor2 = settings.prediction_floor_mm * settings.prediction_floor_mm;
+        let row_gate = |r: usize| match rows[r].prediction {
+            Some((_, var)) => (gate_sigma2 + spread_cost(var, floor2)).max(PRIOR_PENALTY + PRIOR_GATE),
+            None => PRIOR_PENALTY + PRIOR_GATE,
+        };
         let cost = |r: usize, c: usize| {
             let row = rows[r];
             row_cost(&hands[row.hand], row, points_hand[row.local_hand * gp + c], &settings)
@@ -901,16 +989,33 @@ fn row_cost(h: &HandTracker, row: Row, p: DVec3, settings: &TrackerSettings) -> 
         return None;
     }
     let prior = prior_cost(h, row.marker, p, settings.reach_slack_mm)?;
-    match row.prediction {
-        Some((pred, var)) => {
-            let d2 = (p - pred).length_squared();
-            if d2 > settings.gate_mm * settings.gate_mm {
-                return None;
-            }
-            Some(d2 / var)
-        }
-        None => Some(PRIOR_PENALTY + prior.min(PRIOR_GATE)),
+    let by_geometry = (prior <= PRIOR_GATE).then_some(PRIOR_PENALTY + prior);
+    match (prediction_cost(h, row, p, settings), row.prediction.is_some() && !row.tentative) {
+        (Some(c), true) => Some(c),
+        (None, true) => None,
+        (Some(c), false) => Some(by_geometry.map_or(c, |g| g.min(c))),
+        (None, false) => by_geometry,
     }
+}
+
+/// Cost of `p` given the row's prediction, None without one or beyond `gate_mm`: the negative
+/// log-likelihood of a 3-D Gaussian up to a constant, d²/σ² + 3·ln(σ²/σ_floor²), so that of two
+/// markers claiming a point the one with the sharper prediction wins at equal normalised distance,
+/// plus a weak pull toward the reach geometry ([`ANATOMY_WEIGHT`]).
+fn prediction_cost(h: &HandTracker, row: Row, p: DVec3, settings: &TrackerSettings) -> Option<f64> {
+    let (pred, var) = row.prediction?;
+    let d2 = (p - pred).length_squared();
+    if d2 > settings.gate_mm * settings.gate_mm {
+        return None;
+    }
+    let floor2 = settings.prediction_floor_mm * settings.prediction_floor_mm;
+    let anatomy = prior_cost(h, row.marker, p, settings.reach_slack_mm).unwrap_or(PRIOR_GATE).min(PRIOR_GATE);
+    Some(d2 / var + spread_cost(var, floor2) + ANATOMY_WEIGHT * anatomy)
+}
+
+/// 3·ln(σ²/σ_floor²): the cost of a prediction's spread.
+fn spread_cost(var: f64, floor2: f64) -> f64 {
+    3.0 * (var / floor2).max(1.0).ln()
 }
 
 /// Normalised reach-geometry cost of point `p` (hand coordinates) for marker `m`, None when out of reach.

@@ -21,9 +21,8 @@ fn stderr(o: &Output) -> String {
 }
 
 fn recording() -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/qualisys-hand/recording.tsv");
-    assert!(p.exists(), "test data missing: {} (the shared/ folder beside the repository)", p.display());
-    p
+    fingertrack_import::shared_qualisys_take(Path::new(env!("CARGO_MANIFEST_DIR")))
+        .expect("test data missing: shared/data/qualisys-hand/recording.tsv (the shared/ folder beside the repository, or set FINGERTRACK_SHARED)")
 }
 
 fn read_frames(path: &Path) -> Vec<Frame> {
