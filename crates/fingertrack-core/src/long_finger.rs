@@ -141,6 +141,8 @@ pub struct LongFingerSolution {
 pub struct LongFingerState {
     /// The last well-defined in-plane forward direction (None before the first good frame).
     pub last_forward: Option<DVec3>,
+    /// The last DIP angle solved (a warm start for the next frame's root).
+    pub last_dip: Option<f64>,
 }
 
 /// Why a frame could not be solved.
@@ -176,7 +178,8 @@ fn pose_in_plane(geom: &LongFingerGeometry, e1: DVec3, angles: &LongFingerAngles
     let gba = gb + angles.dip;
     let pip = geom.mcp + geom.dir(e1, g) * l1;
     let dip = pip + geom.dir(e1, gb) * l2;
-    let outer = geom.dir(e1, gba);
+    let (so, co) = gba.sin_cos();
+    let outer = e1 * co - geom.up * so;
     let tip = dip + outer * l3;
     LongFingerPose {
         mcp: geom.mcp,
@@ -187,7 +190,8 @@ fn pose_in_plane(geom: &LongFingerGeometry, e1: DVec3, angles: &LongFingerAngles
         angles: *angles,
         forward: e1,
         outer_direction: outer,
-        outer_palmar: geom.dir(e1, gba + 0.5 * PI),
+        // dir(θ + π/2) = −sin θ·e1 − cos θ·u.
+        outer_palmar: -(e1 * so) - geom.up * co,
     }
 }
 
@@ -195,10 +199,10 @@ fn pose_in_plane(geom: &LongFingerGeometry, e1: DVec3, angles: &LongFingerAngles
 #[inline]
 fn chain_distance_sq(k: &ChainConstants, q: f64, alpha: f64) -> (f64, f64) {
     let b = q * alpha;
-    let ab = alpha + b;
     let (sb, cb) = b.sin_cos();
     let (sa, ca) = alpha.sin_cos();
-    let (sab, cab) = ab.sin_cos();
+    // sin/cos of α + β by the addition theorems: one sin_cos fewer.
+    let (sab, cab) = (sa * cb + ca * sb, ca * cb - sa * sb);
     let f = k.s0 + k.k12 * cb + k.k23 * ca + k.k13 * cab;
     let df = -k.k12 * q * sb - k.k23 * sa - k.k13 * (1.0 + q) * sab;
     (f, df)
@@ -224,10 +228,14 @@ impl ChainConstants {
 
 /// Solves |chain(α)|² = target_sq for α in [0, α_hi], the chain distance decreasing strictly there.
 /// Safeguarded Newton (falls back to bisection when a step leaves the bracket).
-fn solve_dip(k: &ChainConstants, q: f64, target_sq: f64, alpha_hi: f64, r_sq: f64) -> f64 {
-    // Small-angle start: cos x ≈ 1 − x²/2 gives |P|² ≈ R² − α²·K.
+fn solve_dip(k: &ChainConstants, q: f64, target_sq: f64, alpha_hi: f64, r_sq: f64, warm: Option<f64>) -> f64 {
+    // Start: the last frame's root when there is one (fingers move little between frames), else
+    // the small-angle expansion cos x ≈ 1 − x²/2, which gives |P|² ≈ R² − α²·K.
     let kk = 0.5 * (k.k12 * q * q + k.k23 + k.k13 * (1.0 + q) * (1.0 + q));
-    let mut alpha = ((r_sq - target_sq) / kk).max(0.0).sqrt().min(alpha_hi);
+    let mut alpha = match warm {
+        Some(a) if a > 0.0 && a < alpha_hi => a,
+        _ => ((r_sq - target_sq) / kk).max(0.0).sqrt().min(alpha_hi),
+    };
     let (mut lo, mut hi) = (0.0, alpha_hi);
     for _ in 0..60 {
         let (f, df) = chain_distance_sq(k, q, alpha);
@@ -237,7 +245,13 @@ fn solve_dip(k: &ChainConstants, q: f64, target_sq: f64, alpha_hi: f64, r_sq: f6
         } else {
             hi = alpha;
         }
-        let mut next = if df < 0.0 { alpha - g / df } else { f64::NAN };
+        let step = if df < 0.0 { g / df } else { f64::NAN };
+        // Converged: Newton converges quadratically, so after a step below 1e-8 rad the error
+        // is below rounding (checked before the bracket, which a converged step may touch).
+        if step.abs() <= 1e-8 {
+            return (alpha - step).clamp(0.0, alpha_hi);
+        }
+        let mut next = alpha - step;
         if !(next > lo && next < hi) {
             next = 0.5 * (lo + hi);
         }
@@ -353,14 +367,16 @@ pub fn inverse(
         flags.beyond_fold = true;
         alpha_hi
     } else {
-        solve_dip(&k, q, target_sq, alpha_hi, r_sq)
+        solve_dip(&k, q, target_sq, alpha_hi, r_sq, state.last_dip)
     };
     let beta = q * alpha;
+    state.last_dip = Some(alpha);
 
     // Step 5: MCP flexion from the marker's direction in the plane.
     let theta_marker = (-along_up).atan2(l.dot(e1));
     let (sb, cb) = beta.sin_cos();
-    let (sab, cab) = (alpha + beta).sin_cos();
+    let (sa, ca) = alpha.sin_cos();
+    let (sab, cab) = (sa * cb + ca * sb, ca * cb - sa * sb);
     let theta_chain = (k.l2 * sb + k.l3 * sab).atan2(k.l1 + k.l2 * cb + k.l3 * cab);
     let gamma = wrap_angle(theta_marker - theta_chain);
     let abduction = e1.dot(geom.thumbward).atan2(e1.dot(geom.neutral));
@@ -368,7 +384,7 @@ pub fn inverse(
     let angles = LongFingerAngles { mcp_flexion: gamma, mcp_abduction: abduction, pip: beta, dip: alpha };
     let pose = pose_in_plane(geom, e1, &angles);
 
-    let (_, df) = chain_distance_sq(&k, q, alpha);
+    let df = -k.k12 * q * sb - k.k23 * sa - k.k13 * (1.0 + q) * sab;
     // dD/dα = f'/(2D); sensitivity = 1/|dD/dα| (degrees per mm), capped where the slope vanishes.
     let slope = (df / (2.0 * (d * r).max(1e-9))).abs();
     let dip_sensitivity_deg_per_mm = if slope > 1e-6 { (1.0 / slope).to_degrees() } else { 1e6 };
@@ -484,7 +500,7 @@ mod tests {
         let truth = forward(g, &LongFingerAngles { mcp_flexion: flex, mcp_abduction: abd, pip, dip });
         // As in continuous tracking, the last good plane is known (it is kept when the marker lies
         // on the up axis through the MCP, where the plane is undefined).
-        let mut st = LongFingerState { last_forward: Some(truth.forward) };
+        let mut st = LongFingerState { last_forward: Some(truth.forward), ..Default::default() };
         let s = inverse(g, coupling, truth.marker, &mut st).unwrap();
         for (a, b, name) in [
             (s.pose.pip, truth.pip, "pip"),
