@@ -43,13 +43,17 @@
 //! - **Noise** streams are separate from the motion streams: changing a noise level never changes
 //!   the motion, the schedule, the shuffling or the ids.
 
+pub mod faults;
 pub mod hand;
 pub mod motion;
 pub mod rng;
+pub mod routine;
 pub mod signal;
 pub mod simulate;
 
+pub use faults::{FaultLog, Faults, Occlusion};
 pub use hand::{SimHand, fibonacci_lengths, model_hand};
-pub use motion::{CalibrationMotion, CalibrationPhase, FreeMotion, HandAngles, RoomMotion};
+pub use motion::{CalibrationMotion, CalibrationPhase, FreeMotion, HandAngles, PairMotion, RoomMotion};
 pub use rng::Rng;
-pub use simulate::{Scenario, Simulation, simulate, simulate_hand, write_files};
+pub use routine::{CrossingMotion, FistMotion, MixedMotion, Motion, PinchMotion, Routine};
+pub use simulate::{HandCalibration, PointLabel, Scenario, Simulation, simulate, simulate_hand, simulate_pair, write_files};

@@ -6,7 +6,7 @@ use crate::hand::SimHand;
 use crate::rng::Rng;
 use crate::signal::{Cycle, Wave, window};
 use fingertrack_core::Rigid;
-use fingertrack_core::long_finger::{LongFingerAngles, coupled_pip};
+use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry, coupled_pip};
 use fingertrack_core::rigid::rotate_about;
 use fingertrack_core::thumb::ThumbConfiguration;
 use glam::{DMat3, DQuat, DVec3};
@@ -30,7 +30,7 @@ pub enum CalibrationPhase {
 }
 
 /// Rotation of a (unit) vector by a rotation vector ω (axis ω/|ω|, angle |ω|).
-fn rotate_by(v: DVec3, omega: DVec3) -> DVec3 {
+pub(crate) fn rotate_by(v: DVec3, omega: DVec3) -> DVec3 {
     let angle = omega.length();
     if angle < 1e-15 { v } else { rotate_about(v, omega / angle, angle) }
 }
@@ -155,6 +155,20 @@ pub const MAX_PIP_DEG: f64 = 110.0;
 /// Upper limit of the free motion's DIP angle.
 pub const MAX_DIP_DEG: f64 = 70.0;
 
+/// The largest DIP angle (radians, a multiple of 0.5°, at most [`MAX_DIP_DEG`]) such that every
+/// smaller one keeps the coupled PIP at most [`MAX_PIP_DEG`].
+pub fn max_dip(hand: &SimHand, geom: &LongFingerGeometry) -> f64 {
+    let mut dip_max = 0.0;
+    for k in 1..=(2.0 * MAX_DIP_DEG) as u32 {
+        let dip = (k as f64 * 0.5).to_radians();
+        if coupled_pip(geom, &hand.coupling, dip) > MAX_PIP_DEG.to_radians() {
+            break;
+        }
+        dip_max = dip;
+    }
+    dip_max
+}
+
 impl FreeMotion {
     pub fn new(hand: &SimHand, rng: &mut Rng) -> FreeMotion {
         let grip = Cycle::random(rng, 0.15, 0.22);
@@ -162,15 +176,7 @@ impl FreeMotion {
             .long_fingers
             .iter()
             .map(|(f, geom)| {
-                // The largest DIP such that every smaller one keeps PIP ≤ 110°.
-                let mut dip_max = 0.0;
-                for k in 1..=140 {
-                    let dip = (k as f64 * 0.5).to_radians();
-                    if coupled_pip(geom, &hand.coupling, dip) > MAX_PIP_DEG.to_radians() {
-                        break;
-                    }
-                    dip_max = dip;
-                }
+                let dip_max = max_dip(hand, geom);
                 FingerSignals {
                     curl: Wave::random(rng, 2, 0.15, 0.5),
                     open_flexion: Wave::random(rng, 3, 0.1, 0.6),
@@ -275,6 +281,96 @@ impl RoomMotion {
         let omega = DVec3::new(self.rotation[0].value(t), self.rotation[1].value(t), self.rotation[2].value(t)) * self.rotation_amplitude;
         let wander = DMat3::from_quat(DQuat::from_scaled_axis(omega));
         Rigid::new(wander * self.base.rotation, self.base.translation + d)
+    }
+}
+
+/// Two hands of one user held side by side in front of them, palms down, fingers forward: the
+/// right hand (index 0) on the user's right, the left hand (index 1) on their left, so that the
+/// thumbs face each other. The pair wanders through the room around (0, 0, 1000) mm (±100 mm
+/// forward and sideways, ±80 mm up and down, 0.08–0.3 Hz) at a random heading, each hand turning
+/// on its own by a rotation vector of up to 0.25 rad per room axis; the gap between them follows
+/// an open–close cycle (0.1–0.15 Hz): the closest pair of markers of the two hands is
+/// `gap_mm.0` apart when the cycle closes (30 mm) and `gap_mm.1` (150 mm) when it opens. The
+/// sideways offset that gives this gap is solved per frame from the hands' configurations
+/// (bisection), never letting the hands' markers or joints overlap sideways.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairMotion {
+    pub heading: f64,
+    pub gap: Cycle,
+    pub gap_mm: (f64, f64),
+    centre: [Wave; 3],
+    centre_amplitude: [f64; 3],
+    turn: [[Wave; 3]; 2],
+    turn_amplitude: f64,
+}
+
+impl PairMotion {
+    pub fn new(rng: &mut Rng) -> PairMotion {
+        let heading = rng.range(0.0, TAU);
+        let gap = Cycle::random(rng, 0.1, 0.15);
+        let mut wave = || Wave::random(rng, 2, 0.08, 0.3);
+        let centre = [wave(), wave(), wave()];
+        let turn = [[wave(), wave(), wave()], [wave(), wave(), wave()]];
+        PairMotion { heading, gap, gap_mm: (30.0, 150.0), centre, centre_amplitude: [100.0, 100.0, 80.0], turn, turn_amplitude: 0.25 }
+    }
+
+    /// The wanted distance (mm) between the closest markers of the two hands at `t`.
+    pub fn gap_at(&self, t: f64) -> f64 {
+        self.gap_mm.0 + (self.gap_mm.1 - self.gap_mm.0) * self.gap.value(t)
+    }
+
+    /// The sideways unit vector of the pair (room coordinates): from the right hand toward the left.
+    pub fn sideways(&self) -> DVec3 {
+        DMat3::from_rotation_z(self.heading) * DVec3::Y
+    }
+
+    /// Hand → room of both hands at `t`, given each hand's markers and its markers plus joints
+    /// (hand coordinates).
+    pub fn hand_poses(&self, t: f64, markers: [&[DVec3]; 2], points: [&[DVec3]; 2]) -> [Rigid; 2] {
+        let base = DMat3::from_rotation_z(self.heading);
+        let c = DVec3::new(0.0, 0.0, 1000.0)
+            + base * DVec3::new(
+                self.centre_amplitude[0] * self.centre[0].value(t),
+                self.centre_amplitude[1] * self.centre[1].value(t),
+                self.centre_amplitude[2] * self.centre[2].value(t),
+            );
+        let rotation = |k: usize| {
+            let w = DVec3::new(self.turn[k][0].value(t), self.turn[k][1].value(t), self.turn[k][2].value(t)) * self.turn_amplitude;
+            DMat3::from_quat(DQuat::from_scaled_axis(w)) * base
+        };
+        let r = [rotation(0), rotation(1)];
+        let y = self.sideways();
+        // Room positions with both hand origins at the centre; the right hand then moves by −Δ/2·y,
+        // the left by +Δ/2·y.
+        let room = |k: usize, ps: &[DVec3]| ps.iter().map(|p| r[k] * *p + c).collect::<Vec<_>>();
+        let (right_m, left_m) = (room(0, markers[0]), room(1, markers[1]));
+        let (right_p, left_p) = (room(0, points[0]), room(1, points[1]));
+        let reach_right = right_p.iter().map(|p| p.dot(y)).fold(f64::MIN, f64::max);
+        let reach_left = left_p.iter().map(|p| p.dot(y)).fold(f64::MAX, f64::min);
+        let delta0 = reach_right - reach_left;
+        let closest = |delta: f64| {
+            let mut d = f64::MAX;
+            for a in &right_m {
+                for b in &left_m {
+                    d = d.min((*b - *a + y * delta).length());
+                }
+            }
+            d
+        };
+        let want = self.gap_at(t);
+        let (mut lo, mut hi) = (delta0, delta0 + want);
+        if closest(lo) >= want {
+            hi = lo;
+        }
+        for _ in 0..50 {
+            let mid = 0.5 * (lo + hi);
+            if closest(mid) < want {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        [Rigid::new(r[0], c - y * (0.5 * hi)), Rigid::new(r[1], c + y * (0.5 * hi))]
     }
 }
 

@@ -1,9 +1,11 @@
 //! Scenarios and their simulation: DTrack frames as the tracker would receive them, and the
 //! noiseless truth of every joint.
 
+use crate::faults::{FaultLog, Faults, GHOST_CENTRE_MM};
 use crate::hand::{SimHand, model_hand};
-use crate::motion::{CalibrationMotion, CalibrationPhase, FreeMotion, HandAngles, RoomMotion};
+use crate::motion::{CalibrationMotion, CalibrationPhase, HandAngles, PairMotion, RoomMotion};
 use crate::rng::Rng;
+use crate::routine::{Motion, Routine, hand_points};
 use fingertrack_core::Rigid;
 use fingertrack_core::long_finger::forward as long_forward;
 use fingertrack_core::output::{FingerResult, FingerState, FrameResult, HandResult, write_jsonl};
@@ -28,7 +30,7 @@ pub struct Scenario {
     pub scale: f64,
     /// Calibration duration (s): 4/7 long-finger sprawl, then 3/7 thumb circling.
     pub calibration_s: f64,
-    /// Free-motion duration (s).
+    /// Tracking duration (s).
     pub tracking_s: f64,
     /// Per-axis Gaussian noise of each reported marker position (mm).
     pub marker_noise_mm: f64,
@@ -43,8 +45,12 @@ pub struct Scenario {
     pub slot_phase: u64,
     /// Frame counter of the first calibration datagram.
     pub first_frame: u64,
-    /// When false the hand target stays at its base pose.
+    /// When false the hand target stays at its base pose (one hand; two hands always move).
     pub room_motion: bool,
+    /// What the hands do while tracked.
+    pub routine: Routine,
+    /// Faults injected into the tracking frames.
+    pub faults: Faults,
 }
 
 impl Default for Scenario {
@@ -65,6 +71,8 @@ impl Default for Scenario {
             slot_phase: 0,
             first_frame: 1000,
             room_motion: true,
+            routine: Routine::Free,
+            faults: Faults::default(),
         }
     }
 }
@@ -117,11 +125,19 @@ fn toml_string(s: &str) -> String {
     out
 }
 
+const DEVICE_HEADER: &str = "# Written by fingertrack-sim.\n";
+
 fn device_toml(name: &str, side: Side, target: u32, fingers: &[Finger], s: &Scenario) -> String {
+    let mut out = String::from(DEVICE_HEADER);
+    device_hand_toml(&mut out, name, side, target, fingers, s);
+    out
+}
+
+/// Appends one `[[hand]]` table.
+fn device_hand_toml(out: &mut String, name: &str, side: Side, target: u32, fingers: &[Finger], s: &Scenario) {
     let list = |names: &mut dyn Iterator<Item = &'static str>| names.map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", ");
     let slots = s.slots.iter().map(|slot| format!("[{}]", list(&mut slot.iter().map(|m| m.name())))).collect::<Vec<_>>().join(", ");
-    let mut out = String::new();
-    out.push_str("# Written by fingertrack-sim.\n[[hand]]\n");
+    out.push_str("[[hand]]\n");
     let _ = writeln!(out, "name = {}", toml_string(name));
     let _ = writeln!(out, "side = \"{}\"", side.name());
     let _ = writeln!(out, "target = {target}");
@@ -130,39 +146,114 @@ fn device_toml(name: &str, side: Side, target: u32, fingers: &[Finger], s: &Scen
     let _ = writeln!(out, "thumb_nail_mm = [{:?}, {:?}]", s.thumb_nail_mm[0], s.thumb_nail_mm[1]);
     let _ = writeln!(out, "slots = [{slots}]");
     let _ = writeln!(out, "slot_phase = {}", s.slot_phase);
-    out
+}
+
+/// What a `3d` entry of a simulated frame really is: a marker of a hand (`hand` = the hand's
+/// index in the device file) or a ghost point (a reflection, a stray marker) that belongs to no
+/// finger.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum PointLabel {
+    Marker { hand: usize, name: MarkerName },
+    Ghost,
+}
+
+impl PointLabel {
+    /// The marker name, if this is a marker.
+    pub fn marker(self) -> Option<MarkerName> {
+        match self {
+            PointLabel::Marker { name, .. } => Some(name),
+            PointLabel::Ghost => None,
+        }
+    }
+
+    /// The hand (device index), if this is a marker.
+    pub fn hand(self) -> Option<usize> {
+        match self {
+            PointLabel::Marker { hand, .. } => Some(hand),
+            PointLabel::Ghost => None,
+        }
+    }
+
+    pub fn is_ghost(self) -> bool {
+        self == PointLabel::Ghost
+    }
+}
+
+/// The calibration recording of one hand: only that hand's target and markers are visible.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct HandCalibration {
+    pub frames: Vec<Frame>,
+    /// Per frame, the label of each entry of its `3d` list.
+    pub labels: Vec<Vec<PointLabel>>,
+    /// Per frame, the truth of this hand (room coordinates, noiseless).
+    pub truth: Vec<FrameResult>,
+    /// Per frame, the calibration phase it belongs to.
+    pub phases: Vec<CalibrationPhase>,
+    /// Per frame, the true target pose (target → room) before noise.
+    pub target_truth: Vec<Rigid>,
 }
 
 /// One simulated session.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Simulation {
+    /// The first hand (device index 0).
     pub hand: SimHand,
-    /// The device file (interfaces.md §3).
+    /// Every hand, in device-file order (`hands[0] == hand`).
+    pub hands: Vec<SimHand>,
+    /// The device file (interfaces.md §3), one `[[hand]]` per hand.
     pub device_toml: String,
-    /// The calibration motion as DTrack frames.
+    /// The first hand's calibration motion as DTrack frames.
     pub calibration: Vec<Frame>,
-    /// Free motion as DTrack frames. Its frame counter and time continue the calibration's (one
-    /// session recorded into two files).
+    /// The tracked routine as DTrack frames (every hand in the same frames). Its frame counter and
+    /// time continue the calibrations' (one session recorded into several files). With faults,
+    /// lost datagrams are missing here (gaps in the counter), and so in `truth` and
+    /// `tracking_labels`.
     pub tracking: Vec<Frame>,
-    /// One per tracking frame: every joint of every finger, room coordinates, noiseless.
+    /// One per tracking frame: every joint of every finger of every hand (`HandResult::id` = the
+    /// device index), room coordinates, noiseless. Faults do not change the truth: a hand whose
+    /// target was left out of a frame is still `tracked` here.
     pub truth: Vec<FrameResult>,
-    /// The same for the calibration frames.
+    /// The first hand's calibration truth.
     pub calibration_truth: Vec<FrameResult>,
-    /// Per calibration frame, the marker name of each entry of its `3d` list (the answer the
-    /// tracker's marker identification should find).
-    pub calibration_labels: Vec<Vec<MarkerName>>,
+    /// Per calibration frame of the first hand, the label of each entry of its `3d` list (the
+    /// answer the tracker's marker identification should find).
+    pub calibration_labels: Vec<Vec<PointLabel>>,
     /// The same for the tracking frames.
-    pub tracking_labels: Vec<Vec<MarkerName>>,
-    /// Per calibration frame, the calibration phase it belongs to.
+    pub tracking_labels: Vec<Vec<PointLabel>>,
+    /// Per calibration frame of the first hand, the calibration phase it belongs to.
     pub calibration_phases: Vec<CalibrationPhase>,
-    /// Per calibration and tracking frame (in that order), the true target pose (target → room)
-    /// before noise.
+    /// The first hand's true target pose (target → room) before noise, per calibration frame of
+    /// the first hand and then per tracking frame. Another hand's target pose in a tracking frame
+    /// is its truth `hand_pose ∘ mounting⁻¹`.
     pub target_truth: Vec<Rigid>,
+    /// Every hand's calibration recording, in device order (`calibrations[0]` holds the same
+    /// frames as the `calibration*` fields). The calibrations are recorded one after the other,
+    /// before the tracking.
+    pub calibrations: Vec<HandCalibration>,
+    /// What the scenario's faults did.
+    pub fault_log: FaultLog,
 }
+
+/// Stream numbers of the shared RNG streams; a hand's own streams are `100 · index + k`
+/// (k = 1 hand geometry, 2 calibration motion, 3 free motion, 4 room motion, 5 noise, 11–13 the
+/// hard routines).
+const ORDER_STREAM: u64 = 6;
+const LOSS_STREAM: u64 = 7;
+const OCCLUSION_STREAM: u64 = 8;
+const GHOST_STREAM: u64 = 9;
+const TARGET_MISSING_STREAM: u64 = 10;
+const PAIR_STREAM: u64 = 20;
+fn hand_stream(hand: usize, k: u64) -> u64 {
+    100 * hand as u64 + k
+}
+
+/// Ids of ghost points count up from here (markers count up from 1), so that ghosts never change
+/// the ids of the markers.
+pub const GHOST_ID_BASE: u32 = 1_000_000_000;
 
 /// Runs a scenario with the model-conforming hand [`model_hand`] drawn from the seed.
 pub fn simulate(s: &Scenario) -> Simulation {
-    let mut rng = Rng::stream(s.seed, 1);
+    let mut rng = Rng::stream(s.seed, hand_stream(0, 1));
     let hand = model_hand(s.side, s.scale, s.tip_offset_mm, s.thumb_nail_mm, &mut rng);
     simulate_hand(s, hand)
 }
@@ -171,68 +262,167 @@ pub fn simulate(s: &Scenario) -> Simulation {
 /// `thumb_nail_mm` are then not used: the hand's own geometry is). Markers the schedule names but
 /// the hand does not wear are never reported.
 pub fn simulate_hand(s: &Scenario, hand: SimHand) -> Simulation {
+    run(s, vec![hand])
+}
+
+/// Runs a scenario with two hands of one user in one stream: a right hand (name `"right"`,
+/// device index 0, target 0, the same hand [`simulate`] draws from the seed) and a left hand
+/// (`"left"`, index 1, target 1, drawn from its own stream), both doing the scenario's routine
+/// (each with its own motion) and moving side by side as [`PairMotion`] describes, their closest
+/// markers 30–150 mm apart. The scenario's `side` is not used. Each hand is calibrated on its
+/// own first (right, then left: only that hand's target and markers visible), then both are
+/// tracked together: both targets in the `6d` line, every marker of both hands shuffled into one
+/// `3d` line. Both hands share the scenario's schedule.
+pub fn simulate_pair(s: &Scenario) -> Simulation {
+    let right = model_hand(Side::Right, s.scale, s.tip_offset_mm, s.thumb_nail_mm, &mut Rng::stream(s.seed, hand_stream(0, 1)));
+    let mut left = model_hand(Side::Left, s.scale, s.tip_offset_mm, s.thumb_nail_mm, &mut Rng::stream(s.seed, hand_stream(1, 1)));
+    left.target_id = 1;
+    run(s, vec![right, left])
+}
+
+/// How the tracked hands move through the room.
+enum Placement {
+    /// One hand: its calibration's room motion goes on (session time).
+    Single(RoomMotion),
+    /// Two hands side by side.
+    Pair(PairMotion),
+}
+
+fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
     assert!(s.rate_hz > 0.0, "rate_hz must be positive");
     assert!(!s.slots.is_empty(), "the schedule needs at least one slot");
-    let calib_motion = CalibrationMotion::new(&hand, s.calibration_s, &mut Rng::stream(s.seed, 2));
-    let free_motion = FreeMotion::new(&hand, &mut Rng::stream(s.seed, 3));
-    let room = RoomMotion::new(&hand, s.room_motion, &mut Rng::stream(s.seed, 4));
-    let mut emitter = Emitter {
-        s,
-        hand: &hand,
-        worn: hand.markers(),
-        noise: Rng::stream(s.seed, 5),
-        order: Rng::stream(s.seed, 6),
-        next_marker_id: 1,
-        buffer: Vec::with_capacity(8),
-    };
-
+    assert!((1..=2).contains(&hands.len()), "one or two hands");
     let n_cal = s.frames(s.calibration_s);
     let n_track = s.frames(s.tracking_s);
+    let calib_motions: Vec<CalibrationMotion> =
+        hands.iter().enumerate().map(|(k, h)| CalibrationMotion::new(h, s.calibration_s, &mut Rng::stream(s.seed, hand_stream(k, 2)))).collect();
+    let motions: Vec<Motion> = hands.iter().enumerate().map(|(k, h)| Motion::new(s.routine, h, s.seed, hand_stream(k, 0))).collect();
+    let rooms: Vec<RoomMotion> =
+        hands.iter().enumerate().map(|(k, h)| RoomMotion::new(h, s.room_motion, &mut Rng::stream(s.seed, hand_stream(k, 4)))).collect();
+    let mut emitters: Vec<HandEmitter> =
+        hands.iter().enumerate().map(|(k, h)| HandEmitter { index: k, hand: h, worn: h.markers(), noise: Rng::stream(s.seed, hand_stream(k, 5)) }).collect();
+    let mut composer = Composer {
+        order: Rng::stream(s.seed, ORDER_STREAM),
+        next_marker_id: 1,
+        calibrated: hands.len() as u32,
+        buffer: Vec::with_capacity(8 * hands.len()),
+    };
+
+    let mut device_toml = String::from(DEVICE_HEADER);
+    for h in &hands {
+        device_hand_toml(&mut device_toml, &h.name, h.side, h.target_id, &h.fingers(), s);
+    }
     let mut sim = Simulation {
-        device_toml: s.device_toml_for(&hand),
-        calibration: Vec::with_capacity(n_cal),
+        hand: hands[0].clone(),
+        hands: hands.clone(),
+        device_toml,
+        calibration: Vec::new(),
         tracking: Vec::with_capacity(n_track),
         truth: Vec::with_capacity(n_track),
-        calibration_truth: Vec::with_capacity(n_cal),
-        calibration_labels: Vec::with_capacity(n_cal),
+        calibration_truth: Vec::new(),
+        calibration_labels: Vec::new(),
         tracking_labels: Vec::with_capacity(n_track),
-        calibration_phases: Vec::with_capacity(n_cal),
+        calibration_phases: Vec::new(),
         target_truth: Vec::with_capacity(n_cal + n_track),
-        hand: hand.clone(),
+        calibrations: Vec::with_capacity(hands.len()),
+        fault_log: FaultLog::default(),
     };
-    for i in 0..n_cal {
-        let t = i as f64 / s.rate_hz;
-        let angles = calib_motion.angles(&hand, t);
-        let target = room.target_pose(t);
-        let (frame, labels, truth) = emitter.emit(s.first_frame + i as u64, t, &target, &angles);
-        sim.calibration.push(frame);
-        sim.calibration_labels.push(labels);
-        sim.calibration_truth.push(truth);
-        sim.calibration_phases.push(calib_motion.phase(t));
-        sim.target_truth.push(target);
+
+    // The calibrations, one hand after the other.
+    let mut fr = s.first_frame;
+    let mut i_session = 0usize;
+    for (k, emitter) in emitters.iter_mut().enumerate() {
+        let mut cal = HandCalibration {
+            frames: Vec::with_capacity(n_cal),
+            labels: Vec::with_capacity(n_cal),
+            truth: Vec::with_capacity(n_cal),
+            phases: Vec::with_capacity(n_cal),
+            target_truth: Vec::with_capacity(n_cal),
+        };
+        for i in 0..n_cal {
+            let t_local = i as f64 / s.rate_hz;
+            let t = i_session as f64 / s.rate_hz;
+            let angles = calib_motions[k].angles(emitter.hand, t_local);
+            let target = rooms[k].target_pose(t_local);
+            let obs = emitter.observe(s, fr, &target, &angles, &mut composer.buffer);
+            let (frame, labels, truth) = composer.compose(fr, t, vec![obs]);
+            cal.frames.push(frame);
+            cal.labels.push(labels);
+            cal.truth.push(truth);
+            cal.phases.push(calib_motions[k].phase(t_local));
+            cal.target_truth.push(target);
+            fr += 1;
+            i_session += 1;
+        }
+        sim.calibrations.push(cal);
     }
-    let t_track = n_cal as f64 / s.rate_hz;
+    let first = &sim.calibrations[0];
+    sim.calibration = first.frames.clone();
+    sim.calibration_labels = first.labels.clone();
+    sim.calibration_truth = first.truth.clone();
+    sim.calibration_phases = first.phases.clone();
+    sim.target_truth.extend_from_slice(&first.target_truth);
+
+    // The tracking.
+    let placement = match hands.len() {
+        1 => Placement::Single(rooms.into_iter().next().expect("one room motion")),
+        _ => Placement::Pair(PairMotion::new(&mut Rng::stream(s.seed, PAIR_STREAM))),
+    };
+    let mut injector = (!s.faults.is_none()).then(|| FaultInjector::new(s));
+    let t_track = i_session as f64 / s.rate_hz;
     for i in 0..n_track {
         let t = t_track + i as f64 / s.rate_hz;
-        let angles = free_motion.angles(&hand, t - t_track);
-        let target = room.target_pose(t);
-        let (frame, labels, truth) = emitter.emit(s.first_frame + (n_cal + i) as u64, t, &target, &angles);
+        let t_rel = t - t_track;
+        let angles: Vec<HandAngles> = hands.iter().zip(&motions).map(|(h, m)| m.angles(h, t_rel)).collect();
+        let targets: Vec<Rigid> = match &placement {
+            Placement::Single(room) => vec![room.target_pose(t)],
+            Placement::Pair(pair) => {
+                let pts: Vec<(Vec<DVec3>, Vec<DVec3>)> = hands
+                    .iter()
+                    .zip(&angles)
+                    .map(|(h, a)| {
+                        let (markers, joints) = hand_points(h, a);
+                        let markers: Vec<DVec3> = markers.into_iter().flatten().collect();
+                        let all = markers.iter().copied().chain(joints).collect();
+                        (markers, all)
+                    })
+                    .collect();
+                let poses = pair.hand_poses(t_rel, [&pts[0].0, &pts[1].0], [&pts[0].1, &pts[1].1]);
+                hands.iter().zip(poses).map(|(h, p)| p.compose(&h.mounting.inverse())).collect()
+            }
+        };
+        let observations =
+            emitters.iter_mut().zip(&angles).zip(&targets).map(|((e, a), target)| e.observe(s, fr, target, a, &mut composer.buffer)).collect();
+        let (mut frame, mut labels, truth) = composer.compose(fr, t, observations);
+        fr += 1;
+        if let Some(inj) = injector.as_mut() {
+            let poses: Vec<Rigid> = truth.hands.iter().map(|h| h.hand_pose).collect();
+            if !inj.apply(t_rel, &mut frame, &mut labels, &poses) {
+                continue;
+            }
+        }
         sim.tracking.push(frame);
         sim.tracking_labels.push(labels);
         sim.truth.push(truth);
-        sim.target_truth.push(target);
+        sim.target_truth.push(targets[0]);
+    }
+    if let Some(inj) = injector {
+        sim.fault_log = inj.log;
     }
     sim
 }
 
-struct Emitter<'a> {
-    s: &'a Scenario,
+/// One hand's contribution to a frame.
+struct Observation {
+    body: Body,
+    truth: HandResult,
+}
+
+struct HandEmitter<'a> {
+    index: usize,
     hand: &'a SimHand,
     worn: Vec<MarkerName>,
     noise: Rng,
-    order: Rng,
-    next_marker_id: u32,
-    buffer: Vec<(MarkerName, DVec3)>,
 }
 
 /// A small random rotation whose angle has this RMS (radians): rotation vector N(0, σ²/3 · I).
@@ -241,8 +431,10 @@ fn random_small_rotation(rng: &mut Rng, rms: f64) -> DMat3 {
     DMat3::from_quat(DQuat::from_scaled_axis(omega))
 }
 
-impl Emitter<'_> {
-    fn emit(&mut self, fr: u64, t: f64, target: &Rigid, angles: &HandAngles) -> (Frame, Vec<MarkerName>, FrameResult) {
+impl HandEmitter<'_> {
+    /// The hand's target body and truth; its lit markers (noisy, room coordinates) are appended
+    /// to `lit`.
+    fn observe(&mut self, s: &Scenario, fr: u64, target: &Rigid, angles: &HandAngles, lit: &mut Vec<(PointLabel, DVec3)>) -> Observation {
         let hand = self.hand;
         let hand_pose = target.compose(&hand.mounting);
         let mut markers_hand: [Option<DVec3>; 6] = [None; 6];
@@ -285,42 +477,144 @@ impl Emitter<'_> {
         fingers.sort_by_key(|f| f.finger);
 
         // The reported target pose, with noise.
-        let position = target.translation + self.noise.gauss_vec(self.s.target_noise_mm);
-        let rotation = random_small_rotation(&mut self.noise, self.s.target_noise_deg.to_radians()) * target.rotation;
+        let position = target.translation + self.noise.gauss_vec(s.target_noise_mm);
+        let rotation = random_small_rotation(&mut self.noise, s.target_noise_deg.to_radians()) * target.rotation;
 
-        // The markers lit in this frame, with noise, in shuffled order, with running ids.
-        let slot = &self.s.slots[((fr.wrapping_add(self.s.slot_phase)) % self.s.slots.len() as u64) as usize];
-        self.buffer.clear();
+        // The markers lit in this frame, with noise.
+        let slot = &s.slots[((fr.wrapping_add(s.slot_phase)) % s.slots.len() as u64) as usize];
         for m in slot {
             if let (true, Some(p)) = (self.worn.contains(m), markers_hand[m.index()]) {
-                let room = hand_pose.transform_point(p) + self.noise.gauss_vec(self.s.marker_noise_mm);
-                self.buffer.push((*m, room));
+                let room = hand_pose.transform_point(p) + self.noise.gauss_vec(s.marker_noise_mm);
+                lit.push((PointLabel::Marker { hand: self.index, name: *m }, room));
             }
         }
+        Observation {
+            body: Body { id: hand.target_id, quality: 1.0, position: position.to_array(), rotation: rotation.to_cols_array() },
+            truth: HandResult { name: hand.name.clone(), side: hand.side, id: self.index as u32, tracked: true, hand_pose, fingers },
+        }
+    }
+}
+
+/// Puts the hands' observations into one frame: the lit markers of every hand shuffled into one
+/// `3d` list with running ids.
+struct Composer {
+    order: Rng,
+    next_marker_id: u32,
+    /// The `6dcal` count: every hand target of the session.
+    calibrated: u32,
+    buffer: Vec<(PointLabel, DVec3)>,
+}
+
+impl Composer {
+    fn compose(&mut self, fr: u64, t: f64, observations: Vec<Observation>) -> (Frame, Vec<PointLabel>, FrameResult) {
         self.order.shuffle(&mut self.buffer);
         let mut labels = Vec::with_capacity(self.buffer.len());
         let mut markers = Vec::with_capacity(self.buffer.len());
-        for (m, p) in &self.buffer {
-            labels.push(*m);
+        for (label, p) in self.buffer.drain(..) {
+            labels.push(label);
             markers.push(Marker { id: self.next_marker_id, quality: 1.0, position: p.to_array() });
             self.next_marker_id = self.next_marker_id.wrapping_add(1).max(1);
         }
-
         let ts = Some(TS_ORIGIN + t);
-        let frame = Frame {
-            number: fr,
-            ts,
-            ts2: None,
-            bodies_calibrated: Some(1),
-            bodies: vec![Body { id: hand.target_id, quality: 1.0, position: position.to_array(), rotation: rotation.to_cols_array() }],
-            markers,
-        };
-        let truth = FrameResult {
-            frame: fr,
-            ts,
-            hands: vec![HandResult { name: hand.name.clone(), side: hand.side, id: 0, tracked: true, hand_pose, fingers }],
-        };
-        (frame, labels, truth)
+        let (bodies, hands) = observations.into_iter().map(|o| (o.body, o.truth)).unzip();
+        let frame = Frame { number: fr, ts, ts2: None, bodies_calibrated: Some(self.calibrated), bodies, markers };
+        (frame, labels, FrameResult { frame: fr, ts, hands })
+    }
+}
+
+/// Applies [`Faults`] to composed tracking frames. Every decision comes from the fault streams,
+/// a fixed number of draws per frame, hand and lit marker whatever is decided, so that changing
+/// one fault rate never moves another fault, and faults never touch the motion, noise, order or
+/// id streams.
+struct FaultInjector {
+    faults: Faults,
+    loss: Rng,
+    occlusion: Rng,
+    ghosts: Rng,
+    target: Rng,
+    next_ghost_id: u32,
+    log: FaultLog,
+}
+
+impl FaultInjector {
+    fn new(s: &Scenario) -> FaultInjector {
+        FaultInjector {
+            faults: s.faults.clone(),
+            loss: Rng::stream(s.seed, LOSS_STREAM),
+            occlusion: Rng::stream(s.seed, OCCLUSION_STREAM),
+            ghosts: Rng::stream(s.seed, GHOST_STREAM),
+            target: Rng::stream(s.seed, TARGET_MISSING_STREAM),
+            next_ghost_id: GHOST_ID_BASE,
+            log: FaultLog::default(),
+        }
+    }
+
+    /// Returns false when the datagram is lost (nothing of it is kept).
+    fn apply(&mut self, t_rel: f64, frame: &mut Frame, labels: &mut Vec<PointLabel>, hand_poses: &[Rigid]) -> bool {
+        let f = &self.faults;
+        let lost = self.loss.uniform() < f.datagram_loss;
+        let missing: Vec<bool> = hand_poses.iter().map(|_| self.target.uniform() < f.target_missing).collect();
+        let occluded: Vec<bool> = labels.iter().map(|_| self.occlusion.uniform() < f.marker_occlusion).collect();
+        let mut ghosts: Vec<(usize, Marker)> = Vec::new();
+        if self.ghosts.uniform() < f.ghost_frames {
+            let count = 1 + self.ghosts.below(2) as usize;
+            for _ in 0..count {
+                let hand = self.ghosts.below(hand_poses.len() as u64) as usize;
+                let offset = loop {
+                    let v = DVec3::new(self.ghosts.range(-1.0, 1.0), self.ghosts.range(-1.0, 1.0), self.ghosts.range(-1.0, 1.0));
+                    if v.length_squared() <= 1.0 {
+                        break v * f.ghost_radius_mm;
+                    }
+                };
+                let centre = hand_poses[hand].transform_point(DVec3::from_array(GHOST_CENTRE_MM));
+                let slot = self.ghosts.below(frame.markers.len() as u64 + ghosts.len() as u64 + 1) as usize;
+                ghosts.push((slot, Marker { id: 0, quality: 1.0, position: (centre + offset).to_array() }));
+            }
+        }
+        if lost {
+            self.log.datagrams_lost += 1;
+            return false;
+        }
+        // Targets left out.
+        let before = frame.bodies.len();
+        let mut k = 0;
+        frame.bodies.retain(|_| {
+            k += 1;
+            !missing[k - 1]
+        });
+        self.log.targets_missing += before - frame.bodies.len();
+        // Markers not reported.
+        let mut kept_markers = Vec::with_capacity(frame.markers.len() + ghosts.len());
+        let mut kept_labels = Vec::with_capacity(frame.markers.len() + ghosts.len());
+        for ((m, label), occ) in frame.markers.iter().zip(labels.iter()).zip(&occluded) {
+            let hidden = match label {
+                PointLabel::Marker { hand, name } => f.occlusions.iter().any(|o| o.hides(*hand, *name, t_rel)),
+                PointLabel::Ghost => false,
+            };
+            if hidden {
+                self.log.markers_hidden += 1;
+            } else if *occ {
+                self.log.markers_occluded += 1;
+            } else {
+                kept_markers.push(*m);
+                kept_labels.push(*label);
+            }
+        }
+        // Ghosts, each inserted at its drawn place (clamped to the list as it is by then).
+        if !ghosts.is_empty() {
+            self.log.ghost_frames += 1;
+        }
+        for (slot, mut g) in ghosts {
+            g.id = self.next_ghost_id;
+            self.next_ghost_id = self.next_ghost_id.wrapping_add(1).max(GHOST_ID_BASE);
+            let at = slot.min(kept_markers.len());
+            kept_markers.insert(at, g);
+            kept_labels.insert(at, PointLabel::Ghost);
+            self.log.ghost_points += 1;
+        }
+        frame.markers = kept_markers;
+        *labels = kept_labels;
+        true
     }
 }
 
@@ -330,13 +624,25 @@ pub const TRACKING_FILE: &str = "track.dtrack";
 pub const DEVICE_FILE: &str = "device.toml";
 pub const TRUTH_FILE: &str = "truth.jsonl";
 
-/// Writes `calib.dtrack`, `track.dtrack` (datagrams one after another), `device.toml` and
-/// `truth.jsonl` (the tracking frames' truth, one JSON object per line) into `dir`, creating it
-/// if missing.
+/// The calibration recording file of a further hand: `calib-<name>.dtrack`, with every character
+/// of the name other than ASCII letters, digits, `-` and `_` replaced by `_`.
+pub fn calibration_file_for(hand_name: &str) -> String {
+    let safe: String = hand_name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect();
+    format!("calib-{safe}.dtrack")
+}
+
+/// Writes `calib.dtrack` (the first hand's calibration), `calib-<name>.dtrack` for every further
+/// hand ([`calibration_file_for`], e.g. `calib-left.dtrack`), `track.dtrack` (datagrams one after
+/// another), `device.toml` and `truth.jsonl` (the tracking frames' truth, one JSON object per
+/// line) into `dir`, creating it if missing.
 pub fn write_files(sim: &Simulation, dir: &Path) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
     let mut buf = Vec::with_capacity(256 * sim.calibration.len().max(sim.tracking.len()));
-    for (name, frames) in [(CALIBRATION_FILE, &sim.calibration), (TRACKING_FILE, &sim.tracking)] {
+    let mut files: Vec<(String, &Vec<Frame>)> = vec![(CALIBRATION_FILE.to_string(), &sim.calibration), (TRACKING_FILE.to_string(), &sim.tracking)];
+    for (h, cal) in sim.hands.iter().zip(&sim.calibrations).skip(1) {
+        files.push((calibration_file_for(&h.name), &cal.frames));
+    }
+    for (name, frames) in files {
         buf.clear();
         for f in frames {
             write_frame(&mut buf, f);

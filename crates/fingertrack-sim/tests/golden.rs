@@ -5,8 +5,8 @@
 
 use fingertrack_core::output::FrameResult;
 use fingertrack_dtrack::Frame;
-use fingertrack_sim::{Scenario, Simulation, simulate};
-use fingertrack_core::{Side, MarkerName};
+use fingertrack_core::Side;
+use fingertrack_sim::{PointLabel, Scenario, Simulation, simulate};
 
 /// FNV-1a over 64-bit words.
 struct Fingerprint(u64);
@@ -68,8 +68,12 @@ impl Fingerprint {
     }
 }
 
-fn label_word(l: &MarkerName) -> u64 {
-    l.index() as u64
+/// The label as the generator of ec8d742 had it (the marker name; one hand, no ghosts).
+fn label_word(l: &PointLabel) -> u64 {
+    match l {
+        PointLabel::Marker { hand: 0, name } => name.index() as u64,
+        other => panic!("default settings gave {other:?}"),
+    }
 }
 
 fn fingerprint(sim: &Simulation) -> u64 {

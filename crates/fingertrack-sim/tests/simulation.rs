@@ -7,7 +7,7 @@ use fingertrack_core::output::{FingerResult, FingerState, FrameResult};
 use fingertrack_core::thumb::ThumbGeometry;
 use fingertrack_core::{CouplingLaw, Finger, MarkerName, Rigid, Side};
 use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
-use fingertrack_sim::{CalibrationPhase, Scenario, Simulation, simulate};
+use fingertrack_sim::{CalibrationPhase, PointLabel, Scenario, Simulation, simulate};
 use glam::{DMat3, DVec3};
 use std::sync::OnceLock;
 
@@ -32,8 +32,8 @@ fn target_pose(frame: &Frame) -> Rigid {
 }
 
 /// The marker of that name in a frame (room coordinates), found through the labels.
-fn marker(frame: &Frame, labels: &[MarkerName], name: MarkerName) -> Option<DVec3> {
-    labels.iter().position(|l| *l == name).map(|i| DVec3::from_array(frame.markers[i].position))
+fn marker(frame: &Frame, labels: &[PointLabel], name: MarkerName) -> Option<DVec3> {
+    labels.iter().position(|l| l.marker() == Some(name)).map(|i| DVec3::from_array(frame.markers[i].position))
 }
 
 fn finger(truth: &FrameResult, f: Finger) -> &FingerResult {
@@ -52,7 +52,7 @@ fn expected_marker(truth: &FrameResult, name: MarkerName, tip_offset: f64, nail:
     }
 }
 
-fn all_frames(sim: &Simulation) -> impl Iterator<Item = (&Frame, &Vec<MarkerName>, &FrameResult)> {
+fn all_frames(sim: &Simulation) -> impl Iterator<Item = (&Frame, &Vec<PointLabel>, &FrameResult)> {
     sim.calibration
         .iter()
         .zip(&sim.calibration_labels)
@@ -144,7 +144,8 @@ fn every_frame_lights_exactly_its_slot() {
         for (frame, labels, _) in all_frames(&sim) {
             let slot = &s.slots[((frame.number + s.slot_phase) % s.slots.len() as u64) as usize];
             assert_eq!(frame.markers.len(), slot.len());
-            let mut got = labels.clone();
+            let mut got: Vec<MarkerName> = labels.iter().map(|l| l.marker().unwrap()).collect();
+            assert!(labels.iter().all(|l| l.hand() == Some(0)));
             got.sort();
             let mut want = slot.clone();
             want.sort();
@@ -159,7 +160,7 @@ fn every_frame_lights_exactly_its_slot() {
         assert_eq!(ids.len(), n);
         if s.slots.len() == 1 {
             // Passive markers: the order is shuffled, so the label at a position varies.
-            let first: Vec<MarkerName> = sim.tracking_labels.iter().map(|l| l[0]).collect();
+            let first: Vec<MarkerName> = sim.tracking_labels.iter().map(|l| l[0].marker().unwrap()).collect();
             assert!(MarkerName::ALL.iter().all(|m| first.contains(m)));
         }
     }
@@ -244,8 +245,8 @@ fn marker_and_target_noise_have_the_asked_for_spread() {
     let s = Scenario::default();
     let mut errors = Vec::new();
     for (frame, labels, truth) in all_frames(sim) {
-        for (m, name) in frame.markers.iter().zip(labels) {
-            let e = DVec3::from_array(m.position) - expected_marker(truth, *name, s.tip_offset_mm, s.thumb_nail_mm);
+        for (m, label) in frame.markers.iter().zip(labels) {
+            let e = DVec3::from_array(m.position) - expected_marker(truth, label.marker().unwrap(), s.tip_offset_mm, s.thumb_nail_mm);
             errors.extend(e.to_array());
         }
     }
@@ -321,8 +322,9 @@ fn truth_joints_are_consistent_with_the_geometry_and_the_markers() {
             }
         }
         // A reported marker sits tip_offset ahead of the truth tip along the outer phalanx.
-        for (m, name) in frame.markers.iter().zip(labels) {
-            if *name != MarkerName::ThumbNail {
+        for (m, label) in frame.markers.iter().zip(labels) {
+            let name = label.marker().unwrap();
+            if name != MarkerName::ThumbNail {
                 let f = finger(truth, name.finger());
                 let along = (f.joints[3] - f.joints[2]).normalize();
                 let want = f.joints[3] + along * s.tip_offset_mm;

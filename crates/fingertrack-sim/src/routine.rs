@@ -1,0 +1,712 @@
+//! Hard motions for checking marker identification (issue 3): pinches, fists, crossing fingers,
+//! and a mix of them with free motion. Each is a smooth function of time built from key poses of
+//! the hand, blended by smooth windows; long fingers always follow the hand's coupling exactly
+//! (PIP = `coupled_pip(DIP)`), so the model's inverse kinematics can in principle recover them.
+
+use crate::hand::SimHand;
+use crate::motion::{FreeMotion, HandAngles, MAX_PIP_DEG, max_dip, rotate_by};
+use crate::rng::Rng;
+use crate::signal::smoothstep;
+use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry, coupled_pip, forward as long_forward};
+use fingertrack_core::thumb::{ThumbConfiguration, ThumbGeometry, forward as thumb_forward};
+use fingertrack_core::Finger;
+use glam::DVec3;
+
+/// What the hand does while it is tracked.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Routine {
+    /// [`FreeMotion`]: open–close cycles with every finger curling on its own.
+    #[default]
+    Free,
+    /// [`PinchMotion`]: the thumb tip pad touches the index tip pad, then the middle's, in turn.
+    Pinch,
+    /// [`FistMotion`]: all fingers curl fully into a fist and open again.
+    Fist,
+    /// [`CrossingMotion`]: index and middle cross over each other and back.
+    Crossing,
+    /// [`MixedMotion`]: free, pinch, fist and crossing segments in turn.
+    Mixed,
+}
+
+impl Routine {
+    pub const ALL: [Routine; 5] = [Routine::Free, Routine::Pinch, Routine::Fist, Routine::Crossing, Routine::Mixed];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Routine::Free => "free",
+            Routine::Pinch => "pinch",
+            Routine::Fist => "fist",
+            Routine::Crossing => "crossing",
+            Routine::Mixed => "mixed",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Routine> {
+        Routine::ALL.into_iter().find(|r| r.name() == name)
+    }
+}
+
+impl std::fmt::Display for Routine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A routine made concrete for one hand: its joint angles as a function of time (s from the start
+/// of tracking).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Motion {
+    Free(FreeMotion),
+    Pinch(PinchMotion),
+    Fist(FistMotion),
+    Crossing(CrossingMotion),
+    Mixed(MixedMotion),
+}
+
+/// RNG stream numbers (added to a hand's stream base) of the routines' motions. The free motion
+/// keeps stream 3, the one it has always used.
+const FREE_STREAM: u64 = 3;
+const PINCH_STREAM: u64 = 11;
+const FIST_STREAM: u64 = 12;
+const CROSSING_STREAM: u64 = 13;
+
+impl Motion {
+    /// The motion of `routine` for `hand`, drawn from the seed's streams `stream_base + k`.
+    pub fn new(routine: Routine, hand: &SimHand, seed: u64, stream_base: u64) -> Motion {
+        let rng = |k: u64| Rng::stream(seed, stream_base + k);
+        match routine {
+            Routine::Free => Motion::Free(FreeMotion::new(hand, &mut rng(FREE_STREAM))),
+            Routine::Pinch => Motion::Pinch(PinchMotion::new(hand, &mut rng(PINCH_STREAM))),
+            Routine::Fist => Motion::Fist(FistMotion::new(hand, &mut rng(FIST_STREAM))),
+            Routine::Crossing => Motion::Crossing(CrossingMotion::new(hand, &mut rng(CROSSING_STREAM))),
+            Routine::Mixed => Motion::Mixed(MixedMotion {
+                free: FreeMotion::new(hand, &mut rng(FREE_STREAM)),
+                pinch: PinchMotion::new(hand, &mut rng(PINCH_STREAM)),
+                fist: FistMotion::new(hand, &mut rng(FIST_STREAM)),
+                crossing: CrossingMotion::new(hand, &mut rng(CROSSING_STREAM)),
+                segment_s: MIXED_SEGMENT_S,
+                transition_s: MIXED_TRANSITION_S,
+            }),
+        }
+    }
+
+    pub fn angles(&self, hand: &SimHand, t: f64) -> HandAngles {
+        match self {
+            Motion::Free(m) => m.angles(hand, t),
+            Motion::Pinch(m) => m.angles(hand, t),
+            Motion::Fist(m) => m.angles(hand, t),
+            Motion::Crossing(m) => m.angles(hand, t),
+            Motion::Mixed(m) => m.angles(hand, t),
+        }
+    }
+}
+
+/// One long finger's free angles (radians); the PIP follows from the DIP by the coupling.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FingerKey {
+    pub flexion: f64,
+    pub abduction: f64,
+    pub dip: f64,
+}
+
+/// The thumb as a rotation of its rest configuration (rotation vector ω, hand coordinates,
+/// radians) plus its MCP and IP flexion (radians).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ThumbKey {
+    pub omega: DVec3,
+    pub mcp: f64,
+    pub ip: f64,
+}
+
+impl ThumbKey {
+    pub fn configuration(&self, rest: &ThumbConfiguration) -> ThumbConfiguration {
+        ThumbConfiguration {
+            plane_normal: rotate_by(rest.plane_normal, self.omega),
+            metacarpal_direction: rotate_by(rest.metacarpal_direction, self.omega),
+            mcp: self.mcp,
+            ip: self.ip,
+        }
+    }
+}
+
+/// A key pose of the hand: index, middle, ring, little (in that order, whether the hand has them
+/// or not) and the thumb.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct KeyPose {
+    pub long: [FingerKey; 4],
+    pub thumb: ThumbKey,
+}
+
+fn lerp(a: f64, b: f64, w: f64) -> f64 {
+    a + (b - a) * w
+}
+
+impl KeyPose {
+    /// Linear blend of the free angles (w = 0: self, 1: other).
+    pub fn blend(&self, other: &KeyPose, w: f64) -> KeyPose {
+        let mut out = *self;
+        for (o, (a, b)) in out.long.iter_mut().zip(self.long.iter().zip(&other.long)) {
+            *o = FingerKey { flexion: lerp(a.flexion, b.flexion, w), abduction: lerp(a.abduction, b.abduction, w), dip: lerp(a.dip, b.dip, w) };
+        }
+        out.thumb = ThumbKey {
+            omega: self.thumb.omega.lerp(other.thumb.omega, w),
+            mcp: lerp(self.thumb.mcp, other.thumb.mcp, w),
+            ip: lerp(self.thumb.ip, other.thumb.ip, w),
+        };
+        out
+    }
+
+    /// The joint angles of this pose on a hand (coupled PIPs).
+    pub fn angles(&self, hand: &SimHand) -> HandAngles {
+        let long = hand
+            .long_fingers
+            .iter()
+            .map(|(f, geom)| long_angles(hand, geom, &self.long[f.long_index().unwrap_or(0)]))
+            .collect();
+        HandAngles { long, thumb: hand.thumb_rest.as_ref().map(|rest| self.thumb.configuration(rest)) }
+    }
+}
+
+fn long_angles(hand: &SimHand, geom: &LongFingerGeometry, k: &FingerKey) -> LongFingerAngles {
+    LongFingerAngles { mcp_flexion: k.flexion, mcp_abduction: k.abduction, pip: coupled_pip(geom, &hand.coupling, k.dip), dip: k.dip }
+}
+
+/// Blends two configurations of the same hand: MCP flexion, abduction and DIP linearly (the PIP
+/// coupled again), the thumb's directions normalised-linearly, its angles linearly.
+pub fn blend_angles(hand: &SimHand, a: &HandAngles, b: &HandAngles, w: f64) -> HandAngles {
+    let long = hand
+        .long_fingers
+        .iter()
+        .zip(a.long.iter().zip(&b.long))
+        .map(|((_, geom), (x, y))| {
+            let k = FingerKey {
+                flexion: lerp(x.mcp_flexion, y.mcp_flexion, w),
+                abduction: lerp(x.mcp_abduction, y.mcp_abduction, w),
+                dip: lerp(x.dip, y.dip, w),
+            };
+            long_angles(hand, geom, &k)
+        })
+        .collect();
+    let thumb = match (&a.thumb, &b.thumb) {
+        (Some(x), Some(y)) => {
+            let m = x.metacarpal_direction.lerp(y.metacarpal_direction, w).normalize();
+            let n = x.plane_normal.lerp(y.plane_normal, w);
+            let n = (n - m * m.dot(n)).normalize();
+            Some(ThumbConfiguration { plane_normal: n, metacarpal_direction: m, mcp: lerp(x.mcp, y.mcp, w), ip: lerp(x.ip, y.ip, w) })
+        }
+        (x, _) => *x,
+    };
+    HandAngles { long, thumb }
+}
+
+/// A repeated excursion from an open pose to a key pose and back: `open_s` at the open pose,
+/// `go_s` to the key pose (quintic ramp), `hold_s` there, `back_s` back. Returns the repetition
+/// number and the blend weight at time `t` (any real t; repetition 0 starts at t = 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Excursion {
+    pub open_s: f64,
+    pub go_s: f64,
+    pub hold_s: f64,
+    pub back_s: f64,
+}
+
+impl Excursion {
+    pub fn period(&self) -> f64 {
+        self.open_s + self.go_s + self.hold_s + self.back_s
+    }
+
+    pub fn at(&self, t: f64) -> (i64, f64) {
+        let p = self.period();
+        let rep = (t / p).floor();
+        let u = t - rep * p;
+        let w = if u < self.open_s {
+            0.0
+        } else if u < self.open_s + self.go_s {
+            smoothstep((u - self.open_s) / self.go_s)
+        } else if u < self.open_s + self.go_s + self.hold_s {
+            1.0
+        } else {
+            1.0 - smoothstep((u - self.open_s - self.go_s - self.hold_s) / self.back_s)
+        };
+        (rep as i64, w)
+    }
+
+    /// The middle of the hold of repetition `rep`.
+    pub fn hold_centre(&self, rep: i64) -> f64 {
+        rep as f64 * self.period() + self.open_s + self.go_s + 0.5 * self.hold_s
+    }
+}
+
+fn key_of(keys: &[KeyPose], rep: i64) -> &KeyPose {
+    &keys[rep.rem_euclid(keys.len() as i64) as usize]
+}
+
+fn spread(hand: &SimHand) -> [f64; 4] {
+    hand.spread_deg.map(f64::to_radians)
+}
+
+/// Pinching: from a relaxed open hand the thumb tip pad meets the pad of the index tip, then of
+/// the middle tip, and so on in turn (2.4–2.8 s a pinch, held 0.5–0.7 s). At the hold the finger
+/// ends are 15–20 mm apart (the two pads touching), the thumb end on the palmar side of the
+/// other finger's end with its nail facing away from it. While the thumb pinches the index, the
+/// other fingers are loosely extended; pinching the middle, the index is lifted out of the way.
+/// The thumb's configuration at each pinch is found by a numeric search ([`solve_thumb`]) within
+/// MCP 0…55°, IP −10…80° and a rotation of at most 75° of its rest direction at the CMC
+/// (hand-facts.md B 2b: CMC palmar abduction up to 45–70°, radial 60°).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PinchMotion {
+    pub excursion: Excursion,
+    pub open: KeyPose,
+    /// The pinch poses, used in turn (even: index, odd: middle).
+    pub pinches: Vec<KeyPose>,
+    /// The finger each pinch pose meets.
+    pub partners: Vec<Finger>,
+    /// The finger-end distance each pinch pose was solved for (mm).
+    pub distances_mm: Vec<f64>,
+}
+
+/// How many different pinch, fist and crossing poses a motion cycles through.
+const KEY_VARIANTS: usize = 4;
+
+impl PinchMotion {
+    pub fn new(hand: &SimHand, rng: &mut Rng) -> PinchMotion {
+        let s = spread(hand);
+        let excursion = Excursion { open_s: rng.range(0.4, 0.5), go_s: rng.range(0.75, 0.85), hold_s: rng.range(0.5, 0.7), back_s: rng.range(0.75, 0.85) };
+        let relaxed = |rng: &mut Rng, i: usize| FingerKey {
+            flexion: rng.range(10.0, 20.0).to_radians(),
+            abduction: s[i],
+            dip: rng.range(3.0, 8.0).to_radians(),
+        };
+        let open = KeyPose {
+            long: [0, 1, 2, 3].map(|i| relaxed(rng, i)),
+            thumb: ThumbKey { omega: DVec3::ZERO, mcp: 5f64.to_radians(), ip: 5f64.to_radians() },
+        };
+        let (mut pinches, mut partners, mut distances_mm) = (Vec::new(), Vec::new(), Vec::new());
+        for v in 0..KEY_VARIANTS {
+            let partner = if v % 2 == 0 || hand.long_finger(Finger::Middle).is_none() { Finger::Index } else { Finger::Middle };
+            let mut key = open;
+            for i in 0..4 {
+                key.long[i] = FingerKey { flexion: rng.range(15.0, 25.0).to_radians(), abduction: s[i], dip: rng.range(5.0, 10.0).to_radians() };
+            }
+            let li = partner.long_index().unwrap_or(0);
+            key.long[li] = FingerKey {
+                flexion: rng.range(30.0, 42.0).to_radians(),
+                abduction: s[li] + rng.range(2.0, 5.0).to_radians(),
+                dip: rng.range(8.0, 16.0).to_radians(),
+            };
+            if partner == Finger::Middle {
+                key.long[0] = FingerKey { flexion: rng.range(-12.0, -5.0).to_radians(), abduction: s[0] + 4f64.to_radians(), dip: 0.0 };
+            }
+            let distance = rng.range(16.0, 19.0);
+            if let (Some(geom), Some(rest), Some(fgeom)) = (hand.thumb.as_ref(), hand.thumb_rest.as_ref(), hand.long_finger(partner)) {
+                let p = long_forward(fgeom, &long_angles(hand, fgeom, &key.long[li]));
+                // The thumb end lies `distance` palmar of the partner's end; its nail faces away.
+                let target = p.tip + p.outer_palmar * distance;
+                let goal = ThumbGoal { tip: target, outer: p.outer_direction, nail_side: p.outer_palmar, partner_marker: p.marker };
+                key.thumb = solve_thumb(geom, rest, &goal).0;
+            }
+            pinches.push(key);
+            partners.push(partner);
+            distances_mm.push(distance);
+        }
+        PinchMotion { excursion, open, pinches, partners, distances_mm }
+    }
+
+    pub fn angles(&self, hand: &SimHand, t: f64) -> HandAngles {
+        let (rep, w) = self.excursion.at(t);
+        self.open.blend(key_of(&self.pinches, rep), w).angles(hand)
+    }
+
+    /// The finger the thumb pinches in repetition `rep`.
+    pub fn partner(&self, rep: i64) -> Finger {
+        self.partners[rep.rem_euclid(self.partners.len() as i64) as usize]
+    }
+}
+
+/// Bounds of the thumb search (radians).
+const THUMB_MCP_RANGE: (f64, f64) = (0.0, 55.0 * std::f64::consts::PI / 180.0);
+const THUMB_IP_RANGE: (f64, f64) = (-10.0 * std::f64::consts::PI / 180.0, 80.0 * std::f64::consts::PI / 180.0);
+const THUMB_MAX_ROTATION: f64 = 75.0 * std::f64::consts::PI / 180.0;
+/// The thumb tip marker is kept this far (mm) from the marker of the finger it pinches (inside
+/// the 15–25 mm of a real pad-to-pad pinch).
+const PINCH_MARKER_BAND_MM: (f64, f64) = (16.0, 24.0);
+/// Weights of the thumb search's orientation (mm per unit of direction error) and rotation (mm/rad) residuals.
+const ORIENTATION_WEIGHT_MM: f64 = 4.0;
+const ROTATION_WEIGHT_MM: f64 = 3.0;
+
+/// What a pinching thumb should reach (hand coordinates).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ThumbGoal {
+    /// Where the thumb's finger end should be.
+    pub tip: DVec3,
+    /// The wanted outer (distal phalanx) direction and nail side (unit vectors).
+    pub outer: DVec3,
+    pub nail_side: DVec3,
+    /// The marker of the finger pinched: the thumb tip marker is kept 16–24 mm from it.
+    pub partner_marker: DVec3,
+}
+
+/// Finds a thumb configuration that reaches a [`ThumbGoal`], preferring small rotations of the
+/// rest direction: a damped Gauss–Newton (Levenberg–Marquardt) search with a numeric Jacobian
+/// over the rotation vector at the CMC, the MCP and the IP angle, from a few starts, projected
+/// onto the bounds after every step. Residuals: the finger-end position (mm), 4 mm × each
+/// direction error, 3 mm/rad × the rotation, 3 × how far the tip-marker distance leaves
+/// 16–24 mm. Returns the configuration and its remaining finger-end distance to the goal (mm).
+pub fn solve_thumb(geom: &ThumbGeometry, rest: &ThumbConfiguration, goal: &ThumbGoal) -> (ThumbKey, f64) {
+    const N: usize = 5;
+    const M: usize = 13;
+    let ThumbGoal { tip, outer, nail_side, partner_marker } = *goal;
+    let unpack = |x: &[f64; N]| ThumbKey { omega: DVec3::new(x[0], x[1], x[2]), mcp: x[3], ip: x[4] };
+    let project = |x: &mut [f64; N]| {
+        let w = DVec3::new(x[0], x[1], x[2]);
+        let l = w.length();
+        if l > THUMB_MAX_ROTATION {
+            let w = w * (THUMB_MAX_ROTATION / l);
+            (x[0], x[1], x[2]) = (w.x, w.y, w.z);
+        }
+        x[3] = x[3].clamp(THUMB_MCP_RANGE.0, THUMB_MCP_RANGE.1);
+        x[4] = x[4].clamp(THUMB_IP_RANGE.0, THUMB_IP_RANGE.1);
+    };
+    let residual = |x: &[f64; N]| -> [f64; M] {
+        let k = unpack(x);
+        let p = thumb_forward(geom, &k.configuration(rest));
+        let e = p.tip - tip;
+        let v = (p.nail_direction - nail_side) * ORIENTATION_WEIGHT_MM;
+        let a = (p.outer_direction - outer) * ORIENTATION_WEIGHT_MM;
+        let o = k.omega * ROTATION_WEIGHT_MM;
+        let d = (p.tip_marker - partner_marker).length();
+        let band = (PINCH_MARKER_BAND_MM.0 - d).max(0.0) + (d - PINCH_MARKER_BAND_MM.1).max(0.0);
+        [e.x, e.y, e.z, v.x, v.y, v.z, a.x, a.y, a.z, o.x, o.y, o.z, band * 3.0]
+    };
+    let cost = |r: &[f64; M]| r.iter().map(|v| v * v).sum::<f64>();
+    let mut best: Option<([f64; N], f64)> = None;
+    // A few starts: straight, half flexed, and flexed with the thumb turned toward the palm.
+    let starts = [[0.0, 0.0, 0.0, 0.3, 0.3], [0.0, 0.0, 0.0, 0.6, 0.8], [0.3, -0.3, 0.0, 0.4, 0.5], [-0.3, 0.3, 0.0, 0.4, 0.0], [0.0, 0.0, 0.5, 0.5, 0.5]];
+    for start in starts {
+        let mut x = start;
+        let mut r = residual(&x);
+        let mut c = cost(&r);
+        let mut lambda = 1e-2;
+        for _ in 0..200 {
+            // Numeric Jacobian (central differences).
+            let mut jac = [[0.0; N]; M];
+            for j in 0..N {
+                let h = 1e-6;
+                let (mut xp, mut xm) = (x, x);
+                xp[j] += h;
+                xm[j] -= h;
+                let (rp, rm) = (residual(&xp), residual(&xm));
+                for i in 0..M {
+                    jac[i][j] = (rp[i] - rm[i]) / (2.0 * h);
+                }
+            }
+            let mut jtj = [[0.0; N]; N];
+            let mut jtr = [0.0; N];
+            for i in 0..M {
+                for a in 0..N {
+                    jtr[a] += jac[i][a] * r[i];
+                    for b in 0..N {
+                        jtj[a][b] += jac[i][a] * jac[i][b];
+                    }
+                }
+            }
+            let mut improved = false;
+            for _ in 0..10 {
+                let mut a = jtj;
+                for (k, row) in a.iter_mut().enumerate() {
+                    row[k] += lambda * (row[k] + 1e-9);
+                }
+                let Some(step) = solve_linear(a, jtr.map(|v| -v)) else { break };
+                let mut xn = x;
+                for k in 0..N {
+                    xn[k] += step[k];
+                }
+                project(&mut xn);
+                let rn = residual(&xn);
+                let cn = cost(&rn);
+                if cn < c {
+                    (x, r, c) = (xn, rn, cn);
+                    lambda = (lambda * 0.3).max(1e-9);
+                    improved = true;
+                    break;
+                }
+                lambda *= 10.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+        if best.is_none_or(|(_, bc)| c < bc) {
+            best = Some((x, c));
+        }
+    }
+    let (x, _) = best.expect("at least one start");
+    let key = unpack(&x);
+    let reached = (thumb_forward(geom, &key.configuration(rest)).tip - tip).length();
+    (key, reached)
+}
+
+/// Solves the small dense system a·x = b by Gaussian elimination with partial pivoting.
+fn solve_linear<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> Option<[f64; N]> {
+    for col in 0..N {
+        let pivot = (col..N).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[pivot][col].abs() < 1e-300 {
+            return None;
+        }
+        a.swap(col, pivot);
+        b.swap(col, pivot);
+        for row in col + 1..N {
+            let f = a[row][col] / a[col][col];
+            for k in col..N {
+                a[row][k] -= f * a[col][k];
+            }
+            b[row] -= f * b[col];
+        }
+    }
+    let mut x = [0.0; N];
+    for row in (0..N).rev() {
+        let s: f64 = (row + 1..N).map(|k| a[row][k] * x[k]).sum();
+        x[row] = (b[row] - s) / a[row][row];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// Fists: from an open, straight hand all fingers curl fully (MCP 80–88°, the largest DIP that
+/// keeps the coupled PIP ≤ 110°, so every long tip ends behind its MCP) and the thumb folds (MCP
+/// 45–55°, IP 55–70°), held 0.4–0.6 s, and open again; 2.4–2.9 s a fist. The fingers close one
+/// after the other, 50 ms apart from index to little.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FistMotion {
+    pub excursion: Excursion,
+    pub open: KeyPose,
+    pub fists: Vec<KeyPose>,
+    /// Delay of each long finger (index … little) behind the shared timing, s.
+    pub lag_s: [f64; 4],
+}
+
+impl FistMotion {
+    pub fn new(hand: &SimHand, rng: &mut Rng) -> FistMotion {
+        let s = spread(hand);
+        let excursion = Excursion { open_s: rng.range(0.4, 0.6), go_s: rng.range(0.7, 0.9), hold_s: rng.range(0.4, 0.6), back_s: rng.range(0.7, 0.9) };
+        let open = KeyPose {
+            long: [0, 1, 2, 3].map(|i| FingerKey { flexion: rng.range(0.0, 10.0).to_radians(), abduction: s[i], dip: 0.0 }),
+            thumb: ThumbKey::default(),
+        };
+        // The deepest DIP per finger position (a hand without that finger uses the index's limit).
+        let dip_max: [f64; 4] = Finger::LONG.map(|f| hand.long_finger(f).map(|g| max_dip(hand, g)).unwrap_or(MAX_PIP_DEG.to_radians() / 2.0));
+        let fists = (0..KEY_VARIANTS)
+            .map(|_| KeyPose {
+                long: [0, 1, 2, 3].map(|i| FingerKey {
+                    flexion: rng.range(80.0, 88.0).to_radians(),
+                    abduction: 0.3 * s[i],
+                    dip: dip_max[i],
+                }),
+                thumb: ThumbKey { omega: DVec3::ZERO, mcp: rng.range(45.0, 55.0).to_radians(), ip: rng.range(55.0, 70.0).to_radians() },
+            })
+            .collect();
+        FistMotion { excursion, open, fists, lag_s: [0.0, 0.05, 0.1, 0.15] }
+    }
+
+    pub fn angles(&self, hand: &SimHand, t: f64) -> HandAngles {
+        let mut pose = {
+            let (rep, w) = self.excursion.at(t);
+            self.open.blend(key_of(&self.fists, rep), w)
+        };
+        for (i, lag) in self.lag_s.iter().enumerate() {
+            let (rep, w) = self.excursion.at(t - lag);
+            pose.long[i] = self.open.blend(key_of(&self.fists, rep), w).long[i];
+        }
+        pose.angles(hand)
+    }
+}
+
+/// Crossing fingers: index and middle turn toward each other (abduction beyond the normal range,
+/// up to ~25° each, on purpose) at different MCP flexion, so that the middle passes over the back
+/// of the index: their tip markers pass 11–14 mm from each other and end on swapped sides along
+/// the hand's y (the index at least 10 mm farther from the thumb than the middle), held 0.4–0.6 s,
+/// and uncross; 2.6–3.1 s a crossing. Ring and little stay loosely flexed, the thumb near rest.
+/// The flexion difference is solved (bisection) so that the closest approach of the two markers
+/// is the drawn distance.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CrossingMotion {
+    pub excursion: Excursion,
+    pub open: Vec<KeyPose>,
+    pub crossed: Vec<KeyPose>,
+    /// The closest marker distance each crossing was solved for (mm).
+    pub distances_mm: Vec<f64>,
+}
+
+impl CrossingMotion {
+    pub fn new(hand: &SimHand, rng: &mut Rng) -> CrossingMotion {
+        let s = spread(hand);
+        let excursion = Excursion { open_s: rng.range(0.4, 0.6), go_s: rng.range(0.8, 1.0), hold_s: rng.range(0.4, 0.6), back_s: rng.range(0.8, 1.0) };
+        let (mut open, mut crossed, mut distances_mm) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..KEY_VARIANTS {
+            let mut key = KeyPose {
+                long: [0, 1, 2, 3].map(|i| FingerKey { flexion: rng.range(20.0, 30.0).to_radians(), abduction: s[i], dip: rng.range(5.0, 12.0).to_radians() }),
+                thumb: ThumbKey { omega: DVec3::ZERO, mcp: 10f64.to_radians(), ip: 10f64.to_radians() },
+            };
+            let index_flexion = rng.range(28.0, 36.0).to_radians();
+            key.long[0] = FingerKey { flexion: index_flexion, abduction: s[0], dip: rng.range(5.0, 10.0).to_radians() };
+            key.long[1] = FingerKey { flexion: index_flexion, abduction: s[1], dip: rng.range(0.0, 5.0).to_radians() };
+            let distance = rng.range(11.5, 14.0);
+            let mut cross = key;
+            if let (Some(gi), Some(gm)) = (hand.long_finger(Finger::Index), hand.long_finger(Finger::Middle)) {
+                let (open_key, cross_key) = solve_crossing(hand, gi, gm, key, distance);
+                key = open_key;
+                cross = cross_key;
+            }
+            open.push(key);
+            crossed.push(cross);
+            distances_mm.push(distance);
+        }
+        CrossingMotion { excursion, open, crossed, distances_mm }
+    }
+
+    pub fn angles(&self, hand: &SimHand, t: f64) -> HandAngles {
+        let (rep, w) = self.excursion.at(t);
+        key_of(&self.open, rep).blend(key_of(&self.crossed, rep), w).angles(hand)
+    }
+}
+
+/// Closest approach of the index and middle markers along the blend from `open` to `cross`, and
+/// how far the index marker ends beyond the middle's on the side away from the thumb (mm).
+pub fn crossing_path(hand: &SimHand, gi: &LongFingerGeometry, gm: &LongFingerGeometry, open: &KeyPose, cross: &KeyPose) -> (f64, f64) {
+    let markers = |k: &KeyPose| {
+        (long_forward(gi, &long_angles(hand, gi, &k.long[0])).marker, long_forward(gm, &long_angles(hand, gm, &k.long[1])).marker)
+    };
+    let mut closest = f64::MAX;
+    for j in 0..=200 {
+        let (mi, mm) = markers(&open.blend(cross, smoothstep(j as f64 / 200.0)));
+        closest = closest.min((mi - mm).length());
+    }
+    let (mi, mm) = markers(cross);
+    (closest, (mm - mi).dot(gi.thumbward))
+}
+
+/// Abductions (both fingers turned toward each other by the same angle: the smallest, in 0.5°
+/// steps, that swaps the markers by ≥ 10 mm) and the middle's MCP flexion relative to the
+/// index's (golden-section search for the closest possible approach, then bisection on the
+/// branch where the middle is less flexed for the closest approach = `distance`; the closest
+/// possible one if `distance` is below it).
+pub fn solve_crossing(hand: &SimHand, gi: &LongFingerGeometry, gm: &LongFingerGeometry, open: KeyPose, distance: f64) -> (KeyPose, KeyPose) {
+    let with = |turn: f64, lift: f64| {
+        let mut o = open;
+        o.long[1].flexion = open.long[0].flexion - lift;
+        let mut c = o;
+        c.long[0].abduction = open.long[0].abduction - turn;
+        c.long[1].abduction = open.long[1].abduction + turn;
+        (o, c)
+    };
+    let path = |turn: f64, lift: f64| {
+        let (o, c) = with(turn, lift);
+        crossing_path(hand, gi, gm, &o, &c)
+    };
+    let closest_lift = |turn: f64| {
+        let (mut a, mut b) = (-25f64.to_radians(), 25f64.to_radians());
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        for _ in 0..30 {
+            let (x1, x2) = (b - g * (b - a), a + g * (b - a));
+            if path(turn, x1).0 < path(turn, x2).0 {
+                b = x2;
+            } else {
+                a = x1;
+            }
+        }
+        0.5 * (a + b)
+    };
+    let mut turn = 8f64.to_radians();
+    let mut lift0 = closest_lift(turn);
+    while turn < 30f64.to_radians() && path(turn, lift0).1 < 10.0 {
+        turn += 0.5f64.to_radians();
+        lift0 = closest_lift(turn);
+    }
+    let (mut lo, mut hi) = (lift0, lift0 + 25f64.to_radians());
+    if path(turn, lo).0 >= distance {
+        hi = lo;
+    }
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if path(turn, mid).0 < distance {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    with(turn, hi)
+}
+
+/// Segment length and blend time of [`MixedMotion`] (s).
+pub const MIXED_SEGMENT_S: f64 = 6.0;
+pub const MIXED_TRANSITION_S: f64 = 1.0;
+
+/// Free motion, pinches, fists and crossings in turn, `segment_s` each (each segment's motion
+/// starts from its own time 0), with smooth `transition_s` blends centred on the boundaries.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MixedMotion {
+    pub free: FreeMotion,
+    pub pinch: PinchMotion,
+    pub fist: FistMotion,
+    pub crossing: CrossingMotion,
+    pub segment_s: f64,
+    pub transition_s: f64,
+}
+
+impl MixedMotion {
+    /// The routine of segment `k` (0: free, 1: pinch, 2: fist, 3: crossing, 4: free, …).
+    pub fn segment_routine(k: i64) -> Routine {
+        [Routine::Free, Routine::Pinch, Routine::Fist, Routine::Crossing][k.rem_euclid(4) as usize]
+    }
+
+    /// The segment that time `t` lies in.
+    pub fn segment(&self, t: f64) -> i64 {
+        (t / self.segment_s).floor() as i64
+    }
+
+    fn segment_angles(&self, hand: &SimHand, k: i64, t: f64) -> HandAngles {
+        let local = t - k as f64 * self.segment_s;
+        match Self::segment_routine(k) {
+            Routine::Pinch => self.pinch.angles(hand, local),
+            Routine::Fist => self.fist.angles(hand, local),
+            Routine::Crossing => self.crossing.angles(hand, local),
+            _ => self.free.angles(hand, local),
+        }
+    }
+
+    pub fn angles(&self, hand: &SimHand, t: f64) -> HandAngles {
+        let k = self.segment(t);
+        let here = self.segment_angles(hand, k, t);
+        let half = 0.5 * self.transition_s;
+        let into = t - k as f64 * self.segment_s;
+        if into < half && k > 0 {
+            let prev = self.segment_angles(hand, k - 1, t);
+            blend_angles(hand, &prev, &here, smoothstep(0.5 + into / self.transition_s))
+        } else if self.segment_s - into < half {
+            let next = self.segment_angles(hand, k + 1, t);
+            blend_angles(hand, &here, &next, smoothstep((into - (self.segment_s - half)) / self.transition_s))
+        } else {
+            here
+        }
+    }
+}
+
+/// Where a hand's markers are (hand coordinates) in a configuration, in [`MarkerName::ALL`]
+/// order (`None` for a marker the hand does not wear), and its joints (CMC, MCP, IP, tip of the
+/// thumb; MCP, PIP, DIP, tip of each long finger).
+pub fn hand_points(hand: &SimHand, angles: &HandAngles) -> ([Option<DVec3>; 6], Vec<DVec3>) {
+    use fingertrack_core::MarkerName;
+    let mut markers = [None; 6];
+    let mut joints = Vec::with_capacity(20);
+    if let (Some(geom), Some(cfg)) = (hand.thumb.as_ref(), angles.thumb.as_ref()) {
+        let p = thumb_forward(geom, cfg);
+        markers[MarkerName::ThumbTip.index()] = Some(p.tip_marker);
+        markers[MarkerName::ThumbNail.index()] = Some(p.nail_marker);
+        joints.extend([p.cmc, p.mcp, p.ip, p.tip]);
+    }
+    for ((finger, geom), a) in hand.long_fingers.iter().zip(&angles.long) {
+        let p = long_forward(geom, a);
+        markers[finger.tip_marker().index()] = Some(p.marker);
+        joints.extend([p.mcp, p.pip, p.dip, p.tip]);
+    }
+    (markers, joints)
+}
