@@ -231,6 +231,12 @@ impl Excursion {
         (rep as i64, w)
     }
 
+    /// How far (0…1, smoothed) time `t` is through the open phase of its repetition; 1 after it.
+    pub fn open_progress(&self, t: f64) -> f64 {
+        let rep = (t / self.period()).floor();
+        smoothstep((t - rep * self.period()) / self.open_s)
+    }
+
     /// The middle of the hold of repetition `rep`.
     pub fn hold_centre(&self, rep: i64) -> f64 {
         rep as f64 * self.period() + self.open_s + self.go_s + 0.5 * self.hold_s
@@ -247,23 +253,37 @@ fn spread(hand: &SimHand) -> [f64; 4] {
 
 /// Pinching: from a relaxed open hand the thumb tip pad meets the pad of the index tip, then of
 /// the middle tip, and so on in turn (2.4–2.8 s a pinch, held 0.5–0.7 s). At the hold the finger
-/// ends are 15–20 mm apart (the two pads touching), the thumb end on the palmar side of the
-/// other finger's end with its nail facing away from it. While the thumb pinches the index, the
-/// other fingers are loosely extended; pinching the middle, the index is lifted out of the way.
-/// The thumb's configuration at each pinch is found by a numeric search ([`solve_thumb`]) within
-/// MCP 0…55°, IP −10…80° and a rotation of at most 75° of its rest direction at the CMC
-/// (hand-facts.md B 2b: CMC palmar abduction up to 45–70°, radial 60°).
+/// ends are 15–20 mm apart (the two pads' thickness), the thumb end on the palmar side of the
+/// other finger's end, the thumb tip marker 15–25 mm from the other finger's marker. The thumb
+/// comes by an approach pose 25 mm farther out on the palmar side and leads the finger, so that
+/// the markers of thumb and partner stay at least ~15 mm apart on the way. While the thumb
+/// pinches the index, the other fingers are loosely extended; pinching the middle, the index is
+/// lifted out of the way. The thumb's configuration at each pinch is found by a numeric search
+/// ([`solve_thumb`]) within MCP 0…55°, IP −10…80° and a rotation of at most 75° of its rest
+/// direction at the CMC (hand-facts.md B 2b: CMC palmar abduction up to 45–70°, radial 60°).
+///
+/// Only the positions are realistic, not the pads' orientation: the search asks for the thumb's
+/// outer phalanx parallel to the partner's with the pads facing, but the model's planar thumb
+/// cannot turn that far within the rotation limit (a real thumb pronates in opposition), so it
+/// reaches the spot with its pad turned away by ~45–90°. The markers, which are all a tracker
+/// sees, are where a pinch puts them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PinchMotion {
     pub excursion: Excursion,
     pub open: KeyPose,
     /// The pinch poses, used in turn (even: index, odd: middle).
     pub pinches: Vec<KeyPose>,
+    /// Per pinch, the pose the thumb comes by: the same fingers, the thumb end
+    /// [`APPROACH_MM`] farther out on the palmar side.
+    pub approaches: Vec<KeyPose>,
     /// The finger each pinch pose meets.
     pub partners: Vec<Finger>,
     /// The finger-end distance each pinch pose was solved for (mm).
     pub distances_mm: Vec<f64>,
 }
+
+/// How far (mm) beyond the pinch distance the thumb's approach pose lies.
+pub const APPROACH_MM: f64 = 25.0;
 
 /// How many different pinch, fist and crossing poses a motion cycles through.
 const KEY_VARIANTS: usize = 4;
@@ -281,7 +301,7 @@ impl PinchMotion {
             long: [0, 1, 2, 3].map(|i| relaxed(rng, i)),
             thumb: ThumbKey { omega: DVec3::ZERO, mcp: 5f64.to_radians(), ip: 5f64.to_radians() },
         };
-        let (mut pinches, mut partners, mut distances_mm) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut pinches, mut approaches, mut partners, mut distances_mm) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for v in 0..KEY_VARIANTS {
             let partner = if v % 2 == 0 || hand.long_finger(Finger::Middle).is_none() { Finger::Index } else { Finger::Middle };
             let mut key = open;
@@ -301,20 +321,43 @@ impl PinchMotion {
             if let (Some(geom), Some(rest), Some(fgeom)) = (hand.thumb.as_ref(), hand.thumb_rest.as_ref(), hand.long_finger(partner)) {
                 let p = long_forward(fgeom, &long_angles(hand, fgeom, &key.long[li]));
                 // The thumb end lies `distance` palmar of the partner's end; its nail faces away.
-                let target = p.tip + p.outer_palmar * distance;
-                let goal = ThumbGoal { tip: target, outer: p.outer_direction, nail_side: p.outer_palmar, partner_marker: p.marker };
+                let goal = ThumbGoal {
+                    tip: p.tip + p.outer_palmar * distance,
+                    outer: p.outer_direction,
+                    nail_side: p.outer_palmar,
+                    partner_marker: p.marker,
+                    marker_band_mm: PINCH_MARKER_BAND_MM,
+                };
                 key.thumb = solve_thumb(geom, rest, &goal).0;
+                let mut before = key;
+                let goal = ThumbGoal {
+                    tip: p.tip + p.outer_palmar * (distance + APPROACH_MM),
+                    marker_band_mm: (PINCH_MARKER_BAND_MM.0 + APPROACH_MM, PINCH_MARKER_BAND_MM.1 + APPROACH_MM),
+                    ..goal
+                };
+                before.thumb = solve_thumb(geom, rest, &goal).0;
+                approaches.push(before);
+            } else {
+                approaches.push(key);
             }
             pinches.push(key);
             partners.push(partner);
             distances_mm.push(distance);
         }
-        PinchMotion { excursion, open, pinches, partners, distances_mm }
+        PinchMotion { excursion, open, approaches, pinches, partners, distances_mm }
     }
 
     pub fn angles(&self, hand: &SimHand, t: f64) -> HandAngles {
         let (rep, w) = self.excursion.at(t);
-        self.open.blend(key_of(&self.pinches, rep), w).angles(hand)
+        // A quadratic Bézier (de Casteljau) from the open pose by way of the approach pose to the
+        // pinch: the thumb arrives from the palmar side of the partner's pad.
+        let (via, to) = (key_of(&self.approaches, rep), key_of(&self.pinches, rep));
+        let path = |w: f64| self.open.blend(via, w).blend(&via.blend(to, w), w);
+        let mut pose = path(w);
+        // The thumb leads (√w): it is in place below the pad before the finger comes down onto
+        // it, and leaves after the finger has lifted, never passing through the finger.
+        pose.thumb = path(w.sqrt()).thumb;
+        pose.angles(hand)
     }
 
     /// The finger the thumb pinches in repetition `rep`.
@@ -342,20 +385,21 @@ pub struct ThumbGoal {
     /// The wanted outer (distal phalanx) direction and nail side (unit vectors).
     pub outer: DVec3,
     pub nail_side: DVec3,
-    /// The marker of the finger pinched: the thumb tip marker is kept 16–24 mm from it.
+    /// The marker of the finger pinched, and how far (mm) the thumb tip marker should be from it.
     pub partner_marker: DVec3,
+    pub marker_band_mm: (f64, f64),
 }
 
 /// Finds a thumb configuration that reaches a [`ThumbGoal`], preferring small rotations of the
 /// rest direction: a damped Gauss–Newton (Levenberg–Marquardt) search with a numeric Jacobian
 /// over the rotation vector at the CMC, the MCP and the IP angle, from a few starts, projected
 /// onto the bounds after every step. Residuals: the finger-end position (mm), 4 mm × each
-/// direction error, 3 mm/rad × the rotation, 3 × how far the tip-marker distance leaves
-/// 16–24 mm. Returns the configuration and its remaining finger-end distance to the goal (mm).
+/// direction error, 3 mm/rad × the rotation, 3 × how far the tip-marker distance leaves its
+/// band. Returns the configuration and its remaining finger-end distance to the goal (mm).
 pub fn solve_thumb(geom: &ThumbGeometry, rest: &ThumbConfiguration, goal: &ThumbGoal) -> (ThumbKey, f64) {
     const N: usize = 5;
     const M: usize = 13;
-    let ThumbGoal { tip, outer, nail_side, partner_marker } = *goal;
+    let ThumbGoal { tip, outer, nail_side, partner_marker, marker_band_mm } = *goal;
     let unpack = |x: &[f64; N]| ThumbKey { omega: DVec3::new(x[0], x[1], x[2]), mcp: x[3], ip: x[4] };
     let project = |x: &mut [f64; N]| {
         let w = DVec3::new(x[0], x[1], x[2]);
@@ -375,7 +419,7 @@ pub fn solve_thumb(geom: &ThumbGeometry, rest: &ThumbConfiguration, goal: &Thumb
         let a = (p.outer_direction - outer) * ORIENTATION_WEIGHT_MM;
         let o = k.omega * ROTATION_WEIGHT_MM;
         let d = (p.tip_marker - partner_marker).length();
-        let band = (PINCH_MARKER_BAND_MM.0 - d).max(0.0) + (d - PINCH_MARKER_BAND_MM.1).max(0.0);
+        let band = (marker_band_mm.0 - d).max(0.0) + (d - marker_band_mm.1).max(0.0);
         [e.x, e.y, e.z, v.x, v.y, v.z, a.x, a.y, a.z, o.x, o.y, o.z, band * 3.0]
     };
     let cost = |r: &[f64; M]| r.iter().map(|v| v * v).sum::<f64>();
@@ -526,7 +570,8 @@ impl FistMotion {
 /// the hand's y (the index at least 10 mm farther from the thumb than the middle), held 0.4–0.6 s,
 /// and uncross; 2.6–3.1 s a crossing. Ring and little stay loosely flexed, the thumb near rest.
 /// The flexion difference is solved (bisection) so that the closest approach of the two markers
-/// is the drawn distance.
+/// is the drawn distance. Four crossings with different flexions take turns; the hand changes
+/// from one's open pose to the next's while open.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CrossingMotion {
     pub excursion: Excursion,
@@ -565,22 +610,30 @@ impl CrossingMotion {
 
     pub fn angles(&self, hand: &SimHand, t: f64) -> HandAngles {
         let (rep, w) = self.excursion.at(t);
-        key_of(&self.open, rep).blend(key_of(&self.crossed, rep), w).angles(hand)
+        // The open poses differ between repetitions: change over while open.
+        let open = key_of(&self.open, rep - 1).blend(key_of(&self.open, rep), self.excursion.open_progress(t));
+        open.blend(key_of(&self.crossed, rep), w).angles(hand)
     }
 }
 
-/// Closest approach of the index and middle markers along the blend from `open` to `cross`, and
-/// how far the index marker ends beyond the middle's on the side away from the thumb (mm).
+/// Closest approach of the index and middle markers along the blend from `open` to `cross` (which
+/// differ in the abductions only), and how far the index marker ends beyond the middle's on the
+/// side away from the thumb (mm).
 pub fn crossing_path(hand: &SimHand, gi: &LongFingerGeometry, gm: &LongFingerGeometry, open: &KeyPose, cross: &KeyPose) -> (f64, f64) {
-    let markers = |k: &KeyPose| {
-        (long_forward(gi, &long_angles(hand, gi, &k.long[0])).marker, long_forward(gm, &long_angles(hand, gm, &k.long[1])).marker)
+    // Only the abductions change along the way: the coupled PIPs are found once.
+    let (ai, am) = (long_angles(hand, gi, &open.long[0]), long_angles(hand, gm, &open.long[1]));
+    let markers = |w: f64| {
+        let (mut a, mut b) = (ai, am);
+        a.mcp_abduction = lerp(open.long[0].abduction, cross.long[0].abduction, w);
+        b.mcp_abduction = lerp(open.long[1].abduction, cross.long[1].abduction, w);
+        (long_forward(gi, &a).marker, long_forward(gm, &b).marker)
     };
     let mut closest = f64::MAX;
     for j in 0..=200 {
-        let (mi, mm) = markers(&open.blend(cross, smoothstep(j as f64 / 200.0)));
+        let (mi, mm) = markers(j as f64 / 200.0);
         closest = closest.min((mi - mm).length());
     }
-    let (mi, mm) = markers(cross);
+    let (mi, mm) = markers(1.0);
     (closest, (mm - mi).dot(gi.thumbward))
 }
 
