@@ -7,9 +7,13 @@
 //! A session is what a user with an A.R.T. DTrack finger tracker would record: a rigid hand target
 //! on the back of the hand (`6d`) and one active marker per finger tip plus one on the thumb nail
 //! (`3d`, unlabelled, lit by a time-division schedule), first during the calibration motions of
-//! model.md, then during free motion. [`simulate`] returns the DTrack frames, the device file and
-//! the noiseless truth of every joint in the JSONL schema (interfaces.md §5); [`write_files`]
-//! writes what `fingertrack simulate` produces (interfaces.md §7).
+//! model.md, then during a tracked [`Routine`] (free motion by default; pinches, fists, crossing
+//! fingers or a mix for checking marker identification), optionally with [`Faults`] (lost
+//! datagrams, occluded markers, ghost points, a hidden marker, a missing target). [`simulate`]
+//! returns the DTrack frames, the device file, the true label of every `3d` entry and the
+//! noiseless truth of every joint in the JSONL schema (interfaces.md §5); [`simulate_pair`] does
+//! the same for a right and a left hand in one stream; [`write_files`] writes what
+//! `fingertrack simulate` produces (interfaces.md §7).
 //!
 //! ```
 //! use fingertrack_sim::{Scenario, simulate};
@@ -20,6 +24,15 @@
 //! assert_eq!(sim.calibration[0].markers.len(), 1); // one marker per slot
 //! let index = &sim.truth[0].hands[0].fingers[1];
 //! assert_eq!(index.finger, fingertrack_core::Finger::Index);
+//!
+//! // Issue 3's check: hard motions with faults, and two hands in one stream.
+//! use fingertrack_sim::{Faults, PointLabel, Routine, simulate_pair};
+//! let s = Scenario { routine: Routine::Mixed, faults: Faults::issue3(), calibration_s: 1.0, tracking_s: 2.0, ..Scenario::default() };
+//! let pair = simulate_pair(&s);
+//! assert_eq!(pair.calibrations.len(), 2);
+//! assert_eq!(pair.tracking.len() + pair.fault_log.datagrams_lost, 240);
+//! let labels = &pair.tracking_labels[0];
+//! assert!(labels.iter().all(|l| matches!(l, PointLabel::Marker { hand: 0 | 1, .. } | PointLabel::Ghost)));
 //! ```
 //!
 //! ## Decisions
@@ -42,6 +55,32 @@
 //!   coordinates, tip radius the per-finger default.
 //! - **Noise** streams are separate from the motion streams: changing a noise level never changes
 //!   the motion, the schedule, the shuffling or the ids.
+//! - **Default settings are today's**: with `Routine::Free` and `Faults::default()` every number
+//!   of every frame is what the generator gave before routines, faults and two hands existed
+//!   (pinned by a fingerprint test); the old RNG streams keep their numbers (hand `1`,
+//!   calibration `2`, free motion `3`, room `4`, noise `5`, order `6`), a second hand uses
+//!   `100 + k`, the new concerns new numbers.
+//! - **Labels** ([`PointLabel`]): per `3d` entry `Marker { hand, name }` (hand = index in the
+//!   device file) or `Ghost`.
+//! - **Routines** ([`Routine`], [`routine`]): smooth key-pose excursions (open → key pose → hold →
+//!   open), a few variants in turn; the long fingers always follow the coupling exactly. Pinch
+//!   solves the thumb by a small Levenberg–Marquardt search (positions realistic, the pads'
+//!   orientation not: the model's planar thumb cannot pronate); crossing turns index and middle
+//!   beyond the normal abduction range on purpose; the mix runs free, pinch, fist, crossing for
+//!   6 s each with 1 s blends. Motion time starts at the first tracking frame.
+//! - **Faults** ([`Faults`]) touch the tracking frames only and come from their own streams
+//!   (`7` loss, `8` occlusion, `9` ghosts, `10` target missing), a fixed number of draws per
+//!   frame, hand and lit marker: the same seed with and without faults gives the same motion,
+//!   noise, order and marker ids for the frames that remain; one fault rate never moves another.
+//!   Lost datagrams leave a gap in the counter and drop their truth, labels and target truth, so
+//!   all stay one-to-one. Ghost ids count from [`simulate::GHOST_ID_BASE`]. Faults never change
+//!   the truth. [`FaultLog`] counts what was done.
+//! - **Two hands** ([`simulate_pair`]): right = index 0 / target 0 (the hand `simulate` draws),
+//!   left = index 1 / target 1; each calibrated alone (right, then left, frame counter and time
+//!   running on), then tracked together ([`PairMotion`]: side by side, thumbs facing, the closest
+//!   markers 30–150 mm apart following a slow cycle). `calibration*` fields = the first hand's,
+//!   [`Simulation::calibrations`] = every hand's; `write_files` adds `calib-<name>.dtrack` for
+//!   each further hand. The `6dcal` count is the number of hands.
 
 pub mod faults;
 pub mod hand;

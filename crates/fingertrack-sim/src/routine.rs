@@ -54,6 +54,8 @@ impl std::fmt::Display for Routine {
 
 /// A routine made concrete for one hand: its joint angles as a function of time (s from the start
 /// of tracking).
+// Built once per hand and session: the size of the variants does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum Motion {
     Free(FreeMotion),
@@ -304,10 +306,10 @@ impl PinchMotion {
         let (mut pinches, mut approaches, mut partners, mut distances_mm) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for v in 0..KEY_VARIANTS {
             let partner = if v % 2 == 0 || hand.long_finger(Finger::Middle).is_none() { Finger::Index } else { Finger::Middle };
-            let mut key = open;
-            for i in 0..4 {
-                key.long[i] = FingerKey { flexion: rng.range(15.0, 25.0).to_radians(), abduction: s[i], dip: rng.range(5.0, 10.0).to_radians() };
-            }
+            let mut key = KeyPose {
+                long: [0, 1, 2, 3].map(|i| FingerKey { flexion: rng.range(15.0, 25.0).to_radians(), abduction: s[i], dip: rng.range(5.0, 10.0).to_radians() }),
+                ..open
+            };
             let li = partner.long_index().unwrap_or(0);
             key.long[li] = FingerKey {
                 flexion: rng.range(30.0, 42.0).to_radians(),
@@ -398,8 +400,7 @@ pub struct ThumbGoal {
 /// band. Returns the configuration and its remaining finger-end distance to the goal (mm).
 pub fn solve_thumb(geom: &ThumbGeometry, rest: &ThumbConfiguration, goal: &ThumbGoal) -> (ThumbKey, f64) {
     const N: usize = 5;
-    const M: usize = 13;
-    let ThumbGoal { tip, outer, nail_side, partner_marker, marker_band_mm } = *goal;
+    const M: usize = THUMB_RESIDUALS;
     let unpack = |x: &[f64; N]| ThumbKey { omega: DVec3::new(x[0], x[1], x[2]), mcp: x[3], ip: x[4] };
     let project = |x: &mut [f64; N]| {
         let w = DVec3::new(x[0], x[1], x[2]);
@@ -411,17 +412,7 @@ pub fn solve_thumb(geom: &ThumbGeometry, rest: &ThumbConfiguration, goal: &Thumb
         x[3] = x[3].clamp(THUMB_MCP_RANGE.0, THUMB_MCP_RANGE.1);
         x[4] = x[4].clamp(THUMB_IP_RANGE.0, THUMB_IP_RANGE.1);
     };
-    let residual = |x: &[f64; N]| -> [f64; M] {
-        let k = unpack(x);
-        let p = thumb_forward(geom, &k.configuration(rest));
-        let e = p.tip - tip;
-        let v = (p.nail_direction - nail_side) * ORIENTATION_WEIGHT_MM;
-        let a = (p.outer_direction - outer) * ORIENTATION_WEIGHT_MM;
-        let o = k.omega * ROTATION_WEIGHT_MM;
-        let d = (p.tip_marker - partner_marker).length();
-        let band = (marker_band_mm.0 - d).max(0.0) + (d - marker_band_mm.1).max(0.0);
-        [e.x, e.y, e.z, v.x, v.y, v.z, a.x, a.y, a.z, o.x, o.y, o.z, band * 3.0]
-    };
+    let residual = |x: &[f64; N]| -> [f64; M] { thumb_residual(geom, rest, goal, &unpack(x)) };
     let cost = |r: &[f64; M]| r.iter().map(|v| v * v).sum::<f64>();
     let mut best: Option<([f64; N], f64)> = None;
     // A few starts: straight, half flexed, and flexed with the thumb turned toward the palm.
@@ -486,8 +477,22 @@ pub fn solve_thumb(geom: &ThumbGeometry, rest: &ThumbConfiguration, goal: &Thumb
     }
     let (x, _) = best.expect("at least one start");
     let key = unpack(&x);
-    let reached = (thumb_forward(geom, &key.configuration(rest)).tip - tip).length();
+    let reached = (thumb_forward(geom, &key.configuration(rest)).tip - goal.tip).length();
     (key, reached)
+}
+
+const THUMB_RESIDUALS: usize = 13;
+
+/// The weighted residuals of [`solve_thumb`] for one configuration.
+fn thumb_residual(geom: &ThumbGeometry, rest: &ThumbConfiguration, goal: &ThumbGoal, k: &ThumbKey) -> [f64; THUMB_RESIDUALS] {
+    let p = thumb_forward(geom, &k.configuration(rest));
+    let e = p.tip - goal.tip;
+    let v = (p.nail_direction - goal.nail_side) * ORIENTATION_WEIGHT_MM;
+    let a = (p.outer_direction - goal.outer) * ORIENTATION_WEIGHT_MM;
+    let o = k.omega * ROTATION_WEIGHT_MM;
+    let d = (p.tip_marker - goal.partner_marker).length();
+    let band = (goal.marker_band_mm.0 - d).max(0.0) + (d - goal.marker_band_mm.1).max(0.0);
+    [e.x, e.y, e.z, v.x, v.y, v.z, a.x, a.y, a.z, o.x, o.y, o.z, band * 3.0]
 }
 
 /// Solves the small dense system a·x = b by Gaussian elimination with partial pivoting.
@@ -499,10 +504,11 @@ fn solve_linear<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> Option
         }
         a.swap(col, pivot);
         b.swap(col, pivot);
+        let pivot_row = a[col];
         for row in col + 1..N {
-            let f = a[row][col] / a[col][col];
-            for k in col..N {
-                a[row][k] -= f * a[col][k];
+            let f = a[row][col] / pivot_row[col];
+            for (x, p) in a[row][col..].iter_mut().zip(&pivot_row[col..]) {
+                *x -= f * p;
             }
             b[row] -= f * b[col];
         }
@@ -762,4 +768,57 @@ pub fn hand_points(hand: &SimHand, angles: &HandAngles) -> ([Option<DVec3>; 6], 
         joints.extend([p.mcp, p.pip, p.dip, p.tip]);
     }
     (markers, joints)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hand::model_hand;
+    use fingertrack_core::Side;
+
+    #[test]
+    fn linear_solve_matches_a_hand_solved_system() {
+        // 2x + y − z = 8, −3x − y + 2z = −11, −2x + y + 2z = −3: x = 2, y = 3, z = −1.
+        let x = solve_linear([[2.0, 1.0, -1.0], [-3.0, -1.0, 2.0], [-2.0, 1.0, 2.0]], [8.0, -11.0, -3.0]).unwrap();
+        for (got, want) in x.iter().zip([2.0, 3.0, -1.0]) {
+            assert!((got - want).abs() < 1e-12, "{x:?}");
+        }
+        assert!(solve_linear([[1.0, 2.0], [2.0, 4.0]], [1.0, 2.0]).is_none());
+    }
+
+    #[test]
+    fn thumb_search_finds_a_configuration_it_was_given() {
+        let hand = model_hand(Side::Right, 1.0, 6.0, [10.0, 7.0], &mut Rng::new(12));
+        let (geom, rest) = (hand.thumb.unwrap(), hand.thumb_rest.unwrap());
+        let mut rng = Rng::new(13);
+        for _ in 0..10 {
+            // A reachable goal: forward kinematics of a random configuration inside the bounds.
+            let key = ThumbKey { omega: rng.unit_vector() * rng.range(0.0, 0.8), mcp: rng.range(0.1, 0.9), ip: rng.range(0.0, 1.2) };
+            let p = thumb_forward(&geom, &key.configuration(&rest));
+            let goal = ThumbGoal { tip: p.tip, outer: p.outer_direction, nail_side: p.nail_direction, partner_marker: p.tip_marker + DVec3::X * 20.0, marker_band_mm: (16.0, 24.0) };
+            let (found, reached) = solve_thumb(&geom, &rest, &goal);
+            let q = thumb_forward(&geom, &found.configuration(&rest));
+            assert_eq!((q.tip - p.tip).length(), reached);
+            // The search ends at least as low as the configuration that made the goal (which
+            // pays only for its rotation), and so near it: within 1.5 mm of the finger end.
+            let cost = |k: &ThumbKey| thumb_residual(&geom, &rest, &goal, k).iter().map(|r| r * r).sum::<f64>();
+            assert!(cost(&found) <= cost(&key) + 1e-9, "{} > {}", cost(&found), cost(&key));
+            assert!(reached < 1.5, "{reached} mm");
+        }
+    }
+
+    #[test]
+    fn excursions_go_open_key_hold_and_back() {
+        let e = Excursion { open_s: 0.5, go_s: 1.0, hold_s: 0.5, back_s: 1.0 };
+        assert_eq!(e.period(), 3.0);
+        assert_eq!(e.at(0.25), (0, 0.0));
+        assert_eq!(e.at(1.0), (0, 0.5));
+        assert_eq!(e.at(1.75), (0, 1.0));
+        assert_eq!(e.at(2.5), (0, 0.5));
+        assert_eq!(e.at(3.25), (1, 0.0));
+        assert_eq!(e.at(-2.0), (-1, 0.5));
+        assert_eq!(e.hold_centre(1), 4.75);
+        assert_eq!(e.open_progress(3.25), 0.5);
+        assert_eq!(e.open_progress(4.0), 1.0);
+    }
 }
