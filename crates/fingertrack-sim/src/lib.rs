@@ -9,7 +9,7 @@
 //! (`3d`, unlabelled, lit by a time-division schedule), first during the calibration motions of
 //! model.md, then during a tracked [`Routine`] (free motion by default; pinches, fists, crossing
 //! fingers or a mix for checking marker identification), optionally with [`Faults`] (lost
-//! datagrams, occluded markers, ghost points, a hidden marker, a missing target). [`simulate`]
+//! datagrams, occluded markers, ghost points, a hidden marker, a missing target). [`simulate()`]
 //! returns the DTrack frames, the device file, the true label of every `3d` entry and the
 //! noiseless truth of every joint in the JSONL schema (interfaces.md §5); [`simulate_pair`] does
 //! the same for a right and a left hand in one stream; [`write_files`] writes what
@@ -73,7 +73,7 @@
 //!   frame, hand and lit marker: the same seed with and without faults gives the same motion,
 //!   noise, order and marker ids for the frames that remain; one fault rate never moves another.
 //!   Lost datagrams leave a gap in the counter and drop their truth, labels and target truth, so
-//!   all stay one-to-one. Ghost ids count from [`simulate::GHOST_ID_BASE`]. Faults never change
+//!   all stay one-to-one. Ghost ids count from [`GHOST_ID_BASE`](crate::simulate::GHOST_ID_BASE). Faults never change
 //!   the truth. [`FaultLog`] counts what was done.
 //! - **Two hands** ([`simulate_pair`]): right = index 0 / target 0 (the hand `simulate` draws),
 //!   left = index 1 / target 1; each calibrated alone (right, then left, frame counter and time

@@ -749,7 +749,7 @@ impl MixedMotion {
     }
 }
 
-/// Where a hand's markers are (hand coordinates) in a configuration, in [`MarkerName::ALL`]
+/// Where a hand's markers are (hand coordinates) in a configuration, in `MarkerName::ALL`
 /// order (`None` for a marker the hand does not wear), and its joints (CMC, MCP, IP, tip of the
 /// thumb; MCP, PIP, DIP, tip of each long finger).
 pub fn hand_points(hand: &SimHand, angles: &HandAngles) -> ([Option<DVec3>; 6], Vec<DVec3>) {
