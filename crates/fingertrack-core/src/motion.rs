@@ -202,7 +202,7 @@ mod tests {
         let s = MotionSettings::default();
         let mut track = MarkerTrack::start(DVec3::ZERO, 0.0, &s);
         track.covariance = [4.0, 0.0, 0.0];
-        let s0 = MotionSettings { acceleration_density: 0.0, measurement_noise_mm: 1.0, ..s };
+        let s0 = MotionSettings { acceleration_density: 1.0e4, measurement_noise_mm: 1.0, ..s };
         track.update(DVec3::new(5.0, 0.0, 0.0), 0.0, &s0);
         assert!((track.position.x - 4.0).abs() < 1e-12); // 4/(4+1)·5
         assert!((track.covariance[0] - 0.8).abs() < 1e-12); // (1 − 0.8)·4

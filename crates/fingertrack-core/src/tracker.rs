@@ -137,7 +137,8 @@ pub struct TrackStats {
     pub thumb_pair_rejections: u64,
     /// Times the slot phase was re-locked from the data.
     pub phase_relocks: u64,
-    /// Pairs of young tracks swapped because the hand's geometry consistently preferred the other labelling.
+    /// Unconfirmed markers relabelled: pairs of young tracks swapped because the hand's geometry
+    /// consistently preferred the other labelling, or put back into the fingers' side-by-side order.
     pub relabels: u64,
     /// Times the stream's time ran backward or jumped (all tracks dropped).
     pub time_resets: u64,
@@ -200,7 +201,7 @@ pub struct PointAssignment {
 }
 
 /// Extra normalised cost of identifying a marker from the reach geometry rather than its track.
-const PRIOR_PENALTY: f64 = 4.0;
+const PRIOR_PENALTY: f64 = 9.0;
 /// Largest normalised reach-geometry cost (besides the penalty) for a marker without a track.
 const PRIOR_GATE: f64 = 9.0;
 /// Spread of a long-finger marker about its neutral flexion plane (mm).
@@ -217,6 +218,19 @@ const AMBIGUITY_MARGIN: f64 = 1.0;
 /// the reach geometry alone (restarting it), so that a wrong first guess — one finger's marker
 /// reappearing before its neighbour's — is corrected when the neighbour's marker shows up.
 const CONFIRM_UPDATES: u32 = 10;
+/// The swapped thumb labelling must be this much (degrees outside the range of motion) more
+/// plausible to be taken.
+const THUMB_LABEL_MARGIN_DEG: f64 = 5.0;
+/// Cost of leaving a marker with a live track unassigned, above the gate's gate_sigma²: the same
+/// for every tracked marker however uncertain its prediction (an uncertain marker must not claim
+/// points more eagerly than a sharp one), with room for the spread and anatomy terms.
+const UNASSIGNED_EXTRA: f64 = 8.0;
+/// Two unconfirmed long-finger markers whose points are out of side-by-side order by more than
+/// this (mm) are swapped.
+const ORDER_MARGIN_MM: f64 = 3.0;
+/// Measurements a new track needs before its finger is reported again: a single point (a
+/// reflection near a lost finger) never moves a finger.
+const ACQUIRE_UPDATES: u32 = 2;
 /// Weight of the reach-geometry cost in the cost of a tracked marker: a tie-breaker that never
 /// outweighs a clear prediction (a crossing keeps its identities).
 const ANATOMY_WEIGHT: f64 = 0.25;
@@ -452,6 +466,48 @@ impl Tracker {
         Some((h.device.slot_phase + h.phase.offset) % h.device.slots.len() as u64)
     }
 
+    /// A readable account of the last frame's identification: every lit marker with its
+    /// prediction (hand coordinates) and its cost for every point in reach, and what it took.
+    /// For diagnosing a wrong identification; allocates.
+    pub fn explain(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        let gate_sigma2 = self.settings.gate_sigma * self.settings.gate_sigma;
+        for (r, row) in self.rows.iter().enumerate() {
+            let h = &self.hands[row.hand];
+            let gate = match row.prediction {
+                Some(_) => gate_sigma2 + UNASSIGNED_EXTRA,
+                None => PRIOR_PENALTY + PRIOR_GATE,
+            };
+            let _ = write!(s, "hand {} {:<10}", row.hand, row.marker.name());
+            match row.prediction {
+                Some((p, var)) => {
+                    let _ = write!(s, " predicted [{:.1} {:.1} {:.1}] σ {:.1} mm{}", p.x, p.y, p.z, var.sqrt(), if row.tentative { " (tentative)" } else { "" });
+                }
+                None => s.push_str(" no track (reach geometry)"),
+            }
+            let _ = write!(s, ", gate {gate:.1}; costs:");
+            for (c, &p_room) in self.points_room.iter().enumerate() {
+                let p = h.hand_pose.inverse_transform_point(p_room);
+                let cost = row_cost(h, *row, p, &self.settings);
+                let taken = if self.taken_by.get(c).copied().flatten() == Some(r) { "*" } else { "" };
+                match cost {
+                    Some(x) => {
+                        let _ = write!(s, " {}:{x:.2}{taken}", self.point_index[c]);
+                    }
+                    None => {
+                        let _ = write!(s, " {}:-", self.point_index[c]);
+                    }
+                }
+            }
+            s.push('\n');
+        }
+        for (c, &p_room) in self.points_room.iter().enumerate() {
+            let _ = writeln!(s, "point {}: room [{:.1} {:.1} {:.1}]", self.point_index[c], p_room.x, p_room.y, p_room.z);
+        }
+        s
+    }
+
     /// A warning raised by the last frames (a phase re-lock, a time reset), once.
     pub fn take_warning(&mut self) -> Option<String> {
         self.warning.take()
@@ -576,8 +632,6 @@ impl Tracker {
         }
 
         // 6. Fold the measurements into the tracks.
-        let gate_sigma2 = self.settings.gate_sigma * self.settings.gate_sigma;
-        let floor2 = self.settings.prediction_floor_mm * self.settings.prediction_floor_mm;
         self.assignments.clear();
         let mut assigned = 0u64;
         for c in 0..np {
@@ -587,10 +641,7 @@ impl Tracker {
             // A tentative track that took a point its prediction would have gated out took it by
             // the reach geometry: it restarts there.
             let relabelled = row.tentative
-                && match (row.prediction, prediction_cost(&self.hands[row.hand], row, p, &self.settings)) {
-                    (Some((_, var)), Some(c)) => c > gate_sigma2 + spread_cost(var, floor2),
-                    _ => true,
-                };
+                && prediction_cost(&self.hands[row.hand], row, p, &self.settings).is_none();
             let mem = &mut self.hands[row.hand].markers[row.marker.index()];
             mem.seen = Some(p);
             mem.last_seen = p;
@@ -614,18 +665,20 @@ impl Tracker {
 
         self.relabel_young_tracks(now);
 
-        // Before a thumb pair has a track, its two markers are told apart by anatomy: the
-        // labelling whose inverse kinematics gives joint angles inside the thumb's range.
+        // Until a thumb pair has confirmed tracks, its two markers are told apart by anatomy: the
+        // labelling whose inverse kinematics gives joint angles inside the thumb's range (the
+        // reach geometry hardly tells the tip from the nail, 20 mm apart on one phalanx).
         for r in 0..self.rows.len() {
             let row = self.rows[r];
-            if row.marker != MarkerName::ThumbTip || row.prediction.is_some() {
+            let unconfirmed = |r: &Row| r.prediction.is_none() || r.tentative;
+            if row.marker != MarkerName::ThumbTip || !unconfirmed(&row) {
                 continue;
             }
             let h = &mut self.hands[row.hand];
             let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
-            let nail_was_new = self.rows.iter().any(|o| o.hand == row.hand && o.marker == MarkerName::ThumbNail && o.prediction.is_none());
-            if let (Some(t), Some(a), Some(b), true) = (&h.profile.thumb, h.markers[ti].seen, h.markers[ni].seen, nail_was_new)
-                && thumb_implausibility(&t.geometry, b, a) < thumb_implausibility(&t.geometry, a, b)
+            let nail_unconfirmed = self.rows.iter().any(|o| o.hand == row.hand && o.marker == MarkerName::ThumbNail && unconfirmed(o));
+            if let (Some(t), Some(a), Some(b), true) = (&h.profile.thumb, h.markers[ti].seen, h.markers[ni].seen, nail_unconfirmed)
+                && thumb_implausibility(&t.geometry, b, a) + THUMB_LABEL_MARGIN_DEG < thumb_implausibility(&t.geometry, a, b)
             {
                 h.markers.swap(ti, ni);
                 for pa in self.assignments.iter_mut().filter(|pa| pa.hand == row.hand && pa.marker.finger() == Finger::Thumb) {
@@ -835,9 +888,8 @@ impl Tracker {
         let hands = &self.hands;
         let rows = &self.rows[first_row..];
         let points_hand = &self.group_points_hand;
-        let floor2 = settings.prediction_floor_mm * settings.prediction_floor_mm;
         let row_gate = |r: usize| match rows[r].prediction {
-            Some((_, var)) => (gate_sigma2 + spread_cost(var, floor2)).max(PRIOR_PENALTY + PRIOR_GATE),
+            Some(_) => gate_sigma2 + UNASSIGNED_EXTRA,
             None => PRIOR_PENALTY + PRIOR_GATE,
         };
         let cost = |r: usize, c: usize| {
@@ -923,6 +975,36 @@ impl Tracker {
                 }
             }
         }
+        // Markers without a confirmed track keep the fingers' side-by-side order: of two long
+        // fingers of one hand, the one nearer the thumb has the point nearer the thumb. (The reach
+        // geometry alone can tie when a finger is abducted toward its neighbour; confirmed tracks
+        // are left alone, so fingers that cross while tracked keep their identities.)
+        for a in 0..checked {
+            for b in a + 1..checked {
+                let (ra, rb) = (self.rows[first_row + a], self.rows[first_row + b]);
+                let (ca, cb) = (column_of[a], column_of[b]);
+                let confirmed = |r: Row| r.prediction.is_some() && !r.tentative;
+                let (Some(la), Some(lb)) = (ra.marker.finger().long_index(), rb.marker.finger().long_index()) else { continue };
+                if ra.hand != rb.hand || ca == usize::MAX || cb == usize::MAX || confirmed(ra) || confirmed(rb) || drop[a] || drop[b] {
+                    continue;
+                }
+                let h = &self.hands[ra.hand];
+                let Some(side) = h.long_index[la].zip(h.long_index[lb]).map(|(ka, kb)| {
+                    (h.profile.long_fingers[ka].geometry.thumbward + h.profile.long_fingers[kb].geometry.thumbward).normalize()
+                }) else {
+                    continue;
+                };
+                let (sa, sb) = (ph(ra, ca).dot(side), ph(rb, cb).dot(side));
+                // la < lb: finger a is nearer the thumb, so its point should be too.
+                let inverted = if la < lb { sa < sb - ORDER_MARGIN_MM } else { sb < sa - ORDER_MARGIN_MM };
+                if inverted && cost(ra, cb).is_some() && cost(rb, ca).is_some() {
+                    column_of.swap(a, b);
+                    self.taken_by[self.group_points[column_of[a]]] = Some(first_row + a);
+                    self.taken_by[self.group_points[column_of[b]]] = Some(first_row + b);
+                    self.stats.relabels += 1;
+                }
+            }
+        }
         for r in 0..checked {
             let row = self.rows[first_row + r];
             if ambiguous[r] {
@@ -1005,7 +1087,7 @@ fn row_cost(h: &HandTracker, row: Row, p: DVec3, settings: &TrackerSettings) -> 
 fn prediction_cost(h: &HandTracker, row: Row, p: DVec3, settings: &TrackerSettings) -> Option<f64> {
     let (pred, var) = row.prediction?;
     let d2 = (p - pred).length_squared();
-    if d2 > settings.gate_mm * settings.gate_mm {
+    if d2 > settings.gate_mm * settings.gate_mm || d2 > settings.gate_sigma * settings.gate_sigma * var {
         return None;
     }
     let floor2 = settings.prediction_floor_mm * settings.prediction_floor_mm;
@@ -1062,6 +1144,11 @@ fn thumb_implausibility(geom: &crate::thumb::ThumbGeometry, tip: DVec3, nail: DV
 /// Where a marker stands this frame: its position for the inverse kinematics and its age (s since
 /// measured; 0 when measured now), or None when lost.
 fn marker_estimate(mem: &mut MarkerMemory, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
+    if mem.updates < ACQUIRE_UPDATES {
+        // A track's first point may be a reflection: a finger is (re-)acquired on the second.
+        mem.smoother.reset();
+        return None;
+    }
     let (p, age) = match mem.seen {
         Some(z) => (z, 0.0),
         None if mem.track.active && now - mem.track.time <= settings.lost_after_s => {
@@ -1098,10 +1185,14 @@ fn age_confidence(ages: &[f64], horizon: f64) -> f64 {
 /// Solves one finger from its current or predicted markers, in hand coordinates.
 fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &TrackerSettings, stats: &mut TrackStats) -> Option<FingerResult> {
     let coupling: Coupling = h.profile.coupling;
+    // Lost: no estimate in the JSONL (`has_joints` false: a frozen pose would be a wrong one),
+    // the last one kept in the other fields so that the `gl` output, which must carry every
+    // finger, holds it (with the hand's quality lowered by the zero confidence).
     let lost = |h: &HandTracker| {
         h.last_result[finger.index()].map(|mut r| {
             r.state = FingerState::Lost;
             r.confidence = 0.0;
+            r.has_joints = false;
             r
         })
     };

@@ -98,8 +98,10 @@ fn a_counter_reset_is_relocked() {
 }
 
 /// A tracker started in the middle of a passive take (no motion history) identifies every marker
-/// from the reach geometry in its first frame, and a target lost for 0.3 s leaves the hand
-/// untracked for exactly those frames, after which the fingers are re-acquired.
+/// from the reach geometry in its first frame and reports every finger from the second (a finger
+/// is acquired on its second point, so that a single reflection never moves it); a target lost for
+/// 0.3 s leaves the hand untracked for exactly those frames, after which the fingers are
+/// re-acquired the same way.
 #[test]
 fn passive_start_and_target_loss() {
     let (sim, device, profile) = setup(23, "passive", 0);
@@ -110,11 +112,19 @@ fn passive_start_and_target_loss() {
     for f in &mut frames[60..78] {
         f.bodies.clear();
     }
-    for (i, (frame, truth)) in frames.iter().zip(&sim.truth[start..]).enumerate() {
+    for (i, ((frame, truth), labels)) in frames.iter().zip(&sim.truth[start..]).zip(&sim.tracking_labels[start..]).enumerate() {
         tracker.process(frame, &mut out);
         let hand = &out.hands[0];
         assert_eq!(hand.tracked, !(60..78).contains(&i), "frame {i}");
         if !hand.tracked {
+            continue;
+        }
+        assert_eq!(tracker.assignments().len(), labels.len(), "frame {i}: every point identified");
+        for a in tracker.assignments() {
+            assert_eq!(labels[a.point].marker(), Some(a.marker), "frame {i}");
+        }
+        if i == 0 || i == 78 {
+            assert!(hand.fingers.iter().all(|f| f.state == FingerState::Lost && !f.has_joints), "frame {i}: acquired, not yet reported");
             continue;
         }
         for f in &hand.fingers {
