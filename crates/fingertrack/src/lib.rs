@@ -1,14 +1,27 @@
 //! The `fingertrack` command: a thin layer over the library crates.
 //!
 //! - [`source`]: where DTrack frames come from (recordings), with counters of what was rejected.
-//! - [`sink`]: where results go (JSON Lines, DTrack `gl` files), chosen by the form of `--output`.
-//! - [`run`]: the subcommands `calibrate`, `track`, `simulate`, `demo`.
+//! - [`sink`]: where results go (JSON Lines and DTrack `gl` files, `gl` over UDP, the browser
+//!   viewer), chosen by the form of `--output`.
+//! - [`live`]: the per-datagram path (parse → track → every sink) and the loops that feed it:
+//!   UDP input, recordings (as fast as possible or paced), the demo's simulated stream.
+//! - [`udp`], [`viewer`], [`queue`], [`latency`], [`signal`]: sockets, the viewer server (page +
+//!   WebSocket), the drop-oldest queue for slow consumers, latency percentiles, Ctrl-C.
+//! - [`run`]: the subcommands; `track`/`view` in [`track`], `demo` in [`demo`].
 //! - [`accuracy`]: joint errors of a result against ground truth, for the demo and the tests.
 
 pub mod accuracy;
+pub mod demo;
+pub mod latency;
+pub mod live;
+pub mod queue;
 pub mod run;
+pub mod signal;
 pub mod sink;
 pub mod source;
+pub mod track;
+pub mod udp;
+pub mod viewer;
 
 /// An error for the user: one line, no backtrace.
 #[derive(Debug)]

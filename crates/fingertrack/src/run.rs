@@ -1,18 +1,20 @@
 //! The subcommands.
 
-use crate::accuracy::Accuracy;
-use crate::sink::{SinkSpec, Sinks};
-use crate::source::{RecordingSource, read_all};
+//! The live commands live in their own modules: `track`/`view` in [`crate::track`], `demo` in
+//! [`crate::demo`].
+
+pub use crate::demo::DemoArgs;
+pub use crate::track::{TrackArgs, ViewArgs};
+
+use crate::source::read_all;
 use crate::{CliError, Result, err};
 use clap::{Args, Parser, Subcommand};
 
+use fingertrack_core::MarkerName;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
-use fingertrack_core::tracker::{TrackStats, Tracker, TrackerSettings};
-use fingertrack_core::{Finger, MarkerName};
 use fingertrack_dtrack::Frame;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 #[derive(Parser, Debug)]
 #[command(name = "fingertrack", version, about = "Inverse-kinematic optical finger tracking: DTrack markers in, hand skeletons out")]
@@ -27,8 +29,10 @@ pub enum Command {
     Demo(DemoArgs),
     /// Calibrate from a recording of the calibration motion; writes a hand profile.
     Calibrate(CalibrateArgs),
-    /// Track a recording with a calibrated profile; writes JSON Lines and/or DTrack gl files.
+    /// Track a recording or live UDP input; writes JSON Lines, DTrack gl (files or UDP) and/or serves the viewer.
     Track(TrackArgs),
+    /// Track and serve the browser viewer (`track` with `--output ws:127.0.0.1:8080`).
+    View(ViewArgs),
     /// Write a simulated recording: calib.dtrack, track.dtrack, device.toml, truth.jsonl.
     Simulate(SimulateArgs),
 }
@@ -44,24 +48,6 @@ pub struct CalibrateArgs {
     /// Hand profile to write (TOML).
     #[arg(long)]
     pub out: PathBuf,
-}
-
-#[derive(Args, Debug)]
-pub struct TrackArgs {
-    #[arg(long)]
-    pub device: PathBuf,
-    /// Hand profile written by `fingertrack calibrate`.
-    #[arg(long)]
-    pub profile: PathBuf,
-    /// Recording (.dtrack).
-    #[arg(long)]
-    pub input: String,
-    /// Output: a path ending in .jsonl (joints) or .dtrack (DTrack gl datagrams). Repeatable.
-    #[arg(long = "output", required = true)]
-    pub outputs: Vec<String>,
-    /// Gate (mm) between a point and a marker's last position.
-    #[arg(long, default_value_t = 60.0)]
-    pub gate_mm: f64,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -95,21 +81,13 @@ pub struct ScenarioArgs {
     pub noise: f64,
 }
 
-#[derive(Args, Debug)]
-pub struct DemoArgs {
-    #[command(flatten)]
-    pub scenario: ScenarioArgs,
-    /// Keep the simulated recordings, profile and results in this directory.
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-}
-
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Calibrate(a) => calibrate(&a),
-        Command::Track(a) => track(&a).map(|_| ()),
+        Command::Track(a) => crate::track::track(&a).map(|_| ()),
+        Command::View(a) => crate::track::view(&a).map(|_| ()),
         Command::Simulate(a) => simulate(&a),
-        Command::Demo(a) => demo(&a),
+        Command::Demo(a) => crate::demo::demo(&a),
     }
 }
 
@@ -145,50 +123,6 @@ fn calibrate(a: &CalibrateArgs) -> Result<()> {
     std::fs::write(&a.out, profile.to_toml_string()).map_err(|e| CliError(format!("cannot write {}: {e}", a.out.display())))?;
     eprintln!("profile written to {}", a.out.display());
     Ok(())
-}
-
-/// Result of a tracking run.
-pub struct TrackSummary {
-    pub stats: TrackStats,
-    pub datagrams: u64,
-    pub rejected: u64,
-}
-
-fn track(a: &TrackArgs) -> Result<TrackSummary> {
-    // Arguments first (cheap), then files.
-    let specs = a.outputs.iter().map(|s| SinkSpec::parse(s)).collect::<Result<Vec<_>>>()?;
-    if a.input.starts_with("udp:") {
-        return err("live UDP input is not in this version yet; track a recording (.dtrack)");
-    }
-    let device = load_device(&a.device)?;
-    let profile = load_profile(&a.profile)?;
-    if !(a.gate_mm.is_finite() && a.gate_mm > 0.0) {
-        return err("--gate-mm must be a positive number of millimetres");
-    }
-    let settings = TrackerSettings { gate_mm: a.gate_mm, ..TrackerSettings::default() };
-    let mut tracker = Tracker::new(&device, &profile, settings).map_err(|e| CliError(format!("{}: {e}", a.profile.display())))?;
-    let mut sinks = Sinks::open(&specs, device.hands.len() as u32)?;
-    let mut source = RecordingSource::open(Path::new(&a.input))?;
-    let mut frame = Frame::default();
-    let mut result = tracker.new_result();
-    let start = Instant::now();
-    let mut last_progress = Instant::now();
-    while source.next_frame(&mut frame)? {
-        tracker.process(&frame, &mut result);
-        sinks.write(&result)?;
-        if last_progress.elapsed().as_secs_f64() >= 1.0 {
-            last_progress = Instant::now();
-            let pct = if source.total_bytes > 0 { 100.0 * source.bytes_read() as f64 / source.total_bytes as f64 } else { 0.0 };
-            eprintln!("  {pct:5.1} %  {} frames", tracker.stats().frames);
-        }
-    }
-    sinks.finish()?;
-    let secs = start.elapsed().as_secs_f64();
-    let stats = tracker.stats().clone();
-    eprintln!("input: {}", source.stats.summary());
-    eprintln!("tracking: {stats}");
-    eprintln!("{} frames in {:.2} s ({:.0} frames/s)", stats.frames, secs, stats.frames as f64 / secs.max(1e-9));
-    Ok(TrackSummary { stats, datagrams: source.stats.datagrams, rejected: source.stats.datagrams_rejected })
 }
 
 /// Parses a `--slots` schedule.
@@ -245,56 +179,5 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
         sim.tracking.len(),
         a.out.display()
     );
-    Ok(())
-}
-
-fn demo(a: &DemoArgs) -> Result<()> {
-    let s = scenario(&a.scenario)?;
-    eprintln!(
-        "fingertrack demo: a simulated {} hand, {} s of free motion at {} Hz, {} time slot(s), marker noise {} mm",
-        s.side, s.tracking_s, s.rate_hz, s.slots.len(), s.marker_noise_mm
-    );
-    let sim = fingertrack_sim::simulate(&s);
-    let device = DeviceConfig::from_toml_str(&sim.device_toml).map_err(|e| CliError(format!("simulated device: {e}")))?;
-    eprintln!("\n1. calibration ({} frames of the calibration motion)", sim.calibration.len());
-    let profile = calibrate_frames(&device, &sim.calibration)?;
-    eprintln!("\n2. tracking ({} frames)", sim.tracking.len());
-    let mut tracker = Tracker::new(&device, &profile, TrackerSettings::default()).map_err(|e| CliError(e.to_string()))?;
-    let mut result = tracker.new_result();
-    let mut accuracy = Accuracy::default();
-    let mut sinks = match &a.out {
-        Some(dir) => {
-            fingertrack_sim::write_files(&sim, dir).map_err(|e| CliError(format!("cannot write into {}: {e}", dir.display())))?;
-            std::fs::write(dir.join("profile.toml"), profile.to_toml_string())?;
-            Some(Sinks::open(&[SinkSpec::Jsonl(dir.join("result.jsonl")), SinkSpec::GlFile(dir.join("result.gl.dtrack"))], 1)?)
-        }
-        None => None,
-    };
-    let start = Instant::now();
-    for (frame, truth) in sim.tracking.iter().zip(&sim.truth) {
-        tracker.process(frame, &mut result);
-        accuracy.add(truth, &result);
-        if let Some(s) = sinks.as_mut() {
-            s.write(&result)?;
-        }
-    }
-    if let Some(s) = sinks.as_mut() {
-        s.finish()?;
-    }
-    let secs = start.elapsed().as_secs_f64();
-    eprintln!("{}", tracker.stats());
-    eprintln!("\n3. accuracy against the simulator's ground truth");
-    eprint!("{}", accuracy.table());
-    println!(
-        "demo: {} frames tracked in {:.3} s ({:.0} frames/s); long-finger joint RMS {:.2} mm, thumb {:.2} mm",
-        tracker.stats().frames,
-        secs,
-        tracker.stats().frames as f64 / secs.max(1e-9),
-        accuracy.long_finger_rms().unwrap_or(f64::NAN),
-        accuracy.rms_over(&[Finger::Thumb], &[1, 2, 3]).unwrap_or(f64::NAN)
-    );
-    if let Some(dir) = &a.out {
-        eprintln!("files in {}: calib.dtrack track.dtrack device.toml truth.jsonl profile.toml result.jsonl result.gl.dtrack", dir.display());
-    }
     Ok(())
 }

@@ -1,25 +1,49 @@
-//! Result sinks, chosen by the form of `--output` (interfaces.md §7):
-//! a path ending in `.jsonl` (JSON Lines, §5) or `.dtrack` (DTrack `gl` datagrams, §6).
+//! Result sinks, chosen by the form of `--output` (interfaces.md §7): a path ending in `.jsonl`
+//! (JSON Lines, §5) or `.dtrack` (DTrack `gl` datagrams, §6), `udp:HOST:PORT` (one `gl` datagram
+//! per frame, unicast or multicast) or `ws:ADDR:PORT` (the browser viewer, see [`crate::viewer`]).
+//!
+//! Every frame is formatted once per format into reused buffers. UDP datagrams leave first, from
+//! the tracking thread itself, on non-blocking sockets. Files are written inline when tracking a
+//! recording as fast as possible ([`Delivery::Blocking`]: nothing may be lost), and through a
+//! writer thread with a bounded drop-oldest queue when the input is live or paced
+//! ([`Delivery::Live`]: a stalled disk never holds up the input; drops are counted).
 
+use crate::queue::{DropOldest, Pop};
+use crate::udp::{SendStats, UdpSender, resolve};
+use crate::viewer::{Viewer, ViewerStats};
 use crate::{CliError, Result, err};
 use fingertrack_core::gl::gl_hand;
 use fingertrack_core::output::{FrameResult, write_jsonl};
-use fingertrack_dtrack::{GlHand, write_gl_datagram};
+use fingertrack_dtrack::{Frame, GlHand, write_fixed, write_gl_datagram, write_u64};
 use std::fs::File;
 use std::io::{BufWriter, Write};
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
 
 /// What an `--output` argument names.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum SinkSpec {
+    /// JSON Lines file.
     Jsonl(PathBuf),
+    /// DTrack `gl` datagrams, one after another, in a file.
     GlFile(PathBuf),
+    /// DTrack `gl` datagrams sent to this address.
+    Udp(SocketAddr),
+    /// The browser viewer served on this address.
+    Viewer(SocketAddr),
 }
 
 impl SinkSpec {
+    /// Parses one `--output` argument.
     pub fn parse(s: &str) -> Result<SinkSpec> {
-        if s.starts_with("udp:") || s.starts_with("ws:") {
-            return err(format!("output {s:?}: live outputs (udp:, ws:) are not in this version yet; write a .jsonl or .dtrack file"));
+        if let Some(addr) = s.strip_prefix("udp:") {
+            return Ok(SinkSpec::Udp(resolve("output udp:", addr)?));
+        }
+        if let Some(addr) = s.strip_prefix("ws:") {
+            return Ok(SinkSpec::Viewer(resolve("output ws:", addr)?));
         }
         if s.ends_with(".openxr.jsonl") {
             return err(format!("output {s:?}: OpenXR joint output is not in this version yet; use a .jsonl or .dtrack file"));
@@ -30,21 +54,31 @@ impl SinkSpec {
         if s.ends_with(".dtrack") {
             return Ok(SinkSpec::GlFile(PathBuf::from(s)));
         }
-        err(format!("output {s:?}: unknown kind; expected a path ending in .jsonl or .dtrack"))
+        err(format!("output {s:?}: unknown kind; expected a path ending in .jsonl or .dtrack, udp:HOST:PORT or ws:ADDR:PORT"))
     }
 }
 
-enum Sink {
-    Jsonl(BufWriter<File>, PathBuf),
-    Gl(BufWriter<File>, PathBuf),
+/// How file sinks get their data.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Delivery {
+    /// Written by the tracking thread; nothing is ever dropped (recordings tracked at full speed).
+    Blocking,
+    /// Through a writer thread and a queue of at most this many pending frames, oldest dropped.
+    Live { queue_frames: usize },
 }
 
-/// All outputs of a run. Results are formatted into one reused buffer per frame.
-pub struct Sinks {
-    sinks: Vec<Sink>,
-    buf: Vec<u8>,
-    gl_hands: Vec<GlHand>,
-    calibrated_hands: u32,
+/// Frames a live file sink may lag behind (about 27 s at 300 Hz).
+pub const FILE_QUEUE: usize = 8192;
+
+enum Writer {
+    Inline(BufWriter<File>),
+    Queued { queue: Arc<DropOldest<Vec<u8>>>, thread: Option<JoinHandle<std::io::Result<()>>> },
+}
+
+/// An output file written inline or by its own writer thread.
+pub struct FileSink {
+    path: PathBuf,
+    writer: Writer,
 }
 
 fn create(path: &Path) -> Result<BufWriter<File>> {
@@ -55,43 +89,328 @@ fn create(path: &Path) -> Result<BufWriter<File>> {
     Ok(BufWriter::with_capacity(1 << 16, f))
 }
 
-impl Sinks {
-    pub fn open(specs: &[SinkSpec], calibrated_hands: u32) -> Result<Sinks> {
-        let mut sinks = Vec::new();
-        for s in specs {
-            sinks.push(match s {
-                SinkSpec::Jsonl(p) => Sink::Jsonl(create(p)?, p.clone()),
-                SinkSpec::GlFile(p) => Sink::Gl(create(p)?, p.clone()),
-            });
+fn write_queued(mut w: BufWriter<File>, queue: &DropOldest<Vec<u8>>) -> std::io::Result<()> {
+    let result = (|| loop {
+        match queue.pop_timeout(Duration::from_millis(200)) {
+            Pop::Item(bytes) => w.write_all(&bytes)?,
+            // Idle: make what was written visible to readers of the file.
+            Pop::Empty => w.flush()?,
+            Pop::Closed => return w.flush(),
         }
-        Ok(Sinks { sinks, buf: Vec::with_capacity(4096), gl_hands: Vec::new(), calibrated_hands })
+    })();
+    // After an error, later frames count as dropped instead of piling up.
+    queue.close();
+    result
+}
+
+impl FileSink {
+    /// Creates (truncates) the file.
+    pub fn create(path: &Path, delivery: Delivery) -> Result<FileSink> {
+        let w = create(path)?;
+        let writer = match delivery {
+            Delivery::Blocking => Writer::Inline(w),
+            Delivery::Live { queue_frames } => {
+                let queue = Arc::new(DropOldest::new(queue_frames));
+                let q = Arc::clone(&queue);
+                let thread = std::thread::Builder::new().name("file-writer".into()).spawn(move || write_queued(w, &q))?;
+                Writer::Queued { queue, thread: Some(thread) }
+            }
+        };
+        Ok(FileSink { path: path.to_path_buf(), writer })
     }
 
-    pub fn write(&mut self, result: &FrameResult) -> Result<()> {
-        for s in &mut self.sinks {
-            self.buf.clear();
-            let (w, path) = match s {
-                Sink::Jsonl(w, p) => {
-                    write_jsonl(&mut self.buf, result);
-                    (w, p)
-                }
-                Sink::Gl(w, p) => {
-                    self.gl_hands.clear();
-                    self.gl_hands.extend(result.hands.iter().filter(|h| h.tracked).map(gl_hand));
-                    write_gl_datagram(&mut self.buf, result.frame, result.ts, self.calibrated_hands, &self.gl_hands);
-                    (w, p)
-                }
-            };
-            w.write_all(&self.buf).map_err(|e| CliError(format!("writing {}: {e}", path.display())))?;
-        }
-        Ok(())
+    /// The file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
     }
 
+    /// Writes (or queues) one frame's bytes.
+    pub fn write(&mut self, bytes: &[u8]) -> Result<()> {
+        match &mut self.writer {
+            Writer::Inline(w) => w.write_all(bytes).map_err(|e| CliError(format!("writing {}: {e}", self.path.display()))),
+            Writer::Queued { queue, .. } => {
+                queue.push(bytes.to_vec());
+                Ok(())
+            }
+        }
+    }
+
+    /// Frames dropped so far because the file could not keep up.
+    pub fn dropped(&self) -> u64 {
+        match &self.writer {
+            Writer::Inline(_) => 0,
+            Writer::Queued { queue, .. } => queue.dropped(),
+        }
+    }
+
+    /// Writes everything pending and closes the file.
     pub fn finish(&mut self) -> Result<()> {
-        for s in &mut self.sinks {
-            let (Sink::Jsonl(w, p) | Sink::Gl(w, p)) = s;
-            w.flush().map_err(|e| CliError(format!("writing {}: {e}", p.display())))?;
+        let e = |e: std::io::Error| CliError(format!("writing {}: {e}", self.path.display()));
+        match &mut self.writer {
+            Writer::Inline(w) => w.flush().map_err(e),
+            Writer::Queued { queue, thread } => {
+                queue.close();
+                match thread.take().map(JoinHandle::join) {
+                    Some(Ok(r)) => r.map_err(e),
+                    Some(Err(_)) => err(format!("writing {}: the writer thread failed", self.path.display())),
+                    None => Ok(()),
+                }
+            }
+        }
+    }
+}
+
+enum FileKind {
+    Jsonl,
+    Gl,
+}
+
+/// What the sinks did, for the summary.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SinkReport {
+    /// Per UDP destination.
+    pub udp: Vec<(SocketAddr, SendStats)>,
+    /// Per file: path and frames dropped.
+    pub files: Vec<(PathBuf, u64)>,
+    /// Per viewer: its address and counters.
+    pub viewers: Vec<(SocketAddr, ViewerStats)>,
+}
+
+impl SinkReport {
+    /// Frames any sink dropped (slow file, slow browser, full UDP send buffer).
+    pub fn dropped(&self) -> u64 {
+        self.udp.iter().map(|(_, s)| s.dropped).sum::<u64>()
+            + self.files.iter().map(|(_, d)| d).sum::<u64>()
+            + self.viewers.iter().map(|(_, v)| v.dropped).sum::<u64>()
+    }
+
+    /// One line per sink that is not a plain file without drops.
+    pub fn summary(&self) -> String {
+        let mut lines = Vec::new();
+        for (addr, s) in &self.udp {
+            lines.push(format!("output udp:{addr}: {} gl datagrams sent, {} dropped (send buffer full), {} send errors", s.sent, s.dropped, s.errors));
+        }
+        for (path, dropped) in self.files.iter().filter(|(_, d)| *d > 0) {
+            lines.push(format!("output {}: {dropped} frames dropped (the disk did not keep up)", path.display()));
+        }
+        for (addr, v) in &self.viewers {
+            lines.push(format!(
+                "viewer ws:{addr}: {} browser connection(s), {} messages sent, {} dropped for slow browsers",
+                v.connections, v.sent, v.dropped
+            ));
+        }
+        lines.join("\n")
+    }
+}
+
+/// All outputs of a run.
+pub struct Sinks {
+    udp: Vec<UdpSender>,
+    files: Vec<(FileSink, FileKind)>,
+    viewers: Vec<Viewer>,
+    jsonl: Vec<u8>,
+    gl: Vec<u8>,
+    input: Vec<u8>,
+    gl_hands: Vec<GlHand>,
+    calibrated_hands: u32,
+    udp_errors_reported: u64,
+}
+
+impl Sinks {
+    /// Opens every sink: creates files, opens UDP sockets, starts viewer servers.
+    pub fn open(specs: &[SinkSpec], calibrated_hands: u32, delivery: Delivery) -> Result<Sinks> {
+        let mut s = Sinks {
+            udp: Vec::new(),
+            files: Vec::new(),
+            viewers: Vec::new(),
+            jsonl: Vec::with_capacity(4096),
+            gl: Vec::with_capacity(2048),
+            input: Vec::with_capacity(1024),
+            gl_hands: Vec::new(),
+            calibrated_hands,
+            udp_errors_reported: 0,
+        };
+        for spec in specs {
+            match spec {
+                SinkSpec::Jsonl(p) => s.files.push((FileSink::create(p, delivery)?, FileKind::Jsonl)),
+                SinkSpec::GlFile(p) => s.files.push((FileSink::create(p, delivery)?, FileKind::Gl)),
+                SinkSpec::Udp(addr) => s.udp.push(UdpSender::open(*addr)?),
+                SinkSpec::Viewer(addr) => s.viewers.push(Viewer::start(*addr)?),
+            }
+        }
+        Ok(s)
+    }
+
+    /// Adds a viewer started by the caller (e.g. the demo's, with its port fallback).
+    pub fn add_viewer(&mut self, viewer: Viewer) {
+        self.viewers.push(viewer);
+    }
+
+    /// The viewers being served (to print their addresses).
+    pub fn viewers(&self) -> &[Viewer] {
+        &self.viewers
+    }
+
+    /// Hands one frame's result to every sink. `input` is the frame it came from (sent to
+    /// viewers as an `input` message: the hand targets and the `3d` points).
+    pub fn write(&mut self, result: &FrameResult, input: Option<&Frame>) -> Result<()> {
+        let wants_gl = !self.udp.is_empty() || self.files.iter().any(|(_, k)| matches!(k, FileKind::Gl));
+        if wants_gl {
+            self.gl.clear();
+            self.gl_hands.clear();
+            self.gl_hands.extend(result.hands.iter().filter(|h| h.tracked).map(gl_hand));
+            write_gl_datagram(&mut self.gl, result.frame, result.ts, self.calibrated_hands, &self.gl_hands);
+            for u in &mut self.udp {
+                if let Some(e) = u.send(&self.gl) {
+                    self.udp_errors_reported += 1;
+                    if self.udp_errors_reported <= 5 {
+                        eprintln!("warning: output udp:{}: {e} (counted; sending goes on)", u.dest());
+                    }
+                }
+            }
+        }
+        let wants_jsonl = !self.viewers.is_empty() || self.files.iter().any(|(_, k)| matches!(k, FileKind::Jsonl));
+        if wants_jsonl {
+            self.jsonl.clear();
+            write_jsonl(&mut self.jsonl, result);
+        }
+        for (f, kind) in &mut self.files {
+            f.write(match kind {
+                FileKind::Jsonl => &self.jsonl,
+                FileKind::Gl => &self.gl,
+            })?;
+        }
+        if !self.viewers.is_empty() {
+            let object = self.jsonl.strip_suffix(b"\n").unwrap_or(&self.jsonl);
+            let message = tungstenite::Utf8Bytes::from(String::from_utf8_lossy(object).into_owned());
+            for v in &self.viewers {
+                v.publish(message.clone());
+            }
+            if let Some(frame) = input {
+                self.input.clear();
+                write_input_message(&mut self.input, frame);
+                let message = tungstenite::Utf8Bytes::from(String::from_utf8_lossy(&self.input).into_owned());
+                for v in &self.viewers {
+                    v.publish(message.clone());
+                }
+            }
         }
         Ok(())
+    }
+
+    /// Sends an extra typed message (a JSON object with a `"type"` key) to every viewer.
+    pub fn publish(&self, message: String) {
+        if self.viewers.is_empty() {
+            return;
+        }
+        let m = tungstenite::Utf8Bytes::from(message);
+        for v in &self.viewers {
+            v.publish(m.clone());
+        }
+    }
+
+    /// Counters so far.
+    pub fn report(&self) -> SinkReport {
+        SinkReport {
+            udp: self.udp.iter().map(|u| (u.dest(), u.stats)).collect(),
+            files: self.files.iter().map(|(f, _)| (f.path().to_path_buf(), f.dropped())).collect(),
+            viewers: self.viewers.iter().map(|v| (v.local_addr(), v.stats())).collect(),
+        }
+    }
+
+    /// Flushes files, lets browsers receive what is pending (at most 2 s), closes everything.
+    pub fn finish(mut self) -> Result<SinkReport> {
+        let mut first_error = None;
+        for (f, _) in &mut self.files {
+            if let Err(e) = f.finish() {
+                first_error.get_or_insert(e);
+            }
+        }
+        let mut report = self.report();
+        report.viewers = self.viewers.drain(..).map(|v| (v.local_addr(), v.shutdown(Duration::from_secs(2)))).collect();
+        match first_error {
+            Some(e) => Err(e),
+            None => Ok(report),
+        }
+    }
+}
+
+/// The viewer's `input` message: the frame's hand targets (position mm, rotation matrix column by
+/// column) and its `3d` points, room coordinates.
+/// `{"type":"input","frame":N,"bodies":[{"id":0,"quality":1.000,"position":[x,y,z],"rotation":[b0,…,b8]}],"markers":[[x,y,z],…]}`
+pub fn write_input_message(out: &mut Vec<u8>, frame: &Frame) {
+    fn list(out: &mut Vec<u8>, values: &[f64], decimals: u32) {
+        out.push(b'[');
+        for (i, v) in values.iter().enumerate() {
+            if i > 0 {
+                out.push(b',');
+            }
+            write_fixed(out, if v.is_finite() { *v } else { 0.0 }, decimals);
+        }
+        out.push(b']');
+    }
+    out.extend_from_slice(b"{\"type\":\"input\",\"frame\":");
+    write_u64(out, frame.number);
+    out.extend_from_slice(b",\"bodies\":[");
+    for (i, b) in frame.bodies.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        out.extend_from_slice(b"{\"id\":");
+        write_u64(out, u64::from(b.id));
+        out.extend_from_slice(b",\"quality\":");
+        write_fixed(out, if b.quality.is_finite() { b.quality } else { -1.0 }, 3);
+        out.extend_from_slice(b",\"position\":");
+        list(out, &b.position, 3);
+        out.extend_from_slice(b",\"rotation\":");
+        list(out, &b.rotation, 6);
+        out.push(b'}');
+    }
+    out.extend_from_slice(b"],\"markers\":[");
+    for (i, m) in frame.markers.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        list(out, &m.position, 3);
+    }
+    out.extend_from_slice(b"]}");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fingertrack_dtrack::{Body, Marker};
+
+    #[test]
+    fn output_kinds_by_form() {
+        assert_eq!(SinkSpec::parse("a/b.jsonl").unwrap(), SinkSpec::Jsonl("a/b.jsonl".into()));
+        assert_eq!(SinkSpec::parse("b.dtrack").unwrap(), SinkSpec::GlFile("b.dtrack".into()));
+        assert_eq!(SinkSpec::parse("udp:127.0.0.1:5000").unwrap(), SinkSpec::Udp("127.0.0.1:5000".parse().unwrap()));
+        assert_eq!(SinkSpec::parse("udp:[::1]:5001").unwrap(), SinkSpec::Udp("[::1]:5001".parse().unwrap()));
+        assert_eq!(SinkSpec::parse("udp:239.1.2.3:5002").unwrap(), SinkSpec::Udp("239.1.2.3:5002".parse().unwrap()));
+        assert_eq!(SinkSpec::parse("ws:127.0.0.1:8080").unwrap(), SinkSpec::Viewer("127.0.0.1:8080".parse().unwrap()));
+        for bad in ["udp:127.0.0.1", "udp:nohost:port", "ws:", "x.txt", "r.openxr.jsonl"] {
+            assert!(SinkSpec::parse(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn input_message_carries_targets_and_points() {
+        let frame = Frame {
+            number: 42,
+            bodies: vec![Body { id: 0, quality: 1.0, position: [1.0, -2.5, 3.0], rotation: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0] }],
+            markers: vec![Marker { id: 7, quality: 1.0, position: [10.0, 20.0, f64::NAN] }],
+            ..Frame::default()
+        };
+        let mut out = Vec::new();
+        write_input_message(&mut out, &frame);
+        assert_eq!(
+            String::from_utf8(out).unwrap(),
+            concat!(
+                r#"{"type":"input","frame":42,"bodies":[{"id":0,"quality":1.000,"position":[1.000,-2.500,3.000],"#,
+                r#""rotation":[1.000000,0.000000,0.000000,0.000000,1.000000,0.000000,0.000000,0.000000,1.000000]}],"#,
+                r#""markers":[[10.000,20.000,0.000]]}"#
+            )
+        );
     }
 }

@@ -1,4 +1,4 @@
-//! Frame sources: recordings (`.dtrack` files). Every datagram is parsed into a reused frame;
+//! Frame sources: recordings (`.dtrack` files); live UDP input is in [`crate::live`]. Every datagram is parsed into a reused frame;
 //! what does not parse is counted by reason and the first few problems are reported on stderr.
 
 use crate::{CliError, Result};
@@ -31,6 +31,43 @@ impl SourceStats {
         } else if self.warnings == MAX_WARNINGS + 1 {
             eprintln!("warning: more input problems; only counting them from now on (see the summary)");
         }
+    }
+
+    /// Parses one datagram into `frame`, counting it and, when it or some of its lines do not
+    /// parse, the problem by reason (the first few are printed, naming `source`). Returns false
+    /// when the datagram is unusable (no `fr` line): it is skipped and the stream goes on.
+    pub fn parse(&mut self, source: &str, datagram: &[u8], frame: &mut Frame) -> bool {
+        self.datagrams += 1;
+        let index = self.datagrams;
+        match parse_datagram(datagram, frame) {
+            Ok(report) => {
+                if report.lines_rejected > 0 {
+                    self.lines_rejected += u64::from(report.lines_rejected);
+                    if let Some(e) = report.first_error {
+                        *self.reasons.entry(format!("line: {}", e.problem.as_str())).or_default() += u64::from(report.lines_rejected);
+                        self.warn(format!("{source}: datagram {index} (fr {}): {e}; line skipped", frame.number));
+                    }
+                }
+                true
+            }
+            Err(e) => {
+                self.datagrams_rejected += 1;
+                let reason = match e {
+                    DatagramError::BadFrameLine(p) => format!("datagram: bad fr line ({})", p.as_str()),
+                    other => format!("datagram: {other}"),
+                };
+                *self.reasons.entry(reason).or_default() += 1;
+                self.warn(format!("{source}: datagram {index}: {e}; datagram skipped"));
+                false
+            }
+        }
+    }
+
+    /// Counts a datagram that was cut because it was longer than the largest accepted.
+    pub fn count_oversized(&mut self, source: &str, len: usize) {
+        self.oversized += 1;
+        *self.reasons.entry("datagram: oversized (cut)".to_string()).or_default() += 1;
+        self.warn(format!("{source}: a datagram of {len} bytes or more was cut; its tail is lost"));
     }
 
     /// One line per kind of problem, for the end summary.
@@ -84,28 +121,8 @@ impl RecordingSource {
                 }
                 Err(e) => return Err(CliError(format!("reading {}: {e}", self.name))),
             };
-            self.stats.datagrams += 1;
-            let index = self.stats.datagrams;
-            match parse_datagram(datagram, frame) {
-                Ok(report) => {
-                    if report.lines_rejected > 0 {
-                        self.stats.lines_rejected += u64::from(report.lines_rejected);
-                        if let Some(e) = report.first_error {
-                            *self.stats.reasons.entry(format!("line: {}", e.problem.as_str())).or_default() += u64::from(report.lines_rejected);
-                            self.stats.warn(format!("{}: datagram {index} (fr {}): {e}; line skipped", self.name, frame.number));
-                        }
-                    }
-                    return Ok(true);
-                }
-                Err(e) => {
-                    self.stats.datagrams_rejected += 1;
-                    let reason = match e {
-                        DatagramError::BadFrameLine(p) => format!("datagram: bad fr line ({})", p.as_str()),
-                        other => format!("datagram: {other}"),
-                    };
-                    *self.stats.reasons.entry(reason).or_default() += 1;
-                    self.stats.warn(format!("{}: datagram {index}: {e}; datagram skipped", self.name));
-                }
+            if self.stats.parse(&self.name, datagram, frame) {
+                return Ok(true);
             }
         }
     }

@@ -1,0 +1,178 @@
+//! `fingertrack demo`: simulate a hand, calibrate it from its simulated calibration motion, then
+//! track its free motion in real time through the live [`Pipeline`] (the simulated datagrams are
+//! parsed like any input), serve the viewer and report the error against the simulator's truth,
+//! live and at the end. `--fast` tracks as fast as possible without a viewer.
+
+use crate::accuracy::Accuracy;
+use crate::live::{Pipeline, sleep_until};
+use crate::run::{ScenarioArgs, calibrate_frames, scenario};
+use crate::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
+use crate::signal::{StopFlag, stop_on_signals};
+use crate::viewer::Viewer;
+use crate::{CliError, Result};
+use clap::Args;
+use fingertrack_core::Finger;
+use fingertrack_core::device::DeviceConfig;
+use fingertrack_core::tracker::{Tracker, TrackerSettings};
+use fingertrack_dtrack::write_frame;
+use std::net::{IpAddr, SocketAddr};
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+/// The viewer's default port.
+pub const DEFAULT_PORT: u16 = 8080;
+
+#[derive(Args, Debug)]
+pub struct DemoArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Keep the simulated recordings, profile and results in this directory.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Track as fast as possible and print the accuracy table (no viewer, no waiting).
+    #[arg(long)]
+    pub fast: bool,
+    /// Viewer port (default 8080, or a free one if 8080 is taken; 0 picks a free one).
+    #[arg(long)]
+    pub port: Option<u16>,
+    /// Address to serve the viewer on (0.0.0.0 to let other machines watch).
+    #[arg(long, default_value = "127.0.0.1")]
+    pub bind: IpAddr,
+    /// Do not serve the viewer (still real time, still printing).
+    #[arg(long)]
+    pub no_viewer: bool,
+    /// More outputs, as for `track` (e.g. udp:127.0.0.1:5000 to feed a DTrack client).
+    #[arg(long = "output")]
+    pub outputs: Vec<String>,
+}
+
+/// Starts the demo's viewer: the port asked for, or 8080 falling back to a free port.
+fn start_viewer(a: &DemoArgs) -> Result<Viewer> {
+    match a.port {
+        Some(port) => Viewer::start(SocketAddr::new(a.bind, port)),
+        None => Viewer::start(SocketAddr::new(a.bind, DEFAULT_PORT)).or_else(|e| {
+            eprintln!("{e}\nviewer: using a free port instead");
+            Viewer::start(SocketAddr::new(a.bind, 0))
+        }),
+    }
+}
+
+fn rms_json(v: Option<f64>) -> String {
+    v.filter(|x| x.is_finite()).map(|x| format!("{x:.3}")).unwrap_or_else(|| "null".into())
+}
+
+pub fn demo(a: &DemoArgs) -> Result<()> {
+    let s = scenario(&a.scenario)?;
+    let mut specs = a.outputs.iter().map(|s| SinkSpec::parse(s)).collect::<Result<Vec<_>>>()?;
+    eprintln!(
+        "fingertrack demo: a simulated {} hand, {} s of free motion at {} Hz, {} time slot(s), marker noise {} mm",
+        s.side, s.tracking_s, s.rate_hz, s.slots.len(), s.marker_noise_mm
+    );
+    let sim = fingertrack_sim::simulate(&s);
+    let device = DeviceConfig::from_toml_str(&sim.device_toml).map_err(|e| CliError(format!("simulated device: {e}")))?;
+    eprintln!("\n1. calibration ({} frames of the calibration motion)", sim.calibration.len());
+    let profile = calibrate_frames(&device, &sim.calibration)?;
+    if let Some(dir) = &a.out {
+        fingertrack_sim::write_files(&sim, dir).map_err(|e| CliError(format!("cannot write into {}: {e}", dir.display())))?;
+        std::fs::write(dir.join("profile.toml"), profile.to_toml_string())?;
+        specs.push(SinkSpec::Jsonl(dir.join("result.jsonl")));
+        specs.push(SinkSpec::GlFile(dir.join("result.gl.dtrack")));
+    }
+    let tracker = Tracker::new(&device, &profile, TrackerSettings::default()).map_err(|e| CliError(e.to_string()))?;
+    let realtime = !a.fast;
+    let delivery = if realtime { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };
+    let mut sinks = Sinks::open(&specs, 1, delivery)?;
+    if realtime && !a.no_viewer {
+        sinks.add_viewer(start_viewer(a)?);
+    }
+    eprintln!(
+        "\n2. tracking ({} frames{})",
+        sim.tracking.len(),
+        if realtime { format!(", real time: {:.0} s", s.tracking_s) } else { ", as fast as possible".into() }
+    );
+    for v in sinks.viewers() {
+        eprintln!("   viewer: open {} in a browser to watch the hand and its error", v.url());
+    }
+    // The simulated datagrams, as a tracking system would send them.
+    let datagrams: Vec<Vec<u8>> = sim
+        .tracking
+        .iter()
+        .map(|f| {
+            let mut d = Vec::with_capacity(512);
+            write_frame(&mut d, f);
+            d
+        })
+        .collect();
+    let mut p = Pipeline::new(tracker, sinks, "simulated stream");
+    let stop: StopFlag = stop_on_signals(StopFlag::default());
+    let mut total = Accuracy::default();
+    let mut window = Accuracy::default();
+    let start = Instant::now();
+    let mut last_report = start;
+    for (i, (datagram, truth)) in datagrams.iter().zip(&sim.truth).enumerate() {
+        let arrival = if realtime {
+            let due = start + Duration::from_secs_f64(i as f64 / s.rate_hz);
+            if !sleep_until(due, &stop) {
+                break;
+            }
+            Instant::now()
+        } else {
+            Instant::now()
+        };
+        if !p.handle(datagram, arrival)? {
+            continue;
+        }
+        total.add(truth, p.result());
+        window.add(truth, p.result());
+        let now = Instant::now();
+        if realtime && now.duration_since(last_report) >= Duration::from_secs(1) {
+            last_report = now;
+            p.tick(now);
+            let t = now.duration_since(start).as_secs_f64();
+            p.sinks().publish(format!(
+                "{{\"type\":\"demo\",\"frame\":{},\"elapsed_s\":{t:.3},\"duration_s\":{:.3},\"window_s\":1,\"long_rms_mm\":{},\"thumb_rms_mm\":{},\"total_long_rms_mm\":{},\"total_thumb_rms_mm\":{}}}",
+                p.result().frame,
+                s.tracking_s,
+                rms_json(window.long_finger_rms()),
+                rms_json(window.thumb_rms()),
+                rms_json(total.long_finger_rms()),
+                rms_json(total.thumb_rms())
+            ));
+            let browsers: usize = p.sinks().viewers().iter().map(Viewer::clients).sum();
+            eprintln!(
+                "  {t:5.1} s  error against truth, last second: long fingers {:.2} mm RMS, thumb {:.2} mm RMS; latency {}{}",
+                window.long_finger_rms().unwrap_or(f64::NAN),
+                window.thumb_rms().unwrap_or(f64::NAN),
+                p.latency().summary(),
+                if p.sinks().viewers().is_empty() { String::new() } else { format!("; {browsers} browser(s)") }
+            );
+            window = Accuracy::default();
+        }
+    }
+    let stopped = stop.load(Ordering::Relaxed);
+    let summary = p.finish()?;
+    if stopped {
+        eprintln!("stopped (signal)");
+    }
+    eprintln!("{}", summary.stats);
+    eprintln!("latency from arrival to every sink: {}", summary.latency.summary());
+    let sinks = summary.sinks.summary();
+    if !sinks.is_empty() {
+        eprintln!("{sinks}");
+    }
+    eprintln!("\n3. accuracy against the simulator's ground truth");
+    eprint!("{}", total.table());
+    println!(
+        "demo: {} frames tracked in {:.3} s ({:.0} frames/s); long-finger joint RMS {:.2} mm, thumb {:.2} mm",
+        summary.stats.frames,
+        summary.seconds,
+        summary.stats.frames as f64 / summary.seconds.max(1e-9),
+        total.long_finger_rms().unwrap_or(f64::NAN),
+        total.rms_over(&[Finger::Thumb], &[1, 2, 3]).unwrap_or(f64::NAN)
+    );
+    if let Some(dir) = &a.out {
+        eprintln!("files in {}: calib.dtrack track.dtrack device.toml truth.jsonl profile.toml result.jsonl result.gl.dtrack", dir.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,322 @@
+//! The live path: one datagram in → parse → track → every sink, before the next datagram is read.
+//!
+//! [`Pipeline`] owns the tracker, the reused frame and result and the [`Sinks`]. The loops that
+//! feed it ([`run_udp`], [`run_recording`], the demo's paced player) stamp each datagram's arrival
+//! and the pipeline measures the time from arrival until every sink has the result (UDP `gl`
+//! datagrams are sent first, from this thread). Nothing here waits on a consumer: slow sinks drop
+//! their oldest pending output (see [`crate::sink`]), never the input.
+
+use crate::latency::LatencyHistogram;
+use crate::sink::{Delivery, FileSink, SinkReport, Sinks};
+use crate::source::SourceStats;
+use crate::udp::{MAX_UDP_PAYLOAD, POLL};
+use crate::{CliError, Result};
+use fingertrack_core::output::FrameResult;
+use fingertrack_core::tracker::{TrackStats, Tracker};
+use fingertrack_dtrack::{Frame, RecordingReader};
+use std::fmt::Write as _;
+use std::io::{BufReader, ErrorKind};
+use std::net::UdpSocket;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// How often the status line / `status` message is produced.
+pub const STATUS_EVERY: Duration = Duration::from_secs(1);
+
+/// The per-datagram path from input bytes to every sink.
+pub struct Pipeline {
+    tracker: Tracker,
+    frame: Frame,
+    result: FrameResult,
+    sinks: Sinks,
+    record: Option<FileSink>,
+    /// What the input delivered and what was rejected.
+    pub input: SourceStats,
+    source: String,
+    latency: LatencyHistogram,
+    interval: LatencyHistogram,
+    started: Instant,
+    last_status: Instant,
+    frames_at_status: u64,
+    /// Print a status line to stderr every [`STATUS_EVERY`].
+    pub print_status: bool,
+    /// The last status line produced.
+    pub last_status_line: String,
+}
+
+impl Pipeline {
+    /// A pipeline reading from `source` (its name, for messages) into `sinks`.
+    pub fn new(tracker: Tracker, sinks: Sinks, source: &str) -> Pipeline {
+        let result = tracker.new_result();
+        let now = Instant::now();
+        Pipeline {
+            tracker,
+            frame: Frame::default(),
+            result,
+            sinks,
+            record: None,
+            input: SourceStats::default(),
+            source: source.to_string(),
+            latency: LatencyHistogram::default(),
+            interval: LatencyHistogram::default(),
+            started: now,
+            last_status: now,
+            frames_at_status: 0,
+            print_status: false,
+            last_status_line: String::new(),
+        }
+    }
+
+    /// Keeps every raw input datagram in `file` (a `.dtrack` recording for replay).
+    pub fn record_to(&mut self, path: &Path) -> Result<()> {
+        self.record = Some(FileSink::create(path, Delivery::Live { queue_frames: crate::sink::FILE_QUEUE })?);
+        Ok(())
+    }
+
+    /// Writes the raw datagram to the recording, if any. A datagram that does not end its last
+    /// line gets CR LF, so the next one's `fr` line starts a line of its own.
+    pub fn record(&mut self, datagram: &[u8]) -> Result<()> {
+        if let Some(r) = &mut self.record {
+            if datagram.ends_with(b"\n") {
+                r.write(datagram)?;
+            } else {
+                let mut d = Vec::with_capacity(datagram.len() + 2);
+                d.extend_from_slice(datagram);
+                d.extend_from_slice(b"\r\n");
+                r.write(&d)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Parses a datagram into the pipeline's frame; false (counted, reported) when unusable.
+    pub fn accept(&mut self, datagram: &[u8]) -> bool {
+        self.input.parse(&self.source, datagram, &mut self.frame)
+    }
+
+    /// Tracks the accepted frame and hands the result to every sink. `arrival` is when the
+    /// datagram arrived (or was due, for a paced replay).
+    pub fn track(&mut self, arrival: Instant) -> Result<()> {
+        self.tracker.process(&self.frame, &mut self.result);
+        self.sinks.write(&self.result, Some(&self.frame))?;
+        let latency = arrival.elapsed();
+        self.latency.add(latency);
+        self.interval.add(latency);
+        Ok(())
+    }
+
+    /// `accept` then `track`: true when the datagram gave a frame.
+    pub fn handle(&mut self, datagram: &[u8], arrival: Instant) -> Result<bool> {
+        if !self.accept(datagram) {
+            return Ok(false);
+        }
+        self.track(arrival)?;
+        Ok(true)
+    }
+
+    /// The last accepted frame.
+    pub fn frame(&self) -> &Frame {
+        &self.frame
+    }
+
+    /// The last result.
+    pub fn result(&self) -> &FrameResult {
+        &self.result
+    }
+
+    /// The tracker's counters.
+    pub fn stats(&self) -> &TrackStats {
+        self.tracker.stats()
+    }
+
+    /// The sinks (to publish extra viewer messages, read counters or viewer addresses).
+    pub fn sinks(&self) -> &Sinks {
+        &self.sinks
+    }
+
+    /// Latency from arrival until every sink had the result, over the whole run.
+    pub fn latency(&self) -> &LatencyHistogram {
+        &self.latency
+    }
+
+    /// Once every [`STATUS_EVERY`]: sends a `status` message to the viewers and (when
+    /// `print_status`) a status line to stderr. Returns true when it did.
+    pub fn tick(&mut self, now: Instant) -> bool {
+        let since = now.saturating_duration_since(self.last_status);
+        if since < STATUS_EVERY {
+            return false;
+        }
+        let frames = self.tracker.stats().frames;
+        let rate = (frames - self.frames_at_status) as f64 / since.as_secs_f64();
+        let elapsed = now.saturating_duration_since(self.started).as_secs_f64();
+        let report = self.sinks.report();
+        let (p50, p99) = (self.interval.quantile_us(0.5), self.interval.quantile_us(0.99));
+        let unix_ms = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0);
+        let mut m = format!(
+            "{{\"type\":\"status\",\"unix_ms\":{unix_ms},\"elapsed_s\":{elapsed:.3},\"frames\":{frames},\"rate_hz\":{rate:.2},\"rejected\":{},\"dropped\":{}",
+            self.input.datagrams_rejected,
+            report.dropped()
+        );
+        if let (Some(p50), Some(p99)) = (p50, p99) {
+            let _ = write!(m, ",\"latency_us\":{{\"p50\":{p50:.0},\"p99\":{p99:.0},\"max\":{:.1}}}", self.interval.max().as_secs_f64() * 1e6);
+        }
+        m.push('}');
+        self.sinks.publish(m);
+        let browsers: usize = report.viewers.iter().map(|(_, v)| v.clients).sum();
+        self.last_status_line = format!(
+            "{elapsed:6.1} s  {frames} frames ({rate:.0}/s), {} rejected, latency {}, dropped {}{}",
+            self.input.datagrams_rejected,
+            if self.interval.count() > 0 { self.interval.summary() } else { "-".into() },
+            report.dropped(),
+            if report.viewers.is_empty() { String::new() } else { format!(", {browsers} browser(s)") }
+        );
+        if self.print_status {
+            eprintln!("{}", self.last_status_line);
+        }
+        self.interval.clear();
+        self.last_status = now;
+        self.frames_at_status = frames;
+        true
+    }
+
+    /// Flushes and closes every sink and the recording; the run's summary.
+    pub fn finish(mut self) -> Result<LiveSummary> {
+        let seconds = self.started.elapsed().as_secs_f64();
+        let recorded = match &mut self.record {
+            Some(r) => {
+                r.finish()?;
+                Some((r.path().display().to_string(), r.dropped()))
+            }
+            None => None,
+        };
+        let sinks = self.sinks.finish()?;
+        Ok(LiveSummary { input: self.input, stats: self.tracker.stats().clone(), sinks, latency: self.latency, seconds, recorded })
+    }
+}
+
+/// What a live run did.
+pub struct LiveSummary {
+    pub input: SourceStats,
+    pub stats: TrackStats,
+    pub sinks: SinkReport,
+    pub latency: LatencyHistogram,
+    pub seconds: f64,
+    /// The recording written (path, datagrams dropped), if any.
+    pub recorded: Option<(String, u64)>,
+}
+
+impl LiveSummary {
+    /// The end summary, for stderr.
+    pub fn text(&self) -> String {
+        let mut s = format!("input: {}\ntracking: {}\n", self.input.summary(), self.stats);
+        let frames = self.stats.frames;
+        let _ = writeln!(s, "{frames} frames in {:.2} s ({:.0} frames/s)", self.seconds, frames as f64 / self.seconds.max(1e-9));
+        let _ = writeln!(s, "latency from arrival to every sink: {}", self.latency.summary());
+        let sinks = self.sinks.summary();
+        if !sinks.is_empty() {
+            s += &sinks;
+            s.push('\n');
+        }
+        if let Some((path, dropped)) = &self.recorded {
+            let _ = writeln!(s, "recorded the raw input to {path} ({dropped} datagrams dropped)");
+        }
+        s
+    }
+}
+
+/// Receives datagrams on `socket` until `stop` is set (Ctrl-C) or `max_datagrams` arrived.
+/// Each datagram is recorded (if asked), parsed, tracked and sent to the sinks before the next
+/// one is read; the kernel's receive buffer absorbs bursts.
+pub fn run_udp(p: &mut Pipeline, socket: &UdpSocket, stop: &AtomicBool, max_datagrams: Option<u64>) -> Result<()> {
+    let mut buf = vec![0u8; MAX_UDP_PAYLOAD + 1];
+    let mut received = 0u64;
+    while !stop.load(Ordering::Relaxed) && max_datagrams.is_none_or(|m| received < m) {
+        match socket.recv(&mut buf) {
+            Ok(n) => {
+                let arrival = Instant::now();
+                received += 1;
+                if n == buf.len() {
+                    p.input.count_oversized(&p.source, n);
+                }
+                p.record(&buf[..n])?;
+                p.handle(&buf[..n], arrival)?;
+            }
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {}
+            Err(e) => return Err(CliError(format!("receiving on {}: {e}", p.source))),
+        }
+        p.tick(Instant::now());
+    }
+    Ok(())
+}
+
+/// Plays a recording into the pipeline. With `rate` (1.0 = real time, 2.0 = twice as fast), each
+/// frame is released when due by its time stamp (`ts`/`ts2`; frames without one follow the last
+/// at 1/60 s); without, as fast as possible with a progress line every second. Ends at the end
+/// of the file or when `stop` is set.
+pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &AtomicBool) -> Result<()> {
+    let file = std::fs::File::open(path).map_err(|e| CliError(format!("cannot open recording {}: {e}", path.display())))?;
+    let total = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let mut reader = RecordingReader::new(BufReader::with_capacity(1 << 16, file));
+    let name = path.display().to_string();
+    let start = Instant::now();
+    let mut last_progress = start;
+    // (stream time of the first frame, stream time of the previous frame)
+    let mut clock: Option<(f64, f64)> = None;
+    while !stop.load(Ordering::Relaxed) {
+        let datagram = match reader.next_datagram() {
+            Ok(Some(d)) => d,
+            Ok(None) => break,
+            Err(e) => return Err(CliError(format!("reading {name}: {e}"))),
+        };
+        if !p.accept(datagram) {
+            continue;
+        }
+        let arrival = match rate {
+            Some(rate) => {
+                let t = match (p.frame().time(), clock) {
+                    (Some(t), Some((_, prev))) if t >= prev && t - prev < 3600.0 => t,
+                    (Some(t), None) => t,
+                    (_, Some((_, prev))) => prev + 1.0 / 60.0,
+                    (None, None) => 0.0,
+                };
+                let (first, _) = *clock.get_or_insert((t, t));
+                clock = Some((first, t));
+                let due = start + Duration::from_secs_f64(((t - first) / rate).max(0.0));
+                if !sleep_until(due, stop) {
+                    break;
+                }
+                Instant::now()
+            }
+            None => Instant::now(),
+        };
+        p.track(arrival)?;
+        let now = Instant::now();
+        if rate.is_some() {
+            p.tick(now);
+        } else if now.duration_since(last_progress) >= STATUS_EVERY {
+            last_progress = now;
+            let pct = if total > 0 { 100.0 * reader.bytes_read() as f64 / total as f64 } else { 0.0 };
+            eprintln!("  {pct:5.1} %  {} frames", p.stats().frames);
+        }
+    }
+    if reader.oversized() > 0 {
+        p.input.oversized = reader.oversized();
+        *p.input.reasons.entry("datagram: oversized (cut)".to_string()).or_default() += reader.oversized();
+    }
+    Ok(())
+}
+
+/// Sleeps until `due`, waking every 100 ms to check `stop`; false when stopped.
+pub fn sleep_until(due: Instant, stop: &AtomicBool) -> bool {
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            return false;
+        }
+        let now = Instant::now();
+        if now >= due {
+            return true;
+        }
+        std::thread::sleep((due - now).min(POLL));
+    }
+}

@@ -1,0 +1,182 @@
+//! A bounded queue between the tracking thread and a slow consumer (a file, a browser).
+//!
+//! The producer never waits: when the queue is full, the OLDEST pending item is dropped and
+//! counted, so a stalled consumer costs stale output, never input. The consumer waits with a
+//! timeout so it can notice shutdown.
+
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
+use std::time::Duration;
+
+/// What [`DropOldest::pop_timeout`] found.
+#[derive(Debug, PartialEq, Eq)]
+pub enum Pop<T> {
+    /// The oldest pending item.
+    Item(T),
+    /// Nothing arrived within the timeout.
+    Empty,
+    /// The queue was closed and is drained.
+    Closed,
+}
+
+struct State<T> {
+    items: VecDeque<T>,
+    closed: bool,
+}
+
+/// A bounded multi-producer queue that drops its oldest item when full.
+pub struct DropOldest<T> {
+    state: Mutex<State<T>>,
+    ready: Condvar,
+    capacity: usize,
+    pushed: AtomicU64,
+    dropped: AtomicU64,
+}
+
+impl<T> DropOldest<T> {
+    /// A queue holding at most `capacity` items (at least 1).
+    pub fn new(capacity: usize) -> DropOldest<T> {
+        let capacity = capacity.max(1);
+        DropOldest {
+            state: Mutex::new(State { items: VecDeque::with_capacity(capacity.min(4096)), closed: false }),
+            ready: Condvar::new(),
+            capacity,
+            pushed: AtomicU64::new(0),
+            dropped: AtomicU64::new(0),
+        }
+    }
+
+    fn lock(&self) -> MutexGuard<'_, State<T>> {
+        // A consumer that panicked must not take the producer down with it.
+        self.state.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Appends an item without ever blocking on the consumer. Returns false when the oldest
+    /// pending item had to be dropped to make room. After [`close`](Self::close) the item is
+    /// dropped (and counted).
+    pub fn push(&self, item: T) -> bool {
+        self.pushed.fetch_add(1, Ordering::Relaxed);
+        let mut s = self.lock();
+        if s.closed {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+            return false;
+        }
+        let mut kept_all = true;
+        if s.items.len() >= self.capacity {
+            s.items.pop_front();
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+            kept_all = false;
+        }
+        s.items.push_back(item);
+        drop(s);
+        self.ready.notify_one();
+        kept_all
+    }
+
+    /// Takes the oldest item, waiting at most `timeout` for one.
+    pub fn pop_timeout(&self, timeout: Duration) -> Pop<T> {
+        let mut s = self.lock();
+        if s.items.is_empty() && !s.closed {
+            s = self.ready.wait_timeout(s, timeout).unwrap_or_else(PoisonError::into_inner).0;
+        }
+        match s.items.pop_front() {
+            Some(item) => Pop::Item(item),
+            None if s.closed => Pop::Closed,
+            None => Pop::Empty,
+        }
+    }
+
+    /// No more items will be accepted; the consumer drains what is pending, then sees `Closed`.
+    pub fn close(&self) {
+        self.lock().closed = true;
+        self.ready.notify_all();
+    }
+
+    /// Items pending now.
+    pub fn len(&self) -> usize {
+        self.lock().items.len()
+    }
+
+    /// True when nothing is pending.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Items offered so far.
+    pub fn pushed(&self) -> u64 {
+        self.pushed.load(Ordering::Relaxed)
+    }
+
+    /// Items dropped so far (oldest ones for a slow consumer, or offered after close).
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// The most items kept at once.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+
+    #[test]
+    fn a_full_queue_drops_the_oldest_and_counts() {
+        let q = DropOldest::new(3);
+        for i in 0..5 {
+            q.push(i);
+        }
+        assert_eq!((q.pushed(), q.dropped(), q.len()), (5, 2, 3));
+        assert_eq!(q.pop_timeout(Duration::ZERO), Pop::Item(2));
+        assert_eq!(q.pop_timeout(Duration::ZERO), Pop::Item(3));
+        assert_eq!(q.pop_timeout(Duration::ZERO), Pop::Item(4));
+        assert_eq!(q.pop_timeout(Duration::from_millis(1)), Pop::Empty);
+    }
+
+    #[test]
+    fn close_drains_then_reports_closed_and_refuses_new_items() {
+        let q = DropOldest::new(4);
+        q.push("a");
+        q.close();
+        assert!(!q.push("b"));
+        assert_eq!(q.dropped(), 1);
+        assert_eq!(q.pop_timeout(Duration::ZERO), Pop::Item("a"));
+        assert_eq!(q.pop_timeout(Duration::from_secs(5)), Pop::Closed);
+    }
+
+    /// A consumer that never reads does not slow the producer: 100 000 pushes into a queue of 8
+    /// keep the 8 newest and count the rest as dropped.
+    #[test]
+    fn a_stalled_consumer_never_blocks_the_producer() {
+        let q = Arc::new(DropOldest::new(8));
+        let producer = {
+            let q = Arc::clone(&q);
+            std::thread::spawn(move || (0..100_000u32).for_each(|i| {
+                q.push(i);
+            }))
+        };
+        producer.join().unwrap();
+        assert_eq!(q.dropped(), 100_000 - 8);
+        let mut got = Vec::new();
+        while let Pop::Item(i) = q.pop_timeout(Duration::ZERO) {
+            got.push(i);
+        }
+        assert_eq!(got, (100_000 - 8..100_000).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn a_waiting_consumer_wakes_for_a_new_item() {
+        let q = Arc::new(DropOldest::new(2));
+        let consumer = {
+            let q = Arc::clone(&q);
+            std::thread::spawn(move || q.pop_timeout(Duration::from_secs(30)))
+        };
+        std::thread::sleep(Duration::from_millis(20));
+        q.push(7u8);
+        assert_eq!(consumer.join().unwrap(), Pop::Item(7));
+    }
+}

@@ -1,0 +1,133 @@
+//! `fingertrack track` and `fingertrack view`: a recording or live UDP input through the
+//! [`Pipeline`] into the sinks.
+
+use crate::live::{LiveSummary, Pipeline, run_recording, run_udp};
+use crate::run::{load_device, load_profile};
+use crate::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
+use crate::signal::{StopFlag, stop_on_signals};
+use crate::udp::{open_input, resolve};
+use crate::{CliError, Result, err};
+use clap::Args;
+use fingertrack_core::tracker::{Tracker, TrackerSettings};
+use std::net::{IpAddr, SocketAddr};
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug, Clone)]
+pub struct TrackArgs {
+    #[arg(long)]
+    pub device: PathBuf,
+    /// Hand profile written by `fingertrack calibrate`.
+    #[arg(long)]
+    pub profile: PathBuf,
+    /// A recording (.dtrack), or udp:ADDR:PORT to listen for DTrack datagrams (udp:0.0.0.0:5000
+    /// on every interface; a multicast group address such as udp:239.0.0.1:5000 joins the group).
+    #[arg(long)]
+    pub input: String,
+    /// Output, repeatable: a path ending in .jsonl (joints) or .dtrack (DTrack gl datagrams),
+    /// udp:HOST:PORT (a gl datagram per frame, unicast or multicast), ws:ADDR:PORT (the browser viewer).
+    #[arg(long = "output")]
+    pub outputs: Vec<String>,
+    /// Gate (mm) between a point and a marker's last position.
+    #[arg(long, default_value_t = 60.0)]
+    pub gate_mm: f64,
+    /// Replay a recording at this speed (1.0 = real time, by its time stamps) into the live
+    /// sinks. Without it a recording is tracked as fast as possible.
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Keep the raw input datagrams in this .dtrack file (for replay).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Stop after this many input datagrams (live input; default: until Ctrl-C).
+    #[arg(long)]
+    pub max_datagrams: Option<u64>,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct ViewArgs {
+    #[command(flatten)]
+    pub track: TrackArgs,
+    /// Port of the viewer page.
+    #[arg(long, default_value_t = 8080)]
+    pub port: u16,
+    /// Address to serve the viewer on (0.0.0.0 to let other machines watch).
+    #[arg(long, default_value = "127.0.0.1")]
+    pub bind: IpAddr,
+}
+
+enum Input {
+    Recording(PathBuf),
+    Udp(SocketAddr),
+}
+
+/// `fingertrack view`: `track` with the viewer on `--bind:--port` added to the outputs.
+pub fn view(a: &ViewArgs) -> Result<LiveSummary> {
+    let mut t = a.track.clone();
+    t.outputs.push(format!("ws:{}", SocketAddr::new(a.bind, a.port)));
+    track(&t)
+}
+
+/// `fingertrack track`.
+pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
+    // Arguments first (cheap), then files and sockets.
+    if a.outputs.is_empty() {
+        return err("track needs at least one --output (a .jsonl or .dtrack path, udp:HOST:PORT or ws:ADDR:PORT)");
+    }
+    let specs = a.outputs.iter().map(|s| SinkSpec::parse(s)).collect::<Result<Vec<_>>>()?;
+    let input = match a.input.strip_prefix("udp:") {
+        Some(addr) => Input::Udp(resolve("input udp:", addr)?),
+        None => Input::Recording(PathBuf::from(&a.input)),
+    };
+    if let Some(rate) = a.rate {
+        if matches!(input, Input::Udp(_)) {
+            return err("--rate paces a recording; live udp: input arrives at its own rate");
+        }
+        if !(rate.is_finite() && rate > 0.0 && rate <= 1000.0) {
+            return err("--rate must be a speed factor above 0 (1.0 = real time)");
+        }
+    }
+    if a.record.is_some() && matches!(input, Input::Recording(_)) {
+        return err("--record keeps live udp: input; a recording is already recorded");
+    }
+    if !(a.gate_mm.is_finite() && a.gate_mm > 0.0) {
+        return err("--gate-mm must be a positive number of millimetres");
+    }
+    let device = load_device(&a.device)?;
+    let profile = load_profile(&a.profile)?;
+    let settings = TrackerSettings { gate_mm: a.gate_mm, ..TrackerSettings::default() };
+    let tracker = Tracker::new(&device, &profile, settings).map_err(|e| CliError(format!("{}: {e}", a.profile.display())))?;
+    let live = matches!(input, Input::Udp(_)) || a.rate.is_some();
+    let delivery = if live { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };
+    let sinks = Sinks::open(&specs, device.hands.len() as u32, delivery)?;
+    for v in sinks.viewers() {
+        eprintln!("viewer: open {} in a browser", v.url());
+    }
+    let stop: StopFlag = stop_on_signals(StopFlag::default());
+    let summary = match input {
+        Input::Udp(addr) => {
+            let socket = open_input(addr)?;
+            let mut p = Pipeline::new(tracker, sinks, &format!("udp:{addr}"));
+            p.print_status = true;
+            if let Some(path) = &a.record {
+                p.record_to(path)?;
+            }
+            let local = socket.local_addr().map(|l| l.to_string()).unwrap_or_else(|_| addr.to_string());
+            eprintln!("listening for DTrack datagrams on udp:{local}; Ctrl-C ends with the summary");
+            run_udp(&mut p, &socket, &stop, a.max_datagrams)?;
+            p.finish()?
+        }
+        Input::Recording(path) => {
+            if !path.exists() {
+                return err(format!("cannot open recording {}: no such file", path.display()));
+            }
+            let mut p = Pipeline::new(tracker, sinks, &path.display().to_string());
+            p.print_status = a.rate.is_some();
+            run_recording(&mut p, Path::new(&path), a.rate, &stop)?;
+            p.finish()?
+        }
+    };
+    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+        eprintln!("stopped (signal)");
+    }
+    eprint!("{}", summary.text());
+    Ok(summary)
+}
