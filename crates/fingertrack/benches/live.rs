@@ -1,1 +1,236 @@
-fn main() {}
+//! The live path on loopback: added latency from a DTrack datagram's arrival to its `gl` datagram
+//! leaving, and a 300 Hz soak with two hands and a browser connection.
+//!
+//! ```text
+//! cargo bench -p fingertrack --bench live                         # latency percentiles + divan
+//! FINGERTRACK_SOAK_S=600 cargo bench -p fingertrack --bench live  # and a 10-minute soak
+//! ```
+//!
+//! Latency is measured inside the pipeline (`Instant` when `recv` returned → every sink had the
+//! result, the UDP `gl` send being the first), over 20 000 datagrams of one 5-finger hand sent
+//! one at a time; the round trip a client sees (send → `gl` received) is printed beside it and
+//! measured by divan.
+
+use fingertrack::live::{Pipeline, run_udp};
+use fingertrack::signal::StopFlag;
+use fingertrack::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
+use fingertrack::udp::open_input;
+use fingertrack_core::device::DeviceConfig;
+use fingertrack_core::profile::Profile;
+use fingertrack_core::tracker::{Tracker, TrackerSettings};
+use fingertrack_core::Side;
+use fingertrack_dtrack::{Frame, write_frame};
+use fingertrack_sim::{Rng, Scenario, model_hand, simulate_hand};
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::Ordering;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// A session of `hands` simulated hands (right, then left on target 1), calibrated; the device,
+/// profile and the merged tracking frames.
+fn session(hands: usize, rate_hz: f64, seconds: f64) -> (DeviceConfig, Profile, Vec<Frame>) {
+    let mut device_toml = String::new();
+    let mut profile = Profile { hands: Vec::new() };
+    let mut merged: Vec<Frame> = Vec::new();
+    for h in 0..hands {
+        let side = if h == 0 { Side::Right } else { Side::Left };
+        let s = Scenario { seed: 1 + h as u64, side, rate_hz, tracking_s: seconds, ..Default::default() }.passive();
+        let mut hand = model_hand(side, 1.0, s.tip_offset_mm, s.thumb_nail_mm, &mut Rng::stream(s.seed, 1));
+        hand.target_id = h as u32;
+        hand.name = side.name().to_string();
+        let sim = simulate_hand(&s, hand);
+        let one = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
+        let (p, _) = fingertrack_core::calibrate::calibrate(&one.hands[0], &sim.calibration).expect("calibrates");
+        profile.hands.push(p);
+        device_toml += &sim.device_toml;
+        for (i, f) in sim.tracking.into_iter().enumerate() {
+            if h == 0 {
+                merged.push(f);
+            } else {
+                let m = &mut merged[i];
+                m.bodies.extend(f.bodies);
+                m.markers.extend(f.markers.into_iter().map(|mut k| {
+                    k.id += 1000;
+                    k
+                }));
+            }
+        }
+    }
+    (DeviceConfig::from_toml_str(&device_toml).unwrap(), profile, merged)
+}
+
+fn datagrams(frames: &[Frame]) -> Vec<Vec<u8>> {
+    frames
+        .iter()
+        .map(|f| {
+            let mut d = Vec::new();
+            write_frame(&mut d, f);
+            d
+        })
+        .collect()
+}
+
+struct Live {
+    input: SocketAddr,
+    viewers: Vec<SocketAddr>,
+    stop: StopFlag,
+    thread: JoinHandle<Pipeline>,
+}
+
+/// Starts a pipeline listening on 127.0.0.1 with the given outputs, on its own thread.
+fn start(device: &DeviceConfig, profile: &Profile, outputs: &[SinkSpec]) -> Live {
+    let tracker = Tracker::new(device, profile, TrackerSettings::default()).unwrap();
+    let sinks = Sinks::open(outputs, device.hands.len() as u32, Delivery::Live { queue_frames: FILE_QUEUE }).unwrap();
+    let viewers = sinks.viewers().iter().map(|v| v.local_addr()).collect();
+    let socket = open_input("127.0.0.1:0".parse().unwrap()).unwrap();
+    let input = socket.local_addr().unwrap();
+    let stop = StopFlag::default();
+    let flag = stop.clone();
+    let thread = std::thread::spawn(move || {
+        let mut p = Pipeline::new(tracker, sinks, "bench");
+        run_udp(&mut p, &socket, &flag, None).unwrap();
+        p
+    });
+    Live { input, viewers, stop, thread }
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    sorted[((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1]
+}
+
+/// One datagram at a time: send, wait for its gl datagram. Prints the pipeline's own latency
+/// histogram and the client's round trip.
+fn latency_report() {
+    let (device, profile, frames) = session(1, 60.0, 20.0);
+    let dgs = datagrams(&frames);
+    let client = UdpSocket::bind("127.0.0.1:0").unwrap();
+    client.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    let live = start(&device, &profile, &[SinkSpec::Udp(client.local_addr().unwrap())]);
+    let mut buf = vec![0u8; 65536];
+    let mut round_trips = Vec::new();
+    let n = 20_000;
+    for i in 0..n + 1000 {
+        let t = Instant::now();
+        client.send_to(&dgs[i % dgs.len()], live.input).unwrap();
+        client.recv(&mut buf).expect("a gl datagram for every datagram");
+        if i >= 1000 {
+            round_trips.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    live.stop.store(true, Ordering::Relaxed);
+    let p = live.thread.join().unwrap();
+    round_trips.sort_by(f64::total_cmp);
+    let lat = p.latency();
+    println!("live latency, one 5-finger hand, loopback, {} datagrams (1000 warm-up included):", lat.count());
+    println!(
+        "  added latency, arrival → gl sent (inside fingertrack): p50 ≤ {:.0} µs, p99 ≤ {:.0} µs, max {:.0} µs",
+        lat.quantile_us(0.5).unwrap(),
+        lat.quantile_us(0.99).unwrap(),
+        lat.max().as_secs_f64() * 1e6
+    );
+    println!(
+        "  client round trip, send → gl received ({n} datagrams): p50 {:.1} µs, p99 {:.1} µs",
+        percentile(&round_trips, 0.5),
+        percentile(&round_trips, 0.99)
+    );
+    assert_eq!(p.stats().frames as usize, n + 1000);
+}
+
+fn rss_kib() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("VmRSS:")).and_then(|l| l.split_whitespace().nth(1)?.parse().ok()))
+        .unwrap_or(0)
+}
+
+/// 300 Hz, two hands, a browser (WebSocket client) connected and a gl receiver, for `seconds`.
+fn soak(seconds: f64) {
+    let rate = 300.0;
+    let (device, profile, frames) = session(2, rate, 20.0);
+    let dgs = datagrams(&frames);
+    let gl_rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    gl_rx.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    let live = start(&device, &profile, &[SinkSpec::Udp(gl_rx.local_addr().unwrap()), SinkSpec::Viewer("127.0.0.1:0".parse().unwrap())]);
+    let viewer_addr = live.viewers[0];
+    let (mut ws, _) = tungstenite::connect(format!("ws://{viewer_addr}/ws")).expect("viewer");
+    let browser = std::thread::spawn(move || {
+        let mut n = 0u64;
+        while let Ok(m) = ws.read() {
+            if m.is_close() {
+                break;
+            }
+            n += 1;
+        }
+        n
+    });
+    let gl = std::thread::spawn(move || {
+        let mut buf = vec![0u8; 65536];
+        let mut n = 0u64;
+        while gl_rx.recv(&mut buf).is_ok() {
+            n += 1;
+        }
+        n
+    });
+    std::thread::sleep(Duration::from_millis(200));
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let start_t = Instant::now();
+    let total = (seconds * rate) as usize;
+    let mut rss = Vec::new();
+    for i in 0..total {
+        let due = start_t + Duration::from_secs_f64(i as f64 / rate);
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+        tx.send_to(&dgs[i % dgs.len()], live.input).unwrap();
+        if i % (rate as usize * 10) == 0 {
+            rss.push((i as f64 / rate, rss_kib()));
+        }
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    rss.push((seconds, rss_kib()));
+    live.stop.store(true, Ordering::Relaxed);
+    let p = live.thread.join().unwrap();
+    let processed = p.stats().frames;
+    let summary = p.finish().unwrap();
+    let gl_received = gl.join().unwrap();
+    let browser_messages = browser.join().unwrap();
+    println!("soak: {seconds:.0} s at {rate} Hz, 2 hands, 1 browser:");
+    println!("  datagrams sent {total}, tracked {processed}, dropped by fingertrack {}", total as u64 - processed);
+    println!("  gl datagrams received {gl_received}; sinks dropped {}", summary.sinks.dropped());
+    println!("  browser messages received {browser_messages} (frame + input per frame, status each second)");
+    println!("  latency arrival → every sink: {}", summary.latency.summary());
+    let first = rss.get(1).or(rss.first()).map(|r| r.1).unwrap_or(0);
+    println!(
+        "  resident memory (KiB) at t = {}: growth after the first 10 s {} KiB",
+        rss.iter().map(|(t, k)| format!("{t:.0} s {k}")).collect::<Vec<_>>().join(", "),
+        rss.last().map(|r| r.1 as i64 - first as i64).unwrap_or(0)
+    );
+}
+
+fn main() {
+    latency_report();
+    if let Some(s) = std::env::var("FINGERTRACK_SOAK_S").ok().and_then(|s| s.parse::<f64>().ok()).filter(|s| *s > 0.0) {
+        soak(s);
+    }
+    divan::main();
+}
+
+/// Client's view of one datagram through the live path on loopback: send → gl received.
+#[divan::bench(sample_count = 200, sample_size = 20)]
+fn udp_round_trip_one_hand(bencher: divan::Bencher) {
+    let (device, profile, frames) = session(1, 60.0, 5.0);
+    let dgs = datagrams(&frames);
+    let client = UdpSocket::bind("127.0.0.1:0").unwrap();
+    client.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    let live = start(&device, &profile, &[SinkSpec::Udp(client.local_addr().unwrap())]);
+    let mut buf = vec![0u8; 65536];
+    let mut i = 0;
+    bencher.bench_local(|| {
+        client.send_to(&dgs[i % dgs.len()], live.input).unwrap();
+        i += 1;
+        client.recv(&mut buf).unwrap()
+    });
+    live.stop.store(true, Ordering::Relaxed);
+    live.thread.join().unwrap();
+}

@@ -87,7 +87,7 @@
   }
 
   // ---- camera ------------------------------------------------------------------------------
-  const DEFAULT_VIEW = { yaw: -2.2, pitch: 0.45, dist: 700 };
+  const DEFAULT_VIEW = { yaw: -2.2, pitch: 0.5, dist: 480 };
   const cam = { yaw: DEFAULT_VIEW.yaw, pitch: DEFAULT_VIEW.pitch, dist: DEFAULT_VIEW.dist, target: null, fov: 45 * Math.PI / 180 };
 
   // The orbit centre follows the hands smoothly (the hand moves through the room).
@@ -249,7 +249,8 @@
     const st = state.status;
     if (st) {
       $('latency').textContent = st.latency_us ? 'p50 ≤ ' + st.latency_us.p50 + ' µs, p99 ≤ ' + st.latency_us.p99 + ' µs' : '–';
-      $('age').textContent = Math.max(0, st.receivedAt - st.unix_ms) + ' ms';
+      const age = st.receivedAt - st.unix_ms; // same machine: same clock
+      $('age').textContent = age >= 0 && age < 60000 ? age + ' ms' : '–';
       $('drops').textContent = st.rejected + ' / ' + st.dropped;
     }
     let html = '';
