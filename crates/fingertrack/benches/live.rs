@@ -183,7 +183,7 @@ fn soak(seconds: f64) {
             std::thread::sleep(due - now);
         }
         tx.send_to(&dgs[i % dgs.len()], live.input).unwrap();
-        if i % (rate as usize * 10) == 0 {
+        if i % (rate as usize * 60) == 0 {
             rss.push((i as f64 / rate, rss_kib()));
         }
     }
@@ -202,7 +202,7 @@ fn soak(seconds: f64) {
     println!("  latency arrival → every sink: {}", summary.latency.summary());
     let first = rss.get(1).or(rss.first()).map(|r| r.1).unwrap_or(0);
     println!(
-        "  resident memory (KiB) at t = {}: growth after the first 10 s {} KiB",
+        "  resident memory (KiB) at t = {}: growth after the first minute {} KiB",
         rss.iter().map(|(t, k)| format!("{t:.0} s {k}")).collect::<Vec<_>>().join(", "),
         rss.last().map(|r| r.1 as i64 - first as i64).unwrap_or(0)
     );

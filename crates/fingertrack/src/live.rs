@@ -39,6 +39,7 @@ pub struct Pipeline {
     started: Instant,
     last_status: Instant,
     frames_at_status: u64,
+    idle_ticks: u64,
     /// Print a status line to stderr every [`STATUS_EVERY`].
     pub print_status: bool,
     /// The last status line produced.
@@ -63,6 +64,7 @@ impl Pipeline {
             started: now,
             last_status: now,
             frames_at_status: 0,
+            idle_ticks: 0,
             print_status: false,
             last_status_line: String::new(),
         }
@@ -171,8 +173,11 @@ impl Pipeline {
             report.dropped(),
             if report.viewers.is_empty() { String::new() } else { format!(", {browsers} browser(s)") }
         );
-        if self.print_status {
-            eprintln!("{}", self.last_status_line);
+        // While the input is silent, a reminder every 10 s instead of a line a second.
+        let idle = frames == self.frames_at_status;
+        self.idle_ticks = if idle { self.idle_ticks + 1 } else { 0 };
+        if self.print_status && (!idle || self.idle_ticks % 10 == 1) {
+            eprintln!("{}{}", self.last_status_line, if idle { " (waiting for datagrams)" } else { "" });
         }
         self.interval.clear();
         self.last_status = now;

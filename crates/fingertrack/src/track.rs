@@ -111,7 +111,8 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
                 p.record_to(path)?;
             }
             let local = socket.local_addr().map(|l| l.to_string()).unwrap_or_else(|_| addr.to_string());
-            eprintln!("listening for DTrack datagrams on udp:{local}; Ctrl-C ends with the summary");
+            let buffer = socket2::SockRef::from(&socket).recv_buffer_size().map(|b| format!(", receive buffer {} KiB", b / 1024)).unwrap_or_default();
+            eprintln!("listening for DTrack datagrams on udp:{local}{buffer}; Ctrl-C ends with the summary");
             run_udp(&mut p, &socket, &stop, a.max_datagrams)?;
             p.finish()?
         }
