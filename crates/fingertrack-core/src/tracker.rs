@@ -1362,25 +1362,60 @@ slots = [["index"], ["middle"]]
         let gm = profile.hands[0].long_fingers[1].geometry;
         let pi = pose(&gi, 0.5, 0.4);
         let pm = pose(&gm, 0.2, 0.6);
-        // Frame 0 lights the index (slot 0), frame 1 the middle.
-        t.process(&frame(0, target, hand_frame, &[pi.marker]), &mut out);
-        let hand = &out.hands[0];
-        assert!(hand.tracked);
-        let index = &hand.fingers[0];
-        assert_eq!((index.finger, index.state), (Finger::Index, FingerState::Measured));
         let room = target.compose(&hand_frame);
+        // Even frames light the index (slot 0), odd frames the middle. A finger is acquired on its
+        // first point and reported from its second.
+        t.process(&frame(0, target, hand_frame, &[pi.marker]), &mut out);
+        assert!(out.hands[0].tracked);
+        assert_eq!(out.hands[0].fingers[0].state, FingerState::Lost);
+        assert_eq!(t.assignments(), &[PointAssignment { point: 0, hand: 0, marker: MarkerName::Index }]);
+        t.process(&frame(1, target, hand_frame, &[pm.marker]), &mut out);
+        t.process(&frame(2, target, hand_frame, &[pi.marker]), &mut out);
+        let index = &out.hands[0].fingers[0];
+        assert_eq!((index.finger, index.state, index.confidence), (Finger::Index, FingerState::Measured, 1.0));
         for (got, want) in index.joints.iter().zip([pi.mcp, pi.pip, pi.dip, pi.tip]) {
             assert!((*got - room.transform_point(want)).length() < 1e-6, "{got} vs {want}");
         }
-        assert_eq!(hand.fingers[1].state, FingerState::Lost);
-        t.process(&frame(1, target, hand_frame, &[pm.marker]), &mut out);
+        t.process(&frame(3, target, hand_frame, &[pm.marker]), &mut out);
         let hand = &out.hands[0];
         assert_eq!(hand.fingers[0].state, FingerState::Predicted);
+        assert!(hand.fingers[0].confidence < 1.0 && hand.fingers[0].confidence > 0.0);
         assert_eq!(hand.fingers[1].state, FingerState::Measured);
         assert!((hand.fingers[1].joints[3] - room.transform_point(pm.tip)).length() < 1e-6);
-        assert!((hand.fingers[0].joints[3] - room.transform_point(pi.tip)).length() < 1e-6, "predicted = held last marker");
+        // A still marker is predicted where it was.
+        assert!((hand.fingers[0].joints[3] - room.transform_point(pi.tip)).length() < 1e-3);
         assert_eq!(t.stats().measured[Finger::Index.index()], 1);
         assert_eq!(t.stats().predicted[Finger::Index.index()], 1);
+    }
+
+    /// A finger flexing at 1.5 rad/s (its marker moving about 130 mm/s), its marker seen every
+    /// other frame, is predicted in between far better than by holding the marker: the motion
+    /// model at work.
+    #[test]
+    fn a_moving_marker_is_predicted_between_its_updates() {
+        let (device, profile, hand_frame) = setup();
+        let target = Rigid::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
+        let room = target.compose(&hand_frame);
+        let gi = profile.hands[0].long_fingers[0].geometry;
+        let gm = profile.hands[0].long_fingers[1].geometry;
+        let still = pose(&gm, 0.2, 0.6).marker;
+        let at = |n: u64| pose(&gi, 0.3 + 1.5 * n as f64 / 60.0, 0.4);
+        let tip_error = |hold: bool| {
+            let mut t = Tracker::new(&device, &profile, TrackerSettings { hold_last: hold, ..TrackerSettings::default() }).unwrap();
+            let mut out = t.new_result();
+            let mut worst: f64 = 0.0;
+            for n in 0..40u64 {
+                let marker = if n % 2 == 0 { at(n).marker } else { still };
+                t.process(&frame(n, target, hand_frame, &[marker]), &mut out);
+                if n % 2 == 1 && n > 12 {
+                    assert_eq!(out.hands[0].fingers[0].state, FingerState::Predicted, "frame {n}");
+                    worst = worst.max((out.hands[0].fingers[0].joints[3] - room.transform_point(at(n).tip)).length());
+                }
+            }
+            worst
+        };
+        let (predicted, held) = (tip_error(false), tip_error(true));
+        assert!(predicted < 0.5 && held > 1.5, "predicted {predicted:.3} mm, held {held:.3} mm");
     }
 
     #[test]
@@ -1391,32 +1426,34 @@ slots = [["index"], ["middle"]]
         let target = Rigid::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
         let gi = profile.hands[0].long_fingers[0].geometry;
         let p = pose(&gi, 0.3, 0.3);
-        // A NaN point and a far ghost beside the real marker.
+        // A NaN point and a far ghost beside the real marker (acquired here, reported from its
+        // second point).
         let mut f = frame(0, target, hand_frame, &[p.marker]);
         f.markers.push(Marker { id: 7, quality: 1.0, position: [f64::NAN, 0.0, 0.0] });
         f.markers.push(Marker { id: 8, quality: 1.0, position: [5000.0, 0.0, 0.0] });
         t.process(&f, &mut out);
+        t.process(&frame(2, target, hand_frame, &[p.marker]), &mut out);
         assert_eq!(out.hands[0].fingers[0].state, FingerState::Measured);
         assert_eq!(t.stats().non_finite_points, 1);
         assert_eq!(t.stats().ghosts, 1);
         // Target missing: not tracked, fingers not written.
-        let mut f = frame(2, target, hand_frame, &[p.marker]);
+        let mut f = frame(4, target, hand_frame, &[p.marker]);
         f.bodies.clear();
         t.process(&f, &mut out);
         assert!(!out.hands[0].tracked);
         // Target with quality < 0, and one whose rotation is not a rotation.
-        let mut f = frame(4, target, hand_frame, &[p.marker]);
+        let mut f = frame(6, target, hand_frame, &[p.marker]);
         f.bodies[0].quality = -1.0;
         t.process(&f, &mut out);
         assert!(!out.hands[0].tracked);
-        let mut f = frame(6, target, hand_frame, &[p.marker]);
+        let mut f = frame(8, target, hand_frame, &[p.marker]);
         f.bodies[0].rotation = [2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
         t.process(&f, &mut out);
         assert!(!out.hands[0].tracked);
         assert_eq!(t.stats().target_missing, 3);
         assert_eq!(t.stats().target_invalid, 1);
-        // The marker on its MCP: farther than the gate from its last position, so a ghost ...
-        t.process(&frame(8, target, hand_frame, &[gi.mcp]), &mut out);
+        // The marker on its MCP: farther than the gate from its prediction, so a ghost ...
+        t.process(&frame(10, target, hand_frame, &[gi.mcp]), &mut out);
         // 1 far ghost + this one; the 3 points of frames without a usable target are counted apart.
         assert_eq!(t.stats().ghosts, 2);
         assert_eq!(t.stats().points_without_target, 3);
@@ -1424,6 +1461,7 @@ slots = [["index"], ["middle"]]
         // ... and with a wide gate still impossible: closer to the MCP than the finger can fold.
         let mut t = Tracker::new(&device, &profile, TrackerSettings { gate_mm: 500.0, gate_sigma: 1e3, ..Default::default() }).unwrap();
         t.process(&frame(0, target, hand_frame, &[p.marker]), &mut out);
+        t.process(&frame(2, target, hand_frame, &[p.marker]), &mut out);
         t.process(&frame(8, target, hand_frame, &[gi.mcp]), &mut out);
         assert_eq!(t.stats().ghosts, 1);
         assert_eq!(out.hands[0].fingers[0].state, FingerState::Predicted);
@@ -1431,7 +1469,7 @@ slots = [["index"], ["middle"]]
         // And it recovers.
         t.process(&frame(10, target, hand_frame, &[p.marker]), &mut out);
         assert_eq!(out.hands[0].fingers[0].state, FingerState::Measured);
-        assert_eq!(t.stats().frames, 3);
+        assert_eq!(t.stats().frames, 4);
     }
 
     /// N hands of one device (one target each) on a 250 mm grid, every hand's two markers in one

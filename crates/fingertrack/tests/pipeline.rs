@@ -163,7 +163,8 @@ fn gl_rebuild_gives_the_jsonl_joints() {
             assert_eq!(gh.finger_count, 5);
             let hand_rot = DMat3::from_cols_array(&gh.rotation);
             let hand_pos = DVec3::from_array(gh.position);
-            for f in &hand.fingers {
+            // Fingers with an estimate (a finger is reported from its marker's second point on).
+            for f in hand.fingers.iter().filter(|f| f.has_joints) {
                 let g = &gh.fingers[f.finger.index()];
                 let [root, mid, outer_root, centre] = rebuild_finger(g);
                 let tip = centre + DMat3::from_cols_array(&g.rotation).x_axis * g.radius;
