@@ -59,7 +59,9 @@ impl HandFixture {
             let hand_pose = Rigid::from_dtrack(body.position, body.rotation).compose(&profile.frame);
             let mut markers = [None; 6];
             for (m, label) in frame.markers.iter().zip(labels) {
-                markers[label.index()] = Some(hand_pose.inverse_transform_point(DVec3::from_array(m.position)));
+                if let Some(name) = label.marker() {
+                    markers[name.index()] = Some(hand_pose.inverse_transform_point(DVec3::from_array(m.position)));
+                }
             }
             let mut joints = [[DVec3::NAN; 4]; 5];
             for f in &truth.hands[0].fingers {
