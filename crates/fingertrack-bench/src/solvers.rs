@@ -390,7 +390,9 @@ mod tests {
                     assert!(((tip - dip).length() - l3).abs() < 1e-6, "{} {finger}: distal", s.name());
                     let implied = dip + (tip - dip) * ((l3 + g.tip_offset) / l3);
                     let marker = frame.marker(finger.tip_marker());
-                    assert!((implied - marker).length() < 0.05, "{} {finger}: marker missed by {}", s.name(), (implied - marker).length());
+                    // 0.1 mm: fingertrack's bending plane is blended with the last one when the
+                    // marker is within 15 mm of the up axis (stability over exactness there).
+                    assert!((implied - marker).length() < 0.1, "{} {finger}: marker missed by {}", s.name(), (implied - marker).length());
                 }
                 let g = fx.thumb_geometry();
                 let [mcp, ip, tip] = got[0];
