@@ -285,6 +285,12 @@ struct HandTracker {
     target_pose: Option<Rigid>,
     hand_pose: Rigid,
     phase: PhaseLock,
+    /// Per long finger, its recently measured joint angles (for the synergy prediction).
+    angle_history: [AngleHistory; 4],
+    /// Running mean squared error (mm²) of the motion model's and of the synergy's prediction of
+    /// a long finger's marker, scored when the marker reappears after more than
+    /// [`SYNERGY_FROM_S`]: the two are weighted by it.
+    prediction_mse: [f64; 2],
     /// Per pair of long fingers (index into [`LONG_PAIRS`]): running evidence that their two
     /// tracks carry each other's markers, and how many frames it holds.
     swap_evidence: [(f64, u32); 6],
@@ -298,6 +304,93 @@ const YOUNG_TRACK_S: f64 = 1.0;
 /// frames of evidence it needs.
 const RELABEL_EVIDENCE: f64 = 2.0;
 const RELABEL_FRAMES: u32 = 8;
+
+/// A long finger's recently measured angles: (time, MCP flexion, MCP abduction, PIP, DIP), oldest
+/// first in ring order.
+#[derive(Clone, Copy, Debug)]
+struct AngleHistory {
+    entries: [(f64, [f64; 4]); 32],
+    len: usize,
+    head: usize,
+}
+
+impl Default for AngleHistory {
+    fn default() -> Self {
+        AngleHistory { entries: [(0.0, [0.0; 4]); 32], len: 0, head: 0 }
+    }
+}
+
+impl AngleHistory {
+    fn get(&self, k: usize) -> (f64, [f64; 4]) {
+        self.entries[(self.head + k) % self.entries.len()]
+    }
+
+    fn push(&mut self, time: f64, angles: [f64; 4]) {
+        if self.len > 0 && time <= self.get(self.len - 1).0 {
+            // Time ran backward (a reset): start over.
+            self.len = 0;
+            self.head = 0;
+        }
+        let n = self.entries.len();
+        if self.len < n {
+            self.entries[(self.head + self.len) % n] = (time, angles);
+            self.len += 1;
+        } else {
+            self.entries[self.head] = (time, angles);
+            self.head = (self.head + 1) % n;
+        }
+    }
+
+    fn latest(&self) -> Option<(f64, [f64; 4])> {
+        (self.len > 0).then(|| self.get(self.len - 1))
+    }
+
+    /// The angles at `time`, interpolated between the measurements around it (None outside them).
+    fn at(&self, time: f64) -> Option<[f64; 4]> {
+        for k in (0..self.len).rev() {
+            let (t1, a1) = self.get(k);
+            if t1 == time {
+                return Some(a1);
+            }
+            if t1 < time {
+                let (t2, a2) = (k + 1 < self.len).then(|| self.get(k + 1))?;
+                let w = (time - t1) / (t2 - t1);
+                return Some(std::array::from_fn(|i| a1[i] + w * (a2[i] - a1[i])));
+            }
+        }
+        None
+    }
+}
+
+/// The synergy prediction takes over from the motion model between these ages (s) of a long
+/// finger's last measurement: fingers bend together, so over a long gap the other fingers'
+/// bending since then says more than a velocity extrapolated from before the gap.
+const SYNERGY_FROM_S: f64 = 0.04;
+const SYNERGY_FULL_S: f64 = 0.10;
+/// Starting values of the predictors' running mean squared errors (mm²: motion model, synergy),
+/// the synergy trusted twice as much over long gaps until the hand shows otherwise, and the weight
+/// of a new score.
+const PREDICTION_MSE_PRIOR: [f64; 2] = [25.0, 12.5];
+const PREDICTION_MSE_RATE: f64 = 0.05;
+
+impl HandTracker {
+    /// A long finger's marker reappeared at `z` after a gap: how far off were the motion model's
+    /// and the synergy's predictions of it?
+    fn score_predictors(&mut self, marker: MarkerName, z: DVec3, now: f64, settings: &TrackerSettings) {
+        let Some(li) = marker.finger().long_index() else { return };
+        let mem = &self.markers[marker.index()];
+        if !mem.track.active || now - mem.track.time <= SYNERGY_FROM_S {
+            return;
+        }
+        let Some(k) = self.long_index[li] else { return };
+        let geom = self.profile.long_fingers[k].geometry;
+        let Some(synergy) = synergy_marker(self, li, &geom, mem.track.time) else { return };
+        let motion = mem.track.predict(now, &settings.motion).0;
+        for (mse, e) in self.prediction_mse.iter_mut().zip([(motion - z).length_squared(), (synergy - z).length_squared()]) {
+            *mse += PREDICTION_MSE_RATE * (e - *mse);
+        }
+    }
+}
 
 /// A lit marker of a tracked hand in this frame.
 #[derive(Clone, Copy, Debug)]
@@ -414,6 +507,8 @@ impl Tracker {
                 reach_radius,
                 local: 0,
                 swap_evidence: [(0.0, 0); 6],
+                angle_history: [AngleHistory::default(); 4],
+                prediction_mse: PREDICTION_MSE_PRIOR,
                 target_pose: None,
                 hand_pose: Rigid::IDENTITY,
                 phase,
@@ -642,6 +737,9 @@ impl Tracker {
             // the reach geometry: it restarts there.
             let relabelled = row.tentative
                 && prediction_cost(&self.hands[row.hand], row, p, &self.settings).is_none();
+            if !relabelled {
+                self.hands[row.hand].score_predictors(row.marker, p, now, &self.settings);
+            }
             let mem = &mut self.hands[row.hand].markers[row.marker.index()];
             mem.seen = Some(p);
             mem.last_seen = p;
@@ -1167,6 +1265,41 @@ fn marker_estimate(mem: &mut MarkerMemory, now: f64, settings: &TrackerSettings)
     Some((p, age))
 }
 
+/// Where a long finger's marker would be if it had bent, since its last measurement at `since`,
+/// as much as the hand's other long fingers bent meanwhile (mean change of their MCP flexion, PIP
+/// and DIP; its own abduction kept). None when no other finger was measured since.
+fn synergy_marker(h: &HandTracker, li: usize, geom: &long_finger::LongFingerGeometry, since: f64) -> Option<DVec3> {
+    let (t0, own) = h.angle_history[li].latest()?;
+    if (t0 - since).abs() > 1e-9 {
+        return None;
+    }
+    let mut change = [0.0; 4];
+    let mut n = 0.0;
+    for (k, other) in h.angle_history.iter().enumerate() {
+        if k == li {
+            continue;
+        }
+        if let (Some(before), Some((t, now))) = (other.at(since), other.latest())
+            && t > since
+        {
+            for i in [0, 2, 3] {
+                change[i] += now[i] - before[i];
+            }
+            n += 1.0;
+        }
+    }
+    if n == 0.0 {
+        return None;
+    }
+    let angles = long_finger::LongFingerAngles {
+        mcp_flexion: own[0] + change[0] / n,
+        mcp_abduction: own[1],
+        pip: (own[2] + change[2] / n).max(0.0),
+        dip: (own[3] + change[3] / n).max(0.0),
+    };
+    Some(long_finger::forward(geom, &angles).marker)
+}
+
 /// Confidence of a finger from the age of its markers (s) and the prediction horizon.
 fn age_confidence(ages: &[f64], horizon: f64) -> f64 {
     let oldest = ages.iter().copied().fold(0.0, f64::max);
@@ -1200,11 +1333,24 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
         Some(li) => {
             let m = finger.tip_marker().index();
             let lf = h.profile.long_fingers[h.long_index[li]?];
-            let Some((marker, age)) = marker_estimate(&mut h.markers[m], now, settings) else { return lost(h) };
+            let Some((mut marker, age)) = marker_estimate(&mut h.markers[m], now, settings) else { return lost(h) };
+            if age > SYNERGY_FROM_S
+                && !settings.hold_last
+                && let Some(synergy) = synergy_marker(h, li, &lf.geometry, h.markers[m].track.time)
+            {
+                // Ramped in with the age, weighted by how well each predicted this hand so far.
+                let ramp = ((age - SYNERGY_FROM_S) / (SYNERGY_FULL_S - SYNERGY_FROM_S)).clamp(0.0, 1.0);
+                let [motion_mse, synergy_mse] = h.prediction_mse;
+                marker = marker.lerp(synergy, ramp * motion_mse / (motion_mse + synergy_mse));
+            }
             let ambiguous = h.markers[m].ambiguous;
             match long_finger::inverse(&lf.geometry, &coupling, marker, &mut h.long_state[li]) {
                 Ok(s) => {
                     let p = s.pose;
+                    if age == 0.0 {
+                        let a = p.angles;
+                        h.angle_history[li].push(now, [a.mcp_flexion, a.mcp_abduction, a.pip, a.dip]);
+                    }
                     let mut confidence = age_confidence(&[age], settings.lost_after_s);
                     if ambiguous {
                         confidence *= 0.5;
