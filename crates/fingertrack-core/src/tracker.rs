@@ -1564,6 +1564,36 @@ slots = [["index"], ["middle"]]
         assert!(predicted < 0.5 && held > 1.5, "predicted {predicted:.3} mm, held {held:.3} mm");
     }
 
+    /// With smoothing on, a still finger's noisy marker gives a steadier tip than raw; off (the
+    /// default) the output follows the marker exactly.
+    #[test]
+    fn smoothing_steadies_a_still_finger() {
+        let (device, profile, hand_frame) = setup();
+        let target = Rigid::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
+        let gi = profile.hands[0].long_fingers[0].geometry;
+        let gm = profile.hands[0].long_fingers[1].geometry;
+        let rest = pose(&gi, 0.4, 0.3);
+        let still = pose(&gm, 0.2, 0.6).marker;
+        // ±0.5 mm alternating noise on each axis, deterministic.
+        let noisy = |n: u64| rest.marker + DVec3::new(0.5, -0.5, 0.5) * if (n / 2) % 2 == 0 { 1.0 } else { -1.0 };
+        let jitter = |smoothing: Option<OneEuroSettings>| {
+            let mut t = Tracker::new(&device, &profile, TrackerSettings { smoothing, ..TrackerSettings::default() }).unwrap();
+            let mut out = t.new_result();
+            let room = target.compose(&hand_frame);
+            let mut worst: f64 = 0.0;
+            for n in 0..400u64 {
+                let marker = if n % 2 == 0 { noisy(n) } else { still };
+                t.process(&frame(n, target, hand_frame, &[marker]), &mut out);
+                if n > 300 && n % 2 == 0 {
+                    worst = worst.max((out.hands[0].fingers[0].joints[3] - room.transform_point(rest.tip)).length());
+                }
+            }
+            worst
+        };
+        let (raw, smooth) = (jitter(None), jitter(Some(OneEuroSettings::default())));
+        assert!(raw > 0.5 && smooth < 0.3 * raw, "raw {raw:.3} mm, smoothed {smooth:.3} mm");
+    }
+
     #[test]
     fn bad_input_is_counted_and_tracking_goes_on() {
         let (device, profile, hand_frame) = setup();
