@@ -428,6 +428,9 @@ pub struct Tracker {
     /// coordinates (NaN where out of that hand's reach), hand-major.
     group_hands: Vec<usize>,
     group_points: Vec<usize>,
+    /// Tracked hands and reachable points as (group, index), sorted by group.
+    hand_order: Vec<(usize, usize)>,
+    point_order: Vec<(usize, usize)>,
     group_points_hand: Vec<DVec3>,
     /// Row chosen per point this frame.
     taken_by: Vec<Option<usize>>,
@@ -529,6 +532,8 @@ impl Tracker {
             group_hands: Vec::new(),
             group_points: Vec::new(),
             group_points_hand: Vec::new(),
+            hand_order: Vec::new(),
+            point_order: Vec::new(),
             taken_by: Vec::new(),
             assignments: Vec::new(),
             clock: None,
@@ -719,11 +724,28 @@ impl Tracker {
         self.rows.clear();
         self.taken_by.clear();
         self.taken_by.resize(np, None);
-        for root in 0..self.hands.len() {
-            if self.hands[root].target_pose.is_none() || self.find(root) != root {
-                continue;
+        // Hands and points sorted by group, so that each group is one run of each.
+        self.hand_order.clear();
+        for hi in 0..self.hands.len() {
+            if self.hands[hi].target_pose.is_some() {
+                let root = self.find(hi);
+                self.hand_order.push((root, hi));
             }
-            self.assign_group(root, frame.number, now);
+        }
+        self.hand_order.sort_unstable();
+        self.point_order.clear();
+        self.point_order.extend(self.point_group.iter().enumerate().filter(|(_, g)| **g != usize::MAX).map(|(pi, g)| (*g, pi)));
+        self.point_order.sort_unstable();
+        let (mut h0, mut p0) = (0, 0);
+        while h0 < self.hand_order.len() {
+            let root = self.hand_order[h0].0;
+            let h1 = h0 + self.hand_order[h0..].iter().take_while(|(r, _)| *r == root).count();
+            while p0 < self.point_order.len() && self.point_order[p0].0 < root {
+                p0 += 1;
+            }
+            let p1 = p0 + self.point_order[p0..].iter().take_while(|(r, _)| *r == root).count();
+            self.assign_group(h0..h1, p0..p1, frame.number, now);
+            (h0, p0) = (h1, p1);
         }
 
         // 6. Fold the measurements into the tracks.
@@ -931,16 +953,15 @@ impl Tracker {
     }
 
     /// Assigns the points of one group (root hand `root`) to the lit markers of its hands.
-    fn assign_group(&mut self, root: usize, frame_number: u64, now: f64) {
+    fn assign_group(&mut self, hands: std::ops::Range<usize>, points: std::ops::Range<usize>, frame_number: u64, now: f64) {
         self.group_hands.clear();
-        for hi in 0..self.hands.len() {
-            if self.hands[hi].target_pose.is_some() && self.find(hi) == root {
-                self.hands[hi].local = self.group_hands.len();
-                self.group_hands.push(hi);
-            }
+        for k in hands {
+            let hi = self.hand_order[k].1;
+            self.hands[hi].local = self.group_hands.len();
+            self.group_hands.push(hi);
         }
         self.group_points.clear();
-        self.group_points.extend((0..self.points_room.len()).filter(|&pi| self.point_group[pi] == root));
+        self.group_points.extend(self.point_order[points].iter().map(|(_, pi)| *pi));
         let gp = self.group_points.len();
         // The group's points in each of its hands' coordinates, where in reach.
         self.group_points_hand.clear();
