@@ -14,6 +14,9 @@ pub struct Assigner {
     minv: Vec<f64>,
     used: Vec<bool>,
     result: Vec<Option<usize>>,
+    /// The last problem's size and forbidden-pair marker, for [`Assigner::pair_cost`].
+    shape: (usize, usize),
+    forbidden: f64,
 }
 
 impl Assigner {
@@ -27,6 +30,17 @@ impl Assigner {
     /// the chosen column.
     pub fn solve(&mut self, rows: usize, cols: usize, gate: f64, cost: impl FnMut(usize, usize) -> Option<f64>) -> &[Option<usize>] {
         self.solve_gated(rows, cols, |_| gate, cost)
+    }
+
+    /// The cost of pairing row `r` with column `c` in the last problem solved, None when the pair
+    /// was forbidden (no cost, or beyond the row's gate).
+    pub fn pair_cost(&self, r: usize, c: usize) -> Option<f64> {
+        let (rows, cols) = self.shape;
+        if r >= rows || c >= cols {
+            return None;
+        }
+        let x = self.cost[r * (cols + rows) + c];
+        (x < self.forbidden).then_some(x)
     }
 
     /// As [`Assigner::solve`], with a gate of its own for each row: `gate(r)` is the largest cost
@@ -48,6 +62,8 @@ impl Assigner {
         let n = rows;
         let largest_gate = (0..n).map(&gate).fold(0.0f64, f64::max);
         let forbidden = largest_gate * 4.0 + 1e9;
+        self.shape = (rows, cols);
+        self.forbidden = forbidden;
         self.cost.clear();
         self.cost.resize(n * m, forbidden);
         for r in 0..n {
@@ -146,6 +162,9 @@ mod tests {
         let mut a = Assigner::new();
         let r = a.solve(2, 2, 100.0, |i, j| Some(c[i * 2 + j]));
         assert_eq!(r, &[Some(1), Some(0)]);
+        assert_eq!((a.pair_cost(0, 1), a.pair_cost(1, 1), a.pair_cost(2, 0)), (Some(2.0), Some(10.0), None));
+        let _ = a.solve(2, 2, 5.0, |i, j| Some(c[i * 2 + j]));
+        assert_eq!(a.pair_cost(1, 1), None, "beyond the gate");
     }
 
     #[test]

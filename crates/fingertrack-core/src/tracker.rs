@@ -1027,7 +1027,6 @@ impl Tracker {
     /// Swaps avoided, ambiguous pairs and impossible thumb pairs in one group's assignment (rows
     /// from `first_row` on; the group's scratch buffers are current).
     fn check_group(&mut self, first_row: usize) {
-        let settings = self.settings;
         let gp = self.group_points.len();
         let nrows = self.rows.len() - first_row;
         // Local column of each row's point.
@@ -1041,7 +1040,9 @@ impl Tracker {
             }
         }
         let ph = |row: Row, lc: usize| self.group_points_hand[row.local_hand * gp + lc];
-        let cost = |row: Row, lc: usize| row_cost(&self.hands[row.hand], row, ph(row, lc), &settings);
+        // The costs the assignment used (row index local to the group).
+        let assigner = &self.assigner;
+        let cost = |r: usize, lc: usize| assigner.pair_cost(r, lc);
         let mut ambiguous = [false; 64];
         let mut drop = [false; 64];
         for a in 0..checked {
@@ -1069,8 +1070,8 @@ impl Tracker {
                     continue;
                 }
                 let rb = self.rows[first_row + b];
-                let (Some(kept_a), Some(kept_b)) = (cost(ra, ca), cost(rb, cb)) else { continue };
-                if let (Some(sw_a), Some(sw_b)) = (cost(ra, cb), cost(rb, ca))
+                let (Some(kept_a), Some(kept_b)) = (cost(a, ca), cost(b, cb)) else { continue };
+                if let (Some(sw_a), Some(sw_b)) = (cost(a, cb), cost(b, ca))
                     && sw_a + sw_b - (kept_a + kept_b) < AMBIGUITY_MARGIN
                 {
                     self.stats.ambiguous += 1;
@@ -1116,7 +1117,7 @@ impl Tracker {
                 let (sa, sb) = (ph(ra, ca).dot(side), ph(rb, cb).dot(side));
                 // la < lb: finger a is nearer the thumb, so its point should be too.
                 let inverted = if la < lb { sa < sb - ORDER_MARGIN_MM } else { sb < sa - ORDER_MARGIN_MM };
-                if inverted && cost(ra, cb).is_some() && cost(rb, ca).is_some() {
+                if inverted && cost(a, cb).is_some() && cost(b, ca).is_some() {
                     column_of.swap(a, b);
                     self.taken_by[self.group_points[column_of[a]]] = Some(first_row + a);
                     self.taken_by[self.group_points[column_of[b]]] = Some(first_row + b);

@@ -382,6 +382,35 @@ pub fn write_fixed(out: &mut Vec<u8>, v: f64, decimals: u32) {
             integer + u128::from(remainder >= half)
         }
     };
+    // Fast path (every coordinate and angle): the scaled value fits in 64 bits, so hardware
+    // division, and the whole number is assembled on the stack and appended at once.
+    if let Ok(scaled) = u64::try_from(scaled) {
+        // Laid out left-aligned in a fixed 32-byte block that is appended whole (a fixed-size
+        // copy, no call) and then cut to the number's length.
+        let (integer, mut fraction) = (scaled / p, scaled % p);
+        let int_digits = decimal_digits(integer);
+        let sign = usize::from(scaled != 0 && negative);
+        let len = sign + int_digits + if d > 0 { 1 + d } else { 0 };
+        let mut buf = [0u8; 32];
+        buf[0] = b'-';
+        let mut x = integer;
+        for k in (sign..sign + int_digits).rev() {
+            buf[k] = b'0' + (x % 10) as u8;
+            x /= 10;
+        }
+        if d > 0 {
+            let dot = sign + int_digits;
+            buf[dot] = b'.';
+            for k in (dot + 1..=dot + d).rev() {
+                buf[k] = b'0' + (fraction % 10) as u8;
+                fraction /= 10;
+            }
+        }
+        let start = out.len();
+        out.extend_from_slice(&buf);
+        out.truncate(start + len);
+        return;
+    }
     if scaled != 0 && negative {
         out.push(b'-');
     }
@@ -391,6 +420,18 @@ pub fn write_fixed(out: &mut Vec<u8>, v: f64, decimals: u32) {
         out.push(b'.');
         write_padded(out, (scaled % p128) as u64, d);
     }
+}
+
+/// Number of decimal digits of `x` (1 for 0).
+#[inline]
+fn decimal_digits(x: u64) -> usize {
+    let mut n = 1;
+    let mut t = 10u64;
+    while n < 20 && x >= t {
+        n += 1;
+        t = t.wrapping_mul(10);
+    }
+    n
 }
 
 fn write_fraction_zeros(out: &mut Vec<u8>, d: usize) {
