@@ -1597,7 +1597,7 @@ slots = [["index"], ["middle"]]
         let rest = pose(&gi, 0.4, 0.3);
         let still = pose(&gm, 0.2, 0.6).marker;
         // ±0.5 mm alternating noise on each axis, deterministic.
-        let noisy = |n: u64| rest.marker + DVec3::new(0.5, -0.5, 0.5) * if (n / 2) % 2 == 0 { 1.0 } else { -1.0 };
+        let noisy = |n: u64| rest.marker + DVec3::new(0.5, -0.5, 0.5) * if (n / 2).is_multiple_of(2) { 1.0 } else { -1.0 };
         let jitter = |smoothing: Option<OneEuroSettings>| {
             let mut t = Tracker::new(&device, &profile, TrackerSettings { smoothing, ..TrackerSettings::default() }).unwrap();
             let mut out = t.new_result();
