@@ -1,8 +1,11 @@
 //! Simulated hands: geometry in hand coordinates, how the target is strapped on, and the
 //! parameters the calibration motions need.
 
+use crate::anatomy::{Anatomy, tilted_forward, twisted_thumb_forward};
 use crate::rng::Rng;
 use fingertrack_core::coupling::Coupling;
+use fingertrack_core::long_finger::{LongFingerAngles, LongFingerPose, forward as long_forward};
+use fingertrack_core::thumb::{ThumbPose, forward as thumb_forward};
 pub use fingertrack_core::long_finger::{PHI, fibonacci_lengths};
 use fingertrack_core::long_finger::LongFingerGeometry;
 use fingertrack_core::rigid::rotate_about;
@@ -24,7 +27,8 @@ pub struct SimHand {
     /// The long fingers in interface order, hand coordinates.
     pub long_fingers: Vec<(Finger, LongFingerGeometry)>,
     pub thumb: Option<ThumbGeometry>,
-    /// The DIP/PIP coupling the hand follows (free motion: PIP = coupled_pip(DIP)).
+    /// The DIP/PIP coupling the motions use (PIP = coupled_pip(DIP)); a model hand follows it, a
+    /// realistic one replaces the DIP by its own law ([`SimHand::realise`]).
     pub coupling: Coupling,
     /// Abduction (degrees, positive toward the thumb) of index, middle, ring, little during the
     /// calibration sprawl; the free motion varies the abduction ±10° around it.
@@ -35,6 +39,9 @@ pub struct SimHand {
     /// MCP flexion (degrees) the straight long fingers are held at while the thumb circles (and
     /// the centre of the calibration swing).
     pub calibration_flexion_deg: f64,
+    /// How a realistic hand departs from the model (`None`: the model hand, whose kinematics are
+    /// core's `long_finger::forward` and `thumb::forward` exactly). See [`crate::anatomy`].
+    pub anatomy: Option<Anatomy>,
 }
 
 impl SimHand {
@@ -60,6 +67,11 @@ impl SimHand {
         f
     }
 
+    /// Where a long finger is in [`SimHand::long_fingers`].
+    pub fn long_position(&self, finger: Finger) -> Option<usize> {
+        self.long_fingers.iter().position(|(f, _)| *f == finger)
+    }
+
     /// The geometry of a long finger.
     pub fn long_finger(&self, finger: Finger) -> Option<&LongFingerGeometry> {
         self.long_fingers.iter().find(|(f, _)| *f == finger).map(|(_, g)| g)
@@ -73,6 +85,38 @@ impl SimHand {
     /// The hand target's origin in hand coordinates.
     pub fn target_origin(&self) -> DVec3 {
         self.mounting.inverse().translation
+    }
+
+    /// The true joint angles of long finger `k` (index into [`SimHand::long_fingers`]) for the
+    /// angles a motion asks for. A model hand follows them as given; a realistic hand with its own
+    /// coupling keeps the PIP the motion chose (the motions couple it to their DIP by the paper's
+    /// law) and replaces the DIP by its [`DipCoupling`](crate::anatomy::DipCoupling).
+    pub fn realise(&self, k: usize, angles: &LongFingerAngles) -> LongFingerAngles {
+        match self.anatomy.as_ref().and_then(|a| a.long.get(k)).and_then(|f| f.coupling) {
+            Some(c) => LongFingerAngles { dip: c.dip(angles.pip), ..*angles },
+            None => *angles,
+        }
+    }
+
+    /// Forward kinematics of long finger `k` (index into [`SimHand::long_fingers`]) for the
+    /// angles a motion asks for: [`SimHand::realise`], then core's chain (model hand) or the
+    /// tilted chain of [`tilted_forward`]. `pose.angles` are the true angles.
+    pub fn long_pose(&self, k: usize, angles: &LongFingerAngles) -> LongFingerPose {
+        let geom = &self.long_fingers[k].1;
+        match self.anatomy.as_ref().and_then(|a| a.long.get(k)) {
+            Some(anatomy) => tilted_forward(geom, anatomy, &self.realise(k, angles)),
+            None => long_forward(geom, angles),
+        }
+    }
+
+    /// Forward kinematics of the thumb (`None` for a hand without one): core's planar chain
+    /// (model hand) or the twisted chain of [`twisted_thumb_forward`].
+    pub fn thumb_pose(&self, cfg: &ThumbConfiguration) -> Option<ThumbPose> {
+        let geom = self.thumb.as_ref()?;
+        Some(match &self.anatomy {
+            Some(a) => twisted_thumb_forward(geom, &a.thumb, cfg),
+            None => thumb_forward(geom, cfg),
+        })
     }
 }
 
@@ -174,6 +218,7 @@ pub fn model_hand(side: Side, scale: f64, tip_offset_mm: f64, thumb_nail_mm: [f6
         spread_deg,
         thumb_rest: Some(thumb_rest),
         calibration_flexion_deg: 17.5,
+        anatomy: None,
     }
 }
 

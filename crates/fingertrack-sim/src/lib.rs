@@ -82,17 +82,22 @@
 //!   [`Simulation::calibrations`] = every hand's; `write_files` adds `calib-<name>.dtrack` for
 //!   each further hand. The `6dcal` count is the number of hands.
 
+pub mod anatomy;
 pub mod faults;
+pub mod gesture;
 pub mod hand;
 pub mod motion;
 pub mod rng;
 pub mod routine;
 pub mod signal;
 pub mod simulate;
+pub mod spec;
 
+pub use anatomy::{Anatomy, DipCoupling, FingerAnatomy, HandKind, Realism, ThumbAnatomy, realistic_hand};
 pub use faults::{FaultLog, Faults, Occlusion};
 pub use hand::{SimHand, fibonacci_lengths, model_hand};
 pub use motion::{CalibrationMotion, CalibrationPhase, FreeMotion, HandAngles, PairMotion, RoomMotion};
 pub use rng::Rng;
-pub use routine::{CrossingMotion, FistMotion, MixedMotion, Motion, PinchMotion, Routine};
+pub use routine::{CrossingMotion, FistMotion, FlickMotion, GraspMotion, MixedMotion, Motion, PinchMotion, PointMotion, Routine};
+pub use spec::{ScenarioSpec, SlotsSpec, SpecError};
 pub use simulate::{HandCalibration, PointLabel, Scenario, Simulation, simulate, simulate_hand, simulate_pair, write_files};

@@ -3,12 +3,13 @@
 //! the hand, blended by smooth windows; long fingers always follow the hand's coupling exactly
 //! (PIP = `coupled_pip(DIP)`), so the model's inverse kinematics can in principle recover them.
 
+pub use crate::gesture::{FlickMotion, GRASP_DIAMETERS_MM, GraspMotion, PointMotion};
 use crate::hand::SimHand;
 use crate::motion::{FreeMotion, HandAngles, MAX_PIP_DEG, max_dip, rotate_by};
 use crate::rng::Rng;
 use crate::signal::smoothstep;
-use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry, coupled_pip, forward as long_forward};
-use fingertrack_core::thumb::{ThumbConfiguration, ThumbGeometry, forward as thumb_forward};
+use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry, coupled_pip};
+use fingertrack_core::thumb::ThumbConfiguration;
 use fingertrack_core::Finger;
 use glam::DVec3;
 
@@ -26,10 +27,17 @@ pub enum Routine {
     Crossing,
     /// [`MixedMotion`]: free, pinch, fist and crossing segments in turn.
     Mixed,
+    /// [`PointMotion`]: the index points (straight), the other fingers curl.
+    Point,
+    /// [`GraspMotion`]: the fingers wrap cylinders of a few diameters.
+    Grasp,
+    /// [`FlickMotion`]: curled fingers flick straight fast, one after the other.
+    Flick,
 }
 
 impl Routine {
-    pub const ALL: [Routine; 5] = [Routine::Free, Routine::Pinch, Routine::Fist, Routine::Crossing, Routine::Mixed];
+    pub const ALL: [Routine; 8] =
+        [Routine::Free, Routine::Pinch, Routine::Fist, Routine::Crossing, Routine::Mixed, Routine::Point, Routine::Grasp, Routine::Flick];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -38,6 +46,9 @@ impl Routine {
             Routine::Fist => "fist",
             Routine::Crossing => "crossing",
             Routine::Mixed => "mixed",
+            Routine::Point => "point",
+            Routine::Grasp => "grasp",
+            Routine::Flick => "flick",
         }
     }
 
@@ -63,6 +74,9 @@ pub enum Motion {
     Fist(FistMotion),
     Crossing(CrossingMotion),
     Mixed(MixedMotion),
+    Point(PointMotion),
+    Grasp(GraspMotion),
+    Flick(FlickMotion),
 }
 
 /// RNG stream numbers (added to a hand's stream base) of the routines' motions. The free motion
@@ -71,6 +85,9 @@ const FREE_STREAM: u64 = 3;
 const PINCH_STREAM: u64 = 11;
 const FIST_STREAM: u64 = 12;
 const CROSSING_STREAM: u64 = 13;
+const POINT_STREAM: u64 = 14;
+const GRASP_STREAM: u64 = 15;
+const FLICK_STREAM: u64 = 16;
 
 impl Motion {
     /// The motion of `routine` for `hand`, drawn from the seed's streams `stream_base + k`.
@@ -89,6 +106,9 @@ impl Motion {
                 segment_s: MIXED_SEGMENT_S,
                 transition_s: MIXED_TRANSITION_S,
             }),
+            Routine::Point => Motion::Point(PointMotion::new(hand, &mut rng(POINT_STREAM))),
+            Routine::Grasp => Motion::Grasp(GraspMotion::new(hand, &mut rng(GRASP_STREAM))),
+            Routine::Flick => Motion::Flick(FlickMotion::new(hand, &mut rng(FLICK_STREAM))),
         }
     }
 
@@ -99,6 +119,9 @@ impl Motion {
             Motion::Fist(m) => m.angles(hand, t),
             Motion::Crossing(m) => m.angles(hand, t),
             Motion::Mixed(m) => m.angles(hand, t),
+            Motion::Point(m) => m.angles(hand, t),
+            Motion::Grasp(m) => m.angles(hand, t),
+            Motion::Flick(m) => m.angles(hand, t),
         }
     }
 }
@@ -139,7 +162,7 @@ pub struct KeyPose {
     pub thumb: ThumbKey,
 }
 
-fn lerp(a: f64, b: f64, w: f64) -> f64 {
+pub(crate) fn lerp(a: f64, b: f64, w: f64) -> f64 {
     a + (b - a) * w
 }
 
@@ -169,7 +192,7 @@ impl KeyPose {
     }
 }
 
-fn long_angles(hand: &SimHand, geom: &LongFingerGeometry, k: &FingerKey) -> LongFingerAngles {
+pub(crate) fn long_angles(hand: &SimHand, geom: &LongFingerGeometry, k: &FingerKey) -> LongFingerAngles {
     LongFingerAngles { mcp_flexion: k.flexion, mcp_abduction: k.abduction, pip: coupled_pip(geom, &hand.coupling, k.dip), dip: k.dip }
 }
 
@@ -245,11 +268,11 @@ impl Excursion {
     }
 }
 
-fn key_of(keys: &[KeyPose], rep: i64) -> &KeyPose {
+pub(crate) fn key_of(keys: &[KeyPose], rep: i64) -> &KeyPose {
     &keys[rep.rem_euclid(keys.len() as i64) as usize]
 }
 
-fn spread(hand: &SimHand) -> [f64; 4] {
+pub(crate) fn spread(hand: &SimHand) -> [f64; 4] {
     hand.spread_deg.map(f64::to_radians)
 }
 
@@ -288,7 +311,7 @@ pub struct PinchMotion {
 pub const APPROACH_MM: f64 = 25.0;
 
 /// How many different pinch, fist and crossing poses a motion cycles through.
-const KEY_VARIANTS: usize = 4;
+pub(crate) const KEY_VARIANTS: usize = 4;
 
 impl PinchMotion {
     pub fn new(hand: &SimHand, rng: &mut Rng) -> PinchMotion {
@@ -320,8 +343,9 @@ impl PinchMotion {
                 key.long[0] = FingerKey { flexion: rng.range(-12.0, -5.0).to_radians(), abduction: s[0] + 4f64.to_radians(), dip: 0.0 };
             }
             let distance = rng.range(16.0, 19.0);
-            if let (Some(geom), Some(rest), Some(fgeom)) = (hand.thumb.as_ref(), hand.thumb_rest.as_ref(), hand.long_finger(partner)) {
-                let p = long_forward(fgeom, &long_angles(hand, fgeom, &key.long[li]));
+            if let (Some(_), Some(rest), Some(fk)) = (hand.thumb.as_ref(), hand.thumb_rest.as_ref(), hand.long_position(partner)) {
+                let fgeom = &hand.long_fingers[fk].1;
+                let p = hand.long_pose(fk, &long_angles(hand, fgeom, &key.long[li]));
                 // The thumb end lies `distance` palmar of the partner's end; its nail faces away.
                 let goal = ThumbGoal {
                     tip: p.tip + p.outer_palmar * distance,
@@ -330,14 +354,14 @@ impl PinchMotion {
                     partner_marker: p.marker,
                     marker_band_mm: PINCH_MARKER_BAND_MM,
                 };
-                key.thumb = solve_thumb(geom, rest, &goal).0;
+                key.thumb = solve_thumb(hand, rest, &goal).0;
                 let mut before = key;
                 let goal = ThumbGoal {
                     tip: p.tip + p.outer_palmar * (distance + APPROACH_MM),
                     marker_band_mm: (PINCH_MARKER_BAND_MM.0 + APPROACH_MM, PINCH_MARKER_BAND_MM.1 + APPROACH_MM),
                     ..goal
                 };
-                before.thumb = solve_thumb(geom, rest, &goal).0;
+                before.thumb = solve_thumb(hand, rest, &goal).0;
                 approaches.push(before);
             } else {
                 approaches.push(key);
@@ -398,7 +422,13 @@ pub struct ThumbGoal {
 /// onto the bounds after every step. Residuals: the finger-end position (mm), 4 mm × each
 /// direction error, 3 mm/rad × the rotation, 3 × how far the tip-marker distance leaves its
 /// band. Returns the configuration and its remaining finger-end distance to the goal (mm).
-pub fn solve_thumb(geom: &ThumbGeometry, rest: &ThumbConfiguration, goal: &ThumbGoal) -> (ThumbKey, f64) {
+///
+/// The thumb is the hand's own (its kinematics: [`SimHand::thumb_pose`]); a hand without a thumb
+/// gets the rest key back, at an infinite distance.
+pub fn solve_thumb(hand: &SimHand, rest: &ThumbConfiguration, goal: &ThumbGoal) -> (ThumbKey, f64) {
+    if hand.thumb.is_none() {
+        return (ThumbKey::default(), f64::INFINITY);
+    }
     const N: usize = 5;
     const M: usize = THUMB_RESIDUALS;
     let unpack = |x: &[f64; N]| ThumbKey { omega: DVec3::new(x[0], x[1], x[2]), mcp: x[3], ip: x[4] };
@@ -412,7 +442,7 @@ pub fn solve_thumb(geom: &ThumbGeometry, rest: &ThumbConfiguration, goal: &Thumb
         x[3] = x[3].clamp(THUMB_MCP_RANGE.0, THUMB_MCP_RANGE.1);
         x[4] = x[4].clamp(THUMB_IP_RANGE.0, THUMB_IP_RANGE.1);
     };
-    let residual = |x: &[f64; N]| -> [f64; M] { thumb_residual(geom, rest, goal, &unpack(x)) };
+    let residual = |x: &[f64; N]| -> [f64; M] { thumb_residual(hand, rest, goal, &unpack(x)) };
     let cost = |r: &[f64; M]| r.iter().map(|v| v * v).sum::<f64>();
     let mut best: Option<([f64; N], f64)> = None;
     // A few starts: straight, half flexed, and flexed with the thumb turned toward the palm.
@@ -477,15 +507,20 @@ pub fn solve_thumb(geom: &ThumbGeometry, rest: &ThumbConfiguration, goal: &Thumb
     }
     let (x, _) = best.expect("at least one start");
     let key = unpack(&x);
-    let reached = (thumb_forward(geom, &key.configuration(rest)).tip - goal.tip).length();
+    let reached = (thumb_of(hand, &key.configuration(rest)).tip - goal.tip).length();
     (key, reached)
 }
 
 const THUMB_RESIDUALS: usize = 13;
 
+/// The thumb pose of a hand known to have a thumb.
+fn thumb_of(hand: &SimHand, cfg: &ThumbConfiguration) -> fingertrack_core::thumb::ThumbPose {
+    hand.thumb_pose(cfg).unwrap_or_default()
+}
+
 /// The weighted residuals of [`solve_thumb`] for one configuration.
-fn thumb_residual(geom: &ThumbGeometry, rest: &ThumbConfiguration, goal: &ThumbGoal, k: &ThumbKey) -> [f64; THUMB_RESIDUALS] {
-    let p = thumb_forward(geom, &k.configuration(rest));
+fn thumb_residual(hand: &SimHand, rest: &ThumbConfiguration, goal: &ThumbGoal, k: &ThumbKey) -> [f64; THUMB_RESIDUALS] {
+    let p = thumb_of(hand, &k.configuration(rest));
     let e = p.tip - goal.tip;
     let v = (p.nail_direction - goal.nail_side) * ORIENTATION_WEIGHT_MM;
     let a = (p.outer_direction - goal.outer) * ORIENTATION_WEIGHT_MM;
@@ -622,6 +657,15 @@ impl CrossingMotion {
     }
 }
 
+/// The marker of a long finger: the hand's own kinematics when the finger is the hand's, else the
+/// model's chain on `geom`.
+fn long_marker(hand: &SimHand, geom: &LongFingerGeometry, finger: Finger, a: &LongFingerAngles) -> DVec3 {
+    match hand.long_position(finger) {
+        Some(k) => hand.long_pose(k, a).marker,
+        None => fingertrack_core::long_finger::forward(geom, a).marker,
+    }
+}
+
 /// Closest approach of the index and middle markers along the blend from `open` to `cross` (which
 /// differ in the abductions only), and how far the index marker ends beyond the middle's on the
 /// side away from the thumb (mm).
@@ -632,7 +676,7 @@ pub fn crossing_path(hand: &SimHand, gi: &LongFingerGeometry, gm: &LongFingerGeo
         let (mut a, mut b) = (ai, am);
         a.mcp_abduction = lerp(open.long[0].abduction, cross.long[0].abduction, w);
         b.mcp_abduction = lerp(open.long[1].abduction, cross.long[1].abduction, w);
-        (long_forward(gi, &a).marker, long_forward(gm, &b).marker)
+        (long_marker(hand, gi, Finger::Index, &a), long_marker(hand, gm, Finger::Middle, &b))
     };
     let mut closest = f64::MAX;
     for j in 0..=200 {
@@ -756,14 +800,13 @@ pub fn hand_points(hand: &SimHand, angles: &HandAngles) -> ([Option<DVec3>; 6], 
     use fingertrack_core::MarkerName;
     let mut markers = [None; 6];
     let mut joints = Vec::with_capacity(20);
-    if let (Some(geom), Some(cfg)) = (hand.thumb.as_ref(), angles.thumb.as_ref()) {
-        let p = thumb_forward(geom, cfg);
+    if let Some(p) = angles.thumb.as_ref().and_then(|cfg| hand.thumb_pose(cfg)) {
         markers[MarkerName::ThumbTip.index()] = Some(p.tip_marker);
         markers[MarkerName::ThumbNail.index()] = Some(p.nail_marker);
         joints.extend([p.cmc, p.mcp, p.ip, p.tip]);
     }
-    for ((finger, geom), a) in hand.long_fingers.iter().zip(&angles.long) {
-        let p = long_forward(geom, a);
+    for (k, ((finger, _), a)) in hand.long_fingers.iter().zip(&angles.long).enumerate() {
+        let p = hand.long_pose(k, a);
         markers[finger.tip_marker().index()] = Some(p.marker);
         joints.extend([p.mcp, p.pip, p.dip, p.tip]);
     }
@@ -790,18 +833,19 @@ mod tests {
     fn thumb_search_finds_a_configuration_it_was_given() {
         let hand = model_hand(Side::Right, 1.0, 6.0, [10.0, 7.0], &mut Rng::new(12));
         let (geom, rest) = (hand.thumb.unwrap(), hand.thumb_rest.unwrap());
+        let thumb_forward = fingertrack_core::thumb::forward;
         let mut rng = Rng::new(13);
         for _ in 0..10 {
             // A reachable goal: forward kinematics of a random configuration inside the bounds.
             let key = ThumbKey { omega: rng.unit_vector() * rng.range(0.0, 0.8), mcp: rng.range(0.1, 0.9), ip: rng.range(0.0, 1.2) };
             let p = thumb_forward(&geom, &key.configuration(&rest));
             let goal = ThumbGoal { tip: p.tip, outer: p.outer_direction, nail_side: p.nail_direction, partner_marker: p.tip_marker + DVec3::X * 20.0, marker_band_mm: (16.0, 24.0) };
-            let (found, reached) = solve_thumb(&geom, &rest, &goal);
+            let (found, reached) = solve_thumb(&hand, &rest, &goal);
             let q = thumb_forward(&geom, &found.configuration(&rest));
             assert_eq!((q.tip - p.tip).length(), reached);
             // The search ends at least as low as the configuration that made the goal (which
             // pays only for its rotation), and so near it: within 1.5 mm of the finger end.
-            let cost = |k: &ThumbKey| thumb_residual(&geom, &rest, &goal, k).iter().map(|r| r * r).sum::<f64>();
+            let cost = |k: &ThumbKey| thumb_residual(&hand, &rest, &goal, k).iter().map(|r| r * r).sum::<f64>();
             assert!(cost(&found) <= cost(&key) + 1e-9, "{} > {}", cost(&found), cost(&key));
             assert!(reached < 1.5, "{reached} mm");
         }

@@ -2,14 +2,13 @@
 //! noiseless truth of every joint.
 
 use crate::faults::{FaultLog, Faults, GHOST_CENTRE_MM};
-use crate::hand::{SimHand, model_hand};
+use crate::anatomy::HandKind;
+use crate::hand::SimHand;
 use crate::motion::{CalibrationMotion, CalibrationPhase, HandAngles, PairMotion, RoomMotion};
 use crate::rng::Rng;
 use crate::routine::{Motion, Routine, hand_points};
 use fingertrack_core::Rigid;
-use fingertrack_core::long_finger::forward as long_forward;
 use fingertrack_core::output::{FingerResult, FingerState, FrameResult, HandResult, write_jsonl};
-use fingertrack_core::thumb::forward as thumb_forward;
 use fingertrack_core::{Finger, MarkerName, Side};
 use fingertrack_dtrack::{Body, Frame, Marker, write_frame};
 use glam::{DMat3, DQuat, DVec3};
@@ -51,6 +50,12 @@ pub struct Scenario {
     pub routine: Routine,
     /// Faults injected into the tracking frames.
     pub faults: Faults,
+    /// The kind of hand [`simulate`] and [`simulate_pair`] draw: the paper's model (default) or a
+    /// realistic one ([`crate::anatomy`]).
+    pub hand: HandKind,
+    /// Speed factor of the tracked routine (2 = everything twice as fast; the calibration motion
+    /// keeps its pace): the routine is evaluated at `speed ×` the time since the first tracking frame.
+    pub speed: f64,
 }
 
 impl Default for Scenario {
@@ -73,6 +78,8 @@ impl Default for Scenario {
             room_motion: true,
             routine: Routine::Free,
             faults: Faults::default(),
+            hand: HandKind::Model,
+            speed: 1.0,
         }
     }
 }
@@ -251,10 +258,12 @@ fn hand_stream(hand: usize, k: u64) -> u64 {
 /// the ids of the markers.
 pub const GHOST_ID_BASE: u32 = 1_000_000_000;
 
-/// Runs a scenario with the model-conforming hand [`model_hand`] drawn from the seed.
+/// Runs a scenario with a hand of the scenario's kind ([`Scenario::hand`]: the model-conforming
+/// [`model_hand`](crate::model_hand) by default, or a [`realistic_hand`](crate::realistic_hand))
+/// drawn from the seed.
 pub fn simulate(s: &Scenario) -> Simulation {
     let mut rng = Rng::stream(s.seed, hand_stream(0, 1));
-    let hand = model_hand(s.side, s.scale, s.tip_offset_mm, s.thumb_nail_mm, &mut rng);
+    let hand = s.hand.draw(s.side, s.scale, s.tip_offset_mm, s.thumb_nail_mm, &mut rng);
     simulate_hand(s, hand)
 }
 
@@ -274,8 +283,8 @@ pub fn simulate_hand(s: &Scenario, hand: SimHand) -> Simulation {
 /// tracked together: both targets in the `6d` line, every marker of both hands shuffled into one
 /// `3d` line. Both hands share the scenario's schedule.
 pub fn simulate_pair(s: &Scenario) -> Simulation {
-    let right = model_hand(Side::Right, s.scale, s.tip_offset_mm, s.thumb_nail_mm, &mut Rng::stream(s.seed, hand_stream(0, 1)));
-    let mut left = model_hand(Side::Left, s.scale, s.tip_offset_mm, s.thumb_nail_mm, &mut Rng::stream(s.seed, hand_stream(1, 1)));
+    let right = s.hand.draw(Side::Right, s.scale, s.tip_offset_mm, s.thumb_nail_mm, &mut Rng::stream(s.seed, hand_stream(0, 1)));
+    let mut left = s.hand.draw(Side::Left, s.scale, s.tip_offset_mm, s.thumb_nail_mm, &mut Rng::stream(s.seed, hand_stream(1, 1)));
     left.target_id = 1;
     run(s, vec![right, left])
 }
@@ -290,6 +299,7 @@ enum Placement {
 
 fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
     assert!(s.rate_hz > 0.0, "rate_hz must be positive");
+    assert!(s.speed.is_finite() && s.speed > 0.0, "speed must be positive");
     assert!(!s.slots.is_empty(), "the schedule needs at least one slot");
     assert!((1..=2).contains(&hands.len()), "one or two hands");
     let n_cal = s.frames(s.calibration_s);
@@ -373,7 +383,7 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
     for i in 0..n_track {
         let t = t_track + i as f64 / s.rate_hz;
         let t_rel = t - t_track;
-        let angles: Vec<HandAngles> = hands.iter().zip(&motions).map(|(h, m)| m.angles(h, t_rel)).collect();
+        let angles: Vec<HandAngles> = hands.iter().zip(&motions).map(|(h, m)| m.angles(h, t_rel * s.speed)).collect();
         let targets: Vec<Rigid> = match &placement {
             Placement::Single(room) => vec![room.target_pose(t)],
             Placement::Pair(pair) => {
@@ -440,8 +450,7 @@ impl HandEmitter<'_> {
         let mut markers_hand: [Option<DVec3>; 6] = [None; 6];
         let mut fingers: Vec<FingerResult> = Vec::with_capacity(5);
 
-        if let (Some(geom), Some(cfg)) = (hand.thumb.as_ref(), angles.thumb.as_ref()) {
-            let p = thumb_forward(geom, cfg);
+        if let (Some(geom), Some(p)) = (hand.thumb.as_ref(), angles.thumb.as_ref().and_then(|cfg| hand.thumb_pose(cfg))) {
             markers_hand[MarkerName::ThumbTip.index()] = Some(p.tip_marker);
             markers_hand[MarkerName::ThumbNail.index()] = Some(p.nail_marker);
             let palmar = -p.nail_direction;
@@ -458,8 +467,9 @@ impl HandEmitter<'_> {
                 tip_radius: Finger::Thumb.default_tip_radius_mm(),
             });
         }
-        for ((finger, geom), a) in hand.long_fingers.iter().zip(&angles.long) {
-            let p = long_forward(geom, a);
+        for (k, ((finger, geom), a)) in hand.long_fingers.iter().zip(&angles.long).enumerate() {
+            let p = hand.long_pose(k, a);
+            let a = &p.angles;
             markers_hand[finger.tip_marker().index()] = Some(p.marker);
             fingers.push(FingerResult {
                 finger: *finger,
