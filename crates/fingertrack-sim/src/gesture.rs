@@ -158,7 +158,7 @@ impl GraspMotion {
 /// Fast flicks: the hand rests curled (MCP 55–70°, DIP 60–80 % of its limit, the thumb holding
 /// them: MCP 30°, IP 30°) and one finger after the other (index, middle, ring, little) flicks
 /// straight (MCP −10…0°, PIP = DIP = 0) in 50–80 ms, stays 0.15–0.25 s and curls back in
-/// 0.4–0.5 s; 1.1–1.6 s a flick. The flick's joint speeds reach ~2000°/s (a quintic ramp peaks at
+/// 0.4–0.5 s; 1.1–1.6 s a flick. The flick's PIP speed reaches 2000–3000°/s (a quintic ramp peaks at
 /// 1.875 × the mean speed), far beyond the other routines: the test of prediction between
 /// time-slot updates.
 #[derive(Clone, Debug, PartialEq)]

@@ -155,10 +155,15 @@ impl ScenarioSpec {
     pub fn from_toml_str(text: &str) -> Result<ScenarioSpec, SpecError> {
         toml::from_str(text).map_err(|e: toml::de::Error| {
             let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            // The key of the line the error points into (at the key or at its value).
             let key = e
                 .span()
-                .and_then(|s| text[..s.start.min(text.len())].rsplit('\n').next().map(str::to_string))
-                .and_then(|head| head.split('=').next().map(|k| k.trim().to_string()))
+                .map(|s| {
+                    let at = s.start.min(text.len());
+                    let start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+                    let end = text[at..].find('\n').map_or(text.len(), |i| at + i);
+                    text[start..end].split('=').next().unwrap_or("").trim().to_string()
+                })
                 .filter(|k| !k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'))
                 .unwrap_or_default();
             let message = e.message().replace('\n', " ");

@@ -7,7 +7,8 @@
 //!   UDP input, recordings (as fast as possible or paced), the demo's simulated stream.
 //! - [`udp`], [`viewer`], [`queue`], [`latency`], [`signal`]: sockets, the viewer server (page +
 //!   WebSocket), the drop-oldest queue for slow consumers, latency percentiles, Ctrl-C.
-//! - [`run`]: the subcommands; `track`/`view` in [`track`], `demo` in [`demo`].
+//! - [`run`]: the subcommands; `track`/`view` in [`track`], `demo` in [`demo`], `simulate` (and
+//!   the simulated session's options) in [`simulate`].
 //! - [`settings`]: the tracker's command-line options.
 //! - [`import`]: the subcommand `import` (Qualisys TSV, C3D → DTrack recording).
 //! - [`accuracy`]: joint errors of a result against ground truth, for the demo and the tests.
@@ -21,6 +22,7 @@ pub mod queue;
 pub mod run;
 pub mod settings;
 pub mod signal;
+pub mod simulate;
 pub mod sink;
 pub mod source;
 pub mod track;

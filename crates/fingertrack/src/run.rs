@@ -4,6 +4,7 @@
 //! [`crate::demo`].
 
 pub use crate::demo::DemoArgs;
+pub use crate::simulate::{ScenarioArgs, SimulateArgs, scenario};
 pub use crate::track::{TrackArgs, ViewArgs};
 
 use crate::source::read_all;
@@ -52,43 +53,12 @@ pub struct CalibrateArgs {
     pub out: PathBuf,
 }
 
-#[derive(Args, Debug, Clone)]
-pub struct SimulateArgs {
-    /// Directory to write into.
-    #[arg(long)]
-    pub out: PathBuf,
-    #[command(flatten)]
-    pub scenario: ScenarioArgs,
-}
-
-#[derive(Args, Debug, Clone)]
-pub struct ScenarioArgs {
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Tracker frame rate (Hz).
-    #[arg(long, default_value_t = 60.0)]
-    pub rate: f64,
-    /// Seconds of free motion to track.
-    #[arg(long, default_value_t = 20.0)]
-    pub duration: f64,
-    /// "right" or "left".
-    #[arg(long, default_value = "right")]
-    pub side: String,
-    /// Time-slot schedule: slots separated by ';', markers by ',' (e.g. "thumb_tip,thumb_nail;index,middle;ring,little").
-    /// Default: one marker per slot. "passive": every marker in one slot.
-    #[arg(long)]
-    pub slots: Option<String>,
-    /// Marker noise per axis (mm).
-    #[arg(long, default_value_t = 0.25)]
-    pub noise: f64,
-}
-
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Calibrate(a) => calibrate(&a),
         Command::Track(a) => crate::track::track(&a).map(|_| ()),
         Command::View(a) => crate::track::view(&a).map(|_| ()),
-        Command::Simulate(a) => simulate(&a),
+        Command::Simulate(a) => crate::simulate::simulate(&a),
         Command::Demo(a) => crate::demo::demo(&a),
         Command::Import(a) => crate::import::run(&a),
     }
@@ -145,42 +115,4 @@ pub fn parse_slots(s: &str) -> Result<Vec<Vec<MarkerName>>> {
         slots.push(v);
     }
     Ok(slots)
-}
-
-pub fn scenario(a: &ScenarioArgs) -> Result<fingertrack_sim::Scenario> {
-    let mut s = fingertrack_sim::Scenario { seed: a.seed, ..Default::default() };
-    if !(a.rate.is_finite() && (10.0..=1000.0).contains(&a.rate)) {
-        return err("--rate must be between 10 and 1000 Hz");
-    }
-    if !(a.duration.is_finite() && a.duration > 0.0 && a.duration <= 3600.0) {
-        return err("--duration must be between 0 and 3600 s");
-    }
-    if !(a.noise.is_finite() && a.noise >= 0.0 && a.noise < 10.0) {
-        return err("--noise must be between 0 and 10 mm");
-    }
-    s.rate_hz = a.rate;
-    s.tracking_s = a.duration;
-    s.marker_noise_mm = a.noise;
-    s.side = match a.side.as_str() {
-        "right" => fingertrack_core::Side::Right,
-        "left" => fingertrack_core::Side::Left,
-        other => return err(format!("--side {other:?}: expected right or left")),
-    };
-    if let Some(slots) = &a.slots {
-        s.slots = parse_slots(slots)?;
-    }
-    Ok(s)
-}
-
-fn simulate(a: &SimulateArgs) -> Result<()> {
-    let s = scenario(&a.scenario)?;
-    let sim = fingertrack_sim::simulate(&s);
-    fingertrack_sim::write_files(&sim, &a.out).map_err(|e| CliError(format!("cannot write into {}: {e}", a.out.display())))?;
-    eprintln!(
-        "wrote {} calibration and {} tracking frames to {} (calib.dtrack, track.dtrack, device.toml, truth.jsonl)",
-        sim.calibration.len(),
-        sim.tracking.len(),
-        a.out.display()
-    );
-    Ok(())
 }

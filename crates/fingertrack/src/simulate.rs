@@ -1,0 +1,196 @@
+//! `fingertrack simulate`: the simulated session's options, from flags and/or a scenario file
+//! (`--scenario FILE.toml`, the keys of [`fingertrack_sim::spec`]; flags override the file), and
+//! the command that writes `calib.dtrack`, `track.dtrack`, `device.toml`, `truth.jsonl`. The
+//! same options ([`ScenarioArgs`]) drive `fingertrack demo`.
+
+use crate::{CliError, Result, err};
+use clap::Args;
+use fingertrack_sim::{Scenario, ScenarioSpec, SlotsSpec, SpecError};
+use std::path::PathBuf;
+
+#[derive(Args, Debug, Clone)]
+pub struct SimulateArgs {
+    /// Directory to write into.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Two hands in one stream (right = target 0, left = target 1); also writes calib-left.dtrack.
+    #[arg(long)]
+    pub two_hands: bool,
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+}
+
+/// The simulated session. Every option is also a key of a scenario file (`-` written `_`).
+#[derive(Args, Debug, Clone, Default)]
+pub struct ScenarioArgs {
+    /// Scenario file (TOML) with these options as keys (e.g. `rate = 120`, `nail_mm = [10, 7]`);
+    /// flags given as well override its values.
+    #[arg(long, value_name = "FILE.toml")]
+    pub scenario: Option<PathBuf>,
+    /// Random seed: the same seed gives the same session [default: 1].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// "model" (follows the paper's model exactly) or "realistic" (published phalanx lengths, own
+    /// DIP/PIP coupling, converging flexion planes, twisted thumb) [default: model].
+    #[arg(long)]
+    pub hand: Option<String>,
+    /// What the tracked hand does: free, pinch, fist, crossing, mixed, point, grasp, flick [default: free].
+    #[arg(long)]
+    pub routine: Option<String>,
+    /// Speed factor of the routine (2 = twice as fast) [default: 1].
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Tracker frame rate (Hz) [default: 60].
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Seconds of tracking [default: 20].
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Seconds of the calibration motion (4/7 finger sprawl, 3/7 thumb circling) [default: 14].
+    #[arg(long)]
+    pub calibration_s: Option<f64>,
+    /// "right" or "left" [default: right].
+    #[arg(long)]
+    pub side: Option<String>,
+    /// Hand size relative to the adult mean [default: 1].
+    #[arg(long)]
+    pub scale: Option<f64>,
+    /// Marker noise per axis (mm) [default: 0.25].
+    #[arg(long)]
+    pub noise: Option<f64>,
+    /// Hand target position noise per axis (mm) [default: 0.1].
+    #[arg(long)]
+    pub target_noise_mm: Option<f64>,
+    /// Hand target rotation noise, RMS angle (degrees) [default: 0.03].
+    #[arg(long)]
+    pub target_noise_deg: Option<f64>,
+    /// Time-slot schedule: slots separated by ';', markers by ',' (e.g. "thumb_tip,thumb_nail;index,middle;ring,little").
+    /// Default: one marker per slot. "passive": every marker in one slot.
+    #[arg(long)]
+    pub slots: Option<String>,
+    /// Frame `fr n` lights slot (n + slot_phase) mod len [default: 0].
+    #[arg(long)]
+    pub slot_phase: Option<u64>,
+    /// Tip marker centre ahead of the finger end (mm) [default: 6].
+    #[arg(long)]
+    pub tip_offset_mm: Option<f64>,
+    /// Thumb nail marker: along the outer phalanx from the IP, above its axis (mm) [default: 10,7].
+    #[arg(long, value_name = "ALONG,ABOVE")]
+    pub nail_mm: Option<String>,
+    /// Keep the hand target at one place (no room motion of the hand).
+    #[arg(long)]
+    pub still: bool,
+    /// Fault preset: "none" or "issue3" (5 % lost datagrams, 3 % occluded markers, ghosts in 5 %
+    /// of frames, a 0.5 s occlusion of the middle tip, target missing in 1 %) [default: none].
+    #[arg(long)]
+    pub faults: Option<String>,
+    /// Fraction of datagrams lost (overrides the preset's).
+    #[arg(long)]
+    pub drop: Option<f64>,
+    /// Fraction of lit markers occluded (overrides the preset's).
+    #[arg(long)]
+    pub occlude: Option<f64>,
+    /// Fraction of frames with 1–2 ghost points (overrides the preset's).
+    #[arg(long)]
+    pub ghosts: Option<f64>,
+    /// Fraction of frames without the hand target's 6d body (overrides the preset's).
+    #[arg(long)]
+    pub target_missing: Option<f64>,
+}
+
+/// The command line's base scenario: the simulator's defaults at 60 Hz, 20 s of tracking.
+pub fn base_scenario() -> Scenario {
+    Scenario { seed: 1, rate_hz: 60.0, tracking_s: 20.0, ..Scenario::default() }
+}
+
+/// Parses `--nail-mm A,B`.
+fn parse_nail(s: &str) -> Result<[f64; 2]> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let nums: Option<Vec<f64>> = parts.iter().map(|p| p.parse::<f64>().ok()).collect();
+    match nums.as_deref() {
+        Some([a, b]) => Ok([*a, *b]),
+        _ => err(format!("--nail-mm {s:?}: expected two numbers ALONG,ABOVE in mm (e.g. 10,7)")),
+    }
+}
+
+impl ScenarioArgs {
+    /// The flags as a spec (only the ones given).
+    pub fn flags(&self) -> Result<ScenarioSpec> {
+        Ok(ScenarioSpec {
+            seed: self.seed,
+            hand: self.hand.clone(),
+            routine: self.routine.clone(),
+            speed: self.speed,
+            rate: self.rate,
+            duration: self.duration,
+            calibration_s: self.calibration_s,
+            side: self.side.clone(),
+            scale: self.scale,
+            noise: self.noise,
+            target_noise_mm: self.target_noise_mm,
+            target_noise_deg: self.target_noise_deg,
+            slots: self.slots.clone().map(SlotsSpec::Text),
+            slot_phase: self.slot_phase,
+            tip_offset_mm: self.tip_offset_mm,
+            nail_mm: self.nail_mm.as_deref().map(parse_nail).transpose()?,
+            room_motion: self.still.then_some(false),
+            faults: self.faults.clone(),
+            drop: self.drop,
+            occlude: self.occlude,
+            ghosts: self.ghosts,
+            target_missing: self.target_missing,
+            two_hands: None,
+        })
+    }
+
+    /// The scenario file (if any) with the flags over it, each checked on its own so that an
+    /// error names where the bad value came from: `--flag: …` or `FILE: key: …`.
+    pub fn spec(&self) -> Result<ScenarioSpec> {
+        let flags = self.flags()?;
+        flags.apply(base_scenario()).map_err(|e: SpecError| CliError(format!("{}: {}", e.flag(), e.message)))?;
+        let Some(path) = &self.scenario else { return Ok(flags) };
+        let text = std::fs::read_to_string(path).map_err(|e| CliError(format!("cannot read scenario file {}: {e}", path.display())))?;
+        let file = ScenarioSpec::from_toml_str(&text).map_err(|e| CliError(format!("{}: {e}", path.display())))?;
+        file.apply(base_scenario()).map_err(|e| CliError(format!("{}: {e}", path.display())))?;
+        Ok(file.merged(flags))
+    }
+}
+
+/// The scenario of one tracked hand (`fingertrack demo`): a file asking for two hands is refused.
+pub fn scenario(a: &ScenarioArgs) -> Result<Scenario> {
+    let spec = a.spec()?;
+    if spec.two_hands() {
+        return err("two_hands: this command tracks one hand (two hands: fingertrack simulate --two-hands)");
+    }
+    spec.apply(base_scenario()).map_err(|e| CliError(e.to_string()))
+}
+
+/// `fingertrack simulate`.
+pub fn simulate(a: &SimulateArgs) -> Result<()> {
+    let spec = a.scenario.spec()?;
+    let two_hands = a.two_hands || spec.two_hands();
+    let s = spec.apply(base_scenario()).map_err(|e| CliError(e.to_string()))?;
+    let sim = if two_hands { fingertrack_sim::simulate_pair(&s) } else { fingertrack_sim::simulate(&s) };
+    fingertrack_sim::write_files(&sim, &a.out).map_err(|e| CliError(format!("cannot write into {}: {e}", a.out.display())))?;
+    let log = sim.fault_log;
+    eprintln!(
+        "{} {} hand(s), routine {} at speed {}, {} Hz, {} slot(s): wrote {} calibration and {} tracking frames to {} (calib.dtrack, track.dtrack, device.toml, truth.jsonl{})",
+        sim.hands.len(),
+        s.hand.name(),
+        s.routine,
+        s.speed,
+        s.rate_hz,
+        s.slots.len(),
+        sim.calibration.len(),
+        sim.tracking.len(),
+        a.out.display(),
+        if two_hands { ", calib-left.dtrack" } else { "" }
+    );
+    if !s.faults.is_none() {
+        eprintln!(
+            "faults: {} datagrams lost, {} markers occluded, {} hidden, {} ghost points in {} frames, {} targets missing",
+            log.datagrams_lost, log.markers_occluded, log.markers_hidden, log.ghost_points, log.ghost_frames, log.targets_missing
+        );
+    }
+    Ok(())
+}
