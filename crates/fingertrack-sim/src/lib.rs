@@ -1,6 +1,6 @@
 //! # fingertrack-sim
 //!
-//! Simulated hands, motions and tracker output with ground truth, for testing and evaluating
+//! Simulated hands (the paper's model, or realistic ones), motions and tracker output with ground truth, for testing and evaluating
 //! fingertrack without a tracking system. Deterministic: a [`Scenario`] (with its seed) names one
 //! session forever, on every platform (own xoshiro256** generator, no `rand`).
 //!
@@ -81,6 +81,25 @@
 //!   markers 30–150 mm apart following a slow cycle). `calibration*` fields = the first hand's,
 //!   [`Simulation::calibrations`] = every hand's; `write_files` adds `calib-<name>.dtrack` for
 //!   each further hand. The `6dcal` count is the number of hands.
+//! - **Realistic hands** ([`Scenario::hand`] = [`HandKind::Realistic`], [`realistic_hand`],
+//!   [`anatomy`]): the layout of [`model_hand`] drawn identically from hand stream `1`, then the
+//!   departures from the model drawn from the same stream after it (published phalanx lengths, an
+//!   own DIP law, hinges tilted toward the middle finger, a twisted thumb with unequal links),
+//!   each switchable by [`Realism`] without changing the others' draws. Their kinematics are the
+//!   sim's own ([`SimHand::long_pose`], [`SimHand::thumb_pose`]); a model hand (`anatomy: None`)
+//!   keeps core's exactly. The motions still choose MCP, abduction and a coupled PIP; a realistic
+//!   hand replaces the DIP by its law ([`SimHand::realise`]), so truth angles and joints are the
+//!   anatomy's, not the motion's DIP. The pinch search and crossing solve use the hand's own
+//!   kinematics.
+//! - **More routines**: [`Routine::Point`], [`Routine::Grasp`], [`Routine::Flick`] ([`gesture`]),
+//!   streams `14`–`16`; the mix stays free, pinch, fist, crossing.
+//! - **Speed**: [`Scenario::speed`] scales the routine's time (1 by default, an exact no-op); the
+//!   calibration and the room motion keep their pace.
+//! - **Scenario files** ([`spec`]): every key optional, applied over a base scenario, each value
+//!   checked with an error naming its key; `fingertrack simulate` maps its flags onto the same keys.
+//! - **Speed of the generator**: the motions' coupled PIP is core's `coupled_pip` stopped once its
+//!   bisection no longer moves ([`motion::coupled_pip_fast`], the same bits): one minute of
+//!   five-finger data at 120 Hz in ~0.16 s (`cargo bench -p fingertrack-sim --bench simulate`).
 
 pub mod anatomy;
 pub mod faults;

@@ -5,6 +5,7 @@
 use crate::hand::SimHand;
 use crate::rng::Rng;
 use crate::signal::{Cycle, Wave, window};
+use fingertrack_core::coupling::{Coupling, CouplingLaw};
 use fingertrack_core::Rigid;
 use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry, coupled_pip};
 use fingertrack_core::rigid::rotate_about;
@@ -150,6 +151,41 @@ pub struct FreeMotion {
     thumb_swing: [Wave; 3],
 }
 
+/// Core's [`coupled_pip`] with its bisection stopped once the bracket no longer changes
+/// (after ~60 of its 200 halvings): the same number to the last bit, about three times faster.
+/// The simulator evaluates it for every finger of every frame.
+pub fn coupled_pip_fast(geom: &LongFingerGeometry, coupling: &Coupling, dip: f64) -> f64 {
+    if dip <= 0.0 {
+        return 0.0;
+    }
+    // The chain constants and the residual exactly as core writes them.
+    let [l1, l2, l3d] = geom.lengths;
+    let l3 = l3d + geom.tip_offset;
+    let (s0, k12, k23, k13) = (l1 * l1 + l2 * l2 + l3 * l3, 2.0 * l1 * l2, 2.0 * l2 * l3, 2.0 * l1 * l3);
+    let r = geom.straight_distance();
+    let qmax = (0..=100).map(|i| coupling.pip_per_dip(i as f64 / 100.0)).fold(0.0, f64::max) * 1.01;
+    let k23_cos_dip = k23 * dip.cos();
+    let h = |b: f64| {
+        let d2 = s0 + k12 * b.cos() + k23_cos_dip + k13 * (dip + b).cos();
+        let d = (d2.max(0.0).sqrt() / r).min(1.0);
+        b - coupling.pip_per_dip(d) * dip
+    };
+    let (mut lo, mut hi) = (0.0, qmax * dip);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        let (l0, h0) = (lo, hi);
+        if h(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if lo == l0 && hi == h0 {
+            break;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 /// Upper limit of the free motion's PIP angle.
 pub const MAX_PIP_DEG: f64 = 110.0;
 /// Upper limit of the free motion's DIP angle.
@@ -205,7 +241,7 @@ impl FreeMotion {
             .map(|((_, geom), s)| {
                 let c = g + 0.9 * g * (1.0 - g) * s.curl.value(t);
                 let dip = c * s.dip_max;
-                let pip = coupled_pip(geom, &hand.coupling, dip);
+                let pip = coupled_pip_fast(geom, &hand.coupling, dip);
                 let open = (10.0 + 30.0 * s.open_flexion.value(t)).to_radians();
                 let fist = (75.0 + 10.0 * s.fist_flexion.value(t)).to_radians();
                 LongFingerAngles {
@@ -515,6 +551,18 @@ mod tests {
         // The ranges are used, not just allowed.
         assert!(range[0][0] < -5.0 && range[0][1] > 80.0, "{:?}", range[0]);
         assert!(range[3][1] > 60.0 && range[2][1] > 80.0, "{range:?}");
+    }
+
+    #[test]
+    fn the_fast_coupled_pip_is_cores_to_the_last_bit() {
+        let mut rng = Rng::new(17);
+        for k in 0..2000 {
+            let h = crate::hand::model_hand(fingertrack_core::Side::Right, rng.range(0.7, 1.3), rng.range(0.0, 12.0), [10.0, 7.0], &mut rng);
+            let geom = &h.long_fingers[k % 4].1;
+            let coupling = [Coupling::Paper, Coupling::Constant { ratio: 1.5 }, Coupling::Quadratic { c0: 0.5, c1: 1.0, c2: 0.8 }][k % 3];
+            let dip = if k % 50 == 0 { 0.0 } else { rng.range(-0.1, 1.4) };
+            assert_eq!(coupled_pip_fast(geom, &coupling, dip).to_bits(), coupled_pip(geom, &coupling, dip).to_bits(), "dip {dip}");
+        }
     }
 
     #[test]

@@ -5,10 +5,10 @@
 
 pub use crate::gesture::{FlickMotion, GRASP_DIAMETERS_MM, GraspMotion, PointMotion};
 use crate::hand::SimHand;
-use crate::motion::{FreeMotion, HandAngles, MAX_PIP_DEG, max_dip, rotate_by};
+use crate::motion::{FreeMotion, HandAngles, MAX_PIP_DEG, coupled_pip_fast, max_dip, rotate_by};
 use crate::rng::Rng;
 use crate::signal::smoothstep;
-use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry, coupled_pip};
+use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry};
 use fingertrack_core::thumb::ThumbConfiguration;
 use fingertrack_core::Finger;
 use glam::DVec3;
@@ -193,7 +193,7 @@ impl KeyPose {
 }
 
 pub(crate) fn long_angles(hand: &SimHand, geom: &LongFingerGeometry, k: &FingerKey) -> LongFingerAngles {
-    LongFingerAngles { mcp_flexion: k.flexion, mcp_abduction: k.abduction, pip: coupled_pip(geom, &hand.coupling, k.dip), dip: k.dip }
+    LongFingerAngles { mcp_flexion: k.flexion, mcp_abduction: k.abduction, pip: coupled_pip_fast(geom, &hand.coupling, k.dip), dip: k.dip }
 }
 
 /// Blends two configurations of the same hand: MCP flexion, abduction and DIP linearly (the PIP
