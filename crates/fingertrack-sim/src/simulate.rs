@@ -267,7 +267,7 @@ pub fn simulate(s: &Scenario) -> Simulation {
     simulate_hand(s, hand)
 }
 
-/// Runs a scenario with a given hand (the scenario's `side`, `scale`, `tip_offset_mm` and
+/// Runs a scenario with a given hand (the scenario's `hand`, `side`, `scale`, `tip_offset_mm` and
 /// `thumb_nail_mm` are then not used: the hand's own geometry is). Markers the schedule names but
 /// the hand does not wear are never reported.
 pub fn simulate_hand(s: &Scenario, hand: SimHand) -> Simulation {
