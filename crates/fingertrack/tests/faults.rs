@@ -97,7 +97,8 @@ fn faults_never_swap_a_finger_and_cost_little_accuracy() {
     let mut lines = Vec::new();
     let mut failures = Vec::new();
     for (slots, schedule) in [("passive", "passive"), ("thumb_tip,thumb_nail;index,middle;ring,little", "3 slots")] {
-        for routine in Routine::ALL {
+        // The issue's motions (free motion, pinches, fists, fingers crossing, and all in turn).
+        for routine in [Routine::Free, Routine::Pinch, Routine::Fist, Routine::Crossing, Routine::Mixed] {
             let seed = 31 + routine as u64;
             let clean = simulate(&scenario(seed, routine, slots, Faults::default()));
             let faulty = simulate(&scenario(seed, routine, slots, Faults::issue3()));
