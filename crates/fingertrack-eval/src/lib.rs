@@ -19,11 +19,14 @@
 //! Everything the tracker is judged by goes through the JSONL text: in-process runs write their
 //! results with the same writer as `fingertrack track` and read them back with [`jsonl`].
 
+pub mod budget;
 pub mod evaluate;
+pub mod figures;
 pub mod glove;
 pub mod pipeline;
 pub mod jsonl;
 pub mod report;
+pub mod suite;
 pub mod svg;
 
 pub use evaluate::{EvalOptions, Evaluation, Stats, Summary, evaluate};

@@ -10,10 +10,12 @@
 //! - [`run`]: the subcommands; `track`/`view` in [`track`], `demo` in [`demo`].
 //! - [`settings`]: the tracker's command-line options.
 //! - [`import`]: the subcommand `import` (Qualisys TSV, C3D → DTrack recording).
+//! - [`eval`]: the subcommand `eval` (evaluator, report, the paper's figures, the suite; in `fingertrack-eval`).
 //! - [`accuracy`]: joint errors of a result against ground truth, for the demo and the tests.
 
 pub mod accuracy;
 pub mod demo;
+pub mod eval;
 pub mod import;
 pub mod latency;
 pub mod live;

@@ -37,6 +37,8 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Convert a labelled take of another mocap system (Qualisys TSV, C3D) to a DTrack recording.
     Import(crate::import::ImportArgs),
+    /// Judge a result against ground truth (errors, angles, coverage, identification; report), draw the paper's figures, or run the whole evaluation.
+    Eval(crate::eval::EvalArgs),
 }
 
 #[derive(Args, Debug)]
@@ -91,6 +93,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => simulate(&a),
         Command::Demo(a) => crate::demo::demo(&a),
         Command::Import(a) => crate::import::run(&a),
+        Command::Eval(a) => crate::eval::run(&a),
     }
 }
 

@@ -1,0 +1,134 @@
+//! The whole evaluation in one call (`fingertrack eval suite`): simulate a session, calibrate and
+//! track it, simulate the data glove on the same motion, evaluate both (and any further results
+//! given, e.g. the peers of `fingertrack-bench`), run the error budget, draw the paper's figures,
+//! and write the files and the report.
+
+use crate::budget::{BudgetRow, Replacement, budget_html, error_budget};
+use crate::evaluate::{EvalOptions, evaluate};
+use crate::figures::figures_section;
+use crate::glove::{GloveModel, glove_results};
+use crate::jsonl::read_jsonl;
+use crate::pipeline::{HandSource, run};
+use crate::report::{Comparison, Input, Report, Section, eval_json, write_report};
+use fingertrack_core::output::write_jsonl;
+use fingertrack_sim::{Scenario, write_files};
+use std::path::{Path, PathBuf};
+
+/// What the suite does.
+#[derive(Clone, Debug)]
+pub struct SuiteSettings {
+    pub scenario: Scenario,
+    /// Seeds of the error budget (the scenario's seed is used for everything else).
+    pub budget_seeds: Vec<u64>,
+    /// Budget rows (all by default; empty: no budget).
+    pub budget_rows: Vec<Replacement>,
+    pub glove: GloveModel,
+    /// Further results against the same truth: (name, JSONL path).
+    pub compare: Vec<(String, PathBuf)>,
+}
+
+impl SuiteSettings {
+    pub fn new(scenario: Scenario) -> SuiteSettings {
+        SuiteSettings { scenario, budget_seeds: vec![1, 2], budget_rows: Replacement::ALL.to_vec(), glove: GloveModel::cyberglove(), compare: Vec::new() }
+    }
+}
+
+/// What the suite found.
+#[derive(Clone, Debug)]
+pub struct SuiteOutput {
+    pub report: Report,
+    pub budget: Vec<BudgetRow>,
+    /// Every file written.
+    pub files: Vec<PathBuf>,
+}
+
+fn read_input(path: &Path) -> Result<(Vec<crate::jsonl::FrameRecord>, Input), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let (frames, stats) = read_jsonl(&text);
+    Ok((frames, Input { path: path.display().to_string(), stats }))
+}
+
+/// Runs the suite and writes into `dir`: `sim/` (what `fingertrack simulate` writes), `profile.toml`,
+/// `result.jsonl`, `glove.jsonl`, `eval.json` and the report (`index.html` and its `.svg` files).
+pub fn run_suite(dir: &Path, settings: &SuiteSettings, hand: &HandSource) -> Result<SuiteOutput, String> {
+    let io = |e: std::io::Error| format!("cannot write into {}: {e}", dir.display());
+    std::fs::create_dir_all(dir).map_err(io)?;
+    let s = &settings.scenario;
+    let r = run(s, hand, &|_, _| {})?;
+    let sim_dir = dir.join("sim");
+    write_files(&r.sim, &sim_dir).map_err(io)?;
+    let mut files = vec![sim_dir.clone()];
+    let write = |name: &str, bytes: &[u8], files: &mut Vec<PathBuf>| -> Result<PathBuf, String> {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).map_err(io)?;
+        files.push(p.clone());
+        Ok(p)
+    };
+    write("profile.toml", r.profile.to_toml_string().as_bytes(), &mut files)?;
+    let result_path = write("result.jsonl", &r.result_jsonl, &mut files)?;
+    let mut glove_bytes = Vec::new();
+    for f in glove_results(&r.sim, &settings.glove, s.seed) {
+        write_jsonl(&mut glove_bytes, &f);
+    }
+    let glove_path = write("glove.jsonl", &glove_bytes, &mut files)?;
+    let truth_path = sim_dir.join(fingertrack_sim::simulate::TRUTH_FILE);
+
+    let (truth, truth_in) = read_input(&truth_path)?;
+    let (result, result_in) = read_input(&result_path)?;
+    let options = EvalOptions::default();
+    let evaluation = evaluate(&truth, &result, &options);
+    let mut compare = Vec::new();
+    let mut inputs = vec![("data glove (simulated)".to_string(), glove_path)];
+    inputs.extend(settings.compare.iter().cloned());
+    for (name, path) in inputs {
+        let (frames, input) = read_input(&path)?;
+        compare.push(Comparison { name, evaluation: evaluate(&truth, &frames, &options), input });
+    }
+
+    let mut sections = Vec::new();
+    let g = settings.glove;
+    sections.push(Section {
+        title: "The data glove".into(),
+        html: format!(
+            "<p>A forward-kinematic data glove simulated on the same motion: one angle sensor per joint (long fingers MCP flexion and abduction, PIP, DIP; thumb CMC ×2, roll, MCP, IP), each reading (1 + gain)·θ + bias + noise with bias SD {:.1}°, gain SD {:.0} %, noise SD {:.1}° (a calibrated CyberGlove-type glove: best per-subject calibration below 10° for most joints, Heinrich et al. 2024). Segment lengths: the true finger length split by adult mean proportions (Buryanov &amp; Kotiuk 2010). The glove is given the true hand pose and the true MCP/CMC positions: its errors come from its angles and lengths only. See the comparison above.</p>",
+            g.bias_sd_deg,
+            100.0 * g.gain_sd,
+            g.noise_sd_deg
+        ),
+        figures: Vec::new(),
+    });
+    let budget = if settings.budget_rows.is_empty() { Vec::new() } else { error_budget(s, hand, &settings.budget_seeds, &settings.budget_rows)? };
+    if !budget.is_empty() {
+        sections.push(Section {
+            title: "Error budget".into(),
+            html: format!(
+                "<p>Each row reruns simulate → calibrate → track with one model assumption replaced by the truth. On model-conforming hands (today's simulator) the hand follows every assumption, so the first rows measure only the calibration's error in that quantity; realistic hands plug in through the hand source.</p>{}",
+                budget_html(&budget, &settings.budget_seeds)
+            ),
+            figures: Vec::new(),
+        });
+    }
+    sections.push(figures_section(s, hand)?);
+
+    let report = Report {
+        title: format!(
+            "fingertrack evaluation: seed {}, {} Hz, {} s, {} slot(s), marker noise {} mm",
+            s.seed,
+            s.rate_hz,
+            s.tracking_s,
+            s.slots.len(),
+            s.marker_noise_mm
+        ),
+        truth: truth_in,
+        result: result_in,
+        evaluation,
+        compare,
+        sections,
+    };
+    let json = eval_json(&report.truth, &report.result, &report.evaluation, &report.compare);
+    let mut text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
+    text.push('\n');
+    write("eval.json", text.as_bytes(), &mut files)?;
+    files.extend(write_report(dir, &report).map_err(io)?);
+    Ok(SuiteOutput { report, budget, files })
+}

@@ -1,0 +1,212 @@
+//! The subcommand `eval`: judge a result file against a truth file (`fingertrack eval --truth
+//! TRUTH.jsonl --result RESULT.jsonl`), draw the paper's figures (`eval figures`), or run the
+//! whole evaluation on a simulated session (`eval suite`). The work is done by `fingertrack-eval`;
+//! the evaluator reads only the two JSONL files.
+
+use crate::{CliError, Result, err};
+use clap::{Args, Subcommand};
+use fingertrack_eval::budget::budget_table;
+use fingertrack_eval::evaluate::{EvalOptions, evaluate};
+use fingertrack_eval::jsonl::{FrameRecord, read_jsonl};
+use fingertrack_eval::pipeline::model_hand_for;
+use fingertrack_eval::report::{Comparison, Input, Report, comparison_table, eval_json, table, write_report};
+use fingertrack_eval::suite::{SuiteSettings, run_suite};
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct EvalArgs {
+    #[command(subcommand)]
+    pub command: Option<EvalCommand>,
+    /// Ground truth (JSON Lines, interfaces.md §5), e.g. the truth.jsonl of `fingertrack simulate`.
+    #[arg(long, required = true)]
+    pub truth: Option<PathBuf>,
+    /// Tracking result to judge (JSON Lines), e.g. from `fingertrack track --output result.jsonl`.
+    #[arg(long, required = true)]
+    pub result: Option<PathBuf>,
+    /// Write an HTML report (index.html and its SVG plots) into this directory.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Where to write the figures as JSON (default: eval.json, inside --report's directory when given).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Another result against the same truth, shown beside (repeatable), e.g. glove=glove.jsonl.
+    #[arg(long, value_name = "NAME=FILE")]
+    pub compare: Vec<String>,
+    /// A result tip closer to another finger's true tip than to its own by more than this (mm) is an identification error.
+    #[arg(long, default_value_t = 5.0)]
+    pub id_margin_mm: f64,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum EvalCommand {
+    /// Draw the paper's Figures 3, 5 and 6 (SVG, with an index.html) from fingertrack's own code.
+    Figures {
+        /// Directory to write into.
+        #[arg(long)]
+        out: PathBuf,
+        /// Seed of the simulated calibration of Figure 6.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Simulate, calibrate, track, simulate a data glove, evaluate, run the error budget, draw the figures, write the report.
+    Suite(SuiteArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct SuiteArgs {
+    /// Directory to write into (sim/, profile.toml, result.jsonl, glove.jsonl, eval.json, index.html, *.svg).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Tracker frame rate (Hz).
+    #[arg(long, default_value_t = 60.0)]
+    pub rate: f64,
+    /// Seconds of tracked free motion.
+    #[arg(long, default_value_t = 20.0)]
+    pub duration: f64,
+    /// Time-slot schedule as in `simulate --slots` (default one marker per slot; "passive").
+    #[arg(long)]
+    pub slots: Option<String>,
+    /// Marker noise per axis (mm).
+    #[arg(long, default_value_t = 0.25)]
+    pub noise: f64,
+    /// Seeds of the error budget, comma-separated.
+    #[arg(long, default_value = "1,2")]
+    pub budget_seeds: String,
+    /// Skip the error budget.
+    #[arg(long)]
+    pub no_budget: bool,
+    /// Further results against the suite's truth (repeatable), e.g. k=peers/k.jsonl.
+    #[arg(long, value_name = "NAME=FILE")]
+    pub compare: Vec<String>,
+}
+
+pub fn run(a: &EvalArgs) -> Result<()> {
+    match &a.command {
+        Some(EvalCommand::Figures { out, seed }) => figures(out, *seed),
+        Some(EvalCommand::Suite(s)) => suite(s),
+        None => eval(a),
+    }
+}
+
+fn parse_compare(specs: &[String]) -> Result<Vec<(String, PathBuf)>> {
+    specs
+        .iter()
+        .map(|s| match s.split_once('=') {
+            Some((name, path)) if !name.is_empty() && !path.is_empty() => Ok((name.to_string(), PathBuf::from(path))),
+            _ => err(format!("--compare {s:?}: expected NAME=FILE")),
+        })
+        .collect()
+}
+
+fn read(path: &Path, what: &str) -> Result<(Vec<FrameRecord>, Input)> {
+    let text = std::fs::read_to_string(path).map_err(|e| CliError(format!("cannot read {what} {}: {e}", path.display())))?;
+    let (frames, stats) = read_jsonl(&text);
+    if stats.rejected > 0 || stats.duplicates > 0 {
+        eprintln!("{}: {} of {} lines rejected, {} duplicate frames", path.display(), stats.rejected, stats.lines, stats.duplicates);
+        for m in &stats.messages {
+            eprintln!("  {m}");
+        }
+    }
+    if frames.is_empty() {
+        return err(format!("{what} {}: no usable frames", path.display()));
+    }
+    Ok((frames, Input { path: path.display().to_string(), stats }))
+}
+
+fn write_json(path: &Path, v: &serde_json::Value) -> Result<()> {
+    let mut text = serde_json::to_string_pretty(v).map_err(|e| CliError(e.to_string()))?;
+    text.push('\n');
+    std::fs::write(path, text).map_err(|e| CliError(format!("cannot write {}: {e}", path.display())))
+}
+
+fn eval(a: &EvalArgs) -> Result<()> {
+    let (Some(truth_path), Some(result_path)) = (&a.truth, &a.result) else {
+        return err("eval needs --truth and --result");
+    };
+    if !(a.id_margin_mm.is_finite() && a.id_margin_mm >= 0.0) {
+        return err("--id-margin-mm must be a non-negative number");
+    }
+    let compare_specs = parse_compare(&a.compare)?;
+    let (truth, truth_in) = read(truth_path, "truth")?;
+    let (result, result_in) = read(result_path, "result")?;
+    let options = EvalOptions { id_margin_mm: a.id_margin_mm };
+    let evaluation = evaluate(&truth, &result, &options);
+    let mut compare = Vec::new();
+    for (name, path) in compare_specs {
+        let (frames, input) = read(&path, "compared result")?;
+        compare.push(Comparison { name, evaluation: evaluate(&truth, &frames, &options), input });
+    }
+    print!("{}", table(&evaluation));
+    if !compare.is_empty() {
+        print!("{}", comparison_table("result", &evaluation, &compare));
+    }
+    let out = a.out.clone().unwrap_or_else(|| a.report.as_ref().map(|d| d.join("eval.json")).unwrap_or_else(|| PathBuf::from("eval.json")));
+    if let Some(dir) = &a.report {
+        std::fs::create_dir_all(dir).map_err(|e| CliError(format!("cannot create {}: {e}", dir.display())))?;
+    }
+    write_json(&out, &eval_json(&truth_in, &result_in, &evaluation, &compare))?;
+    eprintln!("figures written to {}", out.display());
+    if let Some(dir) = &a.report {
+        let report = Report { title: format!("fingertrack evaluation of {}", result_path.display()), truth: truth_in, result: result_in, evaluation, compare, sections: Vec::new() };
+        write_report(dir, &report).map_err(|e| CliError(format!("cannot write the report into {}: {e}", dir.display())))?;
+        eprintln!("report written to {}", dir.join("index.html").display());
+    }
+    Ok(())
+}
+
+fn figures(out: &Path, seed: u64) -> Result<()> {
+    let s = fingertrack_sim::Scenario { seed, tracking_s: 0.1, ..fingertrack_sim::Scenario::default() };
+    let section = fingertrack_eval::figures::figures_section(&s, &model_hand_for).map_err(CliError)?;
+    std::fs::create_dir_all(out).map_err(|e| CliError(format!("cannot create {}: {e}", out.display())))?;
+    let mut html = String::from("<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>The paper's figures</title></head><body>");
+    html.push_str(&format!("<h1>{}</h1>{}", section.title, section.html));
+    for f in &section.figures {
+        std::fs::write(out.join(&f.file), &f.svg).map_err(|e| CliError(format!("cannot write {}: {e}", f.file)))?;
+        html.push_str(&format!("<figure><img src=\"{}\" alt=\"{}\"><figcaption>{}</figcaption></figure>", f.file, f.file, fingertrack_eval::svg::esc(&f.caption)));
+    }
+    html.push_str("</body></html>\n");
+    std::fs::write(out.join("index.html"), html)?;
+    eprintln!("{} figures written to {}", section.figures.len(), out.display());
+    Ok(())
+}
+
+fn suite(a: &SuiteArgs) -> Result<()> {
+    if !(a.rate.is_finite() && (10.0..=1000.0).contains(&a.rate)) {
+        return err("--rate must be between 10 and 1000 Hz");
+    }
+    if !(a.duration.is_finite() && a.duration > 0.0 && a.duration <= 3600.0) {
+        return err("--duration must be between 0 and 3600 s");
+    }
+    if !(a.noise.is_finite() && (0.0..10.0).contains(&a.noise)) {
+        return err("--noise must be between 0 and 10 mm");
+    }
+    let mut s = fingertrack_sim::Scenario { seed: a.seed, rate_hz: a.rate, tracking_s: a.duration, marker_noise_mm: a.noise, ..Default::default() };
+    if let Some(slots) = &a.slots {
+        s.slots = crate::run::parse_slots(slots)?;
+    }
+    let mut settings = SuiteSettings::new(s);
+    settings.compare = parse_compare(&a.compare)?;
+    settings.budget_seeds = a
+        .budget_seeds
+        .split(',')
+        .map(|x| x.trim().parse::<u64>().map_err(|_| CliError(format!("--budget-seeds {:?}: expected numbers separated by commas", a.budget_seeds))))
+        .collect::<Result<_>>()?;
+    if a.no_budget {
+        settings.budget_rows.clear();
+    } else if settings.budget_seeds.is_empty() {
+        return err("--budget-seeds: at least one seed");
+    }
+    let out = run_suite(&a.out, &settings, &model_hand_for).map_err(CliError)?;
+    let r = &out.report;
+    print!("{}", table(&r.evaluation));
+    print!("{}", comparison_table("fingertrack", &r.evaluation, &r.compare));
+    if !out.budget.is_empty() {
+        println!("error budget (RMS; in brackets baseline − row, what the assumption costs), seeds {:?}:", settings.budget_seeds);
+        print!("{}", budget_table(&out.budget));
+    }
+    eprintln!("report written to {}", a.out.join("index.html").display());
+    Ok(())
+}
