@@ -197,8 +197,11 @@ fn rms(s: Option<Stats>) -> f64 {
     s.map(|s| s.rms).unwrap_or(f64::NAN)
 }
 
-/// The columns of the budget tables: name and value of a summary.
-const COLUMNS: [(&str, fn(&Summary) -> f64); 6] = [
+/// A column of the budget tables: its name and its value of a summary.
+type Column = (&'static str, fn(&Summary) -> f64);
+
+/// The columns of the budget tables.
+const COLUMNS: [Column; 6] = [
     ("long joints mm", |s| rms(s.long)),
     ("thumb joints mm", |s| rms(s.thumb)),
     ("tips mm", |s| rms(s.tip)),

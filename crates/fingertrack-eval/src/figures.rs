@@ -138,9 +138,14 @@ pub fn figure5() -> (Vec<Figure>, String) {
                     "<li>{n}: the distance first grows (largest at a bend of {peak:.1}°) and is back at its straight value at {back:.1}°: every bend below {back:.1}° shares its distance with another one, so the placement cannot be inverted there.</li>"
                 );
             }
-            None => {
-                let _ = write!(text, "<li>{n}: the distance falls from the straight finger on; invertible over the whole range.</li>");
-            }
+            None => match turns.first() {
+                None => {
+                    let _ = write!(text, "<li>{n}: the distance falls from the straight finger on; invertible over the whole range.</li>");
+                }
+                Some(t) => {
+                    let _ = write!(text, "<li>{n}: the distance falls from the straight finger on; invertible up to a bend of {t:.1}°.</li>");
+                }
+            },
         }
     }
     let html = format!(
@@ -176,7 +181,8 @@ pub fn figure6(s: &Scenario, hand: &HandSource) -> Result<(Vec<Figure>, String),
             }
         }
     }
-    let views: [(&str, &str, fn(DVec3) -> (f64, f64), &str); 2] = [
+    type View = (&'static str, &'static str, fn(DVec3) -> (f64, f64), &'static str);
+    let views: [View; 2] = [
         ("side", "z (dorsal, mm)", |p| (p.x, p.z), "Figure 6a: calibration seen from the side (hand frame x–z)"),
         ("top", "y (mm)", |p| (p.x, p.y), "Figure 6b: calibration seen from above (hand frame x–y)"),
     ];
@@ -194,7 +200,7 @@ pub fn figure6(s: &Scenario, hand: &HandSource) -> Result<(Vec<Figure>, String),
             let g = &lf.geometry;
             let r = g.straight_distance();
             let circle: Vec<(f64, f64)> =
-                (0..=180).map(|i| (i as f64 * 2.0).to_radians()).map(|t| proj(g.mcp + (g.neutral * t.cos() + g.up * t.sin()) * r)).collect();
+                (-60..=120).map(|i| -(i as f64).to_radians()).map(|t| proj(g.mcp + (g.neutral * t.cos() + g.up * t.sin()) * r)).collect();
             plot.series.push(Series::new("", color, Kind::Dashed, circle));
             plot.series.push(Series::new("", "black", Kind::Points, vec![proj(g.mcp)]));
         }
@@ -212,7 +218,7 @@ pub fn figure6(s: &Scenario, hand: &HandSource) -> Result<(Vec<Figure>, String),
         figs.push(Figure {
             file: format!("fig6_{tag}.svg"),
             svg: plot.to_svg(),
-            caption: "Tip-marker samples of a simulated calibration in the calibrated hand frame (sprawl: long fingers; thumb circle: thumb tip), the fitted circles (dashed; centre = MCP, radius = straight marker distance R) and the hand frame's axes at the index MCP (30 mm).".into(),
+            caption: "Tip-marker samples of a simulated calibration in the calibrated hand frame (sprawl: long fingers; thumb circle: thumb tip), the fitted circles (dashed, drawn from 60° above to 120° below the straight finger; centre = MCP, radius = straight marker distance R) and the hand frame's axes at the index MCP (30 mm).".into(),
         });
     }
     let mut html = String::from("<table><tr><th>finger</th><th>samples</th><th>arc °</th><th>fit RMS mm</th><th>radius mm</th><th>length mm</th></tr>");

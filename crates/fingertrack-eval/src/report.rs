@@ -257,11 +257,11 @@ pub fn table(e: &Evaluation) -> String {
 
 /// One line per compared result: its summary beside the main one.
 pub fn comparison_table(main_name: &str, e: &Evaluation, compare: &[Comparison]) -> String {
-    let mut o = String::from("result            long joints mm  thumb joints mm  tips mm   long flexion °  abduction °  thumb angles °  coverage\n");
+    let mut o = String::from("result                     long joints mm  thumb joints mm  tips mm   long flexion °  abduction °  thumb angles °  coverage\n");
     let mut row = |name: &str, s: Summary| {
         let _ = writeln!(
             o,
-            "{:<17} {:>14} {:>16} {:>8} {:>16} {:>12} {:>15} {:>9}",
+            "{:<26} {:>14} {:>16} {:>8} {:>16} {:>12} {:>15} {:>9}",
             name,
             f2(s.long, |s| s.rms),
             f2(s.thumb, |s| s.rms),

@@ -75,7 +75,7 @@ impl Plot {
 
     /// The SVG document.
     pub fn to_svg(&self) -> String {
-        let (ml, mr, mt, mb) = (62.0, 130.0, 34.0, 46.0);
+        let (ml, mr, mt, mb) = (62.0, 170.0, 34.0, 46.0);
         let (pw, ph) = (self.width - ml - mr, self.height - mt - mb);
         let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
         let pts: Vec<(f64, f64)> = self.series.iter().flat_map(|s| s.points.iter().filter(finite).copied()).collect();
@@ -270,7 +270,7 @@ fn padded(values: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// Round tick positions (steps of 1, 2 or 5 × 10ⁿ, about five of them) inside [lo, hi].
 pub fn ticks(lo: f64, hi: f64) -> Vec<f64> {
-    if !(hi > lo) || !lo.is_finite() || !hi.is_finite() {
+    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) || !lo.is_finite() || !hi.is_finite() {
         return Vec::new();
     }
     let raw = (hi - lo) / 5.0;
