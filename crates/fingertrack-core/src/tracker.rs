@@ -218,6 +218,12 @@ const AMBIGUITY_MARGIN: f64 = 1.0;
 /// the reach geometry alone (restarting it), so that a wrong first guess — one finger's marker
 /// reappearing before its neighbour's — is corrected when the neighbour's marker shows up.
 const CONFIRM_UPDATES: u32 = 10;
+/// A thumb pair is looked for among points this close (mm) to the markers' separation, whose
+/// labelling lies at most this far (degrees) outside the thumb's range of motion; a thumb marker
+/// row pays this extra for any other point than its own of the pair.
+const THUMB_PAIR_FIND_MM: f64 = 6.0;
+const THUMB_PAIR_IMPLAUSIBLE_DEG: f64 = 20.0;
+const THUMB_PAIR_MISS: f64 = 4.0;
 /// The swapped thumb labelling must be this much (degrees outside the range of motion) more
 /// plausible to be taken.
 const THUMB_LABEL_MARGIN_DEG: f64 = 5.0;
@@ -281,6 +287,8 @@ struct HandTracker {
     reach_radius: f64,
     /// Index of this hand in its group this frame.
     local: usize,
+    /// This frame: the group's points (local columns) found as the thumb's tip and nail pair.
+    thumb_pair: Option<(usize, usize)>,
     /// This frame: target → room and hand → room.
     target_pose: Option<Rigid>,
     hand_pose: Rigid,
@@ -509,6 +517,7 @@ impl Tracker {
                 reach_centre,
                 reach_radius,
                 local: 0,
+                thumb_pair: None,
                 swap_evidence: [(0.0, 0); 6],
                 angle_history: [AngleHistory::default(); 4],
                 prediction_mse: PREDICTION_MSE_PRIOR,
@@ -1002,6 +1011,7 @@ impl Tracker {
         if nrows == 0 || gp == 0 {
             return;
         }
+        self.find_thumb_pairs(first_row);
         let settings = self.settings;
         let gate_sigma2 = settings.gate_sigma * settings.gate_sigma;
         let hands = &self.hands;
@@ -1013,7 +1023,16 @@ impl Tracker {
         };
         let cost = |r: usize, c: usize| {
             let row = rows[r];
-            row_cost(&hands[row.hand], row, points_hand[row.local_hand * gp + c], &settings)
+            let h = &hands[row.hand];
+            let base = row_cost(h, row, points_hand[row.local_hand * gp + c], &settings);
+            match (row.marker.finger(), h.thumb_pair) {
+                // The thumb's two markers, found as a pair: each row is drawn to its point.
+                (Finger::Thumb, Some((tip, nail))) => {
+                    let own = if row.marker == MarkerName::ThumbTip { tip } else { nail };
+                    if c == own { Some(base.map_or(PRIOR_PENALTY, |x| x.min(PRIOR_PENALTY))) } else { base.map(|x| x + THUMB_PAIR_MISS) }
+                }
+                _ => base,
+            }
         };
         let assignment = self.assigner.solve_gated(nrows, gp, row_gate, cost);
         for (r, a) in assignment.iter().enumerate() {
@@ -1022,6 +1041,48 @@ impl Tracker {
             }
         }
         self.check_group(first_row);
+    }
+
+    /// For each hand of the group whose two thumb markers are lit without confirmed tracks, the
+    /// pair of the group's points that best fits a thumb: two points at the markers' fixed
+    /// separation (± 6 mm) whose labelling as tip and nail gives thumb joint angles inside the
+    /// range of motion. The reach geometry of a single point hardly tells a thumb marker from a
+    /// long finger's; the pair does.
+    fn find_thumb_pairs(&mut self, first_row: usize) {
+        let gp = self.group_points.len();
+        for k in 0..self.group_hands.len() {
+            let hi = self.group_hands[k];
+            self.hands[hi].thumb_pair = None;
+            let unconfirmed = |m: MarkerName| self.rows[first_row..].iter().any(|r| r.hand == hi && r.marker == m && (r.prediction.is_none() || r.tentative));
+            if !unconfirmed(MarkerName::ThumbTip) || !unconfirmed(MarkerName::ThumbNail) {
+                continue;
+            }
+            let h = &self.hands[hi];
+            let Some(t) = &h.profile.thumb else { continue };
+            let sep = t.geometry.marker_separation();
+            let slack = self.settings.reach_slack_mm;
+            let mut best = (f64::INFINITY, None);
+            for a in 0..gp {
+                let pa = self.group_points_hand[h.local * gp + a];
+                let Some(ca) = prior_cost(h, MarkerName::ThumbTip, pa, slack) else { continue };
+                for b in 0..gp {
+                    let pb = self.group_points_hand[h.local * gp + b];
+                    if a == b || !((pa - pb).length() - sep).abs().lt(&THUMB_PAIR_FIND_MM) {
+                        continue;
+                    }
+                    let Some(cb) = prior_cost(h, MarkerName::ThumbNail, pb, slack) else { continue };
+                    let implausible = thumb_implausibility(&t.geometry, pa, pb);
+                    if implausible > THUMB_PAIR_IMPLAUSIBLE_DEG {
+                        continue;
+                    }
+                    let score = ca + cb + implausible / THUMB_LABEL_MARGIN_DEG;
+                    if score < best.0 {
+                        best = (score, Some((a, b)));
+                    }
+                }
+            }
+            self.hands[hi].thumb_pair = best.1;
+        }
     }
 
     /// Swaps avoided, ambiguous pairs and impossible thumb pairs in one group's assignment (rows
