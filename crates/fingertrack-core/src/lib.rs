@@ -13,12 +13,14 @@
 
 pub mod anatomy;
 pub mod assign;
+pub mod bvh;
 pub mod calibrate;
 pub mod coupling;
 pub mod device;
 pub mod gl;
 pub mod long_finger;
 pub mod motion;
+pub mod openxr;
 pub mod output;
 pub mod profile;
 pub mod rigid;
