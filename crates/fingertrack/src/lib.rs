@@ -10,10 +10,12 @@
 //! - [`run`]: the subcommands; `track`/`view` in [`track`], `demo` in [`demo`].
 //! - [`settings`]: the tracker's command-line options.
 //! - [`import`]: the subcommand `import` (Qualisys TSV, C3D → DTrack recording).
+//! - [`export`]: the subcommand `export` (a result as a BVH hand skeleton).
 //! - [`accuracy`]: joint errors of a result against ground truth, for the demo and the tests.
 
 pub mod accuracy;
 pub mod demo;
+pub mod export;
 pub mod import;
 pub mod latency;
 pub mod live;

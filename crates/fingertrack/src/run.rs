@@ -37,6 +37,8 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Convert a labelled take of another mocap system (Qualisys TSV, C3D) to a DTrack recording.
     Import(crate::import::ImportArgs),
+    /// Export a tracked result to another format (bvh: a hand skeleton for Blender and animation tools).
+    Export(crate::export::ExportArgs),
 }
 
 #[derive(Args, Debug)]
@@ -91,6 +93,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => simulate(&a),
         Command::Demo(a) => crate::demo::demo(&a),
         Command::Import(a) => crate::import::run(&a),
+        Command::Export(a) => crate::export::run(&a),
     }
 }
 

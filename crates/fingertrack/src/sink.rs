@@ -1,6 +1,8 @@
 //! Result sinks, chosen by the form of `--output` (interfaces.md §7): a path ending in `.jsonl`
-//! (JSON Lines, §5) or `.dtrack` (DTrack `gl` datagrams, §6), `udp:HOST:PORT` (one `gl` datagram
-//! per frame, unicast or multicast) or `ws:ADDR:PORT` (the browser viewer, see [`crate::viewer`]).
+//! (JSON Lines, §5), `.openxr.jsonl` (the 26 OpenXR hand joints per hand, see
+//! [`fingertrack_core::openxr`]) or `.dtrack` (DTrack `gl` datagrams, §6), `udp:HOST:PORT` (one
+//! `gl` datagram per frame, unicast or multicast) or `ws:ADDR:PORT` (the browser viewer, see
+//! [`crate::viewer`]; with [`Sinks::set_openxr`]'s `to_viewers` also `"type":"openxr"` messages).
 //!
 //! Every frame is formatted once per format into reused buffers. UDP datagrams leave first, from
 //! the tracking thread itself, on non-blocking sockets. Files are written inline when tracking a
@@ -13,6 +15,8 @@ use crate::udp::{SendStats, UdpSender, resolve};
 use crate::viewer::{Viewer, ViewerStats};
 use crate::{CliError, Result, err};
 use fingertrack_core::gl::gl_hand;
+use fingertrack_core::openxr::{OpenXrHands, RoomAxes};
+use fingertrack_core::profile::Profile;
 use fingertrack_core::output::{FrameResult, write_jsonl};
 use fingertrack_dtrack::{Frame, GlHand, write_fixed, write_gl_datagram, write_u64};
 use std::fs::File;
@@ -28,6 +32,8 @@ use std::time::Duration;
 pub enum SinkSpec {
     /// JSON Lines file.
     Jsonl(PathBuf),
+    /// OpenXR hand joints, one JSON object per frame (`.openxr.jsonl`).
+    OpenXr(PathBuf),
     /// DTrack `gl` datagrams, one after another, in a file.
     GlFile(PathBuf),
     /// DTrack `gl` datagrams sent to this address.
@@ -46,7 +52,7 @@ impl SinkSpec {
             return Ok(SinkSpec::Viewer(resolve("output ws:", addr)?));
         }
         if s.ends_with(".openxr.jsonl") {
-            return err(format!("output {s:?}: OpenXR joint output is not in this version yet; use a .jsonl or .dtrack file"));
+            return Ok(SinkSpec::OpenXr(PathBuf::from(s)));
         }
         if s.ends_with(".jsonl") {
             return Ok(SinkSpec::Jsonl(PathBuf::from(s)));
@@ -54,7 +60,7 @@ impl SinkSpec {
         if s.ends_with(".dtrack") {
             return Ok(SinkSpec::GlFile(PathBuf::from(s)));
         }
-        err(format!("output {s:?}: unknown kind; expected a path ending in .jsonl or .dtrack, udp:HOST:PORT or ws:ADDR:PORT"))
+        err(format!("output {s:?}: unknown kind; expected a path ending in .jsonl, .openxr.jsonl or .dtrack, udp:HOST:PORT or ws:ADDR:PORT"))
     }
 }
 
@@ -162,6 +168,7 @@ impl FileSink {
 
 enum FileKind {
     Jsonl,
+    OpenXr,
     Gl,
 }
 
@@ -214,6 +221,9 @@ pub struct Sinks {
     gl_hands: Vec<GlHand>,
     calibrated_hands: u32,
     udp_errors_reported: u64,
+    openxr: Option<OpenXrHands>,
+    openxr_buf: Vec<u8>,
+    openxr_to_viewers: bool,
 }
 
 impl Sinks {
@@ -229,16 +239,30 @@ impl Sinks {
             gl_hands: Vec::new(),
             calibrated_hands,
             udp_errors_reported: 0,
+            openxr: None,
+            openxr_buf: Vec::new(),
+            openxr_to_viewers: false,
         };
         for spec in specs {
             match spec {
                 SinkSpec::Jsonl(p) => s.files.push((FileSink::create(p, delivery)?, FileKind::Jsonl)),
+                SinkSpec::OpenXr(p) => s.files.push((FileSink::create(p, delivery)?, FileKind::OpenXr)),
                 SinkSpec::GlFile(p) => s.files.push((FileSink::create(p, delivery)?, FileKind::Gl)),
                 SinkSpec::Udp(addr) => s.udp.push(UdpSender::open(*addr)?),
                 SinkSpec::Viewer(addr) => s.viewers.push(Viewer::start(*addr)?),
             }
         }
         Ok(s)
+    }
+
+    /// Gives the OpenXR joint output the profile the hands are tracked with (for the derived
+    /// palm, wrist and metacarpal joints) and the room's axes. Needed before the first
+    /// [`Sinks::write`] when an `.openxr.jsonl` output is open, or with `to_viewers` (every
+    /// viewer then also gets a `{"type":"openxr",…}` message per frame).
+    pub fn set_openxr(&mut self, profile: &Profile, axes: RoomAxes, to_viewers: bool) {
+        self.openxr = Some(OpenXrHands::new(profile, axes));
+        self.openxr_buf.reserve(8192);
+        self.openxr_to_viewers = to_viewers;
     }
 
     /// Adds a viewer started by the caller (e.g. the demo's, with its port fallback).
@@ -274,9 +298,18 @@ impl Sinks {
             self.jsonl.clear();
             write_jsonl(&mut self.jsonl, result);
         }
+        let wants_openxr = self.files.iter().any(|(_, k)| matches!(k, FileKind::OpenXr));
+        if wants_openxr || (self.openxr_to_viewers && !self.viewers.is_empty()) {
+            let Some(openxr) = self.openxr.as_mut() else {
+                return err("an .openxr.jsonl output needs the hand profile (Sinks::set_openxr was not called)");
+            };
+            self.openxr_buf.clear();
+            openxr.write_jsonl(&mut self.openxr_buf, result);
+        }
         for (f, kind) in &mut self.files {
             f.write(match kind {
                 FileKind::Jsonl => &self.jsonl,
+                FileKind::OpenXr => &self.openxr_buf,
                 FileKind::Gl => &self.gl,
             })?;
         }
@@ -285,6 +318,16 @@ impl Sinks {
             let message = tungstenite::Utf8Bytes::from(String::from_utf8_lossy(object).into_owned());
             for v in &self.viewers {
                 v.publish(message.clone());
+            }
+            if self.openxr_to_viewers {
+                if let Some(openxr) = self.openxr.as_mut() {
+                    self.input.clear();
+                    openxr.write_object(&mut self.input, result, Some("openxr"));
+                    let message = tungstenite::Utf8Bytes::from(String::from_utf8_lossy(&self.input).into_owned());
+                    for v in &self.viewers {
+                        v.publish(message.clone());
+                    }
+                }
             }
             if let Some(frame) = input {
                 self.input.clear();
@@ -389,7 +432,8 @@ mod tests {
         assert_eq!(SinkSpec::parse("udp:[::1]:5001").unwrap(), SinkSpec::Udp("[::1]:5001".parse().unwrap()));
         assert_eq!(SinkSpec::parse("udp:239.1.2.3:5002").unwrap(), SinkSpec::Udp("239.1.2.3:5002".parse().unwrap()));
         assert_eq!(SinkSpec::parse("ws:127.0.0.1:8080").unwrap(), SinkSpec::Viewer("127.0.0.1:8080".parse().unwrap()));
-        for bad in ["udp:127.0.0.1", "udp:nohost:port", "ws:", "x.txt", "r.openxr.jsonl"] {
+        assert_eq!(SinkSpec::parse("r.openxr.jsonl").unwrap(), SinkSpec::OpenXr("r.openxr.jsonl".into()));
+        for bad in ["udp:127.0.0.1", "udp:nohost:port", "ws:", "x.txt", "openxr"] {
             assert!(SinkSpec::parse(bad).is_err(), "{bad}");
         }
     }

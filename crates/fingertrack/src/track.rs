@@ -8,6 +8,7 @@ use crate::signal::{StopFlag, stop_on_signals};
 use crate::udp::{open_input, resolve};
 use crate::{CliError, Result, err};
 use clap::Args;
+use fingertrack_core::openxr::RoomAxes;
 use fingertrack_core::tracker::Tracker;
 use std::net::{IpAddr, SocketAddr};
 use std::path::{Path, PathBuf};
@@ -23,10 +24,18 @@ pub struct TrackArgs {
     /// on every interface; a multicast group address such as udp:239.0.0.1:5000 joins the group).
     #[arg(long)]
     pub input: String,
-    /// Output, repeatable: a path ending in .jsonl (joints) or .dtrack (DTrack gl datagrams),
-    /// udp:HOST:PORT (a gl datagram per frame, unicast or multicast), ws:ADDR:PORT (the browser viewer).
+    /// Output, repeatable: a path ending in .jsonl (joints), .openxr.jsonl (the 26 OpenXR hand
+    /// joints) or .dtrack (DTrack gl datagrams), udp:HOST:PORT (a gl datagram per frame, unicast
+    /// or multicast), ws:ADDR:PORT (the browser viewer).
     #[arg(long = "output")]
     pub outputs: Vec<String>,
+    /// The room's up axis, for OpenXR joints (OpenXR is Y-up, metres): "z-up" (DTrack's usual
+    /// room) or "y-up".
+    #[arg(long, default_value = "z-up")]
+    pub openxr_axes: String,
+    /// Also stream the OpenXR joints to the viewer's WebSocket (`{"type":"openxr",…}` messages).
+    #[arg(long)]
+    pub viewer_openxr: bool,
     /// Gate (mm) between a point and a marker's last position.
     #[arg(long, default_value_t = 60.0)]
     pub gate_mm: f64,
@@ -90,13 +99,15 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
     if a.record.is_some() && matches!(input, Input::Recording(_)) {
         return err("--record keeps live udp: input; a recording is already recorded");
     }
+    let openxr_axes = RoomAxes::from_name(&a.openxr_axes).ok_or_else(|| CliError(format!("--openxr-axes {:?}: use \"z-up\" or \"y-up\"", a.openxr_axes)))?;
     let settings = a.tracking.settings(a.gate_mm)?;
     let device = load_device(&a.device)?;
     let profile = load_profile(&a.profile)?;
     let tracker = Tracker::new(&device, &profile, settings).map_err(|e| CliError(format!("{}: {e}", a.profile.display())))?;
     let live = matches!(input, Input::Udp(_)) || a.rate.is_some();
     let delivery = if live { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };
-    let sinks = Sinks::open(&specs, device.hands.len() as u32, delivery)?;
+    let mut sinks = Sinks::open(&specs, device.hands.len() as u32, delivery)?;
+    sinks.set_openxr(&profile, openxr_axes, a.viewer_openxr);
     for v in sinks.viewers() {
         eprintln!("viewer: open {} in a browser", v.url());
     }
