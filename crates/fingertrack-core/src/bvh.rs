@@ -24,8 +24,9 @@
 //! the thumb is straight).
 //!
 //! **Gaps**: a finger without joints in a frame holds its last pose (the rest pose before its
-//! first estimate); a hand not tracked, or with fewer than three anchor joints, holds its last
-//! root pose (and its fingers). Every frame of the input is one frame of the file.
+//! first estimate); a hand not tracked, or with fewer than three fingers with joints (their MCPs
+//! and CMC anchor the fit), holds its last root pose and its fingers (at the start of a take:
+//! the rest pose at the file's origin). Every frame of the input is one frame of the file.
 
 use crate::anatomy::Finger;
 use crate::openxr::RoomAxes;

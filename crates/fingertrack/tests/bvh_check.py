@@ -4,7 +4,8 @@ finger tips (End Sites), with the joints of the result JSON Lines it was exporte
 
 usage: bvh_check.py FILE.bvh RESULT.jsonl HAND_NAME z-up|y-up
 Prints one JSON object: frames, joints compared, largest and RMS error (mm). Fingers without
-joints in a line are skipped there (the BVH holds their last pose, checked by the Rust test).
+joints in a line, and lines with fewer than three fingers with joints, are skipped (the BVH holds
+the last pose there, checked by the Rust test).
 """
 import json
 import math
@@ -41,6 +42,10 @@ def main():
     for i, line in enumerate(lines):
         hand = next((h for h in line["hands"] if h["name"] == hand_name), None)
         if hand is None or not hand["tracked"]:
+            continue
+        # The exporter poses the root from three or more fingers' fixed joints (MCPs, CMC) and
+        # holds the last pose otherwise.
+        if sum(1 for f in hand["fingers"].values() if "joints" in f) < 3:
             continue
         root.loadPose(i, recursive=True)
         for joint, _, _ in root.layout():
