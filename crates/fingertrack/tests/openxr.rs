@@ -281,3 +281,39 @@ fn track_writes_openxr_jsonl() {
     assert!(err.contains("--openxr-axes") && err.contains("z-up"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// With `set_openxr(…, to_viewers = true)` (`--viewer-openxr`) every frame on the viewer's
+/// WebSocket is followed by its OpenXR object, typed `"openxr"`, equal to the file's line.
+#[test]
+fn viewer_gets_the_openxr_objects_on_request() {
+    use fingertrack::sink::{Delivery, SinkSpec, Sinks};
+    use std::time::Duration;
+    let sim = simulate(&Scenario { seed: 73, tracking_s: 0.5, ..Scenario::default().passive() });
+    let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
+    let profile = calibrate_frames(&device, &sim.calibration).unwrap();
+    let mut tracker = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
+    let mut sinks = Sinks::open(&[SinkSpec::Viewer("127.0.0.1:0".parse().unwrap())], 1, Delivery::Live { queue_frames: 256 }).unwrap();
+    sinks.set_openxr(&profile, RoomAxes::ZUp, true);
+    let addr = sinks.viewers()[0].local_addr();
+    let (mut ws, _) = tungstenite::connect(format!("ws://{addr}/ws")).unwrap();
+    assert!(sinks.viewers()[0].wait_for_clients(1, Duration::from_secs(10)));
+    let mut result = tracker.new_result();
+    let mut files = OpenXrHands::new(&profile, RoomAxes::ZUp);
+    let mut expected = Vec::new();
+    for frame in &sim.tracking {
+        tracker.process(frame, &mut result);
+        sinks.write(&result, None).unwrap();
+        let mut line = Vec::new();
+        files.write_jsonl(&mut line, &result);
+        expected.push(String::from_utf8(line).unwrap());
+    }
+    for e in &expected {
+        let frame_msg = ws.read().unwrap();
+        assert!(!frame_msg.to_text().unwrap().contains("\"type\""), "the frame's JSONL object first");
+        let msg = ws.read().unwrap();
+        let text = msg.to_text().unwrap();
+        let body = text.strip_prefix("{\"type\":\"openxr\",").unwrap_or_else(|| panic!("{text}"));
+        assert_eq!(format!("{{{body}\n"), *e);
+    }
+    sinks.finish().unwrap();
+}
