@@ -108,10 +108,10 @@ fn read_hand(v: &Value, name: &str) -> std::result::Result<(Option<f64>, Option<
 /// `fingertrack export bvh`.
 pub fn export_bvh(a: &BvhArgs) -> Result<ExportSummary> {
     let axes = RoomAxes::from_name(&a.axes).ok_or_else(|| CliError(format!("--axes {:?}: use \"z-up\" or \"y-up\"", a.axes)))?;
-    if let Some(r) = a.rate {
-        if !(r.is_finite() && r > 0.0 && r <= 10_000.0) {
-            return err("--rate must be a frame rate in Hz above 0");
-        }
+    if let Some(r) = a.rate
+        && !(r.is_finite() && r > 0.0 && r <= 10_000.0)
+    {
+        return err("--rate must be a frame rate in Hz above 0");
     }
     let profile = load_profile(&a.profile)?;
     let hand = match &a.hand {

@@ -319,14 +319,14 @@ impl Sinks {
             for v in &self.viewers {
                 v.publish(message.clone());
             }
-            if self.openxr_to_viewers {
-                if let Some(openxr) = self.openxr.as_mut() {
-                    self.input.clear();
-                    openxr.write_object(&mut self.input, result, Some("openxr"));
-                    let message = tungstenite::Utf8Bytes::from(String::from_utf8_lossy(&self.input).into_owned());
-                    for v in &self.viewers {
-                        v.publish(message.clone());
-                    }
+            if self.openxr_to_viewers
+                && let Some(openxr) = self.openxr.as_mut()
+            {
+                self.input.clear();
+                openxr.write_object(&mut self.input, result, Some("openxr"));
+                let message = tungstenite::Utf8Bytes::from(String::from_utf8_lossy(&self.input).into_owned());
+                for v in &self.viewers {
+                    v.publish(message.clone());
                 }
             }
             if let Some(frame) = input {
