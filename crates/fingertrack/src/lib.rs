@@ -12,11 +12,13 @@
 //! - [`settings`]: the tracker's command-line options.
 //! - [`import`]: the subcommand `import` (Qualisys TSV, C3D → DTrack recording).
 //! - [`eval`]: the subcommand `eval` (evaluator, report, the paper's figures, the suite; in `fingertrack-eval`).
+//! - [`export`]: the subcommand `export` (a result as a BVH hand skeleton).
 //! - [`accuracy`]: joint errors of a result against ground truth, for the demo and the tests.
 
 pub mod accuracy;
 pub mod demo;
 pub mod eval;
+pub mod export;
 pub mod import;
 pub mod latency;
 pub mod live;

@@ -40,6 +40,8 @@ pub enum Command {
     Import(crate::import::ImportArgs),
     /// Judge a result against ground truth (errors, angles, coverage, identification; report), draw the paper's figures, or run the whole evaluation.
     Eval(crate::eval::EvalArgs),
+    /// Export a tracked result to another format (bvh: a hand skeleton for Blender and animation tools).
+    Export(crate::export::ExportArgs),
 }
 
 #[derive(Args, Debug)]
@@ -64,6 +66,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Demo(a) => crate::demo::demo(&a),
         Command::Import(a) => crate::import::run(&a),
         Command::Eval(a) => crate::eval::run(&a),
+        Command::Export(a) => crate::export::run(&a),
     }
 }
 
