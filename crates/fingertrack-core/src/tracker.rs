@@ -203,7 +203,7 @@ pub struct PointAssignment {
 /// Extra normalised cost of identifying a marker from the reach geometry rather than its track.
 const PRIOR_PENALTY: f64 = 9.0;
 /// Largest normalised reach-geometry cost (besides the penalty) for a marker without a track.
-const PRIOR_GATE: f64 = 9.0;
+const PRIOR_GATE: f64 = 16.0;
 /// Spread of a long-finger marker about its neutral flexion plane (mm).
 const PLANE_SIGMA_MM: f64 = 12.0;
 /// Spread of a thumb marker's distance from its expected distance to the CMC, and about the

@@ -32,6 +32,9 @@ struct Run {
     stats: TrackStats,
     /// Points given to a marker that was not theirs (another finger, another hand).
     wrong: u64,
+    /// Of `wrong`, those whose finger was reported measured from it (a finger is reported from
+    /// its track's second point: a wrong first guess corrected at once never reaches the output).
+    wrong_reported: u64,
     /// Ghost points given to a marker.
     ghosts_taken: u64,
     /// Marker points identified correctly.
@@ -44,7 +47,7 @@ fn run(tag: &str, sim: &Simulation, device: &DeviceConfig, profile: &Profile) ->
     let mut out = tracker.new_result();
     let mut acc = Accuracy::default();
     let mut jsonl = Vec::new();
-    let (mut wrong, mut ghosts_taken, mut right) = (0, 0, 0);
+    let (mut wrong, mut ghosts_taken, mut right, mut wrong_reported) = (0, 0, 0, 0);
     let mut state_err = [(0.0f64, 0u64); 4];
     for ((frame, truth), labels) in sim.tracking.iter().zip(&sim.truth).zip(&sim.tracking_labels) {
         if std::env::var("FAULT_DIAG").is_ok_and(|v| v.split(',').any(|x| x == frame.number.to_string())) {
@@ -71,6 +74,9 @@ fn run(tag: &str, sim: &Simulation, device: &DeviceConfig, profile: &Profile) ->
             match labels[a.point] {
                 PointLabel::Marker { hand, name } if hand == a.hand && name == a.marker => right += 1,
                 PointLabel::Marker { hand, name } => {
+                    if out.hands[a.hand].fingers.iter().any(|f| f.finger == a.marker.finger() && f.state == fingertrack_core::output::FingerState::Measured) {
+                        wrong_reported += 1;
+                    }
                     if std::env::var("FAULT_DIAG").is_ok() {
                         eprintln!("{tag} frame {} ({} points): {name} of hand {hand} given to {} of hand {}", frame.number, labels.len(), a.marker, a.hand);
                         eprintln!("{}labels {labels:?}", tracker.explain());
@@ -85,7 +91,7 @@ fn run(tag: &str, sim: &Simulation, device: &DeviceConfig, profile: &Profile) ->
         eprintln!("{tag}: RMS measured {:.3} mm ({}), predicted {:.3} mm ({}), frames over 10 mm: {}", (state_err[0].0 / state_err[0].1 as f64).sqrt(), state_err[0].1 / 3, (state_err[1].0 / state_err[1].1.max(1) as f64).sqrt(), state_err[1].1 / 3, state_err[3].1);
     }
     let jsonl_lines = jsonl.split(|b| *b == b'\n').filter(|l| !l.is_empty()).count();
-    Run { acc, stats: tracker.stats().clone(), wrong, ghosts_taken, right, jsonl_lines }
+    Run { acc, stats: tracker.stats().clone(), wrong, wrong_reported, ghosts_taken, right, jsonl_lines }
 }
 
 fn scenario(seed: u64, routine: Routine, slots: &str, faults: Faults) -> Scenario {
@@ -156,5 +162,44 @@ fn two_hands_in_one_stream_never_exchange_points() {
         assert_eq!(r.wrong, 0, "seed {seed}: points given to a marker of the wrong finger or hand");
         assert!(r.right > 0);
         assert_eq!(r.jsonl_lines, sim.tracking.len());
+    }
+}
+
+/// Realistic hands (published phalanx proportions, their own DIP/PIP coupling, converging bending
+/// planes, an unequal twisted thumb: not the model the tracker assumes) doing the mixed routine,
+/// with and without the faults: with passive markers no finger is ever reported from another
+/// finger's marker (at most one first guess at the take's start, among ghosts, is corrected by the
+/// next frame before it is reported). With three slots the counts are reported: a datagram lost during the crossing can leave
+/// both crossed fingers unseen past the prediction horizon, and the reach geometry then re-reads
+/// the crossed pose as swapped.
+#[test]
+fn realistic_hands_are_identified_without_swaps() {
+    use fingertrack_sim::{HandKind, Realism};
+    let mut lines = Vec::new();
+    for seed in 1..=4 {
+        for (slots, schedule) in [("passive", "passive"), ("thumb_tip,thumb_nail;index,middle;ring,little", "3 slots")] {
+            for faults in [Faults::default(), Faults::issue3()] {
+                let s = Scenario { hand: HandKind::Realistic(Realism::FULL), routine: Routine::Mixed, ..scenario(seed, Routine::Mixed, slots, faults) };
+                let sim = simulate(&s);
+                let (device, profile) = calibrate_all(&sim);
+                let r = run(&format!("realistic seed {seed} {schedule}"), &sim, &device, &profile);
+                lines.push(format!(
+                    "realistic seed {seed} {schedule:>8} {}: {} right, {} wrong ({} reported as measured), {} ghosts taken; long-finger RMS {:.2} mm",
+                    if s.faults == Faults::default() { "clean " } else { "faults" },
+                    r.right,
+                    r.wrong,
+                    r.wrong_reported,
+                    r.ghosts_taken,
+                    r.acc.long_finger_rms().unwrap()
+                ));
+                if slots == "passive" {
+                    assert_eq!(r.wrong_reported, 0, "{}", lines.last().unwrap());
+                    assert!(r.wrong <= 1, "{}", lines.last().unwrap());
+                }
+            }
+        }
+    }
+    for l in &lines {
+        eprintln!("{l}");
     }
 }
