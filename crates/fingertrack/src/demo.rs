@@ -63,11 +63,22 @@ fn rms_json(v: Option<f64>) -> String {
 }
 
 pub fn demo(a: &DemoArgs) -> Result<()> {
-    let s = scenario(&a.scenario)?;
+    // The demo's own defaults: a realistic hand (not the model the tracker assumes) doing the
+    // varied routine (free motion, pinches, a fist, crossing fingers).
+    let mut args = a.scenario.clone();
+    args.hand.get_or_insert_with(|| "realistic".into());
+    args.routine.get_or_insert_with(|| "mixed".into());
+    let s = scenario(&args)?;
     let mut specs = a.outputs.iter().map(|s| SinkSpec::parse(s)).collect::<Result<Vec<_>>>()?;
     eprintln!(
-        "fingertrack demo: a simulated {} hand, {} s of free motion at {} Hz, {} time slot(s), marker noise {} mm",
-        s.side, s.tracking_s, s.rate_hz, s.slots.len(), s.marker_noise_mm
+        "fingertrack demo: a simulated {} {} hand, {} s of the {} routine at {} Hz, {} time slot(s), marker noise {} mm",
+        args.hand.as_deref().unwrap_or("realistic"),
+        s.side,
+        s.tracking_s,
+        s.routine,
+        s.rate_hz,
+        s.slots.len(),
+        s.marker_noise_mm
     );
     let sim = fingertrack_sim::simulate(&s);
     let device = DeviceConfig::from_toml_str(&sim.device_toml).map_err(|e| CliError(format!("simulated device: {e}")))?;
