@@ -172,13 +172,26 @@ pub fn forward(geom: &LongFingerGeometry, angles: &LongFingerAngles) -> LongFing
 }
 
 fn pose_in_plane(geom: &LongFingerGeometry, e1: DVec3, angles: &LongFingerAngles) -> LongFingerPose {
+    let pip = angles.pip.sin_cos();
+    let dip = angles.dip.sin_cos();
+    pose_from_trig(geom, e1, angles, pip, sum_sin_cos(pip, dip))
+}
+
+/// sin/cos of a + b from those of a and b.
+#[inline]
+fn sum_sin_cos((sa, ca): (f64, f64), (sb, cb): (f64, f64)) -> (f64, f64) {
+    (sa * cb + ca * sb, ca * cb - sa * sb)
+}
+
+/// The pose from the angles with the sines and cosines of the PIP and of PIP + DIP already known
+/// (the inverse has them from its root): one `sin_cos` (the MCP flexion) instead of three.
+fn pose_from_trig(geom: &LongFingerGeometry, e1: DVec3, angles: &LongFingerAngles, pip_sc: (f64, f64), pip_dip_sc: (f64, f64)) -> LongFingerPose {
     let [l1, l2, l3] = geom.lengths;
-    let g = angles.mcp_flexion;
-    let gb = g + angles.pip;
-    let gba = gb + angles.dip;
-    let pip = geom.mcp + geom.dir(e1, g) * l1;
-    let dip = pip + geom.dir(e1, gb) * l2;
-    let (so, co) = gba.sin_cos();
+    let g = angles.mcp_flexion.sin_cos();
+    let dir = |(s, c): (f64, f64)| e1 * c - geom.up * s;
+    let pip = geom.mcp + dir(g) * l1;
+    let dip = pip + dir(sum_sin_cos(g, pip_sc)) * l2;
+    let (so, co) = sum_sin_cos(g, pip_dip_sc);
     let outer = e1 * co - geom.up * so;
     let tip = dip + outer * l3;
     LongFingerPose {
@@ -246,9 +259,10 @@ fn solve_dip(k: &ChainConstants, q: f64, target_sq: f64, alpha_hi: f64, r_sq: f6
             hi = alpha;
         }
         let step = if df < 0.0 { g / df } else { f64::NAN };
-        // Converged: Newton converges quadratically, so after a step below 1e-8 rad the error
-        // is below rounding (checked before the bracket, which a converged step may touch).
-        if step.abs() <= 1e-8 {
+        // Converged: Newton converges quadratically, so after a step below 1e-6 rad the updated
+        // root is off by about (1e-6)²·|f''/2f'| ≈ 1e-12 rad (checked before the bracket, which a
+        // converged step may touch).
+        if step.abs() <= 1e-6 {
             return (alpha - step).clamp(0.0, alpha_hi);
         }
         let mut next = alpha - step;
@@ -360,7 +374,8 @@ pub fn inverse(
     let alpha_hi = PI / (1.0 + q);
     let r_sq = r * r;
     let target_sq = (d * r) * (d * r);
-    let (fold_sq, _) = chain_distance_sq(&k, q, alpha_hi);
+    // At the fold α + β = π, so cos(α + β) = −1 and cos β = −cos α: one cosine.
+    let fold_sq = k.s0 - k.k13 + (k.k23 - k.k12) * alpha_hi.cos();
     let alpha = if d >= 1.0 {
         0.0
     } else if target_sq <= fold_sq {
@@ -382,7 +397,7 @@ pub fn inverse(
     let abduction = e1.dot(geom.thumbward).atan2(e1.dot(geom.neutral));
 
     let angles = LongFingerAngles { mcp_flexion: gamma, mcp_abduction: abduction, pip: beta, dip: alpha };
-    let pose = pose_in_plane(geom, e1, &angles);
+    let pose = pose_from_trig(geom, e1, &angles, (sb, cb), (sab, cab));
 
     let df = -k.k12 * q * sb - k.k23 * sa - k.k13 * (1.0 + q) * sab;
     // dD/dα = f'/(2D); sensitivity = 1/|dD/dα| (degrees per mm), capped where the slope vanishes.
