@@ -11,7 +11,6 @@
 //! of e1 about u from the calibrated neutral direction, **positive toward the thumb** on either hand.
 
 use crate::coupling::CouplingLaw;
-use crate::rigid::wrap_angle;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -186,8 +185,19 @@ fn sum_sin_cos((sa, ca): (f64, f64), (sb, cb): (f64, f64)) -> (f64, f64) {
 /// The pose from the angles with the sines and cosines of the PIP and of PIP + DIP already known
 /// (the inverse has them from its root): one `sin_cos` (the MCP flexion) instead of three.
 fn pose_from_trig(geom: &LongFingerGeometry, e1: DVec3, angles: &LongFingerAngles, pip_sc: (f64, f64), pip_dip_sc: (f64, f64)) -> LongFingerPose {
+    pose_from_trig_all(geom, e1, angles, angles.mcp_flexion.sin_cos(), pip_sc, pip_dip_sc)
+}
+
+/// As [`pose_from_trig`] with the MCP flexion's sine and cosine known too.
+fn pose_from_trig_all(
+    geom: &LongFingerGeometry,
+    e1: DVec3,
+    angles: &LongFingerAngles,
+    g: (f64, f64),
+    pip_sc: (f64, f64),
+    pip_dip_sc: (f64, f64),
+) -> LongFingerPose {
     let [l1, l2, l3] = geom.lengths;
-    let g = angles.mcp_flexion.sin_cos();
     let dir = |(s, c): (f64, f64)| e1 * c - geom.up * s;
     let pip = geom.mcp + dir(g) * l1;
     let dip = pip + dir(sum_sin_cos(g, pip_sc)) * l2;
@@ -388,16 +398,22 @@ pub fn inverse(
     state.last_dip = Some(alpha);
 
     // Step 5: MCP flexion from the marker's direction in the plane.
-    let theta_marker = (-along_up).atan2(l.dot(e1));
+    // γ = θ_marker − θ_chain, the angle from the chain's in-plane direction (at γ = 0) to the
+    // marker's: its sine and cosine come from the two vectors directly (one atan2 for the angle,
+    // no sin_cos for the pose), wrapped to (−π, π] by atan2.
     let (sb, cb) = beta.sin_cos();
     let (sa, ca) = alpha.sin_cos();
     let (sab, cab) = (sa * cb + ca * sb, ca * cb - sa * sb);
-    let theta_chain = (k.l2 * sb + k.l3 * sab).atan2(k.l1 + k.l2 * cb + k.l3 * cab);
-    let gamma = wrap_angle(theta_marker - theta_chain);
+    let (mx, my) = (l.dot(e1), -along_up);
+    let (cx, cy) = (k.l1 + k.l2 * cb + k.l3 * cab, k.l2 * sb + k.l3 * sab);
+    let (sin_g, cos_g) = (my * cx - mx * cy, mx * cx + my * cy);
+    let norm = (sin_g * sin_g + cos_g * cos_g).sqrt();
+    let gamma_sc = if norm > 0.0 { (sin_g / norm, cos_g / norm) } else { (0.0, 1.0) };
+    let gamma = sin_g.atan2(cos_g);
     let abduction = e1.dot(geom.thumbward).atan2(e1.dot(geom.neutral));
 
     let angles = LongFingerAngles { mcp_flexion: gamma, mcp_abduction: abduction, pip: beta, dip: alpha };
-    let pose = pose_from_trig(geom, e1, &angles, (sb, cb), (sab, cab));
+    let pose = pose_from_trig_all(geom, e1, &angles, gamma_sc, (sb, cb), (sab, cab));
 
     let df = -k.k12 * q * sb - k.k23 * sa - k.k13 * (1.0 + q) * sab;
     // dD/dα = f'/(2D); sensitivity = 1/|dD/dα| (degrees per mm), capped where the slope vanishes.
@@ -409,6 +425,7 @@ pub fn inverse(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rigid::wrap_angle;
     use crate::coupling::{ConstantRatio, Coupling};
     use proptest::prelude::*;
 
