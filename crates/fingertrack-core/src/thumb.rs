@@ -177,7 +177,11 @@ pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, stat
     // Step 2: the outer axis a, at the nail angle from T1 − T2, and the IP.
     let wp = w - n * n.dot(w);
     let w_hat = if wp.length() > 1e-9 { wp.normalize() } else { return Err(IkError::ImpossibleGeometry) };
-    let a = rotate_about(w_hat, n, geom.nail_angle());
+    // Rotated by the nail angle about n (w_hat ⊥ n): cos·w + sin·(n × w), the sine and cosine
+    // straight from the nail offsets.
+    let (along_axis, above) = (ld + geom.tip_offset - geom.nail[0], geom.nail[1]);
+    let hyp = (along_axis * along_axis + above * above).sqrt();
+    let a = if hyp > 0.0 { w_hat * (along_axis / hyp) + n.cross(w_hat) * (above / hyp) } else { w_hat };
     let ip = tip_marker - a * (ld + geom.tip_offset);
 
     // Step 3: the MCP where the metacarpal and proximal spheres meet in the plane, knuckle side.
