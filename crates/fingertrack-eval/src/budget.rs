@@ -1,26 +1,41 @@
 //! The error budget: how many millimetres and degrees each model assumption costs.
 //!
 //! The baseline is a plain run (simulate → calibrate → track → evaluate). Each further row
-//! replaces one assumption by the truth and runs again on the same seeds; the difference to the
-//! baseline is what that assumption costs. Rows:
+//! changes one thing and runs again on the same seeds; the difference to the baseline, seed by
+//! seed, is what that thing costs (reported as the mean over the seeds ± their SD).
 //!
-//! | row | what is replaced by the truth |
+//! **The rule.** An assumption of the model is measured by removing the hand's departure from it
+//! where core's model cannot hold the truth: the *hand* is drawn again without that one deviation
+//! ([`Realism`] with the feature off, every other property drawn identically), so the row is
+//! "the hand without that deviation" and the difference is exactly what the assumption costs.
+//! Where core can hold the truth exactly (lengths, the thumb's links, the up and neutral
+//! directions, every calibrated position) the truth is put into the calibrated profile instead.
+//! Rows of the first kind (`hand_*`, `model_hand`) leave a model hand unchanged (it has no
+//! deviation to remove): they are only in [`Replacement::REALISTIC`].
+//!
+//! | row | what changes |
 //! |---|---|
+//! | `hand_lengths` | the hand's published phalanx lengths → the model's Fibonacci split (Littler's ratio) |
+//! | `hand_coupling` | the hand's own DIP law → the paper's coupling |
+//! | `hand_planes` | hinges tilted toward the middle finger → planar bending under one up vector |
+//! | `hand_thumb` | the twisted thumb with unequal links → the planar equal-link thumb |
+//! | `model_hand` | all four at once: the model hand |
 //! | `lengths` | the calibrated long-finger phalanx lengths (Littler's ratio of the calibrated L) → the true lengths |
-//! | `coupling` | the profile's coupling law (the paper's) → the hand's own |
+//! | `coupling` | the profile's coupling law (the paper's) → the hand's own (model hands only: a realistic DIP law is none of core's) |
 //! | `thumb_links` | the thumb's equal metacarpal/proximal links (and its distal) → the true ones |
-//! | `up` | the common calibrated up vector and neutral directions (planar bending) → each finger's true ones |
+//! | `up` | the common calibrated up vector and neutral directions → each finger's true ones |
 //! | `calibration` | every calibrated quantity (MCPs, CMC, directions, lengths) → the truth |
 //! | `marker_noise` | marker noise → 0 |
 //! | `target_noise` | target noise → 0 |
 //! | `slots` | the time-slot schedule → passive markers (every marker every frame) |
-//! | `all` | all of the above at once: what is left is the method itself |
+//! | `all` | all of the above at once (on a realistic hand: the model hand too): what is left is the method itself |
 //!
 //! Truth quantities are mapped into the calibrated hand frame by `profile.frame⁻¹ ∘ mounting`
-//! (hand → target → calibrated hand). On today's model-conforming hands the first four rows
-//! replace an assumption by itself (the model hand *is* Fibonacci, coupled by the paper's law,
-//! equal-linked and planar), so they measure only the calibration's error in that quantity; on
-//! realistic hands (a [`HandSource`] that draws them) the same rows measure the assumptions.
+//! (hand → target → calibrated hand). On model-conforming hands the profile rows `lengths`,
+//! `coupling`, `thumb_links` and `up` replace an assumption by itself (the model hand *is*
+//! Fibonacci, coupled by the paper's law, equal-linked and planar), so they measure only the
+//! calibration's error in that quantity; on realistic hands `lengths` and `thumb_links` give the
+//! profile the true lengths of the deviating hand.
 
 use crate::evaluate::{EvalOptions, Stats, Summary, evaluate};
 use crate::jsonl::read_jsonl;
@@ -28,13 +43,18 @@ use crate::pipeline::{HandSource, run};
 use fingertrack_core::MarkerName;
 use fingertrack_core::long_finger::LongFingerGeometry;
 use fingertrack_core::profile::Profile;
-use fingertrack_sim::{Scenario, Simulation};
+use fingertrack_sim::{HandKind, Realism, Scenario, Simulation};
 use std::fmt::Write as _;
 
 /// One replacement of the budget.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Replacement {
     Baseline,
+    HandLengths,
+    HandCoupling,
+    HandPlanes,
+    HandThumb,
+    ModelHand,
     Lengths,
     Coupling,
     ThumbLinks,
@@ -47,7 +67,8 @@ pub enum Replacement {
 }
 
 impl Replacement {
-    pub const ALL: [Replacement; 10] = [
+    /// The rows on model-conforming hands.
+    pub const MODEL: [Replacement; 10] = [
         Replacement::Baseline,
         Replacement::Lengths,
         Replacement::Coupling,
@@ -60,9 +81,40 @@ impl Replacement {
         Replacement::All,
     ];
 
+    /// The rows on realistic hands (issue 4 item 6).
+    pub const REALISTIC: [Replacement; 14] = [
+        Replacement::Baseline,
+        Replacement::HandLengths,
+        Replacement::HandCoupling,
+        Replacement::HandPlanes,
+        Replacement::HandThumb,
+        Replacement::ModelHand,
+        Replacement::Lengths,
+        Replacement::ThumbLinks,
+        Replacement::Up,
+        Replacement::Calibration,
+        Replacement::MarkerNoise,
+        Replacement::TargetNoise,
+        Replacement::Slots,
+        Replacement::All,
+    ];
+
+    /// The default rows for a kind of hand.
+    pub fn rows_for(kind: HandKind) -> Vec<Replacement> {
+        match kind {
+            HandKind::Model => Replacement::MODEL.to_vec(),
+            HandKind::Realistic(_) => Replacement::REALISTIC.to_vec(),
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Replacement::Baseline => "baseline",
+            Replacement::HandLengths => "hand_lengths",
+            Replacement::HandCoupling => "hand_coupling",
+            Replacement::HandPlanes => "hand_planes",
+            Replacement::HandThumb => "hand_thumb",
+            Replacement::ModelHand => "model_hand",
             Replacement::Lengths => "lengths",
             Replacement::Coupling => "coupling",
             Replacement::ThumbLinks => "thumb_links",
@@ -78,9 +130,14 @@ impl Replacement {
     pub fn description(self) -> &'static str {
         match self {
             Replacement::Baseline => "as calibrated and simulated",
-            Replacement::Lengths => "Fibonacci phalanx lengths → true lengths",
+            Replacement::HandLengths => "the hand with Fibonacci phalanges (its published lengths removed)",
+            Replacement::HandCoupling => "the hand with the paper's coupling (its own DIP law removed)",
+            Replacement::HandPlanes => "the hand bending in planes (its tilted hinges removed)",
+            Replacement::HandThumb => "the hand with a planar equal-link thumb (twist and unequal links removed)",
+            Replacement::ModelHand => "the model hand (all four deviations removed)",
+            Replacement::Lengths => "Fibonacci phalanx lengths → true lengths in the profile",
             Replacement::Coupling => "paper's coupling → the hand's coupling",
-            Replacement::ThumbLinks => "equal thumb links → true thumb lengths",
+            Replacement::ThumbLinks => "equal thumb links → true thumb lengths in the profile",
             Replacement::Up => "common up vector (planar bending) → each finger's true up and neutral",
             Replacement::Calibration => "whole calibration → true geometry",
             Replacement::MarkerNoise => "marker noise → 0",
@@ -90,8 +147,20 @@ impl Replacement {
         }
     }
 
-    fn scenario(self, s: &Scenario) -> Scenario {
+    /// The scenario of this row: the hand's kind with one deviation removed, no noise, passive
+    /// markers. A model hand's kind is never changed.
+    pub fn scenario(self, s: &Scenario) -> Scenario {
         let mut s = s.clone();
+        if let HandKind::Realistic(r) = &mut s.hand {
+            match self {
+                Replacement::HandLengths => r.lengths = false,
+                Replacement::HandCoupling => r.coupling = false,
+                Replacement::HandPlanes => r.planes = false,
+                Replacement::HandThumb => r.thumb = false,
+                Replacement::ModelHand | Replacement::All => *r = Realism::NONE,
+                _ => {}
+            }
+        }
         if matches!(self, Replacement::MarkerNoise | Replacement::All) {
             s.marker_noise_mm = 0.0;
         }
@@ -140,14 +209,19 @@ impl Replacement {
     }
 }
 
-/// One row of the budget: figures averaged over the seeds (RMS values: root of the mean square).
+/// One row of the budget: the figures of each seed and pooled over the seeds (RMS values: root
+/// of the mean square).
 #[derive(Clone, Debug, PartialEq)]
 pub struct BudgetRow {
     pub replacement: Replacement,
     pub summary: Summary,
+    /// One summary per seed, in the order of the seeds.
+    pub per_seed: Vec<Summary>,
 }
 
-/// Runs the budget on the given seeds (the scenario's seed is replaced by each).
+/// Runs the budget on the given seeds (the scenario's seed is replaced by each). The hand source
+/// should draw the scenario's kind ([`crate::pipeline::scenario_hand_for`]) for the `hand_*` rows
+/// to change the hand.
 pub fn error_budget(s: &Scenario, hand: &HandSource, seeds: &[u64], rows: &[Replacement]) -> Result<Vec<BudgetRow>, String> {
     let mut out = Vec::new();
     for r in rows {
@@ -159,7 +233,7 @@ pub fn error_budget(s: &Scenario, hand: &HandSource, seeds: &[u64], rows: &[Repl
             let (result, _) = read_jsonl(&String::from_utf8_lossy(&run.result_jsonl));
             summaries.push(evaluate(&truth, &result, &EvalOptions::default()).summary());
         }
-        out.push(BudgetRow { replacement: *r, summary: pool(&summaries) });
+        out.push(BudgetRow { replacement: *r, summary: pool(&summaries), per_seed: summaries });
     }
     Ok(out)
 }
@@ -198,10 +272,10 @@ fn rms(s: Option<Stats>) -> f64 {
 }
 
 /// A column of the budget tables: its name and its value of a summary.
-type Column = (&'static str, fn(&Summary) -> f64);
+pub type Column = (&'static str, fn(&Summary) -> f64);
 
-/// The columns of the budget tables.
-const COLUMNS: [Column; 6] = [
+/// The columns of the budget tables (RMS of each).
+pub const COLUMNS: [Column; 6] = [
     ("long joints mm", |s| rms(s.long)),
     ("thumb joints mm", |s| rms(s.thumb)),
     ("tips mm", |s| rms(s.tip)),
@@ -210,24 +284,40 @@ const COLUMNS: [Column; 6] = [
     ("thumb angles °", |s| rms(s.thumb_angles)),
 ];
 
-/// The printed table: RMS per row and, in brackets, baseline − row (what the assumption costs).
+/// What a row costs in one column: the mean over the seeds of baseline − row (paired by seed)
+/// and the sample SD of those differences (0 for one seed). Positive: the change helps, so the
+/// assumption (or the noise, or the schedule) costs that much.
+pub fn cost(base: &BudgetRow, row: &BudgetRow, column: fn(&Summary) -> f64) -> (f64, f64) {
+    let d: Vec<f64> = base.per_seed.iter().zip(&row.per_seed).map(|(b, r)| column(b) - column(r)).collect();
+    if d.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = d.len() as f64;
+    let mean = d.iter().sum::<f64>() / n;
+    let sd = if d.len() > 1 { (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
+    (mean, sd)
+}
+
+/// The printed table: pooled RMS per row and, in brackets, what the row's change is worth
+/// (baseline − row, mean ± SD over the seeds).
 pub fn budget_table(rows: &[BudgetRow]) -> String {
     let mut o = format!("{:<14}", "replaced");
     for (c, _) in COLUMNS {
-        let _ = write!(o, " {c:>22}");
+        let _ = write!(o, " {c:>26}");
     }
     o.push('\n');
-    let base = rows.iter().find(|r| r.replacement == Replacement::Baseline).map(|r| r.summary);
+    let base = rows.iter().find(|r| r.replacement == Replacement::Baseline);
     for r in rows {
         let _ = write!(o, "{:<14}", r.replacement.name());
         for (_, f) in COLUMNS {
             let v = f(&r.summary);
             match base {
                 Some(b) if r.replacement != Replacement::Baseline => {
-                    let _ = write!(o, " {:>12.3} ({:>+7.3})", v, f(&b) - v);
+                    let (m, sd) = cost(b, r, f);
+                    let _ = write!(o, " {:>8.3} ({:>+7.3} ±{:>6.3})", v, m, sd);
                 }
                 _ => {
-                    let _ = write!(o, " {v:>22.3}");
+                    let _ = write!(o, " {v:>26.3}");
                 }
             }
         }
@@ -238,19 +328,20 @@ pub fn budget_table(rows: &[BudgetRow]) -> String {
 
 /// The same as an HTML table with the descriptions.
 pub fn budget_html(rows: &[BudgetRow], seeds: &[u64]) -> String {
-    let mut o = String::from("<table><tr><th>replaced by the truth</th>");
+    let mut o = String::from("<table><tr><th>row</th>");
     for (c, _) in COLUMNS {
         let _ = write!(o, "<th>{c} RMS</th>");
     }
     o.push_str("</tr>");
-    let base = rows.iter().find(|r| r.replacement == Replacement::Baseline).map(|r| r.summary);
+    let base = rows.iter().find(|r| r.replacement == Replacement::Baseline);
     for r in rows {
         let _ = write!(o, "<tr><td>{}: {}</td>", r.replacement.name(), r.replacement.description());
         for (_, f) in COLUMNS {
             let v = f(&r.summary);
             match base {
                 Some(b) if r.replacement != Replacement::Baseline => {
-                    let _ = write!(o, "<td>{v:.3} ({:+.3})</td>", f(&b) - v);
+                    let (m, sd) = cost(b, r, f);
+                    let _ = write!(o, "<td>{v:.3} ({m:+.3} ± {sd:.3})</td>");
                 }
                 _ => {
                     let _ = write!(o, "<td>{v:.3}</td>");
@@ -261,9 +352,32 @@ pub fn budget_html(rows: &[BudgetRow], seeds: &[u64]) -> String {
     }
     let _ = write!(
         o,
-        "</table><p>In brackets: baseline − row, what the replaced assumption costs (positive: the truth helps). RMS over seeds {seeds:?} (root of the mean square).</p>"
+        "</table><p>In brackets: baseline − row, what the removed deviation or the replaced assumption costs (positive: removing it helps), mean ± SD over seeds {seeds:?}, paired by seed. The values: RMS over those seeds (root of the mean square).</p>"
     );
     o
+}
+
+/// The budget as JSON: per row its name, description, pooled RMS per column and the cost (mean,
+/// SD) per column.
+pub fn budget_json(rows: &[BudgetRow], seeds: &[u64]) -> serde_json::Value {
+    let base = rows.iter().find(|r| r.replacement == Replacement::Baseline);
+    let num = |x: f64| if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null };
+    let list: Vec<serde_json::Value> = rows
+        .iter()
+        .map(|r| {
+            let mut rms = serde_json::Map::new();
+            let mut costs = serde_json::Map::new();
+            for (c, f) in COLUMNS {
+                rms.insert(c.to_string(), num(f(&r.summary)));
+                if let Some(b) = base {
+                    let (m, sd) = cost(b, r, f);
+                    costs.insert(c.to_string(), serde_json::json!({ "mean": num(m), "sd": num(sd) }));
+                }
+            }
+            serde_json::json!({ "row": r.replacement.name(), "description": r.replacement.description(), "rms": rms, "cost": costs })
+        })
+        .collect();
+    serde_json::json!({ "seeds": seeds, "rows": list })
 }
 
 #[cfg(test)]
@@ -288,5 +402,113 @@ mod tests {
             let e_up = hp.frame.transform_vector(g.up).angle_between(r.sim.hand.mounting.transform_vector(truth.up));
             assert!(e_up < 1e-9);
         }
+    }
+
+    /// Each `hand_*` row draws the same realistic hand without exactly one deviation: the removed
+    /// feature takes the model's value, every other property stays what the full hand drew. A
+    /// model hand is never changed.
+    #[test]
+    fn the_hand_rows_remove_one_deviation_each() {
+        use crate::pipeline::scenario_hand_for;
+        use fingertrack_sim::fibonacci_lengths;
+        let s = Scenario { seed: 4, hand: HandKind::Realistic(Realism::FULL), ..Scenario::default() };
+        let full = scenario_hand_for(&s);
+        let hand = |r: Replacement| scenario_hand_for(&r.scenario(&s));
+        let anatomy = |h: &fingertrack_sim::SimHand| h.anatomy.clone().unwrap();
+        let phi = (1.0 + 5f64.sqrt()) / 2.0;
+
+        let fib = hand(Replacement::HandLengths);
+        for ((_, g), (_, gf)) in fib.long_fingers.iter().zip(&full.long_fingers) {
+            let [p, m, d] = g.lengths;
+            assert!((p / m - phi).abs() < 1e-12 && (m / d - phi).abs() < 1e-12, "{:?}", g.lengths);
+            assert!((gf.lengths[0] / gf.lengths[1] - phi).abs() > 1e-3, "the full hand's lengths are not Fibonacci");
+            assert_eq!(g.mcp, gf.mcp);
+            assert!((fibonacci_lengths(g.length())[2] - d).abs() < 1e-12);
+        }
+        assert_eq!(fib.thumb, full.thumb);
+        assert_eq!(anatomy(&fib).long, anatomy(&full).long);
+
+        let coupled = anatomy(&hand(Replacement::HandCoupling));
+        for (a, af) in coupled.long.iter().zip(&anatomy(&full).long) {
+            assert_eq!(a.coupling, None);
+            assert_eq!(af.coupling, Some(af.drawn_coupling));
+            assert_eq!((a.tilt_deg, a.drawn_coupling), (af.tilt_deg, af.drawn_coupling));
+        }
+
+        let planar = hand(Replacement::HandPlanes);
+        for (a, af) in anatomy(&planar).long.iter().zip(&anatomy(&full).long) {
+            assert_eq!(a.tilt_deg, [0.0; 3]);
+            assert!(af.tilt_deg.iter().any(|t| t.abs() > 0.5), "{:?}", af.tilt_deg);
+            assert_eq!(a.coupling, af.coupling);
+        }
+        assert_eq!(planar.long_fingers, full.long_fingers);
+
+        let thumb = hand(Replacement::HandThumb);
+        let (t, tf) = (thumb.thumb.unwrap(), full.thumb.unwrap());
+        assert_eq!(t.lengths[0], t.lengths[1]);
+        assert!(tf.lengths[0] > 1.1 * tf.lengths[1], "{:?}", tf.lengths);
+        assert_eq!(anatomy(&thumb).thumb.twist_deg, 0.0);
+        assert!(anatomy(&full).thumb.twist_deg.abs() > 1.0);
+        assert_eq!(thumb.long_fingers, full.long_fingers);
+
+        // The model hand row: no deviation left, same layout.
+        let model = hand(Replacement::ModelHand);
+        assert_eq!(model.long_fingers.iter().map(|(_, g)| g.mcp).collect::<Vec<_>>(), full.long_fingers.iter().map(|(_, g)| g.mcp).collect::<Vec<_>>());
+        assert_eq!(anatomy(&model).realism, Realism::NONE);
+        assert_eq!(Replacement::All.scenario(&s).hand, HandKind::Realistic(Realism::NONE));
+
+        // On a model hand the hand rows change nothing.
+        let m = Scenario { seed: 4, ..Scenario::default() };
+        for r in [Replacement::HandLengths, Replacement::HandCoupling, Replacement::HandPlanes, Replacement::HandThumb, Replacement::ModelHand] {
+            assert_eq!(r.scenario(&m), m, "{}", r.name());
+        }
+    }
+
+    fn summary_with_long_rms(rms: f64) -> Summary {
+        let stats = Stats { n: 1, mean: rms, rms, p95: rms, max: rms };
+        Summary { long: Some(stats), thumb: None, tip: None, flexion: None, abduction: None, thumb_angles: None, coverage: Some(1.0), id_errors: 0 }
+    }
+
+    /// The cost is paired by seed: differences 1, 2, 3 → mean 2, sample SD 1; pooled RMS is the
+    /// root of the mean square (√((4 + 16 + 36)/3) = √(56/3)).
+    #[test]
+    fn cost_is_the_paired_mean_and_sample_sd_over_seeds() {
+        let row = |r: Replacement, v: [f64; 3]| {
+            let per_seed: Vec<Summary> = v.iter().map(|x| summary_with_long_rms(*x)).collect();
+            BudgetRow { replacement: r, summary: pool(&per_seed), per_seed }
+        };
+        let base = row(Replacement::Baseline, [2.0, 4.0, 6.0]);
+        let other = row(Replacement::Slots, [1.0, 2.0, 3.0]);
+        let (m, sd) = cost(&base, &other, COLUMNS[0].1);
+        assert!((m - 2.0).abs() < 1e-12 && (sd - 1.0).abs() < 1e-12, "{m} {sd}");
+        assert!((rms(base.summary.long) - (56.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        // A column without values is NaN, written as null.
+        assert!(cost(&base, &other, COLUMNS[1].1).0.is_nan());
+        let j = budget_json(&[base, other], &[1, 2, 3]);
+        assert_eq!(j["rows"][1]["row"], "slots");
+        assert!((j["rows"][1]["cost"]["long joints mm"]["mean"].as_f64().unwrap() - 2.0).abs() < 1e-12);
+        assert!(j["rows"][1]["cost"]["thumb joints mm"]["mean"].is_null());
+    }
+
+    /// A short budget on realistic hands: the deviations from the model cost millimetres (the
+    /// model hand is tracked better than the realistic one), and with every deviation, every
+    /// noise and the schedule removed and the true calibration what is left is the method alone
+    /// (hundredths of a millimetre, the zero-noise pipeline's figure).
+    #[test]
+    fn a_short_realistic_budget_separates_the_model_from_the_method() {
+        use crate::pipeline::scenario_hand_for;
+        let s = Scenario { rate_hz: 60.0, tracking_s: 3.0, hand: HandKind::Realistic(Realism::FULL), ..Scenario::default() };
+        let rows = error_budget(&s, &scenario_hand_for, &[1, 2], &[Replacement::Baseline, Replacement::ModelHand, Replacement::All]).unwrap();
+        assert_eq!(rows.len(), 3);
+        assert!(rows.iter().all(|r| r.per_seed.len() == 2));
+        let long = |k: usize| rms(rows[k].summary.long);
+        let thumb = |k: usize| rms(rows[k].summary.thumb);
+        assert!(long(0) > 1.5 * long(1), "realistic {} mm vs model hand {} mm", long(0), long(1));
+        assert!(thumb(0) > 1.5 * thumb(1), "realistic thumb {} mm vs model hand {} mm", thumb(0), thumb(1));
+        assert!(long(2) < 0.1 && thumb(2) < 0.01, "all removed: {} / {} mm", long(2), thumb(2));
+        let (m, sd) = cost(&rows[0], &rows[1], COLUMNS[0].1);
+        assert!(m > 0.0 && sd >= 0.0);
+        let table = budget_table(&rows);
+        assert!(table.contains("model_hand") && table.contains("±"), "{table}");
     }
 }

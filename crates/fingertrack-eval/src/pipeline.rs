@@ -1,10 +1,11 @@
 //! simulate → calibrate → track in one process, as `fingertrack simulate | calibrate | track`
 //! would do it, with the truth and the result as JSON Lines text.
 //!
-//! **Where realistic hands plug in**: every run takes a [`HandSource`], the function that draws
-//! the simulated hand from a scenario. [`model_hand_for`] is today's model-conforming hand (the
-//! very hand `fingertrack_sim::simulate` draws); a realistic hand generator with the same
-//! signature runs every suite, figure and budget row unchanged.
+//! **Which hand**: every run takes a [`HandSource`], the function that draws the simulated hand
+//! from a scenario. [`scenario_hand_for`] draws the scenario's own kind ([`Scenario::hand`]: the
+//! model hand or a realistic one with its [`Realism`](fingertrack_sim::Realism), the very hand
+//! `fingertrack_sim::simulate` draws), so the error budget can switch one realistic feature off
+//! by changing the scenario; [`model_hand_for`] always draws the model-conforming hand.
 
 use fingertrack_core::calibrate::{CalibrationReport, calibrate};
 use fingertrack_core::device::DeviceConfig;
@@ -20,6 +21,12 @@ pub type HandSource = dyn Fn(&Scenario) -> SimHand;
 /// scale, offsets and seed, the hand's own random stream).
 pub fn model_hand_for(s: &Scenario) -> SimHand {
     model_hand(s.side, s.scale, s.tip_offset_mm, s.thumb_nail_mm, &mut Rng::stream(s.seed, 1))
+}
+
+/// The hand of the scenario's kind ([`Scenario::hand`]) that `fingertrack_sim::simulate` draws
+/// (same side, scale, offsets and hand stream).
+pub fn scenario_hand_for(s: &Scenario) -> SimHand {
+    s.hand.draw(s.side, s.scale, s.tip_offset_mm, s.thumb_nail_mm, &mut Rng::stream(s.seed, 1))
 }
 
 /// Simulates a scenario with the hand a source draws.
@@ -100,5 +107,20 @@ mod tests {
     fn the_model_hand_source_is_the_simulators_own_hand() {
         let s = Scenario { seed: 7, tracking_s: 0.5, calibration_s: 1.0, ..Scenario::default() };
         assert_eq!(simulate_with(&s, &model_hand_for), fingertrack_sim::simulate(&s));
+        assert_eq!(simulate_with(&s, &scenario_hand_for), fingertrack_sim::simulate(&s));
+    }
+
+    #[test]
+    fn the_scenario_hand_source_draws_the_scenarios_kind() {
+        use fingertrack_sim::{HandKind, Realism};
+        let s = Scenario { seed: 3, tracking_s: 0.5, calibration_s: 1.0, hand: HandKind::Realistic(Realism::FULL), ..Scenario::default() };
+        let sim = simulate_with(&s, &scenario_hand_for);
+        assert_eq!(sim, fingertrack_sim::simulate(&s));
+        assert_eq!(sim.hand.anatomy.as_ref().map(|a| a.realism), Some(Realism::FULL));
+        // A realistic thumb has the published, unequal links (metacarpal ≈ 1.5 × proximal).
+        let t = sim.hand.thumb.unwrap();
+        assert!(t.lengths[0] > 1.1 * t.lengths[1], "{:?}", t.lengths);
+        // The model source ignores the kind.
+        assert_eq!(simulate_with(&s, &model_hand_for).hand.anatomy, None);
     }
 }

@@ -3,7 +3,7 @@
 //! given, e.g. the peers of `fingertrack-bench`), run the error budget, draw the paper's figures,
 //! and write the files and the report.
 
-use crate::budget::{BudgetRow, Replacement, budget_html, error_budget};
+use crate::budget::{BudgetRow, Replacement, budget_html, budget_json, error_budget};
 use crate::evaluate::{EvalOptions, evaluate};
 use crate::figures::figures_section;
 use crate::glove::{GloveModel, glove_results};
@@ -11,7 +11,7 @@ use crate::jsonl::read_jsonl;
 use crate::pipeline::{HandSource, run};
 use crate::report::{Comparison, Input, Report, Section, eval_json, write_report};
 use fingertrack_core::output::write_jsonl;
-use fingertrack_sim::{Scenario, write_files};
+use fingertrack_sim::{HandKind, Scenario, write_files};
 use std::path::{Path, PathBuf};
 
 /// What the suite does.
@@ -20,7 +20,7 @@ pub struct SuiteSettings {
     pub scenario: Scenario,
     /// Seeds of the error budget (the scenario's seed is used for everything else).
     pub budget_seeds: Vec<u64>,
-    /// Budget rows (all by default; empty: no budget).
+    /// Budget rows (by default [`Replacement::rows_for`] the scenario's kind of hand; empty: no budget).
     pub budget_rows: Vec<Replacement>,
     pub glove: GloveModel,
     /// Further results against the same truth: (name, JSONL path).
@@ -28,8 +28,11 @@ pub struct SuiteSettings {
 }
 
 impl SuiteSettings {
+    /// The defaults for a scenario: budget seeds 1, 2, 3, the budget rows of its kind of hand, the
+    /// CyberGlove-type glove, nothing to compare.
     pub fn new(scenario: Scenario) -> SuiteSettings {
-        SuiteSettings { scenario, budget_seeds: vec![1, 2], budget_rows: Replacement::ALL.to_vec(), glove: GloveModel::cyberglove(), compare: Vec::new() }
+        let budget_rows = Replacement::rows_for(scenario.hand);
+        SuiteSettings { scenario, budget_seeds: vec![1, 2, 3], budget_rows, glove: GloveModel::cyberglove(), compare: Vec::new() }
     }
 }
 
@@ -48,8 +51,32 @@ fn read_input(path: &Path) -> Result<(Vec<crate::jsonl::FrameRecord>, Input), St
     Ok((frames, Input { path: path.display().to_string(), stats }))
 }
 
+/// A scenario's hand in words, for titles and reports.
+pub fn hand_description(kind: HandKind) -> String {
+    match kind {
+        HandKind::Model => "model-conforming hand (the paper's assumptions)".into(),
+        HandKind::Realistic(r) if r == fingertrack_sim::Realism::FULL => {
+            "realistic hand (published phalanx lengths, own DIP law, hinges tilted toward the middle finger, twisted thumb with unequal links)".into()
+        }
+        HandKind::Realistic(r) => format!(
+            "realistic hand (lengths {}, coupling {}, planes {}, thumb {})",
+            on(r.lengths),
+            on(r.coupling),
+            on(r.planes),
+            on(r.thumb)
+        ),
+    }
+}
+
+fn on(b: bool) -> &'static str {
+    if b { "realistic" } else { "model" }
+}
+
 /// Runs the suite and writes into `dir`: `sim/` (what `fingertrack simulate` writes), `profile.toml`,
-/// `result.jsonl`, `glove.jsonl`, `eval.json` and the report (`index.html` and its `.svg` files).
+/// `result.jsonl`, `glove.jsonl`, `eval.json`, `budget.json` (unless there is no budget) and the
+/// report (`index.html` and its `.svg` files). The hand source should be
+/// [`crate::pipeline::scenario_hand_for`] (the scenario's kind of hand, as `fingertrack simulate`
+/// draws it) for the budget's `hand_*` rows to change the hand.
 pub fn run_suite(dir: &Path, settings: &SuiteSettings, hand: &HandSource) -> Result<SuiteOutput, String> {
     let io = |e: std::io::Error| format!("cannot write into {}: {e}", dir.display());
     std::fs::create_dir_all(dir).map_err(io)?;
@@ -90,7 +117,7 @@ pub fn run_suite(dir: &Path, settings: &SuiteSettings, hand: &HandSource) -> Res
     sections.push(Section {
         title: "The data glove".into(),
         html: format!(
-            "<p>A forward-kinematic data glove simulated on the same motion: one angle sensor per joint (long fingers MCP flexion and abduction, PIP, DIP; thumb CMC ×2, roll, MCP, IP), each reading (1 + gain)·θ + bias + noise with bias SD {:.1}°, gain SD {:.0} %, noise SD {:.1}° (a calibrated CyberGlove-type glove: best per-subject calibration below 10° for most joints, Heinrich et al. 2024). Segment lengths: the true finger length split by adult mean proportions (Buryanov &amp; Kotiuk 2010). The glove is given the true hand pose and the true MCP/CMC positions: its errors come from its angles and lengths only. See the comparison above.</p>",
+            "<p>A forward-kinematic data glove simulated on the same motion: one angle sensor per joint (long fingers MCP flexion and abduction, PIP, DIP; thumb CMC ×2, roll, MCP, IP), each reading (1 + gain)·θ + bias + noise with bias SD {:.1}°, gain SD {:.0} %, noise SD {:.1}° (a calibrated CyberGlove-type glove: best per-subject calibration below 10° for most joints, Heinrich et al. 2024). Segment lengths: the true finger length split by adult mean proportions (Buryanov &amp; Kotiuk 2010). The glove is given the true hand pose and the true MCP/CMC positions: its errors come from its angles, its lengths and (on a realistic hand) its planar kinematic model only. See the comparison above.</p>",
             g.bias_sd_deg,
             100.0 * g.gain_sd,
             g.noise_sd_deg
@@ -102,7 +129,11 @@ pub fn run_suite(dir: &Path, settings: &SuiteSettings, hand: &HandSource) -> Res
         sections.push(Section {
             title: "Error budget".into(),
             html: format!(
-                "<p>Each row reruns simulate → calibrate → track with one model assumption replaced by the truth. On model-conforming hands (today's simulator) the hand follows every assumption, so the first rows measure only the calibration's error in that quantity; realistic hands plug in through the hand source.</p>{}",
+                "<p>Each row reruns simulate → calibrate → track with one thing changed on the same seeds. {}</p>{}",
+                match s.hand {
+                    HandKind::Model => "On model-conforming hands the hand follows every assumption, so the profile rows measure only the calibration's error in that quantity (run with a realistic hand for what the assumptions cost).",
+                    HandKind::Realistic(_) => "On this realistic hand the <code>hand_*</code> rows draw the same hand without one deviation from the model (where core's model cannot take the truth, the hand is made to follow the model for that one feature), so their difference is what that model assumption costs; the profile rows put the truth into the calibrated profile where core can hold it exactly.",
+                },
                 budget_html(&budget, &settings.budget_seeds)
             ),
             figures: Vec::new(),
@@ -112,7 +143,8 @@ pub fn run_suite(dir: &Path, settings: &SuiteSettings, hand: &HandSource) -> Res
 
     let report = Report {
         title: format!(
-            "fingertrack evaluation: seed {}, {} Hz, {} s, {} slot(s), marker noise {} mm",
+            "fingertrack evaluation: {}, seed {}, {} Hz, {} s, {} slot(s), marker noise {} mm",
+            hand_description(s.hand),
             s.seed,
             s.rate_hz,
             s.tracking_s,
@@ -125,10 +157,22 @@ pub fn run_suite(dir: &Path, settings: &SuiteSettings, hand: &HandSource) -> Res
         compare,
         sections,
     };
-    let json = eval_json(&report.truth, &report.result, &report.evaluation, &report.compare);
+    let mut json = eval_json(&report.truth, &report.result, &report.evaluation, &report.compare);
+    if let Some(o) = json.as_object_mut() {
+        let realism = match s.hand {
+            HandKind::Model => serde_json::Value::Null,
+            HandKind::Realistic(r) => serde_json::json!({ "lengths": r.lengths, "coupling": r.coupling, "planes": r.planes, "thumb": r.thumb }),
+        };
+        o.insert("simulated_hand".into(), serde_json::json!({ "kind": s.hand.name(), "realism": realism, "description": hand_description(s.hand) }));
+    }
     let mut text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
     text.push('\n');
     write("eval.json", text.as_bytes(), &mut files)?;
+    if !budget.is_empty() {
+        let mut text = serde_json::to_string_pretty(&budget_json(&budget, &settings.budget_seeds)).map_err(|e| e.to_string())?;
+        text.push('\n');
+        write("budget.json", text.as_bytes(), &mut files)?;
+    }
     files.extend(write_report(dir, &report).map_err(io)?);
     Ok(SuiteOutput { report, budget, files })
 }

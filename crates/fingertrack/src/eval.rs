@@ -8,9 +8,9 @@ use clap::{Args, Subcommand};
 use fingertrack_eval::budget::budget_table;
 use fingertrack_eval::evaluate::{EvalOptions, evaluate};
 use fingertrack_eval::jsonl::{FrameRecord, read_jsonl};
-use fingertrack_eval::pipeline::model_hand_for;
+use fingertrack_eval::pipeline::{model_hand_for, scenario_hand_for};
 use fingertrack_eval::report::{Comparison, Input, Report, comparison_table, eval_json, table, write_report};
-use fingertrack_eval::suite::{SuiteSettings, run_suite};
+use fingertrack_eval::suite::{SuiteSettings, hand_description, run_suite};
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -72,8 +72,13 @@ pub struct SuiteArgs {
     /// Marker noise per axis (mm).
     #[arg(long, default_value_t = 0.25)]
     pub noise: f64,
+    /// The simulated hand: "realistic" (published lengths, own DIP law, tilted hinges, twisted
+    /// thumb; the budget then measures what each model assumption costs) or "model" (the paper's
+    /// assumptions exactly).
+    #[arg(long, default_value = "realistic", value_name = "model|realistic")]
+    pub hand: String,
     /// Seeds of the error budget, comma-separated.
-    #[arg(long, default_value = "1,2")]
+    #[arg(long, default_value = "1,2,3")]
     pub budget_seeds: String,
     /// Skip the error budget.
     #[arg(long)]
@@ -183,7 +188,10 @@ fn suite(a: &SuiteArgs) -> Result<()> {
     if !(a.noise.is_finite() && (0.0..10.0).contains(&a.noise)) {
         return err("--noise must be between 0 and 10 mm");
     }
-    let mut s = fingertrack_sim::Scenario { seed: a.seed, rate_hz: a.rate, tracking_s: a.duration, marker_noise_mm: a.noise, ..Default::default() };
+    let Some(hand) = fingertrack_sim::HandKind::from_name(&a.hand) else {
+        return err(format!("--hand {:?}: expected \"model\" or \"realistic\"", a.hand));
+    };
+    let mut s = fingertrack_sim::Scenario { seed: a.seed, rate_hz: a.rate, tracking_s: a.duration, marker_noise_mm: a.noise, hand, ..Default::default() };
     if let Some(slots) = &a.slots {
         s.slots = crate::run::parse_slots(slots)?;
     }
@@ -199,12 +207,13 @@ fn suite(a: &SuiteArgs) -> Result<()> {
     } else if settings.budget_seeds.is_empty() {
         return err("--budget-seeds: at least one seed");
     }
-    let out = run_suite(&a.out, &settings, &model_hand_for).map_err(CliError)?;
+    let out = run_suite(&a.out, &settings, &scenario_hand_for).map_err(CliError)?;
     let r = &out.report;
+    println!("simulated hand: {}", hand_description(hand));
     print!("{}", table(&r.evaluation));
     print!("{}", comparison_table("fingertrack", &r.evaluation, &r.compare));
     if !out.budget.is_empty() {
-        println!("error budget (RMS; in brackets baseline − row, what the assumption costs), seeds {:?}:", settings.budget_seeds);
+        println!("error budget (RMS; in brackets baseline − row, what the assumption costs, mean ± SD over seeds {:?}):", settings.budget_seeds);
         print!("{}", budget_table(&out.budget));
     }
     eprintln!("report written to {}", a.out.join("index.html").display());

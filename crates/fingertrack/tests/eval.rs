@@ -170,7 +170,8 @@ fn figures_are_written() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// `eval suite`: everything in one directory, the report complete (glove, budget, figures).
+/// `eval suite`: everything in one directory, the report complete (glove, budget, figures), on
+/// realistic hands by default.
 #[test]
 fn the_suite_writes_a_complete_report() {
     let d = tmpdir("suite");
@@ -192,5 +193,36 @@ fn the_suite_writes_a_complete_report() {
     let ours = v["summary"]["tips"]["rms_mm"].as_f64().unwrap();
     // The paper's claim: the optical method's tips are better than a glove's.
     assert!(glove > 2.0 * ours, "glove {glove} mm vs fingertrack {ours} mm");
+    // Realistic hands by default, and the report says so.
+    assert!(out.contains("simulated hand: realistic hand"), "{out}");
+    assert_eq!(v["simulated_hand"]["kind"], "realistic");
+    assert_eq!(v["simulated_hand"]["realism"]["planes"], true);
+    assert!(page.contains("realistic hand"), "the report names the hand");
+    // The budget on realistic hands: each deviation removed in turn, written to budget.json.
+    let b: Value = serde_json::from_str(&std::fs::read_to_string(d.join("budget.json")).unwrap()).unwrap();
+    let names: Vec<&str> = b["rows"].as_array().unwrap().iter().map(|r| r["row"].as_str().unwrap()).collect();
+    assert_eq!(names[..6], ["baseline", "hand_lengths", "hand_coupling", "hand_planes", "hand_thumb", "model_hand"]);
+    assert_eq!(b["seeds"], serde_json::json!([1]));
+    // The model hand is tracked better than the realistic one: the deviations cost millimetres.
+    let model_cost = b["rows"][5]["cost"]["long joints mm"]["mean"].as_f64().unwrap();
+    assert!(model_cost > 0.5, "the model hand's long joints are only {model_cost} mm better");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `eval suite --hand model`: the model-conforming hand and its budget rows; a bad `--hand` is
+/// refused with its reason.
+#[test]
+fn the_suite_runs_on_model_hands_on_request() {
+    let d = tmpdir("suite-model");
+    let o = run(bin().args(["eval", "suite", "--out"]).arg(&d).args(["--duration", "2", "--budget-seeds", "1", "--hand", "model"]));
+    ok(&o, "eval suite --hand model");
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("simulated hand: model-conforming hand"), "{out}");
+    assert!(!out.contains("hand_coupling") && out.contains("\ncoupling"), "{out}");
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(d.join("eval.json")).unwrap()).unwrap();
+    assert_eq!(v["simulated_hand"]["kind"], "model");
+    let o = run(bin().args(["eval", "suite", "--out"]).arg(&d).args(["--hand", "robot"]));
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--hand \"robot\": expected \"model\" or \"realistic\""), "{}", String::from_utf8_lossy(&o.stderr));
     let _ = std::fs::remove_dir_all(&d);
 }
