@@ -1,13 +1,13 @@
 //! The peer solvers' joints as JSON Lines (interfaces.md §5), for `fingertrack eval --compare`:
 //!
 //! ```text
-//! cargo run --release -p fingertrack-bench --example peers -- --out peers [--seed 1] [--rate 60] [--duration 20]
+//! cargo run --release -p fingertrack-bench --example peers -- --out peers [--seed 1] [--rate 60] [--duration 20] [--hand model|realistic]
 //! fingertrack eval --truth peers/truth.jsonl --result peers/fingertrack-ik.jsonl \
 //!     --compare k=peers/k.jsonl --compare fabrik=peers/fabrik.jsonl --report peers/report
 //! ```
 //!
-//! The session is the one `fingertrack eval suite` simulates with the same seed, rate and
-//! duration, but with passive markers (the peers need every marker in every frame; the motion and
+//! The session is the one `fingertrack eval suite` simulates with the same seed, rate,
+//! duration and hand (`--hand`, model by default), but with passive markers (the peers need every marker in every frame; the motion and
 //! the truth do not depend on the schedule), calibrated by fingertrack; each solver gets the
 //! labelled markers in the calibrated hand frame (identification excluded, as in
 //! BENCHMARKS.md §1). Written: `truth.jsonl`, `fingertrack-ik.jsonl`, `k.jsonl`, `fabrik.jsonl`
@@ -17,7 +17,7 @@ use fingertrack_bench::fixture::HandFixture;
 use fingertrack_bench::solvers::{FabrikSolver, Fingertrack, HandSolver, KJacobian};
 use fingertrack_core::output::write_jsonl;
 use fingertrack_core::{Finger, Rigid};
-use fingertrack_sim::{Scenario, simulate};
+use fingertrack_sim::{HandKind, Scenario, simulate};
 use glam::DVec3;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -29,11 +29,16 @@ fn arg(args: &[String], name: &str) -> Option<String> {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let Some(out) = arg(&args, "--out").map(PathBuf::from) else {
-        eprintln!("usage: peers --out DIR [--seed N] [--rate HZ] [--duration S]");
+        eprintln!("usage: peers --out DIR [--seed N] [--rate HZ] [--duration S] [--hand model|realistic]");
         std::process::exit(2);
     };
     let num = |name: &str, default: f64| arg(&args, name).map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{name}: not a number"))).unwrap_or(default);
-    let s = Scenario { seed: num("--seed", 1.0) as u64, rate_hz: num("--rate", 60.0), tracking_s: num("--duration", 20.0), ..Scenario::default() }.passive();
+    let hand_name = arg(&args, "--hand").unwrap_or_else(|| "model".into());
+    let Some(hand) = HandKind::from_name(&hand_name) else {
+        eprintln!("--hand {hand_name:?}: expected \"model\" or \"realistic\"");
+        std::process::exit(2);
+    };
+    let s = Scenario { seed: num("--seed", 1.0) as u64, rate_hz: num("--rate", 60.0), tracking_s: num("--duration", 20.0), hand, ..Scenario::default() }.passive();
     std::fs::create_dir_all(&out).expect("output directory");
     let fx = HandFixture::from_scenario(&s);
     let sim = simulate(&s);

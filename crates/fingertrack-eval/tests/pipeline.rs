@@ -1,5 +1,6 @@
 //! simulate → calibrate → track → evaluate in-process on model-conforming hands without noise
-//! (issue 4: "with model hands and zero noise the errors are below 0.05 mm").
+//! (issue 4: "with model hands and zero noise the errors are below 0.05 mm"), and the calibrated
+//! up vector on realistic hands.
 
 use fingertrack_eval::Summary;
 use fingertrack_eval::evaluate::{EvalOptions, evaluate};
@@ -46,4 +47,28 @@ fn time_slots_cost_millimetres_without_any_noise() {
     let m = summary(&Scenario { seed: 1, rate_hz: 60.0, tracking_s: 10.0, ..Scenario::default() }.noiseless());
     let long = m.long.unwrap().rms;
     assert!(long > 0.3 && long < 3.0, "{long}");
+}
+
+/// The calibrated common up vector against the true one (both in target coordinates), on a
+/// realistic hand with and without tilted hinges (seed 1, every other deviation kept). Without
+/// the tilt the calibration finds the true up within 1°; with it the figure is printed
+/// (`--nocapture`) for docs/accuracy.md, which explains the realistic hands' MCP flexion bias by
+/// it, and checked only to be worse than the planar hand's.
+#[test]
+fn calibrated_up_on_realistic_hands_with_and_without_tilted_hinges() {
+    use fingertrack_eval::pipeline::scenario_hand_for;
+    use fingertrack_sim::{HandKind, Realism};
+    let up_error = |realism: Realism| {
+        let s = Scenario { tracking_s: 0.2, hand: HandKind::Realistic(realism), ..Scenario::default() };
+        let r = run(&s, &scenario_hand_for, &|_, _| {}).unwrap();
+        let hp = &r.profile.hands[0];
+        let (f, truth) = &r.sim.hand.long_fingers[1];
+        let g = hp.long_finger(*f).unwrap().geometry;
+        hp.frame.transform_vector(g.up).angle_between(r.sim.hand.mounting.transform_vector(truth.up)).to_degrees()
+    };
+    let tilted = up_error(Realism::FULL);
+    let planar = up_error(Realism { planes: false, ..Realism::FULL });
+    println!("calibrated up vs true up: {tilted:.2}° with tilted hinges, {planar:.2}° without");
+    assert!(planar < 1.0, "planar realistic hand: up {planar}° off");
+    assert!(tilted > planar);
 }
