@@ -5,7 +5,7 @@
 //!
 //! - [`jsonl`]: reads result and truth files (JSON Lines of interfaces.md §5); bad lines are
 //!   counted with their reason, never fatal.
-//! - [`evaluate`]: the evaluator, independent of the tracker: per finger and joint RMS, 95th
+//! - [`evaluate`](mod@evaluate): the evaluator, independent of the tracker: per finger and joint RMS, 95th
 //!   percentile and maximum position error, joint angle errors, coverage, identification errors.
 //! - [`report`]: the printed table, `eval.json` (schema in the module) and a self-contained HTML
 //!   report with inline SVG plots ([`svg`], our own plotting).
@@ -14,7 +14,8 @@
 //! - [`glove`]: a simulated forward-kinematic data glove (angle sensors with bias, gain error and
 //!   noise) on the same motion as the truth: the paper's claim, quantified.
 //! - [`pipeline`]: simulate → calibrate → track in one process (the suite and the budget use it).
-//! - [`budget`]: the error budget, each model assumption replaced by the truth in turn.
+//! - [`budget`]: the error budget: what each model assumption costs, on model or realistic hands
+//!   (each deviation of a realistic hand removed in turn, or the truth put into the profile).
 //!
 //! Everything the tracker is judged by goes through the JSONL text: in-process runs write their
 //! results with the same writer as `fingertrack track` and read them back with [`jsonl`].

@@ -22,7 +22,7 @@
 //! SUMMARY = {"long_joints": POS, "thumb_joints": POS, "tips": POS, "long_flexion": ANG,
 //!            "long_abduction": ANG, "thumb_angles": ANG, "coverage": fraction or null, "identification_errors": n}
 //! ```
-//! Statistics follow [`crate::evaluate`]'s rules.
+//! Statistics follow [`crate::evaluate`](mod@crate::evaluate)'s rules.
 
 use crate::evaluate::{Evaluation, FingerEval, Stats, Summary};
 use crate::jsonl::{ReadStats, State, angle_names, joint_names};
