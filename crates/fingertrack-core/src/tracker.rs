@@ -1779,6 +1779,63 @@ slots = [["index"], ["middle"]]
         assert_eq!(t.stats().ghosts, 0);
     }
 
+    /// Garbage in, never a panic: random points (NaN, infinite, huge, clustered on the hand),
+    /// targets with odd rotations and qualities, frame counters and time stamps jumping backward
+    /// and forward; every frame gives a result and the counters add up.
+    #[test]
+    fn random_input_never_panics() {
+        let (device, profile, hand_frame) = setup();
+        let mut t = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
+        let mut out = t.new_result();
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut points = 0u64;
+        for n in 0..3000u64 {
+            let number = if next() < 0.05 { (next() * 1e6) as u64 } else { n };
+            let ts = match (next() * 10.0) as u32 {
+                0 => None,
+                1 => Some(f64::NAN),
+                2 => Some(-(next() * 100.0)),
+                _ => Some(n as f64 / 60.0),
+            };
+            let target = Rigid::new(DMat3::from_rotation_z(next() * 6.0), DVec3::new(next() * 100.0, 0.0, 1000.0));
+            let room = target.compose(&hand_frame);
+            let mut f = Frame { number, ts, ..Frame::default() };
+            let mut rotation = target.rotation.to_cols_array();
+            if next() < 0.05 {
+                rotation[(next() * 9.0) as usize] = [f64::NAN, f64::INFINITY, 3.0, 0.0][(next() * 4.0) as usize];
+            }
+            if next() < 0.95 {
+                f.bodies.push(Body { id: 3, quality: if next() < 0.05 { -1.0 } else { next() }, position: target.translation.to_array(), rotation });
+            }
+            for _ in 0..(next() * 8.0) as usize {
+                let local = DVec3::new(next() * 200.0 - 50.0, next() * 200.0 - 100.0, next() * 200.0 - 100.0);
+                let mut p = room.transform_point(local).to_array();
+                if next() < 0.05 {
+                    p[(next() * 3.0) as usize] = [f64::NAN, f64::INFINITY, -1e300, 1e300][(next() * 4.0) as usize];
+                }
+                f.markers.push(Marker { id: 1, quality: 1.0, position: p });
+                points += 1;
+            }
+            t.process(&f, &mut out);
+            assert_eq!(out.frame, number);
+            for finger in &out.hands[0].fingers {
+                if finger.has_joints {
+                    assert!(finger.joints.iter().all(|j| j.is_finite()), "frame {n}: non-finite joint");
+                }
+                assert!((0.0..=1.0).contains(&finger.confidence));
+            }
+        }
+        let s = t.stats();
+        assert_eq!(s.frames, 3000);
+        assert_eq!(s.identified + s.ghosts + s.points_without_target + s.non_finite_points, points, "{s}");
+    }
+
     #[test]
     fn setup_errors_name_the_problem() {
         let (device, mut profile, _) = setup();
