@@ -41,6 +41,14 @@ pub struct CalibrationLimits {
     /// Minimum conditioning of the common up vector (second-smallest/largest eigenvalue of Σ n nᵀ).
     pub min_up_conditioning: f64,
     pub min_thumb_cone_deg: f64,
+    /// A long finger gets its own bending plane (the plane of its calibration arc) only if the
+    /// statistical uncertainty of that plane's normal is at most this (degrees); otherwise it
+    /// keeps the hand's common up vector. See [`finger_plane_up`].
+    pub max_plane_normal_sd_deg: f64,
+    /// A finger's own up vector farther than this (degrees) from the common one is not believed
+    /// (no finger's flexion plane converges that much; the arc was not a clean hinge motion): the
+    /// finger keeps the common up vector.
+    pub max_plane_tilt_deg: f64,
     /// Points farther than this from the target are not considered (other hands, reflections).
     pub max_reach_mm: f64,
 }
@@ -53,6 +61,8 @@ impl Default for CalibrationLimits {
             max_rms_mm: 3.0,
             min_up_conditioning: 0.01,
             min_thumb_cone_deg: 15.0,
+            max_plane_normal_sd_deg: 0.5,
+            max_plane_tilt_deg: 15.0,
             max_reach_mm: 300.0,
         }
     }
@@ -99,6 +109,10 @@ pub struct FingerReport {
     pub length_mm: f64,
     /// Long fingers: the straight MCP-to-marker distance R. Thumb: the tip marker's sphere radius.
     pub radius_mm: f64,
+    /// Long fingers: the angle (degrees) between the finger's own up vector and the hand's common
+    /// one, `None` when the finger keeps the common one (its arc did not determine its plane well
+    /// enough, see [`CalibrationLimits::max_plane_normal_sd_deg`]). Thumb: `None`.
+    pub plane_tilt_deg: Option<f64>,
 }
 
 impl fmt::Display for CalibrationReport {
@@ -108,17 +122,23 @@ impl fmt::Display for CalibrationReport {
             "hand {:?}: {} frames used, {} without the target, {} points ignored; up vector conditioning {:.3}",
             self.hand, self.frames_used, self.frames_without_target, self.points_ignored, self.up_conditioning
         )?;
-        writeln!(f, "  finger   samples   arc/cone°   rms mm   radius mm   length mm")?;
+        writeln!(f, "  finger   samples   arc/cone°   rms mm   radius mm   length mm   plane tilt°")?;
         for r in &self.fingers {
+            let tilt = match (r.finger, r.plane_tilt_deg) {
+                (Finger::Thumb, _) => "-".to_string(),
+                (_, Some(t)) => format!("{t:.1}"),
+                (_, None) => "common".to_string(),
+            };
             writeln!(
                 f,
-                "  {:<8} {:>7}   {:>9.1}   {:>6.3}   {:>9.2}   {:>9.2}",
+                "  {:<8} {:>7}   {:>9.1}   {:>6.3}   {:>9.2}   {:>9.2}   {:>11}",
                 r.finger.name(),
                 r.quality.samples,
                 r.quality.arc_deg,
                 r.quality.rms_mm,
                 r.radius_mm,
-                r.length_mm
+                r.length_mm,
+                tilt
             )?;
         }
         Ok(())
@@ -266,11 +286,12 @@ impl Calibrator {
         for &f in &long {
             let pts: Vec<DVec3> = samples[f.tip_marker().index()].iter().map(|s| s.1).collect();
             let c = fit_finger_arc(f, &pts, limits)?;
-            circles.push((f, c, pts.len()));
+            let normal_sd = plane_normal_sd(&pts, &c);
+            circles.push((f, c, pts.len(), normal_sd));
         }
 
         // 3. The up vector: common perpendicular of the arc-plane normals, pointing to the target.
-        let normals: Vec<DVec3> = circles.iter().map(|(_, c, _)| c.normal).collect();
+        let normals: Vec<DVec3> = circles.iter().map(|(_, c, _, _)| c.normal).collect();
         let perp = fit::common_perpendicular(&normals).map_err(|e| fail(None, format!("could not find the up vector: {e}")))?;
         if !(perp.conditioning >= limits.min_up_conditioning) {
             return Err(fail(
@@ -281,7 +302,7 @@ impl Calibrator {
                 ),
             ));
         }
-        let mcp_mean = circles.iter().map(|(_, c, _)| c.center).sum::<DVec3>() / circles.len() as f64;
+        let mcp_mean = circles.iter().map(|(_, c, _, _)| c.center).sum::<DVec3>() / circles.len() as f64;
         let mut up = perp.direction.normalize();
         if up.dot(-mcp_mean) < 0.0 {
             up = -up;
@@ -289,7 +310,7 @@ impl Calibrator {
 
         // 4. Hand frame: origin index MCP (or the first long finger), y toward the little finger (right hand: negated).
         let origin = circles[0].1.center;
-        let far = circles.last().map(|(_, c, _)| c.center).unwrap_or(origin);
+        let far = circles.last().map(|(_, c, _, _)| c.center).unwrap_or(origin);
         let across = far - origin;
         let across = across - up * up.dot(across);
         if across.length() < 5.0 {
@@ -309,7 +330,7 @@ impl Calibrator {
 
         let mut long_fingers = Vec::new();
         let mut reports = Vec::new();
-        for (f, c, n) in &circles {
+        for (f, c, n, normal_sd) in &circles {
             let mcp = frame.inverse_transform_point(c.center);
             let length = c.radius - hand.tip_offset_mm;
             if !(length > 20.0 && length < 150.0) {
@@ -321,10 +342,12 @@ impl Calibrator {
                     ),
                 ));
             }
-            let geometry = LongFingerGeometry::new(mcp, DVec3::Z, DVec3::X, sign, fibonacci_lengths(length), hand.tip_offset_mm);
+            let own_up = finger_plane_up(frame.inverse_transform_vector(c.normal), *normal_sd, limits);
+            let geometry = LongFingerGeometry::new(mcp, own_up.unwrap_or(DVec3::Z), DVec3::X, sign, fibonacci_lengths(length), hand.tip_offset_mm);
             let quality = FitQuality { samples: *n, arc_deg: c.arc_deg, rms_mm: c.rms };
             long_fingers.push(LongFingerProfile { finger: *f, geometry, tip_radius: f.default_tip_radius_mm(), quality });
-            reports.push(FingerReport { finger: *f, quality, length_mm: length, radius_mm: c.radius });
+            let plane_tilt_deg = own_up.map(|u| u.angle_between(DVec3::Z).to_degrees());
+            reports.push(FingerReport { finger: *f, quality, length_mm: length, radius_mm: c.radius, plane_tilt_deg });
         }
 
         // 5. Thumb: concentric spheres for tip and nail markers of the straight thumb.
@@ -364,6 +387,42 @@ impl Calibrator {
         };
         Ok((profile, report))
     }
+}
+
+/// Statistical standard deviation (radians) of a fitted arc's plane normal: the out-of-plane
+/// scatter `plane_rms` over the square root of the samples times the arc's smaller in-plane
+/// spread (the normal tilts most easily about the arc's long chord). Samples are taken as
+/// independent, so this is a lower bound when the errors are correlated in time.
+fn plane_normal_sd(pts: &[DVec3], c: &fit::Circle3) -> f64 {
+    let n = pts.len() as f64;
+    let mean = pts.iter().sum::<DVec3>() / n;
+    let mut m = DMat3::ZERO;
+    for p in pts {
+        let d = *p - mean;
+        let d = d - c.normal * c.normal.dot(d);
+        m += DMat3::from_cols(d * d.x, d * d.y, d * d.z);
+    }
+    let (values, _) = fit::symmetric_eigen3(m / n);
+    // values ascending: [≈0 (the normal), smaller in-plane, larger in-plane].
+    let spread = values[1].max(0.0).sqrt();
+    if spread > 0.0 { c.plane_rms / (n.sqrt() * spread) } else { f64::INFINITY }
+}
+
+/// A long finger's own up vector (hand coordinates) from the normal of its calibration arc's plane
+/// (hand coordinates): the direction in that plane closest to the common up vector (hand z), so
+/// that it is oriented like it. `None` — keep the common up vector — when the normal's standard
+/// deviation `normal_sd` (radians) exceeds [`CalibrationLimits::max_plane_normal_sd_deg`] or the
+/// plane tilts more than [`CalibrationLimits::max_plane_tilt_deg`] from the common up vector.
+///
+/// The paper assumes every finger bends in a plane that contains one common up vector; a real
+/// finger's flexion plane converges toward the middle finger by a few degrees, and its arc shows it.
+pub fn finger_plane_up(arc_normal: DVec3, normal_sd: f64, limits: &CalibrationLimits) -> Option<DVec3> {
+    if !(normal_sd.is_finite() && normal_sd.to_degrees() <= limits.max_plane_normal_sd_deg) {
+        return None;
+    }
+    let n = arc_normal.try_normalize()?;
+    let up = (DVec3::Z - n * n.dot(DVec3::Z)).try_normalize()?;
+    (up.angle_between(DVec3::Z).to_degrees() <= limits.max_plane_tilt_deg).then_some(up)
 }
 
 fn fit_finger_arc(f: Finger, pts: &[DVec3], limits: &CalibrationLimits) -> Result<fit::Circle3, CalibrationError> {
@@ -568,7 +627,7 @@ fn fit_thumb(
         plane_normal,
     };
     let quality = FitQuality { samples: tip.len() + nail.len(), arc_deg: cone, rms_mm: rms };
-    let report = FingerReport { finger: Finger::Thumb, quality, length_mm: s + distal, radius_mm: r1 };
+    let report = FingerReport { finger: Finger::Thumb, quality, length_mm: s + distal, radius_mm: r1, plane_tilt_deg: None };
     Ok((ThumbProfile { geometry, tip_radius: Finger::Thumb.default_tip_radius_mm(), quality }, report))
 }
 
