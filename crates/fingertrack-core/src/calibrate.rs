@@ -631,6 +631,70 @@ fn fit_thumb(
     Ok((ThumbProfile { geometry, tip_radius: Finger::Thumb.default_tip_radius_mm(), quality }, report))
 }
 
+/// What the optional thumb-link step measured (issue 8 item 3): the paper's straight-thumb circle
+/// gives only metacarpal + proximal as a sum (split equally); bending the thumb's MCP with its base
+/// still makes the IP joint, known from the two markers alone ([`crate::thumb::ip_from_markers`]),
+/// circle the MCP: the circle's centre is the MCP, its radius the proximal link, and the MCP's
+/// distance from the calibrated CMC the metacarpal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ThumbLinks {
+    pub metacarpal_mm: f64,
+    pub proximal_mm: f64,
+    /// The fitted MCP centre (hand coordinates).
+    pub mcp: DVec3,
+    /// IP samples used, the arc they cover (degrees) and their RMS distance from the circle (mm).
+    pub quality: FitQuality,
+    /// metacarpal + proximal minus the sum the straight-thumb circle measured (mm).
+    pub sum_mismatch_mm: f64,
+}
+
+impl ThumbLinks {
+    /// The thumb geometry with the two measured links instead of the equal split.
+    pub fn apply(&self, geometry: &ThumbGeometry) -> ThumbGeometry {
+        ThumbGeometry { lengths: [self.metacarpal_mm, self.proximal_mm, geometry.lengths[2]], ..*geometry }
+    }
+}
+
+/// Largest disagreement (mm) allowed between metacarpal + proximal from the thumb-link step and
+/// the sum from the straight-thumb circle: beyond it the base moved or the markers slipped.
+pub const MAX_THUMB_SUM_MISMATCH_MM: f64 = 5.0;
+/// Smallest MCP bending arc (degrees) the thumb-link step accepts.
+pub const MIN_THUMB_LINK_ARC_DEG: f64 = 25.0;
+
+/// The optional thumb-link step: `markers` are (tip, nail) marker pairs of one frame each, in the
+/// hand coordinates of the calibrated `geometry` (the straight-thumb calibration's), recorded
+/// while the thumb bends at its MCP with the metacarpal still. Frames whose IP cannot be placed
+/// are skipped (counted in nothing but the sample count). Errors say what to repeat.
+pub fn fit_thumb_links(geometry: &ThumbGeometry, markers: &[(DVec3, DVec3)], limits: &CalibrationLimits) -> Result<ThumbLinks, CalibrationError> {
+    let thumb = Some(Finger::Thumb);
+    let ips: Vec<DVec3> = markers.iter().filter_map(|(t, n)| crate::thumb::ip_from_markers(geometry, *t, *n)).collect();
+    if ips.len() < limits.min_samples {
+        return Err(fail(
+            thumb,
+            format!("thumb-link step: only {} usable frames of both thumb markers (need {}): bend the thumb at its middle joint with both markers visible", ips.len(), limits.min_samples),
+        ));
+    }
+    let c = fit::fit_circle_3d(&ips).map_err(|e| fail(thumb, format!("thumb-link step: circle fit failed ({e}): bend the thumb at its middle joint, keeping its base still")))?;
+    if c.arc_deg < MIN_THUMB_LINK_ARC_DEG {
+        return Err(fail(thumb, format!("thumb-link step: the thumb bent through only {:.0}° (need {MIN_THUMB_LINK_ARC_DEG:.0}°): bend it further at its middle joint", c.arc_deg)));
+    }
+    if c.rms > limits.max_rms_mm {
+        return Err(fail(thumb, format!("thumb-link step: the IP joint is {:.1} mm RMS off a circle (limit {}): keep the thumb's base and tip joint still", c.rms, limits.max_rms_mm)));
+    }
+    let metacarpal = (c.center - geometry.cmc).length();
+    let proximal = c.radius;
+    let sum_mismatch_mm = metacarpal + proximal - (geometry.lengths[0] + geometry.lengths[1]);
+    if !(metacarpal > 15.0 && metacarpal < 90.0 && proximal > 15.0 && proximal < 70.0) || sum_mismatch_mm.abs() > MAX_THUMB_SUM_MISMATCH_MM {
+        return Err(fail(
+            thumb,
+            format!(
+                "thumb-link step: implausible links (metacarpal {metacarpal:.1} mm, proximal {proximal:.1} mm; their sum is {sum_mismatch_mm:+.1} mm off the straight thumb's): keep the thumb's base still and bend only its middle joint"
+            ),
+        ));
+    }
+    Ok(ThumbLinks { metacarpal_mm: metacarpal, proximal_mm: proximal, mcp: c.center, quality: FitQuality { samples: ips.len(), arc_deg: c.arc_deg, rms_mm: c.rms }, sum_mismatch_mm })
+}
+
 /// Calibrates one hand from a sequence of frames.
 pub fn calibrate<'a>(hand: &HandDevice, frames: impl IntoIterator<Item = &'a Frame>) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
     let mut c = Calibrator::new(hand);
@@ -638,4 +702,62 @@ pub fn calibrate<'a>(hand: &HandDevice, frames: impl IntoIterator<Item = &'a Fra
         c.add_frame(f);
     }
     c.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::thumb::{ThumbConfiguration, forward};
+
+    /// A planar thumb with unequal links (metacarpal 1.6× the proximal) bending its MCP 0–50°:
+    /// the step recovers both links to 0.3 mm from markers with ±0.25 mm noise, given the
+    /// straight-thumb calibration's equal split of their sum.
+    #[test]
+    fn thumb_link_step_recovers_unequal_links() {
+        let truth = ThumbGeometry { cmc: DVec3::new(-45.0, 27.0, -20.0), lengths: [44.0, 27.5, 26.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8).normalize() };
+        let calibrated = ThumbGeometry { lengths: [35.75, 35.75, 26.0], ..truth };
+        let m = DVec3::new(0.8, 0.5, -0.3).normalize();
+        let m = (m - truth.plane_normal * truth.plane_normal.dot(m)).normalize();
+        let mut state = 12345u64;
+        let mut noise = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.5
+        };
+        let markers: Vec<(DVec3, DVec3)> = (0..200)
+            .map(|i| {
+                let mcp = (50.0 * (0.5 - 0.5 * (i as f64 * 0.1).cos())).to_radians();
+                let p = forward(&truth, &ThumbConfiguration { plane_normal: truth.plane_normal, metacarpal_direction: m, mcp, ip: 0.2 });
+                let mut jitter = || DVec3::new(noise(), noise(), noise());
+                (p.tip_marker + jitter(), p.nail_marker + jitter())
+            })
+            .collect();
+        let links = fit_thumb_links(&calibrated, &markers, &CalibrationLimits::default()).unwrap();
+        assert!((links.metacarpal_mm - 44.0).abs() < 0.3, "{links:?}");
+        assert!((links.proximal_mm - 27.5).abs() < 0.3, "{links:?}");
+        assert!(links.sum_mismatch_mm.abs() < 0.5, "{links:?}");
+        assert!(links.quality.arc_deg > 45.0, "{links:?}");
+        assert_eq!(links.apply(&calibrated).lengths[2], 26.0);
+        // A step without bending says what to repeat.
+        let still: Vec<(DVec3, DVec3)> = markers.iter().map(|_| markers[0]).collect();
+        let e = fit_thumb_links(&calibrated, &still, &CalibrationLimits::default()).unwrap_err();
+        assert!(e.message.contains("thumb-link step"), "{e}");
+    }
+
+    /// The per-finger up vector: the in-plane direction nearest hand z, so tilted by exactly the
+    /// plane's tilt; a poorly determined or implausibly tilted plane falls back to the common one.
+    #[test]
+    fn finger_plane_up_rule() {
+        let limits = CalibrationLimits::default();
+        let tilt = 4.0f64.to_radians();
+        // Arc normal across the hand (y), turned about x by the tilt: the plane's up turns with it.
+        let n = DVec3::new(0.0, tilt.cos(), tilt.sin());
+        let up = finger_plane_up(n, 0.001, &limits).unwrap();
+        assert!((up.angle_between(DVec3::Z) - tilt).abs() < 1e-12);
+        assert!(up.dot(n).abs() < 1e-12 && up.z > 0.0);
+        assert!(finger_plane_up(-n, 0.001, &limits).unwrap().abs_diff_eq(up, 1e-12), "orientation does not depend on the normal's sign");
+        assert_eq!(finger_plane_up(n, 1.0f64.to_radians(), &limits), None, "normal SD 1° > 0.5°");
+        let steep = 20.0f64.to_radians();
+        assert_eq!(finger_plane_up(DVec3::new(0.0, steep.cos(), steep.sin()), 0.001, &limits), None, "20° > 15°");
+        assert_eq!(finger_plane_up(DVec3::new(0.0, 0.0, 1.0), 0.001, &limits), None, "plane perpendicular to up");
+    }
 }

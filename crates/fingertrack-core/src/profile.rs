@@ -389,4 +389,89 @@ mod tests {
         let e = Profile::from_toml_str(&text.replace("law = \"paper\"", "law = \"constant\"\nratio = 0.0")).unwrap_err();
         assert!(e.0.contains("positive"), "{e}");
     }
+
+    /// A profile as the first release wrote it (version 1, before per-finger planes and measured
+    /// thumb links, which need no new fields: `up` per finger and the thumb's three `lengths_mm`
+    /// were already there) still loads, with the common up vector and the equal thumb links it holds.
+    #[test]
+    fn loads_a_version_1_profile() {
+        let v1 = r#"format = "fingertrack-profile"
+version = 1
+note = "written by fingertrack calibrate; geometry in hand coordinates (mm), frame in target coordinates"
+
+[[hand]]
+name = "right"
+side = "right"
+target = 0
+up_conditioning = 0.05
+
+[hand.coupling]
+law = "paper"
+
+[hand.frame]
+origin_mm = [30.0, -10.0, -25.0]
+x = [1.0, 0.0, 0.0]
+y = [0.0, 1.0, 0.0]
+z = [0.0, 0.0, 1.0]
+
+[hand.thumb]
+cmc_mm = [-45.0, 28.0, -20.0]
+lengths_mm = [36.0, 36.0, 26.0]
+tip_offset_mm = 6.0
+nail_mm = [10.0, 7.0]
+plane_normal = [0.0, 0.6, 0.8]
+tip_radius_mm = 10.0
+
+[hand.thumb.quality]
+samples = 360
+arc_deg = 55.0
+rms_mm = 0.3
+
+[[hand.finger]]
+name = "index"
+mcp_mm = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, 1.0]
+neutral = [1.0, 0.0, 0.0]
+lengths_mm = [37.0, 23.0, 14.0]
+tip_offset_mm = 6.0
+tip_radius_mm = 8.0
+straight_distance_mm = 80.0
+
+[hand.finger.quality]
+samples = 480
+arc_deg = 85.0
+rms_mm = 0.26
+"#;
+        let p = Profile::from_toml_str(v1).unwrap();
+        let h = &p.hands[0];
+        let index = h.long_finger(Finger::Index).unwrap();
+        assert_eq!(index.geometry.up, DVec3::Z);
+        assert_eq!(index.geometry.lengths, [37.0, 23.0, 14.0]);
+        // Right hand: thumbward = z × x = +y.
+        assert!(index.geometry.thumbward.abs_diff_eq(DVec3::Y, 1e-15));
+        let t = h.thumb.unwrap();
+        assert_eq!(t.geometry.lengths, [36.0, 36.0, 26.0]);
+        assert_eq!(t.geometry.plane_normal, DVec3::new(0.0, 0.6, 0.8));
+        assert_eq!(h.frame.translation, DVec3::new(30.0, -10.0, -25.0));
+        assert_eq!(h.coupling, Coupling::Paper);
+        // Written back it is still version 1 and reads back the same.
+        let again = Profile::from_toml_str(&p.to_toml_string()).unwrap();
+        assert_eq!(again, p);
+    }
+
+    /// Per-finger up vectors (issue 8) and unequal thumb links survive a round trip.
+    #[test]
+    fn per_finger_planes_and_thumb_links_round_trip() {
+        let mut p = sample();
+        let tilt = 3.0f64.to_radians();
+        let up = DVec3::new(0.0, -tilt.sin(), tilt.cos());
+        let g = p.hands[0].long_fingers[0].geometry;
+        p.hands[0].long_fingers[0].geometry = LongFingerGeometry::new(g.mcp, up, DVec3::X, 1.0, g.lengths, g.tip_offset);
+        if let Some(t) = p.hands[0].thumb.as_mut() {
+            t.geometry.lengths = [44.0, 27.5, 26.0];
+        }
+        let back = Profile::from_toml_str(&p.to_toml_string()).unwrap();
+        assert!((back.hands[0].long_fingers[0].geometry.up.angle_between(DVec3::Z) - tilt).abs() < 1e-9);
+        assert_eq!(back.hands[0].thumb.unwrap().geometry.lengths, [44.0, 27.5, 26.0]);
+    }
 }

@@ -143,6 +143,29 @@ pub fn forward(geom: &ThumbGeometry, cfg: &ThumbConfiguration) -> ThumbPose {
     }
 }
 
+/// The IP joint from the two thumb markers alone (model.md thumb steps 1–2, which do not use the
+/// metacarpal and proximal lengths): the bending plane through CMC, tip and nail marker, the outer
+/// axis at the nail angle from T1 − T2 in it, and the IP `distal + tip_offset` behind the tip
+/// marker. `None` for non-finite markers, coincident markers or markers in line with the CMC.
+pub fn ip_from_markers(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3) -> Option<DVec3> {
+    if !tip_marker.is_finite() || !nail_marker.is_finite() {
+        return None;
+    }
+    let (c1, c2) = (tip_marker - geom.cmc, nail_marker - geom.cmc);
+    let cross = c1.cross(c2);
+    if !(cross.length() > 0.02 * c1.length() * c2.length()) {
+        return None;
+    }
+    let mut n = cross.normalize();
+    if n.dot(geom.plane_normal) < 0.0 {
+        n = -n;
+    }
+    let w = tip_marker - nail_marker;
+    let w_hat = (w - n * n.dot(w)).try_normalize()?;
+    let a = rotate_about(w_hat, n, geom.nail_angle());
+    Some(tip_marker - a * (geom.lengths[2] + geom.tip_offset))
+}
+
 /// Inverse kinematics from the two thumb markers (model.md thumb steps 1–3).
 pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbState) -> Result<ThumbSolution, IkError> {
     if !tip_marker.is_finite() || !nail_marker.is_finite() {
