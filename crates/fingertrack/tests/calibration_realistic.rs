@@ -130,3 +130,57 @@ fn per_finger_planes_lower_the_long_finger_error() {
         assert!(after <= 1.01 * before, "{name}: {after:.3} mm vs {before:.3} mm");
     }
 }
+
+/// The thumb-link step on realistic thumbs (published unequal links, a twisted IP hinge): the
+/// simulator's calibration motion has no such step, so it is built here from the simulator's own
+/// thumb chain (`SimHand::thumb_pose`): the thumb at rest bends its MCP 0–50° and back (IP at
+/// 10°), 240 frames, 0.25 mm noise per marker axis, seen in the calibrated profile's hand frame.
+/// Both links are recovered within 3 mm (issue 8), where the paper's equal split is off by
+/// several millimetres, and the thumb's tracking error on the sprawl's tracking take drops.
+#[test]
+fn thumb_link_step_measures_realistic_thumbs() {
+    use fingertrack_core::calibrate::{CalibrationLimits, fit_thumb_links};
+    use fingertrack_core::thumb::ThumbConfiguration;
+    for seed in [21u64, 22, 23] {
+        let sim = simulate(&scenario(seed, HandKind::Realistic(Realism::FULL)));
+        let (device, profile) = calibrate(&sim);
+        let hand = &profile.hands[0];
+        let thumb = hand.thumb.unwrap();
+        let truth = sim.hand.thumb.unwrap().lengths;
+        let rest = sim.hand.thumb_rest.unwrap();
+        // Simulated hand → target → calibrated hand.
+        let to_profile = |p: DVec3| hand.frame.inverse_transform_point(sim.hand.mounting.transform_point(p));
+        let mut state = seed;
+        let mut noise = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            // Sum of four uniforms: ≈ normal, SD 0.25 mm.
+            let u: f64 = (0..4).map(|k| ((state.rotate_left(16 * k) >> 11) as f64 / (1u64 << 53) as f64) - 0.5).sum();
+            u * 0.25 * 3f64.sqrt()
+        };
+        let markers: Vec<(DVec3, DVec3)> = (0..240)
+            .map(|i| {
+                let mcp = (50.0 * (0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / 120.0).cos())).to_radians();
+                let pose = sim.hand.thumb_pose(&ThumbConfiguration { mcp, ip: 10f64.to_radians(), ..rest }).unwrap();
+                let t = to_profile(pose.tip_marker) + DVec3::new(noise(), noise(), noise());
+                let n = to_profile(pose.nail_marker) + DVec3::new(noise(), noise(), noise());
+                (t, n)
+            })
+            .collect();
+        let links = fit_thumb_links(&thumb.geometry, &markers, &CalibrationLimits::default()).unwrap();
+        let (e_mc, e_pp) = ((links.metacarpal_mm - truth[0]).abs(), (links.proximal_mm - truth[1]).abs());
+        let (s_mc, s_pp) = ((thumb.geometry.lengths[0] - truth[0]).abs(), (thumb.geometry.lengths[1] - truth[1]).abs());
+        let mut measured = profile.clone();
+        if let Some(t) = measured.hands[0].thumb.as_mut() {
+            t.geometry = links.apply(&t.geometry);
+        }
+        let before = track(&sim, &device, &profile).thumb_rms().unwrap();
+        let after = track(&sim, &device, &measured).thumb_rms().unwrap();
+        eprintln!(
+            "seed {seed}: true links {:.1}/{:.1} mm, equal split {:.1}/{:.1} mm, step {:.1}/{:.1} mm (arc {:.0}°, rms {:.2} mm, sum {:+.1} mm); thumb RMS {before:.2} → {after:.2} mm",
+            truth[0], truth[1], thumb.geometry.lengths[0], thumb.geometry.lengths[1], links.metacarpal_mm, links.proximal_mm, links.quality.arc_deg, links.quality.rms_mm, links.sum_mismatch_mm
+        );
+        assert!(e_mc < 3.0 && e_pp < 3.0, "seed {seed}: links off by {e_mc:.2} / {e_pp:.2} mm");
+        assert!(e_mc < s_mc && e_pp < s_pp, "seed {seed}: the step is no better than the equal split");
+        assert!(after < before, "seed {seed}: thumb RMS {after:.2} mm with the measured links vs {before:.2} mm");
+    }
+}
