@@ -250,8 +250,8 @@ impl ChainConstants {
 }
 
 /// Solves |chain(α)|² = target_sq for α in [0, α_hi], the chain distance decreasing strictly there.
-/// Safeguarded Newton (falls back to bisection when a step leaves the bracket).
-fn solve_dip(k: &ChainConstants, q: f64, target_sq: f64, alpha_hi: f64, r_sq: f64, warm: Option<f64>) -> f64 {
+/// Safeguarded Halley iteration (falls back to bisection when a step leaves the bracket).
+fn solve_dip(k: &ChainConstants, q: f64, target_sq: f64, alpha_hi: f64, r_sq: f64, warm: Option<f64>) -> DipRoot {
     // Start: the last frame's root when there is one (fingers move little between frames), else
     // the small-angle expansion cos x ≈ 1 − x²/2, which gives |P|² ≈ R² − α²·K.
     let kk = 0.5 * (k.k12 * q * q + k.k23 + k.k13 * (1.0 + q) * (1.0 + q));
@@ -261,30 +261,64 @@ fn solve_dip(k: &ChainConstants, q: f64, target_sq: f64, alpha_hi: f64, r_sq: f6
     };
     let (mut lo, mut hi) = (0.0, alpha_hi);
     for _ in 0..60 {
-        let (f, df) = chain_distance_sq(k, q, alpha);
+        let b = q * alpha;
+        let (sb, cb) = b.sin_cos();
+        let (sa, ca) = alpha.sin_cos();
+        let (sab, cab) = (sa * cb + ca * sb, ca * cb - sa * sb);
+        let f = k.s0 + k.k12 * cb + k.k23 * ca + k.k13 * cab;
+        let df = -k.k12 * q * sb - k.k23 * sa - k.k13 * (1.0 + q) * sab;
         let g = f - target_sq;
         if g > 0.0 {
             lo = alpha;
         } else {
             hi = alpha;
         }
-        let step = if df < 0.0 { g / df } else { f64::NAN };
-        // Converged: Newton converges quadratically, so after a step below 1e-6 rad the updated
-        // root is off by about (1e-6)²·|f''/2f'| ≈ 1e-12 rad (checked before the bracket, which a
-        // converged step may touch).
-        if step.abs() <= 1e-6 {
-            return (alpha - step).clamp(0.0, alpha_hi);
+        // Halley's step (cubic convergence), from f'' which the same sines and cosines give.
+        let d2f = -k.k12 * q * q * cb - k.k23 * ca - k.k13 * (1.0 + q) * (1.0 + q) * cab;
+        let step = if df < 0.0 {
+            let denom = 2.0 * df * df - g * d2f;
+            if denom > 0.0 { 2.0 * g * df / denom } else { g / df }
+        } else {
+            f64::NAN
+        };
+        // Converged: after a step below 1e-4 rad the updated root is off by about (1e-4)³ ≈ 1e-12
+        // rad (checked before the bracket, which a converged step may touch). The sines and
+        // cosines at the root follow from those just computed by the angle-difference formulas,
+        // to fourth order in the step (exact to rounding).
+        if step.abs() <= 1e-4 {
+            let root = alpha - step;
+            if !(root > 0.0 && root < alpha_hi) {
+                return DipRoot::at(root.clamp(0.0, alpha_hi), q);
+            }
+            let shift = |(s, c): (f64, f64), d: f64| {
+                let (sd, cd) = (d - d * d * d / 6.0, 1.0 - d * d / 2.0 + d * d * d * d / 24.0);
+                (s * cd - c * sd, c * cd + s * sd)
+            };
+            return DipRoot { alpha: root, dip_sc: shift((sa, ca), step), pip_sc: shift((sb, cb), q * step) };
         }
         let mut next = alpha - step;
         if !(next > lo && next < hi) {
             next = 0.5 * (lo + hi);
         }
         if (next - alpha).abs() < 1e-14 || hi - lo < 1e-14 {
-            return next;
+            return DipRoot::at(next, q);
         }
         alpha = next;
     }
-    alpha
+    DipRoot::at(alpha, q)
+}
+
+/// The DIP angle α solved, with the sines and cosines of α and of the PIP β = q·α.
+struct DipRoot {
+    alpha: f64,
+    dip_sc: (f64, f64),
+    pip_sc: (f64, f64),
+}
+
+impl DipRoot {
+    fn at(alpha: f64, q: f64) -> DipRoot {
+        DipRoot { alpha, dip_sc: alpha.sin_cos(), pip_sc: (q * alpha).sin_cos() }
+    }
 }
 
 /// The PIP angle that the coupling law gives together with a DIP angle, for a hand that follows
@@ -385,15 +419,18 @@ pub fn inverse(
     let r_sq = r * r;
     let target_sq = (d * r) * (d * r);
     // At the fold α + β = π, so cos(α + β) = −1 and cos β = −cos α: one cosine.
-    let fold_sq = k.s0 - k.k13 + (k.k23 - k.k12) * alpha_hi.cos();
-    let alpha = if d >= 1.0 {
-        0.0
+    // (Skipped when the target is beyond what any fold could reach, cos ≤ 1.)
+    let fold_bound = k.s0 - k.k13 + (k.k23 - k.k12).abs();
+    let fold_sq = if target_sq > fold_bound { f64::NEG_INFINITY } else { k.s0 - k.k13 + (k.k23 - k.k12) * alpha_hi.cos() };
+    let root = if d >= 1.0 {
+        DipRoot { alpha: 0.0, dip_sc: (0.0, 1.0), pip_sc: (0.0, 1.0) }
     } else if target_sq <= fold_sq {
         flags.beyond_fold = true;
-        alpha_hi
+        DipRoot::at(alpha_hi, q)
     } else {
         solve_dip(&k, q, target_sq, alpha_hi, r_sq, state.last_dip)
     };
+    let alpha = root.alpha;
     let beta = q * alpha;
     state.last_dip = Some(alpha);
 
@@ -401,8 +438,7 @@ pub fn inverse(
     // γ = θ_marker − θ_chain, the angle from the chain's in-plane direction (at γ = 0) to the
     // marker's: its sine and cosine come from the two vectors directly (one atan2 for the angle,
     // no sin_cos for the pose), wrapped to (−π, π] by atan2.
-    let (sb, cb) = beta.sin_cos();
-    let (sa, ca) = alpha.sin_cos();
+    let ((sb, cb), (sa, ca)) = (root.pip_sc, root.dip_sc);
     let (sab, cab) = (sa * cb + ca * sb, ca * cb - sa * sb);
     let (mx, my) = (l.dot(e1), -along_up);
     let (cx, cy) = (k.l1 + k.l2 * cb + k.l3 * cab, k.l2 * sb + k.l3 * sab);
