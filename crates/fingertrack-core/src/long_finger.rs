@@ -221,14 +221,33 @@ fn pose_from_trig_all(
 /// Squared MCP-to-marker distance of the coupled chain (β = q·α) and its derivative in α.
 #[inline]
 fn chain_distance_sq(k: &ChainConstants, q: f64, alpha: f64) -> (f64, f64) {
-    let b = q * alpha;
-    let (sb, cb) = b.sin_cos();
+    let e = chain_eval(k, q, alpha);
+    (e.f, e.df)
+}
+
+/// The coupled chain at DIP angle α: f = |MCP → marker|², its first and second derivatives in α,
+/// and the sines and cosines of α and β = q·α they were made of.
+struct ChainEval {
+    f: f64,
+    df: f64,
+    d2f: f64,
+    dip_sc: (f64, f64),
+    pip_sc: (f64, f64),
+}
+
+#[inline]
+fn chain_eval(k: &ChainConstants, q: f64, alpha: f64) -> ChainEval {
+    let (sb, cb) = (q * alpha).sin_cos();
     let (sa, ca) = alpha.sin_cos();
     // sin/cos of α + β by the addition theorems: one sin_cos fewer.
-    let (sab, cab) = (sa * cb + ca * sb, ca * cb - sa * sb);
-    let f = k.s0 + k.k12 * cb + k.k23 * ca + k.k13 * cab;
-    let df = -k.k12 * q * sb - k.k23 * sa - k.k13 * (1.0 + q) * sab;
-    (f, df)
+    let (sab, cab) = sum_sin_cos((sa, ca), (sb, cb));
+    ChainEval {
+        f: k.s0 + k.k12 * cb + k.k23 * ca + k.k13 * cab,
+        df: -k.k12 * q * sb - k.k23 * sa - k.k13 * (1.0 + q) * sab,
+        d2f: -k.k12 * q * q * cb - k.k23 * ca - k.k13 * (1.0 + q) * (1.0 + q) * cab,
+        dip_sc: (sa, ca),
+        pip_sc: (sb, cb),
+    }
 }
 
 struct ChainConstants {
@@ -261,12 +280,7 @@ fn solve_dip(k: &ChainConstants, q: f64, target_sq: f64, alpha_hi: f64, r_sq: f6
     };
     let (mut lo, mut hi) = (0.0, alpha_hi);
     for _ in 0..60 {
-        let b = q * alpha;
-        let (sb, cb) = b.sin_cos();
-        let (sa, ca) = alpha.sin_cos();
-        let (sab, cab) = (sa * cb + ca * sb, ca * cb - sa * sb);
-        let f = k.s0 + k.k12 * cb + k.k23 * ca + k.k13 * cab;
-        let df = -k.k12 * q * sb - k.k23 * sa - k.k13 * (1.0 + q) * sab;
+        let ChainEval { f, df, d2f, dip_sc, pip_sc } = chain_eval(k, q, alpha);
         let g = f - target_sq;
         if g > 0.0 {
             lo = alpha;
@@ -274,7 +288,6 @@ fn solve_dip(k: &ChainConstants, q: f64, target_sq: f64, alpha_hi: f64, r_sq: f6
             hi = alpha;
         }
         // Halley's step (cubic convergence), from f'' which the same sines and cosines give.
-        let d2f = -k.k12 * q * q * cb - k.k23 * ca - k.k13 * (1.0 + q) * (1.0 + q) * cab;
         let step = if df < 0.0 {
             let denom = 2.0 * df * df - g * d2f;
             if denom > 0.0 { 2.0 * g * df / denom } else { g / df }
@@ -294,7 +307,7 @@ fn solve_dip(k: &ChainConstants, q: f64, target_sq: f64, alpha_hi: f64, r_sq: f6
                 let (sd, cd) = (d - d * d * d / 6.0, 1.0 - d * d / 2.0 + d * d * d * d / 24.0);
                 (s * cd - c * sd, c * cd + s * sd)
             };
-            return DipRoot { alpha: root, dip_sc: shift((sa, ca), step), pip_sc: shift((sb, cb), q * step) };
+            return DipRoot { alpha: root, dip_sc: shift(dip_sc, step), pip_sc: shift(pip_sc, q * step) };
         }
         let mut next = alpha - step;
         if !(next > lo && next < hi) {
@@ -439,7 +452,7 @@ pub fn inverse(
     // marker's: its sine and cosine come from the two vectors directly (one atan2 for the angle,
     // no sin_cos for the pose), wrapped to (−π, π] by atan2.
     let ((sb, cb), (sa, ca)) = (root.pip_sc, root.dip_sc);
-    let (sab, cab) = (sa * cb + ca * sb, ca * cb - sa * sb);
+    let (sab, cab) = sum_sin_cos((sa, ca), (sb, cb));
     let (mx, my) = (l.dot(e1), -along_up);
     let (cx, cy) = (k.l1 + k.l2 * cb + k.l3 * cab, k.l2 * sb + k.l3 * sab);
     let (sin_g, cos_g) = (my * cx - mx * cy, mx * cx + my * cy);
