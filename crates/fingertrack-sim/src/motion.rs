@@ -28,6 +28,9 @@ pub enum CalibrationPhase {
     Sprawl,
     /// Long fingers straight and still; the straight thumb circles about its CMC.
     ThumbCircle,
+    /// Optional (issue 8 item 3): long fingers and the thumb's base still; the thumb bends at its
+    /// MCP between 0 and 50°, the IP nearly straight.
+    ThumbBend,
 }
 
 /// Rotation of a (unit) vector by a rotation vector ω (axis ω/|ω|, angle |ω|).
@@ -43,11 +46,21 @@ pub(crate) fn rotate_by(v: DVec3, omega: DVec3) -> DVec3 {
 /// direction runs 2.3–2.8 times around a cone of 25–30° half-angle about its rest direction, its
 /// plane normal carried along by the smallest rotation (the nail keeps facing the same way). Each
 /// phase starts and ends at rest (smooth 0.6–0.8 s ramps of the amplitudes).
+///
+/// An optional phase 3 ([`CalibrationMotion::with_thumb_bend`], `bend_s` seconds after the
+/// circling, 0 by default): the long fingers stay still, the thumb's metacarpal rests at its rest
+/// direction and plane, and its MCP flexion runs 25°·(1 − cos 2πf τ) (0…50°, a whole number of cycles at
+/// about 0.4–0.5 Hz, starting and ending at 0), the IP held at 5–12°.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CalibrationMotion {
-    /// Duration of phase 1 and of the whole calibration, s.
+    /// Duration of phase 1 and of phases 1 + 2, s.
     pub sprawl_s: f64,
     pub duration_s: f64,
+    /// Duration of the optional phase 3 (after `duration_s`), s; 0 = none.
+    pub bend_s: f64,
+    /// Phase 3: MCP bending frequency (Hz) and the IP angle held (rad).
+    pub bend_hz: f64,
+    pub bend_ip: f64,
     /// Swing centre and amplitude of the MCP flexion (rad), frequency (Hz), per-finger phases.
     pub flexion_center: f64,
     pub flexion_amplitude: f64,
@@ -76,15 +89,47 @@ impl CalibrationMotion {
             turns: rng.range(2.3, 2.8),
             azimuth0: rng.range(0.0, TAU),
             spread: hand.long_fingers.iter().map(|(f, _)| hand.spread_of(*f).to_radians()).collect(),
+            bend_s: 0.0,
+            bend_hz: 0.0,
+            bend_ip: 0.0,
         }
     }
 
-    pub fn phase(&self, t: f64) -> CalibrationPhase {
-        if t < self.sprawl_s { CalibrationPhase::Sprawl } else { CalibrationPhase::ThumbCircle }
+    /// Adds phase 3, the thumb MCP bending, of `bend_s` seconds (0 = none). Its random draws
+    /// come after phase 1 and 2's, so those stay the same.
+    pub fn with_thumb_bend(mut self, bend_s: f64, rng: &mut Rng) -> CalibrationMotion {
+        self.bend_hz = rng.range(0.4, 0.5);
+        self.bend_ip = rng.range(5.0, 12.0).to_radians();
+        self.bend_s = bend_s.max(0.0);
+        self
     }
 
-    /// The metacarpal direction and plane normal of the circling thumb.
+    /// Total duration of the calibration, s (phases 1–3).
+    pub fn total_s(&self) -> f64 {
+        self.duration_s + self.bend_s
+    }
+
+    pub fn phase(&self, t: f64) -> CalibrationPhase {
+        if t < self.sprawl_s {
+            CalibrationPhase::Sprawl
+        } else if self.bend_s > 0.0 && t >= self.duration_s {
+            CalibrationPhase::ThumbBend
+        } else {
+            CalibrationPhase::ThumbCircle
+        }
+    }
+
+    /// The metacarpal direction and plane normal of the circling thumb, or the bending one.
     fn thumb_at(&self, rest: &ThumbConfiguration, t: f64) -> ThumbConfiguration {
+        if self.bend_s > 0.0 && t >= self.duration_s {
+            let tau = (t - self.duration_s).min(self.bend_s);
+            // Whole cycles only (at least one), so the bending ends at MCP 0.
+            let cycles = (self.bend_s * self.bend_hz).round().max(1.0);
+            let mcp = 25f64.to_radians() * (1.0 - (TAU * cycles * tau / self.bend_s).cos());
+            let ramp = (0.5f64).min(self.bend_s / 4.0);
+            let ip = self.bend_ip * window(tau, 0.0, self.bend_s, ramp);
+            return ThumbConfiguration { mcp, ip, ..*rest };
+        }
         let circle_s = self.duration_s - self.sprawl_s;
         let tau = t - self.sprawl_s;
         if tau <= 0.0 || circle_s <= 0.0 {
@@ -494,6 +539,41 @@ mod tests {
         // 2.3–2.8 turns in all, of which the ramps (cone < 5°) take a little.
         let turns = unwrapped.abs() / TAU;
         assert!((1.9..2.9).contains(&turns), "{turns}");
+    }
+
+    /// Phase 3 bends only the thumb's MCP, through 0…50° and back to 0, its base at rest; without
+    /// it phases 1–2 are unchanged (same draws) and no frame is in phase 3.
+    #[test]
+    fn thumb_bend_phase_bends_only_the_mcp() {
+        let h = hand();
+        let plain = CalibrationMotion::new(&h, 14.0, &mut Rng::new(7));
+        let mut rng = Rng::new(7);
+        let bend = CalibrationMotion::new(&h, 14.0, &mut rng).with_thumb_bend(4.0, &mut rng);
+        assert_eq!(plain.total_s(), 14.0);
+        assert_eq!(bend.total_s(), 18.0);
+        assert_eq!(plain.phase(16.0), CalibrationPhase::ThumbCircle);
+        for k in 0..1400 {
+            let t = k as f64 * 0.01;
+            assert_eq!(plain.angles(&h, t), bend.angles(&h, t), "t {t}");
+        }
+        let rest = h.thumb_rest.unwrap();
+        let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+        for k in 0..=400 {
+            let t = 14.0 + k as f64 * 0.01;
+            assert_eq!(bend.phase(t), CalibrationPhase::ThumbBend);
+            let a = bend.angles(&h, t);
+            for f in &a.long {
+                assert!((f.mcp_flexion - bend.flexion_center).abs() < 1e-15);
+            }
+            let th = a.thumb.unwrap();
+            assert_eq!((th.metacarpal_direction, th.plane_normal), (rest.metacarpal_direction, rest.plane_normal));
+            assert!((0.0..=12.0 + 1e-9).contains(&th.ip.to_degrees()));
+            lo = lo.min(th.mcp.to_degrees());
+            hi = hi.max(th.mcp.to_degrees());
+        }
+        assert!(lo.abs() < 1e-9 && hi > 49.0 && hi <= 50.0 + 1e-9, "{lo} {hi}");
+        let end = bend.angles(&h, 18.0).thumb.unwrap();
+        assert!(end.mcp.abs() < 1e-9 && end.ip.abs() < 1e-9);
     }
 
     #[test]

@@ -29,6 +29,9 @@ pub struct Scenario {
     pub scale: f64,
     /// Calibration duration (s): 4/7 long-finger sprawl, then 3/7 thumb circling.
     pub calibration_s: f64,
+    /// Seconds of the optional third calibration phase after `calibration_s`, the thumb bending
+    /// at its MCP with its base still ([`CalibrationPhase::ThumbBend`]); 0 (default) = none.
+    pub calibration_thumb_bend_s: f64,
     /// Tracking duration (s).
     pub tracking_s: f64,
     /// Per-axis Gaussian noise of each reported marker position (mm).
@@ -66,6 +69,7 @@ impl Default for Scenario {
             side: Side::Right,
             scale: 1.0,
             calibration_s: 14.0,
+            calibration_thumb_bend_s: 0.0,
             tracking_s: 20.0,
             marker_noise_mm: 0.25,
             target_noise_mm: 0.1,
@@ -302,10 +306,18 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
     assert!(s.speed.is_finite() && s.speed > 0.0, "speed must be positive");
     assert!(!s.slots.is_empty(), "the schedule needs at least one slot");
     assert!((1..=2).contains(&hands.len()), "one or two hands");
-    let n_cal = s.frames(s.calibration_s);
+    assert!(s.calibration_thumb_bend_s.is_finite() && s.calibration_thumb_bend_s >= 0.0, "calibration_thumb_bend_s must be ≥ 0");
+    let n_cal = s.frames(s.calibration_s + s.calibration_thumb_bend_s);
     let n_track = s.frames(s.tracking_s);
-    let calib_motions: Vec<CalibrationMotion> =
-        hands.iter().enumerate().map(|(k, h)| CalibrationMotion::new(h, s.calibration_s, &mut Rng::stream(s.seed, hand_stream(k, 2)))).collect();
+    let calib_motions: Vec<CalibrationMotion> = hands
+        .iter()
+        .enumerate()
+        .map(|(k, h)| {
+            let mut rng = Rng::stream(s.seed, hand_stream(k, 2));
+            let motion = CalibrationMotion::new(h, s.calibration_s, &mut rng);
+            if s.calibration_thumb_bend_s > 0.0 { motion.with_thumb_bend(s.calibration_thumb_bend_s, &mut rng) } else { motion }
+        })
+        .collect();
     let motions: Vec<Motion> = hands.iter().enumerate().map(|(k, h)| Motion::new(s.routine, h, s.seed, hand_stream(k, 0))).collect();
     let rooms: Vec<RoomMotion> =
         hands.iter().enumerate().map(|(k, h)| RoomMotion::new(h, s.room_motion, &mut Rng::stream(s.seed, hand_stream(k, 4)))).collect();

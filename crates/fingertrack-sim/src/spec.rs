@@ -11,6 +11,7 @@
 //! rate = 120                # Hz
 //! duration = 30             # s of tracking
 //! calibration_s = 14
+//! calibration_thumb_bend_s = 0
 //! side = "left"             # "right" | "left"
 //! scale = 0.9               # hand size relative to the adult mean
 //! noise = 0.25              # marker noise per axis, mm
@@ -116,6 +117,7 @@ pub struct ScenarioSpec {
     pub rate: Option<f64>,
     pub duration: Option<f64>,
     pub calibration_s: Option<f64>,
+    pub calibration_thumb_bend_s: Option<f64>,
     pub side: Option<String>,
     pub scale: Option<f64>,
     pub noise: Option<f64>,
@@ -181,7 +183,7 @@ impl ScenarioSpec {
             ($($f:ident),*) => { ScenarioSpec { $($f: over.$f.or(self.$f)),* } };
         }
         pick!(
-            seed, hand, routine, speed, rate, duration, calibration_s, side, scale, noise, target_noise_mm, target_noise_deg, slots, slot_phase,
+            seed, hand, routine, speed, rate, duration, calibration_s, calibration_thumb_bend_s, side, scale, noise, target_noise_mm, target_noise_deg, slots, slot_phase,
             tip_offset_mm, nail_mm, room_motion, faults, drop, occlude, ghosts, target_missing, two_hands
         )
     }
@@ -192,7 +194,7 @@ impl ScenarioSpec {
     }
 
     /// `base` with every key set here applied, each checked: rate 10–1000 Hz, duration up to
-    /// 3600 s, calibration 1–600 s, speed up to 10, scale 0.5–2, noises 0–10 mm and 0–5°, tip
+    /// 3600 s, calibration 1–600 s, thumb bending 0–600 s, speed up to 10, scale 0.5–2, noises 0–10 mm and 0–5°, tip
     /// offset 0–30 mm, nail marker 0–40 mm along and 0–20 mm above (not both 0), fault rates in
     /// [0, 1). The first bad key is the error.
     pub fn apply(&self, base: Scenario) -> Result<Scenario, SpecError> {
@@ -219,6 +221,9 @@ impl ScenarioSpec {
         }
         if let Some(v) = self.calibration_s {
             s.calibration_s = in_range("calibration_s", v, 1.0, 600.0, " s", false)?;
+        }
+        if let Some(v) = self.calibration_thumb_bend_s {
+            s.calibration_thumb_bend_s = in_range("calibration_thumb_bend_s", v, 0.0, 600.0, " s", false)?;
         }
         if let Some(v) = &self.side {
             s.side = match v.as_str() {

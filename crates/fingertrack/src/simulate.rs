@@ -49,6 +49,11 @@ pub struct ScenarioArgs {
     /// Seconds of the calibration motion (4/7 finger sprawl, 3/7 thumb circling) [default: 14].
     #[arg(long)]
     pub calibration_s: Option<f64>,
+    /// Seconds of an optional third calibration phase after it: the thumb bends at its MCP
+    /// (0–50°) with its base still, so that calibrate measures the metacarpal and proximal
+    /// links separately [default: 0 = none].
+    #[arg(long)]
+    pub calibration_thumb_bend_s: Option<f64>,
     /// "right" or "left" [default: right].
     #[arg(long)]
     pub side: Option<String>,
@@ -124,6 +129,7 @@ impl ScenarioArgs {
             rate: self.rate,
             duration: self.duration,
             calibration_s: self.calibration_s,
+            calibration_thumb_bend_s: self.calibration_thumb_bend_s,
             side: self.side.clone(),
             scale: self.scale,
             noise: self.noise,
