@@ -99,6 +99,20 @@ pub struct CalibrationReport {
     pub points_ignored: usize,
     pub up_conditioning: f64,
     pub fingers: Vec<FingerReport>,
+    /// The optional thumb-bending step (issue 8 item 3); `None` when the hand has no thumb.
+    pub thumb_bend: Option<ThumbBendStep>,
+}
+
+/// What became of the optional thumb-bending step ([`fit_thumb_links`]) in a recording.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ThumbBendStep {
+    /// The recording has no stretch after the circling where the straight thumb's sphere stops
+    /// fitting: metacarpal and proximal keep the equal split of their sum.
+    NotFound,
+    /// Found in frames `first_frame..=last_frame` and fitted; the links are in the profile.
+    Applied { first_frame: u64, last_frame: u64, links: ThumbLinks },
+    /// Found but its fit failed a check: the equal split is kept; `message` says what to repeat.
+    Rejected { first_frame: u64, last_frame: u64, message: String },
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -140,6 +154,39 @@ impl fmt::Display for CalibrationReport {
                 r.length_mm,
                 tilt
             )?;
+        }
+        writeln!(f, "  steps found in the recording:")?;
+        let long: Vec<&FingerReport> = self.fingers.iter().filter(|r| r.finger != Finger::Thumb).collect();
+        if !long.is_empty() {
+            let arc = long.iter().map(|r| r.quality.arc_deg).fold(f64::MAX, f64::min);
+            let rms = long.iter().map(|r| r.quality.rms_mm).fold(0.0, f64::max);
+            writeln!(
+                f,
+                "    finger sprawl: {} finger arcs, each ≥ {arc:.0}°, rms ≤ {rms:.2} mm → base joints, finger lengths, up vector",
+                long.len()
+            )?;
+        }
+        if let Some(t) = self.fingers.iter().find(|r| r.finger == Finger::Thumb) {
+            writeln!(
+                f,
+                "    thumb circling: cone {:.0}°, rms {:.2} mm → thumb base (CMC), bending plane, metacarpal + proximal + distal {:.1} mm",
+                t.quality.arc_deg, t.quality.rms_mm, t.length_mm
+            )?;
+        }
+        match &self.thumb_bend {
+            None => {}
+            Some(ThumbBendStep::NotFound) => writeln!(
+                f,
+                "    thumb bending: not in the recording → metacarpal and proximal split equally; to measure them, end the calibration by bending the thumb at its middle joint (0–50°, several times) with its base still"
+            )?,
+            Some(ThumbBendStep::Applied { first_frame, last_frame, links }) => writeln!(
+                f,
+                "    thumb bending: frames {first_frame}–{last_frame}, {} IP samples over {:.0}°, rms {:.2} mm → metacarpal {:.1} mm, proximal {:.1} mm (sum {:+.1} mm from the circling's), applied",
+                links.quality.samples, links.quality.arc_deg, links.quality.rms_mm, links.metacarpal_mm, links.proximal_mm, links.sum_mismatch_mm
+            )?,
+            Some(ThumbBendStep::Rejected { first_frame, last_frame, message }) => {
+                writeln!(f, "    thumb bending: frames {first_frame}–{last_frame}, not used (metacarpal and proximal split equally): {message}")?
+            }
         }
         Ok(())
     }
@@ -350,7 +397,9 @@ impl Calibrator {
             reports.push(FingerReport { finger: *f, quality, length_mm: length, radius_mm: c.radius, plane_tilt_deg });
         }
 
-        // 5. Thumb: concentric spheres for tip and nail markers of the straight thumb.
+        // 5. Thumb: concentric spheres for tip and nail markers of the straight thumb; then the
+        // optional bending step at the end of the recording (see [`thumb_bend_start`]).
+        let mut thumb_bend = None;
         let thumb = if hand.has_finger(Finger::Thumb) {
             if !hand.has_thumb_nail() {
                 return Err(fail(
@@ -360,8 +409,26 @@ impl Calibrator {
             }
             let tip: Vec<(u64, DVec3)> = samples[MarkerName::ThumbTip.index()].clone();
             let nail: Vec<(u64, DVec3)> = samples[MarkerName::ThumbNail.index()].clone();
-            let (profile, report) = fit_thumb(hand, &frame, &tip, &nail, limits)?;
+            let bend_start = thumb_bend_start(&tip, &nail, limits);
+            let straight = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
+            let (mut profile, report) = fit_thumb(hand, &frame, &straight(&tip), &straight(&nail), limits)?;
             reports.insert(0, report);
+            thumb_bend = Some(match bend_start {
+                None => ThumbBendStep::NotFound,
+                Some(b) => {
+                    let pairs = marker_pairs(&tip, &nail, b);
+                    let first_frame = b;
+                    let last_frame = tip.last().map_or(b, |x| x.0).max(nail.last().map_or(b, |x| x.0));
+                    let in_hand: Vec<(DVec3, DVec3)> = pairs.iter().map(|(t, n)| (frame.inverse_transform_point(*t), frame.inverse_transform_point(*n))).collect();
+                    match fit_thumb_links(&profile.geometry, &in_hand, limits) {
+                        Ok(links) => {
+                            profile.geometry = links.apply(&profile.geometry);
+                            ThumbBendStep::Applied { first_frame, last_frame, links }
+                        }
+                        Err(e) => ThumbBendStep::Rejected { first_frame, last_frame, message: e.message },
+                    }
+                }
+            });
             Some(profile)
         } else {
             None
@@ -384,6 +451,7 @@ impl Calibrator {
             points_ignored: self.points_ignored,
             up_conditioning: perp.conditioning,
             fingers: reports,
+            thumb_bend,
         };
         Ok((profile, report))
     }
@@ -548,6 +616,78 @@ fn pair_distance(a: &Track, b: &Track) -> Option<(f64, f64)> {
     }
     let mean = s / n as f64;
     Some((mean, (s2 / n as f64 - mean * mean).max(0.0).sqrt()))
+}
+
+/// Where the optional thumb-bending step starts (its first frame number), or `None`.
+///
+/// The rule: fit the straight thumb's concentric spheres (tip and nail) to the samples before the
+/// current cut (at first all of them), and call a tip sample *inside* when it lies more than
+/// δ = max(1 mm, 4 × 1.4826 × the median absolute deviation of the straight samples' residuals)
+/// inside the tip's sphere, as a thumb bent at its MCP does (50° of MCP flexion pulls the tip
+/// ~10 mm in; the straight thumb stays on its sphere whatever the circling does). The step starts
+/// at the inside sample after which 90 % of all inside samples lie (the step comes last); the cut
+/// moves there and the fit is repeated (at most 5 times, until the cut stays). Fewer than
+/// max(8, `min_samples`/3) inside samples (time-division slots see each marker in only some
+/// frames), or too few straight samples before the cut to fit: no step.
+pub fn thumb_bend_start(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], limits: &CalibrationLimits) -> Option<u64> {
+    let mut cut: Option<u64> = None;
+    for _ in 0..5 {
+        let before = |s: &[(u64, DVec3)]| -> Vec<DVec3> { s.iter().filter(|x| cut.is_none_or(|c| x.0 < c)).map(|x| x.1).collect() };
+        let (tp, np) = (before(tip), before(nail));
+        if tp.len() < limits.min_samples || np.len() < limits.min_samples {
+            return None;
+        }
+        let (centre, radii, _) = fit::fit_concentric_spheres(&[&tp, &np]).ok()?;
+        let residual = |p: DVec3| (p - centre).length() - radii[0];
+        let mut straight: Vec<f64> = tp.iter().map(|p| residual(*p)).collect();
+        let median = median_of(&mut straight);
+        let mut dev: Vec<f64> = straight.iter().map(|e| (e - median).abs()).collect();
+        let delta = (4.0 * 1.4826 * median_of(&mut dev)).max(1.0);
+        let inside: Vec<u64> = tip.iter().filter(|x| residual(x.1) - median < -delta).map(|x| x.0).collect();
+        if inside.len() < (limits.min_samples / 3).max(8) {
+            return cut;
+        }
+        let start = inside[inside.len() / 10];
+        if cut == Some(start) {
+            break;
+        }
+        cut = Some(start);
+    }
+    cut
+}
+
+fn median_of(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// (tip, nail) marker pairs of the frames from `from` on: each nail sample with the tip at its
+/// frame, the same frame's or linearly interpolated between the tip samples on either side when
+/// both are within 12 frames (time-division slots light the two markers in different frames).
+fn marker_pairs(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], from: u64) -> Vec<(DVec3, DVec3)> {
+    let mut out = Vec::new();
+    let mut j = 0;
+    for &(fn_, pn) in nail.iter().filter(|x| x.0 >= from) {
+        while j + 1 < tip.len() && tip[j + 1].0 <= fn_ {
+            j += 1;
+        }
+        let Some(&(f0, p0)) = tip.get(j) else { break };
+        if f0 == fn_ {
+            out.push((p0, pn));
+        } else if let Some(&(f1, p1)) = tip.get(j + 1)
+            && f0 < fn_
+            && fn_ < f1
+            && fn_ - f0 <= 12
+            && f1 - fn_ <= 12
+        {
+            let w = (fn_ - f0) as f64 / (f1 - f0) as f64;
+            out.push((p0.lerp(p1, w), pn));
+        }
+    }
+    out
 }
 
 fn fit_thumb(

@@ -184,3 +184,58 @@ fn thumb_link_step_measures_realistic_thumbs() {
         assert!(after < before, "seed {seed}: thumb RMS {after:.2} mm with the measured links vs {before:.2} mm");
     }
 }
+
+/// The thumb-bending step end to end (issue 8 item 3): the simulator's optional third
+/// calibration phase (`calibration_thumb_bend_s` = 5 s), found in the recording by the calibrator
+/// itself, on fully realistic hands (published unequal thumb links) with one marker per slot and
+/// passive markers, several seeds. Both links come within 3 mm of the simulator's, the report
+/// says the step was applied, and the thumb's joint RMS on the same tracking take is lower than
+/// with the profile calibrated without the step (which keeps the equal split and reports the
+/// step as not found). On a model hand (equal links) without the step nothing changes: the
+/// report says not found and the split stays equal.
+#[test]
+fn thumb_bending_step_is_found_and_lowers_the_thumb_error() {
+    use fingertrack_core::calibrate::{ThumbBendStep, calibrate as core_calibrate};
+    let report_of = |sim: &Simulation| {
+        let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
+        core_calibrate(&device.hands[0], &sim.calibration).unwrap().1
+    };
+    let (mut before_sum, mut after_sum, mut n) = (0.0, 0.0, 0.0);
+    for (seed, passive) in [(31u64, false), (32, false), (33, false), (31, true), (34, true)] {
+        let mut plain = scenario(seed, HandKind::Realistic(Realism::FULL));
+        if passive {
+            plain = plain.passive();
+        }
+        let bend = Scenario { calibration_thumb_bend_s: 5.0, ..plain.clone() };
+        let (sim_plain, sim_bend) = (simulate(&plain), simulate(&bend));
+        assert_eq!(sim_bend.calibration_phases.iter().filter(|p| **p == fingertrack_sim::CalibrationPhase::ThumbBend).count(), 300);
+        let (device, profile_plain) = calibrate(&sim_plain);
+        let (_, profile_bend) = calibrate(&sim_bend);
+        let truth = sim_bend.hand.thumb.unwrap().lengths;
+        let got = profile_bend.hands[0].thumb.unwrap().geometry.lengths;
+        let split = profile_plain.hands[0].thumb.unwrap().geometry.lengths;
+        assert_eq!(report_of(&sim_plain).thumb_bend, Some(ThumbBendStep::NotFound), "seed {seed}");
+        let report = report_of(&sim_bend);
+        assert!(matches!(report.thumb_bend, Some(ThumbBendStep::Applied { .. })), "seed {seed}: {report}");
+        let (e_mc, e_pp) = ((got[0] - truth[0]).abs(), (got[1] - truth[1]).abs());
+        let before = track(&sim_bend, &device, &profile_plain).thumb_rms().unwrap();
+        let after = track(&sim_bend, &device, &profile_bend).thumb_rms().unwrap();
+        eprintln!(
+            "seed {seed} {}: true links {:.1}/{:.1} mm, equal split {:.1}/{:.1}, step {:.1}/{:.1}; thumb RMS {before:.2} → {after:.2} mm",
+            if passive { "passive" } else { "one per slot" },
+            truth[0], truth[1], split[0], split[1], got[0], got[1]
+        );
+        assert!(e_mc < 3.0 && e_pp < 3.0, "seed {seed}: links off by {e_mc:.2} / {e_pp:.2} mm");
+        assert!(after < before, "seed {seed}: thumb RMS {after:.2} mm with the step vs {before:.2} mm without");
+        before_sum += before;
+        after_sum += after;
+        n += 1.0;
+    }
+    eprintln!("mean thumb RMS without the step {:.2} mm, with it {:.2} mm", before_sum / n, after_sum / n);
+    // Model hand, no step: not found, equal split kept.
+    let sim = simulate(&scenario(35, HandKind::Model));
+    let (_, profile) = calibrate(&sim);
+    let l = profile.hands[0].thumb.unwrap().geometry.lengths;
+    assert_eq!(l[0], l[1]);
+    assert_eq!(report_of(&sim).thumb_bend, Some(ThumbBendStep::NotFound));
+}
