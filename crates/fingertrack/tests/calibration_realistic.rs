@@ -131,9 +131,9 @@ fn per_finger_planes_lower_the_long_finger_error() {
     }
 }
 
-/// The thumb-link step on realistic thumbs (published unequal links, a twisted IP hinge): the
-/// simulator's calibration motion has no such step, so it is built here from the simulator's own
-/// thumb chain (`SimHand::thumb_pose`): the thumb at rest bends its MCP 0–50° and back (IP at
+/// The thumb-link fit alone on realistic thumbs (published unequal links, a twisted IP hinge):
+/// the step's frames are built here directly from the simulator's own thumb chain (the end-to-end
+/// test with the simulator's phase 3 is `thumb_bending_step_is_found_and_lowers_the_thumb_error`) (`SimHand::thumb_pose`): the thumb at rest bends its MCP 0–50° and back (IP at
 /// 10°), 240 frames, 0.25 mm noise per marker axis, seen in the calibrated profile's hand frame.
 /// Both links are recovered within 3 mm (issue 8), where the paper's equal split is off by
 /// several millimetres, and the thumb's tracking error on the sprawl's tracking take drops.
