@@ -1467,7 +1467,25 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
             let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
             let tip = marker_estimate(&mut h.markers[ti], now, settings);
             let nail = marker_estimate(&mut h.markers[ni], now, settings);
-            let (Some((tip, tip_age)), Some((nail, nail_age))) = (tip, nail) else { return lost(h) };
+            let (Some((mut tip, tip_age)), Some((mut nail, nail_age))) = (tip, nail) else { return lost(h) };
+            // The two markers sit on one phalanx at a fixed separation: a predicted marker is put
+            // back at that distance from the other (the measured one, or, both predicted, about
+            // their midpoint), so that two independent predictions cannot bend the thumb.
+            let sep = t.geometry.marker_separation();
+            let w = tip - nail;
+            if let Some(dir) = w.try_normalize()
+                && (tip_age > 0.0 || nail_age > 0.0)
+            {
+                match (tip_age > 0.0, nail_age > 0.0) {
+                    (true, false) => tip = nail + dir * sep,
+                    (false, true) => nail = tip - dir * sep,
+                    _ => {
+                        let mid = 0.5 * (tip + nail);
+                        tip = mid + dir * (0.5 * sep);
+                        nail = mid - dir * (0.5 * sep);
+                    }
+                }
+            }
             let ambiguous = h.markers[ti].ambiguous || h.markers[ni].ambiguous;
             match thumb::inverse(&t.geometry, tip, nail, &mut h.thumb_state) {
                 Ok(s) => {
