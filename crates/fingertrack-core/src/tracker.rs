@@ -413,6 +413,24 @@ struct Row {
     tentative: bool,
 }
 
+impl Row {
+    /// A live track past its tentative start: its identity is no longer open to the reach geometry.
+    fn confirmed(&self) -> bool {
+        self.prediction.is_some() && !self.tentative
+    }
+}
+
+/// Exchanges two markers' names in a hand's assignments of this frame (after their tracks were swapped).
+fn swap_assignment_labels(assignments: &mut [PointAssignment], hand: usize, a: MarkerName, b: MarkerName) {
+    for pa in assignments.iter_mut().filter(|pa| pa.hand == hand) {
+        if pa.marker == a {
+            pa.marker = b;
+        } else if pa.marker == b {
+            pa.marker = a;
+        }
+    }
+}
+
 /// The tracker for all hands of a device.
 #[derive(Clone, Debug)]
 pub struct Tracker {
@@ -799,20 +817,17 @@ impl Tracker {
         // reach geometry hardly tells the tip from the nail, 20 mm apart on one phalanx).
         for r in 0..self.rows.len() {
             let row = self.rows[r];
-            let unconfirmed = |r: &Row| r.prediction.is_none() || r.tentative;
-            if row.marker != MarkerName::ThumbTip || !unconfirmed(&row) {
+            if row.marker != MarkerName::ThumbTip || row.confirmed() {
                 continue;
             }
             let h = &mut self.hands[row.hand];
             let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
-            let nail_unconfirmed = self.rows.iter().any(|o| o.hand == row.hand && o.marker == MarkerName::ThumbNail && unconfirmed(o));
+            let nail_unconfirmed = self.rows.iter().any(|o| o.hand == row.hand && o.marker == MarkerName::ThumbNail && !o.confirmed());
             if let (Some(t), Some(a), Some(b), true) = (&h.profile.thumb, h.markers[ti].seen, h.markers[ni].seen, nail_unconfirmed)
                 && thumb_implausibility(&t.geometry, b, a) + THUMB_LABEL_MARGIN_DEG < thumb_implausibility(&t.geometry, a, b)
             {
                 h.markers.swap(ti, ni);
-                for pa in self.assignments.iter_mut().filter(|pa| pa.hand == row.hand && pa.marker.finger() == Finger::Thumb) {
-                    pa.marker = if pa.marker == MarkerName::ThumbTip { MarkerName::ThumbNail } else { MarkerName::ThumbTip };
-                }
+                swap_assignment_labels(&mut self.assignments, row.hand, MarkerName::ThumbTip, MarkerName::ThumbNail);
             }
         }
 
@@ -876,13 +891,7 @@ impl Tracker {
                     h.long_state[b] = LongFingerState::default();
                     h.swap_evidence[k] = (0.0, 0);
                     self.stats.relabels += 1;
-                    for pa in self.assignments.iter_mut().filter(|x| x.hand == hi) {
-                        if pa.marker == ma {
-                            pa.marker = mb;
-                        } else if pa.marker == mb {
-                            pa.marker = ma;
-                        }
-                    }
+                    swap_assignment_labels(&mut self.assignments, hi, ma, mb);
                 }
             }
         }
@@ -1053,7 +1062,7 @@ impl Tracker {
         for k in 0..self.group_hands.len() {
             let hi = self.group_hands[k];
             self.hands[hi].thumb_pair = None;
-            let unconfirmed = |m: MarkerName| self.rows[first_row..].iter().any(|r| r.hand == hi && r.marker == m && (r.prediction.is_none() || r.tentative));
+            let unconfirmed = |m: MarkerName| self.rows[first_row..].iter().any(|r| r.hand == hi && r.marker == m && !r.confirmed());
             if !unconfirmed(MarkerName::ThumbTip) || !unconfirmed(MarkerName::ThumbNail) {
                 continue;
             }
@@ -1164,9 +1173,8 @@ impl Tracker {
             for b in a + 1..checked {
                 let (ra, rb) = (self.rows[first_row + a], self.rows[first_row + b]);
                 let (ca, cb) = (column_of[a], column_of[b]);
-                let confirmed = |r: Row| r.prediction.is_some() && !r.tentative;
                 let (Some(la), Some(lb)) = (ra.marker.finger().long_index(), rb.marker.finger().long_index()) else { continue };
-                if ra.hand != rb.hand || ca == usize::MAX || cb == usize::MAX || confirmed(ra) || confirmed(rb) || drop[a] || drop[b] {
+                if ra.hand != rb.hand || ca == usize::MAX || cb == usize::MAX || ra.confirmed() || rb.confirmed() || drop[a] || drop[b] {
                     continue;
                 }
                 let h = &self.hands[ra.hand];
@@ -1253,7 +1261,7 @@ fn row_cost(h: &HandTracker, row: Row, p: DVec3, settings: &TrackerSettings) -> 
     }
     let prior = prior_cost(h, row.marker, p, settings.reach_slack_mm)?;
     let by_geometry = (prior <= PRIOR_GATE).then_some(PRIOR_PENALTY + prior);
-    match (prediction_cost(h, row, p, settings), row.prediction.is_some() && !row.tentative) {
+    match (prediction_cost(h, row, p, settings), row.confirmed()) {
         (Some(c), true) => Some(c),
         (None, true) => None,
         (Some(c), false) => Some(by_geometry.map_or(c, |g| g.min(c))),
