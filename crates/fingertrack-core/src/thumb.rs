@@ -95,6 +95,9 @@ pub struct ThumbFlags {
     pub beyond_straight: bool,
     /// |IP − CMC| was shorter than the links allow: solved at the fold limit.
     pub beyond_fold: bool,
+    /// The sign-continuous plane gave an impossible thumb and its mirror image a plausible one,
+    /// which was taken (the plane normal's sign changed this frame).
+    pub mirrored: bool,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -103,6 +106,8 @@ pub struct ThumbSolution {
     pub flags: ThumbFlags,
     /// Measured marker separation minus the calibrated one (mm): a large value means a wrong marker.
     pub separation_error: f64,
+    /// How far (mm) the IP from the markers lay beyond the links' reach (0 within it).
+    pub reach_excess: f64,
 }
 
 /// Tracking state carried from frame to frame: the last good plane normal (sign-continuous).
@@ -166,36 +171,77 @@ pub fn ip_from_markers(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVe
     Some(tip_marker - a * (geom.lengths[2] + geom.tip_offset))
 }
 
+/// The thumb's range of motion (degrees) for [`range_violation_deg`]: hand-facts.md's MCP −10…60°
+/// and IP −20…90°, each with 5° of slack for noise and hands beyond the published means.
+pub const MCP_RANGE_DEG: (f64, f64) = (-15.0, 70.0);
+pub const IP_RANGE_DEG: (f64, f64) = (-25.0, 95.0);
+
+/// How far a solution's bending plane may be less plausible (degrees outside the range of motion
+/// plus mm beyond the links' reach) than its mirror image before the mirror image is taken instead
+/// of the sign-continuous plane.
+pub const MIRROR_MARGIN: f64 = 10.0;
+
+/// How far (degrees) MCP and IP flexion fall outside the thumb's range of motion
+/// ([`MCP_RANGE_DEG`], [`IP_RANGE_DEG`]), summed; 0 inside it.
+pub fn range_violation_deg(mcp_deg: f64, ip_deg: f64) -> f64 {
+    let outside = |v: f64, (lo, hi): (f64, f64)| (lo - v).max(0.0) + (v - hi).max(0.0);
+    outside(mcp_deg, MCP_RANGE_DEG) + outside(ip_deg, IP_RANGE_DEG)
+}
+
+/// How implausible a solution is: its joint angles' distance outside the range of motion
+/// (degrees) plus how far (mm) its IP lay beyond the links' reach (straight or fold limit).
+pub fn implausibility(s: &ThumbSolution) -> f64 {
+    range_violation_deg(s.pose.mcp_angle.to_degrees(), s.pose.ip_angle.to_degrees()) + s.reach_excess
+}
+
 /// Inverse kinematics from the two thumb markers (model.md thumb steps 1–3).
+///
+/// The plane through CMC, T1 and T2 fixes the normal only up to its sign, and the sign decides on
+/// which side of T1 − T2 the outer axis (and so the IP) lies: the two signs give mirror-image
+/// thumbs. The sign is kept continuous with the last frame's ([`ThumbState`]; the calibrated
+/// plane at first), except when that thumb is anatomically impossible (joint angles outside the
+/// range of motion, the IP out of the links' reach: [`implausibility`]) and its mirror image is
+/// plausible by [`MIRROR_MARGIN`] more: then the mirror image is taken
+/// ([`ThumbFlags::mirrored`]). Without this a single bad frame (a marker predicted across a
+/// collinear CMC–T1–T2 in a fast pinch) could latch the wrong sign for good.
 pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbState) -> Result<ThumbSolution, IkError> {
     if !tip_marker.is_finite() || !nail_marker.is_finite() {
         return Err(IkError::NonFinite);
     }
-    let [lmc, lpp, ld] = geom.lengths;
-    let w = tip_marker - nail_marker;
-    let sep = w.length();
-    if sep < 1e-6 {
+    if (tip_marker - nail_marker).length() < 1e-6 {
         return Err(IkError::ImpossibleGeometry);
     }
-    let mut flags = ThumbFlags::default();
-
     // Step 1: the plane through CMC, T1 and T2, its normal's sign continuous.
     let reference = state.last_normal.unwrap_or(geom.plane_normal);
     let c1 = tip_marker - geom.cmc;
     let c2 = nail_marker - geom.cmc;
     let cross = c1.cross(c2);
     let denom = c1.length() * c2.length();
-    let n = if denom > 0.0 && cross.length() > 0.02 * denom {
-        let mut n = cross.normalize();
-        if n.dot(reference) < 0.0 {
-            n = -n;
-        }
-        n
+    let (n, plane_kept) = if denom > 0.0 && cross.length() > 0.02 * denom {
+        let n = cross.normalize();
+        (if n.dot(reference) < 0.0 { -n } else { n }, false)
     } else {
-        flags.plane_kept = true;
-        reference
+        (reference, true)
     };
-    state.last_normal = Some(n);
+    let mut s = solve_in_plane(geom, tip_marker, nail_marker, n)?;
+    let own = implausibility(&s);
+    if own > MIRROR_MARGIN
+        && let Ok(mut m) = solve_in_plane(geom, tip_marker, nail_marker, -n)
+        && implausibility(&m) + MIRROR_MARGIN < own
+    {
+        m.flags.mirrored = true;
+        s = m;
+    }
+    s.flags.plane_kept = plane_kept;
+    state.last_normal = Some(s.pose.plane_normal);
+    Ok(s)
+}
+
+/// Steps 2–3 for a given oriented plane normal `n` (unit).
+fn solve_in_plane(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, n: DVec3) -> Result<ThumbSolution, IkError> {
+    let [lmc, lpp, ld] = geom.lengths;
+    let w = tip_marker - nail_marker;
+    let mut flags = ThumbFlags::default();
 
     // Step 2: the outer axis a, at the nail angle from T1 − T2, and the IP.
     let wp = w - n * n.dot(w);
@@ -216,11 +262,14 @@ pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, stat
     }
     let c_hat = chord_in / dist;
     let dorsal = n.cross(c_hat);
+    let mut reach_excess = 0.0;
     let mcp = if dist >= lmc + lpp {
         flags.beyond_straight = dist > lmc + lpp;
+        reach_excess = dist - (lmc + lpp);
         geom.cmc + c_hat * lmc
     } else if dist <= (lmc - lpp).abs() {
         flags.beyond_fold = true;
+        reach_excess = (lmc - lpp).abs() - dist;
         geom.cmc + dorsal * lmc
     } else {
         let x = (dist * dist + lmc * lmc - lpp * lpp) / (2.0 * dist);
@@ -245,7 +294,7 @@ pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, stat
         mcp_angle: flexion(m_dir, p_dir, n),
         ip_angle: flexion(p_dir, a, n),
     };
-    Ok(ThumbSolution { pose, flags, separation_error: sep - geom.marker_separation() })
+    Ok(ThumbSolution { pose, flags, separation_error: w.length() - geom.marker_separation(), reach_excess })
 }
 
 #[cfg(test)]
@@ -306,7 +355,73 @@ mod tests {
             prop_assert!((s.pose.mcp_angle - cfg.mcp).abs() < 1e-6);
             prop_assert!((s.pose.ip_angle - cfg.ip).abs() < 1e-6);
             prop_assert!(s.separation_error.abs() < 1e-9);
+            prop_assert!(!s.flags.mirrored && s.reach_excess == 0.0);
         }
+
+        /// Started from the wrong sign of the plane normal (a latched flip), unequal links as on
+        /// real thumbs: the result is either the true thumb or, when its mirror image is
+        /// anatomically possible too, that mirror image (same plane, opposite normal); never a
+        /// thumb more than the margin outside the range of motion, since the true thumb is one of
+        /// the two candidates and lies inside it.
+        #[test]
+        fn a_wrong_plane_sign_never_gives_an_impossible_thumb(
+            mc in 38.0f64..50.0, pp in 24.0f64..34.0,
+            distal in 20.0f64..28.0,
+            mcp_deg in 0.0f64..55.0,
+            ip_deg in -10.0f64..80.0,
+            nx in -0.5f64..0.5, ny in -0.5f64..0.5,
+            mx in 0.3f64..1.0, my in -0.8f64..0.8,
+        ) {
+            let g = ThumbGeometry { lengths: [mc, pp, distal], ..geometry(40.0, distal) };
+            let n = DVec3::new(nx, ny, 1.0).normalize();
+            let cfg = ThumbConfiguration { plane_normal: n, metacarpal_direction: DVec3::new(mx, my, 0.3), mcp: mcp_deg.to_radians(), ip: ip_deg.to_radians() };
+            let truth = forward(&g, &cfg);
+            let mut st = ThumbState { last_normal: Some(-n) };
+            let s = inverse(&g, truth.tip_marker, truth.nail_marker, &mut st).unwrap();
+            let recovered = (s.pose.ip - truth.ip).length() < 1e-6 && (s.pose.mcp - truth.mcp).length() < 1e-6;
+            prop_assert!(recovered || s.pose.plane_normal.dot(n) < -0.999, "{:?}", s.flags);
+            prop_assert!(implausibility(&s) <= MIRROR_MARGIN, "{} {:?}", implausibility(&s), s.flags);
+            prop_assert_eq!(st.last_normal, Some(s.pose.plane_normal));
+        }
+    }
+
+    /// A thumb in a pinch (MCP 50°, IP 40°, metacarpal 45 mm, proximal 28 mm) whose tracking
+    /// state holds the wrong plane sign. Worked by hand in the plane (CMC at the origin, x along
+    /// the metacarpal, flexion toward −y, z = n): MCP (45, 0); IP = MCP + 28·(cos 50°, −sin 50°) =
+    /// (63.00, −21.45); outer axis at −90° → a = (0, −1); tip marker = IP + 31·a = (63.00, −52.45);
+    /// nail = IP + 10·a + 7·(n × a) = IP + (0, −10) + (7, 0) = (70.00, −31.45). The mirror image
+    /// across the line T1T2 puts the IP at (81.60, −27.65), 86.16 mm from the CMC against 66.55:
+    /// 13.16 mm beyond the links' reach (73 mm), so the mirror rule takes the true side.
+    #[test]
+    fn a_latched_wrong_sign_is_mirrored_back_in_a_pinch() {
+        let g = ThumbGeometry { cmc: DVec3::ZERO, lengths: [45.0, 28.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::Z };
+        let cfg = ThumbConfiguration { plane_normal: DVec3::Z, metacarpal_direction: DVec3::X, mcp: 50f64.to_radians(), ip: 40f64.to_radians() };
+        let p = forward(&g, &cfg);
+        let (c, sn) = (50f64.to_radians().cos(), 50f64.to_radians().sin());
+        let ip = DVec3::new(45.0 + 28.0 * c, -28.0 * sn, 0.0);
+        assert!((p.ip - ip).length() < 1e-9);
+        assert!((p.tip_marker - (ip + DVec3::new(0.0, -31.0, 0.0))).length() < 1e-9);
+        assert!((p.nail_marker - (ip + DVec3::new(7.0, -10.0, 0.0))).length() < 1e-9);
+        // The wrong side alone: the IP beyond the reach, the joint angles impossible.
+        let wrong = solve_in_plane(&g, p.tip_marker, p.nail_marker, -DVec3::Z).unwrap();
+        assert!(wrong.flags.beyond_straight && (wrong.reach_excess - (81.598f64.hypot(27.649) - 73.0)).abs() < 0.01, "{:?} {}", wrong.flags, wrong.reach_excess);
+        assert!(implausibility(&wrong) > MIRROR_MARGIN);
+        let mut st = ThumbState { last_normal: Some(-DVec3::Z) };
+        let s = inverse(&g, p.tip_marker, p.nail_marker, &mut st).unwrap();
+        assert!(s.flags.mirrored && !s.flags.beyond_straight);
+        assert!((s.pose.ip - ip).length() < 1e-9 && (s.pose.mcp - DVec3::new(45.0, 0.0, 0.0)).length() < 1e-9);
+        assert!((s.pose.mcp_angle.to_degrees() - 50.0).abs() < 1e-9 && (s.pose.ip_angle.to_degrees() - 40.0).abs() < 1e-9);
+        // The state now holds the true sign: the next frame is solved without mirroring.
+        assert_eq!(st.last_normal, Some(DVec3::Z));
+        let s = inverse(&g, p.tip_marker, p.nail_marker, &mut st).unwrap();
+        assert!(!s.flags.mirrored && (s.pose.ip - ip).length() < 1e-9);
+    }
+
+    #[test]
+    fn range_of_motion_by_hand() {
+        assert_eq!(range_violation_deg(30.0, 40.0), 0.0);
+        assert_eq!(range_violation_deg(-20.0, 40.0), 5.0);
+        assert_eq!(range_violation_deg(80.0, -110.0), 10.0 + 85.0);
     }
 
     #[test]

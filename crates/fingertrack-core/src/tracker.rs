@@ -1318,14 +1318,11 @@ fn prior_cost(h: &HandTracker, m: MarkerName, p: DVec3, slack: f64) -> Option<f6
 }
 
 /// How far (degrees) the thumb's joint angles fall outside their range of motion for a labelling
-/// of its two markers (hand-facts.md: MCP −10…60°, IP −20…90°, with some slack).
+/// of its two markers ([`thumb::range_violation_deg`]).
 fn thumb_implausibility(geom: &crate::thumb::ThumbGeometry, tip: DVec3, nail: DVec3) -> f64 {
     let mut state = ThumbState::default();
     match thumb::inverse(geom, tip, nail, &mut state) {
-        Ok(s) => {
-            let outside = |v: f64, lo: f64, hi: f64| (lo - v).max(0.0) + (v - hi).max(0.0);
-            outside(s.pose.mcp_angle.to_degrees(), -15.0, 70.0) + outside(s.pose.ip_angle.to_degrees(), -25.0, 95.0)
-        }
+        Ok(s) => thumb::range_violation_deg(s.pose.mcp_angle.to_degrees(), s.pose.ip_angle.to_degrees()),
         Err(_) => f64::INFINITY,
     }
 }
