@@ -224,20 +224,37 @@ pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, stat
         (reference, true)
     };
     let mut s = solve_in_plane(geom, tip_marker, nail_marker, n)?;
-    let own = implausibility(&s);
-    if own > MIRROR_MARGIN
-        && let Ok(mut m) = solve_in_plane(geom, tip_marker, nail_marker, -n)
-        && implausibility(&m) + MIRROR_MARGIN < own
-    {
-        m.flags.mirrored = true;
-        s = m;
+    // Rare: only a thumb outside its range or reach is solved a second time.
+    if s.reach_excess > 0.0 || !plausible_angles(s.pose.mcp_angle, s.pose.ip_angle) {
+        let own = implausibility(&s);
+        if own > MIRROR_MARGIN
+            && let Ok(mut m) = mirror_solution(geom, tip_marker, nail_marker, -n)
+            && implausibility(&m) + MIRROR_MARGIN < own
+        {
+            m.flags.mirrored = true;
+            s = m;
+        }
     }
     s.flags.plane_kept = plane_kept;
     state.last_normal = Some(s.pose.plane_normal);
     Ok(s)
 }
 
+/// Whether both flexion angles (radians) lie inside the range of motion.
+#[inline(always)]
+fn plausible_angles(mcp: f64, ip: f64) -> bool {
+    const D: f64 = std::f64::consts::PI / 180.0;
+    (MCP_RANGE_DEG.0 * D..=MCP_RANGE_DEG.1 * D).contains(&mcp) && (IP_RANGE_DEG.0 * D..=IP_RANGE_DEG.1 * D).contains(&ip)
+}
+
+/// The mirror image's solution, kept out of line (the rare path).
+#[inline(never)]
+fn mirror_solution(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, n: DVec3) -> Result<ThumbSolution, IkError> {
+    solve_in_plane(geom, tip_marker, nail_marker, n)
+}
+
 /// Steps 2–3 for a given oriented plane normal `n` (unit).
+#[inline(always)]
 fn solve_in_plane(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, n: DVec3) -> Result<ThumbSolution, IkError> {
     let [lmc, lpp, ld] = geom.lengths;
     let w = tip_marker - nail_marker;
