@@ -205,6 +205,18 @@ pub fn implausibility(s: &ThumbSolution) -> f64 {
 /// ([`ThumbFlags::mirrored`]). Without this a single bad frame (a marker predicted across a
 /// collinear CMC–T1–T2 in a fast pinch) could latch the wrong sign for good.
 pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbState) -> Result<ThumbSolution, IkError> {
+    solve(geom, tip_marker, nail_marker, state, true)
+}
+
+/// [`inverse`] with the plane normal's sign from continuity alone (model.md's rule before the
+/// mirror check): for judging a labelling of the two markers, where a swapped labelling must not
+/// be rescued by its mirror image.
+pub fn inverse_sign_continuous(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbState) -> Result<ThumbSolution, IkError> {
+    solve(geom, tip_marker, nail_marker, state, false)
+}
+
+#[inline(always)]
+fn solve(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbState, mirror: bool) -> Result<ThumbSolution, IkError> {
     if !tip_marker.is_finite() || !nail_marker.is_finite() {
         return Err(IkError::NonFinite);
     }
@@ -225,7 +237,7 @@ pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, stat
     };
     let mut s = solve_in_plane(geom, tip_marker, nail_marker, n)?;
     // Rare: only a thumb outside its range or reach is solved a second time.
-    if s.reach_excess > 0.0 || !plausible_angles(s.pose.mcp_angle, s.pose.ip_angle) {
+    if mirror && (s.reach_excess > 0.0 || !plausible_angles(s.pose.mcp_angle, s.pose.ip_angle)) {
         let own = implausibility(&s);
         if own > MIRROR_MARGIN
             && let Ok(mut m) = mirror_solution(geom, tip_marker, nail_marker, -n)
@@ -423,7 +435,11 @@ mod tests {
         let wrong = solve_in_plane(&g, p.tip_marker, p.nail_marker, -DVec3::Z).unwrap();
         assert!(wrong.flags.beyond_straight && (wrong.reach_excess - (81.598f64.hypot(27.649) - 73.0)).abs() < 0.01, "{:?} {}", wrong.flags, wrong.reach_excess);
         assert!(implausibility(&wrong) > MIRROR_MARGIN);
+        // By continuity alone (the labelling check's rule) the wrong side stays.
         let mut st = ThumbState { last_normal: Some(-DVec3::Z) };
+        let s = inverse_sign_continuous(&g, p.tip_marker, p.nail_marker, &mut st).unwrap();
+        assert_eq!(s, wrong);
+        assert_eq!(st.last_normal, Some(-DVec3::Z));
         let s = inverse(&g, p.tip_marker, p.nail_marker, &mut st).unwrap();
         assert!(s.flags.mirrored && !s.flags.beyond_straight);
         assert!((s.pose.ip - ip).length() < 1e-9 && (s.pose.mcp - DVec3::new(45.0, 0.0, 0.0)).length() < 1e-9);

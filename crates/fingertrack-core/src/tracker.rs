@@ -1318,10 +1318,11 @@ fn prior_cost(h: &HandTracker, m: MarkerName, p: DVec3, slack: f64) -> Option<f6
 }
 
 /// How far (degrees) the thumb's joint angles fall outside their range of motion for a labelling
-/// of its two markers ([`thumb::range_violation_deg`]).
+/// of its two markers ([`thumb::range_violation_deg`]), the plane's sign from the calibrated plane
+/// alone: the mirror rule of [`thumb::inverse`] would make a swapped labelling look plausible.
 fn thumb_implausibility(geom: &crate::thumb::ThumbGeometry, tip: DVec3, nail: DVec3) -> f64 {
     let mut state = ThumbState::default();
-    match thumb::inverse(geom, tip, nail, &mut state) {
+    match thumb::inverse_sign_continuous(geom, tip, nail, &mut state) {
         Ok(s) => thumb::range_violation_deg(s.pose.mcp_angle.to_degrees(), s.pose.ip_angle.to_degrees()),
         Err(_) => f64::INFINITY,
     }
