@@ -30,6 +30,8 @@ use fingertrack_fit as fit;
 use glam::{DMat3, DVec3};
 use std::fmt;
 
+pub mod progress;
+pub use progress::{CalibrationProgress, StepPart, StepState, StepStatus, StepTargets};
 
 /// Limits the calibration checks against. The defaults follow model.md and the issue: at least
 /// 40° of arc, enough samples, spread fingers.
@@ -101,6 +103,10 @@ pub struct CalibrationReport {
     pub fingers: Vec<FingerReport>,
     /// The optional thumb-bending step (issue 8 item 3); `None` when the hand has no thumb.
     pub thumb_bend: Option<ThumbBendStep>,
+    /// Every calibration step in order, as [`Calibrator::progress`] sees the whole recording, with
+    /// what [`Calibrator::finish`] did with the optional ones: found or not, what each determined
+    /// and how well, what to repeat.
+    pub steps: Vec<StepStatus>,
 }
 
 /// What became of the optional thumb-bending step ([`fit_thumb_links`]) in a recording.
@@ -156,37 +162,8 @@ impl fmt::Display for CalibrationReport {
             )?;
         }
         writeln!(f, "  steps found in the recording:")?;
-        let long: Vec<&FingerReport> = self.fingers.iter().filter(|r| r.finger != Finger::Thumb).collect();
-        if !long.is_empty() {
-            let arc = long.iter().map(|r| r.quality.arc_deg).fold(f64::MAX, f64::min);
-            let rms = long.iter().map(|r| r.quality.rms_mm).fold(0.0, f64::max);
-            writeln!(
-                f,
-                "    finger sprawl: {} finger arcs, each ≥ {arc:.0}°, rms ≤ {rms:.2} mm → base joints, finger lengths, up vector",
-                long.len()
-            )?;
-        }
-        if let Some(t) = self.fingers.iter().find(|r| r.finger == Finger::Thumb) {
-            writeln!(
-                f,
-                "    thumb circling: cone {:.0}°, rms {:.2} mm → thumb base (CMC), bending plane, metacarpal + proximal + distal {:.1} mm",
-                t.quality.arc_deg, t.quality.rms_mm, t.length_mm
-            )?;
-        }
-        match &self.thumb_bend {
-            None => {}
-            Some(ThumbBendStep::NotFound) => writeln!(
-                f,
-                "    thumb bending: not in the recording → metacarpal and proximal split equally; to measure them, end the calibration by bending the thumb at its middle joint (0–50°, several times) with its base still"
-            )?,
-            Some(ThumbBendStep::Applied { first_frame, last_frame, links }) => writeln!(
-                f,
-                "    thumb bending: frames {first_frame}–{last_frame}, {} IP samples over {:.0}°, rms {:.2} mm → metacarpal {:.1} mm, proximal {:.1} mm (sum {:+.1} mm from the circling's), applied",
-                links.quality.samples, links.quality.arc_deg, links.quality.rms_mm, links.metacarpal_mm, links.proximal_mm, links.sum_mismatch_mm
-            )?,
-            Some(ThumbBendStep::Rejected { first_frame, last_frame, message }) => {
-                writeln!(f, "    thumb bending: frames {first_frame}–{last_frame}, not used (metacarpal and proximal split equally): {message}")?
-            }
+        for step in &self.steps {
+            writeln!(f, "    {step}")?;
         }
         Ok(())
     }
@@ -294,6 +271,7 @@ impl Calibrator {
 
     /// Fits the hand and returns its profile, or says what to repeat.
     pub fn finish(self) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
+        let mut steps = self.progress().steps;
         let hand = &self.hand;
         let limits = &self.limits;
         if self.frames_used == 0 {
@@ -429,6 +407,9 @@ impl Calibrator {
                     }
                 }
             });
+            if let (Some(outcome), Some(status)) = (&thumb_bend, steps.iter_mut().find(|s| s.step == progress::THUMB_BENDING)) {
+                progress::thumb_bending_outcome(status, outcome);
+            }
             Some(profile)
         } else {
             None
@@ -452,6 +433,7 @@ impl Calibrator {
             up_conditioning: perp.conditioning,
             fingers: reports,
             thumb_bend,
+            steps,
         };
         Ok((profile, report))
     }

@@ -1,0 +1,825 @@
+//! How far a calibration has come, step by step (issue 8 item 5, guided calibration).
+//!
+//! [`Calibrator::progress`] looks at the samples a [`Calibrator`] holds so far — without
+//! consuming it — and returns one [`StepStatus`] per calibration step, in the order a user does
+//! them: what the step determines, how much of it is covered (per finger: arc or cone covered
+//! against what is needed, samples, fit RMS, how well the fitted joint centre is determined),
+//! whether it is missing, in progress, done or rejected, and what to do. The live guide
+//! (`fingertrack calibrate --live`) shows it while the user moves; [`CalibrationReport::steps`]
+//! holds the same list for a recording.
+//!
+//! A step is *done* (well determined) when, for each of its parts, the samples reach
+//! [`CalibrationLimits::min_samples`], the arc or cone reaches its target in [`StepTargets`]
+//! (above the minimum the calibration accepts), the fitted joint centre's standard deviation is
+//! at most the target, and the fit passes the calibration's checks. The standard deviation of a
+//! fitted centre is the statistical one: σ / √λ_min of the centre's normal matrix, with the radii
+//! profiled out (see [`circle_centre_sd`], [`sphere_centre_sd`]) and σ the fit's RMS residual,
+//! at least [`StepTargets::noise_floor_mm`] (a near-perfect fit to few points does not make a
+//! short arc well determined).
+//!
+//! More steps are added as more functions that return a [`StepStatus`], called from
+//! [`Calibrator::progress_with`] in their place in the order.
+
+use super::*;
+
+/// Name of the finger-sprawl step (the paper's calibration motion, long fingers).
+pub const FINGER_SPRAWL: &str = "finger sprawl";
+/// Name of the thumb-circling step (the paper's calibration motion, thumb).
+pub const THUMB_CIRCLING: &str = "thumb circling";
+/// Name of the optional thumb-bending step ([`fit_thumb_links`]).
+pub const THUMB_BENDING: &str = "thumb bending";
+
+/// Where a calibration step stands.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepState {
+    /// Nothing of the step is in the samples yet.
+    Missing,
+    /// Partly covered: the fraction (0–1) of the way to well determined.
+    InProgress(f64),
+    /// Well determined: every part reached its targets and passed the checks.
+    Done,
+    /// The samples fail a check; the reason says what went wrong and what to repeat.
+    Rejected(String),
+}
+
+/// One measured part of a step: a finger's arc, the thumb's cone, the hand's spread.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepPart {
+    /// What it is about: a finger name (`index`, `thumb`), `spread`, `IP joint`.
+    pub label: String,
+    /// Samples of the part's marker(s) so far, and how many are needed.
+    pub samples: usize,
+    pub needed_samples: usize,
+    /// Coverage so far and the target, in `unit` (degrees of arc or cone; the spread's conditioning).
+    pub covered: f64,
+    pub needed: f64,
+    pub unit: &'static str,
+    /// RMS residual of the fit (mm), when there is a fit.
+    pub rms_mm: Option<f64>,
+    /// Standard deviation of the fitted joint centre (mm) and its target, when there is one.
+    pub centre_sd_mm: Option<f64>,
+    pub max_centre_sd_mm: Option<f64>,
+    /// Fraction (0–1) of the way to well determined: the smallest of samples / needed,
+    /// covered / needed and target SD / SD.
+    pub fraction: f64,
+    /// Why the part fails a check (the step is then rejected).
+    pub problem: Option<String>,
+}
+
+impl StepPart {
+    /// True when the part reached every target and has no problem.
+    pub fn is_done(&self) -> bool {
+        self.fraction >= 1.0 && self.problem.is_none()
+    }
+}
+
+/// One calibration step: what it determines, where it stands, what to do.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepStatus {
+    /// The step's name ([`FINGER_SPRAWL`], [`THUMB_CIRCLING`], [`THUMB_BENDING`], …).
+    pub step: &'static str,
+    /// Required steps must be done for a profile; optional ones refine it.
+    pub required: bool,
+    pub state: StepState,
+    /// What the step determines in the hand model.
+    pub determines: String,
+    /// What the user does for this step (or to complete or repeat it).
+    pub instruction: String,
+    /// The values fitted from the samples so far (when there is a fit), e.g. lengths.
+    pub result: Option<String>,
+    pub parts: Vec<StepPart>,
+}
+
+impl StepStatus {
+    /// True when the step is well determined.
+    pub fn is_done(&self) -> bool {
+        self.state == StepState::Done
+    }
+
+    /// How far the step is (0–1): 0 missing or rejected, 1 done.
+    pub fn fraction(&self) -> f64 {
+        match self.state {
+            StepState::Missing | StepState::Rejected(_) => 0.0,
+            StepState::InProgress(f) => f,
+            StepState::Done => 1.0,
+        }
+    }
+
+    /// The step's name for the command line: `finger-sprawl`, `thumb-circling`, `thumb-bending`.
+    pub fn key(&self) -> String {
+        self.step.replace(' ', "-")
+    }
+
+    /// The state in words: `missing`, `42 %`, `done`, `rejected`.
+    pub fn state_text(&self) -> String {
+        match &self.state {
+            StepState::Missing => "missing".to_string(),
+            StepState::InProgress(f) => format!("{:.0} %", 100.0 * f),
+            StepState::Done => "done".to_string(),
+            StepState::Rejected(_) => "rejected".to_string(),
+        }
+    }
+
+    /// The parts' figures, e.g. `index 42/60° 120 samples rms 0.21 MCP ±0.31 mm`.
+    pub fn parts_text(&self) -> String {
+        let mut out = Vec::new();
+        for p in &self.parts {
+            let mut s = if p.unit == "°" {
+                format!("{} {:.0}/{:.0}°", p.label, p.covered, p.needed)
+            } else {
+                format!("{} {:.3}/{:.3}{}", p.label, p.covered, p.needed, p.unit)
+            };
+            if p.needed_samples > 0 && p.samples < p.needed_samples {
+                s += &format!(" {}/{} samples", p.samples, p.needed_samples);
+            }
+            if let Some(rms) = p.rms_mm {
+                s += &format!(" rms {rms:.2}");
+            }
+            if let Some(sd) = p.centre_sd_mm {
+                if sd.is_finite() { s += &format!(" ±{sd:.2} mm") } else { s += " ±∞" }
+            }
+            if p.is_done() {
+                s += " ✓";
+            }
+            out.push(s);
+        }
+        out.join(", ")
+    }
+}
+
+impl fmt::Display for StepStatus {
+    /// One line: name, state, parts; then what it determined or what to do.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let kind = if self.required { "" } else { " (optional)" };
+        write!(f, "{}{kind}: {}", self.step, self.state_text())?;
+        let parts = self.parts_text();
+        if !parts.is_empty() {
+            write!(f, " — {parts}")?;
+        }
+        match (&self.state, &self.result) {
+            (StepState::Done, Some(r)) => write!(f, " → {r}"),
+            (StepState::Done, None) => write!(f, " → {}", self.determines),
+            (StepState::Rejected(why), _) => write!(f, "; {why}"),
+            (StepState::Missing, _) => write!(f, " (determines {}): {}", self.determines, self.instruction),
+            (StepState::InProgress(_), Some(r)) => write!(f, " → so far {r}; {}", self.instruction),
+            (StepState::InProgress(_), None) => write!(f, "; {}", self.instruction),
+        }
+    }
+}
+
+/// What a calibration has so far: the input counters and every step's status, in order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CalibrationProgress {
+    pub hand: String,
+    pub frames_used: usize,
+    pub frames_without_target: usize,
+    pub points_ignored: usize,
+    pub steps: Vec<StepStatus>,
+}
+
+impl CalibrationProgress {
+    /// True when every required step is done.
+    pub fn required_done(&self) -> bool {
+        self.steps.iter().filter(|s| s.required).all(StepStatus::is_done)
+    }
+
+    /// The step of that name, if the hand has it.
+    pub fn step(&self, name: &str) -> Option<&StepStatus> {
+        self.steps.iter().find(|s| s.step == name)
+    }
+}
+
+/// When a step counts as well determined (beyond the minima of [`CalibrationLimits`], which
+/// decide whether a step can be used at all).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepTargets {
+    /// Each long finger's flexion arc in the sprawl (degrees).
+    pub sprawl_arc_deg: f64,
+    /// Largest standard deviation of a fitted MCP (long fingers) or CMC (thumb), mm.
+    pub max_centre_sd_mm: f64,
+    /// The straight thumb's cone (degrees, full opening).
+    pub thumb_cone_deg: f64,
+    /// The IP joint's arc about the MCP in the thumb-bending step (degrees).
+    pub thumb_bend_arc_deg: f64,
+    /// Largest standard deviation of the thumb's MCP fitted in the thumb-bending step, mm.
+    pub max_thumb_mcp_sd_mm: f64,
+    /// Smallest σ (mm) used for a centre's standard deviation: about a tracker's marker noise.
+    pub noise_floor_mm: f64,
+}
+
+impl Default for StepTargets {
+    fn default() -> Self {
+        StepTargets {
+            sprawl_arc_deg: 60.0,
+            max_centre_sd_mm: 0.5,
+            thumb_cone_deg: 30.0,
+            thumb_bend_arc_deg: 35.0,
+            max_thumb_mcp_sd_mm: 1.0,
+            noise_floor_mm: 0.2,
+        }
+    }
+}
+
+/// Standard deviation (mm) of a fitted circle's centre, the worst direction: points `pts` on
+/// the circle `c`, residual scale `sigma`. The in-plane directions from the centre to each point
+/// constrain the centre with the radius profiled out, the plane fit its out-of-plane position.
+/// Infinite when the points do not determine it (fewer than 3, all in one direction).
+pub fn circle_centre_sd(pts: &[DVec3], c: &fit::Circle3, sigma: f64) -> f64 {
+    let n = c.normal.normalize_or_zero();
+    let mut m = DMat3::ZERO;
+    let mut b = DVec3::ZERO;
+    let mut count = 0.0;
+    for p in pts {
+        let d = *p - c.center;
+        let u = (d - n * n.dot(d)).normalize_or_zero();
+        m += outer(u, u);
+        b += u;
+        count += 1.0;
+    }
+    if count < 3.0 {
+        return f64::INFINITY;
+    }
+    let m = m - outer(b, b) / count + outer(n, n) * count;
+    sd_from_normal_matrix(m, sigma)
+}
+
+/// Standard deviation (mm) of the common centre of concentric spheres fitted to `sets`, each set
+/// with its own radius (profiled out), the worst direction; residual scale `sigma`.
+pub fn sphere_centre_sd(sets: &[&[DVec3]], centre: DVec3, sigma: f64) -> f64 {
+    let mut m = DMat3::ZERO;
+    for set in sets {
+        if set.is_empty() {
+            continue;
+        }
+        let mut b = DVec3::ZERO;
+        for p in *set {
+            let u = (*p - centre).normalize_or_zero();
+            m += outer(u, u);
+            b += u;
+        }
+        m -= outer(b, b) / set.len() as f64;
+    }
+    sd_from_normal_matrix(m, sigma)
+}
+
+fn outer(a: DVec3, b: DVec3) -> DMat3 {
+    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
+}
+
+fn sd_from_normal_matrix(m: DMat3, sigma: f64) -> f64 {
+    if !(m.is_finite() && sigma.is_finite()) {
+        return f64::INFINITY;
+    }
+    let (values, _) = fit::symmetric_eigen3(m);
+    let smallest = values[0];
+    // Relative to the largest: a direction the points constrain a million times less is none.
+    if smallest > 1e-9 * values[2].max(1e-300) && smallest > 0.0 { sigma / smallest.sqrt() } else { f64::INFINITY }
+}
+
+fn ratio(have: f64, need: f64) -> f64 {
+    if !(need > 0.0) {
+        return 1.0;
+    }
+    if !have.is_finite() {
+        return 0.0;
+    }
+    (have / need).clamp(0.0, 1.0)
+}
+
+/// The step's state from its parts: rejected if one has a problem, done if all are, missing
+/// when none has samples, else in progress by the parts' mean fraction.
+fn state_of(parts: &[StepPart]) -> StepState {
+    if let Some(p) = parts.iter().find_map(|p| p.problem.clone()) {
+        return StepState::Rejected(p);
+    }
+    if !parts.is_empty() && parts.iter().all(StepPart::is_done) {
+        return StepState::Done;
+    }
+    if parts.iter().all(|p| p.samples == 0 && p.fraction == 0.0) {
+        return StepState::Missing;
+    }
+    let mean = parts.iter().map(|p| p.fraction).sum::<f64>() / parts.len().max(1) as f64;
+    StepState::InProgress(mean.clamp(0.0, 1.0).min(0.999))
+}
+
+/// Per-marker samples labelled as [`Calibrator::finish`] labels them, and per marker the reason
+/// it has none (its time slot has too few tracks, or its tracks could not be told apart).
+type Labelled = ([Vec<(u64, DVec3)>; 6], [Option<String>; 6]);
+
+impl Calibrator {
+    /// The calibration's progress with the default [`StepTargets`]. Cheap enough to call a few
+    /// times a second during a live calibration (a few fits over the samples so far); never
+    /// panics, whatever the frames held.
+    pub fn progress(&self) -> CalibrationProgress {
+        self.progress_with(&StepTargets::default())
+    }
+
+    /// The calibration's progress against `targets`.
+    pub fn progress_with(&self, targets: &StepTargets) -> CalibrationProgress {
+        let labelled = self.labelled_samples();
+        let mut steps = vec![self.sprawl_status(&labelled, targets)];
+        if self.hand.has_finger(Finger::Thumb) {
+            let bend_start = thumb_bend_start(&labelled.0[MarkerName::ThumbTip.index()], &labelled.0[MarkerName::ThumbNail.index()], &self.limits);
+            steps.push(self.thumb_circling_status(&labelled, bend_start, targets));
+            steps.push(self.thumb_bending_status(&labelled, bend_start, targets));
+        }
+        CalibrationProgress {
+            hand: self.hand.name.clone(),
+            frames_used: self.frames_used,
+            frames_without_target: self.frames_without_target,
+            points_ignored: self.points_ignored,
+            steps,
+        }
+    }
+
+    /// Frames with the hand target so far.
+    pub fn frames_used(&self) -> usize {
+        self.frames_used
+    }
+
+    /// Frames without a usable hand target so far.
+    pub fn frames_without_target(&self) -> usize {
+        self.frames_without_target
+    }
+
+    /// Points not used so far (non-finite or beyond reach of the target).
+    pub fn points_ignored(&self) -> usize {
+        self.points_ignored
+    }
+
+    /// The device hand being calibrated.
+    pub fn hand(&self) -> &HandDevice {
+        &self.hand
+    }
+
+    fn labelled_samples(&self) -> Labelled {
+        let mut samples: [Vec<(u64, DVec3)>; 6] = Default::default();
+        let mut problems: [Option<String>; 6] = Default::default();
+        for (s, slot) in self.hand.slots.iter().enumerate() {
+            let Some(tracks) = self.tracks.get(s) else { continue };
+            let mut tracks: Vec<&Track> = tracks.iter().filter(|t| t.samples.len() >= 3).collect();
+            tracks.sort_by_key(|t| std::cmp::Reverse(t.samples.len()));
+            let mut fail_slot = |why: String| {
+                for m in slot {
+                    problems[m.index()] = Some(why.clone());
+                }
+            };
+            if tracks.len() < slot.len() {
+                if !tracks.is_empty() {
+                    let names: Vec<&str> = slot.iter().map(|m| m.name()).collect();
+                    fail_slot(format!("{} of the {} markers of the slot {} seen so far", tracks.len(), slot.len(), names.join(", ")));
+                }
+                continue;
+            }
+            tracks.truncate(slot.len());
+            if slot.len() == 1 {
+                samples[slot[0].index()] = tracks[0].samples.clone();
+            } else if let Err(e) = label_tracks(&self.hand, slot, &tracks, &mut samples) {
+                for m in slot {
+                    samples[m.index()].clear();
+                }
+                fail_slot(format!("markers not told apart yet ({})", e.message));
+            }
+        }
+        (samples, problems)
+    }
+
+    fn sprawl_status(&self, (samples, problems): &Labelled, targets: &StepTargets) -> StepStatus {
+        let limits = &self.limits;
+        let mut parts = Vec::new();
+        let mut normals = Vec::new();
+        let mut lengths = Vec::new();
+        let long: Vec<Finger> = self.hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
+        for &f in &long {
+            let m = f.tip_marker().index();
+            let pts: Vec<DVec3> = samples[m].iter().map(|s| s.1).collect();
+            let mut part = StepPart {
+                label: f.name().to_string(),
+                samples: pts.len(),
+                needed_samples: limits.min_samples,
+                covered: 0.0,
+                needed: targets.sprawl_arc_deg,
+                unit: "°",
+                rms_mm: None,
+                centre_sd_mm: None,
+                max_centre_sd_mm: Some(targets.max_centre_sd_mm),
+                fraction: 0.0,
+                problem: None,
+            };
+            if let Ok(c) = fit::fit_circle_3d(&pts) {
+                let sd = circle_centre_sd(&pts, &c, c.rms.max(targets.noise_floor_mm));
+                part.covered = c.arc_deg;
+                part.rms_mm = Some(c.rms);
+                part.centre_sd_mm = Some(sd);
+                part.fraction = ratio(pts.len() as f64, limits.min_samples as f64)
+                    .min(ratio(c.arc_deg, targets.sprawl_arc_deg))
+                    .min(ratio(targets.max_centre_sd_mm, sd));
+                if c.rms > limits.max_rms_mm && pts.len() >= limits.min_samples && c.arc_deg >= limits.min_arc_deg {
+                    part.problem = Some(format!(
+                        "the {f} marker is {:.1} mm RMS off a circle (limit {}): keep the finger straight while moving it up and down",
+                        c.rms, limits.max_rms_mm
+                    ));
+                } else if part.fraction >= 1.0 {
+                    let length = c.radius - self.hand.tip_offset_mm;
+                    if !(length > 20.0 && length < 150.0) {
+                        part.problem = Some(format!("the {f}'s fitted length {length:.1} mm is implausible: keep the finger straight"));
+                    }
+                    lengths.push(format!("{f} {length:.1}"));
+                }
+                if c.arc_deg >= limits.min_arc_deg {
+                    normals.push(c.normal);
+                }
+            } else if pts.is_empty()
+                && let Some(why) = &problems[m]
+            {
+                // No samples because the slot's tracks are not sorted out yet: say so, not a failure.
+                part.label = format!("{f} ({why})");
+            }
+            parts.push(part);
+        }
+        // The spread: the arcs' planes must not be parallel, so that they fix the up vector.
+        if long.len() >= 2 {
+            let conditioning = if normals.len() >= 2 { fit::common_perpendicular(&normals).map(|p| p.conditioning).unwrap_or(0.0) } else { 0.0 };
+            let conditioning = if conditioning.is_finite() { conditioning } else { 0.0 };
+            parts.push(StepPart {
+                label: "spread".to_string(),
+                samples: normals.len(),
+                needed_samples: 0,
+                covered: conditioning,
+                needed: limits.min_up_conditioning,
+                unit: "",
+                rms_mm: None,
+                centre_sd_mm: None,
+                max_centre_sd_mm: None,
+                fraction: if normals.len() >= 2 { ratio(conditioning, limits.min_up_conditioning) } else { 0.0 },
+                problem: None,
+            });
+        }
+        let result = (!lengths.is_empty()).then(|| format!("lengths {} mm", lengths.join(", ")));
+        let mut status = StepStatus {
+            step: FINGER_SPRAWL,
+            required: true,
+            state: state_of(&parts),
+            determines: "the long fingers' base joints (MCPs), lengths and bending planes, and the hand's up vector".to_string(),
+            instruction: format!(
+                "spread the fingers wide and, keeping them straight, move them up and down from the knuckles several times (each through {:.0}° or more)",
+                targets.sprawl_arc_deg
+            ),
+            result,
+            parts,
+        };
+        if long.len() < 2 {
+            status.state = StepState::Rejected("at least two long fingers are needed to find the hand's up vector".to_string());
+        }
+        status
+    }
+
+    fn thumb_circling_status(&self, (samples, problems): &Labelled, bend_start: Option<u64>, targets: &StepTargets) -> StepStatus {
+        let limits = &self.limits;
+        let straight = |s: &[(u64, DVec3)]| -> Vec<DVec3> { s.iter().filter(|x| bend_start.is_none_or(|b| x.0 < b)).map(|x| x.1).collect() };
+        let tip = straight(&samples[MarkerName::ThumbTip.index()]);
+        let nail = straight(&samples[MarkerName::ThumbNail.index()]);
+        let n = tip.len().min(nail.len());
+        let mut part = StepPart {
+            label: "thumb".to_string(),
+            samples: n,
+            needed_samples: limits.min_samples,
+            covered: 0.0,
+            needed: targets.thumb_cone_deg,
+            unit: "°",
+            rms_mm: None,
+            centre_sd_mm: None,
+            max_centre_sd_mm: Some(targets.max_centre_sd_mm),
+            fraction: 0.0,
+            problem: None,
+        };
+        let mut result = None;
+        if !self.hand.has_thumb_nail() {
+            part.problem = Some("the thumb needs its nail marker (thumb_nail) in the device's schedule to be calibrated".to_string());
+        } else if n >= 3
+            && let Ok((centre, radii, rms)) = fit::fit_concentric_spheres(&[&tip, &nail])
+        {
+            let dirs: Vec<DVec3> = tip.iter().map(|p| (*p - centre).normalize_or_zero()).collect();
+            let mean_dir = dirs.iter().sum::<DVec3>().normalize_or_zero();
+            let cone = 2.0 * dirs.iter().map(|d| d.dot(mean_dir).clamp(-1.0, 1.0).acos()).fold(0.0, f64::max).to_degrees();
+            let cone = if cone.is_finite() { cone } else { 0.0 };
+            // Below the smallest usable cone the sphere fit (and so its linearised SD) means
+            // nothing: a still thumb's points fit any small sphere.
+            let sd = if cone >= limits.min_thumb_cone_deg { sphere_centre_sd(&[&tip, &nail], centre, rms.max(targets.noise_floor_mm)) } else { f64::INFINITY };
+            part.covered = cone;
+            part.rms_mm = Some(rms);
+            part.centre_sd_mm = sd.is_finite().then_some(sd);
+            part.fraction = ratio(n as f64, limits.min_samples as f64).min(ratio(cone, targets.thumb_cone_deg)).min(ratio(targets.max_centre_sd_mm, sd));
+            if n >= limits.min_samples && cone >= limits.min_thumb_cone_deg {
+                let with_frames = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
+                let identity = Rigid::new(DMat3::IDENTITY, DVec3::ZERO);
+                match fit_thumb(
+                    &self.hand,
+                    &identity,
+                    &with_frames(&samples[MarkerName::ThumbTip.index()]),
+                    &with_frames(&samples[MarkerName::ThumbNail.index()]),
+                    limits,
+                ) {
+                    Ok((profile, _)) => {
+                        let l = profile.geometry.lengths;
+                        result = Some(format!("metacarpal + proximal {:.1} mm, distal {:.1} mm (sphere radii {:.1}, {:.1} mm)", l[0] + l[1], l[2], radii[0], radii[1]));
+                    }
+                    Err(e) => part.problem = Some(e.message),
+                }
+            }
+        } else if n == 0
+            && let Some(why) = problems[MarkerName::ThumbTip.index()].as_ref().or(problems[MarkerName::ThumbNail.index()].as_ref())
+        {
+            part.label = format!("thumb ({why})");
+        }
+        StepStatus {
+            step: THUMB_CIRCLING,
+            required: true,
+            state: state_of(std::slice::from_ref(&part)),
+            determines: "the thumb's base joint (CMC), its bending plane and its length".to_string(),
+            instruction: format!(
+                "keep the thumb straight and circle it about its base several times, wide (a cone of {:.0}° or more), the long fingers still",
+                targets.thumb_cone_deg
+            ),
+            result,
+            parts: vec![part],
+        }
+    }
+
+    fn thumb_bending_status(&self, (samples, _): &Labelled, bend_start: Option<u64>, targets: &StepTargets) -> StepStatus {
+        let limits = &self.limits;
+        let mut status = StepStatus {
+            step: THUMB_BENDING,
+            required: false,
+            state: StepState::Missing,
+            determines: "the thumb's metacarpal and proximal lengths separately (else split equally)".to_string(),
+            instruction: "after the circling, bend the thumb at its middle joint (MCP, 0–50°) several times with its base still, the tip joint nearly straight".to_string(),
+            result: None,
+            parts: Vec::new(),
+        };
+        let Some(start) = bend_start else { return status };
+        let tip = &samples[MarkerName::ThumbTip.index()];
+        let nail = &samples[MarkerName::ThumbNail.index()];
+        let straight = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| x.0 < start).collect() };
+        let identity = Rigid::new(DMat3::IDENTITY, DVec3::ZERO);
+        let Ok((thumb, _)) = fit_thumb(&self.hand, &identity, &straight(tip), &straight(nail), limits) else {
+            status.state = StepState::InProgress(0.0);
+            status.instruction = format!("first the thumb circling; then {}", status.instruction);
+            return status;
+        };
+        let pairs = marker_pairs(tip, nail, start);
+        let ips: Vec<DVec3> = pairs.iter().filter_map(|(t, n)| crate::thumb::ip_from_markers(&thumb.geometry, *t, *n)).collect();
+        let mut part = StepPart {
+            label: "IP joint".to_string(),
+            samples: ips.len(),
+            needed_samples: limits.min_samples,
+            covered: 0.0,
+            needed: targets.thumb_bend_arc_deg,
+            unit: "°",
+            rms_mm: None,
+            centre_sd_mm: None,
+            max_centre_sd_mm: Some(targets.max_thumb_mcp_sd_mm),
+            fraction: 0.0,
+            problem: None,
+        };
+        if let Ok(c) = fit::fit_circle_3d(&ips) {
+            let sd = circle_centre_sd(&ips, &c, c.rms.max(targets.noise_floor_mm));
+            part.covered = c.arc_deg;
+            part.rms_mm = Some(c.rms);
+            part.centre_sd_mm = Some(sd);
+            part.fraction = ratio(ips.len() as f64, limits.min_samples as f64).min(ratio(c.arc_deg, targets.thumb_bend_arc_deg)).min(ratio(targets.max_thumb_mcp_sd_mm, sd));
+            if ips.len() >= limits.min_samples && c.arc_deg >= MIN_THUMB_LINK_ARC_DEG {
+                match fit_thumb_links(&thumb.geometry, &pairs, limits) {
+                    Ok(links) => status.result = Some(format!("metacarpal {:.1} mm, proximal {:.1} mm", links.metacarpal_mm, links.proximal_mm)),
+                    Err(e) => part.problem = Some(e.message),
+                }
+            }
+        }
+        // Found (the tip went inside the straight thumb's sphere) counts as started.
+        part.fraction = part.fraction.max(0.01);
+        status.state = state_of(std::slice::from_ref(&part));
+        status.parts = vec![part];
+        status
+    }
+}
+
+/// The thumb-bending step's status from what [`Calibrator::finish`] did with it: the fit's
+/// figures, and whether the links were applied.
+pub(super) fn thumb_bending_outcome(status: &mut StepStatus, outcome: &ThumbBendStep) {
+    match outcome {
+        ThumbBendStep::NotFound => {
+            status.state = StepState::Missing;
+            status.result = None;
+            status.parts.clear();
+            status.determines = "the thumb's metacarpal and proximal lengths separately (not in the recording: split equally)".to_string();
+        }
+        ThumbBendStep::Applied { first_frame, last_frame, links } => {
+            status.result = Some(format!(
+                "frames {first_frame}–{last_frame}: metacarpal {:.1} mm, proximal {:.1} mm (sum {:+.1} mm from the circling's), applied",
+                links.metacarpal_mm, links.proximal_mm, links.sum_mismatch_mm
+            ));
+            if !status.is_done() {
+                status.instruction = format!("applied, but not yet well determined: repeat it longer or wider ({})", status.instruction);
+            }
+        }
+        ThumbBendStep::Rejected { first_frame, last_frame, message } => {
+            status.state = StepState::Rejected(format!("frames {first_frame}–{last_frame}, not used (metacarpal and proximal split equally): {message}"));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::device::DeviceConfig;
+    use fingertrack_dtrack::{Body, Marker};
+
+    fn device(toml: &str) -> HandDevice {
+        DeviceConfig::from_toml_str(toml).unwrap().hands.remove(0)
+    }
+
+    const FOUR_FINGERS: &str = r#"
+[[hand]]
+name = "right"
+side = "right"
+target = 3
+fingers = ["index", "middle", "ring", "little"]
+tip_offset_mm = 6.0
+thumb_nail_mm = [10.0, 7.0]
+slots = [["index"], ["middle"], ["ring"], ["little"]]
+"#;
+
+    const FIVE_FINGERS: &str = r#"
+[[hand]]
+name = "right"
+side = "right"
+target = 3
+fingers = ["thumb", "index", "middle", "ring", "little"]
+tip_offset_mm = 6.0
+thumb_nail_mm = [10.0, 7.0]
+slots = [["thumb_tip"], ["thumb_nail"], ["index"], ["middle"], ["ring"], ["little"]]
+"#;
+
+    /// The target at the room origin, unrotated: hand-target coordinates are room coordinates.
+    fn frame_with(number: u64, markers: &[DVec3]) -> Frame {
+        Frame {
+            number,
+            bodies: vec![Body { id: 3, quality: 1.0, position: [0.0; 3], rotation: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0] }],
+            markers: markers.iter().enumerate().map(|(i, p)| Marker { id: i as u32 + 1, quality: 1.0, position: p.to_array() }).collect(),
+            ..Frame::default()
+        }
+    }
+
+    /// Long finger k's straight marker at flexion θ (rad): MCPs 20 mm apart across the hand,
+    /// below the target; each finger spread 8° more than the last, bending about its own
+    /// across-axis, radius 80 mm.
+    fn sprawl_marker(k: usize, theta: f64) -> DVec3 {
+        let mcp = DVec3::new(0.0, -20.0 * k as f64, -30.0);
+        let spread = (8.0 * k as f64 - 12.0).to_radians();
+        let along = DVec3::new(spread.cos(), spread.sin(), 0.0);
+        mcp + 80.0 * (along * theta.cos() - DVec3::Z * theta.sin())
+    }
+
+    /// A one-way sweep from −10° growing by 0.25° a frame, one finger per frame (4 slots): each
+    /// finger's arc so far is known by construction; the fractions never go down as it grows,
+    /// the arc reported is the swept one, and the step ends done, with the right lengths.
+    #[test]
+    fn sprawl_fractions_grow_with_the_arc_and_the_step_gets_done() {
+        let hand = device(FOUR_FINGERS);
+        let mut c = Calibrator::new(&hand);
+        let start = c.progress();
+        assert_eq!(start.steps.len(), 1, "no thumb, no thumb steps");
+        assert_eq!(start.steps[0].step, FINGER_SPRAWL);
+        assert_eq!(start.steps[0].state, StepState::Missing);
+        let theta = |n: u64| (-10.0 + 0.25 * n as f64).to_radians();
+        let mut last: Option<Vec<f64>> = None;
+        let mut last_step = 0.0;
+        let mut saw_in_progress = false;
+        let mut done_at = None;
+        for n in 0..480u64 {
+            let k = (n % 4) as usize;
+            c.add_frame(&frame_with(n, &[sprawl_marker(k, theta(n))]));
+            if n % 20 != 19 {
+                continue;
+            }
+            let p = c.progress();
+            let s = &p.steps[0];
+            let fractions: Vec<f64> = s.parts.iter().map(|q| q.fraction).collect();
+            if let Some(prev) = &last {
+                for (i, (a, b)) in prev.iter().zip(&fractions).enumerate() {
+                    assert!(b + 1e-12 >= *a, "part {} went down at frame {n}: {a} → {b} ({s})", s.parts[i].label);
+                }
+            }
+            assert!(s.fraction() + 1e-12 >= last_step, "step fraction went down at frame {n}: {s}");
+            // The arc each finger swept so far: from its first sample (frame k) to its last.
+            for (k, part) in s.parts.iter().take(4).enumerate() {
+                let first = k as u64;
+                let latest = n - (n + 4 - k as u64) % 4;
+                let swept = (theta(latest) - theta(first)).to_degrees();
+                assert!((part.covered - swept).abs() < 0.01, "{}: arc {} vs swept {swept}", part.label, part.covered);
+                assert_eq!(part.samples as u64, (latest - first) / 4 + 1);
+            }
+            saw_in_progress |= matches!(s.state, StepState::InProgress(_));
+            if s.is_done() && done_at.is_none() {
+                done_at = Some(n);
+                let ok = s.parts.iter().all(|q| q.covered >= 60.0 && q.samples >= 30 || q.label == "spread");
+                assert!(ok, "done only with every arc ≥ 60° and 30 samples: {s}");
+                assert!(p.required_done());
+            }
+            last = Some(fractions);
+            last_step = s.fraction();
+        }
+        assert!(saw_in_progress);
+        let done_at = done_at.expect("the sprawl gets done");
+        // Every finger's arc reaches 60° (240 frames of 0.25°) at frame 243; no sooner.
+        assert!((243..400).contains(&done_at), "done at frame {done_at}");
+        let (profile, report) = c.finish().unwrap();
+        assert!(report.steps[0].is_done(), "{report}");
+        for f in &profile.long_fingers {
+            let l = f.geometry.lengths.iter().sum::<f64>();
+            assert!((l - 74.0).abs() < 1e-6, "{:?}: length {l} = 80 − 6", f.finger);
+        }
+    }
+
+    /// A hand whose thumb never moved (its markers absent): the thumb steps are missing, with
+    /// what to do, and the required steps are not done.
+    #[test]
+    fn a_missing_step_says_what_to_do() {
+        let hand = device(FIVE_FINGERS);
+        let mut c = Calibrator::new(&hand);
+        for n in 0..600u64 {
+            let slot = (n % 6) as usize;
+            let markers = if slot >= 2 { vec![sprawl_marker(slot - 2, (-10.0 + 0.15 * n as f64).to_radians())] } else { vec![] };
+            c.add_frame(&frame_with(n, &markers));
+        }
+        let p = c.progress();
+        assert_eq!(p.steps.iter().map(|s| s.step).collect::<Vec<_>>(), [FINGER_SPRAWL, THUMB_CIRCLING, THUMB_BENDING]);
+        assert!(p.steps[0].is_done(), "{}", p.steps[0]);
+        let circling = &p.steps[1];
+        assert_eq!(circling.state, StepState::Missing);
+        assert!(circling.required);
+        assert!(circling.instruction.contains("circle it about its base"), "{}", circling.instruction);
+        assert!(circling.to_string().contains("missing") && circling.to_string().contains("circle"), "{circling}");
+        assert_eq!(p.steps[2].state, StepState::Missing);
+        assert!(!p.steps[2].required);
+        assert!(!p.required_done());
+        assert_eq!(p.frames_used, 600);
+        let e = c.finish().unwrap_err();
+        assert_eq!(e.finger, Some(Finger::Thumb), "{e}");
+    }
+
+    /// NaN and infinite positions (markers and target) neither panic nor count as samples: the
+    /// markers are counted as ignored points, the targets as frames without the target.
+    #[test]
+    fn garbage_input_is_counted_and_does_not_panic() {
+        let hand = device(FIVE_FINGERS);
+        let mut c = Calibrator::new(&hand);
+        let nan = DVec3::splat(f64::NAN);
+        for n in 0..200u64 {
+            let mut f = frame_with(n, &[nan, DVec3::new(f64::INFINITY, 0.0, 0.0), DVec3::new(10.0, f64::NAN, 3.0)]);
+            match n % 4 {
+                0 => f.bodies[0].position = [f64::NAN, 0.0, 0.0],
+                1 => f.bodies[0].rotation = [f64::NAN; 9],
+                2 => f.bodies.clear(),
+                _ => {}
+            }
+            c.add_frame(&f);
+            if n % 10 == 0 {
+                let p = c.progress();
+                assert!(p.steps.iter().all(|s| !s.is_done()));
+                for s in &p.steps {
+                    let _ = s.to_string();
+                    assert!((0.0..=1.0).contains(&s.fraction()), "{s}");
+                }
+            }
+        }
+        let p = c.progress();
+        assert_eq!(p.frames_without_target, 150);
+        assert_eq!(p.frames_used, 50);
+        assert_eq!(p.points_ignored, 150, "three bad markers in each of the 50 frames with a target");
+        assert!(p.steps.iter().all(|s| s.state == StepState::Missing), "{:?}", p.steps);
+        assert!(c.finish().is_err());
+    }
+
+    /// The centre SDs against hand-computed values: a full circle of n points, radius r:
+    /// Σ u uᵀ − b bᵀ/n = n/2 in the plane (b = 0), n along the normal, so SD = σ √(2/n); a
+    /// sphere's centre from points spread evenly over it (± on three axes): Σ u uᵀ = n/3 I.
+    #[test]
+    fn centre_sd_matches_hand_computed_values() {
+        let n = 360;
+        let pts: Vec<DVec3> = (0..n).map(|i| {
+            let a = (i as f64).to_radians();
+            DVec3::new(50.0 * a.cos(), 50.0 * a.sin(), 0.0)
+        }).collect();
+        let c = fit::fit_circle_3d(&pts).unwrap();
+        let sd = circle_centre_sd(&pts, &c, 0.3);
+        assert!((sd - 0.3 * (2.0 / n as f64).sqrt()).abs() < 1e-9, "{sd}");
+        let axes = [DVec3::X, -DVec3::X, DVec3::Y, -DVec3::Y, DVec3::Z, -DVec3::Z];
+        let sphere: Vec<DVec3> = (0..60).map(|i| axes[i % 6] * 40.0).collect();
+        let sd = sphere_centre_sd(&[&sphere], DVec3::ZERO, 0.3);
+        assert!((sd - 0.3 / (60.0f64 / 3.0).sqrt()).abs() < 1e-9, "{sd}");
+        // All points in one direction: nothing determines the centre along it.
+        let line: Vec<DVec3> = (0..10).map(|_| DVec3::X * 40.0).collect();
+        assert_eq!(sphere_centre_sd(&[&line], DVec3::ZERO, 0.3), f64::INFINITY);
+    }
+}
