@@ -7,6 +7,7 @@
 //!   UDP input, recordings (as fast as possible or paced), the demo's simulated stream.
 //! - [`udp`], [`viewer`], [`queue`], [`latency`], [`signal`]: sockets, the viewer server (page +
 //!   WebSocket), the drop-oldest queue for slow consumers, latency percentiles, Ctrl-C.
+//! - [`calibrate_live`]: `calibrate --live`, the guided calibration on a live stream.
 //! - [`run`]: the subcommands; `track`/`view` in [`track`], `demo` in [`demo`], `simulate` (and
 //!   the simulated session's options) in [`simulate`].
 //! - [`settings`]: the tracker's command-line options.
@@ -16,6 +17,7 @@
 //! - [`accuracy`]: joint errors of a result against ground truth, for the demo and the tests.
 
 pub mod accuracy;
+pub mod calibrate_live;
 pub mod demo;
 pub mod eval;
 pub mod export;

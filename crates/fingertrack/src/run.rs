@@ -49,12 +49,31 @@ pub struct CalibrateArgs {
     /// Device file (TOML): what is strapped on which hand.
     #[arg(long)]
     pub device: PathBuf,
-    /// Recording (.dtrack) of the calibration motion.
+    /// Recording (.dtrack) of the calibration motion, or with --live udp:ADDR:PORT to listen for
+    /// DTrack datagrams (a multicast group address joins the group).
     #[arg(long)]
-    pub input: PathBuf,
+    pub input: String,
     /// Hand profile to write (TOML).
     #[arg(long)]
     pub out: PathBuf,
+    /// Guide the user through the steps on a live stream (--input udp:ADDR:PORT): progress per
+    /// step, stops by itself when every selected step is well determined.
+    #[arg(long)]
+    pub live: bool,
+    /// Live: the steps to wait for: "required" (default), "all", or a comma list such as
+    /// "thumb-bending" (the required steps are always included).
+    #[arg(long)]
+    pub steps: Option<String>,
+    /// Live: stop after this many seconds even if steps are missing (the profile is written when
+    /// the required steps allow one).
+    #[arg(long)]
+    pub timeout: Option<f64>,
+    /// Live: keep the raw input datagrams in this .dtrack file (for an offline calibrate later).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Live: stop after this many input datagrams.
+    #[arg(long)]
+    pub max_datagrams: Option<u64>,
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -92,11 +111,25 @@ pub fn calibrate_frames(device: &DeviceConfig, frames: &[Frame]) -> Result<Profi
 }
 
 fn calibrate(a: &CalibrateArgs) -> Result<()> {
+    if let Some(addr) = a.input.strip_prefix("udp:") {
+        if !a.live {
+            return err(format!("--input {}: live input needs --live (the guided calibration)", a.input));
+        }
+        let addr = crate::udp::resolve("--input udp:", addr)?;
+        return crate::calibrate_live::calibrate_live(a, addr);
+    }
+    if a.live {
+        return err(format!("--live listens for DTrack datagrams: use --input udp:ADDR:PORT, not {:?}", a.input));
+    }
+    if a.steps.is_some() || a.timeout.is_some() || a.record.is_some() || a.max_datagrams.is_some() {
+        return err("--steps, --timeout, --record and --max-datagrams are for --live; a recording is calibrated from all its frames");
+    }
+    let input = PathBuf::from(&a.input);
     let device = load_device(&a.device)?;
-    let (frames, stats) = read_all(&a.input)?;
+    let (frames, stats) = read_all(&input)?;
     eprintln!("calibration recording: {}", stats.summary());
     if frames.is_empty() {
-        return err(format!("{}: no usable datagrams", a.input.display()));
+        return err(format!("{}: no usable datagrams", input.display()));
     }
     let profile = calibrate_frames(&device, &frames)?;
     std::fs::write(&a.out, profile.to_toml_string()).map_err(|e| CliError(format!("cannot write {}: {e}", a.out.display())))?;

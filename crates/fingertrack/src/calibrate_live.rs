@@ -1,0 +1,423 @@
+//! `fingertrack calibrate --live`: a guided calibration on a live DTrack stream.
+//!
+//! Every datagram goes to one [`Calibrator`] per hand of the device; every half second of
+//! stream time (the datagrams' `ts`, or 30 frames without one) the calibrators' progress
+//! ([`Calibrator::progress`]) is computed and shown: which step to do now with a short
+//! instruction, one progress line per step (redrawn in place on a terminal; one line per change
+//! of state or per 10 % otherwise), a message when a step is well determined and what comes next.
+//! The run stops by itself when every selected step (`--steps`; the required ones by default) is
+//! done for every hand, or on Ctrl-C / `--timeout`; then the profile is written (when the
+//! required steps allow one) and the final report printed. Because progress is evaluated on
+//! stream time, where it stops depends only on the datagrams, never on the machine's speed.
+
+use crate::run::{CalibrateArgs, load_device};
+use crate::signal::{StopFlag, stop_on_signals};
+use crate::sink::{Delivery, FileSink};
+use crate::source::SourceStats;
+use crate::udp::{MAX_UDP_PAYLOAD, open_input};
+use crate::{CliError, Result, err};
+use fingertrack_core::calibrate::{Calibrator, CalibrationProgress, StepState, StepStatus};
+use fingertrack_core::device::DeviceConfig;
+use fingertrack_core::profile::Profile;
+use fingertrack_dtrack::Frame;
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::{ErrorKind, IsTerminal, Write};
+use std::net::SocketAddr;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+/// Stream time between two progress evaluations (s).
+pub const EVALUATE_EVERY_S: f64 = 0.5;
+/// Frames between two evaluations when the datagrams carry no time stamp.
+pub const EVALUATE_EVERY_FRAMES: u64 = 30;
+/// After this long with datagrams but no hand target, the hint about the target id is printed.
+const NO_TARGET_HINT_AFTER: Duration = Duration::from_secs(2);
+/// While no datagram arrives, a reminder this often.
+const WAITING_REMINDER: Duration = Duration::from_secs(10);
+
+/// Which steps the live guide asks for: the required ones always, plus these optional ones.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum StepChoice {
+    /// Only the required steps (the default).
+    Required,
+    /// Every step, optional ones included.
+    All,
+    /// The required steps and these (keys as [`StepStatus::key`], e.g. `thumb-bending`).
+    These(BTreeSet<String>),
+}
+
+impl StepChoice {
+    /// Parses `--steps`: `required`, `all`, or a comma list of step keys, checked against the
+    /// steps the device's hands have (`known`).
+    pub fn parse(s: &str, known: &[String]) -> Result<StepChoice> {
+        match s.trim() {
+            "required" | "" => return Ok(StepChoice::Required),
+            "all" => return Ok(StepChoice::All),
+            _ => {}
+        }
+        let mut set = BTreeSet::new();
+        for name in s.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+            let key = name.replace(' ', "-");
+            if !known.contains(&key) {
+                return err(format!("--steps: unknown step {name:?}; the steps are {} (or \"required\", \"all\")", known.join(", ")));
+            }
+            set.insert(key);
+        }
+        Ok(StepChoice::These(set))
+    }
+
+    /// True when the guide waits for this step.
+    pub fn includes(&self, step: &StepStatus) -> bool {
+        step.required
+            || match self {
+                StepChoice::Required => false,
+                StepChoice::All => true,
+                StepChoice::These(set) => set.contains(&step.key()),
+            }
+    }
+}
+
+/// Why the live calibration ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    /// Every selected step was done for every hand.
+    Done,
+    Signal,
+    Timeout,
+    /// `--max-datagrams` reached.
+    MaxDatagrams,
+}
+
+/// The guide's terminal output: events (instructions, step done, hints) scroll; the progress
+/// lines are redrawn in place on a terminal, or printed when they change enough otherwise.
+struct Display {
+    tty: bool,
+    /// Lines of the progress block currently on the terminal (tty).
+    block: usize,
+    /// Per progress line: the last coarse state printed (not a tty).
+    printed: BTreeMap<String, String>,
+}
+
+impl Display {
+    fn new(tty: bool) -> Display {
+        Display { tty, block: 0, printed: BTreeMap::new() }
+    }
+
+    fn show(&mut self, events: &[String], lines: &[(String, String, String)]) {
+        let mut err = std::io::stderr().lock();
+        let mut out = String::new();
+        if self.tty {
+            if self.block > 0 {
+                // Up to the block's first line, then clear to the end of the screen.
+                out += &format!("\x1b[{}F\x1b[J", self.block);
+            }
+            for e in events {
+                out += e;
+                out.push('\n');
+            }
+            for (_, _, text) in lines {
+                out += text;
+                out.push('\n');
+            }
+            self.block = lines.len();
+        } else {
+            for e in events {
+                out += e;
+                out.push('\n');
+            }
+            for (key, coarse, text) in lines {
+                if self.printed.get(key) != Some(coarse) {
+                    self.printed.insert(key.clone(), coarse.clone());
+                    out += text;
+                    out.push('\n');
+                }
+            }
+        }
+        let _ = err.write_all(out.as_bytes());
+        let _ = err.flush();
+    }
+
+    /// Prints a message below the block (which is not redrawn after it).
+    fn message(&mut self, text: &str) {
+        self.block = 0;
+        eprintln!("{text}");
+    }
+}
+
+/// One hand's calibration with what the guide last told about it.
+struct HandRun {
+    calibrator: Calibrator,
+    last: Option<CalibrationProgress>,
+    hinted_no_target: bool,
+}
+
+/// The guided live calibration: listens on `addr`, writes the profile to `a.out`.
+pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
+    if let Some(t) = a.timeout
+        && !(t.is_finite() && t > 0.0)
+    {
+        return err("--timeout must be a number of seconds above 0");
+    }
+    let device = load_device(&a.device)?;
+    let known = step_keys(&device);
+    let choice = StepChoice::parse(a.steps.as_deref().unwrap_or("required"), &known)?;
+    let mut record = match &a.record {
+        Some(p) => Some(FileSink::create(p, Delivery::Blocking)?),
+        None => None,
+    };
+    let socket = open_input(addr)?;
+    let stop: StopFlag = stop_on_signals(StopFlag::default());
+    let source = format!("udp:{addr}");
+    let local = socket.local_addr().map(|l| l.to_string()).unwrap_or_else(|_| addr.to_string());
+    let mut hands: Vec<HandRun> = device.hands.iter().map(|h| HandRun { calibrator: Calibrator::new(h), last: None, hinted_no_target: false }).collect();
+    let multi = hands.len() > 1;
+    let mut display = Display::new(std::io::stderr().is_terminal());
+
+    eprintln!("listening for DTrack datagrams on udp:{local}; Ctrl-C ends (the profile is written when the required steps are done)");
+    for h in &hands {
+        let plan = h.calibrator.progress();
+        let who = if multi { format!("hand {:?}: ", h.calibrator.hand().name) } else { String::new() };
+        eprintln!("{who}calibration steps, in this order:");
+        for (i, s) in plan.steps.iter().enumerate() {
+            let kind = if s.required {
+                "required".to_string()
+            } else if choice.includes(s) {
+                "optional, asked for".to_string()
+            } else {
+                format!("optional, add it with --steps {}", s.key())
+            };
+            eprintln!("  {}. {} ({kind}): {}; determines {}", i + 1, s.step, s.instruction, s.determines);
+        }
+    }
+
+    let mut stats = SourceStats::default();
+    let mut frame = Frame::default();
+    let mut buf = vec![0u8; MAX_UDP_PAYLOAD + 1];
+    let started = Instant::now();
+    let mut first_datagram: Option<Instant> = None;
+    let mut last_datagram = started;
+    let mut last_reminder = started;
+    let mut last_eval: Option<(Option<f64>, u64)> = None;
+    let mut pending = false;
+    let mut bodies_seen: BTreeSet<u32> = BTreeSet::new();
+    let mut last_frame_number: Option<u64> = None;
+    let mut reason = None;
+    let timeout = a.timeout.map(Duration::from_secs_f64);
+
+    while reason.is_none() {
+        if stop.load(Ordering::Relaxed) {
+            reason = Some(StopReason::Signal);
+            break;
+        }
+        if timeout.is_some_and(|t| started.elapsed() >= t) {
+            reason = Some(StopReason::Timeout);
+            break;
+        }
+        if a.max_datagrams.is_some_and(|m| stats.datagrams >= m) {
+            reason = Some(StopReason::MaxDatagrams);
+            break;
+        }
+        match socket.recv(&mut buf) {
+            Ok(n) => {
+                let now = Instant::now();
+                first_datagram.get_or_insert(now);
+                last_datagram = now;
+                if n == buf.len() {
+                    stats.count_oversized(&source, n);
+                }
+                if let Some(r) = &mut record {
+                    r.write(&buf[..n])?;
+                    if !buf[..n].ends_with(b"\n") {
+                        r.write(b"\r\n")?;
+                    }
+                }
+                if !stats.parse(&source, &buf[..n], &mut frame) {
+                    continue;
+                }
+                for b in &frame.bodies {
+                    bodies_seen.insert(b.id);
+                }
+                for h in &mut hands {
+                    h.calibrator.add_frame(&frame);
+                }
+                last_frame_number = Some(frame.number);
+                pending = true;
+                let due = match (last_eval, frame.time()) {
+                    (None, _) => true,
+                    (Some((Some(t0), _)), Some(t)) => !(t - t0 < EVALUATE_EVERY_S) || t < t0,
+                    (Some((_, n0)), _) => frame.number.abs_diff(n0) >= EVALUATE_EVERY_FRAMES,
+                };
+                if due {
+                    last_eval = Some((frame.time(), frame.number));
+                    pending = false;
+                    if evaluate(&mut hands, &choice, &mut display, multi) {
+                        reason = Some(StopReason::Done);
+                    }
+                }
+            }
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {
+                // The stream paused: show what came in since the last evaluation.
+                if pending {
+                    pending = false;
+                    if evaluate(&mut hands, &choice, &mut display, multi) {
+                        reason = Some(StopReason::Done);
+                    }
+                }
+                let now = Instant::now();
+                if now.duration_since(last_datagram) >= WAITING_REMINDER && now.duration_since(last_reminder) >= WAITING_REMINDER {
+                    last_reminder = now;
+                    let what = if first_datagram.is_some() { "no datagram for 10 s" } else { "no datagram yet" };
+                    display.message(&format!("waiting for DTrack datagrams on udp:{local} ({what}): is DTrack sending to this address and port?"));
+                }
+            }
+            Err(e) => return Err(CliError(format!("receiving on {source}: {e}"))),
+        }
+        // No target: a hint naming the id the device file expects and the ids that do come.
+        if let Some(first) = first_datagram
+            && first.elapsed() >= NO_TARGET_HINT_AFTER
+        {
+            for h in &mut hands {
+                if h.calibrator.frames_used() == 0 && !h.hinted_no_target {
+                    h.hinted_no_target = true;
+                    display.message(&no_target_hint(&h.calibrator, &bodies_seen, stats.datagrams));
+                }
+            }
+        }
+    }
+    if pending && reason != Some(StopReason::Done) {
+        evaluate(&mut hands, &choice, &mut display, multi);
+    }
+    display.message("");
+    let reason = reason.unwrap_or(StopReason::Signal);
+    let at = last_frame_number.map(|n| format!(" at frame {n}")).unwrap_or_default();
+    let stream = first_datagram.map(|f| last_datagram.duration_since(f).as_secs_f64()).unwrap_or(0.0);
+    match reason {
+        StopReason::Done => eprintln!(
+            "stopped{at}: every {} step is well determined ({} datagrams, {stream:.1} s)",
+            if matches!(choice, StepChoice::Required) { "required" } else { "selected" },
+            stats.datagrams
+        ),
+        StopReason::Signal => eprintln!("stopped (signal){at}"),
+        StopReason::Timeout => eprintln!("stopped (--timeout){at}"),
+        StopReason::MaxDatagrams => eprintln!("stopped (--max-datagrams){at}"),
+    }
+    eprintln!("input: {}", stats.summary());
+    if let Some(r) = &mut record {
+        r.finish()?;
+        eprintln!("recorded the raw input to {}", r.path().display());
+    }
+
+    // The profile from everything received, and the report.
+    let mut profiles = Vec::new();
+    let mut failures = Vec::new();
+    for h in hands {
+        let name = h.calibrator.hand().name.clone();
+        let progress = h.calibrator.progress();
+        let no_target = (h.calibrator.frames_used() == 0).then(|| no_target_hint(&h.calibrator, &bodies_seen, stats.datagrams));
+        match h.calibrator.finish() {
+            Ok((profile, report)) => {
+                eprint!("{report}");
+                profiles.push(profile);
+            }
+            Err(e) => {
+                eprintln!("hand {name:?}: the steps so far:");
+                for s in &progress.steps {
+                    eprintln!("    {s}");
+                }
+                if let Some(hint) = no_target {
+                    eprintln!("{hint}");
+                }
+                failures.push(format!("hand {name:?}: {e}"));
+            }
+        }
+    }
+    if !failures.is_empty() {
+        return err(format!("{}; no profile written", failures.join("; ")));
+    }
+    let profile = Profile { hands: profiles };
+    std::fs::write(&a.out, profile.to_toml_string()).map_err(|e| CliError(format!("cannot write {}: {e}", a.out.display())))?;
+    eprintln!("profile written to {}", a.out.display());
+    Ok(())
+}
+
+/// The step keys the device's hands have (for `--steps`).
+pub fn step_keys(device: &DeviceConfig) -> Vec<String> {
+    let mut keys: Vec<String> = Vec::new();
+    for h in &device.hands {
+        for s in Calibrator::new(h).progress().steps {
+            if !keys.contains(&s.key()) {
+                keys.push(s.key());
+            }
+        }
+    }
+    keys
+}
+
+fn no_target_hint(c: &Calibrator, bodies: &BTreeSet<u32>, datagrams: u64) -> String {
+    let hand = c.hand();
+    let seen = if bodies.is_empty() {
+        "no 6d bodies at all: is the hand target defined in DTrack and its 6d output on?".to_string()
+    } else {
+        format!("bodies seen: {}", bodies.iter().map(u32::to_string).collect::<Vec<_>>().join(", "))
+    };
+    format!(
+        "hint: hand {:?}: the hand target (6d body id {}) is not in the {datagrams} datagrams so far ({seen}); check `target` in the device file and that the target is visible",
+        hand.name, hand.target
+    )
+}
+
+/// Computes every hand's progress, tells what changed, redraws the lines; true when every
+/// selected step of every hand is done.
+fn evaluate(hands: &mut [HandRun], choice: &StepChoice, display: &mut Display, multi: bool) -> bool {
+    let mut events = Vec::new();
+    let mut lines = Vec::new();
+    let mut all_done = true;
+    for h in hands.iter_mut() {
+        let progress = h.calibrator.progress();
+        let who = if multi { format!("hand {:?}: ", progress.hand) } else { String::new() };
+        let selected: Vec<&StepStatus> = progress.steps.iter().filter(|s| choice.includes(s)).collect();
+        let current = |p: &CalibrationProgress| p.steps.iter().filter(|s| choice.includes(s)).find(|s| !s.is_done()).map(|s| s.step);
+        let now = current(&progress);
+        let before = h.last.as_ref().map(|p| current(p));
+        for s in &selected {
+            let old = h.last.as_ref().and_then(|p| p.step(s.step));
+            let was_done = old.is_some_and(StepStatus::is_done);
+            let was_rejected = old.map(|o| matches!(o.state, StepState::Rejected(_))).unwrap_or(false);
+            if s.is_done() && !was_done {
+                let what = s.result.clone().unwrap_or_else(|| s.determines.clone());
+                events.push(format!("{who}✓ {} is well determined → {what}", s.step));
+            }
+            if let StepState::Rejected(why) = &s.state
+                && !was_rejected
+            {
+                events.push(format!("{who}✗ {}: {why}", s.step));
+            }
+        }
+        if before != Some(now) {
+            match now {
+                Some(step) => {
+                    if let Some(s) = progress.step(step) {
+                        let word = if before.is_none() { "now" } else { "next" };
+                        events.push(format!("{who}{word}: {} — {}", s.step, s.instruction));
+                    }
+                }
+                None => events.push(format!("{who}every {} step is done", if matches!(choice, StepChoice::Required) { "required" } else { "selected" })),
+            }
+        }
+        for s in &selected {
+            let bar_len = 20usize;
+            let filled = ((s.fraction() * bar_len as f64).round() as usize).min(bar_len);
+            let bar = format!("[{}{}]", "#".repeat(filled), ".".repeat(bar_len - filled));
+            let text = format!("  {who}{:<16} {bar} {:>8}  {}", s.step, s.state_text(), s.parts_text());
+            let coarse = match &s.state {
+                StepState::InProgress(f) => format!("{:.0}", (f * 10.0).floor()),
+                other => format!("{other:?}").chars().take(12).collect(),
+            };
+            lines.push((format!("{who}{}", s.step), coarse, text));
+        }
+        all_done &= now.is_none();
+        h.last = Some(progress);
+    }
+    display.show(&events, &lines);
+    all_done
+}
