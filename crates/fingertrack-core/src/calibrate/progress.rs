@@ -276,6 +276,26 @@ fn sd_from_normal_matrix(m: DMat3, sigma: f64) -> f64 {
     if smallest > 1e-9 * values[2].max(1e-300) && smallest > 0.0 { sigma / smallest.sqrt() } else { f64::INFINITY }
 }
 
+/// How far (mm) a marker must have moved — the largest distance of its samples from their mean —
+/// before its arc or cone is measured: a still marker's samples fit any tiny circle or sphere.
+pub const MIN_MOTION_MM: f64 = 10.0;
+
+/// The largest distance (mm) of the points from their mean; 0 for none.
+pub fn motion_extent_mm(pts: &[DVec3]) -> f64 {
+    if pts.is_empty() {
+        return 0.0;
+    }
+    let mean = pts.iter().sum::<DVec3>() / pts.len() as f64;
+    let d = pts.iter().map(|p| p.distance(mean)).fold(0.0, f64::max);
+    if d.is_finite() { d } else { 0.0 }
+}
+
+/// A straight finger's MCP-to-marker radius: its length within the calibration's 20–150 mm.
+fn plausible_finger_radius(radius: f64, tip_offset_mm: f64) -> bool {
+    let length = radius - tip_offset_mm;
+    length > 20.0 && length < 150.0
+}
+
 fn ratio(have: f64, need: f64) -> f64 {
     if !(need > 0.0) {
         return 1.0;
@@ -406,7 +426,10 @@ impl Calibrator {
                 fraction: 0.0,
                 problem: None,
             };
-            if let Ok(c) = fit::fit_circle_3d(&pts) {
+            // A still finger's points fit any tiny circle: trust a fit only once the marker has
+            // moved and the radius is a finger's.
+            let fitted = fit::fit_circle_3d(&pts).ok().filter(|c| motion_extent_mm(&pts) >= MIN_MOTION_MM && plausible_finger_radius(c.radius, self.hand.tip_offset_mm));
+            if let Some(c) = fitted {
                 let sd = circle_centre_sd(&pts, &c, c.rms.max(targets.noise_floor_mm));
                 part.covered = c.arc_deg;
                 part.rms_mm = Some(c.rms);
@@ -420,11 +443,7 @@ impl Calibrator {
                         c.rms, limits.max_rms_mm
                     ));
                 } else if part.fraction >= 1.0 {
-                    let length = c.radius - self.hand.tip_offset_mm;
-                    if !(length > 20.0 && length < 150.0) {
-                        part.problem = Some(format!("the {f}'s fitted length {length:.1} mm is implausible: keep the finger straight"));
-                    }
-                    lengths.push(format!("{f} {length:.1}"));
+                    lengths.push(format!("{f} {:.1}", c.radius - self.hand.tip_offset_mm));
                 }
                 if c.arc_deg >= limits.min_arc_deg {
                     normals.push(c.normal);
@@ -497,7 +516,10 @@ impl Calibrator {
         if !self.hand.has_thumb_nail() {
             part.problem = Some("the thumb needs its nail marker (thumb_nail) in the device's schedule to be calibrated".to_string());
         } else if n >= 3
+            && motion_extent_mm(&tip) >= MIN_MOTION_MM
             && let Ok((centre, radii, rms)) = fit::fit_concentric_spheres(&[&tip, &nail])
+            && radii[0] > 30.0
+            && radii[0] < 250.0
         {
             let dirs: Vec<DVec3> = tip.iter().map(|p| (*p - centre).normalize_or_zero()).collect();
             let mean_dir = dirs.iter().sum::<DVec3>().normalize_or_zero();
@@ -716,7 +738,11 @@ slots = [["thumb_tip"], ["thumb_nail"], ["index"], ["middle"], ["ring"], ["littl
                 let first = k as u64;
                 let latest = n - (n + 4 - k as u64) % 4;
                 let swept = (theta(latest) - theta(first)).to_degrees();
-                assert!((part.covered - swept).abs() < 0.01, "{}: arc {} vs swept {swept}", part.label, part.covered);
+                // Below MIN_MOTION_MM of motion no arc is measured (a 20° sweep of 80 mm is a
+                // 28 mm chord: measured by then).
+                if part.covered > 0.0 || swept >= 20.0 {
+                    assert!((part.covered - swept).abs() < 0.01, "{}: arc {} vs swept {swept}", part.label, part.covered);
+                }
                 assert_eq!(part.samples as u64, (latest - first) / 4 + 1);
             }
             saw_in_progress |= matches!(s.state, StepState::InProgress(_));

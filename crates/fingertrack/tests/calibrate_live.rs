@@ -1,0 +1,339 @@
+//! `fingertrack calibrate --live` on loopback: a simulated calibration motion (fingertrack-sim)
+//! replayed over UDP to the binary, which guides through the steps and stops by itself when they
+//! are well determined; the profile it writes is the offline `calibrate` of the frames up to
+//! where it stopped. Also: the optional thumb-bending step on request, the no-target hint,
+//! Ctrl-C and --timeout, bad datagrams counted.
+
+use fingertrack_core::profile::Profile;
+use fingertrack_dtrack::{Frame, RecordingReader, write_frame};
+use fingertrack_sim::{HandKind, Realism, Scenario, simulate};
+use std::io::{BufRead, BufReader};
+use std::net::UdpSocket;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_fingertrack"))
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fingertrack-calibrate-live-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn free_udp_port() -> u16 {
+    UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+fn datagram(frame: &Frame) -> Vec<u8> {
+    let mut out = Vec::new();
+    write_frame(&mut out, frame);
+    out
+}
+
+/// Starts the binary with its stderr read line by line on a thread.
+fn spawn(cmd: &mut Command) -> (Child, mpsc::Receiver<String>) {
+    let mut child = cmd.stderr(Stdio::piped()).stdout(Stdio::null()).spawn().unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(|l| l.ok()) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    (child, rx)
+}
+
+fn wait_for(rx: &mpsc::Receiver<String>, what: &str, seen: &mut Vec<String>) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while Instant::now() < deadline {
+        if let Ok(line) = rx.recv_timeout(Duration::from_millis(100)) {
+            let hit = line.contains(what);
+            seen.push(line);
+            if hit {
+                return;
+            }
+        }
+    }
+    panic!("no {what:?} on stderr; got {seen:#?}");
+}
+
+/// Waits (at most 60 s) for the child to end by itself; SIGINT and a failure if it does not.
+fn wait_exit(child: &mut Child) -> ExitStatus {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while Instant::now() < deadline {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    sigint(child);
+    let _ = child.wait();
+    panic!("calibrate --live did not stop by itself");
+}
+
+fn sigint(child: &Child) {
+    // SAFETY: sending a signal to our own child process.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
+}
+
+/// Sends the datagrams to the port, a little paced (the receive buffer is the kernel's).
+fn send_all(port: u16, datagrams: &[Vec<u8>]) {
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    for (i, d) in datagrams.iter().enumerate() {
+        // The receiver may have stopped already (that is what is tested): ignore refusals.
+        let _ = tx.send_to(d, ("127.0.0.1", port));
+        if i % 5 == 4 {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+}
+
+fn live_command(d: &Path, port: u16, extra: &[&str]) -> Command {
+    let mut c = bin();
+    c.args(["calibrate", "--live", "--device"])
+        .arg(d.join("device.toml"))
+        .arg("--input")
+        .arg(format!("udp:127.0.0.1:{port}"))
+        .arg("--out")
+        .arg(d.join("live.toml"))
+        .arg("--record")
+        .arg(d.join("rec.dtrack"))
+        .args(extra);
+    c
+}
+
+/// Runs a live calibration over the datagrams; returns its stderr, exit status and the frame it
+/// said it stopped at.
+fn run_live(d: &Path, datagrams: &[Vec<u8>], extra: &[&str]) -> (String, ExitStatus, Option<u64>) {
+    let port = free_udp_port();
+    let (mut child, lines) = spawn(&mut live_command(d, port, extra));
+    let mut seen = Vec::new();
+    wait_for(&lines, "listening for DTrack datagrams", &mut seen);
+    send_all(port, datagrams);
+    let status = wait_exit(&mut child);
+    seen.extend(lines.iter());
+    let stderr = seen.join("\n");
+    let stop = stderr.lines().find_map(|l| l.strip_prefix("stopped at frame ")).and_then(|r| r.split(':').next()).and_then(|n| n.parse().ok());
+    (stderr, status, stop)
+}
+
+/// The offline `calibrate` of `frames` (written as a recording); its profile.
+fn offline(d: &Path, name: &str, frames: &[&Frame]) -> Profile {
+    let path = d.join(format!("{name}.dtrack"));
+    let bytes: Vec<u8> = frames.iter().flat_map(|f| datagram(f)).collect();
+    std::fs::write(&path, bytes).unwrap();
+    let out = d.join(format!("{name}.toml"));
+    let o = bin().args(["calibrate", "--device"]).arg(d.join("device.toml")).arg("--input").arg(&path).arg("--out").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    load(&out)
+}
+
+fn load(path: &Path) -> Profile {
+    Profile::from_toml_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Every number of two profiles within `tol` (mm; the rotations' entries too).
+fn assert_profiles_close(a: &Profile, b: &Profile, tol: f64) {
+    assert_eq!(a.hands.len(), b.hands.len());
+    for (x, y) in a.hands.iter().zip(&b.hands) {
+        let fx: [f64; 12] = [x.frame.rotation.to_cols_array().as_slice(), x.frame.translation.to_array().as_slice()].concat().try_into().unwrap();
+        let fy: [f64; 12] = [y.frame.rotation.to_cols_array().as_slice(), y.frame.translation.to_array().as_slice()].concat().try_into().unwrap();
+        for (u, v) in fx.iter().zip(&fy) {
+            assert!((u - v).abs() <= tol, "hand frame {fx:?} vs {fy:?}");
+        }
+        assert_eq!(x.long_fingers.len(), y.long_fingers.len());
+        for (f, g) in x.long_fingers.iter().zip(&y.long_fingers) {
+            assert_eq!(f.finger, g.finger);
+            assert!(f.geometry.mcp.distance(g.geometry.mcp) <= tol, "{:?} MCP {} vs {}", f.finger, f.geometry.mcp, g.geometry.mcp);
+            for (l, m) in f.geometry.lengths.iter().zip(&g.geometry.lengths) {
+                assert!((l - m).abs() <= tol, "{:?} lengths {:?} vs {:?}", f.finger, f.geometry.lengths, g.geometry.lengths);
+            }
+        }
+        let (t, u) = (x.thumb.as_ref().unwrap(), y.thumb.as_ref().unwrap());
+        assert!(t.geometry.cmc.distance(u.geometry.cmc) <= tol, "CMC {} vs {}", t.geometry.cmc, u.geometry.cmc);
+        for (l, m) in t.geometry.lengths.iter().zip(&u.geometry.lengths) {
+            assert!((l - m).abs() <= tol, "thumb lengths {:?} vs {:?}", t.geometry.lengths, u.geometry.lengths);
+        }
+    }
+}
+
+/// Six time slots (the paper's schedule), the default 14 s calibration, then 3 s of free motion
+/// as trailing frames that must never reach the calibration; three bad datagrams among them.
+/// The live guide walks through the sprawl and the circling, stops by itself before the
+/// calibration motion ends, and its profile is the offline calibration of the frames up to the
+/// frame it stopped at (and of its own recording of the raw input).
+#[test]
+fn stops_by_itself_when_the_required_steps_are_done_and_matches_offline() {
+    let d = tmpdir("required");
+    let s = Scenario { seed: 7, rate_hz: 60.0, tracking_s: 3.0, ..Scenario::default() };
+    let sim = simulate(&s);
+    std::fs::write(d.join("device.toml"), &sim.device_toml).unwrap();
+    let mut datagrams: Vec<Vec<u8>> = sim.calibration.iter().chain(&sim.tracking).map(datagram).collect();
+    for (i, bad) in [&b"hello\r\n"[..], b"fr -3\r\n3d 0\r\n", &[0xff, 0x00, 0x17]].into_iter().enumerate() {
+        datagrams.insert(50 + 100 * i, bad.to_vec());
+    }
+    let (stderr, status, stop) = run_live(&d, &datagrams, &[]);
+    assert!(status.success(), "exit {status:?}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let stop = stop.unwrap_or_else(|| panic!("no 'stopped at frame' line: {stderr}"));
+    let last_calibration = sim.calibration.last().unwrap().number;
+    eprintln!("six slots: stopped at frame {stop}, {} of {} calibration frames", stop + 1 - sim.calibration[0].number, sim.calibration.len());
+    assert!(stop < last_calibration, "stopped at {stop}, the calibration motion ends at {last_calibration}: {stderr}");
+    // Progress mentions each step, tells when it is done and what comes next.
+    for needle in [
+        "now: finger sprawl",
+        "✓ finger sprawl is well determined",
+        "next: thumb circling",
+        "✓ thumb circling is well determined",
+        "every required step is done",
+        "thumb bending (optional, add it with --steps thumb-bending)",
+        "3 rejected",
+    ] {
+        assert!(stderr.contains(needle), "no {needle:?} in {stderr}");
+    }
+    // Progress lines per step (not a terminal: one per change), their percentages increasing.
+    let sprawl: Vec<&str> = stderr.lines().filter(|l| l.trim_start().starts_with("finger sprawl ") && l.contains('[')).collect();
+    assert!(sprawl.len() >= 3, "{sprawl:#?}");
+    // The final report lists the steps.
+    assert!(stderr.contains("steps found in the recording:"), "{stderr}");
+    // The same profile as offline, from the frames up to the stop.
+    let live = load(&d.join("live.toml"));
+    let used: Vec<&Frame> = sim.calibration.iter().chain(&sim.tracking).filter(|f| f.number <= stop).collect();
+    let reference = offline(&d, "upto", &used);
+    assert_profiles_close(&live, &reference, 1e-9);
+    // Its own recording holds exactly what it used: the same profile again.
+    let o = bin()
+        .args(["calibrate", "--device"])
+        .arg(d.join("device.toml"))
+        .arg("--input")
+        .arg(d.join("rec.dtrack"))
+        .arg("--out")
+        .arg(d.join("rec.toml"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_profiles_close(&live, &load(&d.join("rec.toml")), 1e-9);
+    // A recording is cut into datagrams at `fr` lines: two of the bad datagrams have none and
+    // join the one before; `fr -3` counts.
+    let mut r = RecordingReader::new(BufReader::new(std::fs::File::open(d.join("rec.dtrack")).unwrap()));
+    let mut recorded = 0;
+    while r.next_datagram().unwrap().is_some() {
+        recorded += 1;
+    }
+    assert_eq!(recorded, used.len() + 1, "the good datagrams up to the stop and the bad one with an fr line");
+    let raw = std::fs::read(d.join("rec.dtrack")).unwrap();
+    assert!(raw.windows(5).any(|w| w == b"hello") && raw.windows(3).any(|w| w == [0xff, 0x00, 0x17]), "bad datagrams recorded as received");
+}
+
+/// Passive markers with the thumb-bending step at the end of the motion: with only the required
+/// steps the guide stops before the bending starts; with `--steps thumb-bending` it waits for it,
+/// and the profile has the two thumb links measured (unequal), equal to the offline calibration.
+#[test]
+fn waits_for_the_optional_thumb_bending_step_when_asked() {
+    let d = tmpdir("bending");
+    // A realistic hand: its thumb's metacarpal is about 1.5× the proximal (the model hand's are equal).
+    let s = Scenario { seed: 3, rate_hz: 60.0, tracking_s: 2.0, calibration_thumb_bend_s: 5.0, hand: HandKind::Realistic(Realism::FULL), ..Scenario::default() }.passive();
+    let sim = simulate(&s);
+    std::fs::write(d.join("device.toml"), &sim.device_toml).unwrap();
+    let datagrams: Vec<Vec<u8>> = sim.calibration.iter().chain(&sim.tracking).map(datagram).collect();
+    let first = sim.calibration[0].number;
+    let bend_starts = first + (14.0 * 60.0) as u64;
+    let last_calibration = sim.calibration.last().unwrap().number;
+
+    let (stderr, status, stop) = run_live(&d, &datagrams, &[]);
+    assert!(status.success(), "{stderr}");
+    let stop = stop.unwrap();
+    eprintln!("passive, required steps: stopped at frame {stop} (bending from {bend_starts})");
+    assert!(stop < bend_starts, "{stop} ≥ {bend_starts}: {stderr}");
+
+    let (stderr, status, stop) = run_live(&d, &datagrams, &["--steps", "thumb-bending"]);
+    assert!(status.success(), "{stderr}");
+    let stop = stop.unwrap();
+    eprintln!("passive, with thumb bending: stopped at frame {stop} (bending {bend_starts}–{last_calibration})");
+    assert!(stop > bend_starts && stop < last_calibration, "{stop}: {stderr}");
+    for needle in ["next: thumb bending", "✓ thumb bending is well determined", "every selected step is done", "applied"] {
+        assert!(stderr.contains(needle), "no {needle:?} in {stderr}");
+    }
+    let live = load(&d.join("live.toml"));
+    let thumb = live.hands[0].thumb.as_ref().unwrap();
+    let [metacarpal, proximal, _] = thumb.geometry.lengths;
+    let truth = sim.hand.thumb.unwrap().lengths;
+    eprintln!("thumb links: metacarpal {metacarpal:.1} mm, proximal {proximal:.1} mm; simulated {:.1}, {:.1} mm", truth[0], truth[1]);
+    assert!((metacarpal - proximal).abs() > 5.0, "links measured, not split equally: {:?}", thumb.geometry.lengths);
+    assert!((metacarpal - truth[0]).abs() < 3.0 && (proximal - truth[1]).abs() < 3.0, "{:?} vs {truth:?}", thumb.geometry.lengths);
+    let used: Vec<&Frame> = sim.calibration.iter().filter(|f| f.number <= stop).collect();
+    assert_profiles_close(&live, &offline(&d, "upto", &used), 1e-9);
+}
+
+/// A device naming the wrong target id: a hint with the id it expects and the ids that come;
+/// Ctrl-C ends it with the steps so far and a one-line reason, no profile; bad datagrams counted.
+#[test]
+fn no_target_gives_a_hint_and_ctrl_c_ends_without_a_profile() {
+    let d = tmpdir("target");
+    let s = Scenario { seed: 4, rate_hz: 60.0, tracking_s: 0.5, calibration_s: 4.0, ..Scenario::default() };
+    let sim = simulate(&s);
+    assert!(sim.device_toml.contains("target = 0"), "{}", sim.device_toml);
+    std::fs::write(d.join("device.toml"), sim.device_toml.replace("target = 0", "target = 5")).unwrap();
+    let port = free_udp_port();
+    let (mut child, lines) = spawn(&mut live_command(&d, port, &[]));
+    let mut seen = Vec::new();
+    wait_for(&lines, "listening for DTrack datagrams", &mut seen);
+    let mut datagrams: Vec<Vec<u8>> = sim.calibration.iter().map(datagram).collect();
+    datagrams.insert(10, b"6d 1 [0 1.0][1 2]\r\n".to_vec());
+    send_all(port, &datagrams);
+    wait_for(&lines, "hint:", &mut seen);
+    let hint = seen.last().unwrap().clone();
+    assert!(hint.contains("6d body id 5") && hint.contains("bodies seen: 0"), "{hint}");
+    sigint(&child);
+    let status = child.wait().unwrap();
+    seen.extend(lines.iter());
+    let stderr = seen.join("\n");
+    assert!(!status.success(), "{stderr}");
+    assert!(stderr.contains("stopped (signal)"), "{stderr}");
+    assert!(stderr.contains(&format!("{} datagrams read, 1 rejected", datagrams.len())), "{stderr}");
+    assert!(stderr.contains("never seen") && stderr.contains("no profile written"), "{stderr}");
+    assert!(stderr.contains("finger sprawl: missing"), "{stderr}");
+    assert!(!d.join("live.toml").exists());
+}
+
+/// Only the sprawl arrives: --timeout ends the run; the steps so far say the circling is
+/// missing and what to do; no profile. Wrong combinations of arguments get a one-line reason.
+#[test]
+fn timeout_with_a_step_missing_and_argument_errors() {
+    let d = tmpdir("timeout");
+    let s = Scenario { seed: 5, rate_hz: 60.0, tracking_s: 0.5, ..Scenario::default() };
+    let sim = simulate(&s);
+    std::fs::write(d.join("device.toml"), &sim.device_toml).unwrap();
+    let sprawl: Vec<Vec<u8>> = sim.calibration.iter().take(8 * 60).map(datagram).collect();
+    let port = free_udp_port();
+    let (mut child, lines) = spawn(&mut live_command(&d, port, &["--timeout", "3"]));
+    let mut seen = Vec::new();
+    wait_for(&lines, "listening for DTrack datagrams", &mut seen);
+    send_all(port, &sprawl);
+    let status = wait_exit(&mut child);
+    seen.extend(lines.iter());
+    let stderr = seen.join("\n");
+    assert!(!status.success(), "{stderr}");
+    assert!(stderr.contains("stopped (--timeout)"), "{stderr}");
+    assert!(stderr.contains("✓ finger sprawl is well determined"), "{stderr}");
+    assert!(stderr.contains("thumb circling: missing") || stderr.contains("thumb circling: 0 %"), "{stderr}");
+    assert!(stderr.contains("no profile written"), "{stderr}");
+
+    let run = |args: &[&str]| {
+        let o = bin().arg("calibrate").arg("--device").arg(d.join("device.toml")).args(args).arg("--out").arg(d.join("x.toml")).output().unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    assert!(run(&["--live", "--input", "calib.dtrack"]).contains("--live listens"));
+    assert!(run(&["--input", "udp:127.0.0.1:9"]).contains("needs --live"));
+    assert!(run(&["--input", "calib.dtrack", "--timeout", "3"]).contains("are for --live"));
+    let e = run(&["--live", "--input", "udp:127.0.0.1:0", "--steps", "fist"]);
+    assert!(e.contains("unknown step \"fist\"") && e.contains("thumb-bending"), "{e}");
+}
