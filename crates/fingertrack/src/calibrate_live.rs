@@ -115,8 +115,11 @@ impl Display {
                 out += e;
                 out.push('\n');
             }
+            // Each line cut to the terminal's width, so that it takes one row and the block can
+            // be redrawn by moving up as many rows as it has lines.
+            let width = terminal_width().saturating_sub(1).max(20);
             for (_, _, text) in lines {
-                out += text;
+                out.extend(text.chars().take(width));
                 out.push('\n');
             }
             self.block = lines.len();
@@ -144,11 +147,23 @@ impl Display {
     }
 }
 
+/// Columns of the terminal on stderr (80 when it cannot be asked).
+fn terminal_width() -> usize {
+    let mut size = libc::winsize { ws_row: 0, ws_col: 0, ws_xpixel: 0, ws_ypixel: 0 };
+    // SAFETY: TIOCGWINSZ fills a winsize we own; on failure it is left zeroed.
+    let ok = unsafe { libc::ioctl(libc::STDERR_FILENO, libc::TIOCGWINSZ, &mut size) } == 0;
+    if ok && size.ws_col > 0 { usize::from(size.ws_col) } else { 80 }
+}
+
 /// One hand's calibration with what the guide last told about it.
 struct HandRun {
     calibrator: Calibrator,
     last: Option<CalibrationProgress>,
     hinted_no_target: bool,
+    /// Steps announced well determined: the guide does not send the user back to them when
+    /// their figures dip for a while (e.g. the first bending samples count as circling until
+    /// the bending is recognised). Stopping still needs every selected step done at that moment.
+    announced: BTreeSet<&'static str>,
 }
 
 /// The guided live calibration: listens on `addr`, writes the profile to `a.out`.
@@ -169,7 +184,7 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
     let stop: StopFlag = stop_on_signals(StopFlag::default());
     let source = format!("udp:{addr}");
     let local = socket.local_addr().map(|l| l.to_string()).unwrap_or_else(|_| addr.to_string());
-    let mut hands: Vec<HandRun> = device.hands.iter().map(|h| HandRun { calibrator: Calibrator::new(h), last: None, hinted_no_target: false }).collect();
+    let mut hands: Vec<HandRun> = device.hands.iter().map(|h| HandRun { calibrator: Calibrator::new(h), last: None, hinted_no_target: false, announced: BTreeSet::new() }).collect();
     let multi = hands.len() > 1;
     let mut display = Display::new(std::io::stderr().is_terminal());
 
@@ -242,13 +257,16 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
                 }
                 last_frame_number = Some(frame.number);
                 pending = true;
-                let due = match (last_eval, frame.time()) {
+                // Stream time; frame numbers when there is none (or it is not a number). A clock
+                // that goes back (midnight) evaluates at once and starts over.
+                let time = frame.time().filter(|t| t.is_finite());
+                let due = match (last_eval, time) {
                     (None, _) => true,
-                    (Some((Some(t0), _)), Some(t)) => !(t - t0 < EVALUATE_EVERY_S) || t < t0,
+                    (Some((Some(t0), _)), Some(t)) => t - t0 >= EVALUATE_EVERY_S || t < t0,
                     (Some((_, n0)), _) => frame.number.abs_diff(n0) >= EVALUATE_EVERY_FRAMES,
                 };
                 if due {
-                    last_eval = Some((frame.time(), frame.number));
+                    last_eval = Some((time, frame.number));
                     pending = false;
                     if evaluate(&mut hands, &choice, &mut display, multi) {
                         reason = Some(StopReason::Done);
@@ -366,6 +384,11 @@ fn no_target_hint(c: &Calibrator, bodies: &BTreeSet<u32>, datagrams: u64) -> Str
     )
 }
 
+/// The step to do now: the first selected one not yet announced well determined.
+fn current_step(p: &CalibrationProgress, choice: &StepChoice, announced: &BTreeSet<&'static str>) -> Option<&'static str> {
+    p.steps.iter().filter(|s| choice.includes(s)).find(|s| !s.is_done() && !announced.contains(s.step)).map(|s| s.step)
+}
+
 /// Computes every hand's progress, tells what changed, redraws the lines; true when every
 /// selected step of every hand is done.
 fn evaluate(hands: &mut [HandRun], choice: &StepChoice, display: &mut Display, multi: bool) -> bool {
@@ -376,14 +399,12 @@ fn evaluate(hands: &mut [HandRun], choice: &StepChoice, display: &mut Display, m
         let progress = h.calibrator.progress();
         let who = if multi { format!("hand {:?}: ", progress.hand) } else { String::new() };
         let selected: Vec<&StepStatus> = progress.steps.iter().filter(|s| choice.includes(s)).collect();
-        let current = |p: &CalibrationProgress| p.steps.iter().filter(|s| choice.includes(s)).find(|s| !s.is_done()).map(|s| s.step);
-        let now = current(&progress);
-        let before = h.last.as_ref().map(|p| current(p));
+        let before = h.last.as_ref().map(|p| current_step(p, choice, &h.announced));
         for s in &selected {
             let old = h.last.as_ref().and_then(|p| p.step(s.step));
-            let was_done = old.is_some_and(StepStatus::is_done);
             let was_rejected = old.map(|o| matches!(o.state, StepState::Rejected(_))).unwrap_or(false);
-            if s.is_done() && !was_done {
+            if s.is_done() && !h.announced.contains(s.step) {
+                h.announced.insert(s.step);
                 let what = s.result.clone().unwrap_or_else(|| s.determines.clone());
                 events.push(format!("{who}✓ {} is well determined → {what}", s.step));
             }
@@ -393,6 +414,7 @@ fn evaluate(hands: &mut [HandRun], choice: &StepChoice, display: &mut Display, m
                 events.push(format!("{who}✗ {}: {why}", s.step));
             }
         }
+        let now = current_step(&progress, choice, &h.announced);
         if before != Some(now) {
             match now {
                 Some(step) => {
@@ -401,7 +423,14 @@ fn evaluate(hands: &mut [HandRun], choice: &StepChoice, display: &mut Display, m
                         events.push(format!("{who}{word}: {} — {}", s.step, s.instruction));
                     }
                 }
-                None => events.push(format!("{who}every {} step is done", if matches!(choice, StepChoice::Required) { "required" } else { "selected" })),
+                None => {
+                    let unsettled: Vec<&str> = selected.iter().filter(|s| !s.is_done()).map(|s| s.step).collect();
+                    if unsettled.is_empty() {
+                        events.push(format!("{who}every {} step is done", if matches!(choice, StepChoice::Required) { "required" } else { "selected" }));
+                    } else {
+                        events.push(format!("{who}every step was well determined; waiting for {} to settle again (keep still)", unsettled.join(", ")));
+                    }
+                }
             }
         }
         for s in &selected {
@@ -415,7 +444,7 @@ fn evaluate(hands: &mut [HandRun], choice: &StepChoice, display: &mut Display, m
             };
             lines.push((format!("{who}{}", s.step), coarse, text));
         }
-        all_done &= now.is_none();
+        all_done &= selected.iter().all(|s| s.is_done());
         h.last = Some(progress);
     }
     display.show(&events, &lines);

@@ -201,7 +201,8 @@ pub struct StepTargets {
     pub thumb_cone_deg: f64,
     /// The IP joint's arc about the MCP in the thumb-bending step (degrees).
     pub thumb_bend_arc_deg: f64,
-    /// Largest standard deviation of the thumb's MCP fitted in the thumb-bending step, mm.
+    /// Largest standard deviation of the thumb's MCP fitted in the thumb-bending step, mm (the
+    /// default, 1.5 mm, puts two SDs within the 3 mm the thumb links are to be measured to).
     pub max_thumb_mcp_sd_mm: f64,
     /// Smallest σ (mm) used for a centre's standard deviation: about a tracker's marker noise.
     pub noise_floor_mm: f64,
@@ -214,7 +215,7 @@ impl Default for StepTargets {
             max_centre_sd_mm: 0.5,
             thumb_cone_deg: 30.0,
             thumb_bend_arc_deg: 35.0,
-            max_thumb_mcp_sd_mm: 1.0,
+            max_thumb_mcp_sd_mm: 1.5,
             noise_floor_mm: 0.2,
         }
     }
@@ -641,7 +642,7 @@ pub(super) fn thumb_bending_outcome(status: &mut StepStatus, outcome: &ThumbBend
                 links.metacarpal_mm, links.proximal_mm, links.sum_mismatch_mm
             ));
             if !status.is_done() {
-                status.instruction = format!("applied, but not yet well determined: repeat it longer or wider ({})", status.instruction);
+                status.instruction = format!("not yet well determined; to refine it, record it longer or wider: {}", status.instruction);
             }
         }
         ThumbBendStep::Rejected { first_frame, last_frame, message } => {
