@@ -1,0 +1,65 @@
+//! What the live guide (`calibrate --live`) pays per progress evaluation: `Calibrator::progress`
+//! over a whole 14 s calibration (the paper's motion, 60 Hz, six slots and passive; the most it
+//! holds for these steps), beside `Calibrator::finish` on the same frames (which computes the step list
+//! too). The guide evaluates every 0.5 s of stream time.
+//!
+//! ```text
+//! cargo bench -p fingertrack --bench calibrate_progress
+//! ```
+
+use divan::{Bencher, black_box};
+use fingertrack_core::calibrate::Calibrator;
+use fingertrack_core::device::DeviceConfig;
+use fingertrack_sim::{Scenario, simulate};
+use std::sync::LazyLock;
+
+struct Session {
+    device: DeviceConfig,
+    calibrator: Calibrator,
+}
+
+static SESSION: LazyLock<Session> = LazyLock::new(|| session(Scenario { seed: 1, rate_hz: 60.0, tracking_s: 0.1, ..Scenario::default() }));
+static PASSIVE: LazyLock<Session> = LazyLock::new(|| session(Scenario { seed: 1, rate_hz: 60.0, tracking_s: 0.1, ..Scenario::default() }.passive()));
+
+fn session(scenario: Scenario) -> Session {
+    let sim = simulate(&scenario);
+    let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
+    let mut calibrator = Calibrator::new(&device.hands[0]);
+    for f in &sim.calibration {
+        calibrator.add_frame(f);
+    }
+    Session { device, calibrator }
+}
+
+fn main() {
+    divan::main();
+}
+
+/// One progress evaluation with the whole calibration's samples (840 frames).
+#[divan::bench(sample_count = 20)]
+fn progress_of_14s(b: Bencher) {
+    let s = &*SESSION;
+    b.bench_local(|| black_box(&s.calibrator).progress().steps.len());
+}
+
+/// The same with passive markers (every marker in every frame: 6× the samples, and the slot's
+/// tracks told apart by geometry).
+#[divan::bench(sample_count = 20)]
+fn progress_of_14s_passive(b: Bencher) {
+    let s = &*PASSIVE;
+    b.bench_local(|| black_box(&s.calibrator).progress().steps.len());
+}
+
+/// Feeding the 840 frames and finishing (fits, profile, report with the step list).
+#[divan::bench(sample_count = 10, sample_size = 1)]
+fn add_frames_and_finish_14s(b: Bencher) {
+    let s = &*SESSION;
+    let sim = simulate(&Scenario { seed: 1, rate_hz: 60.0, tracking_s: 0.1, ..Scenario::default() });
+    b.bench_local(|| {
+        let mut c = Calibrator::new(&s.device.hands[0]);
+        for f in &sim.calibration {
+            c.add_frame(black_box(f));
+        }
+        c.finish().map(|(p, _)| p.up_conditioning).unwrap_or(f64::NAN)
+    });
+}
