@@ -379,7 +379,7 @@ fn no_target_hint(c: &Calibrator, bodies: &BTreeSet<u32>, datagrams: u64) -> Str
         format!("bodies seen: {}", bodies.iter().map(u32::to_string).collect::<Vec<_>>().join(", "))
     };
     format!(
-        "hint: hand {:?}: the hand target (6d body id {}) is not in the {datagrams} datagrams so far ({seen}); check `target` in the device file and that the target is visible",
+        "hint: hand {:?}: the hand target (6d body id {}) is not in the {datagrams} datagrams so far ({seen}); if the target is in view, check `target` in the device file and that DTrack outputs that body",
         hand.name, hand.target
     )
 }

@@ -337,3 +337,32 @@ fn timeout_with_a_step_missing_and_argument_errors() {
     let e = run(&["--live", "--input", "udp:127.0.0.1:0", "--steps", "fist"]);
     assert!(e.contains("unknown step \"fist\"") && e.contains("thumb-bending"), "{e}");
 }
+
+/// Two hands in one stream, calibrated one after the other (right, then left): the lines carry
+/// each hand's name, the guide waits for both and stops by itself, before the left hand's motion
+/// ends; the two-hand profile equals the offline calibration up to there.
+#[test]
+fn two_hands_are_guided_until_both_are_done() {
+    let d = tmpdir("pair");
+    let s = Scenario { seed: 2, rate_hz: 60.0, tracking_s: 1.0, ..Scenario::default() };
+    let sim = fingertrack_sim::simulate_pair(&s);
+    std::fs::write(d.join("device.toml"), &sim.device_toml).unwrap();
+    // One session: the right hand's calibration, then the left's, then both tracked.
+    assert_eq!(sim.calibrations.len(), 2);
+    let calibration: Vec<&Frame> = sim.calibrations.iter().flat_map(|c| &c.frames).collect();
+    let datagrams: Vec<Vec<u8>> = calibration.iter().copied().chain(&sim.tracking).map(datagram).collect();
+    let (stderr, status, stop) = run_live(&d, &datagrams, &[]);
+    assert!(status.success(), "{stderr}");
+    let stop = stop.unwrap();
+    let last = calibration.last().unwrap().number;
+    let left_starts = sim.calibrations[1].frames[0].number;
+    eprintln!("two hands: stopped at frame {stop} (left hand's calibration from {left_starts} to {last})");
+    assert!(stop > left_starts && stop < last, "{stop}: {stderr}");
+    for needle in ["hand \"right\": ✓ thumb circling is well determined", "hand \"left\": ✓ thumb circling is well determined", "hand \"left\": now: finger sprawl"] {
+        assert!(stderr.contains(needle), "no {needle:?} in {stderr}");
+    }
+    let live = load(&d.join("live.toml"));
+    assert_eq!(live.hands.iter().map(|h| h.name.as_str()).collect::<Vec<_>>(), ["right", "left"]);
+    let used: Vec<&Frame> = calibration.iter().copied().filter(|f| f.number <= stop).collect();
+    assert_profiles_close(&live, &offline(&d, "upto", &used), 1e-9);
+}
