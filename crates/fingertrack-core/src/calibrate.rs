@@ -101,6 +101,19 @@ pub struct CalibrationReport {
     pub fingers: Vec<FingerReport>,
     /// The optional thumb-bending step (issue 8 item 3); `None` when the hand has no thumb.
     pub thumb_bend: Option<ThumbBendStep>,
+    /// The optional DIP-hold and curl step (issue 8 item 2, [`crate::proportions`]).
+    pub proportions: ProportionStep,
+}
+
+/// What became of the optional DIP-hold and curl step in a recording.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ProportionStep {
+    /// No long finger's marker leaves its straight sphere after the sprawl
+    /// ([`crate::proportions::curl_step_start`]): φ proportions and the paper's coupling.
+    NotFound,
+    /// Found from frame `first_frame` on (the sprawl's fits use the frames before it); per finger
+    /// what each part determined, and what was applied.
+    Found { first_frame: u64, fingers: Vec<crate::proportions::FingerProportions> },
 }
 
 /// What became of the optional thumb-bending step ([`fit_thumb_links`]) in a recording.
@@ -186,6 +199,53 @@ impl fmt::Display for CalibrationReport {
             )?,
             Some(ThumbBendStep::Rejected { first_frame, last_frame, message }) => {
                 writeln!(f, "    thumb bending: frames {first_frame}–{last_frame}, not used (metacarpal and proximal split equally): {message}")?
+            }
+        }
+        match &self.proportions {
+            ProportionStep::NotFound => writeln!(
+                f,
+                "    finger tip hold and curl: not in the recording → φ proportions and the paper's coupling; to measure them, end the calibration by bending each finger tip alone (its middle phalanx held straight, 0–60°), then curling all fingers (middle and end joints, knuckles still, 0–100°)"
+            )?,
+            ProportionStep::Found { first_frame, fingers } => {
+                writeln!(f, "    finger tip hold and curl: from frame {first_frame}")?;
+                for p in fingers {
+                    let name = p.finger.name();
+                    match &p.hold {
+                        Ok(h) => writeln!(
+                            f,
+                            "      {name:<8} tip hold: frames {}–{}, {} samples over {:.0}°, rms {:.2} mm → outer phalanx + offset {:.2} ± {:.2} mm (DIP {:+.1} mm from the straight chain)",
+                            h.first_frame, h.last_frame, h.samples, h.arc_deg, h.rms_mm, h.outer_mm, h.outer_sd_mm, h.dip_mismatch_mm
+                        )?,
+                        Err(m) => writeln!(f, "      {name:<8} {m}")?,
+                    }
+                    match &p.curl {
+                        Ok(c) => {
+                            writeln!(
+                                f,
+                                "      {name:<8} curl: frames {}–{}, {} samples to PIP {:.0}°, rms {:.2} mm → proximal {:.1} ± {:.1}, middle {:.1} ± {:.1}, distal {:.1} mm; MCP {:.1} ± {:.1}°; DIP = {:.2} ± {:.2} · (PIP − {:.0} ± {:.0}°)",
+                                c.first_frame, c.last_frame, c.samples, c.max_pip_deg, c.rms_mm, c.lengths[0], c.length_sd[0], c.lengths[1], c.length_sd[1], c.lengths[2],
+                                c.mcp_flexion_deg, c.mcp_flexion_sd_deg, c.ratio, c.ratio_sd, c.onset_deg, c.onset_sd_deg
+                            )?;
+                            match c.coupling {
+                                Some(Coupling::Quadratic { c0, c1, c2 }) => writeln!(
+                                    f,
+                                    "      {name:<8} coupling: q(d) = {c0:.3} + {c1:.3}·d + {c2:.3}·d² (within {:.1}° of the fitted law's DIP over PIP 0–100°), applied",
+                                    c.coupling_dip_error_deg
+                                )?,
+                                Some(other) => writeln!(f, "      {name:<8} coupling: {other:?}, applied")?,
+                                None => writeln!(f, "      {name:<8} coupling: ratio undetermined (SD above {}) → the paper's; curl further and more slowly", crate::proportions::MAX_RATIO_SD)?,
+                            }
+                        }
+                        Err(m) => writeln!(f, "      {name:<8} {m}")?,
+                    }
+                    let [l1, l2, l3] = p.lengths;
+                    let what = match (&p.hold, &p.curl) {
+                        (Ok(_), Ok(_)) => "measured",
+                        (Ok(_), Err(_)) => "distal measured, proximal/middle split by φ",
+                        _ => "φ split kept",
+                    };
+                    writeln!(f, "      {name:<8} lengths {l1:.1}/{l2:.1}/{l3:.1} mm ({what})")?;
+                }
             }
         }
         Ok(())
@@ -324,14 +384,16 @@ impl Calibrator {
             }
         }
 
-        // 2. Long fingers: plane + circle per finger.
+        // 2. Long fingers: plane + circle per finger, on the frames before the optional DIP-hold
+        // and curl step (see [`crate::proportions::curl_step_start`]).
         let long: Vec<Finger> = hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
         if long.len() < 2 {
             return Err(fail(None, "at least two long fingers are needed to find the hand's up vector (model.md)"));
         }
+        let curl_cut = long.iter().filter_map(|f| crate::proportions::curl_step_start(&samples[f.tip_marker().index()], limits)).min();
         let mut circles = Vec::new();
         for &f in &long {
-            let pts: Vec<DVec3> = samples[f.tip_marker().index()].iter().map(|s| s.1).collect();
+            let pts: Vec<DVec3> = samples[f.tip_marker().index()].iter().filter(|s| curl_cut.is_none_or(|c| s.0 < c)).map(|s| s.1).collect();
             let c = fit_finger_arc(f, &pts, limits)?;
             let normal_sd = plane_normal_sd(&pts, &c);
             circles.push((f, c, pts.len(), normal_sd));
@@ -392,10 +454,26 @@ impl Calibrator {
             let own_up = finger_plane_up(frame.inverse_transform_vector(c.normal), *normal_sd, limits);
             let geometry = LongFingerGeometry::new(mcp, own_up.unwrap_or(DVec3::Z), DVec3::X, sign, fibonacci_lengths(length), hand.tip_offset_mm);
             let quality = FitQuality { samples: *n, arc_deg: c.arc_deg, rms_mm: c.rms };
-            long_fingers.push(LongFingerProfile { finger: *f, geometry, tip_radius: f.default_tip_radius_mm(), quality });
+            long_fingers.push(LongFingerProfile { finger: *f, geometry, tip_radius: f.default_tip_radius_mm(), quality, coupling: None });
             let plane_tilt_deg = own_up.map(|u| u.angle_between(DVec3::Z).to_degrees());
             reports.push(FingerReport { finger: *f, quality, length_mm: length, radius_mm: c.radius, plane_tilt_deg });
         }
+
+        // 4b. The optional DIP-hold and curl step: proportions and per-finger couplings.
+        let proportions = match curl_cut {
+            None => ProportionStep::NotFound,
+            Some(cut) => {
+                let mut fingers = Vec::new();
+                for (lf, (_, c, _, _)) in long_fingers.iter_mut().zip(&circles) {
+                    let after: Vec<(u64, DVec3)> =
+                        samples[lf.finger.tip_marker().index()].iter().filter(|s| s.0 >= cut).map(|s| (s.0, frame.inverse_transform_point(s.1))).collect();
+                    let p = crate::proportions::fit_finger(lf.finger, &mut lf.geometry, &after, (4.0 * c.rms).max(1.0), limits);
+                    lf.coupling = p.coupling;
+                    fingers.push(p);
+                }
+                ProportionStep::Found { first_frame: cut, fingers }
+            }
+        };
 
         // 5. Thumb: concentric spheres for tip and nail markers of the straight thumb; then the
         // optional bending step at the end of the recording (see [`thumb_bend_start`]).
@@ -452,6 +530,7 @@ impl Calibrator {
             up_conditioning: perp.conditioning,
             fingers: reports,
             thumb_bend,
+            proportions,
         };
         Ok((profile, report))
     }

@@ -23,6 +23,7 @@ pub mod motion;
 pub mod openxr;
 pub mod output;
 pub mod profile;
+pub mod proportions;
 pub mod rigid;
 pub mod thumb;
 pub mod tracker;

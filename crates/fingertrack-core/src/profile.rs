@@ -38,6 +38,16 @@ pub struct LongFingerProfile {
     /// Finger-tip sphere radius (mm) for the DTrack `gl` output.
     pub tip_radius: f64,
     pub quality: FitQuality,
+    /// The finger's own DIP/PIP coupling (issue 8 item 2, from the calibration's curl); `None`:
+    /// the hand's [`HandProfile::coupling`]. Look it up with [`LongFingerProfile::coupling_or`].
+    pub coupling: Option<Coupling>,
+}
+
+impl LongFingerProfile {
+    /// The coupling the tracker uses for this finger: its own, else the hand's.
+    pub fn coupling_or(&self, hand: Coupling) -> Coupling {
+        self.coupling.unwrap_or(hand)
+    }
 }
 
 /// The calibrated thumb.
@@ -150,6 +160,9 @@ struct FingerV1 {
     /// Straight-finger MCP-to-marker distance (informative; equals the lengths plus the offset).
     straight_distance_mm: f64,
     quality: FitQuality,
+    /// The finger's own coupling (optional; absent in profiles before issue 8 item 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    coupling: Option<Coupling>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -275,6 +288,7 @@ fn hand_to_v1(h: &HandProfile) -> HandV1 {
                 tip_radius_mm: f.tip_radius,
                 straight_distance_mm: f.geometry.straight_distance(),
                 quality: f.quality,
+                coupling: f.coupling,
             })
             .collect(),
     }
@@ -306,11 +320,15 @@ fn hand_from_v1(h: HandV1) -> Result<HandProfile, ProfileError> {
         check_finite(&c("tip_offset_mm"), &[f.tip_offset_mm, f.tip_radius_mm])?;
         let up = unit(&c("up"), f.up)?;
         let neutral = unit(&c("neutral"), f.neutral)?;
+        if let Some(coupling) = f.coupling {
+            coupling.validate().map_err(|e| ProfileError(c(&format!("coupling: {e}"))))?;
+        }
         long_fingers.push(LongFingerProfile {
             finger: f.name,
             geometry: LongFingerGeometry::new(v3(f.mcp_mm), up, neutral, sign, f.lengths_mm, f.tip_offset_mm),
             tip_radius: f.tip_radius_mm,
             quality: f.quality,
+            coupling: f.coupling,
         });
     }
     long_fingers.sort_by_key(|f| f.finger);
@@ -351,7 +369,7 @@ mod tests {
                 target: 0,
                 frame,
                 coupling: Coupling::Paper,
-                long_fingers: vec![LongFingerProfile { finger: Finger::Middle, geometry: g, tip_radius: 8.0, quality: FitQuality { samples: 480, arc_deg: 85.0, rms_mm: 0.26 } }],
+                long_fingers: vec![LongFingerProfile { finger: Finger::Middle, geometry: g, tip_radius: 8.0, quality: FitQuality { samples: 480, arc_deg: 85.0, rms_mm: 0.26 }, coupling: None }],
                 thumb: Some(ThumbProfile {
                     geometry: ThumbGeometry { cmc: DVec3::new(-45.0, 28.0, -20.0), lengths: [40.0, 40.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8) },
                     tip_radius: 10.0,
@@ -454,6 +472,9 @@ rms_mm = 0.26
         assert_eq!(t.geometry.plane_normal, DVec3::new(0.0, 0.6, 0.8));
         assert_eq!(h.frame.translation, DVec3::new(30.0, -10.0, -25.0));
         assert_eq!(h.coupling, Coupling::Paper);
+        // No per-finger coupling key (issue 8 item 2): the finger uses the hand's.
+        assert_eq!(index.coupling, None);
+        assert_eq!(index.coupling_or(h.coupling), Coupling::Paper);
         // Written back it is still version 1 and reads back the same.
         let again = Profile::from_toml_str(&p.to_toml_string()).unwrap();
         assert_eq!(again, p);
@@ -473,5 +494,24 @@ rms_mm = 0.26
         let back = Profile::from_toml_str(&p.to_toml_string()).unwrap();
         assert!((back.hands[0].long_fingers[0].geometry.up.angle_between(DVec3::Z) - tilt).abs() < 1e-9);
         assert_eq!(back.hands[0].thumb.unwrap().geometry.lengths, [44.0, 27.5, 26.0]);
+    }
+
+    /// A finger's own coupling (issue 8 item 2) round-trips as an optional key, is validated on
+    /// reading, and a finger without it writes no key (so older readers still read such files).
+    #[test]
+    fn per_finger_coupling_round_trips() {
+        let mut p = sample();
+        let plain = p.to_toml_string();
+        assert!(!plain.contains("[hand.finger.coupling]"), "{plain}");
+        let q = Coupling::Quadratic { c0: 0.9, c1: 0.4, c2: 1.1 };
+        p.hands[0].long_fingers[0].coupling = Some(q);
+        let text = p.to_toml_string();
+        assert!(text.contains("[hand.finger.coupling]"), "{text}");
+        let back = Profile::from_toml_str(&text).unwrap();
+        assert_eq!(back.hands[0].long_fingers[0].coupling, Some(q));
+        assert_eq!(back.hands[0].long_fingers[0].coupling_or(Coupling::Paper), q);
+        let bad = text.replace("c0 = 0.9", "c0 = -3.0");
+        let e = Profile::from_toml_str(&bad).unwrap_err();
+        assert!(e.0.contains("finger middle: coupling"), "{e}");
     }
 }

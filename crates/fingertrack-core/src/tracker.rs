@@ -514,7 +514,7 @@ impl Tracker {
             let mut bases: Vec<(DVec3, f64)> = Vec::new();
             for lf in &profile.long_fingers {
                 if let Some(li) = lf.finger.long_index() {
-                    fold_reach[li] = long_finger::fold_distance(&lf.geometry, &profile.coupling);
+                    fold_reach[li] = long_finger::fold_distance(&lf.geometry, &lf.coupling_or(profile.coupling));
                     bases.push((lf.geometry.mcp, lf.geometry.straight_distance()));
                 }
             }
@@ -1408,7 +1408,7 @@ fn age_confidence(ages: &[f64], horizon: f64) -> f64 {
 
 /// Solves one finger from its current or predicted markers, in hand coordinates.
 fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &TrackerSettings, stats: &mut TrackStats) -> Option<FingerResult> {
-    let coupling: Coupling = h.profile.coupling;
+    let hand_coupling: Coupling = h.profile.coupling;
     // Lost: no estimate in the JSONL (`has_joints` false: a frozen pose would be a wrong one),
     // the last one kept in the other fields so that the `gl` output, which must carry every
     // finger, holds it (with the hand's quality lowered by the zero confidence).
@@ -1424,6 +1424,7 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
         Some(li) => {
             let m = finger.tip_marker().index();
             let lf = h.profile.long_fingers[h.long_index[li]?];
+            let coupling = lf.coupling_or(hand_coupling);
             let Some((mut marker, age)) = marker_estimate(&mut h.markers[m], now, settings) else { return lost(h) };
             if age > SYNERGY_FROM_S
                 && !settings.hold_last
@@ -1571,6 +1572,7 @@ slots = [["index"], ["middle"]]
             geometry: LongFingerGeometry::new(mcp, DVec3::Z, DVec3::X, 1.0, [45.0, 28.0, 17.0], 6.0),
             tip_radius: 8.0,
             quality: FitQuality::default(),
+            coupling: None,
         };
         let profile = Profile {
             hands: vec![HandProfile {

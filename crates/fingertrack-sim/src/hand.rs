@@ -109,6 +109,16 @@ impl SimHand {
         }
     }
 
+    /// As [`SimHand::long_pose`] with the angles exactly as given, the finger's own DIP law not
+    /// applied: a DIP moved or held from outside (the calibration's DIP hold, phase 4a).
+    pub fn long_pose_as_given(&self, k: usize, angles: &LongFingerAngles) -> LongFingerPose {
+        let geom = &self.long_fingers[k].1;
+        match self.anatomy.as_ref().and_then(|a| a.long.get(k)) {
+            Some(anatomy) => tilted_forward(geom, anatomy, angles),
+            None => long_forward(geom, angles),
+        }
+    }
+
     /// Forward kinematics of the thumb (`None` for a hand without one): core's planar chain
     /// (model hand) or the twisted chain of [`twisted_thumb_forward`].
     pub fn thumb_pose(&self, cfg: &ThumbConfiguration) -> Option<ThumbPose> {

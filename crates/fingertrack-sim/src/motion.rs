@@ -31,6 +31,13 @@ pub enum CalibrationPhase {
     /// Optional (issue 8 item 3): long fingers and the thumb's base still; the thumb bends at its
     /// MCP between 0 and 50°, the IP nearly straight.
     ThumbBend,
+    /// Optional (issue 8 item 2), part a: one long finger at a time bends only its DIP (0…60°)
+    /// while its middle phalanx is held straight (the hand-therapy "blocking" exercise); the
+    /// finger's own DIP law is overridden by the hold. MCPs still, the other fingers straight.
+    DipHold,
+    /// Optional (issue 8 item 2), part b: all long fingers curl (hook fist) PIP 0…100° with the DIP
+    /// following each finger's own law, MCPs still.
+    Curl,
 }
 
 /// Rotation of a (unit) vector by a rotation vector ω (axis ω/|ω|, angle |ω|).
@@ -51,6 +58,15 @@ pub(crate) fn rotate_by(v: DVec3, omega: DVec3) -> DVec3 {
 /// circling, 0 by default): the long fingers stay still, the thumb's metacarpal rests at its rest
 /// direction and plane, and its MCP flexion runs 25°·(1 − cos 2πf τ) (0…50°, a whole number of cycles at
 /// about 0.4–0.5 Hz, starting and ending at 0), the IP held at 5–12°.
+///
+/// An optional phase 4 ([`CalibrationMotion::with_curl`], `curl_s` seconds after phase 3, 0 by
+/// default), MCPs still at the swing's centre throughout, thumb at rest: (a) in its first half
+/// ([`CalibrationPhase::DipHold`]) each long finger in turn (index first, an equal share each)
+/// bends only its DIP by 30°·(1 − cos 2πf τ) (0…60°, whole cycles at about 0.5–0.7 Hz) with its
+/// PIP held at 0 — the hold overrides a realistic finger's DIP law ([`CalibrationMotion::dip_held`])
+/// — the other fingers straight; (b) in its second half ([`CalibrationPhase::Curl`]) every long
+/// finger's PIP runs 50°·(1 − cos 2πf τ) (0…100°, whole cycles at about 0.2–0.3 Hz) with the DIP
+/// coupled by the hand's law (a realistic hand replaces it by its own).
 #[derive(Clone, Debug, PartialEq)]
 pub struct CalibrationMotion {
     /// Duration of phase 1 and of phases 1 + 2, s.
@@ -61,6 +77,12 @@ pub struct CalibrationMotion {
     /// Phase 3: MCP bending frequency (Hz) and the IP angle held (rad).
     pub bend_hz: f64,
     pub bend_ip: f64,
+    /// Duration of the optional phase 4 (after phase 3), s; 0 = none. Its first half is the DIP
+    /// hold (one finger after the other), its second the curl.
+    pub curl_s: f64,
+    /// Phase 4: DIP-hold and curl frequencies (Hz).
+    pub hold_hz: f64,
+    pub curl_hz: f64,
     /// Swing centre and amplitude of the MCP flexion (rad), frequency (Hz), per-finger phases.
     pub flexion_center: f64,
     pub flexion_amplitude: f64,
@@ -92,7 +114,46 @@ impl CalibrationMotion {
             bend_s: 0.0,
             bend_hz: 0.0,
             bend_ip: 0.0,
+            curl_s: 0.0,
+            hold_hz: 0.0,
+            curl_hz: 0.0,
         }
+    }
+
+    /// Adds phase 4, the DIP hold and the curl, of `curl_s` seconds in all (0 = none). Its random
+    /// draws come after the other phases', so those stay the same.
+    pub fn with_curl(mut self, curl_s: f64, rng: &mut Rng) -> CalibrationMotion {
+        self.hold_hz = rng.range(0.5, 0.7);
+        self.curl_hz = rng.range(0.2, 0.3);
+        self.curl_s = curl_s.max(0.0);
+        self
+    }
+
+    /// Start of phase 4 (s).
+    fn curl_start(&self) -> f64 {
+        self.duration_s + self.bend_s
+    }
+
+    /// Where in phase 4 the time `t` lies: `Some((Some(k), τ, T))` in the DIP hold of long finger
+    /// `k` (τ into its share T), `Some((None, τ, T))` in the curl, `None` outside phase 4.
+    fn curl_part(&self, n_long: usize, t: f64) -> Option<(Option<usize>, f64, f64)> {
+        if self.curl_s <= 0.0 || t < self.curl_start() {
+            return None;
+        }
+        let tau = (t - self.curl_start()).min(self.curl_s);
+        let hold_s = 0.5 * self.curl_s;
+        if tau < hold_s && n_long > 0 {
+            let share = hold_s / n_long as f64;
+            let k = ((tau / share) as usize).min(n_long - 1);
+            return Some((Some(k), tau - k as f64 * share, share));
+        }
+        Some((None, tau - hold_s, self.curl_s - hold_s))
+    }
+
+    /// The long finger (index into [`SimHand::long_fingers`]) whose middle phalanx is held at time
+    /// `t` (phase 4a): its DIP is the motion's, not its own law's.
+    pub fn dip_held(&self, n_long: usize, t: f64) -> Option<usize> {
+        self.curl_part(n_long, t).and_then(|p| p.0)
     }
 
     /// Adds phase 3, the thumb MCP bending, of `bend_s` seconds (0 = none). Its random draws
@@ -104,12 +165,16 @@ impl CalibrationMotion {
         self
     }
 
-    /// Total duration of the calibration, s (phases 1–3).
+    /// Total duration of the calibration, s (phases 1–4).
     pub fn total_s(&self) -> f64 {
-        self.duration_s + self.bend_s
+        self.duration_s + self.bend_s + self.curl_s
     }
 
     pub fn phase(&self, t: f64) -> CalibrationPhase {
+        if self.curl_s > 0.0 && t >= self.curl_start() {
+            let hold = t - self.curl_start() < 0.5 * self.curl_s;
+            return if hold { CalibrationPhase::DipHold } else { CalibrationPhase::Curl };
+        }
         if t < self.sprawl_s {
             CalibrationPhase::Sprawl
         } else if self.bend_s > 0.0 && t >= self.duration_s {
@@ -121,6 +186,9 @@ impl CalibrationMotion {
 
     /// The metacarpal direction and plane normal of the circling thumb, or the bending one.
     fn thumb_at(&self, rest: &ThumbConfiguration, t: f64) -> ThumbConfiguration {
+        if self.curl_s > 0.0 && t >= self.curl_start() {
+            return *rest;
+        }
         if self.bend_s > 0.0 && t >= self.duration_s {
             let tau = (t - self.duration_s).min(self.bend_s);
             // Whole cycles only (at least one), so the bending ends at MCP 0.
@@ -156,7 +224,7 @@ impl CalibrationMotion {
     pub fn angles(&self, hand: &SimHand, t: f64) -> HandAngles {
         let sprawl_ramp = (0.6f64).min(self.sprawl_s / 4.0);
         let w = window(t, 0.0, self.sprawl_s, sprawl_ramp);
-        let long = (0..hand.long_fingers.len())
+        let mut long: Vec<LongFingerAngles> = (0..hand.long_fingers.len())
             .map(|i| LongFingerAngles {
                 mcp_flexion: self.flexion_center + self.flexion_amplitude * w * (TAU * self.swing_hz * t + self.swing_phase[i]).sin(),
                 mcp_abduction: self.spread[i],
@@ -164,6 +232,22 @@ impl CalibrationMotion {
                 dip: 0.0,
             })
             .collect();
+        if let Some((held, tau, share)) = self.curl_part(long.len(), t) {
+            match held {
+                Some(k) => {
+                    let cycles = (share * self.hold_hz).round().max(1.0);
+                    long[k].dip = 30f64.to_radians() * (1.0 - (TAU * cycles * tau / share).cos());
+                }
+                None => {
+                    let cycles = (share * self.curl_hz).round().max(1.0);
+                    let pip = 50f64.to_radians() * (1.0 - (TAU * cycles * tau / share).cos());
+                    for (a, (_, geom)) in long.iter_mut().zip(&hand.long_fingers) {
+                        a.pip = pip;
+                        a.dip = crate::gesture::dip_for_pip(hand, geom, pip);
+                    }
+                }
+            }
+        }
         HandAngles { long, thumb: hand.thumb_rest.as_ref().map(|rest| self.thumb_at(rest, t)) }
     }
 }

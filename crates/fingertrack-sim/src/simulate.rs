@@ -32,6 +32,11 @@ pub struct Scenario {
     /// Seconds of the optional third calibration phase after `calibration_s`, the thumb bending
     /// at its MCP with its base still ([`CalibrationPhase::ThumbBend`]); 0 (default) = none.
     pub calibration_thumb_bend_s: f64,
+    /// Seconds of the optional fourth calibration phase after the third (issue 8 item 2): first
+    /// half each long finger bends its DIP with its middle phalanx held
+    /// ([`CalibrationPhase::DipHold`]), second half all long fingers curl
+    /// ([`CalibrationPhase::Curl`]); 0 (default) = none.
+    pub calibration_curl_s: f64,
     /// Tracking duration (s).
     pub tracking_s: f64,
     /// Per-axis Gaussian noise of each reported marker position (mm).
@@ -70,6 +75,7 @@ impl Default for Scenario {
             scale: 1.0,
             calibration_s: 14.0,
             calibration_thumb_bend_s: 0.0,
+            calibration_curl_s: 0.0,
             tracking_s: 20.0,
             marker_noise_mm: 0.25,
             target_noise_mm: 0.1,
@@ -307,7 +313,8 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
     assert!(!s.slots.is_empty(), "the schedule needs at least one slot");
     assert!((1..=2).contains(&hands.len()), "one or two hands");
     assert!(s.calibration_thumb_bend_s.is_finite() && s.calibration_thumb_bend_s >= 0.0, "calibration_thumb_bend_s must be ≥ 0");
-    let n_cal = s.frames(s.calibration_s + s.calibration_thumb_bend_s);
+    assert!(s.calibration_curl_s.is_finite() && s.calibration_curl_s >= 0.0, "calibration_curl_s must be ≥ 0");
+    let n_cal = s.frames(s.calibration_s + s.calibration_thumb_bend_s + s.calibration_curl_s);
     let n_track = s.frames(s.tracking_s);
     let calib_motions: Vec<CalibrationMotion> = hands
         .iter()
@@ -315,7 +322,8 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
         .map(|(k, h)| {
             let mut rng = Rng::stream(s.seed, hand_stream(k, 2));
             let motion = CalibrationMotion::new(h, s.calibration_s, &mut rng);
-            if s.calibration_thumb_bend_s > 0.0 { motion.with_thumb_bend(s.calibration_thumb_bend_s, &mut rng) } else { motion }
+            let motion = if s.calibration_thumb_bend_s > 0.0 { motion.with_thumb_bend(s.calibration_thumb_bend_s, &mut rng) } else { motion };
+            if s.calibration_curl_s > 0.0 { motion.with_curl(s.calibration_curl_s, &mut rng) } else { motion }
         })
         .collect();
     let motions: Vec<Motion> = hands.iter().enumerate().map(|(k, h)| Motion::new(s.routine, h, s.seed, hand_stream(k, 0))).collect();
@@ -366,7 +374,8 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
             let t = i_session as f64 / s.rate_hz;
             let angles = calib_motions[k].angles(emitter.hand, t_local);
             let target = rooms[k].target_pose(t_local);
-            let obs = emitter.observe(s, fr, &target, &angles, &mut composer.buffer);
+            let held = calib_motions[k].dip_held(emitter.hand.long_fingers.len(), t_local);
+            let obs = emitter.observe(s, fr, &target, &angles, held, &mut composer.buffer);
             let (frame, labels, truth) = composer.compose(fr, t, vec![obs]);
             cal.frames.push(frame);
             cal.labels.push(labels);
@@ -414,7 +423,7 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
             }
         };
         let observations =
-            emitters.iter_mut().zip(&angles).zip(&targets).map(|((e, a), target)| e.observe(s, fr, target, a, &mut composer.buffer)).collect();
+            emitters.iter_mut().zip(&angles).zip(&targets).map(|((e, a), target)| e.observe(s, fr, target, a, None, &mut composer.buffer)).collect();
         let (mut frame, mut labels, truth) = composer.compose(fr, t, observations);
         fr += 1;
         if let Some(inj) = injector.as_mut() {
@@ -456,7 +465,8 @@ fn random_small_rotation(rng: &mut Rng, rms: f64) -> DMat3 {
 impl HandEmitter<'_> {
     /// The hand's target body and truth; its lit markers (noisy, room coordinates) are appended
     /// to `lit`.
-    fn observe(&mut self, s: &Scenario, fr: u64, target: &Rigid, angles: &HandAngles, lit: &mut Vec<(PointLabel, DVec3)>) -> Observation {
+    /// `dip_held`: the long finger whose DIP is held by the other hand (its DIP is the motion's).
+    fn observe(&mut self, s: &Scenario, fr: u64, target: &Rigid, angles: &HandAngles, dip_held: Option<usize>, lit: &mut Vec<(PointLabel, DVec3)>) -> Observation {
         let hand = self.hand;
         let hand_pose = target.compose(&hand.mounting);
         let mut markers_hand: [Option<DVec3>; 6] = [None; 6];
@@ -480,7 +490,7 @@ impl HandEmitter<'_> {
             });
         }
         for (k, ((finger, geom), a)) in hand.long_fingers.iter().zip(&angles.long).enumerate() {
-            let p = hand.long_pose(k, a);
+            let p = if dip_held == Some(k) { hand.long_pose_as_given(k, a) } else { hand.long_pose(k, a) };
             let a = &p.angles;
             markers_hand[finger.tip_marker().index()] = Some(p.marker);
             fingers.push(FingerResult {

@@ -12,6 +12,7 @@
 //! duration = 30             # s of tracking
 //! calibration_s = 14
 //! calibration_thumb_bend_s = 0
+//! calibration_curl_s = 0    # DIP hold + finger curl after the thumb bend (issue 8 item 2)
 //! side = "left"             # "right" | "left"
 //! scale = 0.9               # hand size relative to the adult mean
 //! noise = 0.25              # marker noise per axis, mm
@@ -118,6 +119,7 @@ pub struct ScenarioSpec {
     pub duration: Option<f64>,
     pub calibration_s: Option<f64>,
     pub calibration_thumb_bend_s: Option<f64>,
+    pub calibration_curl_s: Option<f64>,
     pub side: Option<String>,
     pub scale: Option<f64>,
     pub noise: Option<f64>,
@@ -183,7 +185,7 @@ impl ScenarioSpec {
             ($($f:ident),*) => { ScenarioSpec { $($f: over.$f.or(self.$f)),* } };
         }
         pick!(
-            seed, hand, routine, speed, rate, duration, calibration_s, calibration_thumb_bend_s, side, scale, noise, target_noise_mm, target_noise_deg, slots, slot_phase,
+            seed, hand, routine, speed, rate, duration, calibration_s, calibration_thumb_bend_s, calibration_curl_s, side, scale, noise, target_noise_mm, target_noise_deg, slots, slot_phase,
             tip_offset_mm, nail_mm, room_motion, faults, drop, occlude, ghosts, target_missing, two_hands
         )
     }
@@ -224,6 +226,9 @@ impl ScenarioSpec {
         }
         if let Some(v) = self.calibration_thumb_bend_s {
             s.calibration_thumb_bend_s = in_range("calibration_thumb_bend_s", v, 0.0, 600.0, " s", false)?;
+        }
+        if let Some(v) = self.calibration_curl_s {
+            s.calibration_curl_s = in_range("calibration_curl_s", v, 0.0, 600.0, " s", false)?;
         }
         if let Some(v) = &self.side {
             s.side = match v.as_str() {

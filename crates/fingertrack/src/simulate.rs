@@ -54,6 +54,12 @@ pub struct ScenarioArgs {
     /// links separately [default: 0 = none].
     #[arg(long)]
     pub calibration_thumb_bend_s: Option<f64>,
+    /// Seconds of an optional fourth calibration phase after the thumb bend: first each long
+    /// finger in turn bends its DIP (0–60°) with its middle phalanx held straight, then all long
+    /// fingers curl (PIP 0–100°) with the MCPs still, so that calibrate measures each finger's
+    /// phalanx proportions and DIP/PIP coupling [default: 0 = none].
+    #[arg(long)]
+    pub calibration_curl_s: Option<f64>,
     /// "right" or "left" [default: right].
     #[arg(long)]
     pub side: Option<String>,
@@ -130,6 +136,7 @@ impl ScenarioArgs {
             duration: self.duration,
             calibration_s: self.calibration_s,
             calibration_thumb_bend_s: self.calibration_thumb_bend_s,
+            calibration_curl_s: self.calibration_curl_s,
             side: self.side.clone(),
             scale: self.scale,
             noise: self.noise,

@@ -84,7 +84,7 @@ fn profile_from_labelled_tips(take: &ImportedTake) -> Profile {
         let mcp = means[k + 1] - dir * 75.0;
         let reach = c.iter().map(|p| (*p - mcp).length()).fold(0.0, f64::max) + 5.0;
         let geometry = LongFingerGeometry::new(mcp, up, dir, Side::Right.thumbward_sign(), fibonacci_lengths(reach - 6.0), 6.0);
-        long_fingers.push(LongFingerProfile { finger, geometry, tip_radius: finger.default_tip_radius_mm(), quality: FitQuality::default() });
+        long_fingers.push(LongFingerProfile { finger, geometry, tip_radius: finger.default_tip_radius_mm(), quality: FitQuality::default(), coupling: None });
     }
     let lengths = [45.0, 35.0, 30.0];
     let straight: f64 = lengths.iter().sum::<f64>() + 6.0;

@@ -1,0 +1,751 @@
+//! Phalanx proportions and per-finger DIP/PIP coupling from two optional calibration motions
+//! (issue 8 item 2), recorded after the paper's sprawl and thumb circling:
+//!
+//! - **DIP hold** (the hand-therapy "blocking" exercise): one long finger at a time, its middle
+//!   phalanx held straight by the other hand, bends only its DIP. The MCP and the PIP stand still,
+//!   so the marker traces a circle about the DIP: its radius is L3' = distal + marker offset
+//!   ([`fit_dip_hold`]).
+//! - **Curl** (hook fist): all long fingers curl their PIP (0 → ~100°) with the DIP following each
+//!   finger's own law, the MCPs still. With L3' fixed, a least-squares fit of the marker path in the
+//!   finger's bending plane gives the proximal length L1 (the middle one is L2 = R − L3' − L1, R the
+//!   sprawl's straight distance), the MCP's constant flexion and the coupling
+//!   DIP = k·max(0, PIP − p₀) ([`fit_curl`]); each sample's PIP angle is a nuisance parameter
+//!   (nearest point on the model path). The tip path alone does not separate L2 from L3' (they trade
+//!   against the coupling ratio), which is why the DIP hold comes first.
+//!
+//! The fitted onset-linear law is turned into the tracker's coupling family, the quadratic
+//! q(d) = PIP/DIP ([`Coupling::Quadratic`], which contains the paper's law and a constant ratio),
+//! by a least-squares fit weighted to the DIP angle ([`quadratic_from_onset`]).
+//!
+//! Both steps are found in the recording by themselves ([`curl_step_start`], [`split_steps`]): after
+//! the sprawl a straight finger's marker stays on the sphere of radius R about its MCP; a DIP hold
+//! pulls it a little inside (up to ~10 mm), a curl far inside (more than [`CURL_DEPTH`] · R). Every
+//! fit reports its values and their standard deviations (from the fit's covariance scaled by the
+//! residual variance, samples taken as independent: a lower bound when errors are correlated in
+//! time); above the documented limits the finger keeps φ proportions and the hand's coupling, and
+//! the report says why and what to repeat.
+
+use crate::calibrate::CalibrationLimits;
+use crate::coupling::{Coupling, CouplingLaw};
+use crate::long_finger::{LongFingerGeometry, PHI};
+use fingertrack_fit as fit;
+use glam::{DVec2, DVec3};
+
+/// A sample deeper inside its sphere than this fraction of R belongs to a curl, not a DIP hold
+/// (a 60° DIP hold pulls the marker in by ~0.11 R; a 100° PIP curl by ~0.35 R).
+pub const CURL_DEPTH: f64 = 0.2;
+/// Smallest DIP arc (degrees) the DIP-hold circle must cover.
+pub const MIN_DIP_HOLD_ARC_DEG: f64 = 30.0;
+/// Largest standard deviation (mm) of L3' from the DIP hold for it to be used.
+pub const MAX_OUTER_SD_MM: f64 = 0.6;
+/// Largest standard deviation (mm) of the proximal and middle lengths from the curl.
+pub const MAX_PHALANX_SD_MM: f64 = 1.0;
+/// Largest standard deviation of the fitted coupling ratio k for the finger's own coupling to be used.
+pub const MAX_RATIO_SD: f64 = 0.15;
+/// The curl must bend the PIP at least this far (degrees, fitted) to determine the proportions.
+pub const MIN_CURL_PIP_DEG: f64 = 60.0;
+
+/// Where the optional DIP-hold/curl step starts in one long finger's marker samples (target
+/// coordinates, in frame order), or `None`.
+///
+/// The rule (like [`crate::calibrate::thumb_bend_start`]): fit the straight finger's circle to the
+/// samples before the current cut (at first the first third of them, which the sprawl begins), and
+/// call a sample *inside* when it lies more than δ = max(1 mm, 4 × 1.4826 × MAD of the straight
+/// samples' residuals) inside the circle's sphere. The step starts at the inside sample after which
+/// 90 % of all inside samples lie, moved back to where the marker left the sphere (residual above
+/// −δ/2); repeated until the cut stays (at most 5 times). Fewer than max(8, `min_samples`/3)
+/// inside samples: no step, and the sprawl fit uses every sample as before.
+pub fn curl_step_start(samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> Option<u64> {
+    if samples.len() < 3 * limits.min_samples.max(3) {
+        return None;
+    }
+    let mut cut: Option<u64> = None;
+    let first_third = samples[samples.len() / 3].0;
+    for _ in 0..5 {
+        let end = cut.unwrap_or(first_third);
+        let before: Vec<DVec3> = samples.iter().filter(|s| s.0 < end).map(|s| s.1).collect();
+        if before.len() < limits.min_samples {
+            return cut;
+        }
+        let c = fit::fit_circle_3d(&before).ok()?;
+        let residual = |p: DVec3| (p - c.center).length() - c.radius;
+        let mut straight: Vec<f64> = before.iter().map(|p| residual(*p)).collect();
+        let median = median_of(&mut straight);
+        let mut dev: Vec<f64> = straight.iter().map(|e| (e - median).abs()).collect();
+        let delta = (4.0 * 1.4826 * median_of(&mut dev)).max(1.0);
+        let r: Vec<f64> = samples.iter().map(|s| residual(s.1) - median).collect();
+        let inside: Vec<usize> = (0..samples.len()).filter(|&i| r[i] < -delta).collect();
+        if inside.len() < (limits.min_samples / 3).max(8) {
+            return cut;
+        }
+        let mut start = inside[inside.len() / 10];
+        while start > 0 && r[start - 1] < -0.5 * delta {
+            start -= 1;
+        }
+        let frame = samples[start].0;
+        if cut == Some(frame) {
+            break;
+        }
+        cut = Some(frame);
+    }
+    cut
+}
+
+fn median_of(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// One long finger's samples after the step's start, split into the DIP hold and the curl.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepSamples {
+    /// Hand coordinates, frame order.
+    pub hold: Vec<(u64, DVec3)>,
+    pub curl: Vec<(u64, DVec3)>,
+}
+
+/// Splits a finger's samples after the step's start (hand coordinates) by their depth inside the
+/// sphere of radius `radius` about `mcp`: the curl begins where the marker last left the sphere
+/// (residual above −`delta`) before its first sample deeper than [`CURL_DEPTH`] · R; the DIP hold is
+/// the stretch from the first to the last sample more than `delta` inside before that.
+pub fn split_steps(samples: &[(u64, DVec3)], mcp: DVec3, radius: f64, delta: f64) -> StepSamples {
+    let r: Vec<f64> = samples.iter().map(|s| (s.1 - mcp).length() - radius).collect();
+    let curl_from = match r.iter().position(|&x| x < -CURL_DEPTH * radius) {
+        Some(deep) => (0..deep).rev().find(|&i| r[i] > -delta).map_or(0, |i| i + 1),
+        None => samples.len(),
+    };
+    let inside: Vec<usize> = (0..curl_from).filter(|&i| r[i] < -delta).collect();
+    let hold = match (inside.first(), inside.last()) {
+        (Some(&a), Some(&b)) if inside.len() >= 8 => samples[a..=b].to_vec(),
+        _ => Vec::new(),
+    };
+    StepSamples { hold, curl: samples[curl_from..].to_vec() }
+}
+
+/// What the DIP hold measured on one finger.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DipHold {
+    pub first_frame: u64,
+    pub last_frame: u64,
+    pub samples: usize,
+    /// L3' = distal + marker offset: the circle's radius (mm), and its SD.
+    pub outer_mm: f64,
+    pub outer_sd_mm: f64,
+    /// The DIP centre (hand coordinates; on the straight finger's ray, R − L3' from the MCP), and
+    /// how far the unconstrained circle's centre lies off that distance (mm): near 0 when the PIP
+    /// was held straight.
+    pub dip: DVec3,
+    pub dip_mismatch_mm: f64,
+    pub arc_deg: f64,
+    pub rms_mm: f64,
+}
+
+/// Fits the DIP-hold circle of one finger (`samples` in hand coordinates).
+pub fn fit_dip_hold(geometry: &LongFingerGeometry, samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> Result<DipHold, String> {
+    let n = samples.len();
+    if n < limits.min_samples {
+        return Err(format!("DIP hold: {n} samples (need {}): bend only the finger tip, the middle phalanx held straight, several times", limits.min_samples));
+    }
+    let pts: Vec<DVec3> = samples.iter().map(|s| s.1).collect();
+    let c = fit::fit_circle_3d(&pts).map_err(|e| format!("DIP hold: circle fit failed ({e}): bend only the finger tip"))?;
+    if c.arc_deg < MIN_DIP_HOLD_ARC_DEG {
+        return Err(format!("DIP hold: the tip bent through only {:.0}° (need {MIN_DIP_HOLD_ARC_DEG:.0}°): bend the finger tip further", c.arc_deg));
+    }
+    if c.rms > limits.max_rms_mm {
+        return Err(format!("DIP hold: the marker is {:.1} mm RMS off a circle (limit {}): hold the middle phalanx still", c.rms, limits.max_rms_mm));
+    }
+    // Constrained refinement in the circle's plane: with the PIP straight the DIP lies on the ray
+    // from the MCP through the straight marker, R − L3' from the MCP, so the centre is
+    // M + (R − ρ)·w(ψ): two parameters (ψ, ρ) instead of three, which a 60° arc needs.
+    let r = geometry.straight_distance();
+    let u = c.normal.any_orthonormal_vector();
+    let v = c.normal.cross(u);
+    let to2 = |p: DVec3| DVec2::new((p - c.center).dot(u), (p - c.center).dot(v));
+    let q: Vec<DVec2> = pts.iter().map(|p| to2(*p)).collect();
+    let m = to2(geometry.mcp);
+    let c0 = -m;
+    let (mut psi, mut rho) = (c0.y.atan2(c0.x), c.radius);
+    let eval = |psi: f64, rho: f64| {
+        let w = DVec2::new(psi.cos(), psi.sin());
+        let dw = DVec2::new(-psi.sin(), psi.cos());
+        let centre = m + w * (r - rho);
+        let mut jtj = [[0.0; 2]; 2];
+        let mut jte = [0.0; 2];
+        let mut rss = 0.0;
+        for p in &q {
+            let d = *p - centre;
+            let len = d.length().max(1e-9);
+            let n = d / len;
+            let e = len - rho;
+            let j = [-n.dot(dw) * (r - rho), n.dot(w) - 1.0];
+            rss += e * e;
+            for a in 0..2 {
+                jte[a] += j[a] * e;
+                for b in 0..2 {
+                    jtj[a][b] += j[a] * j[b];
+                }
+            }
+        }
+        (jtj, jte, rss)
+    };
+    for _ in 0..30 {
+        let (jtj, jte, _) = eval(psi, rho);
+        let Some(inv) = invert(jtj) else { break };
+        let step = [inv[0][0] * jte[0] + inv[0][1] * jte[1], inv[1][0] * jte[0] + inv[1][1] * jte[1]];
+        psi -= step[0];
+        rho -= step[1];
+        if step[0].abs() < 1e-12 && step[1].abs() < 1e-9 {
+            break;
+        }
+    }
+    let (jtj, _, rss) = eval(psi, rho);
+    let cov = invert(jtj).ok_or("DIP hold: the circle is undetermined: bend the finger tip further")?;
+    let s2 = rss / (n as f64 - 2.0).max(1.0);
+    let outer_sd_mm = (s2 * cov[1][1]).max(0.0).sqrt();
+    let w = DVec2::new(psi.cos(), psi.sin()) * (r - rho) + m;
+    let centre = c.center + u * w.x + v * w.y;
+    let outer = rho;
+    if !(outer.is_finite() && outer > geometry.tip_offset + 5.0 && outer < 0.6 * r) {
+        return Err(format!("DIP hold: implausible outer phalanx + marker offset {outer:.1} mm (straight distance {r:.1} mm): bend only the finger tip"));
+    }
+    if outer_sd_mm > MAX_OUTER_SD_MM {
+        return Err(format!("DIP hold: outer length undetermined (SD {outer_sd_mm:.2} mm > {MAX_OUTER_SD_MM} mm): bend the finger tip further and more often"));
+    }
+    Ok(DipHold {
+        first_frame: samples[0].0,
+        last_frame: samples[n - 1].0,
+        samples: n,
+        outer_mm: outer,
+        outer_sd_mm,
+        dip: centre,
+        dip_mismatch_mm: (c.center - geometry.mcp).length() - (r - c.radius),
+        arc_deg: c.arc_deg,
+        rms_mm: (rss / n as f64).sqrt(),
+    })
+}
+
+/// What the curl measured on one finger, with L3' from its DIP hold.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CurlFit {
+    pub first_frame: u64,
+    pub last_frame: u64,
+    pub samples: usize,
+    /// Proximal, middle, distal (joint to joint, the distal to the finger end; mm) and their SDs.
+    pub lengths: [f64; 3],
+    pub length_sd: [f64; 3],
+    /// The MCP's constant flexion during the curl (degrees) and its SD.
+    pub mcp_flexion_deg: f64,
+    pub mcp_flexion_sd_deg: f64,
+    /// DIP = ratio · max(0, PIP − onset): ratio, onset (degrees) and their SDs.
+    pub ratio: f64,
+    pub ratio_sd: f64,
+    pub onset_deg: f64,
+    pub onset_sd_deg: f64,
+    /// The largest PIP angle the fit placed a sample at (degrees).
+    pub max_pip_deg: f64,
+    /// RMS distance of the samples from the fitted path in the bending plane (mm).
+    pub rms_mm: f64,
+    /// The finger's own coupling for the tracker ([`quadratic_from_onset`]), `None` when the
+    /// ratio is undetermined (SD above [`MAX_RATIO_SD`]) or the law fails validation.
+    pub coupling: Option<Coupling>,
+    /// Largest DIP difference (degrees) between `coupling` and the fitted onset law over PIP 0–100°.
+    pub coupling_dip_error_deg: f64,
+}
+
+/// The onset-linear DIP law: DIP = ratio · max(0, PIP − onset) (radians).
+fn onset_dip(ratio: f64, onset: f64, pip: f64) -> f64 {
+    ratio * (pip - onset).max(0.0)
+}
+
+/// In-plane marker of the curl model (x distal, y toward the palm) and its derivatives.
+struct CurlModel {
+    l3: f64,
+    s: f64,
+}
+
+impl CurlModel {
+    /// θ = [L1, γ, k, p₀]; returns m(β), ∂m/∂β, ∂m/∂θ.
+    fn eval(&self, th: &[f64; 4], beta: f64) -> (DVec2, DVec2, [DVec2; 4]) {
+        let [l1, g, k, p0] = *th;
+        let l2 = self.s - l1;
+        let on = beta > p0;
+        let alpha = onset_dip(k, p0, beta);
+        let u = |a: f64| DVec2::new(a.cos(), a.sin());
+        let du = |a: f64| DVec2::new(-a.sin(), a.cos());
+        let (a1, a2, a3) = (g, g + beta, g + beta + alpha);
+        let m = u(a1) * l1 + u(a2) * l2 + u(a3) * self.l3;
+        let dbeta = du(a2) * l2 + du(a3) * self.l3 * (1.0 + if on { k } else { 0.0 });
+        let d_l1 = u(a1) - u(a2);
+        let d_g = du(a1) * l1 + du(a2) * l2 + du(a3) * self.l3;
+        let d_k = du(a3) * self.l3 * (beta - p0).max(0.0);
+        let d_p0 = if on { du(a3) * (-self.l3 * k) } else { DVec2::ZERO };
+        (m, dbeta, [d_l1, d_g, d_k, d_p0])
+    }
+
+    /// The PIP angle of the path point nearest `p`: a grid search, or Gauss–Newton from `warm`.
+    fn nearest(&self, th: &[f64; 4], p: DVec2, warm: Option<f64>) -> f64 {
+        let (lo, hi) = (-0.35, 2.8);
+        let mut beta = match warm {
+            Some(b) => b,
+            None => {
+                let mut best = (f64::MAX, 0.0);
+                for i in 0..=180 {
+                    let b = lo + (hi - lo) * i as f64 / 180.0;
+                    let d = (self.eval(th, b).0 - p).length_squared();
+                    if d < best.0 {
+                        best = (d, b);
+                    }
+                }
+                best.1
+            }
+        };
+        for _ in 0..6 {
+            let (m, t, _) = self.eval(th, beta);
+            let tt = t.length_squared();
+            if tt < 1e-12 {
+                break;
+            }
+            let step = (p - m).dot(t) / tt;
+            beta = (beta + step.clamp(-0.2, 0.2)).clamp(lo, hi);
+            if step.abs() < 1e-10 {
+                break;
+            }
+        }
+        beta
+    }
+
+    /// Signed normal residuals, their Jacobian rows and the PIP angles at θ.
+    fn residuals(&self, th: &[f64; 4], pts: &[DVec2], betas: &mut [f64], warm: bool) -> (Vec<f64>, Vec<[f64; 4]>) {
+        let mut e = Vec::with_capacity(pts.len());
+        let mut j = Vec::with_capacity(pts.len());
+        for (p, b) in pts.iter().zip(betas.iter_mut()) {
+            *b = self.nearest(th, *p, warm.then_some(*b));
+            let (m, t, dm) = self.eval(th, *b);
+            let n = DVec2::new(-t.y, t.x).normalize_or_zero();
+            e.push(n.dot(*p - m));
+            j.push(dm.map(|d| -n.dot(d)));
+        }
+        (e, j)
+    }
+}
+
+/// Fits the curl of one finger: `samples` in hand coordinates, `geometry` the sprawl's (its MCP,
+/// up vector and straight distance R), `outer` = L3' from the DIP hold.
+pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> Result<CurlFit, String> {
+    let n = samples.len();
+    if n < limits.min_samples {
+        return Err(format!("curl: {n} samples (need {}): curl the fingers (middle and end joints, knuckles still) several times", limits.min_samples));
+    }
+    let up = geometry.up;
+    // The bending plane's forward direction during the curl: the mean of the markers' directions.
+    let e1 = samples.iter().map(|s| {
+        let l = s.1 - geometry.mcp;
+        (l - up * up.dot(l)).normalize_or_zero()
+    });
+    let e1 = e1.sum::<DVec3>().normalize_or_zero();
+    if e1 == DVec3::ZERO {
+        return Err("curl: no bending plane: curl the fingers with the knuckles still".into());
+    }
+    let pts: Vec<DVec2> = samples.iter().map(|s| {
+        let l = s.1 - geometry.mcp;
+        DVec2::new(l.dot(e1), -l.dot(up))
+    }).collect();
+    let r = geometry.straight_distance();
+    let model = CurlModel { l3: outer, s: r - outer };
+    // Start: φ split, the straight samples' flexion, the classic ⅔ ratio, 15° onset.
+    let mut straight: Vec<f64> = pts.iter().filter(|p| p.length() > r - 1.5).map(|p| p.y.atan2(p.x)).collect();
+    let g0 = if straight.is_empty() { 0.0 } else { median_of(&mut straight) };
+    let mut th = [model.s * PHI / (1.0 + PHI), g0, 2.0 / 3.0, 15f64.to_radians()];
+    let bounds = [(0.3 * model.s, 0.85 * model.s), (-1.0, 1.5), (0.05, 2.5), (-0.3, 1.2)];
+    let mut betas = vec![0.0; n];
+    let (mut e, mut j) = model.residuals(&th, &pts, &mut betas, false);
+    let mut cost: f64 = e.iter().map(|x| x * x).sum();
+    let mut lambda = 1e-3;
+    for _ in 0..60 {
+        let (h, g) = normal_equations(&e, &j);
+        let mut improved = false;
+        for _ in 0..8 {
+            let mut hd = h;
+            for (a, row) in hd.iter_mut().enumerate() {
+                row[a] += lambda * h[a][a].max(1e-12);
+            }
+            let Some(inv) = invert(hd) else { lambda *= 10.0; continue };
+            let mut trial = th;
+            for a in 0..4 {
+                let step: f64 = (0..4).map(|b| inv[a][b] * g[b]).sum();
+                trial[a] = (th[a] - step).clamp(bounds[a].0, bounds[a].1);
+            }
+            let mut tb = betas.clone();
+            let (te, tj) = model.residuals(&trial, &pts, &mut tb, true);
+            let tc: f64 = te.iter().map(|x| x * x).sum();
+            if tc < cost {
+                let done = (cost - tc) < 1e-10 * cost.max(1e-12);
+                th = trial;
+                betas = tb;
+                e = te;
+                j = tj;
+                cost = tc;
+                lambda = (lambda * 0.3).max(1e-9);
+                improved = !done;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    // A fresh nearest-point search (the warm starts could stick on a wrong branch), then the covariance.
+    let (e2, j2) = model.residuals(&th, &pts, &mut betas, false);
+    let c2: f64 = e2.iter().map(|x| x * x).sum();
+    if c2 < cost {
+        (e, j, cost) = (e2, j2, c2);
+    }
+    let (h, _) = normal_equations(&e, &j);
+    let s2 = cost / (n as f64 - 4.0).max(1.0);
+    let rms_mm = (cost / n as f64).sqrt();
+    let max_pip = betas.iter().copied().fold(f64::MIN, f64::max);
+    if rms_mm > limits.max_rms_mm {
+        return Err(format!("curl: the marker is {rms_mm:.1} mm RMS off the fitted finger path (limit {}): keep the knuckles still while curling", limits.max_rms_mm));
+    }
+    if max_pip.to_degrees() < MIN_CURL_PIP_DEG {
+        return Err(format!("curl: the middle joint bent only {:.0}° (need {MIN_CURL_PIP_DEG:.0}°): curl the fingers further", max_pip.to_degrees()));
+    }
+    let cov = invert(h).ok_or("curl: the proportions are undetermined: curl the fingers further")?;
+    let sd: Vec<f64> = (0..4).map(|a| (s2 * cov[a][a]).max(0.0).sqrt()).collect();
+    let [l1, g, k, p0] = th;
+    let lengths = [l1, model.s - l1, outer - geometry.tip_offset];
+    let length_sd = [sd[0], sd[0], 0.0];
+    if lengths.iter().any(|l| !(*l > 3.0)) {
+        return Err(format!("curl: implausible lengths {:.1}/{:.1}/{:.1} mm: curl the fingers with the knuckles still", lengths[0], lengths[1], lengths[2]));
+    }
+    if sd[0] > MAX_PHALANX_SD_MM {
+        return Err(format!("curl: proximal/middle split undetermined (SD {:.2} mm > {MAX_PHALANX_SD_MM} mm): curl the fingers further and more slowly", sd[0]));
+    }
+    let (coupling, coupling_dip_error_deg) = if sd[2] <= MAX_RATIO_SD {
+        let q = quadratic_from_onset(lengths[0], lengths[1], outer, k, p0);
+        match q.validate() {
+            Ok(()) => (Some(q), onset_law_error_deg(&q, lengths[0], lengths[1], outer, k, p0)),
+            Err(_) => (None, f64::NAN),
+        }
+    } else {
+        (None, f64::NAN)
+    };
+    Ok(CurlFit {
+        first_frame: samples[0].0,
+        last_frame: samples[n - 1].0,
+        samples: n,
+        lengths,
+        length_sd,
+        mcp_flexion_deg: g.to_degrees(),
+        mcp_flexion_sd_deg: sd[1].to_degrees(),
+        ratio: k,
+        ratio_sd: sd[2],
+        onset_deg: p0.to_degrees(),
+        onset_sd_deg: sd[3].to_degrees(),
+        max_pip_deg: max_pip.to_degrees(),
+        rms_mm,
+        coupling,
+        coupling_dip_error_deg,
+    })
+}
+
+fn normal_equations(e: &[f64], j: &[[f64; 4]]) -> ([[f64; 4]; 4], [f64; 4]) {
+    let mut h = [[0.0; 4]; 4];
+    let mut g = [0.0; 4];
+    for (ei, ji) in e.iter().zip(j) {
+        for a in 0..4 {
+            g[a] += ji[a] * ei;
+            for b in 0..4 {
+                h[a][b] += ji[a] * ji[b];
+            }
+        }
+    }
+    (h, g)
+}
+
+/// Inverse of a small matrix by Gauss–Jordan elimination with partial pivoting (`None` if singular).
+fn invert<const N: usize>(m: [[f64; N]; N]) -> Option<[[f64; N]; N]> {
+    let mut a = m;
+    let mut inv = [[0.0; N]; N];
+    for (i, row) in inv.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    let scale = m.iter().flatten().fold(0.0f64, |s, x| s.max(x.abs()));
+    for c in 0..N {
+        let p = (c..N).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs()))?;
+        if !(a[p][c].abs() > 1e-14 * scale) {
+            return None;
+        }
+        a.swap(c, p);
+        inv.swap(c, p);
+        let d = a[c][c];
+        for k in 0..N {
+            a[c][k] /= d;
+            inv[c][k] /= d;
+        }
+        for r in 0..N {
+            if r != c {
+                let f = a[r][c];
+                if f != 0.0 {
+                    for k in 0..N {
+                        a[r][k] -= f * a[c][k];
+                        inv[r][k] -= f * inv[c][k];
+                    }
+                }
+            }
+        }
+    }
+    Some(inv)
+}
+
+/// Relative MCP-to-marker distance d of a chain with the MCP straight (in-plane; `l3` = L3').
+fn relative_distance(l1: f64, l2: f64, l3: f64, pip: f64, dip: f64) -> f64 {
+    let u = |a: f64| DVec2::new(a.cos(), a.sin());
+    (u(0.0) * l1 + u(pip) * l2 + u(pip + dip) * l3).length() / (l1 + l2 + l3)
+}
+
+/// The quadratic q(d) = PIP/DIP closest to the onset law DIP = k·max(0, PIP − p₀) (radians) on a
+/// finger with proximal `l1`, middle `l2` and outer-plus-offset `l3`: PIP from the onset to 100° in
+/// 0.5° steps where the DIP exceeds 1°, each weighted by |∂DIP/∂q| = DIP²/PIP (so the fit is
+/// least squares in the DIP angle), solved as a 3 × 3 linear least-squares problem.
+pub fn quadratic_from_onset(l1: f64, l2: f64, l3: f64, k: f64, p0: f64) -> Coupling {
+    let mut ata = [[0.0; 3]; 3];
+    let mut atb = [0.0; 3];
+    for i in 0..=200 {
+        let pip = (i as f64 * 0.5).to_radians();
+        let dip = onset_dip(k, p0, pip);
+        if dip < 1f64.to_radians() {
+            continue;
+        }
+        let d = relative_distance(l1, l2, l3, pip, dip);
+        let w = (dip * dip / pip).powi(2);
+        let row = [1.0, d, d * d];
+        let q = pip / dip;
+        for a in 0..3 {
+            atb[a] += w * row[a] * q;
+            for b in 0..3 {
+                ata[a][b] += w * row[a] * row[b];
+            }
+        }
+    }
+    match invert(ata) {
+        Some(inv) => {
+            let c: Vec<f64> = (0..3).map(|a| (0..3).map(|b| inv[a][b] * atb[b]).sum()).collect();
+            Coupling::Quadratic { c0: c[0], c1: c[1], c2: c[2] }
+        }
+        None => Coupling::Constant { ratio: 1.0 / k.max(1e-3) },
+    }
+}
+
+/// The DIP angle (radians) a coupling law gives with a PIP angle on a finger with the MCP straight:
+/// the α with q(d(PIP, α))·α = PIP, by bisection over α ∈ [0, 120°] (the smallest root).
+pub fn law_dip(coupling: &impl CouplingLaw, l1: f64, l2: f64, l3: f64, pip: f64) -> f64 {
+    if pip <= 0.0 {
+        return 0.0;
+    }
+    let h = |a: f64| coupling.pip_per_dip(relative_distance(l1, l2, l3, pip, a).min(1.0)) * a - pip;
+    // First sign change on a grid, then bisection.
+    let steps = 240;
+    let hi_max = 120f64.to_radians();
+    let mut lo = 0.0;
+    let mut hi = hi_max;
+    for i in 1..=steps {
+        let a = hi_max * i as f64 / steps as f64;
+        if h(a) >= 0.0 {
+            hi = a;
+            break;
+        }
+        lo = a;
+    }
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if h(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Largest |DIP| difference (degrees) between a coupling law and the onset law over PIP 0–100° (1° steps).
+pub fn onset_law_error_deg(coupling: &impl CouplingLaw, l1: f64, l2: f64, l3: f64, k: f64, p0: f64) -> f64 {
+    (0..=100)
+        .map(|i| {
+            let pip = (i as f64).to_radians();
+            (law_dip(coupling, l1, l2, l3, pip) - onset_dip(k, p0, pip)).abs().to_degrees()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// What became of the DIP-hold/curl step for one long finger.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FingerProportions {
+    pub finger: crate::anatomy::Finger,
+    pub hold: Result<DipHold, String>,
+    pub curl: Result<CurlFit, String>,
+    /// The lengths the profile got (the φ split when nothing was applied).
+    pub lengths: [f64; 3],
+    /// The finger's own coupling when applied (`None`: the hand's, the paper's).
+    pub coupling: Option<Coupling>,
+}
+
+/// The DIP-hold/curl step for one finger: `after` its samples from the step's start (hand
+/// coordinates), `delta` the inside threshold (mm). Sets the geometry's lengths (and returns the
+/// finger's own coupling) from what the fits determined: both parts → L1, L2, L3' − offset and the
+/// fitted coupling; the DIP hold alone → the distal, the rest split by φ; otherwise unchanged.
+pub fn fit_finger(
+    finger: crate::anatomy::Finger,
+    geometry: &mut LongFingerGeometry,
+    after: &[(u64, DVec3)],
+    delta: f64,
+    limits: &CalibrationLimits,
+) -> FingerProportions {
+    let parts = split_steps(after, geometry.mcp, geometry.straight_distance(), delta);
+    let missing = |what: &str, how: &str| format!("{what}: not in the recording ({how})");
+    let hold = if parts.hold.is_empty() {
+        Err(missing("DIP hold", "bend each finger tip alone, its middle phalanx held straight by the other hand, 0–60° several times"))
+    } else {
+        fit_dip_hold(geometry, &parts.hold, limits)
+    };
+    let curl = match (&hold, parts.curl.is_empty()) {
+        (_, true) => Err(missing("curl", "curl all fingers at the middle and end joints, knuckles still, 0–100° slowly several times")),
+        (Err(_), false) => Err("curl: found but not fitted: it needs the DIP hold's outer length".to_string()),
+        (Ok(h), false) => fit_curl(geometry, h.outer_mm, &parts.curl, limits),
+    };
+    let r = geometry.straight_distance();
+    let t = geometry.tip_offset;
+    let mut coupling = None;
+    match (&hold, &curl) {
+        (Ok(_), Ok(c)) => {
+            geometry.lengths = c.lengths;
+            coupling = c.coupling;
+        }
+        (Ok(h), Err(_)) => {
+            let s = r - h.outer_mm;
+            geometry.lengths = [s * PHI / (1.0 + PHI), s / (1.0 + PHI), h.outer_mm - t];
+        }
+        _ => {}
+    }
+    FingerProportions { finger, hold, curl, lengths: geometry.lengths, coupling }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::long_finger::{LongFingerAngles, forward};
+
+    fn noise(state: &mut u64) -> f64 {
+        // Sum of four uniforms: ≈ normal with SD 0.25 mm.
+        let mut u = 0.0;
+        for _ in 0..4 {
+            *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            u += (*state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+        }
+        u * 0.25 * 3f64.sqrt()
+    }
+
+    fn finger() -> LongFingerGeometry {
+        LongFingerGeometry::new(DVec3::new(0.0, 0.0, -10.0), DVec3::Z, DVec3::X, 1.0, [44.0, 27.0, 21.0], 6.0)
+    }
+
+    /// Hand-computed: the quadratic family contains a constant ratio, so an onset at 0 (DIP = k·PIP
+    /// exactly) is fitted as q = 1/k with no DIP error; and the weighted fit of a real onset law stays
+    /// within a few degrees of it.
+    #[test]
+    fn quadratic_from_onset_by_hand() {
+        match quadratic_from_onset(44.0, 27.0, 27.0, 0.5, 0.0) {
+            Coupling::Quadratic { c0, c1, c2 } => {
+                assert!((c0 - 2.0).abs() < 1e-6 && c1.abs() < 1e-6 && c2.abs() < 1e-6, "{c0} {c1} {c2}");
+            }
+            other => panic!("{other:?}"),
+        }
+        let q = quadratic_from_onset(44.0, 27.0, 27.0, 0.7, 15f64.to_radians());
+        q.validate().unwrap();
+        let e = onset_law_error_deg(&q, 44.0, 27.0, 27.0, 0.7, 15f64.to_radians());
+        assert!(e < 7.0, "{e}");
+        let paper = onset_law_error_deg(&Coupling::Paper, 44.0, 27.0, 27.0, 0.7, 15f64.to_radians());
+        assert!(e < paper, "{e} vs paper {paper}");
+        // law_dip inverts a constant ratio exactly.
+        let d = law_dip(&Coupling::Constant { ratio: 2.0 }, 44.0, 27.0, 27.0, 1.0);
+        assert!((d - 0.5).abs() < 1e-9, "{d}");
+    }
+
+    /// The DIP hold and the curl on a model-conforming finger with an onset law, 0.25 mm noise:
+    /// L3' to 0.3 mm, the proximal and middle lengths to 0.6 mm (5 % of 27 mm is 1.35 mm), the ratio
+    /// to 0.1; missing parts fall back and say what to repeat.
+    #[test]
+    fn hold_and_curl_recover_proportions_and_coupling() {
+        let g = finger();
+        let limits = CalibrationLimits::default();
+        let mut st = 7u64;
+        let flex = 15f64.to_radians();
+        let (k, p0) = (0.62, 12f64.to_radians());
+        let mut jitter = |p: DVec3| p + DVec3::new(noise(&mut st), noise(&mut st), noise(&mut st));
+        let hold: Vec<(u64, DVec3)> = (0..150)
+            .map(|i| {
+                let dip = 30f64.to_radians() * (1.0 - (i as f64 * 0.08).cos());
+                (i, jitter(forward(&g, &LongFingerAngles { mcp_flexion: flex, dip, ..Default::default() }).marker))
+            })
+            .collect();
+        let curl: Vec<(u64, DVec3)> = (0..300)
+            .map(|i| {
+                let pip = 50f64.to_radians() * (1.0 - (i as f64 * 0.05).cos());
+                let a = LongFingerAngles { mcp_flexion: flex, pip, dip: onset_dip(k, p0, pip), ..Default::default() };
+                (1000 + i, jitter(forward(&g, &a).marker))
+            })
+            .collect();
+        let mut guess = LongFingerGeometry { lengths: crate::long_finger::fibonacci_lengths(92.0), ..g };
+        let h = fit_dip_hold(&guess, &hold, &limits).unwrap();
+        assert!((h.outer_mm - 27.0).abs() < 0.3, "{h:?}");
+        assert!(h.outer_sd_mm > 0.0 && h.outer_sd_mm < 0.3, "{h:?}");
+        assert!(h.dip_mismatch_mm.abs() < 1.5, "{h:?}");
+        let c = fit_curl(&guess, h.outer_mm, &curl, &limits).unwrap();
+        assert!((c.lengths[0] - 44.0).abs() < 0.6 && (c.lengths[1] - 27.0).abs() < 0.6, "{c:?}");
+        assert!((c.lengths[2] - 21.0).abs() < 0.3, "{c:?}");
+        assert!((c.ratio - k).abs() < 0.1, "{c:?}");
+        assert!((c.mcp_flexion_deg - 15.0).abs() < 1.0, "{c:?}");
+        assert!(c.length_sd[0] > 0.0 && c.length_sd[0] < 0.6, "{c:?}");
+        assert!(c.max_pip_deg > 95.0 && c.coupling.is_some(), "{c:?}");
+        // End to end through the split: the hold, a gap on the sphere, the curl.
+        let mut all = hold.clone();
+        all.extend(curl.iter().copied());
+        let fp = fit_finger(crate::anatomy::Finger::Middle, &mut guess, &all, 1.0, &limits);
+        assert!(fp.hold.is_ok() && fp.curl.is_ok(), "{fp:?}");
+        assert!((guess.lengths[1] - 27.0).abs() < 0.6, "{:?}", guess.lengths);
+        // Only a curl: nothing applied, and the report says what to repeat.
+        let mut only = LongFingerGeometry { lengths: crate::long_finger::fibonacci_lengths(92.0), ..g };
+        let fp = fit_finger(crate::anatomy::Finger::Middle, &mut only, &curl, 1.0, &limits);
+        assert!(fp.hold.as_ref().unwrap_err().contains("bend each finger tip"), "{fp:?}");
+        assert!(fp.curl.is_err() && fp.coupling.is_none());
+        assert_eq!(only.lengths, crate::long_finger::fibonacci_lengths(92.0));
+    }
+
+    /// A straight finger swinging about its MCP has no step; the same followed by dipping inside
+    /// the sphere has one, starting where the marker leaves it.
+    #[test]
+    fn step_start_is_where_the_marker_leaves_the_sphere() {
+        let g = finger();
+        let limits = CalibrationLimits::default();
+        let mut st = 3u64;
+        let mut samples: Vec<(u64, DVec3)> = (0..600)
+            .map(|i| {
+                let flex = (17.5 + 42.5 * (i as f64 * 0.03).sin()).to_radians();
+                let p = forward(&g, &LongFingerAngles { mcp_flexion: flex, ..Default::default() }).marker;
+                (i, p + DVec3::new(noise(&mut st), noise(&mut st), noise(&mut st)))
+            })
+            .collect();
+        assert_eq!(curl_step_start(&samples, &limits), None);
+        for i in 600..900u64 {
+            let pip = 50f64.to_radians() * (1.0 - ((i - 600) as f64 * 0.05).cos());
+            let p = forward(&g, &LongFingerAngles { mcp_flexion: 0.3, pip, dip: 0.5 * pip, ..Default::default() }).marker;
+            samples.push((i, p));
+        }
+        let start = curl_step_start(&samples, &limits).unwrap();
+        assert!((600..620).contains(&start), "{start}");
+    }
+}
