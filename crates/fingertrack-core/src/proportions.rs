@@ -34,6 +34,9 @@ use glam::{DVec2, DVec3};
 /// A sample deeper inside its sphere than this fraction of R belongs to a curl, not a DIP hold
 /// (a 60° DIP hold pulls the marker in by ~0.11 R; a 100° PIP curl by ~0.35 R).
 pub const CURL_DEPTH: f64 = 0.2;
+/// A DIP hold's inside samples are one cluster with no gap longer than this (frames; 1.25 s at
+/// 120 Hz): between its cycles the tip passes the straight position in well under a second.
+pub const HOLD_GAP_FRAMES: u64 = 150;
 /// Smallest DIP arc (degrees) the DIP-hold circle must cover.
 pub const MIN_DIP_HOLD_ARC_DEG: f64 = 30.0;
 /// Largest standard deviation (mm) of L3' from the DIP hold for it to be used.
@@ -41,7 +44,7 @@ pub const MAX_OUTER_SD_MM: f64 = 0.6;
 /// Largest standard deviation (mm) of the proximal and middle lengths from the curl.
 pub const MAX_PHALANX_SD_MM: f64 = 1.0;
 /// Largest standard deviation of the fitted coupling ratio k for the finger's own coupling to be used.
-pub const MAX_RATIO_SD: f64 = 0.15;
+pub const MAX_RATIO_SD: f64 = 0.3;
 /// The curl must bend the PIP at least this far (degrees, fitted) to determine the proportions.
 pub const MIN_CURL_PIP_DEG: f64 = 60.0;
 
@@ -51,9 +54,9 @@ pub const MIN_CURL_PIP_DEG: f64 = 60.0;
 /// The rule (like [`crate::calibrate::thumb_bend_start`]): fit the straight finger's circle to the
 /// samples before the current cut (at first the first third of them, which the sprawl begins), and
 /// call a sample *inside* when it lies more than δ = max(1 mm, 4 × 1.4826 × MAD of the straight
-/// samples' residuals) inside the circle's sphere. The step starts at the inside sample after which
-/// 90 % of all inside samples lie, moved back to where the marker left the sphere (residual above
-/// −δ/2); repeated until the cut stays (at most 5 times). Fewer than max(8, `min_samples`/3)
+/// samples' residuals) inside the circle's sphere. The step starts at the first inside sample that
+/// begins a dense run (at least 5 of it and the next 9 samples inside), moved back to where the
+/// marker left the sphere (residual above −δ/2); repeated until the cut stays (at most 5 times). Fewer than max(8, `min_samples`/3)
 /// inside samples: no step, and the sprawl fit uses every sample as before.
 pub fn curl_step_start(samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> Option<u64> {
     if samples.len() < 3 * limits.min_samples.max(3) {
@@ -78,7 +81,10 @@ pub fn curl_step_start(samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> 
         if inside.len() < (limits.min_samples / 3).max(8) {
             return cut;
         }
-        let mut start = inside[inside.len() / 10];
+        // The first inside sample that begins a dense run (at least 5 of the next 10 samples
+        // inside): isolated noise does not start the step, a DIP hold's first cycle does.
+        let is_inside: Vec<bool> = r.iter().map(|x| *x < -delta).collect();
+        let Some(mut start) = inside.iter().copied().find(|&i| is_inside[i..(i + 10).min(r.len())].iter().filter(|b| **b).count() >= 5) else { return cut };
         while start > 0 && r[start - 1] < -0.5 * delta {
             start -= 1;
         }
@@ -109,17 +115,31 @@ pub struct StepSamples {
 
 /// Splits a finger's samples after the step's start (hand coordinates) by their depth inside the
 /// sphere of radius `radius` about `mcp`: the curl begins where the marker last left the sphere
-/// (residual above −`delta`) before its first sample deeper than [`CURL_DEPTH`] · R; the DIP hold is
-/// the stretch from the first to the last sample more than `delta` inside before that.
+/// (residual above −`delta`/4) before its first sample deeper than [`CURL_DEPTH`] · R; the DIP hold is
+/// the largest cluster of samples more than `delta` inside before that (no gap over
+/// [`HOLD_GAP_FRAMES`]), from its first to its last sample.
 pub fn split_steps(samples: &[(u64, DVec3)], mcp: DVec3, radius: f64, delta: f64) -> StepSamples {
     let r: Vec<f64> = samples.iter().map(|s| (s.1 - mcp).length() - radius).collect();
     let curl_from = match r.iter().position(|&x| x < -CURL_DEPTH * radius) {
-        Some(deep) => (0..deep).rev().find(|&i| r[i] > -delta).map_or(0, |i| i + 1),
+        Some(deep) => (0..deep).rev().find(|&i| r[i] > -0.25 * delta).map_or(0, |i| i + 1),
         None => samples.len(),
     };
     let inside: Vec<usize> = (0..curl_from).filter(|&i| r[i] < -delta).collect();
-    let hold = match (inside.first(), inside.last()) {
-        (Some(&a), Some(&b)) if inside.len() >= 8 => samples[a..=b].to_vec(),
+    // The finger's own hold: the largest cluster of inside samples, split where no sample is
+    // inside for more than [`HOLD_GAP_FRAMES`] frames (other fingers' holds, stray samples).
+    let mut best: Option<(usize, usize)> = None;
+    let mut from = 0;
+    for w in 0..inside.len() {
+        let last = w + 1 == inside.len() || samples[inside[w + 1]].0 - samples[inside[w]].0 > HOLD_GAP_FRAMES;
+        if last {
+            if best.is_none_or(|(a, b)| w - from > b - a) {
+                best = Some((from, w));
+            }
+            from = w + 1;
+        }
+    }
+    let hold = match best {
+        Some((a, b)) if b - a + 1 >= 8 => samples[inside[a]..=inside[b]].to_vec(),
         _ => Vec::new(),
     };
     StepSamples { hold, curl: samples[curl_from..].to_vec() }
@@ -339,14 +359,20 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
     if n < limits.min_samples {
         return Err(format!("curl: {n} samples (need {}): curl the fingers (middle and end joints, knuckles still) several times", limits.min_samples));
     }
-    let up = geometry.up;
-    // The bending plane's forward direction during the curl: the mean of the markers' directions.
-    let e1 = samples.iter().map(|s| {
+    // The curl's own plane through the MCP (a real finger's PIP and DIP hinges need not be
+    // parallel to its MCP's, so the curl's plane can differ from the sprawl's): the least-squares
+    // plane through the MCP; in it the direction nearest the sprawl's up vector, and e1 across.
+    let mut scatter = glam::DMat3::ZERO;
+    for s in samples {
         let l = s.1 - geometry.mcp;
-        (l - up * up.dot(l)).normalize_or_zero()
-    });
-    let e1 = e1.sum::<DVec3>().normalize_or_zero();
-    if e1 == DVec3::ZERO {
+        scatter += glam::DMat3::from_cols(l * l.x, l * l.y, l * l.z);
+    }
+    let (_, vectors) = fit::symmetric_eigen3(scatter);
+    let normal = vectors.x_axis;
+    let up = (geometry.up - normal * normal.dot(geometry.up)).normalize_or_zero();
+    let mean = samples.iter().map(|s| s.1 - geometry.mcp).sum::<DVec3>();
+    let e1 = (mean - up * up.dot(mean) - normal * normal.dot(mean)).normalize_or_zero();
+    if e1 == DVec3::ZERO || up == DVec3::ZERO {
         return Err("curl: no bending plane: curl the fingers with the knuckles still".into());
     }
     let pts: Vec<DVec2> = samples.iter().map(|s| {
@@ -358,46 +384,21 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
     // Start: φ split, the straight samples' flexion, the classic ⅔ ratio, 15° onset.
     let mut straight: Vec<f64> = pts.iter().filter(|p| p.length() > r - 1.5).map(|p| p.y.atan2(p.x)).collect();
     let g0 = if straight.is_empty() { 0.0 } else { median_of(&mut straight) };
-    let mut th = [model.s * PHI / (1.0 + PHI), g0, 2.0 / 3.0, 15f64.to_radians()];
     let bounds = [(0.3 * model.s, 0.85 * model.s), (-1.0, 1.5), (0.05, 2.5), (-0.3, 1.2)];
-    let mut betas = vec![0.0; n];
-    let (mut e, mut j) = model.residuals(&th, &pts, &mut betas, false);
-    let mut cost: f64 = e.iter().map(|x| x * x).sum();
-    let mut lambda = 1e-3;
-    for _ in 0..60 {
-        let (h, g) = normal_equations(&e, &j);
-        let mut improved = false;
-        for _ in 0..8 {
-            let mut hd = h;
-            for (a, row) in hd.iter_mut().enumerate() {
-                row[a] += lambda * h[a][a].max(1e-12);
+    // Several starts (the L1/coupling valley has local minima): proximal fractions of L1 + L2 and
+    // onsets; the best fit wins.
+    let mut best: Option<([f64; 4], Vec<f64>, f64)> = None;
+    for frac in [0.5, 0.58, 0.66, 0.74] {
+        for onset in [5.0, 20.0] {
+            let start = [model.s * frac, g0, 2.0 / 3.0, f64::to_radians(onset)];
+            let (th, betas, cost) = levenberg_marquardt(&model, start, &bounds, &pts);
+            if best.as_ref().is_none_or(|b| cost < b.2) {
+                best = Some((th, betas, cost));
             }
-            let Some(inv) = invert(hd) else { lambda *= 10.0; continue };
-            let mut trial = th;
-            for a in 0..4 {
-                let step: f64 = (0..4).map(|b| inv[a][b] * g[b]).sum();
-                trial[a] = (th[a] - step).clamp(bounds[a].0, bounds[a].1);
-            }
-            let mut tb = betas.clone();
-            let (te, tj) = model.residuals(&trial, &pts, &mut tb, true);
-            let tc: f64 = te.iter().map(|x| x * x).sum();
-            if tc < cost {
-                let done = (cost - tc) < 1e-10 * cost.max(1e-12);
-                th = trial;
-                betas = tb;
-                e = te;
-                j = tj;
-                cost = tc;
-                lambda = (lambda * 0.3).max(1e-9);
-                improved = !done;
-                break;
-            }
-            lambda *= 10.0;
-        }
-        if !improved {
-            break;
         }
     }
+    let Some((th, mut betas, mut cost)) = best else { return Err("curl: no fit".into()) };
+    let (mut e, mut j) = model.residuals(&th, &pts, &mut betas, true);
     // A fresh nearest-point search (the warm starts could stick on a wrong branch), then the covariance.
     let (e2, j2) = model.residuals(&th, &pts, &mut betas, false);
     let c2: f64 = e2.iter().map(|x| x * x).sum();
@@ -423,7 +424,10 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
         return Err(format!("curl: implausible lengths {:.1}/{:.1}/{:.1} mm: curl the fingers with the knuckles still", lengths[0], lengths[1], lengths[2]));
     }
     if sd[0] > MAX_PHALANX_SD_MM {
-        return Err(format!("curl: proximal/middle split undetermined (SD {:.2} mm > {MAX_PHALANX_SD_MM} mm): curl the fingers further and more slowly", sd[0]));
+        return Err(format!(
+            "curl: proximal/middle split undetermined (SD {:.2} mm > {MAX_PHALANX_SD_MM} mm; fit {:.1}/{:.1} mm, rms {rms_mm:.2} mm): curl the fingers further and more slowly",
+            sd[0], lengths[0], lengths[1]
+        ));
     }
     let (coupling, coupling_dip_error_deg) = if sd[2] <= MAX_RATIO_SD {
         let q = quadratic_from_onset(lengths[0], lengths[1], outer, k, p0);
@@ -451,6 +455,54 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
         coupling,
         coupling_dip_error_deg,
     })
+}
+
+/// Levenberg–Marquardt on the curl model from `start`, each step's PIP angles re-found from the
+/// last ones; returns the parameters, the PIP angles and the cost.
+fn levenberg_marquardt(model: &CurlModel, start: [f64; 4], bounds: &[(f64, f64); 4], pts: &[DVec2]) -> ([f64; 4], Vec<f64>, f64) {
+    let mut th = start;
+    let mut betas = vec![0.0; pts.len()];
+    let (mut e, mut j) = model.residuals(&th, pts, &mut betas, false);
+    let mut cost: f64 = e.iter().map(|x| x * x).sum();
+    let mut lambda = 1e-3;
+    for _ in 0..60 {
+        let (h, g) = normal_equations(&e, &j);
+        let mut improved = false;
+        for _ in 0..8 {
+            let mut hd = h;
+            for (a, row) in hd.iter_mut().enumerate() {
+                row[a] += lambda * h[a][a].max(1e-12);
+            }
+            let Some(inv) = invert(hd) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let mut trial = th;
+            for a in 0..4 {
+                let step: f64 = (0..4).map(|b| inv[a][b] * g[b]).sum();
+                trial[a] = (th[a] - step).clamp(bounds[a].0, bounds[a].1);
+            }
+            let mut tb = betas.clone();
+            let (te, tj) = model.residuals(&trial, pts, &mut tb, true);
+            let tc: f64 = te.iter().map(|x| x * x).sum();
+            if tc < cost {
+                let done = (cost - tc) < 1e-10 * cost.max(1e-12);
+                th = trial;
+                betas = tb;
+                e = te;
+                j = tj;
+                cost = tc;
+                lambda = (lambda * 0.3).max(1e-9);
+                improved = !done;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (th, betas, cost)
 }
 
 fn normal_equations(e: &[f64], j: &[[f64; 4]]) -> ([[f64; 4]; 4], [f64; 4]) {

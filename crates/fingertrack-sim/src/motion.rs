@@ -243,7 +243,7 @@ impl CalibrationMotion {
                     let pip = 50f64.to_radians() * (1.0 - (TAU * cycles * tau / share).cos());
                     for (a, (_, geom)) in long.iter_mut().zip(&hand.long_fingers) {
                         a.pip = pip;
-                        a.dip = crate::gesture::dip_for_pip(hand, geom, pip);
+                        a.dip = curl_dip(hand, geom, pip);
                     }
                 }
             }
@@ -310,6 +310,24 @@ pub fn coupled_pip_fast(geom: &LongFingerGeometry, coupling: &Coupling, dip: f64
         }
         if lo == l0 && hi == h0 {
             break;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The DIP (radians, at most [`MAX_DIP_DEG`]) whose PIP coupled by the hand's law is `pip`: the
+/// curl's DIP on a model hand (bisection; a realistic hand replaces it by its own law).
+fn curl_dip(hand: &SimHand, geom: &LongFingerGeometry, pip: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, MAX_DIP_DEG.to_radians());
+    if pip <= 0.0 {
+        return 0.0;
+    }
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if coupled_pip_fast(geom, &hand.coupling, mid) < pip {
+            lo = mid;
+        } else {
+            hi = mid;
         }
     }
     0.5 * (lo + hi)
