@@ -43,6 +43,9 @@ pub const MIN_DIP_HOLD_ARC_DEG: f64 = 30.0;
 pub const MAX_OUTER_SD_MM: f64 = 0.6;
 /// Largest standard deviation (mm) of the proximal and middle lengths from the curl.
 pub const MAX_PHALANX_SD_MM: f64 = 1.0;
+/// Two curl fits (from different starts) whose proximal lengths differ by more than this (mm) and
+/// whose costs are statistically indistinguishable make the split undetermined.
+pub const AMBIGUOUS_SPLIT_MM: f64 = 2.0;
 /// Largest standard deviation of the fitted coupling ratio k for the finger's own coupling to be used.
 pub const MAX_RATIO_SD: f64 = 0.3;
 /// The curl must bend the PIP at least this far (degrees, fitted) to determine the proportions.
@@ -307,7 +310,7 @@ impl CurlModel {
 
     /// The PIP angle of the path point nearest `p`: a grid search, or Gauss–Newton from `warm`.
     fn nearest(&self, th: &[f64; 4], p: DVec2, warm: Option<f64>) -> f64 {
-        let (lo, hi) = (-0.35, 2.8);
+        let (lo, hi) = (-0.05, 2.8);
         let mut beta = match warm {
             Some(b) => b,
             None => {
@@ -384,20 +387,31 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
     // Start: φ split, the straight samples' flexion, the classic ⅔ ratio, 15° onset.
     let mut straight: Vec<f64> = pts.iter().filter(|p| p.length() > r - 1.5).map(|p| p.y.atan2(p.x)).collect();
     let g0 = if straight.is_empty() { 0.0 } else { median_of(&mut straight) };
-    let bounds = [(0.3 * model.s, 0.85 * model.s), (-1.0, 1.5), (0.05, 2.5), (-0.3, 1.2)];
+    let bounds = [(0.3 * model.s, 0.85 * model.s), (-1.0, 1.5), (0.05, 2.5), (0.0, 1.2)];
     // Several starts (the L1/coupling valley has local minima): proximal fractions of L1 + L2 and
     // onsets; the best fit wins.
     let mut best: Option<([f64; 4], Vec<f64>, f64)> = None;
+    let mut minima: Vec<([f64; 4], f64)> = Vec::new();
     for frac in [0.5, 0.58, 0.66, 0.74] {
         for onset in [5.0, 20.0] {
             let start = [model.s * frac, g0, 2.0 / 3.0, f64::to_radians(onset)];
             let (th, betas, cost) = levenberg_marquardt(&model, start, &bounds, &pts);
+            minima.push((th, cost));
             if best.as_ref().is_none_or(|b| cost < b.2) {
                 best = Some((th, betas, cost));
             }
         }
     }
     let Some((th, mut betas, mut cost)) = best else { return Err("curl: no fit".into()) };
+    // A different split that fits as well (cost within 4 σ² of the best, Δχ² < 4) means the
+    // motion did not determine it, whatever the local SD says.
+    let s2_best = cost / (n as f64 - 4.0).max(1.0);
+    if let Some((other, _)) = minima.iter().find(|(o, c)| *c < cost + 4.0 * s2_best && (o[0] - th[0]).abs() > AMBIGUOUS_SPLIT_MM) {
+        return Err(format!(
+            "curl: proximal/middle split ambiguous (proximal {:.1} or {:.1} mm fit equally well): curl the fingers further and more slowly, several times",
+            th[0], other[0]
+        ));
+    }
     let (mut e, mut j) = model.residuals(&th, &pts, &mut betas, true);
     // A fresh nearest-point search (the warm starts could stick on a wrong branch), then the covariance.
     let (e2, j2) = model.residuals(&th, &pts, &mut betas, false);

@@ -31,7 +31,7 @@ pub enum CalibrationPhase {
     /// Optional (issue 8 item 3): long fingers and the thumb's base still; the thumb bends at its
     /// MCP between 0 and 50°, the IP nearly straight.
     ThumbBend,
-    /// Optional (issue 8 item 2), part a: one long finger at a time bends only its DIP (0…60°)
+    /// Optional (issue 8 item 2), part a: one long finger at a time bends only its DIP (0…70°)
     /// while its middle phalanx is held straight (the hand-therapy "blocking" exercise); the
     /// finger's own DIP law is overridden by the hold. MCPs still, the other fingers straight.
     DipHold,
@@ -62,7 +62,7 @@ pub(crate) fn rotate_by(v: DVec3, omega: DVec3) -> DVec3 {
 /// An optional phase 4 ([`CalibrationMotion::with_curl`], `curl_s` seconds after phase 3, 0 by
 /// default), MCPs still at the swing's centre throughout, thumb at rest: (a) in its first half
 /// ([`CalibrationPhase::DipHold`]) each long finger in turn (index first, an equal share each)
-/// bends only its DIP by 30°·(1 − cos 2πf τ) (0…60°, whole cycles at about 0.5–0.7 Hz) with its
+/// bends only its DIP by 35°·(1 − cos 2πf τ) (0…[`HOLD_DIP_DEG`] = 70°, whole cycles at about 0.5–0.7 Hz) with its
 /// PIP held at 0 — the hold overrides a realistic finger's DIP law ([`CalibrationMotion::dip_held`])
 /// — the other fingers straight; (b) in its second half ([`CalibrationPhase::Curl`]) every long
 /// finger's PIP runs 50°·(1 − cos 2πf τ) (0…100°, whole cycles at about 0.2–0.3 Hz) with the DIP
@@ -236,7 +236,7 @@ impl CalibrationMotion {
             match held {
                 Some(k) => {
                     let cycles = (share * self.hold_hz).round().max(1.0);
-                    long[k].dip = 30f64.to_radians() * (1.0 - (TAU * cycles * tau / share).cos());
+                    long[k].dip = HOLD_DIP_DEG.to_radians() * 0.5 * (1.0 - (TAU * cycles * tau / share).cos());
                 }
                 None => {
                     let cycles = (share * self.curl_hz).round().max(1.0);
@@ -332,6 +332,10 @@ fn curl_dip(hand: &SimHand, geom: &LongFingerGeometry, pip: f64) -> f64 {
     }
     0.5 * (lo + hi)
 }
+
+/// The DIP angle the calibration's DIP hold reaches (degrees; blocked DIP flexion, hand-facts.md:
+/// active DIP range 80–90°).
+pub const HOLD_DIP_DEG: f64 = 70.0;
 
 /// Upper limit of the free motion's PIP angle.
 pub const MAX_PIP_DEG: f64 = 110.0;
@@ -676,6 +680,57 @@ mod tests {
         assert!(lo.abs() < 1e-9 && hi > 49.0 && hi <= 50.0 + 1e-9, "{lo} {hi}");
         let end = bend.angles(&h, 18.0).thumb.unwrap();
         assert!(end.mcp.abs() < 1e-9 && end.ip.abs() < 1e-9);
+    }
+
+    /// Phase 4: in its first half each long finger in turn bends only its DIP 0…70° (PIP 0, the
+    /// hold overriding the law), the others straight; in its second half every PIP runs 0…100°
+    /// with the DIP coupled; the MCPs stay at the swing's centre and the thumb at rest; phases 1–3
+    /// are unchanged by it.
+    #[test]
+    fn curl_phase_holds_each_dip_then_curls() {
+        let h = hand();
+        let n = h.long_fingers.len();
+        let mut rng = Rng::new(9);
+        let plain = CalibrationMotion::new(&h, 14.0, &mut rng).with_thumb_bend(4.0, &mut rng);
+        let mut rng = Rng::new(9);
+        let curl = CalibrationMotion::new(&h, 14.0, &mut rng).with_thumb_bend(4.0, &mut rng).with_curl(16.0, &mut rng);
+        assert_eq!(curl.total_s(), 34.0);
+        for k in 0..1800 {
+            let t = k as f64 * 0.01;
+            assert_eq!(plain.angles(&h, t), curl.angles(&h, t), "t {t}");
+            assert_eq!(curl.dip_held(n, t), None);
+        }
+        let mut dip_hi = vec![0.0f64; n];
+        let mut pip_hi = 0.0f64;
+        for k in 0..=1600 {
+            let t = 18.0 + k as f64 * 0.01;
+            let a = curl.angles(&h, t);
+            assert_eq!(a.thumb, h.thumb_rest);
+            for f in &a.long {
+                assert!((f.mcp_flexion - curl.flexion_center).abs() < 1e-15);
+            }
+            if t < 26.0 {
+                assert_eq!(curl.phase(t), CalibrationPhase::DipHold);
+                let held = curl.dip_held(n, t).unwrap();
+                assert_eq!(held, (((t - 18.0) / 2.0) as usize).min(n - 1), "t {t}");
+                for (i, f) in a.long.iter().enumerate() {
+                    assert_eq!(f.pip, 0.0);
+                    if i == held {
+                        dip_hi[i] = dip_hi[i].max(f.dip.to_degrees());
+                    } else {
+                        assert_eq!(f.dip, 0.0);
+                    }
+                }
+            } else if t > 26.0 {
+                assert_eq!(curl.phase(t), CalibrationPhase::Curl);
+                assert_eq!(curl.dip_held(n, t), None);
+                let pip = a.long[0].pip;
+                assert!(a.long.iter().all(|f| f.pip == pip && f.dip >= 0.0 && f.dip < pip.max(1e-9) + 1e-12));
+                pip_hi = pip_hi.max(pip.to_degrees());
+            }
+        }
+        assert!(dip_hi.iter().all(|d| *d > 69.0 && *d <= 70.0 + 1e-9), "{dip_hi:?}");
+        assert!(pip_hi > 99.0 && pip_hi <= 100.0 + 1e-9, "{pip_hi}");
     }
 
     #[test]

@@ -333,6 +333,10 @@ mod tests {
         let e = bad(ScenarioSpec { routine: Some("juggle".into()), ..Default::default() });
         assert!(e.message.contains("flick"), "{e}");
         assert_eq!(bad(ScenarioSpec { drop: Some(1.0), ..Default::default() }).key, "drop");
+        assert_eq!(bad(ScenarioSpec { calibration_curl_s: Some(-1.0), ..Default::default() }).flag(), "--calibration-curl-s");
+        let curl = ScenarioSpec::from_toml_str("calibration_curl_s = 40
+").unwrap().apply(Scenario::default()).unwrap();
+        assert_eq!(curl.calibration_curl_s, 40.0);
         assert_eq!(bad(ScenarioSpec { target_noise_deg: Some(f64::NAN), ..Default::default() }).flag(), "--target-noise-deg");
         let e = bad(ScenarioSpec { slots: Some(SlotsSpec::Text("index;index".into())), ..Default::default() });
         assert!(e.key == "slots" && e.message.contains("twice"), "{e}");
