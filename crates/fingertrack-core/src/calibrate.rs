@@ -204,7 +204,7 @@ impl fmt::Display for CalibrationReport {
         match &self.proportions {
             ProportionStep::NotFound => writeln!(
                 f,
-                "    finger tip hold and curl: not in the recording → φ proportions and the paper's coupling; to measure them, end the calibration by bending each finger tip alone (its middle phalanx held straight, 0–60°), then curling all fingers (middle and end joints, knuckles still, 0–100°)"
+                "    finger tip hold and curl: not in the recording → φ proportions and the paper's coupling; to measure them, end the calibration by bending each finger tip alone (its middle phalanx held straight, 0–70°), then curling all fingers (middle and end joints, knuckles still, 0–100°)"
             )?,
             ProportionStep::Found { first_frame, fingers } => {
                 writeln!(f, "    finger tip hold and curl: from frame {first_frame}")?;

@@ -32,7 +32,7 @@ use fingertrack_fit as fit;
 use glam::{DVec2, DVec3};
 
 /// A sample deeper inside its sphere than this fraction of R belongs to a curl, not a DIP hold
-/// (a 60° DIP hold pulls the marker in by ~0.11 R; a 100° PIP curl by ~0.35 R).
+/// (a 70° DIP hold pulls the marker in by at most ~0.16 R; a 100° PIP curl by ~0.35 R).
 pub const CURL_DEPTH: f64 = 0.2;
 /// A DIP hold's inside samples are one cluster with no gap longer than this (frames; 1.25 s at
 /// 120 Hz): between its cycles the tip passes the straight position in well under a second.
@@ -43,6 +43,11 @@ pub const MIN_DIP_HOLD_ARC_DEG: f64 = 30.0;
 pub const MAX_OUTER_SD_MM: f64 = 0.6;
 /// Largest standard deviation (mm) of the proximal and middle lengths from the curl.
 pub const MAX_PHALANX_SD_MM: f64 = 1.0;
+/// Largest DIP onset p₀ (degrees) the curl fit considers: in a hook fist the DIP follows the PIP
+/// early (the classic DIP ≈ ⅔·PIP has no onset at all); a late onset (p₀ ≈ 70°, the DIP nearly
+/// straight in a fist) fits a noisy tip path almost as well by trading the proximal against the
+/// middle length, and is excluded by this bound.
+pub const MAX_ONSET_DEG: f64 = 45.0;
 /// Two curl fits (from different starts) whose proximal lengths differ by more than this (mm) and
 /// whose costs are statistically indistinguishable make the split undetermined.
 pub const AMBIGUOUS_SPLIT_MM: f64 = 2.0;
@@ -182,7 +187,7 @@ pub fn fit_dip_hold(geometry: &LongFingerGeometry, samples: &[(u64, DVec3)], lim
     }
     // Constrained refinement in the circle's plane: with the PIP straight the DIP lies on the ray
     // from the MCP through the straight marker, R − L3' from the MCP, so the centre is
-    // M + (R − ρ)·w(ψ): two parameters (ψ, ρ) instead of three, which a 60° arc needs.
+    // M + (R − ρ)·w(ψ): two parameters (ψ, ρ) instead of three, which a 60–70° arc needs.
     let r = geometry.straight_distance();
     let u = c.normal.any_orthonormal_vector();
     let v = c.normal.cross(u);
@@ -387,7 +392,7 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
     // Start: φ split, the straight samples' flexion, the classic ⅔ ratio, 15° onset.
     let mut straight: Vec<f64> = pts.iter().filter(|p| p.length() > r - 1.5).map(|p| p.y.atan2(p.x)).collect();
     let g0 = if straight.is_empty() { 0.0 } else { median_of(&mut straight) };
-    let bounds = [(0.3 * model.s, 0.85 * model.s), (-1.0, 1.5), (0.05, 2.5), (0.0, 1.2)];
+    let bounds = [(0.3 * model.s, 0.85 * model.s), (-1.0, 1.5), (0.05, 2.5), (0.0, MAX_ONSET_DEG.to_radians())];
     // Several starts (the L1/coupling valley has local minima): proximal fractions of L1 + L2 and
     // onsets; the best fit wins.
     let mut best: Option<([f64; 4], Vec<f64>, f64)> = None;
@@ -674,7 +679,7 @@ pub fn fit_finger(
     let parts = split_steps(after, geometry.mcp, geometry.straight_distance(), delta);
     let missing = |what: &str, how: &str| format!("{what}: not in the recording ({how})");
     let hold = if parts.hold.is_empty() {
-        Err(missing("DIP hold", "bend each finger tip alone, its middle phalanx held straight by the other hand, 0–60° several times"))
+        Err(missing("DIP hold", "bend each finger tip alone, its middle phalanx held straight by the other hand, 0–70° several times"))
     } else {
         fit_dip_hold(geometry, &parts.hold, limits)
     };
@@ -741,7 +746,8 @@ mod tests {
         assert!((d - 0.5).abs() < 1e-9, "{d}");
     }
 
-    /// The DIP hold and the curl on a model-conforming finger with an onset law, 0.25 mm noise:
+    /// The DIP hold (150 samples) and the curl (600 samples, the Fisher analysis's case) on a
+    /// model-conforming finger with an onset law, 0.25 mm noise:
     /// L3' to 0.3 mm, the proximal and middle lengths to 0.6 mm (5 % of 27 mm is 1.35 mm), the ratio
     /// to 0.1; missing parts fall back and say what to repeat.
     #[test]
@@ -758,9 +764,9 @@ mod tests {
                 (i, jitter(forward(&g, &LongFingerAngles { mcp_flexion: flex, dip, ..Default::default() }).marker))
             })
             .collect();
-        let curl: Vec<(u64, DVec3)> = (0..300)
+        let curl: Vec<(u64, DVec3)> = (0..600)
             .map(|i| {
-                let pip = 50f64.to_radians() * (1.0 - (i as f64 * 0.05).cos());
+                let pip = 50f64.to_radians() * (1.0 - (i as f64 * 0.025).cos());
                 let a = LongFingerAngles { mcp_flexion: flex, pip, dip: onset_dip(k, p0, pip), ..Default::default() };
                 (1000 + i, jitter(forward(&g, &a).marker))
             })
