@@ -31,6 +31,13 @@ pub enum CalibrationPhase {
     /// Optional (issue 8 item 3): long fingers and the thumb's base still; the thumb bends at its
     /// MCP between 0 and 50°, the IP nearly straight.
     ThumbBend,
+    /// Optional (issue 8 item 2), part a: one long finger at a time bends only its DIP (0…70°)
+    /// while its middle phalanx is held straight (the hand-therapy "blocking" exercise); the
+    /// finger's own DIP law is overridden by the hold. MCPs still, the other fingers straight.
+    DipHold,
+    /// Optional (issue 8 item 2), part b: all long fingers curl (hook fist) PIP 0…100° with the DIP
+    /// following each finger's own law, MCPs still.
+    Curl,
 }
 
 /// Rotation of a (unit) vector by a rotation vector ω (axis ω/|ω|, angle |ω|).
@@ -51,6 +58,15 @@ pub(crate) fn rotate_by(v: DVec3, omega: DVec3) -> DVec3 {
 /// circling, 0 by default): the long fingers stay still, the thumb's metacarpal rests at its rest
 /// direction and plane, and its MCP flexion runs 25°·(1 − cos 2πf τ) (0…50°, a whole number of cycles at
 /// about 0.4–0.5 Hz, starting and ending at 0), the IP held at 5–12°.
+///
+/// An optional phase 4 ([`CalibrationMotion::with_curl`], `curl_s` seconds after phase 3, 0 by
+/// default), MCPs still at the swing's centre throughout, thumb at rest: (a) in its first half
+/// ([`CalibrationPhase::DipHold`]) each long finger in turn (index first, an equal share each)
+/// bends only its DIP by 35°·(1 − cos 2πf τ) (0…[`HOLD_DIP_DEG`] = 70°, whole cycles at about 0.5–0.7 Hz) with its
+/// PIP held at 0 — the hold overrides a realistic finger's DIP law ([`CalibrationMotion::dip_held`])
+/// — the other fingers straight; (b) in its second half ([`CalibrationPhase::Curl`]) every long
+/// finger's PIP runs 50°·(1 − cos 2πf τ) (0…100°, whole cycles at about 0.2–0.3 Hz) with the DIP
+/// coupled by the hand's law (a realistic hand replaces it by its own).
 #[derive(Clone, Debug, PartialEq)]
 pub struct CalibrationMotion {
     /// Duration of phase 1 and of phases 1 + 2, s.
@@ -61,6 +77,12 @@ pub struct CalibrationMotion {
     /// Phase 3: MCP bending frequency (Hz) and the IP angle held (rad).
     pub bend_hz: f64,
     pub bend_ip: f64,
+    /// Duration of the optional phase 4 (after phase 3), s; 0 = none. Its first half is the DIP
+    /// hold (one finger after the other), its second the curl.
+    pub curl_s: f64,
+    /// Phase 4: DIP-hold and curl frequencies (Hz).
+    pub hold_hz: f64,
+    pub curl_hz: f64,
     /// Swing centre and amplitude of the MCP flexion (rad), frequency (Hz), per-finger phases.
     pub flexion_center: f64,
     pub flexion_amplitude: f64,
@@ -92,7 +114,46 @@ impl CalibrationMotion {
             bend_s: 0.0,
             bend_hz: 0.0,
             bend_ip: 0.0,
+            curl_s: 0.0,
+            hold_hz: 0.0,
+            curl_hz: 0.0,
         }
+    }
+
+    /// Adds phase 4, the DIP hold and the curl, of `curl_s` seconds in all (0 = none). Its random
+    /// draws come after the other phases', so those stay the same.
+    pub fn with_curl(mut self, curl_s: f64, rng: &mut Rng) -> CalibrationMotion {
+        self.hold_hz = rng.range(0.5, 0.7);
+        self.curl_hz = rng.range(0.2, 0.3);
+        self.curl_s = curl_s.max(0.0);
+        self
+    }
+
+    /// Start of phase 4 (s).
+    fn curl_start(&self) -> f64 {
+        self.duration_s + self.bend_s
+    }
+
+    /// Where in phase 4 the time `t` lies: `Some((Some(k), τ, T))` in the DIP hold of long finger
+    /// `k` (τ into its share T), `Some((None, τ, T))` in the curl, `None` outside phase 4.
+    fn curl_part(&self, n_long: usize, t: f64) -> Option<(Option<usize>, f64, f64)> {
+        if self.curl_s <= 0.0 || t < self.curl_start() {
+            return None;
+        }
+        let tau = (t - self.curl_start()).min(self.curl_s);
+        let hold_s = 0.5 * self.curl_s;
+        if tau < hold_s && n_long > 0 {
+            let share = hold_s / n_long as f64;
+            let k = ((tau / share) as usize).min(n_long - 1);
+            return Some((Some(k), tau - k as f64 * share, share));
+        }
+        Some((None, tau - hold_s, self.curl_s - hold_s))
+    }
+
+    /// The long finger (index into [`SimHand::long_fingers`]) whose middle phalanx is held at time
+    /// `t` (phase 4a): its DIP is the motion's, not its own law's.
+    pub fn dip_held(&self, n_long: usize, t: f64) -> Option<usize> {
+        self.curl_part(n_long, t).and_then(|p| p.0)
     }
 
     /// Adds phase 3, the thumb MCP bending, of `bend_s` seconds (0 = none). Its random draws
@@ -104,12 +165,16 @@ impl CalibrationMotion {
         self
     }
 
-    /// Total duration of the calibration, s (phases 1–3).
+    /// Total duration of the calibration, s (phases 1–4).
     pub fn total_s(&self) -> f64 {
-        self.duration_s + self.bend_s
+        self.duration_s + self.bend_s + self.curl_s
     }
 
     pub fn phase(&self, t: f64) -> CalibrationPhase {
+        if self.curl_s > 0.0 && t >= self.curl_start() {
+            let hold = t - self.curl_start() < 0.5 * self.curl_s;
+            return if hold { CalibrationPhase::DipHold } else { CalibrationPhase::Curl };
+        }
         if t < self.sprawl_s {
             CalibrationPhase::Sprawl
         } else if self.bend_s > 0.0 && t >= self.duration_s {
@@ -121,6 +186,9 @@ impl CalibrationMotion {
 
     /// The metacarpal direction and plane normal of the circling thumb, or the bending one.
     fn thumb_at(&self, rest: &ThumbConfiguration, t: f64) -> ThumbConfiguration {
+        if self.curl_s > 0.0 && t >= self.curl_start() {
+            return *rest;
+        }
         if self.bend_s > 0.0 && t >= self.duration_s {
             let tau = (t - self.duration_s).min(self.bend_s);
             // Whole cycles only (at least one), so the bending ends at MCP 0.
@@ -156,7 +224,7 @@ impl CalibrationMotion {
     pub fn angles(&self, hand: &SimHand, t: f64) -> HandAngles {
         let sprawl_ramp = (0.6f64).min(self.sprawl_s / 4.0);
         let w = window(t, 0.0, self.sprawl_s, sprawl_ramp);
-        let long = (0..hand.long_fingers.len())
+        let mut long: Vec<LongFingerAngles> = (0..hand.long_fingers.len())
             .map(|i| LongFingerAngles {
                 mcp_flexion: self.flexion_center + self.flexion_amplitude * w * (TAU * self.swing_hz * t + self.swing_phase[i]).sin(),
                 mcp_abduction: self.spread[i],
@@ -164,6 +232,22 @@ impl CalibrationMotion {
                 dip: 0.0,
             })
             .collect();
+        if let Some((held, tau, share)) = self.curl_part(long.len(), t) {
+            match held {
+                Some(k) => {
+                    let cycles = (share * self.hold_hz).round().max(1.0);
+                    long[k].dip = HOLD_DIP_DEG.to_radians() * 0.5 * (1.0 - (TAU * cycles * tau / share).cos());
+                }
+                None => {
+                    let cycles = (share * self.curl_hz).round().max(1.0);
+                    let pip = 50f64.to_radians() * (1.0 - (TAU * cycles * tau / share).cos());
+                    for (a, (_, geom)) in long.iter_mut().zip(&hand.long_fingers) {
+                        a.pip = pip;
+                        a.dip = curl_dip(hand, geom, pip);
+                    }
+                }
+            }
+        }
         HandAngles { long, thumb: hand.thumb_rest.as_ref().map(|rest| self.thumb_at(rest, t)) }
     }
 }
@@ -230,6 +314,28 @@ pub fn coupled_pip_fast(geom: &LongFingerGeometry, coupling: &Coupling, dip: f64
     }
     0.5 * (lo + hi)
 }
+
+/// The DIP (radians, at most [`MAX_DIP_DEG`]) whose PIP coupled by the hand's law is `pip`: the
+/// curl's DIP on a model hand (bisection; a realistic hand replaces it by its own law).
+fn curl_dip(hand: &SimHand, geom: &LongFingerGeometry, pip: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, MAX_DIP_DEG.to_radians());
+    if pip <= 0.0 {
+        return 0.0;
+    }
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if coupled_pip_fast(geom, &hand.coupling, mid) < pip {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The DIP angle the calibration's DIP hold reaches (degrees; blocked DIP flexion, hand-facts.md:
+/// active DIP range 80–90°).
+pub const HOLD_DIP_DEG: f64 = 70.0;
 
 /// Upper limit of the free motion's PIP angle.
 pub const MAX_PIP_DEG: f64 = 110.0;
@@ -574,6 +680,57 @@ mod tests {
         assert!(lo.abs() < 1e-9 && hi > 49.0 && hi <= 50.0 + 1e-9, "{lo} {hi}");
         let end = bend.angles(&h, 18.0).thumb.unwrap();
         assert!(end.mcp.abs() < 1e-9 && end.ip.abs() < 1e-9);
+    }
+
+    /// Phase 4: in its first half each long finger in turn bends only its DIP 0…70° (PIP 0, the
+    /// hold overriding the law), the others straight; in its second half every PIP runs 0…100°
+    /// with the DIP coupled; the MCPs stay at the swing's centre and the thumb at rest; phases 1–3
+    /// are unchanged by it.
+    #[test]
+    fn curl_phase_holds_each_dip_then_curls() {
+        let h = hand();
+        let n = h.long_fingers.len();
+        let mut rng = Rng::new(9);
+        let plain = CalibrationMotion::new(&h, 14.0, &mut rng).with_thumb_bend(4.0, &mut rng);
+        let mut rng = Rng::new(9);
+        let curl = CalibrationMotion::new(&h, 14.0, &mut rng).with_thumb_bend(4.0, &mut rng).with_curl(16.0, &mut rng);
+        assert_eq!(curl.total_s(), 34.0);
+        for k in 0..1800 {
+            let t = k as f64 * 0.01;
+            assert_eq!(plain.angles(&h, t), curl.angles(&h, t), "t {t}");
+            assert_eq!(curl.dip_held(n, t), None);
+        }
+        let mut dip_hi = vec![0.0f64; n];
+        let mut pip_hi = 0.0f64;
+        for k in 0..=1600 {
+            let t = 18.0 + k as f64 * 0.01;
+            let a = curl.angles(&h, t);
+            assert_eq!(a.thumb, h.thumb_rest);
+            for f in &a.long {
+                assert!((f.mcp_flexion - curl.flexion_center).abs() < 1e-15);
+            }
+            if t < 26.0 {
+                assert_eq!(curl.phase(t), CalibrationPhase::DipHold);
+                let held = curl.dip_held(n, t).unwrap();
+                assert_eq!(held, (((t - 18.0) / 2.0) as usize).min(n - 1), "t {t}");
+                for (i, f) in a.long.iter().enumerate() {
+                    assert_eq!(f.pip, 0.0);
+                    if i == held {
+                        dip_hi[i] = dip_hi[i].max(f.dip.to_degrees());
+                    } else {
+                        assert_eq!(f.dip, 0.0);
+                    }
+                }
+            } else if t > 26.0 {
+                assert_eq!(curl.phase(t), CalibrationPhase::Curl);
+                assert_eq!(curl.dip_held(n, t), None);
+                let pip = a.long[0].pip;
+                assert!(a.long.iter().all(|f| f.pip == pip && f.dip >= 0.0 && f.dip < pip.max(1e-9) + 1e-12));
+                pip_hi = pip_hi.max(pip.to_degrees());
+            }
+        }
+        assert!(dip_hi.iter().all(|d| *d > 69.0 && *d <= 70.0 + 1e-9), "{dip_hi:?}");
+        assert!(pip_hi > 99.0 && pip_hi <= 100.0 + 1e-9, "{pip_hi}");
     }
 
     #[test]
