@@ -89,11 +89,39 @@ pub struct Realism {
     pub planes: bool,
     /// A twisted thumb with published, unequal link lengths (else planar with equal links).
     pub thumb: bool,
+    /// Each tip marker at its own offset ahead of the finger end (a strap is never placed exactly
+    /// where the device file says) and each finger with its own tip radius ([`MarkerAnatomy`]);
+    /// else every marker at the device's nominal offset and every radius the per-finger default.
+    /// Not part of [`Realism::FULL`] (which measures the paper model's assumptions and keeps its
+    /// recordings); [`Realism::STRAPPED`] adds it.
+    pub markers: bool,
 }
 
 impl Realism {
-    pub const FULL: Realism = Realism { lengths: true, coupling: true, planes: true, thumb: true };
-    pub const NONE: Realism = Realism { lengths: false, coupling: false, planes: false, thumb: false };
+    pub const FULL: Realism = Realism { lengths: true, coupling: true, planes: true, thumb: true, markers: false };
+    pub const NONE: Realism = Realism { lengths: false, coupling: false, planes: false, thumb: false, markers: false };
+    /// [`Realism::FULL`] with true per-finger marker offsets and tip radii
+    /// (`fingertrack simulate --hand realistic-strapped`).
+    pub const STRAPPED: Realism = Realism { markers: true, ..Realism::FULL };
+}
+
+/// Spread of a true tip-marker offset around the device's nominal one (mm): uniform in ± this.
+pub const MARKER_OFFSET_SPREAD_MM: f64 = 1.5;
+/// Mean tip radius (mm) of thumb, index, middle, ring, little (times the size scale) and its SD.
+/// hand-facts.md has no pad size; these are half the typical dorsopalmar thickness of an adult
+/// distal pad (thumb ~20 mm, index/middle ~16 mm, ring ~15 mm, little ~14 mm), the same values
+/// as core's per-finger defaults, with an assumed 0.8 mm SD between hands (clamped to 2 SD).
+pub const TIP_RADIUS_MM: [f64; 5] = [10.0, 8.0, 8.0, 7.5, 7.0];
+pub const TIP_RADIUS_SD_MM: f64 = 0.8;
+
+/// Where the tip markers really sit and how round the finger tips really are (drawn for every
+/// realistic hand, used when [`Realism::markers`] is on). In [`Finger::ALL`] order.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MarkerAnatomy {
+    /// True offset of each tip marker ahead of the finger end along the outer phalanx (mm).
+    pub tip_offset_mm: [f64; 5],
+    /// True tip-sphere radius of each finger (mm).
+    pub tip_radius_mm: [f64; 5],
 }
 
 impl Default for Realism {
@@ -113,19 +141,23 @@ pub enum HandKind {
 }
 
 impl HandKind {
-    /// `"model"` or `"realistic"` (any [`Realism`]).
+    /// `"model"`, `"realistic-strapped"` (any [`Realism`] with true marker placement) or
+    /// `"realistic"` (any other [`Realism`]).
     pub fn name(self) -> &'static str {
         match self {
             HandKind::Model => "model",
+            HandKind::Realistic(r) if r.markers => "realistic-strapped",
             HandKind::Realistic(_) => "realistic",
         }
     }
 
-    /// `"model"` → `Model`, `"realistic"` → `Realistic(Realism::FULL)`.
+    /// `"model"` → `Model`, `"realistic"` → `Realistic(Realism::FULL)`, `"realistic-strapped"` →
+    /// `Realistic(Realism::STRAPPED)` (true per-finger marker offsets and tip radii as well).
     pub fn from_name(name: &str) -> Option<HandKind> {
         match name {
             "model" => Some(HandKind::Model),
             "realistic" => Some(HandKind::Realistic(Realism::FULL)),
+            "realistic-strapped" => Some(HandKind::Realistic(Realism::STRAPPED)),
             _ => None,
         }
     }
@@ -187,6 +219,8 @@ pub struct Anatomy {
     /// Parallel to [`SimHand::long_fingers`].
     pub long: Vec<FingerAnatomy>,
     pub thumb: ThumbAnatomy,
+    /// The drawn marker offsets and tip radii (whether used or not: see [`Realism::markers`]).
+    pub markers: MarkerAnatomy,
 }
 
 /// A realistic hand (see the module docs): the layout of [`model_hand`] drawn from `rng`, then
@@ -240,7 +274,21 @@ pub fn realistic_hand(side: Side, scale: f64, tip_offset_mm: f64, thumb_nail_mm:
         t.lengths = thumb_lengths;
     }
     let thumb = ThumbAnatomy { twist_deg: if realism.thumb { twist } else { 0.0 }, drawn_twist_deg: twist };
-    hand.anatomy = Some(Anatomy { realism, long, thumb });
+    // Drawn after everything else, so that the other properties keep their draws.
+    let mut markers = MarkerAnatomy { tip_offset_mm: [tip_offset_mm; 5], tip_radius_mm: [0.0; 5] };
+    for f in Finger::ALL {
+        markers.tip_offset_mm[f.index()] = tip_offset_mm + rng.range(-MARKER_OFFSET_SPREAD_MM, MARKER_OFFSET_SPREAD_MM);
+        markers.tip_radius_mm[f.index()] = rng.normal_clamped(TIP_RADIUS_MM[f.index()], TIP_RADIUS_SD_MM, 2.0) * scale;
+    }
+    if realism.markers {
+        for (finger, geom) in hand.long_fingers.iter_mut() {
+            geom.tip_offset = markers.tip_offset_mm[finger.index()];
+        }
+        if let Some(t) = hand.thumb.as_mut() {
+            t.tip_offset = markers.tip_offset_mm[Finger::Thumb.index()];
+        }
+    }
+    hand.anatomy = Some(Anatomy { realism, long, thumb, markers });
     hand
 }
 

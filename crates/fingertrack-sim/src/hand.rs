@@ -109,6 +109,23 @@ impl SimHand {
         }
     }
 
+    /// The true tip-sphere radius (mm) of a finger: the drawn one of a realistic hand with
+    /// [`Realism::markers`](crate::Realism::markers), else the per-finger default.
+    pub fn tip_radius(&self, finger: Finger) -> f64 {
+        match &self.anatomy {
+            Some(a) if a.realism.markers => a.markers.tip_radius_mm[finger.index()],
+            _ => finger.default_tip_radius_mm(),
+        }
+    }
+
+    /// The true tip-marker offset (mm) of a finger (its geometry's `tip_offset`).
+    pub fn tip_offset(&self, finger: Finger) -> Option<f64> {
+        match finger {
+            Finger::Thumb => self.thumb.as_ref().map(|t| t.tip_offset),
+            f => self.long_finger(f).map(|g| g.tip_offset),
+        }
+    }
+
     /// Forward kinematics of the thumb (`None` for a hand without one): core's planar chain
     /// (model hand) or the twisted chain of [`twisted_thumb_forward`].
     pub fn thumb_pose(&self, cfg: &ThumbConfiguration) -> Option<ThumbPose> {

@@ -102,6 +102,7 @@
 //!   five-finger data at 120 Hz in ~0.16 s (`cargo bench -p fingertrack-sim --bench simulate`).
 
 pub mod anatomy;
+pub mod contact;
 pub mod faults;
 pub mod gesture;
 pub mod hand;
@@ -112,7 +113,8 @@ pub mod signal;
 pub mod simulate;
 pub mod spec;
 
-pub use anatomy::{Anatomy, DipCoupling, FingerAnatomy, HandKind, Realism, ThumbAnatomy, realistic_hand};
+pub use anatomy::{Anatomy, DipCoupling, FingerAnatomy, HandKind, MarkerAnatomy, Realism, ThumbAnatomy, realistic_hand};
+pub use contact::{ContactMotion, ContactStep};
 pub use faults::{FaultLog, Faults, Occlusion};
 pub use hand::{SimHand, fibonacci_lengths, model_hand};
 pub use motion::{CalibrationMotion, CalibrationPhase, FreeMotion, HandAngles, PairMotion, RoomMotion};

@@ -31,6 +31,9 @@ pub enum CalibrationPhase {
     /// Optional (issue 8 item 3): long fingers and the thumb's base still; the thumb bends at its
     /// MCP between 0 and 50°, the IP nearly straight.
     ThumbBend,
+    /// Optional (issue 8 item 4), last: finger pads pressed on a table, then thumb–finger
+    /// pinches ([`crate::contact::ContactMotion`]).
+    Contact,
 }
 
 /// Rotation of a (unit) vector by a rotation vector ω (axis ω/|ω|, angle |ω|).

@@ -3,6 +3,7 @@
 
 use crate::faults::{FaultLog, Faults, GHOST_CENTRE_MM};
 use crate::anatomy::HandKind;
+use crate::contact::ContactMotion;
 use crate::hand::SimHand;
 use crate::motion::{CalibrationMotion, CalibrationPhase, HandAngles, PairMotion, RoomMotion};
 use crate::rng::Rng;
@@ -32,6 +33,10 @@ pub struct Scenario {
     /// Seconds of the optional third calibration phase after `calibration_s`, the thumb bending
     /// at its MCP with its base still ([`CalibrationPhase::ThumbBend`]); 0 (default) = none.
     pub calibration_thumb_bend_s: f64,
+    /// Seconds of the optional last calibration phase, the contact step
+    /// ([`CalibrationPhase::Contact`], [`crate::contact::ContactMotion`]: each finger's pad pressed
+    /// on a table, then thumb–finger pinches), after every other phase; 0 (default) = none.
+    pub calibration_contact_s: f64,
     /// Tracking duration (s).
     pub tracking_s: f64,
     /// Per-axis Gaussian noise of each reported marker position (mm).
@@ -70,6 +75,7 @@ impl Default for Scenario {
             scale: 1.0,
             calibration_s: 14.0,
             calibration_thumb_bend_s: 0.0,
+            calibration_contact_s: 0.0,
             tracking_s: 20.0,
             marker_noise_mm: 0.25,
             target_noise_mm: 0.1,
@@ -202,6 +208,8 @@ pub struct HandCalibration {
     pub phases: Vec<CalibrationPhase>,
     /// Per frame, the true target pose (target → room) before noise.
     pub target_truth: Vec<Rigid>,
+    /// The contact phase's motion (table, steps and their times), when the scenario has one.
+    pub contact: Option<ContactMotion>,
 }
 
 /// One simulated session.
@@ -254,6 +262,8 @@ const OCCLUSION_STREAM: u64 = 8;
 const GHOST_STREAM: u64 = 9;
 const TARGET_MISSING_STREAM: u64 = 10;
 const PAIR_STREAM: u64 = 20;
+/// A hand's own stream of the contact calibration phase.
+const CONTACT_STREAM: u64 = 23;
 fn hand_stream(hand: usize, k: u64) -> u64 {
     100 * hand as u64 + k
 }
@@ -307,7 +317,8 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
     assert!(!s.slots.is_empty(), "the schedule needs at least one slot");
     assert!((1..=2).contains(&hands.len()), "one or two hands");
     assert!(s.calibration_thumb_bend_s.is_finite() && s.calibration_thumb_bend_s >= 0.0, "calibration_thumb_bend_s must be ≥ 0");
-    let n_cal = s.frames(s.calibration_s + s.calibration_thumb_bend_s);
+    assert!(s.calibration_contact_s.is_finite() && s.calibration_contact_s >= 0.0, "calibration_contact_s must be ≥ 0");
+    let n_cal = s.frames(s.calibration_s + s.calibration_thumb_bend_s + s.calibration_contact_s);
     let n_track = s.frames(s.tracking_s);
     let calib_motions: Vec<CalibrationMotion> = hands
         .iter()
@@ -316,6 +327,17 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
             let mut rng = Rng::stream(s.seed, hand_stream(k, 2));
             let motion = CalibrationMotion::new(h, s.calibration_s, &mut rng);
             if s.calibration_thumb_bend_s > 0.0 { motion.with_thumb_bend(s.calibration_thumb_bend_s, &mut rng) } else { motion }
+        })
+        .collect();
+    let contacts: Vec<Option<ContactMotion>> = hands
+        .iter()
+        .zip(&calib_motions)
+        .enumerate()
+        .map(|(k, (h, m))| {
+            (s.calibration_contact_s > 0.0).then(|| {
+                let base = m.angles(h, m.total_s());
+                ContactMotion::new(h, base, s.calibration_contact_s, &mut Rng::stream(s.seed, hand_stream(k, CONTACT_STREAM)))
+            })
         })
         .collect();
     let motions: Vec<Motion> = hands.iter().enumerate().map(|(k, h)| Motion::new(s.routine, h, s.seed, hand_stream(k, 0))).collect();
@@ -360,18 +382,25 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
             truth: Vec::with_capacity(n_cal),
             phases: Vec::with_capacity(n_cal),
             target_truth: Vec::with_capacity(n_cal),
+            contact: contacts[k].clone(),
         };
         for i in 0..n_cal {
             let t_local = i as f64 / s.rate_hz;
             let t = i_session as f64 / s.rate_hz;
-            let angles = calib_motions[k].angles(emitter.hand, t_local);
-            let target = rooms[k].target_pose(t_local);
+            let contact_t = t_local - calib_motions[k].total_s();
+            let (angles, target, phase) = match &contacts[k] {
+                Some(c) if contact_t >= 0.0 => {
+                    let (angles, hand_pose) = c.at(emitter.hand, contact_t);
+                    (angles, hand_pose.compose(&emitter.hand.mounting.inverse()), CalibrationPhase::Contact)
+                }
+                _ => (calib_motions[k].angles(emitter.hand, t_local), rooms[k].target_pose(t_local), calib_motions[k].phase(t_local)),
+            };
             let obs = emitter.observe(s, fr, &target, &angles, &mut composer.buffer);
             let (frame, labels, truth) = composer.compose(fr, t, vec![obs]);
             cal.frames.push(frame);
             cal.labels.push(labels);
             cal.truth.push(truth);
-            cal.phases.push(calib_motions[k].phase(t_local));
+            cal.phases.push(phase);
             cal.target_truth.push(target);
             fr += 1;
             i_session += 1;
@@ -476,7 +505,7 @@ impl HandEmitter<'_> {
                 confidence: 1.0,
                 outer_frame: DMat3::from_cols(p.outer_direction, palmar.cross(p.outer_direction), palmar),
                 tip_hand: p.tip,
-                tip_radius: Finger::Thumb.default_tip_radius_mm(),
+                tip_radius: hand.tip_radius(Finger::Thumb),
             });
         }
         for (k, ((finger, geom), a)) in hand.long_fingers.iter().zip(&angles.long).enumerate() {
@@ -493,7 +522,7 @@ impl HandEmitter<'_> {
                 confidence: 1.0,
                 outer_frame: DMat3::from_cols(p.outer_direction, p.outer_palmar.cross(p.outer_direction), p.outer_palmar),
                 tip_hand: p.tip,
-                tip_radius: finger.default_tip_radius_mm(),
+                tip_radius: hand.tip_radius(*finger),
             });
         }
         fingers.sort_by_key(|f| f.finger);

@@ -5,13 +5,14 @@
 //!
 //! ```toml
 //! seed = 7
-//! hand = "realistic"        # "model" | "realistic"
+//! hand = "realistic"        # "model" | "realistic" | "realistic-strapped" (own marker offsets, tip radii)
 //! routine = "grasp"         # free pinch fist crossing mixed point grasp flick
 //! speed = 1.5               # routine speed factor
 //! rate = 120                # Hz
 //! duration = 30             # s of tracking
 //! calibration_s = 14
 //! calibration_thumb_bend_s = 0
+//! calibration_contact_s = 0  # s of the contact step (pads pressed on a table, pinches), last
 //! side = "left"             # "right" | "left"
 //! scale = 0.9               # hand size relative to the adult mean
 //! noise = 0.25              # marker noise per axis, mm
@@ -118,6 +119,7 @@ pub struct ScenarioSpec {
     pub duration: Option<f64>,
     pub calibration_s: Option<f64>,
     pub calibration_thumb_bend_s: Option<f64>,
+    pub calibration_contact_s: Option<f64>,
     pub side: Option<String>,
     pub scale: Option<f64>,
     pub noise: Option<f64>,
@@ -183,7 +185,7 @@ impl ScenarioSpec {
             ($($f:ident),*) => { ScenarioSpec { $($f: over.$f.or(self.$f)),* } };
         }
         pick!(
-            seed, hand, routine, speed, rate, duration, calibration_s, calibration_thumb_bend_s, side, scale, noise, target_noise_mm, target_noise_deg, slots, slot_phase,
+            seed, hand, routine, speed, rate, duration, calibration_s, calibration_thumb_bend_s, calibration_contact_s, side, scale, noise, target_noise_mm, target_noise_deg, slots, slot_phase,
             tip_offset_mm, nail_mm, room_motion, faults, drop, occlude, ghosts, target_missing, two_hands
         )
     }
@@ -194,7 +196,7 @@ impl ScenarioSpec {
     }
 
     /// `base` with every key set here applied, each checked: rate 10–1000 Hz, duration up to
-    /// 3600 s, calibration 1–600 s, thumb bending 0–600 s, speed up to 10, scale 0.5–2, noises 0–10 mm and 0–5°, tip
+    /// 3600 s, calibration 1–600 s, thumb bending and contact step 0–600 s each, speed up to 10, scale 0.5–2, noises 0–10 mm and 0–5°, tip
     /// offset 0–30 mm, nail marker 0–40 mm along and 0–20 mm above (not both 0), fault rates in
     /// [0, 1). The first bad key is the error.
     pub fn apply(&self, base: Scenario) -> Result<Scenario, SpecError> {
@@ -203,7 +205,7 @@ impl ScenarioSpec {
             s.seed = v;
         }
         if let Some(v) = &self.hand {
-            s.hand = HandKind::from_name(v).ok_or_else(|| SpecError::new("hand", format!("{v:?} is not a hand kind (expected model or realistic)")))?;
+            s.hand = HandKind::from_name(v).ok_or_else(|| SpecError::new("hand", format!("{v:?} is not a hand kind (expected model, realistic or realistic-strapped)")))?;
         }
         if let Some(v) = &self.routine {
             s.routine = Routine::from_name(v).ok_or_else(|| {
@@ -224,6 +226,9 @@ impl ScenarioSpec {
         }
         if let Some(v) = self.calibration_thumb_bend_s {
             s.calibration_thumb_bend_s = in_range("calibration_thumb_bend_s", v, 0.0, 600.0, " s", false)?;
+        }
+        if let Some(v) = self.calibration_contact_s {
+            s.calibration_contact_s = in_range("calibration_contact_s", v, 0.0, 600.0, " s", false)?;
         }
         if let Some(v) = &self.side {
             s.side = match v.as_str() {

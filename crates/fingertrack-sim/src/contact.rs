@@ -1,0 +1,262 @@
+//! The optional contact calibration phase (issue 8 item 4): finger pads pressed on a table, then
+//! thumb–finger pinches, so that a calibration can measure each tip marker's true offset and each
+//! finger's tip radius (docs/method.md "Marker offset and tip radius").
+//!
+//! Geometry (hand or room coordinates alike): finger end E, outer phalanx unit direction a (DIP →
+//! end), marker M = E + o·a, tip sphere centre C = E − r·a with radius r.
+//!
+//! - **Press** ([`ContactStep::Press`]), each finger in turn, thumb included: the finger straight
+//!   (PIP = DIP = 0; the thumb's MCP and IP at 0), its pad on a flat table (room plane n·x = d,
+//!   slightly tilted), the whole hand rocked about the tip so that the outer phalanx pitch runs
+//!   0 → [`ContactMotion::rock_max`] → 0 twice, the long finger's MCP flexing by 0.3 × the pitch
+//!   on the way. The hand pose is solved so that the tip sphere touches the table (n·C = d + r),
+//!   rolling without slipping (C moves r·Δpitch along the heading).
+//! - **Pinch** ([`ContactStep::Pinch`]), each long finger in turn: the finger straight, flexed at
+//!   its MCP, the thumb's pad against its pad with the two tip spheres touching
+//!   (|C_thumb − C_finger| = r_thumb + r_finger) while the thumb rolls a little (its MCP and IP
+//!   ±4°); the finger's MCP flexion is solved per frame so that the spheres touch exactly. The
+//!   thumb comes in from the rest pose and goes back (a quarter of the step each way), the hand
+//!   still in the room.
+//!
+//! The step comes last in the calibration, its sub-steps one after the other, each starting and
+//! ending at the calibration's rest pose (long fingers straight at the swing centre, thumb at
+//! rest), so that every marker moves continuously in hand coordinates.
+
+use crate::hand::SimHand;
+use crate::motion::HandAngles;
+use crate::rng::Rng;
+use crate::routine::{ThumbGoal, ThumbKey, solve_thumb};
+use fingertrack_core::long_finger::LongFingerAngles;
+use fingertrack_core::thumb::ThumbConfiguration;
+use fingertrack_core::{Finger, Rigid};
+use glam::{DMat3, DVec3};
+use std::f64::consts::TAU;
+
+/// One sub-step of the contact phase.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ContactStep {
+    /// The finger's pad pressed on the table and rocked.
+    Press(Finger),
+    /// The thumb's pad against this long finger's pad.
+    Pinch(Finger),
+}
+
+/// A solved pinch: the thumb key and the partner's MCP flexion at which the spheres touch.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Pinch {
+    thumb: ThumbKey,
+    flexion: f64,
+    roll_phase: f64,
+}
+
+/// The contact phase of one hand (see the module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactMotion {
+    pub duration_s: f64,
+    /// The sub-steps in order, with their start times (s from the phase's start) and durations.
+    pub steps: Vec<(ContactStep, f64, f64)>,
+    /// The table: unit normal (room, pointing up toward the hand) and offset d (n·x = d).
+    pub table_normal: DVec3,
+    pub table_d: f64,
+    /// Heading of the pressing finger on the table (room, ⟂ the normal).
+    pub heading: DVec3,
+    /// Largest outer-phalanx pitch of a press (rad).
+    pub rock_max: f64,
+    /// Room pose of the hand (hand → room) during the pinches.
+    pub pinch_hand_pose: Rigid,
+    base: HandAngles,
+    pinches: Vec<Option<Pinch>>,
+}
+
+/// Share of a press in the phase's time relative to a pinch's.
+const PRESS_WEIGHT: f64 = 1.5;
+/// Thumb roll during a pinch hold (rad, MCP and IP).
+const PINCH_ROLL: f64 = 4.0 * std::f64::consts::PI / 180.0;
+
+impl ContactMotion {
+    /// A contact phase of `duration_s` seconds for `hand`, starting from `base` (the calibration's
+    /// rest pose), random draws from `rng`: table tilt up to 8°, a random heading, rock to 60–70°.
+    pub fn new(hand: &SimHand, base: HandAngles, duration_s: f64, rng: &mut Rng) -> ContactMotion {
+        let tilt = rng.range(0.0, 8.0).to_radians();
+        let az = rng.range(0.0, TAU);
+        let table_normal = DVec3::new(tilt.sin() * az.cos(), tilt.sin() * az.sin(), tilt.cos());
+        let table_d = table_normal.dot(DVec3::new(0.0, 0.0, 850.0));
+        let h = rng.unit_vector();
+        let heading = (h - table_normal * table_normal.dot(h)).try_normalize().unwrap_or(table_normal.any_orthonormal_vector());
+        let rock_max = rng.range(60.0, 70.0).to_radians();
+        let hand_rotation = DMat3::from_rotation_z(rng.range(0.0, TAU));
+        let pinch_hand_pose = Rigid::new(hand_rotation, DVec3::new(0.0, 0.0, 1000.0));
+        let mut motion =
+            ContactMotion { duration_s, steps: Vec::new(), table_normal, table_d, heading, rock_max, pinch_hand_pose, base, pinches: Vec::new() };
+        motion.pinches = hand
+            .long_fingers
+            .iter()
+            .map(|(f, _)| {
+                let flexion = rng.range(40.0, 50.0).to_radians();
+                let roll_phase = rng.range(0.0, TAU);
+                motion.solve_pinch(hand, *f, flexion).map(|(thumb, flexion)| Pinch { thumb, flexion, roll_phase })
+            })
+            .collect();
+        let mut order: Vec<ContactStep> = hand.fingers().into_iter().map(ContactStep::Press).collect();
+        order.extend(hand.long_fingers.iter().zip(&motion.pinches).filter(|(_, p)| p.is_some()).map(|((f, _), _)| ContactStep::Pinch(*f)));
+        let weight = |s: &ContactStep| if matches!(s, ContactStep::Press(_)) { PRESS_WEIGHT } else { 1.0 };
+        let total: f64 = order.iter().map(weight).sum();
+        let mut t = 0.0;
+        for s in order {
+            let d = duration_s * weight(&s) / total;
+            motion.steps.push((s, t, d));
+            t += d;
+        }
+        motion
+    }
+
+    /// The sub-step at time `tau` (s from the phase's start), with the time into it and its
+    /// duration.
+    pub fn step_at(&self, tau: f64) -> Option<(ContactStep, f64, f64)> {
+        let k = self.steps.iter().rposition(|(_, start, _)| tau >= *start)?;
+        let (s, start, d) = self.steps[k];
+        Some((s, (tau - start).min(d), d))
+    }
+
+    /// The long finger's angles for a straight finger at `flexion`.
+    fn straight(&self, k: usize, flexion: f64) -> LongFingerAngles {
+        LongFingerAngles { mcp_flexion: flexion, mcp_abduction: self.base.long[k].mcp_abduction, pip: 0.0, dip: 0.0 }
+    }
+
+    /// The partner's sphere centre for a straight finger at `flexion` (hand coordinates).
+    fn finger_centre(&self, hand: &SimHand, k: usize, flexion: f64) -> (DVec3, DVec3) {
+        let f = hand.long_fingers[k].0;
+        let p = hand.long_pose(k, &self.straight(k, flexion));
+        (p.tip - p.outer_direction * hand.tip_radius(f), p.outer_palmar)
+    }
+
+    fn thumb_centre(hand: &SimHand, rest: &ThumbConfiguration, key: &ThumbKey) -> Option<DVec3> {
+        let p = hand.thumb_pose(&key.configuration(rest))?;
+        Some(p.tip - p.outer_direction * hand.tip_radius(Finger::Thumb))
+    }
+
+    /// The MCP flexion of long finger `k` near `start` at which its tip sphere touches the
+    /// thumb's (Newton on the centre distance, numeric derivative); `None` if it does not converge.
+    fn contact_flexion(&self, hand: &SimHand, k: usize, thumb_centre: DVec3, start: f64) -> Option<f64> {
+        let want = hand.tip_radius(Finger::Thumb) + hand.tip_radius(hand.long_fingers[k].0);
+        let g = |phi: f64| (self.finger_centre(hand, k, phi).0 - thumb_centre).length() - want;
+        let mut phi = start;
+        for _ in 0..30 {
+            let v = g(phi);
+            if v.abs() < 1e-9 {
+                return Some(phi);
+            }
+            let h = 1e-6;
+            let slope = (g(phi + h) - g(phi - h)) / (2.0 * h);
+            if !(slope.abs() > 1e-6) {
+                return None;
+            }
+            phi -= (v / slope).clamp(-0.2, 0.2);
+        }
+        (g(phi).abs() < 1e-6).then_some(phi)
+    }
+
+    /// Solves a pinch of `finger`: the thumb's end sent to r_thumb + r_finger palmar of the
+    /// finger's sphere centre at MCP flexion `flexion` ([`solve_thumb`]), then the finger's first
+    /// MCP flexion, flexing from the rest pose, at which the spheres touch. `None` when the
+    /// thumb cannot get in the way of the finger (the sim's planar thumb reaches index and middle,
+    /// not always ring and little): that pinch is left out.
+    fn solve_pinch(&self, hand: &SimHand, finger: Finger, flexion: f64) -> Option<(ThumbKey, f64)> {
+        let rest = hand.thumb_rest.as_ref()?;
+        let k = hand.long_position(finger)?;
+        let p = hand.long_pose(k, &self.straight(k, flexion));
+        let (centre, palmar) = self.finger_centre(hand, k, flexion);
+        let rt = hand.tip_radius(Finger::Thumb);
+        let thumb_centre = centre + palmar * (rt + hand.tip_radius(finger));
+        let goal = ThumbGoal {
+            tip: thumb_centre + p.outer_direction * rt,
+            outer: p.outer_direction,
+            nail_side: palmar,
+            partner_marker: p.marker,
+            marker_band_mm: (10.0, 40.0),
+        };
+        let (thumb, _) = solve_thumb(hand, rest, &goal);
+        let c = Self::thumb_centre(hand, rest, &thumb)?;
+        // The finger comes down onto the thumb: the first touch when flexing from the rest pose.
+        let want = rt + hand.tip_radius(finger);
+        let g = |phi: f64| (self.finger_centre(hand, k, phi).0 - c).length() - want;
+        let from = self.base.long[k].mcp_flexion;
+        let step = 0.5f64.to_radians();
+        let mut lo = from;
+        while lo < 100f64.to_radians() {
+            let hi = lo + step;
+            if g(lo) > 0.0 && g(hi) <= 0.0 {
+                let phi = self.contact_flexion(hand, k, c, 0.5 * (lo + hi))?;
+                // A touch, not a graze: the finger reaches well into the thumb beyond it.
+                return (g(phi + 5f64.to_radians()) < -2.0).then_some((thumb, phi));
+            }
+            lo = hi;
+        }
+        None
+    }
+
+    /// The hand's angles and its pose in the room (hand → room) at `tau` seconds into the phase.
+    pub fn at(&self, hand: &SimHand, tau: f64) -> (HandAngles, Rigid) {
+        let mut angles = self.base.clone();
+        let Some((step, t, d)) = self.step_at(tau) else { return (angles, self.pinch_hand_pose) };
+        match step {
+            ContactStep::Press(finger) => {
+                let theta = self.rock_max * 0.5 * (1.0 - (TAU * 2.0 * t / d).cos());
+                let (end, outer, palmar) = if finger == Finger::Thumb {
+                    match angles.thumb.as_ref().and_then(|cfg| hand.thumb_pose(cfg)) {
+                        Some(p) => (p.tip, p.outer_direction, -p.nail_direction),
+                        None => return (angles, self.pinch_hand_pose),
+                    }
+                } else {
+                    let Some(k) = hand.long_position(finger) else { return (angles, self.pinch_hand_pose) };
+                    angles.long[k] = self.straight(k, self.base.long[k].mcp_flexion + 0.3 * theta);
+                    let p = hand.long_pose(k, &angles.long[k]);
+                    (p.tip, p.outer_direction, p.outer_palmar)
+                };
+                let r = hand.tip_radius(finger);
+                let (n, h) = (self.table_normal, self.heading);
+                let (s, c) = theta.sin_cos();
+                let a_room = h * c - n * s;
+                let p_room = -(h * s + n * c);
+                let palmar = (palmar - outer * outer.dot(palmar)).normalize();
+                let from = DMat3::from_cols(outer, palmar, outer.cross(palmar));
+                let to = DMat3::from_cols(a_room, p_room, a_room.cross(p_room));
+                let rotation = to * from.transpose();
+                let contact = n * self.table_d + h * (r * theta);
+                let centre_room = contact + n * r;
+                let centre_hand = end - outer * r;
+                (angles, Rigid::new(rotation, centre_room - rotation * centre_hand))
+            }
+            ContactStep::Pinch(finger) => {
+                let (Some(k), Some(rest)) = (hand.long_position(finger), hand.thumb_rest.as_ref()) else { return (angles, self.pinch_hand_pose) };
+                let Some(pinch) = self.pinches[k] else { return (angles, self.pinch_hand_pose) };
+                let (q1, q3) = (0.25 * d, 0.75 * d);
+                let base_flexion = self.base.long[k].mcp_flexion;
+                let (thumb, flexion) = if t < q1 || t > q3 {
+                    let w = if t < q1 { t / q1 } else { (d - t) / (d - q3) };
+                    let w = w * w * (3.0 - 2.0 * w);
+                    let key = ThumbKey {
+                        omega: pinch.thumb.omega * w,
+                        mcp: pinch.thumb.mcp * w,
+                        ip: pinch.thumb.ip * w,
+                    };
+                    (key, base_flexion + (pinch.flexion - base_flexion) * w)
+                } else {
+                    let u = TAU * (t - q1) / (q3 - q1);
+                    let key = ThumbKey {
+                        mcp: pinch.thumb.mcp + PINCH_ROLL * u.sin(),
+                        ip: (pinch.thumb.ip + PINCH_ROLL * (u + pinch.roll_phase).sin() * (u * 0.5).sin()),
+                        ..pinch.thumb
+                    };
+                    let flexion = Self::thumb_centre(hand, rest, &key)
+                        .and_then(|c| self.contact_flexion(hand, k, c, pinch.flexion))
+                        .unwrap_or(pinch.flexion);
+                    (key, flexion)
+                };
+                angles.thumb = Some(thumb.configuration(rest));
+                angles.long[k] = self.straight(k, flexion);
+                (angles, self.pinch_hand_pose)
+            }
+        }
+    }
+}
