@@ -19,6 +19,7 @@
 
 use crate::anatomy::{Finger, MarkerName, Side};
 use crate::assign::Assigner;
+use crate::contact::{ContactLimits, ContactStep, calibrate_contact, find_contact_start};
 use crate::coupling::Coupling;
 use crate::device::HandDevice;
 use crate::long_finger::{LongFingerGeometry, fibonacci_lengths};
@@ -101,6 +102,8 @@ pub struct CalibrationReport {
     pub fingers: Vec<FingerReport>,
     /// The optional thumb-bending step (issue 8 item 3); `None` when the hand has no thumb.
     pub thumb_bend: Option<ThumbBendStep>,
+    /// The optional contact step (issue 8 item 4: marker offsets and tip radii, [`crate::contact`]).
+    pub contact: ContactStep,
 }
 
 /// What became of the optional thumb-bending step ([`fit_thumb_links`]) in a recording.
@@ -188,7 +191,7 @@ impl fmt::Display for CalibrationReport {
                 writeln!(f, "    thumb bending: frames {first_frame}–{last_frame}, not used (metacarpal and proximal split equally): {message}")?
             }
         }
-        Ok(())
+        write!(f, "{}", self.contact)
     }
 }
 
@@ -213,6 +216,10 @@ pub struct Calibrator {
     points: Vec<DVec3>,
     taken: Vec<bool>,
     assigner: Assigner,
+    /// The target pose (target → room) of every frame used, for the contact step's presses.
+    poses: Vec<(u64, Rigid)>,
+    /// (frame, ts) of the first and the last frame used that had a timestamp: the frame rate.
+    timed: Option<((u64, f64), (u64, f64))>,
 }
 
 impl Calibrator {
@@ -231,6 +238,8 @@ impl Calibrator {
             points: Vec::new(),
             taken: Vec::new(),
             assigner: Assigner::new(),
+            poses: Vec::new(),
+            timed: None,
         }
     }
 
@@ -246,6 +255,16 @@ impl Calibrator {
             return;
         }
         self.frames_used += 1;
+        if self.poses.last().is_none_or(|p| p.0 < frame.number) {
+            self.poses.push((frame.number, pose));
+        }
+        if let Some(ts) = frame.ts.filter(|t| t.is_finite()) {
+            let now = (frame.number, ts);
+            self.timed = Some(match self.timed {
+                None => (now, now),
+                Some((first, _)) => (first, now),
+            });
+        }
         self.points.clear();
         for m in &frame.markers {
             let p = pose.inverse_transform_point(DVec3::from_array(m.position));
@@ -323,6 +342,25 @@ impl Calibrator {
                 label_tracks(hand, slot, &tracks, &mut samples)?;
             }
         }
+
+        // 1b. The optional contact step comes last: found by its presses (a tip still in the room
+        // while the hand moves), cut off before every other fit, fitted at the end.
+        let mut contact_limits = ContactLimits::default();
+        if let Some(((f0, t0), (f1, t1))) = self.timed
+            && f1 > f0
+            && t1 > t0
+        {
+            let rate = (f1 - f0) as f64 / (t1 - t0);
+            contact_limits.window_frames = (0.8 * rate).round().clamp(3.0, 10_000.0) as u64;
+        }
+        let contact_start = find_contact_start(&samples, &hand.fingers, &self.poses, &contact_limits);
+        let all_samples = contact_start.map(|start| {
+            let all = samples.clone();
+            for s in samples.iter_mut() {
+                s.retain(|x| x.0 < start);
+            }
+            all
+        });
 
         // 2. Long fingers: plane + circle per finger.
         let long: Vec<Finger> = hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
@@ -434,7 +472,7 @@ impl Calibrator {
             None
         };
 
-        let profile = HandProfile {
+        let mut profile = HandProfile {
             name: hand.name.clone(),
             side: hand.side,
             target: hand.target,
@@ -444,6 +482,16 @@ impl Calibrator {
             thumb,
             up_conditioning: perp.conditioning,
         };
+        let contact = match (contact_start, &all_samples) {
+            (Some(start), Some(all)) => {
+                let step = calibrate_contact(&profile, hand.tip_offset_mm, all, &self.poses, start, &contact_limits);
+                if let ContactStep::Fitted(fit) = &step {
+                    fit.apply(&mut profile);
+                }
+                step
+            }
+            _ => ContactStep::NotFound,
+        };
         let report = CalibrationReport {
             hand: hand.name.clone(),
             frames_used: self.frames_used,
@@ -452,6 +500,7 @@ impl Calibrator {
             up_conditioning: perp.conditioning,
             fingers: reports,
             thumb_bend,
+            contact,
         };
         Ok((profile, report))
     }

@@ -15,6 +15,7 @@ pub mod anatomy;
 pub mod assign;
 pub mod bvh;
 pub mod calibrate;
+pub mod contact;
 pub mod coupling;
 pub mod device;
 pub mod gl;

@@ -504,11 +504,10 @@ impl Tracker {
                     }
                 }
             }
-            let mut profile = hp.clone();
-            // The device decides the marker placement used at run time.
-            for lf in &mut profile.long_fingers {
-                lf.geometry.tip_offset = hd.tip_offset_mm;
-            }
+            // The profile's marker offsets are used: the device's nominal one at calibration
+            // time, or each finger's own, measured by the contact step (with the distal length
+            // changed so that distal + offset stays what the calibration measured).
+            let profile = hp.clone();
             let phase = PhaseLock { offset: 0, scores: vec![0.0; hd.slots.len()], frames: 0 };
             let mut fold_reach = [0.0; 4];
             let mut bases: Vec<(DVec3, f64)> = Vec::new();

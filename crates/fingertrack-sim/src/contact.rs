@@ -58,8 +58,10 @@ pub struct ContactMotion {
     /// The table: unit normal (room, pointing up toward the hand) and offset d (n·x = d).
     pub table_normal: DVec3,
     pub table_d: f64,
-    /// Heading of the pressing finger on the table (room, ⟂ the normal).
-    pub heading: DVec3,
+    /// Per press (in the order of the fingers pressed, thumb first): the finger's heading on the
+    /// table (room, ⟂ the normal; each within ±45° of a common one) and where on the table it
+    /// presses (within ±40 mm of a common point), so that the presses do not all share one line.
+    pub press_places: Vec<(DVec3, DVec3)>,
     /// Largest outer-phalanx pitch of a press (rad).
     pub rock_max: f64,
     /// Room pose of the hand (hand → room) during the pinches.
@@ -83,11 +85,12 @@ impl ContactMotion {
         let table_d = table_normal.dot(DVec3::new(0.0, 0.0, 850.0));
         let h = rng.unit_vector();
         let heading = (h - table_normal * table_normal.dot(h)).try_normalize().unwrap_or(table_normal.any_orthonormal_vector());
+        let across = table_normal.cross(heading);
         let rock_max = rng.range(60.0, 70.0).to_radians();
         let hand_rotation = DMat3::from_rotation_z(rng.range(0.0, TAU));
         let pinch_hand_pose = Rigid::new(hand_rotation, DVec3::new(0.0, 0.0, 1000.0));
         let mut motion =
-            ContactMotion { duration_s, steps: Vec::new(), table_normal, table_d, heading, rock_max, pinch_hand_pose, base, pinches: Vec::new() };
+            ContactMotion { duration_s, steps: Vec::new(), table_normal, table_d, press_places: Vec::new(), rock_max, pinch_hand_pose, base, pinches: Vec::new() };
         motion.pinches = hand
             .long_fingers
             .iter()
@@ -98,6 +101,15 @@ impl ContactMotion {
             })
             .collect();
         let mut order: Vec<ContactStep> = hand.fingers().into_iter().map(ContactStep::Press).collect();
+        motion.press_places = order
+            .iter()
+            .map(|_| {
+                let turn = rng.range(-45.0, 45.0).to_radians();
+                let h = heading * turn.cos() + across * turn.sin();
+                let place = table_normal * table_d + heading * rng.range(-40.0, 40.0) + across * rng.range(-40.0, 40.0);
+                (h, place)
+            })
+            .collect();
         order.extend(hand.long_fingers.iter().zip(&motion.pinches).filter(|(_, p)| p.is_some()).map(|((f, _), _)| ContactStep::Pinch(*f)));
         let weight = |s: &ContactStep| if matches!(s, ContactStep::Press(_)) { PRESS_WEIGHT } else { 1.0 };
         let total: f64 = order.iter().map(weight).sum();
@@ -214,7 +226,9 @@ impl ContactMotion {
                     (p.tip, p.outer_direction, p.outer_palmar)
                 };
                 let r = hand.tip_radius(finger);
-                let (n, h) = (self.table_normal, self.heading);
+                let k = self.steps.iter().position(|x| x.0 == step).unwrap_or(0);
+                let (h, place) = self.press_places.get(k).copied().unwrap_or((self.table_normal.any_orthonormal_vector(), self.table_normal * self.table_d));
+                let n = self.table_normal;
                 let (s, c) = theta.sin_cos();
                 let a_room = h * c - n * s;
                 let p_room = -(h * s + n * c);
@@ -222,7 +236,7 @@ impl ContactMotion {
                 let from = DMat3::from_cols(outer, palmar, outer.cross(palmar));
                 let to = DMat3::from_cols(a_room, p_room, a_room.cross(p_room));
                 let rotation = to * from.transpose();
-                let contact = n * self.table_d + h * (r * theta);
+                let contact = place + h * (r * theta);
                 let centre_room = contact + n * r;
                 let centre_hand = end - outer * r;
                 (angles, Rigid::new(rotation, centre_room - rotation * centre_hand))

@@ -30,8 +30,10 @@ pub struct ScenarioArgs {
     /// Random seed: the same seed gives the same session [default: 1].
     #[arg(long)]
     pub seed: Option<u64>,
-    /// "model" (follows the paper's model exactly) or "realistic" (published phalanx lengths, own
-    /// DIP/PIP coupling, converging flexion planes, twisted thumb) [default: model].
+    /// "model" (follows the paper's model exactly), "realistic" (published phalanx lengths, own
+    /// DIP/PIP coupling, converging flexion planes, twisted thumb) or "realistic-strapped"
+    /// (realistic, and each tip marker at its own offset around the nominal one, each finger with
+    /// its own tip radius) [default: model].
     #[arg(long)]
     pub hand: Option<String>,
     /// What the tracked hand does: free, pinch, fist, crossing, mixed, point, grasp, flick [default: free].
@@ -54,6 +56,11 @@ pub struct ScenarioArgs {
     /// links separately [default: 0 = none].
     #[arg(long)]
     pub calibration_thumb_bend_s: Option<f64>,
+    /// Seconds of an optional last calibration phase, the contact step: each finger's pad (thumb
+    /// too) pressed on a table and rocked from flat to steep, then the thumb pinching each finger
+    /// pad to pad, so that calibrate measures every marker offset and tip radius [default: 0 = none].
+    #[arg(long)]
+    pub calibration_contact_s: Option<f64>,
     /// "right" or "left" [default: right].
     #[arg(long)]
     pub side: Option<String>,
@@ -130,6 +137,7 @@ impl ScenarioArgs {
             duration: self.duration,
             calibration_s: self.calibration_s,
             calibration_thumb_bend_s: self.calibration_thumb_bend_s,
+            calibration_contact_s: self.calibration_contact_s,
             side: self.side.clone(),
             scale: self.scale,
             noise: self.noise,

@@ -1,0 +1,198 @@
+//! The contact step end to end (issue 8 item 4: the paper's two open problems, marker offset and
+//! tip radius): realistic hands whose tip markers sit at their own offsets (±1.5 mm around the
+//! device's nominal 6 mm) and whose tips have their own radii, recorded with the simulator's
+//! contact phase (pads pressed on a table, then thumb–finger pinches) at its default noise; the
+//! calibrator finds the step by itself, fits every offset and radius, and the profile carries them
+//! into the JSONL tip and the `gl` radius.
+
+use fingertrack::accuracy::Accuracy;
+use fingertrack::run::{calibrate_frames, parse_slots};
+use fingertrack_core::calibrate::calibrate as core_calibrate;
+use fingertrack_core::contact::ContactStep;
+use fingertrack_core::device::DeviceConfig;
+use fingertrack_core::profile::Profile;
+use fingertrack_core::tracker::{Tracker, TrackerSettings};
+use fingertrack_core::Finger;
+use fingertrack_sim::{HandKind, Realism, Scenario, Simulation, simulate};
+use std::process::Command;
+
+const ONE_PER_SLOT: &str = "thumb_tip;thumb_nail;index;middle;ring;little";
+const CONTACT_S: f64 = 27.0;
+
+fn scenario_of(seed: u64, contact_s: f64, realism: Realism) -> Scenario {
+    Scenario {
+        seed,
+        hand: HandKind::Realistic(realism),
+        rate_hz: 60.0,
+        tracking_s: 12.0,
+        calibration_contact_s: contact_s,
+        slots: parse_slots(ONE_PER_SLOT).unwrap(),
+        ..Scenario::default()
+    }
+}
+
+fn calibrate(sim: &Simulation) -> (DeviceConfig, Profile) {
+    let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
+    let profile = calibrate_frames(&device, &sim.calibration).expect("calibration succeeds");
+    (device, profile)
+}
+
+fn track(sim: &Simulation, device: &DeviceConfig, profile: &Profile) -> Accuracy {
+    let mut tracker = Tracker::new(device, profile, TrackerSettings::default()).unwrap();
+    let mut result = tracker.new_result();
+    let mut acc = Accuracy::default();
+    for (frame, truth) in sim.tracking.iter().zip(&sim.truth) {
+        tracker.process(frame, &mut result);
+        acc.add(truth, &result);
+    }
+    acc
+}
+
+/// (offset, radius) of a finger in a profile.
+fn tip_of(profile: &Profile, f: Finger) -> (f64, f64, f64) {
+    let h = &profile.hands[0];
+    match f {
+        Finger::Thumb => {
+            let t = h.thumb.unwrap();
+            (t.geometry.tip_offset, t.tip_radius, t.geometry.lengths[2])
+        }
+        _ => {
+            let l = h.long_finger(f).unwrap();
+            (l.geometry.tip_offset, l.tip_radius, l.geometry.lengths[2])
+        }
+    }
+}
+
+/// Fitted radius and offset within 1 mm of the truth for every finger, several seeds, one marker
+/// per slot at 60 Hz and passive markers, on fully realistic strapped hands and on hands that
+/// follow the model except for their markers; the tip error of the tracking take (JSONL `tip`
+/// against the true finger end) with the step against without it (the nominal offset), printed,
+/// lower for every seed; everything the earlier steps measure unchanged by the step (distal +
+/// offset kept).
+#[test]
+fn contact_step_measures_offsets_and_radii_and_lowers_the_tip_error() {
+    let markers_only = Realism { markers: true, ..Realism::NONE };
+    for (realism, name, cases) in [
+        (Realism::STRAPPED, "realistic", [(41u64, false), (42, false), (43, false), (44, true)]),
+        (markers_only, "markers only", [(51, false), (52, false), (53, false), (54, true)]),
+    ] {
+    let (mut before_sum, mut after_sum, mut worst_r, mut worst_o, mut runs) = (0.0, 0.0, 0.0f64, 0.0f64, 0.0);
+    for (seed, passive) in cases {
+        let mut with = scenario_of(seed, CONTACT_S, realism);
+        let mut plain = scenario_of(seed, 0.0, realism);
+        if passive {
+            with = with.passive();
+            plain = plain.passive();
+        }
+        let (sim, sim_plain) = (simulate(&with), simulate(&plain));
+        let (device, profile) = calibrate(&sim);
+        let (_, profile_plain) = calibrate(&sim_plain);
+        let report = core_calibrate(&device.hands[0], &sim.calibration).unwrap().1;
+        let ContactStep::Fitted(fit) = &report.contact else { panic!("seed {seed}: contact step not fitted:\n{report}") };
+        eprint!("{name} seed {seed}{}:\n{report}", if passive { " passive" } else { "" });
+        for f in Finger::ALL {
+            let (o, r, distal) = tip_of(&profile, f);
+            let (o_plain, r_plain, distal_plain) = tip_of(&profile_plain, f);
+            let (true_o, true_r) = (sim.hand.tip_offset(f).unwrap(), sim.hand.tip_radius(f));
+            let tip = fit.tips.iter().find(|t| t.finger == f).unwrap_or_else(|| panic!("seed {seed}: no fit for the {f}"));
+            assert!(tip.applied, "seed {seed} {f}: not applied\n{report}");
+            eprintln!("  {f:<6}: true o {true_o:.2} r {true_r:.2}; fitted o {o:.2} ± {:.2} r {r:.2} ± {:.2} mm", tip.offset_sd_mm, tip.radius_sd_mm);
+            assert!((r - true_r).abs() < 1.0, "seed {seed} {f}: radius {r:.2} vs {true_r:.2}");
+            assert!((o - true_o).abs() < 1.0, "seed {seed} {f}: offset {o:.2} vs {true_o:.2}");
+            worst_r = worst_r.max((r - true_r).abs());
+            worst_o = worst_o.max((o - true_o).abs());
+            // Without the step: the nominal offset and the default radius.
+            assert_eq!((o_plain, r_plain), (6.0, f.default_tip_radius_mm()), "seed {seed} {f}");
+            // distal + offset is what the sprawl / circling measured: the step keeps it (the fits
+            // before the step lose the few frames between the step's detected and true start).
+            assert!((distal + o - distal_plain - o_plain).abs() < 0.05, "seed {seed} {f}: {} vs {}", distal + o, distal_plain + o_plain);
+        }
+        // The earlier steps see the frames they saw without the contact phase (less the few
+        // between the step's detected and true start): the same geometry within 0.1 mm / 0.05°,
+        // the thumb's CMC (whose circling ends right before the step) within 0.25 mm.
+        let (h, hp) = (&profile.hands[0], &profile_plain.hands[0]);
+        assert!((h.frame.translation - hp.frame.translation).length() < 0.1, "seed {seed}");
+        assert!(h.frame.rotation.z_axis.angle_between(hp.frame.rotation.z_axis).to_degrees() < 0.05, "seed {seed}");
+        for (a, b) in h.long_fingers.iter().zip(&hp.long_fingers) {
+            assert!((a.geometry.mcp - b.geometry.mcp).length() < 0.1, "seed {seed} {}: MCP moved {:.3} mm", a.finger, (a.geometry.mcp - b.geometry.mcp).length());
+            assert!((a.geometry.length() + a.geometry.tip_offset - b.geometry.length() - b.geometry.tip_offset).abs() < 0.05, "seed {seed} {}", a.finger);
+        }
+        let cmc_moved = (h.thumb.unwrap().geometry.cmc - hp.thumb.unwrap().geometry.cmc).length();
+        assert!(cmc_moved < 0.25, "seed {seed}: thumb CMC moved {cmc_moved:.3} mm");
+        // The same tracking take with both profiles.
+        let tip_rms = |p: &Profile| {
+            let acc = track(&sim, &device, p);
+            let v: Vec<f64> = Finger::ALL.iter().map(|f| acc.rms(*f, 3).unwrap()).collect();
+            (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+        };
+        let (before, after) = (tip_rms(&profile_plain), tip_rms(&profile));
+        eprintln!("{name} seed {seed}: tip RMS nominal offset {before:.3} mm, contact step {after:.3} mm");
+        assert!(after < before, "{name} seed {seed}: tip RMS {after:.3} mm with the step vs {before:.3} mm without");
+        before_sum += before;
+        after_sum += after;
+        runs += 1.0;
+    }
+    let (before, after) = (before_sum / runs, after_sum / runs);
+    eprintln!("{name}: mean tip RMS without the step {before:.3} mm, with it {after:.3} mm; worst radius error {worst_r:.2} mm, offset {worst_o:.2} mm");
+    assert!(after < before, "{name}: mean tip RMS {after:.3} mm with the step vs {before:.3} mm without");
+    }
+}
+
+/// Without the contact phase the calibration is what it was: the report says the step is not in
+/// the recording and how to add it, every offset is the device's, every radius the default.
+#[test]
+fn without_the_step_nothing_changes() {
+    let sim = simulate(&Scenario { seed: 45, rate_hz: 60.0, tracking_s: 1.0, ..Scenario::default() });
+    let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
+    let (profile, report) = core_calibrate(&device.hands[0], &sim.calibration).unwrap();
+    assert_eq!(report.contact, ContactStep::NotFound);
+    assert!(report.to_string().contains("contact: not in the recording"), "{report}");
+    for f in &profile.long_fingers {
+        assert_eq!((f.geometry.tip_offset, f.tip_radius), (6.0, f.finger.default_tip_radius_mm()));
+    }
+    let t = profile.thumb.unwrap();
+    assert_eq!((t.geometry.tip_offset, t.tip_radius), (6.0, 10.0));
+}
+
+/// Through the command line: `simulate --hand realistic-strapped --calibration-contact-s`,
+/// `calibrate`, `track --output out.dtrack`; every `gl` finger's radius is the calibrated one
+/// (read from the written profile), not the default.
+#[test]
+fn gl_radius_is_the_calibrated_radius() {
+    let dir = std::env::temp_dir().join(format!("fingertrack-test-{}-contact-gl", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let bin = env!("CARGO_BIN_EXE_fingertrack");
+    let run = |args: &[&str]| {
+        let o = Command::new(bin).args(args).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let d = |f: &str| dir.join(f).to_string_lossy().into_owned();
+    run(&["simulate", "--out", &d(""), "--seed", "46", "--hand", "realistic-strapped", "--rate", "60", "--duration", "2", "--calibration-contact-s", "27", "--slots", ONE_PER_SLOT]);
+    let log = run(&["calibrate", "--device", &d("device.toml"), "--input", &d("calib.dtrack"), "--out", &d("profile.toml")]);
+    assert!(log.contains("contact: frames"), "{log}");
+    run(&["track", "--device", &d("device.toml"), "--profile", &d("profile.toml"), "--input", &d("track.dtrack"), "--output", &d("out.dtrack")]);
+    let profile = Profile::from_toml_str(&std::fs::read_to_string(d("profile.toml")).unwrap()).unwrap();
+    let radii: Vec<f64> = Finger::ALL.iter().map(|f| tip_of(&profile, *f).1).collect();
+    assert!(Finger::ALL.iter().zip(&radii).any(|(f, r)| *r != f.default_tip_radius_mm()), "{radii:?}");
+    let bytes = std::fs::read(d("out.dtrack")).unwrap();
+    let mut reader = fingertrack_dtrack::RecordingReader::new(std::io::BufReader::new(&bytes[..]));
+    let mut seen = 0;
+    while let Some(dg) = reader.next_datagram().unwrap() {
+        let gl = fingertrack_dtrack::parse_gl_datagram(dg).unwrap();
+        for hand in &gl.hands {
+            for (k, finger) in hand.fingers.iter().take(hand.wire_finger_count()).enumerate() {
+                if finger.radius == 0.0 {
+                    // A finger without joints in this frame (not yet acquired) is written as zeros.
+                    continue;
+                }
+                // Written with a fixed number of decimals.
+                assert!((finger.radius - radii[k]).abs() < 1e-3, "gl radius {} vs profile {}", finger.radius, radii[k]);
+                seen += 1;
+            }
+        }
+    }
+    assert!(seen > 100, "{seen} gl fingers");
+    let _ = std::fs::remove_dir_all(&dir);
+}
