@@ -160,7 +160,7 @@ impl ContactMotion {
             }
             let h = 1e-6;
             let slope = (g(phi + h) - g(phi - h)) / (2.0 * h);
-            if !(slope.abs() > 1e-6) {
+            if slope.is_nan() || slope.abs() <= 1e-6 {
                 return None;
             }
             phi -= (v / slope).clamp(-0.2, 0.2);
