@@ -188,7 +188,9 @@ pub fn stillness(samples: &Samples, poses: &[(u64, Rigid)], limits: &ContactLimi
 /// about; the other tips, nearer to it than the target, move less than the target too, but more
 /// than the pivot); per finger, its frames closer together than `window_frames` are joined into
 /// runs, and the longest run is its press. (finger, first frame,
-/// last frame) for runs holding at least `min_press_samples` samples. `samples` are indexed by
+/// last frame) for runs holding at least `min_press_samples` samples during which the target
+/// turns through at least `min_pitch_range_deg` (the rocking; a hand carried through the room
+/// turns slowly). `samples` are indexed by
 /// [`MarkerName::index`].
 pub fn find_presses(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, Rigid)], limits: &ContactLimits) -> Vec<(Finger, u64, u64)> {
     let still: Vec<Vec<(u64, f64)>> = fingers.iter().map(|f| stillness(&samples[f.tip_marker().index()], poses, limits)).collect();
@@ -234,6 +236,7 @@ pub fn find_presses(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses:
         }
         if let Some((a, b)) = best
             && own.iter().filter(|x| x.0 >= a && x.0 <= b).count() >= limits.min_press_samples
+            && rotation_range_deg(poses, a, b) >= limits.min_pitch_range_deg
         {
             out.push((*f, a, b));
         }
@@ -241,10 +244,30 @@ pub fn find_presses(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses:
     out
 }
 
-/// Where the contact step starts: the first frame of the earliest press of any finger, or
-/// `None` when no finger was pressed. `samples` are indexed by [`MarkerName::index`].
+/// The largest angle (degrees) the target turns through between frames `a` and `b`, from its pose
+/// at `a`.
+fn rotation_range_deg(poses: &[(u64, Rigid)], a: u64, b: u64) -> f64 {
+    let from = poses.partition_point(|p| p.0 < a);
+    let Some(first) = poses.get(from) else { return 0.0 };
+    poses[from..]
+        .iter()
+        .take_while(|p| p.0 <= b)
+        .map(|p| {
+            let rel = first.1.rotation.transpose() * p.1.rotation;
+            ((rel.x_axis.x + rel.y_axis.y + rel.z_axis.z - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Where the contact step starts: the first frame of the earliest press, when at least two
+/// fingers were pressed (the surface's normal needs two headings), else `None`.
+/// `samples` are indexed by [`MarkerName::index`].
 pub fn find_contact_start(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, Rigid)], limits: &ContactLimits) -> Option<u64> {
-    find_presses(samples, fingers, poses, limits).iter().map(|p| p.1).min()
+    let presses = find_presses(samples, fingers, poses, limits);
+    if presses.len() < 2 {
+        return None;
+    }
+    presses.iter().map(|p| p.1).min()
 }
 
 /// (tip, nail) marker pairs at each nail sample's frame, the tip interpolated linearly (hand

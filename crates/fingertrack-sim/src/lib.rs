@@ -91,6 +91,14 @@
 //!   hand replaces the DIP by its law ([`SimHand::realise`]), so truth angles and joints are the
 //!   anatomy's, not the motion's DIP. The pinch search and crossing solve use the hand's own
 //!   kinematics.
+//! - **Markers as strapped** ([`Realism::markers`], [`Realism::STRAPPED`], `--hand
+//!   realistic-strapped`): each tip marker at its own offset within ±1.5 mm of the nominal and
+//!   each finger its own tip radius, drawn after every other property (so `Realism::FULL` hands
+//!   and recordings are unchanged); the truth's tip radius is the true one.
+//! - **Contact calibration phase** ([`contact`], [`Scenario::calibration_contact_s`], default 0 =
+//!   none, recordings byte-identical): after every other calibration phase, each finger's pad
+//!   pressed on a table and rocked, then thumb–finger pinches with the tip spheres touching;
+//!   its own stream `23`.
 //! - **More routines**: [`Routine::Point`], [`Routine::Grasp`], [`Routine::Flick`] ([`gesture`]),
 //!   streams `14`–`16`; the mix stays free, pinch, fist, crossing.
 //! - **Speed**: [`Scenario::speed`] scales the routine's time (1 by default, an exact no-op); the
