@@ -97,7 +97,11 @@ impl ContactMotion {
             .map(|(f, _)| {
                 let flexion = rng.range(40.0, 50.0).to_radians();
                 let roll_phase = rng.range(0.0, TAU);
-                motion.solve_pinch(hand, *f, flexion).map(|(thumb, flexion)| Pinch { thumb, flexion, roll_phase })
+                // Flexed further when the thumb cannot meet the finger where it first tries.
+                [flexion, 55f64.to_radians(), 65f64.to_radians(), 75f64.to_radians()]
+                    .into_iter()
+                    .find_map(|phi| motion.solve_pinch(hand, *f, phi))
+                    .map(|(thumb, flexion)| Pinch { thumb, flexion, roll_phase })
             })
             .collect();
         let mut order: Vec<ContactStep> = hand.fingers().into_iter().map(ContactStep::Press).collect();
@@ -171,8 +175,9 @@ impl ContactMotion {
     /// Solves a pinch of `finger`: the thumb's end sent to r_thumb + r_finger palmar of the
     /// finger's sphere centre at MCP flexion `flexion` ([`solve_thumb`]), then the finger's first
     /// MCP flexion, flexing from the rest pose, at which the spheres touch. `None` when the
-    /// thumb cannot get in the way of the finger (the sim's planar thumb reaches index and middle,
-    /// not always ring and little): that pinch is left out.
+    /// thumb cannot get in the way of the finger; [`ContactMotion::new`] then tries the finger
+    /// flexed to 55, 65 and 75° before leaving that pinch out (the sim's thumb, which cannot
+    /// pronate, does not reach every finger of every hand).
     fn solve_pinch(&self, hand: &SimHand, finger: Finger, flexion: f64) -> Option<(ThumbKey, f64)> {
         let rest = hand.thumb_rest.as_ref()?;
         let k = hand.long_position(finger)?;

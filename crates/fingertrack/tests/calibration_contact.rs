@@ -154,6 +154,34 @@ fn without_the_step_nothing_changes() {
     assert_eq!((t.geometry.tip_offset, t.tip_radius), (6.0, 10.0));
 }
 
+/// No false contact step in recordings without one: model and realistic hands, one marker per
+/// slot and passive, with and without the thumb-bending step, a moving and a still hand target,
+/// several seeds, default and short (3 s) calibrations.
+#[test]
+fn recordings_without_the_step_never_show_one() {
+    let mut checked = 0;
+    for seed in 60..68u64 {
+        for (hand, passive, bend, still, calibration_s) in [
+            (HandKind::Model, false, 0.0, false, 14.0),
+            (HandKind::Realistic(Realism::FULL), true, 0.0, false, 14.0),
+            (HandKind::Realistic(Realism::STRAPPED), false, 5.0, false, 3.0),
+            (HandKind::Model, true, 0.0, true, 14.0),
+        ] {
+            let mut s = Scenario { seed, hand, rate_hz: 60.0, tracking_s: 0.2, calibration_s, calibration_thumb_bend_s: bend, room_motion: !still, slots: parse_slots(ONE_PER_SLOT).unwrap(), ..Scenario::default() };
+            if passive {
+                s = s.passive();
+            }
+            let sim = simulate(&s);
+            let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
+            if let Ok((_, report)) = core_calibrate(&device.hands[0], &sim.calibration) {
+                assert_eq!(report.contact, ContactStep::NotFound, "seed {seed} {hand:?}:\n{report}");
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked >= 28, "{checked} calibrations checked");
+}
+
 /// Through the command line: `simulate --hand realistic-strapped --calibration-contact-s`,
 /// `calibrate`, `track --output out.dtrack`; every `gl` finger's radius is the calibrated one
 /// (read from the written profile), not the default.
