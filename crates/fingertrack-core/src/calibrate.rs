@@ -19,6 +19,7 @@
 
 use crate::anatomy::{Finger, MarkerName, Side};
 use crate::assign::Assigner;
+use crate::contact::{ContactLimits, ContactStep, calibrate_contact, find_contact_start};
 use crate::coupling::Coupling;
 use crate::device::HandDevice;
 use crate::long_finger::{LongFingerGeometry, fibonacci_lengths};
@@ -109,6 +110,8 @@ pub struct CalibrationReport {
     pub steps: Vec<StepStatus>,
     /// The optional DIP-hold and curl step (issue 8 item 2, [`crate::proportions`]).
     pub proportions: ProportionStep,
+    /// The optional contact step (issue 8 item 4: marker offsets and tip radii, [`crate::contact`]).
+    pub contact: ContactStep,
 }
 
 /// What became of the optional DIP-hold and curl step in a recording.
@@ -225,7 +228,7 @@ impl fmt::Display for CalibrationReport {
                 }
             }
         }
-        Ok(())
+        write!(f, "{}", self.contact)
     }
 }
 
@@ -250,6 +253,10 @@ pub struct Calibrator {
     points: Vec<DVec3>,
     taken: Vec<bool>,
     assigner: Assigner,
+    /// The target pose (target → room) of every frame used, for the contact step's presses.
+    poses: Vec<(u64, Rigid)>,
+    /// (frame, ts) of the first and the last frame used that had a timestamp: the frame rate.
+    timed: Option<((u64, f64), (u64, f64))>,
 }
 
 impl Calibrator {
@@ -268,6 +275,8 @@ impl Calibrator {
             points: Vec::new(),
             taken: Vec::new(),
             assigner: Assigner::new(),
+            poses: Vec::new(),
+            timed: None,
         }
     }
 
@@ -283,6 +292,16 @@ impl Calibrator {
             return;
         }
         self.frames_used += 1;
+        if self.poses.last().is_none_or(|p| p.0 < frame.number) {
+            self.poses.push((frame.number, pose));
+        }
+        if let Some(ts) = frame.ts.filter(|t| t.is_finite()) {
+            let now = (frame.number, ts);
+            self.timed = Some(match self.timed {
+                None => (now, now),
+                Some((first, _)) => (first, now),
+            });
+        }
         self.points.clear();
         for m in &frame.markers {
             let p = pose.inverse_transform_point(DVec3::from_array(m.position));
@@ -361,6 +380,25 @@ impl Calibrator {
                 label_tracks(hand, slot, &tracks, &mut samples)?;
             }
         }
+
+        // 1b. The optional contact step comes last: found by its presses (a tip still in the room
+        // while the hand moves), cut off before every other fit, fitted at the end.
+        let mut contact_limits = ContactLimits::default();
+        if let Some(((f0, t0), (f1, t1))) = self.timed
+            && f1 > f0
+            && t1 > t0
+        {
+            let rate = (f1 - f0) as f64 / (t1 - t0);
+            contact_limits.window_frames = (0.8 * rate).round().clamp(3.0, 10_000.0) as u64;
+        }
+        let contact_start = find_contact_start(&samples, &hand.fingers, &self.poses, &contact_limits);
+        let all_samples = contact_start.map(|start| {
+            let all = samples.clone();
+            for s in samples.iter_mut() {
+                s.retain(|x| x.0 < start);
+            }
+            all
+        });
 
         // 2. Long fingers: plane + circle per finger, on the frames before the optional DIP-hold
         // and curl step (see [`crate::proportions::curl_step_start`]).
@@ -493,7 +531,7 @@ impl Calibrator {
             None
         };
 
-        let profile = HandProfile {
+        let mut profile = HandProfile {
             name: hand.name.clone(),
             side: hand.side,
             target: hand.target,
@@ -502,6 +540,16 @@ impl Calibrator {
             long_fingers,
             thumb,
             up_conditioning: perp.conditioning,
+        };
+        let contact = match (contact_start, &all_samples) {
+            (Some(start), Some(all)) => {
+                let step = calibrate_contact(&profile, hand.tip_offset_mm, all, &self.poses, start, &contact_limits);
+                if let ContactStep::Fitted(fit) = &step {
+                    fit.apply(&mut profile);
+                }
+                step
+            }
+            _ => ContactStep::NotFound,
         };
         let report = CalibrationReport {
             hand: hand.name.clone(),
@@ -513,6 +561,7 @@ impl Calibrator {
             thumb_bend,
             steps,
             proportions,
+            contact,
         };
         Ok((profile, report))
     }

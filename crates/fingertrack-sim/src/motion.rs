@@ -38,6 +38,9 @@ pub enum CalibrationPhase {
     /// Optional (issue 8 item 2), part b: all long fingers curl (hook fist) PIP 0…100° with the DIP
     /// following each finger's own law, MCPs still.
     Curl,
+    /// Optional (issue 8 item 4), last: finger pads pressed on a table, then thumb–finger
+    /// pinches ([`crate::contact::ContactMotion`]).
+    Contact,
 }
 
 /// Rotation of a (unit) vector by a rotation vector ω (axis ω/|ω|, angle |ω|).
