@@ -85,8 +85,13 @@ pub struct TrackerSettings {
     pub frame_rate_hz: f64,
     /// Trust the device's `slot_phase` strictly: never re-lock.
     pub strict_phase: bool,
-    /// The marker motion model.
+    /// The motion model of the long fingers' markers.
     pub motion: MotionSettings,
+    /// The motion model of the thumb's two markers: the thumb swings about its base faster than
+    /// the long fingers' markers move relative to each other (fast pinches), so its random
+    /// acceleration is larger ([`THUMB_ACCELERATION_DENSITY`]); with time slots its prediction's
+    /// uncertainty, and so its gate, grows accordingly between measurements.
+    pub thumb_motion: MotionSettings,
     /// Optional smoothing of every marker before the inverse kinematics (off: raw).
     pub smoothing: Option<OneEuroSettings>,
     /// Between updates, hold each marker's last measurement instead of predicting its motion (the
@@ -105,9 +110,25 @@ impl Default for TrackerSettings {
             frame_rate_hz: 60.0,
             strict_phase: false,
             motion: MotionSettings::default(),
+            thumb_motion: MotionSettings { acceleration_density: THUMB_ACCELERATION_DENSITY, ..MotionSettings::default() },
             smoothing: None,
             hold_last: false,
         }
+    }
+}
+
+/// Random acceleration density (mm²/s³) of the thumb markers' motion model. With the long
+/// fingers' 10⁴ mm²/s³ a thumb tip marker predicted over the 100 ms between its measurements
+/// with six time slots had σ ≈ 4 mm where fast pinches put it 20–40 mm off: the real point fell
+/// outside the 6 σ gate, was dropped as a ghost and the thumb lost for a dozen frames. 10⁵ gives
+/// σ ≈ 8 mm there (gate ≈ 50 mm); with passive markers (17 ms) the 3 mm floor still dominates.
+pub const THUMB_ACCELERATION_DENSITY: f64 = 1.0e5;
+
+impl TrackerSettings {
+    /// The motion model of a marker: the thumb's ([`TrackerSettings::thumb_motion`]) or the
+    /// long fingers' ([`TrackerSettings::motion`]).
+    pub fn motion_of(&self, marker: MarkerName) -> &MotionSettings {
+        if marker.finger() == Finger::Thumb { &self.thumb_motion } else { &self.motion }
     }
 }
 
@@ -793,10 +814,10 @@ impl Tracker {
             mem.seen = Some(p);
             mem.last_seen = p;
             if mem.track.active && !relabelled {
-                mem.track.update(p, now, &self.settings.motion);
+                mem.track.update(p, now, self.settings.motion_of(row.marker));
                 mem.updates = mem.updates.saturating_add(1);
             } else {
-                mem.track = MarkerTrack::start(p, now, &self.settings.motion);
+                mem.track = MarkerTrack::start(p, now, self.settings.motion_of(row.marker));
                 mem.updates = 1;
                 mem.started = now;
             }
@@ -1009,7 +1030,7 @@ impl Tracker {
                     mem.track.active = false;
                 }
                 let prediction = mem.track.active.then(|| {
-                    let (p, var) = mem.track.predict(now, &self.settings.motion);
+                    let (p, var) = mem.track.predict(now, self.settings.motion_of(m));
                     (p, var + floor2)
                 });
                 let tentative = prediction.is_some() && mem.updates < CONFIRM_UPDATES;
@@ -1328,9 +1349,14 @@ fn thumb_implausibility(geom: &crate::thumb::ThumbGeometry, tip: DVec3, nail: DV
     }
 }
 
-/// Where a marker stands this frame: its position for the inverse kinematics and its age (s since
-/// measured; 0 when measured now), or None when lost.
+/// Where a long finger's marker stands this frame ([`marker_estimate_by`] with its motion model).
 fn marker_estimate(mem: &mut MarkerMemory, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
+    marker_estimate_by(mem, &settings.motion, now, settings)
+}
+
+/// Where a marker stands this frame: its position for the inverse kinematics and its age (s since
+/// measured; 0 when measured now), or None when lost; `motion` is the marker's motion model.
+fn marker_estimate_by(mem: &mut MarkerMemory, motion: &MotionSettings, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
     if mem.updates < ACQUIRE_UPDATES {
         // A track's first point may be a reflection: a finger is (re-)acquired on the second.
         mem.smoother.reset();
@@ -1339,7 +1365,7 @@ fn marker_estimate(mem: &mut MarkerMemory, now: f64, settings: &TrackerSettings)
     let (p, age) = match mem.seen {
         Some(z) => (z, 0.0),
         None if mem.track.active && now - mem.track.time <= settings.lost_after_s => {
-            let p = if settings.hold_last { mem.last_seen } else { mem.track.predict(now, &settings.motion).0 };
+            let p = if settings.hold_last { mem.last_seen } else { mem.track.predict(now, motion).0 };
             (p, now - mem.track.time)
         }
         None => {
@@ -1471,8 +1497,8 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
         None => {
             let t = h.profile.thumb?;
             let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
-            let tip = marker_estimate(&mut h.markers[ti], now, settings);
-            let nail = marker_estimate(&mut h.markers[ni], now, settings);
+            let tip = marker_estimate_by(&mut h.markers[ti], &settings.thumb_motion, now, settings);
+            let nail = marker_estimate_by(&mut h.markers[ni], &settings.thumb_motion, now, settings);
             let (Some((mut tip, tip_age)), Some((mut nail, nail_age))) = (tip, nail) else { return lost(h) };
             // The two markers sit on one phalanx at a fixed separation: a predicted marker is put
             // back at that distance from the other (the measured one, or, both predicted, about
