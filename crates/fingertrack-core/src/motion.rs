@@ -72,6 +72,30 @@ impl MarkerTrack {
         (x, p[0])
     }
 
+    /// The prediction of a marker that swings about a `pivot` (the thumb's markers about its base)
+    /// and cannot get farther from it than `reach` (mm): the Cartesian prediction's direction from
+    /// the pivot, at the distance extrapolated along the radius alone. A straight-line
+    /// extrapolation of a swinging marker runs off its arc along the tangent (by r(1 − cos φ) for
+    /// a swing φ); this keeps the radius to what the radial velocity says. An outward radial
+    /// extrapolation approaches `reach` exponentially (r₀ + (reach − r₀)(1 − e^(−Δr/(reach − r₀))),
+    /// the same slope at the start) instead of crossing it: a finger stops at its straight reach.
+    /// The variance is [`MarkerTrack::predict`]'s. Falls back to that prediction at the pivot.
+    pub fn predict_about(&self, time: f64, s: &MotionSettings, pivot: DVec3, reach: f64) -> (DVec3, f64) {
+        let (x, var) = self.predict(time, s);
+        let rel = self.position - pivot;
+        let (Some(dir), Some(radial)) = ((x - pivot).try_normalize(), rel.try_normalize()) else { return (x, var) };
+        let moved = x - self.position;
+        // The radial part of the extrapolated displacement: x' − x = a·v, so a·(v·u) = (x' − x)·u.
+        let (r0, dr) = (rel.length(), moved.dot(radial));
+        let room = reach - r0;
+        let r = if dr > 0.0 {
+            if room > 0.0 { r0 + room * (1.0 - (-dr / room).exp()) } else { r0 }
+        } else {
+            (r0 + dr).max(0.0)
+        };
+        (pivot + dir * r, var)
+    }
+
     fn propagate(&self, time: f64, s: &MotionSettings) -> (DVec3, DVec3, [f64; 3]) {
         let dt = (time - self.time).max(0.0);
         if dt == 0.0 {
@@ -194,6 +218,30 @@ mod tests {
         let (near, _) = track.predict(0.01, &s);
         // τ(1 − e^(−Δt/τ))·v = 0.2·(1 − e^(−0.05))·100.
         assert!((near.x - 0.2 * (1.0 - (-0.05f64).exp()) * 100.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_swinging_marker_is_predicted_on_its_arc() {
+        // A marker 90 mm from the pivot moving tangentially at 300 mm/s, no relaxation: the
+        // straight line leaves the circle, the swing keeps the radius (no radial velocity) and
+        // the direction of the straight-line prediction.
+        let s = MotionSettings { velocity_time_constant_s: f64::INFINITY, ..MotionSettings::default() };
+        let pivot = DVec3::new(10.0, 20.0, 30.0);
+        let mut track = MarkerTrack::start(pivot + DVec3::new(90.0, 0.0, 0.0), 0.0, &s);
+        track.velocity = DVec3::new(0.0, 300.0, 0.0);
+        let (line, _) = track.predict(0.1, &s);
+        assert!(((line - pivot).length() - (90.0f64.powi(2) + 30.0f64.powi(2)).sqrt()).abs() < 1e-9);
+        let (arc, var) = track.predict_about(0.1, &s, pivot, f64::INFINITY);
+        assert!(((arc - pivot).length() - 90.0).abs() < 1e-9, "{arc}");
+        assert!(((arc - pivot).normalize() - (line - pivot).normalize()).length() < 1e-12);
+        assert_eq!(var, track.predict(0.1, &s).1);
+        // A radial velocity of 100 mm/s adds 10 mm of radius in 0.1 s.
+        track.velocity = DVec3::new(100.0, 300.0, 0.0);
+        let (arc, _) = track.predict_about(0.1, &s, pivot, f64::INFINITY);
+        assert!(((arc - pivot).length() - 100.0).abs() < 1e-9, "{arc}");
+        // At the pivot: the straight-line prediction.
+        let at_pivot = MarkerTrack::start(pivot, 0.0, &s);
+        assert_eq!(at_pivot.predict_about(0.1, &s, pivot, f64::INFINITY), at_pivot.predict(0.1, &s));
     }
 
     #[test]

@@ -64,7 +64,7 @@ use crate::profile::{HandProfile, Profile};
 use crate::rigid::Rigid;
 use crate::thumb::{self, ThumbState};
 use fingertrack_dtrack::Frame;
-use glam::{DMat3, DVec3};
+use glam::{DMat3, DQuat, DVec3};
 use std::fmt;
 
 /// Settings of the tracker.
@@ -275,6 +275,10 @@ struct MarkerMemory {
     started: f64,
     /// This frame's measurement (hand coordinates), if the marker was seen.
     seen: Option<DVec3>,
+    /// A thumb marker: the track's prediction for this frame before the measurement was folded in
+    /// and its horizon (s since the previous measurement); None when not seen or the track
+    /// (re)started here. With `seen`, this frame's innovation ([`thumb_swing`]).
+    prior: Option<(DVec3, f64)>,
     /// This frame's assignment was ambiguous.
     ambiguous: bool,
     smoother: OneEuro,
@@ -728,6 +732,7 @@ impl Tracker {
         for h in &mut self.hands {
             for m in &mut h.markers {
                 m.seen = None;
+                m.prior = None;
                 m.ambiguous = false;
             }
             h.target_pose = None;
@@ -810,11 +815,16 @@ impl Tracker {
             if !relabelled {
                 self.hands[row.hand].score_predictors(row.marker, p, now, &self.settings);
             }
+            let pivot = thumb_pivot(&self.hands[row.hand], row.marker);
             let mem = &mut self.hands[row.hand].markers[row.marker.index()];
             mem.seen = Some(p);
             mem.last_seen = p;
             if mem.track.active && !relabelled {
-                mem.track.update(p, now, self.settings.motion_of(row.marker));
+                let motion = self.settings.motion_of(row.marker);
+                if pivot.is_some() {
+                    mem.prior = Some((predict_marker(&mem.track, now, motion, pivot).0, now - mem.track.time));
+                }
+                mem.track.update(p, now, motion);
                 mem.updates = mem.updates.saturating_add(1);
             } else {
                 mem.track = MarkerTrack::start(p, now, self.settings.motion_of(row.marker));
@@ -1025,12 +1035,13 @@ impl Tracker {
             let len = h.device.slots.len() as u64;
             let slot = ((frame_number.wrapping_add(h.device.slot_phase).wrapping_add(h.phase.offset)) % len) as usize;
             for &m in &h.device.slots[slot] {
+                let pivot = thumb_pivot(h, m);
                 let mem = &mut h.markers[m.index()];
                 if mem.track.active && now - mem.track.time > self.settings.lost_after_s {
                     mem.track.active = false;
                 }
                 let prediction = mem.track.active.then(|| {
-                    let (p, var) = mem.track.predict(now, self.settings.motion_of(m));
+                    let (p, var) = predict_marker(&mem.track, now, self.settings.motion_of(m), pivot);
                     (p, var + floor2)
                 });
                 let tentative = prediction.is_some() && mem.updates < CONFIRM_UPDATES;
@@ -1351,12 +1362,32 @@ fn thumb_implausibility(geom: &crate::thumb::ThumbGeometry, tip: DVec3, nail: DV
 
 /// Where a long finger's marker stands this frame ([`marker_estimate_by`] with its motion model).
 fn marker_estimate(mem: &mut MarkerMemory, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
-    marker_estimate_by(mem, &settings.motion, now, settings)
+    marker_estimate_by(mem, &settings.motion, None, now, settings)
+}
+
+/// The thumb's base (hand coordinates) for a thumb marker, about which its prediction swings.
+fn thumb_pivot(h: &HandTracker, m: MarkerName) -> Option<(DVec3, f64)> {
+    let g = &h.profile.thumb.as_ref()?.geometry;
+    let reach = match m {
+        MarkerName::ThumbTip => g.straight_distance(),
+        MarkerName::ThumbNail => (g.lengths[0] + g.lengths[1] + g.nail[0]).hypot(g.nail[1]),
+        _ => return None,
+    };
+    Some((g.cmc, reach))
+}
+
+/// A marker track's prediction at `now` and its variance: on its arc about `pivot` when given
+/// ([`MarkerTrack::predict_about`]), else straight.
+fn predict_marker(track: &MarkerTrack, now: f64, motion: &MotionSettings, pivot: Option<(DVec3, f64)>) -> (DVec3, f64) {
+    match pivot {
+        Some((c, reach)) => track.predict_about(now, motion, c, reach),
+        None => track.predict(now, motion),
+    }
 }
 
 /// Where a marker stands this frame: its position for the inverse kinematics and its age (s since
 /// measured; 0 when measured now), or None when lost; `motion` is the marker's motion model.
-fn marker_estimate_by(mem: &mut MarkerMemory, motion: &MotionSettings, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
+fn marker_estimate_by(mem: &mut MarkerMemory, motion: &MotionSettings, pivot: Option<(DVec3, f64)>, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
     if mem.updates < ACQUIRE_UPDATES {
         // A track's first point may be a reflection: a finger is (re-)acquired on the second.
         mem.smoother.reset();
@@ -1365,7 +1396,7 @@ fn marker_estimate_by(mem: &mut MarkerMemory, motion: &MotionSettings, now: f64,
     let (p, age) = match mem.seen {
         Some(z) => (z, 0.0),
         None if mem.track.active && now - mem.track.time <= settings.lost_after_s => {
-            let p = if settings.hold_last { mem.last_seen } else { mem.track.predict(now, motion).0 };
+            let p = if settings.hold_last { mem.last_seen } else { predict_marker(&mem.track, now, motion, pivot).0 };
             (p, now - mem.track.time)
         }
         None => {
@@ -1497,9 +1528,21 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
         None => {
             let t = h.profile.thumb?;
             let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
-            let tip = marker_estimate_by(&mut h.markers[ti], &settings.thumb_motion, now, settings);
-            let nail = marker_estimate_by(&mut h.markers[ni], &settings.thumb_motion, now, settings);
+            let (tip_pivot, nail_pivot) = (thumb_pivot(h, MarkerName::ThumbTip), thumb_pivot(h, MarkerName::ThumbNail));
+            let tip = marker_estimate_by(&mut h.markers[ti], &settings.thumb_motion, tip_pivot, now, settings);
+            let nail = marker_estimate_by(&mut h.markers[ni], &settings.thumb_motion, nail_pivot, now, settings);
             let (Some((mut tip, tip_age)), Some((mut nail, nail_age))) = (tip, nail) else { return lost(h) };
+            // One marker measured, the other predicted (time slots): the measured one's innovation,
+            // read as a swing of the thumb about its base, turns the other's prediction too (both
+            // sit on the distal phalanx; six slots, tip RMS in the frame its partner is measured
+            // 3.0 → 2.4 mm).
+            if (tip_age > 0.0) != (nail_age > 0.0) && !settings.hold_last {
+                let cmc = t.geometry.cmc;
+                let (fresh, stale) = if tip_age > 0.0 { (ni, &mut tip) } else { (ti, &mut nail) };
+                if let Some(q) = thumb_swing(&h.markers[fresh], cmc, tip_age.max(nail_age)) {
+                    *stale = cmc + q * (*stale - cmc);
+                }
+            }
             // The two markers sit on one phalanx at a fixed separation: a predicted marker is put
             // back at that distance from the other (the measured one, or, both predicted, about
             // their midpoint), so that two independent predictions cannot bend the thumb.
@@ -1546,6 +1589,19 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
             }
         }
     }
+}
+
+/// The part of a thumb marker's innovation that its partner, predicted over `stale_age` (s), has
+/// missed too, as a rotation about the thumb's base `cmc`: the rotation taking the marker's
+/// prediction for this frame to its measurement, scaled down by (stale_age / horizon)² (an
+/// unknown acceleration's error grows with the square of the horizon: the partner measured one
+/// frame ago takes almost none of an innovation gathered over six). None when the marker was
+/// not measured with a live track, or either point is at the base.
+fn thumb_swing(m: &MarkerMemory, cmc: DVec3, stale_age: f64) -> Option<DQuat> {
+    let ((before, horizon), z) = m.prior.zip(m.seen)?;
+    let q = DQuat::from_rotation_arc((before - cmc).try_normalize()?, (z - cmc).try_normalize()?);
+    let w = (stale_age / horizon).clamp(0.0, 1.0);
+    Some(DQuat::IDENTITY.slerp(q, w * w))
 }
 
 /// After an IK failure the finger keeps its last estimate, as a low-confidence prediction.

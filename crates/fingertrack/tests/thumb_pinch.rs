@@ -5,10 +5,17 @@
 //! pinch used to latch the wrong sign of the thumb's bending-plane normal, which mirrors the thumb
 //! (IP flexion near −110° where the truth is +40°) until the next flip; the thumb inverse
 //! kinematics now takes the mirror image when the sign-continuous thumb is anatomically impossible.
+//!
+//! Then the gate (issue 8 follow-up): the thumb tip's prediction drifted 20–40 mm over the six
+//! frames between its measurements in the fastest pinches, beyond its 6 σ gate (σ ≈ 4 mm); the
+//! real point was dropped as a ghost and the thumb lost for a dozen frames. The thumb's markers
+//! now have their own motion model (larger random acceleration, so a gate that grows with the
+//! gap), predicted on their arc about the CMC, and a measured marker's innovation turns its
+//! predicted partner.
 
 use fingertrack::accuracy::Accuracy;
 use fingertrack::run::calibrate_frames;
-use fingertrack_core::Finger;
+use fingertrack_core::{Finger, MarkerName};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
@@ -78,4 +85,53 @@ fn the_thumb_does_not_flip_in_fast_pinches_with_slotted_markers() {
         with_sum += with;
     }
     eprintln!("mean thumb RMS {:.2} mm without the step, {:.2} mm with it", without_sum / 4.0, with_sum / 4.0);
+}
+
+/// The six-slot session tracked with its own calibration: the thumb's joint RMS (mm), how many of
+/// the thumb markers' real points were given to no marker (dropped as ghosts) or to another
+/// marker, and the frames the thumb was lost.
+fn thumb_gate_run(sim: &Simulation) -> (f64, u64, u64, u64) {
+    let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
+    let profile: Profile = calibrate_frames(&device, &sim.calibration).expect("calibration succeeds");
+    let mut tracker = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
+    let mut result = tracker.new_result();
+    let mut acc = Accuracy::default();
+    let (mut dropped, mut wrong) = (0, 0);
+    for ((frame, truth), labels) in sim.tracking.iter().zip(&sim.truth).zip(&sim.tracking_labels) {
+        tracker.process(frame, &mut result);
+        acc.add(truth, &result);
+        for (point, label) in labels.iter().enumerate() {
+            let Some(name) = label.marker().filter(|m| matches!(m, MarkerName::ThumbTip | MarkerName::ThumbNail)) else { continue };
+            match tracker.assignments().iter().find(|a| a.point == point) {
+                None => dropped += 1,
+                Some(a) if a.marker != name => wrong += 1,
+                Some(_) => {}
+            }
+        }
+    }
+    (acc.thumb_rms().unwrap(), dropped, wrong, tracker.stats().lost[Finger::Thumb.index()])
+}
+
+/// Six slots (each thumb marker measured every sixth frame), fast pinches, seeds 1–4 with the
+/// thumb-bending step: no real thumb point is dropped as a ghost or given to the other thumb
+/// marker (before: 4–5 dropped per seed, each losing the thumb for about a dozen frames), the
+/// thumb is lost only at the take's start (before: 19–54 frames), and its joint RMS over the four
+/// seeds is within 1.9× the same sessions' with passive markers (every marker every frame; 2.17×
+/// before, 1.76× now).
+#[test]
+fn fast_pinches_keep_the_thumb_identified_with_six_slots() {
+    let (mut slotted_sum, mut passive_sum) = (0.0, 0.0);
+    for seed in 1..=4u64 {
+        let (slotted, dropped, wrong, lost) = thumb_gate_run(&simulate(&session(seed, 5.0)));
+        let (passive, ..) = thumb_gate_run(&simulate(&session(seed, 5.0).passive()));
+        eprintln!("seed {seed}: thumb RMS six slots {slotted:.2} mm, passive {passive:.2} mm ({:.2}×); {dropped} real thumb points dropped, {wrong} to the other thumb marker, thumb lost in {lost} frames", slotted / passive);
+        assert_eq!(dropped, 0, "seed {seed}: real thumb points dropped as ghosts");
+        assert_eq!(wrong, 0, "seed {seed}: thumb points given to the other thumb marker");
+        assert!(lost <= 12, "seed {seed}: the thumb was lost in {lost} frames");
+        slotted_sum += slotted;
+        passive_sum += passive;
+    }
+    let ratio = slotted_sum / passive_sum;
+    eprintln!("thumb RMS, seeds 1–4: six slots {:.2} mm, passive {:.2} mm ({ratio:.2}×)", slotted_sum / 4.0, passive_sum / 4.0);
+    assert!(ratio < 1.9, "six slots {ratio:.2}× the passive thumb RMS");
 }
