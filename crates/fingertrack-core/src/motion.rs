@@ -79,7 +79,8 @@ impl MarkerTrack {
     /// a swing φ); this keeps the radius to what the radial velocity says. An outward radial
     /// extrapolation approaches `reach` exponentially (r₀ + (reach − r₀)(1 − e^(−Δr/(reach − r₀))),
     /// the same slope at the start) instead of crossing it: a finger stops at its straight reach.
-    /// The variance is [`MarkerTrack::predict`]'s. Falls back to that prediction at the pivot.
+    /// An infinite `reach` sets no limit. The variance is [`MarkerTrack::predict`]'s. Falls back to
+    /// that prediction at the pivot.
     pub fn predict_about(&self, time: f64, s: &MotionSettings, pivot: DVec3, reach: f64) -> (DVec3, f64) {
         let (x, var) = self.predict(time, s);
         let rel = self.position - pivot;
@@ -88,7 +89,7 @@ impl MarkerTrack {
         // The radial part of the extrapolated displacement: x' − x = a·v, so a·(v·u) = (x' − x)·u.
         let (r0, dr) = (rel.length(), moved.dot(radial));
         let room = reach - r0;
-        let r = if dr > 0.0 {
+        let r = if dr > 0.0 && room.is_finite() {
             if room > 0.0 { r0 + room * (1.0 - (-dr / room).exp()) } else { r0 }
         } else {
             (r0 + dr).max(0.0)

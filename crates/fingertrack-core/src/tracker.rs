@@ -37,7 +37,10 @@
 //! A finger whose markers are not in this frame is solved from its markers' predictions (state
 //! `predicted`); after [`TrackerSettings::lost_after_s`] without a measurement its track is
 //! dropped, the finger keeps its last estimate with state `lost` and confidence 0, and it is
-//! re-acquired from the reach geometry when a point fits.
+//! re-acquired from the reach geometry when a point fits. The thumb's two markers have a wider
+//! gate ([`TrackerSettings::thumb_gate_acceleration_density`]), are predicted on their arc about the CMC
+//! ([`crate::motion::MarkerTrack::predict_about`]), and when one is measured and the other not,
+//! the measured one's innovation (a rotation about the CMC) turns the other's prediction too.
 //!
 //! ## Slot phase lock
 //! With several slots, each frame scores every possible phase by how well the frame's points fit
@@ -85,13 +88,13 @@ pub struct TrackerSettings {
     pub frame_rate_hz: f64,
     /// Trust the device's `slot_phase` strictly: never re-lock.
     pub strict_phase: bool,
-    /// The motion model of the long fingers' markers.
+    /// The marker motion model.
     pub motion: MotionSettings,
-    /// The motion model of the thumb's two markers: the thumb swings about its base faster than
-    /// the long fingers' markers move relative to each other (fast pinches), so its random
-    /// acceleration is larger ([`THUMB_ACCELERATION_DENSITY`]); with time slots its prediction's
-    /// uncertainty, and so its gate, grows accordingly between measurements.
-    pub thumb_motion: MotionSettings,
+    /// Random acceleration density (mm²/s³) with which a thumb marker's prediction uncertainty,
+    /// and so its identification gate, grows between measurements (the thumb swings about its
+    /// base faster than the motion model assumes: fast pinches); the prediction itself is the
+    /// motion model's. See [`THUMB_GATE_ACCELERATION_DENSITY`].
+    pub thumb_gate_acceleration_density: f64,
     /// Optional smoothing of every marker before the inverse kinematics (off: raw).
     pub smoothing: Option<OneEuroSettings>,
     /// Between updates, hold each marker's last measurement instead of predicting its motion (the
@@ -110,27 +113,20 @@ impl Default for TrackerSettings {
             frame_rate_hz: 60.0,
             strict_phase: false,
             motion: MotionSettings::default(),
-            thumb_motion: MotionSettings { acceleration_density: THUMB_ACCELERATION_DENSITY, ..MotionSettings::default() },
+            thumb_gate_acceleration_density: THUMB_GATE_ACCELERATION_DENSITY,
             smoothing: None,
             hold_last: false,
         }
     }
 }
 
-/// Random acceleration density (mm²/s³) of the thumb markers' motion model. With the long
-/// fingers' 10⁴ mm²/s³ a thumb tip marker predicted over the 100 ms between its measurements
-/// with six time slots had σ ≈ 4 mm where fast pinches put it 20–40 mm off: the real point fell
-/// outside the 6 σ gate, was dropped as a ghost and the thumb lost for a dozen frames. 10⁵ gives
-/// σ ≈ 8 mm there (gate ≈ 50 mm); with passive markers (17 ms) the 3 mm floor still dominates.
-pub const THUMB_ACCELERATION_DENSITY: f64 = 1.0e5;
-
-impl TrackerSettings {
-    /// The motion model of a marker: the thumb's ([`TrackerSettings::thumb_motion`]) or the
-    /// long fingers' ([`TrackerSettings::motion`]).
-    pub fn motion_of(&self, marker: MarkerName) -> &MotionSettings {
-        if marker.finger() == Finger::Thumb { &self.thumb_motion } else { &self.motion }
-    }
-}
+/// Default of [`TrackerSettings::thumb_gate_acceleration_density`] (mm²/s³). With the motion
+/// model's 10⁴ mm²/s³ a thumb tip marker predicted over the 100 ms between its measurements with
+/// six time slots had σ ≈ 4 mm where fast pinches put it 20–40 mm off: the real point fell outside
+/// the 6 σ gate, was dropped as a ghost and the thumb lost for a dozen frames. 10⁵ gives σ ≈ 7 mm
+/// there (gate ≈ 40 mm); with passive markers (17 ms) the 3 mm floor still dominates. Only the
+/// gate: a motion model with 10⁵ predicts slow thumbs worse (its velocity follows the noise).
+pub const THUMB_GATE_ACCELERATION_DENSITY: f64 = 1.0e5;
 
 /// Counters of a tracking run, for the end summary.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -820,14 +816,14 @@ impl Tracker {
             mem.seen = Some(p);
             mem.last_seen = p;
             if mem.track.active && !relabelled {
-                let motion = self.settings.motion_of(row.marker);
+                let motion = &self.settings.motion;
                 if pivot.is_some() {
                     mem.prior = Some((predict_marker(&mem.track, now, motion, pivot).0, now - mem.track.time));
                 }
                 mem.track.update(p, now, motion);
                 mem.updates = mem.updates.saturating_add(1);
             } else {
-                mem.track = MarkerTrack::start(p, now, self.settings.motion_of(row.marker));
+                mem.track = MarkerTrack::start(p, now, &self.settings.motion);
                 mem.updates = 1;
                 mem.started = now;
             }
@@ -1041,7 +1037,12 @@ impl Tracker {
                     mem.track.active = false;
                 }
                 let prediction = mem.track.active.then(|| {
-                    let (p, var) = predict_marker(&mem.track, now, self.settings.motion_of(m), pivot);
+                    let (p, mut var) = predict_marker(&mem.track, now, &self.settings.motion, pivot);
+                    if pivot.is_some() {
+                        // A thumb marker: its gate grows faster than the motion model assumes.
+                        let gate_motion = MotionSettings { acceleration_density: self.settings.thumb_gate_acceleration_density, ..self.settings.motion };
+                        var = mem.track.predict(now, &gate_motion).1;
+                    }
                     (p, var + floor2)
                 });
                 let tentative = prediction.is_some() && mem.updates < CONFIRM_UPDATES;
@@ -1360,9 +1361,9 @@ fn thumb_implausibility(geom: &crate::thumb::ThumbGeometry, tip: DVec3, nail: DV
     }
 }
 
-/// Where a long finger's marker stands this frame ([`marker_estimate_by`] with its motion model).
+/// Where a long finger's marker stands this frame ([`marker_estimate_by`], predicted straight).
 fn marker_estimate(mem: &mut MarkerMemory, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
-    marker_estimate_by(mem, &settings.motion, None, now, settings)
+    marker_estimate_by(mem, None, now, settings)
 }
 
 /// The thumb's base (hand coordinates) for a thumb marker, about which its prediction swings.
@@ -1386,8 +1387,9 @@ fn predict_marker(track: &MarkerTrack, now: f64, motion: &MotionSettings, pivot:
 }
 
 /// Where a marker stands this frame: its position for the inverse kinematics and its age (s since
-/// measured; 0 when measured now), or None when lost; `motion` is the marker's motion model.
-fn marker_estimate_by(mem: &mut MarkerMemory, motion: &MotionSettings, pivot: Option<(DVec3, f64)>, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
+/// measured; 0 when measured now), or None when lost; a thumb marker is predicted on its arc about
+/// `pivot` (the CMC, with the marker's reach).
+fn marker_estimate_by(mem: &mut MarkerMemory, pivot: Option<(DVec3, f64)>, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
     if mem.updates < ACQUIRE_UPDATES {
         // A track's first point may be a reflection: a finger is (re-)acquired on the second.
         mem.smoother.reset();
@@ -1396,7 +1398,7 @@ fn marker_estimate_by(mem: &mut MarkerMemory, motion: &MotionSettings, pivot: Op
     let (p, age) = match mem.seen {
         Some(z) => (z, 0.0),
         None if mem.track.active && now - mem.track.time <= settings.lost_after_s => {
-            let p = if settings.hold_last { mem.last_seen } else { predict_marker(&mem.track, now, motion, pivot).0 };
+            let p = if settings.hold_last { mem.last_seen } else { predict_marker(&mem.track, now, &settings.motion, pivot).0 };
             (p, now - mem.track.time)
         }
         None => {
@@ -1529,8 +1531,8 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
             let t = h.profile.thumb?;
             let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
             let (tip_pivot, nail_pivot) = (thumb_pivot(h, MarkerName::ThumbTip), thumb_pivot(h, MarkerName::ThumbNail));
-            let tip = marker_estimate_by(&mut h.markers[ti], &settings.thumb_motion, tip_pivot, now, settings);
-            let nail = marker_estimate_by(&mut h.markers[ni], &settings.thumb_motion, nail_pivot, now, settings);
+            let tip = marker_estimate_by(&mut h.markers[ti], tip_pivot, now, settings);
+            let nail = marker_estimate_by(&mut h.markers[ni], nail_pivot, now, settings);
             let (Some((mut tip, tip_age)), Some((mut nail, nail_age))) = (tip, nail) else { return lost(h) };
             // One marker measured, the other predicted (time slots): the measured one's innovation,
             // read as a swing of the thumb about its base, turns the other's prediction too (both
