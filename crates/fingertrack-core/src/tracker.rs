@@ -1944,6 +1944,38 @@ slots = [["index"], ["middle"]]
         assert_eq!(s.identified + s.ghosts + s.points_without_target + s.non_finite_points, points, "{s}");
     }
 
+    /// A thumb marker predicted 90 mm from the CMC and measured 30° farther round it: a partner
+    /// predicted over the same horizon is turned by the whole 30°, one predicted over half of it
+    /// by a quarter (7.5°), about the same axis; without a prediction before the measurement, no
+    /// turn.
+    #[test]
+    fn a_measured_thumb_marker_turns_its_partner_about_the_cmc() {
+        let cmc = DVec3::new(5.0, -3.0, 2.0);
+        let angle = 30f64.to_radians();
+        let mut m = MarkerMemory {
+            prior: Some((cmc + DVec3::new(90.0, 0.0, 0.0), 0.1)),
+            seen: Some(cmc + 90.0 * DVec3::new(angle.cos(), 0.0, angle.sin())),
+            ..MarkerMemory::default()
+        };
+        let partner = DVec3::new(70.0, 10.0, 0.0);
+        let turned_by = |q: DQuat| {
+            let (a, b) = (partner.normalize(), (q * partner).normalize());
+            (a.dot(b).clamp(-1.0, 1.0).acos().to_degrees(), (q * partner).length())
+        };
+        let full = thumb_swing(&m, cmc, 0.1).unwrap();
+        let (axis, turn) = full.to_axis_angle();
+        assert!((turn.to_degrees() - 30.0).abs() < 1e-9 && (axis - DVec3::NEG_Y).length() < 1e-9, "{axis} {turn}");
+        // A point on the axis' perpendicular plane turns by the full angle, lengths kept.
+        let (deg, len) = turned_by(full);
+        assert!(deg > 0.0 && deg <= 30.0 + 1e-9 && (len - partner.length()).abs() < 1e-9, "{deg}");
+        let quarter = thumb_swing(&m, cmc, 0.05).unwrap();
+        assert!((quarter.to_axis_angle().1.to_degrees() - 7.5).abs() < 1e-9);
+        // Older than the horizon: capped at the whole innovation.
+        assert!((thumb_swing(&m, cmc, 0.3).unwrap().to_axis_angle().1.to_degrees() - 30.0).abs() < 1e-9);
+        m.prior = None;
+        assert!(thumb_swing(&m, cmc, 0.1).is_none());
+    }
+
     #[test]
     fn setup_errors_name_the_problem() {
         let (device, mut profile, _) = setup();
