@@ -37,7 +37,10 @@
 //! A finger whose markers are not in this frame is solved from its markers' predictions (state
 //! `predicted`); after [`TrackerSettings::lost_after_s`] without a measurement its track is
 //! dropped, the finger keeps its last estimate with state `lost` and confidence 0, and it is
-//! re-acquired from the reach geometry when a point fits.
+//! re-acquired from the reach geometry when a point fits. The thumb's two markers have a wider
+//! gate ([`TrackerSettings::thumb_gate_acceleration_density`]), are predicted on their arc about the CMC
+//! ([`crate::motion::MarkerTrack::predict_about`]), and when one is measured and the other not,
+//! the measured one's innovation (a rotation about the CMC) turns the other's prediction too.
 //!
 //! ## Slot phase lock
 //! With several slots, each frame scores every possible phase by how well the frame's points fit
@@ -64,7 +67,7 @@ use crate::profile::{HandProfile, Profile};
 use crate::rigid::Rigid;
 use crate::thumb::{self, ThumbState};
 use fingertrack_dtrack::Frame;
-use glam::{DMat3, DVec3};
+use glam::{DMat3, DQuat, DVec3};
 use std::fmt;
 
 /// Settings of the tracker.
@@ -87,6 +90,11 @@ pub struct TrackerSettings {
     pub strict_phase: bool,
     /// The marker motion model.
     pub motion: MotionSettings,
+    /// Random acceleration density (mm²/s³) with which a thumb marker's prediction uncertainty,
+    /// and so its identification gate, grows between measurements (the thumb swings about its
+    /// base faster than the motion model assumes: fast pinches); the prediction itself is the
+    /// motion model's. See [`THUMB_GATE_ACCELERATION_DENSITY`].
+    pub thumb_gate_acceleration_density: f64,
     /// Optional smoothing of every marker before the inverse kinematics (off: raw).
     pub smoothing: Option<OneEuroSettings>,
     /// Between updates, hold each marker's last measurement instead of predicting its motion (the
@@ -105,11 +113,20 @@ impl Default for TrackerSettings {
             frame_rate_hz: 60.0,
             strict_phase: false,
             motion: MotionSettings::default(),
+            thumb_gate_acceleration_density: THUMB_GATE_ACCELERATION_DENSITY,
             smoothing: None,
             hold_last: false,
         }
     }
 }
+
+/// Default of [`TrackerSettings::thumb_gate_acceleration_density`] (mm²/s³). With the motion
+/// model's 10⁴ mm²/s³ a thumb tip marker predicted over the 100 ms between its measurements with
+/// six time slots had σ ≈ 4 mm where fast pinches put it 20–40 mm off: the real point fell outside
+/// the 6 σ gate, was dropped as a ghost and the thumb lost for a dozen frames. 10⁵ gives σ ≈ 7 mm
+/// there (gate ≈ 40 mm); with passive markers (17 ms) the 3 mm floor still dominates. Only the
+/// gate: a motion model with 10⁵ predicts slow thumbs worse (its velocity follows the noise).
+pub const THUMB_GATE_ACCELERATION_DENSITY: f64 = 1.0e5;
 
 /// Counters of a tracking run, for the end summary.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -254,6 +271,10 @@ struct MarkerMemory {
     started: f64,
     /// This frame's measurement (hand coordinates), if the marker was seen.
     seen: Option<DVec3>,
+    /// A thumb marker: the track's prediction for this frame before the measurement was folded in
+    /// and its horizon (s since the previous measurement); None when not seen or the track
+    /// (re)started here. With `seen`, this frame's innovation ([`thumb_swing`]).
+    prior: Option<(DVec3, f64)>,
     /// This frame's assignment was ambiguous.
     ambiguous: bool,
     smoother: OneEuro,
@@ -706,6 +727,7 @@ impl Tracker {
         for h in &mut self.hands {
             for m in &mut h.markers {
                 m.seen = None;
+                m.prior = None;
                 m.ambiguous = false;
             }
             h.target_pose = None;
@@ -788,11 +810,16 @@ impl Tracker {
             if !relabelled {
                 self.hands[row.hand].score_predictors(row.marker, p, now, &self.settings);
             }
+            let pivot = thumb_pivot(&self.hands[row.hand], row.marker);
             let mem = &mut self.hands[row.hand].markers[row.marker.index()];
             mem.seen = Some(p);
             mem.last_seen = p;
             if mem.track.active && !relabelled {
-                mem.track.update(p, now, &self.settings.motion);
+                let motion = &self.settings.motion;
+                if pivot.is_some() {
+                    mem.prior = Some((predict_marker(&mem.track, now, motion, pivot).0, now - mem.track.time));
+                }
+                mem.track.update(p, now, motion);
                 mem.updates = mem.updates.saturating_add(1);
             } else {
                 mem.track = MarkerTrack::start(p, now, &self.settings.motion);
@@ -1003,12 +1030,18 @@ impl Tracker {
             let len = h.device.slots.len() as u64;
             let slot = ((frame_number.wrapping_add(h.device.slot_phase).wrapping_add(h.phase.offset)) % len) as usize;
             for &m in &h.device.slots[slot] {
+                let pivot = thumb_pivot(h, m);
                 let mem = &mut h.markers[m.index()];
                 if mem.track.active && now - mem.track.time > self.settings.lost_after_s {
                     mem.track.active = false;
                 }
                 let prediction = mem.track.active.then(|| {
-                    let (p, var) = mem.track.predict(now, &self.settings.motion);
+                    let (p, mut var) = predict_marker(&mem.track, now, &self.settings.motion, pivot);
+                    if pivot.is_some() {
+                        // A thumb marker: its gate grows faster than the motion model assumes.
+                        let gate_motion = MotionSettings { acceleration_density: self.settings.thumb_gate_acceleration_density, ..self.settings.motion };
+                        var = mem.track.predict(now, &gate_motion).1;
+                    }
                     (p, var + floor2)
                 });
                 let tentative = prediction.is_some() && mem.updates < CONFIRM_UPDATES;
@@ -1327,9 +1360,35 @@ fn thumb_implausibility(geom: &crate::thumb::ThumbGeometry, tip: DVec3, nail: DV
     }
 }
 
-/// Where a marker stands this frame: its position for the inverse kinematics and its age (s since
-/// measured; 0 when measured now), or None when lost.
+/// Where a long finger's marker stands this frame ([`marker_estimate_by`], predicted straight).
 fn marker_estimate(mem: &mut MarkerMemory, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
+    marker_estimate_by(mem, None, now, settings)
+}
+
+/// The thumb's base (hand coordinates) for a thumb marker, about which its prediction swings.
+fn thumb_pivot(h: &HandTracker, m: MarkerName) -> Option<(DVec3, f64)> {
+    let g = &h.profile.thumb.as_ref()?.geometry;
+    let reach = match m {
+        MarkerName::ThumbTip => g.straight_distance(),
+        MarkerName::ThumbNail => (g.lengths[0] + g.lengths[1] + g.nail[0]).hypot(g.nail[1]),
+        _ => return None,
+    };
+    Some((g.cmc, reach))
+}
+
+/// A marker track's prediction at `now` and its variance: on its arc about `pivot` when given
+/// ([`MarkerTrack::predict_about`]), else straight.
+fn predict_marker(track: &MarkerTrack, now: f64, motion: &MotionSettings, pivot: Option<(DVec3, f64)>) -> (DVec3, f64) {
+    match pivot {
+        Some((c, reach)) => track.predict_about(now, motion, c, reach),
+        None => track.predict(now, motion),
+    }
+}
+
+/// Where a marker stands this frame: its position for the inverse kinematics and its age (s since
+/// measured; 0 when measured now), or None when lost; a thumb marker is predicted on its arc about
+/// `pivot` (the CMC, with the marker's reach).
+fn marker_estimate_by(mem: &mut MarkerMemory, pivot: Option<(DVec3, f64)>, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
     if mem.updates < ACQUIRE_UPDATES {
         // A track's first point may be a reflection: a finger is (re-)acquired on the second.
         mem.smoother.reset();
@@ -1338,7 +1397,7 @@ fn marker_estimate(mem: &mut MarkerMemory, now: f64, settings: &TrackerSettings)
     let (p, age) = match mem.seen {
         Some(z) => (z, 0.0),
         None if mem.track.active && now - mem.track.time <= settings.lost_after_s => {
-            let p = if settings.hold_last { mem.last_seen } else { mem.track.predict(now, &settings.motion).0 };
+            let p = if settings.hold_last { mem.last_seen } else { predict_marker(&mem.track, now, &settings.motion, pivot).0 };
             (p, now - mem.track.time)
         }
         None => {
@@ -1471,9 +1530,21 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
         None => {
             let t = h.profile.thumb?;
             let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
-            let tip = marker_estimate(&mut h.markers[ti], now, settings);
-            let nail = marker_estimate(&mut h.markers[ni], now, settings);
+            let (tip_pivot, nail_pivot) = (thumb_pivot(h, MarkerName::ThumbTip), thumb_pivot(h, MarkerName::ThumbNail));
+            let tip = marker_estimate_by(&mut h.markers[ti], tip_pivot, now, settings);
+            let nail = marker_estimate_by(&mut h.markers[ni], nail_pivot, now, settings);
             let (Some((mut tip, tip_age)), Some((mut nail, nail_age))) = (tip, nail) else { return lost(h) };
+            // One marker measured, the other predicted (time slots): the measured one's innovation,
+            // read as a swing of the thumb about its base, turns the other's prediction too (both
+            // sit on the distal phalanx; six slots, tip RMS in the frame its partner is measured
+            // 3.0 → 2.4 mm).
+            if (tip_age > 0.0) != (nail_age > 0.0) && !settings.hold_last {
+                let cmc = t.geometry.cmc;
+                let (fresh, stale) = if tip_age > 0.0 { (ni, &mut tip) } else { (ti, &mut nail) };
+                if let Some(q) = thumb_swing(&h.markers[fresh], cmc, tip_age.max(nail_age)) {
+                    *stale = cmc + q * (*stale - cmc);
+                }
+            }
             // The two markers sit on one phalanx at a fixed separation: a predicted marker is put
             // back at that distance from the other (the measured one, or, both predicted, about
             // their midpoint), so that two independent predictions cannot bend the thumb.
@@ -1520,6 +1591,19 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
             }
         }
     }
+}
+
+/// The part of a thumb marker's innovation that its partner, predicted over `stale_age` (s), has
+/// missed too, as a rotation about the thumb's base `cmc`: the rotation taking the marker's
+/// prediction for this frame to its measurement, scaled down by (stale_age / horizon)² (an
+/// unknown acceleration's error grows with the square of the horizon: the partner measured one
+/// frame ago takes almost none of an innovation gathered over six). None when the marker was
+/// not measured with a live track, or either point is at the base.
+fn thumb_swing(m: &MarkerMemory, cmc: DVec3, stale_age: f64) -> Option<DQuat> {
+    let ((before, horizon), z) = m.prior.zip(m.seen)?;
+    let q = DQuat::from_rotation_arc((before - cmc).try_normalize()?, (z - cmc).try_normalize()?);
+    let w = (stale_age / horizon).clamp(0.0, 1.0);
+    Some(DQuat::IDENTITY.slerp(q, w * w))
 }
 
 /// After an IK failure the finger keeps its last estimate, as a low-confidence prediction.
@@ -1859,6 +1943,38 @@ slots = [["index"], ["middle"]]
         let s = t.stats();
         assert_eq!(s.frames, 3000);
         assert_eq!(s.identified + s.ghosts + s.points_without_target + s.non_finite_points, points, "{s}");
+    }
+
+    /// A thumb marker predicted 90 mm from the CMC and measured 30° farther round it: a partner
+    /// predicted over the same horizon is turned by the whole 30°, one predicted over half of it
+    /// by a quarter (7.5°), about the same axis; without a prediction before the measurement, no
+    /// turn.
+    #[test]
+    fn a_measured_thumb_marker_turns_its_partner_about_the_cmc() {
+        let cmc = DVec3::new(5.0, -3.0, 2.0);
+        let angle = 30f64.to_radians();
+        let mut m = MarkerMemory {
+            prior: Some((cmc + DVec3::new(90.0, 0.0, 0.0), 0.1)),
+            seen: Some(cmc + 90.0 * DVec3::new(angle.cos(), 0.0, angle.sin())),
+            ..MarkerMemory::default()
+        };
+        let partner = DVec3::new(70.0, 10.0, 0.0);
+        let turned_by = |q: DQuat| {
+            let (a, b) = (partner.normalize(), (q * partner).normalize());
+            (a.dot(b).clamp(-1.0, 1.0).acos().to_degrees(), (q * partner).length())
+        };
+        let full = thumb_swing(&m, cmc, 0.1).unwrap();
+        let (axis, turn) = full.to_axis_angle();
+        assert!((turn.to_degrees() - 30.0).abs() < 1e-9 && (axis - DVec3::NEG_Y).length() < 1e-9, "{axis} {turn}");
+        // A point on the axis' perpendicular plane turns by the full angle, lengths kept.
+        let (deg, len) = turned_by(full);
+        assert!(deg > 0.0 && deg <= 30.0 + 1e-9 && (len - partner.length()).abs() < 1e-9, "{deg}");
+        let quarter = thumb_swing(&m, cmc, 0.05).unwrap();
+        assert!((quarter.to_axis_angle().1.to_degrees() - 7.5).abs() < 1e-9);
+        // Older than the horizon: capped at the whole innovation.
+        assert!((thumb_swing(&m, cmc, 0.3).unwrap().to_axis_angle().1.to_degrees() - 30.0).abs() < 1e-9);
+        m.prior = None;
+        assert!(thumb_swing(&m, cmc, 0.1).is_none());
     }
 
     #[test]
