@@ -19,12 +19,14 @@
 //! | `hand_coupling` | the hand's own DIP law → the paper's coupling |
 //! | `hand_planes` | hinges tilted toward the middle finger → planar bending under one up vector |
 //! | `hand_thumb` | the twisted thumb with unequal links → the planar equal-link thumb |
-//! | `model_hand` | all four at once: the model hand |
+//! | `hand_markers` | (strapped hands) the hand's own marker offsets and tip radii → the device's nominal offset and the default radii |
+//! | `model_hand` | all of them at once: the model hand |
 //! | `lengths` | the calibrated long-finger phalanx lengths (Littler's ratio of the calibrated L) → the true lengths |
 //! | `coupling` | the profile's coupling law (the paper's) → the hand's own (model hands only: a realistic DIP law is none of core's) |
 //! | `thumb_links` | the thumb's equal metacarpal/proximal links (and its distal) → the true ones |
+//! | `markers` | (strapped hands) the profile's marker offsets and tip radii → the true ones |
 //! | `up` | the common calibrated up vector and neutral directions → each finger's true ones |
-//! | `calibration` | every calibrated quantity (MCPs, CMC, directions, lengths) → the truth |
+//! | `calibration` | every calibrated quantity (MCPs, CMC, directions, lengths, marker offsets, tip radii) → the truth |
 //! | `marker_noise` | marker noise → 0 |
 //! | `target_noise` | target noise → 0 |
 //! | `slots` | the time-slot schedule → passive markers (every marker every frame) |
@@ -54,10 +56,12 @@ pub enum Replacement {
     HandCoupling,
     HandPlanes,
     HandThumb,
+    HandMarkers,
     ModelHand,
     Lengths,
     Coupling,
     ThumbLinks,
+    Markers,
     Up,
     Calibration,
     MarkerNoise,
@@ -99,10 +103,24 @@ impl Replacement {
         Replacement::All,
     ];
 
-    /// The default rows for a kind of hand.
+    /// The default rows for a kind of hand: a realistic hand with its own marker offsets and tip
+    /// radii ([`Realism::markers`], "realistic-strapped") gets [`Replacement::HandMarkers`] after
+    /// `hand_thumb` and [`Replacement::Markers`] after `thumb_links` as well.
     pub fn rows_for(kind: HandKind) -> Vec<Replacement> {
         match kind {
             HandKind::Model => Replacement::MODEL.to_vec(),
+            HandKind::Realistic(r) if r.markers => {
+                let mut rows = Vec::with_capacity(Replacement::REALISTIC.len() + 2);
+                for row in Replacement::REALISTIC {
+                    rows.push(row);
+                    match row {
+                        Replacement::HandThumb => rows.push(Replacement::HandMarkers),
+                        Replacement::ThumbLinks => rows.push(Replacement::Markers),
+                        _ => {}
+                    }
+                }
+                rows
+            }
             HandKind::Realistic(_) => Replacement::REALISTIC.to_vec(),
         }
     }
@@ -114,10 +132,12 @@ impl Replacement {
             Replacement::HandCoupling => "hand_coupling",
             Replacement::HandPlanes => "hand_planes",
             Replacement::HandThumb => "hand_thumb",
+            Replacement::HandMarkers => "hand_markers",
             Replacement::ModelHand => "model_hand",
             Replacement::Lengths => "lengths",
             Replacement::Coupling => "coupling",
             Replacement::ThumbLinks => "thumb_links",
+            Replacement::Markers => "markers",
             Replacement::Up => "up",
             Replacement::Calibration => "calibration",
             Replacement::MarkerNoise => "marker_noise",
@@ -134,10 +154,12 @@ impl Replacement {
             Replacement::HandCoupling => "the hand with the paper's coupling (its own DIP law removed)",
             Replacement::HandPlanes => "the hand bending in planes (its tilted hinges removed)",
             Replacement::HandThumb => "the hand with a planar equal-link thumb (twist and unequal links removed)",
+            Replacement::HandMarkers => "the hand with the device's nominal marker offsets and default tip radii (its own removed)",
             Replacement::ModelHand => "the model hand (all four deviations removed)",
             Replacement::Lengths => "Fibonacci phalanx lengths → true lengths in the profile",
             Replacement::Coupling => "paper's coupling → the hand's coupling",
             Replacement::ThumbLinks => "equal thumb links → true thumb lengths in the profile",
+            Replacement::Markers => "marker offsets and tip radii → the true ones in the profile",
             Replacement::Up => "common up vector (planar bending) → each finger's true up and neutral",
             Replacement::Calibration => "whole calibration → true geometry",
             Replacement::MarkerNoise => "marker noise → 0",
@@ -157,6 +179,7 @@ impl Replacement {
                 Replacement::HandCoupling => r.coupling = false,
                 Replacement::HandPlanes => r.planes = false,
                 Replacement::HandThumb => r.thumb = false,
+                Replacement::HandMarkers => r.markers = false,
                 Replacement::ModelHand | Replacement::All => *r = Realism::NONE,
                 _ => {}
             }
@@ -175,7 +198,7 @@ impl Replacement {
     }
 
     /// Puts the replaced truth into the calibrated profile.
-    fn adjust(self, sim: &Simulation, profile: &mut Profile) {
+    pub(crate) fn adjust(self, sim: &Simulation, profile: &mut Profile) {
         let all = matches!(self, Replacement::All | Replacement::Calibration);
         for (hp, hand) in profile.hands.iter_mut().zip(&sim.hands) {
             let to_cal = hp.frame.inverse().compose(&hand.mounting);
@@ -195,6 +218,10 @@ impl Replacement {
                 if all {
                     g.mcp = to_cal.transform_point(truth.mcp);
                 }
+                if matches!(self, Replacement::Markers) || all {
+                    g.tip_offset = truth.tip_offset;
+                    lf.tip_radius = hand.tip_radius(lf.finger);
+                }
             }
             if let (Some(tp), Some(truth)) = (hp.thumb.as_mut(), hand.thumb.as_ref()) {
                 if matches!(self, Replacement::ThumbLinks) || all {
@@ -203,6 +230,10 @@ impl Replacement {
                 if all {
                     tp.geometry.cmc = to_cal.transform_point(truth.cmc);
                     tp.geometry.plane_normal = to_cal.transform_vector(truth.plane_normal);
+                }
+                if matches!(self, Replacement::Markers) || all {
+                    tp.geometry.tip_offset = truth.tip_offset;
+                    tp.tip_radius = hand.tip_radius(fingertrack_core::Finger::Thumb);
                 }
             }
         }
@@ -240,7 +271,7 @@ pub fn error_budget(s: &Scenario, hand: &HandSource, seeds: &[u64], rows: &[Repl
 
 /// Pools summaries of equal-weight runs: RMS as the root of the mean square, max as the max,
 /// mean and p95 as means.
-fn pool(s: &[Summary]) -> Summary {
+pub(crate) fn pool(s: &[Summary]) -> Summary {
     let pick = |f: &dyn Fn(&Summary) -> Option<Stats>| -> Option<Stats> {
         let v: Vec<Stats> = s.iter().filter_map(f).collect();
         if v.is_empty() {

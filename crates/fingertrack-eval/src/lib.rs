@@ -16,6 +16,8 @@
 //! - [`pipeline`]: simulate → calibrate → track in one process (the suite and the budget use it).
 //! - [`budget`]: the error budget: what each model assumption costs, on model or realistic hands
 //!   (each deviation of a realistic hand removed in turn, or the truth put into the profile).
+//! - [`steps`]: the paper's calibration motion against every optional calibration step, on the
+//!   same hands and the same tracked frames (the comparison and both budgets).
 //!
 //! Everything the tracker is judged by goes through the JSONL text: in-process runs write their
 //! results with the same writer as `fingertrack track` and read them back with [`jsonl`].
@@ -27,6 +29,7 @@ pub mod glove;
 pub mod pipeline;
 pub mod jsonl;
 pub mod report;
+pub mod steps;
 pub mod suite;
 pub mod svg;
 

@@ -10,6 +10,7 @@ use crate::glove::{GloveModel, glove_results};
 use crate::jsonl::read_jsonl;
 use crate::pipeline::{HandSource, run};
 use crate::report::{Comparison, Input, Report, Section, eval_json, write_report};
+use crate::steps::{StepsComparison, UNSEEN_SEEDS, compare_steps, error_budgets};
 use fingertrack_core::output::write_jsonl;
 use fingertrack_sim::{HandKind, Scenario, write_files};
 use std::path::{Path, PathBuf};
@@ -25,6 +26,11 @@ pub struct SuiteSettings {
     pub glove: GloveModel,
     /// Further results against the same truth: (name, JSONL path).
     pub compare: Vec<(String, PathBuf)>,
+    /// Seeds of the comparison of the paper's calibration motion against every calibration step
+    /// ([`crate::steps`]; by default [`UNSEEN_SEEDS`]). Empty: no comparison, and the budget is
+    /// run on the scenario as it is; otherwise the budget is run twice on sessions recorded with
+    /// every step, before (the paper's calibration) and after (every step).
+    pub steps_seeds: Vec<u64>,
 }
 
 impl SuiteSettings {
@@ -32,7 +38,7 @@ impl SuiteSettings {
     /// CyberGlove-type glove, nothing to compare.
     pub fn new(scenario: Scenario) -> SuiteSettings {
         let budget_rows = Replacement::rows_for(scenario.hand);
-        SuiteSettings { scenario, budget_seeds: vec![1, 2, 3], budget_rows, glove: GloveModel::cyberglove(), compare: Vec::new() }
+        SuiteSettings { scenario, budget_seeds: vec![1, 2, 3], budget_rows, glove: GloveModel::cyberglove(), compare: Vec::new(), steps_seeds: UNSEEN_SEEDS.to_vec() }
     }
 }
 
@@ -40,7 +46,12 @@ impl SuiteSettings {
 #[derive(Clone, Debug)]
 pub struct SuiteOutput {
     pub report: Report,
+    /// The error budget: with the steps comparison, before (the paper's calibration).
     pub budget: Vec<BudgetRow>,
+    /// With the steps comparison: the error budget after (every calibration step), on the same sessions.
+    pub budget_after: Vec<BudgetRow>,
+    /// The paper's calibration against every step ([`SuiteSettings::steps_seeds`]).
+    pub steps: Option<StepsComparison>,
     /// Every file written.
     pub files: Vec<PathBuf>,
 }
@@ -58,6 +69,9 @@ pub fn hand_description(kind: HandKind) -> String {
         HandKind::Realistic(r) if r == fingertrack_sim::Realism::FULL => {
             "realistic hand (published phalanx lengths, own DIP law, hinges tilted toward the middle finger, twisted thumb with unequal links)".into()
         }
+        HandKind::Realistic(r) if r == fingertrack_sim::Realism::STRAPPED => {
+            "realistic strapped hand (published phalanx lengths, own DIP law, hinges tilted toward the middle finger, twisted thumb with unequal links, each tip marker at its own offset and each finger with its own tip radius)".into()
+        }
         HandKind::Realistic(r) => format!(
             "realistic hand (lengths {}, coupling {}, planes {}, thumb {})",
             on(r.lengths),
@@ -68,13 +82,27 @@ pub fn hand_description(kind: HandKind) -> String {
     }
 }
 
+/// The scenario's calibration motion in words.
+pub fn calibration_description(s: &Scenario) -> String {
+    match s.calibration_steps() {
+        Some(fingertrack_sim::CalibrationSteps::Paper) => "the paper's motion".into(),
+        Some(fingertrack_sim::CalibrationSteps::All) => "every step".into(),
+        None => format!(
+            "the paper's motion, thumb bending {} s, DIP hold and curl {} s, contact {} s",
+            s.calibration_thumb_bend_s, s.calibration_curl_s, s.calibration_contact_s
+        ),
+    }
+}
+
 fn on(b: bool) -> &'static str {
     if b { "realistic" } else { "model" }
 }
 
 /// Runs the suite and writes into `dir`: `sim/` (what `fingertrack simulate` writes), `profile.toml`,
-/// `result.jsonl`, `glove.jsonl`, `eval.json`, `budget.json` (unless there is no budget) and the
-/// report (`index.html` and its `.svg` files). The hand source should be
+/// `result.jsonl`, `glove.jsonl`, `eval.json`, `budget.json` (unless there is no budget; with the
+/// steps comparison its rows are the budget before — the paper's calibration — and its `after`
+/// the budget after, every step), `steps.json` (the steps comparison, [`StepsComparison::json`],
+/// unless [`SuiteSettings::steps_seeds`] is empty) and the report (`index.html` and its `.svg` files). The hand source should be
 /// [`crate::pipeline::scenario_hand_for`] (the scenario's kind of hand, as `fingertrack simulate`
 /// draws it) for the budget's `hand_*` rows to change the hand.
 pub fn run_suite(dir: &Path, settings: &SuiteSettings, hand: &HandSource) -> Result<SuiteOutput, String> {
@@ -124,32 +152,60 @@ pub fn run_suite(dir: &Path, settings: &SuiteSettings, hand: &HandSource) -> Res
         ),
         figures: Vec::new(),
     });
-    let budget = if settings.budget_rows.is_empty() { Vec::new() } else { error_budget(s, hand, &settings.budget_seeds, &settings.budget_rows)? };
-    if !budget.is_empty() {
+    let with_steps = !settings.steps_seeds.is_empty();
+    let steps = if with_steps { Some(compare_steps(s, hand, &settings.steps_seeds)?) } else { None };
+    if let Some(c) = &steps {
         sections.push(Section {
-            title: "Error budget".into(),
+            title: "Beyond the paper: calibrated proportions, thumb, markers".into(),
             html: format!(
-                "<p>Each row reruns simulate → calibrate → track with one thing changed on the same seeds. {}</p>{}",
-                match s.hand {
-                    HandKind::Model => "On model-conforming hands the hand follows every assumption, so the profile rows measure only the calibration's error in that quantity (run with a realistic hand for what the assumptions cost).",
-                    HandKind::Realistic(_) => "On this realistic hand the <code>hand_*</code> rows draw the same hand without one deviation from the model (where core's model cannot take the truth, the hand is made to follow the model for that one feature), so their difference is what that model assumption costs; the profile rows put the truth into the calibrated profile where core can hold it exactly.",
-                },
-                budget_html(&budget, &settings.budget_seeds)
+                "<p>The same hands and the same tracked frames calibrated two ways: with the paper's calibration motion alone (finger sprawl and thumb circling: Littler's φ proportions, the paper's coupling, equal thumb links, the device's nominal marker offset) and with every optional calibration step after it (thumb bending {} s: the thumb's links; DIP hold and curl {} s: each finger's phalanx proportions and coupling; contact {} s: marker offsets and tip radii). Each session is recorded once with every step; the paper's calibration is its first {} s (sprawl and circling, frame for frame the recording of the paper's motion alone), so the tracking take is the same for both. Seeds {:?}, none used while tuning a step. {} RMS pooled over the seeds; change = (every step − paper) / paper.</p>{}",
+                fingertrack_sim::CalibrationSteps::THUMB_BEND_S,
+                fingertrack_sim::CalibrationSteps::CURL_S,
+                fingertrack_sim::CalibrationSteps::CONTACT_S,
+                s.calibration_s,
+                c.seeds,
+                crate::svg::esc(&hand_description(s.hand)),
+                c.html()
             ),
             figures: Vec::new(),
         });
+    }
+    let (budget, budget_after) = match (settings.budget_rows.is_empty(), with_steps) {
+        (true, _) => (Vec::new(), Vec::new()),
+        (false, false) => (error_budget(s, hand, &settings.budget_seeds, &settings.budget_rows)?, Vec::new()),
+        (false, true) => error_budgets(s, hand, &settings.budget_seeds, &settings.budget_rows)?,
+    };
+    if !budget.is_empty() {
+        let intro = format!(
+            "<p>Each row reruns simulate → calibrate → track with one thing changed on the same seeds. {}</p>",
+            match s.hand {
+                HandKind::Model => "On model-conforming hands the hand follows every assumption, so the profile rows measure only the calibration's error in that quantity (run with a realistic hand for what the assumptions cost).",
+                HandKind::Realistic(_) => "On this realistic hand the <code>hand_*</code> rows draw the same hand without one deviation from the model (where core's model cannot take the truth, the hand is made to follow the model for that one feature), so their difference is what that model assumption costs; the profile rows put the truth into the calibrated profile where core can hold it exactly.",
+            }
+        );
+        let html = if budget_after.is_empty() {
+            format!("{intro}{}", budget_html(&budget, &settings.budget_seeds))
+        } else {
+            format!(
+                "{intro}<p>Every session is recorded with every calibration step; the two budgets track the same frames.</p><h3>Before: the paper's calibration motion</h3>{}<h3>After: every calibration step</h3>{}",
+                budget_html(&budget, &settings.budget_seeds),
+                budget_html(&budget_after, &settings.budget_seeds)
+            )
+        };
+        sections.push(Section { title: "Error budget".into(), html, figures: Vec::new() });
     }
     sections.push(figures_section(s, hand)?);
 
     let report = Report {
         title: format!(
-            "fingertrack evaluation: {}, seed {}, {} Hz, {} s, {} slot(s), marker noise {} mm",
+            "fingertrack evaluation: {}, seed {}, {} Hz, {} s, {} slot(s), marker noise {} mm, calibration: {}",
             hand_description(s.hand),
             s.seed,
             s.rate_hz,
             s.tracking_s,
             s.slots.len(),
-            s.marker_noise_mm
+            s.marker_noise_mm,
+            calibration_description(s)
         ),
         truth: truth_in,
         result: result_in,
@@ -161,18 +217,31 @@ pub fn run_suite(dir: &Path, settings: &SuiteSettings, hand: &HandSource) -> Res
     if let Some(o) = json.as_object_mut() {
         let realism = match s.hand {
             HandKind::Model => serde_json::Value::Null,
-            HandKind::Realistic(r) => serde_json::json!({ "lengths": r.lengths, "coupling": r.coupling, "planes": r.planes, "thumb": r.thumb }),
+            HandKind::Realistic(r) => serde_json::json!({ "lengths": r.lengths, "coupling": r.coupling, "planes": r.planes, "thumb": r.thumb, "markers": r.markers }),
         };
         o.insert("simulated_hand".into(), serde_json::json!({ "kind": s.hand.name(), "realism": realism, "description": hand_description(s.hand) }));
     }
     let mut text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
     text.push('\n');
     write("eval.json", text.as_bytes(), &mut files)?;
+    if let Some(c) = &steps {
+        let mut text = serde_json::to_string_pretty(&c.json()).map_err(|e| e.to_string())?;
+        text.push('\n');
+        write("steps.json", text.as_bytes(), &mut files)?;
+    }
     if !budget.is_empty() {
-        let mut text = serde_json::to_string_pretty(&budget_json(&budget, &settings.budget_seeds)).map_err(|e| e.to_string())?;
+        let mut json = budget_json(&budget, &settings.budget_seeds);
+        if let (false, Some(o)) = (budget_after.is_empty(), json.as_object_mut()) {
+            o.insert("calibration".into(), serde_json::json!("paper"));
+            o.insert("after".into(), budget_json(&budget_after, &settings.budget_seeds));
+            if let Some(a) = o.get_mut("after").and_then(|a| a.as_object_mut()) {
+                a.insert("calibration".into(), serde_json::json!("all"));
+            }
+        }
+        let mut text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
         text.push('\n');
         write("budget.json", text.as_bytes(), &mut files)?;
     }
     files.extend(write_report(dir, &report).map_err(io)?);
-    Ok(SuiteOutput { report, budget, files })
+    Ok(SuiteOutput { report, budget, budget_after, steps, files })
 }

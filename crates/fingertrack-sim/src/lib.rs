@@ -129,4 +129,4 @@ pub use motion::{CalibrationMotion, CalibrationPhase, FreeMotion, HandAngles, Pa
 pub use rng::Rng;
 pub use routine::{CrossingMotion, FistMotion, FlickMotion, GraspMotion, MixedMotion, Motion, PinchMotion, PointMotion, Routine};
 pub use spec::{ScenarioSpec, SlotsSpec, SpecError};
-pub use simulate::{HandCalibration, PointLabel, Scenario, Simulation, simulate, simulate_hand, simulate_pair, write_files};
+pub use simulate::{CalibrationSteps, HandCalibration, PointLabel, Scenario, Simulation, simulate, simulate_hand, simulate_pair, write_files};

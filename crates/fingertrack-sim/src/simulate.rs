@@ -100,7 +100,84 @@ impl Default for Scenario {
     }
 }
 
+/// Which calibration motions a session records: the paper's alone, or with every optional step
+/// after it (issue 8). Individual step durations can still be set on the scenario afterwards.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum CalibrationSteps {
+    /// The paper's calibration motion only: the long fingers' sprawl, then the thumb circling
+    /// (every optional phase 0 s). calibrate then keeps the paper model's φ proportions, the
+    /// paper's coupling, equal thumb links and the device's nominal marker offset.
+    Paper,
+    /// The paper's motion, then every optional step: thumb bending
+    /// ([`CalibrationSteps::THUMB_BEND_S`]), DIP hold and curl ([`CalibrationSteps::CURL_S`]),
+    /// contact ([`CalibrationSteps::CONTACT_S`]).
+    All,
+}
+
+impl CalibrationSteps {
+    /// Seconds of the thumb-bending phase in [`CalibrationSteps::All`].
+    pub const THUMB_BEND_S: f64 = 5.0;
+    /// Seconds of the DIP-hold and curl phase in [`CalibrationSteps::All`].
+    pub const CURL_S: f64 = 40.0;
+    /// Seconds of the contact phase in [`CalibrationSteps::All`].
+    pub const CONTACT_S: f64 = 27.0;
+    pub const ALL: [CalibrationSteps; 2] = [CalibrationSteps::Paper, CalibrationSteps::All];
+
+    /// `"paper"` or `"all"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            CalibrationSteps::Paper => "paper",
+            CalibrationSteps::All => "all",
+        }
+    }
+
+    /// The preset of a name ([`CalibrationSteps::name`]).
+    pub fn from_name(name: &str) -> Option<CalibrationSteps> {
+        CalibrationSteps::ALL.into_iter().find(|c| c.name() == name)
+    }
+
+    /// Seconds of the optional phases: [thumb bending, DIP hold + curl, contact].
+    pub fn optional_s(self) -> [f64; 3] {
+        match self {
+            CalibrationSteps::Paper => [0.0; 3],
+            CalibrationSteps::All => [CalibrationSteps::THUMB_BEND_S, CalibrationSteps::CURL_S, CalibrationSteps::CONTACT_S],
+        }
+    }
+}
+
+impl std::fmt::Display for CalibrationSteps {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 impl Scenario {
+    /// The scenario with the optional calibration phases of a preset (the paper's sprawl and
+    /// circling, `calibration_s`, are kept either way).
+    pub fn with_calibration_steps(mut self, steps: CalibrationSteps) -> Self {
+        [self.calibration_thumb_bend_s, self.calibration_curl_s, self.calibration_contact_s] = steps.optional_s();
+        self
+    }
+
+    /// Every optional calibration step after the paper's motion ([`CalibrationSteps::All`]).
+    pub fn with_all_calibration_steps(self) -> Self {
+        self.with_calibration_steps(CalibrationSteps::All)
+    }
+
+    /// The preset the optional phases match exactly, if any.
+    pub fn calibration_steps(&self) -> Option<CalibrationSteps> {
+        let have = [self.calibration_thumb_bend_s, self.calibration_curl_s, self.calibration_contact_s];
+        CalibrationSteps::ALL.into_iter().find(|c| c.optional_s() == have)
+    }
+
+    /// Frames of the paper's calibration motion (sprawl and thumb circling) at the start of each
+    /// hand's calibration recording. The optional phases only follow it, so these first frames
+    /// are the same whatever optional phases the scenario has: the recording the paper's
+    /// calibration alone would give.
+    pub fn paper_calibration_frames(&self) -> usize {
+        self.frames(self.calibration_s)
+    }
+
     /// Passive markers: one slot holding every marker, all visible in every frame.
     pub fn passive(mut self) -> Self {
         self.slots = vec![MarkerName::ALL.to_vec()];

@@ -1,0 +1,119 @@
+//! Issue 8, "How it is checked": the paper's calibration motion against every optional
+//! calibration step (thumb bending, DIP hold and curl, contact) on simulated realistic strapped
+//! hands (published proportions, own DIP law, tilted hinges, twisted unequal-link thumb, own
+//! marker offsets and tip radii), on seeds never used while tuning any step (101–106; the steps'
+//! own tests use 1–8 and 41–48), the same tracked frames for both calibrations.
+
+use fingertrack_core::Finger;
+use fingertrack_core::calibrate::{ProportionStep, ThumbBendStep, calibrate};
+use fingertrack_core::contact::ContactStep;
+use fingertrack_core::device::DeviceConfig;
+use fingertrack_core::long_finger::fibonacci_lengths;
+use fingertrack_eval::budget::COLUMNS;
+use fingertrack_eval::pipeline::{scenario_hand_for, settings_for, track_sim};
+use fingertrack_eval::steps::{StepsComparison, UNSEEN_SEEDS, calibration_take, compare_steps, run_both};
+use fingertrack_sim::{CalibrationSteps, HandKind, Realism, Routine, Scenario, simulate};
+
+/// The suite's session at 60 Hz: free motion, one marker per time slot (or passive), default
+/// noise, a realistic strapped hand; `tracking_s` of tracking.
+fn session(seed: u64, tracking_s: f64, passive: bool) -> Scenario {
+    let s = Scenario { seed, rate_hz: 60.0, tracking_s, hand: HandKind::Realistic(Realism::STRAPPED), routine: Routine::Free, ..Scenario::default() };
+    if passive { s.passive() } else { s }
+}
+
+/// The presets set exactly the optional phases, and a scenario names its preset.
+#[test]
+fn the_presets_set_the_optional_phases() {
+    let all = Scenario::default().with_all_calibration_steps();
+    assert_eq!([all.calibration_thumb_bend_s, all.calibration_curl_s, all.calibration_contact_s], [5.0, 40.0, 27.0]);
+    assert_eq!(all.calibration_s, Scenario::default().calibration_s);
+    assert_eq!(all.calibration_steps(), Some(CalibrationSteps::All));
+    assert_eq!(all.clone().with_calibration_steps(CalibrationSteps::Paper), Scenario::default());
+    assert_eq!(Scenario::default().calibration_steps(), Some(CalibrationSteps::Paper));
+    assert_eq!(Scenario { calibration_curl_s: 10.0, ..Scenario::default() }.calibration_steps(), None);
+    assert_eq!(CalibrationSteps::from_name("all"), Some(CalibrationSteps::All));
+    assert_eq!(CalibrationSteps::from_name("paper"), Some(CalibrationSteps::Paper));
+    assert_eq!(CalibrationSteps::from_name("some"), None);
+    assert_eq!(Scenario { rate_hz: 60.0, ..Scenario::default() }.paper_calibration_frames(), 14 * 60);
+}
+
+/// Why the comparison records once: a session recorded with every step has its tracking take
+/// later in the session (other room poses, other noise), but its first 14 s are, frame for frame,
+/// the recording of the paper's motion alone.
+#[test]
+fn the_paper_calibration_is_the_start_of_the_recording_with_every_step() {
+    let paper = session(101, 1.0, false);
+    let all = paper.clone().with_all_calibration_steps();
+    let (sp, sa) = (simulate(&paper), simulate(&all));
+    assert_eq!(sp.calibration.len(), paper.paper_calibration_frames());
+    assert_eq!(sa.calibration.len(), 86 * 60);
+    assert_eq!(calibration_take(&all, &sa, CalibrationSteps::Paper)[0], &sp.calibration[..]);
+    assert_eq!(calibration_take(&all, &sa, CalibrationSteps::All)[0], &sa.calibration[..]);
+    // Same motion of the fingers, but not the same tracking frames: comparing two separately
+    // recorded sessions would compare different takes.
+    assert_ne!(sp.tracking[0].bodies[0].position, sa.tracking[0].bodies[0].position);
+}
+
+/// "With only the paper's calibration motion, results equal the paper model's": the paper take of
+/// a session recorded with every step calibrates to exactly the profile of the session recorded
+/// with the paper's motion alone — no optional step found, Littler's φ split of each finger's
+/// length, no per-finger coupling, equal thumb links, the device's nominal 6 mm marker offset and
+/// the default tip radii — and tracks exactly the same result from the same frames.
+#[test]
+fn with_only_the_paper_motion_the_profile_is_the_paper_models() {
+    for seed in [101u64, 102] {
+        let s = session(seed, 3.0, false);
+        let r = run_both(&s, &scenario_hand_for, &|_, _| {}).unwrap();
+        let paper = r.paper();
+        let report = &paper.reports[0];
+        assert_eq!(report.proportions, ProportionStep::NotFound, "seed {seed}");
+        assert_eq!(report.thumb_bend, Some(ThumbBendStep::NotFound), "seed {seed}");
+        assert_eq!(report.contact, ContactStep::NotFound, "seed {seed}");
+        let hp = &paper.profile.hands[0];
+        for lf in &hp.long_fingers {
+            assert_eq!(lf.coupling, None, "seed {seed} {}", lf.finger);
+            let phi = fibonacci_lengths(lf.geometry.length());
+            assert!(lf.geometry.lengths.iter().zip(phi).all(|(l, p)| (l - p).abs() < 1e-9), "seed {seed} {}: {:?} vs φ {phi:?}", lf.finger, lf.geometry.lengths);
+            assert_eq!(lf.geometry.tip_offset, 6.0);
+            assert_eq!(lf.tip_radius, lf.finger.default_tip_radius_mm());
+        }
+        let t = hp.thumb.unwrap();
+        assert_eq!(t.geometry.lengths[0], t.geometry.lengths[1], "seed {seed}: equal thumb links");
+        assert_eq!((t.geometry.tip_offset, t.tip_radius), (6.0, Finger::Thumb.default_tip_radius_mm()));
+
+        // The same profile as the paper's motion recorded on its own, and the same tracking.
+        let alone = simulate(&s);
+        let device = DeviceConfig::from_toml_str(&alone.device_toml).unwrap();
+        let (own, _) = calibrate(&device.hands[0], &alone.calibration).unwrap();
+        assert_eq!(own, *hp, "seed {seed}");
+        let again = track_sim(&r.sim, &r.device, &fingertrack_core::profile::Profile { hands: vec![own] }, settings_for(&s)).unwrap();
+        assert!(again == paper.result_jsonl, "seed {seed}: the paper profile tracks the same result");
+
+        // With every step the optional steps are all found and change the profile.
+        let all = &r.all().reports[0];
+        assert!(matches!(all.proportions, ProportionStep::Found { .. }), "seed {seed}");
+        assert!(matches!(all.thumb_bend, Some(ThumbBendStep::Applied { .. })), "seed {seed}: {:?}", all.thumb_bend);
+        assert!(!matches!(all.contact, ContactStep::NotFound), "seed {seed}");
+        assert_ne!(r.all().profile, paper.profile);
+    }
+}
+
+fn print(name: &str, c: &StepsComparison) {
+    eprintln!("{name}:\n{}", c.table());
+}
+
+/// The issue's targets, with the extra motions, on the unseen seeds 101–106, the default
+/// schedule (one marker per slot, identification included) and passive markers: long-finger
+/// joint RMS at least 40 % below the paper calibration's, thumb joints at least 60 % below.
+#[test]
+fn the_extra_steps_meet_the_issue_targets_on_unseen_seeds() {
+    let long = COLUMNS[0].1;
+    let thumb = COLUMNS[1].1;
+    for passive in [false, true] {
+        let c = compare_steps(&session(0, 12.0, passive), &scenario_hand_for, &UNSEEN_SEEDS).unwrap();
+        print(if passive { "passive" } else { "six slots" }, &c);
+        let (dl, dt) = (c.change(long), c.change(thumb));
+        assert!(dl <= -40.0, "passive {passive}: long-finger joints {dl:+.1} %");
+        assert!(dt <= -60.0, "passive {passive}: thumb joints {dt:+.1} %");
+    }
+}
