@@ -62,17 +62,28 @@ fn rms_json(v: Option<f64>) -> String {
     v.filter(|x| x.is_finite()).map(|x| format!("{x:.3}")).unwrap_or_else(|| "null".into())
 }
 
+/// The demo's own defaults over the options given: a realistic strapped hand (not the model the
+/// tracker assumes: published proportions, own DIP law, tilted hinges, twisted unequal-link
+/// thumb, own marker offsets and tip radii) doing the varied routine (free motion, pinches, a
+/// fist, crossing fingers), calibrated with every calibration step. A scenario file's keys are
+/// kept (only what neither the flags nor a file say gets the demo's default).
+pub fn demo_options(given: &ScenarioArgs) -> ScenarioArgs {
+    let mut args = given.clone();
+    if args.scenario.is_none() {
+        args.hand.get_or_insert_with(|| "realistic-strapped".into());
+        args.routine.get_or_insert_with(|| "mixed".into());
+        args.calibration.get_or_insert_with(|| "all".into());
+    }
+    args
+}
+
 pub fn demo(a: &DemoArgs) -> Result<()> {
-    // The demo's own defaults: a realistic hand (not the model the tracker assumes) doing the
-    // varied routine (free motion, pinches, a fist, crossing fingers).
-    let mut args = a.scenario.clone();
-    args.hand.get_or_insert_with(|| "realistic".into());
-    args.routine.get_or_insert_with(|| "mixed".into());
+    let args = demo_options(&a.scenario);
     let s = scenario(&args)?;
     let mut specs = a.outputs.iter().map(|s| SinkSpec::parse(s)).collect::<Result<Vec<_>>>()?;
     eprintln!(
         "fingertrack demo: a simulated {} {} hand, {} s of the {} routine at {} Hz, {} time slot(s), marker noise {} mm",
-        args.hand.as_deref().unwrap_or("realistic"),
+        s.hand.name(),
         s.side,
         s.tracking_s,
         s.routine,
@@ -82,7 +93,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     );
     let sim = fingertrack_sim::simulate(&s);
     let device = DeviceConfig::from_toml_str(&sim.device_toml).map_err(|e| CliError(format!("simulated device: {e}")))?;
-    eprintln!("\n1. calibration ({} frames of the calibration motion)", sim.calibration.len());
+    eprintln!("\n1. calibration ({} frames; {})", sim.calibration.len(), crate::simulate::calibration_words(&s));
     let profile = calibrate_frames(&device, &sim.calibration)?;
     if let Some(dir) = &a.out {
         fingertrack_sim::write_files(&sim, dir).map_err(|e| CliError(format!("cannot write into {}: {e}", dir.display())))?;
@@ -187,4 +198,28 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         eprintln!("files in {}: calib.dtrack track.dtrack device.toml truth.jsonl profile.toml result.jsonl result.gl.dtrack", dir.display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fingertrack_sim::{CalibrationSteps, HandKind, Realism, Routine};
+
+    /// By default the demo is a realistic strapped hand doing the mixed routine, calibrated with
+    /// every step; flags given win, and a scenario file is left to say what it says.
+    #[test]
+    fn the_demo_defaults_to_every_step_on_a_strapped_hand() {
+        let s = scenario(&demo_options(&ScenarioArgs::default())).unwrap();
+        assert_eq!(s.hand, HandKind::Realistic(Realism::STRAPPED));
+        assert_eq!(s.routine, Routine::Mixed);
+        assert_eq!(s.calibration_steps(), Some(CalibrationSteps::All));
+        let given = ScenarioArgs { calibration: Some("paper".into()), hand: Some("model".into()), ..ScenarioArgs::default() };
+        let s = scenario(&demo_options(&given)).unwrap();
+        assert_eq!((s.hand, s.calibration_steps()), (HandKind::Model, Some(CalibrationSteps::Paper)));
+        let one = ScenarioArgs { calibration_contact_s: Some(0.0), ..ScenarioArgs::default() };
+        let s = scenario(&demo_options(&one)).unwrap();
+        assert_eq!([s.calibration_thumb_bend_s, s.calibration_curl_s, s.calibration_contact_s], [5.0, 40.0, 0.0]);
+        let file = ScenarioArgs { scenario: Some("x.toml".into()), ..ScenarioArgs::default() };
+        assert_eq!(demo_options(&file).calibration, None);
+    }
 }

@@ -73,10 +73,22 @@ pub struct SuiteArgs {
     #[arg(long, default_value_t = 0.25)]
     pub noise: f64,
     /// The simulated hand: "realistic" (published lengths, own DIP law, tilted hinges, twisted
-    /// thumb; the budget then measures what each model assumption costs) or "model" (the paper's
-    /// assumptions exactly).
-    #[arg(long, default_value = "realistic", value_name = "model|realistic")]
+    /// thumb; the budget then measures what each model assumption costs), "realistic-strapped"
+    /// (realistic, and each tip marker at its own offset, each finger with its own tip radius) or
+    /// "model" (the paper's assumptions exactly).
+    #[arg(long, default_value = "realistic", value_name = "model|realistic|realistic-strapped")]
     pub hand: String,
+    /// The calibration of the main run (result.jsonl, profile.toml): "paper" (the paper's
+    /// calibration motion) or "all" (every calibration step after it).
+    #[arg(long, default_value = "paper", value_name = "paper|all")]
+    pub calibration: String,
+    /// Seeds of the comparison of the paper's calibration motion against every calibration step
+    /// (same hands, same tracked frames; none used while tuning a step), comma-separated.
+    #[arg(long, default_value = "101,102,103,104,105,106")]
+    pub steps_seeds: String,
+    /// Skip that comparison (the budget is then run once, on the session as --calibration records it).
+    #[arg(long)]
+    pub no_steps: bool,
     /// Seeds of the error budget, comma-separated.
     #[arg(long, default_value = "1,2,3")]
     pub budget_seeds: String,
@@ -178,6 +190,13 @@ fn figures(out: &Path, seed: u64) -> Result<()> {
     Ok(())
 }
 
+fn parse_seeds(flag: &str, text: &str) -> Result<Vec<u64>> {
+    text.split(',')
+        .filter(|x| !x.trim().is_empty())
+        .map(|x| x.trim().parse::<u64>().map_err(|_| CliError(format!("{flag} {text:?}: expected numbers separated by commas"))))
+        .collect()
+}
+
 fn suite(a: &SuiteArgs) -> Result<()> {
     if !(a.rate.is_finite() && (10.0..=1000.0).contains(&a.rate)) {
         return err("--rate must be between 10 and 1000 Hz");
@@ -189,19 +208,23 @@ fn suite(a: &SuiteArgs) -> Result<()> {
         return err("--noise must be between 0 and 10 mm");
     }
     let Some(hand) = fingertrack_sim::HandKind::from_name(&a.hand) else {
-        return err(format!("--hand {:?}: expected \"model\" or \"realistic\"", a.hand));
+        return err(format!("--hand {:?}: expected \"model\" or \"realistic\" (or \"realistic-strapped\")", a.hand));
     };
-    let mut s = fingertrack_sim::Scenario { seed: a.seed, rate_hz: a.rate, tracking_s: a.duration, marker_noise_mm: a.noise, hand, ..Default::default() };
+    let Some(steps) = fingertrack_sim::CalibrationSteps::from_name(&a.calibration) else {
+        return err(format!("--calibration {:?}: expected \"paper\" or \"all\"", a.calibration));
+    };
+    let mut s = fingertrack_sim::Scenario { seed: a.seed, rate_hz: a.rate, tracking_s: a.duration, marker_noise_mm: a.noise, hand, ..Default::default() }
+        .with_calibration_steps(steps);
     if let Some(slots) = &a.slots {
         s.slots = crate::run::parse_slots(slots)?;
     }
     let mut settings = SuiteSettings::new(s);
     settings.compare = parse_compare(&a.compare)?;
-    settings.budget_seeds = a
-        .budget_seeds
-        .split(',')
-        .map(|x| x.trim().parse::<u64>().map_err(|_| CliError(format!("--budget-seeds {:?}: expected numbers separated by commas", a.budget_seeds))))
-        .collect::<Result<_>>()?;
+    settings.budget_seeds = parse_seeds("--budget-seeds", &a.budget_seeds)?;
+    settings.steps_seeds = if a.no_steps { Vec::new() } else { parse_seeds("--steps-seeds", &a.steps_seeds)? };
+    if !a.no_steps && settings.steps_seeds.is_empty() {
+        return err("--steps-seeds: at least one seed (or --no-steps)");
+    }
     if a.no_budget {
         settings.budget_rows.clear();
     } else if settings.budget_seeds.is_empty() {
@@ -212,9 +235,18 @@ fn suite(a: &SuiteArgs) -> Result<()> {
     println!("simulated hand: {}", hand_description(hand));
     print!("{}", table(&r.evaluation));
     print!("{}", comparison_table("fingertrack", &r.evaluation, &r.compare));
+    if let Some(c) = &out.steps {
+        println!("the paper's calibration motion against every calibration step (same hands, same tracked frames; RMS pooled over seeds {:?}, change in %):", c.seeds);
+        print!("{}", c.table());
+    }
     if !out.budget.is_empty() {
-        println!("error budget (RMS; in brackets baseline − row, what the assumption costs, mean ± SD over seeds {:?}):", settings.budget_seeds);
+        let (before, after) = if out.budget_after.is_empty() { ("", "") } else { (", before: the paper's calibration", "after: every calibration step") };
+        println!("error budget{before} (RMS; in brackets baseline − row, what the assumption costs, mean ± SD over seeds {:?}):", settings.budget_seeds);
         print!("{}", budget_table(&out.budget));
+        if !out.budget_after.is_empty() {
+            println!("error budget, {after}, on the same sessions:");
+            print!("{}", budget_table(&out.budget_after));
+        }
     }
     eprintln!("report written to {}", a.out.join("index.html").display());
     Ok(())

@@ -5,7 +5,7 @@
 
 use crate::{CliError, Result, err};
 use clap::Args;
-use fingertrack_sim::{Scenario, ScenarioSpec, SlotsSpec, SpecError};
+use fingertrack_sim::{CalibrationSteps, Scenario, ScenarioSpec, SlotsSpec, SpecError};
 use std::path::PathBuf;
 
 #[derive(Args, Debug, Clone)]
@@ -51,6 +51,11 @@ pub struct ScenarioArgs {
     /// Seconds of the calibration motion (4/7 finger sprawl, 3/7 thumb circling) [default: 14].
     #[arg(long)]
     pub calibration_s: Option<f64>,
+    /// Calibration steps after that motion: "paper" (none: the paper's calibration) or "all"
+    /// (thumb bending 5 s, DIP hold and curl 40 s, contact 27 s); the --calibration-*-s flags
+    /// below override single steps [default: paper]. Over a scenario file it sets all three keys.
+    #[arg(long, value_name = "paper|all")]
+    pub calibration: Option<String>,
     /// Seconds of an optional third calibration phase after it: the thumb bends at its MCP
     /// (0–50°) with its base still, so that calibrate measures the metacarpal and proximal
     /// links separately [default: 0 = none].
@@ -132,8 +137,19 @@ fn parse_nail(s: &str) -> Result<[f64; 2]> {
 }
 
 impl ScenarioArgs {
-    /// The flags as a spec (only the ones given).
+    /// The `--calibration` preset, if given.
+    pub fn calibration_steps(&self) -> Result<Option<CalibrationSteps>> {
+        self.calibration
+            .as_deref()
+            .map(|name| CalibrationSteps::from_name(name).ok_or_else(|| CliError(format!("--calibration {name:?}: expected \"paper\" or \"all\""))))
+            .transpose()
+    }
+
+    /// The flags as a spec (only the ones given). `--calibration` gives the three optional
+    /// phases' durations wherever their own flag is not given.
     pub fn flags(&self) -> Result<ScenarioSpec> {
+        let preset = self.calibration_steps()?.map(CalibrationSteps::optional_s);
+        let step = |own: Option<f64>, k: usize| own.or(preset.map(|p| p[k]));
         Ok(ScenarioSpec {
             seed: self.seed,
             hand: self.hand.clone(),
@@ -142,9 +158,9 @@ impl ScenarioArgs {
             rate: self.rate,
             duration: self.duration,
             calibration_s: self.calibration_s,
-            calibration_thumb_bend_s: self.calibration_thumb_bend_s,
-            calibration_curl_s: self.calibration_curl_s,
-            calibration_contact_s: self.calibration_contact_s,
+            calibration_thumb_bend_s: step(self.calibration_thumb_bend_s, 0),
+            calibration_curl_s: step(self.calibration_curl_s, 1),
+            calibration_contact_s: step(self.calibration_contact_s, 2),
             side: self.side.clone(),
             scale: self.scale,
             noise: self.noise,
@@ -186,6 +202,23 @@ pub fn scenario(a: &ScenarioArgs) -> Result<Scenario> {
     spec.apply(base_scenario()).map_err(|e| CliError(e.to_string()))
 }
 
+/// The scenario's calibration motion in words: the paper's motion and each optional step with
+/// its seconds.
+pub fn calibration_words(s: &Scenario) -> String {
+    let mut parts = vec![format!("sprawl and thumb circling {} s", s.calibration_s)];
+    for (what, secs) in [("thumb bending", s.calibration_thumb_bend_s), ("DIP hold and curl", s.calibration_curl_s), ("contact", s.calibration_contact_s)] {
+        if secs > 0.0 {
+            parts.push(format!("{what} {secs} s"));
+        }
+    }
+    let name = match s.calibration_steps() {
+        Some(CalibrationSteps::Paper) => "the paper's: ",
+        Some(CalibrationSteps::All) => "all steps: ",
+        None => "",
+    };
+    format!("{name}{}", parts.join(", "))
+}
+
 /// `fingertrack simulate`.
 pub fn simulate(a: &SimulateArgs) -> Result<()> {
     let spec = a.scenario.spec()?;
@@ -195,13 +228,14 @@ pub fn simulate(a: &SimulateArgs) -> Result<()> {
     fingertrack_sim::write_files(&sim, &a.out).map_err(|e| CliError(format!("cannot write into {}: {e}", a.out.display())))?;
     let log = sim.fault_log;
     eprintln!(
-        "{} {} hand(s), routine {} at speed {}, {} Hz, {} slot(s): wrote {} calibration and {} tracking frames to {} (calib.dtrack, track.dtrack, device.toml, truth.jsonl{})",
+        "{} {} hand(s), routine {} at speed {}, {} Hz, {} slot(s), calibration {}: wrote {} calibration and {} tracking frames to {} (calib.dtrack, track.dtrack, device.toml, truth.jsonl{})",
         sim.hands.len(),
         s.hand.name(),
         s.routine,
         s.speed,
         s.rate_hz,
         s.slots.len(),
+        calibration_words(&s),
         sim.calibration.len(),
         sim.tracking.len(),
         a.out.display(),
@@ -214,4 +248,30 @@ pub fn simulate(a: &SimulateArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(calibration: Option<&str>, curl: Option<f64>) -> ScenarioArgs {
+        ScenarioArgs { calibration: calibration.map(String::from), calibration_curl_s: curl, ..ScenarioArgs::default() }
+    }
+
+    /// `--calibration all` gives every optional phase its preset seconds, a single step's own
+    /// flag overrides it, `paper` sets none, and a bad name is refused with the choices.
+    #[test]
+    fn the_calibration_preset_sets_the_optional_phases() {
+        let s = scenario(&args(Some("all"), None)).unwrap();
+        assert_eq!([s.calibration_thumb_bend_s, s.calibration_curl_s, s.calibration_contact_s], [5.0, 40.0, 27.0]);
+        assert_eq!(calibration_words(&s), "all steps: sprawl and thumb circling 14 s, thumb bending 5 s, DIP hold and curl 40 s, contact 27 s");
+        let s = scenario(&args(Some("all"), Some(0.0))).unwrap();
+        assert_eq!([s.calibration_thumb_bend_s, s.calibration_curl_s, s.calibration_contact_s], [5.0, 0.0, 27.0]);
+        assert_eq!(calibration_words(&s), "sprawl and thumb circling 14 s, thumb bending 5 s, contact 27 s");
+        let s = scenario(&args(Some("paper"), None)).unwrap();
+        assert_eq!(s.calibration_steps(), Some(CalibrationSteps::Paper));
+        assert_eq!(scenario(&args(None, None)).unwrap().calibration_steps(), Some(CalibrationSteps::Paper));
+        let e = scenario(&args(Some("most"), None)).unwrap_err();
+        assert!(e.0.contains("--calibration \"most\": expected \"paper\" or \"all\""), "{}", e.0);
+    }
 }
