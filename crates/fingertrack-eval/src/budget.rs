@@ -22,9 +22,9 @@
 //! | `hand_markers` | (strapped hands) the hand's own marker offsets and tip radii → the device's nominal offset and the default radii |
 //! | `model_hand` | all of them at once: the model hand |
 //! | `lengths` | the calibrated long-finger phalanx lengths (Littler's ratio of the calibrated L) → the true lengths |
-//! | `coupling` | the profile's coupling law (the paper's) → the hand's own (model hands only: a realistic DIP law is none of core's) |
+//! | `coupling` | the profile's coupling law (the paper's, or the curl step's per finger) → the hand's own (model hands only: a realistic DIP law is none of core's) |
 //! | `thumb_links` | the thumb's equal metacarpal/proximal links (and its distal) → the true ones |
-//! | `markers` | (strapped hands) the profile's marker offsets and tip radii → the true ones |
+//! | `markers` | (strapped hands) the profile's marker offsets and tip radii → the true ones (the distal phalanx + offset as calibrated) |
 //! | `up` | the common calibrated up vector and neutral directions → each finger's true ones |
 //! | `calibration` | every calibrated quantity (MCPs, CMC, directions, lengths, marker offsets, tip radii) → the truth |
 //! | `marker_noise` | marker noise → 0 |
@@ -207,6 +207,11 @@ impl Replacement {
             }
             for lf in &mut hp.long_fingers {
                 let Some(truth) = hand.long_finger(lf.finger) else { continue };
+                if matches!(self, Replacement::Coupling | Replacement::All) {
+                    // The hand's own law is the common one just set (a model hand's): no
+                    // finger keeps a coupling of its own fitted by the curl step.
+                    lf.coupling = None;
+                }
                 let g = &mut lf.geometry;
                 if matches!(self, Replacement::Lengths) || all {
                     g.lengths = truth.lengths;
@@ -219,6 +224,11 @@ impl Replacement {
                     g.mcp = to_cal.transform_point(truth.mcp);
                 }
                 if matches!(self, Replacement::Markers) || all {
+                    if !all {
+                        // The straight marker distance the calibration measured stays: the
+                        // distal phalanx takes what the offset gives up (as the contact step does).
+                        g.lengths[2] += g.tip_offset - truth.tip_offset;
+                    }
                     g.tip_offset = truth.tip_offset;
                     lf.tip_radius = hand.tip_radius(lf.finger);
                 }
@@ -232,6 +242,9 @@ impl Replacement {
                     tp.geometry.plane_normal = to_cal.transform_vector(truth.plane_normal);
                 }
                 if matches!(self, Replacement::Markers) || all {
+                    if !all {
+                        tp.geometry.lengths[2] += tp.geometry.tip_offset - truth.tip_offset;
+                    }
                     tp.geometry.tip_offset = truth.tip_offset;
                     tp.tip_radius = hand.tip_radius(fingertrack_core::Finger::Thumb);
                 }
@@ -493,6 +506,46 @@ mod tests {
         for r in [Replacement::HandLengths, Replacement::HandCoupling, Replacement::HandPlanes, Replacement::HandThumb, Replacement::ModelHand] {
             assert_eq!(r.scenario(&m), m, "{}", r.name());
         }
+    }
+
+    /// A strapped hand gets the two marker rows; `hand_markers` draws it with the nominal offset
+    /// and default radii (nothing else changed); the `markers` row puts the true offsets and
+    /// radii into a profile calibrated with every step and keeps each distal + offset, and the
+    /// `all` row leaves no per-finger coupling of the curl step.
+    #[test]
+    fn the_marker_rows_change_the_markers_only() {
+        use crate::pipeline::scenario_hand_for;
+        use fingertrack_core::Finger;
+        let strapped = HandKind::Realistic(Realism::STRAPPED);
+        let rows = Replacement::rows_for(strapped);
+        let at = |r: Replacement| rows.iter().position(|x| *x == r).unwrap();
+        assert_eq!(at(Replacement::HandMarkers), at(Replacement::HandThumb) + 1);
+        assert_eq!(at(Replacement::Markers), at(Replacement::ThumbLinks) + 1);
+        assert_eq!(rows.len(), Replacement::REALISTIC.len() + 2);
+        assert!(!Replacement::rows_for(HandKind::Realistic(Realism::FULL)).contains(&Replacement::Markers));
+
+        let s = Scenario { seed: 5, rate_hz: 60.0, tracking_s: 0.5, hand: strapped, ..Scenario::default() }.with_all_calibration_steps();
+        let full = scenario_hand_for(&s);
+        let nominal = scenario_hand_for(&Replacement::HandMarkers.scenario(&s));
+        assert_eq!(nominal.long_fingers.iter().map(|(_, g)| g.lengths).collect::<Vec<_>>(), full.long_fingers.iter().map(|(_, g)| g.lengths).collect::<Vec<_>>());
+        assert!(nominal.long_fingers.iter().all(|(_, g)| g.tip_offset == 6.0));
+        assert!(full.long_fingers.iter().any(|(_, g)| (g.tip_offset - 6.0).abs() > 0.1));
+        assert!(Finger::ALL.iter().all(|f| nominal.tip_radius(*f) == f.default_tip_radius_mm()));
+
+        let r = run(&s, &scenario_hand_for, &|_, _| {}).unwrap();
+        let mut p = r.profile.clone();
+        Replacement::Markers.adjust(&r.sim, &mut p);
+        for (before, after) in r.profile.hands[0].long_fingers.iter().zip(&p.hands[0].long_fingers) {
+            let truth = r.sim.hand.long_finger(after.finger).unwrap();
+            assert_eq!((after.geometry.tip_offset, after.tip_radius), (truth.tip_offset, r.sim.hand.tip_radius(after.finger)));
+            let reach = |g: &LongFingerGeometry| g.lengths[2] + g.tip_offset;
+            assert!((reach(&after.geometry) - reach(&before.geometry)).abs() < 1e-9, "{}", after.finger);
+            assert_eq!(after.geometry.lengths[..2], before.geometry.lengths[..2]);
+        }
+        assert!(r.profile.hands[0].long_fingers.iter().any(|lf| lf.coupling.is_some()), "the curl step fitted a coupling");
+        let mut p = r.profile.clone();
+        Replacement::All.adjust(&r.sim, &mut p);
+        assert!(p.hands[0].long_fingers.iter().all(|lf| lf.coupling.is_none()));
     }
 
     fn summary_with_long_rms(rms: f64) -> Summary {
