@@ -198,11 +198,12 @@ pub fn run_suite(dir: &Path, settings: &SuiteSettings, hand: &HandSource) -> Res
 
     let report = Report {
         title: format!(
-            "fingertrack evaluation: {}, seed {}, {} Hz, {} s, {} slot(s), marker noise {} mm, calibration: {}",
+            "fingertrack evaluation: {}, seed {}, {} Hz, {} s of the {} routine, {} slot(s), marker noise {} mm, calibration: {}",
             hand_description(s.hand),
             s.seed,
             s.rate_hz,
             s.tracking_s,
+            s.routine,
             s.slots.len(),
             s.marker_noise_mm,
             calibration_description(s)

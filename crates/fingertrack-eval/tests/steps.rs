@@ -105,15 +105,44 @@ fn print(name: &str, c: &StepsComparison) {
 /// The issue's targets, with the extra motions, on the unseen seeds 101–106, the default
 /// schedule (one marker per slot, identification included) and passive markers: long-finger
 /// joint RMS at least 40 % below the paper calibration's, thumb joints at least 60 % below.
+/// Measured (12 s of free motion): six slots −54.5 % / −67.8 %, passive −67.7 % / −71.1 %
+/// (docs/accuracy.md has the 20 s figures of `fingertrack eval suite`).
 #[test]
 fn the_extra_steps_meet_the_issue_targets_on_unseen_seeds() {
-    let long = COLUMNS[0].1;
-    let thumb = COLUMNS[1].1;
+    let (long, thumb) = (COLUMNS[0].1, COLUMNS[1].1);
     for passive in [false, true] {
         let c = compare_steps(&session(0, 12.0, passive), &scenario_hand_for, &UNSEEN_SEEDS).unwrap();
-        print(if passive { "passive" } else { "six slots" }, &c);
+        print(if passive { "free motion, passive" } else { "free motion, six slots" }, &c);
         let (dl, dt) = (c.change(long), c.change(thumb));
         assert!(dl <= -40.0, "passive {passive}: long-finger joints {dl:+.1} %");
         assert!(dt <= -60.0, "passive {passive}: thumb joints {dt:+.1} %");
+    }
+}
+
+/// The same on the mixed routine (free motion, pinches, a fist, crossing fingers, 6 s each; the
+/// demo's), 24 s so that every part is in. Passive markers meet both targets (measured −66.0 % /
+/// −70.8 %). With six time slots they are NOT met (measured −39.2 % long fingers, −49.9 % thumb;
+/// −37.8 % / −47.3 % in the suite's 20 s): each marker is seen
+/// every sixth frame and the fast pinches, the fist and the crossing are predicted between
+/// updates, an error no calibration removes (the tips, which the markers pin down, improve only
+/// 4.25 → 4.11 mm; the budget's `slots` row is the largest after every step, docs/accuracy.md).
+/// This test asserts what is achieved, not the target, so that a regression shows; the shortfall
+/// is the tracker's prediction, not the calibration.
+#[test]
+fn on_the_mixed_routine_six_slots_fall_short_of_the_targets_by_prediction() {
+    let (long, thumb, tips) = (COLUMNS[0].1, COLUMNS[1].1, COLUMNS[2].1);
+    for passive in [false, true] {
+        let s = Scenario { routine: Routine::Mixed, ..session(0, 24.0, passive) };
+        let c = compare_steps(&s, &scenario_hand_for, &UNSEEN_SEEDS).unwrap();
+        print(if passive { "mixed routine, passive" } else { "mixed routine, six slots" }, &c);
+        let (dl, dt) = (c.change(long), c.change(thumb));
+        if passive {
+            assert!(dl <= -40.0 && dt <= -60.0, "passive: long {dl:+.1} %, thumb {dt:+.1} %");
+        } else {
+            // Achieved, below the issue's −40 % / −60 % (see above).
+            assert!(dl <= -33.0 && dt <= -40.0, "six slots: long {dl:+.1} %, thumb {dt:+.1} %");
+            // Prediction dominates: the tips barely change with the calibration.
+            assert!(c.change(tips) > -10.0 && tips(&c.all().summary) > 3.0, "tips {:+.1} %", c.change(tips));
+        }
     }
 }

@@ -63,9 +63,12 @@ pub struct SuiteArgs {
     /// Tracker frame rate (Hz).
     #[arg(long, default_value_t = 60.0)]
     pub rate: f64,
-    /// Seconds of tracked free motion.
+    /// Seconds of tracked motion.
     #[arg(long, default_value_t = 20.0)]
     pub duration: f64,
+    /// What the tracked hand does, as in `simulate --routine` (free, pinch, fist, crossing, mixed, point, grasp, flick).
+    #[arg(long, default_value = "free")]
+    pub routine: String,
     /// Time-slot schedule as in `simulate --slots` (default one marker per slot; "passive").
     #[arg(long)]
     pub slots: Option<String>,
@@ -210,10 +213,13 @@ fn suite(a: &SuiteArgs) -> Result<()> {
     let Some(hand) = fingertrack_sim::HandKind::from_name(&a.hand) else {
         return err(format!("--hand {:?}: expected \"model\" or \"realistic\" (or \"realistic-strapped\")", a.hand));
     };
+    let Some(routine) = fingertrack_sim::Routine::from_name(&a.routine) else {
+        return err(format!("--routine {:?}: expected one of {}", a.routine, fingertrack_sim::Routine::ALL.map(|r| r.name()).join(", ")));
+    };
     let Some(steps) = fingertrack_sim::CalibrationSteps::from_name(&a.calibration) else {
         return err(format!("--calibration {:?}: expected \"paper\" or \"all\"", a.calibration));
     };
-    let mut s = fingertrack_sim::Scenario { seed: a.seed, rate_hz: a.rate, tracking_s: a.duration, marker_noise_mm: a.noise, hand, ..Default::default() }
+    let mut s = fingertrack_sim::Scenario { seed: a.seed, rate_hz: a.rate, tracking_s: a.duration, marker_noise_mm: a.noise, hand, routine, ..Default::default() }
         .with_calibration_steps(steps);
     if let Some(slots) = &a.slots {
         s.slots = crate::run::parse_slots(slots)?;
