@@ -13,7 +13,7 @@
 //! only follow it — and the whole recording is the calibration with every step. Both profiles
 //! then track the very same tracking frames against the very same truth.
 
-use crate::budget::{BudgetRow, COLUMNS, Replacement, pool};
+use crate::budget::{BudgetRow, COLUMNS, Column, Replacement, pool};
 use crate::evaluate::{EvalOptions, Summary, evaluate};
 use crate::jsonl::read_jsonl;
 use crate::pipeline::{HandSource, device_of, settings_for, simulate_with, track_sim, truth_jsonl};
@@ -123,7 +123,7 @@ pub struct StepsComparison {
 }
 
 /// The columns of the comparison: (name, value of a summary), the budget's columns.
-pub fn columns() -> &'static [(&'static str, fn(&Summary) -> f64)] {
+pub fn columns() -> &'static [Column] {
     &COLUMNS
 }
 

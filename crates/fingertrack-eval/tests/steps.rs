@@ -125,7 +125,7 @@ fn the_extra_steps_meet_the_issue_targets_on_unseen_seeds() {
 /// −37.8 % / −47.3 % in the suite's 20 s): each marker is seen
 /// every sixth frame and the fast pinches, the fist and the crossing are predicted between
 /// updates, an error no calibration removes (the tips, which the markers pin down, improve only
-/// 4.25 → 4.11 mm; the budget's `slots` row is the largest after every step, docs/accuracy.md).
+/// 3.91 → 3.77 mm; the budget's `slots` row is the largest after every step, docs/accuracy.md).
 /// This test asserts what is achieved, not the target, so that a regression shows; the shortfall
 /// is the tracker's prediction, not the calibration.
 #[test]
