@@ -350,7 +350,15 @@ impl Calibrator {
 
     /// Fits the hand and returns its profile, or says what to repeat.
     pub fn finish(self) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
-        let mut steps = self.progress().steps;
+        let targets = StepTargets::default();
+        let (steps, _) = self.base_steps(&self.labelled_samples(), &targets);
+        self.fit(steps, &targets)
+    }
+
+    /// The fit behind [`Calibrator::finish`], without consuming the calibrator: `steps` are the
+    /// required steps' (and the thumb bending's) statuses so far; the optional steps' statuses
+    /// are added from what the fit did with them ([`progress`]).
+    fn fit(&self, mut steps: Vec<StepStatus>, targets: &StepTargets) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
         let hand = &self.hand;
         let limits = &self.limits;
         if self.frames_used == 0 {
@@ -383,14 +391,7 @@ impl Calibrator {
 
         // 1b. The optional contact step comes last: found by its presses (a tip still in the room
         // while the hand moves), cut off before every other fit, fitted at the end.
-        let mut contact_limits = ContactLimits::default();
-        if let Some(((f0, t0), (f1, t1))) = self.timed
-            && f1 > f0
-            && t1 > t0
-        {
-            let rate = (f1 - f0) as f64 / (t1 - t0);
-            contact_limits.window_frames = (0.8 * rate).round().clamp(3.0, 10_000.0) as u64;
-        }
+        let contact_limits = self.contact_limits();
         let contact_start = find_contact_start(&samples, &hand.fingers, &self.poses, &contact_limits);
         let all_samples = contact_start.map(|start| {
             let all = samples.clone();
@@ -551,6 +552,8 @@ impl Calibrator {
             }
             _ => ContactStep::NotFound,
         };
+        let trial = progress::Trial { samples: &samples, frame: &frame, curl_cut, deltas: circles.iter().map(|(_, c, _, _)| (4.0 * c.rms).max(1.0)).collect(), all_samples: all_samples.as_ref(), contact_limits: &contact_limits };
+        steps.extend(self.optional_steps(&trial, &profile, &proportions, &contact, targets));
         let report = CalibrationReport {
             hand: hand.name.clone(),
             frames_used: self.frames_used,

@@ -16,6 +16,7 @@ use crate::sink::{Delivery, FileSink};
 use crate::source::SourceStats;
 use crate::udp::{MAX_UDP_PAYLOAD, open_input};
 use crate::{CliError, Result, err};
+use fingertrack_core::calibrate::progress::THUMB_BENDING;
 use fingertrack_core::calibrate::{Calibrator, CalibrationProgress, StepState, StepStatus};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
@@ -384,9 +385,33 @@ fn no_target_hint(c: &Calibrator, bodies: &BTreeSet<u32>, datagrams: u64) -> Str
     )
 }
 
-/// The step to do now: the first selected one not yet announced well determined.
+/// The step to do now: the first selected one not yet announced well determined, unless the
+/// user has moved on to a later one (a later selected step of those that end the samples of
+/// the earlier ones, [`cuts_earlier`], is started and not done either): then that one. A step
+/// left behind comes back when the later ones are done (with a note that repeating it needs a
+/// new session).
 fn current_step(p: &CalibrationProgress, choice: &StepChoice, announced: &BTreeSet<&'static str>) -> Option<&'static str> {
-    p.steps.iter().filter(|s| choice.includes(s)).find(|s| !s.is_done() && !announced.contains(s.step)).map(|s| s.step)
+    let selected: Vec<&StepStatus> = p.steps.iter().filter(|s| choice.includes(s)).collect();
+    let pending = |s: &StepStatus| !s.is_done() && !announced.contains(s.step);
+    let started = |s: &StepStatus| pending(s) && cuts_earlier(s) && s.state != StepState::Missing;
+    (0..selected.len()).find(|&i| pending(selected[i]) && !selected[i + 1..].iter().any(|t| started(t))).map(|i| selected[i].step)
+}
+
+/// True when a later selected step than `step` is already started or done: the samples of
+/// `step` end where the later one begins (the fits cut each step off where the next is found),
+/// so doing `step` again now adds nothing to it.
+fn recorded_after(p: &CalibrationProgress, choice: &StepChoice, step: &str) -> bool {
+    let selected: Vec<&StepStatus> = p.steps.iter().filter(|s| choice.includes(s)).collect();
+    let Some(i) = selected.iter().position(|s| s.step == step) else { return false };
+    selected[i + 1..].iter().any(|t| t.state != StepState::Missing && cuts_earlier(t))
+}
+
+/// The steps whose start ends the samples of the steps before them (the tip hold, the curl,
+/// the press, the pinch): the user may move on to them with an earlier step unfinished. The
+/// required steps and the thumb bending are not (the thumb's markers move during the sprawl,
+/// so its circling shows progress early).
+fn cuts_earlier(s: &StepStatus) -> bool {
+    !s.required && s.step != THUMB_BENDING
 }
 
 /// Computes every hand's progress, tells what changed, redraws the lines; true when every
@@ -416,11 +441,27 @@ fn evaluate(hands: &mut [HandRun], choice: &StepChoice, display: &mut Display, m
         }
         let now = current_step(&progress, choice, &h.announced);
         if before != Some(now) {
+            // A step the user moved on from before it was well determined.
+            if let Some(Some(old)) = before
+                && !h.announced.contains(old)
+                && let Some(s) = progress.step(old)
+                && !s.is_done()
+            {
+                events.push(format!("{who}moving on: {} is not well determined ({}); {}", s.step, s.state_text(), s.parts_text()));
+            }
             match now {
                 Some(step) => {
                     if let Some(s) = progress.step(step) {
-                        let word = if before.is_none() { "now" } else { "next" };
-                        events.push(format!("{who}{word}: {} — {}", s.step, s.instruction));
+                        if before.is_some() && recorded_after(&progress, choice, step) {
+                            events.push(format!(
+                                "{who}{} is not well determined ({}) and later steps are recorded after it: to repeat it, start the calibration again; Ctrl-C writes the profile with what is determined now",
+                                s.step,
+                                s.state_text()
+                            ));
+                        } else {
+                            let word = if before.is_none() { "now" } else { "next" };
+                            events.push(format!("{who}{word}: {} — {}", s.step, s.instruction));
+                        }
                     }
                 }
                 None => {

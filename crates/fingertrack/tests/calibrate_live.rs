@@ -366,3 +366,118 @@ fn two_hands_are_guided_until_both_are_done() {
     let used: Vec<&Frame> = calibration.iter().copied().filter(|f| f.number <= stop).collect();
     assert_profiles_close(&live, &offline(&d, "upto", &used), 1e-9);
 }
+
+/// Sends the datagrams slowly enough (1 ms each) that a receiver evaluating the whole fit twice a
+/// second of stream time (120 frames at 60 Hz) does not fall behind the kernel's buffer.
+fn send_slowly(port: u16, datagrams: &[Vec<u8>]) {
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    for d in datagrams {
+        let _ = tx.send_to(d, ("127.0.0.1", port));
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Every step of issue 8 in one session (passive markers, a realistic hand strapped with its own
+/// marker offsets and tip radii): sprawl 0–8 s, circling 8–14 s, thumb bending 14–19 s, tip
+/// hold 19–39 s, curl 39–59 s, press and pinch 59–86 s. With `--steps all` the guide walks
+/// through them in order and stops by itself after the pinch is well determined, before the
+/// recording ends; its profile is the offline calibration of the frames up to the stop and has
+/// what the optional steps measure: phalanx proportions that are not φ's, each long finger's own
+/// coupling, marker offsets and tip radii off the nominal ones and within 1 mm of the simulated
+/// ones. With `--steps required` it stops right after the circling, as without the later steps.
+#[test]
+fn guides_through_every_step_and_stops_after_the_last() {
+    let d = tmpdir("all");
+    let s = Scenario {
+        seed: 1,
+        rate_hz: 60.0,
+        tracking_s: 1.0,
+        calibration_thumb_bend_s: 5.0,
+        calibration_curl_s: 40.0,
+        calibration_contact_s: 27.0,
+        hand: HandKind::Realistic(Realism::STRAPPED),
+        ..Scenario::default()
+    }
+    .passive();
+    let sim = simulate(&s);
+    std::fs::write(d.join("device.toml"), &sim.device_toml).unwrap();
+    let datagrams: Vec<Vec<u8>> = sim.calibration.iter().chain(&sim.tracking).map(datagram).collect();
+    let first = sim.calibration[0].number;
+    let at = |seconds: f64| first + (seconds * 60.0) as u64;
+    let last_calibration = sim.calibration.last().unwrap().number;
+
+    let port = free_udp_port();
+    let (mut child, lines) = spawn(&mut live_command(&d, port, &["--steps", "all"]));
+    let mut seen = Vec::new();
+    wait_for(&lines, "listening for DTrack datagrams", &mut seen);
+    send_slowly(port, &datagrams);
+    let status = wait_exit(&mut child);
+    seen.extend(lines.iter());
+    let stderr = seen.join("\n");
+    assert!(status.success(), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let stop: u64 = stderr.lines().find_map(|l| l.strip_prefix("stopped at frame ")).and_then(|r| r.split(':').next()).and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("{stderr}"));
+    eprintln!("all steps: stopped at frame {stop} (contact step {}–{last_calibration})", at(59.0));
+    assert!(stop > at(59.0) && stop < last_calibration, "{stop}: {stderr}");
+    // In order, each announced with its instruction and then as well determined.
+    let mut from = 0;
+    for needle in [
+        "now: finger sprawl",
+        "✓ finger sprawl is well determined",
+        "next: thumb circling",
+        "next: thumb bending",
+        "next: finger tip hold — one finger at a time, hold its middle phalanx straight",
+        "✓ finger tip hold is well determined → outer phalanx + marker offset",
+        "next: finger curl — curl all fingers",
+        "✓ finger curl is well determined → phalanges",
+        "next: tip press — press each finger pad on the table",
+        "✓ tip press is well determined",
+        "next: pinch — pinch the thumb against each finger",
+        "✓ pinch is well determined",
+        "every selected step is done",
+    ] {
+        let Some(i) = stderr[from..].find(needle) else { panic!("no {needle:?} after byte {from} in {stderr}") };
+        from += i + needle.len();
+    }
+    assert!(!stderr.contains("moving on:"), "{stderr}");
+    // The final report: every step done, in the recorded order.
+    let report = &stderr[stderr.find("steps found in the recording:").expect("report")..];
+    let mut from = 0;
+    for step in ["finger sprawl: done", "thumb circling: done", "thumb bending (optional): done", "finger tip hold (optional): done", "finger curl (optional): done", "tip press (optional): done", "pinch (optional): done"] {
+        let Some(i) = report[from..].find(step) else { panic!("no {step:?} in order in {report}") };
+        from += i + step.len();
+    }
+    // The live profile is the offline calibration of the frames up to the stop.
+    let live = load(&d.join("live.toml"));
+    let used: Vec<&Frame> = sim.calibration.iter().filter(|f| f.number <= stop).collect();
+    let reference = offline(&d, "upto", &used);
+    assert_profiles_close(&live, &reference, 1e-9);
+    let (h, r) = (&live.hands[0], &reference.hands[0]);
+    let phi = fingertrack_core::long_finger::PHI;
+    for (f, g) in h.long_fingers.iter().zip(&r.long_fingers) {
+        let [l1, l2, l3] = f.geometry.lengths;
+        eprintln!("  {:<6} lengths {l1:.1}/{l2:.1}/{l3:.1} mm (ratios {:.2}, {:.2}; φ {phi:.3}), coupling {:?}", f.finger, l1 / l2, l2 / l3, f.coupling);
+        assert!((l1 / l2 - phi).abs() > 0.01 || (l2 / l3 - phi).abs() > 0.01, "{:?}: φ lengths {:?}", f.finger, f.geometry.lengths);
+        assert!(f.coupling.is_some(), "{:?}: no coupling of its own", f.finger);
+        assert_eq!(f.coupling, g.coupling);
+        assert!((f.geometry.tip_offset - g.geometry.tip_offset).abs() < 1e-9 && (f.tip_radius - g.tip_radius).abs() < 1e-9);
+    }
+    for finger in fingertrack_core::Finger::ALL {
+        let (o, radius) = match finger {
+            fingertrack_core::Finger::Thumb => (h.thumb.unwrap().geometry.tip_offset, h.thumb.unwrap().tip_radius),
+            _ => (h.long_finger(finger).unwrap().geometry.tip_offset, h.long_finger(finger).unwrap().tip_radius),
+        };
+        let (true_o, true_r) = (sim.hand.tip_offset(finger).unwrap(), sim.hand.tip_radius(finger));
+        eprintln!("  {finger:<6} offset {o:.2} mm (true {true_o:.2}, nominal 6), radius {radius:.2} mm (true {true_r:.2}, default {})", finger.default_tip_radius_mm());
+        assert!(o != 6.0 && radius != finger.default_tip_radius_mm(), "{finger}: nominal offset or default radius kept");
+        assert!((o - true_o).abs() < 1.0 && (radius - true_r).abs() < 1.0, "{finger}: offset {o:.2} vs {true_o:.2}, radius {radius:.2} vs {true_r:.2}");
+    }
+
+    // Only the required steps: it stops right after the circling, before the thumb bending.
+    let (stderr, status, stop) = run_live(&d, &datagrams, &[]);
+    assert!(status.success(), "{stderr}");
+    let stop = stop.unwrap();
+    eprintln!("all steps recorded, required asked: stopped at frame {stop} (bending from {})", at(14.0));
+    assert!(stop > at(8.0) && stop < at(14.0), "{stop}: {stderr}");
+    assert!(stderr.contains("finger curl (optional, add it with --steps finger-curl)"), "{stderr}");
+}

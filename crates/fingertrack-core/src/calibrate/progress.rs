@@ -28,6 +28,23 @@ pub const FINGER_SPRAWL: &str = "finger sprawl";
 pub const THUMB_CIRCLING: &str = "thumb circling";
 /// Name of the optional thumb-bending step ([`fit_thumb_links`]).
 pub const THUMB_BENDING: &str = "thumb bending";
+/// Name of the optional tip-hold step (the DIP hold of [`crate::proportions`]).
+pub const FINGER_TIP_HOLD: &str = "finger tip hold";
+/// Name of the optional curl step ([`crate::proportions::fit_curl`]).
+pub const FINGER_CURL: &str = "finger curl";
+/// Name of the optional press step of the contact calibration ([`crate::contact`]).
+pub const TIP_PRESS: &str = "tip press";
+/// Name of the optional pinch step of the contact calibration ([`crate::contact`]).
+pub const PINCH: &str = "pinch";
+
+const HOLD_DETERMINES: &str = "each long finger's outer phalanx + marker offset (with the curl: its phalanx proportions)";
+const HOLD_INSTRUCTION: &str = "one finger at a time, hold its middle phalanx straight with the other hand and bend only its tip, 0–70°, a few times";
+const CURL_DETERMINES: &str = "each long finger's proximal and middle lengths and its own DIP/PIP coupling (else φ and the paper's)";
+const CURL_INSTRUCTION: &str = "curl all fingers at the middle and end joints, knuckles still, 0–100°, slowly, several times";
+const PRESS_DETERMINES: &str = "each finger's tip radius + marker offset, against the table";
+const PRESS_INSTRUCTION: &str = "press each finger pad on the table (the thumb too), one after the other, and rock it from flat to steep";
+const PINCH_DETERMINES: &str = "the tip radii and so the marker offsets (else the nominal offset and default radii)";
+const PINCH_INSTRUCTION: &str = "pinch the thumb against each finger, pads touching, and roll them a little";
 
 /// Where a calibration step stands.
 #[derive(Clone, Debug, PartialEq)]
@@ -124,7 +141,9 @@ impl StepStatus {
     pub fn parts_text(&self) -> String {
         let mut out = Vec::new();
         for p in &self.parts {
-            let mut s = if p.unit == "°" {
+            let mut s = if !(p.needed > 0.0) {
+                p.label.clone()
+            } else if p.unit == "°" {
                 format!("{} {:.0}/{:.0}°", p.label, p.covered, p.needed)
             } else {
                 format!("{} {:.3}/{:.3}{}", p.label, p.covered, p.needed, p.unit)
@@ -206,6 +225,12 @@ pub struct StepTargets {
     pub max_thumb_mcp_sd_mm: f64,
     /// Smallest σ (mm) used for a centre's standard deviation: about a tracker's marker noise.
     pub noise_floor_mm: f64,
+    /// Each long finger's DIP arc in the tip hold (degrees; the fit needs
+    /// [`crate::proportions::MIN_DIP_HOLD_ARC_DEG`]).
+    pub tip_hold_arc_deg: f64,
+    /// Each finger's pitch range in the press (degrees; the fit needs
+    /// [`ContactLimits::min_pitch_range_deg`]).
+    pub press_pitch_deg: f64,
 }
 
 impl Default for StepTargets {
@@ -217,6 +242,8 @@ impl Default for StepTargets {
             thumb_bend_arc_deg: 35.0,
             max_thumb_mcp_sd_mm: 1.5,
             noise_floor_mm: 0.2,
+            tip_hold_arc_deg: 40.0,
+            press_pitch_deg: 30.0,
         }
     }
 }
@@ -325,7 +352,7 @@ fn state_of(parts: &[StepPart]) -> StepState {
 
 /// Per-marker samples labelled as [`Calibrator::finish`] labels them, and per marker the reason
 /// it has none (its time slot has too few tracks, or its tracks could not be told apart).
-type Labelled = ([Vec<(u64, DVec3)>; 6], [Option<String>; 6]);
+pub(super) type Labelled = ([Vec<(u64, DVec3)>; 6], [Option<String>; 6]);
 
 impl Calibrator {
     /// The calibration's progress with the default [`StepTargets`]. Cheap enough to call a few
@@ -336,13 +363,21 @@ impl Calibrator {
     }
 
     /// The calibration's progress against `targets`.
+    ///
+    /// The required steps and the thumb bending are measured on the samples directly (those
+    /// `finish` fits them to: before the later steps). The later optional steps (tip hold,
+    /// curl, press, pinch) need the hand frame and the fingers the required steps determine:
+    /// once one of them is found in the samples (the tip-hold/curl step's or the contact step's
+    /// start), the whole fit of [`Calibrator::finish`] runs on the samples so far and their
+    /// statuses are what it did with each, so a step shown done is one `finish` applies, well
+    /// determined. Before, or while the required steps cannot be fitted, they are missing.
+    /// Then a call costs about what `finish` does (see the `calibrate_progress` bench).
     pub fn progress_with(&self, targets: &StepTargets) -> CalibrationProgress {
         let labelled = self.labelled_samples();
-        let mut steps = vec![self.sprawl_status(&labelled, targets)];
-        if self.hand.has_finger(Finger::Thumb) {
-            let bend_start = thumb_bend_start(&labelled.0[MarkerName::ThumbTip.index()], &labelled.0[MarkerName::ThumbNail.index()], &self.limits);
-            steps.push(self.thumb_circling_status(&labelled, bend_start, targets));
-            steps.push(self.thumb_bending_status(&labelled, bend_start, targets));
+        let (mut steps, later_found) = self.base_steps(&labelled, targets);
+        match later_found.then(|| self.fit(steps.clone(), targets)) {
+            Some(Ok((_, report))) => steps = report.steps,
+            _ => steps.extend(self.optional_placeholders()),
         }
         CalibrationProgress {
             hand: self.hand.name.clone(),
@@ -351,6 +386,48 @@ impl Calibrator {
             points_ignored: self.points_ignored,
             steps,
         }
+    }
+
+    /// The statuses of the steps measured on the samples directly: the sprawl, and for a hand
+    /// with a thumb its circling and bending; each on the samples [`Calibrator::finish`] fits it
+    /// to (before the contact step, the sprawl also before the tip hold and curl). Also whether
+    /// a later optional step was found (the tip hold/curl's or the contact step's start).
+    pub(super) fn base_steps(&self, (all, problems): &Labelled, targets: &StepTargets) -> (Vec<StepStatus>, bool) {
+        let contact_start = find_contact_start(all, &self.hand.fingers, &self.poses, &self.contact_limits());
+        let mut samples = all.clone();
+        if let Some(start) = contact_start {
+            samples.iter_mut().for_each(|s| s.retain(|x| x.0 < start));
+        }
+        let long: Vec<Finger> = self.hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
+        let curl_cut = long.iter().filter_map(|f| crate::proportions::curl_step_start(&samples[f.tip_marker().index()], &self.limits)).min();
+        let mut sprawl = samples.clone();
+        if let Some(cut) = curl_cut {
+            for f in &long {
+                sprawl[f.tip_marker().index()].retain(|x| x.0 < cut);
+            }
+        }
+        let mut steps = vec![self.sprawl_status(&(sprawl, problems.clone()), targets)];
+        if self.hand.has_finger(Finger::Thumb) {
+            let labelled = (samples, problems.clone());
+            let bend_start = thumb_bend_start(&labelled.0[MarkerName::ThumbTip.index()], &labelled.0[MarkerName::ThumbNail.index()], &self.limits);
+            steps.push(self.thumb_circling_status(&labelled, bend_start, targets));
+            steps.push(self.thumb_bending_status(&labelled, bend_start, targets));
+        }
+        (steps, contact_start.is_some() || curl_cut.is_some())
+    }
+
+    /// The contact step's limits for this recording: the press window 0.8 s of its frame rate
+    /// (from the frames' `ts`; the default 48 frames without).
+    pub(super) fn contact_limits(&self) -> ContactLimits {
+        let mut limits = ContactLimits::default();
+        if let Some(((f0, t0), (f1, t1))) = self.timed
+            && f1 > f0
+            && t1 > t0
+        {
+            let rate = (f1 - f0) as f64 / (t1 - t0);
+            limits.window_frames = (0.8 * rate).round().clamp(3.0, 10_000.0) as u64;
+        }
+        limits
     }
 
     /// Frames with the hand target so far.
@@ -373,7 +450,7 @@ impl Calibrator {
         &self.hand
     }
 
-    fn labelled_samples(&self) -> Labelled {
+    pub(super) fn labelled_samples(&self) -> Labelled {
         let mut samples: [Vec<(u64, DVec3)>; 6] = Default::default();
         let mut problems: [Option<String>; 6] = Default::default();
         for (s, slot) in self.hand.slots.iter().enumerate() {
@@ -648,6 +725,237 @@ pub(super) fn thumb_bending_outcome(status: &mut StepStatus, outcome: &ThumbBend
         ThumbBendStep::Rejected { first_frame, last_frame, message } => {
             status.state = StepState::Rejected(format!("frames {first_frame}–{last_frame}, not used (metacarpal and proximal split equally): {message}"));
         }
+    }
+}
+
+/// What [`Calibrator::fit`] hands to the optional steps' statuses: the samples it fitted
+/// (target coordinates, cut before the contact step when there is one), the hand frame, where
+/// the tip-hold/curl step starts, each long finger's inside threshold (mm, profile order), all
+/// samples when the contact step cut them, and the contact step's limits.
+pub(super) struct Trial<'a> {
+    pub samples: &'a [Vec<(u64, DVec3)>; 6],
+    pub frame: &'a Rigid,
+    pub curl_cut: Option<u64>,
+    pub deltas: Vec<f64>,
+    pub all_samples: Option<&'a [Vec<(u64, DVec3)>; 6]>,
+    pub contact_limits: &'a ContactLimits,
+}
+
+fn part(label: impl Into<String>, samples: usize, needed_samples: usize, needed: f64, unit: &'static str, max_sd: Option<f64>) -> StepPart {
+    StepPart { label: label.into(), samples, needed_samples, covered: 0.0, needed, unit, rms_mm: None, centre_sd_mm: None, max_centre_sd_mm: max_sd, fraction: 0.0, problem: None }
+}
+
+/// In progress (at most 99.9 %) or done from the parts, but never missing once `found`.
+fn found_state(parts: &[StepPart], found: bool) -> StepState {
+    match state_of(parts) {
+        StepState::Missing if found => StepState::InProgress(0.0),
+        s => s,
+    }
+}
+
+impl Calibrator {
+    /// The optional steps after the thumb bending, missing, for when the required steps are not
+    /// done yet (their fits need the hand frame).
+    fn optional_placeholders(&self) -> Vec<StepStatus> {
+        let mut out = Vec::new();
+        let long = self.hand.fingers.iter().filter(|f| **f != Finger::Thumb).count();
+        let blank = |step: &'static str, determines: &str, instruction: &str| StepStatus {
+            step,
+            required: false,
+            state: StepState::Missing,
+            determines: determines.to_string(),
+            instruction: instruction.to_string(),
+            result: None,
+            parts: Vec::new(),
+        };
+        if long > 0 {
+            out.push(blank(FINGER_TIP_HOLD, HOLD_DETERMINES, HOLD_INSTRUCTION));
+            out.push(blank(FINGER_CURL, CURL_DETERMINES, CURL_INSTRUCTION));
+        }
+        out.push(blank(TIP_PRESS, PRESS_DETERMINES, PRESS_INSTRUCTION));
+        if self.hand.has_finger(Finger::Thumb) && long > 0 {
+            out.push(blank(PINCH, PINCH_DETERMINES, PINCH_INSTRUCTION));
+        }
+        out
+    }
+
+    /// The optional steps' statuses from what the fit did with them: the tip hold and the curl
+    /// per long finger ([`crate::proportions::fit_finger`]), the press per finger and the pinch
+    /// ([`crate::contact::calibrate_contact`]); figures of parts not fitted yet come from the
+    /// samples so far.
+    pub(super) fn optional_steps(&self, trial: &Trial, profile: &HandProfile, proportions: &ProportionStep, contact: &ContactStep, targets: &StepTargets) -> Vec<StepStatus> {
+        let mut out = self.optional_placeholders();
+        let limits = &self.limits;
+        // 1. Tip hold and curl, per long finger.
+        let found = match proportions {
+            ProportionStep::Found { fingers, .. } => Some(fingers),
+            ProportionStep::NotFound => None,
+        };
+        let (mut hold_parts, mut curl_parts) = (Vec::new(), Vec::new());
+        let (mut hold_result, mut curl_result) = (Vec::new(), Vec::new());
+        for (k, lf) in profile.long_fingers.iter().enumerate() {
+            let f = lf.finger;
+            let mut hold = part(f.name(), 0, limits.min_samples, targets.tip_hold_arc_deg, "°", Some(crate::proportions::MAX_OUTER_SD_MM));
+            let mut curl = part(f.name(), 0, limits.min_samples, crate::proportions::MIN_CURL_PIP_DEG, "°", Some(crate::proportions::MAX_PHALANX_SD_MM));
+            let fp = found.and_then(|v| v.iter().find(|p| p.finger == f));
+            if let (Some(cut), Some(fp)) = (trial.curl_cut, fp) {
+                let after: Vec<(u64, DVec3)> =
+                    trial.samples[f.tip_marker().index()].iter().filter(|s| s.0 >= cut).map(|s| (s.0, trial.frame.inverse_transform_point(s.1))).collect();
+                let delta = trial.deltas.get(k).copied().unwrap_or(1.0);
+                let split = crate::proportions::split_steps(&after, lf.geometry.mcp, lf.geometry.straight_distance(), delta);
+                hold.samples = split.hold.len();
+                match &fp.hold {
+                    Ok(h) => {
+                        hold.covered = h.arc_deg;
+                        hold.rms_mm = Some(h.rms_mm);
+                        hold.centre_sd_mm = Some(h.outer_sd_mm);
+                        hold.fraction = ratio(h.arc_deg, targets.tip_hold_arc_deg).min(ratio(crate::proportions::MAX_OUTER_SD_MM, h.outer_sd_mm));
+                        hold_result.push(format!("{f} {:.1}", h.outer_mm));
+                    }
+                    Err(why) => {
+                        let pts: Vec<DVec3> = split.hold.iter().map(|s| s.1).collect();
+                        if let Ok(c) = fit::fit_circle_3d(&pts).map_err(|_| ()).and_then(|c| if pts.len() >= 3 { Ok(c) } else { Err(()) }) {
+                            hold.covered = c.arc_deg;
+                            hold.rms_mm = Some(c.rms);
+                            if pts.len() >= limits.min_samples && c.arc_deg >= crate::proportions::MIN_DIP_HOLD_ARC_DEG && c.rms > limits.max_rms_mm {
+                                hold.problem = Some(format!("the {f}'s {why}"));
+                            }
+                        }
+                        // Below 1 until the fit accepts it, whatever the figures say.
+                        hold.fraction = ratio(hold.samples as f64, limits.min_samples as f64).min(ratio(hold.covered, targets.tip_hold_arc_deg)).min(0.95);
+                        if hold.samples > 0 {
+                            hold.fraction = hold.fraction.max(0.01);
+                        }
+                    }
+                }
+                curl.samples = split.curl.len();
+                match (&fp.hold, &fp.curl) {
+                    (_, Ok(c)) => {
+                        curl.covered = c.max_pip_deg;
+                        curl.rms_mm = Some(c.rms_mm);
+                        curl.centre_sd_mm = Some(c.length_sd[0]);
+                        let coupled = c.coupling.is_some();
+                        curl.label = format!("{f} (coupling {})", if coupled { "✓" } else { "undetermined" });
+                        // The coupling too: the step is done when the finger's own law is determined.
+                        curl.fraction = ratio(c.max_pip_deg, crate::proportions::MIN_CURL_PIP_DEG)
+                            .min(ratio(crate::proportions::MAX_PHALANX_SD_MM, c.length_sd[0]))
+                            .min(ratio(crate::proportions::MAX_RATIO_SD, c.ratio_sd));
+                        if !coupled {
+                            curl.fraction = curl.fraction.min(0.95);
+                        }
+                        let [l1, l2, l3] = c.lengths;
+                        curl_result.push(format!("{f} {l1:.1}/{l2:.1}/{l3:.1}{}", if coupled { "" } else { " (paper's coupling)" }));
+                    }
+                    (Ok(h), Err(_)) => {
+                        curl.covered = crate::proportions::curl_pip_estimate_deg(&lf.geometry, h.outer_mm, &split.curl);
+                        curl.fraction = ratio(curl.samples as f64, limits.min_samples as f64).min(ratio(curl.covered, crate::proportions::MIN_CURL_PIP_DEG)).min(0.95);
+                        if curl.samples > 0 {
+                            curl.fraction = curl.fraction.max(0.01);
+                        }
+                    }
+                    (Err(_), Err(_)) => {
+                        if curl.samples > 0 {
+                            curl.label = format!("{f} (needs its tip hold)");
+                            curl.fraction = 0.01;
+                        }
+                    }
+                }
+            }
+            hold_parts.push(hold);
+            curl_parts.push(curl);
+        }
+        let proportions_found = found.is_some();
+        for status in out.iter_mut() {
+            match status.step {
+                FINGER_TIP_HOLD => {
+                    status.state = found_state(&hold_parts, proportions_found);
+                    status.result = (!hold_result.is_empty()).then(|| format!("outer phalanx + marker offset {} mm", hold_result.join(", ")));
+                    status.parts = std::mem::take(&mut hold_parts);
+                }
+                FINGER_CURL => {
+                    status.state = found_state(&curl_parts, curl_parts.iter().any(|p| p.samples > 0));
+                    status.result = (!curl_result.is_empty()).then(|| format!("phalanges {} mm", curl_result.join(", ")));
+                    status.parts = std::mem::take(&mut curl_parts);
+                }
+                _ => {}
+            }
+        }
+        // 2. Press and pinch.
+        let cl = trial.contact_limits;
+        let fingers = profile.fingers();
+        let mut press_parts: Vec<StepPart> = fingers.iter().map(|f| part(f.name(), 0, cl.min_press_samples, targets.press_pitch_deg, "°", Some(cl.max_sd_mm))).collect();
+        let mut pinch_parts: Vec<StepPart> = fingers.iter().map(|f| part(f.name(), 0, 0, 0.0, "", Some(cl.max_sd_mm))).collect();
+        let (mut press_result, mut pinch_result, mut advice) = (Vec::new(), Vec::new(), Vec::new());
+        let mut press_state = None;
+        match contact {
+            ContactStep::NotFound => {
+                // Not found yet: the presses found so far (two are needed for the step).
+                let all = trial.all_samples.unwrap_or(trial.samples);
+                for (finger, a, b) in crate::contact::find_presses(all, &fingers, &self.poses, cl) {
+                    if let Some(k) = fingers.iter().position(|f| *f == finger) {
+                        let p = &mut press_parts[k];
+                        p.samples = all[finger.tip_marker().index()].iter().filter(|x| x.0 >= a && x.0 <= b).count();
+                        p.label = format!("{finger} (found)");
+                        p.fraction = 0.25;
+                    }
+                }
+            }
+            ContactStep::Rejected { message, .. } => press_state = Some(StepState::Rejected(message.clone())),
+            ContactStep::Fitted(c) => {
+                for (k, f) in fingers.iter().enumerate() {
+                    if let Some(p) = c.presses.iter().find(|p| p.finger == *f) {
+                        let q = &mut press_parts[k];
+                        q.samples = p.samples;
+                        q.covered = p.pitch_range_deg;
+                        q.rms_mm = Some(p.rms_mm);
+                        q.centre_sd_mm = Some(p.s_sd_mm);
+                        q.fraction = ratio(p.samples as f64, cl.min_press_samples as f64).min(ratio(p.pitch_range_deg, targets.press_pitch_deg)).min(ratio(cl.max_sd_mm, p.s_sd_mm));
+                        press_result.push(format!("{f} {:.1}", p.s_mm));
+                    }
+                    let q = &mut pinch_parts[k];
+                    let tip = c.tips.iter().find(|t| t.finger == *f);
+                    let pinch = c.pinches.iter().find(|p| p.finger == *f);
+                    if let Some(p) = pinch {
+                        q.samples = p.samples;
+                        q.needed_samples = cl.min_pinch_samples;
+                    } else if *f == Finger::Thumb {
+                        q.samples = c.pinches.iter().map(|p| p.samples).sum();
+                    }
+                    if let Some(t) = tip.filter(|t| t.radius_mm.is_finite()) {
+                        let sd = t.radius_sd_mm.max(t.offset_sd_mm);
+                        q.centre_sd_mm = Some(sd);
+                        q.fraction = if t.applied { 1.0 } else { ratio(cl.max_sd_mm, sd).min(0.95) };
+                        if t.applied {
+                            pinch_result.push(format!("{f} {:.1}/{:.1}", t.radius_mm, t.offset_mm));
+                        }
+                    }
+                    if pinch.is_none() && *f != Finger::Thumb {
+                        q.label = format!("{f} (no pinch{})", if q.fraction >= 1.0 { ": radius through the thumb's" } else { "" });
+                    }
+                }
+                advice = c.advice.clone();
+            }
+        }
+        let any_pinch = matches!(contact, ContactStep::Fitted(c) if !c.pinches.is_empty());
+        for status in out.iter_mut() {
+            match status.step {
+                TIP_PRESS => {
+                    status.state = press_state.clone().unwrap_or_else(|| found_state(&press_parts, !matches!(contact, ContactStep::NotFound)));
+                    status.result = (!press_result.is_empty()).then(|| format!("tip radius + marker offset {} mm", press_result.join(", ")));
+                    status.parts = std::mem::take(&mut press_parts);
+                }
+                PINCH => {
+                    status.state = if any_pinch { found_state(&pinch_parts, true) } else { StepState::Missing };
+                    status.result = (!pinch_result.is_empty()).then(|| format!("tip radius / marker offset {} mm", pinch_result.join(", ")));
+                    status.parts = if any_pinch || !pinch_result.is_empty() { std::mem::take(&mut pinch_parts) } else { Vec::new() };
+                }
+                _ => {}
+            }
+            if matches!(status.step, TIP_PRESS | PINCH) && !status.is_done() && !advice.is_empty() {
+                status.instruction = format!("{}; to repeat: {}", status.instruction, advice.join("; "));
+            }
+        }
+        out
     }
 }
 
