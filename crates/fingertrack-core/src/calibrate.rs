@@ -257,6 +257,9 @@ pub struct Calibrator {
     poses: Vec<(u64, Rigid)>,
     /// (frame, ts) of the first and the last frame used that had a timestamp: the frame rate.
     timed: Option<((u64, f64), (u64, f64))>,
+    /// The last tip-hold/curl fit per long finger, reused while its inputs stay the same
+    /// ([`progress::ProportionCache`]).
+    proportion_cache: progress::ProportionCache,
 }
 
 impl Calibrator {
@@ -277,6 +280,7 @@ impl Calibrator {
             assigner: Assigner::new(),
             poses: Vec::new(),
             timed: None,
+            proportion_cache: Default::default(),
         }
     }
 
@@ -484,7 +488,7 @@ impl Calibrator {
                 for (lf, (_, c, _, _)) in long_fingers.iter_mut().zip(&circles) {
                     let after: Vec<(u64, DVec3)> =
                         samples[lf.finger.tip_marker().index()].iter().filter(|s| s.0 >= cut).map(|s| (s.0, frame.inverse_transform_point(s.1))).collect();
-                    let p = crate::proportions::fit_finger(lf.finger, &mut lf.geometry, &after, (4.0 * c.rms).max(1.0), limits);
+                    let p = self.proportion_cache.fit_finger(lf.finger, &mut lf.geometry, after, (4.0 * c.rms).max(1.0), limits);
                     lf.coupling = p.coupling;
                     fingers.push(p);
                 }

@@ -741,6 +741,38 @@ pub(super) struct Trial<'a> {
     pub contact_limits: &'a ContactLimits,
 }
 
+/// The last [`crate::proportions::fit_finger`] of each long finger with its inputs: the guide
+/// evaluates the progress twice a second, and once the contact step has begun the tip-hold and
+/// curl samples (cut there) no longer change, so their fits (the curl's is the costliest part of
+/// a progress evaluation) are reused while the inputs are exactly the same, with the same result.
+#[derive(Debug, Default)]
+pub(super) struct ProportionCache(std::sync::Mutex<Vec<CachedProportions>>);
+
+#[derive(Debug)]
+struct CachedProportions {
+    geometry: LongFingerGeometry,
+    after: Vec<(u64, DVec3)>,
+    delta: f64,
+    fitted: LongFingerGeometry,
+    result: crate::proportions::FingerProportions,
+}
+
+impl ProportionCache {
+    /// [`crate::proportions::fit_finger`], or its last result for exactly these inputs.
+    pub(super) fn fit_finger(&self, finger: Finger, geometry: &mut LongFingerGeometry, after: Vec<(u64, DVec3)>, delta: f64, limits: &CalibrationLimits) -> crate::proportions::FingerProportions {
+        let mut cache = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(c) = cache.iter().find(|c| c.result.finger == finger && c.geometry == *geometry && c.delta == delta && c.after == after) {
+            *geometry = c.fitted;
+            return c.result.clone();
+        }
+        let before = *geometry;
+        let result = crate::proportions::fit_finger(finger, geometry, &after, delta, limits);
+        cache.retain(|c| c.result.finger != finger);
+        cache.push(CachedProportions { geometry: before, after, delta, fitted: *geometry, result: result.clone() });
+        result
+    }
+}
+
 fn part(label: impl Into<String>, samples: usize, needed_samples: usize, needed: f64, unit: &'static str, max_sd: Option<f64>) -> StepPart {
     StepPart { label: label.into(), samples, needed_samples, covered: 0.0, needed, unit, rms_mm: None, centre_sd_mm: None, max_centre_sd_mm: max_sd, fraction: 0.0, problem: None }
 }
@@ -1019,7 +1051,7 @@ slots = [["thumb_tip"], ["thumb_nail"], ["index"], ["middle"], ["ring"], ["littl
         let hand = device(FOUR_FINGERS);
         let mut c = Calibrator::new(&hand);
         let start = c.progress();
-        assert_eq!(start.steps.len(), 1, "no thumb, no thumb steps");
+        assert_eq!(start.steps.iter().map(|s| s.step).collect::<Vec<_>>(), [FINGER_SPRAWL, FINGER_TIP_HOLD, FINGER_CURL, TIP_PRESS], "no thumb: no thumb steps, no pinch");
         assert_eq!(start.steps[0].step, FINGER_SPRAWL);
         assert_eq!(start.steps[0].state, StepState::Missing);
         let theta = |n: u64| (-10.0 + 0.25 * n as f64).to_radians();
@@ -1076,6 +1108,78 @@ slots = [["thumb_tip"], ["thumb_nail"], ["index"], ["middle"], ["ring"], ["littl
         }
     }
 
+    /// Long finger k's marker with its MCP flexed by θ and only its DIP bent by α (rad), the
+    /// geometry of [`sprawl_marker`]: the DIP 80 − L3' from the MCP on the straight finger's ray,
+    /// the marker L3' = 26 mm beyond it (distal 20 + offset 6).
+    fn hold_marker(k: usize, theta: f64, alpha: f64) -> DVec3 {
+        let mcp = DVec3::new(0.0, -20.0 * k as f64, -30.0);
+        let spread = (8.0 * k as f64 - 12.0).to_radians();
+        let along = DVec3::new(spread.cos(), spread.sin(), 0.0);
+        let dir = |a: f64| along * a.cos() - DVec3::Z * a.sin();
+        mcp + 54.0 * dir(theta) + 26.0 * dir(theta + alpha)
+    }
+
+    /// The tip-hold step on a synthetic recording: the sprawl (each finger 0–70° and back, twice),
+    /// then each finger in turn bends only its DIP 0–70° with the MCP at 20° and the PIP straight.
+    /// The step is missing after the sprawl, in progress while the fingers hold one by one (its
+    /// fraction never down), done once all four did; L3' is 26 mm to 0.05 mm (noiseless) and the
+    /// profile's distal 26 − 6 = 20 mm, the rest split by φ; the curl and the press stay missing.
+    #[test]
+    fn tip_hold_goes_missing_in_progress_done() {
+        let hand = device(FOUR_FINGERS);
+        let mut c = Calibrator::new(&hand);
+        let mut n = 0u64;
+        let sprawl = |n: u64| (35.0 - 35.0 * (n as f64 * std::f64::consts::TAU / 240.0).cos()).to_radians();
+        while n < 480 {
+            let k = (n % 4) as usize;
+            c.add_frame(&frame_with(n, &[sprawl_marker(k, sprawl(n))]));
+            n += 1;
+        }
+        let p = c.progress();
+        assert!(p.steps[0].is_done(), "{}", p.steps[0]);
+        assert_eq!(p.steps.iter().map(|s| s.step).collect::<Vec<_>>(), [FINGER_SPRAWL, FINGER_TIP_HOLD, FINGER_CURL, TIP_PRESS]);
+        assert!(p.steps[1..].iter().all(|s| s.state == StepState::Missing), "{:?}", p.steps);
+        // The hold: 320 frames per finger (80 samples of its marker), 4 cycles of 0–70°.
+        let rest = 20f64.to_radians();
+        let (mut saw_in_progress, mut last) = (false, 0.0);
+        for holding in 0..4usize {
+            for i in 0..320u64 {
+                let k = (n % 4) as usize;
+                let alpha = if k == holding { (35.0 - 35.0 * (i as f64 * std::f64::consts::TAU / 80.0).cos()).to_radians() } else { 0.0 };
+                c.add_frame(&frame_with(n, &[hold_marker(k, rest, alpha)]));
+                n += 1;
+                if i % 40 == 39 {
+                    let s = c.progress().steps[1].clone();
+                    assert!(s.fraction() + 1e-12 >= last, "fraction down at frame {n}: {s}");
+                    last = s.fraction();
+                    if holding < 3 {
+                        assert!(!s.is_done(), "done before the little finger held: {s}");
+                    }
+                    saw_in_progress |= matches!(s.state, StepState::InProgress(f) if f > 0.0);
+                }
+            }
+        }
+        assert!(saw_in_progress);
+        let p = c.progress();
+        let hold = &p.steps[1];
+        assert!(hold.is_done(), "{hold}");
+        for part in &hold.parts {
+            assert!((part.covered - 70.0).abs() < 1.0 && part.samples >= 60, "{hold}");
+        }
+        assert_eq!(p.steps[2].state, StepState::Missing, "no curl: {}", p.steps[2]);
+        assert_eq!(p.steps[3].state, StepState::Missing, "no press: {}", p.steps[3]);
+        let (profile, report) = c.finish().unwrap();
+        assert_eq!(report.steps, p.steps, "finish reports what progress showed");
+        let ProportionStep::Found { fingers, .. } = &report.proportions else { panic!("{report}") };
+        for (f, fp) in profile.long_fingers.iter().zip(fingers) {
+            let h = fp.hold.as_ref().unwrap();
+            assert!((h.outer_mm - 26.0).abs() < 0.05, "{:?}: L3' {}", f.finger, h.outer_mm);
+            let [l1, l2, l3] = f.geometry.lengths;
+            assert!((l3 - 20.0).abs() < 0.05 && (l1 / l2 - crate::long_finger::PHI).abs() < 1e-9, "{:?}", f.geometry.lengths);
+            assert!((l1 + l2 + l3 - 74.0).abs() < 0.05);
+        }
+    }
+
     /// A hand whose thumb never moved (its markers absent): the thumb steps are missing, with
     /// what to do, and the required steps are not done.
     #[test]
@@ -1088,7 +1192,8 @@ slots = [["thumb_tip"], ["thumb_nail"], ["index"], ["middle"], ["ring"], ["littl
             c.add_frame(&frame_with(n, &markers));
         }
         let p = c.progress();
-        assert_eq!(p.steps.iter().map(|s| s.step).collect::<Vec<_>>(), [FINGER_SPRAWL, THUMB_CIRCLING, THUMB_BENDING]);
+        assert_eq!(p.steps.iter().map(|s| s.step).collect::<Vec<_>>(), [FINGER_SPRAWL, THUMB_CIRCLING, THUMB_BENDING, FINGER_TIP_HOLD, FINGER_CURL, TIP_PRESS, PINCH]);
+        assert!(p.steps[3..].iter().all(|s| s.state == StepState::Missing && !s.required), "{:?}", p.steps);
         assert!(p.steps[0].is_done(), "{}", p.steps[0]);
         let circling = &p.steps[1];
         assert_eq!(circling.state, StepState::Missing);
