@@ -180,55 +180,11 @@ impl fmt::Display for CalibrationReport {
         writeln!(f, "  steps found in the recording:")?;
         for step in &self.steps {
             writeln!(f, "    {step}")?;
-        }
-        match &self.proportions {
-            ProportionStep::NotFound => writeln!(
-                f,
-                "    finger tip hold and curl: not in the recording → φ proportions and the paper's coupling; to measure them, end the calibration by bending each finger tip alone (its middle phalanx held straight, 0–70°), then curling all fingers (middle and end joints, knuckles still, 0–100°)"
-            )?,
-            ProportionStep::Found { first_frame, fingers } => {
-                writeln!(f, "    finger tip hold and curl: from frame {first_frame}")?;
-                for p in fingers {
-                    let name = p.finger.name();
-                    match &p.hold {
-                        Ok(h) => writeln!(
-                            f,
-                            "      {name:<8} tip hold: frames {}–{}, {} samples over {:.0}°, rms {:.2} mm → outer phalanx + offset {:.2} ± {:.2} mm (DIP {:+.1} mm from the straight chain)",
-                            h.first_frame, h.last_frame, h.samples, h.arc_deg, h.rms_mm, h.outer_mm, h.outer_sd_mm, h.dip_mismatch_mm
-                        )?,
-                        Err(m) => writeln!(f, "      {name:<8} {m}")?,
-                    }
-                    match &p.curl {
-                        Ok(c) => {
-                            writeln!(
-                                f,
-                                "      {name:<8} curl: frames {}–{}, {} samples to PIP {:.0}°, rms {:.2} mm → proximal {:.1} ± {:.1}, middle {:.1} ± {:.1}, distal {:.1} mm; MCP {:.1} ± {:.1}°; DIP = {:.2} ± {:.2} · (PIP − {:.0} ± {:.0}°)",
-                                c.first_frame, c.last_frame, c.samples, c.max_pip_deg, c.rms_mm, c.lengths[0], c.length_sd[0], c.lengths[1], c.length_sd[1], c.lengths[2],
-                                c.mcp_flexion_deg, c.mcp_flexion_sd_deg, c.ratio, c.ratio_sd, c.onset_deg, c.onset_sd_deg
-                            )?;
-                            match c.coupling {
-                                Some(Coupling::Quadratic { c0, c1, c2 }) => writeln!(
-                                    f,
-                                    "      {name:<8} coupling: q(d) = {c0:.3} + {c1:.3}·d + {c2:.3}·d² (within {:.1}° of the fitted law's DIP over PIP 0–100°), applied",
-                                    c.coupling_dip_error_deg
-                                )?,
-                                Some(other) => writeln!(f, "      {name:<8} coupling: {other:?}, applied")?,
-                                None => writeln!(f, "      {name:<8} coupling: ratio undetermined (SD above {}) → the paper's; curl further and more slowly", crate::proportions::MAX_RATIO_SD)?,
-                            }
-                        }
-                        Err(m) => writeln!(f, "      {name:<8} {m}")?,
-                    }
-                    let [l1, l2, l3] = p.lengths;
-                    let what = match (&p.hold, &p.curl) {
-                        (Ok(_), Ok(_)) => "measured",
-                        (Ok(_), Err(_)) => "distal measured, proximal/middle split by φ",
-                        _ => "φ split kept",
-                    };
-                    writeln!(f, "      {name:<8} lengths {l1:.1}/{l2:.1}/{l3:.1} mm ({what})")?;
-                }
+            for line in &step.details {
+                writeln!(f, "      {line}")?;
             }
         }
-        write!(f, "{}", self.contact)
+        Ok(())
     }
 }
 

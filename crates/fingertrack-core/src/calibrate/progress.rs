@@ -105,6 +105,10 @@ pub struct StepStatus {
     /// The values fitted from the samples so far (when there is a fit), e.g. lengths.
     pub result: Option<String>,
     pub parts: Vec<StepPart>,
+    /// More lines for the offline report ([`CalibrationReport`]'s display, below the step's
+    /// line): per finger what the fit measured (frames, values with their SDs), what was applied
+    /// and what to repeat. Empty for the steps whose line says it all.
+    pub details: Vec<String>,
 }
 
 impl StepStatus {
@@ -564,6 +568,7 @@ impl Calibrator {
             ),
             result,
             parts,
+            details: Vec::new(),
         };
         if long.len() < 2 {
             status.state = StepState::Rejected("at least two long fingers are needed to find the hand's up vector".to_string());
@@ -643,6 +648,7 @@ impl Calibrator {
             ),
             result,
             parts: vec![part],
+            details: Vec::new(),
         }
     }
 
@@ -656,6 +662,7 @@ impl Calibrator {
             instruction: "after the circling, bend the thumb at its middle joint (MCP, 0–50°) several times with its base still, the tip joint nearly straight".to_string(),
             result: None,
             parts: Vec::new(),
+            details: Vec::new(),
         };
         let Some(start) = bend_start else { return status };
         let tip = &samples[MarkerName::ThumbTip.index()];
@@ -773,6 +780,60 @@ impl ProportionCache {
     }
 }
 
+/// The tip hold's report lines: where the step starts, per finger the DIP-hold circle.
+fn hold_details(proportions: &ProportionStep) -> Vec<String> {
+    let ProportionStep::Found { first_frame, fingers } = proportions else {
+        return vec!["not in the recording → φ proportions and the paper's coupling".to_string()];
+    };
+    let mut out = vec![format!("tip hold and curl from frame {first_frame}")];
+    for p in fingers {
+        let name = p.finger.name();
+        out.push(match &p.hold {
+            Ok(h) => format!(
+                "{name:<8} frames {}–{}, {} samples over {:.0}°, rms {:.2} mm → outer phalanx + offset {:.2} ± {:.2} mm (DIP {:+.1} mm from the straight chain)",
+                h.first_frame, h.last_frame, h.samples, h.arc_deg, h.rms_mm, h.outer_mm, h.outer_sd_mm, h.dip_mismatch_mm
+            ),
+            Err(m) => format!("{name:<8} {m}"),
+        });
+    }
+    out
+}
+
+/// The curl's report lines: per finger the fit, its coupling and the lengths the profile got.
+fn curl_details(proportions: &ProportionStep) -> Vec<String> {
+    let ProportionStep::Found { fingers, .. } = proportions else { return Vec::new() };
+    let mut out = Vec::new();
+    for p in fingers {
+        let name = p.finger.name();
+        match &p.curl {
+            Ok(c) => {
+                out.push(format!(
+                    "{name:<8} frames {}–{}, {} samples to PIP {:.0}°, rms {:.2} mm → proximal {:.1} ± {:.1}, middle {:.1} ± {:.1}, distal {:.1} mm; MCP {:.1} ± {:.1}°; DIP = {:.2} ± {:.2} · (PIP − {:.0} ± {:.0}°)",
+                    c.first_frame, c.last_frame, c.samples, c.max_pip_deg, c.rms_mm, c.lengths[0], c.length_sd[0], c.lengths[1], c.length_sd[1], c.lengths[2],
+                    c.mcp_flexion_deg, c.mcp_flexion_sd_deg, c.ratio, c.ratio_sd, c.onset_deg, c.onset_sd_deg
+                ));
+                out.push(match c.coupling {
+                    Some(Coupling::Quadratic { c0, c1, c2 }) => format!(
+                        "{name:<8} coupling: q(d) = {c0:.3} + {c1:.3}·d + {c2:.3}·d² (within {:.1}° of the fitted law's DIP over PIP 0–100°), applied",
+                        c.coupling_dip_error_deg
+                    ),
+                    Some(other) => format!("{name:<8} coupling: {other:?}, applied"),
+                    None => format!("{name:<8} coupling: ratio undetermined (SD above {}) → the paper's; curl further and more slowly", crate::proportions::MAX_RATIO_SD),
+                });
+            }
+            Err(m) => out.push(format!("{name:<8} {m}")),
+        }
+        let [l1, l2, l3] = p.lengths;
+        let what = match (&p.hold, &p.curl) {
+            (Ok(_), Ok(_)) => "measured",
+            (Ok(_), Err(_)) => "distal measured, proximal/middle split by φ",
+            _ => "φ split kept",
+        };
+        out.push(format!("{name:<8} lengths {l1:.1}/{l2:.1}/{l3:.1} mm ({what})"));
+    }
+    out
+}
+
 fn part(label: impl Into<String>, samples: usize, needed_samples: usize, needed: f64, unit: &'static str, max_sd: Option<f64>) -> StepPart {
     StepPart { label: label.into(), samples, needed_samples, covered: 0.0, needed, unit, rms_mm: None, centre_sd_mm: None, max_centre_sd_mm: max_sd, fraction: 0.0, problem: None }
 }
@@ -799,6 +860,7 @@ impl Calibrator {
             instruction: instruction.to_string(),
             result: None,
             parts: Vec::new(),
+            details: Vec::new(),
         };
         if long > 0 {
             out.push(blank(FINGER_TIP_HOLD, HOLD_DETERMINES, HOLD_INSTRUCTION));
@@ -900,11 +962,13 @@ impl Calibrator {
         for status in out.iter_mut() {
             match status.step {
                 FINGER_TIP_HOLD => {
+                    status.details = hold_details(proportions);
                     status.state = found_state(&hold_parts, proportions_found);
                     status.result = (!hold_result.is_empty()).then(|| format!("outer phalanx + marker offset {} mm", hold_result.join(", ")));
                     status.parts = std::mem::take(&mut hold_parts);
                 }
                 FINGER_CURL => {
+                    status.details = curl_details(proportions);
                     status.state = found_state(&curl_parts, curl_parts.iter().any(|p| p.samples > 0));
                     status.result = (!curl_result.is_empty()).then(|| format!("phalanges {} mm", curl_result.join(", ")));
                     status.parts = std::mem::take(&mut curl_parts);
@@ -972,6 +1036,9 @@ impl Calibrator {
         for status in out.iter_mut() {
             match status.step {
                 TIP_PRESS => {
+                    // The contact step's own lines: its frames, per finger the press, the pinch
+                    // and the radius and offset fitted, what to repeat.
+                    status.details = contact.to_string().lines().map(|l| l.trim().to_string()).filter(|l| !l.is_empty()).collect();
                     status.state = press_state.clone().unwrap_or_else(|| found_state(&press_parts, !matches!(contact, ContactStep::NotFound)));
                     status.result = (!press_result.is_empty()).then(|| format!("tip radius + marker offset {} mm", press_result.join(", ")));
                     status.parts = std::mem::take(&mut press_parts);
