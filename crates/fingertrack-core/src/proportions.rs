@@ -705,6 +705,37 @@ pub fn fit_finger(
     FingerProportions { finger, hold, curl, lengths: geometry.lengths, coupling }
 }
 
+// --- Progress helpers (for the guided calibration's step list, `calibrate::progress`) ---
+
+/// A rough PIP angle (degrees) the curl samples so far reached, for the guide's progress before
+/// [`fit_curl`] can fit them: the smallest MCP-to-marker distance of the `samples` (hand
+/// coordinates) relative to the straight distance R, turned into the PIP angle of a chain with
+/// the MCP straight, L3' = `outer`, the rest split by φ and DIP = ⅔·PIP (the classic relation),
+/// by bisection over 0–100° (where that distance falls monotonically). 0 when there are no samples. Only a guide: the fit's own
+/// [`CurlFit::max_pip_deg`] replaces it once the curl is fitted.
+pub fn curl_pip_estimate_deg(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec3)]) -> f64 {
+    let r = geometry.straight_distance();
+    let d_min = samples.iter().map(|s| (s.1 - geometry.mcp).length() / r).fold(f64::INFINITY, f64::min);
+    if !(d_min.is_finite() && r > outer && outer > 0.0) {
+        return 0.0;
+    }
+    let rest = r - outer;
+    let (l1, l2) = (rest * PHI / (1.0 + PHI), rest / (1.0 + PHI));
+    let d = |pip: f64| relative_distance(l1, l2, outer, pip, 2.0 / 3.0 * pip);
+    let (mut lo, mut hi) = (0.0f64, 100f64.to_radians());
+    if d_min >= d(lo) {
+        return 0.0;
+    }
+    if d_min <= d(hi) {
+        return hi.to_degrees();
+    }
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if d(mid) > d_min { lo = mid } else { hi = mid }
+    }
+    (0.5 * (lo + hi)).to_degrees()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -822,33 +853,3 @@ mod tests {
     }
 }
 
-// --- Progress helpers (for the guided calibration's step list, `calibrate::progress`) ---
-
-/// A rough PIP angle (degrees) the curl samples so far reached, for the guide's progress before
-/// [`fit_curl`] can fit them: the smallest MCP-to-marker distance of the `samples` (hand
-/// coordinates) relative to the straight distance R, turned into the PIP angle of a chain with
-/// the MCP straight, L3' = `outer`, the rest split by φ and DIP = ⅔·PIP (the classic relation),
-/// by bisection over 0–100° (where that distance falls monotonically). 0 when there are no samples. Only a guide: the fit's own
-/// [`CurlFit::max_pip_deg`] replaces it once the curl is fitted.
-pub fn curl_pip_estimate_deg(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec3)]) -> f64 {
-    let r = geometry.straight_distance();
-    let d_min = samples.iter().map(|s| (s.1 - geometry.mcp).length() / r).fold(f64::INFINITY, f64::min);
-    if !(d_min.is_finite() && r > outer && outer > 0.0) {
-        return 0.0;
-    }
-    let rest = r - outer;
-    let (l1, l2) = (rest * PHI / (1.0 + PHI), rest / (1.0 + PHI));
-    let d = |pip: f64| relative_distance(l1, l2, outer, pip, 2.0 / 3.0 * pip);
-    let (mut lo, mut hi) = (0.0f64, 100f64.to_radians());
-    if d_min >= d(lo) {
-        return 0.0;
-    }
-    if d_min <= d(hi) {
-        return hi.to_degrees();
-    }
-    for _ in 0..50 {
-        let mid = 0.5 * (lo + hi);
-        if d(mid) > d_min { lo = mid } else { hi = mid }
-    }
-    (0.5 * (lo + hi)).to_degrees()
-}

@@ -1247,6 +1247,28 @@ slots = [["thumb_tip"], ["thumb_nail"], ["index"], ["middle"], ["ring"], ["littl
         }
     }
 
+    /// The curl's PIP estimate inverts the chain it assumes: markers of a finger with the φ split
+    /// of R − L3', DIP = ⅔ PIP and the MCP straight give back the deepest PIP (50°); no samples or
+    /// a straight finger give 0.
+    #[test]
+    fn curl_pip_estimate_inverts_its_chain() {
+        use crate::long_finger::{LongFingerAngles, LongFingerGeometry, PHI, forward};
+        let (r, outer, t) = (92.0, 26.0, 6.0);
+        let rest = r - outer;
+        let g = LongFingerGeometry::new(DVec3::new(1.0, 2.0, -30.0), DVec3::Z, DVec3::X, 1.0, [rest * PHI / (1.0 + PHI), rest / (1.0 + PHI), outer - t], t);
+        assert!((g.straight_distance() - r).abs() < 1e-9);
+        let samples: Vec<(u64, DVec3)> = (0..=50)
+            .map(|i| {
+                let pip = (i as f64).to_radians();
+                (i, forward(&g, &LongFingerAngles { pip, dip: 2.0 / 3.0 * pip, ..Default::default() }).marker)
+            })
+            .collect();
+        let est = crate::proportions::curl_pip_estimate_deg(&g, outer, &samples);
+        assert!((est - 50.0).abs() < 1e-6, "{est}");
+        assert_eq!(crate::proportions::curl_pip_estimate_deg(&g, outer, &[]), 0.0);
+        assert_eq!(crate::proportions::curl_pip_estimate_deg(&g, outer, &samples[..1]), 0.0);
+    }
+
     /// A hand whose thumb never moved (its markers absent): the thumb steps are missing, with
     /// what to do, and the required steps are not done.
     #[test]
