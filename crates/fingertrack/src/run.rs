@@ -60,8 +60,9 @@ pub struct CalibrateArgs {
     /// step, stops by itself when every selected step is well determined.
     #[arg(long)]
     pub live: bool,
-    /// Live: the steps to wait for: "required" (default), "all", or a comma list such as
-    /// "thumb-bending" (the required steps are always included).
+    /// Live: the steps to wait for: "required" (default), "all", or a comma list of
+    /// thumb-bending, finger-tip-hold, finger-curl, tip-press, pinch (the required steps are
+    /// always included).
     #[arg(long)]
     pub steps: Option<String>,
     /// Live: stop after this many seconds even if steps are missing (the profile is written when

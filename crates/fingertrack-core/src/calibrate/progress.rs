@@ -17,8 +17,14 @@
 //! at least [`StepTargets::noise_floor_mm`] (a near-perfect fit to few points does not make a
 //! short arc well determined).
 //!
-//! More steps are added as more functions that return a [`StepStatus`], called from
-//! [`Calibrator::progress_with`] in their place in the order.
+//! The steps, in the order they are recorded: [`FINGER_SPRAWL`] and [`THUMB_CIRCLING`]
+//! (required), then the optional [`THUMB_BENDING`], [`FINGER_TIP_HOLD`], [`FINGER_CURL`],
+//! [`TIP_PRESS`] and [`PINCH`]. The first three are measured on the samples directly; the last
+//! four need the hand frame and fingers of the required steps, so their statuses are what the
+//! fit of [`Calibrator::finish`] did with them ([`crate::proportions::fit_finger`] per long
+//! finger, [`crate::contact::calibrate_contact`]), run by [`Calibrator::progress_with`] once one
+//! of them is found in the samples. Each later step ends the samples of the earlier ones (the
+//! fits use the frames before it), and the statuses are measured on the same samples the fits use.
 
 use super::*;
 
@@ -908,7 +914,9 @@ impl Calibrator {
                     }
                     Err(why) => {
                         let pts: Vec<DVec3> = split.hold.iter().map(|s| s.1).collect();
-                        if let Ok(c) = fit::fit_circle_3d(&pts).map_err(|_| ()).and_then(|c| if pts.len() >= 3 { Ok(c) } else { Err(()) }) {
+                        if pts.len() >= 3
+                            && let Ok(c) = fit::fit_circle_3d(&pts)
+                        {
                             hold.covered = c.arc_deg;
                             hold.rms_mm = Some(c.rms);
                             if pts.len() >= limits.min_samples && c.arc_deg >= crate::proportions::MIN_DIP_HOLD_ARC_DEG && c.rms > limits.max_rms_mm {
@@ -1052,6 +1060,10 @@ impl Calibrator {
             }
             if matches!(status.step, TIP_PRESS | PINCH) && !status.is_done() && !advice.is_empty() {
                 status.instruction = format!("{}; to repeat: {}", status.instruction, advice.join("; "));
+            }
+            // Nothing of a missing step to show but what it determines and what to do.
+            if status.state == StepState::Missing {
+                status.parts.clear();
             }
         }
         out
