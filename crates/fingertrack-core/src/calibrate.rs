@@ -180,55 +180,11 @@ impl fmt::Display for CalibrationReport {
         writeln!(f, "  steps found in the recording:")?;
         for step in &self.steps {
             writeln!(f, "    {step}")?;
-        }
-        match &self.proportions {
-            ProportionStep::NotFound => writeln!(
-                f,
-                "    finger tip hold and curl: not in the recording → φ proportions and the paper's coupling; to measure them, end the calibration by bending each finger tip alone (its middle phalanx held straight, 0–70°), then curling all fingers (middle and end joints, knuckles still, 0–100°)"
-            )?,
-            ProportionStep::Found { first_frame, fingers } => {
-                writeln!(f, "    finger tip hold and curl: from frame {first_frame}")?;
-                for p in fingers {
-                    let name = p.finger.name();
-                    match &p.hold {
-                        Ok(h) => writeln!(
-                            f,
-                            "      {name:<8} tip hold: frames {}–{}, {} samples over {:.0}°, rms {:.2} mm → outer phalanx + offset {:.2} ± {:.2} mm (DIP {:+.1} mm from the straight chain)",
-                            h.first_frame, h.last_frame, h.samples, h.arc_deg, h.rms_mm, h.outer_mm, h.outer_sd_mm, h.dip_mismatch_mm
-                        )?,
-                        Err(m) => writeln!(f, "      {name:<8} {m}")?,
-                    }
-                    match &p.curl {
-                        Ok(c) => {
-                            writeln!(
-                                f,
-                                "      {name:<8} curl: frames {}–{}, {} samples to PIP {:.0}°, rms {:.2} mm → proximal {:.1} ± {:.1}, middle {:.1} ± {:.1}, distal {:.1} mm; MCP {:.1} ± {:.1}°; DIP = {:.2} ± {:.2} · (PIP − {:.0} ± {:.0}°)",
-                                c.first_frame, c.last_frame, c.samples, c.max_pip_deg, c.rms_mm, c.lengths[0], c.length_sd[0], c.lengths[1], c.length_sd[1], c.lengths[2],
-                                c.mcp_flexion_deg, c.mcp_flexion_sd_deg, c.ratio, c.ratio_sd, c.onset_deg, c.onset_sd_deg
-                            )?;
-                            match c.coupling {
-                                Some(Coupling::Quadratic { c0, c1, c2 }) => writeln!(
-                                    f,
-                                    "      {name:<8} coupling: q(d) = {c0:.3} + {c1:.3}·d + {c2:.3}·d² (within {:.1}° of the fitted law's DIP over PIP 0–100°), applied",
-                                    c.coupling_dip_error_deg
-                                )?,
-                                Some(other) => writeln!(f, "      {name:<8} coupling: {other:?}, applied")?,
-                                None => writeln!(f, "      {name:<8} coupling: ratio undetermined (SD above {}) → the paper's; curl further and more slowly", crate::proportions::MAX_RATIO_SD)?,
-                            }
-                        }
-                        Err(m) => writeln!(f, "      {name:<8} {m}")?,
-                    }
-                    let [l1, l2, l3] = p.lengths;
-                    let what = match (&p.hold, &p.curl) {
-                        (Ok(_), Ok(_)) => "measured",
-                        (Ok(_), Err(_)) => "distal measured, proximal/middle split by φ",
-                        _ => "φ split kept",
-                    };
-                    writeln!(f, "      {name:<8} lengths {l1:.1}/{l2:.1}/{l3:.1} mm ({what})")?;
-                }
+            for line in &step.details {
+                writeln!(f, "      {line}")?;
             }
         }
-        write!(f, "{}", self.contact)
+        Ok(())
     }
 }
 
@@ -257,6 +213,9 @@ pub struct Calibrator {
     poses: Vec<(u64, Rigid)>,
     /// (frame, ts) of the first and the last frame used that had a timestamp: the frame rate.
     timed: Option<((u64, f64), (u64, f64))>,
+    /// The last tip-hold/curl fit per long finger, reused while its inputs stay the same
+    /// ([`progress::ProportionCache`]).
+    proportion_cache: progress::ProportionCache,
 }
 
 impl Calibrator {
@@ -277,6 +236,7 @@ impl Calibrator {
             assigner: Assigner::new(),
             poses: Vec::new(),
             timed: None,
+            proportion_cache: Default::default(),
         }
     }
 
@@ -350,7 +310,15 @@ impl Calibrator {
 
     /// Fits the hand and returns its profile, or says what to repeat.
     pub fn finish(self) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
-        let mut steps = self.progress().steps;
+        let targets = StepTargets::default();
+        let (steps, _) = self.base_steps(&self.labelled_samples(), &targets);
+        self.fit(steps, &targets)
+    }
+
+    /// The fit behind [`Calibrator::finish`], without consuming the calibrator: `steps` are the
+    /// required steps' (and the thumb bending's) statuses so far; the optional steps' statuses
+    /// are added from what the fit did with them ([`progress`]).
+    fn fit(&self, mut steps: Vec<StepStatus>, targets: &StepTargets) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
         let hand = &self.hand;
         let limits = &self.limits;
         if self.frames_used == 0 {
@@ -383,14 +351,7 @@ impl Calibrator {
 
         // 1b. The optional contact step comes last: found by its presses (a tip still in the room
         // while the hand moves), cut off before every other fit, fitted at the end.
-        let mut contact_limits = ContactLimits::default();
-        if let Some(((f0, t0), (f1, t1))) = self.timed
-            && f1 > f0
-            && t1 > t0
-        {
-            let rate = (f1 - f0) as f64 / (t1 - t0);
-            contact_limits.window_frames = (0.8 * rate).round().clamp(3.0, 10_000.0) as u64;
-        }
+        let contact_limits = self.contact_limits();
         let contact_start = find_contact_start(&samples, &hand.fingers, &self.poses, &contact_limits);
         let all_samples = contact_start.map(|start| {
             let all = samples.clone();
@@ -483,7 +444,7 @@ impl Calibrator {
                 for (lf, (_, c, _, _)) in long_fingers.iter_mut().zip(&circles) {
                     let after: Vec<(u64, DVec3)> =
                         samples[lf.finger.tip_marker().index()].iter().filter(|s| s.0 >= cut).map(|s| (s.0, frame.inverse_transform_point(s.1))).collect();
-                    let p = crate::proportions::fit_finger(lf.finger, &mut lf.geometry, &after, (4.0 * c.rms).max(1.0), limits);
+                    let p = self.proportion_cache.fit_finger(lf.finger, &mut lf.geometry, after, (4.0 * c.rms).max(1.0), limits);
                     lf.coupling = p.coupling;
                     fingers.push(p);
                 }
@@ -551,6 +512,8 @@ impl Calibrator {
             }
             _ => ContactStep::NotFound,
         };
+        let trial = progress::Trial { samples: &samples, frame: &frame, curl_cut, deltas: circles.iter().map(|(_, c, _, _)| (4.0 * c.rms).max(1.0)).collect(), all_samples: all_samples.as_ref(), contact_limits: &contact_limits };
+        steps.extend(self.optional_steps(&trial, &profile, &proportions, &contact, targets));
         let report = CalibrationReport {
             hand: hand.name.clone(),
             frames_used: self.frames_used,

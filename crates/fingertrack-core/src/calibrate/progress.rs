@@ -17,8 +17,14 @@
 //! at least [`StepTargets::noise_floor_mm`] (a near-perfect fit to few points does not make a
 //! short arc well determined).
 //!
-//! More steps are added as more functions that return a [`StepStatus`], called from
-//! [`Calibrator::progress_with`] in their place in the order.
+//! The steps, in the order they are recorded: [`FINGER_SPRAWL`] and [`THUMB_CIRCLING`]
+//! (required), then the optional [`THUMB_BENDING`], [`FINGER_TIP_HOLD`], [`FINGER_CURL`],
+//! [`TIP_PRESS`] and [`PINCH`]. The first three are measured on the samples directly; the last
+//! four need the hand frame and fingers of the required steps, so their statuses are what the
+//! fit of [`Calibrator::finish`] did with them ([`crate::proportions::fit_finger`] per long
+//! finger, [`crate::contact::calibrate_contact`]), run by [`Calibrator::progress_with`] once one
+//! of them is found in the samples. Each later step ends the samples of the earlier ones (the
+//! fits use the frames before it), and the statuses are measured on the same samples the fits use.
 
 use super::*;
 
@@ -28,6 +34,23 @@ pub const FINGER_SPRAWL: &str = "finger sprawl";
 pub const THUMB_CIRCLING: &str = "thumb circling";
 /// Name of the optional thumb-bending step ([`fit_thumb_links`]).
 pub const THUMB_BENDING: &str = "thumb bending";
+/// Name of the optional tip-hold step (the DIP hold of [`crate::proportions`]).
+pub const FINGER_TIP_HOLD: &str = "finger tip hold";
+/// Name of the optional curl step ([`crate::proportions::fit_curl`]).
+pub const FINGER_CURL: &str = "finger curl";
+/// Name of the optional press step of the contact calibration ([`crate::contact`]).
+pub const TIP_PRESS: &str = "tip press";
+/// Name of the optional pinch step of the contact calibration ([`crate::contact`]).
+pub const PINCH: &str = "pinch";
+
+const HOLD_DETERMINES: &str = "each long finger's outer phalanx + marker offset (with the curl: its phalanx proportions)";
+const HOLD_INSTRUCTION: &str = "one finger at a time, hold its middle phalanx straight with the other hand and bend only its tip, 0–70°, a few times";
+const CURL_DETERMINES: &str = "each long finger's proximal and middle lengths and its own DIP/PIP coupling (else φ and the paper's)";
+const CURL_INSTRUCTION: &str = "curl all fingers at the middle and end joints, knuckles still, 0–100°, slowly, several times";
+const PRESS_DETERMINES: &str = "each finger's tip radius + marker offset, against the table";
+const PRESS_INSTRUCTION: &str = "press each finger pad on the table (the thumb too), one after the other, and rock it from flat to steep";
+const PINCH_DETERMINES: &str = "the tip radii and so the marker offsets (else the nominal offset and default radii)";
+const PINCH_INSTRUCTION: &str = "pinch the thumb against each finger, pads touching, and roll them a little";
 
 /// Where a calibration step stands.
 #[derive(Clone, Debug, PartialEq)]
@@ -88,6 +111,10 @@ pub struct StepStatus {
     /// The values fitted from the samples so far (when there is a fit), e.g. lengths.
     pub result: Option<String>,
     pub parts: Vec<StepPart>,
+    /// More lines for the offline report ([`CalibrationReport`]'s display, below the step's
+    /// line): per finger what the fit measured (frames, values with their SDs), what was applied
+    /// and what to repeat. Empty for the steps whose line says it all.
+    pub details: Vec<String>,
 }
 
 impl StepStatus {
@@ -124,7 +151,9 @@ impl StepStatus {
     pub fn parts_text(&self) -> String {
         let mut out = Vec::new();
         for p in &self.parts {
-            let mut s = if p.unit == "°" {
+            let mut s = if !(p.needed > 0.0) {
+                p.label.clone()
+            } else if p.unit == "°" {
                 format!("{} {:.0}/{:.0}°", p.label, p.covered, p.needed)
             } else {
                 format!("{} {:.3}/{:.3}{}", p.label, p.covered, p.needed, p.unit)
@@ -206,6 +235,12 @@ pub struct StepTargets {
     pub max_thumb_mcp_sd_mm: f64,
     /// Smallest σ (mm) used for a centre's standard deviation: about a tracker's marker noise.
     pub noise_floor_mm: f64,
+    /// Each long finger's DIP arc in the tip hold (degrees; the fit needs
+    /// [`crate::proportions::MIN_DIP_HOLD_ARC_DEG`]).
+    pub tip_hold_arc_deg: f64,
+    /// Each finger's pitch range in the press (degrees; the fit needs
+    /// [`ContactLimits::min_pitch_range_deg`]).
+    pub press_pitch_deg: f64,
 }
 
 impl Default for StepTargets {
@@ -217,6 +252,8 @@ impl Default for StepTargets {
             thumb_bend_arc_deg: 35.0,
             max_thumb_mcp_sd_mm: 1.5,
             noise_floor_mm: 0.2,
+            tip_hold_arc_deg: 40.0,
+            press_pitch_deg: 30.0,
         }
     }
 }
@@ -325,7 +362,7 @@ fn state_of(parts: &[StepPart]) -> StepState {
 
 /// Per-marker samples labelled as [`Calibrator::finish`] labels them, and per marker the reason
 /// it has none (its time slot has too few tracks, or its tracks could not be told apart).
-type Labelled = ([Vec<(u64, DVec3)>; 6], [Option<String>; 6]);
+pub(super) type Labelled = ([Vec<(u64, DVec3)>; 6], [Option<String>; 6]);
 
 impl Calibrator {
     /// The calibration's progress with the default [`StepTargets`]. Cheap enough to call a few
@@ -336,13 +373,21 @@ impl Calibrator {
     }
 
     /// The calibration's progress against `targets`.
+    ///
+    /// The required steps and the thumb bending are measured on the samples directly (those
+    /// `finish` fits them to: before the later steps). The later optional steps (tip hold,
+    /// curl, press, pinch) need the hand frame and the fingers the required steps determine:
+    /// once one of them is found in the samples (the tip-hold/curl step's or the contact step's
+    /// start), the whole fit of [`Calibrator::finish`] runs on the samples so far and their
+    /// statuses are what it did with each, so a step shown done is one `finish` applies, well
+    /// determined. Before, or while the required steps cannot be fitted, they are missing.
+    /// Then a call costs about what `finish` does (see the `calibrate_progress` bench).
     pub fn progress_with(&self, targets: &StepTargets) -> CalibrationProgress {
         let labelled = self.labelled_samples();
-        let mut steps = vec![self.sprawl_status(&labelled, targets)];
-        if self.hand.has_finger(Finger::Thumb) {
-            let bend_start = thumb_bend_start(&labelled.0[MarkerName::ThumbTip.index()], &labelled.0[MarkerName::ThumbNail.index()], &self.limits);
-            steps.push(self.thumb_circling_status(&labelled, bend_start, targets));
-            steps.push(self.thumb_bending_status(&labelled, bend_start, targets));
+        let (mut steps, later_found) = self.base_steps(&labelled, targets);
+        match later_found.then(|| self.fit(steps.clone(), targets)) {
+            Some(Ok((_, report))) => steps = report.steps,
+            _ => steps.extend(self.optional_placeholders()),
         }
         CalibrationProgress {
             hand: self.hand.name.clone(),
@@ -351,6 +396,48 @@ impl Calibrator {
             points_ignored: self.points_ignored,
             steps,
         }
+    }
+
+    /// The statuses of the steps measured on the samples directly: the sprawl, and for a hand
+    /// with a thumb its circling and bending; each on the samples [`Calibrator::finish`] fits it
+    /// to (before the contact step, the sprawl also before the tip hold and curl). Also whether
+    /// a later optional step was found (the tip hold/curl's or the contact step's start).
+    pub(super) fn base_steps(&self, (all, problems): &Labelled, targets: &StepTargets) -> (Vec<StepStatus>, bool) {
+        let contact_start = find_contact_start(all, &self.hand.fingers, &self.poses, &self.contact_limits());
+        let mut samples = all.clone();
+        if let Some(start) = contact_start {
+            samples.iter_mut().for_each(|s| s.retain(|x| x.0 < start));
+        }
+        let long: Vec<Finger> = self.hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
+        let curl_cut = long.iter().filter_map(|f| crate::proportions::curl_step_start(&samples[f.tip_marker().index()], &self.limits)).min();
+        let mut sprawl = samples.clone();
+        if let Some(cut) = curl_cut {
+            for f in &long {
+                sprawl[f.tip_marker().index()].retain(|x| x.0 < cut);
+            }
+        }
+        let mut steps = vec![self.sprawl_status(&(sprawl, problems.clone()), targets)];
+        if self.hand.has_finger(Finger::Thumb) {
+            let labelled = (samples, problems.clone());
+            let bend_start = thumb_bend_start(&labelled.0[MarkerName::ThumbTip.index()], &labelled.0[MarkerName::ThumbNail.index()], &self.limits);
+            steps.push(self.thumb_circling_status(&labelled, bend_start, targets));
+            steps.push(self.thumb_bending_status(&labelled, bend_start, targets));
+        }
+        (steps, contact_start.is_some() || curl_cut.is_some())
+    }
+
+    /// The contact step's limits for this recording: the press window 0.8 s of its frame rate
+    /// (from the frames' `ts`; the default 48 frames without).
+    pub(super) fn contact_limits(&self) -> ContactLimits {
+        let mut limits = ContactLimits::default();
+        if let Some(((f0, t0), (f1, t1))) = self.timed
+            && f1 > f0
+            && t1 > t0
+        {
+            let rate = (f1 - f0) as f64 / (t1 - t0);
+            limits.window_frames = (0.8 * rate).round().clamp(3.0, 10_000.0) as u64;
+        }
+        limits
     }
 
     /// Frames with the hand target so far.
@@ -373,7 +460,7 @@ impl Calibrator {
         &self.hand
     }
 
-    fn labelled_samples(&self) -> Labelled {
+    pub(super) fn labelled_samples(&self) -> Labelled {
         let mut samples: [Vec<(u64, DVec3)>; 6] = Default::default();
         let mut problems: [Option<String>; 6] = Default::default();
         for (s, slot) in self.hand.slots.iter().enumerate() {
@@ -487,6 +574,7 @@ impl Calibrator {
             ),
             result,
             parts,
+            details: Vec::new(),
         };
         if long.len() < 2 {
             status.state = StepState::Rejected("at least two long fingers are needed to find the hand's up vector".to_string());
@@ -566,6 +654,7 @@ impl Calibrator {
             ),
             result,
             parts: vec![part],
+            details: Vec::new(),
         }
     }
 
@@ -579,6 +668,7 @@ impl Calibrator {
             instruction: "after the circling, bend the thumb at its middle joint (MCP, 0–50°) several times with its base still, the tip joint nearly straight".to_string(),
             result: None,
             parts: Vec::new(),
+            details: Vec::new(),
         };
         let Some(start) = bend_start else { return status };
         let tip = &samples[MarkerName::ThumbTip.index()];
@@ -651,6 +741,335 @@ pub(super) fn thumb_bending_outcome(status: &mut StepStatus, outcome: &ThumbBend
     }
 }
 
+/// What [`Calibrator::fit`] hands to the optional steps' statuses: the samples it fitted
+/// (target coordinates, cut before the contact step when there is one), the hand frame, where
+/// the tip-hold/curl step starts, each long finger's inside threshold (mm, profile order), all
+/// samples when the contact step cut them, and the contact step's limits.
+pub(super) struct Trial<'a> {
+    pub samples: &'a [Vec<(u64, DVec3)>; 6],
+    pub frame: &'a Rigid,
+    pub curl_cut: Option<u64>,
+    pub deltas: Vec<f64>,
+    pub all_samples: Option<&'a [Vec<(u64, DVec3)>; 6]>,
+    pub contact_limits: &'a ContactLimits,
+}
+
+/// The last [`crate::proportions::fit_finger`] of each long finger with its inputs: the guide
+/// evaluates the progress twice a second, and once the contact step has begun the tip-hold and
+/// curl samples (cut there) no longer change, so their fits (the curl's is the costliest part of
+/// a progress evaluation) are reused while the inputs are exactly the same, with the same result.
+#[derive(Debug, Default)]
+pub(super) struct ProportionCache(std::sync::Mutex<Vec<CachedProportions>>);
+
+#[derive(Debug)]
+struct CachedProportions {
+    geometry: LongFingerGeometry,
+    after: Vec<(u64, DVec3)>,
+    delta: f64,
+    fitted: LongFingerGeometry,
+    result: crate::proportions::FingerProportions,
+}
+
+impl ProportionCache {
+    /// [`crate::proportions::fit_finger`], or its last result for exactly these inputs.
+    pub(super) fn fit_finger(&self, finger: Finger, geometry: &mut LongFingerGeometry, after: Vec<(u64, DVec3)>, delta: f64, limits: &CalibrationLimits) -> crate::proportions::FingerProportions {
+        let mut cache = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(c) = cache.iter().find(|c| c.result.finger == finger && c.geometry == *geometry && c.delta == delta && c.after == after) {
+            *geometry = c.fitted;
+            return c.result.clone();
+        }
+        let before = *geometry;
+        let result = crate::proportions::fit_finger(finger, geometry, &after, delta, limits);
+        cache.retain(|c| c.result.finger != finger);
+        cache.push(CachedProportions { geometry: before, after, delta, fitted: *geometry, result: result.clone() });
+        result
+    }
+}
+
+/// The tip hold's report lines: where the step starts, per finger the DIP-hold circle.
+fn hold_details(proportions: &ProportionStep) -> Vec<String> {
+    let ProportionStep::Found { first_frame, fingers } = proportions else {
+        return vec!["not in the recording → φ proportions and the paper's coupling".to_string()];
+    };
+    let mut out = vec![format!("tip hold and curl from frame {first_frame}")];
+    for p in fingers {
+        let name = p.finger.name();
+        out.push(match &p.hold {
+            Ok(h) => format!(
+                "{name:<8} frames {}–{}, {} samples over {:.0}°, rms {:.2} mm → outer phalanx + offset {:.2} ± {:.2} mm (DIP {:+.1} mm from the straight chain)",
+                h.first_frame, h.last_frame, h.samples, h.arc_deg, h.rms_mm, h.outer_mm, h.outer_sd_mm, h.dip_mismatch_mm
+            ),
+            Err(m) => format!("{name:<8} {m}"),
+        });
+    }
+    out
+}
+
+/// The curl's report lines: per finger the fit, its coupling and the lengths the profile got.
+fn curl_details(proportions: &ProportionStep) -> Vec<String> {
+    let ProportionStep::Found { fingers, .. } = proportions else { return Vec::new() };
+    let mut out = Vec::new();
+    for p in fingers {
+        let name = p.finger.name();
+        match &p.curl {
+            Ok(c) => {
+                out.push(format!(
+                    "{name:<8} frames {}–{}, {} samples to PIP {:.0}°, rms {:.2} mm → proximal {:.1} ± {:.1}, middle {:.1} ± {:.1}, distal {:.1} mm; MCP {:.1} ± {:.1}°; DIP = {:.2} ± {:.2} · (PIP − {:.0} ± {:.0}°)",
+                    c.first_frame, c.last_frame, c.samples, c.max_pip_deg, c.rms_mm, c.lengths[0], c.length_sd[0], c.lengths[1], c.length_sd[1], c.lengths[2],
+                    c.mcp_flexion_deg, c.mcp_flexion_sd_deg, c.ratio, c.ratio_sd, c.onset_deg, c.onset_sd_deg
+                ));
+                out.push(match c.coupling {
+                    Some(Coupling::Quadratic { c0, c1, c2 }) => format!(
+                        "{name:<8} coupling: q(d) = {c0:.3} + {c1:.3}·d + {c2:.3}·d² (within {:.1}° of the fitted law's DIP over PIP 0–100°), applied",
+                        c.coupling_dip_error_deg
+                    ),
+                    Some(other) => format!("{name:<8} coupling: {other:?}, applied"),
+                    None => format!("{name:<8} coupling: ratio undetermined (SD above {}) → the paper's; curl further and more slowly", crate::proportions::MAX_RATIO_SD),
+                });
+            }
+            Err(m) => out.push(format!("{name:<8} {m}")),
+        }
+        let [l1, l2, l3] = p.lengths;
+        let what = match (&p.hold, &p.curl) {
+            (Ok(_), Ok(_)) => "measured",
+            (Ok(_), Err(_)) => "distal measured, proximal/middle split by φ",
+            _ => "φ split kept",
+        };
+        out.push(format!("{name:<8} lengths {l1:.1}/{l2:.1}/{l3:.1} mm ({what})"));
+    }
+    out
+}
+
+fn part(label: impl Into<String>, samples: usize, needed_samples: usize, needed: f64, unit: &'static str, max_sd: Option<f64>) -> StepPart {
+    StepPart { label: label.into(), samples, needed_samples, covered: 0.0, needed, unit, rms_mm: None, centre_sd_mm: None, max_centre_sd_mm: max_sd, fraction: 0.0, problem: None }
+}
+
+/// In progress (at most 99.9 %) or done from the parts, but never missing once `found`.
+fn found_state(parts: &[StepPart], found: bool) -> StepState {
+    match state_of(parts) {
+        StepState::Missing if found => StepState::InProgress(0.0),
+        s => s,
+    }
+}
+
+impl Calibrator {
+    /// The optional steps after the thumb bending, missing, for when the required steps are not
+    /// done yet (their fits need the hand frame).
+    fn optional_placeholders(&self) -> Vec<StepStatus> {
+        let mut out = Vec::new();
+        let long = self.hand.fingers.iter().filter(|f| **f != Finger::Thumb).count();
+        let blank = |step: &'static str, determines: &str, instruction: &str| StepStatus {
+            step,
+            required: false,
+            state: StepState::Missing,
+            determines: determines.to_string(),
+            instruction: instruction.to_string(),
+            result: None,
+            parts: Vec::new(),
+            details: Vec::new(),
+        };
+        if long > 0 {
+            out.push(blank(FINGER_TIP_HOLD, HOLD_DETERMINES, HOLD_INSTRUCTION));
+            out.push(blank(FINGER_CURL, CURL_DETERMINES, CURL_INSTRUCTION));
+        }
+        out.push(blank(TIP_PRESS, PRESS_DETERMINES, PRESS_INSTRUCTION));
+        if self.hand.has_finger(Finger::Thumb) && long > 0 {
+            out.push(blank(PINCH, PINCH_DETERMINES, PINCH_INSTRUCTION));
+        }
+        out
+    }
+
+    /// The optional steps' statuses from what the fit did with them: the tip hold and the curl
+    /// per long finger ([`crate::proportions::fit_finger`]), the press per finger and the pinch
+    /// ([`crate::contact::calibrate_contact`]); figures of parts not fitted yet come from the
+    /// samples so far.
+    pub(super) fn optional_steps(&self, trial: &Trial, profile: &HandProfile, proportions: &ProportionStep, contact: &ContactStep, targets: &StepTargets) -> Vec<StepStatus> {
+        let mut out = self.optional_placeholders();
+        let limits = &self.limits;
+        // 1. Tip hold and curl, per long finger.
+        let found = match proportions {
+            ProportionStep::Found { fingers, .. } => Some(fingers),
+            ProportionStep::NotFound => None,
+        };
+        let (mut hold_parts, mut curl_parts) = (Vec::new(), Vec::new());
+        let (mut hold_result, mut curl_result) = (Vec::new(), Vec::new());
+        for (k, lf) in profile.long_fingers.iter().enumerate() {
+            let f = lf.finger;
+            let mut hold = part(f.name(), 0, limits.min_samples, targets.tip_hold_arc_deg, "°", Some(crate::proportions::MAX_OUTER_SD_MM));
+            let mut curl = part(f.name(), 0, limits.min_samples, crate::proportions::MIN_CURL_PIP_DEG, "°", Some(crate::proportions::MAX_PHALANX_SD_MM));
+            let fp = found.and_then(|v| v.iter().find(|p| p.finger == f));
+            if let (Some(cut), Some(fp)) = (trial.curl_cut, fp) {
+                let after: Vec<(u64, DVec3)> =
+                    trial.samples[f.tip_marker().index()].iter().filter(|s| s.0 >= cut).map(|s| (s.0, trial.frame.inverse_transform_point(s.1))).collect();
+                let delta = trial.deltas.get(k).copied().unwrap_or(1.0);
+                let split = crate::proportions::split_steps(&after, lf.geometry.mcp, lf.geometry.straight_distance(), delta);
+                hold.samples = split.hold.len();
+                match &fp.hold {
+                    Ok(h) => {
+                        hold.covered = h.arc_deg;
+                        hold.rms_mm = Some(h.rms_mm);
+                        hold.centre_sd_mm = Some(h.outer_sd_mm);
+                        hold.fraction = ratio(h.arc_deg, targets.tip_hold_arc_deg).min(ratio(crate::proportions::MAX_OUTER_SD_MM, h.outer_sd_mm));
+                        hold_result.push(format!("{f} {:.1}", h.outer_mm));
+                    }
+                    Err(why) => {
+                        let pts: Vec<DVec3> = split.hold.iter().map(|s| s.1).collect();
+                        if pts.len() >= 3
+                            && let Ok(c) = fit::fit_circle_3d(&pts)
+                        {
+                            hold.covered = c.arc_deg;
+                            hold.rms_mm = Some(c.rms);
+                            if pts.len() >= limits.min_samples && c.arc_deg >= crate::proportions::MIN_DIP_HOLD_ARC_DEG && c.rms > limits.max_rms_mm {
+                                hold.problem = Some(format!("the {f}'s {why}"));
+                            }
+                        }
+                        // Below 1 until the fit accepts it, whatever the figures say.
+                        hold.fraction = ratio(hold.samples as f64, limits.min_samples as f64).min(ratio(hold.covered, targets.tip_hold_arc_deg)).min(0.95);
+                        if hold.samples > 0 {
+                            hold.fraction = hold.fraction.max(0.01);
+                        }
+                    }
+                }
+                curl.samples = split.curl.len();
+                match (&fp.hold, &fp.curl) {
+                    (_, Ok(c)) => {
+                        curl.covered = c.max_pip_deg;
+                        curl.rms_mm = Some(c.rms_mm);
+                        curl.centre_sd_mm = Some(c.length_sd[0]);
+                        let coupled = c.coupling.is_some();
+                        curl.label = format!("{f} (coupling {})", if coupled { "✓" } else { "undetermined" });
+                        // The coupling too: the step is done when the finger's own law is determined.
+                        curl.fraction = ratio(c.max_pip_deg, crate::proportions::MIN_CURL_PIP_DEG)
+                            .min(ratio(crate::proportions::MAX_PHALANX_SD_MM, c.length_sd[0]))
+                            .min(ratio(crate::proportions::MAX_RATIO_SD, c.ratio_sd));
+                        if !coupled {
+                            curl.fraction = curl.fraction.min(0.95);
+                        }
+                        let [l1, l2, l3] = c.lengths;
+                        curl_result.push(format!("{f} {l1:.1}/{l2:.1}/{l3:.1}{}", if coupled { "" } else { " (paper's coupling)" }));
+                    }
+                    (Ok(h), Err(_)) => {
+                        curl.covered = crate::proportions::curl_pip_estimate_deg(&lf.geometry, h.outer_mm, &split.curl);
+                        curl.fraction = ratio(curl.samples as f64, limits.min_samples as f64).min(ratio(curl.covered, crate::proportions::MIN_CURL_PIP_DEG)).min(0.95);
+                        if curl.samples > 0 {
+                            curl.fraction = curl.fraction.max(0.01);
+                        }
+                    }
+                    (Err(_), Err(_)) => {
+                        if curl.samples > 0 {
+                            curl.label = format!("{f} (needs its tip hold)");
+                            curl.fraction = 0.01;
+                        }
+                    }
+                }
+            }
+            hold_parts.push(hold);
+            curl_parts.push(curl);
+        }
+        let proportions_found = found.is_some();
+        for status in out.iter_mut() {
+            match status.step {
+                FINGER_TIP_HOLD => {
+                    status.details = hold_details(proportions);
+                    status.state = found_state(&hold_parts, proportions_found);
+                    status.result = (!hold_result.is_empty()).then(|| format!("outer phalanx + marker offset {} mm", hold_result.join(", ")));
+                    status.parts = std::mem::take(&mut hold_parts);
+                }
+                FINGER_CURL => {
+                    status.details = curl_details(proportions);
+                    status.state = found_state(&curl_parts, curl_parts.iter().any(|p| p.samples > 0));
+                    status.result = (!curl_result.is_empty()).then(|| format!("phalanges {} mm", curl_result.join(", ")));
+                    status.parts = std::mem::take(&mut curl_parts);
+                }
+                _ => {}
+            }
+        }
+        // 2. Press and pinch.
+        let cl = trial.contact_limits;
+        let fingers = profile.fingers();
+        let mut press_parts: Vec<StepPart> = fingers.iter().map(|f| part(f.name(), 0, cl.min_press_samples, targets.press_pitch_deg, "°", Some(cl.max_sd_mm))).collect();
+        let mut pinch_parts: Vec<StepPart> = fingers.iter().map(|f| part(f.name(), 0, 0, 0.0, "", Some(cl.max_sd_mm))).collect();
+        let (mut press_result, mut pinch_result, mut advice) = (Vec::new(), Vec::new(), Vec::new());
+        let mut press_state = None;
+        match contact {
+            ContactStep::NotFound => {
+                // Not found yet: the presses found so far (two are needed for the step).
+                let all = trial.all_samples.unwrap_or(trial.samples);
+                for (finger, a, b) in crate::contact::find_presses(all, &fingers, &self.poses, cl) {
+                    if let Some(k) = fingers.iter().position(|f| *f == finger) {
+                        let p = &mut press_parts[k];
+                        p.samples = all[finger.tip_marker().index()].iter().filter(|x| x.0 >= a && x.0 <= b).count();
+                        p.label = format!("{finger} (found)");
+                        p.fraction = 0.25;
+                    }
+                }
+            }
+            ContactStep::Rejected { message, .. } => press_state = Some(StepState::Rejected(message.clone())),
+            ContactStep::Fitted(c) => {
+                for (k, f) in fingers.iter().enumerate() {
+                    if let Some(p) = c.presses.iter().find(|p| p.finger == *f) {
+                        let q = &mut press_parts[k];
+                        q.samples = p.samples;
+                        q.covered = p.pitch_range_deg;
+                        q.rms_mm = Some(p.rms_mm);
+                        q.centre_sd_mm = Some(p.s_sd_mm);
+                        q.fraction = ratio(p.samples as f64, cl.min_press_samples as f64).min(ratio(p.pitch_range_deg, targets.press_pitch_deg)).min(ratio(cl.max_sd_mm, p.s_sd_mm));
+                        press_result.push(format!("{f} {:.1}", p.s_mm));
+                    }
+                    let q = &mut pinch_parts[k];
+                    let tip = c.tips.iter().find(|t| t.finger == *f);
+                    let pinch = c.pinches.iter().find(|p| p.finger == *f);
+                    if let Some(p) = pinch {
+                        q.samples = p.samples;
+                        q.needed_samples = cl.min_pinch_samples;
+                    } else if *f == Finger::Thumb {
+                        q.samples = c.pinches.iter().map(|p| p.samples).sum();
+                    }
+                    if let Some(t) = tip.filter(|t| t.radius_mm.is_finite()) {
+                        let sd = t.radius_sd_mm.max(t.offset_sd_mm);
+                        q.centre_sd_mm = Some(sd);
+                        q.fraction = if t.applied { 1.0 } else { ratio(cl.max_sd_mm, sd).min(0.95) };
+                        if t.applied {
+                            pinch_result.push(format!("{f} {:.1}/{:.1}", t.radius_mm, t.offset_mm));
+                        }
+                    }
+                    if pinch.is_none() && *f != Finger::Thumb {
+                        q.label = format!("{f} (no pinch{})", if q.fraction >= 1.0 { ": radius through the thumb's" } else { "" });
+                    }
+                }
+                advice = c.advice.clone();
+            }
+        }
+        let any_pinch = matches!(contact, ContactStep::Fitted(c) if !c.pinches.is_empty());
+        for status in out.iter_mut() {
+            match status.step {
+                TIP_PRESS => {
+                    // The contact step's own lines: its frames, per finger the press, the pinch
+                    // and the radius and offset fitted, what to repeat.
+                    status.details = contact.to_string().lines().map(|l| l.trim().to_string()).filter(|l| !l.is_empty()).collect();
+                    status.state = press_state.clone().unwrap_or_else(|| found_state(&press_parts, !matches!(contact, ContactStep::NotFound)));
+                    status.result = (!press_result.is_empty()).then(|| format!("tip radius + marker offset {} mm", press_result.join(", ")));
+                    status.parts = std::mem::take(&mut press_parts);
+                }
+                PINCH => {
+                    status.state = if any_pinch { found_state(&pinch_parts, true) } else { StepState::Missing };
+                    status.result = (!pinch_result.is_empty()).then(|| format!("tip radius / marker offset {} mm", pinch_result.join(", ")));
+                    status.parts = if any_pinch || !pinch_result.is_empty() { std::mem::take(&mut pinch_parts) } else { Vec::new() };
+                }
+                _ => {}
+            }
+            if matches!(status.step, TIP_PRESS | PINCH) && !status.is_done() && !advice.is_empty() {
+                status.instruction = format!("{}; to repeat: {}", status.instruction, advice.join("; "));
+            }
+            // Nothing of a missing step to show but what it determines and what to do.
+            if status.state == StepState::Missing {
+                status.parts.clear();
+            }
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -711,7 +1130,7 @@ slots = [["thumb_tip"], ["thumb_nail"], ["index"], ["middle"], ["ring"], ["littl
         let hand = device(FOUR_FINGERS);
         let mut c = Calibrator::new(&hand);
         let start = c.progress();
-        assert_eq!(start.steps.len(), 1, "no thumb, no thumb steps");
+        assert_eq!(start.steps.iter().map(|s| s.step).collect::<Vec<_>>(), [FINGER_SPRAWL, FINGER_TIP_HOLD, FINGER_CURL, TIP_PRESS], "no thumb: no thumb steps, no pinch");
         assert_eq!(start.steps[0].step, FINGER_SPRAWL);
         assert_eq!(start.steps[0].state, StepState::Missing);
         let theta = |n: u64| (-10.0 + 0.25 * n as f64).to_radians();
@@ -768,6 +1187,100 @@ slots = [["thumb_tip"], ["thumb_nail"], ["index"], ["middle"], ["ring"], ["littl
         }
     }
 
+    /// Long finger k's marker with its MCP flexed by θ and only its DIP bent by α (rad), the
+    /// geometry of [`sprawl_marker`]: the DIP 80 − L3' from the MCP on the straight finger's ray,
+    /// the marker L3' = 26 mm beyond it (distal 20 + offset 6).
+    fn hold_marker(k: usize, theta: f64, alpha: f64) -> DVec3 {
+        let mcp = DVec3::new(0.0, -20.0 * k as f64, -30.0);
+        let spread = (8.0 * k as f64 - 12.0).to_radians();
+        let along = DVec3::new(spread.cos(), spread.sin(), 0.0);
+        let dir = |a: f64| along * a.cos() - DVec3::Z * a.sin();
+        mcp + 54.0 * dir(theta) + 26.0 * dir(theta + alpha)
+    }
+
+    /// The tip-hold step on a synthetic recording: the sprawl (each finger 0–70° and back, twice),
+    /// then each finger in turn bends only its DIP 0–70° with the MCP at 20° and the PIP straight.
+    /// The step is missing after the sprawl, in progress while the fingers hold one by one (its
+    /// fraction never down), done once all four did; L3' is 26 mm to 0.05 mm (noiseless) and the
+    /// profile's distal 26 − 6 = 20 mm, the rest split by φ; the curl and the press stay missing.
+    #[test]
+    fn tip_hold_goes_missing_in_progress_done() {
+        let hand = device(FOUR_FINGERS);
+        let mut c = Calibrator::new(&hand);
+        let mut n = 0u64;
+        let sprawl = |n: u64| (35.0 - 35.0 * (n as f64 * std::f64::consts::TAU / 240.0).cos()).to_radians();
+        while n < 480 {
+            let k = (n % 4) as usize;
+            c.add_frame(&frame_with(n, &[sprawl_marker(k, sprawl(n))]));
+            n += 1;
+        }
+        let p = c.progress();
+        assert!(p.steps[0].is_done(), "{}", p.steps[0]);
+        assert_eq!(p.steps.iter().map(|s| s.step).collect::<Vec<_>>(), [FINGER_SPRAWL, FINGER_TIP_HOLD, FINGER_CURL, TIP_PRESS]);
+        assert!(p.steps[1..].iter().all(|s| s.state == StepState::Missing), "{:?}", p.steps);
+        // The hold: 320 frames per finger (80 samples of its marker), 4 cycles of 0–70°.
+        let rest = 20f64.to_radians();
+        let (mut saw_in_progress, mut last) = (false, 0.0);
+        for holding in 0..4usize {
+            for i in 0..320u64 {
+                let k = (n % 4) as usize;
+                let alpha = if k == holding { (35.0 - 35.0 * (i as f64 * std::f64::consts::TAU / 80.0).cos()).to_radians() } else { 0.0 };
+                c.add_frame(&frame_with(n, &[hold_marker(k, rest, alpha)]));
+                n += 1;
+                if i % 40 == 39 {
+                    let s = c.progress().steps[1].clone();
+                    assert!(s.fraction() + 1e-12 >= last, "fraction down at frame {n}: {s}");
+                    last = s.fraction();
+                    if holding < 3 {
+                        assert!(!s.is_done(), "done before the little finger held: {s}");
+                    }
+                    saw_in_progress |= matches!(s.state, StepState::InProgress(f) if f > 0.0);
+                }
+            }
+        }
+        assert!(saw_in_progress);
+        let p = c.progress();
+        let hold = &p.steps[1];
+        assert!(hold.is_done(), "{hold}");
+        for part in &hold.parts {
+            assert!((part.covered - 70.0).abs() < 1.0 && part.samples >= 60, "{hold}");
+        }
+        assert_eq!(p.steps[2].state, StepState::Missing, "no curl: {}", p.steps[2]);
+        assert_eq!(p.steps[3].state, StepState::Missing, "no press: {}", p.steps[3]);
+        let (profile, report) = c.finish().unwrap();
+        assert_eq!(report.steps, p.steps, "finish reports what progress showed");
+        let ProportionStep::Found { fingers, .. } = &report.proportions else { panic!("{report}") };
+        for (f, fp) in profile.long_fingers.iter().zip(fingers) {
+            let h = fp.hold.as_ref().unwrap();
+            assert!((h.outer_mm - 26.0).abs() < 0.05, "{:?}: L3' {}", f.finger, h.outer_mm);
+            let [l1, l2, l3] = f.geometry.lengths;
+            assert!((l3 - 20.0).abs() < 0.05 && (l1 / l2 - crate::long_finger::PHI).abs() < 1e-9, "{:?}", f.geometry.lengths);
+            assert!((l1 + l2 + l3 - 74.0).abs() < 0.05);
+        }
+    }
+
+    /// The curl's PIP estimate inverts the chain it assumes: markers of a finger with the φ split
+    /// of R − L3', DIP = ⅔ PIP and the MCP straight give back the deepest PIP (50°); no samples or
+    /// a straight finger give 0.
+    #[test]
+    fn curl_pip_estimate_inverts_its_chain() {
+        use crate::long_finger::{LongFingerAngles, LongFingerGeometry, PHI, forward};
+        let (r, outer, t) = (92.0, 26.0, 6.0);
+        let rest = r - outer;
+        let g = LongFingerGeometry::new(DVec3::new(1.0, 2.0, -30.0), DVec3::Z, DVec3::X, 1.0, [rest * PHI / (1.0 + PHI), rest / (1.0 + PHI), outer - t], t);
+        assert!((g.straight_distance() - r).abs() < 1e-9);
+        let samples: Vec<(u64, DVec3)> = (0..=50)
+            .map(|i| {
+                let pip = (i as f64).to_radians();
+                (i, forward(&g, &LongFingerAngles { pip, dip: 2.0 / 3.0 * pip, ..Default::default() }).marker)
+            })
+            .collect();
+        let est = crate::proportions::curl_pip_estimate_deg(&g, outer, &samples);
+        assert!((est - 50.0).abs() < 1e-6, "{est}");
+        assert_eq!(crate::proportions::curl_pip_estimate_deg(&g, outer, &[]), 0.0);
+        assert_eq!(crate::proportions::curl_pip_estimate_deg(&g, outer, &samples[..1]), 0.0);
+    }
+
     /// A hand whose thumb never moved (its markers absent): the thumb steps are missing, with
     /// what to do, and the required steps are not done.
     #[test]
@@ -780,7 +1293,8 @@ slots = [["thumb_tip"], ["thumb_nail"], ["index"], ["middle"], ["ring"], ["littl
             c.add_frame(&frame_with(n, &markers));
         }
         let p = c.progress();
-        assert_eq!(p.steps.iter().map(|s| s.step).collect::<Vec<_>>(), [FINGER_SPRAWL, THUMB_CIRCLING, THUMB_BENDING]);
+        assert_eq!(p.steps.iter().map(|s| s.step).collect::<Vec<_>>(), [FINGER_SPRAWL, THUMB_CIRCLING, THUMB_BENDING, FINGER_TIP_HOLD, FINGER_CURL, TIP_PRESS, PINCH]);
+        assert!(p.steps[3..].iter().all(|s| s.state == StepState::Missing && !s.required), "{:?}", p.steps);
         assert!(p.steps[0].is_done(), "{}", p.steps[0]);
         let circling = &p.steps[1];
         assert_eq!(circling.state, StepState::Missing);
