@@ -48,6 +48,15 @@ pub const MAX_PHALANX_SD_MM: f64 = 1.0;
 /// straight in a fist) fits a noisy tip path almost as well by trading the proximal against the
 /// middle length, and is excluded by this bound.
 pub const MAX_ONSET_DEG: f64 = 45.0;
+/// The curl fit's DIP limit ranges from this (degrees; hand-facts.md: active DIP flexion 80–90°,
+/// AAOS means 63–72°) ...
+pub const MIN_DIP_LIMIT_DEG: f64 = 40.0;
+/// ... to this, which stands for none (the DIP follows the PIP through the whole curl).
+pub const NO_DIP_LIMIT_DEG: f64 = 150.0;
+/// The DIP limit is fitted when at least this many curl samples reach it, otherwise there is none.
+pub const MIN_LIMIT_SAMPLES: usize = 10;
+/// ... and used when it lowers the curl fit's χ² by more than this (a 3 σ improvement).
+pub const LIMIT_CHI2: f64 = 9.0;
 /// Two curl fits (from different starts) whose proximal lengths differ by more than this (mm) and
 /// whose costs are statistically indistinguishable make the split undetermined.
 pub const AMBIGUOUS_SPLIT_MM: f64 = 2.0;
@@ -272,6 +281,10 @@ pub struct CurlFit {
     pub ratio_sd: f64,
     pub onset_deg: f64,
     pub onset_sd_deg: f64,
+    /// The DIP's limit in the curl (degrees: the DIP stops there while the PIP goes on), when
+    /// at least [`MIN_LIMIT_SAMPLES`] samples reached it, and its SD (NaN without a limit).
+    pub dip_limit_deg: Option<f64>,
+    pub dip_limit_sd_deg: f64,
     /// The largest PIP angle the fit placed a sample at (degrees).
     pub max_pip_deg: f64,
     /// RMS distance of the samples from the fitted path in the bending plane (mm).
@@ -279,7 +292,8 @@ pub struct CurlFit {
     /// The finger's own coupling for the tracker ([`quadratic_from_onset`]), `None` when the
     /// ratio is undetermined (SD above [`MAX_RATIO_SD`]) or the law fails validation.
     pub coupling: Option<Coupling>,
-    /// Largest DIP difference (degrees) between `coupling` and the fitted onset law over PIP 0–100°.
+    /// Largest DIP difference (degrees) between `coupling` and the fitted law (with its DIP limit)
+    /// over PIP 0–100°.
     pub coupling_dip_error_deg: f64,
 }
 
@@ -288,6 +302,16 @@ fn onset_dip(ratio: f64, onset: f64, pip: f64) -> f64 {
     ratio * (pip - onset).max(0.0)
 }
 
+/// The curl's DIP law: the onset-linear law up to the DIP's limit, DIP = min(k·max(0, PIP − p₀),
+/// limit) (radians; `limit` = ∞ for none).
+fn limited_dip(ratio: f64, onset: f64, limit: f64, pip: f64) -> f64 {
+    onset_dip(ratio, onset, pip).min(limit)
+}
+
+/// Parameters of the curl model: θ = [L1, γ, k, p₀, DIP limit].
+const CURL_PARAMS: usize = 5;
+type Theta = [f64; CURL_PARAMS];
+
 /// In-plane marker of the curl model (x distal, y toward the palm) and its derivatives.
 struct CurlModel {
     l3: f64,
@@ -295,26 +319,33 @@ struct CurlModel {
 }
 
 impl CurlModel {
-    /// θ = [L1, γ, k, p₀]; returns m(β), ∂m/∂β, ∂m/∂θ.
-    fn eval(&self, th: &[f64; 4], beta: f64) -> (DVec2, DVec2, [DVec2; 4]) {
-        let [l1, g, k, p0] = *th;
+    /// θ = [L1, γ, k, p₀, DIP limit]; returns m(β), ∂m/∂β, ∂m/∂θ.
+    fn eval(&self, th: &Theta, beta: f64) -> (DVec2, DVec2, [DVec2; CURL_PARAMS]) {
+        let [l1, g, k, p0, limit] = *th;
         let l2 = self.s - l1;
         let on = beta > p0;
-        let alpha = onset_dip(k, p0, beta);
+        let free = onset_dip(k, p0, beta);
+        let held = free >= limit;
+        let alpha = free.min(limit);
         let u = |a: f64| DVec2::new(a.cos(), a.sin());
         let du = |a: f64| DVec2::new(-a.sin(), a.cos());
         let (a1, a2, a3) = (g, g + beta, g + beta + alpha);
         let m = u(a1) * l1 + u(a2) * l2 + u(a3) * self.l3;
-        let dbeta = du(a2) * l2 + du(a3) * self.l3 * (1.0 + if on { k } else { 0.0 });
+        let dalpha_dbeta = if on && !held { k } else { 0.0 };
+        let dbeta = du(a2) * l2 + du(a3) * self.l3 * (1.0 + dalpha_dbeta);
         let d_l1 = u(a1) - u(a2);
         let d_g = du(a1) * l1 + du(a2) * l2 + du(a3) * self.l3;
-        let d_k = du(a3) * self.l3 * (beta - p0).max(0.0);
-        let d_p0 = if on { du(a3) * (-self.l3 * k) } else { DVec2::ZERO };
-        (m, dbeta, [d_l1, d_g, d_k, d_p0])
+        let (d_k, d_p0, d_limit) = if held {
+            (DVec2::ZERO, DVec2::ZERO, du(a3) * self.l3)
+        } else {
+            let d_p0 = if on { du(a3) * (-self.l3 * k) } else { DVec2::ZERO };
+            (du(a3) * self.l3 * (beta - p0).max(0.0), d_p0, DVec2::ZERO)
+        };
+        (m, dbeta, [d_l1, d_g, d_k, d_p0, d_limit])
     }
 
     /// The PIP angle of the path point nearest `p`: a grid search, or Gauss–Newton from `warm`.
-    fn nearest(&self, th: &[f64; 4], p: DVec2, warm: Option<f64>) -> f64 {
+    fn nearest(&self, th: &Theta, p: DVec2, warm: Option<f64>) -> f64 {
         let (lo, hi) = (-0.05, 2.8);
         let mut beta = match warm {
             Some(b) => b,
@@ -346,7 +377,7 @@ impl CurlModel {
     }
 
     /// Signed normal residuals, their Jacobian rows and the PIP angles at θ.
-    fn residuals(&self, th: &[f64; 4], pts: &[DVec2], betas: &mut [f64], warm: bool) -> (Vec<f64>, Vec<[f64; 4]>) {
+    fn residuals(&self, th: &Theta, pts: &[DVec2], betas: &mut [f64], warm: bool) -> (Vec<f64>, Vec<Theta>) {
         let mut e = Vec::with_capacity(pts.len());
         let mut j = Vec::with_capacity(pts.len());
         for (p, b) in pts.iter().zip(betas.iter_mut()) {
@@ -392,25 +423,44 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
     // Start: φ split, the straight samples' flexion, the classic ⅔ ratio, 15° onset.
     let mut straight: Vec<f64> = pts.iter().filter(|p| p.length() > r - 1.5).map(|p| p.y.atan2(p.x)).collect();
     let g0 = if straight.is_empty() { 0.0 } else { median_of(&mut straight) };
-    let bounds = [(0.3 * model.s, 0.85 * model.s), (-1.0, 1.5), (0.05, 2.5), (0.0, MAX_ONSET_DEG.to_radians())];
+    let no_limit = NO_DIP_LIMIT_DEG.to_radians();
+    let free = (MIN_DIP_LIMIT_DEG.to_radians(), no_limit);
     // Several starts (the L1/coupling valley has local minima): proximal fractions of L1 + L2 and
-    // onsets; the best fit wins.
-    let mut best: Option<([f64; 4], Vec<f64>, f64)> = None;
-    let mut minima: Vec<([f64; 4], f64)> = Vec::new();
+    // onsets, each with the DIP following the PIP throughout (limit fixed at none) and with a
+    // fitted DIP limit; the best of each kind.
+    type Minimum = (Theta, Vec<f64>, f64);
+    let (mut best_free, mut best_limited): (Option<Minimum>, Option<Minimum>) = (None, None);
+    let mut minima: Vec<(Theta, f64)> = Vec::new();
+    let held = |th: &Theta, betas: &[f64]| betas.iter().filter(|b| onset_dip(th[2], th[3], **b) >= th[4]).count();
     for frac in [0.5, 0.58, 0.66, 0.74] {
         for onset in [5.0, 20.0] {
-            let start = [model.s * frac, g0, 2.0 / 3.0, f64::to_radians(onset)];
-            let (th, betas, cost) = levenberg_marquardt(&model, start, &bounds, &pts);
-            minima.push((th, cost));
-            if best.as_ref().is_none_or(|b| cost < b.2) {
-                best = Some((th, betas, cost));
+            for limit in [None, Some(75f64.to_radians())] {
+                let bounds = [(0.3 * model.s, 0.85 * model.s), (-1.0, 1.5), (0.05, 2.5), (0.0, MAX_ONSET_DEG.to_radians()), limit.map_or((no_limit, no_limit), |_| free)];
+                let start = [model.s * frac, g0, 2.0 / 3.0, f64::to_radians(onset), limit.unwrap_or(no_limit)];
+                let (th, betas, cost) = levenberg_marquardt(&model, start, &bounds, &pts);
+                minima.push((th, cost));
+                // A DIP limit that too few samples reach is none.
+                let slot = if limit.is_some() && held(&th, &betas) >= MIN_LIMIT_SAMPLES { &mut best_limited } else { &mut best_free };
+                if slot.as_ref().is_none_or(|b| cost < b.2) {
+                    *slot = Some((th, betas, cost));
+                }
             }
         }
     }
-    let Some((th, mut betas, mut cost)) = best else { return Err("curl: no fit".into()) };
+    // The limit is used only when it fits clearly better (Δχ² > [`LIMIT_CHI2`]) than none.
+    let (best, limited) = match (best_free, best_limited) {
+        (Some(f), Some(l)) if l.2 < f.2 - LIMIT_CHI2 * f.2 / (n as f64 - 4.0).max(1.0) => (Some(l), true),
+        (Some(f), _) => (Some(f), false),
+        (None, l) => (l.clone(), l.is_some()),
+    };
+    let Some((mut th, mut betas, mut cost)) = best else { return Err("curl: no fit".into()) };
+    if !limited {
+        th[4] = no_limit;
+    }
+    let n_params = if limited { 5 } else { 4 };
     // A different split that fits as well (cost within 4 σ² of the best, Δχ² < 4) means the
     // motion did not determine it, whatever the local SD says.
-    let s2_best = cost / (n as f64 - 4.0).max(1.0);
+    let s2_best = cost / (n as f64 - n_params as f64).max(1.0);
     if let Some((other, _)) = minima.iter().find(|(o, c)| *c < cost + 4.0 * s2_best && (o[0] - th[0]).abs() > AMBIGUOUS_SPLIT_MM) {
         return Err(format!(
             "curl: proximal/middle split ambiguous (proximal {:.1} or {:.1} mm fit equally well): curl the fingers further and more slowly, several times",
@@ -418,14 +468,14 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
         ));
     }
     let (mut e, mut j) = model.residuals(&th, &pts, &mut betas, true);
+    cost = e.iter().map(|x| x * x).sum();
     // A fresh nearest-point search (the warm starts could stick on a wrong branch), then the covariance.
     let (e2, j2) = model.residuals(&th, &pts, &mut betas, false);
     let c2: f64 = e2.iter().map(|x| x * x).sum();
     if c2 < cost {
         (e, j, cost) = (e2, j2, c2);
     }
-    let (h, _) = normal_equations(&e, &j);
-    let s2 = cost / (n as f64 - 4.0).max(1.0);
+    let s2 = cost / (n as f64 - n_params as f64).max(1.0);
     let rms_mm = (cost / n as f64).sqrt();
     let max_pip = betas.iter().copied().fold(f64::MIN, f64::max);
     if rms_mm > limits.max_rms_mm {
@@ -434,9 +484,18 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
     if max_pip.to_degrees() < MIN_CURL_PIP_DEG {
         return Err(format!("curl: the middle joint bent only {:.0}° (need {MIN_CURL_PIP_DEG:.0}°): curl the fingers further", max_pip.to_degrees()));
     }
-    let cov = invert(h).ok_or("curl: the proportions are undetermined: curl the fingers further")?;
-    let sd: Vec<f64> = (0..4).map(|a| (s2 * cov[a][a]).max(0.0).sqrt()).collect();
-    let [l1, g, k, p0] = th;
+    let undetermined = "curl: the proportions are undetermined: curl the fingers further";
+    let sd: Vec<f64> = if limited {
+        let (h, _) = normal_equations(&e, &j);
+        let cov = invert(h).ok_or(undetermined)?;
+        (0..5).map(|a| (s2 * cov[a][a]).max(0.0).sqrt()).collect()
+    } else {
+        let j4: Vec<[f64; 4]> = j.iter().map(|r| [r[0], r[1], r[2], r[3]]).collect();
+        let (h, _) = normal_equations(&e, &j4);
+        let cov = invert(h).ok_or(undetermined)?;
+        (0..4).map(|a| (s2 * cov[a][a]).max(0.0).sqrt()).chain([f64::NAN]).collect()
+    };
+    let [l1, g, k, p0, limit] = th;
     let lengths = [l1, model.s - l1, outer - geometry.tip_offset];
     let length_sd = [sd[0], sd[0], 0.0];
     if lengths.iter().any(|l| !(*l > 3.0)) {
@@ -449,9 +508,9 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
         ));
     }
     let (coupling, coupling_dip_error_deg) = if sd[2] <= MAX_RATIO_SD {
-        let q = quadratic_from_onset(lengths[0], lengths[1], outer, k, p0);
+        let q = quadratic_from_law(lengths[0], lengths[1], outer, k, p0, limit);
         match q.validate() {
-            Ok(()) => (Some(q), onset_law_error_deg(&q, lengths[0], lengths[1], outer, k, p0)),
+            Ok(()) => (Some(q), law_error_deg(&q, lengths[0], lengths[1], outer, k, p0, limit)),
             Err(_) => (None, f64::NAN),
         }
     } else {
@@ -469,6 +528,8 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
         ratio_sd: sd[2],
         onset_deg: p0.to_degrees(),
         onset_sd_deg: sd[3].to_degrees(),
+        dip_limit_deg: limited.then(|| limit.to_degrees()),
+        dip_limit_sd_deg: sd[4].to_degrees(),
         max_pip_deg: max_pip.to_degrees(),
         rms_mm,
         coupling,
@@ -478,7 +539,7 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
 
 /// Levenberg–Marquardt on the curl model from `start`, each step's PIP angles re-found from the
 /// last ones; returns the parameters, the PIP angles and the cost.
-fn levenberg_marquardt(model: &CurlModel, start: [f64; 4], bounds: &[(f64, f64); 4], pts: &[DVec2]) -> ([f64; 4], Vec<f64>, f64) {
+fn levenberg_marquardt(model: &CurlModel, start: Theta, bounds: &[(f64, f64); CURL_PARAMS], pts: &[DVec2]) -> (Theta, Vec<f64>, f64) {
     let mut th = start;
     let mut betas = vec![0.0; pts.len()];
     let (mut e, mut j) = model.residuals(&th, pts, &mut betas, false);
@@ -489,16 +550,19 @@ fn levenberg_marquardt(model: &CurlModel, start: [f64; 4], bounds: &[(f64, f64);
         let mut improved = false;
         for _ in 0..8 {
             let mut hd = h;
+            // A parameter the samples do not see (a DIP limit no sample reaches) gets a damping
+            // floor and stays where it is.
+            let floor = 1e-9 * (0..CURL_PARAMS).map(|a| h[a][a]).fold(1e-12, f64::max);
             for (a, row) in hd.iter_mut().enumerate() {
-                row[a] += lambda * h[a][a].max(1e-12);
+                row[a] += lambda * h[a][a].max(floor) + if h[a][a] < floor { floor } else { 0.0 };
             }
             let Some(inv) = invert(hd) else {
                 lambda *= 10.0;
                 continue;
             };
             let mut trial = th;
-            for a in 0..4 {
-                let step: f64 = (0..4).map(|b| inv[a][b] * g[b]).sum();
+            for a in 0..CURL_PARAMS {
+                let step: f64 = (0..CURL_PARAMS).map(|b| inv[a][b] * g[b]).sum();
                 trial[a] = (th[a] - step).clamp(bounds[a].0, bounds[a].1);
             }
             let mut tb = betas.clone();
@@ -524,13 +588,13 @@ fn levenberg_marquardt(model: &CurlModel, start: [f64; 4], bounds: &[(f64, f64);
     (th, betas, cost)
 }
 
-fn normal_equations(e: &[f64], j: &[[f64; 4]]) -> ([[f64; 4]; 4], [f64; 4]) {
-    let mut h = [[0.0; 4]; 4];
-    let mut g = [0.0; 4];
+fn normal_equations<const N: usize>(e: &[f64], j: &[[f64; N]]) -> ([[f64; N]; N], [f64; N]) {
+    let mut h = [[0.0; N]; N];
+    let mut g = [0.0; N];
     for (ei, ji) in e.iter().zip(j) {
-        for a in 0..4 {
+        for a in 0..N {
             g[a] += ji[a] * ei;
-            for b in 0..4 {
+            for b in 0..N {
                 h[a][b] += ji[a] * ji[b];
             }
         }
@@ -584,11 +648,17 @@ fn relative_distance(l1: f64, l2: f64, l3: f64, pip: f64, dip: f64) -> f64 {
 /// 0.5° steps where the DIP exceeds 1°, each weighted by |∂DIP/∂q| = DIP²/PIP (so the fit is
 /// least squares in the DIP angle), solved as a 3 × 3 linear least-squares problem.
 pub fn quadratic_from_onset(l1: f64, l2: f64, l3: f64, k: f64, p0: f64) -> Coupling {
+    quadratic_from_law(l1, l2, l3, k, p0, f64::INFINITY)
+}
+
+/// [`quadratic_from_onset`] for the onset law held at a DIP limit (radians; ∞ for none):
+/// DIP = min(k·max(0, PIP − p₀), limit).
+pub fn quadratic_from_law(l1: f64, l2: f64, l3: f64, k: f64, p0: f64, limit: f64) -> Coupling {
     let mut ata = [[0.0; 3]; 3];
     let mut atb = [0.0; 3];
     for i in 0..=200 {
         let pip = (i as f64 * 0.5).to_radians();
-        let dip = onset_dip(k, p0, pip);
+        let dip = limited_dip(k, p0, limit, pip);
         if dip < 1f64.to_radians() {
             continue;
         }
@@ -645,10 +715,15 @@ pub fn law_dip(coupling: &impl CouplingLaw, l1: f64, l2: f64, l3: f64, pip: f64)
 
 /// Largest |DIP| difference (degrees) between a coupling law and the onset law over PIP 0–100° (1° steps).
 pub fn onset_law_error_deg(coupling: &impl CouplingLaw, l1: f64, l2: f64, l3: f64, k: f64, p0: f64) -> f64 {
+    law_error_deg(coupling, l1, l2, l3, k, p0, f64::INFINITY)
+}
+
+/// [`onset_law_error_deg`] against the onset law held at a DIP limit (radians; ∞ for none).
+pub fn law_error_deg(coupling: &impl CouplingLaw, l1: f64, l2: f64, l3: f64, k: f64, p0: f64, limit: f64) -> f64 {
     (0..=100)
         .map(|i| {
             let pip = (i as f64).to_radians();
-            (law_dip(coupling, l1, l2, l3, pip) - onset_dip(k, p0, pip)).abs().to_degrees()
+            (law_dip(coupling, l1, l2, l3, pip) - limited_dip(k, p0, limit, pip)).abs().to_degrees()
         })
         .fold(0.0, f64::max)
 }
@@ -783,6 +858,8 @@ mod tests {
         assert!((c.mcp_flexion_deg - 15.0).abs() < 1.0, "{c:?}");
         assert!(c.length_sd[0] > 0.0 && c.length_sd[0] < 0.6, "{c:?}");
         assert!(c.max_pip_deg > 95.0 && c.coupling.is_some(), "{c:?}");
+        // The DIP (at most 55° here) never stops: no limit.
+        assert_eq!(c.dip_limit_deg, None, "{c:?}");
         // End to end through the split: the hold, a gap on the sphere, the curl.
         let mut all = hold.clone();
         all.extend(curl.iter().copied());
@@ -795,6 +872,34 @@ mod tests {
         assert!(fp.hold.as_ref().unwrap_err().contains("bend each finger tip"), "{fp:?}");
         assert!(fp.curl.is_err() && fp.coupling.is_none());
         assert_eq!(only.lengths, crate::long_finger::fibonacci_lengths(92.0));
+    }
+
+    /// A hook fist to PIP 110° whose DIP stops at its limit (80°, reached from PIP ~89° on with
+    /// k = 0.95, p₀ = 5°): the limit is fitted (to 3°) and the lengths stay as good as without one;
+    /// the same law without the limit in the model would bend the path wrongly at the top.
+    #[test]
+    fn curl_with_a_dip_limit_recovers_it() {
+        let g = finger();
+        let limits = CalibrationLimits::default();
+        let mut st = 11u64;
+        let (k, p0, stop) = (0.95, 5f64.to_radians(), 80f64.to_radians());
+        let curl: Vec<(u64, DVec3)> = (0..600)
+            .map(|i| {
+                let pip = 55f64.to_radians() * (1.0 - (i as f64 * 0.025).cos());
+                let a = LongFingerAngles { mcp_flexion: 0.2, pip, dip: onset_dip(k, p0, pip).min(stop), ..Default::default() };
+                let p = forward(&g, &a).marker;
+                (i, p + DVec3::new(noise(&mut st), noise(&mut st), noise(&mut st)))
+            })
+            .collect();
+        let c = fit_curl(&g, 27.0, &curl, &limits).unwrap();
+        assert!((c.lengths[0] - 44.0).abs() < 0.6 && (c.lengths[1] - 27.0).abs() < 0.6, "{c:?}");
+        assert!((c.dip_limit_deg.unwrap() - 80.0).abs() < 3.0, "{c:?}");
+        assert!(c.dip_limit_sd_deg > 0.0 && c.dip_limit_sd_deg < 2.0, "{c:?}");
+        assert!((c.ratio - k).abs() < 0.1, "{c:?}");
+        // The tracker's coupling follows the held DIP: at PIP 100° within 5° of 80°.
+        let q = c.coupling.unwrap();
+        let d = law_dip(&q, 44.0, 27.0, 27.0, 100f64.to_radians()).to_degrees();
+        assert!((d - 80.0).abs() < 5.0, "{d}");
     }
 
     /// A straight finger swinging about its MCP has no step; the same followed by dipping inside

@@ -35,7 +35,7 @@ pub enum CalibrationPhase {
     /// while its middle phalanx is held straight (the hand-therapy "blocking" exercise); the
     /// finger's own DIP law is overridden by the hold. MCPs still, the other fingers straight.
     DipHold,
-    /// Optional (issue 8 item 2), part b: all long fingers curl (hook fist) PIP 0…100° with the DIP
+    /// Optional (issue 8 item 2), part b: all long fingers curl (hook fist) PIP 0…110° with the DIP
     /// following each finger's own law, MCPs still.
     Curl,
     /// Optional (issue 8 item 4), last: finger pads pressed on a table, then thumb–finger
@@ -68,7 +68,7 @@ pub(crate) fn rotate_by(v: DVec3, omega: DVec3) -> DVec3 {
 /// bends only its DIP by 35°·(1 − cos 2πf τ) (0…[`HOLD_DIP_DEG`] = 70°, whole cycles at about 0.5–0.7 Hz) with its
 /// PIP held at 0 — the hold overrides a realistic finger's DIP law ([`CalibrationMotion::dip_held`])
 /// — the other fingers straight; (b) in its second half ([`CalibrationPhase::Curl`]) every long
-/// finger's PIP runs 50°·(1 − cos 2πf τ) (0…100°, whole cycles at about 0.2–0.3 Hz) with the DIP
+/// finger's PIP runs 55°·(1 − cos 2πf τ) (0…[`CURL_PIP_DEG`] = 110°, whole cycles at about 0.2–0.3 Hz) with the DIP
 /// coupled by the hand's law (a realistic hand replaces it by its own).
 #[derive(Clone, Debug, PartialEq)]
 pub struct CalibrationMotion {
@@ -243,7 +243,7 @@ impl CalibrationMotion {
                 }
                 None => {
                     let cycles = (share * self.curl_hz).round().max(1.0);
-                    let pip = 50f64.to_radians() * (1.0 - (TAU * cycles * tau / share).cos());
+                    let pip = 0.5 * CURL_PIP_DEG.to_radians() * (1.0 - (TAU * cycles * tau / share).cos());
                     for (a, (_, geom)) in long.iter_mut().zip(&hand.long_fingers) {
                         a.pip = pip;
                         a.dip = curl_dip(hand, geom, pip);
@@ -339,6 +339,12 @@ fn curl_dip(hand: &SimHand, geom: &LongFingerGeometry, pip: f64) -> f64 {
 /// The DIP angle the calibration's DIP hold reaches (degrees; blocked DIP flexion, hand-facts.md:
 /// active DIP range 80–90°).
 pub const HOLD_DIP_DEG: f64 = 70.0;
+
+/// The PIP angle the calibration's curl reaches (degrees): a hook fist with the finger tips pressed
+/// into the fingers' base crease, the MCPs straight, bends the PIPs to their active limit —
+/// AAOS means 102–108° by finger, "averaging about 110°" in a clinical examination text (see
+/// docs/method.md, "Phalanx proportions").
+pub const CURL_PIP_DEG: f64 = 110.0;
 
 /// Upper limit of the free motion's PIP angle.
 pub const MAX_PIP_DEG: f64 = 110.0;
@@ -733,7 +739,7 @@ mod tests {
             }
         }
         assert!(dip_hi.iter().all(|d| *d > 69.0 && *d <= 70.0 + 1e-9), "{dip_hi:?}");
-        assert!(pip_hi > 99.0 && pip_hi <= 100.0 + 1e-9, "{pip_hi}");
+        assert!(pip_hi > CURL_PIP_DEG - 1.0 && pip_hi <= CURL_PIP_DEG + 1e-9, "{pip_hi}");
     }
 
     #[test]
