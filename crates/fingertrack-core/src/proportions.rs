@@ -60,8 +60,13 @@ pub const LIMIT_CHI2: f64 = 9.0;
 /// Two curl fits (from different starts) whose proximal lengths differ by more than this (mm) and
 /// whose costs are statistically indistinguishable make the split undetermined.
 pub const AMBIGUOUS_SPLIT_MM: f64 = 2.0;
-/// Largest standard deviation of the fitted coupling ratio k for the finger's own coupling to be used.
+/// Largest standard deviation of the fitted coupling ratio k for the finger's own coupling to be
+/// used, unless the DIP the law predicts is determined anyway ([`MAX_LAW_DIP_SD_DEG`]).
 pub const MAX_RATIO_SD: f64 = 0.3;
+/// The finger's own coupling is also used when the SD of the DIP its law predicts stays below
+/// this (degrees) over PIP 0–100° (a poorly seen onset trades k against p₀ along a valley in
+/// which the DIP barely changes).
+pub const MAX_LAW_DIP_SD_DEG: f64 = 5.0;
 /// The curl must bend the PIP at least this far (degrees, fitted) to determine the proportions.
 pub const MIN_CURL_PIP_DEG: f64 = 60.0;
 
@@ -276,7 +281,8 @@ pub struct CurlFit {
     /// The MCP's constant flexion during the curl (degrees) and its SD.
     pub mcp_flexion_deg: f64,
     pub mcp_flexion_sd_deg: f64,
-    /// DIP = ratio · max(0, PIP − onset): ratio, onset (degrees) and their SDs.
+    /// DIP = ratio · max(0, PIP − onset): ratio, onset (degrees) and their SDs (the onset's is 0
+    /// when the fit put it at 0, no onset, and held it there).
     pub ratio: f64,
     pub ratio_sd: f64,
     pub onset_deg: f64,
@@ -289,8 +295,9 @@ pub struct CurlFit {
     pub max_pip_deg: f64,
     /// RMS distance of the samples from the fitted path in the bending plane (mm).
     pub rms_mm: f64,
-    /// The finger's own coupling for the tracker ([`quadratic_from_onset`]), `None` when the
-    /// ratio is undetermined (SD above [`MAX_RATIO_SD`]) or the law fails validation.
+    /// The finger's own coupling for the tracker ([`quadratic_from_law`]), `None` when the law is
+    /// undetermined (SD of k above [`MAX_RATIO_SD`] and of its DIP above [`MAX_LAW_DIP_SD_DEG`])
+    /// or it fails validation.
     pub coupling: Option<Coupling>,
     /// Largest DIP difference (degrees) between `coupling` and the fitted law (with its DIP limit)
     /// over PIP 0–100°.
@@ -467,13 +474,13 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
             th[0], other[0]
         ));
     }
-    let (mut e, mut j) = model.residuals(&th, &pts, &mut betas, true);
+    let (e, mut j) = model.residuals(&th, &pts, &mut betas, true);
     cost = e.iter().map(|x| x * x).sum();
     // A fresh nearest-point search (the warm starts could stick on a wrong branch), then the covariance.
     let (e2, j2) = model.residuals(&th, &pts, &mut betas, false);
     let c2: f64 = e2.iter().map(|x| x * x).sum();
     if c2 < cost {
-        (e, j, cost) = (e2, j2, c2);
+        (j, cost) = (j2, c2);
     }
     let s2 = cost / (n as f64 - n_params as f64).max(1.0);
     let rms_mm = (cost / n as f64).sqrt();
@@ -484,16 +491,46 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
     if max_pip.to_degrees() < MIN_CURL_PIP_DEG {
         return Err(format!("curl: the middle joint bent only {:.0}° (need {MIN_CURL_PIP_DEG:.0}°): curl the fingers further", max_pip.to_degrees()));
     }
-    let undetermined = "curl: the proportions are undetermined: curl the fingers further";
-    let sd: Vec<f64> = if limited {
-        let (h, _) = normal_equations(&e, &j);
-        let cov = invert(h).ok_or(undetermined)?;
-        (0..5).map(|a| (s2 * cov[a][a]).max(0.0).sqrt()).collect()
-    } else {
-        let j4: Vec<[f64; 4]> = j.iter().map(|r| [r[0], r[1], r[2], r[3]]).collect();
-        let (h, _) = normal_equations(&e, &j4);
-        let cov = invert(h).ok_or(undetermined)?;
-        (0..4).map(|a| (s2 * cov[a][a]).max(0.0).sqrt()).chain([f64::NAN]).collect()
+    // The covariance of the parameters that are free at the solution: an onset at 0 (no onset, the
+    // law's natural end) is held there (its SD reported as 0), a DIP limit only when fitted. (An
+    // onset at [`MAX_ONSET_DEG`] stays free: that bound is a choice, and the SDs should show how
+    // far the split trades against a late onset.)
+    let onset_at_bound = th[3] <= 1e-9;
+    let active: Vec<usize> = (0..CURL_PARAMS).filter(|&a| !(a == 3 && onset_at_bound) && !(a == 4 && !limited)).collect();
+    let mut h = vec![vec![0.0; active.len()]; active.len()];
+    for row in &j {
+        for (x, &a) in active.iter().enumerate() {
+            for (y, &b) in active.iter().enumerate() {
+                h[x][y] += row[a] * row[b];
+            }
+        }
+    }
+    let cov = invert_dyn(h).ok_or("curl: the proportions are undetermined: curl the fingers further")?;
+    let mut sd = [0.0, 0.0, 0.0, 0.0, f64::NAN];
+    for (x, &a) in active.iter().enumerate() {
+        sd[a] = (s2 * cov[x][x]).max(0.0).sqrt();
+    }
+    // How well the law's DIP is determined over PIP 0–100° (k and p₀ trade against each other
+    // when the onset is poorly seen, the DIP they predict need not): the largest SD (degrees).
+    let law_dip_sd_deg = {
+        let at = |a: usize| active.iter().position(|&x| x == a);
+        (0..=20)
+            .map(|i| {
+                let b = (5.0 * i as f64).to_radians();
+                let held = onset_dip(th[2], th[3], b) >= th[4];
+                let on = b > th[3] && !held;
+                let grad = [(2, if on { b - th[3] } else { 0.0 }), (3, if on { -th[2] } else { 0.0 }), (4, if held { 1.0 } else { 0.0 })];
+                let mut var = 0.0;
+                for (a, ga) in grad {
+                    for (c, gc) in grad {
+                        if let (Some(x), Some(y)) = (at(a), at(c)) {
+                            var += ga * gc * s2 * cov[x][y];
+                        }
+                    }
+                }
+                var.max(0.0).sqrt().to_degrees()
+            })
+            .fold(0.0, f64::max)
     };
     let [l1, g, k, p0, limit] = th;
     let lengths = [l1, model.s - l1, outer - geometry.tip_offset];
@@ -507,7 +544,7 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
             sd[0], lengths[0], lengths[1]
         ));
     }
-    let (coupling, coupling_dip_error_deg) = if sd[2] <= MAX_RATIO_SD {
+    let (coupling, coupling_dip_error_deg) = if sd[2] <= MAX_RATIO_SD || law_dip_sd_deg <= MAX_LAW_DIP_SD_DEG {
         let q = quadratic_from_law(lengths[0], lengths[1], outer, k, p0, limit);
         match q.validate() {
             Ok(()) => (Some(q), law_error_deg(&q, lengths[0], lengths[1], outer, k, p0, limit)),
@@ -600,6 +637,16 @@ fn normal_equations<const N: usize>(e: &[f64], j: &[[f64; N]]) -> ([[f64; N]; N]
         }
     }
     (h, g)
+}
+
+/// [`invert`] for a matrix whose size is known only at run time.
+fn invert_dyn(m: Vec<Vec<f64>>) -> Option<Vec<Vec<f64>>> {
+    match m.len() {
+        3 => invert::<3>(std::array::from_fn(|i| std::array::from_fn(|k| m[i][k]))).map(|a| a.iter().map(|r| r.to_vec()).collect()),
+        4 => invert::<4>(std::array::from_fn(|i| std::array::from_fn(|k| m[i][k]))).map(|a| a.iter().map(|r| r.to_vec()).collect()),
+        5 => invert::<5>(std::array::from_fn(|i| std::array::from_fn(|k| m[i][k]))).map(|a| a.iter().map(|r| r.to_vec()).collect()),
+        _ => None,
+    }
 }
 
 /// Inverse of a small matrix by Gauss–Jordan elimination with partial pivoting (`None` if singular).

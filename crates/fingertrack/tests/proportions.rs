@@ -88,7 +88,7 @@ fn curl_step_measures_proportions_and_lowers_the_error() {
     let full = HandKind::Realistic(Realism::FULL);
     let (mut worst, mut before_sum, mut after_sum, mut runs) = ([0.0f64; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
     let (mut fit_err_sum, mut paper_err_sum, mut n_err) = (0.0, 0.0, 0.0);
-    let mut fallbacks = 0;
+    let (mut fallbacks, mut coupling_fallbacks) = (0, 0);
     for (seed, kind, passive) in [(43u64, full, false), (44, full, true), (45, lengths_coupling, false), (46, lengths_coupling, true), (47, full, false), (48, lengths_coupling, true)] {
         let name = if kind == full { "full" } else { "lengths+coupling" };
         let slots = if passive { "passive" } else { "6-slot" };
@@ -128,7 +128,14 @@ fn curl_step_measures_proportions_and_lowers_the_error() {
                 }).collect();
                 ((e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt(), e.iter().fold(0.0f64, |m, x| m.max(x.abs())))
             };
-            let own = lf.coupling.unwrap_or(hand.coupling);
+            let Some(own) = lf.coupling else {
+                // An undetermined law keeps the hand's coupling, and the report says so (one
+                // marker per slot only: passive may not).
+                eprintln!("    coupling: undetermined (k ± {:.2}), the hand's kept", c.ratio_sd);
+                assert!(!passive && c.coupling.is_none() && c.ratio_sd > fingertrack_core::proportions::MAX_RATIO_SD, "seed {seed} {finger}: {c:?}");
+                coupling_fallbacks += 1;
+                continue;
+            };
             let ((fit_rms, fit_max), (paper_rms, paper_max)) = (err(&own), err(&Coupling::Paper));
             eprintln!("    coupling DIP error over PIP 0–100°: fitted rms {fit_rms:.1}° max {fit_max:.1}°, paper rms {paper_rms:.1}° max {paper_max:.1}°");
             assert!(fit_rms < 15.0 && fit_rms < paper_rms, "seed {seed} {finger}: fitted coupling DIP rms {fit_rms:.1}° (paper {paper_rms:.1}°)");
@@ -158,6 +165,7 @@ fn curl_step_measures_proportions_and_lowers_the_error() {
     assert!(worst[1] < 5.0, "passive: a phalanx is {:.2} % off", worst[1]);
     assert!(worst[0] < 8.0, "6-slot: a phalanx is {:.2} % off", worst[0]);
     assert!(fallbacks <= 2, "{fallbacks} fingers fell back");
+    assert!(coupling_fallbacks <= 1, "{coupling_fallbacks} fingers kept the hand's coupling");
     assert!(fit_err_sum < paper_err_sum, "the fitted couplings are no better than the paper's");
 }
 
