@@ -496,7 +496,7 @@ pub fn fit_curl(geometry: &LongFingerGeometry, outer: f64, samples: &[(u64, DVec
     // onset at [`MAX_ONSET_DEG`] stays free: that bound is a choice, and the SDs should show how
     // far the split trades against a late onset.)
     let onset_at_bound = th[3] <= 1e-9;
-    let active: Vec<usize> = (0..CURL_PARAMS).filter(|&a| !(a == 3 && onset_at_bound) && !(a == 4 && !limited)).collect();
+    let active: Vec<usize> = (0..CURL_PARAMS).filter(|&a| (a != 3 || !onset_at_bound) && (a != 4 || limited)).collect();
     let mut h = vec![vec![0.0; active.len()]; active.len()];
     for row in &j {
         for (x, &a) in active.iter().enumerate() {
