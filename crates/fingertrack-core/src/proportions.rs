@@ -5,11 +5,12 @@
 //!   phalanx held straight by the other hand, bends only its DIP. The MCP and the PIP stand still,
 //!   so the marker traces a circle about the DIP: its radius is L3' = distal + marker offset
 //!   ([`fit_dip_hold`]).
-//! - **Curl** (hook fist): all long fingers curl their PIP (0 → ~100°) with the DIP following each
-//!   finger's own law, the MCPs still. With L3' fixed, a least-squares fit of the marker path in the
+//! - **Curl** (hook fist): all long fingers curl their PIP as far as they go (0 → ~110°, the top
+//!   of the range determines the split most) with the DIP following each finger's own law, the
+//!   MCPs still. With L3' fixed, a least-squares fit of the marker path in the
 //!   finger's bending plane gives the proximal length L1 (the middle one is L2 = R − L3' − L1, R the
 //!   sprawl's straight distance), the MCP's constant flexion and the coupling
-//!   DIP = k·max(0, PIP − p₀) ([`fit_curl`]); each sample's PIP angle is a nuisance parameter
+//!   DIP = min(k·max(0, PIP − p₀), limit), the limit only when the DIP clearly stops ([`fit_curl`]); each sample's PIP angle is a nuisance parameter
 //!   (nearest point on the model path). The tip path alone does not separate L2 from L3' (they trade
 //!   against the coupling ratio), which is why the DIP hold comes first.
 //!

@@ -89,7 +89,14 @@ fn curl_step_measures_proportions_and_lowers_the_error() {
     let (mut worst, mut before_sum, mut after_sum, mut runs) = ([0.0f64; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
     let (mut fit_err_sum, mut paper_err_sum, mut n_err) = (0.0, 0.0, 0.0);
     let (mut fallbacks, mut coupling_fallbacks) = (0, 0);
-    for (seed, kind, passive) in [(43u64, full, false), (44, full, true), (45, lengths_coupling, false), (46, lengths_coupling, true), (47, full, false), (48, lengths_coupling, true)] {
+    let mut cases = vec![(43u64, full, false), (44, full, true), (45, lengths_coupling, false), (46, lengths_coupling, true), (47, full, false), (48, lengths_coupling, true)];
+    // Other seeds on request (docs/method.md's check): PROPORTIONS_SEEDS=51,52,… (even seeds fully
+    // realistic, odd ones lengths+coupling), one marker per slot or, with PROPORTIONS_PASSIVE=1, passive.
+    if let Ok(list) = std::env::var("PROPORTIONS_SEEDS") {
+        let passive = std::env::var("PROPORTIONS_PASSIVE").is_ok();
+        cases = list.split(',').map(|x| x.trim().parse::<u64>().expect("PROPORTIONS_SEEDS: comma-separated seeds")).map(|s| (s, if s % 2 == 0 { full } else { lengths_coupling }, passive)).collect();
+    }
+    for (seed, kind, passive) in cases {
         let name = if kind == full { "full" } else { "lengths+coupling" };
         let slots = if passive { "passive" } else { "6-slot" };
         let sim = simulate(&Scenario { calibration_curl_s: CURL_S, ..scenario(seed, kind, passive) });
@@ -152,7 +159,7 @@ fn curl_step_measures_proportions_and_lowers_the_error() {
         runs[i] += 1.0;
     }
     eprintln!("worst phalanx error 6-slot {:.2} %, passive {:.2} %; mean coupling DIP rms fitted {:.1}°, paper {:.1}°", worst[0], worst[1], fit_err_sum / n_err, paper_err_sum / n_err);
-    for (i, slots) in ["6-slot", "passive"].iter().enumerate() {
+    for (i, slots) in ["6-slot", "passive"].iter().enumerate().filter(|(i, _)| runs[*i] > 0.0) {
         let (b, a) = (before_sum[i] / runs[i], after_sum[i] / runs[i]);
         eprintln!("{slots}: mean long-finger joint RMS paper model {b:.3} mm, with the step {a:.3} mm ({:+.0} %)", 100.0 * (a / b - 1.0));
         assert!(a < 0.85 * b, "{slots}: {a:.3} mm with the step vs {b:.3} mm");
