@@ -807,7 +807,7 @@ pub fn fit_finger(
         fit_dip_hold(geometry, &parts.hold, limits)
     };
     let curl = match (&hold, parts.curl.is_empty()) {
-        (_, true) => Err(missing("curl", "curl all fingers at the middle and end joints, knuckles still, 0–100° slowly several times")),
+        (_, true) => Err(missing("curl", "curl all fingers at the middle and end joints as far as they go (~110°, the tips into the fingers' base crease), knuckles still, slowly several times")),
         (Err(_), false) => Err("curl: found but not fitted: it needs the DIP hold's outer length".to_string()),
         (Ok(h), false) => fit_curl(geometry, h.outer_mm, &parts.curl, limits),
     };
