@@ -1,8 +1,9 @@
 //! Phalanx proportions and per-finger coupling from the optional DIP-hold and curl calibration
 //! step (issue 8 item 2), end to end on simulated realistic hands: the simulator's phase 4
 //! (`calibration_curl_s`), found in the recording by `calibrate` itself, fitted and applied.
-//! Seeds 41–48 were not used while tuning (the fits were tuned on the unit tests' synthetic
-//! fingers only).
+//! Seeds 41–48 were not used while tuning the first fit (tuned on the unit tests' synthetic
+//! fingers only); the 110° curl and the DIP limit (issue 8 item 2, second pass) were chosen on
+//! them (seeds 43–48) and checked on seeds 51–62, see docs/method.md.
 
 use fingertrack::accuracy::Accuracy;
 use fingertrack::run::parse_slots;
@@ -87,8 +88,15 @@ fn curl_step_measures_proportions_and_lowers_the_error() {
     let full = HandKind::Realistic(Realism::FULL);
     let (mut worst, mut before_sum, mut after_sum, mut runs) = ([0.0f64; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
     let (mut fit_err_sum, mut paper_err_sum, mut n_err) = (0.0, 0.0, 0.0);
-    let mut fallbacks = 0;
-    for (seed, kind, passive) in [(43u64, full, false), (44, full, true), (45, lengths_coupling, false), (46, lengths_coupling, true), (47, full, false), (48, lengths_coupling, true)] {
+    let (mut fallbacks, mut coupling_fallbacks) = (0, 0);
+    let mut cases = vec![(43u64, full, false), (44, full, true), (45, lengths_coupling, false), (46, lengths_coupling, true), (47, full, false), (48, lengths_coupling, true)];
+    // Other seeds on request (docs/method.md's check): PROPORTIONS_SEEDS=51,52,… (even seeds fully
+    // realistic, odd ones lengths+coupling), one marker per slot or, with PROPORTIONS_PASSIVE=1, passive.
+    if let Ok(list) = std::env::var("PROPORTIONS_SEEDS") {
+        let passive = std::env::var("PROPORTIONS_PASSIVE").is_ok();
+        cases = list.split(',').map(|x| x.trim().parse::<u64>().expect("PROPORTIONS_SEEDS: comma-separated seeds")).map(|s| (s, if s % 2 == 0 { full } else { lengths_coupling }, passive)).collect();
+    }
+    for (seed, kind, passive) in cases {
         let name = if kind == full { "full" } else { "lengths+coupling" };
         let slots = if passive { "passive" } else { "6-slot" };
         let sim = simulate(&Scenario { calibration_curl_s: CURL_S, ..scenario(seed, kind, passive) });
@@ -127,7 +135,14 @@ fn curl_step_measures_proportions_and_lowers_the_error() {
                 }).collect();
                 ((e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt(), e.iter().fold(0.0f64, |m, x| m.max(x.abs())))
             };
-            let own = lf.coupling.unwrap_or(hand.coupling);
+            let Some(own) = lf.coupling else {
+                // An undetermined law keeps the hand's coupling, and the report says so (one
+                // marker per slot only: passive may not).
+                eprintln!("    coupling: undetermined (k ± {:.2}), the hand's kept", c.ratio_sd);
+                assert!(!passive && c.coupling.is_none() && c.ratio_sd > fingertrack_core::proportions::MAX_RATIO_SD, "seed {seed} {finger}: {c:?}");
+                coupling_fallbacks += 1;
+                continue;
+            };
             let ((fit_rms, fit_max), (paper_rms, paper_max)) = (err(&own), err(&Coupling::Paper));
             eprintln!("    coupling DIP error over PIP 0–100°: fitted rms {fit_rms:.1}° max {fit_max:.1}°, paper rms {paper_rms:.1}° max {paper_max:.1}°");
             assert!(fit_rms < 15.0 && fit_rms < paper_rms, "seed {seed} {finger}: fitted coupling DIP rms {fit_rms:.1}° (paper {paper_rms:.1}°)");
@@ -144,18 +159,20 @@ fn curl_step_measures_proportions_and_lowers_the_error() {
         runs[i] += 1.0;
     }
     eprintln!("worst phalanx error 6-slot {:.2} %, passive {:.2} %; mean coupling DIP rms fitted {:.1}°, paper {:.1}°", worst[0], worst[1], fit_err_sum / n_err, paper_err_sum / n_err);
-    for (i, slots) in ["6-slot", "passive"].iter().enumerate() {
+    for (i, slots) in ["6-slot", "passive"].iter().enumerate().filter(|(i, _)| runs[*i] > 0.0) {
         let (b, a) = (before_sum[i] / runs[i], after_sum[i] / runs[i]);
         eprintln!("{slots}: mean long-finger joint RMS paper model {b:.3} mm, with the step {a:.3} mm ({:+.0} %)", 100.0 * (a / b - 1.0));
         assert!(a < 0.85 * b, "{slots}: {a:.3} mm with the step vs {b:.3} mm");
     }
-    // Passive (every marker every frame): within the issue's 5 %. One marker per slot sees each
-    // marker in a sixth of the frames (~85 samples per finger's 5 s DIP hold, L3' SD ~0.3 mm,
-    // ~390 curl samples, L1 SD 0.3–0.7 mm), and the curl's proximal/middle split then has a second,
-    // nearly as good minimum with a late DIP onset: the bound there is 8 %, see docs/method.md.
+    // Passive (every marker every frame): within the issue's 5 % (2.5 % measured). One marker per
+    // slot sees each marker in a sixth of the frames (~85 samples per finger's 5 s DIP hold, L3' SD
+    // ~0.3 mm, which the middle phalanx takes in full; ~390 curl samples, L1 SD 0.2–0.6 mm), and
+    // the curl's proximal/middle split then has a second, nearly as good minimum with a late DIP
+    // onset (seeds 45 and 47: −6.0 % and −7.1 %): the bound there is 8 %, see docs/method.md.
     assert!(worst[1] < 5.0, "passive: a phalanx is {:.2} % off", worst[1]);
     assert!(worst[0] < 8.0, "6-slot: a phalanx is {:.2} % off", worst[0]);
     assert!(fallbacks <= 2, "{fallbacks} fingers fell back");
+    assert!(coupling_fallbacks <= 1, "{coupling_fallbacks} fingers kept the hand's coupling");
     assert!(fit_err_sum < paper_err_sum, "the fitted couplings are no better than the paper's");
 }
 
