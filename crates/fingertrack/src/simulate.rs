@@ -63,7 +63,7 @@ pub struct ScenarioArgs {
     pub calibration_thumb_bend_s: Option<f64>,
     /// Seconds of an optional fourth calibration phase after the thumb bend: first each long
     /// finger in turn bends its DIP (0–70°) with its middle phalanx held straight, then all long
-    /// fingers curl (PIP 0–100°) with the MCPs still, so that calibrate measures each finger's
+    /// fingers curl (PIP 0–110°) with the MCPs still, so that calibrate measures each finger's
     /// phalanx proportions and DIP/PIP coupling [default: 0 = none].
     #[arg(long)]
     pub calibration_curl_s: Option<f64>,
