@@ -729,7 +729,8 @@ pub fn thumb_bend_start(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], limits: &Ca
     cut
 }
 
-fn median_of(v: &mut [f64]) -> f64 {
+/// The median (upper middle) of `v`, sorted in place; 0 for none.
+pub(crate) fn median_of(v: &mut [f64]) -> f64 {
     if v.is_empty() {
         return 0.0;
     }

@@ -26,7 +26,7 @@
 //! time); above the documented limits the finger keeps φ proportions and the hand's coupling, and
 //! the report says why and what to repeat.
 
-use crate::calibrate::CalibrationLimits;
+use crate::calibrate::{CalibrationLimits, median_of};
 use crate::coupling::{Coupling, CouplingLaw};
 use crate::long_finger::{LongFingerGeometry, PHI};
 use fingertrack_fit as fit;
@@ -120,13 +120,6 @@ pub fn curl_step_start(samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> 
     cut
 }
 
-fn median_of(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 /// One long finger's samples after the step's start, split into the DIP hold and the curl.
 #[derive(Clone, Debug, Default, PartialEq)]

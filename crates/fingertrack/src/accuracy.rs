@@ -2,7 +2,11 @@
 //! demo's report and the end-to-end tests. The full evaluator is `fingertrack eval` (later).
 
 use fingertrack_core::Finger;
+use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::output::FrameResult;
+use fingertrack_core::profile::Profile;
+use fingertrack_core::tracker::{Tracker, TrackerSettings};
+use fingertrack_dtrack::Frame;
 
 /// Accumulated squared errors per finger and joint (joints 1..=3: PIP, DIP, tip or thumb MCP, IP, tip).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -14,6 +18,19 @@ pub struct Accuracy {
 }
 
 impl Accuracy {
+    /// Tracks `frames` with a new tracker (default settings) and accumulates each result's error
+    /// against the truth of the same index (a simulation's `tracking` and `truth`).
+    pub fn of_tracking(device: &DeviceConfig, profile: &Profile, frames: &[Frame], truth: &[FrameResult]) -> Result<Accuracy, String> {
+        let mut tracker = Tracker::new(device, profile, TrackerSettings::default()).map_err(|e| e.to_string())?;
+        let mut result = tracker.new_result();
+        let mut acc = Accuracy::default();
+        for (frame, t) in frames.iter().zip(truth) {
+            tracker.process(frame, &mut result);
+            acc.add(t, &result);
+        }
+        Ok(acc)
+    }
+
     /// Adds one frame (matched by the hands' order and the fingers' names).
     pub fn add(&mut self, truth: &FrameResult, result: &FrameResult) {
         if truth.frame != result.frame {

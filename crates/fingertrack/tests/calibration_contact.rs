@@ -11,7 +11,6 @@ use fingertrack_core::calibrate::calibrate as core_calibrate;
 use fingertrack_core::contact::ContactStep;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
-use fingertrack_core::tracker::{Tracker, TrackerSettings};
 use fingertrack_core::Finger;
 use fingertrack_sim::{HandKind, Realism, Scenario, Simulation, simulate};
 use std::process::Command;
@@ -38,14 +37,7 @@ fn calibrate(sim: &Simulation) -> (DeviceConfig, Profile) {
 }
 
 fn track(sim: &Simulation, device: &DeviceConfig, profile: &Profile) -> Accuracy {
-    let mut tracker = Tracker::new(device, profile, TrackerSettings::default()).unwrap();
-    let mut result = tracker.new_result();
-    let mut acc = Accuracy::default();
-    for (frame, truth) in sim.tracking.iter().zip(&sim.truth) {
-        tracker.process(frame, &mut result);
-        acc.add(truth, &result);
-    }
-    acc
+    Accuracy::of_tracking(device, profile, &sim.tracking, &sim.truth).unwrap()
 }
 
 /// (offset, radius) of a finger in a profile.

@@ -7,7 +7,6 @@ use fingertrack::run::{calibrate_frames, parse_slots};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry};
 use fingertrack_core::profile::Profile;
-use fingertrack_core::tracker::{Tracker, TrackerSettings};
 use fingertrack_sim::{HandKind, Realism, Scenario, Simulation, simulate};
 use glam::DVec3;
 
@@ -38,14 +37,7 @@ fn with_common_up(profile: &Profile) -> Profile {
 }
 
 fn track(sim: &Simulation, device: &DeviceConfig, profile: &Profile) -> Accuracy {
-    let mut tracker = Tracker::new(device, profile, TrackerSettings::default()).unwrap();
-    let mut result = tracker.new_result();
-    let mut acc = Accuracy::default();
-    for (frame, truth) in sim.tracking.iter().zip(&sim.truth) {
-        tracker.process(frame, &mut result);
-        acc.add(truth, &result);
-    }
-    acc
+    Accuracy::of_tracking(device, profile, &sim.tracking, &sim.truth).unwrap()
 }
 
 /// The true normal of the plane long finger `k`'s straight marker sweeps about its MCP (three marker
