@@ -95,6 +95,11 @@ pub struct TrackerSettings {
     /// base faster than the motion model assumes: fast pinches); the prediction itself is the
     /// motion model's. See [`THUMB_GATE_ACCELERATION_DENSITY`].
     pub thumb_gate_acceleration_density: f64,
+    /// Random acceleration density (mm²/s³) of a long finger's *wide* gate: a tracked long-finger
+    /// marker that took no point within its own gate may still take a point within this wider one
+    /// when the point is uncontested (no other lit marker could take it), the only such point, and
+    /// inside the finger's reach. See [`LONG_FINGER_WIDE_GATE_ACCELERATION_DENSITY`].
+    pub long_finger_wide_gate_acceleration_density: f64,
     /// Optional smoothing of every marker before the inverse kinematics (off: raw).
     pub smoothing: Option<OneEuroSettings>,
     /// Between updates, hold each marker's last measurement instead of predicting its motion (the
@@ -114,6 +119,7 @@ impl Default for TrackerSettings {
             strict_phase: false,
             motion: MotionSettings::default(),
             thumb_gate_acceleration_density: THUMB_GATE_ACCELERATION_DENSITY,
+            long_finger_wide_gate_acceleration_density: LONG_FINGER_WIDE_GATE_ACCELERATION_DENSITY,
             smoothing: None,
             hold_last: false,
         }
@@ -127,6 +133,14 @@ impl Default for TrackerSettings {
 /// there (gate ≈ 40 mm); with passive markers (17 ms) the 3 mm floor still dominates. Only the
 /// gate: a motion model with 10⁵ predicts slow thumbs worse (its velocity follows the noise).
 pub const THUMB_GATE_ACCELERATION_DENSITY: f64 = 1.0e5;
+
+/// Default of [`TrackerSettings::long_finger_wide_gate_acceleration_density`] (mm²/s³). With six
+/// time slots a long finger's marker is measured every 100 ms at 60 Hz; a fist starting right
+/// after its measurement puts it 25–35 mm off its prediction (σ ≈ 4–5 mm, gate ≈ 25–30 mm): the
+/// real point was dropped as a ghost and the finger lost for about 20 frames. 10⁵ gives σ ≈ 7 mm
+/// over 100 ms (≈ 42 mm). Only for a point no other marker could take: where markers meet (a
+/// crossing, a fist with three slots), every marker keeps its own tight gate.
+pub const LONG_FINGER_WIDE_GATE_ACCELERATION_DENSITY: f64 = 1.0e5;
 
 /// Counters of a tracking run, for the end summary.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -159,6 +173,9 @@ pub struct TrackStats {
     pub relabels: u64,
     /// Times the stream's time ran backward or jumped (all tracks dropped).
     pub time_resets: u64,
+    /// Long-finger points taken within the wide gate (uncontested, beyond the marker's own gate:
+    /// [`TrackerSettings::long_finger_wide_gate_acceleration_density`]).
+    pub wide_gate: u64,
     /// Per finger (interface order): frames measured, predicted, lost, summed over hands.
     pub measured: [u64; 5],
     pub predicted: [u64; 5],
@@ -181,8 +198,8 @@ impl fmt::Display for TrackStats {
         )?;
         writeln!(
             f,
-            "identification: {} swaps avoided, {} ambiguous pairs, {} young tracks relabelled, {} thumb pairs rejected, {} phase re-locks, {} time resets",
-            self.swaps_avoided, self.ambiguous, self.relabels, self.thumb_pair_rejections, self.phase_relocks, self.time_resets
+            "identification: {} swaps avoided, {} ambiguous pairs, {} young tracks relabelled, {} thumb pairs rejected, {} long-finger points in the wide gate, {} phase re-locks, {} time resets",
+            self.swaps_avoided, self.ambiguous, self.relabels, self.thumb_pair_rejections, self.wide_gate, self.phase_relocks, self.time_resets
         )?;
         write!(f, "  finger    measured  predicted       lost")?;
         for finger in Finger::ALL {
@@ -277,6 +294,8 @@ struct MarkerMemory {
     prior: Option<(DVec3, f64)>,
     /// This frame's assignment was ambiguous.
     ambiguous: bool,
+    /// This frame's point was taken within the wide gate (by the prediction, not the reach geometry).
+    wide_gated: bool,
     smoother: OneEuro,
 }
 
@@ -395,6 +414,11 @@ impl AngleHistory {
 /// finger's last measurement: fingers bend together, so over a long gap the other fingers'
 /// bending since then says more than a velocity extrapolated from before the gap.
 const SYNERGY_FROM_S: f64 = 0.04;
+/// Variance (per axis, mm²) added to a long-finger marker's gate per mm² of disagreement between
+/// its motion model's and its synergy's prediction: where the two disagree the finger is moving in
+/// a way its own history cannot tell (a fist closing fast), so the gate, centred on their blend,
+/// widens to hold both.
+const GATE_DISAGREEMENT_WEIGHT: f64 = 0.25;
 const SYNERGY_FULL_S: f64 = 0.10;
 /// Starting values of the predictors' running mean squared errors (mm²: motion model, synergy),
 /// the synergy trusted twice as much over long gaps until the hand shows otherwise, and the weight
@@ -432,6 +456,9 @@ struct Row {
     prediction: Option<(DVec3, f64)>,
     /// The track is young ([`CONFIRM_UPDATES`]): the reach geometry may still relabel it.
     tentative: bool,
+    /// A long finger's live track: the centre (hand coordinates) and variance (mm², with the
+    /// floor) of its wide gate ([`Tracker::take_in_wide_gate`]).
+    wide_gate: Option<(DVec3, f64)>,
 }
 
 impl Row {
@@ -650,7 +677,15 @@ impl Tracker {
             s.push('\n');
         }
         for (c, &p_room) in self.points_room.iter().enumerate() {
-            let _ = writeln!(s, "point {}: room [{:.1} {:.1} {:.1}]", self.point_index[c], p_room.x, p_room.y, p_room.z);
+            let _ = write!(s, "point {}: room [{:.1} {:.1} {:.1}]", self.point_index[c], p_room.x, p_room.y, p_room.z);
+            for (hi, h) in self.hands.iter().enumerate().filter(|(_, h)| h.target_pose.is_some()) {
+                let p = h.hand_pose.inverse_transform_point(p_room);
+                let _ = write!(s, ", hand {hi} [{:.1} {:.1} {:.1}]", p.x, p.y, p.z);
+                if let Some(row) = self.rows.iter().filter(|r| r.hand == hi).find_map(|r| r.prediction) {
+                    let _ = write!(s, " ({:.1} mm from the first prediction)", (p - row.0).length());
+                }
+            }
+            s.push('\n');
         }
         s
     }
@@ -729,6 +764,7 @@ impl Tracker {
                 m.seen = None;
                 m.prior = None;
                 m.ambiguous = false;
+                m.wide_gated = false;
             }
             h.target_pose = None;
             if let Some(b) = frame.body(h.device.target).filter(|b| b.quality >= 0.0) {
@@ -806,6 +842,7 @@ impl Tracker {
             // A tentative track that took a point its prediction would have gated out took it by
             // the reach geometry: it restarts there.
             let relabelled = row.tentative
+                && !self.hands[row.hand].markers[row.marker.index()].wide_gated
                 && prediction_cost(&self.hands[row.hand], row, p, &self.settings).is_none();
             if !relabelled {
                 self.hands[row.hand].score_predictors(row.marker, p, now, &self.settings);
@@ -1031,10 +1068,31 @@ impl Tracker {
             let slot = ((frame_number.wrapping_add(h.device.slot_phase).wrapping_add(h.phase.offset)) % len) as usize;
             for &m in &h.device.slots[slot] {
                 let pivot = thumb_pivot(h, m);
-                let mem = &mut h.markers[m.index()];
-                if mem.track.active && now - mem.track.time > self.settings.lost_after_s {
-                    mem.track.active = false;
+                let mi = m.index();
+                if h.markers[mi].track.active && now - h.markers[mi].track.time > self.settings.lost_after_s {
+                    h.markers[mi].track.active = false;
                 }
+                // A long finger unseen for a while: the prediction it will be solved from (the
+                // motion model blended with the other fingers' bending, [`synergy_blend`]) centres
+                // its wide gate, widened by how far the two disagree. (Its own gate keeps the
+                // motion model: centred on the blend, two fingers side by side in a fist with
+                // three slots and faults took each other's points.)
+                let synergy = match m.finger().long_index() {
+                    Some(li) if h.markers[mi].track.active && !self.settings.hold_last => {
+                        let motion = h.markers[mi].track.predict(now, &self.settings.motion).0;
+                        synergy_blend(h, li, motion, now).map(|(p, d2)| (p, d2 * GATE_DISAGREEMENT_WEIGHT))
+                    }
+                    _ => None,
+                };
+                let mem = &h.markers[mi];
+                let wide_gate = (mem.track.active && m.finger().long_index().is_some()).then(|| {
+                    let wide = MotionSettings { acceleration_density: self.settings.long_finger_wide_gate_acceleration_density, ..self.settings.motion };
+                    let (p, var) = mem.track.predict(now, &wide);
+                    match synergy {
+                        Some((blend, extra)) => (blend, var + extra + floor2),
+                        None => (p, var + floor2),
+                    }
+                });
                 let prediction = mem.track.active.then(|| {
                     let (p, mut var) = predict_marker(&mem.track, now, &self.settings.motion, pivot);
                     if pivot.is_some() {
@@ -1045,7 +1103,7 @@ impl Tracker {
                     (p, var + floor2)
                 });
                 let tentative = prediction.is_some() && mem.updates < CONFIRM_UPDATES;
-                self.rows.push(Row { hand: hi, local_hand: h.local, marker: m, prediction, tentative });
+                self.rows.push(Row { hand: hi, local_hand: h.local, marker: m, prediction, tentative, wide_gate });
             }
         }
         let nrows = self.rows.len() - first_row;
@@ -1081,7 +1139,64 @@ impl Tracker {
                 self.taken_by[self.group_points[lc]] = Some(first_row + r);
             }
         }
+        self.take_in_wide_gate(first_row);
         self.check_group(first_row);
+    }
+
+    /// A tracked long-finger marker that took no point may take one beyond its own gate but within
+    /// its wide gate ([`TrackerSettings::long_finger_wide_gate_acceleration_density`]): a point no
+    /// marker took, that no other lit marker of the group could have taken (its cost within that
+    /// marker's gate, or the point inside that marker's wide gate), inside the finger's reach, and
+    /// the only such point. Contested points keep
+    /// the tight gates, so a finger next to another (a crossing, a fist) never takes its
+    /// neighbour's point this way.
+    fn take_in_wide_gate(&mut self, first_row: usize) {
+        let gp = self.group_points.len();
+        let nrows = self.rows.len() - first_row;
+        let gate_sigma2 = self.settings.gate_sigma * self.settings.gate_sigma;
+        let gate_mm2 = self.settings.gate_mm * self.settings.gate_mm;
+        let row_gate = |row: &Row| if row.prediction.is_some() { gate_sigma2 + UNASSIGNED_EXTRA } else { PRIOR_PENALTY + PRIOR_GATE };
+        for r in 0..nrows {
+            let row = self.rows[first_row + r];
+            let (Some(_), Some((pred, wide))) = (row.prediction, row.wide_gate) else { continue };
+            if self.taken_by.iter().any(|t| *t == Some(first_row + r)) {
+                continue;
+            }
+            let h = &self.hands[row.hand];
+            let mut found = None;
+            for lc in 0..gp {
+                if self.taken_by[self.group_points[lc]].is_some() {
+                    continue;
+                }
+                let p = self.group_points_hand[row.local_hand * gp + lc];
+                let d2 = (p - pred).length_squared();
+                if !(d2 <= gate_sigma2 * wide && d2 <= gate_mm2) || prior_cost(h, row.marker, p, self.settings.reach_slack_mm).is_none() {
+                    continue;
+                }
+                let contested = (0..nrows).any(|o| {
+                    let other = &self.rows[first_row + o];
+                    let in_wide_gate = other.wide_gate.is_some_and(|(c, var)| {
+                        let q = self.group_points_hand[other.local_hand * gp + lc];
+                        (q - c).length_squared() <= gate_sigma2 * var
+                    });
+                    o != r && (in_wide_gate || self.assigner.pair_cost(o, lc).is_some_and(|c| c <= row_gate(other)))
+                });
+                if contested {
+                    continue;
+                }
+                if found.is_some() {
+                    // Two candidates: the wide gate cannot tell which.
+                    found = None;
+                    break;
+                }
+                found = Some(lc);
+            }
+            if let Some(lc) = found {
+                self.taken_by[self.group_points[lc]] = Some(first_row + r);
+                self.hands[row.hand].markers[row.marker.index()].wide_gated = true;
+                self.stats.wide_gate += 1;
+            }
+        }
     }
 
     /// For each hand of the group whose two thumb markers are lit without confirmed tracks, the
@@ -1447,6 +1562,24 @@ fn synergy_marker(h: &HandTracker, li: usize, geom: &long_finger::LongFingerGeom
     Some(long_finger::forward(geom, &angles).marker)
 }
 
+/// A long finger's marker predicted at `now` from its motion model's prediction `motion`, blended
+/// with the synergy's ([`synergy_marker`]): ramped in with the age of the marker's last
+/// measurement (from [`SYNERGY_FROM_S`], fully at [`SYNERGY_FULL_S`]) and weighted by how well each
+/// predicted this hand so far. Also the squared distance (mm²) between the two predictions. None
+/// when the marker is too recent or no other finger was measured since.
+fn synergy_blend(h: &HandTracker, li: usize, motion: DVec3, now: f64) -> Option<(DVec3, f64)> {
+    let since = h.markers[Finger::LONG[li].tip_marker().index()].track.time;
+    let age = now - since;
+    if age <= SYNERGY_FROM_S {
+        return None;
+    }
+    let geom = &h.profile.long_fingers[h.long_index[li]?].geometry;
+    let synergy = synergy_marker(h, li, geom, since)?;
+    let ramp = ((age - SYNERGY_FROM_S) / (SYNERGY_FULL_S - SYNERGY_FROM_S)).clamp(0.0, 1.0);
+    let [motion_mse, synergy_mse] = h.prediction_mse;
+    Some((motion.lerp(synergy, ramp * motion_mse / (motion_mse + synergy_mse)), (synergy - motion).length_squared()))
+}
+
 /// Confidence of a finger from the age of its markers (s) and the prediction horizon.
 fn age_confidence(ages: &[f64], horizon: f64) -> f64 {
     let oldest = ages.iter().copied().fold(0.0, f64::max);
@@ -1482,14 +1615,11 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
             let lf = h.profile.long_fingers[h.long_index[li]?];
             let coupling = lf.coupling_or(hand_coupling);
             let Some((mut marker, age)) = marker_estimate(&mut h.markers[m], now, settings) else { return lost(h) };
-            if age > SYNERGY_FROM_S
+            if age > 0.0
                 && !settings.hold_last
-                && let Some(synergy) = synergy_marker(h, li, &lf.geometry, h.markers[m].track.time)
+                && let Some((blend, _)) = synergy_blend(h, li, marker, now)
             {
-                // Ramped in with the age, weighted by how well each predicted this hand so far.
-                let ramp = ((age - SYNERGY_FROM_S) / (SYNERGY_FULL_S - SYNERGY_FROM_S)).clamp(0.0, 1.0);
-                let [motion_mse, synergy_mse] = h.prediction_mse;
-                marker = marker.lerp(synergy, ramp * motion_mse / (motion_mse + synergy_mse));
+                marker = blend;
             }
             let ambiguous = h.markers[m].ambiguous;
             match long_finger::inverse(&lf.geometry, &coupling, marker, &mut h.long_state[li]) {
