@@ -1820,6 +1820,88 @@ slots = [["index"], ["middle"]]
         forward(geom, &LongFingerAngles { mcp_flexion: flex, mcp_abduction: 0.05, pip: coupled_pip(geom, &Coupling::Paper, dip), dip })
     }
 
+    /// The gates (6 σ, mm) of a marker held still at `rest`, measured at the frames `seen` (60 Hz),
+    /// predicted at frame `at`: the motion model's own, and the wide gate's (10⁵ mm²/s³), both
+    /// with the 3 mm floor. Built from [`MarkerTrack`] alone, beside the tracker.
+    fn gates(rest: DVec3, seen: impl Iterator<Item = u64>, at: u64) -> (f64, f64) {
+        let s = TrackerSettings::default();
+        let mut track: Option<MarkerTrack> = None;
+        for n in seen {
+            let t = n as f64 / 60.0;
+            match &mut track {
+                None => track = Some(MarkerTrack::start(rest, t, &s.motion)),
+                Some(tr) => tr.update(rest, t, &s.motion),
+            }
+        }
+        let track = track.unwrap();
+        let wide = MotionSettings { acceleration_density: s.long_finger_wide_gate_acceleration_density, ..s.motion };
+        let gate = |m: &MotionSettings| s.gate_sigma * (track.predict(at as f64 / 60.0, m).1 + s.prediction_floor_mm.powi(2)).sqrt();
+        (gate(&s.motion), gate(&wide))
+    }
+
+    /// A tracked index finger unseen for 100 ms (five datagrams lost) reappears 30 mm along its
+    /// arc: beyond its own gate, inside the wide one. Alone, the point is the index's; with the
+    /// wide gate switched off (the motion model's density) it is a ghost.
+    #[test]
+    fn an_uncontested_point_beyond_the_gate_is_taken_in_the_wide_gate() {
+        let (device, profile, hand_frame) = setup();
+        let target = Rigid::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
+        let (gi, gm) = (profile.hands[0].long_fingers[0].geometry, profile.hands[0].long_fingers[1].geometry);
+        let rest = pose(&gi, 0.3, 0.3).marker;
+        let moved = pose(&gi, 0.3 + 0.4, 0.3).marker;
+        let jump = (moved - rest).length();
+        let (tight, wide) = gates(rest, (0..=40).step_by(2), 46);
+        assert!(jump > tight && jump < wide, "the jump {jump:.1} mm lies between the gates {tight:.1} and {wide:.1} mm");
+        for (density, taken) in [(LONG_FINGER_WIDE_GATE_ACCELERATION_DENSITY, true), (MotionSettings::default().acceleration_density, false)] {
+            let settings = TrackerSettings { long_finger_wide_gate_acceleration_density: density, ..TrackerSettings::default() };
+            let mut t = Tracker::new(&device, &profile, settings).unwrap();
+            let mut out = t.new_result();
+            // Even frames light the index, odd frames the middle; frames 41–45 are lost.
+            for n in 0..=40 {
+                let m = if n % 2 == 0 { rest } else { pose(&gm, 0.3, 0.3).marker };
+                t.process(&frame(n, target, hand_frame, &[m]), &mut out);
+            }
+            assert_eq!(t.stats().ghosts, 0);
+            t.process(&frame(46, target, hand_frame, &[moved]), &mut out);
+            if taken {
+                assert_eq!(t.assignments(), &[PointAssignment { point: 0, hand: 0, marker: MarkerName::Index }]);
+                assert_eq!((t.stats().wide_gate, t.stats().ghosts), (1, 0));
+                let tip = out.hands[0].fingers[0].joints[3];
+                assert_eq!(out.hands[0].fingers[0].state, FingerState::Measured);
+                assert!((tip - target.compose(&hand_frame).transform_point(pose(&gi, 0.7, 0.3).tip)).length() < 1e-3, "{tip}");
+            } else {
+                assert!(t.assignments().is_empty());
+                assert_eq!((t.stats().wide_gate, t.stats().ghosts), (0, 1));
+            }
+        }
+    }
+
+    /// Two tracked fingers lit together, both unseen for 100 ms, and one point beyond both their
+    /// own gates but inside both wide gates: the wide gate cannot tell whose it is, so neither
+    /// takes it (a ghost) — a wider gate never hands a finger its neighbour's point.
+    #[test]
+    fn a_contested_point_keeps_the_tight_gates() {
+        let (_, profile, hand_frame) = setup();
+        let device = DeviceConfig::from_toml_str(&DEVICE.replace(r#"slots = [["index"], ["middle"]]"#, r#"slots = [["index", "middle"]]"#)).unwrap();
+        let target = Rigid::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
+        let (gi, gm) = (profile.hands[0].long_fingers[0].geometry, profile.hands[0].long_fingers[1].geometry);
+        let (ri, rm) = (pose(&gi, 0.3, 0.3).marker, pose(&gm, 0.3, 0.3).marker);
+        // Between the two markers, moved along the index's arc.
+        let p = 0.5 * (ri + rm) + (pose(&gi, 0.65, 0.3).marker - ri);
+        let (tight, wide) = gates(ri, 0..=40, 46);
+        for d in [(p - ri).length(), (p - rm).length()] {
+            assert!(d > tight && d < wide, "{d:.1} mm lies between the gates {tight:.1} and {wide:.1} mm");
+        }
+        let mut t = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
+        let mut out = t.new_result();
+        for n in 0..=40 {
+            t.process(&frame(n, target, hand_frame, &[ri, rm]), &mut out);
+        }
+        t.process(&frame(46, target, hand_frame, &[p]), &mut out);
+        assert!(t.assignments().is_empty(), "{:?}", t.assignments());
+        assert_eq!((t.stats().wide_gate, t.stats().ghosts), (0, 1));
+    }
+
     #[test]
     fn measured_then_predicted_by_time_slot_in_room_coordinates() {
         let (device, profile, hand_frame) = setup();
