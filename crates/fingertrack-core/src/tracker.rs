@@ -24,7 +24,9 @@
 //!    is never farther from its MCP (CMC) than the straight finger's marker distance plus
 //!    [`TrackerSettings::reach_slack_mm`].
 //! 4. **Assignment.** The points are assigned to the lit markers of *all* hands jointly (the
-//!    Hungarian method, each marker with its own gate, [`crate::assign`]); points no marker takes
+//!    Hungarian method, each marker with its own gate, [`crate::assign`]). A tracked long-finger
+//!    marker left without a point may then take an uncontested point within its wide gate
+//!    ([`TrackerSettings::long_finger_wide_gate_acceleration_density`]); points no marker takes
 //!    are ghosts, counted and dropped. Two thumb markers whose distance differs from their fixed
 //!    separation by more than 10 mm cannot both be right: the less likely one is dropped.
 //! 5. **Ambiguity.** When swapping the points of two assigned markers would cost almost the same
