@@ -1161,7 +1161,7 @@ impl Tracker {
         for r in 0..nrows {
             let row = self.rows[first_row + r];
             let (Some(_), Some((pred, wide))) = (row.prediction, row.wide_gate) else { continue };
-            if self.taken_by.iter().any(|t| *t == Some(first_row + r)) {
+            if self.group_points.iter().any(|&pi| self.taken_by[pi] == Some(first_row + r)) {
                 continue;
             }
             let h = &self.hands[row.hand];
