@@ -138,10 +138,11 @@ pub const THUMB_GATE_ACCELERATION_DENSITY: f64 = 1.0e5;
 
 /// Default of [`TrackerSettings::long_finger_wide_gate_acceleration_density`] (mm²/s³). With six
 /// time slots a long finger's marker is measured every 100 ms at 60 Hz; a fist starting right
-/// after its measurement puts it 25–35 mm off its prediction (σ ≈ 4–5 mm, gate ≈ 25–30 mm): the
-/// real point was dropped as a ghost and the finger lost for about 20 frames. 10⁵ gives σ ≈ 7 mm
-/// over 100 ms (≈ 42 mm). Only for a point no other marker could take: where markers meet (a
-/// crossing, a fist with three slots), every marker keeps its own tight gate.
+/// after its measurement puts it 25–40 mm off its prediction (σ ≈ 4–5 mm, gate ≈ 25–30 mm): the
+/// real point was dropped as a ghost and the finger lost for about 20 frames. 10⁵ gives σ ≈ 6.7 mm
+/// over 100 ms (gate ≈ 40 mm), more where the motion model and the synergy disagree. Only for a
+/// point no other marker could take: where markers meet (a crossing, a fist with three slots),
+/// every marker keeps its own tight gate.
 pub const LONG_FINGER_WIDE_GATE_ACCELERATION_DENSITY: f64 = 1.0e5;
 
 /// Counters of a tracking run, for the end summary.
