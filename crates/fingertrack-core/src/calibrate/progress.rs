@@ -818,12 +818,15 @@ fn curl_details(proportions: &ProportionStep) -> Vec<String> {
                     c.first_frame, c.last_frame, c.samples, c.max_pip_deg, c.rms_mm, c.lengths[0], c.length_sd[0], c.lengths[1], c.length_sd[1], c.lengths[2],
                     c.mcp_flexion_deg, c.mcp_flexion_sd_deg, c.ratio, c.ratio_sd, c.onset_deg, c.onset_sd_deg
                 ));
+                let laws: Vec<String> = c.laws.iter().flatten().map(|l| format!("{} χ² {:.1}{} (p {}, BIC {:.1})", l.law.name(), l.chi2, l.dip_limit_deg.map_or(String::new(), |d| format!(", DIP limit {d:.0}°")), l.params, l.bic)).collect();
+                out.push(format!("{name:<8} DIP law: {} chosen by BIC over {}", c.law.name(), laws.join(", ")));
                 out.push(match c.coupling {
-                    Some(Coupling::Quadratic { c0, c1, c2 }) => format!(
+                    Some(Coupling::Quadratic { c0, c1, c2 }) if c.law == crate::proportions::CurlLaw::Onset => format!(
                         "{name:<8} coupling: q(d) = {c0:.3} + {c1:.3}·d + {c2:.3}·d² (within {:.1}° of the fitted law's DIP over PIP 0–100°), applied",
                         c.coupling_dip_error_deg
                     ),
                     Some(other) => format!("{name:<8} coupling: {other:?}, applied"),
+                    None if c.law == crate::proportions::CurlLaw::PaperModel => format!("{name:<8} coupling: the paper's, kept (the curl fits the paper model)"),
                     None => format!("{name:<8} coupling: ratio undetermined (SD above {}) → the paper's; curl further and more slowly", crate::proportions::MAX_RATIO_SD),
                 });
             }
@@ -831,6 +834,7 @@ fn curl_details(proportions: &ProportionStep) -> Vec<String> {
         }
         let [l1, l2, l3] = p.lengths;
         let what = match (&p.hold, &p.curl) {
+            (Ok(_), Ok(c)) if c.law == crate::proportions::CurlLaw::PaperModel => "φ split kept: the curl fits the paper model",
             (Ok(_), Ok(_)) => "measured",
             (Ok(_), Err(_)) => "distal measured, proximal/middle split by φ",
             _ => "φ split kept",
@@ -936,17 +940,19 @@ impl Calibrator {
                         curl.covered = c.max_pip_deg;
                         curl.rms_mm = Some(c.rms_mm);
                         curl.centre_sd_mm = Some(c.length_sd[0]);
-                        let coupled = c.coupling.is_some();
+                        // The paper model chosen keeps the paper's coupling: determined too.
+                        let paper_model = c.law == crate::proportions::CurlLaw::PaperModel;
+                        let coupled = c.coupling.is_some() || paper_model;
                         curl.label = format!("{f} (coupling {})", if coupled { "✓" } else { "undetermined" });
                         // The coupling too: the step is done when the finger's own law is determined.
                         curl.fraction = ratio(c.max_pip_deg, crate::proportions::MIN_CURL_PIP_DEG)
                             .min(ratio(crate::proportions::MAX_PHALANX_SD_MM, c.length_sd[0]))
-                            .min(ratio(crate::proportions::MAX_RATIO_SD, c.ratio_sd));
+                            .min(if c.law == crate::proportions::CurlLaw::Onset { ratio(crate::proportions::MAX_RATIO_SD, c.ratio_sd) } else { 1.0 });
                         if !coupled {
                             curl.fraction = curl.fraction.min(0.95);
                         }
                         let [l1, l2, l3] = c.lengths;
-                        curl_result.push(format!("{f} {l1:.1}/{l2:.1}/{l3:.1}{}", if coupled { "" } else { " (paper's coupling)" }));
+                        curl_result.push(format!("{f} {l1:.1}/{l2:.1}/{l3:.1}{}", if paper_model { " (paper model)" } else if coupled { "" } else { " (paper's coupling)" }));
                     }
                     (Ok(h), Err(_)) => {
                         curl.covered = crate::proportions::curl_pip_estimate_deg(&lf.geometry, h.outer_mm, &split.curl);
