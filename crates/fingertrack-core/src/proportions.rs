@@ -346,6 +346,9 @@ impl CurlLaw {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LawFit {
     pub law: CurlLaw,
+    /// Largest DIP difference (degrees, PIP 0–100°) between `coupling` and the fitted law with
+    /// its DIP limit (0 without a limit: the coupling is the law).
+    pub law_error_deg: f64,
     /// Free parameters (L1, MCP flexion and the law's).
     pub params: usize,
     /// Sum of squared normal distances from the fitted path (mm²).
@@ -773,6 +776,7 @@ fn fit_curl_given(geometry: &LongFingerGeometry, outer: f64, outer_sd_mm: Option
     let onset_coupling = coupling;
     let onset = LawFit {
         law: CurlLaw::Onset,
+        law_error_deg: coupling_dip_error_deg,
         params: n_params,
         rss_mm2: cost,
         chi2: f64::NAN,
@@ -835,8 +839,12 @@ fn fit_curl_given(geometry: &LongFingerGeometry, outer: f64, outer_sd_mm: Option
         if limited {
             active.push(5);
         }
+        // Held at a DIP limit: the tracker's family cannot stop the DIP, so the law or its
+        // quadratic with the limit, whichever follows the limited law closer.
+        let (q, law_error) = if limited { coupling_with_limit(q, t[0], coupling_model.s - t[0], coupling_model.l3, t[5]) } else { (q, 0.0) };
         let fit = LawFit {
             law,
+            law_error_deg: law_error,
             params: active.len(),
             rss_mm2: rss,
             chi2: f64::NAN,
@@ -862,7 +870,9 @@ fn fit_curl_given(geometry: &LongFingerGeometry, outer: f64, outer_sd_mm: Option
         let phi_model = CouplingModel { l3: phi_l3, s: r - phi_l3 };
         let mut f = fit_law(CurlLaw::PaperModel, &phi_model, paper, [false; 3], Some(phi[0]))?;
         f.0.hold_chi2 = ((phi_l3 - outer) / sd.max(1e-6)).powi(2);
+        // The paper model keeps the paper's coupling (its DIP limit, if any, only reported).
         f.0.coupling = None;
+        f.0.law_error_deg = 0.0;
         Some(f)
     }));
     let mut laws = [Some(onset), None, None, None, None];
@@ -902,7 +912,7 @@ fn fit_curl_given(geometry: &LongFingerGeometry, outer: f64, outer_sd_mm: Option
         rms_mm = (fit.rss_mm2 / n as f64).sqrt();
         max_pip = b.iter().copied().fold(f64::MIN, f64::max);
         coupling = fit.coupling;
-        coupling_dip_error_deg = 0.0;
+        coupling_dip_error_deg = fit.law_error_deg;
         if lengths.iter().any(|l| !(*l > 3.0)) || sd_l1 > MAX_PHALANX_SD_MM {
             return Err(format!(
                 "curl: proximal/middle split undetermined with the {} law (SD {sd_l1:.2} mm; fit {:.1}/{:.1} mm): curl the fingers further and more slowly",
@@ -1087,11 +1097,37 @@ pub fn quadratic_from_onset(l1: f64, l2: f64, l3: f64, k: f64, p0: f64) -> Coupl
 /// [`quadratic_from_onset`] for the onset law held at a DIP limit (radians; ∞ for none):
 /// DIP = min(k·max(0, PIP − p₀), limit).
 pub fn quadratic_from_law(l1: f64, l2: f64, l3: f64, k: f64, p0: f64, limit: f64) -> Coupling {
+    quadratic_for_dip(l1, l2, l3, |pip| limited_dip(k, p0, limit, pip)).unwrap_or(Coupling::Constant { ratio: 1.0 / k.max(1e-3) })
+}
+
+/// The tracker's coupling for a law of its own family that the curl found held at a DIP limit
+/// (radians): the law itself, or its weighted least-squares quadratic of DIP = min(law, limit)
+/// (as [`quadratic_from_law`]), whichever has the smaller largest DIP difference over PIP
+/// 0–100° from the law with its limit; returns it and that difference (degrees).
+pub fn coupling_with_limit(law: Coupling, l1: f64, l2: f64, l3: f64, limit: f64) -> (Coupling, f64) {
+    let target = |pip: f64| law_dip(&law, l1, l2, l3, pip).min(limit);
+    let err = |q: &Coupling| (0..=100).map(|i| {
+        let pip = (i as f64).to_radians();
+        (law_dip(q, l1, l2, l3, pip) - target(pip)).abs().to_degrees()
+    }).fold(0.0, f64::max);
+    let own = err(&law);
+    match quadratic_for_dip(l1, l2, l3, target).filter(|q| q.validate().is_ok()) {
+        Some(q) if err(&q) < own => {
+            let e = err(&q);
+            (q, e)
+        }
+        _ => (law, own),
+    }
+}
+
+/// The quadratic q(d) = PIP/DIP closest to a DIP law `dip_of(PIP)` (radians) in the DIP angle:
+/// PIP 0–100° in 0.5° steps where the DIP exceeds 1°, weighted by (DIP²/PIP)².
+fn quadratic_for_dip(l1: f64, l2: f64, l3: f64, dip_of: impl Fn(f64) -> f64) -> Option<Coupling> {
     let mut ata = [[0.0; 3]; 3];
     let mut atb = [0.0; 3];
     for i in 0..=200 {
         let pip = (i as f64 * 0.5).to_radians();
-        let dip = limited_dip(k, p0, limit, pip);
+        let dip = dip_of(pip);
         if dip < 1f64.to_radians() {
             continue;
         }
@@ -1106,13 +1142,9 @@ pub fn quadratic_from_law(l1: f64, l2: f64, l3: f64, k: f64, p0: f64, limit: f64
             }
         }
     }
-    match invert(ata) {
-        Some(inv) => {
-            let c: Vec<f64> = (0..3).map(|a| (0..3).map(|b| inv[a][b] * atb[b]).sum()).collect();
-            Coupling::Quadratic { c0: c[0], c1: c[1], c2: c[2] }
-        }
-        None => Coupling::Constant { ratio: 1.0 / k.max(1e-3) },
-    }
+    let inv = invert(ata)?;
+    let c: Vec<f64> = (0..3).map(|a| (0..3).map(|b| inv[a][b] * atb[b]).sum()).collect();
+    Some(Coupling::Quadratic { c0: c[0], c1: c[1], c2: c[2] })
 }
 
 /// The DIP angle (radians) a coupling law gives with a PIP angle on a finger with the MCP straight:
@@ -1322,6 +1354,9 @@ mod tests {
         assert!((c.mcp_flexion_deg - 15.0).abs() < 1.0, "{c:?}");
         assert!(c.length_sd[0] > 0.0 && c.length_sd[0] < 0.6, "{c:?}");
         assert!(c.max_pip_deg > 95.0 && c.coupling.is_some(), "{c:?}");
+        // A 12° onset to PIP 100° is, at this noise, a constant ratio for the tip path (Δχ² < 1):
+        // the selection takes either, the lengths the same.
+        assert!(matches!(c.law, CurlLaw::Onset | CurlLaw::Constant), "{:?}", c.laws);
         // The DIP (at most 55° here) never stops: no limit.
         assert_eq!(c.dip_limit_deg, None, "{c:?}");
         // End to end through the split: the hold, a gap on the sphere, the curl.
@@ -1336,6 +1371,103 @@ mod tests {
         assert!(fp.hold.as_ref().unwrap_err().contains("bend each finger tip"), "{fp:?}");
         assert!(fp.curl.is_err() && fp.coupling.is_none());
         assert_eq!(only.lengths, crate::long_finger::fibonacci_lengths(92.0));
+    }
+
+    /// A DIP hold and a curl to PIP 110° of a finger with `lengths` whose DIP follows `law`
+    /// (PIP = q(d)·DIP), 0.25 mm noise; returns the finger's fit from φ-split starting lengths.
+    fn law_finger(lengths: [f64; 3], law: Coupling, seed: u64) -> (LongFingerGeometry, FingerProportions) {
+        let g = LongFingerGeometry { lengths, ..finger() };
+        let limits = CalibrationLimits::default();
+        let mut st = seed;
+        let flex = 15f64.to_radians();
+        let l3 = lengths[2] + g.tip_offset;
+        let mut jitter = |p: DVec3| p + DVec3::new(noise(&mut st), noise(&mut st), noise(&mut st));
+        let mut all: Vec<(u64, DVec3)> = (0..150)
+            .map(|i| {
+                let dip = 30f64.to_radians() * (1.0 - (i as f64 * 0.08).cos());
+                (i, jitter(forward(&g, &LongFingerAngles { mcp_flexion: flex, dip, ..Default::default() }).marker))
+            })
+            .collect();
+        // Parametrised by the DIP as the simulator does (PIP = the coupled PIP of each DIP), to the
+        // DIP whose PIP is 110° or 70° (the simulator's DIP cap), whichever comes first.
+        let (mut lo, mut hi) = (0.0, 2.0);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if crate::long_finger::coupled_pip(&g, &law, mid) < 110f64.to_radians() { lo = mid } else { hi = mid }
+        }
+        let _ = l3;
+        let top = lo.min(70f64.to_radians());
+        all.extend((0..600).map(|i| {
+            let dip = 0.5 * top * (1.0 - (i as f64 * 0.025).cos());
+            let pip = crate::long_finger::coupled_pip(&g, &law, dip);
+            (1000 + i, jitter(forward(&g, &LongFingerAngles { mcp_flexion: flex, pip, dip, ..Default::default() }).marker))
+        }));
+        let mut guess = LongFingerGeometry { lengths: crate::long_finger::fibonacci_lengths(g.length()), ..g };
+        let fp = fit_finger(crate::anatomy::Finger::Middle, &mut guess, &all, 1.0, &limits);
+        (guess, fp)
+    }
+
+    /// [`law_finger`]'s curl alone, fitted with the true L3' (a fixed law's path is rigid: an L3'
+    /// 0.2 mm off, as a DIP hold gives, costs it ~0.25 mm RMS, see docs/method.md).
+    fn law_curl(lengths: [f64; 3], law: Coupling, seed: u64) -> CurlFit {
+        let g = LongFingerGeometry { lengths, ..finger() };
+        let mut st = seed;
+        let (mut lo, mut hi) = (0.0, 2.0);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if crate::long_finger::coupled_pip(&g, &law, mid) < 110f64.to_radians() { lo = mid } else { hi = mid }
+        }
+        let top = lo.min(70f64.to_radians());
+        let curl: Vec<(u64, DVec3)> = (0..600)
+            .map(|i| {
+                let dip = 0.5 * top * (1.0 - (i as f64 * 0.025).cos());
+                let pip = crate::long_finger::coupled_pip(&g, &law, dip);
+                let p = forward(&g, &LongFingerAngles { mcp_flexion: 0.26, pip, dip, ..Default::default() }).marker;
+                (i, p + DVec3::new(noise(&mut st), noise(&mut st), noise(&mut st)))
+            })
+            .collect();
+        let guess = LongFingerGeometry { lengths: crate::long_finger::fibonacci_lengths(g.length()), ..g };
+        fit_curl(&guess, lengths[2] + g.tip_offset, &curl, &CalibrationLimits::default()).unwrap()
+    }
+
+    /// The curl's model selection (BIC), given L3': a finger that follows the paper's coupling
+    /// exactly with its own (non-φ) lengths gets the paper's law and the lengths fitted with it
+    /// (to 0.6 mm), not the onset law's approximation (which finds a false split); a constant ratio
+    /// (the classic DIP = ⅔·PIP) is found as one; each candidate's χ² is reported.
+    #[test]
+    fn curl_chooses_the_law_the_finger_follows() {
+        let c = law_curl([44.0, 27.0, 21.0], Coupling::Paper, 5);
+        assert_eq!(c.law, CurlLaw::Paper, "{c:?}");
+        assert_eq!(c.coupling, Some(Coupling::Paper));
+        assert!((c.lengths[0] - 44.0).abs() < 0.6 && (c.lengths[1] - 27.0).abs() < 0.6, "{c:?}");
+        let law = |l: CurlLaw| c.laws.iter().flatten().find(|x| x.law == l).copied().unwrap();
+        // χ² of the true law ≈ n (600); the onset law's clearly above it.
+        assert!(law(CurlLaw::Paper).chi2 < 1.2 * 600.0, "{:?}", c.laws);
+        assert!(law(CurlLaw::Onset).chi2 > law(CurlLaw::Paper).chi2 + 50.0, "{:?}", c.laws);
+        // No DIP hold given: no paper-model candidate.
+        assert!(c.laws[4].is_none());
+
+        let c = law_curl([44.0, 27.0, 21.0], Coupling::Constant { ratio: 1.5 }, 9);
+        assert_eq!(c.law, CurlLaw::Constant, "{c:?}");
+        match c.coupling {
+            Some(Coupling::Constant { ratio }) => assert!((ratio - 1.5).abs() < 0.05, "{ratio}"),
+            other => panic!("{other:?}"),
+        }
+        assert!((c.lengths[0] - 44.0).abs() < 0.6 && (c.lengths[1] - 27.0).abs() < 0.6, "{c:?}");
+    }
+
+    /// A finger that is the paper's model (φ lengths, the paper's coupling): the selection keeps
+    /// the paper model, so the profile is exactly the φ split of L and the hand's coupling.
+    #[test]
+    fn curl_keeps_the_paper_model_on_a_model_finger() {
+        let phi = crate::long_finger::fibonacci_lengths(92.0);
+        let (g, fp) = law_finger(phi, Coupling::Paper, 13);
+        let c = fp.curl.as_ref().unwrap();
+        assert_eq!(c.law, CurlLaw::PaperModel, "{:?}", c.laws);
+        assert_eq!(fp.coupling, None);
+        let again = crate::long_finger::fibonacci_lengths(g.length());
+        assert!(g.lengths.iter().zip(again).all(|(a, b)| (a - b).abs() < 1e-9), "{:?}", g.lengths);
+        assert!((g.length() - 92.0).abs() < 1e-9);
     }
 
     /// A hook fist to PIP 110° whose DIP stops at its limit (80°, reached from PIP ~89° on with
@@ -1390,4 +1522,3 @@ mod tests {
         assert!((600..620).contains(&start), "{start}");
     }
 }
-

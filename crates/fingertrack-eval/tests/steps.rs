@@ -146,3 +146,50 @@ fn on_the_mixed_routine_six_slots_fall_short_of_the_targets_by_prediction() {
         }
     }
 }
+
+/// On model-conforming hands (the paper's assumptions exactly: Fibonacci lengths, the paper's
+/// coupling; the curl's DIP stopping at the simulator's 70°) the optional steps must not make the
+/// long fingers worse than the paper calibration. The curl's model selection (docs/method.md,
+/// "Phalanx proportions") keeps the paper model on every finger — φ split of the sprawl's length
+/// L, no per-finger coupling — and the long-finger joint RMS with every step stays within 1 % of
+/// the paper calibration's on the unseen seeds, passive and six slots (measured over 12 s:
+/// see the printed tables; before the selection, the onset law's quadratic made it +39.5 %
+/// passive). What is left of the difference is other steps' (the contact step's marker offset, the
+/// sprawl fitted on more frames), not the curl's.
+#[test]
+fn on_model_hands_every_step_keeps_the_paper_model_and_is_no_worse() {
+    use fingertrack_core::proportions::CurlLaw;
+    let long = COLUMNS[0].1;
+    for passive in [false, true] {
+        let s = Scenario { hand: HandKind::Model, ..session(0, 12.0, passive) };
+        let (mut sq, mut curls, mut kept) = ([0.0f64; 2], 0, 0);
+        for seed in UNSEEN_SEEDS {
+            let r = run_both(&Scenario { seed, ..s.clone() }, &scenario_hand_for, &|_, _| {}).unwrap();
+            for (k, t) in r.takes.iter().enumerate() {
+                sq[k] += long(&fingertrack_eval::steps::summarise(&r.truth_jsonl, &t.result_jsonl)).powi(2);
+            }
+            let ProportionStep::Found { fingers, .. } = &r.all().reports[0].proportions else { panic!("seed {seed}: the curl step not found") };
+            let hand = &r.all().profile.hands[0];
+            for p in fingers {
+                let Ok(c) = &p.curl else { continue };
+                curls += 1;
+                let laws: Vec<String> = c.laws.iter().flatten().map(|l| format!("{} χ² {:.0} BIC {:.0}", l.law.name(), l.chi2, l.bic)).collect();
+                eprintln!("passive {passive} seed {seed} {}: {} ({})", p.finger, c.law.name(), laws.join(", "));
+                if c.law == CurlLaw::PaperModel {
+                    kept += 1;
+                    let lf = hand.long_finger(p.finger).unwrap();
+                    assert_eq!(lf.coupling, None, "seed {seed} {}", p.finger);
+                    let phi = fibonacci_lengths(lf.geometry.length());
+                    assert!(lf.geometry.lengths.iter().zip(phi).all(|(l, q)| (l - q).abs() < 1e-9), "seed {seed} {}: {:?} vs φ {phi:?}", p.finger, lf.geometry.lengths);
+                }
+            }
+        }
+        let n = UNSEEN_SEEDS.len() as f64;
+        let (paper, all) = ((sq[0] / n).sqrt(), (sq[1] / n).sqrt());
+        let change = 100.0 * (all / paper - 1.0);
+        eprintln!("model hand, passive {passive}: long-finger joints paper {paper:.3} mm, every step {all:.3} mm ({change:+.1} %); paper model kept on {kept} of {curls} fitted curls");
+        assert!(curls >= 20, "passive {passive}: only {curls} of 24 curls fitted");
+        assert_eq!(kept, curls, "passive {passive}: a fitted curl left the paper model on a model hand");
+        assert!(change <= 1.0, "passive {passive}: long-finger joints {change:+.1} % with every step");
+    }
+}
