@@ -839,9 +839,11 @@ fn fit_curl_given(geometry: &LongFingerGeometry, outer: f64, outer_sd_mm: Option
         if limited {
             active.push(5);
         }
-        // Held at a DIP limit: the tracker's family cannot stop the DIP, so the law or its
-        // quadratic with the limit, whichever follows the limited law closer.
-        let (q, law_error) = if limited { coupling_with_limit(q, t[0], coupling_model.s - t[0], coupling_model.l3, t[5]) } else { (q, 0.0) };
+        // Held at a DIP limit: the tracker's family cannot stop the DIP, so a fitted law becomes
+        // the closer of itself and its quadratic with the limit. The paper's law stays itself
+        // (exact below the limit: a hand that follows it, as the model hand does, meets the limit
+        // only in the curl, whose PIP goes on past it).
+        let (q, law_error) = if limited && law != CurlLaw::Paper { coupling_with_limit(q, t[0], coupling_model.s - t[0], coupling_model.l3, t[5]) } else { (q, 0.0) };
         let fit = LawFit {
             law,
             law_error_deg: law_error,
@@ -1102,21 +1104,24 @@ pub fn quadratic_from_law(l1: f64, l2: f64, l3: f64, k: f64, p0: f64, limit: f64
 
 /// The tracker's coupling for a law of its own family that the curl found held at a DIP limit
 /// (radians): the law itself, or its weighted least-squares quadratic of DIP = min(law, limit)
-/// (as [`quadratic_from_law`]), whichever has the smaller largest DIP difference over PIP
-/// 0–100° from the law with its limit; returns it and that difference (degrees).
+/// (as [`quadratic_from_law`]), whichever has the smaller RMS DIP difference over PIP 0–100°
+/// from the law with its limit (the law itself is exact below the limit, so a limit reached only
+/// at the top keeps it); returns it and its largest difference there (degrees).
 pub fn coupling_with_limit(law: Coupling, l1: f64, l2: f64, l3: f64, limit: f64) -> (Coupling, f64) {
     let target = |pip: f64| law_dip(&law, l1, l2, l3, pip).min(limit);
-    let err = |q: &Coupling| (0..=100).map(|i| {
+    let diffs = |q: &Coupling| -> Vec<f64> { (0..=100).map(|i| {
         let pip = (i as f64).to_radians();
         (law_dip(q, l1, l2, l3, pip) - target(pip)).abs().to_degrees()
-    }).fold(0.0, f64::max);
-    let own = err(&law);
+    }).collect() };
+    let rms = |d: &[f64]| (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
+    let max = |d: &[f64]| d.iter().copied().fold(0.0, f64::max);
+    let own = diffs(&law);
     match quadratic_for_dip(l1, l2, l3, target).filter(|q| q.validate().is_ok()) {
-        Some(q) if err(&q) < own => {
-            let e = err(&q);
-            (q, e)
+        Some(q) => {
+            let d = diffs(&q);
+            if rms(&d) < rms(&own) { (q, max(&d)) } else { (law, max(&own)) }
         }
-        _ => (law, own),
+        None => (law, max(&own)),
     }
 }
 

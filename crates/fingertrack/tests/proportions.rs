@@ -118,8 +118,8 @@ fn curl_step_measures_proportions_and_lowers_the_error() {
             let rel: Vec<f64> = (0..3).map(|i| (got[i] / truth.lengths[i] - 1.0) * 100.0).collect();
             let c = p.curl.as_ref().unwrap();
             eprintln!(
-                "{name} {slots} seed {seed} {finger:<6}: true {:.1}/{:.1}/{:.1}, fitted {:.1}/{:.1}/{:.1} mm ({:+.1}/{:+.1}/{:+.1} %), SD {:.2}/{:.2}; k {:.2} (true {:.2}) ± {:.2}, p0 {:.0}° (true {:.0}°)",
-                truth.lengths[0], truth.lengths[1], truth.lengths[2], got[0], got[1], got[2], rel[0], rel[1], rel[2], c.length_sd[0], p.hold.as_ref().unwrap().outer_sd_mm,
+                "{name} {slots} seed {seed} {finger:<6}: true {:.1}/{:.1}/{:.1}, fitted {:.1}/{:.1}/{:.1} mm ({:+.1}/{:+.1}/{:+.1} %), SD {:.2}/{:.2}; {} law; onset k {:.2} (true {:.2}) ± {:.2}, p0 {:.0}° (true {:.0}°)",
+                truth.lengths[0], truth.lengths[1], truth.lengths[2], got[0], got[1], got[2], rel[0], rel[1], rel[2], c.length_sd[0], p.hold.as_ref().unwrap().outer_sd_mm, c.law.name(),
                 c.ratio, anatomy.long[k].drawn_coupling.ratio, c.ratio_sd, c.onset_deg, anatomy.long[k].drawn_coupling.passive_pip.to_degrees()
             );
             for r in &rel {
