@@ -380,6 +380,9 @@ fn limited_dip(ratio: f64, onset: f64, limit: f64, pip: f64) -> f64 {
     onset_dip(ratio, onset, pip).min(limit)
 }
 
+/// One law's fit: its report, θ, the PIP angles, the Jacobian rows and the free parameters.
+type LawSolution = (LawFit, Theta, Vec<f64>, Vec<Theta>, Vec<usize>);
+
 /// Parameters of the curl path models: θ = [L1, γ, k, p₀, DIP limit, –] for the onset law,
 /// [L1, γ, c0, c1, c2, DIP limit] for the tracker's coupling family.
 const CURL_PARAMS: usize = 6;
@@ -793,14 +796,16 @@ fn fit_curl_given(geometry: &LongFingerGeometry, outer: f64, outer_sd_mm: Option
     // One law of the coupling family: without a DIP limit and with one (used when at least
     // [`MIN_LIMIT_SAMPLES`] samples reach it and it lowers the BIC), each from two starts.
     // `l1_fixed`: the proximal length held (the φ split).
-    let fit_law = |law: CurlLaw, coupling_model: &CouplingModel, c: [f64; 3], free_c: [bool; 3], l1_fixed: Option<f64>| -> Option<(LawFit, Theta, Vec<f64>, Vec<Theta>, Vec<usize>)> {
+    let fit_law = |law: CurlLaw, coupling_model: &CouplingModel, c: [f64; 3], free_c: [bool; 3], l1_fixed: Option<f64>| -> Option<LawSolution> {
         let c_bounds = [(-5.0, 10.0), (-20.0, 20.0), (-20.0, 20.0)];
         let mut bounds = [l1_fixed.map_or(l1_bounds, |x| (x, x)), (-1.0, 1.5), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (no_limit, no_limit)];
         let (l1, phi_l1) = l1_fixed.map_or((l1, phi_l1), |x| (x, x));
         for a in 0..3 {
             bounds[2 + a] = if free_c[a] { c_bounds[a] } else { (c[a], c[a]) };
         }
-        let mut candidates: Vec<(Theta, Vec<f64>, f64, Vec<Theta>, bool)> = Vec::new();
+        // (θ, PIP angles, RSS, Jacobian, DIP limit fitted)
+        type Variant = (Theta, Vec<f64>, f64, Vec<Theta>, bool);
+        let mut candidates: Vec<Variant> = Vec::new();
         for limited in [false, true] {
             let mut best: Option<(Theta, Vec<f64>, f64)> = None;
             let starts = if limited {
