@@ -16,7 +16,11 @@
 //!
 //! The fitted onset-linear law is turned into the tracker's coupling family, the quadratic
 //! q(d) = PIP/DIP ([`Coupling::Quadratic`], which contains the paper's law and a constant ratio),
-//! by a least-squares fit weighted to the DIP angle ([`quadratic_from_onset`]).
+//! by a least-squares fit weighted to the DIP angle ([`quadratic_from_onset`]). The onset family
+//! does not contain the paper's law, so the curl is also fitted with laws of the tracker's own
+//! family — the paper's, a constant ratio, a free quadratic and (after a DIP hold) the paper's
+//! whole model with φ proportions — each with its own lengths and MCP flexion, and the law is
+//! chosen by BIC ([`CurlLaw`], [`CurlFit::laws`]; docs/method.md, "Phalanx proportions").
 //!
 //! Both steps are found in the recording by themselves ([`curl_step_start`], [`split_steps`]): after
 //! the sprawl a straight finger's marker stays on the sphere of radius R about its MCP; a DIP hold
