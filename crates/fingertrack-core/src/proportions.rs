@@ -798,7 +798,7 @@ fn fit_curl_given(geometry: &LongFingerGeometry, outer: f64, outer_sd_mm: Option
     let phi_l1 = model.s * PHI / (1.0 + PHI);
     let ln_n = (n as f64).ln();
     // One law of the coupling family: without a DIP limit and with one (used when at least
-    // [`MIN_LIMIT_SAMPLES`] samples reach it and it lowers the BIC), each from two starts.
+    // [`MIN_LIMIT_SAMPLES`] samples reach it and it lowers the BIC).
     // `l1_fixed`: the proximal length held (the φ split).
     let fit_law = |law: CurlLaw, coupling_model: &CouplingModel, c: [f64; 3], free_c: [bool; 3], l1_fixed: Option<f64>| -> Option<LawSolution> {
         let c_bounds = [(-5.0, 10.0), (-20.0, 20.0), (-20.0, 20.0)];
@@ -812,22 +812,25 @@ fn fit_curl_given(geometry: &LongFingerGeometry, outer: f64, outer_sd_mm: Option
         let mut candidates: Vec<Variant> = Vec::new();
         for limited in [false, true] {
             let mut best: Option<(Theta, Vec<f64>, f64)> = None;
+            // Without a limit from the onset fit's L1 and from φ (the onset law can sit in a false
+            // split), with one from the best fit without it (the progress re-runs this fit).
             let starts = if limited {
                 bounds[5] = free;
-                let from_free = candidates.first().map_or(phi_l1, |f| f.0[0]);
-                [(l1, 75f64.to_radians()), (from_free, 75f64.to_radians())]
+                vec![(candidates.first().map_or(l1, |f| f.0[0]), 75f64.to_radians())]
+            } else if (phi_l1 - l1).abs() > 1.0 {
+                vec![(l1, no_limit), (phi_l1, no_limit)]
             } else {
-                [(l1, no_limit), (phi_l1, no_limit)]
+                vec![(l1, no_limit)]
             };
             for (l1_start, lim) in starts {
-                let (t, b, cst) = levenberg_marquardt(coupling_model, [l1_start, g, c[0], c[1], c[2], lim], &bounds, &pts);
+                let (t, b, cst) = levenberg_marquardt_from(coupling_model, [l1_start, g, c[0], c[1], c[2], lim], &bounds, &pts, Some(&betas));
                 if best.as_ref().is_none_or(|x| cst < x.2) {
                     best = Some((t, b, cst));
                 }
             }
             let Some((t, mut b, _)) = best else { continue };
-            // A fresh nearest-point search for the final cost and Jacobian.
-            let (e, j) = coupling_model.residuals(&t, &pts, &mut b, false);
+            // The final cost and Jacobian (PIP angles from the fit's).
+            let (e, j) = coupling_model.residuals(&t, &pts, &mut b, true);
             let rss: f64 = e.iter().map(|x| x * x).sum();
             if !rss.is_finite() || (limited && j.iter().filter(|r| r[5] != 0.0).count() < MIN_LIMIT_SAMPLES) {
                 continue;
@@ -969,6 +972,12 @@ fn fit_curl_given(geometry: &LongFingerGeometry, outer: f64, outer_sd_mm: Option
 /// last ones; a parameter whose bounds are equal is held fixed. Returns the parameters, the PIP
 /// angles and the cost.
 fn levenberg_marquardt(model: &impl PathModel, start: Theta, bounds: &[(f64, f64); CURL_PARAMS], pts: &[DVec2]) -> (Theta, Vec<f64>, f64) {
+    levenberg_marquardt_from(model, start, bounds, pts, None)
+}
+
+/// [`levenberg_marquardt`] with the samples' PIP angles started from `warm` (another law's fit of
+/// the same curl) instead of a grid search.
+fn levenberg_marquardt_from(model: &impl PathModel, start: Theta, bounds: &[(f64, f64); CURL_PARAMS], pts: &[DVec2], warm: Option<&[f64]>) -> (Theta, Vec<f64>, f64) {
     let fixed: [bool; CURL_PARAMS] = std::array::from_fn(|a| bounds[a].0 == bounds[a].1);
     let hold = |j: &mut Vec<Theta>| {
         for row in j.iter_mut() {
@@ -980,8 +989,8 @@ fn levenberg_marquardt(model: &impl PathModel, start: Theta, bounds: &[(f64, f64
         }
     };
     let mut th = start;
-    let mut betas = vec![0.0; pts.len()];
-    let (mut e, mut j) = model.residuals(&th, pts, &mut betas, false);
+    let mut betas = warm.map_or_else(|| vec![0.0; pts.len()], <[f64]>::to_vec);
+    let (mut e, mut j) = model.residuals(&th, pts, &mut betas, warm.is_some());
     hold(&mut j);
     let mut cost: f64 = e.iter().map(|x| x * x).sum();
     let mut lambda = 1e-3;
