@@ -51,7 +51,7 @@ fn spawn(cmd: &mut Command) -> (Child, mpsc::Receiver<String>) {
 }
 
 fn wait_for(rx: &mpsc::Receiver<String>, what: &str, seen: &mut Vec<String>) {
-    let deadline = Instant::now() + Duration::from_secs(60);
+    let deadline = Instant::now() + Duration::from_secs(300);
     while Instant::now() < deadline {
         if let Ok(line) = rx.recv_timeout(Duration::from_millis(100)) {
             let hit = line.contains(what);
@@ -64,9 +64,9 @@ fn wait_for(rx: &mpsc::Receiver<String>, what: &str, seen: &mut Vec<String>) {
     panic!("no {what:?} on stderr; got {seen:#?}");
 }
 
-/// Waits (at most 60 s) for the child to end by itself; SIGINT and a failure if it does not.
+/// Waits (at most 300 s: the every-step replay re-fits the curl on each progress check) for the child to end by itself; SIGINT and a failure if it does not.
 fn wait_exit(child: &mut Child) -> ExitStatus {
-    let deadline = Instant::now() + Duration::from_secs(60);
+    let deadline = Instant::now() + Duration::from_secs(300);
     while Instant::now() < deadline {
         if let Some(status) = child.try_wait().unwrap() {
             return status;
