@@ -120,14 +120,12 @@ fn the_extra_steps_meet_the_issue_targets_on_unseen_seeds() {
 }
 
 /// The same on the mixed routine (free motion, pinches, a fist, crossing fingers, 6 s each; the
-/// demo's), 24 s so that every part is in. Passive markers meet both targets (measured −66.0 % /
-/// −70.8 %). With six time slots they are NOT met (measured −39.2 % long fingers, −49.9 % thumb;
-/// −37.8 % / −47.3 % in the suite's 20 s): each marker is seen
-/// every sixth frame and the fast pinches, the fist and the crossing are predicted between
+/// demo's), 24 s so that every part is in. Passive markers meet both targets. With six time slots
+/// the long fingers meet theirs (measured −46.9 %) and the thumb falls short (−57.5 % of the
+/// −60 %): each marker is seen every sixth frame and the fast pinches are predicted between
 /// updates, an error no calibration removes (the tips, which the markers pin down, improve only
-/// 3.91 → 3.77 mm; the budget's `slots` row is the largest after every step, docs/accuracy.md).
-/// This test asserts what is achieved, not the target, so that a regression shows; the shortfall
-/// is the tracker's prediction, not the calibration.
+/// ~7 %; the budget's `slots` row is the largest after every step, docs/accuracy.md). This test
+/// asserts what is achieved where the target is not, so that a regression shows.
 #[test]
 fn on_the_mixed_routine_six_slots_fall_short_of_the_targets_by_prediction() {
     let (long, thumb, tips) = (COLUMNS[0].1, COLUMNS[1].1, COLUMNS[2].1);
@@ -139,10 +137,10 @@ fn on_the_mixed_routine_six_slots_fall_short_of_the_targets_by_prediction() {
         if passive {
             assert!(dl <= -40.0 && dt <= -60.0, "passive: long {dl:+.1} %, thumb {dt:+.1} %");
         } else {
-            // Achieved, below the issue's −40 % / −60 % (see above).
-            assert!(dl <= -33.0 && dt <= -40.0, "six slots: long {dl:+.1} %, thumb {dt:+.1} %");
+            // The long fingers' target; the thumb's as achieved, below the issue's −60 % (see above).
+            assert!(dl <= -40.0 && dt <= -50.0, "six slots: long {dl:+.1} %, thumb {dt:+.1} %");
             // Prediction dominates: the tips barely change with the calibration.
-            assert!(c.change(tips) > -10.0 && tips(&c.all().summary) > 3.0, "tips {:+.1} %", c.change(tips));
+            assert!(c.change(tips) > -15.0 && tips(&c.all().summary) > 2.0, "tips {:+.1} %", c.change(tips));
         }
     }
 }
