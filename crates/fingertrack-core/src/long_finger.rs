@@ -349,8 +349,12 @@ pub fn coupled_pip(geom: &LongFingerGeometry, coupling: &impl CouplingLaw, dip: 
         let d = (d2.max(0.0).sqrt() / r).min(1.0);
         b - coupling.pip_per_dip(d) * dip
     };
-    let (mut lo, mut hi) = (0.0, qmax * dip);
-    for _ in 0..200 {
+    bisect_rising(h, 0.0, qmax * dip, 200)
+}
+
+/// The root of `h` in `[lo, hi]` by bisection, for `h(lo) < 0 ≤ h(hi)` (`iterations` halvings).
+pub(crate) fn bisect_rising(h: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64, iterations: usize) -> f64 {
+    for _ in 0..iterations {
         let mid = 0.5 * (lo + hi);
         if h(mid) < 0.0 {
             lo = mid;

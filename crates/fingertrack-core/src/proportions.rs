@@ -1183,15 +1183,7 @@ pub fn law_dip(coupling: &impl CouplingLaw, l1: f64, l2: f64, l3: f64, pip: f64)
         }
         lo = a;
     }
-    for _ in 0..60 {
-        let mid = 0.5 * (lo + hi);
-        if h(mid) < 0.0 {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    0.5 * (lo + hi)
+    crate::long_finger::bisect_rising(h, lo, hi, 60)
 }
 
 /// Largest |DIP| difference (degrees) between a coupling law and the onset law over PIP 0–100° (1° steps).
