@@ -7,47 +7,29 @@
 use fingertrack_core::profile::Profile;
 use fingertrack_dtrack::{Frame, RecordingReader, write_frame};
 use fingertrack_sim::{HandKind, Realism, Scenario, simulate};
-use std::io::{BufRead, BufReader};
+use std::io::BufReader;
 use std::net::UdpSocket;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_fingertrack"))
-}
+mod support;
+use support::{bin, free_udp_port, sigint};
 
 fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fingertrack-calibrate-live-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    support::tmpdir("calibrate-live", name)
 }
 
-fn free_udp_port() -> u16 {
-    UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+/// Starts `fingertrack` with stderr read line by line on a thread (stdout null).
+fn spawn(cmd: &mut Command) -> (Child, mpsc::Receiver<String>) {
+    support::spawn(cmd.stdout(Stdio::null()))
 }
 
 fn datagram(frame: &Frame) -> Vec<u8> {
     let mut out = Vec::new();
     write_frame(&mut out, frame);
     out
-}
-
-/// Starts the binary with its stderr read line by line on a thread.
-fn spawn(cmd: &mut Command) -> (Child, mpsc::Receiver<String>) {
-    let mut child = cmd.stderr(Stdio::piped()).stdout(Stdio::null()).spawn().unwrap();
-    let stderr = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(|l| l.ok()) {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    (child, rx)
 }
 
 fn wait_for(rx: &mpsc::Receiver<String>, what: &str, seen: &mut Vec<String>) {
@@ -76,11 +58,6 @@ fn wait_exit(child: &mut Child) -> ExitStatus {
     sigint(child);
     let _ = child.wait();
     panic!("calibrate --live did not stop by itself");
-}
-
-fn sigint(child: &Child) {
-    // SAFETY: sending a signal to our own child process.
-    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
 }
 
 /// Sends the datagrams to the port, a little paced (the receive buffer is the kernel's).

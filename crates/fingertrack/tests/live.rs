@@ -9,22 +9,23 @@ use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::output::write_jsonl;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
 use fingertrack_dtrack::{RecordingReader, parse_gl_datagram};
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{BufReader, Read, Write};
 use std::net::{SocketAddr, TcpStream, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_fingertrack"))
-}
+mod support;
+use support::{bin, free_udp_port, sigint};
 
 fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fingertrack-live-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    support::tmpdir("live", name)
+}
+
+/// Starts `fingertrack` with stderr read line by line on a thread (stdout piped).
+fn spawn(cmd: &mut Command) -> (Child, mpsc::Receiver<String>) {
+    support::spawn(cmd.stdout(Stdio::piped()))
 }
 
 /// simulate + calibrate into `d` (passive markers, 3 s of free motion).
@@ -52,26 +53,6 @@ fn datagrams(path: &Path) -> Vec<Vec<u8>> {
     out
 }
 
-/// A free UDP port on 127.0.0.1 (bound and released; the OS does not hand it out again at once).
-fn free_udp_port() -> u16 {
-    UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
-
-/// Starts `fingertrack` with stderr read line by line on a thread.
-fn spawn(cmd: &mut Command) -> (Child, mpsc::Receiver<String>) {
-    let mut child = cmd.stderr(Stdio::piped()).stdout(Stdio::piped()).spawn().unwrap();
-    let stderr = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(|l| l.ok()) {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    (child, rx)
-}
-
 /// Waits for a stderr line containing `what`; returns it and every line before.
 fn wait_for(rx: &mpsc::Receiver<String>, what: &str) -> Vec<String> {
     let mut seen = Vec::new();
@@ -90,11 +71,6 @@ fn wait_for(rx: &mpsc::Receiver<String>, what: &str) -> Vec<String> {
 
 fn rest(rx: &mpsc::Receiver<String>) -> String {
     rx.iter().collect::<Vec<_>>().join("\n")
-}
-
-fn sigint(child: &Child) {
-    // SAFETY: sending a signal to our own child process.
-    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
 }
 
 /// Receives `gl` datagrams until `n` arrived or nothing came for 5 s.
