@@ -311,43 +311,23 @@ impl Calibrator {
     /// Fits the hand and returns its profile, or says what to repeat.
     pub fn finish(self) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
         let targets = StepTargets::default();
-        let (steps, _) = self.base_steps(&self.labelled_samples(), &targets);
-        self.fit(steps, &targets)
+        let (labelled, error) = self.labelled_samples();
+        let (steps, _) = self.base_steps(&labelled, &targets);
+        self.fit(error.map_or(Ok(labelled.0), Err), steps, &targets)
     }
 
-    /// The fit behind [`Calibrator::finish`], without consuming the calibrator: `steps` are the
-    /// required steps' (and the thumb bending's) statuses so far; the optional steps' statuses
-    /// are added from what the fit did with them ([`progress`]).
-    fn fit(&self, mut steps: Vec<StepStatus>, targets: &StepTargets) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
+    /// The fit behind [`Calibrator::finish`], without consuming the calibrator: `labelled` are
+    /// every marker's samples ([`Calibrator::labelled_samples`], or why they could not be told
+    /// apart), `steps` the required steps' (and the thumb bending's) statuses so far; the optional
+    /// steps' statuses are added from what the fit did with them ([`progress`]).
+    fn fit(&self, labelled: Result<[Vec<(u64, DVec3)>; 6], CalibrationError>, mut steps: Vec<StepStatus>, targets: &StepTargets) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
         let hand = &self.hand;
         let limits = &self.limits;
         if self.frames_used == 0 {
             return Err(fail(None, format!("the hand target (id {}) was never seen: check `target` in the device file", hand.target)));
         }
-        // 1. One sample set per marker.
-        let mut samples: [Vec<(u64, DVec3)>; 6] = Default::default();
-        for (s, slot) in hand.slots.iter().enumerate() {
-            let mut tracks: Vec<&Track> = self.tracks[s].iter().filter(|t| t.samples.len() >= 3).collect();
-            tracks.sort_by_key(|t| std::cmp::Reverse(t.samples.len()));
-            if tracks.len() < slot.len() {
-                let missing: Vec<&str> = slot.iter().map(|m| m.name()).collect();
-                return Err(fail(
-                    slot.first().map(|m| m.finger()),
-                    format!(
-                        "saw {} marker track(s) in the time slot of {} but need {}: make sure every marker is lit and visible during the motion",
-                        tracks.len(),
-                        missing.join(", "),
-                        slot.len()
-                    ),
-                ));
-            }
-            tracks.truncate(slot.len());
-            if slot.len() == 1 {
-                samples[slot[0].index()] = tracks[0].samples.clone();
-            } else {
-                label_tracks(hand, slot, &tracks, &mut samples)?;
-            }
-        }
+        // 1. One sample set per marker (labelled once, by the caller).
+        let mut samples = labelled?;
 
         // 1b. The optional contact step comes last: found by its presses (a tip still in the room
         // while the hand moves), cut off before every other fit, fitted at the end.

@@ -383,9 +383,9 @@ impl Calibrator {
     /// determined. Before, or while the required steps cannot be fitted, they are missing.
     /// Then a call costs about what `finish` does (see the `calibrate_progress` bench).
     pub fn progress_with(&self, targets: &StepTargets) -> CalibrationProgress {
-        let labelled = self.labelled_samples();
+        let (labelled, error) = self.labelled_samples();
         let (mut steps, later_found) = self.base_steps(&labelled, targets);
-        match later_found.then(|| self.fit(steps.clone(), targets)) {
+        match later_found.then(|| self.fit(error.map_or_else(|| Ok(labelled.0.clone()), Err), steps.clone(), targets)) {
             Some(Ok((_, report))) => steps = report.steps,
             _ => steps.extend(self.optional_placeholders()),
         }
@@ -460,9 +460,12 @@ impl Calibrator {
         &self.hand
     }
 
-    pub(super) fn labelled_samples(&self) -> Labelled {
+    /// Every marker's samples (a slot's tracks told apart), what stands in the way per marker so
+    /// far, and the first failure in slot order as [`Calibrator::finish`] reports it.
+    pub(super) fn labelled_samples(&self) -> (Labelled, Option<CalibrationError>) {
         let mut samples: [Vec<(u64, DVec3)>; 6] = Default::default();
         let mut problems: [Option<String>; 6] = Default::default();
+        let mut first_error: Option<CalibrationError> = None;
         for (s, slot) in self.hand.slots.iter().enumerate() {
             let Some(tracks) = self.tracks.get(s) else { continue };
             let mut tracks: Vec<&Track> = tracks.iter().filter(|t| t.samples.len() >= 3).collect();
@@ -473,8 +476,19 @@ impl Calibrator {
                 }
             };
             if tracks.len() < slot.len() {
+                let names: Vec<&str> = slot.iter().map(|m| m.name()).collect();
+                first_error.get_or_insert_with(|| {
+                    fail(
+                        slot.first().map(|m| m.finger()),
+                        format!(
+                            "saw {} marker track(s) in the time slot of {} but need {}: make sure every marker is lit and visible during the motion",
+                            tracks.len(),
+                            names.join(", "),
+                            slot.len()
+                        ),
+                    )
+                });
                 if !tracks.is_empty() {
-                    let names: Vec<&str> = slot.iter().map(|m| m.name()).collect();
                     fail_slot(format!("{} of the {} markers of the slot {} seen so far", tracks.len(), slot.len(), names.join(", ")));
                 }
                 continue;
@@ -487,9 +501,10 @@ impl Calibrator {
                     samples[m.index()].clear();
                 }
                 fail_slot(format!("markers not told apart yet ({})", e.message));
+                first_error.get_or_insert(e);
             }
         }
-        (samples, problems)
+        ((samples, problems), first_error)
     }
 
     fn sprawl_status(&self, (samples, problems): &Labelled, targets: &StepTargets) -> StepStatus {
