@@ -19,7 +19,7 @@
 
 use crate::anatomy::{Finger, MarkerName, Side};
 use crate::assign::Assigner;
-use crate::contact::{ContactLimits, ContactStep, calibrate_contact, find_contact_start};
+use crate::contact::{ContactLimits, ContactStep, calibrate_contact};
 use crate::coupling::Coupling;
 use crate::device::HandDevice;
 use crate::long_finger::{LongFingerGeometry, fibonacci_lengths};
@@ -312,15 +312,16 @@ impl Calibrator {
     pub fn finish(self) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
         let targets = StepTargets::default();
         let (labelled, error) = self.labelled_samples();
-        let (steps, _) = self.base_steps(&labelled, &targets);
-        self.fit(error.map_or(Ok(labelled.0), Err), steps, &targets)
+        let (steps, cuts) = self.base_steps(&labelled, &targets);
+        self.fit(error.map_or(Ok(labelled.0), Err), cuts, steps, &targets)
     }
 
     /// The fit behind [`Calibrator::finish`], without consuming the calibrator: `labelled` are
     /// every marker's samples ([`Calibrator::labelled_samples`], or why they could not be told
-    /// apart), `steps` the required steps' (and the thumb bending's) statuses so far; the optional
+    /// apart), `cuts` where the optional later steps start in them ([`Calibrator::base_steps`]),
+    /// `steps` the required steps' (and the thumb bending's) statuses so far; the optional
     /// steps' statuses are added from what the fit did with them ([`progress`]).
-    fn fit(&self, labelled: Result<[Vec<(u64, DVec3)>; 6], CalibrationError>, mut steps: Vec<StepStatus>, targets: &StepTargets) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
+    fn fit(&self, labelled: Result<[Vec<(u64, DVec3)>; 6], CalibrationError>, cuts: progress::StepCuts, mut steps: Vec<StepStatus>, targets: &StepTargets) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
         let hand = &self.hand;
         let limits = &self.limits;
         if self.frames_used == 0 {
@@ -332,7 +333,7 @@ impl Calibrator {
         // 1b. The optional contact step comes last: found by its presses (a tip still in the room
         // while the hand moves), cut off before every other fit, fitted at the end.
         let contact_limits = self.contact_limits();
-        let contact_start = find_contact_start(&samples, &hand.fingers, &self.poses, &contact_limits);
+        let progress::StepCuts { contact_start, curl_cut } = cuts;
         let all_samples = contact_start.map(|start| {
             let all = samples.clone();
             for s in samples.iter_mut() {
@@ -347,7 +348,6 @@ impl Calibrator {
         if long.len() < 2 {
             return Err(fail(None, "at least two long fingers are needed to find the hand's up vector (model.md)"));
         }
-        let curl_cut = long.iter().filter_map(|f| crate::proportions::curl_step_start(&samples[f.tip_marker().index()], limits)).min();
         let mut circles = Vec::new();
         for &f in &long {
             let pts: Vec<DVec3> = samples[f.tip_marker().index()].iter().filter(|s| curl_cut.is_none_or(|c| s.0 < c)).map(|s| s.1).collect();

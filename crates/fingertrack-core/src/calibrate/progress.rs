@@ -27,6 +27,7 @@
 //! fits use the frames before it), and the statuses are measured on the same samples the fits use.
 
 use super::*;
+use crate::contact::find_contact_start;
 
 /// Name of the finger-sprawl step (the paper's calibration motion, long fingers).
 pub const FINGER_SPRAWL: &str = "finger sprawl";
@@ -364,6 +365,16 @@ fn state_of(parts: &[StepPart]) -> StepState {
 /// it has none (its time slot has too few tracks, or its tracks could not be told apart).
 pub(super) type Labelled = ([Vec<(u64, DVec3)>; 6], [Option<String>; 6]);
 
+/// Where the optional later steps start in the labelled samples: the contact step's first press
+/// ([`find_contact_start`]) and, before it, the tip-hold/curl step
+/// ([`crate::proportions::curl_step_start`], the earliest finger's); found once per
+/// [`Calibrator::finish`] or progress call and used by both the statuses and the fit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct StepCuts {
+    pub contact_start: Option<u64>,
+    pub curl_cut: Option<u64>,
+}
+
 impl Calibrator {
     /// The calibration's progress with the default [`StepTargets`]. Cheap enough to call a few
     /// times a second during a live calibration (a few fits over the samples so far); never
@@ -384,8 +395,9 @@ impl Calibrator {
     /// Then a call costs about what `finish` does (see the `calibrate_progress` bench).
     pub fn progress_with(&self, targets: &StepTargets) -> CalibrationProgress {
         let (labelled, error) = self.labelled_samples();
-        let (mut steps, later_found) = self.base_steps(&labelled, targets);
-        match later_found.then(|| self.fit(error.map_or_else(|| Ok(labelled.0.clone()), Err), steps.clone(), targets)) {
+        let (mut steps, cuts) = self.base_steps(&labelled, targets);
+        let later_found = cuts.contact_start.is_some() || cuts.curl_cut.is_some();
+        match later_found.then(|| self.fit(error.map_or_else(|| Ok(labelled.0.clone()), Err), cuts, steps.clone(), targets)) {
             Some(Ok((_, report))) => steps = report.steps,
             _ => steps.extend(self.optional_placeholders()),
         }
@@ -402,7 +414,7 @@ impl Calibrator {
     /// with a thumb its circling and bending; each on the samples [`Calibrator::finish`] fits it
     /// to (before the contact step, the sprawl also before the tip hold and curl). Also whether
     /// a later optional step was found (the tip hold/curl's or the contact step's start).
-    pub(super) fn base_steps(&self, (all, problems): &Labelled, targets: &StepTargets) -> (Vec<StepStatus>, bool) {
+    pub(super) fn base_steps(&self, (all, problems): &Labelled, targets: &StepTargets) -> (Vec<StepStatus>, StepCuts) {
         let contact_start = find_contact_start(all, &self.hand.fingers, &self.poses, &self.contact_limits());
         let mut samples = all.clone();
         if let Some(start) = contact_start {
@@ -423,7 +435,7 @@ impl Calibrator {
             steps.push(self.thumb_circling_status(&labelled, bend_start, targets));
             steps.push(self.thumb_bending_status(&labelled, bend_start, targets));
         }
-        (steps, contact_start.is_some() || curl_cut.is_some())
+        (steps, StepCuts { contact_start, curl_cut })
     }
 
     /// The contact step's limits for this recording: the press window 0.8 s of its frame rate
