@@ -1,7 +1,8 @@
-//! DTrack clients (issue 7, item 4): what a DTrackSDK program, the Unity or the Unreal plugin
-//! reads from fingertrack's `gl` stream for 3-, 4- and 5-finger devices and for two hands:
-//! `glcal`, the hand count, ids, sides, `nf`, and the joints rebuilt by the clients' rule
-//! (dtrack-ascii.md) against the JSONL joints.
+//! DTrack clients: what a DTrackSDK program, the Unity or the Unreal plugin reads from
+//! fingertrack's `gl` stream for 3-, 4- and 5-finger devices and for two hands: `glcal`, the hand
+//! count, ids, sides, `nf`, and the joints rebuilt by the clients' rule (A.R.T.'s finger-tracking
+//! example, docs/clients.md) against the JSONL joints, with the index root at the hand origin.
+//! `dtracksdk.rs` runs the same stream through A.R.T.'s SDK itself.
 
 use fingertrack::run::calibrate_frames;
 use fingertrack::sink::{Delivery, SinkSpec, Sinks};
@@ -75,6 +76,13 @@ fn check_rebuild(results: &[FrameResult], datagrams: &[GlDatagram], calibrated: 
                 let gf = &gh.fingers[slot];
                 let [root, mid, outer_root, centre] = rebuild_finger(gf);
                 let tip = centre + DMat3::from_cols_array(&gf.rotation).x_axis * gf.radius;
+                // The hand frame's origin is the index MCP; the little finger lies on its +y side.
+                if f.finger == Finger::Index {
+                    assert!(root.length() < 0.01, "index root {root} is not the hand origin");
+                }
+                if f.finger == Finger::Little {
+                    assert!(root.y > 0.0, "little root {root} not on the +y side");
+                }
                 for (rebuilt, jsonl) in [root, mid, outer_root, tip].iter().zip(f.joints) {
                     let e = (rot * *rebuilt + pos - jsonl).length();
                     worst = worst.max(e);

@@ -168,6 +168,13 @@ fn gl_rebuild_gives_the_jsonl_joints() {
                 let g = &gh.fingers[f.finger.index()];
                 let [root, mid, outer_root, centre] = rebuild_finger(g);
                 let tip = centre + DMat3::from_cols_array(&g.rotation).x_axis * g.radius;
+                // DTrack's hand frame: origin at the index MCP, +y toward the little finger.
+                if f.finger == Finger::Index {
+                    assert!(root.length() < 0.01, "{side}: index root {root} is not the hand origin");
+                }
+                if f.finger == Finger::Little {
+                    assert!(root.y > 0.0, "{side}: little root {root} not on the +y side");
+                }
                 for (rebuilt, jsonl) in [root, mid, outer_root, tip].iter().zip(f.joints) {
                     let room = hand_rot * *rebuilt + hand_pos;
                     let e = (room - jsonl).length();
