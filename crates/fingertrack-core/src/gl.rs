@@ -87,14 +87,17 @@ fn gl_finger(f: &FingerResult, d: DMat3) -> GlFinger {
     }
 }
 
-/// The hand's `qu` field: the mean confidence of its fingers, in [0, 1] (DTrack leaves the
-/// field unused; clients only test qu < 0, which a tracked hand never gives).
+/// The lowest `qu` of a tracked hand (one unit of the 3 decimals sent).
+pub const TRACKED_QUALITY_FLOOR: f64 = 0.001;
+
+/// The hand's `qu` field: the mean confidence of its fingers, at least
+/// [`TRACKED_QUALITY_FLOOR`], at most 1. DTrack leaves the field unused; the DTrackSDKs take
+/// qu ≥ 0 as tracked, and A.R.T.'s Unreal plugin drops bodies with qu ≤ 0, so a tracked hand
+/// whose fingers are all lost still sends a positive qu.
 pub fn hand_quality(hand: &HandResult) -> f64 {
-    let n = hand.fingers.len();
-    if n == 0 {
-        return 0.0;
-    }
-    (hand.fingers.iter().map(|f| f.confidence.clamp(0.0, 1.0)).sum::<f64>() / n as f64).clamp(0.0, 1.0)
+    let n = hand.fingers.len().max(1);
+    let mean = hand.fingers.iter().map(|f| f.confidence.clamp(0.0, 1.0)).sum::<f64>() / n as f64;
+    mean.clamp(TRACKED_QUALITY_FLOOR, 1.0)
 }
 
 /// The `gl` hand for a tracked hand result.
@@ -294,6 +297,12 @@ mod tests {
         half.fingers.push(FingerResult { confidence: 0.0, ..half.fingers[0] });
         half.fingers.push(FingerResult { confidence: 0.5, ..half.fingers[0] });
         assert!((gl_hand(&half).quality - 0.5).abs() < 1e-12, "mean of 1, 0 and 0.5");
+        // Every finger lost, or none: still a tracked hand (qu > 0), as clients testing qu > 0 need.
+        let mut lost = hand.clone();
+        lost.fingers[0].confidence = 0.0;
+        assert_eq!(gl_hand(&lost).quality, TRACKED_QUALITY_FLOOR);
+        lost.fingers.clear();
+        assert_eq!(gl_hand(&lost).quality, TRACKED_QUALITY_FLOOR);
         assert_eq!(g.finger_count, 5);
         assert!(g.right);
         // The right hand's DTrack frame: our z (dorsal) in the room is DTrack's −z (z to the palm).

@@ -20,7 +20,7 @@ use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::{Finger, Side};
 use fingertrack_dtrack::{GlDatagram, RecordingReader, parse_gl_datagram};
-use fingertrack_sim::{Faults, Scenario, Simulation, simulate, simulate_hand, simulate_pair, write_files};
+use fingertrack_sim::{Faults, HandKind, Realism, Routine, Scenario, Simulation, simulate, simulate_hand, simulate_pair, write_files};
 use glam::{DMat3, DVec3};
 use serde_json::Value;
 use std::collections::HashMap;
@@ -246,7 +246,7 @@ fn check(name: &str, device: &DeviceConfig, received: &Received, jsonl: &[Value]
             }
             let gh = g.hands.iter().find(|h| h.id as usize == hi).expect("a tracked hand is sent");
             assert!(sh["tracked"].as_bool().unwrap(), "{name} frame {number}: a tracked hand");
-            assert!((sh["qu"].as_f64().unwrap() - gh.quality).abs() < 1e-9 && gh.quality >= 0.0, "{name}: qu {} sent {}", sh["qu"], gh.quality);
+            assert!((sh["qu"].as_f64().unwrap() - gh.quality).abs() < 1e-9 && gh.quality > 0.0, "{name}: qu {} sent {}", sh["qu"], gh.quality);
             assert_eq!(sh["lr"].as_u64(), Some(u64::from(hd.side == Side::Right)), "{name}: lr");
             let nf = if hd.fingers == [Finger::Thumb, Finger::Index, Finger::Middle] { 3 } else { 5 };
             assert_eq!(sh["nf"].as_u64(), Some(nf), "{name}: nf");
@@ -341,6 +341,17 @@ fn left_hand_passive() {
     let s = session("left", &simulate(&one_hand(72, Side::Left, true)));
     let (r, j, g) = track_live(client, &s);
     check("left hand, passive markers", &s.device, &r, &j, &g);
+}
+
+/// The realistic hand (published phalanx lengths, its own DIP/PIP coupling, converging flexion
+/// planes, a twisted thumb) through the mixed routine (free motion, pinches, fists, crossings).
+#[test]
+fn left_realistic_hand_mixed_motion_six_slots() {
+    let Some(client) = client() else { return };
+    let sc = Scenario { hand: HandKind::Realistic(Realism::FULL), routine: Routine::Mixed, ..one_hand(77, Side::Left, false) };
+    let s = session("left-realistic", &simulate(&sc));
+    let (r, j, g) = track_live(client, &s);
+    check("left realistic hand, mixed motion, six slots", &s.device, &r, &j, &g);
 }
 
 #[test]
