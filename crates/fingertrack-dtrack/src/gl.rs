@@ -14,7 +14,8 @@ use crate::parse::{Cursor, DatagramError, LineType, ParseReport, Problem, drive,
 pub struct GlFinger {
     /// Centre of the finger-tip sphere, hand coordinates, mm.
     pub tip: [f64; 3],
-    /// Orientation of the outer phalanx in hand coordinates, column by column.
+    /// Orientation of the outer phalanx in hand coordinates, column by column: DTrack's finger
+    /// frame, x along the phalanx toward the tip, z normal to the nail pointing out of it.
     pub rotation: [f64; 9],
     /// Radius of the finger-tip sphere, mm.
     pub radius: f64,
