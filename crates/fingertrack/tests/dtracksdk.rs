@@ -7,6 +7,9 @@
 //! must be our JSONL joints within 0.01 mm; the index root must be the hand origin; the little
 //! finger's root must lie on the +y side; `lr`, `nf`, `qu` and the hand id must be those sent.
 //!
+//! A.R.T.'s own `example_fingertracking` program, built unmodified from the SDK, receives one of
+//! the streams too and must print the driver's joints.
+//!
 //! The SDK is found through `FINGERTRACK_DTRACKSDK` (its directory, holding `include/` and
 //! `src/`) or at `../shared/vendor/DTrackSDK` relative to the repository root. Without it or
 //! without `g++` the tests print one line and pass; with `FINGERTRACK_DTRACKSDK_REQUIRED=1` (set
@@ -52,36 +55,58 @@ fn sdk_dir() -> Result<PathBuf, String> {
     }
 }
 
-/// Compiles the driver against the SDK once per test run, into `target/…/dtracksdk/`.
-fn client() -> Option<&'static Path> {
-    static CLIENT: OnceLock<Result<PathBuf, String>> = OnceLock::new();
-    let built = CLIENT.get_or_init(|| {
-        let sdk = sdk_dir()?;
-        let out_dir = Path::new(env!("CARGO_BIN_EXE_fingertrack")).parent().unwrap().join("dtracksdk");
-        std::fs::create_dir_all(&out_dir).map_err(|e| format!("cannot create {}: {e}", out_dir.display()))?;
-        let exe = out_dir.join(format!("gl_client-{}", std::process::id()));
-        let mut sources: Vec<PathBuf> = std::fs::read_dir(sdk.join("src"))
-            .map_err(|e| e.to_string())?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "cpp"))
-            .collect();
-        sources.sort();
-        let out = Command::new("g++")
-            .args(["-O1", "-std=c++11", "-I"])
-            .arg(sdk.join("include"))
-            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/dtracksdk/gl_client.cpp"))
-            .args(&sources)
-            .arg("-o")
-            .arg(&exe)
-            .output()
-            .map_err(|e| format!("cannot run g++: {e}"))?;
-        assert!(out.status.success(), "g++ failed to build the DTrackSDK client:\n{}", String::from_utf8_lossy(&out.stderr));
-        let stable = out_dir.join("gl_client");
-        std::fs::rename(&exe, &stable).map_err(|e| e.to_string())?;
-        Ok(stable)
-    });
-    match built {
-        Ok(p) => Some(p.as_path()),
+/// The programs built against the SDK: our driver, and A.R.T.'s own finger-tracking example
+/// (`examples/example_fingertracking.cpp`, unmodified).
+struct Programs {
+    driver: PathBuf,
+    example: PathBuf,
+}
+
+fn g_plus_plus(dir: &Path, args: &[&std::ffi::OsStr]) -> Result<(), String> {
+    let out = Command::new("g++").current_dir(dir).args(args).output().map_err(|e| format!("cannot run g++: {e}"))?;
+    assert!(out.status.success(), "g++ failed building against the DTrackSDK:\n{}", String::from_utf8_lossy(&out.stderr));
+    Ok(())
+}
+
+/// Compiles the SDK and both programs once per test run, into `target/…/dtracksdk/`.
+fn build() -> Result<Programs, String> {
+    let sdk = sdk_dir()?;
+    let out_dir = Path::new(env!("CARGO_BIN_EXE_fingertrack")).parent().unwrap().join("dtracksdk");
+    std::fs::create_dir_all(&out_dir).map_err(|e| format!("cannot create {}: {e}", out_dir.display()))?;
+    let mut sources: Vec<PathBuf> = std::fs::read_dir(sdk.join("src"))
+        .map_err(|e| e.to_string())?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "cpp"))
+        .collect();
+    sources.sort();
+    let include = sdk.join("include");
+    let common = ["-O1", "-std=c++11", "-I"].map(std::ffi::OsStr::new);
+    // The SDK's objects once (g++ -c writes NAME.o into the working directory), then two links.
+    let mut args: Vec<&std::ffi::OsStr> = common.to_vec();
+    args.push(include.as_os_str());
+    args.push("-c".as_ref());
+    args.extend(sources.iter().map(|p| p.as_os_str()));
+    g_plus_plus(&out_dir, &args)?;
+    let objects: Vec<PathBuf> = sources.iter().map(|p| out_dir.join(p.file_stem().unwrap()).with_extension("o")).collect();
+    let driver_src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/dtracksdk/gl_client.cpp");
+    let example_src = sdk.join("examples/example_fingertracking.cpp");
+    let (driver, example) = (out_dir.join("gl_client"), out_dir.join("example_fingertracking"));
+    for (src, exe) in [(&driver_src, &driver), (&example_src, &example)] {
+        let mut args: Vec<&std::ffi::OsStr> = common.to_vec();
+        args.push(include.as_os_str());
+        args.push(src.as_os_str());
+        args.extend(objects.iter().map(|p| p.as_os_str()));
+        args.push("-o".as_ref());
+        args.push(exe.as_os_str());
+        g_plus_plus(&out_dir, &args)?;
+    }
+    Ok(Programs { driver, example })
+}
+
+fn programs() -> Option<&'static Programs> {
+    static BUILT: OnceLock<Result<Programs, String>> = OnceLock::new();
+    match BUILT.get_or_init(build) {
+        Ok(p) => Some(p),
         Err(why) => {
             assert!(std::env::var("FINGERTRACK_DTRACKSDK_REQUIRED").as_deref() != Ok("1"), "FINGERTRACK_DTRACKSDK_REQUIRED=1 but {why}");
             static SAID: std::sync::Once = std::sync::Once::new();
@@ -89,6 +114,11 @@ fn client() -> Option<&'static Path> {
             None
         }
     }
+}
+
+/// Our driver, built against the SDK (None: the SDK or g++ is missing, said once).
+fn client() -> Option<&'static Path> {
+    programs().map(|p| p.driver.as_path())
 }
 
 /// What the SDK delivered: one JSON object per frame.
@@ -162,11 +192,17 @@ fn read_gl(path: &Path) -> Vec<GlDatagram> {
 /// `fingertrack track --rate 1` from the session's recording to the SDK client (and to a JSONL
 /// file and a `.dtrack` copy of what was sent).
 fn track_live(client: &Path, s: &Session) -> (Received, Vec<Value>, Vec<GlDatagram>) {
+    track_live_also_to(client, s, &[])
+}
+
+/// [`track_live`], sending to `also` (more `--output` values) as well.
+fn track_live_also_to(client: &Path, s: &Session, also: &[String]) -> (Received, Vec<Value>, Vec<GlDatagram>) {
     let d = &s.dir;
     let received = receive_from(client, |port| {
         run_ok(
             bin()
                 .arg("track")
+                .args(also.iter().flat_map(|o| ["--output", o.as_str()]))
                 .arg("--device")
                 .arg(d.join("device.toml"))
                 .arg("--profile")
@@ -410,4 +446,86 @@ fn demo_stream() {
     });
     let device = DeviceConfig::from_toml_str(&std::fs::read_to_string(out.join("device.toml")).unwrap()).unwrap();
     check("demo (realistic-strapped right hand, six slots)", &device, &r, &read_jsonl(&out.join("result.jsonl")), &read_gl(&out.join("result.gl.dtrack")));
+}
+
+/// A.R.T.'s finger-tracking example itself (`example_fingertracking.cpp`, built unmodified from
+/// the SDK) receives the same stream as our driver: every joint it prints (hand coordinates, 3
+/// decimals) is our driver's within the print's rounding, 0.0005 mm. So the driver's rule is the
+/// example's, and the example's joints are the JSONL's (the driver's are, see the other tests).
+#[test]
+fn the_sdks_own_example_rebuilds_the_same_joints() {
+    let Some(p) = programs() else { return };
+    let s = session("example", &simulate(&one_hand(78, Side::Right, false)));
+    let mut example = Command::new(&p.example).arg("0").stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().unwrap();
+    let mut lines = BufReader::new(example.stdout.take().unwrap()).lines();
+    let first = lines.next().unwrap().unwrap();
+    let port: u16 = first.rsplit(' ').next().and_then(|p| p.parse().ok()).unwrap_or_else(|| panic!("example: {first:?}"));
+    let reader = std::thread::spawn(move || lines.map_while(|l| l.ok()).collect::<Vec<String>>());
+    let (received, jsonl, _) = track_live_also_to(p.driver.as_path(), &s, &[format!("udp:127.0.0.1:{port}")]);
+    // The example stops after 1000 receive attempts (1 s timeout each): stop our child now.
+    example.kill().unwrap();
+    example.wait().unwrap();
+    let printed = reader.join().unwrap();
+
+    // The example's lines: "frame F …", "hand H qu Q lr right nf N loc …", "   finger J tip loc x y z",
+    // "outer loc x y z rot …", "middle loc …", "root loc …".
+    let numbers = |l: &str, after: &str| -> Vec<f64> {
+        let rest = &l[l.find(after).unwrap() + after.len()..];
+        rest.split_whitespace().map_while(|t| t.parse().ok()).collect()
+    };
+    let mut points: HashMap<(u64, u64, u64), [DVec3; 4]> = HashMap::new();
+    let (mut frame, mut hand, mut finger) = (0u64, 0u64, 0u64);
+    for l in &printed {
+        let t = l.trim_start();
+        assert!(!t.starts_with("--- error"), "the example reported: {t}");
+        let word: Vec<&str> = t.split_whitespace().collect();
+        match word.first().copied() {
+            Some("frame") => frame = word[1].parse().unwrap(),
+            Some("hand") if word.get(2) == Some(&"qu") => {
+                hand = word[1].parse().unwrap();
+                assert_eq!((word[5], word[6], word[7]), ("right", "nf", "5"), "{t}");
+            }
+            Some("finger") => {
+                finger = word[1].parse().unwrap();
+                let v = numbers(t, "tip loc ");
+                points.entry((frame, hand, finger)).or_insert([DVec3::ZERO; 4])[0] = DVec3::new(v[0], v[1], v[2]);
+            }
+            Some(k @ ("outer" | "middle" | "root")) => {
+                let v = numbers(t, "loc ");
+                let i = match k {
+                    "outer" => 1,
+                    "middle" => 2,
+                    _ => 3,
+                };
+                points.get_mut(&(frame, hand, finger)).unwrap()[i] = DVec3::new(v[0], v[1], v[2]);
+            }
+            _ => {}
+        }
+    }
+    let mut compared = 0;
+    let mut worst: f64 = 0.0;
+    for f in &received.frames {
+        let number = f["frame"].as_u64().unwrap();
+        for (h, sh) in f["hands"].as_array().unwrap().iter().enumerate() {
+            for (j, sf) in sh["fingers"].as_array().unwrap().iter().enumerate() {
+                let Some(ours) = points.get(&(number, h as u64, j as u64)) else { continue };
+                let driver = [vec3(&sf["loc"]), vec3(&sf["outer"]), vec3(&sf["middle"]), vec3(&sf["root"])];
+                for (a, b) in ours.iter().zip(driver) {
+                    let d = (*a - b).abs().max_element();
+                    worst = worst.max(d);
+                    assert!(d <= 0.000_51, "frame {number} finger {j}: the example prints {a}, the driver {b}");
+                }
+                compared += 1;
+            }
+        }
+    }
+    // The example's own index root: the hand origin (where the finger has an estimate).
+    let index_root = points.iter().filter(|(k, p)| k.2 == 1 && p[0] != DVec3::ZERO).map(|(_, p)| p[3].length()).fold(0.0, f64::max);
+    assert!(index_root < JOINT_TOLERANCE_MM, "the example prints an index root {index_root} mm from the hand origin");
+    let frames = points.keys().map(|k| k.0).collect::<std::collections::HashSet<_>>().len();
+    eprintln!(
+        "A.R.T.'s example_fingertracking: {frames} of {} frames printed; {compared} fingers compared with the driver, worst coordinate {worst:.4} mm apart (it prints 3 decimals); its index root at most {index_root:.4} mm from the hand origin",
+        jsonl.len()
+    );
+    assert!(frames * 10 >= jsonl.len() * 9 && compared * 10 >= received.frames.len() * 5 * 9, "{frames} frames, {compared} fingers");
 }
