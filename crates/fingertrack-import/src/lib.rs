@@ -219,20 +219,3 @@ pub fn convert_file(path: &Path, format: TakeFormat, conversion: &Conversion) ->
         },
     })
 }
-
-/// The real Qualisys take that ships beside the repository (`shared/data/qualisys-hand/`), for
-/// tests and examples: found from `FINGERTRACK_SHARED` (the `shared` folder) if set, else in a
-/// `shared` folder beside any ancestor of `start` (the repository checkout may be anywhere), else
-/// `/work/shared`. `None` when it is nowhere.
-pub fn shared_qualisys_take(start: &Path) -> Option<std::path::PathBuf> {
-    const REL: &str = "data/qualisys-hand/recording.tsv";
-    let mut candidates: Vec<std::path::PathBuf> = Vec::new();
-    if let Some(dir) = std::env::var_os("FINGERTRACK_SHARED") {
-        candidates.push(Path::new(&dir).join(REL));
-    }
-    for ancestor in start.ancestors() {
-        candidates.push(ancestor.join("shared").join(REL));
-    }
-    candidates.push(Path::new("/work/shared").join(REL));
-    candidates.into_iter().find(|p| p.is_file())
-}

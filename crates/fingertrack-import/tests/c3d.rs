@@ -1,5 +1,5 @@
 //! The C3D reader against files written by an independent writer: the `c3d` package from PyPI,
-//! driven by tests/write_c3d.py (`pip install c3d==0.6.0`; CI installs it). The expected points
+//! driven by tests/write_c3d.py (installed by the test itself: tests/support/python_oracles.rs). The expected points
 //! are the script's documented formula, computed here again.
 
 use fingertrack_import::*;
@@ -8,6 +8,9 @@ use proptest::prelude::*;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+
+#[path = "support/python_oracles.rs"]
+mod python_oracles;
 
 const LABELS: [&str; 5] = ["hand_top", "hand_left", "hand_right", "index_tip", "thumb_tip"];
 const BASE: [[f64; 3]; 5] = [
@@ -37,15 +40,9 @@ fn files() -> &'static Path {
     DIR.get_or_init(|| {
         let dir = std::env::temp_dir().join(format!("fingertrack-c3d-test-{}", std::process::id()));
         let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/write_c3d.py");
-        let python = std::env::var("FINGERTRACK_PYTHON").unwrap_or_else(|_| "python3".into());
-        let out = std::process::Command::new(&python).arg(&script).arg(&dir).output().unwrap_or_else(|e| {
-            panic!("cannot run {python} for the C3D tests ({e}): install Python 3 and `pip install c3d==0.6.0`")
-        });
-        assert!(
-            out.status.success(),
-            "the independent C3D writer failed; `pip install c3d==0.6.0` (CI installs it in .ci/run):\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let py = python_oracles::oracles();
+        let out = py.command().arg(&script).arg(&dir).output().unwrap_or_else(|e| panic!("cannot run {} for the C3D tests ({e})", py.python));
+        assert!(out.status.success(), "the independent C3D writer failed:\n{}", String::from_utf8_lossy(&out.stderr));
         dir
     })
 }

@@ -1,4 +1,4 @@
-//! The real Qualisys take (shared/data/qualisys-hand/recording.tsv) converted to a DTrack
+//! The real Qualisys take (testdata/qualisys-hand/recording.tsv) converted to a DTrack
 //! recording, read back with the dtrack crate and checked against the TSV parsed here
 //! independently (plain `split('\t')`).
 
@@ -8,8 +8,7 @@ use glam::DVec3;
 use std::path::{Path, PathBuf};
 
 fn recording() -> PathBuf {
-    fingertrack_import::shared_qualisys_take(Path::new(env!("CARGO_MANIFEST_DIR")))
-        .expect("test data missing: shared/data/qualisys-hand/recording.tsv (the shared/ folder beside the repository, or set FINGERTRACK_SHARED)")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/qualisys-hand/recording.tsv")
 }
 
 const TARGET: [&str; 3] = ["hand_top", "hand_left", "hand_right"];

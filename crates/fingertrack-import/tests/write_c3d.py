@@ -1,5 +1,5 @@
 """Independent C3D writer for the Rust reader's tests: writes C3D files with known points using
-the `c3d` package from PyPI (pip install c3d==0.6.0), never fingertrack's code.
+the `c3d` package from PyPI (c3d==0.6.0, installed by the Rust test: tests/support/python_oracles.rs), never fingertrack's code.
 
 usage: python3 write_c3d.py OUT_DIR
 
@@ -21,7 +21,7 @@ try:
     import numpy as np
     import c3d
 except ImportError as e:  # the Rust test turns this into its failure message
-    sys.stderr.write("missing Python package (%s): pip install c3d==0.6.0\n" % e)
+    sys.stderr.write("missing Python package (%s): c3d==0.6.0 (the Rust test installs it with PYTHONPATH set)\n" % e)
     sys.exit(3)
 
 LABELS = ["hand_top", "hand_left", "hand_right", "index_tip", "thumb_tip"]

@@ -11,7 +11,9 @@ use fingertrack_core::tracker::{Tracker, TrackerSettings};
 use fingertrack_sim::{Scenario, simulate};
 use glam::{DMat3, DVec3};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+
+#[path = "../../fingertrack-import/tests/support/python_oracles.rs"]
+mod python_oracles;
 
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("fingertrack-bvh-{}-{name}", std::process::id()));
@@ -223,18 +225,19 @@ fn bvh_gives_the_jsonl_joints_back_and_holds_gaps() {
         assert!(summary.stats.worst_fit_mm < 0.01, "the hand pose fits the profile: {}", summary.stats.worst_fit_mm);
 
         // The independent parser.
-        let python = std::env::var("FINGERTRACK_PYTHON").unwrap_or_else(|_| "python3".into());
+        let py = python_oracles::oracles();
         let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bvh_check.py");
-        let o = Command::new(&python)
+        let o = py
+            .command()
             .arg(&script)
             .arg(&a.out)
             .arg(&a.input)
             .arg("right")
             .arg(axes)
             .output()
-            .unwrap_or_else(|e| panic!("cannot run {python} ({e}): install Python 3 and `pip install bvhio==1.5.4`"));
+            .unwrap_or_else(|e| panic!("cannot run {} ({e})", py.python));
         let out = String::from_utf8_lossy(&o.stdout);
-        assert!(o.status.success(), "bvh_check.py failed (is bvhio installed? `pip install bvhio==1.5.4`): {out} {}", String::from_utf8_lossy(&o.stderr));
+        assert!(o.status.success(), "bvh_check.py failed: {out} {}", String::from_utf8_lossy(&o.stderr));
         let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
         eprintln!("{axes}: bvhio {v}");
         assert_eq!(v["frames"].as_u64(), Some(results.len() as u64));

@@ -5,6 +5,9 @@ use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+#[path = "../../fingertrack-import/tests/support/python_oracles.rs"]
+mod python_oracles;
+
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_fingertrack"))
 }
@@ -21,8 +24,7 @@ fn stderr(o: &Output) -> String {
 }
 
 fn recording() -> PathBuf {
-    fingertrack_import::shared_qualisys_take(Path::new(env!("CARGO_MANIFEST_DIR")))
-        .expect("test data missing: shared/data/qualisys-hand/recording.tsv (the shared/ folder beside the repository, or set FINGERTRACK_SHARED)")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/qualisys-hand/recording.tsv")
 }
 
 fn read_frames(path: &Path) -> Vec<Frame> {
@@ -92,9 +94,9 @@ fn qualisys_take_imports_with_labels_file_and_summary() {
 fn c3d_from_an_independent_writer_imports() {
     let d = tmpdir("c3d");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fingertrack-import/tests/write_c3d.py");
-    let python = std::env::var("FINGERTRACK_PYTHON").unwrap_or_else(|_| "python3".into());
-    let o = Command::new(&python).arg(&script).arg(&d).output().unwrap_or_else(|e| panic!("cannot run {python}: {e}; install Python 3 and `pip install c3d==0.6.0`"));
-    assert!(o.status.success(), "the independent C3D writer failed; `pip install c3d==0.6.0` (CI installs it):\n{}", stderr(&o));
+    let py = python_oracles::oracles();
+    let o = py.command().arg(&script).arg(&d).output().unwrap_or_else(|e| panic!("cannot run {}: {e}", py.python));
+    assert!(o.status.success(), "the independent C3D writer failed:\n{}", stderr(&o));
     let o = bin()
         .args(["import", "c3d"])
         .arg(d.join("float.c3d"))

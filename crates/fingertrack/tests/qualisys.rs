@@ -1,4 +1,4 @@
-//! Marker identification on a real take: the Qualisys recording in shared/data (7 cameras, 100 Hz,
+//! Marker identification on a real take: the Qualisys recording in testdata/qualisys-hand (7 cameras, 100 Hz,
 //! real dropouts and noise), turned into a DTrack stream with the labels removed (hand-back
 //! markers → rigid target, the five tip markers → unlabelled `3d` points, one slot). Issue 3:
 //! at least 99.5 % of the tip markers must go to the right finger.
@@ -46,9 +46,8 @@ fn import() -> ImportedTake {
         seed: 7,
         ..Conversion::default()
     };
-    let take = fingertrack_import::shared_qualisys_take(Path::new(env!("CARGO_MANIFEST_DIR")))
-        .expect("test data missing: shared/data/qualisys-hand/recording.tsv (the shared/ folder beside the repository, or set FINGERTRACK_SHARED)");
-    convert_file(&take, TakeFormat::QualisysTsv, &conversion).expect("the shared Qualisys take converts")
+    let take = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/qualisys-hand/recording.tsv");
+    convert_file(&take, TakeFormat::QualisysTsv, &conversion).expect("the Qualisys take in testdata/ converts")
 }
 
 /// A profile in target coordinates from the labelled tips: each long finger points from the
