@@ -1,4 +1,4 @@
-//! The peer solvers' joints as JSON Lines (interfaces.md §5), for `fingertrack eval --compare`:
+//! The peer solvers' joints as JSON Lines (docs/output.md), for `fingertrack eval --compare`:
 //!
 //! ```text
 //! cargo run --release -p fingertrack-bench --example peers -- --out peers [--seed 1] [--rate 60] [--duration 20] [--hand model|realistic]

@@ -154,7 +154,7 @@ impl Side {
     }
 
     /// +1 for a right hand, −1 for a left hand: the sign of the thumb side along the hand frame's y
-    /// axis (model.md: y = z × x points toward the thumb of a right hand, the little finger of a left).
+    /// axis (docs/method.md: y = z × x points toward the thumb of a right hand, the little finger of a left).
     pub fn thumbward_sign(self) -> f64 {
         match self {
             Side::Right => 1.0,

@@ -1,4 +1,4 @@
-//! User-specific calibration (model.md "User-specific calibration", the paper's section 3).
+//! User-specific calibration (docs/method.md "User-specific calibration", the paper's section 3).
 //!
 //! The user moves the straight, spread fingers up and down several times, then circles the
 //! straight thumb about its base. In the hand target's coordinates every long-finger marker traces
@@ -34,7 +34,7 @@ use std::fmt;
 pub mod progress;
 pub use progress::{CalibrationProgress, StepPart, StepState, StepStatus, StepTargets};
 
-/// Limits the calibration checks against. The defaults follow model.md and the issue: at least
+/// Limits the calibration checks against. The defaults follow docs/method.md and the issue: at least
 /// 40° of arc, enough samples, spread fingers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CalibrationLimits {
@@ -346,7 +346,7 @@ impl Calibrator {
         // and curl step (see [`crate::proportions::curl_step_start`]).
         let long: Vec<Finger> = hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
         if long.len() < 2 {
-            return Err(fail(None, "at least two long fingers are needed to find the hand's up vector (model.md)"));
+            return Err(fail(None, "at least two long fingers are needed to find the hand's up vector (docs/method.md)"));
         }
         let mut circles = Vec::new();
         for &f in &long {

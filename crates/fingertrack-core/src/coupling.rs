@@ -1,6 +1,6 @@
 //! The DIP/PIP coupling law of a long finger.
 //!
-//! model.md, decision 3: **β = q(d)·α**, PIP = q · DIP, where α is the DIP angle (outer–middle),
+//! docs/method.md ("Conventions"): **β = q(d)·α**, PIP = q · DIP, where α is the DIP angle (outer–middle),
 //! β the PIP angle (middle–inner) and d the MCP-to-marker distance relative to the calibrated
 //! straight-finger distance. The paper's quadratic q = 0.23 + 1.73·d + 1.5·d² is the default.
 
@@ -91,7 +91,7 @@ mod tests {
         assert!((Coupling::Paper.pip_per_dip(0.0) - 0.23).abs() < 1e-12);
         assert!((Coupling::Paper.pip_per_dip(1.0) - 3.46).abs() < 1e-12);
         assert!((Coupling::Paper.pip_per_dip(0.5) - 1.47).abs() < 1e-12);
-        // The DTrack2 manual's example (d ≈ 0.74): this reading predicts PIP/DIP ≈ 2.3 (model.md).
+        // The DTrack2 manual's example (d ≈ 0.74): this reading predicts PIP/DIP ≈ 2.3 (docs/method.md).
         let q = Coupling::Paper.pip_per_dip(0.74);
         assert!((q - 2.33).abs() < 0.01, "{q}");
     }

@@ -1,4 +1,4 @@
-//! The device file (interfaces.md §3): what is strapped on which hand, and the time-slot schedule.
+//! The device file (docs/device.md): what is strapped on which hand, and the time-slot schedule.
 //!
 //! ```
 //! let device = fingertrack_core::device::DeviceConfig::from_toml_str(r#"

@@ -1,4 +1,4 @@
-//! The DTrack `gl` form of a result (interfaces.md §6, dtrack-ascii.md "Line written as output").
+//! The DTrack `gl` form of a result (docs/clients.md).
 //!
 //! DTrack's hand frame has the same origin (index MCP) and x axis as ours, with y toward the
 //! little finger; for a right hand its z points to the palm. So a right hand's DTrack frame is

@@ -3,7 +3,7 @@
 //! The hand model and the mathematics of fingertrack, free of I/O: names of the hand's parts,
 //! the device file, the DIP/PIP coupling, forward and inverse kinematics of long fingers and the
 //! thumb, the calibrated hand profile, calibration from recorded motions, marker identification
-//! and the per-frame tracker. Method: `shared/spec/model.md` (after Hillebrand et al.,
+//! and the per-frame tracker. Method: docs/method.md (after Hillebrand et al.,
 //! "Inverse Kinematic Infrared Optical Finger Tracking").
 //!
 //! Units: millimetres and radians inside; degrees only at the output boundary.

@@ -1,4 +1,4 @@
-//! Forward and inverse kinematics of a long finger (index, middle, ring, little): model.md,
+//! Forward and inverse kinematics of a long finger (index, middle, ring, little): docs/method.md,
 //! "Long-finger inverse kinematics", after the paper's section 2.2.1.
 //!
 //! All positions are in the hand coordinate system (mm). A finger bends in a plane through its
@@ -15,7 +15,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-/// Littler's ratio φ of adjacent phalanges (model.md "Anatomy").
+/// Littler's ratio φ of adjacent phalanges (docs/method.md "Anatomy").
 pub const PHI: f64 = 1.618_033_988_749_895;
 
 /// Splits a finger length L into proximal, middle, distal with proximal = φ·middle = φ²·distal.
@@ -379,7 +379,7 @@ pub fn fold_distance(geom: &LongFingerGeometry, coupling: &impl CouplingLaw) -> 
     least
 }
 
-/// Inverse kinematics: the pose of a finger from its marker (model.md steps 1–6).
+/// Inverse kinematics: the pose of a finger from its marker (docs/method.md steps 1–6).
 pub fn inverse(
     geom: &LongFingerGeometry,
     coupling: &impl CouplingLaw,

@@ -1,4 +1,4 @@
-//! Per-frame results and their JSON Lines form (interfaces.md §5).
+//! Per-frame results and their JSON Lines form (docs/output.md).
 //!
 //! A [`FrameResult`] is what the tracker produces for one input frame and what the simulator
 //! writes as ground truth. It is reused from frame to frame (no allocation once warm).
@@ -110,7 +110,7 @@ pub struct HandResult {
     pub id: u32,
     /// False when the hand target was not visible (fingers are then not written).
     pub tracked: bool,
-    /// The hand coordinate system in room coordinates (model.md: origin index MCP, x distal, z dorsal).
+    /// The hand coordinate system in room coordinates (docs/method.md: origin index MCP, x distal, z dorsal).
     pub hand_pose: Rigid,
     /// The hand's fingers, in interface order.
     pub fingers: Vec<FingerResult>,
@@ -155,7 +155,7 @@ fn write_vec3(out: &mut Vec<u8>, v: DVec3) {
     out.push(b']');
 }
 
-/// Appends the frame as one JSON object and a newline (interfaces.md §5). Positions mm with 3
+/// Appends the frame as one JSON object and a newline (docs/output.md). Positions mm with 3
 /// decimals, angles degrees with 3 decimals, `ts` with 6 decimals (omitted when unknown).
 pub fn write_jsonl(out: &mut Vec<u8>, r: &FrameResult) {
     out.extend_from_slice(b"{\"frame\":");

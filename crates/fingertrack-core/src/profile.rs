@@ -1,4 +1,4 @@
-//! The hand profile (interfaces.md §4): the immutable, calibrated model of one user's hands,
+//! The hand profile (docs/profile.md): the immutable, calibrated model of one user's hands,
 //! written by `fingertrack calibrate` and read by `fingertrack track`.
 //!
 //! The profile is a versioned TOML file. Geometry is stored in the hand coordinate system

@@ -1,4 +1,4 @@
-//! Forward and inverse kinematics of the thumb: model.md, "Thumb inverse kinematics", after the
+//! Forward and inverse kinematics of the thumb: docs/method.md, "Thumb inverse kinematics", after the
 //! paper's section 2.2.2.
 //!
 //! The thumb is a planar chain CMC → MCP → IP → tip with the metacarpal, proximal and distal
@@ -148,7 +148,7 @@ pub fn forward(geom: &ThumbGeometry, cfg: &ThumbConfiguration) -> ThumbPose {
     }
 }
 
-/// The IP joint from the two thumb markers alone (model.md thumb steps 1–2, which do not use the
+/// The IP joint from the two thumb markers alone (docs/method.md thumb steps 1–2, which do not use the
 /// metacarpal and proximal lengths): the bending plane through CMC, tip and nail marker, the outer
 /// axis at the nail angle from T1 − T2 in it, and the IP `distal + tip_offset` behind the tip
 /// marker. `None` for non-finite markers, coincident markers or markers in line with the CMC.
@@ -194,7 +194,7 @@ pub fn implausibility(s: &ThumbSolution) -> f64 {
     range_violation_deg(s.pose.mcp_angle.to_degrees(), s.pose.ip_angle.to_degrees()) + s.reach_excess
 }
 
-/// Inverse kinematics from the two thumb markers (model.md thumb steps 1–3).
+/// Inverse kinematics from the two thumb markers (docs/method.md thumb steps 1–3).
 ///
 /// The plane through CMC, T1 and T2 fixes the normal only up to its sign, and the sign decides on
 /// which side of T1 − T2 the outer axis (and so the IP) lies: the two signs give mirror-image
@@ -208,7 +208,7 @@ pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, stat
     solve(geom, tip_marker, nail_marker, state, true)
 }
 
-/// [`inverse`] with the plane normal's sign from continuity alone (model.md's rule before the
+/// [`inverse`] with the plane normal's sign from continuity alone (docs/method.md's rule before the
 /// mirror check): for judging a labelling of the two markers, where a swapped labelling must not
 /// be rescued by its mirror image.
 pub fn inverse_sign_continuous(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbState) -> Result<ThumbSolution, IkError> {

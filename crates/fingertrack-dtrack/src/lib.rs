@@ -52,7 +52,7 @@
 //! assert_eq!((gl.frame, gl.calibrated_hands, gl.hands.len()), (1234, Some(1), 1));
 //! ```
 //!
-//! The protocol facts are the project's `dtrack-ascii.md`; see the item docs for every reader and
+//! The protocol facts are in docs/input.md (input lines) and docs/clients.md (`gl`); see the item docs for every reader and
 //! emitter rule.
 
 #![forbid(unsafe_code)]

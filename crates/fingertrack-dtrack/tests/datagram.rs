@@ -564,7 +564,7 @@ fn error_messages() {
 // Emitters
 // ---------------------------------------------------------------------------------------------
 
-/// Every emitter rule of dtrack-ascii.md, checked on the bytes.
+/// Every emitter rule of the DTrack ASCII format (docs/clients.md), checked on the bytes.
 fn assert_emitter_rules(out: &[u8]) {
     let text = String::from_utf8_lossy(out);
     assert!(out.ends_with(b"\r\n"), "CR LF after the last line: {text}");

@@ -1,4 +1,4 @@
-//! The evaluator: a result file against a truth file, both JSON Lines of interfaces.md §5.
+//! The evaluator: a result file against a truth file, both JSON Lines of docs/output.md.
 //!
 //! It knows nothing of the tracker: it sees only what [`crate::jsonl`] read.
 //!

@@ -1,17 +1,17 @@
-//! Reading result and truth files: JSON Lines of interfaces.md §5.
+//! Reading result and truth files: JSON Lines of docs/output.md.
 //!
 //! The reader knows only the file format, not the tracker. Each line is one frame object; a line
 //! that is not valid JSON or breaks the schema (no `frame`, a joint that is not three finite
 //! numbers, an unknown state, an unknown finger name) is rejected whole, with its line number and
 //! the reason, and the file goes on. Blank lines are skipped. A frame number seen before keeps its
 //! first line; the later ones are counted as duplicates. Fields the schema does not name are
-//! ignored (interfaces.md: more fields may be added).
+//! ignored (docs/output.md: more fields may be added).
 
 use fingertrack_core::Finger;
 use glam::DVec3;
 use serde_json::Value;
 
-/// How a finger's estimate came about (interfaces.md §5 `state`).
+/// How a finger's estimate came about (docs/output.md `state`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum State {
     Measured,

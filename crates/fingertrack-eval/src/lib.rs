@@ -3,7 +3,7 @@
 //! How good is fingertrack? This crate judges tracking results against ground truth and writes
 //! what it finds for users and reviewers (docs/accuracy.md shows the figures and the commands):
 //!
-//! - [`jsonl`]: reads result and truth files (JSON Lines of interfaces.md §5); bad lines are
+//! - [`jsonl`]: reads result and truth files (JSON Lines of docs/output.md); bad lines are
 //!   counted with their reason, never fatal.
 //! - [`evaluate`](mod@evaluate): the evaluator, independent of the tracker: per finger and joint RMS, 95th
 //!   percentile and maximum position error, joint angle errors, coverage, identification errors.

@@ -13,7 +13,7 @@ use fingertrack_core::thumb::{ThumbConfiguration, ThumbGeometry};
 use fingertrack_core::{Finger, MarkerName, Rigid, Side};
 use glam::{DMat3, DVec3};
 
-/// A simulated hand. Everything is in the hand coordinate system of model.md (origin index MCP,
+/// A simulated hand. Everything is in the hand coordinate system of docs/method.md (origin index MCP,
 /// x distal, z dorsal, y = z × x: toward the thumb of a right hand, the little finger of a left).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimHand {
@@ -163,7 +163,7 @@ pub const DEFAULT_SPREAD_DEG: [f64; 4] = [8.0, 0.0, -6.0, -14.0];
 /// thumb links 40 mm, thumb distal 25 mm) times `scale`, each varied by ~2 % (SD) with `rng`.
 /// The MCPs are laid out anatomically (≈ 18–19 mm apart, slightly proximal and lower toward the
 /// little finger), then the whole hand is turned about z so that the frame is exactly the one
-/// model.md's calibration defines: origin at the index MCP, y from the little-finger MCP toward the
+/// docs/method.md's calibration defines: origin at the index MCP, y from the little-finger MCP toward the
 /// index MCP (right hand; the reverse on a left hand) perpendicular to z. The fingers' neutral
 /// directions are therefore a few degrees off x, as on a real hand. The thumb CMC lies ~45 mm
 /// proximal, ~27 mm thumbward and ~20 mm palmar of the index MCP; its rest direction points
@@ -183,7 +183,7 @@ pub fn model_hand(side: Side, scale: f64, tip_offset_mm: f64, thumb_nail_mm: [f6
         DVec3::new(-3.5, -37.5, -3.5) * s + jitter(rng, 0.5),
         DVec3::new(-6.0, -54.0, -6.5) * s + jitter(rng, 0.5),
     ];
-    // Turn about z so that the little MCP lies on the −y axis (model.md's frame definition).
+    // Turn about z so that the little MCP lies on the −y axis (docs/method.md's frame definition).
     let little = mcp_anat[3];
     let psi = (little.x / little.y).atan();
     let turn = DMat3::from_rotation_z(psi);
@@ -215,7 +215,7 @@ pub fn model_hand(side: Side, scale: f64, tip_offset_mm: f64, thumb_nail_mm: [f6
     // Thumb.
     let link = MEAN_THUMB_LINK_MM * s * (1.0 + rng.normal_clamped(0.0, 0.02, 2.0));
     let distal = MEAN_THUMB_DISTAL_MM * s * (1.0 + rng.normal_clamped(0.0, 0.03, 2.0));
-    // The thumb is placed in the hand frame directly (model.md's frame, after the turn above).
+    // The thumb is placed in the hand frame directly (docs/method.md's frame, after the turn above).
     let cmc = mirror(DVec3::new(-45.0, 27.0, -20.0) * s + jitter(rng, 1.0));
     let tilt = rng.unit_vector() * rng.normal_clamped(0.0, 2f64.to_radians(), 2.0);
     let a0_anat = DVec3::new(0.80, 0.50, -0.30).normalize();
@@ -293,7 +293,7 @@ mod tests {
                 assert!((w[1] - w[0]).y * side.thumbward_sign() < 0.0);
                 assert!(w[1].z < w[0].z);
             }
-            // model.md's frame rebuilt from the geometry is this very frame: z = up, y from the
+            // docs/method.md's frame rebuilt from the geometry is this very frame: z = up, y from the
             // little MCP toward the index MCP on a right hand (the reverse on a left hand).
             let across = mcps[3] - mcps[0];
             let y = -(across - DVec3::Z * across.z).normalize() * side.thumbward_sign();

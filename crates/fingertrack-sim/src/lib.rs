@@ -7,13 +7,13 @@
 //! A session is what a user with an A.R.T. DTrack finger tracker would record: a rigid hand target
 //! on the back of the hand (`6d`) and one active marker per finger tip plus one on the thumb nail
 //! (`3d`, unlabelled, lit by a time-division schedule), first during the calibration motions of
-//! model.md, then during a tracked [`Routine`] (free motion by default; pinches, fists, crossing
+//! docs/method.md, then during a tracked [`Routine`] (free motion by default; pinches, fists, crossing
 //! fingers or a mix for checking marker identification), optionally with [`Faults`] (lost
 //! datagrams, occluded markers, ghost points, a hidden marker, a missing target). [`simulate()`]
 //! returns the DTrack frames, the device file, the true label of every `3d` entry and the
-//! noiseless truth of every joint in the JSONL schema (interfaces.md §5); [`simulate_pair`] does
+//! noiseless truth of every joint in the JSONL schema (docs/output.md); [`simulate_pair`] does
 //! the same for a right and a left hand in one stream; [`write_files`] writes what
-//! `fingertrack simulate` produces (interfaces.md §7).
+//! `fingertrack simulate` produces (docs/output.md).
 //!
 //! ```
 //! use fingertrack_sim::{Scenario, simulate};
@@ -38,7 +38,7 @@
 //! ## Decisions
 //! - **The hand** ([`model_hand`]) follows the paper's model exactly (Fibonacci phalanges, one up
 //!   vector, the paper's coupling, a planar equal-link thumb) and its coordinate system is exactly
-//!   the one model.md's calibration defines (origin index MCP, z = the common up vector, y along
+//!   the one docs/method.md's calibration defines (origin index MCP, z = the common up vector, y along
 //!   the MCP row), so a perfect calibration recovers `hand_pose` of the truth.
 //! - **Truth angles**: abduction is relative to each finger's geometric neutral direction
 //!   (`LongFingerGeometry::neutral`), not to the calibration sprawl; the sprawl is at

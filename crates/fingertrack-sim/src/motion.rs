@@ -1,4 +1,4 @@
-//! The motions: the calibration of model.md ("User-specific calibration"), free motion for
+//! The motions: the calibration of docs/method.md ("User-specific calibration"), free motion for
 //! tracking, and the hand target's path through the room. All are smooth functions of time built
 //! from seeded sinusoids (0.1–1 Hz) and smooth windows.
 

@@ -192,7 +192,7 @@ impl Scenario {
         self
     }
 
-    /// The device file (interfaces.md §3) of this scenario's hand: name and side `"right"` or
+    /// The device file (docs/device.md) of this scenario's hand: name and side `"right"` or
     /// `"left"`, target 0, all five fingers.
     pub fn device_toml(&self) -> String {
         device_toml(self.side.name(), self.side, 0, &Finger::ALL, self)
@@ -302,7 +302,7 @@ pub struct Simulation {
     pub hand: SimHand,
     /// Every hand, in device-file order (`hands[0] == hand`).
     pub hands: Vec<SimHand>,
-    /// The device file (interfaces.md §3), one `[[hand]]` per hand.
+    /// The device file (docs/device.md), one `[[hand]]` per hand.
     pub device_toml: String,
     /// The first hand's calibration motion as DTrack frames.
     pub calibration: Vec<Frame>,

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 pub struct EvalArgs {
     #[command(subcommand)]
     pub command: Option<EvalCommand>,
-    /// Ground truth (JSON Lines, interfaces.md §5), e.g. the truth.jsonl of `fingertrack simulate`.
+    /// Ground truth (JSON Lines, docs/output.md), e.g. the truth.jsonl of `fingertrack simulate`.
     #[arg(long, required = true)]
     pub truth: Option<PathBuf>,
     /// Tracking result to judge (JSON Lines), e.g. from `fingertrack track --output result.jsonl`.

@@ -1,5 +1,5 @@
 //! The browser viewer: one port serves the page (`/`, `/viewer.js`) and a WebSocket (`/ws`) that
-//! streams every frame's JSON Lines object (interfaces.md §5), one text message per frame.
+//! streams every frame's JSON Lines object (docs/output.md), one text message per frame.
 //!
 //! Extra message types carry what the JSONL object does not: every message that is not a frame
 //! has a `"type"` key (frames never do). `input` (the frame's raw hand targets and `3d` points),

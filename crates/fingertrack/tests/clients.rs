@@ -1,7 +1,7 @@
 //! DTrack clients (issue 7, item 4): what a DTrackSDK program, the Unity or the Unreal plugin
 //! reads from fingertrack's `gl` stream for 3-, 4- and 5-finger devices and for two hands:
 //! `glcal`, the hand count, ids, sides, `nf`, and the joints rebuilt by the clients' rule
-//! (dtrack-ascii.md) against the JSONL joints.
+//! (docs/clients.md) against the JSONL joints.
 
 use fingertrack::run::calibrate_frames;
 use fingertrack::sink::{Delivery, SinkSpec, Sinks};

@@ -1,6 +1,6 @@
 // fingertrack viewer: a small hand-written 3-D renderer on a 2-D canvas (bones are segments,
 // joints are spheres) fed by fingertrack's WebSocket. Every message is a JSON object: a frame
-// (the JSONL object of interfaces.md §5, no "type" key) or a typed extra message ("input",
+// (the JSONL object of docs/output.md, no "type" key) or a typed extra message ("input",
 // "status", "demo"). Room coordinates in mm, Z up (DTrack's usual room).
 (function () {
   'use strict';
