@@ -150,10 +150,10 @@ impl Display {
 
 /// Columns of the terminal on stderr (80 when it cannot be asked).
 fn terminal_width() -> usize {
-    let mut size = libc::winsize { ws_row: 0, ws_col: 0, ws_xpixel: 0, ws_ypixel: 0 };
-    // SAFETY: TIOCGWINSZ fills a winsize we own; on failure it is left zeroed.
-    let ok = unsafe { libc::ioctl(libc::STDERR_FILENO, libc::TIOCGWINSZ, &mut size) } == 0;
-    if ok && size.ws_col > 0 { usize::from(size.ws_col) } else { 80 }
+    match terminal_size::terminal_size_of(std::io::stderr()) {
+        Some((terminal_size::Width(w), _)) if w > 0 => usize::from(w),
+        _ => 80,
+    }
 }
 
 /// One hand's calibration with what the guide last told about it.
