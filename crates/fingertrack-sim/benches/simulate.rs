@@ -23,8 +23,8 @@ fn realistic_free_minute() -> usize {
 }
 
 #[divan::bench(sample_count = 10)]
-fn realistic_mixed_issue3_minute() -> usize {
-    simulate(divan::black_box(&minute(HandKind::Realistic(Realism::FULL), Routine::Mixed, Faults::issue3()))).tracking.len()
+fn realistic_mixed_adverse_minute() -> usize {
+    simulate(divan::black_box(&minute(HandKind::Realistic(Realism::FULL), Routine::Mixed, Faults::adverse()))).tracking.len()
 }
 
 /// The calibration part too: the default 14 s calibration plus a minute of tracking.

@@ -52,10 +52,10 @@ impl Default for Faults {
 }
 
 impl Faults {
-    /// The faults of issue 3's check: 5 % of datagrams lost, 3 % of markers occluded, ghost
+    /// Adverse capture conditions (the preset `"adverse"`): 5 % of datagrams lost, 3 % of markers occluded, ghost
     /// points in 5 % of frames within 12 cm of the hand, the middle tip of the first hand hidden
     /// for 0.5 s from 5 s on, the target missing in 1 % of frames.
-    pub fn issue3() -> Faults {
+    pub fn adverse() -> Faults {
         Faults {
             datagram_loss: 0.05,
             marker_occlusion: 0.03,

@@ -27,7 +27,7 @@
 //!
 //! // Issue 3's check: hard motions with faults, and two hands in one stream.
 //! use fingertrack_sim::{Faults, PointLabel, Routine, simulate_pair};
-//! let s = Scenario { routine: Routine::Mixed, faults: Faults::issue3(), calibration_s: 1.0, tracking_s: 2.0, ..Scenario::default() };
+//! let s = Scenario { routine: Routine::Mixed, faults: Faults::adverse(), calibration_s: 1.0, tracking_s: 2.0, ..Scenario::default() };
 //! let pair = simulate_pair(&s);
 //! assert_eq!(pair.calibrations.len(), 2);
 //! assert_eq!(pair.tracking.len() + pair.fault_log.datagrams_lost, 240);

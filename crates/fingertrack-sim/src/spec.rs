@@ -24,7 +24,7 @@
 //! tip_offset_mm = 6.0
 //! nail_mm = [10.0, 7.0]
 //! room_motion = true
-//! faults = "issue3"         # "none" | "issue3"; the rates below override the preset's
+//! faults = "adverse"        # "none" | "adverse"; the rates below override the preset's
 //! drop = 0.05               # lost datagrams (fraction of frames)
 //! occlude = 0.03            # occluded markers (fraction of lit markers)
 //! ghosts = 0.05             # frames with ghost points
@@ -277,8 +277,9 @@ impl ScenarioSpec {
         if let Some(v) = &self.faults {
             s.faults = match v.as_str() {
                 "none" => Faults::default(),
-                "issue3" => Faults::issue3(),
-                other => return Err(SpecError::new("faults", format!("{other:?} is not a fault preset (expected none or issue3)"))),
+                // "issue3": the preset's former name, still read.
+                "adverse" | "issue3" => Faults::adverse(),
+                other => return Err(SpecError::new("faults", format!("{other:?} is not a fault preset (expected none or adverse)"))),
             };
         }
         if let Some(v) = self.drop {
@@ -304,7 +305,7 @@ mod tests {
     #[test]
     fn a_file_sets_what_it_names_and_flags_win() {
         let file = ScenarioSpec::from_toml_str(
-            "seed = 9\nhand = \"realistic\"\nroutine = \"grasp\"\nrate = 200\nnail_mm = [9.0, 6.5]\nfaults = \"issue3\"\ndrop = 0.1\nslots = [[\"thumb_tip\", \"index\"], [\"thumb_nail\", \"middle\", \"ring\", \"little\"]]\n",
+            "seed = 9\nhand = \"realistic\"\nroutine = \"grasp\"\nrate = 200\nnail_mm = [9.0, 6.5]\nfaults = \"adverse\"\ndrop = 0.1\nslots = [[\"thumb_tip\", \"index\"], [\"thumb_nail\", \"middle\", \"ring\", \"little\"]]\n",
         )
         .unwrap();
         let flags = ScenarioSpec { rate: Some(90.0), ..ScenarioSpec::default() };
@@ -318,7 +319,7 @@ mod tests {
         assert_eq!(s.slots[0], vec![MarkerName::ThumbTip, MarkerName::Index]);
         // The preset, then the rate that overrides it.
         assert_eq!(s.faults.datagram_loss, 0.1);
-        assert_eq!(s.faults.marker_occlusion, Faults::issue3().marker_occlusion);
+        assert_eq!(s.faults.marker_occlusion, Faults::adverse().marker_occlusion);
         // Unset keys keep the base.
         assert_eq!(s.tip_offset_mm, Scenario::default().tip_offset_mm);
         assert_eq!(file.apply(Scenario::default()).unwrap().rate_hz, 200.0);

@@ -28,9 +28,9 @@ fn marker_position(frame: &Frame, k: usize) -> DVec3 {
 }
 
 #[test]
-fn issue3_faults_have_their_rates_and_leave_everything_else_alone() {
+fn adverse_faults_have_their_rates_and_leave_everything_else_alone() {
     let clean = simulate(&scenario(Faults::default()));
-    let faulty = simulate(&scenario(Faults::issue3()));
+    let faulty = simulate(&scenario(Faults::adverse()));
     let n = clean.tracking.len();
     assert_eq!(clean.fault_log, Default::default());
     let log = faulty.fault_log;

@@ -27,8 +27,10 @@ pub struct EvalArgs {
     /// Write an HTML report (index.html and its SVG plots) into this directory.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Where to write the figures as JSON (default: eval.json, inside --report's directory when given).
-    #[arg(long)]
+    /// Also write the figures as JSON into this file (with --report they are written to
+    /// eval.json in its directory anyway). Without either, nothing is written: the table goes to
+    /// stdout.
+    #[arg(long, value_name = "FILE.json")]
     pub out: Option<PathBuf>,
     /// Another result against the same truth, shown beside (repeatable), e.g. glove=glove.jsonl.
     #[arg(long, value_name = "NAME=FILE")]
@@ -42,8 +44,8 @@ pub struct EvalArgs {
 pub enum EvalCommand {
     /// Draw the paper's Figures 3, 5 and 6 (SVG, with an index.html) from fingertrack's own code.
     Figures {
-        /// Directory to write into.
-        #[arg(long)]
+        /// Directory to write into (the SVG figures and index.html).
+        #[arg(long, value_name = "DIR")]
         out: PathBuf,
         /// Seed of the simulated calibration of Figure 6.
         #[arg(long, default_value_t = 1)]
@@ -56,12 +58,13 @@ pub enum EvalCommand {
 #[derive(Args, Debug)]
 pub struct SuiteArgs {
     /// Directory to write into (sim/, profile.toml, result.jsonl, glove.jsonl, eval.json, index.html, *.svg).
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+    /// Random seed of the main simulated session (the same seed gives the same session).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Tracker frame rate (Hz).
-    #[arg(long, default_value_t = 60.0)]
+    /// Frame rate of the simulated tracking system (Hz).
+    #[arg(long, value_name = "HZ", default_value_t = 60.0)]
     pub rate: f64,
     /// Seconds of tracked motion.
     #[arg(long, default_value_t = 20.0)]
@@ -163,12 +166,14 @@ fn eval(a: &EvalArgs) -> Result<()> {
     if !compare.is_empty() {
         print!("{}", comparison_table("result", &evaluation, &compare));
     }
-    let out = a.out.clone().unwrap_or_else(|| a.report.as_ref().map(|d| d.join("eval.json")).unwrap_or_else(|| PathBuf::from("eval.json")));
+    let out = a.out.clone().or_else(|| a.report.as_ref().map(|d| d.join("eval.json")));
     if let Some(dir) = &a.report {
         std::fs::create_dir_all(dir).map_err(|e| CliError(format!("cannot create {}: {e}", dir.display())))?;
     }
-    write_json(&out, &eval_json(&truth_in, &result_in, &evaluation, &compare))?;
-    eprintln!("figures written to {}", out.display());
+    if let Some(out) = &out {
+        write_json(out, &eval_json(&truth_in, &result_in, &evaluation, &compare))?;
+        eprintln!("figures written to {}", out.display());
+    }
     if let Some(dir) = &a.report {
         let report = Report { title: format!("fingertrack evaluation of {}", result_path.display()), truth: truth_in, result: result_in, evaluation, compare, sections: Vec::new() };
         write_report(dir, &report).map_err(|e| CliError(format!("cannot write the report into {}: {e}", dir.display())))?;
@@ -236,7 +241,18 @@ fn suite(a: &SuiteArgs) -> Result<()> {
     } else if settings.budget_seeds.is_empty() {
         return err("--budget-seeds: at least one seed");
     }
-    let out = run_suite(&a.out, &settings, &scenario_hand_for).map_err(CliError)?;
+    // Every session the suite runs draws its hand once: that is the progress to show.
+    let baseline = usize::from(!settings.budget_rows.is_empty());
+    let expected = 1 + settings.steps_seeds.len() + (settings.budget_rows.len() + baseline) * settings.budget_seeds.len();
+    let progress = std::rc::Rc::new(Progress::new("eval suite", expected));
+    let counter = progress.clone();
+    let counting_hand = move |s: &fingertrack_sim::Scenario| {
+        counter.step();
+        scenario_hand_for(s)
+    };
+    let out = run_suite(&a.out, &settings, &counting_hand);
+    progress.finish();
+    let out = out.map_err(CliError)?;
     let r = &out.report;
     println!("simulated hand: {}", hand_description(hand));
     print!("{}", table(&r.evaluation));
@@ -256,4 +272,41 @@ fn suite(a: &SuiteArgs) -> Result<()> {
     }
     eprintln!("report written to {}", a.out.join("index.html").display());
     Ok(())
+}
+
+/// A progress line on stderr for long work: rewritten in place on a terminal, one line every few
+/// steps otherwise (a log keeps a record without thousands of lines).
+struct Progress {
+    what: &'static str,
+    expected: usize,
+    done: std::cell::Cell<usize>,
+    start: std::time::Instant,
+    terminal: bool,
+}
+
+impl Progress {
+    fn new(what: &'static str, expected: usize) -> Progress {
+        use std::io::IsTerminal;
+        let p = Progress { what, expected: expected.max(1), done: std::cell::Cell::new(0), start: std::time::Instant::now(), terminal: std::io::stderr().is_terminal() };
+        eprintln!("{what}: about {} simulated sessions (simulate, calibrate, track each); this takes a few minutes", p.expected);
+        p
+    }
+
+    fn step(&self) {
+        let done = self.done.get() + 1;
+        self.done.set(done);
+        let line = format!("{}: session {done} of about {} ({:.0} s)", self.what, self.expected, self.start.elapsed().as_secs_f64());
+        if self.terminal {
+            eprint!("\r{line}   ");
+        } else if done == 1 || done % 5 == 0 {
+            eprintln!("{line}");
+        }
+    }
+
+    fn finish(&self) {
+        if self.terminal {
+            eprintln!();
+        }
+        eprintln!("{}: {} sessions in {:.0} s", self.what, self.done.get(), self.start.elapsed().as_secs_f64());
+    }
 }

@@ -46,7 +46,7 @@ pub struct BvhArgs {
     /// The room's up axis: "z-up" (DTrack's usual room) or "y-up". The BVH is written Y-up.
     #[arg(long, default_value = "z-up")]
     pub axes: String,
-    /// Frames per second of the result (default: from its time stamps, else 60).
+    /// Frame rate of the result (Hz; default: from its time stamps, else 60).
     #[arg(long)]
     pub rate: Option<f64>,
 }

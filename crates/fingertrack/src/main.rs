@@ -1,7 +1,5 @@
-use clap::Parser;
-
 fn main() {
-    let cli = fingertrack::run::Cli::parse();
+    let cli = fingertrack::run::parse();
     if let Err(e) = fingertrack::run::run(cli) {
         eprintln!("fingertrack: error: {e}");
         std::process::exit(2);

@@ -46,15 +46,15 @@ pub enum Command {
 
 #[derive(Args, Debug)]
 pub struct CalibrateArgs {
-    /// Device file (TOML): what is strapped on which hand.
-    #[arg(long)]
+    /// Device file (TOML): what is strapped on which hand, and the time-slot schedule (docs/device.md).
+    #[arg(long, value_name = "FILE.toml")]
     pub device: PathBuf,
     /// Recording (.dtrack) of the calibration motion, or with --live udp:ADDR:PORT to listen for
     /// DTrack datagrams (a multicast group address joins the group).
     #[arg(long)]
     pub input: String,
-    /// Hand profile to write (TOML).
-    #[arg(long)]
+    /// Hand profile to write (TOML, docs/profile.md).
+    #[arg(long, value_name = "FILE.toml")]
     pub out: PathBuf,
     /// Guide the user through the steps on a live stream (--input udp:ADDR:PORT): progress per
     /// step, stops by itself when every selected step is well determined.
@@ -75,6 +75,44 @@ pub struct CalibrateArgs {
     /// Live: stop after this many input datagrams.
     #[arg(long)]
     pub max_datagrams: Option<u64>,
+}
+
+/// The command line as `fingertrack` parses it: [`Cli`] with the defaults of the scenario options
+/// that differ between `simulate` and `demo` written into their help, taken from the scenario
+/// each command runs when they are not given (so that `--help` shows what the command does).
+pub fn command() -> clap::Command {
+    use clap::CommandFactory;
+    let simulate = crate::simulate::scenario(&ScenarioArgs::default()).expect("the default scenario");
+    let demo = crate::simulate::scenario(&crate::demo::demo_options(&ScenarioArgs::default())).expect("the demo's scenario");
+    Cli::command().mut_subcommand("simulate", |c| with_scenario_defaults(c, &simulate)).mut_subcommand("demo", |c| with_scenario_defaults(c, &demo))
+}
+
+/// Parses the process's arguments with [`command`] (exits with clap's message on an error).
+pub fn parse() -> Cli {
+    use clap::FromArgMatches;
+    Cli::from_arg_matches(&command().get_matches()).unwrap_or_else(|e| e.exit())
+}
+
+/// The scenario options whose default depends on the command, with that default in `s`.
+pub fn scenario_defaults(s: &fingertrack_sim::Scenario) -> Vec<(&'static str, String)> {
+    let secs = |v: f64| if v > 0.0 { format!("{v}") } else { "0 = none".to_string() };
+    vec![
+        ("hand", s.hand.name().to_string()),
+        ("routine", s.routine.name().to_string()),
+        ("calibration", s.calibration_steps().map_or_else(|| "none of the presets".to_string(), |c| c.name().to_string())),
+        ("calibration_thumb_bend_s", secs(s.calibration_thumb_bend_s)),
+        ("calibration_curl_s", secs(s.calibration_curl_s)),
+        ("calibration_contact_s", secs(s.calibration_contact_s)),
+    ]
+}
+
+fn with_scenario_defaults(c: clap::Command, s: &fingertrack_sim::Scenario) -> clap::Command {
+    scenario_defaults(s).into_iter().fold(c, |c, (id, value)| {
+        c.mut_arg(id, |a| {
+            let help = a.get_help().map(|h| h.to_string()).unwrap_or_default();
+            a.help(format!("{} [default: {value}]", help.trim_end_matches('.')))
+        })
+    })
 }
 
 pub fn run(cli: Cli) -> Result<()> {

@@ -16,8 +16,9 @@ pub struct TrackingArgs {
     /// detected from the data and re-locked, with a warning).
     #[arg(long)]
     pub strict_phase: bool,
-    /// Frame rate (Hz) for streams without ts/ts2 time stamps (time from the frame counter).
-    #[arg(long, default_value_t = 60.0)]
+    /// Frame rate (Hz) of the tracking system, for streams without ts/ts2 time stamps (time from
+    /// the frame counter).
+    #[arg(long = "rate", alias = "rate-hz", value_name = "HZ", default_value_t = 60.0)]
     pub rate_hz: f64,
     /// Between a marker's updates: "motion" (Kalman prediction) or "hold" (its last position).
     #[arg(long, default_value = "motion")]
@@ -59,7 +60,7 @@ impl TrackingArgs {
         Ok(TrackerSettings {
             gate_mm: positive(gate_mm, "--gate-mm")?,
             lost_after_s: positive(self.lost_after_ms, "--lost-after-ms")? / 1000.0,
-            frame_rate_hz: positive(self.rate_hz, "--rate-hz")?,
+            frame_rate_hz: positive(self.rate_hz, "--rate")?,
             strict_phase: self.strict_phase,
             hold_last,
             smoothing,

@@ -10,8 +10,8 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug, Clone)]
 pub struct SimulateArgs {
-    /// Directory to write into.
-    #[arg(long)]
+    /// Directory to write into (created if missing).
+    #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Two hands in one stream (right = target 0, left = target 1); also writes calib-left.dtrack.
     #[arg(long)]
@@ -33,17 +33,17 @@ pub struct ScenarioArgs {
     /// "model" (follows the paper's model exactly), "realistic" (published phalanx lengths, own
     /// DIP/PIP coupling, converging flexion planes, twisted thumb) or "realistic-strapped"
     /// (realistic, and each tip marker at its own offset around the nominal one, each finger with
-    /// its own tip radius) [default: model].
-    #[arg(long)]
+    /// its own tip radius).
+    #[arg(long, value_name = "model|realistic|realistic-strapped")]
     pub hand: Option<String>,
-    /// What the tracked hand does: free, pinch, fist, crossing, mixed, point, grasp, flick [default: free].
-    #[arg(long)]
+    /// What the tracked hand does: free, pinch, fist, crossing, mixed, point, grasp, flick.
+    #[arg(long, value_name = "ROUTINE")]
     pub routine: Option<String>,
     /// Speed factor of the routine (2 = twice as fast) [default: 1].
     #[arg(long)]
     pub speed: Option<f64>,
-    /// Tracker frame rate (Hz) [default: 60].
-    #[arg(long)]
+    /// Frame rate of the simulated tracking system (Hz) [default: 60].
+    #[arg(long, value_name = "HZ")]
     pub rate: Option<f64>,
     /// Seconds of tracking [default: 20].
     #[arg(long)]
@@ -53,23 +53,23 @@ pub struct ScenarioArgs {
     pub calibration_s: Option<f64>,
     /// Calibration steps after that motion: "paper" (none: the paper's calibration) or "all"
     /// (thumb bending 5 s, DIP hold and curl 40 s, contact 27 s); the --calibration-*-s flags
-    /// below override single steps [default: paper]. Over a scenario file it sets all three keys.
+    /// below override single steps; over a scenario file it sets all three keys.
     #[arg(long, value_name = "paper|all")]
     pub calibration: Option<String>,
     /// Seconds of an optional third calibration phase after it: the thumb bends at its MCP
     /// (0–50°) with its base still, so that calibrate measures the metacarpal and proximal
-    /// links separately [default: 0 = none].
+    /// links separately (0 = none)
     #[arg(long)]
     pub calibration_thumb_bend_s: Option<f64>,
     /// Seconds of an optional fourth calibration phase after the thumb bend: first each long
     /// finger in turn bends its DIP (0–70°) with its middle phalanx held straight, then all long
     /// fingers curl (PIP 0–110°) with the MCPs still, so that calibrate measures each finger's
-    /// phalanx proportions and DIP/PIP coupling [default: 0 = none].
+    /// phalanx proportions and DIP/PIP coupling (0 = none)
     #[arg(long)]
     pub calibration_curl_s: Option<f64>,
     /// Seconds of an optional last calibration phase, the contact step: each finger's pad (thumb
     /// too) pressed on a table and rocked from flat to steep, then the thumb pinching each finger
-    /// pad to pad, so that calibrate measures every marker offset and tip radius [default: 0 = none].
+    /// pad to pad, so that calibrate measures every marker offset and tip radius (0 = none).
     #[arg(long)]
     pub calibration_contact_s: Option<f64>,
     /// "right" or "left" [default: right].
@@ -103,9 +103,9 @@ pub struct ScenarioArgs {
     /// Keep the hand target at one place (no room motion of the hand).
     #[arg(long)]
     pub still: bool,
-    /// Fault preset: "none" or "issue3" (5 % lost datagrams, 3 % occluded markers, ghosts in 5 %
+    /// Fault preset: "none" or "adverse" (5 % lost datagrams, 3 % occluded markers, ghosts in 5 %
     /// of frames, a 0.5 s occlusion of the middle tip, target missing in 1 %) [default: none].
-    #[arg(long)]
+    #[arg(long, value_name = "none|adverse")]
     pub faults: Option<String>,
     /// Fraction of datagrams lost (overrides the preset's).
     #[arg(long)]

@@ -15,10 +15,11 @@ use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug, Clone)]
 pub struct TrackArgs {
-    #[arg(long)]
+    /// Device file (TOML): what is strapped on which hand, and the time-slot schedule (docs/device.md).
+    #[arg(long, value_name = "FILE.toml")]
     pub device: PathBuf,
-    /// Hand profile written by `fingertrack calibrate`.
-    #[arg(long)]
+    /// Hand profile written by `fingertrack calibrate` (docs/profile.md).
+    #[arg(long, value_name = "FILE.toml")]
     pub profile: PathBuf,
     /// A recording (.dtrack), or udp:ADDR:PORT to listen for DTrack datagrams (udp:0.0.0.0:5000
     /// on every interface; a multicast group address such as udp:239.0.0.1:5000 joins the group).
@@ -39,10 +40,10 @@ pub struct TrackArgs {
     /// Gate (mm) between a point and a marker's last position.
     #[arg(long, default_value_t = 60.0)]
     pub gate_mm: f64,
-    /// Replay a recording at this speed (1.0 = real time, by its time stamps) into the live
-    /// sinks. Without it a recording is tracked as fast as possible.
-    #[arg(long)]
-    pub rate: Option<f64>,
+    /// Replay a recording at this speed (1.0 = real time, by its time stamps; 4 = four times
+    /// faster) into the live sinks. Without it a recording is tracked as fast as possible.
+    #[arg(long, value_name = "FACTOR")]
+    pub replay_speed: Option<f64>,
     /// Keep the raw input datagrams in this .dtrack file (for replay).
     #[arg(long)]
     pub record: Option<PathBuf>,
@@ -88,12 +89,12 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
         Some(addr) => Input::Udp(resolve("input udp:", addr)?),
         None => Input::Recording(PathBuf::from(&a.input)),
     };
-    if let Some(rate) = a.rate {
+    if let Some(rate) = a.replay_speed {
         if matches!(input, Input::Udp(_)) {
-            return err("--rate paces a recording; live udp: input arrives at its own rate");
+            return err("--replay-speed paces a recording; live udp: input arrives at its own rate");
         }
         if !(rate.is_finite() && rate > 0.0 && rate <= 1000.0) {
-            return err("--rate must be a speed factor above 0 (1.0 = real time)");
+            return err("--replay-speed must be a speed factor above 0 (1.0 = real time)");
         }
     }
     if a.record.is_some() && matches!(input, Input::Recording(_)) {
@@ -104,7 +105,7 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
     let device = load_device(&a.device)?;
     let profile = load_profile(&a.profile)?;
     let tracker = Tracker::new(&device, &profile, settings).map_err(|e| CliError(format!("{}: {e}", a.profile.display())))?;
-    let live = matches!(input, Input::Udp(_)) || a.rate.is_some();
+    let live = matches!(input, Input::Udp(_)) || a.replay_speed.is_some();
     let delivery = if live { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };
     let mut sinks = Sinks::open(&specs, device.hands.len() as u32, delivery)?;
     sinks.set_openxr(&profile, openxr_axes, a.viewer_openxr);
@@ -131,8 +132,8 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
                 return err(format!("cannot open recording {}: no such file", path.display()));
             }
             let mut p = Pipeline::new(tracker, sinks, &path.display().to_string());
-            p.print_status = a.rate.is_some();
-            run_recording(&mut p, Path::new(&path), a.rate, &stop)?;
+            p.print_status = a.replay_speed.is_some();
+            run_recording(&mut p, Path::new(&path), a.replay_speed, &stop)?;
             p.finish()?
         }
     };

@@ -107,7 +107,7 @@ fn faults_never_swap_a_finger_and_cost_little_accuracy() {
         for routine in [Routine::Free, Routine::Pinch, Routine::Fist, Routine::Crossing, Routine::Mixed] {
             let seed = 31 + routine as u64;
             let clean = simulate(&scenario(seed, routine, slots, Faults::default()));
-            let faulty = simulate(&scenario(seed, routine, slots, Faults::issue3()));
+            let faulty = simulate(&scenario(seed, routine, slots, Faults::adverse()));
             let (device, profile) = calibrate_all(&clean);
             let c = run(&format!("{schedule} {routine} clean"), &clean, &device, &profile);
             let f = run(&format!("{schedule} {routine} faults"), &faulty, &device, &profile);
@@ -146,7 +146,7 @@ fn faults_never_swap_a_finger_and_cost_little_accuracy() {
 
 #[test]
 fn two_hands_in_one_stream_never_exchange_points() {
-    for (seed, faults) in [(41, Faults::default()), (42, Faults::issue3())] {
+    for (seed, faults) in [(41, Faults::default()), (42, Faults::adverse())] {
         let sim = simulate_pair(&Scenario { seed, rate_hz: 60.0, tracking_s: 24.0, routine: Routine::Mixed, faults, ..Scenario::default().passive() });
         let (device, profile) = calibrate_all(&sim);
         assert_eq!(device.hands.len(), 2);
@@ -178,7 +178,7 @@ fn realistic_hands_are_identified_without_swaps() {
     let mut lines = Vec::new();
     for seed in 1..=4 {
         for (slots, schedule) in [("passive", "passive"), ("thumb_tip,thumb_nail;index,middle;ring,little", "3 slots")] {
-            for faults in [Faults::default(), Faults::issue3()] {
+            for faults in [Faults::default(), Faults::adverse()] {
                 let s = Scenario { hand: HandKind::Realistic(Realism::FULL), routine: Routine::Mixed, ..scenario(seed, Routine::Mixed, slots, faults) };
                 let sim = simulate(&s);
                 let (device, profile) = calibrate_all(&sim);

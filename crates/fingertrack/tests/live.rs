@@ -212,7 +212,7 @@ fn replay_at_a_rate_into_live_sinks() {
             .arg(d.join("profile.toml"))
             .arg("--input")
             .arg(&input)
-            .args(["--rate", "20", "--output"])
+            .args(["--replay-speed", "20", "--output"])
             .arg(format!("udp:{}", rx.local_addr().unwrap())),
     );
     let got = receive(&rx, n);
@@ -249,7 +249,7 @@ fn live_argument_errors_are_clear() {
     let input = input.to_str().unwrap();
     for (args, message) in [
         (vec!["--input", input, "--output", &format!("ws:127.0.0.1:{port}")][..].to_vec(), "already in use"),
-        (vec!["--input", "udp:127.0.0.1:5000", "--rate", "2", "--output", "x.jsonl"], "--rate paces a recording"),
+        (vec!["--input", "udp:127.0.0.1:5000", "--replay-speed", "2", "--output", "x.jsonl"], "--replay-speed paces a recording"),
         (vec!["--input", input, "--output", "udp:127.0.0.1"], "expected HOST:PORT"),
         (vec!["--input", input, "--output", "udp:127.0.0.1:0"], "port 0 is not a destination"),
         (vec!["--input", input], "at least one --output"),

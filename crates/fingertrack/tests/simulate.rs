@@ -82,7 +82,7 @@ fn writes_the_four_files_with_the_new_options() {
 #[test]
 fn faults_and_two_hands() {
     let d = tmpdir("faults");
-    let o = simulate(&d, &["--faults", "issue3", "--drop", "0.2", "--ghosts", "0", "--duration", "5", "--calibration-s", "2", "--slots", "passive"]);
+    let o = simulate(&d, &["--faults", "adverse", "--drop", "0.2", "--ghosts", "0", "--duration", "5", "--calibration-s", "2", "--slots", "passive"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let track = read(&d, "track.dtrack");
     // 300 frames at 60 Hz, 20 % lost (binomial SD ≈ 7 frames).
