@@ -298,7 +298,7 @@ impl Progress {
         let line = format!("{}: session {done} of about {} ({:.0} s)", self.what, self.expected, self.start.elapsed().as_secs_f64());
         if self.terminal {
             eprint!("\r{line}   ");
-        } else if done == 1 || done % 5 == 0 {
+        } else if done == 1 || done.is_multiple_of(5) {
             eprintln!("{line}");
         }
     }
