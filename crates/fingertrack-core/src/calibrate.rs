@@ -350,7 +350,19 @@ impl Calibrator {
         }
         let mut circles = Vec::new();
         for &f in &long {
+            let seen = samples[f.tip_marker().index()].len();
             let pts: Vec<DVec3> = samples[f.tip_marker().index()].iter().filter(|s| curl_cut.is_none_or(|c| s.0 < c)).map(|s| s.1).collect();
+            if pts.len() < limits.min_samples && seen >= limits.min_samples {
+                // The marker is there, but what precedes the later steps is no sprawl.
+                return Err(fail(
+                    Some(f),
+                    format!(
+                        "no finger sprawl found: its marker is seen in {seen} frames, but the recording does not begin with the calibration motion (only {} samples before the motion that follows, from frame {}). {SPRAWL_HOW}",
+                        pts.len(),
+                        curl_cut.map_or_else(|| "?".to_string(), |c| c.to_string())
+                    ),
+                ));
+            }
             let c = fit_finger_arc(f, &pts, limits)?;
             let normal_sd = plane_normal_sd(&pts, &c);
             circles.push((f, c, pts.len(), normal_sd));
@@ -546,6 +558,9 @@ pub fn finger_plane_up(arc_normal: DVec3, normal_sd: f64, limits: &CalibrationLi
     (up.angle_between(DVec3::Z).to_degrees() <= limits.max_plane_tilt_deg).then_some(up)
 }
 
+/// What to record when the finger sprawl is missing.
+const SPRAWL_HOW: &str = "Record the calibration motion: hand target and markers visible, spread the fingers wide and, keeping them straight, move them up and down from the knuckles several times, each through 60° or more; then circle the straight thumb (docs/calibration.md)";
+
 fn fit_finger_arc(f: Finger, pts: &[DVec3], limits: &CalibrationLimits) -> Result<fit::Circle3, CalibrationError> {
     if pts.len() < limits.min_samples {
         return Err(fail(
@@ -554,6 +569,12 @@ fn fit_finger_arc(f: Finger, pts: &[DVec3], limits: &CalibrationLimits) -> Resul
         ));
     }
     let c = fit::fit_circle_3d(pts).map_err(|e| fail(Some(f), format!("circle fit failed ({e}): move the straight finger up and down")))?;
+    if c.arc_deg < limits.min_arc_deg / 2.0 {
+        return Err(fail(
+            Some(f),
+            format!("no finger sprawl found: the straight finger moved through only {:.0}° (need {:.0}°). {SPRAWL_HOW}", c.arc_deg, limits.min_arc_deg),
+        ));
+    }
     if c.arc_deg < limits.min_arc_deg {
         return Err(fail(
             Some(f),

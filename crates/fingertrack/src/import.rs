@@ -39,10 +39,15 @@ pub struct ImportFileArgs {
     /// LABEL the file's marker label. E.g. index=index_tip,thumb_tip=thumb_tip.
     #[arg(long, required = true)]
     pub markers: String,
-    /// The DTrack recording to write (.dtrack).
-    #[arg(long)]
+    /// The DTrack recording to write (.dtrack). The device file for it is written beside it
+    /// (REC.device.toml: the target, the fingers of the named markers, one slot with every
+    /// marker), unless that file exists already.
+    #[arg(long, value_name = "REC.dtrack")]
     pub out: PathBuf,
-    /// Id of the hand target in the 6d lines.
+    /// Which hand the take shows, for the device file: "right" or "left".
+    #[arg(long, default_value = "right", value_name = "right|left")]
+    pub side: String,
+    /// Id of the hand target in the 6d lines (the device file's `target`).
     #[arg(long, default_value_t = 0)]
     pub body_id: u32,
     /// Seed of the shuffle of the 3d points.
@@ -94,7 +99,45 @@ fn create(path: &Path) -> Result<BufWriter<File>> {
     File::create(path).map(BufWriter::new).map_err(|e| CliError(format!("cannot write {}: {e}", path.display())))
 }
 
+/// Where `import` writes the device file for the recording `out`: `take.dtrack` → `take.device.toml`.
+pub fn device_path(out: &Path) -> PathBuf {
+    out.with_extension("device.toml")
+}
+
+/// The device file of an imported take: one hand on target `body_id`, the fingers whose markers
+/// were named (`names`: the fingertrack marker names of `--markers`), every marker in one slot
+/// (the other system saw them all in every frame). Checked by the device file's own parser;
+/// `Err` says why no device file can describe these markers.
+pub fn device_toml(names: &[&str], side: &str, body_id: u32, source: &str) -> Result<String> {
+    let mut markers: Vec<MarkerName> = names.iter().filter_map(|n| MarkerName::from_name(n)).collect();
+    markers.sort();
+    markers.dedup();
+    let mut fingers: Vec<fingertrack_core::Finger> = markers.iter().map(|m| m.finger()).collect();
+    fingers.dedup();
+    let quoted = |v: Vec<&str>| v.iter().map(|s| format!("{s:?}")).collect::<Vec<_>>().join(", ");
+    let text = format!(
+        "# Device file for {source}, written by fingertrack import (see docs/device.md).\n\
+         # Check `side` and `tip_offset_mm` (how far each tip marker's centre lies beyond the finger end)\n\
+         # against the hand that was recorded.\n\
+         [[hand]]\n\
+         name = {side:?}\n\
+         side = {side:?}\n\
+         target = {body_id}\n\
+         fingers = [{}]\n\
+         tip_offset_mm = 6.0\n\
+         # Every marker is seen in every frame: one slot holds them all.\n\
+         slots = [[{}]]\n",
+        quoted(fingers.iter().map(|f| f.name()).collect()),
+        quoted(markers.iter().map(|m| m.name()).collect()),
+    );
+    fingertrack_core::device::DeviceConfig::from_toml_str(&text).map_err(|e| CliError(e.to_string()))?;
+    Ok(text)
+}
+
 fn import(format: TakeFormat, a: &ImportFileArgs) -> Result<()> {
+    if a.side != "right" && a.side != "left" {
+        return err(format!("--side {:?}: use \"right\" or \"left\"", a.side));
+    }
     let finger_markers = parse_markers(&a.markers)?;
     if let Some(r) = a.max_target_rms
         && !(r.is_finite() && r > 0.0)
@@ -168,5 +211,40 @@ fn import(format: TakeFormat, a: &ImportFileArgs) -> Result<()> {
         a.out.display(),
         a.labels.as_ref().map(|l| format!(" (labels in {})", l.display())).unwrap_or_default()
     );
+    write_device(a, &conversion);
     Ok(())
+}
+
+/// Writes the device file beside `--out`, never over an existing file; says what it did.
+fn write_device(a: &ImportFileArgs, conversion: &Conversion) {
+    let path = device_path(&a.out);
+    let names: Vec<&str> = conversion.finger_markers.iter().map(|(_, name)| name.as_str()).collect();
+    let source = a.file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let text = match device_toml(&names, &a.side, a.body_id, &source) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("no device file written: the named markers do not make one ({e})");
+            return;
+        }
+    };
+    if path.exists() {
+        let same = std::fs::read_to_string(&path).is_ok_and(|old| old == text);
+        if same {
+            println!("device file {} is up to date", path.display());
+        } else {
+            eprintln!("warning: {} exists and differs from this take's device file: kept as it is (remove it to have it written)", path.display());
+        }
+        return;
+    }
+    match std::fs::write(&path, &text) {
+        Ok(()) => println!(
+            "device file written to {} (side {}, target {}); next: fingertrack calibrate --device {} --input {} --out profile.toml",
+            path.display(),
+            a.side,
+            a.body_id,
+            path.display(),
+            a.out.display()
+        ),
+        Err(e) => eprintln!("warning: cannot write the device file {}: {e}", path.display()),
+    }
 }

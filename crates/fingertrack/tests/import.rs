@@ -162,3 +162,46 @@ fn unusable_arguments_and_files_fail_with_one_line() {
     assert!(stderr(&o).contains("no frame sees every target marker"), "{}", stderr(&o));
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// Import leads somewhere: the device file for the take is written beside the recording (and
+/// never over an existing one), `calibrate` reads it, and on this take — which has no
+/// calibration motion — says that no finger sprawl was found and what to record.
+#[test]
+fn import_writes_the_device_file_and_calibrate_names_the_missing_sprawl() {
+    let d = tmpdir("device");
+    let rec = d.join("take.dtrack");
+    let import = |side: &str| {
+        bin()
+            .args(["import", "qualisys"])
+            .arg(recording())
+            .args(["--target", "hand_top,hand_left,hand_right", "--markers", MARKERS, "--body-id", "3", "--side", side])
+            .arg("--out")
+            .arg(&rec)
+            .output()
+            .unwrap()
+    };
+    let o = import("right");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let device_path = d.join("take.device.toml");
+    let text = std::fs::read_to_string(&device_path).unwrap();
+    let device = fingertrack_core::device::DeviceConfig::from_toml_str(&text).unwrap();
+    let h = &device.hands[0];
+    assert_eq!((h.name.as_str(), h.side, h.target), ("right", fingertrack_core::Side::Right, 3));
+    assert_eq!(h.fingers.len(), 5);
+    assert!(h.is_passive() && h.has_thumb_nail(), "{text}");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("device file written to"), "{}", String::from_utf8_lossy(&o.stdout));
+
+    // Again with another side: the existing file is kept, and the user is told.
+    let o = import("left");
+    assert!(o.status.success());
+    assert!(stderr(&o).contains("exists and differs") && stderr(&o).contains("kept"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&device_path).unwrap(), text);
+
+    let o = bin().args(["calibrate", "--device"]).arg(&device_path).arg("--input").arg(&rec).arg("--out").arg(d.join("p.toml")).output().unwrap();
+    let err = stderr(&o);
+    assert!(!o.status.success());
+    assert!(err.contains("no finger sprawl found") && err.contains("move them up and down from the knuckles"), "{err}");
+    assert!(!err.contains("samples of its marker"), "{err}");
+    assert!(!d.join("p.toml").exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
