@@ -18,6 +18,7 @@ pub mod calibrate;
 pub mod contact;
 pub mod coupling;
 pub mod device;
+pub mod fit_check;
 pub mod gl;
 pub mod long_finger;
 pub mod motion;

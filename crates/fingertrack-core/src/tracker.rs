@@ -183,6 +183,8 @@ pub struct TrackStats {
     pub measured: [u64; 5],
     pub predicted: [u64; 5],
     pub lost: [u64; 5],
+    /// Warnings that the profile does not fit the stream ([`crate::fit_check`]).
+    pub misfit_warnings: u64,
 }
 
 impl fmt::Display for TrackStats {
@@ -210,6 +212,14 @@ impl fmt::Display for TrackStats {
             if self.measured[i] + self.predicted[i] + self.lost[i] > 0 {
                 write!(f, "\n  {:<8} {:>9} {:>10} {:>10}", finger.name(), self.measured[i], self.predicted[i], self.lost[i])?;
             }
+        }
+        if self.misfit_warnings > 0 {
+            write!(
+                f,
+                "\nwarning: the profile did not fit this stream ({} warning(s) above). {}.",
+                self.misfit_warnings,
+                crate::fit_check::CAUSES
+            )?;
         }
         Ok(())
     }
@@ -516,6 +526,8 @@ pub struct Tracker {
     clock: Option<(f64, u64)>,
     now: f64,
     warning: Option<String>,
+    /// Whether the profile fits the stream ([`crate::fit_check`]).
+    fit: crate::fit_check::FitMonitor,
 }
 
 impl Tracker {
@@ -616,6 +628,7 @@ impl Tracker {
             clock: None,
             now: 0.0,
             warning: None,
+            fit: crate::fit_check::FitMonitor::default(),
         })
     }
 
@@ -750,6 +763,32 @@ impl Tracker {
 
     /// Processes one frame into `out` (which must come from [`Tracker::new_result`]).
     pub fn process(&mut self, frame: &Frame, out: &mut FrameResult) {
+        let (identified_before, ghosts_before) = (self.stats.identified, self.stats.ghosts);
+        self.process_frame(frame, out);
+        // Does the profile fit the stream?
+        self.fit.begin_frame(self.now, self.hands.len());
+        for (hi, h) in self.hands.iter().enumerate() {
+            if !out.hands[hi].tracked {
+                continue;
+            }
+            let solvable_thumb = h.device.has_thumb_nail();
+            for fo in &out.hands[hi].fingers {
+                if fo.finger != Finger::Thumb || solvable_thumb {
+                    self.fit.finger(hi, fo.finger, fo.state == FingerState::Measured);
+                }
+            }
+        }
+        let ghosts = self.stats.ghosts - ghosts_before;
+        if let Some(w) = self.fit.end_frame(self.stats.identified - identified_before + ghosts, ghosts) {
+            self.stats.misfit_warnings += 1;
+            self.warning = Some(match self.warning.take() {
+                Some(earlier) => format!("{earlier}\nwarning: {w}"),
+                None => w,
+            });
+        }
+    }
+
+    fn process_frame(&mut self, frame: &Frame, out: &mut FrameResult) {
         self.stats.frames += 1;
         out.frame = frame.number;
         out.ts = frame.time();

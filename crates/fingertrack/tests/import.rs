@@ -205,3 +205,60 @@ fn import_writes_the_device_file_and_calibrate_names_the_missing_sprawl() {
     assert!(!d.join("p.toml").exists());
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// A profile that does not fit the stream is said so, loud: the real Qualisys take tracked with a
+/// simulated hand's profile (another hand) warns that most points are ghosts and fingers are never
+/// measured, names the likely causes, and says it again in the summary; the same for a paced
+/// (live) replay. The simulated hand tracked with its own profile gives no such warning.
+#[test]
+fn a_profile_that_does_not_fit_the_stream_is_warned_about() {
+    let d = tmpdir("misfit");
+    let rec = d.join("take.dtrack");
+    let o = bin()
+        .args(["import", "qualisys"])
+        .arg(recording())
+        .args(["--target", "hand_top,hand_left,hand_right", "--markers", "thumb_tip=thumb_tip,index=index_tip,middle=middle_tip,ring=ring_tip,little=little_tip"])
+        .arg("--out")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sim = d.join("sim");
+    let o = bin().args(["simulate", "--slots", "passive", "--duration", "6", "--out"]).arg(&sim).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let profile = d.join("sim-profile.toml");
+    let o = bin().args(["calibrate", "--device"]).arg(sim.join("device.toml")).arg("--input").arg(sim.join("calib.dtrack")).arg("--out").arg(&profile).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let track = |device: &Path, input: &Path, extra: &[&str]| {
+        let o = bin()
+            .arg("track")
+            .arg("--device")
+            .arg(device)
+            .arg("--profile")
+            .arg(&profile)
+            .arg("--input")
+            .arg(input)
+            .args(extra)
+            .arg("--output")
+            .arg(d.join("out.jsonl"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    for extra in [&[][..], &["--replay-speed", "50"][..]] {
+        let err = track(&d.join("take.device.toml"), &rec, extra);
+        let warning = err.lines().find(|l| l.starts_with("warning: THE PROFILE DOES NOT FIT THIS STREAM")).unwrap_or_else(|| panic!("{extra:?}: no warning in {err}"));
+        assert!(warning.contains("% of the points near the hand") && warning.contains("went to no finger (ghosts)"), "{warning}");
+        assert!(warning.contains("not measured for 5 s while the hand target was seen") && warning.contains("index"), "{warning}");
+        for cause in ["the profile is of another hand", "wrong target or fingers", "slot schedule"] {
+            assert!(warning.contains(cause), "{cause}: {warning}");
+        }
+        assert!(err.contains("warning: the profile did not fit this stream ("), "{err}");
+    }
+    // The fitting case: quiet.
+    let err = track(&sim.join("device.toml"), &sim.join("track.dtrack"), &[]);
+    assert!(!err.contains("does not fit") && !err.contains("did not fit"), "{err}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
