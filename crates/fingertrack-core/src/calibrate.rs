@@ -151,6 +151,46 @@ pub struct FingerReport {
     pub plane_tilt_deg: Option<f64>,
 }
 
+impl CalibrationReport {
+    /// The short report: one table row per finger and one line of steps, plus what to repeat
+    /// for a step that failed. The full report is the [`fmt::Display`] form.
+    pub fn summary(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        let _ = writeln!(s, "hand {:?}: {} frames used ({} without the target)", self.hand, self.frames_used, self.frames_without_target);
+        let _ = writeln!(s, "  finger   samples   arc/cone°   rms mm   length mm");
+        for r in &self.fingers {
+            let _ = writeln!(s, "  {:<8} {:>7}   {:>9.1}   {:>6.2}   {:>9.1}", r.finger.name(), r.quality.samples, r.quality.arc_deg, r.quality.rms_mm, r.length_mm);
+        }
+        let marks: Vec<String> = self
+            .steps
+            .iter()
+            .map(|st| {
+                let mark = match &st.state {
+                    progress::StepState::Done => "✓",
+                    progress::StepState::Missing => "–",
+                    progress::StepState::InProgress(_) => "…",
+                    progress::StepState::Rejected(_) => "✗",
+                };
+                format!("{} {mark}", st.step)
+            })
+            .collect();
+        let _ = writeln!(s, "  steps: {}  (✓ done, – not recorded, … partly, ✗ rejected; details: --verbose)", marks.join(", "));
+        for st in &self.steps {
+            match &st.state {
+                progress::StepState::Rejected(why) => {
+                    let _ = writeln!(s, "  {} rejected: {why}", st.step);
+                }
+                progress::StepState::InProgress(_) if st.required => {
+                    let _ = writeln!(s, "  {} incomplete: {}", st.step, st.instruction);
+                }
+                _ => {}
+            }
+        }
+        s
+    }
+}
+
 impl fmt::Display for CalibrationReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(

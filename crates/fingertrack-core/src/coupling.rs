@@ -58,6 +58,17 @@ impl CouplingLaw for Coupling {
     }
 }
 
+impl std::fmt::Display for Coupling {
+    /// In words and numbers, e.g. `PIP = 1.309 · DIP (constant ratio)`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Coupling::Paper => write!(f, "the paper's, PIP = q(d) · DIP with q(d) = 0.23 + 1.73·d + 1.5·d²"),
+            Coupling::Constant { ratio } => write!(f, "PIP = {ratio:.3} · DIP (constant ratio)"),
+            Coupling::Quadratic { c0, c1, c2 } => write!(f, "PIP = q(d) · DIP with q(d) = {c0:.3} + {c1:.3}·d + {c2:.3}·d²"),
+        }
+    }
+}
+
 impl Coupling {
     /// Checks that q is positive and finite over d ∈ [0, 1] (sampled densely; a quadratic has at
     /// most one extremum, which is checked too).

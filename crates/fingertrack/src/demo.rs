@@ -5,7 +5,7 @@
 
 use crate::accuracy::Accuracy;
 use crate::live::{Pipeline, sleep_until};
-use crate::run::{ScenarioArgs, calibrate_frames, scenario};
+use crate::run::{ScenarioArgs, calibrate_frames_reporting, scenario};
 use crate::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
 use crate::signal::{StopFlag, stop_on_signals};
 use crate::viewer::Viewer;
@@ -45,6 +45,9 @@ pub struct DemoArgs {
     /// More outputs, as for `track` (e.g. udp:127.0.0.1:5000 to feed a DTrack client).
     #[arg(long = "output")]
     pub outputs: Vec<String>,
+    /// Print the full calibration report (every step's fits per finger) instead of the short table.
+    #[arg(long, short)]
+    pub verbose: bool,
 }
 
 /// Starts the demo's viewer: the port asked for, or 8080 falling back to a free port.
@@ -81,6 +84,12 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     let args = demo_options(&a.scenario);
     let s = scenario(&args)?;
     let mut specs = a.outputs.iter().map(|s| SinkSpec::parse(s)).collect::<Result<Vec<_>>>()?;
+    let realtime = !a.fast;
+    // The viewer first, so that its address is on the first lines.
+    let viewer = if realtime && !a.no_viewer { Some(start_viewer(a)?) } else { None };
+    if let Some(v) = &viewer {
+        eprintln!("fingertrack demo: open {} in a browser (the hand appears once it is calibrated)", v.url());
+    }
     eprintln!(
         "fingertrack demo: a simulated {} {} hand, {} s of the {} routine at {} Hz, {} time slot(s), marker noise {} mm",
         s.hand.name(),
@@ -94,7 +103,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     let sim = fingertrack_sim::simulate(&s);
     let device = DeviceConfig::from_toml_str(&sim.device_toml).map_err(|e| CliError(format!("simulated device: {e}")))?;
     eprintln!("\n1. calibration ({} frames; {})", sim.calibration.len(), crate::simulate::calibration_words(&s));
-    let profile = calibrate_frames(&device, &sim.calibration)?;
+    let profile = calibrate_frames_reporting(&device, &sim.calibration, a.verbose)?;
     if let Some(dir) = &a.out {
         fingertrack_sim::write_files(&sim, dir).map_err(|e| CliError(format!("cannot write into {}: {e}", dir.display())))?;
         std::fs::write(dir.join("profile.toml"), profile.to_toml_string())?;
@@ -102,12 +111,11 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         specs.push(SinkSpec::GlFile(dir.join("result.gl.dtrack")));
     }
     let tracker = Tracker::new(&device, &profile, TrackerSettings::default()).map_err(|e| CliError(e.to_string()))?;
-    let realtime = !a.fast;
     let delivery = if realtime { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };
     let mut sinks = Sinks::open(&specs, 1, delivery)?;
     sinks.set_openxr(&profile, fingertrack_core::openxr::RoomAxes::ZUp, false);
-    if realtime && !a.no_viewer {
-        sinks.add_viewer(start_viewer(a)?);
+    if let Some(v) = viewer {
+        sinks.add_viewer(v);
     }
     eprintln!(
         "\n2. tracking ({} frames{})",
@@ -179,7 +187,18 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         eprintln!("stopped (signal)");
     }
     eprintln!("{}", summary.stats);
-    eprintln!("latency from arrival to every sink: {}", summary.latency.summary());
+    eprintln!(
+        "latency from arrival to every sink{}: {}",
+        if realtime {
+            format!(
+                " (the viewer included, one frame every 1/{} s with the thread asleep in between; `cargo bench -p fingertrack --bench live` measures the gl path alone, frames back to back)",
+                s.rate_hz
+            )
+        } else {
+            String::new()
+        },
+        summary.latency.summary()
+    );
     let sinks = summary.sinks.summary();
     if !sinks.is_empty() {
         eprintln!("{sinks}");

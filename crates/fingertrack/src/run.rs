@@ -75,6 +75,10 @@ pub struct CalibrateArgs {
     /// Live: stop after this many input datagrams.
     #[arg(long)]
     pub max_datagrams: Option<u64>,
+    /// Print the full calibration report, every step's fits per finger (without it a short table;
+    /// --live always prints the full report at its end).
+    #[arg(long, short)]
+    pub verbose: bool,
 }
 
 /// The command line as `fingertrack` parses it: [`Cli`] with the defaults of the scenario options
@@ -138,12 +142,21 @@ pub fn load_profile(path: &Path) -> Result<Profile> {
     Profile::from_toml_str(&text).map_err(|e| CliError(format!("{}: {e}", path.display())))
 }
 
-/// Calibrates every hand of the device from the frames; prints the quality reports.
+/// Calibrates every hand of the device from the frames; prints the short quality reports.
 pub fn calibrate_frames(device: &DeviceConfig, frames: &[Frame]) -> Result<Profile> {
+    calibrate_frames_reporting(device, frames, false)
+}
+
+/// [`calibrate_frames`], printing the full reports (every step's fits) when `verbose`.
+pub fn calibrate_frames_reporting(device: &DeviceConfig, frames: &[Frame], verbose: bool) -> Result<Profile> {
     let mut hands = Vec::new();
     for hand in &device.hands {
         let (profile, report) = fingertrack_core::calibrate::calibrate(hand, frames).map_err(|e| CliError(format!("hand {:?}: {e}", hand.name)))?;
-        eprint!("{report}");
+        if verbose {
+            eprint!("{report}");
+        } else {
+            eprint!("{}", report.summary());
+        }
         hands.push(profile);
     }
     Ok(Profile { hands })
@@ -170,7 +183,7 @@ fn calibrate(a: &CalibrateArgs) -> Result<()> {
     if frames.is_empty() {
         return err(format!("{}: no usable datagrams", input.display()));
     }
-    let profile = calibrate_frames(&device, &frames)?;
+    let profile = calibrate_frames_reporting(&device, &frames, a.verbose)?;
     std::fs::write(&a.out, profile.to_toml_string()).map_err(|e| CliError(format!("cannot write {}: {e}", a.out.display())))?;
     eprintln!("profile written to {}", a.out.display());
     Ok(())

@@ -190,7 +190,7 @@ fn gl_radius_is_the_calibrated_radius() {
     };
     let d = |f: &str| dir.join(f).to_string_lossy().into_owned();
     run(&["simulate", "--out", &d(""), "--seed", "46", "--hand", "realistic-strapped", "--rate", "60", "--duration", "2", "--calibration-contact-s", "27", "--slots", ONE_PER_SLOT]);
-    let log = run(&["calibrate", "--device", &d("device.toml"), "--input", &d("calib.dtrack"), "--out", &d("profile.toml")]);
+    let log = run(&["calibrate", "--verbose", "--device", &d("device.toml"), "--input", &d("calib.dtrack"), "--out", &d("profile.toml")]);
     assert!(log.contains("contact: frames"), "{log}");
     run(&["track", "--device", &d("device.toml"), "--profile", &d("profile.toml"), "--input", &d("track.dtrack"), "--output", &d("out.dtrack")]);
     let profile = Profile::from_toml_str(&std::fs::read_to_string(d("profile.toml")).unwrap()).unwrap();

@@ -204,3 +204,27 @@ fn old_spellings_are_hidden_aliases() {
     assert_eq!(std::fs::read_dir(&cwd).unwrap().count(), 0, "eval wrote into the working directory");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Concise terminal output: the demo's viewer address is on its first line and the calibration
+/// is a short table before tracking starts; `--verbose` gives every step's fits, and no Rust
+/// debug formatting reaches the user in either.
+#[test]
+fn the_demo_shows_its_viewer_first_and_a_short_calibration_report() {
+    let o = bin().args(["demo", "--duration", "1", "--port", "0"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{err}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert!(lines[0].contains("open http://127.0.0.1:") && lines[0].contains("in a browser"), "{}", lines[0]);
+    let before_tracking = lines.iter().position(|l| l.starts_with("2. tracking")).expect("tracking");
+    assert!(before_tracking <= 14, "{before_tracking} lines before tracking:\n{err}");
+    assert!(err.contains("steps: finger sprawl ✓") && err.contains("details: --verbose"), "{err}");
+    let verbose = bin().args(["demo", "--fast", "--duration", "1", "--verbose"]).output().unwrap();
+    let full = String::from_utf8_lossy(&verbose.stderr).into_owned();
+    assert!(verbose.status.success(), "{full}");
+    assert!(full.contains("DIP law:") && full.contains("coupling: PIP = "), "{full}");
+    for text in [&err, &full] {
+        for debug in ["Constant {", "Quadratic {", "Some(", "None", "ratio: "] {
+            assert!(!text.contains(debug), "{debug:?} in:\n{text}");
+        }
+    }
+}

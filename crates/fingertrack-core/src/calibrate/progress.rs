@@ -852,7 +852,7 @@ fn curl_details(proportions: &ProportionStep) -> Vec<String> {
                         "{name:<8} coupling: q(d) = {c0:.3} + {c1:.3}·d + {c2:.3}·d² (within {:.1}° of the fitted law's DIP over PIP 0–100°), applied",
                         c.coupling_dip_error_deg
                     ),
-                    Some(other) => format!("{name:<8} coupling: {other:?}, applied"),
+                    Some(other) => format!("{name:<8} coupling: {other}, applied"),
                     None if c.law == crate::proportions::CurlLaw::PaperModel => format!("{name:<8} coupling: the paper's, kept (the curl fits the paper model)"),
                     None => format!("{name:<8} coupling: ratio undetermined (SD above {}) → the paper's; curl further and more slowly", crate::proportions::MAX_RATIO_SD),
                 });
