@@ -89,6 +89,11 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
         Some(addr) => Input::Udp(resolve("input udp:", addr)?),
         None => Input::Recording(PathBuf::from(&a.input)),
     };
+    let inputs: Vec<&Path> = match &input {
+        Input::Recording(p) => vec![p.as_path()],
+        Input::Udp(_) => Vec::new(),
+    };
+    check_output_paths(&inputs, a.record.as_deref(), &specs)?;
     if let Some(rate) = a.replay_speed {
         if matches!(input, Input::Udp(_)) {
             return err("--replay-speed paces a recording; live udp: input arrives at its own rate");
@@ -142,4 +147,38 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
     }
     eprint!("{}", summary.text());
     Ok(summary)
+}
+
+/// The same file for two purposes, compared after resolving the directory (the file itself may
+/// not exist yet).
+fn same_file(a: &Path, b: &Path) -> bool {
+    let resolve = |p: &Path| {
+        let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        dir.canonicalize().ok().map(|d| d.join(p.file_name().unwrap_or_default()))
+    };
+    a == b || matches!((resolve(a), resolve(b)), (Some(x), Some(y)) if x == y)
+}
+
+/// Refuses, before anything is opened, an output file that is the input (it would be truncated)
+/// or two outputs (or `--record`) into one file.
+fn check_output_paths(inputs: &[&Path], record: Option<&Path>, specs: &[SinkSpec]) -> Result<()> {
+    let mut files: Vec<(&Path, &str)> = specs
+        .iter()
+        .filter_map(|s| match s {
+            SinkSpec::Jsonl(p) | SinkSpec::OpenXr(p) | SinkSpec::GlFile(p) => Some((p.as_path(), "--output")),
+            _ => None,
+        })
+        .collect();
+    if let Some(r) = record {
+        files.push((r, "--record"));
+    }
+    for (i, (path, flag)) in files.iter().enumerate() {
+        if let Some(input) = inputs.iter().find(|input| same_file(input, path)) {
+            return err(format!("{flag} {} is the input {}: writing it would destroy the input; choose another file", path.display(), input.display()));
+        }
+        if let Some((other, other_flag)) = files[..i].iter().find(|(p, _)| same_file(p, path)) {
+            return err(format!("{flag} {} and {other_flag} {} are the same file; give each output its own", path.display(), other.display()));
+        }
+    }
+    Ok(())
 }

@@ -228,3 +228,36 @@ fn the_demo_shows_its_viewer_first_and_a_short_calibration_report() {
         }
     }
 }
+
+/// An output that is the input (which would be truncated) or two outputs into one file are
+/// refused before anything is written; the input is left as it was.
+#[test]
+fn an_output_that_is_the_input_is_refused() {
+    let d = std::env::temp_dir().join(format!("fingertrack-paths-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    let o = bin().args(["simulate", "--duration", "1", "--calibration-s", "4", "--slots", "passive", "--out"]).arg(&d).output().unwrap();
+    assert!(o.status.success());
+    let o = bin().args(["calibrate", "--device"]).arg(d.join("device.toml")).arg("--input").arg(d.join("calib.dtrack")).arg("--out").arg(d.join("p.toml")).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let input = d.join("track.dtrack");
+    let before = std::fs::read(&input).unwrap();
+    let track = |outputs: &[String]| {
+        let mut c = bin();
+        c.args(["track", "--device"]).arg(d.join("device.toml")).arg("--profile").arg(d.join("p.toml")).arg("--input").arg(&input);
+        for o in outputs {
+            c.arg("--output").arg(o);
+        }
+        c.output().unwrap()
+    };
+    let same_as_input = format!("{}/./track.dtrack", d.display());
+    let o = track(&[same_as_input]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("is the input") && err.lines().count() == 1, "{err}");
+    let twice = d.join("r.jsonl").display().to_string();
+    let o = track(&[twice.clone(), format!("{}/./r.jsonl", d.display())]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("are the same file"), "{err}");
+    assert_eq!(std::fs::read(&input).unwrap(), before, "the input was touched");
+    assert!(!d.join("r.jsonl").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
