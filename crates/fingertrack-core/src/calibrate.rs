@@ -1,4 +1,4 @@
-//! User-specific calibration (model.md "User-specific calibration", the paper's section 3).
+//! User-specific calibration (docs/method.md "User-specific calibration", the paper's section 3).
 //!
 //! The user moves the straight, spread fingers up and down several times, then circles the
 //! straight thumb about its base. In the hand target's coordinates every long-finger marker traces
@@ -34,7 +34,7 @@ use std::fmt;
 pub mod progress;
 pub use progress::{CalibrationProgress, StepPart, StepState, StepStatus, StepTargets};
 
-/// Limits the calibration checks against. The defaults follow model.md and the issue: at least
+/// Limits the calibration checks against. The defaults follow docs/method.md and the issue: at least
 /// 40° of arc, enough samples, spread fingers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CalibrationLimits {
@@ -149,6 +149,46 @@ pub struct FingerReport {
     /// one, `None` when the finger keeps the common one (its arc did not determine its plane well
     /// enough, see [`CalibrationLimits::max_plane_normal_sd_deg`]). Thumb: `None`.
     pub plane_tilt_deg: Option<f64>,
+}
+
+impl CalibrationReport {
+    /// The short report: one table row per finger and one line of steps, plus what to repeat
+    /// for a step that failed. The full report is the [`fmt::Display`] form.
+    pub fn summary(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        let _ = writeln!(s, "hand {:?}: {} frames used ({} without the target)", self.hand, self.frames_used, self.frames_without_target);
+        let _ = writeln!(s, "  finger   samples   arc/cone°   rms mm   length mm");
+        for r in &self.fingers {
+            let _ = writeln!(s, "  {:<8} {:>7}   {:>9.1}   {:>6.2}   {:>9.1}", r.finger.name(), r.quality.samples, r.quality.arc_deg, r.quality.rms_mm, r.length_mm);
+        }
+        let marks: Vec<String> = self
+            .steps
+            .iter()
+            .map(|st| {
+                let mark = match &st.state {
+                    progress::StepState::Done => "✓",
+                    progress::StepState::Missing => "–",
+                    progress::StepState::InProgress(_) => "…",
+                    progress::StepState::Rejected(_) => "✗",
+                };
+                format!("{} {mark}", st.step)
+            })
+            .collect();
+        let _ = writeln!(s, "  steps: {}  (✓ done, – not recorded, … partly, ✗ rejected; details: --verbose)", marks.join(", "));
+        for st in &self.steps {
+            match &st.state {
+                progress::StepState::Rejected(why) => {
+                    let _ = writeln!(s, "  {} rejected: {why}", st.step);
+                }
+                progress::StepState::InProgress(_) if st.required => {
+                    let _ = writeln!(s, "  {} incomplete: {}", st.step, st.instruction);
+                }
+                _ => {}
+            }
+        }
+        s
+    }
 }
 
 impl fmt::Display for CalibrationReport {
@@ -346,11 +386,23 @@ impl Calibrator {
         // and curl step (see [`crate::proportions::curl_step_start`]).
         let long: Vec<Finger> = hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
         if long.len() < 2 {
-            return Err(fail(None, "at least two long fingers are needed to find the hand's up vector (model.md)"));
+            return Err(fail(None, "at least two long fingers are needed to find the hand's up vector (docs/method.md)"));
         }
         let mut circles = Vec::new();
         for &f in &long {
+            let seen = samples[f.tip_marker().index()].len();
             let pts: Vec<DVec3> = samples[f.tip_marker().index()].iter().filter(|s| curl_cut.is_none_or(|c| s.0 < c)).map(|s| s.1).collect();
+            if pts.len() < limits.min_samples && seen >= limits.min_samples {
+                // The marker is there, but what precedes the later steps is no sprawl.
+                return Err(fail(
+                    Some(f),
+                    format!(
+                        "no finger sprawl found: its marker is seen in {seen} frames, but the recording does not begin with the calibration motion (only {} samples before the motion that follows, from frame {}). {SPRAWL_HOW}",
+                        pts.len(),
+                        curl_cut.map_or_else(|| "?".to_string(), |c| c.to_string())
+                    ),
+                ));
+            }
             let c = fit_finger_arc(f, &pts, limits)?;
             let normal_sd = plane_normal_sd(&pts, &c);
             circles.push((f, c, pts.len(), normal_sd));
@@ -546,6 +598,9 @@ pub fn finger_plane_up(arc_normal: DVec3, normal_sd: f64, limits: &CalibrationLi
     (up.angle_between(DVec3::Z).to_degrees() <= limits.max_plane_tilt_deg).then_some(up)
 }
 
+/// What to record when the finger sprawl is missing.
+const SPRAWL_HOW: &str = "Record the calibration motion: hand target and markers visible, spread the fingers wide and, keeping them straight, move them up and down from the knuckles several times, each through 60° or more; then circle the straight thumb (docs/calibration.md)";
+
 fn fit_finger_arc(f: Finger, pts: &[DVec3], limits: &CalibrationLimits) -> Result<fit::Circle3, CalibrationError> {
     if pts.len() < limits.min_samples {
         return Err(fail(
@@ -554,6 +609,12 @@ fn fit_finger_arc(f: Finger, pts: &[DVec3], limits: &CalibrationLimits) -> Resul
         ));
     }
     let c = fit::fit_circle_3d(pts).map_err(|e| fail(Some(f), format!("circle fit failed ({e}): move the straight finger up and down")))?;
+    if c.arc_deg < limits.min_arc_deg / 2.0 {
+        return Err(fail(
+            Some(f),
+            format!("no finger sprawl found: the straight finger moved through only {:.0}° (need {:.0}°). {SPRAWL_HOW}", c.arc_deg, limits.min_arc_deg),
+        ));
+    }
     if c.arc_deg < limits.min_arc_deg {
         return Err(fail(
             Some(f),

@@ -5,6 +5,9 @@ use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+#[path = "../../fingertrack-import/tests/support/python_oracles.rs"]
+mod python_oracles;
+
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_fingertrack"))
 }
@@ -21,8 +24,7 @@ fn stderr(o: &Output) -> String {
 }
 
 fn recording() -> PathBuf {
-    fingertrack_import::shared_qualisys_take(Path::new(env!("CARGO_MANIFEST_DIR")))
-        .expect("test data missing: shared/data/qualisys-hand/recording.tsv (the shared/ folder beside the repository, or set FINGERTRACK_SHARED)")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/qualisys-hand/recording.tsv")
 }
 
 fn read_frames(path: &Path) -> Vec<Frame> {
@@ -92,9 +94,9 @@ fn qualisys_take_imports_with_labels_file_and_summary() {
 fn c3d_from_an_independent_writer_imports() {
     let d = tmpdir("c3d");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fingertrack-import/tests/write_c3d.py");
-    let python = std::env::var("FINGERTRACK_PYTHON").unwrap_or_else(|_| "python3".into());
-    let o = Command::new(&python).arg(&script).arg(&d).output().unwrap_or_else(|e| panic!("cannot run {python}: {e}; install Python 3 and `pip install c3d==0.6.0`"));
-    assert!(o.status.success(), "the independent C3D writer failed; `pip install c3d==0.6.0` (CI installs it):\n{}", stderr(&o));
+    let py = python_oracles::oracles();
+    let o = py.command().arg(&script).arg(&d).output().unwrap_or_else(|e| panic!("cannot run {}: {e}", py.python));
+    assert!(o.status.success(), "the independent C3D writer failed:\n{}", stderr(&o));
     let o = bin()
         .args(["import", "c3d"])
         .arg(d.join("float.c3d"))
@@ -158,5 +160,105 @@ fn unusable_arguments_and_files_fail_with_one_line() {
     let o = bin().args(["import", "qualisys"]).arg(&bad).args(["--target", "a,b,c", "--markers", "index=d"]).arg("--out").arg(d.join("y.dtrack")).output().unwrap();
     assert!(!o.status.success());
     assert!(stderr(&o).contains("no frame sees every target marker"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// Import leads somewhere: the device file for the take is written beside the recording (and
+/// never over an existing one), `calibrate` reads it, and on this take — which has no
+/// calibration motion — says that no finger sprawl was found and what to record.
+#[test]
+fn import_writes_the_device_file_and_calibrate_names_the_missing_sprawl() {
+    let d = tmpdir("device");
+    let rec = d.join("take.dtrack");
+    let import = |side: &str| {
+        bin()
+            .args(["import", "qualisys"])
+            .arg(recording())
+            .args(["--target", "hand_top,hand_left,hand_right", "--markers", MARKERS, "--body-id", "3", "--side", side])
+            .arg("--out")
+            .arg(&rec)
+            .output()
+            .unwrap()
+    };
+    let o = import("right");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let device_path = d.join("take.device.toml");
+    let text = std::fs::read_to_string(&device_path).unwrap();
+    let device = fingertrack_core::device::DeviceConfig::from_toml_str(&text).unwrap();
+    let h = &device.hands[0];
+    assert_eq!((h.name.as_str(), h.side, h.target), ("right", fingertrack_core::Side::Right, 3));
+    assert_eq!(h.fingers.len(), 5);
+    assert!(h.is_passive() && h.has_thumb_nail(), "{text}");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("device file written to"), "{}", String::from_utf8_lossy(&o.stdout));
+
+    // Again with another side: the existing file is kept, and the user is told.
+    let o = import("left");
+    assert!(o.status.success());
+    assert!(stderr(&o).contains("exists and differs") && stderr(&o).contains("kept"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&device_path).unwrap(), text);
+
+    let o = bin().args(["calibrate", "--device"]).arg(&device_path).arg("--input").arg(&rec).arg("--out").arg(d.join("p.toml")).output().unwrap();
+    let err = stderr(&o);
+    assert!(!o.status.success());
+    assert!(err.contains("no finger sprawl found") && err.contains("move them up and down from the knuckles"), "{err}");
+    assert!(!err.contains("samples of its marker"), "{err}");
+    assert!(!d.join("p.toml").exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// A profile that does not fit the stream is said so, loud: the real Qualisys take tracked with a
+/// simulated hand's profile (another hand) warns that most points are ghosts and fingers are never
+/// measured, names the likely causes, and says it again in the summary; the same for a paced
+/// (live) replay. The simulated hand tracked with its own profile gives no such warning.
+#[test]
+fn a_profile_that_does_not_fit_the_stream_is_warned_about() {
+    let d = tmpdir("misfit");
+    let rec = d.join("take.dtrack");
+    let o = bin()
+        .args(["import", "qualisys"])
+        .arg(recording())
+        .args(["--target", "hand_top,hand_left,hand_right", "--markers", "thumb_tip=thumb_tip,index=index_tip,middle=middle_tip,ring=ring_tip,little=little_tip"])
+        .arg("--out")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sim = d.join("sim");
+    let o = bin().args(["simulate", "--slots", "passive", "--duration", "6", "--out"]).arg(&sim).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let profile = d.join("sim-profile.toml");
+    let o = bin().args(["calibrate", "--device"]).arg(sim.join("device.toml")).arg("--input").arg(sim.join("calib.dtrack")).arg("--out").arg(&profile).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let track = |device: &Path, input: &Path, extra: &[&str]| {
+        let o = bin()
+            .arg("track")
+            .arg("--device")
+            .arg(device)
+            .arg("--profile")
+            .arg(&profile)
+            .arg("--input")
+            .arg(input)
+            .args(extra)
+            .arg("--output")
+            .arg(d.join("out.jsonl"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    for extra in [&[][..], &["--replay-speed", "50"][..]] {
+        let err = track(&d.join("take.device.toml"), &rec, extra);
+        let warning = err.lines().find(|l| l.starts_with("warning: THE PROFILE DOES NOT FIT THIS STREAM")).unwrap_or_else(|| panic!("{extra:?}: no warning in {err}"));
+        assert!(warning.contains("% of the points near the hand") && warning.contains("went to no finger (ghosts)"), "{warning}");
+        assert!(warning.contains("not measured for 5 s while the hand target was seen") && warning.contains("index"), "{warning}");
+        for cause in ["the profile is of another hand", "wrong target or fingers", "slot schedule"] {
+            assert!(warning.contains(cause), "{cause}: {warning}");
+        }
+        assert!(err.contains("warning: the profile did not fit this stream ("), "{err}");
+    }
+    // The fitting case: quiet.
+    let err = track(&sim.join("device.toml"), &sim.join("track.dtrack"), &[]);
+    assert!(!err.contains("does not fit") && !err.contains("did not fit"), "{err}");
     std::fs::remove_dir_all(&d).unwrap();
 }
