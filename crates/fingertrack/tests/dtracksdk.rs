@@ -1,6 +1,6 @@
 //! A.R.T.'s own client library reads our live `gl` stream: a small C++ driver of ours
 //! (`tests/dtracksdk/gl_client.cpp`), compiled at run time against the DTrackSDK sources (C++,
-//! A.R.T.'s, not part of this repository), receives `fingertrack track --rate 1 --output
+//! A.R.T.'s, not part of this repository), receives `fingertrack track --replay-speed 1 --output
 //! udp:127.0.0.1:PORT` and `fingertrack demo --output udp:…` over loopback and prints what the
 //! SDK parsed and the joints rebuilt by the rule of A.R.T.'s finger-tracking example. For every
 //! frame it received, the rebuilt joints, turned into the room by the hand pose the SDK parsed,
@@ -189,7 +189,7 @@ fn read_gl(path: &Path) -> Vec<GlDatagram> {
     out
 }
 
-/// `fingertrack track --rate 1` from the session's recording to the SDK client (and to a JSONL
+/// `fingertrack track --replay-speed 1` from the session's recording to the SDK client (and to a JSONL
 /// file and a `.dtrack` copy of what was sent).
 fn track_live(client: &Path, s: &Session) -> (Received, Vec<Value>, Vec<GlDatagram>) {
     track_live_also_to(client, s, &[])
@@ -209,7 +209,7 @@ fn track_live_also_to(client: &Path, s: &Session, also: &[String]) -> (Received,
                 .arg(d.join("profile.toml"))
                 .arg("--input")
                 .arg(d.join("track.dtrack"))
-                .args(["--rate", "1", "--output", &format!("udp:127.0.0.1:{port}"), "--output"])
+                .args(["--replay-speed", "1", "--output", &format!("udp:127.0.0.1:{port}"), "--output"])
                 .arg(d.join("out.jsonl"))
                 .arg("--output")
                 .arg(d.join("sent.dtrack")),
