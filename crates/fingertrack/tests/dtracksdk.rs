@@ -289,6 +289,13 @@ fn check(name: &str, device: &DeviceConfig, received: &Received, jsonl: &[Value]
             let fingers = sh["fingers"].as_array().unwrap();
             assert_eq!(fingers.len() as u64, nf);
             let (rot, pos) = (mat3(&sh["rot"]), vec3(&sh["loc"]));
+            // Fingers the device does not have: zero-length fingers at the hand origin.
+            for (slot, sf) in fingers.iter().enumerate() {
+                if !hd.fingers.iter().any(|f| f.index() == slot) {
+                    let zero = sdk_joints(sf).iter().all(|p| p.length() < 1e-9) && sf["lengths"].as_array().unwrap().iter().all(|l| l.as_f64() == Some(0.0));
+                    assert!(zero && sf["radius"].as_f64() == Some(0.0), "{name} frame {number}: finger {slot} is not on the device: {sf}");
+                }
+            }
             for f in &hd.fingers {
                 let slot = f.index();
                 let jf = &jh["fingers"][f.name()];
@@ -413,6 +420,21 @@ fn three_finger_device() {
     assert_eq!(s.device.hands[0].fingers, [Finger::Thumb, Finger::Index, Finger::Middle]);
     let (r, j, g) = track_live(client, &s);
     check("3-finger device (nf 3), passive markers", &s.device, &r, &j, &g);
+}
+
+/// A 4-finger device (no little finger): DTrack has no `nf 4`, so it goes out as `nf 5` with the
+/// little finger a zero-length finger at the hand origin.
+#[test]
+fn four_finger_device_with_a_zero_little_finger() {
+    let Some(client) = client() else { return };
+    let base = simulate(&Scenario { tracking_s: 0.1, ..one_hand(79, Side::Right, true) });
+    let mut hand = base.hand.clone();
+    hand.long_fingers.retain(|(f, _)| *f != Finger::Little);
+    let sc = Scenario { slots: vec![hand.markers()], ..one_hand(79, Side::Right, true) };
+    let s = session("four", &simulate_hand(&sc, hand));
+    assert_eq!(s.device.hands[0].fingers.len(), 4);
+    let (r, j, g) = track_live(client, &s);
+    check("4-finger device (nf 5, zero little finger), passive markers", &s.device, &r, &j, &g);
 }
 
 /// Lost datagrams, occluded markers (a 0.5 s occlusion of the middle tip: lost), ghosts and a
