@@ -1,4 +1,4 @@
-//! The DTrack `gl` form of a result (interfaces.md §6, dtrack-ascii.md "Line written as output").
+//! The DTrack `gl` form of a result (the format and what clients do with it: docs/clients.md).
 //!
 //! DTrack's hand frame has the same origin (index MCP) and x axis as ours, with y toward the
 //! little finger; for a right hand its z points to the palm. So a right hand's DTrack frame is
@@ -213,11 +213,12 @@ mod tests {
         assert!(rebuild_finger(&wrong)[0].length() > 40.0);
     }
 
-    /// The planar form of the manual's flexed right index (dtrack-ascii.md, "Finger frame"): outer
-    /// rotation columns x = (0.423, 0, 0.906), y = (0, −1, 0), z = (0.906, 0, −0.423), DIP −24.5°,
-    /// PIP −73.2°, lengths 18.2, 27.6, 46.0 and radius 9.2 as in the manual. Our writer, given the
-    /// right index in that pose (MCP 65° − 97.7° = −32.7°), sends those numbers, and the clients'
-    /// rule rebuilds the root to the hand origin.
+    /// A planar flexed right index with the manual example's angles (DIP −24.5°, PIP −73.2°),
+    /// lengths (18.2, 27.6, 46.0) and radius (9.2), its outer phalanx 65° toward the palm: DTrack's
+    /// finger frame has the outer rotation columns x = (0.423, 0, 0.906), y = (0, −1, 0),
+    /// z = (0.906, 0, −0.423) (x toward the palm, +z in a right hand's frame; z out of the nail).
+    /// Our writer, given the index in that pose (MCP 65° − 97.7° = −32.7°), sends those numbers,
+    /// and the clients' rule rebuilds the root to the hand origin.
     #[test]
     fn our_writer_sends_the_manuals_flexed_right_index() {
         let angles = LongFingerAngles { mcp_flexion: (-32.7f64).to_radians(), mcp_abduction: 0.0, pip: 73.2f64.to_radians(), dip: 24.5f64.to_radians() };
