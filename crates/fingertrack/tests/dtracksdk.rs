@@ -127,17 +127,27 @@ struct Received {
     errors: Vec<String>,
 }
 
+/// A child process that is stopped when this goes out of scope (also when a test fails).
+struct Stopped(std::process::Child);
+
+impl Drop for Stopped {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// Starts the SDK client on a free port, runs `sender` (given that port) to the end, then waits
 /// for the client to finish (it stops 2 s after the last datagram).
 fn receive_from(client: &Path, sender: impl FnOnce(u16)) -> Received {
-    let mut child = Command::new(client).args(["0", "2000", "300"]).stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let mut child = Stopped(Command::new(client).args(["0", "2000", "300"]).stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().unwrap());
+    let mut lines = BufReader::new(child.0.stdout.take().unwrap()).lines();
     let first: Value = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
     let port = first["listening"].as_u64().expect("the client prints its port first") as u16;
     let reader = std::thread::spawn(move || lines.map_while(|l| l.ok()).collect::<Vec<String>>());
     sender(port);
     let lines = reader.join().unwrap();
-    assert!(child.wait().unwrap().success());
+    assert!(child.0.wait().unwrap().success());
     let mut r = Received { frames: Vec::new(), errors: Vec::new() };
     for l in &lines {
         let v: Value = serde_json::from_str(l).unwrap_or_else(|e| panic!("client line {l:?}: {e}"));
@@ -157,10 +167,17 @@ fn run_ok(cmd: &mut Command) {
     assert!(out.status.success(), "{cmd:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
 }
 
-/// The inputs of one `track` run: a simulated session written as files, and its profile.
+/// The inputs of one `track` run: a simulated session written as files, and its profile (the
+/// directory is removed afterwards).
 struct Session {
     dir: PathBuf,
     device: DeviceConfig,
+}
+
+impl Drop for Session {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
 }
 
 fn session(name: &str, sim: &Simulation) -> Session {
@@ -470,6 +487,7 @@ fn demo_stream() {
     });
     let device = DeviceConfig::from_toml_str(&std::fs::read_to_string(out.join("device.toml")).unwrap()).unwrap();
     check("demo (realistic-strapped right hand, six slots)", &device, &r, &read_jsonl(&out.join("result.jsonl")), &read_gl(&out.join("result.gl.dtrack")));
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A.R.T.'s finger-tracking example itself (`example_fingertracking.cpp`, built unmodified from
@@ -480,15 +498,14 @@ fn demo_stream() {
 fn the_sdks_own_example_rebuilds_the_same_joints() {
     let Some(p) = programs() else { return };
     let s = session("example", &simulate(&one_hand(78, Side::Right, false)));
-    let mut example = Command::new(&p.example).arg("0").stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().unwrap();
-    let mut lines = BufReader::new(example.stdout.take().unwrap()).lines();
+    let mut example = Stopped(Command::new(&p.example).arg("0").stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().unwrap());
+    let mut lines = BufReader::new(example.0.stdout.take().unwrap()).lines();
     let first = lines.next().unwrap().unwrap();
     let port: u16 = first.rsplit(' ').next().and_then(|p| p.parse().ok()).unwrap_or_else(|| panic!("example: {first:?}"));
     let reader = std::thread::spawn(move || lines.map_while(|l| l.ok()).collect::<Vec<String>>());
     let (received, jsonl, _) = track_live_also_to(p.driver.as_path(), &s, &[format!("udp:127.0.0.1:{port}")]);
     // The example stops after 1000 receive attempts (1 s timeout each): stop our child now.
-    example.kill().unwrap();
-    example.wait().unwrap();
+    drop(example);
     let printed = reader.join().unwrap();
 
     // The example's lines: "frame F …", "hand H qu Q lr right nf N loc …", "   finger J tip loc x y z",
