@@ -52,11 +52,13 @@
 #![warn(missing_docs)]
 
 pub mod c3d;
+pub mod c3d_write;
 pub mod convert;
 pub mod qualisys;
 pub mod take;
 
 pub use c3d::{C3dInfo, C3dParameter, C3dReader};
+pub use c3d_write::{C3dLayout, C3dWriteError};
 pub use convert::*;
 pub use qualisys::{QualisysTsv, TsvHeader};
 pub use take::*;

@@ -27,6 +27,10 @@ pub struct ExportArgs {
 pub enum ExportFormat {
     /// A BVH skeleton of one hand (bone lengths from the profile), one frame per result line.
     Bvh(BvhArgs),
+    /// A flat table: one row per frame and hand (or, with --long, one row per value).
+    Csv(crate::flat::CsvArgs),
+    /// Labelled C3D points (mm), one per hand, finger and joint.
+    C3d(crate::flat::C3dArgs),
 }
 
 #[derive(Args, Debug, Clone)]
@@ -63,6 +67,8 @@ pub struct ExportSummary {
 pub fn run(a: &ExportArgs) -> Result<()> {
     match &a.format {
         ExportFormat::Bvh(b) => export_bvh(b).map(|_| ()),
+        ExportFormat::Csv(c) => crate::flat::export_csv(c).map(|_| ()),
+        ExportFormat::C3d(c) => crate::flat::export_c3d(c).map(|_| ()),
     }
 }
 

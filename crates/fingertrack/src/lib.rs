@@ -13,7 +13,7 @@
 //! - [`settings`]: the tracker's command-line options.
 //! - [`import`]: the subcommand `import` (Qualisys TSV, C3D → DTrack recording).
 //! - [`eval`]: the subcommand `eval` (evaluator, report, the paper's figures, the suite; in `fingertrack-eval`).
-//! - [`export`]: the subcommand `export` (a result as a BVH hand skeleton).
+//! - [`export`]: the subcommand `export` (a result as a BVH hand skeleton, a CSV table or C3D points; the last two in [`flat`]).
 //! - [`accuracy`]: joint errors of a result against ground truth, for the demo and the tests.
 
 pub mod accuracy;
@@ -21,6 +21,7 @@ pub mod calibrate_live;
 pub mod demo;
 pub mod eval;
 pub mod export;
+pub mod flat;
 pub mod import;
 pub mod latency;
 pub mod live;
