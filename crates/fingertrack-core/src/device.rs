@@ -23,6 +23,9 @@ use std::fmt;
 #[derive(Clone, Debug, PartialEq)]
 pub struct DeviceConfig {
     pub hands: Vec<HandDevice>,
+    /// The tracking system's frame rate (Hz), top-level key `frame_rate_hz` (optional): the
+    /// nominal rate announced by the LSL output.
+    pub frame_rate_hz: Option<f64>,
 }
 
 /// One tracked hand: its target, its fingers, its markers and their time slots.
@@ -95,6 +98,7 @@ impl std::error::Error for DeviceError {}
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawDevice {
+    frame_rate_hz: Option<f64>,
     hand: Option<Vec<RawHand>>,
 }
 
@@ -151,7 +155,12 @@ impl DeviceConfig {
                 }
             }
         }
-        Ok(DeviceConfig { hands })
+        if let Some(r) = raw.frame_rate_hz
+            && !(r.is_finite() && r > 0.0 && r <= 10_000.0)
+        {
+            return Err(err("frame_rate_hz", format!("{r} is not a frame rate (above 0, at most 10000 Hz)")));
+        }
+        Ok(DeviceConfig { hands, frame_rate_hz: raw.frame_rate_hz })
     }
 
     /// The hand with this name.
@@ -287,6 +296,15 @@ slot_phase = 0
         // frame 0 lights slots[(0 + 4) mod 6] = ring
         assert_eq!(d.hands[0].lit_markers(0), &[MarkerName::Ring]);
         assert_eq!(d.hands[0].lit_markers(4), &[MarkerName::Index]); // (4 + 4) mod 6 = 2
+    }
+
+    #[test]
+    fn the_frame_rate_is_optional_and_checked() {
+        assert_eq!(DeviceConfig::from_toml_str(GOOD).unwrap().frame_rate_hz, None);
+        let with = |r: &str| DeviceConfig::from_toml_str(&format!("frame_rate_hz = {r}\n{GOOD}"));
+        assert_eq!(with("300.0").unwrap().frame_rate_hz, Some(300.0));
+        assert_eq!(with("0.0").unwrap_err().key, "frame_rate_hz");
+        assert_eq!(with("-60.0").unwrap_err().key, "frame_rate_hz");
     }
 
     fn error_of(text: &str) -> DeviceError {

@@ -106,6 +106,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     let delivery = if realtime { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };
     let mut sinks = Sinks::open(&specs, 1, delivery)?;
     sinks.set_openxr(&profile, fingertrack_core::openxr::RoomAxes::ZUp, false);
+    sinks.describe_hands(&device, device.frame_rate_hz.or(Some(s.rate_hz)))?;
     if realtime && !a.no_viewer {
         sinks.add_viewer(start_viewer(a)?);
     }

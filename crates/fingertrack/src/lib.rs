@@ -25,6 +25,7 @@ pub mod flat;
 pub mod import;
 pub mod latency;
 pub mod live;
+pub mod lsl;
 pub mod queue;
 pub mod run;
 pub mod settings;

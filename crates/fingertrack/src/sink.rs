@@ -40,6 +40,8 @@ pub enum SinkSpec {
     Udp(SocketAddr),
     /// The browser viewer served on this address.
     Viewer(SocketAddr),
+    /// Lab Streaming Layer streams, one per hand, named `NAME-<hand>` ([`crate::lsl`]).
+    Lsl(String),
 }
 
 impl SinkSpec {
@@ -51,6 +53,9 @@ impl SinkSpec {
         if let Some(addr) = s.strip_prefix("ws:") {
             return Ok(SinkSpec::Viewer(resolve("output ws:", addr)?));
         }
+        if let Some(name) = s.strip_prefix("lsl:") {
+            return Ok(SinkSpec::Lsl(name.to_string()));
+        }
         if s.ends_with(".openxr.jsonl") {
             return Ok(SinkSpec::OpenXr(PathBuf::from(s)));
         }
@@ -60,7 +65,7 @@ impl SinkSpec {
         if s.ends_with(".dtrack") {
             return Ok(SinkSpec::GlFile(PathBuf::from(s)));
         }
-        err(format!("output {s:?}: unknown kind; expected a path ending in .jsonl, .openxr.jsonl or .dtrack, udp:HOST:PORT or ws:ADDR:PORT"))
+        err(format!("output {s:?}: unknown kind; expected a path ending in .jsonl, .openxr.jsonl or .dtrack, udp:HOST:PORT, ws:ADDR:PORT or lsl:NAME"))
     }
 }
 
@@ -181,6 +186,8 @@ pub struct SinkReport {
     pub files: Vec<(PathBuf, u64)>,
     /// Per viewer: its address and counters.
     pub viewers: Vec<(SocketAddr, ViewerStats)>,
+    /// Per LSL output: its summary line.
+    pub lsl: Vec<String>,
 }
 
 impl SinkReport {
@@ -206,6 +213,7 @@ impl SinkReport {
                 v.connections, v.sent, v.dropped
             ));
         }
+        lines.extend(self.lsl.iter().cloned());
         lines.join("\n")
     }
 }
@@ -224,6 +232,7 @@ pub struct Sinks {
     openxr: Option<OpenXrHands>,
     openxr_buf: Vec<u8>,
     openxr_to_viewers: bool,
+    lsl: Vec<crate::lsl::LslOutput>,
 }
 
 impl Sinks {
@@ -242,6 +251,7 @@ impl Sinks {
             openxr: None,
             openxr_buf: Vec::new(),
             openxr_to_viewers: false,
+            lsl: Vec::new(),
         };
         for spec in specs {
             match spec {
@@ -250,6 +260,7 @@ impl Sinks {
                 SinkSpec::GlFile(p) => s.files.push((FileSink::create(p, delivery)?, FileKind::Gl)),
                 SinkSpec::Udp(addr) => s.udp.push(UdpSender::open(*addr)?),
                 SinkSpec::Viewer(addr) => s.viewers.push(Viewer::start(*addr)?),
+                SinkSpec::Lsl(name) => s.lsl.push(crate::lsl::LslOutput::open(name)?),
             }
         }
         Ok(s)
@@ -263,6 +274,12 @@ impl Sinks {
         self.openxr = Some(OpenXrHands::new(profile, axes));
         self.openxr_buf.reserve(8192);
         self.openxr_to_viewers = to_viewers;
+    }
+
+    /// Gives the LSL outputs the device's hands (one stream each) and the nominal frame rate.
+    /// Needed before the first [`Sinks::write`] when an `lsl:` output is open.
+    pub fn describe_hands(&mut self, device: &fingertrack_core::device::DeviceConfig, nominal_rate_hz: Option<f64>) -> Result<()> {
+        self.lsl.iter_mut().try_for_each(|l| l.describe(device, nominal_rate_hz))
     }
 
     /// Adds a viewer started by the caller (e.g. the demo's, with its port fallback).
@@ -305,6 +322,9 @@ impl Sinks {
             };
             self.openxr_buf.clear();
             openxr.write_jsonl(&mut self.openxr_buf, result);
+        }
+        for l in &mut self.lsl {
+            l.push(result)?;
         }
         for (f, kind) in &mut self.files {
             f.write(match kind {
@@ -358,6 +378,7 @@ impl Sinks {
             udp: self.udp.iter().map(|u| (u.dest(), u.stats)).collect(),
             files: self.files.iter().map(|(f, _)| (f.path().to_path_buf(), f.dropped())).collect(),
             viewers: self.viewers.iter().map(|v| (v.local_addr(), v.stats())).collect(),
+            lsl: self.lsl.iter().map(|l| l.summary()).collect(),
         }
     }
 
@@ -433,6 +454,7 @@ mod tests {
         assert_eq!(SinkSpec::parse("udp:239.1.2.3:5002").unwrap(), SinkSpec::Udp("239.1.2.3:5002".parse().unwrap()));
         assert_eq!(SinkSpec::parse("ws:127.0.0.1:8080").unwrap(), SinkSpec::Viewer("127.0.0.1:8080".parse().unwrap()));
         assert_eq!(SinkSpec::parse("r.openxr.jsonl").unwrap(), SinkSpec::OpenXr("r.openxr.jsonl".into()));
+        assert_eq!(SinkSpec::parse("lsl:fingertrack").unwrap(), SinkSpec::Lsl("fingertrack".into()));
         for bad in ["udp:127.0.0.1", "udp:nohost:port", "ws:", "x.txt", "openxr"] {
             assert!(SinkSpec::parse(bad).is_err(), "{bad}");
         }

@@ -26,7 +26,8 @@ pub struct TrackArgs {
     pub input: String,
     /// Output, repeatable: a path ending in .jsonl (joints), .openxr.jsonl (the 26 OpenXR hand
     /// joints) or .dtrack (DTrack gl datagrams), udp:HOST:PORT (a gl datagram per frame, unicast
-    /// or multicast), ws:ADDR:PORT (the browser viewer).
+    /// or multicast), ws:ADDR:PORT (the browser viewer), lsl:NAME (Lab Streaming Layer, a
+    /// stream per hand).
     #[arg(long = "output")]
     pub outputs: Vec<String>,
     /// The room's up axis, for OpenXR joints (OpenXR is Y-up, metres): "z-up" (DTrack's usual
@@ -108,6 +109,7 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
     let delivery = if live { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };
     let mut sinks = Sinks::open(&specs, device.hands.len() as u32, delivery)?;
     sinks.set_openxr(&profile, openxr_axes, a.viewer_openxr);
+    sinks.describe_hands(&device, device.frame_rate_hz)?;
     for v in sinks.viewers() {
         eprintln!("viewer: open {} in a browser", v.url());
     }
