@@ -179,3 +179,17 @@ def test_the_module_docstring_example_runs():
     exec(compile(block, "fingertrack docstring", "exec"), env)
     assert env["right"].joints.shape[1:] == (5, 4, 3)
     assert 20.0 < np.nanmax(env["pip"]) < 120.0
+
+
+def test_the_python_md_example_runs(tmp_path):
+    import matplotlib  # noqa: F401  (installed by ci.sh)
+    doc = (ROOT / "docs" / "python.md").read_text()
+    block = re.search(r"Save as `pip_angle.py`.*?```python\n(.*?)```", doc, re.S).group(1)
+    script = tmp_path / "pip_angle.py"
+    script.write_text(block)
+    out = subprocess.run([os.sys.executable, str(script)], cwd=tmp_path, check=True, capture_output=True, text=True).stdout
+    m = re.search(r"(\d+) frames, index PIP (\S+) to (\S+) degrees", out)
+    assert m and int(m.group(1)) == 2400, out
+    assert 30.0 < float(m.group(3)) < 120.0
+    assert (tmp_path / "pip_angle.png").stat().st_size > 10_000
+    assert "frames used" in out
