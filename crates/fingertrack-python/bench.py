@@ -1,7 +1,7 @@
 """Benchmark: the Python package's track-a-recording speed against the command line's, on the
 same file, in one run (requirement: Python within 1.5x of the CLI, i.e. ratio <= 1.5).
 
-usage: bench.py [FINGERTRACK_BIN]   (ci.sh's virtual environment: target/python-venv/bin/python)
+usage: bench.py [FINGERTRACK_BIN]   (after ci.sh: PYTHONPATH=target/python-ci python3 crates/fingertrack-python/bench.py)
 Simulates 600 s at 120 Hz (72000 frames), calibrates, then alternately times, 3 times each:
   cli:    `fingertrack track --input track.dtrack --output result.jsonl` (process start, reading,
           tracking, writing the JSON Lines)

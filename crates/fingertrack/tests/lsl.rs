@@ -215,3 +215,28 @@ fn without_liblsl_the_output_is_refused_with_how_to_get_it() {
     assert!(!o.status.success() && said.contains("needs a stream name"), "{said}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// docs/lsl.md's example as written: its recorder script, then the demo command it shows.
+#[test]
+fn the_docs_example_records_the_demo() {
+    let py = pylsl();
+    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/lsl.md")).unwrap();
+    let script = doc.split("```python\n").nth(1).and_then(|s| s.split("```").next()).unwrap();
+    let command = doc.lines().find(|l| l.starts_with("cargo run --release -- demo")).unwrap();
+    let args: Vec<&str> = command.trim_start_matches("cargo run --release -- ").split_whitespace().collect();
+    let dir = temp_dir("docs");
+    std::fs::write(dir.join("record_lsl.py"), script).unwrap();
+    let recorder = oracles::command(&py).arg("record_lsl.py").current_dir(&dir).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let demo = Command::new(env!("CARGO_BIN_EXE_fingertrack")).env("PYTHONPATH", &py).args(&args).output().unwrap();
+    assert!(demo.status.success(), "{}", String::from_utf8_lossy(&demo.stderr));
+    let out = recorder.wait_with_output().unwrap();
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{said}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(said.contains("recording fingertrack-right 89 channels at 60.0 Hz"), "{said}");
+    let samples: usize = said.lines().find_map(|l| l.split(" samples;").next().filter(|_| l.contains(" samples;"))).and_then(|n| n.parse().ok()).unwrap();
+    assert!(samples > 300 && samples <= 600, "{said}");
+    let csv = std::fs::read_to_string(dir.join("hand.csv")).unwrap();
+    assert_eq!(csv.lines().count(), samples + 1);
+    assert!(csv.starts_with("lsl_time,hand_tracked,thumb_cmc_x,"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

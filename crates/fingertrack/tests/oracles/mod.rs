@@ -40,7 +40,7 @@ pub fn install(name: &str, pins: &[&str]) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     let python = python();
     let out = Command::new(&python)
-        .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-warn-script-location", "--no-input", "--target"])
+        .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-warn-script-location", "--no-warn-conflicts", "--root-user-action=ignore", "--no-input", "--target"])
         .arg(&dir)
         .args(pins)
         .output()
