@@ -15,7 +15,7 @@ use fingertrack_core::tracker::{Tracker as CoreTracker, TrackerSettings};
 use fingertrack_dtrack::{Frame, parse_datagram};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict};
+use pyo3::types::{PyByteArray, PyDict};
 use std::path::{Path, PathBuf};
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
@@ -244,8 +244,8 @@ fn bytes_of<T: Copy>(v: &[T]) -> &[u8] {
     unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<u8>(), std::mem::size_of_val(v)) }
 }
 
-/// _track(device, profile, recording, frame_rate_hz=None) -> dict: the raw columns (bytes) that
-/// `fingertrack.track` turns into numpy arrays.
+/// _track(device, profile, recording, frame_rate_hz=None) -> dict: the raw columns (bytearrays,
+/// so that the numpy arrays over them are writable) that `fingertrack.track` turns into arrays.
 #[pyfunction]
 #[pyo3(signature = (device, profile, recording, frame_rate_hz=None))]
 fn _track<'py>(py: Python<'py>, device: &Device, profile: &Profile, recording: PathBuf, frame_rate_hz: Option<f64>) -> PyResult<Bound<'py, PyDict>> {
@@ -274,17 +274,17 @@ fn _track<'py>(py: Python<'py>, device: &Device, profile: &Profile, recording: P
     let (frames, ts, hands, rejected) = out.map_err(value_error)?;
     let d = PyDict::new(py);
     d.set_item("n", frames.len())?;
-    d.set_item("frames", PyBytes::new(py, bytes_of(&frames)))?;
-    d.set_item("ts", PyBytes::new(py, bytes_of(&ts)))?;
+    d.set_item("frames", PyByteArray::new(py, bytes_of(&frames)))?;
+    d.set_item("ts", PyByteArray::new(py, bytes_of(&ts)))?;
     d.set_item("rejected", rejected)?;
     let per_hand = PyDict::new(py);
     for (name, c) in device.inner.hands.iter().map(|h| &h.name).zip(&hands) {
         let h = PyDict::new(py);
-        h.set_item("tracked", PyBytes::new(py, &c.tracked))?;
-        h.set_item("joints", PyBytes::new(py, bytes_of(&c.joints)))?;
-        h.set_item("angles", PyBytes::new(py, bytes_of(&c.angles)))?;
-        h.set_item("states", PyBytes::new(py, bytes_of(&c.states)))?;
-        h.set_item("confidence", PyBytes::new(py, bytes_of(&c.confidence)))?;
+        h.set_item("tracked", PyByteArray::new(py, &c.tracked))?;
+        h.set_item("joints", PyByteArray::new(py, bytes_of(&c.joints)))?;
+        h.set_item("angles", PyByteArray::new(py, bytes_of(&c.angles)))?;
+        h.set_item("states", PyByteArray::new(py, bytes_of(&c.states)))?;
+        h.set_item("confidence", PyByteArray::new(py, bytes_of(&c.confidence)))?;
         per_hand.set_item(name, h)?;
     }
     d.set_item("hands", per_hand)?;

@@ -83,6 +83,7 @@ def test_tracked_arrays_equal_the_cli_jsonl(session):
                 assert abs(right.angles[i, k, a] - f["angles_deg"][an]) <= 5e-4 + 1e-9
             compared += 1
     assert compared > 0.9 * n * 5
+    right.joints[0, 0, 0, 0] = 1.0  # the arrays are the caller's, writable
 
 
 def datagrams(path):
@@ -111,6 +112,31 @@ def test_the_live_tracker_gives_the_recordings_results_and_survives_bad_datagram
     other = ft.Tracker(session["device"], session["profile"])
     assert other.process(b"fr 5\r\n6d 99999999999999999999 [\r\n")["frame"] == 5
     assert other.lines_rejected == 1 and other.rejected == 0
+
+
+def test_random_datagrams_raise_value_error_or_track_never_crash(session):
+    rng = np.random.default_rng(5)
+    tracker = ft.Tracker(session["device"], session["profile"])
+    good = datagrams(session["files"]["tracking"])[:50]
+    outcomes = {"tracked": 0, "rejected": 0}
+    for i in range(3000):
+        g = bytearray(good[i % len(good)])
+        kind = i % 3
+        if kind == 0:  # random bytes
+            g = rng.integers(0, 256, rng.integers(0, 600)).astype(np.uint8).tobytes()
+        elif kind == 1:  # flipped bytes in a real datagram
+            for p in rng.integers(0, len(g), 5):
+                g[p] = rng.integers(0, 256)
+        else:  # cut short
+            g = g[: rng.integers(0, len(g))]
+        try:
+            r = tracker.process(bytes(g))
+            assert "hands" in r
+            outcomes["tracked"] += 1
+        except ValueError:
+            outcomes["rejected"] += 1
+    assert outcomes["rejected"] == tracker.rejected > 900
+    assert outcomes["tracked"] > 900
 
 
 def test_bad_input_raises_python_exceptions(session, tmp_path):
