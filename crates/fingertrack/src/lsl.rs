@@ -167,7 +167,12 @@ pub struct Liblsl {
 unsafe impl Send for Liblsl {}
 unsafe impl Sync for Liblsl {}
 
-/// Where liblsl may be, in the order tried, with what each candidate is.
+fn library_names() -> &'static [&'static str] {
+    if cfg!(target_os = "macos") { &["liblsl.2.dylib", "liblsl.dylib"] } else { &["liblsl.so.2", "liblsl.so"] }
+}
+
+/// Where liblsl may be, in the order tried, with what each candidate is (without pylsl's copy,
+/// see [`pylsl_candidates`]).
 fn candidates() -> Vec<(String, String)> {
     let mut c = Vec::new();
     for var in ["FINGERTRACK_LIBLSL", "PYLSL_LIB"] {
@@ -177,19 +182,22 @@ fn candidates() -> Vec<(String, String)> {
             c.push((p, format!("${var}")));
         }
     }
-    let names: &[&str] = if cfg!(target_os = "macos") { &["liblsl.2.dylib", "liblsl.dylib"] } else { &["liblsl.so.2", "liblsl.so"] };
-    for n in names {
+    for n in library_names() {
         c.push((n.to_string(), "the system's library path".into()));
     }
-    if let Some(dir) = pylsl_lib_dir() {
-        for n in names.iter().rev() {
-            let p = dir.join(n);
-            if p.exists() {
-                c.push((p.display().to_string(), "the installed pylsl package".into()));
-            }
-        }
-    }
     c
+}
+
+/// The copy of liblsl inside an installed pylsl package, if any.
+fn pylsl_candidates() -> Vec<(String, String)> {
+    let Some(dir) = pylsl_lib_dir() else { return Vec::new() };
+    library_names()
+        .iter()
+        .rev()
+        .map(|n| dir.join(n))
+        .filter(|p| p.exists())
+        .map(|p| (p.display().to_string(), "the installed pylsl package".to_string()))
+        .collect()
 }
 
 /// The `lib` directory of an installed pylsl, found without importing it.
@@ -221,6 +229,15 @@ fn open_library(_path: &str) -> std::result::Result<*mut c_void, String> {
 }
 
 #[cfg(unix)]
+fn close_library(handle: *mut c_void) {
+    // SAFETY: a handle from dlopen whose symbols were not kept.
+    unsafe { libc::dlclose(handle) };
+}
+
+#[cfg(not(unix))]
+fn close_library(_handle: *mut c_void) {}
+
+#[cfg(unix)]
 fn symbol(handle: *mut c_void, name: &str) -> Option<*mut c_void> {
     let c = CString::new(name).ok()?;
     // SAFETY: dlsym on a handle from dlopen with a valid C string.
@@ -237,11 +254,14 @@ impl Liblsl {
     /// Loads liblsl from the first candidate that works ([`candidates`]).
     pub fn load() -> Result<Liblsl> {
         let mut tried = Vec::new();
-        for (path, from) in candidates() {
-            match open_library(&path).and_then(|h| Liblsl::resolve(h, &path)) {
+        for (path, from) in candidates().into_iter().chain(std::iter::once_with(pylsl_candidates).flatten()) {
+            match open_library(&path).and_then(|h| Liblsl::resolve(h, &path).inspect_err(|_| close_library(h))) {
                 Ok(lib) => return Ok(lib),
                 Err(e) => tried.push(format!("  {path} ({from}): {e}")),
             }
+        }
+        if !tried.iter().any(|t| t.contains("pylsl package")) {
+            tried.push("  no installed pylsl package found through python3".into());
         }
         err(format!(
             "--output lsl: needs liblsl, the Lab Streaming Layer library, and none could be loaded:\n{}\n\
