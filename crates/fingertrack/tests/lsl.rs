@@ -240,3 +240,35 @@ fn the_docs_example_records_the_demo() {
     assert!(csv.starts_with("lsl_time,hand_tracked,thumb_cmc_x,"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `track` announces the device file's `frame_rate_hz` as the nominal rate (irregular without
+/// it), and `FINGERTRACK_LIBLSL` names the library.
+#[test]
+fn track_announces_the_device_files_frame_rate() {
+    use fingertrack::run::calibrate_frames;
+    use fingertrack_core::device::DeviceConfig;
+    let py = pylsl();
+    let liblsl = py.join("pylsl/lib/liblsl.so");
+    assert!(liblsl.exists(), "pylsl's wheel ships {}", liblsl.display());
+    let dir = temp_dir("track");
+    let s = fingertrack_sim::Scenario { seed: 4, tracking_s: 1.0, ..fingertrack_sim::Scenario::default() };
+    let sim = fingertrack_sim::simulate(&s);
+    fingertrack_sim::write_files(&sim, &dir).unwrap();
+    let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
+    std::fs::write(dir.join("profile.toml"), calibrate_frames(&device, &sim.calibration).unwrap().to_toml_string()).unwrap();
+    std::fs::write(dir.join("rated.toml"), format!("frame_rate_hz = 120.0\n{}", sim.device_toml)).unwrap();
+    for (device_file, announced) in [("rated.toml", "120 Hz"), ("device.toml", "irregular rate: no frame_rate_hz in the device file")] {
+        let o = Command::new(env!("CARGO_BIN_EXE_fingertrack"))
+            .env("FINGERTRACK_LIBLSL", &liblsl)
+            .current_dir(&dir)
+            .args(["track", "--device", device_file, "--profile", "profile.toml", "--input", "track.dtrack"])
+            .args(["--output", &format!("lsl:ft-track-{}", std::process::id())])
+            .output()
+            .unwrap();
+        let said = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{said}");
+        assert!(said.contains(&format!("(MoCap, 89 float32 channels, {announced}) via liblsl 1.18 ({})", liblsl.display())), "{said}");
+        assert!(said.contains(&format!("{} samples to each of 1 stream(s)", sim.tracking.len())), "{said}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
