@@ -461,7 +461,7 @@ fn four_finger_device_with_a_zero_little_finger() {
 #[test]
 fn every_finger_state_and_a_hand_not_tracked() {
     let Some(client) = client() else { return };
-    let sc = Scenario { faults: Faults::issue3(), tracking_s: 4.0, ..one_hand(75, Side::Right, false) };
+    let sc = Scenario { faults: Faults::adverse(), tracking_s: 4.0, ..one_hand(75, Side::Right, false) };
     let s = session("faults", &simulate(&sc));
     let (r, j, g) = track_live(client, &s);
     let c = check("right hand, six slots, faults (lost datagrams, occlusions, ghosts, target missing)", &s.device, &r, &j, &g);
