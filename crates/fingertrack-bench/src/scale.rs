@@ -24,7 +24,7 @@ pub fn devices(device: &HandDevice, profile: &HandProfile, n: usize) -> (DeviceC
         hands.push(HandDevice { name: name.clone(), target: k as u32, ..device.clone() });
         profiles.push(HandProfile { name, target: k as u32, ..profile.clone() });
     }
-    (DeviceConfig { hands }, Profile { hands: profiles })
+    (DeviceConfig { hands, stream: Default::default() }, Profile { hands: profiles })
 }
 
 /// The frames of one hand (target `target`) repeated for `n` hands at their grid offsets: body k

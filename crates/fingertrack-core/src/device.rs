@@ -23,6 +23,24 @@ use std::fmt;
 #[derive(Clone, Debug, PartialEq)]
 pub struct DeviceConfig {
     pub hands: Vec<HandDevice>,
+    /// How a live stream of another mocap system (QTM, NatNet) is converted (`[stream]`).
+    pub stream: StreamSettings,
+}
+
+/// The optional `[stream]` table: units and up axis of a QTM or NatNet stream, overriding each
+/// protocol's default (QTM: mm; NatNet: metres; both: the room kept as sent).
+///
+/// ```toml
+/// [stream]
+/// up_axis = "y"     # the stream's room is y-up: turn it to z-up (x kept, y → z, z → −y)
+/// unit_mm = 1000.0  # one stream length unit in mm
+/// ```
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StreamSettings {
+    /// `Some(true)`: the stream is y-up and is turned to z-up; `Some(false)`: kept as sent.
+    pub y_up: Option<bool>,
+    /// One length unit of the stream in mm.
+    pub unit_mm: Option<f64>,
 }
 
 /// One tracked hand: its target, its fingers, its markers and their time slots.
@@ -41,6 +59,12 @@ pub struct HandDevice {
     /// The time-division schedule: frame `fr n` lights `slots[(n + slot_phase) mod len]`.
     pub slots: Vec<Vec<MarkerName>>,
     pub slot_phase: u64,
+    /// The hand's rigid body by its name in a QTM or NatNet stream (`rigid_body`); without it,
+    /// the body whose index (QTM) or streaming id (NatNet) equals `target`.
+    pub rigid_body: Option<String>,
+    /// Labelled markers of a QTM or NatNet stream taken as this hand's marker points
+    /// (`labelled_markers = { index = "R_IndexTip", … }`), by marker.
+    pub labelled_markers: Vec<(MarkerName, String)>,
 }
 
 impl HandDevice {
@@ -96,6 +120,14 @@ impl std::error::Error for DeviceError {}
 #[serde(deny_unknown_fields)]
 struct RawDevice {
     hand: Option<Vec<RawHand>>,
+    stream: Option<RawStream>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawStream {
+    up_axis: Option<String>,
+    unit_mm: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -109,6 +141,8 @@ struct RawHand {
     thumb_nail_mm: Option<Vec<f64>>,
     slots: Vec<Vec<String>>,
     slot_phase: Option<i64>,
+    rigid_body: Option<String>,
+    labelled_markers: Option<std::collections::BTreeMap<String, String>>,
 }
 
 fn err(key: impl Into<String>, message: impl Into<String>) -> DeviceError {
@@ -151,7 +185,23 @@ impl DeviceConfig {
                 }
             }
         }
-        Ok(DeviceConfig { hands })
+        let stream = match raw.stream {
+            None => StreamSettings::default(),
+            Some(r) => StreamSettings {
+                y_up: match r.up_axis.as_deref() {
+                    None => None,
+                    Some("y") => Some(true),
+                    Some("z") => Some(false),
+                    Some(other) => return Err(err("stream.up_axis", format!("{other:?} is not an up axis (expected \"y\" or \"z\")"))),
+                },
+                unit_mm: match r.unit_mm {
+                    None => None,
+                    Some(u) if u.is_finite() && u > 0.0 => Some(u),
+                    Some(u) => return Err(err("stream.unit_mm", format!("{u} is not a length in mm (above 0)"))),
+                },
+            },
+        };
+        Ok(DeviceConfig { hands, stream })
     }
 
     /// The hand with this name.
@@ -242,7 +292,25 @@ fn validate_hand(i: usize, h: RawHand) -> Result<HandDevice, DeviceError> {
         Some(p) if p >= 0 => p as u64,
         Some(p) => return Err(err(k("slot_phase"), format!("{p} is negative"))),
     };
-    Ok(HandDevice { name: h.name, side, target, fingers, tip_offset_mm, thumb_nail_mm, slots, slot_phase })
+    if let Some(name) = &h.rigid_body
+        && name.trim().is_empty()
+    {
+        return Err(err(k("rigid_body"), "must not be empty"));
+    }
+    let mut labelled_markers = Vec::new();
+    for (marker, label) in h.labelled_markers.unwrap_or_default() {
+        let key = format!("hand[{i}].labelled_markers.{marker}");
+        let m = MarkerName::from_name(&marker)
+            .ok_or_else(|| err(key.clone(), format!("unknown marker {marker:?} (expected thumb_tip, thumb_nail, index, middle, ring or little)")))?;
+        if !seen.contains(&m) {
+            return Err(err(key, format!("marker {marker:?} is not in this hand's schedule")));
+        }
+        if label.trim().is_empty() {
+            return Err(err(key, "the label must not be empty"));
+        }
+        labelled_markers.push((m, label));
+    }
+    Ok(HandDevice { name: h.name, side, target, fingers, tip_offset_mm, thumb_nail_mm, slots, slot_phase, rigid_body: h.rigid_body, labelled_markers })
 }
 
 /// The markers a finger needs in the schedule: its tip marker. The thumb's nail marker is
@@ -352,6 +420,27 @@ slot_phase = 0
         assert_eq!(e.key, "hand");
         let e = error_of("[[hand]]\nname = 3");
         assert!(e.key.starts_with("line"), "{e}");
+    }
+
+    #[test]
+    fn mocap_stream_keys_are_optional() {
+        let d = DeviceConfig::from_toml_str(GOOD).unwrap();
+        assert_eq!((d.hands[0].rigid_body.as_deref(), d.hands[0].labelled_markers.len()), (None, 0));
+        assert_eq!(d.stream, StreamSettings::default());
+        let text = GOOD.replace("target = 0", "target = 0\nrigid_body = \"RightHand\"\nlabelled_markers = { index = \"R_IndexTip\" }")
+            + "[stream]\nup_axis = \"y\"\nunit_mm = 1000.0\n";
+        let d = DeviceConfig::from_toml_str(&text).unwrap();
+        assert_eq!(d.hands[0].rigid_body.as_deref(), Some("RightHand"));
+        assert_eq!(d.hands[0].labelled_markers, vec![(MarkerName::Index, "R_IndexTip".to_string())]);
+        assert_eq!(d.stream, StreamSettings { y_up: Some(true), unit_mm: Some(1000.0) });
+        let e = error_of(&text.replace("up_axis = \"y\"", "up_axis = \"x\""));
+        assert_eq!(e.key, "stream.up_axis");
+        let e = error_of(&text.replace("unit_mm = 1000.0", "unit_mm = 0.0"));
+        assert_eq!(e.key, "stream.unit_mm");
+        let e = error_of(&text.replace("index = ", "pinky = "));
+        assert_eq!(e.key, "hand[0].labelled_markers.pinky");
+        let e = error_of(&text.replace("\"RightHand\"", "\" \""));
+        assert_eq!(e.key, "hand[0].rigid_body");
     }
 
     #[test]
