@@ -324,7 +324,7 @@ impl MocapSource for QtmClient {
             if left.is_zero() {
                 return None;
             }
-            let Some(stream) = self.stream.as_mut() else { return None };
+            let stream = self.stream.as_mut()?;
             let _ = stream.set_read_timeout(Some(left.max(Duration::from_millis(1))));
             match stream.read(&mut self.read_buf) {
                 Ok(0) => {

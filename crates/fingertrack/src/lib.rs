@@ -7,6 +7,7 @@
 //!   UDP input, recordings (as fast as possible or paced), the demo's simulated stream.
 //! - [`udp`], [`viewer`], [`queue`], [`latency`], [`signal`]: sockets, the viewer server (page +
 //!   WebSocket), the drop-oldest queue for slow consumers, latency percentiles, Ctrl-C.
+//! - [`mocap`]: live input from QTM (`qtm:HOST[:PORT]`) and NatNet servers, through `fingertrack-mocap`.
 //! - [`calibrate_live`]: `calibrate --live`, the guided calibration on a live stream.
 //! - [`run`]: the subcommands; `track`/`view` in [`track`], `demo` in [`demo`], `simulate` (and
 //!   the simulated session's options) in [`simulate`].
@@ -24,6 +25,7 @@ pub mod export;
 pub mod import;
 pub mod latency;
 pub mod live;
+pub mod mocap;
 pub mod queue;
 pub mod run;
 pub mod settings;

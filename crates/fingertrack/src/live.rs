@@ -125,6 +125,11 @@ impl Pipeline {
         &self.frame
     }
 
+    /// The frame to fill directly (sources that do not send DTrack datagrams), then [`Pipeline::track`].
+    pub fn frame_mut(&mut self) -> &mut Frame {
+        &mut self.frame
+    }
+
     /// The last result.
     pub fn result(&self) -> &FrameResult {
         &self.result

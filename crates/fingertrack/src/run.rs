@@ -50,7 +50,8 @@ pub struct CalibrateArgs {
     #[arg(long)]
     pub device: PathBuf,
     /// Recording (.dtrack) of the calibration motion, or with --live udp:ADDR:PORT to listen for
-    /// DTrack datagrams (a multicast group address joins the group).
+    /// DTrack datagrams (a multicast group address joins the group) or qtm:HOST[:PORT] to stream
+    /// from Qualisys Track Manager.
     #[arg(long)]
     pub input: String,
     /// Hand profile to write (TOML).
@@ -112,6 +113,17 @@ pub fn calibrate_frames(device: &DeviceConfig, frames: &[Frame]) -> Result<Profi
 }
 
 fn calibrate(a: &CalibrateArgs) -> Result<()> {
+    if let Some(m) = crate::mocap::MocapInput::parse(&a.input) {
+        let m = m?;
+        if !a.live {
+            return err(format!("--input {}: live input needs --live (the guided calibration)", a.input));
+        }
+        let (addr, done, thread) = crate::mocap::bridge(&m, &load_device(&a.device)?)?;
+        let result = crate::calibrate_live::calibrate_live(a, addr);
+        done.store(true, std::sync::atomic::Ordering::Relaxed);
+        let _ = thread.join();
+        return result;
+    }
     if let Some(addr) = a.input.strip_prefix("udp:") {
         if !a.live {
             return err(format!("--input {}: live input needs --live (the guided calibration)", a.input));

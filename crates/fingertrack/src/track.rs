@@ -21,7 +21,8 @@ pub struct TrackArgs {
     #[arg(long)]
     pub profile: PathBuf,
     /// A recording (.dtrack), or udp:ADDR:PORT to listen for DTrack datagrams (udp:0.0.0.0:5000
-    /// on every interface; a multicast group address such as udp:239.0.0.1:5000 joins the group).
+    /// on every interface; a multicast group address such as udp:239.0.0.1:5000 joins the group),
+    /// or qtm:HOST[:PORT] to stream from Qualisys Track Manager (docs/sources.md).
     #[arg(long)]
     pub input: String,
     /// Output, repeatable: a path ending in .jsonl (joints), .openxr.jsonl (the 26 OpenXR hand
@@ -68,6 +69,7 @@ pub struct ViewArgs {
 enum Input {
     Recording(PathBuf),
     Udp(SocketAddr),
+    Mocap(crate::mocap::MocapInput),
 }
 
 /// `fingertrack view`: `track` with the viewer on `--bind:--port` added to the outputs.
@@ -84,10 +86,14 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
         return err("track needs at least one --output (a .jsonl or .dtrack path, udp:HOST:PORT or ws:ADDR:PORT)");
     }
     let specs = a.outputs.iter().map(|s| SinkSpec::parse(s)).collect::<Result<Vec<_>>>()?;
-    let input = match a.input.strip_prefix("udp:") {
-        Some(addr) => Input::Udp(resolve("input udp:", addr)?),
-        None => Input::Recording(PathBuf::from(&a.input)),
+    let input = match (a.input.strip_prefix("udp:"), crate::mocap::MocapInput::parse(&a.input)) {
+        (_, Some(m)) => Input::Mocap(m?),
+        (Some(addr), None) => Input::Udp(resolve("input udp:", addr)?),
+        (None, None) => Input::Recording(PathBuf::from(&a.input)),
     };
+    if let Input::Mocap(m) = &input {
+        crate::mocap::check_args(m, a.rate)?;
+    }
     if let Some(rate) = a.rate {
         if matches!(input, Input::Udp(_)) {
             return err("--rate paces a recording; live udp: input arrives at its own rate");
@@ -104,7 +110,7 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
     let device = load_device(&a.device)?;
     let profile = load_profile(&a.profile)?;
     let tracker = Tracker::new(&device, &profile, settings).map_err(|e| CliError(format!("{}: {e}", a.profile.display())))?;
-    let live = matches!(input, Input::Udp(_)) || a.rate.is_some();
+    let live = matches!(input, Input::Udp(_) | Input::Mocap(_)) || a.rate.is_some();
     let delivery = if live { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };
     let mut sinks = Sinks::open(&specs, device.hands.len() as u32, delivery)?;
     sinks.set_openxr(&profile, openxr_axes, a.viewer_openxr);
@@ -124,6 +130,17 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
             let buffer = socket2::SockRef::from(&socket).recv_buffer_size().map(|b| format!(", receive buffer {} KiB", b / 1024)).unwrap_or_default();
             eprintln!("listening for DTrack datagrams on udp:{local}{buffer}; Ctrl-C ends with the summary");
             run_udp(&mut p, &socket, &stop, a.max_datagrams)?;
+            p.finish()?
+        }
+        Input::Mocap(m) => {
+            let mut src = m.open(&device);
+            let mut p = Pipeline::new(tracker, sinks, &m.name());
+            p.print_status = true;
+            if let Some(path) = &a.record {
+                p.record_to(path)?;
+            }
+            eprintln!("reading {}; Ctrl-C ends with the summary", m.name());
+            crate::mocap::run(&mut p, src.as_mut(), &stop, a.max_datagrams)?;
             p.finish()?
         }
         Input::Recording(path) => {

@@ -1,0 +1,125 @@
+//! `--input qtm:HOST[:PORT]` end to end: a simulated session served by the emulated QTM server
+//! (its hand target as the second of two 6D bodies, named in the device file; the finger points
+//! as unlabelled markers) is tracked live into `gl` datagrams byte for byte as tracking the same
+//! recording offline gives them, and `--record` keeps frames that replay identically.
+
+#[path = "../../fingertrack-mocap/tests/support/qtm_server.rs"]
+mod qtm_server;
+mod support;
+
+use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
+use qtm_server::{QtmFrame, Script};
+use std::io::BufReader;
+use std::path::Path;
+use support::{bin, tmpdir};
+
+fn datagrams(path: &Path) -> Vec<Vec<u8>> {
+    let mut r = RecordingReader::new(BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut out = Vec::new();
+    while let Some(d) = r.next_datagram().unwrap() {
+        out.push(d.to_vec());
+    }
+    out
+}
+
+fn frames(path: &Path) -> Vec<Frame> {
+    datagrams(path)
+        .iter()
+        .map(|d| {
+            let mut f = Frame::default();
+            parse_datagram(d, &mut f).unwrap();
+            f
+        })
+        .collect()
+}
+
+fn f32s<const N: usize>(v: [f64; N]) -> [f32; N] {
+    v.map(|x| x as f32)
+}
+
+fn run_ok(cmd: &mut std::process::Command) -> String {
+    let o = cmd.output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn qtm_input_tracks_as_the_recording_does_offline() {
+    let d = tmpdir("mocap", "qtm");
+    run_ok(bin().args(["simulate", "--out"]).arg(&d).args(["--seed", "5", "--duration", "3", "--slots", "passive"]));
+    run_ok(bin().args(["calibrate", "--device"]).arg(d.join("device.toml")).arg("--input").arg(d.join("calib.dtrack")).arg("--out").arg(d.join("profile.toml")));
+    let device = std::fs::read_to_string(d.join("device.toml")).unwrap();
+    let target: u32 = device.lines().find_map(|l| l.trim().strip_prefix("target = ")).expect("the device has a target").parse().unwrap();
+    let named = device.replacen(&format!("target = {target}"), &format!("target = {target}\nrigid_body = \"right hand\""), 1);
+    std::fs::write(d.join("qtm-device.toml"), named).unwrap();
+
+    let recorded = frames(&d.join("track.dtrack"));
+    let served: Vec<QtmFrame> = recorded
+        .iter()
+        .map(|f| QtmFrame {
+            number: f.number as u32,
+            timestamp_us: (f.ts.unwrap_or(0.0) * 1e6).round() as i64,
+            bodies: vec![Some(([1.0, 2.0, 3.0], [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])), f.body(target).map(|b| (f32s(b.position), f32s(b.rotation)))],
+            labelled: vec![],
+            unlabelled: f.markers.iter().map(|m| (f32s(m.position), m.id)).collect(),
+        })
+        .collect();
+    let server = qtm_server::start(Script { bodies: vec!["wand".into(), "right hand".into()], axis_upwards: "+Z".into(), frames: served, ..Script::default() });
+
+    let offline = d.join("offline.gl.dtrack");
+    run_ok(bin().args(["track", "--device"]).arg(d.join("device.toml")).arg("--profile").arg(d.join("profile.toml")).arg("--input").arg(d.join("track.dtrack")).arg("--output").arg(&offline));
+    let live = d.join("live.gl.dtrack");
+    let stderr = run_ok(
+        bin()
+            .args(["track", "--device"])
+            .arg(d.join("qtm-device.toml"))
+            .arg("--profile")
+            .arg(d.join("profile.toml"))
+            .arg("--input")
+            .arg(format!("qtm:127.0.0.1:{}", server.port))
+            .arg("--output")
+            .arg(&live)
+            .arg("--record")
+            .arg(d.join("rec.dtrack"))
+            .arg("--max-datagrams")
+            .arg(recorded.len().to_string()),
+    );
+    assert!(stderr.contains("connected (RT protocol 1.25); 6D bodies: wand, right hand"), "{stderr}");
+    let (a, b) = (datagrams(&offline), datagrams(&live));
+    assert_eq!(a.len(), recorded.len());
+    assert_eq!(a, b, "live gl datagrams equal the offline ones");
+    // The recording holds the frames as tracked: the same as the session's, body quality aside
+    // (QTM's 6D carries none).
+    let mut want = recorded.clone();
+    for f in &mut want {
+        f.bodies.retain(|b| b.id == target);
+        for b in &mut f.bodies {
+            b.quality = 1.0;
+        }
+        for m in &mut f.markers {
+            m.quality = 1.0;
+        }
+    }
+    let mut got = frames(&d.join("rec.dtrack"));
+    for f in &mut got {
+        f.bodies_calibrated = None;
+    }
+    for f in &mut want {
+        f.bodies_calibrated = None;
+        f.ts2 = None;
+    }
+    assert_eq!(got, want);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn mocap_input_errors_are_clear() {
+    let d = tmpdir("mocap", "errors");
+    let o = bin().args(["track", "--device", "x.toml", "--profile", "p.toml", "--input", "qtm:host:port", "--output", "o.jsonl"]).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("expected HOST or HOST:PORT"), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = bin().args(["calibrate", "--device", "x.toml", "--input", "qtm:127.0.0.1", "--out"]).arg(d.join("p.toml")).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("live input needs --live"), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = std::fs::remove_dir_all(&d);
+}
