@@ -17,6 +17,8 @@
 #![warn(missing_docs)]
 
 pub mod map;
+pub mod natnet;
+pub mod natnet_client;
 pub mod qtm;
 pub mod qtm_client;
 pub mod stats;
