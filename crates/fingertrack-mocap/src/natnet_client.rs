@@ -114,8 +114,10 @@ impl NatNetClient {
         s.set_reuse_address(true).map_err(what)?;
         let _ = s.set_recv_buffer_size(4 << 20);
         s.bind(&SocketAddr::V4(SocketAddrV4::new(Ipv4Addr::UNSPECIFIED, self.config.local_port)).into()).map_err(what)?;
-        if let Some(group) = self.config.multicast {
-            s.join_multicast_v4(&group, &Ipv4Addr::UNSPECIFIED).map_err(what)?;
+        if let Some(group) = self.config.multicast
+            && let Err(e) = s.join_multicast_v4(&group, &Ipv4Addr::UNSPECIFIED)
+        {
+            self.stats.say(format!("{}: cannot join the multicast group {group} ({e}); receiving unicast frames only", self.name));
         }
         self.socket = Some(s.into());
         self.server = Some(server);

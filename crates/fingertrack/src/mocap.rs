@@ -1,11 +1,12 @@
-//! `--input qtm:HOST[:PORT]`: live frames from another mocap system's server
-//! (`fingertrack-mocap`), fed into the same [`Pipeline`] as DTrack datagrams.
+//! `--input qtm:HOST[:PORT]` and `--input natnet:SERVER[:PORT]`: live frames from another mocap
+//! system's server (`fingertrack-mocap`), fed into the same [`Pipeline`] as DTrack datagrams.
 
 use crate::live::Pipeline;
 use crate::udp::POLL;
 use crate::{CliError, Result, err};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_dtrack::Frame;
+use fingertrack_mocap::natnet_client::{NatNetClient, NatNetConfig};
 use fingertrack_mocap::qtm_client::QtmClient;
 use fingertrack_mocap::{HandBinding, MocapSource, StreamMapping, UpAxis};
 use std::net::{SocketAddr, UdpSocket};
@@ -18,11 +19,17 @@ use std::time::Instant;
 pub enum MocapInput {
     /// `qtm:HOST[:PORT]` (default port 22223, QTM's little-endian RT port).
     Qtm { host: String, port: u16 },
+    /// `natnet:SERVER[:PORT]` (default command port 1510; frames by multicast on 239.255.42.99,
+    /// data port 1511, or unicast to the same socket).
+    NatNet { host: String, port: u16 },
 }
 
 impl MocapInput {
     /// `Some` when `input` has a mocap prefix (`qtm:`), with the parsed address or its error.
     pub fn parse(input: &str) -> Option<Result<MocapInput>> {
+        if let Some(rest) = input.strip_prefix("natnet:") {
+            return Some(host_port(input, rest, fingertrack_mocap::natnet::COMMAND_PORT).map(|(host, port)| MocapInput::NatNet { host, port }));
+        }
         let rest = input.strip_prefix("qtm:")?;
         Some(host_port(input, rest, fingertrack_mocap::qtm::DEFAULT_PORT).map(|(host, port)| MocapInput::Qtm { host, port }))
     }
@@ -31,14 +38,16 @@ impl MocapInput {
     pub fn name(&self) -> String {
         match self {
             MocapInput::Qtm { host, port } => format!("qtm:{host}:{port}"),
+            MocapInput::NatNet { host, port } => format!("natnet:{host}:{port}"),
         }
     }
 
     /// The client, with the device's rigid-body names and labelled markers and its `[stream]`
-    /// units and axes (QTM: mm, room as sent).
+    /// units and axes (QTM: mm; NatNet: metres; the room as sent).
     pub fn open(&self, device: &DeviceConfig) -> Box<dyn MocapSource + Send> {
         match self {
             MocapInput::Qtm { host, port } => Box::new(QtmClient::new(host, *port, mapping(device, 1.0))),
+            MocapInput::NatNet { host, port } => Box::new(NatNetClient::new(NatNetConfig::motive(host, *port), mapping(device, 1000.0))),
         }
     }
 }
@@ -165,6 +174,7 @@ mod tests {
         assert!(MocapInput::parse("qtm:").unwrap().is_err());
         assert!(MocapInput::parse("qtm:host:port").unwrap().is_err());
         assert!(MocapInput::parse("qtm:host:0").unwrap().is_err());
+        assert_eq!(MocapInput::parse("natnet:motive-pc").unwrap().unwrap(), MocapInput::NatNet { host: "motive-pc".into(), port: 1510 });
         assert!(MocapInput::parse("udp:0.0.0.0:5000").is_none());
         assert!(MocapInput::parse("take.dtrack").is_none());
     }

@@ -50,8 +50,8 @@ pub struct CalibrateArgs {
     #[arg(long)]
     pub device: PathBuf,
     /// Recording (.dtrack) of the calibration motion, or with --live udp:ADDR:PORT to listen for
-    /// DTrack datagrams (a multicast group address joins the group) or qtm:HOST[:PORT] to stream
-    /// from Qualisys Track Manager.
+    /// DTrack datagrams (a multicast group address joins the group), or qtm:HOST[:PORT] /
+    /// natnet:SERVER[:PORT] to stream from Qualisys Track Manager or OptiTrack Motive.
     #[arg(long)]
     pub input: String,
     /// Hand profile to write (TOML).

@@ -22,7 +22,8 @@ pub struct TrackArgs {
     pub profile: PathBuf,
     /// A recording (.dtrack), or udp:ADDR:PORT to listen for DTrack datagrams (udp:0.0.0.0:5000
     /// on every interface; a multicast group address such as udp:239.0.0.1:5000 joins the group),
-    /// or qtm:HOST[:PORT] to stream from Qualisys Track Manager (docs/sources.md).
+    /// or qtm:HOST[:PORT] / natnet:SERVER[:PORT] to stream from Qualisys Track Manager or
+    /// OptiTrack Motive (docs/sources.md).
     #[arg(long)]
     pub input: String,
     /// Output, repeatable: a path ending in .jsonl (joints), .openxr.jsonl (the 26 OpenXR hand

@@ -1,8 +1,12 @@
 //! `--input qtm:HOST[:PORT]` end to end: a simulated session served by the emulated QTM server
 //! (its hand target as the second of two 6D bodies, named in the device file; the finger points
 //! as unlabelled markers) is tracked live into `gl` datagrams byte for byte as tracking the same
-//! recording offline gives them, and `--record` keeps frames that replay identically.
+//! recording offline gives them, and `--record` keeps frames that replay identically. The same
+//! session from an emulated Motive (NatNet 3.1, metres, quaternions) tracks within 0.01 mm of
+//! the offline result (32-bit quaternions do not carry the recording's rotation exactly).
 
+#[path = "../../fingertrack-mocap/tests/support/natnet_server.rs"]
+mod natnet_server;
 #[path = "../../fingertrack-mocap/tests/support/qtm_server.rs"]
 mod qtm_server;
 mod support;
@@ -37,6 +41,23 @@ fn f32s<const N: usize>(v: [f64; N]) -> [f32; N] {
     v.map(|x| x as f32)
 }
 
+/// simulate + calibrate into `d`; the target id of the device.
+fn session(d: &Path) -> u32 {
+    run_ok(bin().args(["simulate", "--out"]).arg(d).args(["--seed", "5", "--duration", "3", "--slots", "passive"]));
+    run_ok(bin().args(["calibrate", "--device"]).arg(d.join("device.toml")).arg("--input").arg(d.join("calib.dtrack")).arg("--out").arg(d.join("profile.toml")));
+    let device = std::fs::read_to_string(d.join("device.toml")).unwrap();
+    let target: u32 = device.lines().find_map(|l| l.trim().strip_prefix("target = ")).expect("the device has a target").parse().unwrap();
+    let named = device.replacen(&format!("target = {target}"), &format!("target = {target}\nrigid_body = \"right hand\""), 1);
+    std::fs::write(d.join("named-device.toml"), named).unwrap();
+    target
+}
+
+fn offline_gl(d: &Path) -> Vec<Vec<u8>> {
+    let offline = d.join("offline.gl.dtrack");
+    run_ok(bin().args(["track", "--device"]).arg(d.join("device.toml")).arg("--profile").arg(d.join("profile.toml")).arg("--input").arg(d.join("track.dtrack")).arg("--output").arg(&offline));
+    datagrams(&offline)
+}
+
 fn run_ok(cmd: &mut std::process::Command) -> String {
     let o = cmd.output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -46,12 +67,7 @@ fn run_ok(cmd: &mut std::process::Command) -> String {
 #[test]
 fn qtm_input_tracks_as_the_recording_does_offline() {
     let d = tmpdir("mocap", "qtm");
-    run_ok(bin().args(["simulate", "--out"]).arg(&d).args(["--seed", "5", "--duration", "3", "--slots", "passive"]));
-    run_ok(bin().args(["calibrate", "--device"]).arg(d.join("device.toml")).arg("--input").arg(d.join("calib.dtrack")).arg("--out").arg(d.join("profile.toml")));
-    let device = std::fs::read_to_string(d.join("device.toml")).unwrap();
-    let target: u32 = device.lines().find_map(|l| l.trim().strip_prefix("target = ")).expect("the device has a target").parse().unwrap();
-    let named = device.replacen(&format!("target = {target}"), &format!("target = {target}\nrigid_body = \"right hand\""), 1);
-    std::fs::write(d.join("qtm-device.toml"), named).unwrap();
+    let target = session(&d);
 
     let recorded = frames(&d.join("track.dtrack"));
     let served: Vec<QtmFrame> = recorded
@@ -66,13 +82,12 @@ fn qtm_input_tracks_as_the_recording_does_offline() {
         .collect();
     let server = qtm_server::start(Script { bodies: vec!["wand".into(), "right hand".into()], axis_upwards: "+Z".into(), frames: served, ..Script::default() });
 
-    let offline = d.join("offline.gl.dtrack");
-    run_ok(bin().args(["track", "--device"]).arg(d.join("device.toml")).arg("--profile").arg(d.join("profile.toml")).arg("--input").arg(d.join("track.dtrack")).arg("--output").arg(&offline));
+    let a = offline_gl(&d);
     let live = d.join("live.gl.dtrack");
     let stderr = run_ok(
         bin()
             .args(["track", "--device"])
-            .arg(d.join("qtm-device.toml"))
+            .arg(d.join("named-device.toml"))
             .arg("--profile")
             .arg(d.join("profile.toml"))
             .arg("--input")
@@ -85,7 +100,7 @@ fn qtm_input_tracks_as_the_recording_does_offline() {
             .arg(recorded.len().to_string()),
     );
     assert!(stderr.contains("connected (RT protocol 1.25); 6D bodies: wand, right hand"), "{stderr}");
-    let (a, b) = (datagrams(&offline), datagrams(&live));
+    let b = datagrams(&live);
     assert_eq!(a.len(), recorded.len());
     assert_eq!(a, b, "live gl datagrams equal the offline ones");
     // The recording holds the frames as tracked: the same as the session's, body quality aside
@@ -109,6 +124,73 @@ fn qtm_input_tracks_as_the_recording_does_offline() {
         f.ts2 = None;
     }
     assert_eq!(got, want);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn natnet_input_tracks_within_a_hundredth_of_a_millimetre_of_the_recording() {
+    let d = tmpdir("mocap", "natnet");
+    let target = session(&d);
+    let recorded = frames(&d.join("track.dtrack"));
+    let served: Vec<natnet_server::NnFrame> = recorded
+        .iter()
+        .map(|f| {
+            let bodies = f
+                .body(target)
+                .map(|b| {
+                    let m = glam::DMat3::from_cols_array(&b.rotation);
+                    let q = glam::DQuat::from_mat3(&m).normalize();
+                    natnet_server::NnBody { id: 4, position: b.position.map(|v| (v / 1000.0) as f32), orientation: [q.x, q.y, q.z, q.w].map(|v| v as f32), tracked: true }
+                })
+                .into_iter()
+                .collect();
+            natnet_server::NnFrame {
+                number: f.number as i32,
+                timestamp: f.ts.unwrap_or(0.0),
+                marker_sets: vec![],
+                unlabelled: f.markers.iter().map(|m| (m.id as i32 & 0xffff, m.position.map(|v| (v / 1000.0) as f32))).collect(),
+                labelled: vec![],
+                bodies,
+            }
+        })
+        .collect();
+    let server = natnet_server::start(natnet_server::Script { version: (3, 1), rigid_bodies: vec![("right hand".into(), 4)], frames: served, ..Default::default() });
+    let a = offline_gl(&d);
+    let live = d.join("live.gl.dtrack");
+    let stderr = run_ok(
+        bin()
+            .args(["track", "--device"])
+            .arg(d.join("named-device.toml"))
+            .arg("--profile")
+            .arg(d.join("profile.toml"))
+            .arg("--input")
+            .arg(format!("natnet:127.0.0.1:{}", server.port))
+            .arg("--output")
+            .arg(&live)
+            .arg("--max-datagrams")
+            .arg(recorded.len().to_string()),
+    );
+    assert!(stderr.contains("streaming NatNet 3.1") && stderr.contains("right hand (id 4)"), "{stderr}");
+    let b = datagrams(&live);
+    assert_eq!(a.len(), b.len());
+    let mut tracked = 0;
+    for (x, y) in a.iter().zip(&b) {
+        let (x, y) = (fingertrack_dtrack::parse_gl_datagram(x).unwrap(), fingertrack_dtrack::parse_gl_datagram(y).unwrap());
+        assert_eq!((x.frame, x.hands.len()), (y.frame, y.hands.len()));
+        for (h, k) in x.hands.iter().zip(&y.hands) {
+            assert_eq!(h.quality >= 0.0, k.quality >= 0.0, "frame {}", x.frame);
+            tracked += usize::from(h.quality >= 0.0);
+            for i in 0..3 {
+                assert!((h.position[i] - k.position[i]).abs() <= 0.01, "frame {}", x.frame);
+            }
+            for (f, g) in h.fingers.iter().zip(&k.fingers) {
+                for i in 0..3 {
+                    assert!((f.tip[i] - g.tip[i]).abs() <= 0.01, "frame {}: {:?} vs {:?}", x.frame, f.tip, g.tip);
+                }
+            }
+        }
+    }
+    assert!(tracked > a.len() / 2, "the hand is tracked: {tracked} of {}", a.len());
     let _ = std::fs::remove_dir_all(&d);
 }
 
