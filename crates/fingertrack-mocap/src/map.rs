@@ -96,6 +96,14 @@ impl StreamMapping {
         self.hands.iter().any(|h| h.labelled.iter().any(|l| l == label))
     }
 
+    /// True when some hand takes the labelled marker `label` of the marker set `set`, named as
+    /// `label` or `set:label`.
+    pub fn takes_label_in(&self, set: &str, label: &str) -> bool {
+        self.hands.iter().flat_map(|h| &h.labelled).any(|l| {
+            l == label || l.strip_prefix(set).and_then(|r| r.strip_prefix(':')) == Some(label)
+        })
+    }
+
     /// The rigid-body names the hands ask for that are not among `available` (for a message).
     pub fn missing_bodies(&self, available: &[String]) -> Vec<String> {
         self.hands.iter().filter_map(|h| h.rigid_body.as_ref()).filter(|n| !available.contains(n)).cloned().collect()
@@ -175,6 +183,8 @@ mod tests {
         assert_eq!(by_index.target_of(Some("x"), 1), Some(1));
         assert_eq!(by_index.target_of(None, 0), None);
         assert!(m.takes_label("tip") && !m.takes_label("elbow"));
+        let set = StreamMapping { hands: vec![HandBinding { target: 1, rigid_body: None, labelled: vec!["Hand:tip".into()] }], ..m.clone() };
+        assert!(set.takes_label_in("Hand", "tip") && !set.takes_label_in("Other", "tip") && m.takes_label_in("Any", "tip"));
         assert_eq!(m.missing_bodies(&["x".into()]), vec!["hand".to_string()]);
     }
 

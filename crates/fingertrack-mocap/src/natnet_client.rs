@@ -257,8 +257,7 @@ impl NatNetClient {
             for (set, positions) in d.marker_sets.iter().take(d.marker_set_count) {
                 let Some((_, marker_names)) = n.marker_sets.iter().find(|(s, _)| s == set) else { continue };
                 for (k, (label, p)) in marker_names.iter().zip(positions).enumerate() {
-                    let taken = self.mapping.takes_label(label) || self.mapping.takes_label(&format!("{set}:{label}"));
-                    if taken && p.iter().all(|v| v.is_finite()) && *p != [0.0; 3] {
+                    if self.mapping.takes_label_in(set, label) && p.iter().all(|v| v.is_finite()) && *p != [0.0; 3] {
                         self.mapping.push_marker(frame, 1 + k as u32, p.map(f64::from));
                     }
                 }

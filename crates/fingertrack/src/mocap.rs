@@ -88,13 +88,19 @@ pub fn mapping(device: &DeviceConfig, default_unit_mm: f64) -> StreamMapping {
 }
 
 /// Copies the client's counters into the pipeline's input counters and prints its messages.
-fn report(p: &mut Pipeline, src: &mut dyn MocapSource) {
+/// `seen` is the count of problems already copied (the reasons are copied only when it changes).
+fn report(p: &mut Pipeline, src: &mut dyn MocapSource, seen: &mut u64) {
     for m in src.take_messages() {
         eprintln!("{m}");
     }
     let s = src.stats();
     p.input.datagrams = s.packets;
     p.input.datagrams_rejected = s.rejected;
+    let problems = s.rejected + s.connection_failures + s.dropped + s.out_of_order + s.reconnects;
+    if problems == *seen {
+        return;
+    }
+    *seen = problems;
     p.input.reasons = s.reasons.clone();
     for (what, n) in [("frames lost (frame-number gaps)", s.dropped), ("frames out of order (skipped)", s.out_of_order), ("reconnects", s.reconnects)] {
         if n > 0 {
@@ -104,23 +110,27 @@ fn report(p: &mut Pipeline, src: &mut dyn MocapSource) {
 }
 
 /// Reads frames from `src` until `stop` is set or `max_frames` were tracked; each frame is
-/// recorded (as a DTrack datagram, if asked), tracked and sent to the sinks before the next one
-/// is read. Connection problems never end the run: the client reconnects with back-off.
-pub fn run(p: &mut Pipeline, src: &mut dyn MocapSource, stop: &AtomicBool, max_frames: Option<u64>) -> Result<()> {
+/// recorded (as a DTrack datagram, when `record`), tracked and sent to the sinks before the next
+/// one is read. Connection problems never end the run: the client reconnects with back-off.
+pub fn run(p: &mut Pipeline, src: &mut dyn MocapSource, stop: &AtomicBool, max_frames: Option<u64>, record: bool) -> Result<()> {
     let mut frames = 0u64;
     let mut datagram = Vec::new();
+    let mut seen = 0;
     while !stop.load(Ordering::Relaxed) && max_frames.is_none_or(|m| frames < m) {
         if let Some(arrival) = src.poll(p.frame_mut(), POLL) {
             frames += 1;
-            datagram.clear();
-            fingertrack_dtrack::write_frame(&mut datagram, p.frame());
-            p.record(&datagram)?;
+            if record {
+                datagram.clear();
+                fingertrack_dtrack::write_frame(&mut datagram, p.frame());
+                p.record(&datagram)?;
+            }
             p.track(arrival)?;
         }
-        report(p, src);
+        report(p, src, &mut seen);
         p.tick(Instant::now());
     }
-    report(p, src);
+    seen = u64::MAX;
+    report(p, src, &mut seen);
     Ok(())
 }
 

@@ -141,7 +141,7 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
                 p.record_to(path)?;
             }
             eprintln!("reading {}; Ctrl-C ends with the summary", m.name());
-            crate::mocap::run(&mut p, src.as_mut(), &stop, a.max_datagrams)?;
+            crate::mocap::run(&mut p, src.as_mut(), &stop, a.max_datagrams, a.record.is_some())?;
             p.finish()?
         }
         Input::Recording(path) => {

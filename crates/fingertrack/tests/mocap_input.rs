@@ -195,6 +195,52 @@ fn natnet_input_tracks_within_a_hundredth_of_a_millimetre_of_the_recording() {
 }
 
 #[test]
+fn calibrate_live_reads_qtm() {
+    let d = tmpdir("mocap", "calibrate");
+    let target = session(&d);
+    let calib = frames(&d.join("calib.dtrack"));
+    let served: Vec<QtmFrame> = calib
+        .iter()
+        .map(|f| QtmFrame {
+            number: f.number as u32,
+            timestamp_us: (f.ts.unwrap_or(0.0) * 1e6).round() as i64,
+            bodies: vec![f.body(target).map(|b| (f32s(b.position), f32s(b.rotation)))],
+            labelled: vec![],
+            unlabelled: f.markers.iter().map(|m| (f32s(m.position), m.id)).collect(),
+        })
+        .collect();
+    // The stream starts after a pause (the live calibration opens its socket first), then plays
+    // the calibration motion at about 1 kHz.
+    let mut plan = vec![qtm_server::Step::Sleep(std::time::Duration::from_millis(700))];
+    plan.extend((0..served.len()).map(qtm_server::Step::Frame));
+    let n = served.len();
+    let server = qtm_server::start(Script {
+        bodies: vec!["right hand".into()],
+        axis_upwards: "+Z".into(),
+        frames: served,
+        plans: vec![plan],
+        pace: Some(std::time::Duration::from_millis(1)),
+        ..Script::default()
+    });
+    let out = d.join("live-profile.toml");
+    let stderr = run_ok(
+        bin()
+            .args(["calibrate", "--live", "--device"])
+            .arg(d.join("named-device.toml"))
+            .arg("--input")
+            .arg(format!("qtm:127.0.0.1:{}", server.port))
+            .arg("--out")
+            .arg(&out)
+            .args(["--timeout", "30", "--max-datagrams"])
+            .arg(n.to_string()),
+    );
+    assert!(stderr.contains("connected (RT protocol 1.25)"), "{stderr}");
+    let profile = fingertrack_core::profile::Profile::from_toml_str(&std::fs::read_to_string(&out).expect("a profile is written")).unwrap();
+    assert_eq!(profile.hands[0].name, "right");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn mocap_input_errors_are_clear() {
     let d = tmpdir("mocap", "errors");
     let o = bin().args(["track", "--device", "x.toml", "--profile", "p.toml", "--input", "qtm:host:port", "--output", "o.jsonl"]).output().unwrap();
