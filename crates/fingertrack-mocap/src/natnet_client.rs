@@ -65,6 +65,7 @@ pub struct NatNetClient {
     last_from_server: Instant,
     last_keep_alive: Instant,
     connections: u64,
+    unanswered: bool,
 }
 
 impl NatNetClient {
@@ -88,6 +89,7 @@ impl NatNetClient {
             last_from_server: now,
             last_keep_alive: now,
             connections: 0,
+            unanswered: false,
         }
     }
 
@@ -135,6 +137,13 @@ impl NatNetClient {
     }
 
     fn ask(&mut self) {
+        if self.unanswered {
+            self.stats.connection_failed(
+                "no answer from the server",
+                format!("{}: no server info after connect (is Motive streaming, with this command port?); asking again in {:.2} s", self.name, self.backoff.as_secs_f64()),
+            );
+        }
+        self.unanswered = true;
         self.send(id::CONNECT, b"Ping\0");
         self.next_attempt = Instant::now() + self.backoff;
         self.backoff = (self.backoff * 2).min(MAX_BACKOFF);
@@ -164,6 +173,7 @@ impl NatNetClient {
                 Ok(info) => {
                     let v = info.version();
                     if !v.is_supported() {
+                        self.unanswered = false;
                         self.stats.reject("unknown NatNet version", format!("{}: {}", self.name, NatNetError::UnknownVersion(v)));
                         return false;
                     }
@@ -173,6 +183,7 @@ impl NatNetClient {
                         self.stats.say(format!("{}: connected to {} {}.{}.{} streaming NatNet {v}", self.name, info.application, a[0], a[1], a[2]));
                     }
                     self.version = Some(v);
+                    self.unanswered = false;
                     self.connections += 1;
                     if self.connections > 1 {
                         self.stats.reconnects += 1;

@@ -20,7 +20,7 @@ pub const MIN_BACKOFF: Duration = Duration::from_millis(250);
 /// Longest wait between connection attempts.
 pub const MAX_BACKOFF: Duration = Duration::from_secs(5);
 /// How long the connection and each answer of the handshake may take.
-pub const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(3);
+pub const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(2);
 /// A streaming connection silent this long is reopened (QTM sends every frame, or "no more
 /// data" packets when nothing is measured).
 pub const SILENCE: Duration = Duration::from_secs(10);

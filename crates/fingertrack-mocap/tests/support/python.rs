@@ -21,6 +21,9 @@ fn target_dir() -> PathBuf {
 
 /// The directory holding `package==version`, installed on first use.
 pub fn installed(package: &str, version: &str) -> PathBuf {
+    // One install at a time within this test process (other processes: see the module doc).
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let root = target_dir().join("python-oracles");
     let dir = root.join(format!("{package}-{version}"));
     if dir.join(".complete").is_file() {
