@@ -221,6 +221,9 @@ fn serve(mut s: TcpStream, script: &Script, connection: usize, stop: &AtomicBool
     s.write_all(&text_packet(1, "QTM RT Interface connected"))?;
     let versions: Vec<String> = if script.versions.is_empty() { vec!["1.25".into()] } else { script.versions.clone() };
     while let Some(cmd) = read_command(&mut s, stop) {
+        if std::env::var_os("FINGERTRACK_EMULATOR_LOG").is_some() {
+            eprintln!("emulated QTM: {cmd:?}");
+        }
         let lower = cmd.to_ascii_lowercase();
         let words: Vec<&str> = lower.split_whitespace().collect();
         match words.first().copied() {
