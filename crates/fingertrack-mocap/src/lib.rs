@@ -3,6 +3,9 @@
 //! - [`qtm`]: the Qualisys Track Manager real-time protocol (TCP, binary little-endian packets):
 //!   the pure packet codec, and [`qtm_client::QtmClient`], the client with its connection,
 //!   version negotiation, XML parameters and streaming of `6D`, `3D` and `3DNoLabels`.
+//! - [`natnet`]: OptiTrack's NatNet (Motive), UDP: the pure message codecs for NatNet 2.x, 3.x and
+//!   4.x, and [`natnet_client::NatNetClient`], the client with its connect, server info, model
+//!   definitions (names → ids) and frames by multicast or unicast.
 //! - [`map`]: what of a stream becomes the frame the tracker reads: the hand's rigid body by its
 //!   name in that system (or by index/id), labelled markers taken by name, unlabelled markers as
 //!   they come, units and up axis converted, values at DTrack's resolution (1 µm, 1e-6).

@@ -269,6 +269,9 @@ pub fn start(script: Script) -> Server {
                 continue;
             }
             let id = u16::from_le_bytes([buf[0], buf[1]]);
+            if std::env::var_os("FINGERTRACK_EMULATOR_LOG").is_some() {
+                eprintln!("emulated Motive: message {id} ({n} bytes) from {from}");
+            }
             match id {
                 0 => {
                     c.fetch_add(1, Ordering::Relaxed);
