@@ -66,6 +66,7 @@ pub struct NatNetClient {
     last_keep_alive: Instant,
     connections: u64,
     unanswered: bool,
+    unknown_body: bool,
 }
 
 impl NatNetClient {
@@ -90,6 +91,7 @@ impl NatNetClient {
             last_keep_alive: now,
             connections: 0,
             unanswered: false,
+            unknown_body: false,
         }
     }
 
@@ -214,6 +216,12 @@ impl NatNetClient {
                 };
                 match natnet::parse_frame(payload, v, &mut self.data) {
                     Ok(()) => {
+                        // A rigid body the definitions do not name: ask for them again.
+                        if let Some(d) = &self.descriptions
+                            && self.data.bodies.iter().any(|b| d.body_name(b.id).is_none())
+                        {
+                            self.unknown_body = true;
+                        }
                         if self.stats.sequence(u64::from(self.data.number as u32)) {
                             self.to_frame(frame);
                             self.stats.frames += 1;
@@ -315,7 +323,7 @@ impl MocapSource for NatNetClient {
             if self.version.is_some() && now.duration_since(self.last_keep_alive) >= KEEP_ALIVE {
                 self.last_keep_alive = now;
                 self.send(id::KEEP_ALIVE, b"");
-                if self.descriptions.is_none() {
+                if self.descriptions.is_none() || std::mem::take(&mut self.unknown_body) {
                     self.send(id::REQUEST_MODEL_DEF, b"");
                 }
             }

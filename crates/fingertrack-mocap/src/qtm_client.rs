@@ -45,6 +45,7 @@ pub struct QtmClient {
     last_bytes: Instant,
     told_no_data: bool,
     version: Option<&'static str>,
+    refresh_parameters: bool,
 }
 
 impl QtmClient {
@@ -68,6 +69,7 @@ impl QtmClient {
             last_bytes: now,
             told_no_data: false,
             version: None,
+            refresh_parameters: false,
         }
     }
 
@@ -235,13 +237,24 @@ impl QtmClient {
                 let event = self.buf.get(qtm::HEADER).copied().unwrap_or(0);
                 if matches!(event, 2 | 12) {
                     self.stats.say(format!("{}: QTM {}", self.name, if event == 2 { "closes the connection" } else { "is shutting down" }));
+                } else {
+                    // A new measurement, playback or changed settings: the names may have changed.
+                    self.refresh_parameters = true;
+                }
+            }
+            PacketType::Xml => {
+                let params = qtm::parse_parameters(&qtm::text(&self.buf[qtm::HEADER..size]));
+                if params != self.params {
+                    self.params = params;
+                    let version = self.version.unwrap_or("?");
+                    self.report_mapping(version);
                 }
             }
             PacketType::Error => {
                 let text = qtm::text(&self.buf[qtm::HEADER..size]);
                 self.stats.reject("error from QTM", format!("{}: {text}", self.name));
             }
-            PacketType::Command | PacketType::Xml | PacketType::Other(_) => {}
+            PacketType::Command | PacketType::Other(_) => {}
         }
         delivered
     }
@@ -308,6 +321,12 @@ impl MocapSource for QtmClient {
                 Ok(Some((size, kind))) if self.buf.len() >= size => {
                     let delivered = self.handle(size, kind, frame);
                     self.buf.drain(..size);
+                    if std::mem::take(&mut self.refresh_parameters)
+                        && let Err((reason, detail)) = self.send("GetParameters 3D 6D")
+                    {
+                        self.drop_connection(reason, detail);
+                        return None;
+                    }
                     if delivered {
                         return Some(self.last_bytes);
                     }

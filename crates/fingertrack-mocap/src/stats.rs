@@ -6,6 +6,10 @@ use std::fmt;
 /// How many problems are reported as messages before only counting them.
 pub const MAX_MESSAGES: u64 = 10;
 
+/// A frame number this far or more below the last one starts the count anew (the system started
+/// a new measurement or looped a playback); closer below, the frame is late (out of order).
+pub const RESTART_WINDOW: u64 = 100;
+
 /// What a client received and what went wrong, by reason.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StreamStats {
@@ -21,6 +25,8 @@ pub struct StreamStats {
     pub out_of_order: u64,
     /// Connections opened after the first.
     pub reconnects: u64,
+    /// Times the frame numbers started again lower (a new measurement, a looped playback).
+    pub restarts: u64,
     /// Connection attempts that failed, or connections that broke.
     pub connection_failures: u64,
     /// Reason → count, over rejections and connection failures.
@@ -64,9 +70,16 @@ impl StreamStats {
     }
 
     /// Checks a frame number against the last one delivered: gaps are counted as dropped, a
-    /// number not above the last as out of order. True when the frame is to be delivered.
+    /// number not above the last as out of order, one [`RESTART_WINDOW`] or more below it as a
+    /// restart of the count. True when the frame is to be delivered.
     pub fn sequence(&mut self, number: u64) -> bool {
         match self.last_frame {
+            Some(last) if number + RESTART_WINDOW <= last => {
+                self.restarts += 1;
+                *self.reasons.entry("frame numbers started again".into()).or_default() += 1;
+                self.last_frame = Some(number);
+                true
+            }
             Some(last) if number <= last => {
                 self.out_of_order += 1;
                 false
@@ -117,6 +130,12 @@ mod tests {
         assert_eq!((s.dropped, s.out_of_order), (3, 2));
         s.restart_sequence();
         assert!(s.sequence(1));
+        // A new measurement: numbers far below the last start the count again.
+        assert!(s.sequence(5000));
+        assert!(!s.sequence(4901)); // 99 below: late
+        assert!(s.sequence(4900)); // 100 below: a restart
+        assert!(s.sequence(4901));
+        assert_eq!((s.restarts, s.out_of_order), (1, 3));
     }
 
     #[test]

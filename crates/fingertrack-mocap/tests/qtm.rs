@@ -324,3 +324,24 @@ fn a_y_up_room_in_metres_is_converted_as_the_device_says() {
     // Sent (100, −50.25, 900.125) "metres", y-up → (100, −900.125, −50.25) m → mm.
     assert_eq!(got[0].bodies[0].position, [100_000.0, -900_125.0, -50_250.0]);
 }
+
+#[test]
+fn a_new_measurement_starts_the_frame_numbers_again() {
+    let mut s = script();
+    // The first five frames again, numbered from 1 as a new QTM measurement numbers them.
+    let again: Vec<QtmFrame> = s.frames[..5].iter().enumerate().map(|(k, f)| QtmFrame { number: 1 + k as u32, ..f.clone() }).collect();
+    let first_again = s.frames.len();
+    s.frames.extend(again);
+    let mut plan = frames(0..5);
+    plan.push(Step::Raw(qtm_server::packet(6, &[3]))); // event: capture started
+    plan.extend(frames(first_again..first_again + 5));
+    let server = qtm_server::start(Script { plans: vec![plan], ..s });
+    let mut client = QtmClient::new("127.0.0.1", server.port, mapping());
+    let got = read_frames(&mut client, 10, Duration::from_secs(5));
+    assert_eq!(got.iter().map(|f| f.number).collect::<Vec<_>>(), vec![1000, 1001, 1002, 1003, 1004, 1, 2, 3, 4, 5]);
+    // The event made the client ask for the parameters again; their answer is read, not rejected.
+    let mut frame = Frame::default();
+    let _ = client.poll(&mut frame, Duration::from_millis(300));
+    let st = client.stats();
+    assert_eq!((st.restarts, st.out_of_order, st.rejected), (1, 0, 0), "{}", st.summary());
+}

@@ -96,7 +96,7 @@ fn report(p: &mut Pipeline, src: &mut dyn MocapSource, seen: &mut u64) {
     let s = src.stats();
     p.input.datagrams = s.packets;
     p.input.datagrams_rejected = s.rejected;
-    let problems = s.rejected + s.connection_failures + s.dropped + s.out_of_order + s.reconnects;
+    let problems = s.rejected + s.connection_failures + s.dropped + s.out_of_order + s.reconnects + s.restarts;
     if problems == *seen {
         return;
     }
