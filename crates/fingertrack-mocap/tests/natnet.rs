@@ -47,8 +47,12 @@ import json, sys, time
 from natnet import NatNetClient
 
 port, wanted = int(sys.argv[1]), int(sys.argv[2])
+multicast = len(sys.argv) > 3
 frames, descriptions = [], []
-c = NatNetClient(server_ip_address="127.0.0.1", local_ip_address="127.0.0.1", command_port=port, use_multicast=False)
+if multicast:
+    c = NatNetClient(server_ip_address="127.0.0.1", local_ip_address="127.0.0.1", command_port=port, multicast_address=sys.argv[3], data_port=int(sys.argv[4]), use_multicast=True)
+else:
+    c = NatNetClient(server_ip_address="127.0.0.1", local_ip_address="127.0.0.1", command_port=port, use_multicast=False)
 c.on_data_frame_received_event.handlers.append(frames.append)
 c.on_data_description_received_event.handlers.append(descriptions.append)
 c.connect(5)
@@ -109,11 +113,21 @@ fn mm(metres: f32) -> f64 {
 }
 
 fn check_version(version: (u8, u8)) {
-    let script = script(version);
+    check(version, None);
+}
+
+/// The real client, then ours, on the emulated Motive; `multicast`: frames to that group and
+/// port (our client joins it and binds the port).
+fn check(version: (u8, u8), multicast: Option<std::net::SocketAddrV4>) {
+    let script = Script { multicast: multicast.map(std::net::SocketAddr::V4), ..script(version) };
     let n = script.frames.len();
     let dir = python::installed(NATNET.0, NATNET.1);
     let server = natnet_server::start(script.clone());
-    let out = python::run(&dir, CLIENT, &[server.port.to_string(), n.to_string()]);
+    let mut args = vec![server.port.to_string(), n.to_string()];
+    if let Some(m) = multicast {
+        args.extend([m.ip().to_string(), m.port().to_string()]);
+    }
+    let out = python::run(&dir, CLIENT, &args);
     let line = out.lines().find_map(|l| l.strip_prefix("RESULT ")).unwrap_or_else(|| panic!("no result from the client:\n{out}"));
     let got: Value = serde_json::from_str(line).unwrap();
     let v = format!("{}.{}", version.0, version.1);
@@ -161,7 +175,10 @@ fn check_version(version: (u8, u8)) {
 
     // 2. Our client on the same server: the hand body by name → target 0 (mm, rotation from the
     // quaternion), the labelled IndexTip by name, the unlabelled markers.
-    let mut c = client(server.port);
+    let mut c = match multicast {
+        None => client(server.port),
+        Some(m) => NatNetClient::new(NatNetConfig { server: format!("127.0.0.1:{}", server.port), local_port: m.port(), multicast: Some(*m.ip()) }, mapping()),
+    };
     let ours = read_frames(&mut c, n, Duration::from_secs(20));
     assert_eq!(ours.len(), n, "NatNet {v}: {}", c.stats().summary());
     assert_eq!(c.version(), Some(Version(version.0, version.1)));
@@ -221,6 +238,36 @@ fn natnet_4_0_as_motive_3_0_sends_it() {
 #[test]
 fn natnet_4_1_as_motive_3_1_sends_it() {
     check_version((4, 1));
+}
+
+/// Multicast (Motive's default), inside a network namespace of its own with multicast on its
+/// loopback only: the test re-runs itself under `unshare --net`; skipped with a message where
+/// that is not allowed.
+#[test]
+fn natnet_3_1_multicast_in_a_network_namespace_of_our_own() {
+    if std::env::var_os("FINGERTRACK_IN_NETNS").is_some() {
+        check((3, 1), Some("239.255.42.99:15111".parse().unwrap()));
+        println!("multicast ok: the natnet client and ours read NatNet 3.1 from group 239.255.42.99:15111");
+        return;
+    }
+    // Installed out here: the namespace has no network beyond its loopback.
+    python::installed(NATNET.0, NATNET.1);
+    let exe = std::env::current_exe().unwrap();
+    let script = "ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && exec \"$0\" --exact natnet_3_1_multicast_in_a_network_namespace_of_our_own --nocapture --test-threads 1";
+    let o = match std::process::Command::new("unshare").args(["--net", "--", "sh", "-c", script]).arg(&exe).env("FINGERTRACK_IN_NETNS", "1").output() {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("SKIPPED NatNet multicast test: cannot run unshare ({e})");
+            return;
+        }
+    };
+    let out = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    if !o.status.success() && (out.contains("Operation not permitted") || out.contains("unshare failed")) {
+        eprintln!("SKIPPED NatNet multicast test: no permission to create a network namespace here:\n{out}");
+        return;
+    }
+    assert!(o.status.success() && out.contains("multicast ok"), "{out}");
+    eprintln!("{}", out.lines().find(|l| l.contains("multicast ok")).unwrap_or_default());
 }
 
 #[test]

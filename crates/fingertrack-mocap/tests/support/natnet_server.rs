@@ -52,6 +52,8 @@ pub struct Script {
     /// Per connect, the steps after the model definitions; later connects play every frame.
     pub plans: Vec<Vec<Step>>,
     pub pace: Option<Duration>,
+    /// Frames go to this multicast group and port instead of the client that connected.
+    pub multicast: Option<SocketAddr>,
 }
 
 pub struct Server {
@@ -254,6 +256,7 @@ pub fn frame(s: &Script, f: &NnFrame) -> Vec<u8> {
 
 pub fn start(script: Script) -> Server {
     let socket = UdpSocket::bind("127.0.0.1:0").expect("bind the emulated NatNet server");
+    let _ = socket.set_multicast_loop_v4(true);
     socket.set_read_timeout(Some(Duration::from_millis(20))).unwrap();
     let port = socket.local_addr().unwrap().port();
     let stop = Arc::new(AtomicBool::new(false));
@@ -288,7 +291,7 @@ pub fn start(script: Script) -> Server {
                     for step in plan {
                         match step {
                             Step::Frame(i) => {
-                                let _ = socket.send_to(&frame(&script, &script.frames[i]), from);
+                                let _ = socket.send_to(&frame(&script, &script.frames[i]), script.multicast.unwrap_or(from));
                                 if let Some(p) = script.pace {
                                     std::thread::sleep(p);
                                 }
