@@ -177,6 +177,12 @@ impl DeviceConfig {
                 if hands[i].name == hands[j].name {
                     return Err(err(format!("hand[{i}].name"), format!("duplicate hand name {:?} (also hand[{j}])", hands[i].name)));
                 }
+                if hands[i].rigid_body.is_some() && hands[i].rigid_body == hands[j].rigid_body {
+                    return Err(err(
+                        format!("hand[{i}].rigid_body"),
+                        format!("duplicate rigid body {:?} (also used by hand[{j}] {:?})", hands[i].rigid_body.as_deref().unwrap_or(""), hands[j].name),
+                    ));
+                }
                 if hands[i].target == hands[j].target {
                     return Err(err(
                         format!("hand[{i}].target"),
@@ -441,6 +447,9 @@ slot_phase = 0
         assert_eq!(e.key, "hand[0].labelled_markers.pinky");
         let e = error_of(&text.replace("\"RightHand\"", "\" \""));
         assert_eq!(e.key, "hand[0].rigid_body");
+        let left = GOOD.replace("name = \"right\"", "name = \"left\"").replace("side = \"right\"", "side = \"left\"").replace("target = 0", "target = 1\nrigid_body = \"RightHand\"");
+        let e = error_of(&format!("{}{left}", GOOD.replace("target = 0", "target = 0\nrigid_body = \"RightHand\"")));
+        assert_eq!(e.key, "hand[1].rigid_body");
     }
 
     #[test]
