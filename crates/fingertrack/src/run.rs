@@ -50,7 +50,8 @@ pub struct CalibrateArgs {
     #[arg(long, value_name = "FILE.toml")]
     pub device: PathBuf,
     /// Recording (.dtrack) of the calibration motion, or with --live udp:ADDR:PORT to listen for
-    /// DTrack datagrams (a multicast group address joins the group).
+    /// DTrack datagrams (a multicast group address joins the group), or qtm:HOST[:PORT] /
+    /// natnet:SERVER[:PORT] to stream from Qualisys Track Manager or OptiTrack Motive.
     #[arg(long)]
     pub input: String,
     /// Hand profile to write (TOML, docs/profile.md).
@@ -163,6 +164,17 @@ pub fn calibrate_frames_reporting(device: &DeviceConfig, frames: &[Frame], verbo
 }
 
 fn calibrate(a: &CalibrateArgs) -> Result<()> {
+    if let Some(m) = crate::mocap::MocapInput::parse(&a.input) {
+        let m = m?;
+        if !a.live {
+            return err(format!("--input {}: live input needs --live (the guided calibration)", a.input));
+        }
+        let (addr, done, thread) = crate::mocap::bridge(&m, &load_device(&a.device)?)?;
+        let result = crate::calibrate_live::calibrate_live(a, addr);
+        done.store(true, std::sync::atomic::Ordering::Relaxed);
+        let _ = thread.join();
+        return result;
+    }
     if let Some(addr) = a.input.strip_prefix("udp:") {
         if !a.live {
             return err(format!("--input {}: live input needs --live (the guided calibration)", a.input));
