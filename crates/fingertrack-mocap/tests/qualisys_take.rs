@@ -9,10 +9,7 @@
 //! names the rigid body. Frames and tracker results must be equal, frame for frame (QTM's 6D
 //! component carries no quality; the tracker only asks whether a body is tracked).
 //!
-//! The take is found through `FINGERTRACK_QUALISYS_TAKE`, in the repository
-//! (`testdata/qualisys-hand/`), or in `../shared/data/qualisys-hand/` beside the repository;
-//! without it the test prints one line and skips (a failure when `FINGERTRACK_REQUIRE_SHARED`
-//! is set, as `.ci/run` does).
+//! The take ships in the repository (`testdata/qualisys-hand/`, BSD-3, with its license).
 
 #[path = "support/qtm_server.rs"]
 mod qtm_server;
@@ -53,13 +50,8 @@ tip_offset_mm = 6.0
 slots = [["thumb_tip", "index", "middle", "ring", "little"]]
 "#;
 
-fn take() -> Option<PathBuf> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let mut candidates: Vec<PathBuf> = std::env::var_os("FINGERTRACK_QUALISYS_TAKE").map(PathBuf::from).into_iter().collect();
-    candidates.push(root.join("testdata/qualisys-hand/recording.tsv"));
-    candidates.push(root.join("../shared/data/qualisys-hand/recording.tsv"));
-    candidates.extend(fingertrack_import::shared_qualisys_take(&root));
-    candidates.into_iter().find(|p| p.is_file())
+fn take() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/qualisys-hand/recording.tsv")
 }
 
 fn conversion() -> Conversion {
@@ -126,12 +118,7 @@ fn f32s<const N: usize>(v: [f64; N]) -> [f32; N] {
 
 #[test]
 fn the_real_take_served_live_tracks_as_the_offline_import() {
-    let Some(path) = take() else {
-        let msg = "skipped the live Qualisys take test: recording.tsv not found (FINGERTRACK_QUALISYS_TAKE, testdata/qualisys-hand/, ../shared/data/qualisys-hand/)";
-        assert!(std::env::var_os("FINGERTRACK_REQUIRE_SHARED").is_none(), "{msg}");
-        eprintln!("{msg}");
-        return;
-    };
+    let path = take();
     // Offline: the import's DTrack recording, read back.
     let mut recording = Vec::new();
     import_file(&path, TakeFormat::QualisysTsv, &conversion(), true, &mut recording, None, &mut |_| {}).expect("the take imports");
