@@ -1,5 +1,5 @@
 //! The C3D reader against files written by an independent writer: the `c3d` package from PyPI,
-//! driven by tests/write_c3d.py (installed by the test itself: tests/support/python_oracles.rs). The expected points
+//! driven by tests/write_c3d.py (installed by the test itself: fingertrack-testkit). The expected points
 //! are the script's documented formula, computed here again.
 
 use fingertrack_import::*;
@@ -9,8 +9,6 @@ use std::io::Cursor;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-#[path = "support/python_oracles.rs"]
-mod python_oracles;
 
 const LABELS: [&str; 5] = ["hand_top", "hand_left", "hand_right", "index_tip", "thumb_tip"];
 const BASE: [[f64; 3]; 5] = [
@@ -40,7 +38,7 @@ fn files() -> &'static Path {
     DIR.get_or_init(|| {
         let dir = std::env::temp_dir().join(format!("fingertrack-c3d-test-{}", std::process::id()));
         let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/write_c3d.py");
-        let py = python_oracles::oracles();
+        let py = fingertrack_testkit::oracles::install("c3d-bvhio", &["c3d==0.6.0", "bvhio==1.5.4", "numpy>=1.24"]);
         let out = py.command().arg(&script).arg(&dir).output().unwrap_or_else(|e| panic!("cannot run {} for the C3D tests ({e})", py.python));
         assert!(out.status.success(), "the independent C3D writer failed:\n{}", String::from_utf8_lossy(&out.stderr));
         dir

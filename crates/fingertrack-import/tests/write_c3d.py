@@ -1,5 +1,5 @@
 """Independent C3D writer for the Rust reader's tests: writes C3D files with known points using
-the `c3d` package from PyPI (c3d==0.6.0, installed by the Rust test: tests/support/python_oracles.rs), never fingertrack's code.
+the `c3d` package from PyPI (c3d==0.6.0, installed by the Rust test: fingertrack-testkit), never fingertrack's code.
 
 usage: python3 write_c3d.py OUT_DIR
 

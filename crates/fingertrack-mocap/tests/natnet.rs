@@ -7,8 +7,6 @@
 
 #[path = "support/natnet_server.rs"]
 mod natnet_server;
-#[path = "support/python.rs"]
-mod python;
 
 use fingertrack_dtrack::Frame;
 use fingertrack_mocap::map::quaternion_to_rotation;
@@ -121,13 +119,13 @@ fn check_version(version: (u8, u8)) {
 fn check(version: (u8, u8), multicast: Option<std::net::SocketAddrV4>) {
     let script = Script { multicast: multicast.map(std::net::SocketAddr::V4), ..script(version) };
     let n = script.frames.len();
-    let dir = python::installed(NATNET.0, NATNET.1);
+    let dir = fingertrack_testkit::oracles::install(NATNET.0, &[&format!("{}=={}", NATNET.0, NATNET.1)]);
     let server = natnet_server::start(script.clone());
     let mut args = vec![server.port.to_string(), n.to_string()];
     if let Some(m) = multicast {
         args.extend([m.ip().to_string(), m.port().to_string()]);
     }
-    let out = python::run(&dir, CLIENT, &args);
+    let out = dir.run(CLIENT, &args);
     let line = out.lines().find_map(|l| l.strip_prefix("RESULT ")).unwrap_or_else(|| panic!("no result from the client:\n{out}"));
     let got: Value = serde_json::from_str(line).unwrap();
     let v = format!("{}.{}", version.0, version.1);
@@ -251,7 +249,7 @@ fn natnet_3_1_multicast_in_a_network_namespace_of_our_own() {
         return;
     }
     // Installed out here: the namespace has no network beyond its loopback.
-    python::installed(NATNET.0, NATNET.1);
+    fingertrack_testkit::oracles::install(NATNET.0, &[&format!("{}=={}", NATNET.0, NATNET.1)]);
     let exe = std::env::current_exe().unwrap();
     let script = "ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && exec \"$0\" --exact natnet_3_1_multicast_in_a_network_namespace_of_our_own --nocapture --test-threads 1";
     let o = match std::process::Command::new("unshare").args(["--net", "--", "sh", "-c", script]).arg(&exe).env("FINGERTRACK_IN_NETNS", "1").output() {

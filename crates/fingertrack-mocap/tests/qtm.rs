@@ -4,8 +4,6 @@
 //! stream into the same frames. Then the fault cases: truncated packets, wrong sizes, unknown
 //! packet types and versions, a server that disappears.
 
-#[path = "support/python.rs"]
-mod python;
 #[path = "support/qtm_server.rs"]
 mod qtm_server;
 
@@ -133,8 +131,8 @@ fn the_real_qtm_rt_client_and_ours_receive_what_the_server_sent() {
     let script = script();
     let n = script.frames.len();
     let server = qtm_server::start(script.clone());
-    let dir = python::installed(QTM_RT.0, QTM_RT.1);
-    let out = python::run(&dir, CLIENT, &[server.port.to_string(), n.to_string()]);
+    let dir = fingertrack_testkit::oracles::install(QTM_RT.0, &[&format!("{}=={}", QTM_RT.0, QTM_RT.1)]);
+    let out = dir.run(CLIENT, &[server.port.to_string(), n.to_string()]);
     let got: Value = serde_json::from_str(&out).expect("the client prints JSON");
 
     // 1. The real client against what the server sent.

@@ -12,8 +12,6 @@ use fingertrack_sim::{Scenario, simulate};
 use glam::{DMat3, DVec3};
 use std::path::{Path, PathBuf};
 
-#[path = "../../fingertrack-import/tests/support/python_oracles.rs"]
-mod python_oracles;
 
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("fingertrack-bvh-{}-{name}", std::process::id()));
@@ -225,7 +223,7 @@ fn bvh_gives_the_jsonl_joints_back_and_holds_gaps() {
         assert!(summary.stats.worst_fit_mm < 0.01, "the hand pose fits the profile: {}", summary.stats.worst_fit_mm);
 
         // The independent parser.
-        let py = python_oracles::oracles();
+        let py = fingertrack_testkit::oracles::install("c3d-bvhio", &["c3d==0.6.0", "bvhio==1.5.4", "numpy>=1.24"]);
         let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bvh_check.py");
         let o = py
             .command()

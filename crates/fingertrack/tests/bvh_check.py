@@ -1,6 +1,6 @@
 """Independent check of a BVH written by `fingertrack export bvh`: reads it with bvhio (PyPI,
 bvhio==1.5.4, installed by the Rust test:
-`crates/fingertrack-import/tests/support/python_oracles.rs`), poses every frame and compares each joint's world position, and the
+`crates/fingertrack-testkit`), poses every frame and compares each joint's world position, and the
 finger tips (End Sites), with the joints of the result JSON Lines it was exported from.
 
 usage: bvh_check.py FILE.bvh RESULT.jsonl HAND_NAME z-up|y-up

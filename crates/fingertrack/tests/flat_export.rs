@@ -1,9 +1,8 @@
 //! `fingertrack export csv` and `export c3d`, read back by readers we did not write: pandas
 //! (CSV, wide and long), the `c3d` package (0.6.0) and ezc3d (C3D), driven by
 //! `tests/flat_check.py`, which compares every value with the result JSON Lines. The oracles are
-//! installed by the test itself (pinned, `tests/oracles`).
+//! installed by the test itself (pinned, fingertrack-testkit).
 
-mod oracles;
 
 use fingertrack::run::{calibrate_frames, parse_slots};
 use fingertrack_core::device::DeviceConfig;
@@ -96,8 +95,8 @@ fn csv_and_c3d_read_back_by_pandas_c3d_and_ezc3d_equal_the_jsonl() {
         .sum();
     let points = 5 * 4 + 4 * 4;
 
-    let oracles = oracles::install("flat-export", PINS);
-    let o = oracles::command(&oracles)
+    let oracles = fingertrack_testkit::oracles::install("flat-export", PINS);
+    let o = oracles.command()
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/flat_check.py"))
         .args([&input, &wide, &long, &c3d])
         .arg("120")

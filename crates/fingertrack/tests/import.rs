@@ -5,8 +5,6 @@ use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-#[path = "../../fingertrack-import/tests/support/python_oracles.rs"]
-mod python_oracles;
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_fingertrack"))
@@ -94,7 +92,7 @@ fn qualisys_take_imports_with_labels_file_and_summary() {
 fn c3d_from_an_independent_writer_imports() {
     let d = tmpdir("c3d");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fingertrack-import/tests/write_c3d.py");
-    let py = python_oracles::oracles();
+    let py = fingertrack_testkit::oracles::install("c3d-bvhio", &["c3d==0.6.0", "bvhio==1.5.4", "numpy>=1.24"]);
     let o = py.command().arg(&script).arg(&d).output().unwrap_or_else(|e| panic!("cannot run {}: {e}", py.python));
     assert!(o.status.success(), "the independent C3D writer failed:\n{}", stderr(&o));
     let o = bin()

@@ -1,10 +1,9 @@
 //! `--output lsl:NAME` checked by a real consumer: a pylsl inlet (pylsl 1.18.6 from PyPI, whose
-//! wheel also ships the liblsl that fingertrack loads; installed by the test, `tests/oracles`)
+//! wheel also ships the liblsl that fingertrack loads; installed by the test, fingertrack-testkit)
 //! resolves the demo's stream, reads its description and pulls its samples
 //! (`tests/lsl_inlet.py`); they must equal the demo's JSON Lines and their time stamps the
 //! documented mapping of the DTrack frame times.
 
-mod oracles;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -17,8 +16,8 @@ fn temp_dir(name: &str) -> PathBuf {
     d
 }
 
-fn pylsl() -> PathBuf {
-    oracles::install("lsl", &["pylsl==1.18.6"])
+fn pylsl() -> fingertrack_testkit::oracles::Oracles {
+    fingertrack_testkit::oracles::install("lsl", &["pylsl==1.18.6"])
 }
 
 /// The channel labels, units and types the stream must announce, written out from the
@@ -80,7 +79,7 @@ fn a_pylsl_inlet_receives_the_demos_stream_with_its_values_and_time_stamps() {
     let dir = temp_dir("demo");
     let name = format!("ft-test-{}", std::process::id());
     let stream = format!("{name}-right");
-    let inlet = oracles::command(&py)
+    let inlet = py.command()
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/lsl_inlet.py"))
         .args([&stream, "120"])
         .stdout(Stdio::piped())
@@ -89,7 +88,7 @@ fn a_pylsl_inlet_receives_the_demos_stream_with_its_values_and_time_stamps() {
         .unwrap();
     // liblsl found the way a user gets it: pylsl installed, found through python3.
     let demo = Command::new(env!("CARGO_BIN_EXE_fingertrack"))
-        .env("PYTHONPATH", &py)
+        .env("PYTHONPATH", &py.site)
         .env_remove("FINGERTRACK_LIBLSL")
         .env_remove("PYLSL_LIB")
         .args(["demo", "--duration", "4", "--no-viewer", "--out"])
@@ -226,8 +225,8 @@ fn the_docs_example_records_the_demo() {
     let args: Vec<&str> = command.trim_start_matches("cargo run --release -- ").split_whitespace().collect();
     let dir = temp_dir("docs");
     std::fs::write(dir.join("record_lsl.py"), script).unwrap();
-    let recorder = oracles::command(&py).arg("record_lsl.py").current_dir(&dir).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
-    let demo = Command::new(env!("CARGO_BIN_EXE_fingertrack")).env("PYTHONPATH", &py).args(&args).output().unwrap();
+    let recorder = py.command().arg("record_lsl.py").current_dir(&dir).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let demo = Command::new(env!("CARGO_BIN_EXE_fingertrack")).env("PYTHONPATH", &py.site).args(&args).output().unwrap();
     assert!(demo.status.success(), "{}", String::from_utf8_lossy(&demo.stderr));
     let out = recorder.wait_with_output().unwrap();
     let said = String::from_utf8_lossy(&out.stdout);
@@ -248,7 +247,7 @@ fn track_announces_the_device_files_frame_rate() {
     use fingertrack::run::calibrate_frames;
     use fingertrack_core::device::DeviceConfig;
     let py = pylsl();
-    let liblsl = py.join("pylsl/lib/liblsl.so");
+    let liblsl = py.site.join("pylsl/lib/liblsl.so");
     assert!(liblsl.exists(), "pylsl's wheel ships {}", liblsl.display());
     let dir = temp_dir("track");
     let s = fingertrack_sim::Scenario { seed: 4, tracking_s: 1.0, ..fingertrack_sim::Scenario::default() };
