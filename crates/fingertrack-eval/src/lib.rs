@@ -16,6 +16,8 @@
 //! - [`pipeline`]: simulate → calibrate → track in one process (the suite and the budget use it).
 //! - [`budget`]: the error budget: what each model assumption costs, on model or realistic hands
 //!   (each deviation of a realistic hand removed in turn, or the truth put into the profile).
+//! - [`real_motion`]: the tracker on real recorded motion (the Leap Motion takes), with the
+//!   profile made from their skeletons.
 //! - [`steps`]: the paper's calibration motion against every optional calibration step, on the
 //!   same hands and the same tracked frames (the comparison and both budgets).
 //!
@@ -27,6 +29,7 @@ pub mod evaluate;
 pub mod figures;
 pub mod glove;
 pub mod pipeline;
+pub mod real_motion;
 pub mod jsonl;
 pub mod report;
 pub mod steps;

@@ -105,6 +105,9 @@
 //!   calibration and the room motion keep their pace.
 //! - **Scenario files** ([`spec`]): every key optional, applied over a base scenario, each value
 //!   checked with an error naming its key; `fingertrack simulate` maps its flags onto the same keys.
+//! - **Recorded motion** ([`leap`]): a real Leap Motion take (testdata/leap-motion) as a session,
+//!   its own time stamps and gaps kept, with the skeleton as truth and a profile made from the
+//!   skeleton's bone lengths ([`convert`], [`write_motion_files`], `fingertrack simulate --motion`).
 //! - **Speed of the generator**: the motions' coupled PIP is core's `coupled_pip` stopped once its
 //!   bisection no longer moves ([`motion::coupled_pip_fast`], the same bits): one minute of
 //!   five-finger data at 120 Hz in ~0.16 s (`cargo bench -p fingertrack-sim --bench simulate`).
@@ -114,6 +117,7 @@ pub mod contact;
 pub mod faults;
 pub mod gesture;
 pub mod hand;
+pub mod leap;
 pub mod motion;
 pub mod rng;
 pub mod routine;
@@ -124,6 +128,7 @@ pub mod spec;
 pub use anatomy::{Anatomy, DipCoupling, FingerAnatomy, HandKind, MarkerAnatomy, Realism, ThumbAnatomy, realistic_hand};
 pub use contact::{ContactMotion, ContactStep};
 pub use faults::{FaultLog, Faults, Occlusion};
+pub use leap::{LeapFrame, LeapHand, MotionOptions, MotionSession, convert, read_take, resample_without_gaps, write_motion_files};
 pub use hand::{SimHand, fibonacci_lengths, model_hand};
 pub use motion::{CalibrationMotion, CalibrationPhase, FreeMotion, HandAngles, PairMotion, RoomMotion};
 pub use rng::Rng;

@@ -235,17 +235,33 @@ fn device_toml(name: &str, side: Side, target: u32, fingers: &[Finger], s: &Scen
 
 /// Appends one `[[hand]]` table.
 fn device_hand_toml(out: &mut String, name: &str, side: Side, target: u32, fingers: &[Finger], s: &Scenario) {
+    device_hand_toml_for(out, name, side, target, fingers, s.tip_offset_mm, s.thumb_nail_mm, &s.slots, s.slot_phase);
+}
+
+/// Appends one `[[hand]]` table with these offsets and this schedule.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn device_hand_toml_for(
+    out: &mut String,
+    name: &str,
+    side: Side,
+    target: u32,
+    fingers: &[Finger],
+    tip_offset_mm: f64,
+    thumb_nail_mm: [f64; 2],
+    schedule: &[Vec<MarkerName>],
+    slot_phase: u64,
+) {
     let list = |names: &mut dyn Iterator<Item = &'static str>| names.map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", ");
-    let slots = s.slots.iter().map(|slot| format!("[{}]", list(&mut slot.iter().map(|m| m.name())))).collect::<Vec<_>>().join(", ");
+    let slots = schedule.iter().map(|slot| format!("[{}]", list(&mut slot.iter().map(|m| m.name())))).collect::<Vec<_>>().join(", ");
     out.push_str("[[hand]]\n");
     let _ = writeln!(out, "name = {}", toml_string(name));
     let _ = writeln!(out, "side = \"{}\"", side.name());
     let _ = writeln!(out, "target = {target}");
     let _ = writeln!(out, "fingers = [{}]", list(&mut fingers.iter().map(|f| f.name())));
-    let _ = writeln!(out, "tip_offset_mm = {:?}", s.tip_offset_mm);
-    let _ = writeln!(out, "thumb_nail_mm = [{:?}, {:?}]", s.thumb_nail_mm[0], s.thumb_nail_mm[1]);
+    let _ = writeln!(out, "tip_offset_mm = {tip_offset_mm:?}");
+    let _ = writeln!(out, "thumb_nail_mm = [{:?}, {:?}]", thumb_nail_mm[0], thumb_nail_mm[1]);
     let _ = writeln!(out, "slots = [{slots}]");
-    let _ = writeln!(out, "slot_phase = {}", s.slot_phase);
+    let _ = writeln!(out, "slot_phase = {slot_phase}");
 }
 
 /// What a `3d` entry of a simulated frame really is: a marker of a hand (`hand` = the hand's
