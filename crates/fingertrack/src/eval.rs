@@ -53,6 +53,17 @@ pub enum EvalCommand {
     },
     /// Simulate, calibrate, track, simulate a data glove, evaluate, run the error budget, draw the figures, write the report.
     Suite(SuiteArgs),
+    /// Track every recorded take of a directory (the Leap Motion takes) under one marker per
+    /// slot, three slots of two and passive markers, with the profile made from each take's
+    /// skeleton; print the table and write it to DIR/real-motion.md.
+    RealMotion {
+        /// Directory of takes (*.jsonl, docs/simulate.md).
+        #[arg(long, value_name = "DIR", default_value = "testdata/leap-motion")]
+        data: PathBuf,
+        /// Directory to write real-motion.md into (created if missing).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
 }
 
 #[derive(Args, Debug)]
@@ -110,6 +121,7 @@ pub fn run(a: &EvalArgs) -> Result<()> {
     match &a.command {
         Some(EvalCommand::Figures { out, seed }) => figures(out, *seed),
         Some(EvalCommand::Suite(s)) => suite(s),
+        Some(EvalCommand::RealMotion { data, out }) => real_motion(data, out),
         None => eval(a),
     }
 }
@@ -195,6 +207,25 @@ fn figures(out: &Path, seed: u64) -> Result<()> {
     html.push_str("</body></html>\n");
     std::fs::write(out.join("index.html"), html)?;
     eprintln!("{} figures written to {}", section.figures.len(), out.display());
+    Ok(())
+}
+
+fn real_motion(data: &Path, out: &Path) -> Result<()> {
+    use fingertrack_eval::real_motion::{run_all, schedules, table, takes_in};
+    let takes = takes_in(data).map_err(CliError)?;
+    let progress = Progress::new("real-motion runs", takes.len() * schedules().len());
+    let rows = run_all(data, &mut |_| progress.step()).map_err(CliError)?;
+    progress.finish();
+    let text = format!(
+        "# Real motion (Leap Motion takes)\n\nEvery take of {} tracked with the default tracker; the profile of each take is made from its skeleton's own bone lengths and joint positions (no calibration).\n\n{}",
+        data.display(),
+        table(&rows)
+    );
+    std::fs::create_dir_all(out).map_err(|e| CliError(format!("cannot create {}: {e}", out.display())))?;
+    let path = out.join("real-motion.md");
+    std::fs::write(&path, &text).map_err(|e| CliError(format!("cannot write {}: {e}", path.display())))?;
+    println!("{text}");
+    eprintln!("wrote {}", path.display());
     Ok(())
 }
 

@@ -16,6 +16,13 @@ pub struct SimulateArgs {
     /// Two hands in one stream (right = target 0, left = target 1); also writes calib-left.dtrack.
     #[arg(long)]
     pub two_hands: bool,
+    /// A recorded take (e.g. testdata/leap-motion/three-claps.jsonl) instead of simulated motion:
+    /// its hands, time stamps and gaps, with a target on the palm and markers on the skeleton;
+    /// writes track.dtrack, device.toml, truth.jsonl and profile.toml (made from the skeleton's
+    /// bone lengths, no calibration). Takes --slots, --slot-phase, --seed, the noise flags,
+    /// --tip-offset-mm and --nail-mm.
+    #[arg(long, value_name = "TAKE.jsonl")]
+    pub motion: Option<PathBuf>,
     #[command(flatten)]
     pub scenario: ScenarioArgs,
 }
@@ -219,8 +226,85 @@ pub fn calibration_words(s: &Scenario) -> String {
     format!("{name}{}", parts.join(", "))
 }
 
+/// The flags given that a recorded take decides itself.
+fn flags_not_for_motion(a: &SimulateArgs) -> Vec<&'static str> {
+    let s = &a.scenario;
+    let given = [
+        ("--two-hands", a.two_hands),
+        ("--hand", s.hand.is_some()),
+        ("--routine", s.routine.is_some()),
+        ("--speed", s.speed.is_some()),
+        ("--rate", s.rate.is_some()),
+        ("--duration", s.duration.is_some()),
+        ("--calibration-s", s.calibration_s.is_some()),
+        ("--calibration", s.calibration.is_some()),
+        ("--calibration-thumb-bend-s", s.calibration_thumb_bend_s.is_some()),
+        ("--calibration-curl-s", s.calibration_curl_s.is_some()),
+        ("--calibration-contact-s", s.calibration_contact_s.is_some()),
+        ("--side", s.side.is_some()),
+        ("--scale", s.scale.is_some()),
+        ("--still", s.still),
+        ("--faults", s.faults.is_some()),
+        ("--drop", s.drop.is_some()),
+        ("--occlude", s.occlude.is_some()),
+        ("--ghosts", s.ghosts.is_some()),
+        ("--target-missing", s.target_missing.is_some()),
+        ("--scenario", s.scenario.is_some()),
+    ];
+    given.iter().filter(|(_, g)| *g).map(|(f, _)| *f).collect()
+}
+
+/// `fingertrack simulate --motion TAKE.jsonl`.
+fn simulate_motion(a: &SimulateArgs, take: &std::path::Path) -> Result<()> {
+    let refused = flags_not_for_motion(a);
+    if !refused.is_empty() {
+        return err(format!("{} cannot be used with --motion: the take gives the motion, its hands, rate and time", refused.join(", ")));
+    }
+    let s = scenario(&a.scenario)?;
+    let text = std::fs::read_to_string(take).map_err(|e| CliError(format!("cannot read take {}: {e}", take.display())))?;
+    let frames = fingertrack_sim::read_take(&text).map_err(|e| CliError(format!("{}: {e}", take.display())))?;
+    let options = fingertrack_sim::MotionOptions {
+        seed: s.seed,
+        slots: s.slots.clone(),
+        slot_phase: s.slot_phase,
+        marker_noise_mm: s.marker_noise_mm,
+        target_noise_mm: s.target_noise_mm,
+        target_noise_deg: s.target_noise_deg,
+        tip_offset_mm: s.tip_offset_mm,
+        thumb_nail_mm: s.thumb_nail_mm,
+        ..fingertrack_sim::MotionOptions::default()
+    };
+    let session = fingertrack_sim::convert(&frames, &options).map_err(|e| CliError(format!("{}: {e}", take.display())))?;
+    use fingertrack_sim::simulate::{DEVICE_FILE, TRACKING_FILE, TRUTH_FILE};
+    let take_file = take.canonicalize().ok();
+    for name in [TRACKING_FILE, DEVICE_FILE, TRUTH_FILE, fingertrack_sim::leap::PROFILE_FILE] {
+        let target = a.out.join(name);
+        if take_file.is_some() && target.canonicalize().ok() == take_file {
+            return err(format!("--out {}: writing {name} there would overwrite the take {}", a.out.display(), take.display()));
+        }
+    }
+    fingertrack_sim::write_motion_files(&session, &a.out).map_err(|e| CliError(format!("cannot write into {}: {e}", a.out.display())))?;
+    let sides: Vec<&str> = session.sides.iter().map(|s| s.name()).collect();
+    eprintln!(
+        "{}: {} frames, hands {}, nominal {:.1} Hz, {} gaps (longest interval {:.1} ms), {} slot(s): wrote track.dtrack, device.toml, truth.jsonl, profile.toml (from the skeleton's bone lengths) to {}",
+        take.display(),
+        session.tracking.len(),
+        sides.join(" and "),
+        session.rate_hz,
+        session.gaps,
+        session.longest_interval_s * 1e3,
+        options.slots.len(),
+        a.out.display()
+    );
+    eprintln!("track it with: fingertrack track --device {0}/device.toml --profile {0}/profile.toml --input {0}/track.dtrack --output result.jsonl", a.out.display());
+    Ok(())
+}
+
 /// `fingertrack simulate`.
 pub fn simulate(a: &SimulateArgs) -> Result<()> {
+    if let Some(take) = &a.motion {
+        return simulate_motion(a, take);
+    }
     let spec = a.scenario.spec()?;
     let two_hands = a.two_hands || spec.two_hands();
     let s = spec.apply(base_scenario()).map_err(|e| CliError(e.to_string()))?;
