@@ -182,7 +182,7 @@ pub fn nominal_rate_hz(frames: &[LeapFrame]) -> f64 {
 pub fn resample_without_gaps(frames: &[LeapFrame], rate_hz: f64) -> Vec<LeapFrame> {
     let mut out = Vec::new();
     let (Some(first), Some(last)) = (frames.first(), frames.last()) else { return out };
-    if !(rate_hz > 0.0) {
+    if !rate_hz.is_finite() || rate_hz <= 0.0 {
         return out;
     }
     let mut i = 0;
@@ -328,7 +328,7 @@ pub fn convert(frames: &[LeapFrame], o: &MotionOptions) -> Result<MotionSession,
         }
     }
     let rate_hz = nominal_rate_hz(frames);
-    if !(rate_hz > 0.0) {
+    if !rate_hz.is_finite() || rate_hz <= 0.0 {
         return Err("the take's frame interval is not positive".into());
     }
     let sides = sides_of(frames);
@@ -511,7 +511,7 @@ pub fn skeleton_profile(frames: &[LeapFrame], side: Side, target: u32, o: &Motio
         let mcp = mean(fi, 0);
         let proximal: DVec3 = palm_joints.iter().map(|s| (s[fi][1] - s[fi][0]).normalize_or_zero()).sum();
         let neutral = DVec3::new(proximal.x, proximal.y, 0.0);
-        if !(neutral.length() > 0.0) {
+        if !neutral.is_finite() || neutral.length() <= 0.0 {
             return Err(format!("the {} {} finger has no direction", side.name(), f.name()));
         }
         let lengths = [0, 1, 2].map(|b| mean_length(fi, b));

@@ -112,8 +112,8 @@ fn a_frame_becomes_the_target_pose_and_marker_positions_computed_by_hand() {
     let g = &hp.long_finger(Finger::Index).unwrap().geometry;
     let jx = &hand["fingers"]["index"];
     let lengths = [("mcp", "pip"), ("pip", "dip"), ("dip", "tip")].map(|(p, q)| room(&jx[p]).distance(room(&jx[q])));
-    for k in 0..3 {
-        assert!((g.lengths[k] - lengths[k]).abs() < 0.05, "{k}: {} vs {}", g.lengths[k], lengths[k]);
+    for (k, (got, want)) in g.lengths.iter().zip(lengths).enumerate() {
+        assert!((got - want).abs() < 0.05, "{k}: {got} vs {want}");
     }
 }
 
