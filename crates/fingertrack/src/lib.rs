@@ -5,8 +5,8 @@
 //!   viewer), chosen by the form of `--output`.
 //! - [`live`]: the per-datagram path (parse → track → every sink) and the loops that feed it:
 //!   UDP input, recordings (as fast as possible or paced), the demo's simulated stream.
-//! - [`udp`], [`viewer`], [`queue`], [`latency`], [`signal`]: sockets, the viewer server (page +
-//!   WebSocket), the drop-oldest queue for slow consumers, latency percentiles, Ctrl-C.
+//! - [`udp`], [`viewer`], [`http`], [`queue`], [`latency`], [`signal`]: sockets, the viewer server
+//!   (page + WebSocket, its limited HTTP request reader), the drop-oldest queue for slow consumers, latency percentiles, Ctrl-C.
 //! - [`calibrate_live`]: `calibrate --live`, the guided calibration on a live stream.
 //! - [`run`]: the subcommands; `track`/`view` in [`track`], `demo` in [`demo`], `simulate` (and
 //!   the simulated session's options) in [`simulate`].
@@ -21,6 +21,7 @@ pub mod calibrate_live;
 pub mod demo;
 pub mod eval;
 pub mod export;
+pub mod http;
 pub mod import;
 pub mod latency;
 pub mod live;

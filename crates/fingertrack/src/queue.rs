@@ -63,6 +63,8 @@ impl<T> DropOldest<T> {
             return false;
         }
         let mut kept_all = true;
+        // A consumer waits only on an empty queue: waking it costs a system call, so only then.
+        let was_empty = s.items.is_empty();
         if s.items.len() >= self.capacity {
             s.items.pop_front();
             self.dropped.fetch_add(1, Ordering::Relaxed);
@@ -70,7 +72,9 @@ impl<T> DropOldest<T> {
         }
         s.items.push_back(item);
         drop(s);
-        self.ready.notify_one();
+        if was_empty {
+            self.ready.notify_one();
+        }
         kept_all
     }
 

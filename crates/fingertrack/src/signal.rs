@@ -1,6 +1,7 @@
-//! Ctrl-C (SIGINT) and SIGTERM end a live run cleanly: the first signal sets a stop flag that the
-//! loops check (UDP reads time out every 100 ms), so the summary is printed; a second one ends the
-//! process at once.
+//! Ctrl-C (SIGINT; on Windows the console's Ctrl-C and Ctrl-Break) and SIGTERM end a live run
+//! cleanly: the first one sets a stop flag that the loops check (UDP reads time out every 100 ms),
+//! so every output is finished and the summary printed; a second one ends the process at once
+//! (exit status 130). Portable through the `ctrlc` crate.
 
 use std::sync::Arc;
 use std::sync::OnceLock;
@@ -11,24 +12,27 @@ pub type StopFlag = Arc<AtomicBool>;
 
 static FLAG: OnceLock<StopFlag> = OnceLock::new();
 
-extern "C" fn on_signal(_: libc::c_int) {
-    // Only async-signal-safe work here: atomics and _exit.
-    let first = FLAG.get().is_some_and(|flag| !flag.swap(true, Ordering::SeqCst));
-    if first {
-        return;
-    }
-    // SAFETY: _exit is async-signal-safe and ends the process without running any Rust code.
-    unsafe { libc::_exit(130) }
-}
-
-/// Routes SIGINT and SIGTERM to `flag` (the first call's flag; later calls return it too).
+/// Routes Ctrl-C and SIGTERM to `flag` (the first call's flag; later calls return it too). Where
+/// no handler can be installed, a warning says so and Ctrl-C ends the process the usual way.
 pub fn stop_on_signals(flag: StopFlag) -> StopFlag {
-    let flag = FLAG.get_or_init(|| flag).clone();
-    let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
-    // SAFETY: installing a handler that only touches an atomic and calls _exit.
-    unsafe {
-        libc::signal(libc::SIGINT, handler);
-        libc::signal(libc::SIGTERM, handler);
+    let mut first = false;
+    let flag = FLAG
+        .get_or_init(|| {
+            first = true;
+            flag
+        })
+        .clone();
+    if first {
+        let handler_flag = Arc::clone(&flag);
+        let installed = ctrlc::set_handler(move || {
+            if handler_flag.swap(true, Ordering::SeqCst) {
+                // The second signal: the user means it.
+                std::process::exit(130);
+            }
+        });
+        if let Err(e) = installed {
+            eprintln!("warning: cannot handle Ctrl-C ({e}); it will end the process without the summary");
+        }
     }
     flag
 }

@@ -12,7 +12,7 @@
 
 use crate::queue::{DropOldest, Pop};
 use crate::udp::{SendStats, UdpSender, resolve};
-use crate::viewer::{Viewer, ViewerStats};
+use crate::viewer::{Viewer, ViewerConfig, ViewerStats};
 use crate::{CliError, Result, err};
 use fingertrack_core::gl::gl_hand;
 use fingertrack_core::openxr::{OpenXrHands, RoomAxes};
@@ -72,6 +72,9 @@ pub enum Delivery {
     /// Through a writer thread and a queue of at most this many pending frames, oldest dropped.
     Live { queue_frames: usize },
 }
+
+/// How long browsers get at the end to receive what is pending (Ctrl-C must end a run within 1 s).
+pub const VIEWER_DRAIN: Duration = Duration::from_millis(300);
 
 /// Frames a live file sink may lag behind (about 27 s at 300 Hz).
 pub const FILE_QUEUE: usize = 8192;
@@ -202,8 +205,8 @@ impl SinkReport {
         }
         for (addr, v) in &self.viewers {
             lines.push(format!(
-                "viewer ws:{addr}: {} browser connection(s), {} messages sent, {} dropped for slow browsers",
-                v.connections, v.sent, v.dropped
+                "viewer ws:{addr}: {} browser connection(s), {} messages sent, {} dropped for slow browsers, {} requests refused by the HTTP, Host or Origin rules, {} connections refused (server full), {} stalled browsers disconnected",
+                v.connections, v.sent, v.dropped, v.rejected, v.refused, v.stalled
             ));
         }
         lines.join("\n")
@@ -227,8 +230,14 @@ pub struct Sinks {
 }
 
 impl Sinks {
-    /// Opens every sink: creates files, opens UDP sockets, starts viewer servers.
+    /// Opens every sink: creates files, opens UDP sockets, starts viewer servers (default limits,
+    /// same-origin WebSockets only).
     pub fn open(specs: &[SinkSpec], calibrated_hands: u32, delivery: Delivery) -> Result<Sinks> {
+        Sinks::open_with(specs, calibrated_hands, delivery, &ViewerConfig::default())
+    }
+
+    /// [`Sinks::open`] with the viewers' limits and allowed origins.
+    pub fn open_with(specs: &[SinkSpec], calibrated_hands: u32, delivery: Delivery, viewer: &ViewerConfig) -> Result<Sinks> {
         let mut s = Sinks {
             udp: Vec::new(),
             files: Vec::new(),
@@ -249,7 +258,7 @@ impl Sinks {
                 SinkSpec::OpenXr(p) => s.files.push((FileSink::create(p, delivery)?, FileKind::OpenXr)),
                 SinkSpec::GlFile(p) => s.files.push((FileSink::create(p, delivery)?, FileKind::Gl)),
                 SinkSpec::Udp(addr) => s.udp.push(UdpSender::open(*addr)?),
-                SinkSpec::Viewer(addr) => s.viewers.push(Viewer::start(*addr)?),
+                SinkSpec::Viewer(addr) => s.viewers.push(Viewer::start_with(*addr, viewer.clone())?),
             }
         }
         Ok(s)
@@ -361,7 +370,8 @@ impl Sinks {
         }
     }
 
-    /// Flushes files, lets browsers receive what is pending (at most 2 s), closes everything.
+    /// Flushes files, lets browsers receive what is pending (at most [`VIEWER_DRAIN`]), closes
+    /// everything.
     pub fn finish(mut self) -> Result<SinkReport> {
         let mut first_error = None;
         for (f, _) in &mut self.files {
@@ -370,7 +380,7 @@ impl Sinks {
             }
         }
         let mut report = self.report();
-        report.viewers = self.viewers.drain(..).map(|v| (v.local_addr(), v.shutdown(Duration::from_secs(2)))).collect();
+        report.viewers = self.viewers.drain(..).map(|v| (v.local_addr(), v.shutdown(VIEWER_DRAIN))).collect();
         match first_error {
             Some(e) => Err(e),
             None => Ok(report),

@@ -6,6 +6,7 @@ use crate::run::{load_device, load_profile};
 use crate::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
 use crate::signal::{StopFlag, stop_on_signals};
 use crate::udp::{open_input, resolve};
+use crate::viewer::ViewerConfig;
 use crate::{CliError, Result, err};
 use clap::Args;
 use fingertrack_core::openxr::RoomAxes;
@@ -46,6 +47,11 @@ pub struct TrackArgs {
     /// Keep the raw input datagrams in this .dtrack file (for replay).
     #[arg(long)]
     pub record: Option<PathBuf>,
+    /// Viewer (ws: outputs): a web origin besides the page's own allowed to open the WebSocket,
+    /// e.g. http://mylab-pc:8080 when other machines use that name (repeatable). Without it only
+    /// the page itself, loaded from an IP address or localhost, can read the stream.
+    #[arg(long = "allow-origin")]
+    pub allow_origins: Vec<String>,
     /// Stop after this many input datagrams (live input; default: until Ctrl-C).
     #[arg(long)]
     pub max_datagrams: Option<u64>,
@@ -99,6 +105,7 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
     if a.record.is_some() && matches!(input, Input::Recording(_)) {
         return err("--record keeps live udp: input; a recording is already recorded");
     }
+    let viewer_config = ViewerConfig::with_origins(&a.allow_origins)?;
     let openxr_axes = RoomAxes::from_name(&a.openxr_axes).ok_or_else(|| CliError(format!("--openxr-axes {:?}: use \"z-up\" or \"y-up\"", a.openxr_axes)))?;
     let settings = a.tracking.settings(a.gate_mm)?;
     let device = load_device(&a.device)?;
@@ -106,7 +113,7 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
     let tracker = Tracker::new(&device, &profile, settings).map_err(|e| CliError(format!("{}: {e}", a.profile.display())))?;
     let live = matches!(input, Input::Udp(_)) || a.rate.is_some();
     let delivery = if live { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };
-    let mut sinks = Sinks::open(&specs, device.hands.len() as u32, delivery)?;
+    let mut sinks = Sinks::open_with(&specs, device.hands.len() as u32, delivery, &viewer_config)?;
     sinks.set_openxr(&profile, openxr_axes, a.viewer_openxr);
     for v in sinks.viewers() {
         eprintln!("viewer: open {} in a browser", v.url());

@@ -7,18 +7,33 @@
 //! truth). The page is hand-written (Canvas 2-D, no third-party code) and embedded in the binary;
 //! nothing loads from the network.
 //!
-//! Threads: one accepts HTTP requests; each WebSocket client has its own writer thread fed by a
-//! [`DropOldest`] queue, so a slow or stalled browser loses old frames (counted) and never holds
-//! up tracking.
+//! The server is built to survive hostile and slow clients (docs/live.md):
+//! - requests are read by [`crate::http`] with hard limits (request line, head size, field count,
+//!   a 5 s deadline for the head), GET and HEAD only, no request body ever read, one request per
+//!   connection;
+//! - at most [`ViewerConfig::max_pending`] connections may be sending their request at once and
+//!   at most [`ViewerConfig::max_clients`] WebSockets be open; more are refused (503, counted);
+//! - the Host must be an IP address, `localhost` or the host of an `--allow-origin` entry (no DNS
+//!   rebinding), and a WebSocket's Origin, when sent, must be the page's own origin or listed;
+//! - every write has a deadline; a browser that reads nothing for [`ViewerConfig::stall_timeout`]
+//!   is disconnected (counted).
+//!
+//! Threads: one accepts connections; one (the hub) fans every published message out to the
+//! browsers' [`DropOldest`] queues, so the tracking thread pays one queue push per message
+//! whatever the number of browsers; each connection has one thread that reads its request and,
+//! for a WebSocket, then writes its queue on a non-blocking socket. A slow or stalled browser
+//! loses old frames (counted) and never holds up tracking or shutdown.
 
+use crate::http::{Limits, ReadError, Refusal, Request, read_head, refusal_response, response, write_all_by};
 use crate::queue::{DropOldest, Pop};
 use crate::{CliError, Result};
-use std::net::{SocketAddr, TcpListener};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::io::{ErrorKind, Read};
+use std::net::{IpAddr, Shutdown, SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
-use std::time::Duration;
-use tungstenite::protocol::Role;
+use std::time::{Duration, Instant};
+use tungstenite::protocol::{Role, WebSocketConfig};
 use tungstenite::{Message, Utf8Bytes, WebSocket};
 
 /// The page, embedded at build time.
@@ -29,19 +44,80 @@ pub const VIEWER_JS: &str = include_str!("../viewer/viewer.js");
 /// Frames a browser may lag behind before its oldest pending frames are dropped.
 pub const CLIENT_QUEUE: usize = 256;
 
+/// Messages the hub may lag behind the tracking thread before the oldest are dropped.
+pub const HUB_QUEUE: usize = 1024;
+
+/// How long a closing connection may take to send what is pending and its close frame.
+const CLOSE_GRACE: Duration = Duration::from_millis(250);
+
+/// Limits and access rules of a viewer server.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ViewerConfig {
+    /// Origins (`http://host:port`, as a browser sends them) allowed to open the WebSocket besides
+    /// the page's own; their hosts are also allowed in the Host field.
+    pub allow_origins: Vec<String>,
+    /// Most WebSockets open at once.
+    pub max_clients: usize,
+    /// Most connections sending their request at once.
+    pub max_pending: usize,
+    /// Time a connection has to send its complete request head.
+    pub head_timeout: Duration,
+    /// A browser whose socket accepts nothing for this long is disconnected.
+    pub stall_timeout: Duration,
+    /// Size limits of a request head.
+    pub limits: Limits,
+}
+
+impl Default for ViewerConfig {
+    fn default() -> ViewerConfig {
+        ViewerConfig {
+            allow_origins: Vec::new(),
+            max_clients: 128,
+            max_pending: 32,
+            head_timeout: Duration::from_secs(5),
+            stall_timeout: Duration::from_secs(10),
+            limits: Limits::default(),
+        }
+    }
+}
+
+impl ViewerConfig {
+    /// Checks and normalises `--allow-origin` values (`http://host[:port]` or `https://…`).
+    pub fn with_origins(origins: &[String]) -> Result<ViewerConfig> {
+        let mut allow = Vec::new();
+        for o in origins {
+            let n = o.trim().trim_end_matches('/').to_ascii_lowercase();
+            let host = n.strip_prefix("http://").or_else(|| n.strip_prefix("https://"));
+            match host {
+                Some(h) if !h.is_empty() && !h.contains('/') && !h.contains('*') => allow.push(n),
+                _ => return Err(CliError(format!("--allow-origin {o:?}: expected an origin such as http://mylab-pc:8080"))),
+            }
+        }
+        Ok(ViewerConfig { allow_origins: allow, ..ViewerConfig::default() })
+    }
+}
+
 struct Client {
     queue: DropOldest<Utf8Bytes>,
     id: u64,
 }
 
-#[derive(Default)]
 struct Shared {
+    config: ViewerConfig,
+    /// Messages the hub has handed to the browsers' queues.
+    hub_done: AtomicU64,
     clients: Mutex<Vec<Arc<Client>>>,
     stopping: AtomicBool,
     connections: AtomicU64,
     sent: AtomicU64,
     /// Dropped for clients that have since disconnected (live clients count in their queues).
     dropped_closed: AtomicU64,
+    refused: AtomicU64,
+    rejected: AtomicU64,
+    stalled: AtomicU64,
+    pending: AtomicUsize,
+    threads: AtomicUsize,
+    next_id: AtomicU64,
 }
 
 impl Shared {
@@ -61,21 +137,33 @@ pub struct ViewerStats {
     pub sent: u64,
     /// Messages dropped because a browser was too slow (oldest first).
     pub dropped: u64,
+    /// Connections refused because the server was full (503).
+    pub refused: u64,
+    /// Requests refused by the HTTP, Host or Origin rules (4xx).
+    pub rejected: u64,
+    /// Browsers disconnected because they read nothing for the stall time-out.
+    pub stalled: u64,
 }
 
 /// A running viewer server.
 pub struct Viewer {
     addr: SocketAddr,
-    server: Arc<tiny_http::Server>,
     shared: Arc<Shared>,
-    accept_thread: Option<JoinHandle<()>>,
+    hub: Arc<DropOldest<Utf8Bytes>>,
+    threads: Vec<JoinHandle<()>>,
 }
 
 impl Viewer {
-    /// Serves the viewer on `addr` (port 0 picks a free port). A port in use is a clear error.
+    /// Serves the viewer on `addr` (port 0 picks a free port) with the default limits. A port in
+    /// use is a clear error.
     pub fn start(addr: SocketAddr) -> Result<Viewer> {
+        Viewer::start_with(addr, ViewerConfig::default())
+    }
+
+    /// Serves the viewer on `addr` with `config`'s limits and allowed origins.
+    pub fn start_with(addr: SocketAddr, config: ViewerConfig) -> Result<Viewer> {
         let listener = TcpListener::bind(addr).map_err(|e| {
-            if e.kind() == std::io::ErrorKind::AddrInUse {
+            if e.kind() == ErrorKind::AddrInUse {
                 CliError(format!(
                     "viewer: port {} on {} is already in use (another fingertrack?); choose another with --port N (0 picks a free one)",
                     addr.port(),
@@ -86,14 +174,32 @@ impl Viewer {
             }
         })?;
         let addr = listener.local_addr()?;
-        let server = tiny_http::Server::from_listener(listener, None).map_err(|e| CliError(format!("viewer: cannot serve on {addr}: {e}")))?;
-        let server = Arc::new(server);
-        let shared = Arc::new(Shared::default());
-        let accept_thread = {
-            let (server, shared) = (Arc::clone(&server), Arc::clone(&shared));
-            std::thread::Builder::new().name("viewer-http".into()).spawn(move || serve(&server, &shared))?
+        listener.set_nonblocking(true).map_err(|e| CliError(format!("viewer: cannot serve on {addr}: {e}")))?;
+        let shared = Arc::new(Shared {
+            config,
+            hub_done: AtomicU64::new(0),
+            clients: Mutex::new(Vec::new()),
+            stopping: AtomicBool::new(false),
+            connections: AtomicU64::new(0),
+            sent: AtomicU64::new(0),
+            dropped_closed: AtomicU64::new(0),
+            refused: AtomicU64::new(0),
+            rejected: AtomicU64::new(0),
+            stalled: AtomicU64::new(0),
+            pending: AtomicUsize::new(0),
+            threads: AtomicUsize::new(0),
+            next_id: AtomicU64::new(0),
+        });
+        let hub = Arc::new(DropOldest::new(HUB_QUEUE));
+        let accept = {
+            let shared = Arc::clone(&shared);
+            std::thread::Builder::new().name("viewer-accept".into()).spawn(move || accept_loop(&listener, &shared))?
         };
-        Ok(Viewer { addr, server, shared, accept_thread: Some(accept_thread) })
+        let fan_out = {
+            let (shared, hub) = (Arc::clone(&shared), Arc::clone(&hub));
+            std::thread::Builder::new().name("viewer-hub".into()).spawn(move || hub_loop(&hub, &shared))?
+        };
+        Ok(Viewer { addr, shared, hub, threads: vec![accept, fan_out] })
     }
 
     /// The address actually listened on.
@@ -115,11 +221,12 @@ impl Viewer {
     }
 
     /// Sends one message (a JSONL object without its newline, or an extra typed message) to
-    /// every connected browser. Never blocks on a browser.
+    /// every connected browser. Never blocks on a browser: one push into the hub's queue.
     pub fn publish(&self, message: Utf8Bytes) {
-        for c in self.shared.clients().iter() {
-            c.queue.push(message.clone());
+        if self.shared.clients().is_empty() && self.hub.is_empty() {
+            return;
         }
+        self.hub.push(message);
     }
 
     /// Browsers connected now.
@@ -129,7 +236,7 @@ impl Viewer {
 
     /// Waits until at least `n` browsers are connected; false on timeout.
     pub fn wait_for_clients(&self, n: usize, timeout: Duration) -> bool {
-        let start = std::time::Instant::now();
+        let start = Instant::now();
         while self.clients() < n {
             if start.elapsed() >= timeout {
                 return false;
@@ -139,21 +246,39 @@ impl Viewer {
         true
     }
 
+    /// Waits until the hub has handed every published message to the browsers' queues; false on
+    /// timeout.
+    pub fn settle(&self, timeout: Duration) -> bool {
+        let start = Instant::now();
+        while self.hub.pushed() > self.shared.hub_done.load(Ordering::Relaxed) + self.hub.dropped() {
+            if start.elapsed() >= timeout {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        true
+    }
+
     /// Counters so far.
     pub fn stats(&self) -> ViewerStats {
         let clients = self.shared.clients();
+        let s = &self.shared;
         ViewerStats {
             clients: clients.len(),
-            connections: self.shared.connections.load(Ordering::Relaxed),
-            sent: self.shared.sent.load(Ordering::Relaxed),
-            dropped: self.shared.dropped_closed.load(Ordering::Relaxed) + clients.iter().map(|c| c.queue.dropped()).sum::<u64>(),
+            connections: s.connections.load(Ordering::Relaxed),
+            sent: s.sent.load(Ordering::Relaxed),
+            dropped: self.hub.dropped() + s.dropped_closed.load(Ordering::Relaxed) + clients.iter().map(|c| c.queue.dropped()).sum::<u64>(),
+            refused: s.refused.load(Ordering::Relaxed),
+            rejected: s.rejected.load(Ordering::Relaxed),
+            stalled: s.stalled.load(Ordering::Relaxed),
         }
     }
 
-    /// Sends what is pending (waiting at most `timeout`), closes every connection and stops serving.
+    /// Sends what is pending (waiting at most `timeout`), closes every connection and stops
+    /// serving. Returns within `timeout` plus a fraction of a second whatever the browsers do.
     pub fn shutdown(mut self, timeout: Duration) -> ViewerStats {
-        let start = std::time::Instant::now();
-        while start.elapsed() < timeout && self.shared.clients().iter().any(|c| !c.queue.is_empty()) {
+        let start = Instant::now();
+        while start.elapsed() < timeout && (!self.hub.is_empty() || self.shared.clients().iter().any(|c| !c.queue.is_empty())) {
             std::thread::sleep(Duration::from_millis(5));
         }
         self.stop();
@@ -162,109 +287,399 @@ impl Viewer {
 
     fn stop(&mut self) {
         self.shared.stopping.store(true, Ordering::Relaxed);
+        self.hub.close();
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
         for c in self.shared.clients().iter() {
             c.queue.close();
         }
-        self.server.unblock();
-        if let Some(t) = self.accept_thread.take() {
-            let _ = t.join();
+        // Connection threads end within CLOSE_GRACE (WebSockets) or 100 ms (requests being read);
+        // none is waited for longer.
+        let deadline = Instant::now() + CLOSE_GRACE + Duration::from_millis(100);
+        while self.shared.threads.load(Ordering::Relaxed) > 0 && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(5));
         }
     }
 }
 
 impl Drop for Viewer {
     fn drop(&mut self) {
-        self.stop();
-    }
-}
-
-fn header<'a>(req: &'a tiny_http::Request, name: &'static str) -> Option<&'a str> {
-    req.headers().iter().find(|h| h.field.equiv(name)).map(|h| h.value.as_str())
-}
-
-fn content(body: &'static str, mime: &'static str) -> tiny_http::Response<std::io::Cursor<Vec<u8>>> {
-    let mut r = tiny_http::Response::from_string(body);
-    for (k, v) in [("Content-Type", mime), ("Cache-Control", "no-store")] {
-        if let Ok(h) = tiny_http::Header::from_bytes(k, v) {
-            r.add_header(h);
-        }
-    }
-    r
-}
-
-fn serve(server: &tiny_http::Server, shared: &Arc<Shared>) {
-    let mut next_id = 0u64;
-    loop {
-        let req = match server.recv() {
-            Ok(r) => r,
-            Err(_) => break,
-        };
-        if shared.stopping.load(Ordering::Relaxed) {
-            break;
-        }
-        let path = req.url().split('?').next().unwrap_or("/").to_string();
-        let upgrade = header(&req, "Upgrade").is_some_and(|v| v.eq_ignore_ascii_case("websocket"));
-        match (path.as_str(), upgrade) {
-            ("/ws", true) => {
-                let Some(key) = header(&req, "Sec-WebSocket-Key").map(|k| k.trim().to_string()) else {
-                    let _ = req.respond(tiny_http::Response::from_string("missing Sec-WebSocket-Key").with_status_code(400));
-                    continue;
-                };
-                let accept = tungstenite::handshake::derive_accept_key(key.as_bytes());
-                let mut response = tiny_http::Response::empty(101);
-                for (k, v) in [("Upgrade", "websocket"), ("Connection", "Upgrade"), ("Sec-WebSocket-Accept", accept.as_str())] {
-                    if let Ok(h) = tiny_http::Header::from_bytes(k, v) {
-                        response.add_header(h);
-                    }
-                }
-                let stream = req.upgrade("websocket", response);
-                next_id += 1;
-                let client = Arc::new(Client { queue: DropOldest::new(CLIENT_QUEUE), id: next_id });
-                shared.clients().push(Arc::clone(&client));
-                shared.connections.fetch_add(1, Ordering::Relaxed);
-                let shared = Arc::clone(shared);
-                let spawned = std::thread::Builder::new().name(format!("viewer-ws-{next_id}")).spawn(move || {
-                    let ws = WebSocket::from_raw_socket(stream, Role::Server, None);
-                    feed_client(ws, &client, &shared);
-                });
-                if let Err(e) = spawned {
-                    eprintln!("viewer: cannot start a client thread: {e}");
-                }
-            }
-            ("/" | "/index.html", _) => {
-                let _ = req.respond(content(INDEX_HTML, "text/html; charset=utf-8"));
-            }
-            ("/viewer.js", _) => {
-                let _ = req.respond(content(VIEWER_JS, "text/javascript; charset=utf-8"));
-            }
-            _ => {
-                let _ = req.respond(tiny_http::Response::from_string("not found").with_status_code(404));
-            }
+        if !self.threads.is_empty() {
+            self.stop();
         }
     }
 }
 
-fn feed_client(mut ws: WebSocket<Box<dyn tiny_http::ReadWrite + Send>>, client: &Client, shared: &Shared) {
-    loop {
-        match client.queue.pop_timeout(Duration::from_millis(500)) {
-            Pop::Item(m) => {
-                if ws.send(Message::Text(m)).is_err() {
-                    break;
-                }
-                shared.sent.fetch_add(1, Ordering::Relaxed);
-            }
-            Pop::Empty => {}
-            Pop::Closed => {
-                let _ = ws.close(None);
-                let _ = ws.flush();
-                break;
+fn accept_loop(listener: &TcpListener, shared: &Arc<Shared>) {
+    while !shared.stopping.load(Ordering::Relaxed) {
+        match listener.accept() {
+            Ok((stream, _)) => admit(stream, shared),
+            // Nothing waiting, or out of file descriptors: try again shortly.
+            Err(_) => std::thread::sleep(Duration::from_millis(10)),
+        }
+    }
+}
+
+/// Counts a thread (and optionally a pending request) for as long as it lives.
+struct Slot<'a> {
+    shared: &'a Shared,
+    pending: bool,
+}
+
+impl Slot<'_> {
+    fn done_pending(&mut self) {
+        if self.pending {
+            self.pending = false;
+            self.shared.pending.fetch_sub(1, Ordering::Relaxed);
+        }
+    }
+}
+
+impl Drop for Slot<'_> {
+    fn drop(&mut self) {
+        self.done_pending();
+        self.shared.threads.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
+fn admit(stream: TcpStream, shared: &Arc<Shared>) {
+    if shared.pending.load(Ordering::Relaxed) >= shared.config.max_pending {
+        shared.refused.fetch_add(1, Ordering::Relaxed);
+        busy(stream);
+        return;
+    }
+    shared.pending.fetch_add(1, Ordering::Relaxed);
+    shared.threads.fetch_add(1, Ordering::Relaxed);
+    let id = shared.next_id.fetch_add(1, Ordering::Relaxed) + 1;
+    let for_thread = Arc::clone(shared);
+    let spawned = std::thread::Builder::new().name(format!("viewer-conn-{id}")).spawn(move || {
+        let slot = Slot { shared: &for_thread, pending: true };
+        connection(stream, id, &for_thread, slot);
+    });
+    if spawned.is_err() {
+        shared.pending.fetch_sub(1, Ordering::Relaxed);
+        shared.threads.fetch_sub(1, Ordering::Relaxed);
+        shared.refused.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// A 503 sent without waiting (the server is full), then closed.
+fn busy(stream: TcpStream) {
+    let _ = stream.set_nonblocking(true);
+    let mut s = &stream;
+    let _ = std::io::Write::write(&mut s, &refusal_response(Refusal { status: 503, reason: "the viewer is serving as many connections as it allows" }));
+    let _ = stream.shutdown(Shutdown::Both);
+}
+
+/// Answers, then closes after reading (and discarding) at most 64 KiB for 100 ms, so the answer
+/// is not lost to a reset while the client is still sending.
+fn answer_and_close(mut stream: TcpStream, bytes: &[u8]) {
+    if write_all_by(&mut stream, bytes, Instant::now() + Duration::from_secs(2)) {
+        let _ = stream.shutdown(Shutdown::Write);
+        let deadline = Instant::now() + Duration::from_millis(100);
+        let mut sink = [0u8; 4096];
+        let mut left = 64 * 1024usize;
+        while left > 0 && Instant::now() < deadline {
+            let _ = stream.set_read_timeout(Some(Duration::from_millis(20)));
+            match stream.read(&mut sink) {
+                Ok(0) => break,
+                Ok(n) => left = left.saturating_sub(n),
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {}
+                Err(_) => break,
             }
         }
     }
+}
+
+/// The host part of a Host field or of an origin's authority (brackets kept for IPv6).
+fn host_of(authority: &str) -> &str {
+    if authority.starts_with('[') {
+        return authority.find(']').map_or(authority, |i| &authority[..=i]);
+    }
+    authority.rsplit_once(':').map_or(authority, |(h, _)| h)
+}
+
+/// The Host rule: an IP address, `localhost`, or the host of an allowed origin. A name that an
+/// attacker's DNS could point at this machine is refused.
+pub fn host_allowed(host_field: &str, allow_origins: &[String]) -> bool {
+    let host = host_of(host_field.trim()).to_ascii_lowercase();
+    if host.is_empty() {
+        return false;
+    }
+    if host == "localhost" || host.trim_start_matches('[').trim_end_matches(']').parse::<IpAddr>().is_ok() {
+        return true;
+    }
+    allow_origins.iter().any(|o| {
+        let authority = o.split_once("://").map_or(o.as_str(), |(_, a)| a);
+        host_of(authority) == host
+    })
+}
+
+/// The Origin rule for the WebSocket: none sent (not a browser), the page's own origin
+/// (`http://` + the Host field), or an allowed origin.
+pub fn origin_allowed(origin: Option<&str>, host_field: &str, allow_origins: &[String]) -> bool {
+    let Some(origin) = origin else { return true };
+    let origin = origin.trim().trim_end_matches('/').to_ascii_lowercase();
+    origin == format!("http://{}", host_field.trim().to_ascii_lowercase()) || allow_origins.contains(&origin)
+}
+
+fn page(path: &str) -> Option<(&'static str, &'static str)> {
+    match path {
+        "/" | "/index.html" => Some((INDEX_HTML, "text/html; charset=utf-8")),
+        "/viewer.js" => Some((VIEWER_JS, "text/javascript; charset=utf-8")),
+        _ => None,
+    }
+}
+
+fn refused(status: u16, reason: &'static str) -> Refusal {
+    Refusal { status, reason }
+}
+
+/// What a request asks for, after the rules.
+enum Route {
+    Answer(Vec<u8>),
+    Upgrade(String),
+}
+
+fn route(req: &Request, shared: &Shared) -> std::result::Result<Route, Refusal> {
+    let allow = &shared.config.allow_origins;
+    let host = req.field("Host").unwrap_or("");
+    // HTTP/1.0 without Host: the address itself was used.
+    let addressed_by_ip = host.is_empty() && req.minor == 0;
+    if !addressed_by_ip && !host_allowed(host, allow) {
+        return Err(refused(403, "Host not allowed (use an IP address, localhost, or --allow-origin)"));
+    }
+    let head_only = req.method == "HEAD";
+    if req.path() == "/ws" {
+        if head_only || !req.has_token("Upgrade", "websocket") || !req.has_token("Connection", "upgrade") {
+            return Err(refused(426, "/ws is a WebSocket"));
+        }
+        if req.field("Sec-WebSocket-Version").map(str::trim) != Some("13") {
+            return Err(refused(426, "WebSocket version 13 only"));
+        }
+        let key = req.field("Sec-WebSocket-Key").unwrap_or("").trim();
+        if key.len() != 24 || !key.ends_with("==") || !key.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'+' || b == b'/' || b == b'=') {
+            return Err(refused(400, "missing or malformed Sec-WebSocket-Key"));
+        }
+        if !origin_allowed(req.field("Origin"), host, allow) {
+            return Err(refused(403, "Origin not allowed (same origin only, or --allow-origin)"));
+        }
+        if shared.clients().len() >= shared.config.max_clients {
+            return Err(refused(503, "the viewer is serving as many browsers as it allows"));
+        }
+        return Ok(Route::Upgrade(tungstenite::handshake::derive_accept_key(key.as_bytes())));
+    }
+    match page(req.path()) {
+        Some((body, mime)) => Ok(Route::Answer(response(200, &[("Content-Type", mime)], body.as_bytes(), head_only))),
+        None => Ok(Route::Answer(response(404, &[("Content-Type", "text/plain; charset=utf-8")], b"not found\n", head_only))),
+    }
+}
+
+fn connection(mut stream: TcpStream, id: u64, shared: &Shared, mut slot: Slot<'_>) {
+    let _ = stream.set_nodelay(true);
+    let deadline = Instant::now() + shared.config.head_timeout;
+    let req = match read_head(&mut stream, &shared.config.limits, deadline, &shared.stopping) {
+        Ok(r) => r,
+        Err(ReadError::Refused(r)) => {
+            shared.rejected.fetch_add(1, Ordering::Relaxed);
+            return answer_and_close(stream, &refusal_response(r));
+        }
+        Err(ReadError::TimedOut) => {
+            shared.rejected.fetch_add(1, Ordering::Relaxed);
+            return answer_and_close(stream, &refusal_response(refused(408, "the request head did not arrive in time")));
+        }
+        Err(ReadError::Gone) => return,
+    };
+    let accept = match route(&req, shared) {
+        Ok(Route::Answer(bytes)) => return answer_and_close(stream, &bytes),
+        Ok(Route::Upgrade(accept)) => accept,
+        Err(r) => {
+            if r.status == 503 {
+                shared.refused.fetch_add(1, Ordering::Relaxed);
+            } else {
+                shared.rejected.fetch_add(1, Ordering::Relaxed);
+            }
+            return answer_and_close(stream, &refusal_response(r));
+        }
+    };
+    let handshake = format!("HTTP/1.1 101 Switching Protocols\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Accept: {accept}\r\n\r\n");
+    if !write_all_by(&mut stream, handshake.as_bytes(), Instant::now() + Duration::from_secs(2)) {
+        return;
+    }
+    slot.done_pending();
+    let client = Arc::new(Client { queue: DropOldest::new(CLIENT_QUEUE), id });
+    shared.clients().push(Arc::clone(&client));
+    shared.connections.fetch_add(1, Ordering::Relaxed);
+    feed_client(stream, &client, shared);
     client.queue.close();
     let mut clients = shared.clients();
     if let Some(i) = clients.iter().position(|c| c.id == client.id) {
         let c = clients.swap_remove(i);
-        shared.dropped_closed.fetch_add(c.queue.dropped(), Ordering::Relaxed);
+        // What it had not received is lost too.
+        shared.dropped_closed.fetch_add(c.queue.dropped() + c.queue.len() as u64, Ordering::Relaxed);
+    }
+}
+
+fn hub_loop(hub: &DropOldest<Utf8Bytes>, shared: &Shared) {
+    let mut batch = Vec::with_capacity(64);
+    loop {
+        match hub.pop_timeout(Duration::from_millis(100)) {
+            Pop::Item(m) => {
+                batch.push(m);
+                while batch.len() < 64 {
+                    match hub.pop_timeout(Duration::ZERO) {
+                        Pop::Item(m) => batch.push(m),
+                        _ => break,
+                    }
+                }
+                let clients = shared.clients().clone();
+                for c in &clients {
+                    for m in &batch {
+                        c.queue.push(m.clone());
+                    }
+                }
+                shared.hub_done.fetch_add(batch.len() as u64, Ordering::Relaxed);
+                batch.clear();
+            }
+            Pop::Empty => {}
+            Pop::Closed => return,
+        }
+    }
+}
+
+fn would_block(e: &tungstenite::Error) -> bool {
+    matches!(e, tungstenite::Error::Io(io) if matches!(io.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted))
+}
+
+/// Writes the client's queue to its WebSocket until it closes, fails, stalls or the server stops.
+fn feed_client(stream: TcpStream, client: &Client, shared: &Shared) {
+    if stream.set_nonblocking(true).is_err() {
+        return;
+    }
+    let config = WebSocketConfig::default()
+        .read_buffer_size(4096)
+        .write_buffer_size(0)
+        .max_write_buffer_size(4 << 20)
+        .max_message_size(Some(64 << 10))
+        .max_frame_size(Some(64 << 10));
+    let mut ws = WebSocket::from_raw_socket(stream, Role::Server, Some(config));
+    // Since when the socket has accepted nothing while bytes are pending.
+    let mut blocked_since: Option<Instant> = None;
+    let mut closing_since: Option<Instant> = None;
+    loop {
+        // What the browser sent: only a close (or ping) matters.
+        loop {
+            match ws.read() {
+                Ok(Message::Close(_)) => {
+                    let _ = ws.flush();
+                    return;
+                }
+                Ok(_) => {}
+                Err(e) if would_block(&e) => break,
+                Err(_) => return,
+            }
+        }
+        if let Some(since) = blocked_since {
+            match ws.flush() {
+                Ok(()) => blocked_since = None,
+                Err(e) if would_block(&e) => {
+                    if since.elapsed() >= shared.config.stall_timeout {
+                        shared.stalled.fetch_add(1, Ordering::Relaxed);
+                        return;
+                    }
+                    if closing_since.is_some_and(|c| c.elapsed() >= CLOSE_GRACE) {
+                        return;
+                    }
+                    std::thread::sleep(Duration::from_millis(10));
+                    continue;
+                }
+                Err(_) => return,
+            }
+        }
+        if let Some(c) = closing_since {
+            if blocked_since.is_none() || c.elapsed() >= CLOSE_GRACE {
+                return;
+            }
+            continue;
+        }
+        let first = match client.queue.pop_timeout(Duration::from_millis(100)) {
+            Pop::Item(m) => m,
+            Pop::Empty => continue,
+            Pop::Closed => {
+                // Pending frames were written already; say goodbye, briefly.
+                closing_since = Some(Instant::now());
+                match ws.close(None).and_then(|()| ws.flush()) {
+                    Err(e) if would_block(&e) => blocked_since = Some(Instant::now()),
+                    _ => return,
+                }
+                continue;
+            }
+        };
+        let mut next = Some(first);
+        let mut written = 0;
+        while let Some(m) = next.take() {
+            match ws.write(Message::Text(m)) {
+                Ok(()) => shared.sent.fetch_add(1, Ordering::Relaxed),
+                Err(e) if would_block(&e) => {
+                    // Kept in the write buffer; sent when the socket takes it.
+                    shared.sent.fetch_add(1, Ordering::Relaxed);
+                    blocked_since = Some(Instant::now());
+                    break;
+                }
+                Err(_) => return,
+            };
+            written += 1;
+            if written < 64
+                && let Pop::Item(m) = client.queue.pop_timeout(Duration::ZERO)
+            {
+                next = Some(m);
+            }
+        }
+        if blocked_since.is_none() {
+            match ws.flush() {
+                Ok(()) => {}
+                Err(e) if would_block(&e) => blocked_since = Some(Instant::now()),
+                Err(_) => return,
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hosts_that_dns_cannot_rebind() {
+        let none: Vec<String> = Vec::new();
+        for ok in ["127.0.0.1:8080", "localhost:8080", "LOCALHOST", "[::1]:8080", "192.168.1.20:8080", "10.0.0.1"] {
+            assert!(host_allowed(ok, &none), "{ok}");
+        }
+        for bad in ["evil.example:8080", "", "127.0.0.1.evil.example:8080", "localhost.evil:80"] {
+            assert!(!host_allowed(bad, &none), "{bad}");
+        }
+        let allow = vec!["http://mylab-pc:8080".to_string()];
+        assert!(host_allowed("mylab-pc:8080", &allow));
+        assert!(!host_allowed("other-pc:8080", &allow));
+    }
+
+    #[test]
+    fn origins_same_or_listed() {
+        let allow = vec!["http://mylab-pc:8080".to_string()];
+        assert!(origin_allowed(None, "127.0.0.1:8080", &allow));
+        assert!(origin_allowed(Some("http://127.0.0.1:8080"), "127.0.0.1:8080", &allow));
+        assert!(origin_allowed(Some("http://mylab-pc:8080"), "127.0.0.1:8080", &allow));
+        assert!(!origin_allowed(Some("http://evil.example"), "127.0.0.1:8080", &allow));
+        assert!(!origin_allowed(Some("null"), "127.0.0.1:8080", &allow));
+        assert!(!origin_allowed(Some("http://127.0.0.1:9999"), "127.0.0.1:8080", &allow));
+    }
+
+    #[test]
+    fn allow_origin_values_are_checked() {
+        assert_eq!(ViewerConfig::with_origins(&["HTTP://Lab:8080/".into()]).unwrap().allow_origins, ["http://lab:8080"]);
+        for bad in ["lab:8080", "http://", "http://a/b", "*"] {
+            assert!(ViewerConfig::with_origins(&[bad.to_string()]).is_err(), "{bad}");
+        }
     }
 }

@@ -337,6 +337,7 @@ fn a_stalled_browser_loses_old_frames_not_the_input() {
     for _ in 0..n {
         viewer.publish(message.clone());
     }
+    assert!(viewer.settle(Duration::from_secs(10)), "the hub hands every message on");
     let stats = viewer.stats();
     assert!(stats.dropped > 0, "{stats:?}");
     assert!(stats.sent + stats.dropped <= n && n - stats.sent - stats.dropped <= fingertrack::viewer::CLIENT_QUEUE as u64 + 1, "{stats:?}");

@@ -1,0 +1,345 @@
+//! The live service against hostile and careless clients, on loopback only: each test reproduces
+//! an attack on a running `fingertrack track --output ws:…` (a request announcing a huge body,
+//! slow and pipelined requests, foreign origins and hosts, floods of connections) and checks that
+//! tracking goes on, every datagram is tracked and Ctrl-C still ends the run within 1 s with the
+//! summary.
+
+use std::io::{BufReader, Read, Write};
+use std::net::{SocketAddr, TcpStream, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+mod support;
+use support::{bin, free_udp_port, sigint};
+
+/// simulate + calibrate once per test into its own directory (passive markers, 3 s).
+fn prepare(name: &str) -> PathBuf {
+    let d = support::tmpdir("hostile", name);
+    let o = bin().args(["simulate", "--out"]).arg(&d).args(["--seed", "5", "--duration", "3", "--slots", "passive"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = bin()
+        .args(["calibrate", "--device"])
+        .arg(d.join("device.toml"))
+        .arg("--input")
+        .arg(d.join("calib.dtrack"))
+        .arg("--out")
+        .arg(d.join("profile.toml"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    d
+}
+
+fn datagrams(path: &Path) -> Vec<Vec<u8>> {
+    let mut r = fingertrack_dtrack::RecordingReader::new(BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut out = Vec::new();
+    while let Some(d) = r.next_datagram().unwrap() {
+        out.push(d.to_vec());
+    }
+    out
+}
+
+struct Run {
+    child: Child,
+    lines: mpsc::Receiver<String>,
+    seen: Vec<String>,
+    udp: u16,
+    viewer: SocketAddr,
+    dir: PathBuf,
+}
+
+/// Starts `track` on UDP input with a JSONL output and the viewer on a free port; waits until it
+/// listens and returns the viewer's address.
+fn start(d: &Path, extra: &[&str]) -> Run {
+    let udp = free_udp_port();
+    let (child, lines) = support::spawn(
+        bin()
+            .args(["track", "--device"])
+            .arg(d.join("device.toml"))
+            .arg("--profile")
+            .arg(d.join("profile.toml"))
+            .arg("--input")
+            .arg(format!("udp:127.0.0.1:{udp}"))
+            .arg("--output")
+            .arg(d.join("live.jsonl"))
+            .args(["--output", "ws:127.0.0.1:0"])
+            .args(extra)
+            .stdout(Stdio::null()),
+    );
+    let mut run = Run { child, lines, seen: Vec::new(), udp, viewer: "127.0.0.1:0".parse().unwrap(), dir: d.to_path_buf() };
+    let url = run.wait_for("viewer: open http://");
+    let port: u16 = url.split("127.0.0.1:").nth(1).unwrap().split('/').next().unwrap().parse().unwrap();
+    run.viewer = SocketAddr::from(([127, 0, 0, 1], port));
+    run.wait_for("listening for DTrack datagrams");
+    run
+}
+
+impl Run {
+    fn wait_for(&mut self, what: &str) -> String {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while Instant::now() < deadline {
+            if let Ok(line) = self.lines.recv_timeout(Duration::from_millis(200)) {
+                self.seen.push(line.clone());
+                if line.contains(what) {
+                    return line;
+                }
+            }
+        }
+        panic!("no {what:?} on stderr; got {:?}", self.seen);
+    }
+
+    /// Sends the recording's datagrams at about 1 kHz.
+    fn send(&self, n: usize) -> usize {
+        let good = datagrams(&self.dir.join("track.dtrack"));
+        let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut sent = 0;
+        for dg in good.iter().cycle().take(n) {
+            tx.send_to(dg, ("127.0.0.1", self.udp)).unwrap();
+            sent += 1;
+            if sent % 10 == 0 {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+        sent
+    }
+
+    /// Ctrl-C; asserts the process ends within 1 s with status 0 and returns its stderr.
+    fn stop(mut self) -> String {
+        // Let the last datagrams through the pipeline first.
+        std::thread::sleep(Duration::from_millis(300));
+        sigint(&self.child);
+        let t = Instant::now();
+        let status = loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                break Some(s);
+            }
+            if t.elapsed() > Duration::from_secs(10) {
+                let _ = self.child.kill();
+                break None;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        let took = t.elapsed();
+        let mut out = self.seen.join("\n");
+        out.push('\n');
+        out += &self.lines.iter().collect::<Vec<_>>().join("\n");
+        let status = status.unwrap_or_else(|| panic!("Ctrl-C did not end the process within 10 s:\n{out}"));
+        assert!(status.success(), "exit {status:?}:\n{out}");
+        assert!(took < Duration::from_secs(1), "Ctrl-C took {took:?} (must be under 1 s):\n{out}");
+        assert!(out.contains("stopped (signal)") && out.contains("latency from arrival to every sink"), "no summary:\n{out}");
+        out
+    }
+}
+
+/// A raw request; returns what the server answered before closing (within 5 s), or only the
+/// head of a 101 answer (a WebSocket stays open).
+fn raw(addr: SocketAddr, request: &[u8]) -> String {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let _ = s.write_all(request);
+    let mut out = Vec::new();
+    let mut buf = [0u8; 4096];
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while Instant::now() < deadline {
+        match s.read(&mut buf) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => out.extend_from_slice(&buf[..n]),
+        }
+        if out.starts_with(b"HTTP/1.1 101") && out.windows(4).any(|w| w == b"\r\n\r\n") {
+            break;
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+fn status_of(answer: &str) -> u16 {
+    answer.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0)
+}
+
+fn get(addr: SocketAddr, path: &str) -> String {
+    raw(addr, format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\n\r\n").as_bytes())
+}
+
+fn frames_tracked(stderr: &str) -> u64 {
+    let line = stderr.lines().find(|l| l.contains(" frames in ")).unwrap_or_else(|| panic!("no frame count:\n{stderr}"));
+    line.split_whitespace().next().unwrap().parse().unwrap()
+}
+
+/// A request announcing a 100 GB body is refused with 413 (nothing allocated, nothing read); the
+/// process goes on tracking, and every frame reaches the JSONL.
+#[test]
+fn a_huge_content_length_is_refused_and_tracking_goes_on() {
+    let d = prepare("huge-body");
+    let run = start(&d, &[]);
+    let answer = raw(run.viewer, b"GET / HTTP/1.1\r\nHost: x\r\nContent-Length: 100000000000\r\n\r\n");
+    assert_eq!(status_of(&answer), 413, "{answer}");
+    let answer = raw(run.viewer, format!("GET / HTTP/1.1\r\nHost: {}\r\nTransfer-Encoding: chunked\r\n\r\n", run.viewer).as_bytes());
+    assert_eq!(status_of(&answer), 413, "{answer}");
+    let page = get(run.viewer, "/");
+    assert!(page.starts_with("HTTP/1.1 200") && page.contains("<canvas"), "{page}");
+    let n = run.send(300);
+    let dir = run.dir.clone();
+    let out = run.stop();
+    assert_eq!(frames_tracked(&out), n as u64, "{out}");
+    assert_eq!(std::fs::read_to_string(dir.join("live.jsonl")).unwrap().lines().count(), n, "{out}");
+}
+
+/// A POST whose body never comes and 3000 pipelined GETs that are never read neither freeze the
+/// page nor new WebSockets, and Ctrl-C ends the run within 1 s with the summary.
+#[test]
+fn slow_and_pipelining_clients_do_not_freeze_the_viewer_or_ctrl_c() {
+    let d = prepare("slow");
+    let run = start(&d, &[]);
+    let addr = run.viewer;
+    let mut post = TcpStream::connect(addr).unwrap();
+    post.write_all(format!("POST / HTTP/1.1\r\nHost: {addr}\r\nContent-Length: 2000\r\n\r\n").as_bytes()).unwrap();
+    let mut pipelined = TcpStream::connect(addr).unwrap();
+    let one = format!("GET / HTTP/1.1\r\nHost: {addr}\r\n\r\n");
+    pipelined.set_write_timeout(Some(Duration::from_secs(2))).unwrap();
+    let _ = pipelined.write_all(one.repeat(3000).as_bytes());
+    // A connection that sends half a request line and then nothing.
+    let mut half = TcpStream::connect(addr).unwrap();
+    half.write_all(b"GET / HT").unwrap();
+    let t = Instant::now();
+    let page = get(addr, "/");
+    assert!(page.starts_with("HTTP/1.1 200"), "{page}");
+    let (mut ws, _) = tungstenite::connect(format!("ws://{addr}/ws")).unwrap();
+    assert!(t.elapsed() < Duration::from_secs(2), "page and WebSocket took {:?}", t.elapsed());
+    let n = run.send(200);
+    // The WebSocket carries frames meanwhile.
+    match ws.get_mut() {
+        tungstenite::stream::MaybeTlsStream::Plain(s) => s.set_read_timeout(Some(Duration::from_secs(5))).unwrap(),
+        _ => unreachable!(),
+    }
+    let first = ws.read().unwrap();
+    assert!(first.to_text().unwrap().starts_with('{'), "{first:?}");
+    let out = run.stop();
+    assert_eq!(frames_tracked(&out), n as u64, "{out}");
+    drop((post, pipelined, half));
+}
+
+/// The WebSocket is for the page's own origin: a foreign Origin, a Host an attacker's DNS could
+/// point here (DNS rebinding), a POST upgrade and a wrong WebSocket version are refused; other
+/// methods get 405 and garbage 400.
+#[test]
+fn foreign_origins_hosts_methods_and_versions_are_refused() {
+    let d = prepare("origin");
+    let run = start(&d, &["--allow-origin", "http://mylab-pc:8080"]);
+    let addr = run.viewer;
+    let upgrade = |method: &str, host: &str, origin: Option<&str>, version: &str| {
+        let origin = origin.map(|o| format!("Origin: {o}\r\n")).unwrap_or_default();
+        raw(
+            addr,
+            format!(
+                "{method} /ws HTTP/1.1\r\nHost: {host}\r\n{origin}Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: {version}\r\n\r\n"
+            )
+            .as_bytes(),
+        )
+    };
+    let own = addr.to_string();
+    let same = format!("http://{addr}");
+    assert_eq!(status_of(&upgrade("GET", &own, Some("http://evil.example"), "13")), 403);
+    assert_eq!(status_of(&upgrade("GET", "evil.example:8080", Some("http://evil.example:8080"), "13")), 403);
+    assert_eq!(status_of(&upgrade("GET", "evil.example:8080", None, "13")), 403);
+    assert_eq!(status_of(&upgrade("POST", &own, Some(&same), "13")), 405);
+    assert_eq!(status_of(&upgrade("GET", &own, Some(&same), "8")), 426);
+    // Same origin, an allowed origin and a client without Origin (not a browser) are upgraded.
+    assert_eq!(status_of(&upgrade("GET", &own, Some(&same), "13")), 101);
+    assert_eq!(status_of(&upgrade("GET", &own, Some("http://mylab-pc:8080"), "13")), 101);
+    assert_eq!(status_of(&upgrade("GET", "mylab-pc:8080", Some("http://mylab-pc:8080"), "13")), 101);
+    assert_eq!(status_of(&upgrade("GET", &own, None, "13")), 101);
+    for method in ["PUT", "TRACE", "DELETE", "OPTIONS", "POST"] {
+        let a = raw(addr, format!("{method} / HTTP/1.1\r\nHost: {addr}\r\n\r\n").as_bytes());
+        assert_eq!(status_of(&a), 405, "{method}: {a}");
+        assert!(a.contains("Allow: GET, HEAD"), "{a}");
+    }
+    assert_eq!(status_of(&raw(addr, b"\x16\x03\x01\x02\x00garbage\r\n\r\n")), 400);
+    assert_eq!(status_of(&raw(addr, format!("GET / HTTP/1.1\r\nHost: evil.example:{}\r\n\r\n", addr.port()).as_bytes())), 403);
+    let head = raw(addr, format!("HEAD / HTTP/1.1\r\nHost: {addr}\r\n\r\n").as_bytes());
+    assert!(head.starts_with("HTTP/1.1 200") && !head.contains("<canvas"), "{head}");
+    let out = run.stop();
+    assert!(out.contains("refused by the HTTP, Host or Origin rules") || out.contains("rejected"), "{out}");
+}
+
+/// Threads of a process (Linux /proc), or None elsewhere.
+fn threads(pid: u32) -> Option<usize> {
+    std::fs::read_dir(format!("/proc/{pid}/task")).ok().map(|d| d.count())
+}
+
+/// Resident memory in KiB (Linux /proc), or None elsewhere.
+fn rss_kib(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    s.lines().find(|l| l.starts_with("VmRSS:"))?.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// 300 half-sent requests hold a bounded number of threads and are dropped after the head
+/// time-out; a 64 MB header line is refused (431) without being buffered; 200 idle WebSockets
+/// get at most the client cap (the rest 503) and every datagram is still tracked.
+#[test]
+fn connection_thread_and_header_limits_hold() {
+    let d = prepare("limits");
+    let run = start(&d, &[]);
+    let addr = run.viewer;
+    let pid = run.child.id();
+    let before = threads(pid);
+
+    // Half-sent requests.
+    let mut half = Vec::new();
+    for _ in 0..300 {
+        if let Ok(mut s) = TcpStream::connect(addr) {
+            let _ = s.write_all(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n");
+            half.push(s);
+        }
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    if let (Some(before), Some(now)) = (before, threads(pid)) {
+        assert!(now <= before + 40, "{now} threads with 300 half-sent requests (before: {before})");
+    }
+    // After the 5 s head time-out they are answered 408 and closed; the page loads again.
+    std::thread::sleep(Duration::from_millis(5500));
+    let mut s = half.pop().unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    let mut answer = String::new();
+    let _ = s.read_to_string(&mut answer);
+    assert!(answer.is_empty() || status_of(&answer) == 408 || status_of(&answer) == 503, "{answer}");
+    drop(half);
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(get(addr, "/").starts_with("HTTP/1.1 200"));
+
+    // A header line far beyond the limit: refused after at most the limit was read.
+    let rss_before = rss_kib(pid);
+    let mut big = TcpStream::connect(addr).unwrap();
+    big.set_write_timeout(Some(Duration::from_secs(5))).unwrap();
+    big.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let _ = big.write_all(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Big: ");
+    let chunk = vec![b'a'; 1 << 20];
+    for _ in 0..64 {
+        if big.write_all(&chunk).is_err() {
+            break;
+        }
+    }
+    let mut answer = Vec::new();
+    let _ = big.read_to_end(&mut answer);
+    assert_eq!(status_of(&String::from_utf8_lossy(&answer)), 431);
+    if let (Some(b), Some(a)) = (rss_before, rss_kib(pid)) {
+        assert!(a < b + 16 * 1024, "resident memory grew from {b} to {a} KiB");
+    }
+
+    // Idle WebSockets: at most the cap (128) connect, the others are told 503.
+    let mut open = Vec::new();
+    let mut busy = 0;
+    for _ in 0..200 {
+        match tungstenite::connect(format!("ws://{addr}/ws")) {
+            Ok((ws, _)) => open.push(ws),
+            Err(tungstenite::Error::Http(r)) if r.status() == 503 => busy += 1,
+            Err(e) => panic!("{e}"),
+        }
+    }
+    assert_eq!((open.len(), busy), (128, 72));
+    let n = run.send(1500);
+    let out = run.stop();
+    assert_eq!(frames_tracked(&out), n as u64, "{out}");
+    drop(open);
+}
