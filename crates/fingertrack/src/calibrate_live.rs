@@ -174,6 +174,11 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
     {
         return err("--timeout must be a number of seconds above 0");
     }
+    let mut outputs = vec![("--out".to_string(), a.out.clone())];
+    if let Some(r) = &a.record {
+        outputs.push(("--record".into(), r.clone()));
+    }
+    crate::paths::refuse_clobbering(&outputs, &[("--device".into(), a.device.clone())])?;
     let device = load_device(&a.device)?;
     let known = step_keys(&device);
     let choice = StepChoice::parse(a.steps.as_deref().unwrap_or("required"), &known)?;
@@ -354,8 +359,7 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
         return err(format!("{}; no profile written", failures.join("; ")));
     }
     let profile = Profile { hands: profiles };
-    std::fs::write(&a.out, profile.to_toml_string()).map_err(|e| CliError(format!("cannot write {}: {e}", a.out.display())))?;
-    eprintln!("profile written to {}", a.out.display());
+    crate::run::write_profile(&a.out, &profile)?;
     Ok(())
 }
 

@@ -7,6 +7,7 @@
 //!   UDP input, recordings (as fast as possible or paced), the demo's simulated stream.
 //! - [`udp`], [`viewer`], [`http`], [`queue`], [`latency`], [`signal`]: sockets, the viewer server
 //!   (page + WebSocket, its limited HTTP request reader), the drop-oldest queue for slow consumers, latency percentiles, Ctrl-C.
+//! - [`paths`]: outputs never overwrite inputs; profiles replaced atomically.
 //! - [`calibrate_live`]: `calibrate --live`, the guided calibration on a live stream.
 //! - [`run`]: the subcommands; `track`/`view` in [`track`], `demo` in [`demo`], `simulate` (and
 //!   the simulated session's options) in [`simulate`].
@@ -25,6 +26,7 @@ pub mod http;
 pub mod import;
 pub mod latency;
 pub mod live;
+pub mod paths;
 pub mod queue;
 pub mod run;
 pub mod settings;

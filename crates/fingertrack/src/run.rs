@@ -126,6 +126,7 @@ fn calibrate(a: &CalibrateArgs) -> Result<()> {
         return err("--steps, --timeout, --record and --max-datagrams are for --live; a recording is calibrated from all its frames");
     }
     let input = PathBuf::from(&a.input);
+    crate::paths::refuse_clobbering(&[("--out".into(), a.out.clone())], &[("--input".into(), input.clone()), ("--device".into(), a.device.clone())])?;
     let device = load_device(&a.device)?;
     let (frames, stats) = read_all(&input)?;
     eprintln!("calibration recording: {}", stats.summary());
@@ -133,8 +134,16 @@ fn calibrate(a: &CalibrateArgs) -> Result<()> {
         return err(format!("{}: no usable datagrams", input.display()));
     }
     let profile = calibrate_frames(&device, &frames)?;
-    std::fs::write(&a.out, profile.to_toml_string()).map_err(|e| CliError(format!("cannot write {}: {e}", a.out.display())))?;
-    eprintln!("profile written to {}", a.out.display());
+    write_profile(&a.out, &profile)?;
+    Ok(())
+}
+
+/// Writes a profile atomically, keeping the previous one as `.bak`; says so on stderr.
+pub fn write_profile(path: &Path, profile: &Profile) -> Result<()> {
+    match crate::paths::write_atomically(path, profile.to_toml_string().as_bytes())? {
+        Some(bak) => eprintln!("profile written to {} (the previous one kept as {})", path.display(), bak.display()),
+        None => eprintln!("profile written to {}", path.display()),
+    }
     Ok(())
 }
 

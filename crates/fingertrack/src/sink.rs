@@ -43,6 +43,14 @@ pub enum SinkSpec {
 }
 
 impl SinkSpec {
+    /// The file this output writes, if it is a file.
+    pub fn path(&self) -> Option<&Path> {
+        match self {
+            SinkSpec::Jsonl(p) | SinkSpec::OpenXr(p) | SinkSpec::GlFile(p) => Some(p),
+            SinkSpec::Udp(_) | SinkSpec::Viewer(_) => None,
+        }
+    }
+
     /// Parses one `--output` argument.
     pub fn parse(s: &str) -> Result<SinkSpec> {
         if let Some(addr) = s.strip_prefix("udp:") {

@@ -7,6 +7,7 @@ use crate::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
 use crate::signal::{StopFlag, stop_on_signals};
 use crate::udp::{open_input, resolve};
 use crate::viewer::ViewerConfig;
+use crate::paths::refuse_clobbering;
 use crate::{CliError, Result, err};
 use clap::Args;
 use fingertrack_core::openxr::RoomAxes;
@@ -106,6 +107,15 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
         return err("--record keeps live udp: input; a recording is already recorded");
     }
     let viewer_config = ViewerConfig::with_origins(&a.allow_origins)?;
+    let mut outputs: Vec<(String, PathBuf)> = specs.iter().filter_map(|s| s.path()).map(|p| ("--output".to_string(), p.to_path_buf())).collect();
+    if let Some(r) = &a.record {
+        outputs.push(("--record".into(), r.clone()));
+    }
+    let mut inputs = vec![("--device".to_string(), a.device.clone()), ("--profile".to_string(), a.profile.clone())];
+    if let Input::Recording(p) = &input {
+        inputs.push(("--input".into(), p.clone()));
+    }
+    refuse_clobbering(&outputs, &inputs)?;
     let openxr_axes = RoomAxes::from_name(&a.openxr_axes).ok_or_else(|| CliError(format!("--openxr-axes {:?}: use \"z-up\" or \"y-up\"", a.openxr_axes)))?;
     let settings = a.tracking.settings(a.gate_mm)?;
     let device = load_device(&a.device)?;
