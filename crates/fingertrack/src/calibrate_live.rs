@@ -247,9 +247,9 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
                     stats.count_oversized(&source, n);
                 }
                 if let Some(r) = &mut record {
-                    r.write(&buf[..n])?;
+                    r.write(&buf[..n]);
                     if !buf[..n].ends_with(b"\n") {
-                        r.write(b"\r\n")?;
+                        r.write(b"\r\n");
                     }
                 }
                 if !stats.parse(&source, &buf[..n], &mut frame) {
@@ -326,9 +326,15 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
         StopReason::MaxDatagrams => eprintln!("stopped (--max-datagrams){at}"),
     }
     eprintln!("input: {}", stats.summary());
+    let mut record_failed = None;
     if let Some(r) = &mut record {
-        r.finish()?;
-        eprintln!("recorded the raw input to {}", r.path().display());
+        match r.finish() {
+            Ok(()) => eprintln!("recorded the raw input to {}", r.path().display()),
+            Err(e) => {
+                eprintln!("{e}");
+                record_failed = Some(e);
+            }
+        }
     }
 
     // The profile from everything received, and the report.
@@ -360,6 +366,11 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
     }
     let profile = Profile { hands: profiles };
     crate::run::write_profile(&a.out, &profile)?;
+    if let Some(e) = record_failed {
+        // The profile is written; the exit status says the recording failed.
+        crate::set_exit_status(4);
+        return Err(CliError(format!("failed: {e}")));
+    }
     Ok(())
 }
 

@@ -58,6 +58,19 @@ impl From<std::io::Error> for CliError {
 
 pub type Result<T> = std::result::Result<T, CliError>;
 
+static EXIT_STATUS: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(2);
+
+/// Sets the exit status the command ends with when it returns an error (2 unless set: a usage or
+/// input error; 3–5 an output failed, see [`live::LiveSummary::error`]).
+pub fn set_exit_status(code: i32) {
+    EXIT_STATUS.store(code, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// The exit status for an error returned by [`run::run`].
+pub fn exit_status() -> i32 {
+    EXIT_STATUS.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 /// Builds an error with context.
 pub fn err<T>(msg: impl Into<String>) -> Result<T> {
     Err(CliError(msg.into()))

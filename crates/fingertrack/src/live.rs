@@ -72,7 +72,8 @@ impl Pipeline {
 
     /// Keeps every raw input datagram in `file` (a `.dtrack` recording for replay).
     pub fn record_to(&mut self, path: &Path) -> Result<()> {
-        self.record = Some(FileSink::create(path, Delivery::Live { queue_frames: crate::sink::FILE_QUEUE })?);
+        let label = format!("--record {}", path.display());
+        self.record = Some(FileSink::create_labelled(path, Delivery::Live { queue_frames: crate::sink::FILE_QUEUE }, &label)?);
         Ok(())
     }
 
@@ -81,12 +82,12 @@ impl Pipeline {
     pub fn record(&mut self, datagram: &[u8]) -> Result<()> {
         if let Some(r) = &mut self.record {
             if datagram.ends_with(b"\n") {
-                r.write(datagram)?;
+                r.write(datagram);
             } else {
                 let mut d = Vec::with_capacity(datagram.len() + 2);
                 d.extend_from_slice(datagram);
                 d.extend_from_slice(b"\r\n");
-                r.write(&d)?;
+                r.write(&d);
             }
         }
         Ok(())
@@ -156,12 +157,13 @@ impl Pipeline {
         let rate = (frames - self.frames_at_status) as f64 / since.as_secs_f64();
         let elapsed = now.saturating_duration_since(self.started).as_secs_f64();
         let report = self.sinks.report();
+        let dropped = report.dropped() + self.record.as_ref().map_or(0, FileSink::dropped);
         let (p50, p99) = (self.interval.quantile_us(0.5), self.interval.quantile_us(0.99));
         let unix_ms = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0);
         let mut m = format!(
             "{{\"type\":\"status\",\"unix_ms\":{unix_ms},\"elapsed_s\":{elapsed:.3},\"frames\":{frames},\"rate_hz\":{rate:.2},\"rejected\":{},\"dropped\":{}",
             self.input.datagrams_rejected,
-            report.dropped()
+            dropped
         );
         if let (Some(p50), Some(p99)) = (p50, p99) {
             let _ = write!(m, ",\"latency_us\":{{\"p50\":{p50:.0},\"p99\":{p99:.0},\"max\":{:.1}}}", self.interval.max().as_secs_f64() * 1e6);
@@ -173,7 +175,7 @@ impl Pipeline {
             "{elapsed:6.1} s  {frames} frames ({rate:.0}/s), {} rejected, latency {}, dropped {}{}",
             self.input.datagrams_rejected,
             if self.interval.count() > 0 { self.interval.summary() } else { "-".into() },
-            report.dropped(),
+            dropped,
             if report.viewers.is_empty() { String::new() } else { format!(", {browsers} browser(s)") }
         );
         // While the input is silent, a reminder every 10 s instead of a line a second.
@@ -188,13 +190,14 @@ impl Pipeline {
         true
     }
 
-    /// Flushes and closes every sink and the recording; the run's summary.
+    /// Flushes and closes every sink and the recording, whatever failed; the run's summary (its
+    /// [`LiveSummary::error`] says what failed).
     pub fn finish(mut self) -> Result<LiveSummary> {
         let seconds = self.started.elapsed().as_secs_f64();
         let recorded = match &mut self.record {
             Some(r) => {
-                r.finish()?;
-                Some((r.path().display().to_string(), r.dropped()))
+                let failed = r.finish().err().map(|e| e.0);
+                Some((r.path().display().to_string(), r.dropped() + r.lost_at_finish(), failed))
             }
             None => None,
         };
@@ -210,8 +213,8 @@ pub struct LiveSummary {
     pub sinks: SinkReport,
     pub latency: LatencyHistogram,
     pub seconds: f64,
-    /// The recording written (path, datagrams dropped), if any.
-    pub recorded: Option<(String, u64)>,
+    /// The recording written (path, datagrams dropped, its failure), if any.
+    pub recorded: Option<(String, u64, Option<String>)>,
 }
 
 impl LiveSummary {
@@ -226,10 +229,29 @@ impl LiveSummary {
             s += &sinks;
             s.push('\n');
         }
-        if let Some((path, dropped)) = &self.recorded {
-            let _ = writeln!(s, "recorded the raw input to {path} ({dropped} datagrams dropped)");
+        match &self.recorded {
+            Some((path, dropped, None)) => {
+                let _ = writeln!(s, "recorded the raw input to {path} ({dropped} datagrams dropped)");
+            }
+            Some((_, dropped, Some(e))) => {
+                let _ = writeln!(s, "{e} ({dropped} datagrams not recorded)");
+            }
+            None => {}
         }
         s
+    }
+
+    /// What failed, with the exit status that says it: 3 an `--output` file, 4 the `--record`
+    /// file, 5 both.
+    pub fn error(&self) -> Option<(i32, CliError)> {
+        let outputs = self.sinks.error();
+        let record = self.recorded.as_ref().and_then(|(_, _, e)| e.clone());
+        match (outputs, record) {
+            (None, None) => None,
+            (Some(o), None) => Some((3, o)),
+            (None, Some(r)) => Some((4, CliError(format!("failed: {r}")))),
+            (Some(o), Some(r)) => Some((5, CliError(format!("{o}; failed: {r}")))),
+        }
     }
 }
 

@@ -4,6 +4,6 @@ fn main() {
     let cli = fingertrack::run::Cli::parse();
     if let Err(e) = fingertrack::run::run(cli) {
         eprintln!("fingertrack: error: {e}");
-        std::process::exit(2);
+        std::process::exit(fingertrack::exit_status());
     }
 }

@@ -21,15 +21,20 @@ pub enum Pop<T> {
 }
 
 struct State<T> {
-    items: VecDeque<T>,
+    /// Items with their sizes in bytes.
+    items: VecDeque<(T, usize)>,
+    bytes: usize,
     closed: bool,
 }
 
-/// A bounded multi-producer queue that drops its oldest item when full.
+/// A bounded multi-producer queue that drops its oldest item when full: more than its item
+/// capacity, or more than its byte budget (for items pushed with their size,
+/// [`DropOldest::push_sized`]).
 pub struct DropOldest<T> {
     state: Mutex<State<T>>,
     ready: Condvar,
     capacity: usize,
+    max_bytes: usize,
     pushed: AtomicU64,
     dropped: AtomicU64,
 }
@@ -37,11 +42,18 @@ pub struct DropOldest<T> {
 impl<T> DropOldest<T> {
     /// A queue holding at most `capacity` items (at least 1).
     pub fn new(capacity: usize) -> DropOldest<T> {
+        DropOldest::with_bytes(capacity, usize::MAX)
+    }
+
+    /// A queue holding at most `capacity` items and at most `max_bytes` bytes of sized items
+    /// (one item is always kept, whatever its size).
+    pub fn with_bytes(capacity: usize, max_bytes: usize) -> DropOldest<T> {
         let capacity = capacity.max(1);
         DropOldest {
-            state: Mutex::new(State { items: VecDeque::with_capacity(capacity.min(4096)), closed: false }),
+            state: Mutex::new(State { items: VecDeque::with_capacity(capacity.min(4096)), bytes: 0, closed: false }),
             ready: Condvar::new(),
             capacity,
+            max_bytes,
             pushed: AtomicU64::new(0),
             dropped: AtomicU64::new(0),
         }
@@ -56,6 +68,11 @@ impl<T> DropOldest<T> {
     /// pending item had to be dropped to make room. After [`close`](Self::close) the item is
     /// dropped (and counted).
     pub fn push(&self, item: T) -> bool {
+        self.push_sized(item, 0)
+    }
+
+    /// [`push`](Self::push) of an item of `bytes` bytes, counted against the byte budget.
+    pub fn push_sized(&self, item: T, bytes: usize) -> bool {
         self.pushed.fetch_add(1, Ordering::Relaxed);
         let mut s = self.lock();
         if s.closed {
@@ -65,12 +82,15 @@ impl<T> DropOldest<T> {
         let mut kept_all = true;
         // A consumer waits only on an empty queue: waking it costs a system call, so only then.
         let was_empty = s.items.is_empty();
-        if s.items.len() >= self.capacity {
-            s.items.pop_front();
+        while !s.items.is_empty() && (s.items.len() >= self.capacity || s.bytes.saturating_add(bytes) > self.max_bytes) {
+            if let Some((_, b)) = s.items.pop_front() {
+                s.bytes -= b;
+            }
             self.dropped.fetch_add(1, Ordering::Relaxed);
             kept_all = false;
         }
-        s.items.push_back(item);
+        s.bytes += bytes;
+        s.items.push_back((item, bytes));
         drop(s);
         if was_empty {
             self.ready.notify_one();
@@ -85,7 +105,10 @@ impl<T> DropOldest<T> {
             s = self.ready.wait_timeout(s, timeout).unwrap_or_else(PoisonError::into_inner).0;
         }
         match s.items.pop_front() {
-            Some(item) => Pop::Item(item),
+            Some((item, bytes)) => {
+                s.bytes -= bytes;
+                Pop::Item(item)
+            }
             None if s.closed => Pop::Closed,
             None => Pop::Empty,
         }
@@ -100,6 +123,11 @@ impl<T> DropOldest<T> {
     /// Items pending now.
     pub fn len(&self) -> usize {
         self.lock().items.len()
+    }
+
+    /// Bytes of sized items pending now.
+    pub fn bytes(&self) -> usize {
+        self.lock().bytes
     }
 
     /// True when nothing is pending.
@@ -139,6 +167,20 @@ mod tests {
         assert_eq!(q.pop_timeout(Duration::ZERO), Pop::Item(3));
         assert_eq!(q.pop_timeout(Duration::ZERO), Pop::Item(4));
         assert_eq!(q.pop_timeout(Duration::from_millis(1)), Pop::Empty);
+    }
+
+    #[test]
+    fn the_byte_budget_drops_the_oldest_too() {
+        let q = DropOldest::with_bytes(100, 10);
+        q.push_sized("a", 4);
+        q.push_sized("b", 4);
+        assert!(!q.push_sized("c", 4), "a is dropped for c");
+        assert_eq!((q.len(), q.bytes(), q.dropped()), (2, 8, 1));
+        // One item bigger than the budget is kept alone.
+        q.push_sized("big", 50);
+        assert_eq!((q.len(), q.bytes(), q.dropped()), (1, 50, 3));
+        assert_eq!(q.pop_timeout(Duration::ZERO), Pop::Item("big"));
+        assert_eq!(q.bytes(), 0);
     }
 
     #[test]

@@ -23,9 +23,10 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// What an `--output` argument names.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -87,15 +88,28 @@ pub const VIEWER_DRAIN: Duration = Duration::from_millis(300);
 /// Frames a live file sink may lag behind (about 27 s at 300 Hz).
 pub const FILE_QUEUE: usize = 8192;
 
+/// Bytes a live file sink may hold pending, whatever the frames' sizes.
+pub const FILE_QUEUE_BYTES: usize = 64 << 20;
+
+/// How long finishing a live file waits for its writer without progress before giving up (a
+/// stalled disk must not hold up the end of a run).
+pub const FILE_FINISH_STALL: Duration = Duration::from_millis(500);
+
 enum Writer {
     Inline(BufWriter<File>),
-    Queued { queue: Arc<DropOldest<Vec<u8>>>, thread: Option<JoinHandle<std::io::Result<()>>> },
+    Queued { queue: Arc<DropOldest<Vec<u8>>>, thread: Option<JoinHandle<()>>, written: Arc<AtomicU64> },
 }
 
-/// An output file written inline or by its own writer thread.
+/// An output file written inline or by its own writer thread. A write error stops this file
+/// only: a warning names it when it happens, later frames count as lost, and the error is kept
+/// for the summary ([`FileSink::failure`]); the other outputs go on.
 pub struct FileSink {
     path: PathBuf,
+    label: String,
     writer: Writer,
+    failure: Arc<Mutex<Option<String>>>,
+    /// Frames not written because of the failure (inline writer).
+    lost: u64,
 }
 
 fn create(path: &Path) -> Result<BufWriter<File>> {
@@ -106,34 +120,54 @@ fn create(path: &Path) -> Result<BufWriter<File>> {
     Ok(BufWriter::with_capacity(1 << 16, f))
 }
 
-fn write_queued(mut w: BufWriter<File>, queue: &DropOldest<Vec<u8>>) -> std::io::Result<()> {
+fn fail(failure: &Mutex<Option<String>>, label: &str, e: &std::io::Error) {
+    let mut f = failure.lock().unwrap_or_else(PoisonError::into_inner);
+    if f.is_none() {
+        eprintln!("warning: {label}: {e}; nothing more is written to it, the other outputs go on");
+        *f = Some(e.to_string());
+    }
+}
+
+fn write_queued(mut w: BufWriter<File>, queue: &DropOldest<Vec<u8>>, written: &AtomicU64, failure: &Mutex<Option<String>>, label: &str) {
     let result = (|| loop {
         match queue.pop_timeout(Duration::from_millis(200)) {
-            Pop::Item(bytes) => w.write_all(&bytes)?,
+            Pop::Item(bytes) => {
+                w.write_all(&bytes)?;
+                written.fetch_add(1, Ordering::Relaxed);
+            }
             // Idle: make what was written visible to readers of the file.
             Pop::Empty => w.flush()?,
             Pop::Closed => return w.flush(),
         }
     })();
+    if let Err(e) = result {
+        fail(failure, label, &e);
+    }
     // After an error, later frames count as dropped instead of piling up.
     queue.close();
-    result
 }
 
 impl FileSink {
-    /// Creates (truncates) the file.
+    /// Creates (truncates) the file; `label` names it in messages (e.g. `output x.jsonl`).
     pub fn create(path: &Path, delivery: Delivery) -> Result<FileSink> {
+        FileSink::create_labelled(path, delivery, &format!("output {}", path.display()))
+    }
+
+    /// [`FileSink::create`] with the name used in warnings and the summary.
+    pub fn create_labelled(path: &Path, delivery: Delivery, label: &str) -> Result<FileSink> {
         let w = create(path)?;
+        let failure = Arc::new(Mutex::new(None));
         let writer = match delivery {
             Delivery::Blocking => Writer::Inline(w),
             Delivery::Live { queue_frames } => {
-                let queue = Arc::new(DropOldest::new(queue_frames));
-                let q = Arc::clone(&queue);
-                let thread = std::thread::Builder::new().name("file-writer".into()).spawn(move || write_queued(w, &q))?;
-                Writer::Queued { queue, thread: Some(thread) }
+                let queue = Arc::new(DropOldest::with_bytes(queue_frames, FILE_QUEUE_BYTES));
+                let written = Arc::new(AtomicU64::new(0));
+                let (q, n, f, l) = (Arc::clone(&queue), Arc::clone(&written), Arc::clone(&failure), label.to_string());
+                let thread = std::thread::Builder::new().name("file-writer".into()).spawn(move || write_queued(w, &q, &n, &f, &l))?;
+                Writer::Queued { queue, thread: Some(thread), written }
             }
         };
-        Ok(FileSink { path: path.to_path_buf(), writer })
+        Ok(FileSink { path: path.to_path_buf(), label: label.to_string(), writer, failure, lost: 0 })
     }
 
     /// The file's path.
@@ -141,38 +175,88 @@ impl FileSink {
         &self.path
     }
 
-    /// Writes (or queues) one frame's bytes.
-    pub fn write(&mut self, bytes: &[u8]) -> Result<()> {
+    /// The name used in messages.
+    pub fn label(&self) -> &str {
+        &self.label
+    }
+
+    /// The error that stopped this file, if any.
+    pub fn failure(&self) -> Option<String> {
+        self.failure.lock().unwrap_or_else(PoisonError::into_inner).clone()
+    }
+
+    /// Writes (or queues) one frame's bytes. Never fails: a failing file is stopped and reported.
+    pub fn write(&mut self, bytes: &[u8]) {
         match &mut self.writer {
-            Writer::Inline(w) => w.write_all(bytes).map_err(|e| CliError(format!("writing {}: {e}", self.path.display()))),
+            Writer::Inline(w) => {
+                if self.lost > 0 || self.failure.lock().unwrap_or_else(PoisonError::into_inner).is_some() {
+                    self.lost += 1;
+                } else if let Err(e) = w.write_all(bytes) {
+                    fail(&self.failure, &self.label, &e);
+                    self.lost += 1;
+                }
+            }
             Writer::Queued { queue, .. } => {
-                queue.push(bytes.to_vec());
-                Ok(())
+                queue.push_sized(bytes.to_vec(), bytes.len());
             }
         }
     }
 
-    /// Frames dropped so far because the file could not keep up.
+    /// Frames dropped or lost so far: the file could not keep up, or failed.
     pub fn dropped(&self) -> u64 {
         match &self.writer {
-            Writer::Inline(_) => 0,
+            Writer::Inline(_) => self.lost,
             Writer::Queued { queue, .. } => queue.dropped(),
         }
     }
 
-    /// Writes everything pending and closes the file.
+    /// Writes everything pending and closes the file. Waits for a live writer only while it
+    /// makes progress (at most [`FILE_FINISH_STALL`] without); what it could not write then is
+    /// counted as dropped. The error, if the file failed, names it.
     pub fn finish(&mut self) -> Result<()> {
-        let e = |e: std::io::Error| CliError(format!("writing {}: {e}", self.path.display()));
         match &mut self.writer {
-            Writer::Inline(w) => w.flush().map_err(e),
-            Writer::Queued { queue, thread } => {
-                queue.close();
-                match thread.take().map(JoinHandle::join) {
-                    Some(Ok(r)) => r.map_err(e),
-                    Some(Err(_)) => err(format!("writing {}: the writer thread failed", self.path.display())),
-                    None => Ok(()),
+            Writer::Inline(w) => {
+                if self.failure.lock().unwrap_or_else(PoisonError::into_inner).is_none()
+                    && let Err(e) = w.flush()
+                {
+                    fail(&self.failure, &self.label, &e);
                 }
             }
+            Writer::Queued { queue, thread, written } => {
+                queue.close();
+                if let Some(t) = thread.take() {
+                    let mut last = (written.load(Ordering::Relaxed), Instant::now());
+                    while !t.is_finished() {
+                        let now = written.load(Ordering::Relaxed);
+                        if now != last.0 {
+                            last = (now, Instant::now());
+                        } else if last.1.elapsed() >= FILE_FINISH_STALL {
+                            break;
+                        }
+                        std::thread::sleep(Duration::from_millis(2));
+                    }
+                    if t.is_finished() {
+                        let _ = t.join();
+                    } else {
+                        let pending = queue.len();
+                        let e = std::io::Error::other(format!("the disk took no data for {} ms; {pending} frames pending were not written", FILE_FINISH_STALL.as_millis()));
+                        fail(&self.failure, &self.label, &e);
+                        self.lost += pending as u64;
+                    }
+                }
+            }
+        }
+        match self.failure() {
+            Some(e) => err(format!("{}: {e}", self.label)),
+            None => Ok(()),
+        }
+    }
+
+    /// Frames lost at the end (pending when a stalled writer was given up), beyond [`Self::dropped`].
+    pub fn lost_at_finish(&self) -> u64 {
+        match &self.writer {
+            Writer::Inline(_) => 0,
+            Writer::Queued { .. } => self.lost,
         }
     }
 }
@@ -192,6 +276,8 @@ pub struct SinkReport {
     pub files: Vec<(PathBuf, u64)>,
     /// Per viewer: its address and counters.
     pub viewers: Vec<(SocketAddr, ViewerStats)>,
+    /// Files that failed: their label (`output PATH`) and the error.
+    pub failed: Vec<(String, String)>,
 }
 
 impl SinkReport {
@@ -202,6 +288,14 @@ impl SinkReport {
             + self.viewers.iter().map(|(_, v)| v.dropped).sum::<u64>()
     }
 
+    /// The failed outputs as one error, if any.
+    pub fn error(&self) -> Option<CliError> {
+        if self.failed.is_empty() {
+            return None;
+        }
+        Some(CliError(self.failed.iter().map(|(l, e)| format!("{l} failed: {e}")).collect::<Vec<_>>().join("; ")))
+    }
+
     /// One line per sink that is not a plain file without drops.
     pub fn summary(&self) -> String {
         let mut lines = Vec::new();
@@ -209,7 +303,12 @@ impl SinkReport {
             lines.push(format!("output udp:{addr}: {} gl datagrams sent, {} dropped (send buffer full), {} send errors", s.sent, s.dropped, s.errors));
         }
         for (path, dropped) in self.files.iter().filter(|(_, d)| *d > 0) {
-            lines.push(format!("output {}: {dropped} frames dropped (the disk did not keep up)", path.display()));
+            let failed = self.failed.iter().any(|(l, _)| *l == format!("output {}", path.display()));
+            let why = if failed { "not written after the failure below" } else { "the disk did not keep up" };
+            lines.push(format!("output {}: {dropped} frames dropped ({why})", path.display()));
+        }
+        for (label, e) in &self.failed {
+            lines.push(format!("{label} FAILED: {e}"));
         }
         for (addr, v) in &self.viewers {
             lines.push(format!(
@@ -328,7 +427,7 @@ impl Sinks {
                 FileKind::Jsonl => &self.jsonl,
                 FileKind::OpenXr => &self.openxr_buf,
                 FileKind::Gl => &self.gl,
-            })?;
+            });
         }
         if !self.viewers.is_empty() {
             let object = self.jsonl.strip_suffix(b"\n").unwrap_or(&self.jsonl);
@@ -373,26 +472,23 @@ impl Sinks {
     pub fn report(&self) -> SinkReport {
         SinkReport {
             udp: self.udp.iter().map(|u| (u.dest(), u.stats)).collect(),
-            files: self.files.iter().map(|(f, _)| (f.path().to_path_buf(), f.dropped())).collect(),
+            files: self.files.iter().map(|(f, _)| (f.path().to_path_buf(), f.dropped() + f.lost_at_finish())).collect(),
             viewers: self.viewers.iter().map(|v| (v.local_addr(), v.stats())).collect(),
+            failed: self.files.iter().filter_map(|(f, _)| f.failure().map(|e| (f.label().to_string(), e))).collect(),
         }
     }
 
     /// Flushes files, lets browsers receive what is pending (at most [`VIEWER_DRAIN`]), closes
-    /// everything.
+    /// everything. Every sink is finished even when some failed; the failures are in
+    /// [`SinkReport::failed`] (see [`SinkReport::error`]).
     pub fn finish(mut self) -> Result<SinkReport> {
-        let mut first_error = None;
         for (f, _) in &mut self.files {
-            if let Err(e) = f.finish() {
-                first_error.get_or_insert(e);
-            }
+            // A failure is kept in the sink and reported below.
+            let _ = f.finish();
         }
         let mut report = self.report();
         report.viewers = self.viewers.drain(..).map(|v| (v.local_addr(), v.shutdown(VIEWER_DRAIN))).collect();
-        match first_error {
-            Some(e) => Err(e),
-            None => Ok(report),
-        }
+        Ok(report)
     }
 }
 

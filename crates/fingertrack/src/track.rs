@@ -157,5 +157,9 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
         eprintln!("stopped (signal)");
     }
     eprint!("{}", summary.text());
+    if let Some((code, e)) = summary.error() {
+        crate::set_exit_status(code);
+        return Err(e);
+    }
     Ok(summary)
 }

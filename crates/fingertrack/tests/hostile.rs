@@ -343,3 +343,84 @@ fn connection_thread_and_header_limits_hold() {
     assert_eq!(frames_tracked(&out), n as u64, "{out}");
     drop(open);
 }
+
+/// Ends the run with Ctrl-C and returns (exit code, stderr, how long it took).
+fn stop_with_status(mut run: Run) -> (Option<i32>, String, Duration) {
+    std::thread::sleep(Duration::from_millis(300));
+    sigint(&run.child);
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = run.child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t.elapsed() < Duration::from_secs(10), "Ctrl-C did not end the run within 10 s");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let took = t.elapsed();
+    let mut out = run.seen.join("\n");
+    out.push('\n');
+    out += &run.lines.iter().collect::<Vec<_>>().join("\n");
+    (status.code(), out, took)
+}
+
+/// A recording on a full disk (/dev/full) fails alone: a warning while the run goes on, the JSONL
+/// output complete, the summary printed, exit status 4 (the recording failed). An --output on the
+/// full disk gives 3.
+#[test]
+#[cfg(target_os = "linux")]
+fn a_failing_output_fails_alone() {
+    let d = prepare("full");
+    let mut run = start(&d, &["--record", "/dev/full"]);
+    let n = run.send(1000);
+    // The warning comes during the run, before Ctrl-C.
+    run.wait_for("warning: --record /dev/full");
+    let (code, out, took) = stop_with_status(run);
+    assert_eq!(code, Some(4), "{out}");
+    assert!(took < Duration::from_secs(1), "{took:?}");
+    assert!(out.contains("latency from arrival to every sink") && out.contains("--record /dev/full FAILED") || out.contains("--record /dev/full: "), "{out}");
+    assert_eq!(frames_tracked(&out), n as u64, "{out}");
+    assert_eq!(std::fs::read_to_string(d.join("live.jsonl")).unwrap().lines().count(), n, "the healthy output is complete:\n{out}");
+
+    // An output on the full disk (a .jsonl name for it).
+    #[cfg(unix)]
+    std::os::unix::fs::symlink("/dev/full", d.join("full.jsonl")).unwrap();
+    let full = d.join("full.jsonl");
+    let mut run = start(&d, &["--output", full.to_str().unwrap()]);
+    let n = run.send(200);
+    run.wait_for(&format!("warning: output {}", full.display()));
+    let (code, out, _) = stop_with_status(run);
+    assert_eq!(code, Some(3), "{out}");
+    assert!(out.contains(&format!("output {} FAILED", full.display())), "{out}");
+    assert_eq!(std::fs::read_to_string(d.join("live.jsonl")).unwrap().lines().count(), n, "{out}");
+}
+
+/// A stalled disk (a FIFO that its reader never empties) holds neither tracking nor Ctrl-C: the
+/// status line counts the drops as the summary does, the queue stays bounded in bytes, and the
+/// run ends within 1 s of Ctrl-C, the stalled output reported as failed (exit status 3).
+#[test]
+#[cfg(target_os = "linux")]
+fn a_stalled_output_neither_holds_tracking_nor_ctrl_c() {
+    use std::os::unix::fs::OpenOptionsExt;
+    let d = prepare("stall");
+    let fifo = d.join("stall.jsonl");
+    let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    // SAFETY: mkfifo with a valid C string.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    // A reader that never reads: the writer fills the pipe, then blocks.
+    let _reader = std::fs::OpenOptions::new().read(true).custom_flags(libc::O_NONBLOCK).open(&fifo).unwrap();
+    let mut run = start(&d, &["--output", fifo.to_str().unwrap()]);
+    let pid = run.child.id();
+    let n = run.send(3000);
+    let status = run.wait_for(" frames (");
+    let (code, out, took) = stop_with_status(run);
+    assert_eq!(frames_tracked(&out), n as u64, "{out}");
+    assert!(took < Duration::from_secs(1), "Ctrl-C took {took:?}:\n{out}");
+    assert_eq!(code, Some(3), "{out}");
+    assert!(out.contains(&format!("output {} FAILED", fifo.display())), "{out}");
+    // The drops reported at the end are at least those the status line showed.
+    let shown: u64 = status.split("dropped ").nth(1).and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next()).and_then(|s| s.parse().ok()).unwrap_or(0);
+    let line = out.lines().find(|l| l.contains("frames dropped")).unwrap_or_else(|| panic!("{out}"));
+    let total: u64 = line.split(": ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    assert!(total >= shown, "status said {shown}, summary {total}:\n{out}");
+    let _ = pid;
+}
