@@ -8,8 +8,8 @@
 
 use crate::latency::LatencyHistogram;
 use crate::sink::{Delivery, FileSink, SinkReport, Sinks};
-use crate::source::SourceStats;
-use crate::udp::{MAX_UDP_PAYLOAD, POLL};
+use crate::source::{Counter, SourceStats};
+use crate::udp::{KernelDrops, MAX_UDP_PAYLOAD, POLL};
 use crate::{CliError, Result};
 use fingertrack_core::output::FrameResult;
 use fingertrack_core::tracker::{TrackStats, Tracker};
@@ -34,6 +34,9 @@ pub struct Pipeline {
     /// What the input delivered and what was rejected.
     pub input: SourceStats,
     source: String,
+    /// A frame held by the frame-counter check (a far jump), with its arrival.
+    held: Option<(Frame, Instant)>,
+    kernel: Option<KernelDrops>,
     latency: LatencyHistogram,
     interval: LatencyHistogram,
     started: Instant,
@@ -59,6 +62,8 @@ impl Pipeline {
             record: None,
             input: SourceStats::default(),
             source: source.to_string(),
+            held: None,
+            kernel: None,
             latency: LatencyHistogram::default(),
             interval: LatencyHistogram::default(),
             started: now,
@@ -93,6 +98,17 @@ impl Pipeline {
         Ok(())
     }
 
+    /// One datagram of `n` bytes received into `buf` (as large as the largest datagram plus one:
+    /// a full buffer means the datagram was cut): recorded, parsed, tracked.
+    pub fn receive(&mut self, buf: &[u8], n: usize, arrival: Instant) -> Result<()> {
+        if n == buf.len() {
+            self.input.count_oversized(&self.source, n);
+        }
+        self.record(&buf[..n])?;
+        self.handle(&buf[..n], arrival)?;
+        Ok(())
+    }
+
     /// Parses a datagram into the pipeline's frame; false (counted, reported) when unusable.
     pub fn accept(&mut self, datagram: &[u8]) -> bool {
         self.input.parse(&self.source, datagram, &mut self.frame)
@@ -112,13 +128,58 @@ impl Pipeline {
         Ok(())
     }
 
-    /// `accept` then `track`: true when the datagram gave a frame.
+    /// `accept` then `admit`: true when the datagram gave a frame that was tracked.
     pub fn handle(&mut self, datagram: &[u8], arrival: Instant) -> Result<bool> {
         if !self.accept(datagram) {
             return Ok(false);
         }
-        self.track(arrival)?;
-        Ok(true)
+        self.admit(arrival)
+    }
+
+    /// Tracks the accepted frame unless its frame counter jumped far ([`crate::source::FrameCounter`]):
+    /// such a frame is held until the next one shows whether it was an outlier (skipped, counted)
+    /// or a restart (both tracked, in order). True when the frame was tracked.
+    pub fn admit(&mut self, arrival: Instant) -> Result<bool> {
+        match self.input.counter.check(self.frame.number) {
+            Counter::Next => {
+                self.held = None;
+                self.track(arrival)?;
+                Ok(true)
+            }
+            Counter::Hold => {
+                match &mut self.held {
+                    Some((f, t)) => {
+                        f.clone_from(&self.frame);
+                        *t = arrival;
+                    }
+                    None => self.held = Some((self.frame.clone(), arrival)),
+                }
+                Ok(false)
+            }
+            Counter::Restarted => {
+                if let Some((mut f, t)) = self.held.take() {
+                    std::mem::swap(&mut f, &mut self.frame);
+                    self.track(t)?;
+                    std::mem::swap(&mut f, &mut self.frame);
+                }
+                self.track(arrival)?;
+                Ok(true)
+            }
+        }
+    }
+
+    /// Reads the kernel's drop count of `socket` from now on (status line and summary).
+    pub fn watch_socket(&mut self, socket: &UdpSocket) {
+        let k = KernelDrops::watch(socket);
+        self.input.kernel_drops_unknown = !k.available();
+        self.input.kernel_drops = k.read();
+        self.kernel = Some(k);
+    }
+
+    fn update_kernel_drops(&mut self) {
+        if let Some(k) = &self.kernel {
+            self.input.kernel_drops = k.read().or(self.input.kernel_drops);
+        }
     }
 
     /// The last accepted frame.
@@ -153,6 +214,7 @@ impl Pipeline {
         if since < STATUS_EVERY {
             return false;
         }
+        self.update_kernel_drops();
         let frames = self.tracker.stats().frames;
         let rate = (frames - self.frames_at_status) as f64 / since.as_secs_f64();
         let elapsed = now.saturating_duration_since(self.started).as_secs_f64();
@@ -161,10 +223,14 @@ impl Pipeline {
         let (p50, p99) = (self.interval.quantile_us(0.5), self.interval.quantile_us(0.99));
         let unix_ms = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0);
         let mut m = format!(
-            "{{\"type\":\"status\",\"unix_ms\":{unix_ms},\"elapsed_s\":{elapsed:.3},\"frames\":{frames},\"rate_hz\":{rate:.2},\"rejected\":{},\"dropped\":{}",
+            "{{\"type\":\"status\",\"unix_ms\":{unix_ms},\"elapsed_s\":{elapsed:.3},\"frames\":{frames},\"rate_hz\":{rate:.2},\"rejected\":{},\"dropped\":{},\"input_missing\":{}",
             self.input.datagrams_rejected,
-            dropped
+            dropped,
+            self.input.counter.missing
         );
+        if let Some(k) = self.input.kernel_drops {
+            let _ = write!(m, ",\"kernel_drops\":{k}");
+        }
         if let (Some(p50), Some(p99)) = (p50, p99) {
             let _ = write!(m, ",\"latency_us\":{{\"p50\":{p50:.0},\"p99\":{p99:.0},\"max\":{:.1}}}", self.interval.max().as_secs_f64() * 1e6);
         }
@@ -172,8 +238,9 @@ impl Pipeline {
         self.sinks.publish(m);
         let browsers: usize = report.viewers.iter().map(|(_, v)| v.clients).sum();
         self.last_status_line = format!(
-            "{elapsed:6.1} s  {frames} frames ({rate:.0}/s), {} rejected, latency {}, dropped {}{}",
+            "{elapsed:6.1} s  {frames} frames ({rate:.0}/s), {} rejected{}, latency {}, dropped {}{}",
             self.input.datagrams_rejected,
+            self.input.losses(),
             if self.interval.count() > 0 { self.interval.summary() } else { "-".into() },
             dropped,
             if report.viewers.is_empty() { String::new() } else { format!(", {browsers} browser(s)") }
@@ -194,6 +261,8 @@ impl Pipeline {
     /// [`LiveSummary::error`] says what failed).
     pub fn finish(mut self) -> Result<LiveSummary> {
         let seconds = self.started.elapsed().as_secs_f64();
+        self.update_kernel_drops();
+        self.input.counter.finish();
         let recorded = match &mut self.record {
             Some(r) => {
                 let failed = r.finish().err().map(|e| e.0);
@@ -261,22 +330,48 @@ impl LiveSummary {
 pub fn run_udp(p: &mut Pipeline, socket: &UdpSocket, stop: &AtomicBool, max_datagrams: Option<u64>) -> Result<()> {
     let mut buf = vec![0u8; MAX_UDP_PAYLOAD + 1];
     let mut received = 0u64;
+    if p.kernel.is_none() {
+        p.watch_socket(socket);
+    }
     while !stop.load(Ordering::Relaxed) && max_datagrams.is_none_or(|m| received < m) {
         match socket.recv(&mut buf) {
             Ok(n) => {
-                let arrival = Instant::now();
                 received += 1;
-                if n == buf.len() {
-                    p.input.count_oversized(&p.source, n);
-                }
-                p.record(&buf[..n])?;
-                p.handle(&buf[..n], arrival)?;
+                p.receive(&buf, n, Instant::now())?;
             }
             Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {}
             Err(e) => return Err(CliError(format!("receiving on {}: {e}", p.source))),
         }
         p.tick(Instant::now());
     }
+    if stop.load(Ordering::Relaxed) {
+        // Ctrl-C: what already arrived is tracked too (at most DRAIN_LIMIT, so a flood cannot hold
+        // up the end).
+        drain(p, socket, &mut buf, max_datagrams.map(|m| m.saturating_sub(received)))?;
+    }
+    Ok(())
+}
+
+/// The most time spent at Ctrl-C on datagrams already in the receive buffer.
+pub const DRAIN_LIMIT: Duration = Duration::from_millis(300);
+
+fn drain(p: &mut Pipeline, socket: &UdpSocket, buf: &mut [u8], left: Option<u64>) -> Result<()> {
+    if socket.set_nonblocking(true).is_err() {
+        return Ok(());
+    }
+    let start = Instant::now();
+    let mut n_done = 0u64;
+    while start.elapsed() < DRAIN_LIMIT && left.is_none_or(|l| n_done < l) {
+        match socket.recv(buf) {
+            Ok(n) => {
+                n_done += 1;
+                p.receive(buf, n, Instant::now())?;
+            }
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(_) => break,
+        }
+    }
+    let _ = socket.set_nonblocking(false);
     Ok(())
 }
 
@@ -320,7 +415,7 @@ pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &At
             }
             None => Instant::now(),
         };
-        p.track(arrival)?;
+        p.admit(arrival)?;
         let now = Instant::now();
         if rate.is_some() {
             p.tick(now);

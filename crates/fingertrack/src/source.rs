@@ -18,6 +18,13 @@ pub struct SourceStats {
     pub datagrams_rejected: u64,
     pub lines_rejected: u64,
     pub oversized: u64,
+    /// The frame counter's view of the stream (what went missing on the way, outliers, restarts).
+    pub counter: FrameCounter,
+    /// Datagrams the kernel dropped on the input socket (receive buffer full); `None` where the
+    /// platform does not say (or the input is a file).
+    pub kernel_drops: Option<u64>,
+    /// True for a live socket whose kernel drops cannot be read on this platform.
+    pub kernel_drops_unknown: bool,
     /// Reason → count, over rejected datagrams and lines.
     pub reasons: BTreeMap<String, u64>,
     warnings: u64,
@@ -70,6 +77,23 @@ impl SourceStats {
         self.warn(format!("{source}: a datagram of {len} bytes or more was cut; its tail is lost"));
     }
 
+    /// What was lost before parsing, for the status line and the summary (the same words):
+    /// kernel drops and the frame counter's gaps, outliers and restarts.
+    pub fn losses(&self) -> String {
+        let mut s = String::new();
+        match self.kernel_drops {
+            Some(k) => s += &format!(", {k} dropped by the kernel"),
+            None if self.kernel_drops_unknown => s += ", kernel drops not available on this platform",
+            None => {}
+        }
+        let c = &self.counter;
+        s += &format!(", {} frames missing in the counter", c.missing);
+        if c.outliers > 0 || c.restarts > 0 {
+            s += &format!(", {} counter outliers skipped, {} counter restarts", c.outliers, c.restarts);
+        }
+        s
+    }
+
     /// One line per kind of problem, for the end summary.
     pub fn summary(&self) -> String {
         let mut s = format!(
@@ -79,6 +103,7 @@ impl SourceStats {
         if self.oversized > 0 {
             s += &format!(", {} oversized datagrams cut", self.oversized);
         }
+        s += &self.losses();
         for (reason, n) in &self.reasons {
             s += &format!("\n  {n:>8} × {reason}");
         }
@@ -137,4 +162,124 @@ pub fn read_all(path: &Path) -> Result<(Vec<Frame>, SourceStats)> {
         frames.push(frame.clone());
     }
     Ok((frames, src.stats))
+}
+
+/// A frame counter that jumps more than this many frames (either way) is suspect: an outlier if
+/// the next frame goes on from before, a restart if it goes on from the jump.
+pub const COUNTER_JUMP: u64 = 1000;
+
+/// What [`FrameCounter::check`] says about a frame number.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Counter {
+    /// The stream goes on: track the frame.
+    Next,
+    /// A far jump: hold the frame until the next one shows whether it was an outlier.
+    Hold,
+    /// The held frame started a new sequence (the counter restarted): track it, then this one.
+    Restarted,
+}
+
+/// Watches the frame counter: frames missing in the sequence (lost on the way), far jumps that
+/// happen once (outliers: counted, their datagram not tracked, the tracks kept) and jumps that
+/// persist (the new sequence is followed: backwards a restart of the tracking system, ahead an
+/// outage whose frames count as missing). The usual step is
+/// the smallest positive one seen (a system sending every 2nd frame has step 2).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct FrameCounter {
+    last: Option<u64>,
+    step: Option<u64>,
+    held: Option<u64>,
+    /// Frames missing in the counter's sequence.
+    pub missing: u64,
+    /// Far jumps that did not persist (their frames skipped).
+    pub outliers: u64,
+    /// Backward jumps that persisted (the tracking system restarted its counter). A far jump
+    /// ahead that persists counts its frames as missing.
+    pub restarts: u64,
+}
+
+impl FrameCounter {
+    /// Judges the next frame number.
+    pub fn check(&mut self, n: u64) -> Counter {
+        let Some(last) = self.last else {
+            self.last = Some(n);
+            return Counter::Next;
+        };
+        if let Some(h) = self.held.take() {
+            if n > h && n - h <= COUNTER_JUMP {
+                if h > last {
+                    // Far ahead and going on from there: that many frames were lost on the way.
+                    self.count_gap(h - last);
+                } else {
+                    self.restarts += 1;
+                }
+                self.last = Some(n);
+                self.count_gap(n - h);
+                return Counter::Restarted;
+            }
+            self.outliers += 1;
+        }
+        if n >= last && n - last <= COUNTER_JUMP {
+            if n > last {
+                self.count_gap(n - last);
+            }
+            self.last = Some(n);
+            Counter::Next
+        } else {
+            self.held = Some(n);
+            Counter::Hold
+        }
+    }
+
+    fn count_gap(&mut self, d: u64) {
+        let step = *self.step.get_or_insert(d);
+        let step = step.min(d);
+        self.step = Some(step);
+        self.missing += (d / step).saturating_sub(1);
+    }
+
+    /// The end of the stream: a frame still held counts as an outlier.
+    pub fn finish(&mut self) {
+        if self.held.take().is_some() {
+            self.outliers += 1;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(numbers: &[u64]) -> (Vec<Counter>, FrameCounter) {
+        let mut c = FrameCounter::default();
+        let v = numbers.iter().map(|&n| c.check(n)).collect();
+        c.finish();
+        (v, c)
+    }
+
+    #[test]
+    fn gaps_outliers_and_restarts() {
+        use Counter::*;
+        let (v, c) = run(&[10, 11, 12, 15, 16]);
+        assert_eq!(v, [Next; 5]);
+        assert_eq!((c.missing, c.outliers, c.restarts), (2, 0, 0));
+        // One stray far ahead, then the stream goes on: an outlier.
+        let (v, c) = run(&[10, 11, 999_999_999, 12, 13]);
+        assert_eq!(v, [Next, Next, Hold, Next, Next]);
+        assert_eq!((c.missing, c.outliers, c.restarts), (0, 1, 0));
+        // A restart from 0 that persists.
+        let (v, c) = run(&[5000, 5001, 0, 1, 2]);
+        assert_eq!(v, [Next, Next, Hold, Restarted, Next]);
+        assert_eq!((c.missing, c.outliers, c.restarts), (0, 0, 1));
+        // A long outage: far ahead, and going on from there.
+        let (v, c) = run(&[10, 11, 5012, 5013]);
+        assert_eq!(v, [Next, Next, Hold, Restarted]);
+        assert_eq!((c.missing, c.outliers, c.restarts), (5000, 0, 0));
+        // Every second frame sent: no gaps; one lost is one missing.
+        let (_, c) = run(&[2, 4, 6, 10, 12]);
+        assert_eq!(c.missing, 1);
+        // A stray at the very end.
+        let (_, c) = run(&[1, 2, 1_000_000]);
+        assert_eq!(c.outliers, 1);
+    }
 }

@@ -114,3 +114,54 @@ impl UdpSender {
         }
     }
 }
+
+/// The kernel's count of datagrams dropped on one input socket because its receive buffer was
+/// full. Linux: the socket's `drops` column in `/proc/net/udp` (or `udp6`), found by the socket's
+/// inode. Elsewhere it is not available ([`KernelDrops::available`] is false, and the summary says
+/// so).
+pub struct KernelDrops {
+    #[cfg(target_os = "linux")]
+    inode: Option<u64>,
+    #[cfg(target_os = "linux")]
+    table: &'static str,
+}
+
+impl KernelDrops {
+    /// Watches `socket`.
+    pub fn watch(socket: &UdpSocket) -> KernelDrops {
+        #[cfg(target_os = "linux")]
+        {
+            use std::os::fd::AsRawFd;
+            let inode = std::fs::read_link(format!("/proc/self/fd/{}", socket.as_raw_fd()))
+                .ok()
+                .and_then(|l| l.to_str().and_then(|s| s.strip_prefix("socket:[")).and_then(|s| s.strip_suffix(']')).and_then(|s| s.parse().ok()));
+            let v6 = socket.local_addr().is_ok_and(|a| a.is_ipv6());
+            KernelDrops { inode, table: if v6 { "/proc/net/udp6" } else { "/proc/net/udp" } }
+        }
+        #[cfg(not(target_os = "linux"))]
+        {
+            let _ = socket;
+            KernelDrops {}
+        }
+    }
+
+    /// True when [`KernelDrops::read`] can say anything on this platform.
+    pub fn available(&self) -> bool {
+        self.read().is_some()
+    }
+
+    /// Datagrams dropped so far, if known.
+    pub fn read(&self) -> Option<u64> {
+        #[cfg(target_os = "linux")]
+        {
+            let inode = self.inode?;
+            let table = std::fs::read_to_string(self.table).ok()?;
+            table.lines().skip(1).find_map(|line| {
+                let cols: Vec<&str> = line.split_whitespace().collect();
+                (cols.get(9)?.parse::<u64>().ok()? == inode).then(|| cols.last()?.parse().ok())?
+            })
+        }
+        #[cfg(not(target_os = "linux"))]
+        None
+    }
+}

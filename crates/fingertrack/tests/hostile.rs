@@ -424,3 +424,139 @@ fn a_stalled_output_neither_holds_tracking_nor_ctrl_c() {
     assert!(total >= shown, "status said {shown}, summary {total}:\n{out}");
     let _ = pid;
 }
+
+/// The recording's datagrams with their `fr` line renumbered from `first` (and without `ts`, when
+/// `drop_ts`, so that the frame counter is the stream's clock).
+fn renumbered(d: &Path, n: usize, first: u64, drop_ts: bool) -> Vec<Vec<u8>> {
+    let good = datagrams(&d.join("track.dtrack"));
+    good.iter()
+        .cycle()
+        .take(n)
+        .enumerate()
+        .map(|(i, dg)| {
+            let text = String::from_utf8_lossy(dg);
+            let mut out = format!("fr {}\r\n", first + i as u64);
+            for line in text.split("\r\n").skip(1).filter(|l| !l.is_empty()) {
+                if drop_ts && line.starts_with("ts ") {
+                    continue;
+                }
+                out += line;
+                out += "\r\n";
+            }
+            out.into_bytes()
+        })
+        .collect()
+}
+
+fn number_after(out: &str, before: &str) -> u64 {
+    let at = out.find(before).unwrap_or_else(|| panic!("no {before:?} in:\n{out}"));
+    out[..at].rsplit(|c: char| !c.is_ascii_digit()).find(|s| !s.is_empty()).unwrap().parse().unwrap()
+}
+
+/// Datagrams the kernel drops while the process is stopped (its receive buffer overflows) are
+/// counted: read + dropped by the kernel = sent, and the frame counter's gaps are the same
+/// datagrams. The status line uses the summary's words.
+#[test]
+#[cfg(target_os = "linux")]
+fn kernel_drops_and_counter_gaps_are_reported() {
+    let d = prepare("kdrops");
+    let mut run = start(&d, &[]);
+    let mut sent = renumbered(&d, 20010, 1, true);
+    // The last few go after the overflow, so the kernel's drops are a gap in the counter.
+    let after = sent.split_off(20000);
+    // SAFETY: stopping and continuing our own child.
+    assert_eq!(unsafe { libc::kill(run.child.id() as libc::pid_t, libc::SIGSTOP) }, 0);
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    for dg in &sent {
+        tx.send_to(dg, ("127.0.0.1", run.udp)).unwrap();
+    }
+    // SAFETY: as above.
+    assert_eq!(unsafe { libc::kill(run.child.id() as libc::pid_t, libc::SIGCONT) }, 0);
+    run.wait_for("dropped by the kernel");
+    for dg in &after {
+        tx.send_to(dg, ("127.0.0.1", run.udp)).unwrap();
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    sent.extend(after);
+    let status = run.wait_for("frames missing in the counter");
+    let (code, out, _) = stop_with_status(run);
+    assert_eq!(code, Some(0), "{out}");
+    let input = out.lines().find(|l| l.starts_with("input: ")).unwrap_or_else(|| panic!("{out}"));
+    let read = number_after(input, " datagrams read");
+    let kernel = number_after(input, " dropped by the kernel");
+    assert!(kernel > 0, "the test must overflow the receive buffer:\n{out}");
+    assert_eq!(read + kernel, sent.len() as u64, "{out}");
+    let missing = number_after(input, " frames missing in the counter");
+    assert_eq!(missing, kernel, "every datagram the kernel dropped is a gap in the counter:\n{out}");
+    assert!(status.contains("frames missing in the counter"), "{status}");
+}
+
+/// One stray `fr 999999999` a second is an outlier, counted, not a restart: no time reset, and no
+/// more lost fingers than without the strays.
+#[test]
+fn a_stray_frame_counter_is_an_outlier_not_a_restart() {
+    let d = prepare("stray");
+    let clean = renumbered(&d, 600, 100, true);
+    let mut stray = clean.clone();
+    let mut strays = 0;
+    for i in (30..stray.len()).step_by(60) {
+        let text = String::from_utf8_lossy(&stray[i]).replacen(&format!("fr {}", 100 + i), "fr 999999999", 1);
+        stray[i] = text.into_bytes();
+        strays += 1;
+    }
+    let lost = |datagrams: &[Vec<u8>]| -> (String, u64) {
+        let run = start(&d, &[]);
+        let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        for (i, dg) in datagrams.iter().enumerate() {
+            tx.send_to(dg, ("127.0.0.1", run.udp)).unwrap();
+            if i % 10 == 9 {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        let out = run.stop();
+        let lost: u64 = out
+            .lines()
+            .skip_while(|l| !l.contains("finger    measured"))
+            .skip(1)
+            .take_while(|l| l.starts_with("  "))
+            .map(|l| l.split_whitespace().last().unwrap().parse::<u64>().unwrap())
+            .sum();
+        (out, lost)
+    };
+    let (clean_out, clean_lost) = lost(&clean);
+    let (out, stray_lost) = lost(&stray);
+    assert!(out.contains(&format!("{strays} counter outliers skipped, 0 counter restarts")), "{out}");
+    assert!(out.contains(" 0 time resets"), "{out}");
+    assert!(clean_out.contains(" 0 time resets"), "{clean_out}");
+    assert!(stray_lost <= clean_lost + 5 * strays, "lost fingers: {stray_lost} with strays, {clean_lost} without:\n{out}");
+}
+
+/// Datagrams already in the receive buffer when Ctrl-C comes are tracked, not lost.
+#[test]
+#[cfg(target_os = "linux")]
+fn ctrl_c_drains_the_socket() {
+    let d = prepare("drain");
+    let run = start(&d, &[]);
+    let sent = renumbered(&d, 1000, 1, false);
+    let pid = run.child.id() as libc::pid_t;
+    // SAFETY: stopping, interrupting and continuing our own child.
+    unsafe {
+        assert_eq!(libc::kill(pid, libc::SIGSTOP), 0);
+    }
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    for dg in &sent {
+        tx.send_to(dg, ("127.0.0.1", run.udp)).unwrap();
+    }
+    let mut run = run;
+    // SAFETY: as above.
+    unsafe {
+        assert_eq!(libc::kill(pid, libc::SIGINT), 0);
+        assert_eq!(libc::kill(pid, libc::SIGCONT), 0);
+    }
+    let status = run.child.wait().unwrap();
+    let out = format!("{}\n{}", run.seen.join("\n"), run.lines.iter().collect::<Vec<_>>().join("\n"));
+    assert!(status.success(), "{out}");
+    let input = out.lines().find(|l| l.starts_with("input: ")).unwrap_or_else(|| panic!("{out}"));
+    assert!(input.contains("1000 datagrams read") && input.contains(" 0 dropped by the kernel"), "{out}");
+    assert_eq!(frames_tracked(&out), 1000, "{out}");
+}
