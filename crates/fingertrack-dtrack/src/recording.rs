@@ -1,6 +1,38 @@
-//! Recording files (`.dtrack`): datagrams one after another, each beginning with its `fr` line.
+//! Recording files (`.dtrack`), in two forms, told apart by their first bytes:
+//!
+//! - **framed** (what `--record` writes): the line [`FRAMED_MAGIC`], then per datagram a line
+//!   `#datagram LEN` (LEN its length in bytes, decimal), exactly those LEN bytes as received, and
+//!   a line feed. Replay hands out exactly the datagrams that arrived, whatever they hold: one
+//!   without an `fr` line stays a datagram of its own, one with two `fr` lines stays one.
+//!   [`write_framed_datagram`] writes a record.
+//! - **plain** (older recordings, simulators, importers, `gl` outputs): datagrams one after
+//!   another, each beginning with its `fr` line; split at every `fr` line.
 
 use std::io::{self, BufRead};
+
+/// The first line of a framed recording (with its line feed).
+pub const FRAMED_MAGIC: &[u8] = b"#fingertrack-recording 1\n";
+
+/// The start of each record's header line in a framed recording.
+const RECORD_TAG: &[u8] = b"#datagram ";
+
+/// Appends one datagram as a framed record: `#datagram LEN` LF, the bytes, LF. A recording is
+/// [`FRAMED_MAGIC`] followed by such records.
+pub fn write_framed_datagram(out: &mut Vec<u8>, datagram: &[u8]) {
+    out.extend_from_slice(RECORD_TAG);
+    out.extend_from_slice(datagram.len().to_string().as_bytes());
+    out.push(b'\n');
+    out.extend_from_slice(datagram);
+    out.push(b'\n');
+}
+
+/// Which form the input has, once its first bytes were seen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Form {
+    Unknown,
+    Plain,
+    Framed,
+}
 
 /// Largest datagram [`RecordingReader`] hands out by default: 1 MiB.
 pub const MAX_DATAGRAM_LEN: usize = 1 << 20;
@@ -35,8 +67,12 @@ fn step(cand: Cand, b: u8) -> Cand {
     }
 }
 
-/// Splits a recording (`.dtrack`: datagrams one after another, each beginning with its `fr`
-/// line) into datagrams, streaming with bounded memory (it never reads the whole file).
+/// Reads a recording datagram by datagram, streaming with bounded memory (it never reads the
+/// whole file). A framed recording (its first bytes are [`FRAMED_MAGIC`]) gives its records as
+/// they are (one longer than the limit is skipped and counted in [`RecordingReader::oversized`];
+/// a last record cut by the end of the file is dropped, counted in
+/// [`RecordingReader::skipped_bytes`]; a broken header is an `InvalidData` error). A plain
+/// recording (datagrams one after another, each beginning with its `fr` line) is split:
 ///
 /// - A new datagram starts at every line whose first token is `fr` (leading spaces allowed, as
 ///   in the parser). Lines are separated by CR and LF bytes; each datagram keeps its own line
@@ -69,6 +105,9 @@ pub struct RecordingReader<R: BufRead> {
     inner: R,
     split: Splitter,
     bytes_read: u64,
+    form: Form,
+    /// A framed record's bytes (reused).
+    record: Vec<u8>,
 }
 
 impl<R: BufRead> RecordingReader<R> {
@@ -83,7 +122,150 @@ impl<R: BufRead> RecordingReader<R> {
             inner,
             split: Splitter::new(max_len.max(1)),
             bytes_read: 0,
+            form: Form::Unknown,
+            record: Vec::new(),
         }
+    }
+
+    /// True when the input is a framed recording (known after the first [`Self::next_datagram`]).
+    pub fn is_framed(&self) -> bool {
+        self.form == Form::Framed
+    }
+
+    fn detect(&mut self) -> io::Result<()> {
+        let chunk = loop {
+            match self.inner.fill_buf() {
+                Ok(c) => break c,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e),
+            }
+        };
+        if chunk.is_empty() {
+            // Nothing yet (an empty or growing file): decide later.
+            return Ok(());
+        }
+        if chunk.starts_with(FRAMED_MAGIC) {
+            self.inner.consume(FRAMED_MAGIC.len());
+            self.bytes_read += FRAMED_MAGIC.len() as u64;
+            self.form = Form::Framed;
+        } else {
+            self.form = Form::Plain;
+        }
+        Ok(())
+    }
+
+    /// Reads up to and including the next line feed into `self.record`, at most `cap` bytes;
+    /// false at the end of the input (what was read so far stays in `self.record`).
+    fn read_line_capped(&mut self, cap: usize) -> io::Result<bool> {
+        loop {
+            let chunk = match self.inner.fill_buf() {
+                Ok(c) => c,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e),
+            };
+            if chunk.is_empty() {
+                return Ok(false);
+            }
+            let room = cap.saturating_sub(self.record.len());
+            let (take, done) = match chunk.iter().take(room).position(|&b| b == b'\n') {
+                Some(i) => (i + 1, true),
+                None => (chunk.len().min(room), false),
+            };
+            self.record.extend_from_slice(&chunk[..take]);
+            self.inner.consume(take);
+            self.bytes_read += take as u64;
+            if done {
+                return Ok(true);
+            }
+            if self.record.len() >= cap {
+                return Err(io::Error::new(io::ErrorKind::InvalidData, format!("framed recording: no record header at byte {}", self.bytes_read)));
+            }
+        }
+    }
+
+    /// Reads (keeping at most `keep` of them) or skips `len` bytes; the number actually there.
+    fn read_exact_or_skip(&mut self, len: usize, keep: bool) -> io::Result<usize> {
+        let mut got = 0;
+        while got < len {
+            let chunk = match self.inner.fill_buf() {
+                Ok(c) => c,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e),
+            };
+            if chunk.is_empty() {
+                break;
+            }
+            let take = chunk.len().min(len - got);
+            if keep {
+                self.record.extend_from_slice(&chunk[..take]);
+            }
+            self.inner.consume(take);
+            self.bytes_read += take as u64;
+            got += take;
+        }
+        Ok(got)
+    }
+
+    fn next_framed(&mut self) -> io::Result<Option<&[u8]>> {
+        loop {
+            self.record.clear();
+            let start = self.bytes_read;
+            if !self.read_line_capped(64)? {
+                if self.record.is_empty() {
+                    return Ok(None);
+                }
+                // A header cut by the end of the file (the writer was killed): dropped.
+                self.split.skipped += self.record.len() as u64;
+                self.record.clear();
+                return Ok(None);
+            }
+            let header = self.record.strip_suffix(b"\n").unwrap_or(&self.record);
+            let len = header
+                .strip_prefix(RECORD_TAG)
+                .and_then(|n| std::str::from_utf8(n).ok())
+                .and_then(|n| n.parse::<usize>().ok())
+                .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidData, format!("framed recording: bad record header at byte {start}")))?;
+            self.record.clear();
+            let keep = len <= self.split.limit;
+            let got = self.read_exact_or_skip(len, keep)?;
+            if got < len {
+                // The last record, cut by the end of the file: dropped.
+                self.split.skipped += got as u64;
+                self.record.clear();
+                return Ok(None);
+            }
+            let mut lf = [0u8; 1];
+            let end = self.read_exact_or_skip_into(&mut lf)?;
+            if end == 1 && lf[0] != b'\n' {
+                return Err(io::Error::new(io::ErrorKind::InvalidData, format!("framed recording: record at byte {start} does not end where its length says")));
+            }
+            if !keep {
+                self.split.oversized += 1;
+                self.split.skipped += len as u64;
+                continue;
+            }
+            return Ok(Some(&self.record));
+        }
+    }
+
+    fn read_exact_or_skip_into(&mut self, out: &mut [u8]) -> io::Result<usize> {
+        let mut got = 0;
+        while got < out.len() {
+            let chunk = match self.inner.fill_buf() {
+                Ok(c) => c,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e),
+            };
+            if chunk.is_empty() {
+                break;
+            }
+            let take = chunk.len().min(out.len() - got);
+            out[got..got + take].copy_from_slice(&chunk[..take]);
+            self.inner.consume(take);
+            self.bytes_read += take as u64;
+            got += take;
+        }
+        Ok(got)
     }
 
     /// The next datagram, `None` at the end of the input. The slice is valid until the next call.
@@ -92,6 +274,14 @@ impl<R: BufRead> RecordingReader<R> {
     /// so calling again after a transient error goes on where it stopped. After `None`, a later
     /// call reads on if the underlying reader has more data (a growing file).
     pub fn next_datagram(&mut self) -> io::Result<Option<&[u8]>> {
+        if self.form == Form::Unknown {
+            self.detect()?;
+        }
+        match self.form {
+            Form::Framed => return self.next_framed(),
+            Form::Unknown => return Ok(None),
+            Form::Plain => {}
+        }
         self.split.begin();
         loop {
             let chunk = match self.inner.fill_buf() {
@@ -325,5 +515,52 @@ impl Splitter {
         }
         let n = self.buf.len();
         Some(self.hand_out(n))
+    }
+}
+
+#[cfg(test)]
+mod framed_tests {
+    use super::*;
+
+    fn read_all(bytes: &[u8]) -> (Vec<Vec<u8>>, u64, u64) {
+        let mut r = RecordingReader::with_max_datagram_len(bytes, 64);
+        let mut v = Vec::new();
+        while let Some(d) = r.next_datagram().unwrap() {
+            v.push(d.to_vec());
+        }
+        (v, r.oversized(), r.skipped_bytes())
+    }
+
+    #[test]
+    fn framed_records_come_back_exactly() {
+        let datagrams: [&[u8]; 5] = [b"fr 1\r\n3d 0\r\n", b"3d 0\r\n", b"fr 2\r\nfr 3\r\n", b"", b"fr 4"];
+        let mut file = FRAMED_MAGIC.to_vec();
+        for d in datagrams {
+            write_framed_datagram(&mut file, d);
+        }
+        let (got, oversized, skipped) = read_all(&file);
+        assert_eq!(got, datagrams.iter().map(|d| d.to_vec()).collect::<Vec<_>>());
+        assert_eq!((oversized, skipped), (0, 0));
+        // Too long: skipped and counted; a record cut by the end: dropped.
+        let mut file = FRAMED_MAGIC.to_vec();
+        write_framed_datagram(&mut file, &[b'x'; 100]);
+        write_framed_datagram(&mut file, b"fr 5\r\n");
+        write_framed_datagram(&mut file, b"fr 6\r\n3d 0\r\n");
+        file.truncate(file.len() - 5);
+        let (got, oversized, skipped) = read_all(&file);
+        assert_eq!(got, vec![b"fr 5\r\n".to_vec()]);
+        assert_eq!(oversized, 1);
+        assert_eq!(skipped, 100 + 8);
+        // A broken header is an error, not a guess.
+        let mut file = FRAMED_MAGIC.to_vec();
+        file.extend_from_slice(b"#datagram x\nfr 1\n");
+        let mut r = RecordingReader::new(&file[..]);
+        assert_eq!(r.next_datagram().unwrap_err().kind(), io::ErrorKind::InvalidData);
+    }
+
+    #[test]
+    fn plain_recordings_are_still_split() {
+        let (got, _, _) = read_all(b"fr 1\r\n3d 0\r\nfr 2\r\n");
+        assert_eq!(got, vec![b"fr 1\r\n3d 0\r\n".to_vec(), b"fr 2\r\n".to_vec()]);
     }
 }

@@ -183,7 +183,11 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
     let known = step_keys(&device);
     let choice = StepChoice::parse(a.steps.as_deref().unwrap_or("required"), &known)?;
     let mut record = match &a.record {
-        Some(p) => Some(FileSink::create(p, Delivery::Blocking)?),
+        Some(p) => {
+            let mut sink = FileSink::create_labelled(p, Delivery::Blocking, &format!("--record {}", p.display()))?;
+            sink.write(fingertrack_dtrack::FRAMED_MAGIC);
+            Some(sink)
+        }
         None => None,
     };
     let socket = open_input(addr)?;
@@ -214,6 +218,7 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
     let mut stats = SourceStats::default();
     let mut frame = Frame::default();
     let mut buf = vec![0u8; MAX_UDP_PAYLOAD + 1];
+    let mut record_buf = Vec::new();
     let started = Instant::now();
     let mut first_datagram: Option<Instant> = None;
     let mut last_datagram = started;
@@ -247,10 +252,9 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
                     stats.count_oversized(&source, n);
                 }
                 if let Some(r) = &mut record {
-                    r.write(&buf[..n]);
-                    if !buf[..n].ends_with(b"\n") {
-                        r.write(b"\r\n");
-                    }
+                    record_buf.clear();
+                    fingertrack_dtrack::write_framed_datagram(&mut record_buf, &buf[..n]);
+                    r.write(&record_buf);
                 }
                 if !stats.parse(&source, &buf[..n], &mut frame) {
                     continue;

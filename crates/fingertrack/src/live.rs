@@ -13,7 +13,7 @@ use crate::udp::{KernelDrops, MAX_UDP_PAYLOAD, POLL};
 use crate::{CliError, Result};
 use fingertrack_core::output::FrameResult;
 use fingertrack_core::tracker::{TrackStats, Tracker};
-use fingertrack_dtrack::{Frame, RecordingReader};
+use fingertrack_dtrack::{FRAMED_MAGIC, Frame, RecordingReader, write_framed_datagram};
 use std::fmt::Write as _;
 use std::io::{BufReader, ErrorKind};
 use std::net::UdpSocket;
@@ -31,6 +31,7 @@ pub struct Pipeline {
     result: FrameResult,
     sinks: Sinks,
     record: Option<FileSink>,
+    record_buf: Vec<u8>,
     /// What the input delivered and what was rejected.
     pub input: SourceStats,
     source: String,
@@ -60,6 +61,7 @@ impl Pipeline {
             result,
             sinks,
             record: None,
+            record_buf: Vec::new(),
             input: SourceStats::default(),
             source: source.to_string(),
             held: None,
@@ -75,25 +77,22 @@ impl Pipeline {
         }
     }
 
-    /// Keeps every raw input datagram in `file` (a `.dtrack` recording for replay).
+    /// Keeps every raw input datagram in `file`, a framed recording (docs/recording.md): replay
+    /// gives back exactly the datagrams that arrived.
     pub fn record_to(&mut self, path: &Path) -> Result<()> {
         let label = format!("--record {}", path.display());
-        self.record = Some(FileSink::create_labelled(path, Delivery::Live { queue_frames: crate::sink::FILE_QUEUE }, &label)?);
+        let mut sink = FileSink::create_labelled(path, Delivery::Live { queue_frames: crate::sink::FILE_QUEUE }, &label)?;
+        sink.write(FRAMED_MAGIC);
+        self.record = Some(sink);
         Ok(())
     }
 
-    /// Writes the raw datagram to the recording, if any. A datagram that does not end its last
-    /// line gets CR LF, so the next one's `fr` line starts a line of its own.
+    /// Writes the raw datagram to the recording, if any, as one framed record.
     pub fn record(&mut self, datagram: &[u8]) -> Result<()> {
         if let Some(r) = &mut self.record {
-            if datagram.ends_with(b"\n") {
-                r.write(datagram);
-            } else {
-                let mut d = Vec::with_capacity(datagram.len() + 2);
-                d.extend_from_slice(datagram);
-                d.extend_from_slice(b"\r\n");
-                r.write(&d);
-            }
+            self.record_buf.clear();
+            write_framed_datagram(&mut self.record_buf, datagram);
+            r.write(&self.record_buf);
         }
         Ok(())
     }

@@ -197,14 +197,15 @@ fn stops_by_itself_when_the_required_steps_are_done_and_matches_offline() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_profiles_close(&live, &load(&d.join("rec.toml")), 1e-9);
-    // A recording is cut into datagrams at `fr` lines: two of the bad datagrams have none and
-    // join the one before; `fr -3` counts.
+    // The recording is framed: every datagram comes back as it was, the three bad ones too
+    // (two without an `fr` line, one with `fr -3`).
     let mut r = RecordingReader::new(BufReader::new(std::fs::File::open(d.join("rec.dtrack")).unwrap()));
     let mut recorded = 0;
     while r.next_datagram().unwrap().is_some() {
         recorded += 1;
     }
-    assert_eq!(recorded, used.len() + 1, "the good datagrams up to the stop and the bad one with an fr line");
+    assert!(r.is_framed());
+    assert_eq!(recorded, used.len() + 3, "the good datagrams up to the stop and the three bad ones");
     let raw = std::fs::read(d.join("rec.dtrack")).unwrap();
     assert!(raw.windows(5).any(|w| w == b"hello") && raw.windows(3).any(|w| w == [0xff, 0x00, 0x17]), "bad datagrams recorded as received");
 }

@@ -560,3 +560,57 @@ fn ctrl_c_drains_the_socket() {
     assert!(input.contains("1000 datagrams read") && input.contains(" 0 dropped by the kernel"), "{out}");
     assert_eq!(frames_tracked(&out), 1000, "{out}");
 }
+
+/// `--record` keeps exactly the datagrams that arrived: replaying the recording gives the same
+/// frames as live, line for line, with a datagram rejected live (no `fr` line) still rejected and
+/// a datagram with two `fr` lines still one datagram.
+#[test]
+fn a_recording_replays_exactly_what_arrived() {
+    let d = prepare("record");
+    let mut run = start(&d, &["--record", d.join("rec.dtrack").to_str().unwrap()]);
+    let good = renumbered(&d, 200, 1, false);
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut sent = Vec::new();
+    for (i, dg) in good.iter().enumerate() {
+        let mut dg = dg.clone();
+        if i % 20 == 5 {
+            // Two fr lines in one datagram (the parser keeps the last; the same number here).
+            dg.extend_from_slice(format!("fr {}\r\n", 1 + i).as_bytes());
+        }
+        sent.push(dg);
+        if i % 10 == 3 {
+            // No fr line: rejected live.
+            sent.push(b"3d 1 [1 1.000][10.0 20.0 30.0]\r\n".to_vec());
+        }
+        if i % 50 == 7 {
+            // Not even a line break at the end.
+            sent.push(b"6d 0".to_vec());
+        }
+    }
+    for (i, dg) in sent.iter().enumerate() {
+        tx.send_to(dg, ("127.0.0.1", run.udp)).unwrap();
+        if i % 10 == 9 {
+            std::thread::sleep(Duration::from_millis(3));
+        }
+    }
+    run.wait_for(&format!("{} frames (", good.len()));
+    let live_out = run.stop();
+    assert_eq!(datagrams(&d.join("rec.dtrack")), sent, "the recording gives back exactly the datagrams sent");
+    let o = bin()
+        .args(["track", "--device"])
+        .arg(d.join("device.toml"))
+        .arg("--profile")
+        .arg(d.join("profile.toml"))
+        .arg("--input")
+        .arg(d.join("rec.dtrack"))
+        .arg("--output")
+        .arg(d.join("replay.jsonl"))
+        .output()
+        .unwrap();
+    let replay_out = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{replay_out}");
+    let input_line = |s: &str| s.lines().find(|l| l.starts_with("input: ")).map(|l| l.split(", 0 frames missing").next().unwrap().to_string());
+    assert_eq!(input_line(&replay_out).unwrap().replace(" dropped by the kernel", ""), input_line(&live_out).unwrap().split(", 0 dropped by the kernel").collect::<String>(), "{live_out}\n{replay_out}");
+    assert_eq!(frames_tracked(&replay_out), good.len() as u64);
+    assert_eq!(std::fs::read_to_string(d.join("replay.jsonl")).unwrap(), std::fs::read_to_string(d.join("live.jsonl")).unwrap());
+}

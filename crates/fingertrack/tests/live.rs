@@ -181,15 +181,8 @@ fn udp_in_gl_out_one_per_frame_with_ctrl_c_summary() {
     // The JSONL file has one line per frame.
     let jsonl = std::fs::read_to_string(d.join("live.jsonl")).unwrap();
     assert_eq!(jsonl.lines().count(), good.len());
-    // The recording holds every datagram as received; unterminated ones got CR LF.
-    let mut expected = Vec::new();
-    for raw in &sent_raw {
-        expected.extend_from_slice(raw);
-        if !raw.ends_with(b"\n") {
-            expected.extend_from_slice(b"\r\n");
-        }
-    }
-    assert_eq!(std::fs::read(d.join("rec.dtrack")).unwrap(), expected);
+    // The recording gives back every datagram exactly as received, malformed ones included.
+    assert_eq!(datagrams(&d.join("rec.dtrack")), sent_raw);
     assert!(stderr.contains("150 gl datagrams sent, 0 dropped"), "{stderr}");
     assert!(stderr.contains("latency from arrival to every sink: p50"), "{stderr}");
 }
