@@ -19,13 +19,15 @@ pub fn resolve(what: &str, addr: &str) -> Result<SocketAddr> {
 }
 
 /// Opens the input socket for `udp:ADDR:PORT`. A multicast group address (224.0.0.0/4, ff00::/8)
-/// joins the group on the default interface; any other address is bound as given (`0.0.0.0`
-/// listens on every interface). The address may be shared with other listeners (SO_REUSEADDR),
-/// the receive buffer is enlarged to absorb bursts, and reads time out after [`POLL`].
+/// joins the group on the default interface, and the port may be shared with other listeners of
+/// the group (SO_REUSEADDR: each gets every datagram). Any other address is bound as given
+/// (`0.0.0.0` listens on every interface) and exclusively: a second listener on the same unicast
+/// port would silently take the datagrams, so binding a port in use is an error that says so.
+/// The receive buffer is enlarged to absorb bursts, and reads time out after [`POLL`].
 pub fn open_input(addr: SocketAddr) -> Result<UdpSocket> {
     let what = |e: std::io::Error| CliError(format!("input udp:{addr}: {e}"));
     let socket = Socket::new(Domain::for_address(addr), Type::DGRAM, Some(Protocol::UDP)).map_err(what)?;
-    socket.set_reuse_address(true).map_err(what)?;
+    socket.set_reuse_address(addr.ip().is_multicast()).map_err(what)?;
     // A few seconds of 300 Hz input; the kernel may grant less, which is fine.
     let _ = socket.set_recv_buffer_size(4 << 20);
     match addr.ip() {
@@ -40,7 +42,10 @@ pub fn open_input(addr: SocketAddr) -> Result<UdpSocket> {
         }
         _ => socket.bind(&addr.into()).map_err(|e| {
             if e.kind() == ErrorKind::AddrInUse {
-                CliError(format!("input udp:{addr}: the port is in use by a program that does not share it"))
+                CliError(format!(
+                    "input udp:{addr}: port {} is in use by another program (another fingertrack, or a DTrack client?); two listeners on one unicast port would split the datagrams between them: stop the other one or choose another port",
+                    addr.port()
+                ))
             } else {
                 what(e)
             }

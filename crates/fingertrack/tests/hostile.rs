@@ -614,3 +614,41 @@ fn a_recording_replays_exactly_what_arrived() {
     assert_eq!(frames_tracked(&replay_out), good.len() as u64);
     assert_eq!(std::fs::read_to_string(d.join("replay.jsonl")).unwrap(), std::fs::read_to_string(d.join("live.jsonl")).unwrap());
 }
+
+/// A second instance on the same unicast port is refused with a message instead of silently
+/// taking the datagrams; the first one goes on receiving them all.
+#[test]
+fn a_second_listener_on_a_unicast_port_is_refused() {
+    let d = prepare("second");
+    let run = start(&d, &[]);
+    let o = bin()
+        .args(["track", "--device"])
+        .arg(d.join("device.toml"))
+        .arg("--profile")
+        .arg(d.join("profile.toml"))
+        .arg("--input")
+        .arg(format!("udp:127.0.0.1:{}", run.udp))
+        .arg("--output")
+        .arg(d.join("second.jsonl"))
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("is in use by another program"), "{e}");
+    // Also on every interface: 0.0.0.0 overlaps 127.0.0.1.
+    let o = bin()
+        .args(["track", "--device"])
+        .arg(d.join("device.toml"))
+        .arg("--profile")
+        .arg(d.join("profile.toml"))
+        .arg("--input")
+        .arg(format!("udp:0.0.0.0:{}", run.udp))
+        .arg("--output")
+        .arg(d.join("second.jsonl"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    let n = run.send(200);
+    let out = run.stop();
+    assert_eq!(frames_tracked(&out), n as u64, "{out}");
+}
