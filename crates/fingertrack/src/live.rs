@@ -381,7 +381,7 @@ fn drain(p: &mut Pipeline, socket: &UdpSocket, buf: &mut [u8], left: Option<u64>
 pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &AtomicBool) -> Result<()> {
     let file = std::fs::File::open(path).map_err(|e| CliError(format!("cannot open recording {}: {e}", path.display())))?;
     let total = file.metadata().map(|m| m.len()).unwrap_or(0);
-    let mut reader = RecordingReader::new(BufReader::with_capacity(1 << 16, file));
+    let mut reader = RecordingReader::new(BufReader::with_capacity(1 << 16, Stoppable { inner: file, stop }));
     let name = path.display().to_string();
     let start = Instant::now();
     let mut last_progress = start;
@@ -391,6 +391,7 @@ pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &At
         let datagram = match reader.next_datagram() {
             Ok(Some(d)) => d,
             Ok(None) => break,
+            Err(_) if stop.load(Ordering::Relaxed) => break,
             Err(e) => return Err(CliError(format!("reading {name}: {e}"))),
         };
         if !p.accept(datagram) {
@@ -429,6 +430,22 @@ pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &At
         *p.input.reasons.entry("datagram: oversized (cut)".to_string()).or_default() += reader.oversized();
     }
     Ok(())
+}
+
+/// A reader that fails as soon as `stop` is set, so that Ctrl-C ends even a read that would never
+/// find the end of a datagram (`--input /dev/zero`).
+struct Stoppable<'a, R> {
+    inner: R,
+    stop: &'a AtomicBool,
+}
+
+impl<R: std::io::Read> std::io::Read for Stoppable<'_, R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if self.stop.load(Ordering::Relaxed) {
+            return Err(std::io::Error::other("stopped (signal)"));
+        }
+        self.inner.read(buf)
+    }
 }
 
 /// Sleeps until `due`, waking every 100 ms to check `stop`; false when stopped.

@@ -77,6 +77,22 @@ fn is_device(path: &Path) -> bool {
     false
 }
 
+/// The largest device file or profile read (both are a few KiB).
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
+/// Reads a small text file (a device file, a profile) of at most [`MAX_CONFIG_BYTES`]: anything
+/// longer, or not UTF-8 text, is refused at once with a message (`/dev/zero` is not read for ever).
+pub fn read_text_capped(path: &Path, what: &str) -> Result<String> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).map_err(|e| CliError(format!("cannot read {what} {}: {e}", path.display())))?;
+    let mut bytes = Vec::new();
+    f.take(MAX_CONFIG_BYTES + 1).read_to_end(&mut bytes).map_err(|e| CliError(format!("cannot read {what} {}: {e}", path.display())))?;
+    if bytes.len() as u64 > MAX_CONFIG_BYTES {
+        return err(format!("{what} {} is larger than {} KiB: not a {what} (wrong path?)", path.display(), MAX_CONFIG_BYTES / 1024));
+    }
+    String::from_utf8(bytes).map_err(|e| CliError(format!("{what} {} is not UTF-8 text (byte {}): not a {what} (wrong path?)", path.display(), e.utf8_error().valid_up_to())))
+}
+
 /// The backup kept beside a replaced file: `profile.toml` → `profile.toml.bak`.
 pub fn backup_path(path: &Path) -> PathBuf {
     let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();

@@ -91,12 +91,12 @@ pub fn run(cli: Cli) -> Result<()> {
 }
 
 pub fn load_device(path: &Path) -> Result<DeviceConfig> {
-    let text = std::fs::read_to_string(path).map_err(|e| CliError(format!("cannot read device file {}: {e}", path.display())))?;
+    let text = crate::paths::read_text_capped(path, "device file")?;
     DeviceConfig::from_toml_str(&text).map_err(|e| CliError(format!("{}: {e}", path.display())))
 }
 
 pub fn load_profile(path: &Path) -> Result<Profile> {
-    let text = std::fs::read_to_string(path).map_err(|e| CliError(format!("cannot read profile {}: {e}", path.display())))?;
+    let text = crate::paths::read_text_capped(path, "profile")?;
     Profile::from_toml_str(&text).map_err(|e| CliError(format!("{}: {e}", path.display())))
 }
 

@@ -652,3 +652,49 @@ fn a_second_listener_on_a_unicast_port_is_refused() {
     let out = run.stop();
     assert_eq!(frames_tracked(&out), n as u64, "{out}");
 }
+
+/// Endless input: Ctrl-C ends `--input /dev/zero` (one datagram that never ends) within 1 s, and
+/// `--device /dev/zero` or `--profile /dev/zero` fail at once with a message.
+#[test]
+#[cfg(target_os = "linux")]
+fn endless_files_are_bounded_and_ctrl_c_works_inside_a_read() {
+    let d = prepare("zero");
+    let (mut child, lines) = support::spawn(
+        bin()
+            .args(["track", "--device"])
+            .arg(d.join("device.toml"))
+            .arg("--profile")
+            .arg(d.join("profile.toml"))
+            .args(["--input", "/dev/zero", "--output"])
+            .arg(d.join("zero.jsonl"))
+            .stdout(Stdio::null()),
+    );
+    std::thread::sleep(Duration::from_millis(1000));
+    assert!(child.try_wait().unwrap().is_none(), "still reading");
+    sigint(&child);
+    let t = Instant::now();
+    while child.try_wait().unwrap().is_none() && t.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let took = t.elapsed();
+    let _ = child.kill();
+    let status = child.wait().unwrap();
+    let out = lines.iter().collect::<Vec<_>>().join("\n");
+    assert!(took < Duration::from_secs(1), "Ctrl-C took {took:?}:\n{out}");
+    assert!(status.success() && out.contains("stopped (signal)"), "{status:?}\n{out}");
+    for flag in ["--device", "--profile"] {
+        let t = Instant::now();
+        let mut cmd = bin();
+        cmd.arg("track");
+        for (f, file) in [("--device", "device.toml"), ("--profile", "profile.toml")] {
+            cmd.arg(f);
+            if f == flag { cmd.arg("/dev/zero") } else { cmd.arg(d.join(file)) };
+        }
+        cmd.arg("--input").arg(d.join("track.dtrack")).arg("--output").arg(d.join("z.jsonl"));
+        let o = cmd.output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{flag}: {e}");
+        assert!(e.contains("/dev/zero is larger than 1024 KiB"), "{flag}: {e}");
+        assert!(t.elapsed() < Duration::from_secs(2), "{flag} took {:?}", t.elapsed());
+    }
+}
