@@ -154,6 +154,13 @@ pub fn export_bvh(a: &BvhArgs) -> Result<ExportSummary> {
     if writer.stats.frames == 0 {
         return err(format!("{}: no result lines", a.input.display()));
     }
+    if summary.unreadable_lines.len() as u64 == writer.stats.frames as u64 {
+        return err(format!(
+            "{}: none of its {} lines is a tracked result (export reads the JSON Lines of `track --output FILE.jsonl`, not a recording); nothing written",
+            a.input.display(),
+            writer.stats.frames
+        ));
+    }
     summary.frame_time_s = match a.rate {
         Some(r) => 1.0 / r,
         None => frame_time(&times).unwrap_or(1.0 / 60.0),

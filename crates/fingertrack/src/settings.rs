@@ -10,14 +10,14 @@ use fingertrack_core::tracker::TrackerSettings;
 pub struct TrackingArgs {
     /// A finger not measured for this long (ms) is reported `lost`; its marker is then
     /// re-identified from the hand's geometry.
-    #[arg(long, default_value_t = 150.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 150.0)]
     pub lost_after_ms: f64,
     /// Trust the device file's slot_phase strictly (by default a wrong or drifting phase is
     /// detected from the data and re-locked, with a warning).
     #[arg(long)]
     pub strict_phase: bool,
     /// Frame rate (Hz) for streams without ts/ts2 time stamps (time from the frame counter).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 60.0)]
     pub rate_hz: f64,
     /// Between a marker's updates: "motion" (Kalman prediction) or "hold" (its last position).
     #[arg(long, default_value = "motion")]
@@ -27,10 +27,10 @@ pub struct TrackingArgs {
     #[arg(long)]
     pub smooth: bool,
     /// One Euro cut-off frequency at rest (Hz).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
     pub smooth_min_cutoff_hz: f64,
     /// One Euro speed coefficient (Hz per mm/s).
-    #[arg(long, default_value_t = 0.02)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.02)]
     pub smooth_beta: f64,
 }
 

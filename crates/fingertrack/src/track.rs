@@ -39,11 +39,11 @@ pub struct TrackArgs {
     #[arg(long)]
     pub viewer_openxr: bool,
     /// Gate (mm) between a point and a marker's last position.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
     pub gate_mm: f64,
     /// Replay a recording at this speed (1.0 = real time, by its time stamps) into the live
     /// sinks. Without it a recording is tracked as fast as possible.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub rate: Option<f64>,
     /// Keep the raw input datagrams in this .dtrack file (for replay).
     #[arg(long)]
@@ -120,6 +120,21 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
     let settings = a.tracking.settings(a.gate_mm)?;
     let device = load_device(&a.device)?;
     let profile = load_profile(&a.profile)?;
+    for hd in &device.hands {
+        if let Some(hp) = profile.hand(&hd.name)
+            && hp.target != hd.target
+        {
+            return err(format!(
+                "hand {:?}: {} was calibrated with target {} but {} says target {}: the hand's frame belongs to its target; calibrate again, or if it is the same target renumbered in DTrack, set target = {} in the profile",
+                hd.name,
+                a.profile.display(),
+                hp.target,
+                a.device.display(),
+                hd.target,
+                hd.target
+            ));
+        }
+    }
     let tracker = Tracker::new(&device, &profile, settings).map_err(|e| CliError(format!("{}: {e}", a.profile.display())))?;
     let live = matches!(input, Input::Udp(_)) || a.rate.is_some();
     let delivery = if live { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };

@@ -100,3 +100,40 @@ fn calibrate_refuses_an_out_that_is_its_input_or_device_and_keeps_a_backup() {
     // No temporary file is left beside it.
     assert!(std::fs::read_dir(&d).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().contains(".tmp-")));
 }
+
+/// Wrong arguments and mismatched files get a message naming the problem and exit status 2.
+#[test]
+fn mismatched_files_and_negative_numbers_get_clear_messages() {
+    let d = prepare("messages");
+    let input = d.join("track.dtrack");
+    let out = d.join("out.jsonl");
+    // A negative gate is a value, not an unknown flag.
+    let o = track(&d, &["--input".as_ref(), input.as_os_str(), "--output".as_ref(), out.as_os_str(), "--gate-mm".as_ref(), "-5".as_ref()]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("--gate-mm must be a positive number, not -5"), "{e}");
+    // A profile calibrated with another target than the device file's.
+    let profile = std::fs::read_to_string(d.join("profile.toml")).unwrap();
+    assert!(profile.contains("target = 0"), "{profile}");
+    std::fs::write(d.join("other.toml"), profile.replacen("target = 0", "target = 7", 1)).unwrap();
+    let o = bin()
+        .args(["track", "--device"])
+        .arg(d.join("device.toml"))
+        .arg("--profile")
+        .arg(d.join("other.toml"))
+        .arg("--input")
+        .arg(&input)
+        .arg("--output")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("was calibrated with target 7 but") && e.contains("says target 0"), "{e}");
+    // export bvh of a recording (not a result): an error, nothing written.
+    let bvh = d.join("x.bvh");
+    let o = bin().args(["export", "bvh", "--input"]).arg(&input).arg("--profile").arg(d.join("profile.toml")).arg("--out").arg(&bvh).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("is a tracked result") && !bvh.exists(), "{e}");
+}
