@@ -164,15 +164,10 @@ fn fuzz_recording_reader() {
         let limit = 256;
         let mut r = RecordingReader::with_max_datagram_len(bytes, limit);
         let mut total = 0usize;
-        loop {
-            match r.next_datagram() {
-                Ok(Some(d)) => {
-                    assert!(d.len() <= limit + (1 << 16), "a datagram beyond the limit: {}", d.len());
-                    total += 1;
-                    assert!(total <= bytes.len() + 1, "more datagrams than bytes");
-                }
-                Ok(None) | Err(_) => break,
-            }
+        while let Ok(Some(d)) = r.next_datagram() {
+            assert!(d.len() <= limit + (1 << 16), "a datagram beyond the limit: {}", d.len());
+            total += 1;
+            assert!(total <= bytes.len() + 1, "more datagrams than bytes");
         }
         assert!(r.bytes_read() <= bytes.len() as u64);
     });
