@@ -4,6 +4,7 @@
 //! ```text
 //! cargo bench -p fingertrack --bench live                         # latency percentiles + divan
 //! FINGERTRACK_SOAK_S=600 cargo bench -p fingertrack --bench live  # and a 10-minute soak
+//! FINGERTRACK_VIEWER_SOAK_S=20 cargo bench -p fingertrack --bench live  # 100 idle + 10 slow browsers only
 //! ```
 //!
 //! Latency is measured inside the pipeline (`Instant` when `recv` returned → every sink had the
@@ -208,7 +209,139 @@ fn soak(seconds: f64) {
     );
 }
 
+/// With `FINGERTRACK_CLIENT_NICE=N` (Linux), the simulated browsers' reading threads run at nice N:
+/// to tell the server's own cost from that of the clients sharing the machine's cores.
+fn client_priority() {
+    #[cfg(target_os = "linux")]
+    if let Some(n) = std::env::var("FINGERTRACK_CLIENT_NICE").ok().and_then(|s| s.parse::<i32>().ok()) {
+        // SAFETY: changes the calling thread's nice value only.
+        unsafe {
+            libc::setpriority(libc::PRIO_PROCESS, 0, n);
+        }
+    }
+}
+
+/// Runs `seconds` at 300 Hz with two hands and a gl receiver, and `idle` + `slow` browsers on the
+/// viewer: idle ones read everything as it comes (a page left open), slow ones one message every
+/// 100 ms (a stalled tab). Returns (sent, tracked, kernel drops, p50 µs, p99 µs, viewer stats).
+fn viewer_run(seconds: f64, idle: usize, slow: usize) -> (u64, u64, u64, f64, f64, fingertrack::viewer::ViewerStats) {
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
+    let rate = 300.0;
+    let (device, profile, frames) = session(2, rate, 20.0);
+    let dgs = datagrams(&frames);
+    let gl_rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    gl_rx.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    let live = start(&device, &profile, &[SinkSpec::Udp(gl_rx.local_addr().unwrap()), SinkSpec::Viewer("127.0.0.1:0".parse().unwrap())]);
+    let viewer_addr = live.viewers[0];
+    let done = Arc::new(AtomicBool::new(false));
+    let connect = |n: usize| -> Vec<tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::net::TcpStream>>> {
+        (0..n)
+            .map(|_| {
+                let (ws, _) = tungstenite::connect(format!("ws://{viewer_addr}/ws")).expect("viewer");
+                if let tungstenite::stream::MaybeTlsStream::Plain(s) = ws.get_ref() {
+                    s.set_nonblocking(true).unwrap();
+                }
+                ws
+            })
+            .collect()
+    };
+    let mut idle_ws = connect(idle);
+    let mut slow_ws = connect(slow);
+    let readers = {
+        let d1 = Arc::clone(&done);
+        let d2 = Arc::clone(&done);
+        let idle_reader = std::thread::spawn(move || {
+            client_priority();
+            let mut n = 0u64;
+            while !d1.load(Ordering::Relaxed) {
+                for ws in &mut idle_ws {
+                    while let Ok(m) = ws.read() {
+                        if m.is_text() {
+                            n += 1;
+                        }
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            n
+        });
+        let slow_reader = std::thread::spawn(move || {
+            client_priority();
+            let mut n = 0u64;
+            while !d2.load(Ordering::Relaxed) {
+                for ws in &mut slow_ws {
+                    if ws.read().is_ok() {
+                        n += 1;
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(100));
+            }
+            n
+        });
+        (idle_reader, slow_reader)
+    };
+    let gl = std::thread::spawn(move || {
+        let mut buf = vec![0u8; 65536];
+        let mut n = 0u64;
+        let mut quiet = 0;
+        while quiet < 10 {
+            if gl_rx.recv(&mut buf).is_ok() {
+                n += 1;
+                quiet = 0;
+            } else {
+                quiet += 1;
+            }
+        }
+        n
+    });
+    std::thread::sleep(Duration::from_millis(500));
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let total = (seconds * rate) as usize;
+    let start_t = Instant::now();
+    for i in 0..total {
+        let due = start_t + Duration::from_secs_f64(i as f64 / rate);
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+        tx.send_to(&dgs[i % dgs.len()], live.input).unwrap();
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    live.stop.store(true, Ordering::Relaxed);
+    let p = live.thread.join().unwrap();
+    let tracked = p.stats().frames;
+    let kernel = p.input.kernel_drops.unwrap_or(0);
+    let (p50, p99) = (p.latency().quantile_us(0.5).unwrap_or(0.0), p.latency().quantile_us(0.99).unwrap_or(0.0));
+    let summary = p.finish().unwrap();
+    done.store(true, Ordering::Relaxed);
+    let _ = (readers.0.join(), readers.1.join(), gl.join());
+    let stats = summary.sinks.viewers.first().map(|v| v.1).unwrap_or_default();
+    (total as u64, tracked, kernel, p50, p99, stats)
+}
+
+/// The viewer under load: the same 300 Hz stream with no browser, then with 100 idle and 10 slow
+/// ones. Requirement: no input datagram dropped, latency p99 within 2× of no viewers.
+fn viewer_soak(seconds: f64) {
+    let (sent0, tracked0, kernel0, p50_0, p99_0, _) = viewer_run(seconds, 0, 0);
+    let (sent1, tracked1, kernel1, p50_1, p99_1, v) = viewer_run(seconds, 100, 10);
+    println!("viewer soak: {seconds:.0} s at 300 Hz, 2 hands, a gl receiver; without browsers, then 100 idle + 10 slow:");
+    println!("  no browsers:   sent {sent0}, tracked {tracked0}, kernel drops {kernel0}, latency p50 ≤ {p50_0:.0} µs, p99 ≤ {p99_0:.0} µs");
+    println!("  110 browsers:  sent {sent1}, tracked {tracked1}, kernel drops {kernel1}, latency p50 ≤ {p50_1:.0} µs, p99 ≤ {p99_1:.0} µs");
+    println!(
+        "  viewer: {} connections, {} messages sent, {} dropped for slow browsers, {} stalled browsers disconnected",
+        v.connections, v.sent, v.dropped, v.stalled
+    );
+    let ratio = p99_1 / p99_0.max(1.0);
+    let ok = tracked1 == sent1 && kernel1 == 0 && ratio <= 2.0;
+    println!("  p99 ratio (110 browsers / none): {ratio:.2} (requirement ≤ 2.00); datagrams dropped: {}; {}", sent1 - tracked1, if ok { "MET" } else { "NOT MET" });
+}
+
 fn main() {
+    if let Some(s) = std::env::var("FINGERTRACK_VIEWER_SOAK_S").ok().and_then(|s| s.parse::<f64>().ok()).filter(|s| *s > 0.0) {
+        viewer_soak(s);
+        return;
+    }
     latency_report();
     if let Some(s) = std::env::var("FINGERTRACK_SOAK_S").ok().and_then(|s| s.parse::<f64>().ok()).filter(|s| *s > 0.0) {
         soak(s);

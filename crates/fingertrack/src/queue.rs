@@ -35,6 +35,9 @@ pub struct DropOldest<T> {
     ready: Condvar,
     capacity: usize,
     max_bytes: usize,
+    /// Wake a waiting consumer on push (false: the consumer polls; the producer never makes a
+    /// system call).
+    wake: bool,
     pushed: AtomicU64,
     dropped: AtomicU64,
 }
@@ -43,6 +46,13 @@ impl<T> DropOldest<T> {
     /// A queue holding at most `capacity` items (at least 1).
     pub fn new(capacity: usize) -> DropOldest<T> {
         DropOldest::with_bytes(capacity, usize::MAX)
+    }
+
+    /// A queue whose consumer polls: a push never wakes it (it finds the item when its
+    /// [`pop_timeout`](Self::pop_timeout) times out), so the producer costs no system call,
+    /// whatever the number of consumers. [`close`](Self::close) still wakes it at once.
+    pub fn polled(capacity: usize) -> DropOldest<T> {
+        DropOldest { wake: false, ..DropOldest::new(capacity) }
     }
 
     /// A queue holding at most `capacity` items and at most `max_bytes` bytes of sized items
@@ -54,6 +64,7 @@ impl<T> DropOldest<T> {
             ready: Condvar::new(),
             capacity,
             max_bytes,
+            wake: true,
             pushed: AtomicU64::new(0),
             dropped: AtomicU64::new(0),
         }
@@ -92,7 +103,7 @@ impl<T> DropOldest<T> {
         s.bytes += bytes;
         s.items.push_back((item, bytes));
         drop(s);
-        if was_empty {
+        if was_empty && self.wake {
             self.ready.notify_one();
         }
         kept_all

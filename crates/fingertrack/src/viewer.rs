@@ -30,6 +30,7 @@ use crate::{CliError, Result};
 use std::io::{ErrorKind, Read};
 use std::net::{IpAddr, Shutdown, SocketAddr, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -46,6 +47,14 @@ pub const CLIENT_QUEUE: usize = 256;
 
 /// Messages the hub may lag behind the tracking thread before the oldest are dropped.
 pub const HUB_QUEUE: usize = 1024;
+
+/// How often the hub looks for new messages (the tracking thread never wakes it: one lock and
+/// push per message, no system call).
+const HUB_POLL: Duration = Duration::from_millis(4);
+
+/// How often a browser's thread looks for new messages (batched: a browser draws at most some
+/// 60 times a second, so waking it for each of 900 messages a second would only cost CPU).
+const CLIENT_POLL: Duration = Duration::from_millis(8);
 
 /// How long a closing connection may take to send what is pending and its close frame.
 const CLOSE_GRACE: Duration = Duration::from_millis(250);
@@ -104,8 +113,12 @@ struct Client {
 
 struct Shared {
     config: ViewerConfig,
-    /// Messages the hub has handed to the browsers' queues.
+    /// Messages published, handed on by the hub, and dropped because the hub lagged.
+    hub_pushed: AtomicU64,
     hub_done: AtomicU64,
+    hub_dropped: AtomicU64,
+    /// Browsers connected (read by the tracking thread without a lock).
+    client_count: AtomicUsize,
     clients: Mutex<Vec<Arc<Client>>>,
     stopping: AtomicBool,
     connections: AtomicU64,
@@ -149,7 +162,7 @@ pub struct ViewerStats {
 pub struct Viewer {
     addr: SocketAddr,
     shared: Arc<Shared>,
-    hub: Arc<DropOldest<Utf8Bytes>>,
+    hub: SyncSender<Utf8Bytes>,
     threads: Vec<JoinHandle<()>>,
 }
 
@@ -177,7 +190,10 @@ impl Viewer {
         listener.set_nonblocking(true).map_err(|e| CliError(format!("viewer: cannot serve on {addr}: {e}")))?;
         let shared = Arc::new(Shared {
             config,
+            hub_pushed: AtomicU64::new(0),
             hub_done: AtomicU64::new(0),
+            hub_dropped: AtomicU64::new(0),
+            client_count: AtomicUsize::new(0),
             clients: Mutex::new(Vec::new()),
             stopping: AtomicBool::new(false),
             connections: AtomicU64::new(0),
@@ -190,14 +206,14 @@ impl Viewer {
             threads: AtomicUsize::new(0),
             next_id: AtomicU64::new(0),
         });
-        let hub = Arc::new(DropOldest::new(HUB_QUEUE));
+        let (hub, hub_rx) = std::sync::mpsc::sync_channel(HUB_QUEUE);
         let accept = {
             let shared = Arc::clone(&shared);
             std::thread::Builder::new().name("viewer-accept".into()).spawn(move || accept_loop(&listener, &shared))?
         };
         let fan_out = {
-            let (shared, hub) = (Arc::clone(&shared), Arc::clone(&hub));
-            std::thread::Builder::new().name("viewer-hub".into()).spawn(move || hub_loop(&hub, &shared))?
+            let shared = Arc::clone(&shared);
+            std::thread::Builder::new().name("viewer-hub".into()).spawn(move || hub_loop(&hub_rx, &shared))?
         };
         Ok(Viewer { addr, shared, hub, threads: vec![accept, fan_out] })
     }
@@ -221,12 +237,23 @@ impl Viewer {
     }
 
     /// Sends one message (a JSONL object without its newline, or an extra typed message) to
-    /// every connected browser. Never blocks on a browser: one push into the hub's queue.
+    /// every connected browser. Never blocks, never waits for a lock a viewer thread may hold
+    /// and never makes a system call: one lock-free send to the hub (dropped and counted if the
+    /// hub lags [`HUB_QUEUE`] messages behind).
     pub fn publish(&self, message: Utf8Bytes) {
-        if self.shared.clients().is_empty() && self.hub.is_empty() {
+        let s = &self.shared;
+        if s.client_count.load(Ordering::Relaxed) == 0 {
             return;
         }
-        self.hub.push(message);
+        s.hub_pushed.fetch_add(1, Ordering::Relaxed);
+        if self.hub.try_send(message).is_err() {
+            s.hub_dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    fn hub_pending(&self) -> bool {
+        let s = &self.shared;
+        s.hub_pushed.load(Ordering::Relaxed) > s.hub_done.load(Ordering::Relaxed) + s.hub_dropped.load(Ordering::Relaxed)
     }
 
     /// Browsers connected now.
@@ -250,7 +277,7 @@ impl Viewer {
     /// timeout.
     pub fn settle(&self, timeout: Duration) -> bool {
         let start = Instant::now();
-        while self.hub.pushed() > self.shared.hub_done.load(Ordering::Relaxed) + self.hub.dropped() {
+        while self.hub_pending() {
             if start.elapsed() >= timeout {
                 return false;
             }
@@ -267,7 +294,7 @@ impl Viewer {
             clients: clients.len(),
             connections: s.connections.load(Ordering::Relaxed),
             sent: s.sent.load(Ordering::Relaxed),
-            dropped: self.hub.dropped() + s.dropped_closed.load(Ordering::Relaxed) + clients.iter().map(|c| c.queue.dropped()).sum::<u64>(),
+            dropped: s.hub_dropped.load(Ordering::Relaxed) + s.dropped_closed.load(Ordering::Relaxed) + clients.iter().map(|c| c.queue.dropped()).sum::<u64>(),
             refused: s.refused.load(Ordering::Relaxed),
             rejected: s.rejected.load(Ordering::Relaxed),
             stalled: s.stalled.load(Ordering::Relaxed),
@@ -278,7 +305,7 @@ impl Viewer {
     /// serving. Returns within `timeout` plus a fraction of a second whatever the browsers do.
     pub fn shutdown(mut self, timeout: Duration) -> ViewerStats {
         let start = Instant::now();
-        while start.elapsed() < timeout && (!self.hub.is_empty() || self.shared.clients().iter().any(|c| !c.queue.is_empty())) {
+        while start.elapsed() < timeout && (self.hub_pending() || self.shared.clients().iter().any(|c| !c.queue.is_empty())) {
             std::thread::sleep(Duration::from_millis(5));
         }
         self.stop();
@@ -287,7 +314,6 @@ impl Viewer {
 
     fn stop(&mut self) {
         self.shared.stopping.store(true, Ordering::Relaxed);
-        self.hub.close();
         for t in self.threads.drain(..) {
             let _ = t.join();
         }
@@ -311,7 +337,18 @@ impl Drop for Viewer {
     }
 }
 
+/// Viewer threads run at a lower scheduling priority than tracking (Linux: nice 10 for the
+/// thread), so that browsers being served never delay a frame. Elsewhere a no-op.
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: setpriority on the calling thread (who = 0) only changes its nice value.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, 10);
+    }
+}
+
 fn accept_loop(listener: &TcpListener, shared: &Arc<Shared>) {
+    lower_priority();
     while !shared.stopping.load(Ordering::Relaxed) {
         match listener.accept() {
             Ok((stream, _)) => admit(stream, shared),
@@ -477,6 +514,7 @@ fn route(req: &Request, shared: &Shared) -> std::result::Result<Route, Refusal> 
 }
 
 fn connection(mut stream: TcpStream, id: u64, shared: &Shared, mut slot: Slot<'_>) {
+    lower_priority();
     let _ = stream.set_nodelay(true);
     let deadline = Instant::now() + shared.config.head_timeout;
     let req = match read_head(&mut stream, &shared.config.limits, deadline, &shared.stopping) {
@@ -508,43 +546,49 @@ fn connection(mut stream: TcpStream, id: u64, shared: &Shared, mut slot: Slot<'_
         return;
     }
     slot.done_pending();
-    let client = Arc::new(Client { queue: DropOldest::new(CLIENT_QUEUE), id });
+    let client = Arc::new(Client { queue: DropOldest::polled(CLIENT_QUEUE), id });
     shared.clients().push(Arc::clone(&client));
+    shared.client_count.fetch_add(1, Ordering::Relaxed);
     shared.connections.fetch_add(1, Ordering::Relaxed);
     feed_client(stream, &client, shared);
     client.queue.close();
     let mut clients = shared.clients();
     if let Some(i) = clients.iter().position(|c| c.id == client.id) {
         let c = clients.swap_remove(i);
+        shared.client_count.fetch_sub(1, Ordering::Relaxed);
         // What it had not received is lost too.
         shared.dropped_closed.fetch_add(c.queue.dropped() + c.queue.len() as u64, Ordering::Relaxed);
     }
 }
 
-fn hub_loop(hub: &DropOldest<Utf8Bytes>, shared: &Shared) {
-    let mut batch = Vec::with_capacity(64);
+/// Polls the tracking thread's messages (it never wakes this thread) and hands each to every
+/// browser's queue; ends when the server stops, after handing on what was published.
+fn hub_loop(hub: &Receiver<Utf8Bytes>, shared: &Shared) {
+    lower_priority();
+    let mut batch = Vec::with_capacity(256);
     loop {
-        match hub.pop_timeout(Duration::from_millis(100)) {
-            Pop::Item(m) => {
-                batch.push(m);
-                while batch.len() < 64 {
-                    match hub.pop_timeout(Duration::ZERO) {
-                        Pop::Item(m) => batch.push(m),
-                        _ => break,
-                    }
-                }
-                let clients = shared.clients().clone();
-                for c in &clients {
-                    for m in &batch {
-                        c.queue.push(m.clone());
-                    }
-                }
-                shared.hub_done.fetch_add(batch.len() as u64, Ordering::Relaxed);
-                batch.clear();
+        let stopping = shared.stopping.load(Ordering::Relaxed);
+        while batch.len() < 256 {
+            match hub.try_recv() {
+                Ok(m) => batch.push(m),
+                Err(_) => break,
             }
-            Pop::Empty => {}
-            Pop::Closed => return,
         }
+        if batch.is_empty() {
+            if stopping {
+                return;
+            }
+            std::thread::sleep(HUB_POLL);
+            continue;
+        }
+        let clients = shared.clients().clone();
+        for c in &clients {
+            for m in &batch {
+                c.queue.push(m.clone());
+            }
+        }
+        shared.hub_done.fetch_add(batch.len() as u64, Ordering::Relaxed);
+        batch.clear();
     }
 }
 
@@ -603,7 +647,7 @@ fn feed_client(stream: TcpStream, client: &Client, shared: &Shared) {
             }
             continue;
         }
-        let first = match client.queue.pop_timeout(Duration::from_millis(100)) {
+        let first = match client.queue.pop_timeout(CLIENT_POLL) {
             Pop::Item(m) => m,
             Pop::Empty => continue,
             Pop::Closed => {
@@ -630,7 +674,7 @@ fn feed_client(stream: TcpStream, client: &Client, shared: &Shared) {
                 Err(_) => return,
             };
             written += 1;
-            if written < 64
+            if written < 256
                 && let Pop::Item(m) = client.queue.pop_timeout(Duration::ZERO)
             {
                 next = Some(m);
