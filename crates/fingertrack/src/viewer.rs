@@ -502,7 +502,10 @@ fn route(req: &Request, shared: &Shared) -> std::result::Result<Route, Refusal> 
         if !origin_allowed(req.field("Origin"), host, allow) {
             return Err(refused(403, "Origin not allowed (same origin only, or --allow-origin)"));
         }
-        if shared.clients().len() >= shared.config.max_clients {
+        // The browser's place is taken now (atomically), so that the cap holds however many
+        // upgrades arrive at once; given back if the handshake fails.
+        let taken = shared.client_count.fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| (n < shared.config.max_clients).then_some(n + 1));
+        if taken.is_err() {
             return Err(refused(503, "the viewer is serving as many browsers as it allows"));
         }
         return Ok(Route::Upgrade(tungstenite::handshake::derive_accept_key(key.as_bytes())));
@@ -543,19 +546,19 @@ fn connection(mut stream: TcpStream, id: u64, shared: &Shared, mut slot: Slot<'_
     };
     let handshake = format!("HTTP/1.1 101 Switching Protocols\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Accept: {accept}\r\n\r\n");
     if !write_all_by(&mut stream, handshake.as_bytes(), Instant::now() + Duration::from_secs(2)) {
+        shared.client_count.fetch_sub(1, Ordering::AcqRel);
         return;
     }
     slot.done_pending();
     let client = Arc::new(Client { queue: DropOldest::polled(CLIENT_QUEUE), id });
     shared.clients().push(Arc::clone(&client));
-    shared.client_count.fetch_add(1, Ordering::Relaxed);
     shared.connections.fetch_add(1, Ordering::Relaxed);
     feed_client(stream, &client, shared);
     client.queue.close();
     let mut clients = shared.clients();
     if let Some(i) = clients.iter().position(|c| c.id == client.id) {
         let c = clients.swap_remove(i);
-        shared.client_count.fetch_sub(1, Ordering::Relaxed);
+        shared.client_count.fetch_sub(1, Ordering::AcqRel);
         // What it had not received is lost too.
         shared.dropped_closed.fetch_add(c.queue.dropped() + c.queue.len() as u64, Ordering::Relaxed);
     }
