@@ -431,26 +431,23 @@ impl Sinks {
         }
         if !self.viewers.is_empty() {
             let object = self.jsonl.strip_suffix(b"\n").unwrap_or(&self.jsonl);
-            let message = tungstenite::Utf8Bytes::from(String::from_utf8_lossy(object).into_owned());
             for v in &self.viewers {
-                v.publish(message.clone());
+                v.publish_bytes(object);
             }
             if self.openxr_to_viewers
                 && let Some(openxr) = self.openxr.as_mut()
             {
                 self.input.clear();
                 openxr.write_object(&mut self.input, result, Some("openxr"));
-                let message = tungstenite::Utf8Bytes::from(String::from_utf8_lossy(&self.input).into_owned());
                 for v in &self.viewers {
-                    v.publish(message.clone());
+                    v.publish_bytes(&self.input);
                 }
             }
             if let Some(frame) = input {
                 self.input.clear();
                 write_input_message(&mut self.input, frame);
-                let message = tungstenite::Utf8Bytes::from(String::from_utf8_lossy(&self.input).into_owned());
                 for v in &self.viewers {
-                    v.publish(message.clone());
+                    v.publish_bytes(&self.input);
                 }
             }
         }

@@ -162,7 +162,10 @@ pub struct ViewerStats {
 pub struct Viewer {
     addr: SocketAddr,
     shared: Arc<Shared>,
-    hub: SyncSender<Utf8Bytes>,
+    hub: SyncSender<Published>,
+    /// Buffers the hub has emptied, for the tracking thread to fill again (it then allocates
+    /// nothing per message).
+    pool: Receiver<Vec<u8>>,
     threads: Vec<JoinHandle<()>>,
 }
 
@@ -207,15 +210,16 @@ impl Viewer {
             next_id: AtomicU64::new(0),
         });
         let (hub, hub_rx) = std::sync::mpsc::sync_channel(HUB_QUEUE);
+        let (pool_tx, pool) = std::sync::mpsc::sync_channel(HUB_QUEUE);
         let accept = {
             let shared = Arc::clone(&shared);
             std::thread::Builder::new().name("viewer-accept".into()).spawn(move || accept_loop(&listener, &shared))?
         };
         let fan_out = {
             let shared = Arc::clone(&shared);
-            std::thread::Builder::new().name("viewer-hub".into()).spawn(move || hub_loop(&hub_rx, &shared))?
+            std::thread::Builder::new().name("viewer-hub".into()).spawn(move || hub_loop(&hub_rx, &pool_tx, &shared))?
         };
-        Ok(Viewer { addr, shared, hub, threads: vec![accept, fan_out] })
+        Ok(Viewer { addr, shared, hub, pool, threads: vec![accept, fan_out] })
     }
 
     /// The address actually listened on.
@@ -246,7 +250,24 @@ impl Viewer {
             return;
         }
         s.hub_pushed.fetch_add(1, Ordering::Relaxed);
-        if self.hub.try_send(message).is_err() {
+        if self.hub.try_send(Published::Message(message)).is_err() {
+            s.hub_dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// [`Viewer::publish`] of UTF-8 text given as bytes (invalid UTF-8 is replaced), copied into a
+    /// buffer the hub gives back: the tracking thread allocates nothing once the buffers exist,
+    /// and frees nothing a browser's thread allocated.
+    pub fn publish_bytes(&self, text: &[u8]) {
+        let s = &self.shared;
+        if s.client_count.load(Ordering::Relaxed) == 0 {
+            return;
+        }
+        let mut buf = self.pool.try_recv().unwrap_or_else(|_| Vec::with_capacity(4096));
+        buf.clear();
+        buf.extend_from_slice(text);
+        s.hub_pushed.fetch_add(1, Ordering::Relaxed);
+        if self.hub.try_send(Published::Text(buf)).is_err() {
             s.hub_dropped.fetch_add(1, Ordering::Relaxed);
         }
     }
@@ -564,16 +585,27 @@ fn connection(mut stream: TcpStream, id: u64, shared: &Shared, mut slot: Slot<'_
     }
 }
 
+/// What the tracking thread hands the hub.
+enum Published {
+    Message(Utf8Bytes),
+    /// Text in a pooled buffer (returned to the pool once copied).
+    Text(Vec<u8>),
+}
+
 /// Polls the tracking thread's messages (it never wakes this thread) and hands each to every
 /// browser's queue; ends when the server stops, after handing on what was published.
-fn hub_loop(hub: &Receiver<Utf8Bytes>, shared: &Shared) {
+fn hub_loop(hub: &Receiver<Published>, pool: &SyncSender<Vec<u8>>, shared: &Shared) {
     lower_priority();
     let mut batch = Vec::with_capacity(256);
     loop {
         let stopping = shared.stopping.load(Ordering::Relaxed);
         while batch.len() < 256 {
             match hub.try_recv() {
-                Ok(m) => batch.push(m),
+                Ok(Published::Message(m)) => batch.push(m),
+                Ok(Published::Text(buf)) => {
+                    batch.push(Utf8Bytes::from(String::from_utf8_lossy(&buf).into_owned()));
+                    let _ = pool.try_send(buf);
+                }
                 Err(_) => break,
             }
         }
