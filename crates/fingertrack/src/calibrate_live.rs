@@ -174,11 +174,20 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
     {
         return err("--timeout must be a number of seconds above 0");
     }
+    let mut outputs = vec![("--out".to_string(), a.out.clone())];
+    if let Some(r) = &a.record {
+        outputs.push(("--record".into(), r.clone()));
+    }
+    crate::paths::refuse_clobbering(&outputs, &[("--device".into(), a.device.clone())])?;
     let device = load_device(&a.device)?;
     let known = step_keys(&device);
     let choice = StepChoice::parse(a.steps.as_deref().unwrap_or("required"), &known)?;
     let mut record = match &a.record {
-        Some(p) => Some(FileSink::create(p, Delivery::Blocking)?),
+        Some(p) => {
+            let mut sink = FileSink::create_labelled(p, Delivery::Blocking, &format!("--record {}", p.display()))?;
+            sink.write(fingertrack_dtrack::FRAMED_MAGIC);
+            Some(sink)
+        }
         None => None,
     };
     let socket = open_input(addr)?;
@@ -209,6 +218,7 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
     let mut stats = SourceStats::default();
     let mut frame = Frame::default();
     let mut buf = vec![0u8; MAX_UDP_PAYLOAD + 1];
+    let mut record_buf = Vec::new();
     let started = Instant::now();
     let mut first_datagram: Option<Instant> = None;
     let mut last_datagram = started;
@@ -242,10 +252,9 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
                     stats.count_oversized(&source, n);
                 }
                 if let Some(r) = &mut record {
-                    r.write(&buf[..n])?;
-                    if !buf[..n].ends_with(b"\n") {
-                        r.write(b"\r\n")?;
-                    }
+                    record_buf.clear();
+                    fingertrack_dtrack::write_framed_datagram(&mut record_buf, &buf[..n]);
+                    r.write(&record_buf);
                 }
                 if !stats.parse(&source, &buf[..n], &mut frame) {
                     continue;
@@ -321,9 +330,15 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
         StopReason::MaxDatagrams => eprintln!("stopped (--max-datagrams){at}"),
     }
     eprintln!("input: {}", stats.summary());
+    let mut record_failed = None;
     if let Some(r) = &mut record {
-        r.finish()?;
-        eprintln!("recorded the raw input to {}", r.path().display());
+        match r.finish() {
+            Ok(()) => eprintln!("recorded the raw input to {}", r.path().display()),
+            Err(e) => {
+                eprintln!("{e}");
+                record_failed = Some(e);
+            }
+        }
     }
 
     // The profile from everything received, and the report.
@@ -354,8 +369,12 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
         return err(format!("{}; no profile written", failures.join("; ")));
     }
     let profile = Profile { hands: profiles };
-    std::fs::write(&a.out, profile.to_toml_string()).map_err(|e| CliError(format!("cannot write {}: {e}", a.out.display())))?;
-    eprintln!("profile written to {}", a.out.display());
+    crate::run::write_profile(&a.out, &profile)?;
+    if let Some(e) = record_failed {
+        // The profile is written; the exit status says the recording failed.
+        crate::set_exit_status(4);
+        return Err(CliError(format!("failed: {e}")));
+    }
     Ok(())
 }
 

@@ -5,8 +5,10 @@
 //!   viewer), chosen by the form of `--output`.
 //! - [`live`]: the per-datagram path (parse → track → every sink) and the loops that feed it:
 //!   UDP input, recordings (as fast as possible or paced), the demo's simulated stream.
-//! - [`udp`], [`viewer`], [`queue`], [`latency`], [`signal`]: sockets, the viewer server (page +
-//!   WebSocket), the drop-oldest queue for slow consumers, latency percentiles, Ctrl-C.
+//! - [`udp`], [`viewer`], [`http`], [`queue`], [`latency`], [`signal`]: sockets, the viewer server
+//!   (page + WebSocket, its limited HTTP request reader), the drop-oldest queue for slow consumers,
+//!   latency percentiles, Ctrl-C.
+//! - [`paths`]: outputs never overwrite inputs; profiles replaced atomically.
 //! - [`mocap`]: live input from QTM (`qtm:HOST[:PORT]`) and NatNet servers, through `fingertrack-mocap`.
 //! - [`calibrate_live`]: `calibrate --live`, the guided calibration on a live stream.
 //! - [`run`]: the subcommands; `track`/`view` in [`track`], `demo` in [`demo`], `simulate` (and
@@ -23,11 +25,13 @@ pub mod demo;
 pub mod eval;
 pub mod export;
 pub mod flat;
+pub mod http;
 pub mod import;
 pub mod latency;
 pub mod live;
 pub mod lsl;
 pub mod mocap;
+pub mod paths;
 pub mod queue;
 pub mod run;
 pub mod settings;
@@ -58,6 +62,19 @@ impl From<std::io::Error> for CliError {
 }
 
 pub type Result<T> = std::result::Result<T, CliError>;
+
+static EXIT_STATUS: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(2);
+
+/// Sets the exit status the command ends with when it returns an error (2 unless set: a usage or
+/// input error; 3–5 an output failed, see [`live::LiveSummary::error`]).
+pub fn set_exit_status(code: i32) {
+    EXIT_STATUS.store(code, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// The exit status for an error returned by [`run::run`].
+pub fn exit_status() -> i32 {
+    EXIT_STATUS.load(std::sync::atomic::Ordering::Relaxed)
+}
 
 /// Builds an error with context.
 pub fn err<T>(msg: impl Into<String>) -> Result<T> {

@@ -8,12 +8,12 @@
 
 use crate::latency::LatencyHistogram;
 use crate::sink::{Delivery, FileSink, SinkReport, Sinks};
-use crate::source::SourceStats;
-use crate::udp::{MAX_UDP_PAYLOAD, POLL};
+use crate::source::{Counter, SourceStats};
+use crate::udp::{KernelDrops, MAX_UDP_PAYLOAD, POLL};
 use crate::{CliError, Result};
 use fingertrack_core::output::FrameResult;
 use fingertrack_core::tracker::{TrackStats, Tracker};
-use fingertrack_dtrack::{Frame, RecordingReader};
+use fingertrack_dtrack::{FRAMED_MAGIC, Frame, RecordingReader, write_framed_datagram};
 use std::fmt::Write as _;
 use std::io::{BufReader, ErrorKind};
 use std::net::UdpSocket;
@@ -31,9 +31,13 @@ pub struct Pipeline {
     result: FrameResult,
     sinks: Sinks,
     record: Option<FileSink>,
+    record_buf: Vec<u8>,
     /// What the input delivered and what was rejected.
     pub input: SourceStats,
     source: String,
+    /// A frame held by the frame-counter check (a far jump), with its arrival.
+    held: Option<(Frame, Instant)>,
+    kernel: Option<KernelDrops>,
     latency: LatencyHistogram,
     interval: LatencyHistogram,
     started: Instant,
@@ -57,8 +61,11 @@ impl Pipeline {
             result,
             sinks,
             record: None,
+            record_buf: Vec::new(),
             input: SourceStats::default(),
             source: source.to_string(),
+            held: None,
+            kernel: None,
             latency: LatencyHistogram::default(),
             interval: LatencyHistogram::default(),
             started: now,
@@ -70,25 +77,34 @@ impl Pipeline {
         }
     }
 
-    /// Keeps every raw input datagram in `file` (a `.dtrack` recording for replay).
+    /// Keeps every raw input datagram in `file`, a framed recording (docs/recording.md): replay
+    /// gives back exactly the datagrams that arrived.
     pub fn record_to(&mut self, path: &Path) -> Result<()> {
-        self.record = Some(FileSink::create(path, Delivery::Live { queue_frames: crate::sink::FILE_QUEUE })?);
+        let label = format!("--record {}", path.display());
+        let mut sink = FileSink::create_labelled(path, Delivery::Live { queue_frames: crate::sink::FILE_QUEUE }, &label)?;
+        sink.write(FRAMED_MAGIC);
+        self.record = Some(sink);
         Ok(())
     }
 
-    /// Writes the raw datagram to the recording, if any. A datagram that does not end its last
-    /// line gets CR LF, so the next one's `fr` line starts a line of its own.
+    /// Writes the raw datagram to the recording, if any, as one framed record.
     pub fn record(&mut self, datagram: &[u8]) -> Result<()> {
         if let Some(r) = &mut self.record {
-            if datagram.ends_with(b"\n") {
-                r.write(datagram)?;
-            } else {
-                let mut d = Vec::with_capacity(datagram.len() + 2);
-                d.extend_from_slice(datagram);
-                d.extend_from_slice(b"\r\n");
-                r.write(&d)?;
-            }
+            self.record_buf.clear();
+            write_framed_datagram(&mut self.record_buf, datagram);
+            r.write(&self.record_buf);
         }
+        Ok(())
+    }
+
+    /// One datagram of `n` bytes received into `buf` (as large as the largest datagram plus one:
+    /// a full buffer means the datagram was cut): recorded, parsed, tracked.
+    pub fn receive(&mut self, buf: &[u8], n: usize, arrival: Instant) -> Result<()> {
+        if n == buf.len() {
+            self.input.count_oversized(&self.source, n);
+        }
+        self.record(&buf[..n])?;
+        self.handle(&buf[..n], arrival)?;
         Ok(())
     }
 
@@ -111,13 +127,58 @@ impl Pipeline {
         Ok(())
     }
 
-    /// `accept` then `track`: true when the datagram gave a frame.
+    /// `accept` then `admit`: true when the datagram gave a frame that was tracked.
     pub fn handle(&mut self, datagram: &[u8], arrival: Instant) -> Result<bool> {
         if !self.accept(datagram) {
             return Ok(false);
         }
-        self.track(arrival)?;
-        Ok(true)
+        self.admit(arrival)
+    }
+
+    /// Tracks the accepted frame unless its frame counter jumped far ([`crate::source::FrameCounter`]):
+    /// such a frame is held until the next one shows whether it was an outlier (skipped, counted)
+    /// or a restart (both tracked, in order). True when the frame was tracked.
+    pub fn admit(&mut self, arrival: Instant) -> Result<bool> {
+        match self.input.counter.check(self.frame.number) {
+            Counter::Next => {
+                self.held = None;
+                self.track(arrival)?;
+                Ok(true)
+            }
+            Counter::Hold => {
+                match &mut self.held {
+                    Some((f, t)) => {
+                        f.clone_from(&self.frame);
+                        *t = arrival;
+                    }
+                    None => self.held = Some((self.frame.clone(), arrival)),
+                }
+                Ok(false)
+            }
+            Counter::Restarted => {
+                if let Some((mut f, t)) = self.held.take() {
+                    std::mem::swap(&mut f, &mut self.frame);
+                    self.track(t)?;
+                    std::mem::swap(&mut f, &mut self.frame);
+                }
+                self.track(arrival)?;
+                Ok(true)
+            }
+        }
+    }
+
+    /// Reads the kernel's drop count of `socket` from now on (status line and summary).
+    pub fn watch_socket(&mut self, socket: &UdpSocket) {
+        let k = KernelDrops::watch(socket);
+        self.input.kernel_drops_unknown = !k.available();
+        self.input.kernel_drops = k.read();
+        self.kernel = Some(k);
+    }
+
+    fn update_kernel_drops(&mut self) {
+        if let Some(k) = &self.kernel {
+            self.input.kernel_drops = k.read().or(self.input.kernel_drops);
+        }
     }
 
     /// The last accepted frame.
@@ -157,17 +218,23 @@ impl Pipeline {
         if since < STATUS_EVERY {
             return false;
         }
+        self.update_kernel_drops();
         let frames = self.tracker.stats().frames;
         let rate = (frames - self.frames_at_status) as f64 / since.as_secs_f64();
         let elapsed = now.saturating_duration_since(self.started).as_secs_f64();
         let report = self.sinks.report();
+        let dropped = report.dropped() + self.record.as_ref().map_or(0, FileSink::dropped);
         let (p50, p99) = (self.interval.quantile_us(0.5), self.interval.quantile_us(0.99));
         let unix_ms = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0);
         let mut m = format!(
-            "{{\"type\":\"status\",\"unix_ms\":{unix_ms},\"elapsed_s\":{elapsed:.3},\"frames\":{frames},\"rate_hz\":{rate:.2},\"rejected\":{},\"dropped\":{}",
+            "{{\"type\":\"status\",\"unix_ms\":{unix_ms},\"elapsed_s\":{elapsed:.3},\"frames\":{frames},\"rate_hz\":{rate:.2},\"rejected\":{},\"dropped\":{},\"input_missing\":{}",
             self.input.datagrams_rejected,
-            report.dropped()
+            dropped,
+            self.input.counter.missing
         );
+        if let Some(k) = self.input.kernel_drops {
+            let _ = write!(m, ",\"kernel_drops\":{k}");
+        }
         if let (Some(p50), Some(p99)) = (p50, p99) {
             let _ = write!(m, ",\"latency_us\":{{\"p50\":{p50:.0},\"p99\":{p99:.0},\"max\":{:.1}}}", self.interval.max().as_secs_f64() * 1e6);
         }
@@ -175,10 +242,11 @@ impl Pipeline {
         self.sinks.publish(m);
         let browsers: usize = report.viewers.iter().map(|(_, v)| v.clients).sum();
         self.last_status_line = format!(
-            "{elapsed:6.1} s  {frames} frames ({rate:.0}/s), {} rejected, latency {}, dropped {}{}",
+            "{elapsed:6.1} s  {frames} frames ({rate:.0}/s), {} rejected{}, latency {}, dropped {}{}",
             self.input.datagrams_rejected,
+            self.input.losses(),
             if self.interval.count() > 0 { self.interval.summary() } else { "-".into() },
-            report.dropped(),
+            dropped,
             if report.viewers.is_empty() { String::new() } else { format!(", {browsers} browser(s)") }
         );
         // While the input is silent, a reminder every 10 s instead of a line a second.
@@ -193,13 +261,16 @@ impl Pipeline {
         true
     }
 
-    /// Flushes and closes every sink and the recording; the run's summary.
+    /// Flushes and closes every sink and the recording, whatever failed; the run's summary (its
+    /// [`LiveSummary::error`] says what failed).
     pub fn finish(mut self) -> Result<LiveSummary> {
         let seconds = self.started.elapsed().as_secs_f64();
+        self.update_kernel_drops();
+        self.input.counter.finish();
         let recorded = match &mut self.record {
             Some(r) => {
-                r.finish()?;
-                Some((r.path().display().to_string(), r.dropped()))
+                let failed = r.finish().err().map(|e| e.0);
+                Some((r.path().display().to_string(), r.dropped() + r.lost_at_finish(), failed))
             }
             None => None,
         };
@@ -215,8 +286,8 @@ pub struct LiveSummary {
     pub sinks: SinkReport,
     pub latency: LatencyHistogram,
     pub seconds: f64,
-    /// The recording written (path, datagrams dropped), if any.
-    pub recorded: Option<(String, u64)>,
+    /// The recording written (path, datagrams dropped, its failure), if any.
+    pub recorded: Option<(String, u64, Option<String>)>,
 }
 
 impl LiveSummary {
@@ -231,10 +302,29 @@ impl LiveSummary {
             s += &sinks;
             s.push('\n');
         }
-        if let Some((path, dropped)) = &self.recorded {
-            let _ = writeln!(s, "recorded the raw input to {path} ({dropped} datagrams dropped)");
+        match &self.recorded {
+            Some((path, dropped, None)) => {
+                let _ = writeln!(s, "recorded the raw input to {path} ({dropped} datagrams dropped)");
+            }
+            Some((_, dropped, Some(e))) => {
+                let _ = writeln!(s, "{e} ({dropped} datagrams not recorded)");
+            }
+            None => {}
         }
         s
+    }
+
+    /// What failed, with the exit status that says it: 3 an `--output` file, 4 the `--record`
+    /// file, 5 both.
+    pub fn error(&self) -> Option<(i32, CliError)> {
+        let outputs = self.sinks.error();
+        let record = self.recorded.as_ref().and_then(|(_, _, e)| e.clone());
+        match (outputs, record) {
+            (None, None) => None,
+            (Some(o), None) => Some((3, o)),
+            (None, Some(r)) => Some((4, CliError(format!("failed: {r}")))),
+            (Some(o), Some(r)) => Some((5, CliError(format!("{o}; failed: {r}")))),
+        }
     }
 }
 
@@ -244,22 +334,48 @@ impl LiveSummary {
 pub fn run_udp(p: &mut Pipeline, socket: &UdpSocket, stop: &AtomicBool, max_datagrams: Option<u64>) -> Result<()> {
     let mut buf = vec![0u8; MAX_UDP_PAYLOAD + 1];
     let mut received = 0u64;
+    if p.kernel.is_none() {
+        p.watch_socket(socket);
+    }
     while !stop.load(Ordering::Relaxed) && max_datagrams.is_none_or(|m| received < m) {
         match socket.recv(&mut buf) {
             Ok(n) => {
-                let arrival = Instant::now();
                 received += 1;
-                if n == buf.len() {
-                    p.input.count_oversized(&p.source, n);
-                }
-                p.record(&buf[..n])?;
-                p.handle(&buf[..n], arrival)?;
+                p.receive(&buf, n, Instant::now())?;
             }
             Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {}
             Err(e) => return Err(CliError(format!("receiving on {}: {e}", p.source))),
         }
         p.tick(Instant::now());
     }
+    if stop.load(Ordering::Relaxed) {
+        // Ctrl-C: what already arrived is tracked too (at most DRAIN_LIMIT, so a flood cannot hold
+        // up the end).
+        drain(p, socket, &mut buf, max_datagrams.map(|m| m.saturating_sub(received)))?;
+    }
+    Ok(())
+}
+
+/// The most time spent at Ctrl-C on datagrams already in the receive buffer.
+pub const DRAIN_LIMIT: Duration = Duration::from_millis(300);
+
+fn drain(p: &mut Pipeline, socket: &UdpSocket, buf: &mut [u8], left: Option<u64>) -> Result<()> {
+    if socket.set_nonblocking(true).is_err() {
+        return Ok(());
+    }
+    let start = Instant::now();
+    let mut n_done = 0u64;
+    while start.elapsed() < DRAIN_LIMIT && left.is_none_or(|l| n_done < l) {
+        match socket.recv(buf) {
+            Ok(n) => {
+                n_done += 1;
+                p.receive(buf, n, Instant::now())?;
+            }
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(_) => break,
+        }
+    }
+    let _ = socket.set_nonblocking(false);
     Ok(())
 }
 
@@ -270,7 +386,7 @@ pub fn run_udp(p: &mut Pipeline, socket: &UdpSocket, stop: &AtomicBool, max_data
 pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &AtomicBool) -> Result<()> {
     let file = std::fs::File::open(path).map_err(|e| CliError(format!("cannot open recording {}: {e}", path.display())))?;
     let total = file.metadata().map(|m| m.len()).unwrap_or(0);
-    let mut reader = RecordingReader::new(BufReader::with_capacity(1 << 16, file));
+    let mut reader = RecordingReader::new(BufReader::with_capacity(1 << 16, Stoppable { inner: file, stop }));
     let name = path.display().to_string();
     let start = Instant::now();
     let mut last_progress = start;
@@ -280,6 +396,7 @@ pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &At
         let datagram = match reader.next_datagram() {
             Ok(Some(d)) => d,
             Ok(None) => break,
+            Err(_) if stop.load(Ordering::Relaxed) => break,
             Err(e) => return Err(CliError(format!("reading {name}: {e}"))),
         };
         if !p.accept(datagram) {
@@ -303,7 +420,7 @@ pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &At
             }
             None => Instant::now(),
         };
-        p.track(arrival)?;
+        p.admit(arrival)?;
         let now = Instant::now();
         if rate.is_some() {
             p.tick(now);
@@ -318,6 +435,22 @@ pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &At
         *p.input.reasons.entry("datagram: oversized (cut)".to_string()).or_default() += reader.oversized();
     }
     Ok(())
+}
+
+/// A reader that fails as soon as `stop` is set, so that Ctrl-C ends even a read that would never
+/// find the end of a datagram (`--input /dev/zero`).
+struct Stoppable<'a, R> {
+    inner: R,
+    stop: &'a AtomicBool,
+}
+
+impl<R: std::io::Read> std::io::Read for Stoppable<'_, R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if self.stop.load(Ordering::Relaxed) {
+            return Err(std::io::Error::other("stopped (signal)"));
+        }
+        self.inner.read(buf)
+    }
 }
 
 /// Sleeps until `due`, waking every 100 ms to check `stop`; false when stopped.

@@ -134,12 +134,12 @@ pub fn run(cli: Cli) -> Result<()> {
 }
 
 pub fn load_device(path: &Path) -> Result<DeviceConfig> {
-    let text = std::fs::read_to_string(path).map_err(|e| CliError(format!("cannot read device file {}: {e}", path.display())))?;
+    let text = crate::paths::read_text_capped(path, "device file")?;
     DeviceConfig::from_toml_str(&text).map_err(|e| CliError(format!("{}: {e}", path.display())))
 }
 
 pub fn load_profile(path: &Path) -> Result<Profile> {
-    let text = std::fs::read_to_string(path).map_err(|e| CliError(format!("cannot read profile {}: {e}", path.display())))?;
+    let text = crate::paths::read_text_capped(path, "profile")?;
     Profile::from_toml_str(&text).map_err(|e| CliError(format!("{}: {e}", path.display())))
 }
 
@@ -189,6 +189,7 @@ fn calibrate(a: &CalibrateArgs) -> Result<()> {
         return err("--steps, --timeout, --record and --max-datagrams are for --live; a recording is calibrated from all its frames");
     }
     let input = PathBuf::from(&a.input);
+    crate::paths::refuse_clobbering(&[("--out".into(), a.out.clone())], &[("--input".into(), input.clone()), ("--device".into(), a.device.clone())])?;
     let device = load_device(&a.device)?;
     let (frames, stats) = read_all(&input)?;
     eprintln!("calibration recording: {}", stats.summary());
@@ -196,8 +197,16 @@ fn calibrate(a: &CalibrateArgs) -> Result<()> {
         return err(format!("{}: no usable datagrams", input.display()));
     }
     let profile = calibrate_frames_reporting(&device, &frames, a.verbose)?;
-    std::fs::write(&a.out, profile.to_toml_string()).map_err(|e| CliError(format!("cannot write {}: {e}", a.out.display())))?;
-    eprintln!("profile written to {}", a.out.display());
+    write_profile(&a.out, &profile)?;
+    Ok(())
+}
+
+/// Writes a profile atomically, keeping the previous one as `.bak`; says so on stderr.
+pub fn write_profile(path: &Path, profile: &Profile) -> Result<()> {
+    match crate::paths::write_atomically(path, profile.to_toml_string().as_bytes())? {
+        Some(bak) => eprintln!("profile written to {} (the previous one kept as {})", path.display(), bak.display()),
+        None => eprintln!("profile written to {}", path.display()),
+    }
     Ok(())
 }
 

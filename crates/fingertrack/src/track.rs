@@ -6,6 +6,8 @@ use crate::run::{load_device, load_profile};
 use crate::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
 use crate::signal::{StopFlag, stop_on_signals};
 use crate::udp::{open_input, resolve};
+use crate::viewer::ViewerConfig;
+use crate::paths::refuse_clobbering;
 use crate::{CliError, Result, err};
 use clap::Args;
 use fingertrack_core::openxr::RoomAxes;
@@ -41,15 +43,20 @@ pub struct TrackArgs {
     #[arg(long)]
     pub viewer_openxr: bool,
     /// Gate (mm) between a point and a marker's last position.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
     pub gate_mm: f64,
     /// Replay a recording at this speed (1.0 = real time, by its time stamps; 4 = four times
     /// faster) into the live sinks. Without it a recording is tracked as fast as possible.
-    #[arg(long, value_name = "FACTOR")]
+    #[arg(long, value_name = "FACTOR", allow_negative_numbers = true)]
     pub replay_speed: Option<f64>,
     /// Keep the raw input datagrams in this .dtrack file (for replay).
     #[arg(long)]
     pub record: Option<PathBuf>,
+    /// Viewer (ws: outputs): a web origin besides the page's own allowed to open the WebSocket,
+    /// e.g. http://mylab-pc:8080 when other machines use that name (repeatable). Without it only
+    /// the page itself, loaded from an IP address or localhost, can read the stream.
+    #[arg(long = "allow-origin")]
+    pub allow_origins: Vec<String>,
     /// Stop after this many input datagrams (live input; default: until Ctrl-C).
     #[arg(long)]
     pub max_datagrams: Option<u64>,
@@ -94,11 +101,6 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
         (Some(addr), None) => Input::Udp(resolve("input udp:", addr)?),
         (None, None) => Input::Recording(PathBuf::from(&a.input)),
     };
-    let inputs: Vec<&Path> = match &input {
-        Input::Recording(p) => vec![p.as_path()],
-        Input::Udp(_) | Input::Mocap(_) => Vec::new(),
-    };
-    check_output_paths(&inputs, a.record.as_deref(), &specs)?;
     if let Input::Mocap(m) = &input {
         crate::mocap::check_args(m, a.replay_speed)?;
     }
@@ -113,14 +115,39 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
     if a.record.is_some() && matches!(input, Input::Recording(_)) {
         return err("--record keeps live udp: input; a recording is already recorded");
     }
+    let viewer_config = ViewerConfig::with_origins(&a.allow_origins)?;
+    let mut outputs: Vec<(String, PathBuf)> = specs.iter().filter_map(|s| s.path()).map(|p| ("--output".to_string(), p.to_path_buf())).collect();
+    if let Some(r) = &a.record {
+        outputs.push(("--record".into(), r.clone()));
+    }
+    let mut inputs = vec![("--device".to_string(), a.device.clone()), ("--profile".to_string(), a.profile.clone())];
+    if let Input::Recording(p) = &input {
+        inputs.push(("--input".into(), p.clone()));
+    }
+    refuse_clobbering(&outputs, &inputs)?;
     let openxr_axes = RoomAxes::from_name(&a.openxr_axes).ok_or_else(|| CliError(format!("--openxr-axes {:?}: use \"z-up\" or \"y-up\"", a.openxr_axes)))?;
     let settings = a.tracking.settings(a.gate_mm)?;
     let device = load_device(&a.device)?;
     let profile = load_profile(&a.profile)?;
+    for hd in &device.hands {
+        if let Some(hp) = profile.hand(&hd.name)
+            && hp.target != hd.target
+        {
+            return err(format!(
+                "hand {:?}: {} was calibrated with target {} but {} says target {}: the hand's frame belongs to its target; calibrate again, or if it is the same target renumbered in DTrack, set target = {} in the profile",
+                hd.name,
+                a.profile.display(),
+                hp.target,
+                a.device.display(),
+                hd.target,
+                hd.target
+            ));
+        }
+    }
     let tracker = Tracker::new(&device, &profile, settings).map_err(|e| CliError(format!("{}: {e}", a.profile.display())))?;
     let live = matches!(input, Input::Udp(_) | Input::Mocap(_)) || a.replay_speed.is_some();
     let delivery = if live { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };
-    let mut sinks = Sinks::open(&specs, device.hands.len() as u32, delivery)?;
+    let mut sinks = Sinks::open_with(&specs, device.hands.len() as u32, delivery, &viewer_config)?;
     sinks.set_openxr(&profile, openxr_axes, a.viewer_openxr);
     sinks.describe_hands(&device, device.frame_rate_hz)?;
     for v in sinks.viewers() {
@@ -166,39 +193,9 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
         eprintln!("stopped (signal)");
     }
     eprint!("{}", summary.text());
+    if let Some((code, e)) = summary.error() {
+        crate::set_exit_status(code);
+        return Err(e);
+    }
     Ok(summary)
-}
-
-/// The same file for two purposes, compared after resolving the directory (the file itself may
-/// not exist yet).
-fn same_file(a: &Path, b: &Path) -> bool {
-    let resolve = |p: &Path| {
-        let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        dir.canonicalize().ok().map(|d| d.join(p.file_name().unwrap_or_default()))
-    };
-    a == b || matches!((resolve(a), resolve(b)), (Some(x), Some(y)) if x == y)
-}
-
-/// Refuses, before anything is opened, an output file that is the input (it would be truncated)
-/// or two outputs (or `--record`) into one file.
-fn check_output_paths(inputs: &[&Path], record: Option<&Path>, specs: &[SinkSpec]) -> Result<()> {
-    let mut files: Vec<(&Path, &str)> = specs
-        .iter()
-        .filter_map(|s| match s {
-            SinkSpec::Jsonl(p) | SinkSpec::OpenXr(p) | SinkSpec::GlFile(p) => Some((p.as_path(), "--output")),
-            _ => None,
-        })
-        .collect();
-    if let Some(r) = record {
-        files.push((r, "--record"));
-    }
-    for (i, (path, flag)) in files.iter().enumerate() {
-        if let Some(input) = inputs.iter().find(|input| same_file(input, path)) {
-            return err(format!("{flag} {} is the input {}: writing it would destroy the input; choose another file", path.display(), input.display()));
-        }
-        if let Some((other, other_flag)) = files[..i].iter().find(|(p, _)| same_file(p, path)) {
-            return err(format!("{flag} {} and {other_flag} {} are the same file; give each output its own", path.display(), other.display()));
-        }
-    }
-    Ok(())
 }

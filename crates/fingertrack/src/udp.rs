@@ -19,13 +19,15 @@ pub fn resolve(what: &str, addr: &str) -> Result<SocketAddr> {
 }
 
 /// Opens the input socket for `udp:ADDR:PORT`. A multicast group address (224.0.0.0/4, ff00::/8)
-/// joins the group on the default interface; any other address is bound as given (`0.0.0.0`
-/// listens on every interface). The address may be shared with other listeners (SO_REUSEADDR),
-/// the receive buffer is enlarged to absorb bursts, and reads time out after [`POLL`].
+/// joins the group on the default interface, and the port may be shared with other listeners of
+/// the group (SO_REUSEADDR: each gets every datagram). Any other address is bound as given
+/// (`0.0.0.0` listens on every interface) and exclusively: a second listener on the same unicast
+/// port would silently take the datagrams, so binding a port in use is an error that says so.
+/// The receive buffer is enlarged to absorb bursts, and reads time out after [`POLL`].
 pub fn open_input(addr: SocketAddr) -> Result<UdpSocket> {
     let what = |e: std::io::Error| CliError(format!("input udp:{addr}: {e}"));
     let socket = Socket::new(Domain::for_address(addr), Type::DGRAM, Some(Protocol::UDP)).map_err(what)?;
-    socket.set_reuse_address(true).map_err(what)?;
+    socket.set_reuse_address(addr.ip().is_multicast()).map_err(what)?;
     // A few seconds of 300 Hz input; the kernel may grant less, which is fine.
     let _ = socket.set_recv_buffer_size(4 << 20);
     match addr.ip() {
@@ -40,7 +42,10 @@ pub fn open_input(addr: SocketAddr) -> Result<UdpSocket> {
         }
         _ => socket.bind(&addr.into()).map_err(|e| {
             if e.kind() == ErrorKind::AddrInUse {
-                CliError(format!("input udp:{addr}: the port is in use by a program that does not share it"))
+                CliError(format!(
+                    "input udp:{addr}: port {} is in use by another program (another fingertrack, or a DTrack client?); two listeners on one unicast port would split the datagrams between them: stop the other one or choose another port",
+                    addr.port()
+                ))
             } else {
                 what(e)
             }
@@ -112,5 +117,56 @@ impl UdpSender {
                 Some(e)
             }
         }
+    }
+}
+
+/// The kernel's count of datagrams dropped on one input socket because its receive buffer was
+/// full. Linux: the socket's `drops` column in `/proc/net/udp` (or `udp6`), found by the socket's
+/// inode. Elsewhere it is not available ([`KernelDrops::available`] is false, and the summary says
+/// so).
+pub struct KernelDrops {
+    #[cfg(target_os = "linux")]
+    inode: Option<u64>,
+    #[cfg(target_os = "linux")]
+    table: &'static str,
+}
+
+impl KernelDrops {
+    /// Watches `socket`.
+    pub fn watch(socket: &UdpSocket) -> KernelDrops {
+        #[cfg(target_os = "linux")]
+        {
+            use std::os::fd::AsRawFd;
+            let inode = std::fs::read_link(format!("/proc/self/fd/{}", socket.as_raw_fd()))
+                .ok()
+                .and_then(|l| l.to_str().and_then(|s| s.strip_prefix("socket:[")).and_then(|s| s.strip_suffix(']')).and_then(|s| s.parse().ok()));
+            let v6 = socket.local_addr().is_ok_and(|a| a.is_ipv6());
+            KernelDrops { inode, table: if v6 { "/proc/net/udp6" } else { "/proc/net/udp" } }
+        }
+        #[cfg(not(target_os = "linux"))]
+        {
+            let _ = socket;
+            KernelDrops {}
+        }
+    }
+
+    /// True when [`KernelDrops::read`] can say anything on this platform.
+    pub fn available(&self) -> bool {
+        self.read().is_some()
+    }
+
+    /// Datagrams dropped so far, if known.
+    pub fn read(&self) -> Option<u64> {
+        #[cfg(target_os = "linux")]
+        {
+            let inode = self.inode?;
+            let table = std::fs::read_to_string(self.table).ok()?;
+            table.lines().skip(1).find_map(|line| {
+                let cols: Vec<&str> = line.split_whitespace().collect();
+                (cols.get(9)?.parse::<u64>().ok()? == inode).then(|| cols.last()?.parse().ok())?
+            })
+        }
+        #[cfg(not(target_os = "linux"))]
+        None
     }
 }

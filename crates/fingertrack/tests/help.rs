@@ -252,11 +252,11 @@ fn an_output_that_is_the_input_is_refused() {
     let same_as_input = format!("{}/./track.dtrack", d.display());
     let o = track(&[same_as_input]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("is the input") && err.lines().count() == 1, "{err}");
+    assert!(!o.status.success() && err.contains("is the same file as --input") && err.lines().count() == 1, "{err}");
     let twice = d.join("r.jsonl").display().to_string();
     let o = track(&[twice.clone(), format!("{}/./r.jsonl", d.display())]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("are the same file"), "{err}");
+    assert!(!o.status.success() && err.contains("is the same file as --output"), "{err}");
     assert_eq!(std::fs::read(&input).unwrap(), before, "the input was touched");
     assert!(!d.join("r.jsonl").exists());
     let _ = std::fs::remove_dir_all(&d);
