@@ -22,6 +22,7 @@
 //! Everything the tracker is judged by goes through the JSONL text: in-process runs write their
 //! results with the same writer as `fingertrack track` and read them back with [`jsonl`].
 
+pub mod blind;
 pub mod budget;
 pub mod evaluate;
 pub mod figures;
