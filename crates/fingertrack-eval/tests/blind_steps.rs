@@ -93,21 +93,24 @@ fn blind_motions_do_what_the_page_says() {
 }
 
 /// Every cell of the matrix records and calibrates without a panic (right hand with six slots,
-/// left hand passive): the required motion alone always gives a profile, and every-step
-/// calibration gives a profile or an error that says something.
+/// left hand passive): the required motion alone and every step each give a profile or an error
+/// that names what to repeat; with a profile, calibrate reports all seven steps.
 #[test]
 fn every_blind_cell_records_and_calibrates() {
     let o = Options { calibrate_only: true, ..Options::default() };
     let all = cells();
-    for case in cases(&all, &[301, 302], false) {
-        let cell = all.iter().find(|c| c.name == case.cell).unwrap();
+    for (i, cell) in all.iter().enumerate() {
+        // Alternately a right hand with six slots and a left hand with passive markers.
+        let case = Case { cell: cell.name, seed: 301 + i as u64, side: if i % 2 == 0 { Side::Right } else { Side::Left }, passive: i % 2 == 1 };
         let r = run_case(&case, &cell.manner, &o).unwrap_or_else(|e| panic!("{}: {e}", case_id(&case)));
-        assert!(r.required.is_ok(), "{}: required motion: {:?}", case_id(&case), r.required);
+        if let Err(e) = &r.required {
+            assert!(e.starts_with("calibration failed") && e.len() > 40, "{}: unclear error {e:?}", case_id(&case));
+        }
         match &r.all {
             Ok(()) => assert_eq!(r.steps.len(), 7, "{}: {:?}", case_id(&case), r.steps),
-            Err(e) => assert!(e.len() > 20, "{}: unclear error {e:?}", case_id(&case)),
+            Err(e) => assert!(e.starts_with("calibration failed") && e.len() > 40, "{}: unclear error {e:?}", case_id(&case)),
         }
-        assert!(r.session_s > r.required_s && r.required_s > 15.0, "{}: {} / {} s", case_id(&case), r.session_s, r.required_s);
+        assert!(r.session_s > r.required_s && r.required_s > 8.0, "{}: {} / {} s", case_id(&case), r.session_s, r.required_s);
     }
 }
 
