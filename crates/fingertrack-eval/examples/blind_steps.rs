@@ -52,10 +52,10 @@ fn run() -> Result<(), String> {
         }
     }
     let out = out.ok_or("--out DIR is required")?;
-    if !(o.rate_hz >= 10.0 && o.rate_hz <= 1000.0) {
+    if !(10.0..=1000.0).contains(&o.rate_hz) {
         return Err(format!("--rate {} is outside 10–1000 Hz", o.rate_hz));
     }
-    if !(o.tracking_s > 0.0) {
+    if !o.tracking_s.is_finite() || o.tracking_s <= 0.0 {
         return Err("--tracking-s must be positive".into());
     }
     let mut all_cells = cells();

@@ -37,9 +37,9 @@ fn blind_motions_do_what_the_page_says() {
             let p = s.pose(t);
             match s.step_at(t) {
                 Some(Step::FingerSprawl) => {
-                    for k in 0..4 {
-                        mcp[k][0] = mcp[k][0].min(p.long[k].mcp_flexion);
-                        mcp[k][1] = mcp[k][1].max(p.long[k].mcp_flexion);
+                    for (m, a) in mcp.iter_mut().zip(&p.long) {
+                        m[0] = m[0].min(a.mcp_flexion);
+                        m[1] = m[1].max(a.mcp_flexion);
                     }
                 }
                 Some(Step::ThumbCircling) => thumb_tilt = thumb_tilt.max(p.thumb[0]),

@@ -628,6 +628,7 @@ impl Session {
     /// Solves the thumb's five angles so that its pad touches finger `f`'s (distance of the pad
     /// centres = sum of radii) with the pads facing each other; `roll` turns the thumb's contact
     /// a little. Small Levenberg–Marquardt on forward kinematics. Returns the gap left (mm).
+    #[allow(clippy::needless_range_loop)] // small dense matrices, indexed as in the maths
     fn solve_thumb(&self, p: &mut Pose, f: usize, roll: f64, search: bool) -> f64 {
         let target = self.pad(f, p);
         let residual = |th: &[f64; 5]| -> [f64; 5] {
@@ -708,6 +709,7 @@ impl Session {
 }
 
 /// Solves a 5×5 system by Gaussian elimination with partial pivoting.
+#[allow(clippy::needless_range_loop)]
 fn solve5(mut a: [[f64; 5]; 5], mut b: [f64; 5]) -> Option<[f64; 5]> {
     for c in 0..5 {
         let piv = (c..5).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
