@@ -564,7 +564,8 @@ impl Session {
             }
         }
         let rot = rotation(beta, best.1);
-        let centre = table + DVec3::Z * (r + lift) + hdir * (2.0 * (v - 0.5));
+        // The pad rolls on the table as it is rocked (its centre moves by r per radian).
+        let centre = table + DVec3::Z * (r + lift) + hdir * (2.0 * (v - 0.5) + r * (beta - flat));
         p.hand = Rigid::new(rot, centre - rot * c);
         p
     }
