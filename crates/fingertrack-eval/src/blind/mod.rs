@@ -44,7 +44,7 @@ pub fn cells() -> Vec<Cell> {
             description: "optional steps as tip hold, curl, thumb bending, pinch, press",
             manner: Manner { order: vec![Step::TipHold, Step::Curl, Step::ThumbBending, Step::Pinch, Step::TipPress], ..d() },
         },
-        Cell { name: "room-moves", description: "the hand travels 15–40 cm and turns between steps", manner: Manner { room_moves: true, ..d() } },
+        Cell { name: "room-moves", description: "the hand travels 15–40 cm and turns by up to 40° between steps", manner: Manner { room_moves: true, ..d() } },
         Cell { name: "fast", description: "every step 1.5× faster", manner: Manner { pace: 1.5, ..d() } },
         Cell { name: "slow", description: "every step 1.5× slower", manner: Manner { pace: 1.0 / 1.5, ..d() } },
     ]
