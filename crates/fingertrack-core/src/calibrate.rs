@@ -34,8 +34,8 @@ use std::fmt;
 pub mod progress;
 pub use progress::{CalibrationProgress, StepPart, StepState, StepStatus, StepTargets};
 
-/// Limits the calibration checks against. The defaults follow docs/method.md and the issue: at least
-/// 40° of arc, enough samples, spread fingers.
+/// Limits the calibration checks against. The defaults follow docs/method.md and the requirement: at
+/// least 40° of arc, enough samples, spread fingers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CalibrationLimits {
     pub min_samples: usize,
@@ -102,15 +102,17 @@ pub struct CalibrationReport {
     pub points_ignored: usize,
     pub up_conditioning: f64,
     pub fingers: Vec<FingerReport>,
-    /// The optional thumb-bending step (issue 8 item 3); `None` when the hand has no thumb.
+    /// The optional thumb-bending step (the thumb's metacarpal and proximal lengths measured
+    /// separately); `None` when the hand has no thumb.
     pub thumb_bend: Option<ThumbBendStep>,
     /// Every calibration step in order, as [`Calibrator::progress`] sees the whole recording, with
     /// what [`Calibrator::finish`] did with the optional ones: found or not, what each determined
     /// and how well, what to repeat.
     pub steps: Vec<StepStatus>,
-    /// The optional DIP-hold and curl step (issue 8 item 2, [`crate::proportions`]).
+    /// The optional DIP-hold and curl step ([`crate::proportions`]): each long finger's phalanx
+    /// proportions and DIP/PIP coupling.
     pub proportions: ProportionStep,
-    /// The optional contact step (issue 8 item 4: marker offsets and tip radii, [`crate::contact`]).
+    /// The optional contact step (marker offsets and tip radii, [`crate::contact`]).
     pub contact: ContactStep,
 }
 
@@ -886,7 +888,7 @@ fn fit_thumb(
     Ok((ThumbProfile { geometry, tip_radius: Finger::Thumb.default_tip_radius_mm(), quality }, report))
 }
 
-/// What the optional thumb-link step measured (issue 8 item 3): the paper's straight-thumb circle
+/// What the optional thumb-link step measured: the paper's straight-thumb circle
 /// gives only metacarpal + proximal as a sum (split equally); bending the thumb's MCP with its base
 /// still makes the IP joint, known from the two markers alone ([`crate::thumb::ip_from_markers`]),
 /// circle the MCP: the circle's centre is the MCP, its radius the proximal link, and the MCP's

@@ -1,4 +1,4 @@
-//! The contact calibration step (issue 8 item 4, the paper's two open problems): each tip
+//! The contact calibration step (the paper's two open problems): each tip
 //! marker's true offset along the outer phalanx and each finger's tip radius.
 //!
 //! Geometry: finger end E, outer phalanx unit direction a (DIP → end), marker M = E + o·a (o the

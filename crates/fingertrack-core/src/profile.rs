@@ -38,7 +38,7 @@ pub struct LongFingerProfile {
     /// Finger-tip sphere radius (mm) for the DTrack `gl` output.
     pub tip_radius: f64,
     pub quality: FitQuality,
-    /// The finger's own DIP/PIP coupling (issue 8 item 2, from the calibration's curl); `None`:
+    /// The finger's own DIP/PIP coupling (from the calibration's DIP hold and curl); `None`:
     /// the hand's [`HandProfile::coupling`]. Look it up with [`LongFingerProfile::coupling_or`].
     pub coupling: Option<Coupling>,
 }
@@ -160,7 +160,8 @@ struct FingerV1 {
     /// Straight-finger MCP-to-marker distance (informative; equals the lengths plus the offset).
     straight_distance_mm: f64,
     quality: FitQuality,
-    /// The finger's own coupling (optional; absent in profiles before issue 8 item 2).
+    /// The finger's own coupling (optional; absent when the finger uses the hand's, and in profiles
+    /// written without the DIP-hold and curl step).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     coupling: Option<Coupling>,
 }
@@ -472,7 +473,7 @@ rms_mm = 0.26
         assert_eq!(t.geometry.plane_normal, DVec3::new(0.0, 0.6, 0.8));
         assert_eq!(h.frame.translation, DVec3::new(30.0, -10.0, -25.0));
         assert_eq!(h.coupling, Coupling::Paper);
-        // No per-finger coupling key (issue 8 item 2): the finger uses the hand's.
+        // No per-finger coupling key: the finger uses the hand's.
         assert_eq!(index.coupling, None);
         assert_eq!(index.coupling_or(h.coupling), Coupling::Paper);
         // Written back it is still version 1 and reads back the same.
@@ -480,7 +481,8 @@ rms_mm = 0.26
         assert_eq!(again, p);
     }
 
-    /// Per-finger up vectors (issue 8) and unequal thumb links survive a round trip.
+    /// Per-finger up vectors (each long finger's own bending plane) and unequal thumb links survive
+    /// a round trip.
     #[test]
     fn per_finger_planes_and_thumb_links_round_trip() {
         let mut p = sample();
@@ -496,7 +498,7 @@ rms_mm = 0.26
         assert_eq!(back.hands[0].thumb.unwrap().geometry.lengths, [44.0, 27.5, 26.0]);
     }
 
-    /// A finger's own coupling (issue 8 item 2) round-trips as an optional key, is validated on
+    /// A finger's own DIP/PIP coupling round-trips as an optional key, is validated on
     /// reading, and a finger without it writes no key (so older readers still read such files).
     #[test]
     fn per_finger_coupling_round_trips() {

@@ -1,5 +1,5 @@
-//! Phalanx proportions and per-finger DIP/PIP coupling from two optional calibration motions
-//! (issue 8 item 2), recorded after the paper's sprawl and thumb circling:
+//! Phalanx proportions and per-finger DIP/PIP coupling from two optional calibration motions,
+//! recorded after the paper's sprawl and thumb circling:
 //!
 //! - **DIP hold** (the hand-therapy "blocking" exercise): one long finger at a time, its middle
 //!   phalanx held straight by the other hand, bends only its DIP. The MCP and the PIP stand still,

@@ -85,7 +85,8 @@ impl Replacement {
         Replacement::All,
     ];
 
-    /// The rows on realistic hands (issue 4 item 6).
+    /// The rows on realistic hands: the hand's deviations from the model removed one at a time
+    /// (`hand_*`, `model_hand`), then the profile and measurement rows as on model hands.
     pub const REALISTIC: [Replacement; 14] = [
         Replacement::Baseline,
         Replacement::HandLengths,

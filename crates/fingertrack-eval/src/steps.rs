@@ -1,4 +1,4 @@
-//! Before and after the extra calibration steps (issue 8, "How it is checked"): the paper's
+//! Before and after the extra calibration steps: the paper's
 //! calibration motion alone against every optional step, on the same hands and the same tracked
 //! motion.
 //!

@@ -1,5 +1,5 @@
 //! simulate → calibrate → track → evaluate in-process on model-conforming hands without noise
-//! (issue 4: "with model hands and zero noise the errors are below 0.05 mm"), and the calibrated
+//! (the requirement: with model hands and zero noise the errors are below 0.05 mm), and the calibrated
 //! up vector on realistic hands.
 
 use fingertrack_eval::Summary;

@@ -1,4 +1,4 @@
-//! Issue 8, "How it is checked": the paper's calibration motion against every optional
+//! The extra calibration steps' targets: the paper's calibration motion against every optional
 //! calibration step (thumb bending, DIP hold and curl, contact) on simulated realistic strapped
 //! hands (published proportions, own DIP law, tilted hinges, twisted unequal-link thumb, own
 //! marker offsets and tip radii), on seeds never used while tuning any step (101–106; the steps'
@@ -102,13 +102,13 @@ fn print(name: &str, c: &StepsComparison) {
     eprintln!("{name}:\n{}", c.table());
 }
 
-/// The issue's targets, with the extra motions, on the unseen seeds 101–106, the default
+/// The required targets, with the extra motions, on the unseen seeds 101–106, the default
 /// schedule (one marker per slot, identification included) and passive markers: long-finger
 /// joint RMS at least 40 % below the paper calibration's, thumb joints at least 60 % below.
 /// Measured (12 s of free motion): six slots −54.5 % / −67.8 %, passive −67.7 % / −71.1 %
 /// (docs/accuracy.md has the 20 s figures of `fingertrack eval suite`).
 #[test]
-fn the_extra_steps_meet_the_issue_targets_on_unseen_seeds() {
+fn the_extra_steps_meet_the_required_targets_on_unseen_seeds() {
     let (long, thumb) = (COLUMNS[0].1, COLUMNS[1].1);
     for passive in [false, true] {
         let c = compare_steps(&session(0, 12.0, passive), &scenario_hand_for, &UNSEEN_SEEDS).unwrap();
@@ -137,7 +137,7 @@ fn on_the_mixed_routine_six_slots_fall_short_of_the_targets_by_prediction() {
         if passive {
             assert!(dl <= -40.0 && dt <= -60.0, "passive: long {dl:+.1} %, thumb {dt:+.1} %");
         } else {
-            // The long fingers' target; the thumb's as achieved, below the issue's −60 % (see above).
+            // The long fingers' target; the thumb's as achieved, below the required −60 % (see above).
             assert!(dl <= -40.0 && dt <= -50.0, "six slots: long {dl:+.1} %, thumb {dt:+.1} %");
             // Prediction dominates: the tips barely change with the calibration.
             assert!(c.change(tips) > -15.0 && tips(&c.all().summary) > 2.0, "tips {:+.1} %", c.change(tips));

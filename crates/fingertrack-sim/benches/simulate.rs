@@ -1,6 +1,6 @@
 //! How fast the simulator writes a session: one minute of 5-finger tracking at 120 Hz (7200
 //! frames, no calibration part), model and realistic hands, free motion and the mix, with and
-//! without issue 3's faults. `cargo bench -p fingertrack-sim --bench simulate`.
+//! without the adverse faults ([`Faults::adverse`]). `cargo bench -p fingertrack-sim --bench simulate`.
 
 use fingertrack_sim::{Faults, HandKind, Realism, Routine, Scenario, simulate};
 

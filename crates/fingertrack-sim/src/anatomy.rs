@@ -22,7 +22,7 @@
 //!   the plane the model assumes and the fingers converge toward the middle one in a fist (the
 //!   clinical observation that flexed fingers point toward the scaphoid). The size, 3° per finger
 //!   away from the middle at every hinge (index 3°, middle 0°, ring 3°, little 6°) ± 1° SD, is an
-//!   assumption of this simulator (hand-facts.md gives no number), the one issue 4 suggests.
+//!   assumption of this simulator (hand-facts.md gives no number).
 //! - **thumb**: besides its unequal links, the thumb is not planar: the IP hinge is twisted about
 //!   the proximal phalanx against the MCP hinge by [`ThumbAnatomy::twist_deg`] (12° ± 4° SD, an
 //!   assumption: the thumb's long-axis rotation during opposition has no number in

@@ -1,4 +1,4 @@
-//! The optional contact calibration phase (issue 8 item 4): finger pads pressed on a table, then
+//! The optional contact calibration phase: finger pads pressed on a table, then
 //! thumb–finger pinches, so that a calibration can measure each tip marker's true offset and each
 //! finger's tip radius (docs/method.md "Marker offset and tip radius").
 //!

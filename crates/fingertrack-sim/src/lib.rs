@@ -25,7 +25,7 @@
 //! let index = &sim.truth[0].hands[0].fingers[1];
 //! assert_eq!(index.finger, fingertrack_core::Finger::Index);
 //!
-//! // Issue 3's check: hard motions with faults, and two hands in one stream.
+//! // Hard motions with adverse faults, and two hands in one stream.
 //! use fingertrack_sim::{Faults, PointLabel, Routine, simulate_pair};
 //! let s = Scenario { routine: Routine::Mixed, faults: Faults::adverse(), calibration_s: 1.0, tracking_s: 2.0, ..Scenario::default() };
 //! let pair = simulate_pair(&s);

@@ -28,17 +28,17 @@ pub enum CalibrationPhase {
     Sprawl,
     /// Long fingers straight and still; the straight thumb circles about its CMC.
     ThumbCircle,
-    /// Optional (issue 8 item 3): long fingers and the thumb's base still; the thumb bends at its
+    /// Optional: long fingers and the thumb's base still; the thumb bends at its
     /// MCP between 0 and 50°, the IP nearly straight.
     ThumbBend,
-    /// Optional (issue 8 item 2), part a: one long finger at a time bends only its DIP (0…70°)
+    /// Optional DIP hold and curl, part a: one long finger at a time bends only its DIP (0…70°)
     /// while its middle phalanx is held straight (the hand-therapy "blocking" exercise); the
     /// finger's own DIP law is overridden by the hold. MCPs still, the other fingers straight.
     DipHold,
-    /// Optional (issue 8 item 2), part b: all long fingers curl (hook fist) PIP 0…110° with the DIP
+    /// Optional DIP hold and curl, part b: all long fingers curl (hook fist) PIP 0…110° with the DIP
     /// following each finger's own law, MCPs still.
     Curl,
-    /// Optional (issue 8 item 4), last: finger pads pressed on a table, then thumb–finger
+    /// Optional contact step, last: finger pads pressed on a table, then thumb–finger
     /// pinches ([`crate::contact::ContactMotion`]).
     Contact,
 }

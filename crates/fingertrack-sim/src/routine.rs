@@ -1,4 +1,4 @@
-//! Hard motions for checking marker identification (issue 3): pinches, fists, crossing fingers,
+//! Hard motions for checking marker identification: pinches, fists, crossing fingers,
 //! and a mix of them with free motion. Each is a smooth function of time built from key poses of
 //! the hand, blended by smooth windows; long fingers always follow the hand's coupling exactly
 //! (PIP = `coupled_pip(DIP)`), so the model's inverse kinematics can in principle recover them.

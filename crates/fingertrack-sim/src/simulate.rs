@@ -33,7 +33,8 @@ pub struct Scenario {
     /// Seconds of the optional third calibration phase after `calibration_s`, the thumb bending
     /// at its MCP with its base still ([`CalibrationPhase::ThumbBend`]); 0 (default) = none.
     pub calibration_thumb_bend_s: f64,
-    /// Seconds of the optional fourth calibration phase after the third (issue 8 item 2): first
+    /// Seconds of the optional fourth calibration phase after the third (phalanx proportions and
+    /// coupling): first
     /// half each long finger bends its DIP with its middle phalanx held
     /// ([`CalibrationPhase::DipHold`]), second half all long fingers curl
     /// ([`CalibrationPhase::Curl`]); 0 (default) = none.
@@ -101,7 +102,7 @@ impl Default for Scenario {
 }
 
 /// Which calibration motions a session records: the paper's alone, or with every optional step
-/// after it (issue 8). Individual step durations can still be set on the scenario afterwards.
+/// after it. Individual step durations can still be set on the scenario afterwards.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum CalibrationSteps {
     /// The paper's calibration motion only: the long fingers' sprawl, then the thumb circling

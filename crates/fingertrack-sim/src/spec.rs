@@ -12,7 +12,7 @@
 //! duration = 30             # s of tracking
 //! calibration_s = 14
 //! calibration_thumb_bend_s = 0
-//! calibration_curl_s = 0    # DIP hold + finger curl after the thumb bend (issue 8 item 2)
+//! calibration_curl_s = 0    # DIP hold + finger curl after the thumb bend (phalanx proportions)
 //! calibration_contact_s = 0  # s of the contact step (pads pressed on a table, pinches), last
 //! side = "left"             # "right" | "left"
 //! scale = 0.9               # hand size relative to the adult mean

@@ -1,4 +1,4 @@
-//! `fingertrack export bvh` (issue 7, item 2): the BVH read back by a small reader written here
+//! `fingertrack export bvh`: the BVH read back by a small reader written here
 //! from the format's definition and by bvhio (PyPI, an independent parser, `tests/bvh_check.py`)
 //! gives the JSONL joints within 0.5 mm; gaps hold the last pose.
 

@@ -354,7 +354,7 @@ fn send_slowly(port: u16, datagrams: &[Vec<u8>]) {
     }
 }
 
-/// Every step of issue 8 in one session (passive markers, a realistic hand strapped with its own
+/// Every calibration step, the optional ones included, in one session (passive markers, a realistic hand strapped with its own
 /// marker offsets and tip radii): sprawl 0–8 s, circling 8–14 s, thumb bending 14–19 s, tip
 /// hold 19–39 s, curl 39–59 s, press and pinch 59–86 s. With `--steps all` the guide walks
 /// through them in order and stops by itself after the pinch is well determined, before the

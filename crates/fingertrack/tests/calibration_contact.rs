@@ -1,4 +1,4 @@
-//! The contact step end to end (issue 8 item 4: the paper's two open problems, marker offset and
+//! The contact step end to end (the paper's two open problems, marker offset and
 //! tip radius): realistic hands whose tip markers sit at their own offsets (±1.5 mm around the
 //! device's nominal 6 mm) and whose tips have their own radii, recorded with the simulator's
 //! contact phase (pads pressed on a table, then thumb–finger pinches) at its default noise; the

@@ -1,4 +1,4 @@
-//! Calibration on simulated realistic hands (issue 8): each long finger's own bending plane from
+//! Calibration on simulated realistic hands: each long finger's own bending plane from
 //! its calibration arc, checked against the simulator's true hinges, and the tracking error with
 //! the per-finger planes against the same profile with the paper's one common up vector.
 
@@ -23,7 +23,7 @@ fn calibrate(sim: &Simulation) -> (DeviceConfig, Profile) {
 }
 
 /// The same profile with every long finger on the paper's common up vector (hand z) and neutral
-/// direction (hand x): the model before issue 8.
+/// direction (hand x): the paper's model (one common up vector).
 fn with_common_up(profile: &Profile) -> Profile {
     let mut p = profile.clone();
     for h in &mut p.hands {
@@ -127,7 +127,7 @@ fn per_finger_planes_lower_the_long_finger_error() {
 /// the step's frames are built here directly from the simulator's own thumb chain (the end-to-end
 /// test with the simulator's phase 3 is `thumb_bending_step_is_found_and_lowers_the_thumb_error`) (`SimHand::thumb_pose`): the thumb at rest bends its MCP 0–50° and back (IP at
 /// 10°), 240 frames, 0.25 mm noise per marker axis, seen in the calibrated profile's hand frame.
-/// Both links are recovered within 3 mm (issue 8), where the paper's equal split is off by
+/// Both links are recovered within 3 mm (the requirement), where the paper's equal split is off by
 /// several millimetres, and the thumb's tracking error on the sprawl's tracking take drops.
 #[test]
 fn thumb_link_step_measures_realistic_thumbs() {
@@ -177,7 +177,7 @@ fn thumb_link_step_measures_realistic_thumbs() {
     }
 }
 
-/// The thumb-bending step end to end (issue 8 item 3): the simulator's optional third
+/// The thumb-bending step end to end: the simulator's optional third
 /// calibration phase (`calibration_thumb_bend_s` = 5 s), found in the recording by the calibrator
 /// itself, on fully realistic hands (published unequal thumb links) with one marker per slot and
 /// passive markers, several seeds. Both links come within 3 mm of the simulator's, the report

@@ -1,4 +1,4 @@
-//! Issue 3's robustness checks on generated recordings: free motion, pinches, fists, fingers
+//! Robustness of marker identification on generated recordings: free motion, pinches, fists, fingers
 //! crossing, a mix; with 5 % of datagrams lost, 3 % of markers occluded, ghost points in 5 % of
 //! frames within 12 cm of the hand, one finger occluded for 0.5 s and the target missing in 1 % of
 //! frames. Every received datagram gives one JSONL line, no finger is ever given another finger's
@@ -103,7 +103,7 @@ fn faults_never_swap_a_finger_and_cost_little_accuracy() {
     let mut lines = Vec::new();
     let mut failures = Vec::new();
     for (slots, schedule) in [("passive", "passive"), ("thumb_tip,thumb_nail;index,middle;ring,little", "3 slots")] {
-        // The issue's motions (free motion, pinches, fists, fingers crossing, and all in turn).
+        // The required motions (free motion, pinches, fists, fingers crossing, and all in turn).
         for routine in [Routine::Free, Routine::Pinch, Routine::Fist, Routine::Crossing, Routine::Mixed] {
             let seed = 31 + routine as u64;
             let clean = simulate(&scenario(seed, routine, slots, Faults::default()));
@@ -129,7 +129,7 @@ fn faults_never_swap_a_finger_and_cost_little_accuracy() {
             if c.wrong + f.wrong > 0 {
                 failures.push(format!("{schedule} {routine}: {} / {} points given to the wrong marker without / with faults", c.wrong, f.wrong));
             }
-            // Issue 3's bound, 1.2×, for passive markers (every marker every frame). With three
+            // The requirement, 1.2×, for passive markers (every marker every frame). With three
             // slots a lost datagram or an occluded marker triples a finger's gap (each marker is
             // seen every third frame), so the bound is looser there: 1.6×.
             let bound = if slots == "passive" { 1.2 } else { 1.6 };

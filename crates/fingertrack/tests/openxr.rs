@@ -1,4 +1,4 @@
-//! The `.openxr.jsonl` output (issue 7, item 1) against independent expectations: OpenXR's joint
+//! The `.openxr.jsonl` output against independent expectations: OpenXR's joint
 //! list, our JSONL joints (×0.001 after the room-to-OpenXR axis change), OpenXR's axis convention
 //! checked against the bones and the JSONL angles, the validity flags per finger state, unit
 //! quaternions, and the Y-up option as one proper rotation of everything.

@@ -92,7 +92,7 @@ const PAIRED_SLOTS: &str = "thumb_tip,thumb_nail;index,middle;ring,little";
 /// The paper's method on a model-conforming hand, every marker seen every frame (passive schedule),
 /// calibrated by our own calibration: long-finger PIP/DIP/tip RMS ≤ 3.0 mm, thumb MCP/IP/tip ≤ 1.0 mm.
 /// With time slots, the motion model's prediction between a marker's updates is measured against
-/// holding the last marker: with three slots at least 25 % lower long-finger error (issue 3).
+/// holding the last marker: with three slots at least 25 % lower long-finger error (the requirement).
 #[test]
 fn tracking_accuracy_on_model_conforming_hands() {
     let mut lines = Vec::new();

@@ -1,8 +1,8 @@
 //! Phalanx proportions and per-finger coupling from the optional DIP-hold and curl calibration
-//! step (issue 8 item 2), end to end on simulated realistic hands: the simulator's phase 4
+//! step, end to end on simulated realistic hands: the simulator's phase 4
 //! (`calibration_curl_s`), found in the recording by `calibrate` itself, fitted and applied.
 //! Seeds 41–48 were not used while tuning the first fit (tuned on the unit tests' synthetic
-//! fingers only); the 110° curl and the DIP limit (issue 8 item 2, second pass) were chosen on
+//! fingers only); the 110° curl and the DIP limit were chosen on
 //! them (seeds 43–48) and checked on seeds 51–62, see docs/method.md.
 
 use fingertrack::accuracy::Accuracy;
@@ -164,7 +164,7 @@ fn curl_step_measures_proportions_and_lowers_the_error() {
         eprintln!("{slots}: mean long-finger joint RMS paper model {b:.3} mm, with the step {a:.3} mm ({:+.0} %)", 100.0 * (a / b - 1.0));
         assert!(a < 0.85 * b, "{slots}: {a:.3} mm with the step vs {b:.3} mm");
     }
-    // Passive (every marker every frame): within the issue's 5 % (2.5 % measured). One marker per
+    // Passive (every marker every frame): within the required 5 % (2.5 % measured). One marker per
     // slot sees each marker in a sixth of the frames (~85 samples per finger's 5 s DIP hold, L3' SD
     // ~0.3 mm, which the middle phalanx takes in full; ~390 curl samples, L1 SD 0.2–0.6 mm), and
     // the curl's proximal/middle split then has a second, nearly as good minimum with a late DIP

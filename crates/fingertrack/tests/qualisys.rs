@@ -1,7 +1,7 @@
 //! Marker identification on a real take: the Qualisys recording in testdata/qualisys-hand (7 cameras, 100 Hz,
 //! real dropouts and noise), turned into a DTrack stream with the labels removed (hand-back
-//! markers → rigid target, the five tip markers → unlabelled `3d` points, one slot). Issue 3:
-//! at least 99.5 % of the tip markers must go to the right finger.
+//! markers → rigid target, the five tip markers → unlabelled `3d` points, one slot). The
+//! requirement: at least 99.5 % of the tip markers must go to the right finger.
 //!
 //! The take has no calibration motion, so the test builds the profile identification needs from
 //! the take's labelled tips (the mean tip of each finger in target coordinates sets each finger's

@@ -1,15 +1,14 @@
-//! The thumb through fast pinches with its two markers in different time slots (issue 8 item 3
-//! follow-up): on realistic hands doing the mixed routine (free motion, pinches, a fist,
+//! The thumb through fast pinches with its two markers in different time slots: on realistic hands doing the mixed routine (free motion, pinches, a fist,
 //! crossing fingers), one marker per slot at 60 Hz, so each thumb marker is measured every sixth
 //! frame and predicted in between. A prediction carried across the line through the CMC in a fast
-//! pinch used to latch the wrong sign of the thumb's bending-plane normal, which mirrors the thumb
+//! pinch can latch the wrong sign of the thumb's bending-plane normal, which would mirror the thumb
 //! (IP flexion near −110° where the truth is +40°) until the next flip; the thumb inverse
-//! kinematics now takes the mirror image when the sign-continuous thumb is anatomically impossible.
+//! kinematics takes the mirror image when the sign-continuous thumb is anatomically impossible.
 //!
-//! Then the gate (issue 8 follow-up): the thumb tip's prediction drifted 20–40 mm over the six
-//! frames between its measurements in the fastest pinches, beyond its 6 σ gate (σ ≈ 4 mm); the
-//! real point was dropped as a ghost and the thumb lost for a dozen frames. The thumb's markers
-//! now have their own motion model (larger random acceleration, so a gate that grows with the
+//! Then the gate: under the long fingers' motion model the thumb tip's prediction drifts 20–40 mm
+//! over the six frames between its measurements in the fastest pinches, beyond a 6 σ gate (σ ≈
+//! 4 mm), so the real point would be dropped as a ghost and the thumb lost for a dozen frames. The
+//! thumb's markers have their own motion model (larger random acceleration, so a gate that grows with the
 //! gap), predicted on their arc about the CMC, and a measured marker's innovation turns its
 //! predicted partner.
 

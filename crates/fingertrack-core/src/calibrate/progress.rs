@@ -1,4 +1,4 @@
-//! How far a calibration has come, step by step (issue 8 item 5, guided calibration).
+//! How far a calibration has come, step by step (guided calibration).
 //!
 //! [`Calibrator::progress`] looks at the samples a [`Calibrator`] holds so far — without
 //! consuming it — and returns one [`StepStatus`] per calibration step, in the order a user does
