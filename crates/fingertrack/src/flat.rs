@@ -57,7 +57,7 @@ pub struct C3dArgs {
     /// C3D file to write (points in mm).
     #[arg(long)]
     pub out: PathBuf,
-    /// Frames per second of the result (default: from its time stamps).
+    /// Frame rate of the result in Hz (default: from its time stamps).
     #[arg(long)]
     pub rate: Option<f64>,
 }
