@@ -329,8 +329,8 @@ fn viewer_soak(seconds: f64) {
     println!("  no browsers:   sent {sent0}, tracked {tracked0}, kernel drops {kernel0}, latency p50 ≤ {p50_0:.0} µs, p99 ≤ {p99_0:.0} µs");
     println!("  110 browsers:  sent {sent1}, tracked {tracked1}, kernel drops {kernel1}, latency p50 ≤ {p50_1:.0} µs, p99 ≤ {p99_1:.0} µs");
     println!(
-        "  viewer: {} connections, {} messages sent, {} dropped for slow browsers, {} stalled browsers disconnected",
-        v.connections, v.sent, v.dropped, v.stalled
+        "  viewer: {} connections, {} messages sent, {} coalesced to the display rate, {} dropped for slow browsers, {} stalled browsers disconnected",
+        v.connections, v.sent, v.coalesced, v.dropped, v.stalled
     );
     let ratio = p99_1 / p99_0.max(1.0);
     let ok = tracked1 == sent1 && kernel1 == 0 && ratio <= 2.0;

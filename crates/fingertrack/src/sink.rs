@@ -319,8 +319,8 @@ impl SinkReport {
         }
         for (addr, v) in &self.viewers {
             lines.push(format!(
-                "viewer ws:{addr}: {} browser connection(s), {} messages sent, {} dropped for slow browsers, {} requests refused by the HTTP, Host or Origin rules, {} connections refused (server full), {} stalled browsers disconnected",
-                v.connections, v.sent, v.dropped, v.rejected, v.refused, v.stalled
+                "viewer ws:{addr}: {} browser connection(s), {} messages sent, {} coalesced (newer of the same kind within one display interval), {} dropped for slow browsers, {} requests refused by the HTTP, Host or Origin rules, {} connections refused (server full), {} stalled browsers disconnected",
+                v.connections, v.sent, v.coalesced, v.dropped, v.rejected, v.refused, v.stalled
             ));
         }
         lines.extend(self.lsl.iter().cloned());

@@ -1,5 +1,6 @@
 //! The browser viewer: one port serves the page (`/`, `/viewer.js`) and a WebSocket (`/ws`) that
-//! streams every frame's JSON Lines object (docs/output.md), one text message per frame.
+//! streams the frames' JSON Lines objects (docs/output.md), one text message per frame, at most
+//! at a display rate (60 Hz by default: newer frames supersede older ones not yet forwarded).
 //!
 //! Extra message types carry what the JSONL object does not: every message that is not a frame
 //! has a `"type"` key (frames never do). `input` (the frame's raw hand targets and `3d` points),
@@ -18,8 +19,9 @@
 //! - every write has a deadline; a browser that reads nothing for [`ViewerConfig::stall_timeout`]
 //!   is disconnected (counted).
 //!
-//! Threads: one accepts connections; one (the hub) fans every published message out to the
-//! browsers' [`DropOldest`] queues, so the tracking thread pays one queue push per message
+//! Threads: one accepts connections; one (the hub) fans the published messages out to the
+//! browsers' [`DropOldest`] queues, at most [`ViewerConfig::display_rate_hz`] of each kind a
+//! second (newest wins, the others counted as coalesced), so the tracking thread pays one queue push per message
 //! whatever the number of browsers; each connection has one thread that reads its request and,
 //! for a WebSocket, then writes its queue on a non-blocking socket. A slow or stalled browser
 //! loses old frames (counted) and never holds up tracking or shutdown.
@@ -48,6 +50,9 @@ pub const CLIENT_QUEUE: usize = 256;
 /// Messages the hub may lag behind the tracking thread before the oldest are dropped.
 pub const HUB_QUEUE: usize = 1024;
 
+/// Default [`ViewerConfig::display_rate_hz`]: a common display's refresh rate.
+pub const DISPLAY_RATE_HZ: f64 = 60.0;
+
 /// How often the hub looks for new messages (the tracking thread never wakes it: one lock and
 /// push per message, no system call).
 const HUB_POLL: Duration = Duration::from_millis(4);
@@ -60,7 +65,7 @@ const CLIENT_POLL: Duration = Duration::from_millis(8);
 const CLOSE_GRACE: Duration = Duration::from_millis(250);
 
 /// Limits and access rules of a viewer server.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct ViewerConfig {
     /// Origins (`http://host:port`, as a browser sends them) allowed to open the WebSocket besides
     /// the page's own; their hosts are also allowed in the Host field.
@@ -75,6 +80,11 @@ pub struct ViewerConfig {
     pub stall_timeout: Duration,
     /// Size limits of a request head.
     pub limits: Limits,
+    /// Most messages of one kind (frame, `input`, `status`, `demo`) forwarded to the browsers per
+    /// second: a browser draws at most at its display rate, so of the messages of one kind
+    /// published within one interval only the newest is forwarded and the others are counted as
+    /// coalesced. 0 forwards every message.
+    pub display_rate_hz: f64,
 }
 
 impl Default for ViewerConfig {
@@ -86,6 +96,7 @@ impl Default for ViewerConfig {
             head_timeout: Duration::from_secs(5),
             stall_timeout: Duration::from_secs(10),
             limits: Limits::default(),
+            display_rate_hz: DISPLAY_RATE_HZ,
         }
     }
 }
@@ -113,10 +124,12 @@ struct Client {
 
 struct Shared {
     config: ViewerConfig,
-    /// Messages published, handed on by the hub, and dropped because the hub lagged.
+    /// Messages published, handed on or coalesced by the hub, and dropped because the hub lagged.
     hub_pushed: AtomicU64,
     hub_done: AtomicU64,
     hub_dropped: AtomicU64,
+    /// Messages superseded by a newer one of their kind within one display interval.
+    coalesced: AtomicU64,
     /// Browsers connected (read by the tracking thread without a lock).
     client_count: AtomicUsize,
     clients: Mutex<Vec<Arc<Client>>>,
@@ -150,6 +163,9 @@ pub struct ViewerStats {
     pub sent: u64,
     /// Messages dropped because a browser was too slow (oldest first).
     pub dropped: u64,
+    /// Messages not forwarded because a newer one of the same kind was published within the same
+    /// display interval ([`ViewerConfig::display_rate_hz`]); counted once, not per browser.
+    pub coalesced: u64,
     /// Connections refused because the server was full (503).
     pub refused: u64,
     /// Requests refused by the HTTP, Host or Origin rules (4xx).
@@ -196,6 +212,7 @@ impl Viewer {
             hub_pushed: AtomicU64::new(0),
             hub_done: AtomicU64::new(0),
             hub_dropped: AtomicU64::new(0),
+            coalesced: AtomicU64::new(0),
             client_count: AtomicUsize::new(0),
             clients: Mutex::new(Vec::new()),
             stopping: AtomicBool::new(false),
@@ -316,6 +333,7 @@ impl Viewer {
             connections: s.connections.load(Ordering::Relaxed),
             sent: s.sent.load(Ordering::Relaxed),
             dropped: s.hub_dropped.load(Ordering::Relaxed) + s.dropped_closed.load(Ordering::Relaxed) + clients.iter().map(|c| c.queue.dropped()).sum::<u64>(),
+            coalesced: s.coalesced.load(Ordering::Relaxed),
             refused: s.refused.load(Ordering::Relaxed),
             rejected: s.rejected.load(Ordering::Relaxed),
             stalled: s.stalled.load(Ordering::Relaxed),
@@ -592,29 +610,64 @@ enum Published {
     Text(Vec<u8>),
 }
 
-/// Polls the tracking thread's messages (it never wakes this thread) and hands each to every
-/// browser's queue; ends when the server stops, after handing on what was published.
+/// The kind of a message: the value of its leading `"type"` key, or "" for a frame (which has
+/// none).
+fn kind(message: &str) -> &str {
+    message.strip_prefix("{\"type\":\"").and_then(|rest| rest.split('"').next()).unwrap_or("")
+}
+
+/// Polls the tracking thread's messages (it never wakes this thread) and hands them to every
+/// browser's queue, at most one message of each kind per display interval (the newest; the ones
+/// it supersedes are counted as coalesced), in the order they were published. Ends when the
+/// server stops, after handing on what was published.
 fn hub_loop(hub: &Receiver<Published>, pool: &SyncSender<Vec<u8>>, shared: &Shared) {
     lower_priority();
-    let mut batch = Vec::with_capacity(256);
+    let rate = shared.config.display_rate_hz;
+    let interval = if rate.is_finite() && rate > 0.0 { Some(Duration::from_secs_f64(1.0 / rate)) } else { None };
+    let mut next_tick = Instant::now();
+    let mut batch: Vec<Utf8Bytes> = Vec::with_capacity(256);
     loop {
         let stopping = shared.stopping.load(Ordering::Relaxed);
-        while batch.len() < 256 {
-            match hub.try_recv() {
-                Ok(Published::Message(m)) => batch.push(m),
+        let mut received = 0;
+        while received < 256 {
+            let m = match hub.try_recv() {
+                Ok(Published::Message(m)) => m,
                 Ok(Published::Text(buf)) => {
-                    batch.push(Utf8Bytes::from(String::from_utf8_lossy(&buf).into_owned()));
+                    let m = Utf8Bytes::from(String::from_utf8_lossy(&buf).into_owned());
                     let _ = pool.try_send(buf);
+                    m
                 }
                 Err(_) => break,
+            };
+            received += 1;
+            if interval.is_some()
+                && let Some(i) = batch.iter().position(|old| kind(old) == kind(&m))
+            {
+                batch.remove(i);
+                shared.coalesced.fetch_add(1, Ordering::Relaxed);
+                shared.hub_done.fetch_add(1, Ordering::Relaxed);
             }
+            batch.push(m);
         }
-        if batch.is_empty() {
-            if stopping {
+        let due = match interval {
+            None => true,
+            Some(_) => stopping || Instant::now() >= next_tick,
+        };
+        if batch.is_empty() || !due {
+            if stopping && batch.is_empty() {
                 return;
             }
-            std::thread::sleep(HUB_POLL);
+            if received < 256 {
+                std::thread::sleep(HUB_POLL);
+            }
             continue;
+        }
+        if let Some(i) = interval {
+            next_tick += i;
+            let now = Instant::now();
+            if next_tick < now {
+                next_tick = now + i;
+            }
         }
         let clients = shared.clients().clone();
         for c in &clients {

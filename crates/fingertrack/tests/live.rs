@@ -4,7 +4,7 @@
 
 use fingertrack::run::calibrate_frames;
 use fingertrack::sink::{Delivery, SinkSpec, Sinks};
-use fingertrack::viewer::Viewer;
+use fingertrack::viewer::{Viewer, ViewerConfig};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::output::write_jsonl;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
@@ -282,7 +282,9 @@ fn http_get(addr: SocketAddr, path: &str) -> String {
 #[test]
 fn viewer_streams_exactly_the_jsonl_objects() {
     let (results, frames) = tracked(1.0);
-    let mut sinks = Sinks::open(&[SinkSpec::Viewer("127.0.0.1:0".parse().unwrap())], 1, Delivery::Live { queue_frames: 64 }).unwrap();
+    // Every message forwarded (no display-rate limit), so that each one can be compared.
+    let every = ViewerConfig { display_rate_hz: 0.0, ..ViewerConfig::default() };
+    let mut sinks = Sinks::open_with(&[SinkSpec::Viewer("127.0.0.1:0".parse().unwrap())], 1, Delivery::Live { queue_frames: 64 }, &every).unwrap();
     let addr = sinks.viewers()[0].local_addr();
     assert_ne!(addr.port(), 0);
     let page = http_get(addr, "/");
@@ -319,7 +321,8 @@ fn viewer_streams_exactly_the_jsonl_objects() {
 #[test]
 fn a_stalled_browser_loses_old_frames_not_the_input() {
     let (results, _) = tracked(0.5);
-    let viewer = Viewer::start("127.0.0.1:0".parse().unwrap()).unwrap();
+    let every = ViewerConfig { display_rate_hz: 0.0, ..ViewerConfig::default() };
+    let viewer = Viewer::start_with("127.0.0.1:0".parse().unwrap(), every).unwrap();
     let (_ws, _) = tungstenite::connect(format!("ws://{}/ws", viewer.local_addr())).unwrap();
     assert!(viewer.wait_for_clients(1, Duration::from_secs(10)));
     let mut line = Vec::new();
@@ -335,6 +338,52 @@ fn a_stalled_browser_loses_old_frames_not_the_input() {
     assert!(stats.dropped > 0, "{stats:?}");
     assert!(stats.sent + stats.dropped <= n && n - stats.sent - stats.dropped <= fingertrack::viewer::CLIENT_QUEUE as u64 + 1, "{stats:?}");
     drop(viewer);
+}
+
+/// By default a browser gets at most 60 messages of each kind a second: of frames published at
+/// 300 Hz the newest one per interval is forwarded, in order, the others are counted as coalesced
+/// (not dropped), the last frame always arrives, and a message of another kind is not lost.
+#[test]
+fn frames_reach_a_browser_at_the_display_rate_newest_first() {
+    let viewer = Viewer::start("127.0.0.1:0".parse().unwrap()).unwrap();
+    let (mut ws, _) = tungstenite::connect(format!("ws://{}/ws", viewer.local_addr())).unwrap();
+    assert!(viewer.wait_for_clients(1, Duration::from_secs(10)));
+    let n = 300u64;
+    let start = Instant::now();
+    for i in 0..n {
+        viewer.publish(format!("{{\"frame\":{i}}}").into());
+        viewer.publish(format!("{{\"type\":\"input\",\"frame\":{i}}}").into());
+        if i == n / 2 {
+            viewer.publish("{\"type\":\"status\",\"frames\":150}".into());
+        }
+        // 300 Hz on average.
+        let due = start + Duration::from_secs_f64((i + 1) as f64 / 300.0);
+        std::thread::sleep(due.saturating_duration_since(Instant::now()));
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    assert!(viewer.settle(Duration::from_secs(5)));
+    let stats = viewer.shutdown(Duration::from_secs(5));
+    let mut frames = Vec::new();
+    let mut inputs = 0u64;
+    let mut status = 0;
+    while let Ok(m) = ws.read() {
+        let Ok(t) = m.to_text() else { break };
+        if let Some(rest) = t.strip_prefix("{\"frame\":") {
+            frames.push(rest.trim_end_matches('}').parse::<u64>().unwrap());
+        } else if t.starts_with("{\"type\":\"input\"") {
+            inputs += 1;
+        } else if t.starts_with("{\"type\":\"status\"") {
+            status += 1;
+        }
+    }
+    let most = (60.0 * seconds).ceil() as usize + 2;
+    assert!(frames.len() <= most && frames.len() >= 20, "{} frames in {seconds:.2} s (at most {most}): {stats:?}", frames.len());
+    assert!(frames.windows(2).all(|w| w[0] < w[1]), "in order: {frames:?}");
+    assert_eq!(frames.last(), Some(&(n - 1)), "the newest frame arrives");
+    assert_eq!(status, 1, "the one status message is forwarded");
+    assert_eq!(stats.dropped, 0, "{stats:?}");
+    assert_eq!(stats.sent, frames.len() as u64 + inputs + 1, "{stats:?}");
+    assert_eq!(stats.sent + stats.coalesced, 2 * n + 1, "each message sent or coalesced: {stats:?}");
 }
 
 /// Multicast in and out, inside a network namespace of its own (loopback only): the test re-runs

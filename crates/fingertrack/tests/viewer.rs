@@ -9,6 +9,7 @@
 
 use fingertrack::run::calibrate_frames;
 use fingertrack::sink::{Delivery, SinkSpec, Sinks};
+use fingertrack::viewer::ViewerConfig;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::output::write_jsonl;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
@@ -74,7 +75,9 @@ fn the_page_draws_what_the_jsonl_says() {
     let jsonl_path = dir.join("result.jsonl");
     std::fs::write(&jsonl_path, &jsonl).unwrap();
 
-    let mut sinks = Sinks::open(&[SinkSpec::Viewer("127.0.0.1:0".parse().unwrap())], 1, Delivery::Live { queue_frames: 64 }).unwrap();
+    // Every frame forwarded (no display-rate limit), so that the page can be checked frame by frame.
+    let every = ViewerConfig { display_rate_hz: 0.0, ..ViewerConfig::default() };
+    let mut sinks = Sinks::open_with(&[SinkSpec::Viewer("127.0.0.1:0".parse().unwrap())], 1, Delivery::Live { queue_frames: 64 }, &every).unwrap();
     let url = sinks.viewers()[0].url();
     let mut shots = vec![target_dir().join("viewer.png")];
     if std::env::var("FINGERTRACK_UPDATE_SCREENSHOT").is_ok_and(|v| v == "1") {
