@@ -351,7 +351,36 @@ impl Calibrator {
     }
 
     /// Fits the hand and returns its profile, or says what to repeat.
-    pub fn finish(self) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
+    ///
+    /// When it fails with several slots, the other slot phases are tried: if one of them fits,
+    /// the error says that the schedule's `slot_phase` does not match the stream (the markers the
+    /// device file puts in a frame are not the ones lit in it), instead of asking for a motion the
+    /// user already made.
+    pub fn finish(mut self) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
+        let first = self.finish_with_phase();
+        let Err(error) = first else { return first };
+        let len = self.hand.slots.len() as u64;
+        let phase = self.hand.slot_phase;
+        for other in (1..len).map(|d| (phase + d) % len) {
+            // Frame n's samples sit in tracks[(n + phase) % len]; under `other` they belong in
+            // tracks[(n + other) % len]: the same lists, turned by other − phase.
+            self.tracks.rotate_right(((other + len - phase % len) % len) as usize);
+            self.hand.slot_phase = other;
+            if self.finish_with_phase().is_ok() {
+                return Err(fail(
+                    None,
+                    format!(
+                        "the slot schedule does not match the stream: with slot_phase = {other} the calibration fits, the device file says slot_phase = {phase} (check `slot_phase` and `slots` for hand {:?} against the tracker's time-slot setup; docs/device.md). With slot_phase = {phase}: {error}",
+                        self.hand.name
+                    ),
+                ));
+            }
+            self.tracks.rotate_left(((other + len - phase % len) % len) as usize);
+        }
+        Err(error)
+    }
+
+    fn finish_with_phase(&self) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
         let targets = StepTargets::default();
         let (labelled, error) = self.labelled_samples();
         let (steps, cuts) = self.base_steps(&labelled, &targets);

@@ -57,9 +57,10 @@ pub const DISPLAY_RATE_HZ: f64 = 60.0;
 /// push per message, no system call).
 const HUB_POLL: Duration = Duration::from_millis(4);
 
-/// How often a browser's thread looks for new messages (batched: a browser draws at most some
-/// 60 times a second, so waking it for each of 900 messages a second would only cost CPU).
-const CLIENT_POLL: Duration = Duration::from_millis(8);
+/// How long a browser's thread waits for the hub's next messages before it looks at what the
+/// browser sent (a close). The hub wakes it when it hands on messages, at most once per display
+/// interval, so an idle browser costs no wake-ups in between.
+const CLIENT_POLL: Duration = Duration::from_millis(50);
 
 /// How long a closing connection may take to send what is pending and its close frame.
 const CLOSE_GRACE: Duration = Duration::from_millis(250);
@@ -589,7 +590,7 @@ fn connection(mut stream: TcpStream, id: u64, shared: &Shared, mut slot: Slot<'_
         return;
     }
     slot.done_pending();
-    let client = Arc::new(Client { queue: DropOldest::polled(CLIENT_QUEUE), id });
+    let client = Arc::new(Client { queue: DropOldest::new(CLIENT_QUEUE), id });
     shared.clients().push(Arc::clone(&client));
     shared.connections.fetch_add(1, Ordering::Relaxed);
     feed_client(stream, &client, shared);
