@@ -377,13 +377,13 @@ impl Drop for Viewer {
     }
 }
 
-/// Viewer threads run at a lower scheduling priority than tracking (Linux: nice 10 for the
+/// Viewer threads run at a lower scheduling priority than tracking (Linux: nice 19 for the
 /// thread), so that browsers being served never delay a frame. Elsewhere a no-op.
 fn lower_priority() {
     #[cfg(target_os = "linux")]
     // SAFETY: setpriority on the calling thread (who = 0) only changes its nice value.
     unsafe {
-        libc::setpriority(libc::PRIO_PROCESS, 0, 10);
+        libc::setpriority(libc::PRIO_PROCESS, 0, 19);
     }
 }
 
