@@ -367,10 +367,14 @@ impl Calibrator {
             self.tracks.rotate_right(((other + len - phase % len) % len) as usize);
             self.hand.slot_phase = other;
             if self.finish_with_phase().is_ok() {
+                let why = match error.finger {
+                    Some(f) => format!("the {f}: {}", error.message),
+                    None => error.message.clone(),
+                };
                 return Err(fail(
                     None,
                     format!(
-                        "the slot schedule does not match the stream: with slot_phase = {other} the calibration fits, the device file says slot_phase = {phase} (check `slot_phase` and `slots` for hand {:?} against the tracker's time-slot setup; docs/device.md). With slot_phase = {phase}: {error}",
+                        "the slot schedule does not match the stream: with slot_phase = {other} the calibration fits, the device file says slot_phase = {phase} (check `slot_phase` and `slots` for hand {:?} against the tracker's time-slot setup; docs/device.md); with slot_phase = {phase} the fit says, for {why}",
                         self.hand.name
                     ),
                 ));

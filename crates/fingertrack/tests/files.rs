@@ -137,3 +137,20 @@ fn mismatched_files_and_negative_numbers_get_clear_messages() {
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains("is a tracked result") && !bvh.exists(), "{e}");
 }
+
+/// A device file whose `slot_phase` does not match the stream: `calibrate` names the schedule
+/// (and the phase that fits) instead of asking for the motion again.
+#[test]
+fn a_wrong_slot_phase_is_named_as_the_cause() {
+    let d = support::tmpdir("files", "phase");
+    let o = bin().args(["simulate", "--out"]).arg(&d).args(["--seed", "3", "--duration", "2"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let device = std::fs::read_to_string(d.join("device.toml")).unwrap();
+    assert!(device.contains("slot_phase = 0") && device.matches("],").count() >= 2, "a time-slotted schedule: {device}");
+    std::fs::write(d.join("device.toml"), device.replacen("slot_phase = 0", "slot_phase = 2", 1)).unwrap();
+    let o = calibrate(&d, &d.join("calib.dtrack"), &d.join("profile.toml"));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{e}");
+    assert!(e.contains("the slot schedule does not match the stream: with slot_phase = 0 the calibration fits, the device file says slot_phase = 2"), "{e}");
+    assert!(!d.join("profile.toml").exists(), "no profile written");
+}
