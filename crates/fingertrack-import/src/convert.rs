@@ -142,6 +142,10 @@ fn local_coordinates(room: &[DVec3], out: &mut Vec<DVec3>) -> bool {
     if scale.is_nan() || scale <= 0.0 || n.length() <= 1e-6 * scale {
         return false;
     }
+    if !(c.is_finite() && scale.is_finite() && n.is_finite()) {
+        // Coordinates so large (e.g. 1e308, a "not seen" placeholder) that their sums overflow.
+        return false;
+    }
     let x = a.normalize();
     let z = n.normalize();
     let y = z.cross(x);
@@ -149,6 +153,10 @@ fn local_coordinates(room: &[DVec3], out: &mut Vec<DVec3>) -> bool {
         let d = *p - c;
         DVec3::new(d.dot(x), d.dot(y), d.dot(z))
     }));
+    if !out.iter().all(|p| p.is_finite()) {
+        out.clear();
+        return false;
+    }
     true
 }
 
@@ -230,15 +238,28 @@ pub fn estimate_target_geometry(take: &mut dyn TakeReader, conversion: &Conversi
     let mut est = TargetGeometryEstimator::new(cols.target.len());
     let mut frame = TakeFrame::default();
     let mut room = Vec::with_capacity(cols.target.len());
+    // Frames seeing every target marker, usable or not.
+    let mut together = 0u64;
     while take.read_frame(&mut frame)? {
         room.clear();
         room.extend(cols.target.iter().filter_map(|&i| frame.positions.get(i).copied().flatten()));
         if room.len() == cols.target.len() {
+            together += 1;
             est.add(&room);
             if est.frames >= TargetGeometryEstimator::MAX_FRAMES {
                 break;
             }
         }
+    }
+    if est.frames == 0 {
+        let names = conversion.target_markers.join(", ");
+        return Err(ImportError::Options(if together == 0 {
+            format!("no frame sees every target marker ({names}) with finite coordinates: cannot define the hand target")
+        } else {
+            format!(
+                "the target markers {names} are seen together in {together} frames but never at usable positions (coordinates too large to be real, e.g. 1e308, or in a line): cannot define the hand target"
+            )
+        }));
     }
     est.estimate()
 }

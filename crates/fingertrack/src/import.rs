@@ -190,8 +190,20 @@ fn import(format: TakeFormat, a: &ImportFileArgs) -> Result<()> {
         &mut out,
         labels_out.as_mut().map(|w| w as &mut dyn Write),
         &mut on_bad_row,
-    )
-    .map_err(|e| CliError(format!("{}: {e}", file.display())))?;
+    );
+    let summary = match summary {
+        Ok(s) => s,
+        Err(e) => {
+            // No half-written or empty recording is left behind for a take that was refused.
+            drop(out);
+            drop(labels_out);
+            let _ = std::fs::remove_file(&a.out);
+            if let Some(l) = &a.labels {
+                let _ = std::fs::remove_file(l);
+            }
+            return Err(CliError(format!("{}: {e}", file.display())));
+        }
+    };
     let c = &summary.counts;
     eprint!("{}", c.summary(&conversion));
     eprintln!(

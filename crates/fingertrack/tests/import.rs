@@ -157,7 +157,18 @@ fn unusable_arguments_and_files_fail_with_one_line() {
     // Without --strict the row is skipped and reported; the take then has no target frame.
     let o = bin().args(["import", "qualisys"]).arg(&bad).args(["--target", "a,b,c", "--markers", "index=d"]).arg("--out").arg(d.join("y.dtrack")).output().unwrap();
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("no frame sees every target marker"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no frame sees every target marker (a, b, c)"), "{}", stderr(&o));
+    // Target markers at 1e308 in every frame (finite, but no place in a room): refused in one line
+    // naming them, nothing written.
+    let mut huge = String::from("MARKER_NAMES\ta\tb\tc\td\nFrame\tTime\ta X\ta Y\ta Z\tb X\tb Y\tb Z\tc X\tc Y\tc Z\td X\td Y\td Z\n");
+    for i in 1..=20 {
+        huge.push_str(&format!("{i}\t{}\t1e308\t1e308\t1e308\t1e308\t-1e308\t1e308\t1e308\t1e308\t-1e308\t10\t20\t30\n", i as f64 / 100.0));
+    }
+    let huge_path = d.join("huge.tsv");
+    std::fs::write(&huge_path, huge).unwrap();
+    let e = run(&["--target", "a,b,c", "--markers", "index=d"], &huge_path);
+    assert!(e.contains("the target markers a, b, c are seen together in 20 frames but never at usable positions"), "{e}");
+    assert!(!d.join("x.dtrack").exists(), "nothing written");
     std::fs::remove_dir_all(&d).unwrap();
 }
 
