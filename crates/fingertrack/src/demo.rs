@@ -8,7 +8,7 @@ use crate::live::{Pipeline, sleep_until};
 use crate::run::{ScenarioArgs, calibrate_frames_reporting, scenario};
 use crate::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
 use crate::signal::{StopFlag, stop_on_signals};
-use crate::viewer::Viewer;
+use crate::viewer::{Viewer, ViewerConfig};
 use crate::{CliError, Result};
 use clap::Args;
 use fingertrack_core::Finger;
@@ -45,6 +45,11 @@ pub struct DemoArgs {
     /// More outputs, as for `track` (e.g. udp:127.0.0.1:5000 to feed a DTrack client).
     #[arg(long = "output")]
     pub outputs: Vec<String>,
+    /// A web origin besides the viewer page's own allowed to open its WebSocket, e.g.
+    /// http://mylab-pc:8080 when other machines use that name (repeatable). Without it only the
+    /// page itself, loaded from an IP address or localhost, can read the stream.
+    #[arg(long = "allow-origin")]
+    pub allow_origins: Vec<String>,
     /// Print the full calibration report (every step's fits per finger) instead of the short table.
     #[arg(long, short)]
     pub verbose: bool,
@@ -52,11 +57,12 @@ pub struct DemoArgs {
 
 /// Starts the demo's viewer: the port asked for, or 8080 falling back to a free port.
 fn start_viewer(a: &DemoArgs) -> Result<Viewer> {
+    let config = ViewerConfig::with_origins(&a.allow_origins)?;
     match a.port {
-        Some(port) => Viewer::start(SocketAddr::new(a.bind, port)),
-        None => Viewer::start(SocketAddr::new(a.bind, DEFAULT_PORT)).or_else(|e| {
+        Some(port) => Viewer::start_with(SocketAddr::new(a.bind, port), config),
+        None => Viewer::start_with(SocketAddr::new(a.bind, DEFAULT_PORT), config.clone()).or_else(|e| {
             eprintln!("{e}\nviewer: using a free port instead");
-            Viewer::start(SocketAddr::new(a.bind, 0))
+            Viewer::start_with(SocketAddr::new(a.bind, 0), config)
         }),
     }
 }
@@ -81,6 +87,8 @@ pub fn demo_options(given: &ScenarioArgs) -> ScenarioArgs {
 }
 
 pub fn demo(a: &DemoArgs) -> Result<()> {
+    // A wrong --allow-origin is an error at once, also where no viewer is served.
+    let viewer_config = ViewerConfig::with_origins(&a.allow_origins)?;
     let args = demo_options(&a.scenario);
     let s = scenario(&args)?;
     let mut specs = a.outputs.iter().map(|s| SinkSpec::parse(s)).collect::<Result<Vec<_>>>()?;
@@ -112,7 +120,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     }
     let tracker = Tracker::new(&device, &profile, TrackerSettings::default()).map_err(|e| CliError(e.to_string()))?;
     let delivery = if realtime { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };
-    let mut sinks = Sinks::open(&specs, 1, delivery)?;
+    let mut sinks = Sinks::open_with(&specs, 1, delivery, &viewer_config)?;
     sinks.set_openxr(&profile, fingertrack_core::openxr::RoomAxes::ZUp, false);
     sinks.describe_hands(&device, device.frame_rate_hz.or(Some(s.rate_hz)))?;
     if let Some(v) = viewer {

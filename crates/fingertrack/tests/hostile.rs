@@ -263,6 +263,49 @@ fn foreign_origins_hosts_methods_and_versions_are_refused() {
     assert!(out.contains("refused by the HTTP, Host or Origin rules") || out.contains("rejected"), "{out}");
 }
 
+/// `demo --allow-origin` admits that origin (and its host) to the viewer like `track` does, and
+/// still refuses foreign ones; a malformed value is an argument error.
+#[test]
+fn the_demo_viewer_takes_allow_origin() {
+    let o = bin().args(["demo", "--fast", "--duration", "1", "--allow-origin", "mylab-pc:8080"]).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("--allow-origin \"mylab-pc:8080\": expected an origin such as http://mylab-pc:8080"), "{e}");
+
+    let d = support::tmpdir("hostile", "demo-origin");
+    let (mut child, lines) = support::spawn(
+        bin().args(["demo", "--duration", "3", "--port", "0", "--allow-origin", "http://mylab-pc:8080", "--out"]).arg(&d).stdout(Stdio::null()),
+    );
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut seen = Vec::new();
+    let url = loop {
+        assert!(Instant::now() < deadline, "no viewer address: {seen:?}");
+        if let Ok(line) = lines.recv_timeout(Duration::from_millis(200)) {
+            if line.contains("fingertrack demo: open http://") {
+                break line;
+            }
+            seen.push(line);
+        }
+    };
+    let port: u16 = url.split("127.0.0.1:").nth(1).unwrap().split('/').next().unwrap().parse().unwrap();
+    let addr = SocketAddr::from(([127, 0, 0, 1], port));
+    let upgrade = |host: &str, origin: &str| {
+        raw(
+            addr,
+            format!(
+                "GET /ws HTTP/1.1\r\nHost: {host}\r\nOrigin: {origin}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n"
+            )
+            .as_bytes(),
+        )
+    };
+    assert_eq!(status_of(&upgrade("mylab-pc:8080", "http://mylab-pc:8080")), 101);
+    assert_eq!(status_of(&upgrade(&addr.to_string(), "http://mylab-pc:8080")), 101);
+    assert_eq!(status_of(&upgrade(&addr.to_string(), "http://evil.example")), 403);
+    assert_eq!(status_of(&upgrade("evil.example:8080", "http://evil.example:8080")), 403);
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+}
+
 /// Threads of a process (Linux /proc), or None elsewhere.
 fn threads(pid: u32) -> Option<usize> {
     std::fs::read_dir(format!("/proc/{pid}/task")).ok().map(|d| d.count())
