@@ -558,3 +558,24 @@ impl Converter {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Placeholder coordinates (1e308, whose sums overflow) and non-finite ones define no target;
+    /// a real triangle does, keeping its side lengths (30, 40, 50 mm).
+    #[test]
+    fn target_frames_at_unusable_coordinates_are_refused() {
+        let mut est = TargetGeometryEstimator::new(3);
+        let huge = [DVec3::splat(1e308), DVec3::new(1e308, -1e308, 1e308), DVec3::new(1e308, 1e308, -1e308)];
+        assert!(!est.add(&huge));
+        assert!(!est.add(&[DVec3::ZERO, DVec3::new(f64::NAN, 0.0, 0.0), DVec3::Y]));
+        assert!(est.estimate().is_err());
+        assert!(est.add(&[DVec3::ZERO, DVec3::new(30.0, 0.0, 0.0), DVec3::new(0.0, 40.0, 0.0)]));
+        let g = est.estimate().unwrap();
+        assert!(g.local.iter().all(|p| p.is_finite()));
+        assert!((g.local[0].distance(g.local[1]) - 30.0).abs() < 1e-9);
+        assert!((g.local[1].distance(g.local[2]) - 50.0).abs() < 1e-9);
+    }
+}
