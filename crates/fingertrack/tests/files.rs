@@ -11,10 +11,7 @@ use support::bin;
 
 fn prepare(name: &str) -> PathBuf {
     let d = support::tmpdir("files", name);
-    let o = bin().args(["simulate", "--out"]).arg(&d).args(["--seed", "3", "--duration", "2", "--slots", "passive"]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = calibrate(&d, &d.join("calib.dtrack"), &d.join("profile.toml"));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    support::simulated_session(&d, 3, 2.0);
     d
 }
 

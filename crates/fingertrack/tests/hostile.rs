@@ -4,7 +4,7 @@
 //! tracking goes on, every datagram is tracked and Ctrl-C still ends the run within 1 s with the
 //! summary.
 
-use std::io::{BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
@@ -12,33 +12,13 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 mod support;
-use support::{bin, free_udp_port, sigint};
+use support::{bin, datagrams, free_udp_port, sigint};
 
 /// simulate + calibrate once per test into its own directory (passive markers, 3 s).
 fn prepare(name: &str) -> PathBuf {
     let d = support::tmpdir("hostile", name);
-    let o = bin().args(["simulate", "--out"]).arg(&d).args(["--seed", "5", "--duration", "3", "--slots", "passive"]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = bin()
-        .args(["calibrate", "--device"])
-        .arg(d.join("device.toml"))
-        .arg("--input")
-        .arg(d.join("calib.dtrack"))
-        .arg("--out")
-        .arg(d.join("profile.toml"))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    support::simulated_session(&d, 5, 3.0);
     d
-}
-
-fn datagrams(path: &Path) -> Vec<Vec<u8>> {
-    let mut r = fingertrack_dtrack::RecordingReader::new(BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut out = Vec::new();
-    while let Some(d) = r.next_datagram().unwrap() {
-        out.push(d.to_vec());
-    }
-    out
 }
 
 struct Run {

@@ -8,8 +8,8 @@ use fingertrack::viewer::{Viewer, ViewerConfig};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::output::write_jsonl;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
-use fingertrack_dtrack::{RecordingReader, parse_gl_datagram};
-use std::io::{BufReader, Read, Write};
+use fingertrack_dtrack::parse_gl_datagram;
+use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -17,7 +17,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 mod support;
-use support::{bin, free_udp_port, sigint};
+use support::{bin, datagrams, free_udp_port, sigint};
 
 fn tmpdir(name: &str) -> PathBuf {
     support::tmpdir("live", name)
@@ -30,27 +30,7 @@ fn spawn(cmd: &mut Command) -> (Child, mpsc::Receiver<String>) {
 
 /// simulate + calibrate into `d` (passive markers, 3 s of free motion).
 fn prepare(d: &Path) {
-    let o = bin().args(["simulate", "--out"]).arg(d).args(["--seed", "5", "--duration", "3", "--slots", "passive"]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = bin()
-        .args(["calibrate", "--device"])
-        .arg(d.join("device.toml"))
-        .arg("--input")
-        .arg(d.join("calib.dtrack"))
-        .arg("--out")
-        .arg(d.join("profile.toml"))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
-
-fn datagrams(path: &Path) -> Vec<Vec<u8>> {
-    let mut r = RecordingReader::new(BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut out = Vec::new();
-    while let Some(d) = r.next_datagram().unwrap() {
-        out.push(d.to_vec());
-    }
-    out
+    support::simulated_session(d, 5, 3.0);
 }
 
 /// Waits for a stderr line containing `what`; returns it and every line before.

@@ -11,20 +11,10 @@ mod natnet_server;
 mod qtm_server;
 mod support;
 
-use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
+use fingertrack_dtrack::{Frame, parse_datagram};
 use qtm_server::{QtmFrame, Script};
-use std::io::BufReader;
 use std::path::Path;
-use support::{bin, tmpdir};
-
-fn datagrams(path: &Path) -> Vec<Vec<u8>> {
-    let mut r = RecordingReader::new(BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut out = Vec::new();
-    while let Some(d) = r.next_datagram().unwrap() {
-        out.push(d.to_vec());
-    }
-    out
-}
+use support::{bin, datagrams, tmpdir};
 
 fn frames(path: &Path) -> Vec<Frame> {
     datagrams(path)

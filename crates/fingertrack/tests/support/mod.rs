@@ -1,10 +1,11 @@
 //! Helpers shared by the tests that run the `fingertrack` binary against loopback UDP
-//! (`live.rs`, `calibrate_live.rs`). Each test file uses only some of them.
+//! (`live.rs`, `calibrate_live.rs`, `hostile.rs`, `files.rs`, `mocap_input.rs`). Each test file
+//! uses only some of them.
 #![allow(dead_code)]
 
 use std::io::{BufRead, BufReader};
 use std::net::UdpSocket;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 
@@ -46,4 +47,36 @@ pub fn spawn(cmd: &mut Command) -> (Child, mpsc::Receiver<String>) {
 pub fn sigint(child: &Child) {
     // SAFETY: sending a signal to our own child process.
     assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
+}
+
+/// `fingertrack simulate` (passive markers, `duration_s` of tracking) and `fingertrack calibrate`
+/// into `d`: device.toml, calib.dtrack, track.dtrack, truth.jsonl and profile.toml.
+pub fn simulated_session(d: &Path, seed: u64, duration_s: f64) {
+    let o = bin()
+        .args(["simulate", "--out"])
+        .arg(d)
+        .args(["--seed", &seed.to_string(), "--duration", &duration_s.to_string(), "--slots", "passive"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = bin()
+        .args(["calibrate", "--device"])
+        .arg(d.join("device.toml"))
+        .arg("--input")
+        .arg(d.join("calib.dtrack"))
+        .arg("--out")
+        .arg(d.join("profile.toml"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// The datagrams of a recording, in order.
+pub fn datagrams(path: &Path) -> Vec<Vec<u8>> {
+    let mut r = fingertrack_dtrack::RecordingReader::new(BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut out = Vec::new();
+    while let Some(d) = r.next_datagram().unwrap() {
+        out.push(d.to_vec());
+    }
+    out
 }
