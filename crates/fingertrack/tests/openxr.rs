@@ -292,7 +292,9 @@ fn viewer_gets_the_openxr_objects_on_request() {
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
     let profile = calibrate_frames(&device, &sim.calibration).unwrap();
     let mut tracker = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
-    let mut sinks = Sinks::open(&[SinkSpec::Viewer("127.0.0.1:0".parse().unwrap())], 1, Delivery::Live { queue_frames: 256 }).unwrap();
+    // Every message forwarded (no display-rate coalescing), so that each frame can be compared.
+    let every = fingertrack::viewer::ViewerConfig { display_rate_hz: 0.0, ..fingertrack::viewer::ViewerConfig::default() };
+    let mut sinks = Sinks::open_with(&[SinkSpec::Viewer("127.0.0.1:0".parse().unwrap())], 1, Delivery::Live { queue_frames: 256 }, &every).unwrap();
     sinks.set_openxr(&profile, RoomAxes::ZUp, true);
     let addr = sinks.viewers()[0].local_addr();
     let (mut ws, _) = tungstenite::connect(format!("ws://{addr}/ws")).unwrap();
