@@ -21,9 +21,9 @@ use crate::anatomy::{Finger, MarkerSite, Side};
 use crate::assign::Assigner;
 use crate::contact::{ContactLimits, ContactStep, calibrate_contact};
 use crate::coupling::Coupling;
-use crate::device::HandDevice;
+use crate::device::{DeviceConfig, HandDevice};
 use crate::long_finger::{LongFingerGeometry, fibonacci_lengths};
-use crate::profile::{FitQuality, HandProfile, LongFingerProfile, ThumbProfile};
+use crate::profile::{FitQuality, HandProfile, LongFingerProfile, Profile, ThumbProfile};
 use crate::rigid::RigidTransform;
 use crate::thumb::ThumbGeometry;
 use fingertrack_dtrack::Frame;
@@ -992,6 +992,35 @@ pub fn calibrate<'a>(hand: &HandDevice, frames: impl IntoIterator<Item = &'a Fra
         c.add_frame(f);
     }
     c.finish()
+}
+
+/// A hand of the device that could not be calibrated.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HandCalibrationError {
+    /// The device hand's name.
+    pub hand: String,
+    pub error: CalibrationError,
+}
+
+impl fmt::Display for HandCalibrationError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "hand {:?}: {}", self.hand, self.error)
+    }
+}
+
+impl std::error::Error for HandCalibrationError {}
+
+/// Calibrates every hand of the device from the same frames: the profile (hands in device order)
+/// and each hand's report.
+pub fn calibrate_device(device: &DeviceConfig, frames: &[Frame]) -> Result<(Profile, Vec<CalibrationReport>), HandCalibrationError> {
+    let mut hands = Vec::with_capacity(device.hands.len());
+    let mut reports = Vec::with_capacity(device.hands.len());
+    for hand in &device.hands {
+        let (profile, report) = calibrate(hand, frames).map_err(|error| HandCalibrationError { hand: hand.name.clone(), error })?;
+        hands.push(profile);
+        reports.push(report);
+    }
+    Ok((Profile { hands }, reports))
 }
 
 #[cfg(test)]

@@ -328,6 +328,47 @@ fn validate_hand(i: usize, h: RawHand) -> Result<HandDevice, DeviceError> {
     Ok(HandDevice { name: h.name, side, target, fingers, tip_offset_mm, thumb_nail_mm, slots, slot_phase, rigid_body: h.rigid_body, labelled_markers })
 }
 
+/// Why a slot schedule written as text could not be read ([`parse_slot_schedule`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum SlotScheduleError {
+    /// A name that is not a marker site.
+    UnknownMarker(String),
+    /// A slot that lights no marker.
+    EmptySlot,
+}
+
+impl fmt::Display for SlotScheduleError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SlotScheduleError::UnknownMarker(name) => write!(f, "unknown marker {name:?}"),
+            SlotScheduleError::EmptySlot => f.write_str("empty slot"),
+        }
+    }
+}
+
+impl std::error::Error for SlotScheduleError {}
+
+/// Reads a slot schedule written on one line: slots separated by `;`, the marker sites of a slot
+/// by `,` (`"thumb_tip,thumb_nail;index,middle;ring,little"`), or `passive` for one slot holding
+/// every marker site.
+pub fn parse_slot_schedule(s: &str) -> Result<Vec<Vec<MarkerSite>>, SlotScheduleError> {
+    if s == "passive" {
+        return Ok(vec![MarkerSite::ALL.to_vec()]);
+    }
+    let mut slots = Vec::new();
+    for slot in s.split(';') {
+        let mut v = Vec::new();
+        for name in slot.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+            v.push(MarkerSite::from_name(name).ok_or_else(|| SlotScheduleError::UnknownMarker(name.to_string()))?);
+        }
+        if v.is_empty() {
+            return Err(SlotScheduleError::EmptySlot);
+        }
+        slots.push(v);
+    }
+    Ok(slots)
+}
+
 /// The markers a finger needs in the schedule: its tip marker. The thumb's nail marker is
 /// optional: without it the thumb's tip marker is identified and counted, but the thumb cannot
 /// be calibrated or solved (its kinematics need both markers), so it is reported `lost`.

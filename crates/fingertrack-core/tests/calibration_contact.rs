@@ -5,15 +5,15 @@
 //! calibrator finds the step by itself, fits every offset and radius, and the profile carries them
 //! into the JSONL tip and the `gl` radius.
 
-use fingertrack::accuracy::Accuracy;
-use fingertrack::run::{calibrate_frames, parse_slots};
+use fingertrack_eval::accuracy::Accuracy;
+use fingertrack_core::calibrate::calibrate_device;
+use fingertrack_core::device::parse_slot_schedule;
 use fingertrack_core::calibrate::calibrate as core_calibrate;
 use fingertrack_core::contact::ContactStep;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::Finger;
 use fingertrack_sim::{HandKind, Realism, Scenario, Simulation, simulate};
-use std::process::Command;
 
 const ONE_PER_SLOT: &str = "thumb_tip;thumb_nail;index;middle;ring;little";
 const CONTACT_S: f64 = 27.0;
@@ -25,14 +25,14 @@ fn scenario_of(seed: u64, contact_s: f64, realism: Realism) -> Scenario {
         rate_hz: 60.0,
         tracking_s: 12.0,
         calibration_contact_s: contact_s,
-        slots: parse_slots(ONE_PER_SLOT).unwrap(),
+        slots: parse_slot_schedule(ONE_PER_SLOT).unwrap(),
         ..Scenario::default()
     }
 }
 
 fn calibrate(sim: &Simulation) -> (DeviceConfig, Profile) {
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
-    let profile = calibrate_frames(&device, &sim.calibration).expect("calibration succeeds");
+    let profile = calibrate_device(&device, &sim.calibration).expect("calibration succeeds").0;
     (device, profile)
 }
 
@@ -159,7 +159,7 @@ fn recordings_without_the_step_never_show_one() {
             (HandKind::Realistic(Realism::STRAPPED), false, 5.0, false, 3.0),
             (HandKind::Model, true, 0.0, true, 14.0),
         ] {
-            let mut s = Scenario { seed, hand, rate_hz: 60.0, tracking_s: 0.2, calibration_s, calibration_thumb_bend_s: bend, room_motion: !still, slots: parse_slots(ONE_PER_SLOT).unwrap(), ..Scenario::default() };
+            let mut s = Scenario { seed, hand, rate_hz: 60.0, tracking_s: 0.2, calibration_s, calibration_thumb_bend_s: bend, room_motion: !still, slots: parse_slot_schedule(ONE_PER_SLOT).unwrap(), ..Scenario::default() };
             if passive {
                 s = s.passive();
             }
@@ -172,47 +172,4 @@ fn recordings_without_the_step_never_show_one() {
         }
     }
     assert!(checked >= 28, "{checked} calibrations checked");
-}
-
-/// Through the command line: `simulate --hand realistic-strapped --calibration-contact-s`,
-/// `calibrate`, `track --output out.dtrack`; every `gl` finger's radius is the calibrated one
-/// (read from the written profile), not the default.
-#[test]
-fn gl_radius_is_the_calibrated_radius() {
-    let dir = std::env::temp_dir().join(format!("fingertrack-test-{}-contact-gl", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let bin = env!("CARGO_BIN_EXE_fingertrack");
-    let run = |args: &[&str]| {
-        let o = Command::new(bin).args(args).output().unwrap();
-        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
-        String::from_utf8_lossy(&o.stderr).into_owned()
-    };
-    let d = |f: &str| dir.join(f).to_string_lossy().into_owned();
-    run(&["simulate", "--out", &d(""), "--seed", "46", "--hand", "realistic-strapped", "--rate", "60", "--duration", "2", "--calibration-contact-s", "27", "--slots", ONE_PER_SLOT]);
-    let log = run(&["calibrate", "--verbose", "--device", &d("device.toml"), "--input", &d("calib.dtrack"), "--out", &d("profile.toml")]);
-    assert!(log.contains("contact: frames"), "{log}");
-    run(&["track", "--device", &d("device.toml"), "--profile", &d("profile.toml"), "--input", &d("track.dtrack"), "--output", &d("out.dtrack")]);
-    let profile = Profile::from_toml_str(&std::fs::read_to_string(d("profile.toml")).unwrap()).unwrap();
-    let radii: Vec<f64> = Finger::ALL.iter().map(|f| tip_of(&profile, *f).1).collect();
-    assert!(Finger::ALL.iter().zip(&radii).any(|(f, r)| *r != f.default_tip_radius_mm()), "{radii:?}");
-    let bytes = std::fs::read(d("out.dtrack")).unwrap();
-    let mut reader = fingertrack_dtrack::RecordingReader::new(std::io::BufReader::new(&bytes[..]));
-    let mut seen = 0;
-    while let Some(dg) = reader.next_datagram().unwrap() {
-        let gl = fingertrack_dtrack::parse_gl_datagram(dg).unwrap();
-        for hand in &gl.hands {
-            for (k, finger) in hand.fingers.iter().take(hand.wire_finger_count()).enumerate() {
-                if finger.radius == 0.0 {
-                    // A finger without joints in this frame (not yet acquired) is written as zeros.
-                    continue;
-                }
-                // Written with a fixed number of decimals.
-                assert!((finger.radius - radii[k]).abs() < 1e-3, "gl radius {} vs profile {}", finger.radius, radii[k]);
-                seen += 1;
-            }
-        }
-    }
-    assert!(seen > 100, "{seen} gl fingers");
-    let _ = std::fs::remove_dir_all(&dir);
 }

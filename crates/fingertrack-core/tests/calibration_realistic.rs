@@ -2,8 +2,9 @@
 //! its calibration arc, checked against the simulator's true hinges, and the tracking error with
 //! the per-finger planes against the same profile with the paper's one common up vector.
 
-use fingertrack::accuracy::Accuracy;
-use fingertrack::run::{calibrate_frames, parse_slots};
+use fingertrack_eval::accuracy::Accuracy;
+use fingertrack_core::calibrate::calibrate_device;
+use fingertrack_core::device::parse_slot_schedule;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry};
 use fingertrack_core::profile::Profile;
@@ -13,12 +14,12 @@ use glam::DVec3;
 const ONE_PER_SLOT: &str = "thumb_tip;thumb_nail;index;middle;ring;little";
 
 fn scenario(seed: u64, hand: HandKind) -> Scenario {
-    Scenario { seed, hand, rate_hz: 60.0, tracking_s: 12.0, slots: parse_slots(ONE_PER_SLOT).unwrap(), ..Scenario::default() }
+    Scenario { seed, hand, rate_hz: 60.0, tracking_s: 12.0, slots: parse_slot_schedule(ONE_PER_SLOT).unwrap(), ..Scenario::default() }
 }
 
 fn calibrate(sim: &Simulation) -> (DeviceConfig, Profile) {
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
-    let profile = calibrate_frames(&device, &sim.calibration).expect("calibration succeeds on a simulated realistic hand");
+    let profile = calibrate_device(&device, &sim.calibration).expect("calibration succeeds on a simulated realistic hand").0;
     (device, profile)
 }
 

@@ -6,8 +6,8 @@
 //! the same recording without faults (passive markers; 1.6× with three time slots). Two hands in
 //! one stream never exchange points.
 
-use fingertrack::accuracy::Accuracy;
-use fingertrack::run::parse_slots;
+use fingertrack_eval::accuracy::Accuracy;
+use fingertrack_core::device::parse_slot_schedule;
 use fingertrack_core::calibrate::calibrate;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::output::write_jsonl;
@@ -95,7 +95,7 @@ fn run(tag: &str, sim: &Simulation, device: &DeviceConfig, profile: &Profile) ->
 }
 
 fn scenario(seed: u64, routine: Routine, slots: &str, faults: Faults) -> Scenario {
-    Scenario { seed, routine, rate_hz: 60.0, tracking_s: 24.0, slots: parse_slots(slots).unwrap(), faults, ..Scenario::default() }
+    Scenario { seed, routine, rate_hz: 60.0, tracking_s: 24.0, slots: parse_slot_schedule(slots).unwrap(), faults, ..Scenario::default() }
 }
 
 #[test]

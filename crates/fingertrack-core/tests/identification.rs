@@ -1,7 +1,8 @@
 //! Marker identification on simulated recordings: the slot phase lock, the start of a take
 //! without motion history, target loss.
 
-use fingertrack::run::{calibrate_frames, parse_slots};
+use fingertrack_core::calibrate::calibrate_device;
+use fingertrack_core::device::parse_slot_schedule;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::output::FingerState;
 use fingertrack_core::profile::Profile;
@@ -12,9 +13,9 @@ use fingertrack_sim::{Scenario, Simulation, simulate};
 const ONE_PER_SLOT: &str = "thumb_tip;thumb_nail;index;middle;ring;little";
 
 fn setup(seed: u64, slots: &str, slot_phase: u64) -> (Simulation, DeviceConfig, Profile) {
-    let sim = simulate(&Scenario { seed, rate_hz: 60.0, slots: parse_slots(slots).unwrap(), slot_phase, tracking_s: 10.0, ..Scenario::default() });
+    let sim = simulate(&Scenario { seed, rate_hz: 60.0, slots: parse_slot_schedule(slots).unwrap(), slot_phase, tracking_s: 10.0, ..Scenario::default() });
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
-    let profile = calibrate_frames(&device, &sim.calibration).expect("calibration");
+    let profile = calibrate_device(&device, &sim.calibration).expect("calibration").0;
     (sim, device, profile)
 }
 

@@ -7,8 +7,8 @@
 //! point now takes an uncontested point within a wide gate (centred on the motion model's and the
 //! synergy's blend), while markers that could claim the same point keep their tight gates.
 
-use fingertrack::accuracy::Accuracy;
-use fingertrack::run::calibrate_frames;
+use fingertrack_eval::accuracy::Accuracy;
+use fingertrack_core::calibrate::calibrate_device;
 use fingertrack_core::Finger;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
@@ -45,7 +45,7 @@ struct Run {
 
 fn run(sim: &Simulation) -> Run {
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
-    let profile: Profile = calibrate_frames(&device, &sim.calibration).expect("calibration succeeds");
+    let profile: Profile = calibrate_device(&device, &sim.calibration).expect("calibration succeeds").0;
     let mut tracker = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
     let mut result = tracker.new_result();
     let mut acc = Accuracy::default();

@@ -1,8 +1,9 @@
 //! End to end on simulated model-conforming hands: calibration accuracy, tracking accuracy per
 //! time-slot schedule, and the `gl` output rebuilt by the clients' rule.
 
-use fingertrack::accuracy::Accuracy;
-use fingertrack::run::{calibrate_frames, parse_slots};
+use fingertrack_eval::accuracy::Accuracy;
+use fingertrack_core::calibrate::calibrate_device;
+use fingertrack_core::device::parse_slot_schedule;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::gl::{gl_hand, rebuild_finger};
 use fingertrack_core::output::FingerState;
@@ -14,12 +15,12 @@ use fingertrack_sim::{Scenario, Simulation, simulate};
 use glam::{DMat3, DVec3};
 
 fn scenario(seed: u64, slots: &str, side: Side) -> Scenario {
-    Scenario { seed, side, rate_hz: 60.0, slots: parse_slots(slots).unwrap(), ..Scenario::default() }
+    Scenario { seed, side, rate_hz: 60.0, slots: parse_slot_schedule(slots).unwrap(), ..Scenario::default() }
 }
 
 fn calibrate(sim: &Simulation) -> (DeviceConfig, Profile) {
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
-    let profile = calibrate_frames(&device, &sim.calibration).expect("calibration succeeds on a simulated sprawl");
+    let profile = calibrate_device(&device, &sim.calibration).expect("calibration succeeds on a simulated sprawl").0;
     (device, profile)
 }
 
@@ -194,13 +195,13 @@ fn calibration_failures_say_what_to_repeat() {
     let sim = simulate(&scenario(31, PASSIVE, Side::Right));
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
     // Too few frames: too few samples.
-    let e = calibrate_frames(&device, &sim.calibration[..20]).unwrap_err().0;
+    let e = calibrate_device(&device, &sim.calibration[..20]).unwrap_err().to_string();
     assert!(e.contains("samples") && e.contains("repeat"), "{e}");
     // A short piece of the sprawl: the fingers move through a small arc only.
-    let e = calibrate_frames(&device, &sim.calibration[..40]).unwrap_err().0;
+    let e = calibrate_device(&device, &sim.calibration[..40]).unwrap_err().to_string();
     assert!(e.contains("moved through only") && e.contains("further up and down"), "{e}");
     // The target never seen (wrong id in the device file).
     let other = DeviceConfig::from_toml_str(&sim.device_toml.replace("target = 0", "target = 5")).unwrap();
-    let e = calibrate_frames(&other, &sim.calibration).unwrap_err().0;
+    let e = calibrate_device(&other, &sim.calibration).unwrap_err().to_string();
     assert!(e.contains("never seen") && e.contains("target"), "{e}");
 }

@@ -5,8 +5,8 @@
 //! fingers only); the 110° curl and the DIP limit were chosen on
 //! them (seeds 43–48) and checked on seeds 51–62, see docs/method.md.
 
-use fingertrack::accuracy::Accuracy;
-use fingertrack::run::parse_slots;
+use fingertrack_eval::accuracy::Accuracy;
+use fingertrack_core::device::parse_slot_schedule;
 use fingertrack_core::calibrate::{ProportionStep, calibrate};
 use fingertrack_core::coupling::Coupling;
 use fingertrack_core::device::DeviceConfig;
@@ -20,7 +20,7 @@ const ONE_PER_SLOT: &str = "thumb_tip;thumb_nail;index;middle;ring;little";
 const CURL_S: f64 = 40.0;
 
 fn scenario(seed: u64, hand: HandKind, passive: bool) -> Scenario {
-    let s = Scenario { seed, hand, tracking_s: 12.0, slots: parse_slots(ONE_PER_SLOT).unwrap(), ..Scenario::default() };
+    let s = Scenario { seed, hand, tracking_s: 12.0, slots: parse_slot_schedule(ONE_PER_SLOT).unwrap(), ..Scenario::default() };
     if passive { s.passive() } else { s }
 }
 

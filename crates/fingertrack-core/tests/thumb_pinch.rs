@@ -12,8 +12,8 @@
 //! gap), predicted on their arc about the CMC, and a measured marker's innovation turns its
 //! predicted partner.
 
-use fingertrack::accuracy::Accuracy;
-use fingertrack::run::calibrate_frames;
+use fingertrack_eval::accuracy::Accuracy;
+use fingertrack_core::calibrate::calibrate_device;
 use fingertrack_core::{Finger, MarkerSite};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
@@ -38,7 +38,7 @@ fn session(seed: u64, thumb_bend_s: f64) -> Scenario {
 /// the RMS and largest error (degrees) of its IP flexion angle over the frames with an estimate.
 fn track(sim: &Simulation) -> (f64, f64, f64) {
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
-    let profile: Profile = calibrate_frames(&device, &sim.calibration).expect("calibration succeeds");
+    let profile: Profile = calibrate_device(&device, &sim.calibration).expect("calibration succeeds").0;
     let mut tracker = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
     let mut result = tracker.new_result();
     let mut acc = Accuracy::default();
@@ -91,7 +91,7 @@ fn the_thumb_does_not_flip_in_fast_pinches_with_slotted_markers() {
 /// marker, and the frames the thumb was lost.
 fn thumb_gate_run(sim: &Simulation) -> (f64, u64, u64, u64) {
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
-    let profile: Profile = calibrate_frames(&device, &sim.calibration).expect("calibration succeeds");
+    let profile: Profile = calibrate_device(&device, &sim.calibration).expect("calibration succeeds").0;
     let mut tracker = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
     let mut result = tracker.new_result();
     let mut acc = Accuracy::default();

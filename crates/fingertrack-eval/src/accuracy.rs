@@ -1,5 +1,5 @@
-//! Joint position errors of tracking results against ground truth (same JSONL schema), for the
-//! demo's report and the end-to-end tests. The full evaluator is `fingertrack eval` (later).
+//! Joint position errors of tracking results against ground truth (the same `FrameResult`s), for
+//! the demo's report and the end-to-end tests. The full evaluator is [`crate::evaluate`].
 
 use fingertrack_core::Finger;
 use fingertrack_core::device::DeviceConfig;

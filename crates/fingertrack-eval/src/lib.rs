@@ -18,12 +18,15 @@
 //!   (each deviation of a realistic hand removed in turn, or the truth put into the profile).
 //! - [`real_motion`]: the tracker on real recorded motion (the Leap Motion takes), with the
 //!   profile made from their skeletons.
+//! - [`accuracy`]: joint RMS errors of a result against the truth of the same frames, accumulated
+//!   in process (the demo's report and the accuracy tests of `fingertrack-core`).
 //! - [`steps`]: the paper's calibration motion against every optional calibration step, on the
 //!   same hands and the same tracked frames (the comparison and both budgets).
 //!
 //! Everything the tracker is judged by goes through the JSONL text: in-process runs write their
 //! results with the same writer as `fingertrack track` and read them back with [`jsonl`].
 
+pub mod accuracy;
 pub mod blind;
 pub mod budget;
 pub mod evaluate;

@@ -3,7 +3,7 @@
 //! parsed like any input), serve the viewer and report the error against the simulator's truth,
 //! live and at the end. `--fast` tracks as fast as possible without a viewer.
 
-use crate::accuracy::Accuracy;
+use fingertrack_eval::accuracy::Accuracy;
 use crate::live::{Pipeline, sleep_until};
 use crate::run::{ScenarioArgs, calibrate_frames_reporting, scenario};
 use crate::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};

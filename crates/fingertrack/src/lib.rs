@@ -10,16 +10,16 @@
 //!   latency percentiles, Ctrl-C.
 //! - [`paths`]: outputs never overwrite inputs; profiles replaced atomically.
 //! - [`mocap`]: live input from QTM (`qtm:HOST[:PORT]`) and NatNet servers, through `fingertrack-mocap`.
-//! - [`calibrate_live`]: `calibrate --live`, the guided calibration on a live stream.
-//! - [`run`]: the subcommands; `track`/`view` in [`track`], `demo` in [`demo`], `simulate` (and
-//!   the simulated session's options) in [`simulate`].
+//! - [`calibrate`]: `calibrate` from a recording; [`calibrate_live`]: `calibrate --live`, the
+//!   guided calibration on a live stream.
+//! - [`run`]: the command line and its dispatch; `track`/`view` in [`track`], `demo` in [`demo`],
+//!   `simulate` (and the simulated session's options) in [`simulate`].
 //! - [`settings`]: the tracker's command-line options.
 //! - [`import`]: the subcommand `import` (Qualisys TSV, C3D → DTrack recording).
 //! - [`eval`]: the subcommand `eval` (evaluator, report, the paper's figures, the suite; in `fingertrack-eval`).
 //! - [`export`]: the subcommand `export` (a result as a BVH hand skeleton, a CSV table or C3D points; the last two in [`flat`]).
-//! - [`accuracy`]: joint errors of a result against ground truth, for the demo and the tests.
 
-pub mod accuracy;
+pub mod calibrate;
 pub mod calibrate_live;
 pub mod demo;
 pub mod eval;

@@ -141,6 +141,18 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<Option<PathBuf>> {
     Ok(backup)
 }
 
+/// Reads a device file (docs/device.md); the error names the file.
+pub fn load_device(path: &Path) -> Result<fingertrack_core::device::DeviceConfig> {
+    let text = read_text_capped(path, "device file")?;
+    fingertrack_core::device::DeviceConfig::from_toml_str(&text).map_err(|e| CliError(format!("{}: {e}", path.display())))
+}
+
+/// Reads a profile (docs/profile.md); the error names the file.
+pub fn load_profile(path: &Path) -> Result<fingertrack_core::profile::Profile> {
+    let text = read_text_capped(path, "profile")?;
+    fingertrack_core::profile::Profile::from_toml_str(&text).map_err(|e| CliError(format!("{}: {e}", path.display())))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

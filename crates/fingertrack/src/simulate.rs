@@ -334,6 +334,15 @@ pub fn simulate(a: &SimulateArgs) -> Result<()> {
     Ok(())
 }
 
+/// Parses a `--slots` schedule ([`fingertrack_core::device::parse_slot_schedule`]).
+pub fn parse_slots(s: &str) -> Result<Vec<Vec<fingertrack_core::MarkerSite>>> {
+    use fingertrack_core::device::{SlotScheduleError, parse_slot_schedule};
+    parse_slot_schedule(s).map_err(|e| match e {
+        SlotScheduleError::UnknownMarker(_) => CliError(format!("--slots: {e}")),
+        SlotScheduleError::EmptySlot => CliError(format!("--slots {s:?}: {e}")),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -102,8 +102,8 @@ fn the_page_draws_what_the_jsonl_says() {
     }
     // About real time (60 Hz would be 2 s; 4 ms a frame keeps the test short), with the typed
     // messages the demo sends, carrying this run's real figures, so the screenshot shows a full page.
-    let mut total = fingertrack::accuracy::Accuracy::default();
-    let mut window = fingertrack::accuracy::Accuracy::default();
+    let mut total = fingertrack_eval::accuracy::Accuracy::default();
+    let mut window = fingertrack_eval::accuracy::Accuracy::default();
     let mut latency = fingertrack::latency::LatencyHistogram::default();
     for (i, ((r, f), truth)) in results.iter().zip(&sim.tracking).zip(&sim.truth).enumerate() {
         let t = Instant::now();
@@ -128,7 +128,7 @@ fn the_page_draws_what_the_jsonl_says() {
                 total.long_finger_rms().unwrap(),
                 total.thumb_rms().unwrap()
             ));
-            window = fingertrack::accuracy::Accuracy::default();
+            window = fingertrack_eval::accuracy::Accuracy::default();
         }
         std::thread::sleep(Duration::from_millis(4));
     }
