@@ -1,0 +1,176 @@
+//! Solving a finger: inverse kinematics from its measured or predicted markers, and the confidence of the result.
+
+use super::model::{HandModel, HandState};
+use super::predict::{marker_estimate, marker_estimate_by, synergy_blend, thumb_pivot, thumb_swing};
+use super::settings::{TrackStats, TrackerSettings};
+use crate::anatomy::{Finger, MarkerName};
+use crate::coupling::Coupling;
+use crate::long_finger;
+use crate::output::{FingerResult, FingerState};
+use crate::rigid::Rigid;
+use crate::thumb;
+use glam::{DMat3, DVec3};
+
+/// Confidence of a finger from the age of its markers (s) and the prediction horizon.
+fn age_confidence(ages: &[f64], horizon: f64) -> f64 {
+    let oldest = ages.iter().copied().fold(0.0, f64::max);
+    let newest = ages.iter().copied().fold(f64::INFINITY, f64::min);
+    if oldest == 0.0 {
+        1.0
+    } else if newest == 0.0 {
+        0.8
+    } else if horizon > 0.0 {
+        (0.8 * (1.0 - oldest / horizon)).clamp(0.05, 0.8)
+    } else {
+        0.05
+    }
+}
+
+/// Solves one finger from its current or predicted markers, in hand coordinates.
+pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger, now: f64, settings: &TrackerSettings, stats: &mut TrackStats) -> Option<FingerResult> {
+    let hand_coupling: Coupling = model.profile.coupling;
+    // Lost: no estimate in the JSONL (`has_joints` false: a frozen pose would be a wrong one),
+    // the last one kept in the other fields so that the `gl` output, which must carry every
+    // finger, holds it (with the hand's quality lowered by the zero confidence).
+    let lost = |h: &HandState| {
+        h.last_result[finger.index()].map(|mut r| {
+            r.state = FingerState::Lost;
+            r.confidence = 0.0;
+            r.has_joints = false;
+            r
+        })
+    };
+    match finger.long_index() {
+        Some(li) => {
+            let m = finger.tip_marker().index();
+            let lf = model.profile.long_fingers[model.long_index[li]?];
+            let coupling = lf.coupling_or(hand_coupling);
+            let Some((mut marker, age)) = marker_estimate(&mut h.markers[m], now, settings) else { return lost(h) };
+            if age > 0.0
+                && !settings.hold_last
+                && let Some((blend, _)) = synergy_blend(model, h, li, marker, now)
+            {
+                marker = blend;
+            }
+            let ambiguous = h.markers[m].ambiguous;
+            match long_finger::inverse(&lf.geometry, &coupling, marker, &mut h.long_state[li]) {
+                Ok(s) => {
+                    let p = s.pose;
+                    if age == 0.0 {
+                        let a = p.angles;
+                        h.angle_history[li].push(now, [a.mcp_flexion, a.mcp_abduction, a.pip, a.dip]);
+                    }
+                    let mut confidence = age_confidence(&[age], settings.lost_after_s);
+                    if ambiguous {
+                        confidence *= 0.5;
+                    }
+                    if s.flags.beyond_fold || s.flags.beyond_straight && s.relative_distance > 1.05 {
+                        confidence *= 0.5;
+                    }
+                    Some(FingerResult {
+                        finger,
+                        state: if age == 0.0 { FingerState::Measured } else { FingerState::Predicted },
+                        has_joints: true,
+                        joints: [p.mcp, p.pip, p.dip, p.tip],
+                        angles_deg: [
+                            p.angles.mcp_flexion.to_degrees(),
+                            p.angles.mcp_abduction.to_degrees(),
+                            p.angles.pip.to_degrees(),
+                            p.angles.dip.to_degrees(),
+                        ],
+                        lengths: lf.geometry.lengths,
+                        confidence,
+                        outer_frame: outer_frame(p.outer_direction, p.outer_palmar),
+                        tip_hand: p.tip,
+                        tip_radius: lf.tip_radius,
+                    })
+                }
+                Err(_) => held_after_failure(h, finger, stats),
+            }
+        }
+        None => {
+            let t = model.profile.thumb?;
+            let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
+            let (tip_pivot, nail_pivot) = (thumb_pivot(model, MarkerName::ThumbTip), thumb_pivot(model, MarkerName::ThumbNail));
+            let tip = marker_estimate_by(&mut h.markers[ti], tip_pivot, now, settings);
+            let nail = marker_estimate_by(&mut h.markers[ni], nail_pivot, now, settings);
+            let (Some((mut tip, tip_age)), Some((mut nail, nail_age))) = (tip, nail) else { return lost(h) };
+            // One marker measured, the other predicted (time slots): the measured one's innovation,
+            // read as a swing of the thumb about its base, turns the other's prediction too (both
+            // sit on the distal phalanx; six slots, tip RMS in the frame its partner is measured
+            // 3.0 → 2.4 mm).
+            if (tip_age > 0.0) != (nail_age > 0.0) && !settings.hold_last {
+                let cmc = t.geometry.cmc;
+                let (fresh, stale) = if tip_age > 0.0 { (ni, &mut tip) } else { (ti, &mut nail) };
+                if let Some(q) = thumb_swing(&h.markers[fresh], cmc, tip_age.max(nail_age)) {
+                    *stale = cmc + q * (*stale - cmc);
+                }
+            }
+            // The two markers sit on one phalanx at a fixed separation: a predicted marker is put
+            // back at that distance from the other (the measured one, or, both predicted, about
+            // their midpoint), so that two independent predictions cannot bend the thumb.
+            let sep = t.geometry.marker_separation();
+            let w = tip - nail;
+            if let Some(dir) = w.try_normalize()
+                && (tip_age > 0.0 || nail_age > 0.0)
+            {
+                match (tip_age > 0.0, nail_age > 0.0) {
+                    (true, false) => tip = nail + dir * sep,
+                    (false, true) => nail = tip - dir * sep,
+                    _ => {
+                        let mid = 0.5 * (tip + nail);
+                        tip = mid + dir * (0.5 * sep);
+                        nail = mid - dir * (0.5 * sep);
+                    }
+                }
+            }
+            let ambiguous = h.markers[ti].ambiguous || h.markers[ni].ambiguous;
+            match thumb::inverse(&t.geometry, tip, nail, &mut h.thumb_state) {
+                Ok(s) => {
+                    let p = s.pose;
+                    let mut confidence = age_confidence(&[tip_age, nail_age], settings.lost_after_s);
+                    if ambiguous {
+                        confidence *= 0.5;
+                    }
+                    if s.separation_error.abs() > 5.0 || s.flags.beyond_fold {
+                        confidence *= 0.5;
+                    }
+                    Some(FingerResult {
+                        finger,
+                        state: if tip_age == 0.0 || nail_age == 0.0 { FingerState::Measured } else { FingerState::Predicted },
+                        has_joints: true,
+                        joints: [p.cmc, p.mcp, p.ip, p.tip],
+                        angles_deg: [p.mcp_angle.to_degrees(), p.ip_angle.to_degrees(), 0.0, 0.0],
+                        lengths: t.geometry.lengths,
+                        confidence,
+                        outer_frame: outer_frame(p.outer_direction, -p.nail_direction),
+                        tip_hand: p.tip,
+                        tip_radius: t.tip_radius,
+                    })
+                }
+                Err(_) => held_after_failure(h, finger, stats),
+            }
+        }
+    }
+}
+
+/// After an IK failure the finger keeps its last estimate, as a low-confidence prediction.
+fn held_after_failure(h: &HandState, finger: Finger, stats: &mut TrackStats) -> Option<FingerResult> {
+    stats.ik_failures += 1;
+    h.last_result[finger.index()].map(|mut r| {
+        r.state = FingerState::Predicted;
+        r.confidence = 0.25;
+        r
+    })
+}
+
+/// Outer phalanx frame: x along the phalanx, z palmar (away from the nail), y = z × x.
+fn outer_frame(along: DVec3, palmar: DVec3) -> DMat3 {
+    DMat3::from_cols(along, palmar.cross(along), palmar)
+}
+
+pub(super) fn to_room(r: &mut FingerResult, hand_pose: &Rigid) {
+    for j in &mut r.joints {
+        *j = hand_pose.transform_point(*j);
+    }
+}
