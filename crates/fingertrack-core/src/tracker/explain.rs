@@ -5,6 +5,9 @@ use super::identify::row_cost;
 use super::settings::{PRIOR_GATE, PRIOR_PENALTY, UNASSIGNED_EXTRA};
 
 impl Tracker {
+    /// A readable account of the last frame's identification: every lit marker with its
+    /// prediction (hand coordinates) and its cost for every point in reach, and what it took.
+    /// For diagnosing a wrong identification; allocates.
     pub fn explain(&self) -> String {
         use std::fmt::Write as _;
         let (model, state) = (&self.model, &self.state);

@@ -1,9 +1,16 @@
 //! The per-frame tracker: identify → solve, for every hand of a device.
 //!
-//! [`Tracker`] holds the immutable calibrated profiles and the per-frame tracking state (marker
-//! motion tracks, bending planes, the slot phase lock), the way Pinocchio separates `Model` from
-//! `Data`. Each call to [`Tracker::process`] takes one parsed DTrack frame and fills a reused
-//! [`FrameResult`]; the hot path does not allocate once warm.
+//! [`Tracker`] holds a [`TrackerModel`] (device, calibrated profiles, settings and what is derived
+//! from them once, immutable) and the per-frame tracking state (marker motion tracks, bending
+//! planes, the slot phase lock), the way Pinocchio separates `Model` from `Data`: the per-frame
+//! path gets the model by shared reference only. Each call to [`Tracker::process`] takes one
+//! parsed DTrack frame and fills a reused [`FrameResult`]; the hot path does not allocate once warm.
+//!
+//! The modules, in the order a frame passes them: `model` (the model and the per-hand state),
+//! `grouping` (which hands can reach each point), `phase` (which slot the frame lights),
+//! `identify` (costs, gates, the joint assignment), `predict` (unmeasured markers), `solve`
+//! (inverse kinematics and confidence); `settings` holds the settings, the tuned constants and
+//! the counters, `explain` the diagnostic account.
 //!
 //! ## Identification
 //! 1. **Time.** The frame's time comes from `ts2`/`ts`, or from the frame counter at

@@ -63,9 +63,6 @@ impl AngleHistory {
     }
 }
 
-/// The synergy prediction takes over from the motion model between these ages (s) of a long
-/// finger's last measurement: fingers bend together, so over a long gap the other fingers'
-
 /// A long finger's marker reappeared at `z` after a gap: how far off were the motion model's
 /// and the synergy's predictions of it?
 pub(super) fn score_predictors(m: &HandModel, h: &mut HandState, marker: MarkerName, z: DVec3, now: f64, settings: &TrackerSettings) {
