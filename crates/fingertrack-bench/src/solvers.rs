@@ -247,7 +247,8 @@ pub struct FabrikSolver {
     failures: u64,
 }
 
-/// Tolerance (mm) and iteration cap of the FABRIK peer.
+/// Tolerance (mm) and iteration cap of the FABRIK peer: 0.01 mm is far below marker noise, so the
+/// peer is timed at an accuracy no user would notice; the cap bounds a pose that does not converge.
 pub const FABRIK_TOLERANCE_MM: f64 = 0.01;
 pub const FABRIK_MAX_ITERATIONS: u32 = 1000;
 

@@ -37,7 +37,8 @@ use fingertrack_dtrack::write_fixed;
 use glam::{DMat3, DVec3};
 
 /// A frame's fit of the hand pose worse than this (RMS of the anchors, mm) suggests the result
-/// was not tracked with this profile; such frames are counted.
+/// was not tracked with this profile; such frames are counted. 1 mm: a result fits its own profile
+/// to 0.001 mm (the JSONL's rounding), another hand's to 0.7–1.2 mm (docs/method.md "Constants").
 pub const POOR_FIT_MM: f64 = 1.0;
 
 /// Euler angles (radians) `(z, x, y)` with `m = Rz(z)·Rx(x)·Ry(y)`; x in [−π/2, π/2]. At the

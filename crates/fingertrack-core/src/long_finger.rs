@@ -15,7 +15,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-/// Littler's ratio φ of adjacent phalanges (docs/method.md "Anatomy").
+/// Littler's ratio φ of adjacent phalanges (published; docs/method.md "Constants").
 pub const PHI: f64 = 1.618_033_988_749_895;
 
 /// Splits a finger length L into proximal, middle, distal with proximal = φ·middle = φ²·distal.

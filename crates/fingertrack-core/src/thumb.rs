@@ -180,7 +180,8 @@ pub const IP_RANGE_DEG: (f64, f64) = (-25.0, 95.0);
 
 /// How far a solution's bending plane may be less plausible (degrees outside the range of motion
 /// plus mm beyond the links' reach) than its mirror image before the mirror image is taken instead
-/// of the sign-continuous plane.
+/// of the sign-continuous plane. 10 was chosen, not measured against other values (docs/method.md
+/// "Constants").
 pub const MIRROR_MARGIN: f64 = 10.0;
 
 /// How far (degrees) MCP and IP flexion fall outside the thumb's range of motion
