@@ -15,7 +15,6 @@ pub mod anatomy;
 pub mod assign;
 pub mod bvh;
 pub mod calibrate;
-pub mod contact;
 pub mod coupling;
 pub mod device;
 pub mod fit_check;
@@ -25,10 +24,19 @@ pub mod motion;
 pub mod openxr;
 pub mod output;
 pub mod profile;
-pub mod proportions;
 pub mod rigid;
 pub mod thumb;
 pub mod tracker;
+
+/// Phalanx proportions and per-finger DIP/PIP coupling: the tip hold and the curl of the
+/// calibration (their modules live in [`calibrate`]).
+pub mod proportions {
+    pub use crate::calibrate::props::*;
+}
+/// The contact calibration: tip presses and pinches (their modules live in [`calibrate`]).
+pub mod contact {
+    pub use crate::calibrate::contact::*;
+}
 
 pub use anatomy::{Finger, MarkerName, Side};
 pub use coupling::{Coupling, CouplingLaw};

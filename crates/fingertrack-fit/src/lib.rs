@@ -55,15 +55,22 @@
 use glam::{DMat3, DQuat, DVec3};
 
 mod circle;
+mod dense;
 mod linalg;
 mod lm;
+mod uncertainty;
 mod plane;
 mod rigid;
 mod sphere;
 
 #[cfg(test)]
+mod dense_tests;
+#[cfg(test)]
 mod tests;
 
+pub use dense::{PIVOT_TOLERANCE, invert, is_zero_pivot, invert_rows, median, normal_equations, solve};
+pub use lm::{minimize, minimize_bounded};
+pub use uncertainty::{circle_centre_sd, plane_normal_sd, sphere_centre_sd};
 pub use circle::{Circle2, Circle3, arc_coverage_deg, fit_circle_2d, fit_circle_3d};
 pub use plane::{CommonPerpendicular, Plane, common_perpendicular, fit_plane};
 pub use rigid::{RigidFit, fit_rigid};

@@ -481,7 +481,7 @@ pub fn solve_thumb(hand: &SimHand, rest: &ThumbConfiguration, goal: &ThumbGoal) 
                 for (k, row) in a.iter_mut().enumerate() {
                     row[k] += lambda * (row[k] + 1e-9);
                 }
-                let Some(step) = solve_linear(a, jtr.map(|v| -v)) else { break };
+                let Some(step) = fingertrack_fit::solve(a, jtr.map(|v| -v)) else { break };
                 let mut xn = x;
                 for k in 0..N {
                     xn[k] += step[k];
@@ -528,32 +528,6 @@ fn thumb_residual(hand: &SimHand, rest: &ThumbConfiguration, goal: &ThumbGoal, k
     let d = (p.tip_marker - goal.partner_marker).length();
     let band = (goal.marker_band_mm.0 - d).max(0.0) + (d - goal.marker_band_mm.1).max(0.0);
     [e.x, e.y, e.z, v.x, v.y, v.z, a.x, a.y, a.z, o.x, o.y, o.z, band * 3.0]
-}
-
-/// Solves the small dense system a·x = b by Gaussian elimination with partial pivoting.
-fn solve_linear<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> Option<[f64; N]> {
-    for col in 0..N {
-        let pivot = (col..N).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
-        if a[pivot][col].abs() < 1e-300 {
-            return None;
-        }
-        a.swap(col, pivot);
-        b.swap(col, pivot);
-        let pivot_row = a[col];
-        for row in col + 1..N {
-            let f = a[row][col] / pivot_row[col];
-            for (x, p) in a[row][col..].iter_mut().zip(&pivot_row[col..]) {
-                *x -= f * p;
-            }
-            b[row] -= f * b[col];
-        }
-    }
-    let mut x = [0.0; N];
-    for row in (0..N).rev() {
-        let s: f64 = (row + 1..N).map(|k| a[row][k] * x[k]).sum();
-        x[row] = (b[row] - s) / a[row][row];
-    }
-    x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
 /// Fists: from an open, straight hand all fingers curl fully (MCP 80–88°, the largest DIP that
@@ -818,16 +792,6 @@ mod tests {
     use super::*;
     use crate::hand::model_hand;
     use fingertrack_core::Side;
-
-    #[test]
-    fn linear_solve_matches_a_hand_solved_system() {
-        // 2x + y − z = 8, −3x − y + 2z = −11, −2x + y + 2z = −3: x = 2, y = 3, z = −1.
-        let x = solve_linear([[2.0, 1.0, -1.0], [-3.0, -1.0, 2.0], [-2.0, 1.0, 2.0]], [8.0, -11.0, -3.0]).unwrap();
-        for (got, want) in x.iter().zip([2.0, 3.0, -1.0]) {
-            assert!((got - want).abs() < 1e-12, "{x:?}");
-        }
-        assert!(solve_linear([[1.0, 2.0], [2.0, 4.0]], [1.0, 2.0]).is_none());
-    }
 
     #[test]
     fn thumb_search_finds_a_configuration_it_was_given() {

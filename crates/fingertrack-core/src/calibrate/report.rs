@@ -1,0 +1,162 @@
+//! What a calibration found, per finger and per step, for the user to read, and why it failed.
+
+use super::*;
+
+/// Why a calibration failed, and what the user should do about it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CalibrationError {
+    pub finger: Option<Finger>,
+    pub message: String,
+}
+
+impl fmt::Display for CalibrationError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.finger {
+            Some(finger) => write!(f, "calibration failed for the {finger}: {}", self.message),
+            None => write!(f, "calibration failed: {}", self.message),
+        }
+    }
+}
+
+impl std::error::Error for CalibrationError {}
+
+pub(crate) fn fail(finger: Option<Finger>, message: impl Into<String>) -> CalibrationError {
+    CalibrationError { finger, message: message.into() }
+}
+
+/// What a calibration found, per finger, for the user to read.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CalibrationReport {
+    pub hand: String,
+    pub frames_used: usize,
+    pub frames_without_target: usize,
+    pub points_ignored: usize,
+    pub up_conditioning: f64,
+    pub fingers: Vec<FingerReport>,
+    /// The optional thumb-bending step (the thumb's metacarpal and proximal lengths measured
+    /// separately); `None` when the hand has no thumb.
+    pub thumb_bend: Option<ThumbBendStep>,
+    /// Every calibration step in order, as [`Calibrator::progress`] sees the whole recording, with
+    /// what [`Calibrator::finish`] did with the optional ones: found or not, what each determined
+    /// and how well, what to repeat.
+    pub steps: Vec<StepStatus>,
+    /// The optional DIP-hold and curl step ([`crate::proportions`]): each long finger's phalanx
+    /// proportions and DIP/PIP coupling.
+    pub proportions: ProportionStep,
+    /// The optional contact step (marker offsets and tip radii, [`crate::contact`]).
+    pub contact: ContactStep,
+}
+
+/// What became of the optional DIP-hold and curl step in a recording.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ProportionStep {
+    /// No long finger's marker leaves its straight sphere after the sprawl
+    /// ([`props::curl_step_start`]): φ proportions and the paper's coupling.
+    NotFound,
+    /// Found from frame `first_frame` on (the sprawl's fits use the frames before it); per finger
+    /// what each part determined, and what was applied.
+    Found { first_frame: u64, fingers: Vec<props::FingerProportions> },
+}
+
+/// What became of the optional thumb-bending step ([`fit_thumb_links`]) in a recording.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ThumbBendStep {
+    /// The recording has no stretch after the circling where the straight thumb's sphere stops
+    /// fitting: metacarpal and proximal keep the equal split of their sum.
+    NotFound,
+    /// Found in frames `first_frame..=last_frame` and fitted; the links are in the profile.
+    Applied { first_frame: u64, last_frame: u64, links: ThumbLinks },
+    /// Found but its fit failed a check: the equal split is kept; `message` says what to repeat.
+    Rejected { first_frame: u64, last_frame: u64, message: String },
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct FingerReport {
+    pub finger: Finger,
+    pub quality: FitQuality,
+    /// Long fingers: L = proximal + middle + distal. Thumb: metacarpal + proximal + distal.
+    pub length_mm: f64,
+    /// Long fingers: the straight MCP-to-marker distance R. Thumb: the tip marker's sphere radius.
+    pub radius_mm: f64,
+    /// Long fingers: the angle (degrees) between the finger's own up vector and the hand's common
+    /// one, `None` when the finger keeps the common one (its arc did not determine its plane well
+    /// enough, see [`CalibrationLimits::max_plane_normal_sd_deg`]). Thumb: `None`.
+    pub plane_tilt_deg: Option<f64>,
+}
+
+impl CalibrationReport {
+    /// The short report: one table row per finger and one line of steps, plus what to repeat
+    /// for a step that failed. The full report is the [`fmt::Display`] form.
+    pub fn summary(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        let _ = writeln!(s, "hand {:?}: {} frames used ({} without the target)", self.hand, self.frames_used, self.frames_without_target);
+        let _ = writeln!(s, "  finger   samples   arc/cone°   rms mm   length mm");
+        for r in &self.fingers {
+            let _ = writeln!(s, "  {:<8} {:>7}   {:>9.1}   {:>6.2}   {:>9.1}", r.finger.name(), r.quality.samples, r.quality.arc_deg, r.quality.rms_mm, r.length_mm);
+        }
+        let marks: Vec<String> = self
+            .steps
+            .iter()
+            .map(|st| {
+                let mark = match &st.state {
+                    StepState::Done => "✓",
+                    StepState::Missing => "–",
+                    StepState::InProgress(_) => "…",
+                    StepState::Rejected(_) => "✗",
+                };
+                format!("{} {mark}", st.step)
+            })
+            .collect();
+        let _ = writeln!(s, "  steps: {}  (✓ done, – not recorded, … partly, ✗ rejected; details: --verbose)", marks.join(", "));
+        for st in &self.steps {
+            match &st.state {
+                StepState::Rejected(why) => {
+                    let _ = writeln!(s, "  {} rejected: {why}", st.step);
+                }
+                StepState::InProgress(_) if st.required => {
+                    let _ = writeln!(s, "  {} incomplete: {}", st.step, st.instruction);
+                }
+                _ => {}
+            }
+        }
+        s
+    }
+}
+
+impl fmt::Display for CalibrationReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "hand {:?}: {} frames used, {} without the target, {} points ignored; up vector conditioning {:.3}",
+            self.hand, self.frames_used, self.frames_without_target, self.points_ignored, self.up_conditioning
+        )?;
+        writeln!(f, "  finger   samples   arc/cone°   rms mm   radius mm   length mm   plane tilt°")?;
+        for r in &self.fingers {
+            let tilt = match (r.finger, r.plane_tilt_deg) {
+                (Finger::Thumb, _) => "-".to_string(),
+                (_, Some(t)) => format!("{t:.1}"),
+                (_, None) => "common".to_string(),
+            };
+            writeln!(
+                f,
+                "  {:<8} {:>7}   {:>9.1}   {:>6.3}   {:>9.2}   {:>9.2}   {:>11}",
+                r.finger.name(),
+                r.quality.samples,
+                r.quality.arc_deg,
+                r.quality.rms_mm,
+                r.radius_mm,
+                r.length_mm,
+                tilt
+            )?;
+        }
+        writeln!(f, "  steps found in the recording:")?;
+        for step in &self.steps {
+            writeln!(f, "    {step}")?;
+            for line in &step.details {
+                writeln!(f, "      {line}")?;
+            }
+        }
+        Ok(())
+    }
+}

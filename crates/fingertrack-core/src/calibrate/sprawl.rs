@@ -1,0 +1,154 @@
+//! The finger sprawl: each straight long finger's arc about its MCP (centre, radius, plane).
+
+use super::*;
+
+/// A long finger's own up vector (hand coordinates) from the normal of its calibration arc's plane
+/// (hand coordinates): the direction in that plane closest to the common up vector (hand z), so
+/// that it is oriented like it. `None` — keep the common up vector — when the normal's standard
+/// deviation `normal_sd` (radians) exceeds [`CalibrationLimits::max_plane_normal_sd_deg`] or the
+/// plane tilts more than [`CalibrationLimits::max_plane_tilt_deg`] from the common up vector.
+///
+/// The paper assumes every finger bends in a plane that contains one common up vector; a real
+/// finger's flexion plane converges toward the middle finger by a few degrees, and its arc shows it.
+pub fn finger_plane_up(arc_normal: DVec3, normal_sd: f64, limits: &CalibrationLimits) -> Option<DVec3> {
+    if !(normal_sd.is_finite() && normal_sd.to_degrees() <= limits.max_plane_normal_sd_deg) {
+        return None;
+    }
+    let n = arc_normal.try_normalize()?;
+    let up = (DVec3::Z - n * n.dot(DVec3::Z)).try_normalize()?;
+    (up.angle_between(DVec3::Z).to_degrees() <= limits.max_plane_tilt_deg).then_some(up)
+}
+
+/// What to record when the finger sprawl is missing.
+pub(crate) const SPRAWL_HOW: &str = "Record the calibration motion: hand target and markers visible, spread the fingers wide and, keeping them straight, move them up and down from the knuckles several times, each through 60° or more; then circle the straight thumb (docs/calibration.md)";
+
+pub(crate) fn fit_finger_arc(f: Finger, pts: &[DVec3], limits: &CalibrationLimits) -> Result<fit::Circle3, CalibrationError> {
+    if pts.len() < limits.min_samples {
+        return Err(fail(
+            Some(f),
+            format!("only {} samples of its marker (need {}): repeat the motion with the marker visible", pts.len(), limits.min_samples),
+        ));
+    }
+    let c = fit::fit_circle_3d(pts).map_err(|e| fail(Some(f), format!("circle fit failed ({e}): move the straight finger up and down")))?;
+    if c.arc_deg < limits.min_arc_deg / 2.0 {
+        return Err(fail(
+            Some(f),
+            format!("no finger sprawl found: the straight finger moved through only {:.0}° (need {:.0}°). {SPRAWL_HOW}", c.arc_deg, limits.min_arc_deg),
+        ));
+    }
+    if c.arc_deg < limits.min_arc_deg {
+        return Err(fail(
+            Some(f),
+            format!(
+                "the finger moved through only {:.0}° (need {:.0}°): move the straight fingers further up and down",
+                c.arc_deg, limits.min_arc_deg
+            ),
+        ));
+    }
+    if c.rms > limits.max_rms_mm {
+        return Err(fail(
+            Some(f),
+            format!("the marker is {:.1} mm RMS off a circle (limit {}): keep the finger straight during the motion", c.rms, limits.max_rms_mm),
+        ));
+    }
+    Ok(c)
+}
+
+/// A straight finger's MCP-to-marker radius: its length within the calibration's 20–150 mm.
+pub(crate) fn plausible_finger_radius(radius: f64, tip_offset_mm: f64) -> bool {
+    let length = radius - tip_offset_mm;
+    length > 20.0 && length < 150.0
+}
+
+impl Calibrator {
+    pub(crate) fn sprawl_status(&self, (samples, problems): &Labelled, targets: &StepTargets) -> StepStatus {
+        let limits = &self.limits;
+        let mut parts = Vec::new();
+        let mut normals = Vec::new();
+        let mut lengths = Vec::new();
+        let long: Vec<Finger> = self.hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
+        for &f in &long {
+            let m = f.tip_marker().index();
+            let pts: Vec<DVec3> = samples[m].iter().map(|s| s.1).collect();
+            let mut part = StepPart {
+                label: f.name().to_string(),
+                samples: pts.len(),
+                needed_samples: limits.min_samples,
+                covered: 0.0,
+                needed: targets.sprawl_arc_deg,
+                unit: "°",
+                rms_mm: None,
+                centre_sd_mm: None,
+                max_centre_sd_mm: Some(targets.max_centre_sd_mm),
+                fraction: 0.0,
+                problem: None,
+            };
+            // A still finger's points fit any tiny circle: trust a fit only once the marker has
+            // moved and the radius is a finger's.
+            let fitted = fit::fit_circle_3d(&pts).ok().filter(|c| motion_extent_mm(&pts) >= MIN_MOTION_MM && plausible_finger_radius(c.radius, self.hand.tip_offset_mm));
+            if let Some(c) = fitted {
+                let sd = circle_centre_sd(&pts, &c, c.rms.max(targets.noise_floor_mm));
+                part.covered = c.arc_deg;
+                part.rms_mm = Some(c.rms);
+                part.centre_sd_mm = Some(sd);
+                part.fraction = ratio(pts.len() as f64, limits.min_samples as f64)
+                    .min(ratio(c.arc_deg, targets.sprawl_arc_deg))
+                    .min(ratio(targets.max_centre_sd_mm, sd));
+                if c.rms > limits.max_rms_mm && pts.len() >= limits.min_samples && c.arc_deg >= limits.min_arc_deg {
+                    part.problem = Some(format!(
+                        "the {f} marker is {:.1} mm RMS off a circle (limit {}): keep the finger straight while moving it up and down",
+                        c.rms, limits.max_rms_mm
+                    ));
+                } else if part.fraction >= 1.0 {
+                    lengths.push(format!("{f} {:.1}", c.radius - self.hand.tip_offset_mm));
+                }
+                if c.arc_deg >= limits.min_arc_deg {
+                    normals.push(c.normal);
+                }
+            } else if pts.is_empty()
+                && let Some(why) = &problems[m]
+            {
+                // No samples because the slot's tracks are not sorted out yet: say so, not a failure.
+                part.label = format!("{f} ({why})");
+            }
+            parts.push(part);
+        }
+        // The spread: the arcs' planes must not be parallel, so that they fix the up vector.
+        if long.len() >= 2 {
+            let conditioning = if normals.len() >= 2 { fit::common_perpendicular(&normals).map(|p| p.conditioning).unwrap_or(0.0) } else { 0.0 };
+            let conditioning = if conditioning.is_finite() { conditioning } else { 0.0 };
+            parts.push(StepPart {
+                label: "spread".to_string(),
+                samples: normals.len(),
+                needed_samples: 0,
+                covered: conditioning,
+                needed: limits.min_up_conditioning,
+                unit: "",
+                rms_mm: None,
+                centre_sd_mm: None,
+                max_centre_sd_mm: None,
+                fraction: if normals.len() >= 2 { ratio(conditioning, limits.min_up_conditioning) } else { 0.0 },
+                problem: None,
+            });
+        }
+        let result = (!lengths.is_empty()).then(|| format!("lengths {} mm", lengths.join(", ")));
+        let mut status = StepStatus {
+            step: FINGER_SPRAWL,
+            required: true,
+            state: state_of(&parts),
+            determines: "the long fingers' base joints (MCPs), lengths and bending planes, and the hand's up vector".to_string(),
+            instruction: format!(
+                "spread the fingers wide and, keeping them straight, move them up and down from the knuckles several times (each through {:.0}° or more)",
+                targets.sprawl_arc_deg
+            ),
+            result,
+            parts,
+            details: Vec::new(),
+        };
+        if long.len() < 2 {
+            status.state = StepState::Rejected("at least two long fingers are needed to find the hand's up vector".to_string());
+        }
+        status
+    }
+
+}

@@ -1,0 +1,231 @@
+//! The one status every calibration step gives: where it stands, its parts' figures, what it determined.
+
+use super::*;
+
+/// Name of the finger-sprawl step (the paper's calibration motion, long fingers).
+pub const FINGER_SPRAWL: &str = "finger sprawl";
+/// Name of the thumb-circling step (the paper's calibration motion, thumb).
+pub const THUMB_CIRCLING: &str = "thumb circling";
+/// Name of the optional thumb-bending step ([`fit_thumb_links`]).
+pub const THUMB_BENDING: &str = "thumb bending";
+/// Name of the optional tip-hold step (the DIP hold of [`crate::proportions`]).
+pub const FINGER_TIP_HOLD: &str = "finger tip hold";
+/// Name of the optional curl step ([`props::fit_curl`]).
+pub const FINGER_CURL: &str = "finger curl";
+/// Name of the optional press step of the contact calibration ([`crate::contact`]).
+pub const TIP_PRESS: &str = "tip press";
+/// Name of the optional pinch step of the contact calibration ([`crate::contact`]).
+pub const PINCH: &str = "pinch";
+
+pub(crate) const HOLD_DETERMINES: &str = "each long finger's outer phalanx + marker offset (with the curl: its phalanx proportions)";
+pub(crate) const HOLD_INSTRUCTION: &str = "one finger at a time, hold its middle phalanx straight with the other hand and bend only its tip, 0–70°, a few times";
+pub(crate) const CURL_DETERMINES: &str = "each long finger's proximal and middle lengths and its own DIP/PIP coupling (else φ and the paper's)";
+pub(crate) const CURL_INSTRUCTION: &str = "curl all fingers at the middle and end joints, knuckles still, 0–110° (a full hook fist), slowly, several times";
+pub(crate) const PRESS_DETERMINES: &str = "each finger's tip radius + marker offset, against the table";
+pub(crate) const PRESS_INSTRUCTION: &str = "press each finger pad on the table (the thumb too), one after the other, and rock it from flat to steep";
+pub(crate) const PINCH_DETERMINES: &str = "the tip radii and so the marker offsets (else the nominal offset and default radii)";
+pub(crate) const PINCH_INSTRUCTION: &str = "pinch the thumb against each finger, pads touching, and roll them a little";
+
+/// Where a calibration step stands.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepState {
+    /// Nothing of the step is in the samples yet.
+    Missing,
+    /// Partly covered: the fraction (0–1) of the way to well determined.
+    InProgress(f64),
+    /// Well determined: every part reached its targets and passed the checks.
+    Done,
+    /// The samples fail a check; the reason says what went wrong and what to repeat.
+    Rejected(String),
+}
+
+/// One measured part of a step: a finger's arc, the thumb's cone, the hand's spread.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepPart {
+    /// What it is about: a finger name (`index`, `thumb`), `spread`, `IP joint`.
+    pub label: String,
+    /// Samples of the part's marker(s) so far, and how many are needed.
+    pub samples: usize,
+    pub needed_samples: usize,
+    /// Coverage so far and the target, in `unit` (degrees of arc or cone; the spread's conditioning).
+    pub covered: f64,
+    pub needed: f64,
+    pub unit: &'static str,
+    /// RMS residual of the fit (mm), when there is a fit.
+    pub rms_mm: Option<f64>,
+    /// Standard deviation of the fitted joint centre (mm) and its target, when there is one.
+    pub centre_sd_mm: Option<f64>,
+    pub max_centre_sd_mm: Option<f64>,
+    /// Fraction (0–1) of the way to well determined: the smallest of samples / needed,
+    /// covered / needed and target SD / SD.
+    pub fraction: f64,
+    /// Why the part fails a check (the step is then rejected).
+    pub problem: Option<String>,
+}
+
+impl StepPart {
+    /// True when the part reached every target and has no problem.
+    pub fn is_done(&self) -> bool {
+        self.fraction >= 1.0 && self.problem.is_none()
+    }
+}
+
+/// One calibration step: what it determines, where it stands, what to do.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepStatus {
+    /// The step's name ([`FINGER_SPRAWL`], [`THUMB_CIRCLING`], [`THUMB_BENDING`], …).
+    pub step: &'static str,
+    /// Required steps must be done for a profile; optional ones refine it.
+    pub required: bool,
+    pub state: StepState,
+    /// What the step determines in the hand model.
+    pub determines: String,
+    /// What the user does for this step (or to complete or repeat it).
+    pub instruction: String,
+    /// The values fitted from the samples so far (when there is a fit), e.g. lengths.
+    pub result: Option<String>,
+    pub parts: Vec<StepPart>,
+    /// More lines for the offline report ([`CalibrationReport`]'s display, below the step's
+    /// line): per finger what the fit measured (frames, values with their SDs), what was applied
+    /// and what to repeat. Empty for the steps whose line says it all.
+    pub details: Vec<String>,
+}
+
+impl StepStatus {
+    /// True when the step is well determined.
+    pub fn is_done(&self) -> bool {
+        self.state == StepState::Done
+    }
+
+    /// How far the step is (0–1): 0 missing or rejected, 1 done.
+    pub fn fraction(&self) -> f64 {
+        match self.state {
+            StepState::Missing | StepState::Rejected(_) => 0.0,
+            StepState::InProgress(f) => f,
+            StepState::Done => 1.0,
+        }
+    }
+
+    /// The step's name for the command line: `finger-sprawl`, `thumb-circling`, `thumb-bending`.
+    pub fn key(&self) -> String {
+        self.step.replace(' ', "-")
+    }
+
+    /// The state in words: `missing`, `42 %`, `done`, `rejected`.
+    pub fn state_text(&self) -> String {
+        match &self.state {
+            StepState::Missing => "missing".to_string(),
+            StepState::InProgress(f) => format!("{:.0} %", 100.0 * f),
+            StepState::Done => "done".to_string(),
+            StepState::Rejected(_) => "rejected".to_string(),
+        }
+    }
+
+    /// The parts' figures, e.g. `index 42/60° 120 samples rms 0.21 MCP ±0.31 mm`.
+    pub fn parts_text(&self) -> String {
+        let mut out = Vec::new();
+        for p in &self.parts {
+            let mut s = if !(p.needed > 0.0) {
+                p.label.clone()
+            } else if p.unit == "°" {
+                format!("{} {:.0}/{:.0}°", p.label, p.covered, p.needed)
+            } else {
+                format!("{} {:.3}/{:.3}{}", p.label, p.covered, p.needed, p.unit)
+            };
+            if p.needed_samples > 0 && p.samples < p.needed_samples {
+                s += &format!(" {}/{} samples", p.samples, p.needed_samples);
+            }
+            if let Some(rms) = p.rms_mm {
+                s += &format!(" rms {rms:.2}");
+            }
+            if let Some(sd) = p.centre_sd_mm {
+                if sd.is_finite() { s += &format!(" ±{sd:.2} mm") } else { s += " ±∞" }
+            }
+            if p.is_done() {
+                s += " ✓";
+            }
+            out.push(s);
+        }
+        out.join(", ")
+    }
+}
+
+impl fmt::Display for StepStatus {
+    /// One line: name, state, parts; then what it determined or what to do.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let kind = if self.required { "" } else { " (optional)" };
+        write!(f, "{}{kind}: {}", self.step, self.state_text())?;
+        let parts = self.parts_text();
+        if !parts.is_empty() {
+            write!(f, " — {parts}")?;
+        }
+        match (&self.state, &self.result) {
+            (StepState::Done, Some(r)) => write!(f, " → {r}"),
+            (StepState::Done, None) => write!(f, " → {}", self.determines),
+            (StepState::Rejected(why), _) => write!(f, "; {why}"),
+            (StepState::Missing, _) => write!(f, " (determines {}): {}", self.determines, self.instruction),
+            (StepState::InProgress(_), Some(r)) => write!(f, " → so far {r}; {}", self.instruction),
+            (StepState::InProgress(_), None) => write!(f, "; {}", self.instruction),
+        }
+    }
+}
+
+/// What a calibration has so far: the input counters and every step's status, in order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CalibrationProgress {
+    pub hand: String,
+    pub frames_used: usize,
+    pub frames_without_target: usize,
+    pub points_ignored: usize,
+    pub steps: Vec<StepStatus>,
+}
+
+impl CalibrationProgress {
+    /// True when every required step is done.
+    pub fn required_done(&self) -> bool {
+        self.steps.iter().filter(|s| s.required).all(StepStatus::is_done)
+    }
+
+    /// The step of that name, if the hand has it.
+    pub fn step(&self, name: &str) -> Option<&StepStatus> {
+        self.steps.iter().find(|s| s.step == name)
+    }
+}
+
+pub(crate) fn ratio(have: f64, need: f64) -> f64 {
+    if !(need > 0.0) {
+        return 1.0;
+    }
+    if !have.is_finite() {
+        return 0.0;
+    }
+    (have / need).clamp(0.0, 1.0)
+}
+
+/// The step's state from its parts: rejected if one has a problem, done if all are, missing
+/// when none has samples, else in progress by the parts' mean fraction.
+pub(crate) fn state_of(parts: &[StepPart]) -> StepState {
+    if let Some(p) = parts.iter().find_map(|p| p.problem.clone()) {
+        return StepState::Rejected(p);
+    }
+    if !parts.is_empty() && parts.iter().all(StepPart::is_done) {
+        return StepState::Done;
+    }
+    if parts.iter().all(|p| p.samples == 0 && p.fraction == 0.0) {
+        return StepState::Missing;
+    }
+    let mean = parts.iter().map(|p| p.fraction).sum::<f64>() / parts.len().max(1) as f64;
+    StepState::InProgress(mean.clamp(0.0, 1.0).min(0.999))
+}
+
+pub(crate) fn part(label: impl Into<String>, samples: usize, needed_samples: usize, needed: f64, unit: &'static str, max_sd: Option<f64>) -> StepPart {
+    StepPart { label: label.into(), samples, needed_samples, covered: 0.0, needed, unit, rms_mm: None, centre_sd_mm: None, max_centre_sd_mm: max_sd, fraction: 0.0, problem: None }
+}
+
+/// In progress (at most 99.9 %) or done from the parts, but never missing once `found`.
+pub(crate) fn found_state(parts: &[StepPart], found: bool) -> StepState {
+    match state_of(parts) {
+        StepState::Missing if found => StepState::InProgress(0.0),
+        s => s,
+    }
+}

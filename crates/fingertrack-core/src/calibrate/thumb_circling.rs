@@ -1,0 +1,163 @@
+//! The thumb circling: the straight thumb's concentric spheres about its CMC.
+
+use super::*;
+
+pub(crate) fn fit_thumb(
+    hand: &HandDevice,
+    frame: &Rigid,
+    tip: &[(u64, DVec3)],
+    nail: &[(u64, DVec3)],
+    limits: &CalibrationLimits,
+) -> Result<(ThumbProfile, FingerReport), CalibrationError> {
+    let thumb = Some(Finger::Thumb);
+    for (name, s) in [("tip", tip), ("nail", nail)] {
+        if s.len() < limits.min_samples {
+            return Err(fail(
+                thumb,
+                format!("only {} samples of the thumb {name} marker (need {}): circle the straight thumb with both markers visible", s.len(), limits.min_samples),
+            ));
+        }
+    }
+    let tip_pts: Vec<DVec3> = tip.iter().map(|s| s.1).collect();
+    let nail_pts: Vec<DVec3> = nail.iter().map(|s| s.1).collect();
+    let (cmc_t, radii, rms) = fit::fit_concentric_spheres(&[&tip_pts, &nail_pts])
+        .map_err(|e| fail(thumb, format!("sphere fit failed ({e}): circle the straight thumb about its base")))?;
+    if rms > limits.max_rms_mm {
+        return Err(fail(thumb, format!("the thumb markers are {rms:.1} mm RMS off their spheres (limit {}): keep the thumb straight while circling it", limits.max_rms_mm)));
+    }
+    let (r1, r2) = (radii[0], radii[1]);
+    // Straight thumb: r1 = S + distal + t, r2² = (S + along)² + above², with S = metacarpal + proximal.
+    let [along, above] = hand.thumb_nail_mm;
+    let t = hand.tip_offset_mm;
+    let s_sq = r2 * r2 - above * above;
+    if !(s_sq > 0.0) {
+        return Err(fail(thumb, "the nail marker sphere is smaller than its offset above the axis: check thumb_nail_mm"));
+    }
+    let s = s_sq.sqrt() - along;
+    let distal = r1 - t - s;
+    if !(s > 20.0 && s < 200.0 && distal > 5.0 && distal < 60.0) {
+        return Err(fail(
+            thumb,
+            format!(
+                "implausible thumb lengths (metacarpal + proximal {s:.1} mm, distal {distal:.1} mm from sphere radii {r1:.1} and {r2:.1} mm): keep the thumb straight and check tip_offset_mm / thumb_nail_mm"
+            ),
+        ));
+    }
+    // Cone covered: twice the largest angle of a tip direction from their mean.
+    let dirs: Vec<DVec3> = tip_pts.iter().map(|p| (*p - cmc_t).normalize_or_zero()).collect();
+    let mean_dir = dirs.iter().sum::<DVec3>().normalize_or_zero();
+    let cone = 2.0 * dirs.iter().map(|d| d.dot(mean_dir).clamp(-1.0, 1.0).acos()).fold(0.0, f64::max).to_degrees();
+    if cone < limits.min_thumb_cone_deg {
+        return Err(fail(thumb, format!("the thumb moved through a cone of only {cone:.0}° (need {:.0}°): circle the straight thumb wider", limits.min_thumb_cone_deg)));
+    }
+    // Calibrated bending-plane normal: CMC, tip and nail of nearly simultaneous samples, sign-aligned.
+    let mut normal_sum = DVec3::ZERO;
+    let mut j = 0;
+    for &(fn_, pn) in nail {
+        while j + 1 < tip.len() && tip[j + 1].0 <= fn_ {
+            j += 1;
+        }
+        let candidates = [j, (j + 1).min(tip.len() - 1)];
+        let best = candidates.iter().min_by_key(|&&k| tip[k].0.abs_diff(fn_)).copied().unwrap_or(j);
+        if tip[best].0.abs_diff(fn_) > 3 {
+            continue;
+        }
+        let n = (tip[best].1 - cmc_t).cross(pn - cmc_t);
+        if n.length() > 1e-6 {
+            normal_sum += n.normalize();
+        }
+    }
+    if normal_sum.length() < 1e-6 {
+        return Err(fail(thumb, "could not find the thumb's bending plane: the tip and nail markers must be seen close in time"));
+    }
+    let plane_normal = frame.inverse_transform_vector(normal_sum.normalize());
+    let geometry = ThumbGeometry {
+        cmc: frame.inverse_transform_point(cmc_t),
+        lengths: [s / 2.0, s / 2.0, distal],
+        tip_offset: t,
+        nail: hand.thumb_nail_mm,
+        plane_normal,
+    };
+    let quality = FitQuality { samples: tip.len() + nail.len(), arc_deg: cone, rms_mm: rms };
+    let report = FingerReport { finger: Finger::Thumb, quality, length_mm: s + distal, radius_mm: r1, plane_tilt_deg: None };
+    Ok((ThumbProfile { geometry, tip_radius: Finger::Thumb.default_tip_radius_mm(), quality }, report))
+}
+
+impl Calibrator {
+    pub(crate) fn thumb_circling_status(&self, (samples, problems): &Labelled, bend_start: Option<u64>, targets: &StepTargets) -> StepStatus {
+        let limits = &self.limits;
+        let straight = |s: &[(u64, DVec3)]| -> Vec<DVec3> { s.iter().filter(|x| bend_start.is_none_or(|b| x.0 < b)).map(|x| x.1).collect() };
+        let tip = straight(&samples[MarkerName::ThumbTip.index()]);
+        let nail = straight(&samples[MarkerName::ThumbNail.index()]);
+        let n = tip.len().min(nail.len());
+        let mut part = StepPart {
+            label: "thumb".to_string(),
+            samples: n,
+            needed_samples: limits.min_samples,
+            covered: 0.0,
+            needed: targets.thumb_cone_deg,
+            unit: "°",
+            rms_mm: None,
+            centre_sd_mm: None,
+            max_centre_sd_mm: Some(targets.max_centre_sd_mm),
+            fraction: 0.0,
+            problem: None,
+        };
+        let mut result = None;
+        if !self.hand.has_thumb_nail() {
+            part.problem = Some("the thumb needs its nail marker (thumb_nail) in the device's schedule to be calibrated".to_string());
+        } else if n >= 3
+            && motion_extent_mm(&tip) >= MIN_MOTION_MM
+            && let Ok((centre, radii, rms)) = fit::fit_concentric_spheres(&[&tip, &nail])
+            && radii[0] > 30.0
+            && radii[0] < 250.0
+        {
+            let dirs: Vec<DVec3> = tip.iter().map(|p| (*p - centre).normalize_or_zero()).collect();
+            let mean_dir = dirs.iter().sum::<DVec3>().normalize_or_zero();
+            let cone = 2.0 * dirs.iter().map(|d| d.dot(mean_dir).clamp(-1.0, 1.0).acos()).fold(0.0, f64::max).to_degrees();
+            let cone = if cone.is_finite() { cone } else { 0.0 };
+            // Below the smallest usable cone the sphere fit (and so its linearised SD) means
+            // nothing: a still thumb's points fit any small sphere.
+            let sd = if cone >= limits.min_thumb_cone_deg { sphere_centre_sd(&[&tip, &nail], centre, rms.max(targets.noise_floor_mm)) } else { f64::INFINITY };
+            part.covered = cone;
+            part.rms_mm = Some(rms);
+            part.centre_sd_mm = sd.is_finite().then_some(sd);
+            part.fraction = ratio(n as f64, limits.min_samples as f64).min(ratio(cone, targets.thumb_cone_deg)).min(ratio(targets.max_centre_sd_mm, sd));
+            if n >= limits.min_samples && cone >= limits.min_thumb_cone_deg {
+                let with_frames = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
+                let identity = Rigid::new(DMat3::IDENTITY, DVec3::ZERO);
+                match fit_thumb(
+                    &self.hand,
+                    &identity,
+                    &with_frames(&samples[MarkerName::ThumbTip.index()]),
+                    &with_frames(&samples[MarkerName::ThumbNail.index()]),
+                    limits,
+                ) {
+                    Ok((profile, _)) => {
+                        let l = profile.geometry.lengths;
+                        result = Some(format!("metacarpal + proximal {:.1} mm, distal {:.1} mm (sphere radii {:.1}, {:.1} mm)", l[0] + l[1], l[2], radii[0], radii[1]));
+                    }
+                    Err(e) => part.problem = Some(e.message),
+                }
+            }
+        } else if n == 0
+            && let Some(why) = problems[MarkerName::ThumbTip.index()].as_ref().or(problems[MarkerName::ThumbNail.index()].as_ref())
+        {
+            part.label = format!("thumb ({why})");
+        }
+        StepStatus {
+            step: THUMB_CIRCLING,
+            required: true,
+            state: state_of(std::slice::from_ref(&part)),
+            determines: "the thumb's base joint (CMC), its bending plane and its length".to_string(),
+            instruction: format!(
+                "keep the thumb straight and circle it about its base several times, wide (a cone of {:.0}° or more), the long fingers still",
+                targets.thumb_cone_deg
+            ),
+            result,
+            parts: vec![part],
+            details: Vec::new(),
+        }
+    }
+
+}

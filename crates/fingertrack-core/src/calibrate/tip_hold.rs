@@ -1,0 +1,267 @@
+//! The tip hold (DIP hold): each long finger's outer phalanx + marker offset; where the hold and curl start.
+//!
+//! Phalanx proportions and per-finger DIP/PIP coupling from two optional calibration motions,
+//! recorded after the paper's sprawl and thumb circling:
+//!
+//! - **DIP hold** (the hand-therapy "blocking" exercise): one long finger at a time, its middle
+//!   phalanx held straight by the other hand, bends only its DIP. The MCP and the PIP stand still,
+//!   so the marker traces a circle about the DIP: its radius is L3' = distal + marker offset
+//!   ([`fit_dip_hold`]).
+//! - **Curl** (hook fist): all long fingers curl their PIP as far as they go (0 → ~110°, the top
+//!   of the range determines the split most) with the DIP following each finger's own law, the
+//!   MCPs still. With L3' fixed, a least-squares fit of the marker path in the
+//!   finger's bending plane gives the proximal length L1 (the middle one is L2 = R − L3' − L1, R the
+//!   sprawl's straight distance), the MCP's constant flexion and the coupling
+//!   DIP = min(k·max(0, PIP − p₀), limit), the limit only when the DIP clearly stops ([`fit_curl`]); each sample's PIP angle is a nuisance parameter
+//!   (nearest point on the model path). The tip path alone does not separate L2 from L3' (they trade
+//!   against the coupling ratio), which is why the DIP hold comes first.
+//!
+//! The fitted onset-linear law is turned into the tracker's coupling family, the quadratic
+//! q(d) = PIP/DIP ([`Coupling::Quadratic`], which contains the paper's law and a constant ratio),
+//! by a least-squares fit weighted to the DIP angle ([`quadratic_from_onset`]). The onset family
+//! does not contain the paper's law, so the curl is also fitted with laws of the tracker's own
+//! family — the paper's, a constant ratio, a free quadratic and (after a DIP hold) the paper's
+//! whole model with φ proportions — each with its own lengths and MCP flexion, and the law is
+//! chosen by BIC ([`CurlLaw`], [`CurlFit::laws`]; docs/method.md, "Phalanx proportions").
+//!
+//! Both steps are found in the recording by themselves ([`curl_step_start`], [`split_steps`]): after
+//! the sprawl a straight finger's marker stays on the sphere of radius R about its MCP; a DIP hold
+//! pulls it a little inside (up to ~10 mm), a curl far inside (more than [`CURL_DEPTH`] · R). Every
+//! fit reports its values and their standard deviations (from the fit's covariance scaled by the
+//! residual variance, samples taken as independent: a lower bound when errors are correlated in
+//! time); above the documented limits the finger keeps φ proportions and the hand's coupling, and
+//! the report says why and what to repeat.
+
+use super::*;
+use glam::DVec2;
+
+/// A sample deeper inside its sphere than this fraction of R belongs to a curl, not a DIP hold
+/// (a 70° DIP hold pulls the marker in by at most ~0.16 R; a 100° PIP curl by ~0.35 R).
+pub const CURL_DEPTH: f64 = 0.2;
+/// A DIP hold's inside samples are one cluster with no gap longer than this (frames; 1.25 s at
+/// 120 Hz): between its cycles the tip passes the straight position in well under a second.
+pub const HOLD_GAP_FRAMES: u64 = 150;
+/// Smallest DIP arc (degrees) the DIP-hold circle must cover.
+pub const MIN_DIP_HOLD_ARC_DEG: f64 = 30.0;
+/// Largest standard deviation (mm) of L3' from the DIP hold for it to be used.
+pub const MAX_OUTER_SD_MM: f64 = 0.6;
+/// Largest standard deviation (mm) of the proximal and middle lengths from the curl.
+pub const MAX_PHALANX_SD_MM: f64 = 1.0;
+/// Largest DIP onset p₀ (degrees) the curl fit considers: in a hook fist the DIP follows the PIP
+/// early (the classic DIP ≈ ⅔·PIP has no onset at all); a late onset (p₀ ≈ 70°, the DIP nearly
+/// straight in a fist) fits a noisy tip path almost as well by trading the proximal against the
+/// middle length, and is excluded by this bound.
+pub const MAX_ONSET_DEG: f64 = 45.0;
+/// The curl fit's DIP limit ranges from this (degrees; hand-facts.md: active DIP flexion 80–90°,
+/// AAOS means 63–72°) ...
+pub const MIN_DIP_LIMIT_DEG: f64 = 40.0;
+/// ... to this, which stands for none (the DIP follows the PIP through the whole curl).
+pub const NO_DIP_LIMIT_DEG: f64 = 150.0;
+/// The DIP limit is fitted when at least this many curl samples reach it, otherwise there is none.
+pub const MIN_LIMIT_SAMPLES: usize = 10;
+/// ... and used when it lowers the curl fit's χ² by more than this (a 3 σ improvement).
+pub const LIMIT_CHI2: f64 = 9.0;
+/// Two curl fits (from different starts) whose proximal lengths differ by more than this (mm) and
+/// whose costs are statistically indistinguishable make the split undetermined.
+pub const AMBIGUOUS_SPLIT_MM: f64 = 2.0;
+/// Largest standard deviation of the fitted coupling ratio k for the finger's own coupling to be
+/// used, unless the DIP the law predicts is determined anyway ([`MAX_LAW_DIP_SD_DEG`]).
+pub const MAX_RATIO_SD: f64 = 0.3;
+/// The finger's own coupling is also used when the SD of the DIP its law predicts stays below
+/// this (degrees) over PIP 0–100° (a poorly seen onset trades k against p₀ along a valley in
+/// which the DIP barely changes).
+pub const MAX_LAW_DIP_SD_DEG: f64 = 5.0;
+/// The curl must bend the PIP at least this far (degrees, fitted) to determine the proportions.
+pub const MIN_CURL_PIP_DEG: f64 = 60.0;
+
+/// Where the optional DIP-hold/curl step starts in one long finger's marker samples (target
+/// coordinates, in frame order), or `None`.
+///
+/// The rule (like [`crate::calibrate::thumb_bend_start`]): fit the straight finger's circle to the
+/// samples before the current cut (at first the first third of them, which the sprawl begins), and
+/// call a sample *inside* when it lies more than δ = max(1 mm, 4 × 1.4826 × MAD of the straight
+/// samples' residuals) inside the circle's sphere. The step starts at the first inside sample that
+/// begins a dense run (at least 5 of it and the next 9 samples inside), moved back to where the
+/// marker left the sphere (residual above −δ/2); repeated until the cut stays (at most 5 times). Fewer than max(8, `min_samples`/3)
+/// inside samples: no step, and the sprawl fit uses every sample as before.
+pub fn curl_step_start(samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> Option<u64> {
+    if samples.len() < 3 * limits.min_samples.max(3) {
+        return None;
+    }
+    let mut cut: Option<u64> = None;
+    let first_third = samples[samples.len() / 3].0;
+    for _ in 0..5 {
+        let end = cut.unwrap_or(first_third);
+        let before: Vec<DVec3> = samples.iter().filter(|s| s.0 < end).map(|s| s.1).collect();
+        if before.len() < limits.min_samples {
+            return cut;
+        }
+        let c = fit::fit_circle_3d(&before).ok()?;
+        let residual = |p: DVec3| (p - c.center).length() - c.radius;
+        let mut straight: Vec<f64> = before.iter().map(|p| residual(*p)).collect();
+        let median = median_of(&mut straight);
+        let mut dev: Vec<f64> = straight.iter().map(|e| (e - median).abs()).collect();
+        let delta = (4.0 * 1.4826 * median_of(&mut dev)).max(1.0);
+        let r: Vec<f64> = samples.iter().map(|s| residual(s.1) - median).collect();
+        let inside: Vec<usize> = (0..samples.len()).filter(|&i| r[i] < -delta).collect();
+        if inside.len() < (limits.min_samples / 3).max(8) {
+            return cut;
+        }
+        // The first inside sample that begins a dense run (at least 5 of the next 10 samples
+        // inside): isolated noise does not start the step, a DIP hold's first cycle does.
+        let is_inside: Vec<bool> = r.iter().map(|x| *x < -delta).collect();
+        let Some(mut start) = inside.iter().copied().find(|&i| is_inside[i..(i + 10).min(r.len())].iter().filter(|b| **b).count() >= 5) else { return cut };
+        while start > 0 && r[start - 1] < -0.5 * delta {
+            start -= 1;
+        }
+        let frame = samples[start].0;
+        if cut == Some(frame) {
+            break;
+        }
+        cut = Some(frame);
+    }
+    cut
+}
+
+
+/// One long finger's samples after the step's start, split into the DIP hold and the curl.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepSamples {
+    /// Hand coordinates, frame order.
+    pub hold: Vec<(u64, DVec3)>,
+    pub curl: Vec<(u64, DVec3)>,
+}
+
+/// Splits a finger's samples after the step's start (hand coordinates) by their depth inside the
+/// sphere of radius `radius` about `mcp`: the curl begins where the marker last left the sphere
+/// (residual above −`delta`/4) before its first sample deeper than [`CURL_DEPTH`] · R; the DIP hold is
+/// the largest cluster of samples more than `delta` inside before that (no gap over
+/// [`HOLD_GAP_FRAMES`]), from its first to its last sample.
+pub fn split_steps(samples: &[(u64, DVec3)], mcp: DVec3, radius: f64, delta: f64) -> StepSamples {
+    let r: Vec<f64> = samples.iter().map(|s| (s.1 - mcp).length() - radius).collect();
+    let curl_from = match r.iter().position(|&x| x < -CURL_DEPTH * radius) {
+        Some(deep) => (0..deep).rev().find(|&i| r[i] > -0.25 * delta).map_or(0, |i| i + 1),
+        None => samples.len(),
+    };
+    let inside: Vec<usize> = (0..curl_from).filter(|&i| r[i] < -delta).collect();
+    // The finger's own hold: the largest cluster of inside samples, split where no sample is
+    // inside for more than [`HOLD_GAP_FRAMES`] frames (other fingers' holds, stray samples).
+    let mut best: Option<(usize, usize)> = None;
+    let mut from = 0;
+    for w in 0..inside.len() {
+        let last = w + 1 == inside.len() || samples[inside[w + 1]].0 - samples[inside[w]].0 > HOLD_GAP_FRAMES;
+        if last {
+            if best.is_none_or(|(a, b)| w - from > b - a) {
+                best = Some((from, w));
+            }
+            from = w + 1;
+        }
+    }
+    let hold = match best {
+        Some((a, b)) if b - a + 1 >= 8 => samples[inside[a]..=inside[b]].to_vec(),
+        _ => Vec::new(),
+    };
+    StepSamples { hold, curl: samples[curl_from..].to_vec() }
+}
+
+/// What the DIP hold measured on one finger.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DipHold {
+    pub first_frame: u64,
+    pub last_frame: u64,
+    pub samples: usize,
+    /// L3' = distal + marker offset: the circle's radius (mm), and its SD.
+    pub outer_mm: f64,
+    pub outer_sd_mm: f64,
+    /// The DIP centre (hand coordinates; on the straight finger's ray, R − L3' from the MCP), and
+    /// how far the unconstrained circle's centre lies off that distance (mm): near 0 when the PIP
+    /// was held straight.
+    pub dip: DVec3,
+    pub dip_mismatch_mm: f64,
+    pub arc_deg: f64,
+    pub rms_mm: f64,
+}
+
+/// Fits the DIP-hold circle of one finger (`samples` in hand coordinates).
+pub fn fit_dip_hold(geometry: &LongFingerGeometry, samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> Result<DipHold, String> {
+    let n = samples.len();
+    if n < limits.min_samples {
+        return Err(format!("DIP hold: {n} samples (need {}): bend only the finger tip, the middle phalanx held straight, several times", limits.min_samples));
+    }
+    let pts: Vec<DVec3> = samples.iter().map(|s| s.1).collect();
+    let c = fit::fit_circle_3d(&pts).map_err(|e| format!("DIP hold: circle fit failed ({e}): bend only the finger tip"))?;
+    if c.arc_deg < MIN_DIP_HOLD_ARC_DEG {
+        return Err(format!("DIP hold: the tip bent through only {:.0}° (need {MIN_DIP_HOLD_ARC_DEG:.0}°): bend the finger tip further", c.arc_deg));
+    }
+    if c.rms > limits.max_rms_mm {
+        return Err(format!("DIP hold: the marker is {:.1} mm RMS off a circle (limit {}): hold the middle phalanx still", c.rms, limits.max_rms_mm));
+    }
+    // Constrained refinement in the circle's plane: with the PIP straight the DIP lies on the ray
+    // from the MCP through the straight marker, R − L3' from the MCP, so the centre is
+    // M + (R − ρ)·w(ψ): two parameters (ψ, ρ) instead of three, which a 60–70° arc needs.
+    let r = geometry.straight_distance();
+    let u = c.normal.any_orthonormal_vector();
+    let v = c.normal.cross(u);
+    let to2 = |p: DVec3| DVec2::new((p - c.center).dot(u), (p - c.center).dot(v));
+    let q: Vec<DVec2> = pts.iter().map(|p| to2(*p)).collect();
+    let m = to2(geometry.mcp);
+    let c0 = -m;
+    let (mut psi, mut rho) = (c0.y.atan2(c0.x), c.radius);
+    let eval = |psi: f64, rho: f64| {
+        let w = DVec2::new(psi.cos(), psi.sin());
+        let dw = DVec2::new(-psi.sin(), psi.cos());
+        let centre = m + w * (r - rho);
+        let mut jtj = [[0.0; 2]; 2];
+        let mut jte = [0.0; 2];
+        let mut rss = 0.0;
+        for p in &q {
+            let d = *p - centre;
+            let len = d.length().max(1e-9);
+            let n = d / len;
+            let e = len - rho;
+            let j = [-n.dot(dw) * (r - rho), n.dot(w) - 1.0];
+            rss += e * e;
+            for a in 0..2 {
+                jte[a] += j[a] * e;
+                for b in 0..2 {
+                    jtj[a][b] += j[a] * j[b];
+                }
+            }
+        }
+        (jtj, jte, rss)
+    };
+    for _ in 0..30 {
+        let (jtj, jte, _) = eval(psi, rho);
+        let Some(inv) = fit::invert(jtj) else { break };
+        let step = [inv[0][0] * jte[0] + inv[0][1] * jte[1], inv[1][0] * jte[0] + inv[1][1] * jte[1]];
+        psi -= step[0];
+        rho -= step[1];
+        if step[0].abs() < 1e-12 && step[1].abs() < 1e-9 {
+            break;
+        }
+    }
+    let (jtj, _, rss) = eval(psi, rho);
+    let cov = fit::invert(jtj).ok_or("DIP hold: the circle is undetermined: bend the finger tip further")?;
+    let s2 = rss / (n as f64 - 2.0).max(1.0);
+    let outer_sd_mm = (s2 * cov[1][1]).max(0.0).sqrt();
+    let w = DVec2::new(psi.cos(), psi.sin()) * (r - rho) + m;
+    let centre = c.center + u * w.x + v * w.y;
+    let outer = rho;
+    if !(outer.is_finite() && outer > geometry.tip_offset + 5.0 && outer < 0.6 * r) {
+        return Err(format!("DIP hold: implausible outer phalanx + marker offset {outer:.1} mm (straight distance {r:.1} mm): bend only the finger tip"));
+    }
+    if outer_sd_mm > MAX_OUTER_SD_MM {
+        return Err(format!("DIP hold: outer length undetermined (SD {outer_sd_mm:.2} mm > {MAX_OUTER_SD_MM} mm): bend the finger tip further and more often"));
+    }
+    Ok(DipHold {
+        first_frame: samples[0].0,
+        last_frame: samples[n - 1].0,
+        samples: n,
+        outer_mm: outer,
+        outer_sd_mm,
+        dip: centre,
+        dip_mismatch_mm: (c.center - geometry.mcp).length() - (r - c.radius),
+        arc_deg: c.arc_deg,
+        rms_mm: (rss / n as f64).sqrt(),
+    })
+}

@@ -1,0 +1,134 @@
+//! Small dense linear algebra for the calibration's least-squares steps: inverses, solves and the
+//! normal equations, with one singularity rule ([`PIVOT_TOLERANCE`]).
+//!
+//! Index loops are used on purpose: they read like the matrix formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
+/// The singularity rule of every dense inverse and solve here: a matrix counts as singular when,
+/// during elimination with partial pivoting, the largest pivot candidate of a column is not larger
+/// than `PIVOT_TOLERANCE` times the largest absolute entry of the original matrix (or is NaN).
+/// At 1e-14 the rule only refuses what f64 elimination cannot tell from zero (about 45 ulp of the
+/// largest entry), so a badly conditioned but regular system is still solved; the callers judge
+/// conditioning themselves (standard deviations from the inverse).
+pub const PIVOT_TOLERANCE: f64 = 1e-14;
+
+/// The rule itself: `true` when `pivot` is not larger than [`PIVOT_TOLERANCE`] times `scale` in
+/// absolute value, or is NaN.
+pub fn is_zero_pivot(pivot: f64, scale: f64) -> bool {
+    crate::not_above(pivot.abs(), PIVOT_TOLERANCE * scale)
+}
+
+/// Largest absolute entry of a row-major `n×n` matrix.
+fn scale_of(a: &[f64]) -> f64 {
+    a.iter().fold(0.0f64, |s, x| s.max(x.abs()))
+}
+
+/// Inverts the row-major `n×n` matrix `a` in place into `inv` by Gauss–Jordan elimination with
+/// partial pivoting; `false` when it is singular by [`PIVOT_TOLERANCE`] (`a` is then spoiled).
+fn gauss_jordan(a: &mut [f64], inv: &mut [f64], n: usize) -> bool {
+    let scale = scale_of(a);
+    for (i, v) in inv.iter_mut().enumerate() {
+        *v = if i / n == i % n { 1.0 } else { 0.0 };
+    }
+    for c in 0..n {
+        let Some(p) = (c..n).max_by(|&x, &y| a[x * n + c].abs().total_cmp(&a[y * n + c].abs())) else { return false };
+        if is_zero_pivot(a[p * n + c], scale) {
+            return false;
+        }
+        if p != c {
+            for k in 0..n {
+                a.swap(c * n + k, p * n + k);
+                inv.swap(c * n + k, p * n + k);
+            }
+        }
+        let d = a[c * n + c];
+        for k in 0..n {
+            a[c * n + k] /= d;
+            inv[c * n + k] /= d;
+        }
+        for r in 0..n {
+            if r != c {
+                let f = a[r * n + c];
+                if f != 0.0 {
+                    for k in 0..n {
+                        a[r * n + k] -= f * a[c * n + k];
+                        inv[r * n + k] -= f * inv[c * n + k];
+                    }
+                }
+            }
+        }
+    }
+    true
+}
+
+/// Inverse of a square matrix (`m[row][col]`) by Gauss–Jordan elimination with partial pivoting;
+/// `None` when singular by [`PIVOT_TOLERANCE`].
+pub fn invert<const N: usize>(m: [[f64; N]; N]) -> Option<[[f64; N]; N]> {
+    let mut a: Vec<f64> = m.iter().flatten().copied().collect();
+    let mut inv = vec![0.0; N * N];
+    gauss_jordan(&mut a, &mut inv, N).then(|| std::array::from_fn(|i| std::array::from_fn(|k| inv[i * N + k])))
+}
+
+/// [`invert`] for a matrix whose size is known only at run time (rows of equal length; `None`
+/// also when it is not square).
+pub fn invert_rows(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
+    let n = m.len();
+    if m.iter().any(|r| r.len() != n) {
+        return None;
+    }
+    let mut a: Vec<f64> = m.iter().flatten().copied().collect();
+    let mut inv = vec![0.0; n * n];
+    gauss_jordan(&mut a, &mut inv, n).then(|| inv.chunks(n.max(1)).take(n).map(<[f64]>::to_vec).collect())
+}
+
+/// Solves `a·x = b` by Gaussian elimination with partial pivoting and back substitution; `None`
+/// when `a` is singular by [`PIVOT_TOLERANCE`] or the solution is not finite.
+pub fn solve<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> Option<[f64; N]> {
+    let scale = a.iter().flatten().fold(0.0f64, |s, x| s.max(x.abs()));
+    for col in 0..N {
+        let pivot = (col..N).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if is_zero_pivot(a[pivot][col], scale) {
+            return None;
+        }
+        a.swap(col, pivot);
+        b.swap(col, pivot);
+        let pivot_row = a[col];
+        for row in col + 1..N {
+            let f = a[row][col] / pivot_row[col];
+            for (x, p) in a[row][col..].iter_mut().zip(&pivot_row[col..]) {
+                *x -= f * p;
+            }
+            b[row] -= f * b[col];
+        }
+    }
+    let mut x = [0.0; N];
+    for row in (0..N).rev() {
+        let s: f64 = (row + 1..N).map(|k| a[row][k] * x[k]).sum();
+        x[row] = (b[row] - s) / a[row][row];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// The Gauss–Newton normal equations of residuals `e` with Jacobian rows `j`: `(JᵀJ, Jᵀe)`.
+pub fn normal_equations<const N: usize>(e: &[f64], j: &[[f64; N]]) -> ([[f64; N]; N], [f64; N]) {
+    let mut h = [[0.0; N]; N];
+    let mut g = [0.0; N];
+    for (ei, ji) in e.iter().zip(j) {
+        for a in 0..N {
+            g[a] += ji[a] * ei;
+            for b in 0..N {
+                h[a][b] += ji[a] * ji[b];
+            }
+        }
+    }
+    (h, g)
+}
+
+/// The median (upper middle) of `v`, sorted in place; 0 for none.
+pub fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
