@@ -36,6 +36,7 @@ mod contact_step;
 mod contact_tests;
 mod curl;
 mod curl_law;
+mod hand_frame;
 mod labelling;
 mod later_steps;
 mod limits;
@@ -64,6 +65,7 @@ pub(crate) mod contact {
     pub use super::press::*;
 }
 use contact::*;
+pub use hand_frame::hand_frame;
 use labelling::*;
 pub use limits::*;
 pub use progress::*;
@@ -287,41 +289,9 @@ impl Calibrator {
             circles.push((f, c, pts.len(), normal_sd));
         }
 
-        // 3. The up vector: common perpendicular of the arc-plane normals, pointing to the target.
-        let normals: Vec<DVec3> = circles.iter().map(|(_, c, _, _)| c.normal).collect();
-        let perp = fit::common_perpendicular(&normals).map_err(|e| fail(None, format!("could not find the up vector: {e}")))?;
-        if !(perp.conditioning >= limits.min_up_conditioning) {
-            return Err(fail(
-                None,
-                format!(
-                    "the fingers' flexion planes are (nearly) parallel (conditioning {:.4} < {}): spread the fingers wide while moving them up and down",
-                    perp.conditioning, limits.min_up_conditioning
-                ),
-            ));
-        }
-        let mcp_mean = circles.iter().map(|(_, c, _, _)| c.center).sum::<DVec3>() / circles.len() as f64;
-        let mut up = perp.direction.normalize();
-        if up.dot(-mcp_mean) < 0.0 {
-            up = -up;
-        }
-
-        // 4. Hand frame: origin index MCP (or the first long finger), y toward the little finger (right hand: negated).
-        let origin = circles[0].1.center;
-        let far = circles.last().map(|(_, c, _, _)| c.center).unwrap_or(origin);
-        let across = far - origin;
-        let across = across - up * up.dot(across);
-        if across.length() < 5.0 {
-            return Err(fail(None, "the base joints of the fingers coincide: the arcs do not belong to different fingers"));
-        }
-        let toward_little = across.normalize();
-        let y = match hand.side {
-            Side::Right => -toward_little,
-            Side::Left => toward_little,
-        };
-        let z = up;
-        let x = y.cross(z).normalize();
-        let y = z.cross(x);
-        let frame = Rigid::new(DMat3::from_cols(x, y, z), origin);
+        // 3. The hand frame from the arcs: up vector, origin, across.
+        let arcs: Vec<fit::Circle3> = circles.iter().map(|(_, c, _, _)| *c).collect();
+        let (frame, perp) = hand_frame(hand.side, &arcs, limits)?;
         // Check the long fingers really point along +x (the circle samples lie distal of the MCPs on average).
         let sign = hand.side.thumbward_sign();
 
@@ -395,8 +365,8 @@ impl Calibrator {
                     }
                 }
             });
-            if let (Some(outcome), Some(status)) = (&thumb_bend, steps.iter_mut().find(|s| s.step == THUMB_BENDING)) {
-                thumb_bending_outcome(status, outcome);
+            if let Some(status) = steps.iter_mut().find(|s| s.step == THUMB_BENDING) {
+                *status = self.thumb_bending_status(&samples, bend_start, targets, thumb_bend.as_ref());
             }
             Some(profile)
         } else {

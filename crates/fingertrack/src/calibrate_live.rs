@@ -211,7 +211,7 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
             } else {
                 format!("optional, add it with --steps {}", s.key())
             };
-            eprintln!("  {}. {} ({kind}): {}; determines {}", i + 1, s.step, s.instruction, s.determines);
+            eprintln!("  {}. {} ({kind}): {}; determines {}", i + 1, s.step, crate::instructions::say(s), s.determines);
         }
     }
 
@@ -350,13 +350,13 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
         let no_target = (h.calibrator.frames_used() == 0).then(|| no_target_hint(&h.calibrator, &bodies_seen, stats.datagrams));
         match h.calibrator.finish() {
             Ok((profile, report)) => {
-                eprint!("{report}");
+                eprint!("{}", report.full_with(&crate::instructions::say));
                 profiles.push(profile);
             }
             Err(e) => {
                 eprintln!("hand {name:?}: the steps so far:");
                 for s in &progress.steps {
-                    eprintln!("    {s}");
+                    eprintln!("    {}", s.line(&crate::instructions::say));
                 }
                 if let Some(hint) = no_target {
                     eprintln!("{hint}");
@@ -479,7 +479,7 @@ fn evaluate(hands: &mut [HandRun], choice: &StepChoice, display: &mut Display, m
                             ));
                         } else {
                             let word = if before.is_none() { "now" } else { "next" };
-                            events.push(format!("{who}{word}: {} — {}", s.step, s.instruction));
+                            events.push(format!("{who}{word}: {} — {}", s.step, crate::instructions::say(s)));
                         }
                     }
                 }

@@ -27,6 +27,7 @@ pub mod export;
 pub mod flat;
 pub mod http;
 pub mod import;
+pub mod instructions;
 pub mod latency;
 pub mod live;
 pub mod lsl;

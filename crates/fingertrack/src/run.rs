@@ -154,9 +154,9 @@ pub fn calibrate_frames_reporting(device: &DeviceConfig, frames: &[Frame], verbo
     for hand in &device.hands {
         let (profile, report) = fingertrack_core::calibrate::calibrate(hand, frames).map_err(|e| CliError(format!("hand {:?}: {e}", hand.name)))?;
         if verbose {
-            eprint!("{report}");
+            eprint!("{}", report.full_with(&crate::instructions::say));
         } else {
-            eprint!("{}", report.summary());
+            eprint!("{}", report.summary_with(&crate::instructions::say));
         }
         hands.push(profile);
     }

@@ -66,23 +66,23 @@ impl Calibrator {
     pub(crate) fn optional_placeholders(&self) -> Vec<StepStatus> {
         let mut out = Vec::new();
         let long = self.hand.fingers.iter().filter(|f| **f != Finger::Thumb).count();
-        let blank = |step: &'static str, determines: &str, instruction: &str| StepStatus {
+        let blank = |step: &'static str, determines: &str| StepStatus {
             step,
             required: false,
             state: StepState::Missing,
             determines: determines.to_string(),
-            instruction: instruction.to_string(),
+            instruction: Instruction::Motion { target_deg: None },
             result: None,
             parts: Vec::new(),
             details: Vec::new(),
         };
         if long > 0 {
-            out.push(blank(FINGER_TIP_HOLD, HOLD_DETERMINES, HOLD_INSTRUCTION));
-            out.push(blank(FINGER_CURL, CURL_DETERMINES, CURL_INSTRUCTION));
+            out.push(blank(FINGER_TIP_HOLD, HOLD_DETERMINES));
+            out.push(blank(FINGER_CURL, CURL_DETERMINES));
         }
-        out.push(blank(TIP_PRESS, PRESS_DETERMINES, PRESS_INSTRUCTION));
+        out.push(blank(TIP_PRESS, PRESS_DETERMINES));
         if self.hand.has_finger(Finger::Thumb) && long > 0 {
-            out.push(blank(PINCH, PINCH_DETERMINES, PINCH_INSTRUCTION));
+            out.push(blank(PINCH, PINCH_DETERMINES));
         }
         out
     }
@@ -269,7 +269,7 @@ impl Calibrator {
                 _ => {}
             }
             if matches!(status.step, TIP_PRESS | PINCH) && !status.is_done() && !advice.is_empty() {
-                status.instruction = format!("{}; to repeat: {}", status.instruction, advice.join("; "));
+                status.instruction = Instruction::Repeat(advice.clone());
             }
             // Nothing of a missing step to show but what it determines and what to do.
             if status.state == StepState::Missing {

@@ -100,7 +100,7 @@ impl Calibrator {
             let labelled = (samples, problems.clone());
             let bend_start = thumb_bend_start(&labelled.0[MarkerName::ThumbTip.index()], &labelled.0[MarkerName::ThumbNail.index()], &self.limits);
             steps.push(self.thumb_circling_status(&labelled, bend_start, targets));
-            steps.push(self.thumb_bending_status(&labelled, bend_start, targets));
+            steps.push(self.thumb_bending_status(&labelled.0, bend_start, targets, None));
         }
         (steps, StepCuts { contact_start, curl_cut })
     }

@@ -228,8 +228,8 @@ fn a_missing_step_says_what_to_do() {
     let circling = &p.steps[1];
     assert_eq!(circling.state, StepState::Missing);
     assert!(circling.required);
-    assert!(circling.instruction.contains("circle it about its base"), "{}", circling.instruction);
-    assert!(circling.to_string().contains("missing") && circling.to_string().contains("circle"), "{circling}");
+    assert_eq!(circling.instruction, Instruction::Motion { target_deg: Some(StepTargets::default().thumb_cone_deg) });
+    assert!(circling.to_string().contains("missing") && circling.to_string().contains("motion 30°"), "{circling}");
     assert_eq!(p.steps[2].state, StepState::Missing);
     assert!(!p.steps[2].required);
     assert!(!p.required_done());
@@ -269,26 +269,4 @@ fn garbage_input_is_counted_and_does_not_panic() {
     assert_eq!(p.points_ignored, 150, "three bad markers in each of the 50 frames with a target");
     assert!(p.steps.iter().all(|s| s.state == StepState::Missing), "{:?}", p.steps);
     assert!(c.finish().is_err());
-}
-
-/// The centre SDs against hand-computed values: a full circle of n points, radius r:
-/// Σ u uᵀ − b bᵀ/n = n/2 in the plane (b = 0), n along the normal, so SD = σ √(2/n); a
-/// sphere's centre from points spread evenly over it (± on three axes): Σ u uᵀ = n/3 I.
-#[test]
-fn centre_sd_matches_hand_computed_values() {
-    let n = 360;
-    let pts: Vec<DVec3> = (0..n).map(|i| {
-        let a = (i as f64).to_radians();
-        DVec3::new(50.0 * a.cos(), 50.0 * a.sin(), 0.0)
-    }).collect();
-    let c = fit::fit_circle_3d(&pts).unwrap();
-    let sd = circle_centre_sd(&pts, &c, 0.3);
-    assert!((sd - 0.3 * (2.0 / n as f64).sqrt()).abs() < 1e-9, "{sd}");
-    let axes = [DVec3::X, -DVec3::X, DVec3::Y, -DVec3::Y, DVec3::Z, -DVec3::Z];
-    let sphere: Vec<DVec3> = (0..60).map(|i| axes[i % 6] * 40.0).collect();
-    let sd = sphere_centre_sd(&[&sphere], DVec3::ZERO, 0.3);
-    assert!((sd - 0.3 / (60.0f64 / 3.0).sqrt()).abs() < 1e-9, "{sd}");
-    // All points in one direction: nothing determines the centre along it.
-    let line: Vec<DVec3> = (0..10).map(|_| DVec3::X * 40.0).collect();
-    assert_eq!(sphere_centre_sd(&[&line], DVec3::ZERO, 0.3), f64::INFINITY);
 }

@@ -88,6 +88,11 @@ impl CalibrationReport {
     /// The short report: one table row per finger and one line of steps, plus what to repeat
     /// for a step that failed. The full report is the [`fmt::Display`] form.
     pub fn summary(&self) -> String {
+        self.summary_with(&instruction_code)
+    }
+
+    /// [`CalibrationReport::summary`] with the instructions in `words`.
+    pub fn summary_with(&self, words: Words) -> String {
         use std::fmt::Write as _;
         let mut s = String::new();
         let _ = writeln!(s, "hand {:?}: {} frames used ({} without the target)", self.hand, self.frames_used, self.frames_without_target);
@@ -115,7 +120,7 @@ impl CalibrationReport {
                     let _ = writeln!(s, "  {} rejected: {why}", st.step);
                 }
                 StepState::InProgress(_) if st.required => {
-                    let _ = writeln!(s, "  {} incomplete: {}", st.step, st.instruction);
+                    let _ = writeln!(s, "  {} incomplete: {}", st.step, words(st));
                 }
                 _ => {}
             }
@@ -125,7 +130,22 @@ impl CalibrationReport {
 }
 
 impl fmt::Display for CalibrationReport {
+    /// The full report ([`CalibrationReport::full_with`]) with the instructions as codes.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.write_full(f, &instruction_code)
+    }
+}
+
+impl CalibrationReport {
+    /// The full report: every finger's fit and every step's line and details, the instructions
+    /// in `words`.
+    pub fn full_with(&self, words: Words) -> String {
+        let mut s = String::new();
+        let _ = self.write_full(&mut s, words);
+        s
+    }
+
+    fn write_full(&self, f: &mut impl fmt::Write, words: Words) -> fmt::Result {
         writeln!(
             f,
             "hand {:?}: {} frames used, {} without the target, {} points ignored; up vector conditioning {:.3}",
@@ -152,7 +172,7 @@ impl fmt::Display for CalibrationReport {
         }
         writeln!(f, "  steps found in the recording:")?;
         for step in &self.steps {
-            writeln!(f, "    {step}")?;
+            writeln!(f, "    {}", step.line(words))?;
             for line in &step.details {
                 writeln!(f, "      {line}")?;
             }

@@ -70,19 +70,7 @@ impl Calibrator {
         for &f in &long {
             let m = f.tip_marker().index();
             let pts: Vec<DVec3> = samples[m].iter().map(|s| s.1).collect();
-            let mut part = StepPart {
-                label: f.name().to_string(),
-                samples: pts.len(),
-                needed_samples: limits.min_samples,
-                covered: 0.0,
-                needed: targets.sprawl_arc_deg,
-                unit: "°",
-                rms_mm: None,
-                centre_sd_mm: None,
-                max_centre_sd_mm: Some(targets.max_centre_sd_mm),
-                fraction: 0.0,
-                problem: None,
-            };
+            let mut part = part(f.name(), pts.len(), limits.min_samples, targets.sprawl_arc_deg, "°", Some(targets.max_centre_sd_mm));
             // A still finger's points fit any tiny circle: trust a fit only once the marker has
             // moved and the radius is a finger's.
             let fitted = fit::fit_circle_3d(&pts).ok().filter(|c| motion_extent_mm(&pts) >= MIN_MOTION_MM && plausible_finger_radius(c.radius, self.hand.tip_offset_mm));
@@ -137,10 +125,7 @@ impl Calibrator {
             required: true,
             state: state_of(&parts),
             determines: "the long fingers' base joints (MCPs), lengths and bending planes, and the hand's up vector".to_string(),
-            instruction: format!(
-                "spread the fingers wide and, keeping them straight, move them up and down from the knuckles several times (each through {:.0}° or more)",
-                targets.sprawl_arc_deg
-            ),
+            instruction: Instruction::Motion { target_deg: Some(targets.sprawl_arc_deg) },
             result,
             parts,
             details: Vec::new(),

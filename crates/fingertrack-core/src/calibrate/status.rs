@@ -18,13 +18,9 @@ pub const TIP_PRESS: &str = "tip press";
 pub const PINCH: &str = "pinch";
 
 pub(crate) const HOLD_DETERMINES: &str = "each long finger's outer phalanx + marker offset (with the curl: its phalanx proportions)";
-pub(crate) const HOLD_INSTRUCTION: &str = "one finger at a time, hold its middle phalanx straight with the other hand and bend only its tip, 0–70°, a few times";
 pub(crate) const CURL_DETERMINES: &str = "each long finger's proximal and middle lengths and its own DIP/PIP coupling (else φ and the paper's)";
-pub(crate) const CURL_INSTRUCTION: &str = "curl all fingers at the middle and end joints, knuckles still, 0–110° (a full hook fist), slowly, several times";
 pub(crate) const PRESS_DETERMINES: &str = "each finger's tip radius + marker offset, against the table";
-pub(crate) const PRESS_INSTRUCTION: &str = "press each finger pad on the table (the thumb too), one after the other, and rock it from flat to steep";
 pub(crate) const PINCH_DETERMINES: &str = "the tip radii and so the marker offsets (else the nominal offset and default radii)";
-pub(crate) const PINCH_INSTRUCTION: &str = "pinch the thumb against each finger, pads touching, and roll them a little";
 
 /// Where a calibration step stands.
 #[derive(Clone, Debug, PartialEq)]
@@ -80,8 +76,9 @@ pub struct StepStatus {
     pub state: StepState,
     /// What the step determines in the hand model.
     pub determines: String,
-    /// What the user does for this step (or to complete or repeat it).
-    pub instruction: String,
+    /// What the user does for this step (or to complete or repeat it), as a code with its
+    /// numbers: the words are the user interface's.
+    pub instruction: Instruction,
     /// The values fitted from the samples so far (when there is a fit), e.g. lengths.
     pub result: Option<String>,
     pub parts: Vec<StepPart>,
@@ -150,9 +147,53 @@ impl StepStatus {
     }
 }
 
-impl fmt::Display for StepStatus {
-    /// One line: name, state, parts; then what it determined or what to do.
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+/// What a step asks the user to do, as a code and numbers (the words are the user interface's).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Instruction {
+    /// Do the step's motion ([`StepStatus::step`] names it); `target_deg`, when the step has one,
+    /// is the arc or cone each part is to reach.
+    Motion { target_deg: Option<f64> },
+    /// The step is applied but not yet well determined: record its motion longer or wider.
+    Refine,
+    /// The step is measured against another that is not fitted yet (the thumb bending against the
+    /// circling): that one first, then this motion.
+    AfterThumbCircling,
+    /// Do the motion again; the fit's advice says what to change.
+    Repeat(Vec<String>),
+}
+
+impl Instruction {
+    /// The instruction as a code, for logs and for callers without their own words:
+    /// `motion 60°`, `refine`, `after thumb circling`, `repeat: …`.
+    pub fn code(&self) -> String {
+        match self {
+            Instruction::Motion { target_deg: Some(t) } => format!("motion {t:.0}°"),
+            Instruction::Motion { target_deg: None } => "motion".to_string(),
+            Instruction::Refine => "refine".to_string(),
+            Instruction::AfterThumbCircling => "after thumb circling".to_string(),
+            Instruction::Repeat(advice) => format!("repeat: {}", advice.join("; ")),
+        }
+    }
+}
+
+/// Words for a step's instruction: the user interface's function from a status to what to say.
+pub type Words<'a> = &'a dyn Fn(&StepStatus) -> String;
+
+/// The instruction as its code ([`Instruction::code`]), with the step's name and where the
+/// motion is described: the words when the caller brings none.
+pub fn instruction_code(s: &StepStatus) -> String {
+    format!("{} ({}, docs/calibration.md)", s.instruction.code(), s.key())
+}
+
+impl StepStatus {
+    /// One line: name, state, parts; then what it determined or what to do, in `words`.
+    pub fn line(&self, words: Words) -> String {
+        let mut s = String::new();
+        let _ = self.write_line(&mut s, words);
+        s
+    }
+
+    fn write_line(&self, f: &mut impl fmt::Write, words: Words) -> fmt::Result {
         let kind = if self.required { "" } else { " (optional)" };
         write!(f, "{}{kind}: {}", self.step, self.state_text())?;
         let parts = self.parts_text();
@@ -163,10 +204,17 @@ impl fmt::Display for StepStatus {
             (StepState::Done, Some(r)) => write!(f, " → {r}"),
             (StepState::Done, None) => write!(f, " → {}", self.determines),
             (StepState::Rejected(why), _) => write!(f, "; {why}"),
-            (StepState::Missing, _) => write!(f, " (determines {}): {}", self.determines, self.instruction),
-            (StepState::InProgress(_), Some(r)) => write!(f, " → so far {r}; {}", self.instruction),
-            (StepState::InProgress(_), None) => write!(f, "; {}", self.instruction),
+            (StepState::Missing, _) => write!(f, " (determines {}): {}", self.determines, words(self)),
+            (StepState::InProgress(_), Some(r)) => write!(f, " → so far {r}; {}", words(self)),
+            (StepState::InProgress(_), None) => write!(f, "; {}", words(self)),
         }
+    }
+}
+
+impl fmt::Display for StepStatus {
+    /// [`StepStatus::line`] with the instruction as its code.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.write_line(f, &instruction_code)
     }
 }
 

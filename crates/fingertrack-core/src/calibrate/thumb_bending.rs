@@ -130,40 +130,43 @@ pub fn fit_thumb_links(geometry: &ThumbGeometry, markers: &[(DVec3, DVec3)], lim
     Ok(ThumbLinks { metacarpal_mm: metacarpal, proximal_mm: proximal, mcp: c.center, quality: FitQuality { samples: ips.len(), arc_deg: c.arc_deg, rms_mm: c.rms }, sum_mismatch_mm })
 }
 
-/// The thumb-bending step's status from what [`Calibrator::finish`] did with it: the fit's
-/// figures, and whether the links were applied.
-pub(crate) fn thumb_bending_outcome(status: &mut StepStatus, outcome: &ThumbBendStep) {
-    match outcome {
-        ThumbBendStep::NotFound => {
-            status.state = StepState::Missing;
-            status.result = None;
-            status.parts.clear();
-            status.determines = "the thumb's metacarpal and proximal lengths separately (not in the recording: split equally)".to_string();
-        }
-        ThumbBendStep::Applied { first_frame, last_frame, links } => {
-            status.result = Some(format!(
-                "frames {first_frame}–{last_frame}: metacarpal {:.1} mm, proximal {:.1} mm (sum {:+.1} mm from the circling's), applied",
-                links.metacarpal_mm, links.proximal_mm, links.sum_mismatch_mm
-            ));
-            if !status.is_done() {
-                status.instruction = format!("not yet well determined; to refine it, record it longer or wider: {}", status.instruction);
+impl Calibrator {
+    /// The thumb bending's one status: measured on the thumb's samples after `bend_start`, and,
+    /// once [`Calibrator::finish`] fitted it on the hand frame, what the fit did (`outcome`).
+    pub(crate) fn thumb_bending_status(&self, samples: &[Vec<(u64, DVec3)>; 6], bend_start: Option<u64>, targets: &StepTargets, outcome: Option<&ThumbBendStep>) -> StepStatus {
+        let mut status = self.measured_thumb_bending(samples, bend_start, targets);
+        match outcome {
+            None => {}
+            Some(ThumbBendStep::NotFound) => {
+                status.state = StepState::Missing;
+                status.result = None;
+                status.parts.clear();
+                status.determines = "the thumb's metacarpal and proximal lengths separately (not in the recording: split equally)".to_string();
+            }
+            Some(ThumbBendStep::Applied { first_frame, last_frame, links }) => {
+                status.result = Some(format!(
+                    "frames {first_frame}–{last_frame}: metacarpal {:.1} mm, proximal {:.1} mm (sum {:+.1} mm from the circling's), applied",
+                    links.metacarpal_mm, links.proximal_mm, links.sum_mismatch_mm
+                ));
+                if !status.is_done() {
+                    status.instruction = Instruction::Refine;
+                }
+            }
+            Some(ThumbBendStep::Rejected { first_frame, last_frame, message }) => {
+                status.state = StepState::Rejected(format!("frames {first_frame}–{last_frame}, not used (metacarpal and proximal split equally): {message}"));
             }
         }
-        ThumbBendStep::Rejected { first_frame, last_frame, message } => {
-            status.state = StepState::Rejected(format!("frames {first_frame}–{last_frame}, not used (metacarpal and proximal split equally): {message}"));
-        }
+        status
     }
-}
 
-impl Calibrator {
-    pub(crate) fn thumb_bending_status(&self, (samples, _): &Labelled, bend_start: Option<u64>, targets: &StepTargets) -> StepStatus {
+    fn measured_thumb_bending(&self, samples: &[Vec<(u64, DVec3)>; 6], bend_start: Option<u64>, targets: &StepTargets) -> StepStatus {
         let limits = &self.limits;
         let mut status = StepStatus {
             step: THUMB_BENDING,
             required: false,
             state: StepState::Missing,
             determines: "the thumb's metacarpal and proximal lengths separately (else split equally)".to_string(),
-            instruction: "after the circling, bend the thumb at its middle joint (MCP, 0–50°) several times with its base still, the tip joint nearly straight".to_string(),
+            instruction: Instruction::Motion { target_deg: None },
             result: None,
             parts: Vec::new(),
             details: Vec::new(),
@@ -175,24 +178,12 @@ impl Calibrator {
         let identity = Rigid::new(DMat3::IDENTITY, DVec3::ZERO);
         let Ok((thumb, _)) = fit_thumb(&self.hand, &identity, &straight(tip), &straight(nail), limits) else {
             status.state = StepState::InProgress(0.0);
-            status.instruction = format!("first the thumb circling; then {}", status.instruction);
+            status.instruction = Instruction::AfterThumbCircling;
             return status;
         };
         let pairs = marker_pairs(tip, nail, start);
         let ips: Vec<DVec3> = pairs.iter().filter_map(|(t, n)| crate::thumb::ip_from_markers(&thumb.geometry, *t, *n)).collect();
-        let mut part = StepPart {
-            label: "IP joint".to_string(),
-            samples: ips.len(),
-            needed_samples: limits.min_samples,
-            covered: 0.0,
-            needed: targets.thumb_bend_arc_deg,
-            unit: "°",
-            rms_mm: None,
-            centre_sd_mm: None,
-            max_centre_sd_mm: Some(targets.max_thumb_mcp_sd_mm),
-            fraction: 0.0,
-            problem: None,
-        };
+        let mut part = part("IP joint", ips.len(), limits.min_samples, targets.thumb_bend_arc_deg, "°", Some(targets.max_thumb_mcp_sd_mm));
         if let Ok(c) = fit::fit_circle_3d(&ips) {
             let sd = circle_centre_sd(&ips, &c, c.rms.max(targets.noise_floor_mm));
             part.covered = c.arc_deg;

@@ -90,19 +90,7 @@ impl Calibrator {
         let tip = straight(&samples[MarkerName::ThumbTip.index()]);
         let nail = straight(&samples[MarkerName::ThumbNail.index()]);
         let n = tip.len().min(nail.len());
-        let mut part = StepPart {
-            label: "thumb".to_string(),
-            samples: n,
-            needed_samples: limits.min_samples,
-            covered: 0.0,
-            needed: targets.thumb_cone_deg,
-            unit: "°",
-            rms_mm: None,
-            centre_sd_mm: None,
-            max_centre_sd_mm: Some(targets.max_centre_sd_mm),
-            fraction: 0.0,
-            problem: None,
-        };
+        let mut part = part("thumb", n, limits.min_samples, targets.thumb_cone_deg, "°", Some(targets.max_centre_sd_mm));
         let mut result = None;
         if !self.hand.has_thumb_nail() {
             part.problem = Some("the thumb needs its nail marker (thumb_nail) in the device's schedule to be calibrated".to_string());
@@ -150,10 +138,7 @@ impl Calibrator {
             required: true,
             state: state_of(std::slice::from_ref(&part)),
             determines: "the thumb's base joint (CMC), its bending plane and its length".to_string(),
-            instruction: format!(
-                "keep the thumb straight and circle it about its base several times, wide (a cone of {:.0}° or more), the long fingers still",
-                targets.thumb_cone_deg
-            ),
+            instruction: Instruction::Motion { target_deg: Some(targets.thumb_cone_deg) },
             result,
             parts: vec![part],
             details: Vec::new(),
