@@ -4,7 +4,7 @@
 //! ```text
 //! cargo bench -p fingertrack --bench live                         # latency percentiles + divan
 //! FINGERTRACK_SOAK_S=600 cargo bench -p fingertrack --bench live  # and a 10-minute soak
-//! FINGERTRACK_VIEWER_SOAK_S=20 cargo bench -p fingertrack --bench live  # 100 idle + 10 slow browsers only
+//! FINGERTRACK_VIEWER_SOAK_S=20 cargo bench -p fingertrack --bench live  # 100 idle + 10 slow browsers vs none, only
 //! ```
 //!
 //! Latency is measured inside the pipeline (`Instant` when `recv` returned → every sink had the
@@ -209,33 +209,46 @@ fn soak(seconds: f64) {
     );
 }
 
-/// With `FINGERTRACK_CLIENT_NICE=N` (Linux), the simulated browsers' reading threads run at nice N:
-/// to tell the server's own cost from that of the clients sharing the machine's cores.
+/// The simulated browsers' reading threads stand for browsers, which are programs of their own:
+/// their work is not fingertrack's, so by default they run in the background as the viewer's own
+/// threads do ([`fingertrack::viewer::background_priority`]), and do not take the tracking
+/// thread's core in the measurement. `FINGERTRACK_CLIENT_NICE=N` (Linux) runs them at plain nice
+/// N instead (0: as a browser started at normal priority on the same machine would).
 fn client_priority() {
-    #[cfg(target_os = "linux")]
-    if let Some(n) = std::env::var("FINGERTRACK_CLIENT_NICE").ok().and_then(|s| s.parse::<i32>().ok()) {
+    match std::env::var("FINGERTRACK_CLIENT_NICE").ok().and_then(|s| s.parse::<i32>().ok()) {
+        #[cfg(target_os = "linux")]
         // SAFETY: changes the calling thread's nice value only.
-        unsafe {
+        Some(n) => unsafe {
             libc::setpriority(libc::PRIO_PROCESS, 0, n);
-        }
+        },
+        #[cfg(not(target_os = "linux"))]
+        Some(_) => {}
+        None => fingertrack::viewer::background_priority(),
     }
 }
 
-/// Runs `seconds` at 300 Hz with two hands and a gl receiver, and `idle` + `slow` browsers on the
-/// viewer: idle ones read everything as it comes (a page left open), slow ones one message every
-/// 100 ms (a stalled tab). Returns (sent, tracked, kernel drops, p50 µs, p99 µs, viewer stats).
-fn viewer_run(seconds: f64, idle: usize, slow: usize) -> (u64, u64, u64, f64, f64, fingertrack::viewer::ViewerStats) {
+type Ws = tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::net::TcpStream>>;
+
+/// One pipeline of the viewer soak: 300 Hz input with two hands, a `gl` receiver and a viewer with
+/// `idle` + `slow` browsers. Idle ones read everything as it comes (a page left open), slow ones
+/// one message every 100 ms (a stalled tab); they read only while `reading` is set.
+struct SoakPipeline {
+    live: Live,
+    dgs: Vec<Vec<u8>>,
+    next: usize,
+    sent: u64,
+    threads: Vec<JoinHandle<u64>>,
+}
+
+fn soak_pipeline(idle: usize, slow: usize, reading: &std::sync::Arc<std::sync::atomic::AtomicBool>, done: &std::sync::Arc<std::sync::atomic::AtomicBool>) -> SoakPipeline {
     use std::sync::Arc;
-    use std::sync::atomic::AtomicBool;
-    let rate = 300.0;
-    let (device, profile, frames) = session(2, rate, 20.0);
+    let (device, profile, frames) = session(2, 300.0, 20.0);
     let dgs = datagrams(&frames);
     let gl_rx = UdpSocket::bind("127.0.0.1:0").unwrap();
-    gl_rx.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    gl_rx.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
     let live = start(&device, &profile, &[SinkSpec::Udp(gl_rx.local_addr().unwrap()), SinkSpec::Viewer("127.0.0.1:0".parse().unwrap())]);
     let viewer_addr = live.viewers[0];
-    let done = Arc::new(AtomicBool::new(false));
-    let connect = |n: usize| -> Vec<tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::net::TcpStream>>> {
+    let connect = |n: usize| -> Vec<Ws> {
         (0..n)
             .map(|_| {
                 let (ws, _) = tungstenite::connect(format!("ws://{viewer_addr}/ws")).expect("viewer");
@@ -246,95 +259,131 @@ fn viewer_run(seconds: f64, idle: usize, slow: usize) -> (u64, u64, u64, f64, f6
             })
             .collect()
     };
-    let mut idle_ws = connect(idle);
-    let mut slow_ws = connect(slow);
-    let readers = {
-        let d1 = Arc::clone(&done);
-        let d2 = Arc::clone(&done);
-        let idle_reader = std::thread::spawn(move || {
+    let mut threads = Vec::new();
+    for (mut clients, pause) in [(connect(idle), Duration::from_millis(5)), (connect(slow), Duration::from_millis(100))] {
+        let (reading, done) = (Arc::clone(reading), Arc::clone(done));
+        let everything = pause < Duration::from_millis(10);
+        threads.push(std::thread::spawn(move || {
             client_priority();
             let mut n = 0u64;
-            while !d1.load(Ordering::Relaxed) {
-                for ws in &mut idle_ws {
-                    while let Ok(m) = ws.read() {
-                        if m.is_text() {
-                            n += 1;
+            while !done.load(Ordering::Relaxed) {
+                if reading.load(Ordering::Relaxed) {
+                    for ws in &mut clients {
+                        while let Ok(m) = ws.read() {
+                            n += u64::from(m.is_text());
+                            if !everything {
+                                break;
+                            }
                         }
                     }
                 }
-                std::thread::sleep(Duration::from_millis(5));
+                std::thread::sleep(pause);
             }
             n
-        });
-        let slow_reader = std::thread::spawn(move || {
-            client_priority();
-            let mut n = 0u64;
-            while !d2.load(Ordering::Relaxed) {
-                for ws in &mut slow_ws {
-                    if ws.read().is_ok() {
-                        n += 1;
-                    }
-                }
-                std::thread::sleep(Duration::from_millis(100));
-            }
-            n
-        });
-        (idle_reader, slow_reader)
-    };
-    let gl = std::thread::spawn(move || {
+        }));
+    }
+    let done = Arc::clone(done);
+    threads.push(std::thread::spawn(move || {
         let mut buf = vec![0u8; 65536];
         let mut n = 0u64;
-        let mut quiet = 0;
-        while quiet < 10 {
-            if gl_rx.recv(&mut buf).is_ok() {
-                n += 1;
-                quiet = 0;
-            } else {
-                quiet += 1;
-            }
+        while !done.load(Ordering::Relaxed) {
+            n += u64::from(gl_rx.recv(&mut buf).is_ok());
         }
         n
-    });
-    std::thread::sleep(Duration::from_millis(500));
-    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let total = (seconds * rate) as usize;
-    let start_t = Instant::now();
-    for i in 0..total {
-        let due = start_t + Duration::from_secs_f64(i as f64 / rate);
-        let now = Instant::now();
-        if due > now {
-            std::thread::sleep(due - now);
-        }
-        tx.send_to(&dgs[i % dgs.len()], live.input).unwrap();
-    }
-    std::thread::sleep(Duration::from_millis(500));
-    live.stop.store(true, Ordering::Relaxed);
-    let p = live.thread.join().unwrap();
-    let tracked = p.stats().frames;
-    let kernel = p.input.kernel_drops.unwrap_or(0);
-    let (p50, p99) = (p.latency().quantile_us(0.5).unwrap_or(0.0), p.latency().quantile_us(0.99).unwrap_or(0.0));
-    let summary = p.finish().unwrap();
-    done.store(true, Ordering::Relaxed);
-    let _ = (readers.0.join(), readers.1.join(), gl.join());
-    let stats = summary.sinks.viewers.first().map(|v| v.1).unwrap_or_default();
-    (total as u64, tracked, kernel, p50, p99, stats)
+    }));
+    SoakPipeline { live, dgs, next: 0, sent: 0, threads }
 }
 
-/// The viewer under load: the same 300 Hz stream with no browser, then with 100 idle and 10 slow
-/// ones. Requirement: no input datagram dropped, latency p99 within 2× of no viewers.
+/// What one side of the viewer soak measured.
+struct SoakResult {
+    sent: u64,
+    tracked: u64,
+    kernel_drops: u64,
+    p50_us: f64,
+    p99_us: f64,
+    viewer: fingertrack::viewer::ViewerStats,
+}
+
+impl SoakPipeline {
+    fn finish(self) -> SoakResult {
+        self.live.stop.store(true, Ordering::Relaxed);
+        let p = self.live.thread.join().unwrap();
+        let tracked = p.stats().frames;
+        let kernel_drops = p.input.kernel_drops.unwrap_or(0);
+        let (p50_us, p99_us) = (p.latency().quantile_us(0.5).unwrap_or(0.0), p.latency().quantile_us(0.99).unwrap_or(0.0));
+        let summary = p.finish().unwrap();
+        let viewer = summary.sinks.viewers.first().map(|v| v.1).unwrap_or_default();
+        SoakResult { sent: self.sent, tracked, kernel_drops, p50_us, p99_us, viewer }
+    }
+}
+
+/// The viewer under load: the same 300 Hz stream into a pipeline without browsers and into one
+/// with 100 idle and 10 slow ones, both running at once, in alternating blocks of one second
+/// (A B B A, repeated), so that whatever else loads the machine during the run loads both sides
+/// alike. Each side gets `seconds` of input in all; during the other side's blocks it gets none
+/// and its browsers read nothing. Requirement: no input datagram dropped, latency p99 with the
+/// browsers within 2× of without.
 fn viewer_soak(seconds: f64) {
-    let (sent0, tracked0, kernel0, p50_0, p99_0, _) = viewer_run(seconds, 0, 0);
-    let (sent1, tracked1, kernel1, p50_1, p99_1, v) = viewer_run(seconds, 100, 10);
-    println!("viewer soak: {seconds:.0} s at 300 Hz, 2 hands, a gl receiver; without browsers, then 100 idle + 10 slow:");
-    println!("  no browsers:   sent {sent0}, tracked {tracked0}, kernel drops {kernel0}, latency p50 ≤ {p50_0:.0} µs, p99 ≤ {p99_0:.0} µs");
-    println!("  110 browsers:  sent {sent1}, tracked {tracked1}, kernel drops {kernel1}, latency p50 ≤ {p50_1:.0} µs, p99 ≤ {p99_1:.0} µs");
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
+    let rate = 300.0;
+    let done = Arc::new(AtomicBool::new(false));
+    let reading = Arc::new(AtomicBool::new(false));
+    let mut sides = [soak_pipeline(0, 0, &reading, &done), soak_pipeline(100, 10, &reading, &done)];
+    std::thread::sleep(Duration::from_millis(500));
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let blocks = (seconds.ceil() as usize).max(1) * 2;
+    let per_block = rate as usize;
+    let start_t = Instant::now();
+    let mut i = 0usize;
+    for b in 0..blocks {
+        // A B B A A B B A …: each side is first as often as second.
+        let side = [0, 1, 1, 0][b % 4];
+        reading.store(side == 1, Ordering::Relaxed);
+        let p = &mut sides[side];
+        for _ in 0..per_block {
+            let due = start_t + Duration::from_secs_f64(i as f64 / rate);
+            let now = Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
+            }
+            tx.send_to(&p.dgs[p.next % p.dgs.len()], p.live.input).unwrap();
+            p.next += 1;
+            p.sent += 1;
+            i += 1;
+        }
+    }
+    reading.store(true, Ordering::Relaxed);
+    std::thread::sleep(Duration::from_millis(500));
+    let mut threads = Vec::new();
+    let results: Vec<SoakResult> = sides
+        .into_iter()
+        .map(|mut p| {
+            threads.append(&mut p.threads);
+            p.finish()
+        })
+        .collect();
+    done.store(true, Ordering::Relaxed);
+    for t in threads {
+        let _ = t.join();
+    }
+    let (a, b) = (&results[0], &results[1]);
+    println!("viewer soak: {seconds:.0} s at 300 Hz each, 2 hands, a gl receiver; without browsers and with 100 idle + 10 slow, in alternating 1 s blocks:");
+    for (name, r) in [("no browsers: ", a), ("110 browsers:", b)] {
+        println!(
+            "  {name}  sent {}, tracked {}, kernel drops {}, latency p50 ≤ {:.0} µs, p99 ≤ {:.0} µs",
+            r.sent, r.tracked, r.kernel_drops, r.p50_us, r.p99_us
+        );
+    }
+    let v = b.viewer;
     println!(
         "  viewer: {} connections, {} messages sent, {} coalesced to the display rate, {} dropped for slow browsers, {} stalled browsers disconnected",
         v.connections, v.sent, v.coalesced, v.dropped, v.stalled
     );
-    let ratio = p99_1 / p99_0.max(1.0);
-    let ok = tracked1 == sent1 && kernel1 == 0 && ratio <= 2.0;
-    println!("  p99 ratio (110 browsers / none): {ratio:.2} (requirement ≤ 2.00); datagrams dropped: {}; {}", sent1 - tracked1, if ok { "MET" } else { "NOT MET" });
+    let ratio = b.p99_us / a.p99_us.max(1.0);
+    let dropped = (a.sent - a.tracked) + (b.sent - b.tracked);
+    let ok = dropped == 0 && a.kernel_drops + b.kernel_drops == 0 && ratio <= 2.0;
+    println!("  p99 ratio (110 browsers / none): {ratio:.2} (requirement ≤ 2.00); datagrams dropped: {dropped}; {}", if ok { "MET" } else { "NOT MET" });
 }
 
 fn main() {

@@ -24,7 +24,8 @@
 //! second (newest wins, the others counted as coalesced), so the tracking thread pays one queue push per message
 //! whatever the number of browsers; each connection has one thread that reads its request and,
 //! for a WebSocket, then writes its queue on a non-blocking socket. A slow or stalled browser
-//! loses old frames (counted) and never holds up tracking or shutdown.
+//! loses old frames (counted) and never holds up tracking or shutdown. Every viewer thread runs
+//! in the background ([`background_priority`]).
 
 use crate::http::{Limits, ReadError, Refusal, Request, read_head, refusal_response, response, write_all_by};
 use crate::queue::{DropOldest, Pop};
@@ -57,10 +58,12 @@ pub const DISPLAY_RATE_HZ: f64 = 60.0;
 /// push per message, no system call).
 const HUB_POLL: Duration = Duration::from_millis(4);
 
-/// How long a browser's thread waits for the hub's next messages before it looks at what the
-/// browser sent (a close). The hub wakes it when it hands on messages, at most once per display
-/// interval, so an idle browser costs no wake-ups in between.
-const CLIENT_POLL: Duration = Duration::from_millis(50);
+/// How often a browser's thread looks for messages the hub handed on (and at what the browser
+/// sent: a close): about one display interval. The hub never wakes these threads, so they wake
+/// on their own timers, spread over the interval, instead of all at once at each display tick
+/// (a burst of runnable threads that made a preempted tracking thread wait, see
+/// [`background_priority`]).
+const CLIENT_POLL: Duration = Duration::from_millis(16);
 
 /// How long a closing connection may take to send what is pending and its close frame.
 const CLOSE_GRACE: Duration = Duration::from_millis(250);
@@ -377,18 +380,50 @@ impl Drop for Viewer {
     }
 }
 
-/// Viewer threads run at a lower scheduling priority than tracking (Linux: nice 19 for the
-/// thread), so that browsers being served never delay a frame. Elsewhere a no-op.
-fn lower_priority() {
+/// Puts the calling thread in the background: viewer threads call it so that serving browsers
+/// never delays a frame. Elsewhere than Linux a no-op.
+///
+/// On Linux the thread becomes `SCHED_BATCH` at nice 19 with the shortest time slice the kernel
+/// grants (0.1 ms; `sched_attr.sched_runtime`, Linux 6.12 and later). Nice 19 alone is not
+/// enough: the EEVDF scheduler (Linux 6.6 and later) lets a runnable low-weight thread take the
+/// core whenever the tracking thread has just used more than its share (an ineligible task waits
+/// however high its weight), and then the low-weight thread keeps the core for a whole default
+/// slice (about 1.5 ms on 2 cores). When the hub woke every browser's thread at each display
+/// tick, a tracking thread preempted at that moment waited behind a chain of them for up to
+/// several milliseconds. With 0.1 ms slices each gives the core back within 0.1 ms (and the
+/// browsers' threads now poll on their own timers, `CLIENT_POLL`, never woken together).
+/// Where the kernel refuses the slice (older kernels), nice 19 is set alone.
+pub fn background_priority() {
     #[cfg(target_os = "linux")]
-    // SAFETY: setpriority on the calling thread (who = 0) only changes its nice value.
-    unsafe {
-        libc::setpriority(libc::PRIO_PROCESS, 0, 19);
+    {
+        /// `struct sched_attr` of sched_setattr(2), its first version (48 bytes).
+        #[repr(C)]
+        struct SchedAttr {
+            size: u32,
+            policy: u32,
+            flags: u64,
+            nice: i32,
+            priority: u32,
+            runtime_ns: u64,
+            deadline_ns: u64,
+            period_ns: u64,
+        }
+        let attr = SchedAttr { size: 48, policy: libc::SCHED_BATCH as u32, flags: 0, nice: 19, priority: 0, runtime_ns: 100_000, deadline_ns: 0, period_ns: 0 };
+        // SAFETY: sched_setattr on the calling thread (pid 0) with a valid, fully initialised
+        // attribute struct whose size field matches its layout; it only changes this thread's
+        // scheduling, and lowering it needs no privilege.
+        let set = unsafe { libc::syscall(libc::SYS_sched_setattr, 0, &attr as *const SchedAttr, 0) } == 0;
+        if !set {
+            // SAFETY: setpriority on the calling thread (who = 0) only changes its nice value.
+            unsafe {
+                libc::setpriority(libc::PRIO_PROCESS, 0, 19);
+            }
+        }
     }
 }
 
 fn accept_loop(listener: &TcpListener, shared: &Arc<Shared>) {
-    lower_priority();
+    background_priority();
     while !shared.stopping.load(Ordering::Relaxed) {
         match listener.accept() {
             Ok((stream, _)) => admit(stream, shared),
@@ -557,7 +592,7 @@ fn route(req: &Request, shared: &Shared) -> std::result::Result<Route, Refusal> 
 }
 
 fn connection(mut stream: TcpStream, id: u64, shared: &Shared, mut slot: Slot<'_>) {
-    lower_priority();
+    background_priority();
     let _ = stream.set_nodelay(true);
     let deadline = Instant::now() + shared.config.head_timeout;
     let req = match read_head(&mut stream, &shared.config.limits, deadline, &shared.stopping) {
@@ -590,7 +625,7 @@ fn connection(mut stream: TcpStream, id: u64, shared: &Shared, mut slot: Slot<'_
         return;
     }
     slot.done_pending();
-    let client = Arc::new(Client { queue: DropOldest::new(CLIENT_QUEUE), id });
+    let client = Arc::new(Client { queue: DropOldest::polled(CLIENT_QUEUE), id });
     shared.clients().push(Arc::clone(&client));
     shared.connections.fetch_add(1, Ordering::Relaxed);
     feed_client(stream, &client, shared);
@@ -622,7 +657,7 @@ fn kind(message: &str) -> &str {
 /// it supersedes are counted as coalesced), in the order they were published. Ends when the
 /// server stops, after handing on what was published.
 fn hub_loop(hub: &Receiver<Published>, pool: &SyncSender<Vec<u8>>, shared: &Shared) {
-    lower_priority();
+    background_priority();
     let rate = shared.config.display_rate_hz;
     let interval = if rate.is_finite() && rate > 0.0 { Some(Duration::from_secs_f64(1.0 / rate)) } else { None };
     let mut next_tick = Instant::now();
