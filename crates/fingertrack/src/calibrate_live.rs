@@ -13,8 +13,9 @@
 use crate::run::{CalibrateArgs, load_device};
 use crate::signal::{StopFlag, stop_on_signals};
 use crate::sink::{Delivery, FileSink};
-use crate::source::SourceStats;
-use crate::udp::{MAX_UDP_PAYLOAD, open_input};
+use crate::live::DRAIN_LIMIT;
+use crate::source::{Admit, FrameGate, SourceStats};
+use crate::udp::{KernelDrops, MAX_UDP_PAYLOAD, open_input};
 use crate::{CliError, Result, err};
 use fingertrack_core::calibrate::progress::THUMB_BENDING;
 use fingertrack_core::calibrate::{Calibrator, CalibrationProgress, StepState, StepStatus};
@@ -216,6 +217,11 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
     }
 
     let mut stats = SourceStats::default();
+    let kernel = KernelDrops::watch(&socket);
+    stats.kernel_drops_unknown = !kernel.available();
+    let mut gate = FrameGate::default();
+    // Since when the datagrams already received are read after Ctrl-C.
+    let mut draining: Option<Instant> = None;
     let mut frame = Frame::default();
     let mut buf = vec![0u8; MAX_UDP_PAYLOAD + 1];
     let mut record_buf = Vec::new();
@@ -231,11 +237,20 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
     let timeout = a.timeout.map(Duration::from_secs_f64);
 
     while reason.is_none() {
-        if stop.load(Ordering::Relaxed) {
+        if draining.is_none() && stop.load(Ordering::Relaxed) {
+            // Ctrl-C: what already arrived is used too (for at most DRAIN_LIMIT, so a flood
+            // cannot hold up the end).
+            draining = Some(Instant::now());
+            if socket.set_nonblocking(true).is_err() {
+                reason = Some(StopReason::Signal);
+                break;
+            }
+        }
+        if draining.is_some_and(|t| t.elapsed() >= DRAIN_LIMIT) {
             reason = Some(StopReason::Signal);
             break;
         }
-        if timeout.is_some_and(|t| started.elapsed() >= t) {
+        if draining.is_none() && timeout.is_some_and(|t| started.elapsed() >= t) {
             reason = Some(StopReason::Timeout);
             break;
         }
@@ -259,11 +274,18 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
                 if !stats.parse(&source, &buf[..n], &mut frame) {
                     continue;
                 }
-                for b in &frame.bodies {
-                    bodies_seen.insert(b.id);
-                }
-                for h in &mut hands {
-                    h.calibrator.add_frame(&frame);
+                let restart = match gate.check(&mut stats.counter, &frame, now) {
+                    Admit::Now => None,
+                    Admit::Held => continue,
+                    Admit::Restart(held, _) => Some(held),
+                };
+                for f in restart.iter().chain([&frame]) {
+                    for b in &f.bodies {
+                        bodies_seen.insert(b.id);
+                    }
+                    for h in &mut hands {
+                        h.calibrator.add_frame(f);
+                    }
                 }
                 last_frame_number = Some(frame.number);
                 pending = true;
@@ -282,6 +304,10 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
                         reason = Some(StopReason::Done);
                     }
                 }
+            }
+            Err(e) if draining.is_some() && e.kind() == ErrorKind::WouldBlock => {
+                // Everything that had arrived at Ctrl-C is used.
+                reason = Some(StopReason::Signal);
             }
             Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {
                 // The stream paused: show what came in since the last evaluation.
@@ -316,6 +342,8 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
         evaluate(&mut hands, &choice, &mut display, multi);
     }
     display.message("");
+    stats.counter.finish();
+    stats.kernel_drops = kernel.read();
     let reason = reason.unwrap_or(StopReason::Signal);
     let at = last_frame_number.map(|n| format!(" at frame {n}")).unwrap_or_default();
     let stream = first_datagram.map(|f| last_datagram.duration_since(f).as_secs_f64()).unwrap_or(0.0);

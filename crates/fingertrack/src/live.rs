@@ -8,7 +8,7 @@
 
 use crate::latency::LatencyHistogram;
 use crate::sink::{Delivery, FileSink, SinkReport, Sinks};
-use crate::source::{Counter, SourceStats};
+use crate::source::{Admit, FrameGate, SourceStats};
 use crate::udp::{KernelDrops, MAX_UDP_PAYLOAD, POLL};
 use crate::{CliError, Result};
 use fingertrack_core::output::FrameResult;
@@ -35,8 +35,8 @@ pub struct Pipeline {
     /// What the input delivered and what was rejected.
     pub input: SourceStats,
     source: String,
-    /// A frame held by the frame-counter check (a far jump), with its arrival.
-    held: Option<(Frame, Instant)>,
+    /// The frame-counter check (holds a frame whose counter jumped far).
+    gate: FrameGate,
     kernel: Option<KernelDrops>,
     latency: LatencyHistogram,
     interval: LatencyHistogram,
@@ -64,7 +64,7 @@ impl Pipeline {
             record_buf: Vec::new(),
             input: SourceStats::default(),
             source: source.to_string(),
-            held: None,
+            gate: FrameGate::default(),
             kernel: None,
             latency: LatencyHistogram::default(),
             interval: LatencyHistogram::default(),
@@ -135,32 +135,20 @@ impl Pipeline {
         self.admit(arrival)
     }
 
-    /// Tracks the accepted frame unless its frame counter jumped far ([`crate::source::FrameCounter`]):
-    /// such a frame is held until the next one shows whether it was an outlier (skipped, counted)
-    /// or a restart (both tracked, in order). True when the frame was tracked.
+    /// Tracks the accepted frame unless its frame counter jumped far ([`FrameGate`]): such a frame
+    /// is held until the next one shows whether it was an outlier (skipped, counted) or a restart
+    /// (both tracked, in order). True when the frame was tracked.
     pub fn admit(&mut self, arrival: Instant) -> Result<bool> {
-        match self.input.counter.check(self.frame.number) {
-            Counter::Next => {
-                self.held = None;
+        match self.gate.check(&mut self.input.counter, &self.frame, arrival) {
+            Admit::Now => {
                 self.track(arrival)?;
                 Ok(true)
             }
-            Counter::Hold => {
-                match &mut self.held {
-                    Some((f, t)) => {
-                        f.clone_from(&self.frame);
-                        *t = arrival;
-                    }
-                    None => self.held = Some((self.frame.clone(), arrival)),
-                }
-                Ok(false)
-            }
-            Counter::Restarted => {
-                if let Some((mut f, t)) = self.held.take() {
-                    std::mem::swap(&mut f, &mut self.frame);
-                    self.track(t)?;
-                    std::mem::swap(&mut f, &mut self.frame);
-                }
+            Admit::Held => Ok(false),
+            Admit::Restart(mut held, t) => {
+                std::mem::swap(&mut held, &mut self.frame);
+                self.track(t)?;
+                std::mem::swap(&mut held, &mut self.frame);
                 self.track(arrival)?;
                 Ok(true)
             }
@@ -351,7 +339,7 @@ pub fn run_udp(p: &mut Pipeline, socket: &UdpSocket, stop: &AtomicBool, max_data
     if stop.load(Ordering::Relaxed) {
         // Ctrl-C: what already arrived is tracked too (at most DRAIN_LIMIT, so a flood cannot hold
         // up the end).
-        drain(p, socket, &mut buf, max_datagrams.map(|m| m.saturating_sub(received)))?;
+        drain(socket, &mut buf, max_datagrams.map(|m| m.saturating_sub(received)), |buf, n| p.receive(buf, n, Instant::now()))?;
     }
     Ok(())
 }
@@ -359,7 +347,10 @@ pub fn run_udp(p: &mut Pipeline, socket: &UdpSocket, stop: &AtomicBool, max_data
 /// The most time spent at Ctrl-C on datagrams already in the receive buffer.
 pub const DRAIN_LIMIT: Duration = Duration::from_millis(300);
 
-fn drain(p: &mut Pipeline, socket: &UdpSocket, buf: &mut [u8], left: Option<u64>) -> Result<()> {
+/// Ctrl-C on a live socket: hands the datagrams already in its receive buffer to `receive` (with
+/// their length in `buf`), at most `left` of them and for at most [`DRAIN_LIMIT`], so that what
+/// arrived is used and a flood cannot hold up the end.
+pub fn drain(socket: &UdpSocket, buf: &mut [u8], left: Option<u64>, mut receive: impl FnMut(&[u8], usize) -> Result<()>) -> Result<()> {
     if socket.set_nonblocking(true).is_err() {
         return Ok(());
     }
@@ -369,7 +360,7 @@ fn drain(p: &mut Pipeline, socket: &UdpSocket, buf: &mut [u8], left: Option<u64>
         match socket.recv(buf) {
             Ok(n) => {
                 n_done += 1;
-                p.receive(buf, n, Instant::now())?;
+                receive(buf, n)?;
             }
             Err(e) if e.kind() == ErrorKind::Interrupted => {}
             Err(_) => break,

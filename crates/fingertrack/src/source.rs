@@ -198,6 +198,52 @@ pub struct FrameCounter {
     pub restarts: u64,
 }
 
+/// What [`FrameGate::check`] says to do with a frame just parsed.
+#[derive(Debug)]
+pub enum Admit {
+    /// Use the frame now.
+    Now,
+    /// A far jump of the counter: the frame is held; use nothing now.
+    Held,
+    /// The held frame began a new sequence (a restart, or the end of an outage): use it (with
+    /// its arrival), then the frame.
+    Restart(Frame, std::time::Instant),
+}
+
+/// The frame-counter check in front of every consumer of live frames (tracking, calibration): a
+/// frame whose counter jumped far is held until the next one shows whether it was an outlier
+/// (then it is never used, and counted) or a restart (then both are used, in order).
+#[derive(Debug, Default)]
+pub struct FrameGate {
+    held: Option<(Frame, std::time::Instant)>,
+}
+
+impl FrameGate {
+    /// Judges `frame` (arrived at `arrival`) with `counter`.
+    pub fn check(&mut self, counter: &mut FrameCounter, frame: &Frame, arrival: std::time::Instant) -> Admit {
+        match counter.check(frame.number) {
+            Counter::Next => {
+                self.held = None;
+                Admit::Now
+            }
+            Counter::Hold => {
+                match &mut self.held {
+                    Some((f, t)) => {
+                        f.clone_from(frame);
+                        *t = arrival;
+                    }
+                    None => self.held = Some((frame.clone(), arrival)),
+                }
+                Admit::Held
+            }
+            Counter::Restarted => match self.held.take() {
+                Some((f, t)) => Admit::Restart(f, t),
+                None => Admit::Now,
+            },
+        }
+    }
+}
+
 impl FrameCounter {
     /// Judges the next frame number.
     pub fn check(&mut self, n: u64) -> Counter {

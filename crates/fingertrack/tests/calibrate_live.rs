@@ -459,3 +459,53 @@ fn guides_through_every_step_and_stops_after_the_last() {
     assert!(stop > at(8.0) && stop < at(14.0), "{stop}: {stderr}");
     assert!(stderr.contains("finger curl (optional, add it with --steps finger-curl)"), "{stderr}");
 }
+
+/// The frame counter is watched as `track` watches it: frames lost on the way are counted, a
+/// stray far jump is an outlier (counted, not a restart); and Ctrl-C first uses the datagrams
+/// already received: every datagram sent while the process was stopped is read.
+#[test]
+#[cfg(target_os = "linux")]
+fn counter_gaps_and_outliers_are_counted_and_ctrl_c_drains_the_socket() {
+    let d = tmpdir("counter");
+    let s = Scenario { seed: 6, rate_hz: 60.0, tracking_s: 0.5, ..Scenario::default() };
+    let sim = simulate(&s);
+    std::fs::write(d.join("device.toml"), &sim.device_toml).unwrap();
+    let frames: Vec<&Frame> = sim.calibration.iter().take(300).collect();
+    assert!(frames.windows(2).all(|w| w[1].number == w[0].number + 1), "consecutive frame numbers");
+    // Frames 100 to 104 lost on the way; one stray counter among the rest.
+    let mut datagrams: Vec<Vec<u8>> = frames.iter().enumerate().filter(|(i, _)| !(100..105).contains(i)).map(|(_, f)| datagram(f)).collect();
+    let mut stray = frames[150].clone();
+    stray.number = 999_999_999;
+    datagrams.insert(150, datagram(&stray));
+    let port = free_udp_port();
+    let (mut child, lines) = spawn(&mut live_command(&d, port, &[]));
+    let mut seen = Vec::new();
+    wait_for(&lines, "listening for DTrack datagrams", &mut seen);
+    let pid = child.id() as libc::pid_t;
+    // SAFETY: stopping, interrupting and continuing our own child.
+    unsafe {
+        assert_eq!(libc::kill(pid, libc::SIGSTOP), 0);
+    }
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    for dg in &datagrams {
+        tx.send_to(dg, ("127.0.0.1", port)).unwrap();
+    }
+    // SAFETY: as above.
+    unsafe {
+        assert_eq!(libc::kill(pid, libc::SIGINT), 0);
+        assert_eq!(libc::kill(pid, libc::SIGCONT), 0);
+    }
+    let _ = wait_exit(&mut child);
+    seen.extend(lines.iter());
+    let stderr = seen.join("\n");
+    assert!(stderr.contains("stopped (signal)"), "{stderr}");
+    let input = stderr.lines().find(|l| l.starts_with("input: ")).unwrap_or_else(|| panic!("{stderr}"));
+    for needle in [
+        format!("{} datagrams read, 0 rejected", datagrams.len()),
+        " 0 dropped by the kernel".to_string(),
+        ", 5 frames missing in the counter".to_string(),
+        ", 1 counter outliers skipped, 0 counter restarts".to_string(),
+    ] {
+        assert!(input.contains(&needle), "no {needle:?} in {input:?}:\n{stderr}");
+    }
+}
