@@ -24,6 +24,7 @@ use std::io::{BufWriter, Write};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -100,9 +101,23 @@ pub const FILE_QUEUE_BYTES: usize = 64 << 20;
 /// stalled disk must not hold up the end of a run).
 pub const FILE_FINISH_STALL: Duration = Duration::from_millis(500);
 
+/// Buffers a live file sink keeps for its frames: the writer thread gives each back once
+/// written, so the tracking thread copies a frame into one and allocates nothing (unless more
+/// than this many frames are pending at once).
+const FILE_BUFFERS: usize = 64;
+
+/// The capacity each of those buffers starts with (a frame of two hands in JSONL takes ~2 KB).
+const FILE_BUFFER_BYTES: usize = 4096;
+
 enum Writer {
     Inline(BufWriter<File>),
-    Queued { queue: Arc<DropOldest<Vec<u8>>>, thread: Option<JoinHandle<()>>, written: Arc<AtomicU64> },
+    Queued {
+        queue: Arc<DropOldest<Vec<u8>>>,
+        /// Emptied buffers, given back by the writer thread.
+        pool: Receiver<Vec<u8>>,
+        thread: Option<JoinHandle<()>>,
+        written: Arc<AtomicU64>,
+    },
 }
 
 /// An output file written inline or by its own writer thread. A write error stops this file
@@ -133,12 +148,14 @@ fn fail(failure: &Mutex<Option<String>>, label: &str, e: &std::io::Error) {
     }
 }
 
-fn write_queued(mut w: BufWriter<File>, queue: &DropOldest<Vec<u8>>, written: &AtomicU64, failure: &Mutex<Option<String>>, label: &str) {
+fn write_queued(mut w: BufWriter<File>, queue: &DropOldest<Vec<u8>>, pool: &SyncSender<Vec<u8>>, written: &AtomicU64, failure: &Mutex<Option<String>>, label: &str) {
     let result = (|| loop {
         match queue.pop_timeout(Duration::from_millis(200)) {
-            Pop::Item(bytes) => {
+            Pop::Item(mut bytes) => {
                 w.write_all(&bytes)?;
                 written.fetch_add(1, Ordering::Relaxed);
+                bytes.clear();
+                let _ = pool.try_send(bytes);
             }
             // Idle: make what was written visible to readers of the file.
             Pop::Empty => w.flush()?,
@@ -167,9 +184,13 @@ impl FileSink {
             Delivery::Live { queue_frames } => {
                 let queue = Arc::new(DropOldest::with_bytes(queue_frames, FILE_QUEUE_BYTES));
                 let written = Arc::new(AtomicU64::new(0));
+                let (give_back, pool) = sync_channel(FILE_BUFFERS);
+                for _ in 0..FILE_BUFFERS {
+                    let _ = give_back.try_send(Vec::with_capacity(FILE_BUFFER_BYTES));
+                }
                 let (q, n, f, l) = (Arc::clone(&queue), Arc::clone(&written), Arc::clone(&failure), label.to_string());
-                let thread = std::thread::Builder::new().name("file-writer".into()).spawn(move || write_queued(w, &q, &n, &f, &l))?;
-                Writer::Queued { queue, thread: Some(thread), written }
+                let thread = std::thread::Builder::new().name("file-writer".into()).spawn(move || write_queued(w, &q, &give_back, &n, &f, &l))?;
+                Writer::Queued { queue, pool, thread: Some(thread), written }
             }
         };
         Ok(FileSink { path: path.to_path_buf(), label: label.to_string(), writer, failure, lost: 0 })
@@ -191,6 +212,8 @@ impl FileSink {
     }
 
     /// Writes (or queues) one frame's bytes. Never fails: a failing file is stopped and reported.
+    /// A live file copies them into a buffer its writer thread gave back: no allocation while
+    /// the writer keeps within [`FILE_BUFFERS`] frames.
     pub fn write(&mut self, bytes: &[u8]) {
         match &mut self.writer {
             Writer::Inline(w) => {
@@ -201,8 +224,10 @@ impl FileSink {
                     self.lost += 1;
                 }
             }
-            Writer::Queued { queue, .. } => {
-                queue.push_sized(bytes.to_vec(), bytes.len());
+            Writer::Queued { queue, pool, .. } => {
+                let mut buf = pool.try_recv().unwrap_or_default();
+                buf.extend_from_slice(bytes);
+                queue.push_sized(buf, bytes.len());
             }
         }
     }
@@ -227,7 +252,7 @@ impl FileSink {
                     fail(&self.failure, &self.label, &e);
                 }
             }
-            Writer::Queued { queue, thread, written } => {
+            Writer::Queued { queue, thread, written, .. } => {
                 queue.close();
                 if let Some(t) = thread.take() {
                     let mut last = (written.load(Ordering::Relaxed), Instant::now());

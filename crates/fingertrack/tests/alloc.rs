@@ -1,18 +1,25 @@
-//! The per-frame hot path does not touch the heap once warm: parse a datagram into a reused
-//! `Frame`, `Tracker::process` into a reused `FrameResult` (identify + solve), write its `gl`
-//! datagram and its JSON line into reused buffers. A counting global allocator (this test binary
-//! only) counts the allocations of this thread over 1000 frames after a warm-up of 400.
+//! The per-frame hot path does not touch the heap once warm: the live pipeline itself
+//! ([`Pipeline::handle`], as `track --input udp:` runs it) parses a datagram into its reused
+//! frame, checks its frame counter, `Tracker::process` identifies and solves into a reused result,
+//! and [`fingertrack::sink::Sinks::write`] sends the `gl` datagram over UDP and hands the JSON line
+//! and the `gl` datagram to two live file sinks (their writer threads, a drop-oldest queue). A
+//! counting global allocator (this test binary only) counts the allocations of this thread over
+//! 1000 frames after a warm-up of 400.
 
+use fingertrack::live::Pipeline;
+use fingertrack::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
 use fingertrack_core::device::DeviceConfig;
-use fingertrack_core::gl::gl_hand;
-use fingertrack_core::output::write_jsonl;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
 use fingertrack_core::MarkerName;
-use fingertrack_dtrack::{Frame, GlHand, parse_datagram, write_frame, write_gl_datagram};
+use fingertrack_dtrack::write_frame;
 use fingertrack_sim::{Scenario, simulate};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
+use std::net::UdpSocket;
+use std::time::{Duration, Instant};
+
+mod support;
 
 struct CountingAllocator;
 
@@ -61,13 +68,15 @@ const WARM_UP: usize = 400;
 const COUNTED: usize = 1000;
 
 /// Allocations over `COUNTED` frames of the whole per-frame path after `WARM_UP` frames, and the
-/// markers identified in the counted frames (so that the path did real work).
-fn hot_path_allocations(slots: Vec<Vec<MarkerName>>) -> (u64, u64) {
+/// markers identified in the counted frames (so that the path did real work). The datagrams come
+/// 1 ms apart, as live input does (a writer thread that keeps up within 64 frames needs no new
+/// buffer).
+fn hot_path_allocations(name: &str, slots: Vec<Vec<MarkerName>>) -> (u64, u64) {
     let s = Scenario { tracking_s: (WARM_UP + COUNTED) as f64 / 120.0, slots, ..Scenario::default() };
     let sim = simulate(&s);
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
     let (profile, _) = fingertrack_core::calibrate::calibrate(&device.hands[0], &sim.calibration).unwrap();
-    let mut tracker = Tracker::new(&device, &Profile { hands: vec![profile] }, TrackerSettings::default()).unwrap();
+    let tracker = Tracker::new(&device, &Profile { hands: vec![profile] }, TrackerSettings::default()).unwrap();
     let datagrams: Vec<Vec<u8>> = sim
         .tracking
         .iter()
@@ -78,32 +87,34 @@ fn hot_path_allocations(slots: Vec<Vec<MarkerName>>) -> (u64, u64) {
         })
         .collect();
     assert_eq!(datagrams.len(), WARM_UP + COUNTED);
-
-    let mut frame = Frame::default();
-    let mut result = tracker.new_result();
-    let mut gl_hands: Vec<GlHand> = Vec::new();
-    let (mut gl, mut jsonl) = (Vec::new(), Vec::new());
-    let mut step = |d: &[u8], tracker: &mut Tracker| {
-        parse_datagram(d, &mut frame).expect("simulated datagrams parse");
-        tracker.process(&frame, &mut result);
-        gl_hands.clear();
-        gl_hands.extend(result.hands.iter().filter(|h| h.tracked).map(gl_hand));
-        gl.clear();
-        write_gl_datagram(&mut gl, result.frame, result.ts, 1, &gl_hands);
-        jsonl.clear();
-        write_jsonl(&mut jsonl, &result);
-        assert!(gl.starts_with(b"fr ") && jsonl.ends_with(b"\n"));
+    let dir = support::tmpdir("alloc", name);
+    let gl_rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let specs = [SinkSpec::Udp(gl_rx.local_addr().unwrap()), SinkSpec::Jsonl(dir.join("out.jsonl")), SinkSpec::GlFile(dir.join("out.dtrack"))];
+    let sinks = Sinks::open(&specs, 1, Delivery::Live { queue_frames: FILE_QUEUE }).unwrap();
+    let mut p = Pipeline::new(tracker, sinks, "alloc test");
+    let step = |p: &mut Pipeline, d: &[u8]| {
+        assert!(p.handle(d, Instant::now()).unwrap(), "every simulated datagram is tracked");
+        std::thread::sleep(Duration::from_millis(1));
     };
     for d in &datagrams[..WARM_UP] {
-        step(d, &mut tracker);
+        step(&mut p, d);
     }
-    let identified_before = tracker.stats().identified;
+    let identified_before = p.stats().identified;
     let allocations = allocations_in(|| {
         for d in &datagrams[WARM_UP..] {
-            step(d, &mut tracker);
+            step(&mut p, d);
         }
     });
-    (allocations, tracker.stats().identified - identified_before)
+    let identified = p.stats().identified - identified_before;
+    let summary = p.finish().unwrap();
+    assert_eq!(summary.sinks.dropped(), 0, "nothing dropped: {}", summary.sinks.summary());
+    assert_eq!(summary.sinks.udp[0].1.sent, datagrams.len() as u64);
+    // The files got every frame: one JSON line and one gl datagram each.
+    let jsonl = std::fs::read_to_string(dir.join("out.jsonl")).unwrap();
+    assert_eq!(jsonl.lines().count(), datagrams.len());
+    let gl = std::fs::read_to_string(dir.join("out.dtrack")).unwrap();
+    assert_eq!(gl.lines().filter(|l| l.starts_with("fr ")).count(), datagrams.len());
+    (allocations, identified)
 }
 
 #[test]
@@ -117,15 +128,15 @@ fn the_counter_sees_allocations() {
 
 #[test]
 fn passive_markers_hot_path_does_not_allocate() {
-    let (allocations, identified) = hot_path_allocations(vec![MarkerName::ALL.to_vec()]);
+    let (allocations, identified) = hot_path_allocations("passive", vec![MarkerName::ALL.to_vec()]);
     assert_eq!(identified, (6 * COUNTED) as u64, "every marker of every counted frame identified");
-    assert_eq!(allocations, 0, "allocations in {COUNTED} warm frames (parse, identify, solve, gl, JSONL)");
+    assert_eq!(allocations, 0, "allocations in {COUNTED} warm frames (parse, counter, identify, solve, gl over UDP, JSONL and gl files)");
 }
 
 #[test]
 fn time_slotted_hot_path_does_not_allocate() {
     use MarkerName::*;
-    let (allocations, identified) = hot_path_allocations(vec![vec![ThumbTip, ThumbNail], vec![Index, Middle], vec![Ring, Little]]);
+    let (allocations, identified) = hot_path_allocations("slots", vec![vec![ThumbTip, ThumbNail], vec![Index, Middle], vec![Ring, Little]]);
     assert_eq!(identified, (2 * COUNTED) as u64, "both lit markers of every counted frame identified");
-    assert_eq!(allocations, 0, "allocations in {COUNTED} warm frames (parse, identify, solve, gl, JSONL)");
+    assert_eq!(allocations, 0, "allocations in {COUNTED} warm frames (parse, counter, identify, solve, gl over UDP, JSONL and gl files)");
 }
