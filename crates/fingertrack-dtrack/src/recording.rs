@@ -67,6 +67,22 @@ fn step(cand: Cand, b: u8) -> Cand {
     }
 }
 
+/// The reader's buffered bytes, reading more when it is empty (an empty slice at the end of the
+/// input); a read interrupted by a signal is retried.
+fn fill<R: BufRead>(r: &mut R) -> io::Result<&[u8]> {
+    loop {
+        match r.fill_buf() {
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(e),
+            Ok([]) => return Ok(&[]),
+            Ok(_) => break,
+        }
+    }
+    // Bytes are buffered now, so this returns them without reading (the borrow checker does not
+    // let the loop return its slice).
+    r.fill_buf()
+}
+
 /// Reads a recording datagram by datagram, streaming with bounded memory (it never reads the
 /// whole file). A framed recording (its first bytes are [`FRAMED_MAGIC`]) gives its records as
 /// they are (one longer than the limit is skipped and counted in [`RecordingReader::oversized`];
@@ -108,6 +124,18 @@ pub struct RecordingReader<R: BufRead> {
     form: Form,
     /// A framed record's bytes (reused).
     record: Vec<u8>,
+    /// Where the current datagram is.
+    current: Current,
+}
+
+/// Where [`RecordingReader::current`] finds the datagram.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Current {
+    None,
+    /// In `record` (a framed recording).
+    Record,
+    /// The first bytes of the splitter's buffer (a plain recording).
+    Split(usize),
 }
 
 impl<R: BufRead> RecordingReader<R> {
@@ -124,6 +152,7 @@ impl<R: BufRead> RecordingReader<R> {
             bytes_read: 0,
             form: Form::Unknown,
             record: Vec::new(),
+            current: Current::None,
         }
     }
 
@@ -133,13 +162,7 @@ impl<R: BufRead> RecordingReader<R> {
     }
 
     fn detect(&mut self) -> io::Result<()> {
-        let chunk = loop {
-            match self.inner.fill_buf() {
-                Ok(c) => break c,
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(e),
-            }
-        };
+        let chunk = fill(&mut self.inner)?;
         if chunk.is_empty() {
             // Nothing yet (an empty or growing file): decide later.
             return Ok(());
@@ -158,11 +181,7 @@ impl<R: BufRead> RecordingReader<R> {
     /// false at the end of the input (what was read so far stays in `self.record`).
     fn read_line_capped(&mut self, cap: usize) -> io::Result<bool> {
         loop {
-            let chunk = match self.inner.fill_buf() {
-                Ok(c) => c,
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(e),
-            };
+            let chunk = fill(&mut self.inner)?;
             if chunk.is_empty() {
                 return Ok(false);
             }
@@ -187,11 +206,7 @@ impl<R: BufRead> RecordingReader<R> {
     fn read_exact_or_skip(&mut self, len: usize, keep: bool) -> io::Result<usize> {
         let mut got = 0;
         while got < len {
-            let chunk = match self.inner.fill_buf() {
-                Ok(c) => c,
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(e),
-            };
+            let chunk = fill(&mut self.inner)?;
             if chunk.is_empty() {
                 break;
             }
@@ -206,18 +221,18 @@ impl<R: BufRead> RecordingReader<R> {
         Ok(got)
     }
 
-    fn next_framed(&mut self) -> io::Result<Option<&[u8]>> {
+    fn next_framed(&mut self) -> io::Result<bool> {
         loop {
             self.record.clear();
             let start = self.bytes_read;
             if !self.read_line_capped(64)? {
                 if self.record.is_empty() {
-                    return Ok(None);
+                    return Ok(false);
                 }
                 // A header cut by the end of the file (the writer was killed): dropped.
                 self.split.skipped += self.record.len() as u64;
                 self.record.clear();
-                return Ok(None);
+                return Ok(false);
             }
             let header = self.record.strip_suffix(b"\n").unwrap_or(&self.record);
             let len = header
@@ -232,7 +247,7 @@ impl<R: BufRead> RecordingReader<R> {
                 // The last record, cut by the end of the file: dropped.
                 self.split.skipped += got as u64;
                 self.record.clear();
-                return Ok(None);
+                return Ok(false);
             }
             let mut lf = [0u8; 1];
             let end = self.read_exact_or_skip_into(&mut lf)?;
@@ -244,18 +259,15 @@ impl<R: BufRead> RecordingReader<R> {
                 self.split.skipped += len as u64;
                 continue;
             }
-            return Ok(Some(&self.record));
+            self.current = Current::Record;
+            return Ok(true);
         }
     }
 
     fn read_exact_or_skip_into(&mut self, out: &mut [u8]) -> io::Result<usize> {
         let mut got = 0;
         while got < out.len() {
-            let chunk = match self.inner.fill_buf() {
-                Ok(c) => c,
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(e),
-            };
+            let chunk = fill(&mut self.inner)?;
             if chunk.is_empty() {
                 break;
             }
@@ -274,30 +286,49 @@ impl<R: BufRead> RecordingReader<R> {
     /// so calling again after a transient error goes on where it stopped. After `None`, a later
     /// call reads on if the underlying reader has more data (a growing file).
     pub fn next_datagram(&mut self) -> io::Result<Option<&[u8]>> {
+        Ok(if self.advance()? { Some(self.current()) } else { None })
+    }
+
+    /// Moves to the next datagram ([`Self::current`]); false at the end of the input. The same
+    /// rules as [`Self::next_datagram`]; between the two calls the reader's counters
+    /// ([`Self::oversized`]) can be read.
+    pub fn advance(&mut self) -> io::Result<bool> {
         if self.form == Form::Unknown {
             self.detect()?;
         }
         match self.form {
             Form::Framed => return self.next_framed(),
-            Form::Unknown => return Ok(None),
+            Form::Unknown => return Ok(false),
             Form::Plain => {}
         }
         self.split.begin();
         loop {
-            let chunk = match self.inner.fill_buf() {
-                Ok(chunk) => chunk,
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(e),
-            };
+            let chunk = fill(&mut self.inner)?;
             if chunk.is_empty() {
-                return Ok(self.split.finish().map(|n| &self.split.buf[..n]));
+                return Ok(match self.split.finish() {
+                    Some(n) => {
+                        self.current = Current::Split(n);
+                        true
+                    }
+                    None => false,
+                });
             }
             let (used, ready) = self.split.feed(chunk);
             self.inner.consume(used);
             self.bytes_read += used as u64;
             if let Some(n) = ready {
-                return Ok(Some(&self.split.buf[..n]));
+                self.current = Current::Split(n);
+                return Ok(true);
             }
+        }
+    }
+
+    /// The datagram the last successful [`Self::advance`] moved to (empty before the first).
+    pub fn current(&self) -> &[u8] {
+        match self.current {
+            Current::None => &[],
+            Current::Record => &self.record,
+            Current::Split(n) => &self.split.buf[..n],
         }
     }
 

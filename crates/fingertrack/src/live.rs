@@ -8,14 +8,15 @@
 
 use crate::latency::LatencyHistogram;
 use crate::sink::{Delivery, FileSink, SinkReport, Sinks};
-use crate::source::{Admit, FrameGate, SourceStats};
+use crate::signal::StopFlag;
+use crate::source::{Admit, FrameGate, RecordingSource, SourceStats};
 use crate::udp::{KernelDrops, MAX_UDP_PAYLOAD, POLL};
 use crate::{CliError, Result};
 use fingertrack_core::output::FrameResult;
 use fingertrack_core::tracker::{TrackStats, Tracker};
-use fingertrack_dtrack::{FRAMED_MAGIC, Frame, RecordingReader, write_framed_datagram};
+use fingertrack_dtrack::{FRAMED_MAGIC, Frame, write_framed_datagram};
 use std::fmt::Write as _;
-use std::io::{BufReader, ErrorKind};
+use std::io::ErrorKind;
 use std::net::UdpSocket;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -374,21 +375,19 @@ pub fn drain(socket: &UdpSocket, buf: &mut [u8], left: Option<u64>, mut receive:
 /// frame is released when due by its time stamp (`ts`/`ts2`; frames without one follow the last
 /// at 1/60 s); without, as fast as possible with a progress line every second. Ends at the end
 /// of the file or when `stop` is set.
-pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &AtomicBool) -> Result<()> {
-    let file = std::fs::File::open(path).map_err(|e| CliError(format!("cannot open recording {}: {e}", path.display())))?;
-    let total = file.metadata().map(|m| m.len()).unwrap_or(0);
-    let mut reader = RecordingReader::new(BufReader::with_capacity(1 << 16, Stoppable { inner: file, stop }));
-    let name = path.display().to_string();
+pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &StopFlag) -> Result<()> {
+    let mut recording = RecordingSource::open_stoppable(path, StopFlag::clone(stop))?;
+    let total = recording.total_bytes;
     let start = Instant::now();
     let mut last_progress = start;
     // (stream time of the first frame, stream time of the previous frame)
     let mut clock: Option<(f64, f64)> = None;
     while !stop.load(Ordering::Relaxed) {
-        let datagram = match reader.next_datagram() {
+        let datagram = match recording.next_datagram(&mut p.input) {
             Ok(Some(d)) => d,
             Ok(None) => break,
             Err(_) if stop.load(Ordering::Relaxed) => break,
-            Err(e) => return Err(CliError(format!("reading {name}: {e}"))),
+            Err(e) => return Err(e),
         };
         if !p.accept(datagram) {
             continue;
@@ -417,31 +416,11 @@ pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &At
             p.tick(now);
         } else if now.duration_since(last_progress) >= STATUS_EVERY {
             last_progress = now;
-            let pct = if total > 0 { 100.0 * reader.bytes_read() as f64 / total as f64 } else { 0.0 };
+            let pct = if total > 0 { 100.0 * recording.bytes_read() as f64 / total as f64 } else { 0.0 };
             eprintln!("  {pct:5.1} %  {} frames", p.stats().frames);
         }
     }
-    if reader.oversized() > 0 {
-        p.input.oversized = reader.oversized();
-        *p.input.reasons.entry("datagram: oversized (cut)".to_string()).or_default() += reader.oversized();
-    }
     Ok(())
-}
-
-/// A reader that fails as soon as `stop` is set, so that Ctrl-C ends even a read that would never
-/// find the end of a datagram (`--input /dev/zero`).
-struct Stoppable<'a, R> {
-    inner: R,
-    stop: &'a AtomicBool,
-}
-
-impl<R: std::io::Read> std::io::Read for Stoppable<'_, R> {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        if self.stop.load(Ordering::Relaxed) {
-            return Err(std::io::Error::other("stopped (signal)"));
-        }
-        self.inner.read(buf)
-    }
 }
 
 /// Sleeps until `due`, waking every 100 ms to check `stop`; false when stopped.

@@ -1,11 +1,16 @@
-//! Frame sources: recordings (`.dtrack` files); live UDP input is in [`crate::live`]. Every datagram is parsed into a reused frame;
-//! what does not parse is counted by reason and the first few problems are reported on stderr.
+//! Frame sources: recordings (`.dtrack` files, the one recording reader of every command); live
+//! UDP input is in [`crate::live`]. Every datagram is parsed into a reused frame; what does not
+//! parse is counted by reason and the first few problems are reported on stderr. A datagram cut
+//! because it was longer than the largest accepted is counted the same way whatever its source
+//! ([`SourceStats::count_oversized`]).
 
 use crate::{CliError, Result};
-use fingertrack_dtrack::{DatagramError, Frame, RecordingReader, parse_datagram};
+use crate::signal::StopFlag;
+use fingertrack_dtrack::{DatagramError, Frame, MAX_DATAGRAM_LEN, RecordingReader, parse_datagram};
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufReader;
+use std::io::{BufReader, Read};
+use std::sync::atomic::Ordering;
 use std::path::Path;
 
 /// How many individual problems are printed before only counting them.
@@ -111,20 +116,56 @@ impl SourceStats {
     }
 }
 
+/// A file that fails to read once `stop` is set, so that Ctrl-C ends even a read that would
+/// never find the end of a datagram (`--input /dev/zero`).
+struct Stoppable {
+    inner: File,
+    stop: Option<StopFlag>,
+}
+
+impl Read for Stoppable {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if self.stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed)) {
+            return Err(std::io::Error::other("stopped (signal)"));
+        }
+        self.inner.read(buf)
+    }
+}
+
 /// A recording file read datagram by datagram, with bounded memory.
 pub struct RecordingSource {
-    reader: RecordingReader<BufReader<File>>,
+    reader: RecordingReader<BufReader<Stoppable>>,
     pub stats: SourceStats,
     pub total_bytes: u64,
     name: String,
 }
 
+/// The next datagram of `reader`; a datagram the reader cut (over its size limit, or skipped in
+/// a framed recording) is counted in `stats` as it is passed.
+fn next_counted<'a>(reader: &'a mut RecordingReader<BufReader<Stoppable>>, name: &str, stats: &mut SourceStats) -> Result<Option<&'a [u8]>> {
+    let before = reader.oversized();
+    let more = reader.advance().map_err(|e| CliError(format!("reading {name}: {e}")))?;
+    for _ in before..reader.oversized() {
+        stats.count_oversized(name, MAX_DATAGRAM_LEN);
+    }
+    Ok(more.then(|| reader.current()))
+}
+
 impl RecordingSource {
     pub fn open(path: &Path) -> Result<RecordingSource> {
+        RecordingSource::open_with(path, None)
+    }
+
+    /// A recording whose reads fail once `stop` is set (Ctrl-C).
+    pub fn open_stoppable(path: &Path, stop: StopFlag) -> Result<RecordingSource> {
+        RecordingSource::open_with(path, Some(stop))
+    }
+
+    fn open_with(path: &Path, stop: Option<StopFlag>) -> Result<RecordingSource> {
         let file = File::open(path).map_err(|e| CliError(format!("cannot open recording {}: {e}", path.display())))?;
         let total_bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
         Ok(RecordingSource {
-            reader: RecordingReader::new(BufReader::with_capacity(1 << 16, file)),
+            reader: RecordingReader::new(BufReader::with_capacity(1 << 16, Stoppable { inner: file, stop })),
             stats: SourceStats::default(),
             total_bytes,
             name: path.display().to_string(),
@@ -135,16 +176,22 @@ impl RecordingSource {
         self.reader.bytes_read()
     }
 
+    /// The file's name, for messages.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The next datagram, unparsed, `None` at the end; what the reader cut is counted in `stats`
+    /// (the caller's, which also parses it).
+    pub fn next_datagram(&mut self, stats: &mut SourceStats) -> Result<Option<&[u8]>> {
+        next_counted(&mut self.reader, &self.name, stats)
+    }
+
     /// Reads the next usable frame into `frame`; `Ok(false)` at the end of the recording.
     pub fn next_frame(&mut self, frame: &mut Frame) -> Result<bool> {
         loop {
-            let datagram = match self.reader.next_datagram() {
-                Ok(Some(d)) => d,
-                Ok(None) => {
-                    self.stats.oversized = self.reader.oversized();
-                    return Ok(false);
-                }
-                Err(e) => return Err(CliError(format!("reading {}: {e}", self.name))),
+            let Some(datagram) = next_counted(&mut self.reader, &self.name, &mut self.stats)? else {
+                return Ok(false);
             };
             if self.stats.parse(&self.name, datagram, frame) {
                 return Ok(true);
@@ -301,6 +348,30 @@ mod tests {
         let v = numbers.iter().map(|&n| c.check(n)).collect();
         c.finish();
         (v, c)
+    }
+
+    /// A recording's datagram over the reader's limit is cut and counted as a UDP datagram over
+    /// the socket buffer is: once, under the same reason, with the stream going on.
+    #[test]
+    fn a_cut_recording_datagram_is_counted_as_on_udp() {
+        let path = std::env::temp_dir().join(format!("fingertrack-source-cut-{}.dtrack", std::process::id()));
+        let mut bytes = b"fr 1\r\n6d 0\r\n".to_vec();
+        bytes.extend(std::iter::repeat_n(b'x', MAX_DATAGRAM_LEN + 10));
+        bytes.extend_from_slice(b"\r\nfr 2\r\n6d 0\r\n");
+        std::fs::write(&path, &bytes).unwrap();
+        let mut src = RecordingSource::open(&path).unwrap();
+        let mut frame = Frame::default();
+        let mut numbers = Vec::new();
+        while src.next_frame(&mut frame).unwrap() {
+            numbers.push(frame.number);
+        }
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(numbers, [1, 2]);
+        let mut udp = SourceStats::default();
+        udp.count_oversized("udp", 65_536);
+        assert_eq!(src.stats.oversized, 1);
+        assert_eq!(src.stats.reasons.get("datagram: oversized (cut)"), Some(&1));
+        assert_eq!(udp.reasons.keys().collect::<Vec<_>>(), src.stats.reasons.keys().filter(|k| k.contains("oversized")).collect::<Vec<_>>());
     }
 
     #[test]
