@@ -35,13 +35,7 @@ struct Run {
 fn start(d: &Path, extra: &[&str]) -> Run {
     let udp = free_udp_port();
     let (child, lines) = support::spawn(
-        bin()
-            .args(["track", "--device"])
-            .arg(d.join("device.toml"))
-            .arg("--profile")
-            .arg(d.join("profile.toml"))
-            .arg("--input")
-            .arg(format!("udp:127.0.0.1:{udp}"))
+        support::track_command(d, format!("udp:127.0.0.1:{udp}"))
             .arg("--output")
             .arg(d.join("live.jsonl"))
             .args(["--output", "ws:127.0.0.1:0"])
@@ -619,13 +613,7 @@ fn a_recording_replays_exactly_what_arrived() {
     run.wait_for(&format!("{} frames (", good.len()));
     let live_out = run.stop();
     assert_eq!(datagrams(&d.join("rec.dtrack")), sent, "the recording gives back exactly the datagrams sent");
-    let o = bin()
-        .args(["track", "--device"])
-        .arg(d.join("device.toml"))
-        .arg("--profile")
-        .arg(d.join("profile.toml"))
-        .arg("--input")
-        .arg(d.join("rec.dtrack"))
+    let o = support::track_command(&d, d.join("rec.dtrack"))
         .arg("--output")
         .arg(d.join("replay.jsonl"))
         .output()
@@ -644,13 +632,7 @@ fn a_recording_replays_exactly_what_arrived() {
 fn a_second_listener_on_a_unicast_port_is_refused() {
     let d = prepare("second");
     let run = start(&d, &[]);
-    let o = bin()
-        .args(["track", "--device"])
-        .arg(d.join("device.toml"))
-        .arg("--profile")
-        .arg(d.join("profile.toml"))
-        .arg("--input")
-        .arg(format!("udp:127.0.0.1:{}", run.udp))
+    let o = support::track_command(&d, format!("udp:127.0.0.1:{}", run.udp))
         .arg("--output")
         .arg(d.join("second.jsonl"))
         .output()
@@ -659,13 +641,7 @@ fn a_second_listener_on_a_unicast_port_is_refused() {
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains("is in use by another program"), "{e}");
     // Also on every interface: 0.0.0.0 overlaps 127.0.0.1.
-    let o = bin()
-        .args(["track", "--device"])
-        .arg(d.join("device.toml"))
-        .arg("--profile")
-        .arg(d.join("profile.toml"))
-        .arg("--input")
-        .arg(format!("udp:0.0.0.0:{}", run.udp))
+    let o = support::track_command(&d, format!("udp:0.0.0.0:{}", run.udp))
         .arg("--output")
         .arg(d.join("second.jsonl"))
         .output()

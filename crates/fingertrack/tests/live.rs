@@ -70,13 +70,7 @@ fn receive(socket: &UdpSocket, n: usize) -> Vec<Vec<u8>> {
 /// Offline reference: `track` of the recording into a gl file, split into datagrams.
 fn offline_gl(d: &Path, input: &Path) -> Vec<Vec<u8>> {
     let out = d.join(format!("{}.offline.gl.dtrack", input.file_name().unwrap().to_string_lossy()));
-    let o = bin()
-        .args(["track", "--device"])
-        .arg(d.join("device.toml"))
-        .arg("--profile")
-        .arg(d.join("profile.toml"))
-        .arg("--input")
-        .arg(input)
+    let o = support::track_command(d, input)
         .arg("--output")
         .arg(&out)
         .output()
@@ -100,13 +94,7 @@ fn udp_in_gl_out_one_per_frame_with_ctrl_c_summary() {
     let rx2 = UdpSocket::bind("127.0.0.1:0").unwrap();
     let (addr1, addr2) = (rx1.local_addr().unwrap(), rx2.local_addr().unwrap());
     let (mut child, lines) = spawn(
-        bin()
-            .args(["track", "--device"])
-            .arg(d.join("device.toml"))
-            .arg("--profile")
-            .arg(d.join("profile.toml"))
-            .arg("--input")
-            .arg(format!("udp:127.0.0.1:{port}"))
+        support::track_command(&d, format!("udp:127.0.0.1:{port}"))
             .arg("--output")
             .arg(format!("udp:{addr1}"))
             .arg("--output")
@@ -178,13 +166,7 @@ fn replay_at_a_rate_into_live_sinks() {
     let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
     let start = Instant::now();
     let (mut child, lines) = spawn(
-        bin()
-            .args(["track", "--device"])
-            .arg(d.join("device.toml"))
-            .arg("--profile")
-            .arg(d.join("profile.toml"))
-            .arg("--input")
-            .arg(&input)
+        support::track_command(&d, &input)
             .args(["--replay-speed", "20", "--output"])
             .arg(format!("udp:{}", rx.local_addr().unwrap())),
     );
@@ -401,13 +383,7 @@ fn multicast_inside() {
     rx.join_multicast_v4(&out_group, &std::net::Ipv4Addr::UNSPECIFIED).unwrap();
     let rx_port = rx.local_addr().unwrap().port();
     let (mut child, lines) = spawn(
-        bin()
-            .args(["track", "--device"])
-            .arg(d.join("device.toml"))
-            .arg("--profile")
-            .arg(d.join("profile.toml"))
-            .arg("--input")
-            .arg(format!("udp:239.255.42.1:{port}"))
+        support::track_command(&d, format!("udp:239.255.42.1:{port}"))
             .arg("--output")
             .arg(format!("udp:{out_group}:{rx_port}")),
     );

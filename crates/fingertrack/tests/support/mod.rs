@@ -14,6 +14,14 @@ pub fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_fingertrack"))
 }
 
+/// `fingertrack track` with the device file and profile in `d`, reading `input` (a recording or
+/// `udp:ADDR:PORT`); the caller adds the outputs.
+pub fn track_command(d: &Path, input: impl AsRef<std::ffi::OsStr>) -> Command {
+    let mut c = bin();
+    c.args(["track", "--device"]).arg(d.join("device.toml")).arg("--profile").arg(d.join("profile.toml")).arg("--input").arg(input);
+    c
+}
+
 /// A fresh, empty directory `fingertrack-<suite>-<pid>-<name>` under the system's temp dir.
 pub fn tmpdir(suite: &str, name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("fingertrack-{suite}-{}-{name}", std::process::id()));
