@@ -11,7 +11,7 @@ use fingertrack::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
-use fingertrack_core::MarkerName;
+use fingertrack_core::MarkerSite;
 use fingertrack_dtrack::write_frame;
 use fingertrack_sim::{Scenario, simulate};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -71,7 +71,7 @@ const COUNTED: usize = 1000;
 /// markers identified in the counted frames (so that the path did real work). The datagrams come
 /// 1 ms apart, as live input does (a writer thread that keeps up within 64 frames needs no new
 /// buffer).
-fn hot_path_allocations(name: &str, slots: Vec<Vec<MarkerName>>) -> (u64, u64) {
+fn hot_path_allocations(name: &str, slots: Vec<Vec<MarkerSite>>) -> (u64, u64) {
     let s = Scenario { tracking_s: (WARM_UP + COUNTED) as f64 / 120.0, slots, ..Scenario::default() };
     let sim = simulate(&s);
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
@@ -128,14 +128,14 @@ fn the_counter_sees_allocations() {
 
 #[test]
 fn passive_markers_hot_path_does_not_allocate() {
-    let (allocations, identified) = hot_path_allocations("passive", vec![MarkerName::ALL.to_vec()]);
+    let (allocations, identified) = hot_path_allocations("passive", vec![MarkerSite::ALL.to_vec()]);
     assert_eq!(identified, (6 * COUNTED) as u64, "every marker of every counted frame identified");
     assert_eq!(allocations, 0, "allocations in {COUNTED} warm frames (parse, counter, identify, solve, gl over UDP, JSONL and gl files)");
 }
 
 #[test]
 fn time_slotted_hot_path_does_not_allocate() {
-    use MarkerName::*;
+    use MarkerSite::*;
     let (allocations, identified) = hot_path_allocations("slots", vec![vec![ThumbTip, ThumbNail], vec![Index, Middle], vec![Ring, Little]]);
     assert_eq!(identified, (2 * COUNTED) as u64, "both lit markers of every counted frame identified");
     assert_eq!(allocations, 0, "allocations in {COUNTED} warm frames (parse, counter, identify, solve, gl over UDP, JSONL and gl files)");
