@@ -135,7 +135,8 @@ pub struct LongFingerSolution {
     pub dip_sensitivity_deg_per_mm: f64,
 }
 
-/// Per-finger tracking state the inverse kinematics carries from frame to frame.
+/// The inverse kinematics' memory of one long finger, carried from frame to frame as the seed of the
+/// next solve (not the measured/predicted/lost `FingerState` of the output).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LongFingerIkSeed {
     /// The last well-defined in-plane forward direction (None before the first good frame).

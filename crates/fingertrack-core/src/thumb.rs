@@ -53,7 +53,8 @@ impl ThumbGeometry {
     }
 }
 
-/// The configuration of a planar thumb, for forward kinematics.
+/// The angles of a planar thumb (with the plane and metacarpal direction they are measured in), for
+/// forward kinematics.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ThumbAngles {
     /// Unit bending-plane normal (orientation: nail side = n × outer axis).
@@ -110,7 +111,8 @@ pub struct ThumbSolution {
     pub reach_excess: f64,
 }
 
-/// Tracking state carried from frame to frame: the last good plane normal (sign-continuous).
+/// The inverse kinematics' memory of the thumb, carried from frame to frame as the seed of the next
+/// solve: the last good plane normal (sign-continuous). Not the output's `FingerState`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ThumbIkSeed {
     pub last_normal: Option<DVec3>,
