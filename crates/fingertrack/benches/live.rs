@@ -71,6 +71,22 @@ fn datagrams(frames: &[Frame]) -> Vec<Vec<u8>> {
         .collect()
 }
 
+/// `count` datagrams cycling through `frames`, numbered on from the first frame's number, so that
+/// the frame counter never jumps back where the cycle starts again (a far jump is held until the
+/// next frame shows whether it was an outlier: no `gl` answer for it).
+fn cycled(frames: &[Frame], count: usize) -> Vec<Vec<u8>> {
+    let first = frames[0].number;
+    (0..count)
+        .map(|k| {
+            let mut f = frames[k % frames.len()].clone();
+            f.number = first + k as u64;
+            let mut d = Vec::new();
+            write_frame(&mut d, &f);
+            d
+        })
+        .collect()
+}
+
 struct Live {
     input: SocketAddr,
     viewers: Vec<SocketAddr>,
@@ -103,13 +119,13 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 /// histogram and the client's round trip.
 fn latency_report() {
     let (device, profile, frames) = session(1, 60.0, 20.0);
-    let dgs = datagrams(&frames);
+    let n = 20_000;
+    let dgs = cycled(&frames, n + 1000);
     let client = UdpSocket::bind("127.0.0.1:0").unwrap();
     client.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
     let live = start(&device, &profile, &[SinkSpec::Udp(client.local_addr().unwrap())]);
     let mut buf = vec![0u8; 65536];
     let mut round_trips = Vec::new();
-    let n = 20_000;
     for i in 0..n + 1000 {
         let t = Instant::now();
         client.send_to(&dgs[i % dgs.len()], live.input).unwrap();
@@ -402,7 +418,7 @@ fn main() {
 #[divan::bench(sample_count = 200, sample_size = 20)]
 fn udp_round_trip_one_hand(bencher: divan::Bencher) {
     let (device, profile, frames) = session(1, 60.0, 5.0);
-    let dgs = datagrams(&frames);
+    let dgs = cycled(&frames, 200 * 20 * 4);
     let client = UdpSocket::bind("127.0.0.1:0").unwrap();
     client.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
     let live = start(&device, &profile, &[SinkSpec::Udp(client.local_addr().unwrap())]);
