@@ -8,14 +8,15 @@
 
 use crate::latency::LatencyHistogram;
 use crate::sink::{Delivery, FileSink, SinkReport, Sinks};
-use crate::source::{Counter, SourceStats};
+use crate::signal::StopFlag;
+use crate::source::{Admit, FrameGate, RecordingSource, SourceStats};
 use crate::udp::{KernelDrops, MAX_UDP_PAYLOAD, POLL};
 use crate::{CliError, Result};
 use fingertrack_core::output::FrameResult;
 use fingertrack_core::tracker::{TrackStats, Tracker};
-use fingertrack_dtrack::{FRAMED_MAGIC, Frame, RecordingReader, write_framed_datagram};
+use fingertrack_dtrack::{FRAMED_MAGIC, Frame, write_framed_datagram};
 use std::fmt::Write as _;
-use std::io::{BufReader, ErrorKind};
+use std::io::ErrorKind;
 use std::net::UdpSocket;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -35,8 +36,8 @@ pub struct Pipeline {
     /// What the input delivered and what was rejected.
     pub input: SourceStats,
     source: String,
-    /// A frame held by the frame-counter check (a far jump), with its arrival.
-    held: Option<(Frame, Instant)>,
+    /// The frame-counter check (holds a frame whose counter jumped far).
+    gate: FrameGate,
     kernel: Option<KernelDrops>,
     latency: LatencyHistogram,
     interval: LatencyHistogram,
@@ -64,7 +65,7 @@ impl Pipeline {
             record_buf: Vec::new(),
             input: SourceStats::default(),
             source: source.to_string(),
-            held: None,
+            gate: FrameGate::default(),
             kernel: None,
             latency: LatencyHistogram::default(),
             interval: LatencyHistogram::default(),
@@ -135,32 +136,20 @@ impl Pipeline {
         self.admit(arrival)
     }
 
-    /// Tracks the accepted frame unless its frame counter jumped far ([`crate::source::FrameCounter`]):
-    /// such a frame is held until the next one shows whether it was an outlier (skipped, counted)
-    /// or a restart (both tracked, in order). True when the frame was tracked.
+    /// Tracks the accepted frame unless its frame counter jumped far ([`FrameGate`]): such a frame
+    /// is held until the next one shows whether it was an outlier (skipped, counted) or a restart
+    /// (both tracked, in order). True when the frame was tracked.
     pub fn admit(&mut self, arrival: Instant) -> Result<bool> {
-        match self.input.counter.check(self.frame.number) {
-            Counter::Next => {
-                self.held = None;
+        match self.gate.check(&mut self.input.counter, &self.frame, arrival) {
+            Admit::Now => {
                 self.track(arrival)?;
                 Ok(true)
             }
-            Counter::Hold => {
-                match &mut self.held {
-                    Some((f, t)) => {
-                        f.clone_from(&self.frame);
-                        *t = arrival;
-                    }
-                    None => self.held = Some((self.frame.clone(), arrival)),
-                }
-                Ok(false)
-            }
-            Counter::Restarted => {
-                if let Some((mut f, t)) = self.held.take() {
-                    std::mem::swap(&mut f, &mut self.frame);
-                    self.track(t)?;
-                    std::mem::swap(&mut f, &mut self.frame);
-                }
+            Admit::Held => Ok(false),
+            Admit::Restart(mut held, t) => {
+                std::mem::swap(&mut held, &mut self.frame);
+                self.track(t)?;
+                std::mem::swap(&mut held, &mut self.frame);
                 self.track(arrival)?;
                 Ok(true)
             }
@@ -351,7 +340,7 @@ pub fn run_udp(p: &mut Pipeline, socket: &UdpSocket, stop: &AtomicBool, max_data
     if stop.load(Ordering::Relaxed) {
         // Ctrl-C: what already arrived is tracked too (at most DRAIN_LIMIT, so a flood cannot hold
         // up the end).
-        drain(p, socket, &mut buf, max_datagrams.map(|m| m.saturating_sub(received)))?;
+        drain(socket, &mut buf, max_datagrams.map(|m| m.saturating_sub(received)), |buf, n| p.receive(buf, n, Instant::now()))?;
     }
     Ok(())
 }
@@ -359,7 +348,10 @@ pub fn run_udp(p: &mut Pipeline, socket: &UdpSocket, stop: &AtomicBool, max_data
 /// The most time spent at Ctrl-C on datagrams already in the receive buffer.
 pub const DRAIN_LIMIT: Duration = Duration::from_millis(300);
 
-fn drain(p: &mut Pipeline, socket: &UdpSocket, buf: &mut [u8], left: Option<u64>) -> Result<()> {
+/// Ctrl-C on a live socket: hands the datagrams already in its receive buffer to `receive` (with
+/// their length in `buf`), at most `left` of them and for at most [`DRAIN_LIMIT`], so that what
+/// arrived is used and a flood cannot hold up the end.
+pub fn drain(socket: &UdpSocket, buf: &mut [u8], left: Option<u64>, mut receive: impl FnMut(&[u8], usize) -> Result<()>) -> Result<()> {
     if socket.set_nonblocking(true).is_err() {
         return Ok(());
     }
@@ -369,7 +361,7 @@ fn drain(p: &mut Pipeline, socket: &UdpSocket, buf: &mut [u8], left: Option<u64>
         match socket.recv(buf) {
             Ok(n) => {
                 n_done += 1;
-                p.receive(buf, n, Instant::now())?;
+                receive(buf, n)?;
             }
             Err(e) if e.kind() == ErrorKind::Interrupted => {}
             Err(_) => break,
@@ -383,21 +375,19 @@ fn drain(p: &mut Pipeline, socket: &UdpSocket, buf: &mut [u8], left: Option<u64>
 /// frame is released when due by its time stamp (`ts`/`ts2`; frames without one follow the last
 /// at 1/60 s); without, as fast as possible with a progress line every second. Ends at the end
 /// of the file or when `stop` is set.
-pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &AtomicBool) -> Result<()> {
-    let file = std::fs::File::open(path).map_err(|e| CliError(format!("cannot open recording {}: {e}", path.display())))?;
-    let total = file.metadata().map(|m| m.len()).unwrap_or(0);
-    let mut reader = RecordingReader::new(BufReader::with_capacity(1 << 16, Stoppable { inner: file, stop }));
-    let name = path.display().to_string();
+pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &StopFlag) -> Result<()> {
+    let mut recording = RecordingSource::open_stoppable(path, StopFlag::clone(stop))?;
+    let total = recording.total_bytes;
     let start = Instant::now();
     let mut last_progress = start;
     // (stream time of the first frame, stream time of the previous frame)
     let mut clock: Option<(f64, f64)> = None;
     while !stop.load(Ordering::Relaxed) {
-        let datagram = match reader.next_datagram() {
+        let datagram = match recording.next_datagram(&mut p.input) {
             Ok(Some(d)) => d,
             Ok(None) => break,
             Err(_) if stop.load(Ordering::Relaxed) => break,
-            Err(e) => return Err(CliError(format!("reading {name}: {e}"))),
+            Err(e) => return Err(e),
         };
         if !p.accept(datagram) {
             continue;
@@ -426,31 +416,11 @@ pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &At
             p.tick(now);
         } else if now.duration_since(last_progress) >= STATUS_EVERY {
             last_progress = now;
-            let pct = if total > 0 { 100.0 * reader.bytes_read() as f64 / total as f64 } else { 0.0 };
+            let pct = if total > 0 { 100.0 * recording.bytes_read() as f64 / total as f64 } else { 0.0 };
             eprintln!("  {pct:5.1} %  {} frames", p.stats().frames);
         }
     }
-    if reader.oversized() > 0 {
-        p.input.oversized = reader.oversized();
-        *p.input.reasons.entry("datagram: oversized (cut)".to_string()).or_default() += reader.oversized();
-    }
     Ok(())
-}
-
-/// A reader that fails as soon as `stop` is set, so that Ctrl-C ends even a read that would never
-/// find the end of a datagram (`--input /dev/zero`).
-struct Stoppable<'a, R> {
-    inner: R,
-    stop: &'a AtomicBool,
-}
-
-impl<R: std::io::Read> std::io::Read for Stoppable<'_, R> {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        if self.stop.load(Ordering::Relaxed) {
-            return Err(std::io::Error::other("stopped (signal)"));
-        }
-        self.inner.read(buf)
-    }
 }
 
 /// Sleeps until `due`, waking every 100 ms to check `stop`; false when stopped.
