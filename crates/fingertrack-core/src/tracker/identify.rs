@@ -24,6 +24,9 @@ pub(super) struct Row {
     pub(super) prediction: Option<(DVec3, f64)>,
     /// The track is young ([`CONFIRM_UPDATES`]): the reach geometry may still relabel it.
     pub(super) tentative: bool,
+    /// Live track: the radius (mm) of its physiological gate about the prediction, from the
+    /// time since it was last measured ([`TrackerSettings::finger_speed_mm_s`]).
+    pub(super) reach_mm: f64,
     /// A long finger's live track: the centre (hand coordinates) and variance (mm², with the
     /// floor) of its wide gate ([`TrackerState::take_in_wide_gate`]).
     pub(super) wide_gate: Option<(DVec3, f64)>,
@@ -155,7 +158,12 @@ impl TrackerState {
                     (p, var + floor2)
                 });
                 let tentative = prediction.is_some() && mem.updates < CONFIRM_UPDATES;
-                self.rows.push(Row { hand: hi, local_hand: h.local, marker: m, prediction, tentative, wide_gate });
+                let reach_mm = if mem.track.active {
+                    settings.gate_sigma * settings.prediction_floor_mm + settings.finger_speed_mm_s * (now - mem.track.time).max(0.0)
+                } else {
+                    0.0
+                };
+                self.rows.push(Row { hand: hi, local_hand: h.local, marker: m, prediction, tentative, wide_gate, reach_mm });
             }
         }
         let nrows = self.rows.len() - first_row;
@@ -191,6 +199,7 @@ impl TrackerState {
             }
         }
         self.take_in_wide_gate(model, first_row);
+        self.take_in_reach(model, first_row);
         self.check_group(model, first_row);
     }
 
@@ -248,6 +257,71 @@ impl TrackerState {
                 self.hands[row.hand].markers[row.marker.index()].wide_gated = true;
                 self.stats.wide_gate += 1;
             }
+        }
+    }
+
+    /// What the tight and wide gates left: every tracked marker that took no point against every
+    /// point no marker took, each marker within its physiological gate (the distance its finger
+    /// can have moved since the marker was last measured, [`TrackerSettings::finger_speed_mm_s`])
+    /// and inside its finger's reach.
+    /// A point inside exactly one such gate, that gate holding no other such point, is that
+    /// marker's, however far from the prediction. What no finger can reach, or what several
+    /// could, stays a ghost.
+    fn take_in_reach(&mut self, model: &TrackerModel, first_row: usize) {
+        let gp = self.group_points.len();
+        let slack = model.settings.reach_slack_mm;
+        self.open_rows.clear();
+        for r in first_row..self.rows.len() {
+            if self.rows[r].prediction.is_some() && !self.group_points.iter().any(|&pi| self.taken_by[pi] == Some(r)) {
+                self.open_rows.push(r);
+            }
+        }
+        // A point that a lit marker without a track could take by the reach geometry is left to it.
+        let (rows, hands, points_hand, taken_by, group_points) = (&self.rows, &model.hands, &self.group_points_hand, &self.taken_by, &self.group_points);
+        let claimed_by_geometry = |lc: usize| {
+            rows[first_row..].iter().enumerate().any(|(k, row)| {
+                row.prediction.is_none()
+                    && !group_points.iter().any(|&pi| taken_by[pi] == Some(first_row + k))
+                    && prior_cost(&hands[row.hand], row.marker, points_hand[row.local_hand * gp + lc], slack).is_some_and(|c| c <= PRIOR_GATE)
+            })
+        };
+        self.open_points.clear();
+        self.open_points.extend((0..gp).filter(|&lc| taken_by[group_points[lc]].is_none() && !claimed_by_geometry(lc)));
+        if self.open_rows.is_empty() || self.open_points.is_empty() {
+            return;
+        }
+        let (rows, open_rows, open_points, points_hand) = (&self.rows, &self.open_rows, &self.open_points, &self.group_points_hand);
+        let cost = |r: usize, c: usize| {
+            let row = rows[open_rows[r]];
+            let p = points_hand[row.local_hand * gp + open_points[c]];
+            let (pred, _) = row.prediction?;
+            let d2 = (p - pred).length_squared();
+            let r2 = row.reach_mm * row.reach_mm;
+            (p.is_finite() && d2 <= r2 && prior_cost(&model.hands[row.hand], row.marker, p, slack).is_some()).then(|| d2 / r2)
+        };
+        // Only uncontested pairs: the point inside exactly one open marker's gate, that marker's
+        // gate holding no other open point.
+        let (nr, nc) = (open_rows.len(), open_points.len());
+        self.reach_pairs.clear();
+        for r in 0..nr {
+            let mut only = None;
+            for c in 0..nc {
+                if cost(r, c).is_some() {
+                    only = if only.is_none() { Some(Some(c)) } else { Some(None) };
+                }
+            }
+            if let Some(Some(c)) = only
+                && !(0..nr).any(|o| o != r && cost(o, c).is_some())
+            {
+                self.reach_pairs.push((open_rows[r], open_points[c]));
+            }
+        }
+        for k in 0..self.reach_pairs.len() {
+            let (r, lc) = self.reach_pairs[k];
+            let row = self.rows[r];
+            self.taken_by[self.group_points[lc]] = Some(r);
+            self.hands[row.hand].markers[row.marker.index()].reach_gated = true;
+            self.stats.physiological_gate += 1;
         }
     }
 
@@ -496,14 +570,22 @@ impl TrackerState {
             // A tentative track that took a point its prediction would have gated out took it by
             // the reach geometry: it restarts there.
             let relabelled = row.tentative && !h.markers[row.marker.index()].wide_gated && prediction_cost(hm, row, p, settings).is_none();
-            if !relabelled {
+            let jumped = h.markers[row.marker.index()].reach_gated;
+            if !relabelled && !jumped {
                 score_predictors(hm, h, row.marker, p, now, settings);
             }
             let pivot = thumb_pivot(hm, row.marker);
             let mem = &mut h.markers[row.marker.index()];
             mem.seen = Some(p);
             mem.last_seen = p;
-            if mem.track.active && !relabelled {
+            if jumped {
+                // Taken in the physiological gate: the track restarts there as a new one (its
+                // finger is reported again from the next measurement: a single far point, a
+                // reflection while the marker is hidden, never moves a finger), the time its
+                // identity was set kept.
+                mem.track = MarkerTrack::start(p, now, &settings.motion);
+                mem.updates = 1;
+            } else if mem.track.active && !relabelled {
                 let motion = &settings.motion;
                 if pivot.is_some() {
                     mem.prior = Some((predict_marker(&mem.track, now, motion, pivot).0, now - mem.track.time));

@@ -129,6 +129,11 @@ struct TrackerState {
     hands: Vec<HandState>,
     stats: TrackStats,
     assigner: Assigner,
+    /// What the statistical gates left ([`TrackerState::take_in_reach`]): open rows (indices into
+    /// `rows`), open points (local columns), and the uncontested pairs (row, local column).
+    open_rows: Vec<usize>,
+    open_points: Vec<usize>,
+    reach_pairs: Vec<(usize, usize)>,
     rows: Vec<Row>,
     /// Points in room coordinates with their index in the frame.
     points_room: Vec<DVec3>,
@@ -168,6 +173,9 @@ impl Tracker {
             hands: model.hands.iter().map(HandState::new).collect(),
             stats: TrackStats::default(),
             assigner: Assigner::new(),
+            open_rows: Vec::new(),
+            open_points: Vec::new(),
+            reach_pairs: Vec::new(),
             rows: Vec::new(),
             points_room: Vec::new(),
             point_index: Vec::new(),
@@ -407,6 +415,7 @@ impl TrackerState {
                 m.prior = None;
                 m.ambiguous = false;
                 m.wide_gated = false;
+                m.reach_gated = false;
             }
             h.target_pose = None;
             if let Some(b) = frame.body(hm.device.target).filter(|b| b.quality >= 0.0) {

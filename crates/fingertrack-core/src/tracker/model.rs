@@ -124,6 +124,8 @@ pub(super) struct MarkerMemory {
     pub(super) ambiguous: bool,
     /// This frame's point was taken within the wide gate (by the prediction, not the reach geometry).
     pub(super) wide_gated: bool,
+    /// This frame's point was taken within the physiological gate only.
+    pub(super) reach_gated: bool,
     pub(super) smoother: OneEuro,
 }
 

@@ -34,6 +34,12 @@ pub struct TrackerSettings {
     /// when the point is uncontested (no other lit marker could take it), the only such point, and
     /// inside the finger's reach. See [`LONG_FINGER_WIDE_GATE_ACCELERATION_DENSITY`].
     pub long_finger_wide_gate_acceleration_density: f64,
+    /// Finger tip speed (mm/s, in the hand frame) at which a tracked marker's physiological gate
+    /// grows with the time since it was last measured: a marker that took no point may take one
+    /// beyond its statistical gate but within this distance per second of its prediction (plus
+    /// the floor's gate) and inside the finger's anatomical reach, when no other marker claims the
+    /// point. See [`FINGER_SPEED_MM_S`].
+    pub finger_speed_mm_s: f64,
     /// Optional smoothing of every marker before the inverse kinematics (off: raw).
     pub smoothing: Option<OneEuroSettings>,
     /// Between updates, hold each marker's last measurement instead of predicting its motion (the
@@ -54,6 +60,7 @@ impl Default for TrackerSettings {
             motion: MotionSettings::default(),
             thumb_gate_acceleration_density: THUMB_GATE_ACCELERATION_DENSITY,
             long_finger_wide_gate_acceleration_density: LONG_FINGER_WIDE_GATE_ACCELERATION_DENSITY,
+            finger_speed_mm_s: FINGER_SPEED_MM_S,
             smoothing: None,
             hold_last: false,
         }
@@ -77,6 +84,13 @@ pub const THUMB_GATE_ACCELERATION_DENSITY: f64 = 1.0e5;
 /// every marker keeps its own tight gate.
 pub const LONG_FINGER_WIDE_GATE_ACCELERATION_DENSITY: f64 = 1.0e5;
 
+
+/// Default of [`TrackerSettings::finger_speed_mm_s`] (mm/s): the largest real tip speed in the
+/// palm frame over the recorded Leap Motion takes (their README: median 36, p90 228, p99 811,
+/// p99.9 2 555, max 5 751 mm/s), rounded up. Not tuned on a routine: the gate must hold every
+/// real motion (at the p99.9 speed 268 real points of the takes were still dropped), and it is
+/// bounded by the finger's reach, so a wide radius costs nothing where one finger alone can reach.
+pub const FINGER_SPEED_MM_S: f64 = 5800.0;
 
 // Tuned constants. Each says in one line why it has its value.
 
@@ -201,6 +215,10 @@ pub struct TrackStats {
     /// Long-finger points taken within the wide gate (uncontested, beyond the marker's own gate:
     /// [`TrackerSettings::long_finger_wide_gate_acceleration_density`]).
     pub wide_gate: u64,
+    /// Points taken within a marker's physiological gate (beyond its statistical gates, inside
+    /// its finger's reach, won in the contest of what those gates left:
+    /// [`TrackerSettings::finger_speed_mm_s`]).
+    pub physiological_gate: u64,
     /// Per finger (interface order): frames measured, predicted, lost, summed over hands.
     pub measured: [u64; 5],
     pub predicted: [u64; 5],
@@ -225,8 +243,8 @@ impl fmt::Display for TrackStats {
         )?;
         writeln!(
             f,
-            "identification: {} swaps avoided, {} ambiguous pairs, {} young tracks relabelled, {} thumb pairs rejected, {} long-finger points in the wide gate, {} phase re-locks, {} time resets",
-            self.swaps_avoided, self.ambiguous, self.relabels, self.thumb_pair_rejections, self.wide_gate, self.phase_relocks, self.time_resets
+            "identification: {} swaps avoided, {} ambiguous pairs, {} young tracks relabelled, {} thumb pairs rejected, {} long-finger points in the wide gate, {} in the physiological gate, {} phase re-locks, {} time resets",
+            self.swaps_avoided, self.ambiguous, self.relabels, self.thumb_pair_rejections, self.wide_gate, self.physiological_gate, self.phase_relocks, self.time_resets
         )?;
         write!(f, "  finger    measured  predicted       lost")?;
         for finger in Finger::ALL {

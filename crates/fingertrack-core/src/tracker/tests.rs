@@ -88,7 +88,7 @@ fn gates(rest: DVec3, seen: impl Iterator<Item = u64>, at: u64) -> (f64, f64) {
 
 /// A tracked index finger unseen for 100 ms (five datagrams lost) reappears 30 mm along its
 /// arc: beyond its own gate, inside the wide one. Alone, the point is the index's; with the
-/// wide gate switched off (the motion model's density) it is a ghost.
+/// wide gate switched off (the motion model's density) and no physiological gate it is a ghost.
 #[test]
 fn an_uncontested_point_beyond_the_gate_is_taken_in_the_wide_gate() {
     let (device, profile, hand_frame) = setup();
@@ -100,7 +100,9 @@ fn an_uncontested_point_beyond_the_gate_is_taken_in_the_wide_gate() {
     let (tight, wide) = gates(rest, (0..=40).step_by(2), 46);
     assert!(jump > tight && jump < wide, "the jump {jump:.1} mm lies between the gates {tight:.1} and {wide:.1} mm");
     for (density, taken) in [(LONG_FINGER_WIDE_GATE_ACCELERATION_DENSITY, true), (MotionSettings::default().acceleration_density, false)] {
-        let settings = TrackerSettings { long_finger_wide_gate_acceleration_density: density, ..TrackerSettings::default() };
+        // Off: the wide gate at the motion model's density and no physiological gate.
+        let finger_speed_mm_s = if taken { TrackerSettings::default().finger_speed_mm_s } else { 0.0 };
+        let settings = TrackerSettings { long_finger_wide_gate_acceleration_density: density, finger_speed_mm_s, ..TrackerSettings::default() };
         let mut t = Tracker::new(&device, &profile, settings).unwrap();
         let mut out = t.new_result();
         // Even frames light the index, odd frames the middle; frames 41–45 are lost.
