@@ -264,9 +264,10 @@ impl TrackerState {
     /// point no marker took, each marker within its physiological gate (the distance its finger
     /// can have moved since the marker was last measured, [`TrackerSettings::finger_speed_mm_s`])
     /// and inside its finger's reach.
-    /// A point inside exactly one such gate, that gate holding no other such point, is that
-    /// marker's, however far from the prediction. What no finger can reach, or what several
-    /// could, stays a ghost.
+    /// A pair that wins both its contests clearly (the point nearest, relative to each gate, to
+    /// this marker, and this marker's nearest point) is taken, however far from the prediction;
+    /// a point inside exactly one such gate, that gate holding no other point, always is. What no
+    /// finger can reach, or what loses a contest, stays a ghost.
     fn take_in_reach(&mut self, model: &TrackerModel, first_row: usize) {
         let gp = self.group_points.len();
         let slack = model.settings.reach_slack_mm;
@@ -299,21 +300,19 @@ impl TrackerState {
             let r2 = row.reach_mm * row.reach_mm;
             (p.is_finite() && d2 <= r2 && prior_cost(&model.hands[row.hand], row.marker, p, slack).is_some()).then(|| d2 / r2)
         };
-        // Only uncontested pairs: the point inside exactly one open marker's gate, that marker's
-        // gate holding no other open point.
+        // Only pairs that win their contests clearly: the point nearer (relative to each gate) to
+        // this marker than to any other open marker by [`REACH_CONTEST_MARGIN`], and this marker
+        // nearer to the point than to any other open point by as much. A point inside exactly
+        // one open marker's gate, that gate holding no other open point, always wins.
         let (nr, nc) = (open_rows.len(), open_points.len());
         self.reach_pairs.clear();
         for r in 0..nr {
-            let mut only = None;
             for c in 0..nc {
-                if cost(r, c).is_some() {
-                    only = if only.is_none() { Some(Some(c)) } else { Some(None) };
+                let Some(x) = cost(r, c) else { continue };
+                let clear = |y: Option<f64>| y.is_none_or(|y| REACH_CONTEST_MARGIN * x < y);
+                if (0..nr).all(|o| o == r || clear(cost(o, c))) && (0..nc).all(|k| k == c || clear(cost(r, k))) {
+                    self.reach_pairs.push((open_rows[r], open_points[c]));
                 }
-            }
-            if let Some(Some(c)) = only
-                && !(0..nr).any(|o| o != r && cost(o, c).is_some())
-            {
-                self.reach_pairs.push((open_rows[r], open_points[c]));
             }
         }
         for k in 0..self.reach_pairs.len() {

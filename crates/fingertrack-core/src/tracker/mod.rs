@@ -33,8 +33,13 @@
 //! 4. **Assignment.** The points are assigned to the lit markers of *all* hands jointly (the
 //!    Hungarian method, each marker with its own gate, [`crate::assign`]). A tracked long-finger
 //!    marker left without a point may then take an uncontested point within its wide gate
-//!    ([`TrackerSettings::long_finger_wide_gate_acceleration_density`]); points no marker takes
-//!    are ghosts, counted and dropped. Two thumb markers whose distance differs from their fixed
+//!    ([`TrackerSettings::long_finger_wide_gate_acceleration_density`]). A tracked marker still
+//!    without a point may then take one within its physiological gate — the distance its finger
+//!    can have moved since the marker was last measured at the largest real tip speed
+//!    ([`TrackerSettings::finger_speed_mm_s`]), inside the finger's reach — when it wins that
+//!    contest clearly against the other open markers and points; its track restarts there (the
+//!    finger is reported again from the next measurement). Points no marker takes are ghosts,
+//!    counted and dropped. Two thumb markers whose distance differs from their fixed
 //!    separation by more than 10 mm cannot both be right: the less likely one is dropped.
 //! 5. **Ambiguity.** When swapping the points of two assigned markers would cost almost the same
 //!    (within one unit of normalised cost), the continuous assignment is kept and both fingers'

@@ -92,6 +92,12 @@ pub const LONG_FINGER_WIDE_GATE_ACCELERATION_DENSITY: f64 = 1.0e5;
 /// bounded by the finger's reach, so a wide radius costs nothing where one finger alone can reach.
 pub const FINGER_SPEED_MM_S: f64 = 5800.0;
 
+/// A point taken in a physiological gate must be this many times nearer (squared distance
+/// relative to each gate) to its marker than to any other open marker, and to its marker than
+/// any other open point.
+/// Why 4: twice as near in distance, so that only a clear winner takes a point no tight gate held.
+pub(super) const REACH_CONTEST_MARGIN: f64 = 4.0;
+
 // Tuned constants. Each says in one line why it has its value.
 
 /// Extra normalised cost of identifying a marker from the reach geometry rather than its track.
