@@ -199,6 +199,7 @@ impl TrackerState {
             }
         }
         self.take_in_wide_gate(model, first_row);
+        self.take_by_common_shift(model, first_row);
         self.take_in_reach(model, first_row);
         self.check_group(model, first_row);
     }
@@ -268,7 +269,10 @@ impl TrackerState {
     /// this marker, and this marker's nearest point) is taken, however far from the prediction;
     /// a point inside exactly one such gate, that gate holding no other point, always is. What no
     /// finger can reach, or what loses a contest, stays a ghost.
-    fn take_in_reach(&mut self, model: &TrackerModel, first_row: usize) {
+    /// Fills `open_rows` (tracked markers of the group that took no point) and `open_points`
+    /// (points no marker took, and that no lit marker without a track could take by the reach
+    /// geometry).
+    fn find_open(&mut self, model: &TrackerModel, first_row: usize) {
         let gp = self.group_points.len();
         let slack = model.settings.reach_slack_mm;
         self.open_rows.clear();
@@ -288,6 +292,79 @@ impl TrackerState {
         };
         self.open_points.clear();
         self.open_points.extend((0..gp).filter(|&lc| taken_by[group_points[lc]].is_none() && !claimed_by_geometry(lc)));
+    }
+
+    /// Tracked markers of one hand that took no point while their points moved together (the
+    /// whole hand turned against its target, a fast fist): the common displacement that most of
+    /// them agree on, found from one marker's candidate point and confirmed by at least one other
+    /// open marker of the hand with a point within [`SHIFT_TOLERANCE_MM`] of its prediction moved
+    /// as much. The open markers then take the points nearest to their shifted predictions
+    /// (within that tolerance, jointly), as measurements.
+    fn take_by_common_shift(&mut self, model: &TrackerModel, first_row: usize) {
+        self.find_open(model, first_row);
+        if self.open_rows.len() < 2 || self.open_points.len() < 2 {
+            return;
+        }
+        let gp = self.group_points.len();
+        let slack = model.settings.reach_slack_mm;
+        let tol2 = SHIFT_TOLERANCE_MM * SHIFT_TOLERANCE_MM;
+        let (rows, open_rows, open_points, points_hand) = (&self.rows, &self.open_rows, &self.open_points, &self.group_points_hand);
+        let point = |r: usize, c: usize| points_hand[rows[open_rows[r]].local_hand * gp + open_points[c]];
+        let in_reach = |r: usize, c: usize| {
+            let row = rows[open_rows[r]];
+            let p = point(r, c);
+            row.prediction.is_some_and(|(pred, _)| (p - pred).length_squared() <= row.reach_mm * row.reach_mm)
+                && p.is_finite()
+                && prior_cost(&model.hands[row.hand], row.marker, p, slack).is_some()
+        };
+        let (nr, nc) = (open_rows.len(), open_points.len());
+        // The best shift: (support, hand, shift).
+        let mut best: (usize, usize, DVec3) = (0, usize::MAX, DVec3::ZERO);
+        for r in 0..nr {
+            let (Some((pred, _)), hand) = (rows[open_rows[r]].prediction, rows[open_rows[r]].hand) else { continue };
+            for c in 0..nc {
+                if !in_reach(r, c) {
+                    continue;
+                }
+                let t = point(r, c) - pred;
+                let support = (0..nr)
+                    .filter(|&o| o != r && rows[open_rows[o]].hand == hand)
+                    .filter(|&o| {
+                        let q = rows[open_rows[o]].prediction.map_or(DVec3::NAN, |(p, _)| p) + t;
+                        (0..nc).any(|k| k != c && (point(o, k) - q).length_squared() <= tol2 && in_reach(o, k))
+                    })
+                    .count();
+                if support > best.0 {
+                    best = (support, hand, t);
+                }
+            }
+        }
+        let (support, hand, t) = best;
+        if support == 0 {
+            return;
+        }
+        let cost = |r: usize, c: usize| {
+            let row = rows[open_rows[r]];
+            let (pred, _) = row.prediction?;
+            let d2 = (point(r, c) - (pred + t)).length_squared();
+            (row.hand == hand && d2 <= tol2 && in_reach(r, c)).then(|| d2 / tol2)
+        };
+        let taken = self.shift_assigner.solve(nr, nc, 1.0, cost);
+        for (k, a) in taken.iter().enumerate() {
+            if let Some(c) = *a {
+                let r = self.open_rows[k];
+                let row = self.rows[r];
+                self.taken_by[self.group_points[self.open_points[c]]] = Some(r);
+                self.hands[row.hand].markers[row.marker.index()].wide_gated = true;
+                self.stats.common_shift += 1;
+            }
+        }
+    }
+
+    fn take_in_reach(&mut self, model: &TrackerModel, first_row: usize) {
+        let gp = self.group_points.len();
+        let slack = model.settings.reach_slack_mm;
+        self.find_open(model, first_row);
         if self.open_rows.is_empty() || self.open_points.is_empty() {
             return;
         }

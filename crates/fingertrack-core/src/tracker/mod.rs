@@ -139,6 +139,8 @@ struct TrackerState {
     open_rows: Vec<usize>,
     open_points: Vec<usize>,
     reach_pairs: Vec<(usize, usize)>,
+    /// The solver of [`TrackerState::take_by_common_shift`].
+    shift_assigner: Assigner,
     rows: Vec<Row>,
     /// Points in room coordinates with their index in the frame.
     points_room: Vec<DVec3>,
@@ -181,6 +183,7 @@ impl Tracker {
             open_rows: Vec::new(),
             open_points: Vec::new(),
             reach_pairs: Vec::new(),
+            shift_assigner: Assigner::new(),
             rows: Vec::new(),
             points_room: Vec::new(),
             point_index: Vec::new(),

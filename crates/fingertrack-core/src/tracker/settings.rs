@@ -98,6 +98,11 @@ pub const FINGER_SPEED_MM_S: f64 = 5800.0;
 /// Why 4: twice as near in distance, so that only a clear winner takes a point no tight gate held.
 pub(super) const REACH_CONTEST_MARGIN: f64 = 4.0;
 
+/// Largest distance (mm) between a point and a marker's prediction moved by the hand's common
+/// displacement for the two to be matched ([`super::TrackerState::take_by_common_shift`]).
+/// Why 10: fingers moving together differ by a few mm in a frame; 10 mm is half a finger's width.
+pub(super) const SHIFT_TOLERANCE_MM: f64 = 10.0;
+
 // Tuned constants. Each says in one line why it has its value.
 
 /// Extra normalised cost of identifying a marker from the reach geometry rather than its track.
@@ -225,6 +230,9 @@ pub struct TrackStats {
     /// its finger's reach, won in the contest of what those gates left:
     /// [`TrackerSettings::finger_speed_mm_s`]).
     pub physiological_gate: u64,
+    /// Points taken by the common displacement of a hand's markers that took no point
+    /// (their points moved together beyond their gates).
+    pub common_shift: u64,
     /// Per finger (interface order): frames measured, predicted, lost, summed over hands.
     pub measured: [u64; 5],
     pub predicted: [u64; 5],
@@ -249,8 +257,8 @@ impl fmt::Display for TrackStats {
         )?;
         writeln!(
             f,
-            "identification: {} swaps avoided, {} ambiguous pairs, {} young tracks relabelled, {} thumb pairs rejected, {} long-finger points in the wide gate, {} in the physiological gate, {} phase re-locks, {} time resets",
-            self.swaps_avoided, self.ambiguous, self.relabels, self.thumb_pair_rejections, self.wide_gate, self.physiological_gate, self.phase_relocks, self.time_resets
+            "identification: {} swaps avoided, {} ambiguous pairs, {} young tracks relabelled, {} thumb pairs rejected, {} long-finger points in the wide gate, {} in the physiological gate, {} by a common shift, {} phase re-locks, {} time resets",
+            self.swaps_avoided, self.ambiguous, self.relabels, self.thumb_pair_rejections, self.wide_gate, self.physiological_gate, self.common_shift, self.phase_relocks, self.time_resets
         )?;
         write!(f, "  finger    measured  predicted       lost")?;
         for finger in Finger::ALL {
