@@ -19,6 +19,9 @@
 //!   ([`fingertrack_sim::leap::resample_without_gaps`]), same schedule and seed, and their ratio.
 //! - **confidence when > 25 mm off**: the largest confidence the tracker reported for a finger
 //!   whose tip was more than 25 mm off, and how many such reports were above 0.3.
+//! - **reliability**: every answered (frame, finger) pair binned by its reported confidence (ten
+//!   bins of 0.1), with the share whose tip was within [`RELIABLE_MM`] of the truth: a confidence
+//!   that is the probability of being within 10 mm has each bin's share inside the bin.
 //!
 //! The errors are computed here from the tracker's result against the converter's truth, hand by
 //! hand (device index) and finger by finger; the evaluator of [`crate::evaluate`] is not used
@@ -34,6 +37,9 @@ use std::path::{Path, PathBuf};
 
 /// A tip farther than this from the truth (mm) is a gross error.
 pub const GROSS_MM: f64 = 25.0;
+
+/// The distance (mm) the reliability table's shares are counted within.
+pub const RELIABLE_MM: f64 = 10.0;
 
 /// The requirement's bound on the ratio of a take's long-finger tip RMS to the gap-free one's.
 pub const RMS_RATIO_BOUND: f64 = 1.5;
@@ -64,6 +70,9 @@ pub struct Judged {
     pub gross_max_confidence: f64,
     /// Reports of a finger more than [`GROSS_MM`] off with a confidence above 0.3.
     pub gross_above_0_3: usize,
+    /// Per confidence bin ([0, 0.1), …, [0.9, 1.0]): answered (frame, finger) pairs, and those
+    /// within [`RELIABLE_MM`] of the truth.
+    pub reliability: [(usize, usize); 10],
 }
 
 /// Tracks a session with the tracker's defaults at the session's nominal rate and judges it.
@@ -98,6 +107,11 @@ fn judge_frame(truth: &FrameResult, result: &FrameResult, j: &mut Judged, sq: &m
                 continue;
             };
             let e = (rf.joints[3] - tf.joints[3]).length();
+            let bin = ((rf.confidence * 10.0).floor().max(0.0) as usize).min(9);
+            j.reliability[bin].0 += 1;
+            if e <= RELIABLE_MM {
+                j.reliability[bin].1 += 1;
+            }
             if e > GROSS_MM {
                 j.gross += 1;
                 j.gross_max_confidence = j.gross_max_confidence.max(rf.confidence);
@@ -226,5 +240,23 @@ pub fn table(rows: &[Row]) -> String {
     );
     let met = rows.iter().filter(|r| r.meets_requirement()).count();
     let _ = writeln!(s, "\nRows meeting the requirement (0 tip errors > 25 mm, 0 real points dropped, 0 cross-hand, RMS ratio ≤ 1.5): {met} of {}.", rows.len());
+    let mut bins = [(0usize, 0usize); 10];
+    for r in rows {
+        for (b, x) in bins.iter_mut().zip(&r.recorded.reliability) {
+            b.0 += x.0;
+            b.1 += x.1;
+        }
+    }
+    s.push_str(&reliability_table(&bins));
+    s
+}
+
+/// The reliability table of confidence bins: reports per bin and the share within [`RELIABLE_MM`].
+pub fn reliability_table(bins: &[(usize, usize); 10]) -> String {
+    let mut s = format!("\nReliability of the reported confidence (all rows, every answered finger and frame): share of tips within {RELIABLE_MM} mm per confidence bin.\n\n| confidence | reports | within {RELIABLE_MM} mm |\n|---|---|---|\n");
+    for (k, (n, within)) in bins.iter().enumerate() {
+        let share = if *n > 0 { format!("{:.1} %", 100.0 * *within as f64 / *n as f64) } else { "–".into() };
+        let _ = writeln!(s, "| {:.1}–{:.1} | {n} | {share} |", k as f64 / 10.0, (k + 1) as f64 / 10.0);
+    }
     s
 }
