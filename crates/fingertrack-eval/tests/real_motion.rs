@@ -11,9 +11,9 @@ fn takes() -> PathBuf {
 /// The requirement for real motion: on every take and schedule, no tip more than 25 mm off, no
 /// real point dropped as a ghost (the takes have none), no point given to the wrong hand, and
 /// the long-finger tip RMS within 1.5× of the same take resampled with no gaps. Not met by
-/// today's tracker (docs/accuracy.md, "Real motion (Leap Motion takes)").
+/// the tracker yet (docs/accuracy.md, "Real motion (Leap Motion takes)").
 #[test]
-#[ignore = "requirement not met: the tracker drops real points as ghosts and reports tips over 25 mm off on real motion (docs/accuracy.md)"]
+#[ignore = "requirement not met: 17 of 30 rows fail (tips over 25 mm off on one marker per slot, real points dropped where several fingers could reach them, 2 cross-hand on three-claps); docs/accuracy.md"]
 fn real_motion_never_drops_a_point_nor_strays_requirement_not_met_yet() {
     let rows = run_all(&takes(), &mut |_| {}).unwrap();
     assert_eq!(rows.len(), 30, "ten takes × three schedules");
