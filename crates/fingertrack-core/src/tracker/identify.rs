@@ -383,12 +383,12 @@ impl TrackerState {
         // one open marker's gate, that gate holding no other open point, always wins.
         let (nr, nc) = (open_rows.len(), open_points.len());
         self.reach_pairs.clear();
-        for r in 0..nr {
-            for c in 0..nc {
+        for (r, &row) in open_rows.iter().enumerate() {
+            for (c, &lc) in open_points.iter().enumerate() {
                 let Some(x) = cost(r, c) else { continue };
                 let clear = |y: Option<f64>| y.is_none_or(|y| REACH_CONTEST_MARGIN * x < y);
                 if (0..nr).all(|o| o == r || clear(cost(o, c))) && (0..nc).all(|k| k == c || clear(cost(r, k))) {
-                    self.reach_pairs.push((open_rows[r], open_points[c]));
+                    self.reach_pairs.push((row, lc));
                 }
             }
         }
