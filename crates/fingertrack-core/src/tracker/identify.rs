@@ -24,6 +24,9 @@ pub(super) struct Row {
     pub(super) prediction: Option<(DVec3, f64)>,
     /// The track is young ([`CONFIRM_UPDATES`]): the reach geometry may still relabel it.
     pub(super) tentative: bool,
+    /// Live track: the radius (mm) of its physiological gate about the prediction, from the
+    /// time since it was last measured ([`TrackerSettings::finger_speed_mm_s`]).
+    pub(super) reach_mm: f64,
     /// A long finger's live track: the centre (hand coordinates) and variance (mm², with the
     /// floor) of its wide gate ([`TrackerState::take_in_wide_gate`]).
     pub(super) wide_gate: Option<(DVec3, f64)>,
@@ -155,7 +158,12 @@ impl TrackerState {
                     (p, var + floor2)
                 });
                 let tentative = prediction.is_some() && mem.updates < CONFIRM_UPDATES;
-                self.rows.push(Row { hand: hi, local_hand: h.local, marker: m, prediction, tentative, wide_gate });
+                let reach_mm = if mem.track.active {
+                    settings.gate_sigma * settings.prediction_floor_mm + settings.finger_speed_mm_s * (now - mem.track.time).max(0.0)
+                } else {
+                    0.0
+                };
+                self.rows.push(Row { hand: hi, local_hand: h.local, marker: m, prediction, tentative, wide_gate, reach_mm });
             }
         }
         let nrows = self.rows.len() - first_row;
@@ -191,6 +199,8 @@ impl TrackerState {
             }
         }
         self.take_in_wide_gate(model, first_row);
+        self.take_by_common_shift(model, first_row);
+        self.take_in_reach(model, first_row);
         self.check_group(model, first_row);
     }
 
@@ -248,6 +258,146 @@ impl TrackerState {
                 self.hands[row.hand].markers[row.marker.index()].wide_gated = true;
                 self.stats.wide_gate += 1;
             }
+        }
+    }
+
+    /// What the tight and wide gates left: every tracked marker that took no point against every
+    /// point no marker took, each marker within its physiological gate (the distance its finger
+    /// can have moved since the marker was last measured, [`TrackerSettings::finger_speed_mm_s`])
+    /// and inside its finger's reach.
+    /// A pair that wins both its contests clearly (the point nearest, relative to each gate, to
+    /// this marker, and this marker's nearest point) is taken, however far from the prediction;
+    /// a point inside exactly one such gate, that gate holding no other point, always is. What no
+    /// finger can reach, or what loses a contest, stays a ghost.
+    /// Fills `open_rows` (tracked markers of the group that took no point) and `open_points`
+    /// (points no marker took, and that no lit marker without a track could take by the reach
+    /// geometry).
+    fn find_open(&mut self, model: &TrackerModel, first_row: usize) {
+        let gp = self.group_points.len();
+        let slack = model.settings.reach_slack_mm;
+        self.open_rows.clear();
+        for r in first_row..self.rows.len() {
+            if self.rows[r].prediction.is_some() && !self.group_points.iter().any(|&pi| self.taken_by[pi] == Some(r)) {
+                self.open_rows.push(r);
+            }
+        }
+        // A point that a lit marker without a track could take by the reach geometry is left to it.
+        let (rows, hands, points_hand, taken_by, group_points) = (&self.rows, &model.hands, &self.group_points_hand, &self.taken_by, &self.group_points);
+        let claimed_by_geometry = |lc: usize| {
+            rows[first_row..].iter().enumerate().any(|(k, row)| {
+                row.prediction.is_none()
+                    && !group_points.iter().any(|&pi| taken_by[pi] == Some(first_row + k))
+                    && prior_cost(&hands[row.hand], row.marker, points_hand[row.local_hand * gp + lc], slack).is_some_and(|c| c <= PRIOR_GATE)
+            })
+        };
+        self.open_points.clear();
+        self.open_points.extend((0..gp).filter(|&lc| taken_by[group_points[lc]].is_none() && !claimed_by_geometry(lc)));
+    }
+
+    /// Tracked markers of one hand that took no point while their points moved together (the
+    /// whole hand turned against its target, a fast fist): the common displacement that most of
+    /// them agree on, found from one marker's candidate point and confirmed by at least one other
+    /// open marker of the hand with a point within [`SHIFT_TOLERANCE_MM`] of its prediction moved
+    /// as much. The open markers then take the points nearest to their shifted predictions
+    /// (within that tolerance, jointly), as measurements.
+    fn take_by_common_shift(&mut self, model: &TrackerModel, first_row: usize) {
+        self.find_open(model, first_row);
+        if self.open_rows.len() < 2 || self.open_points.len() < 2 {
+            return;
+        }
+        let gp = self.group_points.len();
+        let slack = model.settings.reach_slack_mm;
+        let tol2 = SHIFT_TOLERANCE_MM * SHIFT_TOLERANCE_MM;
+        let (rows, open_rows, open_points, points_hand) = (&self.rows, &self.open_rows, &self.open_points, &self.group_points_hand);
+        let point = |r: usize, c: usize| points_hand[rows[open_rows[r]].local_hand * gp + open_points[c]];
+        let in_reach = |r: usize, c: usize| {
+            let row = rows[open_rows[r]];
+            let p = point(r, c);
+            row.prediction.is_some_and(|(pred, _)| (p - pred).length_squared() <= row.reach_mm * row.reach_mm)
+                && p.is_finite()
+                && prior_cost(&model.hands[row.hand], row.marker, p, slack).is_some()
+        };
+        let (nr, nc) = (open_rows.len(), open_points.len());
+        // The best shift: (support, hand, shift).
+        let mut best: (usize, usize, DVec3) = (0, usize::MAX, DVec3::ZERO);
+        for r in 0..nr {
+            let (Some((pred, _)), hand) = (rows[open_rows[r]].prediction, rows[open_rows[r]].hand) else { continue };
+            for c in 0..nc {
+                if !in_reach(r, c) {
+                    continue;
+                }
+                let t = point(r, c) - pred;
+                let support = (0..nr)
+                    .filter(|&o| o != r && rows[open_rows[o]].hand == hand)
+                    .filter(|&o| {
+                        let q = rows[open_rows[o]].prediction.map_or(DVec3::NAN, |(p, _)| p) + t;
+                        (0..nc).any(|k| k != c && (point(o, k) - q).length_squared() <= tol2 && in_reach(o, k))
+                    })
+                    .count();
+                if support > best.0 {
+                    best = (support, hand, t);
+                }
+            }
+        }
+        let (support, hand, t) = best;
+        if support == 0 {
+            return;
+        }
+        let cost = |r: usize, c: usize| {
+            let row = rows[open_rows[r]];
+            let (pred, _) = row.prediction?;
+            let d2 = (point(r, c) - (pred + t)).length_squared();
+            (row.hand == hand && d2 <= tol2 && in_reach(r, c)).then(|| d2 / tol2)
+        };
+        let taken = self.shift_assigner.solve(nr, nc, 1.0, cost);
+        for (k, a) in taken.iter().enumerate() {
+            if let Some(c) = *a {
+                let r = self.open_rows[k];
+                let row = self.rows[r];
+                self.taken_by[self.group_points[self.open_points[c]]] = Some(r);
+                self.hands[row.hand].markers[row.marker.index()].wide_gated = true;
+                self.stats.common_shift += 1;
+            }
+        }
+    }
+
+    fn take_in_reach(&mut self, model: &TrackerModel, first_row: usize) {
+        let gp = self.group_points.len();
+        let slack = model.settings.reach_slack_mm;
+        self.find_open(model, first_row);
+        if self.open_rows.is_empty() || self.open_points.is_empty() {
+            return;
+        }
+        let (rows, open_rows, open_points, points_hand) = (&self.rows, &self.open_rows, &self.open_points, &self.group_points_hand);
+        let cost = |r: usize, c: usize| {
+            let row = rows[open_rows[r]];
+            let p = points_hand[row.local_hand * gp + open_points[c]];
+            let (pred, _) = row.prediction?;
+            let d2 = (p - pred).length_squared();
+            let r2 = row.reach_mm * row.reach_mm;
+            (p.is_finite() && d2 <= r2 && prior_cost(&model.hands[row.hand], row.marker, p, slack).is_some()).then(|| d2 / r2)
+        };
+        // Only pairs that win their contests clearly: the point nearer (relative to each gate) to
+        // this marker than to any other open marker by [`REACH_CONTEST_MARGIN`], and this marker
+        // nearer to the point than to any other open point by as much. A point inside exactly
+        // one open marker's gate, that gate holding no other open point, always wins.
+        let (nr, nc) = (open_rows.len(), open_points.len());
+        self.reach_pairs.clear();
+        for (r, &row) in open_rows.iter().enumerate() {
+            for (c, &lc) in open_points.iter().enumerate() {
+                let Some(x) = cost(r, c) else { continue };
+                let clear = |y: Option<f64>| y.is_none_or(|y| REACH_CONTEST_MARGIN * x < y);
+                if (0..nr).all(|o| o == r || clear(cost(o, c))) && (0..nc).all(|k| k == c || clear(cost(r, k))) {
+                    self.reach_pairs.push((row, lc));
+                }
+            }
+        }
+        for k in 0..self.reach_pairs.len() {
+            let (r, lc) = self.reach_pairs[k];
+            let row = self.rows[r];
+            self.taken_by[self.group_points[lc]] = Some(r);
+            self.hands[row.hand].markers[row.marker.index()].reach_gated = true;
+            self.stats.physiological_gate += 1;
         }
     }
 
@@ -496,14 +646,22 @@ impl TrackerState {
             // A tentative track that took a point its prediction would have gated out took it by
             // the reach geometry: it restarts there.
             let relabelled = row.tentative && !h.markers[row.marker.index()].wide_gated && prediction_cost(hm, row, p, settings).is_none();
-            if !relabelled {
+            let jumped = h.markers[row.marker.index()].reach_gated;
+            if !relabelled && !jumped {
                 score_predictors(hm, h, row.marker, p, now, settings);
             }
             let pivot = thumb_pivot(hm, row.marker);
             let mem = &mut h.markers[row.marker.index()];
             mem.seen = Some(p);
             mem.last_seen = p;
-            if mem.track.active && !relabelled {
+            if jumped {
+                // Taken in the physiological gate: the track restarts there as a new one (its
+                // finger is reported again from the next measurement: a single far point, a
+                // reflection while the marker is hidden, never moves a finger), the time its
+                // identity was set kept.
+                mem.track = MarkerTrack::start(p, now, &settings.motion);
+                mem.updates = 1;
+            } else if mem.track.active && !relabelled {
                 let motion = &settings.motion;
                 if pivot.is_some() {
                     mem.prior = Some((predict_marker(&mem.track, now, motion, pivot).0, now - mem.track.time));
