@@ -12,6 +12,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod anatomy;
+pub mod angles;
 pub mod assign;
 pub mod bvh;
 pub mod calibrate;

@@ -40,8 +40,14 @@ pub struct FingerResult {
     /// Room coordinates, mm. Long fingers: mcp, pip, dip, tip. Thumb: cmc, mcp, ip, tip.
     /// `tip` is the finger end, not the marker.
     pub joints: [DVec3; 4],
-    /// Degrees, flexion positive. Long fingers: mcp_flexion, mcp_abduction, pip, dip. Thumb: mcp, ip (last two unused).
+    /// The model's joint angles (degrees, flexion positive), as the inverse kinematics found
+    /// them: long fingers mcp_flexion, mcp_abduction, pip, dip about the calibrated up and
+    /// neutral directions; thumb mcp, ip in its bending plane (last two unused). Used by the
+    /// DTrack `gl` output and the BVH skeleton, whose conventions are the model's.
     pub angles_deg: [f64; 4],
+    /// The anatomical joint angles of the JSON Lines output (degrees; docs/output.md, "Joint
+    /// angles"; [`crate::angles`]), in the order of [`angle_names`] (the thumb's last two unused).
+    pub anatomical_deg: [f64; 4],
     /// mm. Long fingers: proximal, middle, distal. Thumb: metacarpal, proximal, distal.
     pub lengths: [f64; 3],
     /// Trust in this estimate, 0 to 1.
@@ -63,6 +69,7 @@ impl FingerResult {
             has_joints: false,
             joints: [DVec3::ZERO; 4],
             angles_deg: [0.0; 4],
+            anatomical_deg: [0.0; 4],
             lengths: [0.0; 3],
             confidence: 0.0,
             outer_frame: DMat3::IDENTITY,
@@ -208,7 +215,7 @@ fn write_finger(out: &mut Vec<u8>, f: &FingerResult) {
             write_vec3(out, p);
         }
         out.extend_from_slice(b"},\"angles_deg\":{");
-        for (i, (name, a)) in angle_names(f.finger).iter().zip(f.angles_deg).enumerate() {
+        for (i, (name, a)) in angle_names(f.finger).iter().zip(f.anatomical_deg).enumerate() {
             if i > 0 {
                 out.push(b',');
             }
@@ -243,7 +250,8 @@ mod tests {
         index.has_joints = true;
         index.confidence = 1.0;
         index.joints = [DVec3::new(1.0, 2.0, 3.0), DVec3::new(-0.0004, 0.5, 1e-9), DVec3::ZERO, DVec3::new(1234.5678, 0.0, 0.0)];
-        index.angles_deg = [10.0, -2.5, 30.25, 20.125];
+        index.angles_deg = [1.0, 2.0, 3.0, 4.0];
+        index.anatomical_deg = [10.0, -2.5, 30.25, 20.125];
         index.lengths = [45.0, 28.0, 17.0];
         let thumb = FingerResult::empty(Finger::Thumb);
         let r = FrameResult {

@@ -59,6 +59,7 @@
 //! farther than the straight finger).
 
 use crate::anatomy::{Finger, MarkerName};
+use crate::angles;
 use crate::assign::Assigner;
 use crate::coupling::Coupling;
 use crate::device::{DeviceConfig, HandDevice};
@@ -1689,6 +1690,7 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
                             p.angles.pip.to_degrees(),
                             p.angles.dip.to_degrees(),
                         ],
+                        anatomical_deg: angles::profile_long_finger_deg(&h.profile, finger, &[p.mcp, p.pip, p.dip, p.tip]),
                         lengths: lf.geometry.lengths,
                         confidence,
                         outer_frame: outer_frame(p.outer_direction, p.outer_palmar),
@@ -1752,6 +1754,7 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
                         has_joints: true,
                         joints: [p.cmc, p.mcp, p.ip, p.tip],
                         angles_deg: [p.mcp_angle.to_degrees(), p.ip_angle.to_degrees(), 0.0, 0.0],
+                        anatomical_deg: angles::profile_thumb_deg(&h.profile, &[p.cmc, p.mcp, p.ip, p.tip]),
                         lengths: t.geometry.lengths,
                         confidence,
                         outer_frame: outer_frame(p.outer_direction, -p.nail_direction),

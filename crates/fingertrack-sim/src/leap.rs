@@ -39,6 +39,7 @@
 //!   flexion and abduction against the profile's neutral, PIP and DIP; thumb: MCP and IP about
 //!   the profile's plane normal); lengths the frame's own.
 
+use crate::truth_angles;
 use crate::rng::Rng;
 use crate::simulate::{DEVICE_FILE, PointLabel, TRACKING_FILE, TRUTH_FILE, TS_ORIGIN, device_hand_toml_for};
 use fingertrack_core::coupling::Coupling;
@@ -454,6 +455,13 @@ fn truth_hand(sk: &[[DVec3; 4]; 5], profile: &HandProfile, index: usize, hand_po
         let jh = joints.map(|p| hand_pose.inverse_transform_point(p));
         let lengths = [(jh[1] - jh[0]).length(), (jh[2] - jh[1]).length(), (jh[3] - jh[2]).length()];
         let a = (jh[3] - jh[2]).normalize_or_zero();
+        let anatomical_deg = match f {
+            Finger::Thumb => truth_angles::thumb(-profile.thumb.map(|t| t.geometry.plane_normal).unwrap_or(DVec3::Z), &jh),
+            _ => {
+                let n = profile.long_finger(f).expect("every long finger is in the skeleton profile").geometry.neutral;
+                truth_angles::long_finger(profile.side, DVec3::new(n.x, n.y, 0.0), -DVec3::Z, &jh)
+            }
+        };
         let (angles_deg, palmar) = if f == Finger::Thumb {
             let n = profile.thumb.map(|t| t.geometry.plane_normal).unwrap_or(DVec3::Z);
             let [mc, pp] = [jh[1] - jh[0], jh[2] - jh[1]];
@@ -470,6 +478,7 @@ fn truth_hand(sk: &[[DVec3; 4]; 5], profile: &HandProfile, index: usize, hand_po
             has_joints: true,
             joints,
             angles_deg,
+            anatomical_deg,
             lengths,
             confidence: 1.0,
             outer_frame: DMat3::from_cols(a, palmar.cross(a), palmar),

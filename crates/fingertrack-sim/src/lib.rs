@@ -124,6 +124,7 @@ pub mod routine;
 pub mod signal;
 pub mod simulate;
 pub mod spec;
+pub mod truth_angles;
 
 pub use anatomy::{Anatomy, DipCoupling, FingerAnatomy, HandKind, MarkerAnatomy, Realism, ThumbAnatomy, realistic_hand};
 pub use contact::{ContactMotion, ContactStep};

@@ -5,6 +5,7 @@ use crate::faults::{FaultLog, Faults, GHOST_CENTRE_MM};
 use crate::anatomy::HandKind;
 use crate::contact::ContactMotion;
 use crate::hand::SimHand;
+use crate::truth_angles;
 use crate::motion::{CalibrationMotion, CalibrationPhase, HandAngles, PairMotion, RoomMotion};
 use crate::rng::Rng;
 use crate::routine::{Motion, Routine, hand_points};
@@ -605,6 +606,7 @@ impl HandEmitter<'_> {
                 has_joints: true,
                 joints: [p.cmc, p.mcp, p.ip, p.tip].map(|j| hand_pose.transform_point(j)),
                 angles_deg: [p.mcp_angle.to_degrees(), p.ip_angle.to_degrees(), 0.0, 0.0],
+                anatomical_deg: truth_angles::thumb(-geom.plane_normal, &[p.cmc, p.mcp, p.ip, p.tip]),
                 lengths: geom.lengths,
                 confidence: 1.0,
                 outer_frame: DMat3::from_cols(p.outer_direction, palmar.cross(p.outer_direction), palmar),
@@ -622,6 +624,7 @@ impl HandEmitter<'_> {
                 has_joints: true,
                 joints: [p.mcp, p.pip, p.dip, p.tip].map(|j| hand_pose.transform_point(j)),
                 angles_deg: [a.mcp_flexion, a.mcp_abduction, a.pip, a.dip].map(f64::to_degrees),
+                anatomical_deg: truth_angles::long_finger(hand.side, DVec3::new(geom.neutral.x, geom.neutral.y, 0.0), -DVec3::Z, &[p.mcp, p.pip, p.dip, p.tip]),
                 lengths: geom.lengths,
                 confidence: 1.0,
                 outer_frame: DMat3::from_cols(p.outer_direction, p.outer_palmar.cross(p.outer_direction), p.outer_palmar),

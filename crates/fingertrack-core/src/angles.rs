@@ -1,0 +1,314 @@
+//! Anatomical joint angles from joint positions: the `angles_deg` of the JSON Lines output
+//! (docs/output.md, "Joint angles"), after the ISB recommendation for the hand (Wu et al. 2005,
+//! J. Biomech. 38: 981–992): flexion about the proximal segment's flexion axis, abduction about
+//! the floating axis, segment frames from the joint centres.
+//!
+//! Pure mathematics: joint positions and the angle reference in hand coordinates in, degrees out.
+//! The reference stands in for the metacarpal frames the markers cannot see: the flat hand's
+//! proximal-phalanx directions and palmar normal ([`MetacarpalFrame`]), measured in calibration
+//! ([`ZeroPose`]) or, for profiles without one, laid into the hand frame's x–y plane
+//! ([`MetacarpalFrame::fallback`]).
+
+use crate::anatomy::{Finger, Side};
+use crate::profile::HandProfile;
+use glam::DVec3;
+
+/// Below this length (mm, or for unit-vector products) a segment or an axis is degenerate.
+const DEGENERATE: f64 = 1e-9;
+
+/// The stand-in for a long finger's metacarpal frame (hand coordinates, orthonormal).
+///
+/// `distal` is the direction of the proximal phalanx in the zero pose (ISB's −Y of the
+/// metacarpal), `volar` the flat hand's palmar normal made perpendicular to it (ISB's X). The
+/// radial axis (ISB's Z, toward the thumb on either hand) is [`MetacarpalFrame::radial`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MetacarpalFrame {
+    pub distal: DVec3,
+    pub volar: DVec3,
+}
+
+impl MetacarpalFrame {
+    /// From a zero-pose phalanx direction and a palmar normal (not necessarily perpendicular):
+    /// `volar` is made perpendicular to `distal`. `None` when either is degenerate or they are
+    /// parallel.
+    pub fn new(distal: DVec3, volar: DVec3) -> Option<MetacarpalFrame> {
+        let d = distal.try_normalize()?;
+        let v = (volar - d * d.dot(volar)).try_normalize()?;
+        (d.is_finite() && v.is_finite()).then_some(MetacarpalFrame { distal: d, volar: v })
+    }
+
+    /// The reference of a profile without a measured zero pose: the flat hand is the hand
+    /// frame's x–y plane (palmar normal −z), the zero direction the finger's calibrated neutral
+    /// direction laid into that plane.
+    pub fn fallback(neutral: DVec3) -> Option<MetacarpalFrame> {
+        MetacarpalFrame::new(DVec3::new(neutral.x, neutral.y, 0.0), -DVec3::Z)
+    }
+
+    /// Toward the thumb: `s · distal × volar`, s = +1 on a right hand, −1 on a left.
+    pub fn radial(&self, side: Side) -> DVec3 {
+        self.distal.cross(self.volar) * side.thumbward_sign()
+    }
+}
+
+/// The zero pose measured in calibration: the hand flat, fingers straight and together.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ZeroPose {
+    /// The flat hand's palmar normal (unit, hand coordinates).
+    pub volar: DVec3,
+    /// Per long finger: the unit direction MCP → PIP of its proximal phalanx (hand coordinates).
+    pub directions: Vec<(Finger, DVec3)>,
+}
+
+/// The metacarpal frame of a profile's long finger: from the profile's zero pose when it has
+/// one for this finger, else [`MetacarpalFrame::fallback`] from its neutral direction.
+pub fn metacarpal_frame(profile: &HandProfile, zero: Option<&ZeroPose>, finger: Finger) -> Option<MetacarpalFrame> {
+    if let Some(z) = zero
+        && let Some((_, d)) = z.directions.iter().find(|(f, _)| *f == finger)
+    {
+        return MetacarpalFrame::new(*d, z.volar);
+    }
+    MetacarpalFrame::fallback(profile.long_finger(finger)?.geometry.neutral)
+}
+
+/// The thumb's flexion reference of a profile: −`plane_normal` of its calibrated bending
+/// plane (the axis about which flexion toward the palm is a positive rotation).
+pub fn thumb_flexion_reference(profile: &HandProfile) -> Option<DVec3> {
+    profile.thumb.map(|t| -t.geometry.plane_normal)
+}
+
+/// [`long_finger_deg`] with the profile's reference ([`metacarpal_frame`]; profiles hold no
+/// measured zero pose yet, so the fallback); zeros for a
+/// finger the profile does not have.
+pub fn profile_long_finger_deg(profile: &HandProfile, finger: Finger, joints: &[DVec3; 4]) -> [f64; 4] {
+    match metacarpal_frame(profile, None, finger) {
+        Some(frame) => long_finger_deg(&frame, profile.side, joints),
+        None => [0.0; 4],
+    }
+}
+
+/// [`thumb_deg`] with the profile's reference ([`thumb_flexion_reference`]), as the four
+/// angle slots of a result (the last two unused).
+pub fn profile_thumb_deg(profile: &HandProfile, joints: &[DVec3; 4]) -> [f64; 4] {
+    match thumb_flexion_reference(profile) {
+        Some(k) => {
+            let [mcp, ip] = thumb_deg(k, joints);
+            [mcp, ip, 0.0, 0.0]
+        }
+        None => [0.0; 4],
+    }
+}
+
+/// Flexion (radians) of the bone `b` against the bone `a` (unit axes, distal-pointing) in the
+/// frame of `a` whose volar axis is `x` (unit, perpendicular to `a`): atan2(b·x, b·a).
+fn flexion(a: DVec3, b: DVec3, x: DVec3) -> f64 {
+    b.dot(x).atan2(b.dot(a))
+}
+
+fn unit(from: DVec3, to: DVec3) -> Option<DVec3> {
+    let d = to - from;
+    (d.length() > DEGENERATE).then(|| d / d.length())
+}
+
+/// The four angles of a long finger (degrees): MCP flexion, MCP abduction (toward the thumb),
+/// PIP flexion, DIP flexion, from its joints (mcp, pip, dip, tip) in hand coordinates.
+/// Zeros when a segment has no length.
+pub fn long_finger_deg(frame: &MetacarpalFrame, side: Side, joints: &[DVec3; 4]) -> [f64; 4] {
+    let (Some(u1), Some(u2), Some(u3)) = (unit(joints[0], joints[1]), unit(joints[1], joints[2]), unit(joints[2], joints[3])) else {
+        return [0.0; 4];
+    };
+    let (d, v) = (frame.distal, frame.volar);
+    let radial = frame.radial(side);
+    // MCP: e1 = the metacarpal's flexion axis d × v, e3 = the phalanx axis; ZXY decomposition.
+    let mcp_flexion = u1.dot(v).atan2(u1.dot(d));
+    let mcp_abduction = u1.dot(radial).clamp(-1.0, 1.0).asin();
+    // The proximal phalanx frame: X (volar) = the MCP's floating axis (d × v) × u1.
+    let e1 = d.cross(v);
+    let x1 = e1.cross(u1).try_normalize().unwrap_or(v);
+    let pip = flexion(u1, u2, x1);
+    // The middle phalanx frame: its flexion axis u1 × x1, its volar axis the PIP's floating axis.
+    let x2 = u1.cross(x1).cross(u2).try_normalize().unwrap_or(x1);
+    let dip = flexion(u2, u3, x2);
+    [mcp_flexion, mcp_abduction, pip, dip].map(f64::to_degrees)
+}
+
+/// The thumb's two angles (degrees): MCP and IP flexion, from its joints (cmc, mcp, ip, tip) in
+/// hand coordinates and its flexion reference `k` ([`thumb_flexion_reference`]): each the angle
+/// between the two bones' axes, positive when the bend turns about `k` (toward the palm),
+/// negative (hyperextension) when against it. Zeros when a segment has no length.
+pub fn thumb_deg(k: DVec3, joints: &[DVec3; 4]) -> [f64; 2] {
+    let (Some(a), Some(b), Some(c)) = (unit(joints[0], joints[1]), unit(joints[1], joints[2]), unit(joints[2], joints[3])) else {
+        return [0.0; 2];
+    };
+    let bend = |p: DVec3, q: DVec3| {
+        let n = p.cross(q);
+        let s = if n.dot(k) < 0.0 { -n.length() } else { n.length() };
+        s.atan2(p.dot(q)).to_degrees()
+    };
+    [bend(a, b), bend(b, c)]
+}
+
+/// The zero pose from one still frame of a flat hand with straight fingers: per long finger its
+/// MCP and its tip marker (hand coordinates; the marker of a straight finger lies on its axis),
+/// and the hand's side. The palmar normal is the normal of the least-squares plane through the
+/// MCPs and markers, on the side opposite the hand frame's z (dorsal); each direction is
+/// MCP → marker laid into that plane. `None` with fewer than two fingers or a degenerate plane.
+pub fn zero_pose_from_flat_hand(fingers: &[(Finger, DVec3, DVec3)]) -> Option<ZeroPose> {
+    if fingers.len() < 2 {
+        return None;
+    }
+    let pts: Vec<DVec3> = fingers.iter().flat_map(|(_, m, t)| [*m, *t]).collect();
+    let c = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
+    // The plane normal: the covariance's eigenvector of the smallest eigenvalue, by inverse
+    // iteration on the 3×3 matrix (well separated for a flat hand: its extent is ≥ 50 mm in two
+    // directions and ~0 in the third).
+    let mut cov = glam::DMat3::ZERO;
+    for p in &pts {
+        let d = *p - c;
+        cov += glam::DMat3::from_cols(d * d.x, d * d.y, d * d.z);
+    }
+    let trace = cov.x_axis.x + cov.y_axis.y + cov.z_axis.z;
+    let shifted = cov + glam::DMat3::IDENTITY * (1e-9 * trace.max(1e-12));
+    if shifted.determinant().abs() < 1e-30 {
+        return None;
+    }
+    let inv = shifted.inverse();
+    let mut n = DVec3::Z;
+    for _ in 0..50 {
+        n = (inv * n).try_normalize()?;
+    }
+    let volar = if n.z > 0.0 { -n } else { n };
+    let directions = fingers
+        .iter()
+        .map(|(f, m, t)| {
+            let u = *t - *m;
+            Some((*f, (u - volar * volar.dot(u)).try_normalize()?))
+        })
+        .collect::<Option<Vec<_>>>()?;
+    Some(ZeroPose { volar, directions })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A long finger from its MCP angles and PIP/DIP flexion, built by rotations in the frame
+    /// (d, v, r): independent of the decomposition above.
+    fn finger(frame: &MetacarpalFrame, side: Side, flex: f64, abd: f64, pip: f64, dip: f64) -> [DVec3; 4] {
+        let (d, v, r) = (frame.distal, frame.volar, frame.radial(side));
+        let [fl, ab, p, q] = [flex, abd, pip, dip].map(f64::to_radians);
+        // Flexion about the metacarpal's flexion axis, then abduction toward r.
+        let u1 = (d * fl.cos() + v * fl.sin()) * ab.cos() + r * ab.sin();
+        // The phalanx's volar axis: v turned by the flexion (abduction leaves it unchanged for
+        // ZXY: the floating axis is the flexed X).
+        let x1 = v * fl.cos() - d * fl.sin();
+        let u2 = u1 * p.cos() + x1 * p.sin();
+        let x2 = x1 * p.cos() - u1 * p.sin();
+        let u3 = u2 * q.cos() + x2 * q.sin();
+        let mcp = DVec3::new(3.0, -20.0, -2.0);
+        let pip_j = mcp + u1 * 45.0;
+        let dip_j = pip_j + u2 * 26.0;
+        [mcp, pip_j, dip_j, dip_j + u3 * 18.0]
+    }
+
+    fn close(a: [f64; 4], b: [f64; 4]) -> bool {
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9)
+    }
+
+    #[test]
+    fn a_flat_hand_reads_zero_after_its_zero_pose() {
+        // Flat hand tilted against the hand frame (a strapping the calibration did not level).
+        let volar = DVec3::new(0.1, -0.05, -1.0).normalize();
+        let mut fingers = Vec::new();
+        let mut truth = Vec::new();
+        for (k, f) in Finger::LONG.into_iter().enumerate() {
+            let spread = (k as f64 - 1.5) * 4f64.to_radians();
+            let d0 = DVec3::new(spread.cos(), spread.sin(), 0.0);
+            let d0 = d0 - volar * volar.dot(d0);
+            let frame = MetacarpalFrame::new(d0, volar).unwrap();
+            let mcp = DVec3::new(-2.0 * k as f64, -19.0 * k as f64, 0.0);
+            let mcp = mcp - volar * volar.dot(mcp);
+            fingers.push((f, mcp, mcp + frame.distal * 95.0));
+            truth.push(frame);
+        }
+        let zero = zero_pose_from_flat_hand(&fingers).unwrap();
+        assert!((zero.volar - volar).length() < 1e-9, "{:?}", zero.volar);
+        for ((f, mcp, marker), frame) in fingers.iter().zip(&truth) {
+            let (_, d) = zero.directions.iter().find(|(g, _)| g == f).unwrap();
+            let measured = MetacarpalFrame::new(*d, zero.volar).unwrap();
+            let u = (*marker - *mcp).normalize();
+            let joints = [*mcp, *mcp + u * 45.0, *mcp + u * 70.0, *mcp + u * 88.0];
+            for side in [Side::Right, Side::Left] {
+                let a = long_finger_deg(&measured, side, &joints);
+                assert!(a.iter().all(|x| x.abs() < 1e-9), "{f:?} {side:?}: {a:?}");
+            }
+            assert!((measured.distal - frame.distal).length() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn a_finger_bent_90_at_the_pip_reads_90() {
+        let frame = MetacarpalFrame::new(DVec3::X, -DVec3::Z).unwrap();
+        let mcp = DVec3::ZERO;
+        // Straight proximal phalanx along x, middle phalanx straight down (palmar), distal on.
+        let joints = [mcp, DVec3::new(45.0, 0.0, 0.0), DVec3::new(45.0, 0.0, -26.0), DVec3::new(45.0, 0.0, -44.0)];
+        for side in [Side::Right, Side::Left] {
+            let a = long_finger_deg(&frame, side, &joints);
+            assert!(close(a, [0.0, 0.0, 90.0, 0.0]), "{a:?}");
+        }
+        // The same with the MCP flexed 30° (hand-computed: the middle phalanx then points 120°
+        // from x toward −z).
+        let (s, c) = 30f64.to_radians().sin_cos();
+        let u1 = DVec3::new(c, 0.0, -s);
+        let u2 = DVec3::new(-s, 0.0, -c);
+        let joints = [mcp, u1 * 45.0, u1 * 45.0 + u2 * 26.0, u1 * 45.0 + u2 * 44.0];
+        let a = long_finger_deg(&frame, Side::Right, &joints);
+        assert!(close(a, [30.0, 0.0, 90.0, 0.0]), "{a:?}");
+        // Hyperextension reads negative.
+        let joints = [mcp, DVec3::new(45.0, 0.0, 0.0), DVec3::new(70.0, 0.0, 5.0), DVec3::new(88.0, 0.0, 8.6)];
+        let a = long_finger_deg(&frame, Side::Right, &joints);
+        assert!(a[2] < -10.0, "{a:?}");
+    }
+
+    #[test]
+    fn abduction_is_positive_toward_the_thumb_on_either_hand() {
+        let frame = MetacarpalFrame::new(DVec3::X, -DVec3::Z).unwrap();
+        // Hand frame: y toward the thumb of a right hand, the little finger of a left hand.
+        let (s, c) = 10f64.to_radians().sin_cos();
+        for (side, thumb_y) in [(Side::Right, 1.0), (Side::Left, -1.0)] {
+            let u = DVec3::new(c, s * thumb_y, 0.0);
+            let joints = [DVec3::ZERO, u * 45.0, u * 70.0, u * 88.0];
+            let a = long_finger_deg(&frame, side, &joints);
+            assert!(close(a, [0.0, 10.0, 0.0, 0.0]), "{side:?} {a:?}");
+            let u = DVec3::new(c, -s * thumb_y, 0.0);
+            let joints = [DVec3::ZERO, u * 45.0, u * 70.0, u * 88.0];
+            assert!(close(long_finger_deg(&frame, side, &joints), [0.0, -10.0, 0.0, 0.0]));
+        }
+    }
+
+    #[test]
+    fn angles_come_back_from_a_finger_built_by_rotations() {
+        let frames = [MetacarpalFrame::new(DVec3::X, -DVec3::Z).unwrap(), MetacarpalFrame::new(DVec3::new(0.95, 0.2, 0.1), DVec3::new(0.1, 0.3, -1.0)).unwrap()];
+        for frame in frames {
+            for side in [Side::Right, Side::Left] {
+                for case in [[20.0, 8.0, 45.0, 30.0], [-15.0, -12.0, 100.0, 70.0], [85.0, 15.0, 5.0, -8.0]] {
+                    let j = finger(&frame, side, case[0], case[1], case[2], case[3]);
+                    let a = long_finger_deg(&frame, side, &j);
+                    assert!(close(a, case), "{side:?} {case:?}: {a:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn thumb_flexion_is_signed_by_its_reference() {
+        let k = DVec3::Z;
+        let (s, c) = 40f64.to_radians().sin_cos();
+        // Bending x toward y about +z: positive; toward −y: negative.
+        let j = [DVec3::ZERO, DVec3::X * 40.0, DVec3::X * 40.0 + DVec3::new(c, s, 0.0) * 30.0, DVec3::X * 40.0 + DVec3::new(c, s, 0.0) * 55.0];
+        let a = thumb_deg(k, &j);
+        assert!((a[0] - 40.0).abs() < 1e-9 && a[1].abs() < 1e-9, "{a:?}");
+        let j = [DVec3::ZERO, DVec3::X * 40.0, DVec3::X * 40.0 + DVec3::new(c, -s, 0.0) * 30.0, DVec3::X * 40.0 + DVec3::new(c, -s, 0.0) * 55.0];
+        let a = thumb_deg(k, &j);
+        assert!((a[0] + 40.0).abs() < 1e-9, "{a:?}");
+    }
+}
