@@ -34,7 +34,10 @@ impl MetacarpalFrame {
     pub fn new(distal: DVec3, volar: DVec3) -> Option<MetacarpalFrame> {
         let d = distal.try_normalize()?;
         let v = (volar - d * d.dot(volar)).try_normalize()?;
-        (d.is_finite() && v.is_finite()).then_some(MetacarpalFrame { distal: d, volar: v })
+        (d.is_finite() && v.is_finite()).then_some(MetacarpalFrame {
+            distal: d,
+            volar: v,
+        })
     }
 
     /// The reference of a profile without a measured zero pose: the flat hand is the hand
@@ -61,7 +64,11 @@ pub struct ZeroPose {
 
 /// The metacarpal frame of a profile's long finger: from the profile's zero pose when it has
 /// one for this finger, else [`MetacarpalFrame::fallback`] from its neutral direction.
-pub fn metacarpal_frame(profile: &HandProfile, zero: Option<&ZeroPose>, finger: Finger) -> Option<MetacarpalFrame> {
+pub fn metacarpal_frame(
+    profile: &HandProfile,
+    zero: Option<&ZeroPose>,
+    finger: Finger,
+) -> Option<MetacarpalFrame> {
     if let Some(z) = zero
         && let Some((_, d)) = z.directions.iter().find(|(f, _)| *f == finger)
     {
@@ -76,11 +83,14 @@ pub fn thumb_flexion_reference(profile: &HandProfile) -> Option<DVec3> {
     profile.thumb.map(|t| -t.geometry.plane_normal)
 }
 
-/// [`long_finger_deg`] with the profile's reference ([`metacarpal_frame`]; profiles hold no
-/// measured zero pose yet, so the fallback); zeros for a
-/// finger the profile does not have.
-pub fn profile_long_finger_deg(profile: &HandProfile, finger: Finger, joints: &[DVec3; 4]) -> [f64; 4] {
-    match metacarpal_frame(profile, None, finger) {
+/// [`long_finger_deg`] with the profile's reference ([`metacarpal_frame`] of its zero pose);
+/// zeros for a finger the profile does not have.
+pub fn profile_long_finger_deg(
+    profile: &HandProfile,
+    finger: Finger,
+    joints: &[DVec3; 4],
+) -> [f64; 4] {
+    match metacarpal_frame(profile, profile.zero_pose.as_ref(), finger) {
         Some(frame) => long_finger_deg(&frame, profile.side, joints),
         None => [0.0; 4],
     }
@@ -113,7 +123,11 @@ fn unit(from: DVec3, to: DVec3) -> Option<DVec3> {
 /// PIP flexion, DIP flexion, from its joints (mcp, pip, dip, tip) in hand coordinates.
 /// Zeros when a segment has no length.
 pub fn long_finger_deg(frame: &MetacarpalFrame, side: Side, joints: &[DVec3; 4]) -> [f64; 4] {
-    let (Some(u1), Some(u2), Some(u3)) = (unit(joints[0], joints[1]), unit(joints[1], joints[2]), unit(joints[2], joints[3])) else {
+    let (Some(u1), Some(u2), Some(u3)) = (
+        unit(joints[0], joints[1]),
+        unit(joints[1], joints[2]),
+        unit(joints[2], joints[3]),
+    ) else {
         return [0.0; 4];
     };
     let (d, v) = (frame.distal, frame.volar);
@@ -136,12 +150,20 @@ pub fn long_finger_deg(frame: &MetacarpalFrame, side: Side, joints: &[DVec3; 4])
 /// between the two bones' axes, positive when the bend turns about `k` (toward the palm),
 /// negative (hyperextension) when against it. Zeros when a segment has no length.
 pub fn thumb_deg(k: DVec3, joints: &[DVec3; 4]) -> [f64; 2] {
-    let (Some(a), Some(b), Some(c)) = (unit(joints[0], joints[1]), unit(joints[1], joints[2]), unit(joints[2], joints[3])) else {
+    let (Some(a), Some(b), Some(c)) = (
+        unit(joints[0], joints[1]),
+        unit(joints[1], joints[2]),
+        unit(joints[2], joints[3]),
+    ) else {
         return [0.0; 2];
     };
     let bend = |p: DVec3, q: DVec3| {
         let n = p.cross(q);
-        let s = if n.dot(k) < 0.0 { -n.length() } else { n.length() };
+        let s = if n.dot(k) < 0.0 {
+            -n.length()
+        } else {
+            n.length()
+        };
         s.atan2(p.dot(q)).to_degrees()
     };
     [bend(a, b), bend(b, c)]
@@ -193,7 +215,14 @@ mod tests {
 
     /// A long finger from its MCP angles and PIP/DIP flexion, built by rotations in the frame
     /// (d, v, r): independent of the decomposition above.
-    fn finger(frame: &MetacarpalFrame, side: Side, flex: f64, abd: f64, pip: f64, dip: f64) -> [DVec3; 4] {
+    fn finger(
+        frame: &MetacarpalFrame,
+        side: Side,
+        flex: f64,
+        abd: f64,
+        pip: f64,
+        dip: f64,
+    ) -> [DVec3; 4] {
         let (d, v, r) = (frame.distal, frame.volar, frame.radial(side));
         let [fl, ab, p, q] = [flex, abd, pip, dip].map(f64::to_radians);
         // Flexion about the metacarpal's flexion axis, then abduction toward r.
@@ -250,7 +279,12 @@ mod tests {
         let frame = MetacarpalFrame::new(DVec3::X, -DVec3::Z).unwrap();
         let mcp = DVec3::ZERO;
         // Straight proximal phalanx along x, middle phalanx straight down (palmar), distal on.
-        let joints = [mcp, DVec3::new(45.0, 0.0, 0.0), DVec3::new(45.0, 0.0, -26.0), DVec3::new(45.0, 0.0, -44.0)];
+        let joints = [
+            mcp,
+            DVec3::new(45.0, 0.0, 0.0),
+            DVec3::new(45.0, 0.0, -26.0),
+            DVec3::new(45.0, 0.0, -44.0),
+        ];
         for side in [Side::Right, Side::Left] {
             let a = long_finger_deg(&frame, side, &joints);
             assert!(close(a, [0.0, 0.0, 90.0, 0.0]), "{a:?}");
@@ -264,7 +298,12 @@ mod tests {
         let a = long_finger_deg(&frame, Side::Right, &joints);
         assert!(close(a, [30.0, 0.0, 90.0, 0.0]), "{a:?}");
         // Hyperextension reads negative.
-        let joints = [mcp, DVec3::new(45.0, 0.0, 0.0), DVec3::new(70.0, 0.0, 5.0), DVec3::new(88.0, 0.0, 8.6)];
+        let joints = [
+            mcp,
+            DVec3::new(45.0, 0.0, 0.0),
+            DVec3::new(70.0, 0.0, 5.0),
+            DVec3::new(88.0, 0.0, 8.6),
+        ];
         let a = long_finger_deg(&frame, Side::Right, &joints);
         assert!(a[2] < -10.0, "{a:?}");
     }
@@ -281,16 +320,26 @@ mod tests {
             assert!(close(a, [0.0, 10.0, 0.0, 0.0]), "{side:?} {a:?}");
             let u = DVec3::new(c, -s * thumb_y, 0.0);
             let joints = [DVec3::ZERO, u * 45.0, u * 70.0, u * 88.0];
-            assert!(close(long_finger_deg(&frame, side, &joints), [0.0, -10.0, 0.0, 0.0]));
+            assert!(close(
+                long_finger_deg(&frame, side, &joints),
+                [0.0, -10.0, 0.0, 0.0]
+            ));
         }
     }
 
     #[test]
     fn angles_come_back_from_a_finger_built_by_rotations() {
-        let frames = [MetacarpalFrame::new(DVec3::X, -DVec3::Z).unwrap(), MetacarpalFrame::new(DVec3::new(0.95, 0.2, 0.1), DVec3::new(0.1, 0.3, -1.0)).unwrap()];
+        let frames = [
+            MetacarpalFrame::new(DVec3::X, -DVec3::Z).unwrap(),
+            MetacarpalFrame::new(DVec3::new(0.95, 0.2, 0.1), DVec3::new(0.1, 0.3, -1.0)).unwrap(),
+        ];
         for frame in frames {
             for side in [Side::Right, Side::Left] {
-                for case in [[20.0, 8.0, 45.0, 30.0], [-15.0, -12.0, 100.0, 70.0], [85.0, 15.0, 5.0, -8.0]] {
+                for case in [
+                    [20.0, 8.0, 45.0, 30.0],
+                    [-15.0, -12.0, 100.0, 70.0],
+                    [85.0, 15.0, 5.0, -8.0],
+                ] {
                     let j = finger(&frame, side, case[0], case[1], case[2], case[3]);
                     let a = long_finger_deg(&frame, side, &j);
                     assert!(close(a, case), "{side:?} {case:?}: {a:?}");
@@ -304,10 +353,20 @@ mod tests {
         let k = DVec3::Z;
         let (s, c) = 40f64.to_radians().sin_cos();
         // Bending x toward y about +z: positive; toward −y: negative.
-        let j = [DVec3::ZERO, DVec3::X * 40.0, DVec3::X * 40.0 + DVec3::new(c, s, 0.0) * 30.0, DVec3::X * 40.0 + DVec3::new(c, s, 0.0) * 55.0];
+        let j = [
+            DVec3::ZERO,
+            DVec3::X * 40.0,
+            DVec3::X * 40.0 + DVec3::new(c, s, 0.0) * 30.0,
+            DVec3::X * 40.0 + DVec3::new(c, s, 0.0) * 55.0,
+        ];
         let a = thumb_deg(k, &j);
         assert!((a[0] - 40.0).abs() < 1e-9 && a[1].abs() < 1e-9, "{a:?}");
-        let j = [DVec3::ZERO, DVec3::X * 40.0, DVec3::X * 40.0 + DVec3::new(c, -s, 0.0) * 30.0, DVec3::X * 40.0 + DVec3::new(c, -s, 0.0) * 55.0];
+        let j = [
+            DVec3::ZERO,
+            DVec3::X * 40.0,
+            DVec3::X * 40.0 + DVec3::new(c, -s, 0.0) * 30.0,
+            DVec3::X * 40.0 + DVec3::new(c, -s, 0.0) * 55.0,
+        ];
         let a = thumb_deg(k, &j);
         assert!((a[0] + 40.0).abs() < 1e-9, "{a:?}");
     }

@@ -32,6 +32,7 @@ use glam::{DMat3, DVec3};
 use std::fmt;
 
 pub mod progress;
+pub mod zero_pose;
 pub use progress::{CalibrationProgress, StepPart, StepState, StepStatus, StepTargets};
 
 /// Limits the calibration checks against. The defaults follow docs/method.md and the requirement: at
@@ -386,9 +387,24 @@ impl Calibrator {
 
     fn finish_with_phase(&self) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
         let targets = StepTargets::default();
-        let (labelled, error) = self.labelled_samples();
+        let (mut labelled, error) = self.labelled_samples();
+        let hold = zero_pose::take_flat_hold(&mut labelled.0, &self.hand.fingers, self.frames_per_s());
         let (steps, cuts) = self.base_steps(&labelled, &targets);
-        self.fit(error.map_or(Ok(labelled.0), Err), cuts, steps, &targets)
+        let (mut profile, mut report) = self.fit(error.map_or(Ok(labelled.0), Err), cuts, steps, &targets)?;
+        if let Some(hold) = hold {
+            let outcome = zero_pose::fit_zero_pose(&hold, &profile);
+            report.steps.insert(0, zero_pose::zero_pose_status(&hold, &outcome));
+            profile.zero_pose = outcome.ok();
+        }
+        Ok((profile, report))
+    }
+
+    /// The recording's frame rate from its time stamps (60 Hz without them).
+    fn frames_per_s(&self) -> f64 {
+        match self.timed {
+            Some(((f0, t0), (f1, t1))) if f1 > f0 && t1 > t0 => (f1 - f0) as f64 / (t1 - t0),
+            _ => 60.0,
+        }
     }
 
     /// The fit behind [`Calibrator::finish`], without consuming the calibrator: `labelled` are
@@ -568,6 +584,7 @@ impl Calibrator {
             long_fingers,
             thumb,
             up_conditioning: perp.conditioning,
+            zero_pose: None,
         };
         let contact = match (contact_start, &all_samples) {
             (Some(start), Some(all)) => {

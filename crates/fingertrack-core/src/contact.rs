@@ -809,6 +809,7 @@ mod tests {
             long_fingers: vec![LongFingerProfile { finger: Finger::Index, geometry: g, tip_radius: 8.0, quality: FitQuality::default(), coupling: None }],
             thumb: None,
             up_conditioning: 0.1,
+            zero_pose: None,
         };
         let tip = |applied| TipFit { finger: Finger::Index, radius_mm: 7.3, radius_sd_mm: 0.1, offset_mm: 4.6, offset_sd_mm: 0.1, applied };
         let fit = |applied| ContactFit { first_frame: 0, last_frame: 1, surface_normal: DVec3::Z, presses: vec![], pinches: vec![], tips: vec![tip(applied)], advice: vec![] };

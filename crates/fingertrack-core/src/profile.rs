@@ -6,6 +6,7 @@
 //! target's coordinates, so the file does not depend on how the target was strapped on.
 
 use crate::anatomy::{Finger, Side};
+use crate::angles::ZeroPose;
 use crate::coupling::Coupling;
 use crate::long_finger::LongFingerGeometry;
 use crate::rigid::Rigid;
@@ -14,8 +15,10 @@ use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
-/// The profile format version this build writes. Older versions are read and upgraded.
-pub const PROFILE_VERSION: u32 = 1;
+/// The newest profile format version this build writes: 2 for a profile with a measured zero
+/// pose ([`HandProfile::zero_pose`]), else 1 (version 1 holds everything else). Older versions
+/// are read and upgraded.
+pub const PROFILE_VERSION: u32 = 2;
 const FORMAT: &str = "fingertrack-profile";
 
 /// Calibration quality of one finger.
@@ -73,6 +76,10 @@ pub struct HandProfile {
     pub thumb: Option<ThumbProfile>,
     /// How well the common up vector was determined (0: fingers parallel, undetermined; 1: ideal).
     pub up_conditioning: f64,
+    /// The zero pose of the JSON Lines angles, measured in calibration (flat hand, fingers
+    /// straight and together); `None`: not measured, the angles use the fallback of
+    /// [`crate::angles::MetacarpalFrame::fallback`].
+    pub zero_pose: Option<ZeroPose>,
 }
 
 impl HandProfile {
@@ -133,6 +140,26 @@ struct HandV1 {
     thumb: Option<ThumbV1>,
     #[serde(default)]
     finger: Vec<FingerV1>,
+    /// Version 2: the measured zero pose of the angles.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    zero_pose: Option<ZeroPoseV2>,
+}
+
+/// The zero pose (hand coordinates): the flat hand's palmar normal and each long finger's
+/// proximal-phalanx direction in it.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ZeroPoseV2 {
+    volar: [f64; 3],
+    #[serde(default)]
+    finger: Vec<ZeroFingerV2>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ZeroFingerV2 {
+    name: Finger,
+    direction: [f64; 3],
 }
 
 /// The hand frame in target coordinates: its origin and its three axes.
@@ -218,7 +245,7 @@ impl Profile {
             return Err(ProfileError(format!("not a fingertrack profile (expected format = \"{FORMAT}\")")));
         }
         match header.version {
-            Some(1) => {}
+            Some(1 | 2) => {}
             Some(v) => {
                 return Err(ProfileError(format!(
                     "profile version {v} is newer than this fingertrack understands (up to {PROFILE_VERSION}); upgrade fingertrack"
@@ -239,9 +266,12 @@ impl Profile {
 
     /// Writes the profile as TOML (current version).
     pub fn to_toml_string(&self) -> String {
+        // Version 1 unless a hand has what only version 2 holds, so that builds before it still
+        // read every profile that does not.
+        let version = if self.hands.iter().any(|h| h.zero_pose.is_some()) { PROFILE_VERSION } else { 1 };
         let file = FileV1 {
             format: FORMAT.into(),
-            version: PROFILE_VERSION,
+            version,
             note: Some("written by fingertrack calibrate; geometry in hand coordinates (mm), frame in target coordinates".into()),
             hand: self.hands.iter().map(hand_to_v1).collect(),
         };
@@ -267,6 +297,10 @@ fn hand_to_v1(h: &HandProfile) -> HandV1 {
             y: r.y_axis.to_array(),
             z: r.z_axis.to_array(),
         },
+        zero_pose: h.zero_pose.as_ref().map(|z| ZeroPoseV2 {
+            volar: z.volar.to_array(),
+            finger: z.directions.iter().map(|(f, d)| ZeroFingerV2 { name: *f, direction: d.to_array() }).collect(),
+        }),
         thumb: h.thumb.map(|t| ThumbV1 {
             cmc_mm: t.geometry.cmc.to_array(),
             lengths_mm: t.geometry.lengths,
@@ -353,7 +387,37 @@ fn hand_from_v1(h: HandV1) -> Result<HandProfile, ProfileError> {
             })
         }
     };
-    Ok(HandProfile { name: h.name, side: h.side, target: h.target, frame, coupling: h.coupling, long_fingers, thumb, up_conditioning: h.up_conditioning })
+    let zero_pose = match h.zero_pose {
+        None => None,
+        Some(z) => {
+            let c = |s: &str| ctx(&format!("zero_pose: {s}"));
+            let volar = unit(&c("volar"), z.volar)?;
+            let mut directions: Vec<(Finger, DVec3)> = Vec::new();
+            for f in &z.finger {
+                if f.name == Finger::Thumb || directions.iter().any(|(g, _)| *g == f.name) {
+                    return Err(ProfileError(c(&format!("finger {}: not a long finger, or listed twice", f.name))));
+                }
+                let d = unit(&c(&format!("finger {}: direction", f.name)), f.direction)?;
+                if d.dot(volar).abs() > 0.2 {
+                    return Err(ProfileError(c(&format!("finger {}: direction is not in the flat hand's plane", f.name))));
+                }
+                directions.push((f.name, d));
+            }
+            directions.sort_by_key(|(f, _)| *f);
+            Some(ZeroPose { volar, directions })
+        }
+    };
+    Ok(HandProfile {
+        name: h.name,
+        side: h.side,
+        target: h.target,
+        frame,
+        coupling: h.coupling,
+        long_fingers,
+        thumb,
+        up_conditioning: h.up_conditioning,
+        zero_pose,
+    })
 }
 
 #[cfg(test)]
@@ -377,8 +441,29 @@ mod tests {
                     quality: FitQuality { samples: 360, arc_deg: 55.0, rms_mm: 0.3 },
                 }),
                 up_conditioning: 0.4,
+                zero_pose: None,
             }],
         }
+    }
+
+    #[test]
+    fn a_zero_pose_round_trips_as_version_2_and_is_checked() {
+        let mut p = sample();
+        let text = p.to_toml_string();
+        assert!(text.contains("version = 1") && !text.contains("zero_pose"), "without a zero pose the file stays version 1");
+        let d = DVec3::new(0.99, 0.1, 0.0).normalize();
+        p.hands[0].zero_pose = Some(ZeroPose { volar: -DVec3::Z, directions: vec![(Finger::Middle, d)] });
+        let text = p.to_toml_string();
+        assert!(text.contains("version = 2") && text.contains("[hand.zero_pose]"), "{text}");
+        let back = Profile::from_toml_str(&text).unwrap();
+        let z = back.hands[0].zero_pose.as_ref().unwrap();
+        assert!((z.volar + DVec3::Z).length() < 1e-12 && (z.directions[0].1 - d).length() < 1e-12);
+        assert_eq!(z.directions[0].0, Finger::Middle);
+        let bad: Vec<&str> = text.lines().map(|l| if l.starts_with("volar") { "volar = [0.0, 0.0, -2.0]" } else { l }).collect();
+        let e = Profile::from_toml_str(&bad.join("\n")).unwrap_err();
+        assert!(e.0.contains("zero_pose"), "{e}");
+        let e = Profile::from_toml_str(&text.replace("version = 2", "version = 3")).unwrap_err();
+        assert!(e.0.contains("newer"), "{e}");
     }
 
     #[test]

@@ -1840,6 +1840,7 @@ slots = [["index"], ["middle"]]
                 long_fingers: vec![lf(Finger::Index, DVec3::ZERO), lf(Finger::Middle, DVec3::new(-2.0, -19.0, 0.0))],
                 thumb: None,
                 up_conditioning: 0.5,
+                zero_pose: None,
             }],
         };
         (device, profile, frame)

@@ -174,7 +174,7 @@ pub fn figure6(s: &Scenario, hand: &HandSource) -> Result<(Vec<Figure>, String),
                 let use_it = match phase {
                     CalibrationPhase::Sprawl => name.finger() != Finger::Thumb,
                     CalibrationPhase::ThumbCircle => name.finger() == Finger::Thumb,
-                    CalibrationPhase::ThumbBend | CalibrationPhase::DipHold | CalibrationPhase::Curl | CalibrationPhase::Contact => false,
+                    CalibrationPhase::Flat | CalibrationPhase::ThumbBend | CalibrationPhase::DipHold | CalibrationPhase::Curl | CalibrationPhase::Contact => false,
                 };
                 if use_it {
                     samples[name.index()].push(hand_pose.inverse_transform_point(DVec3::from_array(m.position)));

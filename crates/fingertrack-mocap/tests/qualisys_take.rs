@@ -108,6 +108,7 @@ fn profile_from_labelled_tips(take: &ImportedTake) -> Profile {
             long_fingers,
             thumb: Some(thumb),
             up_conditioning: 1.0,
+            zero_pose: None,
         }],
     }
 }

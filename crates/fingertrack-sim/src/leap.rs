@@ -566,6 +566,7 @@ pub fn skeleton_profile(frames: &[LeapFrame], side: Side, target: u32, o: &Motio
         long_fingers,
         thumb: Some(thumb),
         up_conditioning: 1.0,
+        zero_pose: None,
     })
 }
 

@@ -24,6 +24,9 @@ pub struct HandAngles {
 /// Which part of the calibration a frame belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CalibrationPhase {
+    /// Optional, first: the hand flat and still, long fingers straight and together, the thumb at
+    /// rest (the zero pose of the JSONL angles), blending into the sprawl.
+    Flat,
     /// Straight, spread long fingers swing up and down about their MCPs; the straight thumb is still.
     Sprawl,
     /// Long fingers straight and still; the straight thumb circles about its CMC.

@@ -44,6 +44,11 @@ pub struct Scenario {
     /// ([`CalibrationPhase::Contact`], [`crate::contact::ContactMotion`]: each finger's pad pressed
     /// on a table, then thumb–finger pinches), after every other phase; 0 (default) = none.
     pub calibration_contact_s: f64,
+    /// Seconds of the optional flat-hand hold before the sprawl ([`CalibrationPhase::Flat`]): the
+    /// hand still, every long finger at zero flexion, abduction, PIP and DIP (flat and together),
+    /// the thumb at rest, blending into the sprawl's first pose over its last
+    /// [`FLAT_BLEND_S`] s; 0 (default) = none.
+    pub calibration_flat_s: f64,
     /// Tracking duration (s).
     pub tracking_s: f64,
     /// Per-axis Gaussian noise of each reported marker position (mm).
@@ -84,6 +89,7 @@ impl Default for Scenario {
             calibration_thumb_bend_s: 0.0,
             calibration_curl_s: 0.0,
             calibration_contact_s: 0.0,
+            calibration_flat_s: 0.0,
             tracking_s: 20.0,
             marker_noise_mm: 0.25,
             target_noise_mm: 0.1,
@@ -177,7 +183,7 @@ impl Scenario {
     /// are the same whatever optional phases the scenario has: the recording the paper's
     /// calibration alone would give.
     pub fn paper_calibration_frames(&self) -> usize {
-        self.frames(self.calibration_s)
+        self.frames(self.calibration_flat_s + self.calibration_s)
     }
 
     /// Passive markers: one slot holding every marker, all visible in every frame.
@@ -420,7 +426,10 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
     assert!(s.calibration_thumb_bend_s.is_finite() && s.calibration_thumb_bend_s >= 0.0, "calibration_thumb_bend_s must be ≥ 0");
     assert!(s.calibration_curl_s.is_finite() && s.calibration_curl_s >= 0.0, "calibration_curl_s must be ≥ 0");
     assert!(s.calibration_contact_s.is_finite() && s.calibration_contact_s >= 0.0, "calibration_contact_s must be ≥ 0");
-    let n_cal = s.frames(s.calibration_s + s.calibration_thumb_bend_s + s.calibration_curl_s + s.calibration_contact_s);
+    assert!(s.calibration_flat_s.is_finite() && s.calibration_flat_s >= 0.0, "calibration_flat_s must be ≥ 0");
+    let flat_s = s.calibration_flat_s;
+    let n_flat = s.frames(flat_s);
+    let n_cal = n_flat + s.frames(s.calibration_s + s.calibration_thumb_bend_s + s.calibration_curl_s + s.calibration_contact_s);
     let n_track = s.frames(s.tracking_s);
     let calib_motions: Vec<CalibrationMotion> = hands
         .iter()
@@ -488,8 +497,23 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
             contact: contacts[k].clone(),
         };
         for i in 0..n_cal {
-            let t_local = i as f64 / s.rate_hz;
             let t = i_session as f64 / s.rate_hz;
+            if i < n_flat {
+                let tf = i as f64 / s.rate_hz;
+                let angles = flat_hand_angles(emitter.hand, &calib_motions[k], flat_s, tf);
+                let target = rooms[k].target_pose(0.0);
+                let obs = emitter.observe(s, fr, &target, &angles, None, &mut composer.buffer);
+                let (frame, labels, truth) = composer.compose(fr, t, vec![obs]);
+                cal.frames.push(frame);
+                cal.labels.push(labels);
+                cal.truth.push(truth);
+                cal.phases.push(CalibrationPhase::Flat);
+                cal.target_truth.push(target);
+                fr += 1;
+                i_session += 1;
+                continue;
+            }
+            let t_local = (i - n_flat) as f64 / s.rate_hz;
             let contact_t = t_local - calib_motions[k].total_s();
             let (angles, target, phase) = match &contacts[k] {
                 Some(c) if contact_t >= 0.0 => {
@@ -578,6 +602,31 @@ struct HandEmitter<'a> {
     hand: &'a SimHand,
     worn: Vec<MarkerName>,
     noise: Rng,
+}
+
+/// The last seconds of the flat-hand hold, in which the fingers move smoothly from flat and
+/// together to the sprawl's first pose.
+pub const FLAT_BLEND_S: f64 = 0.8;
+
+/// The flat-hand hold at `t` (s) of its `flat_s`: every long finger straight at zero flexion and
+/// abduction, the thumb at rest; in the last [`FLAT_BLEND_S`] (at most half the hold) a smooth
+/// blend into the calibration motion's first pose.
+fn flat_hand_angles(hand: &SimHand, motion: &CalibrationMotion, flat_s: f64, t: f64) -> HandAngles {
+    let first = motion.angles(hand, 0.0);
+    let blend = FLAT_BLEND_S.min(flat_s / 2.0);
+    let w = ((t - (flat_s - blend)) / blend).clamp(0.0, 1.0);
+    let w = w * w * (3.0 - 2.0 * w);
+    let long = first
+        .long
+        .iter()
+        .map(|a| fingertrack_core::long_finger::LongFingerAngles {
+            mcp_flexion: w * a.mcp_flexion,
+            mcp_abduction: w * a.mcp_abduction,
+            pip: w * a.pip,
+            dip: w * a.dip,
+        })
+        .collect();
+    HandAngles { long, thumb: first.thumb }
 }
 
 /// A small random rotation whose angle has this RMS (radians): rotation vector N(0, σ²/3 · I).

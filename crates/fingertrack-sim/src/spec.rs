@@ -14,6 +14,7 @@
 //! calibration_thumb_bend_s = 0
 //! calibration_curl_s = 0    # DIP hold + finger curl after the thumb bend (phalanx proportions)
 //! calibration_contact_s = 0  # s of the contact step (pads pressed on a table, pinches), last
+//! calibration_flat_s = 0     # s of the flat-hand hold before the sprawl (the angles' zero pose)
 //! side = "left"             # "right" | "left"
 //! scale = 0.9               # hand size relative to the adult mean
 //! noise = 0.25              # marker noise per axis, mm
@@ -122,6 +123,7 @@ pub struct ScenarioSpec {
     pub calibration_thumb_bend_s: Option<f64>,
     pub calibration_curl_s: Option<f64>,
     pub calibration_contact_s: Option<f64>,
+    pub calibration_flat_s: Option<f64>,
     pub side: Option<String>,
     pub scale: Option<f64>,
     pub noise: Option<f64>,
@@ -187,7 +189,7 @@ impl ScenarioSpec {
             ($($f:ident),*) => { ScenarioSpec { $($f: over.$f.or(self.$f)),* } };
         }
         pick!(
-            seed, hand, routine, speed, rate, duration, calibration_s, calibration_thumb_bend_s, calibration_curl_s, calibration_contact_s, side, scale, noise, target_noise_mm, target_noise_deg, slots, slot_phase,
+            seed, hand, routine, speed, rate, duration, calibration_s, calibration_thumb_bend_s, calibration_curl_s, calibration_contact_s, calibration_flat_s, side, scale, noise, target_noise_mm, target_noise_deg, slots, slot_phase,
             tip_offset_mm, nail_mm, room_motion, faults, drop, occlude, ghosts, target_missing, two_hands
         )
     }
@@ -234,6 +236,9 @@ impl ScenarioSpec {
         }
         if let Some(v) = self.calibration_contact_s {
             s.calibration_contact_s = in_range("calibration_contact_s", v, 0.0, 600.0, " s", false)?;
+        }
+        if let Some(v) = self.calibration_flat_s {
+            s.calibration_flat_s = in_range("calibration_flat_s", v, 0.0, 60.0, " s", false)?;
         }
         if let Some(v) = &self.side {
             s.side = match v.as_str() {

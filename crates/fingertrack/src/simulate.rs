@@ -79,6 +79,11 @@ pub struct ScenarioArgs {
     /// pad to pad, so that calibrate measures every marker offset and tip radius (0 = none).
     #[arg(long)]
     pub calibration_contact_s: Option<f64>,
+    /// Seconds of an optional flat-hand hold before the sprawl: the hand flat on the table,
+    /// fingers straight and together, thumb at rest, still, so that calibrate measures the zero
+    /// pose of the JSONL angles (docs/output.md); 0 = none, the default
+    #[arg(long)]
+    pub calibration_flat_s: Option<f64>,
     /// "right" or "left" [default: right].
     #[arg(long)]
     pub side: Option<String>,
@@ -168,6 +173,7 @@ impl ScenarioArgs {
             calibration_thumb_bend_s: step(self.calibration_thumb_bend_s, 0),
             calibration_curl_s: step(self.calibration_curl_s, 1),
             calibration_contact_s: step(self.calibration_contact_s, 2),
+            calibration_flat_s: self.calibration_flat_s,
             side: self.side.clone(),
             scale: self.scale,
             noise: self.noise,
@@ -212,7 +218,11 @@ pub fn scenario(a: &ScenarioArgs) -> Result<Scenario> {
 /// The scenario's calibration motion in words: the paper's motion and each optional step with
 /// its seconds.
 pub fn calibration_words(s: &Scenario) -> String {
-    let mut parts = vec![format!("sprawl and thumb circling {} s", s.calibration_s)];
+    let mut parts = Vec::new();
+    if s.calibration_flat_s > 0.0 {
+        parts.push(format!("flat-hand hold {} s", s.calibration_flat_s));
+    }
+    parts.push(format!("sprawl and thumb circling {} s", s.calibration_s));
     for (what, secs) in [("thumb bending", s.calibration_thumb_bend_s), ("DIP hold and curl", s.calibration_curl_s), ("contact", s.calibration_contact_s)] {
         if secs > 0.0 {
             parts.push(format!("{what} {secs} s"));
@@ -241,6 +251,7 @@ fn flags_not_for_motion(a: &SimulateArgs) -> Vec<&'static str> {
         ("--calibration-thumb-bend-s", s.calibration_thumb_bend_s.is_some()),
         ("--calibration-curl-s", s.calibration_curl_s.is_some()),
         ("--calibration-contact-s", s.calibration_contact_s.is_some()),
+        ("--calibration-flat-s", s.calibration_flat_s.is_some()),
         ("--side", s.side.is_some()),
         ("--scale", s.scale.is_some()),
         ("--still", s.still),
