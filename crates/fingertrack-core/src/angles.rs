@@ -19,7 +19,7 @@ const DEGENERATE: f64 = 1e-9;
 /// The stand-in for a long finger's metacarpal frame (hand coordinates, orthonormal).
 ///
 /// `distal` is the direction of the proximal phalanx in the zero pose (ISB's −Y of the
-/// metacarpal), `volar` the flat hand's palmar normal made perpendicular to it (ISB's X). The
+/// metacarpal), `volar` the palmar normal (the hand frame's −z) made perpendicular to it (ISB's X). The
 /// radial axis (ISB's Z, toward the thumb on either hand) is [`MetacarpalFrame::radial`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MetacarpalFrame {
@@ -56,7 +56,8 @@ impl MetacarpalFrame {
 /// The zero pose measured in calibration: the hand flat, fingers straight and together.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ZeroPose {
-    /// The flat hand's palmar normal (unit, hand coordinates).
+    /// The palmar normal (unit, hand coordinates) the metacarpal frames are built with; the
+    /// calibration writes the hand frame's −z.
     pub volar: DVec3,
     /// Per long finger: the unit direction MCP → PIP of its proximal phalanx (hand coordinates).
     pub directions: Vec<(Finger, DVec3)>,
@@ -169,25 +170,31 @@ pub fn thumb_deg(k: DVec3, joints: &[DVec3; 4]) -> [f64; 2] {
     [bend(a, b), bend(b, c)]
 }
 
-/// The zero pose from one still frame of a flat hand with straight fingers: per long finger its
-/// MCP and its tip marker (hand coordinates; the marker of a straight finger lies on its axis),
-/// and the hand's side. The palmar normal is the normal of the least-squares plane through the
-/// MCPs and markers, on the side opposite the hand frame's z (dorsal); each direction is
-/// MCP → marker laid into that plane. `None` with fewer than two fingers or a degenerate plane.
+/// The zero pose from a flat hand with straight fingers: per long finger its MCP and its tip
+/// marker (hand coordinates; the marker of a straight finger lies on its axis). Each direction
+/// is MCP → marker; the palmar normal is the hand frame's −z (each finger's metacarpal frame makes
+/// it perpendicular to its direction). `None` without a finger or with a marker at its MCP.
 pub fn zero_pose_from_flat_hand(fingers: &[(Finger, DVec3, DVec3)]) -> Option<ZeroPose> {
-    if fingers.len() < 2 {
+    if fingers.is_empty() {
         return None;
     }
-    let pts: Vec<DVec3> = fingers.iter().flat_map(|(_, m, t)| [*m, *t]).collect();
-    let c = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
-    // The plane normal: the covariance's eigenvector of the smallest eigenvalue, by inverse
-    // iteration on the 3×3 matrix (well separated for a flat hand: its extent is ≥ 50 mm in two
-    // directions and ~0 in the third).
+    let directions = fingers.iter().map(|(f, m, t)| Some((*f, (*t - *m).try_normalize()?))).collect::<Option<Vec<_>>>()?;
+    Some(ZeroPose { volar: -DVec3::Z, directions })
+}
+
+/// The unit normal of the least-squares plane through `points` (at least three, not all in a
+/// line), with a negative z (the palm's side of the hand frame). `None` when degenerate.
+pub fn plane_normal(points: &[DVec3]) -> Option<DVec3> {
+    if points.len() < 3 {
+        return None;
+    }
+    let c = points.iter().copied().sum::<DVec3>() / points.len() as f64;
     let mut cov = glam::DMat3::ZERO;
-    for p in &pts {
+    for p in points {
         let d = *p - c;
         cov += glam::DMat3::from_cols(d * d.x, d * d.y, d * d.z);
     }
+    // The eigenvector of the smallest eigenvalue, by inverse iteration on the shifted matrix.
     let trace = cov.x_axis.x + cov.y_axis.y + cov.z_axis.z;
     let shifted = cov + glam::DMat3::IDENTITY * (1e-9 * trace.max(1e-12));
     if shifted.determinant().abs() < 1e-30 {
@@ -198,15 +205,7 @@ pub fn zero_pose_from_flat_hand(fingers: &[(Finger, DVec3, DVec3)]) -> Option<Ze
     for _ in 0..50 {
         n = (inv * n).try_normalize()?;
     }
-    let volar = if n.z > 0.0 { -n } else { n };
-    let directions = fingers
-        .iter()
-        .map(|(f, m, t)| {
-            let u = *t - *m;
-            Some((*f, (u - volar * volar.dot(u)).try_normalize()?))
-        })
-        .collect::<Option<Vec<_>>>()?;
-    Some(ZeroPose { volar, directions })
+    Some(if n.z > 0.0 { -n } else { n })
 }
 
 #[cfg(test)]
@@ -245,33 +244,43 @@ mod tests {
 
     #[test]
     fn a_flat_hand_reads_zero_after_its_zero_pose() {
-        // Flat hand tilted against the hand frame (a strapping the calibration did not level).
-        let volar = DVec3::new(0.1, -0.05, -1.0).normalize();
+        // Straight fingers spread and pitched against the hand frame (a frame the calibration
+        // did not level): each reads 0/0/0/0 against the zero pose taken from itself.
         let mut fingers = Vec::new();
-        let mut truth = Vec::new();
         for (k, f) in Finger::LONG.into_iter().enumerate() {
             let spread = (k as f64 - 1.5) * 4f64.to_radians();
-            let d0 = DVec3::new(spread.cos(), spread.sin(), 0.0);
-            let d0 = d0 - volar * volar.dot(d0);
-            let frame = MetacarpalFrame::new(d0, volar).unwrap();
-            let mcp = DVec3::new(-2.0 * k as f64, -19.0 * k as f64, 0.0);
-            let mcp = mcp - volar * volar.dot(mcp);
-            fingers.push((f, mcp, mcp + frame.distal * 95.0));
-            truth.push(frame);
+            let pitch = (5.0 + 3.0 * k as f64).to_radians();
+            let d0 = DVec3::new(spread.cos() * pitch.cos(), spread.sin() * pitch.cos(), -pitch.sin());
+            let mcp = DVec3::new(-2.0 * k as f64, -19.0 * k as f64, -1.5 * k as f64);
+            fingers.push((f, mcp, mcp + d0 * 95.0));
         }
         let zero = zero_pose_from_flat_hand(&fingers).unwrap();
-        assert!((zero.volar - volar).length() < 1e-9, "{:?}", zero.volar);
-        for ((f, mcp, marker), frame) in fingers.iter().zip(&truth) {
+        assert_eq!(zero.volar, -DVec3::Z);
+        for (f, mcp, marker) in &fingers {
             let (_, d) = zero.directions.iter().find(|(g, _)| g == f).unwrap();
-            let measured = MetacarpalFrame::new(*d, zero.volar).unwrap();
-            let u = (*marker - *mcp).normalize();
+            assert!((*d - (*marker - *mcp).normalize()).length() < 1e-12);
+            let frame = MetacarpalFrame::new(*d, zero.volar).unwrap();
+            let u = *d;
             let joints = [*mcp, *mcp + u * 45.0, *mcp + u * 70.0, *mcp + u * 88.0];
             for side in [Side::Right, Side::Left] {
-                let a = long_finger_deg(&measured, side, &joints);
+                let a = long_finger_deg(&frame, side, &joints);
                 assert!(a.iter().all(|x| x.abs() < 1e-9), "{f:?} {side:?}: {a:?}");
             }
-            assert!((measured.distal - frame.distal).length() < 1e-9);
+            // The same finger flexed 30° at the MCP about the frame's flexion axis reads 30.
+            let (s, c) = 30f64.to_radians().sin_cos();
+            let u = frame.distal * c + frame.volar * s;
+            let joints = [*mcp, *mcp + u * 45.0, *mcp + u * 70.0, *mcp + u * 88.0];
+            assert!(close(long_finger_deg(&frame, Side::Right, &joints), [30.0, 0.0, 0.0, 0.0]));
         }
+    }
+
+    #[test]
+    fn the_plane_of_a_tilted_flat_hand_is_found() {
+        let n = DVec3::new(0.1, -0.05, -1.0).normalize();
+        let a = n.any_orthonormal_vector();
+        let b = n.cross(a);
+        let pts: Vec<DVec3> = (0..8).map(|k| a * (10.0 * k as f64) + b * (37.0 * (k % 3) as f64) + DVec3::new(1.0, 2.0, 3.0)).collect();
+        assert!((plane_normal(&pts).unwrap() - n).length() < 1e-9);
     }
 
     #[test]

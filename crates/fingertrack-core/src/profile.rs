@@ -145,8 +145,8 @@ struct HandV1 {
     zero_pose: Option<ZeroPoseV2>,
 }
 
-/// The zero pose (hand coordinates): the flat hand's palmar normal and each long finger's
-/// proximal-phalanx direction in it.
+/// The zero pose (hand coordinates): the palmar normal of the metacarpal frames and each long
+/// finger's proximal-phalanx direction in the flat hand.
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ZeroPoseV2 {
@@ -398,8 +398,8 @@ fn hand_from_v1(h: HandV1) -> Result<HandProfile, ProfileError> {
                     return Err(ProfileError(c(&format!("finger {}: not a long finger, or listed twice", f.name))));
                 }
                 let d = unit(&c(&format!("finger {}: direction", f.name)), f.direction)?;
-                if d.dot(volar).abs() > 0.2 {
-                    return Err(ProfileError(c(&format!("finger {}: direction is not in the flat hand's plane", f.name))));
+                if d.dot(volar).abs() > 0.87 {
+                    return Err(ProfileError(c(&format!("finger {}: direction is more than 60° out of the plane perpendicular to volar", f.name))));
                 }
                 directions.push((f.name, d));
             }

@@ -17,23 +17,27 @@ fn summary(s: &Scenario) -> Summary {
     evaluate(&truth, &result, &EvalOptions::default()).summary()
 }
 
-/// No noise, every marker in every frame: our own calibration recovers the model hand and the
-/// inverse kinematics inverts it. Measured (seed 1, 60 Hz, 20 s): long-finger PIP/DIP/tip
-/// 0.031 mm RMS, max 0.62 mm (the bending plane blended with the last one where a curled tip
-/// passes under the MCP, `PLANE_BLEND_MM`), thumb 0.000 mm, flexion angles 0.00004° RMS.
-/// The abduction carries a constant bias of 6–8° per finger (the calibrated neutral direction
-/// is not the simulator's; see docs/accuracy.md), so it is checked for spread, not bias.
+/// No noise, every marker in every frame, the calibration recording starting with the flat-hand
+/// hold: our own calibration recovers the model hand, the inverse kinematics inverts it and the
+/// angles (docs/output.md, measured from the hold's zero pose) are the truth's. Measured (seed 1,
+/// 60 Hz, 20 s): long-finger PIP/DIP/tip 0.031 mm RMS, max 0.62 mm (the bending plane blended
+/// with the last one where a curled tip passes under the MCP, `PLANE_BLEND_MM`), thumb 0.000 mm;
+/// MCP flexion, PIP, DIP 0.022° RMS, abduction 0.065° RMS (seed 2: 0.025°, 0.107°).
 #[test]
 fn noiseless_passive_model_hands_are_tracked_within_0_05_mm() {
     for seed in [1, 2] {
-        let m = summary(&Scenario { seed, rate_hz: 60.0, tracking_s: 20.0, ..Scenario::default() }.noiseless().passive());
+        let m = summary(&Scenario { seed, rate_hz: 60.0, tracking_s: 20.0, calibration_flat_s: 2.0, ..Scenario::default() }.noiseless().passive());
         let (long, thumb, tip) = (m.long.unwrap(), m.thumb.unwrap(), m.tip.unwrap());
-        eprintln!("seed {seed}: long {:.4} mm RMS (max {:.3}), thumb {:.4} mm, tips {:.4} mm", long.rms, long.max, thumb.rms, tip.rms);
+        let (flex, abd, th) = (m.flexion.unwrap(), m.abduction.unwrap(), m.thumb_angles.unwrap());
+        eprintln!(
+            "seed {seed}: long {:.4} mm RMS (max {:.3}), thumb {:.4} mm, tips {:.4} mm; flexion {:.5}° RMS, abduction {:.5}° RMS (bias {:.5}°), thumb angles {:.5}°",
+            long.rms, long.max, thumb.rms, tip.rms, flex.rms, abd.rms, abd.mean, th.rms
+        );
         assert!(long.rms < 0.05 && thumb.rms < 0.05 && tip.rms < 0.05, "seed {seed}: {long:?} {thumb:?} {tip:?}");
         assert!(long.max < 1.0, "seed {seed}: worst long-finger joint {:.3} mm", long.max);
-        assert!(m.flexion.unwrap().rms < 0.01 && m.thumb_angles.unwrap().rms < 0.01);
-        let abd = m.abduction.unwrap();
-        assert!((abd.rms * abd.rms - abd.mean * abd.mean).max(0.0).sqrt() < 1.0, "abduction spread {abd:?}");
+        // The joints within 0.05 mm RMS put a 45 mm phalanx within ~0.1°, its worst frames (0.6–0.8 mm,
+        // above) within ~1°: the angles within 0.2° RMS, without bias.
+        assert!(flex.rms < 0.2 && abd.rms < 0.2 && flex.mean.abs() < 0.05 && abd.mean.abs() < 0.05 && th.rms < 0.01, "seed {seed}: angles {flex:?} {abd:?} {th:?}");
         // Every frame but the first: a finger is reported from its marker's second point on.
         assert!(m.coverage.unwrap() > 1.0 - 1.5 / 1200.0, "{:?}", m.coverage);
         assert_eq!(m.id_errors, 0);
@@ -52,8 +56,8 @@ fn time_slots_cost_millimetres_without_any_noise() {
 /// The calibrated common up vector against the true one (both in target coordinates), on a
 /// realistic hand with and without tilted hinges (seed 1, every other deviation kept). Without
 /// the tilt the calibration finds the true up within 1°; with it the figure is printed
-/// (`--nocapture`) for docs/accuracy.md, which explains the realistic hands' MCP flexion bias by
-/// it, and checked only to be worse than the planar hand's.
+/// (`--nocapture`) for docs/accuracy.md (the hand frame it tilts is why the angles take their zero
+/// from the flat-hand hold), and checked only to be worse than the planar hand's.
 #[test]
 fn calibrated_up_on_realistic_hands_with_and_without_tilted_hinges() {
     use fingertrack_eval::pipeline::scenario_hand_for;

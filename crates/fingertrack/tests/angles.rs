@@ -79,20 +79,20 @@ fn target_sessions() -> Figures {
     rows
 }
 
-/// The target that holds on realistic strapped hands (right and left, six slots and passive):
-/// MCP flexion |bias| ≤ 2°, RMS ≤ 4°, every long finger.
+/// The targets that hold on realistic strapped hands (right and left, six slots and passive):
+/// MCP flexion and abduction |bias| ≤ 2°, RMS ≤ 4°, every long finger.
 #[test]
-fn mcp_flexion_meets_its_target_on_realistic_hands() {
+fn mcp_flexion_and_abduction_meet_their_targets_on_realistic_hands() {
     for (name, r) in target_sessions() {
         assert!(r[0].abs() <= 2.0 && r[1] <= 4.0, "{name}: MCP flexion bias {:.2}°, RMS {:.2}° (targets 2°, 4°)", r[0], r[1]);
+        assert!(r[2].abs() <= 2.0 && r[3] <= 4.0, "{name}: MCP abduction bias {:.2}°, RMS {:.2}° (targets 2°, 4°)", r[2], r[3]);
     }
 }
 
-/// Every angle target on the same sessions: also MCP abduction |bias| ≤ 2°, RMS ≤ 4° and PIP
-/// and DIP RMS ≤ 3°.
+/// Every angle target on the same sessions: also PIP and DIP RMS ≤ 3°.
 #[test]
-#[ignore = "requirement not met: MCP abduction reads 3-4° toward the little finger (more when the finger flexes), PIP and DIP up to 5° RMS (docs/accuracy.md, Joint angles)"]
-fn every_angle_target_on_realistic_hands_not_met_yet() {
+#[ignore = "requirement not met: PIP and DIP up to 5° RMS on realistic hands (docs/accuracy.md, Joint angles)"]
+fn every_angle_target_on_realistic_hands_pip_dip_not_met_yet() {
     for (name, r) in target_sessions() {
         assert!(r[0].abs() <= 2.0 && r[1] <= 4.0, "{name}: MCP flexion bias {:.2}°, RMS {:.2}° (targets 2°, 4°)", r[0], r[1]);
         assert!(r[2].abs() <= 2.0 && r[3] <= 4.0, "{name}: MCP abduction bias {:.2}°, RMS {:.2}° (targets 2°, 4°)", r[2], r[3]);

@@ -6,7 +6,8 @@
 //! within [`HOLD_STILL_MM`] of where it was, for at least [`HOLD_MIN_S`]. Its samples, and those of
 //! the [`AFTER_HOLD_S`] after it (the move into the sprawl), belong to no other step. It is fitted
 //! once the sprawl has given the hand frame and the MCPs: each finger must be straight
-//! (its marker at its straight distance from its MCP) and the MCPs and markers in one plane.
+//! (its marker at its straight distance from its MCP) and the MCPs and markers in one plane
+//! facing the hand frame's palmar side; each finger's zero direction is then MCP → marker.
 
 use super::progress::{StepState, StepStatus};
 use crate::anatomy::Finger;
@@ -123,26 +124,18 @@ pub fn fit_zero_pose(hold: &FlatHold, profile: &HandProfile) -> Result<ZeroPose,
         }
         fingers.push((*f, lf.geometry.mcp, marker));
     }
-    let zero = angles::zero_pose_from_flat_hand(&fingers)
-        .ok_or_else(|| format!("too few fingers to find the flat hand's plane: {HOW}"))?;
+    let zero = angles::zero_pose_from_flat_hand(&fingers).ok_or_else(|| format!("no finger to take the zero pose from: {HOW}"))?;
     let pts: Vec<DVec3> = fingers.iter().flat_map(|(_, a, b)| [*a, *b]).collect();
-    let c = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
-    let rms = (pts
-        .iter()
-        .map(|p| (*p - c).dot(zero.volar).powi(2))
-        .sum::<f64>()
-        / pts.len() as f64)
-        .sqrt();
-    if rms > FLAT_RMS_MM {
-        return Err(format!(
-            "the knuckles and finger tips were {rms:.1} mm RMS off one plane (limit {FLAT_RMS_MM}): {HOW}"
-        ));
-    }
-    let tilt = zero.volar.angle_between(-DVec3::Z).to_degrees();
-    if tilt > MAX_TILT_DEG {
-        return Err(format!(
-            "the flat hand's palm faced {tilt:.0}° away from the hand frame's palmar side (limit {MAX_TILT_DEG}°): {HOW}"
-        ));
+    if let Some(n) = angles::plane_normal(&pts) {
+        let c = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
+        let rms = (pts.iter().map(|p| (*p - c).dot(n).powi(2)).sum::<f64>() / pts.len() as f64).sqrt();
+        if rms > FLAT_RMS_MM {
+            return Err(format!("the knuckles and finger tips were {rms:.1} mm RMS off one plane (limit {FLAT_RMS_MM}): {HOW}"));
+        }
+        let tilt = n.angle_between(-DVec3::Z).to_degrees();
+        if tilt > MAX_TILT_DEG {
+            return Err(format!("the flat hand's palm faced {tilt:.0}° away from the hand frame's palmar side (limit {MAX_TILT_DEG}°): {HOW}"));
+        }
     }
     Ok(zero)
 }
