@@ -17,14 +17,14 @@
 //! [`Calibrator`] is fed frame by frame (streaming) and [`Calibrator::finish`] returns the profile
 //! with a per-finger quality report, or an error that says what to repeat.
 
-use crate::anatomy::{Finger, MarkerName, Side};
+use crate::anatomy::{Finger, MarkerSite, Side};
 use crate::assign::Assigner;
 use crate::contact::{ContactLimits, ContactStep, calibrate_contact};
 use crate::coupling::Coupling;
 use crate::device::HandDevice;
 use crate::long_finger::{LongFingerGeometry, fibonacci_lengths};
 use crate::profile::{FitQuality, HandProfile, LongFingerProfile, ThumbProfile};
-use crate::rigid::Rigid;
+use crate::rigid::RigidTransform;
 use crate::thumb::ThumbGeometry;
 use fingertrack_dtrack::Frame;
 use fingertrack_fit as fit;
@@ -253,7 +253,7 @@ pub struct Calibrator {
     taken: Vec<bool>,
     assigner: Assigner,
     /// The target pose (target → room) of every frame used, for the contact step's presses.
-    poses: Vec<(u64, Rigid)>,
+    poses: Vec<(u64, RigidTransform)>,
     /// (frame, ts) of the first and the last frame used that had a timestamp: the frame rate.
     timed: Option<((u64, f64), (u64, f64))>,
     /// The last tip-hold/curl fit per long finger, reused while its inputs stay the same
@@ -289,7 +289,7 @@ impl Calibrator {
             self.frames_without_target += 1;
             return;
         };
-        let pose = Rigid::from_dtrack(target.position, target.rotation);
+        let pose = RigidTransform::from_dtrack(target.position, target.rotation);
         if !pose.is_proper(1e-2) {
             self.frames_without_target += 1;
             return;
@@ -493,7 +493,7 @@ impl Calibrator {
         let z = up;
         let x = y.cross(z).normalize();
         let y = z.cross(x);
-        let frame = Rigid::new(DMat3::from_cols(x, y, z), origin);
+        let frame = RigidTransform::new(DMat3::from_cols(x, y, z), origin);
         // Check the long fingers really point along +x (the circle samples lie distal of the MCPs on average).
         let sign = hand.side.thumbward_sign();
 
@@ -545,8 +545,8 @@ impl Calibrator {
                     "the thumb needs its nail marker (thumb_nail) in the device's schedule to be calibrated: add it, or leave the thumb out of `fingers`",
                 ));
             }
-            let tip: Vec<(u64, DVec3)> = samples[MarkerName::ThumbTip.index()].clone();
-            let nail: Vec<(u64, DVec3)> = samples[MarkerName::ThumbNail.index()].clone();
+            let tip: Vec<(u64, DVec3)> = samples[MarkerSite::ThumbTip.index()].clone();
+            let nail: Vec<(u64, DVec3)> = samples[MarkerSite::ThumbNail.index()].clone();
             let bend_start = thumb_bend_start(&tip, &nail, limits);
             let straight = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
             let (mut profile, report) = fit_thumb(hand, &frame, &straight(&tip), &straight(&nail), limits)?;
@@ -579,7 +579,7 @@ impl Calibrator {
             name: hand.name.clone(),
             side: hand.side,
             target: hand.target,
-            frame,
+            hand_in_target: frame,
             coupling: Coupling::Paper,
             long_fingers,
             thumb,
@@ -686,11 +686,11 @@ fn fit_finger_arc(f: Finger, pts: &[DVec3], limits: &CalibrationLimits) -> Resul
 }
 
 /// Labels the tracks of a slot that lights several markers.
-fn label_tracks(hand: &HandDevice, slot: &[MarkerName], tracks: &[&Track], out: &mut [Vec<(u64, DVec3)>; 6]) -> Result<(), CalibrationError> {
+fn label_tracks(hand: &HandDevice, slot: &[MarkerSite], tracks: &[&Track], out: &mut [Vec<(u64, DVec3)>; 6]) -> Result<(), CalibrationError> {
     let mut free: Vec<usize> = (0..tracks.len()).collect();
     let mean = |t: &Track| t.samples.iter().map(|s| s.1).sum::<DVec3>() / t.samples.len() as f64;
     // The thumb pair: the two tracks whose mutual distance is short and steady.
-    if slot.contains(&MarkerName::ThumbTip) && slot.contains(&MarkerName::ThumbNail) {
+    if slot.contains(&MarkerSite::ThumbTip) && slot.contains(&MarkerSite::ThumbNail) {
         let mut best: Option<(f64, usize, usize)> = None;
         for a in 0..tracks.len() {
             for b in (a + 1)..tracks.len() {
@@ -709,8 +709,8 @@ fn label_tracks(hand: &HandDevice, slot: &[MarkerName], tracks: &[&Track], out: 
         })?;
         // The tip is farther from the target than the nail.
         let (tip, nail) = if mean(tracks[a]).length() >= mean(tracks[b]).length() { (a, b) } else { (b, a) };
-        out[MarkerName::ThumbTip.index()] = tracks[tip].samples.clone();
-        out[MarkerName::ThumbNail.index()] = tracks[nail].samples.clone();
+        out[MarkerSite::ThumbTip.index()] = tracks[tip].samples.clone();
+        out[MarkerSite::ThumbNail.index()] = tracks[nail].samples.clone();
         free.retain(|&i| i != a && i != b);
     } else if let Some(&m) = slot.iter().find(|m| m.finger() == Finger::Thumb) {
         // One thumb marker among long fingers: the track farthest from the others' common circle fit is the thumb's;
@@ -724,7 +724,7 @@ fn label_tracks(hand: &HandDevice, slot: &[MarkerName], tracks: &[&Track], out: 
     }
     // Long fingers: order along the hand's y axis. The up vector from these tracks' own arcs
     // (their planes all contain it) and the distal direction from MCP toward the arc.
-    let long: Vec<MarkerName> = slot.iter().copied().filter(|m| m.finger() != Finger::Thumb).collect();
+    let long: Vec<MarkerSite> = slot.iter().copied().filter(|m| m.finger() != Finger::Thumb).collect();
     if long.is_empty() {
         return Ok(());
     }
@@ -859,7 +859,7 @@ fn marker_pairs(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], from: u64) -> Vec<(
 
 fn fit_thumb(
     hand: &HandDevice,
-    frame: &Rigid,
+    frame: &RigidTransform,
     tip: &[(u64, DVec3)],
     nail: &[(u64, DVec3)],
     limits: &CalibrationLimits,
@@ -1014,7 +1014,7 @@ pub fn calibrate<'a>(hand: &HandDevice, frames: impl IntoIterator<Item = &'a Fra
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::thumb::{ThumbConfiguration, forward};
+    use crate::thumb::{ThumbAngles, forward};
 
     /// A planar thumb with unequal links (metacarpal 1.6× the proximal) bending its MCP 0–50°:
     /// the step recovers both links to 0.3 mm from markers with ±0.25 mm noise, given the
@@ -1033,7 +1033,7 @@ mod tests {
         let markers: Vec<(DVec3, DVec3)> = (0..200)
             .map(|i| {
                 let mcp = (50.0 * (0.5 - 0.5 * (i as f64 * 0.1).cos())).to_radians();
-                let p = forward(&truth, &ThumbConfiguration { plane_normal: truth.plane_normal, metacarpal_direction: m, mcp, ip: 0.2 });
+                let p = forward(&truth, &ThumbAngles { plane_normal: truth.plane_normal, metacarpal_direction: m, mcp, ip: 0.2 });
                 let mut jitter = || DVec3::new(noise(), noise(), noise());
                 (p.tip_marker + jitter(), p.nail_marker + jitter())
             })

@@ -22,9 +22,9 @@
 //! `tip_radius` per finger, the distal length changed by old − new offset so that distal + offset
 //! (what the sprawl measured) stays.
 
-use crate::anatomy::{Finger, MarkerName};
+use crate::anatomy::{Finger, MarkerSite};
 use crate::profile::HandProfile;
-use crate::rigid::Rigid;
+use crate::rigid::RigidTransform;
 use fingertrack_fit as fit;
 use glam::{DMat3, DVec3};
 use std::fmt;
@@ -142,7 +142,7 @@ pub enum ContactStep {
 /// Samples of one marker: (frame number, position in target coordinates).
 pub type Samples = [(u64, DVec3)];
 
-fn pose_at(poses: &[(u64, Rigid)], frame: u64) -> Option<&Rigid> {
+fn pose_at(poses: &[(u64, RigidTransform)], frame: u64) -> Option<&RigidTransform> {
     poses.binary_search_by_key(&frame, |p| p.0).ok().map(|i| &poses[i].1)
 }
 
@@ -156,7 +156,7 @@ fn spread(points: &[DVec3]) -> f64 {
 /// target's origin spreads at least `min_target_spread_mm` (largest distance from the window's
 /// mean), of the marker's spread (room coordinates) to the target's. Infinite when no window moves
 /// the target enough.
-pub fn stillness(samples: &Samples, poses: &[(u64, Rigid)], limits: &ContactLimits) -> Vec<(u64, f64)> {
+pub fn stillness(samples: &Samples, poses: &[(u64, RigidTransform)], limits: &ContactLimits) -> Vec<(u64, f64)> {
     let room: Vec<(u64, DVec3, DVec3)> =
         samples.iter().filter_map(|(n, p)| pose_at(poses, *n).map(|pose| (*n, pose.transform_point(*p), pose.translation))).collect();
     let mut ratio = vec![f64::INFINITY; room.len()];
@@ -191,8 +191,8 @@ pub fn stillness(samples: &Samples, poses: &[(u64, Rigid)], limits: &ContactLimi
 /// last frame) for runs holding at least `min_press_samples` samples during which the target
 /// turns through at least `min_pitch_range_deg` (the rocking; a hand carried through the room
 /// turns slowly). `samples` are indexed by
-/// [`MarkerName::index`].
-pub fn find_presses(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, Rigid)], limits: &ContactLimits) -> Vec<(Finger, u64, u64)> {
+/// [`MarkerSite::index`].
+pub fn find_presses(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, RigidTransform)], limits: &ContactLimits) -> Vec<(Finger, u64, u64)> {
     let still: Vec<Vec<(u64, f64)>> = fingers.iter().map(|f| stillness(&samples[f.tip_marker().index()], poses, limits)).collect();
     let nearest = |s: &[(u64, f64)], frame: u64| -> f64 {
         let i = s.partition_point(|x| x.0 < frame);
@@ -246,7 +246,7 @@ pub fn find_presses(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses:
 
 /// The largest angle (degrees) the target turns through between frames `a` and `b`, from its pose
 /// at `a`.
-fn rotation_range_deg(poses: &[(u64, Rigid)], a: u64, b: u64) -> f64 {
+fn rotation_range_deg(poses: &[(u64, RigidTransform)], a: u64, b: u64) -> f64 {
     let from = poses.partition_point(|p| p.0 < a);
     let Some(first) = poses.get(from) else { return 0.0 };
     poses[from..]
@@ -261,8 +261,8 @@ fn rotation_range_deg(poses: &[(u64, Rigid)], a: u64, b: u64) -> f64 {
 
 /// Where the contact step starts: the first frame of the earliest press, when at least two
 /// fingers were pressed (the surface's normal needs two headings), else `None`.
-/// `samples` are indexed by [`MarkerName::index`].
-pub fn find_contact_start(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, Rigid)], limits: &ContactLimits) -> Option<u64> {
+/// `samples` are indexed by [`MarkerSite::index`].
+pub fn find_contact_start(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, RigidTransform)], limits: &ContactLimits) -> Option<u64> {
     let presses = find_presses(samples, fingers, poses, limits);
     if presses.len() < 2 {
         return None;
@@ -310,11 +310,11 @@ pub struct TipObservation {
 /// (a marker beyond the straight distance is solved straight), which biases the slope s.
 pub fn observations(profile: &HandProfile, finger: Finger, samples: &[Vec<(u64, DVec3)>; 6], frames: (u64, u64)) -> Vec<TipObservation> {
     let within = |n: u64| n >= frames.0 && n <= frames.1;
-    let to_hand = |p: DVec3| profile.frame.inverse_transform_point(p);
+    let to_hand = |p: DVec3| profile.hand_in_target.inverse_transform_point(p);
     if finger == Finger::Thumb {
         let Some(t) = profile.thumb.as_ref() else { return Vec::new() };
-        let tip: Vec<(u64, DVec3)> = samples[MarkerName::ThumbTip.index()].iter().filter(|x| within(x.0)).map(|x| (x.0, to_hand(x.1))).collect();
-        let nail: Vec<(u64, DVec3)> = samples[MarkerName::ThumbNail.index()].iter().filter(|x| within(x.0)).map(|x| (x.0, to_hand(x.1))).collect();
+        let tip: Vec<(u64, DVec3)> = samples[MarkerSite::ThumbTip.index()].iter().filter(|x| within(x.0)).map(|x| (x.0, to_hand(x.1))).collect();
+        let nail: Vec<(u64, DVec3)> = samples[MarkerSite::ThumbNail.index()].iter().filter(|x| within(x.0)).map(|x| (x.0, to_hand(x.1))).collect();
         return thumb_pairs(&tip, &nail)
             .into_iter()
             .filter_map(|(n, pt, pn)| {
@@ -569,9 +569,9 @@ fn invert(mut a: Vec<Vec<f64>>) -> Option<Vec<Vec<f64>>> {
 }
 
 /// The whole contact step on a calibration's samples (target coordinates, indexed by
-/// [`MarkerName::index`]) from frame `start` on, with the profile of the earlier steps and the
+/// [`MarkerSite::index`]) from frame `start` on, with the profile of the earlier steps and the
 /// target poses (target → room) by frame.
-pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[Vec<(u64, DVec3)>; 6], poses: &[(u64, Rigid)], start: u64, limits: &ContactLimits) -> ContactStep {
+pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[Vec<(u64, DVec3)>; 6], poses: &[(u64, RigidTransform)], start: u64, limits: &ContactLimits) -> ContactStep {
     let fingers = profile.fingers();
     let last_frame = samples.iter().filter_map(|s| s.last().map(|x| x.0)).max().unwrap_or(start);
     let after: [Vec<(u64, DVec3)>; 6] = std::array::from_fn(|m| samples[m].iter().copied().filter(|x| x.0 >= start).collect());
@@ -587,7 +587,7 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
         let obs: Vec<TipObservation> = observations(profile, f, &after, range)
             .into_iter()
             .filter_map(|o| {
-                let pose = pose_at(poses, o.frame)?.compose(&profile.frame);
+                let pose = pose_at(poses, o.frame)?.compose(&profile.hand_in_target);
                 Some(TipObservation { frame: o.frame, marker: pose.transform_point(o.marker), outer: pose.transform_vector(o.outer) })
             })
             .collect();
@@ -804,7 +804,7 @@ mod tests {
             name: "right".into(),
             side: crate::Side::Right,
             target: 0,
-            frame: Rigid::new(DMat3::IDENTITY, DVec3::ZERO),
+            hand_in_target: RigidTransform::new(DMat3::IDENTITY, DVec3::ZERO),
             coupling: crate::Coupling::Paper,
             long_fingers: vec![LongFingerProfile { finger: Finger::Index, geometry: g, tip_radius: 8.0, quality: FitQuality::default(), coupling: None }],
             thumb: None,

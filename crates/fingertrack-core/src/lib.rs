@@ -31,6 +31,6 @@ pub mod rigid;
 pub mod thumb;
 pub mod tracker;
 
-pub use anatomy::{Finger, MarkerName, Side};
+pub use anatomy::{Finger, MarkerSite, Side};
 pub use coupling::{Coupling, CouplingLaw};
-pub use rigid::Rigid;
+pub use rigid::RigidTransform;

@@ -431,7 +431,7 @@ impl Calibrator {
         let mut steps = vec![self.sprawl_status(&(sprawl, problems.clone()), targets)];
         if self.hand.has_finger(Finger::Thumb) {
             let labelled = (samples, problems.clone());
-            let bend_start = thumb_bend_start(&labelled.0[MarkerName::ThumbTip.index()], &labelled.0[MarkerName::ThumbNail.index()], &self.limits);
+            let bend_start = thumb_bend_start(&labelled.0[MarkerSite::ThumbTip.index()], &labelled.0[MarkerSite::ThumbNail.index()], &self.limits);
             steps.push(self.thumb_circling_status(&labelled, bend_start, targets));
             steps.push(self.thumb_bending_status(&labelled, bend_start, targets));
         }
@@ -612,8 +612,8 @@ impl Calibrator {
     fn thumb_circling_status(&self, (samples, problems): &Labelled, bend_start: Option<u64>, targets: &StepTargets) -> StepStatus {
         let limits = &self.limits;
         let straight = |s: &[(u64, DVec3)]| -> Vec<DVec3> { s.iter().filter(|x| bend_start.is_none_or(|b| x.0 < b)).map(|x| x.1).collect() };
-        let tip = straight(&samples[MarkerName::ThumbTip.index()]);
-        let nail = straight(&samples[MarkerName::ThumbNail.index()]);
+        let tip = straight(&samples[MarkerSite::ThumbTip.index()]);
+        let nail = straight(&samples[MarkerSite::ThumbNail.index()]);
         let n = tip.len().min(nail.len());
         let mut part = StepPart {
             label: "thumb".to_string(),
@@ -650,12 +650,12 @@ impl Calibrator {
             part.fraction = ratio(n as f64, limits.min_samples as f64).min(ratio(cone, targets.thumb_cone_deg)).min(ratio(targets.max_centre_sd_mm, sd));
             if n >= limits.min_samples && cone >= limits.min_thumb_cone_deg {
                 let with_frames = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
-                let identity = Rigid::new(DMat3::IDENTITY, DVec3::ZERO);
+                let identity = RigidTransform::new(DMat3::IDENTITY, DVec3::ZERO);
                 match fit_thumb(
                     &self.hand,
                     &identity,
-                    &with_frames(&samples[MarkerName::ThumbTip.index()]),
-                    &with_frames(&samples[MarkerName::ThumbNail.index()]),
+                    &with_frames(&samples[MarkerSite::ThumbTip.index()]),
+                    &with_frames(&samples[MarkerSite::ThumbNail.index()]),
                     limits,
                 ) {
                     Ok((profile, _)) => {
@@ -666,7 +666,7 @@ impl Calibrator {
                 }
             }
         } else if n == 0
-            && let Some(why) = problems[MarkerName::ThumbTip.index()].as_ref().or(problems[MarkerName::ThumbNail.index()].as_ref())
+            && let Some(why) = problems[MarkerSite::ThumbTip.index()].as_ref().or(problems[MarkerSite::ThumbNail.index()].as_ref())
         {
             part.label = format!("thumb ({why})");
         }
@@ -698,10 +698,10 @@ impl Calibrator {
             details: Vec::new(),
         };
         let Some(start) = bend_start else { return status };
-        let tip = &samples[MarkerName::ThumbTip.index()];
-        let nail = &samples[MarkerName::ThumbNail.index()];
+        let tip = &samples[MarkerSite::ThumbTip.index()];
+        let nail = &samples[MarkerSite::ThumbNail.index()];
         let straight = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| x.0 < start).collect() };
-        let identity = Rigid::new(DMat3::IDENTITY, DVec3::ZERO);
+        let identity = RigidTransform::new(DMat3::IDENTITY, DVec3::ZERO);
         let Ok((thumb, _)) = fit_thumb(&self.hand, &identity, &straight(tip), &straight(nail), limits) else {
             status.state = StepState::InProgress(0.0);
             status.instruction = format!("first the thumb circling; then {}", status.instruction);
@@ -774,7 +774,7 @@ pub(super) fn thumb_bending_outcome(status: &mut StepStatus, outcome: &ThumbBend
 /// samples when the contact step cut them, and the contact step's limits.
 pub(super) struct Trial<'a> {
     pub samples: &'a [Vec<(u64, DVec3)>; 6],
-    pub frame: &'a Rigid,
+    pub frame: &'a RigidTransform,
     pub curl_cut: Option<u64>,
     pub deltas: Vec<f64>,
     pub all_samples: Option<&'a [Vec<(u64, DVec3)>; 6]>,

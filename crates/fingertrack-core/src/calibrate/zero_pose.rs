@@ -114,7 +114,7 @@ pub fn fit_zero_pose(hold: &FlatHold, profile: &HandProfile) -> Result<ZeroPose,
         let Some(lf) = profile.long_finger(*f) else {
             continue;
         };
-        let marker = profile.frame.inverse().transform_point(*m);
+        let marker = profile.hand_in_target.inverse().transform_point(*m);
         let d = (marker - lf.geometry.mcp).length();
         let straight = lf.geometry.straight_distance();
         if (d - straight).abs() > STRAIGHT_MM {

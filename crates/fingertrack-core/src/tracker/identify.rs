@@ -5,10 +5,10 @@ use super::model::{HandModel, TrackerModel};
 use super::predict::{predict_marker, score_predictors, synergy_blend, thumb_pivot};
 use super::settings::*;
 use super::PointAssignment;
-use crate::anatomy::{Finger, MarkerName};
-use crate::long_finger::LongFingerState;
+use crate::anatomy::{Finger, MarkerSite};
+use crate::long_finger::LongFingerIkSeed;
 use crate::motion::{MarkerTrack, MotionSettings};
-use crate::thumb::{self, ThumbState};
+use crate::thumb::{self, ThumbIkSeed};
 use glam::DVec3;
 
 /// The pairs of long fingers (long indices) checked for swapped young tracks.
@@ -19,7 +19,7 @@ pub(super) struct Row {
     pub(super) hand: usize,
     /// Index of the hand in its assignment group.
     pub(super) local_hand: usize,
-    pub(super) marker: MarkerName,
+    pub(super) marker: MarkerSite,
     /// Live track: predicted position (hand coordinates) and its variance (mm², with the floor).
     pub(super) prediction: Option<(DVec3, f64)>,
     /// The track is young ([`CONFIRM_UPDATES`]): the reach geometry may still relabel it.
@@ -37,7 +37,7 @@ impl Row {
 }
 
 /// Exchanges two markers' names in a hand's assignments of this frame (after their tracks were swapped).
-pub(super) fn swap_assignment_labels(assignments: &mut [PointAssignment], hand: usize, a: MarkerName, b: MarkerName) {
+pub(super) fn swap_assignment_labels(assignments: &mut [PointAssignment], hand: usize, a: MarkerSite, b: MarkerSite) {
     for pa in assignments.iter_mut().filter(|pa| pa.hand == hand) {
         if pa.marker == a {
             pa.marker = b;
@@ -62,12 +62,12 @@ impl TrackerState {
             for (k, &(a, b)) in LONG_PAIRS.iter().enumerate() {
                 let (ma, mb) = (Finger::LONG[a].tip_marker(), Finger::LONG[b].tip_marker());
                 let (Some(pa), Some(pb)) = (h.markers[ma.index()].seen, h.markers[mb.index()].seen) else { continue };
-                let young = |m: MarkerName| now - h.markers[m.index()].started < YOUNG_TRACK_S;
+                let young = |m: MarkerSite| now - h.markers[m.index()].started < YOUNG_TRACK_S;
                 if !young(ma) && !young(mb) {
                     h.swap_evidence[k] = (0.0, 0);
                     continue;
                 }
-                let cost = |m: MarkerName, p: DVec3| prior_cost(hm, m, p, slack).unwrap_or(PRIOR_GATE).min(PRIOR_GATE);
+                let cost = |m: MarkerSite, p: DVec3| prior_cost(hm, m, p, slack).unwrap_or(PRIOR_GATE).min(PRIOR_GATE);
                 let advantage = cost(ma, pa) + cost(mb, pb) - cost(ma, pb) - cost(mb, pa);
                 let (mean, n) = h.swap_evidence[k];
                 let n = n + 1;
@@ -75,8 +75,8 @@ impl TrackerState {
                 h.swap_evidence[k] = (mean, n);
                 if n >= RELABEL_FRAMES && mean > RELABEL_EVIDENCE {
                     h.markers.swap(ma.index(), mb.index());
-                    h.long_state[a] = LongFingerState::default();
-                    h.long_state[b] = LongFingerState::default();
+                    h.long_ik_seeds[a] = LongFingerIkSeed::default();
+                    h.long_ik_seeds[b] = LongFingerIkSeed::default();
                     h.swap_evidence[k] = (0.0, 0);
                     self.stats.relabels += 1;
                     swap_assignment_labels(&mut self.assignments, hi, ma, mb);
@@ -178,7 +178,7 @@ impl TrackerState {
             match (row.marker.finger(), h.thumb_pair) {
                 // The thumb's two markers, found as a pair: each row is drawn to its point.
                 (Finger::Thumb, Some((tip, nail))) => {
-                    let own = if row.marker == MarkerName::ThumbTip { tip } else { nail };
+                    let own = if row.marker == MarkerSite::ThumbTip { tip } else { nail };
                     if c == own { Some(base.map_or(PRIOR_PENALTY, |x| x.min(PRIOR_PENALTY))) } else { base.map(|x| x + THUMB_PAIR_MISS) }
                 }
                 _ => base,
@@ -261,8 +261,8 @@ impl TrackerState {
         for k in 0..self.group_hands.len() {
             let hi = self.group_hands[k];
             self.hands[hi].thumb_pair = None;
-            let unconfirmed = |m: MarkerName| self.rows[first_row..].iter().any(|r| r.hand == hi && r.marker == m && !r.confirmed());
-            if !unconfirmed(MarkerName::ThumbTip) || !unconfirmed(MarkerName::ThumbNail) {
+            let unconfirmed = |m: MarkerSite| self.rows[first_row..].iter().any(|r| r.hand == hi && r.marker == m && !r.confirmed());
+            if !unconfirmed(MarkerSite::ThumbTip) || !unconfirmed(MarkerSite::ThumbNail) {
                 continue;
             }
             let (hm, h) = (&model.hands[hi], &self.hands[hi]);
@@ -272,13 +272,13 @@ impl TrackerState {
             let mut best = (f64::INFINITY, None);
             for a in 0..gp {
                 let pa = self.group_points_hand[h.local * gp + a];
-                let Some(ca) = prior_cost(hm, MarkerName::ThumbTip, pa, slack) else { continue };
+                let Some(ca) = prior_cost(hm, MarkerSite::ThumbTip, pa, slack) else { continue };
                 for b in 0..gp {
                     let pb = self.group_points_hand[h.local * gp + b];
                     if a == b || !((pa - pb).length() - sep).abs().lt(&THUMB_PAIR_FIND_MM) {
                         continue;
                     }
-                    let Some(cb) = prior_cost(hm, MarkerName::ThumbNail, pb, slack) else { continue };
+                    let Some(cb) = prior_cost(hm, MarkerSite::ThumbNail, pb, slack) else { continue };
                     let implausible = thumb_implausibility(&t.geometry, pa, pb);
                     if implausible > THUMB_PAIR_IMPLAUSIBLE_DEG {
                         continue;
@@ -441,7 +441,7 @@ fn spread_cost(var: f64, floor2: f64) -> f64 {
 }
 
 /// Normalised reach-geometry cost of point `p` (hand coordinates) for marker `m`, None when out of reach.
-pub(super) fn prior_cost(h: &HandModel, m: MarkerName, p: DVec3, slack: f64) -> Option<f64> {
+pub(super) fn prior_cost(h: &HandModel, m: MarkerSite, p: DVec3, slack: f64) -> Option<f64> {
     match m.finger().long_index() {
         Some(li) => {
             let g = &h.profile.long_fingers[h.long_index[li]?].geometry;
@@ -460,7 +460,7 @@ pub(super) fn prior_cost(h: &HandModel, m: MarkerName, p: DVec3, slack: f64) -> 
             if d > t.straight_distance() + slack {
                 return None;
             }
-            let expected = if m == MarkerName::ThumbTip { 0.85 * t.straight_distance() } else { 0.85 * t.straight_distance() - t.marker_separation() };
+            let expected = if m == MarkerSite::ThumbTip { 0.85 * t.straight_distance() } else { 0.85 * t.straight_distance() - t.marker_separation() };
             let radial = (d - expected) / THUMB_DISTANCE_SIGMA_MM;
             let off_plane = rel.dot(t.plane_normal) / THUMB_PLANE_SIGMA_MM;
             Some(radial * radial + off_plane * off_plane)
@@ -472,7 +472,7 @@ pub(super) fn prior_cost(h: &HandModel, m: MarkerName, p: DVec3, slack: f64) -> 
 /// of its two markers ([`thumb::range_violation_deg`]), the plane's sign from the calibrated plane
 /// alone: the mirror rule of [`thumb::inverse`] would make a swapped labelling look plausible.
 fn thumb_implausibility(geom: &crate::thumb::ThumbGeometry, tip: DVec3, nail: DVec3) -> f64 {
-    let mut state = ThumbState::default();
+    let mut state = ThumbIkSeed::default();
     match thumb::inverse_sign_continuous(geom, tip, nail, &mut state) {
         Ok(s) => thumb::range_violation_deg(s.pose.mcp_angle.to_degrees(), s.pose.ip_angle.to_degrees()),
         Err(_) => f64::INFINITY,
@@ -532,17 +532,17 @@ impl TrackerState {
     pub(super) fn label_thumbs_by_anatomy(&mut self, model: &TrackerModel) {
         for r in 0..self.rows.len() {
             let row = self.rows[r];
-            if row.marker != MarkerName::ThumbTip || row.confirmed() {
+            if row.marker != MarkerSite::ThumbTip || row.confirmed() {
                 continue;
             }
             let (hm, h) = (&model.hands[row.hand], &mut self.hands[row.hand]);
-            let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
-            let nail_unconfirmed = self.rows.iter().any(|o| o.hand == row.hand && o.marker == MarkerName::ThumbNail && !o.confirmed());
+            let (ti, ni) = (MarkerSite::ThumbTip.index(), MarkerSite::ThumbNail.index());
+            let nail_unconfirmed = self.rows.iter().any(|o| o.hand == row.hand && o.marker == MarkerSite::ThumbNail && !o.confirmed());
             if let (Some(t), Some(a), Some(b), true) = (&hm.profile.thumb, h.markers[ti].seen, h.markers[ni].seen, nail_unconfirmed)
                 && thumb_implausibility(&t.geometry, b, a) + THUMB_LABEL_MARGIN_DEG < thumb_implausibility(&t.geometry, a, b)
             {
                 h.markers.swap(ti, ni);
-                swap_assignment_labels(&mut self.assignments, row.hand, MarkerName::ThumbTip, MarkerName::ThumbNail);
+                swap_assignment_labels(&mut self.assignments, row.hand, MarkerSite::ThumbTip, MarkerSite::ThumbNail);
             }
         }
     }

@@ -79,12 +79,12 @@ mod tests;
 pub use model::TrackerModel;
 pub use settings::{LONG_FINGER_WIDE_GATE_ACCELERATION_DENSITY, THUMB_GATE_ACCELERATION_DENSITY, TrackStats, TrackerSettings};
 
-use crate::anatomy::{Finger, MarkerName};
+use crate::anatomy::{Finger, MarkerSite};
 use crate::assign::Assigner;
 use crate::output::{FingerResult, FingerState, FrameResult, HandResult};
 use crate::profile::{HandProfile, Profile};
 use crate::device::DeviceConfig;
-use crate::rigid::Rigid;
+use crate::rigid::RigidTransform;
 use fingertrack_dtrack::Frame;
 use std::fmt;
 use glam::DVec3;
@@ -111,7 +111,7 @@ pub struct PointAssignment {
     pub point: usize,
     /// Index of the hand in the device file.
     pub hand: usize,
-    pub marker: MarkerName,
+    pub marker: MarkerSite,
 }
 
 /// The tracker for all hands of a device: its immutable [`TrackerModel`] and the per-frame
@@ -250,7 +250,7 @@ impl TrackerModel {
                     side: h.device.side,
                     id: i as u32,
                     tracked: false,
-                    hand_pose: Rigid::IDENTITY,
+                    hand_pose: RigidTransform::IDENTITY,
                     fingers: h.device.fingers.iter().map(|f| FingerResult::empty(*f)).collect(),
                 })
                 .collect(),
@@ -410,10 +410,10 @@ impl TrackerState {
             }
             h.target_pose = None;
             if let Some(b) = frame.body(hm.device.target).filter(|b| b.quality >= 0.0) {
-                let pose = Rigid::from_dtrack(b.position, b.rotation);
+                let pose = RigidTransform::from_dtrack(b.position, b.rotation);
                 if pose.is_proper(1e-2) && pose.translation.is_finite() {
                     h.target_pose = Some(pose);
-                    h.hand_pose = pose.compose(&hm.profile.frame);
+                    h.hand_pose = pose.compose(&hm.profile.hand_in_target);
                 } else {
                     self.stats.target_invalid += 1;
                 }

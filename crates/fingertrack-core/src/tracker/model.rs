@@ -5,12 +5,12 @@ use super::predict::AngleHistory;
 use super::settings::{PREDICTION_MSE_PRIOR, TrackerSettings};
 use super::SetupError;
 use crate::device::{DeviceConfig, HandDevice};
-use crate::long_finger::{self, LongFingerState};
+use crate::long_finger::{self, LongFingerIkSeed};
 use crate::motion::{MarkerTrack, OneEuro};
 use crate::output::FingerResult;
 use crate::profile::{HandProfile, Profile};
-use crate::rigid::Rigid;
-use crate::thumb::ThumbState;
+use crate::rigid::RigidTransform;
+use crate::thumb::ThumbIkSeed;
 use glam::DVec3;
 
 /// Everything the tracker knows before the first frame, immutable while tracking: the settings
@@ -131,8 +131,8 @@ pub(super) struct MarkerMemory {
 #[derive(Clone, Debug)]
 pub(super) struct HandState {
     pub(super) markers: [MarkerMemory; 6],
-    pub(super) long_state: [LongFingerState; 4],
-    pub(super) thumb_state: ThumbState,
+    pub(super) long_ik_seeds: [LongFingerIkSeed; 4],
+    pub(super) thumb_ik_seed: ThumbIkSeed,
     /// The last frame's solution per finger (hand coordinates), reused when IK fails or the finger is lost.
     pub(super) last_result: [Option<FingerResult>; 5],
     /// Index of this hand in its group this frame.
@@ -140,8 +140,8 @@ pub(super) struct HandState {
     /// This frame: the group's points (local columns) found as the thumb's tip and nail pair.
     pub(super) thumb_pair: Option<(usize, usize)>,
     /// This frame: target → room and hand → room.
-    pub(super) target_pose: Option<Rigid>,
-    pub(super) hand_pose: Rigid,
+    pub(super) target_pose: Option<RigidTransform>,
+    pub(super) hand_pose: RigidTransform,
     pub(super) phase: PhaseLock,
     /// Per long finger, its recently measured joint angles (for the synergy prediction).
     pub(super) angle_history: [AngleHistory; 4],
@@ -159,8 +159,8 @@ impl HandState {
     pub(super) fn new(model: &HandModel) -> HandState {
         HandState {
             markers: [MarkerMemory::default(); 6],
-            long_state: [LongFingerState::default(); 4],
-            thumb_state: ThumbState::default(),
+            long_ik_seeds: [LongFingerIkSeed::default(); 4],
+            thumb_ik_seed: ThumbIkSeed::default(),
             last_result: [None; 5],
             local: 0,
             thumb_pair: None,
@@ -168,7 +168,7 @@ impl HandState {
             angle_history: [AngleHistory::default(); 4],
             prediction_mse: PREDICTION_MSE_PRIOR,
             target_pose: None,
-            hand_pose: Rigid::IDENTITY,
+            hand_pose: RigidTransform::IDENTITY,
             phase: PhaseLock::new(&model.device),
         }
     }

@@ -2,7 +2,7 @@
 
 use super::model::{HandModel, HandState, MarkerMemory};
 use super::settings::{ACQUIRE_UPDATES, PREDICTION_MSE_RATE, SYNERGY_FROM_S, SYNERGY_FULL_S, TrackerSettings};
-use crate::anatomy::{Finger, MarkerName};
+use crate::anatomy::{Finger, MarkerSite};
 use crate::long_finger;
 use crate::motion::{MarkerTrack, MotionSettings};
 use glam::{DQuat, DVec3};
@@ -65,7 +65,7 @@ impl AngleHistory {
 
 /// A long finger's marker reappeared at `z` after a gap: how far off were the motion model's
 /// and the synergy's predictions of it?
-pub(super) fn score_predictors(m: &HandModel, h: &mut HandState, marker: MarkerName, z: DVec3, now: f64, settings: &TrackerSettings) {
+pub(super) fn score_predictors(m: &HandModel, h: &mut HandState, marker: MarkerSite, z: DVec3, now: f64, settings: &TrackerSettings) {
     let Some(li) = marker.finger().long_index() else { return };
     let mem = &h.markers[marker.index()];
     if !mem.track.active || now - mem.track.time <= SYNERGY_FROM_S {
@@ -86,11 +86,11 @@ pub(super) fn marker_estimate(mem: &mut MarkerMemory, now: f64, settings: &Track
 }
 
 /// The thumb's base (hand coordinates) for a thumb marker, about which its prediction swings.
-pub(super) fn thumb_pivot(model: &HandModel, m: MarkerName) -> Option<(DVec3, f64)> {
+pub(super) fn thumb_pivot(model: &HandModel, m: MarkerSite) -> Option<(DVec3, f64)> {
     let g = &model.profile.thumb.as_ref()?.geometry;
     let reach = match m {
-        MarkerName::ThumbTip => g.straight_distance(),
-        MarkerName::ThumbNail => (g.lengths[0] + g.lengths[1] + g.nail[0]).hypot(g.nail[1]),
+        MarkerSite::ThumbTip => g.straight_distance(),
+        MarkerSite::ThumbNail => (g.lengths[0] + g.lengths[1] + g.nail[0]).hypot(g.nail[1]),
         _ => return None,
     };
     Some((g.cmc, reach))

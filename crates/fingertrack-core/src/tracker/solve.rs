@@ -3,12 +3,12 @@
 use super::model::{HandModel, HandState};
 use super::predict::{marker_estimate, marker_estimate_by, synergy_blend, thumb_pivot, thumb_swing};
 use super::settings::{TrackStats, TrackerSettings};
-use crate::anatomy::{Finger, MarkerName};
+use crate::anatomy::{Finger, MarkerSite};
 use crate::angles;
 use crate::coupling::Coupling;
 use crate::long_finger;
 use crate::output::{FingerResult, FingerState};
-use crate::rigid::Rigid;
+use crate::rigid::RigidTransform;
 use crate::thumb;
 use glam::{DMat3, DVec3};
 
@@ -54,7 +54,7 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
                 marker = blend;
             }
             let ambiguous = h.markers[m].ambiguous;
-            match long_finger::inverse(&lf.geometry, &coupling, marker, &mut h.long_state[li]) {
+            match long_finger::inverse(&lf.geometry, &coupling, marker, &mut h.long_ik_seeds[li]) {
                 Ok(s) => {
                     let p = s.pose;
                     if age == 0.0 {
@@ -92,8 +92,8 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
         }
         None => {
             let t = model.profile.thumb?;
-            let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
-            let (tip_pivot, nail_pivot) = (thumb_pivot(model, MarkerName::ThumbTip), thumb_pivot(model, MarkerName::ThumbNail));
+            let (ti, ni) = (MarkerSite::ThumbTip.index(), MarkerSite::ThumbNail.index());
+            let (tip_pivot, nail_pivot) = (thumb_pivot(model, MarkerSite::ThumbTip), thumb_pivot(model, MarkerSite::ThumbNail));
             let tip = marker_estimate_by(&mut h.markers[ti], tip_pivot, now, settings);
             let nail = marker_estimate_by(&mut h.markers[ni], nail_pivot, now, settings);
             let (Some((mut tip, tip_age)), Some((mut nail, nail_age))) = (tip, nail) else { return lost(h) };
@@ -127,7 +127,7 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
                 }
             }
             let ambiguous = h.markers[ti].ambiguous || h.markers[ni].ambiguous;
-            match thumb::inverse(&t.geometry, tip, nail, &mut h.thumb_state) {
+            match thumb::inverse(&t.geometry, tip, nail, &mut h.thumb_ik_seed) {
                 Ok(s) => {
                     let p = s.pose;
                     let mut confidence = age_confidence(&[tip_age, nail_age], settings.lost_after_s);
@@ -172,7 +172,7 @@ fn outer_frame(along: DVec3, palmar: DVec3) -> DMat3 {
     DMat3::from_cols(along, palmar.cross(along), palmar)
 }
 
-pub(super) fn to_room(r: &mut FingerResult, hand_pose: &Rigid) {
+pub(super) fn to_room(r: &mut FingerResult, hand_pose: &RigidTransform) {
     for j in &mut r.joints {
         *j = hand_pose.transform_point(*j);
     }

@@ -22,9 +22,9 @@ tip_offset_mm = 6.0
 slots = [["index"], ["middle"]]
 "#;
 
-fn setup() -> (DeviceConfig, Profile, Rigid) {
+fn setup() -> (DeviceConfig, Profile, RigidTransform) {
     let device = DeviceConfig::from_toml_str(DEVICE).unwrap();
-    let frame = Rigid::new(DMat3::from_rotation_x(0.3) * DMat3::from_rotation_z(-0.2), DVec3::new(45.0, 10.0, -30.0));
+    let frame = RigidTransform::new(DMat3::from_rotation_x(0.3) * DMat3::from_rotation_z(-0.2), DVec3::new(45.0, 10.0, -30.0));
     let lf = |finger, mcp| LongFingerProfile {
         finger,
         geometry: LongFingerGeometry::new(mcp, DVec3::Z, DVec3::X, 1.0, [45.0, 28.0, 17.0], 6.0),
@@ -37,7 +37,7 @@ fn setup() -> (DeviceConfig, Profile, Rigid) {
             name: "right".into(),
             side: Side::Right,
             target: 3,
-            frame,
+            hand_in_target: frame,
             coupling: Coupling::Paper,
             long_fingers: vec![lf(Finger::Index, DVec3::ZERO), lf(Finger::Middle, DVec3::new(-2.0, -19.0, 0.0))],
             thumb: None,
@@ -49,7 +49,7 @@ fn setup() -> (DeviceConfig, Profile, Rigid) {
 }
 
 /// A frame with the target at `target_pose` and the given markers (hand coordinates).
-fn frame(n: u64, target_pose: Rigid, hand_frame: Rigid, markers: &[DVec3]) -> Frame {
+fn frame(n: u64, target_pose: RigidTransform, hand_frame: RigidTransform, markers: &[DVec3]) -> Frame {
     let hand_to_room = target_pose.compose(&hand_frame);
     Frame {
         number: n,
@@ -93,7 +93,7 @@ fn gates(rest: DVec3, seen: impl Iterator<Item = u64>, at: u64) -> (f64, f64) {
 #[test]
 fn an_uncontested_point_beyond_the_gate_is_taken_in_the_wide_gate() {
     let (device, profile, hand_frame) = setup();
-    let target = Rigid::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
+    let target = RigidTransform::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
     let (gi, gm) = (profile.hands[0].long_fingers[0].geometry, profile.hands[0].long_fingers[1].geometry);
     let rest = pose(&gi, 0.3, 0.3).marker;
     let moved = pose(&gi, 0.3 + 0.4, 0.3).marker;
@@ -112,7 +112,7 @@ fn an_uncontested_point_beyond_the_gate_is_taken_in_the_wide_gate() {
         assert_eq!(t.stats().ghosts, 0);
         t.process(&frame(46, target, hand_frame, &[moved]), &mut out);
         if taken {
-            assert_eq!(t.assignments(), &[PointAssignment { point: 0, hand: 0, marker: MarkerName::Index }]);
+            assert_eq!(t.assignments(), &[PointAssignment { point: 0, hand: 0, marker: MarkerSite::Index }]);
             assert_eq!((t.stats().wide_gate, t.stats().ghosts), (1, 0));
             let tip = out.hands[0].fingers[0].joints[3];
             assert_eq!(out.hands[0].fingers[0].state, FingerState::Measured);
@@ -131,7 +131,7 @@ fn an_uncontested_point_beyond_the_gate_is_taken_in_the_wide_gate() {
 fn a_contested_point_keeps_the_tight_gates() {
     let (_, profile, hand_frame) = setup();
     let device = DeviceConfig::from_toml_str(&DEVICE.replace(r#"slots = [["index"], ["middle"]]"#, r#"slots = [["index", "middle"]]"#)).unwrap();
-    let target = Rigid::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
+    let target = RigidTransform::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
     let (gi, gm) = (profile.hands[0].long_fingers[0].geometry, profile.hands[0].long_fingers[1].geometry);
     let (ri, rm) = (pose(&gi, 0.3, 0.3).marker, pose(&gm, 0.3, 0.3).marker);
     // Between the two markers, moved along the index's arc.
@@ -155,7 +155,7 @@ fn measured_then_predicted_by_time_slot_in_room_coordinates() {
     let (device, profile, hand_frame) = setup();
     let mut t = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
     let mut out = t.new_result();
-    let target = Rigid::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
+    let target = RigidTransform::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
     let gi = profile.hands[0].long_fingers[0].geometry;
     let gm = profile.hands[0].long_fingers[1].geometry;
     let pi = pose(&gi, 0.5, 0.4);
@@ -166,7 +166,7 @@ fn measured_then_predicted_by_time_slot_in_room_coordinates() {
     t.process(&frame(0, target, hand_frame, &[pi.marker]), &mut out);
     assert!(out.hands[0].tracked);
     assert_eq!(out.hands[0].fingers[0].state, FingerState::Lost);
-    assert_eq!(t.assignments(), &[PointAssignment { point: 0, hand: 0, marker: MarkerName::Index }]);
+    assert_eq!(t.assignments(), &[PointAssignment { point: 0, hand: 0, marker: MarkerSite::Index }]);
     t.process(&frame(1, target, hand_frame, &[pm.marker]), &mut out);
     t.process(&frame(2, target, hand_frame, &[pi.marker]), &mut out);
     let index = &out.hands[0].fingers[0];
@@ -192,7 +192,7 @@ fn measured_then_predicted_by_time_slot_in_room_coordinates() {
 #[test]
 fn a_moving_marker_is_predicted_between_its_updates() {
     let (device, profile, hand_frame) = setup();
-    let target = Rigid::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
+    let target = RigidTransform::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
     let room = target.compose(&hand_frame);
     let gi = profile.hands[0].long_fingers[0].geometry;
     let gm = profile.hands[0].long_fingers[1].geometry;
@@ -221,7 +221,7 @@ fn a_moving_marker_is_predicted_between_its_updates() {
 #[test]
 fn smoothing_steadies_a_still_finger() {
     let (device, profile, hand_frame) = setup();
-    let target = Rigid::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
+    let target = RigidTransform::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
     let gi = profile.hands[0].long_fingers[0].geometry;
     let gm = profile.hands[0].long_fingers[1].geometry;
     let rest = pose(&gi, 0.4, 0.3);
@@ -251,7 +251,7 @@ fn bad_input_is_counted_and_tracking_goes_on() {
     let (device, profile, hand_frame) = setup();
     let mut t = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
     let mut out = t.new_result();
-    let target = Rigid::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
+    let target = RigidTransform::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
     let gi = profile.hands[0].long_fingers[0].geometry;
     let p = pose(&gi, 0.3, 0.3);
     // A NaN point and a far ghost beside the real marker (acquired here, reported from its
@@ -326,11 +326,11 @@ fn many_hands_in_one_stream_get_their_own_points() {
         let mut f = Frame { number: step, ts: Some(step as f64 / 60.0), ..Frame::default() };
         let mut truth = Vec::new();
         for k in 0..n {
-            let target = Rigid::new(DMat3::from_rotation_z(0.1 * k as f64), DVec3::new(250.0 * (k % 8) as f64, 250.0 * (k / 8) as f64, 1000.0));
+            let target = RigidTransform::new(DMat3::from_rotation_z(0.1 * k as f64), DVec3::new(250.0 * (k % 8) as f64, 250.0 * (k / 8) as f64, 1000.0));
             f.bodies.push(Body { id: k, quality: 1.0, position: target.translation.to_array(), rotation: target.rotation.to_cols_array() });
             let room = target.compose(&hand_frame);
             let flex = 0.2 + 0.01 * (k as f64 + step as f64);
-            for (geom, marker) in [(&gi, MarkerName::Index), (&gm, MarkerName::Middle)] {
+            for (geom, marker) in [(&gi, MarkerSite::Index), (&gm, MarkerSite::Middle)] {
                 let p = pose(geom, flex, 0.3);
                 truth.push((k as usize, marker));
                 f.markers.push(Marker { id: f.markers.len() as u32, quality: 1.0, position: room.transform_point(p.marker).to_array() });
@@ -372,7 +372,7 @@ fn random_input_never_panics() {
             2 => Some(-(next() * 100.0)),
             _ => Some(n as f64 / 60.0),
         };
-        let target = Rigid::new(DMat3::from_rotation_z(next() * 6.0), DVec3::new(next() * 100.0, 0.0, 1000.0));
+        let target = RigidTransform::new(DMat3::from_rotation_z(next() * 6.0), DVec3::new(next() * 100.0, 0.0, 1000.0));
         let room = target.compose(&hand_frame);
         let mut f = Frame { number, ts, ..Frame::default() };
         let mut rotation = target.rotation.to_cols_array();
