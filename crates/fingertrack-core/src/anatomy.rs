@@ -77,7 +77,8 @@ impl fmt::Display for Finger {
     }
 }
 
-/// A marker strapped on a finger: one per finger tip, a second on the thumb nail.
+/// A marker site: the place on a finger where a marker is strapped, one per finger tip and a second
+/// on the thumb nail. (An unlabelled measured point is a `Marker`; identification gives it a site.)
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum MarkerSite {

@@ -2,8 +2,8 @@
 //! written by `fingertrack calibrate` and read by `fingertrack track`.
 //!
 //! The profile is a versioned TOML file. Geometry is stored in the hand coordinate system
-//! (origin index MCP, x distal, z dorsal, y = z × x), and `frame` places that system in the hand
-//! target's coordinates, so the file does not depend on how the target was strapped on.
+//! (origin index MCP, x distal, z dorsal, y = z × x), and `hand_in_target` (the file's `[hand.frame]`)
+//! places that system in the hand target's coordinates, so the file does not depend on how the target was strapped on.
 
 use crate::anatomy::{Finger, Side};
 use crate::angles::ZeroPose;
@@ -68,7 +68,7 @@ pub struct HandProfile {
     pub side: Side,
     /// Target id in the `6d` lines at calibration time.
     pub target: u32,
-    /// The hand coordinate system in target coordinates (hand → target).
+    /// The hand coordinate system in target coordinates (hand → target); `[hand.frame]` in the file.
     pub hand_in_target: RigidTransform,
     pub coupling: Coupling,
     /// Calibrated long fingers, in interface order.
