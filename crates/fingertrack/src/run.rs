@@ -108,6 +108,7 @@ pub fn scenario_defaults(s: &fingertrack_sim::Scenario) -> Vec<(&'static str, St
         ("calibration_thumb_bend_s", secs(s.calibration_thumb_bend_s)),
         ("calibration_curl_s", secs(s.calibration_curl_s)),
         ("calibration_contact_s", secs(s.calibration_contact_s)),
+        ("calibration_flat_s", secs(s.calibration_flat_s)),
     ]
 }
 

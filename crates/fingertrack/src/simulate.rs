@@ -81,7 +81,7 @@ pub struct ScenarioArgs {
     pub calibration_contact_s: Option<f64>,
     /// Seconds of an optional flat-hand hold before the sprawl: the hand flat on the table,
     /// fingers straight and together, thumb at rest, still, so that calibrate measures the zero
-    /// pose of the JSONL angles (docs/output.md); 0 = none, the default
+    /// pose of the JSONL angles (docs/output.md) (0 = none)
     #[arg(long)]
     pub calibration_flat_s: Option<f64>,
     /// "right" or "left" [default: right].

@@ -81,6 +81,7 @@ fn scenario_defaults_in_the_help_are_the_ones_used() {
             ("calibration_thumb_bend_s", secs(s.calibration_thumb_bend_s)),
             ("calibration_curl_s", secs(s.calibration_curl_s)),
             ("calibration_contact_s", secs(s.calibration_contact_s)),
+            ("calibration_flat_s", secs(s.calibration_flat_s)),
             ("side", s.side.to_string()),
             ("scale", s.scale.to_string()),
             ("noise", s.marker_noise_mm.to_string()),
