@@ -9,7 +9,7 @@
 //! (its marker at its straight distance from its MCP) and the MCPs and markers in one plane
 //! facing the hand frame's palmar side; each finger's zero direction is then MCP → marker.
 
-use super::progress::{StepState, StepStatus};
+use super::status::{Instruction, StepState, StepStatus};
 use crate::anatomy::Finger;
 use crate::angles::{self, ZeroPose};
 use crate::profile::HandProfile;
@@ -142,23 +142,16 @@ pub fn fit_zero_pose(hold: &FlatHold, profile: &HandProfile) -> Result<ZeroPose,
 
 /// The step's line in the report: done with the hold's frames, or rejected with the reason.
 pub fn zero_pose_status(hold: &FlatHold, outcome: &Result<ZeroPose, String>) -> StepStatus {
-    let (state, result) = match outcome {
-        Ok(z) => (
-            StepState::Done,
-            Some(format!(
-                "{} fingers, palmar normal {:.3?} (hand coordinates)",
-                z.directions.len(),
-                z.volar.to_array()
-            )),
-        ),
-        Err(why) => (StepState::Rejected(why.clone()), None),
+    let (state, result, instruction) = match outcome {
+        Ok(z) => (StepState::Done, Some(format!("zero directions of {} fingers", z.directions.len())), Instruction::Motion { target_deg: None }),
+        Err(why) => (StepState::Rejected(why.clone()), None, Instruction::Repeat(vec![why.clone()])),
     };
     StepStatus {
         step: ZERO_POSE,
         required: false,
         state,
-        determines: "the zero of the JSONL joint angles (the flat hand's plane and each finger's straight direction)".into(),
-        instruction: HOW.into(),
+        determines: "the zero of the JSONL joint angles (each finger's straight direction in the flat hand)".into(),
+        instruction,
         result,
         parts: Vec::new(),
         details: vec![format!("frames {}–{} held still", hold.first_frame, hold.last_frame)],
