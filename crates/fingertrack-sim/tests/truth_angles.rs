@@ -34,7 +34,8 @@ fn truth_angles_agree_with_cores_on_every_frame() {
             }
         }
         assert!(n > 10_000, "{n}");
-        assert!(worst < 1e-6, "{side:?} {hand:?}: core and the truth differ by {worst}°");
+        // acos (here) against atan2 (core) near a straight bone: acos(1 − ε) is good to √ε, ~1e-8 rad.
+        assert!(worst < 1e-5, "{side:?} {hand:?}: core and the truth differ by {worst}°");
     }
 }
 
