@@ -216,10 +216,13 @@ fn openxr_joints_match_the_jsonl_and_the_openxr_conventions() {
                 worst_z = worst_z.max(e);
                 assert!(e < 1e-3, "{fname} joint {k}: +Z {z} vs bone {bone}");
             }
-            // +Y out of the back of the finger: the next bone bends toward −Y by the next joint's
-            // flexion angle (JSONL, degrees), and stays in the Y–Z plane (X is the bending axis).
+            // +Y out of the back of the finger: the next bone bends toward −Y by the angle between
+            // the two bones of the JSONL joints, flexion (the JSONL angle's sign, docs/output.md)
+            // toward the palm, and stays in the Y–Z plane (X is the bending axis).
             let angles = &f["angles_deg"];
-            let next_angles = if fname == "thumb" { [angles["mcp"].as_f64().unwrap(), angles["ip"].as_f64().unwrap()] } else { [angles["pip"].as_f64().unwrap(), angles["dip"].as_f64().unwrap()] };
+            let signs = if fname == "thumb" { [angles["mcp"].as_f64().unwrap(), angles["ip"].as_f64().unwrap()] } else { [angles["pip"].as_f64().unwrap(), angles["dip"].as_f64().unwrap()] };
+            let bones: Vec<DVec3> = (0..3).map(|b| (ours[b + 1].1 - ours[b].1).normalize()).collect();
+            let next_angles: Vec<f64> = (0..2).map(|b| bones[b].angle_between(bones[b + 1]).to_degrees() * if signs[b] < 0.0 { -1.0 } else { 1.0 }).collect();
             for (k, angle) in next_angles.iter().enumerate() {
                 let next_bone = (chain[k + 2].0 - chain[k + 1].0).normalize();
                 let (y, x) = (chain[k].1 * DVec3::Y, chain[k].1 * DVec3::X);
