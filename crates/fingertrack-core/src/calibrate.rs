@@ -51,6 +51,7 @@ mod status;
 mod thumb_bending;
 mod thumb_circling;
 mod tip_hold;
+pub mod zero_pose;
 
 /// The tip hold, curl and coupling fits together (what `crate::proportions` shows).
 pub(crate) mod props {
@@ -232,9 +233,24 @@ impl Calibrator {
 
     fn finish_with_phase(&self) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
         let targets = StepTargets::default();
-        let (labelled, error) = self.labelled_samples();
+        let (mut labelled, error) = self.labelled_samples();
+        let hold = zero_pose::take_flat_hold(&mut labelled.0, &self.hand.fingers, self.frames_per_s());
         let (steps, cuts) = self.base_steps(&labelled, &targets);
-        self.fit(error.map_or(Ok(labelled.0), Err), cuts, steps, &targets)
+        let (mut profile, mut report) = self.fit(error.map_or(Ok(labelled.0), Err), cuts, steps, &targets)?;
+        if let Some(hold) = hold {
+            let outcome = zero_pose::fit_zero_pose(&hold, &profile);
+            report.steps.insert(0, zero_pose::zero_pose_status(&hold, &outcome));
+            profile.zero_pose = outcome.ok();
+        }
+        Ok((profile, report))
+    }
+
+    /// The recording's frame rate from its time stamps (60 Hz without them).
+    fn frames_per_s(&self) -> f64 {
+        match self.timed {
+            Some(((f0, t0), (f1, t1))) if f1 > f0 && t1 > t0 => (f1 - f0) as f64 / (t1 - t0),
+            _ => 60.0,
+        }
     }
 
     /// The fit behind [`Calibrator::finish`], without consuming the calibrator: `labelled` are
@@ -382,6 +398,7 @@ impl Calibrator {
             long_fingers,
             thumb,
             up_conditioning: perp.conditioning,
+            zero_pose: None,
         };
         let contact = match (contact_start, &all_samples) {
             (Some(start), Some(all)) => {

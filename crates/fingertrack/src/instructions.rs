@@ -2,6 +2,7 @@
 //! name and the instruction code and numbers the calibration gives.
 
 use fingertrack_core::calibrate::progress::{FINGER_CURL, FINGER_SPRAWL, FINGER_TIP_HOLD, PINCH, THUMB_BENDING, THUMB_CIRCLING, TIP_PRESS};
+use fingertrack_core::calibrate::zero_pose::ZERO_POSE;
 use fingertrack_core::calibrate::{Instruction, StepStatus};
 
 /// The words of a step's motion; `target_deg` is its arc or cone target where it has one.
@@ -20,6 +21,7 @@ pub fn motion(step: &str, target_deg: Option<f64>) -> String {
         FINGER_CURL => "curl all fingers at the middle and end joints, knuckles still, 0–110° (a full hook fist), slowly, several times".to_string(),
         TIP_PRESS => "press each finger pad on the table (the thumb too), one after the other, and rock it from flat to steep".to_string(),
         PINCH => "pinch the thumb against each finger, pads touching, and roll them a little".to_string(),
+        ZERO_POSE => "start the recording with the hand flat on the table, fingers straight and together, still for 2 s".to_string(),
         other => format!("do the {other} motion (docs/calibration.md)"),
     }
 }

@@ -4,6 +4,7 @@ use super::model::{HandModel, HandState};
 use super::predict::{marker_estimate, marker_estimate_by, synergy_blend, thumb_pivot, thumb_swing};
 use super::settings::{TrackStats, TrackerSettings};
 use crate::anatomy::{Finger, MarkerSite};
+use crate::angles;
 use crate::coupling::Coupling;
 use crate::long_finger;
 use crate::output::{FingerResult, FingerState};
@@ -78,6 +79,7 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
                             p.angles.pip.to_degrees(),
                             p.angles.dip.to_degrees(),
                         ],
+                        anatomical_deg: angles::profile_long_finger_deg(&model.profile, finger, &[p.mcp, p.pip, p.dip, p.tip]),
                         lengths: lf.geometry.lengths,
                         confidence,
                         outer_frame: outer_frame(p.outer_direction, p.outer_palmar),
@@ -141,6 +143,7 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
                         has_joints: true,
                         joints: [p.cmc, p.mcp, p.ip, p.tip],
                         angles_deg: [p.mcp_angle.to_degrees(), p.ip_angle.to_degrees(), 0.0, 0.0],
+                        anatomical_deg: angles::profile_thumb_deg(&model.profile, &[p.cmc, p.mcp, p.ip, p.tip]),
                         lengths: t.geometry.lengths,
                         confidence,
                         outer_frame: outer_frame(p.outer_direction, -p.nail_direction),
