@@ -227,6 +227,47 @@ impl Calibrator {
             }
             self.tracks.rotate_left(((other + len - phase % len) % len) as usize);
         }
+        self.hand.slot_phase = phase;
+        self.fit_before_failure(error)
+    }
+
+    /// When the whole recording fails to fit although every marker was told apart, the frames
+    /// of some later motion spoil a required step's fit (a relaxed hand after the last step, a
+    /// step not recognised as such). Then the recording is fitted up to 90 %, 80 %, … 20 % of its
+    /// frames and at the later steps' starts, the latest end that fits first: the profile is
+    /// that fit's, and every optional step it did not get done is reported rejected with the
+    /// reason, never silently fitted. `Err(error)` when no end fits.
+    fn fit_before_failure(&self, error: CalibrationError) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
+        let targets = StepTargets::default();
+        let (labelled, labelling_error) = self.labelled_samples();
+        if labelling_error.is_some() {
+            return Err(error);
+        }
+        let frames = || labelled.0.iter().flat_map(|s| s.iter().map(|x| x.0));
+        let (Some(first), Some(last)) = (frames().min(), frames().max()) else { return Err(error) };
+        let (_, cuts) = self.base_steps(&labelled, &targets);
+        let mut ends: Vec<u64> = (2..10).map(|k| first + (last - first) * k / 10).collect();
+        ends.extend(cuts.contact_start);
+        ends.extend(cuts.curl_cut);
+        ends.sort_unstable_by(|a, b| b.cmp(a));
+        ends.dedup();
+        for end in ends {
+            let before: Labelled = (std::array::from_fn(|m| labelled.0[m].iter().copied().filter(|x| x.0 < end).collect()), labelled.1.clone());
+            let (steps, cuts) = self.base_steps(&before, &targets);
+            if let Ok((profile, mut report)) = self.fit(Ok(before.0), cuts, steps, &targets) {
+                let why = match error.finger {
+                    Some(f) => format!("the {f}: {}", error.message),
+                    None => error.message.clone(),
+                };
+                let reason = format!(
+                    "not used: with the frames from {end} on the calibration fails (for {why}); the profile is fitted on the frames before {end}"
+                );
+                for s in report.steps.iter_mut().filter(|s| !s.required && !s.is_done()) {
+                    s.state = StepState::Rejected(reason.clone());
+                }
+                return Ok((profile, report));
+            }
+        }
         Err(error)
     }
 
@@ -343,8 +384,9 @@ impl Calibrator {
                     "the thumb needs its nail marker (thumb_nail) in the device's schedule to be calibrated: add it, or leave the thumb out of `fingers`",
                 ));
             }
-            let tip: Vec<(u64, DVec3)> = samples[MarkerName::ThumbTip.index()].clone();
-            let nail: Vec<(u64, DVec3)> = samples[MarkerName::ThumbNail.index()].clone();
+            let thumb_samples = thumb_step_samples(&samples, curl_cut, limits);
+            let tip: Vec<(u64, DVec3)> = thumb_samples[MarkerName::ThumbTip.index()].clone();
+            let nail: Vec<(u64, DVec3)> = thumb_samples[MarkerName::ThumbNail.index()].clone();
             let bend_start = thumb_bend_start(&tip, &nail, limits);
             let straight = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
             let (mut profile, report) = fit_thumb(hand, &frame, &straight(&tip), &straight(&nail), limits)?;
@@ -366,7 +408,7 @@ impl Calibrator {
                 }
             });
             if let Some(status) = steps.iter_mut().find(|s| s.step == THUMB_BENDING) {
-                *status = self.thumb_bending_status(&samples, bend_start, targets, thumb_bend.as_ref());
+                *status = self.thumb_bending_status(&thumb_samples, bend_start, targets, thumb_bend.as_ref());
             }
             Some(profile)
         } else {

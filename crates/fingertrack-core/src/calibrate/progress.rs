@@ -97,7 +97,7 @@ impl Calibrator {
         }
         let mut steps = vec![self.sprawl_status(&(sprawl, problems.clone()), targets)];
         if self.hand.has_finger(Finger::Thumb) {
-            let labelled = (samples, problems.clone());
+            let labelled = (thumb_step_samples(&samples, curl_cut, &self.limits), problems.clone());
             let bend_start = thumb_bend_start(&labelled.0[MarkerName::ThumbTip.index()], &labelled.0[MarkerName::ThumbNail.index()], &self.limits);
             steps.push(self.thumb_circling_status(&labelled, bend_start, targets));
             steps.push(self.thumb_bending_status(&labelled.0, bend_start, targets, None));

@@ -130,6 +130,23 @@ pub fn fit_thumb_links(geometry: &ThumbGeometry, markers: &[(DVec3, DVec3)], lim
     Ok(ThumbLinks { metacarpal_mm: metacarpal, proximal_mm: proximal, mcp: c.center, quality: FitQuality { samples: ips.len(), arc_deg: c.arc_deg, rms_mm: c.rms }, sum_mismatch_mm })
 }
 
+/// The samples with the thumb markers' cut to the thumb's own steps: when the bending is found
+/// before the next step starts (`later`, the tip hold's or curl's first frame), the thumb's
+/// samples end there, so that a relaxed or moving thumb during the later steps enters neither
+/// the circling's nor the bending's fit; otherwise (no later step, or the bending after it) all.
+pub(crate) fn thumb_step_samples(samples: &[Vec<(u64, DVec3)>; 6], later: Option<u64>, limits: &CalibrationLimits) -> [Vec<(u64, DVec3)>; 6] {
+    let mut out = samples.clone();
+    if let Some(c) = later {
+        let before = |m: MarkerName| -> Vec<(u64, DVec3)> { samples[m.index()].iter().copied().filter(|x| x.0 < c).collect() };
+        let (tip, nail) = (before(MarkerName::ThumbTip), before(MarkerName::ThumbNail));
+        if thumb_bend_start(&tip, &nail, limits).is_some() {
+            out[MarkerName::ThumbTip.index()] = tip;
+            out[MarkerName::ThumbNail.index()] = nail;
+        }
+    }
+    out
+}
+
 impl Calibrator {
     /// The thumb bending's one status: measured on the thumb's samples after `bend_start`, and,
     /// once [`Calibrator::finish`] fitted it on the hand frame, what the fit did (`outcome`).
