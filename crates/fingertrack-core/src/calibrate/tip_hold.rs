@@ -124,7 +124,8 @@ pub fn curl_step_start(samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> 
 }
 
 
-/// One long finger's samples after the step's start, split into the DIP hold and the curl.
+/// One long finger's samples after the step's start, split into the DIP hold and the curl (the
+/// curl up to where its deep samples end, [`curl_end`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StepSamples {
     /// Hand coordinates, frame order.
@@ -161,7 +162,31 @@ pub fn split_steps(samples: &[(u64, DVec3)], mcp: DVec3, radius: f64, delta: f64
         Some((a, b)) if b - a + 1 >= 8 => samples[inside[a]..=inside[b]].to_vec(),
         _ => Vec::new(),
     };
-    StepSamples { hold, curl: samples[curl_from..].to_vec() }
+    StepSamples { hold, curl: samples[curl_from..curl_end(&r, samples, curl_from, radius, delta)].to_vec() }
+}
+
+/// The curl's deep samples are one cluster with no gap longer than this (frames; 3.75 s at
+/// 120 Hz): between slow curls a finger spends a few seconds shallower than [`CURL_DEPTH`] · R.
+pub const CURL_GAP_FRAMES: u64 = 3 * HOLD_GAP_FRAMES;
+
+/// Where the curl ends (exclusive index): its deep samples (more than [`CURL_DEPTH`] · R inside
+/// the sphere) are one cluster with no gap over [`CURL_GAP_FRAMES`]; the curl ends when
+/// the marker is back on the sphere after the cluster's last deep sample (what follows — the
+/// hand moving to the table, the presses, the pinches — is no curl).
+fn curl_end(r: &[f64], samples: &[(u64, DVec3)], from: usize, radius: f64, delta: f64) -> usize {
+    let mut last_deep: Option<usize> = None;
+    for i in from..samples.len() {
+        if r[i] < -CURL_DEPTH * radius {
+            if let Some(l) = last_deep
+                && samples[i].0 - samples[l].0 > CURL_GAP_FRAMES
+            {
+                break;
+            }
+            last_deep = Some(i);
+        }
+    }
+    let Some(l) = last_deep else { return samples.len() };
+    (l + 1..samples.len()).find(|&i| r[i] > -0.25 * delta).map_or(samples.len(), |i| i + 1)
 }
 
 /// What the DIP hold measured on one finger.
