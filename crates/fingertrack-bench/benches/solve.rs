@@ -11,7 +11,7 @@ use divan::Bencher;
 use divan::black_box;
 use fingertrack_bench::fixture::HandFixture;
 use fingertrack_bench::solvers::{FabrikSolver, Fingertrack, HandSolver, KJacobian, joint_errors};
-use fingertrack_core::MarkerName;
+use fingertrack_core::MarkerSite;
 use std::sync::LazyLock;
 use std::time::Instant;
 
@@ -29,8 +29,8 @@ enum Work {
 fn solve_once(s: &mut dyn HandSolver, fx: &HandFixture, work: Work, i: usize) -> f64 {
     let f = &fx.frames[i % fx.frames.len()];
     match work {
-        Work::Index => s.long_finger(0, black_box(f.marker(MarkerName::Index)))[2].x,
-        Work::Thumb => s.thumb(black_box(f.marker(MarkerName::ThumbTip)), black_box(f.marker(MarkerName::ThumbNail)))[2].x,
+        Work::Index => s.long_finger(0, black_box(f.marker(MarkerSite::Index)))[2].x,
+        Work::Thumb => s.thumb(black_box(f.marker(MarkerSite::ThumbTip)), black_box(f.marker(MarkerSite::ThumbNail)))[2].x,
         Work::Hand => s.hand(black_box(f))[4][2].x,
     }
 }

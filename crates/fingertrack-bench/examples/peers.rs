@@ -16,7 +16,7 @@
 use fingertrack_bench::fixture::HandFixture;
 use fingertrack_bench::solvers::{FabrikSolver, Fingertrack, HandSolver, KJacobian};
 use fingertrack_core::output::write_jsonl;
-use fingertrack_core::{Finger, Rigid};
+use fingertrack_core::{Finger, RigidTransform};
 use fingertrack_sim::{HandKind, Scenario, simulate};
 use glam::DVec3;
 use std::fmt::Write as _;
@@ -59,7 +59,7 @@ fn main() {
         let mut k = 0;
         for (frame, t) in sim.tracking.iter().zip(&sim.truth) {
             let Some(body) = frame.body(target) else { continue };
-            let pose = Rigid::from_dtrack(body.position, body.rotation).compose(&fx.profile.frame);
+            let pose = RigidTransform::from_dtrack(body.position, body.rotation).compose(&fx.profile.hand_in_target);
             let got = solver.hand(&fx.frames[k]);
             k += 1;
             let _ = write!(text, "{{\"frame\":{},\"ts\":{:.6},\"hands\":[{{\"name\":\"{}\",\"side\":\"{}\",\"tracked\":true,\"fingers\":{{", frame.number, t.ts.unwrap_or(0.0), fx.profile.name, fx.profile.side.name());

@@ -1,13 +1,13 @@
 //! Simulated recordings for the file benchmarks, written once into a directory and reused.
 
-use fingertrack_core::MarkerName;
+use fingertrack_core::MarkerSite;
 use fingertrack_dtrack::write_frame;
 use fingertrack_sim::{Scenario, simulate};
 use std::path::{Path, PathBuf};
 
 /// The schedule of the track benchmark: three slots of two markers.
-pub fn three_slots() -> Vec<Vec<MarkerName>> {
-    use MarkerName::*;
+pub fn three_slots() -> Vec<Vec<MarkerSite>> {
+    use MarkerSite::*;
     vec![vec![ThumbTip, ThumbNail], vec![Index, Middle], vec![Ring, Little]]
 }
 
@@ -23,7 +23,7 @@ pub struct SessionFiles {
 /// Simulates `frames` tracking frames of one right hand at 120 Hz with the given schedule
 /// (seed 1, default noise) into `dir` (`device.toml`, `calib.dtrack`, `track.dtrack`), unless a
 /// previous run left them there with the same frame count (a `frames` stamp file says so).
-pub fn session(dir: &Path, frames: usize, slots: Vec<Vec<MarkerName>>) -> std::io::Result<SessionFiles> {
+pub fn session(dir: &Path, frames: usize, slots: Vec<Vec<MarkerSite>>) -> std::io::Result<SessionFiles> {
     let files = SessionFiles {
         device: dir.join("device.toml"),
         calibration: dir.join("calib.dtrack"),

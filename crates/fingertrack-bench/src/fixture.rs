@@ -5,14 +5,14 @@
 use fingertrack_core::calibrate::calibrate;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::HandProfile;
-use fingertrack_core::{Finger, MarkerName, Rigid};
+use fingertrack_core::{Finger, MarkerSite, RigidTransform};
 use fingertrack_sim::{Scenario, simulate};
 use glam::DVec3;
 
 /// One frame of labelled input and its ground truth, hand coordinates (mm).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HandFrame {
-    /// Marker positions by [`MarkerName::index`] (`None`: not lit in this frame).
+    /// Marker positions by [`MarkerSite::index`] (`None`: not lit in this frame).
     pub markers: [Option<DVec3>; 6],
     /// True joints by [`Finger::index`]: long fingers MCP, PIP, DIP, tip; thumb CMC, MCP, IP, tip.
     pub truth: [[DVec3; 4]; 5],
@@ -20,7 +20,7 @@ pub struct HandFrame {
 
 impl HandFrame {
     /// The marker of a name (NaN if it was not lit: fixtures built by [`HandFixture::new`] light all).
-    pub fn marker(&self, m: MarkerName) -> DVec3 {
+    pub fn marker(&self, m: MarkerSite) -> DVec3 {
         self.markers[m.index()].unwrap_or(DVec3::NAN)
     }
 }
@@ -56,7 +56,7 @@ impl HandFixture {
         let mut frames = Vec::with_capacity(sim.tracking.len());
         for ((frame, labels), truth) in sim.tracking.iter().zip(&sim.tracking_labels).zip(&sim.truth) {
             let Some(body) = frame.body(hand.target) else { continue };
-            let hand_pose = Rigid::from_dtrack(body.position, body.rotation).compose(&profile.frame);
+            let hand_pose = RigidTransform::from_dtrack(body.position, body.rotation).compose(&profile.hand_in_target);
             let mut markers = [None; 6];
             for (m, label) in frame.markers.iter().zip(labels) {
                 if let Some(name) = label.marker() {

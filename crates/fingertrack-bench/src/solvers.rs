@@ -6,9 +6,9 @@
 use crate::fabrik::Fabrik;
 use crate::fixture::{HandFixture, HandFrame};
 use fingertrack_core::coupling::Coupling;
-use fingertrack_core::long_finger::{self, LongFingerAngles, LongFingerGeometry, LongFingerState};
-use fingertrack_core::thumb::{self, ThumbConfiguration, ThumbGeometry, ThumbState};
-use fingertrack_core::{Finger, MarkerName};
+use fingertrack_core::long_finger::{self, LongFingerAngles, LongFingerGeometry, LongFingerIkSeed};
+use fingertrack_core::thumb::{self, ThumbAngles, ThumbGeometry, ThumbIkSeed};
+use fingertrack_core::{Finger, MarkerSite};
 use glam::{DMat3, DQuat, DVec3};
 use k::nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
@@ -26,7 +26,7 @@ pub trait HandSolver {
     /// All five fingers of a frame; joints by [`Finger::index`].
     fn hand(&mut self, frame: &HandFrame) -> [[DVec3; 3]; 5] {
         let mut out = [[DVec3::ZERO; 3]; 5];
-        out[0] = self.thumb(frame.marker(MarkerName::ThumbTip), frame.marker(MarkerName::ThumbNail));
+        out[0] = self.thumb(frame.marker(MarkerSite::ThumbTip), frame.marker(MarkerSite::ThumbNail));
         for (li, finger) in Finger::LONG.iter().enumerate() {
             out[finger.index()] = self.long_finger(li, frame.marker(finger.tip_marker()));
         }
@@ -40,8 +40,8 @@ pub struct Fingertrack {
     long: [LongFingerGeometry; 4],
     thumb: ThumbGeometry,
     coupling: Coupling,
-    long_state: [LongFingerState; 4],
-    thumb_state: ThumbState,
+    long_ik_seeds: [LongFingerIkSeed; 4],
+    thumb_ik_seed: ThumbIkSeed,
     last_long: [[DVec3; 3]; 4],
     last_thumb: [DVec3; 3],
     failures: u64,
@@ -53,8 +53,8 @@ impl Fingertrack {
             long: std::array::from_fn(|i| *fixture.long_geometry(i)),
             thumb: *fixture.thumb_geometry(),
             coupling: fixture.profile.coupling,
-            long_state: [LongFingerState::default(); 4],
-            thumb_state: ThumbState::default(),
+            long_ik_seeds: [LongFingerIkSeed::default(); 4],
+            thumb_ik_seed: ThumbIkSeed::default(),
             last_long: [[DVec3::ZERO; 3]; 4],
             last_thumb: [DVec3::ZERO; 3],
             failures: 0,
@@ -68,7 +68,7 @@ impl HandSolver for Fingertrack {
     }
 
     fn long_finger(&mut self, li: usize, marker: DVec3) -> [DVec3; 3] {
-        match long_finger::inverse(&self.long[li], &self.coupling, marker, &mut self.long_state[li]) {
+        match long_finger::inverse(&self.long[li], &self.coupling, marker, &mut self.long_ik_seeds[li]) {
             Ok(s) => self.last_long[li] = [s.pose.pip, s.pose.dip, s.pose.tip],
             Err(_) => self.failures += 1,
         }
@@ -76,7 +76,7 @@ impl HandSolver for Fingertrack {
     }
 
     fn thumb(&mut self, tip: DVec3, nail: DVec3) -> [DVec3; 3] {
-        match thumb::inverse(&self.thumb, tip, nail, &mut self.thumb_state) {
+        match thumb::inverse(&self.thumb, tip, nail, &mut self.thumb_ik_seed) {
             Ok(s) => self.last_thumb = [s.pose.mcp, s.pose.ip, s.pose.tip],
             Err(_) => self.failures += 1,
         }
@@ -141,7 +141,7 @@ pub const THUMB_LIMITS_DEG: [(f64, f64); 4] = [(-45.0, 45.0), (-45.0, 45.0), (-1
 /// the first frame's tip marker (in the plane).
 fn thumb_base(g: &ThumbGeometry, first: &HandFrame) -> DMat3 {
     let n = g.plane_normal.normalize();
-    let to_tip = first.marker(MarkerName::ThumbTip) - g.cmc;
+    let to_tip = first.marker(MarkerSite::ThumbTip) - g.cmc;
     let x = (to_tip - n * n.dot(to_tip)).normalize();
     DMat3::from_cols(x, n.cross(x), n)
 }
@@ -262,7 +262,7 @@ impl FabrikSolver {
         });
         let thumb_geom = *fixture.thumb_geometry();
         let base = thumb_base(&thumb_geom, &fixture.frames[0]);
-        let cfg = ThumbConfiguration { plane_normal: base.z_axis, metacarpal_direction: base.x_axis, mcp: 0.2, ip: 0.2 };
+        let cfg = ThumbAngles { plane_normal: base.z_axis, metacarpal_direction: base.x_axis, mcp: 0.2, ip: 0.2 };
         let p = thumb::forward(&thumb_geom, &cfg);
         let thumb = Fabrik::from_pose([p.cmc, p.mcp, p.ip], p.tip_marker, FABRIK_TOLERANCE_MM, FABRIK_MAX_ITERATIONS);
         FabrikSolver {

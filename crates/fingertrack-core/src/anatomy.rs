@@ -48,13 +48,13 @@ impl Finger {
     }
 
     /// The tip marker of this finger.
-    pub fn tip_marker(self) -> MarkerName {
+    pub fn tip_marker(self) -> MarkerSite {
         match self {
-            Finger::Thumb => MarkerName::ThumbTip,
-            Finger::Index => MarkerName::Index,
-            Finger::Middle => MarkerName::Middle,
-            Finger::Ring => MarkerName::Ring,
-            Finger::Little => MarkerName::Little,
+            Finger::Thumb => MarkerSite::ThumbTip,
+            Finger::Index => MarkerSite::Index,
+            Finger::Middle => MarkerSite::Middle,
+            Finger::Ring => MarkerSite::Ring,
+            Finger::Little => MarkerSite::Little,
         }
     }
 
@@ -80,7 +80,7 @@ impl fmt::Display for Finger {
 /// A marker strapped on a finger: one per finger tip, a second on the thumb nail.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum MarkerName {
+pub enum MarkerSite {
     ThumbTip,
     ThumbNail,
     Index,
@@ -89,15 +89,15 @@ pub enum MarkerName {
     Little,
 }
 
-impl MarkerName {
+impl MarkerSite {
     /// All six, in interface order.
-    pub const ALL: [MarkerName; 6] = [
-        MarkerName::ThumbTip,
-        MarkerName::ThumbNail,
-        MarkerName::Index,
-        MarkerName::Middle,
-        MarkerName::Ring,
-        MarkerName::Little,
+    pub const ALL: [MarkerSite; 6] = [
+        MarkerSite::ThumbTip,
+        MarkerSite::ThumbNail,
+        MarkerSite::Index,
+        MarkerSite::Middle,
+        MarkerSite::Ring,
+        MarkerSite::Little,
     ];
 
     pub fn index(self) -> usize {
@@ -106,32 +106,32 @@ impl MarkerName {
 
     pub fn name(self) -> &'static str {
         match self {
-            MarkerName::ThumbTip => "thumb_tip",
-            MarkerName::ThumbNail => "thumb_nail",
-            MarkerName::Index => "index",
-            MarkerName::Middle => "middle",
-            MarkerName::Ring => "ring",
-            MarkerName::Little => "little",
+            MarkerSite::ThumbTip => "thumb_tip",
+            MarkerSite::ThumbNail => "thumb_nail",
+            MarkerSite::Index => "index",
+            MarkerSite::Middle => "middle",
+            MarkerSite::Ring => "ring",
+            MarkerSite::Little => "little",
         }
     }
 
-    pub fn from_name(name: &str) -> Option<MarkerName> {
-        MarkerName::ALL.into_iter().find(|m| m.name() == name)
+    pub fn from_name(name: &str) -> Option<MarkerSite> {
+        MarkerSite::ALL.into_iter().find(|m| m.name() == name)
     }
 
     /// The finger the marker sits on.
     pub fn finger(self) -> Finger {
         match self {
-            MarkerName::ThumbTip | MarkerName::ThumbNail => Finger::Thumb,
-            MarkerName::Index => Finger::Index,
-            MarkerName::Middle => Finger::Middle,
-            MarkerName::Ring => Finger::Ring,
-            MarkerName::Little => Finger::Little,
+            MarkerSite::ThumbTip | MarkerSite::ThumbNail => Finger::Thumb,
+            MarkerSite::Index => Finger::Index,
+            MarkerSite::Middle => Finger::Middle,
+            MarkerSite::Ring => Finger::Ring,
+            MarkerSite::Little => Finger::Little,
         }
     }
 }
 
-impl fmt::Display for MarkerName {
+impl fmt::Display for MarkerSite {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
     }

@@ -32,7 +32,7 @@ use crate::anatomy::Finger;
 use crate::openxr::RoomAxes;
 use crate::output::FingerResult;
 use crate::profile::HandProfile;
-use crate::rigid::Rigid;
+use crate::rigid::RigidTransform;
 use fingertrack_dtrack::write_fixed;
 use glam::{DMat3, DVec3};
 
@@ -99,7 +99,7 @@ pub struct BvhWriter {
     /// Hand coordinates → skeleton (rest) coordinates: back of the hand up (+Y).
     rest: DMat3,
     // State, held across gaps.
-    root: Rigid,
+    root: RigidTransform,
     bones: Vec<[DMat3; 3]>,
     lateral: Vec<DVec3>,
     motion: String,
@@ -134,7 +134,7 @@ impl BvhWriter {
             chains,
             axes: axes.to_openxr(),
             rest: RoomAxes::ZUp.to_openxr(),
-            root: Rigid::IDENTITY,
+            root: RigidTransform::IDENTITY,
             bones: vec![[DMat3::IDENTITY; 3]; n],
             motion: String::new(),
             stats: BvhStats::default(),
@@ -186,7 +186,7 @@ impl BvhWriter {
         self.write_motion_line();
     }
 
-    fn fit_root(&mut self, fingers: &[FingerResult]) -> Option<Rigid> {
+    fn fit_root(&mut self, fingers: &[FingerResult]) -> Option<RigidTransform> {
         let mut from = Vec::with_capacity(5);
         let mut to = Vec::with_capacity(5);
         for c in &self.chains {
@@ -200,7 +200,7 @@ impl BvhWriter {
         if fit.rms > POOR_FIT_MM {
             self.stats.poor_fit += 1;
         }
-        Some(Rigid::new(fit.rotation, fit.translation))
+        Some(RigidTransform::new(fit.rotation, fit.translation))
     }
 
     /// The bending plane's normal (hand coordinates) from the finger's joints, or the last one.

@@ -17,13 +17,13 @@
 //! [`Calibrator`] is fed frame by frame (streaming) and [`Calibrator::finish`] returns the profile
 //! with a per-finger quality report, or an error that says what to repeat.
 
-use crate::anatomy::{Finger, MarkerName, Side};
+use crate::anatomy::{Finger, MarkerSite, Side};
 use crate::assign::Assigner;
 use crate::coupling::Coupling;
 use crate::device::HandDevice;
 use crate::long_finger::{LongFingerGeometry, fibonacci_lengths};
 use crate::profile::{FitQuality, HandProfile, LongFingerProfile, ThumbProfile};
-use crate::rigid::Rigid;
+use crate::rigid::RigidTransform;
 use crate::thumb::ThumbGeometry;
 use fingertrack_dtrack::Frame;
 use fingertrack_fit as fit;
@@ -98,7 +98,7 @@ pub struct Calibrator {
     taken: Vec<bool>,
     assigner: Assigner,
     /// The target pose (target → room) of every frame used, for the contact step's presses.
-    poses: Vec<(u64, Rigid)>,
+    poses: Vec<(u64, RigidTransform)>,
     /// (frame, ts) of the first and the last frame used that had a timestamp: the frame rate.
     timed: Option<((u64, f64), (u64, f64))>,
     /// The last tip-hold/curl fit per long finger, reused while its inputs stay the same
@@ -134,7 +134,7 @@ impl Calibrator {
             self.frames_without_target += 1;
             return;
         };
-        let pose = Rigid::from_dtrack(target.position, target.rotation);
+        let pose = RigidTransform::from_dtrack(target.position, target.rotation);
         if !pose.is_proper(1e-2) {
             self.frames_without_target += 1;
             return;
@@ -385,8 +385,8 @@ impl Calibrator {
                 ));
             }
             let thumb_samples = thumb_step_samples(&samples, curl_cut, limits);
-            let tip: Vec<(u64, DVec3)> = thumb_samples[MarkerName::ThumbTip.index()].clone();
-            let nail: Vec<(u64, DVec3)> = thumb_samples[MarkerName::ThumbNail.index()].clone();
+            let tip: Vec<(u64, DVec3)> = thumb_samples[MarkerSite::ThumbTip.index()].clone();
+            let nail: Vec<(u64, DVec3)> = thumb_samples[MarkerSite::ThumbNail.index()].clone();
             let bend_start = thumb_bend_start(&tip, &nail, limits);
             let straight = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
             let (mut profile, report) = fit_thumb(hand, &frame, &straight(&tip), &straight(&nail), limits)?;
@@ -419,7 +419,7 @@ impl Calibrator {
             name: hand.name.clone(),
             side: hand.side,
             target: hand.target,
-            frame,
+            hand_in_target: frame,
             coupling: Coupling::Paper,
             long_fingers,
             thumb,

@@ -15,7 +15,7 @@
 //! assert_eq!(device.hands[0].slot_of_frame(7), 1); // (7 + 0) mod 6
 //! ```
 
-use crate::anatomy::{Finger, MarkerName, Side};
+use crate::anatomy::{Finger, MarkerSite, Side};
 use serde::Deserialize;
 use std::fmt;
 
@@ -60,20 +60,20 @@ pub struct HandDevice {
     /// Thumb nail marker: `[along the outer phalanx from the IP joint, above its axis]` (mm).
     pub thumb_nail_mm: [f64; 2],
     /// The time-division schedule: frame `fr n` lights `slots[(n + slot_phase) mod len]`.
-    pub slots: Vec<Vec<MarkerName>>,
+    pub slots: Vec<Vec<MarkerSite>>,
     pub slot_phase: u64,
     /// The hand's rigid body by its name in a QTM or NatNet stream (`rigid_body`); without it,
     /// the body whose index (QTM) or streaming id (NatNet) equals `target`.
     pub rigid_body: Option<String>,
     /// Labelled markers of a QTM or NatNet stream taken as this hand's marker points
     /// (`labelled_markers = { index = "R_IndexTip", … }`), by marker.
-    pub labelled_markers: Vec<(MarkerName, String)>,
+    pub labelled_markers: Vec<(MarkerSite, String)>,
 }
 
 impl HandDevice {
     /// The markers this hand wears, in interface order.
-    pub fn markers(&self) -> Vec<MarkerName> {
-        let mut m: Vec<MarkerName> = self.slots.iter().flatten().copied().collect();
+    pub fn markers(&self) -> Vec<MarkerSite> {
+        let mut m: Vec<MarkerSite> = self.slots.iter().flatten().copied().collect();
         m.sort();
         m
     }
@@ -89,13 +89,13 @@ impl HandDevice {
     }
 
     /// Markers lit in frame `fr n`.
-    pub fn lit_markers(&self, frame: u64) -> &[MarkerName] {
+    pub fn lit_markers(&self, frame: u64) -> &[MarkerSite] {
         &self.slots[self.slot_of_frame(frame)]
     }
 
     /// True when the schedule lights the thumb's nail marker (needed to calibrate and solve the thumb).
     pub fn has_thumb_nail(&self) -> bool {
-        self.slots.iter().flatten().any(|m| *m == MarkerName::ThumbNail)
+        self.slots.iter().flatten().any(|m| *m == MarkerSite::ThumbNail)
     }
 
     /// True when one slot holds every marker: passive markers, all visible every frame.
@@ -273,7 +273,7 @@ fn validate_hand(i: usize, h: RawHand) -> Result<HandDevice, DeviceError> {
         return Err(err(k("slots"), "the schedule has no slots"));
     }
     let mut slots = Vec::with_capacity(h.slots.len());
-    let mut seen: Vec<MarkerName> = Vec::new();
+    let mut seen: Vec<MarkerSite> = Vec::new();
     for (s, slot) in h.slots.iter().enumerate() {
         if slot.is_empty() {
             return Err(err(format!("hand[{i}].slots[{s}]"), "empty slot (every slot must light at least one marker)"));
@@ -281,7 +281,7 @@ fn validate_hand(i: usize, h: RawHand) -> Result<HandDevice, DeviceError> {
         let mut markers = Vec::with_capacity(slot.len());
         for (j, name) in slot.iter().enumerate() {
             let key = format!("hand[{i}].slots[{s}][{j}]");
-            let m = MarkerName::from_name(name).ok_or_else(|| {
+            let m = MarkerSite::from_name(name).ok_or_else(|| {
                 err(key.clone(), format!("unknown marker {name:?} (expected thumb_tip, thumb_nail, index, middle, ring or little)"))
             })?;
             if !fingers.contains(&m.finger()) {
@@ -315,7 +315,7 @@ fn validate_hand(i: usize, h: RawHand) -> Result<HandDevice, DeviceError> {
     let mut labelled_markers = Vec::new();
     for (marker, label) in h.labelled_markers.unwrap_or_default() {
         let key = format!("hand[{i}].labelled_markers.{marker}");
-        let m = MarkerName::from_name(&marker)
+        let m = MarkerSite::from_name(&marker)
             .ok_or_else(|| err(key.clone(), format!("unknown marker {marker:?} (expected thumb_tip, thumb_nail, index, middle, ring or little)")))?;
         if !seen.contains(&m) {
             return Err(err(key, format!("marker {marker:?} is not in this hand's schedule")));
@@ -331,7 +331,7 @@ fn validate_hand(i: usize, h: RawHand) -> Result<HandDevice, DeviceError> {
 /// The markers a finger needs in the schedule: its tip marker. The thumb's nail marker is
 /// optional: without it the thumb's tip marker is identified and counted, but the thumb cannot
 /// be calibrated or solved (its kinematics need both markers), so it is reported `lost`.
-pub fn required_markers(finger: Finger) -> Vec<MarkerName> {
+pub fn required_markers(finger: Finger) -> Vec<MarkerSite> {
     vec![finger.tip_marker()]
 }
 
@@ -358,8 +358,8 @@ slot_phase = 0
         assert_eq!(h.side, Side::Right);
         assert_eq!(h.fingers.len(), 5);
         assert_eq!(h.slots.len(), 6);
-        assert_eq!(h.lit_markers(2), &[MarkerName::Index]);
-        assert_eq!(h.lit_markers(6), &[MarkerName::ThumbTip]);
+        assert_eq!(h.lit_markers(2), &[MarkerSite::Index]);
+        assert_eq!(h.lit_markers(6), &[MarkerSite::ThumbTip]);
         assert_eq!(h.thumb_nail_mm, [10.0, 7.0]);
         assert!(!h.is_passive());
     }
@@ -368,8 +368,8 @@ slot_phase = 0
     fn slot_phase_shifts_the_schedule() {
         let d = DeviceConfig::from_toml_str(&GOOD.replace("slot_phase = 0", "slot_phase = 4")).unwrap();
         // frame 0 lights slots[(0 + 4) mod 6] = ring
-        assert_eq!(d.hands[0].lit_markers(0), &[MarkerName::Ring]);
-        assert_eq!(d.hands[0].lit_markers(4), &[MarkerName::Index]); // (4 + 4) mod 6 = 2
+        assert_eq!(d.hands[0].lit_markers(0), &[MarkerSite::Ring]);
+        assert_eq!(d.hands[0].lit_markers(4), &[MarkerSite::Index]); // (4 + 4) mod 6 = 2
     }
 
     #[test]
@@ -455,7 +455,7 @@ slot_phase = 0
             + "[stream]\nup_axis = \"y\"\nunit_mm = 1000.0\n";
         let d = DeviceConfig::from_toml_str(&text).unwrap();
         assert_eq!(d.hands[0].rigid_body.as_deref(), Some("RightHand"));
-        assert_eq!(d.hands[0].labelled_markers, vec![(MarkerName::Index, "R_IndexTip".to_string())]);
+        assert_eq!(d.hands[0].labelled_markers, vec![(MarkerSite::Index, "R_IndexTip".to_string())]);
         assert_eq!(d.stream, StreamSettings { y_up: Some(true), unit_mm: Some(1000.0) });
         let e = error_of(&text.replace("up_axis = \"y\"", "up_axis = \"x\""));
         assert_eq!(e.key, "stream.up_axis");

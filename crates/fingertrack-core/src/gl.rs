@@ -146,8 +146,8 @@ mod tests {
     use crate::coupling::Coupling;
     use crate::long_finger::{self, LongFingerAngles, LongFingerGeometry};
     use crate::output::FingerState;
-    use crate::rigid::Rigid;
-    use crate::thumb::{self, ThumbConfiguration, ThumbGeometry};
+    use crate::rigid::RigidTransform;
+    use crate::thumb::{self, ThumbAngles, ThumbGeometry};
 
     fn geometry(side: Side, lengths: [f64; 3]) -> LongFingerGeometry {
         LongFingerGeometry::new(DVec3::ZERO, DVec3::Z, DVec3::X, side.thumbward_sign(), lengths, 6.0)
@@ -289,7 +289,7 @@ mod tests {
             side: Side::Right,
             id: 0,
             tracked: true,
-            hand_pose: Rigid::new(DMat3::IDENTITY, DVec3::new(1.0, 2.0, 3.0)),
+            hand_pose: RigidTransform::new(DMat3::IDENTITY, DVec3::new(1.0, 2.0, 3.0)),
             fingers: vec![r],
         };
         let g = gl_hand(&hand);
@@ -334,7 +334,7 @@ mod tests {
     fn rebuild_gives_the_joints_back_for_the_thumb() {
         let g = ThumbGeometry { cmc: DVec3::new(-45.0, 28.0, -20.0), lengths: [40.0, 40.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::Z };
         for (mcp, ip) in [(0.0, 0.0), (0.5, 0.7), (0.2, -0.2)] {
-            let cfg = ThumbConfiguration { plane_normal: DVec3::new(0.3, -0.5, 0.8).normalize(), metacarpal_direction: DVec3::new(0.8, 0.5, 0.0), mcp, ip };
+            let cfg = ThumbAngles { plane_normal: DVec3::new(0.3, -0.5, 0.8).normalize(), metacarpal_direction: DVec3::new(0.8, 0.5, 0.0), mcp, ip };
             let p = thumb::forward(&g, &cfg);
             let palmar = -p.nail_direction;
             let r = FingerResult {

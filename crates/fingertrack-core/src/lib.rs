@@ -38,6 +38,6 @@ pub mod contact {
     pub use crate::calibrate::contact::*;
 }
 
-pub use anatomy::{Finger, MarkerName, Side};
+pub use anatomy::{Finger, MarkerSite, Side};
 pub use coupling::{Coupling, CouplingLaw};
-pub use rigid::Rigid;
+pub use rigid::RigidTransform;

@@ -137,7 +137,7 @@ pub struct LongFingerSolution {
 
 /// Per-finger tracking state the inverse kinematics carries from frame to frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct LongFingerState {
+pub struct LongFingerIkSeed {
     /// The last well-defined in-plane forward direction (None before the first good frame).
     pub last_forward: Option<DVec3>,
     /// The last DIP angle solved (a warm start for the next frame's root).
@@ -384,7 +384,7 @@ pub fn inverse(
     geom: &LongFingerGeometry,
     coupling: &impl CouplingLaw,
     marker: DVec3,
-    state: &mut LongFingerState,
+    state: &mut LongFingerIkSeed,
 ) -> Result<LongFingerSolution, IkError> {
     if !marker.is_finite() {
         return Err(IkError::NonFinite);
@@ -516,8 +516,8 @@ mod tests {
         // The inverse agrees: just outside it solves, just inside it is at the fold limit.
         let c = Coupling::Constant { ratio: 1.0 };
         let dir = DVec3::new(1.0, 0.0, -1.0).normalize();
-        let outside = inverse(&g, &c, dir * (d + 0.5), &mut LongFingerState::default()).unwrap();
-        let inside = inverse(&g, &c, dir * (d - 0.5), &mut LongFingerState::default()).unwrap();
+        let outside = inverse(&g, &c, dir * (d + 0.5), &mut LongFingerIkSeed::default()).unwrap();
+        let inside = inverse(&g, &c, dir * (d - 0.5), &mut LongFingerIkSeed::default()).unwrap();
         assert!(!outside.flags.beyond_fold && inside.flags.beyond_fold);
     }
 
@@ -532,14 +532,14 @@ mod tests {
     fn inverse_of_a_straight_marker_is_straight() {
         let g = geometry(80.0, 0.0);
         let m = g.mcp + g.neutral * g.straight_distance();
-        let s = inverse(&g, &Coupling::Paper, m, &mut LongFingerState::default()).unwrap();
+        let s = inverse(&g, &Coupling::Paper, m, &mut LongFingerIkSeed::default()).unwrap();
         // d = 1 − ε in floating point: the ill-conditioned end, so angles only to ~1e-6.
         assert!(s.pose.angles.dip.abs() < 1e-6 && s.pose.angles.pip.abs() < 1e-6);
         assert!(s.pose.angles.mcp_flexion.abs() < 1e-6);
         assert!((s.pose.tip - (g.mcp + g.neutral * 80.0)).length() < 1e-6);
         // Farther than reachable: clamped to straight, pointing at the marker.
         let far = g.mcp + (g.neutral - g.up * 0.2).normalize() * (g.straight_distance() + 5.0);
-        let s = inverse(&g, &Coupling::Paper, far, &mut LongFingerState::default()).unwrap();
+        let s = inverse(&g, &Coupling::Paper, far, &mut LongFingerIkSeed::default()).unwrap();
         assert!(s.flags.beyond_straight);
         assert!((s.pose.angles.mcp_flexion - 0.2f64.atan()).abs() < 1e-12);
     }
@@ -547,7 +547,7 @@ mod tests {
     #[test]
     fn degenerate_inputs_give_errors_not_panics() {
         let g = geometry(80.0, 0.0);
-        let mut st = LongFingerState::default();
+        let mut st = LongFingerIkSeed::default();
         assert_eq!(inverse(&g, &Coupling::Paper, DVec3::new(f64::NAN, 0.0, 0.0), &mut st), Err(IkError::NonFinite));
         assert_eq!(inverse(&g, &Coupling::Paper, g.mcp, &mut st), Err(IkError::ImpossibleGeometry));
         // Marker too close to fold: solved at the fold limit, flagged.
@@ -559,7 +559,7 @@ mod tests {
     #[test]
     fn plane_kept_when_marker_on_the_up_axis() {
         let g = geometry(80.0, 0.1);
-        let mut st = LongFingerState::default();
+        let mut st = LongFingerIkSeed::default();
         let truth = forward(&g, &LongFingerAngles { mcp_flexion: 1.2, mcp_abduction: 0.15, pip: 0.8, dip: 0.4 });
         inverse(&g, &Coupling::Paper, truth.marker, &mut st).unwrap();
         let kept = st.last_forward.unwrap();
@@ -572,7 +572,7 @@ mod tests {
     #[test]
     fn sensitivity_grows_toward_a_straight_finger() {
         let g = geometry(80.0, 0.0);
-        let mut st = LongFingerState::default();
+        let mut st = LongFingerIkSeed::default();
         let bent = forward(&g, &LongFingerAngles { dip: 0.6, pip: coupled_pip(&g, &Coupling::Paper, 0.6), ..Default::default() });
         let near = forward(&g, &LongFingerAngles { dip: 0.05, pip: coupled_pip(&g, &Coupling::Paper, 0.05), ..Default::default() });
         let s_bent = inverse(&g, &Coupling::Paper, bent.marker, &mut st).unwrap().dip_sensitivity_deg_per_mm;
@@ -585,7 +585,7 @@ mod tests {
         let truth = forward(g, &LongFingerAngles { mcp_flexion: flex, mcp_abduction: abd, pip, dip });
         // As in continuous tracking, the last good plane is known (it is kept when the marker lies
         // on the up axis through the MCP, where the plane is undefined).
-        let mut st = LongFingerState { last_forward: Some(truth.forward), ..Default::default() };
+        let mut st = LongFingerIkSeed { last_forward: Some(truth.forward), ..Default::default() };
         let s = inverse(g, coupling, truth.marker, &mut st).unwrap();
         for (a, b, name) in [
             (s.pose.pip, truth.pip, "pip"),

@@ -4,7 +4,7 @@
 //! writes as ground truth. It is reused from frame to frame (no allocation once warm).
 
 use crate::anatomy::{Finger, Side};
-use crate::rigid::Rigid;
+use crate::rigid::RigidTransform;
 use fingertrack_dtrack::{write_fixed, write_u64};
 use glam::{DMat3, DVec3};
 
@@ -111,7 +111,7 @@ pub struct HandResult {
     /// False when the hand target was not visible (fingers are then not written).
     pub tracked: bool,
     /// The hand coordinate system in room coordinates (docs/method.md: origin index MCP, x distal, z dorsal).
-    pub hand_pose: Rigid,
+    pub hand_pose: RigidTransform,
     /// The hand's fingers, in interface order.
     pub fingers: Vec<FingerResult>,
 }
@@ -250,8 +250,8 @@ mod tests {
             frame: 1234,
             ts: Some(36012.5),
             hands: vec![
-                HandResult { name: "ri\"ght".into(), side: Side::Right, id: 0, tracked: true, hand_pose: Rigid::IDENTITY, fingers: vec![thumb, index] },
-                HandResult { name: "left".into(), side: Side::Left, id: 1, tracked: false, hand_pose: Rigid::IDENTITY, fingers: vec![index] },
+                HandResult { name: "ri\"ght".into(), side: Side::Right, id: 0, tracked: true, hand_pose: RigidTransform::IDENTITY, fingers: vec![thumb, index] },
+                HandResult { name: "left".into(), side: Side::Left, id: 1, tracked: false, hand_pose: RigidTransform::IDENTITY, fingers: vec![index] },
             ],
         };
         let mut out = Vec::new();

@@ -8,7 +8,7 @@
 use crate::anatomy::{Finger, Side};
 use crate::coupling::Coupling;
 use crate::long_finger::LongFingerGeometry;
-use crate::rigid::Rigid;
+use crate::rigid::RigidTransform;
 use crate::thumb::ThumbGeometry;
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
@@ -66,7 +66,7 @@ pub struct HandProfile {
     /// Target id in the `6d` lines at calibration time.
     pub target: u32,
     /// The hand coordinate system in target coordinates (hand → target).
-    pub frame: Rigid,
+    pub hand_in_target: RigidTransform,
     pub coupling: Coupling,
     /// Calibrated long fingers, in interface order.
     pub long_fingers: Vec<LongFingerProfile>,
@@ -254,7 +254,7 @@ impl Profile {
 }
 
 fn hand_to_v1(h: &HandProfile) -> HandV1 {
-    let r = h.frame.rotation;
+    let r = h.hand_in_target.rotation;
     HandV1 {
         name: h.name.clone(),
         side: h.side,
@@ -262,7 +262,7 @@ fn hand_to_v1(h: &HandProfile) -> HandV1 {
         coupling: h.coupling,
         up_conditioning: h.up_conditioning,
         frame: FrameV1 {
-            origin_mm: h.frame.translation.to_array(),
+            origin_mm: h.hand_in_target.translation.to_array(),
             x: r.x_axis.to_array(),
             y: r.y_axis.to_array(),
             z: r.z_axis.to_array(),
@@ -301,7 +301,7 @@ fn hand_from_v1(h: HandV1) -> Result<HandProfile, ProfileError> {
     let y = unit(&ctx("frame.y"), h.frame.y)?;
     let z = unit(&ctx("frame.z"), h.frame.z)?;
     check_finite(&ctx("frame.origin_mm"), &h.frame.origin_mm)?;
-    let frame = Rigid::new(DMat3::from_cols(x, y, z), v3(h.frame.origin_mm));
+    let frame = RigidTransform::new(DMat3::from_cols(x, y, z), v3(h.frame.origin_mm));
     if !frame.is_proper(1e-3) {
         return Err(ProfileError(ctx("frame: x, y, z are not a right-handed orthonormal set")));
     }
@@ -353,7 +353,7 @@ fn hand_from_v1(h: HandV1) -> Result<HandProfile, ProfileError> {
             })
         }
     };
-    Ok(HandProfile { name: h.name, side: h.side, target: h.target, frame, coupling: h.coupling, long_fingers, thumb, up_conditioning: h.up_conditioning })
+    Ok(HandProfile { name: h.name, side: h.side, target: h.target, hand_in_target: frame, coupling: h.coupling, long_fingers, thumb, up_conditioning: h.up_conditioning })
 }
 
 #[cfg(test)]
@@ -361,14 +361,14 @@ mod tests {
     use super::*;
 
     pub(crate) fn sample() -> Profile {
-        let frame = Rigid::new(DMat3::from_rotation_z(0.4) * DMat3::from_rotation_x(2.0), DVec3::new(30.0, -10.0, -25.0));
+        let frame = RigidTransform::new(DMat3::from_rotation_z(0.4) * DMat3::from_rotation_x(2.0), DVec3::new(30.0, -10.0, -25.0));
         let g = LongFingerGeometry::new(DVec3::new(-2.0, -19.0, -0.5), DVec3::Z, DVec3::X, 1.0, [45.0, 28.0, 17.0], 6.0);
         Profile {
             hands: vec![HandProfile {
                 name: "right".into(),
                 side: Side::Right,
                 target: 0,
-                frame,
+                hand_in_target: frame,
                 coupling: Coupling::Paper,
                 long_fingers: vec![LongFingerProfile { finger: Finger::Middle, geometry: g, tip_radius: 8.0, quality: FitQuality { samples: 480, arc_deg: 85.0, rms_mm: 0.26 }, coupling: None }],
                 thumb: Some(ThumbProfile {
@@ -391,7 +391,7 @@ mod tests {
         let (a, b) = (&p.hands[0], &back.hands[0]);
         assert_eq!(a.name, b.name);
         assert_eq!(a.long_fingers[0].geometry.lengths, b.long_fingers[0].geometry.lengths);
-        assert!(a.frame.rotation.abs_diff_eq(b.frame.rotation, 1e-12));
+        assert!(a.hand_in_target.rotation.abs_diff_eq(b.hand_in_target.rotation, 1e-12));
         assert!((a.long_fingers[0].geometry.thumbward - b.long_fingers[0].geometry.thumbward).length() < 1e-12);
         assert_eq!(a.thumb, b.thumb);
     }
@@ -471,7 +471,7 @@ rms_mm = 0.26
         let t = h.thumb.unwrap();
         assert_eq!(t.geometry.lengths, [36.0, 36.0, 26.0]);
         assert_eq!(t.geometry.plane_normal, DVec3::new(0.0, 0.6, 0.8));
-        assert_eq!(h.frame.translation, DVec3::new(30.0, -10.0, -25.0));
+        assert_eq!(h.hand_in_target.translation, DVec3::new(30.0, -10.0, -25.0));
         assert_eq!(h.coupling, Coupling::Paper);
         // No per-finger coupling key: the finger uses the hand's.
         assert_eq!(index.coupling, None);

@@ -6,27 +6,27 @@ use serde::{Deserialize, Serialize};
 /// A proper rigid transform: `p ↦ rotation · p + translation`. The rotation's columns are the
 /// moving frame's axes expressed in the fixed frame.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Rigid {
+pub struct RigidTransform {
     pub rotation: DMat3,
     pub translation: DVec3,
 }
 
-impl Default for Rigid {
+impl Default for RigidTransform {
     fn default() -> Self {
-        Rigid::IDENTITY
+        RigidTransform::IDENTITY
     }
 }
 
-impl Rigid {
-    pub const IDENTITY: Rigid = Rigid { rotation: DMat3::IDENTITY, translation: DVec3::ZERO };
+impl RigidTransform {
+    pub const IDENTITY: RigidTransform = RigidTransform { rotation: DMat3::IDENTITY, translation: DVec3::ZERO };
 
-    pub fn new(rotation: DMat3, translation: DVec3) -> Rigid {
-        Rigid { rotation, translation }
+    pub fn new(rotation: DMat3, translation: DVec3) -> RigidTransform {
+        RigidTransform { rotation, translation }
     }
 
     /// From DTrack's 9 rotation numbers (column by column) and a position.
-    pub fn from_dtrack(position: [f64; 3], rotation: [f64; 9]) -> Rigid {
-        Rigid { rotation: DMat3::from_cols_array(&rotation), translation: DVec3::from_array(position) }
+    pub fn from_dtrack(position: [f64; 3], rotation: [f64; 9]) -> RigidTransform {
+        RigidTransform { rotation: DMat3::from_cols_array(&rotation), translation: DVec3::from_array(position) }
     }
 
     #[inline]
@@ -51,13 +51,13 @@ impl Rigid {
     }
 
     /// `self ∘ other`: first `other`, then `self`.
-    pub fn compose(&self, other: &Rigid) -> Rigid {
-        Rigid { rotation: self.rotation * other.rotation, translation: self.transform_point(other.translation) }
+    pub fn compose(&self, other: &RigidTransform) -> RigidTransform {
+        RigidTransform { rotation: self.rotation * other.rotation, translation: self.transform_point(other.translation) }
     }
 
-    pub fn inverse(&self) -> Rigid {
+    pub fn inverse(&self) -> RigidTransform {
         let rt = self.rotation.transpose();
-        Rigid { rotation: rt, translation: -(rt * self.translation) }
+        RigidTransform { rotation: rt, translation: -(rt * self.translation) }
     }
 
     /// True when the rotation is orthonormal with determinant +1 within `tol`, and all finite.
@@ -101,7 +101,7 @@ mod tests {
     #[test]
     fn inverse_undoes_transform() {
         let r = DMat3::from_rotation_z(0.3) * DMat3::from_rotation_x(-1.1);
-        let t = Rigid::new(r, DVec3::new(100.0, -20.0, 1500.0));
+        let t = RigidTransform::new(r, DVec3::new(100.0, -20.0, 1500.0));
         let p = DVec3::new(3.0, 4.0, 5.0);
         let back = t.inverse_transform_point(t.transform_point(p));
         assert!((back - p).length() < 1e-12);
@@ -109,7 +109,7 @@ mod tests {
         assert!((q - p).length() < 1e-12);
         assert!(t.is_proper(1e-12));
         // DTrack columns: rotation about z by 90° maps x to y: first column (0, 1, 0).
-        let d = Rigid::from_dtrack([0.0; 3], [0.0, 1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+        let d = RigidTransform::from_dtrack([0.0; 3], [0.0, 1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
         assert!((d.transform_vector(DVec3::X) - DVec3::Y).length() < 1e-15);
     }
 

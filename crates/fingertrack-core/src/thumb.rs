@@ -55,7 +55,7 @@ impl ThumbGeometry {
 
 /// The configuration of a planar thumb, for forward kinematics.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ThumbConfiguration {
+pub struct ThumbAngles {
     /// Unit bending-plane normal (orientation: nail side = n × outer axis).
     pub plane_normal: DVec3,
     /// Unit direction of the metacarpal (CMC → MCP), in the plane.
@@ -112,7 +112,7 @@ pub struct ThumbSolution {
 
 /// Tracking state carried from frame to frame: the last good plane normal (sign-continuous).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct ThumbState {
+pub struct ThumbIkSeed {
     pub last_normal: Option<DVec3>,
 }
 
@@ -123,7 +123,7 @@ fn flexion(from: DVec3, to: DVec3, n: DVec3) -> f64 {
 }
 
 /// Forward kinematics: joints and markers from a configuration.
-pub fn forward(geom: &ThumbGeometry, cfg: &ThumbConfiguration) -> ThumbPose {
+pub fn forward(geom: &ThumbGeometry, cfg: &ThumbAngles) -> ThumbPose {
     let n = cfg.plane_normal.normalize();
     let m = (cfg.metacarpal_direction - n * n.dot(cfg.metacarpal_direction)).normalize();
     let [lmc, lpp, ld] = geom.lengths;
@@ -198,25 +198,25 @@ pub fn implausibility(s: &ThumbSolution) -> f64 {
 ///
 /// The plane through CMC, T1 and T2 fixes the normal only up to its sign, and the sign decides on
 /// which side of T1 − T2 the outer axis (and so the IP) lies: the two signs give mirror-image
-/// thumbs. The sign is kept continuous with the last frame's ([`ThumbState`]; the calibrated
+/// thumbs. The sign is kept continuous with the last frame's ([`ThumbIkSeed`]; the calibrated
 /// plane at first), except when that thumb is anatomically impossible (joint angles outside the
 /// range of motion, the IP out of the links' reach: [`implausibility`]) and its mirror image is
 /// plausible by [`MIRROR_MARGIN`] more: then the mirror image is taken
 /// ([`ThumbFlags::mirrored`]). Without this a single bad frame (a marker predicted across a
 /// collinear CMC–T1–T2 in a fast pinch) could latch the wrong sign for good.
-pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbState) -> Result<ThumbSolution, IkError> {
+pub fn inverse(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbIkSeed) -> Result<ThumbSolution, IkError> {
     solve(geom, tip_marker, nail_marker, state, true)
 }
 
 /// [`inverse`] with the plane normal's sign from continuity alone (docs/method.md's rule before the
 /// mirror check): for judging a labelling of the two markers, where a swapped labelling must not
 /// be rescued by its mirror image.
-pub fn inverse_sign_continuous(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbState) -> Result<ThumbSolution, IkError> {
+pub fn inverse_sign_continuous(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbIkSeed) -> Result<ThumbSolution, IkError> {
     solve(geom, tip_marker, nail_marker, state, false)
 }
 
 #[inline(always)]
-fn solve(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbState, mirror: bool) -> Result<ThumbSolution, IkError> {
+fn solve(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, state: &mut ThumbIkSeed, mirror: bool) -> Result<ThumbSolution, IkError> {
     if !tip_marker.is_finite() || !nail_marker.is_finite() {
         return Err(IkError::NonFinite);
     }
@@ -344,7 +344,7 @@ mod tests {
     #[test]
     fn straight_thumb_by_hand() {
         let g = ThumbGeometry { cmc: DVec3::ZERO, lengths: [40.0, 40.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::Z };
-        let cfg = ThumbConfiguration { plane_normal: DVec3::Z, metacarpal_direction: DVec3::X, mcp: 0.0, ip: 0.0 };
+        let cfg = ThumbAngles { plane_normal: DVec3::Z, metacarpal_direction: DVec3::X, mcp: 0.0, ip: 0.0 };
         let p = forward(&g, &cfg);
         assert!((p.ip - DVec3::new(80.0, 0.0, 0.0)).length() < 1e-12);
         assert!((p.tip_marker - DVec3::new(111.0, 0.0, 0.0)).length() < 1e-12);
@@ -354,7 +354,7 @@ mod tests {
         let d = ThumbGeometry::distal_from_separation(g.marker_separation(), 6.0, [10.0, 7.0]).unwrap();
         assert!((d - 25.0).abs() < 1e-12);
         // Flexion turns toward −v (the palm): a 90° IP points the distal bone along −y.
-        let p = forward(&g, &ThumbConfiguration { ip: std::f64::consts::FRAC_PI_2, ..cfg });
+        let p = forward(&g, &ThumbAngles { ip: std::f64::consts::FRAC_PI_2, ..cfg });
         assert!((p.tip - DVec3::new(80.0, -25.0, 0.0)).length() < 1e-12);
     }
 
@@ -373,10 +373,10 @@ mod tests {
         ) {
             let g = geometry(link, distal);
             let n = DVec3::new(nx, ny, 1.0).normalize();
-            let cfg = ThumbConfiguration { plane_normal: n, metacarpal_direction: DVec3::new(mx, my, 0.3), mcp: mcp_deg.to_radians(), ip: ip_deg.to_radians() };
+            let cfg = ThumbAngles { plane_normal: n, metacarpal_direction: DVec3::new(mx, my, 0.3), mcp: mcp_deg.to_radians(), ip: ip_deg.to_radians() };
             let truth = forward(&g, &cfg);
             // Start from the true plane's neighbourhood, as after calibration.
-            let mut st = ThumbState { last_normal: Some((n + DVec3::new(0.1, 0.0, 0.0)).normalize()) };
+            let mut st = ThumbIkSeed { last_normal: Some((n + DVec3::new(0.1, 0.0, 0.0)).normalize()) };
             let s = inverse(&g, truth.tip_marker, truth.nail_marker, &mut st).unwrap();
             for (a, b, name) in [(s.pose.mcp, truth.mcp, "mcp"), (s.pose.ip, truth.ip, "ip"), (s.pose.tip, truth.tip, "tip")] {
                 prop_assert!((a - b).length() < 1e-6, "{}: {} vs {} ({:?})", name, a, b, s.flags);
@@ -403,9 +403,9 @@ mod tests {
         ) {
             let g = ThumbGeometry { lengths: [mc, pp, distal], ..geometry(40.0, distal) };
             let n = DVec3::new(nx, ny, 1.0).normalize();
-            let cfg = ThumbConfiguration { plane_normal: n, metacarpal_direction: DVec3::new(mx, my, 0.3), mcp: mcp_deg.to_radians(), ip: ip_deg.to_radians() };
+            let cfg = ThumbAngles { plane_normal: n, metacarpal_direction: DVec3::new(mx, my, 0.3), mcp: mcp_deg.to_radians(), ip: ip_deg.to_radians() };
             let truth = forward(&g, &cfg);
-            let mut st = ThumbState { last_normal: Some(-n) };
+            let mut st = ThumbIkSeed { last_normal: Some(-n) };
             let s = inverse(&g, truth.tip_marker, truth.nail_marker, &mut st).unwrap();
             let recovered = (s.pose.ip - truth.ip).length() < 1e-6 && (s.pose.mcp - truth.mcp).length() < 1e-6;
             prop_assert!(recovered || s.pose.plane_normal.dot(n) < -0.999, "{:?}", s.flags);
@@ -424,7 +424,7 @@ mod tests {
     #[test]
     fn a_latched_wrong_sign_is_mirrored_back_in_a_pinch() {
         let g = ThumbGeometry { cmc: DVec3::ZERO, lengths: [45.0, 28.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::Z };
-        let cfg = ThumbConfiguration { plane_normal: DVec3::Z, metacarpal_direction: DVec3::X, mcp: 50f64.to_radians(), ip: 40f64.to_radians() };
+        let cfg = ThumbAngles { plane_normal: DVec3::Z, metacarpal_direction: DVec3::X, mcp: 50f64.to_radians(), ip: 40f64.to_radians() };
         let p = forward(&g, &cfg);
         let (c, sn) = (50f64.to_radians().cos(), 50f64.to_radians().sin());
         let ip = DVec3::new(45.0 + 28.0 * c, -28.0 * sn, 0.0);
@@ -436,7 +436,7 @@ mod tests {
         assert!(wrong.flags.beyond_straight && (wrong.reach_excess - (81.598f64.hypot(27.649) - 73.0)).abs() < 0.01, "{:?} {}", wrong.flags, wrong.reach_excess);
         assert!(implausibility(&wrong) > MIRROR_MARGIN);
         // By continuity alone (the labelling check's rule) the wrong side stays.
-        let mut st = ThumbState { last_normal: Some(-DVec3::Z) };
+        let mut st = ThumbIkSeed { last_normal: Some(-DVec3::Z) };
         let s = inverse_sign_continuous(&g, p.tip_marker, p.nail_marker, &mut st).unwrap();
         assert_eq!(s, wrong);
         assert_eq!(st.last_normal, Some(-DVec3::Z));
@@ -462,7 +462,7 @@ mod tests {
         let g = geometry(40.0, 25.0);
         // Markers on a line through the CMC: no plane.
         let dir = DVec3::new(1.0, 0.2, 0.1).normalize();
-        let mut st = ThumbState { last_normal: Some(g.plane_normal) };
+        let mut st = ThumbIkSeed { last_normal: Some(g.plane_normal) };
         let s = inverse(&g, g.cmc + dir * 110.0, g.cmc + dir * 90.0, &mut st).unwrap();
         assert!(s.flags.plane_kept);
         assert_eq!(s.pose.plane_normal, g.plane_normal);
@@ -472,7 +472,7 @@ mod tests {
     #[test]
     fn bad_markers_give_errors() {
         let g = geometry(40.0, 25.0);
-        let mut st = ThumbState::default();
+        let mut st = ThumbIkSeed::default();
         assert_eq!(inverse(&g, DVec3::NAN, DVec3::ZERO, &mut st), Err(IkError::NonFinite));
         assert_eq!(inverse(&g, DVec3::ONE, DVec3::ONE, &mut st), Err(IkError::ImpossibleGeometry));
     }

@@ -58,16 +58,16 @@
 //! when the assignment was ambiguous and when the solution met a model limit (beyond the fold,
 //! farther than the straight finger).
 
-use crate::anatomy::{Finger, MarkerName};
+use crate::anatomy::{Finger, MarkerSite};
 use crate::assign::Assigner;
 use crate::coupling::Coupling;
 use crate::device::{DeviceConfig, HandDevice};
-use crate::long_finger::{self, LongFingerState};
+use crate::long_finger::{self, LongFingerIkSeed};
 use crate::motion::{MarkerTrack, MotionSettings, OneEuro, OneEuroSettings};
 use crate::output::{FingerResult, FingerState, FrameResult, HandResult};
 use crate::profile::{HandProfile, Profile};
-use crate::rigid::Rigid;
-use crate::thumb::{self, ThumbState};
+use crate::rigid::RigidTransform;
+use crate::thumb::{self, ThumbIkSeed};
 use fingertrack_dtrack::Frame;
 use glam::{DMat3, DQuat, DVec3};
 use std::fmt;
@@ -244,7 +244,7 @@ pub struct PointAssignment {
     pub point: usize,
     /// Index of the hand in the device file.
     pub hand: usize,
-    pub marker: MarkerName,
+    pub marker: MarkerSite,
 }
 
 /// Extra normalised cost of identifying a marker from the reach geometry rather than its track.
@@ -331,8 +331,8 @@ struct HandTracker {
     markers: [MarkerMemory; 6],
     /// Per long finger: the smallest MCP-to-marker distance the coupled chain reaches (fully folded).
     fold_reach: [f64; 4],
-    long_state: [LongFingerState; 4],
-    thumb_state: ThumbState,
+    long_ik_seeds: [LongFingerIkSeed; 4],
+    thumb_ik_seed: ThumbIkSeed,
     /// The last frame's solution per finger (hand coordinates), reused when IK fails or the finger is lost.
     last_result: [Option<FingerResult>; 5],
     /// A sphere (hand coordinates) holding every point any of the hand's markers can reach.
@@ -343,8 +343,8 @@ struct HandTracker {
     /// This frame: the group's points (local columns) found as the thumb's tip and nail pair.
     thumb_pair: Option<(usize, usize)>,
     /// This frame: target → room and hand → room.
-    target_pose: Option<Rigid>,
-    hand_pose: Rigid,
+    target_pose: Option<RigidTransform>,
+    hand_pose: RigidTransform,
     phase: PhaseLock,
     /// Per long finger, its recently measured joint angles (for the synergy prediction).
     angle_history: [AngleHistory; 4],
@@ -442,7 +442,7 @@ const PREDICTION_MSE_RATE: f64 = 0.05;
 impl HandTracker {
     /// A long finger's marker reappeared at `z` after a gap: how far off were the motion model's
     /// and the synergy's predictions of it?
-    fn score_predictors(&mut self, marker: MarkerName, z: DVec3, now: f64, settings: &TrackerSettings) {
+    fn score_predictors(&mut self, marker: MarkerSite, z: DVec3, now: f64, settings: &TrackerSettings) {
         let Some(li) = marker.finger().long_index() else { return };
         let mem = &self.markers[marker.index()];
         if !mem.track.active || now - mem.track.time <= SYNERGY_FROM_S {
@@ -464,7 +464,7 @@ struct Row {
     hand: usize,
     /// Index of the hand in its assignment group.
     local_hand: usize,
-    marker: MarkerName,
+    marker: MarkerSite,
     /// Live track: predicted position (hand coordinates) and its variance (mm², with the floor).
     prediction: Option<(DVec3, f64)>,
     /// The track is young ([`CONFIRM_UPDATES`]): the reach geometry may still relabel it.
@@ -482,7 +482,7 @@ impl Row {
 }
 
 /// Exchanges two markers' names in a hand's assignments of this frame (after their tracks were swapped).
-fn swap_assignment_labels(assignments: &mut [PointAssignment], hand: usize, a: MarkerName, b: MarkerName) {
+fn swap_assignment_labels(assignments: &mut [PointAssignment], hand: usize, a: MarkerSite, b: MarkerSite) {
     for pa in assignments.iter_mut().filter(|pa| pa.hand == hand) {
         if pa.marker == a {
             pa.marker = b;
@@ -591,8 +591,8 @@ impl Tracker {
                 long_index,
                 markers: [MarkerMemory::default(); 6],
                 fold_reach,
-                long_state: [LongFingerState::default(); 4],
-                thumb_state: ThumbState::default(),
+                long_ik_seeds: [LongFingerIkSeed::default(); 4],
+                thumb_ik_seed: ThumbIkSeed::default(),
                 last_result: [None; 5],
                 reach_centre,
                 reach_radius,
@@ -602,7 +602,7 @@ impl Tracker {
                 angle_history: [AngleHistory::default(); 4],
                 prediction_mse: PREDICTION_MSE_PRIOR,
                 target_pose: None,
-                hand_pose: Rigid::IDENTITY,
+                hand_pose: RigidTransform::IDENTITY,
                 phase,
             });
         }
@@ -725,7 +725,7 @@ impl Tracker {
                     side: h.device.side,
                     id: i as u32,
                     tracked: false,
-                    hand_pose: Rigid::IDENTITY,
+                    hand_pose: RigidTransform::IDENTITY,
                     fingers: h.device.fingers.iter().map(|f| FingerResult::empty(*f)).collect(),
                 })
                 .collect(),
@@ -810,10 +810,10 @@ impl Tracker {
             }
             h.target_pose = None;
             if let Some(b) = frame.body(h.device.target).filter(|b| b.quality >= 0.0) {
-                let pose = Rigid::from_dtrack(b.position, b.rotation);
+                let pose = RigidTransform::from_dtrack(b.position, b.rotation);
                 if pose.is_proper(1e-2) && pose.translation.is_finite() {
                     h.target_pose = Some(pose);
-                    h.hand_pose = pose.compose(&h.profile.frame);
+                    h.hand_pose = pose.compose(&h.profile.hand_in_target);
                 } else {
                     self.stats.target_invalid += 1;
                 }
@@ -922,17 +922,17 @@ impl Tracker {
         // reach geometry hardly tells the tip from the nail, 20 mm apart on one phalanx).
         for r in 0..self.rows.len() {
             let row = self.rows[r];
-            if row.marker != MarkerName::ThumbTip || row.confirmed() {
+            if row.marker != MarkerSite::ThumbTip || row.confirmed() {
                 continue;
             }
             let h = &mut self.hands[row.hand];
-            let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
-            let nail_unconfirmed = self.rows.iter().any(|o| o.hand == row.hand && o.marker == MarkerName::ThumbNail && !o.confirmed());
+            let (ti, ni) = (MarkerSite::ThumbTip.index(), MarkerSite::ThumbNail.index());
+            let nail_unconfirmed = self.rows.iter().any(|o| o.hand == row.hand && o.marker == MarkerSite::ThumbNail && !o.confirmed());
             if let (Some(t), Some(a), Some(b), true) = (&h.profile.thumb, h.markers[ti].seen, h.markers[ni].seen, nail_unconfirmed)
                 && thumb_implausibility(&t.geometry, b, a) + THUMB_LABEL_MARGIN_DEG < thumb_implausibility(&t.geometry, a, b)
             {
                 h.markers.swap(ti, ni);
-                swap_assignment_labels(&mut self.assignments, row.hand, MarkerName::ThumbTip, MarkerName::ThumbNail);
+                swap_assignment_labels(&mut self.assignments, row.hand, MarkerSite::ThumbTip, MarkerSite::ThumbNail);
             }
         }
 
@@ -979,12 +979,12 @@ impl Tracker {
             for (k, &(a, b)) in LONG_PAIRS.iter().enumerate() {
                 let (ma, mb) = (Finger::LONG[a].tip_marker(), Finger::LONG[b].tip_marker());
                 let (Some(pa), Some(pb)) = (h.markers[ma.index()].seen, h.markers[mb.index()].seen) else { continue };
-                let young = |m: MarkerName| now - h.markers[m.index()].started < YOUNG_TRACK_S;
+                let young = |m: MarkerSite| now - h.markers[m.index()].started < YOUNG_TRACK_S;
                 if !young(ma) && !young(mb) {
                     h.swap_evidence[k] = (0.0, 0);
                     continue;
                 }
-                let cost = |m: MarkerName, p: DVec3| prior_cost(h, m, p, slack).unwrap_or(PRIOR_GATE).min(PRIOR_GATE);
+                let cost = |m: MarkerSite, p: DVec3| prior_cost(h, m, p, slack).unwrap_or(PRIOR_GATE).min(PRIOR_GATE);
                 let advantage = cost(ma, pa) + cost(mb, pb) - cost(ma, pb) - cost(mb, pa);
                 let (mean, n) = h.swap_evidence[k];
                 let n = n + 1;
@@ -992,8 +992,8 @@ impl Tracker {
                 h.swap_evidence[k] = (mean, n);
                 if n >= RELABEL_FRAMES && mean > RELABEL_EVIDENCE {
                     h.markers.swap(ma.index(), mb.index());
-                    h.long_state[a] = LongFingerState::default();
-                    h.long_state[b] = LongFingerState::default();
+                    h.long_ik_seeds[a] = LongFingerIkSeed::default();
+                    h.long_ik_seeds[b] = LongFingerIkSeed::default();
                     h.swap_evidence[k] = (0.0, 0);
                     self.stats.relabels += 1;
                     swap_assignment_labels(&mut self.assignments, hi, ma, mb);
@@ -1169,7 +1169,7 @@ impl Tracker {
             match (row.marker.finger(), h.thumb_pair) {
                 // The thumb's two markers, found as a pair: each row is drawn to its point.
                 (Finger::Thumb, Some((tip, nail))) => {
-                    let own = if row.marker == MarkerName::ThumbTip { tip } else { nail };
+                    let own = if row.marker == MarkerSite::ThumbTip { tip } else { nail };
                     if c == own { Some(base.map_or(PRIOR_PENALTY, |x| x.min(PRIOR_PENALTY))) } else { base.map(|x| x + THUMB_PAIR_MISS) }
                 }
                 _ => base,
@@ -1251,8 +1251,8 @@ impl Tracker {
         for k in 0..self.group_hands.len() {
             let hi = self.group_hands[k];
             self.hands[hi].thumb_pair = None;
-            let unconfirmed = |m: MarkerName| self.rows[first_row..].iter().any(|r| r.hand == hi && r.marker == m && !r.confirmed());
-            if !unconfirmed(MarkerName::ThumbTip) || !unconfirmed(MarkerName::ThumbNail) {
+            let unconfirmed = |m: MarkerSite| self.rows[first_row..].iter().any(|r| r.hand == hi && r.marker == m && !r.confirmed());
+            if !unconfirmed(MarkerSite::ThumbTip) || !unconfirmed(MarkerSite::ThumbNail) {
                 continue;
             }
             let h = &self.hands[hi];
@@ -1262,13 +1262,13 @@ impl Tracker {
             let mut best = (f64::INFINITY, None);
             for a in 0..gp {
                 let pa = self.group_points_hand[h.local * gp + a];
-                let Some(ca) = prior_cost(h, MarkerName::ThumbTip, pa, slack) else { continue };
+                let Some(ca) = prior_cost(h, MarkerSite::ThumbTip, pa, slack) else { continue };
                 for b in 0..gp {
                     let pb = self.group_points_hand[h.local * gp + b];
                     if a == b || !((pa - pb).length() - sep).abs().lt(&THUMB_PAIR_FIND_MM) {
                         continue;
                     }
-                    let Some(cb) = prior_cost(h, MarkerName::ThumbNail, pb, slack) else { continue };
+                    let Some(cb) = prior_cost(h, MarkerSite::ThumbNail, pb, slack) else { continue };
                     let implausible = thumb_implausibility(&t.geometry, pa, pb);
                     if implausible > THUMB_PAIR_IMPLAUSIBLE_DEG {
                         continue;
@@ -1479,7 +1479,7 @@ fn spread_cost(var: f64, floor2: f64) -> f64 {
 }
 
 /// Normalised reach-geometry cost of point `p` (hand coordinates) for marker `m`, None when out of reach.
-fn prior_cost(h: &HandTracker, m: MarkerName, p: DVec3, slack: f64) -> Option<f64> {
+fn prior_cost(h: &HandTracker, m: MarkerSite, p: DVec3, slack: f64) -> Option<f64> {
     match m.finger().long_index() {
         Some(li) => {
             let g = &h.profile.long_fingers[h.long_index[li]?].geometry;
@@ -1498,7 +1498,7 @@ fn prior_cost(h: &HandTracker, m: MarkerName, p: DVec3, slack: f64) -> Option<f6
             if d > t.straight_distance() + slack {
                 return None;
             }
-            let expected = if m == MarkerName::ThumbTip { 0.85 * t.straight_distance() } else { 0.85 * t.straight_distance() - t.marker_separation() };
+            let expected = if m == MarkerSite::ThumbTip { 0.85 * t.straight_distance() } else { 0.85 * t.straight_distance() - t.marker_separation() };
             let radial = (d - expected) / THUMB_DISTANCE_SIGMA_MM;
             let off_plane = rel.dot(t.plane_normal) / THUMB_PLANE_SIGMA_MM;
             Some(radial * radial + off_plane * off_plane)
@@ -1510,7 +1510,7 @@ fn prior_cost(h: &HandTracker, m: MarkerName, p: DVec3, slack: f64) -> Option<f6
 /// of its two markers ([`thumb::range_violation_deg`]), the plane's sign from the calibrated plane
 /// alone: the mirror rule of [`thumb::inverse`] would make a swapped labelling look plausible.
 fn thumb_implausibility(geom: &crate::thumb::ThumbGeometry, tip: DVec3, nail: DVec3) -> f64 {
-    let mut state = ThumbState::default();
+    let mut state = ThumbIkSeed::default();
     match thumb::inverse_sign_continuous(geom, tip, nail, &mut state) {
         Ok(s) => thumb::range_violation_deg(s.pose.mcp_angle.to_degrees(), s.pose.ip_angle.to_degrees()),
         Err(_) => f64::INFINITY,
@@ -1523,11 +1523,11 @@ fn marker_estimate(mem: &mut MarkerMemory, now: f64, settings: &TrackerSettings)
 }
 
 /// The thumb's base (hand coordinates) for a thumb marker, about which its prediction swings.
-fn thumb_pivot(h: &HandTracker, m: MarkerName) -> Option<(DVec3, f64)> {
+fn thumb_pivot(h: &HandTracker, m: MarkerSite) -> Option<(DVec3, f64)> {
     let g = &h.profile.thumb.as_ref()?.geometry;
     let reach = match m {
-        MarkerName::ThumbTip => g.straight_distance(),
-        MarkerName::ThumbNail => (g.lengths[0] + g.lengths[1] + g.nail[0]).hypot(g.nail[1]),
+        MarkerSite::ThumbTip => g.straight_distance(),
+        MarkerSite::ThumbNail => (g.lengths[0] + g.lengths[1] + g.nail[0]).hypot(g.nail[1]),
         _ => return None,
     };
     Some((g.cmc, reach))
@@ -1664,7 +1664,7 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
                 marker = blend;
             }
             let ambiguous = h.markers[m].ambiguous;
-            match long_finger::inverse(&lf.geometry, &coupling, marker, &mut h.long_state[li]) {
+            match long_finger::inverse(&lf.geometry, &coupling, marker, &mut h.long_ik_seeds[li]) {
                 Ok(s) => {
                     let p = s.pose;
                     if age == 0.0 {
@@ -1701,8 +1701,8 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
         }
         None => {
             let t = h.profile.thumb?;
-            let (ti, ni) = (MarkerName::ThumbTip.index(), MarkerName::ThumbNail.index());
-            let (tip_pivot, nail_pivot) = (thumb_pivot(h, MarkerName::ThumbTip), thumb_pivot(h, MarkerName::ThumbNail));
+            let (ti, ni) = (MarkerSite::ThumbTip.index(), MarkerSite::ThumbNail.index());
+            let (tip_pivot, nail_pivot) = (thumb_pivot(h, MarkerSite::ThumbTip), thumb_pivot(h, MarkerSite::ThumbNail));
             let tip = marker_estimate_by(&mut h.markers[ti], tip_pivot, now, settings);
             let nail = marker_estimate_by(&mut h.markers[ni], nail_pivot, now, settings);
             let (Some((mut tip, tip_age)), Some((mut nail, nail_age))) = (tip, nail) else { return lost(h) };
@@ -1736,7 +1736,7 @@ fn solve_finger(h: &mut HandTracker, finger: Finger, now: f64, settings: &Tracke
                 }
             }
             let ambiguous = h.markers[ti].ambiguous || h.markers[ni].ambiguous;
-            match thumb::inverse(&t.geometry, tip, nail, &mut h.thumb_state) {
+            match thumb::inverse(&t.geometry, tip, nail, &mut h.thumb_ik_seed) {
                 Ok(s) => {
                     let p = s.pose;
                     let mut confidence = age_confidence(&[tip_age, nail_age], settings.lost_after_s);
@@ -1793,7 +1793,7 @@ fn outer_frame(along: DVec3, palmar: DVec3) -> DMat3 {
     DMat3::from_cols(along, palmar.cross(along), palmar)
 }
 
-fn to_room(r: &mut FingerResult, hand_pose: &Rigid) {
+fn to_room(r: &mut FingerResult, hand_pose: &RigidTransform) {
     for j in &mut r.joints {
         *j = hand_pose.transform_point(*j);
     }
@@ -1817,9 +1817,9 @@ tip_offset_mm = 6.0
 slots = [["index"], ["middle"]]
 "#;
 
-    fn setup() -> (DeviceConfig, Profile, Rigid) {
+    fn setup() -> (DeviceConfig, Profile, RigidTransform) {
         let device = DeviceConfig::from_toml_str(DEVICE).unwrap();
-        let frame = Rigid::new(DMat3::from_rotation_x(0.3) * DMat3::from_rotation_z(-0.2), DVec3::new(45.0, 10.0, -30.0));
+        let frame = RigidTransform::new(DMat3::from_rotation_x(0.3) * DMat3::from_rotation_z(-0.2), DVec3::new(45.0, 10.0, -30.0));
         let lf = |finger, mcp| LongFingerProfile {
             finger,
             geometry: LongFingerGeometry::new(mcp, DVec3::Z, DVec3::X, 1.0, [45.0, 28.0, 17.0], 6.0),
@@ -1832,7 +1832,7 @@ slots = [["index"], ["middle"]]
                 name: "right".into(),
                 side: Side::Right,
                 target: 3,
-                frame,
+                hand_in_target: frame,
                 coupling: Coupling::Paper,
                 long_fingers: vec![lf(Finger::Index, DVec3::ZERO), lf(Finger::Middle, DVec3::new(-2.0, -19.0, 0.0))],
                 thumb: None,
@@ -1843,7 +1843,7 @@ slots = [["index"], ["middle"]]
     }
 
     /// A frame with the target at `target_pose` and the given markers (hand coordinates).
-    fn frame(n: u64, target_pose: Rigid, hand_frame: Rigid, markers: &[DVec3]) -> Frame {
+    fn frame(n: u64, target_pose: RigidTransform, hand_frame: RigidTransform, markers: &[DVec3]) -> Frame {
         let hand_to_room = target_pose.compose(&hand_frame);
         Frame {
             number: n,
@@ -1887,7 +1887,7 @@ slots = [["index"], ["middle"]]
     #[test]
     fn an_uncontested_point_beyond_the_gate_is_taken_in_the_wide_gate() {
         let (device, profile, hand_frame) = setup();
-        let target = Rigid::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
+        let target = RigidTransform::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
         let (gi, gm) = (profile.hands[0].long_fingers[0].geometry, profile.hands[0].long_fingers[1].geometry);
         let rest = pose(&gi, 0.3, 0.3).marker;
         let moved = pose(&gi, 0.3 + 0.4, 0.3).marker;
@@ -1906,7 +1906,7 @@ slots = [["index"], ["middle"]]
             assert_eq!(t.stats().ghosts, 0);
             t.process(&frame(46, target, hand_frame, &[moved]), &mut out);
             if taken {
-                assert_eq!(t.assignments(), &[PointAssignment { point: 0, hand: 0, marker: MarkerName::Index }]);
+                assert_eq!(t.assignments(), &[PointAssignment { point: 0, hand: 0, marker: MarkerSite::Index }]);
                 assert_eq!((t.stats().wide_gate, t.stats().ghosts), (1, 0));
                 let tip = out.hands[0].fingers[0].joints[3];
                 assert_eq!(out.hands[0].fingers[0].state, FingerState::Measured);
@@ -1925,7 +1925,7 @@ slots = [["index"], ["middle"]]
     fn a_contested_point_keeps_the_tight_gates() {
         let (_, profile, hand_frame) = setup();
         let device = DeviceConfig::from_toml_str(&DEVICE.replace(r#"slots = [["index"], ["middle"]]"#, r#"slots = [["index", "middle"]]"#)).unwrap();
-        let target = Rigid::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
+        let target = RigidTransform::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
         let (gi, gm) = (profile.hands[0].long_fingers[0].geometry, profile.hands[0].long_fingers[1].geometry);
         let (ri, rm) = (pose(&gi, 0.3, 0.3).marker, pose(&gm, 0.3, 0.3).marker);
         // Between the two markers, moved along the index's arc.
@@ -1949,7 +1949,7 @@ slots = [["index"], ["middle"]]
         let (device, profile, hand_frame) = setup();
         let mut t = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
         let mut out = t.new_result();
-        let target = Rigid::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
+        let target = RigidTransform::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
         let gi = profile.hands[0].long_fingers[0].geometry;
         let gm = profile.hands[0].long_fingers[1].geometry;
         let pi = pose(&gi, 0.5, 0.4);
@@ -1960,7 +1960,7 @@ slots = [["index"], ["middle"]]
         t.process(&frame(0, target, hand_frame, &[pi.marker]), &mut out);
         assert!(out.hands[0].tracked);
         assert_eq!(out.hands[0].fingers[0].state, FingerState::Lost);
-        assert_eq!(t.assignments(), &[PointAssignment { point: 0, hand: 0, marker: MarkerName::Index }]);
+        assert_eq!(t.assignments(), &[PointAssignment { point: 0, hand: 0, marker: MarkerSite::Index }]);
         t.process(&frame(1, target, hand_frame, &[pm.marker]), &mut out);
         t.process(&frame(2, target, hand_frame, &[pi.marker]), &mut out);
         let index = &out.hands[0].fingers[0];
@@ -1986,7 +1986,7 @@ slots = [["index"], ["middle"]]
     #[test]
     fn a_moving_marker_is_predicted_between_its_updates() {
         let (device, profile, hand_frame) = setup();
-        let target = Rigid::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
+        let target = RigidTransform::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
         let room = target.compose(&hand_frame);
         let gi = profile.hands[0].long_fingers[0].geometry;
         let gm = profile.hands[0].long_fingers[1].geometry;
@@ -2015,7 +2015,7 @@ slots = [["index"], ["middle"]]
     #[test]
     fn smoothing_steadies_a_still_finger() {
         let (device, profile, hand_frame) = setup();
-        let target = Rigid::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
+        let target = RigidTransform::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
         let gi = profile.hands[0].long_fingers[0].geometry;
         let gm = profile.hands[0].long_fingers[1].geometry;
         let rest = pose(&gi, 0.4, 0.3);
@@ -2045,7 +2045,7 @@ slots = [["index"], ["middle"]]
         let (device, profile, hand_frame) = setup();
         let mut t = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
         let mut out = t.new_result();
-        let target = Rigid::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
+        let target = RigidTransform::new(DMat3::IDENTITY, DVec3::new(0.0, 0.0, 1000.0));
         let gi = profile.hands[0].long_fingers[0].geometry;
         let p = pose(&gi, 0.3, 0.3);
         // A NaN point and a far ghost beside the real marker (acquired here, reported from its
@@ -2120,11 +2120,11 @@ slots = [["index"], ["middle"]]
             let mut f = Frame { number: step, ts: Some(step as f64 / 60.0), ..Frame::default() };
             let mut truth = Vec::new();
             for k in 0..n {
-                let target = Rigid::new(DMat3::from_rotation_z(0.1 * k as f64), DVec3::new(250.0 * (k % 8) as f64, 250.0 * (k / 8) as f64, 1000.0));
+                let target = RigidTransform::new(DMat3::from_rotation_z(0.1 * k as f64), DVec3::new(250.0 * (k % 8) as f64, 250.0 * (k / 8) as f64, 1000.0));
                 f.bodies.push(Body { id: k, quality: 1.0, position: target.translation.to_array(), rotation: target.rotation.to_cols_array() });
                 let room = target.compose(&hand_frame);
                 let flex = 0.2 + 0.01 * (k as f64 + step as f64);
-                for (geom, marker) in [(&gi, MarkerName::Index), (&gm, MarkerName::Middle)] {
+                for (geom, marker) in [(&gi, MarkerSite::Index), (&gm, MarkerSite::Middle)] {
                     let p = pose(geom, flex, 0.3);
                     truth.push((k as usize, marker));
                     f.markers.push(Marker { id: f.markers.len() as u32, quality: 1.0, position: room.transform_point(p.marker).to_array() });
@@ -2166,7 +2166,7 @@ slots = [["index"], ["middle"]]
                 2 => Some(-(next() * 100.0)),
                 _ => Some(n as f64 / 60.0),
             };
-            let target = Rigid::new(DMat3::from_rotation_z(next() * 6.0), DVec3::new(next() * 100.0, 0.0, 1000.0));
+            let target = RigidTransform::new(DMat3::from_rotation_z(next() * 6.0), DVec3::new(next() * 100.0, 0.0, 1000.0));
             let room = target.compose(&hand_frame);
             let mut f = Frame { number, ts, ..Frame::default() };
             let mut rotation = target.rotation.to_cols_array();

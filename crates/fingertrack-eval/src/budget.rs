@@ -32,7 +32,7 @@
 //! | `slots` | the time-slot schedule → passive markers (every marker every frame) |
 //! | `all` | all of the above at once (on a realistic hand: the model hand too): what is left is the method itself |
 //!
-//! Truth quantities are mapped into the calibrated hand frame by `profile.frame⁻¹ ∘ mounting`
+//! Truth quantities are mapped into the calibrated hand frame by `profile.hand_in_target⁻¹ ∘ mounting`
 //! (hand → target → calibrated hand). On model-conforming hands the profile rows `lengths`,
 //! `coupling`, `thumb_links` and `up` replace an assumption by itself (the model hand *is*
 //! Fibonacci, coupled by the paper's law, equal-linked and planar), so they measure only the
@@ -42,7 +42,7 @@
 use crate::evaluate::{EvalOptions, Stats, Summary, evaluate};
 use crate::jsonl::read_jsonl;
 use crate::pipeline::{HandSource, run};
-use fingertrack_core::MarkerName;
+use fingertrack_core::MarkerSite;
 use fingertrack_core::long_finger::LongFingerGeometry;
 use fingertrack_core::profile::Profile;
 use fingertrack_sim::{HandKind, Realism, Scenario, Simulation};
@@ -193,7 +193,7 @@ impl Replacement {
             s.target_noise_deg = 0.0;
         }
         if matches!(self, Replacement::Slots | Replacement::All) {
-            s.slots = vec![MarkerName::ALL.to_vec()];
+            s.slots = vec![MarkerSite::ALL.to_vec()];
         }
         s
     }
@@ -202,7 +202,7 @@ impl Replacement {
     pub(crate) fn adjust(self, sim: &Simulation, profile: &mut Profile) {
         let all = matches!(self, Replacement::All | Replacement::Calibration);
         for (hp, hand) in profile.hands.iter_mut().zip(&sim.hands) {
-            let to_cal = hp.frame.inverse().compose(&hand.mounting);
+            let to_cal = hp.hand_in_target.inverse().compose(&hand.mounting);
             if matches!(self, Replacement::Coupling | Replacement::All) {
                 hp.coupling = hand.coupling;
             }
@@ -442,9 +442,9 @@ mod tests {
             let g = hp.long_finger(*f).unwrap().geometry;
             assert_eq!(g.lengths, truth.lengths);
             // The MCP in target coordinates is the true one.
-            let e = (hp.frame.transform_point(g.mcp) - r.sim.hand.mounting.transform_point(truth.mcp)).length();
+            let e = (hp.hand_in_target.transform_point(g.mcp) - r.sim.hand.mounting.transform_point(truth.mcp)).length();
             assert!(e < 1e-9, "{f}: {e}");
-            let e_up = hp.frame.transform_vector(g.up).angle_between(r.sim.hand.mounting.transform_vector(truth.up));
+            let e_up = hp.hand_in_target.transform_vector(g.up).angle_between(r.sim.hand.mounting.transform_vector(truth.up));
             assert!(e_up < 1e-9);
         }
     }

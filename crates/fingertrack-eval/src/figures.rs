@@ -11,7 +11,7 @@ use crate::report::{Figure, Section};
 use crate::svg::{Kind, PALETTE, Plot, Series};
 use fingertrack_core::coupling::{Coupling, CouplingLaw};
 use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry, coupled_pip, fibonacci_lengths, forward};
-use fingertrack_core::{Finger, Rigid};
+use fingertrack_core::{Finger, RigidTransform};
 use fingertrack_sim::{CalibrationPhase, PointLabel, Scenario};
 use glam::DVec3;
 use std::fmt::Write as _;
@@ -168,7 +168,7 @@ pub fn figure6(s: &Scenario, hand: &HandSource) -> Result<(Vec<Figure>, String),
     let mut samples: [Vec<DVec3>; 6] = Default::default();
     for ((frame, labels), phase) in sim.calibration.iter().zip(&sim.calibration_labels).zip(&sim.calibration_phases) {
         let Some(body) = frame.body(target_id) else { continue };
-        let hand_pose = Rigid::from_dtrack(body.position, body.rotation).compose(&hp.frame);
+        let hand_pose = RigidTransform::from_dtrack(body.position, body.rotation).compose(&hp.hand_in_target);
         for (m, label) in frame.markers.iter().zip(labels) {
             if let PointLabel::Marker { name, .. } = label {
                 let use_it = match phase {

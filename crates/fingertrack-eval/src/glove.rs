@@ -22,8 +22,8 @@
 use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry, forward as long_forward};
 use fingertrack_core::output::{FingerResult, FingerState, FrameResult};
 use fingertrack_core::rigid::rotate_about;
-use fingertrack_core::thumb::{ThumbConfiguration, ThumbGeometry, forward as thumb_forward};
-use fingertrack_core::{Finger, Rigid};
+use fingertrack_core::thumb::{ThumbAngles, ThumbGeometry, forward as thumb_forward};
+use fingertrack_core::{Finger, RigidTransform};
 use fingertrack_sim::{Rng, SimHand, Simulation};
 use glam::DMat3;
 
@@ -142,7 +142,7 @@ pub fn glove_results(sim: &Simulation, model: &GloveModel, seed: u64) -> Vec<Fra
     out
 }
 
-fn glove_long(f: &mut FingerResult, pose: &Rigid, geom: &LongFingerGeometry, s: &[Sensor; 4], model: &GloveModel, rng: &mut Rng) {
+fn glove_long(f: &mut FingerResult, pose: &RigidTransform, geom: &LongFingerGeometry, s: &[Sensor; 4], model: &GloveModel, rng: &mut Rng) {
     let t = f.angles_deg.map(f64::to_radians);
     let read = |k: usize, rng: &mut Rng| s[k].read(t[k], model.noise_sd_deg, rng);
     let angles = LongFingerAngles { mcp_flexion: read(0, rng), mcp_abduction: read(1, rng), pip: read(2, rng), dip: read(3, rng) };
@@ -153,7 +153,7 @@ fn glove_long(f: &mut FingerResult, pose: &Rigid, geom: &LongFingerGeometry, s: 
     f.state = FingerState::Measured;
 }
 
-fn glove_thumb(f: &mut FingerResult, pose: &Rigid, geom: &ThumbGeometry, s: &[Sensor; 5], model: &GloveModel, rng: &mut Rng) {
+fn glove_thumb(f: &mut FingerResult, pose: &RigidTransform, geom: &ThumbGeometry, s: &[Sensor; 5], model: &GloveModel, rng: &mut Rng) {
     // The true configuration, from the truth's joints and outer-phalanx frame (hand coordinates):
     // metacarpal direction CMC → MCP; plane normal n = a × v = palmar × a (the frame's 2nd column).
     let cmc = pose.inverse_transform_point(f.joints[0]);
@@ -172,7 +172,7 @@ fn glove_thumb(f: &mut FingerResult, pose: &Rigid, geom: &ThumbGeometry, s: &[Se
     let m2 = rotate_about(rotate_about(m, n, e_flex), lateral, e_abd);
     let n2 = rotate_about(rotate_about(n, n, e_flex), lateral, e_abd);
     let n2 = rotate_about(n2, m2, e_roll);
-    let cfg = ThumbConfiguration { plane_normal: n2, metacarpal_direction: m2, mcp: mcp_r, ip: ip_r };
+    let cfg = ThumbAngles { plane_normal: n2, metacarpal_direction: m2, mcp: mcp_r, ip: ip_r };
     let p = thumb_forward(&ThumbGeometry { plane_normal: n2, ..*geom }, &cfg);
     f.joints = [p.cmc, p.mcp, p.ip, p.tip].map(|j| pose.transform_point(j));
     f.angles_deg = [mcp_r.to_degrees(), ip_r.to_degrees(), 0.0, 0.0];

@@ -27,7 +27,7 @@
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::output::FrameResult;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
-use fingertrack_core::{Finger, MarkerName};
+use fingertrack_core::{Finger, MarkerSite};
 use fingertrack_sim::leap::{LeapFrame, MotionOptions, MotionSession, convert, nominal_rate_hz, read_take, resample_without_gaps};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -39,12 +39,12 @@ pub const GROSS_MM: f64 = 25.0;
 pub const RMS_RATIO_BOUND: f64 = 1.5;
 
 /// The three schedules every take is tracked with: name and slots.
-pub fn schedules() -> Vec<(&'static str, Vec<Vec<MarkerName>>)> {
-    use MarkerName::*;
+pub fn schedules() -> Vec<(&'static str, Vec<Vec<MarkerSite>>)> {
+    use MarkerSite::*;
     vec![
-        ("one per slot", MarkerName::ALL.iter().map(|m| vec![*m]).collect()),
+        ("one per slot", MarkerSite::ALL.iter().map(|m| vec![*m]).collect()),
         ("three slots of two", vec![vec![ThumbTip, ThumbNail], vec![Index, Middle], vec![Ring, Little]]),
-        ("passive", vec![MarkerName::ALL.to_vec()]),
+        ("passive", vec![MarkerSite::ALL.to_vec()]),
     ]
 }
 
@@ -140,7 +140,7 @@ impl Row {
 }
 
 /// Runs one take (already read) under one schedule, with the default options otherwise.
-pub fn run_take(take: &str, frames: &[LeapFrame], schedule: (&'static str, Vec<Vec<MarkerName>>)) -> Result<Row, String> {
+pub fn run_take(take: &str, frames: &[LeapFrame], schedule: (&'static str, Vec<Vec<MarkerSite>>)) -> Result<Row, String> {
     let options = MotionOptions { slots: schedule.1, ..MotionOptions::default() };
     let recorded = convert(frames, &options)?;
     let gap_free = convert(&resample_without_gaps(frames, nominal_rate_hz(frames)), &options)?;

@@ -64,7 +64,7 @@ fn calibrated_up_on_realistic_hands_with_and_without_tilted_hinges() {
         let hp = &r.profile.hands[0];
         let (f, truth) = &r.sim.hand.long_fingers[1];
         let g = hp.long_finger(*f).unwrap().geometry;
-        hp.frame.transform_vector(g.up).angle_between(r.sim.hand.mounting.transform_vector(truth.up)).to_degrees()
+        hp.hand_in_target.transform_vector(g.up).angle_between(r.sim.hand.mounting.transform_vector(truth.up)).to_degrees()
     };
     let tilted = up_error(Realism::FULL);
     let planar = up_error(Realism { planes: false, ..Realism::FULL });

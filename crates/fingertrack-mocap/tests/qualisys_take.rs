@@ -14,12 +14,12 @@
 #[path = "support/qtm_server.rs"]
 mod qtm_server;
 
-use fingertrack_core::anatomy::{Finger, MarkerName, Side};
+use fingertrack_core::anatomy::{Finger, MarkerSite, Side};
 use fingertrack_core::coupling::Coupling;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::long_finger::{LongFingerGeometry, fibonacci_lengths};
 use fingertrack_core::profile::{FitQuality, HandProfile, LongFingerProfile, Profile, ThumbProfile};
-use fingertrack_core::rigid::Rigid;
+use fingertrack_core::rigid::RigidTransform;
 use fingertrack_core::thumb::ThumbGeometry;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
 use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
@@ -31,12 +31,12 @@ use qtm_server::{QtmFrame, Script};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-const TIPS: [(&str, MarkerName); 5] = [
-    ("thumb_tip", MarkerName::ThumbTip),
-    ("index_tip", MarkerName::Index),
-    ("middle_tip", MarkerName::Middle),
-    ("ring_tip", MarkerName::Ring),
-    ("little_tip", MarkerName::Little),
+const TIPS: [(&str, MarkerSite); 5] = [
+    ("thumb_tip", MarkerSite::ThumbTip),
+    ("index_tip", MarkerSite::Index),
+    ("middle_tip", MarkerSite::Middle),
+    ("ring_tip", MarkerSite::Ring),
+    ("little_tip", MarkerSite::Little),
 ];
 
 const DEVICE: &str = r#"
@@ -103,7 +103,7 @@ fn profile_from_labelled_tips(take: &ImportedTake) -> Profile {
             name: "right".into(),
             side: Side::Right,
             target: 0,
-            frame: Rigid::IDENTITY,
+            hand_in_target: RigidTransform::IDENTITY,
             coupling: Coupling::Paper,
             long_fingers,
             thumb: Some(thumb),

@@ -36,7 +36,7 @@ use crate::hand::{SimHand, model_hand};
 use crate::rng::Rng;
 use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry, LongFingerPose};
 use fingertrack_core::rigid::rotate_about;
-use fingertrack_core::thumb::{ThumbConfiguration, ThumbGeometry, ThumbPose};
+use fingertrack_core::thumb::{ThumbAngles, ThumbGeometry, ThumbPose};
 use fingertrack_core::{Finger, Side};
 use glam::DVec3;
 
@@ -331,7 +331,7 @@ pub fn tilted_forward(geom: &LongFingerGeometry, anatomy: &FingerAnatomy, angles
 /// that the IP hinge is turned against the MCP hinge about the proximal phalanx by `twist_deg`.
 /// The configuration's plane normal is the straight thumb's distal one (the nail side at rest is
 /// the model's), so the twist only shows once the thumb bends.
-pub fn twisted_thumb_forward(geom: &ThumbGeometry, anatomy: &ThumbAnatomy, cfg: &ThumbConfiguration) -> ThumbPose {
+pub fn twisted_thumb_forward(geom: &ThumbGeometry, anatomy: &ThumbAnatomy, cfg: &ThumbAngles) -> ThumbPose {
     let n0 = cfg.plane_normal.normalize();
     let m = (cfg.metacarpal_direction - n0 * n0.dot(cfg.metacarpal_direction)).normalize();
     let t = anatomy.twist_deg.to_radians();

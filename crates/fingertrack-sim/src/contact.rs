@@ -27,8 +27,8 @@ use crate::motion::HandAngles;
 use crate::rng::Rng;
 use crate::routine::{ThumbGoal, ThumbKey, solve_thumb};
 use fingertrack_core::long_finger::LongFingerAngles;
-use fingertrack_core::thumb::ThumbConfiguration;
-use fingertrack_core::{Finger, Rigid};
+use fingertrack_core::thumb::ThumbAngles;
+use fingertrack_core::{Finger, RigidTransform};
 use glam::{DMat3, DVec3};
 use std::f64::consts::TAU;
 
@@ -65,7 +65,7 @@ pub struct ContactMotion {
     /// Largest outer-phalanx pitch of a press (rad).
     pub rock_max: f64,
     /// Room pose of the hand (hand → room) during the pinches.
-    pub pinch_hand_pose: Rigid,
+    pub pinch_hand_pose: RigidTransform,
     base: HandAngles,
     pinches: Vec<Option<Pinch>>,
 }
@@ -88,7 +88,7 @@ impl ContactMotion {
         let across = table_normal.cross(heading);
         let rock_max = rng.range(60.0, 70.0).to_radians();
         let hand_rotation = DMat3::from_rotation_z(rng.range(0.0, TAU));
-        let pinch_hand_pose = Rigid::new(hand_rotation, DVec3::new(0.0, 0.0, 1000.0));
+        let pinch_hand_pose = RigidTransform::new(hand_rotation, DVec3::new(0.0, 0.0, 1000.0));
         let mut motion =
             ContactMotion { duration_s, steps: Vec::new(), table_normal, table_d, press_places: Vec::new(), rock_max, pinch_hand_pose, base, pinches: Vec::new() };
         motion.pinches = hand
@@ -146,7 +146,7 @@ impl ContactMotion {
         (p.tip - p.outer_direction * hand.tip_radius(f), p.outer_palmar)
     }
 
-    fn thumb_centre(hand: &SimHand, rest: &ThumbConfiguration, key: &ThumbKey) -> Option<DVec3> {
+    fn thumb_centre(hand: &SimHand, rest: &ThumbAngles, key: &ThumbKey) -> Option<DVec3> {
         let p = hand.thumb_pose(&key.configuration(rest))?;
         Some(p.tip - p.outer_direction * hand.tip_radius(Finger::Thumb))
     }
@@ -213,7 +213,7 @@ impl ContactMotion {
     }
 
     /// The hand's angles and its pose in the room (hand → room) at `tau` seconds into the phase.
-    pub fn at(&self, hand: &SimHand, tau: f64) -> (HandAngles, Rigid) {
+    pub fn at(&self, hand: &SimHand, tau: f64) -> (HandAngles, RigidTransform) {
         let mut angles = self.base.clone();
         let Some((step, t, d)) = self.step_at(tau) else { return (angles, self.pinch_hand_pose) };
         match step {
@@ -244,7 +244,7 @@ impl ContactMotion {
                 let contact = place + h * (r * theta);
                 let centre_room = contact + n * r;
                 let centre_hand = end - outer * r;
-                (angles, Rigid::new(rotation, centre_room - rotation * centre_hand))
+                (angles, RigidTransform::new(rotation, centre_room - rotation * centre_hand))
             }
             ContactStep::Pinch(finger) => {
                 let (Some(k), Some(rest)) = (hand.long_position(finger), hand.thumb_rest.as_ref()) else { return (angles, self.pinch_hand_pose) };

@@ -1,7 +1,7 @@
 //! Faults of a real tracking system, injected into the tracking frames: lost datagrams, occluded
 //! markers, ghost points, a marker hidden for a while, a missing hand target.
 
-use fingertrack_core::MarkerName;
+use fingertrack_core::MarkerSite;
 
 /// Which faults to inject into the tracking frames (the calibration stays clean). Fractions are
 /// probabilities per frame (per marker for `marker_occlusion`, per hand target for
@@ -33,14 +33,14 @@ pub const GHOST_CENTRE_MM: [f64; 3] = [40.0, 0.0, 0.0];
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Occlusion {
     pub hand: usize,
-    pub marker: MarkerName,
+    pub marker: MarkerSite,
     pub start_s: f64,
     pub duration_s: f64,
 }
 
 impl Occlusion {
     /// Whether the marker is hidden at `t` seconds after the first tracking frame.
-    pub fn hides(&self, hand: usize, marker: MarkerName, t: f64) -> bool {
+    pub fn hides(&self, hand: usize, marker: MarkerSite, t: f64) -> bool {
         self.hand == hand && self.marker == marker && t >= self.start_s && t < self.start_s + self.duration_s
     }
 }
@@ -61,7 +61,7 @@ impl Faults {
             marker_occlusion: 0.03,
             ghost_frames: 0.05,
             ghost_radius_mm: 120.0,
-            occlusions: vec![Occlusion { hand: 0, marker: MarkerName::Middle, start_s: 5.0, duration_s: 0.5 }],
+            occlusions: vec![Occlusion { hand: 0, marker: MarkerSite::Middle, start_s: 5.0, duration_s: 0.5 }],
             target_missing: 0.01,
         }
     }

@@ -9,8 +9,8 @@ use fingertrack_core::thumb::{ThumbPose, forward as thumb_forward};
 pub use fingertrack_core::long_finger::{PHI, fibonacci_lengths};
 use fingertrack_core::long_finger::LongFingerGeometry;
 use fingertrack_core::rigid::rotate_about;
-use fingertrack_core::thumb::{ThumbConfiguration, ThumbGeometry};
-use fingertrack_core::{Finger, MarkerName, Rigid, Side};
+use fingertrack_core::thumb::{ThumbAngles, ThumbGeometry};
+use fingertrack_core::{Finger, MarkerSite, RigidTransform, Side};
 use glam::{DMat3, DVec3};
 
 /// A simulated hand. Everything is in the hand coordinate system of docs/method.md (origin index MCP,
@@ -23,7 +23,7 @@ pub struct SimHand {
     /// Id of the hand target in the `6d` lines.
     pub target_id: u32,
     /// Hand frame → target frame: how the target is strapped on.
-    pub mounting: Rigid,
+    pub mounting: RigidTransform,
     /// The long fingers in interface order, hand coordinates.
     pub long_fingers: Vec<(Finger, LongFingerGeometry)>,
     pub thumb: Option<ThumbGeometry>,
@@ -35,7 +35,7 @@ pub struct SimHand {
     pub spread_deg: [f64; 4],
     /// The straight thumb at rest (mcp = ip = 0): the calibration holds it there during the
     /// long-finger sprawl and circles its metacarpal direction around this one.
-    pub thumb_rest: Option<ThumbConfiguration>,
+    pub thumb_rest: Option<ThumbAngles>,
     /// MCP flexion (degrees) the straight long fingers are held at while the thumb circles (and
     /// the centre of the calibration swing).
     pub calibration_flexion_deg: f64,
@@ -46,11 +46,11 @@ pub struct SimHand {
 
 impl SimHand {
     /// The markers this hand wears, in interface order.
-    pub fn markers(&self) -> Vec<MarkerName> {
+    pub fn markers(&self) -> Vec<MarkerSite> {
         let mut m = Vec::new();
         if self.thumb.is_some() {
-            m.push(MarkerName::ThumbTip);
-            m.push(MarkerName::ThumbNail);
+            m.push(MarkerSite::ThumbTip);
+            m.push(MarkerSite::ThumbNail);
         }
         m.extend(self.long_fingers.iter().map(|(f, _)| f.tip_marker()));
         m.sort();
@@ -138,7 +138,7 @@ impl SimHand {
 
     /// Forward kinematics of the thumb (`None` for a hand without one): core's planar chain
     /// (model hand) or the twisted chain of [`twisted_thumb_forward`].
-    pub fn thumb_pose(&self, cfg: &ThumbConfiguration) -> Option<ThumbPose> {
+    pub fn thumb_pose(&self, cfg: &ThumbAngles) -> Option<ThumbPose> {
         let geom = self.thumb.as_ref()?;
         Some(match &self.anatomy {
             Some(a) => twisted_thumb_forward(geom, &a.thumb, cfg),
@@ -227,12 +227,12 @@ pub fn model_hand(side: Side, scale: f64, tip_offset_mm: f64, thumb_nail_mm: [f6
     // Nail side v = n × a, so n = a × v (orthonormal a, v).
     let n0 = a0.cross(v0).normalize();
     let thumb = ThumbGeometry { cmc, lengths: [link, link, distal], tip_offset: tip_offset_mm, nail: thumb_nail_mm, plane_normal: n0 };
-    let thumb_rest = ThumbConfiguration { plane_normal: n0, metacarpal_direction: a0, mcp: 0.0, ip: 0.0 };
+    let thumb_rest = ThumbAngles { plane_normal: n0, metacarpal_direction: a0, mcp: 0.0, ip: 0.0 };
 
     // Target: over the middle of the metacarpals, above the back of the hand, random rotation.
     let origin = mirror(DVec3::new(-40.0, -27.0, 32.0) * s);
     let rotation = rng.rotation();
-    let mounting = Rigid::new(rotation, -(rotation * origin));
+    let mounting = RigidTransform::new(rotation, -(rotation * origin));
 
     SimHand {
         name: side.name().to_string(),

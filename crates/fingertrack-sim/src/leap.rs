@@ -46,7 +46,7 @@ use fingertrack_core::long_finger::LongFingerGeometry;
 use fingertrack_core::output::{FingerResult, FingerState, FrameResult, HandResult, write_jsonl};
 use fingertrack_core::profile::{FitQuality, HandProfile, LongFingerProfile, Profile, ThumbProfile};
 use fingertrack_core::thumb::ThumbGeometry;
-use fingertrack_core::{Finger, MarkerName, Rigid, Side};
+use fingertrack_core::{Finger, MarkerSite, RigidTransform, Side};
 use fingertrack_dtrack::{Body, Frame, Marker, write_frame};
 use glam::{DMat3, DQuat, DVec3};
 use serde::Deserialize;
@@ -159,12 +159,12 @@ pub fn leap_to_room_vector(v: DVec3) -> DVec3 {
 
 /// The palm frame of a hand (palm → room): origin the palm position, x the direction made
 /// perpendicular to the normal, z = −normal (dorsal), y = z × x.
-pub fn palm_frame(h: &LeapHand) -> Rigid {
+pub fn palm_frame(h: &LeapHand) -> RigidTransform {
     let z = -leap_to_room_vector(h.palm_normal).normalize();
     let d = leap_to_room_vector(h.direction);
     let x = (d - z * z.dot(d)).normalize();
     let y = z.cross(x);
-    Rigid::new(DMat3::from_cols(x, y, z), leap_to_room(h.palm_position))
+    RigidTransform::new(DMat3::from_cols(x, y, z), leap_to_room(h.palm_position))
 }
 
 /// The nominal frame rate of a take (Hz): 1 / the median frame interval.
@@ -228,7 +228,7 @@ pub fn resample_without_gaps(frames: &[LeapFrame], rate_hz: f64) -> Vec<LeapFram
 pub struct MotionOptions {
     pub seed: u64,
     /// The time-division schedule: frame `fr n` lights `slots[(n + slot_phase) mod len]`.
-    pub slots: Vec<Vec<MarkerName>>,
+    pub slots: Vec<Vec<MarkerSite>>,
     pub slot_phase: u64,
     /// Per-axis Gaussian noise of each reported marker position (mm).
     pub marker_noise_mm: f64,
@@ -241,7 +241,7 @@ pub struct MotionOptions {
     /// Thumb nail marker: along the outer phalanx from the IP, above its axis (mm).
     pub thumb_nail_mm: [f64; 2],
     /// The hand target in the palm frame (target → palm).
-    pub mounting: Rigid,
+    pub mounting: RigidTransform,
     /// Frame counter of the first frame.
     pub first_frame: u64,
 }
@@ -252,7 +252,7 @@ impl Default for MotionOptions {
     fn default() -> Self {
         MotionOptions {
             seed: 1,
-            slots: MarkerName::ALL.iter().map(|m| vec![*m]).collect(),
+            slots: MarkerSite::ALL.iter().map(|m| vec![*m]).collect(),
             slot_phase: 0,
             marker_noise_mm: 0.25,
             target_noise_mm: 0.1,
@@ -277,8 +277,8 @@ impl MotionOptions {
 
 /// The default target mounting (target → palm frame): 25 mm dorsal of the palm centre, 10 mm
 /// proximal, turned 15° about the palm's normal.
-pub fn default_mounting() -> Rigid {
-    Rigid::new(DMat3::from_rotation_z(15f64.to_radians()), DVec3::new(-10.0, 0.0, 25.0))
+pub fn default_mounting() -> RigidTransform {
+    RigidTransform::new(DMat3::from_rotation_z(15f64.to_radians()), DVec3::new(-10.0, 0.0, 25.0))
 }
 
 /// A take turned into a session.
@@ -376,7 +376,7 @@ pub fn convert(frames: &[LeapFrame], o: &MotionOptions) -> Result<MotionSession,
             let Some(h) = hand_of(frame, *side) else { continue };
             let palm = palm_frame(h);
             let target = palm.compose(&o.mounting);
-            let hand_pose = target.compose(&profile.frame);
+            let hand_pose = target.compose(&profile.hand_in_target);
             let sk = skeleton_room(h);
             let markers = marker_positions(&sk, profile, &hand_pose, o);
             for m in slot {
@@ -411,8 +411,8 @@ fn skeleton_room(h: &LeapHand) -> [[DVec3; 4]; 5] {
     h.joints.map(|f| f.map(leap_to_room))
 }
 
-/// Every marker's true position (room), in [`MarkerName::ALL`] order.
-fn marker_positions(sk: &[[DVec3; 4]; 5], profile: &HandProfile, hand_pose: &Rigid, o: &MotionOptions) -> [DVec3; 6] {
+/// Every marker's true position (room), in [`MarkerSite::ALL`] order.
+fn marker_positions(sk: &[[DVec3; 4]; 5], profile: &HandProfile, hand_pose: &RigidTransform, o: &MotionOptions) -> [DVec3; 6] {
     let mut m = [DVec3::ZERO; 6];
     for f in Finger::ALL {
         let [_, _, dip, tip] = sk[f.index()];
@@ -421,7 +421,7 @@ fn marker_positions(sk: &[[DVec3; 4]; 5], profile: &HandProfile, hand_pose: &Rig
         if f == Finger::Thumb {
             let n = hand_pose.transform_vector(profile.thumb.map(|t| t.geometry.plane_normal).unwrap_or(DVec3::Z));
             let v = n.cross(a).normalize_or_zero();
-            m[MarkerName::ThumbNail.index()] = dip + a * o.thumb_nail_mm[0] + v * o.thumb_nail_mm[1];
+            m[MarkerSite::ThumbNail.index()] = dip + a * o.thumb_nail_mm[0] + v * o.thumb_nail_mm[1];
         }
     }
     m
@@ -447,7 +447,7 @@ fn thumb_flexion(from: DVec3, to: DVec3, n: DVec3) -> f64 {
     (-n).dot(from.cross(to)).atan2(from.dot(to))
 }
 
-fn truth_hand(sk: &[[DVec3; 4]; 5], profile: &HandProfile, index: usize, hand_pose: &Rigid) -> HandResult {
+fn truth_hand(sk: &[[DVec3; 4]; 5], profile: &HandProfile, index: usize, hand_pose: &RigidTransform) -> HandResult {
     let mut fingers = Vec::with_capacity(5);
     for f in Finger::ALL {
         let joints = sk[f.index()];
@@ -501,7 +501,7 @@ pub fn skeleton_profile(frames: &[LeapFrame], side: Side, target: u32, o: &Motio
     let mean_length = |f: usize, b: usize| palm_joints.iter().map(|s| (s[f][b + 1] - s[f][b]).length()).sum::<f64>() / n as f64;
     // The hand coordinate system: the palm frame's axes at the index MCP (hand → palm).
     let origin = mean(Finger::Index.index(), 0);
-    let hand_in_palm = Rigid::new(DMat3::IDENTITY, origin);
+    let hand_in_palm = RigidTransform::new(DMat3::IDENTITY, origin);
     let to_hand = |p: DVec3| p - origin;
     let sign = if side == Side::Right { 1.0 } else { -1.0 };
     let mut long_fingers = Vec::with_capacity(4);
@@ -552,7 +552,7 @@ pub fn skeleton_profile(frames: &[LeapFrame], side: Side, target: u32, o: &Motio
         name: side.name().to_string(),
         side,
         target,
-        frame: o.mounting.inverse().compose(&hand_in_palm),
+        hand_in_target: o.mounting.inverse().compose(&hand_in_palm),
         coupling,
         long_fingers,
         thumb: Some(thumb),

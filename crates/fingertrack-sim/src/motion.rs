@@ -6,10 +6,10 @@ use crate::hand::SimHand;
 use crate::rng::Rng;
 use crate::signal::{Cycle, Wave, window};
 use fingertrack_core::coupling::{Coupling, CouplingLaw};
-use fingertrack_core::Rigid;
+use fingertrack_core::RigidTransform;
 use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry, coupled_pip};
 use fingertrack_core::rigid::rotate_about;
-use fingertrack_core::thumb::ThumbConfiguration;
+use fingertrack_core::thumb::ThumbAngles;
 use glam::{DMat3, DQuat, DVec3};
 use std::f64::consts::TAU;
 
@@ -18,7 +18,7 @@ use std::f64::consts::TAU;
 pub struct HandAngles {
     /// Parallel to [`SimHand::long_fingers`]; radians.
     pub long: Vec<LongFingerAngles>,
-    pub thumb: Option<ThumbConfiguration>,
+    pub thumb: Option<ThumbAngles>,
 }
 
 /// Which part of the calibration a frame belongs to.
@@ -188,7 +188,7 @@ impl CalibrationMotion {
     }
 
     /// The metacarpal direction and plane normal of the circling thumb, or the bending one.
-    fn thumb_at(&self, rest: &ThumbConfiguration, t: f64) -> ThumbConfiguration {
+    fn thumb_at(&self, rest: &ThumbAngles, t: f64) -> ThumbAngles {
         if self.curl_s > 0.0 && t >= self.curl_start() {
             return *rest;
         }
@@ -199,7 +199,7 @@ impl CalibrationMotion {
             let mcp = 25f64.to_radians() * (1.0 - (TAU * cycles * tau / self.bend_s).cos());
             let ramp = (0.5f64).min(self.bend_s / 4.0);
             let ip = self.bend_ip * window(tau, 0.0, self.bend_s, ramp);
-            return ThumbConfiguration { mcp, ip, ..*rest };
+            return ThumbAngles { mcp, ip, ..*rest };
         }
         let circle_s = self.duration_s - self.sprawl_s;
         let tau = t - self.sprawl_s;
@@ -216,7 +216,7 @@ impl CalibrationMotion {
         let e = n0 * c + v0 * s;
         // Smallest rotation taking a0 toward e by θ: axis a0 × e (unit, since e ⟂ a0).
         let axis = a0.cross(e);
-        ThumbConfiguration {
+        ThumbAngles {
             plane_normal: rotate_about(n0, axis, theta),
             metacarpal_direction: rotate_about(a0, axis, theta),
             mcp: 0.0,
@@ -421,7 +421,7 @@ impl FreeMotion {
                 + a0 * (8f64.to_radians() * self.thumb_swing[2].value(t));
             let cm = 0.5 * g + 0.25 * (1.0 + self.thumb_mcp.value(t));
             let ci = 0.5 * g + 0.25 * (1.0 + self.thumb_ip.value(t));
-            ThumbConfiguration {
+            ThumbAngles {
                 plane_normal: rotate_by(n0, omega),
                 metacarpal_direction: rotate_by(a0, omega),
                 mcp: (50.0 * cm).to_radians(),
@@ -438,7 +438,7 @@ impl FreeMotion {
 /// ~35° in all), 0.08–0.3 Hz. Fixed at the base pose when `moving` is false.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RoomMotion {
-    pub base: Rigid,
+    pub base: RigidTransform,
     pub moving: bool,
     translation: [Wave; 3],
     translation_amplitude: [f64; 3],
@@ -452,7 +452,7 @@ impl RoomMotion {
         let hand_base = DMat3::from_rotation_z(heading);
         // Target → room = (hand → room) ∘ (target → hand).
         let rotation = hand_base * hand.mounting.rotation.transpose();
-        let base = Rigid::new(rotation, DVec3::new(0.0, 0.0, 1000.0));
+        let base = RigidTransform::new(rotation, DVec3::new(0.0, 0.0, 1000.0));
         let mut wave = || Wave::random(rng, 2, 0.08, 0.3);
         RoomMotion {
             base,
@@ -465,7 +465,7 @@ impl RoomMotion {
     }
 
     /// Target → room at time `t`.
-    pub fn target_pose(&self, t: f64) -> Rigid {
+    pub fn target_pose(&self, t: f64) -> RigidTransform {
         if !self.moving {
             return self.base;
         }
@@ -476,7 +476,7 @@ impl RoomMotion {
         );
         let omega = DVec3::new(self.rotation[0].value(t), self.rotation[1].value(t), self.rotation[2].value(t)) * self.rotation_amplitude;
         let wander = DMat3::from_quat(DQuat::from_scaled_axis(omega));
-        Rigid::new(wander * self.base.rotation, self.base.translation + d)
+        RigidTransform::new(wander * self.base.rotation, self.base.translation + d)
     }
 }
 
@@ -522,7 +522,7 @@ impl PairMotion {
 
     /// Hand → room of both hands at `t`, given each hand's markers and its markers plus joints
     /// (hand coordinates).
-    pub fn hand_poses(&self, t: f64, markers: [&[DVec3]; 2], points: [&[DVec3]; 2]) -> [Rigid; 2] {
+    pub fn hand_poses(&self, t: f64, markers: [&[DVec3]; 2], points: [&[DVec3]; 2]) -> [RigidTransform; 2] {
         let base = DMat3::from_rotation_z(self.heading);
         let c = DVec3::new(0.0, 0.0, 1000.0)
             + base * DVec3::new(
@@ -566,7 +566,7 @@ impl PairMotion {
                 hi = mid;
             }
         }
-        [Rigid::new(r[0], c - y * (0.5 * hi)), Rigid::new(r[1], c + y * (0.5 * hi))]
+        [RigidTransform::new(r[0], c - y * (0.5 * hi)), RigidTransform::new(r[1], c + y * (0.5 * hi))]
     }
 }
 

@@ -9,7 +9,7 @@ use crate::motion::{FreeMotion, HandAngles, MAX_PIP_DEG, coupled_pip_fast, max_d
 use crate::rng::Rng;
 use crate::signal::smoothstep;
 use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry};
-use fingertrack_core::thumb::ThumbConfiguration;
+use fingertrack_core::thumb::ThumbAngles;
 use fingertrack_core::Finger;
 use glam::DVec3;
 
@@ -144,8 +144,8 @@ pub struct ThumbKey {
 }
 
 impl ThumbKey {
-    pub fn configuration(&self, rest: &ThumbConfiguration) -> ThumbConfiguration {
-        ThumbConfiguration {
+    pub fn configuration(&self, rest: &ThumbAngles) -> ThumbAngles {
+        ThumbAngles {
             plane_normal: rotate_by(rest.plane_normal, self.omega),
             metacarpal_direction: rotate_by(rest.metacarpal_direction, self.omega),
             mcp: self.mcp,
@@ -217,7 +217,7 @@ pub fn blend_angles(hand: &SimHand, a: &HandAngles, b: &HandAngles, w: f64) -> H
             let m = x.metacarpal_direction.lerp(y.metacarpal_direction, w).normalize();
             let n = x.plane_normal.lerp(y.plane_normal, w);
             let n = (n - m * m.dot(n)).normalize();
-            Some(ThumbConfiguration { plane_normal: n, metacarpal_direction: m, mcp: lerp(x.mcp, y.mcp, w), ip: lerp(x.ip, y.ip, w) })
+            Some(ThumbAngles { plane_normal: n, metacarpal_direction: m, mcp: lerp(x.mcp, y.mcp, w), ip: lerp(x.ip, y.ip, w) })
         }
         (x, _) => *x,
     };
@@ -425,7 +425,7 @@ pub struct ThumbGoal {
 ///
 /// The thumb is the hand's own (its kinematics: [`SimHand::thumb_pose`]); a hand without a thumb
 /// gets the rest key back, at an infinite distance.
-pub fn solve_thumb(hand: &SimHand, rest: &ThumbConfiguration, goal: &ThumbGoal) -> (ThumbKey, f64) {
+pub fn solve_thumb(hand: &SimHand, rest: &ThumbAngles, goal: &ThumbGoal) -> (ThumbKey, f64) {
     if hand.thumb.is_none() {
         return (ThumbKey::default(), f64::INFINITY);
     }
@@ -514,12 +514,12 @@ pub fn solve_thumb(hand: &SimHand, rest: &ThumbConfiguration, goal: &ThumbGoal) 
 const THUMB_RESIDUALS: usize = 13;
 
 /// The thumb pose of a hand known to have a thumb.
-fn thumb_of(hand: &SimHand, cfg: &ThumbConfiguration) -> fingertrack_core::thumb::ThumbPose {
+fn thumb_of(hand: &SimHand, cfg: &ThumbAngles) -> fingertrack_core::thumb::ThumbPose {
     hand.thumb_pose(cfg).unwrap_or_default()
 }
 
 /// The weighted residuals of [`solve_thumb`] for one configuration.
-fn thumb_residual(hand: &SimHand, rest: &ThumbConfiguration, goal: &ThumbGoal, k: &ThumbKey) -> [f64; THUMB_RESIDUALS] {
+fn thumb_residual(hand: &SimHand, rest: &ThumbAngles, goal: &ThumbGoal, k: &ThumbKey) -> [f64; THUMB_RESIDUALS] {
     let p = thumb_of(hand, &k.configuration(rest));
     let e = p.tip - goal.tip;
     let v = (p.nail_direction - goal.nail_side) * ORIENTATION_WEIGHT_MM;
@@ -767,16 +767,16 @@ impl MixedMotion {
     }
 }
 
-/// Where a hand's markers are (hand coordinates) in a configuration, in `MarkerName::ALL`
+/// Where a hand's markers are (hand coordinates) in a configuration, in `MarkerSite::ALL`
 /// order (`None` for a marker the hand does not wear), and its joints (CMC, MCP, IP, tip of the
 /// thumb; MCP, PIP, DIP, tip of each long finger).
 pub fn hand_points(hand: &SimHand, angles: &HandAngles) -> ([Option<DVec3>; 6], Vec<DVec3>) {
-    use fingertrack_core::MarkerName;
+    use fingertrack_core::MarkerSite;
     let mut markers = [None; 6];
     let mut joints = Vec::with_capacity(20);
     if let Some(p) = angles.thumb.as_ref().and_then(|cfg| hand.thumb_pose(cfg)) {
-        markers[MarkerName::ThumbTip.index()] = Some(p.tip_marker);
-        markers[MarkerName::ThumbNail.index()] = Some(p.nail_marker);
+        markers[MarkerSite::ThumbTip.index()] = Some(p.tip_marker);
+        markers[MarkerSite::ThumbNail.index()] = Some(p.nail_marker);
         joints.extend([p.cmc, p.mcp, p.ip, p.tip]);
     }
     for (k, ((finger, _), a)) in hand.long_fingers.iter().zip(&angles.long).enumerate() {

@@ -8,9 +8,9 @@ use crate::hand::SimHand;
 use crate::motion::{CalibrationMotion, CalibrationPhase, HandAngles, PairMotion, RoomMotion};
 use crate::rng::Rng;
 use crate::routine::{Motion, Routine, hand_points};
-use fingertrack_core::Rigid;
+use fingertrack_core::RigidTransform;
 use fingertrack_core::output::{FingerResult, FingerState, FrameResult, HandResult, write_jsonl};
-use fingertrack_core::{Finger, MarkerName, Side};
+use fingertrack_core::{Finger, MarkerSite, Side};
 use fingertrack_dtrack::{Body, Frame, Marker, write_frame};
 use glam::{DMat3, DQuat, DVec3};
 use std::fmt::Write as _;
@@ -54,7 +54,7 @@ pub struct Scenario {
     pub tip_offset_mm: f64,
     pub thumb_nail_mm: [f64; 2],
     /// The time-division schedule: frame `fr n` lights `slots[(n + slot_phase) mod len]`.
-    pub slots: Vec<Vec<MarkerName>>,
+    pub slots: Vec<Vec<MarkerSite>>,
     pub slot_phase: u64,
     /// Frame counter of the first calibration datagram.
     pub first_frame: u64,
@@ -89,7 +89,7 @@ impl Default for Scenario {
             target_noise_deg: 0.03,
             tip_offset_mm: 6.0,
             thumb_nail_mm: [10.0, 7.0],
-            slots: MarkerName::ALL.iter().map(|m| vec![*m]).collect(),
+            slots: MarkerSite::ALL.iter().map(|m| vec![*m]).collect(),
             slot_phase: 0,
             first_frame: 1000,
             room_motion: true,
@@ -181,7 +181,7 @@ impl Scenario {
 
     /// Passive markers: one slot holding every marker, all visible in every frame.
     pub fn passive(mut self) -> Self {
-        self.slots = vec![MarkerName::ALL.to_vec()];
+        self.slots = vec![MarkerSite::ALL.to_vec()];
         self
     }
 
@@ -249,7 +249,7 @@ pub(crate) fn device_hand_toml_for(
     fingers: &[Finger],
     tip_offset_mm: f64,
     thumb_nail_mm: [f64; 2],
-    schedule: &[Vec<MarkerName>],
+    schedule: &[Vec<MarkerSite>],
     slot_phase: u64,
 ) {
     let list = |names: &mut dyn Iterator<Item = &'static str>| names.map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", ");
@@ -270,13 +270,13 @@ pub(crate) fn device_hand_toml_for(
 /// finger.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum PointLabel {
-    Marker { hand: usize, name: MarkerName },
+    Marker { hand: usize, name: MarkerSite },
     Ghost,
 }
 
 impl PointLabel {
     /// The marker name, if this is a marker.
-    pub fn marker(self) -> Option<MarkerName> {
+    pub fn marker(self) -> Option<MarkerSite> {
         match self {
             PointLabel::Marker { name, .. } => Some(name),
             PointLabel::Ghost => None,
@@ -307,7 +307,7 @@ pub struct HandCalibration {
     /// Per frame, the calibration phase it belongs to.
     pub phases: Vec<CalibrationPhase>,
     /// Per frame, the true target pose (target → room) before noise.
-    pub target_truth: Vec<Rigid>,
+    pub target_truth: Vec<RigidTransform>,
     /// The contact phase's motion (table, steps and their times), when the scenario has one.
     pub contact: Option<ContactMotion>,
 }
@@ -344,7 +344,7 @@ pub struct Simulation {
     /// The first hand's true target pose (target → room) before noise, per calibration frame of
     /// the first hand and then per tracking frame. Another hand's target pose in a tracking frame
     /// is its truth `hand_pose ∘ mounting⁻¹`.
-    pub target_truth: Vec<Rigid>,
+    pub target_truth: Vec<RigidTransform>,
     /// Every hand's calibration recording, in device order (`calibrations[0]` holds the same
     /// frames as the `calibration*` fields). The calibrations are recorded one after the other,
     /// before the tracking.
@@ -528,7 +528,7 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
         let t = t_track + i as f64 / s.rate_hz;
         let t_rel = t - t_track;
         let angles: Vec<HandAngles> = hands.iter().zip(&motions).map(|(h, m)| m.angles(h, t_rel * s.speed)).collect();
-        let targets: Vec<Rigid> = match &placement {
+        let targets: Vec<RigidTransform> = match &placement {
             Placement::Single(room) => vec![room.target_pose(t)],
             Placement::Pair(pair) => {
                 let pts: Vec<(Vec<DVec3>, Vec<DVec3>)> = hands
@@ -550,7 +550,7 @@ fn run(s: &Scenario, hands: Vec<SimHand>) -> Simulation {
         let (mut frame, mut labels, truth) = composer.compose(fr, t, observations);
         fr += 1;
         if let Some(inj) = injector.as_mut() {
-            let poses: Vec<Rigid> = truth.hands.iter().map(|h| h.hand_pose).collect();
+            let poses: Vec<RigidTransform> = truth.hands.iter().map(|h| h.hand_pose).collect();
             if !inj.apply(t_rel, &mut frame, &mut labels, &poses) {
                 continue;
             }
@@ -575,7 +575,7 @@ struct Observation {
 struct HandEmitter<'a> {
     index: usize,
     hand: &'a SimHand,
-    worn: Vec<MarkerName>,
+    worn: Vec<MarkerSite>,
     noise: Rng,
 }
 
@@ -589,15 +589,15 @@ impl HandEmitter<'_> {
     /// The hand's target body and truth; its lit markers (noisy, room coordinates) are appended
     /// to `lit`.
     /// `dip_held`: the long finger whose DIP is held by the other hand (its DIP is the motion's).
-    fn observe(&mut self, s: &Scenario, fr: u64, target: &Rigid, angles: &HandAngles, dip_held: Option<usize>, lit: &mut Vec<(PointLabel, DVec3)>) -> Observation {
+    fn observe(&mut self, s: &Scenario, fr: u64, target: &RigidTransform, angles: &HandAngles, dip_held: Option<usize>, lit: &mut Vec<(PointLabel, DVec3)>) -> Observation {
         let hand = self.hand;
         let hand_pose = target.compose(&hand.mounting);
         let mut markers_hand: [Option<DVec3>; 6] = [None; 6];
         let mut fingers: Vec<FingerResult> = Vec::with_capacity(5);
 
         if let (Some(geom), Some(p)) = (hand.thumb.as_ref(), angles.thumb.as_ref().and_then(|cfg| hand.thumb_pose(cfg))) {
-            markers_hand[MarkerName::ThumbTip.index()] = Some(p.tip_marker);
-            markers_hand[MarkerName::ThumbNail.index()] = Some(p.nail_marker);
+            markers_hand[MarkerSite::ThumbTip.index()] = Some(p.tip_marker);
+            markers_hand[MarkerSite::ThumbNail.index()] = Some(p.nail_marker);
             let palmar = -p.nail_direction;
             fingers.push(FingerResult {
                 finger: Finger::Thumb,
@@ -705,7 +705,7 @@ impl FaultInjector {
     }
 
     /// Returns false when the datagram is lost (nothing of it is kept).
-    fn apply(&mut self, t_rel: f64, frame: &mut Frame, labels: &mut Vec<PointLabel>, hand_poses: &[Rigid]) -> bool {
+    fn apply(&mut self, t_rel: f64, frame: &mut Frame, labels: &mut Vec<PointLabel>, hand_poses: &[RigidTransform]) -> bool {
         let f = &self.faults;
         let lost = self.loss.uniform() < f.datagram_loss;
         let missing: Vec<bool> = hand_poses.iter().map(|_| self.target.uniform() < f.target_missing).collect();

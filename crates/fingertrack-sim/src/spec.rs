@@ -36,7 +36,7 @@ use crate::anatomy::HandKind;
 use crate::faults::Faults;
 use crate::routine::Routine;
 use crate::simulate::Scenario;
-use fingertrack_core::{MarkerName, Side};
+use fingertrack_core::{MarkerSite, Side};
 use serde::Deserialize;
 
 /// A bad key or value: which key, and what is wrong.
@@ -78,9 +78,9 @@ pub enum SlotsSpec {
 
 impl SlotsSpec {
     /// The schedule, or a message naming what is wrong.
-    pub fn schedule(&self) -> Result<Vec<Vec<MarkerName>>, String> {
+    pub fn schedule(&self) -> Result<Vec<Vec<MarkerSite>>, String> {
         let lists: Vec<Vec<String>> = match self {
-            SlotsSpec::Text(t) if t.trim() == "passive" => return Ok(vec![MarkerName::ALL.to_vec()]),
+            SlotsSpec::Text(t) if t.trim() == "passive" => return Ok(vec![MarkerSite::ALL.to_vec()]),
             SlotsSpec::Text(t) => t.split(';').map(|slot| slot.split(',').map(|n| n.trim().to_string()).filter(|n| !n.is_empty()).collect()).collect(),
             SlotsSpec::Lists(l) => l.clone(),
         };
@@ -91,8 +91,8 @@ impl SlotsSpec {
             }
             let mut v = Vec::with_capacity(slot.len());
             for name in slot {
-                let m = MarkerName::from_name(name).ok_or_else(|| {
-                    format!("unknown marker {name:?} (expected {})", MarkerName::ALL.map(|m| m.name()).join(", "))
+                let m = MarkerSite::from_name(name).ok_or_else(|| {
+                    format!("unknown marker {name:?} (expected {})", MarkerSite::ALL.map(|m| m.name()).join(", "))
                 })?;
                 if slots.iter().flatten().chain(&v).any(|x| *x == m) {
                     return Err(format!("marker {name:?} is in the schedule twice"));
@@ -316,7 +316,7 @@ mod tests {
         assert!(matches!(s.hand, HandKind::Realistic(_)));
         assert_eq!(s.thumb_nail_mm, [9.0, 6.5]);
         assert_eq!(s.slots.len(), 2);
-        assert_eq!(s.slots[0], vec![MarkerName::ThumbTip, MarkerName::Index]);
+        assert_eq!(s.slots[0], vec![MarkerSite::ThumbTip, MarkerSite::Index]);
         // The preset, then the rate that overrides it.
         assert_eq!(s.faults.datagram_loss, 0.1);
         assert_eq!(s.faults.marker_occlusion, Faults::adverse().marker_occlusion);

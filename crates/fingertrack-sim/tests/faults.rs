@@ -2,7 +2,7 @@
 //! touching the motion, the noise, the order or the ids of what remains (checked against the same
 //! seed without faults).
 
-use fingertrack_core::MarkerName;
+use fingertrack_core::MarkerSite;
 use fingertrack_dtrack::Frame;
 use fingertrack_sim::simulate::GHOST_ID_BASE;
 use fingertrack_sim::{Faults, Occlusion, PointLabel, Routine, Scenario, Simulation, simulate, simulate_pair};
@@ -65,7 +65,7 @@ fn adverse_faults_have_their_rates_and_leave_everything_else_alone() {
         }
         let t = truth.ts.unwrap() - clean.truth[0].ts.unwrap();
         let middle_hidden = (5.0..5.5).contains(&t);
-        let has_middle = labels.contains(&PointLabel::Marker { hand: 0, name: MarkerName::Middle });
+        let has_middle = labels.contains(&PointLabel::Marker { hand: 0, name: MarkerSite::Middle });
         if middle_hidden {
             assert!(!has_middle, "the middle tip is hidden at {t} s");
             hidden += 1;
@@ -141,7 +141,7 @@ fn one_fault_never_moves_another() {
 
 #[test]
 fn an_occlusion_hides_one_marker_of_one_hand_for_its_interval() {
-    let faults = Faults { occlusions: vec![Occlusion { hand: 1, marker: MarkerName::Index, start_s: 1.0, duration_s: 0.25 }], ..Faults::default() };
+    let faults = Faults { occlusions: vec![Occlusion { hand: 1, marker: MarkerSite::Index, start_s: 1.0, duration_s: 0.25 }], ..Faults::default() };
     let s = Scenario { seed: 3, calibration_s: 1.0, tracking_s: 2.0, faults, ..Scenario::default().passive() };
     let sim = simulate_pair(&s);
     let t0 = sim.tracking[0].ts.unwrap();
@@ -149,8 +149,8 @@ fn an_occlusion_hides_one_marker_of_one_hand_for_its_interval() {
     for (f, l) in sim.tracking.iter().zip(&sim.tracking_labels) {
         let t = f.ts.unwrap() - t0;
         assert_eq!(l.len(), 12 - usize::from((1.0..1.25).contains(&t)), "at {t} s");
-        assert!(l.contains(&PointLabel::Marker { hand: 0, name: MarkerName::Index }));
-        if !l.contains(&PointLabel::Marker { hand: 1, name: MarkerName::Index }) {
+        assert!(l.contains(&PointLabel::Marker { hand: 0, name: MarkerSite::Index }));
+        if !l.contains(&PointLabel::Marker { hand: 1, name: MarkerSite::Index }) {
             assert!((1.0 - 1e-9..1.25).contains(&t));
             hidden += 1;
         }

@@ -5,7 +5,7 @@
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
-use fingertrack_core::{Finger, MarkerName, Rigid, Side};
+use fingertrack_core::{Finger, MarkerSite, RigidTransform, Side};
 use fingertrack_sim::PointLabel;
 use fingertrack_sim::leap::{MotionOptions, convert, nominal_rate_hz, read_take, resample_without_gaps, write_motion_files};
 use glam::{DMat3, DVec3};
@@ -20,8 +20,8 @@ fn take_text(name: &str) -> String {
     std::fs::read_to_string(take_path(name)).unwrap()
 }
 
-fn passive() -> Vec<Vec<MarkerName>> {
-    vec![MarkerName::ALL.to_vec()]
+fn passive() -> Vec<Vec<MarkerSite>> {
+    vec![MarkerSite::ALL.to_vec()]
 }
 
 fn v3(v: &Value) -> DVec3 {
@@ -35,7 +35,7 @@ fn room(v: &Value) -> DVec3 {
     DVec3::new(p.x, -p.z, p.y + 1000.0)
 }
 
-fn marker_of(frame: &fingertrack_dtrack::Frame, labels: &[PointLabel], hand: usize, name: MarkerName) -> DVec3 {
+fn marker_of(frame: &fingertrack_dtrack::Frame, labels: &[PointLabel], hand: usize, name: MarkerSite) -> DVec3 {
     let k = labels.iter().position(|l| *l == PointLabel::Marker { hand, name }).unwrap_or_else(|| panic!("{name:?} of hand {hand} not lit"));
     DVec3::from_array(frame.markers[k].position)
 }
@@ -98,14 +98,14 @@ fn a_frame_becomes_the_target_pose_and_marker_positions_computed_by_hand() {
     let j = &hand["fingers"]["thumb"];
     let (ip, tip) = (room(&j["dip"]), room(&j["tip"]));
     let a = (tip - ip).normalize();
-    let nail = marker_of(frame, labels, 0, MarkerName::ThumbNail) - ip;
+    let nail = marker_of(frame, labels, 0, MarkerSite::ThumbNail) - ip;
     assert!((nail.dot(a) - 10.0).abs() < 1e-9, "along {}", nail.dot(a));
     assert!(((nail - a * nail.dot(a)).length() - 7.0).abs() < 1e-9, "above {}", (nail - a * nail.dot(a)).length());
 
     // The profile places the hand frame at the mean index MCP of the palm frame: in this frame,
     // target ∘ profile frame must put the index MCP within the skeleton's scatter of its mean.
     let hp = &s.profile.hands[0];
-    let hand_pose = Rigid::new(expected_rotation, expected_position).compose(&hp.frame);
+    let hand_pose = RigidTransform::new(expected_rotation, expected_position).compose(&hp.hand_in_target);
     let index_mcp = room(&hand["fingers"]["index"]["mcp"]);
     assert!(hand_pose.translation.distance(index_mcp) < 0.5, "{}", hand_pose.translation.distance(index_mcp));
     // Its bone lengths are the skeleton's (fixed per person in Leap's model).
@@ -170,7 +170,7 @@ fn the_schedule_lights_the_slot_of_the_frame_counter() {
             assert!(slot.contains(&l.marker().unwrap()));
         }
     }
-    let pairs = vec![vec![MarkerName::ThumbTip, MarkerName::ThumbNail], vec![MarkerName::Index, MarkerName::Middle], vec![MarkerName::Ring, MarkerName::Little]];
+    let pairs = vec![vec![MarkerSite::ThumbTip, MarkerSite::ThumbNail], vec![MarkerSite::Index, MarkerSite::Middle], vec![MarkerSite::Ring, MarkerSite::Little]];
     let s = convert(&frames, &MotionOptions { slots: pairs.clone(), slot_phase: 1, ..MotionOptions::default() }).unwrap();
     for (f, labels) in s.tracking.iter().zip(&s.labels) {
         let slot = &pairs[((f.number + 1) % 3) as usize];
@@ -205,7 +205,7 @@ fn two_hand_takes_give_both_hands() {
             let tip = room(&h["fingers"]["index"]["tip"]);
             assert!((th.fingers[1].joints[3] - tip).length() < 1e-9);
             let dip = room(&h["fingers"]["index"]["dip"]);
-            let marker = marker_of(f, &s.labels[k], index as usize, MarkerName::Index);
+            let marker = marker_of(f, &s.labels[k], index as usize, MarkerSite::Index);
             assert!((marker - (tip + (tip - dip).normalize() * 6.0)).length() < 1e-9);
         }
         both += usize::from(hands.len() == 2);
@@ -226,7 +226,7 @@ fn the_session_files_read_back() {
     let profile = Profile::from_toml_str(&profile_text).unwrap();
     assert_eq!(profile.hands.len(), 2);
     for (a, b) in profile.hands.iter().zip(&s.profile.hands) {
-        assert!((a.frame.translation - b.frame.translation).length() < 1e-3);
+        assert!((a.hand_in_target.translation - b.hand_in_target.translation).length() < 1e-3);
         assert!((a.long_fingers[0].geometry.lengths[0] - b.long_fingers[0].geometry.lengths[0]).abs() < 1e-3);
     }
     DeviceConfig::from_toml_str(&std::fs::read_to_string(dir.join("device.toml")).unwrap()).unwrap();

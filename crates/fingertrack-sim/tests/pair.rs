@@ -1,10 +1,10 @@
 //! Two hands in one stream: calibrated one at a time, then tracked together side by side, close
 //! at times but never touching, every marker labelled with the hand whose truth it matches.
 
-use fingertrack_core::MarkerName;
+use fingertrack_core::MarkerSite;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::output::FrameResult;
-use fingertrack_core::{Rigid, Side};
+use fingertrack_core::{RigidTransform, Side};
 use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
 use fingertrack_sim::{PointLabel, Routine, Scenario, Simulation, simulate, simulate_pair, write_files};
 use glam::DVec3;
@@ -25,13 +25,13 @@ fn pos(frame: &Frame, k: usize) -> DVec3 {
 
 /// Where the truth puts a marker of a hand (room): the tip marker ahead of the tip along the outer
 /// phalanx, the nail marker above the thumb's outer axis (scenario defaults 6 mm, [10, 7] mm).
-fn expected(truth: &FrameResult, hand: usize, name: MarkerName) -> DVec3 {
+fn expected(truth: &FrameResult, hand: usize, name: MarkerSite) -> DVec3 {
     let h = &truth.hands[hand];
     let f = h.fingers.iter().find(|f| f.finger == name.finger()).unwrap();
     let r = h.hand_pose.rotation;
     let outer = r * f.outer_frame.x_axis;
     match name {
-        MarkerName::ThumbNail => f.joints[2] + outer * 10.0 - r * f.outer_frame.z_axis * 7.0,
+        MarkerSite::ThumbNail => f.joints[2] + outer * 10.0 - r * f.outer_frame.z_axis * 7.0,
         _ => f.joints[3] + outer * 6.0,
     }
 }
@@ -75,15 +75,15 @@ fn each_hand_is_calibrated_alone_then_both_are_tracked_together() {
         assert_eq!(f.bodies.iter().map(|b| b.id).collect::<Vec<_>>(), [0, 1]);
         assert_eq!(l.len(), 12);
         for hand in 0..2 {
-            let mut names: Vec<MarkerName> = l.iter().filter(|x| x.hand() == Some(hand)).map(|x| x.marker().unwrap()).collect();
+            let mut names: Vec<MarkerSite> = l.iter().filter(|x| x.hand() == Some(hand)).map(|x| x.marker().unwrap()).collect();
             names.sort();
-            assert_eq!(names, MarkerName::ALL);
+            assert_eq!(names, MarkerSite::ALL);
         }
         first_hands[l[0].hand().unwrap()] += 1;
         assert_eq!(t.hands.iter().map(|h| (h.id, h.side)).collect::<Vec<_>>(), [(0, Side::Right), (1, Side::Left)]);
         // The reported bodies are the truth's targets (noiseless).
         for (b, (h, hand)) in f.bodies.iter().zip(t.hands.iter().zip(&sim.hands)) {
-            let target = Rigid::from_dtrack(b.position, b.rotation);
+            let target = RigidTransform::from_dtrack(b.position, b.rotation);
             assert!((target.compose(&hand.mounting).translation - h.hand_pose.translation).length() < 1e-3);
         }
     }

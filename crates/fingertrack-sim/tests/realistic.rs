@@ -7,7 +7,7 @@ use fingertrack_core::calibrate::calibrate;
 use fingertrack_core::coupling::Coupling;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::long_finger::{LongFingerAngles, coupled_pip};
-use fingertrack_core::thumb::ThumbConfiguration;
+use fingertrack_core::thumb::ThumbAngles;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
 use fingertrack_core::{Finger, Side};
 use fingertrack_sim::anatomy::{LONG_BONES_MM, LONG_SOFT_TIP_MM, THUMB_BONES_MM, THUMB_SOFT_TIP_MM, tilted_forward, twisted_thumb_forward};
@@ -199,7 +199,7 @@ fn the_thumb_is_twisted_and_its_links_differ() {
     assert!((4.0..=20.0).contains(&twist), "twist {twist}");
     assert!((geom.lengths[0] - geom.lengths[1]).abs() > 1.0, "{:?}", geom.lengths);
     let ip: f64 = 50.0;
-    let cfg = ThumbConfiguration { mcp: 30f64.to_radians(), ip: ip.to_radians(), ..rest };
+    let cfg = ThumbAngles { mcp: 30f64.to_radians(), ip: ip.to_radians(), ..rest };
     let p = hand.thumb_pose(&cfg).unwrap();
     // CMC, MCP and IP span the MCP's plane; the tip leaves it by distal · sin(IP) · sin(twist).
     let n = plane_normal(p.cmc, p.mcp, p.ip);
@@ -263,14 +263,14 @@ fn core_calibrates_and_tracks_realistic_hands() {
         let (mut worst_mcp, mut worst_r): (f64, f64) = (0.0, 0.0);
         for (finger, truth) in &sim.hand.long_fingers {
             let got = profile.long_finger(*finger).unwrap();
-            let e_mcp = (profile.frame.transform_point(got.geometry.mcp) - sim.hand.mounting.transform_point(truth.mcp)).length();
+            let e_mcp = (profile.hand_in_target.transform_point(got.geometry.mcp) - sim.hand.mounting.transform_point(truth.mcp)).length();
             let e_r = (got.geometry.straight_distance() - truth.straight_distance()).abs();
             worst_mcp = worst_mcp.max(e_mcp);
             worst_r = worst_r.max(e_r);
         }
         let thumb = profile.thumb.unwrap();
         let true_thumb = sim.hand.thumb.unwrap();
-        let e_cmc = (profile.frame.transform_point(thumb.geometry.cmc) - sim.hand.mounting.transform_point(true_thumb.cmc)).length();
+        let e_cmc = (profile.hand_in_target.transform_point(thumb.geometry.cmc) - sim.hand.mounting.transform_point(true_thumb.cmc)).length();
         let links = thumb.geometry.lengths;
         assert!(worst_mcp < 3.0 && worst_r < 1.5, "seed {seed}: MCP {worst_mcp:.2} mm, R {worst_r:.2} mm");
 

@@ -3,7 +3,7 @@
 //! the mix goes through all of them smoothly, every joint within its range and the coupling kept.
 
 use fingertrack_core::output::{FingerResult, FrameResult};
-use fingertrack_core::{CouplingLaw, Finger, MarkerName, Side};
+use fingertrack_core::{CouplingLaw, Finger, MarkerSite, Side};
 use fingertrack_dtrack::Frame;
 use fingertrack_sim::routine::{MIXED_SEGMENT_S, Motion};
 use fingertrack_sim::{PointLabel, Routine, Scenario, Simulation, simulate};
@@ -20,13 +20,13 @@ fn motion(s: &Simulation, seed: u64, routine: Routine) -> Motion {
     Motion::new(routine, &s.hand, seed, 0)
 }
 
-fn marker(frame: &Frame, labels: &[PointLabel], name: MarkerName) -> DVec3 {
+fn marker(frame: &Frame, labels: &[PointLabel], name: MarkerSite) -> DVec3 {
     let i = labels.iter().position(|l| *l == PointLabel::Marker { hand: 0, name }).expect("passive: every marker in every frame");
     DVec3::from_array(frame.markers[i].position)
 }
 
 /// A marker in hand coordinates (through the truth's hand pose).
-fn marker_in_hand(s: &Simulation, k: usize, name: MarkerName) -> DVec3 {
+fn marker_in_hand(s: &Simulation, k: usize, name: MarkerSite) -> DVec3 {
     s.truth[k].hands[0].hand_pose.inverse_transform_point(marker(&s.tracking[k], &s.tracking_labels[k], name))
 }
 
@@ -83,7 +83,7 @@ fn pinches_bring_the_thumb_pad_onto_the_index_and_middle_pads() {
             let (thumb, other) = (finger(&s.truth[k], Finger::Thumb), finger(&s.truth[k], partner));
             let ends = (thumb.joints[3] - other.joints[3]).length();
             assert!((15.0..=20.0).contains(&ends), "seed {seed} pinch {rep} with {partner}: finger ends {ends} mm apart");
-            let markers = (marker_in_hand(&s, k, MarkerName::ThumbTip) - marker_in_hand(&s, k, partner.tip_marker())).length();
+            let markers = (marker_in_hand(&s, k, MarkerSite::ThumbTip) - marker_in_hand(&s, k, partner.tip_marker())).length();
             assert!((15.0..=25.0).contains(&markers), "seed {seed} pinch {rep} with {partner}: markers {markers} mm apart");
             // The thumb end lies on the palmar side of the partner's end.
             let r = s.truth[k].hands[0].hand_pose.rotation;
@@ -94,8 +94,8 @@ fn pinches_bring_the_thumb_pad_onto_the_index_and_middle_pads() {
         assert!(partners.contains(&Finger::Index) && partners.contains(&Finger::Middle));
         // On the way the thumb markers never come closer than ~15 mm to the index or middle marker.
         for k in 0..s.tracking.len() {
-            for a in [MarkerName::ThumbTip, MarkerName::ThumbNail] {
-                for b in [MarkerName::Index, MarkerName::Middle] {
+            for a in [MarkerSite::ThumbTip, MarkerSite::ThumbNail] {
+                for b in [MarkerSite::Index, MarkerSite::Middle] {
                     let d = (marker_in_hand(&s, k, a) - marker_in_hand(&s, k, b)).length();
                     assert!(d > 14.0, "seed {seed} frame {k}: {a:?}–{b:?} {d} mm");
                 }
@@ -147,13 +147,13 @@ fn crossing_swaps_index_and_middle_along_the_hand() {
             if crossed >= s.truth.len() {
                 break;
             }
-            let (i0, m0) = (marker_in_hand(&s, open, MarkerName::Index), marker_in_hand(&s, open, MarkerName::Middle));
+            let (i0, m0) = (marker_in_hand(&s, open, MarkerSite::Index), marker_in_hand(&s, open, MarkerSite::Middle));
             assert!(thumbward(i0) > thumbward(m0) + 10.0, "seed {seed} rep {rep}: not apart before crossing");
-            let (i1, m1) = (marker_in_hand(&s, crossed, MarkerName::Index), marker_in_hand(&s, crossed, MarkerName::Middle));
+            let (i1, m1) = (marker_in_hand(&s, crossed, MarkerSite::Index), marker_in_hand(&s, crossed, MarkerSite::Middle));
             assert!(thumbward(i1) < thumbward(m1) - 10.0, "seed {seed} rep {rep}: index {} middle {} not swapped", thumbward(i1), thumbward(m1));
             // The closest approach on the way in.
             let closest = (open..=crossed)
-                .map(|k| (marker_in_hand(&s, k, MarkerName::Index) - marker_in_hand(&s, k, MarkerName::Middle)).length())
+                .map(|k| (marker_in_hand(&s, k, MarkerSite::Index) - marker_in_hand(&s, k, MarkerSite::Middle)).length())
                 .fold(f64::MAX, f64::min);
             assert!((10.0..=15.0).contains(&closest), "seed {seed} rep {rep}: closest {closest} mm (start {start})");
             crossings += 1;
@@ -183,10 +183,10 @@ fn mixed_goes_through_every_routine_smoothly() {
     let fist = seg(2).any(|k| s.hand.long_fingers.iter().all(|(f, g)| (finger(&s.truth[k], *f).tip_hand - g.mcp).dot(g.neutral) < 0.0));
     assert!(fist);
     // Crossing segment: the index marker ends on the far side of the middle's.
-    let swapped = seg(3).any(|k| marker_in_hand(&s, k, MarkerName::Index).y < marker_in_hand(&s, k, MarkerName::Middle).y - 10.0);
+    let swapped = seg(3).any(|k| marker_in_hand(&s, k, MarkerSite::Index).y < marker_in_hand(&s, k, MarkerSite::Middle).y - 10.0);
     assert!(swapped);
     // Nothing of that anywhere in the free segment.
-    assert!(seg(0).all(|k| marker_in_hand(&s, k, MarkerName::Index).y > marker_in_hand(&s, k, MarkerName::Middle).y));
+    assert!(seg(0).all(|k| marker_in_hand(&s, k, MarkerSite::Index).y > marker_in_hand(&s, k, MarkerSite::Middle).y));
     // Smooth transitions: no joint angle changes by more than 3° from one frame to the next
     // (360°/s; the thumb's IP sweeps 70–90° in 0.8 s approaching a pinch).
     for w in s.truth.windows(2) {

@@ -5,7 +5,7 @@
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::output::{FingerResult, FingerState, FrameResult};
 use fingertrack_core::thumb::ThumbGeometry;
-use fingertrack_core::{CouplingLaw, Finger, MarkerName, Rigid, Side};
+use fingertrack_core::{CouplingLaw, Finger, MarkerSite, RigidTransform, Side};
 use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
 use fingertrack_sim::{CalibrationPhase, PointLabel, Scenario, Simulation, simulate};
 use glam::{DMat3, DVec3};
@@ -26,13 +26,13 @@ fn noiseless_passive_sim() -> &'static Simulation {
     SIM.get_or_init(|| simulate(&Scenario { seed: 17, ..Scenario::default().noiseless().passive() }))
 }
 
-fn target_pose(frame: &Frame) -> Rigid {
+fn target_pose(frame: &Frame) -> RigidTransform {
     let b = frame.body(0).expect("target in every frame");
-    Rigid::from_dtrack(b.position, b.rotation)
+    RigidTransform::from_dtrack(b.position, b.rotation)
 }
 
 /// The marker of that name in a frame (room coordinates), found through the labels.
-fn marker(frame: &Frame, labels: &[PointLabel], name: MarkerName) -> Option<DVec3> {
+fn marker(frame: &Frame, labels: &[PointLabel], name: MarkerSite) -> Option<DVec3> {
     labels.iter().position(|l| l.marker() == Some(name)).map(|i| DVec3::from_array(frame.markers[i].position))
 }
 
@@ -42,12 +42,12 @@ fn finger(truth: &FrameResult, f: Finger) -> &FingerResult {
 
 /// The marker position a truth finger implies (room): tip + offset along the outer phalanx for a
 /// tip marker; IP + along·a + above·v for the nail marker (v = −palmar normal).
-fn expected_marker(truth: &FrameResult, name: MarkerName, tip_offset: f64, nail: [f64; 2]) -> DVec3 {
+fn expected_marker(truth: &FrameResult, name: MarkerSite, tip_offset: f64, nail: [f64; 2]) -> DVec3 {
     let f = finger(truth, name.finger());
     let r = truth.hands[0].hand_pose.rotation;
     let outer = r * f.outer_frame.x_axis;
     match name {
-        MarkerName::ThumbNail => f.joints[2] + outer * nail[0] - r * f.outer_frame.z_axis * nail[1],
+        MarkerSite::ThumbNail => f.joints[2] + outer * nail[0] - r * f.outer_frame.z_axis * nail[1],
         _ => f.joints[3] + outer * tip_offset,
     }
 }
@@ -129,9 +129,9 @@ fn every_frame_lights_exactly_its_slot() {
             calibration_s: 2.0,
             tracking_s: 2.0,
             slots: vec![
-                vec![MarkerName::ThumbTip, MarkerName::Ring],
-                vec![MarkerName::ThumbNail, MarkerName::Index, MarkerName::Little],
-                vec![MarkerName::Middle],
+                vec![MarkerSite::ThumbTip, MarkerSite::Ring],
+                vec![MarkerSite::ThumbNail, MarkerSite::Index, MarkerSite::Little],
+                vec![MarkerSite::Middle],
             ],
             slot_phase: 2,
             ..Scenario::default()
@@ -144,7 +144,7 @@ fn every_frame_lights_exactly_its_slot() {
         for (frame, labels, _) in all_frames(&sim) {
             let slot = &s.slots[((frame.number + s.slot_phase) % s.slots.len() as u64) as usize];
             assert_eq!(frame.markers.len(), slot.len());
-            let mut got: Vec<MarkerName> = labels.iter().map(|l| l.marker().unwrap()).collect();
+            let mut got: Vec<MarkerSite> = labels.iter().map(|l| l.marker().unwrap()).collect();
             assert!(labels.iter().all(|l| l.hand() == Some(0)));
             got.sort();
             let mut want = slot.clone();
@@ -160,8 +160,8 @@ fn every_frame_lights_exactly_its_slot() {
         assert_eq!(ids.len(), n);
         if s.slots.len() == 1 {
             // Passive markers: the order is shuffled, so the label at a position varies.
-            let first: Vec<MarkerName> = sim.tracking_labels.iter().map(|l| l[0].marker().unwrap()).collect();
-            assert!(MarkerName::ALL.iter().all(|m| first.contains(m)));
+            let first: Vec<MarkerSite> = sim.tracking_labels.iter().map(|l| l[0].marker().unwrap()).collect();
+            assert!(MarkerSite::ALL.iter().all(|m| first.contains(m)));
         }
     }
 }
@@ -188,7 +188,7 @@ fn straight_long_fingers_trace_spheres_around_their_mcps_in_target_coordinates()
         }
         // The thumb is straight throughout: its tip marker on the sphere around the CMC.
         let thumb = hand.thumb.unwrap();
-        let tip = target.inverse_transform_point(marker(frame, labels, MarkerName::ThumbTip).unwrap());
+        let tip = target.inverse_transform_point(marker(frame, labels, MarkerSite::ThumbTip).unwrap());
         assert!(((tip - hand.mounting.transform_point(thumb.cmc)).length() - thumb.straight_distance()).abs() < 1e-9);
     }
     assert_eq!(sprawl_frames, 8 * 120);
@@ -199,7 +199,7 @@ fn straight_long_fingers_trace_spheres_around_their_mcps_in_target_coordinates()
 fn calibration_phases_move_what_they_should() {
     let sim = noiseless_passive_sim();
     let hand = &sim.hand;
-    let in_target = |k: usize, name: MarkerName| {
+    let in_target = |k: usize, name: MarkerSite| {
         let f = &sim.calibration[k];
         target_pose(f).inverse_transform_point(marker(f, &sim.calibration_labels[k], name).unwrap())
     };
@@ -222,10 +222,10 @@ fn calibration_phases_move_what_they_should() {
         assert!(moved > 1.25 * geom.straight_distance(), "{f}: {moved}");
         assert!(spread(&circle, f.tip_marker()) < 1e-9);
     }
-    assert!(spread(&sprawl, MarkerName::ThumbTip) < 1e-9);
+    assert!(spread(&sprawl, MarkerSite::ThumbTip) < 1e-9);
     // Circling on a 25–30° cone: the tip sweeps a circle of diameter 2·R·sin(cone) ≥ 0.84 R.
     let thumb = hand.thumb.unwrap();
-    assert!(spread(&circle, MarkerName::ThumbTip) > 0.8 * thumb.straight_distance());
+    assert!(spread(&circle, MarkerSite::ThumbTip) > 0.8 * thumb.straight_distance());
 }
 
 #[test]
@@ -233,8 +233,8 @@ fn the_thumb_markers_keep_their_separation() {
     let sim = noiseless_passive_sim();
     let thumb: ThumbGeometry = sim.hand.thumb.unwrap();
     for (frame, labels, _) in all_frames(sim) {
-        let a = marker(frame, labels, MarkerName::ThumbTip).unwrap();
-        let b = marker(frame, labels, MarkerName::ThumbNail).unwrap();
+        let a = marker(frame, labels, MarkerSite::ThumbTip).unwrap();
+        let b = marker(frame, labels, MarkerSite::ThumbNail).unwrap();
         assert!(((a - b).length() - thumb.marker_separation()).abs() < 1e-9);
     }
 }
@@ -324,7 +324,7 @@ fn truth_joints_are_consistent_with_the_geometry_and_the_markers() {
         // A reported marker sits tip_offset ahead of the truth tip along the outer phalanx.
         for (m, label) in frame.markers.iter().zip(labels) {
             let name = label.marker().unwrap();
-            if name != MarkerName::ThumbNail {
+            if name != MarkerSite::ThumbNail {
                 let f = finger(truth, name.finger());
                 let along = (f.joints[3] - f.joints[2]).normalize();
                 let want = f.joints[3] + along * s.tip_offset_mm;

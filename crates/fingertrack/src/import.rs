@@ -3,7 +3,7 @@
 
 use crate::{CliError, Result, err};
 use clap::{Args, Subcommand};
-use fingertrack_core::MarkerName;
+use fingertrack_core::MarkerSite;
 use fingertrack_import::{Conversion, RowError, TakeFormat, import_file, open_take};
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -109,7 +109,7 @@ pub fn device_path(out: &Path) -> PathBuf {
 /// (the other system saw them all in every frame). Checked by the device file's own parser;
 /// `Err` says why no device file can describe these markers.
 pub fn device_toml(names: &[&str], side: &str, body_id: u32, source: &str) -> Result<String> {
-    let mut markers: Vec<MarkerName> = names.iter().filter_map(|n| MarkerName::from_name(n)).collect();
+    let mut markers: Vec<MarkerSite> = names.iter().filter_map(|n| MarkerSite::from_name(n)).collect();
     markers.sort();
     markers.dedup();
     let mut fingers: Vec<fingertrack_core::Finger> = markers.iter().map(|m| m.finger()).collect();
@@ -165,7 +165,7 @@ fn import(format: TakeFormat, a: &ImportFileArgs) -> Result<()> {
                 file.display()
             ));
         }
-        if MarkerName::from_name(name).is_none() {
+        if MarkerSite::from_name(name).is_none() {
             eprintln!(
                 "note: {name:?} is not a fingertrack marker name (thumb_tip, thumb_nail, index, middle, ring, little): {label:?} becomes an extra 3d point, named {name:?} in the labels file"
             );

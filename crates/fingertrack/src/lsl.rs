@@ -460,7 +460,7 @@ mod tests {
     use super::*;
     use fingertrack_core::Side;
     use fingertrack_core::output::FingerResult;
-    use fingertrack_core::rigid::Rigid;
+    use fingertrack_core::rigid::RigidTransform;
     use glam::DVec3;
 
     #[test]
@@ -485,7 +485,7 @@ mod tests {
         index.confidence = 0.5;
         index.joints = [DVec3::new(1.0, 2.0, 3.0), DVec3::new(4.0, 5.0, 6.0), DVec3::new(7.0, 8.0, 9.0), DVec3::new(10.0, 11.0, 12.5)];
         index.angles_deg = [10.0, -2.0, 30.0, 20.0];
-        let hand = HandResult { name: "right".into(), side: Side::Right, id: 0, tracked: true, hand_pose: Rigid::IDENTITY, fingers: vec![FingerResult::empty(Finger::Thumb), index] };
+        let hand = HandResult { name: "right".into(), side: Side::Right, id: 0, tracked: true, hand_pose: RigidTransform::IDENTITY, fingers: vec![FingerResult::empty(Finger::Thumb), index] };
         let mut s = Vec::new();
         fill_sample(&mut s, &fingers, Some(&hand));
         assert_eq!(s.len(), channels(&fingers).len());

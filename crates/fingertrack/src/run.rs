@@ -11,7 +11,7 @@ use crate::source::read_all;
 use crate::{CliError, Result, err};
 use clap::{Args, Parser, Subcommand};
 
-use fingertrack_core::MarkerName;
+use fingertrack_core::MarkerSite;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_dtrack::Frame;
@@ -211,15 +211,15 @@ pub fn write_profile(path: &Path, profile: &Profile) -> Result<()> {
 }
 
 /// Parses a `--slots` schedule.
-pub fn parse_slots(s: &str) -> Result<Vec<Vec<MarkerName>>> {
+pub fn parse_slots(s: &str) -> Result<Vec<Vec<MarkerSite>>> {
     if s == "passive" {
-        return Ok(vec![MarkerName::ALL.to_vec()]);
+        return Ok(vec![MarkerSite::ALL.to_vec()]);
     }
     let mut slots = Vec::new();
     for slot in s.split(';') {
         let mut v = Vec::new();
         for name in slot.split(',').map(str::trim).filter(|n| !n.is_empty()) {
-            v.push(MarkerName::from_name(name).ok_or_else(|| CliError(format!("--slots: unknown marker {name:?}")))?);
+            v.push(MarkerSite::from_name(name).ok_or_else(|| CliError(format!("--slots: unknown marker {name:?}")))?);
         }
         if v.is_empty() {
             return err(format!("--slots {s:?}: empty slot"));

@@ -8,7 +8,7 @@ use fingertrack_core::gl::gl_hand;
 use fingertrack_core::output::write_jsonl;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
-use fingertrack_core::MarkerName;
+use fingertrack_core::MarkerSite;
 use fingertrack_dtrack::{Frame, GlHand, parse_datagram, write_frame, write_gl_datagram};
 use fingertrack_sim::{Scenario, simulate};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -62,7 +62,7 @@ const COUNTED: usize = 1000;
 
 /// Allocations over `COUNTED` frames of the whole per-frame path after `WARM_UP` frames, and the
 /// markers identified in the counted frames (so that the path did real work).
-fn hot_path_allocations(slots: Vec<Vec<MarkerName>>) -> (u64, u64) {
+fn hot_path_allocations(slots: Vec<Vec<MarkerSite>>) -> (u64, u64) {
     let s = Scenario { tracking_s: (WARM_UP + COUNTED) as f64 / 120.0, slots, ..Scenario::default() };
     let sim = simulate(&s);
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
@@ -117,14 +117,14 @@ fn the_counter_sees_allocations() {
 
 #[test]
 fn passive_markers_hot_path_does_not_allocate() {
-    let (allocations, identified) = hot_path_allocations(vec![MarkerName::ALL.to_vec()]);
+    let (allocations, identified) = hot_path_allocations(vec![MarkerSite::ALL.to_vec()]);
     assert_eq!(identified, (6 * COUNTED) as u64, "every marker of every counted frame identified");
     assert_eq!(allocations, 0, "allocations in {COUNTED} warm frames (parse, identify, solve, gl, JSONL)");
 }
 
 #[test]
 fn time_slotted_hot_path_does_not_allocate() {
-    use MarkerName::*;
+    use MarkerSite::*;
     let (allocations, identified) = hot_path_allocations(vec![vec![ThumbTip, ThumbNail], vec![Index, Middle], vec![Ring, Little]]);
     assert_eq!(identified, (2 * COUNTED) as u64, "both lit markers of every counted frame identified");
     assert_eq!(allocations, 0, "allocations in {COUNTED} warm frames (parse, identify, solve, gl, JSONL)");

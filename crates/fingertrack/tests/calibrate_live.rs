@@ -120,8 +120,8 @@ fn load(path: &Path) -> Profile {
 fn assert_profiles_close(a: &Profile, b: &Profile, tol: f64) {
     assert_eq!(a.hands.len(), b.hands.len());
     for (x, y) in a.hands.iter().zip(&b.hands) {
-        let fx: [f64; 12] = [x.frame.rotation.to_cols_array().as_slice(), x.frame.translation.to_array().as_slice()].concat().try_into().unwrap();
-        let fy: [f64; 12] = [y.frame.rotation.to_cols_array().as_slice(), y.frame.translation.to_array().as_slice()].concat().try_into().unwrap();
+        let fx: [f64; 12] = [x.hand_in_target.rotation.to_cols_array().as_slice(), x.hand_in_target.translation.to_array().as_slice()].concat().try_into().unwrap();
+        let fy: [f64; 12] = [y.hand_in_target.rotation.to_cols_array().as_slice(), y.hand_in_target.translation.to_array().as_slice()].concat().try_into().unwrap();
         for (u, v) in fx.iter().zip(&fy) {
             assert!((u - v).abs() <= tol, "hand frame {fx:?} vs {fy:?}");
         }

@@ -103,8 +103,8 @@ fn contact_step_measures_offsets_and_radii_and_lowers_the_tip_error() {
         // between the step's detected and true start): the same geometry within 0.1 mm / 0.05°,
         // the thumb's CMC (whose circling ends right before the step) within 0.25 mm.
         let (h, hp) = (&profile.hands[0], &profile_plain.hands[0]);
-        assert!((h.frame.translation - hp.frame.translation).length() < 0.1, "seed {seed}");
-        assert!(h.frame.rotation.z_axis.angle_between(hp.frame.rotation.z_axis).to_degrees() < 0.05, "seed {seed}");
+        assert!((h.hand_in_target.translation - hp.hand_in_target.translation).length() < 0.1, "seed {seed}");
+        assert!(h.hand_in_target.rotation.z_axis.angle_between(hp.hand_in_target.rotation.z_axis).to_degrees() < 0.05, "seed {seed}");
         for (a, b) in h.long_fingers.iter().zip(&hp.long_fingers) {
             assert!((a.geometry.mcp - b.geometry.mcp).length() < 0.1, "seed {seed} {}: MCP moved {:.3} mm", a.finger, (a.geometry.mcp - b.geometry.mcp).length());
             assert!((a.geometry.length() + a.geometry.tip_offset - b.geometry.length() - b.geometry.tip_offset).abs() < 0.05, "seed {seed} {}", a.finger);

@@ -73,13 +73,13 @@ fn per_finger_up_vectors_lie_in_the_true_bending_planes() {
         let sim = simulate(&scenario(seed, kind));
         let (_, profile) = calibrate(&sim);
         let hand = &profile.hands[0];
-        let common = hand.frame.rotation.z_axis;
+        let common = hand.hand_in_target.rotation.z_axis;
         let true_z = sim.hand.mounting.transform_vector(DVec3::Z);
         eprintln!("{name} seed {seed}: common up {:.2}° from the true hand z", common.angle_between(true_z).to_degrees());
         let (mut own_sum, mut common_sum) = (0.0, 0.0);
         for (k, (finger, _)) in sim.hand.long_fingers.iter().enumerate() {
             let geometry = hand.long_finger(*finger).unwrap().geometry;
-            let got = hand.frame.transform_vector(geometry.up);
+            let got = hand.hand_in_target.transform_vector(geometry.up);
             let n = true_arc_normal(&sim, k);
             let (e_own, e_common) = (off_plane_deg(got, n), off_plane_deg(common, n));
             eprintln!("{name} seed {seed} {finger:<6}: own up {e_own:.3}° off the true plane, common up {e_common:.3}°; tilted {:.2}° from the common", got.angle_between(common).to_degrees());
@@ -132,7 +132,7 @@ fn per_finger_planes_lower_the_long_finger_error() {
 #[test]
 fn thumb_link_step_measures_realistic_thumbs() {
     use fingertrack_core::calibrate::{CalibrationLimits, fit_thumb_links};
-    use fingertrack_core::thumb::ThumbConfiguration;
+    use fingertrack_core::thumb::ThumbAngles;
     for seed in [21u64, 22, 23] {
         let sim = simulate(&scenario(seed, HandKind::Realistic(Realism::FULL)));
         let (device, profile) = calibrate(&sim);
@@ -141,7 +141,7 @@ fn thumb_link_step_measures_realistic_thumbs() {
         let truth = sim.hand.thumb.unwrap().lengths;
         let rest = sim.hand.thumb_rest.unwrap();
         // Simulated hand → target → calibrated hand.
-        let to_profile = |p: DVec3| hand.frame.inverse_transform_point(sim.hand.mounting.transform_point(p));
+        let to_profile = |p: DVec3| hand.hand_in_target.inverse_transform_point(sim.hand.mounting.transform_point(p));
         let mut state = seed;
         let mut noise = || {
             state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -152,7 +152,7 @@ fn thumb_link_step_measures_realistic_thumbs() {
         let markers: Vec<(DVec3, DVec3)> = (0..240)
             .map(|i| {
                 let mcp = (50.0 * (0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / 120.0).cos())).to_radians();
-                let pose = sim.hand.thumb_pose(&ThumbConfiguration { mcp, ip: 10f64.to_radians(), ..rest }).unwrap();
+                let pose = sim.hand.thumb_pose(&ThumbAngles { mcp, ip: 10f64.to_radians(), ..rest }).unwrap();
                 let t = to_profile(pose.tip_marker) + DVec3::new(noise(), noise(), noise());
                 let n = to_profile(pose.nail_marker) + DVec3::new(noise(), noise(), noise());
                 (t, n)

@@ -88,7 +88,7 @@ fn openxr_joints_match_the_jsonl_and_the_openxr_conventions() {
     for i in 60..105 {
         let labels = &sim.tracking_labels[i];
         let frame = &mut sim.tracking[i];
-        let keep: Vec<bool> = labels.iter().map(|l| l.marker() != Some(fingertrack_core::MarkerName::Index)).collect();
+        let keep: Vec<bool> = labels.iter().map(|l| l.marker() != Some(fingertrack_core::MarkerSite::Index)).collect();
         let mut k = 0;
         frame.markers.retain(|_| {
             k += 1;

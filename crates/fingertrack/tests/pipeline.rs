@@ -47,7 +47,7 @@ fn calibration_recovers_the_simulated_hand() {
         for (finger, truth) in &sim.hand.long_fingers {
             let got = hand.long_finger(*finger).unwrap();
             // Compare in target coordinates: the calibrated hand frame may differ from the true one slightly.
-            let got_mcp = hand.frame.transform_point(got.geometry.mcp);
+            let got_mcp = hand.hand_in_target.transform_point(got.geometry.mcp);
             let true_mcp = sim.hand.mounting.transform_point(truth.mcp);
             let e_mcp = (got_mcp - true_mcp).length();
             let e_r = (got.geometry.straight_distance() - truth.straight_distance()).abs();
@@ -58,11 +58,11 @@ fn calibration_recovers_the_simulated_hand() {
         }
         let thumb = hand.thumb.unwrap();
         let true_thumb = sim.hand.thumb.unwrap();
-        let e_cmc = (hand.frame.transform_point(thumb.geometry.cmc) - sim.hand.mounting.transform_point(true_thumb.cmc)).length();
+        let e_cmc = (hand.hand_in_target.transform_point(thumb.geometry.cmc) - sim.hand.mounting.transform_point(true_thumb.cmc)).length();
         assert!(e_cmc < 3.0, "seed {seed} {slots}: thumb CMC off by {e_cmc:.3} mm");
         // The hand frame: z is the true up vector, x the true distal axis (model hand: one common up).
         let true_z = sim.hand.mounting.transform_vector(DVec3::Z);
-        let e_z = hand.frame.rotation.z_axis.angle_between(true_z).to_degrees();
+        let e_z = hand.hand_in_target.rotation.z_axis.angle_between(true_z).to_degrees();
         assert!(e_z < 1.0, "seed {seed}: up vector off by {e_z:.3}°");
         assert_eq!(hand.side, side);
         eprintln!("seed {seed} {slots:>42}: worst MCP {worst_mcp:.3} mm, worst R {worst_r:.3} mm, thumb CMC {e_cmc:.3} mm, up {e_z:.3}°");

@@ -7,12 +7,12 @@
 //! the take's labelled tips (the mean tip of each finger in target coordinates sets each finger's
 //! direction and reach); the tracker itself never sees a label.
 
-use fingertrack_core::anatomy::{Finger, MarkerName, Side};
+use fingertrack_core::anatomy::{Finger, MarkerSite, Side};
 use fingertrack_core::coupling::Coupling;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::long_finger::{LongFingerGeometry, fibonacci_lengths};
 use fingertrack_core::profile::{FitQuality, HandProfile, LongFingerProfile, Profile, ThumbProfile};
-use fingertrack_core::rigid::Rigid;
+use fingertrack_core::rigid::RigidTransform;
 use fingertrack_core::thumb::ThumbGeometry;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
 use fingertrack_import::{Conversion, ImportedTake, TakeFormat, convert_file};
@@ -20,12 +20,12 @@ use glam::DVec3;
 use std::path::Path;
 
 
-const TIPS: [(&str, MarkerName); 5] = [
-    ("thumb_tip", MarkerName::ThumbTip),
-    ("index_tip", MarkerName::Index),
-    ("middle_tip", MarkerName::Middle),
-    ("ring_tip", MarkerName::Ring),
-    ("little_tip", MarkerName::Little),
+const TIPS: [(&str, MarkerSite); 5] = [
+    ("thumb_tip", MarkerSite::ThumbTip),
+    ("index_tip", MarkerSite::Index),
+    ("middle_tip", MarkerSite::Middle),
+    ("ring_tip", MarkerSite::Ring),
+    ("little_tip", MarkerSite::Little),
 ];
 
 const DEVICE: &str = r#"
@@ -99,7 +99,7 @@ fn profile_from_labelled_tips(take: &ImportedTake) -> Profile {
             name: "right".into(),
             side: Side::Right,
             target: 0,
-            frame: Rigid::IDENTITY,
+            hand_in_target: RigidTransform::IDENTITY,
             coupling: Coupling::Paper,
             long_fingers,
             thumb: Some(thumb),

@@ -14,7 +14,7 @@
 
 use fingertrack::accuracy::Accuracy;
 use fingertrack::run::calibrate_frames;
-use fingertrack_core::{Finger, MarkerName};
+use fingertrack_core::{Finger, MarkerSite};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
@@ -100,7 +100,7 @@ fn thumb_gate_run(sim: &Simulation) -> (f64, u64, u64, u64) {
         tracker.process(frame, &mut result);
         acc.add(truth, &result);
         for (point, label) in labels.iter().enumerate() {
-            let Some(name) = label.marker().filter(|m| matches!(m, MarkerName::ThumbTip | MarkerName::ThumbNail)) else { continue };
+            let Some(name) = label.marker().filter(|m| matches!(m, MarkerSite::ThumbTip | MarkerSite::ThumbNail)) else { continue };
             match tracker.assignments().iter().find(|a| a.point == point) {
                 None => dropped += 1,
                 Some(a) if a.marker != name => wrong += 1,

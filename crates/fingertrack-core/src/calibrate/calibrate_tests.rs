@@ -2,7 +2,7 @@
 //! Tests of the thumb links and the finger planes.
 
 use super::*;
-use crate::thumb::{ThumbConfiguration, forward};
+use crate::thumb::{ThumbAngles, forward};
 
 /// A planar thumb with unequal links (metacarpal 1.6× the proximal) bending its MCP 0–50°:
 /// the step recovers both links to 0.3 mm from markers with ±0.25 mm noise, given the
@@ -21,7 +21,7 @@ fn thumb_link_step_recovers_unequal_links() {
     let markers: Vec<(DVec3, DVec3)> = (0..200)
         .map(|i| {
             let mcp = (50.0 * (0.5 - 0.5 * (i as f64 * 0.1).cos())).to_radians();
-            let p = forward(&truth, &ThumbConfiguration { plane_normal: truth.plane_normal, metacarpal_direction: m, mcp, ip: 0.2 });
+            let p = forward(&truth, &ThumbAngles { plane_normal: truth.plane_normal, metacarpal_direction: m, mcp, ip: 0.2 });
             let mut jitter = || DVec3::new(noise(), noise(), noise());
             (p.tip_marker + jitter(), p.nail_marker + jitter())
         })

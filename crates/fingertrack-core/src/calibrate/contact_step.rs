@@ -3,9 +3,9 @@
 use super::*;
 
 /// The whole contact step on a calibration's samples (target coordinates, indexed by
-/// [`MarkerName::index`]) from frame `start` on, with the profile of the earlier steps and the
+/// [`MarkerSite::index`]) from frame `start` on, with the profile of the earlier steps and the
 /// target poses (target → room) by frame.
-pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[Vec<(u64, DVec3)>; 6], poses: &[(u64, Rigid)], start: u64, limits: &ContactLimits) -> ContactStep {
+pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[Vec<(u64, DVec3)>; 6], poses: &[(u64, RigidTransform)], start: u64, limits: &ContactLimits) -> ContactStep {
     let fingers = profile.fingers();
     let last_frame = samples.iter().filter_map(|s| s.last().map(|x| x.0)).max().unwrap_or(start);
     let after: [Vec<(u64, DVec3)>; 6] = std::array::from_fn(|m| samples[m].iter().copied().filter(|x| x.0 >= start).collect());
@@ -21,7 +21,7 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
         let obs: Vec<TipObservation> = observations(profile, f, &after, range)
             .into_iter()
             .filter_map(|o| {
-                let pose = pose_at(poses, o.frame)?.compose(&profile.frame);
+                let pose = pose_at(poses, o.frame)?.compose(&profile.hand_in_target);
                 Some(TipObservation { frame: o.frame, marker: pose.transform_point(o.marker), outer: pose.transform_vector(o.outer) })
             })
             .collect();

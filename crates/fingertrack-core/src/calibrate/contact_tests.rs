@@ -87,7 +87,7 @@ fn apply_keeps_the_distal_plus_offset() {
         name: "right".into(),
         side: crate::Side::Right,
         target: 0,
-        frame: Rigid::new(DMat3::IDENTITY, DVec3::ZERO),
+        hand_in_target: RigidTransform::new(DMat3::IDENTITY, DVec3::ZERO),
         coupling: crate::Coupling::Paper,
         long_fingers: vec![LongFingerProfile { finger: Finger::Index, geometry: g, tip_radius: 8.0, quality: FitQuality::default(), coupling: None }],
         thumb: None,

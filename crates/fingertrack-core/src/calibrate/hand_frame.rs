@@ -6,7 +6,7 @@ use super::*;
 /// The hand frame (hand → target) and the up vector's common perpendicular from the long
 /// fingers' arcs (`arcs[0]` the first long finger, index when present), in target coordinates.
 /// Errors: parallel flexion planes (the fingers were not spread) or coinciding base joints.
-pub fn hand_frame(side: Side, arcs: &[fit::Circle3], limits: &CalibrationLimits) -> Result<(Rigid, fit::CommonPerpendicular), CalibrationError> {
+pub fn hand_frame(side: Side, arcs: &[fit::Circle3], limits: &CalibrationLimits) -> Result<(RigidTransform, fit::CommonPerpendicular), CalibrationError> {
     // The up vector: common perpendicular of the arc-plane normals, pointing to the target.
     let normals: Vec<DVec3> = arcs.iter().map(|c| c.normal).collect();
     let perp = fit::common_perpendicular(&normals).map_err(|e| fail(None, format!("could not find the up vector: {e}")))?;
@@ -41,6 +41,6 @@ pub fn hand_frame(side: Side, arcs: &[fit::Circle3], limits: &CalibrationLimits)
     let z = up;
     let x = y.cross(z).normalize();
     let y = z.cross(x);
-    let frame = Rigid::new(DMat3::from_cols(x, y, z), origin);
+    let frame = RigidTransform::new(DMat3::from_cols(x, y, z), origin);
     Ok((frame, perp))
 }

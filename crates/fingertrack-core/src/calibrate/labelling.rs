@@ -3,11 +3,11 @@
 use super::*;
 
 /// Labels the tracks of a slot that lights several markers.
-pub(crate) fn label_tracks(hand: &HandDevice, slot: &[MarkerName], tracks: &[&Track], out: &mut [Vec<(u64, DVec3)>; 6]) -> Result<(), CalibrationError> {
+pub(crate) fn label_tracks(hand: &HandDevice, slot: &[MarkerSite], tracks: &[&Track], out: &mut [Vec<(u64, DVec3)>; 6]) -> Result<(), CalibrationError> {
     let mut free: Vec<usize> = (0..tracks.len()).collect();
     let mean = |t: &Track| t.samples.iter().map(|s| s.1).sum::<DVec3>() / t.samples.len() as f64;
     // The thumb pair: the two tracks whose mutual distance is short and steady.
-    if slot.contains(&MarkerName::ThumbTip) && slot.contains(&MarkerName::ThumbNail) {
+    if slot.contains(&MarkerSite::ThumbTip) && slot.contains(&MarkerSite::ThumbNail) {
         let mut best: Option<(f64, usize, usize)> = None;
         for a in 0..tracks.len() {
             for b in (a + 1)..tracks.len() {
@@ -26,8 +26,8 @@ pub(crate) fn label_tracks(hand: &HandDevice, slot: &[MarkerName], tracks: &[&Tr
         })?;
         // The tip is farther from the target than the nail.
         let (tip, nail) = if mean(tracks[a]).length() >= mean(tracks[b]).length() { (a, b) } else { (b, a) };
-        out[MarkerName::ThumbTip.index()] = tracks[tip].samples.clone();
-        out[MarkerName::ThumbNail.index()] = tracks[nail].samples.clone();
+        out[MarkerSite::ThumbTip.index()] = tracks[tip].samples.clone();
+        out[MarkerSite::ThumbNail.index()] = tracks[nail].samples.clone();
         free.retain(|&i| i != a && i != b);
     } else if let Some(&m) = slot.iter().find(|m| m.finger() == Finger::Thumb) {
         // One thumb marker among long fingers: the track farthest from the others' common circle fit is the thumb's;
@@ -41,7 +41,7 @@ pub(crate) fn label_tracks(hand: &HandDevice, slot: &[MarkerName], tracks: &[&Tr
     }
     // Long fingers: order along the hand's y axis. The up vector from these tracks' own arcs
     // (their planes all contain it) and the distal direction from MCP toward the arc.
-    let long: Vec<MarkerName> = slot.iter().copied().filter(|m| m.finger() != Finger::Thumb).collect();
+    let long: Vec<MarkerSite> = slot.iter().copied().filter(|m| m.finger() != Finger::Thumb).collect();
     if long.is_empty() {
         return Ok(());
     }

@@ -140,7 +140,7 @@ pub enum ContactStep {
 /// Samples of one marker: (frame number, position in target coordinates).
 pub type Samples = [(u64, DVec3)];
 
-pub(crate) fn pose_at(poses: &[(u64, Rigid)], frame: u64) -> Option<&Rigid> {
+pub(crate) fn pose_at(poses: &[(u64, RigidTransform)], frame: u64) -> Option<&RigidTransform> {
     poses.binary_search_by_key(&frame, |p| p.0).ok().map(|i| &poses[i].1)
 }
 
@@ -154,7 +154,7 @@ pub(crate) fn spread(points: &[DVec3]) -> f64 {
 /// target's origin spreads at least `min_target_spread_mm` (largest distance from the window's
 /// mean), of the marker's spread (room coordinates) to the target's. Infinite when no window moves
 /// the target enough.
-pub fn stillness(samples: &Samples, poses: &[(u64, Rigid)], limits: &ContactLimits) -> Vec<(u64, f64)> {
+pub fn stillness(samples: &Samples, poses: &[(u64, RigidTransform)], limits: &ContactLimits) -> Vec<(u64, f64)> {
     let room: Vec<(u64, DVec3, DVec3)> =
         samples.iter().filter_map(|(n, p)| pose_at(poses, *n).map(|pose| (*n, pose.transform_point(*p), pose.translation))).collect();
     let mut ratio = vec![f64::INFINITY; room.len()];
@@ -189,8 +189,8 @@ pub fn stillness(samples: &Samples, poses: &[(u64, Rigid)], limits: &ContactLimi
 /// last frame) for runs holding at least `min_press_samples` samples during which the target
 /// turns through at least `min_pitch_range_deg` (the rocking; a hand carried through the room
 /// turns slowly). `samples` are indexed by
-/// [`MarkerName::index`].
-pub fn find_presses(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, Rigid)], limits: &ContactLimits) -> Vec<(Finger, u64, u64)> {
+/// [`MarkerSite::index`].
+pub fn find_presses(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, RigidTransform)], limits: &ContactLimits) -> Vec<(Finger, u64, u64)> {
     let still: Vec<Vec<(u64, f64)>> = fingers.iter().map(|f| stillness(&samples[f.tip_marker().index()], poses, limits)).collect();
     let nearest = |s: &[(u64, f64)], frame: u64| -> f64 {
         let i = s.partition_point(|x| x.0 < frame);
@@ -244,7 +244,7 @@ pub fn find_presses(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses:
 
 /// The largest angle (degrees) the target turns through between frames `a` and `b`, from its pose
 /// at `a`.
-pub(crate) fn rotation_range_deg(poses: &[(u64, Rigid)], a: u64, b: u64) -> f64 {
+pub(crate) fn rotation_range_deg(poses: &[(u64, RigidTransform)], a: u64, b: u64) -> f64 {
     let from = poses.partition_point(|p| p.0 < a);
     let Some(first) = poses.get(from) else { return 0.0 };
     poses[from..]
@@ -259,8 +259,8 @@ pub(crate) fn rotation_range_deg(poses: &[(u64, Rigid)], a: u64, b: u64) -> f64 
 
 /// Where the contact step starts: the first frame of the earliest press, when at least two
 /// fingers were pressed (the surface's normal needs two headings), else `None`.
-/// `samples` are indexed by [`MarkerName::index`].
-pub fn find_contact_start(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, Rigid)], limits: &ContactLimits) -> Option<u64> {
+/// `samples` are indexed by [`MarkerSite::index`].
+pub fn find_contact_start(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, RigidTransform)], limits: &ContactLimits) -> Option<u64> {
     let presses = find_presses(samples, fingers, poses, limits);
     if presses.len() < 2 {
         return None;
@@ -308,11 +308,11 @@ pub struct TipObservation {
 /// (a marker beyond the straight distance is solved straight), which biases the slope s.
 pub fn observations(profile: &HandProfile, finger: Finger, samples: &[Vec<(u64, DVec3)>; 6], frames: (u64, u64)) -> Vec<TipObservation> {
     let within = |n: u64| n >= frames.0 && n <= frames.1;
-    let to_hand = |p: DVec3| profile.frame.inverse_transform_point(p);
+    let to_hand = |p: DVec3| profile.hand_in_target.inverse_transform_point(p);
     if finger == Finger::Thumb {
         let Some(t) = profile.thumb.as_ref() else { return Vec::new() };
-        let tip: Vec<(u64, DVec3)> = samples[MarkerName::ThumbTip.index()].iter().filter(|x| within(x.0)).map(|x| (x.0, to_hand(x.1))).collect();
-        let nail: Vec<(u64, DVec3)> = samples[MarkerName::ThumbNail.index()].iter().filter(|x| within(x.0)).map(|x| (x.0, to_hand(x.1))).collect();
+        let tip: Vec<(u64, DVec3)> = samples[MarkerSite::ThumbTip.index()].iter().filter(|x| within(x.0)).map(|x| (x.0, to_hand(x.1))).collect();
+        let nail: Vec<(u64, DVec3)> = samples[MarkerSite::ThumbNail.index()].iter().filter(|x| within(x.0)).map(|x| (x.0, to_hand(x.1))).collect();
         return thumb_pairs(&tip, &nail)
             .into_iter()
             .filter_map(|(n, pt, pn)| {

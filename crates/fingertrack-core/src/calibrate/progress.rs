@@ -98,7 +98,7 @@ impl Calibrator {
         let mut steps = vec![self.sprawl_status(&(sprawl, problems.clone()), targets)];
         if self.hand.has_finger(Finger::Thumb) {
             let labelled = (thumb_step_samples(&samples, curl_cut, &self.limits), problems.clone());
-            let bend_start = thumb_bend_start(&labelled.0[MarkerName::ThumbTip.index()], &labelled.0[MarkerName::ThumbNail.index()], &self.limits);
+            let bend_start = thumb_bend_start(&labelled.0[MarkerSite::ThumbTip.index()], &labelled.0[MarkerSite::ThumbNail.index()], &self.limits);
             steps.push(self.thumb_circling_status(&labelled, bend_start, targets));
             steps.push(self.thumb_bending_status(&labelled.0, bend_start, targets, None));
         }
@@ -147,7 +147,7 @@ impl Calibrator {
 /// samples when the contact step cut them, and the contact step's limits.
 pub(crate) struct Trial<'a> {
     pub samples: &'a [Vec<(u64, DVec3)>; 6],
-    pub frame: &'a Rigid,
+    pub frame: &'a RigidTransform,
     pub curl_cut: Option<u64>,
     pub deltas: Vec<f64>,
     pub all_samples: Option<&'a [Vec<(u64, DVec3)>; 6]>,

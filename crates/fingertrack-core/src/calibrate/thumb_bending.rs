@@ -137,11 +137,11 @@ pub fn fit_thumb_links(geometry: &ThumbGeometry, markers: &[(DVec3, DVec3)], lim
 pub(crate) fn thumb_step_samples(samples: &[Vec<(u64, DVec3)>; 6], later: Option<u64>, limits: &CalibrationLimits) -> [Vec<(u64, DVec3)>; 6] {
     let mut out = samples.clone();
     if let Some(c) = later {
-        let before = |m: MarkerName| -> Vec<(u64, DVec3)> { samples[m.index()].iter().copied().filter(|x| x.0 < c).collect() };
-        let (tip, nail) = (before(MarkerName::ThumbTip), before(MarkerName::ThumbNail));
+        let before = |m: MarkerSite| -> Vec<(u64, DVec3)> { samples[m.index()].iter().copied().filter(|x| x.0 < c).collect() };
+        let (tip, nail) = (before(MarkerSite::ThumbTip), before(MarkerSite::ThumbNail));
         if thumb_bend_start(&tip, &nail, limits).is_some() {
-            out[MarkerName::ThumbTip.index()] = tip;
-            out[MarkerName::ThumbNail.index()] = nail;
+            out[MarkerSite::ThumbTip.index()] = tip;
+            out[MarkerSite::ThumbNail.index()] = nail;
         }
     }
     out
@@ -189,10 +189,10 @@ impl Calibrator {
             details: Vec::new(),
         };
         let Some(start) = bend_start else { return status };
-        let tip = &samples[MarkerName::ThumbTip.index()];
-        let nail = &samples[MarkerName::ThumbNail.index()];
+        let tip = &samples[MarkerSite::ThumbTip.index()];
+        let nail = &samples[MarkerSite::ThumbNail.index()];
         let straight = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| x.0 < start).collect() };
-        let identity = Rigid::new(DMat3::IDENTITY, DVec3::ZERO);
+        let identity = RigidTransform::new(DMat3::IDENTITY, DVec3::ZERO);
         let Ok((thumb, _)) = fit_thumb(&self.hand, &identity, &straight(tip), &straight(nail), limits) else {
             status.state = StepState::InProgress(0.0);
             status.instruction = Instruction::AfterThumbCircling;

@@ -4,7 +4,7 @@ use super::*;
 
 pub(crate) fn fit_thumb(
     hand: &HandDevice,
-    frame: &Rigid,
+    frame: &RigidTransform,
     tip: &[(u64, DVec3)],
     nail: &[(u64, DVec3)],
     limits: &CalibrationLimits,
@@ -87,8 +87,8 @@ impl Calibrator {
     pub(crate) fn thumb_circling_status(&self, (samples, problems): &Labelled, bend_start: Option<u64>, targets: &StepTargets) -> StepStatus {
         let limits = &self.limits;
         let straight = |s: &[(u64, DVec3)]| -> Vec<DVec3> { s.iter().filter(|x| bend_start.is_none_or(|b| x.0 < b)).map(|x| x.1).collect() };
-        let tip = straight(&samples[MarkerName::ThumbTip.index()]);
-        let nail = straight(&samples[MarkerName::ThumbNail.index()]);
+        let tip = straight(&samples[MarkerSite::ThumbTip.index()]);
+        let nail = straight(&samples[MarkerSite::ThumbNail.index()]);
         let n = tip.len().min(nail.len());
         let mut part = part("thumb", n, limits.min_samples, targets.thumb_cone_deg, "°", Some(targets.max_centre_sd_mm));
         let mut result = None;
@@ -113,12 +113,12 @@ impl Calibrator {
             part.fraction = ratio(n as f64, limits.min_samples as f64).min(ratio(cone, targets.thumb_cone_deg)).min(ratio(targets.max_centre_sd_mm, sd));
             if n >= limits.min_samples && cone >= limits.min_thumb_cone_deg {
                 let with_frames = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
-                let identity = Rigid::new(DMat3::IDENTITY, DVec3::ZERO);
+                let identity = RigidTransform::new(DMat3::IDENTITY, DVec3::ZERO);
                 match fit_thumb(
                     &self.hand,
                     &identity,
-                    &with_frames(&samples[MarkerName::ThumbTip.index()]),
-                    &with_frames(&samples[MarkerName::ThumbNail.index()]),
+                    &with_frames(&samples[MarkerSite::ThumbTip.index()]),
+                    &with_frames(&samples[MarkerSite::ThumbNail.index()]),
                     limits,
                 ) {
                     Ok((profile, _)) => {
@@ -129,7 +129,7 @@ impl Calibrator {
                 }
             }
         } else if n == 0
-            && let Some(why) = problems[MarkerName::ThumbTip.index()].as_ref().or(problems[MarkerName::ThumbNail.index()].as_ref())
+            && let Some(why) = problems[MarkerSite::ThumbTip.index()].as_ref().or(problems[MarkerSite::ThumbNail.index()].as_ref())
         {
             part.label = format!("thumb ({why})");
         }

@@ -3,7 +3,7 @@
 //! for every report, as a DTrack system delivers them.
 
 use super::session::{Pose, Session};
-use fingertrack_core::{MarkerName, Rigid};
+use fingertrack_core::{MarkerSite, RigidTransform};
 use fingertrack_dtrack::{Body, Frame, Marker};
 use fingertrack_sim::{Rng, Scenario};
 use glam::{DMat3, DVec3};
@@ -19,7 +19,7 @@ pub struct Recording {
 }
 
 /// Every marker's room position in a pose.
-pub fn markers_in_room(session: &Session, pose: &Pose) -> Vec<(MarkerName, DVec3)> {
+pub fn markers_in_room(session: &Session, pose: &Pose) -> Vec<(MarkerSite, DVec3)> {
     let hand = &session.hand;
     let mut out = Vec::with_capacity(6);
     for (k, (finger, _)) in hand.long_fingers.iter().enumerate() {
@@ -29,8 +29,8 @@ pub fn markers_in_room(session: &Session, pose: &Pose) -> Vec<(MarkerName, DVec3
     if let Some(cfg) = session.thumb_configuration(&pose.thumb)
         && let Some(t) = hand.thumb_pose(&cfg)
     {
-        out.push((MarkerName::ThumbTip, pose.hand.transform_point(t.tip_marker)));
-        out.push((MarkerName::ThumbNail, pose.hand.transform_point(t.nail_marker)));
+        out.push((MarkerSite::ThumbTip, pose.hand.transform_point(t.tip_marker)));
+        out.push((MarkerSite::ThumbNail, pose.hand.transform_point(t.nail_marker)));
     }
     out
 }
@@ -49,7 +49,7 @@ pub fn record(session: &Session, s: &Scenario, rng: &mut Rng) -> Recording {
         let number = s.first_frame + i as u64;
         let pose = session.pose(t);
         let target = pose.hand.compose(&session.hand.mounting.inverse());
-        let noisy = Rigid::new(
+        let noisy = RigidTransform::new(
             target.rotation * small_rotation(rng, s.target_noise_deg.to_radians()),
             target.translation + rng.gauss_vec(s.target_noise_mm),
         );

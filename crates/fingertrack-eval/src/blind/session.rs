@@ -7,10 +7,10 @@
 //! numbers are this module's reading of the page and of hand anatomy (hand-facts.md: ranges of
 //! motion, inter-finger spread).
 
-use fingertrack_core::Rigid;
+use fingertrack_core::RigidTransform;
 use fingertrack_core::long_finger::LongFingerAngles;
 use fingertrack_core::rigid::rotate_about;
-use fingertrack_core::thumb::ThumbConfiguration;
+use fingertrack_core::thumb::ThumbAngles;
 use fingertrack_sim::{Rng, SimHand};
 use glam::{DMat3, DQuat, DVec3};
 use std::f64::consts::TAU;
@@ -81,7 +81,7 @@ pub struct Pose {
     /// Thumb: metacarpal tilt away from its rest direction (radians) and the direction of the
     /// tilt (radians about the rest direction), roll about the metacarpal, MCP and IP flexion.
     pub thumb: [f64; 5],
-    pub hand: Rigid,
+    pub hand: RigidTransform,
     /// The long finger the other hand holds (tip hold): its tremor is damped.
     pub held: Option<usize>,
 }
@@ -117,7 +117,7 @@ pub struct Session {
     pub hand: SimHand,
     pub segments: Vec<Segment>,
     /// Per step instance, the room pose the hand is held at (room moves change it).
-    places: Vec<Rigid>,
+    places: Vec<RigidTransform>,
     spread: [f64; 4],
     relaxed_spread: [f64; 4],
     spread_relaxed: bool,
@@ -170,15 +170,15 @@ fn smooth(x: f64) -> f64 {
 }
 
 /// The room pose of a hand held in the air: palm down, fingers along room +x, dorsal up (room z).
-fn in_air(at: DVec3, yaw: f64, pitch: f64, roll: f64) -> Rigid {
+fn in_air(at: DVec3, yaw: f64, pitch: f64, roll: f64) -> RigidTransform {
     let r = DMat3::from_rotation_z(yaw) * DMat3::from_rotation_y(pitch) * DMat3::from_rotation_x(roll);
-    Rigid::new(r, at)
+    RigidTransform::new(r, at)
 }
 
-fn lerp_rigid(a: &Rigid, b: &Rigid, w: f64) -> Rigid {
+fn lerp_rigid(a: &RigidTransform, b: &RigidTransform, w: f64) -> RigidTransform {
     let qa = DQuat::from_mat3(&a.rotation);
     let qb = DQuat::from_mat3(&b.rotation);
-    Rigid::new(DMat3::from_quat(qa.slerp(qb, w)), a.translation.lerp(b.translation, w))
+    RigidTransform::new(DMat3::from_quat(qa.slerp(qb, w)), a.translation.lerp(b.translation, w))
 }
 
 fn lerp_pose(a: &Pose, b: &Pose, w: f64) -> Pose {
@@ -281,7 +281,7 @@ impl Session {
         s
     }
 
-    fn push(&mut self, t: &mut f64, d: f64, step: Option<Step>, kind: Kind, place: Rigid) {
+    fn push(&mut self, t: &mut f64, d: f64, step: Option<Step>, kind: Kind, place: RigidTransform) {
         self.segments.push(Segment { t0: *t, t1: *t + d, step, kind });
         self.places.push(place);
         *t += d;
@@ -354,7 +354,7 @@ impl Session {
                 a.dip = q.dip + (a.dip - q.dip) * 0.3;
             }
         } else {
-            p.hand = Rigid::new(p.hand.rotation * r, p.hand.translation + dx);
+            p.hand = RigidTransform::new(p.hand.rotation * r, p.hand.translation + dx);
         }
         p
     }
@@ -453,7 +453,7 @@ impl Session {
     }
 
     /// The thumb's configuration for pose angles `[tilt, direction, roll, mcp, ip]`.
-    pub fn thumb_configuration(&self, th: &[f64; 5]) -> Option<ThumbConfiguration> {
+    pub fn thumb_configuration(&self, th: &[f64; 5]) -> Option<ThumbAngles> {
         let rest = self.hand.thumb_rest?;
         let a0 = rest.metacarpal_direction;
         let n0 = rest.plane_normal;
@@ -461,7 +461,7 @@ impl Session {
         let axis = n0 * th[1].cos() + v0 * th[1].sin();
         let a = rotate_about(a0, axis, th[0]);
         let n = rotate_about(rotate_about(n0, axis, th[0]), a, th[2]);
-        Some(ThumbConfiguration { plane_normal: n, metacarpal_direction: a, mcp: th[3], ip: th[4] })
+        Some(ThumbAngles { plane_normal: n, metacarpal_direction: a, mcp: th[3], ip: th[4] })
     }
 
     /// Pad sphere of a finger in hand coordinates: centre, outer direction, dorsal direction of
@@ -531,7 +531,7 @@ impl Session {
                 self.real(k, LongFingerAngles { mcp_flexion: mcp, mcp_abduction: spread[k], pip, dip: 0.0 })
             }),
             thumb: if finger == 0 { [deg(10.0), std::f64::consts::PI, 0.0, deg(10.0), deg(10.0)] } else { [deg(35.0), self.thumb_dorsal_direction(deg(35.0)), 0.0, deg(5.0), deg(5.0)] },
-            hand: Rigid::IDENTITY,
+            hand: RigidTransform::IDENTITY,
             held: None,
         };
         let (c, a, up, _) = self.pad(finger, &p);
@@ -566,7 +566,7 @@ impl Session {
         let rot = rotation(beta, best.1);
         // The pad rolls on the table as it is rocked (its centre moves by r per radian).
         let centre = table + DVec3::Z * (r + lift) + hdir * (2.0 * (v - 0.5) + r * (beta - flat));
-        p.hand = Rigid::new(rot, centre - rot * c);
+        p.hand = RigidTransform::new(rot, centre - rot * c);
         p
     }
 
@@ -588,7 +588,7 @@ impl Session {
 
     /// The pinch: the thumb's pad against each long finger's pad in turn, rolled a little. The
     /// finger takes a pinch pose; the thumb is solved to touch it (pads facing).
-    fn pinch(&self, u: f64, fingers: &[usize], flex: [f64; 2], spread: &[f64; 4], place: Rigid) -> Pose {
+    fn pinch(&self, u: f64, fingers: &[usize], flex: [f64; 2], spread: &[f64; 4], place: RigidTransform) -> Pose {
         let n = fingers.len() as f64;
         let j = ((u * n) as usize).min(fingers.len() - 1);
         let v = u * n - j as f64;
@@ -601,7 +601,7 @@ impl Session {
     }
 
     /// One pinch at `v` (0–1): 0–0.25 closing, 0.25–0.8 touching and rolling, 0.8–1 opening.
-    fn pinch_one(&self, k: usize, v: f64, flex: [f64; 2], spread: &[f64; 4], place: Rigid) -> Pose {
+    fn pinch_one(&self, k: usize, v: f64, flex: [f64; 2], spread: &[f64; 4], place: RigidTransform) -> Pose {
         let roll = if (0.25..0.8).contains(&v) { (TAU * (v - 0.25) / 0.55).sin() } else { 0.0 };
         let extra = [deg(8.0), deg(12.0), deg(18.0), deg(28.0)][k];
         let long = [0, 1, 2, 3].map(|i| {
