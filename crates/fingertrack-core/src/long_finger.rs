@@ -15,7 +15,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-/// Littler's ratio φ of adjacent phalanges (docs/method.md "Anatomy").
+/// Littler's ratio φ of adjacent phalanges (published; docs/method.md "Constants").
 pub const PHI: f64 = 1.618_033_988_749_895;
 
 /// Splits a finger length L into proximal, middle, distal with proximal = φ·middle = φ²·distal.
@@ -135,7 +135,8 @@ pub struct LongFingerSolution {
     pub dip_sensitivity_deg_per_mm: f64,
 }
 
-/// Per-finger tracking state the inverse kinematics carries from frame to frame.
+/// The inverse kinematics' memory of one long finger, carried from frame to frame as the seed of the
+/// next solve (not the measured/predicted/lost `FingerState` of the output).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LongFingerIkSeed {
     /// The last well-defined in-plane forward direction (None before the first good frame).

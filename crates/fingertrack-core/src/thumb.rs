@@ -53,7 +53,8 @@ impl ThumbGeometry {
     }
 }
 
-/// The configuration of a planar thumb, for forward kinematics.
+/// The angles of a planar thumb (with the plane and metacarpal direction they are measured in), for
+/// forward kinematics.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ThumbAngles {
     /// Unit bending-plane normal (orientation: nail side = n × outer axis).
@@ -110,7 +111,8 @@ pub struct ThumbSolution {
     pub reach_excess: f64,
 }
 
-/// Tracking state carried from frame to frame: the last good plane normal (sign-continuous).
+/// The inverse kinematics' memory of the thumb, carried from frame to frame as the seed of the next
+/// solve: the last good plane normal (sign-continuous). Not the output's `FingerState`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ThumbIkSeed {
     pub last_normal: Option<DVec3>,
@@ -178,7 +180,8 @@ pub const IP_RANGE_DEG: (f64, f64) = (-25.0, 95.0);
 
 /// How far a solution's bending plane may be less plausible (degrees outside the range of motion
 /// plus mm beyond the links' reach) than its mirror image before the mirror image is taken instead
-/// of the sign-continuous plane.
+/// of the sign-continuous plane. 10 was chosen, not measured against other values (docs/method.md
+/// "Constants").
 pub const MIRROR_MARGIN: f64 = 10.0;
 
 /// How far (degrees) MCP and IP flexion fall outside the thumb's range of motion
