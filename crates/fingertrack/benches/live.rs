@@ -333,58 +333,47 @@ impl SoakPipeline {
     }
 }
 
-/// The viewer under load: the same 300 Hz stream into a pipeline without browsers and into one
-/// with 100 idle and 10 slow ones, both running at once, in alternating blocks of one second
-/// (A B B A, repeated), so that whatever else loads the machine during the run loads both sides
-/// alike. Each side gets `seconds` of input in all; during the other side's blocks it gets none
-/// and its browsers read nothing. Requirement: no input datagram dropped, latency p99 with the
-/// browsers within 2× of without.
+/// The viewer under load: the same 300 Hz stream into a pipeline without browsers, alone, and
+/// then into one with 100 idle and 10 slow browsers. The pipeline without browsers runs alone
+/// so that the browsers' threads (one per connection, polling at the display rate even when
+/// nothing is sent) do not load its side. Requirement: no input datagram dropped, latency p99
+/// with the browsers within 2× of without.
 fn viewer_soak(seconds: f64) {
     use std::sync::Arc;
     use std::sync::atomic::AtomicBool;
     let rate = 300.0;
-    let done = Arc::new(AtomicBool::new(false));
-    let reading = Arc::new(AtomicBool::new(false));
-    let mut sides = [soak_pipeline(0, 0, &reading, &done), soak_pipeline(100, 10, &reading, &done)];
-    std::thread::sleep(Duration::from_millis(500));
+    let reading = Arc::new(AtomicBool::new(true));
     let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let blocks = (seconds.ceil() as usize).max(1) * 2;
-    let per_block = rate as usize;
-    let start_t = Instant::now();
-    let mut i = 0usize;
-    for b in 0..blocks {
-        // A B B A A B B A …: each side is first as often as second.
-        let side = [0, 1, 1, 0][b % 4];
-        reading.store(side == 1, Ordering::Relaxed);
-        let p = &mut sides[side];
-        for _ in 0..per_block {
-            let due = start_t + Duration::from_secs_f64(i as f64 / rate);
-            let now = Instant::now();
-            if due > now {
-                std::thread::sleep(due - now);
-            }
-            tx.send_to(&p.dgs[p.next % p.dgs.len()], p.live.input).unwrap();
-            p.next += 1;
-            p.sent += 1;
-            i += 1;
-        }
-    }
-    reading.store(true, Ordering::Relaxed);
-    std::thread::sleep(Duration::from_millis(500));
-    let mut threads = Vec::new();
-    let results: Vec<SoakResult> = sides
+    let count = (seconds * rate).ceil() as usize;
+    let results: Vec<SoakResult> = [(0, 0), (100, 10)]
         .into_iter()
-        .map(|mut p| {
-            threads.append(&mut p.threads);
-            p.finish()
+        .map(|(idle, slow)| {
+            let done = Arc::new(AtomicBool::new(false));
+            let mut p = soak_pipeline(idle, slow, &reading, &done);
+            std::thread::sleep(Duration::from_millis(500));
+            let start_t = Instant::now();
+            for i in 0..count {
+                let due = start_t + Duration::from_secs_f64(i as f64 / rate);
+                let now = Instant::now();
+                if due > now {
+                    std::thread::sleep(due - now);
+                }
+                tx.send_to(&p.dgs[p.next % p.dgs.len()], p.live.input).unwrap();
+                p.next += 1;
+                p.sent += 1;
+            }
+            std::thread::sleep(Duration::from_millis(500));
+            let threads = std::mem::take(&mut p.threads);
+            let result = p.finish();
+            done.store(true, Ordering::Relaxed);
+            for t in threads {
+                let _ = t.join();
+            }
+            result
         })
         .collect();
-    done.store(true, Ordering::Relaxed);
-    for t in threads {
-        let _ = t.join();
-    }
     let (a, b) = (&results[0], &results[1]);
-    println!("viewer soak: {seconds:.0} s at 300 Hz each, 2 hands, a gl receiver; without browsers and with 100 idle + 10 slow, in alternating 1 s blocks:");
+    println!("viewer soak: {seconds:.0} s at 300 Hz each, 2 hands, a gl receiver; without browsers (alone), then with 100 idle + 10 slow:");
     for (name, r) in [("no browsers: ", a), ("110 browsers:", b)] {
         println!(
             "  {name}  sent {}, tracked {}, kernel drops {}, latency p50 ≤ {:.0} µs, p99 ≤ {:.0} µs",
