@@ -247,7 +247,7 @@ type Ws = tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::net::T
 
 /// One pipeline of the viewer soak: 300 Hz input with two hands, a `gl` receiver and a viewer with
 /// `idle` + `slow` browsers. Idle ones read everything as it comes (a page left open), slow ones
-/// one message every 100 ms (a stalled tab); they read only while `reading` is set.
+/// one message every 100 ms (a stalled tab).
 struct SoakPipeline {
     live: Live,
     dgs: Vec<Vec<u8>>,
@@ -256,7 +256,7 @@ struct SoakPipeline {
     threads: Vec<JoinHandle<u64>>,
 }
 
-fn soak_pipeline(idle: usize, slow: usize, reading: &std::sync::Arc<std::sync::atomic::AtomicBool>, done: &std::sync::Arc<std::sync::atomic::AtomicBool>) -> SoakPipeline {
+fn soak_pipeline(idle: usize, slow: usize, done: &std::sync::Arc<std::sync::atomic::AtomicBool>) -> SoakPipeline {
     use std::sync::Arc;
     let (device, profile, frames) = session(2, 300.0, 20.0);
     let dgs = datagrams(&frames);
@@ -277,19 +277,17 @@ fn soak_pipeline(idle: usize, slow: usize, reading: &std::sync::Arc<std::sync::a
     };
     let mut threads = Vec::new();
     for (mut clients, pause) in [(connect(idle), Duration::from_millis(5)), (connect(slow), Duration::from_millis(100))] {
-        let (reading, done) = (Arc::clone(reading), Arc::clone(done));
+        let done = Arc::clone(done);
         let everything = pause < Duration::from_millis(10);
         threads.push(std::thread::spawn(move || {
             client_priority();
             let mut n = 0u64;
             while !done.load(Ordering::Relaxed) {
-                if reading.load(Ordering::Relaxed) {
-                    for ws in &mut clients {
-                        while let Ok(m) = ws.read() {
-                            n += u64::from(m.is_text());
-                            if !everything {
-                                break;
-                            }
+                for ws in &mut clients {
+                    while let Ok(m) = ws.read() {
+                        n += u64::from(m.is_text());
+                        if !everything {
+                            break;
                         }
                     }
                 }
@@ -342,14 +340,13 @@ fn viewer_soak(seconds: f64) {
     use std::sync::Arc;
     use std::sync::atomic::AtomicBool;
     let rate = 300.0;
-    let reading = Arc::new(AtomicBool::new(true));
     let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
     let count = (seconds * rate).ceil() as usize;
     let results: Vec<SoakResult> = [(0, 0), (100, 10)]
         .into_iter()
         .map(|(idle, slow)| {
             let done = Arc::new(AtomicBool::new(false));
-            let mut p = soak_pipeline(idle, slow, &reading, &done);
+            let mut p = soak_pipeline(idle, slow, &done);
             std::thread::sleep(Duration::from_millis(500));
             let start_t = Instant::now();
             for i in 0..count {
