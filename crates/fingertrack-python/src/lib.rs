@@ -159,13 +159,8 @@ fn report_to_py(py: Python<'_>, r: &CoreReport) -> PyResult<CalibrationReport> {
 
 /// Reads every usable frame of a recording; counts the datagrams that were not.
 fn read_recording(path: &Path) -> Result<(Vec<Frame>, u64), String> {
-    let mut src = fingertrack::source::RecordingSource::open(path).map_err(|e| e.to_string())?;
-    let mut frames = Vec::new();
-    let mut frame = Frame::default();
-    while src.next_frame(&mut frame).map_err(|e| e.to_string())? {
-        frames.push(frame.clone());
-    }
-    Ok((frames, src.stats.datagrams_rejected))
+    let (frames, stats) = fingertrack::source::read_all(path).map_err(|e| e.to_string())?;
+    Ok((frames, stats.datagrams_rejected))
 }
 
 /// calibrate(device, recording) -> (Profile, [CalibrationReport])
@@ -256,12 +251,13 @@ fn _track<'py>(py: Python<'py>, device: &Device, profile: &Profile, recording: P
     let mut tracker = CoreTracker::new(&device.inner, &profile.inner, settings).map_err(value_error)?;
     let names: Vec<String> = device.inner.hands.iter().map(|h| h.name.clone()).collect();
     let out = py.detach(move || -> Result<_, String> {
-        let mut src = fingertrack::source::RecordingSource::open(&recording).map_err(|e| e.to_string())?;
+        let mut src = fingertrack::source::DatagramSource::recording(&recording, None).map_err(|e| e.to_string())?;
+        let mut stats = fingertrack::source::SourceStats::default();
         let mut frame = Frame::default();
         let mut result = tracker.new_result();
         let (mut frames, mut ts) = (Vec::new(), Vec::new());
         let mut hands: Vec<HandColumns> = names.iter().map(|_| HandColumns::default()).collect();
-        while src.next_frame(&mut frame).map_err(|e| e.to_string())? {
+        while src.next_frame(&mut stats, &mut frame).map_err(|e| e.to_string())? {
             tracker.process(&frame, &mut result);
             frames.push(result.frame);
             ts.push(result.ts.unwrap_or(f64::NAN));
@@ -269,7 +265,7 @@ fn _track<'py>(py: Python<'py>, device: &Device, profile: &Profile, recording: P
                 cols.push(result.hands.iter().find(|h| &h.name == name));
             }
         }
-        Ok((frames, ts, hands, src.stats.datagrams_rejected))
+        Ok((frames, ts, hands, stats.datagrams_rejected))
     });
     let (frames, ts, hands, rejected) = out.map_err(value_error)?;
     let d = PyDict::new(py);

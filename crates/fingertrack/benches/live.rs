@@ -12,7 +12,8 @@
 //! one at a time; the round trip a client sees (send → `gl` received) is printed beside it and
 //! measured by divan.
 
-use fingertrack::live::{Pipeline, run_udp};
+use fingertrack::live::Pipeline;
+use fingertrack::source::DatagramSource;
 use fingertrack::signal::StopFlag;
 use fingertrack::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
 use fingertrack::udp::open_input;
@@ -105,7 +106,7 @@ fn start(device: &DeviceConfig, profile: &Profile, outputs: &[SinkSpec]) -> Live
     let flag = stop.clone();
     let thread = std::thread::spawn(move || {
         let mut p = Pipeline::new(tracker, sinks, "bench");
-        run_udp(&mut p, &socket, &flag, None).unwrap();
+        DatagramSource::udp(socket, "bench").run(&mut p, &flag).unwrap();
         p
     });
     Live { input, viewers, stop, thread }

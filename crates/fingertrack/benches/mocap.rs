@@ -20,7 +20,8 @@ mod natnet_server;
 #[path = "../../fingertrack-mocap/tests/support/qtm_server.rs"]
 mod qtm_server;
 
-use fingertrack::live::{Pipeline, run_udp};
+use fingertrack::live::Pipeline;
+use fingertrack::source::DatagramSource;
 use fingertrack::latency::LatencyHistogram;
 use fingertrack::run::calibrate_frames;
 use fingertrack::signal::StopFlag;
@@ -119,7 +120,7 @@ fn dtrack(s: &Session) -> Path {
     let stop = StopFlag::default();
     let flag = stop.clone();
     let thread = std::thread::spawn(move || {
-        run_udp(&mut p, &socket, &flag, None).unwrap();
+        DatagramSource::udp(socket, "bench").run(&mut p, &flag).unwrap();
         p
     });
     let dgs: Vec<Vec<u8>> = (0..N + WARM_UP)

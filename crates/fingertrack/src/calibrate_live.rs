@@ -13,9 +13,8 @@
 use crate::run::{CalibrateArgs, load_device};
 use crate::signal::{StopFlag, stop_on_signals};
 use crate::sink::{Delivery, FileSink};
-use crate::live::DRAIN_LIMIT;
-use crate::source::{Admit, FrameGate, SourceStats};
-use crate::udp::{KernelDrops, MAX_UDP_PAYLOAD, open_input};
+use crate::source::{Admit, Consumer, DatagramSource, End, Flow, FrameGate, SourceStats};
+use crate::udp::open_input;
 use crate::{CliError, Result, err};
 use fingertrack_core::calibrate::progress::THUMB_BENDING;
 use fingertrack_core::calibrate::{Calibrator, CalibrationProgress, StepState, StepStatus};
@@ -23,9 +22,8 @@ use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_dtrack::Frame;
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::{ErrorKind, IsTerminal, Write};
+use std::io::{IsTerminal, Write};
 use std::net::SocketAddr;
-use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 /// Stream time between two progress evaluations (s).
@@ -183,7 +181,7 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
     let device = load_device(&a.device)?;
     let known = step_keys(&device);
     let choice = StepChoice::parse(a.steps.as_deref().unwrap_or("required"), &known)?;
-    let mut record = match &a.record {
+    let record = match &a.record {
         Some(p) => {
             let mut sink = FileSink::create_labelled(p, Delivery::Blocking, &format!("--record {}", p.display()))?;
             sink.write(fingertrack_dtrack::FRAMED_MAGIC);
@@ -195,9 +193,9 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
     let stop: StopFlag = stop_on_signals(StopFlag::default());
     let source = format!("udp:{addr}");
     let local = socket.local_addr().map(|l| l.to_string()).unwrap_or_else(|_| addr.to_string());
-    let mut hands: Vec<HandRun> = device.hands.iter().map(|h| HandRun { calibrator: Calibrator::new(h), last: None, hinted_no_target: false, announced: BTreeSet::new() }).collect();
+    let hands: Vec<HandRun> = device.hands.iter().map(|h| HandRun { calibrator: Calibrator::new(h), last: None, hinted_no_target: false, announced: BTreeSet::new() }).collect();
     let multi = hands.len() > 1;
-    let mut display = Display::new(std::io::stderr().is_terminal());
+    let display = Display::new(std::io::stderr().is_terminal());
 
     eprintln!("listening for DTrack datagrams on udp:{local}; Ctrl-C ends (the profile is written when the required steps are done)");
     for h in &hands {
@@ -216,135 +214,42 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
         }
     }
 
-    let mut stats = SourceStats::default();
-    let kernel = KernelDrops::watch(&socket);
-    stats.kernel_drops_unknown = !kernel.available();
-    let mut gate = FrameGate::default();
-    // Since when the datagrams already received are read after Ctrl-C.
-    let mut draining: Option<Instant> = None;
-    let mut frame = Frame::default();
-    let mut buf = vec![0u8; MAX_UDP_PAYLOAD + 1];
-    let mut record_buf = Vec::new();
     let started = Instant::now();
-    let mut first_datagram: Option<Instant> = None;
-    let mut last_datagram = started;
-    let mut last_reminder = started;
-    let mut last_eval: Option<(Option<f64>, u64)> = None;
-    let mut pending = false;
-    let mut bodies_seen: BTreeSet<u32> = BTreeSet::new();
-    let mut last_frame_number: Option<u64> = None;
-    let mut reason = None;
+    let mut run = LiveCalibration {
+        hands,
+        choice,
+        display,
+        multi,
+        source: source.clone(),
+        local,
+        stats: SourceStats::default(),
+        gate: FrameGate::default(),
+        frame: Frame::default(),
+        record,
+        record_buf: Vec::new(),
+        first_datagram: None,
+        last_datagram: started,
+        last_reminder: started,
+        last_eval: None,
+        pending: false,
+        bodies_seen: BTreeSet::new(),
+        last_frame_number: None,
+    };
     let timeout = a.timeout.map(Duration::from_secs_f64);
-
-    while reason.is_none() {
-        if draining.is_none() && stop.load(Ordering::Relaxed) {
-            // Ctrl-C: what already arrived is used too (for at most DRAIN_LIMIT, so a flood
-            // cannot hold up the end).
-            draining = Some(Instant::now());
-            if socket.set_nonblocking(true).is_err() {
-                reason = Some(StopReason::Signal);
-                break;
-            }
-        }
-        if draining.is_some_and(|t| t.elapsed() >= DRAIN_LIMIT) {
-            reason = Some(StopReason::Signal);
-            break;
-        }
-        if draining.is_none() && timeout.is_some_and(|t| started.elapsed() >= t) {
-            reason = Some(StopReason::Timeout);
-            break;
-        }
-        if a.max_datagrams.is_some_and(|m| stats.datagrams >= m) {
-            reason = Some(StopReason::MaxDatagrams);
-            break;
-        }
-        match socket.recv(&mut buf) {
-            Ok(n) => {
-                let now = Instant::now();
-                first_datagram.get_or_insert(now);
-                last_datagram = now;
-                if n == buf.len() {
-                    stats.count_oversized(&source, n);
-                }
-                if let Some(r) = &mut record {
-                    record_buf.clear();
-                    fingertrack_dtrack::write_framed_datagram(&mut record_buf, &buf[..n]);
-                    r.write(&record_buf);
-                }
-                if !stats.parse(&source, &buf[..n], &mut frame) {
-                    continue;
-                }
-                let restart = match gate.check(&mut stats.counter, &frame, now) {
-                    Admit::Now => None,
-                    Admit::Held => continue,
-                    Admit::Restart(held, _) => Some(held),
-                };
-                for f in restart.iter().chain([&frame]) {
-                    for b in &f.bodies {
-                        bodies_seen.insert(b.id);
-                    }
-                    for h in &mut hands {
-                        h.calibrator.add_frame(f);
-                    }
-                }
-                last_frame_number = Some(frame.number);
-                pending = true;
-                // Stream time; frame numbers when there is none (or it is not a number). A clock
-                // that goes back (midnight) evaluates at once and starts over.
-                let time = frame.time().filter(|t| t.is_finite());
-                let due = match (last_eval, time) {
-                    (None, _) => true,
-                    (Some((Some(t0), _)), Some(t)) => t - t0 >= EVALUATE_EVERY_S || t < t0,
-                    (Some((_, n0)), _) => frame.number.abs_diff(n0) >= EVALUATE_EVERY_FRAMES,
-                };
-                if due {
-                    last_eval = Some((time, frame.number));
-                    pending = false;
-                    if evaluate(&mut hands, &choice, &mut display, multi) {
-                        reason = Some(StopReason::Done);
-                    }
-                }
-            }
-            Err(e) if draining.is_some() && e.kind() == ErrorKind::WouldBlock => {
-                // Everything that had arrived at Ctrl-C is used.
-                reason = Some(StopReason::Signal);
-            }
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {
-                // The stream paused: show what came in since the last evaluation.
-                if pending {
-                    pending = false;
-                    if evaluate(&mut hands, &choice, &mut display, multi) {
-                        reason = Some(StopReason::Done);
-                    }
-                }
-                let now = Instant::now();
-                if now.duration_since(last_datagram) >= WAITING_REMINDER && now.duration_since(last_reminder) >= WAITING_REMINDER {
-                    last_reminder = now;
-                    let what = if first_datagram.is_some() { "no datagram for 10 s" } else { "no datagram yet" };
-                    display.message(&format!("waiting for DTrack datagrams on udp:{local} ({what}): is DTrack sending to this address and port?"));
-                }
-            }
-            Err(e) => return Err(CliError(format!("receiving on {source}: {e}"))),
-        }
-        // No target: a hint naming the id the device file expects and the ids that do come.
-        if let Some(first) = first_datagram
-            && first.elapsed() >= NO_TARGET_HINT_AFTER
-        {
-            for h in &mut hands {
-                if h.calibrator.frames_used() == 0 && !h.hinted_no_target {
-                    h.hinted_no_target = true;
-                    display.message(&no_target_hint(&h.calibrator, &bodies_seen, stats.datagrams));
-                }
-            }
-        }
-    }
-    if pending && reason != Some(StopReason::Done) {
+    let end = DatagramSource::udp(socket, &source).with_max_datagrams(a.max_datagrams).with_timeout(timeout).run(&mut run, &stop)?;
+    let reason = match end {
+        End::Consumer => StopReason::Done,
+        End::Timeout => StopReason::Timeout,
+        End::MaxDatagrams => StopReason::MaxDatagrams,
+        End::Signal | End::Exhausted => StopReason::Signal,
+    };
+    let LiveCalibration { hands, choice, mut display, multi, mut stats, mut record, first_datagram, last_datagram, bodies_seen, last_frame_number, pending, .. } = run;
+    let mut hands = hands;
+    if pending && reason != StopReason::Done {
         evaluate(&mut hands, &choice, &mut display, multi);
     }
     display.message("");
     stats.counter.finish();
-    stats.kernel_drops = kernel.read();
-    let reason = reason.unwrap_or(StopReason::Signal);
     let at = last_frame_number.map(|n| format!(" at frame {n}")).unwrap_or_default();
     let stream = first_datagram.map(|f| last_datagram.duration_since(f).as_secs_f64()).unwrap_or(0.0);
     match reason {
@@ -404,6 +309,120 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
         return Err(CliError(format!("failed: {e}")));
     }
     Ok(())
+}
+
+/// The live calibration as a [`DatagramSource`] feeds it: each datagram recorded (when asked),
+/// parsed, passed through the frame-counter gate to every hand's calibrator; the progress shown
+/// every [`EVALUATE_EVERY_S`] of stream time and when the stream pauses.
+struct LiveCalibration {
+    hands: Vec<HandRun>,
+    choice: StepChoice,
+    display: Display,
+    multi: bool,
+    source: String,
+    /// The socket's local address, for the waiting reminder.
+    local: String,
+    stats: SourceStats,
+    gate: FrameGate,
+    frame: Frame,
+    record: Option<FileSink>,
+    record_buf: Vec<u8>,
+    first_datagram: Option<Instant>,
+    last_datagram: Instant,
+    last_reminder: Instant,
+    /// Stream time and frame number of the last evaluation.
+    last_eval: Option<(Option<f64>, u64)>,
+    /// Frames came in since the last evaluation.
+    pending: bool,
+    bodies_seen: BTreeSet<u32>,
+    last_frame_number: Option<u64>,
+}
+
+impl LiveCalibration {
+    /// Evaluates the progress now; Stop when every selected step of every hand is done.
+    fn evaluate(&mut self) -> Flow {
+        self.pending = false;
+        if evaluate(&mut self.hands, &self.choice, &mut self.display, self.multi) { Flow::Stop } else { Flow::Continue }
+    }
+}
+
+impl Consumer for LiveCalibration {
+    fn input_stats(&mut self) -> &mut SourceStats {
+        &mut self.stats
+    }
+
+    fn datagram(&mut self, datagram: &[u8], received: Instant) -> Result<bool> {
+        self.first_datagram.get_or_insert(received);
+        self.last_datagram = received;
+        if let Some(r) = &mut self.record {
+            self.record_buf.clear();
+            fingertrack_dtrack::write_framed_datagram(&mut self.record_buf, datagram);
+            r.write(&self.record_buf);
+        }
+        Ok(self.stats.parse(&self.source, datagram, &mut self.frame))
+    }
+
+    fn stream_time(&self) -> Option<f64> {
+        self.frame.time()
+    }
+
+    fn use_frame(&mut self, arrival: Instant) -> Result<Flow> {
+        let restart = match self.gate.check(&mut self.stats.counter, &self.frame, arrival) {
+            Admit::Now => None,
+            Admit::Held => return Ok(Flow::Continue),
+            Admit::Restart(held, _) => Some(held),
+        };
+        for f in restart.iter().chain([&self.frame]) {
+            for b in &f.bodies {
+                self.bodies_seen.insert(b.id);
+            }
+            for h in &mut self.hands {
+                h.calibrator.add_frame(f);
+            }
+        }
+        let frame = &self.frame;
+        self.last_frame_number = Some(frame.number);
+        self.pending = true;
+        // Stream time; frame numbers when there is none (or it is not a number). A clock that
+        // goes back (midnight) evaluates at once and starts over.
+        let time = frame.time().filter(|t| t.is_finite());
+        let due = match (self.last_eval, time) {
+            (None, _) => true,
+            (Some((Some(t0), _)), Some(t)) => t - t0 >= EVALUATE_EVERY_S || t < t0,
+            (Some((_, n0)), _) => frame.number.abs_diff(n0) >= EVALUATE_EVERY_FRAMES,
+        };
+        if !due {
+            return Ok(Flow::Continue);
+        }
+        self.last_eval = Some((time, frame.number));
+        Ok(self.evaluate())
+    }
+
+    fn idle(&mut self, now: Instant) -> Result<Flow> {
+        // The stream paused: show what came in since the last evaluation.
+        let flow = if self.pending { self.evaluate() } else { Flow::Continue };
+        if now.duration_since(self.last_datagram) >= WAITING_REMINDER && now.duration_since(self.last_reminder) >= WAITING_REMINDER {
+            self.last_reminder = now;
+            let what = if self.first_datagram.is_some() { "no datagram for 10 s" } else { "no datagram yet" };
+            self.display.message(&format!("waiting for DTrack datagrams on udp:{} ({what}): is DTrack sending to this address and port?", self.local));
+        }
+        Ok(flow)
+    }
+
+    fn after_receive(&mut self, _now: Instant, _draining: bool) -> Result<Flow> {
+        // No target: a hint naming the id the device file expects and the ids that do come.
+        if let Some(first) = self.first_datagram
+            && first.elapsed() >= NO_TARGET_HINT_AFTER
+        {
+            for h in &mut self.hands {
+                if h.calibrator.frames_used() == 0 && !h.hinted_no_target {
+                    h.hinted_no_target = true;
+                    self.display.message(&no_target_hint(&h.calibrator, &self.bodies_seen, self.stats.datagrams));
+                }
+            }
+        }
+        Ok(Flow::Continue)
+    }
 }
 
 /// The step keys the device's hands have (for `--steps`).

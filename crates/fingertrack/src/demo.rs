@@ -4,7 +4,8 @@
 //! live and at the end. `--fast` tracks as fast as possible without a viewer.
 
 use fingertrack_eval::accuracy::Accuracy;
-use crate::live::{Pipeline, sleep_until};
+use crate::live::Pipeline;
+use crate::source::{Consumer, DatagramSource, Flow, SourceStats};
 use crate::run::{ScenarioArgs, calibrate_frames_reporting, scenario};
 use crate::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
 use crate::signal::{StopFlag, stop_on_signals};
@@ -15,6 +16,7 @@ use fingertrack_core::Finger;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
 use fingertrack_dtrack::write_frame;
+use fingertrack_core::output::FrameResult;
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -138,58 +140,29 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     let datagrams: Vec<Vec<u8>> = sim
         .tracking
         .iter()
+        .take(sim.truth.len())
         .map(|f| {
             let mut d = Vec::with_capacity(512);
             write_frame(&mut d, f);
             d
         })
         .collect();
-    let mut p = Pipeline::new(tracker, sinks, "simulated stream");
+    let mut source = DatagramSource::simulated("simulated stream", datagrams, realtime.then_some(s.rate_hz));
     let stop: StopFlag = stop_on_signals(StopFlag::default());
-    let mut total = Accuracy::default();
-    let mut window = Accuracy::default();
     let start = Instant::now();
-    let mut last_report = start;
-    for (i, (datagram, truth)) in datagrams.iter().zip(&sim.truth).enumerate() {
-        let arrival = if realtime {
-            let due = start + Duration::from_secs_f64(i as f64 / s.rate_hz);
-            if !sleep_until(due, &stop) {
-                break;
-            }
-            Instant::now()
-        } else {
-            Instant::now()
-        };
-        if !p.handle(datagram, arrival)? {
-            continue;
-        }
-        total.add(truth, p.result());
-        window.add(truth, p.result());
-        let now = Instant::now();
-        if realtime && now.duration_since(last_report) >= Duration::from_secs(1) {
-            last_report = now;
-            p.tick(now);
-            let t = now.duration_since(start).as_secs_f64();
-            p.sinks().publish(format!(
-                "{{\"type\":\"demo\",\"frame\":{},\"elapsed_s\":{t:.3},\"duration_s\":{:.3},\"window_s\":1,\"long_rms_mm\":{},\"thumb_rms_mm\":{},\"total_long_rms_mm\":{},\"total_thumb_rms_mm\":{}}}",
-                p.result().frame,
-                s.tracking_s,
-                rms_json(window.long_finger_rms()),
-                rms_json(window.thumb_rms()),
-                rms_json(total.long_finger_rms()),
-                rms_json(total.thumb_rms())
-            ));
-            let browsers: usize = p.sinks().viewers().iter().map(Viewer::clients).sum();
-            eprintln!(
-                "  {t:5.1} s  error against truth, last second: long fingers {:.2} mm RMS, thumb {:.2} mm RMS; latency {}{}",
-                window.long_finger_rms().unwrap_or(f64::NAN),
-                window.thumb_rms().unwrap_or(f64::NAN),
-                p.latency().summary(),
-                if p.sinks().viewers().is_empty() { String::new() } else { format!("; {browsers} browser(s)") }
-            );
-            window = Accuracy::default();
-        }
-    }
+    let mut run = DemoRun {
+        p: Pipeline::new(tracker, sinks, source.name()),
+        truth: &sim.truth,
+        next: 0,
+        total: Accuracy::default(),
+        window: Accuracy::default(),
+        realtime,
+        start,
+        last_report: start,
+        duration_s: s.tracking_s,
+    };
+    source.run(&mut run, &stop)?;
+    let DemoRun { p, total, .. } = run;
     let stopped = stop.load(Ordering::Relaxed);
     let summary = p.finish()?;
     if stopped {
@@ -226,6 +199,73 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         eprintln!("files in {}: calib.dtrack track.dtrack device.toml truth.jsonl profile.toml result.jsonl result.gl.dtrack", dir.display());
     }
     Ok(())
+}
+
+/// The demo's tracking: the pipeline, and the error of each tracked frame against the truth of
+/// its datagram, over the run and (printed and sent to the viewers every second, in real time)
+/// over the last second.
+struct DemoRun<'a> {
+    p: Pipeline,
+    truth: &'a [FrameResult],
+    /// The index of the next datagram (and of its truth).
+    next: usize,
+    total: Accuracy,
+    window: Accuracy,
+    realtime: bool,
+    start: Instant,
+    last_report: Instant,
+    duration_s: f64,
+}
+
+impl Consumer for DemoRun<'_> {
+    fn input_stats(&mut self) -> &mut SourceStats {
+        self.p.input_stats()
+    }
+
+    fn datagram(&mut self, datagram: &[u8], received: Instant) -> Result<bool> {
+        self.next += 1;
+        self.p.datagram(datagram, received)
+    }
+
+    fn stream_time(&self) -> Option<f64> {
+        self.p.stream_time()
+    }
+
+    fn use_frame(&mut self, arrival: Instant) -> Result<Flow> {
+        if !self.p.admit(arrival)? {
+            return Ok(Flow::Continue);
+        }
+        let p = &mut self.p;
+        let truth = &self.truth[self.next - 1];
+        self.total.add(truth, p.result());
+        self.window.add(truth, p.result());
+        let now = Instant::now();
+        if self.realtime && now.duration_since(self.last_report) >= Duration::from_secs(1) {
+            self.last_report = now;
+            p.tick(now);
+            let t = now.duration_since(self.start).as_secs_f64();
+            let (window, total) = (&self.window, &self.total);
+            p.sinks().publish(format!(
+                "{{\"type\":\"demo\",\"frame\":{},\"elapsed_s\":{t:.3},\"duration_s\":{:.3},\"window_s\":1,\"long_rms_mm\":{},\"thumb_rms_mm\":{},\"total_long_rms_mm\":{},\"total_thumb_rms_mm\":{}}}",
+                p.result().frame,
+                self.duration_s,
+                rms_json(window.long_finger_rms()),
+                rms_json(window.thumb_rms()),
+                rms_json(total.long_finger_rms()),
+                rms_json(total.thumb_rms())
+            ));
+            let browsers: usize = p.sinks().viewers().iter().map(Viewer::clients).sum();
+            eprintln!(
+                "  {t:5.1} s  error against truth, last second: long fingers {:.2} mm RMS, thumb {:.2} mm RMS; latency {}{}",
+                window.long_finger_rms().unwrap_or(f64::NAN),
+                window.thumb_rms().unwrap_or(f64::NAN),
+                p.latency().summary(),
+                if p.sinks().viewers().is_empty() { String::new() } else { format!("; {browsers} browser(s)") }
+            );
+            self.window = Accuracy::default();
+        }
+        Ok(Flow::Continue)
+    }
 }
 
 #[cfg(test)]

@@ -1,10 +1,11 @@
 //! The `fingertrack` command: a thin layer over the library crates.
 //!
-//! - [`source`]: where DTrack frames come from (recordings), with counters of what was rejected.
+//! - [`source`]: where DTrack datagrams come from (one [`source::DatagramSource`]: a UDP socket,
+//!   a recording as fast as possible or paced, the demo's simulated stream), with counters of
+//!   what was rejected and the frame-counter gate.
 //! - [`sink`]: where results go (JSON Lines and DTrack `gl` files, `gl` over UDP, the browser
 //!   viewer), chosen by the form of `--output`.
-//! - [`live`]: the per-datagram path (parse → track → every sink) and the loops that feed it:
-//!   UDP input, recordings (as fast as possible or paced), the demo's simulated stream.
+//! - [`live`]: the per-datagram path (parse → track → every sink), fed by a `DatagramSource`.
 //! - [`udp`], [`viewer`], [`http`], [`queue`], [`latency`], [`signal`]: sockets, the viewer server
 //!   (page + WebSocket, its limited HTTP request reader), the drop-oldest queue for slow consumers,
 //!   latency percentiles, Ctrl-C.

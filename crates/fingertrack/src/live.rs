@@ -1,25 +1,23 @@
 //! The live path: one datagram in → parse → track → every sink, before the next datagram is read.
 //!
-//! [`Pipeline`] owns the tracker, the reused frame and result and the [`Sinks`]. The loops that
-//! feed it ([`run_udp`], [`run_recording`], the demo's paced player) stamp each datagram's arrival
-//! and the pipeline measures the time from arrival until every sink has the result (UDP `gl`
-//! datagrams are sent first, from this thread). Nothing here waits on a consumer: slow sinks drop
+//! [`Pipeline`] owns the tracker, the reused frame and result and the [`Sinks`]. A
+//! [`DatagramSource`](crate::source::DatagramSource) feeds it (it is a [`Consumer`]): UDP input,
+//! a recording (as fast as possible or paced), the demo's simulated stream. The source stamps
+//! each datagram's arrival and the pipeline measures the time from arrival until every sink has
+//! the result (UDP `gl` datagrams are sent first, from this thread). Nothing here waits on a consumer: slow sinks drop
 //! their oldest pending output (see [`crate::sink`]), never the input.
 
 use crate::latency::LatencyHistogram;
 use crate::sink::{Delivery, FileSink, SinkReport, Sinks};
-use crate::signal::StopFlag;
-use crate::source::{Admit, FrameGate, RecordingSource, SourceStats};
-use crate::udp::{KernelDrops, MAX_UDP_PAYLOAD, POLL};
+use crate::source::{Admit, Consumer, Flow, FrameGate, SourceStats};
+use crate::udp::KernelDrops;
 use crate::{CliError, Result};
 use fingertrack_core::output::FrameResult;
 use fingertrack_core::tracker::{TrackStats, Tracker};
 use fingertrack_dtrack::{FRAMED_MAGIC, Frame, write_framed_datagram};
 use std::fmt::Write as _;
-use std::io::ErrorKind;
 use std::net::UdpSocket;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 /// How often the status line / `status` message is produced.
@@ -38,7 +36,6 @@ pub struct Pipeline {
     source: String,
     /// The frame-counter check (holds a frame whose counter jumped far).
     gate: FrameGate,
-    kernel: Option<KernelDrops>,
     latency: LatencyHistogram,
     interval: LatencyHistogram,
     started: Instant,
@@ -66,7 +63,6 @@ impl Pipeline {
             input: SourceStats::default(),
             source: source.to_string(),
             gate: FrameGate::default(),
-            kernel: None,
             latency: LatencyHistogram::default(),
             interval: LatencyHistogram::default(),
             started: now,
@@ -95,17 +91,6 @@ impl Pipeline {
             write_framed_datagram(&mut self.record_buf, datagram);
             r.write(&self.record_buf);
         }
-        Ok(())
-    }
-
-    /// One datagram of `n` bytes received into `buf` (as large as the largest datagram plus one:
-    /// a full buffer means the datagram was cut): recorded, parsed, tracked.
-    pub fn receive(&mut self, buf: &[u8], n: usize, arrival: Instant) -> Result<()> {
-        if n == buf.len() {
-            self.input.count_oversized(&self.source, n);
-        }
-        self.record(&buf[..n])?;
-        self.handle(&buf[..n], arrival)?;
         Ok(())
     }
 
@@ -158,16 +143,7 @@ impl Pipeline {
 
     /// Reads the kernel's drop count of `socket` from now on (status line and summary).
     pub fn watch_socket(&mut self, socket: &UdpSocket) {
-        let k = KernelDrops::watch(socket);
-        self.input.kernel_drops_unknown = !k.available();
-        self.input.kernel_drops = k.read();
-        self.kernel = Some(k);
-    }
-
-    fn update_kernel_drops(&mut self) {
-        if let Some(k) = &self.kernel {
-            self.input.kernel_drops = k.read().or(self.input.kernel_drops);
-        }
+        self.input.watch_kernel_drops(KernelDrops::watch(socket));
     }
 
     /// The last accepted frame.
@@ -207,7 +183,7 @@ impl Pipeline {
         if since < STATUS_EVERY {
             return false;
         }
-        self.update_kernel_drops();
+        self.input.update_kernel_drops();
         let frames = self.tracker.stats().frames;
         let rate = (frames - self.frames_at_status) as f64 / since.as_secs_f64();
         let elapsed = now.saturating_duration_since(self.started).as_secs_f64();
@@ -254,7 +230,7 @@ impl Pipeline {
     /// [`LiveSummary::error`] says what failed).
     pub fn finish(mut self) -> Result<LiveSummary> {
         let seconds = self.started.elapsed().as_secs_f64();
-        self.update_kernel_drops();
+        self.input.update_kernel_drops();
         self.input.counter.finish();
         let recorded = match &mut self.record {
             Some(r) => {
@@ -317,122 +293,35 @@ impl LiveSummary {
     }
 }
 
-/// Receives datagrams on `socket` until `stop` is set (Ctrl-C) or `max_datagrams` arrived.
-/// Each datagram is recorded (if asked), parsed, tracked and sent to the sinks before the next
-/// one is read; the kernel's receive buffer absorbs bursts.
-pub fn run_udp(p: &mut Pipeline, socket: &UdpSocket, stop: &AtomicBool, max_datagrams: Option<u64>) -> Result<()> {
-    let mut buf = vec![0u8; MAX_UDP_PAYLOAD + 1];
-    let mut received = 0u64;
-    if p.kernel.is_none() {
-        p.watch_socket(socket);
+/// The pipeline as a [`DatagramSource`](crate::source::DatagramSource) feeds it: each datagram
+/// recorded (when asked), parsed, tracked and sent to the sinks before the next one is read.
+impl Consumer for Pipeline {
+    fn input_stats(&mut self) -> &mut SourceStats {
+        &mut self.input
     }
-    while !stop.load(Ordering::Relaxed) && max_datagrams.is_none_or(|m| received < m) {
-        match socket.recv(&mut buf) {
-            Ok(n) => {
-                received += 1;
-                p.receive(&buf, n, Instant::now())?;
-            }
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {}
-            Err(e) => return Err(CliError(format!("receiving on {}: {e}", p.source))),
-        }
-        p.tick(Instant::now());
-    }
-    if stop.load(Ordering::Relaxed) {
-        // Ctrl-C: what already arrived is tracked too (at most DRAIN_LIMIT, so a flood cannot hold
-        // up the end).
-        drain(socket, &mut buf, max_datagrams.map(|m| m.saturating_sub(received)), |buf, n| p.receive(buf, n, Instant::now()))?;
-    }
-    Ok(())
-}
 
-/// The most time spent at Ctrl-C on datagrams already in the receive buffer.
-pub const DRAIN_LIMIT: Duration = Duration::from_millis(300);
-
-/// Ctrl-C on a live socket: hands the datagrams already in its receive buffer to `receive` (with
-/// their length in `buf`), at most `left` of them and for at most [`DRAIN_LIMIT`], so that what
-/// arrived is used and a flood cannot hold up the end.
-pub fn drain(socket: &UdpSocket, buf: &mut [u8], left: Option<u64>, mut receive: impl FnMut(&[u8], usize) -> Result<()>) -> Result<()> {
-    if socket.set_nonblocking(true).is_err() {
-        return Ok(());
+    fn datagram(&mut self, datagram: &[u8], _received: Instant) -> Result<bool> {
+        self.record(datagram)?;
+        Ok(self.accept(datagram))
     }
-    let start = Instant::now();
-    let mut n_done = 0u64;
-    while start.elapsed() < DRAIN_LIMIT && left.is_none_or(|l| n_done < l) {
-        match socket.recv(buf) {
-            Ok(n) => {
-                n_done += 1;
-                receive(buf, n)?;
-            }
-            Err(e) if e.kind() == ErrorKind::Interrupted => {}
-            Err(_) => break,
-        }
-    }
-    let _ = socket.set_nonblocking(false);
-    Ok(())
-}
 
-/// Plays a recording into the pipeline. With `rate` (1.0 = real time, 2.0 = twice as fast), each
-/// frame is released when due by its time stamp (`ts`/`ts2`; frames without one follow the last
-/// at 1/60 s); without, as fast as possible with a progress line every second. Ends at the end
-/// of the file or when `stop` is set.
-pub fn run_recording(p: &mut Pipeline, path: &Path, rate: Option<f64>, stop: &StopFlag) -> Result<()> {
-    let mut recording = RecordingSource::open_stoppable(path, StopFlag::clone(stop))?;
-    let total = recording.total_bytes;
-    let start = Instant::now();
-    let mut last_progress = start;
-    // (stream time of the first frame, stream time of the previous frame)
-    let mut clock: Option<(f64, f64)> = None;
-    while !stop.load(Ordering::Relaxed) {
-        let datagram = match recording.next_datagram(&mut p.input) {
-            Ok(Some(d)) => d,
-            Ok(None) => break,
-            Err(_) if stop.load(Ordering::Relaxed) => break,
-            Err(e) => return Err(e),
-        };
-        if !p.accept(datagram) {
-            continue;
-        }
-        let arrival = match rate {
-            Some(rate) => {
-                let t = match (p.frame().time(), clock) {
-                    (Some(t), Some((_, prev))) if t >= prev && t - prev < 3600.0 => t,
-                    (Some(t), None) => t,
-                    (_, Some((_, prev))) => prev + 1.0 / 60.0,
-                    (None, None) => 0.0,
-                };
-                let (first, _) = *clock.get_or_insert((t, t));
-                clock = Some((first, t));
-                let due = start + Duration::from_secs_f64(((t - first) / rate).max(0.0));
-                if !sleep_until(due, stop) {
-                    break;
-                }
-                Instant::now()
-            }
-            None => Instant::now(),
-        };
-        p.admit(arrival)?;
-        let now = Instant::now();
-        if rate.is_some() {
-            p.tick(now);
-        } else if now.duration_since(last_progress) >= STATUS_EVERY {
-            last_progress = now;
-            let pct = if total > 0 { 100.0 * recording.bytes_read() as f64 / total as f64 } else { 0.0 };
-            eprintln!("  {pct:5.1} %  {} frames", p.stats().frames);
-        }
+    fn stream_time(&self) -> Option<f64> {
+        self.frame.time()
     }
-    Ok(())
-}
 
-/// Sleeps until `due`, waking every 100 ms to check `stop`; false when stopped.
-pub fn sleep_until(due: Instant, stop: &AtomicBool) -> bool {
-    loop {
-        if stop.load(Ordering::Relaxed) {
-            return false;
+    fn use_frame(&mut self, arrival: Instant) -> Result<Flow> {
+        self.admit(arrival)?;
+        Ok(Flow::Continue)
+    }
+
+    fn after_receive(&mut self, now: Instant, draining: bool) -> Result<Flow> {
+        if !draining {
+            self.tick(now);
         }
-        let now = Instant::now();
-        if now >= due {
-            return true;
-        }
-        std::thread::sleep((due - now).min(POLL));
+        Ok(Flow::Continue)
+    }
+
+    fn progress(&mut self, percent: f64) {
+        eprintln!("  {percent:5.1} %  {} frames", self.stats().frames);
     }
 }

@@ -1,20 +1,30 @@
-//! Frame sources: recordings (`.dtrack` files, the one recording reader of every command); live
-//! UDP input is in [`crate::live`]. Every datagram is parsed into a reused frame; what does not
-//! parse is counted by reason and the first few problems are reported on stderr. A datagram cut
-//! because it was longer than the largest accepted is counted the same way whatever its source
-//! ([`SourceStats::count_oversized`]).
+//! Datagram sources: one [`DatagramSource`] reads DTrack datagrams from a UDP socket, a recording
+//! (as fast as possible or paced by its time stamps) or the simulator's stream, and hands each to
+//! a [`Consumer`] (the tracking [`Pipeline`](crate::live::Pipeline) or the live calibration).
+//! A datagram longer than the source's limit is cut and counted here, once, under one reason
+//! ([`SourceStats::count_oversized`]); what does not parse is counted by reason by the consumer's
+//! [`SourceStats::parse`], the first few problems reported on stderr.
 
 use crate::{CliError, Result};
 use crate::signal::StopFlag;
+use crate::udp::{KernelDrops, MAX_UDP_PAYLOAD, POLL};
 use fingertrack_dtrack::{DatagramError, Frame, MAX_DATAGRAM_LEN, RecordingReader, parse_datagram};
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufReader, Read};
-use std::sync::atomic::Ordering;
+use std::io::{BufReader, ErrorKind, Read};
+use std::net::UdpSocket;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 /// How many individual problems are printed before only counting them.
 const MAX_WARNINGS: u64 = 10;
+
+/// How often a recording read as fast as possible reports its progress.
+pub const PROGRESS_EVERY: Duration = Duration::from_secs(1);
+
+/// The most time spent at Ctrl-C on datagrams already in a socket's receive buffer.
+pub const DRAIN_LIMIT: Duration = Duration::from_millis(300);
 
 /// Counters of what a source read and rejected.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -33,6 +43,8 @@ pub struct SourceStats {
     /// Reason → count, over rejected datagrams and lines.
     pub reasons: BTreeMap<String, u64>,
     warnings: u64,
+    /// The input socket's drop counter, once a UDP source watches it.
+    kernel: Option<KernelDrops>,
 }
 
 impl SourceStats {
@@ -80,6 +92,20 @@ impl SourceStats {
         self.oversized += 1;
         *self.reasons.entry("datagram: oversized (cut)".to_string()).or_default() += 1;
         self.warn(format!("{source}: a datagram of {len} bytes or more was cut; its tail is lost"));
+    }
+
+    /// Reads the kernel's drop count of a live socket from now on (status line and summary).
+    pub fn watch_kernel_drops(&mut self, kernel: KernelDrops) {
+        self.kernel_drops_unknown = !kernel.available();
+        self.kernel_drops = kernel.read();
+        self.kernel = Some(kernel);
+    }
+
+    /// Reads the watched socket's drop count again (keeping the last when it cannot be read).
+    pub fn update_kernel_drops(&mut self) {
+        if let Some(k) = &self.kernel {
+            self.kernel_drops = k.read().or(self.kernel_drops);
+        }
     }
 
     /// What was lost before parsing, for the status line and the summary (the same words):
@@ -132,17 +158,148 @@ impl Read for Stoppable {
     }
 }
 
-/// A recording file read datagram by datagram, with bounded memory.
-pub struct RecordingSource {
-    reader: RecordingReader<BufReader<Stoppable>>,
-    pub stats: SourceStats,
-    pub total_bytes: u64,
-    name: String,
+/// Whether a consumer wants more.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Flow {
+    Continue,
+    /// End the source (e.g. every calibration step is done).
+    Stop,
 }
 
-/// The next datagram of `reader`; a datagram the reader cut (over its size limit, or skipped in
-/// a framed recording) is counted in `stats` as it is passed.
-fn next_counted<'a>(reader: &'a mut RecordingReader<BufReader<Stoppable>>, name: &str, stats: &mut SourceStats) -> Result<Option<&'a [u8]>> {
+/// Why [`DatagramSource::run`] ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum End {
+    /// The end of the recording or of the simulated stream.
+    Exhausted,
+    /// Ctrl-C (after the datagrams already received were used).
+    Signal,
+    /// The source's time limit ([`DatagramSource::with_timeout`]).
+    Timeout,
+    /// The source's datagram limit ([`DatagramSource::with_max_datagrams`]).
+    MaxDatagrams,
+    /// The consumer said [`Flow::Stop`].
+    Consumer,
+}
+
+/// What a [`DatagramSource`] feeds: it gets every datagram as it arrived, parses it into its own
+/// frame (counting in its [`SourceStats`]) and uses the frames that parsed.
+pub trait Consumer {
+    /// The counters the source adds to (oversized datagrams, kernel drops) and parsing counts in.
+    fn input_stats(&mut self) -> &mut SourceStats;
+    /// A datagram as it arrived at `received` (recorded, if asked, then parsed); true when it
+    /// gave a usable frame.
+    fn datagram(&mut self, datagram: &[u8], received: Instant) -> Result<bool>;
+    /// The stream time of the frame just parsed (`ts`), for pacing a replay.
+    fn stream_time(&self) -> Option<f64>;
+    /// Uses the frame just parsed; `arrival` is when it arrived (or was due, for a paced replay).
+    fn use_frame(&mut self, arrival: Instant) -> Result<Flow>;
+    /// A live receive found nothing for [`POLL`].
+    fn idle(&mut self, _now: Instant) -> Result<Flow> {
+        Ok(Flow::Continue)
+    }
+    /// After each receive of a live source (`draining`: after Ctrl-C) and each frame of a paced
+    /// replay.
+    fn after_receive(&mut self, _now: Instant, _draining: bool) -> Result<Flow> {
+        Ok(Flow::Continue)
+    }
+    /// A recording read as fast as possible: the share read (%), every [`PROGRESS_EVERY`].
+    fn progress(&mut self, _percent: f64) {}
+}
+
+enum Input {
+    Udp { socket: UdpSocket, max_datagrams: Option<u64>, timeout: Option<Duration> },
+    Recording { reader: Box<RecordingReader<BufReader<Stoppable>>>, total_bytes: u64, speed: Option<f64> },
+    Simulated { datagrams: Vec<Vec<u8>>, rate_hz: Option<f64> },
+}
+
+/// Where DTrack datagrams come from: a UDP socket, a recording (as fast as possible, or paced by
+/// its time stamps), or the simulator's stream (paced by its frame rate). [`DatagramSource::run`]
+/// hands every datagram to a [`Consumer`], in order, until the input ends, Ctrl-C, or a limit.
+pub struct DatagramSource {
+    name: String,
+    input: Input,
+}
+
+impl DatagramSource {
+    /// Datagrams arriving on `socket` (from [`crate::udp::open_input`]); `name` for messages.
+    /// Each is handed on before the next is read; the kernel's receive buffer absorbs bursts.
+    pub fn udp(socket: UdpSocket, name: &str) -> DatagramSource {
+        DatagramSource { name: name.to_string(), input: Input::Udp { socket, max_datagrams: None, timeout: None } }
+    }
+
+    /// A recording file read datagram by datagram, with bounded memory; with `stop`, its reads
+    /// fail once the flag is set (Ctrl-C).
+    pub fn recording(path: &Path, stop: Option<StopFlag>) -> Result<DatagramSource> {
+        let file = File::open(path).map_err(|e| CliError(format!("cannot open recording {}: {e}", path.display())))?;
+        let total_bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
+        let reader = Box::new(RecordingReader::new(BufReader::with_capacity(1 << 16, Stoppable { inner: file, stop })));
+        Ok(DatagramSource { name: path.display().to_string(), input: Input::Recording { reader, total_bytes, speed: None } })
+    }
+
+    /// The simulator's datagrams, released at `rate_hz` (as fast as possible without).
+    pub fn simulated(name: &str, datagrams: Vec<Vec<u8>>, rate_hz: Option<f64>) -> DatagramSource {
+        DatagramSource { name: name.to_string(), input: Input::Simulated { datagrams, rate_hz } }
+    }
+
+    /// A recording replayed at `speed` (1.0 = real time, 2.0 = twice as fast): each frame is
+    /// released when due by its time stamp (`ts`/`ts2`; frames without one follow the last at
+    /// 1/60 s). `None`: as fast as possible.
+    pub fn paced(mut self, speed: Option<f64>) -> DatagramSource {
+        if let Input::Recording { speed: s, .. } = &mut self.input {
+            *s = speed;
+        }
+        self
+    }
+
+    /// A live source that ends after this many datagrams.
+    pub fn with_max_datagrams(mut self, max: Option<u64>) -> DatagramSource {
+        if let Input::Udp { max_datagrams, .. } = &mut self.input {
+            *max_datagrams = max;
+        }
+        self
+    }
+
+    /// A live source that ends this long after it started (unless Ctrl-C came first).
+    pub fn with_timeout(mut self, limit: Option<Duration>) -> DatagramSource {
+        if let Input::Udp { timeout, .. } = &mut self.input {
+            *timeout = limit;
+        }
+        self
+    }
+
+    /// The source's name, for messages.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Hands every datagram to `consumer` until the input ends, `stop` is set or a limit is
+    /// reached. On Ctrl-C a socket's datagrams already received are used too (for at most
+    /// [`DRAIN_LIMIT`], so that a flood cannot hold up the end).
+    pub fn run(&mut self, consumer: &mut dyn Consumer, stop: &AtomicBool) -> Result<End> {
+        let name = self.name.as_str();
+        match &mut self.input {
+            Input::Udp { socket, max_datagrams, timeout } => run_socket(name, socket, *max_datagrams, *timeout, consumer, stop),
+            Input::Recording { reader, total_bytes, speed } => run_recording(name, reader, *total_bytes, *speed, consumer, stop),
+            Input::Simulated { datagrams, rate_hz } => run_simulated(datagrams, *rate_hz, consumer, stop),
+        }
+    }
+
+    /// Reads the next usable frame of a recording into `frame`, counting in `stats`; `Ok(false)`
+    /// at its end (and for the other sources, which [`DatagramSource::run`] reads).
+    pub fn next_frame(&mut self, stats: &mut SourceStats, frame: &mut Frame) -> Result<bool> {
+        let Input::Recording { reader, .. } = &mut self.input else { return Ok(false) };
+        while let Some(datagram) = next_recorded(&self.name, reader, stats)? {
+            if stats.parse(&self.name, datagram, frame) {
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+}
+
+/// The next datagram of a recording; a datagram the reader cut (over its size limit, or skipped
+/// in a framed recording) is counted in `stats` as it is passed.
+fn next_recorded<'a>(name: &str, reader: &'a mut RecordingReader<BufReader<Stoppable>>, stats: &mut SourceStats) -> Result<Option<&'a [u8]>> {
     let before = reader.oversized();
     let more = reader.advance().map_err(|e| CliError(format!("reading {name}: {e}")))?;
     for _ in before..reader.oversized() {
@@ -151,64 +308,162 @@ fn next_counted<'a>(reader: &'a mut RecordingReader<BufReader<Stoppable>>, name:
     Ok(more.then(|| reader.current()))
 }
 
-impl RecordingSource {
-    pub fn open(path: &Path) -> Result<RecordingSource> {
-        RecordingSource::open_with(path, None)
-    }
-
-    /// A recording whose reads fail once `stop` is set (Ctrl-C).
-    pub fn open_stoppable(path: &Path, stop: StopFlag) -> Result<RecordingSource> {
-        RecordingSource::open_with(path, Some(stop))
-    }
-
-    fn open_with(path: &Path, stop: Option<StopFlag>) -> Result<RecordingSource> {
-        let file = File::open(path).map_err(|e| CliError(format!("cannot open recording {}: {e}", path.display())))?;
-        let total_bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
-        Ok(RecordingSource {
-            reader: RecordingReader::new(BufReader::with_capacity(1 << 16, Stoppable { inner: file, stop })),
-            stats: SourceStats::default(),
-            total_bytes,
-            name: path.display().to_string(),
-        })
-    }
-
-    pub fn bytes_read(&self) -> u64 {
-        self.reader.bytes_read()
-    }
-
-    /// The file's name, for messages.
-    pub fn name(&self) -> &str {
-        &self.name
-    }
-
-    /// The next datagram, unparsed, `None` at the end; what the reader cut is counted in `stats`
-    /// (the caller's, which also parses it).
-    pub fn next_datagram(&mut self, stats: &mut SourceStats) -> Result<Option<&[u8]>> {
-        next_counted(&mut self.reader, &self.name, stats)
-    }
-
-    /// Reads the next usable frame into `frame`; `Ok(false)` at the end of the recording.
-    pub fn next_frame(&mut self, frame: &mut Frame) -> Result<bool> {
-        loop {
-            let Some(datagram) = next_counted(&mut self.reader, &self.name, &mut self.stats)? else {
-                return Ok(false);
-            };
-            if self.stats.parse(&self.name, datagram, frame) {
-                return Ok(true);
+fn run_socket(name: &str, socket: &UdpSocket, max: Option<u64>, timeout: Option<Duration>, consumer: &mut dyn Consumer, stop: &AtomicBool) -> Result<End> {
+    // As large as the largest datagram plus one: a full buffer means the datagram was cut.
+    let mut buf = vec![0u8; MAX_UDP_PAYLOAD + 1];
+    consumer.input_stats().watch_kernel_drops(KernelDrops::watch(socket));
+    let started = Instant::now();
+    let mut received = 0u64;
+    // Since when the datagrams already received are read after Ctrl-C.
+    let mut draining: Option<Instant> = None;
+    let end = loop {
+        if draining.is_none() && stop.load(Ordering::Relaxed) {
+            if socket.set_nonblocking(true).is_err() {
+                break End::Signal;
             }
+            draining = Some(Instant::now());
         }
+        if draining.is_some_and(|t| t.elapsed() >= DRAIN_LIMIT) {
+            break End::Signal;
+        }
+        if draining.is_none() && timeout.is_some_and(|t| started.elapsed() >= t) {
+            break End::Timeout;
+        }
+        if max.is_some_and(|m| received >= m) {
+            break End::MaxDatagrams;
+        }
+        let mut end = None;
+        match socket.recv(&mut buf) {
+            Ok(n) => {
+                received += 1;
+                let now = Instant::now();
+                if n == buf.len() {
+                    consumer.input_stats().count_oversized(name, n);
+                }
+                if consumer.datagram(&buf[..n], now)? && consumer.use_frame(now)? == Flow::Stop {
+                    end = Some(End::Consumer);
+                }
+            }
+            // Everything that had arrived at Ctrl-C is used.
+            Err(e) if draining.is_some() && e.kind() == ErrorKind::WouldBlock => end = Some(End::Signal),
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {
+                if consumer.idle(Instant::now())? == Flow::Stop {
+                    end = Some(End::Consumer);
+                }
+            }
+            Err(_) if draining.is_some() => break End::Signal,
+            Err(e) => return Err(CliError(format!("receiving on {name}: {e}"))),
+        }
+        if consumer.after_receive(Instant::now(), draining.is_some())? == Flow::Stop {
+            end = end.or(Some(End::Consumer));
+        }
+        if let Some(end) = end {
+            break end;
+        }
+    };
+    if draining.is_some() {
+        let _ = socket.set_nonblocking(false);
+    }
+    consumer.input_stats().update_kernel_drops();
+    Ok(end)
+}
+
+fn run_recording(
+    name: &str,
+    reader: &mut RecordingReader<BufReader<Stoppable>>,
+    total: u64,
+    speed: Option<f64>,
+    consumer: &mut dyn Consumer,
+    stop: &AtomicBool,
+) -> Result<End> {
+    let start = Instant::now();
+    let mut last_progress = start;
+    // (stream time of the first frame, stream time of the previous frame)
+    let mut clock: Option<(f64, f64)> = None;
+    while !stop.load(Ordering::Relaxed) {
+        let datagram = match next_recorded(name, reader, consumer.input_stats()) {
+            Ok(Some(d)) => d,
+            Ok(None) => return Ok(End::Exhausted),
+            Err(_) if stop.load(Ordering::Relaxed) => break,
+            Err(e) => return Err(e),
+        };
+        if !consumer.datagram(datagram, Instant::now())? {
+            continue;
+        }
+        let arrival = match speed {
+            Some(speed) => {
+                let t = match (consumer.stream_time(), clock) {
+                    (Some(t), Some((_, prev))) if t >= prev && t - prev < 3600.0 => t,
+                    (Some(t), None) => t,
+                    (_, Some((_, prev))) => prev + 1.0 / 60.0,
+                    (None, None) => 0.0,
+                };
+                let (first, _) = *clock.get_or_insert((t, t));
+                clock = Some((first, t));
+                let due = start + Duration::from_secs_f64(((t - first) / speed).max(0.0));
+                if !sleep_until(due, stop) {
+                    break;
+                }
+                Instant::now()
+            }
+            None => Instant::now(),
+        };
+        if consumer.use_frame(arrival)? == Flow::Stop {
+            return Ok(End::Consumer);
+        }
+        let now = Instant::now();
+        if speed.is_some() {
+            if consumer.after_receive(now, false)? == Flow::Stop {
+                return Ok(End::Consumer);
+            }
+        } else if now.duration_since(last_progress) >= PROGRESS_EVERY {
+            last_progress = now;
+            consumer.progress(if total > 0 { 100.0 * reader.bytes_read() as f64 / total as f64 } else { 0.0 });
+        }
+    }
+    Ok(End::Signal)
+}
+
+fn run_simulated(datagrams: &[Vec<u8>], rate_hz: Option<f64>, consumer: &mut dyn Consumer, stop: &AtomicBool) -> Result<End> {
+    let start = Instant::now();
+    for (i, datagram) in datagrams.iter().enumerate() {
+        if let Some(rate) = rate_hz
+            && !sleep_until(start + Duration::from_secs_f64(i as f64 / rate), stop)
+        {
+            return Ok(End::Signal);
+        }
+        let arrival = Instant::now();
+        if consumer.datagram(datagram, arrival)? && consumer.use_frame(arrival)? == Flow::Stop {
+            return Ok(End::Consumer);
+        }
+    }
+    Ok(End::Exhausted)
+}
+
+/// Sleeps until `due`, waking every [`POLL`] to check `stop`; false when stopped.
+pub fn sleep_until(due: Instant, stop: &AtomicBool) -> bool {
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            return false;
+        }
+        let now = Instant::now();
+        if now >= due {
+            return true;
+        }
+        std::thread::sleep((due - now).min(POLL));
     }
 }
 
 /// Reads every usable frame of a (small) recording into memory.
 pub fn read_all(path: &Path) -> Result<(Vec<Frame>, SourceStats)> {
-    let mut src = RecordingSource::open(path)?;
+    let mut src = DatagramSource::recording(path, None)?;
+    let mut stats = SourceStats::default();
     let mut frames = Vec::new();
     let mut frame = Frame::default();
-    while src.next_frame(&mut frame)? {
+    while src.next_frame(&mut stats, &mut frame)? {
         frames.push(frame.clone());
     }
-    Ok((frames, src.stats))
+    Ok((frames, stats))
 }
 
 /// A frame counter that jumps more than this many frames (either way) is suspect: an outlier if
@@ -359,19 +614,20 @@ mod tests {
         bytes.extend(std::iter::repeat_n(b'x', MAX_DATAGRAM_LEN + 10));
         bytes.extend_from_slice(b"\r\nfr 2\r\n6d 0\r\n");
         std::fs::write(&path, &bytes).unwrap();
-        let mut src = RecordingSource::open(&path).unwrap();
+        let mut src = DatagramSource::recording(&path, None).unwrap();
+        let mut stats = SourceStats::default();
         let mut frame = Frame::default();
         let mut numbers = Vec::new();
-        while src.next_frame(&mut frame).unwrap() {
+        while src.next_frame(&mut stats, &mut frame).unwrap() {
             numbers.push(frame.number);
         }
         std::fs::remove_file(&path).unwrap();
         assert_eq!(numbers, [1, 2]);
         let mut udp = SourceStats::default();
         udp.count_oversized("udp", 65_536);
-        assert_eq!(src.stats.oversized, 1);
-        assert_eq!(src.stats.reasons.get("datagram: oversized (cut)"), Some(&1));
-        assert_eq!(udp.reasons.keys().collect::<Vec<_>>(), src.stats.reasons.keys().filter(|k| k.contains("oversized")).collect::<Vec<_>>());
+        assert_eq!(stats.oversized, 1);
+        assert_eq!(stats.reasons.get("datagram: oversized (cut)"), Some(&1));
+        assert_eq!(udp.reasons.keys().collect::<Vec<_>>(), stats.reasons.keys().filter(|k| k.contains("oversized")).collect::<Vec<_>>());
     }
 
     #[test]

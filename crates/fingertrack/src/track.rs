@@ -1,7 +1,8 @@
 //! `fingertrack track` and `fingertrack view`: a recording or live UDP input through the
 //! [`Pipeline`] into the sinks.
 
-use crate::live::{LiveSummary, Pipeline, run_recording, run_udp};
+use crate::live::{LiveSummary, Pipeline};
+use crate::source::DatagramSource;
 use crate::run::{load_device, load_profile};
 use crate::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
 use crate::signal::{StopFlag, stop_on_signals};
@@ -13,7 +14,7 @@ use clap::Args;
 use fingertrack_core::openxr::RoomAxes;
 use fingertrack_core::tracker::Tracker;
 use std::net::{IpAddr, SocketAddr};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Args, Debug, Clone)]
 pub struct TrackArgs {
@@ -157,7 +158,8 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
     let summary = match input {
         Input::Udp(addr) => {
             let socket = open_input(addr)?;
-            let mut p = Pipeline::new(tracker, sinks, &format!("udp:{addr}"));
+            let name = format!("udp:{addr}");
+            let mut p = Pipeline::new(tracker, sinks, &name);
             p.print_status = true;
             if let Some(path) = &a.record {
                 p.record_to(path)?;
@@ -165,7 +167,7 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
             let local = socket.local_addr().map(|l| l.to_string()).unwrap_or_else(|_| addr.to_string());
             let buffer = socket2::SockRef::from(&socket).recv_buffer_size().map(|b| format!(", receive buffer {} KiB", b / 1024)).unwrap_or_default();
             eprintln!("listening for DTrack datagrams on udp:{local}{buffer}; Ctrl-C ends with the summary");
-            run_udp(&mut p, &socket, &stop, a.max_datagrams)?;
+            DatagramSource::udp(socket, &name).with_max_datagrams(a.max_datagrams).run(&mut p, &stop)?;
             p.finish()?
         }
         Input::Mocap(m) => {
@@ -183,9 +185,10 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
             if !path.exists() {
                 return err(format!("cannot open recording {}: no such file", path.display()));
             }
-            let mut p = Pipeline::new(tracker, sinks, &path.display().to_string());
+            let mut source = DatagramSource::recording(&path, Some(StopFlag::clone(&stop)))?.paced(a.replay_speed);
+            let mut p = Pipeline::new(tracker, sinks, source.name());
             p.print_status = a.replay_speed.is_some();
-            run_recording(&mut p, Path::new(&path), a.replay_speed, &stop)?;
+            source.run(&mut p, &stop)?;
             p.finish()?
         }
     };

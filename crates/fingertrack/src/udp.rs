@@ -124,6 +124,7 @@ impl UdpSender {
 /// full. Linux: the socket's `drops` column in `/proc/net/udp` (or `udp6`), found by the socket's
 /// inode. Elsewhere it is not available ([`KernelDrops::available`] is false, and the summary says
 /// so).
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct KernelDrops {
     #[cfg(target_os = "linux")]
     inode: Option<u64>,
