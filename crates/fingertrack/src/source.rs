@@ -630,6 +630,82 @@ mod tests {
         assert_eq!(udp.reasons.keys().collect::<Vec<_>>(), stats.reasons.keys().filter(|k| k.contains("oversized")).collect::<Vec<_>>());
     }
 
+    /// Counts what a source hands on: every datagram, the frames that parsed (their numbers).
+    #[derive(Default)]
+    struct Tally {
+        stats: SourceStats,
+        frame: Frame,
+        datagrams: usize,
+        used: Vec<u64>,
+        stop_after: Option<usize>,
+    }
+
+    impl Consumer for Tally {
+        fn input_stats(&mut self) -> &mut SourceStats {
+            &mut self.stats
+        }
+        fn datagram(&mut self, datagram: &[u8], _: Instant) -> Result<bool> {
+            self.datagrams += 1;
+            Ok(self.stats.parse("test", datagram, &mut self.frame))
+        }
+        fn stream_time(&self) -> Option<f64> {
+            self.frame.time()
+        }
+        fn use_frame(&mut self, _: Instant) -> Result<Flow> {
+            self.used.push(self.frame.number);
+            Ok(if self.stop_after == Some(self.used.len()) { Flow::Stop } else { Flow::Continue })
+        }
+    }
+
+    /// A recording run through a consumer counts a cut datagram once, as reading it frame by
+    /// frame does, and hands on every datagram (the unparsable one too) in order.
+    #[test]
+    fn a_recording_run_counts_as_reading_it_frame_by_frame() {
+        let path = std::env::temp_dir().join(format!("fingertrack-source-run-{}.dtrack", std::process::id()));
+        let mut bytes = b"hello\r\nfr 1\r\n6d 0\r\n".to_vec();
+        bytes.extend(std::iter::repeat_n(b'x', MAX_DATAGRAM_LEN + 10));
+        bytes.extend_from_slice(b"\r\nfr 2\r\nts 0.5\r\n6d 0\r\nfr 3\r\nts 0.51\r\n6d 0\r\n");
+        std::fs::write(&path, &bytes).unwrap();
+        let mut tally = Tally::default();
+        let end = DatagramSource::recording(&path, None).unwrap().run(&mut tally, &AtomicBool::new(false)).unwrap();
+        let (frames, stats) = read_all(&path).unwrap();
+        // Paced at 1000× real time: the same frames, released by their time stamps.
+        let mut paced = Tally::default();
+        DatagramSource::recording(&path, None).unwrap().paced(Some(1000.0)).run(&mut paced, &AtomicBool::new(false)).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(end, End::Exhausted);
+        assert_eq!((tally.datagrams, tally.used.as_slice()), (4, &[1, 2, 3][..]));
+        assert_eq!(paced.used, [1, 2, 3]);
+        assert_eq!(frames.iter().map(|f| f.number).collect::<Vec<_>>(), [1, 2, 3]);
+        for s in [&tally.stats, &stats, &paced.stats] {
+            assert_eq!((s.datagrams, s.datagrams_rejected, s.oversized), (4, 1, 1));
+        }
+        assert_eq!(tally.stats.reasons, stats.reasons);
+    }
+
+    /// A UDP source ends after its datagram limit, or when the consumer says stop; the
+    /// simulated stream hands on its datagrams in order.
+    #[test]
+    fn limits_and_the_consumer_end_a_source() {
+        let socket = crate::udp::open_input("127.0.0.1:0".parse().unwrap()).unwrap();
+        let to = socket.local_addr().unwrap();
+        let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        for n in 1..=5 {
+            tx.send_to(format!("fr {n}\r\n6d 0\r\n").as_bytes(), to).unwrap();
+        }
+        let mut source = DatagramSource::udp(socket, "udp:test").with_max_datagrams(Some(3));
+        let mut tally = Tally::default();
+        assert_eq!(source.run(&mut tally, &AtomicBool::new(false)).unwrap(), End::MaxDatagrams);
+        assert_eq!(tally.used, [1, 2, 3]);
+        let mut rest = Tally { stop_after: Some(1), ..Tally::default() };
+        assert_eq!(source.with_max_datagrams(None).run(&mut rest, &AtomicBool::new(false)).unwrap(), End::Consumer);
+        assert_eq!(rest.used, [4]);
+        let datagrams = (1..=4).map(|n| format!("fr {n}\r\n").into_bytes()).collect();
+        let mut sim = Tally::default();
+        assert_eq!(DatagramSource::simulated("sim", datagrams, None).run(&mut sim, &AtomicBool::new(false)).unwrap(), End::Exhausted);
+        assert_eq!(sim.used, [1, 2, 3, 4]);
+    }
+
     #[test]
     fn gaps_outliers_and_restarts() {
         use Counter::*;
