@@ -2,9 +2,9 @@
 //! leaving, and a 300 Hz soak with two hands and a browser connection.
 //!
 //! ```text
-//! cargo bench -p fingertrack --bench live                         # latency percentiles + divan
-//! FINGERTRACK_SOAK_S=600 cargo bench -p fingertrack --bench live  # and a 10-minute soak
-//! FINGERTRACK_VIEWER_SOAK_S=20 cargo bench -p fingertrack --bench live  # 100 idle + 10 slow browsers vs none, only
+//! cargo bench -p fingertrack-live --bench live                         # latency percentiles + divan
+//! FINGERTRACK_SOAK_S=600 cargo bench -p fingertrack-live --bench live  # and a 10-minute soak
+//! FINGERTRACK_VIEWER_SOAK_S=20 cargo bench -p fingertrack-live --bench live  # 100 idle + 10 slow browsers vs none, only
 //! ```
 //!
 //! Latency is measured inside the pipeline (`Instant` when `recv` returned → every sink had the
@@ -12,11 +12,11 @@
 //! one at a time; the round trip a client sees (send → `gl` received) is printed beside it and
 //! measured by divan.
 
-use fingertrack::live::Pipeline;
-use fingertrack::source::DatagramSource;
-use fingertrack::signal::StopFlag;
-use fingertrack::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
-use fingertrack::udp::open_input;
+use fingertrack_live::live::Pipeline;
+use fingertrack_live::source::DatagramSource;
+use fingertrack_live::signal::StopFlag;
+use fingertrack_live::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
+use fingertrack_live::udp::open_input;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
@@ -228,7 +228,7 @@ fn soak(seconds: f64) {
 
 /// The simulated browsers' reading threads stand for browsers, which are programs of their own:
 /// their work is not fingertrack's, so by default they run in the background as the viewer's own
-/// threads do ([`fingertrack::viewer::background_priority`]), and do not take the tracking
+/// threads do ([`fingertrack_live::viewer::background_priority`]), and do not take the tracking
 /// thread's core in the measurement. `FINGERTRACK_CLIENT_NICE=N` (Linux) runs them at plain nice
 /// N instead (0: as a browser started at normal priority on the same machine would).
 fn client_priority() {
@@ -240,7 +240,7 @@ fn client_priority() {
         },
         #[cfg(not(target_os = "linux"))]
         Some(_) => {}
-        None => fingertrack::viewer::background_priority(),
+        None => fingertrack_live::viewer::background_priority(),
     }
 }
 
@@ -316,7 +316,7 @@ struct SoakResult {
     kernel_drops: u64,
     p50_us: f64,
     p99_us: f64,
-    viewer: fingertrack::viewer::ViewerStats,
+    viewer: fingertrack_live::viewer::ViewerStats,
 }
 
 impl SoakPipeline {

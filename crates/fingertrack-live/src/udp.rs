@@ -56,6 +56,11 @@ pub fn open_input(addr: SocketAddr) -> Result<UdpSocket> {
     Ok(socket)
 }
 
+/// The receive buffer the kernel granted `socket` (bytes), if it says.
+pub fn receive_buffer_bytes(socket: &UdpSocket) -> Option<usize> {
+    socket2::SockRef::from(socket).recv_buffer_size().ok()
+}
+
 /// Counters of one UDP destination.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SendStats {

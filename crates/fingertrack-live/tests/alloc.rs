@@ -1,13 +1,13 @@
 //! The per-frame hot path does not touch the heap once warm: the live pipeline itself
 //! ([`Pipeline::handle`], as `track --input udp:` runs it) parses a datagram into its reused
 //! frame, checks its frame counter, `Tracker::process` identifies and solves into a reused result,
-//! and [`fingertrack::sink::Sinks::write`] sends the `gl` datagram over UDP and hands the JSON line
+//! and [`fingertrack_live::sink::Sinks::write`] sends the `gl` datagram over UDP and hands the JSON line
 //! and the `gl` datagram to two live file sinks (their writer threads, a drop-oldest queue). A
 //! counting global allocator (this test binary only) counts the allocations of this thread over
 //! 1000 frames after a warm-up of 400.
 
-use fingertrack::live::Pipeline;
-use fingertrack::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
+use fingertrack_live::live::Pipeline;
+use fingertrack_live::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
@@ -19,7 +19,6 @@ use std::cell::Cell;
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
-mod support;
 
 struct CountingAllocator;
 
@@ -87,7 +86,9 @@ fn hot_path_allocations(name: &str, slots: Vec<Vec<MarkerSite>>) -> (u64, u64) {
         })
         .collect();
     assert_eq!(datagrams.len(), WARM_UP + COUNTED);
-    let dir = support::tmpdir("alloc", name);
+    let dir = std::env::temp_dir().join(format!("fingertrack-alloc-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
     let gl_rx = UdpSocket::bind("127.0.0.1:0").unwrap();
     let specs = [SinkSpec::Udp(gl_rx.local_addr().unwrap()), SinkSpec::Jsonl(dir.join("out.jsonl")), SinkSpec::GlFile(dir.join("out.dtrack"))];
     let sinks = Sinks::open(&specs, 1, Delivery::Live { queue_frames: FILE_QUEUE }).unwrap();

@@ -1,16 +1,12 @@
 //! The `fingertrack` command: a thin layer over the library crates.
 //!
-//! - [`source`]: where DTrack datagrams come from (one [`source::DatagramSource`]: a UDP socket,
-//!   a recording as fast as possible or paced, the demo's simulated stream), with counters of
-//!   what was rejected and the frame-counter gate.
-//! - [`sink`]: where results go (JSON Lines and DTrack `gl` files, `gl` over UDP, the browser
-//!   viewer), chosen by the form of `--output`.
-//! - [`live`]: the per-datagram path (parse → track → every sink), fed by a `DatagramSource`.
-//! - [`udp`], [`viewer`], [`http`], [`queue`], [`latency`], [`signal`]: sockets, the viewer server
-//!   (page + WebSocket, its limited HTTP request reader), the drop-oldest queue for slow consumers,
-//!   latency percentiles, Ctrl-C.
+//! - The live service is the crate `fingertrack-live` (its modules are re-exported here under
+//!   their names): [`source`] (where DTrack datagrams come from: one [`source::DatagramSource`]
+//!   for a UDP socket, a recording as fast as possible or paced, the demo's simulated stream),
+//!   [`live`] (the per-datagram path: parse → track → every sink), [`sink`] (JSON Lines and
+//!   DTrack `gl` files, `gl` over UDP, the browser viewer, LSL), [`udp`], [`viewer`], [`http`],
+//!   [`queue`], [`latency`], [`signal`], [`lsl`], and [`mocap`] (live input from QTM and NatNet).
 //! - [`paths`]: outputs never overwrite inputs; profiles replaced atomically.
-//! - [`mocap`]: live input from QTM (`qtm:HOST[:PORT]`) and NatNet servers, through `fingertrack-mocap`.
 //! - [`calibrate`]: `calibrate` from a recording; [`calibrate_live`]: `calibrate --live`, the
 //!   guided calibration on a live stream.
 //! - [`run`]: the command line and its dispatch; `track`/`view` in [`track`], `demo` in [`demo`],
@@ -26,44 +22,16 @@ pub mod demo;
 pub mod eval;
 pub mod export;
 pub mod flat;
-pub mod http;
 pub mod import;
 pub mod instructions;
-pub mod latency;
-pub mod live;
-pub mod lsl;
-pub mod mocap;
 pub mod paths;
-pub mod queue;
 pub mod run;
 pub mod settings;
-pub mod signal;
 pub mod simulate;
-pub mod sink;
-pub mod source;
 pub mod track;
-pub mod udp;
-pub mod viewer;
 
-/// An error for the user: one line, no backtrace.
-#[derive(Debug)]
-pub struct CliError(pub String);
-
-impl std::fmt::Display for CliError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for CliError {}
-
-impl From<std::io::Error> for CliError {
-    fn from(e: std::io::Error) -> Self {
-        CliError(e.to_string())
-    }
-}
-
-pub type Result<T> = std::result::Result<T, CliError>;
+pub use fingertrack_live::{CliError, Result, err};
+pub use fingertrack_live::{http, latency, live, lsl, mocap, queue, signal, sink, source, udp, viewer};
 
 static EXIT_STATUS: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(2);
 
@@ -76,9 +44,4 @@ pub fn set_exit_status(code: i32) {
 /// The exit status for an error returned by [`run::run`].
 pub fn exit_status() -> i32 {
     EXIT_STATUS.load(std::sync::atomic::Ordering::Relaxed)
-}
-
-/// Builds an error with context.
-pub fn err<T>(msg: impl Into<String>) -> Result<T> {
-    Err(CliError(msg.into()))
 }

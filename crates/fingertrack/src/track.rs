@@ -6,7 +6,7 @@ use crate::source::DatagramSource;
 use crate::run::{load_device, load_profile};
 use crate::sink::{Delivery, FILE_QUEUE, SinkSpec, Sinks};
 use crate::signal::{StopFlag, stop_on_signals};
-use crate::udp::{open_input, resolve};
+use crate::udp::{open_input, receive_buffer_bytes, resolve};
 use crate::viewer::ViewerConfig;
 use crate::paths::refuse_clobbering;
 use crate::{CliError, Result, err};
@@ -165,7 +165,7 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
                 p.record_to(path)?;
             }
             let local = socket.local_addr().map(|l| l.to_string()).unwrap_or_else(|_| addr.to_string());
-            let buffer = socket2::SockRef::from(&socket).recv_buffer_size().map(|b| format!(", receive buffer {} KiB", b / 1024)).unwrap_or_default();
+            let buffer = receive_buffer_bytes(&socket).map(|b| format!(", receive buffer {} KiB", b / 1024)).unwrap_or_default();
             eprintln!("listening for DTrack datagrams on udp:{local}{buffer}; Ctrl-C ends with the summary");
             DatagramSource::udp(socket, &name).with_max_datagrams(a.max_datagrams).run(&mut p, &stop)?;
             p.finish()?
