@@ -1,4 +1,6 @@
-//! Result sinks, chosen by the form of `--output` (docs/output.md): a path ending in `.jsonl`
+//! Result sinks: each tracked frame to every output, the UDP `gl` datagram first.
+//!
+//! The sink is chosen by the form of `--output` (docs/output.md): a path ending in `.jsonl`
 //! (JSON Lines, §5), `.openxr.jsonl` (the 26 OpenXR hand joints per hand, see
 //! [`fingertrack_core::openxr`]) or `.dtrack` (DTrack `gl` datagrams, §6), `udp:HOST:PORT` (one
 //! `gl` datagram per frame, unicast or multicast) or `ws:ADDR:PORT` (the browser viewer, see

@@ -1,6 +1,8 @@
-//! Datagram sources: one [`DatagramSource`] reads DTrack datagrams from a UDP socket, a recording
-//! (as fast as possible or paced by its time stamps) or the simulator's stream, and hands each to
-//! a [`Consumer`] (the tracking [`Pipeline`](crate::live::Pipeline) or the live calibration).
+//! Datagram sources: every DTrack datagram in, from a socket, a recording or the simulator.
+//!
+//! One [`DatagramSource`] reads DTrack datagrams from a UDP socket, a recording (as fast as
+//! possible or paced by its time stamps) or the simulator's stream, and hands each to a
+//! [`Consumer`] (the tracking [`Pipeline`](crate::live::Pipeline) or the live calibration).
 //! A datagram longer than the source's limit is cut and counted here, once, under one reason
 //! ([`SourceStats::count_oversized`]); what does not parse is counted by reason by the consumer's
 //! [`SourceStats::parse`], the first few problems reported on stderr.

@@ -173,7 +173,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         "latency from arrival to every sink{}: {}",
         if realtime {
             format!(
-                " (the viewer included, one frame every 1/{} s with the thread asleep in between; `cargo bench -p fingertrack --bench live` measures the gl path alone, frames back to back)",
+                " (the viewer included, one frame every 1/{} s with the thread asleep in between; `cargo bench -p fingertrack-live --bench live` measures the gl path alone, frames back to back)",
                 s.rate_hz
             )
         } else {
