@@ -50,11 +50,19 @@ pub struct TrackerSettings {
 impl Default for TrackerSettings {
     fn default() -> Self {
         TrackerSettings {
+            // Why 60: a hard cap above the 20–40 mm a fast finger moves between two of its six-slot
+            // measurements, so that in practice the σ gate decides.
             gate_mm: 60.0,
+            // Why 6: a correctly predicted point lies beyond 6 σ in 3-D with odds of about 10⁻⁷.
             gate_sigma: 6.0,
+            // Why 3: marker noise (0.4 mm) plus the skin motion and acceleration the Kalman model
+            // cannot see within a frame.
             prediction_floor_mm: 3.0,
+            // Why 15: tip radius, marker offset and the calibrated lengths' error, with room.
             reach_slack_mm: 15.0,
+            // Why 0.150: the longest gap of a six-slot schedule at 60 Hz (100 ms) plus one lost datagram.
             lost_after_s: 0.150,
+            // Why 60: DTrack's default output rate.
             frame_rate_hz: 60.0,
             strict_phase: false,
             motion: MotionSettings::default(),
