@@ -9,6 +9,7 @@
 //! - [`map`]: what of a stream becomes the frame the tracker reads: the hand's rigid body by its
 //!   name in that system (or by index/id), labelled markers taken by name, unlabelled markers as
 //!   they come, units and up axis converted, values at DTrack's resolution (1 µm, 1e-6).
+//! - [`reconnect`]: the clients' one reconnect policy (back-off, reconnect count).
 //! - [`stats`]: what a client received, rejected, lost to gaps or got out of order, and how
 //!   often it reconnected.
 //!
@@ -24,6 +25,7 @@ pub mod natnet;
 pub mod natnet_client;
 pub mod qtm;
 pub mod qtm_client;
+pub mod reconnect;
 pub mod stats;
 
 pub use map::{HandBinding, StreamMapping, UpAxis};

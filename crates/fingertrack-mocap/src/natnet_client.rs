@@ -10,6 +10,7 @@
 use crate::MocapSource;
 use crate::map::{StreamMapping, quaternion_to_rotation};
 use crate::natnet::{self, Descriptions, FrameData, NatNetError, Version, id};
+use crate::reconnect::Reconnect;
 use crate::stats::StreamStats;
 use fingertrack_dtrack::Frame;
 use socket2::{Domain, Protocol, Socket, Type};
@@ -17,10 +18,7 @@ use std::io::ErrorKind;
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, ToSocketAddrs, UdpSocket};
 use std::time::{Duration, Instant};
 
-/// First wait before asking a server again.
-pub const MIN_BACKOFF: Duration = Duration::from_millis(250);
-/// Longest wait between connection attempts.
-pub const MAX_BACKOFF: Duration = Duration::from_secs(5);
+pub use crate::reconnect::{MAX_BACKOFF, MIN_BACKOFF};
 /// A server silent this long counts as gone; the client connects again.
 pub const SILENCE: Duration = Duration::from_secs(3);
 /// How often a unicast client says it is still there, and asks again for model definitions it
@@ -60,11 +58,9 @@ pub struct NatNetClient {
     data: FrameData,
     buf: Vec<u8>,
     stats: StreamStats,
-    backoff: Duration,
-    next_attempt: Instant,
+    reconnect: Reconnect,
     last_from_server: Instant,
     last_keep_alive: Instant,
-    connections: u64,
     unanswered: bool,
     unknown_body: bool,
 }
@@ -85,11 +81,9 @@ impl NatNetClient {
             data: FrameData::default(),
             buf: vec![0; 1 << 16],
             stats: StreamStats::default(),
-            backoff: MIN_BACKOFF,
-            next_attempt: now,
+            reconnect: Reconnect::new(),
             last_from_server: now,
             last_keep_alive: now,
-            connections: 0,
             unanswered: false,
             unknown_body: false,
         }
@@ -142,20 +136,19 @@ impl NatNetClient {
         if self.unanswered {
             self.stats.connection_failed(
                 "no answer from the server",
-                format!("{}: no server info after connect (is Motive streaming, with this command port?); asking again in {:.2} s", self.name, self.backoff.as_secs_f64()),
+                format!("{}: no server info after connect (is Motive streaming, with this command port?); asking again in {:.2} s", self.name, self.reconnect.backoff().as_secs_f64()),
             );
         }
         self.unanswered = true;
         self.send(id::CONNECT, b"Ping\0");
-        self.next_attempt = Instant::now() + self.backoff;
-        self.backoff = (self.backoff * 2).min(MAX_BACKOFF);
+        self.reconnect.failed();
     }
 
     fn lost(&mut self, reason: &str, detail: String) {
         self.stats.connection_failed(reason, detail);
         self.version = None;
         self.descriptions = None;
-        self.next_attempt = Instant::now();
+        self.reconnect.try_now();
     }
 
     /// Handles one datagram; true when it gave a frame.
@@ -186,12 +179,7 @@ impl NatNetClient {
                     }
                     self.version = Some(v);
                     self.unanswered = false;
-                    self.connections += 1;
-                    if self.connections > 1 {
-                        self.stats.reconnects += 1;
-                    }
-                    self.stats.restart_sequence();
-                    self.backoff = MIN_BACKOFF;
+                    self.reconnect.connected(&mut self.stats);
                     self.descriptions = None;
                     self.send(id::REQUEST_MODEL_DEF, b"");
                 }
@@ -308,8 +296,8 @@ impl MocapSource for NatNetClient {
             && let Err(e) = self.open()
         {
             self.stats.connection_failed("cannot open the socket", e);
-            std::thread::sleep(wait.min(self.backoff));
-            self.backoff = (self.backoff * 2).min(MAX_BACKOFF);
+            std::thread::sleep(wait.min(self.reconnect.backoff()));
+            self.reconnect.lengthen();
             return None;
         }
         loop {
@@ -317,7 +305,7 @@ impl MocapSource for NatNetClient {
             if self.version.is_some() && now.duration_since(self.last_from_server) >= SILENCE {
                 self.lost("server silent", format!("{}: nothing for {} s; asking again", self.name, SILENCE.as_secs()));
             }
-            if self.version.is_none() && now >= self.next_attempt {
+            if self.version.is_none() && now >= self.reconnect.next_attempt() {
                 self.ask();
             }
             if self.version.is_some() && now.duration_since(self.last_keep_alive) >= KEEP_ALIVE {
@@ -331,7 +319,7 @@ impl MocapSource for NatNetClient {
             if left.is_zero() {
                 return None;
             }
-            let timeout = if self.version.is_none() { left.min(self.next_attempt.saturating_duration_since(now)) } else { left.min(KEEP_ALIVE) };
+            let timeout = if self.version.is_none() { left.min(self.reconnect.next_attempt().saturating_duration_since(now)) } else { left.min(KEEP_ALIVE) };
             let socket = self.socket.as_ref()?;
             let _ = socket.set_read_timeout(Some(timeout.max(Duration::from_millis(1))));
             match socket.recv(&mut self.buf) {

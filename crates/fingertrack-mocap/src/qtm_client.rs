@@ -8,6 +8,7 @@
 
 use crate::map::StreamMapping;
 use crate::qtm::{self, DataPacket, PacketType, Parameters};
+use crate::reconnect::Reconnect;
 use crate::stats::StreamStats;
 use crate::MocapSource;
 use fingertrack_dtrack::Frame;
@@ -15,10 +16,7 @@ use std::io::{ErrorKind, Read, Write};
 use std::net::{TcpStream, ToSocketAddrs};
 use std::time::{Duration, Instant};
 
-/// First wait before reconnecting.
-pub const MIN_BACKOFF: Duration = Duration::from_millis(250);
-/// Longest wait between connection attempts.
-pub const MAX_BACKOFF: Duration = Duration::from_secs(5);
+pub use crate::reconnect::{MAX_BACKOFF, MIN_BACKOFF};
 /// How long the connection and each answer of the handshake may take.
 pub const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(2);
 /// A streaming connection silent this long is reopened (QTM sends every frame, or "no more
@@ -39,9 +37,7 @@ pub struct QtmClient {
     params: Parameters,
     packet: DataPacket,
     stats: StreamStats,
-    backoff: Duration,
-    next_attempt: Instant,
-    connections: u64,
+    reconnect: Reconnect,
     last_bytes: Instant,
     told_no_data: bool,
     version: Option<&'static str>,
@@ -63,9 +59,7 @@ impl QtmClient {
             params: Parameters::default(),
             packet: DataPacket::default(),
             stats: StreamStats::default(),
-            backoff: MIN_BACKOFF,
-            next_attempt: now,
-            connections: 0,
+            reconnect: Reconnect::new(),
             last_bytes: now,
             told_no_data: false,
             version: None,
@@ -84,11 +78,10 @@ impl QtmClient {
     }
 
     fn drop_connection(&mut self, reason: &str, detail: impl std::fmt::Display) {
-        self.stats.connection_failed(reason, format!("{detail}; reconnecting in {:.2} s", self.backoff.as_secs_f64()));
+        self.stats.connection_failed(reason, format!("{detail}; reconnecting in {:.2} s", self.reconnect.backoff().as_secs_f64()));
         self.stream = None;
         self.buf.clear();
-        self.next_attempt = Instant::now() + self.backoff;
-        self.backoff = (self.backoff * 2).min(MAX_BACKOFF);
+        self.reconnect.failed();
     }
 
     /// Opens the connection and runs the handshake; an error message on failure.
@@ -134,12 +127,7 @@ impl QtmClient {
         self.params = qtm::parse_parameters(&qtm::text(&body));
         self.report_mapping(version);
         self.send(&format!("StreamFrames AllFrames {COMPONENTS}"))?;
-        self.stats.restart_sequence();
-        self.connections += 1;
-        if self.connections > 1 {
-            self.stats.reconnects += 1;
-        }
-        self.backoff = MIN_BACKOFF;
+        self.reconnect.connected(&mut self.stats);
         self.last_bytes = Instant::now();
         self.told_no_data = false;
         Ok(())
@@ -301,8 +289,8 @@ impl MocapSource for QtmClient {
     fn poll(&mut self, frame: &mut Frame, wait: Duration) -> Option<Instant> {
         let start = Instant::now();
         if self.stream.is_none() {
-            if start < self.next_attempt {
-                std::thread::sleep((self.next_attempt - start).min(wait));
+            if start < self.reconnect.next_attempt() {
+                std::thread::sleep((self.reconnect.next_attempt() - start).min(wait));
                 return None;
             }
             if let Err((reason, detail)) = self.connect() {

@@ -8,7 +8,6 @@
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -56,20 +55,14 @@ pub struct Script {
     pub multicast: Option<SocketAddr>,
 }
 
+#[path = "server_thread.rs"]
+mod server_thread;
+use server_thread::ServerThread;
+
 pub struct Server {
     pub port: u16,
     pub connects: Arc<AtomicU64>,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
+    _thread: ServerThread,
 }
 
 pub fn message(id: u16, payload: &[u8]) -> Vec<u8> {
@@ -259,10 +252,9 @@ pub fn start(script: Script) -> Server {
     let _ = socket.set_multicast_loop_v4(true);
     socket.set_read_timeout(Some(Duration::from_millis(20))).unwrap();
     let port = socket.local_addr().unwrap().port();
-    let stop = Arc::new(AtomicBool::new(false));
     let connects = Arc::new(AtomicU64::new(0));
-    let (st, c) = (stop.clone(), connects.clone());
-    let thread = std::thread::spawn(move || {
+    let c = connects.clone();
+    let thread = ServerThread::spawn(move |st| {
         let mut buf = vec![0u8; 65536];
         let mut client: Option<SocketAddr> = None;
         let mut vanished_until: Option<std::time::Instant> = None;
@@ -311,5 +303,5 @@ pub fn start(script: Script) -> Server {
             }
         }
     });
-    Server { port, connects, stop, thread: Some(thread) }
+    Server { port, connects, _thread: thread }
 }

@@ -8,7 +8,6 @@ use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 /// One frame as the server sends it.
@@ -54,20 +53,14 @@ pub struct Script {
     pub pace: Option<Duration>,
 }
 
+#[path = "server_thread.rs"]
+mod server_thread;
+use server_thread::ServerThread;
+
 pub struct Server {
     pub port: u16,
     pub connections: Arc<AtomicU64>,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
+    _thread: ServerThread,
 }
 
 /// Starts the server on 127.0.0.1 (a free port); it serves connections one after another.
@@ -75,23 +68,22 @@ pub fn start(script: Script) -> Server {
     let listener = TcpListener::bind("127.0.0.1:0").expect("bind the emulated QTM server");
     listener.set_nonblocking(true).unwrap();
     let port = listener.local_addr().unwrap().port();
-    let stop = Arc::new(AtomicBool::new(false));
     let connections = Arc::new(AtomicU64::new(0));
     let script = Arc::new(script);
-    let (s, c) = (stop.clone(), connections.clone());
-    let thread = std::thread::spawn(move || {
+    let c = connections.clone();
+    let thread = ServerThread::spawn(move |s| {
         while !s.load(Ordering::Relaxed) {
             match listener.accept() {
                 Ok((stream, _)) => {
                     let n = c.fetch_add(1, Ordering::Relaxed) as usize;
                     stream.set_nonblocking(false).unwrap();
-                    let _ = serve(stream, &script, n, &s);
+                    let _ = serve(stream, &script, n, s);
                 }
                 Err(_) => std::thread::sleep(Duration::from_millis(5)),
             }
         }
     });
-    Server { port, connections, stop, thread: Some(thread) }
+    Server { port, connections, _thread: thread }
 }
 
 pub fn packet(kind: u32, body: &[u8]) -> Vec<u8> {
