@@ -84,8 +84,7 @@ impl HandDevice {
 
     /// Index of the slot lit in frame `fr n`.
     pub fn slot_of_frame(&self, frame: u64) -> usize {
-        let len = self.slots.len() as u64;
-        (frame.wrapping_add(self.slot_phase) % len) as usize
+        slot_of_frame(frame, self.slot_phase, self.slots.len())
     }
 
     /// Markers lit in frame `fr n`.
@@ -348,6 +347,12 @@ impl fmt::Display for SlotScheduleError {
 
 impl std::error::Error for SlotScheduleError {}
 
+/// The slot lit in frame `fr n` of a schedule of `slot_count` slots started at `slot_phase`:
+/// `(n + slot_phase) mod slot_count` (the sum wraps).
+pub fn slot_of_frame(frame: u64, slot_phase: u64, slot_count: usize) -> usize {
+    (frame.wrapping_add(slot_phase) % slot_count as u64) as usize
+}
+
 /// Reads a slot schedule written on one line: slots separated by `;`, the marker sites of a slot
 /// by `,` (`"thumb_tip,thumb_nail;index,middle;ring,little"`), or `passive` for one slot holding
 /// every marker site.
@@ -355,18 +360,26 @@ pub fn parse_slot_schedule(s: &str) -> Result<Vec<Vec<MarkerSite>>, SlotSchedule
     if s == "passive" {
         return Ok(vec![MarkerSite::ALL.to_vec()]);
     }
-    let mut slots = Vec::new();
-    for slot in s.split(';') {
+    slot_schedule_from_names(s.split(';').map(|slot| slot.split(',').map(str::trim).filter(|n| !n.is_empty())))
+}
+
+/// Reads a slot schedule given as the marker-site names of each slot, in order.
+pub fn slot_schedule_from_names<N: AsRef<str>>(
+    slots: impl IntoIterator<Item = impl IntoIterator<Item = N>>,
+) -> Result<Vec<Vec<MarkerSite>>, SlotScheduleError> {
+    let mut schedule = Vec::new();
+    for slot in slots {
         let mut v = Vec::new();
-        for name in slot.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+        for name in slot {
+            let name = name.as_ref();
             v.push(MarkerSite::from_name(name).ok_or_else(|| SlotScheduleError::UnknownMarker(name.to_string()))?);
         }
         if v.is_empty() {
             return Err(SlotScheduleError::EmptySlot);
         }
-        slots.push(v);
+        schedule.push(v);
     }
-    Ok(slots)
+    Ok(schedule)
 }
 
 /// The markers a finger needs in the schedule: its tip marker. The thumb's nail marker is

@@ -465,16 +465,7 @@ pub fn solve_thumb(hand: &SimHand, rest: &ThumbAngles, goal: &ThumbGoal) -> (Thu
                     jac[i][j] = (rp[i] - rm[i]) / (2.0 * h);
                 }
             }
-            let mut jtj = [[0.0; N]; N];
-            let mut jtr = [0.0; N];
-            for i in 0..M {
-                for a in 0..N {
-                    jtr[a] += jac[i][a] * r[i];
-                    for b in 0..N {
-                        jtj[a][b] += jac[i][a] * jac[i][b];
-                    }
-                }
-            }
+            let (jtj, jtr) = fingertrack_fit::normal_equations(&r, &jac);
             let mut improved = false;
             for _ in 0..10 {
                 let mut a = jtj;

@@ -160,6 +160,11 @@ impl std::fmt::Display for CalibrationSteps {
 }
 
 impl Scenario {
+    /// The markers lit in frame `fr n` (the slot of [`fingertrack_core::device::slot_of_frame`]).
+    pub fn lit_markers(&self, frame: u64) -> &[MarkerSite] {
+        &self.slots[fingertrack_core::device::slot_of_frame(frame, self.slot_phase, self.slots.len())]
+    }
+
     /// The scenario with the optional calibration phases of a preset (the paper's sprawl and
     /// circling, `calibration_s`, are kept either way).
     pub fn with_calibration_steps(mut self, steps: CalibrationSteps) -> Self {
@@ -688,8 +693,7 @@ impl HandEmitter<'_> {
         let rotation = random_small_rotation(&mut self.noise, s.target_noise_deg.to_radians()) * target.rotation;
 
         // The markers lit in this frame, with noise.
-        let slot = &s.slots[((fr.wrapping_add(s.slot_phase)) % s.slots.len() as u64) as usize];
-        for m in slot {
+        for m in s.lit_markers(fr) {
             if let (true, Some(p)) = (self.worn.contains(m), markers_hand[m.index()]) {
                 let room = hand_pose.transform_point(p) + self.noise.gauss_vec(s.marker_noise_mm);
                 lit.push((PointLabel::Marker { hand: self.index, name: *m }, room));

@@ -37,6 +37,7 @@ use crate::anatomy::HandKind;
 use crate::faults::Faults;
 use crate::routine::Routine;
 use crate::simulate::Scenario;
+use fingertrack_core::device::{SlotScheduleError, parse_slot_schedule, slot_schedule_from_names};
 use fingertrack_core::{MarkerSite, Side};
 use serde::Deserialize;
 
@@ -78,29 +79,21 @@ pub enum SlotsSpec {
 }
 
 impl SlotsSpec {
-    /// The schedule, or a message naming what is wrong.
+    /// The schedule (read by [`parse_slot_schedule`] and [`slot_schedule_from_names`]; a marker
+    /// may be in it once only), or a message naming what is wrong.
     pub fn schedule(&self) -> Result<Vec<Vec<MarkerSite>>, String> {
-        let lists: Vec<Vec<String>> = match self {
-            SlotsSpec::Text(t) if t.trim() == "passive" => return Ok(vec![MarkerSite::ALL.to_vec()]),
-            SlotsSpec::Text(t) => t.split(';').map(|slot| slot.split(',').map(|n| n.trim().to_string()).filter(|n| !n.is_empty()).collect()).collect(),
-            SlotsSpec::Lists(l) => l.clone(),
-        };
-        let mut slots = Vec::with_capacity(lists.len());
-        for (k, slot) in lists.iter().enumerate() {
-            if slot.is_empty() {
-                return Err(format!("slot {} is empty", k + 1));
+        let slots = match self {
+            SlotsSpec::Text(t) => parse_slot_schedule(t.trim()),
+            SlotsSpec::Lists(l) => slot_schedule_from_names(l),
+        }
+        .map_err(|e| match e {
+            SlotScheduleError::UnknownMarker(name) => format!("unknown marker {name:?} (expected {})", MarkerSite::ALL.map(|m| m.name()).join(", ")),
+            SlotScheduleError::EmptySlot => e.to_string(),
+        })?;
+        for (k, m) in slots.iter().flatten().enumerate() {
+            if slots.iter().flatten().take(k).any(|x| x == m) {
+                return Err(format!("marker {:?} is in the schedule twice", m.name()));
             }
-            let mut v = Vec::with_capacity(slot.len());
-            for name in slot {
-                let m = MarkerSite::from_name(name).ok_or_else(|| {
-                    format!("unknown marker {name:?} (expected {})", MarkerSite::ALL.map(|m| m.name()).join(", "))
-                })?;
-                if slots.iter().flatten().chain(&v).any(|x| *x == m) {
-                    return Err(format!("marker {name:?} is in the schedule twice"));
-                }
-                v.push(m);
-            }
-            slots.push(v);
         }
         if slots.is_empty() {
             return Err("no slots".into());

@@ -60,7 +60,7 @@ pub fn record(session: &Session, s: &Scenario, rng: &mut Rng) -> Recording {
             position: noisy.translation.to_array(),
             rotation: [r.x_axis.x, r.x_axis.y, r.x_axis.z, r.y_axis.x, r.y_axis.y, r.y_axis.z, r.z_axis.x, r.z_axis.y, r.z_axis.z],
         };
-        let lit = &s.slots[((number + s.slot_phase) % s.slots.len() as u64) as usize];
+        let lit = s.lit_markers(number);
         let mut markers: Vec<Marker> = markers_in_room(session, &pose)
             .into_iter()
             .filter(|(m, _)| lit.contains(m))
