@@ -5,8 +5,8 @@
 //! per hand. Hand pose in room coordinates; finger tips and outer-phalanx orientations in hand
 //! coordinates; mm and degrees (negative angle = flexion).
 
-use crate::number::{write_fixed, write_u64};
-use crate::write::{CRLF, write_frame_header, write_numbers};
+use crate::number::write_u64;
+use crate::write::{CRLF, write_frame_header, write_item_start, write_number_line, write_numbers, write_position_rotation};
 use crate::parse::{Cursor, DatagramError, LineType, ParseReport, Problem, drive, replace_items};
 
 /// One finger of a `gl` hand: `[fx fy fz][c0 … c8][r Lo a_om Lm a_mi Li]`.
@@ -95,7 +95,7 @@ impl GlDatagram {
 /// Blocks of one hand, and of one finger, are joined as `][`; one space goes before each hand's
 /// first block and before each finger. Positions, lengths, angles and the quality get 3 decimals,
 /// rotations 6. CR LF after every line including the last. Exactly one space between numbers,
-/// no exponents, no leading zeros (see [`write_fixed`]).
+/// no exponents, no leading zeros (see [`write_fixed`](crate::write_fixed)).
 ///
 /// `nf` is always 3 or 5: a `finger_count` of 0 to 3 is written as 3 fingers, 4 or more as 5
 /// (the first 3 or 5 entries of `fingers`). Non-finite values are written as 0 (callers
@@ -120,24 +120,15 @@ pub fn write_gl_datagram(
     hands: &[GlHand],
 ) {
     write_frame_header(out, frame, ts);
-    out.extend_from_slice(b"glcal ");
-    write_u64(out, u64::from(calibrated_hands));
-    out.extend_from_slice(CRLF);
+    write_number_line(out, b"glcal", u64::from(calibrated_hands));
     out.extend_from_slice(b"gl ");
     write_u64(out, hands.len() as u64);
     for hand in hands {
         let nf = hand.wire_finger_count();
-        out.extend_from_slice(b" [");
-        write_u64(out, u64::from(hand.id));
-        out.push(b' ');
-        write_fixed(out, hand.quality, 3);
+        write_item_start(out, hand.id, hand.quality);
         out.extend_from_slice(if hand.right { b" 1 " } else { b" 0 " });
         write_u64(out, nf as u64);
-        out.extend_from_slice(b"][");
-        write_numbers(out, &hand.position, 3);
-        out.extend_from_slice(b"][");
-        write_numbers(out, &hand.rotation, 6);
-        out.push(b']');
+        write_position_rotation(out, &hand.position, &hand.rotation);
         for finger in &hand.fingers[..nf] {
             out.extend_from_slice(b" [");
             write_numbers(out, &finger.tip, 3);
@@ -200,21 +191,9 @@ pub fn parse_gl_datagram_into(
 
 fn parse_gl_line(t: LineType, cur: &mut Cursor<'_>, out: &mut GlDatagram) -> Result<(), Problem> {
     match t {
-        LineType::Fr => {
-            let n = cur.plain_u64()?;
-            cur.end()?;
-            out.frame = n;
-        }
-        LineType::Ts => {
-            let v = cur.plain_f64()?;
-            cur.end()?;
-            out.ts = Some(v);
-        }
-        LineType::GlCal => {
-            let n = cur.plain_u32()?;
-            cur.end()?;
-            out.calibrated_hands = Some(n);
-        }
+        LineType::Fr => out.frame = cur.only_u64()?,
+        LineType::Ts => out.ts = Some(cur.only_f64()?),
+        LineType::GlCal => out.calibrated_hands = Some(cur.only_u32()?),
         LineType::Gl => replace_items(&mut out.hands, cur, read_hands)?,
         _ => {}
     }

@@ -278,28 +278,22 @@ pub fn write_i64(out: &mut Vec<u8>, v: i64) {
     write_u64(out, v.unsigned_abs());
 }
 
+/// Append `v` in decimal: [`write_u64`] for what fits 64 bits, else the digits above the lowest
+/// 19 first, then those 19 zero-padded.
 fn write_u128(out: &mut Vec<u8>, v: u128) {
-    if let Ok(small) = u64::try_from(v) {
-        write_u64(out, small);
-        return;
-    }
-    let mut buf = [0u8; 39];
-    let mut i = buf.len();
-    let mut x = v;
-    loop {
-        i -= 1;
-        buf[i] = b'0' + (x % 10) as u8;
-        x /= 10;
-        if x == 0 {
-            break;
+    const TEN_POW_19: u128 = 10_000_000_000_000_000_000;
+    match u64::try_from(v) {
+        Ok(small) => write_u64(out, small),
+        Err(_) => {
+            write_u128(out, v / TEN_POW_19);
+            write_padded(out, (v % TEN_POW_19) as u64, 19);
         }
     }
-    out.extend_from_slice(&buf[i..]);
 }
 
 /// Append exactly `digits` decimal digits of `v` (zero-padded on the left); `v < 10^digits`.
 fn write_padded(out: &mut Vec<u8>, v: u64, digits: usize) {
-    let mut buf = [b'0'; 9];
+    let mut buf = [b'0'; 19];
     let digits = digits.min(buf.len());
     let mut x = v;
     for slot in buf[..digits].iter_mut().rev() {
@@ -467,5 +461,18 @@ mod tests {
         assert_eq!(fixed(-1e300, 0), format!("{:.0}", -1e300));
         assert_eq!(fixed(f64::MAX, 3), format!("{:.3}", f64::MAX));
         assert_eq!(fixed(1.5, 12), "1.500000000");
+    }
+
+    /// Scaled values above 64 bits (the `u128` path: integer part and fraction) give what the
+    /// standard formatter gives, digit for digit; exact integers below 2^92 have no ties.
+    #[test]
+    fn fixed_beyond_64_bits_matches_the_standard_formatter() {
+        for v in [1.8446744073709552e19, 2.0e19, 1.0e20, -3.7e21, 1.0e25, 4.9e27, 2f64.powi(91), -(2f64.powi(91) + 2f64.powi(40))] {
+            for d in [0usize, 3, 9] {
+                assert_eq!(fixed(v, d as u32), format!("{v:.d$}"), "{v} {d}");
+            }
+        }
+        // 10^15 with 9 decimals: 10^24 scaled, past 64 bits; the fraction is zero-padded.
+        assert_eq!(fixed(1e15 + 0.25, 9), "1000000000000000.250000000");
     }
 }

@@ -249,16 +249,8 @@ pub fn parse_datagram(bytes: &[u8], frame: &mut Frame) -> Result<ParseReport, Da
 
 fn parse_frame_line(t: LineType, cur: &mut Cursor<'_>, frame: &mut Frame) -> Result<(), Problem> {
     match t {
-        LineType::Fr => {
-            let n = cur.plain_u64()?;
-            cur.end()?;
-            frame.number = n;
-        }
-        LineType::Ts => {
-            let v = cur.plain_f64()?;
-            cur.end()?;
-            frame.ts = Some(v);
-        }
+        LineType::Fr => frame.number = cur.only_u64()?,
+        LineType::Ts => frame.ts = Some(cur.only_f64()?),
         LineType::Ts2 => {
             let seconds = cur.plain_u64()?;
             let micros = cur.plain_u32()?;
@@ -270,11 +262,7 @@ fn parse_frame_line(t: LineType, cur: &mut Cursor<'_>, frame: &mut Frame) -> Res
                 latency_us,
             });
         }
-        LineType::SixDCal => {
-            let n = cur.plain_u32()?;
-            cur.end()?;
-            frame.bodies_calibrated = Some(n);
-        }
+        LineType::SixDCal => frame.bodies_calibrated = Some(cur.only_u32()?),
         LineType::SixD => replace_items(&mut frame.bodies, cur, read_bodies)?,
         LineType::ThreeD => replace_items(&mut frame.markers, cur, read_markers)?,
         // Not passed in by `parse_datagram`; harmless if they were.
@@ -510,14 +498,20 @@ impl<'a> Cursor<'a> {
         &self.s[start..self.pos]
     }
 
-    /// Position on the next token of a line without blocks.
-    fn plain_token(&mut self) -> Result<&'a [u8], Problem> {
+    /// Position on the next number token: `open_or_end` is the problem when a block opens or
+    /// the line ends instead, `close` when a block closes.
+    fn number_token(&mut self, open_or_end: Problem, close: Problem) -> Result<&'a [u8], Problem> {
         self.skip_spaces();
         match self.peek() {
-            None | Some(b'[') => Err(Problem::ShortBlock),
-            Some(b']') => Err(Problem::BadBlock),
+            None | Some(b'[') => Err(open_or_end),
+            Some(b']') => Err(close),
             Some(_) => Ok(self.token()),
         }
+    }
+
+    /// Position on the next token of a line without blocks.
+    fn plain_token(&mut self) -> Result<&'a [u8], Problem> {
+        self.number_token(Problem::ShortBlock, Problem::BadBlock)
     }
 
     pub(crate) fn plain_u64(&mut self) -> Result<u64, Problem> {
@@ -530,6 +524,27 @@ impl<'a> Cursor<'a> {
 
     pub(crate) fn plain_f64(&mut self) -> Result<f64, Problem> {
         parse_f64_checked(self.plain_token()?).map_err(number_problem)
+    }
+
+    /// A line holding one number after its identifier (`fr`, `ts`, `6dcal`, `glcal`).
+    pub(crate) fn only_u64(&mut self) -> Result<u64, Problem> {
+        let n = self.plain_u64()?;
+        self.end()?;
+        Ok(n)
+    }
+
+    /// [`Cursor::only_u64`] for a count that must fit 32 bits.
+    pub(crate) fn only_u32(&mut self) -> Result<u32, Problem> {
+        let n = self.plain_u32()?;
+        self.end()?;
+        Ok(n)
+    }
+
+    /// [`Cursor::only_u64`] for a decimal number.
+    pub(crate) fn only_f64(&mut self) -> Result<f64, Problem> {
+        let v = self.plain_f64()?;
+        self.end()?;
+        Ok(v)
     }
 
     /// Nothing but spaces up to the end of the line.
@@ -566,12 +581,7 @@ impl<'a> Cursor<'a> {
 
     /// Position on the next number token inside a block.
     fn field_token(&mut self) -> Result<&'a [u8], Problem> {
-        self.skip_spaces();
-        match self.peek() {
-            None | Some(b'[') => Err(Problem::BadBlock),
-            Some(b']') => Err(Problem::ShortBlock),
-            Some(_) => Ok(self.token()),
-        }
+        self.number_token(Problem::BadBlock, Problem::ShortBlock)
     }
 
     pub(crate) fn field_f64(&mut self) -> Result<f64, Problem> {

@@ -16,11 +16,35 @@ pub(crate) fn write_numbers(out: &mut Vec<u8>, values: &[f64], decimals: u32) {
     }
 }
 
+/// A line of one whole number: `name n` (`fr`, `6dcal`, `glcal`).
+pub(crate) fn write_number_line(out: &mut Vec<u8>, name: &[u8], n: u64) {
+    out.extend_from_slice(name);
+    out.push(b' ');
+    write_u64(out, n);
+    out.extend_from_slice(CRLF);
+}
+
+/// ` [id quality`: how every item of a `6d`, `3d` or `gl` line opens (the caller goes on).
+pub(crate) fn write_item_start(out: &mut Vec<u8>, id: u32, quality: f64) {
+    out.extend_from_slice(b" [");
+    write_u64(out, u64::from(id));
+    out.push(b' ');
+    write_fixed(out, quality, 3);
+}
+
+/// `][x y z][b0 … b8]`: a position (3 decimals) and a rotation (6 decimals) after an open
+/// block, which they close.
+pub(crate) fn write_position_rotation(out: &mut Vec<u8>, position: &[f64; 3], rotation: &[f64; 9]) {
+    out.extend_from_slice(b"][");
+    write_numbers(out, position, 3);
+    out.extend_from_slice(b"][");
+    write_numbers(out, rotation, 6);
+    out.push(b']');
+}
+
 /// The `fr` line and, when known, the `ts` line (6 decimals) that open every datagram.
 pub(crate) fn write_frame_header(out: &mut Vec<u8>, number: u64, ts: Option<f64>) {
-    out.extend_from_slice(b"fr ");
-    write_u64(out, number);
-    out.extend_from_slice(CRLF);
+    write_number_line(out, b"fr", number);
     if let Some(ts) = ts {
         out.extend_from_slice(b"ts ");
         write_fixed(out, ts, 6);
@@ -67,31 +91,19 @@ pub fn write_frame(out: &mut Vec<u8>, frame: &Frame) {
         out.extend_from_slice(CRLF);
     }
     if let Some(n) = frame.bodies_calibrated {
-        out.extend_from_slice(b"6dcal ");
-        write_u64(out, u64::from(n));
-        out.extend_from_slice(CRLF);
+        write_number_line(out, b"6dcal", u64::from(n));
     }
     out.extend_from_slice(b"6d ");
     write_u64(out, frame.bodies.len() as u64);
     for body in &frame.bodies {
-        out.extend_from_slice(b" [");
-        write_u64(out, u64::from(body.id));
-        out.push(b' ');
-        write_fixed(out, body.quality, 3);
-        out.extend_from_slice(b"][");
-        write_numbers(out, &body.position, 3);
-        out.extend_from_slice(b"][");
-        write_numbers(out, &body.rotation, 6);
-        out.push(b']');
+        write_item_start(out, body.id, body.quality);
+        write_position_rotation(out, &body.position, &body.rotation);
     }
     out.extend_from_slice(CRLF);
     out.extend_from_slice(b"3d ");
     write_u64(out, frame.markers.len() as u64);
     for marker in &frame.markers {
-        out.extend_from_slice(b" [");
-        write_u64(out, u64::from(marker.id));
-        out.push(b' ');
-        write_fixed(out, marker.quality, 3);
+        write_item_start(out, marker.id, marker.quality);
         out.extend_from_slice(b"][");
         write_numbers(out, &marker.position, 3);
         out.push(b']');
