@@ -14,104 +14,14 @@
 #[path = "support/qtm_server.rs"]
 mod qtm_server;
 
-use fingertrack_core::anatomy::{Finger, MarkerSite, Side};
-use fingertrack_core::coupling::Coupling;
-use fingertrack_core::device::DeviceConfig;
-use fingertrack_core::long_finger::{LongFingerGeometry, fibonacci_lengths};
-use fingertrack_core::profile::{FitQuality, HandProfile, LongFingerProfile, Profile, ThumbProfile};
-use fingertrack_core::rigid::RigidTransform;
-use fingertrack_core::thumb::ThumbGeometry;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
 use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
-use fingertrack_import::{Conversion, ImportedTake, QualisysTsv, TakeFormat, TakeFrame, TakeReader, convert_file, import_file};
+use fingertrack_import::{QualisysTsv, TakeFormat, TakeFrame, TakeReader, convert_file, import_file};
 use fingertrack_mocap::qtm_client::QtmClient;
 use fingertrack_mocap::{HandBinding, MocapSource, StreamMapping, UpAxis};
-use glam::DVec3;
+use fingertrack_testkit::qualisys_hand;
 use qtm_server::{QtmFrame, Script};
-use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-
-const TIPS: [(&str, MarkerSite); 5] = [
-    ("thumb_tip", MarkerSite::ThumbTip),
-    ("index_tip", MarkerSite::Index),
-    ("middle_tip", MarkerSite::Middle),
-    ("ring_tip", MarkerSite::Ring),
-    ("little_tip", MarkerSite::Little),
-];
-
-const DEVICE: &str = r#"
-[[hand]]
-name = "right"
-side = "right"
-target = 0
-rigid_body = "hand_back"
-fingers = ["thumb", "index", "middle", "ring", "little"]
-tip_offset_mm = 6.0
-slots = [["thumb_tip", "index", "middle", "ring", "little"]]
-"#;
-
-fn take() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/qualisys-hand/recording.tsv")
-}
-
-fn conversion() -> Conversion {
-    Conversion {
-        target_markers: vec!["hand_top".into(), "hand_left".into(), "hand_right".into()],
-        finger_markers: TIPS.iter().map(|(label, m)| (label.to_string(), m.name().to_string())).collect(),
-        body_id: 0,
-        seed: 7,
-        ..Conversion::default()
-    }
-}
-
-/// A profile in target coordinates from the labelled tips (as the identification test on this
-/// take builds it: the take has no calibration motion).
-fn profile_from_labelled_tips(take: &ImportedTake) -> Profile {
-    let mut clouds: Vec<Vec<DVec3>> = vec![Vec::new(); 5];
-    for f in &take.frames {
-        let Some(pose) = &f.target else { continue };
-        for (k, p) in f.fingers.iter().enumerate() {
-            if let Some(p) = p {
-                clouds[k].push(pose.to_target(*p));
-            }
-        }
-    }
-    let mean = |c: &Vec<DVec3>| c.iter().copied().sum::<DVec3>() / c.len() as f64;
-    let means: Vec<DVec3> = clouds.iter().map(mean).collect();
-    let mut up = means[1].cross(means[4]).normalize();
-    if up.cross(means[1].normalize()).dot(means[0] - means[1]) < 0.0 {
-        up = -up;
-    }
-    let mut long_fingers = Vec::new();
-    for (k, finger) in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little].into_iter().enumerate() {
-        let dir = (means[k + 1] - up * means[k + 1].dot(up)).normalize();
-        let mcp = means[k + 1] - dir * 75.0;
-        let reach = clouds[k + 1].iter().map(|p| (*p - mcp).length()).fold(0.0, f64::max) + 5.0;
-        let geometry = LongFingerGeometry::new(mcp, up, dir, Side::Right.thumbward_sign(), fibonacci_lengths(reach - 6.0), 6.0);
-        long_fingers.push(LongFingerProfile { finger, geometry, tip_radius: finger.default_tip_radius_mm(), quality: FitQuality::default(), coupling: None });
-    }
-    let lengths = [45.0, 35.0, 30.0];
-    let straight: f64 = lengths.iter().sum::<f64>() + 6.0;
-    let thumb_dir = means[0].normalize();
-    let thumb = ThumbProfile {
-        geometry: ThumbGeometry { cmc: means[0] - thumb_dir * 0.85 * straight, lengths, tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: thumb_dir.cross(up).normalize() },
-        tip_radius: Finger::Thumb.default_tip_radius_mm(),
-        quality: FitQuality::default(),
-    };
-    Profile {
-        hands: vec![HandProfile {
-            name: "right".into(),
-            side: Side::Right,
-            target: 0,
-            hand_in_target: RigidTransform::IDENTITY,
-            coupling: Coupling::Paper,
-            long_fingers,
-            thumb: Some(thumb),
-            up_conditioning: 1.0,
-            zero_pose: None,
-        }],
-    }
-}
 
 fn f32s<const N: usize>(v: [f64; N]) -> [f32; N] {
     v.map(|x| x as f32)
@@ -119,10 +29,10 @@ fn f32s<const N: usize>(v: [f64; N]) -> [f32; N] {
 
 #[test]
 fn the_real_take_served_live_tracks_as_the_offline_import() {
-    let path = take();
+    let path = qualisys_hand::take();
     // Offline: the import's DTrack recording, read back.
     let mut recording = Vec::new();
-    import_file(&path, TakeFormat::QualisysTsv, &conversion(), true, &mut recording, None, &mut |_| {}).expect("the take imports");
+    import_file(&path, TakeFormat::QualisysTsv, &qualisys_hand::conversion(), true, &mut recording, None, &mut |_| {}).expect("the take imports");
     let mut reader = RecordingReader::new(recording.as_slice());
     let mut offline = Vec::new();
     while let Some(d) = reader.next_datagram().unwrap() {
@@ -149,7 +59,7 @@ fn the_real_take_served_live_tracks_as_the_offline_import() {
         });
     }
     let server = qtm_server::start(Script { bodies: vec!["hand_back".into()], labels, axis_upwards: "+Z".into(), frames, ..Script::default() });
-    let device = DeviceConfig::from_toml_str(DEVICE).unwrap();
+    let device = qualisys_hand::device(Some("hand_back"));
     let hand = &device.hands[0];
     let mapping = StreamMapping {
         hands: vec![HandBinding { target: hand.target, rigid_body: hand.rigid_body.clone(), labelled: vec![] }],
@@ -175,7 +85,7 @@ fn the_real_take_served_live_tracks_as_the_offline_import() {
     }
 
     // The same tracking result, frame for frame.
-    let profile = profile_from_labelled_tips(&convert_file(&path, TakeFormat::QualisysTsv, &conversion()).unwrap());
+    let profile = qualisys_hand::profile_from_labelled_tips(&convert_file(&path, TakeFormat::QualisysTsv, &qualisys_hand::conversion()).unwrap());
     let mut a = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
     let mut b = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
     let (mut ra, mut rb) = (a.new_result(), b.new_result());

@@ -3,5 +3,10 @@
 //! [`oracles`]: independent Python programs from PyPI (C3D and BVH readers, pandas, pylsl, the
 //! real QTM and NatNet clients) that the tests install themselves, pinned, into the build's
 //! target directory — never into the user's Python.
+//!
+//! `qualisys_hand` (feature `qualisys-hand`): the real Qualisys take in `testdata/`, its
+//! device, import settings and the profile built from its labelled tips.
 
 pub mod oracles;
+#[cfg(feature = "qualisys-hand")]
+pub mod qualisys_hand;
