@@ -2,13 +2,15 @@
 //! from the format's definition and by bvhio (PyPI, an independent parser, `tests/bvh_check.py`)
 //! gives the JSONL joints within 0.5 mm; gaps hold the last pose.
 
+#[path = "support/tracked_take.rs"]
+mod tracked_take;
+
 use fingertrack::export::{BvhArgs, export_bvh};
-use fingertrack::run::{calibrate_frames, parse_slots};
+use fingertrack::run::parse_slots;
 use fingertrack_core::Finger;
-use fingertrack_core::device::DeviceConfig;
-use fingertrack_core::output::{FrameResult, write_jsonl};
-use fingertrack_core::tracker::{Tracker, TrackerSettings};
-use fingertrack_sim::{Scenario, simulate};
+use fingertrack_core::output::FrameResult;
+use fingertrack_core::tracker::TrackerSettings;
+use fingertrack_sim::Scenario;
 use glam::{DMat3, DVec3};
 use std::path::{Path, PathBuf};
 
@@ -24,27 +26,15 @@ fn temp_dir(name: &str) -> PathBuf {
 /// frame 100. Writes result.jsonl and profile.toml into `dir`.
 fn tracked_take(dir: &Path) -> Vec<FrameResult> {
     let s = Scenario { seed: 81, tracking_s: 3.0, slots: parse_slots("thumb_tip,index,ring;thumb_nail,middle,little").unwrap(), ..Scenario::default() };
-    let sim = simulate(&s);
-    let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
-    let profile = calibrate_frames(&device, &sim.calibration).unwrap();
-    std::fs::write(dir.join("profile.toml"), profile.to_toml_string()).unwrap();
-    let mut tracker = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
-    let mut result = tracker.new_result();
-    let mut results = Vec::new();
-    let mut jsonl = Vec::new();
-    for (i, frame) in sim.tracking.iter().enumerate() {
-        tracker.process(frame, &mut result);
-        let mut r = result.clone();
+    let (profile, results) = tracked_take::tracked_take(dir, &s, TrackerSettings::default(), |i, r| {
         if (40..50).contains(&i) {
             r.hands[0].fingers.iter_mut().filter(|f| f.finger == Finger::Index).for_each(|f| f.has_joints = false);
         }
         if i == 100 {
             r.hands[0].tracked = false;
         }
-        write_jsonl(&mut jsonl, &r);
-        results.push(r);
-    }
-    std::fs::write(dir.join("result.jsonl"), jsonl).unwrap();
+    });
+    std::fs::write(dir.join("profile.toml"), profile.to_toml_string()).unwrap();
     results
 }
 

@@ -4,12 +4,14 @@
 //! installed by the test itself (pinned, fingertrack-testkit).
 
 
-use fingertrack::run::{calibrate_frames, parse_slots};
-use fingertrack_core::device::DeviceConfig;
-use fingertrack_core::output::{FrameResult, write_jsonl};
-use fingertrack_core::tracker::{Tracker, TrackerSettings};
+#[path = "support/tracked_take.rs"]
+mod tracked_take;
+
+use fingertrack::run::parse_slots;
+use fingertrack_core::output::FrameResult;
+use fingertrack_core::tracker::TrackerSettings;
 use fingertrack_core::{Finger, Side};
-use fingertrack_sim::{Scenario, simulate};
+use fingertrack_sim::Scenario;
 use glam::DVec3;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -32,16 +34,8 @@ fn bin() -> Command {
 /// tracked in frame 100, the left hand not tracked in frames 0..10. Writes result.jsonl.
 fn two_hand_take(dir: &Path) -> Vec<FrameResult> {
     let s = Scenario { seed: 19, tracking_s: 1.5, rate_hz: 120.0, slots: parse_slots("thumb_tip,index,ring;thumb_nail,middle,little").unwrap(), ..Scenario::default() };
-    let sim = simulate(&s);
-    let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
-    let profile = calibrate_frames(&device, &sim.calibration).unwrap();
-    let mut tracker = Tracker::new(&device, &profile, TrackerSettings { frame_rate_hz: 120.0, ..TrackerSettings::default() }).unwrap();
-    let mut result = tracker.new_result();
-    let mut results = Vec::new();
-    let mut jsonl = Vec::new();
-    for (i, frame) in sim.tracking.iter().enumerate() {
-        tracker.process(frame, &mut result);
-        let mut r = result.clone();
+    let settings = TrackerSettings { frame_rate_hz: 120.0, ..TrackerSettings::default() };
+    tracked_take::tracked_take(dir, &s, settings, |i, r| {
         if (40..50).contains(&i) {
             r.hands[0].fingers.iter_mut().filter(|f| f.finger == Finger::Index).for_each(|f| f.has_joints = false);
         }
@@ -58,11 +52,8 @@ fn two_hand_take(dir: &Path) -> Vec<FrameResult> {
         if i == 100 {
             r.hands[0].tracked = false;
         }
-        write_jsonl(&mut jsonl, &r);
-        results.push(r);
-    }
-    std::fs::write(dir.join("result.jsonl"), jsonl).unwrap();
-    results
+    })
+    .1
 }
 
 fn run_ok(args: &[&str]) -> String {

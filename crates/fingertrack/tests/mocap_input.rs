@@ -14,6 +14,7 @@ mod support;
 use fingertrack_dtrack::{Frame, parse_datagram};
 use qtm_server::{QtmFrame, Script};
 use std::path::Path;
+use std::process::Command;
 use support::{bin, datagrams, tmpdir};
 
 fn frames(path: &Path) -> Vec<Frame> {
@@ -48,7 +49,18 @@ fn offline_gl(d: &Path) -> Vec<Vec<u8>> {
     datagrams(&offline)
 }
 
-fn run_ok(cmd: &mut std::process::Command) -> String {
+/// `track` of the session's named device and profile from the live `input`, for `count`
+/// datagrams, into `live.gl.dtrack` (`more` adds arguments): its stderr and the `gl` datagrams.
+fn track_live(d: &Path, input: &str, count: usize, more: impl FnOnce(&mut Command) -> &mut Command) -> (String, Vec<Vec<u8>>) {
+    let live = d.join("live.gl.dtrack");
+    let mut cmd = bin();
+    cmd.args(["track", "--device"]).arg(d.join("named-device.toml")).arg("--profile").arg(d.join("profile.toml")).arg("--input").arg(input).arg("--output").arg(&live);
+    cmd.arg("--max-datagrams").arg(count.to_string());
+    let stderr = run_ok(more(&mut cmd));
+    (stderr, datagrams(&live))
+}
+
+fn run_ok(cmd: &mut Command) -> String {
     let o = cmd.output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -73,24 +85,8 @@ fn qtm_input_tracks_as_the_recording_does_offline() {
     let server = qtm_server::start(Script { bodies: vec!["wand".into(), "right hand".into()], axis_upwards: "+Z".into(), frames: served, ..Script::default() });
 
     let a = offline_gl(&d);
-    let live = d.join("live.gl.dtrack");
-    let stderr = run_ok(
-        bin()
-            .args(["track", "--device"])
-            .arg(d.join("named-device.toml"))
-            .arg("--profile")
-            .arg(d.join("profile.toml"))
-            .arg("--input")
-            .arg(format!("qtm:127.0.0.1:{}", server.port))
-            .arg("--output")
-            .arg(&live)
-            .arg("--record")
-            .arg(d.join("rec.dtrack"))
-            .arg("--max-datagrams")
-            .arg(recorded.len().to_string()),
-    );
+    let (stderr, b) = track_live(&d, &format!("qtm:127.0.0.1:{}", server.port), recorded.len(), |c| c.arg("--record").arg(d.join("rec.dtrack")));
     assert!(stderr.contains("connected (RT protocol 1.25); 6D bodies: wand, right hand"), "{stderr}");
-    let b = datagrams(&live);
     assert_eq!(a.len(), recorded.len());
     assert_eq!(a, b, "live gl datagrams equal the offline ones");
     // The recording holds the frames as tracked: the same as the session's, body quality aside
@@ -146,22 +142,8 @@ fn natnet_input_tracks_within_a_hundredth_of_a_millimetre_of_the_recording() {
         .collect();
     let server = natnet_server::start(natnet_server::Script { version: (3, 1), rigid_bodies: vec![("right hand".into(), 4)], frames: served, ..Default::default() });
     let a = offline_gl(&d);
-    let live = d.join("live.gl.dtrack");
-    let stderr = run_ok(
-        bin()
-            .args(["track", "--device"])
-            .arg(d.join("named-device.toml"))
-            .arg("--profile")
-            .arg(d.join("profile.toml"))
-            .arg("--input")
-            .arg(format!("natnet:127.0.0.1:{}", server.port))
-            .arg("--output")
-            .arg(&live)
-            .arg("--max-datagrams")
-            .arg(recorded.len().to_string()),
-    );
+    let (stderr, b) = track_live(&d, &format!("natnet:127.0.0.1:{}", server.port), recorded.len(), |c| c);
     assert!(stderr.contains("streaming NatNet 3.1") && stderr.contains("right hand (id 4)"), "{stderr}");
-    let b = datagrams(&live);
     assert_eq!(a.len(), b.len());
     let mut tracked = 0;
     for (x, y) in a.iter().zip(&b) {
