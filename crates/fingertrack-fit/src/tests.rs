@@ -190,10 +190,15 @@ fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len() as f64
 }
 
+/// The crate's median (upper middle) of a copy of `v`.
 fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    s[s.len() / 2]
+    crate::median(&mut v.to_vec())
+}
+
+/// A fit of exact points: centre and radius within 1e-6 mm of the truth.
+fn assert_exact(centre_error: f64, radius_error: f64) {
+    assert!(centre_error < 1e-6, "centre error {centre_error}");
+    assert!(radius_error.abs() < 1e-6, "radius error {radius_error}");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -483,12 +488,7 @@ fn circle2_exact_partial_arcs() {
         let n = 3 + (rng.next_u64() % 100) as usize;
         let pts = arc2(&mut rng, c, r, start, span, n, 0.0);
         let fit = fit_circle_2d(&pts).unwrap();
-        assert!(
-            (fit.center - c).length() < 1e-6,
-            "centre error {}",
-            (fit.center - c).length()
-        );
-        assert!((fit.radius - r).abs() < 1e-6);
+        assert_exact((fit.center - c).length(), fit.radius - r);
         assert!(fit.rms < 1e-6);
     }
 }
@@ -595,12 +595,7 @@ fn circle3_exact_partial_arcs() {
         let n = 3 + (rng.next_u64() % 100) as usize;
         let pts = arc.even(rng.range(0.0, TAU), span, n);
         let fit = fit_circle_3d(&pts).unwrap();
-        assert!(
-            (fit.center - arc.center).length() < 1e-6,
-            "centre error {}",
-            (fit.center - arc.center).length()
-        );
-        assert!((fit.radius - arc.radius).abs() < 1e-6);
+        assert_exact((fit.center - arc.center).length(), fit.radius - arc.radius);
         assert!((fit.normal.dot(arc.normal).abs() - 1.0).abs() < 1e-12);
         assert!((fit.normal.length() - 1.0).abs() < 1e-14);
         assert!(fit.rms < 1e-6 && fit.plane_rms < 1e-6);
@@ -775,12 +770,7 @@ fn sphere_exact_caps() {
         let axis = rng.unit3();
         let pts = cap_points(&mut rng, c, r, axis, half, n, 0.0);
         let fit = fit_sphere(&pts).unwrap();
-        assert!(
-            (fit.center - c).length() < 1e-6,
-            "centre error {}",
-            (fit.center - c).length()
-        );
-        assert!((fit.radius - r).abs() < 1e-6);
+        assert_exact((fit.center - c).length(), fit.radius - r);
         assert!(fit.rms < 1e-6);
     }
 }
