@@ -4,9 +4,12 @@
 //! real QTM and NatNet clients) that the tests install themselves, pinned, into the build's
 //! target directory — never into the user's Python.
 //!
+//! [`server_thread`]: the thread of an emulated server (QTM, Motive), stopped when dropped.
+//!
 //! `qualisys_hand` (feature `qualisys-hand`): the real Qualisys take in `testdata/`, its
 //! device, import settings and the profile built from its labelled tips.
 
 pub mod oracles;
+pub mod server_thread;
 #[cfg(feature = "qualisys-hand")]
 pub mod qualisys_hand;

@@ -55,9 +55,7 @@ pub struct Script {
     pub multicast: Option<SocketAddr>,
 }
 
-#[path = "server_thread.rs"]
-mod server_thread;
-use server_thread::ServerThread;
+use fingertrack_testkit::server_thread::ServerThread;
 
 pub struct Server {
     pub port: u16,

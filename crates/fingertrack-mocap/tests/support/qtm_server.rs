@@ -53,9 +53,7 @@ pub struct Script {
     pub pace: Option<Duration>,
 }
 
-#[path = "server_thread.rs"]
-mod server_thread;
-use server_thread::ServerThread;
+use fingertrack_testkit::server_thread::ServerThread;
 
 pub struct Server {
     pub port: u16,

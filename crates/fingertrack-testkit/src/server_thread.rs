@@ -1,5 +1,5 @@
-//! The thread of an emulated server (tests only): it runs until its handle is dropped, which
-//! tells it to stop and waits for it.
+//! The thread of an emulated server: it runs until its handle is dropped, which tells it to stop
+//! and waits for it.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
