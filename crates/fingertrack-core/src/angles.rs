@@ -10,6 +10,7 @@
 //! ([`MetacarpalFrame::fallback`]).
 
 use crate::anatomy::{Finger, Side};
+use crate::output::{FingerAngles, LongFingerDegrees, ThumbDegrees};
 use crate::profile::HandProfile;
 use glam::DVec3;
 
@@ -84,29 +85,28 @@ pub fn thumb_flexion_reference(profile: &HandProfile) -> Option<DVec3> {
     profile.thumb.map(|t| -t.geometry.plane_normal)
 }
 
-/// [`long_finger_deg`] with the profile's reference ([`metacarpal_frame`] of its zero pose);
-/// zeros for a finger the profile does not have.
+/// [`long_finger_deg`] with the profile's reference ([`metacarpal_frame`] of its zero pose),
+/// as a result's angles; zeros for a finger the profile does not have.
 pub fn profile_long_finger_deg(
     profile: &HandProfile,
     finger: Finger,
     joints: &[DVec3; 4],
-) -> [f64; 4] {
-    match metacarpal_frame(profile, profile.zero_pose.as_ref(), finger) {
+) -> FingerAngles {
+    let [mcp_flexion, mcp_abduction, pip, dip] = match metacarpal_frame(profile, profile.zero_pose.as_ref(), finger) {
         Some(frame) => long_finger_deg(&frame, profile.side, joints),
         None => [0.0; 4],
-    }
+    };
+    FingerAngles::LongFinger(LongFingerDegrees { mcp_flexion, mcp_abduction, pip, dip })
 }
 
-/// [`thumb_deg`] with the profile's reference ([`thumb_flexion_reference`]), as the four
-/// angle slots of a result (the last two unused).
-pub fn profile_thumb_deg(profile: &HandProfile, joints: &[DVec3; 4]) -> [f64; 4] {
-    match thumb_flexion_reference(profile) {
-        Some(k) => {
-            let [mcp, ip] = thumb_deg(k, joints);
-            [mcp, ip, 0.0, 0.0]
-        }
-        None => [0.0; 4],
-    }
+/// [`thumb_deg`] with the profile's reference ([`thumb_flexion_reference`]), as a result's
+/// angles; zeros for a profile without a thumb.
+pub fn profile_thumb_deg(profile: &HandProfile, joints: &[DVec3; 4]) -> FingerAngles {
+    let [mcp, ip] = match thumb_flexion_reference(profile) {
+        Some(k) => thumb_deg(k, joints),
+        None => [0.0; 2],
+    };
+    FingerAngles::Thumb(ThumbDegrees { mcp, ip })
 }
 
 /// Flexion (radians) of the bone `b` against the bone `a` (unit axes, distal-pointing) in the

@@ -68,6 +68,8 @@ struct Chain {
     finger: Finger,
     /// MCP or CMC.
     root: DVec3,
+    /// Bone lengths root to tip (mm): the profile's geometry lengths (thumb metacarpal,
+    /// proximal, distal; long finger proximal, middle, distal). Bone k runs from joint k to k + 1.
     lengths: [f64; 3],
     rest_direction: DVec3,
     rest_lateral: DVec3,
@@ -210,7 +212,8 @@ impl BvhWriter {
         let last = self.lateral[i];
         if c.finger == Finger::Thumb {
             // Flexion turns a bone about −n: b_k × b_{k+1} = −sin(angle)·n.
-            for (k, angle) in [(0, f.angles_deg[0]), (1, f.angles_deg[1])] {
+            let a = f.angles_deg.thumb().unwrap_or_default();
+            for (k, angle) in [(0, a.mcp), (1, a.ip)] {
                 let s = angle.to_radians().sin();
                 if s.abs() > 0.05 {
                     let (Some(a), Some(b)) = ((j[k + 1] - j[k]).try_normalize(), (j[k + 2] - j[k + 1]).try_normalize()) else { continue };

@@ -26,7 +26,7 @@
 //! phalanx toward the back of the hand relative to the one distal to it. See [`rebuild_finger`].
 
 use crate::anatomy::{Finger, Side};
-use crate::output::{FingerResult, HandResult};
+use crate::output::{FingerAngles, FingerLengths, FingerResult, HandResult};
 use fingertrack_dtrack::{GlFinger, GlHand};
 use glam::{DMat3, DVec3};
 
@@ -57,23 +57,24 @@ fn no_finger(d: DMat3) -> GlFinger {
 /// Whether a finger result carries a pose `gl` can send: an estimate of this frame
 /// (`has_joints`), or, for a lost finger, the last estimate the tracker holds (its lengths set).
 fn has_pose(f: &FingerResult) -> bool {
-    f.has_joints || f.lengths.iter().all(|l| *l > 0.0) && f.outer_frame.is_finite() && f.tip_hand.is_finite()
+    f.has_joints || f.lengths.named().all(|(_, l)| l > 0.0) && f.outer_frame.is_finite() && f.tip_hand.is_finite()
 }
 
 fn gl_finger(f: &FingerResult, d: DMat3) -> GlFinger {
     if !has_pose(f) {
         return no_finger(d);
     }
-    let r = f.tip_radius.min(f.lengths[2] * 0.9).max(0.0);
+    let r = f.tip_radius.min(f.lengths.distal() * 0.9).max(0.0);
     let along = f.outer_frame.x_axis;
     let centre = f.tip_hand - along * r;
     let rot = d * f.outer_frame * NAIL_UP;
-    let [l0, l1, l2] = f.lengths;
-    let (outer, middle, inner, a_om, a_mi) = match f.finger {
-        // lengths: metacarpal, proximal, distal; angles: mcp, ip
-        Finger::Thumb => (l2 - r, l1, l0, -f.angles_deg[1], -f.angles_deg[0]),
-        // lengths: proximal, middle, distal; angles: mcp_flexion, mcp_abduction, pip, dip
-        _ => (l2 - r, l1, l0, -f.angles_deg[3], -f.angles_deg[2]),
+    let (outer, middle, inner) = match f.lengths {
+        FingerLengths::Thumb(l) => (l.distal - r, l.proximal, l.metacarpal),
+        FingerLengths::LongFinger(l) => (l.distal - r, l.middle, l.proximal),
+    };
+    let (a_om, a_mi) = match f.angles_deg {
+        FingerAngles::Thumb(a) => (-a.ip, -a.mcp),
+        FingerAngles::LongFinger(a) => (-a.dip, -a.pip),
     };
     GlFinger {
         tip: (d * centre).to_array(),
@@ -145,7 +146,7 @@ mod tests {
     use super::*;
     use crate::coupling::Coupling;
     use crate::long_finger::{self, LongFingerAngles, LongFingerGeometry};
-    use crate::output::FingerState;
+    use crate::output::{FingerState, ThumbDegrees};
     use crate::rigid::RigidTransform;
     use crate::thumb::{self, ThumbAngles, ThumbGeometry};
 
@@ -161,9 +162,9 @@ mod tests {
             state: FingerState::Measured,
             has_joints: true,
             joints: [p.mcp, p.pip, p.dip, p.tip],
-            angles_deg: [angles.mcp_flexion.to_degrees(), angles.mcp_abduction.to_degrees(), angles.pip.to_degrees(), angles.dip.to_degrees()],
-            anatomical_deg: [0.0; 4],
-            lengths: g.lengths,
+            angles_deg: FingerAngles::LongFinger(angles.to_degrees()),
+            anatomical_deg: FingerAngles::zero(Finger::Index),
+            lengths: FingerLengths::LongFinger(g.lengths.into()),
             confidence: 1.0,
             outer_frame: DMat3::from_cols(p.outer_direction, p.outer_palmar.cross(p.outer_direction), p.outer_palmar),
             tip_hand: p.tip,
@@ -343,9 +344,9 @@ mod tests {
                 state: FingerState::Measured,
                 has_joints: true,
                 joints: [p.cmc, p.mcp, p.ip, p.tip],
-                angles_deg: [mcp.to_degrees(), ip.to_degrees(), 0.0, 0.0],
-                anatomical_deg: [0.0; 4],
-                lengths: g.lengths,
+                angles_deg: FingerAngles::Thumb(ThumbDegrees { mcp: mcp.to_degrees(), ip: ip.to_degrees() }),
+                anatomical_deg: FingerAngles::zero(Finger::Thumb),
+                lengths: FingerLengths::Thumb(g.lengths.into()),
                 confidence: 1.0,
                 outer_frame: DMat3::from_cols(p.outer_direction, palmar.cross(p.outer_direction), palmar),
                 tip_hand: p.tip,

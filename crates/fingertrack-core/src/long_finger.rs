@@ -84,6 +84,18 @@ pub struct LongFingerAngles {
     pub dip: f64,
 }
 
+impl LongFingerAngles {
+    /// The same joints in degrees.
+    pub fn to_degrees(&self) -> crate::output::LongFingerDegrees {
+        crate::output::LongFingerDegrees {
+            mcp_flexion: self.mcp_flexion.to_degrees(),
+            mcp_abduction: self.mcp_abduction.to_degrees(),
+            pip: self.pip.to_degrees(),
+            dip: self.dip.to_degrees(),
+        }
+    }
+}
+
 /// Everything known about a long finger in one frame (hand coordinates).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LongFingerPose {

@@ -51,7 +51,8 @@ fn track(sim: &Simulation) -> (f64, f64, f64) {
             && r.has_joints
             && result.hands[0].tracked
         {
-            let d = r.angles_deg[1] - t.angles_deg[1];
+            let ip = |f: &fingertrack_core::output::FingerResult| f.angles_deg.thumb().expect("the thumb's angles").ip;
+            let d = ip(&r) - ip(&t);
             sum_sq += d * d;
             n += 1.0;
             worst = worst.max(d.abs());

@@ -20,7 +20,7 @@
 //! of a 40° bend and 1° of noise make about 5.5° RMS, inside the best case.
 
 use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry, forward as long_forward};
-use fingertrack_core::output::{FingerResult, FingerState, FrameResult};
+use fingertrack_core::output::{FingerAngles, FingerLengths, FingerResult, FingerState, FrameResult, ThumbDegrees};
 use fingertrack_core::rigid::rotate_about;
 use fingertrack_core::thumb::{ThumbAngles, ThumbGeometry, forward as thumb_forward};
 use fingertrack_core::{Finger, RigidTransform};
@@ -143,13 +143,14 @@ pub fn glove_results(sim: &Simulation, model: &GloveModel, seed: u64) -> Vec<Fra
 }
 
 fn glove_long(f: &mut FingerResult, pose: &RigidTransform, geom: &LongFingerGeometry, s: &[Sensor; 4], model: &GloveModel, rng: &mut Rng) {
-    let t = f.angles_deg.map(f64::to_radians);
+    let a = f.angles_deg.long_finger().unwrap_or_default();
+    let t = [a.mcp_flexion, a.mcp_abduction, a.pip, a.dip].map(f64::to_radians);
     let read = |k: usize, rng: &mut Rng| s[k].read(t[k], model.noise_sd_deg, rng);
     let angles = LongFingerAngles { mcp_flexion: read(0, rng), mcp_abduction: read(1, rng), pip: read(2, rng), dip: read(3, rng) };
     let p = long_forward(geom, &angles);
     f.joints = [p.mcp, p.pip, p.dip, p.tip].map(|j| pose.transform_point(j));
-    f.angles_deg = [angles.mcp_flexion, angles.mcp_abduction, angles.pip, angles.dip].map(f64::to_degrees);
-    f.lengths = geom.lengths;
+    f.angles_deg = FingerAngles::LongFinger(angles.to_degrees());
+    f.lengths = FingerLengths::LongFinger(geom.lengths.into());
     f.state = FingerState::Measured;
 }
 
@@ -161,7 +162,8 @@ fn glove_thumb(f: &mut FingerResult, pose: &RigidTransform, geom: &ThumbGeometry
     let m = (mcp - cmc).normalize();
     let n = f.outer_frame.y_axis.normalize();
     let lateral = n.cross(m);
-    let [mcp_t, ip_t] = [f.angles_deg[0].to_radians(), f.angles_deg[1].to_radians()];
+    let a = f.angles_deg.thumb().unwrap_or_default();
+    let [mcp_t, ip_t] = [a.mcp.to_radians(), a.ip.to_radians()];
     // Sensor readings: the CMC's two angles and the roll are errors about the true direction
     // (their true value is measured from the truth itself, so only the error matters).
     let e_flex = s[0].read(0.0, model.noise_sd_deg, rng);
@@ -175,8 +177,8 @@ fn glove_thumb(f: &mut FingerResult, pose: &RigidTransform, geom: &ThumbGeometry
     let cfg = ThumbAngles { plane_normal: n2, metacarpal_direction: m2, mcp: mcp_r, ip: ip_r };
     let p = thumb_forward(&ThumbGeometry { plane_normal: n2, ..*geom }, &cfg);
     f.joints = [p.cmc, p.mcp, p.ip, p.tip].map(|j| pose.transform_point(j));
-    f.angles_deg = [mcp_r.to_degrees(), ip_r.to_degrees(), 0.0, 0.0];
-    f.lengths = geom.lengths;
+    f.angles_deg = FingerAngles::Thumb(ThumbDegrees { mcp: mcp_r.to_degrees(), ip: ip_r.to_degrees() });
+    f.lengths = FingerLengths::Thumb(geom.lengths.into());
     let palmar = -p.nail_direction;
     f.outer_frame = DMat3::from_cols(p.outer_direction, palmar.cross(p.outer_direction), palmar);
     f.tip_hand = p.tip;

@@ -55,6 +55,8 @@ pub struct FingerRecord {
     /// Joints root to tip ([`joint_names`]), mm; `None` when the line has no `joints`.
     pub joints: Option<[DVec3; 4]>,
     /// Angles in the order of [`angle_names`] (degrees); `None` for an angle the line lacks.
+    /// A long finger: `[mcp_flexion, mcp_abduction, pip, dip]`; the thumb: `[mcp, ip, None, None]`.
+    /// Kept positional so that the evaluator's per-angle statistics loop over [`angle_names`].
     pub angles: [Option<f64>; 4],
 }
 

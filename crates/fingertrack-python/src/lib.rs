@@ -225,7 +225,7 @@ impl HandColumns {
             let n_angles = fingertrack_core::output::angle_names(f).len();
             for k in 0..4 {
                 self.angles.push(match with_joints {
-                    Some(r) if k < n_angles => r.anatomical_deg[k],
+                    Some(r) if k < n_angles => r.anatomical_deg.named().nth(k).map_or(f64::NAN, |(_, a)| a),
                     _ => f64::NAN,
                 });
             }

@@ -44,7 +44,7 @@ use crate::rng::Rng;
 use crate::simulate::{DEVICE_FILE, PointLabel, TRACKING_FILE, TRUTH_FILE, TS_ORIGIN, device_hand_toml_for};
 use fingertrack_core::coupling::Coupling;
 use fingertrack_core::long_finger::LongFingerGeometry;
-use fingertrack_core::output::{FingerResult, FingerState, FrameResult, HandResult, write_jsonl};
+use fingertrack_core::output::{FingerAngles, FingerLengths, FingerResult, FingerState, FrameResult, HandResult, ThumbDegrees, write_jsonl};
 use fingertrack_core::profile::{FitQuality, HandProfile, LongFingerProfile, Profile, ThumbProfile};
 use fingertrack_core::thumb::ThumbGeometry;
 use fingertrack_core::{Finger, MarkerSite, RigidTransform, Side};
@@ -456,21 +456,21 @@ fn truth_hand(sk: &[[DVec3; 4]; 5], profile: &HandProfile, index: usize, hand_po
         let lengths = [(jh[1] - jh[0]).length(), (jh[2] - jh[1]).length(), (jh[3] - jh[2]).length()];
         let a = (jh[3] - jh[2]).normalize_or_zero();
         let anatomical_deg = match f {
-            Finger::Thumb => truth_angles::thumb(-profile.thumb.map(|t| t.geometry.plane_normal).unwrap_or(DVec3::Z), &jh),
+            Finger::Thumb => FingerAngles::Thumb(truth_angles::thumb(-profile.thumb.map(|t| t.geometry.plane_normal).unwrap_or(DVec3::Z), &jh).into()),
             _ => {
                 let n = profile.long_finger(f).expect("every long finger is in the skeleton profile").geometry.neutral;
-                truth_angles::long_finger(profile.side, DVec3::new(n.x, n.y, 0.0), -DVec3::Z, &jh)
+                FingerAngles::LongFinger(truth_angles::long_finger(profile.side, DVec3::new(n.x, n.y, 0.0), -DVec3::Z, &jh).into())
             }
         };
         let (angles_deg, palmar) = if f == Finger::Thumb {
             let n = profile.thumb.map(|t| t.geometry.plane_normal).unwrap_or(DVec3::Z);
             let [mc, pp] = [jh[1] - jh[0], jh[2] - jh[1]];
-            let angles = [thumb_flexion(mc, pp, n).to_degrees(), thumb_flexion(pp, a, n).to_degrees(), 0.0, 0.0];
+            let angles = FingerAngles::Thumb(ThumbDegrees { mcp: thumb_flexion(mc, pp, n).to_degrees(), ip: thumb_flexion(pp, a, n).to_degrees() });
             (angles, -n.cross(a).normalize_or_zero())
         } else {
             let g = &profile.long_finger(f).expect("every long finger is in the skeleton profile").geometry;
             let up_off = g.up - a * g.up.dot(a);
-            (long_angles(g, &jh).map(f64::to_degrees), -up_off.normalize_or_zero())
+            (FingerAngles::LongFinger(long_angles(g, &jh).map(f64::to_degrees).into()), -up_off.normalize_or_zero())
         };
         fingers.push(FingerResult {
             finger: f,
@@ -479,7 +479,7 @@ fn truth_hand(sk: &[[DVec3; 4]; 5], profile: &HandProfile, index: usize, hand_po
             joints,
             angles_deg,
             anatomical_deg,
-            lengths,
+            lengths: FingerLengths::root_to_tip(f, lengths),
             confidence: 1.0,
             outer_frame: DMat3::from_cols(a, palmar.cross(a), palmar),
             tip_hand: jh[3],

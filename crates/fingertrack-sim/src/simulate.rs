@@ -10,7 +10,7 @@ use crate::motion::{CalibrationMotion, CalibrationPhase, HandAngles, PairMotion,
 use crate::rng::Rng;
 use crate::routine::{Motion, Routine, hand_points};
 use fingertrack_core::RigidTransform;
-use fingertrack_core::output::{FingerResult, FingerState, FrameResult, HandResult, write_jsonl};
+use fingertrack_core::output::{FingerAngles, FingerLengths, FingerResult, FingerState, FrameResult, HandResult, ThumbDegrees, write_jsonl};
 use fingertrack_core::{Finger, MarkerSite, Side};
 use fingertrack_dtrack::{Body, Frame, Marker, write_frame};
 use glam::{DMat3, DQuat, DVec3};
@@ -654,9 +654,9 @@ impl HandEmitter<'_> {
                 state: FingerState::Measured,
                 has_joints: true,
                 joints: [p.cmc, p.mcp, p.ip, p.tip].map(|j| hand_pose.transform_point(j)),
-                angles_deg: [p.mcp_angle.to_degrees(), p.ip_angle.to_degrees(), 0.0, 0.0],
-                anatomical_deg: truth_angles::thumb(-geom.plane_normal, &[p.cmc, p.mcp, p.ip, p.tip]),
-                lengths: geom.lengths,
+                angles_deg: FingerAngles::Thumb(ThumbDegrees { mcp: p.mcp_angle.to_degrees(), ip: p.ip_angle.to_degrees() }),
+                anatomical_deg: FingerAngles::Thumb(truth_angles::thumb(-geom.plane_normal, &[p.cmc, p.mcp, p.ip, p.tip]).into()),
+                lengths: FingerLengths::Thumb(geom.lengths.into()),
                 confidence: 1.0,
                 outer_frame: DMat3::from_cols(p.outer_direction, palmar.cross(p.outer_direction), palmar),
                 tip_hand: p.tip,
@@ -672,9 +672,9 @@ impl HandEmitter<'_> {
                 state: FingerState::Measured,
                 has_joints: true,
                 joints: [p.mcp, p.pip, p.dip, p.tip].map(|j| hand_pose.transform_point(j)),
-                angles_deg: [a.mcp_flexion, a.mcp_abduction, a.pip, a.dip].map(f64::to_degrees),
-                anatomical_deg: truth_angles::long_finger(hand.side, DVec3::new(geom.neutral.x, geom.neutral.y, 0.0), -DVec3::Z, &[p.mcp, p.pip, p.dip, p.tip]),
-                lengths: geom.lengths,
+                angles_deg: FingerAngles::LongFinger(a.to_degrees()),
+                anatomical_deg: FingerAngles::LongFinger(truth_angles::long_finger(hand.side, DVec3::new(geom.neutral.x, geom.neutral.y, 0.0), -DVec3::Z, &[p.mcp, p.pip, p.dip, p.tip]).into()),
+                lengths: FingerLengths::LongFinger(geom.lengths.into()),
                 confidence: 1.0,
                 outer_frame: DMat3::from_cols(p.outer_direction, p.outer_palmar.cross(p.outer_direction), p.outer_palmar),
                 tip_hand: p.tip,

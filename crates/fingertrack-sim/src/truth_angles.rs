@@ -59,15 +59,15 @@ pub fn long_finger(side: Side, zero: DVec3, volar: DVec3, joints: &[DVec3; 4]) -
     [flexion, -beta, pip, dip].map(f64::to_degrees)
 }
 
-/// Thumb: `[mcp, ip, 0, 0]` (degrees): each the angle between the two bones, signed by the
+/// Thumb: `[mcp, ip]` (degrees): each the angle between the two bones, signed by the
 /// flexion reference `k` (positive when the bend turns about `k`).
-pub fn thumb(k: DVec3, joints: &[DVec3; 4]) -> [f64; 4] {
+pub fn thumb(k: DVec3, joints: &[DVec3; 4]) -> [f64; 2] {
     let bone = |a: usize| (joints[a + 1] - joints[a]).normalize();
     let angle = |a: DVec3, b: DVec3| {
         let unsigned = a.dot(b).clamp(-1.0, 1.0).acos().to_degrees();
         if a.cross(b).dot(k) < 0.0 { -unsigned } else { unsigned }
     };
-    [angle(bone(0), bone(1)), angle(bone(1), bone(2)), 0.0, 0.0]
+    [angle(bone(0), bone(1)), angle(bone(1), bone(2))]
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //! grasps wrap cylinders (tighter for thinner ones), flicks are fast, the speed factor speeds up
 //! every routine, on model and realistic hands.
 
-use fingertrack_core::output::FrameResult;
+use fingertrack_core::output::{FingerAngles, FrameResult, LongFingerDegrees};
 use fingertrack_core::{Finger, Side};
 use fingertrack_core::long_finger::coupled_pip;
 use fingertrack_sim::gesture::{FINGER_HALF_THICKNESS_MM, cylinder_wrap};
@@ -16,8 +16,12 @@ fn sim(seed: u64, routine: Routine, hand: HandKind, tracking_s: f64) -> Simulati
     simulate(&Scenario { seed, routine, hand, side: Side::Right, calibration_s: 0.5, tracking_s, ..Scenario::default().noiseless().passive() })
 }
 
-fn angles(t: &FrameResult, f: Finger) -> [f64; 4] {
+fn finger_angles(t: &FrameResult, f: Finger) -> FingerAngles {
     t.hands[0].fingers.iter().find(|r| r.finger == f).unwrap().angles_deg
+}
+
+fn angles(t: &FrameResult, f: Finger) -> LongFingerDegrees {
+    finger_angles(t, f).long_finger().expect("a long finger")
 }
 
 fn frame_at(t: f64) -> usize {
@@ -51,10 +55,10 @@ fn pointing_straightens_the_index_and_curls_the_rest() {
             let k = frame_at(m.excursion.hold_centre(rep));
             let t = &s.truth[k];
             let index = angles(t, Finger::Index);
-            assert!((-5.0 - 1e-9..=10.0 + 1e-9).contains(&index[0]) && index[2] < 1e-9 && index[3] < 1e-9, "{kind:?} index {index:?}");
+            assert!((-5.0 - 1e-9..=10.0 + 1e-9).contains(&index.mcp_flexion) && index.pip < 1e-9 && index.dip < 1e-9, "{kind:?} index {index:?}");
             for f in [Finger::Middle, Finger::Ring, Finger::Little] {
                 let a = angles(t, f);
-                assert!(a[0] > 70.0 && a[2] > 80.0, "{kind:?} {f} {a:?}");
+                assert!(a.mcp_flexion > 70.0 && a.pip > 80.0, "{kind:?} {f} {a:?}");
             }
             // The index tip is far out, the others' tips curled back near their MCPs.
             let hand = &t.hands[0];
@@ -85,10 +89,10 @@ fn grasps_wrap_thinner_cylinders_tighter() {
                 let limit = coupled_pip(geom, &s.hand.coupling, max_dip(&s.hand, geom)).to_degrees();
                 let pip = pip.min(limit);
                 // The wrap's MCP and PIP are reached (the PIP by way of the coupled DIP, to 0.1°).
-                assert!((a[0] - mcp).abs() < 1e-6, "{kind:?} {finger} {d} mm: MCP {} vs {mcp}", a[0]);
-                assert!((a[2] - pip).abs() < 0.1, "{kind:?} {finger} {d} mm: PIP {} vs {pip}", a[2]);
+                assert!((a.mcp_flexion - mcp).abs() < 1e-6, "{kind:?} {finger} {d} mm: MCP {} vs {mcp}", a.mcp_flexion);
+                assert!((a.pip - pip).abs() < 0.1, "{kind:?} {finger} {d} mm: PIP {} vs {pip}", a.pip);
             }
-            pips.push(angles(t, Finger::Middle)[2]);
+            pips.push(angles(t, Finger::Middle).pip);
         }
         // Diameters 25, 35, 50, 70 mm: the PIP opens as the cylinder grows (the two thinnest
         // may both be at the PIP limit).
@@ -101,7 +105,7 @@ fn fastest_pip(s: &Simulation) -> f64 {
     let mut fastest: f64 = 0.0;
     for w in s.truth.windows(2) {
         for f in Finger::LONG {
-            fastest = fastest.max((angles(&w[1], f)[2] - angles(&w[0], f)[2]).abs() * RATE);
+            fastest = fastest.max((angles(&w[1], f).pip - angles(&w[0], f).pip).abs() * RATE);
         }
     }
     fastest
@@ -122,8 +126,8 @@ fn flicks_are_fast_and_the_speed_factor_speeds_every_routine_up() {
         let fast = simulate(&Scenario { speed: 2.0, tracking_s: 2.0, ..base });
         for k in (0..fast.truth.len()).step_by(7) {
             for f in Finger::ALL {
-                let (a, b) = (angles(&fast.truth[k], f), angles(&slow.truth[2 * k], f));
-                for (x, y) in a.iter().zip(&b) {
+                let (a, b) = (finger_angles(&fast.truth[k], f), finger_angles(&slow.truth[2 * k], f));
+                for ((_, x), (_, y)) in a.named().zip(b.named()) {
                     assert!((x - y).abs() < 1e-9, "{routine} frame {k} {f}: {a:?} vs {b:?}");
                 }
             }

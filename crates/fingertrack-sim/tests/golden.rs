@@ -57,8 +57,11 @@ impl Fingerprint {
                 self.word(f.state as u64);
                 self.word(u64::from(f.has_joints));
                 f.joints.iter().for_each(|j| self.fs(&j.to_array()));
-                self.fs(&f.angles_deg);
-                self.fs(&f.lengths);
+                // Four angle words per finger (the thumb's two, then two zeros) and three lengths.
+                let mut angles = [0.0; 4];
+                angles.iter_mut().zip(f.angles_deg.named()).for_each(|(slot, (_, a))| *slot = a);
+                self.fs(&angles);
+                self.fs(&f.lengths.named().map(|(_, l)| l).collect::<Vec<_>>());
                 self.f(f.confidence);
                 self.fs(&f.outer_frame.to_cols_array());
                 self.fs(&f.tip_hand.to_array());

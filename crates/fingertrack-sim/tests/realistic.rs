@@ -6,6 +6,7 @@
 use fingertrack_core::calibrate::calibrate;
 use fingertrack_core::coupling::Coupling;
 use fingertrack_core::device::DeviceConfig;
+use fingertrack_core::output::LongFingerDegrees;
 use fingertrack_core::long_finger::{LongFingerAngles, coupled_pip};
 use fingertrack_core::thumb::ThumbAngles;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
@@ -89,7 +90,7 @@ fn the_coupling_is_not_the_papers() {
     for truth in sim.truth.iter().step_by(4) {
         for f in truth.hands[0].fingers.iter().filter(|f| f.finger != Finger::Thumb) {
             let k = sim.hand.long_position(f.finger).unwrap();
-            let [_, _, pip, dip] = f.angles_deg;
+            let LongFingerDegrees { pip, dip, .. } = f.angles_deg.long_finger().expect("a long finger");
             // The truth follows the hand's own law: DIP = k · max(0, PIP − p₀).
             let c = anatomy.long[k].coupling.unwrap();
             let expected = (c.ratio * (pip - c.passive_pip.to_degrees()).max(0.0)).min(85.0);

@@ -43,20 +43,20 @@ fn frame_at(t: f64) -> usize {
 fn check_ranges_coupling_and_speed(s: &Simulation, max_abduction_off_deg: f64) {
     for (k, t) in s.truth.iter().enumerate() {
         for f in &t.hands[0].fingers {
-            let a = f.angles_deg;
-            if f.finger == Finger::Thumb {
-                assert!((0.0 - 1e-9..=55.0 + 1e-9).contains(&a[0]), "thumb MCP {}", a[0]);
-                assert!((-10.0 - 1e-9..=80.0 + 1e-9).contains(&a[1]), "thumb IP {}", a[1]);
+            if let Some(a) = f.angles_deg.thumb() {
+                assert!((0.0 - 1e-9..=55.0 + 1e-9).contains(&a.mcp), "thumb MCP {}", a.mcp);
+                assert!((-10.0 - 1e-9..=80.0 + 1e-9).contains(&a.ip), "thumb IP {}", a.ip);
                 continue;
             }
-            assert!((-20.0..=90.0).contains(&a[0]), "{} MCP {}", f.finger, a[0]);
-            assert!((a[1] - s.hand.spread_of(f.finger)).abs() <= max_abduction_off_deg + 1e-9, "{} abduction {}", f.finger, a[1]);
-            assert!((0.0..=110.0 + 1e-9).contains(&a[2]) && (0.0..=70.0 + 1e-9).contains(&a[3]), "{} PIP {} DIP {}", f.finger, a[2], a[3]);
+            let a = f.angles_deg.long_finger().expect("a long finger");
+            assert!((-20.0..=90.0).contains(&a.mcp_flexion), "{} MCP {}", f.finger, a.mcp_flexion);
+            assert!((a.mcp_abduction - s.hand.spread_of(f.finger)).abs() <= max_abduction_off_deg + 1e-9, "{} abduction {}", f.finger, a.mcp_abduction);
+            assert!((0.0..=110.0 + 1e-9).contains(&a.pip) && (0.0..=70.0 + 1e-9).contains(&a.dip), "{} PIP {} DIP {}", f.finger, a.pip, a.dip);
             // PIP = q(d)·DIP with d from the marker distance (the model's coupling).
             let g = s.hand.long_finger(f.finger).unwrap();
             let m = marker_in_hand(s, k, f.finger.tip_marker());
             let d = (m - g.mcp).length() / g.straight_distance();
-            assert!((a[2] - s.hand.coupling.pip_per_dip(d.min(1.0)) * a[3]).abs() < 1e-6, "{} coupling", f.finger);
+            assert!((a.pip - s.hand.coupling.pip_per_dip(d.min(1.0)) * a.dip).abs() < 1e-6, "{} coupling", f.finger);
         }
     }
     for w in s.truth.windows(2) {
@@ -123,8 +123,8 @@ fn fists_curl_every_tip_behind_its_mcp_and_open_again() {
                 let tip = finger(&s.truth[open], *f).tip_hand;
                 assert!((tip - g.mcp).dot(g.neutral) > 0.9 * g.length(), "seed {seed} rep {rep}: {f} not open");
             }
-            let thumb = finger(&s.truth[closed], Finger::Thumb).angles_deg;
-            assert!(thumb[0] >= 45.0 - 1e-9 && thumb[1] >= 55.0 - 1e-9, "thumb folded: {thumb:?}");
+            let thumb = finger(&s.truth[closed], Finger::Thumb).angles_deg.thumb().expect("the thumb's angles");
+            assert!(thumb.mcp >= 45.0 - 1e-9 && thumb.ip >= 55.0 - 1e-9, "thumb folded: {thumb:?}");
             fists += 1;
         }
         assert!(fists >= 4, "{fists} fists in 12 s");
@@ -191,7 +191,7 @@ fn mixed_goes_through_every_routine_smoothly() {
     // (360°/s; the thumb's IP sweeps 70–90° in 0.8 s approaching a pinch).
     for w in s.truth.windows(2) {
         for (a, b) in w[0].hands[0].fingers.iter().zip(&w[1].hands[0].fingers) {
-            for (x, y) in a.angles_deg.iter().zip(&b.angles_deg) {
+            for ((_, x), (_, y)) in a.angles_deg.named().zip(b.angles_deg.named()) {
                 assert!((x - y).abs() < 3.0, "{} jumps {x} → {y} at frame {}", a.finger, w[1].frame);
             }
         }

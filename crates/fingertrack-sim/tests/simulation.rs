@@ -3,7 +3,7 @@
 //! levels asked for, the DTrack parser, the device-file validator).
 
 use fingertrack_core::device::DeviceConfig;
-use fingertrack_core::output::{FingerResult, FingerState, FrameResult};
+use fingertrack_core::output::{FingerLengths, FingerResult, FingerState, FrameResult};
 use fingertrack_core::thumb::ThumbGeometry;
 use fingertrack_core::{CouplingLaw, Finger, MarkerSite, RigidTransform, Side};
 use fingertrack_dtrack::{Frame, RecordingReader, parse_datagram};
@@ -290,7 +290,7 @@ fn truth_joints_are_consistent_with_the_geometry_and_the_markers() {
                 Finger::Thumb => thumb.lengths,
                 other => hand.long_finger(other).unwrap().lengths,
             };
-            assert_eq!(f.lengths, want);
+            assert_eq!(f.lengths, FingerLengths::root_to_tip(f.finger, want));
             let j = f.joints;
             for (k, l) in want.iter().enumerate() {
                 assert!(((j[k + 1] - j[k]).length() - l).abs() < 1e-9, "{} bone {k}", f.finger);
@@ -307,18 +307,19 @@ fn truth_joints_are_consistent_with_the_geometry_and_the_markers() {
             assert!((o.determinant() - 1.0).abs() < 1e-12);
             let distal = (j[3] - j[2]).normalize();
             assert!((pose.rotation * o.x_axis - distal).length() < 1e-9);
-            if f.finger != Finger::Thumb {
+            if let Some(a) = f.angles_deg.long_finger() {
                 // The paper's coupling holds exactly: PIP = q(d)·DIP.
                 let g = hand.long_finger(f.finger).unwrap();
                 let d = ((j[3] + distal * g.tip_offset) - j[0]).length() / g.straight_distance();
                 let q = hand.coupling.pip_per_dip(d.min(1.0));
-                assert!((f.angles_deg[2] - q * f.angles_deg[3]).abs() < 1e-7);
+                assert!((a.pip - q * a.dip).abs() < 1e-7);
                 // And the angles are those of the joints: the PIP angle between the bones.
                 let (b1, b2) = ((j[1] - j[0]).normalize(), (j[2] - j[1]).normalize());
-                assert!((b1.cross(b2).length().atan2(b1.dot(b2)).to_degrees() - f.angles_deg[2]).abs() < 1e-6);
+                assert!((b1.cross(b2).length().atan2(b1.dot(b2)).to_degrees() - a.pip).abs() < 1e-6);
             } else {
                 let (b1, b2) = ((j[1] - j[0]).normalize(), (j[2] - j[1]).normalize());
-                assert!((b1.cross(b2).length().atan2(b1.dot(b2)).to_degrees() - f.angles_deg[0].abs()).abs() < 1e-6);
+                let a = f.angles_deg.thumb().expect("the thumb's angles");
+                assert!((b1.cross(b2).length().atan2(b1.dot(b2)).to_degrees() - a.mcp.abs()).abs() < 1e-6);
             }
         }
         // A reported marker sits tip_offset ahead of the truth tip along the outer phalanx.
@@ -369,16 +370,17 @@ fn free_motion_has_fists_and_flat_hands() {
         }) {
             fist += 1;
         }
-        if long.iter().all(|f| f.angles_deg[3] < 0.5 && f.angles_deg[2] < 1.5) {
+        let long_angles = |f: &FingerResult| f.angles_deg.long_finger().expect("a long finger");
+        if long.iter().all(|f| long_angles(f).dip < 0.5 && long_angles(f).pip < 1.5) {
             flat += 1;
         }
         for f in &long {
-            let a = f.angles_deg;
-            assert!((-20.0 - 1e-9..=85.0 + 1e-9).contains(&a[0]) && a[2] <= 110.0 + 1e-9 && (0.0..=70.0 + 1e-9).contains(&a[3]));
-            assert!((a[1] - hand.spread_of(f.finger)).abs() <= 10.0 + 1e-9);
+            let a = long_angles(f);
+            assert!((-20.0 - 1e-9..=85.0 + 1e-9).contains(&a.mcp_flexion) && a.pip <= 110.0 + 1e-9 && (0.0..=70.0 + 1e-9).contains(&a.dip));
+            assert!((a.mcp_abduction - hand.spread_of(f.finger)).abs() <= 10.0 + 1e-9);
         }
-        let th = finger(t, Finger::Thumb).angles_deg;
-        assert!((0.0..=50.0 + 1e-9).contains(&th[0]) && (-10.0 - 1e-9..=70.0 + 1e-9).contains(&th[1]));
+        let th = finger(t, Finger::Thumb).angles_deg.thumb().expect("the thumb's angles");
+        assert!((0.0..=50.0 + 1e-9).contains(&th.mcp) && (-10.0 - 1e-9..=70.0 + 1e-9).contains(&th.ip));
     }
     // Several seconds of each in 20 s.
     assert!(fist > 120 && flat > 60, "fist frames {fist}, flat frames {flat}");

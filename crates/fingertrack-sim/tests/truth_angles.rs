@@ -22,12 +22,17 @@ fn truth_angles_agree_with_cores_on_every_frame() {
                 let jh = f.joints.map(|p| hr.hand_pose.inverse_transform_point(p));
                 let core = match f.finger {
                     Finger::Thumb => {
-                        let [a, b] = angles::thumb_deg(-h.thumb.unwrap().plane_normal, &jh);
-                        [a, b, 0.0, 0.0]
+                        let [mcp, ip] = angles::thumb_deg(-h.thumb.unwrap().plane_normal, &jh);
+                        vec![("mcp", mcp), ("ip", ip)]
                     }
-                    finger => angles::long_finger_deg(&MetacarpalFrame::fallback(h.long_finger(finger).unwrap().neutral).unwrap(), side, &jh),
+                    finger => {
+                        let core = angles::long_finger_deg(&MetacarpalFrame::fallback(h.long_finger(finger).unwrap().neutral).unwrap(), side, &jh);
+                        ["mcp_flexion", "mcp_abduction", "pip", "dip"].into_iter().zip(core).collect()
+                    }
                 };
-                for (a, b) in core.iter().zip(f.anatomical_deg) {
+                assert_eq!(core.len(), f.anatomical_deg.named().count());
+                for ((name, a), (truth_name, b)) in core.into_iter().zip(f.anatomical_deg.named()) {
+                    assert_eq!(name, truth_name);
                     worst = worst.max((a - b).abs());
                     n += 1;
                 }
@@ -48,11 +53,11 @@ fn the_flat_hand_hold_reads_zero_in_the_truth() {
         assert!(sim.calibration_phases[..held].iter().all(|p| *p == fingertrack_sim::CalibrationPhase::Flat));
         for frame in &sim.calibration_truth[..held] {
             for f in frame.hands[0].fingers.iter().filter(|f| f.finger != Finger::Thumb) {
-                assert!(f.anatomical_deg.iter().all(|a| a.abs() < 1e-9), "{side:?} {:?}: {:?}", f.finger, f.anatomical_deg);
+                assert!(f.anatomical_deg.named().all(|(_, a)| a.abs() < 1e-9), "{side:?} {:?}: {:?}", f.finger, f.anatomical_deg);
             }
         }
         // After it the sprawl moves the fingers off zero.
         let later = &sim.calibration_truth[held + 3 * s.rate_hz as usize / 2];
-        assert!(later.hands[0].fingers.iter().any(|f| f.finger != Finger::Thumb && f.anatomical_deg[0].abs() > 2.0));
+        assert!(later.hands[0].fingers.iter().any(|f| f.anatomical_deg.long_finger().is_some_and(|a| a.mcp_flexion.abs() > 2.0)));
     }
 }

@@ -11,7 +11,7 @@ use crate::{CliError, Result, err};
 use clap::{Args, Subcommand};
 use fingertrack_core::bvh::{BvhStats, BvhWriter};
 use fingertrack_core::openxr::RoomAxes;
-use fingertrack_core::output::{FingerResult, FingerState, joint_names};
+use fingertrack_core::output::{FingerAngles, FingerResult, FingerState, LongFingerDegrees, ThumbDegrees, joint_names};
 use fingertrack_core::Finger;
 use glam::DVec3;
 use serde_json::Value;
@@ -101,10 +101,11 @@ fn read_hand(v: &Value, name: &str) -> std::result::Result<(Option<f64>, Option<
                 r.joints[k] = DVec3::new(c[0], c[1], c[2]);
             }
             r.has_joints = true;
-            let angles: &[&str] = if finger == Finger::Thumb { &["mcp", "ip"] } else { &["mcp_flexion", "mcp_abduction", "pip", "dip"] };
-            for (k, an) in angles.iter().enumerate() {
-                r.angles_deg[k] = fv.get("angles_deg").and_then(|a| a.get(an)).and_then(Value::as_f64).unwrap_or(0.0);
-            }
+            let angle = |name: &str| fv.get("angles_deg").and_then(|a| a.get(name)).and_then(Value::as_f64).unwrap_or(0.0);
+            r.angles_deg = match finger {
+                Finger::Thumb => FingerAngles::Thumb(ThumbDegrees { mcp: angle("mcp"), ip: angle("ip") }),
+                _ => FingerAngles::LongFinger(LongFingerDegrees { mcp_flexion: angle("mcp_flexion"), mcp_abduction: angle("mcp_abduction"), pip: angle("pip"), dip: angle("dip") }),
+            };
         }
         out.push(r);
     }
@@ -237,7 +238,7 @@ mod tests {
         let index = f.iter().find(|f| f.finger == Finger::Index).unwrap();
         assert!(index.has_joints && index.state == FingerState::Measured);
         assert_eq!(index.joints[3], DVec3::new(10.0, 11.0, 12.0));
-        assert_eq!(index.angles_deg, [10.0, -2.0, 30.0, 20.0]);
+        assert_eq!(index.angles_deg, FingerAngles::LongFinger(LongFingerDegrees { mcp_flexion: 10.0, mcp_abduction: -2.0, pip: 30.0, dip: 20.0 }));
         assert!(!f.iter().find(|f| f.finger == Finger::Thumb).unwrap().has_joints);
         assert_eq!(read_hand(&v, "left").unwrap().1, None, "hand not in the line");
         let bad: Value = serde_json::from_str(&line.replace("[7,8,9]", "[7,8]")).unwrap();

@@ -104,7 +104,7 @@ pub fn fill_sample(sample: &mut Vec<f32>, fingers: &[Finger], hand: Option<&Hand
             }
         }
         for k in 0..angle_names(f).len() {
-            sample.push(with_joints.map_or(f32::NAN, |r| r.anatomical_deg[k] as f32));
+            sample.push(with_joints.and_then(|r| r.anatomical_deg.named().nth(k)).map_or(f32::NAN, |(_, a)| a as f32));
         }
         sample.push(r.map_or(0.0, |r| r.confidence as f32));
         sample.push(r.map_or(0.0, |r| state_code(r.state)));
@@ -459,7 +459,7 @@ impl Drop for LslOutput {
 mod tests {
     use super::*;
     use fingertrack_core::Side;
-    use fingertrack_core::output::FingerResult;
+    use fingertrack_core::output::{FingerAngles, FingerResult, LongFingerDegrees};
     use fingertrack_core::rigid::RigidTransform;
     use glam::DVec3;
 
@@ -484,7 +484,7 @@ mod tests {
         index.has_joints = true;
         index.confidence = 0.5;
         index.joints = [DVec3::new(1.0, 2.0, 3.0), DVec3::new(4.0, 5.0, 6.0), DVec3::new(7.0, 8.0, 9.0), DVec3::new(10.0, 11.0, 12.5)];
-        index.anatomical_deg = [10.0, -2.0, 30.0, 20.0];
+        index.anatomical_deg = FingerAngles::LongFinger(LongFingerDegrees { mcp_flexion: 10.0, mcp_abduction: -2.0, pip: 30.0, dip: 20.0 });
         let hand = HandResult { name: "right".into(), side: Side::Right, id: 0, tracked: true, hand_pose: RigidTransform::IDENTITY, fingers: vec![FingerResult::empty(Finger::Thumb), index] };
         let mut s = Vec::new();
         fill_sample(&mut s, &fingers, Some(&hand));

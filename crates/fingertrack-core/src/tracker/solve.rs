@@ -7,7 +7,7 @@ use crate::anatomy::{Finger, MarkerSite};
 use crate::angles;
 use crate::coupling::Coupling;
 use crate::long_finger;
-use crate::output::{FingerResult, FingerState};
+use crate::output::{FingerAngles, FingerLengths, FingerResult, FingerState, ThumbDegrees};
 use crate::rigid::RigidTransform;
 use crate::thumb;
 use glam::{DMat3, DVec3};
@@ -73,14 +73,9 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
                         state: if age == 0.0 { FingerState::Measured } else { FingerState::Predicted },
                         has_joints: true,
                         joints: [p.mcp, p.pip, p.dip, p.tip],
-                        angles_deg: [
-                            p.angles.mcp_flexion.to_degrees(),
-                            p.angles.mcp_abduction.to_degrees(),
-                            p.angles.pip.to_degrees(),
-                            p.angles.dip.to_degrees(),
-                        ],
+                        angles_deg: FingerAngles::LongFinger(p.angles.to_degrees()),
                         anatomical_deg: angles::profile_long_finger_deg(&model.profile, finger, &[p.mcp, p.pip, p.dip, p.tip]),
-                        lengths: lf.geometry.lengths,
+                        lengths: FingerLengths::LongFinger(lf.geometry.lengths.into()),
                         confidence,
                         outer_frame: outer_frame(p.outer_direction, p.outer_palmar),
                         tip_hand: p.tip,
@@ -142,9 +137,9 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
                         state: if tip_age == 0.0 || nail_age == 0.0 { FingerState::Measured } else { FingerState::Predicted },
                         has_joints: true,
                         joints: [p.cmc, p.mcp, p.ip, p.tip],
-                        angles_deg: [p.mcp_angle.to_degrees(), p.ip_angle.to_degrees(), 0.0, 0.0],
+                        angles_deg: FingerAngles::Thumb(ThumbDegrees { mcp: p.mcp_angle.to_degrees(), ip: p.ip_angle.to_degrees() }),
                         anatomical_deg: angles::profile_thumb_deg(&model.profile, &[p.cmc, p.mcp, p.ip, p.tip]),
-                        lengths: t.geometry.lengths,
+                        lengths: FingerLengths::Thumb(t.geometry.lengths.into()),
                         confidence,
                         outer_frame: outer_frame(p.outer_direction, -p.nail_direction),
                         tip_hand: p.tip,
