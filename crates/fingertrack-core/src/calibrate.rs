@@ -299,7 +299,7 @@ impl Calibrator {
     /// apart), `cuts` where the optional later steps start in them ([`Calibrator::base_steps`]),
     /// `steps` the required steps' (and the thumb bending's) statuses so far; the optional
     /// steps' statuses are added from what the fit did with them ([`progress`]).
-    fn fit(&self, labelled: Result<[Vec<(u64, DVec3)>; 6], CalibrationError>, cuts: StepCuts, mut steps: Vec<StepStatus>, targets: &StepTargets) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
+    fn fit(&self, labelled: Result<[Vec<(u64, DVec3)>; 6], CalibrationError>, cuts: StepCuts, mut steps: Vec<StepOutcome>, targets: &StepTargets) -> Result<(HandProfile, CalibrationReport), CalibrationError> {
         let hand = &self.hand;
         let limits = &self.limits;
         if self.frames_used == 0 {
@@ -376,7 +376,7 @@ impl Calibrator {
 
         // 4b. The optional DIP-hold and curl step: proportions and per-finger couplings.
         let proportions = match curl_cut {
-            None => ProportionStep::NotFound,
+            None => None,
             Some(cut) => {
                 let mut fingers = Vec::new();
                 for (lf, (_, c, _, _)) in long_fingers.iter_mut().zip(&circles) {
@@ -386,13 +386,12 @@ impl Calibrator {
                     lf.coupling = p.coupling;
                     fingers.push(p);
                 }
-                ProportionStep::Found { first_frame: cut, fingers }
+                Some((cut, fingers))
             }
         };
 
         // 5. Thumb: concentric spheres for tip and nail markers of the straight thumb; then the
         // optional bending step at the end of the recording (see [`thumb_bend_start`]).
-        let mut thumb_bend = None;
         let thumb = if hand.has_finger(Finger::Thumb) {
             if !hand.has_thumb_nail() {
                 return Err(fail(
@@ -407,24 +406,22 @@ impl Calibrator {
             let straight = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
             let (mut profile, report) = fit_thumb(hand, &frame, &straight(&tip), &straight(&nail), limits)?;
             reports.insert(0, report);
-            thumb_bend = Some(match bend_start {
-                None => ThumbBendStep::NotFound,
+            let bending = match bend_start {
+                None => None,
                 Some(b) => {
                     let pairs = marker_pairs(&tip, &nail, b);
                     let first_frame = b;
                     let last_frame = tip.last().map_or(b, |x| x.0).max(nail.last().map_or(b, |x| x.0));
                     let in_hand: Vec<(DVec3, DVec3)> = pairs.iter().map(|(t, n)| (frame.inverse_transform_point(*t), frame.inverse_transform_point(*n))).collect();
-                    match fit_thumb_links(&profile.geometry, &in_hand, limits) {
-                        Ok(links) => {
-                            profile.geometry = links.apply(&profile.geometry);
-                            ThumbBendStep::Applied { first_frame, last_frame, links }
-                        }
-                        Err(e) => ThumbBendStep::Rejected { first_frame, last_frame, message: e.message },
+                    let links = fit_thumb_links(&profile.geometry, &in_hand, limits).map_err(|e| e.message);
+                    if let Ok(links) = &links {
+                        profile.geometry = links.apply(&profile.geometry);
                     }
+                    Some(((first_frame, last_frame), links))
                 }
-            });
+            };
             if let Some(status) = steps.iter_mut().find(|s| s.step == THUMB_BENDING) {
-                *status = self.thumb_bending_status(&thumb_samples, bend_start, targets, thumb_bend.as_ref());
+                *status = self.thumb_bending_status(&thumb_samples, bend_start, targets, Some(bending));
             }
             Some(profile)
         } else {
@@ -444,16 +441,16 @@ impl Calibrator {
         };
         let contact = match (contact_start, &all_samples) {
             (Some(start), Some(all)) => {
-                let step = calibrate_contact(&profile, hand.tip_offset_mm, all, &self.poses, start, &contact_limits);
-                if let ContactStep::Fitted(fit) = &step {
+                let fit = calibrate_contact(&profile, hand.tip_offset_mm, all, &self.poses, start, &contact_limits);
+                if let Ok(fit) = &fit {
                     fit.apply(&mut profile);
                 }
-                step
+                Some((start, fit))
             }
-            _ => ContactStep::NotFound,
+            _ => None,
         };
         let trial = Trial { samples: &samples, frame: &frame, curl_cut, deltas: circles.iter().map(|(_, c, _, _)| (4.0 * c.rms).max(1.0)).collect(), all_samples: all_samples.as_ref(), contact_limits: &contact_limits };
-        steps.extend(self.optional_steps(&trial, &profile, &proportions, &contact, targets));
+        steps.extend(self.optional_steps(&trial, &profile, proportions, contact, targets));
         let report = CalibrationReport {
             hand: hand.name.clone(),
             frames_used: self.frames_used,
@@ -461,10 +458,7 @@ impl Calibrator {
             points_ignored: self.points_ignored,
             up_conditioning: perp.conditioning,
             fingers: reports,
-            thumb_bend,
             steps,
-            proportions,
-            contact,
         };
         Ok((profile, report))
     }

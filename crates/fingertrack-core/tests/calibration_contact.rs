@@ -9,7 +9,7 @@ use fingertrack_eval::accuracy::Accuracy;
 use fingertrack_core::calibrate::calibrate_device;
 use fingertrack_core::device::parse_slot_schedule;
 use fingertrack_core::calibrate::calibrate as core_calibrate;
-use fingertrack_core::contact::ContactStep;
+use fingertrack_core::calibrate::TIP_PRESS;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::Finger;
@@ -80,7 +80,7 @@ fn contact_step_measures_offsets_and_radii_and_lowers_the_tip_error() {
         let (device, profile) = calibrate(&sim);
         let (_, profile_plain) = calibrate(&sim_plain);
         let report = core_calibrate(&device.hands[0], &sim.calibration).unwrap().1;
-        let ContactStep::Fitted(fit) = &report.contact else { panic!("seed {seed}: contact step not fitted:\n{report}") };
+        let Some(fit) = report.contact() else { panic!("seed {seed}: contact step not fitted:\n{report}") };
         eprint!("{name} seed {seed}{}:\n{report}", if passive { " passive" } else { "" });
         for f in Finger::ALL {
             let (o, r, distal) = tip_of(&profile, f);
@@ -137,7 +137,7 @@ fn without_the_step_nothing_changes() {
     let sim = simulate(&Scenario { seed: 45, rate_hz: 60.0, tracking_s: 1.0, ..Scenario::default() });
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
     let (profile, report) = core_calibrate(&device.hands[0], &sim.calibration).unwrap();
-    assert_eq!(report.contact, ContactStep::NotFound);
+    assert_eq!(report.step(TIP_PRESS).map(|s| (s.frames, &s.fit)), Some((None, &None)));
     assert!(report.to_string().contains("contact: not in the recording"), "{report}");
     for f in &profile.long_fingers {
         assert_eq!((f.geometry.tip_offset, f.tip_radius), (6.0, f.finger.default_tip_radius_mm()));
@@ -166,7 +166,7 @@ fn recordings_without_the_step_never_show_one() {
             let sim = simulate(&s);
             let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
             if let Ok((_, report)) = core_calibrate(&device.hands[0], &sim.calibration) {
-                assert_eq!(report.contact, ContactStep::NotFound, "seed {seed} {hand:?}:\n{report}");
+                assert_eq!(report.step(TIP_PRESS).map(|s| (s.frames, &s.fit)), Some((None, &None)), "seed {seed} {hand:?}:\n{report}");
                 checked += 1;
             }
         }

@@ -188,7 +188,8 @@ fn thumb_link_step_measures_realistic_thumbs() {
 /// report says not found and the split stays equal.
 #[test]
 fn thumb_bending_step_is_found_and_lowers_the_thumb_error() {
-    use fingertrack_core::calibrate::{ThumbBendStep, calibrate as core_calibrate};
+    use fingertrack_core::calibrate::{StepState, THUMB_BENDING, calibrate as core_calibrate};
+    let not_found = |r: &fingertrack_core::calibrate::CalibrationReport| r.step(THUMB_BENDING).map(|s| (s.state.clone(), s.frames)) == Some((StepState::Missing, None));
     let report_of = |sim: &Simulation| {
         let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
         core_calibrate(&device.hands[0], &sim.calibration).unwrap().1
@@ -207,9 +208,9 @@ fn thumb_bending_step_is_found_and_lowers_the_thumb_error() {
         let truth = sim_bend.hand.thumb.unwrap().lengths;
         let got = profile_bend.hands[0].thumb.unwrap().geometry.lengths;
         let split = profile_plain.hands[0].thumb.unwrap().geometry.lengths;
-        assert_eq!(report_of(&sim_plain).thumb_bend, Some(ThumbBendStep::NotFound), "seed {seed}");
+        assert!(not_found(&report_of(&sim_plain)), "seed {seed}");
         let report = report_of(&sim_bend);
-        assert!(matches!(report.thumb_bend, Some(ThumbBendStep::Applied { .. })), "seed {seed}: {report}");
+        assert!(report.thumb_links().is_some(), "seed {seed}: {report}");
         let (e_mc, e_pp) = ((got[0] - truth[0]).abs(), (got[1] - truth[1]).abs());
         let before = track(&sim_bend, &device, &profile_plain).thumb_rms().unwrap();
         let after = track(&sim_bend, &device, &profile_bend).thumb_rms().unwrap();
@@ -230,5 +231,5 @@ fn thumb_bending_step_is_found_and_lowers_the_thumb_error() {
     let (_, profile) = calibrate(&sim);
     let l = profile.hands[0].thumb.unwrap().geometry.lengths;
     assert_eq!(l[0], l[1]);
-    assert_eq!(report_of(&sim).thumb_bend, Some(ThumbBendStep::NotFound));
+    assert!(not_found(&report_of(&sim)));
 }

@@ -7,7 +7,7 @@
 
 use fingertrack_eval::accuracy::Accuracy;
 use fingertrack_core::device::parse_slot_schedule;
-use fingertrack_core::calibrate::{ProportionStep, calibrate};
+use fingertrack_core::calibrate::calibrate;
 use fingertrack_core::coupling::Coupling;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::long_finger::fibonacci_lengths;
@@ -52,14 +52,14 @@ fn without_the_step_the_profile_is_the_paper_model() {
         let plain = scenario(seed, HandKind::Realistic(Realism::FULL), false);
         let sim = simulate(&plain);
         let (_, hand, report) = calibrated(&sim);
-        assert_eq!(report.proportions, ProportionStep::NotFound, "seed {seed}");
+        assert_eq!(report.proportions(), None, "seed {seed}");
         for lf in &hand.long_fingers {
             assert_eq!(lf.coupling, None);
             assert_eq!(lf.geometry.lengths, fibonacci_lengths(lf.geometry.length()), "seed {seed} {}", lf.finger);
         }
         let sim_curl = simulate(&Scenario { calibration_curl_s: CURL_S, ..plain });
         let (_, with, report) = calibrated(&sim_curl);
-        assert!(matches!(report.proportions, ProportionStep::Found { .. }), "seed {seed}: {report}");
+        assert!(report.proportions().is_some(), "seed {seed}: {report}");
         for (a, b) in hand.long_fingers.iter().zip(&with.long_fingers) {
             assert!((a.geometry.length() - b.geometry.length()).abs() < 0.05, "seed {seed} {}: L {} vs {}", a.finger, a.geometry.length(), b.geometry.length());
             assert!((a.geometry.mcp - b.geometry.mcp).length() < 0.05, "seed {seed} {}", a.finger);
@@ -102,7 +102,7 @@ fn curl_step_measures_proportions_and_lowers_the_error() {
         let sim = simulate(&Scenario { calibration_curl_s: CURL_S, ..scenario(seed, kind, passive) });
         assert!(sim.calibration_phases.contains(&CalibrationPhase::DipHold) && sim.calibration_phases.contains(&CalibrationPhase::Curl));
         let (device, hand, report) = calibrated(&sim);
-        let ProportionStep::Found { fingers, .. } = &report.proportions else { panic!("seed {seed}: step not found\n{report}") };
+        let Some(fingers) = report.proportions() else { panic!("seed {seed}: step not found\n{report}") };
         let anatomy = sim.hand.anatomy.as_ref().unwrap();
         for (k, (finger, truth)) in sim.hand.long_fingers.iter().enumerate() {
             let lf = hand.long_finger(*finger).unwrap();

@@ -5,8 +5,7 @@
 //! own tests use 1–8 and 41–48), the same tracked frames for both calibrations.
 
 use fingertrack_core::Finger;
-use fingertrack_core::calibrate::{ProportionStep, ThumbBendStep, calibrate};
-use fingertrack_core::contact::ContactStep;
+use fingertrack_core::calibrate::{StepState, THUMB_BENDING, TIP_PRESS, calibrate};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::long_finger::fibonacci_lengths;
 use fingertrack_eval::budget::COLUMNS;
@@ -66,9 +65,9 @@ fn with_only_the_paper_motion_the_profile_is_the_paper_models() {
         let r = run_both(&s, &scenario_hand_for, &|_, _| {}).unwrap();
         let paper = r.paper();
         let report = &paper.reports[0];
-        assert_eq!(report.proportions, ProportionStep::NotFound, "seed {seed}");
-        assert_eq!(report.thumb_bend, Some(ThumbBendStep::NotFound), "seed {seed}");
-        assert_eq!(report.contact, ContactStep::NotFound, "seed {seed}");
+        assert_eq!(report.proportions(), None, "seed {seed}");
+        assert_eq!(report.step(THUMB_BENDING).map(|s| (&s.state, s.frames)), Some((&StepState::Missing, None)), "seed {seed}");
+        assert_eq!(report.step(TIP_PRESS).map(|s| (s.frames, &s.fit)), Some((None, &None)), "seed {seed}");
         let hp = &paper.profile.hands[0];
         for lf in &hp.long_fingers {
             assert_eq!(lf.coupling, None, "seed {seed} {}", lf.finger);
@@ -91,9 +90,9 @@ fn with_only_the_paper_motion_the_profile_is_the_paper_models() {
 
         // With every step the optional steps are all found and change the profile.
         let all = &r.all().reports[0];
-        assert!(matches!(all.proportions, ProportionStep::Found { .. }), "seed {seed}");
-        assert!(matches!(all.thumb_bend, Some(ThumbBendStep::Applied { .. })), "seed {seed}: {:?}", all.thumb_bend);
-        assert!(!matches!(all.contact, ContactStep::NotFound), "seed {seed}");
+        assert!(all.proportions().is_some(), "seed {seed}");
+        assert!(all.thumb_links().is_some(), "seed {seed}: {:?}", all.step(THUMB_BENDING));
+        assert!(all.step(TIP_PRESS).is_some_and(|s| s.frames.is_some()), "seed {seed}");
         assert_ne!(r.all().profile, paper.profile);
     }
 }
@@ -166,7 +165,7 @@ fn on_model_hands_every_step_keeps_the_paper_model_and_is_no_worse() {
             for (k, t) in r.takes.iter().enumerate() {
                 sq[k] += long(&fingertrack_eval::steps::summarise(&r.truth_jsonl, &t.result_jsonl)).powi(2);
             }
-            let ProportionStep::Found { fingers, .. } = &r.all().reports[0].proportions else { panic!("seed {seed}: the curl step not found") };
+            let Some(fingers) = r.all().reports[0].proportions() else { panic!("seed {seed}: the curl step not found") };
             let hand = &r.all().profile.hands[0];
             for p in fingers {
                 let Ok(c) = &p.curl else { continue };

@@ -3,7 +3,7 @@
 
 use fingertrack_core::calibrate::progress::{FINGER_CURL, FINGER_SPRAWL, FINGER_TIP_HOLD, PINCH, THUMB_BENDING, THUMB_CIRCLING, TIP_PRESS};
 use fingertrack_core::calibrate::zero_pose::ZERO_POSE;
-use fingertrack_core::calibrate::{Instruction, StepStatus};
+use fingertrack_core::calibrate::{Instruction, StepOutcome};
 
 /// The words of a step's motion; `target_deg` is its arc or cone target where it has one.
 pub fn motion(step: &str, target_deg: Option<f64>) -> String {
@@ -27,7 +27,7 @@ pub fn motion(step: &str, target_deg: Option<f64>) -> String {
 }
 
 /// What to say for a step's instruction.
-pub fn say(s: &StepStatus) -> String {
+pub fn say(s: &StepOutcome) -> String {
     let target = match &s.instruction {
         Instruction::Motion { target_deg } => *target_deg,
         _ => None,
@@ -46,8 +46,8 @@ mod tests {
     use super::*;
     use fingertrack_core::calibrate::StepState;
 
-    fn status(step: &'static str, instruction: Instruction) -> StepStatus {
-        StepStatus { step, required: false, state: StepState::Missing, determines: String::new(), instruction, result: None, parts: Vec::new(), details: Vec::new() }
+    fn status(step: &'static str, instruction: Instruction) -> StepOutcome {
+        StepOutcome { step, required: false, state: StepState::Missing, determines: String::new(), instruction, result: None, parts: Vec::new(), details: Vec::new(), frames: None, fit: None }
     }
 
     /// The numbers the calibration gives are the ones said; each code has its own words.

@@ -4,8 +4,9 @@ use super::*;
 
 /// The whole contact step on a calibration's samples (target coordinates, indexed by
 /// [`MarkerSite::index`]) from frame `start` on, with the profile of the earlier steps and the
-/// target poses (target → room) by frame.
-pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[Vec<(u64, DVec3)>; 6], poses: &[(u64, RigidTransform)], start: u64, limits: &ContactLimits) -> ContactStep {
+/// target poses (target → room) by frame: the fit (what was applied is in [`ContactFit::tips`]),
+/// or, when no finger's press could be fitted, why and what to repeat.
+pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[Vec<(u64, DVec3)>; 6], poses: &[(u64, RigidTransform)], start: u64, limits: &ContactLimits) -> Result<ContactFit, String> {
     let fingers = profile.fingers();
     let last_frame = samples.iter().filter_map(|s| s.last().map(|x| x.0)).max().unwrap_or(start);
     let after: [Vec<(u64, DVec3)>; 6] = std::array::from_fn(|m| samples[m].iter().copied().filter(|x| x.0 >= start).collect());
@@ -32,7 +33,7 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
         presses_room.push((f, obs));
     }
     let Some((normal, mut presses)) = fit_presses(&presses_room) else {
-        return ContactStep::Rejected { first_frame: start, message: "no finger's press could be fitted: press each finger's pad on a table and rock it from flat to steep".into() };
+        return Err("no finger's press could be fitted: press each finger's pad on a table and rock it from flat to steep".into());
     };
     presses.retain(|p| {
         if p.pitch_range_deg < limits.min_pitch_range_deg {
@@ -87,7 +88,7 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
             TipFit { finger: p.finger, radius_mm: r, radius_sd_mm: r_sd, offset_mm: offset, offset_sd_mm: offset_sd, applied }
         })
         .collect();
-    ContactStep::Fitted(ContactFit { first_frame: start, last_frame, surface_normal: normal, presses, pinches, tips, advice })
+    Ok(ContactFit { first_frame: start, last_frame, surface_normal: normal, presses, pinches, tips, advice })
 }
 
 impl ContactFit {
@@ -111,15 +112,22 @@ impl ContactFit {
     }
 }
 
-impl fmt::Display for ContactStep {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ContactStep::NotFound => writeln!(
+/// The contact step's report lines: not found (`None`), rejected from frame `start` with the
+/// reason, or per finger the press, the pinch and the radius and offset fitted, what to repeat.
+pub(crate) fn contact_details(found: Option<(u64, &Result<ContactFit, String>)>) -> Vec<String> {
+    let mut s = String::new();
+    let _ = write_contact(&mut s, found);
+    s.lines().map(|l| l.trim().to_string()).filter(|l| !l.is_empty()).collect()
+}
+
+fn write_contact(f: &mut impl fmt::Write, found: Option<(u64, &Result<ContactFit, String>)>) -> fmt::Result {
+        match found {
+            None => writeln!(
                 f,
                 "    contact: not in the recording → nominal marker offset, default tip radii; to measure them, end the calibration by pressing each finger's pad (thumb too) on a table, rocking it from flat to steep, then pinching the thumb to each finger pad to pad"
             ),
-            ContactStep::Rejected { first_frame, message } => writeln!(f, "    contact: from frame {first_frame}, not used: {message}"),
-            ContactStep::Fitted(c) => {
+            Some((first_frame, Err(message))) => writeln!(f, "    contact: from frame {first_frame}, not used: {message}"),
+            Some((_, Ok(c))) => {
                 writeln!(f, "    contact: frames {}–{}, {} presses, {} pinches → marker offset o and tip radius r per finger:", c.first_frame, c.last_frame, c.presses.len(), c.pinches.len())?;
                 for p in &c.presses {
                     let pinch = c.pinches.iter().find(|q| q.finger == p.finger).map_or(String::new(), |q| format!(", pinch {} samples r_thumb + r = {:.2} ± {:.2} mm", q.samples, q.sum_mm, q.sd_mm));
@@ -149,4 +157,3 @@ impl fmt::Display for ContactStep {
             }
         }
     }
-}

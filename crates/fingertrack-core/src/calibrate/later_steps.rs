@@ -3,8 +3,8 @@
 use super::*;
 
 /// The tip hold's report lines: where the step starts, per finger the DIP-hold circle.
-pub(crate) fn hold_details(proportions: &ProportionStep) -> Vec<String> {
-    let ProportionStep::Found { first_frame, fingers } = proportions else {
+pub(crate) fn hold_details(proportions: Option<&(u64, Vec<props::FingerProportions>)>) -> Vec<String> {
+    let Some((first_frame, fingers)) = proportions else {
         return vec!["not in the recording → φ proportions and the paper's coupling".to_string()];
     };
     let mut out = vec![format!("tip hold and curl from frame {first_frame}")];
@@ -22,8 +22,8 @@ pub(crate) fn hold_details(proportions: &ProportionStep) -> Vec<String> {
 }
 
 /// The curl's report lines: per finger the fit, its coupling and the lengths the profile got.
-pub(crate) fn curl_details(proportions: &ProportionStep) -> Vec<String> {
-    let ProportionStep::Found { fingers, .. } = proportions else { return Vec::new() };
+pub(crate) fn curl_details(proportions: Option<&(u64, Vec<props::FingerProportions>)>) -> Vec<String> {
+    let Some((_, fingers)) = proportions else { return Vec::new() };
     let mut out = Vec::new();
     for p in fingers {
         let name = p.finger.name();
@@ -63,10 +63,10 @@ pub(crate) fn curl_details(proportions: &ProportionStep) -> Vec<String> {
 impl Calibrator {
     /// The optional steps after the thumb bending, missing, for when the required steps are not
     /// done yet (their fits need the hand frame).
-    pub(crate) fn optional_placeholders(&self) -> Vec<StepStatus> {
+    pub(crate) fn optional_placeholders(&self) -> Vec<StepOutcome> {
         let mut out = Vec::new();
         let long = self.hand.fingers.iter().filter(|f| **f != Finger::Thumb).count();
-        let blank = |step: &'static str, determines: &str| StepStatus {
+        let blank = |step: &'static str, determines: &str| StepOutcome {
             step,
             required: false,
             state: StepState::Missing,
@@ -75,6 +75,8 @@ impl Calibrator {
             result: None,
             parts: Vec::new(),
             details: Vec::new(),
+            frames: None,
+            fit: None,
         };
         if long > 0 {
             out.push(blank(FINGER_TIP_HOLD, HOLD_DETERMINES));
@@ -87,18 +89,23 @@ impl Calibrator {
         out
     }
 
-    /// The optional steps' statuses from what the fit did with them: the tip hold and the curl
-    /// per long finger ([`props::fit_finger`]), the press per finger and the pinch
-    /// ([`contact::calibrate_contact`]); figures of parts not fitted yet come from the
-    /// samples so far.
-    pub(crate) fn optional_steps(&self, trial: &Trial, profile: &HandProfile, proportions: &ProportionStep, contact: &ContactStep, targets: &StepTargets) -> Vec<StepStatus> {
+    /// The optional steps' outcomes from what the fit did with them: the tip hold and the curl
+    /// per long finger ([`props::fit_finger`]; `proportions` from their first frame on, `None`
+    /// when not found), the press per finger and the pinch ([`contact::calibrate_contact`] from
+    /// the contact step's first frame on); figures of parts not fitted yet come from the samples
+    /// so far.
+    pub(crate) fn optional_steps(
+        &self,
+        trial: &Trial,
+        profile: &HandProfile,
+        proportions: Option<(u64, Vec<props::FingerProportions>)>,
+        contact: Option<(u64, Result<ContactFit, String>)>,
+        targets: &StepTargets,
+    ) -> Vec<StepOutcome> {
         let mut out = self.optional_placeholders();
         let limits = &self.limits;
         // 1. Tip hold and curl, per long finger.
-        let found = match proportions {
-            ProportionStep::Found { fingers, .. } => Some(fingers),
-            ProportionStep::NotFound => None,
-        };
+        let found = proportions.as_ref().map(|p| &p.1);
         let (mut hold_parts, mut curl_parts) = (Vec::new(), Vec::new());
         let (mut hold_result, mut curl_result) = (Vec::new(), Vec::new());
         for (k, lf) in profile.long_fingers.iter().enumerate() {
@@ -180,13 +187,13 @@ impl Calibrator {
         for status in out.iter_mut() {
             match status.step {
                 FINGER_TIP_HOLD => {
-                    status.details = hold_details(proportions);
+                    status.details = hold_details(proportions.as_ref());
                     status.state = found_state(&hold_parts, proportions_found);
                     status.result = (!hold_result.is_empty()).then(|| format!("outer phalanx + marker offset {} mm", hold_result.join(", ")));
                     status.parts = std::mem::take(&mut hold_parts);
                 }
                 FINGER_CURL => {
-                    status.details = curl_details(proportions);
+                    status.details = curl_details(proportions.as_ref());
                     status.state = found_state(&curl_parts, curl_parts.iter().any(|p| p.samples > 0));
                     status.result = (!curl_result.is_empty()).then(|| format!("phalanges {} mm", curl_result.join(", ")));
                     status.parts = std::mem::take(&mut curl_parts);
@@ -201,8 +208,8 @@ impl Calibrator {
         let mut pinch_parts: Vec<StepPart> = fingers.iter().map(|f| part(f.name(), 0, 0, 0.0, "", Some(cl.max_sd_mm))).collect();
         let (mut press_result, mut pinch_result, mut advice) = (Vec::new(), Vec::new(), Vec::new());
         let mut press_state = None;
-        match contact {
-            ContactStep::NotFound => {
+        match &contact {
+            None => {
                 // Not found yet: the presses found so far (two are needed for the step).
                 let all = trial.all_samples.unwrap_or(trial.samples);
                 for (finger, a, b) in contact::find_presses(all, &fingers, &self.poses, cl) {
@@ -214,8 +221,8 @@ impl Calibrator {
                     }
                 }
             }
-            ContactStep::Rejected { message, .. } => press_state = Some(StepState::Rejected(message.clone())),
-            ContactStep::Fitted(c) => {
+            Some((_, Err(message))) => press_state = Some(StepState::Rejected(message.clone())),
+            Some((_, Ok(c))) => {
                 for (k, f) in fingers.iter().enumerate() {
                     if let Some(p) = c.presses.iter().find(|p| p.finger == *f) {
                         let q = &mut press_parts[k];
@@ -250,14 +257,14 @@ impl Calibrator {
                 advice = c.advice.clone();
             }
         }
-        let any_pinch = matches!(contact, ContactStep::Fitted(c) if !c.pinches.is_empty());
+        let any_pinch = matches!(&contact, Some((_, Ok(c))) if !c.pinches.is_empty());
         for status in out.iter_mut() {
             match status.step {
                 TIP_PRESS => {
                     // The contact step's own lines: its frames, per finger the press, the pinch
                     // and the radius and offset fitted, what to repeat.
-                    status.details = contact.to_string().lines().map(|l| l.trim().to_string()).filter(|l| !l.is_empty()).collect();
-                    status.state = press_state.clone().unwrap_or_else(|| found_state(&press_parts, !matches!(contact, ContactStep::NotFound)));
+                    status.details = contact_details(contact.as_ref().map(|(start, fit)| (*start, fit)));
+                    status.state = press_state.clone().unwrap_or_else(|| found_state(&press_parts, contact.is_some()));
                     status.result = (!press_result.is_empty()).then(|| format!("tip radius + marker offset {} mm", press_result.join(", ")));
                     status.parts = std::mem::take(&mut press_parts);
                 }
@@ -274,6 +281,40 @@ impl Calibrator {
             // Nothing of a missing step to show but what it determines and what to do.
             if status.state == StepState::Missing {
                 status.parts.clear();
+            }
+        }
+        // 3. What each fitted, on the outcomes of the steps fitted together.
+        let proportion_frames = proportions.as_ref().map(|(first, fingers)| {
+            let last = fingers
+                .iter()
+                .flat_map(|p| [p.hold.as_ref().ok().map(|h| h.last_frame), p.curl.as_ref().ok().map(|c| c.last_frame)])
+                .flatten()
+                .max()
+                .unwrap_or(*first);
+            (*first, last.max(*first))
+        });
+        let contact_frames = contact.as_ref().map(|(start, fit)| match fit {
+            Ok(c) => (c.first_frame, c.last_frame),
+            Err(_) => {
+                let all = trial.all_samples.unwrap_or(trial.samples);
+                (*start, all.iter().filter_map(|s| s.last().map(|x| x.0)).max().unwrap_or(*start).max(*start))
+            }
+        });
+        let contact_fit = match contact {
+            Some((_, Ok(c))) => Some(c),
+            _ => None,
+        };
+        for status in out.iter_mut() {
+            match status.step {
+                FINGER_TIP_HOLD | FINGER_CURL => {
+                    status.frames = proportion_frames;
+                    status.fit = proportions.as_ref().map(|(_, fingers)| StepFit::Proportions(fingers.clone()));
+                }
+                TIP_PRESS | PINCH => {
+                    status.frames = contact_frames;
+                    status.fit = contact_fit.clone().map(StepFit::Contact);
+                }
+                _ => {}
             }
         }
         out

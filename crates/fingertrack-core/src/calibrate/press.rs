@@ -126,17 +126,6 @@ pub struct ContactFit {
     pub advice: Vec<String>,
 }
 
-/// What became of the optional contact step in a recording.
-#[derive(Clone, Debug, PartialEq)]
-pub enum ContactStep {
-    /// No press in the recording: nominal offset and default radii.
-    NotFound,
-    /// Found and fitted (what was applied is in [`ContactFit::tips`]).
-    Fitted(ContactFit),
-    /// Found but nothing could be fitted: `message` says why and what to repeat.
-    Rejected { first_frame: u64, message: String },
-}
-
 /// Samples of one marker: (frame number, position in target coordinates).
 pub type Samples = [(u64, DVec3)];
 

@@ -1,7 +1,7 @@
 //! How far a calibration has come, step by step (guided calibration).
 //!
 //! [`Calibrator::progress`] looks at the samples a [`Calibrator`] holds so far — without
-//! consuming it — and returns one [`StepStatus`] per calibration step, in the order a user does
+//! consuming it — and returns one [`StepOutcome`] per calibration step, in the order a user does
 //! them: what the step determines, how much of it is covered (per finger: arc or cone covered
 //! against what is needed, samples, fit RMS, how well the fitted joint centre is determined),
 //! whether it is missing, in progress, done or rejected, and what to do. The live guide
@@ -29,7 +29,7 @@
 use super::*;
 use contact::find_contact_start;
 pub use super::limits::{MIN_MOTION_MM, StepTargets, motion_extent_mm};
-pub use super::status::{CalibrationProgress, FINGER_CURL, FINGER_SPRAWL, FINGER_TIP_HOLD, PINCH, StepPart, StepState, StepStatus, THUMB_BENDING, THUMB_CIRCLING, TIP_PRESS};
+pub use super::status::{CalibrationProgress, FINGER_CURL, FINGER_SPRAWL, FINGER_TIP_HOLD, PINCH, StepPart, StepState, StepOutcome, THUMB_BENDING, THUMB_CIRCLING, TIP_PRESS};
 pub use fingertrack_fit::{circle_centre_sd, sphere_centre_sd};
 
 /// Where the optional later steps start in the labelled samples: the contact step's first press
@@ -81,7 +81,7 @@ impl Calibrator {
     /// with a thumb its circling and bending; each on the samples [`Calibrator::finish`] fits it
     /// to (before the contact step, the sprawl also before the tip hold and curl). Also whether
     /// a later optional step was found (the tip hold/curl's or the contact step's start).
-    pub(crate) fn base_steps(&self, (all, problems): &Labelled, targets: &StepTargets) -> (Vec<StepStatus>, StepCuts) {
+    pub(crate) fn base_steps(&self, (all, problems): &Labelled, targets: &StepTargets) -> (Vec<StepOutcome>, StepCuts) {
         let contact_start = find_contact_start(all, &self.hand.fingers, &self.poses, &self.contact_limits());
         let mut samples = all.clone();
         if let Some(start) = contact_start {

@@ -178,7 +178,7 @@ fn tip_hold_goes_missing_in_progress_done() {
     assert_eq!(p.steps[3].state, StepState::Missing, "no press: {}", p.steps[3]);
     let (profile, report) = c.finish().unwrap();
     assert_eq!(report.steps, p.steps, "finish reports what progress showed");
-    let ProportionStep::Found { fingers, .. } = &report.proportions else { panic!("{report}") };
+    let Some(fingers) = report.proportions() else { panic!("{report}") };
     for (f, fp) in profile.long_fingers.iter().zip(fingers) {
         let h = fp.hold.as_ref().unwrap();
         assert!((h.outer_mm - 26.0).abs() < 0.05, "{:?}: L3' {}", f.finger, h.outer_mm);

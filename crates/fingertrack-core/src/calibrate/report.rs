@@ -33,41 +33,10 @@ pub struct CalibrationReport {
     pub points_ignored: usize,
     pub up_conditioning: f64,
     pub fingers: Vec<FingerReport>,
-    /// The optional thumb-bending step (the thumb's metacarpal and proximal lengths measured
-    /// separately); `None` when the hand has no thumb.
-    pub thumb_bend: Option<ThumbBendStep>,
-    /// Every calibration step in order, as [`Calibrator::progress`] sees the whole recording, with
-    /// what [`Calibrator::finish`] did with the optional ones: found or not, what each determined
-    /// and how well, what to repeat.
-    pub steps: Vec<StepStatus>,
-    /// The optional DIP-hold and curl step ([`crate::proportions`]): each long finger's phalanx
-    /// proportions and DIP/PIP coupling.
-    pub proportions: ProportionStep,
-    /// The optional contact step (marker offsets and tip radii, [`crate::contact`]).
-    pub contact: ContactStep,
-}
-
-/// What became of the optional DIP-hold and curl step in a recording.
-#[derive(Clone, Debug, PartialEq)]
-pub enum ProportionStep {
-    /// No long finger's marker leaves its straight sphere after the sprawl
-    /// ([`props::curl_step_start`]): φ proportions and the paper's coupling.
-    NotFound,
-    /// Found from frame `first_frame` on (the sprawl's fits use the frames before it); per finger
-    /// what each part determined, and what was applied.
-    Found { first_frame: u64, fingers: Vec<props::FingerProportions> },
-}
-
-/// What became of the optional thumb-bending step ([`fit_thumb_links`]) in a recording.
-#[derive(Clone, Debug, PartialEq)]
-pub enum ThumbBendStep {
-    /// The recording has no stretch after the circling where the straight thumb's sphere stops
-    /// fitting: metacarpal and proximal keep the equal split of their sum.
-    NotFound,
-    /// Found in frames `first_frame..=last_frame` and fitted; the links are in the profile.
-    Applied { first_frame: u64, last_frame: u64, links: ThumbLinks },
-    /// Found but its fit failed a check: the equal split is kept; `message` says what to repeat.
-    Rejected { first_frame: u64, last_frame: u64, message: String },
+    /// Every calibration step's outcome in order, as [`Calibrator::progress`] sees the whole
+    /// recording, with what [`Calibrator::finish`] did with the optional ones: found or not, its
+    /// frames, what each determined and how well ([`StepOutcome::fit`]), what to repeat.
+    pub steps: Vec<StepOutcome>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -85,6 +54,35 @@ pub struct FingerReport {
 }
 
 impl CalibrationReport {
+    /// The outcome of the step of that name ([`FINGER_SPRAWL`], …), if the hand has it.
+    pub fn step(&self, name: &str) -> Option<&StepOutcome> {
+        self.steps.iter().find(|s| s.step == name)
+    }
+
+    /// The thumb bending's links, when they were applied.
+    pub fn thumb_links(&self) -> Option<&ThumbLinks> {
+        match self.step(THUMB_BENDING)?.fit.as_ref()? {
+            StepFit::ThumbLinks(links) => Some(links),
+            _ => None,
+        }
+    }
+
+    /// The tip hold and curl's fit per long finger, when the step was found.
+    pub fn proportions(&self) -> Option<&[props::FingerProportions]> {
+        match self.step(FINGER_TIP_HOLD)?.fit.as_ref()? {
+            StepFit::Proportions(fingers) => Some(fingers),
+            _ => None,
+        }
+    }
+
+    /// The press and pinch's fit, when the contact step was found and fitted.
+    pub fn contact(&self) -> Option<&contact::ContactFit> {
+        match self.step(TIP_PRESS)?.fit.as_ref()? {
+            StepFit::Contact(c) => Some(c),
+            _ => None,
+        }
+    }
+
     /// The short report: one table row per finger and one line of steps, plus what to repeat
     /// for a step that failed. The full report is the [`fmt::Display`] form.
     pub fn summary(&self) -> String {

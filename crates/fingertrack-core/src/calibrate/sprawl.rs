@@ -61,7 +61,7 @@ pub(crate) fn plausible_finger_radius(radius: f64, tip_offset_mm: f64) -> bool {
 }
 
 impl Calibrator {
-    pub(crate) fn sprawl_status(&self, (samples, problems): &Labelled, targets: &StepTargets) -> StepStatus {
+    pub(crate) fn sprawl_status(&self, (samples, problems): &Labelled, targets: &StepTargets) -> StepOutcome {
         let limits = &self.limits;
         let mut parts = Vec::new();
         let mut normals = Vec::new();
@@ -120,7 +120,7 @@ impl Calibrator {
             });
         }
         let result = (!lengths.is_empty()).then(|| format!("lengths {} mm", lengths.join(", ")));
-        let mut status = StepStatus {
+        let mut status = StepOutcome {
             step: FINGER_SPRAWL,
             required: true,
             state: state_of(&parts),
@@ -129,6 +129,8 @@ impl Calibrator {
             result,
             parts,
             details: Vec::new(),
+            frames: None,
+            fit: None,
         };
         if long.len() < 2 {
             status.state = StepState::Rejected("at least two long fingers are needed to find the hand's up vector".to_string());

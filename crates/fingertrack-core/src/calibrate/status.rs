@@ -1,4 +1,6 @@
-//! The one status every calibration step gives: where it stands, its parts' figures, what it determined.
+//! The one outcome every calibration step gives: where it stands, its frames, its parts' figures,
+//! what it fitted and applied. [`Calibrator::finish`]'s report and [`Calibrator::progress`] (the
+//! live guide) read the same [`StepOutcome`]s.
 
 use super::*;
 
@@ -66,9 +68,26 @@ impl StepPart {
     }
 }
 
-/// One calibration step: what it determines, where it stands, what to do.
+/// What a step fitted, typed, as [`Calibrator::finish`] applied it to the profile (the numbers
+/// behind [`StepOutcome::result`] and [`StepOutcome::details`]).
 #[derive(Clone, Debug, PartialEq)]
-pub struct StepStatus {
+pub enum StepFit {
+    /// The thumb bending: the metacarpal and proximal links, applied.
+    ThumbLinks(ThumbLinks),
+    /// The tip hold and the curl, fitted together per long finger: each finger's hold, curl and
+    /// the lengths and coupling the profile got. Both steps' outcomes carry it.
+    Proportions(Vec<props::FingerProportions>),
+    /// The press and the pinch, fitted together: per finger the press, pinch, tip radius and
+    /// marker offset, and what was applied. Both steps' outcomes carry it.
+    Contact(contact::ContactFit),
+    /// The flat-hand hold: the measured zero pose.
+    ZeroPose(crate::angles::ZeroPose),
+}
+
+/// One calibration step's outcome, the same shape for every step: what it determines, where it
+/// stands, the frames found for it, its parts' figures, what it fitted, what to do.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepOutcome {
     /// The step's name ([`FINGER_SPRAWL`], [`THUMB_CIRCLING`], [`THUMB_BENDING`], …).
     pub step: &'static str,
     /// Required steps must be done for a profile; optional ones refine it.
@@ -86,9 +105,17 @@ pub struct StepStatus {
     /// line): per finger what the fit measured (frames, values with their SDs), what was applied
     /// and what to repeat. Empty for the steps whose line says it all.
     pub details: Vec<String>,
+    /// The first and last frame of the step's own motion, once the fit found them.
+    pub frames: Option<(u64, u64)>,
+    /// What the fit determined (for the optional steps, once [`Calibrator::finish`] or a progress
+    /// call fitted them on the hand frame); `None` when nothing of the step was fitted.
+    pub fit: Option<StepFit>,
 }
 
-impl StepStatus {
+/// The step outcome under the name the live guide's code reads it by.
+pub type StepStatus = StepOutcome;
+
+impl StepOutcome {
     /// True when the step is well determined.
     pub fn is_done(&self) -> bool {
         self.state == StepState::Done
@@ -150,7 +177,7 @@ impl StepStatus {
 /// What a step asks the user to do, as a code and numbers (the words are the user interface's).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Instruction {
-    /// Do the step's motion ([`StepStatus::step`] names it); `target_deg`, when the step has one,
+    /// Do the step's motion ([`StepOutcome::step`] names it); `target_deg`, when the step has one,
     /// is the arc or cone each part is to reach.
     Motion { target_deg: Option<f64> },
     /// The step is applied but not yet well determined: record its motion longer or wider.
@@ -177,15 +204,15 @@ impl Instruction {
 }
 
 /// Words for a step's instruction: the user interface's function from a status to what to say.
-pub type Words<'a> = &'a dyn Fn(&StepStatus) -> String;
+pub type Words<'a> = &'a dyn Fn(&StepOutcome) -> String;
 
 /// The instruction as its code ([`Instruction::code`]), with the step's name and where the
 /// motion is described: the words when the caller brings none.
-pub fn instruction_code(s: &StepStatus) -> String {
+pub fn instruction_code(s: &StepOutcome) -> String {
     format!("{} ({}, docs/calibration.md)", s.instruction.code(), s.key())
 }
 
-impl StepStatus {
+impl StepOutcome {
     /// One line: name, state, parts; then what it determined or what to do, in `words`.
     pub fn line(&self, words: Words) -> String {
         let mut s = String::new();
@@ -211,8 +238,8 @@ impl StepStatus {
     }
 }
 
-impl fmt::Display for StepStatus {
-    /// [`StepStatus::line`] with the instruction as its code.
+impl fmt::Display for StepOutcome {
+    /// [`StepOutcome::line`] with the instruction as its code.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         self.write_line(f, &instruction_code)
     }
@@ -225,17 +252,17 @@ pub struct CalibrationProgress {
     pub frames_used: usize,
     pub frames_without_target: usize,
     pub points_ignored: usize,
-    pub steps: Vec<StepStatus>,
+    pub steps: Vec<StepOutcome>,
 }
 
 impl CalibrationProgress {
     /// True when every required step is done.
     pub fn required_done(&self) -> bool {
-        self.steps.iter().filter(|s| s.required).all(StepStatus::is_done)
+        self.steps.iter().filter(|s| s.required).all(StepOutcome::is_done)
     }
 
     /// The step of that name, if the hand has it.
-    pub fn step(&self, name: &str) -> Option<&StepStatus> {
+    pub fn step(&self, name: &str) -> Option<&StepOutcome> {
         self.steps.iter().find(|s| s.step == name)
     }
 }

@@ -147,38 +147,50 @@ pub(crate) fn thumb_step_samples(samples: &[Vec<(u64, DVec3)>; 6], later: Option
     out
 }
 
+/// The thumb bending fitted on the hand frame: its first and last frame, and the links or why
+/// they were refused.
+pub(crate) type BendingFit = ((u64, u64), Result<ThumbLinks, String>);
+
 impl Calibrator {
-    /// The thumb bending's one status: measured on the thumb's samples after `bend_start`, and,
-    /// once [`Calibrator::finish`] fitted it on the hand frame, what the fit did (`outcome`).
-    pub(crate) fn thumb_bending_status(&self, samples: &[Vec<(u64, DVec3)>; 6], bend_start: Option<u64>, targets: &StepTargets, outcome: Option<&ThumbBendStep>) -> StepStatus {
+    /// The thumb bending's one outcome: measured on the thumb's samples after `bend_start`, and,
+    /// once [`Calibrator::finish`] fitted it on the hand frame (`fitted`: `Some(None)` when the
+    /// step is not in the recording, else its frames and links or why they were refused), what
+    /// the fit did.
+    pub(crate) fn thumb_bending_status(&self, samples: &[Vec<(u64, DVec3)>; 6], bend_start: Option<u64>, targets: &StepTargets, fitted: Option<Option<BendingFit>>) -> StepOutcome {
         let mut status = self.measured_thumb_bending(samples, bend_start, targets);
-        match outcome {
+        match fitted {
             None => {}
-            Some(ThumbBendStep::NotFound) => {
+            Some(None) => {
                 status.state = StepState::Missing;
                 status.result = None;
                 status.parts.clear();
                 status.determines = "the thumb's metacarpal and proximal lengths separately (not in the recording: split equally)".to_string();
             }
-            Some(ThumbBendStep::Applied { first_frame, last_frame, links }) => {
-                status.result = Some(format!(
-                    "frames {first_frame}–{last_frame}: metacarpal {:.1} mm, proximal {:.1} mm (sum {:+.1} mm from the circling's), applied",
-                    links.metacarpal_mm, links.proximal_mm, links.sum_mismatch_mm
-                ));
-                if !status.is_done() {
-                    status.instruction = Instruction::Refine;
+            Some(Some(((first_frame, last_frame), fit))) => {
+                status.frames = Some((first_frame, last_frame));
+                match fit {
+                    Ok(links) => {
+                        status.result = Some(format!(
+                            "frames {first_frame}–{last_frame}: metacarpal {:.1} mm, proximal {:.1} mm (sum {:+.1} mm from the circling's), applied",
+                            links.metacarpal_mm, links.proximal_mm, links.sum_mismatch_mm
+                        ));
+                        if !status.is_done() {
+                            status.instruction = Instruction::Refine;
+                        }
+                        status.fit = Some(StepFit::ThumbLinks(links));
+                    }
+                    Err(message) => {
+                        status.state = StepState::Rejected(format!("frames {first_frame}–{last_frame}, not used (metacarpal and proximal split equally): {message}"));
+                    }
                 }
-            }
-            Some(ThumbBendStep::Rejected { first_frame, last_frame, message }) => {
-                status.state = StepState::Rejected(format!("frames {first_frame}–{last_frame}, not used (metacarpal and proximal split equally): {message}"));
             }
         }
         status
     }
 
-    fn measured_thumb_bending(&self, samples: &[Vec<(u64, DVec3)>; 6], bend_start: Option<u64>, targets: &StepTargets) -> StepStatus {
+    fn measured_thumb_bending(&self, samples: &[Vec<(u64, DVec3)>; 6], bend_start: Option<u64>, targets: &StepTargets) -> StepOutcome {
         let limits = &self.limits;
-        let mut status = StepStatus {
+        let mut status = StepOutcome {
             step: THUMB_BENDING,
             required: false,
             state: StepState::Missing,
@@ -187,6 +199,8 @@ impl Calibrator {
             result: None,
             parts: Vec::new(),
             details: Vec::new(),
+            frames: None,
+            fit: None,
         };
         let Some(start) = bend_start else { return status };
         let tip = &samples[MarkerSite::ThumbTip.index()];

@@ -84,7 +84,7 @@ pub(crate) fn fit_thumb(
 }
 
 impl Calibrator {
-    pub(crate) fn thumb_circling_status(&self, (samples, problems): &Labelled, bend_start: Option<u64>, targets: &StepTargets) -> StepStatus {
+    pub(crate) fn thumb_circling_status(&self, (samples, problems): &Labelled, bend_start: Option<u64>, targets: &StepTargets) -> StepOutcome {
         let limits = &self.limits;
         let straight = |s: &[(u64, DVec3)]| -> Vec<DVec3> { s.iter().filter(|x| bend_start.is_none_or(|b| x.0 < b)).map(|x| x.1).collect() };
         let tip = straight(&samples[MarkerSite::ThumbTip.index()]);
@@ -133,7 +133,7 @@ impl Calibrator {
         {
             part.label = format!("thumb ({why})");
         }
-        StepStatus {
+        StepOutcome {
             step: THUMB_CIRCLING,
             required: true,
             state: state_of(std::slice::from_ref(&part)),
@@ -142,6 +142,8 @@ impl Calibrator {
             result,
             parts: vec![part],
             details: Vec::new(),
+            frames: None,
+            fit: None,
         }
     }
 

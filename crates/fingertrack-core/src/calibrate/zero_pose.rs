@@ -9,7 +9,7 @@
 //! (its marker at its straight distance from its MCP) and the MCPs and markers in one plane
 //! facing the hand frame's palmar side; each finger's zero direction is then MCP → marker.
 
-use super::status::{Instruction, StepState, StepStatus};
+use super::status::{Instruction, StepFit, StepOutcome, StepState};
 use crate::anatomy::Finger;
 use crate::angles::{self, ZeroPose};
 use crate::profile::HandProfile;
@@ -141,12 +141,12 @@ pub fn fit_zero_pose(hold: &FlatHold, profile: &HandProfile) -> Result<ZeroPose,
 }
 
 /// The step's line in the report: done with the hold's frames, or rejected with the reason.
-pub fn zero_pose_status(hold: &FlatHold, outcome: &Result<ZeroPose, String>) -> StepStatus {
+pub fn zero_pose_status(hold: &FlatHold, outcome: &Result<ZeroPose, String>) -> StepOutcome {
     let (state, result, instruction) = match outcome {
         Ok(z) => (StepState::Done, Some(format!("zero directions of {} fingers", z.directions.len())), Instruction::Motion { target_deg: None }),
         Err(why) => (StepState::Rejected(why.clone()), None, Instruction::Repeat(vec![why.clone()])),
     };
-    StepStatus {
+    StepOutcome {
         step: ZERO_POSE,
         required: false,
         state,
@@ -155,6 +155,8 @@ pub fn zero_pose_status(hold: &FlatHold, outcome: &Result<ZeroPose, String>) -> 
         result,
         parts: Vec::new(),
         details: vec![format!("frames {}–{} held still", hold.first_frame, hold.last_frame)],
+        frames: Some((hold.first_frame, hold.last_frame)),
+        fit: outcome.as_ref().ok().map(|z| StepFit::ZeroPose(z.clone())),
     }
 }
 
