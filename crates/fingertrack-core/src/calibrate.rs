@@ -322,111 +322,19 @@ impl Calibrator {
 
         // 2. Long fingers: plane + circle per finger, on the frames before the optional DIP-hold
         // and curl step (see [`props::curl_step_start`]).
-        let long: Vec<Finger> = hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
-        if long.len() < 2 {
-            return Err(fail(None, "at least two long fingers are needed to find the hand's up vector (docs/method.md)"));
-        }
-        let mut circles = Vec::new();
-        for &f in &long {
-            let seen = samples[f.tip_marker().index()].len();
-            let pts: Vec<DVec3> = samples[f.tip_marker().index()].iter().filter(|s| curl_cut.is_none_or(|c| s.0 < c)).map(|s| s.1).collect();
-            if pts.len() < limits.min_samples && seen >= limits.min_samples {
-                // The marker is there, but what precedes the later steps is no sprawl.
-                return Err(fail(
-                    Some(f),
-                    format!(
-                        "no finger sprawl found: its marker is seen in {seen} frames, but the recording does not begin with the calibration motion (only {} samples before the motion that follows, from frame {}). {SPRAWL_HOW}",
-                        pts.len(),
-                        curl_cut.map_or_else(|| "?".to_string(), |c| c.to_string())
-                    ),
-                ));
-            }
-            let c = fit_finger_arc(f, &pts, limits)?;
-            let normal_sd = plane_normal_sd(&pts, &c);
-            circles.push((f, c, pts.len(), normal_sd));
-        }
+        let circles = fit_sprawl_arcs(hand, &samples, curl_cut, limits)?;
 
         // 3. The hand frame from the arcs: up vector, origin, across.
         let arcs: Vec<fit::Circle3> = circles.iter().map(|(_, c, _, _)| *c).collect();
         let (frame, perp) = hand_frame(hand.side, &arcs, limits)?;
-        // Check the long fingers really point along +x (the circle samples lie distal of the MCPs on average).
-        let sign = hand.side.thumbward_sign();
-
-        let mut long_fingers = Vec::new();
-        let mut reports = Vec::new();
-        for (f, c, n, normal_sd) in &circles {
-            let mcp = frame.inverse_transform_point(c.center);
-            let length = c.radius - hand.tip_offset_mm;
-            if !(length > 20.0 && length < 150.0) {
-                return Err(fail(
-                    Some(*f),
-                    format!(
-                        "fitted finger length {length:.1} mm is implausible (radius {:.1} mm, tip offset {} mm): repeat with the finger straight",
-                        c.radius, hand.tip_offset_mm
-                    ),
-                ));
-            }
-            let own_up = finger_plane_up(frame.inverse_transform_vector(c.normal), *normal_sd, limits);
-            let geometry = LongFingerGeometry::new(mcp, own_up.unwrap_or(DVec3::Z), DVec3::X, sign, fibonacci_lengths(length), hand.tip_offset_mm);
-            let quality = FitQuality { samples: *n, arc_deg: c.arc_deg, rms_mm: c.rms };
-            long_fingers.push(LongFingerProfile { finger: *f, geometry, tip_radius: f.default_tip_radius_mm(), quality, coupling: None });
-            let plane_tilt_deg = own_up.map(|u| u.angle_between(DVec3::Z).to_degrees());
-            reports.push(FingerReport { finger: *f, quality, length_mm: length, radius_mm: c.radius, plane_tilt_deg });
-        }
+        let (mut long_fingers, mut reports) = long_finger_profiles(hand, &frame, &circles, limits)?;
 
         // 4b. The optional DIP-hold and curl step: proportions and per-finger couplings.
-        let proportions = match curl_cut {
-            None => None,
-            Some(cut) => {
-                let mut fingers = Vec::new();
-                for (lf, (_, c, _, _)) in long_fingers.iter_mut().zip(&circles) {
-                    let after: Vec<(u64, DVec3)> =
-                        samples[lf.finger.tip_marker().index()].iter().filter(|s| s.0 >= cut).map(|s| (s.0, frame.inverse_transform_point(s.1))).collect();
-                    let p = self.proportion_cache.fit_finger(lf.finger, &mut lf.geometry, after, (4.0 * c.rms).max(1.0), limits);
-                    lf.coupling = p.coupling;
-                    fingers.push(p);
-                }
-                Some((cut, fingers))
-            }
-        };
+        let proportions = self.fit_proportions(&mut long_fingers, &circles, &samples, &frame, curl_cut);
 
         // 5. Thumb: concentric spheres for tip and nail markers of the straight thumb; then the
         // optional bending step at the end of the recording (see [`thumb_bend_start`]).
-        let thumb = if hand.has_finger(Finger::Thumb) {
-            if !hand.has_thumb_nail() {
-                return Err(fail(
-                    Some(Finger::Thumb),
-                    "the thumb needs its nail marker (thumb_nail) in the device's schedule to be calibrated: add it, or leave the thumb out of `fingers`",
-                ));
-            }
-            let thumb_samples = thumb_step_samples(&samples, curl_cut, limits);
-            let tip: Vec<(u64, DVec3)> = thumb_samples[MarkerSite::ThumbTip.index()].clone();
-            let nail: Vec<(u64, DVec3)> = thumb_samples[MarkerSite::ThumbNail.index()].clone();
-            let bend_start = thumb_bend_start(&tip, &nail, limits);
-            let straight = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
-            let (mut profile, report) = fit_thumb(hand, &frame, &straight(&tip), &straight(&nail), limits)?;
-            reports.insert(0, report);
-            let bending = match bend_start {
-                None => None,
-                Some(b) => {
-                    let pairs = marker_pairs(&tip, &nail, b);
-                    let first_frame = b;
-                    let last_frame = tip.last().map_or(b, |x| x.0).max(nail.last().map_or(b, |x| x.0));
-                    let in_hand: Vec<(DVec3, DVec3)> = pairs.iter().map(|(t, n)| (frame.inverse_transform_point(*t), frame.inverse_transform_point(*n))).collect();
-                    let links = fit_thumb_links(&profile.geometry, &in_hand, limits).map_err(|e| e.message);
-                    if let Ok(links) = &links {
-                        profile.geometry = links.apply(&profile.geometry);
-                    }
-                    Some(((first_frame, last_frame), links))
-                }
-            };
-            if let Some(status) = steps.iter_mut().find(|s| s.step == THUMB_BENDING) {
-                *status = self.thumb_bending_status(&thumb_samples, bend_start, targets, Some(bending));
-            }
-            Some(profile)
-        } else {
-            None
-        };
+        let thumb = self.fit_thumb_steps(&frame, &samples, curl_cut, targets, &mut steps, &mut reports)?;
 
         let mut profile = HandProfile {
             name: hand.name.clone(),

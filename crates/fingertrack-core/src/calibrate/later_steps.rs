@@ -61,6 +61,34 @@ pub(crate) fn curl_details(proportions: Option<&(u64, Vec<props::FingerProportio
 }
 
 impl Calibrator {
+    /// The tip hold and curl fitted per long finger on its samples from `curl_cut` on (in the hand
+    /// `frame`), each finger's geometry and coupling set to what its fit determined; `None` when
+    /// the step is not in the samples.
+    pub(crate) fn fit_proportions(
+        &self,
+        long_fingers: &mut [LongFingerProfile],
+        circles: &[SprawlArc],
+        samples: &[Vec<(u64, DVec3)>; 6],
+        frame: &RigidTransform,
+        curl_cut: Option<u64>,
+    ) -> Option<(u64, Vec<props::FingerProportions>)> {
+        let limits = &self.limits;
+        match curl_cut {
+            None => None,
+            Some(cut) => {
+                let mut fingers = Vec::new();
+                for (lf, (_, c, _, _)) in long_fingers.iter_mut().zip(circles) {
+                    let after: Vec<(u64, DVec3)> =
+                        samples[lf.finger.tip_marker().index()].iter().filter(|s| s.0 >= cut).map(|s| (s.0, frame.inverse_transform_point(s.1))).collect();
+                    let p = self.proportion_cache.fit_finger(lf.finger, &mut lf.geometry, after, (4.0 * c.rms).max(1.0), limits);
+                    lf.coupling = p.coupling;
+                    fingers.push(p);
+                }
+                Some((cut, fingers))
+            }
+        }
+    }
+
     /// The optional steps after the thumb bending, missing, for when the required steps are not
     /// done yet (their fits need the hand frame).
     pub(crate) fn optional_placeholders(&self) -> Vec<StepOutcome> {

@@ -60,6 +60,70 @@ pub(crate) fn plausible_finger_radius(radius: f64, tip_offset_mm: f64) -> bool {
     length > 20.0 && length < 150.0
 }
 
+/// One long finger's sprawl arc: the finger, its plane + circle fit (target coordinates), the
+/// samples it used and its plane normal's standard deviation (radians).
+pub(crate) type SprawlArc = (Finger, fit::Circle3, usize, f64);
+
+/// The sprawl's arcs, one per long finger of `hand`, fitted on its tip marker's samples before
+/// `curl_cut` (the tip hold and curl's first frame); errors say what to repeat.
+pub(crate) fn fit_sprawl_arcs(hand: &HandDevice, samples: &[Vec<(u64, DVec3)>; 6], curl_cut: Option<u64>, limits: &CalibrationLimits) -> Result<Vec<SprawlArc>, CalibrationError> {
+    let long: Vec<Finger> = hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
+    if long.len() < 2 {
+        return Err(fail(None, "at least two long fingers are needed to find the hand's up vector (docs/method.md)"));
+    }
+    let mut circles = Vec::new();
+    for &f in &long {
+        let seen = samples[f.tip_marker().index()].len();
+        let pts: Vec<DVec3> = samples[f.tip_marker().index()].iter().filter(|s| curl_cut.is_none_or(|c| s.0 < c)).map(|s| s.1).collect();
+        if pts.len() < limits.min_samples && seen >= limits.min_samples {
+            // The marker is there, but what precedes the later steps is no sprawl.
+            return Err(fail(
+                Some(f),
+                format!(
+                    "no finger sprawl found: its marker is seen in {seen} frames, but the recording does not begin with the calibration motion (only {} samples before the motion that follows, from frame {}). {SPRAWL_HOW}",
+                    pts.len(),
+                    curl_cut.map_or_else(|| "?".to_string(), |c| c.to_string())
+                ),
+            ));
+        }
+        let c = fit_finger_arc(f, &pts, limits)?;
+        let normal_sd = plane_normal_sd(&pts, &c);
+        circles.push((f, c, pts.len(), normal_sd));
+    }
+    Ok(circles)
+}
+
+/// The long fingers' profiles and report rows from their sprawl arcs in the hand `frame`: the
+/// MCP at the arc's centre, the length from its radius less the tip offset (split by φ), the
+/// finger's own up vector where its arc determines it.
+pub(crate) fn long_finger_profiles(hand: &HandDevice, frame: &RigidTransform, circles: &[SprawlArc], limits: &CalibrationLimits) -> Result<(Vec<LongFingerProfile>, Vec<FingerReport>), CalibrationError> {
+    // Check the long fingers really point along +x (the circle samples lie distal of the MCPs on average).
+    let sign = hand.side.thumbward_sign();
+
+    let mut long_fingers = Vec::new();
+    let mut reports = Vec::new();
+    for (f, c, n, normal_sd) in circles {
+        let mcp = frame.inverse_transform_point(c.center);
+        let length = c.radius - hand.tip_offset_mm;
+        if !(length > 20.0 && length < 150.0) {
+            return Err(fail(
+                Some(*f),
+                format!(
+                    "fitted finger length {length:.1} mm is implausible (radius {:.1} mm, tip offset {} mm): repeat with the finger straight",
+                    c.radius, hand.tip_offset_mm
+                ),
+            ));
+        }
+        let own_up = finger_plane_up(frame.inverse_transform_vector(c.normal), *normal_sd, limits);
+        let geometry = LongFingerGeometry::new(mcp, own_up.unwrap_or(DVec3::Z), DVec3::X, sign, fibonacci_lengths(length), hand.tip_offset_mm);
+        let quality = FitQuality { samples: *n, arc_deg: c.arc_deg, rms_mm: c.rms };
+        long_fingers.push(LongFingerProfile { finger: *f, geometry, tip_radius: f.default_tip_radius_mm(), quality, coupling: None });
+        let plane_tilt_deg = own_up.map(|u| u.angle_between(DVec3::Z).to_degrees());
+        reports.push(FingerReport { finger: *f, quality, length_mm: length, radius_mm: c.radius, plane_tilt_deg });
+    }
+    Ok((long_fingers, reports))
+}
+
 impl Calibrator {
     pub(crate) fn sprawl_status(&self, (samples, problems): &Labelled, targets: &StepTargets) -> StepOutcome {
         let limits = &self.limits;

@@ -152,6 +152,57 @@ pub(crate) fn thumb_step_samples(samples: &[Vec<(u64, DVec3)>; 6], later: Option
 pub(crate) type BendingFit = ((u64, u64), Result<ThumbLinks, String>);
 
 impl Calibrator {
+    /// The thumb's steps on the hand `frame`: the circling's concentric spheres (the straight
+    /// thumb, before the bending), then the bending's links, applied when they pass the checks;
+    /// the thumb's report row goes first in `reports`, the bending's outcome into `steps`.
+    /// `Ok(None)` for a hand without a thumb.
+    pub(crate) fn fit_thumb_steps(
+        &self,
+        frame: &RigidTransform,
+        samples: &[Vec<(u64, DVec3)>; 6],
+        curl_cut: Option<u64>,
+        targets: &StepTargets,
+        steps: &mut [StepOutcome],
+        reports: &mut Vec<FingerReport>,
+    ) -> Result<Option<ThumbProfile>, CalibrationError> {
+        let (hand, limits) = (&self.hand, &self.limits);
+        if hand.has_finger(Finger::Thumb) {
+            if !hand.has_thumb_nail() {
+                return Err(fail(
+                    Some(Finger::Thumb),
+                    "the thumb needs its nail marker (thumb_nail) in the device's schedule to be calibrated: add it, or leave the thumb out of `fingers`",
+                ));
+            }
+            let thumb_samples = thumb_step_samples(samples, curl_cut, limits);
+            let tip: Vec<(u64, DVec3)> = thumb_samples[MarkerSite::ThumbTip.index()].clone();
+            let nail: Vec<(u64, DVec3)> = thumb_samples[MarkerSite::ThumbNail.index()].clone();
+            let bend_start = thumb_bend_start(&tip, &nail, limits);
+            let straight = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
+            let (mut profile, report) = fit_thumb(hand, frame, &straight(&tip), &straight(&nail), limits)?;
+            reports.insert(0, report);
+            let bending = match bend_start {
+                None => None,
+                Some(b) => {
+                    let pairs = marker_pairs(&tip, &nail, b);
+                    let first_frame = b;
+                    let last_frame = tip.last().map_or(b, |x| x.0).max(nail.last().map_or(b, |x| x.0));
+                    let in_hand: Vec<(DVec3, DVec3)> = pairs.iter().map(|(t, n)| (frame.inverse_transform_point(*t), frame.inverse_transform_point(*n))).collect();
+                    let links = fit_thumb_links(&profile.geometry, &in_hand, limits).map_err(|e| e.message);
+                    if let Ok(links) = &links {
+                        profile.geometry = links.apply(&profile.geometry);
+                    }
+                    Some(((first_frame, last_frame), links))
+                }
+            };
+            if let Some(status) = steps.iter_mut().find(|s| s.step == THUMB_BENDING) {
+                *status = self.thumb_bending_status(&thumb_samples, bend_start, targets, Some(bending));
+            }
+            Ok(Some(profile))
+        } else {
+            Ok(None)
+        }
+    }
+
     /// The thumb bending's one outcome: measured on the thumb's samples after `bend_start`, and,
     /// once [`Calibrator::finish`] fitted it on the hand frame (`fitted`: `Some(None)` when the
     /// step is not in the recording, else its frames and links or why they were refused), what
