@@ -10,8 +10,6 @@
 //! ([`MetacarpalFrame::fallback`]).
 
 use crate::anatomy::{Finger, Side};
-use crate::output::{FingerAngles, LongFingerDegrees, ThumbDegrees};
-use crate::profile::HandProfile;
 use glam::DVec3;
 
 /// Below this length (mm, or for unit-vector products) a segment or an axis is degenerate.
@@ -64,51 +62,6 @@ pub struct ZeroPose {
     pub directions: Vec<(Finger, DVec3)>,
 }
 
-/// The metacarpal frame of a profile's long finger: from the profile's zero pose when it has
-/// one for this finger, else [`MetacarpalFrame::fallback`] from its neutral direction.
-pub fn metacarpal_frame(
-    profile: &HandProfile,
-    zero: Option<&ZeroPose>,
-    finger: Finger,
-) -> Option<MetacarpalFrame> {
-    if let Some(z) = zero
-        && let Some((_, d)) = z.directions.iter().find(|(f, _)| *f == finger)
-    {
-        return MetacarpalFrame::new(*d, z.volar);
-    }
-    MetacarpalFrame::fallback(profile.long_finger(finger)?.geometry.neutral)
-}
-
-/// The thumb's flexion reference of a profile: −`plane_normal` of its calibrated bending
-/// plane (the axis about which flexion toward the palm is a positive rotation).
-pub fn thumb_flexion_reference(profile: &HandProfile) -> Option<DVec3> {
-    profile.thumb.map(|t| -t.geometry.plane_normal)
-}
-
-/// [`long_finger_deg`] with the profile's reference ([`metacarpal_frame`] of its zero pose),
-/// as a result's angles; zeros for a finger the profile does not have.
-pub fn profile_long_finger_deg(
-    profile: &HandProfile,
-    finger: Finger,
-    joints: &[DVec3; 4],
-) -> FingerAngles {
-    let [mcp_flexion, mcp_abduction, pip, dip] = match metacarpal_frame(profile, profile.zero_pose.as_ref(), finger) {
-        Some(frame) => long_finger_deg(&frame, profile.side, joints),
-        None => [0.0; 4],
-    };
-    FingerAngles::LongFinger(LongFingerDegrees { mcp_flexion, mcp_abduction, pip, dip })
-}
-
-/// [`thumb_deg`] with the profile's reference ([`thumb_flexion_reference`]), as a result's
-/// angles; zeros for a profile without a thumb.
-pub fn profile_thumb_deg(profile: &HandProfile, joints: &[DVec3; 4]) -> FingerAngles {
-    let [mcp, ip] = match thumb_flexion_reference(profile) {
-        Some(k) => thumb_deg(k, joints),
-        None => [0.0; 2],
-    };
-    FingerAngles::Thumb(ThumbDegrees { mcp, ip })
-}
-
 /// Flexion (radians) of the bone `b` against the bone `a` (unit axes, distal-pointing) in the
 /// frame of `a` whose volar axis is `x` (unit, perpendicular to `a`): atan2(b·x, b·a).
 fn flexion(a: DVec3, b: DVec3, x: DVec3) -> f64 {
@@ -147,7 +100,7 @@ pub fn long_finger_deg(frame: &MetacarpalFrame, side: Side, joints: &[DVec3; 4])
 }
 
 /// The thumb's two angles (degrees): MCP and IP flexion, from its joints (cmc, mcp, ip, tip) in
-/// hand coordinates and its flexion reference `k` ([`thumb_flexion_reference`]): each the angle
+/// hand coordinates and its flexion reference `k` ([`crate::profile::HandProfile::thumb_flexion_reference`]): each the angle
 /// between the two bones' axes, positive when the bend turns about `k` (toward the palm),
 /// negative (hyperextension) when against it. Zeros when a segment has no length.
 pub fn thumb_deg(k: DVec3, joints: &[DVec3; 4]) -> [f64; 2] {

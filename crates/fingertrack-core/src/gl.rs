@@ -190,7 +190,7 @@ mod tests {
     /// whose index finger is sent as `[36.4 -12.8 56.0][-0.4019 -0.0429 0.9147 -0.1640 -0.9794
     /// -0.1180 0.9009 -0.1975 0.3865][9.2 18.2 -24.5 27.6 -73.2 46.0]`. The clients' rule rebuilds
     /// its root to the hand origin (the index MCP) within the example's print precision (one
-    /// decimal, four in the rotation); the old rule (R_y(−angle)) put it 50 mm away.
+    /// decimal, four in the rotation); the opposite turn (R_y(−angle)) puts it 50 mm away.
     #[test]
     fn the_manuals_example_index_rebuilds_to_the_hand_origin() {
         let index = GlFinger {

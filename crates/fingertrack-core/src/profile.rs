@@ -6,9 +6,10 @@
 //! places that system in the hand target's coordinates, so the file does not depend on how the target was strapped on.
 
 use crate::anatomy::{Finger, Side};
-use crate::angles::ZeroPose;
+use crate::angles::{self, MetacarpalFrame, ZeroPose};
 use crate::coupling::Coupling;
 use crate::long_finger::LongFingerGeometry;
+use crate::output::{FingerAngles, LongFingerDegrees, ThumbDegrees};
 use crate::rigid::RigidTransform;
 use crate::thumb::ThumbGeometry;
 use glam::{DMat3, DVec3};
@@ -94,6 +95,46 @@ impl HandProfile {
             v.insert(0, Finger::Thumb);
         }
         v
+    }
+
+    /// The anatomical angle reference of a long finger ([`MetacarpalFrame`]): from the zero pose
+    /// when it has one for this finger, else [`MetacarpalFrame::fallback`] from its neutral
+    /// direction.
+    pub fn metacarpal_frame(&self, finger: Finger) -> Option<MetacarpalFrame> {
+        if let Some(z) = &self.zero_pose
+            && let Some((_, d)) = z.directions.iter().find(|(f, _)| *f == finger)
+        {
+            return MetacarpalFrame::new(*d, z.volar);
+        }
+        MetacarpalFrame::fallback(self.long_finger(finger)?.geometry.neutral)
+    }
+
+    /// The thumb's flexion reference: −`plane_normal` of its calibrated bending plane (the axis
+    /// about which flexion toward the palm is a positive rotation).
+    pub fn thumb_flexion_reference(&self) -> Option<DVec3> {
+        self.thumb.map(|t| -t.geometry.plane_normal)
+    }
+
+    /// A long finger's anatomical angles ([`angles::long_finger_deg`] with
+    /// [`HandProfile::metacarpal_frame`]) from its joints (hand coordinates); zeros for a finger
+    /// the profile does not have.
+    pub fn long_finger_anatomical_deg(&self, finger: Finger, joints: &[DVec3; 4]) -> FingerAngles {
+        let [mcp_flexion, mcp_abduction, pip, dip] = match self.metacarpal_frame(finger) {
+            Some(frame) => angles::long_finger_deg(&frame, self.side, joints),
+            None => [0.0; 4],
+        };
+        FingerAngles::LongFinger(LongFingerDegrees { mcp_flexion, mcp_abduction, pip, dip })
+    }
+
+    /// The thumb's anatomical angles ([`angles::thumb_deg`] with
+    /// [`HandProfile::thumb_flexion_reference`]) from its joints (hand coordinates); zeros for a
+    /// profile without a thumb.
+    pub fn thumb_anatomical_deg(&self, joints: &[DVec3; 4]) -> FingerAngles {
+        let [mcp, ip] = match self.thumb_flexion_reference() {
+            Some(k) => angles::thumb_deg(k, joints),
+            None => [0.0; 2],
+        };
+        FingerAngles::Thumb(ThumbDegrees { mcp, ip })
     }
 }
 

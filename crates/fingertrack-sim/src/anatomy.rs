@@ -1,6 +1,6 @@
 //! Realistic hands: anatomy the paper's model does not follow, with its own forward kinematics.
 //!
-//! [`realistic_hand`] starts from the layout of [`model_hand`] (MCP row, thumb CMC, target
+//! [`realistic_hand`](crate::hand::realistic_hand) starts from the layout of [`model_hand`](crate::hand::model_hand) (MCP row, thumb CMC, target
 //! mounting, spread: drawn from the same generator in the same order) and then departs from the
 //! model in four independent ways, each switchable by [`Realism`] so that the cost of each model
 //! assumption can be measured on its own:
@@ -16,7 +16,7 @@
 //!   error of predicting the DIP from the PIP is 5.9–13.7° MAE and the linear coupling fails when
 //!   the DIP is passively extended (Roda-Sales et al., PeerJ 2022); the coupling ratio does not
 //!   differ between fingers on average (Appl Bionics Biomech 2019:2839648). The motions still
-//!   choose the PIP; the anatomy replaces the DIP (see [`SimHand::realise`]).
+//!   choose the PIP; the anatomy replaces the DIP (see [`SimHand::realise`](crate::hand::SimHand::realise)).
 //! - **planes**: each hinge (MCP flexion, PIP, DIP) is tilted about the long axis of the bone
 //!   before it, toward the middle finger ([`FingerAnatomy::tilt_deg`]), so a flexing finger leaves
 //!   the plane the model assumes and the fingers converge toward the middle one in a fist (the
@@ -32,12 +32,9 @@
 //! the true geometry (the tip marker `tip_offset` ahead of the finger end along the true outer
 //! phalanx, the nail marker on the true distal segment's nail side).
 
-use crate::hand::{SimHand, model_hand};
-use crate::rng::Rng;
 use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry, LongFingerPose};
 use fingertrack_core::rigid::rotate_about;
 use fingertrack_core::thumb::{ThumbAngles, ThumbGeometry, ThumbPose};
-use fingertrack_core::{Finger, Side};
 use glam::DVec3;
 
 /// Adult phalanx bone lengths (mm), mean and SD, of index, middle, ring, little: proximal,
@@ -133,10 +130,10 @@ impl Default for Realism {
 /// What kind of hand a scenario simulates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum HandKind {
-    /// [`model_hand`]: the paper's model exactly.
+    /// [`model_hand`](crate::hand::model_hand): the paper's model exactly.
     #[default]
     Model,
-    /// [`realistic_hand`] with these departures from the model.
+    /// [`realistic_hand`](crate::hand::realistic_hand) with these departures from the model.
     Realistic(Realism),
 }
 
@@ -159,14 +156,6 @@ impl HandKind {
             "realistic" => Some(HandKind::Realistic(Realism::FULL)),
             "realistic-strapped" => Some(HandKind::Realistic(Realism::STRAPPED)),
             _ => None,
-        }
-    }
-
-    /// Draws a hand of this kind.
-    pub fn draw(self, side: Side, scale: f64, tip_offset_mm: f64, thumb_nail_mm: [f64; 2], rng: &mut Rng) -> SimHand {
-        match self {
-            HandKind::Model => model_hand(side, scale, tip_offset_mm, thumb_nail_mm, rng),
-            HandKind::Realistic(r) => realistic_hand(side, scale, tip_offset_mm, thumb_nail_mm, r, rng),
         }
     }
 }
@@ -216,87 +205,18 @@ pub struct ThumbAnatomy {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Anatomy {
     pub realism: Realism,
-    /// Parallel to [`SimHand::long_fingers`].
+    /// Parallel to [`SimHand::long_fingers`](crate::hand::SimHand::long_fingers).
     pub long: Vec<FingerAnatomy>,
     pub thumb: ThumbAnatomy,
     /// The drawn marker offsets and tip radii (whether used or not: see [`Realism::markers`]).
     pub markers: MarkerAnatomy,
 }
 
-/// A realistic hand (see the module docs): the layout of [`model_hand`] drawn from `rng`, then
-/// per phalanx a length N(mean, SD) of [`LONG_BONES_MM`] / [`THUMB_BONES_MM`] clamped to
-/// ±[`LENGTH_CLAMP_SD`] (independently per segment, as hand-facts.md advises for test hands,
-/// though real segments correlate with hand size), the soft tip added to the distal bone, all times
-/// `scale`; per finger k ~ N([`DIP_RATIO`]) clamped to [`DIP_RATIO_RANGE`], p₀ uniform in
-/// [`PASSIVE_PIP_DEG`], tilts [`TILT_PER_FINGER_DEG`] × steps from the middle + N(0,
-/// [`TILT_SD_DEG`]) clamped to 2 SD; thumb twist N([`THUMB_TWIST_DEG`]) clamped to 2 SD. Where
-/// `realism` switches a property off the model's value is used instead.
-pub fn realistic_hand(side: Side, scale: f64, tip_offset_mm: f64, thumb_nail_mm: [f64; 2], realism: Realism, rng: &mut Rng) -> SimHand {
-    let mut hand = model_hand(side, scale, tip_offset_mm, thumb_nail_mm, rng);
-    let mut long = Vec::with_capacity(hand.long_fingers.len());
-    for (finger, geom) in hand.long_fingers.iter_mut() {
-        let i = finger.long_index().unwrap_or(0);
-        let mut lengths = [0.0; 3];
-        for (l, (mean, sd)) in lengths.iter_mut().zip(LONG_BONES_MM[i]) {
-            *l = rng.normal_clamped(mean, sd, LENGTH_CLAMP_SD) * scale;
-        }
-        lengths[2] += LONG_SOFT_TIP_MM[i] * scale;
-        let ratio = rng.normal(DIP_RATIO.0, DIP_RATIO.1).clamp(DIP_RATIO_RANGE.0, DIP_RATIO_RANGE.1);
-        let passive_pip = rng.range(PASSIVE_PIP_DEG.0, PASSIVE_PIP_DEG.1).to_radians();
-        let steps = [1.0, 0.0, 1.0, 2.0][i];
-        let tilts = [0, 1, 2].map(|_| steps * TILT_PER_FINGER_DEG + rng.normal_clamped(0.0, TILT_SD_DEG, 2.0));
-        if realism.lengths {
-            geom.lengths = lengths;
-        }
-        let toward_middle = if *finger == Finger::Index || *finger == Finger::Middle { -geom.thumbward } else { geom.thumbward };
-        let drawn_coupling = DipCoupling { ratio, passive_pip };
-        long.push(FingerAnatomy {
-            coupling: realism.coupling.then_some(drawn_coupling),
-            tilt_deg: if realism.planes { tilts } else { [0.0; 3] },
-            toward_middle,
-            drawn_coupling,
-            drawn_tilt_deg: tilts,
-        });
-    }
-    let mirror = match side {
-        Side::Right => 1.0,
-        Side::Left => -1.0,
-    };
-    let mut thumb_lengths = [0.0; 3];
-    for (l, (mean, sd)) in thumb_lengths.iter_mut().zip(THUMB_BONES_MM) {
-        *l = rng.normal_clamped(mean, sd, LENGTH_CLAMP_SD) * scale;
-    }
-    thumb_lengths[2] += THUMB_SOFT_TIP_MM * scale;
-    let twist = mirror * rng.normal_clamped(THUMB_TWIST_DEG.0, THUMB_TWIST_DEG.1, 2.0);
-    if realism.thumb
-        && let Some(t) = hand.thumb.as_mut()
-    {
-        t.lengths = thumb_lengths;
-    }
-    let thumb = ThumbAnatomy { twist_deg: if realism.thumb { twist } else { 0.0 }, drawn_twist_deg: twist };
-    // Drawn after everything else, so that the other properties keep their draws.
-    let mut markers = MarkerAnatomy { tip_offset_mm: [tip_offset_mm; 5], tip_radius_mm: [0.0; 5] };
-    for f in Finger::ALL {
-        markers.tip_offset_mm[f.index()] = tip_offset_mm + rng.range(-MARKER_OFFSET_SPREAD_MM, MARKER_OFFSET_SPREAD_MM);
-        markers.tip_radius_mm[f.index()] = rng.normal_clamped(TIP_RADIUS_MM[f.index()], TIP_RADIUS_SD_MM, 2.0) * scale;
-    }
-    if realism.markers {
-        for (finger, geom) in hand.long_fingers.iter_mut() {
-            geom.tip_offset = markers.tip_offset_mm[finger.index()];
-        }
-        if let Some(t) = hand.thumb.as_mut() {
-            t.tip_offset = markers.tip_offset_mm[Finger::Thumb.index()];
-        }
-    }
-    hand.anatomy = Some(Anatomy { realism, long, thumb, markers });
-    hand
-}
-
 /// Forward kinematics of a long finger with tilted hinges: the chain of [`fingertrack_core`]'s
 /// `long_finger::forward` (same angles, same meaning: MCP flexion about the hinge across the
 /// finger, PIP and DIP relative to the bone before), except that each hinge axis is turned about
 /// the bone before it by its tilt, toward `toward_middle`. With zero tilts it is the model's chain.
-/// `angles` are used as given (apply the DIP law first: [`SimHand::realise`]).
+/// `angles` are used as given (apply the DIP law first: [`SimHand::realise`](crate::hand::SimHand::realise)).
 pub fn tilted_forward(geom: &LongFingerGeometry, anatomy: &FingerAnatomy, angles: &LongFingerAngles) -> LongFingerPose {
     let e1 = geom.forward_direction(angles.mcp_abduction);
     let (mut bone, mut dorsal) = (e1, geom.up);

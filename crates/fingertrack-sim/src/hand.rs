@@ -1,7 +1,10 @@
 //! Simulated hands: geometry in hand coordinates, how the target is strapped on, and the
 //! parameters the calibration motions need.
 
-use crate::anatomy::{Anatomy, tilted_forward, twisted_thumb_forward};
+use crate::anatomy::{
+    Anatomy, DIP_RATIO, DIP_RATIO_RANGE, DipCoupling, FingerAnatomy, HandKind, LENGTH_CLAMP_SD, LONG_BONES_MM, LONG_SOFT_TIP_MM, MARKER_OFFSET_SPREAD_MM, MarkerAnatomy, PASSIVE_PIP_DEG,
+    Realism, THUMB_BONES_MM, THUMB_SOFT_TIP_MM, THUMB_TWIST_DEG, TILT_PER_FINGER_DEG, TILT_SD_DEG, TIP_RADIUS_MM, TIP_RADIUS_SD_MM, ThumbAnatomy, tilted_forward, twisted_thumb_forward,
+};
 use crate::rng::Rng;
 use fingertrack_core::coupling::Coupling;
 use fingertrack_core::long_finger::{LongFingerAngles, LongFingerPose, forward as long_forward};
@@ -247,6 +250,86 @@ pub fn model_hand(side: Side, scale: f64, tip_offset_mm: f64, thumb_nail_mm: [f6
         calibration_flexion_deg: 17.5,
         anatomy: None,
     }
+}
+
+
+impl HandKind {
+    /// Draws a hand of this kind.
+    pub fn draw(self, side: Side, scale: f64, tip_offset_mm: f64, thumb_nail_mm: [f64; 2], rng: &mut Rng) -> SimHand {
+        match self {
+            HandKind::Model => model_hand(side, scale, tip_offset_mm, thumb_nail_mm, rng),
+            HandKind::Realistic(r) => realistic_hand(side, scale, tip_offset_mm, thumb_nail_mm, r, rng),
+        }
+    }
+}
+
+/// A realistic hand (see [`crate::anatomy`]): the layout of [`model_hand`] drawn from `rng`, then
+/// per phalanx a length N(mean, SD) of [`LONG_BONES_MM`] / [`THUMB_BONES_MM`] clamped to
+/// ±[`LENGTH_CLAMP_SD`] (independently per segment, as hand-facts.md advises for test hands,
+/// though real segments correlate with hand size), the soft tip added to the distal bone, all times
+/// `scale`; per finger k ~ N([`DIP_RATIO`]) clamped to [`DIP_RATIO_RANGE`], p₀ uniform in
+/// [`PASSIVE_PIP_DEG`], tilts [`TILT_PER_FINGER_DEG`] × steps from the middle + N(0,
+/// [`TILT_SD_DEG`]) clamped to 2 SD; thumb twist N([`THUMB_TWIST_DEG`]) clamped to 2 SD. Where
+/// `realism` switches a property off the model's value is used instead.
+pub fn realistic_hand(side: Side, scale: f64, tip_offset_mm: f64, thumb_nail_mm: [f64; 2], realism: Realism, rng: &mut Rng) -> SimHand {
+    let mut hand = model_hand(side, scale, tip_offset_mm, thumb_nail_mm, rng);
+    let mut long = Vec::with_capacity(hand.long_fingers.len());
+    for (finger, geom) in hand.long_fingers.iter_mut() {
+        let i = finger.long_index().unwrap_or(0);
+        let mut lengths = [0.0; 3];
+        for (l, (mean, sd)) in lengths.iter_mut().zip(LONG_BONES_MM[i]) {
+            *l = rng.normal_clamped(mean, sd, LENGTH_CLAMP_SD) * scale;
+        }
+        lengths[2] += LONG_SOFT_TIP_MM[i] * scale;
+        let ratio = rng.normal(DIP_RATIO.0, DIP_RATIO.1).clamp(DIP_RATIO_RANGE.0, DIP_RATIO_RANGE.1);
+        let passive_pip = rng.range(PASSIVE_PIP_DEG.0, PASSIVE_PIP_DEG.1).to_radians();
+        let steps = [1.0, 0.0, 1.0, 2.0][i];
+        let tilts = [0, 1, 2].map(|_| steps * TILT_PER_FINGER_DEG + rng.normal_clamped(0.0, TILT_SD_DEG, 2.0));
+        if realism.lengths {
+            geom.lengths = lengths;
+        }
+        let toward_middle = if *finger == Finger::Index || *finger == Finger::Middle { -geom.thumbward } else { geom.thumbward };
+        let drawn_coupling = DipCoupling { ratio, passive_pip };
+        long.push(FingerAnatomy {
+            coupling: realism.coupling.then_some(drawn_coupling),
+            tilt_deg: if realism.planes { tilts } else { [0.0; 3] },
+            toward_middle,
+            drawn_coupling,
+            drawn_tilt_deg: tilts,
+        });
+    }
+    let mirror = match side {
+        Side::Right => 1.0,
+        Side::Left => -1.0,
+    };
+    let mut thumb_lengths = [0.0; 3];
+    for (l, (mean, sd)) in thumb_lengths.iter_mut().zip(THUMB_BONES_MM) {
+        *l = rng.normal_clamped(mean, sd, LENGTH_CLAMP_SD) * scale;
+    }
+    thumb_lengths[2] += THUMB_SOFT_TIP_MM * scale;
+    let twist = mirror * rng.normal_clamped(THUMB_TWIST_DEG.0, THUMB_TWIST_DEG.1, 2.0);
+    if realism.thumb
+        && let Some(t) = hand.thumb.as_mut()
+    {
+        t.lengths = thumb_lengths;
+    }
+    let thumb = ThumbAnatomy { twist_deg: if realism.thumb { twist } else { 0.0 }, drawn_twist_deg: twist };
+    // Drawn after everything else, so that the other properties keep their draws.
+    let mut markers = MarkerAnatomy { tip_offset_mm: [tip_offset_mm; 5], tip_radius_mm: [0.0; 5] };
+    for f in Finger::ALL {
+        markers.tip_offset_mm[f.index()] = tip_offset_mm + rng.range(-MARKER_OFFSET_SPREAD_MM, MARKER_OFFSET_SPREAD_MM);
+        markers.tip_radius_mm[f.index()] = rng.normal_clamped(TIP_RADIUS_MM[f.index()], TIP_RADIUS_SD_MM, 2.0) * scale;
+    }
+    if realism.markers {
+        for (finger, geom) in hand.long_fingers.iter_mut() {
+            geom.tip_offset = markers.tip_offset_mm[finger.index()];
+        }
+        if let Some(t) = hand.thumb.as_mut() {
+            t.tip_offset = markers.tip_offset_mm[Finger::Thumb.index()];
+        }
+    }
+    hand.anatomy = Some(Anatomy { realism, long, thumb, markers });
+    hand
 }
 
 #[cfg(test)]

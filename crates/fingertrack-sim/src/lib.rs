@@ -55,11 +55,10 @@
 //!   coordinates, tip radius the per-finger default.
 //! - **Noise** streams are separate from the motion streams: changing a noise level never changes
 //!   the motion, the schedule, the shuffling or the ids.
-//! - **Default settings are today's**: with `Routine::Free` and `Faults::default()` every number
-//!   of every frame is what the generator gave before routines, faults and two hands existed
-//!   (pinned by a fingerprint test); the old RNG streams keep their numbers (hand `1`,
-//!   calibration `2`, free motion `3`, room `4`, noise `5`, order `6`), a second hand uses
-//!   `100 + k`, the new concerns new numbers.
+//! - **One stream per concern**: the RNG streams are numbered (hand `1`, calibration `2`, free
+//!   motion `3`, room `4`, noise `5`, order `6`, a second hand `100 + k`, every further concern
+//!   its own number), so that a routine, a fault or a second hand never moves the numbers of
+//!   the others; a fingerprint test checks that a seed gives the same session on every run.
 //! - **Labels** ([`PointLabel`]): per `3d` entry `Marker { hand, name }` (hand = index in the
 //!   device file) or `Ghost`.
 //! - **Routines** ([`Routine`], [`routine`]): smooth key-pose excursions (open → key pose → hold →
@@ -126,11 +125,11 @@ pub mod simulate;
 pub mod spec;
 pub mod truth_angles;
 
-pub use anatomy::{Anatomy, DipCoupling, FingerAnatomy, HandKind, MarkerAnatomy, Realism, ThumbAnatomy, realistic_hand};
+pub use anatomy::{Anatomy, DipCoupling, FingerAnatomy, HandKind, MarkerAnatomy, Realism, ThumbAnatomy};
 pub use contact::{ContactMotion, ContactStep};
 pub use faults::{FaultLog, Faults, Occlusion};
 pub use leap::{LeapFrame, LeapHand, MotionOptions, MotionSession, convert, read_take, resample_without_gaps, write_motion_files};
-pub use hand::{SimHand, fibonacci_lengths, model_hand};
+pub use hand::{SimHand, fibonacci_lengths, model_hand, realistic_hand};
 pub use motion::{CalibrationMotion, CalibrationPhase, FreeMotion, HandAngles, PairMotion, RoomMotion};
 pub use rng::Rng;
 pub use routine::{CrossingMotion, FistMotion, FlickMotion, GraspMotion, MixedMotion, Motion, PinchMotion, PointMotion, Routine};

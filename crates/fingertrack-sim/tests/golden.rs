@@ -1,7 +1,5 @@
 //! A seed names one session: a fingerprint of every number the simulator produces is the same on
-//! every run. (While faults, routines and two hands were added, this file pinned the fingerprints
-//! of commit ec8d742's generator bit for bit; the kinematics have been tuned since, which moves
-//! the last bits of every joint, so the pin became a determinism check.)
+//! every run.
 
 use fingertrack_core::output::FrameResult;
 use fingertrack_dtrack::Frame;
@@ -71,7 +69,7 @@ impl Fingerprint {
     }
 }
 
-/// The label as the generator of ec8d742 had it (the marker name; one hand, no ghosts).
+/// A label as one word: the marker name (default settings: one hand, no ghosts).
 fn label_word(l: &PointLabel) -> u64 {
     match l {
         PointLabel::Marker { hand: 0, name } => name.index() as u64,

@@ -4,7 +4,6 @@ use super::model::{HandModel, HandState};
 use super::predict::{marker_estimate, marker_estimate_by, synergy_blend, thumb_pivot, thumb_swing};
 use super::settings::{TrackStats, TrackerSettings};
 use crate::anatomy::{Finger, MarkerSite};
-use crate::angles;
 use crate::coupling::Coupling;
 use crate::long_finger;
 use crate::output::{FingerAngles, FingerLengths, FingerResult, FingerState, ThumbDegrees};
@@ -74,7 +73,7 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
                         has_joints: true,
                         joints: [p.mcp, p.pip, p.dip, p.tip],
                         angles_deg: FingerAngles::LongFinger(p.angles.to_degrees()),
-                        anatomical_deg: angles::profile_long_finger_deg(&model.profile, finger, &[p.mcp, p.pip, p.dip, p.tip]),
+                        anatomical_deg: model.profile.long_finger_anatomical_deg(finger, &[p.mcp, p.pip, p.dip, p.tip]),
                         lengths: FingerLengths::LongFinger(lf.geometry.lengths.into()),
                         confidence,
                         outer_frame: outer_frame(p.outer_direction, p.outer_palmar),
@@ -138,7 +137,7 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
                         has_joints: true,
                         joints: [p.cmc, p.mcp, p.ip, p.tip],
                         angles_deg: FingerAngles::Thumb(ThumbDegrees { mcp: p.mcp_angle.to_degrees(), ip: p.ip_angle.to_degrees() }),
-                        anatomical_deg: angles::profile_thumb_deg(&model.profile, &[p.cmc, p.mcp, p.ip, p.tip]),
+                        anatomical_deg: model.profile.thumb_anatomical_deg(&[p.cmc, p.mcp, p.ip, p.tip]),
                         lengths: FingerLengths::Thumb(t.geometry.lengths.into()),
                         confidence,
                         outer_frame: outer_frame(p.outer_direction, -p.nail_direction),
