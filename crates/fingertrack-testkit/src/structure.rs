@@ -413,9 +413,74 @@ pub fn files_without_module_doc(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     Ok(out)
 }
 
+/// Every `issue N` (also `issue #N`, `Issue N`) in the text files under `dirs` and in `files`:
+/// `(path, line number, line)`. Text files are those ending in `.rs`, `.md`, `.toml`, `.py`,
+/// `.js`, `.html`, `.sh` or named `run`; `target` directories are skipped.
+pub fn issue_references(dirs: &[PathBuf], files: &[PathBuf]) -> std::io::Result<Vec<(PathBuf, usize, String)>> {
+    let text_file = |p: &Path| {
+        p.extension().and_then(|e| e.to_str()).is_some_and(|e| ["rs", "md", "toml", "py", "js", "html", "sh"].contains(&e)) || p.file_name().is_some_and(|n| n == "run")
+    };
+    let mut all: Vec<PathBuf> = files.to_vec();
+    let mut stack: Vec<PathBuf> = dirs.to_vec();
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d)? {
+            let p = entry?.path();
+            if p.is_dir() {
+                if !p.file_name().is_some_and(|n| n == "target" || n == "node_modules") {
+                    stack.push(p);
+                }
+            } else if text_file(&p) {
+                all.push(p);
+            }
+        }
+    }
+    all.sort();
+    let mut out = Vec::new();
+    for f in all {
+        let Ok(text) = std::fs::read_to_string(&f) else { continue };
+        for (n, line) in text.lines().enumerate() {
+            if has_issue_number(line) {
+                out.push((f.clone(), n + 1, line.to_string()));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Whether `line` holds `issue` followed by an optional space or `#` and a digit (any case).
+fn has_issue_number(line: &str) -> bool {
+    let lower = line.to_ascii_lowercase();
+    let b = lower.as_bytes();
+    lower.match_indices("issue").any(|(k, _)| {
+        if k > 0 && b[k - 1].is_ascii_alphabetic() {
+            return false;
+        }
+        let mut j = k + 5;
+        if matches!(b.get(j), Some(b' ' | b'#')) {
+            j += 1;
+        }
+        if b.get(j) == Some(&b'#') {
+            j += 1;
+        }
+        b.get(j).is_some_and(u8::is_ascii_digit)
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn issue_numbers_are_found_in_any_spelling_and_nothing_else() {
+        // Spelt apart here, so that this file holds no reference itself.
+        let w = "issue";
+        for hit in [format!("see {w} 16"), format!("Is{} #3", &w[2..]), format!("({w}3)"), format!("{}#12", w.to_uppercase())] {
+            assert!(has_issue_number(&hit), "{hit}");
+        }
+        for miss in ["an issue of 3 mm", "issues 4", "issue", "tissue 4"] {
+            assert!(!has_issue_number(miss), "{miss}");
+        }
+    }
 
     fn scratch(files: &[(&str, &str)]) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("fingertrack-structure-{}-{}", std::process::id(), files.len()));
