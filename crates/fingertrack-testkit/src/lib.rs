@@ -6,10 +6,13 @@
 //!
 //! [`server_thread`]: the thread of an emulated server (QTM, Motive), stopped when dropped.
 //!
+//! [`structure`]: the layout checks of a crate's sources (module circles, long files, module docs).
+//!
 //! `qualisys_hand` (feature `qualisys-hand`): the real Qualisys take in `testdata/`, its
 //! device, import settings and the profile built from its labelled tips.
 
 pub mod oracles;
 pub mod server_thread;
+pub mod structure;
 #[cfg(feature = "qualisys-hand")]
 pub mod qualisys_hand;
