@@ -126,33 +126,26 @@ fn cap_points(
         .collect()
 }
 
+/// 2-D points moved to their centroid `c` and scaled by their RMS spread `s` (as the fits
+/// solve): `(c, s, points)`.
+fn unit_spread(points: &[DVec2]) -> (DVec2, f64, Vec<[f64; 2]>) {
+    let n = points.len() as f64;
+    let c = points.iter().copied().sum::<DVec2>() / n;
+    let s = (points.iter().map(|p| (*p - c).length_squared()).sum::<f64>() / n).sqrt();
+    (c, s, points.iter().map(|p| ((*p - c) / s).to_array()).collect())
+}
+
 /// Kåsa circle fit on arbitrary 2-D points (centres and scales, then the private linear fit):
 /// the biased comparison method.
 fn kasa_circle(points: &[DVec2]) -> (DVec2, f64) {
-    let n = points.len() as f64;
-    let c = points.iter().copied().sum::<DVec2>() / n;
-    let s = (points
-        .iter()
-        .map(|p| (*p - c).length_squared())
-        .sum::<f64>()
-        / n)
-        .sqrt();
-    let pts: Vec<[f64; 2]> = points.iter().map(|p| ((*p - c) / s).to_array()).collect();
+    let (c, s, pts) = unit_spread(points);
     let (cc, r) = kasa_fit::<2>(&pts).unwrap();
     (c + s * DVec2::from_array(cc), s * r)
 }
 
 /// The hyper fit alone (no geometric refinement), for reporting.
 fn hyper_circle(points: &[DVec2]) -> (DVec2, f64) {
-    let n = points.len() as f64;
-    let c = points.iter().copied().sum::<DVec2>() / n;
-    let s = (points
-        .iter()
-        .map(|p| (*p - c).length_squared())
-        .sum::<f64>()
-        / n)
-        .sqrt();
-    let pts: Vec<[f64; 2]> = points.iter().map(|p| ((*p - c) / s).to_array()).collect();
+    let (c, s, pts) = unit_spread(points);
     let (cc, r) = hyper_fit::<2, 4>(&pts).unwrap();
     (c + s * DVec2::from_array(cc), s * r)
 }
@@ -193,6 +186,25 @@ fn mean(v: &[f64]) -> f64 {
 /// The crate's median (upper middle) of a copy of `v`.
 fn median(v: &[f64]) -> f64 {
     crate::median(&mut v.to_vec())
+}
+
+/// The refusals every point fit shares: `flat` (points on a line, or in a plane for a sphere)
+/// and `alike` (one point repeated) are degenerate, the first `few` of `flat` are too few
+/// (`needed` at least), and `flat` with a non-finite coordinate put in by `spoil` is refused as
+/// non-finite.
+fn assert_refusals<P: Clone, T: std::fmt::Debug + PartialEq>(
+    fit: impl Fn(&[P]) -> Result<T, FitError>,
+    flat: &[P],
+    alike: &[P],
+    (needed, few): (usize, usize),
+    spoil: impl FnOnce(&mut Vec<P>),
+) {
+    assert!(matches!(fit(flat), Err(FitError::Degenerate(_))));
+    assert!(matches!(fit(alike), Err(FitError::Degenerate(_))));
+    assert_eq!(fit(&flat[..few]), Err(FitError::TooFewPoints { needed, got: few }));
+    let mut bad = flat.to_vec();
+    spoil(&mut bad);
+    assert_eq!(fit(&bad), Err(FitError::NonFinite));
 }
 
 /// A fit of exact points: centre and radius within 1e-6 mm of the truth.
@@ -376,18 +388,7 @@ fn plane_degenerate() {
     let line: Vec<DVec3> = (0..10)
         .map(|i| DVec3::splat(900.0) + d * i as f64 * 7.0)
         .collect();
-    assert!(matches!(fit_plane(&line), Err(FitError::Degenerate(_))));
-    assert!(matches!(
-        fit_plane(&[DVec3::splat(5.0); 6]),
-        Err(FitError::Degenerate(_))
-    ));
-    assert_eq!(
-        fit_plane(&line[..2]),
-        Err(FitError::TooFewPoints { needed: 3, got: 2 })
-    );
-    let mut bad = line.clone();
-    bad.push(DVec3::new(0.0, f64::NAN, 0.0));
-    assert_eq!(fit_plane(&bad), Err(FitError::NonFinite));
+    assert_refusals(fit_plane, &line, &[DVec3::splat(5.0); 6], (3, 2), |bad| bad.push(DVec3::new(0.0, f64::NAN, 0.0)));
     // Barely off the line, but by more than the threshold: a valid plane containing the line.
     let mut ok = line.clone();
     ok.push(DVec3::splat(900.0) + d.any_orthonormal_vector() * 0.01);
@@ -568,18 +569,7 @@ fn circle2_degenerate() {
     let line: Vec<DVec2> = (0..20)
         .map(|i| DVec2::new(1000.0 + i as f64, 500.0 - 2.0 * i as f64))
         .collect();
-    assert!(matches!(fit_circle_2d(&line), Err(FitError::Degenerate(_))));
-    assert!(matches!(
-        fit_circle_2d(&[DVec2::splat(3.0); 5]),
-        Err(FitError::Degenerate(_))
-    ));
-    assert_eq!(
-        fit_circle_2d(&line[..2]),
-        Err(FitError::TooFewPoints { needed: 3, got: 2 })
-    );
-    let mut bad = line.clone();
-    bad[3].x = f64::NEG_INFINITY;
-    assert_eq!(fit_circle_2d(&bad), Err(FitError::NonFinite));
+    assert_refusals(fit_circle_2d, &line, &[DVec2::splat(3.0); 5], (3, 2), |bad| bad[3].x = f64::NEG_INFINITY);
     // Two distinct points repeated: collinear.
     let two = [DVec2::ZERO, DVec2::X, DVec2::ZERO, DVec2::X];
     assert!(matches!(fit_circle_2d(&two), Err(FitError::Degenerate(_))));
@@ -720,18 +710,7 @@ fn circle3_degenerate() {
     let line: Vec<DVec3> = (0..30)
         .map(|i| DVec3::new(800.0, -600.0, 300.0) + d * i as f64)
         .collect();
-    assert!(matches!(fit_circle_3d(&line), Err(FitError::Degenerate(_))));
-    assert!(matches!(
-        fit_circle_3d(&[DVec3::splat(-4.0); 3]),
-        Err(FitError::Degenerate(_))
-    ));
-    assert_eq!(
-        fit_circle_3d(&line[..1]),
-        Err(FitError::TooFewPoints { needed: 3, got: 1 })
-    );
-    let mut bad = line.clone();
-    bad[0].z = f64::NAN;
-    assert_eq!(fit_circle_3d(&bad), Err(FitError::NonFinite));
+    assert_refusals(fit_circle_3d, &line, &[DVec3::splat(-4.0); 3], (3, 1), |bad| bad[0].z = f64::NAN);
 }
 
 #[test]
@@ -829,18 +808,7 @@ fn sphere_degenerate() {
     // Points on a circle: coplanar.
     let arc = Arc::random(&mut Rng::new(17), 100.0);
     let circle = arc.even(0.0, 5.0, 40);
-    assert!(matches!(fit_sphere(&circle), Err(FitError::Degenerate(_))));
-    assert_eq!(
-        fit_sphere(&circle[..3]),
-        Err(FitError::TooFewPoints { needed: 4, got: 3 })
-    );
-    assert!(matches!(
-        fit_sphere(&[DVec3::ONE; 10]),
-        Err(FitError::Degenerate(_))
-    ));
-    let mut bad = circle.clone();
-    bad.push(DVec3::new(f64::NAN, 1.0, 1.0));
-    assert_eq!(fit_sphere(&bad), Err(FitError::NonFinite));
+    assert_refusals(fit_sphere, &circle, &[DVec3::ONE; 10], (4, 3), |bad| bad.push(DVec3::new(f64::NAN, 1.0, 1.0)));
     // Exactly four non-coplanar points determine a sphere.
     let c = DVec3::new(10.0, 20.0, 30.0);
     let four = [
