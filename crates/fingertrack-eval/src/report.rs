@@ -24,7 +24,7 @@
 //! ```
 //! Statistics follow [`crate::evaluate`](mod@crate::evaluate)'s rules.
 
-use crate::evaluate::{Evaluation, FingerEval, Stats, Summary};
+use crate::evaluate::{Coverage, Evaluation, FingerEval, HandEval, Stats, Summary};
 use crate::jsonl::{ReadStats, State, angle_names, joint_names};
 use crate::svg::{Kind, PALETTE, Plot, Series, bar_chart, esc, histogram_steps};
 use fingertrack_core::Finger;
@@ -173,6 +173,44 @@ fn f2(s: Option<Stats>, pick: impl Fn(Stats) -> f64) -> String {
     s.map(|s| format!("{:.2}", pick(s))).unwrap_or_else(|| "—".into())
 }
 
+/// A fraction as the tables print it: `97.5 %`, or `—` for none.
+fn percent(fraction: Option<f64>) -> String {
+    fraction.map(|c| format!("{:.1} %", 100.0 * c)).unwrap_or_else(|| "—".into())
+}
+
+/// The cells of a statistics row in the tables, text and HTML alike: the count, and each
+/// statistic with 2 decimals (`—` when there is nothing to judge).
+struct StatCells {
+    n: usize,
+    mean: String,
+    rms: String,
+    p95: String,
+    max: String,
+}
+
+impl StatCells {
+    fn of(s: Option<Stats>) -> StatCells {
+        StatCells { n: s.map(|s| s.n).unwrap_or(0), mean: f2(s, |s| s.mean), rms: f2(s, |s| s.rms), p95: f2(s, |s| s.p95), max: f2(s, |s| s.max) }
+    }
+}
+
+/// Every angle row of a hand's table: the finger, the angle's name and its statistics.
+fn angle_rows(h: &HandEval) -> impl Iterator<Item = (Finger, &'static str, StatCells)> + '_ {
+    h.fingers.iter().flat_map(|fe| angle_names(fe.finger).iter().enumerate().map(move |(k, name)| (fe.finger, *name, StatCells::of(fe.angle_stats(k)))))
+}
+
+/// A finger's coverage counts in the tables' order: truth, answered, measured, predicted, lost,
+/// absent.
+fn coverage_counts(c: &Coverage) -> [usize; 6] {
+    [c.truth, c.answered, c.measured, c.predicted, c.lost, c.absent]
+}
+
+/// The RMS cells of a summary (long joints, thumb joints, tips, long flexion, abduction, thumb
+/// angles), as the summary tables print them.
+fn summary_rms_cells(s: &Summary) -> [String; 6] {
+    [s.long, s.thumb, s.tip, s.flexion, s.abduction, s.thumb_angles].map(|x| f2(x, |x| x.rms))
+}
+
 /// The printed tables: frames, position errors per finger and joint, angle errors, coverage and
 /// identification.
 pub fn table(e: &Evaluation) -> String {
@@ -191,65 +229,27 @@ pub fn table(e: &Evaluation) -> String {
         let _ = writeln!(o, "  position error (mm)   {:>6} {:>7} {:>7} {:>7}", "n", "RMS", "p95", "max");
         for fe in &h.fingers {
             for (j, name) in joint_names(fe.finger).iter().enumerate() {
-                let s = fe.joint_stats(j);
-                let _ = writeln!(
-                    o,
-                    "  {:<8} {:<12} {:>6} {:>7} {:>7} {:>7}",
-                    fe.finger.name(),
-                    name,
-                    s.map(|s| s.n).unwrap_or(0),
-                    f2(s, |s| s.rms),
-                    f2(s, |s| s.p95),
-                    f2(s, |s| s.max)
-                );
+                let c = StatCells::of(fe.joint_stats(j));
+                let _ = writeln!(o, "  {:<8} {:<12} {:>6} {:>7} {:>7} {:>7}", fe.finger.name(), name, c.n, c.rms, c.p95, c.max);
             }
         }
         let _ = writeln!(o, "  angle error (deg)     {:>6} {:>7} {:>7} {:>7} {:>7}", "n", "mean", "RMS", "p95", "max");
-        for fe in &h.fingers {
-            for (k, name) in angle_names(fe.finger).iter().enumerate() {
-                let s = fe.angle_stats(k);
-                let _ = writeln!(
-                    o,
-                    "  {:<8} {:<13} {:>5} {:>7} {:>7} {:>7} {:>7}",
-                    fe.finger.name(),
-                    name,
-                    s.map(|s| s.n).unwrap_or(0),
-                    f2(s, |s| s.mean),
-                    f2(s, |s| s.rms),
-                    f2(s, |s| s.p95),
-                    f2(s, |s| s.max)
-                );
-            }
+        for (finger, name, c) in angle_rows(h) {
+            let _ = writeln!(o, "  {:<8} {:<13} {:>5} {:>7} {:>7} {:>7} {:>7}", finger.name(), name, c.n, c.mean, c.rms, c.p95, c.max);
         }
         let _ = writeln!(o, "  coverage              truth answered measured predicted  lost absent  id errors");
         for fe in &h.fingers {
-            let c = fe.coverage;
-            let _ = writeln!(
-                o,
-                "  {:<8} {:>18} {:>8} {:>8} {:>9} {:>5} {:>6} {:>10}",
-                fe.finger.name(),
-                c.truth,
-                c.answered,
-                c.measured,
-                c.predicted,
-                c.lost,
-                c.absent,
-                fe.id_errors
-            );
+            let [truth, answered, measured, predicted, lost, absent] = coverage_counts(&fe.coverage);
+            let _ = writeln!(o, "  {:<8} {truth:>18} {answered:>8} {measured:>8} {predicted:>9} {lost:>5} {absent:>6} {:>10}", fe.finger.name(), fe.id_errors);
         }
     }
     let s = e.summary();
+    let [long, thumb, tip, flexion, abduction, thumb_angles] = summary_rms_cells(&s);
     let _ = writeln!(
         o,
-        "summary: long-finger joints {} mm RMS, thumb joints {} mm RMS, tips {} mm RMS (max {}); long flexion angles {}° RMS, abduction {}°, thumb {}°; coverage {}; identification errors {}",
-        f2(s.long, |s| s.rms),
-        f2(s.thumb, |s| s.rms),
-        f2(s.tip, |s| s.rms),
+        "summary: long-finger joints {long} mm RMS, thumb joints {thumb} mm RMS, tips {tip} mm RMS (max {}); long flexion angles {flexion}° RMS, abduction {abduction}°, thumb {thumb_angles}°; coverage {}; identification errors {}",
         f2(s.tip, |s| s.max),
-        f2(s.flexion, |s| s.rms),
-        f2(s.abduction, |s| s.rms),
-        f2(s.thumb_angles, |s| s.rms),
-        s.coverage.map(|c| format!("{:.1} %", 100.0 * c)).unwrap_or_else(|| "—".into()),
+        percent(s.coverage),
         s.id_errors
     );
     o
@@ -259,18 +259,8 @@ pub fn table(e: &Evaluation) -> String {
 pub fn comparison_table(main_name: &str, e: &Evaluation, compare: &[Comparison]) -> String {
     let mut o = String::from("result                     long joints mm  thumb joints mm  tips mm   long flexion °  abduction °  thumb angles °  coverage\n");
     let mut row = |name: &str, s: Summary| {
-        let _ = writeln!(
-            o,
-            "{:<26} {:>14} {:>16} {:>8} {:>16} {:>12} {:>15} {:>9}",
-            name,
-            f2(s.long, |s| s.rms),
-            f2(s.thumb, |s| s.rms),
-            f2(s.tip, |s| s.rms),
-            f2(s.flexion, |s| s.rms),
-            f2(s.abduction, |s| s.rms),
-            f2(s.thumb_angles, |s| s.rms),
-            s.coverage.map(|c| format!("{:.1} %", 100.0 * c)).unwrap_or_else(|| "—".into())
-        );
+        let [long, thumb, tip, flexion, abduction, thumb_angles] = summary_rms_cells(&s);
+        let _ = writeln!(o, "{name:<26} {long:>14} {thumb:>16} {tip:>8} {flexion:>16} {abduction:>12} {thumb_angles:>15} {:>9}", percent(s.coverage));
     };
     row(main_name, e.summary());
     for c in compare {
@@ -395,8 +385,9 @@ pub fn comparison_figures(main_name: &str, e: &Evaluation, compare: &[Comparison
     ]
 }
 
-fn td(s: Option<Stats>, pick: impl Fn(Stats) -> f64) -> String {
-    format!("<td>{}</td>", f2(s, pick))
+/// Cells as `<td>` elements, one after the other.
+fn tds(cells: &[&str]) -> String {
+    cells.iter().map(|c| format!("<td>{c}</td>")).collect()
 }
 
 fn evaluation_html(e: &Evaluation) -> String {
@@ -425,68 +416,33 @@ fn evaluation_html(e: &Evaluation) -> String {
         o.push_str("<table><tr><th>finger</th><th>joint</th><th>n</th><th>RMS mm</th><th>p95 mm</th><th>max mm</th></tr>");
         for fe in &h.fingers {
             for (j, name) in joint_names(fe.finger).iter().enumerate() {
-                let s = fe.joint_stats(j);
-                let _ = write!(
-                    o,
-                    "<tr><td>{}</td><td>{}</td><td>{}</td>{}{}{}</tr>",
-                    fe.finger.name(),
-                    name,
-                    s.map(|s| s.n).unwrap_or(0),
-                    td(s, |s| s.rms),
-                    td(s, |s| s.p95),
-                    td(s, |s| s.max)
-                );
+                let c = StatCells::of(fe.joint_stats(j));
+                let _ = write!(o, "<tr><td>{}</td><td>{}</td><td>{}</td>{}</tr>", fe.finger.name(), name, c.n, tds(&[&c.rms, &c.p95, &c.max]));
             }
             for state in [State::Measured, State::Predicted] {
                 let s = fe.tip_stats_in(state);
-                if let Some(st) = s {
-                    let _ = write!(
-                        o,
-                        "<tr class=sub><td></td><td>tip, {}</td><td>{}</td>{}{}{}</tr>",
-                        state.name(),
-                        st.n,
-                        td(s, |s| s.rms),
-                        td(s, |s| s.p95),
-                        td(s, |s| s.max)
-                    );
+                if s.is_some() {
+                    let c = StatCells::of(s);
+                    let _ = write!(o, "<tr class=sub><td></td><td>tip, {}</td><td>{}</td>{}</tr>", state.name(), c.n, tds(&[&c.rms, &c.p95, &c.max]));
                 }
             }
         }
         o.push_str("</table>");
         o.push_str("<table><tr><th>finger</th><th>angle</th><th>n</th><th>mean (bias) °</th><th>RMS °</th><th>p95 °</th><th>max °</th></tr>");
-        for fe in &h.fingers {
-            for (k, name) in angle_names(fe.finger).iter().enumerate() {
-                let s = fe.angle_stats(k);
-                let _ = write!(
-                    o,
-                    "<tr><td>{}</td><td>{}</td><td>{}</td>{}{}{}{}</tr>",
-                    fe.finger.name(),
-                    name,
-                    s.map(|s| s.n).unwrap_or(0),
-                    td(s, |s| s.mean),
-                    td(s, |s| s.rms),
-                    td(s, |s| s.p95),
-                    td(s, |s| s.max)
-                );
-            }
+        for (finger, name, c) in angle_rows(h) {
+            let _ = write!(o, "<tr><td>{}</td><td>{}</td><td>{}</td>{}</tr>", finger.name(), name, c.n, tds(&[&c.mean, &c.rms, &c.p95, &c.max]));
         }
         o.push_str("</table>");
         o.push_str("<table><tr><th>finger</th><th>truth frames</th><th>answered</th><th>measured</th><th>predicted</th><th>lost</th><th>absent</th><th>coverage</th><th>identification errors</th></tr>");
         for fe in &h.fingers {
-            let c = fe.coverage;
             let matched: Vec<String> =
                 Finger::ALL.iter().filter(|g| fe.confused_with[g.index()] > 0).map(|g| format!("{} × {}", fe.confused_with[g.index()], g.name())).collect();
+            let counts: String = coverage_counts(&fe.coverage).iter().map(|n| format!("<td>{n}</td>")).collect();
             let _ = write!(
                 o,
-                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}{}</td></tr>",
+                "<tr><td>{}</td>{counts}<td>{}</td><td>{}{}</td></tr>",
                 fe.finger.name(),
-                c.truth,
-                c.answered,
-                c.measured,
-                c.predicted,
-                c.lost,
-                c.absent,
-                c.fraction().map(|x| format!("{:.1} %", 100.0 * x)).unwrap_or_else(|| "—".into()),
+                percent(fe.coverage.fraction()),
                 fe.id_errors,
                 if matched.is_empty() { String::new() } else { format!(" ({})", matched.join(", ")) }
             );
@@ -501,18 +457,14 @@ fn summary_rows_html(main_name: &str, e: &Evaluation, compare: &[Comparison]) ->
         "<table><tr><th>result</th><th>long joints RMS mm</th><th>thumb joints RMS mm</th><th>tips RMS mm</th><th>tips max mm</th><th>long flexion RMS °</th><th>abduction RMS °</th><th>thumb angles RMS °</th><th>coverage</th><th>id errors</th></tr>",
     );
     let mut row = |name: &str, s: Summary| {
+        let [long, thumb, tip, flexion, abduction, thumb_angles] = summary_rms_cells(&s);
+        let tip_max = f2(s.tip, |s| s.max);
         let _ = write!(
             o,
-            "<tr><td>{}</td>{}{}{}{}{}{}{}<td>{}</td><td>{}</td></tr>",
+            "<tr><td>{}</td>{}<td>{}</td><td>{}</td></tr>",
             esc(name),
-            td(s.long, |s| s.rms),
-            td(s.thumb, |s| s.rms),
-            td(s.tip, |s| s.rms),
-            td(s.tip, |s| s.max),
-            td(s.flexion, |s| s.rms),
-            td(s.abduction, |s| s.rms),
-            td(s.thumb_angles, |s| s.rms),
-            s.coverage.map(|c| format!("{:.1} %", 100.0 * c)).unwrap_or_else(|| "—".into()),
+            tds(&[&long, &thumb, &tip, &tip_max, &flexion, &abduction, &thumb_angles]),
+            percent(s.coverage),
             s.id_errors
         );
     };
