@@ -26,6 +26,12 @@ fn read_text(path: &Path) -> PyResult<String> {
     std::fs::read_to_string(path).map_err(|e| PyOSError::new_err(format!("cannot read {}: {e}", path.display())))
 }
 
+/// Reads a TOML file with `parse`: `OSError` when it cannot be read, `ValueError` naming the file
+/// when it does not parse.
+fn load_toml<T, E: std::fmt::Display>(path: &Path, parse: impl FnOnce(&str) -> Result<T, E>) -> PyResult<T> {
+    parse(&read_text(path)?).map_err(|e| value_error(format!("{}: {e}", path.display())))
+}
+
 /// A device file: the hands, their targets, fingers and time slots.
 #[pyclass(module = "fingertrack", frozen)]
 #[derive(Clone)]
@@ -38,8 +44,7 @@ impl Device {
     /// Reads a device file (TOML).
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Device> {
-        let text = read_text(&path)?;
-        DeviceConfig::from_toml_str(&text).map(|inner| Device { inner }).map_err(|e| value_error(format!("{}: {e}", path.display())))
+        load_toml(&path, DeviceConfig::from_toml_str).map(|inner| Device { inner })
     }
 
     /// Parses a device file's text.
@@ -77,8 +82,7 @@ impl Profile {
     /// Reads a profile file (TOML, as written by `fingertrack calibrate`).
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Profile> {
-        let text = read_text(&path)?;
-        CoreProfile::from_toml_str(&text).map(|inner| Profile { inner }).map_err(|e| value_error(format!("{}: {e}", path.display())))
+        load_toml(&path, CoreProfile::from_toml_str).map(|inner| Profile { inner })
     }
 
     /// Parses a profile's text.
