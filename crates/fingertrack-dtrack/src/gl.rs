@@ -7,7 +7,7 @@
 
 use crate::number::write_u64;
 use crate::write::{CRLF, write_frame_header, write_item_start, write_number_line, write_numbers, write_position_rotation};
-use crate::parse::{Cursor, DatagramError, LineType, ParseReport, Problem, drive, replace_items};
+use crate::parse::{Cursor, DatagramError, LineType, ParseReport, Problem, drive, read_items, replace_items};
 
 /// One finger of a `gl` hand: `[fx fy fz][c0 … c8][r Lo a_om Lm a_mi Li]`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -172,21 +172,7 @@ pub fn parse_gl_datagram_into(
     bytes: &[u8],
     out: &mut GlDatagram,
 ) -> Result<ParseReport, DatagramError> {
-    out.clear();
-    let result = drive(
-        bytes,
-        |t| {
-            matches!(
-                t,
-                LineType::Fr | LineType::Ts | LineType::Gl | LineType::GlCal
-            )
-        },
-        |t, cur| parse_gl_line(t, cur, out),
-    );
-    if result.is_err() {
-        out.clear();
-    }
-    result
+    drive(bytes, out, GlDatagram::clear, |t| matches!(t, LineType::Fr | LineType::Ts | LineType::Gl | LineType::GlCal), parse_gl_line)
 }
 
 fn parse_gl_line(t: LineType, cur: &mut Cursor<'_>, out: &mut GlDatagram) -> Result<(), Problem> {
@@ -201,12 +187,7 @@ fn parse_gl_line(t: LineType, cur: &mut Cursor<'_>, out: &mut GlDatagram) -> Res
 }
 
 fn read_hands(cur: &mut Cursor<'_>, out: &mut Vec<GlHand>) -> Result<(), Problem> {
-    let n = cur.plain_u64()?;
-    let mut i = 0u64;
-    while i < n {
-        cur.open_block(Problem::WrongCount)?;
-        let id = cur.field_u32()?;
-        let quality = cur.field_f64()?;
+    read_items(cur, out, |cur, id, quality| {
         let lr = cur.field_u64()?;
         let nf = cur.field_u64()?;
         cur.close_block()?;
@@ -219,35 +200,9 @@ fn read_hands(cur: &mut Cursor<'_>, out: &mut Vec<GlHand>) -> Result<(), Problem
         for finger in fingers.iter_mut().take(nf as usize) {
             let tip = cur.block_f64::<3>(Problem::MissingBlock)?;
             let rotation = cur.block_f64::<9>(Problem::MissingBlock)?;
-            let [
-                radius,
-                outer,
-                angle_outer_middle,
-                middle,
-                angle_middle_inner,
-                inner,
-            ] = cur.block_f64::<6>(Problem::MissingBlock)?;
-            *finger = GlFinger {
-                tip,
-                rotation,
-                radius,
-                outer,
-                angle_outer_middle,
-                middle,
-                angle_middle_inner,
-                inner,
-            };
+            let [radius, outer, angle_outer_middle, middle, angle_middle_inner, inner] = cur.block_f64::<6>(Problem::MissingBlock)?;
+            *finger = GlFinger { tip, rotation, radius, outer, angle_outer_middle, middle, angle_middle_inner, inner };
         }
-        out.push(GlHand {
-            id,
-            quality,
-            right: lr == 1,
-            finger_count: nf as u8,
-            position,
-            rotation,
-            fingers,
-        });
-        i += 1;
-    }
-    cur.after_items()
+        Ok(GlHand { id, quality, right: lr == 1, finger_count: nf as u8, position, rotation, fingers })
+    })
 }

@@ -73,6 +73,49 @@ pub fn parse_f64(token: &[u8]) -> Option<f64> {
     parse_f64_checked(token).ok()
 }
 
+/// The significant digits of a decimal number as they are read: at most [`MAX_SIG_DIGITS`] of
+/// them kept in `mantissa` (leading zeros skipped), `exp10` the decimal exponent of its last
+/// digit, `truncated` when a dropped digit was not zero.
+#[derive(Default)]
+struct Digits {
+    mantissa: u64,
+    significant: u32,
+    truncated: bool,
+    exp10: i64,
+    any_digit: bool,
+}
+
+impl Digits {
+    /// Reads the digits of `token` from `i` on (`fraction`: they follow the point); returns the
+    /// index after them.
+    #[inline(always)]
+    fn read(&mut self, token: &[u8], mut i: usize, fraction: bool) -> usize {
+        while let Some(&b) = token.get(i) {
+            if !b.is_ascii_digit() {
+                break;
+            }
+            let d = u64::from(b - b'0');
+            self.any_digit = true;
+            if self.significant < MAX_SIG_DIGITS {
+                if self.mantissa != 0 || d != 0 {
+                    self.mantissa = self.mantissa * 10 + d;
+                    self.significant += 1;
+                }
+                if fraction {
+                    self.exp10 -= 1;
+                }
+            } else {
+                if !fraction {
+                    self.exp10 += 1;
+                }
+                self.truncated |= d != 0;
+            }
+            i += 1;
+        }
+        i
+    }
+}
+
 /// [`parse_f64`] that tells why a token was rejected: [`NumberError::NonFinite`] for `nan`,
 /// `inf`, `infinity` (any case, with or without a sign) and for overflow, [`NumberError::Syntax`]
 /// for everything else.
@@ -86,51 +129,12 @@ pub fn parse_f64_checked(token: &[u8]) -> Result<f64, NumberError> {
     };
     let mut i = sign_len;
 
-    let mut mantissa: u64 = 0;
-    let mut significant: u32 = 0;
-    // A non-zero digit was dropped because the mantissa was full.
-    let mut truncated = false;
-    // Decimal exponent of the mantissa's last digit (before the explicit exponent).
-    let mut exp10: i64 = 0;
-    let mut any_digit = false;
-
-    while let Some(&b) = token.get(i) {
-        if !b.is_ascii_digit() {
-            break;
-        }
-        let d = u64::from(b - b'0');
-        any_digit = true;
-        if significant < MAX_SIG_DIGITS {
-            if mantissa != 0 || d != 0 {
-                mantissa = mantissa * 10 + d;
-                significant += 1;
-            }
-        } else {
-            exp10 += 1;
-            truncated |= d != 0;
-        }
-        i += 1;
-    }
+    let mut digits = Digits::default();
+    i = digits.read(token, i, false);
     if token.get(i) == Some(&b'.') {
-        i += 1;
-        while let Some(&b) = token.get(i) {
-            if !b.is_ascii_digit() {
-                break;
-            }
-            let d = u64::from(b - b'0');
-            any_digit = true;
-            if significant < MAX_SIG_DIGITS {
-                if mantissa != 0 || d != 0 {
-                    mantissa = mantissa * 10 + d;
-                    significant += 1;
-                }
-                exp10 -= 1;
-            } else {
-                truncated |= d != 0;
-            }
-            i += 1;
-        }
+        i = digits.read(token, i + 1, true);
     }
+    let Digits { mantissa, truncated, mut exp10, any_digit, .. } = digits;
     if !any_digit {
         let rest = &token[sign_len..];
         let word = rest.eq_ignore_ascii_case(b"nan")

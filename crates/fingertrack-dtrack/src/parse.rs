@@ -235,16 +235,7 @@ impl ParseReport {
 /// assert_eq!(report.first_error.unwrap().to_string(), "line 2 (3d): wrong count");
 /// ```
 pub fn parse_datagram(bytes: &[u8], frame: &mut Frame) -> Result<ParseReport, DatagramError> {
-    frame.clear();
-    let result = drive(
-        bytes,
-        |t| !matches!(t, LineType::Gl | LineType::GlCal),
-        |t, cur| parse_frame_line(t, cur, frame),
-    );
-    if result.is_err() {
-        frame.clear();
-    }
-    result
+    drive(bytes, frame, Frame::clear, |t| !matches!(t, LineType::Gl | LineType::GlCal), parse_frame_line)
 }
 
 fn parse_frame_line(t: LineType, cur: &mut Cursor<'_>, frame: &mut Frame) -> Result<(), Problem> {
@@ -292,49 +283,62 @@ pub(crate) fn replace_items<T>(
     }
 }
 
-fn read_bodies(cur: &mut Cursor<'_>, out: &mut Vec<Body>) -> Result<(), Problem> {
+/// The items of a `6d`, `3d` or `gl` line: the count, then each item, which opens with its
+/// `[id quality …` block (`item` gets the id and quality and reads on), then the end of the line.
+pub(crate) fn read_items<T>(
+    cur: &mut Cursor<'_>,
+    out: &mut Vec<T>,
+    mut item: impl FnMut(&mut Cursor<'_>, u32, f64) -> Result<T, Problem>,
+) -> Result<(), Problem> {
     let n = cur.plain_u64()?;
     let mut i = 0u64;
     while i < n {
         cur.open_block(Problem::WrongCount)?;
         let id = cur.field_u32()?;
         let quality = cur.field_f64()?;
-        cur.close_block()?;
-        let position = cur.block_f64::<3>(Problem::MissingBlock)?;
-        let rotation = cur.block_f64::<9>(Problem::MissingBlock)?;
-        out.push(Body {
-            id,
-            quality,
-            position,
-            rotation,
-        });
+        out.push(item(cur, id, quality)?);
         i += 1;
     }
     cur.after_items()
 }
 
-fn read_markers(cur: &mut Cursor<'_>, out: &mut Vec<Marker>) -> Result<(), Problem> {
-    let n = cur.plain_u64()?;
-    let mut i = 0u64;
-    while i < n {
-        cur.open_block(Problem::WrongCount)?;
-        let id = cur.field_u32()?;
-        let quality = cur.field_f64()?;
+fn read_bodies(cur: &mut Cursor<'_>, out: &mut Vec<Body>) -> Result<(), Problem> {
+    read_items(cur, out, |cur, id, quality| {
         cur.close_block()?;
         let position = cur.block_f64::<3>(Problem::MissingBlock)?;
-        out.push(Marker {
-            id,
-            quality,
-            position,
-        });
-        i += 1;
+        let rotation = cur.block_f64::<9>(Problem::MissingBlock)?;
+        Ok(Body { id, quality, position, rotation })
+    })
+}
+
+fn read_markers(cur: &mut Cursor<'_>, out: &mut Vec<Marker>) -> Result<(), Problem> {
+    read_items(cur, out, |cur, id, quality| {
+        cur.close_block()?;
+        let position = cur.block_f64::<3>(Problem::MissingBlock)?;
+        Ok(Marker { id, quality, position })
+    })
+}
+
+/// Read a datagram into `out`: cleared first, its lines walked ([`walk_lines`]) and handed to
+/// `handle`, and cleared again when the datagram as a whole is refused.
+pub(crate) fn drive<T>(
+    bytes: &[u8],
+    out: &mut T,
+    clear: fn(&mut T),
+    wanted: impl Fn(LineType) -> bool,
+    mut handle: impl FnMut(LineType, &mut Cursor<'_>, &mut T) -> Result<(), Problem>,
+) -> Result<ParseReport, DatagramError> {
+    clear(out);
+    let result = walk_lines(bytes, wanted, |t, cur| handle(t, cur, out));
+    if result.is_err() {
+        clear(out);
     }
-    cur.after_items()
+    result
 }
 
 /// Walk the lines of a datagram: enforce the `fr`-first rule, check length and ASCII of every
 /// known line, hand the wanted known lines to `handle`, and count everything else.
-pub(crate) fn drive(
+fn walk_lines(
     bytes: &[u8],
     wanted: impl Fn(LineType) -> bool,
     mut handle: impl FnMut(LineType, &mut Cursor<'_>) -> Result<(), Problem>,
