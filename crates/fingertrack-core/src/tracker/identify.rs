@@ -201,7 +201,34 @@ impl TrackerState {
         self.take_in_wide_gate(model, first_row);
         self.take_by_common_shift(model, first_row);
         self.take_in_reach(model, first_row);
+        self.take_in_order(model, first_row);
         self.check_group(model, first_row);
+        self.mark_missed_near(model, first_row);
+    }
+
+    /// Tracked markers of the group that are lit and took no point while a point no marker took
+    /// lies inside their physiological gate and reach: their predictions have likely lost them
+    /// ([`super::model::MarkerMemory::missed_near`], which lowers their fingers' confidence).
+    fn mark_missed_near(&mut self, model: &TrackerModel, first_row: usize) {
+        let gp = self.group_points.len();
+        let slack = model.settings.reach_slack_mm;
+        for r in first_row..self.rows.len() {
+            let row = self.rows[r];
+            let Some((pred, _)) = row.prediction else { continue };
+            if self.group_points.iter().any(|&pi| self.taken_by[pi] == Some(r)) {
+                continue;
+            }
+            let near = (0..gp).any(|lc| {
+                let p = self.group_points_hand[row.local_hand * gp + lc];
+                self.taken_by[self.group_points[lc]].is_none()
+                    && p.is_finite()
+                    && (p - pred).length_squared() <= row.reach_mm * row.reach_mm
+                    && prior_cost(&model.hands[row.hand], row.marker, p, slack).is_some()
+            });
+            if near {
+                self.hands[row.hand].markers[row.marker.index()].missed_near = true;
+            }
+        }
     }
 
     /// A tracked long-finger marker that took no point may take one beyond its own gate but within
@@ -396,6 +423,163 @@ impl TrackerState {
             let (r, lc) = self.reach_pairs[k];
             let row = self.rows[r];
             self.taken_by[self.group_points[lc]] = Some(r);
+            self.hands[row.hand].markers[row.marker.index()].reach_gated = true;
+            self.stats.physiological_gate += 1;
+        }
+    }
+
+    /// What the clear contests of [`TrackerState::take_in_reach`] left: open markers of one hand
+    /// contesting as many open points, each point inside the physiological gate and reach of at
+    /// least one of them and of no marker outside the set (a connected contest). The points go
+    /// to the markers by the least total squared distance to their predictions, which does not
+    /// depend on a displacement the markers share (a hand turning against its target, fingers
+    /// moving together), so their layout decides, when every pair lies inside its marker's gate
+    /// and reach. The tracks restart there, as in the physiological gate. A contest with more
+    /// points than markers (a ghost among them), fewer, or markers of two hands is left alone.
+    fn take_in_order(&mut self, model: &TrackerModel, first_row: usize) {
+        let gp = self.group_points.len();
+        let slack = model.settings.reach_slack_mm;
+        self.find_open(model, first_row);
+        let (nr, nc) = (self.open_rows.len(), self.open_points.len());
+        if nr < 2 || nc < 2 || nr > 16 || nc > 32 {
+            return;
+        }
+        let (rows, open_rows, open_points, points_hand) = (&self.rows, &self.open_rows, &self.open_points, &self.group_points_hand);
+        let point = |r: usize, c: usize| points_hand[rows[open_rows[r]].local_hand * gp + open_points[c]];
+        let reaches = |r: usize, c: usize| {
+            let row = rows[open_rows[r]];
+            let p = point(r, c);
+            row.prediction.is_some_and(|(pred, _)| (p - pred).length_squared() <= row.reach_mm * row.reach_mm)
+                && p.is_finite()
+                && prior_cost(&model.hands[row.hand], row.marker, p, slack).is_some()
+        };
+        // Connected contests: rows and points labelled by component (flood fill over the gates).
+        let (mut row_comp, mut col_comp) = ([usize::MAX; 16], [usize::MAX; 32]);
+        let mut ncomp = 0;
+        for start in 0..nr {
+            if row_comp[start] != usize::MAX {
+                continue;
+            }
+            row_comp[start] = ncomp;
+            let mut changed = true;
+            while changed {
+                changed = false;
+                for r in 0..nr {
+                    for c in 0..nc {
+                        if (row_comp[r] == ncomp) == (col_comp[c] == ncomp) || !reaches(r, c) {
+                            continue;
+                        }
+                        row_comp[r] = ncomp;
+                        col_comp[c] = ncomp;
+                        changed = true;
+                    }
+                }
+            }
+            ncomp += 1;
+        }
+        // The contests that qualify: one hand, at least two markers, as many points.
+        let mut qualifies = [false; 16];
+        for (comp, q) in qualifies.iter_mut().enumerate().take(ncomp) {
+            let n = (0..nr).filter(|&r| row_comp[r] == comp).count();
+            let m = (0..nc).filter(|&c| col_comp[c] == comp).count();
+            let hand = (0..nr).find(|&r| row_comp[r] == comp).map(|r| rows[open_rows[r]].hand);
+            let one_hand = (0..nr).filter(|&r| row_comp[r] == comp).all(|r| Some(rows[open_rows[r]].hand) == hand);
+            *q = n >= 2 && n == m && one_hand;
+        }
+        if !qualifies.iter().any(|&q| q) {
+            return;
+        }
+        // Every qualifying contest at once: pairs only within a contest, leaving a marker open
+        // dearer than any pair, so that each contest is matched completely when it can be.
+        let cost = |r: usize, c: usize| {
+            let comp = row_comp[r];
+            let (pred, _) = rows[open_rows[r]].prediction?;
+            (qualifies[comp] && col_comp[c] == comp && reaches(r, c)).then(|| (point(r, c) - pred).length_squared())
+        };
+        let largest = (0..nr).map(|r| rows[open_rows[r]].reach_mm).fold(0.0, f64::max);
+        let gate = 4.0 * largest * largest * nr as f64 + 1.0;
+        let mut picks = [None; 16];
+        picks[..nr].copy_from_slice(self.shift_assigner.solve(nr, nc, gate, cost));
+        let mut complete = qualifies;
+        for r in 0..nr {
+            if picks[r].is_none() {
+                complete[row_comp[r]] = false;
+            }
+        }
+        // The markers of a contest moved together: each one's displacement within
+        // [`ORDER_SHIFT_TOLERANCE_MM`] of the contest's mean displacement.
+        let mut mean_shift = [(DVec3::ZERO, 0.0f64); 16];
+        for r in 0..nr {
+            if let (Some(c), Some((pred, _))) = (picks[r], self.rows[self.open_rows[r]].prediction) {
+                let row = self.rows[self.open_rows[r]];
+                let d = self.group_points_hand[row.local_hand * gp + self.open_points[c]] - pred;
+                mean_shift[row_comp[r]].0 += d;
+                mean_shift[row_comp[r]].1 += 1.0;
+            }
+        }
+        for r in 0..nr {
+            if let (Some(c), Some((pred, _))) = (picks[r], self.rows[self.open_rows[r]].prediction) {
+                let row = self.rows[self.open_rows[r]];
+                let d = self.group_points_hand[row.local_hand * gp + self.open_points[c]] - pred;
+                let (sum, n) = mean_shift[row_comp[r]];
+                if (d - sum / n.max(1.0)).length() > ORDER_SHIFT_TOLERANCE_MM {
+                    complete[row_comp[r]] = false;
+                }
+            }
+        }
+        // The matching must also be anatomical: long fingers' points in the fingers' order
+        // across the hand, and a thumb marker at its separation from its partner's point.
+        for a in 0..nr {
+            let Some(ca) = picks[a] else { continue };
+            if !complete[row_comp[a]] {
+                continue;
+            }
+            let ra = self.rows[self.open_rows[a]];
+            let hm = &model.hands[ra.hand];
+            let pa = self.group_points_hand[ra.local_hand * gp + self.open_points[ca]];
+            let ok = match ra.marker.finger().long_index() {
+                Some(la) => (0..nr).all(|b| {
+                    let rb = self.rows[self.open_rows[b]];
+                    let (Some(cb), Some(lb)) = (picks[b], rb.marker.finger().long_index()) else { return true };
+                    if row_comp[b] != row_comp[a] || lb <= la {
+                        return true;
+                    }
+                    let (Some(ka), Some(kb)) = (hm.long_index[la], hm.long_index[lb]) else { return true };
+                    let side = (hm.profile.long_fingers[ka].geometry.thumbward + hm.profile.long_fingers[kb].geometry.thumbward).normalize_or_zero();
+                    let pb = self.group_points_hand[rb.local_hand * gp + self.open_points[cb]];
+                    // Finger a is nearer the thumb: its point must not lie clearly beyond b's.
+                    pa.dot(side) >= pb.dot(side) - ORDER_MARGIN_MM
+                }),
+                None => {
+                    let partner = if ra.marker == MarkerSite::ThumbTip { MarkerSite::ThumbNail } else { MarkerSite::ThumbTip };
+                    let partner_row = (first_row..self.rows.len()).find(|&r| self.rows[r].hand == ra.hand && self.rows[r].marker == partner);
+                    let open_partner = (0..nr).find(|&b| Some(self.open_rows[b]) == partner_row);
+                    let partner_point = match open_partner {
+                        Some(b) if complete[row_comp[b]] => picks[b].map(|cb| self.open_points[cb]),
+                        Some(_) => None,
+                        None => partner_row.and_then(|pr| (0..gp).find(|&lc| self.taken_by[self.group_points[lc]] == Some(pr))),
+                    };
+                    match (partner_point, &hm.profile.thumb) {
+                        (Some(lc), Some(t)) => {
+                            let q = self.group_points_hand[ra.local_hand * gp + lc];
+                            ((pa - q).length() - t.geometry.marker_separation()).abs() <= THUMB_PAIR_TOLERANCE_MM
+                        }
+                        _ => false,
+                    }
+                }
+            };
+            if !ok {
+                complete[row_comp[a]] = false;
+            }
+        }
+        for r in 0..nr {
+            let Some(c) = picks[r] else { continue };
+            if !complete[row_comp[r]] {
+                continue;
+            }
+            let (ri, lc) = (self.open_rows[r], self.open_points[c]);
+            let row = self.rows[ri];
+            self.taken_by[self.group_points[lc]] = Some(ri);
             self.hands[row.hand].markers[row.marker.index()].reach_gated = true;
             self.stats.physiological_gate += 1;
         }
@@ -651,9 +835,23 @@ impl TrackerState {
                 score_predictors(hm, h, row.marker, p, now, settings);
             }
             let pivot = thumb_pivot(hm, row.marker);
+            if !relabelled && h.markers[row.marker.index()].track.active {
+                // How far the prediction the finger was solved with missed this point.
+                let track = &h.markers[row.marker.index()].track;
+                let age = now - track.time;
+                let mut predicted = predict_marker(track, now, &settings.motion, pivot).0;
+                if let Some(li) = row.marker.finger().long_index()
+                    && !settings.hold_last
+                    && let Some((blend, _)) = synergy_blend(hm, h, li, predicted, now)
+                {
+                    predicted = blend;
+                }
+                h.surprise.observe(row.marker, (p - predicted).length(), age, now);
+            }
             let mem = &mut h.markers[row.marker.index()];
             mem.seen = Some(p);
             mem.last_seen = p;
+            mem.missed_near = false;
             if jumped {
                 // Taken in the physiological gate: the track restarts there as a new one (its
                 // finger is reported again from the next measurement: a single far point, a

@@ -38,7 +38,11 @@
 //!    can have moved since the marker was last measured at the largest real tip speed
 //!    ([`TrackerSettings::finger_speed_mm_s`]), inside the finger's reach — when it wins that
 //!    contest clearly against the other open markers and points; its track restarts there (the
-//!    finger is reported again from the next measurement). Points no marker takes are ghosts,
+//!    finger is reported again from the next measurement). Open markers of one hand contesting
+//!    as many open points are then matched by the least total squared distance to their
+//!    predictions (blind to a displacement they share) when the match is anatomical: the fingers'
+//!    order across the hand, the thumb pair's separation, displacements within 30 mm of their
+//!    mean. Points no marker takes are ghosts,
 //!    counted and dropped. Two thumb markers whose distance differs from their fixed
 //!    separation by more than 10 mm cannot both be right: the less likely one is dropped.
 //! 5. **Ambiguity.** When swapping the points of two assigned markers would cost almost the same
@@ -65,10 +69,15 @@
 //! [`TrackStats::phase_relocks`]). [`TrackerSettings::strict_phase`] turns this off.
 //!
 //! ## Confidence
-//! Per finger in [0, 1]: 1 measured (all its markers in this frame), 0.8 when one of the thumb's
-//! two markers is measured, 0.8 → 0 over the prediction horizon while predicted, 0 lost; halved
-//! when the assignment was ambiguous and when the solution met a model limit (beyond the fold,
-//! farther than the straight finger).
+//! Per finger in [0, 1], an estimate of the probability that its tip is within 10 mm: 1 measured
+//! (all its markers in this frame); while predicted, 0.8 × the probability that a Gaussian error
+//! of the prediction's expected size lies within 10 mm, the size growing with the marker's age at
+//! the hand's *unexplained speed* (how far its markers' recent measurements fell from their
+//! predictions, per second predicted; `solve::Surprise`); at most 0.1 for a marker that was lit,
+//! found no point and had an unclaimed point inside its physiological gate; a thumb with one of
+//! its two markers measured 0.9 × that probability at half the error; 0 lost. Halved when the
+//! assignment was ambiguous and when the solution met a model limit (beyond the fold, farther
+//! than the straight finger).
 
 mod explain;
 mod grouping;

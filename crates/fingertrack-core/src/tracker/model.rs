@@ -126,6 +126,9 @@ pub(super) struct MarkerMemory {
     pub(super) wide_gated: bool,
     /// This frame's point was taken within the physiological gate only.
     pub(super) reach_gated: bool,
+    /// Since its last measurement the marker was lit, found no point, and a point no marker took
+    /// lay inside its physiological gate and reach: its prediction has likely lost it.
+    pub(super) missed_near: bool,
     pub(super) smoother: OneEuro,
 }
 
@@ -154,6 +157,9 @@ pub(super) struct HandState {
     /// Per pair of long fingers (index into [`super::identify::LONG_PAIRS`]): running evidence
     /// that their two tracks carry each other's markers, and how many frames it holds.
     pub(super) swap_evidence: [(f64, u32); 6],
+    /// How fast (mm/s) the hand's markers recently moved in ways their predictions did not
+    /// foresee ([`super::solve::Surprise`]): the evidence a prediction's confidence rests on.
+    pub(super) surprise: super::solve::Surprise,
 }
 
 impl HandState {
@@ -169,6 +175,7 @@ impl HandState {
             swap_evidence: [(0.0, 0); 6],
             angle_history: [AngleHistory::default(); 4],
             prediction_mse: PREDICTION_MSE_PRIOR,
+            surprise: super::solve::Surprise::default(),
             target_pose: None,
             hand_pose: RigidTransform::IDENTITY,
             phase: PhaseLock::new(&model.device),

@@ -103,6 +103,15 @@ pub(super) const REACH_CONTEST_MARGIN: f64 = 4.0;
 /// Why 10: fingers moving together differ by a few mm in a frame; 10 mm is half a finger's width.
 pub(super) const SHIFT_TOLERANCE_MM: f64 = 10.0;
 
+/// Largest distance (mm) between a marker's displacement from its prediction and the mean
+/// displacement of the markers it contested with, for a contest to be matched by its layout
+/// ([`super::TrackerState::take_in_order`]).
+/// Why 30: on the recorded takes the markers of a contest differ from their mean displacement
+/// by up to 30 mm (one at 43) while moving 20–100 mm; the simulator's adverse faults (passive,
+/// realistic hand, seed 4) gave one contest of two wrong points at 33 mm, which the faults test
+/// forbids (docs/method.md).
+pub(super) const ORDER_SHIFT_TOLERANCE_MM: f64 = 30.0;
+
 // Tuned constants. Each says in one line why it has its value.
 
 /// Extra normalised cost of identifying a marker from the reach geometry rather than its track.
@@ -191,6 +200,28 @@ pub(super) const PREDICTION_MSE_PRIOR: [f64; 2] = [25.0, 12.5];
 /// The weight of a new score in the predictors' running mean squared errors.
 /// Why 0.05: a memory of about 20 reappearances, steady against single outliers.
 pub(super) const PREDICTION_MSE_RATE: f64 = 0.05;
+
+/// Confidence is the probability that the finger's tip lies within this distance (mm) of the truth.
+/// Why 10: the distance the reliability table of docs/accuracy.md counts within.
+pub(super) const CONFIDENCE_RADIUS_MM: f64 = 10.0;
+/// Confidence of a prediction whose expected error is nil: what a measurement has and a
+/// prediction, which can always have missed a sudden turn, has not.
+/// Why 0.8: the share within 10 mm of the best-predicted reports on the recorded takes (docs/accuracy.md).
+pub(super) const PREDICTED_CONFIDENCE: f64 = 0.8;
+/// Confidence of a thumb with one of its two markers measured and the other predicted perfectly.
+/// Why 0.9: the measured marker pins the outer phalanx; only its turn about that marker is predicted.
+pub(super) const ONE_THUMB_MARKER_CONFIDENCE: f64 = 0.9;
+/// Largest confidence of a prediction whose marker was lit and found no point while an
+/// unclaimed point lay in its physiological gate: the evidence says the prediction lost it.
+/// Why 0.1: such a prediction was more than its gate (≥ 18 mm) off on every recorded take.
+pub(super) const MISSED_NEAR_CONFIDENCE: f64 = 0.1;
+/// Innovation (mm) a measurement may have from marker noise and the floor alone, not counted as
+/// unexplained motion ([`super::solve::Surprise`]).
+/// Why 1: a few times the ~0.3 mm per-axis noise of a real tracker's markers.
+pub(super) const SURPRISE_NOISE_MM: f64 = 1.0;
+/// Time (s) over which a hand's unexplained speed fades ([`super::solve::Surprise`]).
+/// Why 0.25: a fast gesture (a flick, a clap) lasts a few hundred ms; the evidence outlives it a little.
+pub(super) const SURPRISE_MEMORY_S: f64 = 0.25;
 
 /// Counters of a tracking run, for the end summary.
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -2,7 +2,7 @@
 
 use super::model::{HandModel, HandState};
 use super::predict::{marker_estimate, marker_estimate_by, synergy_blend, thumb_pivot, thumb_swing};
-use super::settings::{TrackStats, TrackerSettings};
+use super::settings::{CONFIDENCE_RADIUS_MM, MISSED_NEAR_CONFIDENCE, ONE_THUMB_MARKER_CONFIDENCE, PREDICTED_CONFIDENCE, SURPRISE_MEMORY_S, SURPRISE_NOISE_MM, TrackStats, TrackerSettings};
 use crate::anatomy::{Finger, MarkerSite};
 use crate::angles;
 use crate::coupling::Coupling;
@@ -12,19 +12,72 @@ use crate::rigid::RigidTransform;
 use crate::thumb;
 use glam::{DMat3, DVec3};
 
-/// Confidence of a finger from the age of its markers (s) and the prediction horizon.
-fn age_confidence(ages: &[f64], horizon: f64) -> f64 {
-    let oldest = ages.iter().copied().fold(0.0, f64::max);
-    let newest = ages.iter().copied().fold(f64::INFINITY, f64::min);
-    if oldest == 0.0 {
-        1.0
-    } else if newest == 0.0 {
-        0.8
-    } else if horizon > 0.0 {
-        (0.8 * (1.0 - oldest / horizon)).clamp(0.05, 0.8)
-    } else {
-        0.05
+/// How fast (mm/s) a hand's markers moved in ways their predictions did not foresee: each
+/// measurement of a tracked marker gives its innovation (the distance from the prediction it was
+/// gated and solved with, less [`SURPRISE_NOISE_MM`]) divided by the time it was predicted over.
+/// Per marker the last such speed is kept; for the hand the largest, fading with
+/// [`SURPRISE_MEMORY_S`]. A prediction's expected error is that speed times its age.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Surprise {
+    marker: [f64; 6],
+    hand: f64,
+    time: f64,
+}
+
+impl Surprise {
+    /// A tracked marker measured `innovation_mm` from its prediction over `age_s`.
+    pub(super) fn observe(&mut self, marker: MarkerSite, innovation_mm: f64, age_s: f64, now: f64) {
+        if !(age_s > 0.0 && innovation_mm.is_finite()) {
+            return;
+        }
+        let u = (innovation_mm - SURPRISE_NOISE_MM).max(0.0) / age_s;
+        self.marker[marker.index()] = u;
+        self.hand = self.hand_at(now).max(u);
+        self.time = now;
     }
+
+    fn hand_at(&self, now: f64) -> f64 {
+        self.hand * (-(now - self.time).max(0.0) / SURPRISE_MEMORY_S).exp()
+    }
+
+    /// The unexplained speed (mm/s) a prediction of `marker` at `now` is judged by.
+    pub(super) fn speed(&self, marker: MarkerSite, now: f64) -> f64 {
+        self.marker[marker.index()].max(self.hand_at(now))
+    }
+}
+
+/// The error function (Abramowitz & Stegun 7.1.26, |error| < 1.5·10⁻⁷).
+fn erf(x: f64) -> f64 {
+    let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
+    let y = 1.0 - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736) * t + 0.254_829_592) * t * (-x * x).exp();
+    if x >= 0.0 { y } else { -y }
+}
+
+/// Probability that a 3-D isotropic Gaussian error of RMS radius `rms_mm` lies within
+/// [`super::settings::CONFIDENCE_RADIUS_MM`] (the Maxwell distribution's CDF).
+pub(super) fn within_radius(rms_mm: f64) -> f64 {
+    if !(rms_mm > 0.0) {
+        return 1.0;
+    }
+    let x = CONFIDENCE_RADIUS_MM / (rms_mm / 3f64.sqrt());
+    (erf(x / std::f64::consts::SQRT_2) - (2.0 / std::f64::consts::PI).sqrt() * x * (-0.5 * x * x).exp()).clamp(0.0, 1.0)
+}
+
+/// Expected RMS error (mm) of a marker predicted over `age` s: the floor, the hand's unexplained
+/// speed times the age, and `spread_mm` (how far the predictions it was blended from disagree).
+fn prediction_rms_mm(h: &HandState, marker: MarkerSite, age: f64, now: f64, spread_mm: f64, settings: &TrackerSettings) -> f64 {
+    let floor = settings.prediction_floor_mm * 3f64.sqrt();
+    let drift = h.surprise.speed(marker, now) * age;
+    (floor * floor + drift * drift + spread_mm * spread_mm).sqrt()
+}
+
+/// Confidence of a finger from its markers: 1 when all are measured; a prediction's is
+/// [`PREDICTED_CONFIDENCE`] times the probability that it lies within
+/// [`CONFIDENCE_RADIUS_MM`] by its expected error ([`prediction_rms_mm`]); a marker whose
+/// prediction likely lost it (`missed_near`) at most [`MISSED_NEAR_CONFIDENCE`].
+fn evidence_confidence(rms_mm: f64, missed_near: bool) -> f64 {
+    let c = PREDICTED_CONFIDENCE * within_radius(rms_mm);
+    if missed_near { c.min(MISSED_NEAR_CONFIDENCE) } else { c }
 }
 
 /// Solves one finger from its current or predicted markers, in hand coordinates.
@@ -47,11 +100,13 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
             let lf = model.profile.long_fingers[model.long_index[li]?];
             let coupling = lf.coupling_or(hand_coupling);
             let Some((mut marker, age)) = marker_estimate(&mut h.markers[m], now, settings) else { return lost(h) };
+            let mut spread_mm = 0.0;
             if age > 0.0
                 && !settings.hold_last
-                && let Some((blend, _)) = synergy_blend(model, h, li, marker, now)
+                && let Some((blend, d2)) = synergy_blend(model, h, li, marker, now)
             {
                 marker = blend;
+                spread_mm = 0.5 * d2.sqrt();
             }
             let ambiguous = h.markers[m].ambiguous;
             match long_finger::inverse(&lf.geometry, &coupling, marker, &mut h.long_ik_seeds[li]) {
@@ -61,7 +116,11 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
                         let a = p.angles;
                         h.angle_history[li].push(now, [a.mcp_flexion, a.mcp_abduction, a.pip, a.dip]);
                     }
-                    let mut confidence = age_confidence(&[age], settings.lost_after_s);
+                    let mut confidence = if age == 0.0 {
+                        1.0
+                    } else {
+                        evidence_confidence(prediction_rms_mm(h, finger.tip_marker(), age, now, spread_mm, settings), h.markers[m].missed_near)
+                    };
                     if ambiguous {
                         confidence *= 0.5;
                     }
@@ -130,7 +189,16 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
             match thumb::inverse(&t.geometry, tip, nail, &mut h.thumb_ik_seed) {
                 Ok(s) => {
                     let p = s.pose;
-                    let mut confidence = age_confidence(&[tip_age, nail_age], settings.lost_after_s);
+                    // One marker measured: it pins the outer phalanx, the other only turns it.
+                    let fresh_factor = if tip_age == 0.0 || nail_age == 0.0 { 0.5 } else { 1.0 };
+                    let rms = |site: MarkerSite, age: f64| if age == 0.0 { 0.0 } else { fresh_factor * prediction_rms_mm(h, site, age, now, 0.0, settings) };
+                    let rms_mm = rms(MarkerSite::ThumbTip, tip_age).max(rms(MarkerSite::ThumbNail, nail_age));
+                    let missed = h.markers[ti].missed_near && tip_age > 0.0 || h.markers[ni].missed_near && nail_age > 0.0;
+                    let mut confidence = match (tip_age == 0.0, nail_age == 0.0) {
+                        (true, true) => 1.0,
+                        (true, false) | (false, true) => ONE_THUMB_MARKER_CONFIDENCE * evidence_confidence(rms_mm, missed) / PREDICTED_CONFIDENCE,
+                        (false, false) => evidence_confidence(rms_mm, missed),
+                    };
                     if ambiguous {
                         confidence *= 0.5;
                     }
