@@ -2,7 +2,7 @@
 
 use super::TrackerState;
 use super::model::{HandModel, TrackerModel};
-use super::predict::{predict_marker, score_predictors, synergy_blend, thumb_pivot};
+use super::predict::{marker_pivot, predict_marker, score_predictors, synergy_blend, thumb_pivot};
 use super::settings::*;
 use super::PointAssignment;
 use crate::anatomy::{Finger, MarkerSite};
@@ -134,7 +134,7 @@ impl TrackerState {
                 // three slots and faults took each other's points.)
                 let synergy = match m.finger().long_index() {
                     Some(li) if h.markers[mi].track.active && !settings.hold_last => {
-                        let motion = h.markers[mi].track.predict(now, &settings.motion).0;
+                        let motion = predict_marker(&h.markers[mi].track, now, &settings.motion, marker_pivot(hm, m)).0;
                         synergy_blend(hm, h, li, motion, now).map(|(p, d2)| (p, d2 * GATE_DISAGREEMENT_WEIGHT))
                     }
                     _ => None,
@@ -149,7 +149,7 @@ impl TrackerState {
                     }
                 });
                 let prediction = mem.track.active.then(|| {
-                    let (p, mut var) = predict_marker(&mem.track, now, &settings.motion, pivot);
+                    let (p, mut var) = predict_marker(&mem.track, now, &settings.motion, marker_pivot(hm, m));
                     if pivot.is_some() {
                         // A thumb marker: its gate grows faster than the motion model assumes.
                         let gate_motion = MotionSettings { acceleration_density: settings.thumb_gate_acceleration_density, ..settings.motion };
@@ -839,7 +839,7 @@ impl TrackerState {
                 // How far the prediction the finger was solved with missed this point.
                 let track = &h.markers[row.marker.index()].track;
                 let age = now - track.time;
-                let mut predicted = predict_marker(track, now, &settings.motion, pivot).0;
+                let mut predicted = predict_marker(track, now, &settings.motion, marker_pivot(hm, row.marker)).0;
                 if let Some(li) = row.marker.finger().long_index()
                     && !settings.hold_last
                     && let Some((blend, _)) = synergy_blend(hm, h, li, predicted, now)

@@ -74,15 +74,15 @@ pub(super) fn score_predictors(m: &HandModel, h: &mut HandState, marker: MarkerS
     let Some(k) = m.long_index[li] else { return };
     let geom = m.profile.long_fingers[k].geometry;
     let Some(synergy) = synergy_marker(h, li, &geom, mem.track.time) else { return };
-    let motion = mem.track.predict(now, &settings.motion).0;
+    let motion = predict_marker(&mem.track, now, &settings.motion, marker_pivot(m, marker)).0;
     for (mse, e) in h.prediction_mse.iter_mut().zip([(motion - z).length_squared(), (synergy - z).length_squared()]) {
         *mse += PREDICTION_MSE_RATE * (e - *mse);
     }
 }
 
 /// Where a long finger's marker stands this frame ([`marker_estimate_by`], predicted straight).
-pub(super) fn marker_estimate(mem: &mut MarkerMemory, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
-    marker_estimate_by(mem, None, now, settings)
+pub(super) fn marker_estimate(mem: &mut MarkerMemory, pivot: Option<(DVec3, f64)>, now: f64, settings: &TrackerSettings) -> Option<(DVec3, f64)> {
+    marker_estimate_by(mem, pivot, now, settings)
 }
 
 /// The thumb's base (hand coordinates) for a thumb marker, about which its prediction swings.
@@ -94,6 +94,20 @@ pub(super) fn thumb_pivot(model: &HandModel, m: MarkerSite) -> Option<(DVec3, f6
         _ => return None,
     };
     Some((g.cmc, reach))
+}
+
+/// The pivot a marker's prediction swings about and its reach: the thumb's markers about the
+/// CMC ([`thumb_pivot`]), a long finger's about its MCP with the straight finger's marker
+/// distance (a flexing finger's tip moves on a curve about the MCP; a straight extrapolation runs
+/// off it along the tangent).
+pub(super) fn marker_pivot(model: &HandModel, m: MarkerSite) -> Option<(DVec3, f64)> {
+    match m.finger().long_index() {
+        Some(li) => {
+            let g = &model.profile.long_fingers[model.long_index[li]?].geometry;
+            Some((g.mcp, g.straight_distance()))
+        }
+        None => thumb_pivot(model, m),
+    }
 }
 
 /// A marker track's prediction at `now` and its variance: on its arc about `pivot` when given

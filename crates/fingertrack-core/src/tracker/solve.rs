@@ -1,7 +1,7 @@
 //! Solving a finger: inverse kinematics from its measured or predicted markers, and the confidence of the result.
 
 use super::model::{HandModel, HandState};
-use super::predict::{marker_estimate, marker_estimate_by, synergy_blend, thumb_pivot, thumb_swing};
+use super::predict::{marker_estimate, marker_estimate_by, marker_pivot, synergy_blend, thumb_pivot, thumb_swing};
 use super::settings::{CONFIDENCE_RADIUS_MM, MISSED_NEAR_CONFIDENCE, ONE_THUMB_MARKER_CONFIDENCE, PREDICTED_CONFIDENCE, SURPRISE_MEMORY_S, SURPRISE_NOISE_MM, TrackStats, TrackerSettings};
 use crate::anatomy::{Finger, MarkerSite};
 use crate::angles;
@@ -99,7 +99,7 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
             let m = finger.tip_marker().index();
             let lf = model.profile.long_fingers[model.long_index[li]?];
             let coupling = lf.coupling_or(hand_coupling);
-            let Some((mut marker, age)) = marker_estimate(&mut h.markers[m], now, settings) else { return lost(h) };
+            let Some((mut marker, age)) = marker_estimate(&mut h.markers[m], marker_pivot(model, finger.tip_marker()), now, settings) else { return lost(h) };
             let mut spread_mm = 0.0;
             if age > 0.0
                 && !settings.hold_last
