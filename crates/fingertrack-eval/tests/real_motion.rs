@@ -13,7 +13,7 @@ fn takes() -> PathBuf {
 /// the long-finger tip RMS within 1.5× of the same take resampled with no gaps. Not met by
 /// the tracker yet (docs/accuracy.md, "Real motion (Leap Motion takes)").
 #[test]
-#[ignore = "requirement not met: 14 of 30 rows fail (214 tips over 25 mm off, mostly predicted over the gaps of one marker per slot; 32 real points dropped; 2 cross-hand on three-claps); docs/accuracy.md"]
+#[ignore = "requirement not met: 14 of 30 rows fail (194 tips over 25 mm off, predicted over the gaps between slots on the fastest motions; 2 real points dropped; 2 cross-hand on three-claps); docs/accuracy.md"]
 fn real_motion_never_drops_a_point_nor_strays_requirement_not_met_yet() {
     let rows = run_all(&takes(), &mut |_| {}).unwrap();
     assert_eq!(rows.len(), 30, "ten takes × three schedules");

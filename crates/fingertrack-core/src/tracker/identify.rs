@@ -507,21 +507,23 @@ impl TrackerState {
             }
         }
         // The markers of a contest moved together: each one's displacement within
-        // [`ORDER_SHIFT_TOLERANCE_MM`] of the contest's mean displacement.
-        let mut mean_shift = [(DVec3::ZERO, 0.0f64); 16];
+        // [`ORDER_SHIFT_TOLERANCE_MM`] of the mean displacement of the contest's markers of its
+        // kind (the long fingers, the thumb: the thumb swings about its own base).
+        let kind = |r: usize| 2 * row_comp[r] + usize::from(self.rows[self.open_rows[r]].marker.finger() == Finger::Thumb);
+        let mut mean_shift = [(DVec3::ZERO, 0.0f64); 32];
         for r in 0..nr {
             if let (Some(c), Some((pred, _))) = (picks[r], self.rows[self.open_rows[r]].prediction) {
                 let row = self.rows[self.open_rows[r]];
                 let d = self.group_points_hand[row.local_hand * gp + self.open_points[c]] - pred;
-                mean_shift[row_comp[r]].0 += d;
-                mean_shift[row_comp[r]].1 += 1.0;
+                mean_shift[kind(r)].0 += d;
+                mean_shift[kind(r)].1 += 1.0;
             }
         }
         for r in 0..nr {
             if let (Some(c), Some((pred, _))) = (picks[r], self.rows[self.open_rows[r]].prediction) {
                 let row = self.rows[self.open_rows[r]];
                 let d = self.group_points_hand[row.local_hand * gp + self.open_points[c]] - pred;
-                let (sum, n) = mean_shift[row_comp[r]];
+                let (sum, n) = mean_shift[kind(r)];
                 if (d - sum / n.max(1.0)).length() > ORDER_SHIFT_TOLERANCE_MM {
                     complete[row_comp[r]] = false;
                 }

@@ -41,7 +41,7 @@
 //!    finger is reported again from the next measurement). Open markers of one hand contesting
 //!    as many open points are then matched by the least total squared distance to their
 //!    predictions (blind to a displacement they share) when the match is anatomical: the fingers'
-//!    order across the hand, the thumb pair's separation, displacements within 30 mm of their
+//!    order across the hand, the thumb pair's separation, displacements within 30 mm of their kind's
 //!    mean. Points no marker takes are ghosts,
 //!    counted and dropped. Two thumb markers whose distance differs from their fixed
 //!    separation by more than 10 mm cannot both be right: the less likely one is dropped.

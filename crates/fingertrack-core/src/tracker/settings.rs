@@ -104,7 +104,8 @@ pub(super) const REACH_CONTEST_MARGIN: f64 = 4.0;
 pub(super) const SHIFT_TOLERANCE_MM: f64 = 10.0;
 
 /// Largest distance (mm) between a marker's displacement from its prediction and the mean
-/// displacement of the markers it contested with, for a contest to be matched by its layout
+/// displacement of the markers of its kind (long fingers, thumb) it contested with, for a contest
+/// to be matched by its layout
 /// ([`super::TrackerState::take_in_order`]).
 /// Why 30: on the recorded takes the markers of a contest differ from their mean displacement
 /// by up to 30 mm (one at 43) while moving 20–100 mm; the simulator's adverse faults (passive,
