@@ -464,13 +464,13 @@ impl TrackerState {
             let mut changed = true;
             while changed {
                 changed = false;
-                for r in 0..nr {
-                    for c in 0..nc {
-                        if (row_comp[r] == ncomp) == (col_comp[c] == ncomp) || !reaches(r, c) {
+                for (r, rc) in row_comp.iter_mut().enumerate().take(nr) {
+                    for (c, cc) in col_comp.iter_mut().enumerate().take(nc) {
+                        if (*rc == ncomp) == (*cc == ncomp) || !reaches(r, c) {
                             continue;
                         }
-                        row_comp[r] = ncomp;
-                        col_comp[c] = ncomp;
+                        *rc = ncomp;
+                        *cc = ncomp;
                         changed = true;
                     }
                 }
