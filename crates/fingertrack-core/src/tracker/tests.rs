@@ -449,3 +449,54 @@ fn setup_errors_name_the_problem() {
     let e = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap_err();
     assert!(e.0.contains("no hand named"), "{e}");
 }
+
+/// A prediction's confidence is the probability that an isotropic 3-D Gaussian error of the given
+/// RMS radius lies within 10 mm: the chi distribution with three degrees of freedom, whose CDF at
+/// 1, 2 and 3 σ per axis is that of χ²(3) at 1, 4 and 9 (0.198748, 0.738536, 0.970709, the
+/// published table values).
+#[test]
+fn the_confidence_of_a_prediction_is_the_chi_distribution_with_three_degrees_of_freedom() {
+    let rms_for_sigma_per_axis = |k: f64| 10.0 / k * 3f64.sqrt();
+    for (k, p) in [(1.0, 0.198_748), (2.0, 0.738_536), (3.0, 0.970_709)] {
+        let got = super::solve::within_radius(rms_for_sigma_per_axis(k));
+        assert!((got - p).abs() < 1e-5, "{k} σ: {got} against {p}");
+    }
+    assert_eq!(super::solve::within_radius(0.0), 1.0);
+}
+
+/// Two tracked fingers lit together (passive markers) whose points both jump beyond their
+/// statistical gates by different amounts (25 and 40 mm, so that no common shift explains them),
+/// each point inside both fingers' physiological gates (no clear winner): the contest by layout
+/// gives each finger its own point (the one on its side of the hand), no point is dropped, and the
+/// fingers are measured again from the next frame.
+#[test]
+fn two_jumping_fingers_keep_their_own_points_by_their_layout() {
+    let (_, profile, hand_frame) = setup();
+    let device = DeviceConfig::from_toml_str(&DEVICE.replace(r#"slots = [["index"], ["middle"]]"#, r#"slots = [["index", "middle"]]"#)).unwrap();
+    let target = RigidTransform::new(DMat3::from_rotation_y(0.7), DVec3::new(100.0, 200.0, 1000.0));
+    let (gi, gm) = (profile.hands[0].long_fingers[0].geometry, profile.hands[0].long_fingers[1].geometry);
+    let (ri, rm) = (pose(&gi, 0.3, 0.3).marker, pose(&gm, 0.3, 0.3).marker);
+    // Back along the fingers, toward their MCPs, as a fast fist would bring them.
+    let (ji, jm) = (ri - DVec3::X * 25.0, rm - DVec3::X * 40.0);
+    for (g, p) in [(&gi, ji), (&gm, jm)] {
+        let d = (p - g.mcp).length();
+        let fold = crate::long_finger::fold_distance(g, &Coupling::Paper);
+        assert!(d < g.straight_distance() && d > fold, "the jumped point lies inside the finger's reach ({fold:.1} < {d:.1} mm)");
+    }
+    let mut t = Tracker::new(&device, &profile, TrackerSettings::default()).unwrap();
+    let mut out = t.new_result();
+    for n in 0..30 {
+        t.process(&frame(n, target, hand_frame, &[ri, rm]), &mut out);
+    }
+    assert_eq!(t.stats().ghosts, 0);
+    // The middle's point first, so that the order of the list tells nothing.
+    t.process(&frame(30, target, hand_frame, &[jm, ji]), &mut out);
+    let mut got: Vec<(usize, MarkerSite)> = t.assignments().iter().map(|a| (a.point, a.marker)).collect();
+    got.sort();
+    assert_eq!(got, vec![(0, MarkerSite::Middle), (1, MarkerSite::Index)]);
+    assert_eq!(t.stats().ghosts, 0);
+    assert_eq!(t.stats().common_shift, 0, "no common shift explains two displacements 15 mm apart");
+    assert_eq!(t.stats().physiological_gate, 2);
+    t.process(&frame(31, target, hand_frame, &[jm, ji]), &mut out);
+    assert!(out.hands[0].fingers.iter().all(|f| f.state == FingerState::Measured));
+}
