@@ -55,7 +55,8 @@ fn without_the_step_the_profile_is_the_paper_model() {
         assert_eq!(report.proportions(), None, "seed {seed}");
         for lf in &hand.long_fingers {
             assert_eq!(lf.coupling, None);
-            assert_eq!(lf.geometry.lengths, fibonacci_lengths(lf.geometry.length()), "seed {seed} {}", lf.finger);
+            let phi = fibonacci_lengths(lf.geometry.length());
+            assert!(lf.geometry.lengths.iter().zip(phi).all(|(l, p)| (l - p).abs() < 1e-9), "seed {seed} {}: {:?} vs φ {phi:?}", lf.finger, lf.geometry.lengths);
         }
         let sim_curl = simulate(&Scenario { calibration_curl_s: CURL_S, ..plain });
         let (_, with, report) = calibrated(&sim_curl);

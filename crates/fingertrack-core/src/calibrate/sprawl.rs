@@ -23,22 +23,25 @@ pub fn finger_plane_up(arc_normal: DVec3, normal_sd: f64, limits: &CalibrationLi
 /// is at least this far (mm) from where it is: a straight finger swung through 60° moves its tip
 /// ~40 mm in that time, a finger held still (tremor, drift, a relaxed spread) a few.
 pub const SWING_MM: f64 = 8.0;
+/// How long (seconds) after the sprawl's last swing its still samples on its arc are kept.
+pub const SETTLE_S: f64 = 1.0;
 /// Half-window (seconds) of the swinging test ([`SWING_MM`]).
 pub const SWING_WINDOW_S: f64 = 0.25;
 
 /// The sprawl's own samples of one long finger's marker (target coordinates, frame order): of
 /// those before `later` (the first frame of the step after it, the tip hold's or curl's), the
 /// swings of [`sprawl_window`] without the samples at their ends that lie off their arc (the
-/// spread being taken or relaxed), and the samples before and after them as far as they stay on
-/// it ([`arc_and_limit`]). A finger that leaves the arc before or after the swings — a spread
-/// relaxed during the thumb's circling or a rest — stays out of the sprawl's fit; one held still
-/// at the sprawl's spread stays in. All the samples before `later` when no window is found.
+/// spread being taken or relaxed), and the samples before them as far as they stay on it
+/// ([`arc_and_limit`]), and after them for at most [`SETTLE_S`]. A finger that leaves the arc after the swings — a spread relaxed during
+/// the thumb's circling or a rest — stays out of the sprawl's fit, and so does whatever follows
+/// the swings, so that the later steps' start does not change it. All the samples before `later` when no window is found.
 pub(crate) fn sprawl_samples(samples: &[(u64, DVec3)], later: Option<u64>, frames_per_s: f64, min_samples: usize) -> Vec<(u64, DVec3)> {
     let before: Vec<(u64, DVec3)> = samples.iter().copied().filter(|x| later.is_none_or(|c| x.0 < c)).collect();
     let Some((from, to)) = sprawl_window(&before, frames_per_s, min_samples) else { return before };
     let (mut first, mut last) = (before.partition_point(|x| x.0 < from), before.partition_point(|x| x.0 <= to));
-    // Off the arc at the window's ends: trimmed; on it before and after: kept (a finger held
-    // still at the sprawl's spread is on its arc).
+    // Off the arc at the window's ends: trimmed; on it before, and for [`SETTLE_S`] after: kept
+    // (a finger held still at the sprawl's spread is on its arc). Not later: what follows is the
+    // later steps' (their start must not change the sprawl's fit).
     for _ in 0..2 {
         let Some((c, limit)) = arc_and_limit(&before[first..last]) else { return before[first..last].to_vec() };
         let on = |x: &(u64, DVec3)| off_arc_mm(&c, x.1) <= limit;
@@ -52,7 +55,8 @@ pub(crate) fn sprawl_samples(samples: &[(u64, DVec3)], later: Option<u64>, frame
         while first > 0 && off_arc_mm(&c, before[first - 1].1) <= limit {
             first -= 1;
         }
-        while last < before.len() && off_arc_mm(&c, before[last].1) <= limit {
+        let until = before[last - 1].0 + (SETTLE_S * frames_per_s).round() as u64;
+        while last < before.len() && before[last].0 <= until && off_arc_mm(&c, before[last].1) <= limit {
             last += 1;
         }
     }
