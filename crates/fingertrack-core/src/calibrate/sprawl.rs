@@ -23,8 +23,9 @@ pub fn finger_plane_up(arc_normal: DVec3, normal_sd: f64, limits: &CalibrationLi
 /// is at least this far (mm) from where it is: a straight finger swung through 60° moves its tip
 /// ~40 mm in that time, a finger held still (tremor, drift, a relaxed spread) a few.
 pub const SWING_MM: f64 = 8.0;
-/// How long (seconds) after the sprawl's last swing its still samples on its arc are kept.
-pub const SETTLE_S: f64 = 1.0;
+/// How long (seconds) after the sprawl's last swing its still samples on its arc are kept: the
+/// fingers held at the sprawl's spread during the thumb's circling determine the arc further.
+pub const SETTLE_S: f64 = 4.0;
 /// Half-window (seconds) of the swinging test ([`SWING_MM`]).
 pub const SWING_WINDOW_S: f64 = 0.25;
 
