@@ -322,7 +322,7 @@ impl Calibrator {
 
         // 2. Long fingers: plane + circle per finger, on the frames before the optional DIP-hold
         // and curl step (see [`props::curl_step_start`]).
-        let circles = fit_sprawl_arcs(hand, &samples, curl_cut, self.frames_per_s(), limits)?;
+        let circles = fit_sprawl_arcs(hand, &samples, curl_cut, limits)?;
 
         // 3. The hand frame from the arcs: up vector, origin, across.
         let arcs: Vec<fit::Circle3> = circles.iter().map(|(_, c, _, _)| *c).collect();

@@ -88,21 +88,12 @@ impl Calibrator {
             samples.iter_mut().for_each(|s| s.retain(|x| x.0 < start));
         }
         let long: Vec<Finger> = self.hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
-        let rate = self.frames_per_s();
-        let curl_cut = long
-            .iter()
-            .filter_map(|f| {
-                let s = &samples[f.tip_marker().index()];
-                let span = sprawl_window(s, rate, self.limits.min_samples).and_then(|_| {
-                    let own = sprawl_samples(s, None, rate, self.limits.min_samples);
-                    Some((own.first()?.0, own.last()?.0))
-                });
-                props::curl_step_start_after(s, &self.limits, span)
-            })
-            .min();
+        let curl_cut = long.iter().filter_map(|f| props::curl_step_start(&samples[f.tip_marker().index()], &self.limits)).min();
         let mut sprawl = samples.clone();
-        for f in &long {
-            sprawl[f.tip_marker().index()] = sprawl_samples(&samples[f.tip_marker().index()], curl_cut, rate, self.limits.min_samples);
+        if let Some(cut) = curl_cut {
+            for f in &long {
+                sprawl[f.tip_marker().index()].retain(|x| x.0 < cut);
+            }
         }
         let mut steps = vec![self.sprawl_status(&(sprawl, problems.clone()), targets)];
         if self.hand.has_finger(Finger::Thumb) {

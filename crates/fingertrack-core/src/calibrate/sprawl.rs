@@ -19,103 +19,6 @@ pub fn finger_plane_up(arc_normal: DVec3, normal_sd: f64, limits: &CalibrationLi
     (up.angle_between(DVec3::Z).to_degrees() <= limits.max_plane_tilt_deg).then_some(up)
 }
 
-/// A marker sample is *swinging* when, within [`SWING_WINDOW_S`] before or after it, the marker
-/// is at least this far (mm) from where it is: a straight finger swung through 60° moves its tip
-/// ~40 mm in that time, a finger held still (tremor, drift, a relaxed spread) a few.
-pub const SWING_MM: f64 = 8.0;
-/// How long (seconds) after the sprawl's last swing its still samples on its arc are kept: the
-/// fingers held at the sprawl's spread during the thumb's circling determine the arc further.
-pub const SETTLE_S: f64 = 4.0;
-/// Half-window (seconds) of the swinging test ([`SWING_MM`]).
-pub const SWING_WINDOW_S: f64 = 0.25;
-
-/// The sprawl's own samples of one long finger's marker (target coordinates, frame order): of
-/// those before `later` (the first frame of the step after it, the tip hold's or curl's), the
-/// swings of [`sprawl_window`] without the samples at their ends that lie off their arc (the
-/// spread being taken or relaxed), and the samples before them as far as they stay on it
-/// ([`arc_and_limit`]), and after them for at most [`SETTLE_S`]. A finger that leaves the arc after the swings — a spread relaxed during
-/// the thumb's circling or a rest — stays out of the sprawl's fit, and so does whatever follows
-/// the swings, so that the later steps' start does not change it. All the samples before `later` when no window is found.
-pub(crate) fn sprawl_samples(samples: &[(u64, DVec3)], later: Option<u64>, frames_per_s: f64, min_samples: usize) -> Vec<(u64, DVec3)> {
-    let before: Vec<(u64, DVec3)> = samples.iter().copied().filter(|x| later.is_none_or(|c| x.0 < c)).collect();
-    let Some((from, to)) = sprawl_window(&before, frames_per_s, min_samples) else { return before };
-    let (mut first, mut last) = (before.partition_point(|x| x.0 < from), before.partition_point(|x| x.0 <= to));
-    // Off the arc at the window's ends: trimmed; on it before, and for [`SETTLE_S`] after: kept
-    // (a finger held still at the sprawl's spread is on its arc). Not later: what follows is the
-    // later steps' (their start must not change the sprawl's fit).
-    for _ in 0..2 {
-        let Some((c, limit)) = arc_and_limit(&before[first..last]) else { return before[first..last].to_vec() };
-        let on = |x: &(u64, DVec3)| off_arc_mm(&c, x.1) <= limit;
-        let (Some(a), Some(b)) = (before[first..last].iter().position(on), before[first..last].iter().rposition(on)) else { break };
-        if b + 1 - a < min_samples {
-            break;
-        }
-        (first, last) = (first + a, first + b + 1);
-    }
-    if let Some((c, limit)) = arc_and_limit(&before[first..last]) {
-        while first > 0 && off_arc_mm(&c, before[first - 1].1) <= limit {
-            first -= 1;
-        }
-        let until = before[last - 1].0 + (SETTLE_S * frames_per_s).round() as u64;
-        while last < before.len() && before[last].0 <= until && off_arc_mm(&c, before[last].1) <= limit {
-            last += 1;
-        }
-    }
-    before[first..last].to_vec()
-}
-
-/// A point's distance (mm) from a circle in space.
-fn off_arc_mm(c: &fit::Circle3, p: DVec3) -> f64 {
-    let d = p - c.center;
-    let h = d.dot(c.normal);
-    let radial = (d - c.normal * h).length() - c.radius;
-    (h * h + radial * radial).sqrt()
-}
-
-/// The circle of `samples` and how far from it a sample of the same arc lies at most: the median
-/// distance + max(1 mm, 4 × 1.4826 × the median absolute deviation of the distances).
-fn arc_and_limit(samples: &[(u64, DVec3)]) -> Option<(fit::Circle3, f64)> {
-    let pts: Vec<DVec3> = samples.iter().map(|x| x.1).collect();
-    let c = fit::fit_circle_3d(&pts).ok()?;
-    let mut off: Vec<f64> = pts.iter().map(|p| off_arc_mm(&c, *p)).collect();
-    let median = median_of(&mut off);
-    let mut dev: Vec<f64> = off.iter().map(|e| (e - median).abs()).collect();
-    Some((c, median + (4.0 * 1.4826 * median_of(&mut dev)).max(1.0)))
-}
-
-/// The sprawl's frames in one long finger's marker samples (target coordinates, frame order):
-/// the first stretch in which the marker swings (the sprawl is the session's first motion), from
-/// the first to the last sample of the first run of swinging samples ([`SWING_MM`]; runs joined
-/// across gaps of up to 1 s, the turns at the top and bottom of a swing) that holds
-/// `min_samples` of them. `None` without such a run.
-pub(crate) fn sprawl_window(before: &[(u64, DVec3)], frames_per_s: f64, min_samples: usize) -> Option<(u64, u64)> {
-    let half = (SWING_WINDOW_S * frames_per_s).round().max(1.0) as u64;
-    let join = frames_per_s.round().max(1.0) as u64;
-    let (mut lo, mut hi) = (0usize, 0usize);
-    let mut runs: Vec<(usize, usize, usize)> = Vec::new(); // (first, last, swinging samples)
-    for (i, &(frame, p)) in before.iter().enumerate() {
-        while before[lo].0 + half < frame {
-            lo += 1;
-        }
-        while hi + 1 < before.len() && before[hi + 1].0 <= frame + half {
-            hi += 1;
-        }
-        let swinging = before[lo..=hi].iter().any(|x| (x.1 - p).length() >= SWING_MM);
-        if !swinging {
-            continue;
-        }
-        match runs.last_mut() {
-            Some(run) if frame <= before[run.1].0 + join => {
-                run.1 = i;
-                run.2 += 1;
-            }
-            _ => runs.push((i, i, 1)),
-        }
-    }
-    let &(first, last, _) = runs.iter().find(|r| r.2 >= min_samples)?;
-    Some((before[first].0, before[last].0))
-}
-
 /// What to record when the finger sprawl is missing.
 pub(crate) const SPRAWL_HOW: &str = "Record the calibration motion: hand target and markers visible, spread the fingers wide and, keeping them straight, move them up and down from the knuckles several times, each through 60° or more; then circle the straight thumb (docs/calibration.md)";
 
@@ -163,7 +66,7 @@ pub(crate) type SprawlArc = (Finger, fit::Circle3, usize, f64);
 
 /// The sprawl's arcs, one per long finger of `hand`, fitted on its tip marker's samples before
 /// `curl_cut` (the tip hold and curl's first frame); errors say what to repeat.
-pub(crate) fn fit_sprawl_arcs(hand: &HandDevice, samples: &[Vec<(u64, DVec3)>; 6], curl_cut: Option<u64>, frames_per_s: f64, limits: &CalibrationLimits) -> Result<Vec<SprawlArc>, CalibrationError> {
+pub(crate) fn fit_sprawl_arcs(hand: &HandDevice, samples: &[Vec<(u64, DVec3)>; 6], curl_cut: Option<u64>, limits: &CalibrationLimits) -> Result<Vec<SprawlArc>, CalibrationError> {
     let long: Vec<Finger> = hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
     if long.len() < 2 {
         return Err(fail(None, "at least two long fingers are needed to find the hand's up vector (docs/method.md)"));
@@ -171,7 +74,7 @@ pub(crate) fn fit_sprawl_arcs(hand: &HandDevice, samples: &[Vec<(u64, DVec3)>; 6
     let mut circles = Vec::new();
     for &f in &long {
         let seen = samples[f.tip_marker().index()].len();
-        let pts: Vec<DVec3> = sprawl_samples(&samples[f.tip_marker().index()], curl_cut, frames_per_s, limits.min_samples).iter().map(|s| s.1).collect();
+        let pts: Vec<DVec3> = samples[f.tip_marker().index()].iter().filter(|s| curl_cut.is_none_or(|c| s.0 < c)).map(|s| s.1).collect();
         if pts.len() < limits.min_samples && seen >= limits.min_samples {
             // The marker is there, but what precedes the later steps is no sprawl.
             return Err(fail(

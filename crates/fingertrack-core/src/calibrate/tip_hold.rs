@@ -85,26 +85,14 @@ pub const MIN_CURL_PIP_DEG: f64 = 60.0;
 /// marker left the sphere (residual above −δ/2); repeated until the cut stays (at most 5 times). Fewer than max(8, `min_samples`/3)
 /// inside samples: no step, and the sprawl fit uses every sample as before.
 pub fn curl_step_start(samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> Option<u64> {
-    curl_step_start_after(samples, limits, None)
-}
-
-/// [`curl_step_start`] with the sprawl's own frames known (`sprawl`, its first and last frame,
-/// [`super::sprawl_samples`]): the straight finger's circles are fitted to the samples from the
-/// sprawl's first frame on, at first up to the earlier of its last frame and the first third of
-/// the samples, and no sample within the sprawl is inside (the step comes after it).
-pub fn curl_step_start_after(samples: &[(u64, DVec3)], limits: &CalibrationLimits, sprawl: Option<(u64, u64)>) -> Option<u64> {
     if samples.len() < 3 * limits.min_samples.max(3) {
         return None;
     }
     let mut cut: Option<u64> = None;
-    let third = samples[samples.len() / 3].0;
-    let (from, first) = sprawl.map_or((0, third), |(a, b)| (a, (b + 1).min(third)));
-    // No sample is inside before the sprawl ends, unless its swings run on past the first third
-    // (then the step may begin within them: none is inside before they start).
-    let quiet_until = sprawl.map_or(0, |(a, b)| if b < third { b + 1 } else { a });
+    let first_third = samples[samples.len() / 3].0;
     for _ in 0..5 {
-        let end = cut.unwrap_or(first);
-        let before: Vec<DVec3> = samples.iter().filter(|s| s.0 >= from && s.0 < end).map(|s| s.1).collect();
+        let end = cut.unwrap_or(first_third);
+        let before: Vec<DVec3> = samples.iter().filter(|s| s.0 < end).map(|s| s.1).collect();
         if before.len() < limits.min_samples {
             return cut;
         }
@@ -114,8 +102,7 @@ pub fn curl_step_start_after(samples: &[(u64, DVec3)], limits: &CalibrationLimit
         let median = median_of(&mut straight);
         let mut dev: Vec<f64> = straight.iter().map(|e| (e - median).abs()).collect();
         let delta = (4.0 * 1.4826 * median_of(&mut dev)).max(1.0);
-        // Within the sprawl nothing is inside: the step comes after it.
-        let r: Vec<f64> = samples.iter().map(|s| if s.0 < quiet_until { 0.0 } else { residual(s.1) - median }).collect();
+        let r: Vec<f64> = samples.iter().map(|s| residual(s.1) - median).collect();
         let inside: Vec<usize> = (0..samples.len()).filter(|&i| r[i] < -delta).collect();
         if inside.len() < (limits.min_samples / 3).max(8) {
             return cut;
