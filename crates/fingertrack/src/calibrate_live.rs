@@ -17,7 +17,7 @@ use crate::source::{Admit, Consumer, DatagramSource, End, Flow, FrameGate, Sourc
 use crate::udp::open_input;
 use crate::{CliError, Result, err};
 use fingertrack_core::calibrate::progress::THUMB_BENDING;
-use fingertrack_core::calibrate::{Calibrator, CalibrationProgress, StepState, StepStatus};
+use fingertrack_core::calibrate::{Calibrator, CalibrationProgress, StepState, StepOutcome};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_dtrack::Frame;
@@ -42,7 +42,7 @@ pub enum StepChoice {
     Required,
     /// Every step, optional ones included.
     All,
-    /// The required steps and these (keys as [`StepStatus::key`], e.g. `thumb-bending`).
+    /// The required steps and these (keys as [`StepOutcome::key`], e.g. `thumb-bending`).
     These(BTreeSet<String>),
 }
 
@@ -67,7 +67,7 @@ impl StepChoice {
     }
 
     /// True when the guide waits for this step.
-    pub fn includes(&self, step: &StepStatus) -> bool {
+    pub fn includes(&self, step: &StepOutcome) -> bool {
         step.required
             || match self {
                 StepChoice::Required => false,
@@ -457,9 +457,9 @@ fn no_target_hint(c: &Calibrator, bodies: &BTreeSet<u32>, datagrams: u64) -> Str
 /// left behind comes back when the later ones are done (with a note that repeating it needs a
 /// new session).
 fn current_step(p: &CalibrationProgress, choice: &StepChoice, announced: &BTreeSet<&'static str>) -> Option<&'static str> {
-    let selected: Vec<&StepStatus> = p.steps.iter().filter(|s| choice.includes(s)).collect();
-    let pending = |s: &StepStatus| !s.is_done() && !announced.contains(s.step);
-    let started = |s: &StepStatus| pending(s) && cuts_earlier(s) && s.state != StepState::Missing;
+    let selected: Vec<&StepOutcome> = p.steps.iter().filter(|s| choice.includes(s)).collect();
+    let pending = |s: &StepOutcome| !s.is_done() && !announced.contains(s.step);
+    let started = |s: &StepOutcome| pending(s) && cuts_earlier(s) && s.state != StepState::Missing;
     (0..selected.len()).find(|&i| pending(selected[i]) && !selected[i + 1..].iter().any(|t| started(t))).map(|i| selected[i].step)
 }
 
@@ -467,7 +467,7 @@ fn current_step(p: &CalibrationProgress, choice: &StepChoice, announced: &BTreeS
 /// `step` end where the later one begins (the fits cut each step off where the next is found),
 /// so doing `step` again now adds nothing to it.
 fn recorded_after(p: &CalibrationProgress, choice: &StepChoice, step: &str) -> bool {
-    let selected: Vec<&StepStatus> = p.steps.iter().filter(|s| choice.includes(s)).collect();
+    let selected: Vec<&StepOutcome> = p.steps.iter().filter(|s| choice.includes(s)).collect();
     let Some(i) = selected.iter().position(|s| s.step == step) else { return false };
     selected[i + 1..].iter().any(|t| t.state != StepState::Missing && cuts_earlier(t))
 }
@@ -476,7 +476,7 @@ fn recorded_after(p: &CalibrationProgress, choice: &StepChoice, step: &str) -> b
 /// the press, the pinch): the user may move on to them with an earlier step unfinished. The
 /// required steps and the thumb bending are not (the thumb's markers move during the sprawl,
 /// so its circling shows progress early).
-fn cuts_earlier(s: &StepStatus) -> bool {
+fn cuts_earlier(s: &StepOutcome) -> bool {
     !s.required && s.step != THUMB_BENDING
 }
 
@@ -489,7 +489,7 @@ fn evaluate(hands: &mut [HandRun], choice: &StepChoice, display: &mut Display, m
     for h in hands.iter_mut() {
         let progress = h.calibrator.progress();
         let who = if multi { format!("hand {:?}: ", progress.hand) } else { String::new() };
-        let selected: Vec<&StepStatus> = progress.steps.iter().filter(|s| choice.includes(s)).collect();
+        let selected: Vec<&StepOutcome> = progress.steps.iter().filter(|s| choice.includes(s)).collect();
         let before = h.last.as_ref().map(|p| current_step(p, choice, &h.announced));
         for s in &selected {
             let old = h.last.as_ref().and_then(|p| p.step(s.step));

@@ -112,9 +112,6 @@ pub struct StepOutcome {
     pub fit: Option<StepFit>,
 }
 
-/// The step outcome under the name the live guide's code reads it by.
-pub type StepStatus = StepOutcome;
-
 impl StepOutcome {
     /// True when the step is well determined.
     pub fn is_done(&self) -> bool {
