@@ -1,9 +1,9 @@
 //! A small HTTP/1.1 request reader with hard limits, for the viewer's page and WebSocket upgrade.
 //!
 //! Only what the viewer needs: one request per connection (the answer always says
-//! `Connection: close`), the request head read within a deadline and size caps, no body ever read.
-//! [`parse_head`] is a pure function of the bytes received so far; [`read_head`] feeds it from a
-//! socket with a deadline and a stop flag.
+//! `Connection: close`), the request head read within size caps (the caller keeps a deadline),
+//! no body ever read. [`parse_head`] is a pure function of the bytes received so far;
+//! [`HeadReader`] feeds it from a non-blocking socket, one read at a time.
 //!
 //! Limits ([`Limits`]): the request line, the whole head and the number of header fields. A head
 //! beyond them is answered 414 (request line) or 431 (header fields) and closed; a request with a
@@ -11,10 +11,7 @@
 //! a method other than GET and HEAD is 405; anything malformed is 400; a version other than
 //! HTTP/1.0 or 1.1 is 505.
 
-use std::io::{ErrorKind, Read, Write};
-use std::net::TcpStream;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::io::{ErrorKind, Read};
 
 /// Size limits of a request head.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -199,72 +196,52 @@ pub fn parse_head(bytes: &[u8], limits: &Limits) -> Result<Option<(Request, usiz
     Ok(Some((request, at)))
 }
 
-/// Why [`read_head`] gave up.
+/// What one read of [`HeadReader::read_from`] gave.
 #[derive(Debug)]
-pub enum ReadError {
+pub enum Progress {
+    /// The head is not complete yet (nothing more to read now, or a partial head).
+    More,
+    /// The complete head (bytes after it, a pipelined request, are ignored).
+    Done(Request),
     /// Refused by [`parse_head`] (answer it).
     Refused(Refusal),
-    /// The head did not arrive before the deadline (answered 408).
-    TimedOut,
-    /// The client closed, the socket failed, or the server is stopping (nothing to answer).
+    /// The client closed or the socket failed (nothing to answer).
     Gone,
 }
 
-/// Reads a request head from `stream` until it is complete, refused, `deadline` passes or `stop`
-/// is set. Never reads beyond the limits (plus one socket read) and never reads a body. Bytes
-/// after the head (a pipelined request) are ignored: the connection is closed after the answer.
-pub fn read_head(stream: &mut TcpStream, limits: &Limits, deadline: Instant, stop: &AtomicBool) -> Result<Request, ReadError> {
-    let cap = limits.head + 1;
-    let mut buf = vec![0u8; cap];
-    let mut len = 0;
-    loop {
-        if stop.load(Ordering::Relaxed) {
-            return Err(ReadError::Gone);
-        }
-        let now = Instant::now();
-        if now >= deadline {
-            return Err(ReadError::TimedOut);
-        }
-        // Short reads so that `stop` is seen within 100 ms.
-        let wait = (deadline - now).min(Duration::from_millis(100)).max(Duration::from_millis(1));
-        if stream.set_read_timeout(Some(wait)).is_err() {
-            return Err(ReadError::Gone);
-        }
-        match stream.read(&mut buf[len..]) {
-            Ok(0) => return Err(ReadError::Gone),
-            Ok(n) => {
-                len += n;
-                match parse_head(&buf[..len], limits) {
-                    Ok(Some((request, _))) => return Ok(request),
-                    Ok(None) if len >= cap => return Err(ReadError::Refused(refuse(431, "request head too large"))),
-                    Ok(None) => {}
-                    Err(r) => return Err(ReadError::Refused(r)),
-                }
-            }
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {}
-            Err(_) => return Err(ReadError::Gone),
-        }
-    }
+/// The bytes of one request head received so far, from a non-blocking socket: never more than
+/// the limits (plus what one read brings) and never a body. The caller keeps the deadline.
+pub struct HeadReader {
+    buf: Vec<u8>,
+    len: usize,
 }
 
-/// Writes all of `bytes` before `deadline` (false when it could not: the client is too slow or gone).
-pub fn write_all_by(stream: &mut TcpStream, mut bytes: &[u8], deadline: Instant) -> bool {
-    while !bytes.is_empty() {
-        let now = Instant::now();
-        if now >= deadline {
-            return false;
+impl HeadReader {
+    /// An empty head with room for `limits.head` bytes and one more (to tell "too large").
+    pub fn new(limits: &Limits) -> HeadReader {
+        HeadReader { buf: vec![0u8; limits.head + 1], len: 0 }
+    }
+
+    /// Reads what `stream` has now (one read, which must not block) and parses the head so far.
+    pub fn read_from(&mut self, stream: &mut impl Read, limits: &Limits) -> Progress {
+        if self.len >= self.buf.len() {
+            return Progress::Refused(refuse(431, "request head too large"));
         }
-        if stream.set_write_timeout(Some((deadline - now).max(Duration::from_millis(1)))).is_err() {
-            return false;
-        }
-        match stream.write(bytes) {
-            Ok(0) => return false,
-            Ok(n) => bytes = &bytes[n..],
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {}
-            Err(_) => return false,
+        match stream.read(&mut self.buf[self.len..]) {
+            Ok(0) => Progress::Gone,
+            Ok(n) => {
+                self.len += n;
+                match parse_head(&self.buf[..self.len], limits) {
+                    Ok(Some((request, _))) => Progress::Done(request),
+                    Ok(None) if self.len >= self.buf.len() => Progress::Refused(refuse(431, "request head too large")),
+                    Ok(None) => Progress::More,
+                    Err(r) => Progress::Refused(r),
+                }
+            }
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => Progress::More,
+            Err(_) => Progress::Gone,
         }
     }
-    true
 }
 
 /// A complete answer: status line, the given fields, `Content-Length`, `Connection: close` and

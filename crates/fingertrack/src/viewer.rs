@@ -12,29 +12,35 @@
 //! - requests are read by [`crate::http`] with hard limits (request line, head size, field count,
 //!   a 5 s deadline for the head), GET and HEAD only, no request body ever read, one request per
 //!   connection;
-//! - at most [`ViewerConfig::max_pending`] connections may be sending their request at once and
-//!   at most [`ViewerConfig::max_clients`] WebSockets be open; more are refused (503, counted);
+//! - at most [`ViewerConfig::max_pending`] connections may be sending their request (or taking
+//!   their answer) at once and at most [`ViewerConfig::max_clients`] WebSockets be open; more are
+//!   refused (503, counted);
 //! - the Host must be an IP address, `localhost` or the host of an `--allow-origin` entry (no DNS
 //!   rebinding), and a WebSocket's Origin, when sent, must be the page's own origin or listed;
-//! - every write has a deadline; a browser that reads nothing for [`ViewerConfig::stall_timeout`]
-//!   is disconnected (counted).
+//! - every answer has a 2 s deadline; a browser that reads nothing for
+//!   [`ViewerConfig::stall_timeout`] is disconnected (counted).
 //!
-//! Threads: one accepts connections; one (the hub) fans the published messages out to the
-//! browsers' [`DropOldest`] queues, at most [`ViewerConfig::display_rate_hz`] of each kind a
-//! second (newest wins, the others counted as coalesced), so the tracking thread pays one queue push per message
-//! whatever the number of browsers; each connection has one thread that reads its request and,
-//! for a WebSocket, then writes its queue on a non-blocking socket. A slow or stalled browser
-//! loses old frames (counted) and never holds up tracking or shutdown. Every viewer thread runs
-//! in the background ([`background_priority`]).
+//! Threads: one, whatever the number of connections. It owns the listening socket, every
+//! connection whose request is being read or answered, and every open WebSocket, all
+//! non-blocking, and waits for their readiness with `poll(2)` (elsewhere than Unix it sleeps a
+//! few milliseconds and tries them all). It wakes once per display interval
+//! ([`ViewerConfig::display_rate_hz`]) to take the messages the tracking thread published (the
+//! tracking thread never wakes it: one lock-free send per message, no system call), keeps the
+//! newest of each kind (the others counted as coalesced), appends them to every browser's queue
+//! of [`CLIENT_QUEUE`] messages (the oldest dropped, counted, when a browser falls behind) and
+//! writes each browser what its socket takes; between ticks it wakes only when a socket is ready
+//! (a request arriving, a browser's socket taking bytes again, a close) or a deadline passes. A
+//! slow or stalled browser loses old frames and never holds up tracking, other browsers or
+//! shutdown. The thread runs in the background ([`background_priority`]).
 
-use crate::http::{Limits, ReadError, Refusal, Request, read_head, refusal_response, response, write_all_by};
-use crate::queue::{DropOldest, Pop};
+use crate::http::{HeadReader, Limits, Progress, Refusal, Request, refusal_response, response};
 use crate::{CliError, Result};
-use std::io::{ErrorKind, Read};
+use std::collections::VecDeque;
+use std::io::{ErrorKind, Read, Write};
 use std::net::{IpAddr, Shutdown, SocketAddr, TcpListener, TcpStream};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender};
-use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use tungstenite::protocol::{Role, WebSocketConfig};
@@ -48,22 +54,17 @@ pub const VIEWER_JS: &str = include_str!("../viewer/viewer.js");
 /// Frames a browser may lag behind before its oldest pending frames are dropped.
 pub const CLIENT_QUEUE: usize = 256;
 
-/// Messages the hub may lag behind the tracking thread before the oldest are dropped.
+/// Messages the server thread may lag behind the tracking thread before new ones are dropped
+/// (counted).
 pub const HUB_QUEUE: usize = 1024;
 
 /// Default [`ViewerConfig::display_rate_hz`]: a common display's refresh rate.
 pub const DISPLAY_RATE_HZ: f64 = 60.0;
 
-/// How often the hub looks for new messages (the tracking thread never wakes it: one lock and
-/// push per message, no system call).
+/// Without a display rate (every message forwarded), how often the server thread looks for new
+/// messages while browsers are connected (the tracking thread never wakes it: one lock-free send
+/// per message, no system call).
 const HUB_POLL: Duration = Duration::from_millis(4);
-
-/// How often a browser's thread looks for messages the hub handed on (and at what the browser
-/// sent: a close): about one display interval. The hub never wakes these threads, so they wake
-/// on their own timers, spread over the interval, instead of all at once at each display tick
-/// (a burst of runnable threads that made a preempted tracking thread wait, see
-/// [`background_priority`]).
-const CLIENT_POLL: Duration = Duration::from_millis(16);
 
 /// How long a closing connection may take to send what is pending and its close frame.
 const CLOSE_GRACE: Duration = Duration::from_millis(250);
@@ -121,39 +122,30 @@ impl ViewerConfig {
     }
 }
 
-struct Client {
-    queue: DropOldest<Utf8Bytes>,
-    id: u64,
-}
-
 struct Shared {
     config: ViewerConfig,
-    /// Messages published, handed on or coalesced by the hub, and dropped because the hub lagged.
+    /// Messages published, handed on or coalesced by the server thread, and dropped because it
+    /// lagged [`HUB_QUEUE`] messages behind.
     hub_pushed: AtomicU64,
     hub_done: AtomicU64,
     hub_dropped: AtomicU64,
     /// Messages superseded by a newer one of their kind within one display interval.
     coalesced: AtomicU64,
-    /// Browsers connected (read by the tracking thread without a lock).
+    /// Places taken by browsers: open WebSockets and upgrades being answered (read by the
+    /// tracking thread without a lock).
     client_count: AtomicUsize,
-    clients: Mutex<Vec<Arc<Client>>>,
+    /// WebSockets open.
+    open: AtomicUsize,
+    /// Messages in the browsers' queues, not yet written to their sockets.
+    queued: AtomicUsize,
     stopping: AtomicBool,
     connections: AtomicU64,
     sent: AtomicU64,
-    /// Dropped for clients that have since disconnected (live clients count in their queues).
-    dropped_closed: AtomicU64,
+    /// Messages dropped for slow browsers, and those a browser had not received when it left.
+    dropped: AtomicU64,
     refused: AtomicU64,
     rejected: AtomicU64,
     stalled: AtomicU64,
-    pending: AtomicUsize,
-    threads: AtomicUsize,
-    next_id: AtomicU64,
-}
-
-impl Shared {
-    fn clients(&self) -> std::sync::MutexGuard<'_, Vec<Arc<Client>>> {
-        self.clients.lock().unwrap_or_else(PoisonError::into_inner)
-    }
 }
 
 /// Counters of a viewer server.
@@ -183,10 +175,10 @@ pub struct Viewer {
     addr: SocketAddr,
     shared: Arc<Shared>,
     hub: SyncSender<Published>,
-    /// Buffers the hub has emptied, for the tracking thread to fill again (it then allocates
-    /// nothing per message).
+    /// Buffers the server thread has emptied, for the tracking thread to fill again (it then
+    /// allocates nothing per message).
     pool: Receiver<Vec<u8>>,
-    threads: Vec<JoinHandle<()>>,
+    thread: Option<JoinHandle<()>>,
 }
 
 impl Viewer {
@@ -218,29 +210,23 @@ impl Viewer {
             hub_dropped: AtomicU64::new(0),
             coalesced: AtomicU64::new(0),
             client_count: AtomicUsize::new(0),
-            clients: Mutex::new(Vec::new()),
+            open: AtomicUsize::new(0),
+            queued: AtomicUsize::new(0),
             stopping: AtomicBool::new(false),
             connections: AtomicU64::new(0),
             sent: AtomicU64::new(0),
-            dropped_closed: AtomicU64::new(0),
+            dropped: AtomicU64::new(0),
             refused: AtomicU64::new(0),
             rejected: AtomicU64::new(0),
             stalled: AtomicU64::new(0),
-            pending: AtomicUsize::new(0),
-            threads: AtomicUsize::new(0),
-            next_id: AtomicU64::new(0),
         });
         let (hub, hub_rx) = std::sync::mpsc::sync_channel(HUB_QUEUE);
         let (pool_tx, pool) = std::sync::mpsc::sync_channel(HUB_QUEUE);
-        let accept = {
+        let thread = {
             let shared = Arc::clone(&shared);
-            std::thread::Builder::new().name("viewer-accept".into()).spawn(move || accept_loop(&listener, &shared))?
+            std::thread::Builder::new().name("viewer".into()).spawn(move || Server::new(listener, hub_rx, pool_tx, shared).run())?
         };
-        let fan_out = {
-            let shared = Arc::clone(&shared);
-            std::thread::Builder::new().name("viewer-hub".into()).spawn(move || hub_loop(&hub_rx, &pool_tx, &shared))?
-        };
-        Ok(Viewer { addr, shared, hub, pool, threads: vec![accept, fan_out] })
+        Ok(Viewer { addr, shared, hub, pool, thread: Some(thread) })
     }
 
     /// The address actually listened on.
@@ -263,8 +249,8 @@ impl Viewer {
 
     /// Sends one message (a JSONL object without its newline, or an extra typed message) to
     /// every connected browser. Never blocks, never waits for a lock a viewer thread may hold
-    /// and never makes a system call: one lock-free send to the hub (dropped and counted if the
-    /// hub lags [`HUB_QUEUE`] messages behind).
+    /// and never makes a system call: one lock-free send to the server thread (dropped and
+    /// counted if it lags [`HUB_QUEUE`] messages behind).
     pub fn publish(&self, message: Utf8Bytes) {
         let s = &self.shared;
         if s.client_count.load(Ordering::Relaxed) == 0 {
@@ -277,8 +263,8 @@ impl Viewer {
     }
 
     /// [`Viewer::publish`] of UTF-8 text given as bytes (invalid UTF-8 is replaced), copied into a
-    /// buffer the hub gives back: the tracking thread allocates nothing once the buffers exist,
-    /// and frees nothing a browser's thread allocated.
+    /// buffer the server thread gives back: the tracking thread allocates nothing once the
+    /// buffers exist, and frees nothing the server thread allocated.
     pub fn publish_bytes(&self, text: &[u8]) {
         let s = &self.shared;
         if s.client_count.load(Ordering::Relaxed) == 0 {
@@ -300,7 +286,7 @@ impl Viewer {
 
     /// Browsers connected now.
     pub fn clients(&self) -> usize {
-        self.shared.clients().len()
+        self.shared.open.load(Ordering::Relaxed)
     }
 
     /// Waits until at least `n` browsers are connected; false on timeout.
@@ -315,8 +301,8 @@ impl Viewer {
         true
     }
 
-    /// Waits until the hub has handed every published message to the browsers' queues; false on
-    /// timeout.
+    /// Waits until the server thread has handed every published message to the browsers'
+    /// queues; false on timeout.
     pub fn settle(&self, timeout: Duration) -> bool {
         let start = Instant::now();
         while self.hub_pending() {
@@ -330,13 +316,12 @@ impl Viewer {
 
     /// Counters so far.
     pub fn stats(&self) -> ViewerStats {
-        let clients = self.shared.clients();
         let s = &self.shared;
         ViewerStats {
-            clients: clients.len(),
+            clients: s.open.load(Ordering::Relaxed),
             connections: s.connections.load(Ordering::Relaxed),
             sent: s.sent.load(Ordering::Relaxed),
-            dropped: s.hub_dropped.load(Ordering::Relaxed) + s.dropped_closed.load(Ordering::Relaxed) + clients.iter().map(|c| c.queue.dropped()).sum::<u64>(),
+            dropped: s.hub_dropped.load(Ordering::Relaxed) + s.dropped.load(Ordering::Relaxed),
             coalesced: s.coalesced.load(Ordering::Relaxed),
             refused: s.refused.load(Ordering::Relaxed),
             rejected: s.rejected.load(Ordering::Relaxed),
@@ -348,50 +333,38 @@ impl Viewer {
     /// serving. Returns within `timeout` plus a fraction of a second whatever the browsers do.
     pub fn shutdown(mut self, timeout: Duration) -> ViewerStats {
         let start = Instant::now();
-        while start.elapsed() < timeout && (self.hub_pending() || self.shared.clients().iter().any(|c| !c.queue.is_empty())) {
+        while start.elapsed() < timeout && (self.hub_pending() || self.shared.queued.load(Ordering::Relaxed) > 0) {
             std::thread::sleep(Duration::from_millis(5));
         }
         self.stop();
         self.stats()
     }
 
+    /// Stops the server thread: it hands on what was published, writes what the sockets take
+    /// and the close frames within [`CLOSE_GRACE`], and ends.
     fn stop(&mut self) {
         self.shared.stopping.store(true, Ordering::Relaxed);
-        for t in self.threads.drain(..) {
+        if let Some(t) = self.thread.take() {
             let _ = t.join();
-        }
-        for c in self.shared.clients().iter() {
-            c.queue.close();
-        }
-        // Connection threads end within CLOSE_GRACE (WebSockets) or 100 ms (requests being read);
-        // none is waited for longer.
-        let deadline = Instant::now() + CLOSE_GRACE + Duration::from_millis(100);
-        while self.shared.threads.load(Ordering::Relaxed) > 0 && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(5));
         }
     }
 }
 
 impl Drop for Viewer {
     fn drop(&mut self) {
-        if !self.threads.is_empty() {
-            self.stop();
-        }
+        self.stop();
     }
 }
 
-/// Puts the calling thread in the background: viewer threads call it so that serving browsers
-/// never delays a frame. Elsewhere than Linux a no-op.
+/// Puts the calling thread in the background: the viewer's thread calls it so that serving
+/// browsers never delays a frame. Elsewhere than Linux a no-op.
 ///
 /// On Linux the thread becomes `SCHED_BATCH` at nice 19 with the shortest time slice the kernel
 /// grants (0.1 ms; `sched_attr.sched_runtime`, Linux 6.12 and later). Nice 19 alone is not
 /// enough: the EEVDF scheduler (Linux 6.6 and later) lets a runnable low-weight thread take the
 /// core whenever the tracking thread has just used more than its share (an ineligible task waits
 /// however high its weight), and then the low-weight thread keeps the core for a whole default
-/// slice (about 1.5 ms on 2 cores). When the hub woke every browser's thread at each display
-/// tick, a tracking thread preempted at that moment waited behind a chain of them for up to
-/// several milliseconds. With 0.1 ms slices each gives the core back within 0.1 ms (and the
-/// browsers' threads now poll on their own timers, `CLIENT_POLL`, never woken together).
+/// slice (about 1.5 ms on 2 cores). With 0.1 ms slices it gives the core back within 0.1 ms.
 /// Where the kernel refuses the slice (older kernels), nice 19 is set alone.
 pub fn background_priority() {
     #[cfg(target_os = "linux")]
@@ -417,88 +390,6 @@ pub fn background_priority() {
             // SAFETY: setpriority on the calling thread (who = 0) only changes its nice value.
             unsafe {
                 libc::setpriority(libc::PRIO_PROCESS, 0, 19);
-            }
-        }
-    }
-}
-
-fn accept_loop(listener: &TcpListener, shared: &Arc<Shared>) {
-    background_priority();
-    while !shared.stopping.load(Ordering::Relaxed) {
-        match listener.accept() {
-            Ok((stream, _)) => admit(stream, shared),
-            // Nothing waiting, or out of file descriptors: try again shortly.
-            Err(_) => std::thread::sleep(Duration::from_millis(10)),
-        }
-    }
-}
-
-/// Counts a thread (and optionally a pending request) for as long as it lives.
-struct Slot<'a> {
-    shared: &'a Shared,
-    pending: bool,
-}
-
-impl Slot<'_> {
-    fn done_pending(&mut self) {
-        if self.pending {
-            self.pending = false;
-            self.shared.pending.fetch_sub(1, Ordering::Relaxed);
-        }
-    }
-}
-
-impl Drop for Slot<'_> {
-    fn drop(&mut self) {
-        self.done_pending();
-        self.shared.threads.fetch_sub(1, Ordering::Relaxed);
-    }
-}
-
-fn admit(stream: TcpStream, shared: &Arc<Shared>) {
-    if shared.pending.load(Ordering::Relaxed) >= shared.config.max_pending {
-        shared.refused.fetch_add(1, Ordering::Relaxed);
-        busy(stream);
-        return;
-    }
-    shared.pending.fetch_add(1, Ordering::Relaxed);
-    shared.threads.fetch_add(1, Ordering::Relaxed);
-    let id = shared.next_id.fetch_add(1, Ordering::Relaxed) + 1;
-    let for_thread = Arc::clone(shared);
-    let spawned = std::thread::Builder::new().name(format!("viewer-conn-{id}")).spawn(move || {
-        let slot = Slot { shared: &for_thread, pending: true };
-        connection(stream, id, &for_thread, slot);
-    });
-    if spawned.is_err() {
-        shared.pending.fetch_sub(1, Ordering::Relaxed);
-        shared.threads.fetch_sub(1, Ordering::Relaxed);
-        shared.refused.fetch_add(1, Ordering::Relaxed);
-    }
-}
-
-/// A 503 sent without waiting (the server is full), then closed.
-fn busy(stream: TcpStream) {
-    let _ = stream.set_nonblocking(true);
-    let mut s = &stream;
-    let _ = std::io::Write::write(&mut s, &refusal_response(Refusal { status: 503, reason: "the viewer is serving as many connections as it allows" }));
-    let _ = stream.shutdown(Shutdown::Both);
-}
-
-/// Answers, then closes after reading (and discarding) at most 64 KiB for 100 ms, so the answer
-/// is not lost to a reset while the client is still sending.
-fn answer_and_close(mut stream: TcpStream, bytes: &[u8]) {
-    if write_all_by(&mut stream, bytes, Instant::now() + Duration::from_secs(2)) {
-        let _ = stream.shutdown(Shutdown::Write);
-        let deadline = Instant::now() + Duration::from_millis(100);
-        let mut sink = [0u8; 4096];
-        let mut left = 64 * 1024usize;
-        while left > 0 && Instant::now() < deadline {
-            let _ = stream.set_read_timeout(Some(Duration::from_millis(20)));
-            match stream.read(&mut sink) {
-                Ok(0) => break,
-                Ok(n) => left = left.saturating_sub(n),
-                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {}
-                Err(_) => break,
             }
         }
     }
@@ -591,55 +482,8 @@ fn route(req: &Request, shared: &Shared) -> std::result::Result<Route, Refusal> 
     }
 }
 
-fn connection(mut stream: TcpStream, id: u64, shared: &Shared, mut slot: Slot<'_>) {
-    background_priority();
-    let _ = stream.set_nodelay(true);
-    let deadline = Instant::now() + shared.config.head_timeout;
-    let req = match read_head(&mut stream, &shared.config.limits, deadline, &shared.stopping) {
-        Ok(r) => r,
-        Err(ReadError::Refused(r)) => {
-            shared.rejected.fetch_add(1, Ordering::Relaxed);
-            return answer_and_close(stream, &refusal_response(r));
-        }
-        Err(ReadError::TimedOut) => {
-            shared.rejected.fetch_add(1, Ordering::Relaxed);
-            return answer_and_close(stream, &refusal_response(refused(408, "the request head did not arrive in time")));
-        }
-        Err(ReadError::Gone) => return,
-    };
-    let accept = match route(&req, shared) {
-        Ok(Route::Answer(bytes)) => return answer_and_close(stream, &bytes),
-        Ok(Route::Upgrade(accept)) => accept,
-        Err(r) => {
-            if r.status == 503 {
-                shared.refused.fetch_add(1, Ordering::Relaxed);
-            } else {
-                shared.rejected.fetch_add(1, Ordering::Relaxed);
-            }
-            return answer_and_close(stream, &refusal_response(r));
-        }
-    };
-    let handshake = format!("HTTP/1.1 101 Switching Protocols\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Accept: {accept}\r\n\r\n");
-    if !write_all_by(&mut stream, handshake.as_bytes(), Instant::now() + Duration::from_secs(2)) {
-        shared.client_count.fetch_sub(1, Ordering::AcqRel);
-        return;
-    }
-    slot.done_pending();
-    let client = Arc::new(Client { queue: DropOldest::polled(CLIENT_QUEUE), id });
-    shared.clients().push(Arc::clone(&client));
-    shared.connections.fetch_add(1, Ordering::Relaxed);
-    feed_client(stream, &client, shared);
-    client.queue.close();
-    let mut clients = shared.clients();
-    if let Some(i) = clients.iter().position(|c| c.id == client.id) {
-        let c = clients.swap_remove(i);
-        shared.client_count.fetch_sub(1, Ordering::AcqRel);
-        // What it had not received is lost too.
-        shared.dropped_closed.fetch_add(c.queue.dropped() + c.queue.len() as u64, Ordering::Relaxed);
-    }
-}
 
-/// What the tracking thread hands the hub.
+/// What the tracking thread hands the server thread.
 enum Published {
     Message(Utf8Bytes),
     /// Text in a pooled buffer (returned to the pool once copied).
@@ -652,166 +496,577 @@ fn kind(message: &str) -> &str {
     message.strip_prefix("{\"type\":\"").and_then(|rest| rest.split('"').next()).unwrap_or("")
 }
 
-/// Polls the tracking thread's messages (it never wakes this thread) and hands them to every
-/// browser's queue, at most one message of each kind per display interval (the newest; the ones
-/// it supersedes are counted as coalesced), in the order they were published. Ends when the
-/// server stops, after handing on what was published.
-fn hub_loop(hub: &Receiver<Published>, pool: &SyncSender<Vec<u8>>, shared: &Shared) {
-    background_priority();
-    let rate = shared.config.display_rate_hz;
-    let interval = if rate.is_finite() && rate > 0.0 { Some(Duration::from_secs_f64(1.0 / rate)) } else { None };
-    let mut next_tick = Instant::now();
-    let mut batch: Vec<Utf8Bytes> = Vec::with_capacity(256);
-    loop {
-        let stopping = shared.stopping.load(Ordering::Relaxed);
-        let mut received = 0;
-        while received < 256 {
-            let m = match hub.try_recv() {
+/// Readiness of a socket as `poll(2)` reports it.
+#[cfg(unix)]
+mod ready {
+    pub const IN: i16 = libc::POLLIN;
+    pub const OUT: i16 = libc::POLLOUT;
+}
+#[cfg(not(unix))]
+mod ready {
+    pub const IN: i16 = 1;
+    pub const OUT: i16 = 4;
+}
+
+/// Something to read, or an error or hang-up (which a read reports).
+fn readable(r: i16) -> bool {
+    r & !ready::OUT != 0
+}
+
+/// Room to write, or an error or hang-up (which a write reports).
+fn writable(r: i16) -> bool {
+    r & !ready::IN != 0
+}
+
+#[cfg(unix)]
+type PollFd = libc::pollfd;
+
+#[cfg(unix)]
+fn poll_fd(socket: &impl std::os::fd::AsRawFd, events: i16) -> PollFd {
+    libc::pollfd { fd: socket.as_raw_fd(), events, revents: 0 }
+}
+
+/// Waits until one of `fds` is ready or `timeout` passes (rounded up to whole milliseconds, so
+/// that a deadline is never woken for early). A signal ends the wait early with nothing ready.
+#[cfg(unix)]
+fn wait(fds: &mut [PollFd], timeout: Duration) {
+    let ms = timeout.as_micros().div_ceil(1000).min(i32::MAX as u128) as i32;
+    // SAFETY: `fds` is a valid, exclusively borrowed array of `fds.len()` pollfd structs for the
+    // whole call; poll only writes their `revents` fields.
+    let n = unsafe { libc::poll(fds.as_mut_ptr(), fds.len() as libc::nfds_t, ms) };
+    if n < 0 {
+        fds.iter_mut().for_each(|f| f.revents = 0);
+    }
+}
+
+#[cfg(not(unix))]
+struct PollFd {
+    events: i16,
+    revents: i16,
+}
+
+#[cfg(not(unix))]
+fn poll_fd<S>(_socket: &S, events: i16) -> PollFd {
+    PollFd { events, revents: 0 }
+}
+
+/// Without `poll(2)`: sleeps a few milliseconds and reports every socket ready (each operation is
+/// non-blocking and takes "would block" as an answer).
+#[cfg(not(unix))]
+fn wait(fds: &mut [PollFd], timeout: Duration) {
+    std::thread::sleep(timeout.min(Duration::from_millis(4)));
+    fds.iter_mut().for_each(|f| f.revents = f.events);
+}
+
+/// How long a closed connection may still send before its socket is dropped, and how much of it
+/// is read meanwhile (so that the answer is not lost to a reset while the client is still
+/// sending).
+const LINGER: Duration = Duration::from_millis(100);
+const LINGER_BYTES: usize = 64 * 1024;
+
+/// Time a client has to take an answer (the page, a refusal, the WebSocket handshake).
+const ANSWER_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// Longest wait of the server thread when nothing is due: how soon it sees the server stop.
+const IDLE_WAIT: Duration = Duration::from_millis(100);
+
+/// Messages a browser may send (only a close or a ping matters) read per wake-up, so that one
+/// that sends without pause cannot keep the thread from the others.
+const READS_PER_WAKE: usize = 16;
+
+/// Where a connection that is not (yet) a WebSocket is.
+enum Phase {
+    /// Its request head is arriving.
+    Head { head: HeadReader, deadline: Instant },
+    /// Its answer is being written; then it is closed, or becomes a WebSocket (`upgrade`, its
+    /// browser's place taken).
+    Answer { bytes: Vec<u8>, at: usize, deadline: Instant, upgrade: bool },
+    /// Answered and shut for writing: what it still sends is read and discarded, briefly.
+    Linger { until: Instant, left: usize },
+}
+
+struct Conn {
+    stream: TcpStream,
+    phase: Phase,
+    /// Readiness from the last wait.
+    ready: i16,
+}
+
+enum Step {
+    Keep,
+    Close,
+    Upgraded,
+}
+
+impl Conn {
+    fn events(&self) -> i16 {
+        match self.phase {
+            Phase::Answer { .. } => ready::OUT,
+            Phase::Head { .. } | Phase::Linger { .. } => ready::IN,
+        }
+    }
+
+    fn answer(&mut self, bytes: Vec<u8>, upgrade: bool, now: Instant) {
+        self.phase = Phase::Answer { bytes, at: 0, deadline: now + ANSWER_TIMEOUT, upgrade };
+        // A fresh socket takes a short answer at once: try without waiting for readiness.
+        self.ready |= ready::OUT;
+    }
+
+    /// Moves the connection on as far as its socket allows now.
+    fn step(&mut self, shared: &Shared, now: Instant) -> Step {
+        if let Phase::Head { head, deadline } = &mut self.phase {
+            let deadline = *deadline;
+            let progress = if readable(self.ready) { head.read_from(&mut self.stream, &shared.config.limits) } else { Progress::More };
+            match progress {
+                Progress::More if now >= deadline => {
+                    shared.rejected.fetch_add(1, Ordering::Relaxed);
+                    self.answer(refusal_response(refused(408, "the request head did not arrive in time")), false, now);
+                }
+                Progress::More => return Step::Keep,
+                Progress::Gone => return Step::Close,
+                Progress::Refused(r) => {
+                    shared.rejected.fetch_add(1, Ordering::Relaxed);
+                    self.answer(refusal_response(r), false, now);
+                }
+                Progress::Done(req) => match route(&req, shared) {
+                    Ok(Route::Answer(bytes)) => self.answer(bytes, false, now),
+                    Ok(Route::Upgrade(accept)) => {
+                        let handshake = format!("HTTP/1.1 101 Switching Protocols\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Accept: {accept}\r\n\r\n");
+                        self.answer(handshake.into_bytes(), true, now);
+                    }
+                    Err(r) => {
+                        let counter = if r.status == 503 { &shared.refused } else { &shared.rejected };
+                        counter.fetch_add(1, Ordering::Relaxed);
+                        self.answer(refusal_response(r), false, now);
+                    }
+                },
+            }
+        }
+        if let Phase::Answer { bytes, at, deadline, upgrade } = &mut self.phase {
+            if writable(self.ready) {
+                while *at < bytes.len() {
+                    match self.stream.write(&bytes[*at..]) {
+                        Ok(0) => return Step::Close,
+                        Ok(n) => *at += n,
+                        Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                        Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+                        Err(_) => return Step::Close,
+                    }
+                }
+            }
+            if *at < bytes.len() {
+                return if now >= *deadline { Step::Close } else { Step::Keep };
+            }
+            if *upgrade {
+                return Step::Upgraded;
+            }
+            let _ = self.stream.shutdown(Shutdown::Write);
+            self.phase = Phase::Linger { until: now + LINGER, left: LINGER_BYTES };
+            self.ready |= ready::IN;
+        }
+        if let Phase::Linger { until, left } = &mut self.phase {
+            if readable(self.ready) {
+                let mut sink = [0u8; 4096];
+                while *left > 0 {
+                    match self.stream.read(&mut sink) {
+                        Ok(0) => return Step::Close,
+                        Ok(n) => *left = left.saturating_sub(n),
+                        Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                        Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+                        Err(_) => return Step::Close,
+                    }
+                }
+            }
+            if *left == 0 || now >= *until {
+                return Step::Close;
+            }
+        }
+        Step::Keep
+    }
+
+    /// The browser's place taken for an upgrade not completed is given back.
+    fn close(self, shared: &Shared) {
+        if let Phase::Answer { upgrade: true, .. } = self.phase {
+            shared.client_count.fetch_sub(1, Ordering::AcqRel);
+        }
+    }
+}
+
+/// An open WebSocket and the messages it has not been written yet.
+struct Browser {
+    ws: WebSocket<TcpStream>,
+    queue: VecDeque<Utf8Bytes>,
+    /// Since when bytes are pending that the socket does not take.
+    blocked_since: Option<Instant>,
+    /// The close frame is written or pending (the server is stopping).
+    closing: bool,
+    ready: i16,
+}
+
+fn would_block(e: &tungstenite::Error) -> bool {
+    matches!(e, tungstenite::Error::Io(io) if matches!(io.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted))
+}
+
+impl Browser {
+    fn new(stream: TcpStream) -> Browser {
+        let config = WebSocketConfig::default()
+            .read_buffer_size(4096)
+            .write_buffer_size(64 << 10)
+            .max_write_buffer_size(4 << 20)
+            .max_message_size(Some(64 << 10))
+            .max_frame_size(Some(64 << 10));
+        Browser { ws: WebSocket::from_raw_socket(stream, Role::Server, Some(config)), queue: VecDeque::new(), blocked_since: None, closing: false, ready: 0 }
+    }
+
+    fn events(&self) -> i16 {
+        if self.blocked_since.is_some() { ready::IN | ready::OUT } else { ready::IN }
+    }
+
+    /// Appends a message, dropping (and counting) the oldest when the queue is full.
+    fn push(&mut self, m: &Utf8Bytes, shared: &Shared) {
+        if self.queue.len() >= CLIENT_QUEUE && self.queue.pop_front().is_some() {
+            shared.dropped.fetch_add(1, Ordering::Relaxed);
+            shared.queued.fetch_sub(1, Ordering::Relaxed);
+        }
+        self.queue.push_back(m.clone());
+        shared.queued.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Reads what the browser sent (a close ends it), writes what its socket takes, and checks
+    /// the stall time-out. False: the connection is over.
+    fn serve(&mut self, shared: &Shared, now: Instant) -> bool {
+        if readable(self.ready) {
+            for _ in 0..READS_PER_WAKE {
+                match self.ws.read() {
+                    Ok(Message::Close(_)) => {
+                        let _ = self.ws.flush();
+                        return false;
+                    }
+                    Ok(_) => {}
+                    Err(e) if would_block(&e) => break,
+                    Err(_) => return false,
+                }
+            }
+        }
+        if let Some(since) = self.blocked_since {
+            if writable(self.ready) {
+                match self.ws.flush() {
+                    Ok(()) => self.blocked_since = None,
+                    Err(e) if would_block(&e) => {}
+                    Err(_) => return false,
+                }
+            }
+            if self.blocked_since.is_some() {
+                if now.duration_since(since) >= shared.config.stall_timeout && !self.closing {
+                    shared.stalled.fetch_add(1, Ordering::Relaxed);
+                    return false;
+                }
+                return true;
+            }
+        }
+        if self.queue.is_empty() {
+            return true;
+        }
+        while let Some(m) = self.queue.pop_front() {
+            shared.queued.fetch_sub(1, Ordering::Relaxed);
+            match self.ws.write(Message::Text(m)) {
+                Ok(()) => {
+                    shared.sent.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(e) if would_block(&e) => {
+                    // Kept in the write buffer; sent when the socket takes it.
+                    shared.sent.fetch_add(1, Ordering::Relaxed);
+                    self.blocked_since = Some(now);
+                    return true;
+                }
+                Err(_) => return false,
+            }
+        }
+        match self.ws.flush() {
+            Ok(()) => true,
+            Err(e) if would_block(&e) => {
+                self.blocked_since = Some(now);
+                true
+            }
+            Err(_) => false,
+        }
+    }
+
+    /// The browser leaves: what it had not been written is lost (counted).
+    fn leave(self, shared: &Shared) {
+        let lost = self.queue.len();
+        shared.dropped.fetch_add(lost as u64, Ordering::Relaxed);
+        shared.queued.fetch_sub(lost, Ordering::Relaxed);
+        shared.open.fetch_sub(1, Ordering::Relaxed);
+        shared.client_count.fetch_sub(1, Ordering::AcqRel);
+    }
+}
+
+/// The server thread's state: every socket of the viewer.
+struct Server {
+    listener: TcpListener,
+    listener_ready: bool,
+    /// Accepting paused until then after an error such as "too many open files".
+    listen_again: Instant,
+    hub: Receiver<Published>,
+    pool: SyncSender<Vec<u8>>,
+    shared: Arc<Shared>,
+    conns: Vec<Conn>,
+    browsers: Vec<Browser>,
+    /// Messages taken from the tracking thread, not yet handed to the browsers (with a display
+    /// rate: the newest of each kind).
+    batch: Vec<Utf8Bytes>,
+    /// The display interval (None: every message is handed on at once).
+    interval: Option<Duration>,
+    next_tick: Instant,
+    fds: Vec<PollFd>,
+}
+
+impl Server {
+    fn new(listener: TcpListener, hub: Receiver<Published>, pool: SyncSender<Vec<u8>>, shared: Arc<Shared>) -> Server {
+        let rate = shared.config.display_rate_hz;
+        let interval = if rate.is_finite() && rate > 0.0 { Some(Duration::from_secs_f64(1.0 / rate)) } else { None };
+        let now = Instant::now();
+        Server {
+            listener,
+            listener_ready: false,
+            listen_again: now,
+            hub,
+            pool,
+            shared,
+            conns: Vec::new(),
+            browsers: Vec::new(),
+            batch: Vec::with_capacity(256),
+            interval,
+            next_tick: now,
+            fds: Vec::new(),
+        }
+    }
+
+    fn run(mut self) {
+        background_priority();
+        loop {
+            let stopping = self.shared.stopping.load(Ordering::Relaxed);
+            let now = Instant::now();
+            if stopping {
+                self.conns.drain(..).for_each(|c| c.close(&self.shared));
+            } else {
+                self.accept(now);
+                self.requests(now);
+            }
+            self.take_published();
+            if stopping || self.interval.is_none() || now >= self.next_tick {
+                self.hand_on(now);
+            }
+            self.serve_browsers(now);
+            if stopping {
+                self.close_browsers();
+                return;
+            }
+            self.wait();
+        }
+    }
+
+    fn accept(&mut self, now: Instant) {
+        if !self.listener_ready {
+            return;
+        }
+        // A bounded number per wake-up: a flood of connections cannot keep the thread here.
+        for _ in 0..64 {
+            match self.listener.accept() {
+                Ok((stream, _)) => self.admit(stream, now),
+                Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                // Out of file descriptors, or the like: try again shortly.
+                Err(_) => {
+                    self.listen_again = now + Duration::from_millis(10);
+                    break;
+                }
+            }
+        }
+    }
+
+    fn admit(&mut self, stream: TcpStream, now: Instant) {
+        let shared = &self.shared;
+        if self.conns.len() >= shared.config.max_pending {
+            shared.refused.fetch_add(1, Ordering::Relaxed);
+            busy(stream);
+            return;
+        }
+        if stream.set_nonblocking(true).is_err() {
+            return;
+        }
+        let _ = stream.set_nodelay(true);
+        let head = HeadReader::new(&shared.config.limits);
+        self.conns.push(Conn { stream, phase: Phase::Head { head, deadline: now + shared.config.head_timeout }, ready: 0 });
+    }
+
+    /// Moves every connection whose request is read or answered on; an upgraded one becomes a
+    /// browser.
+    fn requests(&mut self, now: Instant) {
+        let mut i = 0;
+        while i < self.conns.len() {
+            match self.conns[i].step(&self.shared, now) {
+                Step::Keep => i += 1,
+                Step::Close => self.conns.swap_remove(i).close(&self.shared),
+                Step::Upgraded => {
+                    let c = self.conns.swap_remove(i);
+                    self.shared.connections.fetch_add(1, Ordering::Relaxed);
+                    self.shared.open.fetch_add(1, Ordering::Relaxed);
+                    self.browsers.push(Browser::new(c.stream));
+                }
+            }
+        }
+    }
+
+    /// Takes what the tracking thread published (at most what its channel holds, so that a
+    /// producer that never pauses cannot keep the thread here), keeping only the newest message
+    /// of each kind when there is a display rate.
+    fn take_published(&mut self) {
+        let s = &self.shared;
+        for _ in 0..HUB_QUEUE {
+            let m = match self.hub.try_recv() {
                 Ok(Published::Message(m)) => m,
                 Ok(Published::Text(buf)) => {
                     let m = Utf8Bytes::from(String::from_utf8_lossy(&buf).into_owned());
-                    let _ = pool.try_send(buf);
+                    let _ = self.pool.try_send(buf);
                     m
                 }
                 Err(_) => break,
             };
-            received += 1;
-            if interval.is_some()
-                && let Some(i) = batch.iter().position(|old| kind(old) == kind(&m))
+            if self.interval.is_some()
+                && let Some(i) = self.batch.iter().position(|old| kind(old) == kind(&m))
             {
-                batch.remove(i);
-                shared.coalesced.fetch_add(1, Ordering::Relaxed);
-                shared.hub_done.fetch_add(1, Ordering::Relaxed);
+                self.batch.remove(i);
+                s.coalesced.fetch_add(1, Ordering::Relaxed);
+                s.hub_done.fetch_add(1, Ordering::Relaxed);
             }
-            batch.push(m);
+            self.batch.push(m);
         }
-        let due = match interval {
-            None => true,
-            Some(_) => stopping || Instant::now() >= next_tick,
-        };
-        if batch.is_empty() || !due {
-            if stopping && batch.is_empty() {
-                return;
-            }
-            if received < 256 {
-                std::thread::sleep(HUB_POLL);
-            }
-            continue;
-        }
-        if let Some(i) = interval {
-            next_tick += i;
-            let now = Instant::now();
-            if next_tick < now {
-                next_tick = now + i;
-            }
-        }
-        let clients = shared.clients().clone();
-        for c in &clients {
-            for m in &batch {
-                c.queue.push(m.clone());
-            }
-        }
-        shared.hub_done.fetch_add(batch.len() as u64, Ordering::Relaxed);
-        batch.clear();
     }
-}
 
-fn would_block(e: &tungstenite::Error) -> bool {
-    matches!(e, tungstenite::Error::Io(io) if matches!(io.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted))
-}
-
-/// Writes the client's queue to its WebSocket until it closes, fails, stalls or the server stops.
-fn feed_client(stream: TcpStream, client: &Client, shared: &Shared) {
-    if stream.set_nonblocking(true).is_err() {
-        return;
+    /// Appends the batch to every browser's queue, and sets the next display tick.
+    fn hand_on(&mut self, now: Instant) {
+        if let Some(i) = self.interval {
+            self.next_tick += i;
+            if self.next_tick < now {
+                self.next_tick = now + i;
+            }
+        }
+        if self.batch.is_empty() {
+            return;
+        }
+        for b in &mut self.browsers {
+            for m in &self.batch {
+                b.push(m, &self.shared);
+            }
+            // Written below, readiness or not.
+            b.ready |= ready::OUT;
+        }
+        self.shared.hub_done.fetch_add(self.batch.len() as u64, Ordering::Relaxed);
+        self.batch.clear();
     }
-    let config = WebSocketConfig::default()
-        .read_buffer_size(4096)
-        .write_buffer_size(0)
-        .max_write_buffer_size(4 << 20)
-        .max_message_size(Some(64 << 10))
-        .max_frame_size(Some(64 << 10));
-    let mut ws = WebSocket::from_raw_socket(stream, Role::Server, Some(config));
-    // Since when the socket has accepted nothing while bytes are pending.
-    let mut blocked_since: Option<Instant> = None;
-    let mut closing_since: Option<Instant> = None;
-    loop {
-        // What the browser sent: only a close (or ping) matters.
+
+    fn serve_browsers(&mut self, now: Instant) {
+        let mut i = 0;
+        while i < self.browsers.len() {
+            if self.browsers[i].serve(&self.shared, now) {
+                self.browsers[i].ready = 0;
+                i += 1;
+            } else {
+                self.browsers.swap_remove(i).leave(&self.shared);
+            }
+        }
+    }
+
+    /// The server stops: every browser gets what is queued for it and a close frame, for as
+    /// long as its socket takes them within [`CLOSE_GRACE`].
+    fn close_browsers(&mut self) {
+        let deadline = Instant::now() + CLOSE_GRACE;
         loop {
-            match ws.read() {
-                Ok(Message::Close(_)) => {
-                    let _ = ws.flush();
-                    return;
-                }
-                Ok(_) => {}
-                Err(e) if would_block(&e) => break,
-                Err(_) => return,
-            }
-        }
-        if let Some(since) = blocked_since {
-            match ws.flush() {
-                Ok(()) => blocked_since = None,
-                Err(e) if would_block(&e) => {
-                    if since.elapsed() >= shared.config.stall_timeout {
-                        shared.stalled.fetch_add(1, Ordering::Relaxed);
-                        return;
+            let now = Instant::now();
+            let mut i = 0;
+            while i < self.browsers.len() {
+                let b = &mut self.browsers[i];
+                let mut done = !b.serve(&self.shared, now);
+                if !done && b.queue.is_empty() && b.blocked_since.is_none() {
+                    if b.closing {
+                        done = true;
+                    } else {
+                        b.closing = true;
+                        match b.ws.close(None).and_then(|()| b.ws.flush()) {
+                            Err(e) if would_block(&e) => b.blocked_since = Some(now),
+                            _ => done = true,
+                        }
                     }
-                    if closing_since.is_some_and(|c| c.elapsed() >= CLOSE_GRACE) {
-                        return;
-                    }
-                    std::thread::sleep(Duration::from_millis(10));
-                    continue;
                 }
-                Err(_) => return,
+                if done || now >= deadline {
+                    self.browsers.swap_remove(i).leave(&self.shared);
+                } else {
+                    self.browsers[i].ready = 0;
+                    i += 1;
+                }
             }
-        }
-        if let Some(c) = closing_since {
-            if blocked_since.is_none() || c.elapsed() >= CLOSE_GRACE {
+            if self.browsers.is_empty() {
                 return;
             }
-            continue;
-        }
-        let first = match client.queue.pop_timeout(CLIENT_POLL) {
-            Pop::Item(m) => m,
-            Pop::Empty => continue,
-            Pop::Closed => {
-                // Pending frames were written already; say goodbye, briefly.
-                closing_since = Some(Instant::now());
-                match ws.close(None).and_then(|()| ws.flush()) {
-                    Err(e) if would_block(&e) => blocked_since = Some(Instant::now()),
-                    _ => return,
-                }
-                continue;
-            }
-        };
-        let mut next = Some(first);
-        let mut written = 0;
-        while let Some(m) = next.take() {
-            match ws.write(Message::Text(m)) {
-                Ok(()) => shared.sent.fetch_add(1, Ordering::Relaxed),
-                Err(e) if would_block(&e) => {
-                    // Kept in the write buffer; sent when the socket takes it.
-                    shared.sent.fetch_add(1, Ordering::Relaxed);
-                    blocked_since = Some(Instant::now());
-                    break;
-                }
-                Err(_) => return,
-            };
-            written += 1;
-            if written < 256
-                && let Pop::Item(m) = client.queue.pop_timeout(Duration::ZERO)
-            {
-                next = Some(m);
-            }
-        }
-        if blocked_since.is_none() {
-            match ws.flush() {
-                Ok(()) => {}
-                Err(e) if would_block(&e) => blocked_since = Some(Instant::now()),
-                Err(_) => return,
+            self.fds.clear();
+            self.fds.extend(self.browsers.iter().map(|b| poll_fd(b.ws.get_ref(), b.events())));
+            wait(&mut self.fds, deadline.saturating_duration_since(now).min(Duration::from_millis(10)));
+            for (b, f) in self.browsers.iter_mut().zip(&self.fds) {
+                b.ready = f.revents;
             }
         }
     }
+
+    /// Waits for the next socket ready or the next deadline: the display tick (while browsers
+    /// are connected), a request's deadline, a blocked browser's stall time-out.
+    fn wait(&mut self) {
+        let now = Instant::now();
+        let mut until = now + IDLE_WAIT;
+        if self.shared.client_count.load(Ordering::Relaxed) > 0 {
+            until = until.min(match self.interval {
+                Some(_) => self.next_tick,
+                None => now + HUB_POLL,
+            });
+        }
+        let listening = now >= self.listen_again;
+        if !listening {
+            until = until.min(self.listen_again);
+        }
+        for c in &self.conns {
+            until = until.min(match c.phase {
+                Phase::Head { deadline, .. } | Phase::Answer { deadline, .. } => deadline,
+                Phase::Linger { until, .. } => until,
+            });
+        }
+        for b in &self.browsers {
+            if let Some(since) = b.blocked_since {
+                until = until.min(since + self.shared.config.stall_timeout);
+            }
+        }
+        self.fds.clear();
+        self.fds.push(poll_fd(&self.listener, if listening { ready::IN } else { 0 }));
+        self.fds.extend(self.conns.iter().map(|c| poll_fd(&c.stream, c.events())));
+        self.fds.extend(self.browsers.iter().map(|b| poll_fd(b.ws.get_ref(), b.events())));
+        wait(&mut self.fds, until.saturating_duration_since(now));
+        self.listener_ready = listening && self.fds[0].revents != 0;
+        let (conns, browsers) = self.fds[1..].split_at(self.conns.len());
+        for (c, f) in self.conns.iter_mut().zip(conns) {
+            c.ready = f.revents;
+        }
+        for (b, f) in self.browsers.iter_mut().zip(browsers) {
+            b.ready = f.revents;
+        }
+    }
+}
+
+/// A 503 sent without waiting (the server is full), then closed.
+fn busy(stream: TcpStream) {
+    let _ = stream.set_nonblocking(true);
+    let mut s = &stream;
+    let _ = s.write(&refusal_response(Refusal { status: 503, reason: "the viewer is serving as many connections as it allows" }));
+    let _ = stream.shutdown(Shutdown::Both);
 }
 
 #[cfg(test)]
