@@ -570,6 +570,13 @@ const ANSWER_TIMEOUT: Duration = Duration::from_secs(2);
 /// Longest wait of the server thread when nothing is due: how soon it sees the server stop.
 const IDLE_WAIT: Duration = Duration::from_millis(100);
 
+/// Browsers written in one turn, and the most turns within one display interval: writing every
+/// browser at once would wake them all at once (and a browser on this machine then competes with
+/// the tracking thread for the cores as a crowd); spread over the interval, each turn is short
+/// and so is each burst of browsers woken by it.
+const BROWSERS_PER_TURN: usize = 16;
+const MAX_TURNS: usize = 8;
+
 /// Messages a browser may send (only a close or a ping matters) read per wake-up, so that one
 /// that sends without pause cannot keep the thread from the others.
 const READS_PER_WAKE: usize = 16;
@@ -732,9 +739,9 @@ impl Browser {
         shared.queued.fetch_add(1, Ordering::Relaxed);
     }
 
-    /// Reads what the browser sent (a close ends it), writes what its socket takes, and checks
-    /// the stall time-out. False: the connection is over.
-    fn serve(&mut self, shared: &Shared, now: Instant) -> bool {
+    /// Reads what the browser sent (a close ends it), flushes what its socket takes again, checks
+    /// the stall time-out and, with `write`, writes its queue. False: the connection is over.
+    fn serve(&mut self, shared: &Shared, now: Instant, write: bool) -> bool {
         if readable(self.ready) {
             for _ in 0..READS_PER_WAKE {
                 match self.ws.read() {
@@ -764,7 +771,7 @@ impl Browser {
                 return true;
             }
         }
-        if self.queue.is_empty() {
+        if !write || self.queue.is_empty() {
             return true;
         }
         while let Some(m) = self.queue.pop_front() {
@@ -819,6 +826,12 @@ struct Server {
     /// The display interval (None: every message is handed on at once).
     interval: Option<Duration>,
     next_tick: Instant,
+    /// Within a display interval the browsers are written in `groups` turns (browser `i` in turn
+    /// `i % groups`), `turn_step` apart: the next turn is `turn`, due at `turn_due`.
+    groups: usize,
+    turn: usize,
+    turn_due: Instant,
+    turn_step: Duration,
     fds: Vec<PollFd>,
 }
 
@@ -839,6 +852,10 @@ impl Server {
             batch: Vec::with_capacity(256),
             interval,
             next_tick: now,
+            groups: 1,
+            turn: 1,
+            turn_due: now,
+            turn_step: Duration::ZERO,
             fds: Vec::new(),
         }
     }
@@ -945,13 +962,18 @@ impl Server {
         }
     }
 
-    /// Appends the batch to every browser's queue, and sets the next display tick.
+    /// Appends the batch to every browser's queue, sets the next display tick and the turns of
+    /// the groups of browsers to be written within this display interval.
     fn hand_on(&mut self, now: Instant) {
         if let Some(i) = self.interval {
             self.next_tick += i;
             if self.next_tick < now {
                 self.next_tick = now + i;
             }
+            self.groups = self.browsers.len().div_ceil(BROWSERS_PER_TURN).clamp(1, MAX_TURNS);
+            self.turn = 0;
+            self.turn_due = now;
+            self.turn_step = i / self.groups as u32;
         }
         if self.batch.is_empty() {
             return;
@@ -960,17 +982,27 @@ impl Server {
             for m in &self.batch {
                 b.push(m, &self.shared);
             }
-            // Written below, readiness or not.
-            b.ready |= ready::OUT;
         }
         self.shared.hub_done.fetch_add(self.batch.len() as u64, Ordering::Relaxed);
         self.batch.clear();
     }
 
+    /// Serves every browser that is ready (a close, a socket taking bytes again) and writes the
+    /// queues of the group of browsers whose turn it is (every browser without a display rate).
     fn serve_browsers(&mut self, now: Instant) {
+        let turn = match self.interval {
+            None => None,
+            Some(_) if self.turn < self.groups && now >= self.turn_due => {
+                self.turn += 1;
+                self.turn_due += self.turn_step;
+                Some(self.turn - 1)
+            }
+            Some(_) => Some(usize::MAX),
+        };
         let mut i = 0;
         while i < self.browsers.len() {
-            if self.browsers[i].serve(&self.shared, now) {
+            let write = turn.is_none_or(|t| i % self.groups == t);
+            if self.browsers[i].serve(&self.shared, now, write) {
                 self.browsers[i].ready = 0;
                 i += 1;
             } else {
@@ -988,7 +1020,7 @@ impl Server {
             let mut i = 0;
             while i < self.browsers.len() {
                 let b = &mut self.browsers[i];
-                let mut done = !b.serve(&self.shared, now);
+                let mut done = !b.serve(&self.shared, now, true);
                 if !done && b.queue.is_empty() && b.blocked_since.is_none() {
                     if b.closing {
                         done = true;
@@ -1026,6 +1058,7 @@ impl Server {
         let mut until = now + IDLE_WAIT;
         if self.shared.client_count.load(Ordering::Relaxed) > 0 {
             until = until.min(match self.interval {
+                Some(_) if self.turn < self.groups => self.next_tick.min(self.turn_due),
                 Some(_) => self.next_tick,
                 None => now + HUB_POLL,
             });
