@@ -290,6 +290,62 @@ mod tests {
         assert!(!r.has_token("Connection", "close"));
     }
 
+    /// A socket stand-in that gives its chunks one read at a time, then "would block".
+    struct Chunks(Vec<&'static [u8]>);
+
+    impl Read for Chunks {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            if self.0.is_empty() {
+                return Err(ErrorKind::WouldBlock.into());
+            }
+            let c = self.0.remove(0);
+            let n = c.len().min(buf.len());
+            buf[..n].copy_from_slice(&c[..n]);
+            if n < c.len() {
+                self.0.insert(0, &c[n..]);
+            }
+            Ok(n)
+        }
+    }
+
+    #[test]
+    fn a_head_arriving_in_pieces_is_read_once_complete() {
+        let limits = Limits::default();
+        let mut head = HeadReader::new(&limits);
+        let mut s = Chunks(vec![b"GET /ws HT", b"TP/1.1\r\nHost: 127.0.0.1\r\n", b"\r\nGET / HTTP/1.1\r\n"]);
+        assert!(matches!(head.read_from(&mut s, &limits), Progress::More));
+        assert!(matches!(head.read_from(&mut s, &limits), Progress::More));
+        match head.read_from(&mut s, &limits) {
+            Progress::Done(r) => assert_eq!((r.path(), r.field("host")), ("/ws", Some("127.0.0.1"))),
+            other => panic!("{other:?}"),
+        }
+        // Nothing to read is "more", a closed socket is gone.
+        let mut head = HeadReader::new(&limits);
+        assert!(matches!(head.read_from(&mut Chunks(vec![]), &limits), Progress::More));
+        assert!(matches!(head.read_from(&mut Chunks(vec![b""]), &limits), Progress::Gone));
+    }
+
+    #[test]
+    fn a_head_beyond_the_limit_is_refused_after_the_limit() {
+        let limits = Limits { request_line: 64, head: 100, fields: 4 };
+        let mut head = HeadReader::new(&limits);
+        let big: &'static [u8] = Box::leak(format!("GET / HTTP/1.1\r\nX-A: {}", "a".repeat(10_000)).into_bytes().into_boxed_slice());
+        let mut s = Chunks(vec![big]);
+        let mut reads = 0;
+        let refusal = loop {
+            reads += 1;
+            match head.read_from(&mut s, &limits) {
+                Progress::More => {}
+                Progress::Refused(r) => break r,
+                other => panic!("{other:?}"),
+            }
+        };
+        assert_eq!(refusal.status, 431);
+        // The buffer holds the limit and one byte: at most that much was read.
+        assert_eq!(reads, 1);
+        assert!(s.0.concat().len() >= big.len() - limits.head - 1);
+    }
+
     #[test]
     fn an_incomplete_head_waits_for_more() {
         assert_eq!(parse("GET / HTTP/1.1\r\nHost: x\r\n"), Ok(None));

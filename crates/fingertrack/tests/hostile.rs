@@ -291,9 +291,9 @@ fn rss_kib(pid: u32) -> Option<u64> {
     s.lines().find(|l| l.starts_with("VmRSS:"))?.split_whitespace().nth(1)?.parse().ok()
 }
 
-/// 300 half-sent requests hold a bounded number of threads and are dropped after the head
-/// time-out; a 64 MB header line is refused (431) without being buffered; 200 idle WebSockets
-/// get at most the client cap (the rest 503) and every datagram is still tracked.
+/// 300 half-sent requests hold no thread and are dropped after the head time-out; a 64 MB
+/// header line is refused (431) without being buffered; 200 idle WebSockets get at most the
+/// client cap (the rest 503), hold no thread either, and every datagram is still tracked.
 #[test]
 fn connection_thread_and_header_limits_hold() {
     let d = prepare("limits");
@@ -312,7 +312,7 @@ fn connection_thread_and_header_limits_hold() {
     }
     std::thread::sleep(Duration::from_millis(300));
     if let (Some(before), Some(now)) = (before, threads(pid)) {
-        assert!(now <= before + 40, "{now} threads with 300 half-sent requests (before: {before})");
+        assert!(now <= before, "{now} threads with 300 half-sent requests (before: {before})");
     }
     // After the 5 s head time-out they are answered 408 and closed; the page loads again.
     std::thread::sleep(Duration::from_millis(5500));
@@ -355,6 +355,11 @@ fn connection_thread_and_header_limits_hold() {
         }
     }
     assert_eq!((open.len(), busy), (128, 72));
+    // One thread serves every connection: 128 open WebSockets cost no thread of their own.
+    std::thread::sleep(Duration::from_millis(200));
+    if let (Some(before), Some(now)) = (before, threads(pid)) {
+        assert!(now <= before, "{now} threads with 128 WebSockets open (before any connection: {before})");
+    }
     let n = run.send(1500);
     let out = run.stop();
     assert_eq!(frames_tracked(&out), n as u64, "{out}");
