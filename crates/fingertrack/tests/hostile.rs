@@ -702,3 +702,57 @@ fn endless_files_are_bounded_and_ctrl_c_works_inside_a_read() {
         assert!(t.elapsed() < Duration::from_secs(2), "{flag} took {:?}", t.elapsed());
     }
 }
+
+/// A browser whose socket takes nothing (it never reads) is disconnected after the stall
+/// time-out and counted, its pending messages counted as dropped; a browser that reads meanwhile
+/// keeps receiving; shutting down takes no longer than its time-out whatever the stalled one does.
+#[test]
+fn a_browser_that_reads_nothing_is_disconnected_after_the_stall_timeout() {
+    use fingertrack::viewer::{Viewer, ViewerConfig};
+    let config = ViewerConfig { stall_timeout: Duration::from_millis(500), display_rate_hz: 0.0, ..ViewerConfig::default() };
+    let viewer = Viewer::start_with("127.0.0.1:0".parse().unwrap(), config).unwrap();
+    let url = format!("ws://{}/ws", viewer.local_addr());
+    let (stalled, _) = tungstenite::connect(&url).unwrap();
+    let (mut reader, _) = tungstenite::connect(&url).unwrap();
+    assert!(viewer.wait_for_clients(2, Duration::from_secs(10)));
+    let read_timeout = |ws: &mut tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<TcpStream>>, t: Duration| {
+        if let tungstenite::stream::MaybeTlsStream::Plain(s) = ws.get_mut() {
+            s.set_read_timeout(Some(t)).unwrap();
+        }
+    };
+    read_timeout(&mut reader, Duration::from_millis(20));
+    // 16 KiB messages, 200 a second, until the stalled browser's socket buffers are full and the
+    // time-out has passed: far more than the kernel buffers on loopback hold (a few MB).
+    let message = tungstenite::Utf8Bytes::from(format!("{{\"frame\":1,\"pad\":\"{}\"}}", "x".repeat(16 << 10)));
+    let start = Instant::now();
+    let mut received = 0u64;
+    while viewer.stats().stalled == 0 && start.elapsed() < Duration::from_secs(30) {
+        for _ in 0..4 {
+            viewer.publish(message.clone());
+        }
+        // Reading for 20 ms (the read time-out ends it).
+        while let Ok(m) = reader.read() {
+            assert!(m.is_text());
+            received += 1;
+        }
+    }
+    assert!(received > 0);
+    let stats = viewer.stats();
+    assert_eq!(stats.stalled, 1, "{stats:?}");
+    assert!(stats.dropped > 0, "what the stalled browser had not taken is counted: {stats:?}");
+    assert!(viewer.wait_for_clients(1, Duration::from_secs(1)) && viewer.clients() == 1, "{stats:?}");
+    // The reading browser still gets messages.
+    read_timeout(&mut reader, Duration::from_secs(5));
+    viewer.publish("{\"type\":\"status\"}".into());
+    loop {
+        let m = reader.read().unwrap();
+        if m.to_text().unwrap().starts_with("{\"type\":\"status\"") {
+            break;
+        }
+    }
+    let t = Instant::now();
+    let stats = viewer.shutdown(Duration::from_millis(300));
+    assert!(t.elapsed() < Duration::from_millis(900), "shutdown took {:?}", t.elapsed());
+    assert_eq!(stats.clients, 0, "{stats:?}");
+    drop(stalled);
+}
