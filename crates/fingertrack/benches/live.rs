@@ -308,6 +308,24 @@ fn soak_pipeline(idle: usize, slow: usize, done: &std::sync::Arc<std::sync::atom
     SoakPipeline { live, dgs, next: 0, sent: 0, threads }
 }
 
+/// The viewer's threads (Linux: those of this process named `viewer…`) and their context
+/// switches so far, voluntary (a wait: a wake-up) and involuntary; None elsewhere.
+fn viewer_threads() -> Option<(usize, u64, u64)> {
+    let mut found = (0, 0, 0);
+    for task in std::fs::read_dir("/proc/self/task").ok()?.flatten() {
+        let comm = std::fs::read_to_string(task.path().join("comm")).unwrap_or_default();
+        if !comm.starts_with("viewer") {
+            continue;
+        }
+        let status = std::fs::read_to_string(task.path().join("status")).unwrap_or_default();
+        let field = |name: &str| status.lines().find_map(|l| l.strip_prefix(name)).and_then(|v| v.trim().parse::<u64>().ok()).unwrap_or(0);
+        found.0 += 1;
+        found.1 += field("voluntary_ctxt_switches:");
+        found.2 += field("nonvoluntary_ctxt_switches:");
+    }
+    Some(found)
+}
+
 /// What one side of the viewer soak measured.
 struct SoakResult {
     sent: u64,
@@ -316,6 +334,8 @@ struct SoakResult {
     p50_us: f64,
     p99_us: f64,
     viewer: fingertrack::viewer::ViewerStats,
+    /// The viewer's threads while the input ran, and their wake-ups and preemptions a second.
+    viewer_threads: Option<(usize, f64, f64)>,
 }
 
 impl SoakPipeline {
@@ -327,7 +347,7 @@ impl SoakPipeline {
         let (p50_us, p99_us) = (p.latency().quantile_us(0.5).unwrap_or(0.0), p.latency().quantile_us(0.99).unwrap_or(0.0));
         let summary = p.finish().unwrap();
         let viewer = summary.sinks.viewers.first().map(|v| v.1).unwrap_or_default();
-        SoakResult { sent: self.sent, tracked, kernel_drops, p50_us, p99_us, viewer }
+        SoakResult { sent: self.sent, tracked, kernel_drops, p50_us, p99_us, viewer, viewer_threads: None }
     }
 }
 
@@ -348,6 +368,7 @@ fn viewer_soak(seconds: f64) {
             let done = Arc::new(AtomicBool::new(false));
             let mut p = soak_pipeline(idle, slow, &done);
             std::thread::sleep(Duration::from_millis(500));
+            let threads_before = viewer_threads();
             let start_t = Instant::now();
             for i in 0..count {
                 let due = start_t + Duration::from_secs_f64(i as f64 / rate);
@@ -359,9 +380,15 @@ fn viewer_soak(seconds: f64) {
                 p.next += 1;
                 p.sent += 1;
             }
+            let seconds = start_t.elapsed().as_secs_f64();
+            let viewer_threads = match (threads_before, viewer_threads()) {
+                (Some(a), Some(b)) => Some((b.0, (b.1.saturating_sub(a.1)) as f64 / seconds, (b.2.saturating_sub(a.2)) as f64 / seconds)),
+                _ => None,
+            };
             std::thread::sleep(Duration::from_millis(500));
             let threads = std::mem::take(&mut p.threads);
-            let result = p.finish();
+            let mut result = p.finish();
+            result.viewer_threads = viewer_threads;
             done.store(true, Ordering::Relaxed);
             for t in threads {
                 let _ = t.join();
@@ -382,6 +409,9 @@ fn viewer_soak(seconds: f64) {
         "  viewer: {} connections, {} messages sent, {} coalesced to the display rate, {} dropped for slow browsers, {} stalled browsers disconnected",
         v.connections, v.sent, v.coalesced, v.dropped, v.stalled
     );
+    if let Some((n, voluntary, involuntary)) = b.viewer_threads {
+        println!("  viewer threads while the input ran: {n}, waking {voluntary:.0} times a second (voluntary switches), preempted {involuntary:.0} times a second");
+    }
     let ratio = b.p99_us / a.p99_us.max(1.0);
     let dropped = (a.sent - a.tracked) + (b.sent - b.tracked);
     let ok = dropped == 0 && a.kernel_drops + b.kernel_drops == 0 && ratio <= 2.0;
