@@ -291,9 +291,9 @@ fn rss_kib(pid: u32) -> Option<u64> {
     s.lines().find(|l| l.starts_with("VmRSS:"))?.split_whitespace().nth(1)?.parse().ok()
 }
 
-/// 300 half-sent requests hold a bounded number of threads and are dropped after the head
-/// time-out; a 64 MB header line is refused (431) without being buffered; 200 idle WebSockets
-/// get at most the client cap (the rest 503) and every datagram is still tracked.
+/// 300 half-sent requests hold no thread and are dropped after the head time-out; a 64 MB
+/// header line is refused (431) without being buffered; 200 idle WebSockets get at most the
+/// client cap (the rest 503), hold no thread either, and every datagram is still tracked.
 #[test]
 fn connection_thread_and_header_limits_hold() {
     let d = prepare("limits");
@@ -312,7 +312,7 @@ fn connection_thread_and_header_limits_hold() {
     }
     std::thread::sleep(Duration::from_millis(300));
     if let (Some(before), Some(now)) = (before, threads(pid)) {
-        assert!(now <= before + 40, "{now} threads with 300 half-sent requests (before: {before})");
+        assert!(now <= before, "{now} threads with 300 half-sent requests (before: {before})");
     }
     // After the 5 s head time-out they are answered 408 and closed; the page loads again.
     std::thread::sleep(Duration::from_millis(5500));
@@ -355,6 +355,11 @@ fn connection_thread_and_header_limits_hold() {
         }
     }
     assert_eq!((open.len(), busy), (128, 72));
+    // One thread serves every connection: 128 open WebSockets cost no thread of their own.
+    std::thread::sleep(Duration::from_millis(200));
+    if let (Some(before), Some(now)) = (before, threads(pid)) {
+        assert!(now <= before, "{now} threads with 128 WebSockets open (before any connection: {before})");
+    }
     let n = run.send(1500);
     let out = run.stop();
     assert_eq!(frames_tracked(&out), n as u64, "{out}");
@@ -696,4 +701,58 @@ fn endless_files_are_bounded_and_ctrl_c_works_inside_a_read() {
         assert!(e.contains("/dev/zero is larger than 1024 KiB"), "{flag}: {e}");
         assert!(t.elapsed() < Duration::from_secs(2), "{flag} took {:?}", t.elapsed());
     }
+}
+
+/// A browser whose socket takes nothing (it never reads) is disconnected after the stall
+/// time-out and counted, its pending messages counted as dropped; a browser that reads meanwhile
+/// keeps receiving; shutting down takes no longer than its time-out whatever the stalled one does.
+#[test]
+fn a_browser_that_reads_nothing_is_disconnected_after_the_stall_timeout() {
+    use fingertrack::viewer::{Viewer, ViewerConfig};
+    let config = ViewerConfig { stall_timeout: Duration::from_millis(500), display_rate_hz: 0.0, ..ViewerConfig::default() };
+    let viewer = Viewer::start_with("127.0.0.1:0".parse().unwrap(), config).unwrap();
+    let url = format!("ws://{}/ws", viewer.local_addr());
+    let (stalled, _) = tungstenite::connect(&url).unwrap();
+    let (mut reader, _) = tungstenite::connect(&url).unwrap();
+    assert!(viewer.wait_for_clients(2, Duration::from_secs(10)));
+    let read_timeout = |ws: &mut tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<TcpStream>>, t: Duration| {
+        if let tungstenite::stream::MaybeTlsStream::Plain(s) = ws.get_mut() {
+            s.set_read_timeout(Some(t)).unwrap();
+        }
+    };
+    read_timeout(&mut reader, Duration::from_millis(20));
+    // 16 KiB messages, 200 a second, until the stalled browser's socket buffers are full and the
+    // time-out has passed: far more than the kernel buffers on loopback hold (a few MB).
+    let message = tungstenite::Utf8Bytes::from(format!("{{\"frame\":1,\"pad\":\"{}\"}}", "x".repeat(16 << 10)));
+    let start = Instant::now();
+    let mut received = 0u64;
+    while viewer.stats().stalled == 0 && start.elapsed() < Duration::from_secs(30) {
+        for _ in 0..4 {
+            viewer.publish(message.clone());
+        }
+        // Reading for 20 ms (the read time-out ends it).
+        while let Ok(m) = reader.read() {
+            assert!(m.is_text());
+            received += 1;
+        }
+    }
+    assert!(received > 0);
+    let stats = viewer.stats();
+    assert_eq!(stats.stalled, 1, "{stats:?}");
+    assert!(stats.dropped > 0, "what the stalled browser had not taken is counted: {stats:?}");
+    assert!(viewer.wait_for_clients(1, Duration::from_secs(1)) && viewer.clients() == 1, "{stats:?}");
+    // The reading browser still gets messages.
+    read_timeout(&mut reader, Duration::from_secs(5));
+    viewer.publish("{\"type\":\"status\"}".into());
+    loop {
+        let m = reader.read().unwrap();
+        if m.to_text().unwrap().starts_with("{\"type\":\"status\"") {
+            break;
+        }
+    }
+    let t = Instant::now();
+    let stats = viewer.shutdown(Duration::from_millis(300));
+    assert!(t.elapsed() < Duration::from_millis(900), "shutdown took {:?}", t.elapsed());
+    assert_eq!(stats.clients, 0, "{stats:?}");
+    drop(stalled);
 }
