@@ -10,7 +10,7 @@ use fingertrack_core::gl::gl_hand;
 use fingertrack_core::output::{FrameResult, write_jsonl};
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
-use fingertrack_dtrack::{Frame, GlHand, parse_datagram, write_frame, write_gl_datagram};
+use fingertrack_dtrack::{Frame, GlHand, frame_datagrams, parse_datagram, write_gl_datagram};
 use fingertrack_sim::{Scenario, Simulation, simulate};
 use std::sync::LazyLock;
 
@@ -27,15 +27,7 @@ struct Session {
 static SESSION: LazyLock<Session> = LazyLock::new(|| {
     let sim = simulate(&Scenario { tracking_s: 20.0, slots: three_slots(), ..Scenario::default() });
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
-    let datagrams = sim
-        .tracking
-        .iter()
-        .map(|f| {
-            let mut d = Vec::new();
-            write_frame(&mut d, f);
-            d
-        })
-        .collect();
+    let datagrams = frame_datagrams(&sim.tracking);
     let (profile, _) = fingertrack_core::calibrate::calibrate(&device.hands[0], &sim.calibration).unwrap();
     let mut tracker = Tracker::new(&device, &Profile { hands: vec![profile] }, TrackerSettings::default()).unwrap();
     let mut r = tracker.new_result();

@@ -110,3 +110,16 @@ pub fn write_frame(out: &mut Vec<u8>, frame: &Frame) {
     }
     out.extend_from_slice(CRLF);
 }
+
+/// Each frame as one datagram ([`write_frame`]), in order: a recording's frames as a tracking
+/// system would send them.
+pub fn frame_datagrams(frames: &[Frame]) -> Vec<Vec<u8>> {
+    frames
+        .iter()
+        .map(|f| {
+            let mut d = Vec::new();
+            write_frame(&mut d, f);
+            d
+        })
+        .collect()
+}

@@ -21,7 +21,7 @@ use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
 use fingertrack_core::Side;
-use fingertrack_dtrack::{Frame, write_frame};
+use fingertrack_dtrack::{Frame, frame_datagrams, write_frame};
 use fingertrack_sim::{Rng, Scenario, model_hand, simulate_hand};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::Ordering;
@@ -59,17 +59,6 @@ fn session(hands: usize, rate_hz: f64, seconds: f64) -> (DeviceConfig, Profile, 
         }
     }
     (DeviceConfig::from_toml_str(&device_toml).unwrap(), profile, merged)
-}
-
-fn datagrams(frames: &[Frame]) -> Vec<Vec<u8>> {
-    frames
-        .iter()
-        .map(|f| {
-            let mut d = Vec::new();
-            write_frame(&mut d, f);
-            d
-        })
-        .collect()
 }
 
 /// `count` datagrams cycling through `frames`, numbered on from the first frame's number, so that
@@ -165,7 +154,7 @@ fn rss_kib() -> u64 {
 fn soak(seconds: f64) {
     let rate = 300.0;
     let (device, profile, frames) = session(2, rate, 20.0);
-    let dgs = datagrams(&frames);
+    let dgs = frame_datagrams(&frames);
     let gl_rx = UdpSocket::bind("127.0.0.1:0").unwrap();
     gl_rx.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
     let live = start(&device, &profile, &[SinkSpec::Udp(gl_rx.local_addr().unwrap()), SinkSpec::Viewer("127.0.0.1:0".parse().unwrap())]);
@@ -260,7 +249,7 @@ struct SoakPipeline {
 fn soak_pipeline(idle: usize, slow: usize, done: &std::sync::Arc<std::sync::atomic::AtomicBool>) -> SoakPipeline {
     use std::sync::Arc;
     let (device, profile, frames) = session(2, 300.0, 20.0);
-    let dgs = datagrams(&frames);
+    let dgs = frame_datagrams(&frames);
     let gl_rx = UdpSocket::bind("127.0.0.1:0").unwrap();
     gl_rx.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
     let live = start(&device, &profile, &[SinkSpec::Udp(gl_rx.local_addr().unwrap()), SinkSpec::Viewer("127.0.0.1:0".parse().unwrap())]);

@@ -12,7 +12,7 @@ use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
 use fingertrack_core::MarkerSite;
-use fingertrack_dtrack::write_frame;
+use fingertrack_dtrack::frame_datagrams;
 use fingertrack_sim::{Scenario, simulate};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -76,15 +76,7 @@ fn hot_path_allocations(name: &str, slots: Vec<Vec<MarkerSite>>) -> (u64, u64) {
     let device = DeviceConfig::from_toml_str(&sim.device_toml).unwrap();
     let (profile, _) = fingertrack_core::calibrate::calibrate(&device.hands[0], &sim.calibration).unwrap();
     let tracker = Tracker::new(&device, &Profile { hands: vec![profile] }, TrackerSettings::default()).unwrap();
-    let datagrams: Vec<Vec<u8>> = sim
-        .tracking
-        .iter()
-        .map(|f| {
-            let mut d = Vec::new();
-            write_frame(&mut d, f);
-            d
-        })
-        .collect();
+    let datagrams: Vec<Vec<u8>> = frame_datagrams(&sim.tracking);
     assert_eq!(datagrams.len(), WARM_UP + COUNTED);
     let dir = std::env::temp_dir().join(format!("fingertrack-alloc-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

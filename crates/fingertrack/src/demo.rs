@@ -15,7 +15,7 @@ use clap::Args;
 use fingertrack_core::Finger;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
-use fingertrack_dtrack::write_frame;
+use fingertrack_dtrack::frame_datagrams;
 use fingertrack_core::output::FrameResult;
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
@@ -137,16 +137,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         eprintln!("   viewer: open {} in a browser to watch the hand and its error", v.url());
     }
     // The simulated datagrams, as a tracking system would send them.
-    let datagrams: Vec<Vec<u8>> = sim
-        .tracking
-        .iter()
-        .take(sim.truth.len())
-        .map(|f| {
-            let mut d = Vec::with_capacity(512);
-            write_frame(&mut d, f);
-            d
-        })
-        .collect();
+    let datagrams: Vec<Vec<u8>> = frame_datagrams(&sim.tracking[..sim.truth.len().min(sim.tracking.len())]);
     let mut source = DatagramSource::simulated("simulated stream", datagrams, realtime.then_some(s.rate_hz));
     let stop: StopFlag = stop_on_signals(StopFlag::default());
     let start = Instant::now();
