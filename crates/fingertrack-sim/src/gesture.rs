@@ -6,7 +6,7 @@
 use crate::hand::SimHand;
 use crate::motion::{HandAngles, MAX_PIP_DEG, max_dip};
 use crate::rng::Rng;
-use crate::routine::{Excursion, FingerKey, KEY_VARIANTS, KeyPose, ThumbKey, key_of, spread};
+use crate::key_pose::{Excursion, FingerKey, KEY_VARIANTS, KeyPose, ThumbKey, key_of, spread};
 use fingertrack_core::Finger;
 use fingertrack_core::long_finger::{LongFingerGeometry, coupled_pip};
 use glam::DVec3;

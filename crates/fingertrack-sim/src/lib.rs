@@ -119,6 +119,7 @@ pub mod hand;
 pub mod leap;
 pub mod motion;
 pub mod rng;
+pub mod key_pose;
 pub mod routine;
 pub mod signal;
 pub mod simulate;
