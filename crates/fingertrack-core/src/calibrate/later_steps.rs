@@ -94,18 +94,7 @@ impl Calibrator {
     pub(crate) fn optional_placeholders(&self) -> Vec<StepOutcome> {
         let mut out = Vec::new();
         let long = self.hand.fingers.iter().filter(|f| **f != Finger::Thumb).count();
-        let blank = |step: &'static str, determines: &str| StepOutcome {
-            step,
-            required: false,
-            state: StepState::Missing,
-            determines: determines.to_string(),
-            instruction: Instruction::Motion { target_deg: None },
-            result: None,
-            parts: Vec::new(),
-            details: Vec::new(),
-            frames: None,
-            fit: None,
-        };
+        let blank = StepOutcome::missing;
         if long > 0 {
             out.push(blank(FINGER_TIP_HOLD, HOLD_DETERMINES));
             out.push(blank(FINGER_CURL, CURL_DETERMINES));

@@ -113,6 +113,22 @@ pub struct StepOutcome {
 }
 
 impl StepOutcome {
+    /// An optional step not yet found in the motion: missing, with nothing fitted.
+    pub fn missing(step: &'static str, determines: impl Into<String>) -> StepOutcome {
+        StepOutcome {
+            step,
+            required: false,
+            state: StepState::Missing,
+            determines: determines.into(),
+            instruction: Instruction::Motion { target_deg: None },
+            result: None,
+            parts: Vec::new(),
+            details: Vec::new(),
+            frames: None,
+            fit: None,
+        }
+    }
+
     /// True when the step is well determined.
     pub fn is_done(&self) -> bool {
         self.state == StepState::Done

@@ -241,18 +241,7 @@ impl Calibrator {
 
     fn measured_thumb_bending(&self, samples: &[Vec<(u64, DVec3)>; 6], bend_start: Option<u64>, targets: &StepTargets) -> StepOutcome {
         let limits = &self.limits;
-        let mut status = StepOutcome {
-            step: THUMB_BENDING,
-            required: false,
-            state: StepState::Missing,
-            determines: "the thumb's metacarpal and proximal lengths separately (else split equally)".to_string(),
-            instruction: Instruction::Motion { target_deg: None },
-            result: None,
-            parts: Vec::new(),
-            details: Vec::new(),
-            frames: None,
-            fit: None,
-        };
+        let mut status = StepOutcome::missing(THUMB_BENDING, "the thumb's metacarpal and proximal lengths separately (else split equally)");
         let Some(start) = bend_start else { return status };
         let tip = &samples[MarkerSite::ThumbTip.index()];
         let nail = &samples[MarkerSite::ThumbNail.index()];
