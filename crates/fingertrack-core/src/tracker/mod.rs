@@ -82,6 +82,7 @@
 mod explain;
 mod grouping;
 mod identify;
+mod open_points;
 mod model;
 mod phase;
 mod predict;
