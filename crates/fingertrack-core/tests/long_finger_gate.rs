@@ -13,22 +13,10 @@ use fingertrack_core::Finger;
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
-use fingertrack_sim::{HandKind, Realism, Routine, Scenario, Simulation, simulate};
+use fingertrack_sim::{Simulation, simulate};
 
-/// The demo's session (`fingertrack demo --fast --seed N --calibration-thumb-bend-s 5`): a fully
-/// realistic hand, the mixed routine (free motion, pinches, fists, crossing fingers), 60 Hz, 20 s,
-/// one marker per slot.
-fn session(seed: u64) -> Scenario {
-    Scenario {
-        seed,
-        hand: HandKind::Realistic(Realism::FULL),
-        routine: Routine::Mixed,
-        rate_hz: 60.0,
-        tracking_s: 20.0,
-        calibration_thumb_bend_s: 5.0,
-        ..Scenario::default()
-    }
-}
+mod support;
+use support::demo_session;
 
 /// One tracked session, against the simulator's labels and truth.
 #[derive(Debug, Default)]
@@ -80,8 +68,8 @@ fn run(sim: &Simulation) -> Run {
 fn fast_fists_keep_the_long_fingers_identified_with_six_slots() {
     let (mut slotted_sum, mut passive_sum) = (0.0, 0.0);
     for seed in 1..=8u64 {
-        let s = run(&simulate(&session(seed)));
-        let p = run(&simulate(&session(seed).passive()));
+        let s = run(&simulate(&demo_session(seed, 5.0)));
+        let p = run(&simulate(&demo_session(seed, 5.0).passive()));
         eprintln!(
             "seed {seed}: six slots long-finger RMS {:.2} mm, thumb {:.2} mm; real points dropped {:?}, to another marker {:?}, lost frames {:?} (index, middle, ring, little) | passive long {:.2} mm, thumb {:.2} mm",
             s.long_rms, s.thumb_rms, s.dropped, s.wrong, s.lost, p.long_rms, p.thumb_rms

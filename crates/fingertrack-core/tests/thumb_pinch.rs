@@ -18,21 +18,10 @@ use fingertrack_core::{Finger, MarkerSite};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
 use fingertrack_core::tracker::{Tracker, TrackerSettings};
-use fingertrack_sim::{HandKind, Realism, Routine, Scenario, Simulation, simulate};
+use fingertrack_sim::{Simulation, simulate};
 
-/// The demo's session (`fingertrack demo --fast --seed N [--calibration-thumb-bend-s 5]`): a
-/// fully realistic hand, the mixed routine, 60 Hz, 20 s, one marker per slot.
-fn session(seed: u64, thumb_bend_s: f64) -> Scenario {
-    Scenario {
-        seed,
-        hand: HandKind::Realistic(Realism::FULL),
-        routine: Routine::Mixed,
-        rate_hz: 60.0,
-        tracking_s: 20.0,
-        calibration_thumb_bend_s: thumb_bend_s,
-        ..Scenario::default()
-    }
-}
+mod support;
+use support::demo_session;
 
 /// Tracks the session with the profile its own calibration gives; the thumb's joint RMS (mm) and
 /// the RMS and largest error (degrees) of its IP flexion angle over the frames with an estimate.
@@ -71,8 +60,8 @@ fn track(sim: &Simulation) -> (f64, f64, f64) {
 fn the_thumb_does_not_flip_in_fast_pinches_with_slotted_markers() {
     let (mut without_sum, mut with_sum) = (0.0, 0.0);
     for seed in 1..=4u64 {
-        let (without, ip_rms_without, _) = track(&simulate(&session(seed, 0.0)));
-        let (with, ip_rms, ip_worst) = track(&simulate(&session(seed, 5.0)));
+        let (without, ip_rms_without, _) = track(&simulate(&demo_session(seed, 0.0)));
+        let (with, ip_rms, ip_worst) = track(&simulate(&demo_session(seed, 5.0)));
         eprintln!(
             "seed {seed}: thumb RMS {without:.2} mm without the step (IP angle RMS {ip_rms_without:.1}°), {with:.2} mm with it (IP angle RMS {ip_rms:.1}°, worst {ip_worst:.0}°)"
         );
@@ -122,8 +111,8 @@ fn thumb_gate_run(sim: &Simulation) -> (f64, u64, u64, u64) {
 fn fast_pinches_keep_the_thumb_identified_with_six_slots() {
     let (mut slotted_sum, mut passive_sum) = (0.0, 0.0);
     for seed in 1..=4u64 {
-        let (slotted, dropped, wrong, lost) = thumb_gate_run(&simulate(&session(seed, 5.0)));
-        let (passive, ..) = thumb_gate_run(&simulate(&session(seed, 5.0).passive()));
+        let (slotted, dropped, wrong, lost) = thumb_gate_run(&simulate(&demo_session(seed, 5.0)));
+        let (passive, ..) = thumb_gate_run(&simulate(&demo_session(seed, 5.0).passive()));
         eprintln!("seed {seed}: thumb RMS six slots {slotted:.2} mm, passive {passive:.2} mm ({:.2}×); {dropped} real thumb points dropped, {wrong} to the other thumb marker, thumb lost in {lost} frames", slotted / passive);
         assert_eq!(dropped, 0, "seed {seed}: real thumb points dropped as ghosts");
         assert_eq!(wrong, 0, "seed {seed}: thumb points given to the other thumb marker");
