@@ -322,7 +322,25 @@ impl Calibrator {
 
         // 2. Long fingers: plane + circle per finger, on the frames before the optional DIP-hold
         // and curl step (see [`props::curl_step_start`]).
-        let circles = fit_sprawl_arcs(hand, &samples, curl_cut, limits)?;
+        let gap_frames = self.frames_per_s().round().max(1.0) as u64;
+        let (circles, swings) = fit_sprawl_arcs(hand, &samples, curl_cut, gap_frames, limits)?;
+        // Arcs fitted on the sprawl's swings alone: the tip hold and curl start after them, and
+        // the sprawl's status is measured on the frames its fit used.
+        let curl_cut = match swings.iter().filter_map(|(_, run)| run.last().map(|s| s.0)).max() {
+            Some(end) => {
+                let mut used: [Vec<(u64, DVec3)>; 6] = Default::default();
+                for (f, _, _, _) in &circles {
+                    let m = f.tip_marker().index();
+                    used[m] = match swings.iter().find(|(g, _)| g == f) {
+                        Some((_, run)) => run.clone(),
+                        None => samples[m].iter().copied().filter(|s| curl_cut.is_none_or(|c| s.0 < c)).collect(),
+                    };
+                }
+                self.sprawl_from_swings(used, &swings, &mut steps, targets);
+                curl_cut.map(|c| c.max(end + 1))
+            }
+            None => curl_cut,
+        };
 
         // 3. The hand frame from the arcs: up vector, origin, across.
         let arcs: Vec<fit::Circle3> = circles.iter().map(|(_, c, _, _)| *c).collect();

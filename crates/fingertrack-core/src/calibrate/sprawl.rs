@@ -60,37 +60,141 @@ pub(crate) fn plausible_finger_radius(radius: f64, tip_offset_mm: f64) -> bool {
     length > 20.0 && length < 150.0
 }
 
+/// The error of a sprawl arc whose radius is no finger's.
+fn implausible_length(f: Finger, radius: f64, tip_offset_mm: f64) -> CalibrationError {
+    fail(
+        Some(f),
+        format!("fitted finger length {:.1} mm is implausible (radius {radius:.1} mm, tip offset {tip_offset_mm} mm): repeat with the finger straight", radius - tip_offset_mm),
+    )
+}
+
 /// One long finger's sprawl arc: the finger, its plane + circle fit (target coordinates), the
 /// samples it used and its plane normal's standard deviation (radians).
 pub(crate) type SprawlArc = (Finger, fit::Circle3, usize, f64);
 
 /// The sprawl's arcs, one per long finger of `hand`, fitted on its tip marker's samples before
 /// `curl_cut` (the tip hold and curl's first frame); errors say what to repeat.
-pub(crate) fn fit_sprawl_arcs(hand: &HandDevice, samples: &[Vec<(u64, DVec3)>; 6], curl_cut: Option<u64>, limits: &CalibrationLimits) -> Result<Vec<SprawlArc>, CalibrationError> {
+///
+/// When a finger's arc does not fit on those samples (the fingers held still at another spread
+/// before or after the sprawl, a later step taken to start inside it), it is fitted on the
+/// sprawl's own swing frames alone ([`sprawl_swings`]): the first run of fast marker motion whose
+/// arc passes every check of [`fit_finger_arc`] with a finger's radius. Also returns the swing samples of each finger
+/// fitted so (none when every arc fitted on its samples before `curl_cut`).
+/// Swing samples more than `gap_frames` apart (a second of the recording) belong to different
+/// runs: a swing's turning points pause for a fraction of a second, the steps around the sprawl
+/// hold the long fingers still for seconds.
+pub(crate) fn fit_sprawl_arcs(hand: &HandDevice, samples: &[Vec<(u64, DVec3)>; 6], curl_cut: Option<u64>, gap_frames: u64, limits: &CalibrationLimits) -> Result<(Vec<SprawlArc>, Vec<(Finger, Vec<(u64, DVec3)>)>), CalibrationError> {
     let long: Vec<Finger> = hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
     if long.len() < 2 {
         return Err(fail(None, "at least two long fingers are needed to find the hand's up vector (docs/method.md)"));
     }
     let mut circles = Vec::new();
+    let mut swings = Vec::new();
     for &f in &long {
-        let seen = samples[f.tip_marker().index()].len();
-        let pts: Vec<DVec3> = samples[f.tip_marker().index()].iter().filter(|s| curl_cut.is_none_or(|c| s.0 < c)).map(|s| s.1).collect();
-        if pts.len() < limits.min_samples && seen >= limits.min_samples {
+        let all = &samples[f.tip_marker().index()];
+        let seen = all.len();
+        let pts: Vec<DVec3> = all.iter().filter(|s| curl_cut.is_none_or(|c| s.0 < c)).map(|s| s.1).collect();
+        let fitted = if pts.len() < limits.min_samples && seen >= limits.min_samples {
             // The marker is there, but what precedes the later steps is no sprawl.
-            return Err(fail(
+            Err(fail(
                 Some(f),
                 format!(
                     "no finger sprawl found: its marker is seen in {seen} frames, but the recording does not begin with the calibration motion (only {} samples before the motion that follows, from frame {}). {SPRAWL_HOW}",
                     pts.len(),
                     curl_cut.map_or_else(|| "?".to_string(), |c| c.to_string())
                 ),
-            ));
-        }
-        let c = fit_finger_arc(f, &pts, limits)?;
+            ))
+        } else {
+            // An implausible radius fails as the profile would (a still finger fits a tiny circle).
+            fit_finger_arc(f, &pts, limits).and_then(|c| if plausible_finger_radius(c.radius, hand.tip_offset_mm) { Ok(c) } else { Err(implausible_length(f, c.radius, hand.tip_offset_mm)) })
+        };
+        let (c, pts) = match fitted {
+            Ok(c) => (c, pts),
+            Err(error) => {
+                let Some((c, run)) = sprawl_swings(all, gap_frames).into_iter().find_map(|run| fit_swing_arc(f, run, limits).filter(|(c, _)| plausible_finger_radius(c.radius, hand.tip_offset_mm))) else {
+                    return Err(error);
+                };
+                let pts = run.iter().map(|s| s.1).collect();
+                swings.push((f, run));
+                (c, pts)
+            }
+        };
         let normal_sd = plane_normal_sd(&pts, &c);
         circles.push((f, c, pts.len(), normal_sd));
     }
-    Ok(circles)
+    Ok((circles, swings))
+}
+
+/// One run of swings' arc: the circle fitted on the run, then refitted without the samples off
+/// it (distance to the circle beyond the median + 4 robust SDs, at least 1 mm: a finger turning
+/// to another spread at the run's end), at most three times, keeping at least ¾ of the run;
+/// `None` unless the final arc passes every check of [`fit_finger_arc`].
+fn fit_swing_arc(f: Finger, mut run: Vec<(u64, DVec3)>, limits: &CalibrationLimits) -> Option<(fit::Circle3, Vec<(u64, DVec3)>)> {
+    let keep = run.len() * 3 / 4;
+    for _ in 0..3 {
+        let pts: Vec<DVec3> = run.iter().map(|s| s.1).collect();
+        let c = fit::fit_circle_3d(&pts).ok()?;
+        let distance = |p: DVec3| {
+            let d = p - c.center;
+            let h = d.dot(c.normal);
+            let rho = (d - c.normal * h).length();
+            (h * h + (rho - c.radius).powi(2)).sqrt()
+        };
+        let mut e: Vec<f64> = pts.iter().map(|p| distance(*p)).collect();
+        let median = median_of(&mut e.clone());
+        let mut dev: Vec<f64> = e.iter().map(|x| (x - median).abs()).collect();
+        let bound = (median + 4.0 * 1.4826 * median_of(&mut dev)).max(1.0);
+        let kept: Vec<(u64, DVec3)> = run.iter().zip(&mut e).filter(|(_, x)| **x <= bound).map(|(s, _)| *s).collect();
+        if kept.len() == run.len() || kept.len() < keep {
+            break;
+        }
+        run = kept;
+    }
+    let pts: Vec<DVec3> = run.iter().map(|s| s.1).collect();
+    let c = fit_finger_arc(f, &pts, limits).ok()?;
+    Some((c, run))
+}
+
+/// The runs of fast motion in one marker's samples (target coordinates, frame order), in frame
+/// order: a sample swings when its speed (over the samples two before and two after it) is above
+/// a quarter of the 95th percentile of every sample's speed; swing samples no more than
+/// `gap_frames` apart form one run. The sprawl's up-and-down swings are the marker's fastest
+/// motion; a still hand, tremor and drift lie far below a quarter of it, and the turning points
+/// of a swing keep 97 % of its arc (a sinusoid's speed is below a quarter of its peak only within
+/// 3 % of its extremes).
+pub(crate) fn sprawl_swings(samples: &[(u64, DVec3)], gap_frames: u64) -> Vec<Vec<(u64, DVec3)>> {
+    const K: usize = 2;
+    if samples.len() < 2 * K + 1 {
+        return Vec::new();
+    }
+    // The marker's usual step between samples (frames): its time slot's period.
+    let mut steps: Vec<f64> = samples.windows(2).map(|w| w[1].0.saturating_sub(w[0].0) as f64).collect();
+    let step = median_of(&mut steps).max(1.0);
+    let speed: Vec<f64> = (0..samples.len())
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(K), (i + K).min(samples.len() - 1));
+            let frames = samples[b].0.saturating_sub(samples[a].0);
+            // A gap in the samples (marker hidden) is no motion.
+            if frames == 0 || frames as f64 > 4.0 * step * (b - a) as f64 { 0.0 } else { (samples[b].1 - samples[a].1).length() / frames as f64 }
+        })
+        .collect();
+    let mut sorted: Vec<f64> = speed.iter().copied().filter(|v| v.is_finite()).collect();
+    if sorted.is_empty() {
+        return Vec::new();
+    }
+    sorted.sort_by(f64::total_cmp);
+    let threshold = 0.25 * sorted[((sorted.len() - 1) as f64 * 0.95) as usize];
+    if !(threshold > 0.0) {
+        return Vec::new();
+    }
+    let mut runs: Vec<Vec<(u64, DVec3)>> = Vec::new();
+    for (_, s) in samples.iter().enumerate().filter(|(i, _)| speed[*i] > threshold) {
+        match runs.last_mut() {
+            Some(run) if run.last().is_some_and(|l| s.0 - l.0 <= gap_frames) => run.push(*s),
+            _ => runs.push(vec![*s]),
+        }
+    }
+    runs
 }
 
 /// The long fingers' profiles and report rows from their sprawl arcs in the hand `frame`: the
@@ -105,14 +209,8 @@ pub(crate) fn long_finger_profiles(hand: &HandDevice, frame: &RigidTransform, ci
     for (f, c, n, normal_sd) in circles {
         let mcp = frame.inverse_transform_point(c.center);
         let length = c.radius - hand.tip_offset_mm;
-        if !(length > 20.0 && length < 150.0) {
-            return Err(fail(
-                Some(*f),
-                format!(
-                    "fitted finger length {length:.1} mm is implausible (radius {:.1} mm, tip offset {} mm): repeat with the finger straight",
-                    c.radius, hand.tip_offset_mm
-                ),
-            ));
+        if !plausible_finger_radius(c.radius, hand.tip_offset_mm) {
+            return Err(implausible_length(*f, c.radius, hand.tip_offset_mm));
         }
         let own_up = finger_plane_up(frame.inverse_transform_vector(c.normal), *normal_sd, limits);
         let geometry = LongFingerGeometry::new(mcp, own_up.unwrap_or(DVec3::Z), DVec3::X, sign, fibonacci_lengths(length), hand.tip_offset_mm);
@@ -202,4 +300,16 @@ impl Calibrator {
         status
     }
 
+    /// The sprawl's status when some arcs were fitted on the swings alone ([`fit_sprawl_arcs`]):
+    /// measured on the samples the fit used (`used`: per long finger, its swings or its samples
+    /// before the later steps), with a line naming the frames.
+    pub(crate) fn sprawl_from_swings(&self, used: [Vec<(u64, DVec3)>; 6], swings: &[(Finger, Vec<(u64, DVec3)>)], steps: &mut [StepOutcome], targets: &StepTargets) {
+        let Some(status) = steps.iter_mut().find(|s| s.step == FINGER_SPRAWL) else { return };
+        *status = self.sprawl_status(&(used, Default::default()), targets);
+        let runs: Vec<String> = swings.iter().map(|(f, run)| format!("{f} frames {}–{}", run.first().map_or(0, |s| s.0), run.last().map_or(0, |s| s.0))).collect();
+        status.details.push(format!(
+            "fitted on the swings alone ({}): the frames around them lie off the fingers' arcs (fingers held still at another spread, or a later motion), so they are left out",
+            runs.join(", ")
+        ));
+    }
 }
