@@ -36,6 +36,7 @@ mod contact_step;
 mod contact_tests;
 mod curl;
 mod curl_law;
+mod doing;
 mod hand_frame;
 mod labelling;
 mod later_steps;
@@ -66,6 +67,7 @@ pub(crate) mod contact {
     pub use super::press::*;
 }
 use contact::*;
+pub use doing::Doing;
 pub use hand_frame::hand_frame;
 use labelling::*;
 pub use limits::*;

@@ -164,6 +164,10 @@ struct HandRun {
     /// their figures dip for a while (e.g. the first bending samples count as circling until
     /// the bending is recognised). Stopping still needs every selected step done at that moment.
     announced: BTreeSet<&'static str>,
+    /// What the hand was seen doing at the last evaluation, and what the guide last said about it
+    /// (said once it is seen at two evaluations in a row).
+    doing: Option<String>,
+    doing_said: Option<String>,
 }
 
 /// The guided live calibration: listens on `addr`, writes the profile to `a.out`.
@@ -193,7 +197,7 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
     let stop: StopFlag = stop_on_signals(StopFlag::default());
     let source = format!("udp:{addr}");
     let local = socket.local_addr().map(|l| l.to_string()).unwrap_or_else(|_| addr.to_string());
-    let hands: Vec<HandRun> = device.hands.iter().map(|h| HandRun { calibrator: Calibrator::new(h), last: None, hinted_no_target: false, announced: BTreeSet::new() }).collect();
+    let hands: Vec<HandRun> = device.hands.iter().map(|h| HandRun { calibrator: Calibrator::new(h), last: None, hinted_no_target: false, announced: BTreeSet::new(), doing: None, doing_said: None }).collect();
     let multi = hands.len() > 1;
     let display = Display::new(std::io::stderr().is_terminal());
 
@@ -480,6 +484,16 @@ fn cuts_earlier(s: &StepOutcome) -> bool {
     !s.required && s.step != THUMB_BENDING
 }
 
+/// What the hand seems to be doing and whether the calibration can use it, in plain words,
+/// (said again only when it changes).
+fn doing_line(p: &CalibrationProgress) -> String {
+    let usable = p.doing.usable(&p.steps);
+    match p.doing.step {
+        Some(_) => format!("you seem to be doing {}: {usable}", p.doing.what),
+        None => format!("the hand is {}: {usable}", p.doing.what),
+    }
+}
+
 /// Computes every hand's progress, tells what changed, redraws the lines; true when every
 /// selected step of every hand is done.
 fn evaluate(hands: &mut [HandRun], choice: &StepChoice, display: &mut Display, multi: bool) -> bool {
@@ -550,6 +564,16 @@ fn evaluate(hands: &mut [HandRun], choice: &StepChoice, display: &mut Display, m
                 other => format!("{other:?}").chars().take(12).collect(),
             };
             lines.push((format!("{who}{}", s.step), coarse, text));
+        }
+        // Which step the hand seems to be doing, and whether it can be used.
+        let doing = doing_line(&progress);
+        if h.doing.as_ref() == Some(&doing) && h.doing_said.as_ref() != Some(&doing) {
+            events.push(format!("{who}{doing}"));
+            h.doing_said = Some(doing.clone());
+        }
+        h.doing = Some(doing);
+        if let Some(said) = &h.doing_said {
+            lines.push((format!("{who}doing"), said.clone(), format!("  {who}{said}")));
         }
         all_done &= selected.iter().all(|s| s.is_done());
         h.last = Some(progress);

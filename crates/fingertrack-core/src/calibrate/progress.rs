@@ -63,6 +63,7 @@ impl Calibrator {
     pub fn progress_with(&self, targets: &StepTargets) -> CalibrationProgress {
         let (labelled, error) = self.labelled_samples();
         let (mut steps, cuts) = self.base_steps(&labelled, targets);
+        let doing = self.doing(&labelled, &cuts, &steps);
         let later_found = cuts.contact_start.is_some() || cuts.curl_cut.is_some();
         match later_found.then(|| self.fit(error.map_or_else(|| Ok(labelled.0.clone()), Err), cuts, steps.clone(), targets)) {
             Some(Ok((_, report))) => steps = report.steps,
@@ -74,6 +75,7 @@ impl Calibrator {
             frames_without_target: self.frames_without_target,
             points_ignored: self.points_ignored,
             steps,
+            doing,
         }
     }
 

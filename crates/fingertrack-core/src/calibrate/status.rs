@@ -266,6 +266,8 @@ pub struct CalibrationProgress {
     pub frames_without_target: usize,
     pub points_ignored: usize,
     pub steps: Vec<StepOutcome>,
+    /// What the latest second of the samples shows the hand doing ([`super::Doing`]).
+    pub doing: super::Doing,
 }
 
 impl CalibrationProgress {
