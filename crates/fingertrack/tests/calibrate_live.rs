@@ -418,6 +418,20 @@ fn guides_through_every_step_and_stops_after_the_last() {
         from += i + needle.len();
     }
     assert!(!stderr.contains("moving on:"), "{stderr}");
+    // What the hand is doing, named by each step's signature in the samples, in order, and
+    // whether it can be used.
+    let mut from = 0;
+    for needle in [
+        "you seem to be doing the finger sprawl: usable",
+        "you seem to be doing the thumb circling: usable",
+        "you seem to be doing the thumb bending: usable",
+        "you seem to be doing the finger tip hold (index): usable",
+        "you seem to be doing the finger curl: usable",
+        "you seem to be doing the tip press or the pinch: usable",
+    ] {
+        let Some(i) = stderr[from..].find(needle) else { panic!("no {needle:?} after byte {from} in {stderr}") };
+        from += i + needle.len();
+    }
     // The final report: every step done, in the recorded order.
     let report = &stderr[stderr.find("steps found in the recording:").expect("report")..];
     let mut from = 0;

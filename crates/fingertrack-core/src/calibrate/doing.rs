@@ -7,11 +7,12 @@
 //! (a straight finger's marker stays on it), *deep* when more than [`props::CURL_DEPTH`] · R
 //! inside. Then, in this order:
 //! - the contact step's presses found and the window after their start: the tip press or pinch;
-//! - long fingers moving, two or more deep: the finger curl;
-//! - long fingers moving, one of them inside: that finger's tip hold;
+//! - long fingers moving, one of them inside and none deep: that finger's tip hold;
+//! - long fingers moving, two or more inside, one of them deep or every moving one inside: the
+//!   finger curl;
 //! - long fingers moving, none inside (or no arcs fitted yet): the finger sprawl;
-//! - the long fingers still, the thumb moving: the thumb circling (the bending once the circling
-//!   is done);
+//! - the long fingers still, the thumb moving: the thumb circling, or its bending once the
+//!   bending is found in the thumb's samples;
 //! - nothing moving: holding still (no step);
 //! - anything else: a motion that is no step's.
 
@@ -57,6 +58,14 @@ impl Doing {
 const INSIDE_MM: f64 = 3.0;
 
 impl Calibrator {
+    /// What the hand does in the last second of the frames so far (what
+    /// [`CalibrationProgress::doing`] holds, without the fits of the later steps).
+    pub fn doing_now(&self) -> Doing {
+        let (labelled, _) = self.labelled_samples();
+        let (steps, cuts) = self.base_steps(&labelled, &StepTargets::default());
+        self.doing(&labelled, &cuts, &steps)
+    }
+
     /// What the hand does in the last second of `labelled` (target coordinates), `cuts` where
     /// the later steps start, `base` the statuses of the steps measured on the samples directly.
     pub(crate) fn doing(&self, labelled: &Labelled, cuts: &StepCuts, base: &[StepOutcome]) -> Doing {
@@ -72,9 +81,10 @@ impl Calibrator {
         let thumb_moving = self.hand.has_finger(Finger::Thumb) && motion_extent_mm(&recent(MarkerSite::ThumbTip.index())) >= MIN_MOTION_MM;
         if moving.is_empty() {
             if thumb_moving {
-                let circled = base.iter().any(|s| s.step == THUMB_CIRCLING && s.is_done());
-                return if circled {
-                    Doing::step(THUMB_BENDING, "the thumb bending (or more circling)".to_string())
+                // The bending once it is found in the thumb's samples (its own signature).
+                let bending = base.iter().any(|s| s.step == THUMB_BENDING && s.state != StepState::Missing);
+                return if bending {
+                    Doing::step(THUMB_BENDING, "the thumb bending".to_string())
                 } else {
                     Doing::step(THUMB_CIRCLING, "the thumb circling".to_string())
                 };
@@ -105,10 +115,10 @@ impl Calibrator {
             }
         }
         match (deep, inside.as_slice()) {
-            (d, _) if d >= 2 => Doing::step(FINGER_CURL, "the finger curl".to_string()),
-            (_, [f]) => Doing::step(FINGER_TIP_HOLD, format!("the finger tip hold ({f})")),
+            (_, [f]) if deep == 0 => Doing::step(FINGER_TIP_HOLD, format!("the finger tip hold ({f})")),
             (_, []) => Doing::step(FINGER_SPRAWL, "the finger sprawl".to_string()),
-            _ => Doing::none("bending several fingers, not deep enough for the curl"),
+            (d, [_, _, ..]) if d >= 1 || inside.len() == moving.len() => Doing::step(FINGER_CURL, "the finger curl".to_string()),
+            _ => Doing::none("bending a finger deep, or some of the fingers only"),
         }
     }
 }
