@@ -114,6 +114,25 @@ fn every_blind_cell_records_and_calibrates() {
     }
 }
 
+/// No session ends without a profile (part of the requirement below): on every cell of the
+/// matrix, other seeds than the reported ones (a right hand with six slots, a left hand passive,
+/// alternately), the required motion alone and every step each give a profile.
+#[test]
+fn every_blind_session_ends_with_a_profile() {
+    let o = Options { calibrate_only: true, ..Options::default() };
+    let mut fails = Vec::new();
+    for (i, cell) in cells().iter().enumerate() {
+        let case = Case { cell: cell.name, seed: 301 + i as u64, side: if i % 2 == 0 { Side::Right } else { Side::Left }, passive: i % 2 == 1 };
+        let r = run_case(&case, &cell.manner, &o).unwrap_or_else(|e| panic!("{}: {e}", case_id(&case)));
+        for (what, result) in [("required motion", &r.required), ("every step", &r.all)] {
+            if let Err(e) = result {
+                fails.push(format!("{} ({what}): {e}", case_id(&case)));
+            }
+        }
+    }
+    assert!(fails.is_empty(), "sessions without a profile:\n{}", fails.join("\n"));
+}
+
 /// The requirement (docs/calibration.md, "Measured on blind motions"): on realistic strapped
 /// hands, right and left, six slots and passive, across the matrix, every step done in ≥ 95 % of
 /// sessions, a profile in every session, and with every step long-finger joint RMS ≤ 0.6× and
