@@ -370,9 +370,11 @@ fn guides_through_every_step_and_stops_after_the_last() {
         seed: 1,
         rate_hz: 60.0,
         tracking_s: 1.0,
+        // The durations of docs/calibration.md, "How long: a session in 75 s" (flat hold aside):
+        // 14 s sprawl and circling, 5 s bending, 16 s tip hold + 16 s curl, 20 s press and pinch.
         calibration_thumb_bend_s: 5.0,
-        calibration_curl_s: 40.0,
-        calibration_contact_s: 27.0,
+        calibration_curl_s: 32.0,
+        calibration_contact_s: 20.0,
         hand: HandKind::Realistic(Realism::STRAPPED),
         ..Scenario::default()
     }
@@ -395,8 +397,8 @@ fn guides_through_every_step_and_stops_after_the_last() {
     assert!(status.success(), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
     let stop: u64 = stderr.lines().find_map(|l| l.strip_prefix("stopped at frame ")).and_then(|r| r.split(':').next()).and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("{stderr}"));
-    eprintln!("all steps: stopped at frame {stop} (contact step {}–{last_calibration})", at(59.0));
-    assert!(stop > at(59.0) && stop < last_calibration, "{stop}: {stderr}");
+    eprintln!("all steps: stopped at frame {stop} (contact step {}–{last_calibration})", at(51.0));
+    assert!(stop > at(51.0) && stop < last_calibration, "{stop}: {stderr}");
     // In order, each announced with its instruction and then as well determined.
     let mut from = 0;
     for needle in [

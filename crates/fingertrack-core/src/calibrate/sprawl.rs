@@ -125,34 +125,41 @@ pub(crate) fn fit_sprawl_arcs(hand: &HandDevice, samples: &[Vec<(u64, DVec3)>; 6
     Ok((circles, swings))
 }
 
-/// One run of swings' arc: the circle fitted on the run, then refitted without the samples off
-/// it (distance to the circle beyond the median + 4 robust SDs, at least 1 mm: a finger turning
-/// to another spread at the run's end), at most three times, keeping at least ¾ of the run;
-/// `None` unless the final arc passes every check of [`fit_finger_arc`].
-fn fit_swing_arc(f: Finger, mut run: Vec<(u64, DVec3)>, limits: &CalibrationLimits) -> Option<(fit::Circle3, Vec<(u64, DVec3)>)> {
-    let keep = run.len() * 3 / 4;
+/// One run of swings' arc: the run without the samples off its circle ([`trim_off_circle`]: a
+/// finger turning to another spread at the run's end); `None` unless the arc passes every check
+/// of [`fit_finger_arc`].
+fn fit_swing_arc(f: Finger, run: Vec<(u64, DVec3)>, limits: &CalibrationLimits) -> Option<(fit::Circle3, Vec<(u64, DVec3)>)> {
+    let run = trim_off_circle(run);
+    let pts: Vec<DVec3> = run.iter().map(|s| s.1).collect();
+    let c = fit_finger_arc(f, &pts, limits).ok()?;
+    Some((c, run))
+}
+
+/// `samples` without those off the circle fitted to them: refitted without the samples whose
+/// distance to the circle exceeds the median + 4 robust SDs (1.4826 × MAD), at least 1 mm, at
+/// most three times, keeping at least half of them (else the last set kept).
+pub(crate) fn trim_off_circle(mut samples: Vec<(u64, DVec3)>) -> Vec<(u64, DVec3)> {
+    let keep = samples.len() / 2;
     for _ in 0..3 {
-        let pts: Vec<DVec3> = run.iter().map(|s| s.1).collect();
-        let c = fit::fit_circle_3d(&pts).ok()?;
+        let pts: Vec<DVec3> = samples.iter().map(|s| s.1).collect();
+        let Ok(c) = fit::fit_circle_3d(&pts) else { break };
         let distance = |p: DVec3| {
             let d = p - c.center;
             let h = d.dot(c.normal);
             let rho = (d - c.normal * h).length();
             (h * h + (rho - c.radius).powi(2)).sqrt()
         };
-        let mut e: Vec<f64> = pts.iter().map(|p| distance(*p)).collect();
+        let e: Vec<f64> = pts.iter().map(|p| distance(*p)).collect();
         let median = median_of(&mut e.clone());
         let mut dev: Vec<f64> = e.iter().map(|x| (x - median).abs()).collect();
         let bound = (median + 4.0 * 1.4826 * median_of(&mut dev)).max(1.0);
-        let kept: Vec<(u64, DVec3)> = run.iter().zip(&mut e).filter(|(_, x)| **x <= bound).map(|(s, _)| *s).collect();
-        if kept.len() == run.len() || kept.len() < keep {
+        let kept: Vec<(u64, DVec3)> = samples.iter().zip(&e).filter(|(_, x)| **x <= bound).map(|(s, _)| *s).collect();
+        if kept.len() == samples.len() || kept.len() < keep {
             break;
         }
-        run = kept;
+        samples = kept;
     }
-    let pts: Vec<DVec3> = run.iter().map(|s| s.1).collect();
-    let c = fit_finger_arc(f, &pts, limits).ok()?;
-    Some((c, run))
+    samples
 }
 
 /// The runs of fast motion in one marker's samples (target coordinates, frame order), in frame

@@ -136,15 +136,17 @@ pub struct StepSamples {
 /// Splits a finger's samples after the step's start (hand coordinates) by their depth inside the
 /// sphere of radius `radius` about `mcp`: the curl begins where the marker last left the sphere
 /// (residual above −`delta`/4) before its first sample deeper than [`CURL_DEPTH`] · R; the DIP hold is
-/// the largest cluster of samples more than `delta` inside before that (no gap over
-/// [`HOLD_GAP_FRAMES`]), from its first to its last sample.
+/// the largest cluster of samples more than `delta` inside before that and not still
+/// ([`STILL_FRAMES`]; no gap over [`HOLD_GAP_FRAMES`]), from its first to its last sample.
 pub fn split_steps(samples: &[(u64, DVec3)], mcp: DVec3, radius: f64, delta: f64) -> StepSamples {
     let r: Vec<f64> = samples.iter().map(|s| (s.1 - mcp).length() - radius).collect();
     let curl_from = match r.iter().position(|&x| x < -CURL_DEPTH * radius) {
         Some(deep) => (0..deep).rev().find(|&i| r[i] > -0.25 * delta).map_or(0, |i| i + 1),
         None => samples.len(),
     };
-    let inside: Vec<usize> = (0..curl_from).filter(|&i| r[i] < -delta).collect();
+    // A finger held still inside its sphere (relaxed, bent a little, while another finger does
+    // its hold) is no DIP hold: only the samples that move count.
+    let inside: Vec<usize> = (0..curl_from).filter(|&i| r[i] < -delta && !still_at(samples, i)).collect();
     // The finger's own hold: the largest cluster of inside samples, split where no sample is
     // inside for more than [`HOLD_GAP_FRAMES`] frames (other fingers' holds, stray samples).
     let mut best: Option<(usize, usize)> = None;
@@ -163,6 +165,31 @@ pub fn split_steps(samples: &[(u64, DVec3)], mcp: DVec3, radius: f64, delta: f64
         _ => Vec::new(),
     };
     StepSamples { hold, curl: samples[curl_from..curl_end(&r, samples, curl_from, radius, delta)].to_vec() }
+}
+
+/// A DIP hold whose plain circle fit is more than this far off its samples (mm RMS; a held
+/// finger's is a few tenths) is fitted on the samples on its circle alone.
+pub const TRIM_ABOVE_RMS_MM: f64 = 1.0;
+
+/// A marker whose samples within this many frames of a sample span less than [`STILL_MM`] is
+/// still there (0.375 s at 120 Hz: a DIP bend moves the tip by tens of mm in that time).
+pub const STILL_FRAMES: u64 = 45;
+/// See [`STILL_FRAMES`] (mm).
+pub const STILL_MM: f64 = 5.0;
+
+/// True when the marker is still around sample `i` ([`STILL_FRAMES`], [`STILL_MM`]).
+fn still_at(samples: &[(u64, DVec3)], i: usize) -> bool {
+    let (f, p) = samples[i];
+    let near = |s: &&(u64, DVec3)| s.0.abs_diff(f) <= STILL_FRAMES;
+    let before = samples[..i].iter().rev().take_while(near);
+    let after = samples[i + 1..].iter().take_while(near);
+    let mut n = 0;
+    let mut spread = 0.0f64;
+    for s in before.chain(after) {
+        n += 1;
+        spread = spread.max((s.1 - p).length());
+    }
+    n >= 2 && 2.0 * spread < STILL_MM
 }
 
 /// The curl's deep samples are one cluster with no gap longer than this (frames; 3.75 s at
@@ -208,7 +235,20 @@ pub struct DipHold {
 }
 
 /// Fits the DIP-hold circle of one finger (`samples` in hand coordinates).
+///
+/// When the plain circle is more than [`TRIM_ABOVE_RMS_MM`] RMS off the samples (the finger
+/// relaxing or being taken hold of at the hold's ends, its PIP not straight), it is fitted on the
+/// samples on its circle alone ([`super::sprawl::trim_off_circle`]).
 pub fn fit_dip_hold(geometry: &LongFingerGeometry, samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> Result<DipHold, String> {
+    let plain: Vec<DVec3> = samples.iter().map(|s| s.1).collect();
+    let trimmed;
+    let samples = match fit::fit_circle_3d(&plain) {
+        Ok(c) if c.rms > TRIM_ABOVE_RMS_MM => {
+            trimmed = super::sprawl::trim_off_circle(samples.to_vec());
+            &trimmed[..]
+        }
+        _ => samples,
+    };
     let n = samples.len();
     if n < limits.min_samples {
         return Err(format!("DIP hold: {n} samples (need {}): bend only the finger tip, the middle phalanx held straight, several times", limits.min_samples));
