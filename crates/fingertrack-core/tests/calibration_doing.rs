@@ -40,7 +40,7 @@ fn each_step_is_named_while_the_hand_does_it() {
         c.add_frame(f);
         let t = (f.number - first) as f64 / 60.0;
         // Twice a second, as the live guide asks.
-        if (f.number - first) % 30 != 0 {
+        if !(f.number - first).is_multiple_of(30) {
             continue;
         }
         for (k, (_, a, b)) in windows.iter().enumerate() {

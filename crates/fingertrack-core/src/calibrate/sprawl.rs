@@ -60,6 +60,9 @@ pub(crate) fn plausible_finger_radius(radius: f64, tip_offset_mm: f64) -> bool {
     length > 20.0 && length < 150.0
 }
 
+/// The long fingers whose sprawl arcs were fitted on their swings alone, with the swing samples.
+pub(crate) type Swings = Vec<(Finger, Vec<(u64, DVec3)>)>;
+
 /// The error of a sprawl arc whose radius is no finger's.
 fn implausible_length(f: Finger, radius: f64, tip_offset_mm: f64) -> CalibrationError {
     fail(
@@ -83,7 +86,7 @@ pub(crate) type SprawlArc = (Finger, fit::Circle3, usize, f64);
 /// Swing samples more than `gap_frames` apart (a second of the recording) belong to different
 /// runs: a swing's turning points pause for a fraction of a second, the steps around the sprawl
 /// hold the long fingers still for seconds.
-pub(crate) fn fit_sprawl_arcs(hand: &HandDevice, samples: &[Vec<(u64, DVec3)>; 6], curl_cut: Option<u64>, gap_frames: u64, limits: &CalibrationLimits) -> Result<(Vec<SprawlArc>, Vec<(Finger, Vec<(u64, DVec3)>)>), CalibrationError> {
+pub(crate) fn fit_sprawl_arcs(hand: &HandDevice, samples: &[Vec<(u64, DVec3)>; 6], curl_cut: Option<u64>, gap_frames: u64, limits: &CalibrationLimits) -> Result<(Vec<SprawlArc>, Swings), CalibrationError> {
     let long: Vec<Finger> = hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
     if long.len() < 2 {
         return Err(fail(None, "at least two long fingers are needed to find the hand's up vector (docs/method.md)"));
