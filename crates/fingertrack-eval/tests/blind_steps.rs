@@ -93,44 +93,30 @@ fn blind_motions_do_what_the_page_says() {
 }
 
 /// Every cell of the matrix records and calibrates without a panic (right hand with six slots,
-/// left hand passive): the required motion alone and every step each give a profile or an error
-/// that names what to repeat; with a profile, calibrate reports all seven steps.
+/// left hand passive, other seeds than the reported ones), and no session ends without a profile
+/// (part of the requirement below): the required motion alone and every step each give a
+/// profile; with every step, calibrate reports all seven steps.
 #[test]
 fn every_blind_cell_records_and_calibrates() {
     let o = Options { calibrate_only: true, ..Options::default() };
     let all = cells();
+    let mut without_profile = Vec::new();
     for (i, cell) in all.iter().enumerate() {
         // Alternately a right hand with six slots and a left hand with passive markers.
         let case = Case { cell: cell.name, seed: 301 + i as u64, side: if i % 2 == 0 { Side::Right } else { Side::Left }, passive: i % 2 == 1 };
         let r = run_case(&case, &cell.manner, &o).unwrap_or_else(|e| panic!("{}: {e}", case_id(&case)));
-        if let Err(e) = &r.required {
-            assert!(e.starts_with("calibration failed") && e.len() > 40, "{}: unclear error {e:?}", case_id(&case));
+        for (what, result) in [("required motion", &r.required), ("every step", &r.all)] {
+            if let Err(e) = result {
+                assert!(e.starts_with("calibration failed") && e.len() > 40, "{}: unclear error {e:?}", case_id(&case));
+                without_profile.push(format!("{} ({what}): {e}", case_id(&case)));
+            }
         }
-        match &r.all {
-            Ok(()) => assert_eq!(r.steps.len(), 7, "{}: {:?}", case_id(&case), r.steps),
-            Err(e) => assert!(e.starts_with("calibration failed") && e.len() > 40, "{}: unclear error {e:?}", case_id(&case)),
+        if r.all.is_ok() {
+            assert_eq!(r.steps.len(), 7, "{}: {:?}", case_id(&case), r.steps);
         }
         assert!(r.session_s > r.required_s && r.required_s > 8.0, "{}: {} / {} s", case_id(&case), r.session_s, r.required_s);
     }
-}
-
-/// No session ends without a profile (part of the requirement below): on every cell of the
-/// matrix, other seeds than the reported ones (a right hand with six slots, a left hand passive,
-/// alternately), the required motion alone and every step each give a profile.
-#[test]
-fn every_blind_session_ends_with_a_profile() {
-    let o = Options { calibrate_only: true, ..Options::default() };
-    let mut fails = Vec::new();
-    for (i, cell) in cells().iter().enumerate() {
-        let case = Case { cell: cell.name, seed: 301 + i as u64, side: if i % 2 == 0 { Side::Right } else { Side::Left }, passive: i % 2 == 1 };
-        let r = run_case(&case, &cell.manner, &o).unwrap_or_else(|e| panic!("{}: {e}", case_id(&case)));
-        for (what, result) in [("required motion", &r.required), ("every step", &r.all)] {
-            if let Err(e) = result {
-                fails.push(format!("{} ({what}): {e}", case_id(&case)));
-            }
-        }
-    }
-    assert!(fails.is_empty(), "sessions without a profile:\n{}", fails.join("\n"));
+    assert!(without_profile.is_empty(), "sessions without a profile:\n{}", without_profile.join("\n"));
 }
 
 /// The requirement (docs/calibration.md, "Measured on blind motions"): on realistic strapped
