@@ -62,19 +62,23 @@ mod uncertainty;
 mod plane;
 mod rigid;
 mod sphere;
+mod splitmix;
 
 #[cfg(test)]
 mod dense_tests;
 #[cfg(test)]
+mod lm_tests;
+#[cfg(test)]
 mod tests;
 
 pub use dense::{PIVOT_TOLERANCE, invert, is_zero_pivot, invert_rows, median, normal_equations, solve};
-pub use lm::{minimize, minimize_bounded};
+pub use lm::{Damping, LmOptions, LmResult, StepSolve, levenberg_marquardt, minimize, minimize_bounded};
 pub use uncertainty::{circle_centre_sd, plane_normal_sd, sphere_centre_sd};
 pub use circle::{Circle2, Circle3, arc_coverage_deg, fit_circle_2d, fit_circle_3d};
 pub use plane::{CommonPerpendicular, Plane, common_perpendicular, fit_plane};
 pub use rigid::{RigidFit, fit_rigid};
 pub use sphere::{Sphere, fit_concentric_spheres, fit_sphere};
+pub use splitmix::{SplitMix64, splitmix64};
 
 /// Threshold on covariance-eigenvalue ratios below which a point cloud counts as degenerate.
 ///

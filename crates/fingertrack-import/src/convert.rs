@@ -3,7 +3,7 @@
 
 use crate::take::{ImportError, TakeFrame, TakeReader};
 use fingertrack_dtrack::{Body, Frame, Marker};
-use fingertrack_fit::fit_rigid;
+use fingertrack_fit::{SplitMix64, fit_rigid};
 use glam::{DMat3, DVec3};
 use std::fmt;
 
@@ -399,23 +399,10 @@ impl fmt::Display for ConversionSummary<'_> {
     }
 }
 
-/// SplitMix64: a small, well-mixed deterministic generator for the shuffle.
-#[derive(Clone, Debug)]
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `0..n` (n > 0), by the multiply-shift map (bias below 2⁻⁶⁰ for small n).
-    fn below(&mut self, n: usize) -> usize {
-        ((u128::from(self.next_u64()) * n as u128) >> 64) as usize
-    }
+/// Uniform in `0..n` (n > 0) from one SplitMix64 output, by the multiply-shift map (bias below
+/// 2⁻⁶⁰ for small n).
+fn below(rng: &mut SplitMix64, n: usize) -> usize {
+    ((u128::from(rng.next_u64()) * n as u128) >> 64) as usize
 }
 
 /// Converts take frames to DTrack frames; see [`Conversion`] and [`ConvertedFrame`].
@@ -453,7 +440,7 @@ impl Converter {
             ..ConversionCounts::default()
         };
         Ok(Converter {
-            rng: SplitMix64(conversion.seed),
+            rng: SplitMix64::new(conversion.seed),
             conversion,
             cols,
             geometry,
@@ -549,7 +536,7 @@ impl Converter {
             }
         }
         for j in (1..out.finger_order.len()).rev() {
-            let r = self.rng.below(j + 1);
+            let r = below(&mut self.rng, j + 1);
             out.finger_order.swap(j, r);
         }
         for (n, &k) in out.finger_order.iter().enumerate() {

@@ -121,6 +121,7 @@ pub mod motion;
 pub mod rng;
 pub mod key_pose;
 pub mod routine;
+mod thumb_search;
 pub mod signal;
 pub mod simulate;
 pub mod spec;

@@ -2,17 +2,8 @@
 //! through splitmix64, with Box–Muller Gaussians. No dependency, identical streams on every
 //! platform, so a seed names one simulation forever.
 
+pub use fingertrack_fit::splitmix64;
 use glam::{DMat3, DQuat, DVec3};
-
-/// One step of splitmix64: advances `state` and returns the next output.
-#[inline]
-pub fn splitmix64(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
 
 /// xoshiro256** with a cached second Box–Muller deviate.
 #[derive(Clone, Debug, PartialEq)]
@@ -148,14 +139,6 @@ impl Rng {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn splitmix64_matches_the_published_outputs() {
-        // Reference outputs of splitmix64 from seed 0 (Vigna's splitmix64.c).
-        let mut s = 0u64;
-        let got: Vec<u64> = (0..4).map(|_| splitmix64(&mut s)).collect();
-        assert_eq!(got, [0xE220_A839_7B1D_CDAF, 0x6E78_9E6A_A1B9_65F4, 0x06C4_5D18_8009_454F, 0xF88B_B8A8_724C_81EC]);
-    }
 
     #[test]
     fn xoshiro256starstar_matches_the_reference_implementation() {

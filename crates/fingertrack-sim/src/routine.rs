@@ -8,10 +8,10 @@ use crate::hand::SimHand;
 use crate::motion::{FreeMotion, HandAngles, MAX_PIP_DEG, max_dip};
 use crate::rng::Rng;
 use crate::signal::smoothstep;
+pub use crate::thumb_search::{ThumbGoal, solve_thumb};
 pub use crate::key_pose::{Excursion, FingerKey, KeyPose, ThumbKey, blend_angles};
 use crate::key_pose::{KEY_VARIANTS, key_of, lerp, long_angles, spread};
 use fingertrack_core::long_finger::{LongFingerAngles, LongFingerGeometry};
-use fingertrack_core::thumb::ThumbAngles;
 use fingertrack_core::Finger;
 use glam::DVec3;
 
@@ -243,134 +243,9 @@ impl PinchMotion {
     }
 }
 
-/// Bounds of the thumb search (radians).
-const THUMB_MCP_RANGE: (f64, f64) = (0.0, 55.0 * std::f64::consts::PI / 180.0);
-const THUMB_IP_RANGE: (f64, f64) = (-10.0 * std::f64::consts::PI / 180.0, 80.0 * std::f64::consts::PI / 180.0);
-const THUMB_MAX_ROTATION: f64 = 75.0 * std::f64::consts::PI / 180.0;
 /// The thumb tip marker is kept this far (mm) from the marker of the finger it pinches (inside
 /// the 15–25 mm of a real pad-to-pad pinch).
 const PINCH_MARKER_BAND_MM: (f64, f64) = (16.0, 24.0);
-/// Weights of the thumb search's orientation (mm per unit of direction error) and rotation (mm/rad) residuals.
-const ORIENTATION_WEIGHT_MM: f64 = 4.0;
-const ROTATION_WEIGHT_MM: f64 = 3.0;
-
-/// What a pinching thumb should reach (hand coordinates).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ThumbGoal {
-    /// Where the thumb's finger end should be.
-    pub tip: DVec3,
-    /// The wanted outer (distal phalanx) direction and nail side (unit vectors).
-    pub outer: DVec3,
-    pub nail_side: DVec3,
-    /// The marker of the finger pinched, and how far (mm) the thumb tip marker should be from it.
-    pub partner_marker: DVec3,
-    pub marker_band_mm: (f64, f64),
-}
-
-/// Finds a thumb configuration that reaches a [`ThumbGoal`], preferring small rotations of the
-/// rest direction: a damped Gauss–Newton (Levenberg–Marquardt) search with a numeric Jacobian
-/// over the rotation vector at the CMC, the MCP and the IP angle, from a few starts, projected
-/// onto the bounds after every step. Residuals: the finger-end position (mm), 4 mm × each
-/// direction error, 3 mm/rad × the rotation, 3 × how far the tip-marker distance leaves its
-/// band. Returns the configuration and its remaining finger-end distance to the goal (mm).
-///
-/// The thumb is the hand's own (its kinematics: [`SimHand::thumb_pose`]); a hand without a thumb
-/// gets the rest key back, at an infinite distance.
-pub fn solve_thumb(hand: &SimHand, rest: &ThumbAngles, goal: &ThumbGoal) -> (ThumbKey, f64) {
-    if hand.thumb.is_none() {
-        return (ThumbKey::default(), f64::INFINITY);
-    }
-    const N: usize = 5;
-    const M: usize = THUMB_RESIDUALS;
-    let unpack = |x: &[f64; N]| ThumbKey { omega: DVec3::new(x[0], x[1], x[2]), mcp: x[3], ip: x[4] };
-    let project = |x: &mut [f64; N]| {
-        let w = DVec3::new(x[0], x[1], x[2]);
-        let l = w.length();
-        if l > THUMB_MAX_ROTATION {
-            let w = w * (THUMB_MAX_ROTATION / l);
-            (x[0], x[1], x[2]) = (w.x, w.y, w.z);
-        }
-        x[3] = x[3].clamp(THUMB_MCP_RANGE.0, THUMB_MCP_RANGE.1);
-        x[4] = x[4].clamp(THUMB_IP_RANGE.0, THUMB_IP_RANGE.1);
-    };
-    let residual = |x: &[f64; N]| -> [f64; M] { thumb_residual(hand, rest, goal, &unpack(x)) };
-    let cost = |r: &[f64; M]| r.iter().map(|v| v * v).sum::<f64>();
-    let mut best: Option<([f64; N], f64)> = None;
-    // A few starts: straight, half flexed, and flexed with the thumb turned toward the palm.
-    let starts = [[0.0, 0.0, 0.0, 0.3, 0.3], [0.0, 0.0, 0.0, 0.6, 0.8], [0.3, -0.3, 0.0, 0.4, 0.5], [-0.3, 0.3, 0.0, 0.4, 0.0], [0.0, 0.0, 0.5, 0.5, 0.5]];
-    for start in starts {
-        let mut x = start;
-        let mut r = residual(&x);
-        let mut c = cost(&r);
-        let mut lambda = 1e-2;
-        for _ in 0..200 {
-            // Numeric Jacobian (central differences).
-            let mut jac = [[0.0; N]; M];
-            for j in 0..N {
-                let h = 1e-6;
-                let (mut xp, mut xm) = (x, x);
-                xp[j] += h;
-                xm[j] -= h;
-                let (rp, rm) = (residual(&xp), residual(&xm));
-                for i in 0..M {
-                    jac[i][j] = (rp[i] - rm[i]) / (2.0 * h);
-                }
-            }
-            let (jtj, jtr) = fingertrack_fit::normal_equations(&r, &jac);
-            let mut improved = false;
-            for _ in 0..10 {
-                let mut a = jtj;
-                for (k, row) in a.iter_mut().enumerate() {
-                    row[k] += lambda * (row[k] + 1e-9);
-                }
-                let Some(step) = fingertrack_fit::solve(a, jtr.map(|v| -v)) else { break };
-                let mut xn = x;
-                for k in 0..N {
-                    xn[k] += step[k];
-                }
-                project(&mut xn);
-                let rn = residual(&xn);
-                let cn = cost(&rn);
-                if cn < c {
-                    (x, r, c) = (xn, rn, cn);
-                    lambda = (lambda * 0.3).max(1e-9);
-                    improved = true;
-                    break;
-                }
-                lambda *= 10.0;
-            }
-            if !improved {
-                break;
-            }
-        }
-        if best.is_none_or(|(_, bc)| c < bc) {
-            best = Some((x, c));
-        }
-    }
-    let (x, _) = best.expect("at least one start");
-    let key = unpack(&x);
-    let reached = (thumb_of(hand, &key.configuration(rest)).tip - goal.tip).length();
-    (key, reached)
-}
-
-const THUMB_RESIDUALS: usize = 13;
-
-/// The thumb pose of a hand known to have a thumb.
-fn thumb_of(hand: &SimHand, cfg: &ThumbAngles) -> fingertrack_core::thumb::ThumbPose {
-    hand.thumb_pose(cfg).unwrap_or_default()
-}
-
-/// The weighted residuals of [`solve_thumb`] for one configuration.
-fn thumb_residual(hand: &SimHand, rest: &ThumbAngles, goal: &ThumbGoal, k: &ThumbKey) -> [f64; THUMB_RESIDUALS] {
-    let p = thumb_of(hand, &k.configuration(rest));
-    let e = p.tip - goal.tip;
-    let v = (p.nail_direction - goal.nail_side) * ORIENTATION_WEIGHT_MM;
-    let a = (p.outer_direction - goal.outer) * ORIENTATION_WEIGHT_MM;
-    let o = k.omega * ROTATION_WEIGHT_MM;
-    let d = (p.tip_marker - goal.partner_marker).length();
-    let band = (goal.marker_band_mm.0 - d).max(0.0) + (d - goal.marker_band_mm.1).max(0.0);
-    [e.x, e.y, e.z, v.x, v.y, v.z, a.x, a.y, a.z, o.x, o.y, o.z, band * 3.0]
-}
 
 /// Fists: from an open, straight hand all fingers curl fully (MCP 80–88°, the largest DIP that
 /// keeps the coupled PIP ≤ 110°, so every long tip ends behind its MCP) and the thumb folds (MCP
@@ -632,30 +507,6 @@ pub fn hand_points(hand: &SimHand, angles: &HandAngles) -> ([Option<DVec3>; 6], 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hand::model_hand;
-    use fingertrack_core::Side;
-
-    #[test]
-    fn thumb_search_finds_a_configuration_it_was_given() {
-        let hand = model_hand(Side::Right, 1.0, 6.0, [10.0, 7.0], &mut Rng::new(12));
-        let (geom, rest) = (hand.thumb.unwrap(), hand.thumb_rest.unwrap());
-        let thumb_forward = fingertrack_core::thumb::forward;
-        let mut rng = Rng::new(13);
-        for _ in 0..10 {
-            // A reachable goal: forward kinematics of a random configuration inside the bounds.
-            let key = ThumbKey { omega: rng.unit_vector() * rng.range(0.0, 0.8), mcp: rng.range(0.1, 0.9), ip: rng.range(0.0, 1.2) };
-            let p = thumb_forward(&geom, &key.configuration(&rest));
-            let goal = ThumbGoal { tip: p.tip, outer: p.outer_direction, nail_side: p.nail_direction, partner_marker: p.tip_marker + DVec3::X * 20.0, marker_band_mm: (16.0, 24.0) };
-            let (found, reached) = solve_thumb(&hand, &rest, &goal);
-            let q = thumb_forward(&geom, &found.configuration(&rest));
-            assert_eq!((q.tip - p.tip).length(), reached);
-            // The search ends at least as low as the configuration that made the goal (which
-            // pays only for its rotation), and so near it: within 1.5 mm of the finger end.
-            let cost = |k: &ThumbKey| thumb_residual(&hand, &rest, &goal, k).iter().map(|r| r * r).sum::<f64>();
-            assert!(cost(&found) <= cost(&key) + 1e-9, "{} > {}", cost(&found), cost(&key));
-            assert!(reached < 1.5, "{reached} mm");
-        }
-    }
 
     #[test]
     fn excursions_go_open_key_hold_and_back() {
