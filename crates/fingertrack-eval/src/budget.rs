@@ -71,11 +71,9 @@ pub enum Replacement {
 }
 
 impl Replacement {
-    /// The rows on model-conforming hands.
-    pub const MODEL: [Replacement; 10] = [
-        Replacement::Baseline,
-        Replacement::Lengths,
-        Replacement::Coupling,
+    /// The rows that change the profile or the measurement (from `thumb_links` on), the same on
+    /// every kind of hand and last in every list.
+    const MEASUREMENT: [Replacement; 7] = [
         Replacement::ThumbLinks,
         Replacement::Up,
         Replacement::Calibration,
@@ -85,9 +83,13 @@ impl Replacement {
         Replacement::All,
     ];
 
+    /// The rows on model-conforming hands.
+    pub const MODEL: [Replacement; 10] =
+        Replacement::followed_by_measurement([Replacement::Baseline, Replacement::Lengths, Replacement::Coupling]);
+
     /// The rows on realistic hands: the hand's deviations from the model removed one at a time
     /// (`hand_*`, `model_hand`), then the profile and measurement rows as on model hands.
-    pub const REALISTIC: [Replacement; 14] = [
+    pub const REALISTIC: [Replacement; 14] = Replacement::followed_by_measurement([
         Replacement::Baseline,
         Replacement::HandLengths,
         Replacement::HandCoupling,
@@ -95,14 +97,20 @@ impl Replacement {
         Replacement::HandThumb,
         Replacement::ModelHand,
         Replacement::Lengths,
-        Replacement::ThumbLinks,
-        Replacement::Up,
-        Replacement::Calibration,
-        Replacement::MarkerNoise,
-        Replacement::TargetNoise,
-        Replacement::Slots,
-        Replacement::All,
-    ];
+    ]);
+
+    /// `head` and then [`Self::MEASUREMENT`] (`L` must be `H + 7`: checked when the constant is
+    /// built).
+    const fn followed_by_measurement<const H: usize, const L: usize>(head: [Replacement; H]) -> [Replacement; L] {
+        assert!(H + Self::MEASUREMENT.len() == L, "row list length");
+        let mut rows = [Replacement::Baseline; L];
+        let mut i = 0;
+        while i < L {
+            rows[i] = if i < H { head[i] } else { Self::MEASUREMENT[i - H] };
+            i += 1;
+        }
+        rows
+    }
 
     /// The default rows for a kind of hand: a realistic hand with its own marker offsets and tip
     /// radii ([`Realism::markers`], "realistic-strapped") gets [`Replacement::HandMarkers`] after

@@ -14,6 +14,7 @@ use serde_json::Value;
 use std::process::Command;
 
 /// XR_EXT_hand_tracking's XrHandJointEXT, in order (XR_HAND_JOINT_<NAME>_EXT, lower case).
+// A copy of core's joint names on purpose: the oracle is written from the extension, not read from the code it checks.
 const OPENXR_JOINTS: [&str; 26] = [
     "palm",
     "wrist",
