@@ -40,10 +40,29 @@ pub trait MocapSource {
     /// its packet had arrived, or `None` when no frame came (the connection is being opened or
     /// reopened, the server sends nothing, or packets were rejected: see [`MocapSource::stats`]).
     fn poll(&mut self, frame: &mut Frame, wait: Duration) -> Option<Instant>;
+    /// The source's name and counters.
+    fn log(&self) -> &SourceLog;
+    /// The same, for taking the messages.
+    fn log_mut(&mut self) -> &mut SourceLog;
     /// The counters so far.
-    fn stats(&self) -> &StreamStats;
+    fn stats(&self) -> &StreamStats {
+        &self.log().stats
+    }
     /// Messages for the user since the last call (connections, mapping, the first rejections).
-    fn take_messages(&mut self) -> Vec<String>;
+    fn take_messages(&mut self) -> Vec<String> {
+        self.log_mut().stats.take_messages()
+    }
     /// The source as given (`qtm:HOST:PORT`, `natnet:SERVER:PORT`).
-    fn name(&self) -> &str;
+    fn name(&self) -> &str {
+        &self.log().name
+    }
+}
+
+/// What every [`MocapSource`] keeps about itself.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SourceLog {
+    /// The source as given (`qtm:HOST:PORT`, `natnet:SERVER:PORT`).
+    pub name: String,
+    /// Its counters and messages.
+    pub stats: StreamStats,
 }

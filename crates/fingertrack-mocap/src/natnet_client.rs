@@ -7,7 +7,7 @@
 //! NatNet version, or one that goes silent for [`SILENCE`], is asked again with back-off
 //! ([`MIN_BACKOFF`] doubling up to [`MAX_BACKOFF`]).
 
-use crate::MocapSource;
+use crate::{MocapSource, SourceLog};
 use crate::map::{StreamMapping, quaternion_to_rotation};
 use crate::natnet::{self, Descriptions, FrameData, NatNetError, Version, id};
 use crate::reconnect::Reconnect;
@@ -47,7 +47,7 @@ impl NatNetConfig {
 
 /// A NatNet client.
 pub struct NatNetClient {
-    name: String,
+    log: SourceLog,
     config: NatNetConfig,
     mapping: StreamMapping,
     socket: Option<UdpSocket>,
@@ -57,7 +57,6 @@ pub struct NatNetClient {
     descriptions: Option<Descriptions>,
     data: FrameData,
     buf: Vec<u8>,
-    stats: StreamStats,
     reconnect: Reconnect,
     last_from_server: Instant,
     last_keep_alive: Instant,
@@ -70,7 +69,7 @@ impl NatNetClient {
     pub fn new(config: NatNetConfig, mapping: StreamMapping) -> NatNetClient {
         let now = Instant::now();
         NatNetClient {
-            name: format!("natnet:{}", config.server),
+            log: SourceLog { name: format!("natnet:{}", config.server), stats: StreamStats::default() },
             config,
             mapping,
             socket: None,
@@ -80,7 +79,6 @@ impl NatNetClient {
             descriptions: None,
             data: FrameData::default(),
             buf: vec![0; 1 << 16],
-            stats: StreamStats::default(),
             reconnect: Reconnect::new(),
             last_from_server: now,
             last_keep_alive: now,
@@ -104,10 +102,10 @@ impl NatNetClient {
             .config
             .server
             .to_socket_addrs()
-            .map_err(|e| format!("{}: {e}", self.name))?
+            .map_err(|e| format!("{}: {e}", self.log.name))?
             .find(SocketAddr::is_ipv4)
-            .ok_or_else(|| format!("{}: no IPv4 address", self.name))?;
-        let what = |e: std::io::Error| format!("{}: local socket on port {}: {e}", self.name, self.config.local_port);
+            .ok_or_else(|| format!("{}: no IPv4 address", self.log.name))?;
+        let what = |e: std::io::Error| format!("{}: local socket on port {}: {e}", self.log.name, self.config.local_port);
         let s = Socket::new(Domain::IPV4, Type::DGRAM, Some(Protocol::UDP)).map_err(what)?;
         s.set_reuse_address(true).map_err(what)?;
         let _ = s.set_recv_buffer_size(4 << 20);
@@ -115,7 +113,7 @@ impl NatNetClient {
         if let Some(group) = self.config.multicast
             && let Err(e) = s.join_multicast_v4(&group, &Ipv4Addr::UNSPECIFIED)
         {
-            self.stats.say(format!("{}: cannot join the multicast group {group} ({e}); receiving unicast frames only", self.name));
+            self.log.stats.say(format!("{}: cannot join the multicast group {group} ({e}); receiving unicast frames only", self.log.name));
         }
         self.socket = Some(s.into());
         self.server = Some(server);
@@ -128,15 +126,15 @@ impl NatNetClient {
         if let (Some(s), Some(server)) = (&self.socket, self.server)
             && let Err(e) = s.send_to(&m, server)
         {
-            self.stats.connection_failed("cannot send to the server", format!("{}: {e}", self.name));
+            self.log.stats.connection_failed("cannot send to the server", format!("{}: {e}", self.log.name));
         }
     }
 
     fn ask(&mut self) {
         if self.unanswered {
-            self.stats.connection_failed(
+            self.log.stats.connection_failed(
                 "no answer from the server",
-                format!("{}: no server info after connect (is Motive streaming, with this command port?); asking again in {:.2} s", self.name, self.reconnect.backoff().as_secs_f64()),
+                format!("{}: no server info after connect (is Motive streaming, with this command port?); asking again in {:.2} s", self.log.name, self.reconnect.backoff().as_secs_f64()),
             );
         }
         self.unanswered = true;
@@ -145,7 +143,7 @@ impl NatNetClient {
     }
 
     fn lost(&mut self, reason: &str, detail: String) {
-        self.stats.connection_failed(reason, detail);
+        self.log.stats.connection_failed(reason, detail);
         self.version = None;
         self.descriptions = None;
         self.reconnect.try_now();
@@ -153,12 +151,12 @@ impl NatNetClient {
 
     /// Handles one datagram; true when it gave a frame.
     fn handle(&mut self, n: usize, frame: &mut Frame) -> bool {
-        self.stats.packets += 1;
+        self.log.stats.packets += 1;
         let datagram = &self.buf[..n];
         let (message_id, payload) = match natnet::message(datagram) {
             Ok(m) => m,
             Err(e) => {
-                self.stats.reject(e.reason(), format!("{}: {e}", self.name));
+                self.log.stats.reject(e.reason(), format!("{}: {e}", self.log.name));
                 return false;
             }
         };
@@ -169,21 +167,21 @@ impl NatNetClient {
                     let v = info.version();
                     if !v.is_supported() {
                         self.unanswered = false;
-                        self.stats.reject("unknown NatNet version", format!("{}: {}", self.name, NatNetError::UnknownVersion(v)));
+                        self.log.stats.reject("unknown NatNet version", format!("{}: {}", self.log.name, NatNetError::UnknownVersion(v)));
                         return false;
                     }
                     if self.version != Some(v) {
                         let a = info.application_version;
                         self.application = info.application.clone();
-                        self.stats.say(format!("{}: connected to {} {}.{}.{} streaming NatNet {v}", self.name, info.application, a[0], a[1], a[2]));
+                        self.log.stats.say(format!("{}: connected to {} {}.{}.{} streaming NatNet {v}", self.log.name, info.application, a[0], a[1], a[2]));
                     }
                     self.version = Some(v);
                     self.unanswered = false;
-                    self.reconnect.connected(&mut self.stats);
+                    self.reconnect.connected(&mut self.log.stats);
                     self.descriptions = None;
                     self.send(id::REQUEST_MODEL_DEF, b"");
                 }
-                Err(e) => self.stats.reject(e.reason(), format!("{}: server info: {e}", self.name)),
+                Err(e) => self.log.stats.reject(e.reason(), format!("{}: server info: {e}", self.log.name)),
             },
             id::MODEL_DEF => {
                 let Some(v) = self.version else { return false };
@@ -194,7 +192,7 @@ impl NatNetClient {
                         }
                         self.descriptions = Some(d);
                     }
-                    Err(e) => self.stats.reject(e.reason(), format!("{}: model definitions: {e}", self.name)),
+                    Err(e) => self.log.stats.reject(e.reason(), format!("{}: model definitions: {e}", self.log.name)),
                 }
             }
             id::FRAME_OF_DATA => {
@@ -210,24 +208,24 @@ impl NatNetClient {
                         {
                             self.unknown_body = true;
                         }
-                        if self.stats.sequence(u64::from(self.data.number as u32)) {
+                        if self.log.stats.sequence(u64::from(self.data.number as u32)) {
                             self.to_frame(frame);
-                            self.stats.frames += 1;
+                            self.log.stats.frames += 1;
                             return true;
                         }
                     }
-                    Err(e) => self.stats.reject(e.reason(), format!("{}: frame: {e}", self.name)),
+                    Err(e) => self.log.stats.reject(e.reason(), format!("{}: frame: {e}", self.log.name)),
                 }
             }
             id::MESSAGE_STRING | id::RESPONSE | id::UNRECOGNIZED_REQUEST | id::KEEP_ALIVE => {}
-            other => self.stats.reject("unknown message id", format!("{}: message id {other}", self.name)),
+            other => self.log.stats.reject("unknown message id", format!("{}: message id {other}", self.log.name)),
         }
         false
     }
 
     fn report_names(&mut self, d: &Descriptions) {
         let bodies: Vec<String> = d.rigid_bodies.iter().map(|(n, i)| format!("{n} (id {i})")).collect();
-        let mut m = format!("{}: rigid bodies: {}", self.name, if bodies.is_empty() { "none".into() } else { bodies.join(", ") });
+        let mut m = format!("{}: rigid bodies: {}", self.log.name, if bodies.is_empty() { "none".into() } else { bodies.join(", ") });
         let names: Vec<String> = d.rigid_bodies.iter().map(|(n, _)| n.clone()).collect();
         let missing = self.mapping.missing_bodies(&names);
         if !missing.is_empty() {
@@ -238,7 +236,7 @@ impl NatNetClient {
         if !missing.is_empty() {
             m += &format!("\n  labelled markers {} of the device file are not in Motive's marker sets", missing.iter().map(|n| format!("{n:?}")).collect::<Vec<_>>().join(", "));
         }
-        self.stats.say(m);
+        self.log.stats.say(m);
     }
 
     fn to_frame(&self, frame: &mut Frame) {
@@ -295,7 +293,7 @@ impl MocapSource for NatNetClient {
         if self.socket.is_none()
             && let Err(e) = self.open()
         {
-            self.stats.connection_failed("cannot open the socket", e);
+            self.log.stats.connection_failed("cannot open the socket", e);
             std::thread::sleep(wait.min(self.reconnect.backoff()));
             self.reconnect.lengthen();
             return None;
@@ -303,7 +301,7 @@ impl MocapSource for NatNetClient {
         loop {
             let now = Instant::now();
             if self.version.is_some() && now.duration_since(self.last_from_server) >= SILENCE {
-                self.lost("server silent", format!("{}: nothing for {} s; asking again", self.name, SILENCE.as_secs()));
+                self.lost("server silent", format!("{}: nothing for {} s; asking again", self.log.name, SILENCE.as_secs()));
             }
             if self.version.is_none() && now >= self.reconnect.next_attempt() {
                 self.ask();
@@ -331,10 +329,10 @@ impl MocapSource for NatNetClient {
                 }
                 Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {}
                 Err(e) if e.kind() == ErrorKind::ConnectionRefused => {
-                    self.lost("server refused", format!("{}: {e}", self.name));
+                    self.lost("server refused", format!("{}: {e}", self.log.name));
                 }
                 Err(e) => {
-                    self.stats.connection_failed("receive failed", format!("{}: {e}", self.name));
+                    self.log.stats.connection_failed("receive failed", format!("{}: {e}", self.log.name));
                     self.socket = None;
                     return None;
                 }
@@ -342,15 +340,11 @@ impl MocapSource for NatNetClient {
         }
     }
 
-    fn stats(&self) -> &StreamStats {
-        &self.stats
+    fn log(&self) -> &SourceLog {
+        &self.log
     }
 
-    fn take_messages(&mut self) -> Vec<String> {
-        self.stats.take_messages()
-    }
-
-    fn name(&self) -> &str {
-        &self.name
+    fn log_mut(&mut self) -> &mut SourceLog {
+        &mut self.log
     }
 }

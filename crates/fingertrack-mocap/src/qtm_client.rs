@@ -10,7 +10,7 @@ use crate::map::StreamMapping;
 use crate::qtm::{self, DataPacket, PacketType, Parameters};
 use crate::reconnect::Reconnect;
 use crate::stats::StreamStats;
-use crate::MocapSource;
+use crate::{MocapSource, SourceLog};
 use fingertrack_dtrack::Frame;
 use std::io::{ErrorKind, Read, Write};
 use std::net::{TcpStream, ToSocketAddrs};
@@ -27,7 +27,7 @@ pub const COMPONENTS: &str = "6D 3D 3DNoLabels";
 
 /// A QTM RT client.
 pub struct QtmClient {
-    name: String,
+    log: SourceLog,
     host: String,
     port: u16,
     mapping: StreamMapping,
@@ -36,7 +36,6 @@ pub struct QtmClient {
     read_buf: Vec<u8>,
     params: Parameters,
     packet: DataPacket,
-    stats: StreamStats,
     reconnect: Reconnect,
     last_bytes: Instant,
     told_no_data: bool,
@@ -49,7 +48,7 @@ impl QtmClient {
     pub fn new(host: &str, port: u16, mapping: StreamMapping) -> QtmClient {
         let now = Instant::now();
         QtmClient {
-            name: format!("qtm:{host}:{port}"),
+            log: SourceLog { name: format!("qtm:{host}:{port}"), stats: StreamStats::default() },
             host: host.to_string(),
             port,
             mapping,
@@ -58,7 +57,6 @@ impl QtmClient {
             read_buf: vec![0; 1 << 16],
             params: Parameters::default(),
             packet: DataPacket::default(),
-            stats: StreamStats::default(),
             reconnect: Reconnect::new(),
             last_bytes: now,
             told_no_data: false,
@@ -78,7 +76,7 @@ impl QtmClient {
     }
 
     fn drop_connection(&mut self, reason: &str, detail: impl std::fmt::Display) {
-        self.stats.connection_failed(reason, format!("{detail}; reconnecting in {:.2} s", self.reconnect.backoff().as_secs_f64()));
+        self.log.stats.connection_failed(reason, format!("{detail}; reconnecting in {:.2} s", self.reconnect.backoff().as_secs_f64()));
         self.stream = None;
         self.buf.clear();
         self.reconnect.failed();
@@ -88,20 +86,20 @@ impl QtmClient {
     fn connect(&mut self) -> Result<(), (&'static str, String)> {
         let addrs: Vec<_> = (self.host.as_str(), self.port)
             .to_socket_addrs()
-            .map_err(|e| ("cannot resolve the server", format!("{}: {e}", self.name)))?
+            .map_err(|e| ("cannot resolve the server", format!("{}: {e}", self.log.name)))?
             .collect();
-        let addr = *addrs.first().ok_or(("cannot resolve the server", format!("{}: the name has no address", self.name)))?;
-        let stream = TcpStream::connect_timeout(&addr, HANDSHAKE_TIMEOUT).map_err(|e| ("cannot connect", format!("{}: {e}", self.name)))?;
+        let addr = *addrs.first().ok_or(("cannot resolve the server", format!("{}: the name has no address", self.log.name)))?;
+        let stream = TcpStream::connect_timeout(&addr, HANDSHAKE_TIMEOUT).map_err(|e| ("cannot connect", format!("{}: {e}", self.log.name)))?;
         let _ = stream.set_nodelay(true);
         self.stream = Some(stream);
         self.buf.clear();
         let (kind, body) = self.handshake_packet()?;
         if kind != PacketType::Command {
-            return Err(("unexpected handshake", format!("{}: the server did not greet as QTM does ({kind:?} packet)", self.name)));
+            return Err(("unexpected handshake", format!("{}: the server did not greet as QTM does ({kind:?} packet)", self.log.name)));
         }
         let greeting = qtm::text(&body);
         if greeting != qtm::GREETING {
-            self.stats.say(format!("{}: greeting {greeting:?} (expected {:?}); going on", self.name, qtm::GREETING));
+            self.log.stats.say(format!("{}: greeting {greeting:?} (expected {:?}); going on", self.log.name, qtm::GREETING));
         }
         self.version = None;
         for v in qtm::VERSIONS {
@@ -113,21 +111,21 @@ impl QtmClient {
                     break;
                 }
                 PacketType::Error => continue,
-                other => return Err(("unexpected handshake", format!("{}: answer to Version is a {other:?} packet", self.name))),
+                other => return Err(("unexpected handshake", format!("{}: answer to Version is a {other:?} packet", self.log.name))),
             }
         }
         let Some(version) = self.version else {
-            return Err(("unknown protocol version", format!("{}: the server refused RT protocol versions {}", self.name, qtm::VERSIONS.join(", "))));
+            return Err(("unknown protocol version", format!("{}: the server refused RT protocol versions {}", self.log.name, qtm::VERSIONS.join(", "))));
         };
         self.send("GetParameters 3D 6D")?;
         let (kind, body) = self.handshake_packet()?;
         if kind != PacketType::Xml {
-            return Err(("unexpected handshake", format!("{}: answer to GetParameters is a {kind:?} packet: {}", self.name, qtm::text(&body))));
+            return Err(("unexpected handshake", format!("{}: answer to GetParameters is a {kind:?} packet: {}", self.log.name, qtm::text(&body))));
         }
         self.params = qtm::parse_parameters(&qtm::text(&body));
         self.report_mapping(version);
         self.send(&format!("StreamFrames AllFrames {COMPONENTS}"))?;
-        self.reconnect.connected(&mut self.stats);
+        self.reconnect.connected(&mut self.log.stats);
         self.last_bytes = Instant::now();
         self.told_no_data = false;
         Ok(())
@@ -137,7 +135,7 @@ impl QtmClient {
         let p = &self.params;
         let mut m = format!(
             "{}: connected (RT protocol {version}); 6D bodies: {}; labelled markers: {}",
-            self.name,
+            self.log.name,
             if p.bodies.is_empty() { "none".into() } else { p.bodies.join(", ") },
             p.labels.len()
         );
@@ -155,14 +153,14 @@ impl QtmClient {
         if p.axis_upwards.as_deref().is_some_and(|a| a.ends_with('Y')) && self.mapping.up == crate::UpAxis::AsSent {
             m += "\n  QTM's room is y-up and kept so; add [stream] up_axis = \"y\" to the device file for z-up output";
         }
-        self.stats.say(m);
+        self.log.stats.say(m);
     }
 
     fn send(&mut self, command: &str) -> Result<(), (&'static str, String)> {
         let mut out = Vec::with_capacity(command.len() + 9);
         qtm::write_command(&mut out, command);
         let stream = self.stream.as_mut().ok_or(("not connected", String::new()))?;
-        stream.write_all(&out).map_err(|e| ("connection broke", format!("{}: sending {command:?}: {e}", self.name)))
+        stream.write_all(&out).map_err(|e| ("connection broke", format!("{}: sending {command:?}: {e}", self.log.name)))
     }
 
     /// The next command, error or XML packet of the handshake (events are skipped).
@@ -170,11 +168,11 @@ impl QtmClient {
         let deadline = Instant::now() + HANDSHAKE_TIMEOUT;
         loop {
             match qtm::header(&self.buf) {
-                Err(e) => return Err((e.reason(), format!("{}: {e}", self.name))),
+                Err(e) => return Err((e.reason(), format!("{}: {e}", self.log.name))),
                 Ok(Some((size, kind))) if self.buf.len() >= size => {
                     let body = self.buf[qtm::HEADER..size].to_vec();
                     self.buf.drain(..size);
-                    self.stats.packets += 1;
+                    self.log.stats.packets += 1;
                     match kind {
                         PacketType::Event | PacketType::NoMoreData | PacketType::Data | PacketType::Other(_) => continue,
                         _ => return Ok((kind, body)),
@@ -184,47 +182,47 @@ impl QtmClient {
             }
             let now = Instant::now();
             if now >= deadline {
-                return Err(("handshake timed out", format!("{}: no answer within {} s", self.name, HANDSHAKE_TIMEOUT.as_secs())));
+                return Err(("handshake timed out", format!("{}: no answer within {} s", self.log.name, HANDSHAKE_TIMEOUT.as_secs())));
             }
             let stream = self.stream.as_mut().ok_or(("not connected", String::new()))?;
             let _ = stream.set_read_timeout(Some((deadline - now).max(Duration::from_millis(1))));
             match stream.read(&mut self.read_buf) {
-                Ok(0) => return Err(("server closed the connection", format!("{} closed the connection during the handshake", self.name))),
+                Ok(0) => return Err(("server closed the connection", format!("{} closed the connection during the handshake", self.log.name))),
                 Ok(n) => self.buf.extend_from_slice(&self.read_buf[..n]),
                 Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => {}
-                Err(e) => return Err(("connection broke", format!("{}: {e}", self.name))),
+                Err(e) => return Err(("connection broke", format!("{}: {e}", self.log.name))),
             }
         }
     }
 
     /// Handles one complete packet at the start of `buf`; true when it gave a frame.
     fn handle(&mut self, size: usize, kind: PacketType, frame: &mut Frame) -> bool {
-        self.stats.packets += 1;
+        self.log.stats.packets += 1;
         let mut delivered = false;
         match kind {
             PacketType::Data => {
                 let body = &self.buf[qtm::HEADER..size];
                 match qtm::parse_data(body, &mut self.packet) {
                     Ok(()) => {
-                        if self.stats.sequence(u64::from(self.packet.frame)) {
+                        if self.log.stats.sequence(u64::from(self.packet.frame)) {
                             self.to_frame(frame);
-                            self.stats.frames += 1;
+                            self.log.stats.frames += 1;
                             delivered = true;
                         }
                     }
-                    Err(e) => self.stats.reject(e.reason(), format!("{}: {e}", self.name)),
+                    Err(e) => self.log.stats.reject(e.reason(), format!("{}: {e}", self.log.name)),
                 }
             }
             PacketType::NoMoreData => {
                 if !self.told_no_data {
                     self.told_no_data = true;
-                    self.stats.say(format!("{}: QTM has no measurement running (no more data); waiting", self.name));
+                    self.log.stats.say(format!("{}: QTM has no measurement running (no more data); waiting", self.log.name));
                 }
             }
             PacketType::Event => {
                 let event = self.buf.get(qtm::HEADER).copied().unwrap_or(0);
                 if matches!(event, 2 | 12) {
-                    self.stats.say(format!("{}: QTM {}", self.name, if event == 2 { "closes the connection" } else { "is shutting down" }));
+                    self.log.stats.say(format!("{}: QTM {}", self.log.name, if event == 2 { "closes the connection" } else { "is shutting down" }));
                 } else {
                     // A new measurement, playback or changed settings: the names may have changed.
                     self.refresh_parameters = true;
@@ -240,7 +238,7 @@ impl QtmClient {
             }
             PacketType::Error => {
                 let text = qtm::text(&self.buf[qtm::HEADER..size]);
-                self.stats.reject("error from QTM", format!("{}: {text}", self.name));
+                self.log.stats.reject("error from QTM", format!("{}: {text}", self.log.name));
             }
             PacketType::Command | PacketType::Other(_) => {}
         }
@@ -302,8 +300,8 @@ impl MocapSource for QtmClient {
             match qtm::header(&self.buf) {
                 Err(e) => {
                     // The size or type field is broken: the packet boundaries are lost.
-                    self.stats.reject(e.reason(), format!("{}: {e}", self.name));
-                    self.drop_connection("stream out of step", format!("{}: cannot find the next packet", self.name));
+                    self.log.stats.reject(e.reason(), format!("{}: {e}", self.log.name));
+                    self.drop_connection("stream out of step", format!("{}: cannot find the next packet", self.log.name));
                     return None;
                 }
                 Ok(Some((size, kind))) if self.buf.len() >= size => {
@@ -324,7 +322,7 @@ impl MocapSource for QtmClient {
             }
             let now = Instant::now();
             if now.duration_since(self.last_bytes) >= SILENCE {
-                self.drop_connection("server silent", format!("{}: nothing for {} s", self.name, SILENCE.as_secs()));
+                self.drop_connection("server silent", format!("{}: nothing for {} s", self.log.name, SILENCE.as_secs()));
                 return None;
             }
             let left = wait.saturating_sub(now.duration_since(start));
@@ -335,7 +333,7 @@ impl MocapSource for QtmClient {
             let _ = stream.set_read_timeout(Some(left.max(Duration::from_millis(1))));
             match stream.read(&mut self.read_buf) {
                 Ok(0) => {
-                    self.drop_connection("server closed the connection", format!("{} closed the connection", self.name));
+                    self.drop_connection("server closed the connection", format!("{} closed the connection", self.log.name));
                     return None;
                 }
                 Ok(n) => {
@@ -344,22 +342,18 @@ impl MocapSource for QtmClient {
                 }
                 Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted) => return None,
                 Err(e) => {
-                    self.drop_connection("connection broke", format!("{}: {e}", self.name));
+                    self.drop_connection("connection broke", format!("{}: {e}", self.log.name));
                     return None;
                 }
             }
         }
     }
 
-    fn stats(&self) -> &StreamStats {
-        &self.stats
+    fn log(&self) -> &SourceLog {
+        &self.log
     }
 
-    fn take_messages(&mut self) -> Vec<String> {
-        self.stats.take_messages()
-    }
-
-    fn name(&self) -> &str {
-        &self.name
+    fn log_mut(&mut self) -> &mut SourceLog {
+        &mut self.log
     }
 }
