@@ -9,8 +9,8 @@
 //! The modules, in the order a frame passes them: `model` (the model and the per-hand state),
 //! `grouping` (which hands can reach each point), `phase` (which slot the frame lights),
 //! `identify` (costs, gates, the joint assignment), `predict` (unmeasured markers), `solve`
-//! (inverse kinematics and confidence); `settings` holds the settings, the tuned constants and
-//! the counters, `explain` the diagnostic account.
+//! (inverse kinematics), `confidence` (how sure each solved finger is); `settings` holds the
+//! settings, the tuned constants and the counters, `explain` the diagnostic account.
 //!
 //! ## Identification
 //! 1. **Time.** The frame's time comes from `ts2`/`ts`, or from the frame counter at
@@ -73,12 +73,13 @@
 //! (all its markers in this frame); while predicted, 0.8 × the probability that a Gaussian error
 //! of the prediction's expected size lies within 10 mm, the size growing with the marker's age at
 //! the hand's *unexplained speed* (how far its markers' recent measurements fell from their
-//! predictions, per second predicted; `solve::Surprise`); at most 0.1 for a marker that was lit,
+//! predictions, per second predicted; `confidence::Surprise`); at most 0.1 for a marker that was lit,
 //! found no point and had an unclaimed point inside its physiological gate; a thumb with one of
 //! its two markers measured 0.9 × that probability at half the error; 0 lost. Halved when the
 //! assignment was ambiguous and when the solution met a model limit (beyond the fold, farther
 //! than the straight finger).
 
+mod confidence;
 mod explain;
 mod grouping;
 mod identify;

@@ -158,8 +158,8 @@ pub(super) struct HandState {
     /// that their two tracks carry each other's markers, and how many frames it holds.
     pub(super) swap_evidence: [(f64, u32); 6],
     /// How fast (mm/s) the hand's markers recently moved in ways their predictions did not
-    /// foresee ([`super::solve::Surprise`]): the evidence a prediction's confidence rests on.
-    pub(super) surprise: super::solve::Surprise,
+    /// foresee ([`super::confidence::Surprise`]): the evidence a prediction's confidence rests on.
+    pub(super) surprise: super::confidence::Surprise,
 }
 
 impl HandState {
@@ -175,7 +175,7 @@ impl HandState {
             swap_evidence: [(0.0, 0); 6],
             angle_history: [AngleHistory::default(); 4],
             prediction_mse: PREDICTION_MSE_PRIOR,
-            surprise: super::solve::Surprise::default(),
+            surprise: super::confidence::Surprise::default(),
             target_pose: None,
             hand_pose: RigidTransform::IDENTITY,
             phase: PhaseLock::new(&model.device),

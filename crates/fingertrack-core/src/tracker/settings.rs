@@ -225,10 +225,10 @@ pub(super) const ONE_THUMB_MARKER_CONFIDENCE: f64 = 0.9;
 /// Why 0.1: if the unclaimed point is its marker's, the prediction is off by more than its gate (≥ 18 mm).
 pub(super) const MISSED_NEAR_CONFIDENCE: f64 = 0.1;
 /// Innovation (mm) a measurement may have from marker noise and the floor alone, not counted as
-/// unexplained motion ([`super::solve::Surprise`]).
+/// unexplained motion ([`super::confidence::Surprise`]).
 /// Why 1: a few times the 0.25 mm per-axis marker noise of the simulator and of the recorded takes' conversion.
 pub(super) const SURPRISE_NOISE_MM: f64 = 1.0;
-/// Time (s) over which a hand's unexplained speed fades ([`super::solve::Surprise`]).
+/// Time (s) over which a hand's unexplained speed fades ([`super::confidence::Surprise`]).
 /// Why 0.25: a fast gesture (a flick, a clap) lasts a few hundred ms; the evidence outlives it a little.
 pub(super) const SURPRISE_MEMORY_S: f64 = 0.25;
 

@@ -450,20 +450,6 @@ fn setup_errors_name_the_problem() {
     assert!(e.0.contains("no hand named"), "{e}");
 }
 
-/// A prediction's confidence is the probability that an isotropic 3-D Gaussian error of the given
-/// RMS radius lies within 10 mm: the chi distribution with three degrees of freedom, whose CDF at
-/// 1, 2 and 3 σ per axis is that of χ²(3) at 1, 4 and 9 (0.198748, 0.738536, 0.970709, the
-/// published table values).
-#[test]
-fn the_confidence_of_a_prediction_is_the_chi_distribution_with_three_degrees_of_freedom() {
-    let rms_for_sigma_per_axis = |k: f64| 10.0 / k * 3f64.sqrt();
-    for (k, p) in [(1.0, 0.198_748), (2.0, 0.738_536), (3.0, 0.970_709)] {
-        let got = super::solve::within_radius(rms_for_sigma_per_axis(k));
-        assert!((got - p).abs() < 1e-5, "{k} σ: {got} against {p}");
-    }
-    assert_eq!(super::solve::within_radius(0.0), 1.0);
-}
-
 /// Two tracked fingers lit together (passive markers) whose points both jump beyond their
 /// statistical gates by different amounts (25 and 40 mm, so that no common shift explains them),
 /// each point inside both fingers' physiological gates (no clear winner): the contest by layout
