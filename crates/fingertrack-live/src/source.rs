@@ -3,9 +3,10 @@
 //! One [`DatagramSource`] reads DTrack datagrams from a UDP socket, a recording (as fast as
 //! possible or paced by its time stamps) or the simulator's stream, and hands each to a
 //! [`Consumer`] (the tracking [`Pipeline`](crate::live::Pipeline) or the live calibration).
-//! A datagram longer than the source's limit is cut and counted here, once, under one reason
-//! ([`SourceStats::count_oversized`]); what does not parse is counted by reason by the consumer's
-//! [`SourceStats::parse`], the first few problems reported on stderr.
+//! A recorded datagram longer than the recording reader's limit is cut and counted here, once,
+//! under one reason ([`SourceStats::count_oversized`]); a UDP datagram is never cut (the receive
+//! buffer holds the largest UDP payload). What does not parse is counted by reason by the
+//! consumer's [`SourceStats::parse`], the first few problems reported on stderr.
 
 use crate::{CliError, Result};
 use crate::signal::StopFlag;
@@ -89,7 +90,8 @@ impl SourceStats {
         }
     }
 
-    /// Counts a datagram that was cut because it was longer than the largest accepted.
+    /// Counts a recorded datagram that was cut because it was longer than the recording reader's
+    /// limit ([`MAX_DATAGRAM_LEN`]).
     pub fn count_oversized(&mut self, source: &str, len: usize) {
         self.oversized += 1;
         *self.reasons.entry("datagram: oversized (cut)".to_string()).or_default() += 1;
@@ -311,8 +313,9 @@ fn next_recorded<'a>(name: &str, reader: &'a mut RecordingReader<BufReader<Stopp
 }
 
 fn run_socket(name: &str, socket: &UdpSocket, max: Option<u64>, timeout: Option<Duration>, consumer: &mut dyn Consumer, stop: &AtomicBool) -> Result<End> {
-    // As large as the largest datagram plus one: a full buffer means the datagram was cut.
-    let mut buf = vec![0u8; MAX_UDP_PAYLOAD + 1];
+    // As large as the largest UDP payload: the kernel cannot deliver a longer datagram, so no
+    // receive is ever cut (see `MAX_UDP_PAYLOAD`), and nothing is counted as oversized here.
+    let mut buf = vec![0u8; MAX_UDP_PAYLOAD];
     consumer.input_stats().watch_kernel_drops(KernelDrops::watch(socket));
     let started = Instant::now();
     let mut received = 0u64;
@@ -339,9 +342,6 @@ fn run_socket(name: &str, socket: &UdpSocket, max: Option<u64>, timeout: Option<
             Ok(n) => {
                 received += 1;
                 let now = Instant::now();
-                if n == buf.len() {
-                    consumer.input_stats().count_oversized(name, n);
-                }
                 if consumer.datagram(&buf[..n], now)? && consumer.use_frame(now)? == Flow::Stop {
                     end = Some(End::Consumer);
                 }
@@ -426,12 +426,16 @@ fn run_recording(
     Ok(End::Signal)
 }
 
+/// The simulator's stream: paced, the stop flag is checked while waiting for each datagram; as
+/// fast as possible, before each one (a load of one flag, so that Ctrl-C ends a long run at once).
 fn run_simulated(datagrams: &[Vec<u8>], rate_hz: Option<f64>, consumer: &mut dyn Consumer, stop: &AtomicBool) -> Result<End> {
     let start = Instant::now();
     for (i, datagram) in datagrams.iter().enumerate() {
-        if let Some(rate) = rate_hz
-            && !sleep_until(start + Duration::from_secs_f64(i as f64 / rate), stop)
-        {
+        let due = match rate_hz {
+            Some(rate) => start + Duration::from_secs_f64(i as f64 / rate),
+            None => start,
+        };
+        if !sleep_until(due, stop) {
             return Ok(End::Signal);
         }
         let arrival = Instant::now();
@@ -607,10 +611,10 @@ mod tests {
         (v, c)
     }
 
-    /// A recording's datagram over the reader's limit is cut and counted as a UDP datagram over
-    /// the socket buffer is: once, under the same reason, with the stream going on.
+    /// A recording's datagram over the reader's limit is cut and counted once, under one reason,
+    /// with the stream going on.
     #[test]
-    fn a_cut_recording_datagram_is_counted_as_on_udp() {
+    fn a_cut_recording_datagram_is_counted_once() {
         let path = std::env::temp_dir().join(format!("fingertrack-source-cut-{}.dtrack", std::process::id()));
         let mut bytes = b"fr 1\r\n6d 0\r\n".to_vec();
         bytes.extend(std::iter::repeat_n(b'x', MAX_DATAGRAM_LEN + 10));
@@ -625,11 +629,8 @@ mod tests {
         }
         std::fs::remove_file(&path).unwrap();
         assert_eq!(numbers, [1, 2]);
-        let mut udp = SourceStats::default();
-        udp.count_oversized("udp", 65_536);
         assert_eq!(stats.oversized, 1);
         assert_eq!(stats.reasons.get("datagram: oversized (cut)"), Some(&1));
-        assert_eq!(udp.reasons.keys().collect::<Vec<_>>(), stats.reasons.keys().filter(|k| k.contains("oversized")).collect::<Vec<_>>());
     }
 
     /// Counts what a source hands on: every datagram, the frames that parsed (their numbers).
@@ -640,6 +641,10 @@ mod tests {
         datagrams: usize,
         used: Vec<u64>,
         stop_after: Option<usize>,
+        /// The length of every datagram handed on.
+        lengths: Vec<usize>,
+        /// Sets this flag (as Ctrl-C does) once this many frames were used.
+        signal_after: Option<(usize, std::sync::Arc<AtomicBool>)>,
     }
 
     impl Consumer for Tally {
@@ -648,6 +653,7 @@ mod tests {
         }
         fn datagram(&mut self, datagram: &[u8], _: Instant) -> Result<bool> {
             self.datagrams += 1;
+            self.lengths.push(datagram.len());
             Ok(self.stats.parse("test", datagram, &mut self.frame))
         }
         fn stream_time(&self) -> Option<f64> {
@@ -655,6 +661,11 @@ mod tests {
         }
         fn use_frame(&mut self, _: Instant) -> Result<Flow> {
             self.used.push(self.frame.number);
+            if let Some((n, flag)) = &self.signal_after
+                && *n == self.used.len()
+            {
+                flag.store(true, Ordering::Relaxed);
+            }
             Ok(if self.stop_after == Some(self.used.len()) { Flow::Stop } else { Flow::Continue })
         }
     }
@@ -706,6 +717,52 @@ mod tests {
         let mut sim = Tally::default();
         assert_eq!(DatagramSource::simulated("sim", datagrams, None).run(&mut sim, &AtomicBool::new(false)).unwrap(), End::Exhausted);
         assert_eq!(sim.used, [1, 2, 3, 4]);
+    }
+
+    /// The simulated stream as fast as possible (`demo --fast`) ends at the signal, not at the
+    /// end of the stream: the frame that saw the flag set is the last one used.
+    #[test]
+    fn a_fast_simulated_stream_ends_at_the_signal() {
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let datagrams = (1..=1000).map(|n| format!("fr {n}\r\n").into_bytes()).collect();
+        let mut tally = Tally { signal_after: Some((3, stop.clone())), ..Tally::default() };
+        let end = DatagramSource::simulated("sim", datagrams, None).run(&mut tally, &stop).unwrap();
+        assert_eq!((end, tally.used.as_slice()), (End::Signal, &[1, 2, 3][..]));
+        // Paced, the same.
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let datagrams = (1..=1000).map(|n| format!("fr {n}\r\n").into_bytes()).collect();
+        let mut tally = Tally { signal_after: Some((2, stop.clone())), ..Tally::default() };
+        let end = DatagramSource::simulated("sim", datagrams, Some(10_000.0)).run(&mut tally, &stop).unwrap();
+        assert_eq!((end, tally.used.as_slice()), (End::Signal, &[1, 2][..]));
+    }
+
+    /// The largest datagram the kernel delivers (65 507 bytes of UDP payload over IPv4, 65 527 over
+    /// IPv6) arrives whole and is not counted as oversized, and the stream goes on; one byte more
+    /// cannot be sent at all (EMSGSIZE), so the receive buffer of `MAX_UDP_PAYLOAD` bytes never
+    /// cuts one. A smaller buffer would cut the first datagram and fail the length check.
+    #[test]
+    fn the_largest_udp_datagram_arrives_whole_and_uncounted() {
+        for (local, max) in [("127.0.0.1:0", 65_507usize), ("[::1]:0", 65_527)] {
+            let Ok(socket) = crate::udp::open_input(local.parse().unwrap()) else {
+                assert!(local.starts_with('['), "IPv4 loopback must be available");
+                continue; // no IPv6 loopback on this machine
+            };
+            let to = socket.local_addr().unwrap();
+            let tx = UdpSocket::bind(local).unwrap();
+            let mut big = b"fr 1\r\n6d 0\r\n".to_vec();
+            big.resize(max, b'x');
+            assert_eq!(tx.send_to(&big, to).unwrap(), max);
+            let too_big = vec![b'x'; max + 1];
+            assert!(tx.send_to(&too_big, to).is_err(), "{local}: a datagram of {} bytes was sent", max + 1);
+            tx.send_to(b"fr 2\r\n6d 0\r\n", to).unwrap();
+            let mut tally = Tally::default();
+            let end = DatagramSource::udp(socket, "udp:test").with_max_datagrams(Some(2)).run(&mut tally, &AtomicBool::new(false)).unwrap();
+            assert_eq!(end, End::MaxDatagrams);
+            assert_eq!(tally.lengths, [max, 12], "{local}");
+            assert_eq!(tally.used, [1, 2], "{local}");
+            assert_eq!(tally.stats.oversized, 0, "{local}");
+            assert!(!tally.stats.reasons.keys().any(|k| k.contains("oversized")), "{:?}", tally.stats.reasons);
+        }
     }
 
     #[test]

@@ -6,7 +6,9 @@ use std::io::ErrorKind;
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr, ToSocketAddrs, UdpSocket};
 use std::time::Duration;
 
-/// The largest UDP payload; a receive buffer this big never truncates a datagram.
+/// The size of the input's receive buffer: the UDP length field's 65 535 bytes, which is more than
+/// any datagram the kernel can deliver (65 507 bytes of payload over IPv4, 65 527 over IPv6 without
+/// jumbograms, which UDP sockets do not receive), so a receive into it never truncates a datagram.
 pub const MAX_UDP_PAYLOAD: usize = 65_535;
 
 /// How often a blocked receive wakes up to check for Ctrl-C.
