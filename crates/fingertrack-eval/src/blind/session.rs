@@ -7,7 +7,8 @@
 //! numbers are this module's reading of the page and of hand anatomy (hand-facts.md: ranges of
 //! motion, inter-finger spread).
 
-use fingertrack_core::RigidTransform;
+use super::record;
+use fingertrack_core::{MarkerSite, RigidTransform};
 use fingertrack_core::long_finger::LongFingerAngles;
 use fingertrack_core::rigid::rotate_about;
 use fingertrack_core::thumb::ThumbAngles;
@@ -107,8 +108,8 @@ enum Kind {
     Bend { bends: usize, max_mcp: f64 },
     Hold { bends: usize, max_dip: f64, others_pip: [f64; 4] },
     Curl { cycles: usize, max_pip: f64, mcp: f64 },
-    Press { order: Vec<usize>, rocks: usize, table: DVec3, heading: f64 },
-    Pinch { fingers: Vec<usize>, flex: [f64; 2] },
+    Press(Box<Press>),
+    Pinch(Box<Pinch>),
 }
 
 /// One person's whole session on one hand.
@@ -127,6 +128,8 @@ pub struct Session {
     pub required_end_s: f64,
     /// The press's table height (room z, mm).
     pub table_z: f64,
+    /// Radius (mm) of the tip markers' balls ([`MARKER_BALL_MM`]).
+    pub marker_ball_mm: f64,
 }
 
 /// Physiological tremor (8–12 Hz, a fraction of a degree) and slow drift (< 0.5 Hz) of every joint
@@ -192,11 +195,28 @@ fn lerp_pose(a: &Pose, b: &Pose, w: f64) -> Pose {
             dip: x.dip + (y.dip - x.dip) * w,
         };
     }
-    for i in 0..5 {
-        p.thumb[i] = a.thumb[i] + (b.thumb[i] - a.thumb[i]) * w;
-    }
+    p.thumb = lerp_thumb(&a.thumb, &b.thumb, w);
     p.hand = lerp_rigid(&a.hand, &b.hand, w);
     p
+}
+
+/// Thumb pose angles from `a` to `b`; the direction of the tilt (angle 1) the short way round.
+fn lerp_thumb(a: &[f64; 5], b: &[f64; 5], w: f64) -> [f64; 5] {
+    let mut out = [0.0; 5];
+    for i in 0..5 {
+        let mut d = b[i] - a[i];
+        if i == 1 {
+            d = (d + std::f64::consts::PI).rem_euclid(TAU) - std::f64::consts::PI;
+        }
+        out[i] = a[i] + d * w;
+    }
+    out
+}
+
+/// 0 → 1 with zero velocity and acceleration at both ends (a minimum-jerk reach).
+fn min_jerk(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * x * (10.0 + x * (6.0 * x - 15.0))
 }
 
 impl Session {
@@ -220,6 +240,7 @@ impl Session {
             tremor: Tremor::new(rng),
             required_end_s: 0.0,
             table_z: home.translation.z - rng.range(250.0, 350.0),
+            marker_ball_mm: rng.range(MARKER_BALL_MM.0, MARKER_BALL_MM.1),
         };
         let mut t = 0.0;
         let mut place = home;
@@ -267,8 +288,8 @@ impl Session {
                     others_pip: [0; 4].map(|_| deg(if manner.others_relaxed { rng.range(12.0, 30.0) } else { rng.range(2.0, 6.0) })),
                 },
                 Step::Curl => Kind::Curl { cycles: 4, max_pip: deg(rng.range(98.0, 108.0)), mcp: deg(rng.range(5.0, 15.0)) },
-                Step::TipPress => Kind::Press { order: vec![1, 2, 3, 4, 0], rocks: 3, table: DVec3::new(place.translation.x + 60.0, place.translation.y, s.table_z), heading: deg(rng.range(-15.0, 15.0)) },
-                Step::Pinch => Kind::Pinch { fingers: vec![0, 1, 2, 3], flex: [deg(rng.range(30.0, 40.0)), deg(rng.range(35.0, 50.0))] },
+                Step::TipPress => Kind::Press(Box::new(s.press_plan(&place, manner, rng))),
+                Step::Pinch => Kind::Pinch(Box::new(s.pinch_plan(manner, rng))),
             };
             let duration = s.duration(&kind, rng);
             s.push(&mut t, duration, Some(*st), kind, place);
@@ -296,8 +317,8 @@ impl Session {
             Kind::Bend { bends, .. } => *bends as f64 * rng.range(1.4, 1.8) / p,
             Kind::Hold { bends, .. } => 4.0 * (*bends as f64 * rng.range(1.2, 1.5) + 1.0) / p,
             Kind::Curl { cycles, .. } => *cycles as f64 * rng.range(2.8, 3.4) / p,
-            Kind::Press { order, rocks, .. } => order.len() as f64 * (*rocks as f64 * rng.range(1.1, 1.4) + 1.6) / p,
-            Kind::Pinch { fingers, .. } => fingers.len() as f64 * rng.range(3.2, 3.8) / p,
+            Kind::Press(press) => press.end,
+            Kind::Pinch(pinch) => pinch.end,
             Kind::Blend | Kind::Rest => 0.0,
         }
     }
@@ -312,21 +333,32 @@ impl Session {
         self.segments.iter().find(|s| t >= s.t0 && t < s.t1).and_then(|s| s.step)
     }
 
-    /// During the pinch, the long finger (0 = index) whose pad the thumb's touches at `t`.
+    /// During the pinch, the long finger (0 = index) whose pad the thumb's touches at `t`: the
+    /// touches held (from the pads meeting to the thumb leaving).
     pub fn pinch_contact(&self, t: f64) -> Option<usize> {
         let seg = self.segments.iter().find(|s| t >= s.t0 && t < s.t1)?;
-        let Kind::Pinch { fingers, .. } = &seg.kind else { return None };
-        let u = (t - seg.t0) / (seg.t1 - seg.t0);
-        let n = fingers.len() as f64;
-        let j = ((u * n) as usize).min(fingers.len() - 1);
-        let v = u * n - j as f64;
-        (0.27..0.78).contains(&v).then_some(fingers[j])
+        let Kind::Pinch(pinch) = &seg.kind else { return None };
+        let tau = t - seg.t0;
+        pinch.sets.iter().find(|set| set.touches.iter().any(|w| tau >= w[1] && tau < w[2])).map(|set| set.finger)
     }
 
     /// The hand's pose at session time `t` (s), tremor included.
     pub fn pose(&self, t: f64) -> Pose {
         let i = self.segments.iter().position(|s| t < s.t1).unwrap_or(self.segments.len() - 1);
         let mut p = self.pose_in(i, t, 0);
+        let (dx, dr) = self.tremor.hand_at(t);
+        let r = DMat3::from_rotation_x(dr.x) * DMat3::from_rotation_y(dr.y);
+        match self.segments[i].kind {
+            // On the table: the press carries its own tremor inside the pads' constraint.
+            Kind::Press(_) => return p,
+            // In the air: the hand trembles as a whole; the fingers' tremor is inside the pinch,
+            // under the thumb's touch.
+            Kind::Pinch(_) => {
+                p.hand = RigidTransform::new(p.hand.rotation * r, p.hand.translation + dx);
+                return p;
+            }
+            _ => {}
+        }
         for k in 0..4 {
             let damp = if p.held == Some(k) { 0.3 } else { 1.0 };
             let a = &mut p.long[k];
@@ -336,26 +368,7 @@ impl Session {
         }
         p.thumb[3] += self.tremor.joint(12, t);
         p.thumb[4] += self.tremor.joint(13, t) * 0.7;
-        let (dx, dr) = self.tremor.hand_at(t);
-        let r = DMat3::from_rotation_x(dr.x) * DMat3::from_rotation_y(dr.y);
-        // Contact steps: the pad is on the table or on the other pad, so the hand does not drift.
-        let contact = matches!(self.segments[i].kind, Kind::Press { .. } | Kind::Pinch { .. });
-        if contact {
-            // Pressed on the table or on the other pad: the joints' tremor is held down.
-            let still = self.pose_in(i, t, 0);
-            for j in 3..5 {
-                p.thumb[j] = still.thumb[j] + (p.thumb[j] - still.thumb[j]) * 0.3;
-            }
-            for k in 0..4 {
-                let a = &mut p.long[k];
-                let q = still.long[k];
-                a.mcp_flexion = q.mcp_flexion + (a.mcp_flexion - q.mcp_flexion) * 0.3;
-                a.pip = q.pip + (a.pip - q.pip) * 0.3;
-                a.dip = q.dip + (a.dip - q.dip) * 0.3;
-            }
-        } else {
-            p.hand = RigidTransform::new(p.hand.rotation * r, p.hand.translation + dx);
-        }
+        p.hand = RigidTransform::new(p.hand.rotation * r, p.hand.translation + dx);
         p
     }
 
@@ -381,7 +394,7 @@ impl Session {
                 let loose = Pose { long: [0, 1, 2, 3].map(|k| relaxed(k, deg(15.0), deg(15.0))), thumb: rest_thumb, hand: a.hand, held: None };
                 let mut p = lerp_pose(&a, &loose, smooth(((t - seg.t0) / 0.6).min(1.0)) * 0.5);
                 p.hand = place;
-                if i > 0 && matches!(self.segments[i - 1].kind, Kind::Press { .. } | Kind::Pinch { .. }) {
+                if i > 0 && matches!(self.segments[i - 1].kind, Kind::Press(_) | Kind::Pinch(_)) {
                     p.hand = a.hand;
                 }
                 p
@@ -436,8 +449,8 @@ impl Session {
                 let long = [0, 1, 2, 3].map(|k| relaxed(k, *mcp, deg(3.0) + (max_pip - deg(3.0)) * bump(u * n - 0.02 * k as f64)));
                 Pose { long, thumb: rest_thumb, hand: place, held: None }
             }
-            Kind::Press { order, rocks, table, heading } => self.press(u, order, *rocks, *table, *heading, &spread),
-            Kind::Pinch { fingers, flex } => self.pinch(u, fingers, *flex, &spread, place),
+            Kind::Press(press) => self.press_pose(press, (t - seg.t0).clamp(0.0, press.end), t),
+            Kind::Pinch(pinch) => self.pinch_pose(pinch, (t - seg.t0).clamp(0.0, pinch.end), seg.t0, place),
         }
         .clamped(h)
     }
@@ -485,89 +498,413 @@ impl Session {
         if finger == 0 { self.hand.thumb.map_or(6.0, |t| t.tip_offset) } else { self.hand.long_fingers[finger - 1].1.tip_offset }
     }
 
-    /// The tip press: for each finger in `order` (1–4 long, 0 thumb) the hand comes down until the
-    /// pad touches the table, rocks the pad from flat to as steep as the marker allows (the marker
-    /// sits ahead of the finger end and must stay above the table), and lifts off.
-    fn press(&self, u: f64, order: &[usize], rocks: usize, table: DVec3, heading: f64, spread: &[f64; 4]) -> Pose {
-        let n = order.len() as f64;
-        let j = ((u * n) as usize).min(order.len() - 1);
-        let v = u * n - j as f64;
-        let share = 1.0 / (rocks as f64 * 1.25 + 1.6);
-        let up_t = 1.0 - 0.6 * share;
-        let p = self.press_one(order[j], v, rocks, table, heading, spread);
-        if v > up_t && j + 1 < order.len() {
-            // Lifting off, the hand turns to the next finger.
-            let next = self.press_one(order[j + 1], 0.0, rocks, table, heading, spread);
-            return lerp_pose(&p, &next, smooth((v - up_t) / (1.0 - up_t)));
-        }
-        p
+    /// The radius of finger `finger`'s tip marker ball (0 thumb, 1–4 index..little).
+    fn marker_ball(&self, _finger: usize) -> f64 {
+        self.marker_ball_mm
     }
 
-    /// One finger's press at `v` (0–1) of its share: 0.6 s coming down, the rocks, 0.6 s lifting.
-    fn press_one(&self, finger: usize, v: f64, rocks: usize, table: DVec3, heading: f64, spread: &[f64; 4]) -> Pose {
-        use fingertrack_core::Finger;
-        let r = self.hand.tip_radius(if finger == 0 { Finger::Thumb } else { self.hand.long_fingers[finger - 1].0 });
-        let s = r + self.marker_offset(finger);
-        // Steepest pitch with the marker centre ≥ 2.5 mm above the table.
-        let steep = ((r - 2.5) / s).clamp(0.0, 1.0).asin().min(deg(60.0)) - deg(1.0);
-        let flat = deg(2.0);
-        let share = 1.0 / (rocks as f64 * 1.25 + 1.6);
-        let (down, up_t) = (0.6 * share, 1.0 - 0.6 * share);
-        let w = ((v - down) / (up_t - down)).clamp(0.0, 1.0);
-        // Flat → steep → flat, `rocks` times.
-        let beta = flat + (steep - flat) * bump(w * rocks as f64);
-        // The hand stays about level (5° nose down): the pressing finger bends by the pitch, the
-        // other long fingers are lifted off the table, the thumb held away from it.
-        let theta = (beta - deg(10.0)).max(0.0);
-        let mut p = Pose {
-            long: [0, 1, 2, 3].map(|k| {
-                let (mcp, pip) = if finger == 0 {
-                    (deg(70.0), deg(95.0))
-                } else if k + 1 == finger {
-                    (0.5 * theta, 0.5 * theta)
-                } else {
-                    (deg(-25.0), deg(5.0))
-                };
-                self.real(k, LongFingerAngles { mcp_flexion: mcp, mcp_abduction: spread[k], pip, dip: 0.0 })
-            }),
-            thumb: if finger == 0 { [deg(10.0), std::f64::consts::PI, 0.0, deg(10.0), deg(10.0)] } else { [deg(35.0), self.thumb_dorsal_direction(deg(35.0)), 0.0, deg(5.0), deg(5.0)] },
-            hand: RigidTransform::IDENTITY,
-            held: None,
-        };
-        let (c, a, up, _) = self.pad(finger, &p);
-        let lift = 40.0 * (1.0 - smooth(v / down)) + 40.0 * smooth((v - up_t) / (1.0 - up_t));
-        let hdir = DVec3::new(heading.cos(), heading.sin(), 0.0);
-        // Hand rotation mapping the outer phalanx frame (a, up) onto the room's, pitched by
-        // `beta` and rolled by `roll` about the phalanx.
-        let frame = |x: DVec3, y: DVec3| {
-            let y = (y - x * x.dot(y)).normalize();
-            DMat3::from_cols(x, y, x.cross(y))
-        };
-        let rotation = |beta: f64, roll: f64| {
-            let a_r = hdir * beta.cos() - DVec3::Z * beta.sin();
-            let up_r = rotate_about(hdir * beta.sin() + DVec3::Z * beta.cos(), a_r, roll);
-            frame(a_r, up_r) * frame(a, up).transpose()
-        };
-        // The hand rolls about the pressing phalanx as far as keeps every other pad highest off
-        // the table (judged at the steepest pitch, where the hand is lowest).
-        let others: Vec<(DVec3, f64)> = (0..5).filter(|f| *f != finger).map(|f| self.pad(f, &p)).map(|(x, _, _, rr)| (x, rr)).collect();
-        let limit = if finger == 0 { 150.0 } else { 40.0 };
-        let mut best = (f64::MIN, 0.0);
-        for i in -15..=15 {
-            let roll = deg(limit * i as f64 / 15.0);
-            let rot = rotation(steep, roll);
-            let clearance = others.iter().map(|(x, rr)| (rot * (*x - c)).z - rr).fold(f64::MAX, f64::min);
-            // Prefer small rolls among near-equal clearances.
-            let score = clearance.min(15.0) - 0.01 * (i as f64).abs();
-            if score > best.0 {
-                best = (score, roll);
+    // -----------------------------------------------------------------------------------------
+    // The tip press (docs/calibration.md, "The tip press and the pinch, exactly").
+
+    /// One person's tip press at the table spot under `place`: the four long fingers together,
+    /// then (after a rest if the person rests, and turning the hand) the thumb.
+    fn press_plan(&self, place: &RigidTransform, manner: &Manner, rng: &mut Rng) -> Press {
+        let pace = manner.pace;
+        let yaw = place.rotation.x_axis.y.atan2(place.rotation.x_axis.x);
+        let heading = yaw + deg(rng.range(-15.0, 15.0));
+        let hd = DVec3::new(heading.cos(), heading.sin(), 0.0);
+        let spot = DVec3::new(place.translation.x, place.translation.y, self.table_z) + hd * 60.0;
+        let long = self.long_press_plan(spot, heading, pace, rng);
+        let rest = manner.rests_s.map_or(0.0, |(lo, hi)| rng.range(lo, hi));
+        let turn_from = long.lift.1 + rest;
+        let start = turn_from + rng.range(0.9, 1.5) / pace;
+        let spot_thumb = spot + DVec3::new(rng.range(-30.0, 30.0), rng.range(-30.0, 30.0), 0.0);
+        let thumb = self.thumb_press_plan(spot_thumb, heading + deg(rng.range(-25.0, 25.0)), start, pace, rng);
+        let end = thumb.lift.1;
+        Press { long, thumb, turn_from, end }
+    }
+
+    fn press_pose(&self, press: &Press, tau: f64, t: f64) -> Pose {
+        let (l, th) = (&press.long, &press.thumb);
+        if tau <= l.lift.1 {
+            return self.long_press_pose(l, tau, t);
+        }
+        if tau >= th.start {
+            return self.thumb_press_pose(th, tau, t);
+        }
+        // Between the presses the hand, lifted off the table, waits and turns to the thumb's.
+        let a = self.long_press_pose(l, l.lift.1, t - (tau - l.lift.1));
+        let b = self.thumb_press_pose(th, th.start, t + (th.start - tau));
+        lerp_pose(&a, &b, min_jerk((tau - press.turn_from) / (th.start - press.turn_from)))
+    }
+
+    /// Stroke timing common to both presses: four tilts from `flat` up to the peaks `peak(aim)`
+    /// gives and back, 0.55–1.95 s each way around a person's own 0.8–1.3 s, sometimes a pause at
+    /// the top or the bottom. Returns the keyframes from `t0` and the time they end.
+    fn press_strokes(flat: f64, bottom: (f64, f64), t0: f64, pace: f64, rng: &mut Rng, peak: &dyn Fn(f64) -> f64) -> Keys {
+        let own = rng.range(0.8, 1.3);
+        let stroke = |rng: &mut Rng| (own * rng.range(0.85, 1.15) / pace).clamp(0.55, 1.95);
+        let mut t = t0;
+        let mut keys = vec![(t, flat)];
+        for i in 0..4 {
+            let top = peak(deg(rng.range(16.5, 20.0)));
+            t += stroke(rng);
+            keys.push((t, top));
+            if rng.uniform() < 0.25 {
+                t += rng.range(0.2, 2.5) / pace;
+                keys.push((t, top));
+            }
+            let low = if i < 3 { rng.range(bottom.0, bottom.1) } else { flat };
+            t += stroke(rng);
+            keys.push((t, low));
+            if i < 3 && rng.uniform() < 0.25 {
+                t += rng.range(0.2, 2.5) / pace;
+                keys.push((t, low));
             }
         }
-        let rot = rotation(beta, best.1);
-        // The pad rolls on the table as it is rocked (its centre moves by r per radian).
-        let centre = table + DVec3::Z * (r + lift) + hdir * (2.0 * (v - 0.5) + r * (beta - flat));
-        p.hand = RigidTransform::new(rot, centre - rot * c);
-        p
+        Keys(keys)
+    }
+
+    /// The long fingers' press: the flat hand's pads on their spots around `spot` (the middle
+    /// finger's), the hand's heading `heading`.
+    fn long_press_plan(&self, spot: DVec3, heading: f64, pace: f64, rng: &mut Rng) -> LongPress {
+        // The flat hand: the back of the hand and the fingers a few degrees off the table (the
+        // finger is thicker at its base than at its pad), the fingers together (converging on the
+        // middle one), straight but not perfectly (PIP 0–4°, the pressed DIP −4–1°).
+        let theta0 = deg(rng.range(1.0, 3.0));
+        let abd0 = [-1.5, 0.0, 1.5, 3.5].map(|a: f64| deg(a + rng.range(-1.0, 1.0)));
+        let pip = [0; 4].map(|_| deg(rng.range(0.0, 4.0)));
+        let dip = [0; 4].map(|_| deg(rng.range(-4.0, 1.0)));
+        let angles = |k: usize, gamma: f64| LongFingerAngles { mcp_flexion: gamma, mcp_abduction: abd0[k], pip: pip[k], dip: dip[k] };
+        let r_mid = self.long_radius(1);
+        let mid = self.hand.long_pose_as_given(1, &angles(1, 0.0));
+        // The middle pad on its spot, then each finger flexed at its knuckle until its pad rests
+        // on the table.
+        let flat_hand = |theta0: f64, roll: f64| {
+            let rot0 = DMat3::from_rotation_z(heading) * DMat3::from_rotation_y(theta0) * DMat3::from_rotation_x(roll);
+            let t0 = spot + DVec3::Z * r_mid - rot0 * (mid.tip - mid.outer_direction * r_mid);
+            let hand0 = RigidTransform::new(rot0, t0);
+            let gamma0 = [0, 1, 2, 3].map(|k| {
+                let height = |g: f64| self.long_pad_in_room(k, &hand0, &angles(k, g)).centre.z - self.table_z - self.long_radius(k);
+                let (mut lo, mut hi) = (deg(-30.0), deg(40.0));
+                for _ in 0..60 {
+                    let m = 0.5 * (lo + hi);
+                    if height(m) > 0.0 { lo = m } else { hi = m }
+                }
+                0.5 * (lo + hi)
+            });
+            (rot0, t0, hand0, gamma0)
+        };
+        // Lying flat: the hand rolled so that the knuckle row is about level (every finger as
+        // flat as the others), give or take the person's 1.5°.
+        let tilts = |theta0: f64, roll: f64| {
+            let (_, _, hand0, gamma0) = flat_hand(theta0, roll);
+            [0, 1, 2, 3].map(|k| self.long_pad_in_room(k, &hand0, &angles(k, gamma0[k])).tilt)
+        };
+        let steepest = |roll: f64| tilts(0.0, roll).into_iter().fold(f64::MIN, f64::max);
+        let level = (-24..=24).map(|i| deg(0.5 * i as f64)).min_by(|a, b| steepest(*a).total_cmp(&steepest(*b))).unwrap_or(0.0) + deg(rng.range(-1.5, 1.5));
+        // The hand pitched so that the fingers lie at 1–3° on average.
+        let mean = |theta0: f64| tilts(theta0, level).iter().sum::<f64>() / 4.0;
+        let theta0 = theta0 - (mean(theta0) - deg(rng.range(1.0, 3.0)));
+        let (rot0, t0, hand0, gamma0) = flat_hand(theta0, level);
+        let pads = [0, 1, 2, 3].map(|k| self.long_pad_in_room(k, &hand0, &angles(k, gamma0[k])));
+        let (pitch0, roll0) = pitch_roll(&rot0);
+        let mut lp = LongPress {
+            down: 0.0,
+            above: rng.range(50.0, 80.0),
+            lift: (0.0, 0.0),
+            lift_mm: rng.range(60.0, 100.0),
+            tilt: Keys(vec![(0.0, 0.0)]),
+            turn: rng.range(0.0, 1.0),
+            rot0,
+            t0,
+            gamma0,
+            abd0,
+            pip,
+            dip,
+            flat: pads.iter().map(|p| p.tilt).sum::<f64>() / 4.0,
+            pitch0,
+            roll0,
+            spots: pads.map(|p| p.centre),
+            frames0: pads.map(|p| p.frame),
+            thumb: [0.0; 5],
+            starts: vec![[0.0; 14]],
+        };
+        // Solutions every degree of tilt, each from the one before: the starts of the solves.
+        let mut x = [0.0; 14];
+        let mut grid = Vec::new();
+        for j in 0..=PRESS_GRID_DEG {
+            let want = self.long_want(&lp, lp.flat + deg(j as f64), None);
+            self.long_press_solve_from(&lp, &want, &mut x, 60);
+            if j > 0 {
+                lp.starts.push(x);
+            }
+            let (hand, long) = self.long_press_hand(&lp, &x, &want);
+            let pads = [0, 1, 2, 3].map(|k| self.long_pad_in_room(k, &hand, &long[k]));
+            let steepest = pads.iter().map(|p| p.tilt).fold(f64::MIN, f64::max);
+            let clear = (0..4).map(|k| pads[k].marker.z - self.table_z - self.marker_ball(k + 1)).fold(f64::MAX, f64::min);
+            grid.push((want.tilt, steepest, clear));
+        }
+        // The person stops 0.5–1.5 mm before a marker would touch (0.3 mm more for the tremor);
+        // where that leaves less than 8° of tilt, when the ball grazes the table.
+        let mut stop = rng.range(0.5, 1.5) + 0.3;
+        let reach = |stop: f64| grid.iter().take_while(|g| g.2 >= stop).last().map_or(0.0, |g| g.0 - lp.flat);
+        if reach(stop) < deg(8.0) {
+            stop = 0.3;
+        }
+        let peak = |aim: f64| {
+            let mut best = grid[0].0;
+            for w in grid.windows(2) {
+                for i in 0..=20 {
+                    let f = i as f64 / 20.0;
+                    let (g, s, c) = (w[0].0 + (w[1].0 - w[0].0) * f, w[0].1 + (w[1].1 - w[0].1) * f, w[0].2 + (w[1].2 - w[0].2) * f);
+                    if s > aim || c < stop {
+                        return best;
+                    }
+                    best = g;
+                }
+            }
+            best
+        };
+        lp.down = rng.range(0.6, 1.0) / pace;
+        let t = lp.down + rng.range(0.2, 0.5) / pace;
+        lp.tilt = Self::press_strokes(lp.flat, (lp.flat, lp.flat + deg(0.8)), t, pace, rng, &peak);
+        let end = lp.tilt.0.last().map_or(t, |k| k.0) + rng.range(0.1, 0.4) / pace;
+        lp.lift = (end, end + rng.range(0.5, 0.8) / pace);
+        lp.thumb = self.thumb_beside_index(&lp);
+        lp
+    }
+
+    /// The thumb held beside the index and off the table during the long fingers' press: lifted
+    /// toward the back of the hand just enough that its pad stays 8 mm and its markers' balls
+    /// 5 mm off the table, flat and tilted.
+    fn thumb_beside_index(&self, lp: &LongPress) -> [f64; 5] {
+        let flat = self.long_want(lp, lp.flat, None);
+        let top = self.long_want(lp, lp.flat + deg(PRESS_GRID_DEG as f64), None);
+        let hands = [self.long_press_hand(lp, &lp.starts[0], &flat).0, self.long_press_hand(lp, &lp.starts[PRESS_GRID_DEG], &top).0];
+        let mut thumb = [0.0, 0.0, 0.0, deg(5.0), deg(5.0)];
+        for i in 0..=30 {
+            let tilt = deg(2.0 * i as f64);
+            thumb = [tilt, self.thumb_dorsal_direction(tilt), 0.0, deg(5.0), deg(5.0)];
+            let ok = hands.iter().all(|hand| {
+                let p = Pose { long: [LongFingerAngles::default(); 4], thumb, hand: *hand, held: None };
+                let (c, _, _, r) = self.pad(0, &p);
+                let ball = self.marker_ball(0);
+                p.hand.transform_point(c).z - r - self.table_z >= 8.0
+                    && record::markers_in_room(self, &p).iter().filter(|(m, _)| matches!(m, MarkerSite::ThumbTip | MarkerSite::ThumbNail)).all(|(_, m)| m.z - self.table_z - ball >= 5.0)
+            });
+            if ok {
+                break;
+            }
+        }
+        thumb
+    }
+
+    fn long_radius(&self, k: usize) -> f64 {
+        self.hand.tip_radius(self.hand.long_fingers[k].0)
+    }
+
+    /// Long finger `k`'s pad in the room for the hand at `hand`: centre, outer-phalanx frame
+    /// (outer axis, palmar normal, lateral), tilt of the finger (MCP to finger end) below the
+    /// horizontal, marker.
+    fn long_pad_in_room(&self, k: usize, hand: &RigidTransform, a: &LongFingerAngles) -> PadInRoom {
+        let pose = self.hand.long_pose_as_given(k, a);
+        let r = self.long_radius(k);
+        let rot = hand.rotation;
+        let (ax, pal) = (rot * pose.outer_direction, rot * pose.outer_palmar);
+        let chord = rot * (pose.tip - pose.mcp);
+        PadInRoom {
+            centre: hand.transform_point(pose.tip - pose.outer_direction * r),
+            frame: DMat3::from_cols(ax, pal, ax.cross(pal)),
+            tilt: (-chord.z / chord.length()).clamp(-1.0, 1.0).asin(),
+            marker: hand.transform_point(pose.marker),
+        }
+    }
+
+    /// What the person aims at, at `tau` of the long press: the fingers' mean tilt, the hand's
+    /// pitch (its share `turn` of the tilt) and roll, the fingers' spread and straightness;
+    /// tremor and drift at session time `t` (none without).
+    fn long_want(&self, lp: &LongPress, tilt: f64, t: Option<f64>) -> LongWant {
+        let tr = |j: usize| t.map_or(0.0, |t| self.tremor.joint(j, t));
+        let tilt = tilt + 0.5 * tr(0);
+        LongWant {
+            tilt,
+            pitch: lp.pitch0 + lp.turn * (tilt - lp.flat) + tr(1),
+            roll: lp.roll0 + tr(2),
+            abd: [0, 1, 2, 3].map(|k| lp.abd0[k] + 0.4 * tr(3 + k)),
+            pip: [0, 1, 2, 3].map(|k| lp.pip[k] + 0.3 * tr(7 + k)),
+            dip: lp.dip,
+        }
+    }
+
+    /// The hand and the long fingers for the unknowns `x` (changes from the flat hand: rotation
+    /// vector, translation, MCP flexions, abductions).
+    fn long_press_hand(&self, lp: &LongPress, x: &[f64; 14], want: &LongWant) -> (RigidTransform, [LongFingerAngles; 4]) {
+        let rot = DMat3::from_quat(DQuat::from_scaled_axis(DVec3::new(x[0], x[1], x[2]))) * lp.rot0;
+        let hand = RigidTransform::new(rot, lp.t0 + DVec3::new(x[3], x[4], x[5]));
+        let long = [0, 1, 2, 3].map(|k| LongFingerAngles { mcp_flexion: lp.gamma0[k] + x[6 + k], mcp_abduction: lp.abd0[k] + x[10 + k], pip: want.pip[k], dip: want.dip[k] });
+        (hand, long)
+    }
+
+    /// The press's constraints and wishes: each pad on its spot, rolled on from it (its centre
+    /// moves by r × the rotation of the pad: no sliding), hard; the tilt, the hand's pitch and
+    /// roll and the fingers' spread as the person wants them, softer.
+    #[allow(clippy::needless_range_loop)] // the four fingers, indexed alike in several arrays
+    fn long_press_residual(&self, lp: &LongPress, x: &[f64; 14], want: &LongWant) -> Vec<f64> {
+        let (hand, long) = self.long_press_hand(lp, x, want);
+        let mut out = Vec::with_capacity(19);
+        let mut tilt = 0.0;
+        for k in 0..4 {
+            let pad = self.long_pad_in_room(k, &hand, &long[k]);
+            let turned = rotation_vector(pad.frame * lp.frames0[k].transpose());
+            let e = pad.centre - lp.spots[k] - turned.cross(DVec3::Z) * self.long_radius(k);
+            out.extend([e.x * PAD_SLIP_WEIGHT, e.y * PAD_SLIP_WEIGHT, e.z * PAD_PRESS_WEIGHT]);
+            tilt += pad.tilt / 4.0;
+        }
+        let (pitch, roll) = pitch_roll(&hand.rotation);
+        out.push((tilt - want.tilt) * deg(1.0).recip() * 30.0);
+        out.push((pitch - want.pitch) * deg(1.0).recip() * 10.0);
+        out.push((roll - want.roll) * deg(1.0).recip() * 10.0);
+        for k in 0..4 {
+            out.push((long[k].mcp_abduction - want.abd[k]) * deg(1.0).recip());
+        }
+        out
+    }
+
+    fn long_press_solve_from(&self, lp: &LongPress, want: &LongWant, x: &mut [f64; 14], iters: usize) {
+        least_squares(x, &|y: &[f64; 14]| self.long_press_residual(lp, y, want), iters, &|_| {});
+    }
+
+    /// The long press at `tau` (s from the step's start), session time `t`.
+    fn long_press_pose(&self, lp: &LongPress, tau: f64, t: f64) -> Pose {
+        let want = self.long_want(lp, lp.tilt.at(tau), Some(t));
+        let g = ((want.tilt - lp.flat) / deg(1.0)).clamp(0.0, (lp.starts.len() - 1) as f64);
+        let j = (g as usize).min(lp.starts.len().saturating_sub(2));
+        let f = (g - j as f64).clamp(0.0, 1.0);
+        let mut x = [0.0; 14];
+        for (i, v) in x.iter_mut().enumerate() {
+            *v = lp.starts[j][i] + (lp.starts[(j + 1).min(lp.starts.len() - 1)][i] - lp.starts[j][i]) * f;
+        }
+        self.long_press_solve_from(lp, &want, &mut x, 20);
+        let (mut hand, long) = self.long_press_hand(lp, &x, &want);
+        hand.translation.z += lp.above * (1.0 - min_jerk(tau / lp.down)) + lp.lift_mm * min_jerk((tau - lp.lift.0) / (lp.lift.1 - lp.lift.0));
+        let mut thumb = lp.thumb;
+        thumb[3] += self.tremor.joint(12, t);
+        thumb[4] += self.tremor.joint(13, t) * 0.7;
+        Pose { long, thumb, hand, held: None }
+    }
+
+    /// The thumb's press: lowering from `start`, the thumb's pad on `spot`, its horizontal
+    /// heading `heading`.
+    fn thumb_press_plan(&self, spot: DVec3, heading: f64, start: f64, pace: f64, rng: &mut Rng) -> ThumbPress {
+        use fingertrack_core::Finger;
+        // The straight thumb (MCP 0–4°, the pressed IP a little hyperextended), the long fingers
+        // curled loosely toward the palm.
+        let (mcp, ip) = (deg(rng.range(0.0, 4.0)), deg(rng.range(-5.0, 0.0)));
+        let curl = (deg(rng.range(55.0, 70.0)), deg(rng.range(60.0, 80.0)));
+        let long = [0, 1, 2, 3].map(|k| self.real(k, LongFingerAngles { mcp_flexion: curl.0 + deg(4.0 * k as f64), mcp_abduction: 0.0, pip: curl.1, dip: 0.0 }));
+        let r = self.hand.tip_radius(Finger::Thumb);
+        let flat = deg(rng.range(1.0, 4.0));
+        // "Turn it as needed": the thumb's position at its base (its metacarpal tilted up to 56°
+        // from rest, and turned about its length by up to 60° either way) and the hand's roll about the thumb (the pad
+        // facing the table within 30°) that keep everything else off the table, the pad facing
+        // it as squarely and the thumb as near its rest as that allows.
+        let mut best = (f64::MIN, [0.0; 5], 0.0);
+        for ti in 0..8 {
+            for di in 0..12 {
+                for pi in -4..=4 {
+                    let thumb = [deg(8.0 * ti as f64), TAU * di as f64 / 12.0, deg(15.0 * pi as f64), mcp, ip];
+                    for ri in -3..=3 {
+                        let roll = deg(10.0 * ri as f64);
+                        let plan = ThumbPress { start: 0.0, down: 0.0, above: 0.0, lift: (1.0, 1.0), lift_mm: 0.0, tilt: Keys(vec![(0.0, flat)]), heading, roll, thumb, long, spot: spot + DVec3::Z * r, frame0: thumb_press_frame(flat, roll, heading) };
+                        let clear = [flat, deg(20.0)].map(|b| self.thumb_press_clearance(&plan, b)).into_iter().fold(f64::MAX, f64::min);
+                        let score = clear.min(10.0) - 0.05 * (10.0 * ri as f64).abs() - 0.02 * (8.0 * ti as f64) - 0.02 * (15.0 * pi as f64).abs();
+                        if score > best.0 {
+                            best = (score, thumb, roll);
+                        }
+                    }
+                }
+            }
+        }
+        let (_, thumb, roll) = best;
+        let s = r + self.marker_offset(0);
+        let stop = rng.range(0.5, 1.5) + 0.3;
+        let cap = ((r - self.marker_ball(0) - stop) / s).clamp(0.0, 1.0).asin();
+        let down = start + rng.range(0.6, 1.0) / pace;
+        let t = down + rng.range(0.2, 0.5) / pace;
+        let tilt = Self::press_strokes(flat, ((flat - deg(0.5)).max(0.0), (flat + deg(1.0)).min(deg(5.0))), t, pace, rng, &|aim| aim.min(cap));
+        let end = tilt.0.last().map_or(t, |k| k.0) + rng.range(0.1, 0.4) / pace;
+        ThumbPress {
+            start,
+            down,
+            above: rng.range(50.0, 80.0),
+            lift: (end, end + rng.range(0.5, 0.8) / pace),
+            lift_mm: rng.range(60.0, 100.0),
+            tilt,
+            heading,
+            roll,
+            thumb,
+            long,
+            spot: spot + DVec3::Z * r,
+            frame0: thumb_press_frame(flat, roll, heading),
+        }
+    }
+
+    /// The hand and thumb of the thumb's press with the thumb tilted by `beta`, rolled from its
+    /// start by `roll` and heading `heading`: the pad rolled on from its spot.
+    fn thumb_press_hand(&self, tp: &ThumbPress, beta: f64, roll: f64, heading: f64) -> RigidTransform {
+        use fingertrack_core::Finger;
+        let r = self.hand.tip_radius(Finger::Thumb);
+        let cfg = self.thumb_configuration(&tp.thumb).expect("a hand with a thumb");
+        let pose = self.hand.thumb_pose(&cfg).expect("a hand with a thumb");
+        let (a, v) = (pose.outer_direction, pose.nail_direction);
+        let frame = thumb_press_frame(beta, roll, heading);
+        let rot = frame * DMat3::from_cols(a, v, a.cross(v)).transpose();
+        let turned = rotation_vector(frame * tp.frame0.transpose());
+        let centre = tp.spot + turned.cross(DVec3::Z) * r;
+        RigidTransform::new(rot, centre - rot * (pose.tip - a * r))
+    }
+
+    /// How far (mm) everything but the thumb's pad stays off the table with the thumb tilted by
+    /// `beta`: the long fingers' joints (9 mm of finger around them, 7 mm at the finger end), pads (5 mm) and markers'
+    /// balls, the knuckles and the target (10 mm), the thumb's MCP (8 mm) and base (10 mm), its
+    /// markers' balls.
+    fn thumb_press_clearance(&self, tp: &ThumbPress, beta: f64) -> f64 {
+        let hand = self.thumb_press_hand(tp, beta, tp.roll, tp.heading);
+        let z = |p: DVec3| hand.transform_point(p).z - self.table_z;
+        let mut clear = f64::MAX;
+        for k in 0..4 {
+            let f = self.hand.long_pose_as_given(k, &tp.long[k]);
+            for j in [f.mcp, f.pip, f.dip, f.tip] {
+                clear = clear.min(z(j) - if j == f.mcp { 10.0 } else if j == f.tip { 7.0 } else { 9.0 });
+            }
+            let r = self.long_radius(k);
+            clear = clear.min(z(f.tip - f.outer_direction * r) - r - 5.0);
+            clear = clear.min(z(f.marker) - self.marker_ball(k + 1));
+        }
+        clear = clear.min(z(self.hand.target_origin()) - 10.0);
+        if let Some(cfg) = self.thumb_configuration(&tp.thumb)
+            && let Some(t) = self.hand.thumb_pose(&cfg)
+        {
+            clear = clear.min(z(t.mcp) - 8.0).min(z(t.cmc) - 10.0);
+            clear = clear.min(z(t.tip_marker) - self.marker_ball(0)).min(z(t.nail_marker) - self.marker_ball(0));
+        }
+        clear
+    }
+
+    /// The thumb's press at `tau` (s from the step's start), session time `t`.
+    fn thumb_press_pose(&self, tp: &ThumbPress, tau: f64, t: f64) -> Pose {
+        let tr = |j: usize| self.tremor.joint(j, t);
+        let beta = tp.tilt.at(tau) + 0.5 * tr(0);
+        let mut hand = self.thumb_press_hand(tp, beta, tp.roll + 0.7 * tr(2), tp.heading + 0.5 * tr(1));
+        hand.translation.z += tp.above * (1.0 - min_jerk((tau - tp.start) / (tp.down - tp.start))) + tp.lift_mm * min_jerk((tau - tp.lift.0) / (tp.lift.1 - tp.lift.0));
+        let long = [0, 1, 2, 3].map(|k| {
+            let mut a = tp.long[k];
+            a.mcp_flexion += tr(3 * k + 3);
+            a.pip += 0.7 * tr(3 * k + 4);
+            self.real(k, a)
+        });
+        Pose { long, thumb: tp.thumb, hand, held: None }
     }
 
     /// The direction (pose angle 1) in which tilting the thumb by `tilt` raises its tip most
@@ -586,150 +923,515 @@ impl Session {
         best.1
     }
 
-    /// The pinch: the thumb's pad against each long finger's pad in turn, rolled a little. The
-    /// finger takes a pinch pose; the thumb is solved to touch it (pads facing).
-    fn pinch(&self, u: f64, fingers: &[usize], flex: [f64; 2], spread: &[f64; 4], place: RigidTransform) -> Pose {
-        let n = fingers.len() as f64;
-        let j = ((u * n) as usize).min(fingers.len() - 1);
-        let v = u * n - j as f64;
-        let p = self.pinch_one(fingers[j], v, flex, spread, place);
-        if v > 0.8 && j + 1 < fingers.len() {
-            let next = self.pinch_one(fingers[j + 1], 0.0, flex, spread, place);
-            return lerp_pose(&p, &next, smooth((v - 0.8) / 0.2));
-        }
-        p
-    }
+    // -----------------------------------------------------------------------------------------
+    // The pinch (docs/calibration.md, "The tip press and the pinch, exactly").
 
-    /// One pinch at `v` (0–1): 0–0.25 closing, 0.25–0.8 touching and rolling, 0.8–1 opening.
-    fn pinch_one(&self, k: usize, v: f64, flex: [f64; 2], spread: &[f64; 4], place: RigidTransform) -> Pose {
-        let roll = if (0.25..0.8).contains(&v) { (TAU * (v - 0.25) / 0.55).sin() } else { 0.0 };
-        let extra = [deg(8.0), deg(12.0), deg(18.0), deg(28.0)][k];
-        let long = [0, 1, 2, 3].map(|i| {
-            let (mcp, pip) = if i == k { (flex[0] + extra + deg(4.0) * roll, flex[1] + extra * 0.5 - deg(3.0) * roll) } else { (deg(20.0), deg(25.0)) };
-            self.real(i, LongFingerAngles { mcp_flexion: mcp, mcp_abduction: if i == k { deg(4.0) + deg(2.0) * roll } else { spread[i] * 0.5 }, pip, dip: 0.0 })
-        });
-        let mut p = Pose { long, thumb: [deg(35.0), std::f64::consts::PI * 0.9, 0.0, deg(25.0), deg(15.0)], hand: place, held: None };
-        if roll != 0.0 {
-            // Start from the unrolled pinch, so that the thumb rolls from one contact smoothly.
-            p.thumb = self.pinch_one(k, 0.25, flex, spread, place).thumb;
-            self.solve_thumb(&mut p, k + 1, deg(5.0) * roll, false);
+    /// One person's pinch: in the air, three touches of the thumb's pad on the straight index's
+    /// pad, then (in some sessions: the page makes it optional) three on the middle finger's.
+    fn pinch_plan(&self, manner: &Manner, rng: &mut Rng) -> Pinch {
+        let pace = manner.pace;
+        // Still or moving slowly; farther in a person who moves about the room.
+        let drift = if manner.room_moves {
+            (DVec3::new(rng.range(30.0, 60.0), rng.range(30.0, 60.0), rng.range(10.0, 30.0)), deg(rng.range(8.0, 15.0)))
+        } else if rng.uniform() < 0.5 {
+            (DVec3::ZERO, 0.0)
         } else {
-            self.solve_thumb(&mut p, k + 1, 0.0, true);
+            (DVec3::new(rng.range(5.0, 20.0), rng.range(5.0, 20.0), rng.range(3.0, 10.0)), deg(rng.range(2.0, 6.0)))
+        };
+        let drift = Drift { amplitude: drift.0, turn: drift.1, hz: rng.range(0.04, 0.08), phase: [0; 4].map(|_| rng.range(0.0, TAU)) };
+        let with_middle = rng.uniform() < 0.6;
+        let mut sets = Vec::new();
+        let mut t = 0.0;
+        for finger in [0, 1] {
+            if finger == 1 {
+                if !with_middle {
+                    break;
+                }
+                t += manner.rests_s.map_or(0.0, |(lo, hi)| rng.range(lo, hi)) + rng.range(0.6, 1.0) / pace;
+            }
+            if let Some(set) = self.pinch_set_plan(finger, t, pace, rng) {
+                t = set.end;
+                sets.push(set);
+            }
         }
-        let open = if v < 0.25 { 1.0 - smooth(v / 0.25) } else if v > 0.8 { smooth((v - 0.8) / 0.2) } else { 0.0 };
-        if open > 0.0 {
-            let mut away = p;
-            away.thumb[0] *= 0.75;
-            away.thumb[3] *= 0.6;
-            p = lerp_pose(&p, &away, open);
+        Pinch { sets, drift, end: t }
+    }
+
+    /// The fingers' posture for a pinch on long finger `finger` (0 index, 1 middle): that finger
+    /// straight and bent at its knuckle by `bend`, turned toward the thumb by `toward`; the others
+    /// relaxed and out of the thumb's way (the index lifted when the middle finger pinches).
+    fn pinch_posture(&self, finger: usize, bend: f64, toward: f64, rng: &mut Rng) -> [LongFingerAngles; 4] {
+        let straight = LongFingerAngles { mcp_flexion: bend, mcp_abduction: toward, pip: deg(rng.range(0.0, 5.0)), dip: deg(rng.range(-3.0, 2.0)) };
+        let relaxed = |k: usize, mcp: f64, pip: f64| self.real(k, LongFingerAngles { mcp_flexion: mcp, mcp_abduction: 0.0, pip, dip: 0.0 });
+        [0, 1, 2, 3].map(|k| {
+            if k == finger {
+                straight
+            } else if k < finger {
+                relaxed(k, deg(rng.range(-10.0, 5.0)), deg(rng.range(5.0, 15.0)))
+            } else if k == 1 {
+                relaxed(k, deg(rng.range(15.0, 30.0)), deg(rng.range(20.0, 35.0)))
+            } else {
+                relaxed(k, deg(rng.range(25.0, 40.0) + 5.0 * k as f64), deg(rng.range(30.0, 50.0)))
+            }
+        })
+    }
+
+    /// Three touches on long finger `finger`, the posture taken by `start`.
+    fn pinch_set_plan(&self, finger: usize, start: f64, pace: f64, rng: &mut Rng) -> Option<PinchSet> {
+        let contact = [deg(rng.range(10.0, 25.0)), deg(rng.range(10.0, 25.0))];
+        let mut bend = deg(rng.range(45.0, 55.0));
+        let mut toward = deg(if finger == 0 { rng.range(0.0, 5.0) } else { rng.range(4.0, 10.0) });
+        let mut long = self.pinch_posture(finger, bend, toward, rng);
+        // The thumb's pad on the finger's pad; a person who cannot reach it bends the finger
+        // further at its knuckle (to 60°) and turns it toward the thumb (to 15°).
+        let mut touch = None;
+        for _ in 0..6 {
+            let p = Pose { long, thumb: [deg(30.0), 0.0, 0.0, deg(20.0), deg(10.0)], hand: RigidTransform::IDENTITY, held: None };
+            let (thumb, gap) = self.touch_search(&p, finger + 1, contact);
+            if gap.abs() < 0.05 {
+                touch = Some(thumb);
+                break;
+            }
+            bend = (bend + deg(3.0)).min(deg(60.0));
+            toward = (toward + deg(2.5)).min(deg(15.0));
+            long[finger].mcp_flexion = bend;
+            long[finger].mcp_abduction = toward;
+        }
+        let touch = match touch {
+            Some(t) => t,
+            // The index is pinched whatever: the closest touch found.
+            None if finger == 0 => self.touch_search(&Pose { long, thumb: [deg(30.0), 0.0, 0.0, deg(20.0), deg(10.0)], hand: RigidTransform::IDENTITY, held: None }, 1, contact).0,
+            None => return None,
+        };
+        // Open: the thumb on its way back to rest until the pads are 35–50 mm apart.
+        let want = rng.range(35.0, 50.0);
+        let away = [0.0, touch[1], 0.0, deg(5.0), deg(8.0)];
+        let mut open = away;
+        for i in 1..=20 {
+            let th = lerp_thumb(&touch, &away, i as f64 / 20.0);
+            if self.pad_gap(&Pose { long, thumb: th, hand: RigidTransform::IDENTITY, held: None }, finger + 1) >= want {
+                open = th;
+                break;
+            }
+        }
+        let mut t = start + rng.range(0.2, 0.5) / pace;
+        let mut touches = Vec::new();
+        for _ in 0..3 {
+            let close = t + rng.range(0.4, 0.8) / pace;
+            let release = close + (rng.range(1.7, 2.4) / pace).clamp(1.5, 2.6);
+            let opened = release + rng.range(0.4, 0.8) / pace;
+            touches.push([t, close, release, opened]);
+            t = opened + rng.range(0.3, 1.0) / pace;
+        }
+        let roll = [deg(rng.range(10.0, 16.0)), deg(rng.range(6.0, 10.0)), rng.range(0.5, 1.0), rng.range(0.0, TAU)];
+        Some(PinchSet { finger, start, end: t, touches, long, touch, open, roll, contact })
+    }
+
+    /// Surface gap (mm) between the thumb's pad and long finger `f`'s (1–4).
+    fn pad_gap(&self, p: &Pose, f: usize) -> f64 {
+        let (ct, _, _, rt) = self.pad(0, p);
+        let (c, _, _, r) = self.pad(f, p);
+        (c - ct).length() - rt - r
+    }
+
+    /// The fingers of a pinch set with their tremor at session time `t` (the pinching finger's
+    /// middle and end joints less: they are held straight).
+    fn pinch_fingers(&self, set: &PinchSet, t: f64) -> [LongFingerAngles; 4] {
+        let mut long = set.long;
+        for (k, a) in long.iter_mut().enumerate() {
+            let held = if k == set.finger { 0.4 } else { 1.0 };
+            a.mcp_flexion += self.tremor.joint(3 * k, t);
+            a.pip += self.tremor.joint(3 * k + 1, t) * 0.7 * held;
+            a.dip += self.tremor.joint(3 * k + 2, t) * 0.5 * held;
+        }
+        long
+    }
+
+    /// The thumb touching in touch `w` of `set` at `tau` (s from the step's start; session time
+    /// `t0 + tau`), rolled a little: the roll grows and fades within the touch.
+    fn pinch_touching(&self, set: &PinchSet, w: &[f64; 4], tau: f64, t0: f64) -> [f64; 5] {
+        let s = ((tau - w[1]) / (w[2] - w[1])).clamp(0.0, 1.0);
+        let env = (std::f64::consts::PI * s).sin();
+        let ph = TAU * set.roll[2] * (tau - w[1]) + set.roll[3];
+        let roll = [set.roll[0] * env * ph.sin(), set.roll[1] * env * (0.7 * ph + 1.0).sin()];
+        let p = Pose { long: self.pinch_fingers(set, t0 + tau), thumb: set.touch, hand: RigidTransform::IDENTITY, held: None };
+        self.touch_thumb(&p, set.finger + 1, set.contact, roll, 30)
+    }
+
+    /// The pinch at `tau` (s from the step's start at session time `t0`), the hand at `place`
+    /// moved by the drift.
+    fn pinch_pose(&self, pinch: &Pinch, tau: f64, t0: f64, place: RigidTransform) -> Pose {
+        let t = t0 + tau;
+        let d = &pinch.drift;
+        let wave = |i: usize| (TAU * d.hz * tau + d.phase[i]).sin() - d.phase[i].sin();
+        let turn = DMat3::from_rotation_z(d.turn * wave(3)) * place.rotation * DMat3::from_rotation_x(0.5 * d.turn * wave(0));
+        let hand = RigidTransform::new(turn, place.translation + DVec3::new(d.amplitude.x * wave(0), d.amplitude.y * wave(1), d.amplitude.z * wave(2)));
+        let j = pinch.sets.iter().position(|s| tau < s.end).unwrap_or(pinch.sets.len() - 1);
+        let set = &pinch.sets[j];
+        let open = |set: &PinchSet, t: f64| {
+            let mut thumb = set.open;
+            thumb[3] += self.tremor.joint(12, t);
+            thumb[4] += self.tremor.joint(13, t) * 0.7;
+            Pose { long: self.pinch_fingers(set, t), thumb, hand, held: None }
+        };
+        if j > 0 && tau < set.start {
+            // From one finger to the other: rest open, then change fingers.
+            let prev = &pinch.sets[j - 1];
+            let a = open(prev, t0 + prev.end);
+            let b = open(set, t0 + set.start);
+            let from = set.start - (set.start - prev.end).min(0.8);
+            return lerp_pose(&a, &b, min_jerk((tau - from) / (set.start - from)));
+        }
+        let mut p = open(set, t);
+        for w in &set.touches {
+            if tau < w[0] {
+                break;
+            }
+            let closed = if tau < w[1] {
+                min_jerk((tau - w[0]) / (w[1] - w[0]))
+            } else if tau < w[2] {
+                1.0
+            } else if tau < w[3] {
+                1.0 - min_jerk((tau - w[2]) / (w[3] - w[2]))
+            } else {
+                continue;
+            };
+            let touching = self.pinch_touching(set, w, tau.clamp(w[1], w[2]), t0);
+            p.thumb = lerp_thumb(&p.thumb, &touching, closed);
+            break;
         }
         p
     }
 
-    /// Solves the thumb's five angles so that its pad touches finger `f`'s (distance of the pad
-    /// centres = sum of radii) with the pads facing each other; `roll` turns the thumb's contact
-    /// a little. Small Levenberg–Marquardt on forward kinematics. Returns the gap left (mm).
-    #[allow(clippy::needless_range_loop)] // small dense matrices, indexed as in the maths
-    fn solve_thumb(&self, p: &mut Pose, f: usize, roll: f64, search: bool) -> f64 {
-        let target = self.pad(f, p);
-        let residual = |th: &[f64; 5]| -> [f64; 5] {
+    /// The thumb's five angles that put its pad on finger `f`'s (1–4) pad: the pad centres
+    /// r_thumb + r_f apart, meeting `contact` (radians; thumb, finger) ahead of straight palmar on
+    /// each pad, the meeting point rolled by `roll` (radians along and across the thumb's pad,
+    /// the same arc on the finger's). From `p.thumb`; Levenberg–Marquardt, `iters` steps.
+    fn touch_thumb(&self, p: &Pose, f: usize, contact: [f64; 2], roll: [f64; 2], iters: usize) -> [f64; 5] {
+        let (cf, af, uf, rf) = self.pad(f, p);
+        let rt = self.hand.tip_radius(fingertrack_core::Finger::Thumb);
+        let arc = rt / rf;
+        let want_f = rotate_about(rotate_about(-uf * contact[1].cos() + af * contact[1].sin(), af.cross(uf), -roll[0] * arc), af, -roll[1] * arc);
+        let residual = |th: &[f64; 5]| -> Vec<f64> {
             let q = Pose { thumb: *th, ..*p };
-            let (c, a, up, r) = self.pad(0, &q);
-            let d = target.0 - c;
+            let (ct, at, ut, rt) = self.pad(0, &q);
+            let d = cf - ct;
             let dist = d.length();
             let n = d / dist.max(1e-9);
-            // Pads face: the contact direction leaves each pad on its palmar side, a little ahead.
-            let want_t = (-up * 0.85 + a * 0.3).normalize();
-            let want_f = (-target.2 * 0.85 + target.1 * 0.3).normalize();
-            let e1 = n - want_t;
-            let e2 = -n - want_f;
-            [(dist - (r + target.3)) * 100.0, e1.length() * 2.0, e2.length() * 2.0, (th[2] - roll) * 2.0, (th[4] - deg(15.0)) * 0.5]
+            let want_t = rotate_about(rotate_about(-ut * contact[0].cos() + at * contact[0].sin(), at.cross(ut), roll[0]), at, roll[1]);
+            let (e1, e2) = ((n - want_t) * 3.0, (-n - want_f) * 3.0);
+            vec![(dist - rt - rf) * 100.0, e1.x, e1.y, e1.z, e2.x, e2.y, e2.z, th[2], (th[4] - deg(10.0)) * 0.3]
         };
-        let cost = |r: &[f64; 5]| r.iter().map(|v| v * v).sum::<f64>();
-        // A coarse search for the start, then Levenberg–Marquardt.
         let mut x = p.thumb;
-        let mut r = residual(&x);
-        for ti in (1..=6).filter(|_| search) {
+        least_squares(&mut x, &residual, iters, &|y: &mut [f64; 5]| {
+            y[0] = y[0].clamp(0.0, deg(70.0));
+            y[1] = y[1].rem_euclid(TAU);
+            y[2] = y[2].clamp(deg(-45.0), deg(45.0));
+            y[3] = y[3].clamp(deg(-10.0), deg(60.0));
+            y[4] = y[4].clamp(deg(-15.0), deg(80.0));
+        });
+        x
+    }
+
+    /// [`Session::touch_thumb`] from the best of a coarse grid of thumb poses; the thumb and
+    /// the gap left (mm).
+    fn touch_search(&self, p: &Pose, f: usize, contact: [f64; 2]) -> ([f64; 5], f64) {
+        let mut best = (f64::MAX, p.thumb);
+        for ti in 1..=7 {
             for di in 0..12 {
                 for mi in 0..3 {
-                    let y = [deg(10.0 * ti as f64), TAU * di as f64 / 12.0, roll, deg(20.0 * mi as f64), deg(15.0)];
-                    let ry = residual(&y);
-                    if cost(&ry) < cost(&r) {
-                        x = y;
-                        r = ry;
+                    let th = [deg(10.0 * ti as f64), TAU * di as f64 / 12.0, 0.0, deg(20.0 * mi as f64), deg(10.0)];
+                    let q = Pose { thumb: th, ..*p };
+                    let x = self.touch_thumb(&q, f, contact, [0.0, 0.0], 4);
+                    let g = self.pad_gap(&Pose { thumb: x, ..*p }, f).abs() + self.facing_error(&Pose { thumb: x, ..*p }, f, contact);
+                    if g < best.0 {
+                        best = (g, x);
                     }
                 }
             }
         }
-        let mut lambda = 1e-2;
-        for _ in 0..80 {
-            let mut jac = [[0.0; 5]; 5];
-            for c in 0..5 {
-                let mut y = x;
-                y[c] += 1e-6;
-                let ry = residual(&y);
-                for i in 0..5 {
-                    jac[i][c] = (ry[i] - r[i]) / 1e-6;
-                }
-            }
-            let mut jtj = [[0.0; 5]; 5];
-            let mut jtr = [0.0; 5];
-            for a in 0..5 {
-                for b in 0..5 {
-                    jtj[a][b] = (0..5).map(|i| jac[i][a] * jac[i][b]).sum();
-                }
-                jtr[a] = (0..5).map(|i| jac[i][a] * r[i]).sum();
-            }
-            for a in 0..5 {
-                jtj[a][a] *= 1.0 + lambda;
-                jtj[a][a] += 1e-9;
-            }
-            let Some(step) = solve5(jtj, jtr) else { break };
-            let mut y = x;
-            for c in 0..5 {
-                y[c] -= step[c];
-            }
-            y[0] = y[0].clamp(0.0, deg(60.0));
-            y[3] = y[3].clamp(deg(-10.0), deg(60.0));
-            y[4] = y[4].clamp(deg(-10.0), deg(80.0));
-            let ry = residual(&y);
-            if cost(&ry) < cost(&r) {
-                x = y;
-                r = ry;
-                lambda *= 0.3;
-                if cost(&r) < 1e-10 {
-                    break;
-                }
-            } else {
-                lambda *= 10.0;
-            }
-        }
-        p.thumb = x;
-        r[0] / 100.0
+        let x = self.touch_thumb(&Pose { thumb: best.1, ..*p }, f, contact, [0.0, 0.0], 200);
+        (x, self.pad_gap(&Pose { thumb: x, ..*p }, f))
+    }
+
+    /// How far (unit-vector lengths) the pads' meeting is from where it is wanted.
+    fn facing_error(&self, p: &Pose, f: usize, contact: [f64; 2]) -> f64 {
+        let (cf, af, uf, _) = self.pad(f, p);
+        let (ct, at, ut, _) = self.pad(0, p);
+        let n = (cf - ct).normalize_or_zero();
+        (n - (-ut * contact[0].cos() + at * contact[0].sin())).length() + (-n - (-uf * contact[1].cos() + af * contact[1].sin())).length()
     }
 }
 
-/// Solves a 5×5 system by Gaussian elimination with partial pivoting.
+/// Radii (mm) of the tip markers' balls a session's device may have, 4–5.5 mm balls (hand
+/// markers): the offset is the ball's radius plus its holder's thickness (docs/device.md; the
+/// nominal 6 mm is, e.g., a 6 mm ball on a 3 mm holder). The same ball on every finger of a
+/// device. The press stops before a ball would touch the table.
+pub const MARKER_BALL_MM: (f64, f64) = (2.0, 2.75);
+
+/// Weights (per mm) of a pad's shear along the table and of its pressing into it in the long
+/// press (per degree: 30 the tilt, 10 the hand's pitch and roll, 1 a finger's spread). The
+/// simulated hand's knuckle row is rigid and arched, so four pads cannot stay exactly on their
+/// spots while the hand pitches as the person likes (a real hand's 4th and 5th metacarpals give);
+/// the pads' pulp takes it up, 0.2–0.4 mm of shear and compression, as real pulp does before it
+/// slips.
+const PAD_SLIP_WEIGHT: f64 = 50.0;
+const PAD_PRESS_WEIGHT: f64 = 50.0;
+
+/// Degrees of tilt over which the long press's solutions are tabled (from flat).
+const PRESS_GRID_DEG: usize = 26;
+
+/// A value through keyframes (time, value), a minimum-jerk move between consecutive ones.
+#[derive(Clone, Debug, PartialEq)]
+struct Keys(Vec<(f64, f64)>);
+
+impl Keys {
+    fn at(&self, t: f64) -> f64 {
+        let k = &self.0;
+        if t <= k[0].0 {
+            return k[0].1;
+        }
+        for w in k.windows(2) {
+            if t < w[1].0 {
+                return w[0].1 + (w[1].1 - w[0].1) * min_jerk((t - w[0].0) / (w[1].0 - w[0].0).max(1e-9));
+            }
+        }
+        k[k.len() - 1].1
+    }
+}
+
+/// The tip press as one person does it (times in s from the step's start).
+#[derive(Clone, Debug, PartialEq)]
+struct Press {
+    long: LongPress,
+    thumb: ThumbPress,
+    /// After the long fingers' press (and a rest), the hand turns from here to the thumb's.
+    turn_from: f64,
+    end: f64,
+}
+
+/// The long fingers' press.
+#[derive(Clone, Debug, PartialEq)]
+struct LongPress {
+    /// The hand comes down from `above` mm over the spots until `down`, is lifted by `lift_mm`
+    /// over `lift`.
+    down: f64,
+    above: f64,
+    lift: (f64, f64),
+    lift_mm: f64,
+    /// The fingers' mean tilt (radians) over time.
+    tilt: Keys,
+    /// The share of the tilt the hand's pitch takes: 0 the hand stays level (the fingers bend at
+    /// their knuckles), 1 it turns with the fingers.
+    turn: f64,
+    /// The flat hand: rotation, translation, MCP flexions and abductions, mean tilt, pitch, roll.
+    rot0: DMat3,
+    t0: DVec3,
+    gamma0: [f64; 4],
+    abd0: [f64; 4],
+    flat: f64,
+    pitch0: f64,
+    roll0: f64,
+    /// The fingers' own straightness (true PIP and DIP).
+    pip: [f64; 4],
+    dip: [f64; 4],
+    /// The flat hand's pad centres and outer-phalanx frames (room).
+    spots: [DVec3; 4],
+    frames0: [DMat3; 4],
+    /// The thumb, held beside the index off the table.
+    thumb: [f64; 5],
+    /// Solutions every degree of tilt from flat: where the solves start.
+    starts: Vec<[f64; 14]>,
+}
+
+/// The thumb's press.
+#[derive(Clone, Debug, PartialEq)]
+struct ThumbPress {
+    /// Lowering from `above` mm over the spot from `start` until `down`; lifting by `lift_mm`
+    /// over `lift`.
+    start: f64,
+    down: f64,
+    above: f64,
+    lift: (f64, f64),
+    lift_mm: f64,
+    /// The thumb's tilt (radians) over time.
+    tilt: Keys,
+    /// The thumb's heading on the table and the hand's roll about it (0: the nail straight up).
+    heading: f64,
+    roll: f64,
+    thumb: [f64; 5],
+    long: [LongFingerAngles; 4],
+    /// The flat thumb's pad centre and pad frame (room).
+    spot: DVec3,
+    frame0: DMat3,
+}
+
+/// What the person aims at in the long press at one instant.
+#[derive(Clone, Copy, Debug)]
+struct LongWant {
+    tilt: f64,
+    pitch: f64,
+    roll: f64,
+    abd: [f64; 4],
+    pip: [f64; 4],
+    dip: [f64; 4],
+}
+
+/// A long finger's pad in the room.
+#[derive(Clone, Copy, Debug)]
+struct PadInRoom {
+    centre: DVec3,
+    frame: DMat3,
+    tilt: f64,
+    marker: DVec3,
+}
+
+/// The pinch as one person does it: a set of three touches per finger.
+#[derive(Clone, Debug, PartialEq)]
+struct Pinch {
+    sets: Vec<PinchSet>,
+    drift: Drift,
+    end: f64,
+}
+
+/// The hand's slow motion in the air during the pinch.
+#[derive(Clone, Debug, PartialEq)]
+struct Drift {
+    /// Amplitude (mm) per room axis, turn (radians), frequency (Hz), phases.
+    amplitude: DVec3,
+    turn: f64,
+    hz: f64,
+    phase: [f64; 4],
+}
+
+/// Three touches on one long finger.
+#[derive(Clone, Debug, PartialEq)]
+struct PinchSet {
+    /// The long finger (0 index, 1 middle).
+    finger: usize,
+    /// The posture is taken by `start`; the set ends at `end` (s from the step's start).
+    start: f64,
+    end: f64,
+    /// Per touch: the thumb starts closing, the pads meet, the thumb leaves, it is open.
+    touches: Vec<[f64; 4]>,
+    long: [LongFingerAngles; 4],
+    /// The thumb touching (no rolling, no tremor) and open.
+    touch: [f64; 5],
+    open: [f64; 5],
+    /// Rolling while touching: amplitudes along and across the pad (radians), frequency (Hz),
+    /// phase.
+    roll: [f64; 4],
+    /// Where the pads meet: ahead of straight palmar (radians) on the thumb's and the finger's.
+    contact: [f64; 2],
+}
+
+/// The pad frame of the thumb's press in the room: outer axis tilted `beta` below the horizontal
+/// along `heading`, the nail side up rolled by `roll` about the axis.
+fn thumb_press_frame(beta: f64, roll: f64, heading: f64) -> DMat3 {
+    let hd = DVec3::new(heading.cos(), heading.sin(), 0.0);
+    let a = hd * beta.cos() - DVec3::Z * beta.sin();
+    let v = rotate_about(hd * beta.sin() + DVec3::Z * beta.cos(), a, roll);
+    DMat3::from_cols(a, v, a.cross(v))
+}
+
+/// The rotation vector (axis × angle, angle ≤ π) of a rotation matrix.
+fn rotation_vector(m: DMat3) -> DVec3 {
+    let q = DQuat::from_mat3(&m).normalize();
+    let q = if q.w < 0.0 { -q } else { q };
+    q.to_scaled_axis()
+}
+
+/// A hand rotation's pitch (the distal end down, positive) and roll against the horizontal.
+fn pitch_roll(r: &DMat3) -> (f64, f64) {
+    (-r.x_axis.z.clamp(-1.0, 1.0).asin(), r.y_axis.z.clamp(-1.0, 1.0).asin())
+}
+
+/// Levenberg–Marquardt on a small dense problem: moves `x` toward a minimum of |f(x)|² in at most
+/// `iters` steps (forward-difference Jacobian), `bound` keeping it in range.
+#[allow(clippy::needless_range_loop)] // small dense matrices, indexed as in the maths
+fn least_squares<const N: usize>(x: &mut [f64; N], f: &dyn Fn(&[f64; N]) -> Vec<f64>, iters: usize, bound: &dyn Fn(&mut [f64; N])) {
+    let cost = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
+    let mut r = f(x);
+    let mut c = cost(&r);
+    let mut lambda = 1e-3;
+    for _ in 0..iters {
+        if c < 1e-16 {
+            break;
+        }
+        let m = r.len();
+        let mut jac = vec![[0.0; N]; m];
+        for j in 0..N {
+            let mut y = *x;
+            let h = 1e-7 * (1.0 + x[j].abs());
+            y[j] += h;
+            let ry = f(&y);
+            for i in 0..m {
+                jac[i][j] = (ry[i] - r[i]) / h;
+            }
+        }
+        let mut jtj = [[0.0; N]; N];
+        let mut jtr = [0.0; N];
+        for i in 0..m {
+            for a in 0..N {
+                jtr[a] += jac[i][a] * r[i];
+                for b in 0..N {
+                    jtj[a][b] += jac[i][a] * jac[i][b];
+                }
+            }
+        }
+        let mut improved = false;
+        for _ in 0..10 {
+            let mut a = jtj;
+            for d in 0..N {
+                a[d][d] += lambda * jtj[d][d] + 1e-12;
+            }
+            if let Some(step) = solve_dense(a, jtr) {
+                let mut y = *x;
+                for j in 0..N {
+                    y[j] -= step[j];
+                }
+                bound(&mut y);
+                let ry = f(&y);
+                let cy = cost(&ry);
+                if cy < c {
+                    let gain = c - cy;
+                    *x = y;
+                    r = ry;
+                    c = cy;
+                    lambda = (lambda * 0.3).max(1e-9);
+                    improved = gain > 1e-14 * (1.0 + c);
+                    break;
+                }
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+}
+
+/// Solves a small dense system by Gaussian elimination with partial pivoting.
 #[allow(clippy::needless_range_loop)]
-fn solve5(mut a: [[f64; 5]; 5], mut b: [f64; 5]) -> Option<[f64; 5]> {
-    for c in 0..5 {
-        let piv = (c..5).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
-        if a[piv][c].abs() < 1e-14 {
+fn solve_dense<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> Option<[f64; N]> {
+    for c in 0..N {
+        let piv = (c..N).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
+        if a[piv][c].abs() < 1e-300 {
             return None;
         }
         a.swap(c, piv);
         b.swap(c, piv);
-        for i in c + 1..5 {
+        for i in c + 1..N {
             let f = a[i][c] / a[c][c];
-            for k in c..5 {
+            for k in c..N {
                 a[i][k] -= f * a[c][k];
             }
             b[i] -= f * b[c];
         }
     }
-    let mut x = [0.0; 5];
-    for c in (0..5).rev() {
-        x[c] = (b[c] - (c + 1..5).map(|k| a[c][k] * x[k]).sum::<f64>()) / a[c][c];
+    let mut x = [0.0; N];
+    for c in (0..N).rev() {
+        x[c] = (b[c] - (c + 1..N).map(|k| a[c][k] * x[k]).sum::<f64>()) / a[c][c];
     }
     Some(x)
 }
@@ -743,5 +1445,278 @@ impl Pose {
             a.dip = a.dip.clamp(deg(-10.0), deg(90.0));
         }
         self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The press and the pinch checked against docs/calibration.md ("The tip press and the
+    //! pinch, exactly") and physics: pads on the table, rolling not sliding, the page's angles and
+    //! timings, markers above the table, pads touching in the pinch and apart between touches.
+    use super::*;
+    use crate::pipeline::scenario_hand_for;
+    use fingertrack_core::Side;
+    use fingertrack_sim::{HandKind, Realism, Scenario};
+
+    fn hand(seed: u64, side: Side) -> SimHand {
+        scenario_hand_for(&Scenario { seed, side, hand: HandKind::Realistic(Realism::STRAPPED), ..Scenario::default() })
+    }
+
+    fn sessions(manner: &Manner) -> Vec<Session> {
+        [(21, Side::Right), (22, Side::Left), (23, Side::Right), (24, Side::Left)].iter().map(|&(seed, side)| Session::new(&hand(seed, side), manner, &mut Rng::new(seed))).collect()
+    }
+
+    fn press_of(s: &Session) -> (f64, &Press) {
+        let seg = s.segments.iter().find(|g| g.step == Some(Step::TipPress)).expect("a press");
+        let Kind::Press(p) = &seg.kind else { unreachable!() };
+        (seg.t0, p)
+    }
+
+    fn pinch_of(s: &Session) -> (f64, &Pinch) {
+        let seg = s.segments.iter().find(|g| g.step == Some(Step::Pinch)).expect("a pinch");
+        let Kind::Pinch(p) = &seg.kind else { unreachable!() };
+        (seg.t0, p)
+    }
+
+    /// The strokes of a tilt plan: (start, end, from, to) of each move between keyframes.
+    fn strokes(k: &Keys) -> Vec<(f64, f64, f64, f64)> {
+        k.0.windows(2).filter(|w| (w[1].1 - w[0].1).abs() > deg(3.0)).map(|w| (w[0].0, w[1].0, w[0].1, w[1].1)).collect()
+    }
+
+    const DT: f64 = 1.0 / 120.0;
+
+    /// Long fingers: while the hand tilts them, every pad stays on the table (its centre a radius
+    /// above it within 1 mm) and rolls (its material point at the contact moves far less than its
+    /// centre, and it is back on its spot when the hand is flat again); the fingers stay
+    /// straight; four tilts, each way 0.5–2 s, from lying flat (≤ 6°) to a steepest finger of at
+    /// most 20°, every finger ≥ 12° unless a marker ball came within 2.5 mm of the table (the
+    /// page's "stop just before it does").
+    #[test]
+    fn long_press_pads_roll_on_the_table_and_the_straight_fingers_tilt_as_the_page_says() {
+        for s in sessions(&Manner::default()) {
+            let (t0, press) = press_of(&s);
+            let lp = &press.long;
+            let st = strokes(&lp.tilt);
+            assert_eq!(st.iter().filter(|x| x.3 > x.2).count(), 4, "four tilts up");
+            assert_eq!(st.iter().filter(|x| x.3 < x.2).count(), 4, "four back down");
+            for &(a, b, _, _) in &st {
+                assert!((0.5..=2.0).contains(&(b - a)), "a stroke of {:.2} s", b - a);
+            }
+            let (mut slip, mut roll, mut worst_pad) = (0.0, 0.0, 0.0f64);
+            let mut prev: Option<[PadInRoom; 4]> = None;
+            let mut tau = lp.down;
+            while tau < lp.lift.0 {
+                let p = s.pose_in(s.segments.iter().position(|g| g.t0 == t0).unwrap(), t0 + tau, 0);
+                let pads = [0, 1, 2, 3].map(|k| s.long_pad_in_room(k, &p.hand, &p.long[k]));
+                for k in 0..4 {
+                    let r = s.long_radius(k);
+                    worst_pad = worst_pad.max((pads[k].centre.z - s.table_z - r).abs());
+                    assert!(p.long[k].pip.to_degrees() > -1.0 && p.long[k].pip.to_degrees() < 6.0, "PIP {:.1}°", p.long[k].pip.to_degrees());
+                    assert!(p.long[k].dip.to_degrees() > -6.0 && p.long[k].dip.to_degrees() < 3.0, "DIP {:.1}°", p.long[k].dip.to_degrees());
+                    if let Some(q) = &prev {
+                        // The pad's material point at the contact, carried by the pad's motion.
+                        let local = q[k].frame.transpose() * (DVec3::NEG_Z * r);
+                        let moved = pads[k].centre + pads[k].frame * local - (q[k].centre - DVec3::Z * r);
+                        slip += DVec3::new(moved.x, moved.y, 0.0).length();
+                        roll += (pads[k].centre - q[k].centre).length();
+                    }
+                }
+                prev = Some(pads);
+                tau += DT;
+            }
+            assert!(worst_pad <= 1.0, "a pad {worst_pad:.2} mm off the table");
+            assert!(slip < 0.3 * roll, "the pads slide: contact points moved {slip:.1} mm for {roll:.1} mm of their centres");
+            // Flat again at the end: each pad back on its spot.
+            let i = s.segments.iter().position(|g| g.t0 == t0).unwrap();
+            let end = s.pose_in(i, t0 + lp.lift.0, 0);
+            for k in 0..4 {
+                let c = s.long_pad_in_room(k, &end.hand, &end.long[k]).centre;
+                assert!((c - lp.spots[k]).length() < 1.0, "pad {k} ended {:.2} mm from its spot", (c - lp.spots[k]).length());
+            }
+            // Tilts at the strokes' ends, per finger, from the motion.
+            for &(_, b, from, to) in &st {
+                let p = s.pose_in(i, t0 + b, 0);
+                let pads = [0, 1, 2, 3].map(|k| s.long_pad_in_room(k, &p.hand, &p.long[k]));
+                let tilts = pads.map(|x| x.tilt.to_degrees());
+                if to < from {
+                    // The simulated hand's arched knuckle row and tilted hinges keep some finger up
+                    // to ~6° off flat when the others lie flat.
+                    assert!(tilts.iter().all(|x| *x <= 6.0), "not flat at the bottom: {tilts:?}");
+                } else {
+                    let steepest = tilts.iter().cloned().fold(f64::MIN, f64::max);
+                    assert!(steepest <= 20.5, "steepest finger {steepest:.1}°");
+                    let closest = (0..4).map(|k| pads[k].marker.z - s.table_z - s.marker_ball(k + 1)).fold(f64::MAX, f64::min);
+                    assert!(closest >= 0.0, "a marker ball {closest:.2} mm into the table");
+                    assert!(tilts.iter().all(|x| *x >= 12.0) || closest < 2.5, "tilts {tilts:?} with the markers {closest:.1} mm clear");
+                }
+            }
+            // The thumb held off the table.
+            let mut tau = 0.0;
+            while tau < lp.lift.1 {
+                let p = s.pose_in(i, t0 + tau, 0);
+                let (c, _, _, r) = s.pad(0, &p);
+                assert!(p.hand.transform_point(c).z - s.table_z - r > 3.0, "the thumb's pad on the table during the long press");
+                tau += 0.05;
+            }
+        }
+    }
+
+    /// Thumb: its pad on the table (exactly: the hand turns about it), rolled not slid, the thumb
+    /// straight and lying nearly flat (≤ 5°), tilted four times to 12–20° (or until its marker
+    /// nearly touches), each way 0.5–2 s; the pad facing the table; the curled long fingers off it.
+    #[test]
+    fn thumb_press_tilts_the_straight_thumb_about_its_pad() {
+        for s in sessions(&Manner::default()) {
+            let (t0, press) = press_of(&s);
+            let i = s.segments.iter().position(|g| g.t0 == t0).unwrap();
+            let tp = &press.thumb;
+            let st = strokes(&tp.tilt);
+            assert_eq!(st.len(), 8, "four tilts up and down");
+            for &(a, b, from, to) in &st {
+                assert!((0.5..=2.0).contains(&(b - a)), "a stroke of {:.2} s", b - a);
+                let p = s.pose_in(i, t0 + b, 0);
+                let (_, a, _, _) = s.pad(0, &p);
+                let tilt = (-(p.hand.rotation * a).z).asin().to_degrees();
+                if to < from {
+                    assert!(tilt <= 5.0 + 1.0, "the thumb at {tilt:.1}° at the bottom");
+                } else {
+                    assert!((12.0..=20.5).contains(&tilt), "the thumb tilted to {tilt:.1}°");
+                }
+            }
+            let mut tau = tp.down;
+            while tau < tp.lift.0 {
+                let p = s.pose_in(i, t0 + tau, 0);
+                let (c, _, nail, r) = s.pad(0, &p);
+                let low = p.hand.transform_point(c).z - s.table_z - r;
+                assert!(low.abs() < 0.05, "the thumb's pad {low:.2} mm off the table");
+                assert!((p.hand.rotation * -nail).dot(DVec3::NEG_Z) > deg(35.0).cos(), "the pad does not face the table");
+                assert!(p.thumb[3].abs() < deg(5.0) && p.thumb[4] < deg(1.0) && p.thumb[4] > deg(-6.0), "the thumb bent: {:?}", p.thumb);
+                for k in 0..4 {
+                    let f = s.hand.long_pose_as_given(k, &p.long[k]);
+                    let rr = s.long_radius(k);
+                    let z = p.hand.transform_point(f.tip - f.outer_direction * rr).z - s.table_z - rr;
+                    assert!(z > 3.0, "finger {k}'s pad {z:.1} mm off the table in the thumb's press");
+                }
+                tau += DT;
+            }
+        }
+    }
+
+    /// Pinch: the pads touch (their centres r_thumb + r_finger apart within 0.5 mm) all through
+    /// each touch of 1.5–2.6 s, while the thumb rolls (its angles move by 0.5–12°: less than the
+    /// page's "a few degrees" in some touches, where the thumb sits at its range's end); between touches
+    /// the pads open by ≥ 30 mm; three touches on the straight index (bent 45–60° at its
+    /// knuckle only), in some sessions three on the middle finger; the other fingers' pads away
+    /// from the thumb's; the hand off the table.
+    #[test]
+    fn pinch_holds_the_pads_together_and_opens_between() {
+        let mut with_middle = 0;
+        for s in sessions(&Manner::default()) {
+            let (t0, pinch) = pinch_of(&s);
+            let i = s.segments.iter().position(|g| g.t0 == t0).unwrap();
+            assert_eq!(pinch.sets[0].finger, 0, "the index first");
+            with_middle += usize::from(pinch.sets.len() == 2);
+            for set in &pinch.sets {
+                assert_eq!(set.touches.len(), 3);
+                let f = set.finger + 1;
+                for (n, w) in set.touches.iter().enumerate() {
+                    assert!((1.5..=2.6).contains(&(w[2] - w[1])), "a touch held {:.2} s", w[2] - w[1]);
+                    let (mut lo, mut hi) = ([f64::MAX; 5], [f64::MIN; 5]);
+                    let mut tau = w[1];
+                    while tau < w[2] {
+                        let p = s.pose_in(i, t0 + tau, 0);
+                        let g = s.pad_gap(&p, f);
+                        assert!(g.abs() < 0.5, "gap {g:.2} mm while touching");
+                        let a = p.long[set.finger];
+                        assert!((44.0..62.0).contains(&a.mcp_flexion.to_degrees()), "knuckle {:.1}°", a.mcp_flexion.to_degrees());
+                        assert!(a.pip.abs() < deg(8.0) && a.dip.abs() < deg(8.0), "the finger bent: PIP {:.1}°, DIP {:.1}°", a.pip.to_degrees(), a.dip.to_degrees());
+                        for k in 0..4 {
+                            if k != set.finger {
+                                assert!(s.pad_gap(&p, k + 1) > 10.0, "finger {k} against the thumb");
+                            }
+                        }
+                        for j in [0, 3, 4] {
+                            lo[j] = lo[j].min(p.thumb[j]);
+                            hi[j] = hi[j].max(p.thumb[j]);
+                        }
+                        tau += DT;
+                    }
+                    let moved = [0, 3, 4].map(|j| (hi[j] - lo[j]).to_degrees());
+                    let most = moved.iter().cloned().fold(0.0, f64::max);
+                    assert!((0.5..=12.0).contains(&most), "the thumb's joints moved {moved:?}° in a touch");
+                    // Open between touches.
+                    let next = set.touches.get(n + 1).map_or(set.end, |x| x[0]);
+                    let mut widest = 0.0f64;
+                    let mut tau = w[2];
+                    while tau < next {
+                        let p = s.pose_in(i, t0 + tau, 0);
+                        let g = s.pad_gap(&p, f);
+                        assert!(g > -0.5, "the pads overlap by {:.2} mm opening", -g);
+                        widest = widest.max(g);
+                        tau += DT;
+                    }
+                    assert!(widest >= 30.0, "opened to only {widest:.1} mm");
+                }
+            }
+        }
+        assert!(with_middle > 0, "no session pinched the middle finger");
+    }
+
+    /// No marker's ball ever goes into the table, in any way of doing the session; pads press
+    /// into it by at most a millimetre.
+    #[test]
+    fn no_marker_goes_below_the_table_in_any_cell() {
+        for (n, cell) in crate::blind::cells().iter().enumerate() {
+            let seed = 40 + n as u64;
+            let side = if n % 2 == 0 { Side::Right } else { Side::Left };
+            let s = Session::new(&hand(seed, side), &cell.manner, &mut Rng::new(seed));
+            let mut t = 0.0;
+            while t < s.total_s() {
+                let p = s.pose(t);
+                for (m, x) in record::markers_in_room(&s, &p) {
+                    assert!(x.z - s.table_z >= s.marker_ball_mm - 1e-6, "{}: {m:?} at {:.2} mm at {t:.2} s", cell.name, x.z - s.table_z);
+                }
+                for f in 0..5 {
+                    let (c, _, _, r) = s.pad(f, &p);
+                    assert!(p.hand.transform_point(c).z - r - s.table_z > -1.0, "{}: pad {f} into the table at {t:.2} s", cell.name);
+                }
+                t += 1.0 / 30.0;
+            }
+        }
+    }
+
+    /// People differ where the page lets them: the hand turning with the fingers or staying level
+    /// (its pitch over a tilt), the middle finger's pinch done or not; faster and slower people
+    /// keep each stroke within 0.5–2 s; a person who rests, rests between the presses too.
+    #[test]
+    fn sessions_differ_where_the_page_allows() {
+        let (mut level, mut turning, mut middle, mut no_middle) = (0, 0, 0, 0);
+        for seed in 60..72u64 {
+            let side = if seed % 2 == 0 { Side::Right } else { Side::Left };
+            let s = Session::new(&hand(seed, side), &Manner::default(), &mut Rng::new(seed));
+            let (t0, press) = press_of(&s);
+            let i = s.segments.iter().position(|g| g.t0 == t0).unwrap();
+            let lp = &press.long;
+            let up = strokes(&lp.tilt)[0];
+            let (a, b) = (s.pose_in(i, t0 + up.0, 0), s.pose_in(i, t0 + up.1, 0));
+            let mean = |p: &Pose| (0..4).map(|k| s.long_pad_in_room(k, &p.hand, &p.long[k]).tilt).sum::<f64>() / 4.0;
+            let share = (pitch_roll(&b.hand.rotation).0 - pitch_roll(&a.hand.rotation).0) / (mean(&b) - mean(&a));
+            level += usize::from(share < 0.3);
+            turning += usize::from(share > 0.7);
+            if pinch_of(&s).1.sets.len() == 2 { middle += 1 } else { no_middle += 1 }
+        }
+        assert!(level > 0 && turning > 0, "level {level}, turning {turning}");
+        assert!(middle > 0 && no_middle > 0, "middle {middle}, none {no_middle}");
+        for pace in [1.5, 1.0 / 1.5] {
+            for s in sessions(&Manner { pace, rests_s: Some((0.5, 3.0)), ..Manner::default() }) {
+                let (_, press) = press_of(&s);
+                for k in [&press.long.tilt, &press.thumb.tilt] {
+                    for (a, b, _, _) in strokes(k) {
+                        assert!((0.5..=2.0).contains(&(b - a)), "pace {pace}: a stroke of {:.2} s", b - a);
+                    }
+                }
+                assert!(press.turn_from - press.long.lift.1 >= 0.5, "no rest between the presses");
+            }
+        }
     }
 }
