@@ -1,11 +1,15 @@
-//! A calibration session as a person does it, written from docs/calibration.md ("The steps, in
-//! order") alone: every step as the page tells the user to do it, with human timing, imperfect
-//! fingers, tremor and transitions. Joint angles and the hand's pose in the room over time; the
-//! recorder ([`super::record`]) turns them into DTrack frames.
+//! A calibration session as a person does it, written from docs/calibration.md alone ("The
+//! steps, in order"; the tip press and the pinch from "The tip press and the pinch, exactly"):
+//! every step as the page tells the user to do it, with human timing, imperfect fingers, tremor
+//! and transitions. Joint angles and the hand's pose in the room over time; the recorder
+//! ([`super::record`]) turns them into DTrack frames.
 //!
 //! Nothing here comes from the calibration code or the simulator's own calibration motions: the
 //! numbers are this module's reading of the page and of hand anatomy (hand-facts.md: ranges of
-//! motion, inter-finger spread).
+//! motion, inter-finger spread). The press keeps the pads on the table by solving the hand's pose
+//! and the knuckles for them (the pads roll, their pulp gives a few tenths of a millimetre) and
+//! stops each tilt before a marker ball would touch; the pinch solves the thumb onto the finger's
+//! pad.
 
 use super::record;
 use fingertrack_core::{MarkerSite, RigidTransform};
