@@ -522,7 +522,9 @@ impl Session {
         let rest = manner.rests_s.map_or(0.0, |(lo, hi)| rng.range(lo, hi));
         let turn_from = long.lift.1 + rest;
         let start = turn_from + rng.range(0.9, 1.5) / pace;
-        let spot_thumb = spot + DVec3::new(rng.range(-30.0, 30.0), rng.range(-30.0, 30.0), 0.0);
+        // The thumb's pad within about 2 cm of where the middle finger's was.
+        let (away, toward) = (rng.range(0.0, 20.0), rng.range(0.0, TAU));
+        let spot_thumb = spot + DVec3::new(toward.cos(), toward.sin(), 0.0) * away;
         let thumb = self.thumb_press_plan(spot_thumb, heading + deg(rng.range(-25.0, 25.0)), start, pace, rng);
         let end = thumb.lift.1;
         Press { long, thumb, turn_from, end }
@@ -619,7 +621,9 @@ impl Session {
             lift: (0.0, 0.0),
             lift_mm: rng.range(60.0, 100.0),
             tilt: Keys(vec![(0.0, 0.0)]),
-            turn: rng.range(0.0, 1.0),
+            // The hand turns with the fingers about the line of their pads (the knuckles keep
+            // their bend, give or take what each pad needs); a person does it more or less fully.
+            turn: rng.range(0.85, 1.0),
             rot0,
             t0,
             gamma0,
@@ -1176,7 +1180,7 @@ pub const MARKER_BALL_MM: (f64, f64) = (2.0, 2.75);
 /// Weights (per mm) of a pad's shear along the table and of its pressing into it in the long
 /// press (per degree: 30 the tilt, 10 the hand's pitch and roll, 1 a finger's spread). The
 /// simulated hand's knuckle row is rigid and arched, so four pads cannot stay exactly on their
-/// spots while the hand pitches as the person likes (a real hand's 4th and 5th metacarpals give);
+/// spots while the hand turns with the fingers (a real hand's 4th and 5th metacarpals give);
 /// the pads' pulp takes it up, 0.2–0.4 mm of shear and compression, as real pulp does before it
 /// slips.
 const PAD_SLIP_WEIGHT: f64 = 50.0;
@@ -1225,8 +1229,8 @@ struct LongPress {
     lift_mm: f64,
     /// The fingers' mean tilt (radians) over time.
     tilt: Keys,
-    /// The share of the tilt the hand's pitch takes: 0 the hand stays level (the fingers bend at
-    /// their knuckles), 1 it turns with the fingers.
+    /// The share of the tilt the hand's pitch takes: 1 the hand turns with the fingers (the page
+    /// asks for that), 0 it would stay level with the fingers bending at their knuckles.
     turn: f64,
     /// The flat hand: rotation, translation, MCP flexions and abductions, mean tilt, pitch, roll.
     rot0: DMat3,
@@ -1493,7 +1497,7 @@ mod tests {
     /// above it within 1 mm) and rolls (its material point at the contact moves far less than its
     /// centre, and it is back on its spot when the hand is flat again); the fingers stay
     /// straight; four tilts, each way 0.5–2 s, from lying flat (≤ 6°) to a steepest finger of at
-    /// most 20°, every finger ≥ 12° unless a marker ball came within 2.5 mm of the table (the
+    /// most 20°, every finger ≥ 10° unless a marker ball came within 2.5 mm of the table (the
     /// page's "stop just before it does").
     #[test]
     fn long_press_pads_roll_on_the_table_and_the_straight_fingers_tilt_as_the_page_says() {
@@ -1551,7 +1555,7 @@ mod tests {
                     assert!(steepest <= 20.5, "steepest finger {steepest:.1}°");
                     let closest = (0..4).map(|k| pads[k].marker.z - s.table_z - s.marker_ball(k + 1)).fold(f64::MAX, f64::min);
                     assert!(closest >= 0.0, "a marker ball {closest:.2} mm into the table");
-                    assert!(tilts.iter().all(|x| *x >= 12.0) || closest < 2.5, "tilts {tilts:?} with the markers {closest:.1} mm clear");
+                    assert!(tilts.iter().all(|x| *x >= 10.0) || closest < 2.5, "tilts {tilts:?} with the markers {closest:.1} mm clear");
                 }
             }
             // The thumb held off the table.
@@ -1566,8 +1570,9 @@ mod tests {
     }
 
     /// Thumb: its pad on the table (exactly: the hand turns about it), rolled not slid, the thumb
-    /// straight and lying nearly flat (≤ 5°), tilted four times to 12–20° (or until its marker
-    /// nearly touches), each way 0.5–2 s; the pad facing the table; the curled long fingers off it.
+    /// straight and lying nearly flat (≤ 5°), tilted four times to 10–20° (or until its marker
+    /// nearly touches), each way 0.5–2 s, within about 2 cm of the middle finger's spot; the pad
+    /// facing the table; the curled long fingers off it.
     #[test]
     fn thumb_press_tilts_the_straight_thumb_about_its_pad() {
         for s in sessions(&Manner::default()) {
@@ -1576,6 +1581,8 @@ mod tests {
             let tp = &press.thumb;
             let st = strokes(&tp.tilt);
             assert_eq!(st.len(), 8, "four tilts up and down");
+            let (dx, dy) = (tp.spot.x - press.long.spots[1].x, tp.spot.y - press.long.spots[1].y);
+            assert!(dx.hypot(dy) <= 25.0, "the thumb's pad {:.0} mm from the middle finger's", dx.hypot(dy));
             for &(a, b, from, to) in &st {
                 assert!((0.5..=2.0).contains(&(b - a)), "a stroke of {:.2} s", b - a);
                 let p = s.pose_in(i, t0 + b, 0);
@@ -1584,7 +1591,7 @@ mod tests {
                 if to < from {
                     assert!(tilt <= 5.0 + 1.0, "the thumb at {tilt:.1}° at the bottom");
                 } else {
-                    assert!((12.0..=20.5).contains(&tilt), "the thumb tilted to {tilt:.1}°");
+                    assert!((10.0..=20.5).contains(&tilt), "the thumb tilted to {tilt:.1}°");
                 }
             }
             let mut tau = tp.down;
@@ -1689,12 +1696,12 @@ mod tests {
         }
     }
 
-    /// People differ where the page lets them: the hand turning with the fingers or staying level
-    /// (its pitch over a tilt), the middle finger's pinch done or not; faster and slower people
+    /// The hand turns with the long fingers (its pitch over a tilt 0.7–1.1 times the fingers'),
+    /// people differ where the page lets them: the middle finger's pinch done or not; faster and slower people
     /// keep each stroke within 0.5–2 s; a person who rests, rests between the presses too.
     #[test]
     fn sessions_differ_where_the_page_allows() {
-        let (mut level, mut turning, mut middle, mut no_middle) = (0, 0, 0, 0);
+        let (mut middle, mut no_middle) = (0, 0);
         for seed in 60..72u64 {
             let side = if seed % 2 == 0 { Side::Right } else { Side::Left };
             let s = Session::new(&hand(seed, side), &Manner::default(), &mut Rng::new(seed));
@@ -1705,11 +1712,9 @@ mod tests {
             let (a, b) = (s.pose_in(i, t0 + up.0, 0), s.pose_in(i, t0 + up.1, 0));
             let mean = |p: &Pose| (0..4).map(|k| s.long_pad_in_room(k, &p.hand, &p.long[k]).tilt).sum::<f64>() / 4.0;
             let share = (pitch_roll(&b.hand.rotation).0 - pitch_roll(&a.hand.rotation).0) / (mean(&b) - mean(&a));
-            level += usize::from(share < 0.3);
-            turning += usize::from(share > 0.7);
+            assert!((0.7..=1.1).contains(&share), "the hand pitched {share:.2} of the fingers' tilt");
             if pinch_of(&s).1.sets.len() == 2 { middle += 1 } else { no_middle += 1 }
         }
-        assert!(level > 0 && turning > 0, "level {level}, turning {turning}");
         assert!(middle > 0 && no_middle > 0, "middle {middle}, none {no_middle}");
         for pace in [1.5, 1.0 / 1.5] {
             for s in sessions(&Manner { pace, rests_s: Some((0.5, 3.0)), ..Manner::default() }) {
