@@ -200,7 +200,7 @@ impl TrackerState {
         }
         self.take_in_wide_gate(model, first_row);
         self.take_by_common_shift(model, first_row);
-        self.take_in_reach(model, first_row);
+        while self.take_in_reach(model, first_row) > 0 {}
         self.take_in_order(model, first_row);
         self.check_group(model, first_row);
         self.mark_missed_near(model, first_row);

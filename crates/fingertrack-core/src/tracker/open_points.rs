@@ -191,12 +191,14 @@ impl TrackerState {
         }
     }
 
-    pub(super) fn take_in_reach(&mut self, model: &TrackerModel, first_row: usize) {
+    /// Returns how many pairs it took: a pair taken can leave another clear (a marker whose
+    /// only rival for a point just took another point), so the caller repeats until none is taken.
+    pub(super) fn take_in_reach(&mut self, model: &TrackerModel, first_row: usize) -> usize {
         let gp = self.group_points.len();
         let slack = model.settings.reach_slack_mm;
         self.find_open(model, first_row);
         if self.open_rows.is_empty() || self.open_points.is_empty() {
-            return;
+            return 0;
         }
         let (rows, open_rows, open_points, points_hand) = (&self.rows, &self.open_rows, &self.open_points, &self.group_points_hand);
         let cost = |r: usize, c: usize| {
@@ -229,6 +231,7 @@ impl TrackerState {
             self.hands[row.hand].markers[row.marker.index()].reach_gated = true;
             self.stats.physiological_gate += 1;
         }
+        self.reach_pairs.len()
     }
 
     /// What the clear contests of [`TrackerState::take_in_reach`] left: open markers of one hand
