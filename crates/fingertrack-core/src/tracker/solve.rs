@@ -2,7 +2,7 @@
 
 use super::model::{HandModel, HandState};
 use super::predict::{marker_estimate, marker_estimate_by, marker_pivot, synergy_blend, thumb_pivot, thumb_swing};
-use super::settings::{CONFIDENCE_RADIUS_MM, MISSED_NEAR_CONFIDENCE, ONE_THUMB_MARKER_CONFIDENCE, PREDICTED_CONFIDENCE, SURPRISE_MEMORY_S, SURPRISE_NOISE_MM, TrackStats, TrackerSettings};
+use super::settings::{CONFIDENCE_RADIUS_MM, MISSED_NEAR_CONFIDENCE, ONE_THUMB_MARKER_CONFIDENCE, PREDICTED_CONFIDENCE, SURPRISE_MEMORY_S, SURPRISE_NOISE_MM, TrackStats, TrackerSettings, UNREPORTED_PREDICTION_RMS_MM};
 use crate::anatomy::{Finger, MarkerSite};
 use crate::coupling::Coupling;
 use crate::long_finger;
@@ -118,7 +118,11 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
                     let mut confidence = if age == 0.0 {
                         1.0
                     } else {
-                        evidence_confidence(prediction_rms_mm(h, finger.tip_marker(), age, now, spread_mm, settings), h.markers[m].missed_near)
+                        let rms_mm = prediction_rms_mm(h, finger.tip_marker(), age, now, spread_mm, settings);
+                        if rms_mm > UNREPORTED_PREDICTION_RMS_MM {
+                            return lost(h);
+                        }
+                        evidence_confidence(rms_mm, h.markers[m].missed_near)
                     };
                     if ambiguous {
                         confidence *= 0.5;
@@ -187,6 +191,9 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
                     let fresh_factor = if tip_age == 0.0 || nail_age == 0.0 { 0.5 } else { 1.0 };
                     let rms = |site: MarkerSite, age: f64| if age == 0.0 { 0.0 } else { fresh_factor * prediction_rms_mm(h, site, age, now, 0.0, settings) };
                     let rms_mm = rms(MarkerSite::ThumbTip, tip_age).max(rms(MarkerSite::ThumbNail, nail_age));
+                    if rms_mm > UNREPORTED_PREDICTION_RMS_MM {
+                        return lost(h);
+                    }
                     let missed = h.markers[ti].missed_near && tip_age > 0.0 || h.markers[ni].missed_near && nail_age > 0.0;
                     let mut confidence = match (tip_age == 0.0, nail_age == 0.0) {
                         (true, true) => 1.0,
