@@ -37,8 +37,9 @@
 //!    without a point may then take one within its physiological gate — the distance its finger
 //!    can have moved since the marker was last measured at the largest real tip speed
 //!    ([`TrackerSettings::finger_speed_mm_s`]), inside the finger's reach — when it wins that
-//!    contest clearly against the other open markers and points; its track restarts there (the
-//!    finger is reported again from the next measurement). Open markers of one hand contesting
+//!    contest clearly against the other open markers and points (decided again among those still
+//!    open as long as a round takes a pair); its track restarts there (the finger is reported
+//!    again from the next measurement). Open markers of one hand contesting
 //!    as many open points are then matched by the least total squared distance to their
 //!    predictions (blind to a displacement they share) when the match is anatomical: the fingers'
 //!    order across the hand, the thumb pair's separation, displacements within 30 mm of their kind's
@@ -55,7 +56,9 @@
 //! A finger whose markers are not in this frame is solved from its markers' predictions (state
 //! `predicted`); after [`TrackerSettings::lost_after_s`] without a measurement its track is
 //! dropped, the finger keeps its last estimate with state `lost` and confidence 0, and it is
-//! re-acquired from the reach geometry when a point fits. The thumb's two markers have a wider
+//! re-acquired from the reach geometry when a point fits. A prediction whose expected tip error
+//! exceeds 43 mm (within 25 mm with probability 0.2) is reported `lost` as well, its track kept.
+//! The thumb's two markers have a wider
 //! gate ([`TrackerSettings::thumb_gate_acceleration_density`]), are predicted on their arc about the CMC
 //! ([`crate::motion::MarkerTrack::predict_about`]), and when one is measured and the other not,
 //! the measured one's innovation (a rotation about the CMC) turns the other's prediction too.
