@@ -95,20 +95,13 @@ pub(super) fn long_finger_confidence(h: &HandState, marker: MarkerSite, age: f64
     confidence
 }
 
-/// Expected RMS error (mm) of a thumb whose tip and nail markers are `tip_age` and `nail_age` s
-/// old (0: measured): the larger of its predicted markers' ([`prediction_rms_mm`]), halved when
-/// the other marker is measured.
-pub(super) fn thumb_prediction_rms_mm(h: &HandState, tip_age: f64, nail_age: f64, now: f64, settings: &TrackerSettings) -> f64 {
-    // One marker measured: it pins the outer phalanx, the other only turns it.
-    let fresh_factor = if tip_age == 0.0 || nail_age == 0.0 { 0.5 } else { 1.0 };
-    let rms = |site: MarkerSite, age: f64| if age == 0.0 { 0.0 } else { fresh_factor * prediction_rms_mm(h, site, age, now, 0.0, settings) };
-    rms(MarkerSite::ThumbTip, tip_age).max(rms(MarkerSite::ThumbNail, nail_age))
-}
-
 /// Confidence of a thumb whose tip and nail markers are `tip_age` and `nail_age` s old.
 pub(super) fn thumb_confidence(h: &HandState, tip_age: f64, nail_age: f64, now: f64, settings: &TrackerSettings, ambiguous: bool, s: &ThumbSolution) -> f64 {
     let (ti, ni) = (MarkerSite::ThumbTip.index(), MarkerSite::ThumbNail.index());
-    let rms_mm = thumb_prediction_rms_mm(h, tip_age, nail_age, now, settings);
+    // One marker measured: it pins the outer phalanx, the other only turns it.
+    let fresh_factor = if tip_age == 0.0 || nail_age == 0.0 { 0.5 } else { 1.0 };
+    let rms = |site: MarkerSite, age: f64| if age == 0.0 { 0.0 } else { fresh_factor * prediction_rms_mm(h, site, age, now, 0.0, settings) };
+    let rms_mm = rms(MarkerSite::ThumbTip, tip_age).max(rms(MarkerSite::ThumbNail, nail_age));
     let missed = h.markers[ti].missed_near && tip_age > 0.0 || h.markers[ni].missed_near && nail_age > 0.0;
     let mut confidence = match (tip_age == 0.0, nail_age == 0.0) {
         (true, true) => 1.0,

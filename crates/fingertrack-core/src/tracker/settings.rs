@@ -224,9 +224,12 @@ pub(super) const ONE_THUMB_MARKER_CONFIDENCE: f64 = 0.9;
 /// unclaimed point lay in its physiological gate: the evidence says the prediction lost it.
 /// Why 0.1: if the unclaimed point is its marker's, the prediction is off by more than its gate (≥ 18 mm).
 pub(super) const MISSED_NEAR_CONFIDENCE: f64 = 0.1;
-/// A predicted finger whose expected RMS tip error (the one its confidence is computed from)
-/// exceeds this (mm) is reported `lost` (no joints) until its marker is measured again; its
-/// track goes on, for identification.
+/// A predicted long finger whose expected RMS tip error (the one its confidence is computed
+/// from) exceeds this (mm) is reported `lost` (no joints) until its marker is measured again; its
+/// track goes on, for identification. (Not the thumb: with one of its markers measured its
+/// prediction stays close while the hand's long fingers surprise theirs, and the expected error
+/// follows the hand's surprise: in a simulated fast flick it withheld thumb predictions 0.7 mm
+/// off.)
 /// Why 43: a 3-D Gaussian error of this RMS radius lies within 25 mm (a gross error) with
 /// probability 0.2: such a prediction is four times as likely to be grossly off as not.
 pub(super) const UNREPORTED_PREDICTION_RMS_MM: f64 = 43.0;

@@ -1,6 +1,6 @@
 //! Solving a finger: inverse kinematics from its measured or predicted markers (its confidence: `confidence`).
 
-use super::confidence::{AFTER_IK_FAILURE, long_finger_confidence, prediction_rms_mm, thumb_confidence, thumb_prediction_rms_mm};
+use super::confidence::{AFTER_IK_FAILURE, long_finger_confidence, prediction_rms_mm, thumb_confidence};
 use super::model::{HandModel, HandState};
 use super::predict::{marker_estimate, marker_estimate_by, marker_pivot, synergy_blend, thumb_pivot, thumb_swing};
 use super::settings::{TrackStats, TrackerSettings, UNREPORTED_PREDICTION_RMS_MM};
@@ -109,9 +109,6 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
             match thumb::inverse(&t.geometry, tip, nail, &mut h.thumb_ik_seed) {
                 Ok(s) => {
                     let p = s.pose;
-                    if thumb_prediction_rms_mm(h, tip_age, nail_age, now, settings) > UNREPORTED_PREDICTION_RMS_MM {
-                        return lost(h);
-                    }
                     let confidence = thumb_confidence(h, tip_age, nail_age, now, settings, ambiguous, &s);
                     Some(FingerResult {
                         finger,
