@@ -56,8 +56,9 @@
 //! A finger whose markers are not in this frame is solved from its markers' predictions (state
 //! `predicted`); after [`TrackerSettings::lost_after_s`] without a measurement its track is
 //! dropped, the finger keeps its last estimate with state `lost` and confidence 0, and it is
-//! re-acquired from the reach geometry when a point fits. A prediction whose expected tip error
-//! exceeds 43 mm (within 25 mm with probability 0.2) is reported `lost` as well, its track kept.
+//! re-acquired from the reach geometry when a point fits. A long finger's prediction whose expected tip
+//! error exceeds 43 mm (within 25 mm with probability 0.2) is reported `lost` as well, its track
+//! kept.
 //! The thumb's two markers have a wider
 //! gate ([`TrackerSettings::thumb_gate_acceleration_density`]), are predicted on their arc about the CMC
 //! ([`crate::motion::MarkerTrack::predict_about`]), and when one is measured and the other not,
