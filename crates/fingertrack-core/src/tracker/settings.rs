@@ -228,7 +228,7 @@ pub(super) const MISSED_NEAR_CONFIDENCE: f64 = 0.1;
 /// from) exceeds this (mm) is reported `lost` (no joints) until its marker is measured again; its
 /// track goes on, for identification. (Not the thumb: with one of its markers measured its
 /// prediction stays close while the hand's long fingers surprise theirs, and the expected error
-/// follows the hand's surprise: in a simulated fast flick it withheld thumb predictions 0.7 mm
+/// follows the hand's surprise: in a simulated fast flick it withheld thumb predictions 0.6 mm
 /// off.)
 /// Why 43: a 3-D Gaussian error of this RMS radius lies within 25 mm (a gross error) with
 /// probability 0.2: such a prediction is four times as likely to be grossly off as not.
