@@ -1,9 +1,9 @@
 //! Solving a finger: inverse kinematics from its measured or predicted markers (its confidence: `confidence`).
 
-use super::confidence::{AFTER_IK_FAILURE, long_finger_confidence, thumb_confidence};
+use super::confidence::{AFTER_IK_FAILURE, long_finger_confidence, prediction_rms_mm, thumb_confidence};
 use super::model::{HandModel, HandState};
 use super::predict::{marker_estimate, marker_estimate_by, marker_pivot, synergy_blend, thumb_pivot, thumb_swing};
-use super::settings::{TrackStats, TrackerSettings};
+use super::settings::{TrackStats, TrackerSettings, UNREPORTED_PREDICTION_RMS_MM};
 use crate::anatomy::{Finger, MarkerSite};
 use crate::coupling::Coupling;
 use crate::long_finger;
@@ -47,6 +47,9 @@ pub(super) fn solve_finger(model: &HandModel, h: &mut HandState, finger: Finger,
                     if age == 0.0 {
                         let a = p.angles;
                         h.angle_history[li].push(now, [a.mcp_flexion, a.mcp_abduction, a.pip, a.dip]);
+                    }
+                    if age > 0.0 && prediction_rms_mm(h, finger.tip_marker(), age, now, spread_mm, settings) > UNREPORTED_PREDICTION_RMS_MM {
+                        return lost(h);
                     }
                     let confidence = long_finger_confidence(h, finger.tip_marker(), age, now, spread_mm, settings, ambiguous, &s);
                     Some(FingerResult {
