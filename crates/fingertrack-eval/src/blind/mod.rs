@@ -41,8 +41,8 @@ pub fn cells() -> Vec<Cell> {
         Cell { name: "repeated", description: "the tip hold done twice", manner: Manner { repeat: Some(Step::TipHold), rests_s: Some((0.5, 1.0)), ..d() } },
         Cell {
             name: "reordered",
-            description: "optional steps as tip hold, curl, thumb bending, pinch, press",
-            manner: Manner { order: vec![Step::TipHold, Step::Curl, Step::ThumbBending, Step::Pinch, Step::TipPress], ..d() },
+            description: "optional steps as press, pinch, tip hold, curl, thumb bending",
+            manner: Manner { order: vec![Step::TipPress, Step::Pinch, Step::TipHold, Step::Curl, Step::ThumbBending], ..d() },
         },
         Cell { name: "room-moves", description: "the hand travels 15–40 cm and turns by up to 40° between steps", manner: Manner { room_moves: true, ..d() } },
         Cell { name: "fast", description: "every step 1.5× faster", manner: Manner { pace: 1.5, ..d() } },
