@@ -29,9 +29,14 @@
 
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::output::FrameResult;
-use fingertrack_core::tracker::{Tracker, TrackerSettings};
+use fingertrack_core::profile::Profile;
+use fingertrack_core::output::FingerState;
+use fingertrack_core::tracker::{CONFIDENCE_TERMS, ConfidenceEvidence, Tracker, TrackerSettings};
 use fingertrack_core::{Finger, MarkerSite};
+use fingertrack_dtrack::Frame;
+use fingertrack_sim::faults::{drop_out, fastest_finger_motion};
 use fingertrack_sim::leap::{LeapFrame, MotionOptions, MotionSession, convert, nominal_rate_hz, read_take, resample_without_gaps};
+use fingertrack_sim::{HandKind, PointLabel, Routine, Scenario, simulate};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -70,20 +75,89 @@ pub struct Judged {
     pub gross_max_confidence: f64,
     /// Reports of a finger more than [`GROSS_MM`] off with a confidence above 0.3.
     pub gross_above_0_3: usize,
-    /// Per confidence bin ([0, 0.1), …, [0.9, 1.0]): answered (frame, finger) pairs, and those
-    /// within [`RELIABLE_MM`] of the truth.
-    pub reliability: [(usize, usize); 10],
+    /// Per confidence bin ([0, 0.1), …, [0.9, 1.0]): answered (frame, finger) pairs, those
+    /// within [`RELIABLE_MM`] of the truth, and the sum of their confidences.
+    pub reliability: [Bin; 10],
+}
+
+/// One bin of a reliability table: reports, those within [`RELIABLE_MM`], the sum of their confidences.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Bin {
+    pub reports: usize,
+    pub within: usize,
+    pub confidence_sum: f64,
+}
+
+impl Bin {
+    pub fn add(&mut self, confidence: f64, within: bool) {
+        self.reports += 1;
+        self.within += usize::from(within);
+        self.confidence_sum += confidence;
+    }
+
+    pub fn merge(&mut self, o: &Bin) {
+        self.reports += o.reports;
+        self.within += o.within;
+        self.confidence_sum += o.confidence_sum;
+    }
+
+    /// The share of reports within [`RELIABLE_MM`].
+    pub fn observed(&self) -> f64 {
+        self.within as f64 / self.reports as f64
+    }
+
+    /// The mean reported confidence.
+    pub fn mean_confidence(&self) -> f64 {
+        self.confidence_sum / self.reports as f64
+    }
+
+    /// Whether the share within [`RELIABLE_MM`] matches the mean confidence: within
+    /// [`CALIBRATION_TOLERANCE`] plus three binomial standard errors of that confidence at the
+    /// bin's count (true for an empty bin).
+    pub fn calibrated(&self) -> bool {
+        if self.reports == 0 {
+            return true;
+        }
+        let c = self.mean_confidence();
+        (self.observed() - c).abs() <= CALIBRATION_TOLERANCE + 3.0 * (c * (1.0 - c) / self.reports as f64).sqrt()
+    }
+}
+
+/// How far a bin's share within [`RELIABLE_MM`] may be from its mean confidence beyond three
+/// binomial standard errors (the model's tolerance).
+pub const CALIBRATION_TOLERANCE: f64 = 0.05;
+
+/// The reliability bin of a confidence: [0, 0.1) → 0, …, [0.9, 1] → 9.
+pub fn bin_of(confidence: f64) -> usize {
+    ((confidence * 10.0).floor().max(0.0) as usize).min(9)
+}
+
+/// The reliability bins of rows, summed.
+pub fn reliability_of(rows: &[Row]) -> [Bin; 10] {
+    let mut bins = [Bin::default(); 10];
+    for r in rows {
+        for (b, x) in bins.iter_mut().zip(&r.recorded.reliability) {
+            b.merge(x);
+        }
+    }
+    bins
 }
 
 /// Tracks a session with the tracker's defaults at the session's nominal rate and judges it.
 pub fn track_and_judge(s: &MotionSession) -> Result<Judged, String> {
-    let device = DeviceConfig::from_toml_str(&s.device_toml).map_err(|e| format!("device file: {e}"))?;
-    let settings = TrackerSettings { frame_rate_hz: s.rate_hz, ..TrackerSettings::default() };
-    let mut tracker = Tracker::new(&device, &s.profile, settings).map_err(|e| e.to_string())?;
+    judge_tracking(&s.device_toml, &s.profile, s.rate_hz, &s.tracking, &s.labels, &s.truth)
+}
+
+/// Tracks `tracking` (true point labels `labels`, truth `truth`, one per frame) with the tracker's
+/// defaults at `rate_hz` and judges it.
+pub fn judge_tracking(device_toml: &str, profile: &Profile, rate_hz: f64, tracking: &[Frame], labels: &[Vec<PointLabel>], truth: &[FrameResult]) -> Result<Judged, String> {
+    let device = DeviceConfig::from_toml_str(device_toml).map_err(|e| format!("device file: {e}"))?;
+    let settings = TrackerSettings { frame_rate_hz: rate_hz, ..TrackerSettings::default() };
+    let mut tracker = Tracker::new(&device, profile, settings).map_err(|e| e.to_string())?;
     let mut out = tracker.new_result();
-    let mut j = Judged { frames: s.tracking.len(), ..Judged::default() };
+    let mut j = Judged { frames: tracking.len(), ..Judged::default() };
     let (mut sq, mut n_long) = (0.0, 0usize);
-    for ((frame, labels), truth) in s.tracking.iter().zip(&s.labels).zip(&s.truth) {
+    for ((frame, labels), truth) in tracking.iter().zip(labels).zip(truth) {
         tracker.process(frame, &mut out);
         for a in tracker.assignments() {
             if labels.get(a.point).and_then(|l| l.hand()).is_some_and(|h| h != a.hand) {
@@ -107,11 +181,7 @@ fn judge_frame(truth: &FrameResult, result: &FrameResult, j: &mut Judged, sq: &m
                 continue;
             };
             let e = (rf.joints[3] - tf.joints[3]).length();
-            let bin = ((rf.confidence * 10.0).floor().max(0.0) as usize).min(9);
-            j.reliability[bin].0 += 1;
-            if e <= RELIABLE_MM {
-                j.reliability[bin].1 += 1;
-            }
+            j.reliability[bin_of(rf.confidence)].add(rf.confidence, e <= RELIABLE_MM);
             if e > GROSS_MM {
                 j.gross += 1;
                 j.gross_max_confidence = j.gross_max_confidence.max(rf.confidence);
@@ -197,6 +267,68 @@ pub fn run_all(dir: &Path, progress: &mut dyn FnMut(&Row)) -> Result<Vec<Row>, S
     Ok(rows)
 }
 
+/// The routines of the realistic simulations at speed 2: fast fists and flicks.
+pub const SIM_ROUTINES: [Routine; 2] = [Routine::Fist, Routine::Flick];
+
+/// The dropouts (ms) injected into each realistic simulation during its fastest motion.
+pub const DROPOUTS_MS: [f64; 3] = [20.0, 40.0, 80.0];
+
+/// The seed of the realistic simulations of the evaluation (none of them used to fit anything).
+pub const SIM_SEED: u64 = 1;
+
+/// A realistic simulated session at speed 2 (`fingertrack simulate --seed SEED --hand realistic
+/// --routine ROUTINE --speed 2 --duration 6`), under a schedule.
+pub fn sim_scenario(routine: Routine, slots: Vec<Vec<MarkerSite>>, seed: u64) -> Scenario {
+    Scenario { seed, hand: HandKind::from_name("realistic").unwrap_or(HandKind::Model), routine, speed: 2.0, tracking_s: 6.0, slots, ..Scenario::default() }
+}
+
+/// Gaps (frame intervals over 1.5 nominal ones) and the longest frame interval (s) of a tracking.
+fn gaps_of(truth: &[FrameResult], rate_hz: f64) -> (usize, f64) {
+    let dts: Vec<f64> = truth.windows(2).filter_map(|w| Some(w[1].ts? - w[0].ts?)).collect();
+    (dts.iter().filter(|d| **d > 1.5 / rate_hz).count(), dts.iter().copied().fold(0.0, f64::max))
+}
+
+/// One realistic simulation under one schedule: simulated, calibrated (the paper's motion) and
+/// tracked as recorded (row "no dropout"), then tracked again with each dropout of
+/// [`DROPOUTS_MS`] (the stream's datagrams removed, [`drop_out`]) starting half its length before
+/// the frame of the fastest long-finger motion ([`fastest_finger_motion`]); each dropout row's
+/// comparison run is the same session with no dropout.
+pub fn run_sim(routine: Routine, schedule: (&'static str, Vec<Vec<MarkerSite>>), seed: u64) -> Result<Vec<Row>, String> {
+    let scenario = sim_scenario(routine, schedule.1, seed);
+    let sim = simulate(&scenario);
+    let device = crate::pipeline::device_of(&sim)?;
+    let (profile, _) = crate::pipeline::calibrate_sim(&sim, &device)?;
+    let judge = |sim: &fingertrack_sim::Simulation| judge_tracking(&sim.device_toml, &profile, scenario.rate_hz, &sim.tracking, &sim.tracking_labels, &sim.truth);
+    let clean = judge(&sim)?;
+    let (fastest, _) = fastest_finger_motion(&sim.truth).ok_or("the simulation has no timed frames")?;
+    let t_fast = sim.truth[fastest].ts.unwrap_or(0.0);
+    let row = |name: String, sim: &fingertrack_sim::Simulation, recorded: Judged| {
+        let (gaps, longest) = gaps_of(&sim.truth, scenario.rate_hz);
+        Row { take: name, schedule: schedule.0, hands: 1, rate_hz: scenario.rate_hz, gaps, longest_interval_ms: longest * 1e3, recorded, gap_free: clean }
+    };
+    let mut rows = vec![row(format!("realistic {routine} ×2, seed {seed}, no dropout"), &sim, clean)];
+    for ms in DROPOUTS_MS {
+        let mut dropped = sim.clone();
+        drop_out(&mut dropped, t_fast - 0.5e-3 * ms, 1e-3 * ms);
+        let judged = judge(&dropped)?;
+        rows.push(row(format!("realistic {routine} ×2, seed {seed}, {ms:.0} ms dropout"), &dropped, judged));
+    }
+    Ok(rows)
+}
+
+/// Every realistic simulation ([`SIM_ROUTINES`]) under every schedule, with and without each
+/// dropout; `progress` is called after each simulation.
+pub fn run_sims(seed: u64, progress: &mut dyn FnMut()) -> Result<Vec<Row>, String> {
+    let mut rows = Vec::new();
+    for routine in SIM_ROUTINES {
+        for schedule in schedules() {
+            rows.extend(run_sim(routine, schedule, seed)?);
+            progress();
+        }
+    }
+    Ok(rows)
+}
+
 /// The rows as a Markdown table, with a totals line.
 pub fn table(rows: &[Row]) -> String {
     let mut s = String::from(
@@ -240,23 +372,177 @@ pub fn table(rows: &[Row]) -> String {
     );
     let met = rows.iter().filter(|r| r.meets_requirement()).count();
     let _ = writeln!(s, "\nRows meeting the requirement (0 tip errors > 25 mm, 0 real points dropped, 0 cross-hand, RMS ratio ≤ 1.5): {met} of {}.", rows.len());
-    let mut bins = [(0usize, 0usize); 10];
-    for r in rows {
-        for (b, x) in bins.iter_mut().zip(&r.recorded.reliability) {
-            b.0 += x.0;
-            b.1 += x.1;
-        }
-    }
-    s.push_str(&reliability_table(&bins));
+    s.push_str(&reliability_table(&reliability_of(rows)));
     s
 }
 
-/// The reliability table of confidence bins: reports per bin and the share within [`RELIABLE_MM`].
-pub fn reliability_table(bins: &[(usize, usize); 10]) -> String {
-    let mut s = format!("\nReliability of the reported confidence (all rows, every answered finger and frame): share of tips within {RELIABLE_MM} mm per confidence bin.\n\n| confidence | reports | within {RELIABLE_MM} mm |\n|---|---|---|\n");
-    for (k, (n, within)) in bins.iter().enumerate() {
-        let share = if *n > 0 { format!("{:.1} %", 100.0 * *within as f64 / *n as f64) } else { "–".into() };
-        let _ = writeln!(s, "| {:.1}–{:.1} | {n} | {share} |", k as f64 / 10.0, (k + 1) as f64 / 10.0);
+/// The reliability table of confidence bins: reports per bin, their mean confidence, the share
+/// within [`RELIABLE_MM`], and whether the two match ([`Bin::calibrated`]).
+pub fn reliability_table(bins: &[Bin; 10]) -> String {
+    let mut s = format!(
+        "\nReliability of the reported confidence (all rows, every answered finger and frame): share of tips within {RELIABLE_MM} mm per confidence bin, against the bin's mean confidence (calibrated: within {CALIBRATION_TOLERANCE} + 3 binomial standard errors).\n\n| confidence | reports | mean confidence | within {RELIABLE_MM} mm | calibrated |\n|---|---|---|---|---|\n"
+    );
+    for (k, b) in bins.iter().enumerate() {
+        let (mean, share) = if b.reports > 0 { (format!("{:.3}", b.mean_confidence()), format!("{:.1} %", 100.0 * b.observed())) } else { ("–".into(), "–".into()) };
+        let _ = writeln!(s, "| {:.1}–{:.1} | {} | {mean} | {share} | {} |", k as f64 / 10.0, (k + 1) as f64 / 10.0, b.reports, if b.calibrated() { "yes" } else { "**no**" });
     }
     s
+}
+
+/// One (frame, finger) report for fitting the confidence model: its evidence and whether its tip
+/// was within [`RELIABLE_MM`] of the truth.
+pub type Sample = (ConfidenceEvidence, bool);
+
+/// Tracks a simulation and collects a [`Sample`] for every finger reported measured or predicted.
+pub fn confidence_samples(sim: &fingertrack_sim::Simulation, profile: &Profile, rate_hz: f64, out: &mut Vec<Sample>) -> Result<(), String> {
+    let device = DeviceConfig::from_toml_str(&sim.device_toml).map_err(|e| format!("device file: {e}"))?;
+    let settings = TrackerSettings { frame_rate_hz: rate_hz, ..TrackerSettings::default() };
+    let mut tracker = Tracker::new(&device, profile, settings).map_err(|e| e.to_string())?;
+    let mut result = tracker.new_result();
+    for (frame, truth) in sim.tracking.iter().zip(&sim.truth) {
+        tracker.process(frame, &mut result);
+        for (hi, rh) in result.hands.iter().enumerate().filter(|(_, h)| h.tracked) {
+            let Some(th) = truth.hands.iter().find(|h| h.id == rh.id) else { continue };
+            for rf in rh.fingers.iter().filter(|f| f.has_joints && f.state != FingerState::Lost) {
+                let (Some(tf), Some(e)) = (th.fingers.iter().find(|f| f.finger == rf.finger && f.has_joints), tracker.confidence_evidence(hi, rf.finger)) else { continue };
+                out.push((e, (rf.joints[3] - tf.joints[3]).length() <= RELIABLE_MM));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The training sessions of the confidence model: realistic hands, seeds 101–103, routines fist,
+/// flick, mixed and free at speeds 1 and 2, the three schedules, each as recorded and with a
+/// 40 ms dropout during its fastest motion. None of them is a session of the evaluation.
+pub fn training_samples(progress: &mut dyn FnMut()) -> Result<Vec<Sample>, String> {
+    let mut out = Vec::new();
+    for seed in 101..=103 {
+        for routine in [Routine::Fist, Routine::Flick, Routine::Mixed, Routine::Free] {
+            for speed in [1.0, 2.0] {
+                for schedule in schedules() {
+                    let scenario = Scenario { speed, ..sim_scenario(routine, schedule.1, seed) };
+                    let sim = simulate(&scenario);
+                    let device = crate::pipeline::device_of(&sim)?;
+                    let (profile, _) = crate::pipeline::calibrate_sim(&sim, &device)?;
+                    confidence_samples(&sim, &profile, scenario.rate_hz, &mut out)?;
+                    let (fastest, _) = fastest_finger_motion(&sim.truth).ok_or("the simulation has no timed frames")?;
+                    let t = sim.truth[fastest].ts.unwrap_or(0.0);
+                    let mut dropped = sim.clone();
+                    drop_out(&mut dropped, t - 0.02, 0.04);
+                    confidence_samples(&dropped, &profile, scenario.rate_hz, &mut out)?;
+                    progress();
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Maximum-likelihood weights of the logistic model P(within) = 1 / (1 + exp(−w · terms)) by
+/// Newton's method (iteratively reweighted least squares), with a ridge of 1 on every weight but
+/// the constant's (a Gaussian prior of SD 1 on the logit scale, so that a term seen rarely or
+/// always with one outcome gets a finite weight).
+pub fn fit_confidence(samples: &[Sample]) -> [f64; CONFIDENCE_TERMS] {
+    const N: usize = CONFIDENCE_TERMS;
+    let mut w = [0.0; N];
+    for _ in 0..50 {
+        let mut g = [0.0; N];
+        let mut h = [[0.0; N]; N];
+        for (e, y) in samples {
+            let x = e.terms();
+            let z: f64 = x.iter().zip(&w).map(|(a, b)| a * b).sum();
+            let p = 1.0 / (1.0 + (-z).exp());
+            let r = if *y { 1.0 } else { 0.0 } - p;
+            let v = (p * (1.0 - p)).max(1e-12);
+            for i in 0..N {
+                g[i] += r * x[i];
+                for k in 0..N {
+                    h[i][k] += v * x[i] * x[k];
+                }
+            }
+        }
+        for i in 1..N {
+            h[i][i] += 1.0;
+            g[i] -= w[i];
+        }
+        h[0][0] += 1e-9;
+        let step = solve_linear(h, g);
+        let mut largest: f64 = 0.0;
+        for i in 0..N {
+            w[i] += step[i];
+            largest = largest.max(step[i].abs());
+        }
+        if largest < 1e-9 {
+            break;
+        }
+    }
+    w
+}
+
+/// Solves `a x = b` by Gaussian elimination with partial pivoting (a symmetric positive definite `a`).
+fn solve_linear<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> [f64; N] {
+    for c in 0..N {
+        let p = (c..N).max_by(|&i, &k| a[i][c].abs().total_cmp(&a[k][c].abs())).unwrap_or(c);
+        a.swap(c, p);
+        b.swap(c, p);
+        if a[c][c].abs() < 1e-300 {
+            continue;
+        }
+        for r in c + 1..N {
+            let f = a[r][c] / a[c][c];
+            for k in c..N {
+                a[r][k] -= f * a[c][k];
+            }
+            b[r] -= f * b[c];
+        }
+    }
+    let mut x = [0.0; N];
+    for c in (0..N).rev() {
+        let s: f64 = (c + 1..N).map(|k| a[c][k] * x[k]).sum();
+        x[c] = if a[c][c].abs() < 1e-300 { 0.0 } else { (b[c] - s) / a[c][c] };
+    }
+    x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Samples drawn from a known logistic model (the measured term and the log expected error
+    /// alone, by a deterministic low-discrepancy sequence) give back its weights.
+    #[test]
+    fn the_confidence_fit_recovers_the_weights_of_a_known_logistic_model() {
+        let truth = [1.0, 2.0, -1.5];
+        let mut samples = Vec::new();
+        let mut u = 0.5f64;
+        for k in 0..40_000 {
+            let measured = k % 3 == 0;
+            let expected_error_mm = if measured { 0.0 } else { 2.0 + 30.0 * ((k as f64 * 0.618_034) % 1.0) };
+            let e = ConfidenceEvidence { measured, expected_error_mm, ..ConfidenceEvidence::default() };
+            let t = e.terms();
+            let p = 1.0 / (1.0 + (-(truth[0] * t[0] + truth[1] * t[1] + truth[2] * t[2])).exp());
+            u = (u + 0.754_877_666) % 1.0;
+            samples.push((e, u < p));
+        }
+        let w = fit_confidence(&samples);
+        for (k, want) in truth.iter().enumerate() {
+            assert!((w[k] - want).abs() < 0.1, "weight {k}: {} against {want}", w[k]);
+        }
+    }
+
+    /// A bin is calibrated when its share is its mean confidence within 0.05 + 3 standard errors:
+    /// 100 reports at 0.8 allow 0.05 + 3 · 0.04 = 0.17.
+    #[test]
+    fn a_bin_is_calibrated_within_the_tolerance_and_three_standard_errors() {
+        let bin = |within: usize| {
+            let mut b = Bin::default();
+            for k in 0..100 {
+                b.add(0.8, k < within);
+            }
+            b
+        };
+        assert!(bin(80).calibrated() && bin(96).calibrated() && bin(64).calibrated());
+        assert!(!bin(98).calibrated() && !bin(62).calibrated());
+    }
 }

@@ -1,7 +1,7 @@
 //! The tracker on every recorded take (testdata/leap-motion) under one marker per slot, three
 //! slots of two and passive markers, with the profile made from each take's skeleton.
 
-use fingertrack_eval::real_motion::{RMS_RATIO_BOUND, run_all, table};
+use fingertrack_eval::real_motion::{Bin, RMS_RATIO_BOUND, Row, SIM_SEED, reliability_of, reliability_table, run_all, run_sims, table};
 use std::path::PathBuf;
 
 fn takes() -> PathBuf {
@@ -23,4 +23,60 @@ fn real_motion_never_drops_a_point_nor_strays_requirement_not_met_yet() {
         .map(|r| format!("{} / {}", r.take, r.schedule))
         .collect();
     assert!(failing.is_empty(), "{} rows fail:\n{}\n{}", failing.len(), failing.join("\n"), table(&rows));
+}
+
+/// The same requirement on our realistic simulations at speed 2 (fast fists and flicks, seed 1,
+/// calibrated by the paper's motion), under the three schedules, as recorded and with dropouts
+/// of 20, 40 and 80 ms of the whole stream during the fastest long-finger motion: no tip more than
+/// 25 mm off, no real point dropped as a ghost, the long-finger tip RMS within 1.5× of the same
+/// session with no dropout. Not met by the tracker yet (docs/accuracy.md, "Realistic simulations
+/// at speed 2 with dropouts").
+#[test]
+#[ignore = "requirement not met: 20 of 24 rows fail (303 tips over 25 mm, mostly flicks with one marker per slot; 84 real points dropped on passive fists with 40 and 80 ms dropouts and passive flicks); docs/accuracy.md"]
+fn realistic_fast_motion_with_dropouts_never_drops_a_point_nor_strays_requirement_not_met_yet() {
+    let rows = run_sims(SIM_SEED, &mut || {}).unwrap();
+    assert_eq!(rows.len(), 2 * 3 * 4, "two routines × three schedules × (no dropout and three dropouts)");
+    let failing: Vec<String> = rows.iter().filter(|r| !r.meets_requirement()).map(|r| format!("{} / {}", r.take, r.schedule)).collect();
+    assert!(failing.is_empty(), "{} rows fail:\n{}\n{}", failing.len(), failing.join("\n"), table(&rows));
+}
+
+/// The confidence requirement on a set of rows: every reliability bin's share of tips within
+/// 10 mm is its mean confidence within 0.05 + 3 binomial standard errors, and no finger more than
+/// 25 mm off is reported above 0.3. Returns what fails.
+fn confidence_failures(rows: &[Row]) -> Vec<String> {
+    let bins = reliability_of(rows);
+    let mut v: Vec<String> = bins
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| !b.calibrated())
+        .map(|(k, b): (usize, &Bin)| format!("bin {k}: {} reports at mean {:.3}, {:.1} % within 10 mm", b.reports, b.mean_confidence(), 100.0 * b.observed()))
+        .collect();
+    let gross: usize = rows.iter().map(|r| r.recorded.gross_above_0_3).sum();
+    if gross > 0 {
+        v.push(format!("{gross} reports more than 25 mm off at a confidence above 0.3"));
+    }
+    if !v.is_empty() {
+        v.push(reliability_table(&bins));
+    }
+    v
+}
+
+/// The confidence is the probability that the tip is within 10 mm, on the recorded takes (never
+/// used to fit it): calibrated in every bin, and no finger 25 mm off reported above 0.3.
+#[test]
+#[ignore = "requirement not met: the 0.7–0.8 and 0.8–0.9 bins are within 10 mm 53 % and 64 % of the time, and 190 reports more than 25 mm off are above 0.3 (onsets of fast motion over the slot gaps); docs/accuracy.md"]
+fn the_confidence_is_calibrated_on_the_recorded_takes_requirement_not_met_yet() {
+    let rows = run_all(&takes(), &mut |_| {}).unwrap();
+    let f = confidence_failures(&rows);
+    assert!(f.is_empty(), "{}", f.join("\n"));
+}
+
+/// The same on the realistic simulations at speed 2 with dropouts (seed 1, not among the seeds
+/// the confidence was fitted on).
+#[test]
+#[ignore = "requirement not met: the 0.2–0.3, 0.6–0.7 and 0.7–0.8 bins are under-confident (within 10 mm 100, 92 and 95 % of the time) and 245 reports more than 25 mm off are above 0.3; docs/accuracy.md"]
+fn the_confidence_is_calibrated_on_realistic_fast_motion_requirement_not_met_yet() {
+    let rows = run_sims(SIM_SEED, &mut || {}).unwrap();
+    let f = confidence_failures(&rows);
+    assert!(f.is_empty(), "{}", f.join("\n"));
 }

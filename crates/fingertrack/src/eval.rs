@@ -216,10 +216,15 @@ fn real_motion(data: &Path, out: &Path) -> Result<()> {
     let progress = Progress::new("real-motion runs", takes.len() * schedules().len());
     let rows = run_all(data, &mut |_| progress.step()).map_err(CliError)?;
     progress.finish();
+    let sims = Progress::new("realistic simulations", fingertrack_eval::real_motion::SIM_ROUTINES.len() * schedules().len());
+    let sim_rows = fingertrack_eval::real_motion::run_sims(fingertrack_eval::real_motion::SIM_SEED, &mut || sims.step()).map_err(CliError)?;
+    sims.finish();
     let text = format!(
-        "# Real motion (Leap Motion takes)\n\nEvery take of {} tracked with the default tracker; the profile of each take is made from its skeleton's own bone lengths and joint positions (no calibration).\n\n{}",
+        "# Real motion (Leap Motion takes)\n\nEvery take of {} tracked with the default tracker; the profile of each take is made from its skeleton's own bone lengths and joint positions (no calibration).\n\n{}\n# Realistic simulations at speed 2 with dropouts\n\nRealistic hands (seed {}), fast fists and flicks (`fingertrack simulate --hand realistic --routine fist|flick --speed 2 --duration 6`), calibrated by the paper's motion; each as recorded and with a dropout of the whole stream of 20, 40 and 80 ms during its fastest long-finger motion. The comparison RMS is the same session with no dropout.\n\n{}",
         data.display(),
-        table(&rows)
+        table(&rows),
+        fingertrack_eval::real_motion::SIM_SEED,
+        table(&sim_rows)
     );
     std::fs::create_dir_all(out).map_err(|e| CliError(format!("cannot create {}: {e}", out.display())))?;
     let path = out.join("real-motion.md");

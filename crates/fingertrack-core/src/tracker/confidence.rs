@@ -1,7 +1,7 @@
 //! The confidence of a solved finger: the probability that its tip lies within 10 mm of the truth, from the evidence the tracker has.
 
 use super::model::HandState;
-use super::settings::{CONFIDENCE_RADIUS_MM, MISSED_NEAR_CONFIDENCE, ONE_THUMB_MARKER_CONFIDENCE, PREDICTED_CONFIDENCE, SURPRISE_MEMORY_S, SURPRISE_NOISE_MM, TrackerSettings};
+use super::settings::{CONFIDENCE_RADIUS_MM, SURPRISE_MEMORY_S, SURPRISE_NOISE_MM, TrackerSettings};
 use crate::anatomy::MarkerSite;
 use crate::long_finger::LongFingerSolution;
 use crate::thumb::ThumbSolution;
@@ -19,6 +19,8 @@ pub(super) struct Surprise {
     marker: [f64; 6],
     hand: f64,
     time: f64,
+    /// The evidence each finger's confidence was computed from when it was last solved.
+    evidence: [ConfidenceEvidence; 5],
 }
 
 impl Surprise {
@@ -43,23 +45,6 @@ impl Surprise {
     }
 }
 
-/// The error function (Abramowitz & Stegun 7.1.26, |error| < 1.5·10⁻⁷).
-fn erf(x: f64) -> f64 {
-    let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
-    let y = 1.0 - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736) * t + 0.254_829_592) * t * (-x * x).exp();
-    if x >= 0.0 { y } else { -y }
-}
-
-/// Probability that a 3-D isotropic Gaussian error of RMS radius `rms_mm` lies within
-/// [`super::settings::CONFIDENCE_RADIUS_MM`] (the Maxwell distribution's CDF).
-pub(super) fn within_radius(rms_mm: f64) -> f64 {
-    if !(rms_mm > 0.0) {
-        return 1.0;
-    }
-    let x = CONFIDENCE_RADIUS_MM / (rms_mm / 3f64.sqrt());
-    (erf(x / std::f64::consts::SQRT_2) - (2.0 / std::f64::consts::PI).sqrt() * x * (-0.5 * x * x).exp()).clamp(0.0, 1.0)
-}
-
 /// Expected RMS error (mm) of a marker predicted over `age` s: the floor, the hand's unexplained
 /// speed times the age, and `spread_mm` (how far the predictions it was blended from disagree).
 fn prediction_rms_mm(h: &HandState, marker: MarkerSite, age: f64, now: f64, spread_mm: f64, settings: &TrackerSettings) -> f64 {
@@ -68,68 +53,117 @@ fn prediction_rms_mm(h: &HandState, marker: MarkerSite, age: f64, now: f64, spre
     (floor * floor + drift * drift + spread_mm * spread_mm).sqrt()
 }
 
-/// Confidence of a finger from its markers: 1 when all are measured; a prediction's is
-/// [`PREDICTED_CONFIDENCE`] times the probability that it lies within
-/// [`CONFIDENCE_RADIUS_MM`] by its expected error ([`prediction_rms_mm`]); a marker whose
-/// prediction likely lost it (`missed_near`) at most [`MISSED_NEAR_CONFIDENCE`].
-fn evidence_confidence(rms_mm: f64, missed_near: bool) -> f64 {
-    let c = PREDICTED_CONFIDENCE * within_radius(rms_mm);
-    if missed_near { c.min(MISSED_NEAR_CONFIDENCE) } else { c }
+/// What a solved finger's confidence is computed from: the evidence the tracker has in the frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ConfidenceEvidence {
+    /// Every marker of the finger measured in this frame.
+    pub measured: bool,
+    /// Expected error (mm, RMS radius) of the predicted marker(s): the floor, the hand's
+    /// unexplained speed times the age, the predictions' disagreement (0 when measured).
+    pub expected_error_mm: f64,
+    /// Time (s) since the finger's marker (the older of a thumb's two) was last measured.
+    pub age_s: f64,
+    /// A predicted marker was lit, found no point, and an unclaimed point lay in its reach.
+    pub missed_near: bool,
+    /// The assignment of one of its markers was ambiguous (a swap about as plausible).
+    pub ambiguous: bool,
+    /// The solution met a model limit (beyond the fold, farther than the straight finger; a
+    /// thumb's markers off their separation).
+    pub at_limit: bool,
+    /// A thumb with one of its two markers measured and the other predicted.
+    pub one_thumb_marker: bool,
+    /// A measured marker's point was taken beyond its tight statistical gate (the wide or the
+    /// physiological gate).
+    pub beyond_tight_gate: bool,
+}
+
+/// Number of terms of the confidence's logistic model ([`ConfidenceEvidence::terms`]).
+pub const CONFIDENCE_TERMS: usize = 9;
+
+/// Weights of the confidence's logistic model: confidence = 1 / (1 + exp(−w · terms)), the
+/// terms of [`ConfidenceEvidence::terms`].
+/// Why these values: fitted by maximum likelihood on our simulator's realistic sessions
+/// (seeds 101–103, routines fist, flick, mixed and free at speeds 1 and 2, three schedules, with
+/// and without a 40 ms dropout; `cargo run --release -p fingertrack-eval --example fit_confidence`),
+/// never on the recorded takes, which check it (docs/accuracy.md, "Confidence").
+pub const CONFIDENCE_WEIGHTS: [f64; CONFIDENCE_TERMS] = [4.655, 2.179, -1.389, -15.383, -3.419, 0.0, 0.0, 3.2, -0.589];
+
+impl ConfidenceEvidence {
+    /// The terms of the logistic model: 1, measured, ln(expected error / 10 mm) and age (s) when
+    /// predicted, then missed near, ambiguous, at a limit, one thumb marker, beyond the tight gate
+    /// (1 or 0).
+    pub fn terms(&self) -> [f64; CONFIDENCE_TERMS] {
+        let predicted = if self.measured { 0.0 } else { 1.0 };
+        let b = |x: bool| if x { 1.0 } else { 0.0 };
+        [
+            1.0,
+            b(self.measured),
+            predicted * (self.expected_error_mm.max(1e-3) / CONFIDENCE_RADIUS_MM).ln(),
+            predicted * self.age_s,
+            b(self.missed_near),
+            b(self.ambiguous),
+            b(self.at_limit),
+            b(self.one_thumb_marker),
+            b(self.beyond_tight_gate),
+        ]
+    }
+
+    /// The confidence: the probability that the tip lies within [`CONFIDENCE_RADIUS_MM`] of the
+    /// truth, by the logistic model of [`CONFIDENCE_WEIGHTS`].
+    pub fn confidence(&self) -> f64 {
+        let z: f64 = self.terms().iter().zip(&CONFIDENCE_WEIGHTS).map(|(t, w)| t * w).sum();
+        1.0 / (1.0 + (-z).exp())
+    }
 }
 
 /// Confidence of a long finger whose tip marker is `age` s old (0: measured), `spread_mm` the
 /// disagreement of the predictions it was blended from, `ambiguous` its assignment's.
 #[allow(clippy::too_many_arguments)]
-pub(super) fn long_finger_confidence(h: &HandState, marker: MarkerSite, age: f64, now: f64, spread_mm: f64, settings: &TrackerSettings, ambiguous: bool, s: &LongFingerSolution) -> f64 {
-    let mut confidence = if age == 0.0 {
-        1.0
-    } else {
-        evidence_confidence(prediction_rms_mm(h, marker, age, now, spread_mm, settings), h.markers[marker.index()].missed_near)
+pub(super) fn long_finger_confidence(h: &mut HandState, marker: MarkerSite, age: f64, now: f64, spread_mm: f64, settings: &TrackerSettings, ambiguous: bool, s: &LongFingerSolution) -> f64 {
+    let m = &h.markers[marker.index()];
+    let e = ConfidenceEvidence {
+        measured: age == 0.0,
+        expected_error_mm: if age == 0.0 { 0.0 } else { prediction_rms_mm(h, marker, age, now, spread_mm, settings) },
+        age_s: age,
+        missed_near: age > 0.0 && m.missed_near,
+        ambiguous,
+        at_limit: s.flags.beyond_fold || s.flags.beyond_straight && s.relative_distance > 1.05,
+        one_thumb_marker: false,
+        beyond_tight_gate: age == 0.0 && (m.wide_gated || m.reach_gated),
     };
-    if ambiguous {
-        confidence *= 0.5;
-    }
-    if s.flags.beyond_fold || s.flags.beyond_straight && s.relative_distance > 1.05 {
-        confidence *= 0.5;
-    }
-    confidence
+    h.surprise.evidence[marker.finger().index()] = e;
+    e.confidence()
 }
 
 /// Confidence of a thumb whose tip and nail markers are `tip_age` and `nail_age` s old.
-pub(super) fn thumb_confidence(h: &HandState, tip_age: f64, nail_age: f64, now: f64, settings: &TrackerSettings, ambiguous: bool, s: &ThumbSolution) -> f64 {
+pub(super) fn thumb_confidence(h: &mut HandState, tip_age: f64, nail_age: f64, now: f64, settings: &TrackerSettings, ambiguous: bool, s: &ThumbSolution) -> f64 {
     let (ti, ni) = (MarkerSite::ThumbTip.index(), MarkerSite::ThumbNail.index());
     // One marker measured: it pins the outer phalanx, the other only turns it.
     let fresh_factor = if tip_age == 0.0 || nail_age == 0.0 { 0.5 } else { 1.0 };
     let rms = |site: MarkerSite, age: f64| if age == 0.0 { 0.0 } else { fresh_factor * prediction_rms_mm(h, site, age, now, 0.0, settings) };
     let rms_mm = rms(MarkerSite::ThumbTip, tip_age).max(rms(MarkerSite::ThumbNail, nail_age));
-    let missed = h.markers[ti].missed_near && tip_age > 0.0 || h.markers[ni].missed_near && nail_age > 0.0;
-    let mut confidence = match (tip_age == 0.0, nail_age == 0.0) {
-        (true, true) => 1.0,
-        (true, false) | (false, true) => ONE_THUMB_MARKER_CONFIDENCE * evidence_confidence(rms_mm, missed) / PREDICTED_CONFIDENCE,
-        (false, false) => evidence_confidence(rms_mm, missed),
+    let (tm, nm) = (&h.markers[ti], &h.markers[ni]);
+    let both = tip_age == 0.0 && nail_age == 0.0;
+    let e = ConfidenceEvidence {
+        measured: both,
+        expected_error_mm: rms_mm,
+        age_s: tip_age.max(nail_age),
+        missed_near: tm.missed_near && tip_age > 0.0 || nm.missed_near && nail_age > 0.0,
+        ambiguous,
+        at_limit: s.separation_error.abs() > 5.0 || s.flags.beyond_fold,
+        one_thumb_marker: (tip_age == 0.0) != (nail_age == 0.0),
+        beyond_tight_gate: tip_age == 0.0 && (tm.wide_gated || tm.reach_gated) || nail_age == 0.0 && (nm.wide_gated || nm.reach_gated),
     };
-    if ambiguous {
-        confidence *= 0.5;
-    }
-    if s.separation_error.abs() > 5.0 || s.flags.beyond_fold {
-        confidence *= 0.5;
-    }
-    confidence
+    h.surprise.evidence[crate::anatomy::Finger::Thumb.index()] = e;
+    e.confidence()
 }
 
-#[cfg(test)]
-mod tests {
-    /// A prediction's confidence is the probability that an isotropic 3-D Gaussian error of the given
-    /// RMS radius lies within 10 mm: the chi distribution with three degrees of freedom, whose CDF at
-    /// 1, 2 and 3 σ per axis is that of χ²(3) at 1, 4 and 9 (0.198748, 0.738536, 0.970709, the
-    /// published table values).
-    #[test]
-    fn the_confidence_of_a_prediction_is_the_chi_distribution_with_three_degrees_of_freedom() {
-        let rms_for_sigma_per_axis = |k: f64| 10.0 / k * 3f64.sqrt();
-        for (k, p) in [(1.0, 0.198_748), (2.0, 0.738_536), (3.0, 0.970_709)] {
-            let got = super::within_radius(rms_for_sigma_per_axis(k));
-            assert!((got - p).abs() < 1e-5, "{k} σ: {got} against {p}");
-        }
-        assert_eq!(super::within_radius(0.0), 1.0);
+impl super::Tracker {
+    /// The evidence the confidence of finger `finger` of hand `hand` (device index) was computed
+    /// from when it was last solved (in the last frame, for a finger reported `measured` or
+    /// `predicted` in it). For fitting and checking the confidence model; None for a hand that
+    /// does not exist.
+    pub fn confidence_evidence(&self, hand: usize, finger: crate::anatomy::Finger) -> Option<ConfidenceEvidence> {
+        self.state.hands.get(hand).map(|h| h.surprise.evidence[finger.index()])
     }
 }

@@ -92,6 +92,7 @@ mod solve;
 #[cfg(test)]
 mod tests;
 
+pub use confidence::{CONFIDENCE_TERMS, CONFIDENCE_WEIGHTS, ConfidenceEvidence};
 pub use model::TrackerModel;
 pub use settings::{LONG_FINGER_WIDE_GATE_ACCELERATION_DENSITY, THUMB_GATE_ACCELERATION_DENSITY, TrackStats, TrackerSettings};
 

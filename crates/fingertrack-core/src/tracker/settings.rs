@@ -213,17 +213,6 @@ pub(super) const PREDICTION_MSE_RATE: f64 = 0.05;
 /// Confidence is the probability that the finger's tip lies within this distance (mm) of the truth.
 /// Why 10: the distance the reliability table of docs/accuracy.md counts within.
 pub(super) const CONFIDENCE_RADIUS_MM: f64 = 10.0;
-/// Confidence of a prediction whose expected error is nil: what a measurement has and a
-/// prediction, which can always have missed a sudden turn, has not.
-/// Why 0.8: a prediction stays below a measurement however sure; the scale of the previous fixed 0.8.
-pub(super) const PREDICTED_CONFIDENCE: f64 = 0.8;
-/// Confidence of a thumb with one of its two markers measured and the other predicted perfectly.
-/// Why 0.9: the measured marker pins the outer phalanx; only its turn about that marker is predicted.
-pub(super) const ONE_THUMB_MARKER_CONFIDENCE: f64 = 0.9;
-/// Largest confidence of a prediction whose marker was lit and found no point while an
-/// unclaimed point lay in its physiological gate: the evidence says the prediction lost it.
-/// Why 0.1: if the unclaimed point is its marker's, the prediction is off by more than its gate (≥ 18 mm).
-pub(super) const MISSED_NEAR_CONFIDENCE: f64 = 0.1;
 /// Innovation (mm) a measurement may have from marker noise and the floor alone, not counted as
 /// unexplained motion ([`super::confidence::Surprise`]).
 /// Why 1: a few times the 0.25 mm per-axis marker noise of the simulator and of the recorded takes' conversion.
