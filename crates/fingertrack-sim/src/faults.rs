@@ -97,7 +97,7 @@ pub fn fastest_finger_motion(truth: &[fingertrack_core::output::FrameResult]) ->
     for (i, w) in truth.windows(2).enumerate() {
         let (Some(t0), Some(t1)) = (w[0].ts, w[1].ts) else { continue };
         let dt = t1 - t0;
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             continue;
         }
         for (h0, h1) in w[0].hands.iter().zip(&w[1].hands).filter(|(a, b)| a.tracked && b.tracked && a.id == b.id) {

@@ -172,14 +172,17 @@ fn measured_then_predicted_by_time_slot_in_room_coordinates() {
     t.process(&frame(1, target, hand_frame, &[pm.marker]), &mut out);
     t.process(&frame(2, target, hand_frame, &[pi.marker]), &mut out);
     let index = &out.hands[0].fingers[0];
-    assert_eq!((index.finger, index.state, index.confidence), (Finger::Index, FingerState::Measured, 1.0));
+    assert_eq!((index.finger, index.state), (Finger::Index, FingerState::Measured));
+    let measured = super::ConfidenceEvidence { measured: true, ..Default::default() }.confidence();
+    assert_eq!(index.confidence, measured);
+    assert!(measured > 0.99, "a clean measurement is within 10 mm nearly always: {measured}");
     for (got, want) in index.joints.iter().zip([pi.mcp, pi.pip, pi.dip, pi.tip]) {
         assert!((*got - room.transform_point(want)).length() < 1e-6, "{got} vs {want}");
     }
     t.process(&frame(3, target, hand_frame, &[pm.marker]), &mut out);
     let hand = &out.hands[0];
     assert_eq!(hand.fingers[0].state, FingerState::Predicted);
-    assert!(hand.fingers[0].confidence < 1.0 && hand.fingers[0].confidence > 0.0);
+    assert!(hand.fingers[0].confidence < measured && hand.fingers[0].confidence > 0.0);
     assert_eq!(hand.fingers[1].state, FingerState::Measured);
     assert!((hand.fingers[1].joints[3] - room.transform_point(pm.tip)).length() < 1e-6);
     // A still marker is predicted where it was.
