@@ -389,9 +389,9 @@ pub fn reliability_table(bins: &[Bin; 10]) -> String {
     s
 }
 
-/// One (frame, finger) report for fitting the confidence model: its evidence and whether its tip
-/// was within [`RELIABLE_MM`] of the truth.
-pub type Sample = (ConfidenceEvidence, bool);
+/// One (frame, finger) report for fitting the confidence model: its evidence and its tip's
+/// distance (mm) from the truth.
+pub type Sample = (ConfidenceEvidence, f64);
 
 /// Tracks a simulation and collects a [`Sample`] for every finger reported measured or predicted.
 pub fn confidence_samples(sim: &fingertrack_sim::Simulation, profile: &Profile, rate_hz: f64, out: &mut Vec<Sample>) -> Result<(), String> {
@@ -405,7 +405,7 @@ pub fn confidence_samples(sim: &fingertrack_sim::Simulation, profile: &Profile, 
             let Some(th) = truth.hands.iter().find(|h| h.id == rh.id) else { continue };
             for rf in rh.fingers.iter().filter(|f| f.has_joints && f.state != FingerState::Lost) {
                 let (Some(tf), Some(e)) = (th.fingers.iter().find(|f| f.finger == rf.finger && f.has_joints), tracker.confidence_evidence(hi, rf.finger)) else { continue };
-                out.push((e, (rf.joints[3] - tf.joints[3]).length() <= RELIABLE_MM));
+                out.push((e, (rf.joints[3] - tf.joints[3]).length()));
             }
         }
     }
@@ -416,21 +416,33 @@ pub fn confidence_samples(sim: &fingertrack_sim::Simulation, profile: &Profile, 
 /// flick, mixed and free at speeds 1 and 2, the three schedules, each as recorded and with a
 /// 40 ms dropout during its fastest motion. None of them is a session of the evaluation.
 pub fn training_samples(progress: &mut dyn FnMut()) -> Result<Vec<Sample>, String> {
+    samples_of(&[101, 102, 103], &[Routine::Fist, Routine::Flick, Routine::Mixed, Routine::Free], &[1.0, 2.0], &[0.0, 40.0], progress)
+}
+
+/// Samples of realistic sessions ([`sim_scenario`] at each seed, routine and speed, under the
+/// three schedules), each tracked as recorded (dropout 0) or with each dropout (ms) starting
+/// half its length before its fastest motion; `progress` after each session.
+pub fn samples_of(seeds: &[u64], routines: &[Routine], speeds: &[f64], dropouts_ms: &[f64], progress: &mut dyn FnMut()) -> Result<Vec<Sample>, String> {
     let mut out = Vec::new();
-    for seed in 101..=103 {
-        for routine in [Routine::Fist, Routine::Flick, Routine::Mixed, Routine::Free] {
-            for speed in [1.0, 2.0] {
+    for &seed in seeds {
+        for &routine in routines {
+            for &speed in speeds {
                 for schedule in schedules() {
                     let scenario = Scenario { speed, ..sim_scenario(routine, schedule.1, seed) };
                     let sim = simulate(&scenario);
                     let device = crate::pipeline::device_of(&sim)?;
                     let (profile, _) = crate::pipeline::calibrate_sim(&sim, &device)?;
-                    confidence_samples(&sim, &profile, scenario.rate_hz, &mut out)?;
                     let (fastest, _) = fastest_finger_motion(&sim.truth).ok_or("the simulation has no timed frames")?;
                     let t = sim.truth[fastest].ts.unwrap_or(0.0);
-                    let mut dropped = sim.clone();
-                    drop_out(&mut dropped, t - 0.02, 0.04);
-                    confidence_samples(&dropped, &profile, scenario.rate_hz, &mut out)?;
+                    for &ms in dropouts_ms {
+                        if ms > 0.0 {
+                            let mut dropped = sim.clone();
+                            drop_out(&mut dropped, t - 0.5e-3 * ms, 1e-3 * ms);
+                            confidence_samples(&dropped, &profile, scenario.rate_hz, &mut out)?;
+                        } else {
+                            confidence_samples(&sim, &profile, scenario.rate_hz, &mut out)?;
+                        }
+                    }
                     progress();
                 }
             }
@@ -449,11 +461,12 @@ pub fn fit_confidence(samples: &[Sample]) -> [f64; CONFIDENCE_TERMS] {
     for _ in 0..50 {
         let mut g = [0.0; N];
         let mut h = [[0.0; N]; N];
-        for (e, y) in samples {
+        for (e, error_mm) in samples {
+            let y = *error_mm <= RELIABLE_MM;
             let x = e.terms();
             let z: f64 = x.iter().zip(&w).map(|(a, b)| a * b).sum();
             let p = 1.0 / (1.0 + (-z).exp());
-            let r = if *y { 1.0 } else { 0.0 } - p;
+            let r = if y { 1.0 } else { 0.0 } - p;
             let v = (p * (1.0 - p)).max(1e-12);
             for i in 0..N {
                 g[i] += r * x[i];
@@ -524,7 +537,7 @@ mod tests {
             let t = e.terms();
             let p = 1.0 / (1.0 + (-(truth[0] * t[0] + truth[1] * t[1] + truth[2] * t[2])).exp());
             u = (u + 0.754_877_666) % 1.0;
-            samples.push((e, u < p));
+            samples.push((e, if u < p { 0.0 } else { 20.0 }));
         }
         let w = fit_confidence(&samples);
         for (k, want) in truth.iter().enumerate() {

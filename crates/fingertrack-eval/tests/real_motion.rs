@@ -40,10 +40,9 @@ fn realistic_fast_motion_with_dropouts_never_drops_a_point_nor_strays_requiremen
     assert!(failing.is_empty(), "{} rows fail:\n{}\n{}", failing.len(), failing.join("\n"), table(&rows));
 }
 
-/// The confidence requirement on a set of rows: every reliability bin's share of tips within
-/// 10 mm is its mean confidence within 0.05 + 3 binomial standard errors, and no finger more than
-/// 25 mm off is reported above 0.3. Returns what fails.
-fn confidence_failures(rows: &[Row]) -> Vec<String> {
+/// The bins of a set of rows whose share of tips within 10 mm is not their mean confidence
+/// within 0.05 + 3 binomial standard errors, with the table.
+fn uncalibrated_bins(rows: &[Row]) -> Vec<String> {
     let bins = reliability_of(rows);
     let mut v: Vec<String> = bins
         .iter()
@@ -51,32 +50,49 @@ fn confidence_failures(rows: &[Row]) -> Vec<String> {
         .filter(|(_, b)| !b.calibrated())
         .map(|(k, b): (usize, &Bin)| format!("bin {k}: {} reports at mean {:.3}, {:.1} % within 10 mm", b.reports, b.mean_confidence(), 100.0 * b.observed()))
         .collect();
-    let gross: usize = rows.iter().map(|r| r.recorded.gross_above_0_3).sum();
-    if gross > 0 {
-        v.push(format!("{gross} reports more than 25 mm off at a confidence above 0.3"));
-    }
     if !v.is_empty() {
         v.push(reliability_table(&bins));
     }
     v
 }
 
+/// Reports more than 25 mm off at a confidence above 0.3, summed over rows.
+fn gross_above_0_3(rows: &[Row]) -> usize {
+    rows.iter().map(|r| r.recorded.gross_above_0_3).sum()
+}
+
 /// The confidence is the probability that the tip is within 10 mm, on the recorded takes (never
-/// used to fit it): calibrated in every bin, and no finger 25 mm off reported above 0.3.
+/// used to fit it or choose its form): calibrated in every bin, and no finger 25 mm off reported
+/// above 0.3.
 #[test]
-#[ignore = "requirement not met: the 0.7–0.8 and 0.8–0.9 bins are within 10 mm 53 % and 64 % of the time, and 190 reports more than 25 mm off are above 0.3 (onsets of fast motion over the slot gaps); docs/accuracy.md"]
+#[ignore = "requirement not met: the 0.8–0.9 bin is within 10 mm 77 % of the time (643 reports), and 190 reports more than 25 mm off are above 0.3 (onsets of fast motion over the slot gaps); docs/accuracy.md"]
 fn the_confidence_is_calibrated_on_the_recorded_takes_requirement_not_met_yet() {
     let rows = run_all(&takes(), &mut |_| {}).unwrap();
-    let f = confidence_failures(&rows);
+    let mut f = uncalibrated_bins(&rows);
+    let gross = gross_above_0_3(&rows);
+    if gross > 0 {
+        f.push(format!("{gross} reports more than 25 mm off at a confidence above 0.3"));
+    }
     assert!(f.is_empty(), "{}", f.join("\n"));
 }
 
-/// The same on the realistic simulations at speed 2 with dropouts (seed 1, not among the seeds
-/// the confidence was fitted on).
+/// On the realistic simulations at speed 2 with dropouts (seed 1, not among the seeds the
+/// confidence was fitted on) every reliability bin's share of tips within 10 mm is its mean
+/// confidence within 0.05 + 3 binomial standard errors.
 #[test]
-#[ignore = "requirement not met: the 0.2–0.3, 0.6–0.7 and 0.7–0.8 bins are under-confident (within 10 mm 100, 92 and 95 % of the time) and 245 reports more than 25 mm off are above 0.3; docs/accuracy.md"]
-fn the_confidence_is_calibrated_on_realistic_fast_motion_requirement_not_met_yet() {
+fn the_confidence_is_calibrated_on_realistic_fast_motion() {
     let rows = run_sims(SIM_SEED, &mut || {}).unwrap();
-    let f = confidence_failures(&rows);
+    let bins = reliability_of(&rows);
+    assert!(bins.iter().map(|b| b.reports).sum::<usize>() > 50_000, "the sessions answer most (frame, finger) pairs");
+    assert!(bins[..9].iter().map(|b| b.reports).sum::<usize>() > 1_000, "the dropouts and slots give predictions across the bins");
+    let f = uncalibrated_bins(&rows);
     assert!(f.is_empty(), "{}", f.join("\n"));
+}
+
+/// No finger more than 25 mm off is reported above 0.3 on the same simulations.
+#[test]
+#[ignore = "requirement not met: 240 reports more than 25 mm off are above 0.3 (predictions that stand still at the onset of a flick or fist; the evidence cannot tell them from the 97 % that are right); docs/accuracy.md"]
+fn no_finger_25_mm_off_is_reported_above_0_3_on_realistic_fast_motion_requirement_not_met_yet() {
+    let rows = run_sims(SIM_SEED, &mut || {}).unwrap();
+    assert_eq!(gross_above_0_3(&rows), 0, "{}", table(&rows));
 }

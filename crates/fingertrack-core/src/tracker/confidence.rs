@@ -5,6 +5,7 @@ use super::settings::{CONFIDENCE_RADIUS_MM, SURPRISE_MEMORY_S, SURPRISE_NOISE_MM
 use crate::anatomy::MarkerSite;
 use crate::long_finger::LongFingerSolution;
 use crate::thumb::ThumbSolution;
+use glam::DVec3;
 
 /// Confidence of a finger kept at its last estimate after its inverse kinematics failed.
 pub(super) const AFTER_IK_FAILURE: f64 = 0.25;
@@ -63,6 +64,9 @@ pub struct ConfidenceEvidence {
     pub expected_error_mm: f64,
     /// Time (s) since the finger's marker (the older of a thumb's two) was last measured.
     pub age_s: f64,
+    /// How far (mm) the predicted marker(s) stand from their last measurement (the larger of a
+    /// thumb's two; 0 when measured): the distance the prediction carried the finger.
+    pub extrapolation_mm: f64,
     /// A predicted marker was lit, found no point, and an unclaimed point lay in its reach.
     pub missed_near: bool,
     /// The assignment of one of its markers was ambiguous (a swap about as plausible).
@@ -78,40 +82,50 @@ pub struct ConfidenceEvidence {
 }
 
 /// Number of terms of the confidence's logistic model ([`ConfidenceEvidence::terms`]).
-pub const CONFIDENCE_TERMS: usize = 9;
+pub const CONFIDENCE_TERMS: usize = 10;
 
 /// Weights of the confidence's logistic model: confidence = 1 / (1 + exp(−w · terms)), the
 /// terms of [`ConfidenceEvidence::terms`].
-/// Why these values: fitted by maximum likelihood on our simulator's realistic sessions
-/// (seeds 101–103, routines fist, flick, mixed and free at speeds 1 and 2, three schedules, with
-/// and without a 40 ms dropout; `cargo run --release -p fingertrack-eval --example fit_confidence`),
-/// never on the recorded takes, which check it (docs/accuracy.md, "Confidence").
-pub const CONFIDENCE_WEIGHTS: [f64; CONFIDENCE_TERMS] = [4.655, 2.179, -1.389, -15.383, -3.419, 0.0, 0.0, 3.2, -0.589];
+/// Why these values: fitted by maximum likelihood (ridge 1 on the logit scale) on our simulator's
+/// realistic sessions (seeds 101–103, routines fist, flick, mixed and free at speeds 1 and 2,
+/// three schedules, with and without a 40 ms dropout;
+/// `cargo run --release -p fingertrack-eval --example fit_confidence`), never on the recorded
+/// takes, which check it (docs/accuracy.md, "Confidence").
+pub const CONFIDENCE_WEIGHTS: [f64; CONFIDENCE_TERMS] = [5.694, 1.144, -1.185, -2.126, -0.235, -5.934, 1.369, -2.663, 3.053, -0.59];
 
 impl ConfidenceEvidence {
-    /// The terms of the logistic model: 1, measured, ln(expected error / 10 mm) and age (s) when
-    /// predicted, then missed near, ambiguous, at a limit, one thumb marker, beyond the tight gate
-    /// (1 or 0).
+    /// The terms of the logistic model: 1; measured; when predicted, ln(expected error / 10 mm),
+    /// the age (s), ln(age / 10 ms), ln(1 + extrapolation / 10 mm) and extrapolation / 10 mm;
+    /// then missed near, one thumb marker, beyond the tight gate (1 or 0).
     pub fn terms(&self) -> [f64; CONFIDENCE_TERMS] {
         let predicted = if self.measured { 0.0 } else { 1.0 };
         let b = |x: bool| if x { 1.0 } else { 0.0 };
+        let ext = self.extrapolation_mm.max(0.0) / CONFIDENCE_RADIUS_MM;
         [
             1.0,
             b(self.measured),
             predicted * (self.expected_error_mm.max(1e-3) / CONFIDENCE_RADIUS_MM).ln(),
             predicted * self.age_s,
+            predicted * (self.age_s.max(1e-3) / 0.01).ln(),
+            predicted * ext.ln_1p(),
+            predicted * ext,
             b(self.missed_near),
-            b(self.ambiguous),
-            b(self.at_limit),
             b(self.one_thumb_marker),
             b(self.beyond_tight_gate),
         ]
     }
 
     /// The confidence: the probability that the tip lies within [`CONFIDENCE_RADIUS_MM`] of the
-    /// truth, by the logistic model of [`CONFIDENCE_WEIGHTS`].
+    /// truth, by the logistic model of [`CONFIDENCE_WEIGHTS`] ([`Self::confidence_with`]).
     pub fn confidence(&self) -> f64 {
-        let z: f64 = self.terms().iter().zip(&CONFIDENCE_WEIGHTS).map(|(t, w)| t * w).sum();
+        self.confidence_with(&CONFIDENCE_WEIGHTS)
+    }
+
+    /// The confidence by the logistic model of weights `w`. An ambiguous assignment and a solution
+    /// at a model limit are kept in the evidence but not weighed: no training session had either,
+    /// so the fit has nothing to weigh them by (docs/accuracy.md, "Confidence").
+    pub fn confidence_with(&self, w: &[f64; CONFIDENCE_TERMS]) -> f64 {
+        let z: f64 = self.terms().iter().zip(w).map(|(t, w)| t * w).sum();
         1.0 / (1.0 + (-z).exp())
     }
 }
@@ -125,6 +139,7 @@ pub(super) fn long_finger_confidence(h: &mut HandState, marker: MarkerSite, age:
         measured: age == 0.0,
         expected_error_mm: if age == 0.0 { 0.0 } else { prediction_rms_mm(h, marker, age, now, spread_mm, settings) },
         age_s: age,
+        extrapolation_mm: if age == 0.0 { 0.0 } else { (s.pose.marker - m.last_seen).length() },
         missed_near: age > 0.0 && m.missed_near,
         ambiguous,
         at_limit: s.flags.beyond_fold || s.flags.beyond_straight && s.relative_distance > 1.05,
@@ -148,6 +163,10 @@ pub(super) fn thumb_confidence(h: &mut HandState, tip_age: f64, nail_age: f64, n
         measured: both,
         expected_error_mm: rms_mm,
         age_s: tip_age.max(nail_age),
+        extrapolation_mm: {
+            let off = |age: f64, p: DVec3, last: DVec3| if age == 0.0 { 0.0 } else { (p - last).length() };
+            off(tip_age, s.pose.tip_marker, tm.last_seen).max(off(nail_age, s.pose.nail_marker, nm.last_seen))
+        },
         missed_near: tm.missed_near && tip_age > 0.0 || nm.missed_near && nail_age > 0.0,
         ambiguous,
         at_limit: s.separation_error.abs() > 5.0 || s.flags.beyond_fold,

@@ -69,15 +69,14 @@
 //! [`TrackStats::phase_relocks`]). [`TrackerSettings::strict_phase`] turns this off.
 //!
 //! ## Confidence
-//! Per finger in [0, 1], an estimate of the probability that its tip is within 10 mm: 1 measured
-//! (all its markers in this frame); while predicted, 0.8 × the probability that a Gaussian error
-//! of the prediction's expected size lies within 10 mm, the size growing with the marker's age at
-//! the hand's *unexplained speed* (how far its markers' recent measurements fell from their
-//! predictions, per second predicted; `confidence::Surprise`); at most 0.1 for a marker that was lit,
-//! found no point and had an unclaimed point inside its physiological gate; a thumb with one of
-//! its two markers measured 0.9 × that probability at half the error; 0 lost. Halved when the
-//! assignment was ambiguous and when the solution met a model limit (beyond the fold, farther
-//! than the straight finger).
+//! Per finger in [0, 1], the probability that its tip is within 10 mm of the truth, by a logistic
+//! model of the evidence in the frame ([`ConfidenceEvidence`], weights [`CONFIDENCE_WEIGHTS`]
+//! fitted on the simulator's realistic sessions): whether every marker was measured; when
+//! predicted, the prediction's expected error (the floor, the hand's *unexplained speed* — how far
+//! its markers' recent measurements fell from their predictions, per second predicted;
+//! `confidence::Surprise` — times the age, the blended predictions' disagreement), the age and
+//! how far the prediction carried the marker; a lit marker that missed an unclaimed point in its
+//! reach; a thumb with one marker measured; a point taken beyond the tight gate. 0 lost.
 
 mod confidence;
 mod explain;
