@@ -34,7 +34,7 @@ use fingertrack_core::output::FingerState;
 use fingertrack_core::tracker::{CONFIDENCE_TERMS, ConfidenceEvidence, Tracker, TrackerSettings};
 use fingertrack_core::{Finger, MarkerSite};
 use fingertrack_dtrack::Frame;
-use fingertrack_sim::faults::{drop_out, fastest_finger_motion};
+use fingertrack_sim::faults::{dropout_frames, fastest_finger_motion, retain_frames};
 use fingertrack_sim::leap::{LeapFrame, MotionOptions, MotionSession, convert, nominal_rate_hz, read_take, resample_without_gaps};
 use fingertrack_sim::{HandKind, PointLabel, Routine, Scenario, simulate};
 use std::fmt::Write as _;
@@ -265,6 +265,21 @@ pub fn run_all(dir: &Path, progress: &mut dyn FnMut(&Row)) -> Result<Vec<Row>, S
         }
     }
     Ok(rows)
+}
+
+/// A dropout of the whole stream of a simulation: removes the tracking datagrams whose truth time
+/// lies in [`start_s`, `start_s + duration_s`) ([`dropout_frames`]), with their truth, labels
+/// and target poses; returns how many (also added to the fault log's `datagrams_lost`).
+pub fn drop_out(sim: &mut fingertrack_sim::Simulation, start_s: f64, duration_s: f64) -> usize {
+    let keep = dropout_frames(&sim.truth, start_s, duration_s);
+    let removed = keep.iter().filter(|k| !**k).count();
+    let offset = sim.target_truth.len().saturating_sub(sim.tracking.len());
+    retain_frames(&mut sim.tracking, &keep, 0);
+    retain_frames(&mut sim.truth, &keep, 0);
+    retain_frames(&mut sim.tracking_labels, &keep, 0);
+    retain_frames(&mut sim.target_truth, &keep, offset);
+    sim.fault_log.datagrams_lost += removed;
+    removed
 }
 
 /// The routines of the realistic simulations at speed 2: fast fists and flicks.
@@ -523,26 +538,60 @@ fn solve_linear<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> [f64; 
 mod tests {
     use super::*;
 
-    /// Samples drawn from a known logistic model (the measured term and the log expected error
-    /// alone, by a deterministic low-discrepancy sequence) give back its weights.
+    /// Samples drawn from a known logistic model (every term varied, by deterministic
+    /// low-discrepancy sequences) give back its probabilities (mean difference under 0.01, largest
+    /// under 0.08, at the extremes of the terms), and the
+    /// weights of the well-scaled terms within 25 % (the ridge pulls a term of small values, such
+    /// as the age in seconds, toward 0).
     #[test]
     fn the_confidence_fit_recovers_the_weights_of_a_known_logistic_model() {
-        let truth = [1.0, 2.0, -1.5];
+        let truth: [f64; CONFIDENCE_TERMS] = [3.0, 2.0, -1.0, -8.0, -0.3, -1.5, 0.5, -1.5, 1.0, -0.5];
+        let frac = |k: usize, a: f64| (k as f64 * a) % 1.0;
         let mut samples = Vec::new();
         let mut u = 0.5f64;
-        for k in 0..40_000 {
-            let measured = k % 3 == 0;
-            let expected_error_mm = if measured { 0.0 } else { 2.0 + 30.0 * ((k as f64 * 0.618_034) % 1.0) };
-            let e = ConfidenceEvidence { measured, expected_error_mm, ..ConfidenceEvidence::default() };
-            let t = e.terms();
-            let p = 1.0 / (1.0 + (-(truth[0] * t[0] + truth[1] * t[1] + truth[2] * t[2])).exp());
+        for k in 0..60_000 {
+            let e = ConfidenceEvidence {
+                measured: k % 4 == 0,
+                expected_error_mm: 2.0 + 40.0 * frac(k, 0.618_034),
+                age_s: if k % 4 == 0 { 0.0 } else { 0.005 + 0.15 * frac(k, 0.414_214) },
+                extrapolation_mm: if k % 4 == 0 { 0.0 } else { 50.0 * frac(k, 0.732_051) },
+                missed_near: k % 7 == 1,
+                one_thumb_marker: k % 5 == 2,
+                beyond_tight_gate: k % 4 == 0 && k % 3 == 0,
+                ..ConfidenceEvidence::default()
+            };
+            let z: f64 = e.terms().iter().zip(&truth).map(|(t, w)| t * w).sum();
+            let p = 1.0 / (1.0 + (-z).exp());
             u = (u + 0.754_877_666) % 1.0;
             samples.push((e, if u < p { 0.0 } else { 20.0 }));
         }
         let w = fit_confidence(&samples);
-        for (k, want) in truth.iter().enumerate() {
-            assert!((w[k] - want).abs() < 0.1, "weight {k}: {} against {want}", w[k]);
+        for (k, want) in truth.iter().enumerate().filter(|(k, _)| *k != 3) {
+            assert!((w[k] - want).abs() < 0.25 * want.abs().max(1.0), "weight {k}: {} against {want}", w[k]);
         }
+        let diffs: Vec<f64> = samples.iter().map(|(e, _)| (e.confidence_with(&w) - e.confidence_with(&truth)).abs()).collect();
+        let (mean, worst) = (diffs.iter().sum::<f64>() / diffs.len() as f64, diffs.iter().copied().fold(0.0, f64::max));
+        assert!(mean < 0.01 && worst < 0.08, "probability difference: mean {mean}, largest {worst}");
+    }
+
+    /// A 40 ms dropout at 120 Hz removes the datagrams of its 40 ms (4 or 5 of them, by where the
+    /// frame times fall), with their truth, labels and target poses, and leaves one gap of
+    /// (removed + 1) frame intervals.
+    #[test]
+    fn a_dropout_removes_the_datagrams_of_its_interval() {
+        let s = Scenario { tracking_s: 1.0, calibration_s: 2.0, routine: Routine::Flick, speed: 2.0, ..Scenario::default() };
+        let mut sim = simulate(&s);
+        let (i, speed) = fastest_finger_motion(&sim.truth).unwrap();
+        assert!(speed > 100.0, "a flick at speed 2 moves its tips fast ({speed:.0} mm/s)");
+        let t = sim.truth[i].ts.unwrap();
+        let (n, targets) = (sim.tracking.len(), sim.target_truth.len());
+        let removed = drop_out(&mut sim, t - 0.02, 0.04);
+        assert!((4..=5).contains(&removed), "{removed}");
+        assert_eq!((sim.tracking.len(), sim.truth.len(), sim.tracking_labels.len(), sim.target_truth.len()), (n - removed, n - removed, n - removed, targets - removed));
+        assert!(sim.tracking.iter().zip(&sim.truth).all(|(f, r)| f.number == r.frame), "frames and truth stay one-to-one");
+        let longest = sim.truth.windows(2).map(|w| w[1].ts.unwrap() - w[0].ts.unwrap()).fold(0.0, f64::max);
+        assert!((longest - (removed + 1) as f64 / 120.0).abs() < 1e-6, "{longest}");
+        assert!(sim.truth.iter().all(|f| !(f.ts.unwrap() >= t - 0.02 && f.ts.unwrap() < t + 0.02)));
     }
 
     /// A bin is calibrated when its share is its mean confidence within 0.05 + 3 standard errors:

@@ -112,51 +112,21 @@ pub fn fastest_finger_motion(truth: &[fingertrack_core::output::FrameResult]) ->
     best
 }
 
-/// A dropout of the whole stream: removes the tracking datagrams whose truth time (`ts`) lies in
-/// [`start_s`, `start_s + duration_s`), with their truth, labels and target poses, as
-/// `datagram_loss` does for single datagrams (gaps in the frame counter). Returns how many were
-/// removed (also added to the fault log's `datagrams_lost`).
-pub fn drop_out(sim: &mut crate::Simulation, start_s: f64, duration_s: f64) -> usize {
-    let keep: Vec<bool> = sim.truth.iter().map(|t| t.ts.is_none_or(|ts| !(ts >= start_s && ts < start_s + duration_s))).collect();
-    let removed = keep.iter().filter(|k| !**k).count();
-    let offset = sim.target_truth.len().saturating_sub(sim.tracking.len());
-    let kept = |i: usize| keep.get(i).copied().unwrap_or(true);
-    retain_indexed(&mut sim.tracking, kept);
-    retain_indexed(&mut sim.truth, kept);
-    retain_indexed(&mut sim.tracking_labels, kept);
-    retain_indexed(&mut sim.target_truth, |i| i < offset || kept(i - offset));
-    sim.fault_log.datagrams_lost += removed;
-    removed
+/// A dropout of the whole stream: which tracking frames to keep (false for those whose truth
+/// time `ts` lies in [`start_s`, `start_s + duration_s`)), one per frame of `truth`. Remove the
+/// others from every per-frame list of a simulation with [`retain_frames`], as `datagram_loss`
+/// does for single datagrams (gaps in the frame counter).
+pub fn dropout_frames(truth: &[fingertrack_core::output::FrameResult], start_s: f64, duration_s: f64) -> Vec<bool> {
+    truth.iter().map(|t| t.ts.is_none_or(|ts| ts < start_s || ts >= start_s + duration_s)).collect()
 }
 
-fn retain_indexed<T>(v: &mut Vec<T>, keep: impl Fn(usize) -> bool) {
+/// Keeps the entries of a per-frame list whose frame `keep` keeps; the first `offset` entries
+/// (e.g. the calibration frames' target poses before the tracking frames') are kept, and so are
+/// entries beyond `keep`'s length.
+pub fn retain_frames<T>(v: &mut Vec<T>, keep: &[bool], offset: usize) {
     let mut i = 0;
     v.retain(|_| {
         i += 1;
-        keep(i - 1)
+        i - 1 < offset || keep.get(i - 1 - offset).copied().unwrap_or(true)
     });
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::{Routine, Scenario, simulate};
-
-    /// A 40 ms dropout at 120 Hz removes the datagrams of its 40 ms (4 or 5 of them, by where the
-    /// frame times fall), with their truth and labels, and leaves one gap of about 50 ms.
-    #[test]
-    fn a_dropout_removes_the_datagrams_of_its_interval() {
-        let s = Scenario { tracking_s: 1.0, calibration_s: 2.0, routine: Routine::Flick, speed: 2.0, ..Scenario::default() };
-        let mut sim = simulate(&s);
-        let (i, speed) = fastest_finger_motion(&sim.truth).unwrap();
-        assert!(speed > 100.0, "a flick at speed 2 moves its tips fast ({speed:.0} mm/s)");
-        let t = sim.truth[i].ts.unwrap();
-        let (n, targets) = (sim.tracking.len(), sim.target_truth.len());
-        let removed = drop_out(&mut sim, t - 0.02, 0.04);
-        assert!((4..=5).contains(&removed), "{removed}");
-        assert_eq!((sim.tracking.len(), sim.truth.len(), sim.tracking_labels.len(), sim.target_truth.len()), (n - removed, n - removed, n - removed, targets - removed));
-        let longest = sim.truth.windows(2).map(|w| w[1].ts.unwrap() - w[0].ts.unwrap()).fold(0.0, f64::max);
-        assert!((longest - (removed + 1) as f64 / 120.0).abs() < 1e-6, "{longest}");
-        assert!(sim.truth.iter().all(|f| !(f.ts.unwrap() >= t - 0.02 && f.ts.unwrap() < t + 0.02)));
-    }
 }
