@@ -13,7 +13,7 @@ fn takes() -> PathBuf {
 /// the long-finger tip RMS within 1.5× of the same take resampled with no gaps. Not met by
 /// the tracker yet (docs/accuracy.md, "Real motion (Leap Motion takes)").
 #[test]
-#[ignore = "requirement not met: 14 of 30 rows fail (194 tips over 25 mm off, predicted over the gaps between slots on the fastest motions; 2 real points dropped; 2 cross-hand on three-claps); docs/accuracy.md"]
+#[ignore = "requirement not met: 14 of 30 rows fail (153 tips over 25 mm off, predicted over the gaps between slots on the fastest motions; 2 cross-hand on three-claps; RMS ratio 1.63 on confidence2 three slots of two); docs/accuracy.md"]
 fn real_motion_never_drops_a_point_nor_strays_requirement_not_met_yet() {
     let rows = run_all(&takes(), &mut |_| {}).unwrap();
     assert_eq!(rows.len(), 30, "ten takes × three schedules");
@@ -32,7 +32,7 @@ fn real_motion_never_drops_a_point_nor_strays_requirement_not_met_yet() {
 /// session with no dropout. Not met by the tracker yet (docs/accuracy.md, "Realistic simulations
 /// at speed 2 with dropouts").
 #[test]
-#[ignore = "requirement not met: 20 of 24 rows fail (303 tips over 25 mm, mostly flicks with one marker per slot; 84 real points dropped on passive fists with 40 and 80 ms dropouts and passive flicks); docs/accuracy.md"]
+#[ignore = "requirement not met: 18 of 24 rows fail (166 tips over 25 mm, mostly flicks with one marker per slot; 84 real points dropped on passive fists with 40 and 80 ms dropouts and passive flicks); docs/accuracy.md"]
 fn realistic_fast_motion_with_dropouts_never_drops_a_point_nor_strays_requirement_not_met_yet() {
     let rows = run_sims(SIM_SEED, &mut || {}).unwrap();
     assert_eq!(rows.len(), 2 * 3 * 4, "two routines × three schedules × (no dropout and three dropouts)");
@@ -65,7 +65,7 @@ fn gross_above_0_3(rows: &[Row]) -> usize {
 /// used to fit it or choose its form): calibrated in every bin, and no finger 25 mm off reported
 /// above 0.3.
 #[test]
-#[ignore = "requirement not met: the 0.8–0.9 bin is within 10 mm 77 % of the time (643 reports), and 190 reports more than 25 mm off are above 0.3 (onsets of fast motion over the slot gaps); docs/accuracy.md"]
+#[ignore = "requirement not met: every bin is calibrated, but 153 reports more than 25 mm off are above 0.3 (onsets of fast motion over the slot gaps); docs/accuracy.md"]
 fn the_confidence_is_calibrated_on_the_recorded_takes_requirement_not_met_yet() {
     let rows = run_all(&takes(), &mut |_| {}).unwrap();
     let mut f = uncalibrated_bins(&rows);
@@ -91,7 +91,7 @@ fn the_confidence_is_calibrated_on_realistic_fast_motion() {
 
 /// No finger more than 25 mm off is reported above 0.3 on the same simulations.
 #[test]
-#[ignore = "requirement not met: 240 reports more than 25 mm off are above 0.3 (predictions that stand still at the onset of a flick or fist; the evidence cannot tell them from the 97 % that are right); docs/accuracy.md"]
+#[ignore = "requirement not met: 166 reports more than 25 mm off are above 0.3 (predictions that stand still at the onset of a flick or fist; the evidence cannot tell them from the 97 % that are right); docs/accuracy.md"]
 fn no_finger_25_mm_off_is_reported_above_0_3_on_realistic_fast_motion_requirement_not_met_yet() {
     let rows = run_sims(SIM_SEED, &mut || {}).unwrap();
     assert_eq!(gross_above_0_3(&rows), 0, "{}", table(&rows));

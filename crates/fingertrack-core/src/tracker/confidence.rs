@@ -48,7 +48,7 @@ impl Surprise {
 
 /// Expected RMS error (mm) of a marker predicted over `age` s: the floor, the hand's unexplained
 /// speed times the age, and `spread_mm` (how far the predictions it was blended from disagree).
-fn prediction_rms_mm(h: &HandState, marker: MarkerSite, age: f64, now: f64, spread_mm: f64, settings: &TrackerSettings) -> f64 {
+pub(super) fn prediction_rms_mm(h: &HandState, marker: MarkerSite, age: f64, now: f64, spread_mm: f64, settings: &TrackerSettings) -> f64 {
     let floor = settings.prediction_floor_mm * 3f64.sqrt();
     let drift = h.surprise.speed(marker, now) * age;
     (floor * floor + drift * drift + spread_mm * spread_mm).sqrt()

@@ -213,6 +213,15 @@ pub(super) const PREDICTION_MSE_RATE: f64 = 0.05;
 /// Confidence is the probability that the finger's tip lies within this distance (mm) of the truth.
 /// Why 10: the distance the reliability table of docs/accuracy.md counts within.
 pub(super) const CONFIDENCE_RADIUS_MM: f64 = 10.0;
+/// A predicted long finger whose expected RMS tip error (the one its confidence is computed
+/// from) exceeds this (mm) is reported `lost` (no joints) until its marker is measured again; its
+/// track goes on, for identification. (Not the thumb: with one of its markers measured its
+/// prediction stays close while the hand's long fingers surprise theirs, and the expected error
+/// follows the hand's surprise: in a simulated fast flick it withheld thumb predictions 0.6 mm
+/// off.)
+/// Why 43: a 3-D Gaussian error of this RMS radius lies within 25 mm (a gross error) with
+/// probability 0.2: such a prediction is four times as likely to be grossly off as not.
+pub(super) const UNREPORTED_PREDICTION_RMS_MM: f64 = 43.0;
 /// Innovation (mm) a measurement may have from marker noise and the floor alone, not counted as
 /// unexplained motion ([`super::confidence::Surprise`]).
 /// Why 1: a few times the 0.25 mm per-axis marker noise of the simulator and of the recorded takes' conversion.
