@@ -87,3 +87,46 @@ pub struct FaultLog {
     /// Hand target bodies left out of emitted frames.
     pub targets_missing: usize,
 }
+
+/// The tracking frame at which a long finger's tip moves fastest relative to its hand, and that
+/// speed (mm/s): over consecutive frames of `truth` (a simulation's, every hand; frame time from
+/// `ts`), the tip's displacement in its hand's frame over the time between them. `None` with
+/// fewer than two timed frames.
+pub fn fastest_finger_motion(truth: &[fingertrack_core::output::FrameResult]) -> Option<(usize, f64)> {
+    let mut best: Option<(usize, f64)> = None;
+    for (i, w) in truth.windows(2).enumerate() {
+        let (Some(t0), Some(t1)) = (w[0].ts, w[1].ts) else { continue };
+        let dt = t1 - t0;
+        if dt.is_nan() || dt <= 0.0 {
+            continue;
+        }
+        for (h0, h1) in w[0].hands.iter().zip(&w[1].hands).filter(|(a, b)| a.tracked && b.tracked && a.id == b.id) {
+            for (f0, f1) in h0.fingers.iter().zip(&h1.fingers).filter(|(a, b)| a.has_joints && b.has_joints && a.finger != fingertrack_core::Finger::Thumb) {
+                let v = (h1.hand_pose.inverse_transform_point(f1.joints[3]) - h0.hand_pose.inverse_transform_point(f0.joints[3])).length() / dt;
+                if best.is_none_or(|(_, b)| v > b) {
+                    best = Some((i + 1, v));
+                }
+            }
+        }
+    }
+    best
+}
+
+/// A dropout of the whole stream: which tracking frames to keep (false for those whose truth
+/// time `ts` lies in [`start_s`, `start_s + duration_s`)), one per frame of `truth`. Remove the
+/// others from every per-frame list of a simulation with [`retain_frames`], as `datagram_loss`
+/// does for single datagrams (gaps in the frame counter).
+pub fn dropout_frames(truth: &[fingertrack_core::output::FrameResult], start_s: f64, duration_s: f64) -> Vec<bool> {
+    truth.iter().map(|t| t.ts.is_none_or(|ts| ts < start_s || ts >= start_s + duration_s)).collect()
+}
+
+/// Keeps the entries of a per-frame list whose frame `keep` keeps; the first `offset` entries
+/// (e.g. the calibration frames' target poses before the tracking frames') are kept, and so are
+/// entries beyond `keep`'s length.
+pub fn retain_frames<T>(v: &mut Vec<T>, keep: &[bool], offset: usize) {
+    let mut i = 0;
+    v.retain(|_| {
+        i += 1;
+        i - 1 < offset || keep.get(i - 1 - offset).copied().unwrap_or(true)
+    });
+}
