@@ -83,30 +83,46 @@ pub fn invert_rows(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
 
 /// Solves `a·x = b` by Gaussian elimination with partial pivoting and back substitution; `None`
 /// when `a` is singular by [`PIVOT_TOLERANCE`] or the solution is not finite.
-pub fn solve<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> Option<[f64; N]> {
-    let scale = a.iter().flatten().fold(0.0f64, |s, x| s.max(x.abs()));
-    for col in 0..N {
-        let pivot = (col..N).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
-        if is_zero_pivot(a[pivot][col], scale) {
-            return None;
+pub fn solve<const N: usize>(a: [[f64; N]; N], b: [f64; N]) -> Option<[f64; N]> {
+    let mut a: Vec<f64> = a.iter().flatten().copied().collect();
+    let mut b = b;
+    solve_in_place(&mut a, &mut b, N).then_some(b)
+}
+
+/// [`solve`] for the row-major `n×n` matrix `a` (spoiled) with `b` (overwritten by `x`);
+/// `false` when `a` is singular by [`PIVOT_TOLERANCE`] or the solution is not finite.
+pub(crate) fn solve_in_place(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
+    let scale = scale_of(a);
+    for col in 0..n {
+        let Some(pivot) = (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs())) else { return false };
+        if is_zero_pivot(a[pivot * n + col], scale) {
+            return false;
         }
-        a.swap(col, pivot);
-        b.swap(col, pivot);
-        let pivot_row = a[col];
-        for row in col + 1..N {
-            let f = a[row][col] / pivot_row[col];
-            for (x, p) in a[row][col..].iter_mut().zip(&pivot_row[col..]) {
-                *x -= f * p;
+        if pivot != col {
+            for k in 0..n {
+                a.swap(col * n + k, pivot * n + k);
+            }
+            b.swap(col, pivot);
+        }
+        for row in col + 1..n {
+            let f = a[row * n + col] / a[col * n + col];
+            for k in col..n {
+                a[row * n + k] -= f * a[col * n + k];
             }
             b[row] -= f * b[col];
         }
     }
-    let mut x = [0.0; N];
-    for row in (0..N).rev() {
-        let s: f64 = (row + 1..N).map(|k| a[row][k] * x[k]).sum();
-        x[row] = (b[row] - s) / a[row][row];
+    for row in (0..n).rev() {
+        let s: f64 = (row + 1..n).map(|k| a[row * n + k] * b[k]).sum();
+        b[row] = (b[row] - s) / a[row * n + row];
     }
-    x.iter().all(|v| v.is_finite()).then_some(x)
+    b.iter().all(|v| v.is_finite())
+}
+
+/// The inverse of the row-major `n×n` matrix `a` (spoiled) into `inv`, row-major; `false` when
+/// singular by [`PIVOT_TOLERANCE`].
+pub(crate) fn invert_in_place(a: &mut [f64], inv: &mut [f64], n: usize) -> bool {
+    gauss_jordan(a, inv, n)
 }
 
 /// The Gauss–Newton normal equations of residuals `e` with Jacobian rows `j`: `(JᵀJ, Jᵀe)`.

@@ -72,7 +72,10 @@ mod lm_tests;
 mod tests;
 
 pub use dense::{PIVOT_TOLERANCE, invert, is_zero_pivot, invert_rows, median, normal_equations, solve};
-pub use lm::{Damping, LmOptions, LmResult, StepSolve, levenberg_marquardt, minimize, minimize_bounded};
+pub use lm::{
+    Convergence, Damping, LmOptions, LmProblem, LmResult, LmRules, LmRun, LmStop, MINIMIZE_RULES, StepSolve, levenberg_marquardt,
+    levenberg_marquardt_on, minimize, minimize_bounded,
+};
 pub use uncertainty::{circle_centre_sd, plane_normal_sd, sphere_centre_sd};
 pub use circle::{Circle2, Circle3, arc_coverage_deg, fit_circle_2d, fit_circle_3d};
 pub use plane::{CommonPerpendicular, Plane, common_perpendicular, fit_plane};

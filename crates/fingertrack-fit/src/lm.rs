@@ -1,21 +1,196 @@
-//! The Levenberg–Marquardt drivers: one for the geometric circle/sphere refinements (manifold
-//! steps, Cholesky solves), and [`levenberg_marquardt`] within a feasible set (box bounds, a
-//! ball) for models with per-sample state and for searches with numeric Jacobians.
+//! The one Levenberg–Marquardt driver, [`levenberg_marquardt_on`], over an [`LmProblem`] (how a
+//! point is linearised and how a step moves it) with [`LmRules`] (damping, step solve, stop
+//! rule). Two forms of it: [`levenberg_marquardt`] within a feasible set (box bounds, a ball) for
+//! models with per-sample state and for searches with numeric Jacobians, and [`minimize`] for the
+//! geometric circle/sphere refinements (manifold steps, Cholesky solves).
 
-use crate::dense::{invert, normal_equations, solve};
+use std::marker::PhantomData;
+
+use crate::dense::{invert_in_place, normal_equations, solve_in_place};
 use crate::linalg::cholesky_solve;
 use crate::{FitError, not_above};
 
-/// Upper bound on accepted steps; good starts converge in well under 20.
-const MAX_ITERATIONS: usize = 200;
-/// Converged when no parameter moves by more than this (problems are solved in coordinates
-/// scaled to unit spread, so this is relative to the size of the data).
-const STEP_TOL: f64 = 1e-12;
-/// Converged when an accepted step lowers the cost by less than this fraction.
-const COST_TOL: f64 = 1e-15;
+/// A least-squares problem for [`levenberg_marquardt_on`], in `n` local step parameters.
+pub trait LmProblem {
+    /// A point of the parameter space, with whatever the problem keeps about it.
+    type Point;
+    /// Fills the Gauss–Newton normal matrix `JᵀJ` (row-major, `n×n`) and the vector `Jᵀr` at
+    /// `point` and returns the cost `Σ r²` there.
+    fn linearise(&mut self, point: &Self::Point, jtj: &mut [f64], jtr: &mut [f64]) -> f64;
+    /// `point` moved by the local step `δ` (a retraction for manifold parameters such as unit
+    /// normals, a projection onto a feasible set), with the cost `Σ r²` there.
+    fn moved(&mut self, point: &Self::Point, delta: &[f64]) -> (Self::Point, f64);
+}
 
-/// Minimises a sum of squared residuals by Levenberg–Marquardt with Marquardt's diagonal
-/// scaling.
+/// When [`levenberg_marquardt_on`] counts an accepted step (from cost `f` down to `f′`, by `δ`)
+/// as the last one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Convergence {
+    /// When `f − f′ < relative · max(f, 1e-12)` (0: never).
+    Decrease(f64),
+    /// When `(f − f′)/f ≤ relative` or no component of `δ` exceeds `step` in absolute value.
+    RatioOrStep {
+        /// The relative decrease bound.
+        relative: f64,
+        /// The step-size bound.
+        step: f64,
+    },
+}
+
+/// The rules of [`levenberg_marquardt_on`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LmRules {
+    /// The damping factor λ at the start.
+    pub lambda: f64,
+    /// On an accepted step λ becomes `max(λ·.0, .1)`; on a refused trial λ ×10.
+    pub lambda_down: (f64, f64),
+    /// The driver stops when λ grows beyond this (∞: never).
+    pub max_lambda: f64,
+    /// How λ damps the diagonal.
+    pub damping: Damping,
+    /// How the damped system is solved.
+    pub solve: StepSolve,
+    /// At most this many accepted steps.
+    pub max_steps: usize,
+    /// At most this many trials for one step; when none of them lowers the cost, the driver stops.
+    pub max_trials: usize,
+    /// When an accepted step is the last.
+    pub convergence: Convergence,
+}
+
+/// Why [`levenberg_marquardt_on`] stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LmStop {
+    /// The cost at the start is not finite.
+    NonFiniteStart,
+    /// The cost is zero, or `JᵀJ` has no positive finite diagonal (nothing can be improved).
+    Exact,
+    /// An accepted step met [`LmRules::convergence`].
+    Converged,
+    /// No trial lowered the cost within the trial budget or λ ceiling: a minimum to working
+    /// precision.
+    NoDecrease,
+    /// The step budget ran out.
+    Budget,
+}
+
+/// The result of [`levenberg_marquardt_on`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct LmRun<P> {
+    /// The point at the lowest cost found.
+    pub point: P,
+    /// Its cost `Σ r²` (as [`LmProblem::linearise`] gives it).
+    pub cost: f64,
+    /// The number of accepted steps.
+    pub steps: usize,
+    /// Why it stopped.
+    pub stop: LmStop,
+}
+
+/// Levenberg–Marquardt: minimises the problem's `Σ r²` in `n` local step parameters from
+/// `start`.
+///
+/// Each step solves the damped normal equations `(JᵀJ + damping)·δ = −Jᵀr` and moves the point
+/// by `δ` ([`LmProblem::moved`]); the step is accepted when the new cost is finite and strictly
+/// lower. A damped system the step solve finds singular counts as a refused trial, like a step
+/// that does not lower the cost. It stops at a non-finite start cost, a zero cost or zero
+/// Jacobian, the convergence rule, a trial budget without a decrease, or the step budget.
+pub fn levenberg_marquardt_on<P: LmProblem>(problem: &mut P, start: P::Point, n: usize, rules: &LmRules) -> LmRun<P::Point> {
+    let mut point = start;
+    let mut jtj = vec![0.0; n * n];
+    let mut jtr = vec![0.0; n];
+    let mut f = problem.linearise(&point, &mut jtj, &mut jtr);
+    let mut steps = 0;
+    let done = |point, cost, steps, stop| LmRun { point, cost, steps, stop };
+    if !f.is_finite() {
+        return done(point, f, steps, LmStop::NonFiniteStart);
+    }
+    let mut lambda = rules.lambda;
+    let mut a = vec![0.0; n * n];
+    while steps < rules.max_steps {
+        let max_diag = (0..n).map(|i| jtj[i * n + i]).fold(0.0, f64::max);
+        if f == 0.0 || not_above(max_diag, 0.0) || !max_diag.is_finite() {
+            return done(point, f, steps, LmStop::Exact);
+        }
+        let mut trials = 0;
+        loop {
+            if trials == rules.max_trials {
+                return done(point, f, steps, LmStop::NoDecrease);
+            }
+            trials += 1;
+            a.copy_from_slice(&jtj);
+            damp(&mut a, n, lambda, rules.damping);
+            if let Some(delta) = step(&mut a, &jtr, n, rules.solve) {
+                let (candidate, fc) = problem.moved(&point, &delta);
+                if fc.is_finite() && fc < f {
+                    let last = match rules.convergence {
+                        Convergence::Decrease(relative) => (f - fc) < relative * f.max(1e-12),
+                        Convergence::RatioOrStep { relative, step } => {
+                            let max_step = delta.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+                            max_step <= step || (f - fc) / f <= relative
+                        }
+                    };
+                    point = candidate;
+                    f = problem.linearise(&point, &mut jtj, &mut jtr);
+                    lambda = (lambda * rules.lambda_down.0).max(rules.lambda_down.1);
+                    steps += 1;
+                    if last {
+                        return done(point, f, steps, LmStop::Converged);
+                    }
+                    break;
+                }
+            }
+            lambda *= 10.0;
+            if lambda > rules.max_lambda {
+                return done(point, f, steps, LmStop::NoDecrease);
+            }
+        }
+    }
+    done(point, f, steps, LmStop::Budget)
+}
+
+/// The rules of [`minimize`]: start λ 1e-4 (×0.1 down to 1e-12 on an accepted step), damping
+/// [`Damping::Marquardt`] at 1e-9, Cholesky solves, at most 200 steps, trials until λ exceeds
+/// 1e16, converged below a relative decrease of 1e-15 or a step of 1e-12 (problems are solved in
+/// coordinates scaled to unit spread, so this is relative to the size of the data).
+pub const MINIMIZE_RULES: LmRules = LmRules {
+    lambda: 1e-4,
+    lambda_down: (0.1, 1e-12),
+    max_lambda: 1e16,
+    damping: Damping::Marquardt(1e-9),
+    solve: StepSolve::Cholesky,
+    max_steps: 200,
+    max_trials: usize::MAX,
+    convergence: Convergence::RatioOrStep { relative: 1e-15, step: 1e-12 },
+};
+
+/// A problem given by closures (see [`minimize`]).
+struct Closures<S, N, C, A> {
+    normal_eq: N,
+    cost: C,
+    apply: A,
+    point: PhantomData<fn(S) -> S>,
+}
+
+impl<S, N, C, A> LmProblem for Closures<S, N, C, A>
+where
+    N: FnMut(&S, &mut [f64], &mut [f64]) -> f64,
+    C: FnMut(&S) -> f64,
+    A: FnMut(&S, &[f64]) -> S,
+{
+    type Point = S;
+    fn linearise(&mut self, point: &S, jtj: &mut [f64], jtr: &mut [f64]) -> f64 {
+        (self.normal_eq)(point, jtj, jtr)
+    }
+    fn moved(&mut self, point: &S, delta: &[f64]) -> (S, f64) {
+        let candidate = (self.apply)(point, delta);
+        let cost = (self.cost)(&candidate);
+        (candidate, cost)
+    }
+}
+
+/// Minimises a sum of squared residuals in `n` local step parameters by
+/// [`levenberg_marquardt_on`] with [`MINIMIZE_RULES`].
 ///
 /// * `normal_eq(state, jtj, jtr)` fills the Gauss–Newton normal matrix `JᵀJ` (row-major,
 ///   `n×n`) and the vector `Jᵀr` for the `n` local step parameters at `state` and returns the
@@ -25,63 +200,20 @@ const COST_TOL: f64 = 1e-15;
 ///   parameters such as unit normals).
 ///
 /// Returns the final state and its cost. Errors: `NonFinite` when the starting cost is not
-/// finite, `NoConvergence` when the iteration budget runs out.
+/// finite, `NoConvergence` when the step budget runs out.
 pub fn minimize<S>(
     start: S,
     n: usize,
-    mut normal_eq: impl FnMut(&S, &mut [f64], &mut [f64]) -> f64,
-    mut cost: impl FnMut(&S) -> f64,
-    mut apply: impl FnMut(&S, &[f64]) -> S,
+    normal_eq: impl FnMut(&S, &mut [f64], &mut [f64]) -> f64,
+    cost: impl FnMut(&S) -> f64,
+    apply: impl FnMut(&S, &[f64]) -> S,
 ) -> Result<(S, f64), FitError> {
-    let mut state = start;
-    let mut jtj = vec![0.0; n * n];
-    let mut jtr = vec![0.0; n];
-    let mut f = normal_eq(&state, &mut jtj, &mut jtr);
-    if !f.is_finite() {
-        return Err(FitError::NonFinite);
+    let run = levenberg_marquardt_on(&mut Closures { normal_eq, cost, apply, point: PhantomData }, start, n, &MINIMIZE_RULES);
+    match run.stop {
+        LmStop::NonFiniteStart => Err(FitError::NonFinite),
+        LmStop::Budget => Err(FitError::NoConvergence),
+        _ => Ok((run.point, run.cost)),
     }
-    let mut lambda = 1e-4;
-    let mut a = vec![0.0; n * n];
-    let mut rhs = vec![0.0; n];
-    for _ in 0..MAX_ITERATIONS {
-        if f == 0.0 {
-            return Ok((state, f));
-        }
-        let max_diag = (0..n).map(|i| jtj[i * n + i]).fold(0.0, f64::max);
-        if not_above(max_diag, 0.0) || !max_diag.is_finite() {
-            // Zero Jacobian: nothing can be improved.
-            return Ok((state, f));
-        }
-        loop {
-            a.copy_from_slice(&jtj);
-            for i in 0..n {
-                a[i * n + i] += lambda * jtj[i * n + i].max(1e-9 * max_diag);
-                rhs[i] = -jtr[i];
-            }
-            let step = cholesky_solve(&a, &rhs, 0.0);
-            if let Some(delta) = step {
-                let candidate = apply(&state, &delta);
-                let fc = cost(&candidate);
-                if fc.is_finite() && fc < f {
-                    let decrease = (f - fc) / f;
-                    state = candidate;
-                    f = normal_eq(&state, &mut jtj, &mut jtr);
-                    lambda = (lambda * 0.1).max(1e-12);
-                    let max_step = delta.iter().fold(0.0f64, |m, d| m.max(d.abs()));
-                    if max_step <= STEP_TOL || decrease <= COST_TOL {
-                        return Ok((state, f));
-                    }
-                    break;
-                }
-            }
-            lambda *= 10.0;
-            if lambda > 1e16 {
-                // Even tiny gradient steps do not lower the cost: a minimum to working precision.
-                return Ok((state, f));
-            }
-        }
-    }
-    Err(FitError::NoConvergence)
 }
 
 /// How the damping term is added to the diagonal of `JᵀJ` (`h_kk`) in [`levenberg_marquardt`].
@@ -94,6 +226,9 @@ pub enum Damping {
     /// `floor = relative · max(largest h_kk, 1e-12)`: Marquardt's scaling with a floor relative to
     /// the problem's own scale, so that a parameter the residuals do not see stays where it is.
     Floored(f64),
+    /// `λ·max(h_kk, relative · largest h_kk)`: Marquardt's scaling with a floor relative to the
+    /// problem's own scale, so that the damped system stays positive definite.
+    Marquardt(f64),
 }
 
 /// How the damped normal equations `A·δ = −Jᵀr` are solved for the step.
@@ -103,6 +238,8 @@ pub enum StepSolve {
     Elimination,
     /// The inverse `A⁻¹` ([`crate::invert`]), `δ = −A⁻¹·Jᵀr`.
     Inverse,
+    /// Cholesky factorisation (a damped system that is not positive definite is singular).
+    Cholesky,
 }
 
 /// The options of [`levenberg_marquardt`]: start λ, damping, feasible set and step budget.
@@ -178,105 +315,144 @@ pub struct LmResult<const N: usize, S> {
 /// * each step solves `(JᵀJ + damping)·δ = −Jᵀr`, moves to `θ + δ`, projects onto the ball and
 ///   clamps into the bounds, and is accepted when the cost is strictly lower.
 ///
-/// The one singularity rule: a damped system that is singular by [`crate::PIVOT_TOLERANCE`]
-/// counts as a refused trial (λ ×10), like a step that does not lower the cost.
+/// It is [`levenberg_marquardt_on`] with λ ×0.3 down to 1e-9 on an accepted step, no λ ceiling
+/// and [`Convergence::Decrease`] at [`LmOptions::min_relative_decrease`]. A damped system that is
+/// singular (by [`crate::PIVOT_TOLERANCE`] for elimination and the inverse) counts as a refused
+/// trial (λ ×10), like a step that does not lower the cost.
 ///
-/// Never fails: with a non-finite cost no trial is accepted and the start comes back.
+/// Never fails: with a non-finite cost at the start, the start comes back.
 pub fn levenberg_marquardt<const N: usize, S: Clone>(
     start: [f64; N],
     state: S,
     warm_start: bool,
     options: &LmOptions<N>,
-    mut residuals: impl FnMut(&[f64; N], &mut S, bool) -> (Vec<f64>, Vec<[f64; N]>),
+    residuals: impl FnMut(&[f64; N], &mut S, bool) -> (Vec<f64>, Vec<[f64; N]>),
 ) -> LmResult<N, S> {
-    let bounds = &options.bounds;
-    let fixed: [bool; N] = std::array::from_fn(|a| bounds[a].0 == bounds[a].1);
-    let hold = |j: &mut Vec<[f64; N]>| {
+    let mut problem = Feasible { options, state: PhantomData, fixed: std::array::from_fn(|a| options.bounds[a].0 == options.bounds[a].1), residuals };
+    let first = problem.evaluate(start, state, warm_start);
+    let rules = LmRules {
+        lambda: options.lambda,
+        lambda_down: (0.3, 1e-9),
+        max_lambda: f64::INFINITY,
+        damping: options.damping,
+        solve: options.solve,
+        max_steps: options.max_steps,
+        max_trials: options.max_trials,
+        convergence: Convergence::Decrease(options.min_relative_decrease),
+    };
+    let run = levenberg_marquardt_on(&mut problem, first, N, &rules);
+    LmResult { theta: run.point.theta, state: run.point.state, cost: run.cost, steps: run.steps }
+}
+
+/// The problem of [`levenberg_marquardt`]: residuals within a feasible set.
+struct Feasible<'a, const N: usize, S, F> {
+    options: &'a LmOptions<N>,
+    state: PhantomData<fn(S) -> S>,
+    /// Parameters whose bounds are equal (their Jacobian columns are zeroed).
+    fixed: [bool; N],
+    residuals: F,
+}
+
+/// A point of [`Feasible`]: parameters, per-sample state, and the residuals there.
+struct Evaluated<const N: usize, S> {
+    theta: [f64; N],
+    state: S,
+    e: Vec<f64>,
+    j: Vec<[f64; N]>,
+    cost: f64,
+}
+
+impl<const N: usize, S, F> Feasible<'_, N, S, F>
+where
+    F: FnMut(&[f64; N], &mut S, bool) -> (Vec<f64>, Vec<[f64; N]>),
+{
+    fn evaluate(&mut self, theta: [f64; N], mut state: S, warm: bool) -> Evaluated<N, S> {
+        let (e, mut j) = (self.residuals)(&theta, &mut state, warm);
         for row in j.iter_mut() {
-            for a in 0..N {
-                if fixed[a] {
-                    row[a] = 0.0;
+            for (x, &fixed) in row.iter_mut().zip(&self.fixed) {
+                if fixed {
+                    *x = 0.0;
                 }
             }
         }
-    };
-    let mut th = start;
-    let mut st = state;
-    let (mut e, mut j) = residuals(&th, &mut st, warm_start);
-    hold(&mut j);
-    let mut cost: f64 = e.iter().map(|x| x * x).sum();
-    let mut lambda = options.lambda;
-    let mut steps = 0;
-    while steps < options.max_steps {
-        let (h, g) = normal_equations(&e, &j);
-        let mut improved = false;
-        for _ in 0..options.max_trials {
-            let mut hd = h;
-            damp(&mut hd, &h, lambda, options.damping);
-            let Some(delta) = step(hd, &g, options.solve) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let mut trial = th;
-            for a in 0..N {
-                trial[a] += delta[a];
-            }
-            if let Some(w) = options.ball.and_then(|(first, radius)| Some((trial.get_mut(first..first + 3)?, radius))) {
-                project_onto_ball(w.0, w.1);
-            }
-            for a in 0..N {
-                trial[a] = trial[a].clamp(bounds[a].0, bounds[a].1);
-            }
-            let mut ts = st.clone();
-            let (te, mut tj) = residuals(&trial, &mut ts, true);
-            hold(&mut tj);
-            let tc: f64 = te.iter().map(|x| x * x).sum();
-            if tc < cost {
-                let done = (cost - tc) < options.min_relative_decrease * cost.max(1e-12);
-                th = trial;
-                st = ts;
-                e = te;
-                j = tj;
-                cost = tc;
-                lambda = (lambda * 0.3).max(1e-9);
-                steps += 1;
-                improved = !done;
-                break;
-            }
-            lambda *= 10.0;
-        }
-        if !improved {
-            break;
-        }
+        let cost = e.iter().map(|x| x * x).sum();
+        Evaluated { theta, state, e, j, cost }
     }
-    LmResult { theta: th, state: st, cost, steps }
 }
 
-/// Adds the damping term to the diagonal of `hd` (a copy of `h`).
-fn damp<const N: usize>(hd: &mut [[f64; N]; N], h: &[[f64; N]; N], lambda: f64, damping: Damping) {
+impl<const N: usize, S: Clone, F> LmProblem for Feasible<'_, N, S, F>
+where
+    F: FnMut(&[f64; N], &mut S, bool) -> (Vec<f64>, Vec<[f64; N]>),
+{
+    type Point = Evaluated<N, S>;
+    fn linearise(&mut self, point: &Self::Point, jtj: &mut [f64], jtr: &mut [f64]) -> f64 {
+        let (h, g) = normal_equations(&point.e, &point.j);
+        jtj.copy_from_slice(h.as_flattened());
+        jtr.copy_from_slice(&g);
+        point.cost
+    }
+    fn moved(&mut self, point: &Self::Point, delta: &[f64]) -> (Self::Point, f64) {
+        let mut trial = point.theta;
+        for a in 0..N {
+            trial[a] += delta[a];
+        }
+        if let Some(w) = self.options.ball.and_then(|(first, radius)| Some((trial.get_mut(first..first + 3)?, radius))) {
+            project_onto_ball(w.0, w.1);
+        }
+        for (x, &(low, high)) in trial.iter_mut().zip(&self.options.bounds) {
+            *x = x.clamp(low, high);
+        }
+        let next = self.evaluate(trial, point.state.clone(), true);
+        let cost = next.cost;
+        (next, cost)
+    }
+}
+
+/// Adds the damping term to the diagonal of the row-major `n×n` matrix `a` (a copy of `JᵀJ`).
+fn damp(a: &mut [f64], n: usize, lambda: f64, damping: Damping) {
+    let diagonal = |a: &[f64]| (0..n).map(|k| a[k * n + k]).collect::<Vec<f64>>();
     match damping {
         Damping::Shifted(shift) => {
-            for (k, row) in hd.iter_mut().enumerate() {
-                row[k] += lambda * (row[k] + shift);
+            for k in 0..n {
+                a[k * n + k] += lambda * (a[k * n + k] + shift);
             }
         }
         Damping::Floored(relative) => {
-            let floor = relative * (0..N).map(|a| h[a][a]).fold(1e-12, f64::max);
-            for (a, row) in hd.iter_mut().enumerate() {
-                row[a] += lambda * h[a][a].max(floor) + if h[a][a] < floor { floor } else { 0.0 };
+            let h = diagonal(a);
+            let floor = relative * h.iter().copied().fold(1e-12, f64::max);
+            for (k, &hk) in h.iter().enumerate() {
+                a[k * n + k] += lambda * hk.max(floor) + if hk < floor { floor } else { 0.0 };
+            }
+        }
+        Damping::Marquardt(relative) => {
+            let h = diagonal(a);
+            let floor = relative * h.iter().copied().fold(0.0, f64::max);
+            for (k, &hk) in h.iter().enumerate() {
+                a[k * n + k] += lambda * hk.max(floor);
             }
         }
     }
 }
 
-/// The step `δ` of the damped system `a·δ = −g`; `None` when `a` is singular.
-fn step<const N: usize>(a: [[f64; N]; N], g: &[f64; N], how: StepSolve) -> Option<[f64; N]> {
+/// The step `δ` of the damped row-major `n×n` system `a·δ = −g` (`a` is spoiled); `None` when
+/// `a` is singular.
+fn step(a: &mut [f64], g: &[f64], n: usize, how: StepSolve) -> Option<Vec<f64>> {
     match how {
-        StepSolve::Elimination => solve(a, g.map(|v| -v)),
+        StepSolve::Elimination => {
+            let mut x: Vec<f64> = g.iter().map(|v| -v).collect();
+            solve_in_place(a, &mut x, n).then_some(x)
+        }
         StepSolve::Inverse => {
-            let inv = invert(a)?;
+            let mut inv = vec![0.0; n * n];
+            if !invert_in_place(a, &mut inv, n) {
+                return None;
+            }
             // −(A⁻¹g): θ + δ is then θ − A⁻¹g to the last bit.
-            Some(std::array::from_fn(|a| -(0..N).map(|b| inv[a][b] * g[b]).sum::<f64>()))
+            Some((0..n).map(|r| -(0..n).map(|c| inv[r * n + c] * g[c]).sum::<f64>()).collect())
+        }
+        StepSolve::Cholesky => {
+            let rhs: Vec<f64> = g.iter().map(|v| -v).collect();
+            cholesky_solve(a, &rhs, 0.0)
         }
     }
 }

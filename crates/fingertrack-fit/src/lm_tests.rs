@@ -107,3 +107,115 @@ fn the_relative_decrease_stop_and_a_non_finite_start() {
     let r = levenberg_marquardt([5.0], (), false, &patient(), nan);
     assert_eq!((r.theta, r.steps), ([5.0], 0));
 }
+
+/// A circle through three points by [`minimize`] (flat steps on centre and radius, Cholesky
+/// solves): through (0, 0), (4, 0) and (0, 2) the circle has centre (2, 1) (the midpoints'
+/// perpendiculars x = 2 and y = 1 meet there) and radius √5, at cost 0.
+#[test]
+fn minimize_puts_a_circle_through_three_points() {
+    let pts = [[0.0, 0.0], [4.0, 0.0], [0.0, 2.0]];
+    let residual = |x: &[f64; 3], p: &[f64; 2]| ((p[0] - x[0]).powi(2) + (p[1] - x[1]).powi(2)).sqrt() - x[2];
+    let cost = |x: &[f64; 3]| pts.iter().map(|p| residual(x, p).powi(2)).sum::<f64>();
+    let normal_eq = |x: &[f64; 3], jtj: &mut [f64], jtr: &mut [f64]| {
+        jtj.fill(0.0);
+        jtr.fill(0.0);
+        for p in &pts {
+            let d = ((p[0] - x[0]).powi(2) + (p[1] - x[1]).powi(2)).sqrt();
+            let g = [(x[0] - p[0]) / d, (x[1] - p[1]) / d, -1.0];
+            let r = residual(x, p);
+            for a in 0..3 {
+                jtr[a] += g[a] * r;
+                for b in 0..3 {
+                    jtj[a * 3 + b] += g[a] * g[b];
+                }
+            }
+        }
+        cost(x)
+    };
+    let apply = |x: &[f64; 3], d: &[f64]| [x[0] + d[0], x[1] + d[1], x[2] + d[2]];
+    let (x, f) = minimize([1.0, 0.5, 1.0], 3, normal_eq, cost, apply).unwrap();
+    assert!((x[0] - 2.0).abs() < 1e-9 && (x[1] - 1.0).abs() < 1e-9, "{x:?}");
+    assert!((x[2] - 5f64.sqrt()).abs() < 1e-9 && f < 1e-18, "{x:?} {f}");
+}
+
+/// The fits that refine by [`minimize`] on hand-computed shapes: the sphere through (0, 0, 0),
+/// (2, 0, 0), (0, 4, 0), (0, 0, 6) has centre (1, 2, 3) (the midplanes x = 1, y = 2, z = 3) and
+/// radius √14; the 3-D circle through (3, 0, 5), (0, 3, 5), (−3, 0, 5) has centre (0, 0, 5),
+/// normal ±z and radius 3 (a manifold step on the unit normal).
+#[test]
+fn the_refined_fits_go_through_three_and_four_points() {
+    let pts = [DVec3::ZERO, DVec3::new(2.0, 0.0, 0.0), DVec3::new(0.0, 4.0, 0.0), DVec3::new(0.0, 0.0, 6.0)];
+    let s = fit_sphere(&pts).unwrap();
+    assert!((s.center - DVec3::new(1.0, 2.0, 3.0)).length() < 1e-9, "{:?}", s.center);
+    assert!((s.radius - 14f64.sqrt()).abs() < 1e-9, "{}", s.radius);
+    let pts = [DVec3::new(3.0, 0.0, 5.0), DVec3::new(0.0, 3.0, 5.0), DVec3::new(-3.0, 0.0, 5.0)];
+    let c = fit_circle_3d(&pts).unwrap();
+    assert!((c.center - DVec3::new(0.0, 0.0, 5.0)).length() < 1e-9, "{:?}", c.center);
+    assert!((c.normal.z.abs() - 1.0).abs() < 1e-12 && (c.radius - 3.0).abs() < 1e-9, "{c:?}");
+}
+
+/// The unit vector along t = (3, 4, 0), stepped on the sphere's tangent plane and retracted by
+/// normalising: the residual n × t (|t| sin of the angle between them) vanishes only at ±t/|t|,
+/// and from a start in t's half-space the minimiser is t/|t| = (0.6, 0.8, 0), cost 0. With the
+/// tangent basis (t₁, t₂), ∂(n × t)/∂α = t₁ × t and ∂(n × t)/∂β = t₂ × t.
+struct AlongVector(DVec3);
+
+impl LmProblem for AlongVector {
+    type Point = DVec3;
+    fn linearise(&mut self, n: &DVec3, jtj: &mut [f64], jtr: &mut [f64]) -> f64 {
+        let (t1, t2) = n.any_orthonormal_pair();
+        let (g1, g2, r) = (t1.cross(self.0), t2.cross(self.0), n.cross(self.0));
+        jtj.copy_from_slice(&[g1.dot(g1), g1.dot(g2), g2.dot(g1), g2.dot(g2)]);
+        jtr.copy_from_slice(&[g1.dot(r), g2.dot(r)]);
+        r.length_squared()
+    }
+    fn moved(&mut self, n: &DVec3, d: &[f64]) -> (DVec3, f64) {
+        let (t1, t2) = n.any_orthonormal_pair();
+        let m = (*n + d[0] * t1 + d[1] * t2).normalize();
+        (m, m.cross(self.0).length_squared())
+    }
+}
+
+#[test]
+fn a_manifold_step_reaches_the_direction_of_a_vector() {
+    let start = DVec3::new(1.0, 0.0, 1.0).normalize();
+    let run = levenberg_marquardt_on(&mut AlongVector(DVec3::new(3.0, 4.0, 0.0)), start, 2, &MINIMIZE_RULES);
+    assert!((run.point - DVec3::new(0.6, 0.8, 0.0)).length() < 1e-12, "{run:?}");
+    assert!(run.cost < 1e-24 && (run.point.length() - 1.0).abs() < 1e-15, "{run:?}");
+    assert!(run.steps > 1, "from 45° away it takes several steps: {run:?}");
+}
+
+/// One step of r = x − 3 from 0 (JᵀJ = 1, Jᵀr = −3) under [`MINIMIZE_RULES`]: Marquardt's damping
+/// λ·max(1, 1e-9) with λ = 1e-4 and a Cholesky solve give δ = 3 / 1.0001; a budget of one step
+/// ends there with [`LmStop::Budget`], which [`minimize`] reports as `NoConvergence`.
+#[test]
+fn one_cholesky_step_and_the_stop_reasons() {
+    struct Line;
+    impl LmProblem for Line {
+        type Point = f64;
+        fn linearise(&mut self, x: &f64, jtj: &mut [f64], jtr: &mut [f64]) -> f64 {
+            jtj[0] = 1.0;
+            jtr[0] = x - 3.0;
+            (x - 3.0).powi(2)
+        }
+        fn moved(&mut self, x: &f64, d: &[f64]) -> (f64, f64) {
+            (x + d[0], (x + d[0] - 3.0).powi(2))
+        }
+    }
+    let one = LmRules { max_steps: 1, ..MINIMIZE_RULES };
+    let run = levenberg_marquardt_on(&mut Line, 0.0, 1, &one);
+    assert_eq!((run.steps, run.stop), (1, LmStop::Budget));
+    assert!((run.point - 3.0 / 1.0001).abs() < 1e-14, "{}", run.point);
+    let run = levenberg_marquardt_on(&mut Line, 0.0, 1, &MINIMIZE_RULES);
+    assert!((run.point - 3.0).abs() < 1e-12, "{run:?}");
+    // At the minimum itself the cost is zero: no step is tried.
+    let run = levenberg_marquardt_on(&mut Line, 3.0, 1, &MINIMIZE_RULES);
+    assert_eq!((run.point, run.steps, run.stop), (3.0, 0, LmStop::Exact));
+    // minimize: a budget that runs out and a non-finite start are errors.
+    let normal_eq = |x: &f64, jtj: &mut [f64], jtr: &mut [f64]| Line.linearise(x, jtj, jtr);
+    let cost = |x: &f64| (x - 3.0).powi(2);
+    let apply = |x: &f64, d: &[f64]| x + d[0];
+    assert_eq!(minimize(f64::NAN, 1, normal_eq, cost, apply), Err(FitError::NonFinite));
+    let far = minimize(0.0, 1, normal_eq, cost, apply).unwrap();
+    assert!((far.0 - 3.0).abs() < 1e-12 && far.1 < 1e-24, "{far:?}");
+}
