@@ -56,9 +56,10 @@ fn the_phase_comes_last_and_changes_nothing_before_it() {
     assert!(with.calibration_phases[plain.calibration.len()..].iter().all(|p| *p == CalibrationPhase::Contact));
 }
 
-/// The press: the pressed finger's tip sphere centre stays at d + r above the table (n·C = d + r)
-/// while the outer phalanx pitch runs through 0…60°+; the pinch: the spheres' centres are
-/// r_thumb + r_finger apart during the hold, for index and middle at least.
+/// The press: the pressed fingers' tip sphere centres stay at d + r above the table (n·C = d + r)
+/// while their outer phalanges tilt from flat to 10–20°, the markers (2.5 mm) staying above the
+/// table, the long fingers straight; the pinch: the spheres' centres are r_thumb + r_finger
+/// apart during the holds, for index and middle, three holds each.
 #[test]
 fn tip_spheres_touch_the_table_and_each_other() {
     let s = strapped(3, 27.0);
@@ -77,13 +78,24 @@ fn tip_spheres_touch_the_table_and_each_other() {
             let a = (r.joints[3] - r.joints[2]).normalize();
             (r.joints[3] - a * sim.hand.tip_radius(f), a)
         };
+        let mut pressed = |f: Finger| {
+            let (c, a) = centre(f);
+            assert!((n.dot(c) - d - sim.hand.tip_radius(f)).abs() < 1e-6, "{f} at {tau}: {}", n.dot(c) - d);
+            let marker = fingers.iter().find(|x| x.finger == f).unwrap().joints[3] + a * sim.hand.tip_offset(f).unwrap();
+            assert!(n.dot(marker) - d > 2.5, "{f} at {tau}: the marker in the table");
+            pitch_max[f.index()] = pitch_max[f.index()].max((-n.dot(a)).asin().to_degrees());
+        };
         match step {
-            ContactStep::Press(f) => {
-                let (c, a) = centre(f);
-                assert!((n.dot(c) - d - sim.hand.tip_radius(f)).abs() < 1e-6, "{f} at {tau}: {}", n.dot(c) - d);
-                pitch_max[f.index()] = pitch_max[f.index()].max((-n.dot(a)).asin().to_degrees());
+            ContactStep::PressLong => {
+                for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
+                    pressed(f);
+                    let r = fingers.iter().find(|x| x.finger == f).unwrap();
+                    let (a, b) = ((r.joints[1] - r.joints[0]).normalize(), (r.joints[3] - r.joints[2]).normalize());
+                    assert!(a.angle_between(b) < 1e-6, "{f} straight");
+                }
             }
-            ContactStep::Pinch(f) if t > 0.25 * dur && t < 0.75 * dur => {
+            ContactStep::Press(f) => pressed(f),
+            ContactStep::Pinch(f) if (t % (dur / 3.0)) > 0.25 * dur / 3.0 && (t % (dur / 3.0)) < 0.75 * dur / 3.0 => {
                 let (ct, _) = centre(Finger::Thumb);
                 let (cf, _) = centre(f);
                 let want = sim.hand.tip_radius(Finger::Thumb) + sim.hand.tip_radius(f);
@@ -94,11 +106,11 @@ fn tip_spheres_touch_the_table_and_each_other() {
         }
     }
     for f in Finger::ALL {
-        assert!((59.0..=70.0).contains(&pitch_max[f.index()]), "{f} pitch {}", pitch_max[f.index()]);
-        // The sim's thumb always reaches index and middle; ring and little when it can.
+        assert!((9.5..=20.0 + 1e-6).contains(&pitch_max[f.index()]), "{f} pitch {}", pitch_max[f.index()]);
+        // The sim's thumb reaches index and middle; ring and little are not pinched.
         let pinched = motion.steps.iter().any(|(s, _, _)| *s == ContactStep::Pinch(f));
-        assert_eq!(pinched, pinch_frames[f.index()] > 0, "{f}");
-        if pinched || f == Finger::Index || f == Finger::Middle {
+        assert_eq!(pinched, f == Finger::Index || f == Finger::Middle, "{f}");
+        if pinched {
             assert!(pinch_frames[f.index()] > 40, "{f} {}", pinch_frames[f.index()]);
         }
     }

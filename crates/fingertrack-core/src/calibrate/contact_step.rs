@@ -2,10 +2,58 @@
 
 use super::*;
 
+/// Time blocks of the jackknife that gives the contact step's standard deviations.
+const JACKKNIFE_BLOCKS: usize = 10;
+
+/// Presses, pinches and radii on one set of observations (see [`calibrate_contact`]).
+struct Solved {
+    normal: DVec3,
+    presses: Vec<PressFit>,
+    pinches: Vec<PinchFit>,
+    refused: Vec<String>,
+    radii: Option<Vec<(f64, f64)>>,
+}
+
+fn drop_block<T: Clone>(v: &[T], skip: Option<(usize, usize)>) -> Vec<T> {
+    match skip {
+        Some((k, blocks)) if blocks > 0 => {
+            let (a, b) = (k * v.len() / blocks, (k + 1) * v.len() / blocks);
+            v.iter().enumerate().filter(|(i, _)| *i < a || *i >= b).map(|(_, x)| x.clone()).collect()
+        }
+        _ => v.to_vec(),
+    }
+}
+
+/// The presses (room observations per finger), the pinches (the thumb's observations and the
+/// long fingers' markers, hand coordinates) and the radii; `skip` leaves out the k-th time block
+/// of every finger's press and pinch samples.
+fn solve(presses_room: &[(Finger, Vec<TipObservation>)], turns: Option<DVec3>, thumb: &[TipObservation], long: &[PinchFinger], limits: &ContactLimits, skip: Option<(usize, usize)>) -> Option<Solved> {
+    let kept: Vec<(Finger, Vec<TipObservation>)> = presses_room.iter().map(|(f, o)| (*f, drop_block(o, skip))).collect();
+    let (normal, mut presses) = fit_presses_on(&kept, turns)?;
+    presses.retain(|p| p.pitch_range_deg >= limits.min_pitch_range_deg && p.rms_mm <= limits.max_press_rms_mm);
+    let s_of = |f: Finger| presses.iter().find(|p| p.finger == f).map(|p| p.s_mm);
+    let (mut pinches, mut refused) = (Vec::new(), Vec::new());
+    if let Some(s_t) = s_of(Finger::Thumb) {
+        let long: Vec<PinchFinger> = long.iter().filter_map(|f| Some(PinchFinger { s_mm: s_of(f.finger)?, ..f.clone() })).collect();
+        (pinches, refused) = fit_pinches(thumb, s_t, &long, limits, skip);
+    }
+    let radii = solve_radii(&presses, &pinches);
+    Some(Solved { normal, presses, pinches, refused, radii })
+}
+
 /// The whole contact step on a calibration's samples (target coordinates, indexed by
 /// [`MarkerSite::index`]) from frame `start` on, with the profile of the earlier steps and the
 /// target poses (target → room) by frame: the fit (what was applied is in [`ContactFit::tips`]),
 /// or, when no finger's press could be fitted, why and what to repeat.
+///
+/// Each finger's press samples are those [`press_frames`] finds (its end on one spot while the
+/// hand tilts it), a long finger's only while it is straight (its marker within
+/// `max_press_bend_mm` of its straight distance). Standard deviations: each press's line fit
+/// and each pinch's plateau give their own; the radii's come from the weighted least squares
+/// of both. Since samples near in time are not independent (tremor, slow drift) and the surface
+/// normal is shared, every SD reported is the larger of that and a block jackknife: the whole
+/// step refitted ten times, each time without one tenth (in time) of every finger's press and
+/// pinch samples.
 pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[Vec<(u64, DVec3)>; 6], poses: &[(u64, RigidTransform)], start: u64, limits: &ContactLimits) -> Result<ContactFit, String> {
     let fingers = profile.fingers();
     let last_frame = samples.iter().filter_map(|s| s.last().map(|x| x.0)).max().unwrap_or(start);
@@ -13,82 +61,146 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
     let mut advice = Vec::new();
     // 1. Presses, in room coordinates.
     let mut presses_room = Vec::new();
-    let found = find_presses(&after, &fingers, poses, limits);
+    let found = press_frames(&after, &fingers, poses, limits);
     for &f in &fingers {
-        let Some(range) = found.iter().find(|p| p.0 == f).map(|p| (p.1, p.2)) else {
-            advice.push(format!("no press of the {f} found: press its pad on the table and rock the finger from flat to steep (0–60°)"));
+        let Some(frames) = found.iter().find(|p| p.0 == f).map(|p| &p.1) else {
+            advice.push(format!("no press of the {f} found: keep its pad on the table while the hand tilts the straight finger up to 20° and back"));
             continue;
         };
+        let range = (frames[0], frames[frames.len() - 1]);
+        let straight = profile.long_finger(f).map(|lf| (lf.geometry.mcp, lf.geometry.straight_distance() - limits.max_press_bend_mm));
+        let (mut bent, mut total) = (0, 0);
         let obs: Vec<TipObservation> = observations(profile, f, &after, range)
             .into_iter()
+            .filter(|o| {
+                // The thumb's observations are at its nail marker's frames: near a press sample
+                // of its tip marker (between two, with a time-slot schedule).
+                let i = frames.partition_point(|x| *x < o.frame);
+                let near = |k: Option<&u64>| k.is_some_and(|x| x.abs_diff(o.frame) <= 6);
+                near(frames.get(i)) || near(i.checked_sub(1).and_then(|k| frames.get(k)))
+            })
+            .filter(|o| {
+                total += 1;
+                let ok = straight.is_none_or(|(mcp, least)| (o.marker - mcp).length() >= least);
+                bent += usize::from(!ok);
+                ok
+            })
             .filter_map(|o| {
                 let pose = pose_at(poses, o.frame)?.compose(&profile.hand_in_target);
                 Some(TipObservation { frame: o.frame, marker: pose.transform_point(o.marker), outer: pose.transform_vector(o.outer) })
             })
             .collect();
         if obs.len() < limits.min_press_samples {
-            advice.push(format!("the {f}'s press has only {} usable samples (need {}): press it longer", obs.len(), limits.min_press_samples));
+            advice.push(if 2 * bent > total {
+                format!("the {f} was bent at its middle or end joint during its press ({bent} of {total} samples): keep it straight while it tilts")
+            } else {
+                format!("the {f}'s press has only {} usable samples (need {}): tilt it four times, about 1 s up and 1 s down", obs.len(), limits.min_press_samples)
+            });
             continue;
         }
         presses_room.push((f, obs));
     }
-    let Some((normal, mut presses)) = fit_presses(&presses_room) else {
-        return Err("no finger's press could be fitted: press each finger's pad on a table and rock it from flat to steep".into());
-    };
-    presses.retain(|p| {
-        if p.pitch_range_deg < limits.min_pitch_range_deg {
-            advice.push(format!("the {} was rocked through only {:.0}° (need {:.0}°): rock it from flat to steep", p.finger, p.pitch_range_deg, limits.min_pitch_range_deg));
-            false
-        } else if p.rms_mm > limits.max_press_rms_mm {
-            advice.push(format!("the {}'s press is {:.1} mm RMS off the surface (limit {}): keep the pad on the table without sliding", p.finger, p.rms_mm, limits.max_press_rms_mm));
-            false
+    // The surface's normal from the hand's turns about the pads, else from the rocking planes.
+    let turns = surface_normal_from_turns(poses, &presses_room);
+    let Some((_, all_presses)) = fit_presses_on(&presses_room, turns) else {
+        return Err(if presses_room.len() < 2 {
+            "fewer than two fingers' presses usable: press the four straight long fingers together, then the thumb, each tilted up to 20° and back".into()
         } else {
-            true
+            "the presses do not determine the table's plane: press the long fingers and the thumb (they point in different directions on the table)".into()
+        });
+    };
+    for p in &all_presses {
+        if p.pitch_range_deg < limits.min_pitch_range_deg {
+            advice.push(format!("the {} was tilted through only {:.0}° (need {:.0}°): tilt the fingers up to 20°", p.finger, p.pitch_range_deg, limits.min_pitch_range_deg));
+        } else if p.rms_mm > limits.max_press_rms_mm {
+            advice.push(format!("the {}'s press is {:.1} mm RMS off the table (limit {}): keep the pad on one spot without sliding, the finger straight", p.finger, p.rms_mm, limits.max_press_rms_mm));
         }
-    });
-    // 2. Pinches, in hand coordinates.
-    let s_of = |f: Finger| presses.iter().find(|p| p.finger == f).map(|p| p.s_mm);
-    let mut pinches = Vec::new();
-    if let Some(s_t) = s_of(Finger::Thumb) {
-        let thumb = observations(profile, Finger::Thumb, &after, (start, last_frame));
-        let long: Vec<(Finger, Vec<TipObservation>, f64)> = fingers
-            .iter()
-            .filter(|f| **f != Finger::Thumb)
-            .filter_map(|&f| s_of(f).map(|s| (f, observations(profile, f, &after, (start, last_frame)), s)))
-            .collect();
-        pinches = fit_pinches(&thumb, s_t, &long, limits);
-        if pinches.is_empty() {
-            advice.push("no thumb–finger pinch found: pinch the thumb to the index (and the other fingers) pad to pad, tips touching, and roll them a little".into());
-        }
-    } else if !fingers.contains(&Finger::Thumb) {
-        advice.push("the hand has no thumb: without pinches the tip radii cannot be told from the surface's height".into());
     }
-    // 3. Radii and offsets.
-    let radii = solve_radii(&presses, &pinches);
-    if radii.is_none() {
-        advice.push("the radii are not determined (a thumb press and at least one thumb–finger pinch are needed): pinch thumb and index pad to pad, tips touching, and roll them a little".into());
+    // 2. Pinch inputs, in hand coordinates.
+    let thumb = if fingers.contains(&Finger::Thumb) { observations(profile, Finger::Thumb, &after, (start, last_frame)) } else { Vec::new() };
+    let long: Vec<PinchFinger> = profile
+        .long_fingers
+        .iter()
+        .map(|lf| PinchFinger {
+            finger: lf.finger,
+            markers: after[lf.finger.tip_marker().index()].iter().map(|(n, p)| (*n, profile.hand_in_target.inverse_transform_point(*p))).collect(),
+            s_mm: f64::NAN,
+            geometry: lf.geometry,
+            coupling: lf.coupling_or(profile.coupling),
+            straight_sd_mm: lf.quality.rms_mm / (lf.quality.samples.max(1) as f64).sqrt(),
+        })
+        .collect();
+    let Some(main) = solve(&presses_room, turns, &thumb, &long, limits, None) else {
+        return Err("the presses could not be fitted: press the four straight long fingers together, then the thumb, each tilted up to 20° and back".into());
+    };
+    if !fingers.contains(&Finger::Thumb) {
+        advice.push("the hand has no thumb: without pinches the tip radii cannot be told from the table's height".into());
+    } else if !main.presses.iter().any(|p| p.finger == Finger::Thumb) {
+        advice.push("no usable thumb press: the pinch needs it; press the straight thumb's pad on the table, tilted up to 20° and back".into());
+    } else if main.pinches.is_empty() && main.refused.is_empty() {
+        advice.push("no thumb–finger pinch found: pinch the thumb to the straight index pad to pad, held 2 s, three times".into());
+    }
+    advice.extend(main.refused.iter().cloned());
+    // 3. The jackknife.
+    // Each replicate has a tenth fewer samples: its sample minima are a tenth lower.
+    let mut fewer = *limits;
+    fewer.min_press_samples = (limits.min_press_samples * 9 / 10).max(3);
+    fewer.min_pinch_samples = (limits.min_pinch_samples * 9 / 10).max(3);
+    let replicates: Vec<Solved> = (0..JACKKNIFE_BLOCKS).filter_map(|k| solve(&presses_room, turns, &thumb, &long, &fewer, Some((k, JACKKNIFE_BLOCKS)))).collect();
+    let jackknife_sd = |value: &dyn Fn(&Solved) -> Option<f64>| -> f64 {
+        let v: Vec<f64> = replicates.iter().filter_map(value).filter(|x| x.is_finite()).collect();
+        if v.len() < JACKKNIFE_BLOCKS {
+            // A replicate without the value: the value rests on too few blocks to say.
+            return f64::INFINITY;
+        }
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let k = v.len() as f64;
+        ((k - 1.0) / k * v.iter().map(|x| (x - mean).powi(2)).sum::<f64>()).sqrt()
+    };
+    let mut presses = main.presses.clone();
+    for p in presses.iter_mut() {
+        let f = p.finger;
+        p.s_sd_mm = p.s_sd_mm.max(jackknife_sd(&|r: &Solved| r.presses.iter().find(|q| q.finger == f).map(|q| q.s_mm)));
+        p.intercept_sd_mm = p.intercept_sd_mm.max(jackknife_sd(&|r: &Solved| r.presses.iter().find(|q| q.finger == f).map(|q| q.intercept_mm)));
+    }
+    let mut pinches = main.pinches.clone();
+    for q in pinches.iter_mut() {
+        let f = q.finger;
+        q.sd_mm = q.sd_mm.max(jackknife_sd(&|r: &Solved| r.pinches.iter().find(|x| x.finger == f).map(|x| x.sum_mm)));
+    }
+    let value_of = |r: &Solved, f: Finger, offset: bool| -> Option<f64> {
+        let k = r.presses.iter().position(|p| p.finger == f)?;
+        let radius = r.radii.as_ref()?.get(k)?.0;
+        Some(if offset { r.presses[k].s_mm - radius } else { radius })
+    };
+    // 4. Radii and offsets.
+    let radii = main.radii.as_ref();
+    if radii.is_none() && fingers.contains(&Finger::Thumb) && !main.pinches.is_empty() {
+        advice.push("the radii are not determined: press the thumb and pinch it to the straight index".into());
     }
     let tips = presses
         .iter()
         .enumerate()
         .map(|(k, p)| {
-            let (r, r_sd) = radii.as_ref().map_or((f64::NAN, f64::INFINITY), |v| v[k]);
+            let (r, r_sd_fit) = radii.map_or((f64::NAN, f64::INFINITY), |v| v[k]);
             let offset = p.s_mm - r;
-            let offset_sd = (p.s_sd_mm * p.s_sd_mm + r_sd * r_sd).sqrt();
+            let r_sd = r_sd_fit.max(jackknife_sd(&|x: &Solved| value_of(x, p.finger, false)));
+            let offset_sd = (p.s_sd_mm * p.s_sd_mm + r_sd_fit * r_sd_fit).sqrt().max(jackknife_sd(&|x: &Solved| value_of(x, p.finger, true)));
             let plausible = r >= limits.radius_range_mm.0 && r <= limits.radius_range_mm.1 && (offset - nominal_offset).abs() <= limits.max_offset_change_mm;
             let precise = r_sd <= limits.max_sd_mm && offset_sd <= limits.max_sd_mm;
             let applied = radii.is_some() && plausible && precise;
             if radii.is_some() && !applied {
                 advice.push(if plausible {
-                    format!("the {}'s radius and offset are not well determined (± {r_sd:.2}, ± {offset_sd:.2} mm; limit {} mm): repeat its press with a wider rocking", p.finger, limits.max_sd_mm)
+                    format!("the {}'s radius and offset are not well determined (± {r_sd:.2}, ± {offset_sd:.2} mm; limit {} mm): repeat its press, tilted up to 20°, four times", p.finger, limits.max_sd_mm)
                 } else {
-                    format!("the {}'s radius {r:.1} mm and offset {offset:.1} mm are implausible: repeat its press without sliding", p.finger)
+                    format!("the {}'s radius {r:.1} mm and offset {offset:.1} mm are implausible: repeat its press without sliding, the finger straight", p.finger)
                 });
             }
-            TipFit { finger: p.finger, radius_mm: r, radius_sd_mm: r_sd, offset_mm: offset, offset_sd_mm: offset_sd, applied }
+            let kept = if (offset - nominal_offset).abs() <= 2.0 * offset_sd { nominal_offset } else { offset };
+            TipFit { finger: p.finger, radius_mm: r, radius_sd_mm: r_sd, offset_mm: kept, offset_sd_mm: offset_sd, measured_offset_mm: offset, applied }
         })
         .collect();
-    Ok(ContactFit { first_frame: start, last_frame, surface_normal: normal, presses, pinches, tips, advice })
+    Ok(ContactFit { first_frame: start, last_frame, surface_normal: main.normal, presses, pinches, tips, advice })
 }
 
 impl ContactFit {
@@ -134,7 +246,8 @@ fn write_contact(f: &mut impl fmt::Write, found: Option<(u64, &Result<ContactFit
                     let tip = c.tips.iter().find(|t| t.finger == p.finger);
                     let result = tip.map_or(String::new(), |t| {
                         if t.radius_mm.is_finite() {
-                            format!(" → r {:.2} ± {:.2} mm, o {:.2} ± {:.2} mm{}", t.radius_mm, t.radius_sd_mm, t.offset_mm, t.offset_sd_mm, if t.applied { ", applied" } else { ", not applied" })
+                            let kept = if t.offset_mm == t.measured_offset_mm { String::new() } else { format!(" (within 2 SD of the nominal {:.2} mm: kept)", t.offset_mm) };
+                            format!(" → r {:.2} ± {:.2} mm, o {:.2} ± {:.2} mm{kept}{}", t.radius_mm, t.radius_sd_mm, t.measured_offset_mm, t.offset_sd_mm, if t.applied { ", applied" } else { ", not applied" })
                         } else {
                             " → not determined".to_string()
                         }

@@ -55,7 +55,7 @@ fn press_fit(finger: Finger, intercept: f64) -> PressFit {
 #[test]
 fn radii_from_intercepts_and_a_pinch() {
     let presses = [press_fit(Finger::Thumb, 860.0), press_fit(Finger::Index, 858.0), press_fit(Finger::Little, 857.0)];
-    let pinch = PinchFit { finger: Finger::Index, samples: 30, sum_mm: 18.0, sd_mm: 0.1 };
+    let pinch = PinchFit { finger: Finger::Index, samples: 30, sum_mm: 18.0, sd_mm: 0.1, pip_deg: 0.0 };
     let r = solve_radii(&presses, &[pinch]).unwrap();
     for (got, want) in r.iter().zip([10.0, 8.0, 7.0]) {
         assert!((got.0 - want).abs() < 1e-9 && got.1 > 0.0 && got.1 < 0.5, "{r:?}");
@@ -94,7 +94,7 @@ fn apply_keeps_the_distal_plus_offset() {
         up_conditioning: 0.1,
         zero_pose: None,
     };
-    let tip = |applied| TipFit { finger: Finger::Index, radius_mm: 7.3, radius_sd_mm: 0.1, offset_mm: 4.6, offset_sd_mm: 0.1, applied };
+    let tip = |applied| TipFit { finger: Finger::Index, radius_mm: 7.3, radius_sd_mm: 0.1, offset_mm: 4.6, offset_sd_mm: 0.1, measured_offset_mm: 4.6, applied };
     let fit = |applied| ContactFit { first_frame: 0, last_frame: 1, surface_normal: DVec3::Z, presses: vec![], pinches: vec![], tips: vec![tip(applied)], advice: vec![] };
     let before = profile.clone();
     fit(false).apply(&mut profile);

@@ -74,7 +74,7 @@ impl Default for StepTargets {
             max_thumb_mcp_sd_mm: 1.5,
             noise_floor_mm: 0.2,
             tip_hold_arc_deg: 40.0,
-            press_pitch_deg: 30.0,
+            press_pitch_deg: 20.0,
         }
     }
 }

@@ -30,22 +30,30 @@ use super::*;
 /// Limits of the contact step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactLimits {
-    /// Press detection: over a window of this many frames (at least 3 samples of the marker), the
+    /// Press detection: per marker sample, over the window of this many frames centred on it, the
     /// hand target's origin must spread at least `min_target_spread_mm` (largest distance from
-    /// the window's mean) and the marker at most `max_still_ratio` times as much. The calibrator
-    /// sets it to 0.8 s of the recording's frame rate (from its `ts`; 48 frames, 0.8 s at 60 Hz,
-    /// without timestamps).
+    /// the window's mean, room coordinates) and the marker at most `max_still_ratio` times as
+    /// much: a finger end on one spot of the table while the hand tilts the finger about it. The
+    /// calibrator sets it to 0.8 s of the recording's frame rate (from its `ts`; 48 frames, 0.8 s
+    /// at 60 Hz, without timestamps).
     pub window_frames: u64,
     pub min_target_spread_mm: f64,
     pub max_still_ratio: f64,
-    /// A press needs this many samples and this range of outer-phalanx pitch (degrees).
+    /// A press needs this many samples and this range of outer-phalanx tilt against the surface
+    /// (degrees).
     pub min_press_samples: usize,
     pub min_pitch_range_deg: f64,
     /// A press whose RMS residual exceeds this (mm) is rejected.
     pub max_press_rms_mm: f64,
+    /// A long finger's press sample whose marker lies more than this (mm) inside the finger's
+    /// straight distance is bent at its middle or end joint and not used.
+    pub max_press_bend_mm: f64,
     /// Pinch candidates: thumb and finger sphere centres closer than this (mm).
     pub max_pinch_distance_mm: f64,
     pub min_pinch_samples: usize,
+    /// A pinching long finger bent further than this at its middle joint (PIP, degrees, from the
+    /// calibrated chain) is not modelled: the pinch is refused.
+    pub max_pinch_pip_deg: f64,
     /// A fitted radius or offset is applied only if its standard deviation is at most this (mm).
     pub max_sd_mm: f64,
     /// Plausible ranges (mm): tip radius, and the offset's distance from the nominal one.
@@ -57,13 +65,15 @@ impl Default for ContactLimits {
     fn default() -> Self {
         ContactLimits {
             window_frames: 48,
-            min_target_spread_mm: 15.0,
+            min_target_spread_mm: 4.0,
             max_still_ratio: 0.3,
             min_press_samples: 12,
-            min_pitch_range_deg: 25.0,
+            min_pitch_range_deg: 10.0,
             max_press_rms_mm: 1.5,
+            max_press_bend_mm: 1.5,
             max_pinch_distance_mm: 35.0,
             min_pinch_samples: 8,
+            max_pinch_pip_deg: 30.0,
             max_sd_mm: 0.5,
             radius_range_mm: (3.0, 16.0),
             max_offset_change_mm: 6.0,
@@ -95,7 +105,11 @@ pub struct PinchFit {
     pub finger: Finger,
     pub samples: usize,
     pub sum_mm: f64,
+    /// Its standard deviation, the finger's modelled bend's included.
     pub sd_mm: f64,
+    /// The long finger's PIP angle at the touch (degrees; 0 for a straight finger), from its
+    /// calibrated chain.
+    pub pip_deg: f64,
 }
 
 /// What the step found for one finger.
@@ -106,6 +120,10 @@ pub struct TipFit {
     pub radius_sd_mm: f64,
     pub offset_mm: f64,
     pub offset_sd_mm: f64,
+    /// The offset the step measured; `offset_mm` keeps the device's nominal value when the two
+    /// are within two standard deviations of each other (the measurement does not tell them
+    /// apart).
+    pub measured_offset_mm: f64,
     /// Whether it passed the checks and is in the profile (else the nominal offset and the
     /// finger's default radius stay).
     pub applied: bool,
@@ -138,94 +156,112 @@ pub(crate) fn spread(points: &[DVec3]) -> f64 {
     points.iter().map(|p| (*p - mean).length()).fold(0.0, f64::max)
 }
 
-/// Per sample of a marker (frame, stillness): the smallest ratio, over the windows of
-/// [`ContactLimits::window_frames`] frames (from each sample on) that contain it and in which the
-/// target's origin spreads at least `min_target_spread_mm` (largest distance from the window's
-/// mean), of the marker's spread (room coordinates) to the target's. Infinite when no window moves
-/// the target enough.
+/// Per sample of a marker (frame, stillness): over the window of
+/// [`ContactLimits::window_frames`] frames centred on the sample, the marker's spread (room
+/// coordinates, largest distance from the window's mean) over the target origin's, when the
+/// target spreads at least `min_target_spread_mm`; infinite when it does not (a hand at rest
+/// says nothing about contact). Centred windows keep the lift-off between two presses out of
+/// both: there the marker moves with the hand.
 pub fn stillness(samples: &Samples, poses: &[(u64, RigidTransform)], limits: &ContactLimits) -> Vec<(u64, f64)> {
     let room: Vec<(u64, DVec3, DVec3)> =
         samples.iter().filter_map(|(n, p)| pose_at(poses, *n).map(|pose| (*n, pose.transform_point(*p), pose.translation))).collect();
-    let mut ratio = vec![f64::INFINITY; room.len()];
+    let half = limits.window_frames.max(2) / 2;
+    let (mut lo, mut hi) = (0, 0);
     let (mut ms, mut ts) = (Vec::new(), Vec::new());
-    let mut end = 0;
-    for start in 0..room.len() {
-        end = end.max(start);
-        while end < room.len() && room[end].0 < room[start].0 + limits.window_frames.max(1) {
-            end += 1;
-        }
-        if end - start < 3 {
-            continue;
-        }
-        ms.clear();
-        ts.clear();
-        ms.extend(room[start..end].iter().map(|x| x.1));
-        ts.extend(room[start..end].iter().map(|x| x.2));
-        let st = spread(&ts);
-        if st >= limits.min_target_spread_mm {
-            let q = spread(&ms) / st;
-            ratio[start..end].iter_mut().for_each(|r| *r = r.min(q));
-        }
-    }
-    room.iter().zip(ratio).map(|(x, r)| (x.0, r)).collect()
+    room.iter()
+        .map(|&(n, _, _)| {
+            while room[lo].0 + half < n {
+                lo += 1;
+            }
+            while hi < room.len() && room[hi].0 <= n + half {
+                hi += 1;
+            }
+            if hi - lo < 3 {
+                return (n, f64::INFINITY);
+            }
+            ms.clear();
+            ts.clear();
+            ms.extend(room[lo..hi].iter().map(|x| x.1));
+            ts.extend(room[lo..hi].iter().map(|x| x.2));
+            let st = spread(&ts);
+            (n, if st >= limits.min_target_spread_mm { spread(&ms) / st } else { f64::INFINITY })
+        })
+        .collect()
 }
 
-/// The presses in a recording. At every frame the finger whose tip is stillest ([`stillness`],
-/// at most `max_still_ratio`) is the one pressed (the pressed tip is the pivot the hand turns
-/// about; the other tips, nearer to it than the target, move less than the target too, but more
-/// than the pivot); per finger, its frames closer together than `window_frames` are joined into
-/// runs, and the longest run is its press. (finger, first frame,
-/// last frame) for runs holding at least `min_press_samples` samples during which the target
-/// turns through at least `min_pitch_range_deg` (the rocking; a hand carried through the room
-/// turns slowly). `samples` are indexed by
+/// How far (mm) inside its farthest distance from the target a pressed finger's marker may be:
+/// a straight finger flexed at its knuckle moves its marker by a few mm relative to the target,
+/// a curled one by several centimetres.
+const STRAIGHT_REACH_MM: f64 = 10.0;
+
+/// Per finger, the frames of its tip marker's press samples: [`stillness`] at most
+/// `max_still_ratio`, not the thumb's while two long fingers are stiller nor a long finger's
+/// while the thumb is twice as still (the one kind is off the table while the other presses), in
+/// runs of at least 3 such samples in a row, the marker within 10 mm of its farthest distance
+/// from the target (a straight finger), each run lasting a window or longer and the target turning by at least half of
+/// `min_pitch_range_deg` during the run (a single still sample is a marker passing a turning
+/// point, a hand carried through the room turns slowly). Each finger is judged by itself, so fingers
+/// pressed together, repeated presses, presses a second apart and rests between them are all
+/// found; a finger with fewer than `min_press_samples` such samples, or whose direction from the
+/// target (room coordinates) turns through less than half of `min_pitch_range_deg` over them
+/// (the finger is not tilted about its end), has none. `samples` are indexed by
 /// [`MarkerSite::index`].
-pub fn find_presses(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, RigidTransform)], limits: &ContactLimits) -> Vec<(Finger, u64, u64)> {
+pub fn press_frames(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, RigidTransform)], limits: &ContactLimits) -> Vec<(Finger, Vec<u64>)> {
     let still: Vec<Vec<(u64, f64)>> = fingers.iter().map(|f| stillness(&samples[f.tip_marker().index()], poses, limits)).collect();
+    // A finger's ratio near a frame (its samples at most 12 frames away).
     let nearest = |s: &[(u64, f64)], frame: u64| -> f64 {
         let i = s.partition_point(|x| x.0 < frame);
         let a = i.checked_sub(1).and_then(|k| s.get(k)).filter(|x| frame - x.0 <= 12).map(|x| x.1);
         let b = s.get(i).filter(|x| x.0 - frame <= 12).map(|x| x.1);
-        match (a, b) {
-            (Some(a), Some(b)) => a.min(b),
-            (a, b) => a.or(b).unwrap_or(f64::INFINITY),
-        }
+        a.into_iter().chain(b).fold(f64::INFINITY, f64::min)
     };
-    // The stillest finger of every frame.
-    let mut labelled: Vec<Vec<u64>> = vec![Vec::new(); fingers.len()];
-    for &(frame, _) in poses {
-        let best = still.iter().enumerate().map(|(k, s)| (k, nearest(s, frame))).min_by(|a, b| a.1.total_cmp(&b.1));
-        if let Some((k, r)) = best
-            && r <= limits.max_still_ratio
-        {
-            labelled[k].push(frame);
-        }
-    }
     let mut out = Vec::new();
-    for (k, f) in fingers.iter().enumerate() {
-        let frames = &labelled[k];
-        let own = &still[k];
-        if frames.is_empty() || own.len() < 2 {
-            continue;
-        }
-        let join = limits.window_frames.max(1);
-        let mut best: Option<(u64, u64)> = None;
-        let mut start = frames[0];
-        for (i, &fr) in frames.iter().enumerate() {
-            let end_of_run = frames.get(i + 1).is_none_or(|next| next - fr > join);
-            if end_of_run {
-                if best.is_none_or(|(a, b)| fr - start > b - a) {
-                    best = Some((start, fr));
+    for (k, &f) in fingers.iter().enumerate() {
+        let own = &samples[f.tip_marker().index()];
+        // Pressed fingers are straight: the marker near its farthest from the target (the 98th
+        // percentile of its distance over the samples), not curled toward the palm.
+        let mut reach: Vec<f64> = own.iter().map(|x| x.1.length()).collect();
+        reach.sort_by(f64::total_cmp);
+        let Some(&far) = reach.get(reach.len() * 49 / 50) else { continue };
+        let straight: Vec<bool> = own.iter().map(|x| x.1.length() >= far - STRAIGHT_REACH_MM).collect();
+        let mut frames = Vec::new();
+        let mut run: Vec<u64> = Vec::new();
+        for (i, &(n, r)) in still[k].iter().chain(std::iter::once(&(u64::MAX, f64::INFINITY))).enumerate() {
+            // The thumb is off the table while the long fingers press, and they are off it
+            // while it presses: near the line the hand tilts about, an end that is not pressed
+            // moves less than the target too, but more than the pressed ends. So a thumb sample
+            // with two long fingers stiller, or a long finger's with the thumb twice as still,
+            // is not a press.
+            let others: Vec<f64> = fingers.iter().enumerate().filter(|(j, _)| *j != k).map(|(j, g)| (*g, nearest(&still[j], n))).filter(|(g, _)| (*g == Finger::Thumb) != (f == Finger::Thumb)).map(|(_, x)| x).collect();
+            let beside = if f == Finger::Thumb { others.iter().filter(|x| **x < r).count() >= 2 } else { others.iter().any(|x| 2.0 * x < r) };
+            if r <= limits.max_still_ratio && !beside && straight.get(i).copied().unwrap_or(false) {
+                run.push(n);
+            } else {
+                // A run counts when the hand turns during it (it tilts the finger about its
+                // end): by half the least tilt a press needs.
+                if run.len() >= 3 && run[run.len() - 1] - run[0] >= limits.window_frames && turn_deg(poses, run[0], run[run.len() - 1]) >= 0.5 * limits.min_pitch_range_deg {
+                    frames.extend_from_slice(&run);
                 }
-                if let Some(next) = frames.get(i + 1) {
-                    start = *next;
-                }
+                run.clear();
             }
         }
-        if let Some((a, b)) = best
-            && own.iter().filter(|x| x.0 >= a && x.0 <= b).count() >= limits.min_press_samples
-            && rotation_range_deg(poses, a, b) >= limits.min_pitch_range_deg
-        {
-            out.push((*f, a, b));
+        if frames.len() < limits.min_press_samples {
+            continue;
+        }
+        // How far the finger turns about its end: the direction from the target's origin to the
+        // marker (room), its largest angle from the mean direction, twice.
+        let dirs: Vec<DVec3> = frames
+            .iter()
+            .filter_map(|n| {
+                let pose = pose_at(poses, *n)?;
+                let m = own.binary_search_by_key(n, |x| x.0).ok().map(|i| own[i].1)?;
+                (pose.transform_point(m) - pose.translation).try_normalize()
+            })
+            .collect();
+        let Some(mean) = (dirs.iter().sum::<DVec3>()).try_normalize() else { continue };
+        let turn = dirs.iter().map(|d| d.angle_between(mean).to_degrees()).fold(0.0, f64::max);
+        if 2.0 * turn >= 0.5 * limits.min_pitch_range_deg {
+            out.push((f, frames));
         }
     }
     out
@@ -233,7 +269,7 @@ pub fn find_presses(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses:
 
 /// The largest angle (degrees) the target turns through between frames `a` and `b`, from its pose
 /// at `a`.
-pub(crate) fn rotation_range_deg(poses: &[(u64, RigidTransform)], a: u64, b: u64) -> f64 {
+pub(crate) fn turn_deg(poses: &[(u64, RigidTransform)], a: u64, b: u64) -> f64 {
     let from = poses.partition_point(|p| p.0 < a);
     let Some(first) = poses.get(from) else { return 0.0 };
     poses[from..]
@@ -246,7 +282,13 @@ pub(crate) fn rotation_range_deg(poses: &[(u64, RigidTransform)], a: u64, b: u64
         .fold(0.0, f64::max)
 }
 
-/// Where the contact step starts: the first frame of the earliest press, when at least two
+/// The presses in a recording: (finger, first frame, last frame) of each finger's press
+/// samples ([`press_frames`]).
+pub fn find_presses(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, RigidTransform)], limits: &ContactLimits) -> Vec<(Finger, u64, u64)> {
+    press_frames(samples, fingers, poses, limits).into_iter().filter_map(|(f, v)| Some((f, *v.first()?, *v.last()?))).collect()
+}
+
+/// Where the contact step starts: half a window before the first frame of the earliest press, when at least two
 /// fingers were pressed (the surface's normal needs two headings), else `None`.
 /// `samples` are indexed by [`MarkerSite::index`].
 pub fn find_contact_start(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses: &[(u64, RigidTransform)], limits: &ContactLimits) -> Option<u64> {
@@ -254,7 +296,9 @@ pub fn find_contact_start(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], 
     if presses.len() < 2 {
         return None;
     }
-    presses.iter().map(|p| p.1).min()
+    // A press's first samples are found only once the hand moves (centred windows): the step
+    // starts half a window before them, so that no sample of it enters the earlier steps.
+    presses.iter().map(|p| p.1.saturating_sub(limits.window_frames / 2)).min()
 }
 
 /// (tip, nail) marker pairs at each nail sample's frame, the tip interpolated linearly (hand
@@ -362,8 +406,55 @@ pub(crate) fn press_line(n: DVec3, obs: &[TipObservation]) -> Option<(f64, f64, 
 /// off their line (the step's edges, where the hand is lifted and moved) are dropped and the fit
 /// repeated. Standard deviations from the line fits' residuals, n taken as known.
 pub fn fit_presses(presses: &[(Finger, Vec<TipObservation>)]) -> Option<(DVec3, Vec<PressFit>)> {
+    fit_presses_on(presses, None)
+}
+
+/// The surface's normal (room) from how the hand turns during the presses: a hand that tilts
+/// straight fingers about their pads, turning with them, turns about a line through the pads,
+/// which lies in the surface, so every such turn's axis is perpendicular to the normal. Per
+/// press (room observations of its finger, in frame order), the target's turn from each
+/// observation to the one 0.2–0.5 s later (12–30 frames) counts when it exceeds 2° and the
+/// finger's outer phalanx turned by the same angle within a quarter (the finger turned with the
+/// hand, not the hand about a still finger), weighted by its angle squared; the normal is the
+/// direction perpendicular to all those axes (the smallest eigenvector of Σ θ² w wᵀ). `None`
+/// (then [`fit_presses`] takes the rocking planes) with fewer than 10 such turns or turns about
+/// one axis only (second eigenvalue below 0.05 of the largest).
+pub fn surface_normal_from_turns(poses: &[(u64, RigidTransform)], presses: &[(Finger, Vec<TipObservation>)]) -> Option<DVec3> {
+    let mut m = DMat3::ZERO;
+    let mut turns = 0;
+    for (_, obs) in presses {
+        for (i, oa) in obs.iter().enumerate() {
+            let Some(ob) = obs[i + 1..].iter().find(|o| o.frame >= oa.frame + 12) else { continue };
+            if ob.frame > oa.frame + 30 {
+                continue;
+            }
+            let (Some(pa), Some(pb)) = (pose_at(poses, oa.frame), pose_at(poses, ob.frame)) else { continue };
+            let q = glam::DQuat::from_mat3(&(pb.rotation * pa.rotation.transpose())).normalize();
+            let (axis, angle) = q.to_axis_angle();
+            let angle = if angle > std::f64::consts::PI { std::f64::consts::TAU - angle } else { angle };
+            let finger = oa.outer.angle_between(ob.outer);
+            if angle.to_degrees() > 2.0 && axis.is_finite() && (finger - angle).abs() <= 0.25 * angle {
+                m += DMat3::from_cols(axis * axis.x, axis * axis.y, axis * axis.z) * (angle * angle);
+                turns += 1;
+            }
+        }
+    }
+    if turns < 10 {
+        return None;
+    }
+    let (values, vectors) = fit::symmetric_eigen3(m);
+    (values[1] >= 0.05 * values[2]).then_some(vectors.x_axis.normalize())
+}
+
+/// [`fit_presses`] with the surface's normal given (`Some`: only its sign is chosen here) or
+/// from the rocking planes (`None`).
+pub fn fit_presses_on(presses: &[(Finger, Vec<TipObservation>)], normal: Option<DVec3>) -> Option<(DVec3, Vec<PressFit>)> {
     let mut kept: Vec<(Finger, Vec<TipObservation>)> = presses.to_vec();
-    let mut result = fit_presses_once(&kept)?;
+    let once = |kept: &[(Finger, Vec<TipObservation>)]| match normal {
+        Some(n) => fit_press_lines(kept, n),
+        None => fit_presses_once(kept),
+    };
+    let mut result = once(&kept)?;
     for _ in 0..3 {
         let (n, fits) = &result;
         let mut dropped = 0;
@@ -383,7 +474,7 @@ pub fn fit_presses(presses: &[(Finger, Vec<TipObservation>)]) -> Option<(DVec3, 
         if dropped == 0 {
             break;
         }
-        result = fit_presses_once(&kept)?;
+        result = once(&kept)?;
     }
     Some(result)
 }
@@ -409,7 +500,16 @@ pub(crate) fn fit_presses_once(presses: &[(Finger, Vec<TipObservation>)]) -> Opt
     if !(perp.conditioning >= 0.01) {
         return None;
     }
-    let mut n = perp.direction.normalize();
+    fit_press_lines(presses, perp.direction.normalize())
+}
+
+/// Per finger the line fit of n·M on n·a for a given normal (its sign chosen so that the fingers
+/// point into the surface, n·a ≤ 0 on average).
+pub(crate) fn fit_press_lines(presses: &[(Finger, Vec<TipObservation>)], n: DVec3) -> Option<(DVec3, Vec<PressFit>)> {
+    if presses.is_empty() || presses.iter().any(|(_, o)| o.len() < 3) {
+        return None;
+    }
+    let mut n = n;
     let mean_na: f64 = presses.iter().flat_map(|(_, o)| o.iter().map(|x| n.dot(x.outer))).sum();
     if mean_na > 0.0 {
         n = -n;
