@@ -105,3 +105,164 @@ fn apply_keeps_the_distal_plus_offset() {
     assert!((f.geometry.lengths[2] - 18.4).abs() < 1e-12);
     assert!((f.geometry.straight_distance() - g.straight_distance()).abs() < 1e-12);
 }
+
+/// A press as the page asks for it: the pad rolling while the outer phalanx tilts 0 → 20° → 0
+/// (`n` samples), with Gaussian noise of `sigma` mm on the marker.
+fn noisy_press(n: DVec3, d: f64, h: DVec3, place: DVec3, r: f64, s: f64, samples: usize, sigma: f64, rng: &mut Noise) -> Vec<TipObservation> {
+    (0..samples)
+        .map(|i| {
+            let u = i as f64 / (samples - 1) as f64;
+            let theta = 20f64.to_radians() * 0.5 * (1.0 - (std::f64::consts::TAU * 4.0 * u).cos());
+            let c = place + n * (d - n.dot(place)) + n * r + h * (r * theta);
+            let a = h * theta.cos() - n * theta.sin();
+            TipObservation { frame: i as u64, marker: c + a * s + rng.vec3() * sigma, outer: a }
+        })
+        .collect()
+}
+
+/// Gaussian noise for the tests (xorshift and Box–Muller).
+struct Noise(u64);
+impl Noise {
+    fn uniform(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        (-2.0 * self.uniform().ln()).sqrt() * (std::f64::consts::TAU * self.uniform()).cos()
+    }
+    fn vec3(&mut self) -> DVec3 {
+        DVec3::new(self.normal(), self.normal(), self.normal())
+    }
+}
+
+/// Presses tilted only 0–20° (what a finger whose marker sits ahead of its end can do) on a
+/// tilted table, hand-computed: the slope s = r + o and the intercept d + r of every finger come
+/// back exactly with the table's normal given, and from the rocking planes when the fingers
+/// point along different headings.
+#[test]
+fn twenty_degree_presses_give_slopes_and_intercepts() {
+    let n = DVec3::new(0.05, -0.08, 1.0).normalize();
+    let d = 850.0;
+    let h0 = n.any_orthonormal_vector();
+    let mut quiet = Noise(1);
+    let cases = [(Finger::Thumb, 0.0, 10.0, 16.0), (Finger::Index, 40f64.to_radians(), 8.0, 14.0), (Finger::Little, 55f64.to_radians(), 7.0, 13.0)];
+    let presses: Vec<(Finger, Vec<TipObservation>)> =
+        cases.iter().map(|&(f, turn, r, s)| (f, noisy_press(n, d, rotate_about(h0, n, turn), DVec3::new(5.0, 10.0, 0.0), r, s, 80, 0.0, &mut quiet))).collect();
+    for given in [Some(n), None] {
+        let (fitted, fits) = fit_presses_on(&presses, given).unwrap();
+        assert!(fitted.angle_between(n) < 1e-9, "{given:?}: {fitted} vs {n}");
+        for (fit, &(f, _, r, s)) in fits.iter().zip(&cases) {
+            assert_eq!(fit.finger, f);
+            assert!((fit.s_mm - s).abs() < 1e-6 && (fit.intercept_mm - (d + r)).abs() < 1e-6, "{fit:?}");
+            assert!((fit.pitch_range_deg - 20.0).abs() < 0.1, "{fit:?}");
+        }
+    }
+}
+
+/// The reported SD of s (the press line) matches the spread of 300 noisy repetitions (0.25 mm
+/// marker noise) within a factor of 1.5 either way; that of a straight pinch's r_thumb + r lies
+/// between 1/1.5 and 2 times the spread and covers the mean's bias (see the comment below).
+#[test]
+fn reported_deviations_match_the_spread_of_repeated_noisy_fits() {
+    let n = DVec3::Z;
+    let h0 = DVec3::X;
+    let mut rng = Noise(0x9e37_79b9_7f4a_7c15);
+    let (mut s_values, mut s_reported) = (Vec::new(), Vec::new());
+    let (mut p_values, mut p_reported) = (Vec::new(), Vec::new());
+    let limits = ContactLimits::default();
+    for _ in 0..300 {
+        let presses = vec![
+            (Finger::Thumb, noisy_press(n, 850.0, rotate_about(h0, n, 0.8), DVec3::ZERO, 10.0, 16.0, 60, 0.25, &mut rng)),
+            (Finger::Index, noisy_press(n, 850.0, h0, DVec3::ZERO, 8.0, 14.0, 60, 0.25, &mut rng)),
+        ];
+        let (_, fits) = fit_presses_on(&presses, Some(n)).unwrap();
+        s_values.push(fits[1].s_mm);
+        s_reported.push(fits[1].s_sd_mm);
+        let (thumb, finger) = straight_pinch(&mut rng, 0.25, 0.0);
+        let (fits, refused) = fit_pinches(&thumb, 16.0, &[finger], &limits, None);
+        assert!(refused.is_empty(), "{refused:?}");
+        p_values.push(fits[0].sum_mm);
+        p_reported.push(fits[0].sd_mm);
+    }
+    let spread = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+    };
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    // The pinch's SD also holds the bend's uncertainty (a shortening within its SD could be a
+    // bend of a few degrees), which on an exactly straight finger is no spread, only the small
+    // bias of a shortening that noise makes look like one: there the reported SD lies between the
+    // spread and twice it, and covers the bias.
+    for (what, values, reported, factor) in [("press s", &s_values, &s_reported, 1.5), ("pinch sum", &p_values, &p_reported, 2.0)] {
+        let (empirical, claimed) = (spread(values), mean(reported));
+        eprintln!("{what}: reported SD {claimed:.3} mm, spread of the estimates {empirical:.3} mm, mean {:.3} mm", mean(values));
+        assert!(claimed / empirical < factor && empirical / claimed < 1.5, "{what}: reported {claimed:.3} vs spread {empirical:.3}");
+    }
+    assert!((mean(&p_values) - 18.0).abs() < mean(&p_reported), "pinch bias {:.3} mm", mean(&p_values) - 18.0);
+    assert!((mean(&s_values) - 14.0).abs() < 0.05 && (mean(&p_values) - 18.0).abs() < 0.2, "{} {}", mean(&s_values), mean(&p_values));
+}
+
+/// A pinch by hand geometry: an index (MCP at the origin, lengths 45/28/17 mm, marker 6 mm ahead
+/// of its end, radius 8) flexed 45° at its MCP and bent by `pip_deg` at the PIP (the DIP by the
+/// paper's coupling), the thumb's tip sphere (radius 10, s = 16) touching its pad while rolling;
+/// `sigma` mm of marker noise. (thumb observations, the finger for [`fit_pinches`]).
+fn straight_pinch(rng: &mut Noise, sigma: f64, pip_deg: f64) -> (Vec<TipObservation>, PinchFinger) {
+    use crate::long_finger::{LongFingerAngles, LongFingerGeometry, coupled_pip, forward};
+    let g = LongFingerGeometry::new(DVec3::ZERO, DVec3::Z, DVec3::X, 1.0, [45.0, 28.0, 17.0], 6.0);
+    let coupling = crate::Coupling::Paper;
+    // The DIP whose coupled PIP is `pip_deg`.
+    let mut dip = 0.0;
+    if pip_deg > 0.0 {
+        let (mut lo, mut hi) = (0.0, 2.0);
+        for _ in 0..60 {
+            dip = 0.5 * (lo + hi);
+            if coupled_pip(&g, &coupling, dip) < pip_deg.to_radians() { lo = dip } else { hi = dip }
+        }
+    }
+    let angles = LongFingerAngles { mcp_flexion: 45f64.to_radians(), mcp_abduction: 0.0, pip: coupled_pip(&g, &coupling, dip), dip };
+    let pose = forward(&g, &angles);
+    let centre = pose.tip - pose.outer_direction * 8.0;
+    let (mut thumb, mut markers) = (Vec::new(), Vec::new());
+    for i in 0..40u64 {
+        // The thumb rolls on the pad: its centre on the sphere of radius 18 about the finger's,
+        // within 12° of the palmar direction.
+        let roll = 12f64.to_radians() * (i as f64 * 0.4).sin();
+        let dir = rotate_about(pose.outer_palmar, pose.outer_direction.cross(pose.outer_palmar), roll);
+        let ct = centre + dir * 18.0;
+        let at = (-pose.outer_direction + dir * 0.3).normalize();
+        thumb.push(TipObservation { frame: 2 * i, marker: ct + at * 16.0 + rng.vec3() * sigma, outer: at });
+        markers.push((2 * i, pose.marker + rng.vec3() * sigma));
+    }
+    (thumb, PinchFinger { finger: Finger::Index, markers, s_mm: 14.0, geometry: g, coupling, straight_sd_mm: 0.02 })
+}
+
+/// The pinch by hand geometry, no noise: a straight finger gives r_thumb + r = 18 mm exactly; a
+/// finger bent 20° at its PIP (the paper's coupling, which the chain knows) is modelled and gives
+/// 18 mm within 0.05 mm — taking the MCP-to-marker line as its outer phalanx would be millimetres
+/// off; one bent 50° is refused with a reason the guide can say.
+#[test]
+fn bent_pinches_are_modelled_or_refused() {
+    let limits = ContactLimits::default();
+    let mut quiet = Noise(3);
+    let (thumb, straight) = straight_pinch(&mut quiet, 0.0, 0.0);
+    let (fits, refused) = fit_pinches(&thumb, 16.0, &[straight], &limits, None);
+    assert!(refused.is_empty() && (fits[0].sum_mm - 18.0).abs() < 1e-6 && fits[0].pip_deg == 0.0, "{fits:?} {refused:?}");
+    let (thumb, bent) = straight_pinch(&mut quiet, 0.0, 20.0);
+    // What the straight-line assumption would give.
+    let line: Vec<f64> = thumb
+        .iter()
+        .map(|t| {
+            let m = bent.markers.iter().find(|x| x.0 == t.frame).unwrap().1;
+            ((t.marker - t.outer * 16.0) - (m - m.normalize() * 14.0)).length()
+        })
+        .collect();
+    let (fits, refused) = fit_pinches(&thumb, 16.0, &[bent], &limits, None);
+    assert!(refused.is_empty(), "{refused:?}");
+    assert!((fits[0].sum_mm - 18.0).abs() < 0.05 && (fits[0].pip_deg - 20.0).abs() < 1.0, "{fits:?}");
+    assert!(line.iter().all(|d| (d - 18.0).abs() > 1.0), "the line would be off: {line:?}");
+    let (thumb, very) = straight_pinch(&mut quiet, 0.0, 50.0);
+    let (fits, refused) = fit_pinches(&thumb, 16.0, &[very], &limits, None);
+    assert!(fits.is_empty() && refused.len() == 1 && refused[0].contains("keep it straight"), "{fits:?} {refused:?}");
+}
