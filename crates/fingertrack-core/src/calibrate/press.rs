@@ -416,13 +416,17 @@ pub fn fit_presses(presses: &[(Finger, Vec<TipObservation>)]) -> Option<(DVec3, 
 /// observation to the one 0.2–0.5 s later (12–30 frames) counts when it exceeds 2° and the
 /// finger's outer phalanx turned by the same angle within a quarter (the finger turned with the
 /// hand, not the hand about a still finger), weighted by its angle squared; the normal is the
-/// direction perpendicular to all those axes (the smallest eigenvector of Σ θ² w wᵀ). `None`
-/// (then [`fit_presses`] takes the rocking planes) with fewer than 10 such turns or turns about
-/// one axis only (second eigenvalue below 0.05 of the largest).
+/// direction perpendicular to all those axes (the smallest eigenvector of Σ θ² w wᵀ, each press's
+/// share scaled to unit trace so that every press counts alike). `None` (then [`fit_presses`]
+/// takes the rocking planes) with fewer than 10 such turns, turns about one axis only (second
+/// eigenvalue below 0.02 of the largest) or no clearly least turned-about direction (smallest
+/// above 0.2 of the second).
 pub fn surface_normal_from_turns(poses: &[(u64, RigidTransform)], presses: &[(Finger, Vec<TipObservation>)]) -> Option<DVec3> {
     let mut m = DMat3::ZERO;
     let mut turns = 0;
     for (_, obs) in presses {
+        // Each press counts alike, however long: its axes' matrix scaled to unit trace.
+        let mut mp = DMat3::ZERO;
         for (i, oa) in obs.iter().enumerate() {
             let Some(ob) = obs[i + 1..].iter().find(|o| o.frame >= oa.frame + 12) else { continue };
             if ob.frame > oa.frame + 30 {
@@ -434,16 +438,22 @@ pub fn surface_normal_from_turns(poses: &[(u64, RigidTransform)], presses: &[(Fi
             let angle = if angle > std::f64::consts::PI { std::f64::consts::TAU - angle } else { angle };
             let finger = oa.outer.angle_between(ob.outer);
             if angle.to_degrees() > 2.0 && axis.is_finite() && (finger - angle).abs() <= 0.25 * angle {
-                m += DMat3::from_cols(axis * axis.x, axis * axis.y, axis * axis.z) * (angle * angle);
+                mp += DMat3::from_cols(axis * axis.x, axis * axis.y, axis * axis.z) * (angle * angle);
                 turns += 1;
             }
+        }
+        let trace = mp.x_axis.x + mp.y_axis.y + mp.z_axis.z;
+        if trace > 0.0 {
+            m += mp * (1.0 / trace);
         }
     }
     if turns < 10 {
         return None;
     }
     let (values, vectors) = fit::symmetric_eigen3(m);
-    (values[1] >= 0.05 * values[2]).then_some(vectors.x_axis.normalize())
+    // Two directions of turn axes at least (the long fingers' and the thumb's), and the normal
+    // clearly the least turned-about direction.
+    (values[1] >= 0.02 * values[2] && values[0] <= 0.2 * values[1]).then_some(vectors.x_axis.normalize())
 }
 
 /// [`fit_presses`] with the surface's normal given (`Some`: only its sign is chosen here) or
