@@ -108,7 +108,7 @@ fn apply_keeps_the_distal_plus_offset() {
 
 /// A press as the page asks for it: the pad rolling while the outer phalanx tilts 0 → 20° → 0
 /// (`n` samples), with Gaussian noise of `sigma` mm on the marker.
-fn noisy_press(n: DVec3, d: f64, h: DVec3, place: DVec3, r: f64, s: f64, samples: usize, sigma: f64, rng: &mut Noise) -> Vec<TipObservation> {
+fn noisy_press(n: DVec3, d: f64, h: DVec3, place: DVec3, (r, s): (f64, f64), (samples, sigma): (usize, f64), rng: &mut Noise) -> Vec<TipObservation> {
     (0..samples)
         .map(|i| {
             let u = i as f64 / (samples - 1) as f64;
@@ -149,7 +149,7 @@ fn twenty_degree_presses_give_slopes_and_intercepts() {
     let mut quiet = Noise(1);
     let cases = [(Finger::Thumb, 0.0, 10.0, 16.0), (Finger::Index, 40f64.to_radians(), 8.0, 14.0), (Finger::Little, 55f64.to_radians(), 7.0, 13.0)];
     let presses: Vec<(Finger, Vec<TipObservation>)> =
-        cases.iter().map(|&(f, turn, r, s)| (f, noisy_press(n, d, rotate_about(h0, n, turn), DVec3::new(5.0, 10.0, 0.0), r, s, 80, 0.0, &mut quiet))).collect();
+        cases.iter().map(|&(f, turn, r, s)| (f, noisy_press(n, d, rotate_about(h0, n, turn), DVec3::new(5.0, 10.0, 0.0), (r, s), (80, 0.0), &mut quiet))).collect();
     for given in [Some(n), None] {
         let (fitted, fits) = fit_presses_on(&presses, given).unwrap();
         assert!(fitted.angle_between(n) < 1e-9, "{given:?}: {fitted} vs {n}");
@@ -174,8 +174,8 @@ fn reported_deviations_match_the_spread_of_repeated_noisy_fits() {
     let limits = ContactLimits::default();
     for _ in 0..300 {
         let presses = vec![
-            (Finger::Thumb, noisy_press(n, 850.0, rotate_about(h0, n, 0.8), DVec3::ZERO, 10.0, 16.0, 60, 0.25, &mut rng)),
-            (Finger::Index, noisy_press(n, 850.0, h0, DVec3::ZERO, 8.0, 14.0, 60, 0.25, &mut rng)),
+            (Finger::Thumb, noisy_press(n, 850.0, rotate_about(h0, n, 0.8), DVec3::ZERO, (10.0, 16.0), (60, 0.25), &mut rng)),
+            (Finger::Index, noisy_press(n, 850.0, h0, DVec3::ZERO, (8.0, 14.0), (60, 0.25), &mut rng)),
         ];
         let (_, fits) = fit_presses_on(&presses, Some(n)).unwrap();
         s_values.push(fits[1].s_mm);
