@@ -19,8 +19,8 @@ pub fn motion(step: &str, target_deg: Option<f64>) -> String {
         THUMB_BENDING => "after the circling, bend the thumb at its middle joint (MCP, 0–50°) several times with its base still, the tip joint nearly straight".to_string(),
         FINGER_TIP_HOLD => "one finger at a time, hold its middle phalanx straight with the other hand and bend only its tip, 0–70°, a few times".to_string(),
         FINGER_CURL => "curl all fingers at the middle and end joints, knuckles still, 0–110° (a full hook fist), slowly, several times".to_string(),
-        TIP_PRESS => "press each finger pad on the table (the thumb too), one after the other, and rock it from flat to steep".to_string(),
-        PINCH => "pinch the thumb against each finger, pads touching, and roll them a little".to_string(),
+        TIP_PRESS => "hand flat on the table, fingers straight and together; keeping the pads on the table, raise the knuckles so the fingers tilt up to 20° and back, four times; then the thumb's pad the same way".to_string(),
+        PINCH => "in the air, the thumb's pad against the pad of the straight index (bent at its knuckle only), held 2 s with a little rolling, three times; then the middle finger".to_string(),
         ZERO_POSE => "start the recording with the hand flat on the table, fingers straight and together, still for 2 s".to_string(),
         other => format!("do the {other} motion (docs/calibration.md)"),
     }
