@@ -333,8 +333,8 @@ impl Calibrator {
         let proportions = self.fit_proportions(&mut long_fingers, &circles, &samples, &frame, curl_cut);
 
         // 5. Thumb: concentric spheres for tip and nail markers of the straight thumb; then the
-        // optional bending step at the end of the recording (see [`thumb_bend_start`]).
-        let thumb = self.fit_thumb_steps(&frame, &samples, curl_cut, targets, &mut steps, &mut reports)?;
+        // optional bending step, each on its own frames (see [`find_thumb_frames`]).
+        let thumb = self.fit_thumb_steps(&frame, &samples, targets, &mut steps, &mut reports)?;
 
         let mut profile = HandProfile {
             name: hand.name.clone(),

@@ -97,10 +97,9 @@ impl Calibrator {
         }
         let mut steps = vec![self.sprawl_status(&(sprawl, problems.clone()), targets)];
         if self.hand.has_finger(Finger::Thumb) {
-            let labelled = (thumb_step_samples(&samples, curl_cut, &self.limits), problems.clone());
-            let bend_start = thumb_bend_start(&labelled.0[MarkerSite::ThumbTip.index()], &labelled.0[MarkerSite::ThumbNail.index()], &self.limits);
-            steps.push(self.thumb_circling_status(&labelled, bend_start, targets));
-            steps.push(self.thumb_bending_status(&labelled.0, bend_start, targets, None));
+            let found = self.thumb_frames(&samples);
+            steps.push(self.thumb_circling_status(&(samples, problems.clone()), &found, targets));
+            steps.push(self.thumb_bending_status(&found, targets, None));
         }
         (steps, StepCuts { contact_start, curl_cut })
     }

@@ -2,69 +2,9 @@
 
 use super::*;
 
-/// Where the optional thumb-bending step starts (its first frame number), or `None`.
-///
-/// The rule: fit the straight thumb's concentric spheres (tip and nail) to the samples before the
-/// current cut (at first all of them), and call a tip sample *inside* when it lies more than
-/// δ = max(1 mm, 4 × 1.4826 × the median absolute deviation of the straight samples' residuals)
-/// inside the tip's sphere, as a thumb bent at its MCP does (50° of MCP flexion pulls the tip
-/// ~10 mm in; the straight thumb stays on its sphere whatever the circling does). The step starts
-/// at the inside sample after which 90 % of all inside samples lie (the step comes last); the cut
-/// moves there and the fit is repeated (at most 5 times, until the cut stays). Fewer than
-/// max(8, `min_samples`/3) inside samples (time-division slots see each marker in only some
-/// frames), or too few straight samples before the cut to fit: no step.
-pub fn thumb_bend_start(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], limits: &CalibrationLimits) -> Option<u64> {
-    let mut cut: Option<u64> = None;
-    for _ in 0..5 {
-        let before = |s: &[(u64, DVec3)]| -> Vec<DVec3> { s.iter().filter(|x| cut.is_none_or(|c| x.0 < c)).map(|x| x.1).collect() };
-        let (tp, np) = (before(tip), before(nail));
-        if tp.len() < limits.min_samples || np.len() < limits.min_samples {
-            return None;
-        }
-        let (centre, radii, _) = fit::fit_concentric_spheres(&[&tp, &np]).ok()?;
-        let residual = |p: DVec3| (p - centre).length() - radii[0];
-        let mut straight: Vec<f64> = tp.iter().map(|p| residual(*p)).collect();
-        let median = median_of(&mut straight);
-        let mut dev: Vec<f64> = straight.iter().map(|e| (e - median).abs()).collect();
-        let delta = (4.0 * 1.4826 * median_of(&mut dev)).max(1.0);
-        let inside: Vec<u64> = tip.iter().filter(|x| residual(x.1) - median < -delta).map(|x| x.0).collect();
-        if inside.len() < (limits.min_samples / 3).max(8) {
-            return cut;
-        }
-        let start = inside[inside.len() / 10];
-        if cut == Some(start) {
-            break;
-        }
-        cut = Some(start);
-    }
-    cut
-}
-
-/// (tip, nail) marker pairs of the frames from `from` on: each nail sample with the tip at its
-/// frame, the same frame's or linearly interpolated between the tip samples on either side when
-/// both are within 12 frames (time-division slots light the two markers in different frames).
-pub(crate) fn marker_pairs(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], from: u64) -> Vec<(DVec3, DVec3)> {
-    let mut out = Vec::new();
-    let mut j = 0;
-    for &(fn_, pn) in nail.iter().filter(|x| x.0 >= from) {
-        while j + 1 < tip.len() && tip[j + 1].0 <= fn_ {
-            j += 1;
-        }
-        let Some(&(f0, p0)) = tip.get(j) else { break };
-        if f0 == fn_ {
-            out.push((p0, pn));
-        } else if let Some(&(f1, p1)) = tip.get(j + 1)
-            && f0 < fn_
-            && fn_ < f1
-            && fn_ - f0 <= 12
-            && f1 - fn_ <= 12
-        {
-            let w = (fn_ - f0) as f64 / (f1 - f0) as f64;
-            out.push((p0.lerp(p1, w), pn));
-        }
-    }
-    out
-}
+pub use super::thumb_circling::frames::{
+    MAX_WINDOW_RMS_MM, MIN_INSIDE_MM, MIN_LOOP_RATIO, MIN_LOOP_SPREAD_MM, MIN_WINDOW_ARC_DEG, ThumbFrames, WINDOW_S, find_thumb_frames,
+};
 
 /// What the optional thumb-link step measured: the paper's straight-thumb circle
 /// gives only metacarpal + proximal as a sum (split equally); bending the thumb's MCP with its base
@@ -81,6 +21,12 @@ pub struct ThumbLinks {
     pub quality: FitQuality,
     /// metacarpal + proximal minus the sum the straight-thumb circle measured (mm).
     pub sum_mismatch_mm: f64,
+    /// Standard deviations (mm) propagated from the fits: the metacarpal's from the MCP
+    /// centre's (worst direction, [`fit::circle_centre_sd`]) and, once the calibration adds it,
+    /// the CMC's ([`fit::sphere_centre_sd`]); the proximal's from the circle fit's radius (the
+    /// centre profiled in, its covariance σ²·N⁻¹). σ is the circle's RMS, at least 0.2 mm.
+    pub metacarpal_sd_mm: f64,
+    pub proximal_sd_mm: f64,
 }
 
 impl ThumbLinks {
@@ -127,24 +73,45 @@ pub fn fit_thumb_links(geometry: &ThumbGeometry, markers: &[(DVec3, DVec3)], lim
             ),
         ));
     }
-    Ok(ThumbLinks { metacarpal_mm: metacarpal, proximal_mm: proximal, mcp: c.center, quality: FitQuality { samples: ips.len(), arc_deg: c.arc_deg, rms_mm: c.rms }, sum_mismatch_mm })
+    let sigma = c.rms.max(StepTargets::default().noise_floor_mm);
+    Ok(ThumbLinks {
+        metacarpal_mm: metacarpal,
+        proximal_mm: proximal,
+        mcp: c.center,
+        quality: FitQuality { samples: ips.len(), arc_deg: c.arc_deg, rms_mm: c.rms },
+        sum_mismatch_mm,
+        metacarpal_sd_mm: fit::circle_centre_sd(&ips, &c, sigma),
+        proximal_sd_mm: circle_radius_sd(&ips, &c, sigma),
+    })
 }
 
-/// The samples with the thumb markers' cut to the thumb's own steps: when the bending is found
-/// before the next step starts (`later`, the tip hold's or curl's first frame), the thumb's
-/// samples end there, so that a relaxed or moving thumb during the later steps enters neither
-/// the circling's nor the bending's fit; otherwise (no later step, or the bending after it) all.
-pub(crate) fn thumb_step_samples(samples: &[Vec<(u64, DVec3)>; 6], later: Option<u64>, limits: &CalibrationLimits) -> [Vec<(u64, DVec3)>; 6] {
-    let mut out = samples.clone();
-    if let Some(c) = later {
-        let before = |m: MarkerSite| -> Vec<(u64, DVec3)> { samples[m.index()].iter().copied().filter(|x| x.0 < c).collect() };
-        let (tip, nail) = (before(MarkerSite::ThumbTip), before(MarkerSite::ThumbNail));
-        if thumb_bend_start(&tip, &nail, limits).is_some() {
-            out[MarkerSite::ThumbTip.index()] = tip;
-            out[MarkerSite::ThumbNail.index()] = nail;
+/// Standard deviation (mm) of a fitted circle's radius: residuals ρᵢ − r in the circle's plane,
+/// Jacobian (−uᵢ, −1) in the in-plane centre and the radius, covariance σ²·N⁻¹ (so a short arc,
+/// whose centre slides along its bisector with the radius, gets a large one). Infinite when the
+/// points do not determine it.
+pub fn circle_radius_sd(pts: &[DVec3], c: &fit::Circle3, sigma: f64) -> f64 {
+    let n = c.normal.normalize_or_zero();
+    let e1 = n.any_orthonormal_vector();
+    let e2 = n.cross(e1);
+    let mut m = [[0.0f64; 3]; 3];
+    for p in pts {
+        let d = *p - c.center;
+        let (x, y) = (d.dot(e1), d.dot(e2));
+        let r = (x * x + y * y).sqrt();
+        if !(r > 0.0) {
+            continue;
+        }
+        let j = [x / r, y / r, 1.0];
+        for (row, ji) in m.iter_mut().zip(j) {
+            for (v, jk) in row.iter_mut().zip(j) {
+                *v += ji * jk;
+            }
         }
     }
-    out
+    match fit::invert(m) {
+        Some(inv) if inv[2][2] > 0.0 && inv[2][2].is_finite() => sigma * inv[2][2].sqrt(),
+        _ => f64::INFINITY,
+    }
 }
 
 /// The thumb bending fitted on the hand frame: its first and last frame, and the links or why
@@ -152,15 +119,14 @@ pub(crate) fn thumb_step_samples(samples: &[Vec<(u64, DVec3)>; 6], later: Option
 pub(crate) type BendingFit = ((u64, u64), Result<ThumbLinks, String>);
 
 impl Calibrator {
-    /// The thumb's steps on the hand `frame`: the circling's concentric spheres (the straight
-    /// thumb, before the bending), then the bending's links, applied when they pass the checks;
-    /// the thumb's report row goes first in `reports`, the bending's outcome into `steps`.
-    /// `Ok(None)` for a hand without a thumb.
+    /// The thumb's steps on the hand `frame`: each on its own samples ([`find_thumb_frames`]),
+    /// the circling's concentric spheres (the straight thumb sweeping its cone), then the
+    /// bending's links, applied when they pass the checks; the thumb's report row goes first in
+    /// `reports`, the bending's outcome into `steps`. `Ok(None)` for a hand without a thumb.
     pub(crate) fn fit_thumb_steps(
         &self,
         frame: &RigidTransform,
         samples: &[Vec<(u64, DVec3)>; 6],
-        curl_cut: Option<u64>,
         targets: &StepTargets,
         steps: &mut [StepOutcome],
         reports: &mut Vec<FingerReport>,
@@ -173,29 +139,26 @@ impl Calibrator {
                     "the thumb needs its nail marker (thumb_nail) in the device's schedule to be calibrated: add it, or leave the thumb out of `fingers`",
                 ));
             }
-            let thumb_samples = thumb_step_samples(samples, curl_cut, limits);
-            let tip: Vec<(u64, DVec3)> = thumb_samples[MarkerSite::ThumbTip.index()].clone();
-            let nail: Vec<(u64, DVec3)> = thumb_samples[MarkerSite::ThumbNail.index()].clone();
-            let bend_start = thumb_bend_start(&tip, &nail, limits);
-            let straight = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
-            let (mut profile, report) = fit_thumb(hand, frame, &straight(&tip), &straight(&nail), limits)?;
+            let found = self.thumb_frames(samples);
+            let (mut profile, report) = fit_thumb(hand, frame, &found.circling_tip, &found.circling_nail, limits)?;
             reports.insert(0, report);
-            let bending = match bend_start {
-                None => None,
-                Some(b) => {
-                    let pairs = marker_pairs(&tip, &nail, b);
-                    let first_frame = b;
-                    let last_frame = tip.last().map_or(b, |x| x.0).max(nail.last().map_or(b, |x| x.0));
-                    let in_hand: Vec<(DVec3, DVec3)> = pairs.iter().map(|(t, n)| (frame.inverse_transform_point(*t), frame.inverse_transform_point(*n))).collect();
-                    let links = fit_thumb_links(&profile.geometry, &in_hand, limits).map_err(|e| e.message);
-                    if let Ok(links) = &links {
-                        profile.geometry = links.apply(&profile.geometry);
-                    }
-                    Some(((first_frame, last_frame), links))
+            let bending = found.bending_frames.map(|frames| {
+                let in_hand: Vec<(DVec3, DVec3)> = found.bending.iter().map(|(_, t, n)| (frame.inverse_transform_point(*t), frame.inverse_transform_point(*n))).collect();
+                let links = fit_thumb_links(&profile.geometry, &in_hand, limits).map(|mut links| {
+                    let tip: Vec<DVec3> = found.circling_tip.iter().map(|x| x.1).collect();
+                    let nail: Vec<DVec3> = found.circling_nail.iter().map(|x| x.1).collect();
+                    let sigma = profile.quality.rms_mm.max(targets.noise_floor_mm);
+                    let cmc_sd = sphere_centre_sd(&[&tip, &nail], frame.transform_point(profile.geometry.cmc), sigma);
+                    links.metacarpal_sd_mm = links.metacarpal_sd_mm.hypot(cmc_sd);
+                    links
+                });
+                if let Ok(links) = &links {
+                    profile.geometry = links.apply(&profile.geometry);
                 }
-            };
+                (frames, links.map_err(|e| e.message))
+            });
             if let Some(status) = steps.iter_mut().find(|s| s.step == THUMB_BENDING) {
-                *status = self.thumb_bending_status(&thumb_samples, bend_start, targets, Some(bending));
+                *status = self.thumb_bending_status(&found, targets, Some(bending));
             }
             Ok(Some(profile))
         } else {
@@ -207,8 +170,8 @@ impl Calibrator {
     /// once [`Calibrator::finish`] fitted it on the hand frame (`fitted`: `Some(None)` when the
     /// step is not in the recording, else its frames and links or why they were refused), what
     /// the fit did.
-    pub(crate) fn thumb_bending_status(&self, samples: &[Vec<(u64, DVec3)>; 6], bend_start: Option<u64>, targets: &StepTargets, fitted: Option<Option<BendingFit>>) -> StepOutcome {
-        let mut status = self.measured_thumb_bending(samples, bend_start, targets);
+    pub(crate) fn thumb_bending_status(&self, found: &ThumbFrames, targets: &StepTargets, fitted: Option<Option<BendingFit>>) -> StepOutcome {
+        let mut status = self.measured_thumb_bending(found, targets);
         match fitted {
             None => {}
             Some(None) => {
@@ -222,8 +185,8 @@ impl Calibrator {
                 match fit {
                     Ok(links) => {
                         status.result = Some(format!(
-                            "frames {first_frame}–{last_frame}: metacarpal {:.1} mm, proximal {:.1} mm (sum {:+.1} mm from the circling's), applied",
-                            links.metacarpal_mm, links.proximal_mm, links.sum_mismatch_mm
+                            "frames {first_frame}–{last_frame}: metacarpal {:.1} ± {:.1} mm, proximal {:.1} ± {:.1} mm (sum {:+.1} mm from the circling's), applied",
+                            links.metacarpal_mm, links.metacarpal_sd_mm, links.proximal_mm, links.proximal_sd_mm, links.sum_mismatch_mm
                         ));
                         if !status.is_done() {
                             status.instruction = Instruction::Refine;
@@ -239,20 +202,19 @@ impl Calibrator {
         status
     }
 
-    fn measured_thumb_bending(&self, samples: &[Vec<(u64, DVec3)>; 6], bend_start: Option<u64>, targets: &StepTargets) -> StepOutcome {
+    fn measured_thumb_bending(&self, found: &ThumbFrames, targets: &StepTargets) -> StepOutcome {
         let limits = &self.limits;
         let mut status = StepOutcome::missing(THUMB_BENDING, "the thumb's metacarpal and proximal lengths separately (else split equally)");
-        let Some(start) = bend_start else { return status };
-        let tip = &samples[MarkerSite::ThumbTip.index()];
-        let nail = &samples[MarkerSite::ThumbNail.index()];
-        let straight = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| x.0 < start).collect() };
+        if found.bending_frames.is_none() {
+            return status;
+        }
         let identity = RigidTransform::new(DMat3::IDENTITY, DVec3::ZERO);
-        let Ok((thumb, _)) = fit_thumb(&self.hand, &identity, &straight(tip), &straight(nail), limits) else {
+        let Ok((thumb, _)) = fit_thumb(&self.hand, &identity, &found.circling_tip, &found.circling_nail, limits) else {
             status.state = StepState::InProgress(0.0);
             status.instruction = Instruction::AfterThumbCircling;
             return status;
         };
-        let pairs = marker_pairs(tip, nail, start);
+        let pairs: Vec<(DVec3, DVec3)> = found.bending.iter().map(|(_, t, n)| (*t, *n)).collect();
         let ips: Vec<DVec3> = pairs.iter().filter_map(|(t, n)| crate::thumb::ip_from_markers(&thumb.geometry, *t, *n)).collect();
         let mut part = part("IP joint", ips.len(), limits.min_samples, targets.thumb_bend_arc_deg, "°", Some(targets.max_thumb_mcp_sd_mm));
         if let Ok(c) = fit::fit_circle_3d(&ips) {
@@ -268,10 +230,11 @@ impl Calibrator {
                 }
             }
         }
-        // Found (the tip went inside the straight thumb's sphere) counts as started.
+        // Found (the IP circling a still MCP) counts as started.
         part.fraction = part.fraction.max(0.01);
         status.state = state_of(std::slice::from_ref(&part));
         status.parts = vec![part];
+        status.frames = found.bending_frames;
         status
     }
 }

@@ -2,6 +2,9 @@
 
 use super::*;
 
+pub(crate) mod frames;
+use frames::ThumbFrames;
+
 pub(crate) fn fit_thumb(
     hand: &HandDevice,
     frame: &RigidTransform,
@@ -84,14 +87,20 @@ pub(crate) fn fit_thumb(
 }
 
 impl Calibrator {
-    pub(crate) fn thumb_circling_status(&self, (samples, problems): &Labelled, bend_start: Option<u64>, targets: &StepTargets) -> StepOutcome {
+    /// The thumb's own steps found in these samples (target coordinates; [`frames::find_thumb_frames`]).
+    pub(crate) fn thumb_frames(&self, samples: &[Vec<(u64, DVec3)>; 6]) -> ThumbFrames {
+        frames::find_thumb_frames(&self.hand, &samples[MarkerSite::ThumbTip.index()], &samples[MarkerSite::ThumbNail.index()], self.frames_per_s(), &self.limits)
+    }
+
+    pub(crate) fn thumb_circling_status(&self, (_, problems): &Labelled, found: &ThumbFrames, targets: &StepTargets) -> StepOutcome {
         let limits = &self.limits;
-        let straight = |s: &[(u64, DVec3)]| -> Vec<DVec3> { s.iter().filter(|x| bend_start.is_none_or(|b| x.0 < b)).map(|x| x.1).collect() };
-        let tip = straight(&samples[MarkerSite::ThumbTip.index()]);
-        let nail = straight(&samples[MarkerSite::ThumbNail.index()]);
+        let points = |s: &[(u64, DVec3)]| -> Vec<DVec3> { s.iter().map(|x| x.1).collect() };
+        let tip = points(&found.circling_tip);
+        let nail = points(&found.circling_nail);
         let n = tip.len().min(nail.len());
         let mut part = part("thumb", n, limits.min_samples, targets.thumb_cone_deg, "°", Some(targets.max_centre_sd_mm));
         let mut result = None;
+        let mut frames = None;
         if !self.hand.has_thumb_nail() {
             part.problem = Some("the thumb needs its nail marker (thumb_nail) in the device's schedule to be calibrated".to_string());
         } else if n >= 3
@@ -111,16 +120,14 @@ impl Calibrator {
             part.rms_mm = Some(rms);
             part.centre_sd_mm = sd.is_finite().then_some(sd);
             part.fraction = ratio(n as f64, limits.min_samples as f64).min(ratio(cone, targets.thumb_cone_deg)).min(ratio(targets.max_centre_sd_mm, sd));
+            if found.circling_found {
+                let first = found.circling_tip.first().map_or(0, |x| x.0).min(found.circling_nail.first().map_or(u64::MAX, |x| x.0));
+                let last = found.circling_tip.last().map_or(0, |x| x.0).max(found.circling_nail.last().map_or(0, |x| x.0));
+                frames = Some((first, last));
+            }
             if n >= limits.min_samples && cone >= limits.min_thumb_cone_deg {
-                let with_frames = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
                 let identity = RigidTransform::new(DMat3::IDENTITY, DVec3::ZERO);
-                match fit_thumb(
-                    &self.hand,
-                    &identity,
-                    &with_frames(&samples[MarkerSite::ThumbTip.index()]),
-                    &with_frames(&samples[MarkerSite::ThumbNail.index()]),
-                    limits,
-                ) {
+                match fit_thumb(&self.hand, &identity, &found.circling_tip, &found.circling_nail, limits) {
                     Ok((profile, _)) => {
                         let l = profile.geometry.lengths;
                         result = Some(format!("metacarpal + proximal {:.1} mm, distal {:.1} mm (sphere radii {:.1}, {:.1} mm)", l[0] + l[1], l[2], radii[0], radii[1]));
@@ -142,9 +149,8 @@ impl Calibrator {
             result,
             parts: vec![part],
             details: Vec::new(),
-            frames: None,
+            frames,
             fit: None,
         }
     }
-
 }

@@ -1,0 +1,291 @@
+//! Which of the thumb's samples belong to its circling and which to its bending, each found by
+//! its own signature wherever it lies in the recording.
+//!
+//! - **Circling**: the tip sweeps a cone about the CMC with the thumb straight. Over a window of
+//!   [`WINDOW_S`] the tip marker traces a loop, not a line: the second principal spread of its
+//!   positions is at least [`MIN_LOOP_SPREAD_MM`] and [`MIN_LOOP_RATIO`] of the first (half a
+//!   circle of radius R gives 0.44 R and 0.44; a 50° bend about the MCP, about 0.1). The straight
+//!   thumb's concentric spheres (tip and nail) are fitted to the samples of those windows, and a
+//!   sample is the circling's when it lies within δ of its sphere (δ = max(1 mm, 4 × 1.4826 ×
+//!   the MAD of the residuals), trimmed and refitted until the set stays, at most
+//!   [`ROUNDS`] times).
+//! - **Bending**: flexion of the MCP (and IP) with the CMC held. With the circling's geometry the
+//!   IP joint is placed from the two markers of a frame ([`crate::thumb::ip_from_markers`]); over
+//!   a window of [`WINDOW_S`] it moves on a circle about a still MCP: at least
+//!   [`MIN_WINDOW_ARC_DEG`] of arc, at most [`MAX_WINDOW_RMS_MM`] off the circle, plausible links
+//!   whose sum is within [`MAX_THUMB_SUM_MISMATCH_MM`] of the circling's, and the tip at least
+//!   [`MIN_INSIDE_MM`] inside the straight thumb's sphere somewhere in the window. Overlapping
+//!   windows make a bout; a bout is used when its IP samples fit one circle, and bouts whose
+//!   circles agree (the same MCP and proximal link) are taken together; the bending's samples are
+//!   the bouts' frames whose IP lies within δ of that circle.
+//!
+//! Rests, transitions, repetitions and any order are tolerated: a sample in neither (a still or
+//! relaxed thumb, the thumb moving during another step) belongs to none, and each fit uses only
+//! its step's samples. Frames are numbers at the recording's rate (`frames_per_s`).
+
+use super::super::*;
+use super::fit_thumb;
+
+/// Length (s) of the windows the signatures are measured over.
+pub const WINDOW_S: f64 = 2.0;
+/// Smallest second principal spread (mm) of the tip's positions in a window for a loop.
+pub const MIN_LOOP_SPREAD_MM: f64 = 5.0;
+/// Smallest ratio of the second to the first principal spread for a loop.
+pub const MIN_LOOP_RATIO: f64 = 0.25;
+/// Smallest IP arc (degrees) of a bending window.
+pub const MIN_WINDOW_ARC_DEG: f64 = 15.0;
+/// Largest RMS (mm) of a bending window's IP samples off their circle.
+pub const MAX_WINDOW_RMS_MM: f64 = 1.5;
+/// How far (mm) the tip must be inside the straight thumb's sphere somewhere in a bending window.
+pub const MIN_INSIDE_MM: f64 = 3.0;
+/// Largest number of trim-and-refit rounds of a fit.
+pub const ROUNDS: usize = 6;
+
+/// A marker's samples: (frame, position in the target's coordinates).
+type Samples = Vec<(u64, DVec3)>;
+/// (frame, tip, nail) marker pairs.
+pub type MarkerPairs = Vec<(u64, DVec3, DVec3)>;
+
+/// What the thumb's steps found in its samples.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ThumbFrames {
+    /// The circling's tip and nail samples (empty when no loop of the straight thumb was found:
+    /// then the circling fit is given every sample and says what is wrong).
+    pub circling_tip: Samples,
+    pub circling_nail: Samples,
+    /// Whether the circling's samples were found by their signature (else all samples).
+    pub circling_found: bool,
+    /// The bending's (frame, tip, nail) pairs, the tip at the nail's frame.
+    pub bending: MarkerPairs,
+    /// The bending's first and last frame, when found.
+    pub bending_frames: Option<(u64, u64)>,
+    /// Whether the bending's bouts passed their checks (else `bending` is the largest bout
+    /// found, for the fit to say what is wrong with it).
+    pub bending_consistent: bool,
+}
+
+/// (frame, tip, nail) pairs: each nail sample with the tip at its frame, the same frame's or
+/// linearly interpolated between the tip samples on either side when both are within 12 frames.
+pub(crate) fn framed_pairs(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)]) -> Vec<(u64, DVec3, DVec3)> {
+    let mut out = Vec::new();
+    let mut j = 0;
+    for &(fn_, pn) in nail {
+        while j + 1 < tip.len() && tip[j + 1].0 <= fn_ {
+            j += 1;
+        }
+        let Some(&(f0, p0)) = tip.get(j) else { break };
+        if f0 == fn_ {
+            out.push((fn_, p0, pn));
+        } else if let Some(&(f1, p1)) = tip.get(j + 1)
+            && f0 < fn_
+            && fn_ < f1
+            && fn_ - f0 <= 12
+            && f1 - fn_ <= 12
+        {
+            let w = (fn_ - f0) as f64 / (f1 - f0) as f64;
+            out.push((fn_, p0.lerp(p1, w), pn));
+        }
+    }
+    out
+}
+
+/// The windows' (first frame, one past the last) over `first..=last`, [`WINDOW_S`] long, a
+/// quarter of that apart.
+fn windows(first: u64, last: u64, frames_per_s: f64) -> Vec<(u64, u64)> {
+    let w = (WINDOW_S * frames_per_s).round().clamp(6.0, 1e6) as u64;
+    let stride = (w / 4).max(1);
+    let mut out = Vec::new();
+    let mut a = first;
+    loop {
+        out.push((a, a + w));
+        if a + w > last {
+            break;
+        }
+        a += stride;
+    }
+    out
+}
+
+/// Merged spans (first, one past the last) of the given windows (overlapping or touching).
+fn merge(mut spans: Vec<(u64, u64)>) -> Vec<(u64, u64)> {
+    spans.sort_unstable();
+    let mut out: Vec<(u64, u64)> = Vec::new();
+    for (a, b) in spans {
+        match out.last_mut() {
+            Some(last) if a <= last.1 => last.1 = last.1.max(b),
+            _ => out.push((a, b)),
+        }
+    }
+    out
+}
+
+fn within(spans: &[(u64, u64)], f: u64) -> bool {
+    spans.iter().any(|&(a, b)| a <= f && f < b)
+}
+
+fn in_window(s: &[(u64, DVec3)], (a, b): (u64, u64)) -> Vec<DVec3> {
+    s.iter().filter(|x| a <= x.0 && x.0 < b).map(|x| x.1).collect()
+}
+
+/// The first and second principal spreads (mm, standard deviations) of the points.
+fn principal_spreads(pts: &[DVec3]) -> (f64, f64) {
+    let n = pts.len() as f64;
+    let mean = pts.iter().sum::<DVec3>() / n;
+    let mut m = DMat3::ZERO;
+    for p in pts {
+        let d = *p - mean;
+        m += DMat3::from_cols(d * d.x, d * d.y, d * d.z);
+    }
+    let (values, _) = fit::symmetric_eigen3(m / n);
+    (values[2].max(0.0).sqrt(), values[1].max(0.0).sqrt())
+}
+
+/// δ of a set of residuals: max(1 mm, 4 × 1.4826 × MAD), and their median.
+fn robust_gate(residuals: &[f64]) -> (f64, f64) {
+    let mut r = residuals.to_vec();
+    let median = median_of(&mut r);
+    let mut dev: Vec<f64> = residuals.iter().map(|e| (e - median).abs()).collect();
+    ((4.0 * 1.4826 * median_of(&mut dev)).max(1.0), median)
+}
+
+/// The straight thumb's spheres fitted to the candidate samples, trimmed to those within δ of
+/// them and refitted until the set stays: (centre, tip radius, the kept tip and nail samples).
+fn straight_spheres(tip: Samples, nail: Samples) -> Option<(DVec3, f64, Samples, Samples)> {
+    let (mut tip, mut nail) = (tip, nail);
+    let mut last = None;
+    for _ in 0..ROUNDS {
+        let tp: Vec<DVec3> = tip.iter().map(|x| x.1).collect();
+        let np: Vec<DVec3> = nail.iter().map(|x| x.1).collect();
+        let (centre, radii, _) = fit::fit_concentric_spheres(&[&tp, &np]).ok()?;
+        if !(radii[0] > 30.0 && radii[0] < 250.0) {
+            return last;
+        }
+        let res = |s: &Samples, r: f64| -> Vec<f64> { s.iter().map(|x| (x.1 - centre).length() - r).collect() };
+        let (rt, rn) = (res(&tip, radii[0]), res(&nail, radii[1]));
+        let (dt, mt) = robust_gate(&rt);
+        let (dn, mn) = (robust_gate(&rn).0, robust_gate(&rn).1);
+        let keep = |s: &Samples, r: &[f64], d: f64, m: f64| -> Samples { s.iter().zip(r).filter(|(_, e)| (**e - m).abs() <= d).map(|(x, _)| *x).collect() };
+        let (kt, kn) = (keep(&tip, &rt, dt, mt), keep(&nail, &rn, dn, mn));
+        last = Some((centre, radii[0], tip.clone(), nail.clone()));
+        if kt.len() == tip.len() && kn.len() == nail.len() {
+            break;
+        }
+        if kt.len() < 8 || kn.len() < 8 {
+            return last;
+        }
+        (tip, nail) = (kt, kn);
+    }
+    last
+}
+
+/// A circle fitted to the IP samples of `pairs`, trimmed to those within δ of it and refitted
+/// until the set stays: the circle and the kept pairs.
+fn ip_circle(geometry: &ThumbGeometry, pairs: &[(u64, DVec3, DVec3)]) -> Option<(fit::Circle3, MarkerPairs)> {
+    let mut kept: Vec<(u64, DVec3, DVec3, DVec3)> =
+        pairs.iter().filter_map(|&(f, t, n)| crate::thumb::ip_from_markers(geometry, t, n).map(|ip| (f, t, n, ip))).collect();
+    let mut last = None;
+    for _ in 0..ROUNDS {
+        let ips: Vec<DVec3> = kept.iter().map(|x| x.3).collect();
+        let c = fit::fit_circle_3d(&ips).ok()?;
+        let dist = |p: DVec3| {
+            let d = p - c.center;
+            let h = c.normal.dot(d);
+            (h * h + ((d - c.normal * h).length() - c.radius).powi(2)).sqrt()
+        };
+        let r: Vec<f64> = ips.iter().map(|p| dist(*p)).collect();
+        let (delta, _) = robust_gate(&r);
+        let next: Vec<_> = kept.iter().zip(&r).filter(|(_, e)| **e <= delta).map(|(x, _)| *x).collect();
+        last = Some((c, kept.iter().map(|x| (x.0, x.1, x.2)).collect::<Vec<_>>()));
+        if next.len() == kept.len() || next.len() < 8 {
+            break;
+        }
+        kept = next;
+    }
+    last
+}
+
+/// Whether a circle of IP samples is the thumb's MCP bending: plausible links whose sum is within
+/// [`MAX_THUMB_SUM_MISMATCH_MM`] of the straight thumb's.
+fn plausible_mcp(geometry: &ThumbGeometry, c: &fit::Circle3) -> bool {
+    let metacarpal = (c.center - geometry.cmc).length();
+    let sum = geometry.lengths[0] + geometry.lengths[1];
+    metacarpal > 15.0 && metacarpal < 90.0 && c.radius > 15.0 && c.radius < 70.0 && (metacarpal + c.radius - sum).abs() <= MAX_THUMB_SUM_MISMATCH_MM
+}
+
+/// Finds the thumb's circling and bending in its tip and nail samples (target coordinates).
+pub fn find_thumb_frames(hand: &HandDevice, tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], frames_per_s: f64, limits: &CalibrationLimits) -> ThumbFrames {
+    let mut out = ThumbFrames { circling_tip: tip.to_vec(), circling_nail: nail.to_vec(), ..ThumbFrames::default() };
+    let (Some(first), Some(last)) = (tip.first().map(|x| x.0), tip.last().map(|x| x.0)) else { return out };
+    let wins = windows(first, last, frames_per_s);
+    // 1. Loops of the tip.
+    let loops: Vec<(u64, u64)> = wins
+        .iter()
+        .copied()
+        .filter(|&w| {
+            let pts = in_window(tip, w);
+            if pts.len() < 6 {
+                return false;
+            }
+            let (s1, s2) = principal_spreads(&pts);
+            s2 >= MIN_LOOP_SPREAD_MM && s2 >= MIN_LOOP_RATIO * s1
+        })
+        .collect();
+    let loops = merge(loops);
+    if loops.is_empty() {
+        return out;
+    }
+    let pick = |s: &[(u64, DVec3)], spans: &[(u64, u64)], skip: &[(u64, u64)]| -> Samples { s.iter().copied().filter(|x| within(spans, x.0) && !within(skip, x.0)).collect() };
+    let identity = RigidTransform::new(DMat3::IDENTITY, DVec3::ZERO);
+    let all_pairs = framed_pairs(tip, nail);
+    let mut bending_spans: Vec<(u64, u64)> = Vec::new();
+    // Two rounds: the circling's geometry places the IPs; the bending's frames leave the circling.
+    for _ in 0..2 {
+        let Some((centre, r1, ct, cn)) = straight_spheres(pick(tip, &loops, &bending_spans), pick(nail, &loops, &bending_spans)) else { return out };
+        if ct.len() < limits.min_samples.min(8) || cn.len() < limits.min_samples.min(8) {
+            return out;
+        }
+        (out.circling_tip, out.circling_nail, out.circling_found) = (ct, cn, true);
+        let Ok((thumb, _)) = fit_thumb(hand, &identity, &out.circling_tip, &out.circling_nail, limits) else { return out };
+        let geometry = thumb.geometry;
+        // 2. Bending windows: the IP on a circle about a still MCP, the tip inside the sphere.
+        let inside = |t: DVec3| r1 - (t - centre).length();
+        let bending_windows: Vec<(u64, u64)> = wins
+            .iter()
+            .copied()
+            .filter(|&(a, b)| {
+                let w: Vec<(u64, DVec3, DVec3)> = all_pairs.iter().copied().filter(|x| a <= x.0 && x.0 < b).collect();
+                if w.len() < 8 || w.iter().map(|x| inside(x.1)).fold(f64::NEG_INFINITY, f64::max) < MIN_INSIDE_MM {
+                    return false;
+                }
+                let ips: Vec<DVec3> = w.iter().filter_map(|&(_, t, n)| crate::thumb::ip_from_markers(&geometry, t, n)).collect();
+                ips.len() >= 8
+                    && fit::fit_circle_3d(&ips).is_ok_and(|c| c.arc_deg >= MIN_WINDOW_ARC_DEG && c.rms <= MAX_WINDOW_RMS_MM && plausible_mcp(&geometry, &c))
+            })
+            .collect();
+        // 3. Bouts; those whose circles agree with the largest consistent one's.
+        let mut bouts: Vec<((u64, u64), fit::Circle3, MarkerPairs)> = merge(bending_windows)
+            .into_iter()
+            .filter_map(|span| {
+                let pairs: Vec<_> = all_pairs.iter().copied().filter(|x| span.0 <= x.0 && x.0 < span.1).collect();
+                let (c, kept) = ip_circle(&geometry, &pairs)?;
+                (c.rms <= limits.max_rms_mm && plausible_mcp(&geometry, &c)).then_some((span, c, kept))
+            })
+            .collect();
+        bouts.sort_by_key(|b| std::cmp::Reverse(b.2.len()));
+        let Some((_, seed, _)) = bouts.first().cloned() else {
+            bending_spans.clear();
+            out.bending.clear();
+            out.bending_frames = None;
+            continue;
+        };
+        let agree = |c: &fit::Circle3| (c.center - seed.center).length() <= 3.0 && (c.radius - seed.radius).abs() <= 3.0;
+        let chosen: Vec<(u64, u64)> = bouts.iter().filter(|b| agree(&b.1)).map(|b| b.0).collect();
+        let pairs: Vec<_> = all_pairs.iter().copied().filter(|x| within(&chosen, x.0)).collect();
+        let Some((_, kept)) = ip_circle(&geometry, &pairs) else { continue };
+        out.bending_frames = kept.first().zip(kept.last()).map(|(a, b)| (a.0, b.0));
+        out.bending = kept;
+        out.bending_consistent = true;
+        bending_spans = chosen;
+    }
+    out
+}
