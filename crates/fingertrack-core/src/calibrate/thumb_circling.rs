@@ -29,15 +29,30 @@ pub(crate) fn fit_thumb(
         return Err(fail(thumb, format!("the thumb markers are {rms:.1} mm RMS off their spheres (limit {}): keep the thumb straight while circling it", limits.max_rms_mm)));
     }
     let (r1, r2) = (radii[0], radii[1]);
-    // Straight thumb: r1 = S + distal + t, r2² = (S + along)² + above², with S = metacarpal + proximal.
+    // The distal phalanx carries both markers, so their separation is the same in every frame:
+    // with the device's nail offsets (along, above) it gives L = distal + tip offset,
+    // separation² = (L − along)² + above². The straight thumb's tip sphere then gives
+    // S = metacarpal + proximal = r_tip − L. A thumb held a little bent at its IP while circling
+    // leaves r_tip nearly unchanged (second order) but moves the nail sphere by first order,
+    // so the nail sphere (r_nail² = (S + along)² + above²) is used only when no separation can
+    // be measured.
     let [along, above] = hand.thumb_nail_mm;
     let t = hand.tip_offset_mm;
-    let s_sq = r2 * r2 - above * above;
-    if !(s_sq > 0.0) {
-        return Err(fail(thumb, "the nail marker sphere is smaller than its offset above the axis: check thumb_nail_mm"));
-    }
-    let s = s_sq.sqrt() - along;
-    let distal = r1 - t - s;
+    let reach = match marker_separation_mm(tip, nail) {
+        Some(sep) if sep > above => Some(along + (sep * sep - above * above).sqrt()),
+        _ => None,
+    };
+    let (s, distal) = match reach {
+        Some(l) => (r1 - l, l - t),
+        None => {
+            let s_sq = r2 * r2 - above * above;
+            if !(s_sq > 0.0) {
+                return Err(fail(thumb, "the nail marker sphere is smaller than its offset above the axis: check thumb_nail_mm"));
+            }
+            let s = s_sq.sqrt() - along;
+            (s, r1 - t - s)
+        }
+    };
     if !(s > 20.0 && s < 200.0 && distal > 5.0 && distal < 60.0) {
         return Err(fail(
             thumb,
@@ -84,6 +99,13 @@ pub(crate) fn fit_thumb(
     let quality = FitQuality { samples: tip.len() + nail.len(), arc_deg: cone, rms_mm: rms };
     let report = FingerReport { finger: Finger::Thumb, quality, length_mm: s + distal, radius_mm: r1, plane_tilt_deg: None };
     Ok((ThumbProfile { geometry, tip_radius: Finger::Thumb.default_tip_radius_mm(), quality }, report))
+}
+
+/// The thumb markers' separation (mm): the median over the (tip, nail) pairs of nearly the same
+/// moment ([`frames::framed_pairs`]: the tip at the nail's frame), `None` with fewer than 10.
+pub(crate) fn marker_separation_mm(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)]) -> Option<f64> {
+    let mut d: Vec<f64> = frames::framed_pairs(tip, nail).iter().map(|(_, t, n)| (*t - *n).length()).filter(|d| d.is_finite()).collect();
+    (d.len() >= 10).then(|| median_of(&mut d))
 }
 
 impl Calibrator {

@@ -64,8 +64,11 @@ pub struct ThumbFrames {
     pub bending_consistent: bool,
 }
 
-/// (frame, tip, nail) pairs: each nail sample with the tip at its frame, the same frame's or
-/// linearly interpolated between the tip samples on either side when both are within 12 frames.
+/// (frame, tip, nail) pairs: each nail sample with the tip at its frame, the same frame's or,
+/// when time-division slots light the two markers in different frames, interpolated between the
+/// tip samples around it (within 12 frames either side): quadratically through three of them
+/// when a third lies within 12 frames (a tip sweeping a circle bends between its samples, and a
+/// straight line between them cuts the bend short), else linearly.
 pub(crate) fn framed_pairs(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)]) -> Vec<(u64, DVec3, DVec3)> {
     let mut out = Vec::new();
     let mut j = 0;
@@ -82,8 +85,25 @@ pub(crate) fn framed_pairs(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)]) -> Vec<(
             && fn_ - f0 <= 12
             && f1 - fn_ <= 12
         {
-            let w = (fn_ - f0) as f64 / (f1 - f0) as f64;
-            out.push((fn_, p0.lerp(p1, w), pn));
+            // A third sample: the nearer of the one before and the one after.
+            let before = j.checked_sub(1).and_then(|k| tip.get(k)).filter(|x| f0 - x.0 <= 12);
+            let after = tip.get(j + 2).filter(|x| x.0 - f1 <= 12);
+            let third = match (before, after) {
+                (Some(b), Some(a)) => Some(if fn_ - b.0 <= a.0 - fn_ { *b } else { *a }),
+                (b, a) => b.or(a).copied(),
+            };
+            let x = fn_ as f64;
+            let p = match third {
+                Some((f2, p2)) => {
+                    let (x0, x1, x2) = (f0 as f64, f1 as f64, f2 as f64);
+                    let l0 = (x - x1) * (x - x2) / ((x0 - x1) * (x0 - x2));
+                    let l1 = (x - x0) * (x - x2) / ((x1 - x0) * (x1 - x2));
+                    let l2 = (x - x0) * (x - x1) / ((x2 - x0) * (x2 - x1));
+                    p0 * l0 + p1 * l1 + p2 * l2
+                }
+                None => p0.lerp(p1, (x - f0 as f64) / (f1 - f0) as f64),
+            };
+            out.push((fn_, p, pn));
         }
     }
     out
@@ -178,6 +198,52 @@ fn straight_spheres(tip: Samples, nail: Samples) -> Option<(DVec3, f64, Samples,
     last
 }
 
+/// Twice the largest angle (degrees) of a tip direction from their mean, seen from `centre`.
+fn cone_deg(tip: &[(u64, DVec3)], centre: DVec3) -> f64 {
+    let dirs: Vec<DVec3> = tip.iter().map(|x| (x.1 - centre).normalize_or_zero()).collect();
+    let mean = dirs.iter().sum::<DVec3>().normalize_or_zero();
+    let cone = 2.0 * dirs.iter().map(|d| d.dot(mean).clamp(-1.0, 1.0).acos()).fold(0.0, f64::max).to_degrees();
+    if cone.is_finite() { cone } else { 0.0 }
+}
+
+/// The straight thumb's spheres over the loops of the circling: each loop (merged windows,
+/// without the frames of `skip`) is fitted on its own; the one with the most samples whose
+/// spheres are determined (a cone of at least [`CalibrationLimits::min_thumb_cone_deg`]) is the
+/// circling, and the other loops join it when they are the same thumb about the same base:
+/// their own centre within 3 mm and tip radius within 2 mm of its, or, when a loop cannot be
+/// fitted on its own, 80 % of its samples within 1.5 mm of its spheres. A loop of another
+/// motion (a thumb swept through a loop during a later step, about a base held elsewhere)
+/// stays out. Then the spheres of all the joined loops ([`straight_spheres`]).
+fn circling_spheres(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], loops: &[(u64, u64)], skip: &[(u64, u64)], limits: &CalibrationLimits) -> Option<(DVec3, f64, Samples, Samples)> {
+    let pick = |s: &[(u64, DVec3)], span: (u64, u64)| -> Samples { s.iter().copied().filter(|x| span.0 <= x.0 && x.0 < span.1 && !within(skip, x.0)).collect() };
+    let own: Vec<((u64, u64), Option<(DVec3, f64, Samples, Samples)>)> = loops
+        .iter()
+        .map(|&span| {
+            let (t, n) = (pick(tip, span), pick(nail, span));
+            let fit = if t.len() >= 8 && n.len() >= 8 { straight_spheres(t, n) } else { None };
+            (span, fit.filter(|f| cone_deg(&f.2, f.0) >= limits.min_thumb_cone_deg))
+        })
+        .collect();
+    let seed = own.iter().filter_map(|(_, f)| f.as_ref()).max_by_key(|f| f.2.len() + f.3.len())?;
+    let (centre, r1) = (seed.0, seed.1);
+    let seed_nail: Vec<DVec3> = seed.3.iter().map(|x| x.1).collect();
+    let r2 = seed_nail.iter().map(|p| (*p - centre).length()).sum::<f64>() / seed_nail.len().max(1) as f64;
+    let joined: Vec<(u64, u64)> = own
+        .iter()
+        .filter(|(span, f)| match f {
+            Some(f) => (f.0 - centre).length() <= 3.0 && (f.1 - r1).abs() <= 2.0,
+            None => {
+                let (t, n) = (pick(tip, *span), pick(nail, *span));
+                let near = t.iter().filter(|x| ((x.1 - centre).length() - r1).abs() <= 1.5).count() + n.iter().filter(|x| ((x.1 - centre).length() - r2).abs() <= 1.5).count();
+                t.len() + n.len() > 0 && near as f64 >= 0.8 * (t.len() + n.len()) as f64
+            }
+        })
+        .map(|(span, _)| *span)
+        .collect();
+    let all = |s: &[(u64, DVec3)]| -> Samples { s.iter().copied().filter(|x| within(&joined, x.0) && !within(skip, x.0)).collect() };
+    straight_spheres(all(tip), all(nail))
+}
+
 /// A circle fitted to the IP samples of `pairs`, trimmed to those within δ of it and refitted
 /// until the set stays: the circle and the kept pairs.
 fn ip_circle(geometry: &ThumbGeometry, pairs: &[(u64, DVec3, DVec3)]) -> Option<(fit::Circle3, MarkerPairs)> {
@@ -234,13 +300,12 @@ pub fn find_thumb_frames(hand: &HandDevice, tip: &[(u64, DVec3)], nail: &[(u64, 
     if loops.is_empty() {
         return out;
     }
-    let pick = |s: &[(u64, DVec3)], spans: &[(u64, u64)], skip: &[(u64, u64)]| -> Samples { s.iter().copied().filter(|x| within(spans, x.0) && !within(skip, x.0)).collect() };
     let identity = RigidTransform::new(DMat3::IDENTITY, DVec3::ZERO);
     let all_pairs = framed_pairs(tip, nail);
     let mut bending_spans: Vec<(u64, u64)> = Vec::new();
     // Two rounds: the circling's geometry places the IPs; the bending's frames leave the circling.
     for _ in 0..2 {
-        let Some((centre, r1, ct, cn)) = straight_spheres(pick(tip, &loops, &bending_spans), pick(nail, &loops, &bending_spans)) else { return out };
+        let Some((centre, r1, ct, cn)) = circling_spheres(tip, nail, &loops, &bending_spans, limits) else { return out };
         if ct.len() < limits.min_samples.min(8) || cn.len() < limits.min_samples.min(8) {
             return out;
         }
