@@ -45,6 +45,8 @@ pub const ROUNDS: usize = 6;
 type Samples = Vec<(u64, DVec3)>;
 /// (frame, tip, nail) marker pairs.
 pub type MarkerPairs = Vec<(u64, DVec3, DVec3)>;
+/// The straight thumb's spheres: (centre, tip radius, the tip and nail samples on them).
+type Spheres = (DVec3, f64, Samples, Samples);
 
 /// What the thumb's steps found in its samples.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -170,7 +172,7 @@ fn robust_gate(residuals: &[f64]) -> (f64, f64) {
 
 /// The straight thumb's spheres fitted to the candidate samples, trimmed to those within δ of
 /// them and refitted until the set stays: (centre, tip radius, the kept tip and nail samples).
-fn straight_spheres(tip: Samples, nail: Samples) -> Option<(DVec3, f64, Samples, Samples)> {
+fn straight_spheres(tip: Samples, nail: Samples) -> Option<Spheres> {
     let (mut tip, mut nail) = (tip, nail);
     let mut last = None;
     for _ in 0..ROUNDS {
@@ -214,9 +216,9 @@ fn cone_deg(tip: &[(u64, DVec3)], centre: DVec3) -> f64 {
 /// fitted on its own, 80 % of its samples within 1.5 mm of its spheres. A loop of another
 /// motion (a thumb swept through a loop during a later step, about a base held elsewhere)
 /// stays out. Then the spheres of all the joined loops ([`straight_spheres`]).
-fn circling_spheres(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], loops: &[(u64, u64)], skip: &[(u64, u64)], limits: &CalibrationLimits) -> Option<(DVec3, f64, Samples, Samples)> {
+fn circling_spheres(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], loops: &[(u64, u64)], skip: &[(u64, u64)], limits: &CalibrationLimits) -> Option<Spheres> {
     let pick = |s: &[(u64, DVec3)], span: (u64, u64)| -> Samples { s.iter().copied().filter(|x| span.0 <= x.0 && x.0 < span.1 && !within(skip, x.0)).collect() };
-    let own: Vec<((u64, u64), Option<(DVec3, f64, Samples, Samples)>)> = loops
+    let own: Vec<((u64, u64), Option<Spheres>)> = loops
         .iter()
         .map(|&span| {
             let (t, n) = (pick(tip, span), pick(nail, span));
