@@ -38,6 +38,9 @@ pub const MIN_WINDOW_ARC_DEG: f64 = 15.0;
 pub const MAX_WINDOW_RMS_MM: f64 = 1.5;
 /// How far (mm) the tip must be inside the straight thumb's sphere somewhere in a bending window.
 pub const MIN_INSIDE_MM: f64 = 3.0;
+/// How far (mm) the tip moves from its mean over a quarter of [`WINDOW_S`] for the thumb to be
+/// sweeping (the circling's samples are those of a moving tip).
+pub const MIN_SWEEP_MM: f64 = 4.0;
 /// Largest number of trim-and-refit rounds of a fit.
 pub const ROUNDS: usize = 6;
 
@@ -170,34 +173,65 @@ fn robust_gate(residuals: &[f64]) -> (f64, f64) {
     ((4.0 * 1.4826 * median_of(&mut dev)).max(1.0), median)
 }
 
-/// The straight thumb's spheres fitted to the candidate samples, trimmed to those within δ of
-/// them and refitted until the set stays: (centre, tip radius, the kept tip and nail samples).
+/// The straight thumb's spheres fitted to the candidate samples: first to the three quarters of
+/// each marker's samples nearest the spheres of all of them (a cone's spheres slide along its
+/// axis, so a few samples of a bent thumb can pull a fit to all of them far enough that a gate
+/// on its residuals keeps them), then, until the set stays (at most [`ROUNDS`] times), to the
+/// candidates within δ of the last fit's spheres, δ from the residuals of the samples it used:
+/// (centre, tip radius, the samples used).
 fn straight_spheres(tip: Samples, nail: Samples) -> Option<Spheres> {
-    let (mut tip, mut nail) = (tip, nail);
+    let fit_of = |t: &Samples, n: &Samples| -> Option<(DVec3, f64, f64)> {
+        let tp: Vec<DVec3> = t.iter().map(|x| x.1).collect();
+        let np: Vec<DVec3> = n.iter().map(|x| x.1).collect();
+        let (centre, radii, _) = fit::fit_concentric_spheres(&[&tp, &np]).ok()?;
+        (radii[0] > 30.0 && radii[0] < 250.0).then_some((centre, radii[0], radii[1]))
+    };
+    let res = |s: &Samples, centre: DVec3, r: f64| -> Vec<f64> { s.iter().map(|x| (x.1 - centre).length() - r).collect() };
+    let nearest = |s: &Samples, r: &[f64], m: f64| -> Samples {
+        let mut order: Vec<usize> = (0..s.len()).collect();
+        order.sort_by(|&i, &j| (r[i] - m).abs().total_cmp(&(r[j] - m).abs()));
+        let mut keep: Vec<usize> = order[..(s.len() * 3).div_ceil(4)].to_vec();
+        keep.sort_unstable();
+        keep.into_iter().map(|i| s[i]).collect()
+    };
+    let (c0, r1, r2) = fit_of(&tip, &nail)?;
+    let (rt, rn) = (res(&tip, c0, r1), res(&nail, c0, r2));
+    let (mut kt, mut kn) = (nearest(&tip, &rt, robust_gate(&rt).1), nearest(&nail, &rn, robust_gate(&rn).1));
     let mut last = None;
     for _ in 0..ROUNDS {
-        let tp: Vec<DVec3> = tip.iter().map(|x| x.1).collect();
-        let np: Vec<DVec3> = nail.iter().map(|x| x.1).collect();
-        let (centre, radii, _) = fit::fit_concentric_spheres(&[&tp, &np]).ok()?;
-        if !(radii[0] > 30.0 && radii[0] < 250.0) {
-            return last;
-        }
-        let res = |s: &Samples, r: f64| -> Vec<f64> { s.iter().map(|x| (x.1 - centre).length() - r).collect() };
-        let (rt, rn) = (res(&tip, radii[0]), res(&nail, radii[1]));
-        let (dt, mt) = robust_gate(&rt);
-        let (dn, mn) = (robust_gate(&rn).0, robust_gate(&rn).1);
-        let keep = |s: &Samples, r: &[f64], d: f64, m: f64| -> Samples { s.iter().zip(r).filter(|(_, e)| (**e - m).abs() <= d).map(|(x, _)| *x).collect() };
-        let (kt, kn) = (keep(&tip, &rt, dt, mt), keep(&nail, &rn, dn, mn));
-        last = Some((centre, radii[0], tip.clone(), nail.clone()));
-        if kt.len() == tip.len() && kn.len() == nail.len() {
+        if kt.len() < 8 || kn.len() < 8 {
             break;
         }
-        if kt.len() < 8 || kn.len() < 8 {
-            return last;
+        let Some((centre, r1, r2)) = fit_of(&kt, &kn) else { break };
+        last = Some((centre, r1, kt.clone(), kn.clone()));
+        let gate = |kept: &Samples, all: &Samples, r: f64| -> Samples {
+            let (d, m) = robust_gate(&res(kept, centre, r));
+            all.iter().copied().filter(|x| ((x.1 - centre).length() - r - m).abs() <= d).collect()
+        };
+        let (nt, nn) = (gate(&kt, &tip, r1), gate(&kn, &nail, r2));
+        if nt == kt && nn == kn {
+            break;
         }
-        (tip, nail) = (kt, kn);
+        (kt, kn) = (nt, nn);
     }
     last
+}
+
+/// Spans (first frame, one past the last) where the tip moves: windows of a quarter of
+/// [`WINDOW_S`] over which it moves at least [`MIN_SWEEP_MM`] from its mean.
+fn moving_spans(tip: &[(u64, DVec3)], first: u64, last: u64, frames_per_s: f64) -> Vec<(u64, u64)> {
+    let w = (WINDOW_S / 4.0 * frames_per_s).round().clamp(6.0, 1e6) as u64;
+    let stride = (w / 4).max(1);
+    let mut out = Vec::new();
+    let mut a = first;
+    while a <= last {
+        let pts = in_window(tip, (a, a + w));
+        if pts.len() >= 2 && motion_extent_mm(&pts) >= MIN_SWEEP_MM {
+            out.push((a, a + w));
+        }
+        a += stride;
+    }
+    merge(out)
 }
 
 /// Twice the largest angle (degrees) of a tip direction from their mean, seen from `centre`.
@@ -216,8 +250,8 @@ fn cone_deg(tip: &[(u64, DVec3)], centre: DVec3) -> f64 {
 /// fitted on its own, 80 % of its samples within 1.5 mm of its spheres. A loop of another
 /// motion (a thumb swept through a loop during a later step, about a base held elsewhere)
 /// stays out. Then the spheres of all the joined loops ([`straight_spheres`]).
-fn circling_spheres(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], loops: &[(u64, u64)], skip: &[(u64, u64)], limits: &CalibrationLimits) -> Option<Spheres> {
-    let pick = |s: &[(u64, DVec3)], span: (u64, u64)| -> Samples { s.iter().copied().filter(|x| span.0 <= x.0 && x.0 < span.1 && !within(skip, x.0)).collect() };
+fn circling_spheres(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], loops: &[(u64, u64)], moving: &[(u64, u64)], skip: &[(u64, u64)], limits: &CalibrationLimits) -> Option<Spheres> {
+    let pick = |s: &[(u64, DVec3)], span: (u64, u64)| -> Samples { s.iter().copied().filter(|x| span.0 <= x.0 && x.0 < span.1 && within(moving, x.0) && !within(skip, x.0)).collect() };
     let own: Vec<((u64, u64), Option<Spheres>)> = loops
         .iter()
         .map(|&span| {
@@ -242,7 +276,7 @@ fn circling_spheres(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], loops: &[(u64, 
         })
         .map(|(span, _)| *span)
         .collect();
-    let all = |s: &[(u64, DVec3)]| -> Samples { s.iter().copied().filter(|x| within(&joined, x.0) && !within(skip, x.0)).collect() };
+    let all = |s: &[(u64, DVec3)]| -> Samples { s.iter().copied().filter(|x| within(&joined, x.0) && within(moving, x.0) && !within(skip, x.0)).collect() };
     straight_spheres(all(tip), all(nail))
 }
 
@@ -299,6 +333,7 @@ pub fn find_thumb_frames(hand: &HandDevice, tip: &[(u64, DVec3)], nail: &[(u64, 
         })
         .collect();
     let loops = merge(loops);
+    let moving = moving_spans(tip, first, last, frames_per_s);
     if loops.is_empty() {
         return out;
     }
@@ -307,7 +342,7 @@ pub fn find_thumb_frames(hand: &HandDevice, tip: &[(u64, DVec3)], nail: &[(u64, 
     let mut bending_spans: Vec<(u64, u64)> = Vec::new();
     // Two rounds: the circling's geometry places the IPs; the bending's frames leave the circling.
     for _ in 0..2 {
-        let Some((centre, r1, ct, cn)) = circling_spheres(tip, nail, &loops, &bending_spans, limits) else { return out };
+        let Some((centre, r1, ct, cn)) = circling_spheres(tip, nail, &loops, &moving, &bending_spans, limits) else { return out };
         if ct.len() < limits.min_samples.min(8) || cn.len() < limits.min_samples.min(8) {
             return out;
         }
@@ -355,4 +390,119 @@ pub fn find_thumb_frames(hand: &HandDevice, tip: &[(u64, DVec3)], nail: &[(u64, 
         bending_spans = chosen;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::device::DeviceConfig;
+    use crate::thumb::{ThumbAngles, forward};
+
+    fn hand() -> HandDevice {
+        let toml = "[[hand]]\nname = \"right\"\nside = \"right\"\ntarget = 0\nfingers = [\"thumb\", \"index\", \"middle\", \"ring\", \"little\"]\ntip_offset_mm = 6.0\nthumb_nail_mm = [10.0, 7.0]\nslots = [[\"thumb_tip\"], [\"thumb_nail\"], [\"index\"], [\"middle\"], [\"ring\"], [\"little\"]]\n";
+        DeviceConfig::from_toml_str(toml).unwrap().hands.remove(0)
+    }
+
+    /// The thumb's part of a session, each phase a motion of core's planar thumb (unequal links,
+    /// 0.25 mm uniform noise per axis), 60 Hz, one sample per marker every 6 frames (tip and
+    /// nail in different frames, as six time slots light them):
+    /// rest (bent, still) → circling (4 loops of a cone widening 30–50°, the IP 5° bent) → a
+    /// relaxed thumb moving with its base turning (MCP and IP 20–40°) → bending (5 bends of the
+    /// MCP to 50°, IP 5°) → rest; `bending_first` puts the bending before the circling.
+    /// Returns the samples and each phase's frames (first, one past the last).
+    fn session(truth: &ThumbGeometry, bending_first: bool) -> (Samples, Samples, (u64, u64), (u64, u64)) {
+        let n = truth.plane_normal;
+        let axis = DVec3::new(0.8, 0.5, -0.3).normalize();
+        let axis = (axis - n * n.dot(axis)).normalize();
+        let side = n.cross(axis);
+        let mut state = 99u64;
+        let mut noise = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.5
+        };
+        let ip = 5f64.to_radians();
+        // Turning the thumb's base: the plane and metacarpal turned by (a, b) about n and side.
+        let pose = |a: f64, b: f64, mcp: f64, ip: f64| {
+            let q = glam::DQuat::from_axis_angle(side, b) * glam::DQuat::from_axis_angle(n, a);
+            forward(truth, &ThumbAngles { plane_normal: q * n, metacarpal_direction: q * axis, mcp, ip })
+        };
+        let circling = |t: f64| {
+            let u = t / 10.0; // 10 s, 4 loops
+            let half = (15.0 + 10.0 * u).to_radians();
+            let phase = std::f64::consts::TAU * 4.0 * u;
+            pose(half * phase.cos(), half * phase.sin(), 0.0, ip)
+        };
+        let bending = |t: f64| {
+            let mcp = (50.0 * (0.5 - 0.5 * (std::f64::consts::TAU * t / 1.6).cos())).to_radians();
+            pose(0.0, 0.0, mcp, ip)
+        };
+        let relaxed = |t: f64| pose(0.3 * (t * 0.7).sin(), 0.2 * (t * 0.5).cos(), (30.0 + 10.0 * (t * 1.3).sin()).to_radians(), (30.0 + 10.0 * (t * 1.1).cos()).to_radians());
+        let rest = |_: f64| pose(0.1, -0.1, 0.5, 0.6);
+        type Phase<'a> = (f64, &'a dyn Fn(f64) -> crate::thumb::ThumbPose);
+        let mut phases: Vec<Phase> = vec![(2.0, &rest), (10.0, &circling), (6.0, &relaxed), (8.0, &bending), (2.0, &rest)];
+        if bending_first {
+            phases.swap(1, 3);
+        }
+        let (mut tip, mut nail) = (Vec::new(), Vec::new());
+        let (mut frame, mut spans) = (0u64, Vec::new());
+        for (duration, motion) in phases {
+            let frames = (duration * 60.0) as u64;
+            spans.push((frame, frame + frames));
+            for k in 0..frames {
+                let p = motion(k as f64 / 60.0);
+                let mut jitter = || DVec3::new(noise(), noise(), noise());
+                match (frame + k) % 6 {
+                    0 => tip.push((frame + k, p.tip_marker + jitter())),
+                    1 => nail.push((frame + k, p.nail_marker + jitter())),
+                    _ => {}
+                }
+            }
+            frame += frames;
+        }
+        let (c, b) = if bending_first { (spans[3], spans[1]) } else { (spans[1], spans[3]) };
+        (tip, nail, c, b)
+    }
+
+    /// Each step finds its own frames, in either order, with a still bent thumb and a relaxed
+    /// moving one around them: every circling sample in the circling, every bending sample in
+    /// the bending, and the fits give the true lengths: S and distal + tip offset to 0.3 mm
+    /// (the IP bent 5° while circling), each link within three of its propagated SDs.
+    #[test]
+    fn each_thumb_step_finds_its_own_frames() {
+        let truth = ThumbGeometry { cmc: DVec3::new(-45.0, 27.0, -20.0), lengths: [46.0, 32.0, 22.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8).normalize() };
+        let hand = hand();
+        let limits = CalibrationLimits::default();
+        for bending_first in [false, true] {
+            let (tip, nail, circling, bending) = session(&truth, bending_first);
+            let found = find_thumb_frames(&hand, &tip, &nail, 60.0, &limits);
+            assert!(found.circling_found && found.bending_consistent, "bending first {bending_first}: {found:?}");
+            let inside = |f: u64, (a, b): (u64, u64)| a <= f && f < b;
+            assert!(found.circling_tip.iter().chain(&found.circling_nail).all(|x| inside(x.0, circling)), "bending first {bending_first}");
+            assert!(found.circling_tip.len() > 60, "bending first {bending_first}: {} circling tip samples", found.circling_tip.len());
+            assert!(found.bending.iter().all(|x| inside(x.0, bending)), "bending first {bending_first}");
+            assert!(found.bending.len() > 60, "bending first {bending_first}: {} bending pairs", found.bending.len());
+            let identity = RigidTransform::new(DMat3::IDENTITY, DVec3::ZERO);
+            let (thumb, _) = fit_thumb(&hand, &identity, &found.circling_tip, &found.circling_nail, &limits).unwrap();
+            let g = thumb.geometry;
+            assert!((g.lengths[0] + g.lengths[1] - 78.0).abs() < 0.3, "bending first {bending_first}: S {:.2}", g.lengths[0] + g.lengths[1]);
+            assert!((g.lengths[2] + g.tip_offset - 28.0).abs() < 0.3, "bending first {bending_first}: L {:.2}", g.lengths[2] + g.tip_offset);
+            assert!((g.cmc - truth.cmc).length() < 0.5, "bending first {bending_first}: CMC {:.2} mm off", (g.cmc - truth.cmc).length());
+            let pairs: Vec<(DVec3, DVec3)> = found.bending.iter().map(|x| (x.1, x.2)).collect();
+            let links = fit_thumb_links(&g, &pairs, &limits).unwrap();
+            // 80 pairs at 10 Hz with ±0.25 mm noise: each link within three of its SDs, the SDs under 1 mm.
+            let (sd_mc, sd_pp) = (links.metacarpal_sd_mm, links.proximal_sd_mm);
+            assert!(sd_mc > 0.0 && sd_mc < 1.0 && sd_pp > 0.0 && sd_pp < 1.0, "{links:?}");
+            assert!((links.metacarpal_mm - 46.0).abs() < 3.0 * sd_mc && (links.proximal_mm - 32.0).abs() < 3.0 * sd_pp, "bending first {bending_first}: {links:?}");
+        }
+    }
+
+    /// Nothing but a still thumb and a relaxed moving one: neither step is found.
+    #[test]
+    fn no_step_without_its_motion() {
+        let truth = ThumbGeometry { cmc: DVec3::new(-45.0, 27.0, -20.0), lengths: [46.0, 32.0, 22.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8).normalize() };
+        let (tip, nail, circling, bending) = session(&truth, false);
+        let outside = |s: &Samples| -> Samples { s.iter().copied().filter(|x| !(circling.0 <= x.0 && x.0 < circling.1) && !(bending.0 <= x.0 && x.0 < bending.1)).collect() };
+        let found = find_thumb_frames(&hand(), &outside(&tip), &outside(&nail), 60.0, &CalibrationLimits::default());
+        assert!(!found.circling_found && found.bending_frames.is_none(), "{found:?}");
+    }
 }
