@@ -501,7 +501,7 @@ mod tests {
     fn no_step_without_its_motion() {
         let truth = ThumbGeometry { cmc: DVec3::new(-45.0, 27.0, -20.0), lengths: [46.0, 32.0, 22.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8).normalize() };
         let (tip, nail, circling, bending) = session(&truth, false);
-        let outside = |s: &Samples| -> Samples { s.iter().copied().filter(|x| !(circling.0 <= x.0 && x.0 < circling.1) && !(bending.0 <= x.0 && x.0 < bending.1)).collect() };
+        let outside = |s: &Samples| -> Samples { s.iter().copied().filter(|x| !(circling.0 <= x.0 && x.0 < circling.1 || bending.0 <= x.0 && x.0 < bending.1)).collect() };
         let found = find_thumb_frames(&hand(), &outside(&tip), &outside(&nail), 60.0, &CalibrationLimits::default());
         assert!(!found.circling_found && found.bending_frames.is_none(), "{found:?}");
     }
