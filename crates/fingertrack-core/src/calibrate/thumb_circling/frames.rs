@@ -38,9 +38,6 @@ pub const MIN_WINDOW_ARC_DEG: f64 = 15.0;
 pub const MAX_WINDOW_RMS_MM: f64 = 1.5;
 /// How far (mm) the tip must be inside the straight thumb's sphere somewhere in a bending window.
 pub const MIN_INSIDE_MM: f64 = 3.0;
-/// How far (mm) the tip moves from its mean over a quarter of [`WINDOW_S`] for the thumb to be
-/// sweeping (the circling's samples are those of a moving tip).
-pub const MIN_SWEEP_MM: f64 = 4.0;
 /// Largest number of trim-and-refit rounds of a fit.
 pub const ROUNDS: usize = 6;
 
@@ -217,23 +214,6 @@ fn straight_spheres(tip: Samples, nail: Samples) -> Option<Spheres> {
     last
 }
 
-/// Spans (first frame, one past the last) where the tip moves: windows of a quarter of
-/// [`WINDOW_S`] over which it moves at least [`MIN_SWEEP_MM`] from its mean.
-fn moving_spans(tip: &[(u64, DVec3)], first: u64, last: u64, frames_per_s: f64) -> Vec<(u64, u64)> {
-    let w = (WINDOW_S / 4.0 * frames_per_s).round().clamp(6.0, 1e6) as u64;
-    let stride = (w / 4).max(1);
-    let mut out = Vec::new();
-    let mut a = first;
-    while a <= last {
-        let pts = in_window(tip, (a, a + w));
-        if pts.len() >= 2 && motion_extent_mm(&pts) >= MIN_SWEEP_MM {
-            out.push((a, a + w));
-        }
-        a += stride;
-    }
-    merge(out)
-}
-
 /// Twice the largest angle (degrees) of a tip direction from their mean, seen from `centre`.
 fn cone_deg(tip: &[(u64, DVec3)], centre: DVec3) -> f64 {
     let dirs: Vec<DVec3> = tip.iter().map(|x| (x.1 - centre).normalize_or_zero()).collect();
@@ -250,8 +230,8 @@ fn cone_deg(tip: &[(u64, DVec3)], centre: DVec3) -> f64 {
 /// fitted on its own, 80 % of its samples within 1.5 mm of its spheres. A loop of another
 /// motion (a thumb swept through a loop during a later step, about a base held elsewhere)
 /// stays out. Then the spheres of all the joined loops ([`straight_spheres`]).
-fn circling_spheres(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], loops: &[(u64, u64)], moving: &[(u64, u64)], skip: &[(u64, u64)], limits: &CalibrationLimits) -> Option<Spheres> {
-    let pick = |s: &[(u64, DVec3)], span: (u64, u64)| -> Samples { s.iter().copied().filter(|x| span.0 <= x.0 && x.0 < span.1 && within(moving, x.0) && !within(skip, x.0)).collect() };
+fn circling_spheres(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], loops: &[(u64, u64)], skip: &[(u64, u64)], limits: &CalibrationLimits) -> Option<Spheres> {
+    let pick = |s: &[(u64, DVec3)], span: (u64, u64)| -> Samples { s.iter().copied().filter(|x| span.0 <= x.0 && x.0 < span.1 && !within(skip, x.0)).collect() };
     let own: Vec<((u64, u64), Option<Spheres>)> = loops
         .iter()
         .map(|&span| {
@@ -276,7 +256,7 @@ fn circling_spheres(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], loops: &[(u64, 
         })
         .map(|(span, _)| *span)
         .collect();
-    let all = |s: &[(u64, DVec3)]| -> Samples { s.iter().copied().filter(|x| within(&joined, x.0) && within(moving, x.0) && !within(skip, x.0)).collect() };
+    let all = |s: &[(u64, DVec3)]| -> Samples { s.iter().copied().filter(|x| within(&joined, x.0) && !within(skip, x.0)).collect() };
     straight_spheres(all(tip), all(nail))
 }
 
@@ -333,7 +313,6 @@ pub fn find_thumb_frames(hand: &HandDevice, tip: &[(u64, DVec3)], nail: &[(u64, 
         })
         .collect();
     let loops = merge(loops);
-    let moving = moving_spans(tip, first, last, frames_per_s);
     if loops.is_empty() {
         return out;
     }
@@ -342,7 +321,7 @@ pub fn find_thumb_frames(hand: &HandDevice, tip: &[(u64, DVec3)], nail: &[(u64, 
     let mut bending_spans: Vec<(u64, u64)> = Vec::new();
     // Two rounds: the circling's geometry places the IPs; the bending's frames leave the circling.
     for _ in 0..2 {
-        let Some((centre, r1, ct, cn)) = circling_spheres(tip, nail, &loops, &moving, &bending_spans, limits) else { return out };
+        let Some((centre, r1, ct, cn)) = circling_spheres(tip, nail, &loops, &bending_spans, limits) else { return out };
         if ct.len() < limits.min_samples.min(8) || cn.len() < limits.min_samples.min(8) {
             return out;
         }
@@ -385,9 +364,17 @@ pub fn find_thumb_frames(hand: &HandDevice, tip: &[(u64, DVec3)], nail: &[(u64, 
         let pairs: Vec<_> = all_pairs.iter().copied().filter(|x| within(&chosen, x.0)).collect();
         let Some((_, kept)) = ip_circle(&geometry, &pairs) else { continue };
         out.bending_frames = kept.first().zip(kept.last()).map(|(a, b)| (a.0, b.0));
+        // The circling gives up only the frames from each bout's first bending sample to its
+        // last (a bout's windows reach up to a window's length beyond them).
+        bending_spans = chosen
+            .iter()
+            .filter_map(|&(a, b)| {
+                let inside: Vec<u64> = kept.iter().map(|x| x.0).filter(|f| a <= *f && *f < b).collect();
+                Some((*inside.first()?, *inside.last()? + 1))
+            })
+            .collect();
         out.bending = kept;
         out.bending_consistent = true;
-        bending_spans = chosen;
     }
     out
 }
