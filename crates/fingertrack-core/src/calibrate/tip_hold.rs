@@ -77,7 +77,7 @@ pub const MIN_CURL_PIP_DEG: f64 = 60.0;
 /// Where the optional DIP-hold/curl step starts in one long finger's marker samples (target
 /// coordinates, in frame order), or `None`.
 ///
-/// The rule (like [`crate::calibrate::thumb_bend_start`]): fit the straight finger's circle to the
+/// The rule: fit the straight finger's circle to the
 /// samples before the current cut (at first the first third of them, which the sprawl begins), and
 /// call a sample *inside* when it lies more than δ = max(1 mm, 4 × 1.4826 × MAD of the straight
 /// samples' residuals) inside the circle's sphere. The step starts at the first inside sample that
