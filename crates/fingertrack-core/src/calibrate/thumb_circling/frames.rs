@@ -229,7 +229,8 @@ fn cone_deg(tip: &[(u64, DVec3)], centre: DVec3) -> f64 {
 /// their own centre within 3 mm and tip radius within 2 mm of its, or, when a loop cannot be
 /// fitted on its own, 80 % of its samples within 1.5 mm of its spheres. A loop of another
 /// motion (a thumb swept through a loop during a later step, about a base held elsewhere)
-/// stays out. Then the spheres of all the joined loops ([`straight_spheres`]).
+/// stays out. Then the spheres of all the joined loops ([`straight_spheres`]), and with them
+/// the straight thumb held still next to a loop.
 fn circling_spheres(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], loops: &[(u64, u64)], skip: &[(u64, u64)], limits: &CalibrationLimits) -> Option<Spheres> {
     let pick = |s: &[(u64, DVec3)], span: (u64, u64)| -> Samples { s.iter().copied().filter(|x| span.0 <= x.0 && x.0 < span.1 && !within(skip, x.0)).collect() };
     let own: Vec<((u64, u64), Option<Spheres>)> = loops
@@ -257,7 +258,37 @@ fn circling_spheres(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)], loops: &[(u64, 
         .map(|(span, _)| *span)
         .collect();
     let all = |s: &[(u64, DVec3)]| -> Samples { s.iter().copied().filter(|x| within(&joined, x.0) && !within(skip, x.0)).collect() };
-    straight_spheres(all(tip), all(nail))
+    let (centre, r1, kt, kn) = straight_spheres(all(tip), all(nail))?;
+    // The straight thumb held still just before or after its loops (the start and end of the
+    // circling) is on the same spheres: each loop is extended over the tip samples next to it
+    // while they stay within δ of the tip's sphere (up to a sample off it, or the bending).
+    let r2 = median_of(&mut kn.iter().map(|x| (x.1 - centre).length()).collect::<Vec<f64>>());
+    let (dt, mt) = robust_gate(&kt.iter().map(|x| (x.1 - centre).length() - r1).collect::<Vec<f64>>());
+    let (dn, mn) = robust_gate(&kn.iter().map(|x| (x.1 - centre).length() - r2).collect::<Vec<f64>>());
+    let on_tip = |x: &(u64, DVec3)| ((x.1 - centre).length() - r1 - mt).abs() <= dt && !within(skip, x.0);
+    let extended: Vec<(u64, u64)> = merge(
+        joined
+            .iter()
+            .map(|&(a, b)| {
+                let first = tip.partition_point(|x| x.0 < a);
+                let end = tip.partition_point(|x| x.0 < b);
+                let mut i = first;
+                while i > 0 && on_tip(&tip[i - 1]) {
+                    i -= 1;
+                }
+                let mut j = end;
+                while j < tip.len() && on_tip(&tip[j]) {
+                    j += 1;
+                }
+                (tip.get(i).map_or(a, |x| x.0.min(a)), if j > end { tip[j - 1].0 + 1 } else { b })
+            })
+            .collect(),
+    );
+    let gated = |s: &[(u64, DVec3)], r: f64, d: f64, m: f64| -> Samples {
+        s.iter().copied().filter(|x| within(&extended, x.0) && !within(skip, x.0) && ((x.1 - centre).length() - r - m).abs() <= d).collect()
+    };
+    let (et, en) = (gated(tip, r1, dt, mt), gated(nail, r2, dn, mn));
+    Some(if et.len() >= kt.len() && en.len() >= kn.len() { (centre, r1, et, en) } else { (centre, r1, kt, kn) })
 }
 
 /// A circle fitted to the IP samples of `pairs`, trimmed to those within δ of it and refitted
