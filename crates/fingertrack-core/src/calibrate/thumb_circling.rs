@@ -2,6 +2,9 @@
 
 use super::*;
 
+pub(crate) mod frames;
+use frames::ThumbFrames;
+
 pub(crate) fn fit_thumb(
     hand: &HandDevice,
     frame: &RigidTransform,
@@ -26,15 +29,30 @@ pub(crate) fn fit_thumb(
         return Err(fail(thumb, format!("the thumb markers are {rms:.1} mm RMS off their spheres (limit {}): keep the thumb straight while circling it", limits.max_rms_mm)));
     }
     let (r1, r2) = (radii[0], radii[1]);
-    // Straight thumb: r1 = S + distal + t, r2² = (S + along)² + above², with S = metacarpal + proximal.
+    // The distal phalanx carries both markers, so their separation is the same in every frame:
+    // with the device's nail offsets (along, above) it gives L = distal + tip offset,
+    // separation² = (L − along)² + above². The straight thumb's tip sphere then gives
+    // S = metacarpal + proximal = r_tip − L. A thumb held a little bent at its IP while circling
+    // leaves r_tip nearly unchanged (second order) but moves the nail sphere by first order,
+    // so the nail sphere (r_nail² = (S + along)² + above²) is used only when no separation can
+    // be measured.
     let [along, above] = hand.thumb_nail_mm;
     let t = hand.tip_offset_mm;
-    let s_sq = r2 * r2 - above * above;
-    if !(s_sq > 0.0) {
-        return Err(fail(thumb, "the nail marker sphere is smaller than its offset above the axis: check thumb_nail_mm"));
-    }
-    let s = s_sq.sqrt() - along;
-    let distal = r1 - t - s;
+    let reach = match marker_separation_mm(tip, nail) {
+        Some(sep) if sep > above => Some(along + (sep * sep - above * above).sqrt()),
+        _ => None,
+    };
+    let (s, distal) = match reach {
+        Some(l) => (r1 - l, l - t),
+        None => {
+            let s_sq = r2 * r2 - above * above;
+            if !(s_sq > 0.0) {
+                return Err(fail(thumb, "the nail marker sphere is smaller than its offset above the axis: check thumb_nail_mm"));
+            }
+            let s = s_sq.sqrt() - along;
+            (s, r1 - t - s)
+        }
+    };
     if !(s > 20.0 && s < 200.0 && distal > 5.0 && distal < 60.0) {
         return Err(fail(
             thumb,
@@ -83,15 +101,28 @@ pub(crate) fn fit_thumb(
     Ok((ThumbProfile { geometry, tip_radius: Finger::Thumb.default_tip_radius_mm(), quality }, report))
 }
 
+/// The thumb markers' separation (mm): the median over the (tip, nail) pairs of nearly the same
+/// moment ([`frames::framed_pairs`]: the tip at the nail's frame), `None` with fewer than 10.
+pub(crate) fn marker_separation_mm(tip: &[(u64, DVec3)], nail: &[(u64, DVec3)]) -> Option<f64> {
+    let mut d: Vec<f64> = frames::framed_pairs(tip, nail).iter().map(|(_, t, n)| (*t - *n).length()).filter(|d| d.is_finite()).collect();
+    (d.len() >= 10).then(|| median_of(&mut d))
+}
+
 impl Calibrator {
-    pub(crate) fn thumb_circling_status(&self, (samples, problems): &Labelled, bend_start: Option<u64>, targets: &StepTargets) -> StepOutcome {
+    /// The thumb's own steps found in these samples (target coordinates; [`frames::find_thumb_frames`]).
+    pub(crate) fn thumb_frames(&self, samples: &[Vec<(u64, DVec3)>; 6]) -> ThumbFrames {
+        frames::find_thumb_frames(&self.hand, &samples[MarkerSite::ThumbTip.index()], &samples[MarkerSite::ThumbNail.index()], self.frames_per_s(), &self.limits)
+    }
+
+    pub(crate) fn thumb_circling_status(&self, (_, problems): &Labelled, found: &ThumbFrames, targets: &StepTargets) -> StepOutcome {
         let limits = &self.limits;
-        let straight = |s: &[(u64, DVec3)]| -> Vec<DVec3> { s.iter().filter(|x| bend_start.is_none_or(|b| x.0 < b)).map(|x| x.1).collect() };
-        let tip = straight(&samples[MarkerSite::ThumbTip.index()]);
-        let nail = straight(&samples[MarkerSite::ThumbNail.index()]);
+        let points = |s: &[(u64, DVec3)]| -> Vec<DVec3> { s.iter().map(|x| x.1).collect() };
+        let tip = points(&found.circling_tip);
+        let nail = points(&found.circling_nail);
         let n = tip.len().min(nail.len());
         let mut part = part("thumb", n, limits.min_samples, targets.thumb_cone_deg, "°", Some(targets.max_centre_sd_mm));
         let mut result = None;
+        let mut frames = None;
         if !self.hand.has_thumb_nail() {
             part.problem = Some("the thumb needs its nail marker (thumb_nail) in the device's schedule to be calibrated".to_string());
         } else if n >= 3
@@ -111,16 +142,14 @@ impl Calibrator {
             part.rms_mm = Some(rms);
             part.centre_sd_mm = sd.is_finite().then_some(sd);
             part.fraction = ratio(n as f64, limits.min_samples as f64).min(ratio(cone, targets.thumb_cone_deg)).min(ratio(targets.max_centre_sd_mm, sd));
+            if found.circling_found {
+                let first = found.circling_tip.first().map_or(0, |x| x.0).min(found.circling_nail.first().map_or(u64::MAX, |x| x.0));
+                let last = found.circling_tip.last().map_or(0, |x| x.0).max(found.circling_nail.last().map_or(0, |x| x.0));
+                frames = Some((first, last));
+            }
             if n >= limits.min_samples && cone >= limits.min_thumb_cone_deg {
-                let with_frames = |s: &[(u64, DVec3)]| -> Vec<(u64, DVec3)> { s.iter().copied().filter(|x| bend_start.is_none_or(|b| x.0 < b)).collect() };
                 let identity = RigidTransform::new(DMat3::IDENTITY, DVec3::ZERO);
-                match fit_thumb(
-                    &self.hand,
-                    &identity,
-                    &with_frames(&samples[MarkerSite::ThumbTip.index()]),
-                    &with_frames(&samples[MarkerSite::ThumbNail.index()]),
-                    limits,
-                ) {
+                match fit_thumb(&self.hand, &identity, &found.circling_tip, &found.circling_nail, limits) {
                     Ok((profile, _)) => {
                         let l = profile.geometry.lengths;
                         result = Some(format!("metacarpal + proximal {:.1} mm, distal {:.1} mm (sphere radii {:.1}, {:.1} mm)", l[0] + l[1], l[2], radii[0], radii[1]));
@@ -142,9 +171,8 @@ impl Calibrator {
             result,
             parts: vec![part],
             details: Vec::new(),
-            frames: None,
+            frames,
             fit: None,
         }
     }
-
 }
