@@ -10,6 +10,12 @@
 //! and the knuckles for them (the pads roll, their pulp gives a few tenths of a millimetre) and
 //! stops each tilt before a marker ball would touch; the pinch solves the thumb onto the finger's
 //! pad.
+//!
+//! Timing follows "How long: a session in 75 s": each step about as long as the page says, with
+//! the page's repetitions, each person within ±20 % of it ([`HUMAN_SPREAD`]); the press and the
+//! pinch by their own section (about 10 s for each press and for each finger's three pinches),
+//! which adds to more than the 20 s "How long" gives them ([`PRESS_PARTS_S`]). The manner's pace,
+//! rests, repeats, order and room moves apply on top. The flat-hand hold is not done.
 
 use super::record;
 use fingertrack_core::{MarkerSite, RigidTransform};
@@ -278,20 +284,20 @@ impl Session {
             }
             let kind = match st {
                 Step::FingerSprawl => Kind::Sprawl {
-                    cycles: 5,
+                    cycles: SPRAWL.drawn_reps(rng),
                     lo: deg(-rng.range(15.0, 25.0)),
                     hi: deg(rng.range(48.0, 60.0)),
                     lag: [0.0, 0.02, 0.04, 0.07].map(|l| l + rng.range(0.0, 0.03)),
                     straight_pip: [0; 4].map(|_| deg(rng.range(2.0, 7.0))),
                 },
-                Step::ThumbCircling => Kind::Circle { circles: 4, cone: deg(rng.range(20.0, 28.0)), flex: deg(rng.range(2.0, 8.0)) },
-                Step::ThumbBending => Kind::Bend { bends: 5, max_mcp: deg(rng.range(45.0, 55.0)) },
+                Step::ThumbCircling => Kind::Circle { circles: CIRCLING.drawn_reps(rng), cone: deg(rng.range(20.0, 28.0)), flex: deg(rng.range(2.0, 8.0)) },
+                Step::ThumbBending => Kind::Bend { bends: BENDING.drawn_reps(rng), max_mcp: deg(rng.range(45.0, 55.0)) },
                 Step::TipHold => Kind::Hold {
-                    bends: 3,
+                    bends: TIP_HOLD.drawn_reps(rng),
                     max_dip: deg(rng.range(65.0, 75.0)),
                     others_pip: [0; 4].map(|_| deg(if manner.others_relaxed { rng.range(12.0, 30.0) } else { rng.range(2.0, 6.0) })),
                 },
-                Step::Curl => Kind::Curl { cycles: 4, max_pip: deg(rng.range(98.0, 108.0)), mcp: deg(rng.range(5.0, 15.0)) },
+                Step::Curl => Kind::Curl { cycles: CURL.drawn_reps(rng), max_pip: deg(rng.range(98.0, 108.0)), mcp: deg(rng.range(5.0, 15.0)) },
                 Step::TipPress => Kind::Press(Box::new(s.press_plan(&place, manner, rng))),
                 Step::Pinch => Kind::Pinch(Box::new(s.pinch_plan(manner, rng))),
             };
@@ -312,15 +318,16 @@ impl Session {
         *t += d;
     }
 
-    /// Seconds a step takes at this person's pace.
+    /// Seconds a step takes at this person's pace: the page's "about" for the step, as long or
+    /// short as this person makes it ([`HUMAN_SPREAD`]), the repetitions spread over it.
     fn duration(&self, kind: &Kind, rng: &mut Rng) -> f64 {
         let p = self.pace;
         match kind {
-            Kind::Sprawl { cycles, .. } => *cycles as f64 * rng.range(1.6, 2.0) / p,
-            Kind::Circle { circles, .. } => *circles as f64 * rng.range(2.2, 2.8) / p,
-            Kind::Bend { bends, .. } => *bends as f64 * rng.range(1.4, 1.8) / p,
-            Kind::Hold { bends, .. } => 4.0 * (*bends as f64 * rng.range(1.2, 1.5) + 1.0) / p,
-            Kind::Curl { cycles, .. } => *cycles as f64 * rng.range(2.8, 3.4) / p,
+            Kind::Sprawl { .. } => SPRAWL.drawn(rng) / p,
+            Kind::Circle { .. } => CIRCLING.drawn(rng) / p,
+            Kind::Bend { .. } => BENDING.drawn(rng) / p,
+            Kind::Hold { .. } => TIP_HOLD.drawn(rng) / p,
+            Kind::Curl { .. } => CURL.drawn(rng) / p,
             Kind::Press(press) => press.end,
             Kind::Pinch(pinch) => pinch.end,
             Kind::Blend | Kind::Rest => 0.0,
@@ -518,14 +525,18 @@ impl Session {
         let heading = yaw + deg(rng.range(-15.0, 15.0));
         let hd = DVec3::new(heading.cos(), heading.sin(), 0.0);
         let spot = DVec3::new(place.translation.x, place.translation.y, self.table_z) + hd * 60.0;
-        let long = self.long_press_plan(spot, heading, pace, rng);
+        let pauses = manner.rests_s.is_some();
+        let long = self.long_press_plan(spot, heading, pauses, pace, rng);
         let rest = manner.rests_s.map_or(0.0, |(lo, hi)| rng.range(lo, hi));
         let turn_from = long.lift.1 + rest;
-        let start = turn_from + rng.range(0.9, 1.5) / pace;
+        let turn = rng.range(0.9, 1.5) / pace;
+        let start = turn_from + turn;
         // The thumb's pad within about 2 cm of where the middle finger's was.
         let (away, toward) = (rng.range(0.0, 20.0), rng.range(0.0, TAU));
         let spot_thumb = spot + DVec3::new(toward.cos(), toward.sin(), 0.0) * away;
-        let thumb = self.thumb_press_plan(spot_thumb, heading + deg(rng.range(-25.0, 25.0)), start, pace, rng);
+        // The thumb's part (about 10 s) from the lift off the table, the turn to the thumb included.
+        let part = PRESS_PARTS_S[1] * rng.range(HUMAN_SPREAD.0, HUMAN_SPREAD.1) / pace - turn;
+        let thumb = self.thumb_press_plan(spot_thumb, heading + deg(rng.range(-25.0, 25.0)), start, part, pauses, pace, rng);
         let end = thumb.lift.1;
         Press { long, thumb, turn_from, end }
     }
@@ -545,25 +556,29 @@ impl Session {
     }
 
     /// Stroke timing common to both presses: four tilts from `flat` up to the peaks `peak(aim)`
-    /// gives and back, 0.55–1.95 s each way around a person's own 0.8–1.3 s, sometimes a pause at
-    /// the top or the bottom. Returns the keyframes from `t0` and the time they end.
-    fn press_strokes(flat: f64, bottom: (f64, f64), t0: f64, pace: f64, rng: &mut Rng, peak: &dyn Fn(f64) -> f64) -> Keys {
-        let own = rng.range(0.8, 1.3);
-        let stroke = |rng: &mut Rng| (own * rng.range(0.85, 1.15) / pace).clamp(0.55, 1.95);
+    /// gives and back, the eight strokes taking `strokes_s` together (each within ±15 % of the
+    /// others' mean, kept to 0.55–1.95 s), in a person who rests ([`Manner::rests_s`]) sometimes a pause at
+    /// the top or the bottom. Returns the keyframes from `t0`.
+    #[allow(clippy::too_many_arguments)]
+    fn press_strokes(flat: f64, bottom: (f64, f64), t0: f64, strokes_s: f64, pauses: bool, pace: f64, rng: &mut Rng, peak: &dyn Fn(f64) -> f64) -> Keys {
+        let raw = [0; 8].map(|_| rng.range(0.85, 1.15));
+        let scale = strokes_s / raw.iter().sum::<f64>();
+        let mut each = raw.map(|r| (r * scale).clamp(0.55, 1.95)).into_iter();
+        let mut stroke = || each.next().unwrap_or(1.0);
         let mut t = t0;
         let mut keys = vec![(t, flat)];
         for i in 0..4 {
             let top = peak(deg(rng.range(16.5, 20.0)));
-            t += stroke(rng);
+            t += stroke();
             keys.push((t, top));
-            if rng.uniform() < 0.25 {
+            if pauses && rng.uniform() < 0.25 {
                 t += rng.range(0.2, 2.5) / pace;
                 keys.push((t, top));
             }
             let low = if i < 3 { rng.range(bottom.0, bottom.1) } else { flat };
-            t += stroke(rng);
+            t += stroke();
             keys.push((t, low));
-            if i < 3 && rng.uniform() < 0.25 {
+            if pauses && i < 3 && rng.uniform() < 0.25 {
                 t += rng.range(0.2, 2.5) / pace;
                 keys.push((t, low));
             }
@@ -573,7 +588,7 @@ impl Session {
 
     /// The long fingers' press: the flat hand's pads on their spots around `spot` (the middle
     /// finger's), the hand's heading `heading`.
-    fn long_press_plan(&self, spot: DVec3, heading: f64, pace: f64, rng: &mut Rng) -> LongPress {
+    fn long_press_plan(&self, spot: DVec3, heading: f64, pauses: bool, pace: f64, rng: &mut Rng) -> LongPress {
         // The flat hand: the back of the hand and the fingers a few degrees off the table (the
         // finger is thicker at its base than at its pad), the fingers together (converging on the
         // middle one), straight but not perfectly (PIP 0–4°, the pressed DIP −4–1°).
@@ -674,11 +689,15 @@ impl Session {
             }
             best
         };
+        // The part takes the page's about 10 s (as this person does it); the strokes fill what
+        // putting the hand down, settling, holding still at the end and lifting leave of it.
+        let part = PRESS_PARTS_S[0] * rng.range(HUMAN_SPREAD.0, HUMAN_SPREAD.1) / pace;
         lp.down = rng.range(0.6, 1.0) / pace;
         let t = lp.down + rng.range(0.2, 0.5) / pace;
-        lp.tilt = Self::press_strokes(lp.flat, (lp.flat, lp.flat + deg(0.8)), t, pace, rng, &peak);
-        let end = lp.tilt.0.last().map_or(t, |k| k.0) + rng.range(0.1, 0.4) / pace;
-        lp.lift = (end, end + rng.range(0.5, 0.8) / pace);
+        let (settle, lift) = (rng.range(0.1, 0.4) / pace, rng.range(0.5, 0.8) / pace);
+        lp.tilt = Self::press_strokes(lp.flat, (lp.flat, lp.flat + deg(0.8)), t, part - t - settle - lift, pauses, pace, rng, &peak);
+        let end = lp.tilt.0.last().map_or(t, |k| k.0) + settle;
+        lp.lift = (end, end + lift);
         lp.thumb = self.thumb_beside_index(&lp);
         lp
     }
@@ -804,7 +823,8 @@ impl Session {
 
     /// The thumb's press: lowering from `start`, the thumb's pad on `spot`, its horizontal
     /// heading `heading`.
-    fn thumb_press_plan(&self, spot: DVec3, heading: f64, start: f64, pace: f64, rng: &mut Rng) -> ThumbPress {
+    #[allow(clippy::too_many_arguments)]
+    fn thumb_press_plan(&self, spot: DVec3, heading: f64, start: f64, part: f64, pauses: bool, pace: f64, rng: &mut Rng) -> ThumbPress {
         use fingertrack_core::Finger;
         // The straight thumb (MCP 0–4°, the pressed IP a little hyperextended), the long fingers
         // curled loosely toward the palm.
@@ -840,13 +860,14 @@ impl Session {
         let cap = ((r - self.marker_ball(0) - stop) / s).clamp(0.0, 1.0).asin();
         let down = start + rng.range(0.6, 1.0) / pace;
         let t = down + rng.range(0.2, 0.5) / pace;
-        let tilt = Self::press_strokes(flat, ((flat - deg(0.5)).max(0.0), (flat + deg(1.0)).min(deg(5.0))), t, pace, rng, &|aim| aim.min(cap));
-        let end = tilt.0.last().map_or(t, |k| k.0) + rng.range(0.1, 0.4) / pace;
+        let (settle, lift) = (rng.range(0.1, 0.4) / pace, rng.range(0.5, 0.8) / pace);
+        let tilt = Self::press_strokes(flat, ((flat - deg(0.5)).max(0.0), (flat + deg(1.0)).min(deg(5.0))), t, part - (t - start) - settle - lift, pauses, pace, rng, &|aim| aim.min(cap));
+        let end = tilt.0.last().map_or(t, |k| k.0) + settle;
         ThumbPress {
             start,
             down,
             above: rng.range(50.0, 80.0),
-            lift: (end, end + rng.range(0.5, 0.8) / pace),
+            lift: (end, end + lift),
             lift_mm: rng.range(60.0, 100.0),
             tilt,
             heading,
@@ -1022,14 +1043,21 @@ impl Session {
                 break;
             }
         }
+        // The three touches take the page's about 10 s (as this person does it): each held about
+        // 2 s, closing, opening and the wait before the next filling the rest (at least 0.25,
+        // 0.25 and 0.1 s: a fast person's holds do not shrink).
+        let part = PRESS_PARTS_S[2 + finger.min(1)] * rng.range(HUMAN_SPREAD.0, HUMAN_SPREAD.1) / pace;
         let mut t = start + rng.range(0.2, 0.5) / pace;
+        let holds = [0; 3].map(|_| (rng.range(1.7, 2.4) / pace).clamp(1.5, 2.6));
+        let moves = [0; 3].map(|_| [rng.range(0.4, 0.8), rng.range(0.4, 0.8), rng.range(0.3, 1.0)]);
+        let scale = (part - (t - start) - holds.iter().sum::<f64>()) / moves.iter().flatten().sum::<f64>();
         let mut touches = Vec::new();
-        for _ in 0..3 {
-            let close = t + rng.range(0.4, 0.8) / pace;
-            let release = close + (rng.range(1.7, 2.4) / pace).clamp(1.5, 2.6);
-            let opened = release + rng.range(0.4, 0.8) / pace;
+        for (hold, m) in holds.iter().zip(moves) {
+            let close = t + (m[0] * scale).max(0.25);
+            let release = close + hold;
+            let opened = release + (m[1] * scale).max(0.25);
             touches.push([t, close, release, opened]);
-            t = opened + rng.range(0.3, 1.0) / pace;
+            t = opened + (m[2] * scale).max(0.1);
         }
         let roll = [deg(rng.range(10.0, 16.0)), deg(rng.range(6.0, 10.0)), rng.range(0.5, 1.0), rng.range(0.0, TAU)];
         Some(PinchSet { finger, start, end: t, touches, long, touch, open, roll, contact })
@@ -1168,6 +1196,50 @@ impl Session {
         let (ct, at, ut, _) = self.pad(0, p);
         let n = (cf - ct).normalize_or_zero();
         (n - (-ut * contact[0].cos() + at * contact[0].sin())).length() + (-n - (-uf * contact[1].cos() + af * contact[1].sin())).length()
+    }
+}
+
+/// How long a step takes and how often it is repeated, as docs/calibration.md ("How long: a
+/// session in 75 s") gives it: about `s` seconds, `reps` repetitions (the least and the most the
+/// page names).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepTiming {
+    pub s: f64,
+    pub reps: (usize, usize),
+}
+
+/// A person is not exact: each step takes the page's time within this factor (drawn per step and
+/// person), before the manner's pace.
+pub const HUMAN_SPREAD: (f64, f64) = (0.8, 1.2);
+
+/// Finger sprawl: 8 s, four or five swings up and down.
+pub const SPRAWL: StepTiming = StepTiming { s: 8.0, reps: (4, 5) };
+/// Thumb circling: 6 s, three circles.
+pub const CIRCLING: StepTiming = StepTiming { s: 6.0, reps: (3, 3) };
+/// Thumb bending: 5 s, three bends.
+pub const BENDING: StepTiming = StepTiming { s: 5.0, reps: (3, 3) };
+/// Finger tip hold: 16 s, 4 s a finger, two or three tip bends each.
+pub const TIP_HOLD: StepTiming = StepTiming { s: 16.0, reps: (2, 3) };
+/// Finger curl: 16 s, three or four slow curls.
+pub const CURL: StepTiming = StepTiming { s: 16.0, reps: (3, 4) };
+/// The tip press and the pinch as "How long" gives them together (20 s). Their own section ("The
+/// tip press and the pinch, exactly") asks for more — about 10 s for each press and 10 s for the
+/// index's pinch, the middle finger's optional pinch besides — and is what the motions do.
+pub const PRESS_AND_PINCH_S: f64 = 20.0;
+/// The parts of "The tip press and the pinch, exactly": the long fingers' press, the thumb's
+/// press, the index's pinches, the middle finger's pinches (optional), about 10 s each.
+pub const PRESS_PARTS_S: [f64; 4] = [10.0, 10.0, 10.0, 10.0];
+
+impl StepTiming {
+    /// One person's seconds for the step (pace 1).
+    fn drawn(&self, rng: &mut Rng) -> f64 {
+        self.s * rng.range(HUMAN_SPREAD.0, HUMAN_SPREAD.1)
+    }
+
+    /// One person's repetitions, any of the page's, equally likely.
+    fn drawn_reps(&self, rng: &mut Rng) -> usize {
+        let (lo, hi) = self.reps;
+        (lo + (rng.uniform() * (hi - lo + 1) as f64) as usize).min(hi)
     }
 }
 
@@ -1727,5 +1799,109 @@ mod tests {
                 assert!(press.turn_from - press.long.lift.1 >= 0.5, "no rest between the presses");
             }
         }
+    }
+
+    /// The pauses (s) in a tilt plan: the keyframe moves of less than 3°.
+    fn pauses(k: &Keys) -> f64 {
+        k.0.windows(2).filter(|w| (w[1].1 - w[0].1).abs() <= deg(3.0)).map(|w| w[1].0 - w[0].0).sum()
+    }
+
+    fn within(x: f64, about: f64, what: &str) {
+        let (lo, hi) = (about * HUMAN_SPREAD.0 - 1e-9, about * HUMAN_SPREAD.1 + 1e-9);
+        assert!((lo..=hi).contains(&x), "{what}: {x:.2} s, not within {lo:.1}–{hi:.1} s (about {about} s)");
+    }
+
+    /// docs/calibration.md, "How long: a session in 75 s": each step about as long as the page
+    /// says (8, 6, 5, 16, 16 s), within a person's ±20 %, with the page's repetitions (four or
+    /// five swings, three circles, three bends, two or three tip bends a finger, three or four
+    /// curls); the tip hold's 4 s a finger. The press and the pinch by their own section: about
+    /// 10 s for each press (the turn to the thumb included) and for each finger's three pinches,
+    /// each part within ±20 % (pauses at the top or bottom aside, which only a person who rests
+    /// makes).
+    #[test]
+    fn each_step_takes_the_pages_time_within_a_persons_spread() {
+        let mut reps_seen = std::collections::HashSet::new();
+        for seed in 80..104u64 {
+            let side = if seed % 2 == 0 { Side::Right } else { Side::Left };
+            for manner in [Manner::default(), Manner { rests_s: Some((0.5, 3.0)), ..Manner::default() }] {
+                let s = Session::new(&hand(seed, side), &manner, &mut Rng::new(seed));
+                for g in s.segments.iter().filter(|g| g.step.is_some()) {
+                    let d = g.t1 - g.t0;
+                    match &g.kind {
+                        Kind::Sprawl { cycles, .. } => {
+                            within(d, SPRAWL.s, "sprawl");
+                            assert!((4..=5).contains(cycles), "{cycles} swings");
+                            reps_seen.insert(("sprawl", *cycles));
+                        }
+                        Kind::Circle { circles, .. } => {
+                            within(d, CIRCLING.s, "circling");
+                            assert_eq!(*circles, 3);
+                        }
+                        Kind::Bend { bends, .. } => {
+                            within(d, BENDING.s, "bending");
+                            assert_eq!(*bends, 3);
+                        }
+                        Kind::Hold { bends, .. } => {
+                            within(d, TIP_HOLD.s, "tip hold");
+                            within(d / 4.0, 4.0, "tip hold, a finger");
+                            assert!((2..=3).contains(bends), "{bends} tip bends");
+                            reps_seen.insert(("hold", *bends));
+                        }
+                        Kind::Curl { cycles, .. } => {
+                            within(d, CURL.s, "curl");
+                            assert!((3..=4).contains(cycles), "{cycles} curls");
+                            reps_seen.insert(("curl", *cycles));
+                        }
+                        Kind::Press(p) => {
+                            let paused = pauses(&p.long.tilt) + pauses(&p.thumb.tilt);
+                            if manner.rests_s.is_none() {
+                                assert_eq!(paused, 0.0, "a pause in the press of a person who does not rest");
+                            }
+                            within(p.long.lift.1 - pauses(&p.long.tilt), PRESS_PARTS_S[0], "long fingers' press");
+                            // From the lift off the table (after any rest): the turn to the thumb and its press.
+                            within(p.end - p.turn_from - pauses(&p.thumb.tilt), PRESS_PARTS_S[1], "thumb's press");
+                            assert!((d - p.end).abs() < 1e-9);
+                        }
+                        Kind::Pinch(p) => {
+                            for set in &p.sets {
+                                within(set.end - set.start, PRESS_PARTS_S[2 + set.finger], "a finger's three pinches");
+                            }
+                        }
+                        _ => unreachable!(),
+                    }
+                }
+            }
+        }
+        for r in [("sprawl", 4), ("sprawl", 5), ("hold", 2), ("hold", 3), ("curl", 3), ("curl", 4)] {
+            assert!(reps_seen.contains(&r), "never {r:?}");
+        }
+    }
+
+    /// The user's time (the steps, without the transitions between them) of the default manner
+    /// against what the page's parts add to: 8 + 6 + 5 + 16 + 16 s and the press and pinch by
+    /// their own section, 10 + 10 + 10 s, 10 s more with the middle finger's pinches (81 or 91 s;
+    /// "How long" gives 20 s for the press and pinch, 73 s with the flat-hand hold, which these
+    /// sessions do not do). On average over people no longer than the parts (within 2 %: each
+    /// person is ±20 % around them), none beyond the spread; the whole session with its
+    /// transitions within 10 s more.
+    #[test]
+    fn the_session_takes_what_the_pages_parts_add_to() {
+        let (mut user_sum, mut page_sum) = (0.0, 0.0);
+        for seed in 80..104u64 {
+            let side = if seed % 2 == 0 { Side::Right } else { Side::Left };
+            let s = Session::new(&hand(seed, side), &Manner::default(), &mut Rng::new(seed));
+            let user: f64 = s.segments.iter().filter(|g| g.step.is_some()).map(|g| g.t1 - g.t0).sum();
+            let pinch = pinch_of(&s).1;
+            let middle = pinch.sets.len() == 2;
+            // The move from the index's pinches to the middle finger's, which the page does not time.
+            let to_middle = if middle { pinch.sets[1].start - pinch.sets[0].end } else { 0.0 };
+            let page = SPRAWL.s + CIRCLING.s + BENDING.s + TIP_HOLD.s + CURL.s + PRESS_PARTS_S[..if middle { 4 } else { 3 }].iter().sum::<f64>();
+            within(user - to_middle, page, "the user's time");
+            assert!(s.total_s() - user <= 10.0, "{:.1} s of transitions", s.total_s() - user);
+            user_sum += user;
+            page_sum += page;
+        }
+        assert!(user_sum <= page_sum * 1.02, "on average {:.1} s against the page's {:.1} s", user_sum / 24.0, page_sum / 24.0);
+        assert!(PRESS_PARTS_S[..3].iter().sum::<f64>() > PRESS_AND_PINCH_S, "the press and pinch fit the page's 20 s");
     }
 }
