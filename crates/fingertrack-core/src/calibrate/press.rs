@@ -1,4 +1,5 @@
-//! The tip press: each finger's pad pressed and rocked on a flat surface (slope s = r + o, intercept d + r).
+//! The tip press: each straight finger's pad held on a flat surface while the hand tilts the finger
+//! about it (slope s = r + o, intercept d + r).
 //!
 //! The contact calibration step (the paper's two open problems): each tip
 //! marker's true offset along the outer phalanx and each finger's tip radius.
@@ -9,17 +10,20 @@
 //! distal + o (the DIP-to-marker distance), never o: contact is needed.
 //!
 //! - **Press** (each finger in turn, thumb included): the pad pressed on a flat surface (plane
-//!   n·x = d, unknown) and the finger rocked from flat to steep. C stays at height d + r_f:
+//!   n·x = d, unknown), the finger straight, and the hand turned with it about the pad so that
+//!   the finger tilts from lying flat to about 20°. C stays at height d + r_f:
 //!   n·M = (d + r_f) + s_f·(n·a). Per finger the slope gives s_f, the intercept b_f = d + r_f;
-//!   n is fitted jointly from every finger ([`fit_presses`]).
+//!   n comes from the axes the hand turns about ([`surface_normal_from_turns`]), else from the
+//!   fingers' tilt planes ([`fit_presses`]).
 //! - **Pinch** (thumb pad against a finger pad, tips touching): |C_thumb − C_f| = r_thumb + r_f
 //!   ([`fit_pinches`]).
 //! - Together ([`solve_radii`]): the intercepts give every r_f − r_thumb, the pinches r_thumb +
 //!   r_f, so every r and o = s − r, by weighted least squares with their standard deviations.
 //!
-//! [`find_contact_start`] finds the step in a recording by itself: a finger's tip marker nearly
-//! still in ROOM coordinates while the hand target moves a lot is a press; the step starts at the
-//! first press (it comes last in a calibration). [`calibrate_contact`] runs the whole step on the
+//! [`find_contact_start`] finds the step in a recording by itself: per finger, its tip marker
+//! nearly still in ROOM coordinates while the hand target moves and turns, the finger straight,
+//! is a press ([`press_frames`]); the step starts half a window before the earliest press (it
+//! comes last in a calibration). [`calibrate_contact`] runs the whole step on the
 //! samples from there on and [`ContactFit::apply`] changes the profile: `tip_offset` and
 //! `tip_radius` per finger, the distal length changed by old − new offset so that distal + offset
 //! (what the sprawl measured) stays.
