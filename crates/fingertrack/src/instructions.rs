@@ -57,7 +57,7 @@ mod tests {
         assert!(say(&status(THUMB_CIRCLING, Instruction::Motion { target_deg: Some(30.0) })).contains("a cone of 30° or more"));
         assert!(say(&status(THUMB_BENDING, Instruction::AfterThumbCircling)).starts_with("first the thumb circling; then after the circling, bend"));
         assert!(say(&status(THUMB_BENDING, Instruction::Refine)).starts_with("not yet well determined"));
-        let s = say(&status(TIP_PRESS, Instruction::Repeat(vec!["press the index longer".into(), "rock the ring".into()])));
-        assert!(s.ends_with("; to repeat: press the index longer; rock the ring"), "{s}");
+        let s = say(&status(TIP_PRESS, Instruction::Repeat(vec!["press the index longer".into(), "tilt the ring".into()])));
+        assert!(s.ends_with("; to repeat: press the index longer; tilt the ring"), "{s}");
     }
 }

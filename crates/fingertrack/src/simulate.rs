@@ -74,9 +74,10 @@ pub struct ScenarioArgs {
     /// phalanx proportions and DIP/PIP coupling (0 = none)
     #[arg(long)]
     pub calibration_curl_s: Option<f64>,
-    /// Seconds of an optional last calibration phase, the contact step: each finger's pad (thumb
-    /// too) pressed on a table and rocked from flat to steep, then the thumb pinching each finger
-    /// pad to pad, so that calibrate measures every marker offset and tip radius (0 = none).
+    /// Seconds of an optional last calibration phase, the contact step: the straight long fingers'
+    /// pads, then the thumb's, on a table, tilted about the pads up to 20°, then the thumb pinching
+    /// the index and the middle finger pad to pad, so that calibrate measures every marker offset
+    /// and tip radius (0 = none).
     #[arg(long)]
     pub calibration_contact_s: Option<f64>,
     /// Seconds of an optional flat-hand hold before the sprawl: the hand flat on the table,

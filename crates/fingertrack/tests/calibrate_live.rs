@@ -361,8 +361,8 @@ fn send_slowly(port: u16, datagrams: &[Vec<u8>]) {
 /// through them in order and stops by itself after the pinch is well determined, before the
 /// recording ends; its profile is the offline calibration of the frames up to the stop and has
 /// what the optional steps measure: phalanx proportions that are not φ's, each long finger's own
-/// coupling, marker offsets and tip radii off the nominal ones and within 1 mm of the simulated
-/// ones. With `--steps required` it stops right after the circling, as without the later steps.
+/// coupling, tip radii off the default ones, and marker offsets and tip radii within 1 mm of the
+/// simulated ones. With `--steps required` it stops right after the circling, as without the later steps.
 #[test]
 fn guides_through_every_step_and_stops_after_the_last() {
     let d = tmpdir("all");
@@ -410,9 +410,9 @@ fn guides_through_every_step_and_stops_after_the_last() {
         "✓ finger tip hold is well determined → outer phalanx + marker offset",
         "next: finger curl — curl all fingers",
         "✓ finger curl is well determined → phalanges",
-        "next: tip press — press each finger pad on the table",
+        "next: tip press — hand flat on the table, fingers straight and together",
         "✓ tip press is well determined",
-        "next: pinch — pinch the thumb against each finger",
+        "next: pinch — in the air, the thumb's pad against the pad of the straight index",
         "✓ pinch is well determined",
         "every selected step is done",
     ] {
@@ -463,7 +463,9 @@ fn guides_through_every_step_and_stops_after_the_last() {
         };
         let (true_o, true_r) = (sim.hand.tip_offset(finger).unwrap(), sim.hand.tip_radius(finger));
         eprintln!("  {finger:<6} offset {o:.2} mm (true {true_o:.2}, nominal 6), radius {radius:.2} mm (true {true_r:.2}, default {})", finger.default_tip_radius_mm());
-        assert!(o != 6.0 && radius != finger.default_tip_radius_mm(), "{finger}: nominal offset or default radius kept");
+        // A fitted offset within two SDs of the nominal keeps the nominal (docs/method.md, the
+        // contact step), so the offset is held to the truth only; the radius has no such rule.
+        assert!(radius != finger.default_tip_radius_mm(), "{finger}: default radius kept");
         assert!((o - true_o).abs() < 1.0 && (radius - true_r).abs() < 1.0, "{finger}: offset {o:.2} vs {true_o:.2}, radius {radius:.2} vs {true_r:.2}");
     }
 

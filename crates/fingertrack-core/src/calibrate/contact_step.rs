@@ -236,7 +236,7 @@ fn write_contact(f: &mut impl fmt::Write, found: Option<(u64, &Result<ContactFit
         match found {
             None => writeln!(
                 f,
-                "    contact: not in the recording → nominal marker offset, default tip radii; to measure them, end the calibration by pressing each finger's pad (thumb too) on a table, rocking it from flat to steep, then pinching the thumb to each finger pad to pad"
+                "    contact: not in the recording → nominal marker offset, default tip radii; to measure them, end the calibration with the tip press (the straight fingers' pads on a table, tilted about them up to 20° and back, then the thumb's) and the pinch (the thumb's pad on the straight index's, then the middle finger's)"
             ),
             Some((first_frame, Err(message))) => writeln!(f, "    contact: from frame {first_frame}, not used: {message}"),
             Some((_, Ok(c))) => {

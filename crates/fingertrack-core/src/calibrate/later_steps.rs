@@ -247,7 +247,10 @@ impl Calibrator {
                         q.covered = p.pitch_range_deg;
                         q.rms_mm = Some(p.rms_mm);
                         q.centre_sd_mm = Some(p.s_sd_mm);
-                        q.fraction = ratio(p.samples as f64, cl.min_press_samples as f64).min(ratio(p.pitch_range_deg, targets.press_pitch_deg)).min(ratio(cl.max_sd_mm, p.s_sd_mm));
+                        // The guide asks for the press's target tilt, but a finger whose marker would touch the
+                        // table first stops short of it: a press counts from the least tilt the fit
+                        // uses, and is well determined by its samples and its slope's SD.
+                        q.fraction = ratio(p.samples as f64, cl.min_press_samples as f64).min(ratio(p.pitch_range_deg, cl.min_pitch_range_deg)).min(ratio(cl.max_sd_mm, p.s_sd_mm));
                         press_result.push(format!("{f} {:.1}", p.s_mm));
                     }
                     let q = &mut pinch_parts[k];
