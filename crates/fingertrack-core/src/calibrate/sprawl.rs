@@ -138,17 +138,14 @@ fn fit_swing_arc(f: Finger, run: Vec<(u64, DVec3)>, limits: &CalibrationLimits) 
     // A straight finger swings about its knuckle through well under a half turn (flexion about
     // 90°, hyperextension 20–45°): a wider arc is points of other markers taken for this one.
     // And the swings stand in for a sprawl only when they nearly determine the MCP.
-    let centre_sd = fingertrack_fit::circle_centre_sd(&pts, &c, c.rms.max(NOISE_FLOOR_MM));
-    (c.arc_deg <= MAX_SWING_ARC_DEG && centre_sd <= MAX_SWING_CENTRE_SD_MM).then_some((c, run))
+    // The bound is twice the sprawl's target for done, with the same noise floor.
+    let targets = StepTargets::default();
+    let centre_sd = fingertrack_fit::circle_centre_sd(&pts, &c, c.rms.max(targets.noise_floor_mm));
+    (c.arc_deg <= MAX_SWING_ARC_DEG && centre_sd <= 2.0 * targets.max_centre_sd_mm).then_some((c, run))
 }
 
 /// The widest arc (degrees) a straight finger's marker can sweep about its MCP.
 const MAX_SWING_ARC_DEG: f64 = 180.0;
-/// The largest MCP standard deviation (mm) of an arc fitted on the swings alone: twice the
-/// sprawl's target for done ([`StepTargets::max_centre_sd_mm`]).
-const MAX_SWING_CENTRE_SD_MM: f64 = 1.0;
-/// The marker noise floor (mm) of that standard deviation ([`StepTargets::noise_floor_mm`]).
-const NOISE_FLOOR_MM: f64 = 0.2;
 
 /// `samples` without those off the circle fitted to them: refitted without the samples whose
 /// distance to the circle exceeds the median + 4 robust SDs (1.4826 × MAD), at least 1 mm, at
