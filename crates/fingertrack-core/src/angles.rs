@@ -52,6 +52,39 @@ impl MetacarpalFrame {
     }
 }
 
+/// What a hand's long-finger angles read 0 against: the JSONL hand's `angles_zero`
+/// (docs/output.md, "Joint angles").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum AnglesZero {
+    /// The zero pose measured in calibration (the profile's `[hand.zero_pose]`, every long
+    /// finger): 0 is the hand flat, fingers straight and together.
+    FlatHand,
+    /// No measured zero pose: 0 is the calibrated hand frame's x–y plane
+    /// ([`MetacarpalFrame::fallback`]), which is where the fingers pointed in the calibration's
+    /// sprawl, not the flat hand; MCP flexion is then off by however flexed the sprawl was.
+    #[default]
+    HandFrame,
+}
+
+impl AnglesZero {
+    /// The JSONL value: `flat_hand` or `hand_frame`.
+    pub fn name(self) -> &'static str {
+        match self {
+            AnglesZero::FlatHand => "flat_hand",
+            AnglesZero::HandFrame => "hand_frame",
+        }
+    }
+
+    /// The JSONL value read back.
+    pub fn from_name(name: &str) -> Option<AnglesZero> {
+        match name {
+            "flat_hand" => Some(AnglesZero::FlatHand),
+            "hand_frame" => Some(AnglesZero::HandFrame),
+            _ => None,
+        }
+    }
+}
+
 /// The zero pose measured in calibration: the hand flat, fingers straight and together.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ZeroPose {

@@ -293,6 +293,7 @@ mod tests {
             tracked: true,
             hand_pose: RigidTransform::new(DMat3::IDENTITY, DVec3::new(1.0, 2.0, 3.0)),
             fingers: vec![r],
+            angles_zero: crate::angles::AnglesZero::FlatHand,
         };
         let g = gl_hand(&hand);
         assert_eq!(g.quality, 1.0);

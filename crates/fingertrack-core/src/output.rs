@@ -4,6 +4,7 @@
 //! writes as ground truth. It is reused from frame to frame (no allocation once warm).
 
 use crate::anatomy::{Finger, Side};
+pub use crate::angles::AnglesZero;
 use crate::rigid::RigidTransform;
 use fingertrack_dtrack::{write_fixed, write_u64};
 use glam::{DMat3, DVec3};
@@ -304,6 +305,8 @@ pub struct HandResult {
     pub hand_pose: RigidTransform,
     /// The hand's fingers, in interface order.
     pub fingers: Vec<FingerResult>,
+    /// What the long fingers' `anatomical_deg` read 0 against (the JSONL `angles_zero`).
+    pub angles_zero: AnglesZero,
 }
 
 /// Everything computed for one input frame.
@@ -365,7 +368,9 @@ pub fn write_jsonl(out: &mut Vec<u8>, r: &FrameResult) {
         out.extend_from_slice(hand.side.name().as_bytes());
         out.extend_from_slice(b"\",\"tracked\":");
         out.extend_from_slice(if hand.tracked { b"true" } else { b"false" });
-        out.extend_from_slice(b",\"fingers\":{");
+        out.extend_from_slice(b",\"angles_zero\":\"");
+        out.extend_from_slice(hand.angles_zero.name().as_bytes());
+        out.extend_from_slice(b"\",\"fingers\":{");
         if hand.tracked {
             for (i, f) in hand.fingers.iter().enumerate() {
                 if i > 0 {
@@ -470,19 +475,19 @@ mod tests {
             frame: 1234,
             ts: Some(36012.5),
             hands: vec![
-                HandResult { name: "ri\"ght".into(), side: Side::Right, id: 0, tracked: true, hand_pose: RigidTransform::IDENTITY, fingers: vec![thumb, index] },
-                HandResult { name: "left".into(), side: Side::Left, id: 1, tracked: false, hand_pose: RigidTransform::IDENTITY, fingers: vec![index] },
+                HandResult { name: "ri\"ght".into(), side: Side::Right, id: 0, tracked: true, hand_pose: RigidTransform::IDENTITY, fingers: vec![thumb, index], angles_zero: AnglesZero::FlatHand },
+                HandResult { name: "left".into(), side: Side::Left, id: 1, tracked: false, hand_pose: RigidTransform::IDENTITY, fingers: vec![index], angles_zero: AnglesZero::HandFrame },
             ],
         };
         let mut out = Vec::new();
         write_jsonl(&mut out, &r);
         let text = String::from_utf8(out).unwrap();
         let expected = concat!(
-            r#"{"frame":1234,"ts":36012.500000,"hands":[{"name":"ri\"ght","side":"right","tracked":true,"fingers":{"#,
+            r#"{"frame":1234,"ts":36012.500000,"hands":[{"name":"ri\"ght","side":"right","tracked":true,"angles_zero":"flat_hand","fingers":{"#,
             r#""thumb":{"state":"lost","confidence":0.000},"#,
             r#""index":{"state":"measured","confidence":1.000,"joints":{"mcp":[1.000,2.000,3.000],"pip":[0.000,0.500,0.000],"dip":[0.000,0.000,0.000],"tip":[1234.568,0.000,0.000]},"#,
             r#""angles_deg":{"mcp_flexion":10.000,"mcp_abduction":-2.500,"pip":30.250,"dip":20.125},"lengths_mm":{"proximal":45.000,"middle":28.000,"distal":17.000}}}},"#,
-            r#"{"name":"left","side":"left","tracked":false,"fingers":{}}]}"#,
+            r#"{"name":"left","side":"left","tracked":false,"angles_zero":"hand_frame","fingers":{}}]}"#,
             "\n"
         );
         assert_eq!(text, expected);

@@ -6,7 +6,7 @@
 //! places that system in the hand target's coordinates, so the file does not depend on how the target was strapped on.
 
 use crate::anatomy::{Finger, Side};
-use crate::angles::{self, MetacarpalFrame, ZeroPose};
+use crate::angles::{self, AnglesZero, MetacarpalFrame, ZeroPose};
 use crate::coupling::Coupling;
 use crate::long_finger::LongFingerGeometry;
 use crate::output::{FingerAngles, LongFingerDegrees, ThumbDegrees};
@@ -107,6 +107,15 @@ impl HandProfile {
             return MetacarpalFrame::new(*d, z.volar);
         }
         MetacarpalFrame::fallback(self.long_finger(finger)?.geometry.neutral)
+    }
+
+    /// What the long fingers' anatomical angles read 0 against: the measured zero pose when it
+    /// has a direction for every long finger of the profile, else the hand frame (the fallback).
+    pub fn angles_zero(&self) -> AnglesZero {
+        match &self.zero_pose {
+            Some(z) if self.long_fingers.iter().all(|f| z.directions.iter().any(|(g, _)| *g == f.finger)) => AnglesZero::FlatHand,
+            _ => AnglesZero::HandFrame,
+        }
     }
 
     /// The thumb's flexion reference: −`plane_normal` of its calibrated bending plane (the axis

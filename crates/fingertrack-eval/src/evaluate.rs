@@ -156,6 +156,41 @@ pub struct HandEval {
     pub frames_untracked: usize,
     /// ... in which the result had no such frame or no such hand.
     pub frames_absent: usize,
+    /// The `angles_zero` values of the truth's and of the result's tracked lines of this hand
+    /// (each value once, in order of appearance): the long-finger angles compare like with like
+    /// only when both are `flat_hand`.
+    pub angles_zero: AnglesZeroSeen,
+}
+
+/// The `angles_zero` values seen in a hand's lines (docs/output.md, "Joint angles").
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct AnglesZeroSeen {
+    pub truth: Vec<String>,
+    pub result: Vec<String>,
+}
+
+impl AnglesZeroSeen {
+    fn note(seen: &mut Vec<String>, value: Option<&String>) {
+        let v = value.cloned().unwrap_or_else(|| "unstated".to_string());
+        if !seen.contains(&v) {
+            seen.push(v);
+        }
+    }
+
+    /// Why the long-finger angles of this hand do not compare against the truth's, if they do
+    /// not: the two state different zeros (lines without `angles_zero` state none).
+    pub fn mismatch(&self) -> Option<String> {
+        let stated = |v: &[String]| v.iter().filter(|x| *x != "unstated").cloned().collect::<Vec<_>>();
+        let (t, r) = (stated(&self.truth), stated(&self.result));
+        if t.is_empty() || r.is_empty() || t == r {
+            return None;
+        }
+        Some(format!(
+            "the result's angles_zero is {} and the truth's {}: MCP flexion and abduction are read against different zeros (a profile without a measured zero pose reads them against the hand frame; record the flat-hand hold at the start of the calibration)",
+            self.result.join("/"),
+            self.truth.join("/")
+        ))
+    }
 }
 
 impl HandEval {
@@ -272,7 +307,7 @@ pub fn evaluate(truth: &[FrameRecord], result: &[FrameRecord], options: &EvalOpt
             let hi = match ev.hands.iter().position(|h| h.name == th.name) {
                 Some(i) => i,
                 None => {
-                    ev.hands.push(HandEval { name: th.name.clone(), fingers: Vec::new(), frames_truth: 0, frames_tracked: 0, frames_untracked: 0, frames_absent: 0 });
+                    ev.hands.push(HandEval { name: th.name.clone(), fingers: Vec::new(), frames_truth: 0, frames_tracked: 0, frames_untracked: 0, frames_absent: 0, angles_zero: AnglesZeroSeen::default() });
                     ev.hands.len() - 1
                 }
             };
@@ -285,6 +320,10 @@ pub fn evaluate(truth: &[FrameRecord], result: &[FrameRecord], options: &EvalOpt
                 Some(_) => he.frames_tracked += 1,
             }
             let rh = rh.filter(|h| h.tracked);
+            AnglesZeroSeen::note(&mut he.angles_zero.truth, th.angles_zero.as_ref());
+            if let Some(h) = rh {
+                AnglesZeroSeen::note(&mut he.angles_zero.result, h.angles_zero.as_ref());
+            }
             judge_hand(he, th, rh, tf.frame, t, options);
         }
     }

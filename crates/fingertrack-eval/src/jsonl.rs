@@ -66,6 +66,8 @@ pub struct HandRecord {
     pub name: String,
     pub side: String,
     pub tracked: bool,
+    /// The hand's `angles_zero` (`flat_hand`, `hand_frame`); `None` when the line has none.
+    pub angles_zero: Option<String>,
     /// By [`Finger::index`]; `None` when the finger is absent from the line.
     pub fingers: [Option<FingerRecord>; 5],
 }
@@ -153,6 +155,10 @@ fn parse_hand(v: &Value) -> Result<HandRecord, String> {
         None => true,
         Some(t) => t.as_bool().ok_or("\"tracked\" is not true/false")?,
     };
+    let angles_zero = match obj.get("angles_zero") {
+        None => None,
+        Some(z) => Some(z.as_str().ok_or("\"angles_zero\" is not a string")?.to_string()),
+    };
     let mut fingers = [None; 5];
     if let Some(fv) = obj.get("fingers") {
         let fo = fv.as_object().ok_or("\"fingers\" is not an object")?;
@@ -161,7 +167,7 @@ fn parse_hand(v: &Value) -> Result<HandRecord, String> {
             fingers[finger.index()] = Some(parse_finger(finger, f).map_err(|e| format!("{key}: {e}"))?);
         }
     }
-    Ok(HandRecord { name, side, tracked, fingers })
+    Ok(HandRecord { name, side, tracked, angles_zero, fingers })
 }
 
 fn parse_finger(finger: Finger, v: &Value) -> Result<FingerRecord, String> {

@@ -150,7 +150,7 @@ pub fn eval_json(truth: &Input, result: &Input, e: &Evaluation, compare: &[Compa
             for f in &h.fingers {
                 fingers.insert(f.finger.name().to_string(), finger_json(f));
             }
-            json!({"name": h.name, "frames": {"truth": h.frames_truth, "tracked": h.frames_tracked, "untracked": h.frames_untracked, "absent": h.frames_absent}, "fingers": fingers})
+            json!({"name": h.name, "frames": {"truth": h.frames_truth, "tracked": h.frames_tracked, "untracked": h.frames_untracked, "absent": h.frames_absent}, "angles_zero": {"truth": h.angles_zero.truth, "result": h.angles_zero.result, "comparable": h.angles_zero.mismatch().is_none()}, "fingers": fingers})
         })
         .collect();
     let mut cmp = serde_json::Map::new();
@@ -233,6 +233,9 @@ pub fn table(e: &Evaluation) -> String {
                 let _ = writeln!(o, "  {:<8} {:<12} {:>6} {:>7} {:>7} {:>7}", fe.finger.name(), name, c.n, c.rms, c.p95, c.max);
             }
         }
+        if let Some(why) = h.angles_zero.mismatch() {
+            let _ = writeln!(o, "  angles: {why}");
+        }
         let _ = writeln!(o, "  angle error (deg)     {:>6} {:>7} {:>7} {:>7} {:>7}", "n", "mean", "RMS", "p95", "max");
         for (finger, name, c) in angle_rows(h) {
             let _ = writeln!(o, "  {:<8} {:<13} {:>5} {:>7} {:>7} {:>7} {:>7}", finger.name(), name, c.n, c.mean, c.rms, c.p95, c.max);
@@ -252,6 +255,9 @@ pub fn table(e: &Evaluation) -> String {
         percent(s.coverage),
         s.id_errors
     );
+    for h in e.hands.iter().filter(|h| h.angles_zero.mismatch().is_some()) {
+        let _ = writeln!(o, "warning: hand {:?}: its angles have no measured zero (angles_zero {}), so its flexion figures include the zero's offset", h.name, h.angles_zero.result.join("/"));
+    }
     o
 }
 

@@ -485,7 +485,7 @@ mod tests {
         index.confidence = 0.5;
         index.joints = [DVec3::new(1.0, 2.0, 3.0), DVec3::new(4.0, 5.0, 6.0), DVec3::new(7.0, 8.0, 9.0), DVec3::new(10.0, 11.0, 12.5)];
         index.anatomical_deg = FingerAngles::LongFinger(LongFingerDegrees { mcp_flexion: 10.0, mcp_abduction: -2.0, pip: 30.0, dip: 20.0 });
-        let hand = HandResult { name: "right".into(), side: Side::Right, id: 0, tracked: true, hand_pose: RigidTransform::IDENTITY, fingers: vec![FingerResult::empty(Finger::Thumb), index] };
+        let hand = HandResult { name: "right".into(), side: Side::Right, id: 0, tracked: true, hand_pose: RigidTransform::IDENTITY, fingers: vec![FingerResult::empty(Finger::Thumb), index], angles_zero: fingertrack_core::output::AnglesZero::FlatHand };
         let mut s = Vec::new();
         fill_sample(&mut s, &fingers, Some(&hand));
         assert_eq!(s.len(), channels(&fingers).len());

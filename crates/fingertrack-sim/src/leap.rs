@@ -486,7 +486,7 @@ fn truth_hand(sk: &[[DVec3; 4]; 5], profile: &HandProfile, index: usize, hand_po
             tip_radius: f.default_tip_radius_mm(),
         });
     }
-    HandResult { name: profile.name.clone(), side: profile.side, id: index as u32, tracked: true, hand_pose: *hand_pose, fingers }
+    HandResult { name: profile.name.clone(), side: profile.side, id: index as u32, tracked: true, hand_pose: *hand_pose, fingers, angles_zero: profile.angles_zero() }
 }
 
 /// The profile of one side's hand from the skeleton's own bone lengths and joint positions (see

@@ -10,7 +10,7 @@ use crate::motion::{CalibrationMotion, CalibrationPhase, HandAngles, PairMotion,
 use crate::rng::Rng;
 use crate::routine::{Motion, Routine, hand_points};
 use fingertrack_core::RigidTransform;
-use fingertrack_core::output::{FingerAngles, FingerLengths, FingerResult, FingerState, FrameResult, HandResult, ThumbDegrees, write_jsonl};
+use fingertrack_core::output::{AnglesZero, FingerAngles, FingerLengths, FingerResult, FingerState, FrameResult, HandResult, ThumbDegrees, write_jsonl};
 use fingertrack_core::{Finger, MarkerSite, Side};
 use fingertrack_dtrack::{Body, Frame, Marker, write_frame};
 use glam::{DMat3, DQuat, DVec3};
@@ -672,13 +672,17 @@ impl HandEmitter<'_> {
             let p = if dip_held == Some(k) { hand.long_pose_as_given(k, a) } else { hand.long_pose(k, a) };
             let a = &p.angles;
             markers_hand[finger.tip_marker().index()] = Some(p.marker);
+            // The truth's zero, from positions: the proximal phalanx of this finger in the
+            // simulated flat hand (every angle 0), volar the hand's palmar normal.
+            let flat = hand.long_pose_as_given(k, &fingertrack_core::long_finger::LongFingerAngles::default());
+            let zero = (flat.pip - flat.mcp).normalize();
             fingers.push(FingerResult {
                 finger: *finger,
                 state: FingerState::Measured,
                 has_joints: true,
                 joints: [p.mcp, p.pip, p.dip, p.tip].map(|j| hand_pose.transform_point(j)),
                 angles_deg: FingerAngles::LongFinger(a.to_degrees()),
-                anatomical_deg: FingerAngles::LongFinger(truth_angles::long_finger(hand.side, DVec3::new(geom.neutral.x, geom.neutral.y, 0.0), -DVec3::Z, &[p.mcp, p.pip, p.dip, p.tip]).into()),
+                anatomical_deg: FingerAngles::LongFinger(truth_angles::long_finger(hand.side, zero, -DVec3::Z, &[p.mcp, p.pip, p.dip, p.tip]).into()),
                 lengths: FingerLengths::LongFinger(geom.lengths.into()),
                 confidence: 1.0,
                 outer_frame: DMat3::from_cols(p.outer_direction, p.outer_palmar.cross(p.outer_direction), p.outer_palmar),
@@ -701,7 +705,7 @@ impl HandEmitter<'_> {
         }
         Observation {
             body: Body { id: hand.target_id, quality: 1.0, position: position.to_array(), rotation: rotation.to_cols_array() },
-            truth: HandResult { name: hand.name.clone(), side: hand.side, id: self.index as u32, tracked: true, hand_pose, fingers },
+            truth: HandResult { name: hand.name.clone(), side: hand.side, id: self.index as u32, tracked: true, hand_pose, fingers, angles_zero: AnglesZero::FlatHand },
         }
     }
 }

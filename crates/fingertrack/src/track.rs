@@ -145,6 +145,13 @@ pub fn track(a: &TrackArgs) -> Result<LiveSummary> {
             ));
         }
     }
+    for hp in profile.hands.iter().filter(|h| h.angles_zero() == fingertrack_core::angles::AnglesZero::HandFrame) {
+        eprintln!(
+            "warning: hand {:?}: {} has no measured zero pose, so its angles_deg read 0 in the hand frame, not with the hand flat (JSONL \"angles_zero\": \"hand_frame\"); calibrate with the flat-hand hold at the start (docs/calibration.md)",
+            hp.name,
+            a.profile.display()
+        );
+    }
     let tracker = Tracker::new(&device, &profile, settings).map_err(|e| CliError(format!("{}: {e}", a.profile.display())))?;
     let live = matches!(input, Input::Udp(_) | Input::Mocap(_)) || a.replay_speed.is_some();
     let delivery = if live { Delivery::Live { queue_frames: FILE_QUEUE } } else { Delivery::Blocking };

@@ -2,8 +2,10 @@
 ("Joint angles") alone, and compares with the file's `angles_deg`.
 
 Usage: angles_check.py PROFILE.toml RESULT.jsonl
-Prints one line: "compared N angles, max |difference| D deg" and exits 0; exits 1 on a malformed
-input. The caller judges D.
+Prints one line: "compared N angles, max |difference| D deg, angles_zero Z" and exits 0 (Z the
+hand lines' `angles_zero` values, each once); exits 1 on a malformed input or on a line whose
+`angles_zero` is not the one docs/output.md gives for the profile (`flat_hand` exactly when its
+`[hand.zero_pose]` has every long finger). The caller judges D and Z.
 """
 import json
 import sys
@@ -77,10 +79,17 @@ def thumb_angles(j, k):
 def main():
     profile = tomllib.load(open(sys.argv[1], "rb"))
     hands = {h["name"]: (h, *references(h)) for h in profile["hand"]}
-    n, worst = 0, 0.0
+    n, worst, zeros = 0, 0.0, []
     for line in open(sys.argv[2]):
         frame = json.loads(line)
         for hand in frame["hands"]:
+            h = hands[hand["name"]][0]
+            measured = {z["name"] for z in h.get("zero_pose", {}).get("finger", [])}
+            expected = "flat_hand" if "zero_pose" in h and all(f["name"] in measured for f in h.get("finger", [])) else "hand_frame"
+            if hand.get("angles_zero") != expected:
+                sys.exit(f"frame {frame['frame']} hand {hand['name']}: angles_zero {hand.get('angles_zero')!r}, the profile gives {expected!r}")
+            if hand["angles_zero"] not in zeros:
+                zeros.append(hand["angles_zero"])
             if not hand["tracked"]:
                 continue
             h, refs, k, fixed = hands[hand["name"]]
@@ -104,7 +113,7 @@ def main():
                     diff = abs((f["angles_deg"][key] - value + 180.0) % 360.0 - 180.0)
                     worst = max(worst, diff)
                     n += 1
-    print(f"compared {n} angles, max |difference| {worst:.6f} deg")
+    print(f"compared {n} angles, max |difference| {worst:.6f} deg, angles_zero {'/'.join(zeros)}")
 
 
 if __name__ == "__main__":

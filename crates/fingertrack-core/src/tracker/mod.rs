@@ -283,6 +283,7 @@ impl TrackerModel {
                     tracked: false,
                     hand_pose: RigidTransform::IDENTITY,
                     fingers: h.device.fingers.iter().map(|f| FingerResult::empty(*f)).collect(),
+                    angles_zero: h.profile.angles_zero(),
                 })
                 .collect(),
         }
