@@ -10,7 +10,7 @@
 //! Angles: γ MCP flexion, β PIP, α DIP, all radians inside the crate; the abduction is the angle
 //! of e1 about u from the calibrated neutral direction, **positive toward the thumb** on either hand.
 
-use crate::coupling::CouplingLaw;
+use crate::coupling::{CouplingLaw, OnsetLaw};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -334,6 +334,43 @@ fn solve_dip(k: &ChainConstants, q: f64, target_sq: f64, alpha_hi: f64, r_sq: f6
     DipRoot::at(alpha, q)
 }
 
+/// The chain of an onset law at PIP angle β: f = |MCP → marker|², df/dβ, and the sines and
+/// cosines of the DIP α = law(β) and of β.
+fn onset_chain(k: &ChainConstants, law: &OnsetLaw, beta: f64) -> (f64, f64, (f64, f64), (f64, f64)) {
+    let alpha = law.dip(beta);
+    let slope = law.slope(beta);
+    let (sb, cb) = beta.sin_cos();
+    let (sa, ca) = alpha.sin_cos();
+    let (sab, cab) = sum_sin_cos((sa, ca), (sb, cb));
+    let f = k.s0 + k.k12 * cb + k.k23 * ca + k.k13 * cab;
+    let df = -k.k12 * sb - k.k23 * slope * sa - k.k13 * (1.0 + slope) * sab;
+    (f, df, (sa, ca), (sb, cb))
+}
+
+/// Solves |chain(β)|² = target_sq for the PIP β in [0, β_hi] under an onset law (the chain
+/// distance falls strictly there): Newton steps kept inside the bracket, bisection otherwise.
+/// Returns β, the DIP α and their sines and cosines.
+fn solve_onset(k: &ChainConstants, law: &OnsetLaw, target_sq: f64, beta_hi: f64) -> (f64, f64, (f64, f64), (f64, f64)) {
+    let (mut lo, mut hi) = (0.0, beta_hi);
+    let mut beta = 0.5 * beta_hi;
+    for _ in 0..100 {
+        let (f, df, ..) = onset_chain(k, law, beta);
+        let g = f - target_sq;
+        if g > 0.0 { lo = beta } else { hi = beta }
+        let mut next = if df < 0.0 { beta - g / df } else { f64::NAN };
+        if !(next > lo && next < hi) {
+            next = 0.5 * (lo + hi);
+        }
+        let done = (next - beta).abs() < 1e-13 || hi - lo < 1e-13;
+        beta = next;
+        if done {
+            break;
+        }
+    }
+    let (_, _, dip_sc, pip_sc) = onset_chain(k, law, beta);
+    (beta, law.dip(beta), dip_sc, pip_sc)
+}
+
 /// The DIP angle α solved, with the sines and cosines of α and of the PIP β = q·α.
 struct DipRoot {
     alpha: f64,
@@ -353,6 +390,9 @@ impl DipRoot {
 pub fn coupled_pip(geom: &LongFingerGeometry, coupling: &impl CouplingLaw, dip: f64) -> f64 {
     if dip <= 0.0 {
         return 0.0;
+    }
+    if let Some(law) = coupling.onset_law() {
+        return law.pip_at(dip);
     }
     let k = ChainConstants::new(geom);
     let r = geom.straight_distance();
@@ -383,6 +423,11 @@ pub(crate) fn bisect_rising(h: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64, it
 pub fn fold_distance(geom: &LongFingerGeometry, coupling: &impl CouplingLaw) -> f64 {
     let k = ChainConstants::new(geom);
     let r = geom.straight_distance();
+    if let Some(law) = coupling.onset_law() {
+        // The chain falls strictly up to the fold: its distance there.
+        let (f, ..) = onset_chain(&k, &law, law.fold_pip());
+        return f.max(0.0).sqrt().min(r);
+    }
     let mut least = r;
     for i in 0..=100 {
         let q = coupling.pip_per_dip(i as f64 / 100.0);
@@ -443,8 +488,11 @@ pub fn inverse(
     }
 
     // Steps 3–4: coupling and the 1-D root for α.
-    let q = coupling.pip_per_dip(d);
     let k = ChainConstants::new(geom);
+    if let Some(law) = coupling.onset_law() {
+        return Ok(inverse_onset(geom, &k, &law, l, e1, along_up, d, r, flags, state));
+    }
+    let q = coupling.pip_per_dip(d);
     let alpha_hi = PI / (1.0 + q);
     let r_sq = r * r;
     let target_sq = (d * r) * (d * r);
@@ -486,6 +534,53 @@ pub fn inverse(
     let slope = (df / (2.0 * (d * r).max(1e-9))).abs();
     let dip_sensitivity_deg_per_mm = if slope > 1e-6 { (1.0 / slope).to_degrees() } else { 1e6 };
     Ok(LongFingerSolution { pose, flags, relative_distance: d, dip_sensitivity_deg_per_mm })
+}
+
+/// Steps 3–6 of [`inverse`] under an onset law: the PIP β solved in the chain (the DIP its law of
+/// β), then the MCP flexion as for a q(d) law.
+#[allow(clippy::too_many_arguments)]
+fn inverse_onset(
+    geom: &LongFingerGeometry,
+    k: &ChainConstants,
+    law: &OnsetLaw,
+    l: DVec3,
+    e1: DVec3,
+    along_up: f64,
+    d: f64,
+    r: f64,
+    mut flags: LongFingerFlags,
+    state: &mut LongFingerIkSeed,
+) -> LongFingerSolution {
+    let beta_hi = law.fold_pip();
+    let target_sq = (d * r) * (d * r);
+    let (fold_sq, ..) = onset_chain(k, law, beta_hi);
+    let (beta, alpha, (sa, ca), (sb, cb)) = if d >= 1.0 {
+        (0.0, 0.0, (0.0, 1.0), (0.0, 1.0))
+    } else if target_sq <= fold_sq {
+        flags.beyond_fold = true;
+        let (_, _, dip_sc, pip_sc) = onset_chain(k, law, beta_hi);
+        (beta_hi, law.dip(beta_hi), dip_sc, pip_sc)
+    } else {
+        solve_onset(k, law, target_sq, beta_hi)
+    };
+    state.last_dip = Some(alpha);
+    let (sab, cab) = sum_sin_cos((sa, ca), (sb, cb));
+    let (mx, my) = (l.dot(e1), -along_up);
+    let (cx, cy) = (k.l1 + k.l2 * cb + k.l3 * cab, k.l2 * sb + k.l3 * sab);
+    let (sin_g, cos_g) = (my * cx - mx * cy, mx * cx + my * cy);
+    let norm = (sin_g * sin_g + cos_g * cos_g).sqrt();
+    let gamma_sc = if norm > 0.0 { (sin_g / norm, cos_g / norm) } else { (0.0, 1.0) };
+    let gamma = sin_g.atan2(cos_g);
+    let abduction = e1.dot(geom.thumbward).atan2(e1.dot(geom.neutral));
+    let angles = LongFingerAngles { mcp_flexion: gamma, mcp_abduction: abduction, pip: beta, dip: alpha };
+    let pose = pose_from_trig_all(geom, e1, &angles, gamma_sc, (sb, cb), (sab, cab));
+    // dD/dα = (dD/dβ)/(dα/dβ); below the onset (and at the limit) the DIP does not move with the
+    // marker: 0 degrees per mm.
+    let (_, df, ..) = onset_chain(k, law, beta);
+    let slope = law.slope(beta);
+    let dd_dbeta = (df / (2.0 * (d * r).max(1e-9))).abs();
+    let dip_sensitivity_deg_per_mm = if slope == 0.0 { 0.0 } else if dd_dbeta > 1e-6 * slope { (slope / dd_dbeta).to_degrees() } else { 1e6 };
+    LongFingerSolution { pose, flags, relative_distance: d, dip_sensitivity_deg_per_mm }
 }
 
 #[cfg(test)]
@@ -650,6 +745,31 @@ mod tests {
         let truth = forward(&g, &LongFingerAngles { mcp_flexion: 90f64.to_radians(), mcp_abduction: 0.0, pip, dip });
         assert!((truth.marker - g.mcp).dot(g.neutral) < 0.0, "the tip must be behind the MCP in this pose");
         round_trip(&g, &Coupling::Paper, 90f64.to_radians(), 0.05, dip);
+    }
+
+    #[test]
+    fn an_onset_law_is_inverted_exactly() {
+        // A finger posed by forward kinematics with DIP = 0.6·max(0, PIP − 20°), at most 70°:
+        // the inverse gives back the PIP, the DIP and the MCP flexion, below the onset (DIP 0
+        // while the PIP bends) and on the slope.
+        let g = geometry(88.0, 0.0);
+        let c = Coupling::Onset { ratio: 0.6, onset_deg: 20.0, limit_deg: Some(70.0) };
+        assert!(c.validate().is_ok());
+        let law = c.onset_law().unwrap();
+        for (flex, pip) in [(10.0, 12.0), (-5.0, 35.0), (30.0, 80.0), (0.0, 110.0)] {
+            let (flex, pip) = (f64::to_radians(flex), f64::to_radians(pip));
+            let truth = forward(&g, &LongFingerAngles { mcp_flexion: flex, mcp_abduction: 0.0, pip, dip: law.dip(pip) });
+            let mut st = LongFingerIkSeed::default();
+            let s = inverse(&g, &c, truth.marker, &mut st).unwrap();
+            let a = s.pose.angles;
+            assert!((a.pip - pip).abs() < 1e-9 && (a.dip - law.dip(pip)).abs() < 1e-9 && (a.mcp_flexion - flex).abs() < 1e-9, "{a:?} vs pip {pip}");
+            assert!((s.pose.marker - truth.marker).length() < 1e-8);
+        }
+        assert_eq!(coupled_pip(&g, &c, 30f64.to_radians()), 20f64.to_radians() + 30f64.to_radians() / 0.6);
+        // The fold: PIP + DIP = π at PIP = (180° + 0.6·20°)/1.6 = 120° (DIP 60°, below its limit).
+        assert!((law.fold_pip() - 120f64.to_radians()).abs() < 1e-12, "{}", law.fold_pip().to_degrees());
+        let folded = forward(&g, &LongFingerAngles { mcp_flexion: 0.0, mcp_abduction: 0.0, pip: law.fold_pip(), dip: law.dip(law.fold_pip()) });
+        assert!((fold_distance(&g, &c) - (folded.marker - g.mcp).length()).abs() < 1e-9);
     }
 
     #[test]

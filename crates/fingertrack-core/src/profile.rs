@@ -650,5 +650,14 @@ rms_mm = 0.26
         let bad = text.replace("c0 = 0.9", "c0 = -3.0");
         let e = Profile::from_toml_str(&bad).unwrap_err();
         assert!(e.0.contains("finger middle: coupling"), "{e}");
+        // An onset law, with and without its DIP limit.
+        for q in [Coupling::Onset { ratio: 0.6, onset_deg: 18.0, limit_deg: Some(80.0) }, Coupling::Onset { ratio: 0.6, onset_deg: 18.0, limit_deg: None }] {
+            p.hands[0].long_fingers[0].coupling = Some(q);
+            let text = p.to_toml_string();
+            assert!(text.contains("law = \"onset\"") && text.contains("onset_deg = 18.0"), "{text}");
+            assert_eq!(Profile::from_toml_str(&text).unwrap().hands[0].long_fingers[0].coupling, Some(q));
+        }
+        let e = Profile::from_toml_str(&p.to_toml_string().replace("onset_deg = 18.0", "onset_deg = 120.0")).unwrap_err();
+        assert!(e.0.contains("finger middle: coupling") && e.0.contains("onset"), "{e}");
     }
 }

@@ -77,10 +77,14 @@ pub(crate) fn quadratic_for_dip(l1: f64, l2: f64, l3: f64, dip_of: impl Fn(f64) 
 }
 
 /// The DIP angle (radians) a coupling law gives with a PIP angle on a finger with the MCP straight:
-/// the α with q(d(PIP, α))·α = PIP, by bisection over α ∈ [0, 120°] (the smallest root).
+/// the α with q(d(PIP, α))·α = PIP, by bisection over α ∈ [0, 120°] (the smallest root); an
+/// onset law's own DIP of the PIP.
 pub fn law_dip(coupling: &impl CouplingLaw, l1: f64, l2: f64, l3: f64, pip: f64) -> f64 {
     if pip <= 0.0 {
         return 0.0;
+    }
+    if let Some(law) = coupling.onset_law() {
+        return law.dip(pip);
     }
     let h = |a: f64| coupling.pip_per_dip(relative_distance(l1, l2, l3, pip, a).min(1.0)) * a - pip;
     // First sign change on a grid, then bisection.
