@@ -197,15 +197,19 @@ fn flick_mcp_flexion_has_the_measured_zero_and_says_so_without_one() {
 /// Every MCP flexion target on the same flicks with the hold and every step, over every frame
 /// the result answered (measured and predicted): |bias| ≤ 2°, RMS ≤ 4°.
 #[test]
-#[ignore = "requirement not met: on a fast flick the predicted frames' MCP flexion is up to 11° RMS off (docs/accuracy.md, Joint angles)"]
+#[ignore = "requirement not met: on a fast flick the ring and little fingers' MCP flexion is up to 3.1° biased and 12.3° RMS off over the predicted frames (docs/accuracy.md, Joint angles)"]
 fn flick_mcp_flexion_targets_on_every_answered_frame_requirement_not_met_yet() {
+    let mut missed = Vec::new();
     for side in ["right", "left"] {
         let with = flick("targets", side, true);
         for f in ["index", "middle", "ring", "little"] {
             let a = &with.eval["hands"][0]["fingers"][f]["angles"]["mcp_flexion"];
             let (bias, rms) = (a["mean_deg"].as_f64().unwrap(), a["rms_deg"].as_f64().unwrap());
             println!("{side} flick {f}: MCP flexion bias {bias:.2}°, RMS {rms:.2}° over every answered frame");
-            assert!(bias.abs() <= 2.0 && rms <= 4.0, "{side} {f}: MCP flexion bias {bias:.2}°, RMS {rms:.2}° (targets 2°, 4°)");
+            if !(bias.abs() <= 2.0 && rms <= 4.0) {
+                missed.push(format!("{side} {f}: MCP flexion bias {bias:.2}°, RMS {rms:.2}°"));
+            }
         }
     }
+    assert!(missed.is_empty(), "targets 2°, 4° missed: {}", missed.join("; "));
 }
