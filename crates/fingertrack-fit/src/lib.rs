@@ -60,6 +60,7 @@ mod linalg;
 mod lm;
 mod uncertainty;
 mod plane;
+mod robust;
 mod rigid;
 mod sphere;
 mod splitmix;
@@ -79,6 +80,7 @@ pub use lm::{
 pub use uncertainty::{circle_centre_sd, plane_normal_sd, sphere_centre_sd};
 pub use circle::{Circle2, Circle3, arc_coverage_deg, fit_circle_2d, fit_circle_3d};
 pub use plane::{CommonPerpendicular, Plane, common_perpendicular, fit_plane};
+pub use robust::{MAD_TO_SD, mad_outlier_tolerance, median_absolute_deviation, robust_sd};
 pub use rigid::{RigidFit, fit_rigid};
 pub use sphere::{Sphere, fit_concentric_spheres, fit_sphere};
 pub use splitmix::{SplitMix64, splitmix64};

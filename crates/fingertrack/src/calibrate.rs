@@ -61,9 +61,9 @@ pub fn calibrate_frames_reporting(device: &DeviceConfig, frames: &[Frame], verbo
     for hand in &device.hands {
         let (profile, report) = fingertrack_core::calibrate::calibrate(hand, frames).map_err(|e| CliError(format!("hand {:?}: {e}", hand.name)))?;
         if verbose {
-            eprint!("{}", report.full_with(&crate::instructions::say));
+            eprint!("{}", report.full_with(&crate::instructions::English));
         } else {
-            eprint!("{}", report.summary_with(&crate::instructions::say));
+            eprint!("{}", report.summary_with(&crate::instructions::English));
         }
         hands.push(profile);
     }

@@ -287,13 +287,13 @@ pub fn calibrate_live(a: &CalibrateArgs, addr: SocketAddr) -> Result<()> {
         let no_target = (h.calibrator.frames_used() == 0).then(|| no_target_hint(&h.calibrator, &bodies_seen, stats.datagrams));
         match h.calibrator.finish() {
             Ok((profile, report)) => {
-                eprint!("{}", report.full_with(&crate::instructions::say));
+                eprint!("{}", report.full_with(&crate::instructions::English));
                 profiles.push(profile);
             }
             Err(e) => {
                 eprintln!("hand {name:?}: the steps so far:");
                 for s in &progress.steps {
-                    eprintln!("    {}", s.line(&crate::instructions::say));
+                    eprintln!("    {}", s.line(&crate::instructions::English));
                 }
                 if let Some(hint) = no_target {
                     eprintln!("{hint}");

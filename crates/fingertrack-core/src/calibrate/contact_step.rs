@@ -10,7 +10,7 @@ struct Solved {
     normal: DVec3,
     presses: Vec<PressFit>,
     pinches: Vec<PinchFit>,
-    refused: Vec<String>,
+    refused: Vec<Advice>,
     radii: Option<Vec<(f64, f64)>>,
 }
 
@@ -64,7 +64,7 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
     let found = press_frames(&after, &fingers, poses, limits);
     for &f in &fingers {
         let Some(frames) = found.iter().find(|p| p.0 == f).map(|p| &p.1) else {
-            advice.push(format!("no press of the {f} found: keep its pad on the table while the hand tilts the straight finger up to 20° and back"));
+            advice.push(Advice::NoPress { finger: f });
             continue;
         };
         let range = (frames[0], frames[frames.len() - 1]);
@@ -91,11 +91,7 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
             })
             .collect();
         if obs.len() < limits.min_press_samples {
-            advice.push(if 2 * bent > total {
-                format!("the {f} was bent at its middle or end joint during its press ({bent} of {total} samples): keep it straight while it tilts")
-            } else {
-                format!("the {f}'s press has only {} usable samples (need {}): tilt it four times, about 1 s up and 1 s down", obs.len(), limits.min_press_samples)
-            });
+            advice.push(if 2 * bent > total { Advice::PressBent { finger: f, bent, total } } else { Advice::PressFewSamples { finger: f, samples: obs.len(), needed: limits.min_press_samples } });
             continue;
         }
         presses_room.push((f, obs));
@@ -111,9 +107,9 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
     };
     for p in &all_presses {
         if p.pitch_range_deg < limits.min_pitch_range_deg {
-            advice.push(format!("the {} was tilted through only {:.0}° (need {:.0}°): tilt the fingers up to 20°", p.finger, p.pitch_range_deg, limits.min_pitch_range_deg));
+            advice.push(Advice::PressTiltSmall { finger: p.finger, tilt_deg: p.pitch_range_deg, needed_deg: limits.min_pitch_range_deg });
         } else if p.rms_mm > limits.max_press_rms_mm {
-            advice.push(format!("the {}'s press is {:.1} mm RMS off the table (limit {}): keep the pad on one spot without sliding, the finger straight", p.finger, p.rms_mm, limits.max_press_rms_mm));
+            advice.push(Advice::PressOffTable { finger: p.finger, rms_mm: p.rms_mm, limit_mm: limits.max_press_rms_mm });
         }
     }
     // 2. Pinch inputs, in hand coordinates.
@@ -134,11 +130,11 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
         return Err("the presses could not be fitted: press the four straight long fingers together, then the thumb, each tilted up to 20° and back".into());
     };
     if !fingers.contains(&Finger::Thumb) {
-        advice.push("the hand has no thumb: without pinches the tip radii cannot be told from the table's height".into());
+        advice.push(Advice::NoThumb);
     } else if !main.presses.iter().any(|p| p.finger == Finger::Thumb) {
-        advice.push("no usable thumb press: the pinch needs it; press the straight thumb's pad on the table, tilted up to 20° and back".into());
+        advice.push(Advice::NoThumbPress);
     } else if main.pinches.is_empty() && main.refused.is_empty() {
-        advice.push("no thumb–finger pinch found: pinch the thumb to the straight index pad to pad, held 2 s, three times".into());
+        advice.push(Advice::NoPinch);
     }
     advice.extend(main.refused.iter().cloned());
     // 3. The jackknife.
@@ -176,7 +172,7 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
     // 4. Radii and offsets.
     let radii = main.radii.as_ref();
     if radii.is_none() && fingers.contains(&Finger::Thumb) && !main.pinches.is_empty() {
-        advice.push("the radii are not determined: press the thumb and pinch it to the straight index".into());
+        advice.push(Advice::RadiiUndetermined);
     }
     let tips = presses
         .iter()
@@ -191,9 +187,9 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
             let applied = radii.is_some() && plausible && precise;
             if radii.is_some() && !applied {
                 advice.push(if plausible {
-                    format!("the {}'s radius and offset are not well determined (± {r_sd:.2}, ± {offset_sd:.2} mm; limit {} mm): repeat its press, tilted up to 20°, four times", p.finger, limits.max_sd_mm)
+                    Advice::TipImprecise { finger: p.finger, radius_sd_mm: r_sd, offset_sd_mm: offset_sd, limit_mm: limits.max_sd_mm }
                 } else {
-                    format!("the {}'s radius {r:.1} mm and offset {offset:.1} mm are implausible: repeat its press without sliding, the finger straight", p.finger)
+                    Advice::TipImplausible { finger: p.finger, radius_mm: r, offset_mm: offset }
                 });
             }
             let kept = if (offset - nominal_offset).abs() <= 2.0 * offset_sd { nominal_offset } else { offset };
@@ -225,7 +221,8 @@ impl ContactFit {
 }
 
 /// The contact step's report lines: not found (`None`), rejected from frame `start` with the
-/// reason, or per finger the press, the pinch and the radius and offset fitted, what to repeat.
+/// reason, or per finger the press, the pinch and the radius and offset fitted (what to repeat is
+/// [`ContactFit::advice`], which the report says below these lines).
 pub(crate) fn contact_details(found: Option<(u64, &Result<ContactFit, String>)>) -> Vec<String> {
     let mut s = String::new();
     let _ = write_contact(&mut s, found);
@@ -262,9 +259,6 @@ fn write_contact(f: &mut impl fmt::Write, found: Option<(u64, &Result<ContactFit
                         p.s_mm,
                         p.s_sd_mm
                     )?;
-                }
-                for a in &c.advice {
-                    writeln!(f, "      to repeat: {a}")?;
                 }
                 Ok(())
             }

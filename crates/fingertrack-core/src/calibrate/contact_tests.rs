@@ -264,5 +264,5 @@ fn bent_pinches_are_modelled_or_refused() {
     assert!(line.iter().all(|d| (d - 18.0).abs() > 1.0), "the line would be off: {line:?}");
     let (thumb, very) = straight_pinch(&mut quiet, 0.0, 50.0);
     let (fits, refused) = fit_pinches(&thumb, 16.0, &[very], &limits, None);
-    assert!(fits.is_empty() && refused.len() == 1 && refused[0].contains("keep it straight"), "{fits:?} {refused:?}");
+    assert!(fits.is_empty() && refused.len() == 1 && matches!(refused[0], Advice::PinchBent { pip_deg, max_deg, .. } if pip_deg > 45.0 && max_deg == limits.max_pinch_pip_deg), "{fits:?} {refused:?}");
 }

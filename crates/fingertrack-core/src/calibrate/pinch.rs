@@ -30,7 +30,7 @@ fn pinch_plateau(finger: Finger, distances: &[f64], limits: &ContactLimits) -> O
     let median = values[values.len() / 2];
     let mut dev: Vec<f64> = values.iter().map(|x| (x - median).abs()).collect();
     dev.sort_by(f64::total_cmp);
-    let mad = dev[dev.len() / 2] * 1.4826;
+    let mad = fit::robust_sd(dev[dev.len() / 2]);
     let n = plateau.len();
     Some((plateau, PinchFit { finger, samples: n, sum_mm: median, sd_mm: (mad * 1.25 / (n as f64).sqrt()).max(0.02), pip_deg: 0.0 }))
 }
@@ -83,7 +83,7 @@ pub fn modelled_outer(g: &LongFingerGeometry, coupling: &Coupling, marker: DVec3
 /// beyond `max_pinch_pip_deg` is refused.
 /// `skip = Some((k, blocks))` leaves out the k-th of `blocks` equal time blocks of every finger's
 /// touching frames (the jackknife). Returns the fits and, per refused finger, why.
-pub fn fit_pinches(thumb: &[TipObservation], s_thumb: f64, fingers: &[PinchFinger], limits: &ContactLimits, skip: Option<(usize, usize)>) -> (Vec<PinchFit>, Vec<String>) {
+pub fn fit_pinches(thumb: &[TipObservation], s_thumb: f64, fingers: &[PinchFinger], limits: &ContactLimits, skip: Option<(usize, usize)>) -> (Vec<PinchFit>, Vec<Advice>) {
     // Per finger: (thumb centre, finger marker) at the frames the finger is the thumb's nearest.
     let line_centre = |f: &PinchFinger, m: DVec3| (m - f.geometry.mcp).try_normalize().map(|a| m - a * f.s_mm);
     let mut touches: Vec<Vec<(DVec3, DVec3)>> = vec![Vec::new(); fingers.len()];
@@ -124,7 +124,7 @@ pub fn fit_pinches(thumb: &[TipObservation], s_thumb: f64, fingers: &[PinchFinge
         let median = dist[dist.len() / 2];
         let mut dev: Vec<f64> = dist.iter().map(|x| (x - median).abs()).collect();
         dev.sort_by(f64::total_cmp);
-        let sd = (1.25 * 1.4826 * dev[dev.len() / 2] / (dist.len() as f64).sqrt()).hypot(f.straight_sd_mm);
+        let sd = (1.25 * fit::MAD_TO_SD * dev[dev.len() / 2] / (dist.len() as f64).sqrt()).hypot(f.straight_sd_mm);
         let straight = f.geometry.straight_distance();
         let shortening = (straight - median).max(0.0);
         let modelled = |short: f64| -> Option<(PinchFit, f64)> {
@@ -144,10 +144,7 @@ pub fn fit_pinches(thumb: &[TipObservation], s_thumb: f64, fingers: &[PinchFinge
         let estimate = if shortening > sd { shortening } else { 0.0 };
         let Some((mut fit, pip)) = modelled(estimate) else { continue };
         if pip > limits.max_pinch_pip_deg {
-            refused.push(format!(
-                "the {} was bent by about {pip:.0}° at its middle joint during the pinch (modelled up to {:.0}°): keep it straight (bent at its knuckle only)",
-                f.finger, limits.max_pinch_pip_deg
-            ));
+            refused.push(Advice::PinchBent { finger: f.finger, pip_deg: pip, max_deg: limits.max_pinch_pip_deg });
             continue;
         }
         // The bend's uncertainty: the sum with the shortening one SD less and more.

@@ -145,7 +145,7 @@ pub struct ContactFit {
     /// Per finger with a press (interface order).
     pub tips: Vec<TipFit>,
     /// What could not be determined and what to repeat (empty when everything was applied).
-    pub advice: Vec<String>,
+    pub advice: Vec<Advice>,
 }
 
 /// Samples of one marker: (frame number, position in target coordinates).
@@ -476,7 +476,7 @@ pub fn fit_presses_on(presses: &[(Finger, Vec<TipObservation>)], normal: Option<
             let res: Vec<f64> = obs.iter().map(|o| n.dot(o.marker) - fit.intercept_mm - fit.s_mm * n.dot(o.outer)).collect();
             let mut dev: Vec<f64> = res.iter().map(|r| r.abs()).collect();
             dev.sort_by(f64::total_cmp);
-            let limit = (4.0 * 1.4826 * dev[dev.len() / 2]).max(1.0);
+            let limit = fit::mad_outlier_tolerance(dev[dev.len() / 2]);
             let before = obs.len();
             let mut k = 0;
             obs.retain(|_| {

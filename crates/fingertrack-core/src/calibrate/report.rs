@@ -84,13 +84,13 @@ impl CalibrationReport {
     }
 
     /// The short report: one table row per finger and one line of steps, plus what to repeat
-    /// for a step that failed. The full report is the [`fmt::Display`] form.
+    /// for a step that failed. The full report is the [`fmt::Display`] form (codes for words).
     pub fn summary(&self) -> String {
-        self.summary_with(&instruction_code)
+        self.summary_with(&Codes)
     }
 
     /// [`CalibrationReport::summary`] with the instructions in `words`.
-    pub fn summary_with(&self, words: Words) -> String {
+    pub fn summary_with(&self, words: &dyn Words) -> String {
         use std::fmt::Write as _;
         let mut s = String::new();
         let _ = writeln!(s, "hand {:?}: {} frames used ({} without the target)", self.hand, self.frames_used, self.frames_without_target);
@@ -118,7 +118,7 @@ impl CalibrationReport {
                     let _ = writeln!(s, "  {} rejected: {why}", st.step);
                 }
                 StepState::InProgress(_) if st.required => {
-                    let _ = writeln!(s, "  {} incomplete: {}", st.step, words(st));
+                    let _ = writeln!(s, "  {} incomplete: {}", st.step, words.instruction(st));
                 }
                 _ => {}
             }
@@ -130,20 +130,20 @@ impl CalibrationReport {
 impl fmt::Display for CalibrationReport {
     /// The full report ([`CalibrationReport::full_with`]) with the instructions as codes.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.write_full(f, &instruction_code)
+        self.write_full(f, &Codes)
     }
 }
 
 impl CalibrationReport {
-    /// The full report: every finger's fit and every step's line and details, the instructions
-    /// in `words`.
-    pub fn full_with(&self, words: Words) -> String {
+    /// The full report: every finger's fit and every step's line, details and advice, the
+    /// instructions and advice in `words`.
+    pub fn full_with(&self, words: &dyn Words) -> String {
         let mut s = String::new();
         let _ = self.write_full(&mut s, words);
         s
     }
 
-    fn write_full(&self, f: &mut impl fmt::Write, words: Words) -> fmt::Result {
+    fn write_full(&self, f: &mut impl fmt::Write, words: &dyn Words) -> fmt::Result {
         writeln!(
             f,
             "hand {:?}: {} frames used, {} without the target, {} points ignored; up vector conditioning {:.3}",
@@ -173,6 +173,9 @@ impl CalibrationReport {
             writeln!(f, "    {}", step.line(words))?;
             for line in &step.details {
                 writeln!(f, "      {line}")?;
+            }
+            for a in step.advice() {
+                writeln!(f, "      to repeat: {}", words.advice(step, a))?;
             }
         }
         Ok(())

@@ -164,7 +164,7 @@ pub(crate) fn trim_off_circle(mut samples: Vec<(u64, DVec3)>) -> Vec<(u64, DVec3
         let e: Vec<f64> = pts.iter().map(|p| distance(*p)).collect();
         let median = median_of(&mut e.clone());
         let mut dev: Vec<f64> = e.iter().map(|x| (x - median).abs()).collect();
-        let bound = (median + 4.0 * 1.4826 * median_of(&mut dev)).max(1.0);
+        let bound = (median + 4.0 * fit::robust_sd(median_of(&mut dev))).max(1.0);
         let kept: Vec<(u64, DVec3)> = samples.iter().zip(&e).filter(|(_, x)| **x <= bound).map(|(s, _)| *s).collect();
         if kept.len() == samples.len() || kept.len() < keep {
             break;

@@ -199,25 +199,98 @@ pub enum Instruction {
     /// circling): that one first, then this motion.
     AfterThumbCircling,
     /// Do the motion again; the fit's advice says what to change.
-    Repeat(Vec<String>),
+    Repeat(Vec<Advice>),
 }
 
 impl Instruction {
     /// The instruction as a code, for logs and for callers without their own words:
-    /// `motion 60°`, `refine`, `after thumb circling`, `repeat: …`.
+    /// `motion 60°`, `refine`, `after thumb circling`, `repeat: no-press ring; …`.
     pub fn code(&self) -> String {
         match self {
             Instruction::Motion { target_deg: Some(t) } => format!("motion {t:.0}°"),
             Instruction::Motion { target_deg: None } => "motion".to_string(),
             Instruction::Refine => "refine".to_string(),
             Instruction::AfterThumbCircling => "after thumb circling".to_string(),
-            Instruction::Repeat(advice) => format!("repeat: {}", advice.join("; ")),
+            Instruction::Repeat(advice) => format!("repeat: {}", advice.iter().map(Advice::code).collect::<Vec<_>>().join("; ")),
         }
     }
 }
 
-/// Words for a step's instruction: the user interface's function from a status to what to say.
-pub type Words<'a> = &'a dyn Fn(&StepOutcome) -> String;
+/// What a step's fit asks the user to change when the motion is repeated, as a code with the
+/// numbers it needs (mm, degrees); the words are the user interface's ([`Words::advice`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Advice {
+    /// The step's rejection ([`StepState::Rejected`]) says what went wrong and what to do.
+    Rejected,
+    /// No press of the finger was found in the contact step.
+    NoPress { finger: Finger },
+    /// Most of the finger's press samples (`bent` of `total`) were bent at its middle or end joint.
+    PressBent { finger: Finger, bent: usize, total: usize },
+    /// The finger's press has `samples` usable samples, `needed` are needed.
+    PressFewSamples { finger: Finger, samples: usize, needed: usize },
+    /// The finger was tilted through `tilt_deg` during its press, `needed_deg` are needed.
+    PressTiltSmall { finger: Finger, tilt_deg: f64, needed_deg: f64 },
+    /// The finger's press is `rms_mm` off the table's plane, above `limit_mm`.
+    PressOffTable { finger: Finger, rms_mm: f64, limit_mm: f64 },
+    /// The hand has no thumb, so there are no pinches to tell the tip radii from the table's height.
+    NoThumb,
+    /// No usable press of the thumb, which the pinch needs.
+    NoThumbPress,
+    /// No thumb–finger pinch was found.
+    NoPinch,
+    /// The finger was bent by about `pip_deg` at its middle joint during its pinch, above the
+    /// modelled `max_deg`.
+    PinchBent { finger: Finger, pip_deg: f64, max_deg: f64 },
+    /// The presses and pinches do not determine the tip radii.
+    RadiiUndetermined,
+    /// The finger's radius and marker offset have SDs `radius_sd_mm`, `offset_sd_mm`, above `limit_mm`.
+    TipImprecise { finger: Finger, radius_sd_mm: f64, offset_sd_mm: f64, limit_mm: f64 },
+    /// The finger's fitted radius and marker offset are outside their plausible ranges.
+    TipImplausible { finger: Finger, radius_mm: f64, offset_mm: f64 },
+}
+
+impl Advice {
+    /// The advice as a code with its numbers, for logs and for callers without their own words:
+    /// `no-press ring`, `press-tilt ring 8/12°`, `tip-imprecise index ±0.61 ±0.70/0.5 mm`.
+    pub fn code(&self) -> String {
+        match self {
+            Advice::Rejected => "see rejection".to_string(),
+            Advice::NoPress { finger } => format!("no-press {finger}"),
+            Advice::PressBent { finger, bent, total } => format!("press-bent {finger} {bent}/{total}"),
+            Advice::PressFewSamples { finger, samples, needed } => format!("press-samples {finger} {samples}/{needed}"),
+            Advice::PressTiltSmall { finger, tilt_deg, needed_deg } => format!("press-tilt {finger} {tilt_deg:.0}/{needed_deg:.0}°"),
+            Advice::PressOffTable { finger, rms_mm, limit_mm } => format!("press-rms {finger} {rms_mm:.1}/{limit_mm} mm"),
+            Advice::NoThumb => "no-thumb".to_string(),
+            Advice::NoThumbPress => "no-thumb-press".to_string(),
+            Advice::NoPinch => "no-pinch".to_string(),
+            Advice::PinchBent { finger, pip_deg, max_deg } => format!("pinch-bent {finger} {pip_deg:.0}/{max_deg:.0}°"),
+            Advice::RadiiUndetermined => "radii-undetermined".to_string(),
+            Advice::TipImprecise { finger, radius_sd_mm, offset_sd_mm, limit_mm } => format!("tip-imprecise {finger} ±{radius_sd_mm:.2} ±{offset_sd_mm:.2}/{limit_mm} mm"),
+            Advice::TipImplausible { finger, radius_mm, offset_mm } => format!("tip-implausible {finger} r {radius_mm:.1} o {offset_mm:.1} mm"),
+        }
+    }
+}
+
+/// Words for the calibration's instructions and advice: the user interface's.
+pub trait Words {
+    /// What to say for a step's instruction.
+    fn instruction(&self, step: &StepOutcome) -> String;
+    /// What to say for one piece of a step's advice.
+    fn advice(&self, step: &StepOutcome, advice: &Advice) -> String;
+}
+
+/// The codes themselves as words ([`instruction_code`], [`Advice::code`]): for logs and for
+/// callers that bring no words.
+pub struct Codes;
+
+impl Words for Codes {
+    fn instruction(&self, step: &StepOutcome) -> String {
+        instruction_code(step)
+    }
+    fn advice(&self, _step: &StepOutcome, advice: &Advice) -> String {
+        advice.code()
+    }
+}
 
 /// The instruction as its code ([`Instruction::code`]), with the step's name and where the
 /// motion is described: the words when the caller brings none.
@@ -226,14 +299,23 @@ pub fn instruction_code(s: &StepOutcome) -> String {
 }
 
 impl StepOutcome {
+    /// The advice the step's fit gives beyond its instruction (the contact step's, per finger,
+    /// once fitted): the report lists it below the step's details.
+    pub fn advice(&self) -> &[Advice] {
+        match (&self.fit, self.step) {
+            (Some(StepFit::Contact(c)), TIP_PRESS) => &c.advice,
+            _ => &[],
+        }
+    }
+
     /// One line: name, state, parts; then what it determined or what to do, in `words`.
-    pub fn line(&self, words: Words) -> String {
+    pub fn line(&self, words: &dyn Words) -> String {
         let mut s = String::new();
         let _ = self.write_line(&mut s, words);
         s
     }
 
-    fn write_line(&self, f: &mut impl fmt::Write, words: Words) -> fmt::Result {
+    fn write_line(&self, f: &mut impl fmt::Write, words: &dyn Words) -> fmt::Result {
         let kind = if self.required { "" } else { " (optional)" };
         write!(f, "{}{kind}: {}", self.step, self.state_text())?;
         let parts = self.parts_text();
@@ -244,9 +326,9 @@ impl StepOutcome {
             (StepState::Done, Some(r)) => write!(f, " → {r}"),
             (StepState::Done, None) => write!(f, " → {}", self.determines),
             (StepState::Rejected(why), _) => write!(f, "; {why}"),
-            (StepState::Missing, _) => write!(f, " (determines {}): {}", self.determines, words(self)),
-            (StepState::InProgress(_), Some(r)) => write!(f, " → so far {r}; {}", words(self)),
-            (StepState::InProgress(_), None) => write!(f, "; {}", words(self)),
+            (StepState::Missing, _) => write!(f, " (determines {}): {}", self.determines, words.instruction(self)),
+            (StepState::InProgress(_), Some(r)) => write!(f, " → so far {r}; {}", words.instruction(self)),
+            (StepState::InProgress(_), None) => write!(f, "; {}", words.instruction(self)),
         }
     }
 }
@@ -254,7 +336,7 @@ impl StepOutcome {
 impl fmt::Display for StepOutcome {
     /// [`StepOutcome::line`] with the instruction as its code.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.write_line(f, &instruction_code)
+        self.write_line(f, &Codes)
     }
 }
 

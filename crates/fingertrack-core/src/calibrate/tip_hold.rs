@@ -101,7 +101,7 @@ pub fn curl_step_start(samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> 
         let mut straight: Vec<f64> = before.iter().map(|p| residual(*p)).collect();
         let median = median_of(&mut straight);
         let mut dev: Vec<f64> = straight.iter().map(|e| (e - median).abs()).collect();
-        let delta = (4.0 * 1.4826 * median_of(&mut dev)).max(1.0);
+        let delta = fit::mad_outlier_tolerance(median_of(&mut dev));
         let r: Vec<f64> = samples.iter().map(|s| residual(s.1) - median).collect();
         let inside: Vec<usize> = (0..samples.len()).filter(|&i| r[i] < -delta).collect();
         if inside.len() < (limits.min_samples / 3).max(8) {

@@ -9,7 +9,7 @@
 //! (its marker at its straight distance from its MCP) and the MCPs and markers in one plane
 //! facing the hand frame's palmar side; each finger's zero direction is then MCP → marker.
 
-use super::status::{Instruction, StepFit, StepOutcome, StepState};
+use super::status::{Advice, Instruction, StepFit, StepOutcome, StepState};
 use crate::anatomy::Finger;
 use crate::angles::{self, ZeroPose};
 use crate::profile::HandProfile;
@@ -144,7 +144,7 @@ pub fn fit_zero_pose(hold: &FlatHold, profile: &HandProfile) -> Result<ZeroPose,
 pub fn zero_pose_status(hold: &FlatHold, outcome: &Result<ZeroPose, String>) -> StepOutcome {
     let (state, result, instruction) = match outcome {
         Ok(z) => (StepState::Done, Some(format!("zero directions of {} fingers", z.directions.len())), Instruction::Motion { target_deg: None }),
-        Err(why) => (StepState::Rejected(why.clone()), None, Instruction::Repeat(vec![why.clone()])),
+        Err(why) => (StepState::Rejected(why.clone()), None, Instruction::Repeat(vec![Advice::Rejected])),
     };
     StepOutcome {
         step: ZERO_POSE,

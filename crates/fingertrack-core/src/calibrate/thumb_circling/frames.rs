@@ -167,7 +167,7 @@ fn robust_gate(residuals: &[f64]) -> (f64, f64) {
     let mut r = residuals.to_vec();
     let median = median_of(&mut r);
     let mut dev: Vec<f64> = residuals.iter().map(|e| (e - median).abs()).collect();
-    ((4.0 * 1.4826 * median_of(&mut dev)).max(1.0), median)
+    (fit::mad_outlier_tolerance(median_of(&mut dev)), median)
 }
 
 /// The straight thumb's spheres fitted to the candidate samples: first to the three quarters of
