@@ -94,7 +94,7 @@ fn mcp_flexion_and_abduction_meet_their_targets_on_realistic_hands() {
 /// Every angle target on the same sessions: also PIP and DIP RMS ≤ 3°.
 #[test]
 #[ignore = "requirement not met: PIP and DIP up to 5° RMS on realistic hands (docs/accuracy.md, Joint angles)"]
-fn every_angle_target_on_realistic_hands_pip_dip_not_met_yet() {
+fn every_angle_target_on_realistic_hands_pip_dip_requirement_not_met_yet() {
     for (name, r) in target_sessions() {
         assert!(r[0].abs() <= 2.0 && r[1] <= 4.0, "{name}: MCP flexion bias {:.2}°, RMS {:.2}° (targets 2°, 4°)", r[0], r[1]);
         assert!(r[2].abs() <= 2.0 && r[3] <= 4.0, "{name}: MCP abduction bias {:.2}°, RMS {:.2}° (targets 2°, 4°)", r[2], r[3]);
