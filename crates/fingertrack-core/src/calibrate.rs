@@ -250,7 +250,7 @@ impl Calibrator {
         let (Some(first), Some(last)) = (frames().min(), frames().max()) else { return Err(error) };
         let (_, cuts) = self.base_steps(&labelled, &targets);
         let mut ends: Vec<u64> = (2..10).map(|k| first + (last - first) * k / 10).collect();
-        ends.extend(cuts.contact_start);
+        ends.extend(cuts.contact_start());
         ends.extend(cuts.curl_cut);
         ends.sort_unstable_by(|a, b| b.cmp(a));
         ends.dedup();
@@ -310,16 +310,17 @@ impl Calibrator {
         // 1. One sample set per marker (labelled once, by the caller).
         let mut samples = labelled?;
 
-        // 1b. The optional contact step comes last: found by its presses (a tip still in the room
-        // while the hand moves), cut off before every other fit, fitted at the end.
+        // 1b. The optional contact step: found by its presses (a tip still in the room while the
+        // hand moves), its frames (to where a later step's motion begins) left out of every other
+        // fit and fitted alone at the end.
         let contact_limits = self.contact_limits();
-        let StepCuts { contact_start, curl_cut } = cuts;
-        let all_samples = contact_start.map(|start| {
-            let all = samples.clone();
+        let StepCuts { contact, curl_cut } = cuts;
+        let all_samples = contact.map(|span| {
+            let own: [Vec<(u64, DVec3)>; 6] = std::array::from_fn(|m| samples[m].iter().copied().filter(|x| in_span(Some(span), x.0)).collect());
             for s in samples.iter_mut() {
-                s.retain(|x| x.0 < start);
+                s.retain(|x| !in_span(Some(span), x.0));
             }
-            all
+            own
         });
 
         // 2. Long fingers: plane + circle per finger, on the frames before the optional DIP-hold
@@ -367,8 +368,8 @@ impl Calibrator {
             up_conditioning: perp.conditioning,
             zero_pose: None,
         };
-        let contact = match (contact_start, &all_samples) {
-            (Some(start), Some(all)) => {
+        let contact = match (contact, &all_samples) {
+            (Some((start, _)), Some(all)) => {
                 let fit = calibrate_contact(&profile, hand.tip_offset_mm, all, &self.poses, start, &contact_limits);
                 if let Ok(fit) = &fit {
                     fit.apply(&mut profile);

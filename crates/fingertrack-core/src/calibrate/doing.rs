@@ -73,7 +73,7 @@ impl Calibrator {
         let Some(last) = samples.iter().filter_map(|v| v.last().map(|x| x.0)).max() else { return Doing::none("no markers seen yet") };
         let from = last.saturating_sub(self.frames_per_s().round().max(1.0) as u64);
         let recent = |m: usize| -> Vec<DVec3> { samples[m].iter().filter(|x| x.0 >= from).map(|x| x.1).collect() };
-        if cuts.contact_start.is_some_and(|c| from >= c) {
+        if cuts.contact_start().is_some_and(|c| from >= c) && cuts.in_contact(last) {
             return Doing::step(TIP_PRESS, "the tip press or the pinch".to_string());
         }
         let long: Vec<Finger> = self.hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
@@ -93,9 +93,7 @@ impl Calibrator {
         }
         // The arcs so far, on the samples before the later steps (as the fit takes them).
         let mut before = samples.clone();
-        if let Some(c) = cuts.contact_start {
-            before.iter_mut().for_each(|s| s.retain(|x| x.0 < c));
-        }
+        before.iter_mut().for_each(|s| s.retain(|x| !cuts.in_contact(x.0)));
         let gap = self.frames_per_s().round().max(1.0) as u64;
         let Ok((arcs, _)) = fit_sprawl_arcs(&self.hand, &before, cuts.curl_cut, gap, &self.limits) else {
             return Doing::step(FINGER_SPRAWL, "the finger sprawl (moving the long fingers)".to_string());

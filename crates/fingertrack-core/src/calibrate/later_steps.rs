@@ -127,7 +127,7 @@ impl Calibrator {
         let (mut hold_result, mut curl_result) = (Vec::new(), Vec::new());
         for (k, lf) in profile.long_fingers.iter().enumerate() {
             let f = lf.finger;
-            let mut hold = part(f.name(), 0, limits.min_samples, targets.tip_hold_arc_deg, "°", Some(props::MAX_OUTER_SD_MM));
+            let mut hold = part(f.name(), 0, props::min_hold_samples(limits), targets.tip_hold_arc_deg, "°", Some(props::MAX_OUTER_SD_MM));
             let mut curl = part(f.name(), 0, limits.min_samples, props::MIN_CURL_PIP_DEG, "°", Some(props::MAX_PHALANX_SD_MM));
             let fp = found.and_then(|v| v.iter().find(|p| p.finger == f));
             if let (Some(cut), Some(fp)) = (trial.curl_cut, fp) {
@@ -151,12 +151,12 @@ impl Calibrator {
                         {
                             hold.covered = c.arc_deg;
                             hold.rms_mm = Some(c.rms);
-                            if pts.len() >= limits.min_samples && c.arc_deg >= props::MIN_DIP_HOLD_ARC_DEG && c.rms > limits.max_rms_mm {
+                            if pts.len() >= props::min_hold_samples(limits) && c.arc_deg >= props::MIN_DIP_HOLD_ARC_DEG && c.rms > limits.max_rms_mm {
                                 hold.problem = Some(format!("the {f}'s {why}"));
                             }
                         }
                         // Below 1 until the fit accepts it, whatever the figures say.
-                        hold.fraction = ratio(hold.samples as f64, limits.min_samples as f64).min(ratio(hold.covered, targets.tip_hold_arc_deg)).min(0.95);
+                        hold.fraction = ratio(hold.samples as f64, props::min_hold_samples(limits) as f64).min(ratio(hold.covered, targets.tip_hold_arc_deg)).min(0.95);
                         if hold.samples > 0 {
                             hold.fraction = hold.fraction.max(0.01);
                         }

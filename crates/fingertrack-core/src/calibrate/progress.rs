@@ -32,14 +32,34 @@ pub use super::limits::{MIN_MOTION_MM, StepTargets, motion_extent_mm};
 pub use super::status::{CalibrationProgress, FINGER_CURL, FINGER_SPRAWL, FINGER_TIP_HOLD, PINCH, StepPart, StepState, StepOutcome, THUMB_BENDING, THUMB_CIRCLING, TIP_PRESS};
 pub use fingertrack_fit::{circle_centre_sd, sphere_centre_sd};
 
-/// Where the optional later steps start in the labelled samples: the contact step's first press
-/// ([`find_contact_start`]) and, before it, the tip-hold/curl step
-/// ([`props::curl_step_start`], the earliest finger's); found once per
-/// [`Calibrator::finish`] or progress call and used by both the statuses and the fit.
+/// Where the optional later steps are in the labelled samples: the contact step's frames, from
+/// its first press ([`find_contact_start`]) to where a later step's own motion begins after its
+/// last press ([`Calibrator::contact_span`]; to the end of the samples when none does), and the
+/// tip-hold/curl step's first frame ([`props::curl_step_start`], the earliest finger's) in the
+/// samples outside the contact step, before or after it; found once per [`Calibrator::finish`]
+/// or progress call and used by both the statuses and the fit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct StepCuts {
-    pub contact_start: Option<u64>,
+    /// (first frame, end): the end exclusive, `None` for the end of the samples.
+    pub contact: Option<(u64, Option<u64>)>,
     pub curl_cut: Option<u64>,
+}
+
+impl StepCuts {
+    /// The contact step's first frame.
+    pub fn contact_start(&self) -> Option<u64> {
+        self.contact.map(|c| c.0)
+    }
+
+    /// True when `frame` belongs to the contact step.
+    pub fn in_contact(&self, frame: u64) -> bool {
+        self.contact.is_some_and(|(start, end)| frame >= start && end.is_none_or(|e| frame < e))
+    }
+}
+
+/// True when `frame` lies in the span (first frame, exclusive end or `None` for the end).
+pub(crate) fn in_span(span: Option<(u64, Option<u64>)>, frame: u64) -> bool {
+    span.is_some_and(|(start, end)| frame >= start && end.is_none_or(|e| frame < e))
 }
 
 impl Calibrator {
@@ -64,7 +84,7 @@ impl Calibrator {
         let (labelled, error) = self.labelled_samples();
         let (mut steps, cuts) = self.base_steps(&labelled, targets);
         let doing = self.doing(&labelled, &cuts, &steps);
-        let later_found = cuts.contact_start.is_some() || cuts.curl_cut.is_some();
+        let later_found = cuts.contact.is_some() || cuts.curl_cut.is_some();
         match later_found.then(|| self.fit(error.map_or_else(|| Ok(labelled.0.clone()), Err), cuts, steps.clone(), targets)) {
             Some(Ok((_, report))) => steps = report.steps,
             _ => steps.extend(self.optional_placeholders()),
@@ -84,11 +104,9 @@ impl Calibrator {
     /// to (before the contact step, the sprawl also before the tip hold and curl). Also whether
     /// a later optional step was found (the tip hold/curl's or the contact step's start).
     pub(crate) fn base_steps(&self, (all, problems): &Labelled, targets: &StepTargets) -> (Vec<StepOutcome>, StepCuts) {
-        let contact_start = find_contact_start(all, &self.hand.fingers, &self.poses, &self.contact_limits());
+        let contact = self.contact_span(all);
         let mut samples = all.clone();
-        if let Some(start) = contact_start {
-            samples.iter_mut().for_each(|s| s.retain(|x| x.0 < start));
-        }
+        samples.iter_mut().for_each(|s| s.retain(|x| !in_span(contact, x.0)));
         let long: Vec<Finger> = self.hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
         let curl_cut = long.iter().filter_map(|f| props::curl_step_start(&samples[f.tip_marker().index()], &self.limits)).min();
         let mut sprawl = samples.clone();
@@ -103,7 +121,32 @@ impl Calibrator {
             steps.push(self.thumb_circling_status(&(samples, problems.clone()), &found, targets));
             steps.push(self.thumb_bending_status(&found, targets, None));
         }
-        (steps, StepCuts { contact_start, curl_cut })
+        (steps, StepCuts { contact, curl_cut })
+    }
+
+    /// The contact step's frames in the labelled samples (target coordinates): from its start
+    /// ([`find_contact_start`]) to the first frame after its last press at which a long finger
+    /// begins a motion of its own inside the sphere of its straight finger (the tip hold or the
+    /// curl done after the presses and pinches, [`props::later_motion_start`]); `None` for the
+    /// end when no such motion follows. The spheres are those of the samples before the contact
+    /// step and before any tip hold or curl recorded earlier.
+    pub(crate) fn contact_span(&self, all: &[Vec<(u64, DVec3)>; 6]) -> Option<(u64, Option<u64>)> {
+        let limits = self.contact_limits();
+        let presses = contact::find_presses(all, &self.hand.fingers, &self.poses, &limits);
+        let start = find_contact_start(all, &self.hand.fingers, &self.poses, &limits)?;
+        let last_press = presses.iter().map(|p| p.2).max()?;
+        let long: Vec<Finger> = self.hand.fingers.iter().copied().filter(|f| *f != Finger::Thumb).collect();
+        let before: Vec<&Vec<(u64, DVec3)>> = long.iter().map(|f| &all[f.tip_marker().index()]).collect();
+        let earlier = before
+            .iter()
+            .filter_map(|s| {
+                let b: Vec<(u64, DVec3)> = s.iter().copied().filter(|x| x.0 < start).collect();
+                props::curl_step_start(&b, &self.limits)
+            })
+            .min();
+        let reference_end = earlier.map_or(start, |e| e.min(start));
+        let end = before.iter().filter_map(|s| props::later_motion_start(s, reference_end, last_press, &self.limits)).min();
+        Some((start, end))
     }
 
     /// The contact step's limits for this recording: the press window 0.8 s of its frame rate

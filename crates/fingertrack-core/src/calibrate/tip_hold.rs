@@ -43,6 +43,25 @@ pub const CURL_DEPTH: f64 = 0.2;
 pub const HOLD_GAP_FRAMES: u64 = 150;
 /// Smallest DIP arc (degrees) the DIP-hold circle must cover.
 pub const MIN_DIP_HOLD_ARC_DEG: f64 = 30.0;
+/// Fewest samples of a finger's marker while its tip is bent that a DIP hold is fitted on.
+///
+/// The hold's constrained fit has two parameters (the DIP's direction and L3'), and whether it is
+/// used is decided by L3''s standard deviation ([`MAX_OUTER_SD_MM`]), estimated from the residuals
+/// with n − 2 degrees of freedom. With 13 of them the estimated SD is, with 95 % confidence, at
+/// least 1/1.5 of the true one (χ²₀.₀₅,₁₃ / 13 = 0.45 = 1/1.5²): a hold shown determined is
+/// determined to within 1.5× its target. Fewer samples make the SD itself unreliable.
+///
+/// In time this is the marker's sample rate: with six time slots at 60 Hz each marker is seen
+/// 10 times a second, so 1.5 s of tip bending (about 3 s of the hold: the tip spends about half
+/// of a hold near straight); with passive markers at 60 Hz a quarter of a second.
+pub const MIN_HOLD_SAMPLES: usize = 15;
+
+/// The fewest hold samples under `limits` ([`MIN_HOLD_SAMPLES`], or fewer when the limits ask
+/// for fewer samples of every fit).
+pub fn min_hold_samples(limits: &CalibrationLimits) -> usize {
+    MIN_HOLD_SAMPLES.min(limits.min_samples)
+}
+
 /// Largest standard deviation (mm) of L3' from the DIP hold for it to be used.
 pub const MAX_OUTER_SD_MM: f64 = 0.6;
 /// Largest standard deviation (mm) of the proximal and middle lengths from the curl.
@@ -123,6 +142,61 @@ pub fn curl_step_start(samples: &[(u64, DVec3)], limits: &CalibrationLimits) -> 
     cut
 }
 
+
+/// Where a long finger's own motion inside its straight sphere begins after frame `after` (its
+/// marker's samples in target coordinates, frame order), or `None`.
+///
+/// The sphere is the circle fitted to its samples before `reference_end` (the straight finger's),
+/// δ as in [`curl_step_start`]. The tip hold and the curl bend the finger and straighten it again,
+/// several times: their signature is an *excursion* — the marker leaving the sphere (residual
+/// above −δ/2), going more than [`EXCURSION_MM`] inside and coming back onto it — followed by
+/// another one within [`HOLD_GAP_FRAMES`]. A finger moving once from one posture to another (the
+/// fingers opening after the thumb's press, relaxing during a pinch) makes no excursion, and a
+/// finger resting bent makes none either. The motion starts where its first excursion leaves
+/// the sphere.
+pub fn later_motion_start(samples: &[(u64, DVec3)], reference_end: u64, after: u64, limits: &CalibrationLimits) -> Option<u64> {
+    let reference: Vec<DVec3> = samples.iter().filter(|s| s.0 < reference_end).map(|s| s.1).collect();
+    if reference.len() < limits.min_samples {
+        return None;
+    }
+    let c = fit::fit_circle_3d(&reference).ok()?;
+    let residual = |p: DVec3| (p - c.center).length() - c.radius;
+    let mut straight: Vec<f64> = reference.iter().map(|p| residual(*p)).collect();
+    let median = median_of(&mut straight);
+    let mut dev: Vec<f64> = straight.iter().map(|e| (e - median).abs()).collect();
+    let delta = (4.0 * 1.4826 * median_of(&mut dev)).max(1.0);
+    let later: Vec<(u64, DVec3)> = samples.iter().copied().filter(|s| s.0 > after).collect();
+    let r: Vec<f64> = later.iter().map(|s| residual(s.1) - median).collect();
+    let excursions = excursions(&later, &r, delta);
+    excursions.windows(2).find(|w| w[1].0.saturating_sub(w[0].1) <= HOLD_GAP_FRAMES).map(|w| w[0].0)
+}
+
+/// How far (mm) inside its sphere a marker must go for an excursion ([`later_motion_start`]):
+/// a tip bent through 30° or more pulls it in by several mm, marker noise and drift by a fraction.
+pub const EXCURSION_MM: f64 = 3.0;
+
+/// The excursions of a marker inside its sphere: (first frame, last frame) of each run of
+/// samples that leaves the sphere (residual `r` above −`delta`/2 before it), goes more than
+/// [`EXCURSION_MM`] (and δ) inside and comes back onto the sphere; in frame order.
+fn excursions(samples: &[(u64, DVec3)], r: &[f64], delta: f64) -> Vec<(u64, u64)> {
+    let on = |x: f64| x > -0.5 * delta;
+    let depth = EXCURSION_MM.max(delta);
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < r.len() {
+        // On the sphere at i, leaving it at i + 1.
+        if !(on(r[i]) && i + 1 < r.len() && !on(r[i + 1])) {
+            i += 1;
+            continue;
+        }
+        let Some(back) = (i + 1..r.len()).find(|&k| on(r[k])) else { break };
+        if r[i + 1..back].iter().any(|x| *x < -depth) {
+            out.push((samples[i].0, samples[back].0));
+        }
+        i = back;
+    }
+    out
+}
 
 /// One long finger's samples after the step's start, split into the DIP hold and the curl (the
 /// curl up to where its deep samples end, [`curl_end`]).
@@ -250,8 +324,8 @@ pub fn fit_dip_hold(geometry: &LongFingerGeometry, samples: &[(u64, DVec3)], lim
         _ => samples,
     };
     let n = samples.len();
-    if n < limits.min_samples {
-        return Err(format!("DIP hold: {n} samples (need {}): bend only the finger tip, the middle phalanx held straight, several times", limits.min_samples));
+    if n < min_hold_samples(limits) {
+        return Err(format!("DIP hold: {n} samples (need {}): bend only the finger tip, the middle phalanx held straight, several times", min_hold_samples(limits)));
     }
     let pts: Vec<DVec3> = samples.iter().map(|s| s.1).collect();
     let c = fit::fit_circle_3d(&pts).map_err(|e| format!("DIP hold: circle fit failed ({e}): bend only the finger tip"))?;
