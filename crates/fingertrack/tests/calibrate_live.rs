@@ -60,15 +60,42 @@ fn wait_exit(child: &mut Child) -> ExitStatus {
     panic!("calibrate --live did not stop by itself");
 }
 
-/// Sends the datagrams to the port, a little paced (the receive buffer is the kernel's).
+/// The receive queue (bytes) of the UDP socket bound to 127.0.0.1:`port`, from the kernel's
+/// socket table (`/proc/net/udp`, Linux); `None` when there is no such socket (the receiver has
+/// stopped) or no table.
+fn receive_queue(port: u16) -> Option<u64> {
+    let table = std::fs::read_to_string("/proc/net/udp").ok()?;
+    let local = format!("0100007F:{port:04X}");
+    table.lines().skip(1).find_map(|line| {
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        if *fields.get(1)? != local {
+            return None;
+        }
+        u64::from_str_radix(fields.get(4)?.split(':').nth(1)?, 16).ok()
+    })
+}
+
+/// Sends the datagrams to the port as fast as the receiver takes them: before every eighth
+/// datagram it waits while the receiver's socket holds more than a quarter of a default receive
+/// buffer (the kernel drops what does not fit, and a receiver evaluating the whole fit falls
+/// behind any fixed pace on a loaded machine). Where the kernel's socket table cannot be read, it
+/// sends one datagram a millisecond.
 fn send_all(port: u16, datagrams: &[Vec<u8>]) {
     let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let buffer: u64 = std::fs::read_to_string("/proc/sys/net/core/rmem_default").ok().and_then(|t| t.trim().parse().ok()).unwrap_or(212_992);
+    let table = receive_queue(port).is_some();
     for (i, d) in datagrams.iter().enumerate() {
+        if !table {
+            std::thread::sleep(Duration::from_millis(1));
+        } else if i % 8 == 0 {
+            // The receiver may have stopped (its socket gone: no queue): then nothing waits.
+            let deadline = Instant::now() + Duration::from_secs(120);
+            while receive_queue(port).is_some_and(|q| q > buffer / 4) && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
         // The receiver may have stopped already (that is what is tested): ignore refusals.
         let _ = tx.send_to(d, ("127.0.0.1", port));
-        if i % 5 == 4 {
-            std::thread::sleep(Duration::from_millis(2));
-        }
     }
 }
 
@@ -345,16 +372,6 @@ fn two_hands_are_guided_until_both_are_done() {
     assert_profiles_close(&live, &offline(&d, "upto", &used), 1e-9);
 }
 
-/// Sends the datagrams slowly enough (1 ms each) that a receiver evaluating the whole fit twice a
-/// second of stream time (120 frames at 60 Hz) does not fall behind the kernel's buffer.
-fn send_slowly(port: u16, datagrams: &[Vec<u8>]) {
-    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
-    for d in datagrams {
-        let _ = tx.send_to(d, ("127.0.0.1", port));
-        std::thread::sleep(Duration::from_millis(1));
-    }
-}
-
 /// Every calibration step, the optional ones included, in one session (passive markers, a realistic hand strapped with its own
 /// marker offsets and tip radii): sprawl 0–8 s, circling 8–14 s, thumb bending 14–19 s, tip
 /// hold 19–39 s, curl 39–59 s, press and pinch 59–86 s. With `--steps all` the guide walks
@@ -390,7 +407,7 @@ fn guides_through_every_step_and_stops_after_the_last() {
     let (mut child, lines) = spawn(&mut live_command(&d, port, &["--steps", "all"]));
     let mut seen = Vec::new();
     wait_for(&lines, "listening for DTrack datagrams", &mut seen);
-    send_slowly(port, &datagrams);
+    send_all(port, &datagrams);
     let status = wait_exit(&mut child);
     seen.extend(lines.iter());
     let stderr = seen.join("\n");
