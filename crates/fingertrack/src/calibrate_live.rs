@@ -16,7 +16,7 @@ use crate::sink::{Delivery, FileSink};
 use crate::source::{Admit, Consumer, DatagramSource, End, Flow, FrameGate, SourceStats};
 use crate::udp::open_input;
 use crate::{CliError, Result, err};
-use fingertrack_core::calibrate::progress::THUMB_BENDING;
+use fingertrack_core::calibrate::progress::{FINGER_CURL, FINGER_SPRAWL, FINGER_TIP_HOLD, THUMB_BENDING};
 use fingertrack_core::calibrate::{Calibrator, CalibrationProgress, StepState, StepOutcome};
 use fingertrack_core::device::DeviceConfig;
 use fingertrack_core::profile::Profile;
@@ -467,13 +467,20 @@ fn current_step(p: &CalibrationProgress, choice: &StepChoice, announced: &BTreeS
     (0..selected.len()).find(|&i| pending(selected[i]) && !selected[i + 1..].iter().any(|t| started(t))).map(|i| selected[i].step)
 }
 
-/// True when a later selected step than `step` is already started or done: the samples of
-/// `step` end where the later one begins (the fits cut each step off where the next is found),
-/// so doing `step` again now adds nothing to it.
+/// True when a later selected step that ends the samples of `step` ([`ends_samples_of`]) is
+/// already started or done, so doing `step` again now adds nothing to it.
 fn recorded_after(p: &CalibrationProgress, choice: &StepChoice, step: &str) -> bool {
     let selected: Vec<&StepOutcome> = p.steps.iter().filter(|s| choice.includes(s)).collect();
     let Some(i) = selected.iter().position(|s| s.step == step) else { return false };
-    selected[i + 1..].iter().any(|t| t.state != StepState::Missing && cuts_earlier(t))
+    selected[i + 1..].iter().any(|t| t.state != StepState::Missing && ends_samples_of(t.step, step))
+}
+
+/// True when step `later`, once found, ends the samples of step `earlier`: the tip hold and the
+/// curl end the sprawl's (its fit uses the frames before them), the curl ends the tip hold's.
+/// The press and pinch end none (their frames are left out of the other fits), and the thumb's
+/// steps are found anywhere.
+fn ends_samples_of(later: &str, earlier: &str) -> bool {
+    matches!((later, earlier), (FINGER_TIP_HOLD | FINGER_CURL, FINGER_SPRAWL) | (FINGER_CURL, FINGER_TIP_HOLD))
 }
 
 /// The steps whose start ends the samples of the steps before them (the tip hold, the curl,
@@ -487,7 +494,7 @@ fn cuts_earlier(s: &StepOutcome) -> bool {
 /// What the hand seems to be doing and whether the calibration can use it, in plain words,
 /// (said again only when it changes).
 fn doing_line(p: &CalibrationProgress) -> String {
-    let usable = p.doing.usable(&p.steps);
+    let usable = p.doing.usable_with(&p.steps, &crate::instructions::English);
     match p.doing.step {
         Some(_) => format!("you seem to be doing {}: {usable}", p.doing.what),
         None => format!("the hand is {}: {usable}", p.doing.what),

@@ -6,7 +6,8 @@
 //! finger's marker is *inside* when it lies more than 3 mm inside the sphere of its sprawl arc
 //! (a straight finger's marker stays on it), *deep* when more than [`props::CURL_DEPTH`] · R
 //! inside. Then, in this order:
-//! - the contact step's presses found and the window after their start: the tip press or pinch;
+//! - the window inside the contact step (from its first press to where a tip hold or curl begins
+//!   after its last press, [`StepCuts`]): the tip press or pinch;
 //! - long fingers moving, one of them inside and none deep: that finger's tip hold;
 //! - long fingers moving, two or more inside, one of them deep or every moving one inside: the
 //!   finger curl;
@@ -25,25 +26,60 @@ pub struct Doing {
     pub step: Option<&'static str>,
     /// In plain words, e.g. "the finger tip hold (index)", "holding still" (no step).
     pub what: String,
+    /// The finger doing it, for a step done one finger at a time (the tip hold).
+    pub finger: Option<Finger>,
 }
 
 impl Doing {
     fn none(what: &str) -> Doing {
-        Doing { step: None, what: what.to_string() }
+        Doing { step: None, what: what.to_string(), finger: None }
     }
 
     fn step(step: &'static str, what: String) -> Doing {
-        Doing { step: Some(step), what }
+        Doing { step: Some(step), what, finger: None }
+    }
+
+    /// Why the fit cannot use the step yet, while it is in progress: the finger's own tip hold
+    /// (or the first finger's curl) the fit refused, with its reason; a part's problem (an arc off
+    /// its circle); the contact step's first advice. `None` when nothing stands in its way but more
+    /// of the motion.
+    fn not_yet(&self, s: &StepOutcome, words: &dyn Words) -> Option<String> {
+        if let Some(p) = s.parts.iter().find_map(|p| p.problem.clone()) {
+            return Some(p);
+        }
+        match (&s.fit, self.step) {
+            (Some(StepFit::Proportions(fingers)), Some(FINGER_TIP_HOLD)) => {
+                let f = fingers.iter().find(|p| Some(p.finger) == self.finger)?;
+                f.hold.as_ref().err().map(|why| format!("the {}'s {why}", f.finger))
+            }
+            (Some(StepFit::Proportions(fingers)), Some(FINGER_CURL)) => fingers.iter().find_map(|p| match (&p.hold, &p.curl) {
+                (Err(_), _) => Some(format!("the {}'s curl needs its tip hold first", p.finger)),
+                (Ok(_), Err(why)) => Some(format!("the {}'s {why}", p.finger)),
+                _ => None,
+            }),
+            (Some(StepFit::Contact(_)), Some(TIP_PRESS | PINCH)) => s.advice().first().map(|a| words.advice(s, a)),
+            _ => None,
+        }
     }
 
     /// Whether the calibration can use what the hand is doing, in plain words, from the step's
-    /// status in `steps` (the same progress).
+    /// status in `steps` (the same progress): well determined, in progress, not usable yet and
+    /// why (what the fit refused so far, [`Doing::usable_with`] in `words`), cannot be used and
+    /// why (rejected), or not found yet.
     pub fn usable(&self, steps: &[StepOutcome]) -> String {
+        self.usable_with(steps, &Codes)
+    }
+
+    /// [`Doing::usable`] with the advice in `words`.
+    pub fn usable_with(&self, steps: &[StepOutcome], words: &dyn Words) -> String {
         let Some(step) = self.step else { return "no step's motion, nothing is fitted from it".to_string() };
         let Some(s) = steps.iter().find(|s| s.step == step) else { return "not a step of this hand's calibration: not used".to_string() };
         match &s.state {
             StepState::Done => "usable: well determined".to_string(),
-            StepState::InProgress(_) => "usable: in progress".to_string(),
+            StepState::InProgress(_) => match self.not_yet(s, words) {
+                Some(why) => format!("not usable yet: {why}"),
+                None => "usable: in progress".to_string(),
+            },
             StepState::Rejected(why) => format!("cannot be used: {why}"),
             StepState::Missing => match step {
                 FINGER_CURL | FINGER_TIP_HOLD => "not found in the samples yet: it is used once the sprawl is done and the step stands out from it (keep the knuckles still)".to_string(),
@@ -113,7 +149,7 @@ impl Calibrator {
             }
         }
         match (deep, inside.as_slice()) {
-            (_, [f]) if deep == 0 => Doing::step(FINGER_TIP_HOLD, format!("the finger tip hold ({f})")),
+            (_, [f]) if deep == 0 => Doing { finger: Some(*f), ..Doing::step(FINGER_TIP_HOLD, format!("the finger tip hold ({f})")) },
             (_, []) => Doing::step(FINGER_SPRAWL, "the finger sprawl".to_string()),
             (d, [_, _, ..]) if d >= 1 || inside.len() == moving.len() => Doing::step(FINGER_CURL, "the finger curl".to_string()),
             _ => Doing::none("bending a finger deep, or some of the fingers only"),

@@ -23,8 +23,9 @@
 //! four need the hand frame and fingers of the required steps, so their statuses are what the
 //! fit of [`Calibrator::finish`] did with them ([`props::fit_finger`] per long
 //! finger, [`contact::calibrate_contact`]), run by [`Calibrator::progress_with`] once one
-//! of them is found in the samples. Each later step ends the samples of the earlier ones (the
-//! fits use the frames before it), and the statuses are measured on the same samples the fits use.
+//! of them is found in the samples. Each step is found by its own motion ([`StepCuts`]): the
+//! contact step's frames are left out of every other fit, the tip hold and curl end the sprawl's
+//! samples wherever they are, and the statuses are measured on the same samples the fits use.
 
 use super::*;
 use contact::find_contact_start;
