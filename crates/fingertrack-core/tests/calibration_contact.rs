@@ -57,7 +57,12 @@ fn tip_of(profile: &Profile, f: Finger) -> (f64, f64, f64) {
 
 /// Fitted radius and offset within 1 mm of the truth for every finger, several seeds, one marker
 /// per slot at 60 Hz and passive markers, on fully realistic strapped hands and on hands that
-/// follow the model except for their markers; the tip error of the tracking take (JSONL `tip`
+/// follow the model except for their markers, and within 3 reported SDs of it; every finger
+/// applied on the realistic hands, and on the model hands every finger whose reported SDs are
+/// within the 0.5 mm that applying needs (4 of their 20 fingers are not: the little fingers of
+/// seeds 51, 52 and 54 and the index of seed 52 report 0.50–0.68 mm, their radii resting on the
+/// table's tilt across the hand, and keep the nominal offset and default radius); in the
+/// profile what was applied, else the nominal; the tip error of the tracking take (JSONL `tip`
 /// against the true finger end) with the step against without it (the nominal offset), printed,
 /// lower for every seed; everything the earlier steps measure unchanged by the step (distal +
 /// offset kept).
@@ -87,12 +92,25 @@ fn contact_step_measures_offsets_and_radii_and_lowers_the_tip_error() {
             let (o_plain, r_plain, distal_plain) = tip_of(&profile_plain, f);
             let (true_o, true_r) = (sim.hand.tip_offset(f).unwrap(), sim.hand.tip_radius(f));
             let tip = fit.tips.iter().find(|t| t.finger == f).unwrap_or_else(|| panic!("seed {seed}: no fit for the {f}"));
-            assert!(tip.applied, "seed {seed} {f}: not applied\n{report}");
-            eprintln!("  {f:<6}: true o {true_o:.2} r {true_r:.2}; fitted o {o:.2} ± {:.2} r {r:.2} ± {:.2} mm", tip.offset_sd_mm, tip.radius_sd_mm);
-            assert!((r - true_r).abs() < 1.0, "seed {seed} {f}: radius {r:.2} vs {true_r:.2}");
-            assert!((o - true_o).abs() < 1.0, "seed {seed} {f}: offset {o:.2} vs {true_o:.2}");
-            worst_r = worst_r.max((r - true_r).abs());
-            worst_o = worst_o.max((o - true_o).abs());
+            let (fit_r, fit_o) = (tip.radius_mm, tip.measured_offset_mm);
+            eprintln!(
+                "  {f:<6}: true o {true_o:.2} r {true_r:.2}; fitted o {fit_o:.2} ± {:.2} r {fit_r:.2} ± {:.2} mm{}",
+                tip.offset_sd_mm,
+                tip.radius_sd_mm,
+                if tip.applied { "" } else { ", not applied" }
+            );
+            assert!((fit_r - true_r).abs() < 1.0, "seed {seed} {f}: radius {fit_r:.2} vs {true_r:.2}");
+            assert!((fit_o - true_o).abs() < 1.0, "seed {seed} {f}: offset {fit_o:.2} vs {true_o:.2}");
+            assert!((fit_r - true_r).abs() <= 3.0 * tip.radius_sd_mm && (fit_o - true_o).abs() <= 3.0 * tip.offset_sd_mm, "seed {seed} {f}: error beyond 3 reported SDs");
+            let precise = tip.radius_sd_mm <= 0.5 && tip.offset_sd_mm <= 0.5;
+            assert!(tip.applied == precise && (tip.applied || name == "markers only"), "seed {seed} {f}: applied {} with SDs {:.2}, {:.2}\n{report}", tip.applied, tip.radius_sd_mm, tip.offset_sd_mm);
+            if tip.applied {
+                assert_eq!((o, r), (tip.offset_mm, tip.radius_mm), "seed {seed} {f}");
+            } else {
+                assert_eq!((o, r), (6.0, f.default_tip_radius_mm()), "seed {seed} {f}");
+            }
+            worst_r = worst_r.max((fit_r - true_r).abs());
+            worst_o = worst_o.max((fit_o - true_o).abs());
             // Without the step: the nominal offset and the default radius.
             assert_eq!((o_plain, r_plain), (6.0, f.default_tip_radius_mm()), "seed {seed} {f}");
             // distal + offset is what the sprawl / circling measured: the step keeps it (the fits

@@ -26,11 +26,18 @@ fn drop_block<T: Clone>(v: &[T], skip: Option<(usize, usize)>) -> Vec<T> {
 
 /// The presses (room observations per finger), the pinches (the thumb's observations and the
 /// long fingers' markers, hand coordinates) and the radii; `skip` leaves out the k-th time block
-/// of every finger's press and pinch samples.
-fn solve(presses_room: &[(Finger, Vec<TipObservation>)], turns: Option<DVec3>, thumb: &[TipObservation], long: &[PinchFinger], limits: &ContactLimits, skip: Option<(usize, usize)>) -> Option<Solved> {
+/// of every finger's press and pinch samples (the surface's normal found again without them), and
+/// `used` keeps the presses of these fingers (a replicate keeps those the whole step used)
+/// instead of those whose tilt range and RMS pass `limits`; `normal`, when given, is the
+/// surface's normal instead of the one [`surface_normal`] finds.
+#[allow(clippy::too_many_arguments)]
+fn solve(presses_room: &[(Finger, Vec<TipObservation>)], poses: &[(u64, RigidTransform)], dorsal: DVec3, thumb: &[TipObservation], long: &[PinchFinger], limits: &ContactLimits, skip: Option<(usize, usize)>, used: Option<&[Finger]>, normal: Option<DVec3>) -> Option<Solved> {
     let kept: Vec<(Finger, Vec<TipObservation>)> = presses_room.iter().map(|(f, o)| (*f, drop_block(o, skip))).collect();
-    let (normal, mut presses) = fit_presses_on(&kept, turns)?;
-    presses.retain(|p| p.pitch_range_deg >= limits.min_pitch_range_deg && p.rms_mm <= limits.max_press_rms_mm);
+    let (normal, mut presses) = fit_presses_on(&kept, normal.or_else(|| surface_normal(poses, &kept, dorsal)))?;
+    match used {
+        Some(fingers) => presses.retain(|p| fingers.contains(&p.finger)),
+        None => presses.retain(|p| p.pitch_range_deg >= limits.min_pitch_range_deg && p.rms_mm <= limits.max_press_rms_mm),
+    }
     let s_of = |f: Finger| presses.iter().find(|p| p.finger == f).map(|p| p.s_mm);
     let (mut pinches, mut refused) = (Vec::new(), Vec::new());
     if let Some(s_t) = s_of(Finger::Thumb) {
@@ -100,8 +107,10 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
         }
         presses_room.push((f, obs));
     }
-    // The surface's normal from the hand's turns about the pads, else from the rocking planes.
-    let turns = surface_normal_from_turns(poses, &presses_room);
+    // The surface's normal from the hand's turns about the pads and the presses' flat starts,
+    // else from the rocking planes.
+    let dorsal = profile.hand_in_target.rotation * DVec3::Z;
+    let turns = surface_normal(poses, &presses_room, dorsal);
     let Some((_, all_presses)) = fit_presses_on(&presses_room, turns) else {
         return Err(if presses_room.len() < 2 {
             "fewer than two fingers' presses usable: press the four straight long fingers together, then the thumb, each tilted up to 20° and back".into()
@@ -130,7 +139,7 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
             straight_sd_mm: lf.quality.rms_mm / (lf.quality.samples.max(1) as f64).sqrt(),
         })
         .collect();
-    let Some(main) = solve(&presses_room, turns, &thumb, &long, limits, None) else {
+    let Some(main) = solve(&presses_room, poses, dorsal, &thumb, &long, limits, None, None, None) else {
         return Err("the presses could not be fitted: press the four straight long fingers together, then the thumb, each tilted up to 20° and back".into());
     };
     if !fingers.contains(&Finger::Thumb) {
@@ -146,7 +155,10 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
     let mut fewer = *limits;
     fewer.min_press_samples = (limits.min_press_samples * 9 / 10).max(3);
     fewer.min_pinch_samples = (limits.min_pinch_samples * 9 / 10).max(3);
-    let replicates: Vec<Solved> = (0..JACKKNIFE_BLOCKS).filter_map(|k| solve(&presses_room, turns, &thumb, &long, &fewer, Some((k, JACKKNIFE_BLOCKS)))).collect();
+    // Whether a press is used is the whole step's decision: a replicate keeps the presses the
+    // step used, however far its tenth less tilts.
+    let used: Vec<Finger> = main.presses.iter().map(|p| p.finger).collect();
+    let replicates: Vec<Solved> = (0..JACKKNIFE_BLOCKS).filter_map(|k| solve(&presses_room, poses, dorsal, &thumb, &long, &fewer, Some((k, JACKKNIFE_BLOCKS)), Some(&used), None)).collect();
     let jackknife_sd = |value: &dyn Fn(&Solved) -> Option<f64>| -> f64 {
         let v: Vec<f64> = replicates.iter().filter_map(value).filter(|x| x.is_finite()).collect();
         if v.len() < JACKKNIFE_BLOCKS {
@@ -157,16 +169,45 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
         let k = v.len() as f64;
         ((k - 1.0) / k * v.iter().map(|x| (x - mean).powi(2)).sum::<f64>()).sqrt()
     };
+    // The normal's own uncertainty: from the directions it was taken perpendicular to (each
+    // press's turn axis and its flat start), weighted by how far each kind lies off
+    // perpendicular, what they tell about a tilt along the long fingers' heading and across it
+    // (`normal_uncertainty`). The
+    // whole step is refitted with the normal tilted by ± its SD each way; half of each
+    // difference, in quadrature, is the normal's share of a value's SD.
+    let directions = surface_normal_fit(poses, &presses_room, dorsal).map_or(Vec::new(), |x| x.1);
+    let heading = presses_room.iter().filter(|(f, _)| *f != Finger::Thumb).flat_map(|(_, o)| o.iter().map(|x| x.outer)).sum::<DVec3>();
+    let heading = (heading - main.normal * main.normal.dot(heading)).try_normalize().unwrap_or_else(|| main.normal.any_orthonormal_vector());
+    let across = main.normal.cross(heading);
+    let tilted: Vec<[Option<Solved>; 2]> = [(heading, across), (across, heading)]
+        .into_iter()
+        .filter_map(|(toward, axis)| {
+            let sd = if directions.is_empty() { 0.0 } else { normal_uncertainty(toward, &directions) };
+            // A tilt toward `toward` is a turn about the other direction in the surface.
+            (sd > 0.0).then(|| [sd, -sd].map(|a| if a.is_finite() { solve(&presses_room, poses, dorsal, &thumb, &long, &fewer, None, Some(&used), Some(glam::DQuat::from_axis_angle(axis, -a) * main.normal)) } else { None }))
+        })
+        .collect();
+    let normal_sd = |value: &dyn Fn(&Solved) -> Option<f64>| -> f64 {
+        tilted
+            .iter()
+            .map(|[a, b]| match (a.as_ref().and_then(value), b.as_ref().and_then(value)) {
+                (Some(x), Some(y)) if x.is_finite() && y.is_finite() => (0.5 * (x - y)).powi(2),
+                _ => f64::INFINITY,
+            })
+            .sum::<f64>()
+            .sqrt()
+    };
+    let sd_of = |own: f64, value: &dyn Fn(&Solved) -> Option<f64>| own.max(jackknife_sd(value)).hypot(normal_sd(value));
     let mut presses = main.presses.clone();
     for p in presses.iter_mut() {
         let f = p.finger;
-        p.s_sd_mm = p.s_sd_mm.max(jackknife_sd(&|r: &Solved| r.presses.iter().find(|q| q.finger == f).map(|q| q.s_mm)));
-        p.intercept_sd_mm = p.intercept_sd_mm.max(jackknife_sd(&|r: &Solved| r.presses.iter().find(|q| q.finger == f).map(|q| q.intercept_mm)));
+        p.s_sd_mm = sd_of(p.s_sd_mm, &|r: &Solved| r.presses.iter().find(|q| q.finger == f).map(|q| q.s_mm));
+        p.intercept_sd_mm = sd_of(p.intercept_sd_mm, &|r: &Solved| r.presses.iter().find(|q| q.finger == f).map(|q| q.intercept_mm));
     }
     let mut pinches = main.pinches.clone();
     for q in pinches.iter_mut() {
         let f = q.finger;
-        q.sd_mm = q.sd_mm.max(jackknife_sd(&|r: &Solved| r.pinches.iter().find(|x| x.finger == f).map(|x| x.sum_mm)));
+        q.sd_mm = sd_of(q.sd_mm, &|r: &Solved| r.pinches.iter().find(|x| x.finger == f).map(|x| x.sum_mm));
     }
     let value_of = |r: &Solved, f: Finger, offset: bool| -> Option<f64> {
         let k = r.presses.iter().position(|p| p.finger == f)?;
@@ -184,8 +225,8 @@ pub fn calibrate_contact(profile: &HandProfile, nominal_offset: f64, samples: &[
         .map(|(k, p)| {
             let (r, r_sd_fit) = radii.map_or((f64::NAN, f64::INFINITY), |v| v[k]);
             let offset = p.s_mm - r;
-            let r_sd = r_sd_fit.max(jackknife_sd(&|x: &Solved| value_of(x, p.finger, false)));
-            let offset_sd = (p.s_sd_mm * p.s_sd_mm + r_sd_fit * r_sd_fit).sqrt().max(jackknife_sd(&|x: &Solved| value_of(x, p.finger, true)));
+            let r_sd = sd_of(r_sd_fit, &|x: &Solved| value_of(x, p.finger, false));
+            let offset_sd = sd_of(main.presses[k].s_sd_mm.hypot(r_sd_fit), &|x: &Solved| value_of(x, p.finger, true));
             let plausible = r >= limits.radius_range_mm.0 && r <= limits.radius_range_mm.1 && (offset - nominal_offset).abs() <= limits.max_offset_change_mm;
             let precise = r_sd <= limits.max_sd_mm && offset_sd <= limits.max_sd_mm;
             let applied = radii.is_some() && plausible && precise;

@@ -266,3 +266,37 @@ fn bent_pinches_are_modelled_or_refused() {
     let (fits, refused) = fit_pinches(&thumb, 16.0, &[very], &limits, None);
     assert!(fits.is_empty() && refused.len() == 1 && refused[0].contains("keep it straight"), "{fits:?} {refused:?}");
 }
+
+/// The long fingers' press and the thumb's along nearly one heading (10° apart), the hand
+/// wobbling 1.5° about a skew axis as it turns about the pads, each tilt starting flat: the
+/// normal, fixed along the fingers by the flat starts, comes back within 1° of the table's,
+/// signed toward the hand's back; each press gives two surface directions.
+#[test]
+fn nearly_parallel_presses_are_levelled_by_their_flat_starts() {
+    let n = DVec3::new(0.06, -0.04, 1.0).normalize();
+    let h_long = n.any_orthonormal_vector();
+    let r0 = DMat3::from_quat(glam::DQuat::from_rotation_arc(DVec3::Z, n));
+    let dorsal = r0.transpose() * n;
+    let wobble_axis = DVec3::new(0.3, 0.8, 0.5).normalize();
+    let mut poses = Vec::new();
+    let mut presses = Vec::new();
+    for (k, (finger, turn)) in [(Finger::Middle, 0.0), (Finger::Thumb, 10f64.to_radians())].into_iter().enumerate() {
+        let h = rotate_about(h_long, n, turn);
+        let c = n.cross(h);
+        let start = 1000 * k as u64;
+        let mut obs = Vec::new();
+        for i in 0..400u64 {
+            let u = i as f64 / 399.0;
+            let theta = 18f64.to_radians() * 0.5 * (1.0 - (std::f64::consts::TAU * 4.0 * u).cos());
+            let wobble = 1.5f64.to_radians() * (std::f64::consts::TAU * 3.0 * u).sin();
+            let tilt = DMat3::from_axis_angle(c, theta);
+            poses.push((start + i, RigidTransform::new(tilt * DMat3::from_axis_angle(wobble_axis, wobble) * r0, DVec3::ZERO)));
+            let a = tilt * h;
+            obs.push(TipObservation { frame: start + i, marker: a * 14.0, outer: a });
+        }
+        presses.push((finger, obs));
+    }
+    let fitted = surface_normal(&poses, &presses, dorsal).expect("a normal");
+    assert!(fitted.angle_between(n).to_degrees() < 1.0, "{fitted} vs {n}: {:.2}°", fitted.angle_between(n).to_degrees());
+    assert_eq!(surface_normal_fit(&poses, &presses, dorsal).map(|x| x.1.len()), Some(4));
+}

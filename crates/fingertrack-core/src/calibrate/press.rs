@@ -44,7 +44,10 @@ pub struct ContactLimits {
     pub min_target_spread_mm: f64,
     pub max_still_ratio: f64,
     /// A press needs this many samples and this range of outer-phalanx tilt against the surface
-    /// (degrees).
+    /// (degrees). The guide asks for 20°, but a finger whose marker ball would touch the table
+    /// first stops short of it (sin tilt ≤ (r − ball) / (r + o): 11° for a 6.4 mm pad with a
+    /// 2.75 mm ball 6.9 mm ahead of the finger end, less its 1–3° lying flat); below that the
+    /// slope's standard deviation, not the range, says whether a press is good enough.
     pub min_press_samples: usize,
     pub min_pitch_range_deg: f64,
     /// A press whose RMS residual exceeds this (mm) is rejected.
@@ -72,7 +75,7 @@ impl Default for ContactLimits {
             min_target_spread_mm: 4.0,
             max_still_ratio: 0.3,
             min_press_samples: 12,
-            min_pitch_range_deg: 10.0,
+            min_pitch_range_deg: 6.0,
             max_press_rms_mm: 1.5,
             max_press_bend_mm: 1.5,
             max_pinch_distance_mm: 35.0,
@@ -194,9 +197,10 @@ pub fn stillness(samples: &Samples, poses: &[(u64, RigidTransform)], limits: &Co
 }
 
 /// How far (mm) inside its farthest distance from the target a pressed finger's marker may be:
-/// a straight finger flexed at its knuckle moves its marker by a few mm relative to the target,
-/// a curled one by several centimetres.
-const STRAIGHT_REACH_MM: f64 = 10.0;
+/// a straight finger flexed at its knuckle to keep its pad on the table moves its marker by up
+/// to about 17 mm relative to the target (the little finger, shortest and flexed most), a
+/// curled one by several centimetres.
+const STRAIGHT_REACH_MM: f64 = 25.0;
 
 /// Per finger, the frames of its tip marker's press samples: [`stillness`] at most
 /// `max_still_ratio`, not the thumb's while two long fingers are stiller nor a long finger's
@@ -242,8 +246,8 @@ pub fn press_frames(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses:
                 run.push(n);
             } else {
                 // A run counts when the hand turns during it (it tilts the finger about its
-                // end): by half the least tilt a press needs.
-                if run.len() >= 3 && run[run.len() - 1] - run[0] >= limits.window_frames && turn_deg(poses, run[0], run[run.len() - 1]) >= 0.5 * limits.min_pitch_range_deg {
+                // end).
+                if run.len() >= 3 && run[run.len() - 1] - run[0] >= limits.window_frames && turn_deg(poses, run[0], run[run.len() - 1]) >= PRESS_TURN_DEG {
                     frames.extend_from_slice(&run);
                 }
                 run.clear();
@@ -264,7 +268,7 @@ pub fn press_frames(samples: &[Vec<(u64, DVec3)>; 6], fingers: &[Finger], poses:
             .collect();
         let Some(mean) = (dirs.iter().sum::<DVec3>()).try_normalize() else { continue };
         let turn = dirs.iter().map(|d| d.angle_between(mean).to_degrees()).fold(0.0, f64::max);
-        if 2.0 * turn >= 0.5 * limits.min_pitch_range_deg {
+        if 2.0 * turn >= PRESS_TURN_DEG {
             out.push((f, frames));
         }
     }
@@ -426,6 +430,19 @@ pub fn fit_presses(presses: &[(Finger, Vec<TipObservation>)]) -> Option<(DVec3, 
 /// eigenvalue below 0.02 of the largest) or no clearly least turned-about direction (smallest
 /// above 0.2 of the second).
 pub fn surface_normal_from_turns(poses: &[(u64, RigidTransform)], presses: &[(Finger, Vec<TipObservation>)]) -> Option<DVec3> {
+    let (m, turns) = turn_axes(poses, presses);
+    if turns < 10 {
+        return None;
+    }
+    let (values, vectors) = fit::symmetric_eigen3(m);
+    // Two directions of turn axes at least (the long fingers' and the thumb's), and the normal
+    // clearly the least turned-about direction.
+    (values[1] >= 0.02 * values[2] && values[0] <= 0.2 * values[1]).then_some(vectors.x_axis.normalize())
+}
+
+/// Σ θ² w wᵀ of the hand's turns about its pressed fingers' pads, each press's share scaled to
+/// unit trace, and the number of turns counted ([`surface_normal_from_turns`]).
+fn turn_axes(poses: &[(u64, RigidTransform)], presses: &[(Finger, Vec<TipObservation>)]) -> (DMat3, usize) {
     let mut m = DMat3::ZERO;
     let mut turns = 0;
     for (_, obs) in presses {
@@ -451,14 +468,117 @@ pub fn surface_normal_from_turns(poses: &[(u64, RigidTransform)], presses: &[(Fi
             m += mp * (1.0 / trace);
         }
     }
+    (m, turns)
+}
+
+/// How far (degrees) the hand turns during a run of still samples, and the finger's direction
+/// from the target over a finger's press samples, for a press to be found.
+const PRESS_TURN_DEG: f64 = 5.0;
+
+/// Share of a press's observations (its least tilted) that stand for the finger lying flat.
+const FLAT_SHARE: f64 = 0.1;
+
+/// The surface's normal (room) from the hand's turns about the pads and from each press's
+/// start, the finger lying flat on the table, and each such direction with its weight (1/its
+/// kind's variance, rad⁻²).
+///
+/// The turns ([`surface_normal_from_turns`]) fix the normal only across the presses' headings:
+/// a hand that tilts its fingers about the line of their pads turns about that line, which says
+/// nothing about how the normal leans along the fingers; the thumb's press fixes that only as far
+/// as its heading differs from the long fingers' (two presses in nearly one direction leave it
+/// open). Along a press's heading the normal is told by where the tilt starts: the docs ask for
+/// each press to start from the finger lying flat, so the least tilted tenth of a press's outer
+/// axes (their mean direction; the tilt order from the turns' normal, which that lean does not
+/// change, signed by the hand's back over the long fingers' press, `dorsal` in target
+/// coordinates, the palm on the table) lies in the surface. So each press gives two directions
+/// perpendicular to the normal: the main axis of its turns (the long fingers, pressed together
+/// with one hand's turns, share one such axis's weight between them) and its flat start. Neither
+/// kind is exact (a hand does not turn exactly about its pads' line; a finger lying flat is 1–3°
+/// off the table, more for a finger flexed to reach it): each kind's variance is the weighted
+/// mean square of its angles off perpendicular (at least 0.25°), each direction is weighted by
+/// 1/its kind's variance, and the normal is the smallest eigenvector of Σ w v vᵀ, twice
+/// reweighted (the first pass weighs every direction alike). `None` with fewer than 10 counted
+/// turns or no clearly least direction (smallest eigenvalue above 0.2 of the second).
+pub fn surface_normal_fit(poses: &[(u64, RigidTransform)], presses: &[(Finger, Vec<TipObservation>)], dorsal: DVec3) -> Option<(DVec3, Vec<(DVec3, f64)>)> {
+    let first = first_normal(poses, presses, dorsal)?;
+    let long = presses.iter().filter(|(f, _)| *f != Finger::Thumb).count().max(1) as f64;
+    // (direction, share, is a turn axis)
+    let mut dirs: Vec<(DVec3, f64, bool)> = Vec::new();
+    for p in presses {
+        let (m, turns) = turn_axes(poses, std::slice::from_ref(p));
+        if turns > 0 {
+            dirs.push((fit::symmetric_eigen3(m).1.z_axis.normalize(), if p.0 == Finger::Thumb { 1.0 } else { 1.0 / long }, true));
+        }
+        if let Some(flat) = flat_direction(&p.1, first) {
+            dirs.push((flat, 1.0, false));
+        }
+    }
+    let mut weights: Vec<f64> = dirs.iter().map(|d| d.1).collect();
+    let mut n = first.0;
+    for pass in 0..3 {
+        let m = dirs.iter().zip(&weights).fold(DMat3::ZERO, |m, ((v, _, _), w)| m + DMat3::from_cols(*v * v.x, *v * v.y, *v * v.z) * *w);
+        let (values, vectors) = fit::symmetric_eigen3(m);
+        if !(values[0] <= 0.2 * values[1]) {
+            return None;
+        }
+        n = vectors.x_axis.normalize();
+        if pass == 2 {
+            break;
+        }
+        let floor = 0.25f64.to_radians().powi(2);
+        let variance = |kind: bool| {
+            let (sum, share) = dirs.iter().filter(|d| d.2 == kind).fold((0.0, 0.0), |(s, t), (v, w, _)| (s + w * n.dot(*v).powi(2), t + w));
+            if share > 0.0 { (sum / share).max(floor) } else { floor }
+        };
+        let (turn_var, flat_var) = (variance(true), variance(false));
+        weights = dirs.iter().map(|(_, w, kind)| w / if *kind { turn_var } else { flat_var }).collect();
+    }
+    let n = if n.dot(first.1) < 0.0 { -n } else { n };
+    Some((n, dirs.iter().zip(weights).map(|((v, _, _), w)| (*v, w)).collect()))
+}
+
+/// [`surface_normal_fit`]'s normal.
+pub fn surface_normal(poses: &[(u64, RigidTransform)], presses: &[(Finger, Vec<TipObservation>)], dorsal: DVec3) -> Option<DVec3> {
+    surface_normal_fit(poses, presses, dorsal).map(|x| x.0)
+}
+
+/// The normal's standard deviation (radians) as a tilt toward `t` (a unit direction
+/// perpendicular to the normal), from [`surface_normal_fit`]'s weighted directions: 1/√(Σ w (t·v)²).
+/// Infinite when they say nothing about that tilt.
+pub fn normal_uncertainty(t: DVec3, directions: &[(DVec3, f64)]) -> f64 {
+    let information: f64 = directions.iter().map(|(v, w)| w * t.dot(*v).powi(2)).sum();
+    if information > 0.0 { 1.0 / information.sqrt() } else { f64::INFINITY }
+}
+
+/// The turns' normal signed by the hand's back over the long fingers' press, and that back
+/// (summed, room coordinates).
+fn first_normal(poses: &[(u64, RigidTransform)], presses: &[(Finger, Vec<TipObservation>)], dorsal: DVec3) -> Option<(DVec3, DVec3)> {
+    let (m, turns) = turn_axes(poses, presses);
     if turns < 10 {
         return None;
     }
-    let (values, vectors) = fit::symmetric_eigen3(m);
-    // Two directions of turn axes at least (the long fingers' and the thumb's), and the normal
-    // clearly the least turned-about direction.
-    (values[1] >= 0.02 * values[2] && values[0] <= 0.2 * values[1]).then_some(vectors.x_axis.normalize())
+    let first = fit::symmetric_eigen3(m).1.x_axis.try_normalize()?;
+    // Its sign from the long fingers' press, the palm on the table: the hand's back faces away
+    // from it. (The fingers pointing into the surface, n·a ≤ 0, tells the sign only when the
+    // turns' normal leans along the fingers by less than their tilt.)
+    let up: DVec3 = presses.iter().filter(|(f, _)| *f != Finger::Thumb).flat_map(|(_, o)| o.iter().filter_map(|x| pose_at(poses, x.frame).map(|p| p.rotation * dorsal))).sum();
+    let side = if up.length() > 0.0 { first.dot(up) } else { -presses.iter().flat_map(|(_, o)| o.iter().map(|x| first.dot(x.outer))).sum::<f64>() };
+    let first = if side < 0.0 { -first } else { first };
+    Some((first, if up.length() > 0.0 { up } else { first }))
 }
+
+/// The mean direction of the least tilted tenth of a press's outer axes (tilt order by `first`).
+fn flat_direction(obs: &[TipObservation], (first, _): (DVec3, DVec3)) -> Option<DVec3> {
+    if obs.len() < 3 {
+        return None;
+    }
+    // The least tilted: the largest n·a (the finger points into the surface, n·a ≤ 0).
+    let mut by_tilt: Vec<&TipObservation> = obs.iter().collect();
+    by_tilt.sort_by(|a, b| first.dot(b.outer).total_cmp(&first.dot(a.outer)));
+    let k = ((obs.len() as f64 * FLAT_SHARE).ceil() as usize).clamp(3, obs.len());
+    by_tilt[..k].iter().map(|o| o.outer).sum::<DVec3>().try_normalize()
+}
+
 
 /// [`fit_presses`] with the surface's normal given (`Some`: only its sign is chosen here) or
 /// from the rocking planes (`None`).
