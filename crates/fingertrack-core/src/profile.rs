@@ -6,7 +6,7 @@
 //! places that system in the hand target's coordinates, so the file does not depend on how the target was strapped on.
 
 use crate::anatomy::{Finger, Side};
-use crate::angles::{self, MetacarpalFrame, ZeroPose};
+use crate::angles::{self, AnglesZero, MetacarpalFrame, ZeroPose};
 use crate::coupling::Coupling;
 use crate::long_finger::LongFingerGeometry;
 use crate::output::{FingerAngles, LongFingerDegrees, ThumbDegrees};
@@ -107,6 +107,15 @@ impl HandProfile {
             return MetacarpalFrame::new(*d, z.volar);
         }
         MetacarpalFrame::fallback(self.long_finger(finger)?.geometry.neutral)
+    }
+
+    /// What the long fingers' anatomical angles read 0 against: the measured zero pose when it
+    /// has a direction for every long finger of the profile, else the hand frame (the fallback).
+    pub fn angles_zero(&self) -> AnglesZero {
+        match &self.zero_pose {
+            Some(z) if self.long_fingers.iter().all(|f| z.directions.iter().any(|(g, _)| *g == f.finger)) => AnglesZero::FlatHand,
+            _ => AnglesZero::HandFrame,
+        }
     }
 
     /// The thumb's flexion reference: −`plane_normal` of its calibrated bending plane (the axis
@@ -641,5 +650,14 @@ rms_mm = 0.26
         let bad = text.replace("c0 = 0.9", "c0 = -3.0");
         let e = Profile::from_toml_str(&bad).unwrap_err();
         assert!(e.0.contains("finger middle: coupling"), "{e}");
+        // An onset law, with and without its DIP limit.
+        for q in [Coupling::Onset { ratio: 0.6, onset_deg: 18.0, limit_deg: Some(80.0) }, Coupling::Onset { ratio: 0.6, onset_deg: 18.0, limit_deg: None }] {
+            p.hands[0].long_fingers[0].coupling = Some(q);
+            let text = p.to_toml_string();
+            assert!(text.contains("law = \"onset\"") && text.contains("onset_deg = 18.0"), "{text}");
+            assert_eq!(Profile::from_toml_str(&text).unwrap().hands[0].long_fingers[0].coupling, Some(q));
+        }
+        let e = Profile::from_toml_str(&p.to_toml_string().replace("onset_deg = 18.0", "onset_deg = 120.0")).unwrap_err();
+        assert!(e.0.contains("finger middle: coupling") && e.0.contains("onset"), "{e}");
     }
 }
