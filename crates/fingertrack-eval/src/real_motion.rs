@@ -78,6 +78,82 @@ pub struct Judged {
     /// Per confidence bin ([0, 0.1), …, [0.9, 1.0]): answered (frame, finger) pairs, those
     /// within [`RELIABLE_MM`] of the truth, and the sum of their confidences.
     pub reliability: [Bin; 10],
+    /// The tip errors over [`GROSS_MM`], by cause ([`Cause`]).
+    pub causes: [CauseTally; Cause::COUNT],
+}
+
+/// Why a reported tip was more than [`GROSS_MM`] off: the frame's class, decided from the
+/// tracker's own evidence (its state, the age of the prediction) against the truth (the point's
+/// true label, the true tip's motion in the hand frame since the marker was last measured).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Cause {
+    /// Measured from a point of the other hand.
+    TwoHandContest,
+    /// Measured from a point of another finger (or slot) of its own hand.
+    WrongAssignment,
+    /// Measured from its own marker(s), the inverse kinematics placing the tip badly (a thumb
+    /// with one marker measured among them).
+    MeasuredPlacedBadly,
+    /// Predicted while the finger moved more than [`GROSS_MM`] since its marker was last
+    /// measured and the prediction followed less than half of that: a prediction lagging a real
+    /// acceleration.
+    FastMotionOnset,
+    /// Predicted during a gap otherwise: the prediction itself went astray.
+    PredictionDuringGap,
+}
+
+impl Cause {
+    pub const COUNT: usize = 5;
+    pub const ALL: [Cause; Cause::COUNT] = [Cause::TwoHandContest, Cause::WrongAssignment, Cause::MeasuredPlacedBadly, Cause::FastMotionOnset, Cause::PredictionDuringGap];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Cause::TwoHandContest => "two-hand contest (a point of the other hand)",
+            Cause::WrongAssignment => "wrong assignment (another finger's point)",
+            Cause::MeasuredPlacedBadly => "measured marker placed badly by the IK",
+            Cause::FastMotionOnset => "onset of fast motion (prediction lagging)",
+            Cause::PredictionDuringGap => "prediction during a gap (astray otherwise)",
+        }
+    }
+}
+
+/// The gross errors of one [`Cause`]: how many, the confidence they were reported at, the age of
+/// the prediction, and how far the true tip had moved (hand frame) since the marker was last measured.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CauseTally {
+    pub count: usize,
+    pub above_0_3: usize,
+    pub confidence_sum: f64,
+    pub confidence_max: f64,
+    pub age_sum_s: f64,
+    pub truth_moved_sum_mm: f64,
+    pub error_sum_mm: f64,
+    /// Of them, the thumb's.
+    pub thumb: usize,
+}
+
+impl CauseTally {
+    fn add(&mut self, confidence: f64, age_s: f64, truth_moved_mm: f64, error_mm: f64, thumb: bool) {
+        self.count += 1;
+        self.above_0_3 += usize::from(confidence > 0.3);
+        self.confidence_sum += confidence;
+        self.confidence_max = self.confidence_max.max(confidence);
+        self.age_sum_s += age_s;
+        self.truth_moved_sum_mm += truth_moved_mm;
+        self.error_sum_mm += error_mm;
+        self.thumb += usize::from(thumb);
+    }
+
+    pub fn merge(&mut self, o: &CauseTally) {
+        self.count += o.count;
+        self.above_0_3 += o.above_0_3;
+        self.confidence_sum += o.confidence_sum;
+        self.confidence_max = self.confidence_max.max(o.confidence_max);
+        self.age_sum_s += o.age_sum_s;
+        self.truth_moved_sum_mm += o.truth_moved_sum_mm;
+        self.error_sum_mm += o.error_sum_mm;
+        self.thumb += o.thumb;
+    }
 }
 
 /// One bin of a reliability table: reports, those within [`RELIABLE_MM`], the sum of their confidences.
@@ -157,6 +233,7 @@ pub fn judge_tracking(device_toml: &str, profile: &Profile, rate_hz: f64, tracki
     let mut out = tracker.new_result();
     let mut j = Judged { frames: tracking.len(), ..Judged::default() };
     let (mut sq, mut n_long) = (0.0, 0usize);
+    let mut history = TruthHistory::default();
     for ((frame, labels), truth) in tracking.iter().zip(labels).zip(truth) {
         tracker.process(frame, &mut out);
         for a in tracker.assignments() {
@@ -164,14 +241,79 @@ pub fn judge_tracking(device_toml: &str, profile: &Profile, rate_hz: f64, tracki
                 j.cross_hand += 1;
             }
         }
-        judge_frame(truth, &out, &mut j, &mut sq, &mut n_long);
+        history.push(truth);
+        judge_frame(truth, &out, &mut j, &mut sq, &mut n_long, &|hand, finger, error_mm, confidence, tally: &mut [CauseTally; Cause::COUNT]| {
+            let hi = out.hands.iter().position(|h| h.id == hand).unwrap_or(usize::MAX);
+            let evidence = tracker.confidence_evidence(hi, finger).unwrap_or_default();
+            let state = out.hands.get(hi).and_then(|h| h.fingers.iter().find(|f| f.finger == finger)).map(|f| f.state);
+            let age = if state == Some(FingerState::Measured) { 0.0 } else { evidence.age_s };
+            let now = truth.ts.unwrap_or(0.0);
+            let moved = history.moved_since(hand, finger, now - age).unwrap_or(0.0);
+            let taken: Vec<(MarkerSite, Option<PointLabel>)> =
+                tracker.assignments().iter().filter(|a| a.hand == hi && a.marker.finger() == finger).map(|a| (a.marker, labels.get(a.point).copied())).collect();
+            let cause = cause_of(state == Some(FingerState::Measured), hi, &taken, moved, evidence.extrapolation_mm);
+            tally[cause as usize].add(confidence, age, moved, error_mm, finger == Finger::Thumb);
+        });
     }
     j.ghosts = tracker.stats().ghosts;
     j.long_tip_rms_mm = if n_long > 0 { (sq / n_long as f64).sqrt() } else { f64::NAN };
     Ok(j)
 }
 
-fn judge_frame(truth: &FrameResult, result: &FrameResult, j: &mut Judged, sq: &mut f64, n_long: &mut usize) {
+/// The cause of a tip error over [`GROSS_MM`] of a finger of hand `hand` (device index):
+/// `measured` its state, `taken` the markers of the finger that took a point in the frame with
+/// the point's true label, `moved_mm` how far the true tip moved in the hand frame since the
+/// marker was last measured, `extrapolation_mm` how far the prediction carried it.
+pub fn cause_of(measured: bool, hand: usize, taken: &[(MarkerSite, Option<PointLabel>)], moved_mm: f64, extrapolation_mm: f64) -> Cause {
+    if measured {
+        let mut cause = Cause::MeasuredPlacedBadly;
+        for (marker, label) in taken {
+            match *label {
+                Some(PointLabel::Marker { hand: h, name }) if h == hand && name == *marker => {}
+                Some(PointLabel::Marker { hand: h, .. }) if h != hand => return Cause::TwoHandContest,
+                _ => cause = Cause::WrongAssignment,
+            }
+        }
+        cause
+    } else if moved_mm > GROSS_MM && extrapolation_mm < 0.5 * moved_mm {
+        Cause::FastMotionOnset
+    } else {
+        Cause::PredictionDuringGap
+    }
+}
+
+/// The true tips in their hand's frame over the last frames, per (hand id, finger).
+#[derive(Default)]
+struct TruthHistory {
+    frames: std::collections::VecDeque<(f64, Vec<(u32, Finger, glam::DVec3)>)>,
+}
+
+impl TruthHistory {
+    fn push(&mut self, truth: &FrameResult) {
+        let Some(t) = truth.ts else { return };
+        let tips = truth
+            .hands
+            .iter()
+            .flat_map(|h| h.fingers.iter().filter(|f| f.has_joints).map(move |f| (h.id, f.finger, h.hand_pose.inverse_transform_point(f.joints[3]))))
+            .collect();
+        self.frames.push_back((t, tips));
+        while self.frames.front().is_some_and(|(t0, _)| t - t0 > 1.0) {
+            self.frames.pop_front();
+        }
+    }
+
+    /// How far (mm) the true tip moved in the hand frame from the last frame at or before `since` to now.
+    fn moved_since(&self, hand: u32, finger: Finger, since: f64) -> Option<f64> {
+        let tip = |tips: &Vec<(u32, Finger, glam::DVec3)>| tips.iter().find(|(h, f, _)| *h == hand && *f == finger).map(|x| x.2);
+        let now = tip(&self.frames.back()?.1)?;
+        let then = self.frames.iter().rev().find(|(t, _)| *t <= since + 1e-6).and_then(|(_, tips)| tip(tips))?;
+        Some((now - then).length())
+    }
+}
+
+type ClassifyGross<'a> = dyn Fn(u32, Finger, f64, f64, &mut [CauseTally; Cause::COUNT]) + 'a;
+
+fn judge_frame(truth: &FrameResult, result: &FrameResult, j: &mut Judged, sq: &mut f64, n_long: &mut usize, classify: &ClassifyGross) {
     for th in &truth.hands {
         let rh = result.hands.iter().find(|h| h.id == th.id && h.tracked);
         for tf in th.fingers.iter().filter(|f| f.has_joints) {
@@ -188,6 +330,7 @@ fn judge_frame(truth: &FrameResult, result: &FrameResult, j: &mut Judged, sq: &m
                 if rf.confidence > 0.3 {
                     j.gross_above_0_3 += 1;
                 }
+                classify(th.id, tf.finger, e, rf.confidence, &mut j.causes);
             }
             if tf.finger != Finger::Thumb {
                 *sq += e * e;
@@ -387,7 +530,38 @@ pub fn table(rows: &[Row]) -> String {
     );
     let met = rows.iter().filter(|r| r.meets_requirement()).count();
     let _ = writeln!(s, "\nRows meeting the requirement (0 tip errors > 25 mm, 0 real points dropped, 0 cross-hand, RMS ratio ≤ 1.5): {met} of {}.", rows.len());
+    s.push_str(&causes_table(rows));
     s.push_str(&reliability_table(&reliability_of(rows)));
+    s
+}
+
+/// The tip errors over [`GROSS_MM`] of rows by cause ([`Cause`]), with the confidence they were
+/// reported at, the mean age of the prediction and how far the true tip had moved since the
+/// marker was last measured.
+pub fn causes_table(rows: &[Row]) -> String {
+    let mut s = format!(
+        "\nTip errors > {GROSS_MM} mm by cause (all rows): the confidence they were reported at, the age of the prediction, how far the true tip moved in the hand frame since its marker was last measured.\n\n| cause | tips > 25 mm | of them thumb | at confidence > 0.3 | mean / max confidence | mean age ms | mean true motion since measured mm | mean error mm |\n|---|---|---|---|---|---|---|---|\n"
+    );
+    for c in Cause::ALL {
+        let mut t = CauseTally::default();
+        for r in rows {
+            t.merge(&r.recorded.causes[c as usize]);
+        }
+        let n = t.count.max(1) as f64;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.2} / {:.2} | {:.0} | {:.0} | {:.0} |",
+            c.name(),
+            t.count,
+            t.thumb,
+            t.above_0_3,
+            t.confidence_sum / n,
+            t.confidence_max,
+            1e3 * t.age_sum_s / n,
+            t.truth_moved_sum_mm / n,
+            t.error_sum_mm / n
+        );
+    }
     s
 }
 
@@ -592,6 +766,52 @@ mod tests {
         let longest = sim.truth.windows(2).map(|w| w[1].ts.unwrap() - w[0].ts.unwrap()).fold(0.0, f64::max);
         assert!((longest - (removed + 1) as f64 / 120.0).abs() < 1e-6, "{longest}");
         assert!(sim.truth.iter().all(|f| !(f.ts.unwrap() >= t - 0.02 && f.ts.unwrap() < t + 0.02)));
+    }
+
+    /// A measured finger's gross error is a two-hand contest when one of its points is the other
+    /// hand's, a wrong assignment when another finger's (or a ghost), else the inverse
+    /// kinematics'; a predicted one's is the onset of fast motion when the true tip moved more
+    /// than 25 mm since measured and the prediction carried it less than half as far.
+    #[test]
+    fn a_gross_error_is_given_its_cause() {
+        use MarkerSite::*;
+        let own = [(Ring, Some(PointLabel::Marker { hand: 1, name: Ring }))];
+        assert_eq!(cause_of(true, 1, &own, 0.0, 0.0), Cause::MeasuredPlacedBadly);
+        assert_eq!(cause_of(true, 1, &[(Ring, Some(PointLabel::Marker { hand: 0, name: Ring }))], 0.0, 0.0), Cause::TwoHandContest);
+        assert_eq!(cause_of(true, 1, &[(Ring, Some(PointLabel::Marker { hand: 1, name: Little }))], 0.0, 0.0), Cause::WrongAssignment);
+        assert_eq!(cause_of(true, 1, &[(Ring, Some(PointLabel::Ghost))], 0.0, 0.0), Cause::WrongAssignment);
+        assert_eq!(cause_of(false, 1, &[], 40.0, 19.0), Cause::FastMotionOnset);
+        assert_eq!(cause_of(false, 1, &[], 40.0, 21.0), Cause::PredictionDuringGap);
+        assert_eq!(cause_of(false, 1, &[], 20.0, 0.0), Cause::PredictionDuringGap);
+    }
+
+    /// The true tip's motion is taken in the hand frame: a tip carried by the hand (both moved
+    /// 30 mm along x) has not moved; one that moved 3-4-0 mm against a still hand moved 5 mm,
+    /// counted from the last frame at or before the time asked.
+    #[test]
+    fn the_true_motion_since_measured_is_in_the_hand_frame() {
+        use fingertrack_core::rigid::RigidTransform;
+        let frame = |t: f64, hand_x: f64, tip: glam::DVec3| {
+            let mut f = FrameResult { frame: 0, ts: Some(t), hands: vec![fingertrack_core::output::HandResult {
+                name: "r".into(),
+                side: fingertrack_core::Side::Right,
+                id: 0,
+                tracked: true,
+                hand_pose: RigidTransform { translation: glam::DVec3::new(hand_x, 0.0, 0.0), ..RigidTransform::IDENTITY },
+                fingers: vec![fingertrack_core::output::FingerResult::empty(Finger::Index)],
+            }] };
+            f.hands[0].fingers[0].has_joints = true;
+            f.hands[0].fingers[0].joints[3] = tip;
+            f
+        };
+        let mut h = TruthHistory::default();
+        h.push(&frame(0.0, 0.0, glam::DVec3::new(100.0, 0.0, 0.0)));
+        h.push(&frame(0.01, 30.0, glam::DVec3::new(130.0, 0.0, 0.0)));
+        assert!(h.moved_since(0, Finger::Index, 0.0).unwrap() < 1e-9);
+        h.push(&frame(0.02, 30.0, glam::DVec3::new(133.0, 4.0, 0.0)));
+        assert!((h.moved_since(0, Finger::Index, 0.015).unwrap() - 5.0).abs() < 1e-9);
+        assert!((h.moved_since(0, Finger::Index, 0.0).unwrap() - 5.0).abs() < 1e-9);
+        assert_eq!(h.moved_since(0, Finger::Middle, 0.0), None);
     }
 
     /// A bin is calibrated when its share is its mean confidence within 0.05 + 3 standard errors:

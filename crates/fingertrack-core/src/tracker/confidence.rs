@@ -88,10 +88,13 @@ pub const CONFIDENCE_TERMS: usize = 10;
 /// terms of [`ConfidenceEvidence::terms`].
 /// Why these values: fitted by maximum likelihood (ridge 1 on the logit scale) on our simulator's
 /// realistic sessions (seeds 101–103, routines fist, flick, mixed and free at speeds 1 and 2,
-/// three schedules, with and without a 40 ms dropout;
+/// three schedules, with and without a 40 ms dropout: 507 192 reports, every one of the tracker as
+/// it is, predictions with an expected error above 43 mm reported `lost` and so not among them;
 /// `cargo run --release -p fingertrack-eval --example fit_confidence`), never on the recorded
-/// takes, which check it (docs/accuracy.md, "Confidence").
-pub const CONFIDENCE_WEIGHTS: [f64; CONFIDENCE_TERMS] = [5.694, 1.144, -1.185, -2.126, -0.235, -5.934, 1.369, -2.663, 3.053, -0.59];
+/// takes, which check it (docs/accuracy.md, "Confidence"). The weight of `missed_near` is 0: none
+/// of the training reports (nor of the evaluation's simulations) had it, so the fit has nothing
+/// to weigh it by (the ridge holds it at 0).
+pub const CONFIDENCE_WEIGHTS: [f64; CONFIDENCE_TERMS] = [5.602, 1.235, -1.33, -1.745, -0.218, -6.231, 1.666, 0.0, 3.033, -0.59];
 
 impl ConfidenceEvidence {
     /// The terms of the logistic model: 1; measured; when predicted, ln(expected error / 10 mm),
