@@ -282,10 +282,13 @@ pub fn cause_of(measured: bool, hand: usize, taken: &[(MarkerSite, Option<PointL
     }
 }
 
-/// The true tips in their hand's frame over the last frames, per (hand id, finger).
+/// The true tips of one frame in their hands' frames: (hand id, finger, tip).
+type TruthTips = Vec<(u32, Finger, glam::DVec3)>;
+
+/// The true tips in their hand's frame over the last second, with their times.
 #[derive(Default)]
 struct TruthHistory {
-    frames: std::collections::VecDeque<(f64, Vec<(u32, Finger, glam::DVec3)>)>,
+    frames: std::collections::VecDeque<(f64, TruthTips)>,
 }
 
 impl TruthHistory {
@@ -304,7 +307,7 @@ impl TruthHistory {
 
     /// How far (mm) the true tip moved in the hand frame from the last frame at or before `since` to now.
     fn moved_since(&self, hand: u32, finger: Finger, since: f64) -> Option<f64> {
-        let tip = |tips: &Vec<(u32, Finger, glam::DVec3)>| tips.iter().find(|(h, f, _)| *h == hand && *f == finger).map(|x| x.2);
+        let tip = |tips: &TruthTips| tips.iter().find(|(h, f, _)| *h == hand && *f == finger).map(|x| x.2);
         let now = tip(&self.frames.back()?.1)?;
         let then = self.frames.iter().rev().find(|(t, _)| *t <= since + 1e-6).and_then(|(_, tips)| tip(tips))?;
         Some((now - then).length())
