@@ -13,7 +13,7 @@ fn takes() -> PathBuf {
 /// the long-finger tip RMS within 1.5× of the same take resampled with no gaps. Not met by
 /// the tracker yet (docs/accuracy.md, "Real motion (Leap Motion takes)").
 #[test]
-#[ignore = "requirement not met: 14 of 30 rows fail (153 tips over 25 mm off, predicted over the gaps between slots on the fastest motions; 2 cross-hand on three-claps; RMS ratio 1.63 on confidence2 three slots of two); docs/accuracy.md"]
+#[ignore = "requirement not met: 14 of 30 rows fail (153 tips over 25 mm off: 130 predictions at the onset of fast motion, 21 other predictions during a gap, 2 wrong assignments; 2 cross-hand on three-claps; RMS ratio 1.63 on confidence2 three slots of two); docs/accuracy.md"]
 fn real_motion_never_drops_a_point_nor_strays_requirement_not_met_yet() {
     let rows = run_all(&takes(), &mut |_| {}).unwrap();
     assert_eq!(rows.len(), 30, "ten takes × three schedules");
@@ -32,7 +32,7 @@ fn real_motion_never_drops_a_point_nor_strays_requirement_not_met_yet() {
 /// session with no dropout. Not met by the tracker yet (docs/accuracy.md, "Realistic simulations
 /// at speed 2 with dropouts").
 #[test]
-#[ignore = "requirement not met: 18 of 24 rows fail (166 tips over 25 mm, mostly flicks with one marker per slot; 84 real points dropped on passive fists with 40 and 80 ms dropouts and passive flicks); docs/accuracy.md"]
+#[ignore = "requirement not met: 18 of 24 rows fail (166 tips over 25 mm: 162 predictions at the onset of fast motion, mostly flicks with one marker per slot, 4 wrong assignments in a passive fist after a 40 ms dropout; 84 real points dropped on passive fists with 40 and 80 ms dropouts and passive flicks faster than the corpus); docs/accuracy.md"]
 fn realistic_fast_motion_with_dropouts_never_drops_a_point_nor_strays_requirement_not_met_yet() {
     let rows = run_sims(SIM_SEED, &mut || {}).unwrap();
     assert_eq!(rows.len(), 2 * 3 * 4, "two routines × three schedules × (no dropout and three dropouts)");
