@@ -106,59 +106,30 @@ fn bench_solver(b: Bencher, mut s: Box<dyn HandSolver>, work: Work) {
     });
 }
 
-mod index_finger {
-    use super::*;
+/// The three solvers' divan benchmarks of one kind of solve, in a module of that name.
+macro_rules! solver_benches {
+    ($name:ident, $work:expr) => {
+        mod $name {
+            use super::*;
 
-    #[divan::bench(sample_count = 100, sample_size = 24)]
-    fn fingertrack(b: Bencher) {
-        bench_solver(b, Box::new(Fingertrack::new(&FIXTURE)), Work::Index);
-    }
+            #[divan::bench(sample_count = 100, sample_size = 24)]
+            fn fingertrack(b: Bencher) {
+                bench_solver(b, Box::new(Fingertrack::new(&FIXTURE)), $work);
+            }
 
-    #[divan::bench(sample_count = 24, sample_size = 100)]
-    fn k_jacobian(b: Bencher) {
-        bench_solver(b, Box::new(KJacobian::new(&FIXTURE)), Work::Index);
-    }
+            #[divan::bench(sample_count = 24, sample_size = 100)]
+            fn k_jacobian(b: Bencher) {
+                bench_solver(b, Box::new(KJacobian::new(&FIXTURE)), $work);
+            }
 
-    #[divan::bench(sample_count = 100, sample_size = 24)]
-    fn fabrik(b: Bencher) {
-        bench_solver(b, Box::new(FabrikSolver::new(&FIXTURE)), Work::Index);
-    }
+            #[divan::bench(sample_count = 100, sample_size = 24)]
+            fn fabrik(b: Bencher) {
+                bench_solver(b, Box::new(FabrikSolver::new(&FIXTURE)), $work);
+            }
+        }
+    };
 }
 
-mod thumb {
-    use super::*;
-
-    #[divan::bench(sample_count = 100, sample_size = 24)]
-    fn fingertrack(b: Bencher) {
-        bench_solver(b, Box::new(Fingertrack::new(&FIXTURE)), Work::Thumb);
-    }
-
-    #[divan::bench(sample_count = 24, sample_size = 100)]
-    fn k_jacobian(b: Bencher) {
-        bench_solver(b, Box::new(KJacobian::new(&FIXTURE)), Work::Thumb);
-    }
-
-    #[divan::bench(sample_count = 100, sample_size = 24)]
-    fn fabrik(b: Bencher) {
-        bench_solver(b, Box::new(FabrikSolver::new(&FIXTURE)), Work::Thumb);
-    }
-}
-
-mod hand {
-    use super::*;
-
-    #[divan::bench(sample_count = 100, sample_size = 24)]
-    fn fingertrack(b: Bencher) {
-        bench_solver(b, Box::new(Fingertrack::new(&FIXTURE)), Work::Hand);
-    }
-
-    #[divan::bench(sample_count = 24, sample_size = 100)]
-    fn k_jacobian(b: Bencher) {
-        bench_solver(b, Box::new(KJacobian::new(&FIXTURE)), Work::Hand);
-    }
-
-    #[divan::bench(sample_count = 100, sample_size = 24)]
-    fn fabrik(b: Bencher) {
-        bench_solver(b, Box::new(FabrikSolver::new(&FIXTURE)), Work::Hand);
-    }
-}
+solver_benches!(index_finger, Work::Index);
+solver_benches!(thumb, Work::Thumb);
+solver_benches!(hand, Work::Hand);

@@ -13,6 +13,7 @@
 use clap::Parser;
 use fingertrack::run::{Cli, run};
 use fingertrack_bench::files::{SessionFiles, session, three_slots};
+use fingertrack_fit::median;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -50,11 +51,6 @@ fn peak_memory_kb(files: &SessionFiles, profile: &Path, output: &Path) -> Option
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 fn main() {
     if let Ok(spec) = std::env::var(CHILD) {
         child(&spec);
@@ -86,6 +82,7 @@ fn main() {
     }
     let in_bytes = std::fs::metadata(&big.tracking).map(|m| m.len()).unwrap_or(0);
     let out_bytes = std::fs::metadata(&output).map(|m| m.len()).unwrap_or(0);
+    // The medians sort the times in place: [0] is then the fastest round.
     let (tt, tw) = (median(&mut t_track), median(&mut t_wc));
     let frames = big.tracking_frames as f64;
     println!("\ntrack path: {} frames, input {:.1} MB, gl output {:.1} MB ({:.2}× the input); wc -w counts {words}", big.tracking_frames, in_bytes as f64 / 1e6, out_bytes as f64 / 1e6, out_bytes as f64 / in_bytes.max(1) as f64);

@@ -1,19 +1,22 @@
-//! Small dense linear algebra for the calibration's least-squares steps: inverses, solves and the
-//! normal equations, with one singularity rule ([`PIVOT_TOLERANCE`]).
+//! Small dense linear algebra for the calibration's least-squares steps: inverses, solves (by
+//! elimination and by Cholesky factorisation) and the normal equations, with one singularity
+//! rule ([`PIVOT_TOLERANCE`], [`is_zero_pivot`]) for all of them.
 //!
 //! Index loops are used on purpose: they read like the matrix formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
-/// The singularity rule of every dense inverse and solve here: a matrix counts as singular when,
-/// during elimination with partial pivoting, the largest pivot candidate of a column is not larger
-/// than `PIVOT_TOLERANCE` times the largest absolute entry of the original matrix (or is NaN).
+/// The singularity rule of every dense inverse and solve here: a matrix counts as singular when a
+/// pivot of its elimination (with partial pivoting: the largest candidate of its column; in a
+/// Cholesky factorisation: the diagonal of the remaining block) is not larger than
+/// `PIVOT_TOLERANCE` times the largest absolute entry of the original matrix (or is NaN).
 /// At 1e-14 the rule only refuses what f64 elimination cannot tell from zero (about 45 ulp of the
 /// largest entry), so a badly conditioned but regular system is still solved; the callers judge
 /// conditioning themselves (standard deviations from the inverse).
 pub const PIVOT_TOLERANCE: f64 = 1e-14;
 
-/// The rule itself: `true` when `pivot` is not larger than [`PIVOT_TOLERANCE`] times `scale` in
-/// absolute value, or is NaN.
+/// The rule itself: `true` when `pivot` is not larger than [`PIVOT_TOLERANCE`] times `scale` (the
+/// largest absolute entry of the matrix) in absolute value, or is NaN.
+#[inline]
 pub fn is_zero_pivot(pivot: f64, scale: f64) -> bool {
     crate::not_above(pivot.abs(), PIVOT_TOLERANCE * scale)
 }
@@ -117,6 +120,51 @@ pub(crate) fn solve_in_place(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
         b[row] = (b[row] - s) / a[row * n + row];
     }
     b.iter().all(|v| v.is_finite())
+}
+
+/// Solves `a·x = b` for a symmetric positive definite `a` (row-major, `n×n` with `n = b.len()`)
+/// by Cholesky factorisation; `None` when a pivot is not positive (`a` is not positive definite)
+/// or is zero by [`is_zero_pivot`], or the solution is not finite.
+pub(crate) fn cholesky_solve(a: &[f64], b: &[f64]) -> Option<Vec<f64>> {
+    let n = b.len();
+    debug_assert_eq!(a.len(), n * n);
+    let scale = scale_of(a);
+    let mut l = vec![0.0; n * n];
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= l[j * n + k] * l[j * n + k];
+        }
+        if !(d > 0.0) || is_zero_pivot(d, scale) {
+            return None;
+        }
+        let d = d.sqrt();
+        l[j * n + j] = d;
+        for i in j + 1..n {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= l[i * n + k] * l[j * n + k];
+            }
+            l[i * n + j] = s / d;
+        }
+    }
+    let mut y = vec![0.0; n];
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i * n + k] * y[k];
+        }
+        y[i] = s / l[i * n + i];
+    }
+    let mut x = vec![0.0; n];
+    for i in (0..n).rev() {
+        let mut s = y[i];
+        for k in i + 1..n {
+            s -= l[k * n + i] * x[k];
+        }
+        x[i] = s / l[i * n + i];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
 /// The inverse of the row-major `n×n` matrix `a` (spoiled) into `inv`, row-major; `false` when

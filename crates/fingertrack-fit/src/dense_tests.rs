@@ -57,6 +57,42 @@ fn one_singularity_rule_for_inverse_and_solve() {
     assert!(invert(tiny).is_some() && solve(tiny, [1.0, 1.0]).is_some());
 }
 
+/// Every solve (elimination, inverse, Cholesky) under the one rule, on hand-computed cases.
+/// [[4, 2], [2, 1]] is singular: its second pivot is 1 − 2·2/4 = 0. [[1, 1], [1, 1 + 2⁻³⁰]] is
+/// near-singular but regular: its second pivot is 2⁻³⁰ ≈ 9.3e-10, above 1e-14 of its largest
+/// entry, and with b = (2, 2 + 2⁻³⁰) the solution is x = (1, 1) exactly, the inverse
+/// 2³⁰·[[1 + 2⁻³⁰, −1], [−1, 1]]. With 2⁻⁵⁰ ≈ 8.9e-16 instead, the pivot is below the rule:
+/// singular for every solve.
+#[test]
+fn singular_and_near_singular_for_every_solve() {
+    use crate::dense::cholesky_solve;
+    let singular = [[4.0, 2.0], [2.0, 1.0]];
+    assert!(solve(singular, [1.0, 1.0]).is_none());
+    assert!(invert(singular).is_none());
+    assert!(cholesky_solve(singular.as_flattened(), &[1.0, 1.0]).is_none());
+    let e = 2f64.powi(-30);
+    let near = [[1.0, 1.0], [1.0, 1.0 + e]];
+    assert!(!is_zero_pivot(e, 1.0 + e) && is_zero_pivot(2f64.powi(-50), 1.0));
+    assert_eq!(solve(near, [2.0, 2.0 + e]), Some([1.0, 1.0]));
+    assert_eq!(cholesky_solve(near.as_flattened(), &[2.0, 2.0 + e]), Some(vec![1.0, 1.0]));
+    let inv = invert(near).unwrap();
+    let want = [[(1.0 + e) / e, -1.0 / e], [-1.0 / e, 1.0 / e]];
+    for i in 0..2 {
+        for k in 0..2 {
+            assert!((inv[i][k] - want[i][k]).abs() <= 1e-9 * want[i][k].abs(), "{inv:?}");
+        }
+    }
+    let below = [[1.0, 1.0], [1.0, 1.0 + 2f64.powi(-50)]];
+    assert!(solve(below, [2.0, 2.0]).is_none());
+    assert!(invert(below).is_none());
+    assert!(cholesky_solve(below.as_flattened(), &[2.0, 2.0]).is_none());
+    // Cholesky also needs positive pivots: −I is regular for elimination but not positive definite.
+    let negative = [[-1.0, 0.0], [0.0, -1.0]];
+    assert_eq!(solve(negative, [1.0, 2.0]), Some([-1.0, -2.0]));
+    assert!(cholesky_solve(negative.as_flattened(), &[1.0, 2.0]).is_none());
+    assert!(cholesky_solve(&[f64::NAN], &[1.0]).is_none() && cholesky_solve(&[f64::INFINITY], &[1.0]).is_none());
+}
+
 #[test]
 fn normal_equations_and_median_by_hand() {
     // Rows (1, 0), (1, 1), (1, 2) with residuals 1, 2, 4: JᵀJ = [[3, 3], [3, 5]], Jᵀe = (7, 10).

@@ -1,5 +1,5 @@
-//! Small dense linear algebra: Jacobi eigen-decomposition of symmetric matrices, Cholesky
-//! solves, and the algebraic circle/sphere fits built on them.
+//! Jacobi eigen-decomposition of symmetric matrices, and the algebraic circle/sphere fits built
+//! on it (their linear solves are [`crate::dense`]'s).
 //!
 //! Index loops are used on purpose: they read like the matrix formulas they implement.
 #![allow(clippy::needless_range_loop)]
@@ -92,52 +92,6 @@ pub(crate) fn jacobi_eigen<const N: usize>(m: [[f64; N]; N]) -> ([f64; N], [[f64
         }
     }
     (values, vectors)
-}
-
-/// Solves `A x = b` for a symmetric positive definite `A` (row-major, `n×n` with `n = b.len()`)
-/// by Cholesky factorisation.
-///
-/// Returns `None` when a pivot is not positive, not finite, or not larger than `rel_tol` times
-/// the corresponding original diagonal entry (numerically singular).
-pub(crate) fn cholesky_solve(a: &[f64], b: &[f64], rel_tol: f64) -> Option<Vec<f64>> {
-    let n = b.len();
-    debug_assert_eq!(a.len(), n * n);
-    let mut l = vec![0.0; n * n];
-    for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= l[j * n + k] * l[j * n + k];
-        }
-        if !d.is_finite() || not_above(d, rel_tol * a[j * n + j].abs()) {
-            return None;
-        }
-        let d = d.sqrt();
-        l[j * n + j] = d;
-        for i in j + 1..n {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= l[i * n + k] * l[j * n + k];
-            }
-            l[i * n + j] = s / d;
-        }
-    }
-    let mut y = vec![0.0; n];
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i * n + k] * y[k];
-        }
-        y[i] = s / l[i * n + i];
-    }
-    let mut x = vec![0.0; n];
-    for i in (0..n).rev() {
-        let mut s = y[i];
-        for k in i + 1..n {
-            s -= l[k * n + i] * x[k];
-        }
-        x[i] = s / l[i * n + i];
-    }
-    x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
 /// Converts the algebraic parameters `A = (a, b₁..b_D, d)` of `a|p|² + b·p + d = 0` into a
@@ -259,7 +213,7 @@ pub(crate) fn kasa_fit<const D: usize>(pts: &[[f64; D]]) -> Option<([f64; D], f6
             }
         }
     }
-    let x = cholesky_solve(&ata, &atb, 1e-12)?;
+    let x = crate::dense::cholesky_solve(&ata, &atb)?;
     let mut c = [0.0; D];
     c.copy_from_slice(&x[..D]);
     let r2 = x[D] + c.iter().map(|v| v * v).sum::<f64>();

@@ -6,8 +6,7 @@
 
 use std::marker::PhantomData;
 
-use crate::dense::{invert_in_place, normal_equations, solve_in_place};
-use crate::linalg::cholesky_solve;
+use crate::dense::{cholesky_solve, invert_in_place, normal_equations, solve_in_place};
 use crate::{FitError, not_above};
 
 /// A least-squares problem for [`levenberg_marquardt_on`], in `n` local step parameters.
@@ -238,7 +237,8 @@ pub enum StepSolve {
     Elimination,
     /// The inverse `A⁻¹` ([`crate::invert`]), `δ = −A⁻¹·Jᵀr`.
     Inverse,
-    /// Cholesky factorisation (a damped system that is not positive definite is singular).
+    /// Cholesky factorisation (a damped system that is not positive definite is singular, as is
+    /// one with a pivot at most [`crate::PIVOT_TOLERANCE`] of its largest entry).
     Cholesky,
 }
 
@@ -317,7 +317,7 @@ pub struct LmResult<const N: usize, S> {
 ///
 /// It is [`levenberg_marquardt_on`] with λ ×0.3 down to 1e-9 on an accepted step, no λ ceiling
 /// and [`Convergence::Decrease`] at [`LmOptions::min_relative_decrease`]. A damped system that is
-/// singular (by [`crate::PIVOT_TOLERANCE`] for elimination and the inverse) counts as a refused
+/// singular (by [`crate::PIVOT_TOLERANCE`], for every step solve) counts as a refused
 /// trial (λ ×10), like a step that does not lower the cost.
 ///
 /// Never fails: with a non-finite cost at the start, the start comes back.
@@ -452,7 +452,7 @@ fn step(a: &mut [f64], g: &[f64], n: usize, how: StepSolve) -> Option<Vec<f64>> 
         }
         StepSolve::Cholesky => {
             let rhs: Vec<f64> = g.iter().map(|v| -v).collect();
-            cholesky_solve(a, &rhs, 0.0)
+            cholesky_solve(a, &rhs)
         }
     }
 }

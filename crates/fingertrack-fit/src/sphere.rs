@@ -2,7 +2,8 @@
 
 use glam::DVec3;
 
-use crate::linalg::{cholesky_solve, hyper_fit, kasa_fit};
+use crate::dense::cholesky_solve;
+use crate::linalg::{hyper_fit, kasa_fit};
 use crate::{
     DEGENERACY_RATIO, FitError, check_finite, covariance_eigenvalues3, exceeds, lm, not_above, to3,
 };
@@ -128,7 +129,7 @@ pub fn fit_concentric_spheres(sets: &[&[DVec3]]) -> Result<(DVec3, Vec<f64>, f64
 }
 
 /// Linear least squares for `2 c·p + kⱼ = |p|²` over all sets (`kⱼ = rⱼ² − |c|²`); the normal
-/// equations are solved by Cholesky with a relative pivot threshold, so a configuration that
+/// equations are solved by Cholesky under the one singularity rule ([`crate::PIVOT_TOLERANCE`]), so a configuration that
 /// does not fix the centre gives `None`.
 fn joint_linear_start(sets: &[&[[f64; 3]]]) -> Option<([f64; 3], Vec<f64>)> {
     let m = sets.len();
@@ -150,7 +151,7 @@ fn joint_linear_start(sets: &[&[[f64; 3]]]) -> Option<([f64; 3], Vec<f64>)> {
             }
         }
     }
-    let x = cholesky_solve(&ata, &atb, 1e-12)?;
+    let x = cholesky_solve(&ata, &atb)?;
     let c = [x[0], x[1], x[2]];
     let c2 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
     let mut radii = Vec::with_capacity(m);

@@ -209,6 +209,17 @@ fn assert_exact(centre_error: f64, radius_error: f64) {
     assert!(radius_error.abs() < 1e-6, "radius error {radius_error}");
 }
 
+/// Noise-free fits recover their shape: `trials` cases drawn from `seed`, each by `case`, which
+/// fits one and returns its (centre error, radius error, RMS), all below 1e-6 mm.
+fn recovers_exactly(seed: u64, trials: usize, mut case: impl FnMut(&mut Rng) -> (f64, f64, f64)) {
+    let mut rng = Rng::new(seed);
+    for _ in 0..trials {
+        let (centre_error, radius_error, rms) = case(&mut rng);
+        assert_exact(centre_error, radius_error);
+        assert!(rms < 1e-6, "rms {rms}");
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Eigen-decompositions.
 
@@ -476,18 +487,16 @@ fn common_perpendicular_parallel_normals() {
 
 #[test]
 fn circle2_exact_partial_arcs() {
-    let mut rng = Rng::new(8);
-    for _ in 0..300 {
+    recovers_exactly(8, 300, |rng| {
         let c = DVec2::new(rng.range(-700.0, 700.0), rng.range(-700.0, 700.0));
         let r = rng.range(60.0, 110.0);
         let span = rng.range(30.0, 180.0).to_radians();
         let start = rng.range(0.0, TAU);
         let n = 3 + (rng.next_u64() % 100) as usize;
-        let pts = arc2(&mut rng, c, r, start, span, n, 0.0);
+        let pts = arc2(rng, c, r, start, span, n, 0.0);
         let fit = fit_circle_2d(&pts).unwrap();
-        assert_exact((fit.center - c).length(), fit.radius - r);
-        assert!(fit.rms < 1e-6);
-    }
+        ((fit.center - c).length(), fit.radius - r, fit.rms)
+    });
 }
 
 #[test]
@@ -573,25 +582,24 @@ fn circle2_degenerate() {
 
 #[test]
 fn circle3_exact_partial_arcs() {
-    let mut rng = Rng::new(11);
-    for _ in 0..300 {
+    recovers_exactly(11, 300, |rng| {
         let radius = rng.range(60.0, 110.0);
-        let arc = Arc::random(&mut rng, radius);
+        let arc = Arc::random(rng, radius);
         let span = rng.range(30.0, 180.0).to_radians();
         let n = 3 + (rng.next_u64() % 100) as usize;
         let pts = arc.even(rng.range(0.0, TAU), span, n);
         let fit = fit_circle_3d(&pts).unwrap();
-        assert_exact((fit.center - arc.center).length(), fit.radius - arc.radius);
         assert!((fit.normal.dot(arc.normal).abs() - 1.0).abs() < 1e-12);
         assert!((fit.normal.length() - 1.0).abs() < 1e-14);
-        assert!(fit.rms < 1e-6 && fit.plane_rms < 1e-6);
+        assert!(fit.plane_rms < 1e-6);
         assert!(
             (fit.arc_deg - span.to_degrees()).abs() < 1e-6,
             "arc {} vs {}",
             fit.arc_deg,
             span.to_degrees()
         );
-    }
+        ((fit.center - arc.center).length(), fit.radius - arc.radius, fit.rms)
+    });
 }
 
 /// The same bias measurement as `circle2_unbiased_on_short_arc`, in space (the calibration
@@ -736,18 +744,16 @@ fn arc_coverage() {
 
 #[test]
 fn sphere_exact_caps() {
-    let mut rng = Rng::new(14);
-    for _ in 0..200 {
+    recovers_exactly(14, 200, |rng| {
         let c = rng.in_ball(1000.0);
         let r = rng.range(90.0, 130.0);
         let half = rng.range(15.0, 90.0).to_radians();
         let n = 4 + (rng.next_u64() % 100) as usize;
         let axis = rng.unit3();
-        let pts = cap_points(&mut rng, c, r, axis, half, n, 0.0);
+        let pts = cap_points(rng, c, r, axis, half, n, 0.0);
         let fit = fit_sphere(&pts).unwrap();
-        assert_exact((fit.center - c).length(), fit.radius - r);
-        assert!(fit.rms < 1e-6);
-    }
+        ((fit.center - c).length(), fit.radius - r, fit.rms)
+    });
 }
 
 /// A 60° cap (points within 30° of its axis), radius 110 mm, 500 points, σ = 0.25 mm.
@@ -878,24 +884,8 @@ fn concentric_spheres_degenerate() {
         Err(FitError::TooFewPoints { needed: 6, got: 4 })
     );
     // Two coaxial circles: the centre can slide along the axis.
-    let c1: Vec<DVec3> = (0..30)
-        .map(|i| {
-            DVec3::new(
-                50.0 * (i as f64 * 0.2).cos(),
-                50.0 * (i as f64 * 0.2).sin(),
-                80.0,
-            )
-        })
-        .collect();
-    let c2: Vec<DVec3> = (0..30)
-        .map(|i| {
-            DVec3::new(
-                30.0 * (i as f64 * 0.2).cos(),
-                30.0 * (i as f64 * 0.2).sin(),
-                95.0,
-            )
-        })
-        .collect();
+    let ring = |radius: f64, z: f64| -> Vec<DVec3> { (0..30).map(|i| DVec3::new(radius * (i as f64 * 0.2).cos(), radius * (i as f64 * 0.2).sin(), z)).collect() };
+    let (c1, c2) = (ring(50.0, 80.0), ring(30.0, 95.0));
     assert!(matches!(
         fit_concentric_spheres(&[&c1, &c2]),
         Err(FitError::Degenerate(_))
