@@ -21,6 +21,7 @@ impl Finger {
     pub const LONG: [Finger; 4] = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little];
 
     /// Position in [`Finger::ALL`] (thumb 0 … little 4).
+    #[inline]
     pub fn index(self) -> usize {
         self as usize
     }
@@ -101,6 +102,7 @@ impl MarkerSite {
         MarkerSite::Little,
     ];
 
+    #[inline]
     pub fn index(self) -> usize {
         self as usize
     }

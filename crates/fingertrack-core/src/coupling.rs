@@ -18,6 +18,7 @@ pub trait CouplingLaw {
 pub struct PaperQuadratic;
 
 impl CouplingLaw for PaperQuadratic {
+    #[inline]
     fn pip_per_dip(&self, d: f64) -> f64 {
         0.23 + 1.73 * d + 1.5 * d * d
     }
@@ -28,6 +29,7 @@ impl CouplingLaw for PaperQuadratic {
 pub struct ConstantRatio(pub f64);
 
 impl CouplingLaw for ConstantRatio {
+    #[inline]
     fn pip_per_dip(&self, _d: f64) -> f64 {
         self.0
     }

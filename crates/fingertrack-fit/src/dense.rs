@@ -26,6 +26,13 @@ fn scale_of(a: &[f64]) -> f64 {
     a.iter().fold(0.0f64, |s, x| s.max(x.abs()))
 }
 
+/// The pivot row of column `c` for partial pivoting (the row at or below `c` with the largest
+/// entry in that column); `None` when that pivot is zero by [`is_zero_pivot`].
+fn pivot_row(a: &[f64], n: usize, c: usize, scale: f64) -> Option<usize> {
+    let p = (c..n).max_by(|&x, &y| a[x * n + c].abs().total_cmp(&a[y * n + c].abs()))?;
+    (!is_zero_pivot(a[p * n + c], scale)).then_some(p)
+}
+
 /// Inverts the row-major `n×n` matrix `a` in place into `inv` by Gauss–Jordan elimination with
 /// partial pivoting; `false` when it is singular by [`PIVOT_TOLERANCE`] (`a` is then spoiled).
 fn gauss_jordan(a: &mut [f64], inv: &mut [f64], n: usize) -> bool {
@@ -34,10 +41,7 @@ fn gauss_jordan(a: &mut [f64], inv: &mut [f64], n: usize) -> bool {
         *v = if i / n == i % n { 1.0 } else { 0.0 };
     }
     for c in 0..n {
-        let Some(p) = (c..n).max_by(|&x, &y| a[x * n + c].abs().total_cmp(&a[y * n + c].abs())) else { return false };
-        if is_zero_pivot(a[p * n + c], scale) {
-            return false;
-        }
+        let Some(p) = pivot_row(a, n, c, scale) else { return false };
         if p != c {
             for k in 0..n {
                 a.swap(c * n + k, p * n + k);
@@ -97,10 +101,7 @@ pub fn solve<const N: usize>(a: [[f64; N]; N], b: [f64; N]) -> Option<[f64; N]> 
 pub(crate) fn solve_in_place(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
     let scale = scale_of(a);
     for col in 0..n {
-        let Some(pivot) = (col..n).max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs())) else { return false };
-        if is_zero_pivot(a[pivot * n + col], scale) {
-            return false;
-        }
+        let Some(pivot) = pivot_row(a, n, col, scale) else { return false };
         if pivot != col {
             for k in 0..n {
                 a.swap(col * n + k, pivot * n + k);
@@ -135,7 +136,7 @@ pub(crate) fn cholesky_solve(a: &[f64], b: &[f64]) -> Option<Vec<f64>> {
         for k in 0..j {
             d -= l[j * n + k] * l[j * n + k];
         }
-        if !(d > 0.0) || is_zero_pivot(d, scale) {
+        if crate::not_above(d, 0.0) || is_zero_pivot(d, scale) {
             return None;
         }
         let d = d.sqrt();
