@@ -147,6 +147,8 @@ fn scenario(case: &Case, o: &Options) -> Scenario {
 pub fn run_case(case: &Case, manner: &Manner, o: &Options) -> Result<CaseResult, String> {
     let s = scenario(case, o);
     let hand = scenario_hand_for(&s);
+    // The page's durations for the tip hold and the curl depend on the device's time slots.
+    let manner = &Manner { six_slots: !case.passive, ..manner.clone() };
     let session = Session::new(&hand, manner, &mut Rng::stream(case.seed, 7001));
     let rec = record::record(&session, &s, &mut Rng::stream(case.seed, 7002));
     let sim = simulate_hand(&Scenario { tracking_s: if o.calibrate_only { 0.1 } else { o.tracking_s }, ..s.clone() }, hand);
