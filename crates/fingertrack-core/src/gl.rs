@@ -334,7 +334,7 @@ mod tests {
 
     #[test]
     fn rebuild_gives_the_joints_back_for_the_thumb() {
-        let g = ThumbGeometry { cmc: DVec3::new(-45.0, 28.0, -20.0), lengths: [40.0, 40.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::Z };
+        let g = ThumbGeometry { cmc: DVec3::new(-45.0, 28.0, -20.0), lengths: [40.0, 40.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::Z, ip_twist: 0.0 };
         for (mcp, ip) in [(0.0, 0.0), (0.5, 0.7), (0.2, -0.2)] {
             let cfg = ThumbAngles { plane_normal: DVec3::new(0.3, -0.5, 0.8).normalize(), metacarpal_direction: DVec3::new(0.8, 0.5, 0.0), mcp, ip };
             let p = thumb::forward(&g, &cfg);

@@ -16,10 +16,13 @@ use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
-/// The newest profile format version this build writes: 2 for a profile with a measured zero
-/// pose ([`HandProfile::zero_pose`]), else 1 (version 1 holds everything else). Older versions
-/// are read and upgraded.
-pub const PROFILE_VERSION: u32 = 2;
+/// The newest profile format version this build writes: 3 for a profile with a thumb's measured
+/// IP twist ([`ThumbGeometry::ip_twist`]), 2 for one with a measured zero pose
+/// ([`HandProfile::zero_pose`]), else 1 (version 1 holds everything else). Older versions are
+/// read and upgraded.
+pub const PROFILE_VERSION: u32 = 3;
+/// Largest IP twist (degrees) a profile may hold.
+pub const MAX_IP_TWIST_DEG: f64 = 45.0;
 const FORMAT: &str = "fingertrack-profile";
 
 /// Calibration quality of one finger.
@@ -243,6 +246,9 @@ struct ThumbV1 {
     tip_offset_mm: f64,
     nail_mm: [f64; 2],
     plane_normal: [f64; 3],
+    /// Version 3: the IP hinge's twist against the MCP hinge (degrees), when measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    ip_twist_deg: Option<f64>,
     tip_radius_mm: f64,
     quality: FitQuality,
 }
@@ -286,7 +292,7 @@ impl Profile {
             return Err(ProfileError(format!("not a fingertrack profile (expected format = \"{FORMAT}\")")));
         }
         match header.version {
-            Some(1 | 2) => {}
+            Some(1..=3) => {}
             Some(v) => {
                 return Err(ProfileError(format!(
                     "profile version {v} is newer than this fingertrack understands (up to {PROFILE_VERSION}); upgrade fingertrack"
@@ -307,9 +313,15 @@ impl Profile {
 
     /// Writes the profile as TOML (current version).
     pub fn to_toml_string(&self) -> String {
-        // Version 1 unless a hand has what only version 2 holds, so that builds before it still
-        // read every profile that does not.
-        let version = if self.hands.iter().any(|h| h.zero_pose.is_some()) { PROFILE_VERSION } else { 1 };
+        // The oldest version that holds what the hands have (3: a thumb's measured IP twist; 2: a
+        // zero pose; else 1), so that builds before a version still read every profile without it.
+        let version = if self.hands.iter().any(|h| h.thumb.is_some_and(|t| t.geometry.ip_twist != 0.0)) {
+            3
+        } else if self.hands.iter().any(|h| h.zero_pose.is_some()) {
+            2
+        } else {
+            1
+        };
         let file = FileV1 {
             format: FORMAT.into(),
             version,
@@ -348,6 +360,7 @@ fn hand_to_v1(h: &HandProfile) -> HandV1 {
             tip_offset_mm: t.geometry.tip_offset,
             nail_mm: t.geometry.nail,
             plane_normal: t.geometry.plane_normal.to_array(),
+            ip_twist_deg: (t.geometry.ip_twist != 0.0).then(|| t.geometry.ip_twist.to_degrees()),
             tip_radius_mm: t.tip_radius,
             quality: t.quality,
         }),
@@ -422,6 +435,11 @@ fn hand_from_v1(h: HandV1) -> Result<HandProfile, ProfileError> {
                     tip_offset: t.tip_offset_mm,
                     nail: t.nail_mm,
                     plane_normal: unit(&c("plane_normal"), t.plane_normal)?,
+                    ip_twist: match t.ip_twist_deg {
+                        None => 0.0,
+                        Some(d) if d.is_finite() && d.abs() <= MAX_IP_TWIST_DEG => d.to_radians(),
+                        Some(d) => return Err(ProfileError(c(&format!("ip_twist_deg {d} is not a twist within ±{MAX_IP_TWIST_DEG}°")))),
+                    },
                 },
                 tip_radius: t.tip_radius_mm,
                 quality: t.quality,
@@ -477,7 +495,7 @@ mod tests {
                 coupling: Coupling::Paper,
                 long_fingers: vec![LongFingerProfile { finger: Finger::Middle, geometry: g, tip_radius: 8.0, quality: FitQuality { samples: 480, arc_deg: 85.0, rms_mm: 0.26 }, coupling: None }],
                 thumb: Some(ThumbProfile {
-                    geometry: ThumbGeometry { cmc: DVec3::new(-45.0, 28.0, -20.0), lengths: [40.0, 40.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8) },
+                    geometry: ThumbGeometry { cmc: DVec3::new(-45.0, 28.0, -20.0), lengths: [40.0, 40.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8), ip_twist: 0.0 },
                     tip_radius: 10.0,
                     quality: FitQuality { samples: 360, arc_deg: 55.0, rms_mm: 0.3 },
                 }),
@@ -503,8 +521,26 @@ mod tests {
         let bad: Vec<&str> = text.lines().map(|l| if l.starts_with("volar") { "volar = [0.0, 0.0, -2.0]" } else { l }).collect();
         let e = Profile::from_toml_str(&bad.join("\n")).unwrap_err();
         assert!(e.0.contains("zero_pose"), "{e}");
-        let e = Profile::from_toml_str(&text.replace("version = 2", "version = 3")).unwrap_err();
+        let e = Profile::from_toml_str(&text.replace("version = 2", "version = 4")).unwrap_err();
         assert!(e.0.contains("newer"), "{e}");
+    }
+
+    /// A thumb's measured IP twist is written in degrees as version 3 and read back; without one
+    /// the file keeps its older version and reads as the planar thumb (twist 0); a twist that is
+    /// not a number within the limit is refused with its key.
+    #[test]
+    fn a_thumb_twist_round_trips_as_version_3_and_is_checked() {
+        let mut p = sample();
+        let text = p.to_toml_string();
+        assert!(text.contains("version = 1") && !text.contains("ip_twist_deg"), "{text}");
+        assert_eq!(Profile::from_toml_str(&text).unwrap().hands[0].thumb.unwrap().geometry.ip_twist, 0.0);
+        p.hands[0].thumb.as_mut().unwrap().geometry.ip_twist = 12.5f64.to_radians();
+        let text = p.to_toml_string();
+        assert!(text.contains("version = 3") && text.contains("ip_twist_deg = 12.5"), "{text}");
+        let back = Profile::from_toml_str(&text).unwrap();
+        assert!((back.hands[0].thumb.unwrap().geometry.ip_twist.to_degrees() - 12.5).abs() < 1e-12);
+        let e = Profile::from_toml_str(&text.replace("ip_twist_deg = 12.5", "ip_twist_deg = 80.0")).unwrap_err();
+        assert!(e.0.contains("ip_twist_deg"), "{e}");
     }
 
     #[test]

@@ -23,8 +23,14 @@ pub struct ThumbGeometry {
     pub tip_offset: f64,
     /// Nail marker: along the outer axis from the IP, above the axis on the nail side.
     pub nail: [f64; 2],
-    /// Unit bending-plane normal used until a frame defines the plane (the calibrated plane).
+    /// Unit bending-plane normal used until a frame defines the plane (the calibrated plane). With
+    /// a twist: the straight thumb's plane (through CMC and both markers), the IP hinge's axis at rest.
     pub plane_normal: DVec3,
+    /// Twist (radians) of the IP hinge against the MCP hinge about the proximal phalanx: the IP
+    /// hinge is the MCP hinge turned by this about the proximal direction (MCP → IP), right-hand
+    /// rule. 0 is the paper's planar thumb (and the value of every profile that does not measure it).
+    #[serde(default)]
+    pub ip_twist: f64,
 }
 
 impl ThumbGeometry {
@@ -81,6 +87,7 @@ pub struct ThumbPose {
     pub outer_direction: DVec3,
     /// Unit nail-side normal of the outer phalanx (v = n × a).
     pub nail_direction: DVec3,
+    /// Unit axis of the IP hinge (n with v = n × a): the bending plane's normal of a planar thumb.
     pub plane_normal: DVec3,
     /// MCP and IP flexion, radians.
     pub mcp_angle: f64,
@@ -124,29 +131,46 @@ fn flexion(from: DVec3, to: DVec3, n: DVec3) -> f64 {
     (-n).dot(from.cross(to)).atan2(from.dot(to))
 }
 
-/// Forward kinematics: joints and markers from a configuration.
+/// Forward kinematics: joints and markers from a configuration. `cfg.plane_normal` is the straight
+/// thumb's plane; with a twist the MCP hinge is that normal turned back about the metacarpal by it
+/// and the IP hinge the MCP hinge turned about the proximal phalanx by it (module docs).
 pub fn forward(geom: &ThumbGeometry, cfg: &ThumbAngles) -> ThumbPose {
     let n = cfg.plane_normal.normalize();
     let m = (cfg.metacarpal_direction - n * n.dot(cfg.metacarpal_direction)).normalize();
-    let [lmc, lpp, ld] = geom.lengths;
+    let [lmc, lpp, _] = geom.lengths;
+    let t = geom.ip_twist;
+    let n1 = if t == 0.0 { n } else { rotate_about(n, m, -t) };
     let mcp = geom.cmc + m * lmc;
-    let p = rotate_about(m, -n, cfg.mcp);
+    let p = rotate_about(m, -n1, cfg.mcp);
     let ip = mcp + p * lpp;
-    let a = rotate_about(p, -n, cfg.ip);
-    let v = n.cross(a);
-    let tip = ip + a * ld;
-    ThumbPose {
-        cmc: geom.cmc,
-        mcp,
-        ip,
-        tip,
-        tip_marker: tip + a * geom.tip_offset,
-        nail_marker: ip + a * geom.nail[0] + v * geom.nail[1],
-        outer_direction: a,
-        nail_direction: v,
-        plane_normal: n,
-        mcp_angle: cfg.mcp,
-        ip_angle: cfg.ip,
+    let n2 = if t == 0.0 { n1 } else { rotate_about(n1, p, t) };
+    let a = rotate_about(p, -n2, cfg.ip);
+    ThumbPose::from_chain(geom, mcp, ip, a, n2, cfg.mcp, cfg.ip)
+}
+
+impl ThumbPose {
+    /// The pose of a thumb chain whose CMC is `geom.cmc`: MCP and IP joints, unit outer axis `a`
+    /// (IP → tip) and the IP hinge's unit axis `ip_hinge` (⊥ a); the finger end `distal` ahead of
+    /// the IP, the tip marker `tip_offset` beyond it, the nail marker at the geometry's nail
+    /// offsets on the nail side v = ip_hinge × a. Every thumb chain (planar, twisted, the
+    /// simulator's own anatomy) ends in this one assembly.
+    #[inline(always)]
+    pub fn from_chain(geom: &ThumbGeometry, mcp: DVec3, ip: DVec3, a: DVec3, ip_hinge: DVec3, mcp_angle: f64, ip_angle: f64) -> ThumbPose {
+        let v = ip_hinge.cross(a);
+        let tip = ip + a * geom.lengths[2];
+        ThumbPose {
+            cmc: geom.cmc,
+            mcp,
+            ip,
+            tip,
+            tip_marker: tip + a * geom.tip_offset,
+            nail_marker: ip + a * geom.nail[0] + v * geom.nail[1],
+            outer_direction: a,
+            nail_direction: v,
+            plane_normal: ip_hinge,
+            mcp_angle,
+            ip_angle,
+        }
     }
 }
 
@@ -268,24 +292,60 @@ fn mirror_solution(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, 
     solve_in_plane(geom, tip_marker, nail_marker, n)
 }
 
-/// Steps 2–3 for a given oriented plane normal `n` (unit).
+/// Steps 2–3 for a given oriented plane normal `n` (unit); with a twist, then
+/// [`twisted_refinement`] from there.
 #[inline(always)]
 fn solve_in_plane(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, n: DVec3) -> Result<ThumbSolution, IkError> {
-    let [lmc, lpp, ld] = geom.lengths;
     let w = tip_marker - nail_marker;
-    let mut flags = ThumbFlags::default();
-
     // Step 2: the outer axis a, at the nail angle from T1 − T2, and the IP.
     let wp = w - n * n.dot(w);
     let w_hat = if wp.length() > 1e-9 { wp.normalize() } else { return Err(IkError::ImpossibleGeometry) };
+    let (a, ip) = outer_axis(geom, tip_marker, w_hat, n);
+    // Step 3: the MCP where the metacarpal and proximal spheres meet in the plane, knuckle side.
+    let (mcp, ip, flags, reach_excess) = mcp_in_plane(geom, ip, n)?;
+    let m_dir = (mcp - geom.cmc).normalize();
+    let p_dir = (ip - mcp).normalize();
+    let planar = ThumbSolution {
+        pose: ThumbPose {
+            cmc: geom.cmc,
+            mcp,
+            ip,
+            tip: ip + a * geom.lengths[2],
+            tip_marker,
+            nail_marker,
+            outer_direction: a,
+            nail_direction: n.cross(a),
+            plane_normal: n,
+            mcp_angle: flexion(m_dir, p_dir, n),
+            ip_angle: flexion(p_dir, a, n),
+        },
+        flags,
+        separation_error: w.length() - geom.marker_separation(),
+        reach_excess,
+    };
+    if geom.ip_twist == 0.0 { Ok(planar) } else { Ok(twisted_refinement(geom, planar, w_hat)) }
+}
+
+/// The outer axis at the nail angle from `w_hat` (unit, ⊥ `n`) about `n`, and the IP
+/// `distal + tip_offset` behind the tip marker.
+#[inline(always)]
+fn outer_axis(geom: &ThumbGeometry, tip_marker: DVec3, w_hat: DVec3, n: DVec3) -> (DVec3, DVec3) {
     // Rotated by the nail angle about n (w_hat ⊥ n): cos·w + sin·(n × w), the sine and cosine
     // straight from the nail offsets.
+    let ld = geom.lengths[2];
     let (along_axis, above) = (ld + geom.tip_offset - geom.nail[0], geom.nail[1]);
     let hyp = (along_axis * along_axis + above * above).sqrt();
     let a = if hyp > 0.0 { w_hat * (along_axis / hyp) + n.cross(w_hat) * (above / hyp) } else { w_hat };
-    let ip = tip_marker - a * (ld + geom.tip_offset);
+    (a, tip_marker - a * (ld + geom.tip_offset))
+}
 
-    // Step 3: the MCP where the metacarpal and proximal spheres meet in the plane, knuckle side.
+/// The MCP where the metacarpal and proximal spheres meet in the plane through the CMC with normal
+/// `n` (unit), on the knuckle side of the chord CMC → IP; at the straight or fold limit the IP moved
+/// to where the proximal link ends. (MCP, IP, flags, reach excess).
+#[inline(always)]
+fn mcp_in_plane(geom: &ThumbGeometry, ip: DVec3, n: DVec3) -> Result<(DVec3, DVec3, ThumbFlags, f64), IkError> {
+    let [lmc, lpp, _] = geom.lengths;
+    let mut flags = ThumbFlags::default();
     let chord = ip - geom.cmc;
     let chord_in = chord - n * n.dot(chord);
     let dist = chord_in.length();
@@ -311,22 +371,103 @@ fn solve_in_plane(geom: &ThumbGeometry, tip_marker: DVec3, nail_marker: DVec3, n
     // At the limits the measured IP is out of the links' reach: keep the link lengths (the
     // chain stays rebuildable from its angles) and put the IP where the proximal link ends.
     let ip = if flags.beyond_straight || flags.beyond_fold { mcp + (ip - mcp).normalize_or(c_hat) * lpp } else { ip };
-    let m_dir = (mcp - geom.cmc).normalize();
-    let p_dir = (ip - mcp).normalize();
-    let pose = ThumbPose {
-        cmc: geom.cmc,
-        mcp,
-        ip,
-        tip: ip + a * ld,
-        tip_marker,
-        nail_marker,
-        outer_direction: a,
-        nail_direction: n.cross(a),
-        plane_normal: n,
-        mcp_angle: flexion(m_dir, p_dir, n),
-        ip_angle: flexion(p_dir, a, n),
+    Ok((mcp, ip, flags, reach_excess))
+}
+
+/// Largest number of secant steps of [`twisted_refinement`]; it stops earlier once a step turns
+/// the IP hinge by less than [`TWIST_TOLERANCE`] (radians).
+pub const TWIST_ROUNDS: usize = 8;
+pub const TWIST_TOLERANCE: f64 = 1e-10;
+
+/// The MCP of a thumb whose IP and IP hinge `n2` (unit) are known: on the proximal link's sphere
+/// about the IP and in the IP hinge's plane through the IP (the proximal phalanx ⊥ n₂), on the
+/// metacarpal's sphere about the CMC (which lies `h` off that plane), knuckle side; at the
+/// straight or fold limit as [`mcp_in_plane`]. (MCP, IP, flags, reach excess).
+#[inline(always)]
+fn mcp_off_plane(geom: &ThumbGeometry, ip: DVec3, n2: DVec3) -> Option<(DVec3, DVec3, ThumbFlags, f64)> {
+    let [lmc, lpp, _] = geom.lengths;
+    let h = n2.dot(geom.cmc - ip);
+    let rho_sq = lmc * lmc - h * h;
+    if !(rho_sq > 0.0) {
+        return None;
+    }
+    let rho = rho_sq.sqrt();
+    let foot = geom.cmc - n2 * h;
+    let chord = ip - foot;
+    let dist = chord.length();
+    if dist < 1e-9 {
+        return None;
+    }
+    let c_hat = chord / dist;
+    let dorsal = n2.cross(c_hat);
+    let mut flags = ThumbFlags::default();
+    let mut reach_excess = 0.0;
+    let mcp = if dist >= rho + lpp {
+        flags.beyond_straight = dist > rho + lpp;
+        reach_excess = dist - (rho + lpp);
+        foot + c_hat * rho
+    } else if dist <= (rho - lpp).abs() {
+        flags.beyond_fold = true;
+        reach_excess = (rho - lpp).abs() - dist;
+        foot + dorsal * rho
+    } else {
+        let x = (dist * dist + rho_sq - lpp * lpp) / (2.0 * dist);
+        foot + c_hat * x + dorsal * (rho_sq - x * x).max(0.0).sqrt()
     };
-    Ok(ThumbSolution { pose, flags, separation_error: w.length() - geom.marker_separation(), reach_excess })
+    let ip = if flags.beyond_straight || flags.beyond_fold { mcp + (ip - mcp).normalize_or(c_hat) * lpp } else { ip };
+    Some((mcp, ip, flags, reach_excess))
+}
+
+/// The twisted thumb from the planar solution. The two markers fix the outer phalanx up to its
+/// roll ψ about T1 − T2, i.e. the IP hinge n₂(ψ) (the planar solution's normal turned about
+/// T1 − T2 by ψ). For a ψ: the outer axis and IP from n₂ (step 2); the MCP on both links' spheres
+/// with the proximal phalanx ⊥ n₂ ([`mcp_off_plane`]); the MCP hinge n₁ = n₂ turned back about
+/// the proximal direction p by the twist; and the residual n₁ · (MCP − CMC)/metacarpal, zero when
+/// the metacarpal lies in the MCP hinge's plane as it must. The residual's root in ψ by secant
+/// steps from the planar ψ = 0 (at most [`TWIST_ROUNDS`]); MCP flexion is then measured about
+/// −n₁, IP flexion about −n₂. Where no root is found (a chain out of reach) the planar solution stays.
+#[inline(never)]
+fn twisted_refinement(geom: &ThumbGeometry, planar: ThumbSolution, w_hat: DVec3) -> ThumbSolution {
+    let (st, ct) = geom.ip_twist.sin_cos();
+    let n0 = planar.pose.plane_normal;
+    let tip_marker = planar.pose.tip_marker;
+    let chain = |psi: f64| {
+        let n2 = rotate_about(n0, w_hat, psi);
+        let (a, ip) = outer_axis(geom, tip_marker, w_hat, n2);
+        let (mcp, ip, flags, reach_excess) = mcp_off_plane(geom, ip, n2)?;
+        let p = (ip - mcp).normalize();
+        let m = (mcp - geom.cmc).normalize();
+        let n1 = n2 * ct - p.cross(n2) * st;
+        let pose = ThumbPose {
+            mcp_angle: flexion(m, p, n1),
+            ip_angle: flexion(p, a, n2),
+            tip_marker,
+            nail_marker: planar.pose.nail_marker,
+            ..ThumbPose::from_chain(geom, mcp, ip, a, n2, 0.0, 0.0)
+        };
+        Some((n1.dot(m), ThumbSolution { pose, flags, reach_excess, ..planar }))
+    };
+    let Some((mut f0, mut best)) = chain(0.0) else { return planar };
+    let (mut x0, mut x1) = (0.0, -0.5 * geom.ip_twist);
+    for _ in 0..TWIST_ROUNDS {
+        let Some((f1, s1)) = chain(x1) else { break };
+        if f1.abs() <= f0.abs() {
+            best = s1;
+        }
+        let slope = (f1 - f0) / (x1 - x0);
+        if !(slope.abs() > 1e-12) {
+            break;
+        }
+        let step = (-f1 / slope).clamp(-0.5, 0.5);
+        (x0, f0, x1) = (x1, f1, x1 + step);
+        if step.abs() < TWIST_TOLERANCE {
+            if let Some((_, s)) = chain(x1) {
+                best = s;
+            }
+            break;
+        }
+    }
+    best
 }
 
 #[cfg(test)]
@@ -341,12 +482,13 @@ mod tests {
             tip_offset: 6.0,
             nail: [10.0, 7.0],
             plane_normal: DVec3::new(0.2, -0.3, 0.9).normalize(),
+            ip_twist: 0.0,
         }
     }
 
     #[test]
     fn straight_thumb_by_hand() {
-        let g = ThumbGeometry { cmc: DVec3::ZERO, lengths: [40.0, 40.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::Z };
+        let g = ThumbGeometry { cmc: DVec3::ZERO, lengths: [40.0, 40.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::Z, ip_twist: 0.0 };
         let cfg = ThumbAngles { plane_normal: DVec3::Z, metacarpal_direction: DVec3::X, mcp: 0.0, ip: 0.0 };
         let p = forward(&g, &cfg);
         assert!((p.ip - DVec3::new(80.0, 0.0, 0.0)).length() < 1e-12);
@@ -417,6 +559,60 @@ mod tests {
         }
     }
 
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+        /// forward ∘ inverse = identity for a thumb with a twisted IP hinge (±25°) and unequal
+        /// links, MCP 0…55°, IP −15…80°: the joints to 1e-6 mm, both angles to 1e-6 rad, and the
+        /// IP hinge the pose reports is the forward chain's.
+        #[test]
+        fn inverse_recovers_twisted_thumbs(
+            mc in 38.0f64..50.0, pp in 24.0f64..38.0,
+            distal in 20.0f64..30.0,
+            twist_deg in -25.0f64..25.0,
+            mcp_deg in 0.0f64..55.0,
+            ip_deg in -15.0f64..80.0,
+            nx in -0.5f64..0.5, ny in -0.5f64..0.5,
+            mx in 0.3f64..1.0, my in -0.8f64..0.8,
+        ) {
+            let g = ThumbGeometry { lengths: [mc, pp, distal], ip_twist: twist_deg.to_radians(), ..geometry(40.0, distal) };
+            let n = DVec3::new(nx, ny, 1.0).normalize();
+            let cfg = ThumbAngles { plane_normal: n, metacarpal_direction: DVec3::new(mx, my, 0.3), mcp: mcp_deg.to_radians(), ip: ip_deg.to_radians() };
+            let truth = forward(&g, &cfg);
+            let mut st = ThumbIkSeed { last_normal: Some((n + DVec3::new(0.1, 0.0, 0.0)).normalize()) };
+            let s = inverse(&g, truth.tip_marker, truth.nail_marker, &mut st).unwrap();
+            for (a, b, name) in [(s.pose.mcp, truth.mcp, "mcp"), (s.pose.ip, truth.ip, "ip"), (s.pose.tip, truth.tip, "tip")] {
+                prop_assert!((a - b).length() < 1e-6, "{}: {} vs {} ({:?})", name, a, b, s.flags);
+            }
+            prop_assert!((s.pose.mcp_angle - cfg.mcp).abs() < 1e-6 && (s.pose.ip_angle - cfg.ip).abs() < 1e-6);
+            prop_assert!((s.pose.plane_normal - truth.plane_normal).length() < 1e-6);
+            prop_assert!(!s.flags.mirrored && s.reach_excess == 0.0);
+        }
+    }
+
+    /// The twisted chain by hand: CMC, MCP and IP span the MCP hinge's plane, and the finger end
+    /// leaves it by distal · sin(IP) · sin(twist) (the outer phalanx turns about the IP hinge,
+    /// tilted by the twist out of that plane's normal); the straight thumb is the planar one.
+    #[test]
+    fn the_twisted_chain_leaves_the_mcp_plane_by_hand() {
+        let planar = ThumbGeometry { cmc: DVec3::ZERO, lengths: [45.0, 30.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::Z, ip_twist: 0.0 };
+        let twisted = ThumbGeometry { ip_twist: 12f64.to_radians(), ..planar };
+        let rest = ThumbAngles { plane_normal: DVec3::Z, metacarpal_direction: DVec3::X, mcp: 0.0, ip: 0.0 };
+        let (a, b) = (forward(&twisted, &rest), forward(&planar, &rest));
+        assert!((a.ip - b.ip).length() < 1e-12 && (a.nail_marker - b.nail_marker).length() < 1e-12);
+        let cfg = ThumbAngles { mcp: 30f64.to_radians(), ip: 50f64.to_radians(), ..rest };
+        let p = forward(&twisted, &cfg);
+        let n1 = (p.mcp - p.cmc).cross(p.ip - p.mcp).normalize();
+        let off = (p.tip - p.ip).dot(n1).abs();
+        assert!((off - 25.0 * 50f64.to_radians().sin() * 12f64.to_radians().sin()).abs() < 1e-9, "{off}");
+        // The planar inverse puts this IP off the truth; the twisted one does not.
+        let mut st = ThumbIkSeed::default();
+        let flat = inverse(&planar, p.tip_marker, p.nail_marker, &mut st).unwrap();
+        let mut st = ThumbIkSeed::default();
+        let s = inverse(&twisted, p.tip_marker, p.nail_marker, &mut st).unwrap();
+        assert!((flat.pose.mcp - p.mcp).length() > 1.0, "{}", (flat.pose.mcp - p.mcp).length());
+        assert!((s.pose.mcp - p.mcp).length() < 1e-6 && (s.pose.ip - p.ip).length() < 1e-6);
+    }
+
     /// A thumb in a pinch (MCP 50°, IP 40°, metacarpal 45 mm, proximal 28 mm) whose tracking
     /// state holds the wrong plane sign. Worked by hand in the plane (CMC at the origin, x along
     /// the metacarpal, flexion toward −y, z = n): MCP (45, 0); IP = MCP + 28·(cos 50°, −sin 50°) =
@@ -426,7 +622,7 @@ mod tests {
     /// 13.16 mm beyond the links' reach (73 mm), so the mirror rule takes the true side.
     #[test]
     fn a_latched_wrong_sign_is_mirrored_back_in_a_pinch() {
-        let g = ThumbGeometry { cmc: DVec3::ZERO, lengths: [45.0, 28.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::Z };
+        let g = ThumbGeometry { cmc: DVec3::ZERO, lengths: [45.0, 28.0, 25.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::Z, ip_twist: 0.0 };
         let cfg = ThumbAngles { plane_normal: DVec3::Z, metacarpal_direction: DVec3::X, mcp: 50f64.to_radians(), ip: 40f64.to_radians() };
         let p = forward(&g, &cfg);
         let (c, sn) = (50f64.to_radians().cos(), 50f64.to_radians().sin());

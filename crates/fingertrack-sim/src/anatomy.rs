@@ -255,7 +255,7 @@ pub fn twisted_thumb_forward(geom: &ThumbGeometry, anatomy: &ThumbAnatomy, cfg: 
     let n0 = cfg.plane_normal.normalize();
     let m = (cfg.metacarpal_direction - n0 * n0.dot(cfg.metacarpal_direction)).normalize();
     let t = anatomy.twist_deg.to_radians();
-    let [lmc, lpp, ld] = geom.lengths;
+    let [lmc, lpp, _] = geom.lengths;
     // The MCP hinge: the rest normal turned back by the twist (the IP hinge turns it forward again).
     let n1 = rotate_about(n0, m, -t);
     let mcp = geom.cmc + m * lmc;
@@ -263,19 +263,6 @@ pub fn twisted_thumb_forward(geom: &ThumbGeometry, anatomy: &ThumbAnatomy, cfg: 
     let ip = mcp + p * lpp;
     let n2 = rotate_about(n1, p, t);
     let a = rotate_about(p, -n2, cfg.ip);
-    let v = n2.cross(a);
-    let tip = ip + a * ld;
-    ThumbPose {
-        cmc: geom.cmc,
-        mcp,
-        ip,
-        tip,
-        tip_marker: tip + a * geom.tip_offset,
-        nail_marker: ip + a * geom.nail[0] + v * geom.nail[1],
-        outer_direction: a,
-        nail_direction: v,
-        plane_normal: n2,
-        mcp_angle: cfg.mcp,
-        ip_angle: cfg.ip,
-    }
+    // The finger end and the markers on the outer phalanx as core places them on any chain.
+    ThumbPose::from_chain(geom, mcp, ip, a, n2, cfg.mcp, cfg.ip)
 }

@@ -229,7 +229,7 @@ pub fn model_hand(side: Side, scale: f64, tip_offset_mm: f64, thumb_nail_mm: [f6
     let v0 = mirror(v0_anat);
     // Nail side v = n × a, so n = a × v (orthonormal a, v).
     let n0 = a0.cross(v0).normalize();
-    let thumb = ThumbGeometry { cmc, lengths: [link, link, distal], tip_offset: tip_offset_mm, nail: thumb_nail_mm, plane_normal: n0 };
+    let thumb = ThumbGeometry { cmc, lengths: [link, link, distal], tip_offset: tip_offset_mm, nail: thumb_nail_mm, plane_normal: n0, ip_twist: 0.0 };
     let thumb_rest = ThumbAngles { plane_normal: n0, metacarpal_direction: a0, mcp: 0.0, ip: 0.0 };
 
     // Target: over the middle of the metacarpals, above the back of the hand, random rotation.

@@ -552,6 +552,7 @@ pub fn skeleton_profile(frames: &[LeapFrame], side: Side, target: u32, o: &Motio
             tip_offset: o.tip_offset_mm,
             nail: o.thumb_nail_mm,
             plane_normal,
+            ip_twist: 0.0,
         },
         tip_radius: Finger::Thumb.default_tip_radius_mm(),
         quality: FitQuality { samples: n, arc_deg: 0.0, rms_mm: scatter(ti, 0, cmc) },

@@ -85,7 +85,7 @@ pub fn profile_from_labelled_tips(take: &ImportedTake) -> Profile {
     let straight: f64 = lengths.iter().sum::<f64>() + 6.0;
     let thumb_dir = means[0].normalize();
     let thumb = ThumbProfile {
-        geometry: ThumbGeometry { cmc: means[0] - thumb_dir * 0.85 * straight, lengths, tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: thumb_dir.cross(up).normalize() },
+        geometry: ThumbGeometry { cmc: means[0] - thumb_dir * 0.85 * straight, lengths, tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: thumb_dir.cross(up).normalize(), ip_twist: 0.0 },
         tip_radius: Finger::Thumb.default_tip_radius_mm(),
         quality: FitQuality::default(),
     };

@@ -9,7 +9,7 @@ use crate::thumb::{ThumbAngles, forward};
 /// straight-thumb calibration's equal split of their sum.
 #[test]
 fn thumb_link_step_recovers_unequal_links() {
-    let truth = ThumbGeometry { cmc: DVec3::new(-45.0, 27.0, -20.0), lengths: [44.0, 27.5, 26.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8).normalize() };
+    let truth = ThumbGeometry { cmc: DVec3::new(-45.0, 27.0, -20.0), lengths: [44.0, 27.5, 26.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8).normalize(), ip_twist: 0.0 };
     let calibrated = ThumbGeometry { lengths: [35.75, 35.75, 26.0], ..truth };
     let m = DVec3::new(0.8, 0.5, -0.3).normalize();
     let m = (m - truth.plane_normal * truth.plane_normal.dot(m)).normalize();

@@ -27,12 +27,21 @@ pub struct ThumbLinks {
     /// centre profiled in, its covariance σ²·N⁻¹). σ is the circle's RMS, at least 0.2 mm.
     pub metacarpal_sd_mm: f64,
     pub proximal_sd_mm: f64,
+    /// The IP hinge's twist against the MCP hinge (degrees, [`ThumbGeometry::ip_twist`]) and its
+    /// standard deviation, measured from the markers' own bending plane ([`bending_twist`]);
+    /// `twist_applied` when it is determined (SD ≤ [`MAX_TWIST_SD_DEG`], within
+    /// ±[`MAX_TWIST_DEG`]): the links are then those of the twisted chain and the profile takes
+    /// the twist; else the planar thumb's links and no twist (the planar model).
+    pub ip_twist_deg: f64,
+    pub ip_twist_sd_deg: f64,
+    pub twist_applied: bool,
 }
 
 impl ThumbLinks {
     /// The thumb geometry with the two measured links instead of the equal split.
     pub fn apply(&self, geometry: &ThumbGeometry) -> ThumbGeometry {
-        ThumbGeometry { lengths: [self.metacarpal_mm, self.proximal_mm, geometry.lengths[2]], ..*geometry }
+        let ip_twist = if self.twist_applied { self.ip_twist_deg.to_radians() } else { 0.0 };
+        ThumbGeometry { lengths: [self.metacarpal_mm, self.proximal_mm, geometry.lengths[2]], ip_twist, ..*geometry }
     }
 }
 
@@ -41,6 +50,71 @@ impl ThumbLinks {
 pub const MAX_THUMB_SUM_MISMATCH_MM: f64 = 5.0;
 /// Smallest MCP bending arc (degrees) the thumb-link step accepts.
 pub const MIN_THUMB_LINK_ARC_DEG: f64 = 25.0;
+/// Largest SD (degrees) of a measured IP twist that the profile takes (else the planar thumb).
+pub const MAX_TWIST_SD_DEG: f64 = 3.0;
+/// Largest IP twist (degrees) the profile takes: beyond it the bending was not the MCP's alone.
+pub const MAX_TWIST_DEG: f64 = 30.0;
+
+/// The IP hinge's twist from the thumb bending (degrees, and its SD). With the metacarpal still,
+/// bending the MCP with the IP held turns the proximal and outer phalanges as one body about the
+/// MCP hinge n₁: both markers move in planes ⊥ n₁. The common normal of the two markers' planes
+/// (the smallest principal axis of their positions, each about its own mean) is n₁; the straight
+/// thumb's plane normal n₀ (the circling's) is the IP hinge at rest, and the twist is the angle
+/// from n₁ to n₀ about the metacarpal `m` (CMC → MCP). Its SD: the planes' RMS height σ (at
+/// least the noise floor) over the root sum of squares of the positions along n₁ × m (what a
+/// turn about m lifts), in radians. `None` when the markers do not span a plane.
+pub fn bending_twist(geometry: &ThumbGeometry, markers: &[(DVec3, DVec3)], mcp: DVec3) -> Option<(f64, f64)> {
+    if markers.len() < 3 {
+        return None;
+    }
+    let k = markers.len() as f64;
+    let (mt, mn) = (markers.iter().map(|x| x.0).sum::<DVec3>() / k, markers.iter().map(|x| x.1).sum::<DVec3>() / k);
+    let centred: Vec<DVec3> = markers.iter().flat_map(|(t, n)| [*t - mt, *n - mn]).collect();
+    let mut scatter = DMat3::ZERO;
+    for d in &centred {
+        scatter += DMat3::from_cols(*d * d.x, *d * d.y, *d * d.z);
+    }
+    let (values, vectors) = fit::symmetric_eigen3(scatter);
+    if !(values[1] > 25.0 * values[0].max(1e-12)) {
+        return None;
+    }
+    let m = (mcp - geometry.cmc).normalize_or_zero();
+    let mut n1 = vectors.x_axis.normalize_or_zero();
+    if n1.dot(geometry.plane_normal) < 0.0 {
+        n1 = -n1;
+    }
+    let (n0p, n1p) = ((geometry.plane_normal - m * m.dot(geometry.plane_normal)).normalize_or_zero(), (n1 - m * m.dot(n1)).normalize_or_zero());
+    let twist = n1p.cross(n0p).dot(m).atan2(n1p.dot(n0p));
+    let sigma = (values[0] / centred.len() as f64).sqrt().max(StepTargets::default().noise_floor_mm);
+    let u = n1.cross(m).normalize_or_zero();
+    let lever = centred.iter().map(|d| d.dot(u).powi(2)).sum::<f64>().sqrt();
+    (twist.is_finite() && lever > 0.0).then(|| (twist.to_degrees(), (sigma / lever).to_degrees()))
+}
+
+/// The IP from the two markers of a frame for a thumb whose MCP hinge plane is known (through
+/// `centre`, unit normal `n1`): the markers fix the IP on a circle about T1 − T2 (at the distal +
+/// tip offset from T1, at the nail angle from T1 − T2), and the IP lies in that plane (the
+/// proximal phalanx turns in it). Of the two crossings the one nearer `near`; the circle's point
+/// nearest the plane when it does not reach it.
+fn ip_in_hinge_plane(geometry: &ThumbGeometry, tip: DVec3, nail: DVec3, centre: DVec3, n1: DVec3, near: DVec3) -> Option<DVec3> {
+    let w = (tip - nail).try_normalize()?;
+    let l = geometry.lengths[2] + geometry.tip_offset;
+    let alpha = geometry.nail_angle();
+    let axis_point = tip - w * (l * alpha.cos());
+    let radius = l * alpha.sin();
+    let e1 = (n1 - w * w.dot(n1)).try_normalize()?;
+    let e2 = w.cross(e1);
+    // n1 · (axis_point + radius (e1 cos ψ + e2 sin ψ) − centre) = 0, with n1 · e2 = 0.
+    let (a, b) = (n1.dot(axis_point - centre), radius * n1.dot(e1));
+    if !(b.abs() > 1e-9) {
+        return None;
+    }
+    let c = (-a / b).clamp(-1.0, 1.0);
+    let s = (1.0 - c * c).sqrt();
+    let at = |sn: f64| axis_point + (e1 * c + e2 * sn) * radius;
+    let (p, q) = (at(s), at(-s));
+    Some(if (p - near).length() <= (q - near).length() { p } else { q })
+}
 
 /// The optional thumb-link step: `markers` are (tip, nail) marker pairs of one frame each, in the
 /// hand coordinates of the calibrated `geometry` (the straight-thumb calibration's), recorded
@@ -74,7 +148,7 @@ pub fn fit_thumb_links(geometry: &ThumbGeometry, markers: &[(DVec3, DVec3)], lim
         ));
     }
     let sigma = c.rms.max(StepTargets::default().noise_floor_mm);
-    Ok(ThumbLinks {
+    let planar = ThumbLinks {
         metacarpal_mm: metacarpal,
         proximal_mm: proximal,
         mcp: c.center,
@@ -82,6 +156,62 @@ pub fn fit_thumb_links(geometry: &ThumbGeometry, markers: &[(DVec3, DVec3)], lim
         sum_mismatch_mm,
         metacarpal_sd_mm: fit::circle_centre_sd(&ips, &c, sigma),
         proximal_sd_mm: circle_radius_sd(&ips, &c, sigma),
+        ip_twist_deg: 0.0,
+        ip_twist_sd_deg: f64::INFINITY,
+        twist_applied: false,
+    };
+    Ok(twisted_links(geometry, markers, planar).unwrap_or(planar))
+}
+
+/// The links of a twisted thumb: the twist from the markers' bending plane ([`bending_twist`]),
+/// then, in two rounds, every frame's IP in the MCP hinge's plane through the last MCP
+/// ([`ip_in_hinge_plane`], the planar IPs the first guess), the circle through them, its centre
+/// the MCP and its radius the proximal link, and the twist again about the new metacarpal. `None`
+/// (the planar links stay) when the twist is undetermined or beyond the limits, or when the
+/// twisted chain's links fail the planar step's checks; else the planar result with the twist
+/// recorded (its SD too) and `twist_applied` false when only the twist is out of bounds.
+fn twisted_links(geometry: &ThumbGeometry, markers: &[(DVec3, DVec3)], planar: ThumbLinks) -> Option<ThumbLinks> {
+    let (mut twist, mut sd) = bending_twist(geometry, markers, planar.mcp)?;
+    let record = ThumbLinks { ip_twist_deg: twist, ip_twist_sd_deg: sd, ..planar };
+    if !(sd <= MAX_TWIST_SD_DEG && twist.abs() <= MAX_TWIST_DEG) {
+        return Some(record);
+    }
+    let mut ips: Vec<DVec3> = markers.iter().filter_map(|(t, n)| crate::thumb::ip_from_markers(geometry, *t, *n)).collect();
+    if ips.len() != markers.len() {
+        return Some(record);
+    }
+    let mut mcp = planar.mcp;
+    let mut circle = None;
+    for _ in 0..2 {
+        let m = (mcp - geometry.cmc).normalize_or_zero();
+        // The MCP hinge: the straight plane's normal turned back about the metacarpal by the twist.
+        let n1 = crate::rigid::rotate_about((geometry.plane_normal - m * m.dot(geometry.plane_normal)).normalize_or_zero(), m, -twist.to_radians());
+        let next: Option<Vec<DVec3>> = markers.iter().zip(&ips).map(|((t, n), near)| ip_in_hinge_plane(geometry, *t, *n, mcp, n1, *near)).collect();
+        ips = next?;
+        let c = fit::fit_circle_3d(&ips).ok()?;
+        mcp = c.center;
+        (twist, sd) = bending_twist(geometry, markers, mcp)?;
+        circle = Some(c);
+    }
+    let c = circle?;
+    let metacarpal = (c.center - geometry.cmc).length();
+    let sum_mismatch_mm = metacarpal + c.radius - (geometry.lengths[0] + geometry.lengths[1]);
+    let plausible = metacarpal > 15.0 && metacarpal < 90.0 && c.radius > 15.0 && c.radius < 70.0 && sum_mismatch_mm.abs() <= MAX_THUMB_SUM_MISMATCH_MM;
+    if !(plausible && sd <= MAX_TWIST_SD_DEG && twist.abs() <= MAX_TWIST_DEG) {
+        return Some(ThumbLinks { ip_twist_deg: twist, ip_twist_sd_deg: sd, ..planar });
+    }
+    let sigma = c.rms.max(StepTargets::default().noise_floor_mm);
+    Some(ThumbLinks {
+        metacarpal_mm: metacarpal,
+        proximal_mm: c.radius,
+        mcp: c.center,
+        quality: FitQuality { samples: ips.len(), arc_deg: c.arc_deg, rms_mm: c.rms },
+        sum_mismatch_mm,
+        metacarpal_sd_mm: fit::circle_centre_sd(&ips, &c, sigma),
+        proximal_sd_mm: circle_radius_sd(&ips, &c, sigma),
+        ip_twist_deg: twist,
+        ip_twist_sd_deg: sd,
+        twist_applied: true,
     })
 }
 
@@ -185,8 +315,13 @@ impl Calibrator {
                 match fit {
                     Ok(links) => {
                         status.result = Some(format!(
-                            "frames {first_frame}–{last_frame}: metacarpal {:.1} ± {:.1} mm, proximal {:.1} ± {:.1} mm (sum {:+.1} mm from the circling's), applied",
-                            links.metacarpal_mm, links.metacarpal_sd_mm, links.proximal_mm, links.proximal_sd_mm, links.sum_mismatch_mm
+                            "frames {first_frame}–{last_frame}: metacarpal {:.1} ± {:.1} mm, proximal {:.1} ± {:.1} mm (sum {:+.1} mm from the circling's), IP twist {}, applied",
+                            links.metacarpal_mm,
+                            links.metacarpal_sd_mm,
+                            links.proximal_mm,
+                            links.proximal_sd_mm,
+                            links.sum_mismatch_mm,
+                            twist_text(&links)
                         ));
                         if !status.is_done() {
                             status.instruction = Instruction::Refine;
@@ -236,5 +371,16 @@ impl Calibrator {
         status.parts = vec![part];
         status.frames = found.bending_frames;
         status
+    }
+}
+
+/// The IP twist as the report states it: applied with its SD, or not determined (the planar thumb).
+pub(crate) fn twist_text(links: &ThumbLinks) -> String {
+    if links.twist_applied {
+        format!("{:+.1} ± {:.1}°", links.ip_twist_deg, links.ip_twist_sd_deg)
+    } else if links.ip_twist_sd_deg.is_finite() {
+        format!("{:+.1} ± {:.1}° not used (planar thumb: SD above {MAX_TWIST_SD_DEG}° or beyond ±{MAX_TWIST_DEG}°)", links.ip_twist_deg, links.ip_twist_sd_deg)
+    } else {
+        "not determined (planar thumb)".to_string()
     }
 }

@@ -95,6 +95,7 @@ pub(crate) fn fit_thumb(
         tip_offset: t,
         nail: hand.thumb_nail_mm,
         plane_normal,
+        ip_twist: 0.0,
     };
     let quality = FitQuality { samples: tip.len() + nail.len(), arc_deg: cone, rms_mm: rms };
     let report = FingerReport { finger: Finger::Thumb, quality, length_mm: s + distal, radius_mm: r1, plane_tilt_deg: None };

@@ -487,7 +487,7 @@ mod tests {
     /// (the IP bent 5° while circling), each link within three of its propagated SDs.
     #[test]
     fn each_thumb_step_finds_its_own_frames() {
-        let truth = ThumbGeometry { cmc: DVec3::new(-45.0, 27.0, -20.0), lengths: [46.0, 32.0, 22.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8).normalize() };
+        let truth = ThumbGeometry { cmc: DVec3::new(-45.0, 27.0, -20.0), lengths: [46.0, 32.0, 22.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8).normalize(), ip_twist: 0.0 };
         let hand = hand();
         let limits = CalibrationLimits::default();
         for bending_first in [false, true] {
@@ -517,7 +517,7 @@ mod tests {
     /// Nothing but a still thumb and a relaxed moving one: neither step is found.
     #[test]
     fn no_step_without_its_motion() {
-        let truth = ThumbGeometry { cmc: DVec3::new(-45.0, 27.0, -20.0), lengths: [46.0, 32.0, 22.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8).normalize() };
+        let truth = ThumbGeometry { cmc: DVec3::new(-45.0, 27.0, -20.0), lengths: [46.0, 32.0, 22.0], tip_offset: 6.0, nail: [10.0, 7.0], plane_normal: DVec3::new(0.0, 0.6, 0.8).normalize(), ip_twist: 0.0 };
         let (tip, nail, circling, bending) = session(&truth, false);
         let outside = |s: &Samples| -> Samples { s.iter().copied().filter(|x| !(circling.0 <= x.0 && x.0 < circling.1 || bending.0 <= x.0 && x.0 < bending.1)).collect() };
         let found = find_thumb_frames(&hand(), &outside(&tip), &outside(&nail), 60.0, &CalibrationLimits::default());
