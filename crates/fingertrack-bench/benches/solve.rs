@@ -89,6 +89,15 @@ fn summary() {
         );
     }
     println!("(time: mean per solve, best of several passes over all frames in order; ratio: to fingertrack in this run)\n");
+    // The twisted thumb's solve (a profile with a measured IP twist) against the planar one, same run.
+    let twisted = [Work::Thumb, Work::Hand].map(|w| time_per_solve(&|| Box::new(Fingertrack::with_thumb_twist(&FIXTURE, 12.0)), fx, w, 20));
+    println!(
+        "fingertrack with the thumb's IP hinge twisted 12°: thumb {:.3} µs ({:.2}× the planar thumb's), 5-finger hand {:.3} µs ({:.2}×)\n",
+        twisted[0] * 1e6,
+        twisted[0] / base[1],
+        twisted[1] * 1e6,
+        twisted[1] / base[2]
+    );
 }
 
 fn main() {
@@ -133,6 +142,11 @@ mod thumb {
         bench_solver(b, Box::new(Fingertrack::new(&FIXTURE)), Work::Thumb);
     }
 
+    #[divan::bench(sample_count = 100, sample_size = 24)]
+    fn fingertrack_twisted(b: Bencher) {
+        bench_solver(b, Box::new(Fingertrack::with_thumb_twist(&FIXTURE, 12.0)), Work::Thumb);
+    }
+
     #[divan::bench(sample_count = 24, sample_size = 100)]
     fn k_jacobian(b: Bencher) {
         bench_solver(b, Box::new(KJacobian::new(&FIXTURE)), Work::Thumb);
@@ -150,6 +164,11 @@ mod hand {
     #[divan::bench(sample_count = 100, sample_size = 24)]
     fn fingertrack(b: Bencher) {
         bench_solver(b, Box::new(Fingertrack::new(&FIXTURE)), Work::Hand);
+    }
+
+    #[divan::bench(sample_count = 100, sample_size = 24)]
+    fn fingertrack_twisted_thumb(b: Bencher) {
+        bench_solver(b, Box::new(Fingertrack::with_thumb_twist(&FIXTURE, 12.0)), Work::Hand);
     }
 
     #[divan::bench(sample_count = 24, sample_size = 100)]

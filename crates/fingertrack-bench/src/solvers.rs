@@ -62,6 +62,16 @@ impl Fingertrack {
     }
 }
 
+impl Fingertrack {
+    /// The same with the thumb's IP hinge twisted by `degrees` against its MCP hinge (the twisted
+    /// thumb's inverse kinematics, for its cost beside the planar one's).
+    pub fn with_thumb_twist(fixture: &HandFixture, degrees: f64) -> Self {
+        let mut s = Fingertrack::new(fixture);
+        s.thumb.ip_twist = degrees.to_radians();
+        s
+    }
+}
+
 impl HandSolver for Fingertrack {
     fn name(&self) -> &'static str {
         "fingertrack"

@@ -60,9 +60,10 @@ pub const MAX_TWIST_DEG: f64 = 30.0;
 /// MCP hinge n₁: both markers move in planes ⊥ n₁. The common normal of the two markers' planes
 /// (the smallest principal axis of their positions, each about its own mean) is n₁; the straight
 /// thumb's plane normal n₀ (the circling's) is the IP hinge at rest, and the twist is the angle
-/// from n₁ to n₀ about the metacarpal `m` (CMC → MCP). Its SD: the planes' RMS height σ (at
-/// least the noise floor) over the root sum of squares of the positions along n₁ × m (what a
-/// turn about m lifts), in radians. `None` when the markers do not span a plane.
+/// from n₁ to n₀ about the metacarpal `m` (CMC → MCP), both projected ⊥ m. Its SD: the normal's
+/// tilt about m from the plane fit, σ²·(S⁻¹)ᵤᵤ with σ the planes' RMS height (at least the noise
+/// floor) and S the positions' in-plane scatter along u = n₁ × m and the direction across it.
+/// `None` when the markers do not span a plane.
 pub fn bending_twist(geometry: &ThumbGeometry, markers: &[(DVec3, DVec3)], mcp: DVec3) -> Option<(f64, f64)> {
     if markers.len() < 3 {
         return None;
@@ -86,9 +87,20 @@ pub fn bending_twist(geometry: &ThumbGeometry, markers: &[(DVec3, DVec3)], mcp: 
     let (n0p, n1p) = ((geometry.plane_normal - m * m.dot(geometry.plane_normal)).normalize_or_zero(), (n1 - m * m.dot(n1)).normalize_or_zero());
     let twist = n1p.cross(n0p).dot(m).atan2(n1p.dot(n0p));
     let sigma = (values[0] / centred.len() as f64).sqrt().max(StepTargets::default().noise_floor_mm);
+    // The normal's tilt about the metacarpal: σ²·(S⁻¹)ᵤᵤ with S the 2×2 scatter of the positions
+    // in the plane along u = n₁ × m and along m' = u × n₁ (an arc's two coordinates are correlated).
     let u = n1.cross(m).normalize_or_zero();
-    let lever = centred.iter().map(|d| d.dot(u).powi(2)).sum::<f64>().sqrt();
-    (twist.is_finite() && lever > 0.0).then(|| (twist.to_degrees(), (sigma / lever).to_degrees()))
+    let mp = u.cross(n1);
+    let (mut suu, mut smm, mut sum) = (0.0, 0.0, 0.0);
+    for d in &centred {
+        let (x, y) = (d.dot(u), d.dot(mp));
+        suu += x * x;
+        smm += y * y;
+        sum += x * y;
+    }
+    let det = suu * smm - sum * sum;
+    let var = if det > 0.0 { sigma * sigma * smm / det } else { f64::INFINITY };
+    (twist.is_finite() && var.is_finite()).then(|| (twist.to_degrees(), var.sqrt().to_degrees()))
 }
 
 /// The IP from the two markers of a frame for a thumb whose MCP hinge plane is known (through
@@ -384,3 +396,71 @@ pub(crate) fn twist_text(links: &ThumbLinks) -> String {
         "not determined (planar thumb)".to_string()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::thumb::{ThumbAngles, forward};
+
+    /// The thumb bending of a thumb with unequal links and the given IP twist (core's chain), as the
+    /// calibration sees it: the circling's geometry (true CMC, plane and distal, the links split
+    /// equally) and 80 (tip, nail) pairs of five MCP bends 0–50° with the IP held at 5°, each
+    /// marker with 0.25 mm uniform noise per axis.
+    fn bending(twist_deg: f64) -> (ThumbGeometry, ThumbGeometry, Vec<(DVec3, DVec3)>) {
+        bending_seeded(twist_deg, 7)
+    }
+
+    fn bending_seeded(twist_deg: f64, seed: u64) -> (ThumbGeometry, ThumbGeometry, Vec<(DVec3, DVec3)>) {
+        let truth = ThumbGeometry {
+            cmc: DVec3::new(-45.0, 27.0, -20.0),
+            lengths: [46.0, 32.0, 22.0],
+            tip_offset: 6.0,
+            nail: [10.0, 7.0],
+            plane_normal: DVec3::new(0.0, 0.6, 0.8).normalize(),
+            ip_twist: twist_deg.to_radians(),
+        };
+        let circling = ThumbGeometry { lengths: [39.0, 39.0, 22.0], ip_twist: 0.0, ..truth };
+        let axis = DVec3::new(0.8, 0.5, -0.3);
+        let mut state = seed;
+        let mut noise = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.5
+        };
+        let markers = (0..80)
+            .map(|k| {
+                let t = k as f64 / 10.0;
+                let mcp = (50.0 * (0.5 - 0.5 * (std::f64::consts::TAU * t / 1.6).cos())).to_radians();
+                let p = forward(&truth, &ThumbAngles { plane_normal: truth.plane_normal, metacarpal_direction: axis, mcp, ip: 5f64.to_radians() });
+                (p.tip_marker + DVec3::new(noise(), noise(), noise()), p.nail_marker + DVec3::new(noise(), noise(), noise()))
+            })
+            .collect();
+        (truth, circling, markers)
+    }
+
+    /// A twisted thumb's bending gives its twist and its links, each within three of its SDs of
+    /// the truth; a planar thumb's gives a twist within three SDs of 0. The twisted chain's links
+    /// are applied with the twist; the planar fit alone (no twist) is further off on the twisted
+    /// thumb than the twisted fit.
+    #[test]
+    fn the_bending_measures_the_ip_twist_and_the_twisted_links() {
+        for twist in [12.0, -10.0, 0.0] {
+            let (truth, circling, markers) = bending(twist);
+            let links = fit_thumb_links(&circling, &markers, &CalibrationLimits::default()).unwrap();
+            assert!(links.twist_applied, "{twist}: {links:?}");
+            let sd = links.ip_twist_sd_deg;
+            assert!(sd > 0.0 && sd < 1.0 && (links.ip_twist_deg - twist).abs() < 3.0 * sd, "{twist}: {links:?}");
+            assert!((links.metacarpal_mm - truth.lengths[0]).abs() < 3.0 * links.metacarpal_sd_mm, "{twist}: {links:?}");
+            assert!((links.proximal_mm - truth.lengths[1]).abs() < 3.0 * links.proximal_sd_mm, "{twist}: {links:?}");
+            let applied = links.apply(&circling);
+            assert!((applied.ip_twist.to_degrees() - links.ip_twist_deg).abs() < 1e-9);
+            if twist != 0.0 {
+                let ips: Vec<DVec3> = markers.iter().filter_map(|(t, n)| crate::thumb::ip_from_markers(&circling, *t, *n)).collect();
+                let planar = fit::fit_circle_3d(&ips).unwrap();
+                let planar_error = ((planar.center - truth.cmc).length() - truth.lengths[0]).abs() + (planar.radius - truth.lengths[1]).abs();
+                let twisted_error = (links.metacarpal_mm - truth.lengths[0]).abs() + (links.proximal_mm - truth.lengths[1]).abs();
+                assert!(twisted_error < planar_error, "{twist}: twisted {twisted_error:.2} vs planar {planar_error:.2} mm");
+            }
+        }
+    }
+}
+
