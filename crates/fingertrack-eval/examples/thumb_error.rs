@@ -1,11 +1,11 @@
 //! Where the thumb's joint error comes from, on the blind sessions' realistic strapped hands: the
 //! profile calibrated with every step, then the simulator's truth put into it one quantity at a
 //! time (links, CMC, bending-plane normal, distal + offset, marker offset, all of them), and the
-//! same hand with its IP hinge untwisted. Per joint (MCP, IP, tip) RMS in mm, and the thumb's
+//! same hand with its IP hinge untwisted (`--untwisted`). Per joint (MCP, IP, tip) RMS in mm, and the thumb's
 //! figure (MCP, IP and tip together) against the required motion alone.
 //!
 //! ```text
-//! cargo run --release -p fingertrack-eval --example thumb_error -- [--seeds 201,202] [--cells as-written,rests] [--full]
+//! cargo run --release -p fingertrack-eval --example thumb_error -- [--seeds 201,202] [--cells as-written,rests] [--full] [--untwisted]
 //! ```
 
 use fingertrack_core::Finger;
@@ -41,12 +41,14 @@ fn main() {
     let mut seeds = vec![201u64, 202];
     let mut only: Option<Vec<String>> = None;
     let mut full = false;
+    let mut both = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--seeds" => seeds = args.next().expect("--seeds needs a value").split(',').map(|x| x.trim().parse().expect("seed")).collect(),
             "--cells" => only = Some(args.next().expect("--cells needs a value").split(',').map(str::to_string).collect()),
             "--full" => full = true,
+            "--untwisted" => both = true,
             other => panic!("unknown argument {other}"),
         }
     }
@@ -106,6 +108,9 @@ fn main() {
         let manner = &all_cells.iter().find(|c| c.name == case.cell).unwrap().manner;
         let s = scenario(&case);
         for untwist in [false, true] {
+            if untwist && !both {
+                continue;
+            }
             let mut hand = scenario_hand_for(&s);
             if untwist {
                 hand.anatomy.as_mut().unwrap().thumb.twist_deg = 0.0;
@@ -126,7 +131,8 @@ fn main() {
             let rq = thumb_rms(&sim, &s, &req).unwrap();
             let base = rq[3];
             let label = if untwist { "untwisted" } else { "twisted" };
-            println!("| {} ({label} {twist:.1}°) | required only | {:.2} | {:.2} | {:.2} | {:.2} | 1.00 |", case_id(&case), rq[0], rq[1], rq[2], base);
+            let rl = req.thumb.as_ref().unwrap().geometry.lengths;
+            println!("| {} ({label} {twist:.1}°) | required only (metacarpal + proximal {:.1} mm) | {:.2} | {:.2} | {:.2} | {:.2} | 1.00 |", case_id(&case), rl[0] + rl[1], rq[0], rq[1], rq[2], base);
             let all = match calibrate(hd, &rec.frames) {
                 Ok((p, _)) => p,
                 Err(e) => {
