@@ -374,10 +374,10 @@ fn mcp_in_plane(geom: &ThumbGeometry, ip: DVec3, n: DVec3) -> Result<(DVec3, DVe
     Ok((mcp, ip, flags, reach_excess))
 }
 
-/// Largest number of secant steps of [`twisted_refinement`]; it stops earlier once a step turns
-/// the IP hinge by less than [`TWIST_TOLERANCE`] (radians).
-pub const TWIST_ROUNDS: usize = 8;
-pub const TWIST_TOLERANCE: f64 = 1e-10;
+/// Largest number of chain evaluations of [`twisted_refinement`]; it stops earlier once a step
+/// turns the IP hinge by less than [`TWIST_TOLERANCE`] (radians).
+pub const TWIST_ROUNDS: usize = 6;
+pub const TWIST_TOLERANCE: f64 = 1e-9;
 
 /// The MCP of a thumb whose IP and IP hinge `n2` (unit) are known: on the proximal link's sphere
 /// about the IP and in the IP hinge's plane through the IP (the proximal phalanx ⊥ n₂), on the
@@ -423,51 +423,61 @@ fn mcp_off_plane(geom: &ThumbGeometry, ip: DVec3, n2: DVec3) -> Option<(DVec3, D
 /// T1 − T2 by ψ). For a ψ: the outer axis and IP from n₂ (step 2); the MCP on both links' spheres
 /// with the proximal phalanx ⊥ n₂ ([`mcp_off_plane`]); the MCP hinge n₁ = n₂ turned back about
 /// the proximal direction p by the twist; and the residual n₁ · (MCP − CMC)/metacarpal, zero when
-/// the metacarpal lies in the MCP hinge's plane as it must. The residual's root in ψ by secant
-/// steps from the planar ψ = 0 (at most [`TWIST_ROUNDS`]); MCP flexion is then measured about
-/// −n₁, IP flexion about −n₂. Where no root is found (a chain out of reach) the planar solution stays.
+/// the metacarpal lies in the MCP hinge's plane as it must. Its root in ψ: a Newton step from the
+/// planar ψ = 0 with the residual's slope there (the CMC's lever about T1 − T2), then secant steps
+/// (at most [`TWIST_ROUNDS`] evaluations in all); MCP flexion is then measured about −n₁, IP
+/// flexion about −n₂. Where no root is found (a chain out of reach) the planar solution stays.
 #[inline(never)]
 fn twisted_refinement(geom: &ThumbGeometry, planar: ThumbSolution, w_hat: DVec3) -> ThumbSolution {
     let (st, ct) = geom.ip_twist.sin_cos();
     let n0 = planar.pose.plane_normal;
     let tip_marker = planar.pose.tip_marker;
+    let residual = |n2: DVec3, p: DVec3, mcp: DVec3| -> f64 { (n2 * ct - p.cross(n2) * st).dot((mcp - geom.cmc).normalize()) };
     let chain = |psi: f64| {
         let n2 = rotate_about(n0, w_hat, psi);
         let (a, ip) = outer_axis(geom, tip_marker, w_hat, n2);
         let (mcp, ip, flags, reach_excess) = mcp_off_plane(geom, ip, n2)?;
-        let p = (ip - mcp).normalize();
-        let m = (mcp - geom.cmc).normalize();
-        let n1 = n2 * ct - p.cross(n2) * st;
-        let pose = ThumbPose {
-            mcp_angle: flexion(m, p, n1),
-            ip_angle: flexion(p, a, n2),
-            tip_marker,
-            nail_marker: planar.pose.nail_marker,
-            ..ThumbPose::from_chain(geom, mcp, ip, a, n2, 0.0, 0.0)
-        };
-        Some((n1.dot(m), ThumbSolution { pose, flags, reach_excess, ..planar }))
+        Some((n2, a, mcp, ip, flags, reach_excess))
     };
-    let Some((mut f0, mut best)) = chain(0.0) else { return planar };
-    let (mut x0, mut x1) = (0.0, -0.5 * geom.ip_twist);
+    // ψ = 0 is the planar solution itself.
+    let p0 = (planar.pose.ip - planar.pose.mcp).normalize();
+    let f0 = residual(n0, p0, planar.pose.mcp);
+    // d(residual)/dψ at ψ = 0: turning n₂ about T1 − T2 moves the CMC off the IP hinge's plane by
+    // (ŵ × n₂)·(CMC − IP) per radian, the metacarpal's share of it over its length.
+    let slope0 = -(w_hat.cross(n0)).dot(geom.cmc - planar.pose.ip) * ct / geom.lengths[0];
+    if !(slope0.abs() > 1e-9) || !f0.is_finite() {
+        return planar;
+    }
+    let (mut x0, mut f_prev) = (0.0, f0);
+    let mut x = (-f0 / slope0).clamp(-0.5, 0.5);
+    let mut last = None;
     for _ in 0..TWIST_ROUNDS {
-        let Some((f1, s1)) = chain(x1) else { break };
-        if f1.abs() <= f0.abs() {
-            best = s1;
-        }
-        let slope = (f1 - f0) / (x1 - x0);
-        if !(slope.abs() > 1e-12) {
+        let Some(c) = chain(x) else { break };
+        let f = residual(c.0, (c.3 - c.2).normalize(), c.2);
+        last = Some(c);
+        let slope = (f - f_prev) / (x - x0);
+        if !(slope.abs() > 1e-12) || !f.is_finite() {
             break;
         }
-        let step = (-f1 / slope).clamp(-0.5, 0.5);
-        (x0, f0, x1) = (x1, f1, x1 + step);
+        let step = (-f / slope).clamp(-0.5, 0.5);
+        (x0, f_prev) = (x, f);
+        x += step;
         if step.abs() < TWIST_TOLERANCE {
-            if let Some((_, s)) = chain(x1) {
-                best = s;
-            }
             break;
         }
     }
-    best
+    let Some((n2, a, mcp, ip, flags, reach_excess)) = last else { return planar };
+    let p = (ip - mcp).normalize();
+    let m = (mcp - geom.cmc).normalize();
+    let n1 = n2 * ct - p.cross(n2) * st;
+    let pose = ThumbPose {
+        mcp_angle: flexion(m, p, n1),
+        ip_angle: flexion(p, a, n2),
+        tip_marker,
+        nail_marker: planar.pose.nail_marker,
+        ..ThumbPose::from_chain(geom, mcp, ip, a, n2, 0.0, 0.0)
+    };
+    ThumbSolution { pose, flags, reach_excess, ..planar }
 }
 
 #[cfg(test)]
