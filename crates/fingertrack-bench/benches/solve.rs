@@ -89,6 +89,15 @@ fn summary() {
         );
     }
     println!("(time: mean per solve, best of several passes over all frames in order; ratio: to fingertrack in this run)\n");
+    // The twisted thumb's solve (a profile with a measured IP twist) against the planar one, same run.
+    let twisted = [Work::Thumb, Work::Hand].map(|w| time_per_solve(&|| Box::new(Fingertrack::with_thumb_twist(&FIXTURE, 12.0)), fx, w, 20));
+    println!(
+        "fingertrack with the thumb's IP hinge twisted 12°: thumb {:.3} µs ({:.2}× the planar thumb's), 5-finger hand {:.3} µs ({:.2}×)\n",
+        twisted[0] * 1e6,
+        twisted[0] / base[1],
+        twisted[1] * 1e6,
+        twisted[1] / base[2]
+    );
 }
 
 fn main() {
@@ -107,8 +116,9 @@ fn bench_solver(b: Bencher, mut s: Box<dyn HandSolver>, work: Work) {
 }
 
 /// The three solvers' divan benchmarks of one kind of solve, in a module of that name.
+/// An optional third name adds fingertrack's solve with a thumb whose IP hinge is twisted 12°.
 macro_rules! solver_benches {
-    ($name:ident, $work:expr) => {
+    ($name:ident, $work:expr $(, $twisted:ident)?) => {
         mod $name {
             use super::*;
 
@@ -116,6 +126,12 @@ macro_rules! solver_benches {
             fn fingertrack(b: Bencher) {
                 bench_solver(b, Box::new(Fingertrack::new(&FIXTURE)), $work);
             }
+            $(
+            #[divan::bench(sample_count = 100, sample_size = 24)]
+            fn $twisted(b: Bencher) {
+                bench_solver(b, Box::new(Fingertrack::with_thumb_twist(&FIXTURE, 12.0)), $work);
+            }
+            )?
 
             #[divan::bench(sample_count = 24, sample_size = 100)]
             fn k_jacobian(b: Bencher) {
@@ -131,5 +147,5 @@ macro_rules! solver_benches {
 }
 
 solver_benches!(index_finger, Work::Index);
-solver_benches!(thumb, Work::Thumb);
-solver_benches!(hand, Work::Hand);
+solver_benches!(thumb, Work::Thumb, fingertrack_twisted);
+solver_benches!(hand, Work::Hand, fingertrack_twisted_thumb);
