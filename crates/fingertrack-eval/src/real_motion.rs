@@ -801,6 +801,7 @@ mod tests {
                 id: 0,
                 tracked: true,
                 hand_pose: RigidTransform { translation: glam::DVec3::new(hand_x, 0.0, 0.0), ..RigidTransform::IDENTITY },
+                angles_zero: fingertrack_core::output::AnglesZero::FlatHand,
                 fingers: vec![fingertrack_core::output::FingerResult::empty(Finger::Index)],
             }] };
             f.hands[0].fingers[0].has_joints = true;

@@ -55,3 +55,62 @@ fn finger_plane_up_rule() {
     assert_eq!(finger_plane_up(DVec3::new(0.0, steep.cos(), steep.sin()), 0.001, &limits), None, "20° > 15°");
     assert_eq!(finger_plane_up(DVec3::new(0.0, 0.0, 1.0), 0.001, &limits), None, "plane perpendicular to up");
 }
+
+/// Passive markers (one slot, six anonymous tracks) on a left hand whose long-finger tracks are
+/// arcs of 60–300° about their MCPs, so that each track's mean lies proximal of its circle's
+/// centre, as it can over a whole routine: the arcs alone point "distal" backwards. The thumb
+/// pair lies on the index side, and the labelling takes the side from it: index is the track
+/// nearest the thumb, little the farthest (not mirrored). The same tracks swung 0–60° label alike.
+#[test]
+fn passive_labelling_takes_the_thumb_side_over_reversed_arcs() {
+    let hand = DeviceConfig::from_toml_str(
+        r#"
+[[hand]]
+name = "left"
+side = "left"
+target = 0
+fingers = ["thumb", "index", "middle", "ring", "little"]
+tip_offset_mm = 6.0
+thumb_nail_mm = [10.0, 7.0]
+slots = [["thumb_tip", "thumb_nail", "index", "middle", "ring", "little"]]
+"#,
+    )
+    .unwrap()
+    .hands
+    .remove(0);
+    let slot = hand.slots[0].clone();
+    // Left hand: y from index toward little; up +z toward the target at the origin.
+    let spread = [-0.15f64, -0.05, 0.05, 0.15];
+    let long = [MarkerSite::Index, MarkerSite::Middle, MarkerSite::Ring, MarkerSite::Little];
+    for (from, to) in [(60.0f64, 300.0f64), (-10.0, 60.0)] {
+        let mut tracks: Vec<Track> = Vec::new();
+        let track = |samples: Vec<(u64, DVec3)>| Track { last: samples.last().unwrap().1, samples, velocity: DVec3::ZERO, last_frame: 0 };
+        let n = 200u64;
+        for (i, a) in spread.iter().enumerate() {
+            let centre = DVec3::new(0.0, 20.0 * i as f64, -20.0);
+            let d = DVec3::new(a.cos(), -a.sin(), 0.0);
+            let s = (0..n)
+                .map(|k| {
+                    let th = (from + (to - from) * k as f64 / (n - 1) as f64).to_radians();
+                    (k, centre + (d * th.cos() - DVec3::Z * th.sin()) * 80.0)
+                })
+                .collect();
+            tracks.push(track(s));
+        }
+        let tip: Vec<(u64, DVec3)> = (0..n).map(|k| (k, DVec3::new(20.0 + 5.0 * (k as f64 * 0.1).sin(), -30.0, -25.0))).collect();
+        let nail: Vec<(u64, DVec3)> = tip.iter().map(|&(k, p)| (k, p + DVec3::new(-10.0, 0.0, 2.0))).collect();
+        tracks.push(track(nail));
+        tracks.push(track(tip));
+        // Anonymous: the order of the tracks says nothing.
+        tracks.swap(0, 3);
+        tracks.swap(1, 4);
+        let refs: Vec<&Track> = tracks.iter().collect();
+        let mut out: [Vec<(u64, DVec3)>; 6] = Default::default();
+        labelling::label_tracks(&hand, &slot, &refs, &mut out).unwrap();
+        for (i, m) in long.iter().enumerate() {
+            let y = out[m.index()][0].1.y;
+            assert!((y - 20.0 * i as f64).abs() < 15.0, "{m:?} labelled the track at y {y:.1} (arcs {from}–{to}°), expected {}", 20.0 * i as f64);
+        }
+        assert!((out[MarkerSite::ThumbTip.index()][0].1.x - 20.0).abs() < 1e-9);
+    }
+}

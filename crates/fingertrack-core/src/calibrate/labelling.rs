@@ -66,7 +66,24 @@ pub(crate) fn label_tracks(hand: &HandDevice, slot: &[MarkerSite], tracks: &[&Tr
     let distal = (distal - up * up.dot(distal)).normalize_or_zero();
     // y = z × x: toward the thumb for a right hand, toward the little finger for a left hand.
     let y = up.cross(distal);
-    let thumbward = y * hand.side.thumbward_sign();
+    let mut thumbward = y * hand.side.thumbward_sign();
+    // The arcs' own distal direction holds only while the tracks are the sprawl's swings; over a
+    // whole routine (tip hold, curl, press, pinch) a track's circle fit no longer centres on its
+    // MCP and the direction can come out reversed, which would label the fingers mirrored (index
+    // as little). The thumb lies on the index side of the hand: where its marker was told apart,
+    // its mean position across the hand decides the side.
+    let thumb_mean = [MarkerSite::ThumbTip, MarkerSite::ThumbNail]
+        .iter()
+        .chain(slot.iter().filter(|m| m.finger() == Finger::Thumb))
+        .map(|m| &out[m.index()])
+        .find(|s| !s.is_empty())
+        .map(|s| s.iter().map(|p| p.1).sum::<DVec3>() / s.len() as f64);
+    if let Some(thumb) = thumb_mean {
+        let long_mean = fits.iter().map(|f| f.2).sum::<DVec3>() / fits.len() as f64;
+        if (thumb - long_mean).dot(thumbward) < 0.0 {
+            thumbward = -thumbward;
+        }
+    }
     fits.sort_by(|a, b| b.1.center.dot(thumbward).total_cmp(&a.1.center.dot(thumbward)));
     for (m, f) in long.iter().zip(&fits) {
         out[m.index()] = tracks[f.0].samples.clone();
