@@ -803,7 +803,6 @@ mod tests {
                 hand_pose: RigidTransform { translation: glam::DVec3::new(hand_x, 0.0, 0.0), ..RigidTransform::IDENTITY },
                 angles_zero: fingertrack_core::output::AnglesZero::FlatHand,
                 fingers: vec![fingertrack_core::output::FingerResult::empty(Finger::Index)],
-                angles_zero: fingertrack_core::output::AnglesZero::FlatHand,
             }] };
             f.hands[0].fingers[0].has_joints = true;
             f.hands[0].fingers[0].joints[3] = tip;
